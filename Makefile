@@ -1,0 +1,52 @@
+# tsa-triad: `make` sets up, generates and validates; `make test` runs the tests.
+PYTHON   ?= python3
+VENV     := .venv
+PY       := $(VENV)/bin/python
+PARAMS   ?= params/paper.toml
+OUT      ?= generated
+PRECISION ?= double
+INSTALLED := $(VENV)/.installed
+GEN_INPUTS := $(wildcard derive/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
+STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
+
+.PHONY: all generate errata check-generated test clean help
+.DEFAULT_GOAL := all
+
+all: generate
+	@echo "make: generated $(OUT)/ from $(PARAMS) (the validation harness is not built yet)"
+
+help:
+	@echo "make                 set up .venv, generate generated/ from params/paper.toml"
+	@echo "make generate PARAMS=params/mass_plus100.toml OUT=generated [PRECISION=float]"
+	@echo "make errata          check the paper's printed formulas against the derivation"
+	@echo "make test            run the test suite (includes check-generated)"
+
+$(INSTALLED): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --disable-pip-version-check -e '.[dev]'
+	@touch $@
+
+# A no-op when neither the parameter file nor the generator changed.
+generate: $(STAMP)
+$(STAMP): $(PARAMS) $(GEN_INPUTS) | $(INSTALLED)
+	$(PY) -m derive generate --params $(PARAMS) --out $(OUT) --precision $(PRECISION)
+	@rm -f $(OUT)/.stamp-*
+	@touch $@
+
+errata: $(OUT)/errata.json
+$(OUT)/errata.json: $(wildcard derive/*.py) | $(INSTALLED)
+	$(PY) -m derive errata --out $(OUT)
+
+# The committed generated/ must equal a fresh generation for params/paper.toml.
+check-generated: | $(INSTALLED)
+	@rm -rf build/check-generated
+	$(PY) -m derive generate --params params/paper.toml --out build/check-generated > /dev/null
+	@diff -r -x '.stamp-*' -x 'errata.*' generated build/check-generated \
+	  || (echo "generated/ is stale: run 'make generate' and commit it" && exit 1)
+	@echo "check-generated: generated/ matches a fresh generation"
+
+test: check-generated | $(INSTALLED)
+	$(PY) -m pytest
+
+clean:
+	rm -rf build $(OUT)/.stamp-*

@@ -1,0 +1,53 @@
+"""Command line: ``python -m derive generate|errata``.
+
+Bad input gets one line on stderr naming the key, the value and what was
+expected, exit code 2 and nothing written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .params import ParamsError, load
+
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    from .codegen import CodegenConfig, generate
+
+    p = load(args.params)
+    generate(p, Path(args.out), CodegenConfig(precision=args.precision))
+    print(f"generated {args.out}/c and {args.out}/python from {args.params} ({args.precision})")
+    return 0
+
+
+def _cmd_errata(args: argparse.Namespace) -> int:
+    from .errata import write
+
+    json_path, md_path = write(Path(args.out))
+    print(f"wrote {json_path} and {md_path}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m derive", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    g = sub.add_parser("generate", help="generate model C, Python functions and the controller bundle")
+    g.add_argument("--params", default="params/paper.toml")
+    g.add_argument("--out", default="generated")
+    g.add_argument("--precision", choices=("double", "float"), default="double")
+    g.set_defaults(func=_cmd_generate)
+    e = sub.add_parser("errata", help="check the paper's printed closed forms against the derivation")
+    e.add_argument("--out", default="generated")
+    e.set_defaults(func=_cmd_errata)
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ParamsError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

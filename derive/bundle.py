@@ -1,0 +1,94 @@
+"""Plain data for the controller templates (templates/c/): names, sizes and
+constants with units. Templates never see SymPy objects."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+from .params import Params, stroke_limit_ratio
+
+if TYPE_CHECKING:
+    from .codegen import CodegenConfig
+
+
+def c_literal(value: float, precision: str) -> str:
+    """A C literal of ``tsa_real`` type: 17 significant digits for double, 9 and an f suffix for float."""
+    if not math.isfinite(value):
+        raise ValueError(f"non-finite constant {value}")
+    return f"{value:.17g}" if precision == "double" else f"{value:.9g}f"
+
+
+def _fix(text: str) -> str:
+    # "3" -> "3.0" so that every literal is floating-point.
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def constants(p: Params) -> list[dict[str, Any]]:
+    """Every parameter as (C name, value, unit, meaning), in the file's order."""
+    g, f, s, mo, c, lim = p.geometry, p.follower, p.string, p.motor, p.control, p.limits
+    rows = [
+        ("TSA_L1", g.l1, "m", "pivot to base-triangle centroid"),
+        ("TSA_L2", g.l2, "m", "pivot to follower-triangle centroid"),
+        ("TSA_R", g.r, "m", "triangle exradius"),
+        ("TSA_MASS", f.mass, "kg", "follower mass"),
+        *[(f"TSA_COM_{i}", f.com[i], "m", f"centre of mass rho_{i + 1}") for i in range(3)],
+        *[(f"TSA_INERTIA_{i}{j}", f.inertia[i][j], "kg m^2", f"inertia I_{i + 1}{j + 1}") for i in range(3) for j in range(3)],
+        *[(f"TSA_GRAVITY_{'XYZ'[i]}", f.gravity[i], "m/s^2", "gravity, base frame") for i in range(3)],
+        ("TSA_UNWOUND_LENGTH", s.unwound_length, "m", "string unwound length l_u"),
+        ("TSA_STRING_RADIUS", s.radius, "m", "string helix radius r_s"),
+        ("TSA_STRING_STIFFNESS", s.stiffness, "N/m", "load stiffness K_L"),
+        ("TSA_F_MIN", s.f_min, "N", "minimum allocated tension f_min"),
+        ("TSA_MOTOR_INERTIA", mo.inertia, "kg m^2", "motor inertia J"),
+        ("TSA_MOTOR_FRICTION", mo.coulomb_friction, "N m", "motor Coulomb friction C"),
+        ("TSA_TORQUE_CONSTANT", mo.torque_constant, "N m/A", "motor torque constant K_t"),
+        ("TSA_MAX_VELOCITY", mo.max_velocity, "rad/s", "motor velocity limit omega_s"),
+        ("TSA_MAX_ACCELERATION", mo.max_acceleration, "rad/s^2", "motor acceleration limit alpha_s"),
+        ("TSA_MAX_CURRENT", mo.max_current, "A", "motor current limit I_s"),
+        ("TSA_STALL_TORQUE", mo.stall_torque, "N m", "motor stall torque tau_s"),
+        ("TSA_RATE", c.rate, "Hz", "controller rate"),
+        ("TSA_DT", c.dt, "s", "controller period 1/rate"),
+        ("TSA_KPS", c.kps, "(rad/s)/N" if c.output == "velocity" else "A/N", "force P gain k_ps (C4)"),
+        ("TSA_DEADBAND", c.deadband, "rad/s", "motor controller dead zone b (eq. 12)"),
+        ("TSA_DEADBAND_H", c.deadband_h, "rad/s", "deadband compensator threshold h (eq. 12)"),
+        ("TSA_WINDUP_KP", c.windup.kp, "1/s^2", "windup k_p"),
+        ("TSA_WINDUP_KI", c.windup.ki, "1/s^3", "windup k_i"),
+        ("TSA_WINDUP_KD", c.windup.kd, "1/s", "windup k_d"),
+        ("TSA_TRACKING_KP", c.tracking.kp, "1/s^2", "tracking k_p"),
+        ("TSA_TRACKING_KI", c.tracking.ki, "1/s^3", "tracking k_i"),
+        ("TSA_TRACKING_KD", c.tracking.kd, "1/s", "tracking k_d"),
+        ("TSA_JOINT_ANGLE_LIMIT", lim.joint_angle, "rad", "|theta_i| above this is a fault"),
+        ("TSA_MOTOR_ANGLE_MIN", lim.motor_angle_min, "rad", "motor angle floor once tracking"),
+        ("TSA_MOTOR_ANGLE_MAX", lim.motor_angle_max, "rad", "motor angle ceiling"),
+        ("TSA_SLACK_FORCE", lim.slack_force, "N", "slack string tension threshold"),
+        ("TSA_SLACK_TIME", lim.slack_time, "s", "slack string duration"),
+        ("TSA_L_MIN", s.unwound_length * stroke_limit_ratio(s.count), "m", "stroke limit l_min (derived)"),
+    ]
+    return [{"name": n, "value": v, "unit": u, "doc": d} for n, v, u, d in rows]
+
+
+def template_context(p: Params, cfg: "CodegenConfig", functions: list[dict]) -> dict[str, Any]:
+    from .codegen import stamp
+
+    prec = cfg.precision
+    consts = constants(p)
+    for row in consts:
+        row["literal"] = c_literal(row["value"], prec) if prec == "float" else _fix(c_literal(row["value"], prec))
+    slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
+    return {
+        "stamp_c": stamp(p, cfg, "c"),
+        "stamp_hash": stamp(p, cfg, "#"),
+        "stamp_md": stamp(p, cfg, "md"),
+        "precision": prec,
+        "real": prec,
+        "suffix": "f" if prec == "float" else "",
+        "math_suffix": "f" if prec == "float" else "",
+        "params_name": p.name,
+        "params_sha256": p.sha256,
+        "output_mode": p.control.output,
+        "velocity_mode": p.control.output == "velocity",
+        "constants": consts,
+        "functions": functions,
+        "functions_by_name": {f["name"]: f for f in functions},
+        "slack_steps": slack_steps,
+    }

@@ -1,0 +1,193 @@
+"""SymPy -> CasADi SX: the generated functions, their names, inputs and outputs.
+
+Parameters are substituted as numeric constants while converting (CasADi folds
+them), every output is densified, and each function is built with ``cse``.
+The names and shapes below are a contract with the controller templates, the
+validation harness and other tools.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import casadi as ca
+import sympy as sp
+
+from . import allocation
+from . import symbols as S
+from .model import SymbolicModel, build
+from .params import Params
+
+
+class SympyToCasadi:
+    """Memoizing converter of SymPy expression trees into CasADi SX."""
+
+    def __init__(self, bindings: dict[sp.Symbol, object]) -> None:
+        self.bindings = dict(bindings)
+        self.memo: dict[sp.Expr, ca.SX] = {}
+
+    def __call__(self, expr: sp.Expr) -> ca.SX:
+        expr = sp.sympify(expr)
+        hit = self.memo.get(expr)
+        if hit is None:
+            hit = self.memo[expr] = self._convert(expr)
+        return hit
+
+    def matrix(self, mat: sp.Matrix) -> ca.SX:
+        rows, cols = mat.shape
+        out = ca.SX(rows, cols)
+        for i in range(rows):
+            for j in range(cols):
+                out[i, j] = self(mat[i, j])
+        return ca.densify(out)
+
+    def _convert(self, e: sp.Expr) -> ca.SX:
+        if e.is_Symbol:
+            if e not in self.bindings:
+                raise KeyError(f"unbound symbol {e} in the model")
+            return ca.SX(self.bindings[e])
+        if e.is_Number or e.is_NumberSymbol:
+            return ca.SX(float(e))
+        if e.is_Add:
+            terms = [self(a) for a in e.args]
+            acc = terms[0]
+            for t in terms[1:]:
+                acc = acc + t
+            return acc
+        if e.is_Mul:
+            factors = [self(a) for a in e.args]
+            acc = factors[0]
+            for f in factors[1:]:
+                acc = acc * f
+            return acc
+        if e.is_Pow:
+            base, ex = e.args
+            b = self(base)
+            if ex == sp.Rational(1, 2):
+                return ca.sqrt(b)
+            if ex == -sp.Rational(1, 2):
+                return 1 / ca.sqrt(b)
+            if ex.is_Integer:
+                n = int(ex)
+                p = _int_power(b, abs(n))
+                return 1 / p if n < 0 else p
+            if ex.is_Rational and ex.q == 2:
+                return ca.sqrt(_int_power(b, abs(int(ex.p)))) if ex > 0 else 1 / ca.sqrt(_int_power(b, abs(int(ex.p))))
+            return b ** self(ex)
+        unary = {sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.Abs: ca.fabs, sp.sign: ca.sign,
+                 sp.exp: ca.exp, sp.log: ca.log, sp.atan: ca.atan, sp.asin: ca.asin, sp.acos: ca.acos}
+        if e.func in unary:
+            return unary[e.func](self(e.args[0]))
+        if isinstance(e, (sp.Max, sp.Min)):
+            op = ca.fmax if isinstance(e, sp.Max) else ca.fmin
+            args = [self(a) for a in e.args]
+            acc = args[0]
+            for a in args[1:]:
+                acc = op(acc, a)
+            return acc
+        raise NotImplementedError(f"no CasADi translation for {e.func}")
+
+
+def _int_power(b: ca.SX, n: int) -> ca.SX:
+    if n == 0:
+        return ca.SX(1.0)
+    if n == 1:
+        return b
+    half = _int_power(b, n // 2)
+    sq = half * half
+    return sq * b if n % 2 else sq
+
+
+@dataclass(frozen=True)
+class FunctionSpec:
+    """One generated function: name, what it computes (with the paper's equation), and the CasADi function."""
+
+    name: str
+    doc: str
+    function: ca.Function
+
+
+def _function(name: str, inputs: list[tuple[str, ca.SX]], outputs: list[tuple[str, ca.SX]], doc: str) -> FunctionSpec:
+    fn = ca.Function(name, [x for _, x in inputs], [ca.densify(y) for _, y in outputs],
+                     [n for n, _ in inputs], [n for n, _ in outputs], {"cse": True})
+    for i in range(fn.n_out()):
+        assert fn.sparsity_out(i).is_dense(), (name, i)
+    return FunctionSpec(name, doc, fn)
+
+
+# Numerical guard for the 2x2 determinants of the allocation (units m^2): below
+# this magnitude the column is reported singular and its tensions are zeroed.
+DET_EPS = 1e-12
+
+
+def guarded_reciprocal(det: ca.SX) -> ca.SX:
+    return ca.if_else(ca.fabs(det) > DET_EPS, 1 / det, 0)
+
+
+def build_functions(p: Params, model: SymbolicModel | None = None) -> list[FunctionSpec]:
+    """All generated functions for one parameter file, in a fixed order."""
+    model = model or build()
+    theta = ca.SX.sym("theta", 2)
+    theta_dot = ca.SX.sym("theta_dot", 2)
+    u = ca.SX.sym("u", 2)
+    tau = ca.SX.sym("tau", 2)
+    force = ca.SX.sym("force", 3)
+    theta_s = ca.SX.sym("theta_s")
+
+    bind = {k: v for k, v in S.values(p).items()}
+    bind.update({S.theta[i]: theta[i] for i in range(2)})
+    bind.update({S.theta_dot[i]: theta_dot[i] for i in range(2)})
+    bind.update({S.u[i]: u[i] for i in range(2)})
+    bind.update({S.theta_s: theta_s})
+    conv = SympyToCasadi(bind)
+
+    lam = conv.matrix(model.string_lengths)
+    J = conv.matrix(model.jacobian)
+    D = conv.matrix(model.mass)
+    C = conv.matrix(model.coriolis)
+    G = conv.matrix(model.gravity)
+    tau_id = conv.matrix(model.inverse_dynamics)
+
+    def force_matrix(tau_in: ca.SX) -> tuple[ca.SX, ca.SX]:
+        cols = allocation.force_columns(J, tau_in, p.string.f_min)
+        F = allocation.force_matrix_entries(J, tau_in, p.string.f_min, guarded_reciprocal)
+        return (ca.vertcat(*[ca.horzcat(*row) for row in F]), ca.vertcat(*[det for _, det in cols]))
+
+    F_tau, det_tau = force_matrix(tau)
+    F_id, det_id = force_matrix(tau_id)
+
+    # Forward dynamics of the joint under string tensions: D theta_ddot = -J f - C theta_dot - G.
+    rhs = -J @ force - C @ theta_dot - G
+    det_D = D[0, 0] * D[1, 1] - D[0, 1] * D[1, 0]
+    theta_ddot = ca.vertcat(D[1, 1] * rhs[0] - D[0, 1] * rhs[1], -D[1, 0] * rhs[0] + D[0, 0] * rhs[1]) / det_D
+
+    l_s = conv(model.string_length)
+    h = conv(model.transmission)
+
+    return [
+        _function("triad_lambda", [("theta", theta)], [("lambda", lam)],
+                  "Lambda(theta): string lengths top, left, right in m (eq. 3-4)."),
+        _function("triad_jacobian", [("theta", theta)], [("J", J)],
+                  "J_Lambda(theta): 2x3, (i, n) = d lambda_n / d theta_i, column-major, m/rad (eq. 6)."),
+        _function("triad_mass", [("theta", theta)], [("D", D)],
+                  "D(theta): 2x2 joint mass matrix, kg m^2 (eq. 5)."),
+        _function("triad_coriolis", [("theta", theta), ("theta_dot", theta_dot)], [("C", C)],
+                  "C(theta, theta_dot): 2x2 Coriolis matrix from Christoffel symbols, kg m^2/s (eq. 5)."),
+        _function("triad_gravity", [("theta", theta)], [("G", G)],
+                  "G(theta): gravity torque, N m (eq. 5)."),
+        _function("triad_inverse_dynamics", [("theta", theta), ("theta_dot", theta_dot), ("u", u)], [("tau", tau_id)],
+                  "C2: tau = D u + C theta_dot + G, N m (eq. 5)."),
+        _function("triad_force_matrix", [("theta", theta), ("tau", tau)], [("F", F_tau), ("det", det_tau)],
+                  "C3: force matrix F(tau, theta), 3x3 column-major, N; det of each column's 2x2 system, m^2 (eq. 6)."),
+        _function("triad_controller_model", [("theta", theta), ("theta_dot", theta_dot), ("u", u)],
+                  [("tau", tau_id), ("F", F_id), ("det", det_id)],
+                  "C2 and C3 fused into one CSE'd function: tau (N m), F (N), det (m^2)."),
+        _function("triad_forward_dynamics", [("theta", theta), ("theta_dot", theta_dot), ("force", force)],
+                  [("theta_ddot", theta_ddot)],
+                  "Plant: theta_ddot = D^-1 (-J_Lambda f - C theta_dot - G), rad/s^2."),
+        _function("tsa_string_length", [("theta_s", theta_s)], [("l_s", l_s)],
+                  "l_s(theta_s) = sqrt(l_u^2 - theta_s^2 r_s^2), m (eq. 1)."),
+        _function("tsa_transmission", [("theta_s", theta_s)], [("h", h)],
+                  "h(theta_s) = theta_s r_s^2 / l_s(theta_s), m (eq. 7)."),
+    ]
