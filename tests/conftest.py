@@ -1,0 +1,116 @@
+"""Shared fixtures: parameter variants, generated bundles (built once per session)."""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PARAMS = ROOT / "params"
+
+
+def dump_toml(doc: dict) -> str:
+    """A minimal TOML writer for parameter documents (tables of scalars and lists)."""
+    def val(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, float):
+            if math.isnan(v):
+                return "nan"
+            if math.isinf(v):
+                return "inf" if v > 0 else "-inf"
+            return repr(v)
+        if isinstance(v, int):
+            return str(v)
+        if isinstance(v, list):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        raise TypeError(type(v))
+
+    lines: list[str] = []
+
+    def table(prefix: str, d: dict) -> None:
+        scalars = {k: v for k, v in d.items() if not isinstance(v, dict)}
+        if prefix:
+            lines.append(f"[{prefix}]")
+        for k, v in scalars.items():
+            lines.append(f"{k} = {val(v)}")
+        for k, v in d.items():
+            if isinstance(v, dict):
+                table(f"{prefix}.{k}" if prefix else k, v)
+    table("", doc)
+    return "\n".join(lines) + "\n"
+
+
+def paper_doc() -> dict:
+    return tomllib.loads((PARAMS / "paper.toml").read_text())
+
+
+def variant_doc(**changes) -> dict:
+    """paper.toml with dotted-key changes, e.g. variant_doc(**{"geometry.r": 0.01})."""
+    doc = copy.deepcopy(paper_doc())
+    for dotted, value in changes.items():
+        node = doc
+        *path, last = dotted.split(".")
+        for part in path:
+            node = node.setdefault(part, {})
+        if value is _DELETE:
+            node.pop(last, None)
+        else:
+            node[last] = value
+    return doc
+
+
+_DELETE = object()
+DELETE = _DELETE
+
+# Three geometries: the paper's, a follower offset, and a small triad with a
+# general centre of mass and a full inertia tensor (what the paper drops).
+GEOMETRIES = {
+    "paper": {},
+    "offset": {"geometry.l2": 0.012, "geometry.r": 0.010, "geometry.l1": 0.035, "follower.com": [0.0, 0.0, 0.02],
+               "string.unwound_length": 0.05},
+    "general": {"geometry.l2": 0.02, "geometry.r": 0.005, "geometry.l1": 0.03,
+                "follower.com": [0.003, -0.002, 0.015],
+                "follower.inertia": [[4e-5, 2e-6, -1e-6], [2e-6, 3e-5, 3e-6], [-1e-6, 3e-6, 2e-5]],
+                "follower.gravity": [0.5, -0.3, -9.7], "string.unwound_length": 0.055},
+}
+MASS_FILES = ["mass_none", "mass_plus100", "mass_plus200", "mass_plus300"]
+
+
+def write_params(path: Path, doc: dict) -> Path:
+    path.write_text(dump_toml(doc))
+    return path
+
+
+@pytest.fixture(scope="session")
+def model_cases(tmp_path_factory):
+    """name -> (Params, generated dir) for the three geometries and the Table IV files."""
+    from derive.codegen import generate
+    from derive.params import load
+
+    base = tmp_path_factory.mktemp("cases")
+    cases = {}
+    for name, changes in GEOMETRIES.items():
+        src = write_params(base / f"{name}.toml", variant_doc(**changes))
+        p = load(src)
+        out = base / f"gen-{name}"
+        generate(p, out)
+        cases[name] = (p, out)
+    for name in MASS_FILES:
+        p = load(PARAMS / f"{name}.toml")
+        out = base / f"gen-{name}"
+        generate(p, out)
+        cases[name] = (p, out)
+    return cases
+
+
+@pytest.fixture(scope="session")
+def rng():
+    return np.random.default_rng(12345)

@@ -1,0 +1,95 @@
+"""Code generation: determinism, stamps, strict-flag and cross compilation, float precision."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from derive.codegen import CodegenConfig, generate, postprocess_c
+from derive.params import load
+from validate import clib
+
+from .conftest import PARAMS, ROOT
+
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wdouble-promotion", "-Wfloat-conversion", "-Wshadow"]
+ARM = ["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-O2"]
+
+
+@pytest.fixture(scope="module")
+def float_bundle(tmp_path_factory):
+    out = tmp_path_factory.mktemp("float")
+    generate(load(PARAMS / "paper.toml"), out, CodegenConfig("float"))
+    return out
+
+
+def _files(d):
+    return {p.relative_to(d): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()}
+
+
+def test_generation_is_byte_for_byte_deterministic(tmp_path):
+    p = load(PARAMS / "paper.toml")
+    generate(p, tmp_path / "a")
+    generate(p, tmp_path / "b")
+    assert _files(tmp_path / "a") == _files(tmp_path / "b")
+    # ... and equals the committed output.
+    committed = {k: v for k, v in _files(ROOT / "generated").items()
+                 if k.parts[0] in ("c", "python")}
+    assert committed == _files(tmp_path / "a")
+
+
+def test_every_file_is_stamped(tmp_path):
+    p = load(PARAMS / "paper.toml")
+    generate(p, tmp_path)
+    for f in sorted(tmp_path.rglob("*")):
+        if f.suffix in (".c", ".h", ".py", ".md", ".txt") or f.name in ("Makefile", "CMakeLists.txt"):
+            head = f.read_text()[:600]
+            assert "do not edit" in head and p.sha256 in head, f
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_strict_host_compile(precision, tmp_path, float_bundle):
+    c_dir = ROOT / "generated" / "c" if precision == "double" else float_bundle / "c"
+    for src in sorted(c_dir.glob("*.c")):
+        subprocess.run(["gcc", *STRICT, "-O2", "-c", str(src), "-o", str(tmp_path / (src.stem + ".o"))],
+                       check=True, capture_output=True, text=True)
+
+
+def test_arm_cross_compile_float_bundle(tmp_path, float_bundle):
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("arm-none-eabi-gcc not installed (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")
+    c_dir = float_bundle / "c"
+    allowed = {"sinf", "cosf", "sqrtf", "tanf", "fabsf", "atan2f", "memcpy", "memset"}
+    for src in sorted(c_dir.glob("*.c")):
+        obj = tmp_path / (src.stem + ".o")
+        subprocess.run([*ARM, *STRICT, "-c", str(src), "-o", str(obj)], check=True, capture_output=True, text=True)
+        undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], capture_output=True, text=True,
+                                   check=True).stdout.split()
+        names = {u for u in undefined if u != "U"}
+        assert names <= allowed, (src.name, names - allowed)
+
+
+def test_float_source_is_single_precision(float_bundle):
+    code = (float_bundle / "c" / "triad_model.c").read_text()
+    assert "sin(" not in code.replace("sinf(", "") and "sqrt(" not in code.replace("sqrtf(", "")
+    assert "e+00f" in code
+    assert "typedef float tsa_real;" in (float_bundle / "c" / "tsa_types.h").read_text()
+
+
+def test_float_model_matches_double(float_bundle, rng):
+    d = clib.load_model(ROOT / "generated" / "c", "double")
+    f = clib.load_model(float_bundle / "c", "float")
+    for _ in range(200):
+        th = rng.uniform(-0.6, 0.6, 2)
+        for name in ("triad_lambda", "triad_jacobian", "triad_mass"):
+            a, b = d[name](th)[0], f[name](th)[0]
+            assert np.allclose(b, a, rtol=1e-5, atol=1e-6 * np.max(np.abs(a))), name
+
+
+def test_postprocess_float_literals_and_calls():
+    src = "  a0=2.5000000000000000e+00;\n  a1=sqrt(a0);\n  a2=(1./a1);\n  if (res[0]!=0) res[0][1]=a0;\n"
+    out = postprocess_c(src, CodegenConfig("float"))
+    assert "2.500000000e+00f" in out and "sqrtf(a0)" in out and "(1.000000000e+00f/a1)" in out
+    assert "res[0][1]" in out

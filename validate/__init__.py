@@ -1,0 +1,1 @@
+"""Validation harness: the generated C in closed loop, compared with the paper."""

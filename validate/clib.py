@@ -1,0 +1,91 @@
+"""Build a generated C bundle into a shared library and call it through ctypes.
+
+The harness and the tests use the very C sources that go into firmware; this
+module only compiles them (cached by content hash under build/) and wraps the
+CasADi calling convention ``f(const real **arg, real **res, int *iw, real *w, int mem)``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+BUILD = ROOT / "build" / "clib"
+STRICT_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wdouble-promotion", "-Wfloat-conversion"]
+
+
+def _digest(paths: list[Path], extra: str) -> str:
+    h = hashlib.sha256(extra.encode())
+    for p in sorted(paths):
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def build_shared(c_dir: Path, extra_sources: list[Path] = (), flags: list[str] = (), name: str = "bundle") -> Path:
+    """Compile every .c in c_dir (plus extra_sources) into one shared library; cached by content."""
+    c_dir = Path(c_dir)
+    sources = sorted(c_dir.glob("*.c")) + [Path(s) for s in extra_sources]
+    headers = sorted(c_dir.glob("*.h"))
+    cmd_flags = STRICT_FLAGS + ["-O2", "-fPIC", "-shared", *flags]
+    tag = _digest(sources + headers, " ".join(cmd_flags))
+    BUILD.mkdir(parents=True, exist_ok=True)
+    lib = BUILD / f"lib{name}-{tag}.so"
+    if not lib.exists():
+        tmp = lib.with_suffix(".tmp.so")
+        subprocess.run(["gcc", *cmd_flags, "-I", str(c_dir), *map(str, sources), "-o", str(tmp), "-lm"],
+                       check=True, capture_output=True, text=True)
+        tmp.rename(lib)
+    return lib
+
+
+class CasadiCFunction:
+    """A generated CasADi C function called with NumPy arrays (column-major, dense)."""
+
+    def __init__(self, lib: ctypes.CDLL, name: str, real: type = ctypes.c_double) -> None:
+        self.name = name
+        self.real = real
+        self.np_real = np.float64 if real is ctypes.c_double else np.float32
+        self._f = getattr(lib, name)
+        self._f.restype = ctypes.c_int
+        n_in = getattr(lib, name + "_n_in")
+        n_out = getattr(lib, name + "_n_out")
+        n_in.restype = n_out.restype = ctypes.c_int
+        self.n_in, self.n_out = n_in(), n_out()
+        sp_in = getattr(lib, name + "_sparsity_in")
+        sp_out = getattr(lib, name + "_sparsity_out")
+        sp_in.restype = sp_out.restype = ctypes.POINTER(ctypes.c_int)
+        self.shape_in = [(sp_in(i)[0], sp_in(i)[1]) for i in range(self.n_in)]
+        self.shape_out = [(sp_out(i)[0], sp_out(i)[1]) for i in range(self.n_out)]
+        work = getattr(lib, name + "_work")
+        sizes = [ctypes.c_int() for _ in range(4)]
+        work(*[ctypes.byref(s) for s in sizes])
+        self.sz_arg, self.sz_res, self.sz_iw, self.sz_w = (s.value for s in sizes)
+
+    def __call__(self, *inputs) -> list[np.ndarray]:
+        arrays = [np.asfortranarray(np.asarray(x, dtype=self.np_real).reshape(shape, order="F"))
+                  for x, shape in zip(inputs, self.shape_in)]
+        outs = [np.zeros(shape, dtype=self.np_real, order="F") for shape in self.shape_out]
+        RP = ctypes.POINTER(self.real)
+        arg = (RP * max(1, self.sz_arg))(*[a.ctypes.data_as(RP) for a in arrays])
+        res = (RP * max(1, self.sz_res))(*[o.ctypes.data_as(RP) for o in outs])
+        iw = (ctypes.c_int * max(1, self.sz_iw))()
+        w = (self.real * max(1, self.sz_w))()
+        rc = self._f(arg, res, iw, w, 0)
+        if rc != 0:
+            raise RuntimeError(f"{self.name} returned {rc}")
+        return outs
+
+
+def load_model(c_dir: Path, precision: str = "double") -> dict[str, CasadiCFunction]:
+    """All model functions of a generated bundle, by name."""
+    lib = ctypes.CDLL(str(build_shared(c_dir, name="model")))
+    real = ctypes.c_double if precision == "double" else ctypes.c_float
+    names = [line.split("(")[0].split()[-1] for line in (Path(c_dir) / "triad_model.h").read_text().splitlines()
+             if line.startswith("int ") and line.rstrip().endswith("int mem);")]
+    return {n: CasadiCFunction(lib, n, real) for n in names}
