@@ -6,22 +6,25 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
+from .export import DET_EPS
 from .params import Params, stroke_limit_ratio
 
 if TYPE_CHECKING:
     from .codegen import CodegenConfig
 
 
+STRICT_FLAGS = "-std=c99 -Wall -Wextra -Wpedantic -Werror -Wdouble-promotion -Wfloat-conversion"
+ARM_FLAGS = "-mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -O2"
+
+
 def c_literal(value: float, precision: str) -> str:
     """A C literal of ``tsa_real`` type: 17 significant digits for double, 9 and an f suffix for float."""
     if not math.isfinite(value):
         raise ValueError(f"non-finite constant {value}")
-    return f"{value:.17g}" if precision == "double" else f"{value:.9g}f"
-
-
-def _fix(text: str) -> str:
-    # "3" -> "3.0" so that every literal is floating-point.
-    return text if any(c in text for c in ".en") else text + ".0"
+    text = f"{value:.17g}" if precision == "double" else f"{value:.9g}"
+    if not any(ch in text for ch in ".e"):
+        text += ".0"                      # "3" -> "3.0": every literal is floating-point
+    return text if precision == "double" else text + "f"
 
 
 def constants(p: Params) -> list[dict[str, Any]]:
@@ -73,7 +76,7 @@ def template_context(p: Params, cfg: "CodegenConfig", functions: list[dict]) -> 
     prec = cfg.precision
     consts = constants(p)
     for row in consts:
-        row["literal"] = c_literal(row["value"], prec) if prec == "float" else _fix(c_literal(row["value"], prec))
+        row["literal"] = c_literal(row["value"], prec)
     slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
     return {
         "stamp_c": stamp(p, cfg, "c"),
@@ -91,4 +94,11 @@ def template_context(p: Params, cfg: "CodegenConfig", functions: list[dict]) -> 
         "functions": functions,
         "functions_by_name": {f["name"]: f for f in functions},
         "slack_steps": slack_steps,
+        "rate": f"{p.control.rate:g}",
+        "det_min": c_literal(DET_EPS, prec),
+        "f_min_rtol": c_literal(1e-9 if prec == "double" else 1e-5, prec),
+        "sources": ["triad_model.c", "tsa_controller.c"],
+        "headers": ["tsa_types.h", "triad_model.h", "tsa_config.h", "tsa_controller.h"],
+        "arm_flags": ARM_FLAGS,
+        "strict_flags": STRICT_FLAGS,
     }

@@ -138,21 +138,32 @@ def function_table(specs: list[FunctionSpec]) -> list[dict]:
     return rows
 
 
+# Rendered after the sources exist, because it reports their measured footprint.
+LATE_TEMPLATES = ("README.md.jinja",)
+
+
 def render_templates(p: Params, cfg: CodegenConfig, specs: list[FunctionSpec], out_c: Path) -> list[str]:
-    """Render every template under templates/c/ into out_c; returns the written names."""
+    """Render every template under templates/c/ into out_c; returns the written names.
+
+    Sources and headers first; then the footprint of the compiled sources is
+    measured (derive.footprint) and the README, which reports it, is rendered.
+    """
     from .bundle import template_context  # local import: bundle builds on this module's helpers
+    from .footprint import measure
 
     env = _jinja_env()
     ctx = template_context(p, cfg, function_table(specs))
+    templates = sorted((TEMPLATES / "c").glob("*.jinja"))
+    early = [t for t in templates if t.name not in LATE_TEMPLATES]
+    late = [t for t in templates if t.name in LATE_TEMPLATES]
     written = []
-    c_dir = TEMPLATES / "c"
-    if not c_dir.is_dir():
-        return written
-    for tpl in sorted(c_dir.glob("*.jinja")):
-        name = tpl.name[: -len(".jinja")]
-        text = env.get_template(f"c/{tpl.name}").render(**ctx)
-        (out_c / name).write_text(text)
-        written.append(name)
+    for group in (early, late):
+        if group is late:
+            ctx["footprint"] = measure(out_c)
+        for tpl in group:
+            name = tpl.name[: -len(".jinja")]
+            (out_c / name).write_text(env.get_template(f"c/{tpl.name}").render(**ctx))
+            written.append(name)
     return written
 
 

@@ -20,6 +20,7 @@ from typing import Callable
 import sympy as sp
 
 from . import allocation, comparison, dynamics, kinematics, tsa
+from .control_law import deadband
 from . import symbols as S
 
 th1, th2 = S.theta
@@ -256,25 +257,14 @@ def _deadband_printed(w: float, h: float) -> float:
     return w
 
 
-def deadband_intended(c: float, b: float, h: float) -> float:
-    """Eq. 12 as the paper means it, with b the dead zone (10 min^-1) and 0 <= h <= b."""
-    if h <= c < b:
-        return b
-    if -b < c <= -h:
-        return -b
-    if -h < c < h:
-        return 0.0
-    return c
-
-
 def check_deadband() -> Verdict:
     b = 10.0
     mismatches = []
     for h in (0.0, 2.5, 5.0, 10.0):
         for k in range(-150, 151):
             w = k / 10
-            if _deadband_printed(w, h) != deadband_intended(w, b, h):
-                mismatches.append((h, w, _deadband_printed(w, h), deadband_intended(w, b, h)))
+            if _deadband_printed(w, h) != deadband(w, b, h):
+                mismatches.append((h, w, _deadband_printed(w, h), deadband(w, b, h)))
     ok = not mismatches
     ex = mismatches[len(mismatches) // 2] if mismatches else None
     detail = ("printed cases compared with the intended compensator on a grid of omega in [-15, 15], h in {0, 2.5, 5, 10}: "

@@ -62,13 +62,17 @@ def test_arm_cross_compile_float_bundle(tmp_path, float_bundle):
         pytest.skip("arm-none-eabi-gcc not installed (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")
     c_dir = float_bundle / "c"
     allowed = {"sinf", "cosf", "sqrtf", "tanf", "fabsf", "atan2f", "memcpy", "memset"}
+    objs = []
     for src in sorted(c_dir.glob("*.c")):
         obj = tmp_path / (src.stem + ".o")
         subprocess.run([*ARM, *STRICT, "-c", str(src), "-o", str(obj)], check=True, capture_output=True, text=True)
-        undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(obj)], capture_output=True, text=True,
-                                   check=True).stdout.split()
-        names = {u for u in undefined if u != "U"}
-        assert names <= allowed, (src.name, names - allowed)
+        objs.append(str(obj))
+    combined = tmp_path / "bundle.o"           # partial link: what the bundle needs from outside
+    subprocess.run(["arm-none-eabi-ld", "-r", *objs, "-o", str(combined)], check=True, capture_output=True)
+    undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(combined)], capture_output=True, text=True,
+                               check=True).stdout.split()
+    names = {u for u in undefined if u != "U"}
+    assert names and names <= allowed, names - allowed
 
 
 def test_float_source_is_single_precision(float_bundle):

@@ -10,4 +10,7 @@
 
 typedef double tsa_real;
 
+/* A floating-point constant of type tsa_real: TSA_C(0.5) is 0.5. */
+#define TSA_C(x) x
+
 #endif /* TSA_TYPES_H */

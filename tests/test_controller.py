@@ -1,0 +1,298 @@
+"""The generated controller bundle: C against the Python reference, each layer
+against hand-checkable cases, every fault bit, and hostile inputs."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from derive.codegen import CodegenConfig, generate
+from derive.params import load
+from validate import clib
+from validate.controller import CController
+from validate.reference import ReferenceController, deadband
+
+from .conftest import PARAMS, ROOT
+
+GEN = ROOT / "generated"
+P = load(PARAMS / "paper.toml")
+
+
+def _python_model(out):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(f"gen_{abs(hash(str(out)))}", out / "python" / "__init__.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.load("triad_controller_model")
+
+
+@pytest.fixture(scope="module")
+def ctl():
+    return CController(GEN / "c")
+
+
+@pytest.fixture(scope="module")
+def ref():
+    return ReferenceController(P, _python_model(GEN))
+
+
+@pytest.fixture(scope="module")
+def float_ctl(tmp_path_factory):
+    out = tmp_path_factory.mktemp("float-bundle")
+    generate(P, out, CodegenConfig("float"))
+    return CController(out / "c")
+
+
+@pytest.fixture(scope="module")
+def current_mode(tmp_path_factory):
+    p = load(PARAMS / "paper_simulation.toml")
+    out = tmp_path_factory.mktemp("current-bundle")
+    generate(p, out)
+    return p, CController(out / "c"), ReferenceController(p, _python_model(out))
+
+
+def healthy_run(rng, steps):
+    """A random but healthy input sequence: small angles, tensions, mid-stroke motor angles."""
+    q0 = rng.uniform(-0.2, 0.2, 2)
+    for k in range(steps):
+        theta = q0 + rng.normal(0, 0.01, 2)
+        yield dict(q=q0 + rng.normal(0, 0.01, 2), qd=rng.normal(0, 0.1, 2), qdd=rng.normal(0, 1, 2),
+                   theta=theta, theta_dot=rng.normal(0, 0.2, 2), force=rng.uniform(1.0, 8.0, 3),
+                   motor_angle=rng.uniform(20.0, 150.0, 3))
+
+
+def _args(x):
+    return (x["q"], x["qd"], x["qdd"], x["theta"], x["theta_dot"], x["force"], x["motor_angle"])
+
+
+def _paired_runs(a, b, rng, runs, steps):
+    """Both controllers from init through the same random healthy sequences."""
+    for _ in range(runs):
+        a.init()
+        b.init()
+        for x in healthy_run(rng, steps):
+            yield x, a.step(*_args(x)), b.step(*_args(x))
+
+
+def _rel_close(a, b, rtol):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.all(np.abs(a - b) <= rtol * np.maximum(1.0, np.abs(b)))
+
+
+def test_c_matches_reference_double(ctl, ref, rng):
+    n = 0
+    for x, a, b in _paired_runs(ctl, ref, rng, 100, 40):
+        assert a.faults == b.faults == 0 and a.tracking == b.tracking
+        for field in ("motor_command", "torque", "force_setpoint"):
+            got, exp = getattr(a, field), getattr(b, field)
+            assert np.all(np.abs(got - exp) <= 1e-9 * np.maximum(np.abs(exp), 1e-6)), (field, got, exp)
+        n += 1
+    assert n == 4000
+
+
+def test_current_mode_matches_reference(current_mode, rng):
+    _, c, r = current_mode
+    for _, a, b in _paired_runs(c, r, rng, 30, 30):
+        assert a.faults == b.faults == 0
+        assert np.allclose(a.motor_command, b.motor_command, rtol=1e-9, atol=1e-15)
+        assert np.all(np.abs(a.motor_command) <= 0.19)
+
+
+def test_float_bundle_matches_double_reference(float_ctl, ref, rng):
+    """Float C vs double reference: 1e-4 relative on commands and forces. Steps whose pre-deadband
+    command lies within 1e-3 rad/s of a deadband edge are skipped (the compensator is discontinuous there)."""
+    b_, h_ = P.control.deadband, P.control.deadband_h
+    edges = np.array([h_, b_, -h_, -b_])
+    compared = 0
+    for x, a, b in _paired_runs(float_ctl, ref, rng, 50, 40):
+        raw = P.control.kps * (b.force_setpoint - x["force"])
+        if np.min(np.abs(raw[:, None] - edges[None, :])) < 1e-3:
+            continue
+        assert a.faults == b.faults == 0
+        assert _rel_close(a.force_setpoint, b.force_setpoint, 1e-4)
+        assert _rel_close(a.motor_command, b.motor_command, 1e-4)
+        compared += 1
+    assert compared > 1500
+
+
+def test_allocation_yields_torque_with_tensions_above_f_min(ctl, rng):
+    model = clib.load_model(GEN / "c")
+    for x in healthy_run(rng, 500):
+        ctl.init()
+        out = ctl.step(*_args(x))
+        J = model["triad_jacobian"](x["theta"])[0]
+        assert np.allclose(-J @ out.force_setpoint, out.torque, rtol=1e-9, atol=1e-13)
+        assert np.all(out.force_setpoint >= P.string.f_min * (1 - 1e-12))
+        assert np.isclose(out.force_setpoint.min(), P.string.f_min)    # minimum total: one string at f_min
+
+
+@pytest.fixture(scope="module")
+def dyadic_ctl(tmp_path_factory):
+    """A bundle with k_ps = 1, b = 1, h = 0.5: the boundaries of eq. 12 are exactly representable."""
+    from derive.params import parse
+    from .conftest import variant_doc
+    doc = variant_doc(**{"control.kps": 1.0, "control.deadband": 1.0, "control.deadband_h": 0.5})
+    p = parse(doc, "dyadic.toml", "0" * 64)
+    out = tmp_path_factory.mktemp("dyadic")
+    generate(p, out)
+    return CController(out / "c")
+
+
+@pytest.mark.parametrize("c,expected", [
+    (0.0, 0.0), (0.25, 0.0), (-0.25, 0.0), (0.4999, 0.0), (-0.4999, 0.0),
+    (0.5, 1.0), (0.75, 1.0), (0.9999, 1.0), (1.0, 1.0), (1.5, 1.5),
+    (-0.5, -1.0), (-0.75, -1.0), (-0.9999, -1.0), (-1.0, -1.0), (-1.0001, -1.0001), (-3.0, -3.0),
+    (1e4, 441.9), (-1e4, -441.9),
+])
+def test_deadband_cases_and_boundaries(dyadic_ctl, c, expected):
+    """c = f_min - f_hat on the string held at f_min (its setpoint is exactly f_min)."""
+    x = dict(q=[0.0, 0.0], qd=[0, 0], qdd=[0, 0], theta=[0.0, 0.0], theta_dot=[0, 0],
+             force=[3.0, 3.0, 3.0], motor_angle=[78.0, 78.0, 78.0])
+    dyadic_ctl.init()
+    f = dyadic_ctl.step(*_args(x)).force_setpoint
+    at_min = int(np.argmin(f))
+    assert f[at_min] == P.string.f_min
+    dyadic_ctl.init()
+    force = np.array(x["force"], float)
+    force[at_min] = P.string.f_min - c
+    cmd = dyadic_ctl.step(*_args(dict(x, force=force))).motor_command[at_min]
+    assert math.isclose(cmd, expected, rel_tol=1e-12, abs_tol=1e-12), (c, cmd)
+    if abs(c) < 441.9:
+        assert deadband(c, 1.0, 0.5) == expected
+
+
+def test_windup_to_tracking_switch_and_gains(ctl):
+    """Axis 1's error changes sign at k = 2: tracking from that step, with the tracking gains
+    (u recovered from tau = D u, theta_dot = 0 and G = 0 for the paper's follower)."""
+    model = clib.load_model(GEN / "c")
+    thetas = [0.010, 0.005, -0.002, -0.003]
+    ctl.init()
+    dt = 1.0 / P.control.rate
+    integral, e_prev = 0.0, 0.0
+    for k, th in enumerate(thetas):
+        theta = np.array([th, 0.001])
+        out = ctl.step([0.0, 0.0], [0, 0], [0, 0], theta, [0, 0], [3, 3, 3], [78, 78, 78])
+        e = -th
+        integral += dt * (e + e_prev) / 2
+        tracking = k >= 2
+        assert out.tracking[0] == (1 if tracking else 0), k
+        assert out.tracking[1] == 0                      # axis 2's error never changes sign
+        D = model["triad_mass"](theta)[0]
+        u = np.linalg.solve(D, out.torque)
+        g = P.control.tracking if tracking else P.control.windup
+        assert math.isclose(u[0], g.kp * e + g.ki * integral, rel_tol=1e-9), (k, u[0])
+        e_prev = e
+
+
+def _healthy(**kw):
+    x = dict(q=[0.0, 0.0], qd=[0.0, 0.0], qdd=[0.0, 0.0], theta=[0.0, 0.0], theta_dot=[0.0, 0.0],
+             force=[3.0, 3.0, 3.0], motor_angle=[78.0, 78.0, 78.0])
+    x.update(kw)
+    return x
+
+
+def _into_tracking(ctl):
+    """Two steps whose errors cross zero on both axes: both axes tracking afterwards."""
+    ctl.init()
+    ctl.step(*_args(_healthy(theta=[0.001, 0.001])))
+    out = ctl.step(*_args(_healthy(theta=[-0.001, -0.001])))
+    assert out.tracking == (1, 1) and out.faults == 0
+
+
+def _assert_faulted(out, bit):
+    assert out.faults & (1 << bit), out.faults
+    assert np.all(out.motor_command == 0) and np.all(out.torque == 0) and np.all(out.force_setpoint == 0)
+
+
+def test_fault_nonfinite_latches(ctl):
+    ctl.init()
+    assert ctl.step(*_args(_healthy())).faults == 0
+    _assert_faulted(ctl.step(*_args(_healthy(force=[3.0, math.nan, 3.0]))), 0)
+    _assert_faulted(ctl.step(*_args(_healthy())), 0)      # latched
+    ctl.init()
+    assert ctl.step(*_args(_healthy())).faults == 0
+    _assert_faulted(ctl.step(*_args(_healthy(qd=[math.inf, 0.0]))), 0)
+
+
+def test_fault_joint_angle(ctl):
+    ctl.init()
+    assert ctl.step(*_args(_healthy(theta=[0.78, -0.78]))).faults == 0
+    _assert_faulted(ctl.step(*_args(_healthy(theta=[0.0, -0.80]))), 1)
+
+
+def test_fault_motor_angle_max_and_min(ctl):
+    ctl.init()
+    _assert_faulted(ctl.step(*_args(_healthy(motor_angle=[78.0, P.limits.motor_angle_max + 0.01, 78.0]))), 2)
+    # Below the 2 pi floor is fine in windup (strings start unwound) ...
+    ctl.init()
+    assert ctl.step(*_args(_healthy(motor_angle=[0.0, 0.0, 0.0]))).faults == 0
+    # ... and a fault once both axes track.
+    _into_tracking(ctl)
+    _assert_faulted(ctl.step(*_args(_healthy(motor_angle=[78.0, 78.0, 6.0]))), 2)
+
+
+def test_fault_slack_after_slack_time(ctl):
+    _into_tracking(ctl)
+    steps = math.ceil(P.limits.slack_time * P.control.rate)
+    low = _healthy(force=[3.0, 0.2, 3.0])
+    for k in range(1, steps):
+        assert ctl.step(*_args(low)).faults == 0, k
+    _assert_faulted(ctl.step(*_args(low)), 3)
+    # A tension that recovers resets the count.
+    _into_tracking(ctl)
+    for k in range(steps - 1):
+        ctl.step(*_args(low))
+    assert ctl.step(*_args(_healthy())).faults == 0
+    assert ctl.step(*_args(low)).faults == 0
+
+
+def test_fault_allocation_on_overflowing_model(ctl):
+    ctl.init()
+    _assert_faulted(ctl.step(*_args(_healthy(q=[1e307, 0.0]))), 4)   # k_p e overflows to inf
+    ctl.init()
+    _assert_faulted(ctl.step(*_args(_healthy(theta_dot=[1e200, -1e200]))), 4)
+
+
+def test_healthy_sequences_never_fault(ctl, rng):
+    for _ in range(20):
+        ctl.init()
+        for x in healthy_run(rng, 100):
+            assert ctl.step(*_args(x)).faults == 0
+
+
+def test_hostile_inputs_give_finite_outputs_and_zero_commands_under_fault(ctl, rng):
+    specials = np.array([math.nan, math.inf, -math.inf, 1e308, -1e308, 1e-310, -1e-310, 0.0, 1e30, -1e30])
+    n = 0
+    for trial in range(10_000):
+        if trial % 20 == 0:
+            ctl.init()
+        vals = rng.normal(0, 1, 16) * 10 ** rng.uniform(-3, 3, 16)
+        mask = rng.random(16) < 0.15
+        vals[mask] = rng.choice(specials, mask.sum())
+        x = dict(q=vals[0:2], qd=vals[2:4], qdd=vals[4:6], theta=vals[6:8], theta_dot=vals[8:10],
+                 force=vals[10:13], motor_angle=vals[13:16])
+        out = ctl.step(*_args(x))
+        for field in (out.motor_command, out.torque, out.force_setpoint):
+            assert np.all(np.isfinite(field))
+        if out.faults:
+            assert np.all(out.motor_command == 0)
+        assert np.all(np.abs(out.motor_command) <= P.motor.max_velocity)
+        n += 1
+    assert n == 10_000
+
+
+def test_bundle_builds_with_its_own_makefile_and_cmake(tmp_path):
+    work = tmp_path / "bundle"
+    shutil.copytree(GEN / "c", work)
+    subprocess.run(["make", "-s"], cwd=work, check=True, capture_output=True, text=True)
+    assert (work / "libtsa_controller.a").exists()
+    if shutil.which("cmake") is None:
+        pytest.skip("cmake not installed")
+    build = tmp_path / "cmake-build"
+    subprocess.run(["cmake", "-S", str(GEN / "c"), "-B", str(build)], check=True, capture_output=True, text=True)
+    subprocess.run(["cmake", "--build", str(build)], check=True, capture_output=True, text=True)
+    assert (build / "libtsa_controller.a").exists()

@@ -1,0 +1,89 @@
+"""Python reference of the controller's four steps (Section II), in double precision.
+
+A cross-check of the generated C (tests) and of the harness, never the thing
+simulated. It evaluates the same generated model function
+(``triad_controller_model``) through CasADi, and implements C1, the selection of
+C3, C4 and the fault logic from the bundle README's specification.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from derive.allocation import select_column
+from derive.control_law import deadband
+from derive.params import Params
+
+from .controller import StepResult
+
+NONFINITE, JOINT_ANGLE, MOTOR_ANGLE, SLACK, ALLOCATION = (1 << i for i in range(5))
+DET_MIN = 1e-12
+F_MIN_RTOL = 1e-9
+
+
+class ReferenceController:
+    def __init__(self, p: Params, controller_model) -> None:
+        self.p = p
+        self.model = controller_model          # casadi.Function triad_controller_model
+        self.slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
+        self.init()
+
+    def init(self) -> None:
+        self.integral = np.zeros(2)
+        self.prev_error = np.zeros(2)
+        self.tracking = [0, 0]
+        self.started = False
+        self.faults = 0
+        self.slack_count = [0, 0, 0]
+
+    def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
+        p, dt = self.p, self.p.control.dt
+        values = [*q, *qd, *qdd, *theta, *theta_dot, *force, *motor_angle]
+        zero3, zero2 = np.zeros(3), np.zeros(2)
+        if not all(math.isfinite(v) for v in values):
+            self.faults |= NONFINITE
+        tau = F = None
+        col = None
+        if self.faults == 0:
+            u = np.zeros(2)
+            for i in range(2):                                   # C1
+                e = q[i] - theta[i]
+                if self.started and not self.tracking[i] and e * self.prev_error[i] <= 0:
+                    self.tracking[i] = 1
+                self.integral[i] += dt * (e + self.prev_error[i]) * 0.5
+                g = p.control.tracking if self.tracking[i] else p.control.windup
+                u[i] = qdd[i] + g.kp * e + g.ki * self.integral[i] + g.kd * (qd[i] - theta_dot[i])
+                self.prev_error[i] = e
+            self.started = True
+            both = self.tracking[0] and self.tracking[1]
+            lim = p.limits
+            if any(abs(t) > lim.joint_angle for t in theta):
+                self.faults |= JOINT_ANGLE
+            for n in range(3):
+                if motor_angle[n] > lim.motor_angle_max or (both and motor_angle[n] < lim.motor_angle_min):
+                    self.faults |= MOTOR_ANGLE
+                if both and force[n] < lim.slack_force:
+                    self.slack_count[n] = min(self.slack_count[n] + 1, self.slack_steps)
+                    if self.slack_count[n] >= self.slack_steps:
+                        self.faults |= SLACK
+                else:
+                    self.slack_count[n] = 0
+            tau_dm, F_dm, det_dm = self.model(np.asarray(theta, float), np.asarray(theta_dot, float), u)  # C2 + C3
+            tau, F, det = np.array(tau_dm).ravel(), np.array(F_dm), np.array(det_dm).ravel()
+            col = select_column(F, p.string.f_min)
+            ok = (col is not None and abs(det[col]) > DET_MIN and np.all(np.isfinite(tau))
+                  and np.all(np.isfinite(F[:, col])) and np.all(F[:, col] >= p.string.f_min * (1 - F_MIN_RTOL)))
+            if not ok:
+                self.faults |= ALLOCATION
+        if self.faults:
+            return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
+        f = F[:, col].copy()
+        cmd = p.control.kps * (f - np.asarray(force, float))   # C4
+        if p.control.output == "velocity":
+            cmd = np.array([deadband(c, p.control.deadband, p.control.deadband_h) for c in cmd])
+            cmd = np.clip(cmd, -p.motor.max_velocity, p.motor.max_velocity)
+        else:
+            cmd = np.clip(cmd, -p.motor.max_current, p.motor.max_current)
+        return StepResult(cmd, tau, f, 0, tuple(self.tracking))
