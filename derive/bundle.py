@@ -67,7 +67,9 @@ def constants(p: Params) -> list[dict[str, Any]]:
         ("TSA_SLACK_TIME", lim.slack_time, "s", "slack string duration"),
         ("TSA_L_MIN", s.unwound_length * stroke_limit_ratio(s.count), "m", "stroke limit l_min (derived)"),
     ]
-    return [{"name": n, "value": v, "unit": u, "doc": d} for n, v, u, d in rows]
+    overridable = {"TSA_KPS", "TSA_WINDUP_KP", "TSA_WINDUP_KI", "TSA_WINDUP_KD",
+                   "TSA_TRACKING_KP", "TSA_TRACKING_KI", "TSA_TRACKING_KD"}
+    return [{"name": n, "value": v, "unit": u, "doc": d, "overridable": n in overridable} for n, v, u, d in rows]
 
 
 def template_context(p: Params, cfg: "CodegenConfig", functions: list[dict]) -> dict[str, Any]:

@@ -165,6 +165,15 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
     l_s = conv(model.string_length)
     h = conv(model.transmission)
 
+    # Plant, fused: tensions of eq. 7 with the saturation in both places (errata k),
+    # f_n = intact_n K_L max(0, lambda_n - l_s(theta_s,n)), and the joint's response to them.
+    theta_s3 = ca.SX.sym("theta_s", 3)
+    intact = ca.SX.sym("intact", 3)
+    ls3 = ca.vertcat(*[ca.substitute(l_s, theta_s, theta_s3[n]) for n in range(3)])
+    h3 = ca.vertcat(*[ca.substitute(h, theta_s, theta_s3[n]) for n in range(3)])
+    tension = intact * p.string.stiffness * ca.fmax(0, lam - ls3)
+    theta_ddot_plant = ca.substitute(theta_ddot, force, tension)
+
     return [
         _function("triad_lambda", [("theta", theta)], [("lambda", lam)],
                   "Lambda(theta): string lengths top, left, right in m (eq. 3-4)."),
@@ -186,6 +195,10 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
         _function("triad_forward_dynamics", [("theta", theta), ("theta_dot", theta_dot), ("force", force)],
                   [("theta_ddot", theta_ddot)],
                   "Plant: theta_ddot = D^-1 (-J_Lambda f - C theta_dot - G), rad/s^2."),
+        _function("triad_plant", [("theta", theta), ("theta_dot", theta_dot), ("theta_s", theta_s3), ("intact", intact)],
+                  [("theta_ddot", theta_ddot_plant), ("force", tension), ("h", h3), ("lambda", lam)],
+                  "Plant, fused: tensions K_L max(0, lambda - l_s) (N, 0 where intact = 0), joint theta_ddot (rad/s^2), "
+                  "transmissions h (m), lambda (m)."),
         _function("tsa_string_length", [("theta_s", theta_s)], [("l_s", l_s)],
                   "l_s(theta_s) = sqrt(l_u^2 - theta_s^2 r_s^2), m (eq. 1)."),
         _function("tsa_transmission", [("theta_s", theta_s)], [("h", h)],

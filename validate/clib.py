@@ -27,12 +27,14 @@ def _digest(paths: list[Path], extra: str) -> str:
     return h.hexdigest()[:16]
 
 
-def build_shared(c_dir: Path, extra_sources: list[Path] = (), flags: list[str] = (), name: str = "bundle") -> Path:
-    """Compile every .c in c_dir (plus extra_sources) into one shared library; cached by content."""
+def build_shared(c_dir: Path, extra_sources: list[Path] = (), flags: list[str] = (), name: str = "bundle",
+                 sources: list[Path] | None = None) -> Path:
+    """Compile every .c in c_dir (or the given sources) plus extra_sources into one shared
+    library, with c_dir on the include path; cached by content and flags."""
     c_dir = Path(c_dir)
-    sources = sorted(c_dir.glob("*.c")) + [Path(s) for s in extra_sources]
+    sources = (sorted(c_dir.glob("*.c")) if sources is None else [Path(s) for s in sources]) + [Path(s) for s in extra_sources]
     headers = sorted(c_dir.glob("*.h"))
-    cmd_flags = STRICT_FLAGS + ["-O2", "-fPIC", "-shared", *flags]
+    cmd_flags = STRICT_FLAGS + ["-O2", "-fPIC", "-shared", "-Wl,-Bsymbolic", *flags]
     tag = _digest(sources + headers, " ".join(cmd_flags))
     BUILD.mkdir(parents=True, exist_ok=True)
     lib = BUILD / f"lib{name}-{tag}.so"

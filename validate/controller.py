@@ -42,10 +42,12 @@ def detect_precision(c_dir: Path) -> str:
 class CController:
     """The compiled bundle's controller: ``init()``, then ``step(q, qd, qdd, theta, theta_dot, force, motor_angle)``."""
 
-    def __init__(self, c_dir: Path, extra_sources: list[Path] = ()) -> None:
+    def __init__(self, c_dir: Path, extra_sources: list[Path] = (), overrides: dict[str, float] | None = None) -> None:
+        """overrides: compile-time gain overrides, e.g. {"TSA_TRACKING_KP": 1000.0} (tuning only)."""
         self.precision = detect_precision(c_dir)
         self.real = ctypes.c_double if self.precision == "double" else ctypes.c_float
-        self.lib = ctypes.CDLL(str(clib.build_shared(Path(c_dir), extra_sources, name="controller")))
+        flags = [f"-D{k}=((tsa_real){float(v)!r})" for k, v in sorted((overrides or {}).items())]
+        self.lib = ctypes.CDLL(str(clib.build_shared(Path(c_dir), extra_sources, flags=flags, name="controller")))
         self.Setpoint, self.Measurement, self.Output = _structs(self.real)
         self.lib.tsa_controller_size.restype = ctypes.c_size_t
         self.lib.tsa_controller_step.restype = ctypes.c_uint32

@@ -38,6 +38,7 @@ extern "C" {
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
+#define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -47,6 +48,7 @@ extern "C" {
 #define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_f9 CASADI_PREFIX(f9)
 #define casadi_fabs CASADI_PREFIX(fabs)
+#define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
@@ -78,6 +80,15 @@ casadi_real casadi_fabs(casadi_real x) {
   return x>0 ? x : -x;
 #else
   return fabs(x);
+#endif
+}
+
+casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>y ? x : y;
+#else
+  return fmax(x, y);
 #endif
 }
 
@@ -1703,8 +1714,334 @@ CASADI_SYMBOL_EXPORT int triad_forward_dynamics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* tsa_string_length:(theta_s)->(l_s) */
+/* triad_plant:(theta[2],theta_dot[2],theta_s[3],intact[3])->(theta_ddot[2],force[3],h[3],lambda[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38;
+  a00=3.0000000000000001e-05;
+  a01=5.0000000000000000e-01;
+  a02=1.2999999999999999e-02;
+  a03=arg[0]? arg[0][0] : 0;
+  a04=sin(a03);
+  a05=(a02*a04);
+  a06=arg[0]? arg[0][1] : 0;
+  a07=sin(a06);
+  a05=(a05*a07);
+  a08=(a01*a05);
+  a09=2.5999999999999999e-02;
+  a03=cos(a03);
+  a10=(a09*a03);
+  a11=(a10*a07);
+  a11=(a08*a11);
+  a12=-2.5999999999999999e-02;
+  a12=(a12*a04);
+  a12=(a12*a07);
+  a12=(a01*a12);
+  a13=4.1799999999999997e-02;
+  a14=(a02*a03);
+  a14=(a14*a07);
+  a14=(a13+a14);
+  a12=(a12*a14);
+  a11=(a11+a12);
+  a05=casadi_sq(a05);
+  a12=casadi_sq(a14);
+  a05=(a05+a12);
+  a12=-1.2999999999999999e-02;
+  a15=cos(a06);
+  a16=(a02*a15);
+  a16=(a12+a16);
+  a17=casadi_sq(a16);
+  a05=(a05+a17);
+  a05=sqrt(a05);
+  a11=(a11/a05);
+  a17=1000.;
+  a18=arg[3]? arg[3][0] : 0;
+  a18=(a17*a18);
+  a19=0.;
+  a20=2.0000000000000001e-04;
+  a21=arg[2]? arg[2][0] : 0;
+  a22=(a20*a21);
+  a23=(a13+a22);
+  a22=(a13-a22);
+  a23=(a23*a22);
+  a23=sqrt(a23);
+  a23=(a05-a23);
+  a23=casadi_fmax(a19,a23);
+  a18=(a18*a23);
+  a11=(a11*a18);
+  a23=8.6602540378443860e-01;
+  a22=(a23*a03);
+  a24=(a01*a04);
+  a24=(a24*a07);
+  a25=(a22+a24);
+  a25=(a02*a25);
+  a23=(a23*a04);
+  a26=-5.0000000000000000e-01;
+  a27=(a26*a03);
+  a27=(a27*a07);
+  a23=(a23+a27);
+  a23=(a02*a23);
+  a28=(a13+a23);
+  a25=(a25*a28);
+  a29=-8.6602540378443860e-01;
+  a30=(a29*a03);
+  a26=(a26*a04);
+  a26=(a26*a07);
+  a31=(a30+a26);
+  a31=(a02*a31);
+  a32=1.1258330249197701e-02;
+  a31=(a31+a32);
+  a23=(a23*a31);
+  a25=(a25+a23);
+  a23=casadi_sq(a28);
+  a32=6.4999999999999997e-03;
+  a33=-6.4999999999999997e-03;
+  a33=(a33*a15);
+  a33=(a32+a33);
+  a34=casadi_sq(a33);
+  a23=(a23+a34);
+  a35=casadi_sq(a31);
+  a23=(a23+a35);
+  a23=sqrt(a23);
+  a25=(a25/a23);
+  a35=arg[3]? arg[3][1] : 0;
+  a35=(a17*a35);
+  a36=arg[2]? arg[2][1] : 0;
+  a37=(a20*a36);
+  a38=(a13+a37);
+  a37=(a13-a37);
+  a38=(a38*a37);
+  a38=sqrt(a38);
+  a38=(a23-a38);
+  a38=casadi_fmax(a19,a38);
+  a35=(a35*a38);
+  a25=(a25*a35);
+  a11=(a11+a25);
+  a24=(a24+a30);
+  a24=(a02*a24);
+  a29=(a29*a04);
+  a29=(a29+a27);
+  a29=(a02*a29);
+  a27=(a13+a29);
+  a24=(a24*a27);
+  a22=(a22+a26);
+  a02=(a02*a22);
+  a22=-1.1258330249197701e-02;
+  a02=(a02+a22);
+  a29=(a29*a02);
+  a24=(a24+a29);
+  a29=casadi_sq(a27);
+  a29=(a29+a34);
+  a34=casadi_sq(a02);
+  a29=(a29+a34);
+  a29=sqrt(a29);
+  a24=(a24/a29);
+  a34=arg[3]? arg[3][2] : 0;
+  a17=(a17*a34);
+  a34=arg[2]? arg[2][2] : 0;
+  a20=(a20*a34);
+  a22=(a13+a20);
+  a13=(a13-a20);
+  a22=(a22*a13);
+  a22=sqrt(a22);
+  a22=(a29-a22);
+  a19=casadi_fmax(a19,a22);
+  a17=(a17*a19);
+  a24=(a24*a17);
+  a11=(a11+a24);
+  a24=arg[1]? arg[1][1] : 0;
+  a19=6.9999999999999999e-06;
+  a06=(2.*a06);
+  a22=sin(a06);
+  a19=(a19*a22);
+  a13=-1.5999999999999999e-05;
+  a13=(a13*a22);
+  a19=(a19+a13);
+  a13=(a24*a19);
+  a20=arg[1]? arg[1][0] : 0;
+  a13=(a13*a20);
+  a19=(a20*a19);
+  a19=(a19*a24);
+  a13=(a13+a19);
+  a11=(a11+a13);
+  a11=(a00*a11);
+  a13=2.3000000000000000e-05;
+  a19=1.5999999999999999e-05;
+  a06=cos(a06);
+  a24=(a19*a06);
+  a13=(a13+a24);
+  a24=-6.9999999999999999e-06;
+  a06=(a24*a06);
+  a13=(a13+a06);
+  a00=(a00*a13);
+  a11=(a11/a00);
+  a11=(-a11);
+  if (res[0]!=0) res[0][0]=a11;
+  a11=(a12*a07);
+  a11=(a11*a16);
+  a09=(a09*a15);
+  a09=(a09*a04);
+  a08=(a08*a09);
+  a11=(a11+a08);
+  a10=(a10*a15);
+  a10=(a01*a10);
+  a10=(a10*a14);
+  a11=(a11+a10);
+  a11=(a11/a05);
+  a11=(a11*a18);
+  a32=(a32*a07);
+  a32=(a32*a33);
+  a03=(a12*a03);
+  a03=(a03*a15);
+  a03=(a01*a03);
+  a28=(a03*a28);
+  a28=(a32+a28);
+  a12=(a12*a15);
+  a12=(a12*a04);
+  a01=(a01*a12);
+  a31=(a01*a31);
+  a28=(a28+a31);
+  a28=(a28/a23);
+  a28=(a28*a35);
+  a11=(a11+a28);
+  a03=(a03*a27);
+  a32=(a32+a03);
+  a01=(a01*a02);
+  a32=(a32+a01);
+  a32=(a32/a29);
+  a32=(a32*a17);
+  a11=(a11+a32);
+  a19=(a19*a22);
+  a24=(a24*a22);
+  a19=(a19+a24);
+  a19=(a20*a19);
+  a19=(a19*a20);
+  a11=(a11+a19);
+  a13=(a13*a11);
+  a13=(a13/a00);
+  a13=(-a13);
+  if (res[0]!=0) res[0][1]=a13;
+  if (res[1]!=0) res[1][0]=a18;
+  if (res[1]!=0) res[1][1]=a35;
+  if (res[1]!=0) res[1][2]=a17;
+  a17=4.0000000000000001e-08;
+  a35=(a17*a21);
+  a18=1.7472399999999997e-03;
+  a21=casadi_sq(a21);
+  a21=(a17*a21);
+  a21=(a18-a21);
+  a21=sqrt(a21);
+  a35=(a35/a21);
+  if (res[2]!=0) res[2][0]=a35;
+  a35=(a17*a36);
+  a36=casadi_sq(a36);
+  a36=(a17*a36);
+  a36=(a18-a36);
+  a36=sqrt(a36);
+  a35=(a35/a36);
+  if (res[2]!=0) res[2][1]=a35;
+  a35=(a17*a34);
+  a34=casadi_sq(a34);
+  a17=(a17*a34);
+  a18=(a18-a17);
+  a18=sqrt(a18);
+  a35=(a35/a18);
+  if (res[2]!=0) res[2][2]=a35;
+  if (res[3]!=0) res[3][0]=a05;
+  if (res[3]!=0) res[3][1]=a23;
+  if (res[3]!=0) res[3][2]=a29;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_plant(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_plant_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_plant_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_plant_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_plant_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_plant_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_plant_n_out(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_plant_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_plant_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    case 1: return "theta_dot";
+    case 2: return "theta_s";
+    case 3: return "intact";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_plant_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "theta_ddot";
+    case 1: return "force";
+    case 2: return "h";
+    case 3: return "lambda";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_plant_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s1;
+    case 3: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_plant_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s1;
+    case 3: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_plant_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_plant_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* tsa_string_length:(theta_s)->(l_s) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=4.1799999999999997e-02;
@@ -1720,7 +2057,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length_checkout(void) {
@@ -1792,7 +2129,7 @@ CASADI_SYMBOL_EXPORT int tsa_string_length_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* tsa_transmission:(theta_s)->(h) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=4.0000000000000001e-08;
@@ -1809,7 +2146,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission_checkout(void) {

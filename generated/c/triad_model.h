@@ -186,6 +186,24 @@ int triad_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define triad_forward_dynamics_SZ_RES 1
 #define triad_forward_dynamics_SZ_IW 0
 #define triad_forward_dynamics_SZ_W 0
+int triad_plant(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_plant_checkout(void);
+void triad_plant_release(int mem);
+void triad_plant_incref(void);
+void triad_plant_decref(void);
+casadi_int triad_plant_n_in(void);
+casadi_int triad_plant_n_out(void);
+casadi_real triad_plant_default_in(casadi_int i);
+const char* triad_plant_name_in(casadi_int i);
+const char* triad_plant_name_out(casadi_int i);
+const casadi_int* triad_plant_sparsity_in(casadi_int i);
+const casadi_int* triad_plant_sparsity_out(casadi_int i);
+int triad_plant_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_plant_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_plant_SZ_ARG 4
+#define triad_plant_SZ_RES 4
+#define triad_plant_SZ_IW 0
+#define triad_plant_SZ_W 0
 int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int tsa_string_length_checkout(void);
 void tsa_string_length_release(int mem);

@@ -17,6 +17,8 @@
 #define TSA_OUTPUT_CURRENT 1
 #define TSA_OUTPUT_MODE TSA_OUTPUT_VELOCITY
 
+/* Gains may be overridden at compile time (-DTSA_TRACKING_KP=...) for tuning
+ * experiments; the parameter file stays the source of truth for a release. */
 #define TSA_L1                   ((tsa_real)0.041799999999999997) /* m: pivot to base-triangle centroid */
 #define TSA_L2                   ((tsa_real)0.0)            /* m: pivot to follower-triangle centroid */
 #define TSA_R                    ((tsa_real)0.012999999999999999) /* m: triangle exradius */
@@ -49,15 +51,29 @@
 #define TSA_STALL_TORQUE         ((tsa_real)0.0044999999999999997) /* N m: motor stall torque tau_s */
 #define TSA_RATE                 ((tsa_real)1000.0)         /* Hz: controller rate */
 #define TSA_DT                   ((tsa_real)0.001)          /* s: controller period 1/rate */
+#ifndef TSA_KPS
 #define TSA_KPS                  ((tsa_real)100.0)          /* (rad/s)/N: force P gain k_ps (C4) */
+#endif
 #define TSA_DEADBAND             ((tsa_real)1.0471999999999999) /* rad/s: motor controller dead zone b (eq. 12) */
 #define TSA_DEADBAND_H           ((tsa_real)0.5)            /* rad/s: deadband compensator threshold h (eq. 12) */
+#ifndef TSA_WINDUP_KP
 #define TSA_WINDUP_KP            ((tsa_real)800.0)          /* 1/s^2: windup k_p */
+#endif
+#ifndef TSA_WINDUP_KI
 #define TSA_WINDUP_KI            ((tsa_real)3000.0)         /* 1/s^3: windup k_i */
+#endif
+#ifndef TSA_WINDUP_KD
 #define TSA_WINDUP_KD            ((tsa_real)50.0)           /* 1/s: windup k_d */
+#endif
+#ifndef TSA_TRACKING_KP
 #define TSA_TRACKING_KP          ((tsa_real)30000.0)        /* 1/s^2: tracking k_p */
+#endif
+#ifndef TSA_TRACKING_KI
 #define TSA_TRACKING_KI          ((tsa_real)350.0)          /* 1/s^3: tracking k_i */
+#endif
+#ifndef TSA_TRACKING_KD
 #define TSA_TRACKING_KD          ((tsa_real)50.0)           /* 1/s: tracking k_d */
+#endif
 #define TSA_JOINT_ANGLE_LIMIT    ((tsa_real)0.78539999999999999) /* rad: |theta_i| above this is a fault */
 #define TSA_MOTOR_ANGLE_MIN      ((tsa_real)6.2831999999999999) /* rad: motor angle floor once tracking */
 #define TSA_MOTOR_ANGLE_MAX      ((tsa_real)176.3047940863726) /* rad: motor angle ceiling */

@@ -1,0 +1,104 @@
+"""The plant around the controller: universal joint + three TSAs (eq. 7-8) + motor
+drives + sensors, as the configuration of the compiled loop (csrc/sil_loop.c).
+
+Assumptions, stated once:
+- Tension f_n = K_L max(0, lambda_n - l_s(theta_s,n)) in both the joint and the
+  motor's load torque h f (the printed eq. 7 feeds the unsaturated k to the motor;
+  a slack string pulls nothing: errata `k`).
+- Motor: J omega_dot = K_t I - h(theta_s) f - C sgn(omega), Coulomb friction with
+  Karnopp sticking, |omega| <= omega_s and |omega_dot| <= alpha_s (eq. 8). A motor
+  that reaches the stroke-limit angle (string at l_min) meets a hard stop.
+- Velocity mode: the motor controller (MCDC 3002) runs a velocity PI loop on the
+  command, after its dead zone |command| < `control.deadband` (10 min^-1) which the
+  controller's compensator (eq. 12) is there to overcome. We assume a 100 Hz
+  velocity bandwidth: k_p = 2 pi 100 J / K_t (A per rad/s), integral corner at
+  10 Hz: k_i = 2 pi 10 k_p (A per rad), current limited to I_s.
+- Current mode: the command is the motor current, limited to I_s.
+- Integration: semi-implicit (symplectic) Euler. The drive's proportional velocity
+  term, the stiffest mode (pole K_t k_p / J = 2 pi 100 rad/s), is integrated
+  implicitly; the step is then 0.05 / (the faster of the joint-string and the
+  motor-string natural frequencies), as an integer number of substeps per control
+  period (2 for the paper's parameters: 0.5 ms).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from derive.params import Params
+
+
+@dataclass(frozen=True)
+class SensorOptions:
+    """Joint-angle sensor imperfections (off by default): Gaussian noise (rad, std),
+    quantization step (rad), and the paper's Savitzky-Golay smoothing (window 11,
+    order 1), applied causally."""
+
+    angle_noise: float = 0.0
+    angle_quantum: float = 0.0
+    smoothing: bool = False
+    seed: int = 1
+
+
+@dataclass(frozen=True)
+class DriveOptions:
+    velocity_bandwidth_hz: float = 100.0
+    integral_corner_hz: float = 10.0
+
+
+@dataclass(frozen=True)
+class Event:
+    """A fault injected into the loop (kinds in csrc/sil_loop.c)."""
+
+    kind: int
+    channel: int
+    start: int                 # control step
+    stop: int = -1             # control step, -1 = never
+    value: float = 0.0
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    params: Params
+    sensors: SensorOptions = SensorOptions()
+    drive: DriveOptions = DriveOptions()
+    events: tuple[Event, ...] = ()
+    stop_motor_angle: float = -1.0
+    log_every: int = 1
+    substeps: int = field(default=0)    # 0: chosen from the fastest mode
+
+    def drive_gains(self) -> tuple[float, float]:
+        mo = self.params.motor
+        kp = 2 * math.pi * self.drive.velocity_bandwidth_hz * mo.inertia / mo.torque_constant
+        return kp, 2 * math.pi * self.drive.integral_corner_hz * kp
+
+
+def fastest_mode(p: Params, jacobian, mass, drive_kp: float) -> float:
+    """rad/s: the faster of the joint-string and motor-string modes (the explicitly
+    integrated ones; the velocity-loop pole is integrated implicitly)."""
+    J = np.array(jacobian([0.0, 0.0]))
+    D = np.array(mass([0.0, 0.0]))
+    k_joint = p.string.stiffness * np.linalg.norm(J, 2) ** 2
+    w_joint = math.sqrt(k_joint / np.linalg.eigvalsh(D).min())
+    lu, rs, th = p.string.unwound_length, p.string.radius, p.limits.motor_angle_max
+    h_max = th * rs**2 / math.sqrt(lu**2 - (th * rs) ** 2)
+    w_motor = math.sqrt(p.string.stiffness * h_max**2 / p.motor.inertia)
+    return max(w_joint, w_motor)
+
+
+STEP_FACTOR = 0.05
+
+
+def choose_substeps(p: Params, w_fast: float) -> int:
+    return max(1, math.ceil(p.control.dt / (STEP_FACTOR / w_fast)))
+
+
+def motor_stop_angle(p: Params) -> float:
+    """The motor angle at which the string reaches l_min (the default limits.motor_angle_max)."""
+    from derive.params import stroke_limit_ratio
+    lu = p.string.unwound_length
+    l_min = lu * stroke_limit_ratio(p.string.count)
+    return math.sqrt(lu**2 - l_min**2) / p.string.radius
