@@ -61,7 +61,7 @@ def test_arm_cross_compile_float_bundle(tmp_path, float_bundle):
     if shutil.which("arm-none-eabi-gcc") is None:
         pytest.skip("arm-none-eabi-gcc not installed (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")
     c_dir = float_bundle / "c"
-    allowed = {"sinf", "cosf", "sqrtf", "tanf", "fabsf", "atan2f", "memcpy", "memset"}
+    allowed = {"sinf", "cosf", "sqrtf", "tanf", "fabsf", "atan2f", "fmaxf", "fminf", "memcpy", "memset"}  # libm float + mem*
     objs = []
     for src in sorted(c_dir.glob("*.c")):
         obj = tmp_path / (src.stem + ".o")
