@@ -35,9 +35,12 @@ class CodegenConfig:
 
     precision: "double" or "float"; the C type ``tsa_real`` and every literal and
         libm call follow it (float: ``sinf``, ``1.5f``; no silent promotion).
+    footprint: measure the bundle's Cortex-M4F footprint for its README (needs
+        arm-none-eabi-gcc; the validation harness's internal builds skip it).
     """
 
     precision: str = "double"
+    footprint: bool = True
 
     def __post_init__(self) -> None:
         if self.precision not in ("double", "float"):
@@ -149,7 +152,7 @@ def render_templates(p: Params, cfg: CodegenConfig, specs: list[FunctionSpec], o
     measured (derive.footprint) and the README, which reports it, is rendered.
     """
     from .bundle import template_context  # local import: bundle builds on this module's helpers
-    from .footprint import measure
+    from .footprint import Footprint, measure
 
     env = _jinja_env()
     ctx = template_context(p, cfg, function_table(specs))
@@ -159,7 +162,7 @@ def render_templates(p: Params, cfg: CodegenConfig, specs: list[FunctionSpec], o
     written = []
     for group in (early, late):
         if group is late:
-            ctx["footprint"] = measure(out_c)
+            ctx["footprint"] = measure(out_c) if cfg.footprint else Footprint(False, reason="not requested for this build")
         for tpl in group:
             name = tpl.name[: -len(".jinja")]
             (out_c / name).write_text(env.get_template(f"c/{tpl.name}").render(**ctx))

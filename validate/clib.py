@@ -27,23 +27,35 @@ def _digest(paths: list[Path], extra: str) -> str:
     return h.hexdigest()[:16]
 
 
+def _cached(out: Path, cmd: list[str]) -> Path:
+    if not out.exists():
+        tmp = out.with_name(out.name + ".tmp")
+        proc = subprocess.run([*cmd, "-o", str(tmp)], capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compile failed: {' '.join(cmd)}\n{proc.stderr}")
+        tmp.rename(out)
+    return out
+
+
+def compile_object(src: Path, include_dir: Path, flags: list[str] = ()) -> Path:
+    """One object file, cached by the source, the headers it can see and the flags."""
+    headers = sorted(Path(include_dir).glob("*.h"))
+    cmd_flags = STRICT_FLAGS + ["-O2", "-fPIC", *flags]
+    tag = _digest([Path(src), *headers], " ".join(cmd_flags))
+    BUILD.mkdir(parents=True, exist_ok=True)
+    return _cached(BUILD / f"{Path(src).stem}-{tag}.o", ["gcc", *cmd_flags, "-I", str(include_dir), "-c", str(src)])
+
+
 def build_shared(c_dir: Path, extra_sources: list[Path] = (), flags: list[str] = (), name: str = "bundle",
-                 sources: list[Path] | None = None) -> Path:
-    """Compile every .c in c_dir (or the given sources) plus extra_sources into one shared
-    library, with c_dir on the include path; cached by content and flags."""
+                 sources: list[Path] | None = None, flags_for: dict[str, list[str]] | None = None) -> Path:
+    """Compile every .c in c_dir (or the given sources) plus extra_sources, with c_dir on the
+    include path, into one shared library. Objects and the library are cached by content and
+    flags; flags_for adds flags to the named sources only (e.g. gain overrides)."""
     c_dir = Path(c_dir)
     sources = (sorted(c_dir.glob("*.c")) if sources is None else [Path(s) for s in sources]) + [Path(s) for s in extra_sources]
-    headers = sorted(c_dir.glob("*.h"))
-    cmd_flags = STRICT_FLAGS + ["-O2", "-fPIC", "-shared", "-Wl,-Bsymbolic", *flags]
-    tag = _digest(sources + headers, " ".join(cmd_flags))
-    BUILD.mkdir(parents=True, exist_ok=True)
-    lib = BUILD / f"lib{name}-{tag}.so"
-    if not lib.exists():
-        tmp = lib.with_suffix(".tmp.so")
-        subprocess.run(["gcc", *cmd_flags, "-I", str(c_dir), *map(str, sources), "-o", str(tmp), "-lm"],
-                       check=True, capture_output=True, text=True)
-        tmp.rename(lib)
-    return lib
+    objs = [compile_object(src, c_dir, [*flags, *(flags_for or {}).get(src.name, [])]) for src in sources]
+    tag = _digest(objs, name)
+    return _cached(BUILD / f"lib{name}-{tag}.so", ["gcc", "-shared", "-Wl,-Bsymbolic", *map(str, objs), "-lm"])
 
 
 class CasadiCFunction:

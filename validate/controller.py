@@ -47,7 +47,8 @@ class CController:
         self.precision = detect_precision(c_dir)
         self.real = ctypes.c_double if self.precision == "double" else ctypes.c_float
         flags = [f"-D{k}=((tsa_real){float(v)!r})" for k, v in sorted((overrides or {}).items())]
-        self.lib = ctypes.CDLL(str(clib.build_shared(Path(c_dir), extra_sources, flags=flags, name="controller")))
+        self.lib = ctypes.CDLL(str(clib.build_shared(Path(c_dir), extra_sources, name="controller",
+                                                     flags_for={"tsa_controller.c": flags})))
         self.Setpoint, self.Measurement, self.Output = _structs(self.real)
         self.lib.tsa_controller_size.restype = ctypes.c_size_t
         self.lib.tsa_controller_step.restype = ctypes.c_uint32
