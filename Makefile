@@ -9,14 +9,18 @@ INSTALLED := $(VENV)/.installed
 GEN_INPUTS := $(wildcard derive/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: all generate errata check-generated test clean help
+.PHONY: all generate errata validate check-generated test clean help
 .DEFAULT_GOAL := all
 
-all: generate
-	@echo "make: generated $(OUT)/ from $(PARAMS) (the validation harness is not built yet)"
+all: generate validate
+
+# The paper's experiments in closed loop against the generated C: report/index.html.
+validate: generate | $(INSTALLED)
+	$(PY) -m validate run --params $(PARAMS) --out report
 
 help:
-	@echo "make                 set up .venv, generate generated/ from params/paper.toml"
+	@echo "make                 set up .venv, generate generated/ from params/paper.toml, validate into report/"
+	@echo "make validate        run the paper's experiments against the generated C: report/index.html"
 	@echo "make generate PARAMS=params/mass_plus100.toml OUT=generated [PRECISION=float]"
 	@echo "make errata          check the paper's printed formulas against the derivation"
 	@echo "make test            run the test suite (includes check-generated)"

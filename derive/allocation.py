@@ -15,6 +15,7 @@ NumPy), so the symbolic model and the generated code share one algebra.
 
 from __future__ import annotations
 
+import math
 from typing import Any, Callable
 
 OTHERS = ((1, 2), (0, 2), (0, 1))
@@ -45,10 +46,11 @@ def force_matrix_entries(J: Any, tau: Any, f_min: Any,
     return F
 
 
-def select_column(F: Any, f_min: float) -> int | None:
+def select_column(F: Any, f_min: float, rtol: float | None = None) -> int | None:
     """Lines 1-7 of the selection algorithm, exactly as printed (> in lines 2-3, >= in
     line 4; the last surviving column wins). F is indexable as F[row][col] or
-    F[row, col] with 0-based indices; returns the 0-based column or None."""
+    F[row, col] with 0-based indices; returns the 0-based column or None. With rtol,
+    the tie fallback of the generated controller applies."""
     def at(a: int, b: int) -> float:
         try:
             return F[a][b]
@@ -71,4 +73,10 @@ def select_column(F: Any, f_min: float) -> int | None:
     for i in range(3):        # lines 5-7
         if s[i]:
             chosen = i
+    if chosen is None and rtol is not None:
+        # Rounding at a tie (all columns equal) can eliminate all three: then the
+        # admissible column of least total tension, as the rule picks exactly.
+        ok = [i for i in range(3) if all(math.isfinite(at(n, i)) and at(n, i) >= f_min * (1 - rtol) for n in range(3))]
+        if ok:
+            chosen = min(ok, key=lambda i: sum(at(n, i) for n in range(3)))
     return chosen

@@ -72,7 +72,7 @@ class ReferenceController:
                     self.slack_count[n] = 0
             tau_dm, F_dm, det_dm = self.model(np.asarray(theta, float), np.asarray(theta_dot, float), u)  # C2 + C3
             tau, F, det = np.array(tau_dm).ravel(), np.array(F_dm), np.array(det_dm).ravel()
-            col = select_column(F, p.string.f_min)
+            col = select_column(F, p.string.f_min, F_MIN_RTOL)
             ok = (col is not None and abs(det[col]) > DET_MIN and np.all(np.isfinite(tau))
                   and np.all(np.isfinite(F[:, col])) and np.all(F[:, col] >= p.string.f_min * (1 - F_MIN_RTOL)))
             if not ok:

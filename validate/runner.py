@@ -17,7 +17,7 @@ from derive.codegen import CodegenConfig, generate
 from derive.params import Params, load, parse
 
 from .plant import PlantConfig
-from .scenarios import FMIN_VALUES, SCENARIOS, Scenario, ramp
+from .scenarios import FMIN_VALUES, SCENARIOS, TABLE_III, Scenario, chirp_cycle_samples, ramp
 from .sil import ClosedLoop, Log, load_python_model
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -102,19 +102,35 @@ class Result:
     overrides: dict = field(default_factory=dict)
 
 
-def measure(sc: Scenario, p: Params, log: Log, steps: int, wall: float, substeps: int) -> dict:
+def measure(sc: Scenario, p: Params, log: Log, steps: int, wall: float, substeps: int, short: bool = False) -> dict:
     """Tracking errors after the settle period (the windup transient), faults, timing."""
     t = log["t"]
     err = np.degrees(log.stack("q", 2) - log.stack("theta", 2))
-    after = t > sc.settle + 1e-9
-    e = err[after] if after.any() else err
     faults = log["faults"].astype(int)
     first_fault = float(t[np.argmax(faults > 0)]) if faults.any() else None
+    # After the settle period, and only while healthy: once faulted the motors stop and the
+    # error only says how far the unactuated joint drifted.
+    after = (t > sc.settle + 1e-9) & (faults == 0)
+    e = err[after] if after.any() else np.zeros((1, 2))
     tracking = log.stack("tracking", 2)
     switch = [float(t[np.argmax(tracking[:, i] > 0)]) if tracking[:, i].any() else None for i in range(2)]
     sim_time = steps * p.control.dt
     finite = np.all(np.isfinite(log.data))
+    extra = {}
+    if sc.trajectory.startswith("chirp"):
+        axis = 0 if sc.trajectory == "chirp_roll" else 1
+        start = int(round(sc.settle * p.control.rate))
+        cycles = TABLE_III[-1:] if short else TABLE_III
+        bounds = np.cumsum([start] + chirp_cycle_samples(p.control.rate, cycles=cycles))
+        healthy = np.where(faults == 0, np.abs(err[:, axis]), np.nan)
+        per_cycle = []
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            seg = healthy[a:b]
+            per_cycle.append(float(np.nanmax(seg)) if len(seg) and np.isfinite(seg).any() else None)
+        extra["cycle_max_error_deg"] = per_cycle
+        extra["cycles"] = [{"max_velocity": v, "acceleration": a} for v, a in cycles]
     return {
+        **extra,
         "max_abs_error_deg": [float(v) for v in np.max(np.abs(e), axis=0)],
         "rms_error_deg": [float(v) for v in np.sqrt(np.mean(e**2, axis=0))],
         "sim_time_s": sim_time,
@@ -128,7 +144,9 @@ def measure(sc: Scenario, p: Params, log: Log, steps: int, wall: float, substeps
         "max_motor_angle_rad": float(np.max(log.stack("motor_angle", 3))),
         "substeps": substeps,
         "finite": bool(finite),
+        "error_samples": int(after.sum()),
         "error_measured_after_s": sc.settle,
+        "error_measured_until_s": first_fault if first_fault is not None else float(t[-1]),
     }
 
 
@@ -138,12 +156,17 @@ def holds(metrics: dict) -> bool:
 
 def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False,
         overrides: dict[str, float] | None = None, plant_params_file: Path | str | None = None,
-        plant: PlantConfig | None = None, setpoints=None, stop_motor_angle: float = -1.0) -> Result:
+        plant: PlantConfig | None = None, setpoints=None, stop_motor_angle: float = -1.0,
+        python_controller: bool = False) -> Result:
     """One closed-loop run of scenario sc (optionally with another params file or gain overrides)."""
     p, out = bundle_for(params_file or ROOT / sc.params)
     pp, pout = bundle_for(plant_params_file) if plant_params_file else (p, out)
     cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle)
-    loop = ClosedLoop(out, pout, cfg, overrides)
+    ref = None
+    if python_controller:
+        from .reference import ReferenceController
+        ref = ReferenceController(p, load_python_model(out).load("triad_controller_model"))
+    loop = ClosedLoop(out, pout, cfg, overrides, python_controller=ref)
     theta0 = np.array(sc.initial_theta, float)
     if sc.start == "wound":
         lam = np.array(load_python_model(pout).load("triad_lambda")(theta0)).ravel()
@@ -155,7 +178,7 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     t0 = time.perf_counter()
     log, steps = loop.run(q, qd, qdd)
     wall = time.perf_counter() - t0
-    return Result(sc.key, sc, p, log, measure(sc, p, log, steps, wall, loop.substeps), overrides or {})
+    return Result(sc.key, sc, p, log, measure(sc, p, log, steps, wall, loop.substeps, short), overrides or {})
 
 
 def tune(sc: Scenario, params_file: Path | str) -> tuple[dict[str, float], list[dict]]:

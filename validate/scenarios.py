@@ -81,6 +81,13 @@ def trapezoid_chirp(axis: int, rate: float, amplitude: float = CHIRP_AMPLITUDE, 
     return tuple(out)
 
 
+def chirp_cycle_samples(rate: float, amplitude: float = CHIRP_AMPLITUDE, cycles=TABLE_III) -> list[int]:
+    """Number of samples in each cycle of trapezoid_chirp."""
+    return [sum(len(trapezoid_segment(q0, q1, v, a, rate)[0])
+                for q0, q1 in ((0.0, amplitude), (amplitude, -amplitude), (-amplitude, 0.0)))
+            for v, a in cycles]
+
+
 def ramp(axis: int, direction: float, rate: float, velocity: float = 0.02, accel: float = 0.02,
          duration: float = 60.0):
     """The f_min experiment's setpoint: a short acceleration, then a constant-velocity ramp."""

@@ -69,7 +69,9 @@ class ClosedLoop:
     """One controller bundle against one plant."""
 
     def __init__(self, controller_dir: Path, plant_dir: Path, plant: PlantConfig,
-                 overrides: dict[str, float] | None = None) -> None:
+                 overrides: dict[str, float] | None = None, python_controller=None) -> None:
+        """python_controller: an object with init() and step(...) -> StepResult (the Python
+        reference) to drive the same compiled plant instead of the C bundle (a cross-check)."""
         self.controller = CController(Path(controller_dir) / "c", overrides=overrides)
         real = "float" if self.controller.precision == "float" else "double"
         plant_c = Path(plant_dir) / "c"
@@ -81,6 +83,10 @@ class ClosedLoop:
                                      ctypes.c_int64, ctypes.c_int64] + [ctypes.c_void_p] * 4
         assert self.lib.sil_log_width() == len(COLUMNS)
         self.step_fn = ctypes.cast(self.controller.lib.tsa_controller_step, ctypes.c_void_p)
+        self.python_controller = python_controller
+        if python_controller is not None:
+            self._callback = self._wrap(python_controller)
+            self.step_fn = ctypes.cast(self._callback, ctypes.c_void_p)
         self.plant = plant
         py = load_python_model(plant_dir)
         p = plant.params
@@ -108,8 +114,28 @@ class ClosedLoop:
         self.cfg = cfg
         self.state = _State()
 
+    def _wrap(self, pc):
+        c = self.controller
+        proto = ctypes.CFUNCTYPE(ctypes.c_uint32, ctypes.c_void_p, ctypes.POINTER(c.Setpoint),
+                                 ctypes.POINTER(c.Measurement), ctypes.POINTER(c.Output))
+
+        def step(_mem, sp, m, out):
+            sp, m = sp.contents, m.contents
+            r = pc.step(list(sp.q), list(sp.qd), list(sp.qdd), list(m.theta), list(m.theta_dot),
+                        list(m.force), list(m.motor_angle))
+            o = out.contents
+            o.motor_command[:] = [float(v) for v in r.motor_command]
+            o.torque[:] = [float(v) for v in r.torque]
+            o.force_setpoint[:] = [float(v) for v in r.force_setpoint]
+            o.faults = r.faults
+            o.tracking[:] = list(r.tracking)
+            return r.faults
+        return proto(step)
+
     def reset(self, theta=(0.0, 0.0), theta_dot=(0.0, 0.0), theta_s=(0.0, 0.0, 0.0)) -> None:
         self.controller.init()
+        if self.python_controller is not None:
+            self.python_controller.init()
         self.state = _State()
         self.state.theta[:] = list(theta)
         self.state.theta_dot[:] = list(theta_dot)

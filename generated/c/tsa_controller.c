@@ -69,13 +69,32 @@ static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement 
     return faults;
 }
 
-/* C3 selection, lines 1-7 of Section II-C exactly as printed (F column-major, 0-based). */
+static int tsa_column_admissible(const tsa_real F[9], int col) {
+    int n, ok = 1;
+    for (n = 0; n < 3; ++n) {
+        const tsa_real f = F[n + 3 * col];
+        ok &= tsa_is_finite(f) && f >= TSA_F_MIN * (TSA_C(1.0) - TSA_F_MIN_RTOL);
+    }
+    return ok;
+}
+
+/* C3 selection, lines 1-7 of Section II-C exactly as printed (F column-major, 0-based).
+ * Near a tie (all columns equal, e.g. at rest) rounding can make the printed
+ * comparisons eliminate all three; only then the admissible column with the least
+ * total tension is taken, which is what the printed rule selects in exact arithmetic. */
 static int tsa_select_column(const tsa_real F[9]) {
     int s[3] = {1, 1, 1}, chosen = -1, i;
     if (F[1 + 3 * 2] > TSA_F_MIN) s[1] = 0; else s[2] = 0;   /* f_23 > f_min */
     if (F[2 + 3 * 0] > TSA_F_MIN) s[2] = 0; else s[0] = 0;   /* f_31 > f_min */
     if (F[0 + 3 * 1] >= TSA_F_MIN) s[0] = 0; else s[1] = 0;  /* f_12 >= f_min */
     for (i = 0; i < 3; ++i) if (s[i]) chosen = i;
+    if (chosen < 0) {
+        tsa_real best = TSA_C(0.0);
+        for (i = 0; i < 3; ++i) {
+            const tsa_real total = F[0 + 3 * i] + F[1 + 3 * i] + F[2 + 3 * i];
+            if (tsa_column_admissible(F, i) && (chosen < 0 || total < best)) { chosen = i; best = total; }
+        }
+    }
     return chosen;
 }
 
@@ -107,14 +126,9 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
         triad_controller_model(arg, res, c->iw, c->w, 0);
 
         col = tsa_select_column(F);
-        if (col < 0 || !(tsa_abs(det[col]) > TSA_DET_MIN) || !tsa_is_finite(tau[0]) || !tsa_is_finite(tau[1])) {
+        if (col < 0 || !(tsa_abs(det[col]) > TSA_DET_MIN) || !tsa_is_finite(tau[0]) || !tsa_is_finite(tau[1])
+            || !tsa_column_admissible(F, col))
             c->faults |= TSA_FAULT_ALLOCATION;
-        } else {
-            for (i = 0; i < 3; ++i) {
-                const tsa_real f = F[i + 3 * col];
-                if (!tsa_is_finite(f) || f < TSA_F_MIN * (TSA_C(1.0) - TSA_F_MIN_RTOL)) c->faults |= TSA_FAULT_ALLOCATION;
-            }
-        }
     }
 
     if (c->faults == 0u) {

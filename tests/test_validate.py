@@ -1,0 +1,178 @@
+"""Validation harness: short-horizon scenarios and physics checks that could fail."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from derive.params import load
+from validate import runner
+from validate.plant import PlantConfig
+from validate.scenarios import SCENARIOS, chirp_cycle_samples, smooth_moves, trapezoid_segment
+from validate.sil import ClosedLoop, load_python_model
+
+from .conftest import PARAMS, ROOT
+
+TUNED = {"kp": 3000.0, "ki": 0.0, "kd": 50.0}
+
+
+@pytest.fixture(scope="module")
+def tuned_file(tmp_path_factory):
+    return runner.tuned_params_file(PARAMS / "paper.toml", TUNED, tmp_path_factory.mktemp("tuned"))
+
+
+def _loop(params_file, plant_changes=None, tmp=None, **cfg):
+    p, out = runner.bundle_for(params_file)
+    return p, out, ClosedLoop(out, out, PlantConfig(p, **cfg))
+
+
+def _faulted_setpoints(n):
+    """A NaN setpoint on the first step latches the non-finite fault: motors off from then on."""
+    q = np.zeros((n, 2))
+    q[0, 0] = math.nan
+    return q, np.zeros((n, 2)), np.zeros((n, 2))
+
+
+@pytest.mark.parametrize("key", list(SCENARIOS))
+def test_short_scenarios_run_finite_and_fast(key):
+    r = runner.run(SCENARIOS[key], short=True)
+    m = r.metrics
+    assert m["finite"] and np.all(np.isfinite(r.log.data))
+    assert m["sim_time_s"] > 0 and m["wall_time_s"] > 0
+    assert m["substeps"] >= 1
+    assert len(m["max_abs_error_deg"]) == 2 and len(m["rms_error_deg"]) == 2
+
+
+def test_tuned_gains_hold_both_axes(tuned_file):
+    r = runner.run(SCENARIOS["both"], tuned_file)
+    assert r.metrics["faults"] == 0
+    assert max(r.metrics["max_abs_error_deg"]) < 5.0
+    # ... while the paper's tracking gains do not hold this model (a finding the report states).
+    paper = runner.run(SCENARIOS["both"])
+    assert not runner.holds(paper.metrics)
+
+
+def test_startup_switches_at_first_step_and_trips_the_motor_floor():
+    """theta = q = 0: e_0 = e_1 = 0 so both axes track from k = 1, with the strings unwound:
+    the 2 pi motor-angle floor (bit 2) trips at once. The report states this finding."""
+    r = runner.run(SCENARIOS["startup"], short=True)
+    assert r.metrics["tracking_switch_s"] == [pytest.approx(0.002), pytest.approx(0.002)]
+    assert r.metrics["faults"] == 1 << 2
+    assert np.all(r.log.stack("cmd", 3)[2:] == 0)
+
+
+def test_sil_equals_python_reference_driven_loop(tuned_file):
+    """The same compiled plant driven by the Python reference controller (through a callback)."""
+    sc = SCENARIOS["both"]
+    a = runner.run(sc, tuned_file, short=True)
+    b = runner.run(sc, tuned_file, short=True, python_controller=True)
+    assert a.log.data.shape == b.log.data.shape
+    # Same algebra evaluated by CasADi's VM and by its generated C: equal to rounding.
+    assert np.allclose(a.log.data, b.log.data, rtol=1e-9, atol=1e-12)
+
+
+def test_passive_joint_conserves_energy(tmp_path):
+    """Motors off, strings slack (long l_u), no gravity: kinetic energy 1/2 thetadot' D thetadot is conserved."""
+    pf = runner.variant(PARAMS / "paper.toml", {"string.unwound_length": 0.06, "follower.gravity": [0.0, 0.0, 0.0]},
+                        "passive", tmp_path)
+    p, out, loop = _loop(pf)
+    loop.reset(theta=(0.1, -0.1), theta_dot=(1.0, 0.6))
+    log, _ = loop.run(*_faulted_setpoints(2000))
+    assert np.all(log.stack("f", 3) == 0.0)                   # slack
+    mass = load_python_model(out).load("triad_mass")
+    th, thd = log.stack("theta", 2), log.stack("theta_dot", 2)
+    energy = np.array([0.5 * v @ np.array(mass(x)) @ v for x, v in zip(th, thd)])
+    drift = np.max(np.abs(energy - energy[0])) / energy[0]
+    assert drift < 1e-3, drift
+    assert np.ptp(th[:, 0]) > 0.5                             # it really moved
+
+
+def test_static_equilibrium_under_gravity_holds_still(tmp_path):
+    """Tensions from the allocation of tau = G (u = 0, thetadot = 0), motors held by their drives:
+    the joint stays where it is, although gravity pulls on it (mass_plus100: rho_3 = 49 mm)."""
+    p, out, loop = _loop(PARAMS / "mass_plus100.toml")
+    py = load_python_model(out)
+    theta0 = np.array([0.08, -0.05])
+    tau, F, _ = py.load("triad_controller_model")(theta0, [0.0, 0.0], [0.0, 0.0])
+    F = np.array(F)
+    col = int(np.argmin(F.sum(axis=0) + 1e9 * (F.min(axis=0) < p.string.f_min - 1e-9)))
+    f = F[:, col]
+    assert np.allclose(-np.array(py.load("triad_jacobian")(theta0)) @ f, np.array(tau).ravel(), atol=1e-12)
+    assert np.linalg.norm(np.array(tau)) > 1e-3                # gravity torque is not negligible
+    lam = np.array(py.load("triad_lambda")(theta0)).ravel()
+    ls = lam - f / p.string.stiffness
+    theta_s = np.sqrt(p.string.unwound_length**2 - ls**2) / p.string.radius
+    loop.reset(theta=theta0, theta_s=theta_s)
+    log, _ = loop.run(*_faulted_setpoints(1000))
+    drift = np.abs(log.stack("theta", 2) - theta0).max()
+    assert drift < 2e-4, drift
+    # Without the tensions it falls: the check can fail.
+    loop.reset(theta=theta0, theta_s=np.zeros(3))
+    log, _ = loop.run(*_faulted_setpoints(300))
+    assert np.abs(log.stack("theta", 2) - theta0).max() > 1e-2
+
+
+def test_slack_string_pulls_nothing():
+    """triad_plant: a string shorter than its unwound length (lambda < l_s) has zero tension and
+    contributes no torque: theta_ddot equals the forward dynamics with that tension zero."""
+    p, out = runner.bundle_for(PARAMS / "paper.toml")
+    py = load_python_model(out)
+    plant, fwd, lam_f = py.load("triad_plant"), py.load("triad_forward_dynamics"), py.load("triad_lambda")
+    theta = np.array([0.15, 0.0])
+    lam = np.array(lam_f(theta)).ravel()
+    slack = int(np.argmin(lam))
+    assert lam[slack] < p.string.unwound_length
+    theta_s = np.full(3, 80.0)
+    theta_s[slack] = 0.0                                      # unwound: l_s = l_u > lambda
+    acc, force, h, _ = plant(theta, [0.3, -0.2], theta_s, [1.0, 1.0, 1.0])
+    force = np.array(force).ravel()
+    assert force[slack] == 0.0 and np.all(np.delete(force, slack) > 0)
+    expected = np.array(fwd(theta, [0.3, -0.2], force)).ravel()
+    assert np.allclose(np.array(acc).ravel(), expected, rtol=1e-12)
+    f2 = force.copy()
+    f2[slack] = 1.0
+    assert not np.allclose(np.array(fwd(theta, [0.3, -0.2], f2)).ravel(), expected)
+
+
+def test_trajectories_are_consistent():
+    """qd and qdd are the derivatives of q (finite differences) for both trajectory generators."""
+    q, qd, qdd = smooth_moves([(0, 0), (0.1, -0.1), (0, 0)], 1000.0)
+    assert np.allclose(np.gradient(q[:, 0], 1e-3), qd[:, 0], atol=2e-4)
+    assert np.allclose(np.gradient(qd[:, 0], 1e-3), qdd[:, 0], atol=2e-3)
+    q1, v1, a1 = trapezoid_segment(0.0, 0.2, 0.05, 0.04125, 1000.0)
+    assert abs(q1[-1] - 0.2) < 1e-9 and np.max(np.abs(v1)) <= 0.05 + 1e-12 and np.max(np.abs(a1)) <= 0.04125 + 1e-12
+    assert len(chirp_cycle_samples(1000.0)) == 4
+
+
+def test_fmin_sweep_stop_rule_and_slope_sign(tuned_file, tmp_path):
+    sweep = runner.fmin_sweep(tuned_file, tmp_path, values=(3.0, 3.5), duration=30.0)
+    up = [r for r in sweep["rows"] if r["direction"] == "upper"]
+    assert all(r["stopped_by_rule"] and r["smallest_motor_angle_rad"] <= 2 * math.pi for r in up)
+    assert sweep["upper_slope_deg_per_N"] > 0 and sweep["lower_slope_deg_per_N"] < 0
+
+
+def test_cli_writes_metrics_and_report(tmp_path):
+    out = tmp_path / "report"
+    proc = subprocess.run([sys.executable, "-m", "validate", "run", "--scenario", "roll", "--out", str(out)],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    m = metrics["scenarios"]["roll"]
+    for key in ("max_abs_error_deg", "rms_error_deg", "sim_time_s", "wall_time_s"):
+        assert key in m
+    assert "roll_tuned" in metrics["scenarios"]            # the paper's gains do not hold: a tuned run is added
+    html = (out / "index.html").read_text()
+    assert "Paper vs this simulation" in html and 'src="roll.png"' in html
+    assert (out / "roll.png").stat().st_size > 10_000
+
+
+def test_cli_rejects_unknown_scenario():
+    proc = subprocess.run([sys.executable, "-m", "validate", "run", "--scenario", "nope", "--out", "/tmp/x"],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and "--scenario = 'nope'" in proc.stderr

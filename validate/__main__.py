@@ -1,0 +1,165 @@
+"""Command line: ``python -m validate run [--params FILE] [--scenario KEY|all] [--out DIR]``.
+
+Runs the paper's experiments in closed loop against the generated controller and
+writes metrics.json, figures and index.html into the output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from tqdm import tqdm
+
+from derive.params import ParamsError, load
+
+from . import figures, report, runner
+from .plant import DriveOptions, STEP_FACTOR
+from .scenarios import FMIN_VALUES, PAPER_FMIN_SLOPES, SCENARIOS
+
+ROOT = runner.ROOT
+
+
+def _notes(drive: DriveOptions) -> list[str]:
+    return [
+        "Plant: D(θ) θ̈ + C θ̇ + G = −J_Λ f with the generated functions of the plant's parameter file; tension "
+        "f_n = K_L max(0, λ_n − l_s(θ_s,n)) in the joint and in the motor's load torque h f (the printed eq. 7 uses "
+        "the unsaturated k there: errata k).",
+        "Motors: J ω̇ = K_t I − h f − C sgn ω with Karnopp sticking; |ω| ≤ ω_s, |ω̇| ≤ α_s (eq. 8); a hard stop at the "
+        "stroke-limit angle (string at l_min).",
+        f"Velocity mode: the motor controller ignores commands inside its dead zone (control.deadband, 10 min⁻¹), "
+        f"then runs a velocity PI loop with an assumed {drive.velocity_bandwidth_hz:g} Hz bandwidth "
+        f"(k_p = 2π·{drive.velocity_bandwidth_hz:g}·J/K_t A per rad/s) and a {drive.integral_corner_hz:g} Hz integral "
+        "corner, current limited to I_s. Current mode: the command is the current, limited to I_s.",
+        f"Integration: semi-implicit Euler; the drive's proportional term (the stiffest mode) implicitly; step = "
+        f"{STEP_FACTOR} / the faster of the joint-string and motor-string natural frequencies, as whole substeps of "
+        "the control period (the scenario table lists them per run). The controller runs at control.rate with a "
+        "zero-order hold.",
+        "Sensors are ideal unless a scenario says otherwise (noise, quantization and the causal Savitzky–Golay "
+        "window 11, order 1 are available and off by default).",
+        "Tracking scenarios start after the windup: strings at f_min with θ = q = 0 (tracking from the first step, "
+        "since e = 0); errors are measured after a 1 s settle at q = 0. The startup scenarios start from unwound strings.",
+        "k_ps of Table II's experiment column is read as 100 (rad/s)/N; K_L = 1000 N/m is the paper's estimate. "
+        "With them the force loop's bandwidth is about K_L h k_ps ≈ 8 rad/s at the working point, far below the "
+        "paper's tracking PID (k_p = 3·10⁴ s⁻²), which is why the paper's tracking gains do not hold this model.",
+    ]
+
+
+def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: bool, with_figures: bool = True) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    tuned_dir = out / "tuned"
+    metrics: dict = {"scenarios": {}, "tuning": {}, "hold_limit_deg": runner.HOLD_LIMIT_DEG,
+                     "tuning_grid": {k: list(v) for k, v in runner.TUNING_GRID.items()}}
+    figs: dict[str, str] = {}
+    tuned_files: dict[str, Path | None] = {}
+    total = len(keys) + (len(FMIN_VALUES) * 2 if with_fmin else 0)
+    bar = tqdm(total=total, desc="validate", unit="run", file=sys.stderr)
+
+    def params_of(key: str) -> Path:
+        sc = SCENARIOS[key]
+        if params_override and sc.params == "params/paper.toml":
+            return Path(params_override)
+        return ROOT / sc.params
+
+    def record(key: str, result, params_file: Path, gains_text: str = "") -> None:
+        m = dict(result.metrics)
+        m.update({"title": result.scenario.title, "paper": result.scenario.paper,
+                  "params": str(Path(params_file).relative_to(ROOT) if Path(params_file).is_relative_to(ROOT) else params_file),
+                  "holds": runner.holds(result.metrics), "gains_text": gains_text})
+        metrics["scenarios"][key] = m
+        if with_figures:
+            p = result.params
+            name = f"{key}.png"
+            figures.closed_loop_figure(result, out / name, p.limits.motor_angle_max)
+            figs[key] = name
+
+    def tuned_for(pf: Path) -> Path | None:
+        if str(pf) not in tuned_files:
+            bar.set_postfix_str(f"tuning {pf.name}")
+            tune_sc = replace(SCENARIOS["both"], params=str(pf))
+            gains, trials = runner.tune(tune_sc, pf)
+            entry = {"gains": gains or None, "trials": trials}
+            if gains:
+                f = runner.tuned_params_file(pf, gains, tuned_dir)
+                entry["file"] = str(f.relative_to(out)) if f.is_relative_to(out) else str(f)
+                entry["best_error_deg"] = min(t["max_error_deg"] for t in trials if t["faults"] == 0)
+                tuned_files[str(pf)] = f
+            else:
+                tuned_files[str(pf)] = None
+            metrics["tuning"][load(pf).name] = entry
+        return tuned_files[str(pf)]
+
+    t_start = time.perf_counter()
+    for key in keys:
+        bar.set_postfix_str(key)
+        sc = SCENARIOS[key]
+        pf = params_of(key)
+        result = runner.run(sc, pf)
+        record(key, result, pf)
+        if not runner.holds(result.metrics):
+            tf = tuned_for(pf)
+            if tf is not None:
+                g = load(tf).control.tracking
+                r2 = runner.run(replace(sc, key=key + "_tuned", title=sc.title + ", tuned gains"), tf)
+                record(key + "_tuned", r2, tf, f"tracking k_p={g.kp:g}, k_i={g.ki:g}, k_d={g.kd:g}")
+        bar.update()
+    if with_fmin:
+        base = params_of("roll")
+        probe = runner.run(SCENARIOS["both"], base)
+        pf, gains = base, "the paper's"
+        if not runner.holds(probe.metrics):
+            tf = tuned_for(base)
+            if tf is not None:
+                g = load(tf).control.tracking
+                pf, gains = tf, f"tuned (k_p={g.kp:g}, k_i={g.ki:g}, k_d={g.kd:g}), the paper's do not hold the loop"
+        bar.set_postfix_str("fmin_sweep")
+        sweep = runner.fmin_sweep(pf, tuned_dir / "fmin", progress=bar.update)
+        sweep["gains"] = gains
+        metrics["fmin_sweep"] = sweep
+        if with_figures:
+            figures.fmin_figure(sweep, PAPER_FMIN_SLOPES, out / "fmin_sweep.png")
+            figs["fmin_sweep"] = "fmin_sweep.png"
+    bar.close()
+    sim = sum(m["sim_time_s"] for m in metrics["scenarios"].values())
+    wall = sum(m["wall_time_s"] for m in metrics["scenarios"].values())
+    metrics["totals"] = {"sim_time_s": sim, "wall_time_s": wall, "real_time_factor": sim / wall if wall else None,
+                         "harness_wall_time_s": time.perf_counter() - t_start}
+    page = report.write(out, metrics, figs, _notes(DriveOptions()))
+    print(f"wrote {page} and {out / 'metrics.json'}: {sim:.0f} s simulated in {wall:.2f} s "
+          f"({sim / wall:.0f}x real time)" if wall else f"wrote {page}")
+    return metrics
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run scenarios and write the report")
+    r.add_argument("--params", default=None, help="replaces params/paper.toml for the scenarios that use it")
+    r.add_argument("--scenario", default="all", help=f"all, fmin_sweep, or one of: {', '.join(SCENARIOS)}")
+    r.add_argument("--out", default="report")
+    args = parser.parse_args(argv)
+    try:
+        if args.params:
+            load(args.params)
+        if args.scenario == "all":
+            keys, fmin = list(SCENARIOS), True
+        elif args.scenario == "fmin_sweep":
+            keys, fmin = [], True
+        elif args.scenario in SCENARIOS:
+            keys, fmin = [args.scenario], False
+        else:
+            print(f"error: --scenario = {args.scenario!r}: expected all, fmin_sweep or one of {', '.join(SCENARIOS)}",
+                  file=sys.stderr)
+            return 2
+        run_all(keys, args.params, Path(args.out), fmin)
+        return 0
+    except ParamsError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
