@@ -158,3 +158,38 @@ def test_selection_picks_minimum_total_admissible_column(rng):
         assert col == best
         checked += 1
     assert checked == 2000
+
+
+@pytest.mark.parametrize("case", MASS_CASES := ["paper", "mass_none", "mass_plus100", "mass_plus300"])
+def test_generated_D_G_and_l_s_match_printed_forms(case, model_cases, rng):
+    """Errata say the printed D, G (eq. 5) and l_s (eq. 1) agree under the paper's assumptions
+    (diagonal inertia, rho = (0, 0, rho_3), gravity -z), which these files satisfy."""
+    p, out = model_cases[case]
+    c = clib.load_model(out / "c")
+    I = p.follower.inertia
+    L, m, g = p.geometry.l2 + p.follower.com[2], p.follower.mass, -p.follower.gravity[2]
+    for _ in range(30):
+        t1, t2 = rng.uniform(-0.8, 0.8, 2)
+        c1, s1, c2, s2 = np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2)
+        D = np.diag([I[1][1] * c2**2 - I[2][2] * c2**2 + I[2][2] + m * L**2 * c2**2, I[0][0] + m * L**2])
+        G = np.array([-g * m * L * s1 * c2, -g * m * L * s2 * c1])
+        assert _close(c["triad_mass"]([t1, t2])[0], D)
+        assert np.allclose(c["triad_gravity"]([t1, t2])[0].ravel(), G, rtol=1e-12, atol=1e-15)
+        ts = rng.uniform(0, p.limits.motor_angle_max)
+        lu, rs = p.string.unwound_length, p.string.radius
+        assert _close(c["tsa_string_length"]([ts])[0], np.sqrt(lu**2 - ts**2 * rs**2))
+
+
+def test_generated_F_matches_printed_gamma(model_cases, rng):
+    """Errata: eq. 6's gamma(i) = -J_{-i}^{-T} (J_i^T f_min + tau), rows read as strings, agrees."""
+    p, out = model_cases["general"]
+    c = clib.load_model(out / "c")
+    for _ in range(50):
+        th = rng.uniform(-0.5, 0.5, 2)
+        tau = rng.uniform(-0.1, 0.1, 2)
+        A = c["triad_jacobian"](th)[0].T          # rows: strings
+        F = c["triad_force_matrix"](th, tau)[0]
+        for i in range(3):
+            keep = [n for n in range(3) if n != i]
+            gamma = -np.linalg.inv(A[keep, :].T) @ (A[i, :] * p.string.f_min + tau)
+            assert np.allclose(F[keep, i], gamma, rtol=1e-10)

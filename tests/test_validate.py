@@ -176,3 +176,24 @@ def test_cli_rejects_unknown_scenario():
     proc = subprocess.run([sys.executable, "-m", "validate", "run", "--scenario", "nope", "--out", "/tmp/x"],
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2 and "--scenario = 'nope'" in proc.stderr
+
+
+def test_sensor_noise_quantization_and_smoothing():
+    """Off by default; when on, the measured angle is quantized / noisy, and the causal
+    Savitzky-Golay (window 11, order 1) reduces the noise."""
+    from validate.plant import SensorOptions
+    p, out = runner.bundle_for(PARAMS / "paper.toml")
+    def measured(sensors):
+        loop = ClosedLoop(out, out, PlantConfig(p, sensors=sensors))
+        loop.reset(theta=(0.05, 0.0), theta_dot=(0.0, 0.0))
+        log, _ = loop.run(*_faulted_setpoints(400))
+        # theta_meas is sampled at the start of a period, theta logged at its end.
+        return log.stack("theta_meas", 2)[1:, 0], log.stack("theta", 2)[:-1, 0]
+    ideal, true = measured(SensorOptions())
+    assert np.array_equal(ideal, true)
+    quant, true = measured(SensorOptions(angle_quantum=0.01))
+    assert np.allclose(quant / 0.01, np.round(quant / 0.01)) and not np.array_equal(quant, true)
+    noisy, true = measured(SensorOptions(angle_noise=0.005, seed=7))
+    smooth, true_s = measured(SensorOptions(angle_noise=0.005, seed=7, smoothing=True))
+    assert 0.003 < np.std(noisy - true) < 0.007
+    assert np.std((smooth - true_s)[20:]) < 0.6 * np.std(noisy - true)

@@ -44,6 +44,9 @@ def comparison_rows(metrics: dict) -> list[dict]:
                 if m["faults"]:
                     sentence = (f"With {gains} the loop does not hold in this model: fault "
                                 f"({_fault_names(m['faults'])}) at {_fmt(m['first_fault_s'])} s.")
+                elif worst > 5.0:
+                    sentence = (f"With {gains} the loop does not hold in this model: it oscillates with a growing "
+                                f"error ({worst:.2f} deg) without latching a fault.")
                 elif worst <= PAPER_TRACKING_BOUND_DEG:
                     sentence = f"With {gains} the simulation stays inside the paper's bound ({worst:.2f} deg)."
                 else:
