@@ -17,6 +17,7 @@ all: generate validate
 # The paper's experiments in closed loop against the generated C: report/index.html.
 validate: generate | $(INSTALLED)
 	$(PY) -m validate run --params $(PARAMS) --out report
+	$(PY) -m validate faults --out report
 
 help:
 	@echo "make                 set up .venv, generate generated/ from params/paper.toml, validate into report/"

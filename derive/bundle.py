@@ -65,6 +65,8 @@ def constants(p: Params) -> list[dict[str, Any]]:
         ("TSA_MOTOR_ANGLE_MAX", lim.motor_angle_max, "rad", "motor angle ceiling"),
         ("TSA_SLACK_FORCE", lim.slack_force, "N", "slack string tension threshold"),
         ("TSA_SLACK_TIME", lim.slack_time, "s", "slack string duration"),
+        ("TSA_STUCK_FORCE", lim.stuck_force, "N", "load-cell change below which a reading counts as unchanged"),
+        ("TSA_STUCK_CHANGE", lim.stuck_change, "N", "model tension change that an unchanged reading contradicts"),
         ("TSA_L_MIN", s.unwound_length * stroke_limit_ratio(s.count), "m", "stroke limit l_min (derived)"),
     ]
     overridable = {"TSA_KPS", "TSA_WINDUP_KP", "TSA_WINDUP_KI", "TSA_WINDUP_KD",

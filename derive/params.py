@@ -108,13 +108,17 @@ class Control:
 @dataclass(frozen=True)
 class Limits:
     """Fault thresholds: joint angle (rad), motor angle window (rad), slack string
-    tension (N) and duration (s)."""
+    tension (N) and duration (s); a load cell whose reading moves less than
+    stuck_force (N) over slack_time while the model's tension K_L (lambda - l_s)
+    changed by more than stuck_change (N) is stuck."""
 
     joint_angle: float
     motor_angle_min: float
     motor_angle_max: float
     slack_force: float
     slack_time: float
+    stuck_force: float = 1e-4
+    stuck_change: float = 0.005
 
 
 @dataclass(frozen=True)
@@ -179,11 +183,14 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "motor_angle_max": (_POS, "rad"),
         "slack_force": (_NONNEG, "N"),
         "slack_time": (_POS, "s"),
+        "stuck_force": (_POS, "N"),
+        "stuck_change": (_POS, "N"),
     },
 }
 _OPTIONAL_SECTIONS = {"limits"}
 _TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits"}
-LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05}
+LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05,
+                  "stuck_force": 1e-4, "stuck_change": 0.005}
 OUTPUT_MODES = ("velocity", "current")
 
 

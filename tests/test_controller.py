@@ -23,11 +23,8 @@ P = load(PARAMS / "paper.toml")
 
 
 def _python_model(out):
-    import importlib.util
-    spec = importlib.util.spec_from_file_location(f"gen_{abs(hash(str(out)))}", out / "python" / "__init__.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.load("triad_controller_model")
+    from validate.sil import load_python_model
+    return load_python_model(out)
 
 
 @pytest.fixture(scope="module")
@@ -58,11 +55,13 @@ def current_mode(tmp_path_factory):
 def healthy_run(rng, steps):
     """A random but healthy input sequence: small angles, tensions, mid-stroke motor angles."""
     q0 = rng.uniform(-0.2, 0.2, 2)
+    motor = rng.uniform(30.0, 140.0, 3)
     for k in range(steps):
         theta = q0 + rng.normal(0, 0.01, 2)
+        motor = motor + rng.uniform(-0.3, 0.3, 3)          # encoders move continuously (< max_velocity dt)
         yield dict(q=q0 + rng.normal(0, 0.01, 2), qd=rng.normal(0, 0.1, 2), qdd=rng.normal(0, 1, 2),
                    theta=theta, theta_dot=rng.normal(0, 0.2, 2), force=rng.uniform(1.0, 8.0, 3),
-                   motor_angle=rng.uniform(20.0, 150.0, 3))
+                   motor_angle=motor.copy())
 
 
 def _args(x):
@@ -195,11 +194,12 @@ def _healthy(**kw):
     return x
 
 
-def _into_tracking(ctl):
-    """Two steps whose errors cross zero on both axes: both axes tracking afterwards."""
+def _into_tracking(ctl, motor_angle=(78.0, 78.0, 78.0)):
+    """Two steps whose errors reach zero on both axes (e_0 e_1 = 0): both axes tracking
+    afterwards, at theta = 0 like the following healthy steps."""
     ctl.init()
-    ctl.step(*_args(_healthy(theta=[0.001, 0.001])))
-    out = ctl.step(*_args(_healthy(theta=[-0.001, -0.001])))
+    ctl.step(*_args(_healthy(theta=[0.001, 0.001], motor_angle=list(motor_angle))))
+    out = ctl.step(*_args(_healthy(theta=[0.0, 0.0], motor_angle=list(motor_angle))))
     assert out.tracking == (1, 1) and out.faults == 0
 
 
@@ -236,18 +236,45 @@ def test_fault_motor_angle_max_and_min(ctl):
 
 
 def test_fault_slack_after_slack_time(ctl):
-    _into_tracking(ctl)
+    """A low tension where the model also says slack (motor 2 near unwound: model tension
+    ~0.05 N) is a fault only after slack_time."""
+    _into_tracking(ctl, (78.0, 10.0, 78.0))
     steps = math.ceil(P.limits.slack_time * P.control.rate)
-    low = _healthy(force=[3.0, 0.2, 3.0])
+    low = _healthy(force=[3.0, 0.2, 3.0], motor_angle=[78.0, 10.0, 78.0])
     for k in range(1, steps):
         assert ctl.step(*_args(low)).faults == 0, k
     _assert_faulted(ctl.step(*_args(low)), 3)
     # A tension that recovers resets the count.
-    _into_tracking(ctl)
+    _into_tracking(ctl, (78.0, 10.0, 78.0))
     for k in range(steps - 1):
         ctl.step(*_args(low))
-    assert ctl.step(*_args(_healthy())).faults == 0
+    assert ctl.step(*_args(_healthy(motor_angle=[78.0, 10.0, 78.0]))).faults == 0
     assert ctl.step(*_args(low)).faults == 0
+
+
+def test_fault_broken_string_at_once(ctl):
+    """No tension although the model tension K_L (lambda - l_s) is ~3 N: a broken string, in one period."""
+    _into_tracking(ctl)
+    _assert_faulted(ctl.step(*_args(_healthy(force=[3.0, 0.2, 3.0]))), 3)
+
+
+def test_fault_encoder_jump(ctl):
+    _into_tracking(ctl)
+    assert ctl.step(*_args(_healthy(motor_angle=[78.3, 78.0, 78.0]))).faults == 0
+    _assert_faulted(ctl.step(*_args(_healthy(motor_angle=[78.3 + 50.0, 78.0, 78.0]))), 2)
+
+
+def test_fault_load_cell_stuck(ctl):
+    """A reading frozen while the motor winds (the model tension rises) for slack_time: bit 5;
+    the same frozen reading with nothing moving is not a fault."""
+    steps = math.ceil(P.limits.slack_time * P.control.rate)
+    _into_tracking(ctl)
+    for k in range(3 * steps):
+        assert ctl.step(*_args(_healthy(force=[3.0, 3.0, 3.0]))).faults == 0, k
+    _into_tracking(ctl)
+    faults = [ctl.step(*_args(_healthy(motor_angle=[78.0 + 0.05 * k, 78.0, 78.0]))).faults for k in range(steps + 1)]
+    assert faults[steps - 1] == 0 or faults[steps - 1] & (1 << 5)
+    assert faults[-1] & (1 << 5) and not any(f & ~(1 << 5) for f in faults)
 
 
 def test_fault_allocation_on_overflowing_model(ctl):

@@ -7,6 +7,7 @@ writes metrics.json, figures and index.html into the output folder.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from dataclasses import replace
@@ -133,6 +134,28 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
     return metrics
 
 
+def run_faults(out: Path) -> dict:
+    """``python -m validate faults``: each fault of validate.faults injected mid-run."""
+    from . import faults
+    out.mkdir(parents=True, exist_ok=True)
+    bar = tqdm(total=len(faults.CASES), desc="faults", unit="case", file=sys.stderr)
+    results, gains = faults.run_all(out / "tuned", progress=bar.update)
+    bar.close()
+    figs = {}
+    for key, r in results.items():
+        log = r.pop("_log", None)
+        if log is not None:
+            figures.fault_figure(key, r, log, out / f"fault_{key}.png")
+            figs[key] = f"fault_{key}.png"
+    summary = {"gains": gains, "cases": results, "figures": figs}
+    (out / "faults.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    metrics_path = out / "metrics.json"
+    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
+    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
+    print(f"wrote {out / 'faults.json'} and {page}")
+    return summary
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -140,7 +163,12 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--params", default=None, help="replaces params/paper.toml for the scenarios that use it")
     r.add_argument("--scenario", default="all", help=f"all, fmin_sweep, or one of: {', '.join(SCENARIOS)}")
     r.add_argument("--out", default="report")
+    f = sub.add_parser("faults", help="inject faults into the both-axes run and report the controller's response")
+    f.add_argument("--out", default="report")
     args = parser.parse_args(argv)
+    if args.command == "faults":
+        run_faults(Path(args.out))
+        return 0
     try:
         if args.params:
             load(args.params)

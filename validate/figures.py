@@ -84,3 +84,33 @@ def fmin_figure(sweep: dict, paper_slopes: dict, path: Path) -> Path:
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def fault_figure(key: str, r: dict, log, path: Path) -> Path:
+    """Around the injection: angles, tensions and motor commands, with the fault instant marked."""
+    t = log["t"]
+    t0 = r["inject_at_s"]
+    win = (t > t0 - 0.3) & (t < t0 + 1.0)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True, constrained_layout=True)
+    for i, name in enumerate(("roll", "pitch")):
+        axes[0].plot(t[win], np.degrees(log[f"theta{i}"][win]), color=COLOURS[i], label=f"{name}")
+        axes[0].plot(t[win], np.degrees(log[f"q{i}"][win]), color=COLOURS[i], ls="--", lw=0.8, label=f"{name} setpoint")
+    axes[0].set_ylabel("joint angle [deg]")
+    for n in range(3):
+        axes[1].plot(t[win], log[f"f{n}"][win], color=COLOURS[n], label=f"{STRINGS[n]} tension")
+        axes[2].plot(t[win], log[f"cmd{n}"][win], color=COLOURS[n], label=f"{STRINGS[n]} command")
+    axes[1].set_ylabel("tension [N]")
+    axes[2].set_ylabel("motor command [rad/s]")
+    axes[2].set_xlabel("time [s]")
+    for a in axes:
+        a.axvline(t0, color="k", ls=":", lw=1)
+        if r.get("detected_at_s") is not None:
+            a.axvline(r["detected_at_s"], color="#aa0000", ls="--", lw=1)
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7, loc="upper right", ncol=3)
+    lat = r.get("latency_s")
+    fig.suptitle(f"fault {key}: {r['what']}\ninjected at {t0:g} s (dotted)"
+                 + (f", detected after {lat * 1000:.0f} ms (dashed)" if lat is not None else ""), fontsize=10)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

@@ -6,8 +6,9 @@ Assumptions, stated once:
   motor's load torque h f (the printed eq. 7 feeds the unsaturated k to the motor;
   a slack string pulls nothing: errata `k`).
 - Motor: J omega_dot = K_t I - h(theta_s) f - C sgn(omega), Coulomb friction with
-  Karnopp sticking, |omega| <= omega_s and |omega_dot| <= alpha_s (eq. 8). A motor
-  that reaches the stroke-limit angle (string at l_min) meets a hard stop.
+  Karnopp sticking, |omega| <= omega_s and |omega_dot| <= alpha_s (eq. 8). Past the
+  stroke-limit angle (string at l_min) the string overtwists; the plant lets it go
+  10 % further (eq. 1 still holds there) and then stops the motor hard.
 - Velocity mode: the motor controller (MCDC 3002) runs a velocity PI loop on the
   command, after its dead zone |command| < `control.deadband` (10 min^-1) which the
   controller's compensator (eq. 12) is there to overcome. We assume a 100 Hz
@@ -96,9 +97,17 @@ def choose_substeps(p: Params, w_fast: float) -> int:
     return max(1, math.ceil(p.control.dt / (STEP_FACTOR / w_fast)))
 
 
-def motor_stop_angle(p: Params) -> float:
+OVERTWIST_MARGIN = 1.1
+
+
+def stroke_limit_angle(p: Params) -> float:
     """The motor angle at which the string reaches l_min (the default limits.motor_angle_max)."""
     from derive.params import stroke_limit_ratio
     lu = p.string.unwound_length
     l_min = lu * stroke_limit_ratio(p.string.count)
     return math.sqrt(lu**2 - l_min**2) / p.string.radius
+
+
+def motor_stop_angle(p: Params) -> float:
+    """The plant's hard stop: OVERTWIST_MARGIN past the stroke limit, inside eq. 1's domain."""
+    return min(OVERTWIST_MARGIN * stroke_limit_angle(p), 0.999 * p.string.unwound_length / p.string.radius)

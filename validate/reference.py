@@ -18,15 +18,18 @@ from derive.params import Params
 
 from .controller import StepResult
 
-NONFINITE, JOINT_ANGLE, MOTOR_ANGLE, SLACK, ALLOCATION = (1 << i for i in range(5))
+NONFINITE, JOINT_ANGLE, MOTOR_ANGLE, SLACK, ALLOCATION, LOAD_CELL = (1 << i for i in range(6))
 DET_MIN = 1e-12
 F_MIN_RTOL = 1e-9
 
 
 class ReferenceController:
-    def __init__(self, p: Params, controller_model) -> None:
+    def __init__(self, p: Params, generated) -> None:
+        """generated: the generated Python loader module (``load(name)``) of the same bundle."""
         self.p = p
-        self.model = controller_model          # casadi.Function triad_controller_model
+        self.model = generated.load("triad_controller_model")
+        self.lam = generated.load("triad_lambda")
+        self.l_s = generated.load("tsa_string_length")
         self.slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
         self.init()
 
@@ -37,6 +40,32 @@ class ReferenceController:
         self.started = False
         self.faults = 0
         self.slack_count = [0, 0, 0]
+        self.stuck_count = [0, 0, 0]
+        self.stuck_force = [0.0, 0.0, 0.0]
+        self.stuck_model = [0.0, 0.0, 0.0]
+        self.prev_motor_angle = None
+
+    def _model_tension(self, theta, motor_angle) -> list[float]:
+        """K_L (lambda_n(theta) - l_s(theta_s,n)) for the measured angles."""
+        lam = np.array(self.lam(np.asarray(theta, float))).ravel()
+        return [self.p.string.stiffness * (lam[n] - float(self.l_s(motor_angle[n]))) for n in range(3)]
+
+    def _check_load_cells(self, force, models, tracking: bool) -> None:
+        """Bit 5: a reading unchanged (within stuck_force) for slack_time while the model's
+        tension K_L (lambda - l_s) moved by more than stuck_change."""
+        lim = self.p.limits
+        if not tracking:
+            self.stuck_count = [0, 0, 0]
+            return
+        for n in range(3):
+            model = models[n]
+            if (self.stuck_count[n] == 0 or force[n] < lim.slack_force
+                    or abs(force[n] - self.stuck_force[n]) > lim.stuck_force):
+                self.stuck_count[n], self.stuck_force[n], self.stuck_model[n] = 1, force[n], model
+                continue
+            self.stuck_count[n] = min(self.stuck_count[n] + 1, self.slack_steps)
+            if self.stuck_count[n] >= self.slack_steps and abs(model - self.stuck_model[n]) > lim.stuck_change:
+                self.faults |= LOAD_CELL
 
     def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
         p, dt = self.p, self.p.control.dt
@@ -61,12 +90,19 @@ class ReferenceController:
             lim = p.limits
             if any(abs(t) > lim.joint_angle for t in theta):
                 self.faults |= JOINT_ANGLE
+            step_max = 1.5 * p.motor.max_velocity * dt
             for n in range(3):
                 if motor_angle[n] > lim.motor_angle_max or (both and motor_angle[n] < lim.motor_angle_min):
                     self.faults |= MOTOR_ANGLE
+                if self.prev_motor_angle is not None and abs(motor_angle[n] - self.prev_motor_angle[n]) > step_max:
+                    self.faults |= MOTOR_ANGLE
+            self.prev_motor_angle = list(motor_angle)
+            model = self._model_tension(theta, motor_angle) if both else [0.0, 0.0, 0.0]
+            self._check_load_cells(force, model, both)
+            for n in range(3):
                 if both and force[n] < lim.slack_force:
                     self.slack_count[n] = min(self.slack_count[n] + 1, self.slack_steps)
-                    if self.slack_count[n] >= self.slack_steps:
+                    if self.slack_count[n] >= self.slack_steps or model[n] >= 0.5 * p.string.f_min:
                         self.faults |= SLACK
                 else:
                     self.slack_count[n] = 0

@@ -30,7 +30,7 @@ def _fault_names(bits: int) -> str:
 
 def comparison_rows(metrics: dict) -> list[dict]:
     """Every number the paper reports, beside this simulation's, with a sentence on the difference."""
-    S = metrics["scenarios"]
+    S = metrics.get("scenarios", {})
     rows = []
 
     def tracking_row(keys: list[str], claim: str):
@@ -109,12 +109,20 @@ def comparison_rows(metrics: dict) -> list[dict]:
     return rows
 
 
+def figures_of(out: Path) -> dict[str, str]:
+    """The scenario figures already in a report folder, by key."""
+    return {p.stem: p.name for p in sorted(out.glob("*.png")) if not p.name.startswith("fault_")}
+
+
 def write(out: Path, metrics: dict, figures: dict[str, str], notes: list[str]) -> Path:
+    """metrics.json and index.html; the fault-injection section comes from faults.json if present."""
     out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    faults_path = out / "faults.json"
+    faults = json.loads(faults_path.read_text()) if faults_path.exists() else None
     env = jinja2.Environment(undefined=jinja2.StrictUndefined, autoescape=True, trim_blocks=True, lstrip_blocks=True)
     text = env.from_string(TEMPLATE.read_text()).render(
-        metrics=metrics, figures=figures, rows=comparison_rows(metrics), notes=notes, fmt=_fmt,
+        metrics=metrics, figures=figures, rows=comparison_rows(metrics), notes=notes, fmt=_fmt, faults=faults,
         fault_names=_fault_names, scenarios=SCENARIOS, step_factor=STEP_FACTOR, escape=html.escape)
     path = out / "index.html"
     path.write_text(text)

@@ -165,7 +165,7 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     ref = None
     if python_controller:
         from .reference import ReferenceController
-        ref = ReferenceController(p, load_python_model(out).load("triad_controller_model"))
+        ref = ReferenceController(p, load_python_model(out))
     loop = ClosedLoop(out, pout, cfg, overrides, python_controller=ref)
     theta0 = np.array(sc.initial_theta, float)
     if sc.start == "wound":

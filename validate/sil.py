@@ -69,10 +69,13 @@ class ClosedLoop:
     """One controller bundle against one plant."""
 
     def __init__(self, controller_dir: Path, plant_dir: Path, plant: PlantConfig,
-                 overrides: dict[str, float] | None = None, python_controller=None) -> None:
+                 overrides: dict[str, float] | None = None, python_controller=None,
+                 controller: CController | None = None) -> None:
         """python_controller: an object with init() and step(...) -> StepResult (the Python
-        reference) to drive the same compiled plant instead of the C bundle (a cross-check)."""
-        self.controller = CController(Path(controller_dir) / "c", overrides=overrides)
+        reference) to drive the same compiled plant instead of the C bundle (a cross-check).
+        controller: an existing CController to continue with (its state is kept), e.g. to
+        change the plant mid-run."""
+        self.controller = controller or CController(Path(controller_dir) / "c", overrides=overrides)
         real = "float" if self.controller.precision == "float" else "double"
         plant_c = Path(plant_dir) / "c"
         self.lib = ctypes.CDLL(str(clib.build_shared(
@@ -141,6 +144,11 @@ class ClosedLoop:
         self.state.theta_dot[:] = list(theta_dot)
         self.state.theta_s[:] = list(theta_s)
         self.k = 0
+
+    def handover(self, other: "ClosedLoop") -> None:
+        """Continue from another loop's plant state and step count (same controller object)."""
+        ctypes.memmove(ctypes.byref(self.state), ctypes.byref(other.state), ctypes.sizeof(_State))
+        self.k = other.k
 
     def run(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> tuple[Log, int]:
         """Run len(q) control periods from the current state; returns the log and the steps run."""

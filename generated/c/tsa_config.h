@@ -79,6 +79,8 @@
 #define TSA_MOTOR_ANGLE_MAX      ((tsa_real)176.3047940863726) /* rad: motor angle ceiling */
 #define TSA_SLACK_FORCE          ((tsa_real)0.5)            /* N: slack string tension threshold */
 #define TSA_SLACK_TIME           ((tsa_real)0.050000000000000003) /* s: slack string duration */
+#define TSA_STUCK_FORCE          ((tsa_real)0.0001)         /* N: load-cell change below which a reading counts as unchanged */
+#define TSA_STUCK_CHANGE         ((tsa_real)0.0050000000000000001) /* N: model tension change that an unchanged reading contradicts */
 #define TSA_L_MIN                ((tsa_real)0.02244782357571597) /* m: stroke limit l_min (derived) */
 
 /* Slack-string detection: consecutive periods below TSA_SLACK_FORCE (ceil(slack_time * rate)). */
@@ -94,11 +96,19 @@
 #define TSA_FAULT_MOTOR_ANGLE (1u << 2) /* motor angle > MAX, or < MIN once both axes track */
 #define TSA_FAULT_SLACK       (1u << 3) /* tension < TSA_SLACK_FORCE for TSA_SLACK_TIME while tracking */
 #define TSA_FAULT_ALLOCATION  (1u << 4) /* singular J_Lambda, no admissible column, or non-finite model output */
+#define TSA_FAULT_LOAD_CELL   (1u << 5) /* a load-cell reading stuck while the model's tension changes, tracking */
 
-/* Static work memory of the fused model function triad_controller_model (CasADi's sizes). */
-#define TSA_SZ_ARG triad_controller_model_SZ_ARG
-#define TSA_SZ_RES triad_controller_model_SZ_RES
-#define TSA_SZ_IW (triad_controller_model_SZ_IW > 0 ? triad_controller_model_SZ_IW : 1)
-#define TSA_SZ_W (triad_controller_model_SZ_W > 0 ? triad_controller_model_SZ_W : 1)
+/* Encoder plausibility (part of TSA_FAULT_MOTOR_ANGLE): a motor angle that moves
+ * more than this in one period (1.5 x max_velocity x dt) is a jump, not motion. */
+#define TSA_MOTOR_STEP_MAX (TSA_C(1.5) * TSA_MAX_VELOCITY * TSA_DT)
+
+/* Static work memory of the model functions the controller calls (CasADi's sizes):
+ * triad_controller_model (C2 + C3), triad_lambda and tsa_string_length (load-cell check). */
+#define TSA_MAX_(a, b) ((a) > (b) ? (a) : (b))
+#define TSA_MAX3_(a, b, c) TSA_MAX_(TSA_MAX_(a, b), c)
+#define TSA_SZ_ARG TSA_MAX3_(triad_controller_model_SZ_ARG, triad_lambda_SZ_ARG, tsa_string_length_SZ_ARG)
+#define TSA_SZ_RES TSA_MAX3_(triad_controller_model_SZ_RES, triad_lambda_SZ_RES, tsa_string_length_SZ_RES)
+#define TSA_SZ_IW TSA_MAX_(TSA_MAX3_(triad_controller_model_SZ_IW, triad_lambda_SZ_IW, tsa_string_length_SZ_IW), 1)
+#define TSA_SZ_W TSA_MAX_(TSA_MAX3_(triad_controller_model_SZ_W, triad_lambda_SZ_W, tsa_string_length_SZ_W), 1)
 
 #endif /* TSA_CONFIG_H */

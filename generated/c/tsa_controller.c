@@ -49,19 +49,68 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
     c->started = 1u;
 }
 
-/* Fault checks on the measurements (bits 1-3). */
+/* Model tensions K_L (lambda_n(theta) - l_s(theta_s,n)) from the measured angles (eq. 1, 4, 7). */
+static void tsa_model_tension(tsa_controller *c, const tsa_measurement *m, tsa_real model[3]) {
+    const tsa_real *arg[TSA_SZ_ARG];
+    tsa_real *res[TSA_SZ_RES];
+    tsa_real lambda[3], l_s;
+    int i;
+    arg[0] = m->theta; res[0] = lambda;
+    triad_lambda(arg, res, c->iw, c->w, 0);
+    for (i = 0; i < 3; ++i) {
+        arg[0] = &m->motor_angle[i]; res[0] = &l_s;
+        tsa_string_length(arg, res, c->iw, c->w, 0);
+        model[i] = TSA_STRING_STIFFNESS * (lambda[i] - l_s);
+    }
+}
+
+/* Load-cell plausibility (bit 5, model-based): while tracking, a taut string's reading
+ * that stays within TSA_STUCK_FORCE for TSA_SLACK_STEPS periods although the model's
+ * tension for the measured joint and motor angles changed by more than
+ * TSA_STUCK_CHANGE is stuck. */
+static uint32_t tsa_check_load_cell(tsa_controller *c, const tsa_measurement *m, int tracking, const tsa_real model[3]) {
+    uint32_t faults = 0u;
+    int i;
+    if (!tracking) { c->stuck_count[0] = c->stuck_count[1] = c->stuck_count[2] = 0u; return 0u; }
+    for (i = 0; i < 3; ++i) {
+        if (c->stuck_count[i] == 0u || m->force[i] < TSA_SLACK_FORCE
+            || tsa_abs(m->force[i] - c->stuck_force[i]) > TSA_STUCK_FORCE) {
+            c->stuck_count[i] = 1u;
+            c->stuck_force[i] = m->force[i];
+            c->stuck_model[i] = model[i];
+            continue;
+        }
+        if (c->stuck_count[i] < TSA_SLACK_STEPS) ++c->stuck_count[i];
+        if (c->stuck_count[i] >= TSA_SLACK_STEPS && tsa_abs(model[i] - c->stuck_model[i]) > TSA_STUCK_CHANGE)
+            faults |= TSA_FAULT_LOAD_CELL;
+    }
+    return faults;
+}
+
+/* Fault checks on the measurements (bits 1-3, 5). */
 static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement *m) {
     uint32_t faults = 0u;
     const int tracking = c->tracking[0] && c->tracking[1];
+    tsa_real model[3] = {TSA_C(0.0), TSA_C(0.0), TSA_C(0.0)};
     int i;
     for (i = 0; i < 2; ++i)
         if (tsa_abs(m->theta[i]) > TSA_JOINT_ANGLE_LIMIT) faults |= TSA_FAULT_JOINT_ANGLE;
     for (i = 0; i < 3; ++i) {
         if (m->motor_angle[i] > TSA_MOTOR_ANGLE_MAX || (tracking && m->motor_angle[i] < TSA_MOTOR_ANGLE_MIN))
             faults |= TSA_FAULT_MOTOR_ANGLE;
+        if (c->have_prev && tsa_abs(m->motor_angle[i] - c->prev_motor_angle[i]) > TSA_MOTOR_STEP_MAX)
+            faults |= TSA_FAULT_MOTOR_ANGLE;                          /* encoder jump */
+        c->prev_motor_angle[i] = m->motor_angle[i];
+    }
+    c->have_prev = 1u;
+    if (tracking) tsa_model_tension(c, m, model);
+    faults |= tsa_check_load_cell(c, m, tracking, model);
+    for (i = 0; i < 3; ++i) {
         if (tracking && m->force[i] < TSA_SLACK_FORCE) {
             if (c->slack_count[i] < TSA_SLACK_STEPS) ++c->slack_count[i];
             if (c->slack_count[i] >= TSA_SLACK_STEPS) faults |= TSA_FAULT_SLACK;
+            /* Broken string: no tension although the model says the string is taut (>= f_min / 2). */
+            if (model[i] >= TSA_C(0.5) * TSA_F_MIN) faults |= TSA_FAULT_SLACK;
         } else {
             c->slack_count[i] = 0u;
         }

@@ -39,8 +39,13 @@ struct tsa_controller {
     tsa_real prev_error[2];      /* e_{k-1}, rad */
     uint32_t faults;             /* latched fault bits */
     uint16_t slack_count[3];     /* consecutive low-tension periods while tracking */
+    uint16_t stuck_count[3];     /* consecutive periods with an unchanged load-cell reading */
+    tsa_real stuck_force[3];     /* reading at the start of the unchanged run, N */
+    tsa_real stuck_model[3];     /* model tension K_L (lambda - l_s) at the start of the run, N */
+    tsa_real prev_motor_angle[3];/* last period's motor angles, rad */
     uint8_t  tracking[2];        /* per axis: 0 windup, 1 tracking */
     uint8_t  started;            /* 0 before the first step (k = 0) */
+    uint8_t  have_prev;          /* prev_motor_angle holds last period's angles */
     int      iw[TSA_SZ_IW];      /* CasADi integer work */
     tsa_real w[TSA_SZ_W];        /* CasADi real work */
 };
