@@ -9,7 +9,8 @@ INSTALLED := $(VENV)/.installed
 GEN_INPUTS := $(wildcard derive/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: all generate errata validate check-generated test clean help
+.PHONY: all generate errata validate check-generated test clean help fuzz
+FUZZ_INPUTS ?= 1000000
 .DEFAULT_GOAL := all
 
 all: generate validate
@@ -25,6 +26,7 @@ help:
 	@echo "make generate PARAMS=params/mass_plus100.toml OUT=generated [PRECISION=float]"
 	@echo "make errata          check the paper's printed formulas against the derivation"
 	@echo "make test            run the test suite (includes check-generated)"
+	@echo "make fuzz            10^6 hostile inputs to the controller step under ASan + UBSan"
 
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -52,6 +54,12 @@ check-generated: | $(INSTALLED)
 
 test: check-generated | $(INSTALLED)
 	$(PY) -m pytest
+
+# The controller step under ASan + UBSan, double and float bundles.
+fuzz: | $(INSTALLED)
+	$(PY) -m derive generate --params params/paper.toml --out build/fuzz-float --precision float > /dev/null
+	fuzz/run.sh generated/c $(FUZZ_INPUTS)
+	fuzz/run.sh build/fuzz-float/c $(FUZZ_INPUTS)
 
 clean:
 	rm -rf build $(OUT)/.stamp-*

@@ -198,6 +198,17 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+# No quantity of this device comes near these; beyond them the model's arithmetic overflows.
+MAX_MAGNITUDE = 1e9
+MIN_POSITIVE = 1e-12
+
+
+def _check_magnitude(key: str, value: Any, unit_text: str, source: str, raw: Any = None) -> None:
+    if abs(value) > MAX_MAGNITUDE or (value != 0 and abs(value) < MIN_POSITIVE):
+        raise ParamsError(key, raw if raw is not None else value,
+                          f"a magnitude between {MIN_POSITIVE:g} and {MAX_MAGNITUDE:g} (or 0){unit_text}", source)
+
+
 def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
     unit_text = f" in {unit}" if unit else ""
     if kind in (_POS, _NONNEG, _ANY):
@@ -205,14 +216,15 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
             raise ParamsError(key, value, f"a number{unit_text}", source)
         if not math.isfinite(value):
             raise ParamsError(key, value, f"a finite number{unit_text}", source)
+        _check_magnitude(key, value, unit_text, source)
         if kind == _POS and value <= 0:
             raise ParamsError(key, value, f"a positive number{unit_text}", source)
         if kind == _NONNEG and value < 0:
             raise ParamsError(key, value, f"a non-negative number{unit_text}", source)
         return float(value)
     if kind == "int>=2":
-        if not isinstance(value, int) or isinstance(value, bool) or value < 2:
-            raise ParamsError(key, value, "an integer number of strings >= 2", source)
+        if not isinstance(value, int) or isinstance(value, bool) or not 2 <= value <= 64:
+            raise ParamsError(key, value, "an integer number of strings from 2 to 64", source)
         return value
     if kind == "output":
         if value not in OUTPUT_MODES:
@@ -223,6 +235,8 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
             raise ParamsError(key, value, f"a list of 3 numbers{unit_text}", source)
         if not all(math.isfinite(v) for v in value):
             raise ParamsError(key, value, f"3 finite numbers{unit_text}", source)
+        for v in value:
+            _check_magnitude(key, v, unit_text, source, value)
         return tuple(float(v) for v in value)
     if kind == "mat3":
         ok = isinstance(value, list) and len(value) == 3 and all(
@@ -232,6 +246,9 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
             raise ParamsError(key, value, f"a 3x3 list of lists of numbers{unit_text}", source)
         if not all(math.isfinite(v) for row in value for v in row):
             raise ParamsError(key, value, f"a 3x3 matrix of finite numbers{unit_text}", source)
+        for row in value:
+            for v in row:
+                _check_magnitude(key, v, unit_text, source, value)
         return tuple(tuple(float(v) for v in row) for row in value)
     raise AssertionError(kind)
 

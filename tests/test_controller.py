@@ -102,8 +102,9 @@ def test_current_mode_matches_reference(current_mode, rng):
 
 
 def test_float_bundle_matches_double_reference(float_ctl, ref, rng):
-    """Float C vs double reference: 1e-4 relative on commands and forces. Steps whose pre-deadband
-    command lies within 1e-3 rad/s of a deadband edge are skipped (the compensator is discontinuous there)."""
+    """Float C vs double reference: 1e-4 relative on forces and on commands (relative to k_ps |f|,
+    the size of the terms whose difference is the command). Steps whose pre-deadband command lies
+    within 1e-3 rad/s of a deadband edge are skipped (the compensator is discontinuous there)."""
     b_, h_ = P.control.deadband, P.control.deadband_h
     edges = np.array([h_, b_, -h_, -b_])
     compared = 0
@@ -113,7 +114,10 @@ def test_float_bundle_matches_double_reference(float_ctl, ref, rng):
             continue
         assert a.faults == b.faults == 0
         assert _rel_close(a.force_setpoint, b.force_setpoint, 1e-4)
-        assert _rel_close(a.motor_command, b.motor_command, 1e-4)
+        # c = k_ps (f - f_hat) cancels: its error is k_ps times the error of f, so it is measured
+        # relative to the scale of the terms that cancel, k_ps |f| (and at least |c|).
+        scale = np.maximum(np.abs(b.motor_command), P.control.kps * np.abs(b.force_setpoint))
+        assert np.all(np.abs(a.motor_command - b.motor_command) <= 1e-4 * scale)
         compared += 1
     assert compared > 1500
 

@@ -1,0 +1,107 @@
+/*
+ * Seeded random fuzz driver for tsa_controller_step, built with AddressSanitizer and
+ * UndefinedBehaviorSanitizer (make fuzz). Inputs mix NaN, +-inf, subnormals, huge and
+ * tiny values, and valid-looking trajectories (continuous, in range). Fails (exit 1)
+ * on any non-finite output, a command beyond its limit, a non-zero command under a
+ * fault, or a fault on a valid-looking episode; the sanitizers abort on any report.
+ *
+ * usage: fuzz_step [inputs] [seed]
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "tsa_controller.h"
+
+static unsigned long long rng_state;
+
+static double uniform(void) {
+    unsigned long long x = rng_state;
+    x ^= x >> 12; x ^= x << 25; x ^= x >> 27;
+    rng_state = x;
+    return (double)((x * 2685821657736338717ULL) >> 11) * (1.0 / 9007199254740992.0);
+}
+
+static double special(void) {
+    static const double values[] = {0.0, -0.0, 1e-310, -1e-310, 1e-320, 1e-30, -1e-30, 1e30, -1e30, 1e300, -1e300,
+                                    1.7976931348623157e308, -1.7976931348623157e308, 1.0, -1.0, 3.0, 0.7854, 6.2832};
+    const double u = uniform();
+    if (u < 0.08) return NAN;
+    if (u < 0.12) return INFINITY;
+    if (u < 0.16) return -INFINITY;
+    return values[(int)(uniform() * (double)(sizeof(values) / sizeof(values[0])))];
+}
+
+static double wild(void) {                  /* any magnitude, either sign */
+    const double mag = pow(10.0, uniform() * 80.0 - 40.0);
+    return (uniform() < 0.5 ? -1.0 : 1.0) * mag;
+}
+
+static tsa_real pick(double plausible, double p_special, double p_wild) {
+    const double u = uniform();
+    if (u < p_special) return (tsa_real)special();
+    if (u < p_special + p_wild) return (tsa_real)wild();
+    return (tsa_real)plausible;
+}
+
+static int finite_output(const tsa_output *o) {
+    int i;
+    for (i = 0; i < 3; ++i) if (!isfinite(o->motor_command[i]) || !isfinite(o->force_setpoint[i])) return 0;
+    for (i = 0; i < 2; ++i) if (!isfinite(o->torque[i])) return 0;
+    return 1;
+}
+
+int main(int argc, char **argv) {
+    const long n = argc > 1 ? atol(argv[1]) : 1000000L;
+    const double limit = TSA_OUTPUT_MODE == TSA_OUTPUT_VELOCITY ? (double)TSA_MAX_VELOCITY : (double)TSA_MAX_CURRENT;
+    static tsa_controller ctl;
+    double q[2] = {0, 0}, th[2] = {0, 0}, ma[3] = {78, 78, 78};
+    long k, bad = 0, faulted = 0, episodes = 0;
+    int mode = 0, i;
+    rng_state = argc > 2 ? strtoull(argv[2], 0, 10) : 0x2545F4914F6CDD1DULL;
+    if (!rng_state) rng_state = 1;
+    for (k = 0; k < n; ++k) {
+        tsa_setpoint sp;
+        tsa_measurement m;
+        tsa_output out;
+        if (k % 200 == 0) {                  /* a new episode: 0 valid-looking, 1 noisy, 2 hostile */
+            tsa_controller_init(&ctl);
+            mode = (int)(uniform() * 3.0);
+            ++episodes;
+            q[0] = q[1] = th[0] = th[1] = 0.0;
+            ma[0] = ma[1] = ma[2] = 20.0 + 120.0 * uniform();
+        }
+        for (i = 0; i < 2; ++i) {            /* a random walk that stays in range */
+            q[i] += 0.002 * (uniform() - 0.5);
+            th[i] = q[i] + 0.01 * (uniform() - 0.5);
+            if (fabs(q[i]) > 0.5) q[i] *= 0.9;
+        }
+        for (i = 0; i < 3; ++i) ma[i] += 0.4 * (uniform() - 0.5);
+        {
+            const double ps = mode == 0 ? 0.0 : (mode == 1 ? 0.002 : 0.2), pw = mode == 0 ? 0.0 : (mode == 1 ? 0.002 : 0.3);
+            for (i = 0; i < 2; ++i) {
+                sp.q[i] = pick(q[i], ps, pw);
+                sp.qd[i] = pick(0.1 * (uniform() - 0.5), ps, pw);
+                sp.qdd[i] = pick(uniform() - 0.5, ps, pw);
+                m.theta[i] = pick(th[i], ps, pw);
+                m.theta_dot[i] = pick(0.2 * (uniform() - 0.5), ps, pw);
+            }
+            for (i = 0; i < 3; ++i) {
+                m.force[i] = pick(1.0 + 7.0 * uniform(), ps, pw);
+                m.motor_angle[i] = pick(ma[i], ps, pw);
+            }
+        }
+        tsa_controller_step(&ctl, &sp, &m, &out);
+        if (!finite_output(&out)) { ++bad; fprintf(stderr, "non-finite output at input %ld\n", k); }
+        for (i = 0; i < 3; ++i) {
+            if (fabs((double)out.motor_command[i]) > limit) { ++bad; fprintf(stderr, "command beyond limit at %ld\n", k); }
+            if (out.faults && out.motor_command[i] != (tsa_real)0) { ++bad; fprintf(stderr, "command under fault at %ld\n", k); }
+        }
+        if (out.faults) ++faulted;
+        if (mode == 0 && out.faults) { ++bad; fprintf(stderr, "fault 0x%x on valid-looking input %ld\n", (unsigned)out.faults, k); }
+        if (bad > 10) break;
+    }
+    printf("%s inputs=%ld episodes=%ld faulted_steps=%ld violations=%ld\n", bad ? "FAIL" : "PASS", k, episodes, faulted, bad);
+    return bad ? 1 : 0;
+}

@@ -1,0 +1,129 @@
+"""Hostile inputs: the controller step fuzzed under ASan + UBSan (10^4 inputs here,
+10^6 in `make fuzz`), and the parameter loader under property-based testing."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from derive.__main__ import main as derive_main
+from derive.codegen import CodegenConfig, generate
+from derive.params import load
+
+from .conftest import PARAMS, ROOT, dump_toml, paper_doc
+
+
+@pytest.fixture(scope="module")
+def float_bundle(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fuzz-float")
+    generate(load(PARAMS / "paper.toml"), out, CodegenConfig("float", footprint=False))
+    return out / "c"
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_fuzz_step_under_sanitizers(precision, float_bundle):
+    bundle = ROOT / "generated" / "c" if precision == "double" else float_bundle
+    proc = subprocess.run(["bash", str(ROOT / "fuzz" / "run.sh"), str(bundle), "10000", "7"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.startswith("PASS inputs=10000"), proc.stdout
+    assert "runtime error" not in proc.stderr and "AddressSanitizer" not in proc.stderr
+
+
+# --- the parameter loader: arbitrary TOML-shaped documents -------------------------------
+
+def _paths(doc, prefix=()):
+    for k, v in doc.items():
+        yield prefix + (k,)
+        if isinstance(v, dict):
+            yield from _paths(v, prefix + (k,))
+
+
+PATHS = list(_paths(paper_doc()))
+scalars = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6), st.booleans(),
+    st.text(max_size=8), st.lists(st.floats(-1e3, 1e3), max_size=4),
+    st.lists(st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3), min_size=3, max_size=3),
+    st.dictionaries(st.text(min_size=1, max_size=4), st.integers(), max_size=2),
+)
+mutation = st.one_of(
+    st.tuples(st.just("delete"), st.sampled_from(PATHS), st.none()),
+    st.tuples(st.just("replace"), st.sampled_from(PATHS), scalars),
+    st.tuples(st.just("scale"), st.sampled_from(PATHS), st.sampled_from([0.0, -1.0, 0.5, 2.0, 1e-3, 10.0, 1e6])),
+    st.tuples(st.just("add"), st.sampled_from(PATHS), st.text(min_size=1, max_size=6)),
+)
+
+
+def _apply(doc, mut):
+    op, path, arg = mut
+    node = doc
+    for part in path[:-1]:
+        node = node.get(part) if isinstance(node, dict) else None
+        if not isinstance(node, dict):
+            return
+    last = path[-1]
+    if op == "delete":
+        node.pop(last, None)
+    elif op == "replace":
+        node[last] = arg
+    elif op == "scale":
+        v = node.get(last)
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            node[last] = v * arg
+    elif op == "add":
+        node["x_" + "".join(c for c in arg if c.isalnum()) or "x_"] = 1.0
+
+
+def _toml(doc) -> str:
+    """TOML with JSON-escaped strings (valid TOML basic strings)."""
+    def fix(v):
+        if isinstance(v, dict):
+            return {json.dumps(k)[1:-1] if not k.replace("_", "").isalnum() else k: fix(x) for k, x in v.items()}
+        return v
+    text = dump_toml(fix(doc))
+    return text
+
+
+@settings(max_examples=int(__import__("os").environ.get("TSA_HYPOTHESIS_EXAMPLES", "40")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(mutation, min_size=1, max_size=3))
+def test_loader_generates_or_fails_cleanly(mutations):
+    doc = paper_doc()
+    for mut in mutations:
+        _apply(doc, mut)
+    with tempfile.TemporaryDirectory() as tmp_s:
+        tmp = Path(tmp_s)
+        src = tmp / "p.toml"
+        try:
+            src.write_text(_toml(doc))
+        except (TypeError, ValueError):
+            return                                         # not representable as TOML by our writer
+        out = tmp / "out"
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            rc = derive_main(["generate", "--params", str(src), "--out", str(out)])
+        leftovers = [p.name for p in tmp.iterdir() if p.name.startswith(".generate-")]
+        assert not leftovers
+        from hypothesis import event
+        event(f"rc={rc}")
+        if rc == 0:
+            assert (out / "c" / "tsa_controller.c").exists() and (out / "python" / "__init__.py").exists()
+            gcc = shutil.which("gcc")
+            if gcc:
+                subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-fsyntax-only", "-I", str(out / "c"),
+                                str(out / "c" / "tsa_controller.c"), str(out / "c" / "triad_model.c")], check=True)
+        else:
+            assert rc == 2
+            text = err.getvalue()
+            assert text.startswith("error: ") and text.count("\n") == 1, text
+            assert " = " in text and "expected" in text
+            assert not out.exists()
