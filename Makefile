@@ -19,6 +19,7 @@ all: generate validate
 validate: generate | $(INSTALLED)
 	$(PY) -m validate run --params $(PARAMS) --out report
 	$(PY) -m validate faults --out report
+	$(PY) -m validate figures --params $(PARAMS) --out report
 
 help:
 	@echo "make                 set up .venv, generate generated/ from params/paper.toml, validate into report/"

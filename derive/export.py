@@ -174,6 +174,16 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
     tension = intact * p.string.stiffness * ca.fmax(0, lam - ls3)
     theta_ddot_plant = ca.substitute(theta_ddot, force, tension)
 
+    # Section V-A performance curves (eq. 13-18), tau_max = stall torque, thetadot_max = max velocity.
+    from . import comparison, tsa
+    p_c = ca.SX.sym("p")
+    d_m, lead, mu = ca.SX.sym("d_m"), ca.SX.sym("lead"), ca.SX.sym("mu")
+    perf = SympyToCasadi({**bind, tsa.tau_max: p.motor.stall_torque, tsa.omega_max: p.motor.max_velocity,
+                          S.contraction: p_c, comparison.d_m: d_m, comparison.lead: lead, comparison.mu: mu})
+    tsa_perf = [perf(tsa.max_force()), perf(tsa.max_stroke_velocity())]
+    screw = [perf(comparison.leadscrew_max_force()), perf(comparison.leadscrew_max_velocity())]
+    direct = [perf(comparison.direct_drive_max_force()), perf(comparison.direct_drive_max_velocity())]
+
     return [
         _function("triad_lambda", [("theta", theta)], [("lambda", lam)],
                   "Lambda(theta): string lengths top, left, right in m (eq. 3-4)."),
@@ -199,6 +209,14 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
                   [("theta_ddot", theta_ddot_plant), ("force", tension), ("h", h3), ("lambda", lam)],
                   "Plant, fused: tensions K_L max(0, lambda - l_s) (N, 0 where intact = 0), joint theta_ddot (rad/s^2), "
                   "transmissions h (m), lambda (m)."),
+        _function("tsa_performance", [("p", p_c)], [("f_max", tsa_perf[0]), ("p_dot_max", tsa_perf[1])],
+                  "TSA at contraction p (m): f_max = tau_s / h (N), p_dot_max = h omega_s (m/s) (eq. 13-14)."),
+        _function("tsa_compare_leadscrew", [("d_m", d_m), ("lead", lead), ("mu", mu)],
+                  [("f_max", screw[0]), ("p_dot_max", screw[1])],
+                  "Leadscrew of pitch diameter d_m and lead (m), friction mu, on the same motor: f_max (N), "
+                  "p_dot_max (m/s) (eq. 15-16)."),
+        _function("tsa_compare_direct", [], [("f_max", direct[0]), ("p_dot_max", direct[1])],
+                  "Direct drive on the same motor: f_max (N), p_dot_max (m/s) at the follower anchor (eq. 17-18)."),
         _function("tsa_string_length", [("theta_s", theta_s)], [("l_s", l_s)],
                   "l_s(theta_s) = sqrt(l_u^2 - theta_s^2 r_s^2), m (eq. 1)."),
         _function("tsa_transmission", [("theta_s", theta_s)], [("h", h)],

@@ -156,6 +156,36 @@ def run_faults(out: Path) -> dict:
     return summary
 
 
+def run_design(params_file: str | None, out: Path) -> dict:
+    """``python -m validate figures``: the design figures of Section V for a parameter file."""
+    from . import design
+    pf = Path(params_file) if params_file else ROOT / "params" / "paper.toml"
+    out.mkdir(parents=True, exist_ok=True)
+    bar = tqdm(total=6, desc="design figures", unit="step", file=sys.stderr)
+    numbers, data = design.analyse(pf, out / "tuned" / "design")
+    bar.update()
+    base = data["base"]
+    made = {
+        "design_fig3": figures.fig3_string_length(base, data["l_min"], out / "design_fig3.png"),
+        "design_fig5": figures.fig5_lambda_surfaces(base, out / "design_fig5.png"),
+        "design_fig21": figures.fig21_comparison(base, numbers, data["p_max"], out / "design_fig21.png"),
+        "design_fig23": figures.fig23_radius(data["radii"], data["lambda_range"], out / "design_fig23.png",
+                                             design.FIG23_RANGE),
+        "design_fig24": figures.fig24_window([base, data["radii"][0.005]],
+                                             [numbers["stroke_windows"], numbers["stroke_windows_r_0.005"]],
+                                             data["p_max"], out / "design_fig24.png"),
+    }
+    bar.update(5)
+    bar.close()
+    metrics_path = out / "metrics.json"
+    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
+    metrics.update({k: numbers[k] for k in ("lambda_range", "crossover", "l_min_ratio")})
+    metrics["design"] = {k: v for k, v in numbers.items() if k not in ("lambda_range", "crossover", "l_min_ratio")}
+    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
+    print(f"wrote {len(made)} design figures, {metrics_path} and {page}")
+    return metrics
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -165,10 +195,22 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--out", default="report")
     f = sub.add_parser("faults", help="inject faults into the both-axes run and report the controller's response")
     f.add_argument("--out", default="report")
+    d = sub.add_parser("figures", help="the design figures of Section V (Fig. 3, 5, 21, 23, 24) for a parameter file")
+    d.add_argument("--params", default=None)
+    d.add_argument("--out", default="report")
     args = parser.parse_args(argv)
     if args.command == "faults":
         run_faults(Path(args.out))
         return 0
+    if args.command == "figures":
+        try:
+            if args.params:
+                load(args.params)
+            run_design(args.params, Path(args.out))
+            return 0
+        except ParamsError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     try:
         if args.params:
             load(args.params)

@@ -114,6 +114,10 @@ def figures_of(out: Path) -> dict[str, str]:
     return {p.stem: p.name for p in sorted(out.glob("*.png")) if not p.name.startswith("fault_")}
 
 
+def _mm(values) -> list:
+    return [v * 1000 for v in values]
+
+
 def write(out: Path, metrics: dict, figures: dict[str, str], notes: list[str]) -> Path:
     """metrics.json and index.html; the fault-injection section comes from faults.json if present."""
     out.mkdir(parents=True, exist_ok=True)
@@ -123,7 +127,7 @@ def write(out: Path, metrics: dict, figures: dict[str, str], notes: list[str]) -
     env = jinja2.Environment(undefined=jinja2.StrictUndefined, autoescape=True, trim_blocks=True, lstrip_blocks=True)
     text = env.from_string(TEMPLATE.read_text()).render(
         metrics=metrics, figures=figures, rows=comparison_rows(metrics), notes=notes, fmt=_fmt, faults=faults,
-        fault_names=_fault_names, scenarios=SCENARIOS, step_factor=STEP_FACTOR, escape=html.escape)
+        fault_names=_fault_names, scenarios=SCENARIOS, zip=zip, mm=_mm, step_factor=STEP_FACTOR, escape=html.escape)
     path = out / "index.html"
     path.write_text(text)
     return path

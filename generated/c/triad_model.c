@@ -39,6 +39,9 @@ extern "C" {
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f10 CASADI_PREFIX(f10)
 #define casadi_f11 CASADI_PREFIX(f11)
+#define casadi_f12 CASADI_PREFIX(f12)
+#define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -2040,8 +2043,290 @@ CASADI_SYMBOL_EXPORT int triad_plant_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* tsa_string_length:(theta_s)->(l_s) */
+/* tsa_performance:(p)->(f_max,p_dot_max) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3;
+  a0=2.2500000000000000e+01;
+  a1=1.7472399999999997e-03;
+  a2=4.1799999999999997e-02;
+  a3=arg[0]? arg[0][0] : 0;
+  a2=(a2-a3);
+  a3=casadi_sq(a2);
+  a1=(a1-a3);
+  a1=sqrt(a1);
+  a0=(a0/a1);
+  a2=casadi_fabs(a2);
+  a0=(a0*a2);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=8.8380000000000000e-02;
+  a0=(a0*a1);
+  a0=(a0/a2);
+  if (res[1]!=0) res[1][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int tsa_performance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int tsa_performance_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void tsa_performance_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void tsa_performance_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void tsa_performance_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int tsa_performance_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int tsa_performance_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real tsa_performance_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* tsa_performance_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* tsa_performance_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "f_max";
+    case 1: return "p_dot_max";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* tsa_performance_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* tsa_performance_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int tsa_performance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int tsa_performance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* tsa_compare_leadscrew:(d_m,lead,mu)->(f_max,p_dot_max) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=8.9999999999999993e-03;
+  a1=arg[0]? arg[0][0] : 0;
+  a0=(a0/a1);
+  a2=arg[1]? arg[1][0] : 0;
+  a3=3.1415926535897931e+00;
+  a3=(a3*a1);
+  a1=arg[2]? arg[2][0] : 0;
+  a4=(a3*a1);
+  a4=(a2+a4);
+  a0=(a0/a4);
+  a1=(a2*a1);
+  a3=(a3-a1);
+  a0=(a0*a3);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=7.0330569352308544e+01;
+  a0=(a0*a2);
+  if (res[1]!=0) res[1][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void tsa_compare_leadscrew_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void tsa_compare_leadscrew_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void tsa_compare_leadscrew_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int tsa_compare_leadscrew_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int tsa_compare_leadscrew_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real tsa_compare_leadscrew_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* tsa_compare_leadscrew_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "d_m";
+    case 1: return "lead";
+    case 2: return "mu";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* tsa_compare_leadscrew_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "f_max";
+    case 1: return "p_dot_max";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* tsa_compare_leadscrew_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
+    case 2: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* tsa_compare_leadscrew_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* tsa_compare_direct:()->(f_max,p_dot_max) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0;
+  a0=3.4615384615384609e-01;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=5.7446999999999990e+00;
+  if (res[1]!=0) res[1][0]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int tsa_compare_direct(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f12(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int tsa_compare_direct_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void tsa_compare_direct_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void tsa_compare_direct_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void tsa_compare_direct_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int tsa_compare_direct_n_in(void) { return 0;}
+
+CASADI_SYMBOL_EXPORT casadi_int tsa_compare_direct_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real tsa_compare_direct_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* tsa_compare_direct_name_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* tsa_compare_direct_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "f_max";
+    case 1: return "p_dot_max";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* tsa_compare_direct_sparsity_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* tsa_compare_direct_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int tsa_compare_direct_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 0;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int tsa_compare_direct_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 0*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* tsa_string_length:(theta_s)->(l_s) */
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=4.1799999999999997e-02;
@@ -2057,7 +2342,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length_checkout(void) {
@@ -2129,7 +2414,7 @@ CASADI_SYMBOL_EXPORT int tsa_string_length_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* tsa_transmission:(theta_s)->(h) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=4.0000000000000001e-08;
@@ -2146,7 +2431,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission_checkout(void) {

@@ -204,6 +204,60 @@ int triad_plant_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *s
 #define triad_plant_SZ_RES 4
 #define triad_plant_SZ_IW 0
 #define triad_plant_SZ_W 0
+int tsa_performance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int tsa_performance_checkout(void);
+void tsa_performance_release(int mem);
+void tsa_performance_incref(void);
+void tsa_performance_decref(void);
+casadi_int tsa_performance_n_in(void);
+casadi_int tsa_performance_n_out(void);
+casadi_real tsa_performance_default_in(casadi_int i);
+const char* tsa_performance_name_in(casadi_int i);
+const char* tsa_performance_name_out(casadi_int i);
+const casadi_int* tsa_performance_sparsity_in(casadi_int i);
+const casadi_int* tsa_performance_sparsity_out(casadi_int i);
+int tsa_performance_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int tsa_performance_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define tsa_performance_SZ_ARG 1
+#define tsa_performance_SZ_RES 2
+#define tsa_performance_SZ_IW 0
+#define tsa_performance_SZ_W 0
+int tsa_compare_leadscrew(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int tsa_compare_leadscrew_checkout(void);
+void tsa_compare_leadscrew_release(int mem);
+void tsa_compare_leadscrew_incref(void);
+void tsa_compare_leadscrew_decref(void);
+casadi_int tsa_compare_leadscrew_n_in(void);
+casadi_int tsa_compare_leadscrew_n_out(void);
+casadi_real tsa_compare_leadscrew_default_in(casadi_int i);
+const char* tsa_compare_leadscrew_name_in(casadi_int i);
+const char* tsa_compare_leadscrew_name_out(casadi_int i);
+const casadi_int* tsa_compare_leadscrew_sparsity_in(casadi_int i);
+const casadi_int* tsa_compare_leadscrew_sparsity_out(casadi_int i);
+int tsa_compare_leadscrew_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int tsa_compare_leadscrew_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define tsa_compare_leadscrew_SZ_ARG 3
+#define tsa_compare_leadscrew_SZ_RES 2
+#define tsa_compare_leadscrew_SZ_IW 0
+#define tsa_compare_leadscrew_SZ_W 0
+int tsa_compare_direct(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int tsa_compare_direct_checkout(void);
+void tsa_compare_direct_release(int mem);
+void tsa_compare_direct_incref(void);
+void tsa_compare_direct_decref(void);
+casadi_int tsa_compare_direct_n_in(void);
+casadi_int tsa_compare_direct_n_out(void);
+casadi_real tsa_compare_direct_default_in(casadi_int i);
+const char* tsa_compare_direct_name_in(casadi_int i);
+const char* tsa_compare_direct_name_out(casadi_int i);
+const casadi_int* tsa_compare_direct_sparsity_in(casadi_int i);
+const casadi_int* tsa_compare_direct_sparsity_out(casadi_int i);
+int tsa_compare_direct_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int tsa_compare_direct_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define tsa_compare_direct_SZ_ARG 0
+#define tsa_compare_direct_SZ_RES 2
+#define tsa_compare_direct_SZ_IW 0
+#define tsa_compare_direct_SZ_W 0
 int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int tsa_string_length_checkout(void);
 void tsa_string_length_release(int mem);
