@@ -174,6 +174,12 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
     tension = intact * p.string.stiffness * ca.fmax(0, lam - ls3)
     theta_ddot_plant = ca.substitute(theta_ddot, force, tension)
 
+    # Everything one controller step needs, in one CSE'd function: C2, C3 and the model
+    # tensions K_L (lambda - l_s) of the load-cell and broken-string checks.
+    motor_angle = ca.SX.sym("motor_angle", 3)
+    ls_meas = ca.vertcat(*[ca.substitute(l_s, theta_s, motor_angle[n]) for n in range(3)])
+    model_tension = p.string.stiffness * (lam - ls_meas)
+
     # Section V-A performance curves (eq. 13-18), tau_max = stall torque, thetadot_max = max velocity.
     from . import comparison, tsa
     p_c = ca.SX.sym("p")
@@ -202,6 +208,10 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
         _function("triad_controller_model", [("theta", theta), ("theta_dot", theta_dot), ("u", u)],
                   [("tau", tau_id), ("F", F_id), ("det", det_id)],
                   "C2 and C3 fused into one CSE'd function: tau (N m), F (N), det (m^2)."),
+        _function("triad_cascade", [("theta", theta), ("theta_dot", theta_dot), ("u", u), ("motor_angle", motor_angle)],
+                  [("tau", tau_id), ("F", F_id), ("det", det_id), ("tension_model", model_tension)],
+                  "One controller step's model, fused: tau (N m), F (N), det (m^2) as triad_controller_model, and the "
+                  "model tensions K_L (lambda - l_s(motor_angle)) (N) of the fault checks."),
         _function("triad_forward_dynamics", [("theta", theta), ("theta_dot", theta_dot), ("force", force)],
                   [("theta_ddot", theta_ddot)],
                   "Plant: theta_ddot = D^-1 (-J_Lambda f - C theta_dot - G), rad/s^2."),

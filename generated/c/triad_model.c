@@ -42,6 +42,7 @@ extern "C" {
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -1462,8 +1463,361 @@ CASADI_SYMBOL_EXPORT int triad_controller_model_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* triad_forward_dynamics:(theta[2],theta_dot[2],force[3])->(theta_ddot[2]) */
+/* triad_cascade:(theta[2],theta_dot[2],u[2],motor_angle[3])->(tau[2],F[3x3],det[3],tension_model[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=arg[1]? arg[1][1] : 0;
+  a01=arg[1]? arg[1][0] : 0;
+  a02=6.9999999999999999e-06;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=(2.*a03);
+  a05=sin(a04);
+  a02=(a02*a05);
+  a06=-1.5999999999999999e-05;
+  a06=(a06*a05);
+  a02=(a02+a06);
+  a06=(a01*a02);
+  a06=(a00*a06);
+  a07=arg[2]? arg[2][0] : 0;
+  a08=2.3000000000000000e-05;
+  a09=1.5999999999999999e-05;
+  a04=cos(a04);
+  a10=(a09*a04);
+  a08=(a08+a10);
+  a10=-6.9999999999999999e-06;
+  a04=(a10*a04);
+  a08=(a08+a04);
+  a07=(a07*a08);
+  a06=(a06+a07);
+  a00=(a01*a00);
+  a00=(a00*a02);
+  a06=(a06+a00);
+  if (res[0]!=0) res[0][0]=a06;
+  a00=3.0000000000000001e-05;
+  a02=arg[2]? arg[2][1] : 0;
+  a00=(a00*a02);
+  a01=casadi_sq(a01);
+  a09=(a09*a05);
+  a10=(a10*a05);
+  a09=(a09+a10);
+  a01=(a01*a09);
+  a00=(a00+a01);
+  if (res[0]!=0) res[0][1]=a00;
+  a01=3.;
+  if (res[1]!=0) res[1][0]=a01;
+  a09=9.9999999999999998e-13;
+  a10=1.2999999999999999e-02;
+  a05=8.6602540378443860e-01;
+  a02=arg[0]? arg[0][0] : 0;
+  a07=cos(a02);
+  a08=(a05*a07);
+  a04=5.0000000000000000e-01;
+  a02=sin(a02);
+  a11=(a04*a02);
+  a12=sin(a03);
+  a11=(a11*a12);
+  a13=(a08+a11);
+  a13=(a10*a13);
+  a14=4.1799999999999997e-02;
+  a05=(a05*a02);
+  a15=-5.0000000000000000e-01;
+  a16=(a15*a07);
+  a16=(a16*a12);
+  a05=(a05+a16);
+  a05=(a10*a05);
+  a17=(a14+a05);
+  a13=(a13*a17);
+  a18=-8.6602540378443860e-01;
+  a19=(a18*a07);
+  a15=(a15*a02);
+  a15=(a15*a12);
+  a20=(a19+a15);
+  a20=(a10*a20);
+  a21=1.1258330249197701e-02;
+  a20=(a20+a21);
+  a05=(a05*a20);
+  a13=(a13+a05);
+  a05=casadi_sq(a17);
+  a21=6.4999999999999997e-03;
+  a22=-6.4999999999999997e-03;
+  a03=cos(a03);
+  a22=(a22*a03);
+  a22=(a21+a22);
+  a23=casadi_sq(a22);
+  a05=(a05+a23);
+  a24=casadi_sq(a20);
+  a05=(a05+a24);
+  a05=sqrt(a05);
+  a13=(a13/a05);
+  a21=(a21*a12);
+  a21=(a21*a22);
+  a22=-1.2999999999999999e-02;
+  a24=(a22*a07);
+  a24=(a24*a03);
+  a24=(a04*a24);
+  a18=(a18*a02);
+  a18=(a18+a16);
+  a18=(a10*a18);
+  a16=(a14+a18);
+  a25=(a24*a16);
+  a25=(a21+a25);
+  a26=(a22*a03);
+  a26=(a26*a02);
+  a26=(a04*a26);
+  a08=(a08+a15);
+  a08=(a10*a08);
+  a15=-1.1258330249197701e-02;
+  a08=(a08+a15);
+  a15=(a26*a08);
+  a25=(a25+a15);
+  a15=casadi_sq(a16);
+  a15=(a15+a23);
+  a23=casadi_sq(a08);
+  a15=(a15+a23);
+  a15=sqrt(a15);
+  a25=(a25/a15);
+  a23=(a13*a25);
+  a11=(a11+a19);
+  a11=(a10*a11);
+  a11=(a11*a16);
+  a18=(a18*a08);
+  a11=(a11+a18);
+  a11=(a11/a15);
+  a24=(a24*a17);
+  a21=(a21+a24);
+  a26=(a26*a20);
+  a21=(a21+a26);
+  a21=(a21/a05);
+  a26=(a11*a21);
+  a23=(a23-a26);
+  a26=casadi_fabs(a23);
+  a26=(a09<a26);
+  a20=(a10*a02);
+  a20=(a20*a12);
+  a24=(a04*a20);
+  a17=2.5999999999999999e-02;
+  a18=(a17*a07);
+  a08=(a18*a12);
+  a08=(a24*a08);
+  a16=-2.5999999999999999e-02;
+  a16=(a16*a02);
+  a16=(a16*a12);
+  a16=(a04*a16);
+  a07=(a10*a07);
+  a07=(a07*a12);
+  a07=(a14+a07);
+  a16=(a16*a07);
+  a08=(a08+a16);
+  a20=casadi_sq(a20);
+  a16=casadi_sq(a07);
+  a20=(a20+a16);
+  a10=(a10*a03);
+  a10=(a22+a10);
+  a16=casadi_sq(a10);
+  a20=(a20+a16);
+  a20=sqrt(a20);
+  a08=(a08/a20);
+  a16=(a01*a08);
+  a16=(a16+a06);
+  a19=(a25*a16);
+  a22=(a22*a12);
+  a22=(a22*a10);
+  a17=(a17*a03);
+  a17=(a17*a02);
+  a24=(a24*a17);
+  a22=(a22+a24);
+  a18=(a18*a03);
+  a04=(a04*a18);
+  a04=(a04*a07);
+  a22=(a22+a04);
+  a22=(a22/a20);
+  a04=(a01*a22);
+  a04=(a04+a00);
+  a07=(a11*a04);
+  a19=(a19-a07);
+  a19=(a19/a23);
+  a19=(-a19);
+  a19=(a26?a19:0);
+  if (res[1]!=0) res[1][1]=a19;
+  a04=(a13*a04);
+  a16=(a21*a16);
+  a04=(a04-a16);
+  a04=(a04/a23);
+  a04=(-a04);
+  a26=(a26?a04:0);
+  if (res[1]!=0) res[1][2]=a26;
+  a26=(a08*a25);
+  a04=(a11*a22);
+  a26=(a26-a04);
+  a04=casadi_fabs(a26);
+  a04=(a09<a04);
+  a16=(a01*a13);
+  a16=(a16+a06);
+  a19=(a25*a16);
+  a07=(a01*a21);
+  a07=(a07+a00);
+  a18=(a11*a07);
+  a19=(a19-a18);
+  a19=(a19/a26);
+  a19=(-a19);
+  a19=(a04?a19:0);
+  if (res[1]!=0) res[1][3]=a19;
+  if (res[1]!=0) res[1][4]=a01;
+  a07=(a08*a07);
+  a16=(a22*a16);
+  a07=(a07-a16);
+  a07=(a07/a26);
+  a07=(-a07);
+  a04=(a04?a07:0);
+  if (res[1]!=0) res[1][5]=a04;
+  a04=(a08*a21);
+  a07=(a13*a22);
+  a04=(a04-a07);
+  a07=casadi_fabs(a04);
+  a09=(a09<a07);
+  a11=(a01*a11);
+  a11=(a11+a06);
+  a21=(a21*a11);
+  a25=(a01*a25);
+  a25=(a25+a00);
+  a13=(a13*a25);
+  a21=(a21-a13);
+  a21=(a21/a04);
+  a21=(-a21);
+  a21=(a09?a21:0);
+  if (res[1]!=0) res[1][6]=a21;
+  a08=(a08*a25);
+  a22=(a22*a11);
+  a08=(a08-a22);
+  a08=(a08/a04);
+  a08=(-a08);
+  a09=(a09?a08:0);
+  if (res[1]!=0) res[1][7]=a09;
+  if (res[1]!=0) res[1][8]=a01;
+  if (res[2]!=0) res[2][0]=a23;
+  if (res[2]!=0) res[2][1]=a26;
+  if (res[2]!=0) res[2][2]=a04;
+  a04=1000.;
+  a26=2.0000000000000001e-04;
+  a23=arg[3]? arg[3][0] : 0;
+  a23=(a26*a23);
+  a01=(a14+a23);
+  a23=(a14-a23);
+  a01=(a01*a23);
+  a01=sqrt(a01);
+  a20=(a20-a01);
+  a20=(a04*a20);
+  if (res[3]!=0) res[3][0]=a20;
+  a20=arg[3]? arg[3][1] : 0;
+  a20=(a26*a20);
+  a01=(a14+a20);
+  a20=(a14-a20);
+  a01=(a01*a20);
+  a01=sqrt(a01);
+  a05=(a05-a01);
+  a05=(a04*a05);
+  if (res[3]!=0) res[3][1]=a05;
+  a05=arg[3]? arg[3][2] : 0;
+  a26=(a26*a05);
+  a05=(a14+a26);
+  a14=(a14-a26);
+  a05=(a05*a14);
+  a05=sqrt(a05);
+  a15=(a15-a05);
+  a04=(a04*a15);
+  if (res[3]!=0) res[3][2]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_cascade_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_cascade_n_out(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_cascade_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_cascade_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    case 1: return "theta_dot";
+    case 2: return "u";
+    case 3: return "motor_angle";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_cascade_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "F";
+    case 2: return "det";
+    case 3: return "tension_model";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s4;
+    case 2: return casadi_s1;
+    case 3: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_forward_dynamics:(theta[2],theta_dot[2],force[3])->(theta_ddot[2]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1642,7 +1996,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_forward_dynamics_checkout(void) {
@@ -1718,7 +2072,7 @@ CASADI_SYMBOL_EXPORT int triad_forward_dynamics_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_plant:(theta[2],theta_dot[2],theta_s[3],intact[3])->(theta_ddot[2],force[3],h[3],lambda[3]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1960,7 +2314,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_plant(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_plant_checkout(void) {
@@ -2044,7 +2398,7 @@ CASADI_SYMBOL_EXPORT int triad_plant_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* tsa_performance:(p)->(f_max,p_dot_max) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=2.2500000000000000e+01;
@@ -2067,7 +2421,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_performance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_performance_checkout(void) {
@@ -2141,7 +2495,7 @@ CASADI_SYMBOL_EXPORT int tsa_performance_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* tsa_compare_leadscrew:(d_m,lead,mu)->(f_max,p_dot_max) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=8.9999999999999993e-03;
@@ -2165,7 +2519,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew_checkout(void) {
@@ -2243,7 +2597,7 @@ CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* tsa_compare_direct:()->(f_max,p_dot_max) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0;
   a0=3.4615384615384609e-01;
@@ -2254,7 +2608,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_direct(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_direct_checkout(void) {
@@ -2326,7 +2680,7 @@ CASADI_SYMBOL_EXPORT int tsa_compare_direct_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* tsa_string_length:(theta_s)->(l_s) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=4.1799999999999997e-02;
@@ -2342,7 +2696,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length_checkout(void) {
@@ -2414,7 +2768,7 @@ CASADI_SYMBOL_EXPORT int tsa_string_length_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* tsa_transmission:(theta_s)->(h) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=4.0000000000000001e-08;
@@ -2431,7 +2785,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission_checkout(void) {

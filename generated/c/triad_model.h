@@ -168,6 +168,24 @@ int triad_controller_model_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define triad_controller_model_SZ_RES 3
 #define triad_controller_model_SZ_IW 0
 #define triad_controller_model_SZ_W 0
+int triad_cascade(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_cascade_checkout(void);
+void triad_cascade_release(int mem);
+void triad_cascade_incref(void);
+void triad_cascade_decref(void);
+casadi_int triad_cascade_n_in(void);
+casadi_int triad_cascade_n_out(void);
+casadi_real triad_cascade_default_in(casadi_int i);
+const char* triad_cascade_name_in(casadi_int i);
+const char* triad_cascade_name_out(casadi_int i);
+const casadi_int* triad_cascade_sparsity_in(casadi_int i);
+const casadi_int* triad_cascade_sparsity_out(casadi_int i);
+int triad_cascade_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_cascade_SZ_ARG 4
+#define triad_cascade_SZ_RES 4
+#define triad_cascade_SZ_IW 0
+#define triad_cascade_SZ_W 0
 int triad_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int triad_forward_dynamics_checkout(void);
 void triad_forward_dynamics_release(int mem);

@@ -102,13 +102,11 @@
  * more than this in one period (1.5 x max_velocity x dt) is a jump, not motion. */
 #define TSA_MOTOR_STEP_MAX (TSA_C(1.5) * TSA_MAX_VELOCITY * TSA_DT)
 
-/* Static work memory of the model functions the controller calls (CasADi's sizes):
- * triad_controller_model (C2 + C3), triad_lambda and tsa_string_length (load-cell check). */
-#define TSA_MAX_(a, b) ((a) > (b) ? (a) : (b))
-#define TSA_MAX3_(a, b, c) TSA_MAX_(TSA_MAX_(a, b), c)
-#define TSA_SZ_ARG TSA_MAX3_(triad_controller_model_SZ_ARG, triad_lambda_SZ_ARG, tsa_string_length_SZ_ARG)
-#define TSA_SZ_RES TSA_MAX3_(triad_controller_model_SZ_RES, triad_lambda_SZ_RES, tsa_string_length_SZ_RES)
-#define TSA_SZ_IW TSA_MAX_(TSA_MAX3_(triad_controller_model_SZ_IW, triad_lambda_SZ_IW, tsa_string_length_SZ_IW), 1)
-#define TSA_SZ_W TSA_MAX_(TSA_MAX3_(triad_controller_model_SZ_W, triad_lambda_SZ_W, tsa_string_length_SZ_W), 1)
+/* Static work memory of the fused model function the controller calls, triad_cascade
+ * (C2 + C3 + the fault checks' model tensions), from CasADi's sizes. */
+#define TSA_SZ_ARG triad_cascade_SZ_ARG
+#define TSA_SZ_RES triad_cascade_SZ_RES
+#define TSA_SZ_IW (triad_cascade_SZ_IW > 0 ? triad_cascade_SZ_IW : 1)
+#define TSA_SZ_W (triad_cascade_SZ_W > 0 ? triad_cascade_SZ_W : 1)
 
 #endif /* TSA_CONFIG_H */

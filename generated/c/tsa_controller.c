@@ -49,21 +49,6 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
     c->started = 1u;
 }
 
-/* Model tensions K_L (lambda_n(theta) - l_s(theta_s,n)) from the measured angles (eq. 1, 4, 7). */
-static void tsa_model_tension(tsa_controller *c, const tsa_measurement *m, tsa_real model[3]) {
-    const tsa_real *arg[TSA_SZ_ARG];
-    tsa_real *res[TSA_SZ_RES];
-    tsa_real lambda[3], l_s;
-    int i;
-    arg[0] = m->theta; res[0] = lambda;
-    triad_lambda(arg, res, c->iw, c->w, 0);
-    for (i = 0; i < 3; ++i) {
-        arg[0] = &m->motor_angle[i]; res[0] = &l_s;
-        tsa_string_length(arg, res, c->iw, c->w, 0);
-        model[i] = TSA_STRING_STIFFNESS * (lambda[i] - l_s);
-    }
-}
-
 /* Load-cell plausibility (bit 5, model-based): while tracking, a taut string's reading
  * that stays within TSA_STUCK_FORCE for TSA_SLACK_STEPS periods although the model's
  * tension for the measured joint and motor angles changed by more than
@@ -87,11 +72,10 @@ static uint32_t tsa_check_load_cell(tsa_controller *c, const tsa_measurement *m,
     return faults;
 }
 
-/* Fault checks on the measurements (bits 1-3, 5). */
-static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement *m) {
+/* Fault checks on the measurements (bits 1-3, 5); model: K_L (lambda - l_s) for the measured angles. */
+static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement *m, const tsa_real model[3]) {
     uint32_t faults = 0u;
     const int tracking = c->tracking[0] && c->tracking[1];
-    tsa_real model[3] = {TSA_C(0.0), TSA_C(0.0), TSA_C(0.0)};
     int i;
     for (i = 0; i < 2; ++i)
         if (tsa_abs(m->theta[i]) > TSA_JOINT_ANGLE_LIMIT) faults |= TSA_FAULT_JOINT_ANGLE;
@@ -103,7 +87,6 @@ static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement 
         c->prev_motor_angle[i] = m->motor_angle[i];
     }
     c->have_prev = 1u;
-    if (tracking) tsa_model_tension(c, m, model);
     faults |= tsa_check_load_cell(c, m, tracking, model);
     for (i = 0; i < 3; ++i) {
         if (tracking && m->force[i] < TSA_SLACK_FORCE) {
@@ -158,7 +141,7 @@ static tsa_real tsa_deadband(tsa_real c) {
 }
 
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out) {
-    tsa_real u[2], tau[2], F[9], det[3];
+    tsa_real u[2], tau[2], F[9], det[3], model[3];
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
     int i, col = -1;
@@ -168,11 +151,10 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 
     if (c->faults == 0u) {
         tsa_joint_pid(c, sp, m, u);                                  /* C1 */
-        c->faults |= tsa_check_measurements(c, m);
-
-        arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = u;        /* C2 + C3, one fused function */
-        res[0] = tau; res[1] = F; res[2] = det;
-        triad_controller_model(arg, res, c->iw, c->w, 0);
+        arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = u; arg[3] = m->motor_angle;
+        res[0] = tau; res[1] = F; res[2] = det; res[3] = model;      /* C2 + C3 + model tensions, fused */
+        triad_cascade(arg, res, c->iw, c->w, 0);
+        c->faults |= tsa_check_measurements(c, m, model);
 
         col = tsa_select_column(F);
         if (col < 0 || !(tsa_abs(det[col]) > TSA_DET_MIN) || !tsa_is_finite(tau[0]) || !tsa_is_finite(tau[1])

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import casadi
 
-FUNCTION_NAMES = ('triad_lambda', 'triad_jacobian', 'triad_mass', 'triad_coriolis', 'triad_gravity', 'triad_inverse_dynamics', 'triad_force_matrix', 'triad_controller_model', 'triad_forward_dynamics', 'triad_plant', 'tsa_performance', 'tsa_compare_leadscrew', 'tsa_compare_direct', 'tsa_string_length', 'tsa_transmission',)
+FUNCTION_NAMES = ('triad_lambda', 'triad_jacobian', 'triad_mass', 'triad_coriolis', 'triad_gravity', 'triad_inverse_dynamics', 'triad_force_matrix', 'triad_controller_model', 'triad_cascade', 'triad_forward_dynamics', 'triad_plant', 'tsa_performance', 'tsa_compare_leadscrew', 'tsa_compare_direct', 'tsa_string_length', 'tsa_transmission',)
 PARAMS_SHA256 = 'ce7e60c7480888bc4f7851baf8038689544c048222481709cd048d6d8431d4e3'
 PRECISION = 'double'
 
