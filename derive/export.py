@@ -142,12 +142,19 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
     bind.update({S.theta_s: theta_s})
     conv = SympyToCasadi(bind)
 
-    lam = conv.matrix(model.string_lengths)
-    J = conv.matrix(model.jacobian)
-    D = conv.matrix(model.mass)
-    C = conv.matrix(model.coriolis)
-    G = conv.matrix(model.gravity)
-    tau_id = conv.matrix(model.inverse_dynamics)
+    # Substitute the numbers in SymPy first: its Add merges the numeric coefficients of
+    # equal monomials (I_33 c s - I_22 c s -> (I_33 - I_22) c s), which CasADi would not.
+    numbers = {k: sp.Float(v) for k, v in S.values(p).items()}
+
+    def numeric(mat: sp.Matrix) -> ca.SX:
+        return conv.matrix(mat.xreplace(numbers))
+
+    lam = numeric(model.string_lengths)
+    J = numeric(model.jacobian)
+    D = numeric(model.mass)
+    C = numeric(model.coriolis)
+    G = numeric(model.gravity)
+    tau_id = numeric(model.inverse_dynamics)
 
     def force_matrix(tau_in: ca.SX) -> tuple[ca.SX, ca.SX]:
         cols = allocation.force_columns(J, tau_in, p.string.f_min)

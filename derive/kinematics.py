@@ -69,9 +69,19 @@ def string_lengths(theta: sp.Matrix = S.theta) -> sp.Matrix:
     return sp.Matrix([sp.sqrt(sum(c**2 for c in v)) for v in string_vectors(theta)])
 
 
+def reduce_trig_squares(expr: sp.Expr, angles) -> sp.Expr:
+    """Expand, then eliminate sin(a)^2 = 1 - cos(a)^2 for each angle a: a fast, exact
+    simplification of sums of squared rotation components."""
+    e = sp.expand(expr)
+    sines = {sp.sin(a) for a in angles}
+    powers = {pw: sp.sin(pw.base.args[0]) ** (int(pw.exp) % 2) * (1 - sp.cos(pw.base.args[0]) ** 2) ** (int(pw.exp) // 2)
+              for pw in e.atoms(sp.Pow) if pw.base in sines and pw.exp.is_Integer and pw.exp >= 2}
+    return sp.expand(e.xreplace(powers))
+
+
 def string_lengths_squared(theta: sp.Matrix = S.theta) -> sp.Matrix:
-    """lambda_n(theta)^2, expanded and trigonometrically simplified (used for errata)."""
-    return sp.Matrix([sp.trigsimp(sp.expand(sum(c**2 for c in v))) for v in string_vectors(theta)])
+    """lambda_n(theta)^2, expanded with sin^2 = 1 - cos^2 eliminated (eq. 4's radicands)."""
+    return sp.Matrix([reduce_trig_squares(sum(c**2 for c in v), list(theta)) for v in string_vectors(theta)])
 
 
 def jacobian(lengths: sp.Matrix, theta: sp.Matrix = S.theta) -> sp.Matrix:

@@ -32,12 +32,15 @@ class SymbolicModel:
 
 @lru_cache(maxsize=1)
 def build() -> SymbolicModel:
-    lam = kinematics.string_lengths(S.theta)
+    # lambda_n = sqrt(lambda_n^2) with the radicand expanded and trigonometrically simplified
+    # (eq. 4's form): fewer operations than the norm of the raw transform chain.
+    lam = kinematics.string_lengths_squared(S.theta).applyfunc(sp.sqrt)
     J = kinematics.jacobian(lam, S.theta)
     fk = dynamics.follower_kinematics(S.theta)
-    # D depends on theta_2 only; simplifying it once (about 1 s) keeps C, its
-    # derivative, and the generated code small (4112 -> ~300 operations for C).
-    D = dynamics.mass_matrix(fk).applyfunc(lambda e: sp.trigsimp(sp.expand(e)))
+    # D depends on theta_2 only; reducing it (sin^2 = 1 - cos^2, exact) keeps C, its
+    # derivative, and the generated code small (C: 4112 -> ~200 operations), with no
+    # double angles: one sincos per joint angle in the generated code.
+    D = dynamics.mass_matrix(fk).applyfunc(lambda e: kinematics.reduce_trig_squares(e, list(S.theta)))
     C = dynamics.coriolis_matrix(D)
     G = dynamics.gravity_vector(fk)
     tau = dynamics.inverse_dynamics(D, C, G)
