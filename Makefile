@@ -9,7 +9,7 @@ INSTALLED := $(VENV)/.installed
 GEN_INPUTS := $(wildcard derive/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: all generate errata validate check-generated test clean help fuzz
+.PHONY: all generate errata validate check-generated test clean help fuzz bench
 FUZZ_INPUTS ?= 1000000
 .DEFAULT_GOAL := all
 
@@ -28,6 +28,7 @@ help:
 	@echo "make errata          check the paper's printed formulas against the derivation"
 	@echo "make test            run the test suite (includes check-generated)"
 	@echo "make fuzz            10^6 hostile inputs to the controller step under ASan + UBSan"
+	@echo "make bench           benchmarks against hand-written C, CasADi/SymPy from Python, NumPy: bench/results.md"
 
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -55,6 +56,10 @@ check-generated: | $(INSTALLED)
 
 test: check-generated | $(INSTALLED)
 	$(PY) -m pytest
+
+# Generated code and pipeline against the alternatives: bench/results.md (committed).
+bench: generate | $(INSTALLED)
+	$(PY) bench/run.py
 
 # The controller step under ASan + UBSan, double and float bundles.
 fuzz: | $(INSTALLED)

@@ -60,10 +60,11 @@ static void prepare_step(step_fn step, void (*init)(tsa_controller *)) {
 static void run_steps(step_fn step, long calls) {
     long i;
     for (i = 0; i < calls; ++i) {
-        meas.theta[0] = (tsa_real)(0.01 + 1e-6 * (double)(i % 7));
-        meas.force[0] = (tsa_real)(3.1 + 1e-4 * (double)(i % 5));
-        meas.force[1] = (tsa_real)(3.4 + 1e-4 * (double)(i % 3));
-        meas.force[2] = (tsa_real)(3.2 + 1e-4 * (double)(i % 2));
+        /* healthy, changing readings: every load cell moves by >= 1 mN each period, no fault */
+        meas.theta[0] = (tsa_real)(-0.01 + 1e-6 * (double)(i % 7));
+        meas.force[0] = (tsa_real)(3.1 + 1e-3 * (double)(i % 5));
+        meas.force[1] = (tsa_real)(3.4 + 1e-3 * (double)(i % 3));
+        meas.force[2] = (tsa_real)(3.2 + 1e-3 * (double)(i % 2));
         sink = (tsa_real)step(&ctl, &sp, &meas, &outp);
     }
 }
@@ -123,13 +124,18 @@ int main(int argc, char **argv) {
         return 0;
     }
     if (argc < 4 || !(r = select_target(argv[2]))) { fprintf(stderr, "usage: bench_step time|count TARGET ...\n"); return 2; }
-    if (strcmp(argv[1], "count") == 0) { r(atol(argv[3])); return 0; }
+    if (strcmp(argv[1], "count") == 0) {
+        r(atol(argv[3]));
+        if (outp.faults) { fprintf(stderr, "the step faulted (0x%x): the benchmark would time the faulted path\n", (unsigned)outp.faults); return 1; }
+        return 0;
+    }
     {
         const int reps = atoi(argv[3]);
         const long calls = argc > 4 ? atol(argv[4]) : 100000L;
         double *t = malloc(sizeof(double) * (size_t)reps);
         int k;
         r(calls / 10);   /* warm up */
+        if (outp.faults) { fprintf(stderr, "the step faulted (0x%x)\n", (unsigned)outp.faults); return 1; }
         for (k = 0; k < reps; ++k) { double t0 = now(); r(calls); t[k] = (now() - t0) / (double)calls * 1e9; }
         qsort(t, (size_t)reps, sizeof(double), cmp);
         printf("%.2f\n", t[reps / 2]);

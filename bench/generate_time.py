@@ -23,23 +23,28 @@ def _run(cmd: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--params", default="params/paper.toml")
-    args = ap.parse_args()
+def measure(runs: int, params: str = "params/paper.toml") -> tuple[float, float]:
+    """Median cold and warm `make generate` wall times (s) over ``runs`` runs."""
     out = ROOT / "build" / "bench-generate"
-    make = ["make", "--no-print-directory", "generate", f"PARAMS={args.params}", f"OUT={out}"]
+    make = ["make", "--no-print-directory", "generate", f"PARAMS={params}", f"OUT={out}"]
     cold, warm = [], []
-    for _ in range(args.runs):
+    for _ in range(runs):
         for stamp in out.glob(".stamp-*"):
             stamp.unlink()
         for cache in (ROOT / "derive").rglob("__pycache__"):
             shutil.rmtree(cache)
         cold.append(_run(make))
         warm.append(_run(make))
-    print(f"make generate ({args.params}), median of {args.runs}: cold {statistics.median(cold):.2f} s "
-          f"(min {min(cold):.2f}), warm {statistics.median(warm):.3f} s (min {min(warm):.3f})")
+    return statistics.median(cold), statistics.median(warm)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--params", default="params/paper.toml")
+    args = ap.parse_args()
+    cold, warm = measure(args.runs, args.params)
+    print(f"make generate ({args.params}), median of {args.runs}: cold {cold:.2f} s, warm {warm:.3f} s")
 
 
 if __name__ == "__main__":

@@ -346,6 +346,10 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
         )
     if lim["motor_angle_min"] >= lim["motor_angle_max"]:
         raise ParamsError("limits.motor_angle_min", lim["motor_angle_min"], "less than limits.motor_angle_max", source)
+    periods = math.ceil(lim["slack_time"] * control.rate - 1e-9)
+    if periods > 65535:   # the controller counts periods in 16 bits
+        raise ParamsError("limits.slack_time", lim["slack_time"],
+                          f"at most 65535 control periods ({65535 / control.rate:g} s at {control.rate:g} Hz)", source)
     limits = Limits(**lim)
 
     # The strings must hold f_min at theta = 0 with a length inside the stroke [l_min, l_u].

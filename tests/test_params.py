@@ -58,6 +58,7 @@ BAD = [
     ({"control.deadband_h": 2.0}, "control.deadband_h", "h <="),
     ({"control.windup": DELETE}, "control.windup", "table"),
     ({"limits.motor_angle_max": 1000.0}, "limits.motor_angle_max", "stroke-limit"),
+    ({"limits.slack_time": 1e5}, "limits.slack_time", "65535 control periods"),
     ({"name": ""}, "name", "name"),
 ]
 

@@ -1,0 +1,286 @@
+"""`make bench`: the generated code and the pipeline against the alternatives a user would
+pick, measured side by side in one run; writes bench/results.json and bench/results.md.
+
+Wall-clock figures on a shared 2-core machine are noisy: they are medians of repeated
+runs; every ratio and goal uses valgrind's callgrind instruction counts, which are
+deterministic.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+BUILD = ROOT / "build" / "bench"
+sys.path.insert(0, str(ROOT))
+
+from bench.generate_time import measure as generate_times  # noqa: E402
+from derive.codegen import CodegenConfig, generate  # noqa: E402
+from derive.footprint import measure as footprint  # noqa: E402
+from derive.params import load  # noqa: E402
+
+MODEL_FUNCTIONS = ("triad_lambda", "triad_jacobian", "triad_mass", "triad_coriolis", "triad_gravity",
+                   "triad_inverse_dynamics", "triad_force_matrix", "triad_controller_model", "triad_cascade",
+                   "triad_forward_dynamics", "triad_plant", "tsa_string_length", "tsa_transmission")
+GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 5.0, "generate_warm_s": 0.5,
+         "real_time_factor": 1000.0, "speedup_vs_numpy": 100.0, "float_text_bytes": 16 * 1024, "stack_bytes": 1024}
+
+
+def build_driver(c_dir: Path, name: str, baseline: bool) -> Path:
+    BUILD.mkdir(parents=True, exist_ok=True)
+    exe = BUILD / name
+    srcs = [ROOT / "bench" / "bench_step.c", c_dir / "tsa_controller.c", c_dir / "triad_model.c"]
+    flags = ["-O2", "-std=c99", "-I", str(c_dir)]
+    if baseline:
+        srcs.append(ROOT / "bench" / "baseline_step.c")
+        flags.append("-DWITH_BASELINE")
+    subprocess.run(["gcc", *flags, *map(str, srcs), "-lm", "-o", str(exe)], check=True)
+    return exe
+
+
+def time_ns(exe: Path, target: str, reps: int, calls: int) -> float:
+    out = subprocess.run([str(exe), "time", target, str(reps), str(calls)], capture_output=True, text=True, check=True)
+    return float(out.stdout.strip())
+
+
+def _callgrind(args: list[str], out_file: str = "/dev/null") -> int:
+    proc = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out_file}", *args],
+                          capture_output=True, text=True, check=True)
+    return int(re.search(r"Collected : (\d+)", proc.stderr).group(1))
+
+
+def instructions(exe: Path, target: str, calls: int) -> float:
+    """Instructions per call: the difference of two runs (calls and 0) divided by calls."""
+    return (_callgrind([str(exe), "count", target, str(calls)]) - _callgrind([str(exe), "count", target, "0"])) / calls
+
+
+def _self_costs(exe: Path, target: str, calls: int) -> dict[str, int]:
+    out = BUILD / f"cg-{target}-{calls}.out"
+    _callgrind([str(exe), "count", target, str(calls)], str(out))
+    text = subprocess.run(["callgrind_annotate", str(out)], capture_output=True, text=True).stdout
+    rows: dict[str, int] = {}
+    for line in text.splitlines():
+        m = re.match(r"\s*([\d,]+) \([\s\d.]+%\)\s+(\S+)", line)
+        if m and ":" in m.group(2):
+            fn = m.group(2).split(":")[-1]
+            rows[fn] = rows.get(fn, 0) + int(m.group(1).replace(",", ""))
+    return rows
+
+
+def breakdown(exe: Path, target: str, calls: int) -> dict[str, float]:
+    """Where one call's instructions go, per function (self cost; the difference of a run
+    with ``calls`` calls and one with none, so start-up is not counted)."""
+    a, b = _self_costs(exe, target, calls), _self_costs(exe, target, 0)
+    rows = {fn: (a.get(fn, 0) - b.get(fn, 0)) / calls for fn in a}
+    keep = {k: v for k, v in rows.items() if v >= 1.0 and k not in ("main", "run_steps", "run_model")}
+    return dict(sorted(keep.items(), key=lambda kv: -kv[1]))
+
+
+def python_step_times(reps: int) -> dict[str, float]:
+    """One controller step evaluated from Python: the reference cascade on CasADi's virtual
+    machine (the generated serialized functions) and on sympy.lambdify + NumPy."""
+    from bench.alternatives import LambdifyModel
+    from validate.reference import ReferenceController
+    from validate.sil import load_python_model
+    p = load(ROOT / "params" / "paper.toml")
+    ctrls = {"casadi_vm": ReferenceController(p, load_python_model(ROOT / "generated")),
+             "sympy_lambdify": ReferenceController(p, LambdifyModel(p))}
+    out = {}
+    for name, c in ctrls.items():
+        args = ([0.0, 0.0], [0, 0], [0, 0], [0.01, 0.01], [0.1, 0.05], [3.1, 3.4, 3.2], [78.0, 79.0, 77.0])
+        c.init()
+        c.step(*args)
+        times = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            for _ in range(50):
+                c.step(*args)
+            times.append((time.perf_counter() - t0) / 50 * 1e9)
+        out[name] = statistics.median(times)
+    return out
+
+
+def simulation(quick: bool) -> dict:
+    """The validation scenario set's real-time factor, and the same closed loop in NumPy."""
+    from bench.alternatives import LambdifyModel, numpy_closed_loop
+    from validate import runner
+    from validate.plant import PlantConfig
+    from validate.reference import ReferenceController
+    from validate.scenarios import SCENARIOS
+    if quick:
+        keys = ["both"]
+        m = runner.run(SCENARIOS["both"]).metrics
+        sim, wall = m["sim_time_s"], m["wall_time_s"]
+    else:   # the validation set as `make validate` runs it: the paper's gains and the tuned runs
+        import tempfile
+        from validate.__main__ import run_all
+        with tempfile.TemporaryDirectory() as tmp:
+            metrics = run_all(list(SCENARIOS), None, Path(tmp), with_fmin=False, with_figures=False)
+        keys = list(metrics["scenarios"])
+        sim, wall = metrics["totals"]["sim_time_s"], metrics["totals"]["wall_time_s"]
+    sc = SCENARIOS["both"]
+    p, out = runner.bundle_for(ROOT / sc.params)
+    q, qd, qdd = (a[: 300 if quick else 2000] for a in sc.setpoints(p.control.rate))
+    lam = np.array(runner.load_python_model(out).load("triad_lambda")([0.0, 0.0])).ravel()
+    ts0 = runner.wound_motor_angles(p, lam)
+    lm = LambdifyModel(p)
+    ref = ReferenceController(p, lm)
+    t0 = time.perf_counter()
+    r = runner.run(sc, setpoints=(q, qd, qdd))
+    sil_wall = time.perf_counter() - t0
+    substeps = r.metrics["substeps"]
+    t0 = time.perf_counter()
+    theta_np = numpy_closed_loop(PlantConfig(p), lm, ref, q, qd, qdd, substeps, ts0)
+    np_wall = time.perf_counter() - t0
+    agree = float(np.max(np.abs(theta_np - r.log.stack("theta", 2))))
+    seconds = len(q) * p.control.dt
+    return {"scenarios": keys, "sim_time_s": sim, "wall_time_s": wall, "real_time_factor": sim / wall,
+            "compare_seconds": seconds, "sil_rtf_same_run": seconds / r.metrics["wall_time_s"],
+            "numpy_rtf": seconds / np_wall, "speedup_vs_numpy": (seconds / r.metrics["wall_time_s"]) / (seconds / np_wall),
+            "numpy_vs_sil_max_theta_diff_rad": agree, "sil_call_wall_s": sil_wall}
+
+
+def run(quick: bool) -> dict:
+    reps, calls, cg_calls = (3, 2000, 200) if quick else (21, 200000, 2000)
+    gen = ROOT / "generated" / "c"
+    float_out = BUILD / "gen-float"
+    generate(load(ROOT / "params" / "paper.toml"), float_out, CodegenConfig("float"))
+    exe_d = build_driver(gen, "bench_double", baseline=True)
+    exe_f = build_driver(float_out / "c", "bench_float", baseline=False)
+    res: dict = {"machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
+                             "gcc": subprocess.run(["gcc", "-dumpversion"], capture_output=True, text=True).stdout.strip()},
+                 "quick": quick}
+    step = {}
+    for label, exe, target in (("generated_double", exe_d, "step"), ("baseline_double", exe_d, "baseline"),
+                               ("generated_float", exe_f, "step")):
+        step[label] = {"ns": time_ns(exe, target, reps, calls), "instructions": instructions(exe, target, cg_calls)}
+    step["python"] = {k: {"ns": v} for k, v in python_step_times(reps).items()}
+    res["step"] = step
+    res["step_breakdown"] = breakdown(exe_d, "step", cg_calls)
+    res["model_functions"] = {f: {"ns": time_ns(exe_d, f, reps, calls // 2), "instructions": instructions(exe_d, f, cg_calls)}
+                              for f in MODEL_FUNCTIONS}
+    mf = res["model_functions"]
+    separate = mf["triad_controller_model"]["instructions"] + mf["triad_lambda"]["instructions"] \
+        + 3 * mf["tsa_string_length"]["instructions"]
+    res["fusion"] = {"separate_calls_instructions": separate, "fused_instructions": mf["triad_cascade"]["instructions"],
+                     "saved_instructions": separate - mf["triad_cascade"]["instructions"]}
+    cold, warm = generate_times(1 if quick else 3)
+    res["generate"] = {"cold_s": cold, "warm_s": warm}
+    res["simulation"] = simulation(quick)
+    fp = footprint(float_out / "c")
+    res["footprint_float_m4"] = {k: getattr(fp, k) for k in ("available", "compiler", "text", "data", "bss",
+                                 "text_with_libm", "data_with_libm", "bss_with_libm", "state_bytes", "stack",
+                                 "stack_path", "external_calls", "heap_symbols", "reason")}
+    g = step["generated_double"]["instructions"], step["baseline_double"]["instructions"]
+    verdicts = [
+        ("controller step ≤ 1.0× the hand-written baseline's instructions", g[0] / g[1], GOALS["step_vs_baseline"], "≤"),
+        ("controller step ≤ 1,500 instructions (double, x86-64)", g[0], GOALS["step_instructions"], "≤"),
+        ("make generate cold ≤ 5 s", cold, GOALS["generate_cold_s"], "≤"),
+        ("make generate warm ≤ 0.5 s", warm, GOALS["generate_warm_s"], "≤"),
+        ("closed loop ≥ 1000× real time", res["simulation"]["real_time_factor"], GOALS["real_time_factor"], "≥"),
+        ("closed loop ≥ 100× faster than NumPy", res["simulation"]["speedup_vs_numpy"], GOALS["speedup_vs_numpy"], "≥"),
+    ]
+    if fp.available:
+        verdicts += [("float bundle ≤ 16 KiB .text (with libm)", fp.text_with_libm, GOALS["float_text_bytes"], "≤"),
+                     ("float bundle ≤ 1 KiB stack (bundle frames)", fp.stack, GOALS["stack_bytes"], "≤"),
+                     ("float bundle: no heap", len(fp.heap_symbols), 0, "≤")]
+    res["goals"] = [{"goal": name, "value": v, "limit": lim,
+                     "met": bool(v <= lim if op == "≤" else v >= lim)} for name, v, lim, op in verdicts]
+    return res
+
+
+def _f(x, d=1):
+    return "n/a" if x is None else (f"{x:,.{d}f}" if isinstance(x, float) else f"{x:,}")
+
+
+def markdown(r: dict) -> str:
+    s, mf = r["step"], r["model_functions"]
+    L = ["<!-- Generated by `make bench` (bench/run.py): do not edit. -->",
+         "# Benchmarks", "",
+         f"Machine: {r['machine']['cpu']}, gcc {r['machine']['gcc']}, Python {r['machine']['python']}. "
+         "Times are medians of repeated runs on a shared 2-core machine (noisy); instruction counts are from "
+         "`valgrind --tool=callgrind` (deterministic) and are what every ratio and goal uses."
+         + (" **Quick run (tiny repetition counts).**" if r["quick"] else ""), "",
+         "## Goals", "", "| goal | value | limit | verdict |", "|---|---|---|---|"]
+    for g in r["goals"]:
+        L.append(f"| {g['goal']} | {_f(float(g['value']), 3)} | {_f(float(g['limit']), 1)} | {'**met**' if g['met'] else '**not met**'} |")
+    L += ["", "## One controller step (both axes tracking, gcc -O2)", "",
+          "| implementation | ns per step | instructions per step | vs generated |", "|---|---|---|---|"]
+    gi = s["generated_double"]["instructions"]
+    for label, name in (("generated_double", "generated C, double"), ("baseline_double", "hand-written C, double"),
+                        ("generated_float", "generated C, float")):
+        L.append(f"| {name} | {_f(s[label]['ns'])} | {_f(s[label]['instructions'], 0)} | "
+                 f"{s[label]['instructions'] / gi:.3f}× |")
+    for k, v in s["python"].items():
+        L.append(f"| Python reference cascade on {k.replace('_', ' ')} | {_f(v['ns'], 0)} | – | "
+                 f"{v['ns'] / s['generated_double']['ns']:,.0f}× slower |")
+    L += ["", "Where the generated step's instructions go (per step):", "", "| function | instructions |", "|---|---|"]
+    for fn, n in r["step_breakdown"].items():
+        L.append(f"| `{fn}` | {n:,.0f} |")
+    fu = r["fusion"]
+    L += ["", f"Fusing C2, C3 and the fault checks' model tensions into one CSE'd CasADi function "
+          f"(`triad_cascade`, {fu['fused_instructions']:,.0f} instructions) instead of calling "
+          f"`triad_controller_model`, `triad_lambda` and `tsa_string_length` ×3 ({fu['separate_calls_instructions']:,.0f}) "
+          f"saves {fu['saved_instructions']:,.0f} instructions per step: the joint angles' sin/cos and the "
+          "string lengths are computed once. No allocation anywhere; libm's `sincos` is called once per joint angle.",
+          "", "## Model functions (double)", "", "| function | ns per call | instructions per call |", "|---|---|---|"]
+    for f, v in mf.items():
+        L.append(f"| `{f}` | {_f(v['ns'])} | {_f(v['instructions'], 0)} |")
+    g = r["generate"]
+    sim = r["simulation"]
+    L += ["", "## Generation", "", f"`make generate`: cold {g['cold_s']:.2f} s (bytecode caches removed), "
+          f"warm {g['warm_s']:.3f} s (nothing changed: a no-op).", "",
+          "## Simulation", "",
+          f"Validation scenario set ({len(sim['scenarios'])} scenarios, {sim['sim_time_s']:.0f} s simulated): "
+          f"{sim['wall_time_s']:.2f} s of closed-loop wall time, **{sim['real_time_factor']:,.0f}× real time** on one core.", "",
+          f"Same closed loop, {sim['compare_seconds']:g} s of the both-axes scenario: compiled SIL "
+          f"{sim['sil_rtf_same_run']:,.0f}× real time, plain NumPy loop (sympy.lambdify model, Python plant and "
+          f"controller) {sim['numpy_rtf']:.2f}× real time: **{sim['speedup_vs_numpy']:,.0f}× faster**; the two "
+          f"trajectories agree to {sim['numpy_vs_sil_max_theta_diff_rad']:.1e} rad.", ""]
+    fp = r["footprint_float_m4"]
+    L += ["## Firmware footprint (float bundle, Cortex-M4F)", ""]
+    if fp["available"]:
+        L += [f"arm-none-eabi-gcc {fp['compiler']}, -O2, linked with --gc-sections from the API:", "",
+              "| | .text | .data | .bss |", "|---|---|---|---|",
+              f"| bundle alone | {fp['text']:,} B | {fp['data']} B | {fp['bss']} B |",
+              f"| with newlib-nano libm + libgcc | {fp['text_with_libm']:,} B | {fp['data_with_libm']} B | {fp['bss_with_libm']} B |",
+              "", f"`sizeof(tsa_controller)` = {fp['state_bytes']} B; worst-case stack {fp['stack']} B "
+              f"({' → '.join(fp['stack_path'])}) plus the library calls ({', '.join(fp['external_calls'])}); "
+              f"heap: {'none' if not fp['heap_symbols'] else ', '.join(fp['heap_symbols'])}."]
+    else:
+        L.append(f"Not measured: {fp['reason']}.")
+    L += ["", "Not compared: a MATLAB/Simulink pipeline (not available on this machine).", ""]
+    return "\n".join(L)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="tiny repetition counts (for the test suite)")
+    ap.add_argument("--out", default=str(ROOT / "bench"))
+    args = ap.parse_args()
+    if shutil.which("valgrind") is None:
+        sys.exit("error: valgrind not found: apt-get install valgrind")
+    r = run(args.quick)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(r, indent=2) + "\n")
+    (out / "results.md").write_text(markdown(r))
+    for g in r["goals"]:
+        print(f"{'MET    ' if g['met'] else 'NOT MET'}  {g['goal']}: {g['value']:.3f} (limit {g['limit']})")
+    print(f"wrote {out / 'results.md'} and {out / 'results.json'}")
+
+
+if __name__ == "__main__":
+    main()
