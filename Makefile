@@ -9,7 +9,7 @@ INSTALLED := $(VENV)/.installed
 GEN_INPUTS := $(wildcard derive/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: all generate errata validate check-generated test clean help fuzz bench
+.PHONY: all generate errata validate check-generated test clean help fuzz bench firmware-test
 FUZZ_INPUTS ?= 1000000
 .DEFAULT_GOAL := all
 
@@ -28,6 +28,7 @@ help:
 	@echo "make errata          check the paper's printed formulas against the derivation"
 	@echo "make test            run the test suite (includes check-generated)"
 	@echo "make fuzz            10^6 hostile inputs to the controller step under ASan + UBSan"
+	@echo "make firmware-test   the float bundle on QEMU's Cortex-M4F, compared with the host"
 	@echo "make bench           benchmarks against hand-written C, CasADi/SymPy from Python, NumPy: bench/results.md"
 
 $(INSTALLED): pyproject.toml
@@ -60,6 +61,10 @@ test: check-generated | $(INSTALLED)
 # Generated code and pipeline against the alternatives: bench/results.md (committed).
 bench: generate | $(INSTALLED)
 	$(PY) bench/run.py
+
+# The float bundle on an emulated Cortex-M4F (QEMU mps2-an386) against host results.
+firmware-test: | $(INSTALLED)
+	timeout 300 $(PY) -m validate.firmware --out build/firmware
 
 # The controller step under ASan + UBSan, double and float bundles.
 fuzz: | $(INSTALLED)
