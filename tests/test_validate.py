@@ -197,3 +197,14 @@ def test_sensor_noise_quantization_and_smoothing():
     smooth, true_s = measured(SensorOptions(angle_noise=0.005, seed=7, smoothing=True))
     assert 0.003 < np.std(noisy - true) < 0.007
     assert np.std((smooth - true_s)[20:]) < 0.6 * np.std(noisy - true)
+
+
+def test_noisy_imu_needs_a_larger_stuck_change(tuned_file, tmp_path):
+    """Documented interplay: IMU noise moves the load-cell check's model tension by K_L |J| noise.
+    With the default stuck_change (5 mN) a noisy, quantized angle sensor trips bit 5 on a healthy
+    run; with 0.05 N (the both_noisy_imu scenario's setting) it does not, and tracking is unchanged."""
+    sc = SCENARIOS["both_noisy_imu"]
+    strict = runner.run(replace(sc, param_changes=()), tuned_file, short=True).metrics
+    assert strict["faults"] == 1 << 5
+    relaxed = runner.run(sc, tuned_file).metrics
+    assert relaxed["faults"] == 0 and max(relaxed["max_abs_error_deg"]) < 5.0

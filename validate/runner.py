@@ -159,7 +159,11 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
         plant: PlantConfig | None = None, setpoints=None, stop_motor_angle: float = -1.0,
         python_controller: bool = False) -> Result:
     """One closed-loop run of scenario sc (optionally with another params file or gain overrides)."""
-    p, out = bundle_for(params_file or ROOT / sc.params)
+    params_file = params_file or ROOT / sc.params
+    if sc.param_changes:
+        base = load(params_file)
+        params_file = variant(params_file, dict(sc.param_changes), f"{base.name}_{sc.key}", CACHE / "variants")
+    p, out = bundle_for(params_file)
     pp, pout = bundle_for(plant_params_file) if plant_params_file else (p, out)
     cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle)
     ref = None

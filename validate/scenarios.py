@@ -17,6 +17,11 @@ AMPLITUDE = 0.1          # rad (5.7 deg): inside the paper's +-6 deg dual-axis r
 MOVE_TIME = 2.0          # s, one smooth move between waypoints
 HOLD_TIME = 1.0          # s, hold at each waypoint
 SETTLE_TIME = 1.0        # s at q = 0 before a trajectory starts; errors are measured after it
+# A joint-angle sensor like the paper's IMU: Gaussian noise and quantization (rad). Its noise moves
+# the model tension of the load-cell check by K_L |J| noise (about 13 N/rad here), so that check's
+# limits.stuck_change must sit above it: 0.05 N (measured: 0.02 N still trips on this sensor).
+IMU_NOISE = 0.0005
+IMU_QUANTUM = 0.001
 
 
 def smooth_moves(waypoints: list[tuple[float, float]], rate: float, move: float = MOVE_TIME,
@@ -129,6 +134,7 @@ class Scenario:
     figure: str = "tracking"                 # figure style: tracking (Fig. 16-19) or startup (Fig. 15)
     paper: str = ""                          # what the paper reports for it
     extra: dict = field(default_factory=dict)
+    param_changes: tuple = ()                # ((dotted key, value), ...) applied to the parameter file
 
     def setpoints(self, rate: float, short: bool = False):
         """(q, qd, qdd) including the settle period; short: a few seconds for tests."""
@@ -162,6 +168,10 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
              paper="experimental tracking within +-1.8 deg"),
     Scenario("both", "Pitch and roll trajectory (Fig. 16, column 3)", trajectory="both",
              paper="experimental tracking within +-1.8 deg"),
+    Scenario("both_noisy_imu", "Pitch and roll trajectory with a noisy, quantized joint-angle sensor",
+             trajectory="both", sensors=SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, seed=3),
+             param_changes=(("limits.stuck_change", 0.05),),
+             paper="the BNO080's accelerometer angle was of poor resolution (Fig. 26)"),
     Scenario("chirp_roll", "Trapezoidal chirp on roll, Table III (Fig. 18)", trajectory="chirp_roll",
              paper="tracking error increasing marginally with velocity and acceleration"),
     Scenario("chirp_pitch", "Trapezoidal chirp on pitch, Table III (Fig. 18)", trajectory="chirp_pitch",
