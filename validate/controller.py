@@ -10,7 +10,7 @@ import numpy as np
 
 from . import clib
 
-FAULT_BITS = ("nonfinite", "joint_angle", "motor_angle", "slack", "allocation")
+FAULT_BITS = ("nonfinite", "joint_angle", "motor_angle", "slack", "allocation", "load_cell")
 
 
 def _structs(real):

@@ -16,12 +16,13 @@ import numpy as np
 from derive.params import load
 
 from . import runner
+from .controller import FAULT_BITS
 from .plant import Event, PlantConfig, stroke_limit_angle
 from .scenarios import SCENARIOS, ramp
 from .sil import COLUMNS, ClosedLoop
 
 STRING_BREAK, LOAD_CELL_STUCK, LOAD_CELL_NAN, IMU_DROPOUT, ENCODER_JUMP = 1, 2, 3, 4, 5
-BIT = {"nonfinite": 0, "joint_angle": 1, "motor_angle": 2, "slack": 3, "allocation": 4, "load_cell": 5}
+BIT = {name: i for i, name in enumerate(FAULT_BITS)}
 INJECT_AT_S = 5.2         # mid-move on the both-axes trajectory (the joint and the motors are moving)
 AFTER_S = 1.5             # how long to keep simulating after the injection
 OVERTWIST_MOTOR_MAX = 100.0   # rad: a user's limits.motor_angle_max below the stroke limit

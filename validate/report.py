@@ -24,7 +24,7 @@ def _fmt(x, digits=2):
 
 
 def _fault_names(bits: int) -> str:
-    names = ("non-finite input", "joint angle", "motor angle", "slack string", "allocation")
+    names = ("non-finite input", "joint angle", "motor angle", "slack string", "allocation", "load cell stuck")
     return ", ".join(n for i, n in enumerate(names) if bits & (1 << i)) or "none"
 
 
