@@ -243,7 +243,7 @@ def markdown(r: dict) -> str:
     L += ["", "## Generation", "", f"`make generate`: cold {g['cold_s']:.2f} s (bytecode caches removed), "
           f"warm {g['warm_s']:.3f} s (nothing changed: a no-op).", "",
           "## Simulation", "",
-          f"Validation scenario set ({len(sim['scenarios'])} scenarios, {sim['sim_time_s']:.0f} s simulated): "
+          f"Validation scenario set ({len(sim['scenarios'])} runs: the scenarios and their tuned runs, {sim['sim_time_s']:.0f} s simulated): "
           f"{sim['wall_time_s']:.2f} s of closed-loop wall time, **{sim['real_time_factor']:,.0f}× real time** on one core.", "",
           f"Same closed loop, {sim['compare_seconds']:g} s of the both-axes scenario: compiled SIL "
           f"{sim['sil_rtf_same_run']:,.0f}× real time, plain NumPy loop (sympy.lambdify model, Python plant and "
