@@ -9,7 +9,9 @@ INSTALLED := $(VENV)/.installed
 GEN_INPUTS := $(wildcard derive/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: all generate errata validate check-generated test clean help fuzz bench firmware-test
+.PHONY: all generate errata validate check-generated test clean help fuzz bench firmware-test deps
+# System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind.
+APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 FUZZ_INPUTS ?= 1000000
 .DEFAULT_GOAL := all
 
@@ -22,6 +24,7 @@ validate: generate | $(INSTALLED)
 	$(PY) -m validate figures --params $(PARAMS) --out report
 
 help:
+	@echo "make deps            (root, Debian) install the system packages the tests use"
 	@echo "make                 set up .venv, generate generated/ from params/paper.toml, validate into report/"
 	@echo "make validate        run the paper's experiments against the generated C: report/index.html"
 	@echo "make generate PARAMS=params/mass_plus100.toml OUT=generated [PRECISION=float]"
@@ -30,6 +33,12 @@ help:
 	@echo "make fuzz            10^6 hostile inputs to the controller step under ASan + UBSan"
 	@echo "make firmware-test   the float bundle on QEMU's Cortex-M4F, compared with the host"
 	@echo "make bench           benchmarks against hand-written C, CasADi/SymPy from Python, NumPy: bench/results.md"
+
+# Install the system packages (as root, Debian); `make test` skips what needs a missing tool,
+# except check-generated, whose committed bundle README reports the ARM footprint.
+deps:
+	apt-get update -qq
+	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(APT_PACKAGES) > /dev/null
 
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
