@@ -9,7 +9,7 @@ INSTALLED := $(VENV)/.installed
 GEN_INPUTS := $(wildcard derive/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: all generate errata validate check-generated test clean help fuzz bench firmware-test deps
+.PHONY: all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu
 # System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind.
 APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 FUZZ_INPUTS ?= 1000000
@@ -31,6 +31,7 @@ help:
 	@echo "make errata          check the paper's printed formulas against the derivation"
 	@echo "make test            run the test suite (includes check-generated)"
 	@echo "make fuzz            10^6 hostile inputs to the controller step under ASan + UBSan"
+	@echo "make fmu             build/fmu/triad_controller.fmu (FMI 2.0 co-simulation, linux64)"
 	@echo "make firmware-test   the float bundle on QEMU's Cortex-M4F, compared with the host"
 	@echo "make bench           benchmarks against hand-written C, CasADi/SymPy from Python, NumPy: bench/results.md"
 
@@ -70,6 +71,10 @@ test: check-generated | $(INSTALLED)
 # Generated code and pipeline against the alternatives: bench/results.md (committed).
 bench: generate | $(INSTALLED)
 	$(PY) bench/run.py
+
+# FMI 2.0 co-simulation FMU of the controller (linux64), checked by FMPy in the tests.
+fmu: | $(INSTALLED)
+	$(PY) -m derive fmu --params $(PARAMS) --out build/fmu
 
 # The float bundle on an emulated Cortex-M4F (QEMU mps2-an386) against host results.
 firmware-test: | $(INSTALLED)

@@ -1,4 +1,4 @@
-"""Command line: ``python -m derive generate|errata``.
+"""Command line: ``python -m derive generate|errata|fmu``.
 
 Bad input gets one line on stderr naming the key, the value and what was
 expected, exit code 2 and nothing written.
@@ -30,6 +30,14 @@ def _cmd_errata(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fmu(args: argparse.Namespace) -> int:
+    from .fmu import build_controller_fmu
+
+    path = build_controller_fmu(load(args.params), Path(args.out))
+    print(f"wrote {path} (FMI 2.0 co-simulation, linux64)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m derive", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -41,6 +49,10 @@ def main(argv: list[str] | None = None) -> int:
     e = sub.add_parser("errata", help="check the paper's printed closed forms against the derivation")
     e.add_argument("--out", default="generated")
     e.set_defaults(func=_cmd_errata)
+    f = sub.add_parser("fmu", help="FMI 2.0 co-simulation FMU of the controller (linux64)")
+    f.add_argument("--params", default="params/paper.toml")
+    f.add_argument("--out", default="build/fmu")
+    f.set_defaults(func=_cmd_fmu)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

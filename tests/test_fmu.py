@@ -1,0 +1,75 @@
+"""FMU export of the controller: FMPy validates it, and driven through FMPy it computes
+what the bundle's C computes."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy import extract, read_model_description  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from derive.fmu import build_controller_fmu, guid  # noqa: E402
+from derive.params import load  # noqa: E402
+from validate.controller import CController  # noqa: E402
+
+from .conftest import PARAMS, ROOT  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def fmu_path(tmp_path_factory):
+    return build_controller_fmu(load(PARAMS / "paper.toml"), tmp_path_factory.mktemp("fmu"))
+
+
+def test_fmu_validates(fmu_path):
+    assert validate_fmu(str(fmu_path)) == []
+    md = read_model_description(str(fmu_path))
+    assert md.fmiVersion == "2.0" and md.guid == guid(load(PARAMS / "paper.toml"))
+    names = {v.name: v for v in md.modelVariables}
+    assert names["q[1]"].causality == "input" and names["q[1]"].unit == "rad"
+    assert names["motor_command[3]"].causality == "output" and names["faults"].type == "Integer"
+    assert names["kps"].causality == "calculatedParameter"
+
+
+def test_fmu_equals_bundle(fmu_path, rng):
+    md = read_model_description(str(fmu_path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzip = extract(str(fmu_path))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="ctl")
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    ref = CController(ROOT / "generated" / "c")
+    motor = np.full(3, 78.0)
+    dt = load(PARAMS / "paper.toml").control.dt
+    inputs = [f"{f}[{i + 1}]" for f, n in (("q", 2), ("qd", 2), ("qdd", 2), ("theta", 2), ("theta_dot", 2),
+                                           ("force", 3), ("motor_angle", 3)) for i in range(n)]
+    outputs = [f"{f}[{i + 1}]" for f, n in (("motor_command", 3), ("torque", 2), ("force_setpoint", 3)) for i in range(n)]
+    for k in range(300):
+        motor = motor + rng.uniform(-0.2, 0.2, 3)
+        x = [*rng.normal(0, 0.01, 2), *rng.normal(0, 0.1, 2), *rng.normal(0, 1, 2), *rng.normal(0, 0.01, 2),
+             *rng.normal(0, 0.2, 2), *rng.uniform(1, 8, 3), *motor]
+        slave.setReal([vr[n] for n in inputs], x)
+        slave.doStep(currentCommunicationPoint=k * dt, communicationStepSize=dt)
+        got = slave.getReal([vr[n] for n in outputs])
+        r = ref.step(x[0:2], x[2:4], x[4:6], x[6:8], x[8:10], x[10:13], x[13:16])
+        assert np.allclose(got, [*r.motor_command, *r.torque, *r.force_setpoint], rtol=1e-12, atol=1e-15)
+        assert slave.getInteger([vr["faults"]])[0] == r.faults
+    slave.terminate()
+    slave.freeInstance()
+    shutil.rmtree(unzip, ignore_errors=True)
+
+
+def test_fmu_cli(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "derive", "fmu", "--params", str(PARAMS / "paper.toml"),
+                           "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "triad_controller.fmu").exists()
