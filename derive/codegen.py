@@ -170,6 +170,16 @@ def render_templates(p: Params, cfg: CodegenConfig, specs: list[FunctionSpec], o
     return written
 
 
+def render_plant(p: Params, cfg: CodegenConfig, out_plant: Path) -> None:
+    """OUT/plant/: the plant's physics (header only, used by the validation harness and the
+    plant FMU), kept out of c/ so that the firmware bundle stays the controller alone."""
+    out_plant.mkdir(parents=True, exist_ok=True)
+    env = _jinja_env()
+    for tpl in sorted((TEMPLATES / "plant").glob("*.jinja")):
+        (out_plant / tpl.name[: -len(".jinja")]).write_text(
+            env.get_template(f"plant/{tpl.name}").render(stamp_c=stamp(p, cfg, "c")))
+
+
 def _write_python(specs: list[FunctionSpec], p: Params, cfg: CodegenConfig, out_py: Path) -> None:
     out_py.mkdir(parents=True, exist_ok=True)
     for spec in specs:
@@ -198,10 +208,10 @@ def _write_python(specs: list[FunctionSpec], p: Params, cfg: CodegenConfig, out_
 
 
 def generate(p: Params, out: Path, cfg: CodegenConfig = CodegenConfig()) -> list[Path]:
-    """Write OUT/c/ (model C + controller bundle) and OUT/python/ atomically.
+    """Write OUT/c/ (model C + controller bundle), OUT/plant/ and OUT/python/ atomically.
 
-    The previous c/ and python/ folders of OUT are replaced only once the new
-    ones are complete; other files in OUT (errata) are left alone.
+    The previous folders of OUT are replaced only once the new ones are complete;
+    other files in OUT (errata) are left alone.
     """
     specs = build_functions(p)
     out = Path(out)
@@ -218,10 +228,11 @@ def generate(p: Params, out: Path, cfg: CodegenConfig = CodegenConfig()) -> list
         (c_dir / f"{MODEL_BASENAME}.c").write_text(head + c_code)
         (c_dir / f"{MODEL_BASENAME}.h").write_text(head + h_code)
         render_templates(p, cfg, specs, c_dir)
+        render_plant(p, cfg, staging / "plant")
         _write_python(specs, p, cfg, staging / "python")
         out.mkdir(parents=True, exist_ok=True)
         written = []
-        for sub in ("c", "python"):
+        for sub in ("c", "plant", "python"):
             target = out / sub
             old = None
             if target.exists():

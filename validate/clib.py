@@ -37,23 +37,26 @@ def _cached(out: Path, cmd: list[str]) -> Path:
     return out
 
 
-def compile_object(src: Path, include_dir: Path, flags: list[str] = ()) -> Path:
+def compile_object(src: Path, include_dirs: list[Path], flags: list[str] = ()) -> Path:
     """One object file, cached by the source, the headers it can see and the flags."""
-    headers = sorted(Path(include_dir).glob("*.h"))
+    headers = sorted(h for d in include_dirs for h in Path(d).glob("*.h"))
     cmd_flags = STRICT_FLAGS + ["-O2", "-fPIC", *flags]
-    tag = _digest([Path(src), *headers], " ".join(cmd_flags))
+    tag = _digest([Path(src), *headers], " ".join(cmd_flags + [str(d) for d in include_dirs]))
     BUILD.mkdir(parents=True, exist_ok=True)
-    return _cached(BUILD / f"{Path(src).stem}-{tag}.o", ["gcc", *cmd_flags, "-I", str(include_dir), "-c", str(src)])
+    includes = [a for d in include_dirs for a in ("-I", str(d))]
+    return _cached(BUILD / f"{Path(src).stem}-{tag}.o", ["gcc", *cmd_flags, *includes, "-c", str(src)])
 
 
 def build_shared(c_dir: Path, extra_sources: list[Path] = (), flags: list[str] = (), name: str = "bundle",
-                 sources: list[Path] | None = None, flags_for: dict[str, list[str]] | None = None) -> Path:
+                 sources: list[Path] | None = None, flags_for: dict[str, list[str]] | None = None,
+                 include_dirs: list[Path] = ()) -> Path:
     """Compile every .c in c_dir (or the given sources) plus extra_sources, with c_dir on the
     include path, into one shared library. Objects and the library are cached by content and
     flags; flags_for adds flags to the named sources only (e.g. gain overrides)."""
     c_dir = Path(c_dir)
     sources = (sorted(c_dir.glob("*.c")) if sources is None else [Path(s) for s in sources]) + [Path(s) for s in extra_sources]
-    objs = [compile_object(src, c_dir, [*flags, *(flags_for or {}).get(src.name, [])]) for src in sources]
+    dirs = [c_dir, *map(Path, include_dirs)]
+    objs = [compile_object(src, dirs, [*flags, *(flags_for or {}).get(src.name, [])]) for src in sources]
     tag = _digest(objs, name)
     return _cached(BUILD / f"lib{name}-{tag}.so", ["gcc", "-shared", "-Wl,-Bsymbolic", *map(str, objs), "-lm"])
 

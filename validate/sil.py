@@ -80,7 +80,7 @@ class ClosedLoop:
         plant_c = Path(plant_dir) / "c"
         self.lib = ctypes.CDLL(str(clib.build_shared(
             plant_c, sources=[CSRC / "sil_loop.c", plant_c / "triad_model.c"], flags=[f"-DSIL_CTRL_REAL={real}"],
-            name=f"sil-{real}")))
+            name=f"sil-{real}", include_dirs=[Path(plant_dir) / "plant"])))
         self.lib.sil_run.restype = ctypes.c_int64
         self.lib.sil_run.argtypes = [ctypes.POINTER(_Config), ctypes.POINTER(_State), ctypes.c_void_p, ctypes.c_void_p,
                                      ctypes.c_int64, ctypes.c_int64] + [ctypes.c_void_p] * 4

@@ -5,7 +5,9 @@
  * controller library (controller parameters) and this one (plant parameters,
  * linked with its own generated triad_model.c) stay separate.
  *
- * Build: gcc -O2 -shared -fPIC -DSIL_CTRL_REAL=double|float sil_loop.c <plant triad_model.c>
+ * Build: gcc -O2 -shared -fPIC -DSIL_CTRL_REAL=double|float -I <plant>/c -I <plant>/plant sil_loop.c <plant>/c/triad_model.c
+ * The plant's physics is the generated tsa_plant.h; this file adds sensors, fault events,
+ * the zero-order hold around the controller and the log.
  *
  * Integration: semi-implicit (symplectic) Euler with `substeps` steps per
  * control period; the step is chosen by validate/plant.py from the plant's
@@ -16,7 +18,7 @@
 #include <stdint.h>
 #include <string.h>
 
-#include "triad_model.h"
+#include "tsa_plant.h"
 
 #ifndef SIL_CTRL_REAL
 #define SIL_CTRL_REAL double
@@ -50,10 +52,7 @@ typedef struct {
     sil_event events[SIL_MAX_EVENTS];
 } sil_config;
 
-typedef struct {
-    double theta[2], theta_dot[2], theta_s[3], omega[3], drive_integral[3];
-    double force[3];   /* tensions at the state (output of the last plant evaluation) */
-} sil_state;
+typedef tsa_plant_state sil_state;   /* the plant's state (tsa_plant.h) */
 
 /* Log columns, one row per logged control step. */
 enum { L_T, L_Q0, L_Q1, L_TH0, L_TH1, L_THM0, L_THM1, L_THD0, L_THD1, L_F0, L_F1, L_F2, L_FS0, L_FS1, L_FS2,
@@ -61,9 +60,6 @@ enum { L_T, L_Q0, L_Q1, L_TH0, L_TH1, L_THM0, L_THM1, L_THD0, L_THD1, L_F0, L_F1
        L_WIDTH };
 
 int sil_log_width(void) { return L_WIDTH; }
-
-static double clampd(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
-static double signd(double x) { return (double)((x > 0.0) - (x < 0.0)); }
 
 static double sil_uniform(uint64_t *s) {                        /* xorshift64* in [0, 1) */
     uint64_t x = *s;
@@ -78,68 +74,6 @@ static double sil_gauss(uint64_t *s) {                          /* Box-Muller */
     return sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
 }
 
-/* One plant evaluation: tensions, transmissions and joint acceleration at x. */
-static void plant_eval(sil_state *x, const double intact[3], double theta_ddot[2], double h[3]) {
-    const double *arg[triad_plant_SZ_ARG];
-    double *res[triad_plant_SZ_RES];
-    int iw[triad_plant_SZ_IW > 0 ? triad_plant_SZ_IW : 1];
-    double w[triad_plant_SZ_W > 0 ? triad_plant_SZ_W : 1];
-    double lam[3];
-    arg[0] = x->theta; arg[1] = x->theta_dot; arg[2] = x->theta_s; arg[3] = intact;
-    res[0] = theta_ddot; res[1] = x->force; res[2] = h; res[3] = lam;
-    triad_plant(arg, res, iw, w, 0);
-}
-
-/* Coulomb friction opposing the motion, or, at rest, opposing the net torque (Karnopp). */
-static double friction(double C, double w0, double net_at_rest) {
-    return w0 != 0.0 ? C * signd(w0) : C * signd(net_at_rest);
-}
-
-/*
- * One motor and its drive over dt. Velocity mode: the command passes the drive's dead
- * zone, then a PI loop sets the current; the loop's proportional term is integrated
- * implicitly (it is the plant's stiffest mode), the rest explicitly. Current mode:
- * the command is the current. Then eq. 7-8: J w_dot = K_t I - h f - C sgn(w), with
- * |w_dot| <= alpha_s and |w| <= omega_s, Karnopp sticking, and a hard stop at l_min.
- */
-static void motor_update(const sil_config *c, sil_state *x, int n, double command, double h, double dt) {
-    const double J = c->motor_inertia, C = c->coulomb_friction, Kt = c->torque_constant, a = dt / J;
-    const double load = h * x->force[n];
-    const double w0 = x->omega[n];
-    double w1, current, drive = 0.0, target = 0.0, net_rest;
-    int saturated = 0;
-    if (c->velocity_mode) {
-        target = fabs(command) < c->drive_deadband ? 0.0 : command;
-        current = c->drive_kp * target + x->drive_integral[n];          /* current if w1 were 0 */
-        drive = Kt * c->drive_kp;
-    } else {
-        current = clampd(command, -c->max_current, c->max_current);
-    }
-    net_rest = Kt * current - load;
-    if (w0 == 0.0 && fabs(net_rest) <= C) {
-        w1 = 0.0;                                                          /* sticks */
-    } else {
-        w1 = (w0 + a * (Kt * current - load - friction(C, w0, net_rest))) / (1.0 + a * drive);
-        if (c->velocity_mode) {
-            const double i1 = c->drive_kp * (target - w1) + x->drive_integral[n];
-            if (fabs(i1) > c->max_current) {                               /* current limit: explicit */
-                saturated = 1;
-                w1 = w0 + a * (Kt * signd(i1) * c->max_current - load - friction(C, w0, net_rest));
-            }
-        }
-        if (w0 != 0.0 && w1 * w0 < 0.0 && fabs(net_rest) <= C) w1 = 0.0;   /* friction stops it */
-    }
-    if (c->velocity_mode && !saturated) x->drive_integral[n] += dt * c->drive_ki * (target - w1);
-    w1 = w0 + clampd(w1 - w0, -c->max_acceleration * dt, c->max_acceleration * dt);   /* eq. 8 */
-    w1 = clampd(w1, -c->max_velocity, c->max_velocity);
-    x->omega[n] = w1;
-    x->theta_s[n] += dt * w1;
-    if (fabs(x->theta_s[n]) > c->motor_angle_stop) {                       /* string fully wound: hard stop */
-        x->theta_s[n] = signd(x->theta_s[n]) * c->motor_angle_stop;
-        x->omega[n] = 0.0;
-    }
-}
-
 static int event_active(const sil_event *e, int64_t k) { return k >= e->start && (e->stop < 0 || k < e->stop); }
 
 /*
@@ -150,7 +84,10 @@ static int event_active(const sil_event *e, int64_t k) { return k >= e->start &&
 int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, int64_t k0, int64_t n_steps,
                 const double *q, const double *qd, const double *qdd, double *log) {
     const double dt = c->dt_control / (double)c->substeps;
-    double intact[3] = {1.0, 1.0, 1.0}, theta_ddot[2], h[3];
+    const tsa_plant_config pc = {c->motor_inertia, c->coulomb_friction, c->torque_constant, c->max_velocity,
+                                 c->max_acceleration, c->max_current, c->motor_angle_stop, c->drive_kp, c->drive_ki,
+                                 c->drive_deadband, c->velocity_mode};
+    double intact[3] = {1.0, 1.0, 1.0}, theta_ddot[2], h[3], command[3];
     double held_force[3] = {0.0, 0.0, 0.0};
     double ring[2][11];
     int ring_n = 0, ring_i = 0;
@@ -162,7 +99,7 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
     int i, s, e;
 
     memset(ring, 0, sizeof(ring));
-    plant_eval(x, intact, theta_ddot, h);
+    tsa_plant_eval(x, intact, theta_ddot, h);
     for (k = 0; k < n_steps; ++k) {
         const int64_t kk = k0 + k;
         double meas_theta[2];
@@ -171,7 +108,7 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
             const sil_event *ev = &c->events[e];
             if (ev->kind == SIL_EVENT_STRING_BREAK && event_active(ev, kk)) intact[ev->channel] = 0.0;
         }
-        plant_eval(x, intact, theta_ddot, h);
+        tsa_plant_eval(x, intact, theta_ddot, h);
         /* --- sensors --- */
         for (i = 0; i < 2; ++i) {
             double th = x->theta[i];
@@ -228,13 +165,10 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
         /* --- controller, held for one period --- */
         step(ctl, &sp, &m, &out);
         /* --- plant --- */
+        for (i = 0; i < 3; ++i) command[i] = (double)out.motor_command[i];
         for (s = 0; s < c->substeps; ++s) {
-            if (s > 0) plant_eval(x, intact, theta_ddot, h);
-            for (i = 0; i < 3; ++i) motor_update(c, x, i, (double)out.motor_command[i], h[i], dt);
-            for (i = 0; i < 2; ++i) {
-                x->theta_dot[i] += dt * theta_ddot[i];
-                x->theta[i] += dt * x->theta_dot[i];
-            }
+            if (s > 0) tsa_plant_eval(x, intact, theta_ddot, h);
+            tsa_plant_substep(&pc, x, command, theta_ddot, h, dt);
         }
         /* --- log --- */
         if (log && (k % c->log_every) == 0) {
