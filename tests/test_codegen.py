@@ -36,7 +36,7 @@ def test_generation_is_byte_for_byte_deterministic(tmp_path):
     assert _files(tmp_path / "a") == _files(tmp_path / "b")
     # ... and equals the committed output.
     committed = {k: v for k, v in _files(ROOT / "generated").items()
-                 if k.parts[0] in ("c", "python")}
+                 if k.parts[0] in ("c", "plant", "python")}
     assert committed == _files(tmp_path / "a")
 
 
