@@ -31,7 +31,7 @@ help:
 	@echo "make errata          check the paper's printed formulas against the derivation"
 	@echo "make test            run the test suite (includes check-generated)"
 	@echo "make fuzz            10^6 hostile inputs to the controller step under ASan + UBSan"
-	@echo "make fmu             build/fmu/triad_controller.fmu (FMI 2.0 co-simulation, linux64)"
+	@echo "make fmu             build/fmu/triad_controller.fmu and triad_plant.fmu (FMI 2.0 co-simulation, linux64)"
 	@echo "make firmware-test   the float bundle on QEMU's Cortex-M4F, compared with the host"
 	@echo "make bench           benchmarks against hand-written C, CasADi/SymPy from Python, NumPy: bench/results.md"
 
@@ -72,7 +72,7 @@ test: check-generated | $(INSTALLED)
 bench: generate | $(INSTALLED)
 	$(PY) bench/run.py
 
-# FMI 2.0 co-simulation FMU of the controller (linux64), checked by FMPy in the tests.
+# FMI 2.0 co-simulation FMUs of the controller and the plant (linux64), checked by FMPy in the tests.
 fmu: | $(INSTALLED)
 	$(PY) -m derive fmu --params $(PARAMS) --out build/fmu
 

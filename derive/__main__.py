@@ -31,10 +31,11 @@ def _cmd_errata(args: argparse.Namespace) -> int:
 
 
 def _cmd_fmu(args: argparse.Namespace) -> int:
-    from .fmu import build_controller_fmu
+    from .fmu import build_controller_fmu, build_plant_fmu
 
-    path = build_controller_fmu(load(args.params), Path(args.out))
-    print(f"wrote {path} (FMI 2.0 co-simulation, linux64)")
+    p = load(args.params)
+    for path in (build_controller_fmu(p, Path(args.out)), build_plant_fmu(p, Path(args.out))):
+        print(f"wrote {path} (FMI 2.0 co-simulation, linux64)")
     return 0
 
 
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     e = sub.add_parser("errata", help="check the paper's printed closed forms against the derivation")
     e.add_argument("--out", default="generated")
     e.set_defaults(func=_cmd_errata)
-    f = sub.add_parser("fmu", help="FMI 2.0 co-simulation FMU of the controller (linux64)")
+    f = sub.add_parser("fmu", help="FMI 2.0 co-simulation FMUs of the controller and the plant (linux64)")
     f.add_argument("--params", default="params/paper.toml")
     f.add_argument("--out", default="build/fmu")
     f.set_defaults(func=_cmd_fmu)

@@ -91,6 +91,27 @@ def _zip(target: Path, root: Path) -> None:
             z.writestr(info, f.read_bytes(), zipfile.ZIP_DEFLATED)
 
 
+def _package(fmu: Path, model: str, ctx: dict, wrapper_template: str, files: list[Path], sources: tuple[str, ...],
+             out: Path) -> Path:
+    """Lay out an FMU (modelDescription.xml, sources/, binaries/linux64/), compile and zip it."""
+    env = _jinja_env()
+    (fmu / "sources").mkdir(parents=True)
+    (fmu / "binaries" / "linux64").mkdir(parents=True)
+    (fmu / "modelDescription.xml").write_text(env.get_template("fmu/modelDescription.xml.jinja").render(**ctx))
+    wrapper = f"fmu_{model.removeprefix('triad_')}.c"
+    (fmu / "sources" / wrapper).write_text(env.get_template(wrapper_template).render(**ctx))
+    for f in files:
+        shutil.copy(f, fmu / "sources" / f.name)
+    srcs = [fmu / "sources" / n for n in (wrapper, *sources)]
+    subprocess.run(["gcc", "-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror",
+                    "-I", str(fmi_headers()), "-I", str(fmu / "sources"), *map(str, srcs), "-lm",
+                    "-o", str(fmu / "binaries" / "linux64" / f"{model}.so")], check=True, capture_output=True, text=True)
+    out.mkdir(parents=True, exist_ok=True)
+    target = out / f"{model}.fmu"
+    _zip(target, fmu)
+    return target
+
+
 def build_controller_fmu(p: Params, out: Path) -> Path:
     """triad_controller.fmu for linux64 in ``out``."""
     model = "triad_controller"
@@ -99,24 +120,78 @@ def build_controller_fmu(p: Params, out: Path) -> Path:
         tmp = Path(tmp_s)
         generate(p, tmp / "gen", cfg)
         rows, reals, ints = controller_variables(p)
-        env = _jinja_env()
         ctx = {"stamp_c": stamp(p, cfg, "c"), "stamp_plain": stamp(p, cfg, "md")[5:-5].replace("--", "-"),
                "guid": guid(p), "model": model, "version": __version__, "reals": reals, "ints": ints,
                "n_real": len(reals), "n_int": len(ints), "variables": rows, "step": f"{p.control.dt:g}",
                "stop_time": "10", "description": f"TSA triad cascade controller ({p.name}), generated bundle C",
                "units": [{"name": u, "base": UNITS[u]} for u in sorted({r["unit"] for r in rows if r["unit"]})]}
-        fmu = tmp / "fmu"
-        (fmu / "sources").mkdir(parents=True)
-        (fmu / "binaries" / "linux64").mkdir(parents=True)
-        (fmu / "modelDescription.xml").write_text(env.get_template("fmu/modelDescription.xml.jinja").render(**ctx))
-        (fmu / "sources" / "fmu_controller.c").write_text(env.get_template("fmu/fmu_controller.c.jinja").render(**ctx))
-        for f in sorted((tmp / "gen" / "c").glob("*.[ch]")):
-            shutil.copy(f, fmu / "sources" / f.name)
-        srcs = [fmu / "sources" / n for n in ("fmu_controller.c", "tsa_controller.c", "triad_model.c")]
-        subprocess.run(["gcc", "-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror",
-                        "-I", str(fmi_headers()), "-I", str(fmu / "sources"), *map(str, srcs), "-lm",
-                        "-o", str(fmu / "binaries" / "linux64" / f"{model}.so")], check=True, capture_output=True, text=True)
-        out.mkdir(parents=True, exist_ok=True)
-        target = out / f"{model}.fmu"
-        _zip(target, fmu)
-    return target
+        return _package(tmp / "fmu", model, ctx, "fmu/fmu_controller.c.jinja", sorted((tmp / "gen" / "c").glob("*.[ch]")),
+                        ("tsa_controller.c", "triad_model.c"), out)
+
+
+def plant_variables(p: Params, theta_s0: list[float]) -> tuple[list[dict], list[dict]]:
+    cmd_unit = "rad/s" if p.control.output == "velocity" else "A"
+    rows: list[dict] = []
+
+    def add(name, causality, c_expr, unit, doc, variability, initial=None, start=None):
+        rows.append({"name": name, "causality": causality, "c_expr": c_expr, "unit": unit, "doc": doc, "type": "Real",
+                     "variability": variability, "initial": initial, "start": start})
+
+    for i in range(3):
+        add(f"motor_command[{i + 1}]", "input", f"s->command[{i}]", cmd_unit, f"motor command {i + 1} (top, left, right)",
+            "continuous", start=0.0)
+    for field, c, n, unit, doc in (("theta", "x.theta", 2, "rad", "joint angle (roll, pitch)"),
+                                   ("theta_dot", "x.theta_dot", 2, "rad/s", "joint rate"),
+                                   ("force", "x.force", 3, "N", "string tension (top, left, right)"),
+                                   ("motor_angle", "x.theta_s", 3, "rad", "motor angle")):
+        for i in range(n):
+            add(f"{field}[{i + 1}]", "output", f"s->{c}[{i}]", unit, f"{doc}, {i + 1}", "continuous", initial="calculated")
+    pars = [("velocity_bandwidth", "Hz", "the motor controller's velocity-loop bandwidth (assumed)", 100.0),
+            ("integral_corner", "Hz", "its PI integral corner (assumed)", 10.0),
+            *[(f"theta0[{i + 1}]", "rad", "initial joint angle", 0.0) for i in range(2)],
+            *[(f"theta_dot0[{i + 1}]", "rad/s", "initial joint rate", 0.0) for i in range(2)],
+            *[(f"theta_s0[{i + 1}]", "rad", "initial motor angle (default: strings at f_min)", theta_s0[i]) for i in range(3)]]
+    for k, (name, unit, doc, start) in enumerate(pars):
+        add(name, "parameter", f"s->par[{k}]", unit, doc, "fixed", initial="exact", start=repr(float(start)))
+    for i, r in enumerate(rows):
+        r["vr"] = i
+        r["index"] = i + 1
+    return rows, rows
+
+
+def build_plant_fmu(p: Params, out: Path) -> Path:
+    """triad_plant.fmu for linux64: the plant of templates/plant/ with its own internal step."""
+    import math
+
+    from .bundle import c_literal
+    from .export import build_functions
+    from .plant_numbers import choose_substeps, drive_gains, fastest_mode, motor_stop_angle
+
+    model = "triad_plant"
+    cfg = CodegenConfig("double", footprint=False)
+    fns = {s.name: s.function for s in build_functions(p)}
+    kp, _ = drive_gains(p)
+    substeps = choose_substeps(p, fastest_mode(p, fns["triad_jacobian"], fns["triad_mass"], kp))
+    lam0 = p.geometry.l1 + p.geometry.l2
+    ls0 = lam0 - p.string.f_min / p.string.stiffness
+    ts0 = math.sqrt(p.string.unwound_length**2 - ls0**2) / p.string.radius
+    with tempfile.TemporaryDirectory() as tmp_s:
+        tmp = Path(tmp_s)
+        generate(p, tmp / "gen", cfg)
+        rows, reals = plant_variables(p, [ts0] * 3)
+        lit = lambda x: c_literal(float(x), "double")  # noqa: E731
+        mo = p.motor
+        ctx = {"stamp_c": stamp(p, cfg, "c"), "stamp_plain": stamp(p, cfg, "md")[5:-5].replace("--", "-"),
+               "guid": "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "tsa-triad-plant:" + p.sha256)) + "}",
+               "model": model, "version": __version__, "reals": reals, "variables": rows, "n_par": 9,
+               "internal_step": lit(p.control.dt / substeps), "step": f"{p.control.dt:g}", "stop_time": "10",
+               "description": f"TSA triad joint plant ({p.name}): universal joint, three TSAs, motor drives",
+               "motor_inertia": lit(mo.inertia), "coulomb_friction": lit(mo.coulomb_friction),
+               "torque_constant": lit(mo.torque_constant), "max_velocity": lit(mo.max_velocity),
+               "max_acceleration": lit(mo.max_acceleration), "max_current": lit(mo.max_current),
+               "motor_angle_stop": lit(motor_stop_angle(p)), "deadband": lit(p.control.deadband),
+               "velocity_mode": int(p.control.output == "velocity"),
+               "units": [{"name": u, "base": UNITS[u]} for u in sorted({r["unit"] for r in rows if r["unit"]})]}
+        files = sorted((tmp / "gen" / "c").glob("triad_model.[ch]")) + [tmp / "gen" / "c" / "tsa_types.h",
+                                                                         tmp / "gen" / "plant" / "tsa_plant.h"]
+        return _package(tmp / "fmu", model, ctx, "fmu/fmu_plant.c.jinja", files, ("triad_model.c",), out)

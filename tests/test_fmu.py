@@ -72,4 +72,25 @@ def test_fmu_cli(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "derive", "fmu", "--params", str(PARAMS / "paper.toml"),
                            "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "triad_controller.fmu").exists()
+    assert (tmp_path / "triad_controller.fmu").exists() and (tmp_path / "triad_plant.fmu").exists()
+
+
+def test_plant_fmu_validates_and_cosimulation_reproduces_the_harness(tmp_path):
+    """Controller FMU + plant FMU connected in FMPy against the harness's compiled loop on the
+    both-axes scenario (4 s, tuned gains): the same trajectory to 1e-9 rad, the same error."""
+    from derive.fmu import build_plant_fmu
+    from validate import runner
+    from validate.fmu_cosim import cosimulate
+    from validate.scenarios import SCENARIOS
+    tuned = runner.tuned_params_file(PARAMS / "paper.toml", {"kp": 3000.0, "ki": 0.0, "kd": 50.0}, tmp_path)
+    p = load(tuned)
+    ctrl = build_controller_fmu(p, tmp_path)
+    plant = build_plant_fmu(p, tmp_path)
+    assert validate_fmu(str(plant)) == []
+    sc = SCENARIOS["both"]
+    q, qd, qdd = (a[:4000] for a in sc.setpoints(p.control.rate))
+    theta = cosimulate(ctrl, plant, q, qd, qdd, p.control.dt)
+    sil = runner.run(sc, tuned, setpoints=(q, qd, qdd))
+    assert np.max(np.abs(theta - sil.log.stack("theta", 2))) < 1e-9
+    err = np.degrees(np.abs(q - theta))[1000:].max(axis=0)
+    assert np.allclose(err, sil.metrics["max_abs_error_deg"], atol=1e-6)

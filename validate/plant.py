@@ -72,42 +72,10 @@ class PlantConfig:
     substeps: int = field(default=0)    # 0: chosen from the fastest mode
 
     def drive_gains(self) -> tuple[float, float]:
-        mo = self.params.motor
-        kp = 2 * math.pi * self.drive.velocity_bandwidth_hz * mo.inertia / mo.torque_constant
-        return kp, 2 * math.pi * self.drive.integral_corner_hz * kp
+        return drive_gains(self.params, self.drive.velocity_bandwidth_hz, self.drive.integral_corner_hz)
 
 
-def fastest_mode(p: Params, jacobian, mass, drive_kp: float) -> float:
-    """rad/s: the faster of the joint-string and motor-string modes (the explicitly
-    integrated ones; the velocity-loop pole is integrated implicitly)."""
-    J = np.array(jacobian([0.0, 0.0]))
-    D = np.array(mass([0.0, 0.0]))
-    k_joint = p.string.stiffness * np.linalg.norm(J, 2) ** 2
-    w_joint = math.sqrt(k_joint / np.linalg.eigvalsh(D).min())
-    lu, rs, th = p.string.unwound_length, p.string.radius, p.limits.motor_angle_max
-    h_max = th * rs**2 / math.sqrt(lu**2 - (th * rs) ** 2)
-    w_motor = math.sqrt(p.string.stiffness * h_max**2 / p.motor.inertia)
-    return max(w_joint, w_motor)
-
-
-STEP_FACTOR = 0.05
-
-
-def choose_substeps(p: Params, w_fast: float) -> int:
-    return max(1, math.ceil(p.control.dt / (STEP_FACTOR / w_fast)))
-
-
-OVERTWIST_MARGIN = 1.1
-
-
-def stroke_limit_angle(p: Params) -> float:
-    """The motor angle at which the string reaches l_min (the default limits.motor_angle_max)."""
-    from derive.params import stroke_limit_ratio
-    lu = p.string.unwound_length
-    l_min = lu * stroke_limit_ratio(p.string.count)
-    return math.sqrt(lu**2 - l_min**2) / p.string.radius
-
-
-def motor_stop_angle(p: Params) -> float:
-    """The plant's hard stop: OVERTWIST_MARGIN past the stroke limit, inside eq. 1's domain."""
-    return min(OVERTWIST_MARGIN * stroke_limit_angle(p), 0.999 * p.string.unwound_length / p.string.radius)
+# The plant's numbers live with the plant's physics (derive/plant_numbers.py, beside
+# templates/plant/tsa_plant.h.jinja), so that the plant FMU uses the same ones.
+from derive.plant_numbers import (OVERTWIST_MARGIN, STEP_FACTOR, choose_substeps, drive_gains,  # noqa: E402,F401
+                                  fastest_mode, motor_stop_angle, stroke_limit_angle)
