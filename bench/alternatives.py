@@ -12,7 +12,8 @@ import sympy as sp
 from derive import allocation, model
 from derive import symbols as S
 from derive.params import Params
-from validate.plant import PlantConfig, motor_stop_angle
+from derive.plant_numbers import motor_stop_angle
+from validate.plant import PlantConfig
 
 
 class LambdifyModel:
@@ -23,8 +24,9 @@ class LambdifyModel:
         M = model.build()
         nums = {k: sp.Float(v) for k, v in S.values(p).items()}
         th, td, u = list(S.theta), list(S.theta_dot), list(S.u)
-        F = sp.Matrix(allocation.force_matrix_entries(M.jacobian, M.inverse_dynamics, S.f_min))
-        dets = [d for _, d in allocation.force_columns(M.jacobian, M.inverse_dynamics, S.f_min)]
+        cols = allocation.force_columns(M.jacobian, M.inverse_dynamics, S.f_min)
+        F = sp.Matrix(allocation.force_matrix_entries(M.jacobian, M.inverse_dynamics, S.f_min, columns=cols))
+        dets = [d for _, d in cols]
         self.p = p
         self._cm = sp.lambdify([th, td, u], [M.inverse_dynamics.xreplace(nums), F.xreplace(nums),
                                               sp.Matrix(dets).xreplace(nums)], "numpy", cse=True)

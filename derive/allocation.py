@@ -34,10 +34,12 @@ def force_columns(J: Any, tau: Any, f_min: Any) -> list[tuple[tuple[Any, Any], A
 
 
 def force_matrix_entries(J: Any, tau: Any, f_min: Any,
-                         reciprocal: Callable[[Any], Any] = lambda d: 1 / d) -> list[list[Any]]:
-    """F of eq. 6 as a 3x3 nested list, F[n][i] = tension of string n in column i."""
+                         reciprocal: Callable[[Any], Any] = lambda d: 1 / d,
+                         columns: list | None = None) -> list[list[Any]]:
+    """F of eq. 6 as a 3x3 nested list, F[n][i] = tension of string n in column i
+    (``columns``: the result of force_columns, if already computed)."""
     F: list[list[Any]] = [[None] * 3 for _ in range(3)]
-    for i, ((nj, nk), det) in enumerate(force_columns(J, tau, f_min)):
+    for i, ((nj, nk), det) in enumerate(columns or force_columns(J, tau, f_min)):
         inv = reciprocal(det)
         j, k = OTHERS[i]
         F[i][i] = f_min

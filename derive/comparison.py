@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import sympy as sp
 
-from . import symbols as S
 from .kinematics import follower_anchor_distance
 from .tsa import omega_max, tau_max
 

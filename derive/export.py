@@ -9,7 +9,6 @@ validation harness and other tools.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import casadi as ca
 import sympy as sp
@@ -158,7 +157,7 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
 
     def force_matrix(tau_in: ca.SX) -> tuple[ca.SX, ca.SX]:
         cols = allocation.force_columns(J, tau_in, p.string.f_min)
-        F = allocation.force_matrix_entries(J, tau_in, p.string.f_min, guarded_reciprocal)
+        F = allocation.force_matrix_entries(J, tau_in, p.string.f_min, guarded_reciprocal, cols)
         return (ca.vertcat(*[ca.horzcat(*row) for row in F]), ca.vertcat(*[det for _, det in cols]))
 
     F_tau, det_tau = force_matrix(tau)

@@ -40,7 +40,6 @@ def both():
 
 def test_baseline_equals_generated_step(both, rng):
     gen, lib, mem, base_step = both
-    p = load(PARAMS / "paper.toml")
     compared = 0
     for episode in range(60):
         gen.init()

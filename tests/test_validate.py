@@ -11,7 +11,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from derive.params import load
 from validate import runner
 from validate.plant import PlantConfig
 from validate.scenarios import SCENARIOS, chirp_cycle_samples, smooth_moves, trapezoid_segment

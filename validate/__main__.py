@@ -18,7 +18,9 @@ from tqdm import tqdm
 from derive.params import ParamsError, load
 
 from . import figures, report, runner
-from .plant import DriveOptions, STEP_FACTOR
+from derive.plant_numbers import STEP_FACTOR
+
+from .plant import DriveOptions
 from .scenarios import FMIN_VALUES, PAPER_FMIN_SLOPES, SCENARIOS
 
 ROOT = runner.ROOT

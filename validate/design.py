@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq, minimize
 
-from derive.params import Params, load
+from derive.params import Params
 
 from . import runner
-from .plant import stroke_limit_angle
+from derive.plant_numbers import stroke_limit_angle
 from .sil import load_python_model
 
 RADII = (0.013, 0.010, 0.005)                  # m, Fig. 23

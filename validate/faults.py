@@ -7,8 +7,7 @@ hold the loop (the detection logic does not depend on the gains).
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,9 +16,11 @@ from derive.params import load
 
 from . import runner
 from .controller import FAULT_BITS
-from .plant import Event, PlantConfig, stroke_limit_angle
+from derive.plant_numbers import stroke_limit_angle
+
+from .plant import Event, PlantConfig
 from .scenarios import SCENARIOS, ramp
-from .sil import COLUMNS, ClosedLoop
+from .sil import COLUMNS, ClosedLoop, load_python_model
 
 STRING_BREAK, LOAD_CELL_STUCK, LOAD_CELL_NAN, IMU_DROPOUT, ENCODER_JUMP = 1, 2, 3, 4, 5
 BIT = {name: i for i, name in enumerate(FAULT_BITS)}
@@ -86,7 +87,6 @@ def run_case(case: FaultCase, params_file: Path, directory: Path) -> dict:
         events = (Event(kind, ch, k_inj, k_inj + dur if dur > 0 else -1, value),)
     pp, out = runner.bundle_for(pf)
     loop = ClosedLoop(out, out, PlantConfig(pp, events=events))
-    from .sil import load_python_model
     lam = np.array(load_python_model(out).load("triad_lambda")([0.0, 0.0])).ravel()
     loop.reset(theta_s=runner.wound_motor_angles(pp, lam))
     if case.key == "payload_step":

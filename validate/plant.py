@@ -24,12 +24,12 @@ Assumptions, stated once:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from derive.params import Params
+# The plant's numbers (drive gains, hard stop, integration step) live with its physics in
+# derive/plant_numbers.py, beside templates/plant/tsa_plant.h.jinja: the plant FMU uses them too.
+from derive.plant_numbers import drive_gains
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,3 @@ class PlantConfig:
         return drive_gains(self.params, self.drive.velocity_bandwidth_hz, self.drive.integral_corner_hz)
 
 
-# The plant's numbers live with the plant's physics (derive/plant_numbers.py, beside
-# templates/plant/tsa_plant.h.jinja), so that the plant FMU uses the same ones.
-from derive.plant_numbers import (OVERTWIST_MARGIN, STEP_FACTOR, choose_substeps, drive_gains,  # noqa: E402,F401
-                                  fastest_mode, motor_stop_angle, stroke_limit_angle)

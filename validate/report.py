@@ -9,7 +9,7 @@ from pathlib import Path
 
 import jinja2
 
-from .plant import STEP_FACTOR
+from derive.plant_numbers import STEP_FACTOR
 from .scenarios import PAPER_FMIN_SLOPES, PAPER_TRACKING_BOUND_DEG, SCENARIOS
 
 TEMPLATE = Path(__file__).resolve().parent / "report.html.jinja"

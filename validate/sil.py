@@ -18,7 +18,9 @@ import numpy as np
 
 from . import clib
 from .controller import CController
-from .plant import PlantConfig, choose_substeps, fastest_mode, motor_stop_angle
+from derive.plant_numbers import choose_substeps, fastest_mode, motor_stop_angle
+
+from .plant import PlantConfig
 
 CSRC = Path(__file__).resolve().parent / "csrc"
 MAX_EVENTS = 4

@@ -99,7 +99,6 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
     int i, s, e;
 
     memset(ring, 0, sizeof(ring));
-    tsa_plant_eval(x, intact, theta_ddot, h);
     for (k = 0; k < n_steps; ++k) {
         const int64_t kk = k0 + k;
         double meas_theta[2];
