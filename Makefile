@@ -22,6 +22,7 @@ validate: generate | $(INSTALLED)
 	$(PY) -m validate run --params $(PARAMS) --out report
 	$(PY) -m validate faults --out report
 	$(PY) -m validate figures --params $(PARAMS) --out report
+	$(PY) -m validate feedforward --out report
 
 help:
 	@echo "make deps            (root, Debian) install the system packages the tests use"

@@ -28,6 +28,7 @@ typedef struct { const char *name; model_fn f; sparsity_fn sp_in; int n_in; } mo
 static model_entry models[] = {
     ENTRY(triad_lambda), ENTRY(triad_jacobian), ENTRY(triad_mass), ENTRY(triad_coriolis), ENTRY(triad_gravity),
     ENTRY(triad_inverse_dynamics), ENTRY(triad_force_matrix), ENTRY(triad_controller_model), ENTRY(triad_cascade),
+    ENTRY(triad_feedforward_col1),
     ENTRY(triad_forward_dynamics), ENTRY(triad_plant), ENTRY(tsa_string_length), ENTRY(tsa_transmission),
 };
 #define N_MODELS (sizeof(models) / sizeof(models[0]))

@@ -32,16 +32,18 @@ from derive.params import load  # noqa: E402
 
 MODEL_FUNCTIONS = ("triad_lambda", "triad_jacobian", "triad_mass", "triad_coriolis", "triad_gravity",
                    "triad_inverse_dynamics", "triad_force_matrix", "triad_controller_model", "triad_cascade",
-                   "triad_forward_dynamics", "triad_plant", "tsa_string_length", "tsa_transmission")
+                   "triad_feedforward_col1", "triad_forward_dynamics", "triad_plant", "tsa_string_length",
+                   "tsa_transmission")
 GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 5.0, "generate_warm_s": 0.5,
-         "real_time_factor": 1000.0, "speedup_vs_numpy": 100.0, "float_text_bytes": 16 * 1024, "stack_bytes": 1024}
+         "real_time_factor": 1000.0, "speedup_vs_numpy": 100.0, "float_text_bytes": 16 * 1024, "stack_bytes": 1024,
+         "feedforward_step_ratio": 1.3}
 
 
-def build_driver(c_dir: Path, name: str, baseline: bool) -> Path:
+def build_driver(c_dir: Path, name: str, baseline: bool, defines: tuple[str, ...] = ()) -> Path:
     BUILD.mkdir(parents=True, exist_ok=True)
     exe = BUILD / name
     srcs = [ROOT / "bench" / "bench_step.c", c_dir / "tsa_controller.c", c_dir / "triad_model.c"]
-    flags = ["-O2", "-std=c99", "-I", str(c_dir)]
+    flags = ["-O2", "-std=c99", "-I", str(c_dir), *(f"-D{d}" for d in defines)]
     if baseline:
         srcs.append(ROOT / "bench" / "baseline_step.c")
         flags.append("-DWITH_BASELINE")
@@ -158,16 +160,18 @@ def run(quick: bool) -> dict:
     generate(load(ROOT / "params" / "paper.toml"), float_out, CodegenConfig("float"))
     exe_d = build_driver(gen, "bench_double", baseline=True)
     exe_f = build_driver(float_out / "c", "bench_float", baseline=False)
+    exe_ff = build_driver(gen, "bench_double_ff", baseline=False, defines=("TSA_FEEDFORWARD=1",))
     res: dict = {"machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
                              "gcc": subprocess.run(["gcc", "-dumpversion"], capture_output=True, text=True).stdout.strip()},
                  "quick": quick}
     step = {}
     for label, exe, target in (("generated_double", exe_d, "step"), ("baseline_double", exe_d, "baseline"),
-                               ("generated_float", exe_f, "step")):
+                               ("generated_float", exe_f, "step"), ("generated_double_feedforward", exe_ff, "step")):
         step[label] = {"ns": time_ns(exe, target, reps, calls), "instructions": instructions(exe, target, cg_calls)}
     step["python"] = {k: {"ns": v} for k, v in python_step_times(reps).items()}
     res["step"] = step
     res["step_breakdown"] = breakdown(exe_d, "step", cg_calls)
+    res["step_breakdown_feedforward"] = breakdown(exe_ff, "step", cg_calls)
     res["model_functions"] = {f: {"ns": time_ns(exe_d, f, reps, calls // 2), "instructions": instructions(exe_d, f, cg_calls)}
                               for f in MODEL_FUNCTIONS}
     mf = res["model_functions"]
@@ -186,6 +190,8 @@ def run(quick: bool) -> dict:
     verdicts = [
         ("controller step ≤ 1.0× the hand-written baseline's instructions", g[0] / g[1], GOALS["step_vs_baseline"], "≤"),
         ("controller step ≤ 1,500 instructions (double, x86-64)", g[0], GOALS["step_instructions"], "≤"),
+        ("feedforward step ≤ 1.3× the cascade's instructions (TSA_FEEDFORWARD=1)",
+         step["generated_double_feedforward"]["instructions"] / g[0], GOALS["feedforward_step_ratio"], "≤"),
         ("make generate cold ≤ 5 s", cold, GOALS["generate_cold_s"], "≤"),
         ("make generate warm ≤ 0.5 s", warm, GOALS["generate_warm_s"], "≤"),
         ("closed loop ≥ 1000× real time", res["simulation"]["real_time_factor"], GOALS["real_time_factor"], "≥"),
@@ -219,7 +225,8 @@ def markdown(r: dict) -> str:
           "| implementation | ns per step | instructions per step | vs generated |", "|---|---|---|---|"]
     gi = s["generated_double"]["instructions"]
     for label, name in (("generated_double", "generated C, double"), ("baseline_double", "hand-written C, double"),
-                        ("generated_float", "generated C, float")):
+                        ("generated_float", "generated C, float"),
+                        ("generated_double_feedforward", "generated C, double, with the feedforward")):
         L.append(f"| {name} | {_f(s[label]['ns'])} | {_f(s[label]['instructions'], 0)} | "
                  f"{s[label]['instructions'] / gi:.3f}× |")
     for k, v in s["python"].items():
@@ -227,6 +234,11 @@ def markdown(r: dict) -> str:
                  f"{v['ns'] / s['generated_double']['ns']:,.0f}× slower |")
     L += ["", "Where the generated step's instructions go (per step):", "", "| function | instructions |", "|---|---|"]
     for fn, n in r["step_breakdown"].items():
+        L.append(f"| `{fn}` | {n:,.0f} |")
+    L += ["", "With the feedforward (`TSA_FEEDFORWARD=1`): the model along the setpoint for the selected column "
+          "(`triad_feedforward_col*`, sin/cos as polynomials) is a second model evaluation:", "",
+          "| function | instructions |", "|---|---|"]
+    for fn, n in r["step_breakdown_feedforward"].items():
         L.append(f"| `{fn}` | {n:,.0f} |")
     fu = r["fusion"]
     L += ["", f"Fusing C2, C3 and the fault checks' model tensions into one CSE'd CasADi function "

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Any
 
+from . import feedforward
 from .export import DET_EPS
 from .params import Params, stroke_limit_ratio
 
@@ -96,6 +97,10 @@ def template_context(p: Params, cfg: "CodegenConfig", functions: list[dict]) -> 
         "constants": consts,
         "functions": functions,
         "slack_steps": slack_steps,
+        "feedforward": p.control.feedforward,
+        "ff_reach": c_literal(feedforward.trig_range(p), prec),
+        "ff_h_min": c_literal(feedforward.h_min(p), prec),
+        "ff_rate_bandwidth": c_literal(feedforward.rate_bandwidth(p), prec),
         "rate": f"{p.control.rate:g}",
         "det_min": c_literal(DET_EPS, prec),
         "f_min_rtol": c_literal(1e-9 if prec == "double" else 1e-5, prec),

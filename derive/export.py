@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import casadi as ca
 import sympy as sp
 
-from . import allocation
+from . import allocation, feedforward, tsa
 from . import symbols as S
 from .model import SymbolicModel, build
 from .params import Params
@@ -186,8 +186,31 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
     ls_meas = ca.vertcat(*[ca.substitute(l_s, theta_s, motor_angle[n]) for n in range(3)])
     model_tension = p.string.stiffness * (lam - ls_meas)
 
+    # Beyond the paper (derive/feedforward.py): the model along the setpoint, with sin/cos as
+    # polynomials; one function per column of F, so that a step evaluates only the selected one.
+    q, qd, qdd = ca.SX.sym("q", 2), ca.SX.sym("qd", 2), ca.SX.sym("qdd", 2)
+    trig, sin_sym, cos_sym = feedforward.trig_symbols()
+    reach = feedforward.trig_range(p)
+    sp_bind = {**S.values(p), **{S.theta_dot[i]: qd[i] for i in range(2)}, **{S.u[i]: qdd[i] for i in range(2)}}
+    for i in range(2):
+        sp_bind[sin_sym[i]], sp_bind[cos_sym[i]] = feedforward.taylor_sin_cos(q[i], feedforward.taylor_degrees(reach))
+    sp_conv = SympyToCasadi(sp_bind)
+
+    def at_setpoint(mat: sp.Matrix) -> ca.SX:
+        return sp_conv.matrix(mat.xreplace(numbers).xreplace(trig))
+
+    J_sp, lam_sp = at_setpoint(model.jacobian), at_setpoint(model.string_lengths)
+    cols_sp = allocation.force_columns(J_sp, at_setpoint(model.inverse_dynamics), p.string.f_min)
+    F_sp = allocation.force_matrix_entries(J_sp, None, p.string.f_min, guarded_reciprocal, cols_sp)
+    h_at_length = tsa.transmission_at_length(S.l_s).xreplace(numbers)
+    targets = []
+    for col in range(3):
+        tensions = [F_sp[n][col] for n in range(3)]
+        length, h_l = feedforward.string_targets(p, lam_sp, tensions, lambda l: SympyToCasadi({S.l_s: l})(h_at_length))
+        targets.append((length, h_l, ca.vertcat(*tensions)))
+
     # Section V-A performance curves (eq. 13-18), tau_max = stall torque, thetadot_max = max velocity.
-    from . import comparison, tsa
+    from . import comparison
     p_c = ca.SX.sym("p")
     d_m, lead, mu = ca.SX.sym("d_m"), ca.SX.sym("lead"), ca.SX.sym("mu")
     perf = SympyToCasadi({**bind, tsa.tau_max: p.motor.stall_torque, tsa.omega_max: p.motor.max_velocity,
@@ -218,6 +241,13 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
                   [("tau", tau_id), ("F", F_id), ("det", det_id), ("tension_model", model_tension)],
                   "One controller step's model, fused: tau (N m), F (N), det (m^2) as triad_controller_model, and the "
                   "model tensions K_L (lambda - l_s(motor_angle)) (N) of the fault checks."),
+        *[_function(f"triad_feedforward_col{col + 1}", [("q", q), ("qd", qd), ("qdd", qdd)],
+                    [("length", targets[col][0]), ("h", targets[col][1]), ("force", targets[col][2])],
+                    f"Beyond the paper, along the setpoint with column {col + 1} of F (string {col + 1} at f_min): "
+                    "target string lengths lambda(q) - f/K_L (m), the transmission h at them (m/rad, 0 outside "
+                    "(0, l_u)), and the tensions f (N) of C2 + C3 at (q, qd, qdd); sin and cos of q are polynomials "
+                    "that hold for |q_i| <= TSA_FF_REACH, where the caller clamps q. derive/feedforward.py.")
+          for col in range(3)],
         _function("triad_forward_dynamics", [("theta", theta), ("theta_dot", theta_dot), ("force", force)],
                   [("theta_ddot", theta_ddot)],
                   "Plant: theta_ddot = D^-1 (-J_Lambda f - C theta_dot - G), rad/s^2."),

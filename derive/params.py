@@ -99,6 +99,7 @@ class Control:
     deadband_h: float
     windup: Gains
     tracking: Gains
+    feedforward: bool = False   # beyond the paper: model-based motor feedforward (templates/c README)
 
     @property
     def dt(self) -> float:
@@ -174,6 +175,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "kps": (_POS, "(rad/s)/N or A/N"),
         "deadband": (_NONNEG, "rad/s"),
         "deadband_h": (_NONNEG, "rad/s"),
+        "feedforward": ("bool", ""),
     },
     "control.windup": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
     "control.tracking": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
@@ -191,6 +193,7 @@ _OPTIONAL_SECTIONS = {"limits"}
 _TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits"}
 LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05,
                   "stuck_force": 1e-4, "stuck_change": 0.005}
+CONTROL_DEFAULTS = {"feedforward": False}
 OUTPUT_MODES = ("velocity", "current")
 
 
@@ -225,6 +228,10 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
     if kind == "int>=2":
         if not isinstance(value, int) or isinstance(value, bool) or not 2 <= value <= 64:
             raise ParamsError(key, value, "an integer number of strings from 2 to 64", source)
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ParamsError(key, value, "true or false", source)
         return value
     if kind == "output":
         if value not in OUTPUT_MODES:
@@ -328,7 +335,7 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
     follower = Follower(**fol)
     string = StringParams(**_read_section(doc, "string", source))
     motor = Motor(**_read_section(doc, "motor", source))
-    ctl = _read_section(doc, "control", source)
+    ctl = _read_section(doc, "control", source, defaults=CONTROL_DEFAULTS)
     windup = Gains(**_read_section(doc, "control.windup", source))
     tracking = Gains(**_read_section(doc, "control.tracking", source))
     if ctl["deadband_h"] > ctl["deadband"]:

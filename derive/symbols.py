@@ -17,6 +17,7 @@ tau = sp.Matrix(sp.symbols("tau_1 tau_2", real=True))
 u = sp.Matrix(sp.symbols("u_1 u_2", real=True))
 theta_s = sp.Symbol("theta_s", real=True)          # one TSA motor angle
 theta_s_dot = sp.Symbol("thetadot_s", real=True)
+l_s = sp.Symbol("l_s", positive=True)               # one TSA's string (bundle) length
 contraction = sp.Symbol("p", nonnegative=True)      # TSA contraction l_u - l_s
 
 # Geometry and follower (Fig. 4, Fig. 6).

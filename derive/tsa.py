@@ -90,3 +90,18 @@ def max_force(p: sp.Expr = S.contraction) -> sp.Expr:
 def max_stroke_velocity(p: sp.Expr = S.contraction) -> sp.Expr:
     """p_dot_max(p) = h(k^-1(p)) theta_dot_max (eq. 14): contraction rate at full motor speed."""
     return sp.simplify(transmission(angle_at_contraction(p)) * omega_max)
+
+
+def motor_angle_at_length(l_s: sp.Expr) -> sp.Expr:
+    """theta_s(l_s) = sqrt(l_u^2 - l_s^2) / r_s: eq. 1 inverted on the wound branch theta_s >= 0."""
+    (solution,) = [s for s in sp.solve(sp.Eq(string_length(S.theta_s), S.l_s), S.theta_s)
+                   if s.subs({S.l_u: 2, S.l_s: 1, S.r_s: 1}) > 0]
+    return solution.subs(S.l_s, l_s)
+
+
+def transmission_at_length(l_s: sp.Expr = None) -> sp.Expr:
+    """h as a function of the string length, h(theta_s(l_s)) = r_s sqrt(l_u^2 - l_s^2) / l_s
+    (eq. 7 with eq. 1 inverted). Evaluated at a length known from the geometry and the
+    tension, its error is r_s's alone; at a motor angle it is r_s^2's (and l_s's)."""
+    l_s = S.l_s if l_s is None else l_s
+    return sp.simplify(transmission(motor_angle_at_length(S.l_s))).subs(S.l_s, l_s)

@@ -188,6 +188,31 @@ def run_design(params_file: str | None, out: Path) -> dict:
     return metrics
 
 
+def run_feedforward(out: Path) -> dict:
+    """``python -m validate feedforward``: the paper's cascade against the feedforward cascade."""
+    from . import feedforward
+    out.mkdir(parents=True, exist_ok=True)
+    keys = feedforward.tracking_scenarios()
+    bar = tqdm(total=len(keys) * len(feedforward.CONDITIONS), desc="feedforward", unit="pair", file=sys.stderr)
+    result, comparisons = feedforward.run_all(out / "tuned", keys, progress=bar.update)
+    bar.close()
+    names = [figures.feedforward_bars(result["rows"], out / "feedforward_errors.png").name]
+    for key, cond in (("both", "mismatch_plus"), ("chirp_roll", "mismatch_minus"), ("mass_plus300", "mismatch_plus")):
+        if (key, cond) in comparisons:
+            names.append(figures.feedforward_traces(comparisons[(key, cond)], out / f"feedforward_{key}_{cond}.png").name)
+    result["figures"] = names
+    (out / "feedforward.json").write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
+    metrics_path = out / "metrics.json"
+    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
+    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
+    v = result["verdicts"]
+    print(f"wrote {out / 'feedforward.json'} and {page}: worst improvement with noise and mismatch "
+          f"{v['worst_noisy_improvement']['factor']:.2f}x ({v['worst_noisy_improvement']['scenario']}, "
+          f"{v['worst_noisy_improvement']['condition']}), 10x goal {'met' if v['goal_10x_met'] else 'not met'}, "
+          f"never worse: {v['never_worse']}, new faults: {v['new_faults'] or 'none'}")
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -197,12 +222,17 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--out", default="report")
     f = sub.add_parser("faults", help="inject faults into the both-axes run and report the controller's response")
     f.add_argument("--out", default="report")
+    sub.add_parser("feedforward", help="the paper's cascade against the feedforward cascade, with noise and mismatch"
+                   ).add_argument("--out", default="report")
     d = sub.add_parser("figures", help="the design figures of Section V (Fig. 3, 5, 21, 23, 24) for a parameter file")
     d.add_argument("--params", default=None)
     d.add_argument("--out", default="report")
     args = parser.parse_args(argv)
     if args.command == "faults":
         run_faults(Path(args.out))
+        return 0
+    if args.command == "feedforward":
+        run_feedforward(Path(args.out))
         return 0
     if args.command == "figures":
         try:

@@ -43,10 +43,12 @@ class CController:
     """The compiled bundle's controller: ``init()``, then ``step(q, qd, qdd, theta, theta_dot, force, motor_angle)``."""
 
     def __init__(self, c_dir: Path, extra_sources: list[Path] = (), overrides: dict[str, float] | None = None) -> None:
-        """overrides: compile-time gain overrides, e.g. {"TSA_TRACKING_KP": 1000.0} (tuning only)."""
+        """overrides: compile-time overrides, e.g. {"TSA_TRACKING_KP": 1000.0} (gains, tuning only) or
+        {"TSA_FEEDFORWARD": True} (a bool: the feedforward switch)."""
         self.precision = detect_precision(c_dir)
         self.real = ctypes.c_double if self.precision == "double" else ctypes.c_float
-        flags = [f"-D{k}=((tsa_real){float(v)!r})" for k, v in sorted((overrides or {}).items())]
+        flags = [f"-D{k}={int(v)}" if isinstance(v, bool) else f"-D{k}=((tsa_real){float(v)!r})"
+                 for k, v in sorted((overrides or {}).items())]
         self.lib = ctypes.CDLL(str(clib.build_shared(Path(c_dir), extra_sources, name="controller",
                                                      flags_for={"tsa_controller.c": flags})))
         self.Setpoint, self.Measurement, self.Output = _structs(self.real)

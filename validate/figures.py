@@ -245,3 +245,48 @@ def fig24_window(models: list, windows: list[dict], p_max: float, path: Path) ->
     fig.savefig(path, dpi=85)
     plt.close(fig)
     return path
+
+
+def feedforward_bars(rows: dict, path: Path) -> Path:
+    """Maximum tracking error per tracking scenario and condition, cascade against feedforward (log scale)."""
+    keys = list(rows)
+    conds = list(next(iter(rows.values())))
+    fig, axes = plt.subplots(1, len(conds), figsize=(5 * len(conds), 4.5), sharey=True)
+    x = np.arange(len(keys))
+    for ax, cond in zip(np.atleast_1d(axes), conds):
+        a = [rows[k][cond]["cascade_max_error_deg"] for k in keys]
+        b = [rows[k][cond]["feedforward_max_error_deg"] for k in keys]
+        ax.bar(x - 0.2, a, 0.4, label="paper's cascade")
+        ax.bar(x + 0.2, b, 0.4, label="with feedforward")
+        ax.set_yscale("log")
+        ax.set_xticks(x, keys, rotation=60, ha="right", fontsize=8)
+        ax.set_title(cond)
+        ax.grid(True, axis="y", which="both", alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel("maximum tracking error [deg]")
+    np.atleast_1d(axes)[0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def feedforward_traces(comparison, path: Path) -> Path:
+    """Tracking error and string tensions over time, cascade against feedforward, one scenario and condition."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for label, r in (("paper's cascade", comparison.cascade), ("with feedforward", comparison.feedforward)):
+        log = r.log
+        err = np.degrees(np.abs(log.stack("q", 2) - log.stack("theta", 2))).max(axis=1)
+        ax1.plot(log["t"], err, label=label, lw=0.8)
+        ax2.plot(log["t"], log.stack("f", 3)[:, 0] - log.stack("fs", 3)[:, 0], label=label, lw=0.8)
+    ax1.set_yscale("log")
+    ax1.set_ylabel("max |q - theta| over axes [deg]")
+    ax2.set_ylabel("top string: tension - setpoint [N]")
+    ax2.set_xlabel("time [s]")
+    ax1.set_title(f"{comparison.key}, {comparison.condition}")
+    for ax in (ax1, ax2):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

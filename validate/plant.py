@@ -34,12 +34,14 @@ from derive.plant_numbers import drive_gains
 
 @dataclass(frozen=True)
 class SensorOptions:
-    """Joint-angle sensor imperfections (off by default): Gaussian noise (rad, std),
-    quantization step (rad), and the paper's Savitzky-Golay smoothing (window 11,
-    order 1), applied causally."""
+    """Sensor imperfections (off by default): joint angle Gaussian noise (rad, std) and
+    quantization step (rad), the paper's Savitzky-Golay smoothing of it (window 11,
+    order 1, applied causally), and load-cell Gaussian noise (N, std) and quantization (N)."""
 
     angle_noise: float = 0.0
     angle_quantum: float = 0.0
+    force_noise: float = 0.0
+    force_quantum: float = 0.0
     smoothing: bool = False
     seed: int = 1
 

@@ -111,7 +111,7 @@ def comparison_rows(metrics: dict) -> list[dict]:
 
 def figures_of(out: Path) -> dict[str, str]:
     """The scenario figures already in a report folder, by key."""
-    return {p.stem: p.name for p in sorted(out.glob("*.png")) if not p.name.startswith("fault_")}
+    return {p.stem: p.name for p in sorted(out.glob("*.png")) if not p.name.startswith(("fault_", "feedforward"))}
 
 
 def _mm(values) -> list:
@@ -124,10 +124,12 @@ def write(out: Path, metrics: dict, figures: dict[str, str], notes: list[str]) -
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     faults_path = out / "faults.json"
     faults = json.loads(faults_path.read_text()) if faults_path.exists() else None
+    ff_path = out / "feedforward.json"
+    feedforward = json.loads(ff_path.read_text()) if ff_path.exists() else None
     env = jinja2.Environment(undefined=jinja2.StrictUndefined, autoescape=True, trim_blocks=True, lstrip_blocks=True)
     text = env.from_string(TEMPLATE.read_text()).render(
         metrics=metrics, figures=figures, rows=comparison_rows(metrics), notes=notes, fmt=_fmt, faults=faults,
-        fault_names=_fault_names, scenarios=SCENARIOS, zip=zip, mm=_mm, step_factor=STEP_FACTOR, escape=html.escape)
+        fault_names=_fault_names, feedforward=feedforward, scenarios=SCENARIOS, zip=zip, mm=_mm, step_factor=STEP_FACTOR, escape=html.escape)
     path = out / "index.html"
     path.write_text(text)
     return path

@@ -38,7 +38,7 @@ class _Event(ctypes.Structure):
 class _Config(ctypes.Structure):
     _fields_ = [(n, ctypes.c_double) for n in (
         "motor_inertia", "coulomb_friction", "torque_constant", "max_velocity", "max_acceleration", "max_current",
-        "motor_angle_stop", "drive_kp", "drive_ki", "drive_deadband", "dt_control", "angle_noise", "angle_quantum",
+        "motor_angle_stop", "drive_kp", "drive_ki", "drive_deadband", "dt_control", "angle_noise", "angle_quantum", "force_noise", "force_quantum",
         "stop_motor_angle")] + [(n, ctypes.c_int32) for n in ("velocity_mode", "substeps", "smoothing", "log_every")] + [
         ("seed", ctypes.c_uint64), ("n_events", ctypes.c_int32), ("events", _Event * MAX_EVENTS)]
 
@@ -107,6 +107,7 @@ class ClosedLoop:
         cfg.dt_control = p.control.dt
         s = plant.sensors
         cfg.angle_noise, cfg.angle_quantum, cfg.smoothing, cfg.seed = s.angle_noise, s.angle_quantum, int(s.smoothing), s.seed
+        cfg.force_noise, cfg.force_quantum = s.force_noise, s.force_quantum
         cfg.stop_motor_angle = plant.stop_motor_angle
         cfg.velocity_mode = int(p.control.output == "velocity")
         cfg.substeps = self.substeps

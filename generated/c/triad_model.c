@@ -43,6 +43,9 @@ extern "C" {
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f17 CASADI_PREFIX(f17)
+#define casadi_f18 CASADI_PREFIX(f18)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -1641,8 +1644,971 @@ CASADI_SYMBOL_EXPORT int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-/* triad_forward_dynamics:(theta[2],theta_dot[2],force[3])->(theta_ddot[2]) */
+/* triad_feedforward_col1:(q[2],qd[2],qdd[2])->(length[3],h[3],force[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  a00=2.0852399999999995e-03;
+  a01=-3.3799999999999998e-04;
+  a02=1.;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=casadi_sq(a03);
+  a05=-5.0000000000000000e-01;
+  a06=4.1666666666666664e-02;
+  a07=-1.3888888888888889e-03;
+  a08=2.4801587301587302e-05;
+  a09=-2.7557319223985888e-07;
+  a10=(a09*a04);
+  a10=(a08+a10);
+  a10=(a04*a10);
+  a10=(a07+a10);
+  a10=(a04*a10);
+  a10=(a06+a10);
+  a10=(a04*a10);
+  a10=(a05+a10);
+  a10=(a04*a10);
+  a10=(a02+a10);
+  a01=(a01*a10);
+  a01=(a00+a01);
+  a11=1.0868000000000000e-03;
+  a12=arg[0]? arg[0][0] : 0;
+  a13=casadi_sq(a12);
+  a09=(a09*a13);
+  a08=(a08+a09);
+  a08=(a13*a08);
+  a07=(a07+a08);
+  a07=(a13*a07);
+  a06=(a06+a07);
+  a06=(a13*a06);
+  a05=(a05+a06);
+  a05=(a13*a05);
+  a05=(a02+a05);
+  a11=(a11*a05);
+  a06=-1.6666666666666666e-01;
+  a07=8.3333333333333332e-03;
+  a08=-1.9841269841269841e-04;
+  a09=2.7557319223985893e-06;
+  a14=(a09*a04);
+  a14=(a08+a14);
+  a14=(a04*a14);
+  a14=(a07+a14);
+  a14=(a04*a14);
+  a14=(a06+a14);
+  a04=(a04*a14);
+  a04=(a02+a04);
+  a03=(a03*a04);
+  a11=(a11*a03);
+  a01=(a01+a11);
+  a01=sqrt(a01);
+  a11=3.0000000000000001e-03;
+  a11=(a01-a11);
+  if (res[0]!=0) res[0][0]=a11;
+  a04=-8.4499999999999994e-05;
+  a14=(a04*a10);
+  a00=(a00+a14);
+  a14=-2.5349999999999998e-04;
+  a14=(a14*a05);
+  a00=(a00+a14);
+  a14=9.4119640883292784e-04;
+  a09=(a09*a13);
+  a08=(a08+a09);
+  a08=(a13*a08);
+  a07=(a07+a08);
+  a07=(a13*a07);
+  a06=(a06+a07);
+  a13=(a13*a06);
+  a02=(a02+a13);
+  a12=(a12*a02);
+  a14=(a14*a12);
+  a14=(a00+a14);
+  a02=-5.4339999999999998e-04;
+  a13=(a02*a05);
+  a13=(a13*a03);
+  a14=(a14+a13);
+  a06=1.7320508075688772e+00;
+  a04=(a04*a12);
+  a04=(a04*a03);
+  a04=(a06*a04);
+  a14=(a14+a04);
+  a14=sqrt(a14);
+  a04=9.9999999999999998e-13;
+  a07=1.2674999999999999e-04;
+  a07=(a07*a12);
+  a08=4.7059820441646392e-04;
+  a08=(a08*a05);
+  a08=(a07+a08);
+  a09=2.7169999999999999e-04;
+  a09=(a09*a12);
+  a09=(a09*a03);
+  a08=(a08+a09);
+  a15=-4.2249999999999997e-05;
+  a16=(a15*a05);
+  a16=(a16*a03);
+  a16=(a06*a16);
+  a08=(a08+a16);
+  a08=(a08/a14);
+  a16=4.2249999999999997e-05;
+  a17=(a16*a03);
+  a18=-2.7169999999999999e-04;
+  a18=(a18*a05);
+  a18=(a18*a10);
+  a17=(a17+a18);
+  a18=(a16*a10);
+  a18=(a18*a12);
+  a18=(a06*a18);
+  a18=(a17+a18);
+  a00=(a00+a13);
+  a13=-9.4119640883292784e-04;
+  a13=(a13*a12);
+  a00=(a00+a13);
+  a13=8.4499999999999994e-05;
+  a13=(a13*a12);
+  a13=(a13*a03);
+  a13=(a06*a13);
+  a00=(a00+a13);
+  a00=sqrt(a00);
+  a18=(a18/a00);
+  a13=(a08*a18);
+  a07=(a07+a09);
+  a09=-4.7059820441646392e-04;
+  a09=(a09*a05);
+  a07=(a07+a09);
+  a16=(a16*a05);
+  a16=(a16*a03);
+  a16=(a06*a16);
+  a07=(a07+a16);
+  a07=(a07/a00);
+  a15=(a15*a10);
+  a15=(a15*a12);
+  a06=(a06*a15);
+  a17=(a17+a06);
+  a17=(a17/a14);
+  a06=(a07*a17);
+  a13=(a13-a06);
+  a06=casadi_fabs(a13);
+  a04=(a04<a06);
+  a06=3.;
+  a02=(a02*a12);
+  a02=(a02*a03);
+  a02=(a02/a01);
+  a02=(a06*a02);
+  a12=arg[2]? arg[2][0] : 0;
+  a15=1.4000000000000000e-05;
+  a16=1.7999999999999997e-05;
+  a09=casadi_sq(a10);
+  a09=(a16*a09);
+  a15=(a15+a09);
+  a12=(a12*a15);
+  a15=-3.5999999999999994e-05;
+  a15=(a15*a10);
+  a15=(a15*a03);
+  a09=arg[1]? arg[1][0] : 0;
+  a15=(a15*a09);
+  a19=arg[1]? arg[1][1] : 0;
+  a15=(a15*a19);
+  a12=(a12+a15);
+  a02=(a02+a12);
+  a18=(a18*a02);
+  a12=1.6899999999999999e-04;
+  a12=(a12*a03);
+  a15=5.4339999999999998e-04;
+  a15=(a15*a05);
+  a15=(a15*a10);
+  a12=(a12+a15);
+  a12=(a12/a01);
+  a12=(a06*a12);
+  a01=3.0000000000000001e-05;
+  a15=arg[2]? arg[2][1] : 0;
+  a01=(a01*a15);
+  a16=(a16*a10);
+  a16=(a16*a03);
+  a09=casadi_sq(a09);
+  a16=(a16*a09);
+  a01=(a01+a16);
+  a12=(a12+a01);
+  a07=(a07*a12);
+  a18=(a18-a07);
+  a18=(a18/a13);
+  a18=(-a18);
+  a18=(a04?a18:0);
+  a07=1000.;
+  a01=(a18/a07);
+  a14=(a14-a01);
+  if (res[0]!=0) res[0][1]=a14;
+  a08=(a08*a12);
+  a17=(a17*a02);
+  a08=(a08-a17);
+  a08=(a08/a13);
+  a08=(-a08);
+  a04=(a04?a08:0);
+  a07=(a04/a07);
+  a00=(a00-a07);
+  if (res[0]!=0) res[0][2]=a00;
+  a07=4.1800000000000000e-05;
+  a08=(a07<a11);
+  a13=4.1799999999999997e-02;
+  a17=(a11<a13);
+  a08=(a08&&a17);
+  a17=2.0000000000000001e-04;
+  a02=(a17/a11);
+  a12=1.7472399999999997e-03;
+  a11=casadi_sq(a11);
+  a11=(a12-a11);
+  a11=sqrt(a11);
+  a02=(a02*a11);
+  a08=(a08?a02:0);
+  if (res[1]!=0) res[1][0]=a08;
+  a08=(a07<a14);
+  a02=(a14<a13);
+  a08=(a08&&a02);
+  a02=(a17/a14);
+  a14=casadi_sq(a14);
+  a14=(a12-a14);
+  a14=sqrt(a14);
+  a02=(a02*a14);
+  a08=(a08?a02:0);
+  if (res[1]!=0) res[1][1]=a08;
+  a07=(a07<a00);
+  a13=(a00<a13);
+  a07=(a07&&a13);
+  a17=(a17/a00);
+  a00=casadi_sq(a00);
+  a12=(a12-a00);
+  a12=sqrt(a12);
+  a17=(a17*a12);
+  a07=(a07?a17:0);
+  if (res[1]!=0) res[1][2]=a07;
+  if (res[2]!=0) res[2][0]=a06;
+  if (res[2]!=0) res[2][1]=a18;
+  if (res[2]!=0) res[2][2]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col1_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_feedforward_col1_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_feedforward_col1_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_feedforward_col1_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col1_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col1_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_feedforward_col1_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_feedforward_col1_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_feedforward_col1_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "length";
+    case 1: return "h";
+    case 2: return "force";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col1_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col1_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s1;
+    case 2: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_feedforward_col2:(q[2],qd[2],qdd[2])->(length[3],h[3],force[3]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  a00=2.0852399999999995e-03;
+  a01=-3.3799999999999998e-04;
+  a02=1.;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=casadi_sq(a03);
+  a05=-5.0000000000000000e-01;
+  a06=4.1666666666666664e-02;
+  a07=-1.3888888888888889e-03;
+  a08=2.4801587301587302e-05;
+  a09=-2.7557319223985888e-07;
+  a10=(a09*a04);
+  a10=(a08+a10);
+  a10=(a04*a10);
+  a10=(a07+a10);
+  a10=(a04*a10);
+  a10=(a06+a10);
+  a10=(a04*a10);
+  a10=(a05+a10);
+  a10=(a04*a10);
+  a10=(a02+a10);
+  a01=(a01*a10);
+  a01=(a00+a01);
+  a11=1.0868000000000000e-03;
+  a12=arg[0]? arg[0][0] : 0;
+  a13=casadi_sq(a12);
+  a09=(a09*a13);
+  a08=(a08+a09);
+  a08=(a13*a08);
+  a07=(a07+a08);
+  a07=(a13*a07);
+  a06=(a06+a07);
+  a06=(a13*a06);
+  a05=(a05+a06);
+  a05=(a13*a05);
+  a05=(a02+a05);
+  a11=(a11*a05);
+  a06=-1.6666666666666666e-01;
+  a07=8.3333333333333332e-03;
+  a08=-1.9841269841269841e-04;
+  a09=2.7557319223985893e-06;
+  a14=(a09*a04);
+  a14=(a08+a14);
+  a14=(a04*a14);
+  a14=(a07+a14);
+  a14=(a04*a14);
+  a14=(a06+a14);
+  a04=(a04*a14);
+  a04=(a02+a04);
+  a03=(a03*a04);
+  a11=(a11*a03);
+  a01=(a01+a11);
+  a01=sqrt(a01);
+  a11=9.9999999999999998e-13;
+  a04=-5.4339999999999998e-04;
+  a09=(a09*a13);
+  a08=(a08+a09);
+  a08=(a13*a08);
+  a07=(a07+a08);
+  a07=(a13*a07);
+  a06=(a06+a07);
+  a13=(a13*a06);
+  a02=(a02+a13);
+  a12=(a12*a02);
+  a02=(a04*a12);
+  a02=(a02*a03);
+  a02=(a02/a01);
+  a13=4.2249999999999997e-05;
+  a06=(a13*a03);
+  a07=-2.7169999999999999e-04;
+  a07=(a07*a05);
+  a07=(a07*a10);
+  a06=(a06+a07);
+  a07=1.7320508075688772e+00;
+  a08=(a13*a10);
+  a08=(a08*a12);
+  a08=(a07*a08);
+  a08=(a06+a08);
+  a09=-8.4499999999999994e-05;
+  a14=(a09*a10);
+  a00=(a00+a14);
+  a14=-2.5349999999999998e-04;
+  a14=(a14*a05);
+  a00=(a00+a14);
+  a04=(a04*a05);
+  a04=(a04*a03);
+  a14=(a00+a04);
+  a15=-9.4119640883292784e-04;
+  a15=(a15*a12);
+  a14=(a14+a15);
+  a15=8.4499999999999994e-05;
+  a15=(a15*a12);
+  a15=(a15*a03);
+  a15=(a07*a15);
+  a14=(a14+a15);
+  a14=sqrt(a14);
+  a08=(a08/a14);
+  a15=(a02*a08);
+  a16=1.2674999999999999e-04;
+  a16=(a16*a12);
+  a17=2.7169999999999999e-04;
+  a17=(a17*a12);
+  a17=(a17*a03);
+  a18=(a16+a17);
+  a19=-4.7059820441646392e-04;
+  a19=(a19*a05);
+  a18=(a18+a19);
+  a13=(a13*a05);
+  a13=(a13*a03);
+  a13=(a07*a13);
+  a18=(a18+a13);
+  a18=(a18/a14);
+  a13=1.6899999999999999e-04;
+  a13=(a13*a03);
+  a19=5.4339999999999998e-04;
+  a19=(a19*a05);
+  a19=(a19*a10);
+  a13=(a13+a19);
+  a13=(a13/a01);
+  a19=(a18*a13);
+  a15=(a15-a19);
+  a19=casadi_fabs(a15);
+  a11=(a11<a19);
+  a19=3.;
+  a20=4.7059820441646392e-04;
+  a20=(a20*a05);
+  a16=(a16+a20);
+  a16=(a16+a17);
+  a17=-4.2249999999999997e-05;
+  a05=(a17*a05);
+  a05=(a05*a03);
+  a05=(a07*a05);
+  a16=(a16+a05);
+  a05=9.4119640883292784e-04;
+  a05=(a05*a12);
+  a00=(a00+a05);
+  a00=(a00+a04);
+  a09=(a09*a12);
+  a09=(a09*a03);
+  a09=(a07*a09);
+  a00=(a00+a09);
+  a00=sqrt(a00);
+  a16=(a16/a00);
+  a16=(a19*a16);
+  a09=arg[2]? arg[2][0] : 0;
+  a04=1.4000000000000000e-05;
+  a05=1.7999999999999997e-05;
+  a20=casadi_sq(a10);
+  a20=(a05*a20);
+  a04=(a04+a20);
+  a09=(a09*a04);
+  a04=-3.5999999999999994e-05;
+  a04=(a04*a10);
+  a04=(a04*a03);
+  a20=arg[1]? arg[1][0] : 0;
+  a04=(a04*a20);
+  a21=arg[1]? arg[1][1] : 0;
+  a04=(a04*a21);
+  a09=(a09+a04);
+  a16=(a16+a09);
+  a08=(a08*a16);
+  a17=(a17*a10);
+  a17=(a17*a12);
+  a07=(a07*a17);
+  a06=(a06+a07);
+  a06=(a06/a00);
+  a06=(a19*a06);
+  a07=3.0000000000000001e-05;
+  a17=arg[2]? arg[2][1] : 0;
+  a07=(a07*a17);
+  a05=(a05*a10);
+  a05=(a05*a03);
+  a20=casadi_sq(a20);
+  a05=(a05*a20);
+  a07=(a07+a05);
+  a06=(a06+a07);
+  a18=(a18*a06);
+  a08=(a08-a18);
+  a08=(a08/a15);
+  a08=(-a08);
+  a08=(a11?a08:0);
+  a18=1000.;
+  a07=(a08/a18);
+  a01=(a01-a07);
+  if (res[0]!=0) res[0][0]=a01;
+  a07=3.0000000000000001e-03;
+  a00=(a00-a07);
+  if (res[0]!=0) res[0][1]=a00;
+  a02=(a02*a06);
+  a13=(a13*a16);
+  a02=(a02-a13);
+  a02=(a02/a15);
+  a02=(-a02);
+  a11=(a11?a02:0);
+  a18=(a11/a18);
+  a14=(a14-a18);
+  if (res[0]!=0) res[0][2]=a14;
+  a18=4.1800000000000000e-05;
+  a02=(a18<a01);
+  a15=4.1799999999999997e-02;
+  a13=(a01<a15);
+  a02=(a02&&a13);
+  a13=2.0000000000000001e-04;
+  a16=(a13/a01);
+  a06=1.7472399999999997e-03;
+  a01=casadi_sq(a01);
+  a01=(a06-a01);
+  a01=sqrt(a01);
+  a16=(a16*a01);
+  a02=(a02?a16:0);
+  if (res[1]!=0) res[1][0]=a02;
+  a02=(a18<a00);
+  a16=(a00<a15);
+  a02=(a02&&a16);
+  a16=(a13/a00);
+  a00=casadi_sq(a00);
+  a00=(a06-a00);
+  a00=sqrt(a00);
+  a16=(a16*a00);
+  a02=(a02?a16:0);
+  if (res[1]!=0) res[1][1]=a02;
+  a18=(a18<a14);
+  a15=(a14<a15);
+  a18=(a18&&a15);
+  a13=(a13/a14);
+  a14=casadi_sq(a14);
+  a06=(a06-a14);
+  a06=sqrt(a06);
+  a13=(a13*a06);
+  a18=(a18?a13:0);
+  if (res[1]!=0) res[1][2]=a18;
+  if (res[2]!=0) res[2][0]=a08;
+  if (res[2]!=0) res[2][1]=a19;
+  if (res[2]!=0) res[2][2]=a11;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col2_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_feedforward_col2_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_feedforward_col2_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_feedforward_col2_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col2_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col2_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_feedforward_col2_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_feedforward_col2_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_feedforward_col2_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "length";
+    case 1: return "h";
+    case 2: return "force";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col2_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col2_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s1;
+    case 2: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_feedforward_col3:(q[2],qd[2],qdd[2])->(length[3],h[3],force[3]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
+  a00=2.0852399999999995e-03;
+  a01=-3.3799999999999998e-04;
+  a02=1.;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=casadi_sq(a03);
+  a05=-5.0000000000000000e-01;
+  a06=4.1666666666666664e-02;
+  a07=-1.3888888888888889e-03;
+  a08=2.4801587301587302e-05;
+  a09=-2.7557319223985888e-07;
+  a10=(a09*a04);
+  a10=(a08+a10);
+  a10=(a04*a10);
+  a10=(a07+a10);
+  a10=(a04*a10);
+  a10=(a06+a10);
+  a10=(a04*a10);
+  a10=(a05+a10);
+  a10=(a04*a10);
+  a10=(a02+a10);
+  a01=(a01*a10);
+  a01=(a00+a01);
+  a11=1.0868000000000000e-03;
+  a12=arg[0]? arg[0][0] : 0;
+  a13=casadi_sq(a12);
+  a09=(a09*a13);
+  a08=(a08+a09);
+  a08=(a13*a08);
+  a07=(a07+a08);
+  a07=(a13*a07);
+  a06=(a06+a07);
+  a06=(a13*a06);
+  a05=(a05+a06);
+  a05=(a13*a05);
+  a05=(a02+a05);
+  a11=(a11*a05);
+  a06=-1.6666666666666666e-01;
+  a07=8.3333333333333332e-03;
+  a08=-1.9841269841269841e-04;
+  a09=2.7557319223985893e-06;
+  a14=(a09*a04);
+  a14=(a08+a14);
+  a14=(a04*a14);
+  a14=(a07+a14);
+  a14=(a04*a14);
+  a14=(a06+a14);
+  a04=(a04*a14);
+  a04=(a02+a04);
+  a03=(a03*a04);
+  a11=(a11*a03);
+  a01=(a01+a11);
+  a01=sqrt(a01);
+  a11=9.9999999999999998e-13;
+  a04=-5.4339999999999998e-04;
+  a09=(a09*a13);
+  a08=(a08+a09);
+  a08=(a13*a08);
+  a07=(a07+a08);
+  a07=(a13*a07);
+  a06=(a06+a07);
+  a13=(a13*a06);
+  a02=(a02+a13);
+  a12=(a12*a02);
+  a02=(a04*a12);
+  a02=(a02*a03);
+  a02=(a02/a01);
+  a13=4.2249999999999997e-05;
+  a06=(a13*a03);
+  a07=-2.7169999999999999e-04;
+  a07=(a07*a05);
+  a07=(a07*a10);
+  a06=(a06+a07);
+  a07=1.7320508075688772e+00;
+  a08=-4.2249999999999997e-05;
+  a09=(a08*a10);
+  a09=(a09*a12);
+  a09=(a07*a09);
+  a09=(a06+a09);
+  a14=-8.4499999999999994e-05;
+  a15=(a14*a10);
+  a00=(a00+a15);
+  a15=-2.5349999999999998e-04;
+  a15=(a15*a05);
+  a00=(a00+a15);
+  a15=9.4119640883292784e-04;
+  a15=(a15*a12);
+  a15=(a00+a15);
+  a04=(a04*a05);
+  a04=(a04*a03);
+  a15=(a15+a04);
+  a14=(a14*a12);
+  a14=(a14*a03);
+  a14=(a07*a14);
+  a15=(a15+a14);
+  a15=sqrt(a15);
+  a09=(a09/a15);
+  a14=(a02*a09);
+  a16=1.2674999999999999e-04;
+  a16=(a16*a12);
+  a17=4.7059820441646392e-04;
+  a17=(a17*a05);
+  a17=(a16+a17);
+  a18=2.7169999999999999e-04;
+  a18=(a18*a12);
+  a18=(a18*a03);
+  a17=(a17+a18);
+  a08=(a08*a05);
+  a08=(a08*a03);
+  a08=(a07*a08);
+  a17=(a17+a08);
+  a17=(a17/a15);
+  a08=1.6899999999999999e-04;
+  a08=(a08*a03);
+  a19=5.4339999999999998e-04;
+  a19=(a19*a05);
+  a19=(a19*a10);
+  a08=(a08+a19);
+  a08=(a08/a01);
+  a19=(a17*a08);
+  a14=(a14-a19);
+  a19=casadi_fabs(a14);
+  a11=(a11<a19);
+  a19=3.;
+  a16=(a16+a18);
+  a18=-4.7059820441646392e-04;
+  a18=(a18*a05);
+  a16=(a16+a18);
+  a05=(a13*a05);
+  a05=(a05*a03);
+  a05=(a07*a05);
+  a16=(a16+a05);
+  a00=(a00+a04);
+  a04=-9.4119640883292784e-04;
+  a04=(a04*a12);
+  a00=(a00+a04);
+  a04=8.4499999999999994e-05;
+  a04=(a04*a12);
+  a04=(a04*a03);
+  a04=(a07*a04);
+  a00=(a00+a04);
+  a00=sqrt(a00);
+  a16=(a16/a00);
+  a16=(a19*a16);
+  a04=arg[2]? arg[2][0] : 0;
+  a05=1.4000000000000000e-05;
+  a18=1.7999999999999997e-05;
+  a20=casadi_sq(a10);
+  a20=(a18*a20);
+  a05=(a05+a20);
+  a04=(a04*a05);
+  a05=-3.5999999999999994e-05;
+  a05=(a05*a10);
+  a05=(a05*a03);
+  a20=arg[1]? arg[1][0] : 0;
+  a05=(a05*a20);
+  a21=arg[1]? arg[1][1] : 0;
+  a05=(a05*a21);
+  a04=(a04+a05);
+  a16=(a16+a04);
+  a09=(a09*a16);
+  a13=(a13*a10);
+  a13=(a13*a12);
+  a07=(a07*a13);
+  a06=(a06+a07);
+  a06=(a06/a00);
+  a06=(a19*a06);
+  a07=3.0000000000000001e-05;
+  a13=arg[2]? arg[2][1] : 0;
+  a07=(a07*a13);
+  a18=(a18*a10);
+  a18=(a18*a03);
+  a20=casadi_sq(a20);
+  a18=(a18*a20);
+  a07=(a07+a18);
+  a06=(a06+a07);
+  a17=(a17*a06);
+  a09=(a09-a17);
+  a09=(a09/a14);
+  a09=(-a09);
+  a09=(a11?a09:0);
+  a17=1000.;
+  a07=(a09/a17);
+  a01=(a01-a07);
+  if (res[0]!=0) res[0][0]=a01;
+  a02=(a02*a06);
+  a08=(a08*a16);
+  a02=(a02-a08);
+  a02=(a02/a14);
+  a02=(-a02);
+  a11=(a11?a02:0);
+  a17=(a11/a17);
+  a15=(a15-a17);
+  if (res[0]!=0) res[0][1]=a15;
+  a17=3.0000000000000001e-03;
+  a00=(a00-a17);
+  if (res[0]!=0) res[0][2]=a00;
+  a17=4.1800000000000000e-05;
+  a02=(a17<a01);
+  a14=4.1799999999999997e-02;
+  a08=(a01<a14);
+  a02=(a02&&a08);
+  a08=2.0000000000000001e-04;
+  a16=(a08/a01);
+  a06=1.7472399999999997e-03;
+  a01=casadi_sq(a01);
+  a01=(a06-a01);
+  a01=sqrt(a01);
+  a16=(a16*a01);
+  a02=(a02?a16:0);
+  if (res[1]!=0) res[1][0]=a02;
+  a02=(a17<a15);
+  a16=(a15<a14);
+  a02=(a02&&a16);
+  a16=(a08/a15);
+  a15=casadi_sq(a15);
+  a15=(a06-a15);
+  a15=sqrt(a15);
+  a16=(a16*a15);
+  a02=(a02?a16:0);
+  if (res[1]!=0) res[1][1]=a02;
+  a17=(a17<a00);
+  a14=(a00<a14);
+  a17=(a17&&a14);
+  a08=(a08/a00);
+  a00=casadi_sq(a00);
+  a06=(a06-a00);
+  a06=sqrt(a06);
+  a08=(a08*a06);
+  a17=(a17?a08:0);
+  if (res[1]!=0) res[1][2]=a17;
+  if (res[2]!=0) res[2][0]=a09;
+  if (res[2]!=0) res[2][1]=a11;
+  if (res[2]!=0) res[2][2]=a19;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f11(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col3_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_feedforward_col3_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_feedforward_col3_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_feedforward_col3_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col3_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col3_n_out(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_feedforward_col3_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_feedforward_col3_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    case 2: return "qdd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_feedforward_col3_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "length";
+    case 1: return "h";
+    case 2: return "force";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col3_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col3_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s1;
+    case 2: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 3;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 3*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_forward_dynamics:(theta[2],theta_dot[2],force[3])->(theta_ddot[2]) */
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -1785,7 +2751,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_forward_dynamics_checkout(void) {
@@ -1861,7 +2827,7 @@ CASADI_SYMBOL_EXPORT int triad_forward_dynamics_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_plant:(theta[2],theta_dot[2],theta_s[3],intact[3])->(theta_ddot[2],force[3],h[3],lambda[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -2067,7 +3033,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_plant(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_plant_checkout(void) {
@@ -2151,7 +3117,7 @@ CASADI_SYMBOL_EXPORT int triad_plant_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* tsa_performance:(p)->(f_max,p_dot_max) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=2.2500000000000000e+01;
@@ -2174,7 +3140,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_performance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_performance_checkout(void) {
@@ -2248,7 +3214,7 @@ CASADI_SYMBOL_EXPORT int tsa_performance_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* tsa_compare_leadscrew:(d_m,lead,mu)->(f_max,p_dot_max) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=8.9999999999999993e-03;
@@ -2272,7 +3238,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew_checkout(void) {
@@ -2350,7 +3316,7 @@ CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* tsa_compare_direct:()->(f_max,p_dot_max) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0;
   a0=3.4615384615384609e-01;
@@ -2361,7 +3327,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_direct(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_direct_checkout(void) {
@@ -2433,7 +3399,7 @@ CASADI_SYMBOL_EXPORT int tsa_compare_direct_work_bytes(casadi_int *sz_arg, casad
 }
 
 /* tsa_string_length:(theta_s)->(l_s) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=4.1799999999999997e-02;
@@ -2449,7 +3415,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length_checkout(void) {
@@ -2521,7 +3487,7 @@ CASADI_SYMBOL_EXPORT int tsa_string_length_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* tsa_transmission:(theta_s)->(h) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=4.0000000000000001e-08;
@@ -2538,7 +3504,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission_checkout(void) {

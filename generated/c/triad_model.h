@@ -186,6 +186,60 @@ int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define triad_cascade_SZ_RES 4
 #define triad_cascade_SZ_IW 0
 #define triad_cascade_SZ_W 0
+int triad_feedforward_col1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_feedforward_col1_checkout(void);
+void triad_feedforward_col1_release(int mem);
+void triad_feedforward_col1_incref(void);
+void triad_feedforward_col1_decref(void);
+casadi_int triad_feedforward_col1_n_in(void);
+casadi_int triad_feedforward_col1_n_out(void);
+casadi_real triad_feedforward_col1_default_in(casadi_int i);
+const char* triad_feedforward_col1_name_in(casadi_int i);
+const char* triad_feedforward_col1_name_out(casadi_int i);
+const casadi_int* triad_feedforward_col1_sparsity_in(casadi_int i);
+const casadi_int* triad_feedforward_col1_sparsity_out(casadi_int i);
+int triad_feedforward_col1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_feedforward_col1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_feedforward_col1_SZ_ARG 3
+#define triad_feedforward_col1_SZ_RES 3
+#define triad_feedforward_col1_SZ_IW 0
+#define triad_feedforward_col1_SZ_W 0
+int triad_feedforward_col2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_feedforward_col2_checkout(void);
+void triad_feedforward_col2_release(int mem);
+void triad_feedforward_col2_incref(void);
+void triad_feedforward_col2_decref(void);
+casadi_int triad_feedforward_col2_n_in(void);
+casadi_int triad_feedforward_col2_n_out(void);
+casadi_real triad_feedforward_col2_default_in(casadi_int i);
+const char* triad_feedforward_col2_name_in(casadi_int i);
+const char* triad_feedforward_col2_name_out(casadi_int i);
+const casadi_int* triad_feedforward_col2_sparsity_in(casadi_int i);
+const casadi_int* triad_feedforward_col2_sparsity_out(casadi_int i);
+int triad_feedforward_col2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_feedforward_col2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_feedforward_col2_SZ_ARG 3
+#define triad_feedforward_col2_SZ_RES 3
+#define triad_feedforward_col2_SZ_IW 0
+#define triad_feedforward_col2_SZ_W 0
+int triad_feedforward_col3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_feedforward_col3_checkout(void);
+void triad_feedforward_col3_release(int mem);
+void triad_feedforward_col3_incref(void);
+void triad_feedforward_col3_decref(void);
+casadi_int triad_feedforward_col3_n_in(void);
+casadi_int triad_feedforward_col3_n_out(void);
+casadi_real triad_feedforward_col3_default_in(casadi_int i);
+const char* triad_feedforward_col3_name_in(casadi_int i);
+const char* triad_feedforward_col3_name_out(casadi_int i);
+const casadi_int* triad_feedforward_col3_sparsity_in(casadi_int i);
+const casadi_int* triad_feedforward_col3_sparsity_out(casadi_int i);
+int triad_feedforward_col3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_feedforward_col3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_feedforward_col3_SZ_ARG 3
+#define triad_feedforward_col3_SZ_RES 3
+#define triad_feedforward_col3_SZ_IW 0
+#define triad_feedforward_col3_SZ_W 0
 int triad_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int triad_forward_dynamics_checkout(void);
 void triad_forward_dynamics_release(int mem);

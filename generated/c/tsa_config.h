@@ -102,11 +102,28 @@
  * more than this in one period (1.5 x max_velocity x dt) is a jump, not motion. */
 #define TSA_MOTOR_STEP_MAX (TSA_C(1.5) * TSA_MAX_VELOCITY * TSA_DT)
 
-/* Static work memory of the fused model function the controller calls, triad_cascade
- * (C2 + C3 + the fault checks' model tensions), from CasADi's sizes. */
-#define TSA_SZ_ARG triad_cascade_SZ_ARG
-#define TSA_SZ_RES triad_cascade_SZ_RES
-#define TSA_SZ_IW (triad_cascade_SZ_IW > 0 ? triad_cascade_SZ_IW : 1)
-#define TSA_SZ_W (triad_cascade_SZ_W > 0 ? triad_cascade_SZ_W : 1)
+/* Beyond the paper: model-based motor feedforward (README.md, "Feedforward"). 1 adds to
+ * C4's command the motor rate that keeps each string at its target length
+ * lambda(q) - f/K_L along the setpoint; 0 is the paper's cascade, bit for bit. From
+ * control.feedforward; may be overridden at compile time (-DTSA_FEEDFORWARD=1). */
+#ifndef TSA_FEEDFORWARD
+#define TSA_FEEDFORWARD 0
+#endif
+#define TSA_FF_REACH ((tsa_real)0.82467000000000001) /* rad: setpoint angles are clamped here (the polynomials' range) */
+#ifndef TSA_FF_RATE_BANDWIDTH
+#define TSA_FF_RATE_BANDWIDTH ((tsa_real)200.0) /* rad/s: current mode, the motor rate loop's bandwidth */
+#endif
+#define TSA_FF_H_MIN ((tsa_real)9.5694875293869094e-07) /* m/rad: h at one radian of twist; below it no feedforward */
+
+/* Static work memory of the model functions the controller calls, from CasADi's sizes:
+ * triad_cascade (C2 + C3 + the fault checks' model tensions) and, with the feedforward,
+ * triad_feedforward_col1..3 (one column of F along the setpoint). */
+#define TSA_MAX_(a, b) ((a) > (b) ? (a) : (b))
+#define TSA_SZ_ARG TSA_MAX_(triad_cascade_SZ_ARG, TSA_MAX_(triad_feedforward_col1_SZ_ARG, TSA_MAX_(triad_feedforward_col2_SZ_ARG, triad_feedforward_col3_SZ_ARG)))
+#define TSA_SZ_RES TSA_MAX_(triad_cascade_SZ_RES, TSA_MAX_(triad_feedforward_col1_SZ_RES, TSA_MAX_(triad_feedforward_col2_SZ_RES, triad_feedforward_col3_SZ_RES)))
+#define TSA_SZ_IW_ TSA_MAX_(triad_cascade_SZ_IW, TSA_MAX_(triad_feedforward_col1_SZ_IW, TSA_MAX_(triad_feedforward_col2_SZ_IW, triad_feedforward_col3_SZ_IW)))
+#define TSA_SZ_W_ TSA_MAX_(triad_cascade_SZ_W, TSA_MAX_(triad_feedforward_col1_SZ_W, TSA_MAX_(triad_feedforward_col2_SZ_W, triad_feedforward_col3_SZ_W)))
+#define TSA_SZ_IW (TSA_SZ_IW_ > 0 ? TSA_SZ_IW_ : 1)
+#define TSA_SZ_W (TSA_SZ_W_ > 0 ? TSA_SZ_W_ : 1)
 
 #endif /* TSA_CONFIG_H */

@@ -140,6 +140,35 @@ static tsa_real tsa_deadband(tsa_real c) {
     return c;
 }
 
+#if TSA_FEEDFORWARD
+/* Beyond the paper (README.md, "Feedforward"): along the setpoint, string n must keep
+ * l_n = lambda_n(q) - f_n/K_L with f from column col of F; eq. 1 turns its rate into the
+ * motor rate -(d l_n/dt) / h(l_n). Backward differences over one period; h below
+ * TSA_FF_H_MIN (a nearly unwound string) gives no feedforward. */
+static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,                            int col, tsa_real ff[3]) {
+    const tsa_real *arg[TSA_SZ_ARG];
+    tsa_real *res[TSA_SZ_RES];
+    tsa_real q[2], length[3], h[3], force[3];
+    int n;
+    q[0] = tsa_clamp(sp->q[0], TSA_FF_REACH);
+    q[1] = tsa_clamp(sp->q[1], TSA_FF_REACH);
+    arg[0] = q; arg[1] = sp->qd; arg[2] = sp->qdd;
+    res[0] = length; res[1] = h; res[2] = force;
+    if (col == 0) triad_feedforward_col1(arg, res, c->iw, c->w, 0);
+    else if (col == 1) triad_feedforward_col2(arg, res, c->iw, c->w, 0);
+    else triad_feedforward_col3(arg, res, c->iw, c->w, 0);
+    for (n = 0; n < 3; ++n) {
+        tsa_real rate = TSA_C(0.0);
+        if (c->ff_primed && h[n] > TSA_FF_H_MIN) rate = -(length[n] - c->ff_length[n]) * TSA_RATE / h[n];
+        rate = tsa_clamp(rate, TSA_MAX_VELOCITY);   /* a NaN passes: C4's final check zeroes that command */
+        ff[n] = rate;
+        c->ff_length[n] = length[n];
+        c->ff_rate[n] = rate;
+    }
+    c->ff_primed = 1u;
+}
+
+#endif
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out) {
     tsa_real u[2], tau[2], F[9], det[3], model[3];
     const tsa_real *arg[TSA_SZ_ARG];
@@ -163,11 +192,18 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
     }
 
     if (c->faults == 0u) {
+#if TSA_FEEDFORWARD
+        tsa_real ff[3];
+        tsa_feedforward(c, sp, col, ff);
+#endif
         out->torque[0] = tau[0];
         out->torque[1] = tau[1];
         for (i = 0; i < 3; ++i) {
             const tsa_real f = F[i + 3 * col];
             tsa_real cmd = TSA_KPS * (f - m->force[i]);               /* C4 */
+#if TSA_FEEDFORWARD
+            cmd += ff[i];
+#endif
             out->force_setpoint[i] = f;
             cmd = tsa_clamp(tsa_deadband(cmd), TSA_MAX_VELOCITY);
             /* A huge but finite force error can overflow k_ps (f - f_hat): never command a NaN. */

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import casadi
 
-FUNCTION_NAMES = ('triad_lambda', 'triad_jacobian', 'triad_mass', 'triad_coriolis', 'triad_gravity', 'triad_inverse_dynamics', 'triad_force_matrix', 'triad_controller_model', 'triad_cascade', 'triad_forward_dynamics', 'triad_plant', 'tsa_performance', 'tsa_compare_leadscrew', 'tsa_compare_direct', 'tsa_string_length', 'tsa_transmission',)
+FUNCTION_NAMES = ('triad_lambda', 'triad_jacobian', 'triad_mass', 'triad_coriolis', 'triad_gravity', 'triad_inverse_dynamics', 'triad_force_matrix', 'triad_controller_model', 'triad_cascade', 'triad_feedforward_col1', 'triad_feedforward_col2', 'triad_feedforward_col3', 'triad_forward_dynamics', 'triad_plant', 'tsa_performance', 'tsa_compare_leadscrew', 'tsa_compare_direct', 'tsa_string_length', 'tsa_transmission',)
 PARAMS_SHA256 = '431e8f66b9754b8fab660e06308e6d1125aeb3cca75eff465f5c7f906abc9b61'
 PRECISION = 'double'
 

@@ -45,6 +45,7 @@ typedef struct {
     double drive_kp, drive_ki, drive_deadband;                  /* A/(rad/s), A/rad, rad/s */
     double dt_control;                                          /* s */
     double angle_noise, angle_quantum;                          /* rad (std), rad (step); 0 = off */
+    double force_noise, force_quantum;                          /* N (std), N (step); 0 = off */
     double stop_motor_angle;                                    /* rad, stop rule once tracking; <0 = off */
     int32_t velocity_mode, substeps, smoothing, log_every;
     uint64_t seed;
@@ -140,7 +141,10 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
             m.theta_dot[i] = (ctrl_real)x->theta_dot[i];
         }
         for (i = 0; i < 3; ++i) {
-            m.force[i] = (ctrl_real)x->force[i];
+            double f = x->force[i];
+            if (c->force_noise > 0.0) f += c->force_noise * sil_gauss(&rng);
+            if (c->force_quantum > 0.0) f = c->force_quantum * floor(f / c->force_quantum + 0.5);
+            m.force[i] = (ctrl_real)f;
             m.motor_angle[i] = (ctrl_real)x->theta_s[i];
         }
         for (e = 0; e < c->n_events; ++e) {

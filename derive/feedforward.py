@@ -1,0 +1,105 @@
+"""Beyond the paper: model-based motor feedforward, from the same derivation.
+
+The paper's C4 moves a motor only once a tension error has built up. Along the
+setpoint (q, qd, qdd) the model already says where each string must be:
+
+    f   = F(tau(q, qd, qdd), q)[:, selected]     C2 (eq. 5) and C3 (eq. 6, lines 1-7) at the setpoint
+    l_n = lambda_n(q) - f_n / K_L                eq. 4, and eq. 7's tension K_L (lambda - l_s) = f
+
+and eq. 1 turns that length's rate into a motor rate: d l_s / dt = -h theta_s_dot, so
+
+    theta_s_dot_n = -(d l_n / dt) / h(l_n),      h(l) = r_s sqrt(l_u^2 - l^2) / l   (eq. 7 with eq. 1 inverted)
+
+In current mode the feedforward is the motor current that drives that rate against the
+string (eq. 8 without its Coulomb term, the current loop's only damping):
+K_t I = J theta_s_ddot + h f.
+
+Rates are backward differences over one control period (the setpoint carries no jerk):
+the function takes last period's lengths and rates and returns this period's. h is
+evaluated at the target length, not at the measured motor angle: its error is then
+r_s's alone, not r_s^2's. Guards: below H_MIN (the transmission at one radian of
+twist, near an unwound string) the rate is 0, and it is clamped to the motor's
+omega_s, so the outputs stay finite for every finite input.
+
+The joint angles' sin and cos are Taylor polynomials, accurate to 1e-8 on
+|q| <= trig_range(p) (the joint-angle fault limit with 5 % margin; the controller clamps
+the setpoint there before the call): the feedforward costs no libm trigonometry.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import sympy as sp
+
+from . import symbols as S
+
+TRIG_TOLERANCE = 1e-8     # of the sin/cos polynomials: far below what a rate feedforward resolves
+
+
+
+def taylor_sin_cos(x: ca.SX, degrees: tuple[int, int]) -> tuple[ca.SX, ca.SX]:
+    """sin x and cos x as their Taylor polynomials of the given degrees, in Horner form in x^2:
+    sin x = x (1 + x^2 (-1/3! + x^2 (1/5! - ...))), cos x = 1 + x^2 (-1/2! + x^2 (1/4! - ...))."""
+    x2 = x * x
+
+    def horner(first: int, last: int) -> ca.SX:
+        acc = ca.SX((-1) ** (last // 2) / math.factorial(last))
+        for k in range(last - 2, first - 1, -2):
+            acc = (-1) ** (k // 2) / math.factorial(k) + x2 * acc
+        return acc
+    return x * horner(1, degrees[0]) if degrees[0] > 1 else x, horner(0, degrees[1])
+
+
+def trig_symbols() -> tuple[dict[sp.Expr, sp.Symbol], list[sp.Symbol], list[sp.Symbol]]:
+    """Placeholders for sin(theta_i), cos(theta_i): the model is polynomial in them."""
+    s = list(sp.symbols("sin_theta_1 sin_theta_2", real=True))
+    c = list(sp.symbols("cos_theta_1 cos_theta_2", real=True))
+    subs = {}
+    for i in range(2):
+        subs[sp.sin(S.theta[i])] = s[i]
+        subs[sp.cos(S.theta[i])] = c[i]
+    return subs, s, c
+
+
+def rate_bandwidth(p) -> float:
+    """rad/s: current mode, the bandwidth of the motor rate loop that realises the feedforward rate,
+    a fifth of the control rate (well inside the sampling limit)."""
+    return 0.2 * p.control.rate
+
+
+def h_min(p) -> float:
+    """m/rad: the transmission at one radian of twist, r_s^2 / sqrt(l_u^2 - r_s^2); below it no feedforward."""
+    lu, rs = p.string.unwound_length, p.string.radius
+    return rs * rs / math.sqrt(lu * lu - rs * rs)
+
+
+def taylor_degrees(angle_range: float, tol: float = TRIG_TOLERANCE) -> tuple[int, int]:
+    """The least odd sin degree and even cos degree whose Taylor remainder on |x| <= angle_range
+    is below tol (|x|^(n+2) / (n+2)!, the first omitted term of an alternating series)."""
+    def least(start: int) -> int:
+        n = start
+        while angle_range ** (n + 2) / math.factorial(n + 2) >= tol:
+            n += 2
+        return n
+    return least(1), least(2)
+
+
+def trig_range(p) -> float:
+    """rad: where the polynomials must hold, the joint-angle fault limit with 5 % margin (at most pi/2);
+    the setpoint is clamped to it."""
+    return min(math.pi / 2, 1.05 * p.limits.joint_angle)
+
+
+def string_targets(p, lam: ca.SX, tensions: list[ca.SX], h_of_length) -> tuple[ca.SX, ca.SX]:
+    """(l_n = lambda_n - f_n / K_L (m), h(l_n) (m/rad, 0 where the string would be at or past
+    unwound or at no length)) for one column's tensions along the setpoint."""
+    lu = p.string.unwound_length
+    length, h = [], []
+    for n in range(3):
+        l_n = lam[n] - tensions[n] / p.string.stiffness
+        valid = ca.logic_and(l_n > 1e-3 * lu, l_n < lu)
+        h.append(ca.if_else(valid, h_of_length(l_n), 0))
+        length.append(l_n)
+    return ca.vertcat(*length), ca.vertcat(*h)
