@@ -86,6 +86,8 @@ fuzz: | $(INSTALLED)
 	$(PY) -m derive generate --params params/paper.toml --out build/fuzz-float --precision float > /dev/null
 	fuzz/run.sh generated/c $(FUZZ_INPUTS)
 	fuzz/run.sh build/fuzz-float/c $(FUZZ_INPUTS)
+	fuzz/run.sh generated/c $(FUZZ_INPUTS) 1 1
+	fuzz/run.sh build/fuzz-float/c $(FUZZ_INPUTS) 1 1
 
 clean:
 	rm -rf build $(OUT)/.stamp-*

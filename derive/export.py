@@ -193,7 +193,7 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
     reach = feedforward.trig_range(p)
     sp_bind = {**S.values(p), **{S.theta_dot[i]: qd[i] for i in range(2)}, **{S.u[i]: qdd[i] for i in range(2)}}
     for i in range(2):
-        sp_bind[sin_sym[i]], sp_bind[cos_sym[i]] = feedforward.taylor_sin_cos(q[i], feedforward.taylor_degrees(reach))
+        sp_bind[sin_sym[i]], sp_bind[cos_sym[i]] = feedforward.taylor_sin_cos(q[i], feedforward.taylor_degree(reach))
     sp_conv = SympyToCasadi(sp_bind)
 
     def at_setpoint(mat: sp.Matrix) -> ca.SX:

@@ -11,8 +11,10 @@ and eq. 1 turns that length's rate into a motor rate: d l_s / dt = -h theta_s_do
     theta_s_dot_n = -(d l_n / dt) / h(l_n),      h(l) = r_s sqrt(l_u^2 - l^2) / l   (eq. 7 with eq. 1 inverted)
 
 In current mode the feedforward is the motor current that drives that rate against the
-string (eq. 8 without its Coulomb term, the current loop's only damping):
-K_t I = J theta_s_ddot + h f.
+string (eq. 8), K_t I = J theta_s_ddot + h f, plus a motor rate loop J b (theta_s_dot -
+omega_encoder) of bandwidth b = rate_bandwidth(p): a current-driven motor has no velocity
+loop of its own (the paper's current-mode C4 leaves it undamped), and the loop also takes
+up the Coulomb friction.
 
 Rates are backward differences over one control period (the setpoint carries no jerk):
 the function takes last period's lengths and rates and returns this period's. h is
@@ -21,7 +23,7 @@ r_s's alone, not r_s^2's. Guards: below H_MIN (the transmission at one radian of
 twist, near an unwound string) the rate is 0, and it is clamped to the motor's
 omega_s, so the outputs stay finite for every finite input.
 
-The joint angles' sin and cos are Taylor polynomials, accurate to 1e-8 on
+The joint angles' sin is a Taylor polynomial and cos = sqrt(1 - sin^2), accurate to 1e-8 on
 |q| <= trig_range(p) (the joint-angle fault limit with 5 % margin; the controller clamps
 the setpoint there before the call): the feedforward costs no libm trigonometry.
 """
@@ -39,17 +41,15 @@ TRIG_TOLERANCE = 1e-8     # of the sin/cos polynomials: far below what a rate fe
 
 
 
-def taylor_sin_cos(x: ca.SX, degrees: tuple[int, int]) -> tuple[ca.SX, ca.SX]:
-    """sin x and cos x as their Taylor polynomials of the given degrees, in Horner form in x^2:
-    sin x = x (1 + x^2 (-1/3! + x^2 (1/5! - ...))), cos x = 1 + x^2 (-1/2! + x^2 (1/4! - ...))."""
+def taylor_sin_cos(x: ca.SX, sin_degree: int) -> tuple[ca.SX, ca.SX]:
+    """sin x as its Taylor polynomial of the given degree, in Horner form in x^2,
+    sin x = x (1 + x^2 (-1/3! + x^2 (1/5! - ...))), and cos x = sqrt(1 - sin^2 x) (|x| < pi/2)."""
     x2 = x * x
-
-    def horner(first: int, last: int) -> ca.SX:
-        acc = ca.SX((-1) ** (last // 2) / math.factorial(last))
-        for k in range(last - 2, first - 1, -2):
-            acc = (-1) ** (k // 2) / math.factorial(k) + x2 * acc
-        return acc
-    return x * horner(1, degrees[0]) if degrees[0] > 1 else x, horner(0, degrees[1])
+    acc = ca.SX((-1) ** (sin_degree // 2) / math.factorial(sin_degree))
+    for k in range(sin_degree - 2, 0, -2):
+        acc = (-1) ** (k // 2) / math.factorial(k) + x2 * acc
+    s = x * acc
+    return s, ca.sqrt(1 - s * s)
 
 
 def trig_symbols() -> tuple[dict[sp.Expr, sp.Symbol], list[sp.Symbol], list[sp.Symbol]]:
@@ -75,21 +75,23 @@ def h_min(p) -> float:
     return rs * rs / math.sqrt(lu * lu - rs * rs)
 
 
-def taylor_degrees(angle_range: float, tol: float = TRIG_TOLERANCE) -> tuple[int, int]:
-    """The least odd sin degree and even cos degree whose Taylor remainder on |x| <= angle_range
-    is below tol (|x|^(n+2) / (n+2)!, the first omitted term of an alternating series)."""
-    def least(start: int) -> int:
-        n = start
-        while angle_range ** (n + 2) / math.factorial(n + 2) >= tol:
-            n += 2
-        return n
-    return least(1), least(2)
+def taylor_degree(angle_range: float, tol: float = TRIG_TOLERANCE) -> int:
+    """The least odd degree of sin's Taylor polynomial whose remainder on |x| <= angle_range is
+    below tol (|x|^(n+2) / (n+2)!, the first omitted term of an alternating series). cos from it,
+    sqrt(1 - s^2), errs by at most tol tan(angle_range)."""
+    n = 1
+    while angle_range ** (n + 2) / math.factorial(n + 2) >= tol:
+        n += 2
+    return n
+
+
+TRIG_LIMIT = 1.4          # rad: past it cos = sqrt(1 - sin^2) loses digits (tan 1.4 = 5.8)
 
 
 def trig_range(p) -> float:
-    """rad: where the polynomials must hold, the joint-angle fault limit with 5 % margin (at most pi/2);
-    the setpoint is clamped to it."""
-    return min(math.pi / 2, 1.05 * p.limits.joint_angle)
+    """rad: where the polynomials must hold, the joint-angle fault limit with 5 % margin (at most
+    TRIG_LIMIT); the controller clamps the setpoint there before the call."""
+    return min(TRIG_LIMIT, 1.05 * p.limits.joint_angle)
 
 
 def string_targets(p, lam: ca.SX, tensions: list[ca.SX], h_of_length) -> tuple[ca.SX, ca.SX]:

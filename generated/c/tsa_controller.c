@@ -163,7 +163,6 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
         rate = tsa_clamp(rate, TSA_MAX_VELOCITY);   /* a NaN passes: C4's final check zeroes that command */
         ff[n] = rate;
         c->ff_length[n] = length[n];
-        c->ff_rate[n] = rate;
     }
     c->ff_primed = 1u;
 }

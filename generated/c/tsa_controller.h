@@ -48,8 +48,8 @@ struct tsa_controller {
     uint8_t  have_prev;          /* prev_motor_angle holds last period's angles */
 #if TSA_FEEDFORWARD
     tsa_real ff_length[3];       /* last period's target string lengths, m */
-    tsa_real ff_rate[3];         /* last period's feedforward motor rates, rad/s */
 #if TSA_OUTPUT_MODE == TSA_OUTPUT_CURRENT
+    tsa_real ff_rate[3];         /* last period's feedforward motor rates, rad/s */
     tsa_real ff_motor_angle[3];  /* last period's motor angles for the rate loop, rad */
 #endif
     uint8_t  ff_primed;          /* ff_length, ff_rate hold last period's values */
