@@ -96,12 +96,12 @@ def trig_range(p) -> float:
 
 def string_targets(p, lam: ca.SX, tensions: list[ca.SX], h_of_length) -> tuple[ca.SX, ca.SX]:
     """(l_n = lambda_n - f_n / K_L (m), h(l_n) (m/rad, 0 where the string would be at or past
-    unwound or at no length)) for one column's tensions along the setpoint."""
+    unwound)) for one column's tensions along the setpoint. A length <= 0 (only from absurd
+    setpoints) gives h <= 0 or inf, which the controller's h > TSA_FF_H_MIN test rejects."""
     lu = p.string.unwound_length
     length, h = [], []
     for n in range(3):
         l_n = lam[n] - tensions[n] / p.string.stiffness
-        valid = ca.logic_and(l_n > 1e-3 * lu, l_n < lu)
-        h.append(ca.if_else(valid, h_of_length(l_n), 0))
+        h.append(ca.if_else(l_n < lu, h_of_length(l_n), 0))     # past l_u no twist gives the length
         length.append(l_n)
     return ca.vertcat(*length), ca.vertcat(*h)

@@ -222,3 +222,28 @@ def test_current_mode_feedforward_builds_strict_and_for_arm(tmp_path):
         if prec == "float" and shutil.which("arm-none-eabi-gcc"):
             subprocess.run(["arm-none-eabi-gcc", *ARM_FLAGS.split(), *STRICT_FLAGS.split(), "-c", str(c / "tsa_controller.c"),
                             "-I", str(c), "-o", str(tmp_path / "a.o")], check=True)
+
+
+@pytest.mark.parametrize("base, changes", [
+    ("paper.toml", {}),
+    ("paper_simulation.toml", {}),                  # current mode: the torque and the rate loop
+])
+def test_c_matches_the_python_reference_with_feedforward(tmp_path, rng, base, changes):
+    import tomllib
+    from validate.reference import ReferenceController
+    doc = tomllib.loads((PARAMS / base).read_text())
+    doc["control"]["feedforward"] = True
+    p = load(write_params(tmp_path / "ff.toml", doc))
+    generate(p, tmp_path / "gen")
+    c, ref = CController(tmp_path / "gen" / "c"), ReferenceController(p, load_python_model(tmp_path / "gen"))
+    healthy = 0
+    for _ in range(4):
+        c.init()
+        ref.init()
+        for x in _sequence(rng, 500):
+            a, b = c.step(*x), ref.step(*x)
+            assert a.faults == b.faults
+            np.testing.assert_allclose(a.motor_command, b.motor_command, rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(a.force_setpoint, b.force_setpoint, rtol=1e-9, atol=1e-12)
+            healthy += a.faults == 0 and bool(np.any(a.motor_command))
+    assert healthy > 1500

@@ -3,7 +3,8 @@
 A cross-check of the generated C (tests) and of the harness, never the thing
 simulated. It evaluates the same generated model function
 (``triad_controller_model``) through CasADi, and implements C1, the selection of
-C3, C4 and the fault logic from the bundle README's specification.
+C3, C4 and the fault logic from the bundle README's specification; with
+``control.feedforward``, the feedforward from ``triad_feedforward_col*`` as well.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ class ReferenceController:
         self.lam = generated.load("triad_lambda")
         self.l_s = generated.load("tsa_string_length")
         self.slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
+        self.feedforward = p.control.feedforward
+        self.ff_columns = [generated.load(f"triad_feedforward_col{i + 1}") for i in range(3)] if self.feedforward else []
         self.init()
 
     def init(self) -> None:
@@ -44,6 +47,7 @@ class ReferenceController:
         self.stuck_force = [0.0, 0.0, 0.0]
         self.stuck_model = [0.0, 0.0, 0.0]
         self.prev_motor_angle = None
+        self.ff_length = self.ff_rate = self.ff_motor_angle = None      # last period's, once primed
 
     def _model_tension(self, theta, motor_angle) -> list[float]:
         """K_L (lambda_n(theta) - l_s(theta_s,n)) for the measured angles."""
@@ -66,6 +70,32 @@ class ReferenceController:
             self.stuck_count[n] = min(self.stuck_count[n] + 1, self.slack_steps)
             if self.stuck_count[n] >= self.slack_steps and abs(model - self.stuck_model[n]) > lim.stuck_change:
                 self.faults |= LOAD_CELL
+
+    def _feedforward(self, q, qd, qdd, motor_angle, col: int) -> np.ndarray:
+        """Beyond the paper (bundle README, "Feedforward"): the motor command that keeps the
+        target string lengths lambda(q) - f/K_L of column col along the setpoint."""
+        from derive.feedforward import h_min, rate_bandwidth, trig_range
+        p = self.p
+        reach = trig_range(p)
+        qc = np.clip(np.asarray(q, float), -reach, reach)
+        length, h, tension = (np.array(v).ravel() for v in self.ff_columns[col](qc, np.asarray(qd, float),
+                                                                                  np.asarray(qdd, float)))
+        primed = self.ff_length is not None
+        rate = np.zeros(3)
+        if primed:
+            ok = h > h_min(p)
+            rate[ok] = -(length[ok] - self.ff_length[ok]) * p.control.rate / h[ok]
+        rate = np.clip(rate, -p.motor.max_velocity, p.motor.max_velocity)
+        if p.control.output == "velocity":
+            out = rate
+        else:
+            mo, ma = p.motor, np.asarray(motor_angle, float)
+            accel = (rate - self.ff_rate) * p.control.rate if primed else np.zeros(3)
+            omega = (ma - self.ff_motor_angle) * p.control.rate if primed else rate
+            out = (mo.inertia * (accel + rate_bandwidth(p) * (rate - omega)) + h * tension) / mo.torque_constant
+            self.ff_motor_angle = ma.copy()
+        self.ff_length, self.ff_rate = length, rate
+        return out
 
     def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
         p, dt = self.p, self.p.control.dt
@@ -117,6 +147,8 @@ class ReferenceController:
             return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
         f = F[:, col].copy()
         cmd = p.control.kps * (f - np.asarray(force, float))   # C4
+        if self.feedforward:
+            cmd = cmd + self._feedforward(q, qd, qdd, motor_angle, col)
         if p.control.output == "velocity":
             cmd = np.array([deadband(c, p.control.deadband, p.control.deadband_h) for c in cmd])
             cmd = np.clip(cmd, -p.motor.max_velocity, p.motor.max_velocity)
