@@ -244,8 +244,8 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
         *[_function(f"triad_feedforward_col{col + 1}", [("q", q), ("qd", qd), ("qdd", qdd)],
                     [("length", targets[col][0]), ("h", targets[col][1]), ("force", targets[col][2])],
                     f"Beyond the paper, along the setpoint with column {col + 1} of F (string {col + 1} at f_min): "
-                    "target string lengths lambda(q) - f/K_L (m), the transmission h at them (m/rad, 0 at or "
-                    "past l_u), and the tensions f (N) of C2 + C3 at (q, qd, qdd); sin and cos of q are polynomials "
+                    "target string lengths lambda(q) - f/K_L (m), the transmission h at them (m/rad, 0 where no "
+                    "twist gives the length), and the tensions f (N) of C2 + C3 at (q, qd, qdd); sin and cos of q are polynomials "
                     "that hold for |q_i| <= TSA_FF_REACH, where the caller clamps q. derive/feedforward.py.")
           for col in range(3)],
         _function("triad_forward_dynamics", [("theta", theta), ("theta_dot", theta_dot), ("force", force)],

@@ -16,12 +16,13 @@ omega_encoder) of bandwidth b = rate_bandwidth(p): a current-driven motor has no
 loop of its own (the paper's current-mode C4 leaves it undamped), and the loop also takes
 up the Coulomb friction.
 
-Rates are backward differences over one control period (the setpoint carries no jerk):
-the function takes last period's lengths and rates and returns this period's. h is
-evaluated at the target length, not at the measured motor angle: its error is then
-r_s's alone, not r_s^2's. Guards: below H_MIN (the transmission at one radian of
-twist, near an unwound string) the rate is 0, and it is clamped to the motor's
-omega_s, so the outputs stay finite for every finite input.
+The generated functions (one per column of F, ``triad_feedforward_col1..3``) return the
+target lengths, h at them and the tensions; the controller takes the rates as backward
+differences over one control period (the setpoint carries no jerk). h is evaluated at
+the target length, not at the measured motor angle: its error is then r_s's alone, not
+r_s^2's and l_s's. Guards, in the controller: below h_min (the transmission at one
+radian of twist, near an unwound string) the rate is 0, and it is clamped to the motor's
+omega_s; a non-finite term leaves C4's command at 0 like any other.
 
 The joint angles' sin is a Taylor polynomial and cos = sqrt(1 - sin^2), accurate to 1e-8 on
 |q| <= trig_range(p) (the joint-angle fault limit with 5 % margin; the controller clamps
@@ -38,7 +39,6 @@ import sympy as sp
 from . import symbols as S
 
 TRIG_TOLERANCE = 1e-8     # of the sin/cos polynomials: far below what a rate feedforward resolves
-
 
 
 def taylor_sin_cos(x: ca.SX, sin_degree: int) -> tuple[ca.SX, ca.SX]:
@@ -95,13 +95,13 @@ def trig_range(p) -> float:
 
 
 def string_targets(p, lam: ca.SX, tensions: list[ca.SX], h_of_length) -> tuple[ca.SX, ca.SX]:
-    """(l_n = lambda_n - f_n / K_L (m), h(l_n) (m/rad, 0 where the string would be at or past
-    unwound)) for one column's tensions along the setpoint. A length <= 0 (only from absurd
-    setpoints) gives h <= 0 or inf, which the controller's h > TSA_FF_H_MIN test rejects."""
+    """(l_n = lambda_n - f_n / K_L (m), h(l_n) (m/rad, 0 where no twist gives the length: at or
+    past l_u, or at (nearly) no length, which only absurd setpoints ask for)) for one column's
+    tensions along the setpoint; finite for every finite input."""
     lu = p.string.unwound_length
     length, h = [], []
     for n in range(3):
         l_n = lam[n] - tensions[n] / p.string.stiffness
-        h.append(ca.if_else(l_n < lu, h_of_length(l_n), 0))     # past l_u no twist gives the length
+        h.append(ca.if_else(ca.logic_and(l_n > 1e-3 * lu, l_n < lu), h_of_length(l_n), 0))
         length.append(l_n)
     return ca.vertcat(*length), ca.vertcat(*h)
