@@ -250,3 +250,26 @@ def test_c_matches_the_python_reference_with_feedforward(tmp_path, rng, base, ch
             np.testing.assert_allclose(a.force_setpoint, b.force_setpoint, rtol=1e-9, atol=1e-12)
             healthy += a.faults == 0 and bool(np.any(a.motor_command))
     assert healthy > 1500
+
+
+def test_float_bundle_feedforward_in_closed_loop(tmp_path):
+    """The float bundle (what a Cortex-M4F runs): the feedforward's backward differences of
+    lengths near 0.04 m resolve to ~2e-9 m in float; still tenfold on the ideal plant."""
+    from derive.codegen import CodegenConfig
+    from validate.plant import PlantConfig
+    from validate.sil import ClosedLoop
+    sc = SCENARIOS["both"]
+    pf = runner.tuned_params_file(PARAMS / "paper.toml", {"kp": 3000.0, "ki": 0.0, "kd": 50.0}, runner.CACHE / "tests")
+    p, dout = runner.bundle_for(pf)
+    generate(p, tmp_path / "float", CodegenConfig("float", footprint=False))
+    lam = np.array(load_python_model(dout).load("triad_lambda")(np.zeros(2))).ravel()
+    errors = {}
+    for on in (False, True):
+        loop = ClosedLoop(tmp_path / "float", dout, PlantConfig(p), {"TSA_FEEDFORWARD": on})
+        assert loop.controller.precision == "float"
+        loop.reset(theta=np.zeros(2), theta_s=runner.wound_motor_angles(p, lam))
+        log, steps = loop.run(*sc.setpoints(p.control.rate, short=True))
+        m = runner.measure(sc, p, log, steps, 1.0, loop.substeps, short=True)
+        assert m["faults"] == 0
+        errors[on] = max(m["max_abs_error_deg"])
+    assert errors[True] * 10 <= errors[False]
