@@ -80,6 +80,7 @@ fmu: | $(INSTALLED)
 # The float bundle on an emulated Cortex-M4F (QEMU mps2-an386) against host results.
 firmware-test: | $(INSTALLED)
 	timeout 300 $(PY) -m validate.firmware --out build/firmware
+	timeout 300 $(PY) -m validate.firmware --out build/firmware-ff --feedforward
 
 # The controller step under ASan + UBSan, double and float bundles.
 fuzz: | $(INSTALLED)

@@ -14,8 +14,9 @@ from .conftest import ROOT
 
 @pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None,
                     reason="needs gcc-arm-none-eabi, libnewlib-arm-none-eabi and qemu-system-arm (.ci/run installs them)")
-def test_firmware_passes_on_emulated_cortex_m4(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "validate.firmware", "--out", str(tmp_path)],
+@pytest.mark.parametrize("flags", [[], ["--feedforward"]])
+def test_firmware_passes_on_emulated_cortex_m4(tmp_path, flags):
+    proc = subprocess.run([sys.executable, "-m", "validate.firmware", "--out", str(tmp_path), *flags],
                           capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     line = proc.stdout.splitlines()[0]

@@ -16,7 +16,7 @@ import re
 import shutil
 import subprocess
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -40,29 +40,44 @@ EDGE_MARGIN = 0.05      # rad/s: commands this close to a deadband edge are not 
 
 
 class Recorder:
-    """Drives the closed loop with the host's double controller and records every step."""
+    """Drives the closed loop with the host's double controller and records every step; with
+    the feedforward, the Python reference runs in lockstep to give the command before the
+    deadband (its feedforward term), for the edge test."""
 
-    def __init__(self, controller: CController) -> None:
+    def __init__(self, controller: CController, reference=None) -> None:
         self.c = controller
+        self.ref = reference
         self.rows: list[dict] = []
         self.pending_init = True
 
     def init(self) -> None:
         self.c.init()
+        if self.ref is not None:
+            self.ref.init()
         self.pending_init = True
 
     def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle):
         r = self.c.step(q, qd, qdd, theta, theta_dot, force, motor_angle)
+        ff = np.zeros(3)
+        if self.ref is not None:
+            self.ref.last_feedforward = ff                 # stays zero unless the step computes one
+            self.ref.step(q, qd, qdd, theta, theta_dot, force, motor_angle)
+            ff = self.ref.last_feedforward
         self.rows.append({"in": [*q, *qd, *qdd, *theta, *theta_dot, *force, *motor_angle], "out": r,
-                          "init": self.pending_init})
+                          "init": self.pending_init, "ff": ff})
         self.pending_init = False
         return r
 
 
-def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500) -> tuple[list[dict], dict]:
+def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
+                   feedforward: bool = False) -> tuple[list[dict], dict]:
     """Windup from unwound strings into a fault (startup_offset), then tracking (both)."""
     p, out = bundle_for(ROOT / "params" / "paper.toml")
-    rec = Recorder(CController(out / "c"))
+    ref = None
+    if feedforward:
+        from .reference import ReferenceController
+        ref = ReferenceController(replace(p, control=replace(p.control, feedforward=True)), load_python_model(out))
+    rec = Recorder(CController(out / "c", overrides={"TSA_FEEDFORWARD": feedforward}), ref)
     for key, steps in (("startup_offset", windup_steps), ("both", tracking_steps)):
         sc = SCENARIOS[key]
         loop = ClosedLoop(out, out, PlantConfig(p), python_controller=rec)
@@ -74,7 +89,7 @@ def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500) -> tuple[
         loop.run(q, qd, qdd)
     b, h = p.control.deadband, p.control.deadband_h
     for row in rec.rows:
-        raw = p.control.kps * (row["out"].force_setpoint - np.array(row["in"][10:13]))
+        raw = p.control.kps * (row["out"].force_setpoint - np.array(row["in"][10:13])) + row["ff"]
         row["edge"] = bool(np.min(np.abs(np.abs(raw)[:, None] - np.array([h, b])[None, :])) < EDGE_MARGIN)
     faults = [r["out"].faults for r in rec.rows]
     summary = {"vectors": len(rec.rows), "windup": sum(1 for r in rec.rows if r["out"].tracking != (1, 1)),
@@ -111,7 +126,7 @@ class FirmwareResult:
     instructions_per_step: float | None
 
 
-def build(out: Path) -> Path:
+def build(out: Path, feedforward: bool = False) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     bundle = out / "bundle"
     generate(load(ROOT / "params" / "paper.toml"), bundle, CodegenConfig("float", footprint=False))
@@ -119,7 +134,7 @@ def build(out: Path) -> Path:
     srcs = [FIRMWARE / "startup.c", FIRMWARE / "controller_test.c", FIRMWARE / "integration_example.c",
             c / "tsa_controller.c", c / "triad_model.c"]
     elf = out / "controller_test.elf"
-    subprocess.run(["arm-none-eabi-gcc", *ARM_FLAGS, "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
+    subprocess.run(["arm-none-eabi-gcc", *ARM_FLAGS, f"-DTSA_FEEDFORWARD={int(feedforward)}", "-Wall", "-Wextra", "-Werror", "-Wdouble-promotion",
                     "-fstack-usage", "-fcallgraph-info=su", "-dumpdir", str(out) + "/",
                     "-I", str(c), "-I", str(out), *map(str, srcs), "--specs=rdimon.specs", "-T",
                     str(FIRMWARE / "mps2_an386.ld"), "-Wl,--gc-sections", "-lm", "-o", str(elf)],
@@ -135,6 +150,7 @@ def run_qemu(elf: Path, timeout: float = 120.0) -> subprocess.CompletedProcess:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m validate.firmware", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "build" / "firmware"))
+    ap.add_argument("--feedforward", action="store_true", help="the bundle with TSA_FEEDFORWARD=1")
     args = ap.parse_args(argv)
     missing = [t for t in ("arm-none-eabi-gcc", "qemu-system-arm") if shutil.which(t) is None]
     if missing:
@@ -142,10 +158,10 @@ def main(argv: list[str] | None = None) -> int:
               "qemu-system-arm)", file=sys.stderr)
         return 2
     out = Path(args.out)
-    rows, summary = record_vectors()
+    rows, summary = record_vectors(feedforward=args.feedforward)
     out.mkdir(parents=True, exist_ok=True)
     write_vectors(rows, out / "test_vectors.h")
-    elf = build(out)
+    elf = build(out, args.feedforward)
     proc = run_qemu(elf)
     line = (proc.stdout.strip().splitlines() or [""])[-1]
     size = subprocess.run(["arm-none-eabi-size", str(elf)], capture_output=True, text=True).stdout.splitlines()[1].split()

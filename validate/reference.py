@@ -48,6 +48,7 @@ class ReferenceController:
         self.stuck_model = [0.0, 0.0, 0.0]
         self.prev_motor_angle = None
         self.ff_length = self.ff_rate = self.ff_motor_angle = None      # last period's, once primed
+        self.last_feedforward = np.zeros(3)                              # the last step's term (C4 adds it)
 
     def _model_tension(self, theta, motor_angle) -> list[float]:
         """K_L (lambda_n(theta) - l_s(theta_s,n)) for the measured angles."""
@@ -95,6 +96,7 @@ class ReferenceController:
             out = (mo.inertia * (accel + rate_bandwidth(p) * (rate - omega)) + h * tension) / mo.torque_constant
             self.ff_motor_angle = ma.copy()
         self.ff_length, self.ff_rate = length, rate
+        self.last_feedforward = out
         return out
 
     def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
