@@ -162,8 +162,8 @@ def test_guard_keeps_outputs_finite_as_h_goes_to_zero(tmp_path):
     hs = np.array(hs)
     assert hs.min() == 0.0 and hs.max() > 0          # the sweep crosses l_u: the guard engages
     for qdd in (1e6, -1e6, 1e300):                   # lengths far below zero: still finite
-        out = [np.array(v).ravel() for v in f1(np.zeros(2), np.zeros(2), np.array([qdd, qdd]))]
-        assert all(np.all(np.isfinite(v)) for v in out[1:2])
+        _, h, _ = (np.array(v).ravel() for v in f1(np.zeros(2), np.zeros(2), np.array([qdd, qdd])))
+        assert np.all(np.isfinite(h)) and np.all(h >= 0) and np.any(h == 0)   # string 1 stays at f_min
     c = CController(tmp_path / "gen" / "c")
     motor = np.full(3, 80.0)
     for k, roll in enumerate(np.concatenate([np.linspace(0.0, 0.8, 400), [1e30, -1e30, 3e8]])):
