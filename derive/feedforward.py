@@ -21,8 +21,9 @@ target lengths, h at them and the tensions; the controller takes the rates as ba
 differences over one control period (the setpoint carries no jerk). h is evaluated at
 the target length, not at the measured motor angle: its error is then r_s's alone, not
 r_s^2's and l_s's. Guards, in the controller: below h_min (the transmission at one
-radian of twist, near an unwound string) the rate is 0, and it is clamped to the motor's
-omega_s; a non-finite term leaves C4's command at 0 like any other.
+radian of twist, near an unwound string) the rate is 0; it is clamped to the motor's
+omega_s (in velocity mode together with the rest of C4's command); a non-finite term
+leaves C4's command at 0 like any other.
 
 The joint angles' sin is a Taylor polynomial and cos = sqrt(1 - sin^2), accurate to 1e-8 on
 |q| <= trig_range(p) (the joint-angle fault limit with 5 % margin; the controller clamps

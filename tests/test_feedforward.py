@@ -139,7 +139,7 @@ def test_c_feedforward_rate_is_the_target_lengths_rate_over_h(no_deadband, rng):
         assert a.force_setpoint[col] == p.string.f_min
         length, h, _ = (np.array(v).ravel() for v in ffs[col](np.clip(q, -FF.trig_range(p), FF.trig_range(p)), qd, qdd))
         if prev is not None and prev[0] == col:
-            expected = np.clip(-(length - prev[1]) * p.control.rate / h, -p.motor.max_velocity, p.motor.max_velocity)
+            expected = -(length - prev[1]) * p.control.rate / h
             free = (np.abs(a.motor_command) < p.motor.max_velocity) & (np.abs(b.motor_command) < p.motor.max_velocity)
             np.testing.assert_allclose((a.motor_command - b.motor_command)[free], expected[free], rtol=1e-9, atol=1e-9)
             checked += int(free.sum())

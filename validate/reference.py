@@ -86,10 +86,10 @@ class ReferenceController:
         if primed:
             ok = h > h_min(p)
             rate[ok] = -(length[ok] - self.ff_length[ok]) * p.control.rate / h[ok]
-        rate = np.clip(rate, -p.motor.max_velocity, p.motor.max_velocity)
         if p.control.output == "velocity":
-            out = rate
+            out = rate                         # C4 clamps the sum
         else:
+            rate = np.clip(rate, -p.motor.max_velocity, p.motor.max_velocity)
             mo, ma = p.motor, np.asarray(motor_angle, float)
             accel = (rate - self.ff_rate) * p.control.rate if primed else np.zeros(3)
             omega = (ma - self.ff_motor_angle) * p.control.rate if primed else rate

@@ -160,8 +160,7 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
     for (n = 0; n < 3; ++n) {
         tsa_real rate = TSA_C(0.0);
         if (c->ff_primed && h[n] > TSA_FF_H_MIN) rate = -(length[n] - c->ff_length[n]) * TSA_RATE / h[n];
-        rate = tsa_clamp(rate, TSA_MAX_VELOCITY);   /* a NaN passes: C4's final check zeroes that command */
-        ff[n] = rate;
+        ff[n] = rate;          /* C4 clamps the sum; a NaN leaves that command at 0 */
         c->ff_length[n] = length[n];
     }
     c->ff_primed = 1u;
