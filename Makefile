@@ -2,14 +2,14 @@
 PYTHON   ?= python3
 VENV     := .venv
 PY       := $(VENV)/bin/python
-PARAMS   ?= params/paper.toml
+PARAMS   ?= params/paper_auto.toml
 OUT      ?= generated
 PRECISION ?= double
 INSTALLED := $(VENV)/.installed
-GEN_INPUTS := $(wildcard derive/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
+GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu
+.PHONY: paper-bundle tune all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu
 # System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind.
 APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 FUZZ_INPUTS ?= 1000000
@@ -19,16 +19,17 @@ all: generate validate
 
 # The paper's experiments in closed loop against the generated C: report/index.html.
 validate: generate | $(INSTALLED)
-	$(PY) -m validate run --params $(PARAMS) --out report
+	$(PY) -m validate run --params params/paper.toml --out report
 	$(PY) -m validate faults --out report
-	$(PY) -m validate figures --params $(PARAMS) --out report
+	$(PY) -m validate figures --params params/paper.toml --out report
 	$(PY) -m validate feedforward --out report
 
 help:
 	@echo "make deps            (root, Debian) install the system packages the tests use"
-	@echo "make                 set up .venv, generate generated/ from params/paper.toml, validate into report/"
+	@echo "make                 set up .venv, generate generated/ from params/paper_auto.toml, validate into report/"
 	@echo "make validate        run the paper's experiments against the generated C: report/index.html"
 	@echo "make generate PARAMS=params/mass_plus100.toml OUT=generated [PRECISION=float]"
+	@echo "make paper-bundle    build/paper/: the bundle of params/paper.toml with Table II's printed gains"
 	@echo "make errata          check the paper's printed formulas against the derivation"
 	@echo "make test            run the test suite (includes check-generated)"
 	@echo "make fuzz            10^6 hostile inputs to the controller step under ASan + UBSan"
@@ -54,14 +55,19 @@ $(STAMP): $(PARAMS) $(GEN_INPUTS) | $(INSTALLED)
 	@rm -f $(OUT)/.stamp-*
 	@touch $@
 
+# The bundle of params/paper.toml, Table II's gains exactly as printed (they do not hold the loop in
+# this model: build/paper/stability.json says so).
+paper-bundle: | $(INSTALLED)
+	$(PY) -m derive generate --params params/paper.toml --out build/paper
+
 errata: $(OUT)/errata.json
 $(OUT)/errata.json: $(wildcard derive/*.py) | $(INSTALLED)
 	$(PY) -m derive errata --out $(OUT)
 
-# The committed generated/ must equal a fresh generation for params/paper.toml.
+# The committed generated/ must equal a fresh generation for params/paper_auto.toml.
 check-generated: | $(INSTALLED)
 	@rm -rf build/check-generated
-	$(PY) -m derive generate --params params/paper.toml --out build/check-generated > /dev/null
+	$(PY) -m derive generate --params params/paper_auto.toml --out build/check-generated > /dev/null
 	@diff -r -x '.stamp-*' -x 'errata.*' generated build/check-generated \
 	  || (echo "generated/ is stale: run 'make generate' and commit it" && exit 1)
 	@echo "check-generated: generated/ matches a fresh generation"
@@ -84,7 +90,7 @@ firmware-test: | $(INSTALLED)
 
 # The controller step under ASan + UBSan, double and float bundles.
 fuzz: | $(INSTALLED)
-	$(PY) -m derive generate --params params/paper.toml --out build/fuzz-float --precision float > /dev/null
+	$(PY) -m derive generate --params params/paper_auto.toml --out build/fuzz-float --precision float > /dev/null
 	fuzz/run.sh generated/c $(FUZZ_INPUTS)
 	fuzz/run.sh build/fuzz-float/c $(FUZZ_INPUTS)
 	fuzz/run.sh generated/c $(FUZZ_INPUTS) 1 1

@@ -11,14 +11,27 @@ import sys
 from pathlib import Path
 
 from .params import ParamsError, load
+from .synthesis.resolve import SynthesisError
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
     from .codegen import CodegenConfig, generate
 
+    import json
+
+    from .synthesis.certificate import verdict
+
     p = load(args.params)
+    if p.control.gains == "auto":
+        print(f"synthesizing gains for {args.params} (control.gains = \"auto\") ...", file=sys.stderr)
     generate(p, Path(args.out), CodegenConfig(precision=args.precision))
+    cert = json.loads((Path(args.out) / "stability.json").read_text())
     print(f"generated {args.out}/c and {args.out}/python from {args.params} ({args.precision})")
+    print(verdict(cert))
+    if not cert["holds"]:
+        print(f"warning: {args.params}: the gains do not hold the loop in the linearised model "
+              f"(spectral radius {cert['spectral_radius_max']}); see {args.out}/stability.json, "
+              "or set control.gains = \"auto\"", file=sys.stderr)
     return 0
 
 
@@ -58,6 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except ParamsError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except SynthesisError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 

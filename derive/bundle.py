@@ -28,6 +28,15 @@ def c_literal(value: float, precision: str) -> str:
     return text if precision == "double" else text + "f"
 
 
+PRETENSION_TOL = 0.01       # of f_min
+PRETENSION_RATE = 0.25      # of the motor's velocity limit
+
+
+def pretension_rate(p: Params) -> float:
+    """The pretension's winding-rate limit (rad/s): a quarter of omega_s."""
+    return PRETENSION_RATE * p.motor.max_velocity
+
+
 def constants(p: Params) -> list[dict[str, Any]]:
     """Every parameter as (C name, value, unit, meaning), in the file's order."""
     g, f, s, mo, c, lim = p.geometry, p.follower, p.string, p.motor, p.control, p.limits
@@ -61,6 +70,9 @@ def constants(p: Params) -> list[dict[str, Any]]:
         ("TSA_TRACKING_KP", c.tracking.kp, "1/s^2", "tracking k_p"),
         ("TSA_TRACKING_KI", c.tracking.ki, "1/s^3", "tracking k_i"),
         ("TSA_TRACKING_KD", c.tracking.kd, "1/s", "tracking k_d"),
+        ("TSA_KW", c.kw, "A/(rad/s)", "current mode: motor-rate damping k_w of C4 (0 = the paper's C4)"),
+        ("TSA_PRETENSION_RATE", pretension_rate(p), "rad/s", "pretension: motor winding-rate limit"),
+        ("TSA_PRETENSION_TOL", PRETENSION_TOL * s.f_min, "N", "pretension: a string reading f_min within this is tensioned"),
         ("TSA_JOINT_ANGLE_LIMIT", lim.joint_angle, "rad", "|theta_i| above this is a fault"),
         ("TSA_MOTOR_ANGLE_MIN", lim.motor_angle_min, "rad", "motor angle floor once tracking"),
         ("TSA_MOTOR_ANGLE_MAX", lim.motor_angle_max, "rad", "motor angle ceiling"),
@@ -70,7 +82,7 @@ def constants(p: Params) -> list[dict[str, Any]]:
         ("TSA_STUCK_CHANGE", lim.stuck_change, "N", "model tension change that an unchanged reading contradicts"),
         ("TSA_L_MIN", s.unwound_length * stroke_limit_ratio(s.count), "m", "stroke limit l_min (derived)"),
     ]
-    overridable = {"TSA_KPS", "TSA_WINDUP_KP", "TSA_WINDUP_KI", "TSA_WINDUP_KD",
+    overridable = {"TSA_KPS", "TSA_KW", "TSA_WINDUP_KP", "TSA_WINDUP_KI", "TSA_WINDUP_KD",
                    "TSA_TRACKING_KP", "TSA_TRACKING_KI", "TSA_TRACKING_KD"}
     return [{"name": n, "value": v, "unit": u, "doc": d, "overridable": n in overridable} for n, v, u, d in rows]
 

@@ -9,6 +9,7 @@ only when complete.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -156,6 +157,8 @@ def render_templates(p: Params, cfg: CodegenConfig, specs: list[FunctionSpec], o
 
     env = _jinja_env()
     ctx = template_context(p, cfg, function_table(specs))
+    stability = Path(out_c).parent / "stability.json"
+    ctx["stability"] = json.loads(stability.read_text()) if stability.exists() else None
     templates = sorted((TEMPLATES / "c").glob("*.jinja"))
     early = [t for t in templates if t.name not in LATE_TEMPLATES]
     late = [t for t in templates if t.name in LATE_TEMPLATES]
@@ -214,6 +217,11 @@ def generate(p: Params, out: Path, cfg: CodegenConfig = CodegenConfig()) -> list
     other files in OUT (errata) are left alone.
     """
     specs = build_functions(p)
+    from .synthesis.certificate import certify, write as write_certificate
+    from .synthesis.resolve import resolve
+    functions = {s.name: s.function for s in specs}
+    p = resolve(p, functions)                           # control.gains = "auto": synthesized here
+    cert = certify(p, functions)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".generate-", dir=str(out.parent)))
@@ -222,6 +230,7 @@ def generate(p: Params, out: Path, cfg: CodegenConfig = CodegenConfig()) -> list
         c_dir.mkdir()
         scratch = staging / "scratch"
         scratch.mkdir()
+        write_certificate(cert, staging / "stability.json")
         c_code, h_code = _generate_model_c(specs, cfg, scratch)
         shutil.rmtree(scratch)
         head = stamp(p, cfg, "c")
@@ -231,7 +240,8 @@ def generate(p: Params, out: Path, cfg: CodegenConfig = CodegenConfig()) -> list
         render_plant(p, cfg, staging / "plant")
         _write_python(specs, p, cfg, staging / "python")
         out.mkdir(parents=True, exist_ok=True)
-        written = []
+        (staging / "stability.json").replace(out / "stability.json")
+        written = [out / "stability.json"]
         for sub in ("c", "plant", "python"):
             target = out / sub
             old = None

@@ -90,20 +90,38 @@ class Gains:
 @dataclass(frozen=True)
 class Control:
     """Controller settings: rate (Hz), output mode, force gain k_ps, deadband b and h
-    of eq. 12 (rad/s), windup and tracking PID gains."""
+    of eq. 12 (rad/s), windup and tracking PID gains. With ``gains = "auto"`` the file
+    gives no gains: k_ps, k_ω and both PID sets are None until derive.synthesis.resolve
+    fills them from the model."""
 
     rate: float
     output: str
-    kps: float
+    kps: float | None
     deadband: float
     deadband_h: float
-    windup: Gains
-    tracking: Gains
+    windup: Gains | None
+    tracking: Gains | None
     feedforward: bool = False   # beyond the paper: model-based motor feedforward (templates/c README)
+    gains: str = "manual"       # "manual" (the file's numbers) or "auto" (synthesized at generation)
+    kw: float | None = 0.0      # A per rad/s: current mode's motor-rate damping (0 = the paper's C4)
+
+    @property
+    def resolved(self) -> bool:
+        return self.kps is not None and self.windup is not None and self.tracking is not None and self.kw is not None
 
     @property
     def dt(self) -> float:
         return 1.0 / self.rate
+
+
+@dataclass(frozen=True)
+class Drive:
+    """The motor drive's velocity loop that the harness, the plant FMU and the gain synthesis
+    assume ([drive], optional): a PI with k_p = 2 pi bandwidth J / K_t (A per rad/s) and its
+    integral corner, k_i = 2 pi corner k_p (A per rad)."""
+
+    velocity_bandwidth_hz: float = 100.0
+    integral_corner_hz: float = 10.0
 
 
 @dataclass(frozen=True)
@@ -133,6 +151,7 @@ class Params:
     motor: Motor
     control: Control
     limits: Limits
+    drive: Drive = Drive()
     source: str = ""
     sha256: str = ""
     raw: dict = field(default_factory=dict, repr=False, compare=False)
@@ -176,9 +195,12 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "deadband": (_NONNEG, "rad/s"),
         "deadband_h": (_NONNEG, "rad/s"),
         "feedforward": ("bool", ""),
+        "gains": ("gains", ""),
+        "kw": (_NONNEG, "A/(rad/s)"),
     },
     "control.windup": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
     "control.tracking": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
+    "drive": {"velocity_bandwidth_hz": (_POS, "Hz"), "integral_corner_hz": (_NONNEG, "Hz")},
     "limits": {
         "joint_angle": (_POS, "rad"),
         "motor_angle_min": (_NONNEG, "rad"),
@@ -189,11 +211,14 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "stuck_change": (_POS, "N"),
     },
 }
-_OPTIONAL_SECTIONS = {"limits"}
-_TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits"}
+_OPTIONAL_SECTIONS = {"limits", "drive"}
+_TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive"}
 LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05,
                   "stuck_force": 1e-4, "stuck_change": 0.005}
-CONTROL_DEFAULTS = {"feedforward": False}
+CONTROL_DEFAULTS = {"feedforward": False, "gains": "manual", "kw": 0.0}
+GAIN_MODES = ("manual", "auto")
+AUTO_GAIN_KEYS = ("control.kps", "control.kw", "control.windup", "control.tracking")
+DRIVE_DEFAULTS = {"velocity_bandwidth_hz": 100.0, "integral_corner_hz": 10.0}
 OUTPUT_MODES = ("velocity", "current")
 
 
@@ -232,6 +257,10 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
     if kind == "bool":
         if not isinstance(value, bool):
             raise ParamsError(key, value, "true or false", source)
+        return value
+    if kind == "gains":
+        if value not in GAIN_MODES:
+            raise ParamsError(key, value, 'one of "manual", "auto"', source)
         return value
     if kind == "output":
         if value not in OUTPUT_MODES:
@@ -335,9 +364,21 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
     follower = Follower(**fol)
     string = StringParams(**_read_section(doc, "string", source))
     motor = Motor(**_read_section(doc, "motor", source))
-    ctl = _read_section(doc, "control", source, defaults=CONTROL_DEFAULTS)
-    windup = Gains(**_read_section(doc, "control.windup", source))
-    tracking = Gains(**_read_section(doc, "control.tracking", source))
+    raw_control = _section(doc, "control", source)
+    auto = raw_control.get("gains") == "auto"
+    if auto:
+        given = [k for k in AUTO_GAIN_KEYS if k.split(".", 1)[1] in raw_control]
+        if given:
+            raise ParamsError("control.gains", "auto", f"no explicit gains beside it (remove {', '.join(given)})", source)
+    ctl = _read_section(doc, "control", source, defaults={**CONTROL_DEFAULTS, **({"kps": None} if auto else {})})
+    if auto:
+        windup = tracking = None
+        ctl["kw"] = None
+    else:
+        windup = Gains(**_read_section(doc, "control.windup", source))
+        tracking = Gains(**_read_section(doc, "control.tracking", source))
+    if ctl["kw"] and ctl["output"] != "current":
+        raise ParamsError("control.kw", ctl["kw"], '0 unless control.output = "current" (a motor-rate term of current mode)', source)
     if ctl["deadband_h"] > ctl["deadband"]:
         raise ParamsError("control.deadband_h", ctl["deadband_h"], f"0 <= h <= control.deadband ({ctl['deadband']})", source)
     control = Control(windup=windup, tracking=tracking, **ctl)
@@ -358,6 +399,7 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
         raise ParamsError("limits.slack_time", lim["slack_time"],
                           f"at most 65535 control periods ({65535 / control.rate:g} s at {control.rate:g} Hz)", source)
     limits = Limits(**lim)
+    drive = Drive(**_read_section(doc, "drive", source, defaults=DRIVE_DEFAULTS))
 
     # The strings must hold f_min at theta = 0 with a length inside the stroke [l_min, l_u].
     working = rest_string_length(geometry) - string.f_min / string.stiffness
@@ -367,7 +409,7 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
             f"a length that spans the triad at theta = 0: lambda(0) - f_min/K_L = {working:.6g} m "
             f"must lie in [l_min, l_u] = [{l_min:.6g}, {lu:.6g}] m", source,
         )
-    return Params(name, geometry, follower, string, motor, control, limits, source, sha256, doc)
+    return Params(name, geometry, follower, string, motor, control, limits, drive, source, sha256, doc)
 
 
 def load(path: str | Path) -> Params:

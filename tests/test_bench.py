@@ -39,6 +39,8 @@ def both():
 
 
 def test_baseline_equals_generated_step(both, rng):
+    """The hand-written baseline is the cascade step: each episode's first step reads every string
+    at or above f_min, so the generated step's pretension ends there and the cascade runs from it."""
     gen, lib, mem, base_step = both
     compared = 0
     for episode in range(60):
@@ -50,8 +52,8 @@ def test_baseline_equals_generated_step(both, rng):
         for k in range(60):
             motor = motor + rng.uniform(-0.3, 0.3, 3)
             vals = [q0 + rng.normal(0, 0.01, 2), rng.normal(0, 0.1, 2), rng.normal(0, 1, 2), q0 + rng.normal(0, 0.01, 2),
-                    rng.normal(0, 0.2, 2), rng.uniform(0.2, 8, 3), motor.copy()]
-            if hostile and rng.random() < 0.1:
+                    rng.normal(0, 0.2, 2), rng.uniform(3.0 if k == 0 else 0.2, 8, 3), motor.copy()]
+            if hostile and k > 0 and rng.random() < 0.1:
                 vals[rng.integers(0, 7)][0] = rng.choice([math.nan, math.inf, 1e300, -1e300])
             a = gen.step(*vals)
             b = base_step(*vals)

@@ -30,13 +30,13 @@ def _files(d):
 
 
 def test_generation_is_byte_for_byte_deterministic(tmp_path):
-    p = load(PARAMS / "paper.toml")
+    p = load(PARAMS / "paper_auto.toml")     # the default of make generate, committed in generated/
     generate(p, tmp_path / "a")
     generate(p, tmp_path / "b")
     assert _files(tmp_path / "a") == _files(tmp_path / "b")
     # ... and equals the committed output.
     committed = {k: v for k, v in _files(ROOT / "generated").items()
-                 if k.parts[0] in ("c", "plant", "python")}
+                 if k.parts[0] in ("c", "plant", "python", "stability.json")}
     assert committed == _files(tmp_path / "a")
 
 

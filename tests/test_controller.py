@@ -12,6 +12,7 @@ import pytest
 
 from derive.codegen import CodegenConfig, generate
 from derive.params import load
+from derive.synthesis.resolve import resolve
 from validate import clib
 from validate.controller import CController
 from validate.reference import ReferenceController, deadband
@@ -19,7 +20,8 @@ from validate.reference import ReferenceController, deadband
 from .conftest import PARAMS, ROOT
 
 GEN = ROOT / "generated"
-P = load(PARAMS / "paper.toml")
+# generated/ is the bundle of paper_auto.toml (the paper's hardware, synthesized gains).
+P = resolve(load(PARAMS / "paper_auto.toml"))
 
 
 def _python_model(out):
@@ -126,6 +128,7 @@ def test_allocation_yields_torque_with_tensions_above_f_min(ctl, rng):
     model = clib.load_model(GEN / "c")
     for x in healthy_run(rng, 500):
         ctl.init()
+        x = dict(x, force=np.maximum(x["force"], P.string.f_min))      # tensioned: no pretension
         out = ctl.step(*_args(x))
         J = model["triad_jacobian"](x["theta"])[0]
         assert np.allclose(-J @ out.force_setpoint, out.torque, rtol=1e-9, atol=1e-13)
@@ -153,13 +156,16 @@ def dyadic_ctl(tmp_path_factory):
 ])
 def test_deadband_cases_and_boundaries(dyadic_ctl, c, expected):
     """c = f_min - f_hat on the string held at f_min (its setpoint is exactly f_min)."""
-    x = dict(q=[0.0, 0.0], qd=[0, 0], qdd=[0, 0], theta=[0.0, 0.0], theta_dot=[0, 0],
+    # q a hair off theta: the error keeps its sign, so the second step is still in windup (no
+    # tracking-only checks), and string at_min's setpoint is still exactly f_min.
+    x = dict(q=[1e-9, 1e-9], qd=[0, 0], qdd=[0, 0], theta=[0.0, 0.0], theta_dot=[0, 0],
              force=[3.0, 3.0, 3.0], motor_angle=[78.0, 78.0, 78.0])
     dyadic_ctl.init()
     f = dyadic_ctl.step(*_args(x)).force_setpoint
     at_min = int(np.argmin(f))
     assert f[at_min] == P.string.f_min
     dyadic_ctl.init()
+    dyadic_ctl.step(*_args(x))             # tensioned: the pretension ends here, at rest (e = 0, tau = 0)
     force = np.array(x["force"], float)
     force[at_min] = P.string.f_min - c
     cmd = dyadic_ctl.step(*_args(dict(x, force=force))).motor_command[at_min]

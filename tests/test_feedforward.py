@@ -24,7 +24,9 @@ from validate.sil import load_python_model
 from .conftest import PARAMS, ROOT, variant_doc, write_params
 
 GEN = ROOT / "generated"
-P = load(PARAMS / "paper.toml")
+# generated/ is the bundle of paper_auto.toml (the paper's hardware, synthesized gains).
+from derive.synthesis.resolve import resolve  # noqa: E402
+P = resolve(load(PARAMS / "paper_auto.toml"))
 
 
 @pytest.fixture(scope="module")
@@ -100,15 +102,16 @@ def _sequence(rng, steps):
         q = q0 + 0.05 * np.sin(0.01 * k + np.arange(2))
         motor = motor + rng.uniform(-0.2, 0.2, 3)
         yield (q, 0.5 * np.cos(0.01 * k + np.arange(2)), rng.normal(0, 1, 2), q + rng.normal(0, 0.005, 2),
-               rng.normal(0, 0.2, 2), rng.uniform(2.5, 8.0, 3), motor.copy())
+               rng.normal(0, 0.2, 2), rng.uniform(3.0 if k == 0 else 2.5, 8.0, 3), motor.copy())  # tensioned at k = 0
 
 
 def test_off_is_the_paper_cascade_bit_for_bit(tmp_path, rng):
-    """control.feedforward = true built with TSA_FEEDFORWARD=0, and the committed paper bundle
+    """control.feedforward = true built with TSA_FEEDFORWARD=0, and the paper's bundle
     (feedforward off by default): identical outputs, bit for bit."""
     p = load(write_params(tmp_path / "on.toml", variant_doc(**{"control.feedforward": True})))
     generate(p, tmp_path / "gen")
-    paper = CController(GEN / "c")
+    generate(load(PARAMS / "paper.toml"), tmp_path / "paper")
+    paper = CController(tmp_path / "paper" / "c")
     forced_off = CController(tmp_path / "gen" / "c", overrides={"TSA_FEEDFORWARD": False})
     on = CController(tmp_path / "gen" / "c")
     assert paper.lib.tsa_controller_size() == forced_off.lib.tsa_controller_size() < on.lib.tsa_controller_size()

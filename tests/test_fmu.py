@@ -7,6 +7,8 @@ import shutil
 import subprocess
 import sys
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -47,7 +49,11 @@ def test_fmu_equals_bundle(fmu_path, rng):
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
-    ref = CController(ROOT / "generated" / "c")
+    from derive.codegen import CodegenConfig, generate
+    import tempfile
+    paper = Path(tempfile.mkdtemp(prefix="fmu-ref-", dir=ROOT / "build"))
+    generate(load(PARAMS / "paper.toml"), paper, CodegenConfig(footprint=False))   # the FMU's own parameter file
+    ref = CController(paper / "c")
     motor = np.full(3, 78.0)
     dt = load(PARAMS / "paper.toml").control.dt
     inputs = [f"{f}[{i + 1}]" for f, n in (("q", 2), ("qd", 2), ("qdd", 2), ("theta", 2), ("theta_dot", 2),

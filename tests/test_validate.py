@@ -57,13 +57,19 @@ def test_tuned_gains_hold_both_axes(tuned_file):
     assert not runner.holds(paper.metrics)
 
 
-def test_startup_switches_at_first_step_and_trips_the_motor_floor():
-    """theta = q = 0: e_0 = e_1 = 0 so both axes track from k = 1, with the strings unwound:
-    the 2 pi motor-angle floor (bit 2) trips at once. The report states this finding."""
-    r = runner.run(SCENARIOS["startup"], short=True)
-    assert r.metrics["tracking_switch_s"] == [pytest.approx(0.002), pytest.approx(0.002)]
-    assert r.metrics["faults"] == 1 << 2
-    assert np.all(r.log.stack("cmd", 3)[2:] == 0)
+@pytest.mark.parametrize("key", ["startup", "startup_offset"])
+def test_startup_pretensions_then_tracks(key):
+    """From unwound strings the bundle winds every string to f_min first (no C1, no motor-angle
+    floor meanwhile), then windup, then tracking on both axes: fault-free, tensions >= f_min."""
+    r = runner.run(SCENARIOS[key], runner.ROOT / "params" / "paper_auto.toml")
+    m, log = r.metrics, r.log
+    assert m["faults"] == 0 and all(s is not None for s in m["tracking_switch_s"])
+    tracking = (log["tracking0"] > 0) & (log["tracking1"] > 0)
+    first = int(np.argmax(tracking))
+    assert first > 100                                        # the pretension took a while (unwound strings)
+    assert np.all(log["tau0"][:first // 2] == 0)              # C1..C3 did not run while winding
+    assert np.all(log.stack("f", 3)[first:] >= 0.9 * r.params.string.f_min)
+    assert np.all(log.stack("motor_angle", 3)[first:] > r.params.limits.motor_angle_min)
 
 
 def test_sil_equals_python_reference_driven_loop(tuned_file):
@@ -165,7 +171,7 @@ def test_cli_writes_metrics_and_report(tmp_path):
     m = metrics["scenarios"]["roll"]
     for key in ("max_abs_error_deg", "rms_error_deg", "sim_time_s", "wall_time_s"):
         assert key in m
-    assert "roll_tuned" in metrics["scenarios"]            # the paper's gains do not hold: a tuned run is added
+    assert "roll_auto" in metrics["scenarios"]            # beside the paper's gains, the auto-gains row
     html = (out / "index.html").read_text()
     assert "Paper vs this simulation" in html and 'src="roll.png"' in html
     assert (out / "roll.png").stat().st_size > 10_000

@@ -54,10 +54,10 @@ def _notes(drive: DriveOptions) -> list[str]:
 def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: bool, with_figures: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     tuned_dir = out / "tuned"
-    metrics: dict = {"scenarios": {}, "tuning": {}, "hold_limit_deg": runner.HOLD_LIMIT_DEG,
-                     "tuning_grid": {k: list(v) for k, v in runner.TUNING_GRID.items()}}
+    metrics: dict = {"scenarios": {}, "hold_limit_deg": runner.HOLD_LIMIT_DEG,
+                     "auto_gains": "KEY_auto: the scenario's parameter file with control.gains = \"auto\" "
+                                   "(derive/synthesis/tuning.py)"}
     figs: dict[str, str] = {}
-    tuned_files: dict[str, Path | None] = {}
     total = len(keys) + (len(FMIN_VALUES) * 2 if with_fmin else 0)
     bar = tqdm(total=total, desc="validate", unit="run", file=sys.stderr)
 
@@ -79,45 +79,23 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
             figures.closed_loop_figure(result, out / name, p.limits.motor_angle_max)
             figs[key] = name
 
-    def tuned_for(pf: Path) -> Path | None:
-        if str(pf) not in tuned_files:
-            bar.set_postfix_str(f"tuning {pf.name}")
-            tune_sc = replace(SCENARIOS["both"], params=str(pf))
-            gains, trials = runner.tune(tune_sc, pf)
-            entry = {"gains": gains or None, "trials": trials}
-            if gains:
-                f = runner.tuned_params_file(pf, gains, tuned_dir)
-                entry["file"] = str(f.relative_to(out)) if f.is_relative_to(out) else str(f)
-                entry["best_error_deg"] = min(t["max_error_deg"] for t in trials if t["faults"] == 0)
-                tuned_files[str(pf)] = f
-            else:
-                tuned_files[str(pf)] = None
-            metrics["tuning"][load(pf).name] = entry
-        return tuned_files[str(pf)]
-
     t_start = time.perf_counter()
     for key in keys:
         bar.set_postfix_str(key)
         sc = SCENARIOS[key]
         pf = params_of(key)
         result = runner.run(sc, pf)
-        record(key, result, pf)
-        if not runner.holds(result.metrics):
-            tf = tuned_for(pf)
-            if tf is not None:
-                g = load(tf).control.tracking
-                r2 = runner.run(replace(sc, key=key + "_tuned", title=sc.title + ", tuned gains"), tf)
-                record(key + "_tuned", r2, tf, f"tracking k_p={g.kp:g}, k_i={g.ki:g}, k_d={g.kd:g}")
+        record(key, result, pf, "the file's gains" if load(pf).control.gains == "manual" else "auto gains")
+        if load(pf).control.gains == "manual":
+            af = runner.auto_params_file(pf, tuned_dir)
+            r2 = runner.run(replace(sc, key=key + "_auto", title=sc.title + ", auto gains"), af)
+            g = r2.params.control
+            record(key + "_auto", r2, af, f"auto: k_ps={g.kps:.4g}, tracking k_p={g.tracking.kp:.4g}, "
+                                          f"k_i={g.tracking.ki:.4g}, k_d={g.tracking.kd:.4g}")
         bar.update()
     if with_fmin:
         base = params_of("roll")
-        probe = runner.run(SCENARIOS["both"], base)
-        pf, gains = base, "the paper's"
-        if not runner.holds(probe.metrics):
-            tf = tuned_for(base)
-            if tf is not None:
-                g = load(tf).control.tracking
-                pf, gains = tf, f"tuned (k_p={g.kp:g}, k_i={g.ki:g}, k_d={g.kd:g}), the paper's do not hold the loop"
+        pf, gains = runner.auto_params_file(base, tuned_dir), "auto"
         bar.set_postfix_str("fmin_sweep")
         sweep = runner.fmin_sweep(pf, tuned_dir / "fmin", progress=bar.update)
         sweep["gains"] = gains

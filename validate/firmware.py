@@ -27,7 +27,7 @@ from derive.footprint import worst_stack
 from derive.params import load
 
 from .controller import CController
-from .plant import PlantConfig
+from .plant import Event, PlantConfig
 from .runner import ROOT, bundle_for, wound_motor_angles
 from .scenarios import SCENARIOS
 from .sil import ClosedLoop, load_python_model
@@ -71,7 +71,8 @@ class Recorder:
 
 def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
                    feedforward: bool = False) -> tuple[list[dict], dict]:
-    """Windup from unwound strings into a fault (startup_offset), then tracking (both)."""
+    """Pretension from unwound strings into a fault (startup_offset with an encoder jump of
+    +50 rad at step 60: the fault checks run during the pretension), then tracking (both)."""
     p, out = bundle_for(ROOT / "params" / "paper.toml")
     ref = None
     if feedforward:
@@ -80,7 +81,8 @@ def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
     rec = Recorder(CController(out / "c", overrides={"TSA_FEEDFORWARD": feedforward}), ref)
     for key, steps in (("startup_offset", windup_steps), ("both", tracking_steps)):
         sc = SCENARIOS[key]
-        loop = ClosedLoop(out, out, PlantConfig(p), python_controller=rec)
+        events = (Event(kind=5, channel=0, start=60, value=50.0),) if sc.start == "unwound" else ()
+        loop = ClosedLoop(out, out, PlantConfig(p, events=events), python_controller=rec)
         theta0 = np.array(sc.initial_theta, float)
         ts0 = wound_motor_angles(p, np.array(load_python_model(out).load("triad_lambda")(theta0)).ravel()) \
             if sc.start == "wound" else np.zeros(3)

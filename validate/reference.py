@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from derive.allocation import select_column
+from derive.bundle import PRETENSION_TOL, pretension_rate
 from derive.control_law import deadband
 from derive.params import Params
 
@@ -47,6 +48,8 @@ class ReferenceController:
         self.stuck_force = [0.0, 0.0, 0.0]
         self.stuck_model = [0.0, 0.0, 0.0]
         self.prev_motor_angle = None
+        self.tensioned = [False, False, False]
+        self.pretensioned = False
         self.ff_length = self.ff_rate = self.ff_motor_angle = None      # last period's, once primed
         self.last_feedforward = np.zeros(3)                              # the last step's term (C4 adds it)
 
@@ -99,6 +102,43 @@ class ReferenceController:
         self.last_feedforward = out
         return out
 
+    def _check_common(self, theta, motor_angle, both: bool) -> None:
+        """Bits 1-2: joint angle, motor angle window (the floor once both axes track), encoder jump."""
+        p, lim = self.p, self.p.limits
+        if any(abs(t) > lim.joint_angle for t in theta):
+            self.faults |= JOINT_ANGLE
+        step_max = 1.5 * p.motor.max_velocity * p.control.dt
+        for n in range(3):
+            if motor_angle[n] > lim.motor_angle_max or (both and motor_angle[n] < lim.motor_angle_min):
+                self.faults |= MOTOR_ANGLE
+            if self.prev_motor_angle is not None and abs(motor_angle[n] - self.prev_motor_angle[n]) > step_max:
+                self.faults |= MOTOR_ANGLE
+        self.prev_motor_angle = list(motor_angle)
+
+    def _pretension(self, force, model) -> bool:
+        """Bundle README, "Pretension": True while strings are still being wound to f_min."""
+        p = self.p
+        tol = PRETENSION_TOL * p.string.f_min
+        for n in range(3):
+            if force[n] >= p.string.f_min - tol:
+                self.tensioned[n] = True
+            if not self.tensioned[n] and force[n] < p.limits.slack_force and model[n] >= 0.5 * p.string.f_min:
+                self.faults |= SLACK
+        self.pretensioned = all(self.tensioned)
+        return not self.pretensioned
+
+    def _pretension_command(self, force, omega) -> np.ndarray:
+        p = self.p
+        cmd = p.control.kps * (p.string.f_min - np.asarray(force, float))
+        rate = pretension_rate(p)
+        if p.control.output == "velocity":
+            cmd = np.clip(cmd, -rate, rate)
+            cmd = np.array([deadband(c, p.control.deadband, p.control.deadband_h) for c in cmd])
+            return np.clip(cmd, -p.motor.max_velocity, p.motor.max_velocity)
+        cmd = cmd - p.control.kw * omega
+        cmd = np.where(((omega >= rate) & (cmd > 0)) | ((omega <= -rate) & (cmd < 0)), 0.0, cmd)
+        return np.clip(cmd, -p.motor.max_current, p.motor.max_current)
+
     def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
         p, dt = self.p, self.p.control.dt
         values = [*q, *qd, *qdd, *theta, *theta_dot, *force, *motor_angle]
@@ -107,6 +147,17 @@ class ReferenceController:
             self.faults |= NONFINITE
         tau = F = None
         col = None
+        velocity = p.control.output == "velocity"
+        omega = np.zeros(3)
+        if not velocity and self.prev_motor_angle is not None:
+            omega = (np.asarray(motor_angle, float) - np.asarray(self.prev_motor_angle, float)) * p.control.rate
+        if self.faults == 0 and not self.pretensioned:
+            if self._pretension(force, self._model_tension(theta, motor_angle)):
+                self._check_common(theta, motor_angle, False)
+                if self.faults:
+                    return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
+                return StepResult(self._pretension_command(force, omega), zero2, np.full(3, p.string.f_min), 0,
+                                  tuple(self.tracking))
         if self.faults == 0:
             u = np.zeros(2)
             for i in range(2):                                   # C1
@@ -120,15 +171,7 @@ class ReferenceController:
             self.started = True
             both = self.tracking[0] and self.tracking[1]
             lim = p.limits
-            if any(abs(t) > lim.joint_angle for t in theta):
-                self.faults |= JOINT_ANGLE
-            step_max = 1.5 * p.motor.max_velocity * dt
-            for n in range(3):
-                if motor_angle[n] > lim.motor_angle_max or (both and motor_angle[n] < lim.motor_angle_min):
-                    self.faults |= MOTOR_ANGLE
-                if self.prev_motor_angle is not None and abs(motor_angle[n] - self.prev_motor_angle[n]) > step_max:
-                    self.faults |= MOTOR_ANGLE
-            self.prev_motor_angle = list(motor_angle)
+            self._check_common(theta, motor_angle, both)
             model = self._model_tension(theta, motor_angle) if both else [0.0, 0.0, 0.0]
             self._check_load_cells(force, model, both)
             for n in range(3):
@@ -149,6 +192,8 @@ class ReferenceController:
             return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
         f = F[:, col].copy()
         cmd = p.control.kps * (f - np.asarray(force, float))   # C4
+        if not velocity:
+            cmd = cmd - p.control.kw * omega                      # motor-rate damping (0: the paper's C4)
         if self.feedforward:
             cmd = cmd + self._feedforward(q, qd, qdd, motor_angle, col)
         if p.control.output == "velocity":

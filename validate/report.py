@@ -35,12 +35,12 @@ def comparison_rows(metrics: dict) -> list[dict]:
 
     def tracking_row(keys: list[str], claim: str):
         for key in keys:
-            for k in (key, key + "_tuned"):
+            for k in (key, key + "_auto"):
                 if k not in S:
                     continue
                 m = S[k]
                 worst = max(m["max_abs_error_deg"])
-                gains = "the paper's gains" if not k.endswith("_tuned") else "tuned gains " + S[k].get("gains_text", "")
+                gains = "the paper's gains" if not k.endswith("_auto") else S[k].get("gains_text", "auto gains")
                 if m["faults"]:
                     sentence = (f"With {gains} the loop does not hold in this model: fault "
                                 f"({_fault_names(m['faults'])}) at {_fmt(m['first_fault_s'])} s.")
@@ -57,20 +57,19 @@ def comparison_rows(metrics: dict) -> list[dict]:
                              "sim": f"max {_fmt(m['max_abs_error_deg'])} deg (roll / pitch)", "note": sentence})
 
     tracking_row(["roll", "pitch", "both"], "tracking error, experiment")
-    for k in ("startup", "startup_offset"):
+    for k in [kk for base in ("startup", "startup_offset") for kk in (base, base + "_auto")]:
         if k in S:
             m = S[k]
             sw = m["tracking_switch_s"]
             note = (f"Both axes switch to tracking at {_fmt(sw, 3)} s. "
                     + (f"Then fault ({_fault_names(m['faults'])}) at {_fmt(m['first_fault_s'], 3)} s: "
-                       "the strings are still nearly unwound when the error first crosses zero, so the 2 pi motor-angle "
-                       "floor, which applies once both axes track, trips. In the paper the windup lasted seconds."
-                       if m["faults"] else "No fault."))
+                       "with these gains the loop does not hold after the pretension."
+                       if m["faults"] else "No fault: the bundle pretensioned the strings to f_min first."))
             rows.append({"what": f"windup -> tracking transition [{k}]",
                          "paper": "windup gains until the first zero crossing of the angle error (Fig. 15)",
                          "sim": f"switch at {_fmt(sw, 3)} s", "note": note})
     for k in ("chirp_roll", "chirp_pitch"):
-        for kk in (k, k + "_tuned"):
+        for kk in (k, k + "_auto"):
             if kk in S and "cycle_max_error_deg" in S[kk]:
                 c = S[kk]["cycle_max_error_deg"]
                 trend = "grows" if all(a is not None and b is not None and b >= a for a, b in zip(c, c[1:])) else "does not grow monotonically"
@@ -79,7 +78,7 @@ def comparison_rows(metrics: dict) -> list[dict]:
                              "sim": f"{_fmt(c)} deg", "note": f"The per-cycle maximum error {trend} with the cycle's speed"
                              + (f"; fault ({_fault_names(S[kk]['faults'])})." if S[kk]["faults"] else ".")})
     for k in ("mass_none", "mass_plus100", "mass_plus200", "mass_plus300"):
-        for kk in (k, k + "_tuned"):
+        for kk in (k, k + "_auto"):
             if kk in S:
                 m = S[kk]
                 paper = SCENARIOS[k].paper
@@ -88,7 +87,7 @@ def comparison_rows(metrics: dict) -> list[dict]:
                              "note": "Holds the loop." if not m["faults"] and max(m["max_abs_error_deg"]) < 5 else
                              "Does not hold the loop with these gains in this model."})
     if "sim_current" in S:
-        for kk in ("sim_current", "sim_current_tuned"):
+        for kk in ("sim_current", "sim_current_auto"):
             if kk in S:
                 m = S[kk]
                 rows.append({"what": f"paper's simulation configuration [{kk}]", "paper": "simulation error very small",

@@ -15,6 +15,7 @@ import numpy as np
 
 from derive.codegen import CodegenConfig, generate
 from derive.params import Params, load, parse
+from derive.synthesis.resolve import resolve
 
 from .plant import PlantConfig
 from .scenarios import FMIN_VALUES, SCENARIOS, TABLE_III, Scenario, chirp_cycle_samples, ramp
@@ -55,10 +56,17 @@ def dump_params(doc: dict) -> str:
     return "\n".join(lines).lstrip() + "\n"
 
 
-def variant(base: Path | str, changes: dict[str, object], name: str, directory: Path) -> Path:
-    """Write a parameter file: ``base`` with dotted-key changes, under ``directory``."""
+def variant(base: Path | str, changes: dict[str, object], name: str, directory: Path,
+            remove: tuple[str, ...] = ()) -> Path:
+    """Write a parameter file: ``base`` with dotted-key changes (and dotted keys removed), under ``directory``."""
     doc = copy.deepcopy(tomllib.loads(Path(base).read_text()))
     doc["name"] = name
+    for dotted in remove:
+        node = doc
+        *path, last = dotted.split(".")
+        for part in path:
+            node = node.get(part, {})
+        node.pop(last, None)
     for dotted, value in changes.items():
         node = doc
         *path, last = dotted.split(".")
@@ -76,9 +84,9 @@ def variant(base: Path | str, changes: dict[str, object], name: str, directory: 
 
 def bundle_for(params_file: Path | str) -> tuple[Params, Path]:
     """Generated output folder for a parameter file (cached by its hash and the generator's sources)."""
-    p = load(params_file)
+    p = resolve(load(params_file))       # control.gains = "auto": the synthesized numbers (cached)
     gen_hash = hashlib.sha256(p.sha256.encode())
-    for src in sorted((ROOT / "derive").glob("*.py")) + sorted((ROOT / "templates").rglob("*.jinja")):
+    for src in sorted((ROOT / "derive").rglob("*.py")) + sorted((ROOT / "templates").rglob("*.jinja")):
         gen_hash.update(src.read_bytes())
     out = CACHE / f"gen-{p.name}-{gen_hash.hexdigest()[:12]}"
     if not (out / "c" / "tsa_controller.c").exists():
@@ -201,6 +209,15 @@ def tune(sc: Scenario, params_file: Path | str) -> tuple[dict[str, float], list[
         return {}, trials
     best = min(ok, key=lambda t: (round(t["max_error_deg"], 6), -t["kd"], t["kp"]))
     return {"kp": best["kp"], "ki": best["ki"], "kd": best["kd"]}, trials
+
+
+def auto_params_file(params_file: Path | str, directory: Path = CACHE / "auto") -> Path:
+    """The parameter file with control.gains = "auto" in place of its gains (the KEY_auto rows)."""
+    base = load(params_file)
+    if base.control.gains == "auto":
+        return Path(params_file)
+    return variant(params_file, {"control.gains": "auto"}, f"{base.name}_auto", directory,
+                   remove=("control.kps", "control.kw", "control.windup", "control.tracking"))
 
 
 def tuned_params_file(params_file: Path | str, gains: dict[str, float], directory: Path) -> Path:

@@ -1,0 +1,10 @@
+"""Closed-loop analysis and gain synthesis.
+
+Consumes: a validated :class:`~derive.params.Params` and the model's CasADi functions
+(the same ones that are generated: ``triad_forward_dynamics``, ``triad_lambda``,
+``tsa_string_length``, ``tsa_transmission``, ``triad_controller_model``).
+Produces: the discrete-time linearisation of plant + controller at the control rate
+(``closed_loop``), the stability certificate written as ``OUT/stability.json``
+(``certificate``) and, for ``control.gains = "auto"``, the synthesized gains (``tuning``).
+It never imports the validation harness.
+"""

@@ -1,0 +1,101 @@
+"""The stability certificate of a generated controller: ``OUT/stability.json``.
+
+For the parameter file's gains (its own or synthesized), the discrete linearisation of plant +
+controller (closed_loop.py) on the synthesis grid of joint angles, for both gain sets, for the
+nominal plant; ``holds`` when every eigenvalue modulus is below 1. The same figure under ±20 %
+K_L × payload mismatch is reported beside it (``robust``), as is the sensor-noise figure the
+synthesis bounds. Numbers are rounded to 9 significant digits so that the file is a pure
+function of the parameter file across machines.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..params import Params
+from .closed_loop import ClosedLoopModel, GainSet, drive_pi
+from .tuning import SynthesisConfig, command_noise, grid, noise_limit
+
+
+def _r(x: float) -> float:
+    return float(f"{x:.9g}")
+
+
+def gain_sets(p: Params) -> dict[str, GainSet]:
+    c = p.control
+    return {name: GainSet(c.kps, g.kp, g.ki, g.kd, c.kw) for name, g in (("windup", c.windup), ("tracking", c.tracking))}
+
+
+def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> dict:
+    """The certificate as a JSON-ready dict (schema in the README, "Stability certificate")."""
+    model = ClosedLoopModel(p, functions)
+    points = grid(model, cfg)
+    sets = gain_sets(p)
+    rows, worst, robust = [], 0.0, 0.0
+    for th in points:
+        for name, g in sets.items():
+            try:
+                rho = model.spectral_radius(th, g)
+            except (ValueError, np.linalg.LinAlgError):
+                rho = math.inf
+            worst = max(worst, rho)
+            rows.append({"theta": [_r(v) for v in th], "gain_set": name, "spectral_radius": _r(rho) if math.isfinite(rho) else None})
+            for m in cfg.mismatches()[1:]:
+                if model.feasible(th, m):
+                    try:
+                        robust = max(robust, model.spectral_radius(th, g, m))
+                    except (ValueError, np.linalg.LinAlgError):
+                        robust = math.inf
+    holds = bool(worst < 1) and bool(points)
+    slowest = -p.control.dt / math.log(worst) if 0 < worst < 1 else None
+    kpd, kid = drive_pi(p)
+    c = p.control
+    axis = np.linspace(-cfg.grid_half_width, cfg.grid_half_width, cfg.grid_points)
+    excluded = [[_r(a), _r(b)] for a in axis for b in axis
+                if not any(abs(a - t[0]) < 1e-12 and abs(b - t[1]) < 1e-12 for t in points)]
+    try:
+        noise = command_noise(model, points, sets["tracking"], cfg)
+    except (ValueError, np.linalg.LinAlgError):
+        noise = math.inf
+    return {
+        "holds": holds,
+        "spectral_radius_max": _r(worst) if math.isfinite(worst) else None,
+        "gains": {"source": c.gains, "kps": _r(c.kps), "kw": _r(c.kw),
+                  "windup": {"kp": _r(c.windup.kp), "ki": _r(c.windup.ki), "kd": _r(c.windup.kd)},
+                  "tracking": {"kp": _r(c.tracking.kp), "ki": _r(c.tracking.ki), "kd": _r(c.tracking.kd)}},
+        "grid": {"theta_max_rad": cfg.grid_half_width, "points_per_axis": cfg.grid_points,
+                 "excluded_outside_stroke_window": excluded,
+                 "equilibrium": "q = theta held, rest tensions of the allocation (one string at f_min), "
+                                "motor angles from eq. 1; at ties every tied column"},
+        "points": rows,
+        "slowest_time_constant_s": _r(slowest) if slowest else None,
+        "drive": {"mode": c.output, "velocity_bandwidth_hz": p.drive.velocity_bandwidth_hz,
+                  "integral_corner_hz": p.drive.integral_corner_hz, "kp_A_per_rad_s": _r(kpd), "ki_A_per_rad": _r(kid)},
+        "rate_hz": c.rate,
+        "discretisation": "exact zero-order hold of the linearised plant over 1/rate, no computation delay (as the harness)",
+        "robust": {"mismatch": cfg.mismatch, "spectral_radius_max": _r(robust) if math.isfinite(robust) else None,
+                   "holds": bool(robust < 1)},
+        "command_noise": {"std": _r(noise) if math.isfinite(noise) else None, "limit": _r(noise_limit(p, cfg)),
+                          "unit": "rad/s" if c.output == "velocity" else "A",
+                          "sensors": {"angle_noise_rad": cfg.angle_noise, "force_noise_N": cfg.force_noise}},
+    }
+
+
+def verdict(cert: dict) -> str:
+    """One line for the terminal."""
+    g = cert["gains"]
+    r = cert["spectral_radius_max"]
+    head = f"stability: {'holds' if cert['holds'] else 'DOES NOT HOLD'}"
+    tail = (f"spectral radius max {r:.6f} over {len(cert['points'])} (angle, gain set) points"
+            if r is not None else "no equilibrium at some grid point")
+    t = cert["slowest_time_constant_s"]
+    return (f"{head}: {tail}" + (f", slowest time constant {t:.3g} s" if t else "")
+            + f"; {g['source']} gains k_ps={g['kps']:g}, tracking k_p={g['tracking']['kp']:g}")
+
+
+def write(cert: dict, path: Path) -> None:
+    path.write_text(json.dumps(cert, indent=1) + "\n")

@@ -1,0 +1,353 @@
+"""The one-period closed-loop map of plant + controller, linearised at an equilibrium.
+
+Plant (continuous, the harness's assumptions without its non-smooth parts):
+
+    D(θ) θ̈ + C(θ, θ̇) θ̇ + G(θ) = −J_Λ(θ) f,        f_n = K_L (λ_n(θ) − l_s(θ_s,n))     (eq. 5, 7)
+    J ω̇_n = K_t I_n − h(θ_s,n) f_n,                  θ̇_s,n = ω_n                         (eq. 7)
+    velocity mode: I_n = k_pd (c_n − ω_n) + ξ_n,     ξ̇_n = k_id (c_n − ω_n)              (the drive's PI, [drive])
+    current mode:  I_n = c_n
+
+with taut strings, no Coulomb friction, no dead zone and no limits (a linearisation sees
+none of them). Payload mismatch scales D, C, G together (mass and inertia by the same
+factor, as m and I enter them linearly); stiffness mismatch scales K_L.
+
+Controller (discrete, period dt, the bundle's step): C1 with the trapezoidal integral
+I⁺ = I + dt (e + e₋₁)/2, u = q̈ + k_p e + k_i I⁺ + k_d (q̇ − θ̇); C2 + C3 of the
+*nominal* model; C4 c = k_ps (f_sel − f̂) − k_ω ω̂ with ω̂ the backward difference of
+the encoder (k_ω = 0 in velocity mode and for the paper's current-mode C4). The command
+is held over the period (zero-order hold) and applied without delay, as in the harness.
+
+Discretisation: the exact zero-order hold of the linearised plant, [A_d B_d] from
+expm([[A, B], [0, 0]] dt). Closed loop on X = (x, z), z = (I, e₋₁, θ_s,₋₁):
+
+    X⁺ = M X,  M = [[A_d + B_d K_x, B_d K_z], [Z_x, Z_z]].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from ..allocation import select_column
+from ..params import Params
+
+Functions = Mapping[str, ca.Function]
+
+
+@dataclass(frozen=True)
+class GainSet:
+    """One set of loop gains: C4's k_ps ((rad/s)/N or A/N) and k_ω (A per rad/s, current mode),
+    C1's k_p (1/s²), k_i (1/s³), k_d (1/s)."""
+
+    kps: float
+    kp: float
+    ki: float
+    kd: float
+    kw: float = 0.0
+
+    def vector(self) -> np.ndarray:
+        return np.array([self.kps, self.kp, self.ki, self.kd, self.kw])
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """The plant against the controller's model: K_L and payload (mass and inertia) factors."""
+
+    stiffness: float = 1.0
+    payload: float = 1.0
+
+
+def drive_pi(p: Params) -> tuple[float, float]:
+    """The motor drive's velocity PI ([drive]): k_pd = 2π f_bw J / K_t (A per rad/s),
+    k_id = 2π f_c k_pd (A per rad)."""
+    kp = 2 * np.pi * p.drive.velocity_bandwidth_hz * p.motor.inertia / p.motor.torque_constant
+    return kp, 2 * np.pi * p.drive.integral_corner_hz * kp
+
+
+class ClosedLoopModel:
+    """Builds the CasADi expressions once per parameter file; evaluates the linearisation
+    for any gains, mismatch, joint angle and allocation column."""
+
+    def __init__(self, p: Params, functions: Functions) -> None:
+        self.p = p
+        self.velocity = p.control.output == "velocity"
+        self.dt = p.control.dt
+        fd, lam_f = functions["triad_forward_dynamics"], functions["triad_lambda"]
+        ls_f, h_f = functions["tsa_string_length"], functions["tsa_transmission"]
+        ctrl = functions["triad_controller_model"]
+        self._lam = lam_f
+        self._cache: dict = {}
+        self._columns: dict = {}
+        self._warm: dict = {}
+        mo = p.motor
+        kpd, kid = drive_pi(p)
+
+        theta, theta_dot = ca.SX.sym("theta", 2), ca.SX.sym("theta_dot", 2)
+        theta_s, omega, xi = ca.SX.sym("theta_s", 3), ca.SX.sym("omega", 3), ca.SX.sym("xi", 3)
+        cmd = ca.SX.sym("cmd", 3)
+        k_l, s_pay = ca.SX.sym("k_l"), ca.SX.sym("s_pay")
+        x = ca.vertcat(theta, theta_dot, theta_s, omega, *( [xi] if self.velocity else []))
+        self.nx = x.numel()
+
+        lam = lam_f(theta)
+        ls = ca.vertcat(*[ls_f(theta_s[n]) for n in range(3)])
+        h = ca.vertcat(*[h_f(theta_s[n]) for n in range(3)])
+        f = k_l * p.string.stiffness * (lam - ls)
+        a_free = fd(theta, theta_dot, ca.DM.zeros(3))                  # −D⁻¹ (C θ̇ + G): payload-invariant
+        a_strings = fd(theta, theta_dot, f) - a_free                   # −D⁻¹ J f: divided by the payload factor
+        theta_ddot = a_free + a_strings / s_pay
+        current = kpd * (cmd - omega) + xi if self.velocity else cmd
+        omega_dot = (mo.torque_constant * current - h * f) / mo.inertia
+        rhs = [theta_dot, theta_ddot, omega, omega_dot] + ([kid * (cmd - omega)] if self.velocity else [])
+        xdot = ca.vertcat(*rhs)
+        mis = ca.vertcat(k_l, s_pay)
+        self._plant = ca.Function("plant_lin", [x, cmd, mis],
+                                  [xdot, ca.jacobian(xdot, x), ca.jacobian(xdot, cmd), f, h])
+
+        # Controller: z = (I, e_prev, theta_s_prev), gains g = (kps, kp, ki, kd, kw), q fixed.
+        integral, e_prev, ts_prev = ca.SX.sym("I", 2), ca.SX.sym("e_prev", 2), ca.SX.sym("ts_prev", 3)
+        z = ca.vertcat(integral, e_prev, ts_prev)
+        self.nz = z.numel()
+        g, q = ca.SX.sym("g", 5), ca.SX.sym("q", 2)
+        col = ca.SX.sym("col_onehot", 3)
+        e = q - theta
+        i_next = integral + self.dt * (e + e_prev) / 2
+        u = g[1] * e + g[2] * i_next - g[3] * theta_dot
+        _tau, F, _det = ctrl(theta, theta_dot, u)
+        f_sel = ca.mtimes(F, col)
+        omega_hat = (theta_s - ts_prev) / self.dt
+        c = g[0] * (f_sel - f) - g[4] * omega_hat
+        z_next = ca.vertcat(i_next, e, theta_s)
+        self._ctrl = ca.Function("ctrl_lin", [x, z, g, q, col, mis],
+                                 [c, ca.jacobian(c, x), ca.jacobian(c, z), ca.jacobian(z_next, x),
+                                  ca.jacobian(z_next, z), F])
+        # Gain-free partials of the selected column at fixed u (the fast path of matrix()).
+        u_in = ca.SX.sym("u_in", 2)
+        F_u = ca.mtimes(ctrl(theta, theta_dot, u_in)[1], col)
+        self._partials = ca.Function("partials", [x, u_in, col, mis],
+                                     [ca.jacobian(F_u, x), ca.jacobian(F_u, u_in), ca.jacobian(f, x)])
+        u_sym = ca.SX.sym("u", 2)
+        self._alloc = ca.Function("alloc", [theta, theta_dot, u_sym], [ctrl(theta, theta_dot, u_sym)[1]])
+        # Equilibrium unknowns y = (theta, theta_s, [xi], v = k_i I): residual and its Jacobian.
+        v = ca.SX.sym("v", 2)
+        u_eq = g[1] * e + v
+        F_eq = ctrl(theta, ca.DM.zeros(2), u_eq)[1]
+        c_eq = g[0] * (ca.mtimes(F_eq, col) - f)                       # omega = 0: no rate term
+        x_eq = ca.vertcat(theta, ca.DM.zeros(2), theta_s, ca.DM.zeros(3), *([xi] if self.velocity else []))
+        xdot_eq = ca.substitute(xdot, ca.vertcat(x, cmd), ca.vertcat(x_eq, c_eq))
+        y = ca.vertcat(theta, theta_s, *([xi] if self.velocity else []), v)
+        # theta_ddot = 0, omega_dot = 0, (xi_dot = 0 <=> c = 0), and the integral's fixed point:
+        # e = 0 when k_i > 0, otherwise v = 0.
+        has_i = ca.SX.sym("has_i")
+        res = ca.vertcat(xdot_eq[2:4], xdot_eq[7:10], *([c_eq] if self.velocity else []),
+                         has_i * e + (1 - has_i) * v)
+        self._eq = ca.Function("equilibrium", [y, g, q, col, mis, has_i], [res, ca.jacobian(res, y), c_eq])
+
+    # ------------------------------------------------------------------
+    def column_candidates(self, theta0: np.ndarray, tol: float = 1e-6) -> list[int]:
+        """The allocation columns the selection can take at rest at theta0: the one it selects,
+        plus any tied with it (at θ = 0 all three give f_min, and any may be selected)."""
+        key = (tuple(np.round(theta0, 12)), tol)
+        if key not in self._columns:
+            self._columns[key] = self._column_candidates(theta0, tol)
+        return self._columns[key]
+
+    def _column_candidates(self, theta0: np.ndarray, tol: float) -> list[int]:
+        F = np.array(self._alloc(theta0, np.zeros(2), np.zeros(2)))
+        chosen = select_column(F, self.p.string.f_min, 1e-9)
+        cols = [chosen] if chosen is not None else []
+        for i in range(3):
+            if i not in cols and np.allclose(F[:, i], F[:, chosen if chosen is not None else i],
+                                             rtol=tol, atol=tol * self.p.string.f_min):
+                cols.append(i)
+        return sorted(cols)
+
+    def rest_tensions(self, theta0: np.ndarray, col: int) -> np.ndarray:
+        """Column col of the allocation at rest at theta0 (τ = G(θ₀)), N."""
+        return np.array(self._alloc(theta0, np.zeros(2), np.zeros(2)))[:, col]
+
+    def rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch = Mismatch()) -> np.ndarray | None:
+        """Motor angles that hold the rest tensions at theta0 (eq. 1 inverted), or None when a
+        string cannot: its length λ − f/K_L lies outside the stroke window between the motor-angle
+        floor (limits.motor_angle_min) and the ceiling (limits.motor_angle_max)."""
+        p = self.p
+        ls = self._plant_lambda(theta0) - self.rest_tensions(theta0, col) / (p.string.stiffness * mis.stiffness)
+        lu, rs = p.string.unwound_length, p.string.radius
+        if np.any(ls >= lu):
+            return None
+        ts = np.sqrt(lu**2 - ls**2) / rs
+        if np.any(ts < p.limits.motor_angle_min) or np.any(ts > p.limits.motor_angle_max):
+            return None
+        return ts
+
+    def equilibrium(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch) -> tuple[np.ndarray, np.ndarray]:
+        """(x*, z*) with q = theta0 held: Newton on the rest conditions, from the motor angles
+        that hold the nominal rest tensions."""
+        p = self.p
+        onehot = np.eye(3)[col]
+        mvec = np.array([mis.stiffness, mis.payload])
+        ts = self.rest_motor_angles(theta0, col, mis)
+        if ts is None:
+            raise ValueError(f"theta = {list(theta0)}: outside the stroke window")
+        y = np.concatenate([theta0, ts, *([np.zeros(3)] if self.velocity else []), np.zeros(2)])
+        if self.velocity:                                   # the drive's integral holds the load: K_t xi = h f
+            _, _, _, f, h = (np.array(a).ravel() for a in self._plant(self._x_of(y), np.zeros(3), mvec))
+            y[5:8] = h * f / p.motor.torque_constant
+        warm_key = (tuple(np.round(theta0, 12)), col, mis, gains.ki > 0)
+        y = self._warm.get(warm_key, y).copy()            # the last solution nearby in the gains
+        g = gains.vector()
+        has_i = 1.0 if gains.ki > 0 else 0.0
+        for _ in range(30):
+            r, jac, _ = self._eq(y, g, theta0, onehot, mvec, has_i)
+            r = np.array(r).ravel()
+            step = np.linalg.solve(np.array(jac), r)
+            y = y - step
+            if np.max(np.abs(step)) < 1e-13 * max(1.0, np.max(np.abs(y))):
+                break
+        if not np.all(np.isfinite(y)):
+            raise ValueError(f"theta = {list(theta0)}: no equilibrium found")
+        self._warm[warm_key] = y
+        x = self._x_of(y)
+        v = y[-2:]
+        integral = v / gains.ki if gains.ki > 0 else np.zeros(2)
+        e = theta0 - y[:2]
+        z = np.concatenate([integral, e, y[2:5]])
+        return x, z
+
+    def _plant_lambda(self, theta0):
+        return np.array(self._lam(theta0)).ravel()
+
+    def _x_of(self, y: np.ndarray) -> np.ndarray:
+        parts = [y[:2], np.zeros(2), y[2:5], np.zeros(3)]
+        if self.velocity:
+            parts.append(y[5:8])
+        return np.concatenate(parts)
+
+    def linear_plant(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch):
+        """Cached (x*, v*, A_d, B_d, F_x, F_u, f_x) at the equilibrium: v* = k_i I* the integral
+        action at rest, F_x and F_u the selected column's partials at fixed u, f_x the plant
+        tension's. In velocity mode the equilibrium does not depend on the gains (c* = 0, so
+        f = f_sel, and v* is what the plant needs); in current mode it depends on k_ps and C1
+        (the motor's load current is a force error)."""
+        key = (tuple(np.round(theta0, 12)), col, mis, gains.ki > 0,
+               None if self.velocity else (gains.kps, gains.kp, gains.ki, gains.kw))
+        hit = self._cache.get(key)
+        if hit is None:
+            x, z = self.equilibrium(theta0, gains, col, mis)
+            v = gains.ki * z[:2] + gains.kp * z[2:4]          # u* = k_p e* + k_i I*
+            mvec = np.array([mis.stiffness, mis.payload])
+            c = np.array(self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], mvec)[0]).ravel()
+            _, A, B, _, _ = (np.array(a) for a in self._plant(x, c, mvec))
+            nx, nu = self.nx, 3
+            aug = np.zeros((nx + nu, nx + nu))
+            aug[:nx, :nx], aug[:nx, nx:] = A, B
+            phi = scipy.linalg.expm(aug * self.dt)
+            Fx, Fu, fx = (np.array(a) for a in self._partials(x, v, np.eye(3)[col], mvec))
+            Ad, Bd = phi[:nx, :nx], phi[:nx, nx:]
+            hit = self._cache[key] = (x, v, z[2:4], Ad, Bd, Fx, Fu, fx, Bd @ (Fx - fx), Bd @ Fu)
+        return hit
+
+    def _state(self, gains: GainSet, x, v, e) -> np.ndarray:
+        integral = (v - gains.kp * e) / gains.ki if gains.ki > 0 else np.zeros(2)
+        return np.concatenate([integral, e, x[4:7]])
+
+    def matrix_casadi(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
+        """M from CasADi's Jacobians of the controller step (the reference for matrix())."""
+        x, v, e, Ad, Bd, *_ = self.linear_plant(theta0, gains, col, mis)
+        z = self._state(gains, x, v, e)
+        mvec = np.array([mis.stiffness, mis.payload])
+        _, kx, kz, zx, zz, _ = (np.array(a) for a in self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], mvec))
+        return self._reduce(np.block([[Ad + Bd @ kx, Bd @ kz], [zx, zz]]), gains)
+
+    def matrix(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
+        """M of the one-period closed-loop map at the equilibrium with q = theta0, assembled from
+        the cached gain-free partials (equal to matrix_casadi; tested). Without integral action
+        (k_i = 0) the integral states, which then drive nothing, are left out; without the rate
+        term (k_ω = 0) so are the previous motor angles."""
+        _, _, _, Ad, Bd, _, _, _, BdF, BdFu = self.linear_plant(theta0, gains, col, mis)
+        nx, dt = self.nx, self.dt
+        kps, kp, ki, kd, kw = gains.vector()
+        n = nx + 7
+        M = np.zeros((n, n))
+        # x-rows: A_d + B_d K_x, with K_x = k_ps (F_x − f_x + F_u u_x) − k_ω/dt on the motor angles.
+        M[:nx, :nx] = Ad + kps * BdF
+        M[:nx, 0:2] -= (kps * (kp + ki * dt / 2)) * BdFu
+        M[:nx, 2:4] -= (kps * kd) * BdFu
+        M[:nx, 4:7] -= (kw / dt) * Bd
+        # B_d K_z: the integral and the previous error through u, the previous motor angles through ω̂.
+        M[:nx, nx:nx + 2] = (kps * ki) * BdFu
+        M[:nx, nx + 2:nx + 4] = (kps * ki * dt / 2) * BdFu
+        M[:nx, nx + 4:nx + 7] = (kw / dt) * Bd
+        # z-rows: I⁺ = I + dt (e + e₋₁)/2, e₋₁⁺ = e = q − θ, θ_s,₋₁⁺ = θ_s.
+        eye2 = np.eye(2)
+        M[nx:nx + 2, 0:2] = -dt / 2 * eye2
+        M[nx:nx + 2, nx:nx + 2] = eye2
+        M[nx:nx + 2, nx + 2:nx + 4] = dt / 2 * eye2
+        M[nx + 2:nx + 4, 0:2] = -eye2
+        M[nx + 4:nx + 7, 4:7] = np.eye(3)
+        return self._reduce(M, gains)
+
+    def command_rows(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
+        """K with c = K X (the linearised C4 command in the coordinates of matrix())."""
+        x, v, e, Ad, Bd, *_ = self.linear_plant(theta0, gains, col, mis)
+        z = self._state(gains, x, v, e)
+        mvec = np.array([mis.stiffness, mis.payload])
+        _, kx, kz, *_ = (np.array(a) for a in self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], mvec))
+        K = np.hstack([kx, kz])
+        return K[:, self._kept(gains)]
+
+    def transient(self, theta0: np.ndarray, gains: GainSet, col: int, offset: np.ndarray, steps: int) -> np.ndarray:
+        """Commands c_k (steps x 3) of the linearised loop released from rest at θ₀ + offset with
+        q = θ₀ (the joint displaced, strings at their rest lengths)."""
+        M = self.matrix(theta0, gains, col)
+        K = self.command_rows(theta0, gains, col)
+        X = np.zeros(M.shape[0])
+        X[0:2] = offset
+        if gains.ki > 0:
+            X[self.nx + 2:self.nx + 4] = -offset          # e₋₁ = q − θ
+        out = np.empty((steps, 3))
+        for k in range(steps):
+            out[k] = K @ X
+            X = M @ X
+        return out
+
+    def _kept(self, gains: GainSet) -> list[int]:
+        keep = list(range(self.nx))
+        keep += [self.nx + i for i in range(4)] if gains.ki > 0 else []
+        keep += [self.nx + 4 + i for i in range(3)] if gains.kw != 0 else []
+        return keep
+
+    def _reduce(self, M: np.ndarray, gains: GainSet) -> np.ndarray:
+        keep = list(range(self.nx))
+        keep += [self.nx + i for i in range(4)] if gains.ki > 0 else []
+        keep += [self.nx + 4 + i for i in range(3)] if gains.kw != 0 else []
+        return M[np.ix_(keep, keep)]
+
+    def eigenvalues(self, theta0, gains: GainSet, mis: Mismatch = Mismatch()) -> np.ndarray:
+        """Eigenvalues of M over the columns the selection can take at theta0."""
+        return np.concatenate([np.linalg.eigvals(self.matrix(theta0, gains, col, mis))
+                               for col in self.column_candidates(theta0)])
+
+    def spectral_radius(self, theta0, gains: GainSet, mis: Mismatch = Mismatch()) -> float:
+        """The largest eigenvalue modulus of M over the columns the selection can take at theta0."""
+        return float(np.max(np.abs(self.eigenvalues(theta0, gains, mis))))
+
+    def feasible(self, theta0: np.ndarray, mis: Mismatch = Mismatch()) -> bool:
+        """Every candidate column's rest tensions can be held inside the stroke window at theta0."""
+        return all(self.rest_motor_angles(theta0, col, mis) is not None for col in self.column_candidates(theta0))
+
+    def command_sensitivity(self, theta0: np.ndarray, gains: GainSet) -> tuple[float, float]:
+        """(|∂c/∂θ̂|, |∂c/∂f̂|): the largest motor-command response to a joint-angle measurement
+        error (per rad) and to a load-cell error (per N), over the strings and the candidate
+        columns. A measured angle enters C1 and the allocation, not the load cells."""
+        worst = 0.0
+        kps, kp, ki = gains.kps, gains.kp, gains.ki
+        for col in self.column_candidates(theta0):
+            _, _, _, _, _, Fx, Fu, *_ = self.linear_plant(theta0, gains, col, Mismatch())
+            d = kps * (Fx[:, 0:2] - Fu * (kp + ki * self.dt / 2))
+            worst = max(worst, float(np.max(np.abs(d))))
+        return worst, kps

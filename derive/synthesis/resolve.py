@@ -1,0 +1,64 @@
+"""Turn a parameter file with ``control.gains = "auto"`` into one with numbers.
+
+The synthesized gains are a pure function of the file's content and the synthesis code,
+so they are cached under ``build/synthesis/`` by the hash of both: a second generation of
+the same file reuses them (bit for bit the same numbers) instead of searching again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import replace
+from pathlib import Path
+
+from ..params import Gains, Params
+
+ROOT = Path(__file__).resolve().parent.parent.parent
+CACHE = ROOT / "build" / "synthesis"
+
+
+def _key(p: Params) -> str:
+    h = hashlib.sha256(json.dumps(p.raw, sort_keys=True, default=str).encode())
+    for src in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(src.read_bytes())
+    return h.hexdigest()[:20]
+
+
+def with_gains(p: Params, kps: float, kw: float, windup: Gains, tracking: Gains) -> Params:
+    return replace(p, control=replace(p.control, kps=kps, kw=kw, windup=windup, tracking=tracking))
+
+
+def resolve(p: Params, functions=None, cache: Path | None = CACHE, progress=None) -> Params:
+    """p with every gain a number: unchanged for ``gains = "manual"``; for ``"auto"`` the
+    gains of derive.synthesis.tuning.synthesize (functions: the model's CasADi functions by
+    name; built from p when None). Raises SynthesisError when no gain set holds the loop."""
+    if p.control.gains != "auto":
+        return p
+    path = cache / f"{p.name}-{_key(p)}.json" if cache else None
+    if path is not None and path.exists():
+        d = json.loads(path.read_text())
+        return with_gains(p, d["kps"], d["kw"], Gains(**d["windup"]), Gains(**d["tracking"]))
+    from .tuning import synthesize
+    if functions is None:
+        from ..export import build_functions
+        functions = {s.name: s.function for s in build_functions(p)}
+    auto = synthesize(p, functions, progress=progress)
+    if not auto.robust_radius < 1:
+        raise SynthesisError(p.source or p.name, auto)
+    d = {"kps": auto.kps, "kw": auto.kw, "windup": vars(auto.windup), "tracking": vars(auto.tracking),
+         "omega": auto.omega, "robust_radius": auto.robust_radius, "searched": auto.searched}
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(d, indent=1))
+        tmp.replace(path)
+    return with_gains(p, auto.kps, auto.kw, auto.windup, auto.tracking)
+
+
+class SynthesisError(RuntimeError):
+    """No gain set within the criteria holds the loop: the one-line message says how close it got."""
+
+    def __init__(self, source: str, auto) -> None:
+        self.auto = auto
+        super().__init__(f"{source}: control.gains = \"auto\": no stable gain set found ({auto.limit})")

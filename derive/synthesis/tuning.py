@@ -1,0 +1,229 @@
+"""Gain synthesis for ``control.gains = "auto"``: k_ps, k_ω and both C1 gain sets from the model.
+
+Criteria (the design, stated once; the certificate reports the result):
+
+1. Structure. C1's gains place the ideal torque-controlled joint's poles, θ̈ = u (what C2
+   makes of the joint when C3 and C4 deliver the torque), at a triple real pole −ω:
+   s³ + k_d s² + k_p s + k_i = (s + ω)³, so k_d = 3ω, k_p = 3ω², k_i = ω³. The windup set
+   uses ω/2 (gentler while the joint finds its first zero crossing). In current mode C4's
+   motor-rate term damps the motor on its string: k_ω = 2 ζ_m sqrt(k J) / K_t with
+   ζ_m = 0.7 and k = K_L h (K_t k_ps + h) the stiffness the motor sees (h at f_min).
+2. Robustness. For each candidate (k_ps, ω) the closed loop's discrete linearisation
+   (closed_loop.py) is evaluated at every point of the joint grid, for both gain sets, for
+   the nominal plant and the four corners of ±20 % K_L × ±20 % payload (mass and inertia).
+   Its robust spectral radius is the largest eigenvalue modulus over all of them.
+3. Noise. The motor command's response to the harness's noisy sensors (joint angle 0.5 mrad,
+   load cells 5 mN, std; combined as independent) must stay within what the drive can follow:
+   in velocity mode the speed change it can make in one period at its current limit,
+   min(α_s, K_t I_s / J) dt (5 rad/s for the paper's motor at 1 kHz: beyond it the drive
+   saturates on noise and the loop is lost, which the harness shows); in current mode a
+   quarter of I_s.
+4. Large signals. Released from rest with the joint 0.005 rad off its setpoint on both axes (a
+   startup hand-off), the linearised loop's commands must stay within what the drive
+   delivers: |c| ≤ ω_s and |Δc|/dt ≤ min(α_s, K_t I_s/J) in velocity mode, |c| ≤ I_s in current
+   mode. Beyond them the drive saturates and a loop that is stable in the small is lost in the
+   large (measured in the harness: startup_offset diverged at k_ps = 579 without this rule).
+5. Choice. Among candidates within the noise and large-signal bounds, the least robust spectral radius (the
+   fastest slowest mode under mismatch); log grids over k_ps and ω, then a finer grid around
+   the best. Deterministic: fixed grids, no random starts, ties to the smaller k_ps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..params import Gains, Params
+from .closed_loop import ClosedLoopModel, GainSet, Mismatch
+
+
+@dataclass(frozen=True)
+class SynthesisConfig:
+    """The synthesis's fixed choices (see the module docstring)."""
+
+    grid_half_width: float = 0.2          # rad: the joint grid spans [-w, w]^2 ...
+    grid_points: int = 5                  # ... with this many points per axis
+    mismatch: float = 0.2                 # ±20 % K_L and payload
+    angle_noise: float = 0.5e-3           # rad, std
+    force_noise: float = 5e-3             # N, std
+    current_noise_fraction: float = 0.25  # of I_s (current mode)
+    transient_offset: float = 0.005       # rad on each axis: the large-signal release (criterion 4)
+    transient_steps: int = 1000           # periods simulated
+    windup_ratio: float = 0.5             # windup omega / tracking omega
+    motor_damping: float = 0.7            # zeta_m of the current-mode rate term
+    omega_range: tuple[float, float] = (3.0, 300.0)   # rad/s, C1's triple pole
+    coarse_steps: int = 13                # per axis of the coarse grid (log-spaced)
+    fine_steps: int = 7                   # per axis of the fine grid around the best
+
+    def mismatches(self) -> list[Mismatch]:
+        d = self.mismatch
+        return [Mismatch()] + [Mismatch(1 + a, 1 + b) for a in (-d, d) for b in (-d, d)]
+
+
+@dataclass(frozen=True)
+class AutoGains:
+    kps: float
+    kw: float
+    windup: Gains
+    tracking: Gains
+    omega: float
+    robust_radius: float
+    searched: int
+    limit: str = ""
+    trials: tuple = field(default=(), repr=False)
+
+
+def pid_from_pole(omega: float) -> Gains:
+    """C1 gains with the ideal joint's poles at a triple −ω."""
+    return Gains(kp=3 * omega**2, ki=omega**3, kd=3 * omega)
+
+
+def wound_transmission(p: Params) -> float:
+    """h at θ = 0 with every string at f_min (m/rad)."""
+    lu, rs = p.string.unwound_length, p.string.radius
+    ls = p.geometry.l1 + p.geometry.l2 - p.string.f_min / p.string.stiffness
+    return ls and math.sqrt(lu**2 - ls**2) * rs / ls
+
+
+def rate_gain(p: Params, kps: float, zeta: float) -> float:
+    """Current mode: k_ω that damps the motor on its string at ζ (A per rad/s); 0 in velocity mode."""
+    if p.control.output == "velocity":
+        return 0.0
+    mo, h = p.motor, wound_transmission(p)
+    k = p.string.stiffness * h * (mo.torque_constant * kps + h)
+    return 2 * zeta * math.sqrt(k * mo.inertia) / mo.torque_constant
+
+
+def kps_range(p: Params) -> tuple[float, float]:
+    """The k_ps search range: force-loop bandwidths K_L h k_ps from 1 rad/s to 10 x the control
+    rate in velocity mode; in current mode the stiffness K_t k_ps K_L h from 1/10 to 10^3 x
+    the string's own K_L h^2."""
+    h, kl = wound_transmission(p), p.string.stiffness
+    if p.control.output == "velocity":
+        return 1.0 / (kl * h), 10 * p.control.rate / (kl * h)
+    return 0.1 * h / p.motor.torque_constant, 1e3 * h / p.motor.torque_constant
+
+
+def grid(model: ClosedLoopModel, cfg: SynthesisConfig) -> list[np.ndarray]:
+    """The joint grid: cfg.grid_points² angles on [-w, w]², without those where the rest
+    tensions cannot be held inside the stroke window (they are not operating points)."""
+    axis = np.linspace(-cfg.grid_half_width, cfg.grid_half_width, cfg.grid_points)
+    return [np.array([a, b]) for a in axis for b in axis if model.feasible(np.array([a, b]))]
+
+
+class Evaluator:
+    def __init__(self, model: ClosedLoopModel, points: list[np.ndarray], cfg: SynthesisConfig) -> None:
+        self.model, self.points, self.cfg = model, points, cfg
+        self.mismatches = cfg.mismatches()
+        self.feasible = {(i, m): model.feasible(th, m) for i, th in enumerate(points) for m in self.mismatches}
+
+    def radius(self, g: GainSet) -> float:
+        """The robust spectral radius: over the grid, the mismatches and the candidate columns."""
+        mats = [self.model.matrix(th, g, col, m)
+                for i, th in enumerate(self.points) for m in self.mismatches if self.feasible[(i, m)]
+                for col in self.model.column_candidates(th)]
+        return float(np.max(np.abs(np.linalg.eigvals(np.stack(mats)))))
+
+    def transient_ok(self, g: GainSet) -> bool:
+        """Large signals: released with the joint cfg.transient_offset off its setpoint at θ = 0,
+        the linearised loop must not ask the drive for more than it has (criterion 4)."""
+        p, cfg, model = self.model.p, self.cfg, self.model
+        c_max, a_max = drive_capability(p)
+        off = np.full(2, cfg.transient_offset)
+        for col in model.column_candidates(np.zeros(2)):
+            c = model.transient(np.zeros(2), g, col, off, cfg.transient_steps)
+            if np.max(np.abs(c)) > c_max or (a_max is not None and np.max(np.abs(np.diff(c, axis=0))) * p.control.rate > a_max):
+                return False
+        return True
+
+    def noise_ok(self, g: GainSet) -> bool:
+        return command_noise(self.model, self.points, g, self.cfg) <= noise_limit(self.model.p, self.cfg)
+
+
+def _on_subgrid(v: float, cfg: SynthesisConfig) -> bool:
+    step = 2 * cfg.grid_half_width / (cfg.grid_points - 1)
+    k = round((v + cfg.grid_half_width) / step)
+    return k % 2 == 0
+
+
+def drive_capability(p: Params) -> tuple[float, float | None]:
+    """(largest command, largest command rate the drive follows): velocity mode ω_s and the
+    acceleration at the current limit, min(α_s, K_t I_s / J); current mode I_s (no rate limit)."""
+    mo = p.motor
+    if p.control.output == "velocity":
+        return mo.max_velocity, min(mo.max_acceleration, mo.torque_constant * mo.max_current / mo.inertia)
+    return mo.max_current, None
+
+
+def noise_limit(p: Params, cfg: SynthesisConfig) -> float:
+    """The command noise (std) the drive can follow: rad/s in velocity mode, A in current mode."""
+    mo = p.motor
+    if p.control.output == "velocity":
+        return min(mo.max_acceleration, mo.torque_constant * mo.max_current / mo.inertia) * p.control.dt
+    return cfg.current_noise_fraction * mo.max_current
+
+
+def command_noise(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisConfig) -> float:
+    """Std of the motor command from the sensor noise, worst grid point (independent sources)."""
+    d_theta = max(model.command_sensitivity(th, g)[0] for th in points)
+    return math.hypot(d_theta * cfg.angle_noise, g.kps * cfg.force_noise)
+
+
+def gain_sets(p: Params, kps: float, omega: float, cfg: SynthesisConfig) -> tuple[GainSet, GainSet]:
+    kw = rate_gain(p, kps, cfg.motor_damping)
+    w, t = pid_from_pole(cfg.windup_ratio * omega), pid_from_pole(omega)
+    return GainSet(kps, w.kp, w.ki, w.kd, kw), GainSet(kps, t.kp, t.ki, t.kd, kw)
+
+
+def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), progress=None) -> AutoGains:
+    """The gains of the module docstring's criteria for parameter file p."""
+    model = ClosedLoopModel(p, functions)
+    points = grid(model, cfg)
+    ev = Evaluator(model, points, cfg)
+    # The coarse search looks at every other grid point (corners, edge midpoints, centre); the fine
+    # search and the result at all of them.
+    coarse = Evaluator(model, [th for th in points if all(_on_subgrid(v, cfg) for v in th)], cfg)
+    trials = []
+
+    def score(kps: float, omega: float, ev: Evaluator = ev) -> float:
+        windup, tracking = gain_sets(p, kps, omega, cfg)
+        try:
+            ok = ev.noise_ok(tracking) and ev.transient_ok(tracking) and ev.transient_ok(windup)
+            r = max(ev.radius(tracking), ev.radius(windup)) if ok else math.inf
+        except (ValueError, np.linalg.LinAlgError):     # no equilibrium: the loop cannot hold a point
+            r = math.inf
+        trials.append((kps, omega, r))
+        if progress:
+            progress()
+        return r
+
+    lo, hi = kps_range(p)
+    kps_axis = np.geomspace(lo, hi, cfg.coarse_steps)
+    om_axis = np.geomspace(*cfg.omega_range, cfg.coarse_steps)
+    coarse_best = min(((score(k, w, coarse), k, w) for k in kps_axis for w in om_axis), key=lambda t: (t[0], t[1]))
+    best = (score(coarse_best[1], coarse_best[2]), coarse_best[1], coarse_best[2])
+    step_k = (hi / lo) ** (1 / (cfg.coarse_steps - 1))
+    step_w = (cfg.omega_range[1] / cfg.omega_range[0]) ** (1 / (cfg.coarse_steps - 1))
+    if math.isfinite(best[0]):
+        fine = [(score(best[1] * step_k**a, best[2] * step_w**b), best[1] * step_k**a, best[2] * step_w**b)
+                for a in np.linspace(-1, 1, cfg.fine_steps) for b in np.linspace(-1, 1, cfg.fine_steps)]
+        best = min([best] + fine, key=lambda t: (t[0], t[1]))
+    r, kps, omega = best
+    kps, omega = float(f"{kps:.4g}"), float(f"{omega:.4g}")     # numbers a person can pin in a file
+    windup, tracking = gain_sets(p, kps, omega, cfg)
+    ok = ev.noise_ok(tracking) and ev.transient_ok(tracking) and ev.transient_ok(windup)
+    r = max(ev.radius(tracking), ev.radius(windup)) if ok else math.inf
+    limit = ""
+    if not r < 1:
+        finite = [t for t in trials if math.isfinite(t[2])]
+        reach = min((t[2] for t in finite), default=math.inf)
+        limit = (f"best robust spectral radius {reach:.6g} >= 1" if finite else
+                 "no candidate within the sensor-noise bound")
+        if p.control.output == "velocity":
+            limit += (f"; the drive's {p.drive.velocity_bandwidth_hz:g} Hz velocity bandwidth against the "
+                      f"{p.control.rate:g} Hz control rate and the force loop K_L h k_ps limit it")
+    return AutoGains(kps, round(rate_gain(p, kps, cfg.motor_damping), 9),
+                     Gains(windup.kp, windup.ki, windup.kd), Gains(tracking.kp, tracking.ki, tracking.kd),
+                     omega, r, len(trials), limit, tuple(trials))

@@ -1,0 +1,98 @@
+"""Closed-loop linearisation, stability certificate and auto gains (derive/synthesis/).
+Cross-checks: the assembled M against CasADi's Jacobians of the step, the one-period map
+against a nonlinear integration (scipy), and the certificate against the compiled harness."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import scipy.integrate
+
+from derive.export import build_functions
+from derive.params import ParamsError, load, parse
+from derive.synthesis.closed_loop import ClosedLoopModel, GainSet, Mismatch
+from derive.synthesis.resolve import resolve
+from validate import runner
+from validate.scenarios import SCENARIOS
+
+from .conftest import PARAMS, ROOT, variant_doc, write_params
+
+
+@pytest.fixture(scope="module")
+def model():
+    p = load(PARAMS / "paper.toml")
+    return ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
+
+
+def test_assembled_matrix_equals_casadi_jacobian(model, rng):
+    for _ in range(10):
+        th = rng.uniform(-0.1, 0.1, 2)
+        g = GainSet(*rng.uniform([50, 500, 0, 20], [2000, 2e4, 5e4, 200]))
+        mis = Mismatch(*rng.uniform(0.8, 1.2, 2))
+        for col in model.column_candidates(th):
+            a, b = model.matrix(th, g, col, mis), model.matrix_casadi(th, g, col, mis)
+            assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b))
+
+
+def test_one_period_map_matches_nonlinear_integration(model):
+    """x_{k+1} from scipy's RK45 on the nonlinear plant with the held command, against M's plant rows."""
+    th, g = np.array([0.05, -0.03]), GainSet(268.8, 3486.0, 39617.0, 102.3)
+    col = model.column_candidates(th)[0]
+    x0, z0, Ad, Bd, *_ = model.linear_plant(th, g, col, Mismatch())
+    M = model.matrix(th, g, col)
+    d = np.zeros(M.shape[0])
+    d[0], d[4] = 1e-6, 1e-4                          # joint roll and one motor angle, small
+    mvec = np.array([1.0, 1.0])
+    z = model._state(g, x0, *model.linear_plant(th, g, col, Mismatch())[1:3])
+    c = np.array(model._ctrl(x0 + d[:model.nx], z, g.vector(), th, np.eye(3)[col], mvec)[0]).ravel()
+    f = lambda t, x: np.array(model._plant(x, c, mvec)[0]).ravel()
+    sol = scipy.integrate.solve_ivp(f, (0, model.dt), x0 + d[:model.nx], rtol=1e-12, atol=1e-14, method="Radau")
+    got = sol.y[:, -1] - x0
+    want = (M @ d)[:model.nx]
+    assert np.allclose(got, want, rtol=1e-3, atol=1e-3 * np.max(np.abs(want)))
+
+
+def test_certificate_tells_the_truth_about_printed_and_auto_gains(model):
+    printed = load(PARAMS / "paper.toml").control
+    g = GainSet(printed.kps, printed.tracking.kp, printed.tracking.ki, printed.tracking.kd)
+    assert model.spectral_radius(np.zeros(2), g) > 1                      # the harness diverges with them
+    cert = json.loads((ROOT / "generated" / "stability.json").read_text())
+    assert cert["holds"] and cert["spectral_radius_max"] < 1 and cert["robust"]["holds"]
+    assert cert["gains"]["source"] == "auto"
+    assert len(cert["points"]) == 2 * (25 - len(cert["grid"]["excluded_outside_stroke_window"]))
+
+
+def test_auto_gains_hold_the_harness_and_a_plant_variant(tmp_path):
+    """The compiled loop with the auto gains of paper_auto.toml on `both`, against the nominal plant
+    and plants with K_L 20 % off and no Coulomb friction (a plant the synthesis never saw)."""
+    pf = PARAMS / "paper_auto.toml"
+    r = runner.run(SCENARIOS["both"], pf)
+    assert r.metrics["faults"] == 0 and max(r.metrics["max_abs_error_deg"]) <= 0.3
+    base = runner.variant(PARAMS / "paper.toml", {}, "plant_base", tmp_path)
+    for k in (0.8, 1.2):
+        plant = runner.variant(base, {"string.stiffness": 1000.0 * k, "motor.coulomb_friction": 0.0},
+                               f"plant_kl{int(k * 100)}", tmp_path)
+        m = runner.run(SCENARIOS["both"], pf, plant_params_file=plant).metrics
+        assert m["faults"] == 0 and max(m["max_abs_error_deg"]) <= 0.6, (k, m["max_abs_error_deg"])
+
+
+def test_auto_beside_explicit_gains_is_one_line_error(tmp_path):
+    doc = variant_doc(**{"control.gains": "auto"})
+    with pytest.raises(ParamsError, match=r"control.gains = 'auto': expected no explicit gains beside it \(remove control.kps"):
+        parse(doc, "x.toml")
+    f = write_params(tmp_path / "bad.toml", doc)
+    proc = subprocess.run([sys.executable, "-m", "derive", "generate", "--params", str(f), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "control.kps" in proc.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_resolution_is_deterministic_and_cached():
+    p = load(PARAMS / "paper_auto.toml")
+    a = resolve(p)                     # from the cache generate filled
+    b = resolve(p, cache=None)         # searched again
+    assert a.control == b.control and a.control.resolved
