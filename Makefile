@@ -9,7 +9,7 @@ INSTALLED := $(VENV)/.installed
 GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: paper-bundle tune all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu
+.PHONY: paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu
 # System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind.
 APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 FUZZ_INPUTS ?= 1000000

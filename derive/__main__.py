@@ -7,6 +7,7 @@ expected, exit code 2 and nothing written.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -16,9 +17,6 @@ from .synthesis.resolve import SynthesisError
 
 def _cmd_generate(args: argparse.Namespace) -> int:
     from .codegen import CodegenConfig, generate
-
-    import json
-
     from .synthesis.certificate import verdict
 
     p = load(args.params)

@@ -146,8 +146,8 @@ def plant_variables(p: Params, theta_s0: list[float]) -> tuple[list[dict], list[
                                    ("motor_angle", "x.theta_s", 3, "rad", "motor angle")):
         for i in range(n):
             add(f"{field}[{i + 1}]", "output", f"s->{c}[{i}]", unit, f"{doc}, {i + 1}", "continuous", initial="calculated")
-    pars = [("velocity_bandwidth", "Hz", "the motor controller's velocity-loop bandwidth (assumed)", 100.0),
-            ("integral_corner", "Hz", "its PI integral corner (assumed)", 10.0),
+    pars = [("velocity_bandwidth", "Hz", "the motor controller's velocity-loop bandwidth ([drive])", p.drive.velocity_bandwidth_hz),
+            ("integral_corner", "Hz", "its PI integral corner ([drive])", p.drive.integral_corner_hz),
             *[(f"theta0[{i + 1}]", "rad", "initial joint angle", 0.0) for i in range(2)],
             *[(f"theta_dot0[{i + 1}]", "rad/s", "initial joint rate", 0.0) for i in range(2)],
             *[(f"theta_s0[{i + 1}]", "rad", "initial motor angle (default: strings at f_min)", theta_s0[i]) for i in range(3)]]

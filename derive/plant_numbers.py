@@ -10,9 +10,11 @@ import numpy as np
 from .params import Params, stroke_limit_ratio
 
 
-def drive_gains(p: Params, bandwidth_hz: float = 100.0, corner_hz: float = 10.0) -> tuple[float, float]:
+def drive_gains(p: Params, bandwidth_hz: float | None = None, corner_hz: float | None = None) -> tuple[float, float]:
     """The motor controller's velocity PI gains: k_p = 2 pi bandwidth J / K_t (A per rad/s),
-    k_i = 2 pi corner k_p (A per rad)."""
+    k_i = 2 pi corner k_p (A per rad); bandwidth and corner from the file's [drive] unless given."""
+    bandwidth_hz = p.drive.velocity_bandwidth_hz if bandwidth_hz is None else bandwidth_hz
+    corner_hz = p.drive.integral_corner_hz if corner_hz is None else corner_hz
     kp = 2 * math.pi * bandwidth_hz * p.motor.inertia / p.motor.torque_constant
     return kp, 2 * math.pi * corner_hz * kp
 

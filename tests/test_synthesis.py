@@ -42,12 +42,12 @@ def test_one_period_map_matches_nonlinear_integration(model):
     """x_{k+1} from scipy's RK45 on the nonlinear plant with the held command, against M's plant rows."""
     th, g = np.array([0.05, -0.03]), GainSet(268.8, 3486.0, 39617.0, 102.3)
     col = model.column_candidates(th)[0]
-    x0, z0, Ad, Bd, *_ = model.linear_plant(th, g, col, Mismatch())
+    x0, v, e, *_ = model.linear_plant(th, g, col, Mismatch())
     M = model.matrix(th, g, col)
     d = np.zeros(M.shape[0])
     d[0], d[4] = 1e-6, 1e-4                          # joint roll and one motor angle, small
     mvec = np.array([1.0, 1.0])
-    z = model._state(g, x0, *model.linear_plant(th, g, col, Mismatch())[1:3])
+    z = model._state(g, x0, v, e)
     c = np.array(model._ctrl(x0 + d[:model.nx], z, g.vector(), th, np.eye(3)[col], mvec)[0]).ravel()
     f = lambda t, x: np.array(model._plant(x, c, mvec)[0]).ravel()
     sol = scipy.integrate.solve_ivp(f, (0, model.dt), x0 + d[:model.nx], rtol=1e-12, atol=1e-14, method="Radau")

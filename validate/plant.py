@@ -67,13 +67,15 @@ class Event:
 class PlantConfig:
     params: Params
     sensors: SensorOptions = SensorOptions()
-    drive: DriveOptions = DriveOptions()
+    drive: DriveOptions | None = None      # None: the parameter file's [drive]
     events: tuple[Event, ...] = ()
     stop_motor_angle: float = -1.0
     log_every: int = 1
     substeps: int = field(default=0)    # 0: chosen from the fastest mode
 
     def drive_gains(self) -> tuple[float, float]:
+        if self.drive is None:
+            return drive_gains(self.params)
         return drive_gains(self.params, self.drive.velocity_bandwidth_hz, self.drive.integral_corner_hz)
 
 

@@ -128,15 +128,22 @@ class ReferenceController:
         return not self.pretensioned
 
     def _pretension_command(self, force, omega) -> np.ndarray:
+        """C4 towards f_min: velocity mode clamped to the winding rate; current mode with the rate
+        term and no current that would drive a motor already at the winding rate further."""
         p = self.p
         cmd = p.control.kps * (p.string.f_min - np.asarray(force, float))
         rate = pretension_rate(p)
         if p.control.output == "velocity":
-            cmd = np.clip(cmd, -rate, rate)
+            return np.clip(cmd, -rate, rate)
+        cmd = cmd - p.control.kw * omega
+        return np.where(((omega >= rate) & (cmd > 0)) | ((omega <= -rate) & (cmd < 0)), 0.0, cmd)
+
+    def _motor_command(self, cmd: np.ndarray) -> np.ndarray:
+        """What goes to the motor: the deadband compensator and the velocity limit, or the current limit."""
+        p = self.p
+        if p.control.output == "velocity":
             cmd = np.array([deadband(c, p.control.deadband, p.control.deadband_h) for c in cmd])
             return np.clip(cmd, -p.motor.max_velocity, p.motor.max_velocity)
-        cmd = cmd - p.control.kw * omega
-        cmd = np.where(((omega >= rate) & (cmd > 0)) | ((omega <= -rate) & (cmd < 0)), 0.0, cmd)
         return np.clip(cmd, -p.motor.max_current, p.motor.max_current)
 
     def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
@@ -156,7 +163,7 @@ class ReferenceController:
                 self._check_common(theta, motor_angle, False)
                 if self.faults:
                     return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
-                return StepResult(self._pretension_command(force, omega), zero2, np.full(3, p.string.f_min), 0,
+                return StepResult(self._motor_command(self._pretension_command(force, omega)), zero2, np.full(3, p.string.f_min), 0,
                                   tuple(self.tracking))
         if self.faults == 0:
             u = np.zeros(2)
@@ -196,9 +203,4 @@ class ReferenceController:
             cmd = cmd - p.control.kw * omega                      # motor-rate damping (0: the paper's C4)
         if self.feedforward:
             cmd = cmd + self._feedforward(q, qd, qdd, motor_angle, col)
-        if p.control.output == "velocity":
-            cmd = np.array([deadband(c, p.control.deadband, p.control.deadband_h) for c in cmd])
-            cmd = np.clip(cmd, -p.motor.max_velocity, p.motor.max_velocity)
-        else:
-            cmd = np.clip(cmd, -p.motor.max_current, p.motor.max_current)
-        return StepResult(cmd, tau, f, 0, tuple(self.tracking))
+        return StepResult(self._motor_command(cmd), tau, f, 0, tuple(self.tracking))

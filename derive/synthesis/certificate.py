@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from ..params import Params
-from .closed_loop import ClosedLoopModel, GainSet, drive_pi
-from .tuning import SynthesisConfig, command_noise, grid, noise_limit
+from ..plant_numbers import drive_gains
+from .closed_loop import ClosedLoopModel, GainSet
+from .tuning import Evaluator, SynthesisConfig, command_noise, grid, noise_limit
 
 
 def _r(x: float) -> float:
@@ -35,7 +36,7 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
     model = ClosedLoopModel(p, functions)
     points = grid(model, cfg)
     sets = gain_sets(p)
-    rows, worst, robust = [], 0.0, 0.0
+    rows, worst = [], 0.0
     for th in points:
         for name, g in sets.items():
             try:
@@ -44,15 +45,14 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
                 rho = math.inf
             worst = max(worst, rho)
             rows.append({"theta": [_r(v) for v in th], "gain_set": name, "spectral_radius": _r(rho) if math.isfinite(rho) else None})
-            for m in cfg.mismatches()[1:]:
-                if model.feasible(th, m):
-                    try:
-                        robust = max(robust, model.spectral_radius(th, g, m))
-                    except (ValueError, np.linalg.LinAlgError):
-                        robust = math.inf
+    mismatched = Evaluator(model, points, cfg)          # the synthesis's own robust figure
+    try:
+        robust = max(mismatched.radius(g) for g in sets.values()) if points else math.inf
+    except (ValueError, np.linalg.LinAlgError):
+        robust = math.inf
     holds = bool(worst < 1) and bool(points)
     slowest = -p.control.dt / math.log(worst) if 0 < worst < 1 else None
-    kpd, kid = drive_pi(p)
+    kpd, kid = drive_gains(p)
     c = p.control
     axis = np.linspace(-cfg.grid_half_width, cfg.grid_half_width, cfg.grid_points)
     excluded = [[_r(a), _r(b)] for a in axis for b in axis

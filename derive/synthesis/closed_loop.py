@@ -34,6 +34,7 @@ import scipy.linalg
 
 from ..allocation import select_column
 from ..params import Params
+from ..plant_numbers import drive_gains
 
 Functions = Mapping[str, ca.Function]
 
@@ -61,13 +62,6 @@ class Mismatch:
     payload: float = 1.0
 
 
-def drive_pi(p: Params) -> tuple[float, float]:
-    """The motor drive's velocity PI ([drive]): k_pd = 2π f_bw J / K_t (A per rad/s),
-    k_id = 2π f_c k_pd (A per rad)."""
-    kp = 2 * np.pi * p.drive.velocity_bandwidth_hz * p.motor.inertia / p.motor.torque_constant
-    return kp, 2 * np.pi * p.drive.integral_corner_hz * kp
-
-
 class ClosedLoopModel:
     """Builds the CasADi expressions once per parameter file; evaluates the linearisation
     for any gains, mismatch, joint angle and allocation column."""
@@ -84,7 +78,7 @@ class ClosedLoopModel:
         self._columns: dict = {}
         self._warm: dict = {}
         mo = p.motor
-        kpd, kid = drive_pi(p)
+        kpd, kid = drive_gains(p)                         # the file's [drive], as the plant
 
         theta, theta_dot = ca.SX.sym("theta", 2), ca.SX.sym("theta_dot", 2)
         theta_s, omega, xi = ca.SX.sym("theta_s", 3), ca.SX.sym("omega", 3), ca.SX.sym("xi", 3)
@@ -177,7 +171,7 @@ class ClosedLoopModel:
         p = self.p
         ls = self._plant_lambda(theta0) - self.rest_tensions(theta0, col) / (p.string.stiffness * mis.stiffness)
         lu, rs = p.string.unwound_length, p.string.radius
-        if np.any(ls >= lu):
+        if not np.all((ls > 0) & (ls < lu)):     # also catches the huge tensions of a near-singular allocation
             return None
         ts = np.sqrt(lu**2 - ls**2) / rs
         if np.any(ts < p.limits.motor_angle_min) or np.any(ts > p.limits.motor_angle_max):
@@ -261,7 +255,8 @@ class ClosedLoopModel:
         z = self._state(gains, x, v, e)
         mvec = np.array([mis.stiffness, mis.payload])
         _, kx, kz, zx, zz, _ = (np.array(a) for a in self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], mvec))
-        return self._reduce(np.block([[Ad + Bd @ kx, Bd @ kz], [zx, zz]]), gains)
+        keep = self._kept(gains)
+        return np.block([[Ad + Bd @ kx, Bd @ kz], [zx, zz]])[np.ix_(keep, keep)]
 
     def matrix(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
         """M of the one-period closed-loop map at the equilibrium with q = theta0, assembled from
@@ -289,7 +284,8 @@ class ClosedLoopModel:
         M[nx:nx + 2, nx + 2:nx + 4] = dt / 2 * eye2
         M[nx + 2:nx + 4, 0:2] = -eye2
         M[nx + 4:nx + 7, 4:7] = np.eye(3)
-        return self._reduce(M, gains)
+        keep = self._kept(gains)
+        return M[np.ix_(keep, keep)]
 
     def command_rows(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
         """K with c = K X (the linearised C4 command in the coordinates of matrix())."""
@@ -316,16 +312,12 @@ class ClosedLoopModel:
         return out
 
     def _kept(self, gains: GainSet) -> list[int]:
+        """The states of X that act: the integral and previous errors only with k_i > 0, the
+        previous motor angles only with k_ω ≠ 0 (otherwise they drive nothing)."""
         keep = list(range(self.nx))
         keep += [self.nx + i for i in range(4)] if gains.ki > 0 else []
         keep += [self.nx + 4 + i for i in range(3)] if gains.kw != 0 else []
         return keep
-
-    def _reduce(self, M: np.ndarray, gains: GainSet) -> np.ndarray:
-        keep = list(range(self.nx))
-        keep += [self.nx + i for i in range(4)] if gains.ki > 0 else []
-        keep += [self.nx + 4 + i for i in range(3)] if gains.kw != 0 else []
-        return M[np.ix_(keep, keep)]
 
     def eigenvalues(self, theta0, gains: GainSet, mis: Mismatch = Mismatch()) -> np.ndarray:
         """Eigenvalues of M over the columns the selection can take at theta0."""

@@ -84,7 +84,7 @@ def wound_transmission(p: Params) -> float:
     """h at θ = 0 with every string at f_min (m/rad)."""
     lu, rs = p.string.unwound_length, p.string.radius
     ls = p.geometry.l1 + p.geometry.l2 - p.string.f_min / p.string.stiffness
-    return ls and math.sqrt(lu**2 - ls**2) * rs / ls
+    return math.sqrt(lu**2 - ls**2) * rs / ls
 
 
 def rate_gain(p: Params, kps: float, zeta: float) -> float:

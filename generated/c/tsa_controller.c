@@ -175,7 +175,6 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
  * the model says the string is taut (K_L (lambda - l_s) >= f_min / 2) but it reads no tension. */
 static int tsa_pretension(tsa_controller *c, const tsa_measurement *m, const tsa_real model[3]) {
     int i, done = 1;
-    if (c->pretensioned) return 1;
     for (i = 0; i < 3; ++i) {
         if (m->force[i] >= TSA_F_MIN - TSA_PRETENSION_TOL) c->tensioned[i] = 1u;
         if (!c->tensioned[i] && m->force[i] < TSA_SLACK_FORCE && model[i] >= TSA_C(0.5) * TSA_F_MIN)
@@ -187,27 +186,31 @@ static int tsa_pretension(tsa_controller *c, const tsa_measurement *m, const tsa
 }
 
 /* The pretension command of string i: C4 towards f_min, clamped to the winding rate. */
-static tsa_real tsa_pretension_command(const tsa_measurement *m, int i, tsa_real omega) {
-    tsa_real cmd = TSA_KPS * (TSA_F_MIN - m->force[i]);
-    (void)omega;
-    return tsa_clamp(cmd, TSA_PRETENSION_RATE);
+static tsa_real tsa_pretension_command(const tsa_measurement *m, int i) {
+    return tsa_clamp(TSA_KPS * (TSA_F_MIN - m->force[i]), TSA_PRETENSION_RATE);
+}
+
+/* What goes to the motor: the deadband compensator, then the velocity limit; never a NaN
+ * (a huge but finite force error can overflow k_ps (f - f_hat)). */
+static tsa_real tsa_motor_command(tsa_real cmd) {
+    cmd = tsa_clamp(tsa_deadband(cmd), TSA_MAX_VELOCITY);
+    return tsa_is_finite(cmd) ? cmd : TSA_C(0.0);
 }
 
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out) {
-    tsa_real u[2], tau[2], F[9], det[3], model[3], omega[3];
+    tsa_real u[2], tau[2], F[9], det[3], model[3];
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
     int i, col = -1, pretension = 0;
 
     memset(out, 0, sizeof(*out));
     if (!tsa_inputs_finite(sp, m)) c->faults |= TSA_FAULT_NONFINITE;
-    omega[0] = omega[1] = omega[2] = TSA_C(0.0);                      /* the drive closes the rate loop */
 
     if (c->faults == 0u) {
-        u[0] = u[1] = TSA_C(0.0);
         arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = u; arg[3] = m->motor_angle;
         res[0] = tau; res[1] = F; res[2] = det; res[3] = model;      /* C2 + C3 + model tensions, fused */
         if (!c->pretensioned) {
+            u[0] = u[1] = TSA_C(0.0);
             triad_cascade(arg, res, c->iw, c->w, 0);                 /* the model tensions, at u = 0 */
             pretension = !tsa_pretension(c, m, model);
         }
@@ -220,10 +223,8 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 
     if (c->faults == 0u && pretension) {
         for (i = 0; i < 3; ++i) {
-            tsa_real cmd = tsa_pretension_command(m, i, omega[i]);
             out->force_setpoint[i] = TSA_F_MIN;
-            cmd = tsa_clamp(tsa_deadband(cmd), TSA_MAX_VELOCITY);
-            out->motor_command[i] = tsa_is_finite(cmd) ? cmd : TSA_C(0.0);
+            out->motor_command[i] = tsa_motor_command(tsa_pretension_command(m, i));
         }
         out->faults = c->faults;
         return out->faults;
@@ -250,9 +251,7 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
             cmd += ff[i];
 #endif
             out->force_setpoint[i] = f;
-            cmd = tsa_clamp(tsa_deadband(cmd), TSA_MAX_VELOCITY);
-            /* A huge but finite force error can overflow k_ps (f - f_hat): never command a NaN. */
-            out->motor_command[i] = tsa_is_finite(cmd) ? cmd : TSA_C(0.0);
+            out->motor_command[i] = tsa_motor_command(cmd);
         }
     }
     out->faults = c->faults;
