@@ -17,6 +17,7 @@ from derive.params import ParamsError, load, parse
 from derive.synthesis.closed_loop import ClosedLoopModel, GainSet, Mismatch
 from derive.synthesis.resolve import resolve
 from validate import runner
+from validate.plant import PlantConfig
 from validate.scenarios import SCENARIOS
 
 from .conftest import PARAMS, ROOT, variant_doc, write_params
@@ -66,12 +67,19 @@ def test_certificate_tells_the_truth_about_printed_and_auto_gains(model):
     assert len(cert["points"]) == 2 * (25 - len(cert["grid"]["excluded_outside_stroke_window"]))
 
 
-def test_auto_gains_hold_the_harness_and_a_plant_variant(tmp_path):
-    """The compiled loop with the auto gains of paper_auto.toml on `both`, against the nominal plant
-    and plants with K_L 20 % off and no Coulomb friction (a plant the synthesis never saw)."""
+def test_auto_gains_hold_the_harness_and_plant_variants(tmp_path):
+    """The compiled loop with the auto gains of paper_auto.toml on `both`, against the nominal plant,
+    a plant whose drive is a first-order speed lag at the declared bandwidth instead of the PI, and
+    plants with K_L 20 % off and no Coulomb friction (plants the synthesis never saw)."""
     pf = PARAMS / "paper_auto.toml"
     r = runner.run(SCENARIOS["both"], pf)
     assert r.metrics["faults"] == 0 and max(r.metrics["max_abs_error_deg"]) <= 0.3
+    for key in ("both", "startup_offset"):
+        lag = runner.run(SCENARIOS[key], pf, plant=PlantConfig(r.params, drive_first_order=True)).metrics
+        assert lag["faults"] == 0 and all(s is not None for s in lag["tracking_switch_s"])
+        if key == "both":
+            assert max(lag["max_abs_error_deg"]) <= 0.6
+            assert lag["max_abs_error_deg"] != r.metrics["max_abs_error_deg"]     # it is another plant
     base = runner.variant(PARAMS / "paper.toml", {}, "plant_base", tmp_path)
     for k in (0.8, 1.2):
         plant = runner.variant(base, {"string.stiffness": 1000.0 * k, "motor.coulomb_friction": 0.0},
@@ -96,3 +104,20 @@ def test_resolution_is_deterministic_and_cached():
     a = resolve(p)                     # from the cache generate filled
     b = resolve(p, cache=None)         # searched again
     assert a.control == b.control and a.control.resolved
+
+
+def test_drive_table_reaches_the_plant_and_the_linearisation():
+    """[drive] is one source: the harness's plant PI and the synthesis's linearisation both read it."""
+    import math
+    doc = variant_doc(**{"drive.velocity_bandwidth_hz": 50.0, "drive.integral_corner_hz": 5.0})
+    p = parse(doc, "drive.toml")
+    kp, ki = PlantConfig(p).drive_gains()
+    assert math.isclose(kp, 2 * math.pi * 50.0 * p.motor.inertia / p.motor.torque_constant)
+    assert math.isclose(ki, 2 * math.pi * 5.0 * kp)
+    assert PlantConfig(load(PARAMS / "paper.toml")).drive_gains()[0] > kp          # the default is 100 Hz
+    fns = {s.name: s.function for s in build_functions(p)}
+    slow, fast = ClosedLoopModel(p, fns), ClosedLoopModel(load(PARAMS / "paper.toml"), fns)
+    g = GainSet(268.8, 3486.0, 39617.0, 102.3)
+    assert not np.allclose(slow.matrix(np.zeros(2), g, 0), fast.matrix(np.zeros(2), g, 0))
+    with pytest.raises(ParamsError, match=r"drive.velocity_bandwidth_hz = 0"):
+        parse(variant_doc(**{"drive.velocity_bandwidth_hz": 0}), "x.toml")

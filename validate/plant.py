@@ -11,8 +11,8 @@ Assumptions, stated once:
   10 % further (eq. 1 still holds there) and then stops the motor hard.
 - Velocity mode: the motor controller (MCDC 3002) runs a velocity PI loop on the
   command, after its dead zone |command| < `control.deadband` (10 min^-1) which the
-  controller's compensator (eq. 12) is there to overcome. We assume a 100 Hz
-  velocity bandwidth: k_p = 2 pi 100 J / K_t (A per rad/s), integral corner at
+  controller's compensator (eq. 12) is there to overcome. The file's [drive] sets the
+  velocity bandwidth (default 100 Hz): k_p = 2 pi 100 J / K_t (A per rad/s), integral corner at
   10 Hz: k_i = 2 pi 10 k_p (A per rad), current limited to I_s.
 - Current mode: the command is the motor current, limited to I_s.
 - Integration: semi-implicit (symplectic) Euler. The drive's proportional velocity
@@ -72,6 +72,7 @@ class PlantConfig:
     stop_motor_angle: float = -1.0
     log_every: int = 1
     substeps: int = field(default=0)    # 0: chosen from the fastest mode
+    drive_first_order: bool = False     # a plant variant: first-order speed lag instead of the drive's PI
 
     def drive_gains(self) -> tuple[float, float]:
         if self.drive is None:

@@ -39,7 +39,7 @@ class _Config(ctypes.Structure):
     _fields_ = [(n, ctypes.c_double) for n in (
         "motor_inertia", "coulomb_friction", "torque_constant", "max_velocity", "max_acceleration", "max_current",
         "motor_angle_stop", "drive_kp", "drive_ki", "drive_deadband", "dt_control", "angle_noise", "angle_quantum", "force_noise", "force_quantum",
-        "stop_motor_angle")] + [(n, ctypes.c_int32) for n in ("velocity_mode", "substeps", "smoothing", "log_every")] + [
+        "stop_motor_angle")] + [(n, ctypes.c_int32) for n in ("velocity_mode", "substeps", "smoothing", "log_every", "drive_first_order")] + [
         ("seed", ctypes.c_uint64), ("n_events", ctypes.c_int32), ("events", _Event * MAX_EVENTS)]
 
 
@@ -112,6 +112,7 @@ class ClosedLoop:
         cfg.velocity_mode = int(p.control.output == "velocity")
         cfg.substeps = self.substeps
         cfg.log_every = plant.log_every
+        cfg.drive_first_order = int(plant.drive_first_order)
         if len(plant.events) > MAX_EVENTS:
             raise ValueError(f"at most {MAX_EVENTS} events")
         cfg.n_events = len(plant.events)

@@ -13,7 +13,8 @@
  * Tension f_n = K_L max(0, lambda_n - l_s) in the joint and in the motor's load torque h f;
  * motors: J w_dot = K_t I - h f - C sgn(w) with Karnopp sticking, |w| <= omega_s,
  * |w_dot| <= alpha_s, a hard stop at motor_angle_stop; velocity mode: the drive's dead zone,
- * then a PI loop (proportional term implicit) limited to I_s; current mode: I = command.
+ * then a PI loop (proportional term implicit) limited to I_s, or (drive_first_order) a first-order
+ * speed lag at the same bandwidth within I_s; current mode: I = command.
  */
 #ifndef TSA_PLANT_H
 #define TSA_PLANT_H
@@ -28,6 +29,8 @@ typedef struct {
     double motor_angle_stop;                                    /* rad: hard stop */
     double drive_kp, drive_ki, drive_deadband;                  /* A/(rad/s), A/rad, rad/s */
     int velocity_mode;                                          /* 1 velocity command, 0 current */
+    int drive_first_order;  /* velocity mode, a plant variant: the motor speed follows the command as a first-order
+                             * lag at the drive's bandwidth (drive_kp K_t / J), within I_s, instead of the PI loop */
 } tsa_plant_config;
 
 typedef struct {
@@ -67,6 +70,23 @@ static void tsa_plant_motor_update(const tsa_plant_config *c, tsa_plant_state *x
     const double w0 = x->omega[n];
     double w1, current, drive = 0.0, target = 0.0, net_rest;
     int saturated = 0;
+    if (c->velocity_mode && c->drive_first_order) {
+        /* w follows the target with the pole K_t drive_kp / J (implicit); the current that takes, limited to I_s. */
+        const double pole_dt = dt * Kt * c->drive_kp / J;
+        target = fabs(command) < c->drive_deadband ? 0.0 : command;
+        w1 = (w0 + pole_dt * target) / (1.0 + pole_dt);
+        current = (J * (w1 - w0) / dt + load + tsa_plant_friction(C, w0, w1 - w0)) / Kt;
+        if (fabs(current) > c->max_current)
+            w1 = w0 + a * (Kt * tsa_plant_sign(current) * c->max_current - load - tsa_plant_friction(C, w0, current));
+        w1 = w0 + tsa_plant_clamp(w1 - w0, -c->max_acceleration * dt, c->max_acceleration * dt);   /* eq. 8 */
+        x->omega[n] = tsa_plant_clamp(w1, -c->max_velocity, c->max_velocity);
+        x->theta_s[n] += dt * x->omega[n];
+        if (fabs(x->theta_s[n]) > c->motor_angle_stop) {
+            x->theta_s[n] = tsa_plant_sign(x->theta_s[n]) * c->motor_angle_stop;
+            x->omega[n] = 0.0;
+        }
+        return;
+    }
     if (c->velocity_mode) {
         target = fabs(command) < c->drive_deadband ? 0.0 : command;
         current = c->drive_kp * target + x->drive_integral[n];          /* current if w1 were 0 */

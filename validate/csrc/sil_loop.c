@@ -47,7 +47,7 @@ typedef struct {
     double angle_noise, angle_quantum;                          /* rad (std), rad (step); 0 = off */
     double force_noise, force_quantum;                          /* N (std), N (step); 0 = off */
     double stop_motor_angle;                                    /* rad, stop rule once tracking; <0 = off */
-    int32_t velocity_mode, substeps, smoothing, log_every;
+    int32_t velocity_mode, substeps, smoothing, log_every, drive_first_order;
     uint64_t seed;
     int32_t n_events;
     sil_event events[SIL_MAX_EVENTS];
@@ -87,7 +87,7 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
     const double dt = c->dt_control / (double)c->substeps;
     const tsa_plant_config pc = {c->motor_inertia, c->coulomb_friction, c->torque_constant, c->max_velocity,
                                  c->max_acceleration, c->max_current, c->motor_angle_stop, c->drive_kp, c->drive_ki,
-                                 c->drive_deadband, c->velocity_mode};
+                                 c->drive_deadband, c->velocity_mode, c->drive_first_order};
     double intact[3] = {1.0, 1.0, 1.0}, theta_ddot[2], h[3], command[3];
     double held_force[3] = {0.0, 0.0, 0.0};
     double ring[2][11];
