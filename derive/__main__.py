@@ -1,4 +1,4 @@
-"""Command line: ``python -m derive generate|errata|fmu``.
+"""Command line: ``python -m derive generate|tune|errata|fmu``.
 
 Bad input gets one line on stderr naming the key, the value and what was
 expected, exit code 2 and nothing written.
@@ -33,6 +33,18 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .synthesis.pin import pinned_text
+
+    text = pinned_text(load(args.params))
+    out = Path(args.out)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(out)
+    print(f"wrote {out}: {args.params} with the synthesized gains pinned")
+    return 0
+
+
 def _cmd_errata(args: argparse.Namespace) -> int:
     from .errata import write
 
@@ -58,6 +70,10 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--out", default="generated")
     g.add_argument("--precision", choices=("double", "float"), default="double")
     g.set_defaults(func=_cmd_generate)
+    t = sub.add_parser("tune", help='a copy of a parameter file with the gains of control.gains = "auto" pinned')
+    t.add_argument("--params", required=True)
+    t.add_argument("--out", required=True)
+    t.set_defaults(func=_cmd_tune)
     e = sub.add_parser("errata", help="check the paper's printed closed forms against the derivation")
     e.add_argument("--out", default="generated")
     e.set_defaults(func=_cmd_errata)

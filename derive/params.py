@@ -412,6 +412,35 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
     return Params(name, geometry, follower, string, motor, control, limits, drive, source, sha256, doc)
 
 
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v + '"'
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return str(v)
+
+
+def dump_params(doc: dict) -> str:
+    """TOML text of a parameter document (nested tables of scalars and lists)."""
+    lines: list[str] = []
+
+    def table(prefix: str, d: dict) -> None:
+        if prefix:
+            lines.append(f"\n[{prefix}]")
+        for k, v in d.items():
+            if not isinstance(v, dict):
+                lines.append(f"{k} = {_toml_value(v)}")
+        for k, v in d.items():
+            if isinstance(v, dict):
+                table(f"{prefix}.{k}" if prefix else k, v)
+    table("", doc)
+    return "\n".join(lines).lstrip() + "\n"
+
+
 def load(path: str | Path) -> Params:
     """Read and validate a parameter file."""
     path = Path(path)

@@ -121,3 +121,20 @@ def test_drive_table_reaches_the_plant_and_the_linearisation():
     assert not np.allclose(slow.matrix(np.zeros(2), g, 0), fast.matrix(np.zeros(2), g, 0))
     with pytest.raises(ParamsError, match=r"drive.velocity_bandwidth_hz = 0"):
         parse(variant_doc(**{"drive.velocity_bandwidth_hz": 0}), "x.toml")
+
+
+def test_tune_pins_the_synthesized_gains(tmp_path):
+    """derive tune on the printed-gains file: a manual-gains copy whose numbers are the auto gains of the
+    same hardware (paper_auto.toml), with the certificate as comments; every other key unchanged."""
+    out = tmp_path / "pinned.toml"
+    proc = subprocess.run([sys.executable, "-m", "derive", "tune", "--params", str(PARAMS / "paper.toml"),
+                           "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    pinned, auto, printed = load(out), resolve(load(PARAMS / "paper_auto.toml")), load(PARAMS / "paper.toml")
+    assert pinned.control.gains == "manual"
+    assert (pinned.control.kps, pinned.control.windup, pinned.control.tracking) == \
+           (auto.control.kps, auto.control.windup, auto.control.tracking)
+    assert pinned.control.kps != printed.control.kps
+    assert (pinned.geometry, pinned.string, pinned.motor, pinned.limits) == \
+           (printed.geometry, printed.string, printed.motor, printed.limits)
+    assert "stability: holds" in out.read_text().splitlines()[1]

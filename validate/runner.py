@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from derive.codegen import CodegenConfig, generate
-from derive.params import Params, load, parse
+from derive.params import Params, dump_params, load, parse
 from derive.synthesis.resolve import resolve
 
 from .plant import PlantConfig
@@ -25,35 +25,6 @@ ROOT = Path(__file__).resolve().parent.parent
 CACHE = ROOT / "build" / "validate"
 HOLD_LIMIT_DEG = 5.0       # a run "holds the loop" when it never faults and stays within this error
 TUNING_GRID = {"kp": (100.0, 300.0, 1000.0, 3000.0, 10000.0), "ki": (0.0, 35.0, 350.0), "kd": (5.0, 20.0, 50.0)}
-
-
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v + '"'
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return str(v)
-
-
-def dump_params(doc: dict) -> str:
-    """TOML text of a parameter document (nested tables of scalars and lists)."""
-    lines: list[str] = []
-
-    def table(prefix: str, d: dict) -> None:
-        if prefix:
-            lines.append(f"\n[{prefix}]")
-        for k, v in d.items():
-            if not isinstance(v, dict):
-                lines.append(f"{k} = {_toml_value(v)}")
-        for k, v in d.items():
-            if isinstance(v, dict):
-                table(f"{prefix}.{k}" if prefix else k, v)
-    table("", doc)
-    return "\n".join(lines).lstrip() + "\n"
 
 
 def variant(base: Path | str, changes: dict[str, object], name: str, directory: Path,
