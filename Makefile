@@ -6,10 +6,10 @@ PARAMS   ?= params/paper_auto.toml
 OUT      ?= generated
 PRECISION ?= double
 INSTALLED := $(VENV)/.installed
-GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
+GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py derive/*/*/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu
+.PHONY: paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint
 # System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind.
 APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 FUZZ_INPUTS ?= 1000000
@@ -35,10 +35,10 @@ help:
 	@echo "make fuzz            10^6 hostile inputs to the controller step under ASan + UBSan"
 	@echo "make fmu             build/fmu/triad_controller.fmu and triad_plant.fmu (FMI 2.0 co-simulation, linux64)"
 	@echo "make firmware-test   the float bundle on QEMU's Cortex-M4F, compared with the host"
+	@echo "make footprint       the float bundle's Cortex-M4F code, data and stack: build/footprint/footprint.md"
 	@echo "make bench           benchmarks against hand-written C, CasADi/SymPy from Python, NumPy: bench/results.md"
 
-# Install the system packages (as root, Debian); `make test` skips what needs a missing tool,
-# except check-generated, whose committed bundle README reports the ARM footprint.
+# Install the system packages (as root, Debian) that the tests use.
 deps:
 	apt-get update -qq
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(APT_PACKAGES) > /dev/null
@@ -61,21 +61,23 @@ paper-bundle: | $(INSTALLED)
 	$(PY) -m derive generate --params params/paper.toml --out build/paper
 
 errata: $(OUT)/errata.json
-$(OUT)/errata.json: $(wildcard derive/*.py) | $(INSTALLED)
+$(OUT)/errata.json: $(wildcard derive/*.py derive/*/*.py) | $(INSTALLED)
 	$(PY) -m derive errata --out $(OUT)
 
 # The committed generated/ must equal a fresh generation for params/paper_auto.toml.
 check-generated: | $(INSTALLED)
-	@rm -rf build/check-generated
-	$(PY) -m derive generate --params params/paper_auto.toml --out build/check-generated > /dev/null
-	@diff -r -x '.stamp-*' -x 'errata.*' generated build/check-generated \
-	  || (echo "generated/ is stale: run 'make generate' and commit it" && exit 1)
-	@echo "check-generated: generated/ matches a fresh generation"
+	$(PY) -m derive check-generated --params params/paper_auto.toml --golden generated --scratch build/check-generated
 
 test: check-generated | $(INSTALLED)
 	$(PY) -m pytest
 
 # Generated code and pipeline against the alternatives: bench/results.md (committed).
+# The float bundle's Cortex-M4F code, data and stack (arm-none-eabi-gcc): build/footprint/footprint.{md,json}.
+# Not part of generation: the figures depend on the installed compiler, generated/ must not.
+footprint: | $(INSTALLED)
+	$(PY) -m derive generate --params $(PARAMS) --out build/footprint/bundle --precision float > /dev/null
+	$(PY) -m derive footprint --bundle build/footprint/bundle/c --out build/footprint
+
 bench: generate | $(INSTALLED)
 	$(PY) bench/run.py
 
@@ -85,8 +87,8 @@ fmu: | $(INSTALLED)
 
 # The float bundle on an emulated Cortex-M4F (QEMU mps2-an386) against host results.
 firmware-test: | $(INSTALLED)
-	timeout 300 $(PY) -m validate.firmware --out build/firmware
-	timeout 300 $(PY) -m validate.firmware --out build/firmware-ff --feedforward
+	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware
+	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware-ff --feedforward
 
 # The controller step under ASan + UBSan, double and float bundles.
 fuzz: | $(INSTALLED)

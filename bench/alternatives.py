@@ -1,6 +1,6 @@
 """What a user would write without this toolchain, for the benchmark: the model through
 ``sympy.lambdify`` with NumPy, and a plain NumPy closed loop (the same plant as
-validate/csrc/sil_loop.c, one explicit Python loop). Written once, by hand."""
+validate/loop/csrc/sil_loop.c, one explicit Python loop). Written once, by hand."""
 
 from __future__ import annotations
 
@@ -9,11 +9,12 @@ import math
 import numpy as np
 import sympy as sp
 
-from derive import allocation, model
-from derive import symbols as S
+from derive import model
+from derive.model import allocation
+from derive.model import symbols as S
 from derive.params import Params
-from derive.plant_numbers import motor_stop_angle
-from validate.plant import PlantConfig
+from derive.model.plant_numbers import motor_stop_angle
+from validate.loop.plant import PlantConfig
 
 
 class LambdifyModel:
@@ -50,7 +51,7 @@ class LambdifyModel:
 
 def numpy_closed_loop(plant: PlantConfig, lm: LambdifyModel, controller, q, qd, qdd, substeps: int,
                       theta_s0: np.ndarray) -> np.ndarray:
-    """The closed loop of validate/csrc/sil_loop.c (semi-implicit Euler, drive PI with the
+    """The closed loop of validate/loop/csrc/sil_loop.c (semi-implicit Euler, drive PI with the
     proportional term implicit, Karnopp friction, eq. 8 limits), written in NumPy.
     Returns the joint angles after each control period."""
     p = plant.params

@@ -13,6 +13,7 @@
 #include <time.h>
 
 #include "triad_model.h"
+#include "triad_host_model.h"
 #include "tsa_controller.h"
 
 #ifdef WITH_BASELINE

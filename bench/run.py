@@ -26,8 +26,9 @@ BUILD = ROOT / "build" / "bench"
 sys.path.insert(0, str(ROOT))
 
 from bench.generate_time import measure as generate_times  # noqa: E402
-from derive.codegen import CodegenConfig, generate  # noqa: E402
-from derive.footprint import measure as footprint  # noqa: E402
+from derive.codegen.config import CodegenConfig  # noqa: E402
+from derive.generate import generate  # noqa: E402
+from derive.targets.bundle.footprint import measure as footprint  # noqa: E402
 from derive.params import load  # noqa: E402
 
 MODEL_FUNCTIONS = ("triad_lambda", "triad_jacobian", "triad_mass", "triad_coriolis", "triad_gravity",
@@ -42,8 +43,10 @@ GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 
 def build_driver(c_dir: Path, name: str, baseline: bool, defines: tuple[str, ...] = ()) -> Path:
     BUILD.mkdir(parents=True, exist_ok=True)
     exe = BUILD / name
-    srcs = [ROOT / "bench" / "bench_step.c", c_dir / "tsa_controller.c", c_dir / "triad_model.c"]
-    flags = ["-O2", "-std=c99", "-I", str(c_dir), *(f"-D{d}" for d in defines)]
+    host = c_dir.parent / "plant"
+    srcs = [ROOT / "bench" / "bench_step.c", c_dir / "tsa_controller.c", c_dir / "triad_model.c",
+            host / "triad_host_model.c"]
+    flags = ["-O2", "-std=c99", "-I", str(c_dir), "-I", str(host), *(f"-D{d}" for d in defines)]
     if baseline:
         srcs.append(ROOT / "bench" / "baseline_step.c")
         flags.append("-DWITH_BASELINE")
@@ -93,8 +96,8 @@ def python_step_times(reps: int) -> dict[str, float]:
     """One controller step evaluated from Python: the reference cascade on CasADi's virtual
     machine (the generated serialized functions) and on sympy.lambdify + NumPy."""
     from bench.alternatives import LambdifyModel
-    from validate.reference import ReferenceController
-    from validate.sil import load_python_model
+    from validate.loop.reference import ReferenceController
+    from validate.loop.sil import load_python_model
     p = load(ROOT / "params" / "paper.toml")
     ctrls = {"casadi_vm": ReferenceController(p, load_python_model(ROOT / "generated")),
              "sympy_lambdify": ReferenceController(p, LambdifyModel(p))}
@@ -116,10 +119,10 @@ def python_step_times(reps: int) -> dict[str, float]:
 def simulation(quick: bool) -> dict:
     """The validation scenario set's real-time factor, and the same closed loop in NumPy."""
     from bench.alternatives import LambdifyModel, numpy_closed_loop
-    from validate import runner
-    from validate.plant import PlantConfig
-    from validate.reference import ReferenceController
-    from validate.scenarios import SCENARIOS
+    from validate.experiments import runner
+    from validate.loop.plant import PlantConfig
+    from validate.loop.reference import ReferenceController
+    from validate.experiments.scenarios import SCENARIOS
     if quick:
         keys = ["both"]
         m = runner.run(SCENARIOS["both"]).metrics

@@ -1,4 +1,4 @@
-"""Command line: ``python -m derive generate|tune|errata|fmu``.
+"""Command line: ``python -m derive generate|tune|errata|fmu|footprint|check-generated``.
 
 Bad input gets one line on stderr naming the key, the value and what was
 expected, exit code 2 and nothing written.
@@ -16,7 +16,8 @@ from .synthesis.resolve import SynthesisError
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
-    from .codegen import CodegenConfig, generate
+    from .codegen.config import CodegenConfig
+    from .generate import generate
     from .synthesis.certificate import verdict
 
     p = load(args.params)
@@ -54,11 +55,38 @@ def _cmd_errata(args: argparse.Namespace) -> int:
 
 
 def _cmd_fmu(args: argparse.Namespace) -> int:
-    from .fmu import build_controller_fmu, build_plant_fmu
+    from .targets.fmu import build_controller_fmu, build_plant_fmu
 
     p = load(args.params)
     for path in (build_controller_fmu(p, Path(args.out)), build_plant_fmu(p, Path(args.out))):
         print(f"wrote {path} (FMI 2.0 co-simulation, linux64)")
+    return 0
+
+
+def _cmd_footprint(args: argparse.Namespace) -> int:
+    from .targets.bundle.footprint import measure, write
+
+    bundle = Path(args.bundle)
+    if not (bundle / "tsa_controller.c").is_file():
+        print(f"error: --bundle = {str(bundle)!r}: expected a generated bundle folder (with tsa_controller.c)",
+              file=sys.stderr)
+        return 2
+    fp = measure(bundle)
+    json_path, md_path = write(fp, bundle, Path(args.out))
+    print(f"wrote {json_path} and {md_path}" + ("" if fp.available else f" (not measured: {fp.reason})"))
+    return 0
+
+
+def _cmd_check_generated(args: argparse.Namespace) -> int:
+    from .golden import UPDATE_COMMAND, check
+
+    problems = check(Path(args.params), Path(args.golden), Path(args.scratch))
+    if problems:
+        print("\n\n".join(problems), file=sys.stderr)
+        print(f"\n{args.golden}/ is stale ({len(problems)} file(s)): run `{UPDATE_COMMAND}` and commit it",
+              file=sys.stderr)
+        return 1
+    print(f"check-generated: {args.golden}/ matches a fresh generation of {args.params}")
     return 0
 
 
@@ -81,6 +109,15 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--params", default="params/paper.toml")
     f.add_argument("--out", default="build/fmu")
     f.set_defaults(func=_cmd_fmu)
+    fp = sub.add_parser("footprint", help="measure a bundle's Cortex-M4F code, data and stack (arm-none-eabi-gcc)")
+    fp.add_argument("--bundle", default="generated/c")
+    fp.add_argument("--out", default="build/footprint")
+    fp.set_defaults(func=_cmd_footprint)
+    cg = sub.add_parser("check-generated", help="regenerate into a scratch folder and compare with the committed output")
+    cg.add_argument("--params", default="params/paper_auto.toml")
+    cg.add_argument("--golden", default="generated")
+    cg.add_argument("--scratch", default="build/check-generated")
+    cg.set_defaults(func=_cmd_check_generated)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

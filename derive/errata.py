@@ -19,9 +19,9 @@ from typing import Callable
 
 import sympy as sp
 
-from . import allocation, comparison, dynamics, kinematics, tsa
-from .control_law import deadband
-from . import symbols as S
+from .model import allocation, comparison, dynamics, kinematics, tsa
+from .model.control_law import deadband
+from .model import symbols as S
 
 th1, th2 = S.theta
 dth1, dth2 = S.theta_dot

@@ -92,7 +92,7 @@ def write_params(path: Path, doc: dict) -> Path:
 @pytest.fixture(scope="session")
 def model_cases(tmp_path_factory):
     """name -> (Params, generated dir) for the three geometries and the Table IV files."""
-    from derive.codegen import generate
+    from derive.generate import generate
     from derive.params import load
 
     base = tmp_path_factory.mktemp("cases")

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from derive.params import load
-from validate import clib
-from validate.controller import CController, _structs
+from validate.loop import clib
+from validate.loop.binding import CController, _structs
 
 from .conftest import PARAMS, ROOT
 
@@ -67,7 +67,7 @@ def test_baseline_equals_generated_step(both, rng):
 
 def test_lambdify_model_equals_generated_functions(rng):
     from bench.alternatives import LambdifyModel
-    from validate.sil import load_python_model
+    from validate.loop.sil import load_python_model
     p = load(PARAMS / "paper.toml")
     lm, py = LambdifyModel(p), load_python_model(ROOT / "generated")
     for _ in range(20):

@@ -8,14 +8,17 @@ import subprocess
 import numpy as np
 import pytest
 
-from derive.codegen import CodegenConfig, generate, postprocess_c
+from derive.codegen.c_literals import postprocess_c
+from derive.codegen import toolchain
+from derive.codegen.config import CodegenConfig
+from derive.generate import generate
 from derive.params import load
-from validate import clib
+from validate.loop import clib
 
 from .conftest import PARAMS, ROOT
 
-STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wdouble-promotion", "-Wfloat-conversion", "-Wshadow"]
-ARM = ["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16", "-O2"]
+STRICT = [*toolchain.STRICT, "-Wshadow"]          # the bundle's flags and one more
+ARM = [toolchain.ARM_CC, *toolchain.ARM]
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +97,6 @@ def test_float_model_matches_double(float_bundle, rng):
 
 def test_postprocess_float_literals_and_calls():
     src = "  a0=2.5000000000000000e+00;\n  a1=sqrt(a0);\n  a2=(1./a1);\n  if (res[0]!=0) res[0][1]=a0;\n"
-    out = postprocess_c(src, CodegenConfig("float"))
+    out = postprocess_c(src, "float")
     assert "2.500000000e+00f" in out and "sqrtf(a0)" in out and "(1.000000000e+00f/a1)" in out
     assert "res[0][1]" in out

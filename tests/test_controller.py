@@ -10,12 +10,13 @@ import subprocess
 import numpy as np
 import pytest
 
-from derive.codegen import CodegenConfig, generate
+from derive.codegen.config import CodegenConfig
+from derive.generate import generate
 from derive.params import load
 from derive.synthesis.resolve import resolve
-from validate import clib
-from validate.controller import CController
-from validate.reference import ReferenceController, deadband
+from validate.loop import clib
+from validate.loop.binding import CController
+from validate.loop.reference import ReferenceController, deadband
 
 from .conftest import PARAMS, ROOT
 
@@ -25,7 +26,7 @@ P = resolve(load(PARAMS / "paper_auto.toml"))
 
 
 def _python_model(out):
-    from validate.sil import load_python_model
+    from validate.loop.sil import load_python_model
     return load_python_model(out)
 
 

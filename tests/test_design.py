@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from validate import design
+from validate.experiments import design
 
 from .conftest import PARAMS, ROOT
 

@@ -9,7 +9,7 @@ import sympy as sp
 from sympy.physics import mechanics as me
 
 from derive import model
-from derive import symbols as S
+from derive.model import symbols as S
 
 
 @pytest.fixture(scope="module")

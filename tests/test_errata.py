@@ -50,8 +50,8 @@ def test_disagreements_carry_evidence(verdicts):
 
 def test_checker_accepts_identical_and_rejects_perturbed_forms():
     """The checker itself: a form equals itself, and a one-term perturbation is caught."""
-    from derive import kinematics
-    from derive import symbols as S
+    from derive.model import kinematics
+    from derive.model import symbols as S
     lam2 = kinematics.string_lengths_squared()[1]
     assert errata._compare(lam2, lam2)[0]
     assert not errata._compare(lam2 + S.r**2 * 1e-3, lam2)[0]

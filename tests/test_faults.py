@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from validate import faults
+from validate.experiments import faults
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The model-based motor feedforward (derive/feedforward.py, TSA_FEEDFORWARD): off it is the
+"""The model-based motor feedforward (derive/model/feedforward.py, TSA_FEEDFORWARD): off it is the
 paper's cascade bit for bit; its generated functions against the model's other functions;
 the C's rate against the functions; its guards; and the closed loop on an ideal plant."""
 
@@ -11,15 +11,15 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from derive import feedforward as FF
-from derive import symbols as S
-from derive import tsa
-from derive.codegen import generate
+from derive.model import feedforward as FF
+from derive.model import symbols as S
+from derive.model import tsa
+from derive.generate import generate
 from derive.params import ParamsError, load, parse
-from validate import runner
-from validate.controller import CController
-from validate.scenarios import SCENARIOS
-from validate.sil import load_python_model
+from validate.experiments import runner
+from validate.loop.binding import CController
+from validate.experiments.scenarios import SCENARIOS
+from validate.loop.sil import load_python_model
 
 from .conftest import PARAMS, ROOT, variant_doc, write_params
 
@@ -213,15 +213,15 @@ def test_feedforward_cuts_the_error_tenfold_on_an_ideal_plant_without_new_faults
 
 
 def test_current_mode_feedforward_builds_strict_and_for_arm(tmp_path):
-    from derive.bundle import ARM_FLAGS, STRICT_FLAGS
+    from derive.codegen.toolchain import ARM_FLAGS, STRICT_FLAGS
     import shutil
     import subprocess
     p = load(write_params(tmp_path / "cur.toml", {**variant_doc(**{"control.output": "current", "control.kps": 19.0,
                                                                     "control.deadband": 0.0, "control.deadband_h": 0.0,
                                                                     "control.feedforward": True})}))
     for prec in ("double", "float"):
-        from derive.codegen import CodegenConfig
-        generate(p, tmp_path / prec, CodegenConfig(prec, footprint=False))
+        from derive.codegen.config import CodegenConfig
+        generate(p, tmp_path / prec, CodegenConfig(prec))
         c = tmp_path / prec / "c"
         subprocess.run(["gcc", *STRICT_FLAGS.split(), "-Wconversion", "-c", str(c / "tsa_controller.c"), "-I", str(c),
                         "-o", str(tmp_path / "x.o")], check=True)
@@ -236,7 +236,7 @@ def test_current_mode_feedforward_builds_strict_and_for_arm(tmp_path):
 ])
 def test_c_matches_the_python_reference_with_feedforward(tmp_path, rng, base, changes):
     import tomllib
-    from validate.reference import ReferenceController
+    from validate.loop.reference import ReferenceController
     doc = tomllib.loads((PARAMS / base).read_text())
     doc["control"]["feedforward"] = True
     p = load(write_params(tmp_path / "ff.toml", doc))
@@ -258,13 +258,13 @@ def test_c_matches_the_python_reference_with_feedforward(tmp_path, rng, base, ch
 def test_float_bundle_feedforward_in_closed_loop(tmp_path):
     """The float bundle (what a Cortex-M4F runs): the feedforward's backward differences of
     lengths near 0.04 m resolve to ~2e-9 m in float; still tenfold on the ideal plant."""
-    from derive.codegen import CodegenConfig
-    from validate.plant import PlantConfig
-    from validate.sil import ClosedLoop
+    from derive.codegen.config import CodegenConfig
+    from validate.loop.plant import PlantConfig
+    from validate.loop.sil import ClosedLoop
     sc = SCENARIOS["both"]
     pf = runner.tuned_params_file(PARAMS / "paper.toml", {"kp": 3000.0, "ki": 0.0, "kd": 50.0}, runner.CACHE / "tests")
     p, dout = runner.bundle_for(pf)
-    generate(p, tmp_path / "float", CodegenConfig("float", footprint=False))
+    generate(p, tmp_path / "float", CodegenConfig("float"))
     lam = np.array(load_python_model(dout).load("triad_lambda")(np.zeros(2))).ravel()
     errors = {}
     for on in (False, True):

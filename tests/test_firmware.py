@@ -16,7 +16,7 @@ from .conftest import ROOT
                     reason="needs gcc-arm-none-eabi, libnewlib-arm-none-eabi and qemu-system-arm (.ci/run installs them)")
 @pytest.mark.parametrize("flags", [[], ["--feedforward"]])
 def test_firmware_passes_on_emulated_cortex_m4(tmp_path, flags):
-    proc = subprocess.run([sys.executable, "-m", "validate.firmware", "--out", str(tmp_path), *flags],
+    proc = subprocess.run([sys.executable, "-m", "validate.experiments.firmware", "--out", str(tmp_path), *flags],
                           capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     line = proc.stdout.splitlines()[0]
@@ -32,7 +32,7 @@ def test_firmware_fails_on_a_wrong_expectation(tmp_path):
     """The check can fail: corrupt one expected output and the image reports FAIL with exit code 1."""
     if shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None:
         pytest.skip("needs the ARM toolchain and QEMU")
-    from validate import firmware
+    from validate.experiments import firmware
     rows, _ = firmware.record_vectors(windup_steps=20, tracking_steps=100)
     rows[50]["out"].force_setpoint[0] *= 1.01
     firmware.write_vectors(rows, tmp_path / "test_vectors.h")

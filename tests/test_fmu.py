@@ -17,9 +17,9 @@ from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
-from derive.fmu import build_controller_fmu, guid  # noqa: E402
+from derive.targets.fmu import build_controller_fmu, guid  # noqa: E402
 from derive.params import load  # noqa: E402
-from validate.controller import CController  # noqa: E402
+from validate.loop.binding import CController  # noqa: E402
 
 from .conftest import PARAMS, ROOT  # noqa: E402
 
@@ -49,10 +49,11 @@ def test_fmu_equals_bundle(fmu_path, rng):
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
-    from derive.codegen import CodegenConfig, generate
+    from derive.codegen.config import CodegenConfig
+    from derive.generate import generate
     import tempfile
     paper = Path(tempfile.mkdtemp(prefix="fmu-ref-", dir=ROOT / "build"))
-    generate(load(PARAMS / "paper.toml"), paper, CodegenConfig(footprint=False))   # the FMU's own parameter file
+    generate(load(PARAMS / "paper.toml"), paper, CodegenConfig())   # the FMU's own parameter file
     ref = CController(paper / "c")
     motor = np.full(3, 78.0)
     dt = load(PARAMS / "paper.toml").control.dt
@@ -84,10 +85,10 @@ def test_fmu_cli(tmp_path):
 def test_plant_fmu_validates_and_cosimulation_reproduces_the_harness(tmp_path):
     """Controller FMU + plant FMU connected in FMPy against the harness's compiled loop on the
     both-axes scenario (4 s, tuned gains): the same trajectory to 1e-9 rad, the same error."""
-    from derive.fmu import build_plant_fmu
-    from validate import runner
-    from validate.fmu_cosim import cosimulate
-    from validate.scenarios import SCENARIOS
+    from derive.targets.fmu import build_plant_fmu
+    from validate.experiments import runner
+    from validate.experiments.fmu_cosim import cosimulate
+    from validate.experiments.scenarios import SCENARIOS
     tuned = runner.tuned_params_file(PARAMS / "paper.toml", {"kp": 3000.0, "ki": 0.0, "kd": 50.0}, tmp_path)
     p = load(tuned)
     ctrl = build_controller_fmu(p, tmp_path)

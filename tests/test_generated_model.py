@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from derive import allocation, model
-from derive import symbols as S
+from derive import model
+from derive.model import allocation
+from derive.model import symbols as S
 from derive.errata import _printed_lambda_squares
-from validate import clib
+from validate.loop import clib
 
 CASES = ["paper", "offset", "general", "mass_none", "mass_plus100", "mass_plus200", "mass_plus300"]
 RTOL = 1e-12
@@ -141,7 +142,7 @@ def test_forward_dynamics_inverts_inverse_dynamics(model_cases, rng):
 
 def test_selection_picks_minimum_total_admissible_column(rng):
     """Lines 1-7 against brute force: the chosen column is admissible and has the least total force."""
-    from derive.export import build_functions
+    from derive.functions import build_functions
     from derive.params import load
     from .conftest import PARAMS
     p = load(PARAMS / "paper.toml")

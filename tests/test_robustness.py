@@ -16,7 +16,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from derive.__main__ import main as derive_main
-from derive.codegen import CodegenConfig, generate
+from derive.codegen import toolchain
+from derive.codegen.config import CodegenConfig
+from derive.generate import generate
 from derive.params import load
 
 from .conftest import PARAMS, ROOT, dump_toml, paper_doc
@@ -25,7 +27,7 @@ from .conftest import PARAMS, ROOT, dump_toml, paper_doc
 @pytest.fixture(scope="module")
 def float_bundle(tmp_path_factory):
     out = tmp_path_factory.mktemp("fuzz-float")
-    generate(load(PARAMS / "paper.toml"), out, CodegenConfig("float", footprint=False))
+    generate(load(PARAMS / "paper.toml"), out, CodegenConfig("float"))
     return out / "c"
 
 
@@ -117,10 +119,8 @@ def test_loader_generates_or_fails_cleanly(mutations):
         event(f"rc={rc}")
         if rc == 0:
             assert (out / "c" / "tsa_controller.c").exists() and (out / "python" / "__init__.py").exists()
-            gcc = shutil.which("gcc")
-            if gcc:
-                subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-fsyntax-only", "-I", str(out / "c"),
-                                str(out / "c" / "tsa_controller.c"), str(out / "c" / "triad_model.c")], check=True)
+            subprocess.run(["gcc", *toolchain.STRICT, "-fsyntax-only", "-I", str(out / "c"),
+                            str(out / "c" / "tsa_controller.c"), str(out / "c" / "triad_model.c")], check=True)
         else:
             assert rc == 2
             text = err.getvalue()

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from derive.export import build_functions
+from derive.functions import build_functions
 from derive.params import ParamsError, load, parse
 from derive.synthesis.closed_loop import ClosedLoopModel, GainSet, Mismatch
 from derive.synthesis.resolve import resolve
-from validate import runner
-from validate.plant import PlantConfig
-from validate.scenarios import SCENARIOS
+from validate.experiments import runner
+from validate.loop.plant import PlantConfig
+from validate.experiments.scenarios import SCENARIOS
 
 from .conftest import PARAMS, ROOT, variant_doc, write_params
 

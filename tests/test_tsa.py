@@ -7,8 +7,8 @@ import math
 import numpy as np
 import sympy as sp
 
-from derive import comparison, tsa
-from derive import symbols as S
+from derive.model import comparison, tsa
+from derive.model import symbols as S
 from derive.params import stroke_limit_ratio
 
 

@@ -11,10 +11,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from validate import runner
-from validate.plant import PlantConfig
-from validate.scenarios import SCENARIOS, chirp_cycle_samples, smooth_moves, trapezoid_segment
-from validate.sil import ClosedLoop, load_python_model
+from validate.experiments import runner
+from validate.loop.plant import PlantConfig
+from validate.experiments.scenarios import SCENARIOS, chirp_cycle_samples, smooth_moves, trapezoid_segment
+from validate.loop.sil import ClosedLoop, load_python_model
 
 from .conftest import PARAMS, ROOT
 
@@ -186,7 +186,7 @@ def test_cli_rejects_unknown_scenario():
 def test_sensor_noise_quantization_and_smoothing():
     """Off by default; when on, the measured angle is quantized / noisy, and the causal
     Savitzky-Golay (window 11, order 1) reduces the noise."""
-    from validate.plant import SensorOptions
+    from validate.loop.plant import SensorOptions
     p, out = runner.bundle_for(PARAMS / "paper.toml")
     def measured(sensors):
         loop = ClosedLoop(out, out, PlantConfig(p, sensors=sensors))

@@ -15,13 +15,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from derive.model.plant_numbers import STEP_FACTOR
 from derive.params import ParamsError, load
 
-from . import figures, report, runner
-from derive.plant_numbers import STEP_FACTOR
-
-from .plant import DriveOptions
-from .scenarios import FMIN_VALUES, PAPER_FMIN_SLOPES, SCENARIOS
+from .experiments import runner
+from .experiments.scenarios import FMIN_VALUES, PAPER_FMIN_SLOPES, SCENARIOS
+from .loop.plant import DriveOptions
+from .report import figures
+from .report import page as report
 
 ROOT = runner.ROOT
 
@@ -116,7 +117,7 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
 
 def run_faults(out: Path) -> dict:
     """``python -m validate faults``: each fault of validate.faults injected mid-run."""
-    from . import faults
+    from .experiments import faults
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=len(faults.CASES), desc="faults", unit="case", file=sys.stderr)
     results, gains = faults.run_all(out / "tuned", progress=bar.update)
@@ -138,7 +139,7 @@ def run_faults(out: Path) -> dict:
 
 def run_design(params_file: str | None, out: Path) -> dict:
     """``python -m validate figures``: the design figures of Section V for a parameter file."""
-    from . import design
+    from .experiments import design
     pf = Path(params_file) if params_file else ROOT / "params" / "paper.toml"
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=6, desc="design figures", unit="step", file=sys.stderr)
@@ -168,7 +169,7 @@ def run_design(params_file: str | None, out: Path) -> dict:
 
 def run_feedforward(out: Path) -> dict:
     """``python -m validate feedforward``: the paper's cascade against the feedforward cascade."""
-    from . import feedforward
+    from .experiments import feedforward_study as feedforward
     out.mkdir(parents=True, exist_ok=True)
     keys = feedforward.tracking_scenarios()
     bar = tqdm(total=len(keys) * len(feedforward.CONDITIONS), desc="feedforward", unit="pair", file=sys.stderr)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..params import Params
-from ..plant_numbers import drive_gains
+from ..model.plant_numbers import drive_gains
 from .closed_loop import ClosedLoopModel, GainSet
 from .tuning import Evaluator, SynthesisConfig, command_noise, grid, noise_limit
 

@@ -32,9 +32,9 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from ..allocation import select_column
+from ..model.allocation import select_column
 from ..params import Params
-from ..plant_numbers import drive_gains
+from ..model.plant_numbers import drive_gains
 
 Functions = Mapping[str, ca.Function]
 

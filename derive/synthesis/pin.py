@@ -27,7 +27,7 @@ def auto_document(p: Params) -> dict:
 
 def pinned_text(p: Params) -> str:
     """TOML text: p's file with the synthesized gains pinned and the certificate as comments."""
-    from ..export import build_functions
+    from ..functions import build_functions
 
     auto = parse(auto_document(p), p.source, p.sha256)
     functions = {s.name: s.function for s in build_functions(auto)}

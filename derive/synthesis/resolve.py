@@ -41,7 +41,7 @@ def resolve(p: Params, functions=None, cache: Path | None = CACHE, progress=None
         return with_gains(p, d["kps"], d["kw"], Gains(**d["windup"]), Gains(**d["tracking"]))
     from .tuning import synthesize
     if functions is None:
-        from ..export import build_functions
+        from ..functions import build_functions
         functions = {s.name: s.function for s in build_functions(p)}
     auto = synthesize(p, functions, progress=progress)
     if not auto.robust_radius < 1:

@@ -8,7 +8,7 @@
  * The plant of the validation harness and of the plant FMU: the universal joint driven by
  * three TSAs (eq. 7-8) and their motor drives, integrated by semi-implicit Euler. Header
  * only (static functions), so each user compiles it against its own generated
- * triad_model.h (the plant's parameters).
+ * triad_host_model.h (the plant's parameters).
  *
  * Tension f_n = K_L max(0, lambda_n - l_s) in the joint and in the motor's load torque h f;
  * motors: J w_dot = K_t I - h f - C sgn(w) with Karnopp sticking, |w| <= omega_s,
@@ -21,7 +21,7 @@
 
 #include <math.h>
 
-#include "triad_model.h"
+#include "triad_host_model.h"
 
 typedef struct {
     double motor_inertia, coulomb_friction, torque_constant;   /* kg m^2, N m, N m/A */

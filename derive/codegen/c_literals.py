@@ -1,0 +1,44 @@
+"""C literals of ``tsa_real`` type and the precision rewrite of CasADi's C."""
+
+from __future__ import annotations
+
+import math
+import re
+
+_UNUSED_SIG = re.compile(
+    r"(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, casadi_real\* w, int mem\) \{\n)"
+)
+_RELEASE_SIG = re.compile(r"(void \w+_release\(int mem\) \{\n)")
+_MATH_CALL = re.compile(r"\b(sin|cos|tan|asin|acos|atan|atan2|sqrt|fabs|exp|log|pow|fmin|fmax|floor|ceil|fmod|sinh|cosh|tanh)\(")
+_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
+
+
+def c_literal(value: float, precision: str) -> str:
+    """A C literal of ``tsa_real`` type: 17 significant digits for double, 9 and an f suffix for float."""
+    if not math.isfinite(value):
+        raise ValueError(f"non-finite constant {value}")
+    text = f"{value:.17g}" if precision == "double" else f"{value:.9g}"
+    if not any(ch in text for ch in ".e"):
+        text += ".0"                      # "3" -> "3.0": every literal is floating-point
+    return text if precision == "double" else text + "f"
+
+
+def _float_literal(match: re.Match) -> str:
+    return f"{float(match.group(1)):.9e}f"
+
+
+def postprocess_c(code: str, precision: str, types_header: str = "tsa_types.h") -> str:
+    """Make CasADi's C strict-flag clean and, for float, single precision throughout."""
+    code = _UNUSED_SIG.sub(r"\1  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n", code)
+    code = _RELEASE_SIG.sub(r"\1  (void)mem;\n", code)
+    code = code.replace("#include <math.h>\n", f'#include <math.h>\n#include "{types_header}"\n', 1)
+    if precision == "float":
+        out = []
+        for line in code.split("\n"):
+            if line.lstrip().startswith(("/*", "*", "#")):
+                out.append(line)
+                continue
+            line = _MATH_CALL.sub(lambda m: m.group(1) + "f(", line)
+            out.append(_LITERAL.sub(_float_literal, line))
+        code = "\n".join(out)
+    return code

@@ -1,0 +1,67 @@
+"""What one controller step evaluates: C2 + C3 fused with the fault checks' model tensions,
+and the model-based feedforward along the setpoint (one function per column of F)."""
+
+from __future__ import annotations
+
+import casadi as ca
+import sympy as sp
+
+from ..model import allocation, feedforward, tsa
+from ..model import symbols as S
+from .common import ModelSX
+from .convert import SympyToCasadi
+from .joint import force_matrix
+from .spec import FunctionSpec, guarded_reciprocal, make_function
+
+
+def _feedforward_targets(m: ModelSX) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
+    """Per column of F: target string lengths, h at them and the tensions, along the setpoint (q, qd, qdd),
+    with sin/cos of q as polynomials (derive/model/feedforward.py)."""
+    p = m.p
+    q, qd, qdd = ca.SX.sym("q", 2), ca.SX.sym("qd", 2), ca.SX.sym("qdd", 2)
+    trig, sin_sym, cos_sym = feedforward.trig_symbols()
+    reach = feedforward.trig_range(p)
+    sp_bind = {**S.values(p), **{S.theta_dot[i]: qd[i] for i in range(2)}, **{S.u[i]: qdd[i] for i in range(2)}}
+    for i in range(2):
+        sp_bind[sin_sym[i]], sp_bind[cos_sym[i]] = feedforward.taylor_sin_cos(q[i], feedforward.taylor_degree(reach))
+    sp_conv = SympyToCasadi(sp_bind)
+
+    def at_setpoint(mat: sp.Matrix) -> ca.SX:
+        return sp_conv.matrix(mat.xreplace(m.numbers).xreplace(trig))
+
+    J_sp, lam_sp = at_setpoint(m.model.jacobian), at_setpoint(m.model.string_lengths)
+    cols_sp = allocation.force_columns(J_sp, at_setpoint(m.model.inverse_dynamics), p.string.f_min)
+    F_sp = allocation.force_matrix_entries(J_sp, None, p.string.f_min, guarded_reciprocal, cols_sp)
+    h_at_length = tsa.transmission_at_length(S.l_s).xreplace(m.numbers)
+    targets = []
+    for col in range(3):
+        tensions = [F_sp[n][col] for n in range(3)]
+        length, h_l = feedforward.string_targets(p, lam_sp, tensions, lambda l: SympyToCasadi({S.l_s: l})(h_at_length))
+        targets.append((q, qd, qdd, length, h_l, ca.vertcat(*tensions)))
+    return targets
+
+
+def build(m: ModelSX) -> list[FunctionSpec]:
+    theta, theta_dot, u = m.theta, m.theta_dot, m.u
+    F_id, det_id = force_matrix(m, m.tau_id)
+    # The model tensions K_L (lambda - l_s) of the load-cell and broken-string checks.
+    motor_angle = ca.SX.sym("motor_angle", 3)
+    ls_meas = ca.vertcat(*[ca.substitute(m.l_s, m.theta_s, motor_angle[n]) for n in range(3)])
+    model_tension = m.p.string.stiffness * (m.lam - ls_meas)
+    return [
+        make_function("triad_controller_model", [("theta", theta), ("theta_dot", theta_dot), ("u", u)],
+                      [("tau", m.tau_id), ("F", F_id), ("det", det_id)],
+                      "C2 and C3 fused into one CSE'd function: tau (N m), F (N), det (m^2)."),
+        make_function("triad_cascade",
+                      [("theta", theta), ("theta_dot", theta_dot), ("u", u), ("motor_angle", motor_angle)],
+                      [("tau", m.tau_id), ("F", F_id), ("det", det_id), ("tension_model", model_tension)],
+                      "One controller step's model, fused: tau (N m), F (N), det (m^2) as triad_controller_model, and the "
+                      "model tensions K_L (lambda - l_s(motor_angle)) (N) of the fault checks."),
+        *[make_function(f"triad_feedforward_col{col + 1}", [("q", q), ("qd", qd), ("qdd", qdd)],
+                        [("length", length), ("h", h_l), ("force", force)],
+                        f"Beyond the paper, along the setpoint with column {col + 1} of F (string {col + 1} at f_min): "
+                        "target string lengths lambda(q) - f/K_L (m), the transmission h at them (m/rad, 0 where no "
+                        "twist gives the length), and the tensions f (N) of C2 + C3 at (q, qd, qdd); sin and cos of q are polynomials "
+                        "that hold for |q_i| <= TSA_FF_REACH, where the caller clamps q. derive/model/feedforward.py.")
+          for col, (q, qd, qdd, length, h_l, force) in enumerate(_feedforward_targets(m))],
+    ]

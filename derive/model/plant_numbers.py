@@ -1,0 +1,54 @@
+"""Numbers of the plant model (templates/plant/tsa_plant.h.jinja) that the validation
+harness and the plant FMU share: drive PI gains, the hard stop, the integration step."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..params import Params, stroke_limit_ratio
+
+
+def drive_gains(p: Params, bandwidth_hz: float | None = None, corner_hz: float | None = None) -> tuple[float, float]:
+    """The motor controller's velocity PI gains: k_p = 2 pi bandwidth J / K_t (A per rad/s),
+    k_i = 2 pi corner k_p (A per rad); bandwidth and corner from the file's [drive] unless given."""
+    bandwidth_hz = p.drive.velocity_bandwidth_hz if bandwidth_hz is None else bandwidth_hz
+    corner_hz = p.drive.integral_corner_hz if corner_hz is None else corner_hz
+    kp = 2 * math.pi * bandwidth_hz * p.motor.inertia / p.motor.torque_constant
+    return kp, 2 * math.pi * corner_hz * kp
+
+
+def fastest_mode(p: Params, jacobian, mass, drive_kp: float) -> float:
+    """rad/s: the faster of the joint-string and motor-string modes (the explicitly
+    integrated ones; the velocity-loop pole is integrated implicitly)."""
+    J = np.array(jacobian([0.0, 0.0]))
+    D = np.array(mass([0.0, 0.0]))
+    k_joint = p.string.stiffness * np.linalg.norm(J, 2) ** 2
+    w_joint = math.sqrt(k_joint / np.linalg.eigvalsh(D).min())
+    lu, rs, th = p.string.unwound_length, p.string.radius, p.limits.motor_angle_max
+    h_max = th * rs**2 / math.sqrt(lu**2 - (th * rs) ** 2)
+    w_motor = math.sqrt(p.string.stiffness * h_max**2 / p.motor.inertia)
+    return max(w_joint, w_motor)
+
+
+STEP_FACTOR = 0.05
+
+
+def choose_substeps(p: Params, w_fast: float) -> int:
+    return max(1, math.ceil(p.control.dt / (STEP_FACTOR / w_fast)))
+
+
+OVERTWIST_MARGIN = 1.1
+
+
+def stroke_limit_angle(p: Params) -> float:
+    """The motor angle at which the string reaches l_min (the default limits.motor_angle_max)."""
+    lu = p.string.unwound_length
+    l_min = lu * stroke_limit_ratio(p.string.count)
+    return math.sqrt(lu**2 - l_min**2) / p.string.radius
+
+
+def motor_stop_angle(p: Params) -> float:
+    """The plant's hard stop: OVERTWIST_MARGIN past the stroke limit, inside eq. 1's domain."""
+    return min(OVERTWIST_MARGIN * stroke_limit_angle(p), 0.999 * p.string.unwound_length / p.string.radius)

@@ -1,0 +1,18 @@
+"""Parameter files: TOML in, one validated, typed :class:`Params` out (SI units).
+
+Consumes: a ``params/*.toml`` file (or an already parsed document).
+Produces: :class:`Params`, the one source of truth of every later stage.
+The key names are a contract shared with other tools: keys may be added, never
+renamed. Every validation failure raises :class:`ParamsError`, whose message is one
+line naming the key, the value and what was expected.
+"""
+
+from .schema import (AUTO_GAIN_KEYS, CONTROL_DEFAULTS, DRIVE_DEFAULTS, GAIN_MODES, LIMIT_DEFAULTS, MAX_MAGNITUDE,
+                     MIN_POSITIVE, OUTPUT_MODES, parse, rest_string_length, stroke_limit_ratio)
+from .toml_io import dump_params, load
+from .types import Control, Drive, Follower, Gains, Geometry, Limits, Motor, Params, ParamsError, StringParams
+
+__all__ = ["AUTO_GAIN_KEYS", "CONTROL_DEFAULTS", "DRIVE_DEFAULTS", "GAIN_MODES", "LIMIT_DEFAULTS", "MAX_MAGNITUDE",
+           "MIN_POSITIVE", "OUTPUT_MODES", "Control", "Drive", "Follower", "Gains", "Geometry", "Limits", "Motor",
+           "Params", "ParamsError", "StringParams", "dump_params", "load", "parse", "rest_string_length",
+           "stroke_limit_ratio"]

@@ -1,0 +1,148 @@
+"""The typed parameter set (SI units) and its error: what every stage downstream receives."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+
+class ParamsError(ValueError):
+    """A parameter file is invalid; ``str(err)`` is the one-line user message."""
+
+    def __init__(self, key: str, value: Any, expected: str, source: str = "") -> None:
+        self.key, self.value, self.expected = key, value, expected
+        where = f"{source}: " if source else ""
+        super().__init__(f"{where}{key} = {_show(value)}: expected {expected}")
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Fig. 4: pivot to base centroid ``l1``, pivot to follower centroid ``l2``, exradius ``r`` (m)."""
+
+    l1: float
+    l2: float
+    r: float
+
+
+@dataclass(frozen=True)
+class Follower:
+    """Follower segment: mass (kg), centre of mass rho (m, follower frame, from the
+    follower-triangle centroid), inertia about the centre of mass (kg m^2, follower
+    axes, full symmetric tensor), gravity (m/s^2, base frame)."""
+
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[tuple[float, float, float], ...]
+    gravity: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class StringParams:
+    """TSA string bundle: unwound length l_u (m), helix radius r_s (m), number of
+    strings n, load stiffness K_L (N/m), minimum allocated tension f_min (N)."""
+
+    unwound_length: float
+    radius: float
+    count: int
+    stiffness: float
+    f_min: float
+
+
+@dataclass(frozen=True)
+class Motor:
+    """Motor (Faulhaber 1724 SR in the paper): rotor inertia J (kg m^2), Coulomb
+    friction C (N m), torque constant K_t (N m/A), velocity and acceleration limits
+    omega_s (rad/s), alpha_s (rad/s^2), current limit I_s (A), stall torque (N m)."""
+
+    inertia: float
+    coulomb_friction: float
+    torque_constant: float
+    max_velocity: float
+    max_acceleration: float
+    max_current: float
+    stall_torque: float
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Joint PID gains of C1 (1/s^2, 1/s^3, 1/s)."""
+
+    kp: float
+    ki: float
+    kd: float
+
+
+@dataclass(frozen=True)
+class Control:
+    """Controller settings: rate (Hz), output mode, force gain k_ps, deadband b and h
+    of eq. 12 (rad/s), windup and tracking PID gains. With ``gains = "auto"`` the file
+    gives no gains: k_ps, k_ω and both PID sets are None until derive.synthesis.resolve
+    fills them from the model."""
+
+    rate: float
+    output: str
+    kps: float | None
+    deadband: float
+    deadband_h: float
+    windup: Gains | None
+    tracking: Gains | None
+    feedforward: bool = False   # beyond the paper: model-based motor feedforward (templates/c README)
+    gains: str = "manual"       # "manual" (the file's numbers) or "auto" (synthesized at generation)
+    kw: float | None = 0.0      # A per rad/s: current mode's motor-rate damping (0 = the paper's C4)
+
+    @property
+    def resolved(self) -> bool:
+        return self.kps is not None and self.windup is not None and self.tracking is not None and self.kw is not None
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate
+
+
+@dataclass(frozen=True)
+class Drive:
+    """The motor drive's velocity loop that the harness, the plant FMU and the gain synthesis
+    assume ([drive], optional): a PI with k_p = 2 pi bandwidth J / K_t (A per rad/s) and its
+    integral corner, k_i = 2 pi corner k_p (A per rad)."""
+
+    velocity_bandwidth_hz: float = 100.0
+    integral_corner_hz: float = 10.0
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Fault thresholds: joint angle (rad), motor angle window (rad), slack string
+    tension (N) and duration (s); a load cell whose reading moves less than
+    stuck_force (N) over slack_time while the model's tension K_L (lambda - l_s)
+    changed by more than stuck_change (N) is stuck."""
+
+    joint_angle: float
+    motor_angle_min: float
+    motor_angle_max: float
+    slack_force: float
+    slack_time: float
+    stuck_force: float = 1e-4
+    stuck_change: float = 0.005
+
+
+@dataclass(frozen=True)
+class Params:
+    """One parameter file, validated. ``sha256`` is the hash of the file's bytes."""
+
+    name: str
+    geometry: Geometry
+    follower: Follower
+    string: StringParams
+    motor: Motor
+    control: Control
+    limits: Limits
+    drive: Drive = Drive()
+    source: str = ""
+    sha256: str = ""
+    raw: dict = field(default_factory=dict, repr=False, compare=False)
+

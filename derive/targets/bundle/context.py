@@ -1,0 +1,103 @@
+"""The controller bundle's template context: names, sizes and constants with units, as
+plain data (templates never see SymPy objects)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from ...codegen.c_literals import c_literal
+from ...codegen.stamp import stamp
+from ...codegen.toolchain import ARM_FLAGS, STRICT_FLAGS
+from ...constants import DET_MIN, F_MIN_RTOL, FAULTS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
+from ...model import feedforward
+from ...params import Params, stroke_limit_ratio
+
+
+def constants(p: Params) -> list[dict[str, Any]]:
+    """Every parameter as (C name, value, unit, meaning), in the file's order."""
+    g, f, s, mo, c, lim = p.geometry, p.follower, p.string, p.motor, p.control, p.limits
+    rows = [
+        ("TSA_L1", g.l1, "m", "pivot to base-triangle centroid"),
+        ("TSA_L2", g.l2, "m", "pivot to follower-triangle centroid"),
+        ("TSA_R", g.r, "m", "triangle exradius"),
+        ("TSA_MASS", f.mass, "kg", "follower mass"),
+        *[(f"TSA_COM_{i}", f.com[i], "m", f"centre of mass rho_{i + 1}") for i in range(3)],
+        *[(f"TSA_INERTIA_{i}{j}", f.inertia[i][j], "kg m^2", f"inertia I_{i + 1}{j + 1}") for i in range(3) for j in range(3)],
+        *[(f"TSA_GRAVITY_{'XYZ'[i]}", f.gravity[i], "m/s^2", "gravity, base frame") for i in range(3)],
+        ("TSA_UNWOUND_LENGTH", s.unwound_length, "m", "string unwound length l_u"),
+        ("TSA_STRING_RADIUS", s.radius, "m", "string helix radius r_s"),
+        ("TSA_STRING_STIFFNESS", s.stiffness, "N/m", "load stiffness K_L"),
+        ("TSA_F_MIN", s.f_min, "N", "minimum allocated tension f_min"),
+        ("TSA_MOTOR_INERTIA", mo.inertia, "kg m^2", "motor inertia J"),
+        ("TSA_MOTOR_FRICTION", mo.coulomb_friction, "N m", "motor Coulomb friction C"),
+        ("TSA_TORQUE_CONSTANT", mo.torque_constant, "N m/A", "motor torque constant K_t"),
+        ("TSA_MAX_VELOCITY", mo.max_velocity, "rad/s", "motor velocity limit omega_s"),
+        ("TSA_MAX_ACCELERATION", mo.max_acceleration, "rad/s^2", "motor acceleration limit alpha_s"),
+        ("TSA_MAX_CURRENT", mo.max_current, "A", "motor current limit I_s"),
+        ("TSA_STALL_TORQUE", mo.stall_torque, "N m", "motor stall torque tau_s"),
+        ("TSA_RATE", c.rate, "Hz", "controller rate"),
+        ("TSA_DT", c.dt, "s", "controller period 1/rate"),
+        ("TSA_KPS", c.kps, "(rad/s)/N" if c.output == "velocity" else "A/N", "force P gain k_ps (C4)"),
+        ("TSA_DEADBAND", c.deadband, "rad/s", "motor controller dead zone b (eq. 12)"),
+        ("TSA_DEADBAND_H", c.deadband_h, "rad/s", "deadband compensator threshold h (eq. 12)"),
+        ("TSA_WINDUP_KP", c.windup.kp, "1/s^2", "windup k_p"),
+        ("TSA_WINDUP_KI", c.windup.ki, "1/s^3", "windup k_i"),
+        ("TSA_WINDUP_KD", c.windup.kd, "1/s", "windup k_d"),
+        ("TSA_TRACKING_KP", c.tracking.kp, "1/s^2", "tracking k_p"),
+        ("TSA_TRACKING_KI", c.tracking.ki, "1/s^3", "tracking k_i"),
+        ("TSA_TRACKING_KD", c.tracking.kd, "1/s", "tracking k_d"),
+        ("TSA_KW", c.kw, "A/(rad/s)", "current mode: motor-rate damping k_w of C4 (0 = the paper's C4)"),
+        ("TSA_PRETENSION_RATE", pretension_rate(p), "rad/s", "pretension: motor winding-rate limit"),
+        ("TSA_PRETENSION_TOL", PRETENSION_TOL * s.f_min, "N", "pretension: a string reading f_min within this is tensioned"),
+        ("TSA_JOINT_ANGLE_LIMIT", lim.joint_angle, "rad", "|theta_i| above this is a fault"),
+        ("TSA_MOTOR_ANGLE_MIN", lim.motor_angle_min, "rad", "motor angle floor once tracking"),
+        ("TSA_MOTOR_ANGLE_MAX", lim.motor_angle_max, "rad", "motor angle ceiling"),
+        ("TSA_SLACK_FORCE", lim.slack_force, "N", "slack string tension threshold"),
+        ("TSA_SLACK_TIME", lim.slack_time, "s", "slack string duration"),
+        ("TSA_STUCK_FORCE", lim.stuck_force, "N", "load-cell change below which a reading counts as unchanged"),
+        ("TSA_STUCK_CHANGE", lim.stuck_change, "N", "model tension change that an unchanged reading contradicts"),
+        ("TSA_L_MIN", s.unwound_length * stroke_limit_ratio(s.count), "m", "stroke limit l_min (derived)"),
+    ]
+    overridable = {"TSA_KPS", "TSA_KW", "TSA_WINDUP_KP", "TSA_WINDUP_KI", "TSA_WINDUP_KD",
+                   "TSA_TRACKING_KP", "TSA_TRACKING_KI", "TSA_TRACKING_KD"}
+    return [{"name": n, "value": v, "unit": u, "doc": d, "overridable": n in overridable} for n, v, u, d in rows]
+
+
+def template_context(p: Params, precision: str, functions: list[dict],
+                     stability: dict | None = None) -> dict[str, Any]:
+    """Everything the templates under templates/c/ read."""
+    prec = precision
+    consts = constants(p)
+    for row in consts:
+        row["literal"] = c_literal(row["value"], prec)
+    slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
+    return {
+        "stamp_c": stamp(p, prec, "c"),
+        "stamp_hash": stamp(p, prec, "#"),
+        "stamp_md": stamp(p, prec, "md"),
+        "precision": prec,
+        "real": prec,
+        "suffix": "f" if prec == "float" else "",
+        "params_name": p.name,
+        "params_sha256": p.sha256,
+        "output_mode": p.control.output,
+        "velocity_mode": p.control.output == "velocity",
+        "constants": consts,
+        "functions": functions,
+        "slack_steps": slack_steps,
+        "feedforward": p.control.feedforward,
+        "ff_reach": c_literal(feedforward.trig_range(p), prec),
+        "ff_h_min": c_literal(feedforward.h_min(p), prec),
+        "ff_rate_bandwidth": c_literal(feedforward.rate_bandwidth(p), prec),
+        "rate": f"{p.control.rate:g}",
+        "det_min": c_literal(DET_MIN, prec),
+        "f_min_rtol": c_literal(F_MIN_RTOL[prec], prec),
+        "motor_step_factor": f"{MOTOR_STEP_FACTOR:g}",
+        "faults": [{"macro": "TSA_FAULT_" + name.upper(), "bit": i, "doc": doc} for i, (name, doc) in enumerate(FAULTS)],
+        "sources": ["triad_model.c", "tsa_controller.c"],
+        "headers": ["tsa_types.h", "triad_model.h", "tsa_config.h", "tsa_controller.h"],
+        "arm_flags": ARM_FLAGS,
+        "strict_flags": STRICT_FLAGS,
+        "stability": stability,
+    }

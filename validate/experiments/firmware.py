@@ -1,0 +1,187 @@
+"""Firmware proof: the float bundle on an emulated Cortex-M4F (QEMU mps2-an386).
+
+``python -m validate.experiments.firmware [--out build/firmware]`` (``make firmware-test``):
+1. generates the float bundle for params/paper.toml;
+2. records test vectors from closed-loop runs of the harness (windup, tracking and a
+   fault), with the host's double-precision controller outputs;
+3. builds firmware/controller_test.c + start-up + linker script + the bundle into
+   build/firmware/controller_test.elf with arm-none-eabi-gcc and newlib's semihosting;
+4. runs it under qemu-system-arm and checks its PASS line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from derive.codegen.c_literals import c_literal
+from derive.codegen.toolchain import ARM, ARM_CC, FIRMWARE_WARN, SECTIONS
+from derive.codegen.config import CodegenConfig
+from derive.generate import generate
+from derive.targets.bundle.footprint import worst_stack
+from derive.params import load
+
+from ..loop.binding import CController
+from ..loop.plant import Event, PlantConfig
+from .runner import ROOT, bundle_for, wound_motor_angles
+from .scenarios import SCENARIOS
+from ..loop.sil import ClosedLoop, load_python_model
+
+FIRMWARE = ROOT / "firmware"
+ARM_FLAGS = [*ARM, "-std=c99", *SECTIONS]
+QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native"]
+EDGE_MARGIN = 0.05      # rad/s: commands this close to a deadband edge are not compared (discontinuous there)
+
+
+class Recorder:
+    """Drives the closed loop with the host's double controller and records every step; with
+    the feedforward, the Python reference runs in lockstep to give the command before the
+    deadband (its feedforward term), for the edge test."""
+
+    def __init__(self, controller: CController, reference=None) -> None:
+        self.c = controller
+        self.ref = reference
+        self.rows: list[dict] = []
+        self.pending_init = True
+
+    def init(self) -> None:
+        self.c.init()
+        if self.ref is not None:
+            self.ref.init()
+        self.pending_init = True
+
+    def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle):
+        r = self.c.step(q, qd, qdd, theta, theta_dot, force, motor_angle)
+        ff = np.zeros(3)
+        if self.ref is not None:
+            self.ref.last_feedforward = ff                 # stays zero unless the step computes one
+            self.ref.step(q, qd, qdd, theta, theta_dot, force, motor_angle)
+            ff = self.ref.last_feedforward
+        self.rows.append({"in": [*q, *qd, *qdd, *theta, *theta_dot, *force, *motor_angle], "out": r,
+                          "init": self.pending_init, "ff": ff})
+        self.pending_init = False
+        return r
+
+
+def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
+                   feedforward: bool = False) -> tuple[list[dict], dict]:
+    """Pretension from unwound strings into a fault (startup_offset with an encoder jump of
+    +50 rad at step 60: the fault checks run during the pretension), then tracking (both)."""
+    p, out = bundle_for(ROOT / "params" / "paper.toml")
+    ref = None
+    if feedforward:
+        from ..loop.reference import ReferenceController
+        ref = ReferenceController(replace(p, control=replace(p.control, feedforward=True)), load_python_model(out))
+    rec = Recorder(CController(out / "c", overrides={"TSA_FEEDFORWARD": feedforward}), ref)
+    for key, steps in (("startup_offset", windup_steps), ("both", tracking_steps)):
+        sc = SCENARIOS[key]
+        events = (Event(kind=5, channel=0, start=60, value=50.0),) if sc.start == "unwound" else ()
+        loop = ClosedLoop(out, out, PlantConfig(p, events=events), python_controller=rec)
+        theta0 = np.array(sc.initial_theta, float)
+        ts0 = wound_motor_angles(p, np.array(load_python_model(out).load("triad_lambda")(theta0)).ravel()) \
+            if sc.start == "wound" else np.zeros(3)
+        loop.reset(theta=theta0, theta_s=ts0)
+        q, qd, qdd = (a[:steps] for a in sc.setpoints(p.control.rate))
+        loop.run(q, qd, qdd)
+    b, h = p.control.deadband, p.control.deadband_h
+    for row in rec.rows:
+        raw = p.control.kps * (row["out"].force_setpoint - np.array(row["in"][10:13])) + row["ff"]
+        row["edge"] = bool(np.min(np.abs(np.abs(raw)[:, None] - np.array([h, b])[None, :])) < EDGE_MARGIN)
+    faults = [r["out"].faults for r in rec.rows]
+    summary = {"vectors": len(rec.rows), "windup": sum(1 for r in rec.rows if r["out"].tracking != (1, 1)),
+               "faulted": sum(1 for f in faults if f), "edge_skipped": sum(r["edge"] for r in rec.rows)}
+    return rec.rows, summary
+
+
+def _f(x: float) -> str:
+    return c_literal(float(x), "float")
+
+
+def write_vectors(rows: list[dict], path: Path) -> None:
+    lines = ["/* Generated by validate/experiments/firmware.py from closed-loop runs of the harness: do not edit. */",
+             "#ifndef TEST_VECTORS_H", "#define TEST_VECTORS_H", "#include <stdint.h>",
+             "typedef struct { float in[16]; float motor_command[3]; float force_setpoint[3]; uint32_t faults;"
+             " uint8_t init; uint8_t edge; } tv_vector;",
+             f"#define TV_COUNT {len(rows)}", "static const tv_vector tv_vectors[TV_COUNT] = {"]
+    for r in rows:
+        o = r["out"]
+        lines.append("  {{" + ", ".join(_f(v) for v in r["in"]) + "}, {" + ", ".join(_f(v) for v in o.motor_command)
+                     + "}, {" + ", ".join(_f(v) for v in o.force_setpoint) + f"}}, {o.faults}u, {int(r['init'])}, "
+                     f"{int(r['edge'])}}},")
+    lines += ["};", "#endif", ""]
+    path.write_text("\n".join(lines))
+
+
+@dataclass
+class FirmwareResult:
+    line: str
+    returncode: int
+    elf: Path
+    sizes: tuple[int, int, int]
+    stack: int
+    instructions_per_step: float | None
+
+
+def build(out: Path, feedforward: bool = False) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    bundle = out / "bundle"
+    generate(load(ROOT / "params" / "paper.toml"), bundle, CodegenConfig("float"))
+    c = bundle / "c"
+    srcs = [FIRMWARE / "startup.c", FIRMWARE / "controller_test.c", FIRMWARE / "integration_example.c",
+            c / "tsa_controller.c", c / "triad_model.c"]
+    elf = out / "controller_test.elf"
+    subprocess.run([ARM_CC, *ARM_FLAGS, f"-DTSA_FEEDFORWARD={int(feedforward)}", *FIRMWARE_WARN,
+                    "-fstack-usage", "-fcallgraph-info=su", "-dumpdir", str(out) + "/",
+                    "-I", str(c), "-I", str(out), *map(str, srcs), "--specs=rdimon.specs", "-T",
+                    str(FIRMWARE / "mps2_an386.ld"), "-Wl,--gc-sections", "-lm", "-o", str(elf)],
+                   check=True, capture_output=True, text=True)
+    return elf
+
+
+def run_qemu(elf: Path, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run([*QEMU, "-icount", "shift=0", "-kernel", str(elf)], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m validate.experiments.firmware", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(ROOT / "build" / "firmware"))
+    ap.add_argument("--feedforward", action="store_true", help="the bundle with TSA_FEEDFORWARD=1")
+    args = ap.parse_args(argv)
+    missing = [t for t in ("arm-none-eabi-gcc", "qemu-system-arm") if shutil.which(t) is None]
+    if missing:
+        print(f"error: {', '.join(missing)} not found (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi "
+              "qemu-system-arm)", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    rows, summary = record_vectors(feedforward=args.feedforward)
+    out.mkdir(parents=True, exist_ok=True)
+    write_vectors(rows, out / "test_vectors.h")
+    elf = build(out, args.feedforward)
+    proc = run_qemu(elf)
+    line = (proc.stdout.strip().splitlines() or [""])[-1]
+    size = subprocess.run(["arm-none-eabi-size", str(elf)], capture_output=True, text=True).stdout.splitlines()[1].split()
+    stack, path, ext = worst_stack([p.read_text() for p in sorted(out.glob("*.ci"))])
+    ticks = re.search(r"systick_ticks_per_step=(\d+)", line)
+    # mps2-an386 clocks SysTick at 25 MHz; with -icount shift=0 an instruction takes 1 ns: 40 per tick.
+    instr = int(ticks.group(1)) * 40 if ticks else None
+    print(line)
+    print(f"vectors: {summary['vectors']} ({summary['windup']} before both axes track, {summary['faulted']} faulted, "
+          f"{summary['edge_skipped']} commands near a deadband edge not compared)")
+    print(f"elf: .text {size[0]} B, .data {size[1]} B, .bss {size[2]} B (test image, vectors included); "
+          f"tsa_controller_step worst stack {stack} B plus libm")
+    if instr is not None:
+        print(f"about {instr} instructions per step on the emulated Cortex-M4 (QEMU -icount shift=0, SysTick at 25 MHz: "
+              f"±40 per step)")
+    return 0 if proc.returncode == 0 and line.startswith("PASS") else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

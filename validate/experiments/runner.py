@@ -1,0 +1,230 @@
+"""Run scenarios: generate (and cache) the bundle for each parameter file, run the
+closed loop, measure, and tune where the paper's gains do not hold the loop."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import math
+import time
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from derive.codegen.config import CodegenConfig
+from derive.generate import generate
+from derive.params import Params, dump_params, load, parse
+from derive.synthesis.resolve import resolve
+
+from ..loop.plant import PlantConfig
+from .scenarios import FMIN_VALUES, SCENARIOS, TABLE_III, Scenario, chirp_cycle_samples, ramp
+from ..loop.sil import ClosedLoop, Log, load_python_model
+
+ROOT = Path(__file__).resolve().parents[2]
+CACHE = ROOT / "build" / "validate"
+HOLD_LIMIT_DEG = 5.0       # a run "holds the loop" when it never faults and stays within this error
+TUNING_GRID = {"kp": (100.0, 300.0, 1000.0, 3000.0, 10000.0), "ki": (0.0, 35.0, 350.0), "kd": (5.0, 20.0, 50.0)}
+
+
+def variant(base: Path | str, changes: dict[str, object], name: str, directory: Path,
+            remove: tuple[str, ...] = ()) -> Path:
+    """Write a parameter file: ``base`` with dotted-key changes (and dotted keys removed), under ``directory``."""
+    doc = copy.deepcopy(tomllib.loads(Path(base).read_text()))
+    doc["name"] = name
+    for dotted in remove:
+        node = doc
+        *path, last = dotted.split(".")
+        for part in path:
+            node = node.get(part, {})
+        node.pop(last, None)
+    for dotted, value in changes.items():
+        node = doc
+        *path, last = dotted.split(".")
+        for part in path:
+            node = node.setdefault(part, {})
+        node[last] = value
+    directory.mkdir(parents=True, exist_ok=True)
+    out = directory / f"{name}.toml"
+    text = dump_params(doc)
+    parse(tomllib.loads(text), str(out))          # validate before writing
+    if not out.exists() or out.read_text() != text:
+        out.write_text(text)
+    return out
+
+
+def bundle_for(params_file: Path | str) -> tuple[Params, Path]:
+    """Generated output folder for a parameter file (cached by its hash and the generator's sources)."""
+    p = resolve(load(params_file))       # control.gains = "auto": the synthesized numbers (cached)
+    gen_hash = hashlib.sha256(p.sha256.encode())
+    for src in sorted((ROOT / "derive").rglob("*.py")) + sorted((ROOT / "templates").rglob("*.jinja")):
+        gen_hash.update(src.read_bytes())
+    out = CACHE / f"gen-{p.name}-{gen_hash.hexdigest()[:12]}"
+    if not (out / "c" / "tsa_controller.c").exists():
+        generate(p, out, CodegenConfig())
+    return p, out
+
+
+def wound_motor_angles(p: Params, lam: np.ndarray) -> np.ndarray:
+    """Motor angles at which each string holds f_min at string lengths lam (after windup)."""
+    ls = lam - p.string.f_min / p.string.stiffness
+    return np.sqrt(np.maximum(p.string.unwound_length**2 - ls**2, 0.0)) / p.string.radius
+
+
+@dataclass
+class Result:
+    key: str
+    scenario: Scenario
+    params: Params
+    log: Log
+    metrics: dict
+    overrides: dict = field(default_factory=dict)
+
+
+def measure(sc: Scenario, p: Params, log: Log, steps: int, wall: float, substeps: int, short: bool = False) -> dict:
+    """Tracking errors after the settle period (the windup transient), faults, timing."""
+    t = log["t"]
+    err = np.degrees(log.stack("q", 2) - log.stack("theta", 2))
+    faults = log["faults"].astype(int)
+    first_fault = float(t[np.argmax(faults > 0)]) if faults.any() else None
+    # After the settle period, and only while healthy: once faulted the motors stop and the
+    # error only says how far the unactuated joint drifted.
+    after = (t > sc.settle + 1e-9) & (faults == 0)
+    e = err[after] if after.any() else np.zeros((1, 2))
+    tracking = log.stack("tracking", 2)
+    switch = [float(t[np.argmax(tracking[:, i] > 0)]) if tracking[:, i].any() else None for i in range(2)]
+    sim_time = steps * p.control.dt
+    finite = np.all(np.isfinite(log.data))
+    extra = {}
+    if sc.trajectory.startswith("chirp"):
+        axis = 0 if sc.trajectory == "chirp_roll" else 1
+        start = int(round(sc.settle * p.control.rate))
+        cycles = TABLE_III[-1:] if short else TABLE_III
+        bounds = np.cumsum([start] + chirp_cycle_samples(p.control.rate, cycles=cycles))
+        healthy = np.where(faults == 0, np.abs(err[:, axis]), np.nan)
+        per_cycle = []
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            seg = healthy[a:b]
+            per_cycle.append(float(np.nanmax(seg)) if len(seg) and np.isfinite(seg).any() else None)
+        extra["cycle_max_error_deg"] = per_cycle
+        extra["cycles"] = [{"max_velocity": v, "acceleration": a} for v, a in cycles]
+    return {
+        **extra,
+        "max_abs_error_deg": [float(v) for v in np.max(np.abs(e), axis=0)],
+        "rms_error_deg": [float(v) for v in np.sqrt(np.mean(e**2, axis=0))],
+        "sim_time_s": sim_time,
+        "wall_time_s": wall,
+        "real_time_factor": sim_time / wall if wall > 0 else math.inf,
+        "faults": int(np.bitwise_or.reduce(faults)),
+        "first_fault_s": first_fault,
+        "tracking_switch_s": switch,
+        "max_tension_N": float(np.max(log.stack("f", 3))),
+        "min_motor_angle_rad": float(np.min(log.stack("motor_angle", 3))),
+        "max_motor_angle_rad": float(np.max(log.stack("motor_angle", 3))),
+        "substeps": substeps,
+        "finite": bool(finite),
+        "error_samples": int(after.sum()),
+        "error_measured_after_s": sc.settle,
+        "error_measured_until_s": first_fault if first_fault is not None else float(t[-1]),
+    }
+
+
+def holds(metrics: dict) -> bool:
+    return metrics["faults"] == 0 and max(metrics["max_abs_error_deg"]) <= HOLD_LIMIT_DEG
+
+
+def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False,
+        overrides: dict[str, float] | None = None, plant_params_file: Path | str | None = None,
+        plant: PlantConfig | None = None, setpoints=None, stop_motor_angle: float = -1.0,
+        python_controller: bool = False) -> Result:
+    """One closed-loop run of scenario sc (optionally with another params file or gain overrides)."""
+    params_file = params_file or ROOT / sc.params
+    if sc.param_changes:
+        base = load(params_file)
+        params_file = variant(params_file, dict(sc.param_changes), f"{base.name}_{sc.key}", CACHE / "variants")
+    p, out = bundle_for(params_file)
+    pp, pout = bundle_for(plant_params_file) if plant_params_file else (p, out)
+    cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle)
+    ref = None
+    if python_controller:
+        from ..loop.reference import ReferenceController
+        ref = ReferenceController(p, load_python_model(out))
+    loop = ClosedLoop(out, pout, cfg, overrides, python_controller=ref)
+    theta0 = np.array(sc.initial_theta, float)
+    if sc.start == "wound":
+        lam = np.array(load_python_model(pout).load("triad_lambda")(theta0)).ravel()
+        theta_s0 = wound_motor_angles(pp, lam)
+    else:
+        theta_s0 = np.zeros(3)
+    loop.reset(theta=theta0, theta_s=theta_s0)
+    q, qd, qdd = setpoints if setpoints is not None else sc.setpoints(p.control.rate, short)
+    t0 = time.perf_counter()
+    log, steps = loop.run(q, qd, qdd)
+    wall = time.perf_counter() - t0
+    return Result(sc.key, sc, p, log, measure(sc, p, log, steps, wall, loop.substeps, short), overrides or {})
+
+
+def tune(sc: Scenario, params_file: Path | str) -> tuple[dict[str, float], list[dict]]:
+    """Grid search of the tracking gains (compile-time overrides of the generated bundle) on the
+    scenario's own trajectory: the gains with the least maximum error among fault-free runs."""
+    trials = []
+    for kp in TUNING_GRID["kp"]:
+        for ki in TUNING_GRID["ki"]:
+            for kd in TUNING_GRID["kd"]:
+                ov = {"TSA_TRACKING_KP": kp, "TSA_TRACKING_KI": ki, "TSA_TRACKING_KD": kd}
+                m = run(sc, params_file, overrides=ov).metrics
+                trials.append({"kp": kp, "ki": ki, "kd": kd, "max_error_deg": max(m["max_abs_error_deg"]),
+                               "faults": m["faults"]})
+    ok = [t for t in trials if t["faults"] == 0 and math.isfinite(t["max_error_deg"])]
+    if not ok:
+        return {}, trials
+    best = min(ok, key=lambda t: (round(t["max_error_deg"], 6), -t["kd"], t["kp"]))
+    return {"kp": best["kp"], "ki": best["ki"], "kd": best["kd"]}, trials
+
+
+def auto_params_file(params_file: Path | str, directory: Path = CACHE / "auto") -> Path:
+    """The parameter file with control.gains = "auto" in place of its gains (the KEY_auto rows)."""
+    base = load(params_file)
+    if base.control.gains == "auto":
+        return Path(params_file)
+    return variant(params_file, {"control.gains": "auto"}, f"{base.name}_auto", directory,
+                   remove=("control.kps", "control.kw", "control.windup", "control.tracking"))
+
+
+def tuned_params_file(params_file: Path | str, gains: dict[str, float], directory: Path) -> Path:
+    base = load(params_file)
+    return variant(params_file, {"control.tracking.kp": gains["kp"], "control.tracking.ki": gains["ki"],
+                                 "control.tracking.kd": gains["kd"]}, f"{base.name}_tuned", directory)
+
+
+def fmin_sweep(params_file: Path | str, directory: Path, values=FMIN_VALUES, duration: float = 60.0,
+               progress=None) -> dict:
+    """Section IV-C.2: for each f_min, ramp the roll setpoint up (then down) until the smallest
+    motor angle reaches 2 pi (the experiment's stop rule); the roll angle there against f_min."""
+    base = load(params_file)
+    sc = replace(SCENARIOS["roll"], key="fmin_sweep", trajectory="hold")
+    rows = []
+    for fmin in values:
+        pf = variant(params_file, {"string.f_min": fmin}, f"{base.name}_fmin{int(round(fmin * 100))}", directory)
+        p = load(pf)
+        for direction, label in ((1.0, "upper"), (-1.0, "lower")):
+            settle = np.zeros((int(sc.settle * p.control.rate), 2))
+            q, qd, qdd = ramp(0, direction, p.control.rate, duration=duration)
+            sp = tuple(np.vstack([settle, a]) for a in (q, qd, qdd))
+            r = run(sc, pf, setpoints=sp, stop_motor_angle=2 * math.pi)
+            log = r.log
+            stopped = len(log["t"]) < len(sp[0])
+            theta_stop = float(np.degrees(log["theta0"][-1]))
+            ma = log.stack("motor_angle", 3)[-1]
+            rows.append({"f_min": fmin, "direction": label, "stopped_by_rule": bool(stopped),
+                         "roll_at_stop_deg": theta_stop, "faults": r.metrics["faults"],
+                         "smallest_motor_angle_rad": float(ma.min()), "largest_motor_angle_rad": float(ma.max()),
+                         "time_s": float(log["t"][-1])})
+            if progress:
+                progress()
+    out = {"rows": rows, "params": str(params_file)}
+    for label in ("upper", "lower"):
+        pts = [(r["f_min"], r["roll_at_stop_deg"]) for r in rows if r["direction"] == label and r["stopped_by_rule"]]
+        out[f"{label}_slope_deg_per_N"] = float(np.polyfit(*zip(*pts), 1)[0]) if len(pts) >= 2 else None
+    return out

@@ -1,0 +1,193 @@
+"""The paper's experiments as data: trajectories, parameter files, start states,
+stop rules. Adding a scenario is adding an entry to SCENARIOS.
+
+Trajectories are sampled at the control rate as (q, qd, qdd), each n x 2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..loop.plant import SensorOptions
+
+AMPLITUDE = 0.1          # rad (5.7 deg): inside the paper's +-6 deg dual-axis range
+MOVE_TIME = 2.0          # s, one smooth move between waypoints
+HOLD_TIME = 1.0          # s, hold at each waypoint
+SETTLE_TIME = 1.0        # s at q = 0 before a trajectory starts; errors are measured after it
+# A joint-angle sensor like the paper's IMU: Gaussian noise and quantization (rad). Its noise moves
+# the model tension of the load-cell check by K_L |J| noise (about 13 N/rad here), so that check's
+# limits.stuck_change must sit above it: 0.05 N (measured: 0.02 N still trips on this sensor).
+IMU_NOISE = 0.0005
+IMU_QUANTUM = 0.001
+
+
+def smooth_moves(waypoints: list[tuple[float, float]], rate: float, move: float = MOVE_TIME,
+                 hold: float = HOLD_TIME) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quintic (minimum-jerk) moves between waypoints, each followed by a hold:
+    a smooth second-order setpoint with continuous q, qd and qdd."""
+    qs, qds, qdds = [], [], []
+    n_move, n_hold = int(round(move * rate)), int(round(hold * rate))
+    s = (np.arange(1, n_move + 1) / n_move)
+    blend = 10 * s**3 - 15 * s**4 + 6 * s**5
+    dblend = (30 * s**2 - 60 * s**3 + 30 * s**4) / move
+    ddblend = (60 * s - 180 * s**2 + 120 * s**3) / move**2
+    for a, b in zip(waypoints[:-1], waypoints[1:]):
+        a, b = np.array(a), np.array(b)
+        qs.append(a + np.outer(blend, b - a))
+        qds.append(np.outer(dblend, b - a))
+        qdds.append(np.outer(ddblend, b - a))
+        qs.append(np.tile(b, (n_hold, 1)))
+        qds.append(np.zeros((n_hold, 2)))
+        qdds.append(np.zeros((n_hold, 2)))
+    return np.vstack(qs), np.vstack(qds), np.vstack(qdds)
+
+
+def trapezoid_segment(q0: float, q1: float, v: float, a: float, rate: float):
+    """A trapezoidal velocity profile from q0 to q1 (triangular if v is not reached)."""
+    d = abs(q1 - q0)
+    sign = 1.0 if q1 >= q0 else -1.0
+    t_acc = v / a
+    if a * t_acc**2 > d:                      # triangular
+        t_acc = math.sqrt(d / a)
+        v = a * t_acc
+    t_cruise = (d - a * t_acc**2) / v
+    total = 2 * t_acc + t_cruise
+    t = np.arange(1, int(math.ceil(total * rate)) + 1) / rate
+    t = np.minimum(t, total)
+    pos = np.where(t < t_acc, 0.5 * a * t**2,
+                   np.where(t < t_acc + t_cruise, 0.5 * a * t_acc**2 + v * (t - t_acc),
+                            d - 0.5 * a * (total - t) ** 2))
+    vel = np.where(t < t_acc, a * t, np.where(t < t_acc + t_cruise, v, a * (total - t)))
+    acc = np.where(t < t_acc, a, np.where(t < t_acc + t_cruise, 0.0, -a))
+    acc = np.where(t >= total, 0.0, acc)
+    return q0 + sign * pos, sign * vel, sign * acc
+
+
+# Table III: max velocity (rad/s) and acceleration (rad/s^2) of the four cycles, +-0.2 rad.
+TABLE_III = ((0.01, 0.00125), (0.03, 0.02125), (0.05, 0.04125), (0.07, 0.06125))
+CHIRP_AMPLITUDE = 0.2
+
+
+def trapezoid_chirp(axis: int, rate: float, amplitude: float = CHIRP_AMPLITUDE, cycles=TABLE_III):
+    """Table III: each cycle goes 0 -> +A -> -A -> 0 with that cycle's trapezoidal profile."""
+    parts = []
+    for v, a in cycles:
+        for q0, q1 in ((0.0, amplitude), (amplitude, -amplitude), (-amplitude, 0.0)):
+            parts.append(trapezoid_segment(q0, q1, v, a, rate))
+    q1d = np.concatenate([p[0] for p in parts])
+    qd1d = np.concatenate([p[1] for p in parts])
+    qdd1d = np.concatenate([p[2] for p in parts])
+    out = [np.zeros((len(q1d), 2)) for _ in range(3)]
+    for arr, src in zip(out, (q1d, qd1d, qdd1d)):
+        arr[:, axis] = src
+    return tuple(out)
+
+
+def chirp_cycle_samples(rate: float, amplitude: float = CHIRP_AMPLITUDE, cycles=TABLE_III) -> list[int]:
+    """Number of samples in each cycle of trapezoid_chirp."""
+    return [sum(len(trapezoid_segment(q0, q1, v, a, rate)[0])
+                for q0, q1 in ((0.0, amplitude), (amplitude, -amplitude), (-amplitude, 0.0)))
+            for v, a in cycles]
+
+
+def ramp(axis: int, direction: float, rate: float, velocity: float = 0.02, accel: float = 0.02,
+         duration: float = 60.0):
+    """The f_min experiment's setpoint: a short acceleration, then a constant-velocity ramp."""
+    t = np.arange(1, int(duration * rate) + 1) / rate
+    t_acc = velocity / accel
+    pos = np.where(t < t_acc, 0.5 * accel * t**2, 0.5 * accel * t_acc**2 + velocity * (t - t_acc))
+    vel = np.where(t < t_acc, accel * t, velocity)
+    acc = np.where(t < t_acc, accel, 0.0)
+    out = [np.zeros((len(t), 2)) for _ in range(3)]
+    for arr, src in zip(out, (pos, vel, acc)):
+        arr[:, axis] = direction * src
+    return tuple(out)
+
+
+def hold(duration: float, rate: float):
+    n = int(round(duration * rate))
+    return np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
+
+
+ROLL = [(0.0, 0.0), (AMPLITUDE, 0.0), (-AMPLITUDE, 0.0), (0.0, 0.0)]
+PITCH = [(0.0, 0.0), (0.0, AMPLITUDE), (0.0, -AMPLITUDE), (0.0, 0.0)]
+BOTH = [(0.0, 0.0), (AMPLITUDE, AMPLITUDE), (-AMPLITUDE, -AMPLITUDE), (AMPLITUDE, -AMPLITUDE),
+        (-AMPLITUDE, AMPLITUDE), (0.0, 0.0)]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One experiment. ``trajectory`` names a generator; ``start`` is "wound" (strings at
+    f_min, theta = 0: after the windup) or "unwound" (theta_s = 0, the paper's startup)."""
+
+    key: str
+    title: str
+    params: str = "params/paper.toml"
+    trajectory: str = "both"
+    start: str = "wound"
+    initial_theta: tuple[float, float] = (0.0, 0.0)
+    settle: float = SETTLE_TIME
+    sensors: SensorOptions = SensorOptions()
+    figure: str = "tracking"                 # figure style: tracking (Fig. 16-19) or startup (Fig. 15)
+    paper: str = ""                          # what the paper reports for it
+    extra: dict = field(default_factory=dict)
+    param_changes: tuple = ()                # ((dotted key, value), ...) applied to the parameter file
+
+    def setpoints(self, rate: float, short: bool = False):
+        """(q, qd, qdd) including the settle period; short: a few seconds for tests."""
+        pre = hold(self.settle, rate)
+        if self.trajectory == "hold":
+            body = hold(self.extra.get("duration", 3.0), rate)
+        elif self.trajectory in ("roll", "pitch", "both"):
+            body = smooth_moves({"roll": ROLL, "pitch": PITCH, "both": BOTH}[self.trajectory], rate)
+        elif self.trajectory in ("chirp_roll", "chirp_pitch"):
+            cycles = TABLE_III[-1:] if short else TABLE_III
+            body = trapezoid_chirp(0 if self.trajectory == "chirp_roll" else 1, rate, cycles=cycles)
+        else:
+            raise KeyError(self.trajectory)
+        q, qd, qdd = (np.vstack([a, b]) for a, b in zip(pre, body))
+        if short:
+            n = int(min(len(q), (self.settle + 4.0) * rate))
+            q, qd, qdd = q[:n], qd[:n], qdd[:n]
+        return q, qd, qdd
+
+
+SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
+    Scenario("startup", "Startup from unwound strings (Fig. 15)", trajectory="hold", start="unwound", settle=0.0,
+             figure="startup", extra={"duration": 3.0},
+             paper="windup gains until the first zero crossing of the angle error, then tracking"),
+    Scenario("startup_offset", "Startup from unwound strings, joint resting at (1.7, -1.1) deg", trajectory="hold",
+             start="unwound", initial_theta=(0.03, -0.02), settle=0.0, figure="startup", extra={"duration": 3.0},
+             paper="windup gains until the first zero crossing of the angle error, then tracking"),
+    Scenario("roll", "Roll trajectory (Fig. 16, column 1)", trajectory="roll",
+             paper="experimental tracking within +-1.8 deg"),
+    Scenario("pitch", "Pitch trajectory (Fig. 16, column 2)", trajectory="pitch",
+             paper="experimental tracking within +-1.8 deg"),
+    Scenario("both", "Pitch and roll trajectory (Fig. 16, column 3)", trajectory="both",
+             paper="experimental tracking within +-1.8 deg"),
+    Scenario("both_noisy_imu", "Pitch and roll trajectory with a noisy, quantized joint-angle sensor",
+             trajectory="both", sensors=SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, seed=3),
+             param_changes=(("limits.stuck_change", 0.05),),
+             paper="the BNO080's accelerometer angle was of poor resolution (Fig. 26)"),
+    Scenario("chirp_roll", "Trapezoidal chirp on roll, Table III (Fig. 18)", trajectory="chirp_roll",
+             paper="tracking error increasing marginally with velocity and acceleration"),
+    Scenario("chirp_pitch", "Trapezoidal chirp on pitch, Table III (Fig. 18)", trajectory="chirp_pitch",
+             paper="tracking error increasing marginally with velocity and acceleration"),
+    Scenario("mass_none", "No added mass, Table IV (Fig. 19)", params="params/mass_none.toml",
+             paper="k_p = 3e4 tracks; k_p = 1000 tracks poorly"),
+    Scenario("mass_plus100", "+100 g, Table IV (Fig. 19)", params="params/mass_plus100.toml",
+             paper="k_p = 3e4 cannot reach a steady state; k_p = 1000 tracks"),
+    Scenario("mass_plus200", "+200 g, Table IV (Fig. 19)", params="params/mass_plus200.toml",
+             paper="k_p = 3e4 cannot reach a steady state; k_p = 1000 tracks"),
+    Scenario("mass_plus300", "+300 g, Table IV (Fig. 19)", params="params/mass_plus300.toml",
+             paper="k_p = 3e4 cannot reach a steady state; k_p = 1000 tracks"),
+    Scenario("sim_current", "The paper's simulation configuration: current mode, k_ps = 19",
+             params="params/paper_simulation.toml", paper="simulation error very small (Fig. 16)"),
+]}
+
+FMIN_VALUES = (3.0, 3.1, 3.2, 3.3, 3.4, 3.5)
+PAPER_FMIN_SLOPES = {"upper": 4.004, "lower": -6.062}   # deg/N, Section IV-C.2
+PAPER_TRACKING_BOUND_DEG = 1.8

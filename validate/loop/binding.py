@@ -1,0 +1,73 @@
+"""ctypes binding of the generated controller bundle's public C API (tsa_controller_*)."""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from derive.constants import FAULT_NAMES
+
+from . import clib
+
+FAULT_BITS = FAULT_NAMES   # bit i of tsa_output.faults is FAULT_BITS[i] (rendered into tsa_config.h from the same tuple)
+
+
+def _structs(real):
+    class Setpoint(ctypes.Structure):
+        _fields_ = [("q", real * 2), ("qd", real * 2), ("qdd", real * 2)]
+
+    class Measurement(ctypes.Structure):
+        _fields_ = [("theta", real * 2), ("theta_dot", real * 2), ("force", real * 3), ("motor_angle", real * 3)]
+
+    class Output(ctypes.Structure):
+        _fields_ = [("motor_command", real * 3), ("torque", real * 2), ("force_setpoint", real * 3),
+                    ("faults", ctypes.c_uint32), ("tracking", ctypes.c_uint8 * 2)]
+    return Setpoint, Measurement, Output
+
+
+@dataclass
+class StepResult:
+    motor_command: np.ndarray
+    torque: np.ndarray
+    force_setpoint: np.ndarray
+    faults: int
+    tracking: tuple[int, int]
+
+
+def detect_precision(c_dir: Path) -> str:
+    return "float" if "typedef float tsa_real;" in (Path(c_dir) / "tsa_types.h").read_text() else "double"
+
+
+class CController:
+    """The compiled bundle's controller: ``init()``, then ``step(q, qd, qdd, theta, theta_dot, force, motor_angle)``."""
+
+    def __init__(self, c_dir: Path, extra_sources: list[Path] = (), overrides: dict[str, float] | None = None) -> None:
+        """overrides: compile-time overrides, e.g. {"TSA_TRACKING_KP": 1000.0} (gains, tuning only) or
+        {"TSA_FEEDFORWARD": True} (a bool: the feedforward switch)."""
+        self.precision = detect_precision(c_dir)
+        self.real = ctypes.c_double if self.precision == "double" else ctypes.c_float
+        flags = [f"-D{k}={int(v)}" if isinstance(v, bool) else f"-D{k}=((tsa_real){float(v)!r})"
+                 for k, v in sorted((overrides or {}).items())]
+        self.lib = ctypes.CDLL(str(clib.build_shared(Path(c_dir), extra_sources, name="controller",
+                                                     flags_for={"tsa_controller.c": flags})))
+        self.Setpoint, self.Measurement, self.Output = _structs(self.real)
+        self.lib.tsa_controller_size.restype = ctypes.c_size_t
+        self.lib.tsa_controller_step.restype = ctypes.c_uint32
+        self._mem = ctypes.create_string_buffer(self.lib.tsa_controller_size())
+        self.init()
+
+    def init(self) -> None:
+        self.lib.tsa_controller_init(self._mem)
+
+    def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
+        sp = self.Setpoint((self.real * 2)(*q), (self.real * 2)(*qd), (self.real * 2)(*qdd))
+        m = self.Measurement((self.real * 2)(*theta), (self.real * 2)(*theta_dot), (self.real * 3)(*force),
+                             (self.real * 3)(*motor_angle))
+        out = self.Output()
+        rc = self.lib.tsa_controller_step(self._mem, ctypes.byref(sp), ctypes.byref(m), ctypes.byref(out))
+        assert rc == out.faults
+        return StepResult(np.array(out.motor_command[:]), np.array(out.torque[:]), np.array(out.force_setpoint[:]),
+                          int(out.faults), (out.tracking[0], out.tracking[1]))

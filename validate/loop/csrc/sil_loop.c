@@ -1,0 +1,202 @@
+/*
+ * Software-in-the-loop closed loop: the plant (universal joint + three TSAs +
+ * motor drives + sensors) integrated in compiled code around the generated
+ * controller bundle, which is called through a function pointer so that the
+ * controller library (controller parameters) and this one (plant parameters,
+ * linked with its own generated plant/triad_host_model.c) stay separate.
+ *
+ * Build: gcc -O2 -shared -fPIC -DSIL_CTRL_REAL=double|float -I <plant>/c -I <plant>/plant sil_loop.c <plant>/plant/triad_host_model.c
+ * The plant's physics is the generated tsa_plant.h; this file adds sensors, fault events,
+ * the zero-order hold around the controller and the log.
+ *
+ * Integration: semi-implicit (symplectic) Euler with `substeps` steps per
+ * control period; the step is chosen by validate/plant.py from the plant's
+ * fastest mode. Motor friction: Coulomb with Karnopp sticking. Controller:
+ * zero-order hold at the control rate.
+ */
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "tsa_plant.h"
+
+#ifndef SIL_CTRL_REAL
+#define SIL_CTRL_REAL double
+#endif
+typedef SIL_CTRL_REAL ctrl_real;
+
+/* The controller bundle's API structs (a contract: fields in exactly this order and these types). */
+typedef struct { ctrl_real q[2], qd[2], qdd[2]; } sil_setpoint;
+typedef struct { ctrl_real theta[2], theta_dot[2], force[3], motor_angle[3]; } sil_measurement;
+typedef struct { ctrl_real motor_command[3], torque[2], force_setpoint[3]; uint32_t faults; uint8_t tracking[2]; } sil_output;
+typedef uint32_t (*sil_step_fn)(void *ctl, const sil_setpoint *, const sil_measurement *, sil_output *);
+
+/* Fault injection kinds (validate/faults.py). */
+enum { SIL_EVENT_NONE = 0, SIL_EVENT_STRING_BREAK = 1, SIL_EVENT_LOAD_CELL_STUCK = 2, SIL_EVENT_LOAD_CELL_NAN = 3,
+       SIL_EVENT_IMU_DROPOUT = 4, SIL_EVENT_ENCODER_JUMP = 5 };
+#define SIL_MAX_EVENTS 4
+
+typedef struct { int32_t kind, channel; int64_t start, stop; double value; } sil_event;
+
+typedef struct {
+    double motor_inertia, coulomb_friction, torque_constant;   /* kg m^2, N m, N m/A */
+    double max_velocity, max_acceleration, max_current;         /* rad/s, rad/s^2, A */
+    double motor_angle_stop;                                    /* rad: string at l_min, a hard stop */
+    double drive_kp, drive_ki, drive_deadband;                  /* A/(rad/s), A/rad, rad/s */
+    double dt_control;                                          /* s */
+    double angle_noise, angle_quantum;                          /* rad (std), rad (step); 0 = off */
+    double force_noise, force_quantum;                          /* N (std), N (step); 0 = off */
+    double stop_motor_angle;                                    /* rad, stop rule once tracking; <0 = off */
+    int32_t velocity_mode, substeps, smoothing, log_every, drive_first_order;
+    uint64_t seed;
+    int32_t n_events;
+    sil_event events[SIL_MAX_EVENTS];
+} sil_config;
+
+typedef tsa_plant_state sil_state;   /* the plant's state (tsa_plant.h) */
+
+/* Log columns, one row per logged control step. */
+enum { L_T, L_Q0, L_Q1, L_TH0, L_TH1, L_THM0, L_THM1, L_THD0, L_THD1, L_F0, L_F1, L_F2, L_FS0, L_FS1, L_FS2,
+       L_MA0, L_MA1, L_MA2, L_CMD0, L_CMD1, L_CMD2, L_TAU0, L_TAU1, L_FAULTS, L_TR0, L_TR1, L_W0, L_W1, L_W2,
+       L_WIDTH };
+
+int sil_log_width(void) { return L_WIDTH; }
+
+static double sil_uniform(uint64_t *s) {                        /* xorshift64* in [0, 1) */
+    uint64_t x = *s;
+    x ^= x >> 12; x ^= x << 25; x ^= x >> 27;
+    *s = x;
+    return (double)((x * 2685821657736338717ULL) >> 11) * (1.0 / 9007199254740992.0);
+}
+
+static double sil_gauss(uint64_t *s) {                          /* Box-Muller */
+    double u1 = sil_uniform(s), u2 = sil_uniform(s);
+    if (u1 < 1e-300) u1 = 1e-300;
+    return sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
+}
+
+static int event_active(const sil_event *e, int64_t k) { return k >= e->start && (e->stop < 0 || k < e->stop); }
+
+/*
+ * Run n_steps control periods from state x (updated in place). Setpoints q, qd,
+ * qdd: n_steps x 2, row-major. Log: (n_steps / log_every) x L_WIDTH, row-major.
+ * Returns the number of steps run (less than n_steps when the stop rule fired).
+ */
+int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, int64_t k0, int64_t n_steps,
+                const double *q, const double *qd, const double *qdd, double *log) {
+    const double dt = c->dt_control / (double)c->substeps;
+    const tsa_plant_config pc = {c->motor_inertia, c->coulomb_friction, c->torque_constant, c->max_velocity,
+                                 c->max_acceleration, c->max_current, c->motor_angle_stop, c->drive_kp, c->drive_ki,
+                                 c->drive_deadband, c->velocity_mode, c->drive_first_order};
+    double intact[3] = {1.0, 1.0, 1.0}, theta_ddot[2], h[3], command[3];
+    double held_force[3] = {0.0, 0.0, 0.0};
+    double ring[2][11];
+    int ring_n = 0, ring_i = 0;
+    uint64_t rng = c->seed ? c->seed : 0x9E3779B97F4A7C15ULL;
+    sil_setpoint sp;
+    sil_measurement m;
+    sil_output out;
+    int64_t k, row = 0;
+    int i, s, e;
+
+    memset(ring, 0, sizeof(ring));
+    for (k = 0; k < n_steps; ++k) {
+        const int64_t kk = k0 + k;
+        double meas_theta[2];
+        /* --- events that act on the plant or the sensors --- */
+        for (e = 0; e < c->n_events; ++e) {
+            const sil_event *ev = &c->events[e];
+            if (ev->kind == SIL_EVENT_STRING_BREAK && event_active(ev, kk)) intact[ev->channel] = 0.0;
+        }
+        tsa_plant_eval(x, intact, theta_ddot, h);
+        /* --- sensors --- */
+        for (i = 0; i < 2; ++i) {
+            double th = x->theta[i];
+            if (c->angle_noise > 0.0) th += c->angle_noise * sil_gauss(&rng);
+            if (c->angle_quantum > 0.0) th = c->angle_quantum * floor(th / c->angle_quantum + 0.5);
+            meas_theta[i] = th;
+        }
+        if (c->smoothing) {   /* causal Savitzky-Golay, window 11, order 1, evaluated at the newest sample */
+            for (i = 0; i < 2; ++i) ring[i][ring_i] = meas_theta[i];
+            ring_i = (ring_i + 1) % 11;
+            if (ring_n < 11) ++ring_n;
+            if (ring_n == 11) {
+                for (i = 0; i < 2; ++i) {
+                    double acc = 0.0;
+                    int j;
+                    for (j = 0; j < 11; ++j) {                 /* sample age a = 10..0, x = -a, mean -5, Sxx = 110 */
+                        const int idx = (ring_i + j) % 11;     /* oldest first */
+                        const double xj = (double)(j - 10);
+                        acc += ring[i][idx] * (1.0 / 11.0 + (xj + 5.0) * 5.0 / 110.0);
+                    }
+                    meas_theta[i] = acc;
+                }
+            }
+        }
+        for (i = 0; i < 2; ++i) {
+            sp.q[i] = (ctrl_real)q[2 * k + i];
+            sp.qd[i] = (ctrl_real)qd[2 * k + i];
+            sp.qdd[i] = (ctrl_real)qdd[2 * k + i];
+            m.theta[i] = (ctrl_real)meas_theta[i];
+            m.theta_dot[i] = (ctrl_real)x->theta_dot[i];
+        }
+        for (i = 0; i < 3; ++i) {
+            double f = x->force[i];
+            if (c->force_noise > 0.0) f += c->force_noise * sil_gauss(&rng);
+            if (c->force_quantum > 0.0) f = c->force_quantum * floor(f / c->force_quantum + 0.5);
+            m.force[i] = (ctrl_real)f;
+            m.motor_angle[i] = (ctrl_real)x->theta_s[i];
+        }
+        for (e = 0; e < c->n_events; ++e) {
+            const sil_event *ev = &c->events[e];
+            const int ch = ev->channel;
+            if (!event_active(ev, kk)) continue;
+            switch (ev->kind) {
+            case SIL_EVENT_LOAD_CELL_STUCK: m.force[ch] = (ctrl_real)held_force[ch]; break;
+            case SIL_EVENT_LOAD_CELL_NAN: m.force[ch] = (ctrl_real)NAN; break;
+            case SIL_EVENT_IMU_DROPOUT: m.theta[0] = m.theta[1] = (ctrl_real)NAN; break;
+            case SIL_EVENT_ENCODER_JUMP: m.motor_angle[ch] = (ctrl_real)(x->theta_s[ch] + ev->value); break;
+            default: break;
+            }
+        }
+        for (i = 0; i < 3; ++i) {
+            int stuck = 0;
+            for (e = 0; e < c->n_events; ++e)
+                stuck |= c->events[e].kind == SIL_EVENT_LOAD_CELL_STUCK && c->events[e].channel == i && event_active(&c->events[e], kk);
+            if (!stuck) held_force[i] = x->force[i];
+        }
+        /* --- controller, held for one period --- */
+        step(ctl, &sp, &m, &out);
+        /* --- plant --- */
+        for (i = 0; i < 3; ++i) command[i] = (double)out.motor_command[i];
+        for (s = 0; s < c->substeps; ++s) {
+            if (s > 0) tsa_plant_eval(x, intact, theta_ddot, h);
+            tsa_plant_substep(&pc, x, command, theta_ddot, h, dt);
+        }
+        /* --- log --- */
+        if (log && (k % c->log_every) == 0) {
+            double *r = log + row * L_WIDTH;
+            r[L_T] = (double)(kk + 1) * c->dt_control;
+            r[L_Q0] = q[2 * k]; r[L_Q1] = q[2 * k + 1];
+            r[L_TH0] = x->theta[0]; r[L_TH1] = x->theta[1];
+            r[L_THM0] = (double)m.theta[0]; r[L_THM1] = (double)m.theta[1];
+            r[L_THD0] = x->theta_dot[0]; r[L_THD1] = x->theta_dot[1];
+            for (i = 0; i < 3; ++i) {
+                r[L_F0 + i] = x->force[i];
+                r[L_FS0 + i] = (double)out.force_setpoint[i];
+                r[L_MA0 + i] = x->theta_s[i];
+                r[L_CMD0 + i] = (double)out.motor_command[i];
+                r[L_W0 + i] = x->omega[i];
+            }
+            r[L_TAU0] = (double)out.torque[0]; r[L_TAU1] = (double)out.torque[1];
+            r[L_FAULTS] = (double)out.faults;
+            r[L_TR0] = out.tracking[0]; r[L_TR1] = out.tracking[1];
+            ++row;
+        }
+        if (c->stop_motor_angle >= 0.0 && out.tracking[0] && out.tracking[1]) {
+            for (i = 0; i < 3; ++i)
+                if (x->theta_s[i] <= c->stop_motor_angle) return k + 1;
+        }
+    }
+    return n_steps;
+}

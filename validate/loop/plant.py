@@ -1,0 +1,82 @@
+"""The plant around the controller: universal joint + three TSAs (eq. 7-8) + motor
+drives + sensors, as the configuration of the compiled loop (csrc/sil_loop.c).
+
+Assumptions, stated once:
+- Tension f_n = K_L max(0, lambda_n - l_s(theta_s,n)) in both the joint and the
+  motor's load torque h f (the printed eq. 7 feeds the unsaturated k to the motor;
+  a slack string pulls nothing: errata `k`).
+- Motor: J omega_dot = K_t I - h(theta_s) f - C sgn(omega), Coulomb friction with
+  Karnopp sticking, |omega| <= omega_s and |omega_dot| <= alpha_s (eq. 8). Past the
+  stroke-limit angle (string at l_min) the string overtwists; the plant lets it go
+  10 % further (eq. 1 still holds there) and then stops the motor hard.
+- Velocity mode: the motor controller (MCDC 3002) runs a velocity PI loop on the
+  command, after its dead zone |command| < `control.deadband` (10 min^-1) which the
+  controller's compensator (eq. 12) is there to overcome. The file's [drive] sets the
+  velocity bandwidth (default 100 Hz): k_p = 2 pi 100 J / K_t (A per rad/s), integral corner at
+  10 Hz: k_i = 2 pi 10 k_p (A per rad), current limited to I_s.
+- Current mode: the command is the motor current, limited to I_s.
+- Integration: semi-implicit (symplectic) Euler. The drive's proportional velocity
+  term, the stiffest mode (pole K_t k_p / J = 2 pi 100 rad/s), is integrated
+  implicitly; the step is then 0.05 / (the faster of the joint-string and the
+  motor-string natural frequencies), as an integer number of substeps per control
+  period (2 for the paper's parameters: 0.5 ms).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from derive.params import Params
+# The plant's numbers (drive gains, hard stop, integration step) live with its physics in
+# derive/plant_numbers.py, beside templates/plant/tsa_plant.h.jinja: the plant FMU uses them too.
+from derive.model.plant_numbers import drive_gains
+
+
+@dataclass(frozen=True)
+class SensorOptions:
+    """Sensor imperfections (off by default): joint angle Gaussian noise (rad, std) and
+    quantization step (rad), the paper's Savitzky-Golay smoothing of it (window 11,
+    order 1, applied causally), and load-cell Gaussian noise (N, std) and quantization (N)."""
+
+    angle_noise: float = 0.0
+    angle_quantum: float = 0.0
+    force_noise: float = 0.0
+    force_quantum: float = 0.0
+    smoothing: bool = False
+    seed: int = 1
+
+
+@dataclass(frozen=True)
+class DriveOptions:
+    velocity_bandwidth_hz: float = 100.0
+    integral_corner_hz: float = 10.0
+
+
+@dataclass(frozen=True)
+class Event:
+    """A fault injected into the loop (kinds in csrc/sil_loop.c)."""
+
+    kind: int
+    channel: int
+    start: int                 # control step
+    stop: int = -1             # control step, -1 = never
+    value: float = 0.0
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    params: Params
+    sensors: SensorOptions = SensorOptions()
+    drive: DriveOptions | None = None      # None: the parameter file's [drive]
+    events: tuple[Event, ...] = ()
+    stop_motor_angle: float = -1.0
+    log_every: int = 1
+    substeps: int = field(default=0)    # 0: chosen from the fastest mode
+    drive_first_order: bool = False     # a plant variant: first-order speed lag instead of the drive's PI
+
+    def drive_gains(self) -> tuple[float, float]:
+        if self.drive is None:
+            return drive_gains(self.params)
+        return drive_gains(self.params, self.drive.velocity_bandwidth_hz, self.drive.integral_corner_hz)
+
+

@@ -1,0 +1,206 @@
+"""Python reference of the controller's four steps (Section II), in double precision.
+
+A cross-check of the generated C (tests) and of the harness, never the thing
+simulated. It evaluates the same generated model function
+(``triad_controller_model``) through CasADi, and implements C1, the selection of
+C3, C4 and the fault logic from the bundle README's specification; with
+``control.feedforward``, the feedforward from ``triad_feedforward_col*`` as well.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from derive.model.allocation import select_column
+from derive.constants import DET_MIN, FAULT_BIT, F_MIN_RTOL as F_MIN_RTOLS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
+from derive.model.control_law import deadband
+from derive.params import Params
+
+from .binding import StepResult
+
+NONFINITE, JOINT_ANGLE, MOTOR_ANGLE, SLACK, ALLOCATION, LOAD_CELL = (
+    FAULT_BIT[k] for k in ("nonfinite", "joint_angle", "motor_angle", "slack", "allocation", "load_cell"))
+F_MIN_RTOL = F_MIN_RTOLS["double"]
+
+
+class ReferenceController:
+    def __init__(self, p: Params, generated) -> None:
+        """generated: the generated Python loader module (``load(name)``) of the same bundle."""
+        self.p = p
+        self.model = generated.load("triad_controller_model")
+        self.lam = generated.load("triad_lambda")
+        self.l_s = generated.load("tsa_string_length")
+        self.slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
+        self.feedforward = p.control.feedforward
+        self.ff_columns = [generated.load(f"triad_feedforward_col{i + 1}") for i in range(3)] if self.feedforward else []
+        self.init()
+
+    def init(self) -> None:
+        self.integral = np.zeros(2)
+        self.prev_error = np.zeros(2)
+        self.tracking = [0, 0]
+        self.started = False
+        self.faults = 0
+        self.slack_count = [0, 0, 0]
+        self.stuck_count = [0, 0, 0]
+        self.stuck_force = [0.0, 0.0, 0.0]
+        self.stuck_model = [0.0, 0.0, 0.0]
+        self.prev_motor_angle = None
+        self.tensioned = [False, False, False]
+        self.pretensioned = False
+        self.ff_length = self.ff_rate = self.ff_motor_angle = None      # last period's, once primed
+        self.last_feedforward = np.zeros(3)                              # the last step's term (C4 adds it)
+
+    def _model_tension(self, theta, motor_angle) -> list[float]:
+        """K_L (lambda_n(theta) - l_s(theta_s,n)) for the measured angles."""
+        lam = np.array(self.lam(np.asarray(theta, float))).ravel()
+        return [self.p.string.stiffness * (lam[n] - float(self.l_s(motor_angle[n]))) for n in range(3)]
+
+    def _check_load_cells(self, force, models, tracking: bool) -> None:
+        """Bit 5: a reading unchanged (within stuck_force) for slack_time while the model's
+        tension K_L (lambda - l_s) moved by more than stuck_change."""
+        lim = self.p.limits
+        if not tracking:
+            self.stuck_count = [0, 0, 0]
+            return
+        for n in range(3):
+            model = models[n]
+            if (self.stuck_count[n] == 0 or force[n] < lim.slack_force
+                    or abs(force[n] - self.stuck_force[n]) > lim.stuck_force):
+                self.stuck_count[n], self.stuck_force[n], self.stuck_model[n] = 1, force[n], model
+                continue
+            self.stuck_count[n] = min(self.stuck_count[n] + 1, self.slack_steps)
+            if self.stuck_count[n] >= self.slack_steps and abs(model - self.stuck_model[n]) > lim.stuck_change:
+                self.faults |= LOAD_CELL
+
+    def _feedforward(self, q, qd, qdd, motor_angle, col: int) -> np.ndarray:
+        """Beyond the paper (bundle README, "Feedforward"): the motor command that keeps the
+        target string lengths lambda(q) - f/K_L of column col along the setpoint."""
+        from derive.model.feedforward import h_min, rate_bandwidth, trig_range
+        p = self.p
+        reach = trig_range(p)
+        qc = np.clip(np.asarray(q, float), -reach, reach)
+        length, h, tension = (np.array(v).ravel() for v in self.ff_columns[col](qc, np.asarray(qd, float),
+                                                                                  np.asarray(qdd, float)))
+        primed = self.ff_length is not None
+        rate = np.zeros(3)
+        if primed:
+            ok = h > h_min(p)
+            rate[ok] = -(length[ok] - self.ff_length[ok]) * p.control.rate / h[ok]
+        if p.control.output == "velocity":
+            out = rate                         # C4 clamps the sum
+        else:
+            rate = np.clip(rate, -p.motor.max_velocity, p.motor.max_velocity)
+            mo, ma = p.motor, np.asarray(motor_angle, float)
+            accel = (rate - self.ff_rate) * p.control.rate if primed else np.zeros(3)
+            omega = (ma - self.ff_motor_angle) * p.control.rate if primed else rate
+            out = (mo.inertia * (accel + rate_bandwidth(p) * (rate - omega)) + h * tension) / mo.torque_constant
+            self.ff_motor_angle = ma.copy()
+        self.ff_length, self.ff_rate = length, rate
+        self.last_feedforward = out
+        return out
+
+    def _check_common(self, theta, motor_angle, both: bool) -> None:
+        """Bits 1-2: joint angle, motor angle window (the floor once both axes track), encoder jump."""
+        p, lim = self.p, self.p.limits
+        if any(abs(t) > lim.joint_angle for t in theta):
+            self.faults |= JOINT_ANGLE
+        step_max = MOTOR_STEP_FACTOR * p.motor.max_velocity * p.control.dt
+        for n in range(3):
+            if motor_angle[n] > lim.motor_angle_max or (both and motor_angle[n] < lim.motor_angle_min):
+                self.faults |= MOTOR_ANGLE
+            if self.prev_motor_angle is not None and abs(motor_angle[n] - self.prev_motor_angle[n]) > step_max:
+                self.faults |= MOTOR_ANGLE
+        self.prev_motor_angle = list(motor_angle)
+
+    def _pretension(self, force, model) -> bool:
+        """Bundle README, "Pretension": True while strings are still being wound to f_min."""
+        p = self.p
+        tol = PRETENSION_TOL * p.string.f_min
+        for n in range(3):
+            if force[n] >= p.string.f_min - tol:
+                self.tensioned[n] = True
+            if not self.tensioned[n] and force[n] < p.limits.slack_force and model[n] >= 0.5 * p.string.f_min:
+                self.faults |= SLACK
+        self.pretensioned = all(self.tensioned)
+        return not self.pretensioned
+
+    def _pretension_command(self, force, omega) -> np.ndarray:
+        """C4 towards f_min: velocity mode clamped to the winding rate; current mode with the rate
+        term and no current that would drive a motor already at the winding rate further."""
+        p = self.p
+        cmd = p.control.kps * (p.string.f_min - np.asarray(force, float))
+        rate = pretension_rate(p)
+        if p.control.output == "velocity":
+            return np.clip(cmd, -rate, rate)
+        cmd = cmd - p.control.kw * omega
+        return np.where(((omega >= rate) & (cmd > 0)) | ((omega <= -rate) & (cmd < 0)), 0.0, cmd)
+
+    def _motor_command(self, cmd: np.ndarray) -> np.ndarray:
+        """What goes to the motor: the deadband compensator and the velocity limit, or the current limit."""
+        p = self.p
+        if p.control.output == "velocity":
+            cmd = np.array([deadband(c, p.control.deadband, p.control.deadband_h) for c in cmd])
+            return np.clip(cmd, -p.motor.max_velocity, p.motor.max_velocity)
+        return np.clip(cmd, -p.motor.max_current, p.motor.max_current)
+
+    def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
+        p, dt = self.p, self.p.control.dt
+        values = [*q, *qd, *qdd, *theta, *theta_dot, *force, *motor_angle]
+        zero3, zero2 = np.zeros(3), np.zeros(2)
+        if not all(math.isfinite(v) for v in values):
+            self.faults |= NONFINITE
+        tau = F = None
+        col = None
+        velocity = p.control.output == "velocity"
+        omega = np.zeros(3)
+        if not velocity and self.prev_motor_angle is not None:
+            omega = (np.asarray(motor_angle, float) - np.asarray(self.prev_motor_angle, float)) * p.control.rate
+        if self.faults == 0 and not self.pretensioned:
+            if self._pretension(force, self._model_tension(theta, motor_angle)):
+                self._check_common(theta, motor_angle, False)
+                if self.faults:
+                    return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
+                return StepResult(self._motor_command(self._pretension_command(force, omega)), zero2, np.full(3, p.string.f_min), 0,
+                                  tuple(self.tracking))
+        if self.faults == 0:
+            u = np.zeros(2)
+            for i in range(2):                                   # C1
+                e = q[i] - theta[i]
+                if self.started and not self.tracking[i] and e * self.prev_error[i] <= 0:
+                    self.tracking[i] = 1
+                self.integral[i] += dt * (e + self.prev_error[i]) * 0.5
+                g = p.control.tracking if self.tracking[i] else p.control.windup
+                u[i] = qdd[i] + g.kp * e + g.ki * self.integral[i] + g.kd * (qd[i] - theta_dot[i])
+                self.prev_error[i] = e
+            self.started = True
+            both = self.tracking[0] and self.tracking[1]
+            lim = p.limits
+            self._check_common(theta, motor_angle, both)
+            model = self._model_tension(theta, motor_angle) if both else [0.0, 0.0, 0.0]
+            self._check_load_cells(force, model, both)
+            for n in range(3):
+                if both and force[n] < lim.slack_force:
+                    self.slack_count[n] = min(self.slack_count[n] + 1, self.slack_steps)
+                    if self.slack_count[n] >= self.slack_steps or model[n] >= 0.5 * p.string.f_min:
+                        self.faults |= SLACK
+                else:
+                    self.slack_count[n] = 0
+            tau_dm, F_dm, det_dm = self.model(np.asarray(theta, float), np.asarray(theta_dot, float), u)  # C2 + C3
+            tau, F, det = np.array(tau_dm).ravel(), np.array(F_dm), np.array(det_dm).ravel()
+            col = select_column(F, p.string.f_min, F_MIN_RTOL)
+            ok = (col is not None and abs(det[col]) > DET_MIN and np.all(np.isfinite(tau))
+                  and np.all(np.isfinite(F[:, col])) and np.all(F[:, col] >= p.string.f_min * (1 - F_MIN_RTOL)))
+            if not ok:
+                self.faults |= ALLOCATION
+        if self.faults:
+            return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
+        f = F[:, col].copy()
+        cmd = p.control.kps * (f - np.asarray(force, float))   # C4
+        if not velocity:
+            cmd = cmd - p.control.kw * omega                      # motor-rate damping (0: the paper's C4)
+        if self.feedforward:
+            cmd = cmd + self._feedforward(q, qd, qdd, motor_angle, col)
+        return StepResult(self._motor_command(cmd), tau, f, 0, tuple(self.tracking))

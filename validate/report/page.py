@@ -1,0 +1,134 @@
+"""The report folder: metrics.json, the figures, and index.html with the table
+"paper vs this simulation" (one sentence on each difference)."""
+
+from __future__ import annotations
+
+import html
+import json
+from pathlib import Path
+
+import jinja2
+
+from derive.model.plant_numbers import STEP_FACTOR
+from ..experiments.scenarios import PAPER_FMIN_SLOPES, PAPER_TRACKING_BOUND_DEG, SCENARIOS
+
+TEMPLATE = Path(__file__).resolve().parent / "report.html.jinja"
+
+
+def _fmt(x, digits=2):
+    if x is None:
+        return "n/a"
+    if isinstance(x, (list, tuple)):
+        return " / ".join(_fmt(v, digits) for v in x)
+    return f"{x:.{digits}f}"
+
+
+def _fault_names(bits: int) -> str:
+    names = ("non-finite input", "joint angle", "motor angle", "slack string", "allocation", "load cell stuck")
+    return ", ".join(n for i, n in enumerate(names) if bits & (1 << i)) or "none"
+
+
+def comparison_rows(metrics: dict) -> list[dict]:
+    """Every number the paper reports, beside this simulation's, with a sentence on the difference."""
+    S = metrics.get("scenarios", {})
+    rows = []
+
+    def tracking_row(keys: list[str], claim: str):
+        for key in keys:
+            for k in (key, key + "_auto"):
+                if k not in S:
+                    continue
+                m = S[k]
+                worst = max(m["max_abs_error_deg"])
+                gains = "the paper's gains" if not k.endswith("_auto") else S[k].get("gains_text", "auto gains")
+                if m["faults"]:
+                    sentence = (f"With {gains} the loop does not hold in this model: fault "
+                                f"({_fault_names(m['faults'])}) at {_fmt(m['first_fault_s'])} s.")
+                elif worst > 5.0:
+                    sentence = (f"With {gains} the loop does not hold in this model: it oscillates with a growing "
+                                f"error ({worst:.2f} deg) without latching a fault.")
+                elif worst <= PAPER_TRACKING_BOUND_DEG:
+                    sentence = f"With {gains} the simulation stays inside the paper's bound ({worst:.2f} deg)."
+                else:
+                    sentence = (f"With {gains} the error ({worst:.2f} deg) exceeds the paper's "
+                                f"{PAPER_TRACKING_BOUND_DEG} deg: the simulated force loop (K_L = 1000 N/m, k_ps read "
+                                f"as (rad/s)/N) is slower than the paper's hardware.")
+                rows.append({"what": f"{claim} [{k}]", "paper": f"±{PAPER_TRACKING_BOUND_DEG} deg",
+                             "sim": f"max {_fmt(m['max_abs_error_deg'])} deg (roll / pitch)", "note": sentence})
+
+    tracking_row(["roll", "pitch", "both"], "tracking error, experiment")
+    for k in [kk for base in ("startup", "startup_offset") for kk in (base, base + "_auto")]:
+        if k in S:
+            m = S[k]
+            sw = m["tracking_switch_s"]
+            note = (f"Both axes switch to tracking at {_fmt(sw, 3)} s. "
+                    + (f"Then fault ({_fault_names(m['faults'])}) at {_fmt(m['first_fault_s'], 3)} s: "
+                       "with these gains the loop does not hold after the pretension."
+                       if m["faults"] else "No fault: the bundle pretensioned the strings to f_min first."))
+            rows.append({"what": f"windup -> tracking transition [{k}]",
+                         "paper": "windup gains until the first zero crossing of the angle error (Fig. 15)",
+                         "sim": f"switch at {_fmt(sw, 3)} s", "note": note})
+    for k in ("chirp_roll", "chirp_pitch"):
+        for kk in (k, k + "_auto"):
+            if kk in S and "cycle_max_error_deg" in S[kk]:
+                c = S[kk]["cycle_max_error_deg"]
+                trend = "grows" if all(a is not None and b is not None and b >= a for a, b in zip(c, c[1:])) else "does not grow monotonically"
+                rows.append({"what": f"error per Table III cycle [{kk}]",
+                             "paper": "increasing marginally with velocity and acceleration",
+                             "sim": f"{_fmt(c)} deg", "note": f"The per-cycle maximum error {trend} with the cycle's speed"
+                             + (f"; fault ({_fault_names(S[kk]['faults'])})." if S[kk]["faults"] else ".")})
+    for k in ("mass_none", "mass_plus100", "mass_plus200", "mass_plus300"):
+        for kk in (k, k + "_auto"):
+            if kk in S:
+                m = S[kk]
+                paper = SCENARIOS[k].paper
+                rows.append({"what": f"follower mass [{kk}]", "paper": paper,
+                             "sim": f"max {_fmt(m['max_abs_error_deg'])} deg, faults: {_fault_names(m['faults'])}",
+                             "note": "Holds the loop." if not m["faults"] and max(m["max_abs_error_deg"]) < 5 else
+                             "Does not hold the loop with these gains in this model."})
+    if "sim_current" in S:
+        for kk in ("sim_current", "sim_current_auto"):
+            if kk in S:
+                m = S[kk]
+                rows.append({"what": f"paper's simulation configuration [{kk}]", "paper": "simulation error very small",
+                             "sim": f"max {_fmt(m['max_abs_error_deg'])} deg, faults: {_fault_names(m['faults'])}",
+                             "note": "A pure P force loop on motor current cannot hold the string tension against the "
+                                     "load torque h f without steady error; the paper's Simscape model evidently differs."})
+    fs = metrics.get("fmin_sweep")
+    if fs:
+        for label in ("upper", "lower"):
+            v = fs.get(f"{label}_slope_deg_per_N")
+            rows.append({"what": f"f_min effect on the {label} roll limit",
+                         "paper": f"{PAPER_FMIN_SLOPES[label]:+.3f} deg/N",
+                         "sim": "n/a (stop rule never fired)" if v is None else f"{v:+.3f} deg/N",
+                         "note": ("Same sign as the paper: more pre-tension widens the range."
+                                  if v is not None and (v > 0) == (PAPER_FMIN_SLOPES[label] > 0) else
+                                  "Different sign or no measurement: see the sweep table.")
+                         + f" Gains: {fs.get('gains', 'paper')}."})
+    return rows
+
+
+def figures_of(out: Path) -> dict[str, str]:
+    """The scenario figures already in a report folder, by key."""
+    return {p.stem: p.name for p in sorted(out.glob("*.png")) if not p.name.startswith(("fault_", "feedforward"))}
+
+
+def _mm(values) -> list:
+    return [v * 1000 for v in values]
+
+
+def write(out: Path, metrics: dict, figures: dict[str, str], notes: list[str]) -> Path:
+    """metrics.json and index.html; the fault-injection section comes from faults.json if present."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    faults_path = out / "faults.json"
+    faults = json.loads(faults_path.read_text()) if faults_path.exists() else None
+    ff_path = out / "feedforward.json"
+    feedforward = json.loads(ff_path.read_text()) if ff_path.exists() else None
+    env = jinja2.Environment(undefined=jinja2.StrictUndefined, autoescape=True, trim_blocks=True, lstrip_blocks=True)
+    text = env.from_string(TEMPLATE.read_text()).render(
+        metrics=metrics, figures=figures, rows=comparison_rows(metrics), notes=notes, fmt=_fmt, faults=faults,
+        fault_names=_fault_names, feedforward=feedforward, scenarios=SCENARIOS, zip=zip, mm=_mm, step_factor=STEP_FACTOR, escape=html.escape)
+    path = out / "index.html"
+    path.write_text(text)
+    return path
