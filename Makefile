@@ -10,8 +10,9 @@ GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py derive/*/*/*.py) $(wildcard t
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
 .PHONY: paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint
-# System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind.
-APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
+# System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind, and a headless
+# Chromium that opens the report the way a person does.
+APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm chromium-headless-shell
 FUZZ_INPUTS ?= 1000000
 .DEFAULT_GOAL := all
 

@@ -9,6 +9,7 @@ deterministic.
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import platform
 import re
@@ -38,6 +39,11 @@ MODEL_FUNCTIONS = ("triad_lambda", "triad_jacobian", "triad_mass", "triad_coriol
 GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 5.0, "generate_warm_s": 0.5,
          "real_time_factor": 1000.0, "speedup_vs_numpy": 100.0, "float_text_bytes": 16 * 1024, "stack_bytes": 1024,
          "feedforward_step_ratio": 1.3}
+
+
+NUMPY_STEPS_QUICK = 1600      # 1 s hold at 1 kHz, then 0.6 s of the move
+NUMPY_STEPS = 4000
+NUMPY_AGREEMENT_RAD = 1e-5    # the two loops are the same loop when their angles agree to this
 
 
 def build_driver(c_dir: Path, name: str, baseline: bool, defines: tuple[str, ...] = ()) -> Path:
@@ -134,26 +140,34 @@ def simulation(quick: bool) -> dict:
             metrics = run_all(list(SCENARIOS), None, Path(tmp), with_fmin=False, with_figures=False)
         keys = list(metrics["scenarios"])
         sim, wall = metrics["totals"]["sim_time_s"], metrics["totals"]["wall_time_s"]
+    # The same closed loop twice, on a loop that holds (auto gains: with the printed ones it diverges,
+    # and two diverging loops amplify rounding), over the hold and into the move.
     sc = SCENARIOS["both"]
-    p, out = runner.bundle_for(ROOT / sc.params)
-    q, qd, qdd = (a[: 300 if quick else 2000] for a in sc.setpoints(p.control.rate))
+    pf = runner.auto_params_file(ROOT / sc.params, BUILD / "tuned")
+    p, out = runner.bundle_for(pf)
+    q, qd, qdd = (a[: NUMPY_STEPS_QUICK if quick else NUMPY_STEPS] for a in sc.setpoints(p.control.rate))
     lam = np.array(runner.load_python_model(out).load("triad_lambda")([0.0, 0.0])).ravel()
     ts0 = runner.wound_motor_angles(p, lam)
     lm = LambdifyModel(p)
     ref = ReferenceController(p, lm)
     t0 = time.perf_counter()
-    r = runner.run(sc, setpoints=(q, qd, qdd))
+    r = runner.run(sc, pf, setpoints=(q, qd, qdd))
     sil_wall = time.perf_counter() - t0
     substeps = r.metrics["substeps"]
     t0 = time.perf_counter()
     theta_np = numpy_closed_loop(PlantConfig(p), lm, ref, q, qd, qdd, substeps, ts0)
     np_wall = time.perf_counter() - t0
     agree = float(np.max(np.abs(theta_np - r.log.stack("theta", 2))))
+    moved = float(np.max(np.abs(r.log.stack("theta", 2))))
     seconds = len(q) * p.control.dt
+    same = agree <= NUMPY_AGREEMENT_RAD
     return {"scenarios": keys, "sim_time_s": sim, "wall_time_s": wall, "real_time_factor": sim / wall,
-            "compare_seconds": seconds, "sil_rtf_same_run": seconds / r.metrics["wall_time_s"],
-            "numpy_rtf": seconds / np_wall, "speedup_vs_numpy": (seconds / r.metrics["wall_time_s"]) / (seconds / np_wall),
-            "numpy_vs_sil_max_theta_diff_rad": agree, "sil_call_wall_s": sil_wall}
+            "compare_seconds": seconds, "compare_params": pf.name, "sil_rtf_same_run": seconds / r.metrics["wall_time_s"],
+            "numpy_rtf": seconds / np_wall,
+            # a speed ratio only between loops that agree
+            "speedup_vs_numpy": (seconds / r.metrics["wall_time_s"]) / (seconds / np_wall) if same else None,
+            "numpy_vs_sil_max_theta_diff_rad": agree, "numpy_vs_sil_agree": same, "compare_max_theta_rad": moved,
+            "sil_call_wall_s": sil_wall}
 
 
 def run(quick: bool) -> dict:
@@ -166,7 +180,7 @@ def run(quick: bool) -> dict:
     exe_ff = build_driver(gen, "bench_double_ff", baseline=False, defines=("TSA_FEEDFORWARD=1",))
     res: dict = {"machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
                              "gcc": subprocess.run(["gcc", "-dumpversion"], capture_output=True, text=True).stdout.strip()},
-                 "quick": quick}
+                 "quick": quick, "date": datetime.date.today().isoformat()}
     step = {}
     for label, exe, target in (("generated_double", exe_d, "step"), ("baseline_double", exe_d, "baseline"),
                                ("generated_float", exe_f, "step"), ("generated_double_feedforward", exe_ff, "step")):
@@ -205,7 +219,8 @@ def run(quick: bool) -> dict:
                      ("float bundle ≤ 1 KiB stack (bundle frames)", fp.stack, GOALS["stack_bytes"], "≤"),
                      ("float bundle: no heap", len(fp.heap_symbols), 0, "≤")]
     res["goals"] = [{"goal": name, "value": v, "limit": lim,
-                     "met": bool(v <= lim if op == "≤" else v >= lim)} for name, v, lim, op in verdicts]
+                     "met": bool(v is not None and (v <= lim if op == "≤" else v >= lim))}
+                    for name, v, lim, op in verdicts]
     return res
 
 
@@ -261,8 +276,10 @@ def markdown(r: dict) -> str:
           f"{sim['wall_time_s']:.2f} s of closed-loop wall time, **{sim['real_time_factor']:,.0f}× real time** on one core.", "",
           f"Same closed loop, {sim['compare_seconds']:g} s of the both-axes scenario: compiled SIL "
           f"{sim['sil_rtf_same_run']:,.0f}× real time, plain NumPy loop (sympy.lambdify model, Python plant and "
-          f"controller) {sim['numpy_rtf']:.2f}× real time: **{sim['speedup_vs_numpy']:,.0f}× faster**; the two "
-          f"trajectories agree to {sim['numpy_vs_sil_max_theta_diff_rad']:.1e} rad.", ""]
+          f"controller) {sim['numpy_rtf']:.2f}× real time: **"
+          + (f"{sim['speedup_vs_numpy']:,.0f}× faster" if sim["numpy_vs_sil_agree"] else "no ratio: the loops disagree")
+          + f"**; the two trajectories (up to {sim['compare_max_theta_rad']:.3f} rad) agree to "
+          f"{sim['numpy_vs_sil_max_theta_diff_rad']:.1e} rad (same loop when ≤ {NUMPY_AGREEMENT_RAD:g} rad).", ""]
     fp = r["footprint_float_m4"]
     L += ["## Firmware footprint (float bundle, Cortex-M4F)", ""]
     if fp["available"]:
@@ -292,8 +309,13 @@ def main() -> None:
     (out / "results.json").write_text(json.dumps(r, indent=2) + "\n")
     (out / "results.md").write_text(markdown(r))
     for g in r["goals"]:
-        print(f"{'MET    ' if g['met'] else 'NOT MET'}  {g['goal']}: {g['value']:.3f} (limit {g['limit']})")
+        value = "n/a" if g["value"] is None else f"{g['value']:.3f}"
+        print(f"{'MET    ' if g['met'] else 'NOT MET'}  {g['goal']}: {value} (limit {g['limit']})")
     print(f"wrote {out / 'results.md'} and {out / 'results.json'}")
+    if not args.quick and out.resolve() == (ROOT / "bench").resolve():
+        from bench.summary import update_readme
+        update_readme(ROOT / "README.md", out / "results.json")
+        print("updated the benchmark block of README.md")
 
 
 if __name__ == "__main__":

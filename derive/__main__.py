@@ -1,4 +1,4 @@
-"""Command line: ``python -m derive generate|tune|errata|fmu|footprint|check-generated``.
+"""Command line: ``python -m derive generate|tune|errata|fmu|footprint|mjcf|urdf|check-generated``.
 
 Bad input gets one line on stderr naming the key, the value and what was
 expected, exit code 2 and nothing written.
@@ -77,6 +77,15 @@ def _cmd_footprint(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .targets.engines import write_mjcf, write_urdf
+
+    p = load(args.params)
+    path = (write_mjcf if args.command == "mjcf" else write_urdf)(p, Path(args.out))
+    print(f"wrote {path}")
+    return 0
+
+
 def _cmd_check_generated(args: argparse.Namespace) -> int:
     from .golden import UPDATE_COMMAND, check
 
@@ -113,6 +122,12 @@ def main(argv: list[str] | None = None) -> int:
     fp.add_argument("--bundle", default="generated/c")
     fp.add_argument("--out", default="build/footprint")
     fp.set_defaults(func=_cmd_footprint)
+    for fmt, what in (("mjcf", "MuJoCo MJCF (hinges, inertial, string tendons and actuators)"),
+                      ("urdf", "URDF (ROS, Pinocchio): the rigid joint with the anchors as fixed frames")):
+        x = sub.add_parser(fmt, help=f"{what}: DIR/<name>.{'xml' if fmt == 'mjcf' else 'urdf'}")
+        x.add_argument("--params", default="params/paper.toml")
+        x.add_argument("--out", default="build/export")
+        x.set_defaults(func=_cmd_export)
     cg = sub.add_parser("check-generated", help="regenerate into a scratch folder and compare with the committed output")
     cg.add_argument("--params", default="params/paper_auto.toml")
     cg.add_argument("--golden", default="generated")

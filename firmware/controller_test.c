@@ -2,7 +2,8 @@
  * Firmware test: the float bundle's tsa_controller_step on recorded input vectors (a
  * closed-loop run of the validation harness, generated into test_vectors.h), each output
  * compared with the host's double-precision result. Prints one line through semihosting,
- *   PASS n=<vectors> max_rel_err=<value> ...   or   FAIL ...
+ *   PASS n=<vectors> max_rel_err=<value> ... max_cmd_err_over_tol=<value> ...   or   FAIL ...
+ * (force setpoints within 1e-3 relative; each motor command within its own absolute tolerance).
  * and exits with 0 or 1. Step cost is measured with SysTick; under QEMU's -icount shift=0
  * one instruction takes 1 ns of virtual time, so ticks convert to instructions.
  */
@@ -26,7 +27,7 @@ static float rel_err(float got, float want, float scale) {
 }
 
 int main(void) {
-    float worst = 0.0f;
+    float worst = 0.0f, worst_cmd = 0.0f;   /* force setpoints: relative; commands: error / absolute tolerance */
     int failures = 0, compared = 0, n;
     uint32_t ticks = 0u;
     SYST_RVR = 0x00FFFFFFu;
@@ -51,18 +52,20 @@ int main(void) {
         ticks += (t0 - t1) & 0x00FFFFFFu;         /* counts down */
         if (out.faults != v->faults) { ++failures; continue; }
         for (i = 0; i < 3; ++i) {
+            /* Commands: an absolute tolerance from the float precision of the command's own inputs
+             * (computed on the host with the vector: validate/experiments/firmware.py, command_tolerance). */
             const float ef = rel_err(out.force_setpoint[i], v->force_setpoint[i], TSA_F_MIN);
-            const float ec = v->edge ? 0.0f : rel_err(out.motor_command[i], v->motor_command[i],
-                                                      TSA_KPS * fabsf(v->force_setpoint[i]));
-            worst = fmaxf(worst, fmaxf(ef, ec));
+            const float ec = v->edge ? 0.0f : fabsf(out.motor_command[i] - v->motor_command[i]) / v->command_tol[i];
+            worst = fmaxf(worst, ef);
+            worst_cmd = fmaxf(worst_cmd, ec);
         }
         ++compared;
     }
     {
-        const int ok = failures == 0 && worst <= 1e-3f;
-        printf("%s n=%d max_rel_err=%.3g compared=%d fault_mismatches=%d systick_ticks_per_step=%lu\n",
-               ok ? "PASS" : "FAIL", TV_COUNT, (double)worst, compared, failures,
-               (unsigned long)(ticks / (uint32_t)TV_COUNT));
+        const int ok = failures == 0 && worst <= 1e-3f && worst_cmd <= 1.0f;
+        printf("%s n=%d max_rel_err=%.3g compared=%d fault_mismatches=%d max_cmd_err_over_tol=%.3g "
+               "systick_ticks_per_step=%lu\n", ok ? "PASS" : "FAIL", TV_COUNT, (double)worst, compared, failures,
+               (double)worst_cmd, (unsigned long)(ticks / (uint32_t)TV_COUNT));
         exit(ok ? 0 : 1);
     }
 }

@@ -114,3 +114,15 @@ def model_cases(tmp_path_factory):
 @pytest.fixture(scope="session")
 def rng():
     return np.random.default_rng(12345)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """With TSA_NO_SKIPS=1 (set by .ci/run) a skipped test fails the run: in CI every tool is installed,
+    so a skip means a missing install step, not a missing tool."""
+    import os
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    skipped = reporter.stats.get("skipped", []) if reporter else []
+    if os.environ.get("TSA_NO_SKIPS") == "1" and skipped:
+        for rep in skipped:
+            reporter.write_line(f"SKIPPED in CI (TSA_NO_SKIPS=1): {rep.nodeid}: {rep.longrepr[-1] if rep.longrepr else ''}")
+        session.exitstatus = 1

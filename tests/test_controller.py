@@ -284,8 +284,12 @@ def test_fault_load_cell_stuck(ctl):
         assert ctl.step(*_args(_healthy(force=[3.0, 3.0, 3.0]))).faults == 0, k
     _into_tracking(ctl)
     faults = [ctl.step(*_args(_healthy(motor_angle=[78.0 + 0.05 * k, 78.0, 78.0]))).faults for k in range(steps + 1)]
-    assert faults[steps - 1] == 0 or faults[steps - 1] & (1 << 5)
-    assert faults[-1] & (1 << 5) and not any(f & ~(1 << 5) for f in faults)
+    # The run of unchanged readings began at the second _into_tracking step (the first one tracking),
+    # so its count reaches TSA_SLACK_STEPS at loop step steps - 2; the model's change must also pass
+    # TSA_STUCK_CHANGE. Never earlier, and raised by the last step.
+    first = next(k for k, f in enumerate(faults) if f & (1 << 5))
+    assert steps - 2 <= first <= steps, (first, steps)
+    assert all(f & (1 << 5) for f in faults[first:]) and not any(f & ~(1 << 5) for f in faults)
 
 
 def test_fault_allocation_on_overflowing_model(ctl):

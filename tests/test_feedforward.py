@@ -225,9 +225,11 @@ def test_current_mode_feedforward_builds_strict_and_for_arm(tmp_path):
         c = tmp_path / prec / "c"
         subprocess.run(["gcc", *STRICT_FLAGS.split(), "-Wconversion", "-c", str(c / "tsa_controller.c"), "-I", str(c),
                         "-o", str(tmp_path / "x.o")], check=True)
-        if prec == "float" and shutil.which("arm-none-eabi-gcc"):
-            subprocess.run(["arm-none-eabi-gcc", *ARM_FLAGS.split(), *STRICT_FLAGS.split(), "-c", str(c / "tsa_controller.c"),
-                            "-I", str(c), "-o", str(tmp_path / "a.o")], check=True)
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("arm-none-eabi-gcc not installed (make deps installs it): the host builds passed, the ARM one did not run")
+    c = tmp_path / "float" / "c"
+    subprocess.run(["arm-none-eabi-gcc", *ARM_FLAGS.split(), *STRICT_FLAGS.split(), "-c", str(c / "tsa_controller.c"),
+                    "-I", str(c), "-o", str(tmp_path / "a.o")], check=True)
 
 
 @pytest.mark.parametrize("base, changes", [

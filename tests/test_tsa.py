@@ -9,7 +9,7 @@ import sympy as sp
 
 from derive.model import comparison, tsa
 from derive.model import symbols as S
-from derive.params import stroke_limit_ratio
+from derive.params import load, stroke_limit_ratio
 
 
 def test_string_length_is_helix_geometry(rng):
@@ -33,7 +33,7 @@ def test_transmission_is_minus_derivative_and_power_balance(rng):
     for theta in rng.uniform(1, 170, 20):
         d = 1e-5
         fd = -(ls(theta + d) - ls(theta - d)) / (2 * d)
-        assert math.isclose(h(theta), fd, rel_tol=1e-7)
+        assert math.isclose(h(theta), fd, rel_tol=1e-7, abs_tol=1e-11)   # FD rounding: eps l_s / d ~ 1e-12 m
 
 
 def test_stroke_limit_is_where_pitch_reaches_2n_rs():
@@ -54,3 +54,60 @@ def test_performance_curves_are_consistent():
     # Leadscrew without friction is ideal: f * lead/(2pi) = tau.
     ideal = comparison.leadscrew_max_force().subs(comparison.mu, 0) * comparison.lead / (2 * sp.pi)
     assert sp.simplify(ideal - tsa.tau_max) == 0
+
+
+PROBE = r"""
+#include "tsa_plant.h"
+/* One motor update of the plant (current mode), exposed for the test. */
+int probe_motor(const double p[7], double theta_s, double omega, double force, double current, double h, double dt,
+                double out[2]) {
+    tsa_plant_config c = {p[0], p[1], p[2], p[3], p[4], p[5], p[6], 0.0, 0.0, 0.0, 0, 0};
+    tsa_plant_state x;
+    memset(&x, 0, sizeof x);
+    x.theta_s[0] = theta_s; x.omega[0] = omega; x.force[0] = force;
+    tsa_plant_motor_update(&c, &x, 0, current, h, dt);
+    out[0] = x.omega[0]; out[1] = x.theta_s[0];
+    (void)tsa_plant_substep; (void)tsa_plant_eval;     /* the header's other functions */
+    return 0;
+}
+"""
+
+
+def test_plant_motor_update_follows_the_derived_eq8(tmp_path, rng):
+    """The plant's hand-written motor update (templates/plant/tsa_plant.h.jinja) against eq. 8 as derived
+    (derive.model.tsa.motor_acceleration, h from eq. 7): away from the limits, sticking and the hard stop,
+    one explicit step is omega_1 = omega_0 + dt omega_dot, theta_s1 = theta_s0 + dt omega_1 (current mode)."""
+    import ctypes
+
+    import pytest
+
+    from validate.loop import clib
+
+    from .conftest import PARAMS, ROOT
+
+    p = load(PARAMS / "paper.toml")
+    mo = p.motor
+    src = tmp_path / "probe.c"
+    src.write_text("#include <string.h>\n" + PROBE)
+    lib = ctypes.CDLL(str(clib.build_shared(ROOT / "generated" / "plant", sources=[src], name="probe")))
+    D = ctypes.c_double
+    lib.probe_motor.argtypes = [ctypes.POINTER(D)] + [D] * 6 + [ctypes.POINTER(D)]
+    w, ts, f, i_m = sp.symbols("w ts f i_m")
+    nums = {k: v for k, v in S.values(p).items()}
+    acc = sp.lambdify((ts, w, f, i_m), tsa.motor_acceleration(ts, w, f, mo.torque_constant * i_m).xreplace(nums))
+    h_of = sp.lambdify(ts, tsa.transmission(ts).xreplace(nums))
+    cfg = (D * 7)(mo.inertia, mo.coulomb_friction, mo.torque_constant, 1e9, 1e12, 1e9, 1e9)   # limits out of reach
+    dt, checked = 1e-5, 0
+    for _ in range(200):
+        theta_s, omega = rng.uniform(5.0, 60.0), rng.choice([-1, 1]) * rng.uniform(5.0, 50.0)
+        force, current = rng.uniform(0.0, 20.0), rng.uniform(-2.0, 2.0)
+        h = float(h_of(theta_s))
+        out = (D * 2)()
+        lib.probe_motor(cfg, theta_s, omega, force, current, h, dt, out)
+        w1 = omega + dt * float(acc(theta_s, omega, force, current))
+        if w1 * omega <= 0:
+            continue                                   # friction would stop it: Karnopp, not eq. 8
+        assert out[0] == pytest.approx(w1, rel=1e-12, abs=1e-12)
+        assert out[1] == pytest.approx(theta_s + dt * w1, rel=1e-12)
+        checked += 1
+    assert checked > 150

@@ -39,11 +39,12 @@ def _faulted_setpoints(n):
 
 
 @pytest.mark.parametrize("key", list(SCENARIOS))
-def test_short_scenarios_run_finite_and_fast(key):
+def test_short_scenarios_run_finite(key):
     r = runner.run(SCENARIOS[key], short=True)
     m = r.metrics
     assert m["finite"] and np.all(np.isfinite(r.log.data))
-    assert m["sim_time_s"] > 0 and m["wall_time_s"] > 0
+    # the log covers the simulated time it reports, one row per control period
+    assert m["sim_time_s"] > 0 and len(r.log.data) == round(m["sim_time_s"] * r.params.control.rate)
     assert m["substeps"] >= 1
     assert len(m["max_abs_error_deg"]) == 2 and len(m["rms_error_deg"]) == 2
 
@@ -160,21 +161,6 @@ def test_fmin_sweep_stop_rule_and_slope_sign(tuned_file, tmp_path):
     up = [r for r in sweep["rows"] if r["direction"] == "upper"]
     assert all(r["stopped_by_rule"] and r["smallest_motor_angle_rad"] <= 2 * math.pi for r in up)
     assert sweep["upper_slope_deg_per_N"] > 0 and sweep["lower_slope_deg_per_N"] < 0
-
-
-def test_cli_writes_metrics_and_report(tmp_path):
-    out = tmp_path / "report"
-    proc = subprocess.run([sys.executable, "-m", "validate", "run", "--scenario", "roll", "--out", str(out)],
-                          capture_output=True, text=True, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
-    metrics = json.loads((out / "metrics.json").read_text())
-    m = metrics["scenarios"]["roll"]
-    for key in ("max_abs_error_deg", "rms_error_deg", "sim_time_s", "wall_time_s"):
-        assert key in m
-    assert "roll_auto" in metrics["scenarios"]            # beside the paper's gains, the auto-gains row
-    html = (out / "index.html").read_text()
-    assert "Paper vs this simulation" in html and 'src="roll.png"' in html
-    assert (out / "roll.png").stat().st_size > 10_000
 
 
 def test_cli_rejects_unknown_scenario():

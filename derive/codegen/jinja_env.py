@@ -1,10 +1,9 @@
-"""The Jinja environment of every target and the renderer of explicit (template, output) lists."""
+"""The Jinja environment of every target and the (template, output) pair its lists are made of."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
 
 import jinja2
 
@@ -28,12 +27,3 @@ class TemplateFile:
 
     template: str
     output: str
-
-
-def render(files: tuple[TemplateFile, ...], context: Mapping[str, Any], out_dir: Path) -> list[str]:
-    """Render each template with ``context`` into ``out_dir``; returns the written output names."""
-    env = environment()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for f in files:
-        (out_dir / f.output).write_text(env.get_template(f.template).render(**context))
-    return [f.output for f in files]

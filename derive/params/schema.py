@@ -4,6 +4,7 @@ checks, the defaults and the cross-key rules. Every failure is one :class:`Param
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 from .types import Control, Drive, Follower, Gains, Geometry, Limits, Motor, Params, ParamsError, StringParams
@@ -47,6 +48,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "deadband_h": (_NONNEG, "rad/s"),
         "feedforward": ("bool", ""),
         "gains": ("gains", ""),
+        "prefix": ("prefix", ""),
         "kw": (_NONNEG, "A/(rad/s)"),
     },
     "control.windup": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
@@ -66,7 +68,12 @@ _OPTIONAL_SECTIONS = {"limits", "drive"}
 _TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive"}
 LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05,
                   "stuck_force": 1e-4, "stuck_change": 0.005}
-CONTROL_DEFAULTS = {"feedforward": False, "gains": "manual", "kw": 0.0}
+CONTROL_DEFAULTS = {"feedforward": False, "gains": "manual", "kw": 0.0, "prefix": "tsa"}
+_PREFIX = re.compile(r"[a-z][a-z0-9_]{0,15}")
+_C_RESERVED = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum",
+               "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return",
+               "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void",
+               "volatile", "while", "casadi"}
 GAIN_MODES = ("manual", "auto")
 AUTO_GAIN_KEYS = ("control.kps", "control.kw", "control.windup", "control.tracking")
 DRIVE_DEFAULTS = {"velocity_bandwidth_hz": 100.0, "integral_corner_hz": 10.0}
@@ -112,6 +119,11 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
     if kind == "gains":
         if value not in GAIN_MODES:
             raise ParamsError(key, value, 'one of "manual", "auto"', source)
+        return value
+    if kind == "prefix":
+        if not isinstance(value, str) or not _PREFIX.fullmatch(value) or value in _C_RESERVED:
+            raise ParamsError(key, value, "a C identifier prefix: a lowercase letter, then up to 15 lowercase "
+                              "letters, digits or '_', not a C keyword", source)
         return value
     if kind == "output":
         if value not in OUTPUT_MODES:

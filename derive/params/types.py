@@ -94,6 +94,7 @@ class Control:
     feedforward: bool = False   # beyond the paper: model-based motor feedforward (templates/c README)
     gains: str = "manual"       # "manual" (the file's numbers) or "auto" (synthesized at generation)
     kw: float | None = 0.0      # A per rad/s: current mode's motor-rate damping (0 = the paper's C4)
+    prefix: str = "tsa"         # every C symbol of the bundle starts with it (derive.codegen.naming)
 
     @property
     def resolved(self) -> bool:

@@ -19,7 +19,8 @@ from .. import __version__
 from ..codegen.c_literals import c_literal
 from ..codegen.config import CodegenConfig
 from ..codegen.jinja_env import environment
-from ..codegen.stamp import stamp
+from ..codegen.naming import Naming
+from ..codegen.stamp import comment_style, stamp
 from ..codegen.toolchain import FMU as FMU_FLAGS
 from ..functions import build_functions
 from ..generate import generate
@@ -78,8 +79,9 @@ def controller_variables(p: Params) -> tuple[list[dict], list[dict], list[dict]]
     for i in range(2):
         add(f"tracking[{i + 1}]", "output", f"s->out.tracking[{i}]", "", f"axis {i + 1}: 0 windup, 1 tracking", "Integer",
             initial="exact", start=0)
+    naming = Naming(p.control.prefix)
     for c in constants(p):
-        add(c["name"].removeprefix("TSA_").lower(), "calculatedParameter", c["name"], UNIT_OF.get(c["unit"], ""),
+        add(c["name"].removeprefix("TSA_").lower(), "calculatedParameter", naming.macro(c["name"]), UNIT_OF.get(c["unit"], ""),
             f"{c['doc']} ({c['unit']})", variability="fixed", initial="calculated")
     reals = [r for r in rows if r["type"] == "Real"]
     ints = [r for r in rows if r["type"] == "Integer"]
@@ -108,7 +110,8 @@ def _package(fmu: Path, model: str, ctx: dict, wrapper_template: str, files: lis
     (fmu / "binaries" / "linux64").mkdir(parents=True)
     (fmu / "modelDescription.xml").write_text(env.get_template("fmu/modelDescription.xml.jinja").render(**ctx))
     wrapper = f"fmu_{model.removeprefix('triad_')}.c"
-    (fmu / "sources" / wrapper).write_text(env.get_template(wrapper_template).render(**ctx))
+    head = stamp(ctx["params"], "double", comment_style(wrapper), f"templates/{wrapper_template}")
+    (fmu / "sources" / wrapper).write_text(head + "\n" + env.get_template(wrapper_template).render(**ctx))
     for f in files:
         shutil.copy(f, fmu / "sources" / f.name)
     srcs = [fmu / "sources" / n for n in (wrapper, *sources)]
@@ -129,13 +132,14 @@ def build_controller_fmu(p: Params, out: Path) -> Path:
         tmp = Path(tmp_s)
         generate(p, tmp / "gen", cfg)
         rows, reals, ints = controller_variables(p)
-        ctx = {"stamp_c": stamp(p, cfg.precision, "c"), "stamp_plain": stamp(p, cfg.precision, "md")[5:-5].replace("--", "-"),
+        ctx = {"params": p, **Naming(p.control.prefix).template_names(), "stamp_plain": stamp(p, cfg.precision, "md")[5:-5].replace("--", "-"),
                "guid": guid(p), "model": model, "version": __version__, "reals": reals, "ints": ints,
                "n_real": len(reals), "n_int": len(ints), "variables": rows, "step": f"{p.control.dt:g}",
                "stop_time": "10", "description": f"TSA triad cascade controller ({p.name}), generated bundle C",
                "units": [{"name": u, "base": UNITS[u]} for u in sorted({r["unit"] for r in rows if r["unit"]})]}
+        naming = Naming(p.control.prefix)
         return _package(tmp / "fmu", model, ctx, "fmu/fmu_controller.c.jinja", sorted((tmp / "gen" / "c").glob("*.[ch]")),
-                        ("tsa_controller.c", "triad_model.c"), out)
+                        (naming.file("tsa_controller.c"), naming.file("triad_model.c")), out)
 
 
 def plant_variables(p: Params, theta_s0: list[float]) -> tuple[list[dict], list[dict]]:
@@ -184,7 +188,7 @@ def build_plant_fmu(p: Params, out: Path) -> Path:
         rows, reals = plant_variables(p, [ts0] * 3)
         lit = lambda x: c_literal(float(x), "double")  # noqa: E731
         mo = p.motor
-        ctx = {"stamp_c": stamp(p, cfg.precision, "c"), "stamp_plain": stamp(p, cfg.precision, "md")[5:-5].replace("--", "-"),
+        ctx = {"params": p, **Naming(p.control.prefix).template_names(), "stamp_plain": stamp(p, cfg.precision, "md")[5:-5].replace("--", "-"),
                "guid": "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "tsa-triad-plant:" + p.sha256)) + "}",
                "model": model, "version": __version__, "reals": reals, "variables": rows, "n_par": 9,
                "internal_step": lit(p.control.dt / substeps), "step": f"{p.control.dt:g}", "stop_time": "10",
@@ -196,6 +200,6 @@ def build_plant_fmu(p: Params, out: Path) -> Path:
                "velocity_mode": int(p.control.output == "velocity"),
                "units": [{"name": u, "base": UNITS[u]} for u in sorted({r["unit"] for r in rows if r["unit"]})]}
         plant_dir = tmp / "gen" / "plant"
-        files = [tmp / "gen" / "c" / "tsa_types.h", plant_dir / f"{HOST_BASENAME}.c", plant_dir / f"{HOST_BASENAME}.h",
+        files = [plant_dir / "tsa_types.h", plant_dir / f"{HOST_BASENAME}.c", plant_dir / f"{HOST_BASENAME}.h",
                  plant_dir / "tsa_plant.h"]
         return _package(tmp / "fmu", model, ctx, "fmu/fmu_plant.c.jinja", files, (f"{HOST_BASENAME}.c",), out)

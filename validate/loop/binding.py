@@ -37,8 +37,18 @@ class StepResult:
     tracking: tuple[int, int]
 
 
+def detect_prefix(c_dir: Path) -> str:
+    """The bundle's ``[control] prefix``, from its one ``PREFIX_controller.h``."""
+    heads = sorted(Path(c_dir).glob("*_controller.h"))
+    if len(heads) != 1:
+        raise ValueError(f"{c_dir}: expected one *_controller.h of a generated bundle, found {[h.name for h in heads]}")
+    return heads[0].name.removesuffix("_controller.h")
+
+
 def detect_precision(c_dir: Path) -> str:
-    return "float" if "typedef float tsa_real;" in (Path(c_dir) / "tsa_types.h").read_text() else "double"
+    prefix = detect_prefix(c_dir)
+    text = (Path(c_dir) / f"{prefix}_types.h").read_text()
+    return "float" if f"typedef float {prefix}_real;" in text else "double"
 
 
 class CController:
@@ -47,27 +57,35 @@ class CController:
     def __init__(self, c_dir: Path, extra_sources: list[Path] = (), overrides: dict[str, float] | None = None) -> None:
         """overrides: compile-time overrides, e.g. {"TSA_TRACKING_KP": 1000.0} (gains, tuning only) or
         {"TSA_FEEDFORWARD": True} (a bool: the feedforward switch)."""
+        self.prefix = p = detect_prefix(c_dir)
         self.precision = detect_precision(c_dir)
         self.real = ctypes.c_double if self.precision == "double" else ctypes.c_float
-        flags = [f"-D{k}={int(v)}" if isinstance(v, bool) else f"-D{k}=((tsa_real){float(v)!r})"
+        macro = lambda k: p.upper() + k[3:] if k.startswith("TSA_") else k  # noqa: E731 (canonical -> bundle)
+        flags = [f"-D{macro(k)}={int(v)}" if isinstance(v, bool) else f"-D{macro(k)}=(({p}_real){float(v)!r})"
                  for k, v in sorted((overrides or {}).items())]
         self.lib = ctypes.CDLL(str(clib.build_shared(Path(c_dir), extra_sources, name="controller",
-                                                     flags_for={"tsa_controller.c": flags})))
+                                                     flags_for={f"{p}_controller.c": flags})))
         self.Setpoint, self.Measurement, self.Output = _structs(self.real)
-        self.lib.tsa_controller_size.restype = ctypes.c_size_t
-        self.lib.tsa_controller_step.restype = ctypes.c_uint32
-        self._mem = ctypes.create_string_buffer(self.lib.tsa_controller_size())
+        self._size, self._init = self.symbol("controller_size"), self.symbol("controller_init")
+        self._step = self.symbol("controller_step")
+        self._size.restype = ctypes.c_size_t
+        self._step.restype = ctypes.c_uint32
+        self._mem = ctypes.create_string_buffer(self._size())
         self.init()
 
+    def symbol(self, name: str):
+        """The bundle's C function ``PREFIX_name``."""
+        return getattr(self.lib, f"{self.prefix}_{name}")
+
     def init(self) -> None:
-        self.lib.tsa_controller_init(self._mem)
+        self._init(self._mem)
 
     def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
         sp = self.Setpoint((self.real * 2)(*q), (self.real * 2)(*qd), (self.real * 2)(*qdd))
         m = self.Measurement((self.real * 2)(*theta), (self.real * 2)(*theta_dot), (self.real * 3)(*force),
                              (self.real * 3)(*motor_angle))
         out = self.Output()
-        rc = self.lib.tsa_controller_step(self._mem, ctypes.byref(sp), ctypes.byref(m), ctypes.byref(out))
+        rc = self._step(self._mem, ctypes.byref(sp), ctypes.byref(m), ctypes.byref(out))
         assert rc == out.faults
         return StepResult(np.array(out.motor_command[:]), np.array(out.torque[:]), np.array(out.force_setpoint[:]),
                           int(out.faults), (out.tracking[0], out.tracking[1]))

@@ -52,6 +52,7 @@ class ReferenceController:
         self.pretensioned = False
         self.ff_length = self.ff_rate = self.ff_motor_angle = None      # last period's, once primed
         self.last_feedforward = np.zeros(3)                              # the last step's term (C4 adds it)
+        self.last_ff_length_gain = np.zeros(3)
 
     def _model_tension(self, theta, motor_angle) -> list[float]:
         """K_L (lambda_n(theta) - l_s(theta_s,n)) for the measured angles."""
@@ -86,9 +87,11 @@ class ReferenceController:
                                                                                   np.asarray(qdd, float)))
         primed = self.ff_length is not None
         rate = np.zeros(3)
+        self.last_ff_length_gain = np.zeros(3)     # |d rate / d length|: rad/s per m of a length's rounding
         if primed:
             ok = h > h_min(p)
             rate[ok] = -(length[ok] - self.ff_length[ok]) * p.control.rate / h[ok]
+            self.last_ff_length_gain[ok] = p.control.rate / h[ok]
         if p.control.output == "velocity":
             out = rate                         # C4 clamps the sum
         else:

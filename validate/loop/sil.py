@@ -88,7 +88,7 @@ class ClosedLoop:
         self.lib.sil_run.argtypes = [ctypes.POINTER(_Config), ctypes.POINTER(_State), ctypes.c_void_p, ctypes.c_void_p,
                                      ctypes.c_int64, ctypes.c_int64] + [ctypes.c_void_p] * 4
         assert self.lib.sil_log_width() == len(COLUMNS)
-        self.step_fn = ctypes.cast(self.controller.lib.tsa_controller_step, ctypes.c_void_p)
+        self.step_fn = ctypes.cast(self.controller.symbol("controller_step"), ctypes.c_void_p)
         self.python_controller = python_controller
         if python_controller is not None:
             self._callback = self._wrap(python_controller)

@@ -10,36 +10,63 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import casadi as ca
+
 from ...codegen.casadi_c import casadi_c, function_table
-from ...codegen.jinja_env import TemplateFile, render
+from ...codegen.jinja_env import TemplateFile
+from ...codegen.naming import Naming
+from ...codegen.render import render
 from ...codegen.stamp import stamp
 from ...functions import FunctionSpec
 from ...params import Params
-from .context import constants, template_context
+from .context import BundleContext, constants, template_context
 
-MODEL_BASENAME = "triad_model"
+MODEL_BASENAME = "triad_model"          # canonical; a bundle's is Naming.file("triad_model")
 
-FILES: tuple[TemplateFile, ...] = (
-    TemplateFile("c/tsa_types.h.jinja", "tsa_types.h"),
-    TemplateFile("c/tsa_config.h.jinja", "tsa_config.h"),
-    TemplateFile("c/tsa_controller.h.jinja", "tsa_controller.h"),
-    TemplateFile("c/tsa_controller.c.jinja", "tsa_controller.c"),
-    TemplateFile("c/Makefile.jinja", "Makefile"),
-    TemplateFile("c/CMakeLists.txt.jinja", "CMakeLists.txt"),
-    TemplateFile("c/README.md.jinja", "README.md"),
-)
+
+def files(naming: Naming) -> tuple[TemplateFile, ...]:
+    """The bundle's (template, output) pairs; outputs carry the bundle's prefix."""
+    n = naming.file
+    return (
+        TemplateFile("c/tsa_types.h.jinja", n("tsa_types.h")),
+        TemplateFile("c/tsa_config.h.jinja", n("tsa_config.h")),
+        TemplateFile("c/tsa_controller.h.jinja", n("tsa_controller.h")),
+        TemplateFile("c/tsa_controller.c.jinja", n("tsa_controller.c")),
+        TemplateFile("c/Makefile.jinja", "Makefile"),
+        TemplateFile("c/CMakeLists.txt.jinja", "CMakeLists.txt"),
+        TemplateFile("c/README.md.jinja", "README.md"),
+    )
+
+
+FILES = files(Naming())
+
+
+def renamed(spec: FunctionSpec, naming: Naming) -> FunctionSpec:
+    """The same function under the bundle's name (the default naming returns it unchanged)."""
+    name = naming.function(spec.name)
+    if name == spec.name:
+        return spec
+    f = spec.function
+    args = f.sx_in()
+    fn = ca.Function(name, args, f.call(args), f.name_in(), f.name_out(), {"cse": True})
+    return FunctionSpec(name, spec.doc, fn)
 
 
 def write_bundle(p: Params, precision: str, specs: list[FunctionSpec], out_c: Path,
                  stability: dict | None) -> list[str]:
     """Write the bundle into ``out_c``; returns the written names."""
+    naming = Naming(p.control.prefix)
     out_c.mkdir(parents=True, exist_ok=True)
-    c_code, h_code = casadi_c([s.function for s in specs], MODEL_BASENAME, precision)
-    head = stamp(p, precision, "c")
-    (out_c / f"{MODEL_BASENAME}.c").write_text(head + c_code)
-    (out_c / f"{MODEL_BASENAME}.h").write_text(head + h_code)
+    specs = [renamed(s, naming) for s in specs]
+    base = naming.file(MODEL_BASENAME)
+    types = naming.file("tsa_types.h")
+    c_code, h_code = casadi_c([s.function for s in specs], base, precision, real=f"{naming.prefix}_real",
+                              types_header=types)
+    head = stamp(p, precision, "c", "CasADi's CodeGenerator, derive/functions/ (joint, controller, tsa)")
+    (out_c / f"{base}.c").write_text(head + c_code)
+    (out_c / f"{base}.h").write_text(head + h_code)
     ctx = template_context(p, precision, function_table((s.name, s.doc, s.function) for s in specs), stability)
-    return [f"{MODEL_BASENAME}.c", f"{MODEL_BASENAME}.h", *render(FILES, ctx, out_c)]
+    return [f"{base}.c", f"{base}.h", *render(files(naming), ctx.variables(), out_c, p, precision)]
 
 
-__all__ = ["FILES", "MODEL_BASENAME", "constants", "template_context", "write_bundle"]
+__all__ = ["BundleContext", "FILES", "MODEL_BASENAME", "constants", "files", "template_context", "write_bundle"]

@@ -4,10 +4,11 @@ plain data (templates never see SymPy objects)."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, fields
 from typing import Any
 
 from ...codegen.c_literals import c_literal
-from ...codegen.stamp import stamp
+from ...codegen.naming import Naming
 from ...codegen.toolchain import ARM_FLAGS, STRICT_FLAGS
 from ...constants import DET_MIN, F_MIN_RTOL, FAULTS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
 from ...model import feedforward
@@ -64,40 +65,93 @@ def constants(p: Params) -> list[dict[str, Any]]:
     return [{"name": n, "value": v, "unit": u, "doc": d, "overridable": n in overridable} for n, v, u, d in rows]
 
 
+@dataclass(frozen=True)
+class Constant:
+    """One ``#define`` of the bundle's config header."""
+
+    name: str          # the bundle's macro (prefixed)
+    value: float
+    unit: str
+    doc: str
+    overridable: bool  # a gain: -DNAME=... may override it at compile time
+    literal: str       # the C literal in the bundle's precision
+
+
+@dataclass(frozen=True)
+class FaultBit:
+    macro: str
+    bit: int
+    doc: str
+
+
+@dataclass(frozen=True)
+class BundleContext:
+    """Everything the templates under templates/c/ read (typed, frozen; rendered as its fields)."""
+
+    p: str                    # naming (derive.codegen.naming): prefix, its upper case, the model functions'
+    P: str
+    m: str
+    precision: str
+    real: str
+    suffix: str
+    params_name: str
+    params_sha256: str
+    output_mode: str
+    velocity_mode: bool
+    constants: tuple[Constant, ...]
+    functions: tuple[dict, ...]
+    slack_steps: int
+    feedforward: bool
+    ff_reach: str
+    ff_h_min: str
+    ff_rate_bandwidth: str
+    rate: str
+    det_min: str
+    f_min_rtol: str
+    motor_step_factor: str
+    faults: tuple[FaultBit, ...]
+    sources: tuple[str, ...]
+    headers: tuple[str, ...]
+    arm_flags: str
+    strict_flags: str
+    stability: dict | None
+
+    def variables(self) -> dict[str, Any]:
+        """The template variables: one per field."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
 def template_context(p: Params, precision: str, functions: list[dict],
-                     stability: dict | None = None) -> dict[str, Any]:
-    """Everything the templates under templates/c/ read."""
+                     stability: dict | None = None) -> BundleContext:
+    """The bundle's context for parameter file p in ``precision``."""
     prec = precision
-    consts = constants(p)
-    for row in consts:
-        row["literal"] = c_literal(row["value"], prec)
-    slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
-    return {
-        "stamp_c": stamp(p, prec, "c"),
-        "stamp_hash": stamp(p, prec, "#"),
-        "stamp_md": stamp(p, prec, "md"),
-        "precision": prec,
-        "real": prec,
-        "suffix": "f" if prec == "float" else "",
-        "params_name": p.name,
-        "params_sha256": p.sha256,
-        "output_mode": p.control.output,
-        "velocity_mode": p.control.output == "velocity",
-        "constants": consts,
-        "functions": functions,
-        "slack_steps": slack_steps,
-        "feedforward": p.control.feedforward,
-        "ff_reach": c_literal(feedforward.trig_range(p), prec),
-        "ff_h_min": c_literal(feedforward.h_min(p), prec),
-        "ff_rate_bandwidth": c_literal(feedforward.rate_bandwidth(p), prec),
-        "rate": f"{p.control.rate:g}",
-        "det_min": c_literal(DET_MIN, prec),
-        "f_min_rtol": c_literal(F_MIN_RTOL[prec], prec),
-        "motor_step_factor": f"{MOTOR_STEP_FACTOR:g}",
-        "faults": [{"macro": "TSA_FAULT_" + name.upper(), "bit": i, "doc": doc} for i, (name, doc) in enumerate(FAULTS)],
-        "sources": ["triad_model.c", "tsa_controller.c"],
-        "headers": ["tsa_types.h", "triad_model.h", "tsa_config.h", "tsa_controller.h"],
-        "arm_flags": ARM_FLAGS,
-        "strict_flags": STRICT_FLAGS,
-        "stability": stability,
-    }
+    naming = Naming(p.control.prefix)
+    consts = tuple(Constant(naming.macro(row["name"]), row["value"], row["unit"], row["doc"], row["overridable"],
+                            c_literal(row["value"], prec)) for row in constants(p))
+    return BundleContext(
+        **naming.template_names(),
+        precision=prec,
+        real=prec,
+        suffix="f" if prec == "float" else "",
+        params_name=p.name,
+        params_sha256=p.sha256,
+        output_mode=p.control.output,
+        velocity_mode=p.control.output == "velocity",
+        constants=consts,
+        functions=tuple(functions),
+        slack_steps=max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9)),
+        feedforward=p.control.feedforward,
+        ff_reach=c_literal(feedforward.trig_range(p), prec),
+        ff_h_min=c_literal(feedforward.h_min(p), prec),
+        ff_rate_bandwidth=c_literal(feedforward.rate_bandwidth(p), prec),
+        rate=f"{p.control.rate:g}",
+        det_min=c_literal(DET_MIN, prec),
+        f_min_rtol=c_literal(F_MIN_RTOL[prec], prec),
+        motor_step_factor=f"{MOTOR_STEP_FACTOR:g}",
+        faults=tuple(FaultBit(naming.macro("TSA_FAULT_" + name.upper()), i, doc) for i, (name, doc) in enumerate(FAULTS)),
+        sources=tuple(naming.file(f) for f in ("triad_model.c", "tsa_controller.c")),
+        headers=tuple(naming.file(f) for f in ("tsa_types.h", "triad_model.h", "tsa_config.h", "tsa_controller.h")),
+        arm_flags=ARM_FLAGS,
+        strict_flags=STRICT_FLAGS,
+        stability=stability,
+    )

@@ -1,0 +1,104 @@
+"""The report is a page people open: generate it with the CLI, then open it in a real headless
+browser (Debian's Chromium) and fail on a missing image, a dangling link or an empty table."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from .conftest import ROOT
+
+BROWSER = shutil.which("chromium-headless-shell") or shutil.which("chromium")
+needs_browser = pytest.mark.skipif(BROWSER is None, reason="needs chromium-headless-shell (make deps installs it)")
+
+# Loads the report in an iframe (file:// pages may read each other with --allow-file-access-from-files)
+# and writes what the browser saw into its own DOM, which --dump-dom prints.
+CHECKER = """<!DOCTYPE html><html><body><pre id="result">pending</pre>
+<iframe id="f" src="REPORT" style="width:1200px;height:800px"></iframe>
+<script>
+document.getElementById("f").addEventListener("load", function () {
+  var out = {images: 0, broken: [], anchors: 0, dangling: [], tables: 0, empty_tables: [], links: []};
+  try {
+    var d = this.contentDocument;
+    d.querySelectorAll("img").forEach(function (im) {
+      out.images++;
+      if (!(im.complete && im.naturalWidth > 0)) out.broken.push(im.getAttribute("src"));
+    });
+    d.querySelectorAll("a[href]").forEach(function (a) {
+      var h = a.getAttribute("href");
+      if (h.charAt(0) === "#") { out.anchors++; if (!d.getElementById(h.slice(1))) out.dangling.push(h); }
+      else out.links.push(h);
+    });
+    d.querySelectorAll("table").forEach(function (t, i) {
+      out.tables++;
+      var filled = Array.prototype.filter.call(t.querySelectorAll("td"), function (c) { return c.textContent.trim() !== ""; });
+      if (!filled.length) out.empty_tables.push(i);
+    });
+    out.title = d.title;
+  } catch (e) { out.error = String(e); }
+  document.getElementById("result").textContent = "RESULT " + JSON.stringify(out) + " END";
+});
+</script></body></html>
+"""
+
+
+def open_in_browser(page: Path, tmp: Path) -> dict:
+    """What a headless Chromium sees of ``page``: images loaded, anchors resolved, tables filled."""
+    checker = tmp / "checker.html"
+    checker.write_text(CHECKER.replace("REPORT", page.resolve().as_uri()))
+    proc = subprocess.run([BROWSER, "--no-sandbox", "--disable-gpu", "--allow-file-access-from-files",
+                           "--virtual-time-budget=10000", "--dump-dom", checker.as_uri()],
+                          capture_output=True, text=True, timeout=120)
+    m = re.search(r"RESULT (\{.*?\}) END", proc.stdout)
+    assert m, proc.stdout[-2000:] + proc.stderr[-2000:]
+    seen = json.loads(m.group(1))
+    assert "error" not in seen, seen
+    return seen
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report") / "report"
+    proc = subprocess.run([sys.executable, "-m", "validate", "run", "--scenario", "roll", "--out", str(out)],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_cli_writes_metrics_and_report(report):
+    metrics = json.loads((report / "metrics.json").read_text())
+    m = metrics["scenarios"]["roll"]
+    for key in ("max_abs_error_deg", "rms_error_deg", "sim_time_s", "wall_time_s"):
+        assert key in m
+    assert "roll_auto" in metrics["scenarios"]            # beside the paper's gains, the auto-gains row
+    html = (report / "index.html").read_text()
+    assert "Paper vs this simulation" in html and 'src="roll.png"' in html
+    assert (report / "roll.png").stat().st_size > 10_000
+
+
+@needs_browser
+def test_report_opens_in_a_browser_with_every_image_link_and_table(report, tmp_path):
+    seen = open_in_browser(report / "index.html", tmp_path)
+    assert seen["title"] and seen["images"] >= 2 and seen["tables"] >= 1, seen
+    assert seen["broken"] == [] and seen["dangling"] == [] and seen["empty_tables"] == [], seen
+    for link in seen["links"]:                         # links to other report pages or files
+        assert (report / link.split("#")[0]).exists(), link
+
+
+@needs_browser
+def test_browser_check_catches_a_broken_report(report, tmp_path):
+    """The check can fail: a deleted figure, a dangling anchor and an emptied table are each reported."""
+    broken = tmp_path / "broken"
+    shutil.copytree(report, broken)
+    (broken / "roll.png").unlink()
+    html = (broken / "index.html").read_text()
+    html = html.replace("</body>", '<a href="#nowhere">x</a><table><tr><th>h</th></tr><tr><td> </td></tr></table></body>')
+    (broken / "index.html").write_text(html)
+    seen = open_in_browser(broken / "index.html", tmp_path)
+    assert "roll.png" in seen["broken"] and "#nowhere" in seen["dangling"] and seen["empty_tables"], seen
