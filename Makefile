@@ -9,7 +9,7 @@ INSTALLED := $(VENV)/.installed
 GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py derive/*/*/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint
+.PHONY: paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports
 # System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind, and a headless
 # Chromium that opens the report the way a person does.
 APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm chromium-headless-shell
@@ -36,6 +36,7 @@ help:
 	@echo "make fuzz            10^6 hostile inputs to the controller step under ASan + UBSan"
 	@echo "make fmu             build/fmu/triad_controller.fmu and triad_plant.fmu (FMI 2.0 co-simulation, linux64)"
 	@echo "make firmware-test   the float bundle on QEMU's Cortex-M4F, compared with the host"
+	@echo "make exports         build/export/paper.xml (MuJoCo MJCF) and paper.urdf (ROS, Pinocchio)"
 	@echo "make footprint       the float bundle's Cortex-M4F code, data and stack: build/footprint/footprint.md"
 	@echo "make bench           benchmarks against hand-written C, CasADi/SymPy from Python, NumPy: bench/results.md"
 
@@ -73,6 +74,11 @@ test: check-generated | $(INSTALLED)
 	$(PY) -m pytest
 
 # Generated code and pipeline against the alternatives: bench/results.md (committed).
+# The joint for other engines: build/export/paper.xml (MuJoCo) and paper.urdf (ROS, Pinocchio).
+exports: | $(INSTALLED)
+	$(PY) -m derive mjcf --params params/paper.toml --out build/export
+	$(PY) -m derive urdf --params params/paper.toml --out build/export
+
 # The float bundle's Cortex-M4F code, data and stack (arm-none-eabi-gcc): build/footprint/footprint.{md,json}.
 # Not part of generation: the figures depend on the installed compiler, generated/ must not.
 footprint: | $(INSTALLED)

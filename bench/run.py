@@ -38,7 +38,7 @@ MODEL_FUNCTIONS = ("triad_lambda", "triad_jacobian", "triad_mass", "triad_coriol
                    "tsa_transmission")
 GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 5.0, "generate_warm_s": 0.5,
          "real_time_factor": 1000.0, "speedup_vs_numpy": 100.0, "float_text_bytes": 16 * 1024, "stack_bytes": 1024,
-         "feedforward_step_ratio": 1.3}
+         "feedforward_step_ratio": 1.3, "mujoco_real_time_factor": 50.0}
 
 
 NUMPY_STEPS_QUICK = 1600      # 1 s hold at 1 kHz, then 0.6 s of the move
@@ -157,6 +157,11 @@ def simulation(quick: bool) -> dict:
     t0 = time.perf_counter()
     theta_np = numpy_closed_loop(PlantConfig(p), lm, ref, q, qd, qdd, substeps, ts0)
     np_wall = time.perf_counter() - t0
+    # The same loop with MuJoCo as the joint's engine (validate run --plant mujoco), whole scenario.
+    full_c, full_m = runner.run(sc, pf), runner.run(sc, pf, engine="mujoco")
+    mujoco_fig = {"seconds": full_m.metrics["sim_time_s"], "rtf": full_m.metrics["real_time_factor"],
+                  "compiled_rtf": full_c.metrics["real_time_factor"],
+                  "max_theta_diff_rad": float(np.max(np.abs(full_m.log.stack("theta", 2) - full_c.log.stack("theta", 2))))}
     agree = float(np.max(np.abs(theta_np - r.log.stack("theta", 2))))
     moved = float(np.max(np.abs(r.log.stack("theta", 2))))
     seconds = len(q) * p.control.dt
@@ -167,7 +172,7 @@ def simulation(quick: bool) -> dict:
             # a speed ratio only between loops that agree
             "speedup_vs_numpy": (seconds / r.metrics["wall_time_s"]) / (seconds / np_wall) if same else None,
             "numpy_vs_sil_max_theta_diff_rad": agree, "numpy_vs_sil_agree": same, "compare_max_theta_rad": moved,
-            "sil_call_wall_s": sil_wall}
+            "sil_call_wall_s": sil_wall, "mujoco": mujoco_fig}
 
 
 def run(quick: bool) -> dict:
@@ -213,6 +218,7 @@ def run(quick: bool) -> dict:
         ("make generate warm ≤ 0.5 s", warm, GOALS["generate_warm_s"], "≤"),
         ("closed loop ≥ 1000× real time", res["simulation"]["real_time_factor"], GOALS["real_time_factor"], "≥"),
         ("closed loop ≥ 100× faster than NumPy", res["simulation"]["speedup_vs_numpy"], GOALS["speedup_vs_numpy"], "≥"),
+        ("MuJoCo-plant loop ≥ 50× real time", res["simulation"]["mujoco"]["rtf"], GOALS["mujoco_real_time_factor"], "≥"),
     ]
     if fp.available:
         verdicts += [("float bundle ≤ 16 KiB .text (with libm)", fp.text_with_libm, GOALS["float_text_bytes"], "≤"),
@@ -279,7 +285,10 @@ def markdown(r: dict) -> str:
           f"controller) {sim['numpy_rtf']:.2f}× real time: **"
           + (f"{sim['speedup_vs_numpy']:,.0f}× faster" if sim["numpy_vs_sil_agree"] else "no ratio: the loops disagree")
           + f"**; the two trajectories (up to {sim['compare_max_theta_rad']:.3f} rad) agree to "
-          f"{sim['numpy_vs_sil_max_theta_diff_rad']:.1e} rad (same loop when ≤ {NUMPY_AGREEMENT_RAD:g} rad).", ""]
+          f"{sim['numpy_vs_sil_max_theta_diff_rad']:.1e} rad (same loop when ≤ {NUMPY_AGREEMENT_RAD:g} rad).", "",
+          f"With MuJoCo as the joint's engine (`validate run --plant mujoco`), {sim['mujoco']['seconds']:g} s of the "
+          f"both-axes scenario on auto gains: {sim['mujoco']['rtf']:,.0f}× real time against the compiled plant's "
+          f"{sim['mujoco']['compiled_rtf']:,.0f}×, the trajectories equal to {sim['mujoco']['max_theta_diff_rad']:.1e} rad.", ""]
     fp = r["footprint_float_m4"]
     L += ["## Firmware footprint (float bundle, Cortex-M4F)", ""]
     if fp["available"]:

@@ -21,7 +21,8 @@ def readme_block(r: dict) -> str:
         f"{step['generated_double']['instructions']:,.0f} instructions per controller step "
         f"(hand-written: {step['baseline_double']['instructions']:,.0f}; with the feedforward {ff_ratio:.2f}×), "
         f"generation {gen['cold_s']:.1f} s cold / {gen['warm_s'] * 1000:.0f} ms warm, the validation scenario set "
-        f"({sim['sim_time_s']:,.0f} s simulated) at {sim['real_time_factor']:,.0f}× real time on one core and {numpy}",
+        f"({sim['sim_time_s']:,.0f} s simulated) at {sim['real_time_factor']:,.0f}× real time on one core and {numpy}"
+        + (f"; with MuJoCo as the joint's engine {sim['mujoco']['rtf']:,.0f}× real time" if "mujoco" in sim else ""),
     ]
     if fp.get("available"):
         lines[-1] += (f"; the float bundle on a Cortex-M4F: {fp['text_with_libm'] / 1024:.1f} KiB of code with libm, "

@@ -104,3 +104,28 @@ def test_hostile_file_fails_as_generate_does_and_writes_nothing(tmp_path, fmt):
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "follower.mass = -1.0" in proc.stderr
     assert not out.exists() or not any(out.iterdir())
+
+
+@pytest.mark.parametrize("plant_case", ["paper", "general"])
+def test_mujoco_plant_equals_the_compiled_plant_in_closed_loop(plant_case, tmp_path):
+    """validate run --plant mujoco: the same loop (TSAs, drives, sensors, integrator, the generated
+    controller on auto gains) with MuJoCo computing the joint. On `both` it must give the compiled
+    plant's max error within 0.05 deg; it gives the same trajectory to rounding. The "general" plant
+    (off-centre, full inertia, l2 > 0, tilted gravity) checks that MuJoCo sees the plant's own file."""
+    from validate.experiments import runner
+    from validate.experiments.scenarios import SCENARIOS
+
+    sc = SCENARIOS["both"]
+    pf = runner.auto_params_file(ROOT / sc.params, runner.CACHE / "tuned")
+    plant_file = None
+    if plant_case == "general":
+        plant_file = write_params(tmp_path / "general.toml", variant_doc(**{"name": "general_plant", **CASES["general"]}))
+    runs = {eng: runner.run(sc, pf, plant_params_file=plant_file, engine=eng) for eng in ("compiled", "mujoco")}
+    a, b = (runs[e].metrics for e in ("compiled", "mujoco"))
+    assert a["faults"] == b["faults"]
+    assert np.max(np.abs(np.subtract(a["max_abs_error_deg"], b["max_abs_error_deg"]))) <= 0.05
+    th_a, th_b = (runs[e].log.stack("theta", 2) for e in ("compiled", "mujoco"))
+    assert np.max(np.abs(th_a)) > 0.02                           # the joint moved
+    assert np.max(np.abs(th_a - th_b)) <= 1e-9
+    f_a, f_b = (runs[e].log.stack("f", 3) for e in ("compiled", "mujoco"))
+    assert np.max(np.abs(f_a - f_b)) <= 1e-6 * np.max(np.abs(f_a))

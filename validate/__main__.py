@@ -20,7 +20,7 @@ from derive.params import ParamsError, load
 
 from .experiments import runner
 from .experiments.scenarios import FMIN_VALUES, PAPER_FMIN_SLOPES, SCENARIOS
-from .loop.plant import DriveOptions
+from .loop.plant import ENGINES, DriveOptions
 from .report import figures
 from .report import page as report
 
@@ -52,10 +52,12 @@ def _notes(drive: DriveOptions) -> list[str]:
     ]
 
 
-def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: bool, with_figures: bool = True) -> dict:
+def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: bool, with_figures: bool = True,
+            engine: str = "compiled") -> dict:
+    """The scenarios (and their _auto rows) against the plant whose joint runs on ``engine``."""
     out.mkdir(parents=True, exist_ok=True)
     tuned_dir = out / "tuned"
-    metrics: dict = {"scenarios": {}, "hold_limit_deg": runner.HOLD_LIMIT_DEG,
+    metrics: dict = {"scenarios": {}, "hold_limit_deg": runner.HOLD_LIMIT_DEG, "plant_engine": engine,
                      "auto_gains": "KEY_auto: the scenario's parameter file with control.gains = \"auto\" "
                                    "(derive/synthesis/tuning.py)"}
     figs: dict[str, str] = {}
@@ -85,11 +87,11 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
         bar.set_postfix_str(key)
         sc = SCENARIOS[key]
         pf = params_of(key)
-        result = runner.run(sc, pf)
+        result = runner.run(sc, pf, engine=engine)
         record(key, result, pf, "the file's gains" if load(pf).control.gains == "manual" else "auto gains")
         if load(pf).control.gains == "manual":
             af = runner.auto_params_file(pf, tuned_dir)
-            r2 = runner.run(replace(sc, key=key + "_auto", title=sc.title + ", auto gains"), af)
+            r2 = runner.run(replace(sc, key=key + "_auto", title=sc.title + ", auto gains"), af, engine=engine)
             g = r2.params.control
             record(key + "_auto", r2, af, f"auto: k_ps={g.kps:.4g}, tracking k_p={g.tracking.kp:.4g}, "
                                           f"k_i={g.tracking.ki:.4g}, k_d={g.tracking.kd:.4g}")
@@ -199,6 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--params", default=None, help="replaces params/paper.toml for the scenarios that use it")
     r.add_argument("--scenario", default="all", help=f"all, fmin_sweep, or one of: {', '.join(SCENARIOS)}")
     r.add_argument("--out", default="report")
+    r.add_argument("--plant", choices=ENGINES, default="compiled",
+                   help="the plant's multibody engine: the generated model (compiled) or MuJoCo (its MJCF export)")
     f = sub.add_parser("faults", help="inject faults into the both-axes run and report the controller's response")
     f.add_argument("--out", default="report")
     sub.add_parser("feedforward", help="the paper's cascade against the feedforward cascade, with noise and mismatch"
@@ -235,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: --scenario = {args.scenario!r}: expected all, fmin_sweep or one of {', '.join(SCENARIOS)}",
                   file=sys.stderr)
             return 2
-        run_all(keys, args.params, Path(args.out), fmin)
+        run_all(keys, args.params, Path(args.out), fmin, engine=args.plant)
         return 0
     except ParamsError as err:
         print(f"error: {err}", file=sys.stderr)

@@ -7,7 +7,9 @@
 - :mod:`.plant`: ``OUT/plant/``, the host-side plant (physics header and the plant's and
   design curves' CasADi C);
 - :mod:`.python_loader`: ``OUT/python/``, the CasADi functions for Python;
-- :mod:`.fmu`: FMI 2.0 co-simulation FMUs of the controller and the plant.
+- :mod:`.fmu`: FMI 2.0 co-simulation FMUs of the controller and the plant;
+- :mod:`.engines`: MJCF (MuJoCo) and URDF (ROS, Pinocchio) of the rigid joint, from the numbers of
+  :mod:`.rigid_body`.
 
 Consumes: a resolved parameter set, the CasADi functions (``derive.functions``) and the
 leaf helpers of ``derive.codegen``. Produces: files in a staging folder; the generate step

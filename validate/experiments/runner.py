@@ -137,15 +137,16 @@ def holds(metrics: dict) -> bool:
 def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False,
         overrides: dict[str, float] | None = None, plant_params_file: Path | str | None = None,
         plant: PlantConfig | None = None, setpoints=None, stop_motor_angle: float = -1.0,
-        python_controller: bool = False) -> Result:
-    """One closed-loop run of scenario sc (optionally with another params file or gain overrides)."""
+        python_controller: bool = False, engine: str = "compiled") -> Result:
+    """One closed-loop run of scenario sc (optionally with another params file or gain overrides);
+    engine: the plant's multibody engine ("compiled" or "mujoco")."""
     params_file = params_file or ROOT / sc.params
     if sc.param_changes:
         base = load(params_file)
         params_file = variant(params_file, dict(sc.param_changes), f"{base.name}_{sc.key}", CACHE / "variants")
     p, out = bundle_for(params_file)
     pp, pout = bundle_for(plant_params_file) if plant_params_file else (p, out)
-    cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle)
+    cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle, engine=engine)
     ref = None
     if python_controller:
         from ..loop.reference import ReferenceController

@@ -50,7 +50,7 @@ def compile_object(src: Path, include_dirs: list[Path], flags: list[str] = ()) -
 
 def build_shared(c_dir: Path, extra_sources: list[Path] = (), flags: list[str] = (), name: str = "bundle",
                  sources: list[Path] | None = None, flags_for: dict[str, list[str]] | None = None,
-                 include_dirs: list[Path] = ()) -> Path:
+                 include_dirs: list[Path] = (), link: list[str] = ()) -> Path:
     """Compile every .c in c_dir (or the given sources) plus extra_sources, with c_dir on the
     include path, into one shared library. Objects and the library are cached by content and
     flags; flags_for adds flags to the named sources only (e.g. gain overrides)."""
@@ -58,8 +58,8 @@ def build_shared(c_dir: Path, extra_sources: list[Path] = (), flags: list[str] =
     sources = (sorted(c_dir.glob("*.c")) if sources is None else [Path(s) for s in sources]) + [Path(s) for s in extra_sources]
     dirs = [c_dir, *map(Path, include_dirs)]
     objs = [compile_object(src, dirs, [*flags, *(flags_for or {}).get(src.name, [])]) for src in sources]
-    tag = _digest(objs, name)
-    return _cached(BUILD / f"lib{name}-{tag}.so", ["gcc", "-shared", "-Wl,-Bsymbolic", *map(str, objs), "-lm"])
+    tag = _digest(objs, name + " ".join(link))
+    return _cached(BUILD / f"lib{name}-{tag}.so", ["gcc", "-shared", "-Wl,-Bsymbolic", *map(str, objs), *link, "-lm"])
 
 
 class CasadiCFunction:

@@ -32,6 +32,9 @@ from derive.params import Params
 from derive.model.plant_numbers import drive_gains
 
 
+ENGINES = ("compiled", "mujoco")
+
+
 @dataclass(frozen=True)
 class SensorOptions:
     """Sensor imperfections (off by default): joint angle Gaussian noise (rad, std) and
@@ -73,6 +76,11 @@ class PlantConfig:
     log_every: int = 1
     substeps: int = field(default=0)    # 0: chosen from the fastest mode
     drive_first_order: bool = False     # a plant variant: first-order speed lag instead of the drive's PI
+    engine: str = "compiled"            # the joint's multibody engine: "compiled" (triad_plant) or "mujoco"
+
+    def __post_init__(self) -> None:
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine = {self.engine!r}: expected one of {', '.join(ENGINES)}")
 
     def drive_gains(self) -> tuple[float, float]:
         if self.drive is None:

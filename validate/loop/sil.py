@@ -40,12 +40,61 @@ class _Config(ctypes.Structure):
         "motor_inertia", "coulomb_friction", "torque_constant", "max_velocity", "max_acceleration", "max_current",
         "motor_angle_stop", "drive_kp", "drive_ki", "drive_deadband", "dt_control", "angle_noise", "angle_quantum", "force_noise", "force_quantum",
         "stop_motor_angle")] + [(n, ctypes.c_int32) for n in ("velocity_mode", "substeps", "smoothing", "log_every", "drive_first_order")] + [
-        ("seed", ctypes.c_uint64), ("n_events", ctypes.c_int32), ("events", _Event * MAX_EVENTS)]
+        ("seed", ctypes.c_uint64), ("n_events", ctypes.c_int32), ("events", _Event * MAX_EVENTS),
+        ("engine", ctypes.c_void_p)]
 
 
 class _State(ctypes.Structure):
     _fields_ = [(n, ctypes.c_double * k) for n, k in (
         ("theta", 2), ("theta_dot", 2), ("theta_s", 3), ("omega", 3), ("drive_integral", 3), ("force", 3))]
+
+
+SIL_W = 64      # csrc/sil_loop.c: real work of l_s and h in the MuJoCo build
+
+
+def mujoco_build(plant_dir: Path) -> tuple[list[str], list[Path], list[str], list[Path]]:
+    """Compile flags, include folders, link arguments and extra sources of the SIL loop with MuJoCo as
+    its joint: l_s and h (eq. 1, 7) come from the plant folder's model functions, under its prefix."""
+    import mujoco
+    from .binding import detect_prefix
+    from derive.codegen.naming import Naming
+
+    naming = Naming(detect_prefix(Path(plant_dir) / "c"))
+    py = load_python_model(plant_dir)
+    for fn in ("tsa_string_length", "tsa_transmission"):
+        if py.load(fn).sz_w() > SIL_W:
+            raise RuntimeError(f"{fn} needs {py.load(fn).sz_w()} work reals, csrc/sil_loop.c has {SIL_W}")
+    pkg = Path(mujoco.__file__).resolve().parent
+    (lib,) = sorted(pkg.glob("libmujoco.so.*"))
+    # -isystem: MuJoCo's headers are not clean under the strict flags; the loop's own code still is.
+    flags = ["-DSIL_ENGINE_MUJOCO", "-isystem", str(pkg / "include"),
+             f"-DSIL_TSA_STRING_LENGTH={naming.function('tsa_string_length')}",
+             f"-DSIL_TSA_TRANSMISSION={naming.function('tsa_transmission')}"]
+    return flags, [], [str(lib), f"-Wl,-rpath,{pkg}"], [Path(plant_dir) / "c" / naming.file("triad_model.c")]
+
+
+class _MujocoJoint:
+    """The plant parameter file's MJCF export (derive.targets.engines), opened in the loop's library."""
+
+    def __init__(self, lib: ctypes.CDLL, p) -> None:
+        from derive.targets.engines import write_mjcf
+        out = clib.BUILD / "mujoco" / p.sha256[:16]
+        xml = out / f"{p.name}.xml"
+        if not xml.exists():
+            write_mjcf(p, out)
+        lib.sil_mujoco_open.restype = ctypes.c_void_p
+        lib.sil_mujoco_open.argtypes = [ctypes.c_char_p, ctypes.c_double, ctypes.c_char_p, ctypes.c_int]
+        lib.sil_mujoco_close.argtypes = [ctypes.c_void_p]
+        err = ctypes.create_string_buffer(1000)
+        self.handle = lib.sil_mujoco_open(str(xml).encode(), p.string.stiffness, err, len(err))
+        if not self.handle:
+            raise RuntimeError(f"MuJoCo could not load {xml}: {err.value.decode()}")
+        self._close = lib.sil_mujoco_close
+
+    def __del__(self) -> None:
+        if getattr(self, "handle", None):
+            self._close(self.handle)
+            self.handle = None
 
 
 def load_python_model(out_dir: Path):
@@ -80,10 +129,14 @@ class ClosedLoop:
         self.controller = controller or CController(Path(controller_dir) / "c", overrides=overrides)
         real = "float" if self.controller.precision == "float" else "double"
         plant_c = Path(plant_dir) / "c"
+        engine_flags, engine_includes, engine_link, engine_sources = [], [], [], []
+        if plant.engine == "mujoco":
+            engine_flags, engine_includes, engine_link, engine_sources = mujoco_build(plant_dir)
         self.lib = ctypes.CDLL(str(clib.build_shared(
-            plant_c, sources=[CSRC / "sil_loop.c", Path(plant_dir) / "plant" / "triad_host_model.c"],
-            flags=[f"-DSIL_CTRL_REAL={real}"],
-            name=f"sil-{real}", include_dirs=[Path(plant_dir) / "plant"])))
+            plant_c, sources=[CSRC / "sil_loop.c", Path(plant_dir) / "plant" / "triad_host_model.c", *engine_sources],
+            flags=[f"-DSIL_CTRL_REAL={real}", *engine_flags],
+            name=f"sil-{real}-{plant.engine}", include_dirs=[Path(plant_dir) / "plant", *engine_includes],
+            link=engine_link)))
         self.lib.sil_run.restype = ctypes.c_int64
         self.lib.sil_run.argtypes = [ctypes.POINTER(_Config), ctypes.POINTER(_State), ctypes.c_void_p, ctypes.c_void_p,
                                      ctypes.c_int64, ctypes.c_int64] + [ctypes.c_void_p] * 4
@@ -119,6 +172,10 @@ class ClosedLoop:
         cfg.n_events = len(plant.events)
         for i, e in enumerate(plant.events):
             cfg.events[i] = _Event(e.kind, e.channel, e.start, e.stop, e.value)
+        self._engine = None
+        if plant.engine == "mujoco":
+            self._engine = _MujocoJoint(self.lib, p)
+            cfg.engine = self._engine.handle
         self.cfg = cfg
         self.state = _State()
 

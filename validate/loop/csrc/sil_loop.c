@@ -6,6 +6,10 @@
  * linked with its own generated plant/triad_host_model.c) stay separate.
  *
  * Build: gcc -O2 -shared -fPIC -DSIL_CTRL_REAL=double|float -I <plant>/c -I <plant>/plant sil_loop.c <plant>/plant/triad_host_model.c
+ * With -DSIL_ENGINE_MUJOCO (and MuJoCo's headers and library) the joint's dynamics come from MuJoCo
+ * instead of the generated triad_plant: the MJCF export of the plant's parameter file, its tendon
+ * lengths for Lambda and its forward dynamics under the string tensions; the TSAs (eq. 1, 7), motors,
+ * drives, sensors and the integrator stay exactly as below.
  * The plant's physics is the generated tsa_plant.h; this file adds sensors, fault events,
  * the zero-order hold around the controller and the log.
  *
@@ -51,6 +55,7 @@ typedef struct {
     uint64_t seed;
     int32_t n_events;
     sil_event events[SIL_MAX_EVENTS];
+    void *engine;                                               /* SIL_ENGINE_MUJOCO: sil_mujoco_open's; else NULL */
 } sil_config;
 
 typedef tsa_plant_state sil_state;   /* the plant's state (tsa_plant.h) */
@@ -74,6 +79,72 @@ static double sil_gauss(uint64_t *s) {                          /* Box-Muller */
     if (u1 < 1e-300) u1 = 1e-300;
     return sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
 }
+
+#ifdef SIL_ENGINE_MUJOCO
+#include <stdlib.h>
+#include <mujoco/mujoco.h>
+
+/* The joint in MuJoCo: its model and data, and the string stiffness K_L for the tensions. */
+typedef struct { mjModel *m; mjData *d; double stiffness; } sil_mujoco;
+
+/* The string's l_s (eq. 1) and h (eq. 7): the plant folder's firmware model functions, whose
+ * names (the bundle's prefix) the build passes as SIL_TSA_STRING_LENGTH and SIL_TSA_TRANSMISSION. */
+#define SIL_W 64   /* real work of either function: checked by validate/loop/sil.py */
+typedef int (*sil_casadi_fn)(const double **, double **, int *, double *, int);
+int SIL_TSA_STRING_LENGTH(const double **arg, double **res, int *iw, double *w, int mem);
+int SIL_TSA_TRANSMISSION(const double **arg, double **res, int *iw, double *w, int mem);
+
+static double sil_casadi1(sil_casadi_fn f, double x) {
+    const double *arg[1];
+    double y = 0.0, *res[1];
+    int iw[1];
+    double w[SIL_W];
+    arg[0] = &x; res[0] = &y;
+    f(arg, res, iw, w, 0);
+    return y;
+}
+
+void *sil_mujoco_open(const char *mjcf, double stiffness, char *error, int error_size) {
+    sil_mujoco *e = (sil_mujoco *)calloc(1, sizeof *e);
+    (void)tsa_plant_eval;                       /* the generated joint is not used in this build */
+    if (!e) return NULL;
+    e->m = mj_loadXML(mjcf, NULL, error, error_size);
+    if (!e->m) { free(e); return NULL; }
+    e->d = mj_makeData(e->m);
+    e->stiffness = stiffness;
+    return e;
+}
+
+void sil_mujoco_close(void *engine) {
+    sil_mujoco *e = (sil_mujoco *)engine;
+    if (!e) return;
+    mj_deleteData(e->d);
+    mj_deleteModel(e->m);
+    free(e);
+}
+
+/* tsa_plant_eval's contract with MuJoCo as the multibody engine: tensions
+ * f_n = intact_n K_L max(0, lambda_n - l_s(theta_s,n)) with lambda_n MuJoCo's tendon length,
+ * theta_ddot MuJoCo's forward dynamics under them (the actuators apply -J_Lambda^T f), h of eq. 7. */
+static void sil_mujoco_eval(sil_mujoco *e, tsa_plant_state *x, const double intact[3], double theta_ddot[2],
+                            double h[3]) {
+    mjData *d = e->d;
+    int i;
+    for (i = 0; i < 2; ++i) { d->qpos[i] = x->theta[i]; d->qvel[i] = x->theta_dot[i]; }
+    mj_fwdPosition(e->m, d);
+    for (i = 0; i < 3; ++i) {
+        const double slack = d->ten_length[i] - sil_casadi1(SIL_TSA_STRING_LENGTH, x->theta_s[i]);
+        x->force[i] = intact[i] * e->stiffness * (slack > 0.0 ? slack : 0.0);
+        d->ctrl[i] = x->force[i];
+        h[i] = sil_casadi1(SIL_TSA_TRANSMISSION, x->theta_s[i]);
+    }
+    mj_forwardSkip(e->m, d, mjSTAGE_POS, 1);
+    for (i = 0; i < 2; ++i) theta_ddot[i] = d->qacc[i];
+}
+#define SIL_PLANT_EVAL(x, intact, theta_ddot, h) sil_mujoco_eval((sil_mujoco *)c->engine, x, intact, theta_ddot, h)
+#else
+#define SIL_PLANT_EVAL(x, intact, theta_ddot, h) tsa_plant_eval(x, intact, theta_ddot, h)
+#endif
 
 static int event_active(const sil_event *e, int64_t k) { return k >= e->start && (e->stop < 0 || k < e->stop); }
 
@@ -108,7 +179,7 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
             const sil_event *ev = &c->events[e];
             if (ev->kind == SIL_EVENT_STRING_BREAK && event_active(ev, kk)) intact[ev->channel] = 0.0;
         }
-        tsa_plant_eval(x, intact, theta_ddot, h);
+        SIL_PLANT_EVAL(x, intact, theta_ddot, h);
         /* --- sensors --- */
         for (i = 0; i < 2; ++i) {
             double th = x->theta[i];
@@ -170,7 +241,7 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
         /* --- plant --- */
         for (i = 0; i < 3; ++i) command[i] = (double)out.motor_command[i];
         for (s = 0; s < c->substeps; ++s) {
-            if (s > 0) tsa_plant_eval(x, intact, theta_ddot, h);
+            if (s > 0) SIL_PLANT_EVAL(x, intact, theta_ddot, h);
             tsa_plant_substep(&pc, x, command, theta_ddot, h, dt);
         }
         /* --- log --- */
