@@ -52,9 +52,22 @@ def _notes(drive: DriveOptions) -> list[str]:
     ]
 
 
+def _write_csv_log(result, path: Path) -> dict:
+    """The run as a sensor log (validate identify's CSV format): measured angles and tensions, motor angles;
+    returns the identification's regressor condition number on it."""
+    from .experiments.identify import identify_follower, read_log, write_log
+    log = result.log
+    write_log(path, log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3))
+    from derive.functions import build_functions
+    fns = {s.name: s.function for s in build_functions(result.params)}
+    return {"csv_log": str(path), "regressor_condition_number": identify_follower(result.params, fns, read_log(path))[
+        "condition_number"]}
+
+
 def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: bool, with_figures: bool = True,
-            engine: str = "compiled") -> dict:
-    """The scenarios (and their _auto rows) against the plant whose joint runs on ``engine``."""
+            engine: str = "compiled", log_dir: Path | None = None) -> dict:
+    """The scenarios (and their _auto rows) against the plant whose joint runs on ``engine``; with
+    ``log_dir``, each run's sensor log as KEY.csv (validate identify's input)."""
     out.mkdir(parents=True, exist_ok=True)
     tuned_dir = out / "tuned"
     metrics: dict = {"scenarios": {}, "hold_limit_deg": runner.HOLD_LIMIT_DEG, "plant_engine": engine,
@@ -75,6 +88,9 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
         m.update({"title": result.scenario.title, "paper": result.scenario.paper,
                   "params": str(Path(params_file).relative_to(ROOT) if Path(params_file).is_relative_to(ROOT) else params_file),
                   "holds": runner.holds(result.metrics), "gains_text": gains_text})
+        if log_dir is not None:
+            log_dir.mkdir(parents=True, exist_ok=True)
+            m.update(_write_csv_log(result, log_dir / f"{key}.csv"))
         metrics["scenarios"][key] = m
         if with_figures:
             p = result.params
@@ -203,6 +219,12 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--out", default="report")
     r.add_argument("--plant", choices=ENGINES, default="compiled",
                    help="the plant's multibody engine: the generated model (compiled) or MuJoCo (its MJCF export)")
+    r.add_argument("--log", default=None, help="write each run's sensor log as DIR/KEY.csv (validate identify's input)")
+    i = sub.add_parser("identify", help="identify the strings (K_L, r_s) and the follower from a CSV sensor log")
+    i.add_argument("--log", required=True)
+    i.add_argument("--params", required=True, help="BASE: the parameter file for what is not identified")
+    i.add_argument("--mass", type=float, default=None, help="the weighed follower mass, kg")
+    i.add_argument("--out", required=True, help="OUT.toml (OUT.json beside it)")
     f = sub.add_parser("faults", help="inject faults into the both-axes run and report the controller's response")
     f.add_argument("--out", default="report")
     sub.add_parser("feedforward", help="the paper's cascade against the feedforward cascade, with noise and mismatch"
@@ -211,6 +233,18 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--params", default=None)
     d.add_argument("--out", default="report")
     args = parser.parse_args(argv)
+    if args.command == "identify":
+        from .experiments.identify import IdentifyError, identify
+        try:
+            r = identify(Path(args.log), Path(args.params), Path(args.out), args.mass)
+        except (IdentifyError, ParamsError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        s = r["strings"]
+        print(f"wrote {args.out} and {Path(args.out).with_suffix('.json')}: K_L = {s['stiffness_N_per_m']:.5g} N/m, "
+              f"r_s = {s['radius_m']:.5g} m, regressor condition number {r['condition_number']:.3g}, "
+              f"residual {r['residual_rms_Nm']:.3g} N m")
+        return 0
     if args.command == "faults":
         run_faults(Path(args.out))
         return 0
@@ -239,7 +273,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: --scenario = {args.scenario!r}: expected all, fmin_sweep or one of {', '.join(SCENARIOS)}",
                   file=sys.stderr)
             return 2
-        run_all(keys, args.params, Path(args.out), fmin, engine=args.plant)
+        run_all(keys, args.params, Path(args.out), fmin, engine=args.plant,
+                log_dir=Path(args.log) if args.log else None)
         return 0
     except ParamsError as err:
         print(f"error: {err}", file=sys.stderr)

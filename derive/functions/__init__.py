@@ -9,7 +9,8 @@ CasADi ``Function`` with numbers folded in and ``cse``), one module per kind:
   feedforward columns);
 - :mod:`.tsa`: the string equations l_s and h (eq. 1, 7);
 - :mod:`.plant`: the plant's forward dynamics under string tensions (host only);
-- :mod:`.design`: Section V-A's performance curves (eq. 13-18, host only).
+- :mod:`.design`: Section V-A's performance curves (eq. 13-18, host only);
+- :mod:`.regressor`: the follower's regressor Y_b and base parameters pi_b (identification, adaptation).
 
 The names and shapes are a contract with the templates, the harness and other tools.
 """
@@ -18,16 +19,16 @@ from __future__ import annotations
 
 from ..model import SymbolicModel
 from ..params import Params
-from . import controller, design, joint, plant, tsa
+from . import controller, design, joint, plant, regressor, tsa
 from .common import ModelSX
 from .spec import FunctionSpec
 
-KINDS = ("joint", "controller", "plant", "design", "tsa")
-FIRMWARE_KINDS = ("joint", "controller", "tsa")   # what the controller calls and the model users embed
+KINDS = ("joint", "controller", "plant", "design", "tsa", "regressor")
+FIRMWARE_KINDS = ("joint", "controller", "tsa", "regressor")   # what the controller calls and the model users embed
 HOST_KINDS = ("plant", "design")                  # the harness's plant and the design curves
 
 _BUILDERS = {"joint": joint.build, "controller": controller.build, "plant": plant.build,
-             "design": design.build, "tsa": tsa.build}
+             "design": design.build, "tsa": tsa.build, "regressor": regressor.build}
 
 
 def build_by_kind(p: Params, model: SymbolicModel | None = None) -> dict[str, list[FunctionSpec]]:

@@ -42,6 +42,8 @@ extern "C" {
 #define casadi_f11 CASADI_PREFIX(f11)
 #define casadi_f12 CASADI_PREFIX(f12)
 #define casadi_f13 CASADI_PREFIX(f13)
+#define casadi_f14 CASADI_PREFIX(f14)
+#define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -57,6 +59,8 @@ extern "C" {
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_s5 CASADI_PREFIX(s5)
+#define casadi_s6 CASADI_PREFIX(s6)
+#define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -100,6 +104,8 @@ static const casadi_int casadi_s2[3] = {2, 3, 1};
 static const casadi_int casadi_s3[3] = {2, 2, 1};
 static const casadi_int casadi_s4[3] = {3, 3, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
+static const casadi_int casadi_s6[3] = {2, 9, 1};
+static const casadi_int casadi_s7[3] = {9, 1, 1};
 
 /* triad_lambda:(theta[2])->(lambda[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -2704,6 +2710,288 @@ CASADI_SYMBOL_EXPORT int tsa_transmission_work(casadi_int *sz_arg, casadi_int* s
 
 CASADI_SYMBOL_EXPORT int tsa_transmission_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_regressor:(theta[2],theta_dot[2],theta_ddot[2])->(Y[2x9]) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16;
+  a00=-9.8100000000000005e+00;
+  a01=arg[0]? arg[0][0] : 0;
+  a02=cos(a01);
+  a03=(a00*a02);
+  if (res[0]!=0) res[0][0]=a03;
+  a04=0.;
+  if (res[0]!=0) res[0][1]=a04;
+  a01=sin(a01);
+  a05=(a00*a01);
+  a06=arg[0]? arg[0][1] : 0;
+  a07=sin(a06);
+  a05=(a05*a07);
+  if (res[0]!=0) res[0][2]=a05;
+  a05=9.8100000000000005e+00;
+  a05=(a05*a02);
+  a06=cos(a06);
+  a05=(a05*a06);
+  if (res[0]!=0) res[0][3]=a05;
+  a00=(a00*a06);
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][4]=a00;
+  a03=(a03*a07);
+  if (res[0]!=0) res[0][5]=a03;
+  if (res[0]!=0) res[0][6]=a04;
+  a04=arg[2]? arg[2][1] : 0;
+  a02=casadi_sq(a02);
+  a03=casadi_sq(a02);
+  a03=(a04*a03);
+  a01=casadi_sq(a01);
+  a00=casadi_sq(a01);
+  a00=(a04*a00);
+  a03=(a03+a00);
+  a00=(2.*a04);
+  a00=(a00*a02);
+  a00=(a00*a01);
+  a03=(a03+a00);
+  if (res[0]!=0) res[0][7]=a03;
+  a03=arg[2]? arg[2][0] : 0;
+  a00=casadi_sq(a06);
+  a05=(a03*a00);
+  a08=-2.;
+  a09=arg[1]? arg[1][0] : 0;
+  a10=(a08*a09);
+  a11=arg[1]? arg[1][1] : 0;
+  a10=(a10*a11);
+  a12=(a10*a06);
+  a12=(a12*a07);
+  a05=(a05+a12);
+  if (res[0]!=0) res[0][8]=a05;
+  a05=casadi_sq(a09);
+  a12=(a05*a06);
+  a12=(a12*a07);
+  if (res[0]!=0) res[0][9]=a12;
+  a13=casadi_sq(a07);
+  a14=(a03*a13);
+  a09=(2.*a09);
+  a09=(a09*a11);
+  a15=(a09*a06);
+  a15=(a15*a07);
+  a14=(a14+a15);
+  if (res[0]!=0) res[0][10]=a14;
+  a12=(-a12);
+  if (res[0]!=0) res[0][11]=a12;
+  a12=(a04*a02);
+  a14=(a12*a06);
+  a04=(a04*a01);
+  a15=(a04*a06);
+  a14=(a14+a15);
+  a11=casadi_sq(a11);
+  a15=(a11*a02);
+  a16=(a15*a07);
+  a14=(a14-a16);
+  a11=(a11*a01);
+  a16=(a11*a07);
+  a14=(a14-a16);
+  if (res[0]!=0) res[0][12]=a14;
+  a02=(a03*a02);
+  a14=(a02*a06);
+  a01=(a03*a01);
+  a16=(a01*a06);
+  a14=(a14+a16);
+  if (res[0]!=0) res[0][13]=a14;
+  a12=(a12*a07);
+  a04=(a04*a07);
+  a12=(a12+a04);
+  a15=(a15*a06);
+  a12=(a12+a15);
+  a11=(a11*a06);
+  a12=(a12+a11);
+  a12=(-a12);
+  if (res[0]!=0) res[0][14]=a12;
+  a02=(a02*a07);
+  a01=(a01*a07);
+  a02=(a02+a01);
+  a02=(-a02);
+  if (res[0]!=0) res[0][15]=a02;
+  a10=(a10*a00);
+  a08=(a08*a03);
+  a08=(a08*a06);
+  a08=(a08*a07);
+  a10=(a10+a08);
+  a09=(a09*a13);
+  a10=(a10+a09);
+  if (res[0]!=0) res[0][16]=a10;
+  a00=(a05*a00);
+  a05=(a05*a13);
+  a00=(a00-a05);
+  if (res[0]!=0) res[0][17]=a00;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f14(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_regressor_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_regressor_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_regressor_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_regressor_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_regressor_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_regressor_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_regressor_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_regressor_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    case 1: return "theta_dot";
+    case 2: return "theta_ddot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_regressor_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_regressor_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_regressor_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_base_parameters:()->(pi_b[9]) */
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1;
+  a0=0.;
+  if (res[0]!=0) res[0][0]=a0;
+  if (res[0]!=0) res[0][1]=a0;
+  if (res[0]!=0) res[0][2]=a0;
+  a1=3.0000000000000001e-05;
+  if (res[0]!=0) res[0][3]=a1;
+  a1=3.1999999999999999e-05;
+  if (res[0]!=0) res[0][4]=a1;
+  a1=1.4000000000000000e-05;
+  if (res[0]!=0) res[0][5]=a1;
+  if (res[0]!=0) res[0][6]=a0;
+  if (res[0]!=0) res[0][7]=a0;
+  if (res[0]!=0) res[0][8]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_base_parameters(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f15(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_base_parameters_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_base_parameters_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_base_parameters_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_base_parameters_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_base_parameters_n_in(void) { return 0;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_base_parameters_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_base_parameters_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_base_parameters_name_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_base_parameters_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "pi_b";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_base_parameters_sparsity_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_base_parameters_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_base_parameters_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 0;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_base_parameters_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 0*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

@@ -277,6 +277,42 @@ int tsa_transmission_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define tsa_transmission_SZ_RES 1
 #define tsa_transmission_SZ_IW 0
 #define tsa_transmission_SZ_W 0
+int triad_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_regressor_checkout(void);
+void triad_regressor_release(int mem);
+void triad_regressor_incref(void);
+void triad_regressor_decref(void);
+casadi_int triad_regressor_n_in(void);
+casadi_int triad_regressor_n_out(void);
+casadi_real triad_regressor_default_in(casadi_int i);
+const char* triad_regressor_name_in(casadi_int i);
+const char* triad_regressor_name_out(casadi_int i);
+const casadi_int* triad_regressor_sparsity_in(casadi_int i);
+const casadi_int* triad_regressor_sparsity_out(casadi_int i);
+int triad_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_regressor_SZ_ARG 3
+#define triad_regressor_SZ_RES 1
+#define triad_regressor_SZ_IW 0
+#define triad_regressor_SZ_W 0
+int triad_base_parameters(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_base_parameters_checkout(void);
+void triad_base_parameters_release(int mem);
+void triad_base_parameters_incref(void);
+void triad_base_parameters_decref(void);
+casadi_int triad_base_parameters_n_in(void);
+casadi_int triad_base_parameters_n_out(void);
+casadi_real triad_base_parameters_default_in(casadi_int i);
+const char* triad_base_parameters_name_in(casadi_int i);
+const char* triad_base_parameters_name_out(casadi_int i);
+const casadi_int* triad_base_parameters_sparsity_in(casadi_int i);
+const casadi_int* triad_base_parameters_sparsity_out(casadi_int i);
+int triad_base_parameters_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_base_parameters_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_base_parameters_SZ_ARG 0
+#define triad_base_parameters_SZ_RES 1
+#define triad_base_parameters_SZ_IW 0
+#define triad_base_parameters_SZ_W 0
 void triad_model_casadi_version(int* major, int* minor, int* patch);
 int triad_model_casadi_int_size(void);
 int triad_model_casadi_real_size(void);

@@ -63,7 +63,7 @@ def _gains_file(directory: Path) -> tuple[Path, str]:
 
 def _finite_columns(log) -> np.ndarray:
     """Every logged column except the injected measurements themselves (NaN by construction)."""
-    keep = [i for i, c in enumerate(COLUMNS) if not c.startswith("theta_meas")]
+    keep = [i for i, c in enumerate(COLUMNS) if not c.startswith(("theta_meas", "force_meas"))]
     return log.data[:, keep]
 
 

@@ -22,6 +22,7 @@ SETTLE_TIME = 1.0        # s at q = 0 before a trajectory starts; errors are mea
 # limits.stuck_change must sit above it: 0.05 N (measured: 0.02 N still trips on this sensor).
 IMU_NOISE = 0.0005
 IMU_QUANTUM = 0.001
+FORCE_NOISE = 0.005      # N, std: a load cell's noise (the identification experiment)
 
 
 def smooth_moves(waypoints: list[tuple[float, float]], rate: float, move: float = MOVE_TIME,
@@ -107,6 +108,33 @@ def ramp(axis: int, direction: float, rate: float, velocity: float = 0.02, accel
     return tuple(out)
 
 
+# The identification experiment: per axis a sum of sines at frequencies no other component shares
+# (Hz), with random-free fixed phases (Schroeder-like), faded in over EXCITE_FADE s.
+EXCITE_FREQUENCIES = ((0.11, 0.37, 0.83, 1.7), (0.17, 0.47, 1.1, 2.3))
+EXCITE_AMPLITUDE = 0.05      # rad per component: at most 0.2 rad on an axis
+EXCITE_DURATION = 20.0       # s
+EXCITE_FADE = 1.0            # s
+
+
+def multisine(rate: float, duration: float = EXCITE_DURATION):
+    """(q, qd, qdd) of the excite scenario, analytic derivatives of the faded multi-sine."""
+    t = np.arange(1, int(round(duration * rate)) + 1) / rate
+    s = np.clip(t / EXCITE_FADE, 0.0, 1.0)
+    w, dw, ddw = (10 * s**3 - 15 * s**4 + 6 * s**5, (30 * s**2 - 60 * s**3 + 30 * s**4) / EXCITE_FADE,
+                  (60 * s - 180 * s**2 + 120 * s**3) / EXCITE_FADE**2)
+    dw, ddw = np.where(s < 1, dw, 0.0), np.where(s < 1, ddw, 0.0)
+    q, qd, qdd = (np.zeros((len(t), 2)) for _ in range(3))
+    for axis, freqs in enumerate(EXCITE_FREQUENCIES):
+        for k, f in enumerate(freqs):
+            om, ph = 2 * math.pi * f, math.pi * k * (k + 1) / len(freqs)
+            x, dx, ddx = (EXCITE_AMPLITUDE * np.sin(om * t + ph), EXCITE_AMPLITUDE * om * np.cos(om * t + ph),
+                          -EXCITE_AMPLITUDE * om**2 * np.sin(om * t + ph))
+            q[:, axis] += w * x
+            qd[:, axis] += dw * x + w * dx
+            qdd[:, axis] += ddw * x + 2 * dw * dx + w * ddx
+    return q, qd, qdd
+
+
 def hold(duration: float, rate: float):
     n = int(round(duration * rate))
     return np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
@@ -143,6 +171,8 @@ class Scenario:
             body = hold(self.extra.get("duration", 3.0), rate)
         elif self.trajectory in ("roll", "pitch", "both"):
             body = smooth_moves({"roll": ROLL, "pitch": PITCH, "both": BOTH}[self.trajectory], rate)
+        elif self.trajectory == "excite":
+            body = multisine(rate, 4.0 if short else EXCITE_DURATION)
         elif self.trajectory in ("chirp_roll", "chirp_pitch"):
             cycles = TABLE_III[-1:] if short else TABLE_III
             body = trapezoid_chirp(0 if self.trajectory == "chirp_roll" else 1, rate, cycles=cycles)
@@ -186,6 +216,10 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
              paper="k_p = 3e4 cannot reach a steady state; k_p = 1000 tracks"),
     Scenario("sim_current", "The paper's simulation configuration: current mode, k_ps = 19",
              params="params/paper_simulation.toml", paper="simulation error very small (Fig. 16)"),
+    Scenario("excite", "Identification experiment: multi-sine on both axes, noisy IMU and load cells",
+             trajectory="excite", sensors=SensorOptions(angle_noise=IMU_NOISE, force_noise=FORCE_NOISE, seed=7),
+             param_changes=(("limits.stuck_change", 0.05),),
+             paper="beyond the paper: the log for python -m validate identify"),
 ]}
 
 FMIN_VALUES = (3.0, 3.1, 3.2, 3.3, 3.4, 3.5)

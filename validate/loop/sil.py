@@ -27,7 +27,8 @@ MAX_EVENTS = 4
 
 COLUMNS = ("t", "q0", "q1", "theta0", "theta1", "theta_meas0", "theta_meas1", "theta_dot0", "theta_dot1",
            "f0", "f1", "f2", "fs0", "fs1", "fs2", "motor_angle0", "motor_angle1", "motor_angle2",
-           "cmd0", "cmd1", "cmd2", "tau0", "tau1", "faults", "tracking0", "tracking1", "omega0", "omega1", "omega2")
+           "cmd0", "cmd1", "cmd2", "tau0", "tau1", "faults", "tracking0", "tracking1", "omega0", "omega1", "omega2",
+           "force_meas0", "force_meas1", "force_meas2")
 
 
 class _Event(ctypes.Structure):

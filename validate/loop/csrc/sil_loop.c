@@ -63,7 +63,7 @@ typedef tsa_plant_state sil_state;   /* the plant's state (tsa_plant.h) */
 /* Log columns, one row per logged control step. */
 enum { L_T, L_Q0, L_Q1, L_TH0, L_TH1, L_THM0, L_THM1, L_THD0, L_THD1, L_F0, L_F1, L_F2, L_FS0, L_FS1, L_FS2,
        L_MA0, L_MA1, L_MA2, L_CMD0, L_CMD1, L_CMD2, L_TAU0, L_TAU1, L_FAULTS, L_TR0, L_TR1, L_W0, L_W1, L_W2,
-       L_WIDTH };
+       L_FM0, L_FM1, L_FM2, L_WIDTH };   /* L_FM: the load cells as the controller read them */
 
 int sil_log_width(void) { return L_WIDTH; }
 
@@ -258,6 +258,7 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
                 r[L_MA0 + i] = x->theta_s[i];
                 r[L_CMD0 + i] = (double)out.motor_command[i];
                 r[L_W0 + i] = x->omega[i];
+                r[L_FM0 + i] = (double)m.force[i];
             }
             r[L_TAU0] = (double)out.torque[0]; r[L_TAU1] = (double)out.torque[1];
             r[L_FAULTS] = (double)out.faults;

@@ -1,0 +1,95 @@
+"""The follower's inertial regressor: tau = Y(theta, theta_dot, theta_ddot) pi, derived from the same
+Lagrangian as D, C, G (eq. 5) but written in the parameters it is linear in.
+
+The follower turns about the fixed pivot, so with its frame at the pivot (after both rotations; the
+triangle's centroid at (0, 0, l_2)) the Lagrangian is
+
+    L = 1/2 w_b^T J_O w_b + g^T R h,    w_b = R^T J_omega theta_dot,
+
+linear in pi = (m, h, J_O): the mass m, the first moments h = m c (c = (0, 0, l_2) + rho, the centre
+of mass) and the six entries of the inertia about the pivot J_O = I_c + m (|c|^2 E - c c^T).
+m does not enter (a fixed pivot): its column of Y is zero. The base parameters, the identifiable
+combinations, were found by a QR decomposition with column pivoting of Y stacked at random states
+(``base_parameter_rank``): rank 9 under any non-zero gravity, and no combination of columns is
+needed, so pi_b = (h_1, h_2, h_3, J_xx, J_yy, J_zz, J_xy, J_xz, J_yz): the first moments and the
+pivot inertia, each a physical quantity on its own. With zero gravity h drops out (rank 6).
+
+Cross-check (tests/test_regressor.py): Y pi_b equals D theta_ddot + C theta_dot + G of the model,
+which is derived differently (m J_v^T J_v + J_omega^T R I_c R^T J_omega about the centre of mass).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+
+from . import symbols as S
+from .dynamics import follower_kinematics
+
+h = sp.Matrix(sp.symbols("h_1 h_2 h_3", real=True))
+J_xx, J_yy, J_zz, J_xy, J_xz, J_yz = sp.symbols("J_xx J_yy J_zz J_xy J_xz J_yz", real=True)
+BASE_SYMBOLS = (*h, J_xx, J_yy, J_zz, J_xy, J_xz, J_yz)
+BASE_NAMES = ("h_1", "h_2", "h_3", "J_xx", "J_yy", "J_zz", "J_xy", "J_xz", "J_yz")
+BASE_UNITS = ("kg m",) * 3 + ("kg m^2",) * 6
+
+
+def pivot_inertia_matrix() -> sp.Matrix:
+    return sp.Matrix([[J_xx, J_xy, J_xz], [J_xy, J_yy, J_yz], [J_xz, J_yz, J_zz]])
+
+
+@lru_cache(maxsize=1)
+def inverse_dynamics_in_base_parameters() -> sp.Matrix:
+    """tau (2x1) from the Lagrangian in pi_b, by Euler-Lagrange: d/dt dL/d theta_dot - dL/d theta."""
+    fk = follower_kinematics(S.theta)
+    R = fk.rotation
+    w_b = R.T * fk.J_omega * S.theta_dot
+    L = sp.Rational(1, 2) * (w_b.T * pivot_inertia_matrix() * w_b)[0, 0] + (S.gravity.T * R * h)[0, 0]
+    tau = []
+    for i in range(2):
+        dL = sp.diff(L, S.theta_dot[i])
+        ddt = sum(sp.diff(dL, S.theta[j]) * S.theta_dot[j] + sp.diff(dL, S.theta_dot[j]) * S.u[j] for j in range(2))
+        tau.append(sp.expand(ddt - sp.diff(L, S.theta[i])))
+    return sp.Matrix(tau)
+
+
+@lru_cache(maxsize=1)
+def regressor() -> sp.Matrix:
+    """Y_b (2x9): tau = Y_b(theta, theta_dot, u = theta_ddot) pi_b; gravity symbolic."""
+    tau = inverse_dynamics_in_base_parameters()
+    return sp.Matrix(2, len(BASE_SYMBOLS), lambda i, k: sp.diff(tau[i], BASE_SYMBOLS[k]))
+
+
+def base_parameters(mass: float, com_follower: np.ndarray, inertia_com: np.ndarray) -> np.ndarray:
+    """pi_b of a follower: mass (kg), centre of mass in the follower frame at the pivot (m), inertia about
+    the centre of mass in follower axes (kg m^2)."""
+    c = np.asarray(com_follower, float)
+    J = np.asarray(inertia_com, float) + mass * (c @ c * np.eye(3) - np.outer(c, c))
+    return np.array([*(mass * c), J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]])
+
+
+def base_parameters_of(p) -> np.ndarray:
+    """pi_b of a parameter file's follower (c = (0, 0, l_2) + rho)."""
+    f = p.follower
+    return base_parameters(f.mass, np.array([0.0, 0.0, p.geometry.l2]) + np.array(f.com), np.array(f.inertia))
+
+
+def follower_from_base(pi_b: np.ndarray, mass: float) -> tuple[np.ndarray, np.ndarray]:
+    """(centre of mass in the follower frame, inertia about it) that reproduce pi_b with ``mass``."""
+    pi_b = np.asarray(pi_b, float)
+    c = pi_b[:3] / mass
+    J = np.array([[pi_b[3], pi_b[6], pi_b[7]], [pi_b[6], pi_b[4], pi_b[8]], [pi_b[7], pi_b[8], pi_b[5]]])
+    return c, J - mass * (c @ c * np.eye(3) - np.outer(c, c))
+
+
+def base_parameter_rank(gravity, samples: int = 60, seed: int = 0) -> tuple[int, list[str]]:
+    """Rank of Y stacked at random states for a gravity vector (QR with column pivoting), and the
+    parameters in pivot order: how the base set was found and when it shrinks."""
+    import scipy.linalg
+    f = sp.lambdify([*S.theta, *S.theta_dot, *S.u, *S.gravity], regressor(), "numpy")
+    rng = np.random.default_rng(seed)
+    W = np.vstack([np.array(f(*rng.uniform(-1, 1, 6), *gravity), float) for _ in range(samples)])
+    _, r, piv = scipy.linalg.qr(W, pivoting=True)
+    d = np.abs(np.diag(r))
+    return int(np.sum(d > 1e-10 * d[0])), [BASE_NAMES[k] for k in piv]

@@ -1,0 +1,129 @@
+"""The regressor (derive/model/regressor.py) against the model's inverse dynamics, and the offline
+identification (validate identify) from the harness's excite run with noisy sensors, for every
+Table IV follower and from a plant built differently (MuJoCo joint, first-order drive)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from derive.functions import build_functions
+from derive.model import regressor as reg
+from derive.params import load
+from validate.experiments import runner
+from validate.experiments.identify import identify, write_log
+from validate.experiments.scenarios import SCENARIOS
+from validate.loop.plant import PlantConfig
+
+from .conftest import PARAMS, ROOT, variant_doc, write_params
+
+FOLLOWERS = ("mass_none", "mass_plus100", "mass_plus200", "mass_plus300")
+GRID = [np.array([a, b]) for a in np.linspace(-0.2, 0.2, 5) for b in np.linspace(-0.2, 0.2, 5)]
+
+
+def _functions(p):
+    return {s.name: s.function for s in build_functions(p)}
+
+
+@pytest.mark.parametrize("name", ["paper", *FOLLOWERS, "general"])
+def test_regressor_times_base_parameters_is_the_inverse_dynamics(name, tmp_path, rng):
+    """Two derivations: Y_b pi_b (pivot inertia, Lagrangian in pi_b) against D u + C theta_dot + G
+    (centre-of-mass inertia, m J_v^T J_v + J_omega^T R I R^T J_omega)."""
+    if name == "general":
+        doc = variant_doc(**{"geometry.l2": 0.012, "follower.com": [0.002, -0.0015, 0.006],
+                             "follower.inertia": [[3e-5, 2e-6, -1e-6], [2e-6, 3.2e-5, 1.5e-6], [-1e-6, 1.5e-6, 1.4e-5]],
+                             "follower.gravity": [0.8, -1.2, -9.7], "string.unwound_length": 0.066})
+        p = load(write_params(tmp_path / "general.toml", doc))
+    else:
+        p = load(PARAMS / f"{name}.toml")
+    fns = _functions(p)
+    pi_b = reg.base_parameters_of(p)
+    np.testing.assert_allclose(np.array(fns["triad_base_parameters"]()["pi_b"]).ravel(), pi_b, rtol=1e-15)
+    for _ in range(20):
+        th, td, tdd = rng.uniform(-0.6, 0.6, 2), rng.uniform(-3, 3, 2), rng.uniform(-30, 30, 2)
+        tau = np.array(fns["triad_inverse_dynamics"](th, td, tdd)).ravel()
+        got = np.array(fns["triad_regressor"](th, td, tdd)) @ pi_b
+        assert np.max(np.abs(got - tau)) <= 1e-12 * np.max(np.abs(tau))
+
+
+def test_base_parameters_and_their_rank():
+    """Nine base parameters under gravity (m's column is zero: a fixed pivot), six without it (h drops out)."""
+    assert reg.base_parameter_rank((0.0, 0.0, -9.81))[0] == 9
+    assert reg.base_parameter_rank((0.0, 0.0, 0.0))[0] == 6
+    c, I = reg.follower_from_base(reg.base_parameters(0.3, np.array([0.001, -0.002, 0.05]), np.diag([2e-4, 2e-4, 1e-4])), 0.3)
+    np.testing.assert_allclose(c, [0.001, -0.002, 0.05], rtol=1e-12)
+    np.testing.assert_allclose(I, np.diag([2e-4, 2e-4, 1e-4]), atol=1e-15)
+
+
+def _excite_log(plant_name: str, tmp_path, engine: str = "compiled", drive_first_order: bool = False):
+    """The excite run (noisy IMU and load cells) of the plant file on its auto gains, as a CSV log."""
+    sc = SCENARIOS["excite"]
+    pf = runner.auto_params_file(PARAMS / f"{plant_name}.toml", runner.CACHE / "tuned")
+    truth = load(PARAMS / f"{plant_name}.toml")
+    plant_p, _ = runner.bundle_for(runner.variant(pf, dict(sc.param_changes), f"{truth.name}_excite_plant",
+                                                  runner.CACHE / "variants"))
+    cfg = PlantConfig(plant_p, sensors=sc.sensors, engine=engine, drive_first_order=drive_first_order)
+    r = runner.run(sc, pf, plant=cfg)
+    assert r.metrics["faults"] == 0
+    log = r.log
+    return truth, write_log(tmp_path / f"{plant_name}.csv", log["t"], log.stack("theta_meas", 2),
+                            log.stack("force_meas", 3), log.stack("motor_angle", 3))
+
+
+def _check_identified(truth, out_toml):
+    ident = load(out_toml)
+    assert abs(ident.string.stiffness / truth.string.stiffness - 1) <= 0.03
+    assert abs(ident.string.radius / truth.string.radius - 1) <= 0.03
+    ft, fi = _functions(truth), _functions(ident)
+    g_scale = max(max(np.max(np.abs(np.array(ft["triad_gravity"](th)))) for th in GRID),
+                  truth.follower.mass * 9.81 * truth.geometry.r)
+    for th in GRID:
+        D, Di = np.array(ft["triad_mass"](th)), np.array(fi["triad_mass"](th))
+        assert np.linalg.norm(Di - D, 2) <= 0.05 * np.linalg.norm(D, 2), th
+        G, Gi = np.array(ft["triad_gravity"](th)).ravel(), np.array(fi["triad_gravity"](th)).ravel()
+        assert np.max(np.abs(Gi - G)) <= 0.05 * g_scale, th
+
+
+@pytest.mark.parametrize("name", FOLLOWERS)
+def test_identification_from_the_excite_run(name, tmp_path):
+    """BASE is the paper's file (another follower, the paper's K_L and r_s as the starting point);
+    --mass is the weighed mass. K_L, r_s within 3 %, D and G within 5 % over |theta_i| <= 0.2 rad."""
+    truth, log = _excite_log(name, tmp_path)
+    result = identify(log, PARAMS / "paper.toml", tmp_path / "id.toml", mass=truth.follower.mass)
+    assert result["condition_number"] < 100 and result["follower"]["mass_from"] == "--mass"
+    assert json.loads((tmp_path / "id.json").read_text())["samples"] == result["samples"]
+    _check_identified(truth, tmp_path / "id.toml")
+
+
+def test_identification_from_a_plant_built_differently(tmp_path):
+    """The log of a plant the identification never saw: MuJoCo computing the joint, the drive a
+    first-order speed lag instead of the PI."""
+    truth, log = _excite_log("mass_plus200", tmp_path, engine="mujoco", drive_first_order=True)
+    identify(log, PARAMS / "paper.toml", tmp_path / "id.toml", mass=truth.follower.mass)
+    _check_identified(truth, tmp_path / "id.toml")
+
+
+def test_identify_cli_bad_input_is_one_line(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,theta\n0,0\n")
+    out = tmp_path / "o.toml"
+    for args, needle in ((["--log", str(bad)], "header"),
+                         (["--log", str(bad), "--mass", "-1"], "--mass = -1.0")):
+        proc = subprocess.run([sys.executable, "-m", "validate", "identify", *args, "--params",
+                               str(PARAMS / "paper.toml"), "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+        assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and needle in proc.stderr, proc.stderr
+        assert not out.exists()
+
+
+def test_identify_asks_for_the_mass_when_base_cannot_represent_the_follower(tmp_path):
+    """mass_plus300's follower with the paper's 73 g: no positive-definite inertia gives its D and G."""
+    truth, log = _excite_log("mass_plus300", tmp_path)
+    proc = subprocess.run([sys.executable, "-m", "validate", "identify", "--log", str(log), "--params",
+                           str(PARAMS / "paper.toml"), "--out", str(tmp_path / "o.toml")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and "--mass" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
+    assert not (tmp_path / "o.toml").exists()

@@ -1,0 +1,212 @@
+"""Offline identification (``python -m validate identify``): a joint's strings and follower from a log.
+
+Input: a CSV log with the header of :data:`LOG_COLUMNS` (s, rad, N, rad; any sample rate; noisy),
+from the harness (``validate run --log DIR``) or from hardware, and a BASE parameter file for what is
+not identified (geometry, l_u, motors, control).
+
+1. Strings, eq. 1: f_n = K_L (lambda_n(theta) - sqrt(l_u^2 - theta_s,n^2 r_s^2)) on the samples
+   where the string is taut, for (K_L, r_s) by nonlinear least squares (scipy.optimize.least_squares).
+2. Follower: tau = -J_Lambda(theta) f = Y_b(theta, theta_dot, theta_ddot) pi_b (derive.model.regressor),
+   theta_dot and theta_ddot from a zero-phase Savitzky-Golay filter (scipy.signal.savgol_filter), by
+   least squares with the columns scaled to unit norm; standard errors from the residual variance.
+3. OUT.toml: BASE with the identified K_L, r_s and the physically consistent follower nearest the data
+   (centre of mass and a Cholesky factor of its inertia fitted to the same equations: a positive-definite
+   inertia by construction, poorly excited directions kept physical), with the weighed mass (--mass: the
+   mass alone is not identifiable, the pivot is fixed) or BASE's mass when its consistent fit explains the
+   data within 5 % of the unconstrained fit; OUT.json beside it (estimates, standard errors, condition
+   number, residuals).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.optimize
+import scipy.signal
+
+from derive.functions import build_functions
+from derive.model import regressor as reg
+from derive.params import Params, ParamsError, dump_params, load, parse
+
+LOG_COLUMNS = ("t", "theta_1", "theta_2", "force_top", "force_left", "force_right",
+               "motor_angle_top", "motor_angle_left", "motor_angle_right")
+TAUT_FORCE = 0.5          # N: samples with every tension above this enter the string fit
+SG_WINDOW_S = 0.1         # s: the Savitzky-Golay window (odd number of samples at the log's rate)
+SG_ORDER = 3
+EDGE_S = 0.1              # s trimmed at each end (the filter's edges)
+
+
+class IdentifyError(ValueError):
+    """Bad input to the identification: one line naming what and what was expected."""
+
+
+@dataclass
+class Log:
+    t: np.ndarray
+    theta: np.ndarray         # n x 2
+    force: np.ndarray         # n x 3
+    motor_angle: np.ndarray   # n x 3
+
+
+def read_log(path: Path) -> Log:
+    path = Path(path)
+    try:
+        header = path.open().readline().strip().split(",")
+    except OSError as err:
+        raise IdentifyError(f"--log = {str(path)!r}: expected a readable CSV file ({err.strerror})") from None
+    if tuple(header) != LOG_COLUMNS:
+        raise IdentifyError(f"--log = {str(path)!r}: header {','.join(header)!r}: expected {','.join(LOG_COLUMNS)!r}")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if len(data) < 100 or not np.all(np.isfinite(data)):
+        raise IdentifyError(f"--log = {str(path)!r}: expected at least 100 finite rows, found {len(data)}")
+    if np.any(np.diff(data[:, 0]) <= 0):
+        raise IdentifyError(f"--log = {str(path)!r}: expected increasing times in column t")
+    return Log(data[:, 0], data[:, 1:3], data[:, 3:6], data[:, 6:9])
+
+
+def write_log(path: Path, t, theta, force, motor_angle) -> Path:
+    data = np.column_stack([t, theta, force, motor_angle])
+    np.savetxt(path, data, delimiter=",", header=",".join(LOG_COLUMNS), comments="", fmt="%.10g")
+    return path
+
+
+def identify_strings(p: Params, fns, log: Log) -> tuple[np.ndarray, np.ndarray, float]:
+    """(K_L, r_s), their standard errors and the residual RMS (N) of eq. 1 on the taut samples."""
+    taut = np.all(log.force > TAUT_FORCE, axis=1)
+    if taut.sum() < 50:
+        raise IdentifyError(f"the log has {int(taut.sum())} samples with every string above {TAUT_FORCE} N: "
+                            "expected at least 50 (wound strings)")
+    lam = np.array(fns["triad_lambda"].map(int(taut.sum()))(log.theta[taut].T)).T
+    ts, f, lu = log.motor_angle[taut], log.force[taut], p.string.unwound_length
+
+    def residual(x):
+        kl, rs = x
+        return (kl * (lam - np.sqrt(np.maximum(lu**2 - (ts * rs) ** 2, 0.0))) - f).ravel()
+
+    x0 = np.array([p.string.stiffness, p.string.radius])
+    sol = scipy.optimize.least_squares(residual, x0, x_scale=x0, method="lm")
+    dof = max(1, sol.fun.size - 2)
+    s2 = float(sol.fun @ sol.fun) / dof
+    norms = np.linalg.norm(sol.jac, axis=0)                  # columns scaled: K_L and r_s differ by 10^7
+    Js = sol.jac / norms
+    cov = s2 * np.linalg.inv(Js.T @ Js) / np.outer(norms, norms)
+    return sol.x, np.sqrt(np.diag(cov)), math.sqrt(s2)
+
+
+def _savgol(x: np.ndarray, dt: float, deriv: int) -> np.ndarray:
+    n = max(SG_ORDER + 2, int(round(SG_WINDOW_S / dt)) | 1)
+    return scipy.signal.savgol_filter(x, n, SG_ORDER, deriv=deriv, delta=dt, axis=0)
+
+
+def identify_follower(p: Params, fns, log: Log) -> dict:
+    """pi_b by least squares on tau = -J_Lambda f = Y_b pi_b, with standard errors, cond(Y) and residual RMS."""
+    dt = float(np.median(np.diff(log.t)))
+    theta = _savgol(log.theta, dt, 0)
+    theta_dot, theta_ddot = _savgol(log.theta, dt, 1), _savgol(log.theta, dt, 2)
+    keep = slice(int(EDGE_S / dt), len(log.t) - int(EDGE_S / dt))
+    n_all = len(log.t)
+    J_all = np.array(fns["triad_jacobian"].map(n_all)(theta.T)).reshape(2, 3, n_all, order="F")
+    # The same zero-phase filter on both sides of tau = Y pi: what it does to theta_ddot it does to tau.
+    tau_all = _savgol(-np.einsum("isk,ks->ki", J_all, log.force), dt, 0)   # n x 2: -J_Lambda f
+    th, thd, thdd, tau = theta[keep], theta_dot[keep], theta_ddot[keep], tau_all[keep]
+    n = len(th)
+    Y = np.array(fns["triad_regressor"].map(n)(th.T, thd.T, thdd.T)).reshape(2, 9, n, order="F")
+    A = np.transpose(Y, (2, 0, 1)).reshape(2 * n, 9)
+    b = tau.reshape(2 * n)
+    scale = np.linalg.norm(A, axis=0)
+    if np.any(scale == 0):
+        raise IdentifyError("the log does not excite every base parameter (a regressor column is zero)")
+    As = A / scale
+    sol, *_ = np.linalg.lstsq(As, b, rcond=None)
+    pi_b = sol / scale
+    res = b - A @ pi_b
+    s2 = float(res @ res) / max(1, len(b) - 9)
+    cov = s2 * np.linalg.inv(As.T @ As) / np.outer(scale, scale)
+    return {"pi_b": pi_b, "std": np.sqrt(np.diag(cov)), "condition_number": float(np.linalg.cond(As)),
+            "residual_rms_Nm": math.sqrt(s2), "samples": int(n), "A": A, "b": b}
+
+
+def _tril(x: np.ndarray) -> np.ndarray:
+    return np.array([[x[0], 0.0, 0.0], [x[1], x[2], 0.0], [x[3], x[4], x[5]]])
+
+
+def consistent_fit(fit: dict, mass: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The physically consistent follower nearest the data: minimise |A pi_b(c, L) - b| over the centre of
+    mass c and a Cholesky factor L of the inertia about it (I_c = L L^T, positive semi-definite by
+    construction) with the mass fixed; starts from the unconstrained estimate, its inertia's eigenvalues
+    clipped. Returns (c, I_c, residual RMS in N m)."""
+    A, b = fit["A"], fit["b"]
+    c0, I0 = reg.follower_from_base(fit["pi_b"], mass)
+    w, V = np.linalg.eigh(0.5 * (I0 + I0.T))
+    w = np.maximum(w, 1e-3 * max(w.max(), 1e-12))
+    L0 = np.linalg.cholesky(V @ np.diag(w) @ V.T)
+    x0 = np.concatenate([c0, L0[np.tril_indices(3)]])
+
+    def pi_of(x):
+        L = _tril(x[3:])
+        return reg.base_parameters(mass, x[:3], L @ L.T)
+
+    def residual(x):
+        return A @ pi_of(x) - b
+
+    scale = np.concatenate([np.full(3, max(np.abs(c0).max(), 1e-3)), np.full(6, math.sqrt(max(w.max(), 1e-12)))])
+    sol = scipy.optimize.least_squares(residual, x0, x_scale=scale, method="trf")
+    L = _tril(sol.x[3:])
+    return sol.x[:3], L @ L.T, math.sqrt(float(sol.fun @ sol.fun) / max(1, len(b) - 9))
+
+
+REPRESENT_TOLERANCE = 1.05   # a mass represents the data when the consistent fit's residual is within 5 %
+
+
+def follower_for(p: Params, fit: dict, mass: float | None) -> tuple[float, np.ndarray, np.ndarray, float]:
+    """(mass, rho, inertia about the centre of mass, residual RMS) of the consistent follower: with the weighed
+    mass, else BASE's mass when its consistent fit explains the data as well as the unconstrained one."""
+    m = mass if mass is not None else p.follower.mass
+    c, I, rms = consistent_fit(fit, m)
+    if mass is None and rms > REPRESENT_TOLERANCE * fit["residual_rms_Nm"]:
+        raise IdentifyError(f"follower.mass = {m!r} (BASE's) cannot represent the identified follower with a "
+                            f"positive-definite inertia (residual {rms:.3g} against {fit['residual_rms_Nm']:.3g} N m): "
+                            "expected --mass KG, the weighed follower")
+    return m, c - np.array([0.0, 0.0, p.geometry.l2]), I, rms
+
+
+def identify(log_path: Path, base_path: Path, out: Path, mass: float | None = None) -> dict:
+    """Identify from ``log_path`` with BASE ``base_path``; write OUT.toml and OUT.json; returns the JSON dict."""
+    if mass is not None and not (math.isfinite(mass) and mass > 0):
+        raise IdentifyError(f"--mass = {mass!r}: expected a positive mass in kg")
+    p = load(base_path)
+    log = read_log(log_path)
+    fns = {s.name: s.function for s in build_functions(p)}
+    strings, strings_std, strings_rms = identify_strings(p, fns, log)
+    p_strings = parse({**p.raw, "string": {**p.raw["string"], "stiffness": float(strings[0]),
+                                            "radius": float(strings[1])}}, str(base_path))
+    fol = identify_follower(p_strings, {s.name: s.function for s in build_functions(p_strings)}, log)
+    m, rho, inertia, consistent_rms = follower_for(p, fol, mass)
+    doc = {**p.raw, "name": f"{p.name}_identified",
+           "string": {**p.raw["string"], "stiffness": float(strings[0]), "radius": float(strings[1])},
+           "follower": {**p.raw["follower"], "mass": float(m), "com": [float(v) for v in rho],
+                        "inertia": [[float(v) for v in row] for row in 0.5 * (inertia + inertia.T)]}}
+    text = dump_params(doc)
+    parse(tomllib.loads(text), str(out))                       # the result is a valid parameter file
+    result = {"log": str(log_path), "base": str(base_path), "samples": len(log.t),
+              "strings": {"stiffness_N_per_m": float(strings[0]), "stiffness_std": float(strings_std[0]),
+                          "radius_m": float(strings[1]), "radius_std": float(strings_std[1]),
+                          "residual_rms_N": strings_rms},
+              "base_parameters": {name: {"value": float(v), "std": float(s), "unit": u}
+                                  for name, v, s, u in zip(reg.BASE_NAMES, fol["pi_b"], fol["std"], reg.BASE_UNITS)},
+              "condition_number": fol["condition_number"], "residual_rms_Nm": fol["residual_rms_Nm"],
+              "consistent_residual_rms_Nm": consistent_rms,
+              "follower": {"mass_kg": float(m), "mass_from": "--mass" if mass is not None else "BASE",
+                           "com_m": [float(v) for v in rho], "inertia_kg_m2": doc["follower"]["inertia"]}}
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    for path, body in ((out, text), (out.with_suffix(".json"), json.dumps(result, indent=1) + "\n")):
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(body)
+        tmp.replace(path)
+    return result
