@@ -43,7 +43,7 @@ GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 
 
 NUMPY_STEPS_QUICK = 1600      # 1 s hold at 1 kHz, then 0.6 s of the move
 NUMPY_STEPS = 4000
-NUMPY_AGREEMENT_RAD = 1e-5    # the two loops are the same loop when their angles agree to this
+NUMPY_AGREEMENT_RAD = 2e-6    # the two loops are the same loop when their angles agree to this (measured: 7.8e-7)
 
 
 def build_driver(c_dir: Path, name: str, baseline: bool, defines: tuple[str, ...] = ()) -> Path:
