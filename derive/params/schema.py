@@ -7,7 +7,7 @@ import math
 import re
 from typing import Any
 
-from .types import Control, Drive, Follower, Gains, Geometry, Limits, Motor, Params, ParamsError, StringParams
+from .types import Control, Drive, Follower, Gains, Geometry, Limits, Motor, Params, ParamsError, Sensors, StringParams
 
 # ---------------------------------------------------------------------------
 # Schema: section -> key -> (kind, expectation). Kinds are checked by _check.
@@ -54,6 +54,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
     "control.windup": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
     "control.tracking": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
     "drive": {"velocity_bandwidth_hz": (_POS, "Hz"), "integral_corner_hz": (_NONNEG, "Hz")},
+    "sensors": {"imu_window": ("window", ""), "imu_order": ("order", "")},
     "limits": {
         "joint_angle": (_POS, "rad"),
         "motor_angle_min": (_NONNEG, "rad"),
@@ -64,8 +65,9 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "stuck_change": (_POS, "N"),
     },
 }
-_OPTIONAL_SECTIONS = {"limits", "drive"}
-_TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive"}
+_OPTIONAL_SECTIONS = {"limits", "drive", "sensors"}
+_TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive", "sensors"}
+SENSOR_DEFAULTS = {"imu_window": 5, "imu_order": 1}   # measured best under 150 instructions (README)
 LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05,
                   "stuck_force": 1e-4, "stuck_change": 0.005}
 CONTROL_DEFAULTS = {"feedforward": False, "gains": "manual", "kw": 0.0, "prefix": "tsa"}
@@ -111,6 +113,11 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
     if kind == "int>=2":
         if not isinstance(value, int) or isinstance(value, bool) or not 2 <= value <= 64:
             raise ParamsError(key, value, "an integer number of strings from 2 to 64", source)
+        return value
+    if kind in ("window", "order"):
+        lo, hi = (3, 255) if kind == "window" else (1, 5)
+        if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
+            raise ParamsError(key, value, f"an integer from {lo} to {hi}", source)
         return value
     if kind == "bool":
         if not isinstance(value, bool):
@@ -263,6 +270,10 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
                           f"at most 65535 control periods ({65535 / control.rate:g} s at {control.rate:g} Hz)", source)
     limits = Limits(**lim)
     drive = Drive(**_read_section(doc, "drive", source, defaults=DRIVE_DEFAULTS))
+    sensors = Sensors(**_read_section(doc, "sensors", source, defaults=SENSOR_DEFAULTS))
+    if sensors.imu_order >= sensors.imu_window - 1:
+        raise ParamsError("sensors.imu_order", sensors.imu_order,
+                          f"less than sensors.imu_window - 1 = {sensors.imu_window - 1} (a smoothing fit)", source)
 
     # The strings must hold f_min at theta = 0 with a length inside the stroke [l_min, l_u].
     working = rest_string_length(geometry) - string.f_min / string.stiffness
@@ -272,5 +283,5 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
             f"a length that spans the triad at theta = 0: lambda(0) - f_min/K_L = {working:.6g} m "
             f"must lie in [l_min, l_u] = [{l_min:.6g}, {lu:.6g}] m", source,
         )
-    return Params(name, geometry, follower, string, motor, control, limits, drive, source, sha256, doc)
+    return Params(name, geometry, follower, string, motor, control, limits, drive, source, sha256, doc, sensors=sensors)
 

@@ -116,6 +116,15 @@ class Drive:
 
 
 @dataclass(frozen=True)
+class Sensors:
+    """The bundle's joint-angle estimator ([sensors], optional): a causal Savitzky-Golay fit of order
+    imu_order over the newest imu_window samples, evaluated at the newest (Section V-D, Fig. 26)."""
+
+    imu_window: int = 5
+    imu_order: int = 1
+
+
+@dataclass(frozen=True)
 class Limits:
     """Fault thresholds: joint angle (rad), motor angle window (rad), slack string
     tension (N) and duration (s); a load cell whose reading moves less than
@@ -146,4 +155,5 @@ class Params:
     source: str = ""
     sha256: str = ""
     raw: dict = field(default_factory=dict, repr=False, compare=False)
+    sensors: Sensors = Sensors()
 

@@ -136,4 +136,8 @@
 #define TSA_SZ_IW (TSA_SZ_IW_ > 0 ? TSA_SZ_IW_ : 1)
 #define TSA_SZ_W (TSA_SZ_W_ > 0 ? TSA_SZ_W_ : 1)
 
+/* Beyond the paper: the joint-angle estimator (tsa_imu_estimator_*, README.md "Joint-angle estimator"):
+ * a causal Savitzky-Golay fit of order 1 over the newest TSA_IMU_WINDOW samples ([sensors]). */
+#define TSA_IMU_WINDOW 5
+
 #endif /* TSA_CONFIG_H */

@@ -31,6 +31,36 @@ static int tsa_inputs_finite(const tsa_setpoint *sp, const tsa_measurement *m) {
 
 size_t tsa_controller_size(void) { return sizeof(tsa_controller); }
 
+/* The estimator's weights, oldest sample first (scipy.signal.savgol_coeffs, pos = window - 1):
+ * theta = sum w_theta x, theta_dot = sum w_rate x (1/s). */
+static const tsa_real tsa_imu_w_theta[TSA_IMU_WINDOW] = { -0.20000000000000015, -2.7755575615628914e-16, 0.19999999999999973, 0.39999999999999974, 0.59999999999999987 };
+static const tsa_real tsa_imu_w_rate[TSA_IMU_WINDOW] = { -200.00000000000006, -100.00000000000006, -3.5527136788005009e-14, 100.0, 200.00000000000006 };
+
+void tsa_imu_estimator_init(tsa_imu_estimator *e) { memset(e, 0, sizeof(*e)); }
+
+/* Until the window is full: the raw angle, and its backward difference for the rate (0 at the first). */
+void tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N_JOINTS],
+                           tsa_real theta[TSA_N_JOINTS], tsa_real theta_dot[TSA_N_JOINTS]) {
+    const unsigned h = e->head, prev = h == 0u ? TSA_IMU_WINDOW - 1u : h - 1u;
+    const int full = e->count + 1u >= TSA_IMU_WINDOW;
+    int i;
+    for (i = 0; i < TSA_N_JOINTS; ++i) {
+        tsa_real *x = e->ring[i];
+        const tsa_real last = x[prev];
+        x[h] = x[h + TSA_IMU_WINDOW] = raw_theta[i];
+        if (full) {
+            const tsa_real *w = x + h + 1u;           /* oldest .. newest, contiguous */
+            theta[i] = tsa_imu_w_theta[0] * w[0] + tsa_imu_w_theta[1] * w[1] + tsa_imu_w_theta[2] * w[2] + tsa_imu_w_theta[3] * w[3] + tsa_imu_w_theta[4] * w[4];
+            theta_dot[i] = tsa_imu_w_rate[0] * w[0] + tsa_imu_w_rate[1] * w[1] + tsa_imu_w_rate[2] * w[2] + tsa_imu_w_rate[3] * w[3] + tsa_imu_w_rate[4] * w[4];
+        } else {
+            theta[i] = raw_theta[i];
+            theta_dot[i] = e->count == 0u ? TSA_C(0.0) : (raw_theta[i] - last) * TSA_RATE;
+        }
+    }
+    e->head = (uint16_t)(h + 1u == TSA_IMU_WINDOW ? 0u : h + 1u);
+    if (!full) ++e->count;
+}
+
 void tsa_controller_init(tsa_controller *c) { memset(c, 0, sizeof(*c)); }
 
 int tsa_controller_pretensioned(const tsa_controller *c) { return c->pretensioned; }

@@ -68,10 +68,22 @@ struct tsa_controller {
 };
 typedef struct tsa_controller tsa_controller;
 
+/* Beyond the paper: the joint-angle estimator (Section V-D, Fig. 26). Feed it the raw angle each period;
+ * it gives the smoothed angle and its rate for tsa_measurement.theta and .theta_dot. */
+typedef struct {
+    tsa_real ring[TSA_N_JOINTS][2 * TSA_IMU_WINDOW];  /* the newest samples, each stored twice
+                                                       * (at k and k + window: the window is contiguous), rad */
+    uint16_t head;                                   /* where the next sample goes */
+    uint16_t count;                                  /* samples seen, up to the window */
+} tsa_imu_estimator;
+
 size_t   tsa_controller_size(void);
 int      tsa_controller_pretensioned(const tsa_controller *c);  /* 1 once every string has reached f_min */
 void     tsa_controller_init(tsa_controller *c);
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out); /* returns out->faults */
+void     tsa_imu_estimator_init(tsa_imu_estimator *e);
+void     tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N_JOINTS],
+                                tsa_real theta[TSA_N_JOINTS], tsa_real theta_dot[TSA_N_JOINTS]);
 
 #ifdef __cplusplus
 } /* extern "C" */

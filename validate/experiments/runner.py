@@ -146,7 +146,8 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
         params_file = variant(params_file, dict(sc.param_changes), f"{base.name}_{sc.key}", CACHE / "variants")
     p, out = bundle_for(params_file)
     pp, pout = bundle_for(plant_params_file) if plant_params_file else (p, out)
-    cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle, engine=engine)
+    cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle, engine=engine,
+                               imu_estimator=bool(sc.extra.get("imu_estimator", False)))
     ref = None
     if python_controller:
         from ..loop.reference import ReferenceController

@@ -202,6 +202,11 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
              trajectory="both", sensors=SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, seed=3),
              param_changes=(("limits.stuck_change", 0.05),),
              paper="the BNO080's accelerometer angle was of poor resolution (Fig. 26)"),
+    Scenario("both_noisy_imu_filtered", "Pitch and roll with the noisy IMU through the bundle's estimator "
+             "(angle and rate)", trajectory="both",
+             sensors=SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, seed=3),
+             param_changes=(("limits.stuck_change", 0.05),), extra={"imu_estimator": True},
+             paper="Fig. 26: the accelerometer angle smoothed by a Savitzky-Golay filter"),
     Scenario("chirp_roll", "Trapezoidal chirp on roll, Table III (Fig. 18)", trajectory="chirp_roll",
              paper="tracking error increasing marginally with velocity and acceleration"),
     Scenario("chirp_pitch", "Trapezoidal chirp on pitch, Table III (Fig. 18)", trajectory="chirp_pitch",

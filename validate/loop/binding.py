@@ -57,6 +57,7 @@ class CController:
     def __init__(self, c_dir: Path, extra_sources: list[Path] = (), overrides: dict[str, float] | None = None) -> None:
         """overrides: compile-time overrides, e.g. {"TSA_TRACKING_KP": 1000.0} (gains, tuning only) or
         {"TSA_FEEDFORWARD": True} (a bool: the feedforward switch)."""
+        self.c_dir = Path(c_dir)
         self.prefix = p = detect_prefix(c_dir)
         self.precision = detect_precision(c_dir)
         self.real = ctypes.c_double if self.precision == "double" else ctypes.c_float
@@ -89,3 +90,25 @@ class CController:
         assert rc == out.faults
         return StepResult(np.array(out.motor_command[:]), np.array(out.torque[:]), np.array(out.force_setpoint[:]),
                           int(out.faults), (out.tracking[0], out.tracking[1]))
+
+
+class CImuEstimator:
+    """The bundle's joint-angle estimator (PREFIX_imu_estimator_*) of a compiled CController."""
+
+    def __init__(self, controller: CController) -> None:
+        c = controller
+        self.real = c.real
+        self._init, self._step = c.symbol("imu_estimator_init"), c.symbol("imu_estimator_step")
+        window = int(next(ln.split()[2] for ln in (Path(c.c_dir) / f"{c.prefix}_config.h").read_text().splitlines()
+                          if ln.startswith(f"#define {c.prefix.upper()}_IMU_WINDOW ")))
+        self._mem = ctypes.create_string_buffer(ctypes.sizeof(c.real) * 2 * 2 * window + 64)
+        self.init()
+
+    def init(self) -> None:
+        self._init(self._mem)
+
+    def step(self, raw_theta) -> tuple[np.ndarray, np.ndarray]:
+        raw = (self.real * 2)(*raw_theta)
+        theta, theta_dot = (self.real * 2)(), (self.real * 2)()
+        self._step(self._mem, raw, theta, theta_dot)
+        return np.array(theta[:]), np.array(theta_dot[:])

@@ -77,6 +77,7 @@ class PlantConfig:
     substeps: int = field(default=0)    # 0: chosen from the fastest mode
     drive_first_order: bool = False     # a plant variant: first-order speed lag instead of the drive's PI
     engine: str = "compiled"            # the joint's multibody engine: "compiled" (triad_plant) or "mujoco"
+    imu_estimator: bool = False         # theta and theta_dot through the bundle's imu_estimator (else true rate)
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:

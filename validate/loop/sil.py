@@ -42,7 +42,7 @@ class _Config(ctypes.Structure):
         "motor_angle_stop", "drive_kp", "drive_ki", "drive_deadband", "dt_control", "angle_noise", "angle_quantum", "force_noise", "force_quantum",
         "stop_motor_angle")] + [(n, ctypes.c_int32) for n in ("velocity_mode", "substeps", "smoothing", "log_every", "drive_first_order")] + [
         ("seed", ctypes.c_uint64), ("n_events", ctypes.c_int32), ("events", _Event * MAX_EVENTS),
-        ("engine", ctypes.c_void_p)]
+        ("engine", ctypes.c_void_p), ("estimator_fn", ctypes.c_void_p), ("estimator", ctypes.c_void_p)]
 
 
 class _State(ctypes.Structure):
@@ -177,6 +177,12 @@ class ClosedLoop:
         if plant.engine == "mujoco":
             self._engine = _MujocoJoint(self.lib, p)
             cfg.engine = self._engine.handle
+        self.estimator = None
+        if plant.imu_estimator:
+            from .binding import CImuEstimator
+            self.estimator = CImuEstimator(self.controller)
+            cfg.estimator_fn = ctypes.cast(self.estimator._step, ctypes.c_void_p)
+            cfg.estimator = ctypes.cast(self.estimator._mem, ctypes.c_void_p)
         self.cfg = cfg
         self.state = _State()
 
@@ -200,6 +206,8 @@ class ClosedLoop:
 
     def reset(self, theta=(0.0, 0.0), theta_dot=(0.0, 0.0), theta_s=(0.0, 0.0, 0.0)) -> None:
         self.controller.init()
+        if self.estimator is not None:
+            self.estimator.init()
         if self.python_controller is not None:
             self.python_controller.init()
         self.state = _State()

@@ -11,7 +11,7 @@ from ...codegen.c_literals import c_literal
 from ...codegen.naming import Naming
 from ...codegen.toolchain import ARM_FLAGS, STRICT_FLAGS
 from ...constants import DET_MIN, F_MIN_RTOL, FAULTS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
-from ...model import feedforward
+from ...model import feedforward, imu_estimator
 from ...params import Params, stroke_limit_ratio
 
 
@@ -115,6 +115,10 @@ class BundleContext:
     arm_flags: str
     strict_flags: str
     stability: dict | None
+    imu_window: int
+    imu_order: int
+    imu_theta_weights: tuple[str, ...]      # C literals, oldest sample first
+    imu_rate_weights: tuple[str, ...]
 
     def variables(self) -> dict[str, Any]:
         """The template variables: one per field."""
@@ -154,4 +158,8 @@ def template_context(p: Params, precision: str, functions: list[dict],
         arm_flags=ARM_FLAGS,
         strict_flags=STRICT_FLAGS,
         stability=stability,
+        imu_window=p.sensors.imu_window,
+        imu_order=p.sensors.imu_order,
+        imu_theta_weights=tuple(c_literal(float(v), prec) for v in imu_estimator.weights_of(p)[0]),
+        imu_rate_weights=tuple(c_literal(float(v), prec) for v in imu_estimator.weights_of(p)[1]),
     )

@@ -34,6 +34,7 @@ typedef struct { ctrl_real q[2], qd[2], qdd[2]; } sil_setpoint;
 typedef struct { ctrl_real theta[2], theta_dot[2], force[3], motor_angle[3]; } sil_measurement;
 typedef struct { ctrl_real motor_command[3], torque[2], force_setpoint[3]; uint32_t faults; uint8_t tracking[2]; } sil_output;
 typedef uint32_t (*sil_step_fn)(void *ctl, const sil_setpoint *, const sil_measurement *, sil_output *);
+typedef void (*sil_estimator_fn)(void *est, const ctrl_real raw[2], ctrl_real theta[2], ctrl_real theta_dot[2]);
 
 /* Fault injection kinds (validate/faults.py). */
 enum { SIL_EVENT_NONE = 0, SIL_EVENT_STRING_BREAK = 1, SIL_EVENT_LOAD_CELL_STUCK = 2, SIL_EVENT_LOAD_CELL_NAN = 3,
@@ -56,6 +57,8 @@ typedef struct {
     int32_t n_events;
     sil_event events[SIL_MAX_EVENTS];
     void *engine;                                               /* SIL_ENGINE_MUJOCO: sil_mujoco_open's; else NULL */
+    sil_estimator_fn estimator_fn;   /* the bundle's imu_estimator_step and its state: theta, theta_dot from */
+    void *estimator;                 /* the measured angle (NULL: the measured angle, the plant's true rate) */
 } sil_config;
 
 typedef tsa_plant_state sil_state;   /* the plant's state (tsa_plant.h) */
@@ -210,6 +213,11 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
             sp.qdd[i] = (ctrl_real)qdd[2 * k + i];
             m.theta[i] = (ctrl_real)meas_theta[i];
             m.theta_dot[i] = (ctrl_real)x->theta_dot[i];
+        }
+        if (c->estimator_fn) {
+            ctrl_real raw[2];
+            raw[0] = m.theta[0]; raw[1] = m.theta[1];
+            c->estimator_fn(c->estimator, raw, m.theta, m.theta_dot);
         }
         for (i = 0; i < 3; ++i) {
             double f = x->force[i];

@@ -1,0 +1,78 @@
+"""The bundle's joint-angle estimator (tsa_imu_estimator_*) against its Python reference and against
+what a Savitzky-Golay fit must do, and in closed loop on the noisy, quantized IMU."""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+
+from derive.params import ParamsError, dump_params, load, parse
+from validate.experiments import runner
+from validate.experiments.scenarios import SCENARIOS
+from validate.loop.binding import CController, CImuEstimator
+from validate.loop.estimator import ReferenceImuEstimator
+
+from .conftest import PARAMS, ROOT
+
+
+def _bundle(window: int, order: int, tmp_path):
+    doc = tomllib.loads((PARAMS / "paper_auto.toml").read_text())
+    doc["sensors"] = {"imu_window": window, "imu_order": order}
+    doc["name"] = f"imu_{window}_{order}"
+    path = tmp_path / f"imu_{window}_{order}.toml"
+    path.write_text(dump_params(doc))
+    p, out = runner.bundle_for(path)
+    return p, CImuEstimator(CController(out / "c"))
+
+
+@pytest.mark.parametrize("window, order", [(5, 1), (15, 2)])
+def test_c_estimator_equals_its_python_reference(window, order, tmp_path, rng):
+    p, c = _bundle(window, order, tmp_path)
+    ref = ReferenceImuEstimator(p)
+    for k in range(3 * window):
+        raw = rng.normal(0.0, 0.05, 2)
+        (a, ad), (b, bd) = c.step(raw), ref.step(raw)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(ad, bd, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("window, order", [(5, 1), (9, 2)])
+def test_estimator_is_exact_on_polynomials_of_its_order(window, order, tmp_path):
+    """A least-squares fit of order n reproduces a polynomial of degree n: angle and rate at the newest sample."""
+    p, c = _bundle(window, order, tmp_path)
+    dt = p.control.dt
+    coef = np.array([[0.01, -0.3, 2.0][: order + 1], [-0.02, 0.5, -1.5][: order + 1]])
+    for k in range(2 * window):
+        t = k * dt
+        raw = np.array([sum(a * t**j for j, a in enumerate(row)) for row in coef])
+        rate = np.array([sum(j * a * t ** (j - 1) for j, a in enumerate(row) if j) for row in coef])
+        theta, theta_dot = c.step(raw)
+        if k >= window - 1:
+            np.testing.assert_allclose(theta, raw, atol=1e-12)
+            np.testing.assert_allclose(theta_dot, rate, rtol=1e-7, atol=1e-7)
+
+
+def test_estimator_in_closed_loop_on_the_noisy_imu():
+    """both_noisy_imu_filtered: angle and rate through the bundle's estimator (the default [sensors]),
+    auto gains: fault-free within 0.3 deg."""
+    sc = SCENARIOS["both_noisy_imu_filtered"]
+    r = runner.run(sc, runner.auto_params_file(ROOT / sc.params, runner.CACHE / "tuned"))
+    assert r.metrics["faults"] == 0 and max(r.metrics["max_abs_error_deg"]) <= 0.3
+    meas, true = r.log.stack("theta_meas", 2), r.log.stack("theta", 2)
+    assert np.std(meas - true) < 0.5e-3                  # the estimate is closer than the raw sensor's noise
+
+
+@pytest.mark.parametrize("key, value, expected", [("imu_window", 2, "from 3 to 255"), ("imu_order", 0, "from 1 to 5"),
+                                                  ("imu_order", 4, "less than sensors.imu_window - 1")])
+def test_bad_sensors_section_is_one_line(key, value, expected):
+    doc = tomllib.loads((PARAMS / "paper.toml").read_text())
+    doc["sensors"] = {"imu_window": 5, "imu_order": 1, key: value}
+    with pytest.raises(ParamsError) as err:
+        parse(doc, "x.toml")
+    assert f"sensors.{key} = {value}" in str(err.value) and expected in str(err.value) and "\n" not in str(err.value)
+
+
+def test_default_sensors_section():
+    assert (load(PARAMS / "paper.toml").sensors.imu_window, load(PARAMS / "paper.toml").sensors.imu_order) == (5, 1)
