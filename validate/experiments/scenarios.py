@@ -202,8 +202,7 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
              trajectory="both", sensors=SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, seed=3),
              param_changes=(("limits.stuck_change", 0.05),),
              paper="the BNO080's accelerometer angle was of poor resolution (Fig. 26)"),
-    Scenario("both_noisy_imu_filtered", "Pitch and roll with the noisy IMU through the bundle's estimator "
-             "(angle and rate)", trajectory="both",
+    Scenario("both_noisy_imu_filtered", "Pitch and roll, noisy IMU through the bundle's estimator", trajectory="both",
              sensors=SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, seed=3),
              param_changes=(("limits.stuck_change", 0.05),), extra={"imu_estimator": True},
              paper="Fig. 26: the accelerometer angle smoothed by a Savitzky-Golay filter"),
@@ -221,7 +220,7 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
              paper="k_p = 3e4 cannot reach a steady state; k_p = 1000 tracks"),
     Scenario("sim_current", "The paper's simulation configuration: current mode, k_ps = 19",
              params="params/paper_simulation.toml", paper="simulation error very small (Fig. 16)"),
-    Scenario("excite", "Identification experiment: multi-sine on both axes, noisy IMU and load cells",
+    Scenario("excite", "Identification: multi-sine on both axes, noisy sensors",
              trajectory="excite", sensors=SensorOptions(angle_noise=IMU_NOISE, force_noise=FORCE_NOISE, seed=7),
              param_changes=(("limits.stuck_change", 0.05),),
              paper="beyond the paper: the log for python -m validate identify"),
