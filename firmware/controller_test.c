@@ -20,6 +20,7 @@
 #define SYST_CVR (*(volatile uint32_t *)0xE000E018u)
 
 static tsa_controller ctl;
+static tsa_imu_estimator est;
 
 static float rel_err(float got, float want, float scale) {
     const float s = fmaxf(fabsf(want), scale);
@@ -28,6 +29,7 @@ static float rel_err(float got, float want, float scale) {
 
 int main(void) {
     float worst = 0.0f, worst_cmd = 0.0f;   /* force setpoints: relative; commands: error / absolute tolerance */
+    float worst_est = 0.0f;                 /* the joint-angle estimator: error / absolute tolerance */
     int failures = 0, compared = 0, n;
     uint32_t ticks = 0u;
     SYST_RVR = 0x00FFFFFFu;
@@ -45,7 +47,15 @@ int main(void) {
             m.theta[i] = v->in[6 + i]; m.theta_dot[i] = v->in[8 + i];
         }
         for (i = 0; i < 3; ++i) { m.force[i] = v->in[10 + i]; m.motor_angle[i] = v->in[13 + i]; }
-        if (v->init) tsa_controller_init(&ctl);
+        if (v->init) { tsa_controller_init(&ctl); tsa_imu_estimator_init(&est); }
+        {
+            tsa_real est_theta[2], est_rate[2];
+            tsa_imu_estimator_step(&est, m.theta, est_theta, est_rate);
+            for (i = 0; i < 2; ++i) {
+                worst_est = fmaxf(worst_est, fabsf(est_theta[i] - v->est[i]) / v->est_tol[i]);
+                worst_est = fmaxf(worst_est, fabsf(est_rate[i] - v->est[2 + i]) / v->est_tol[2 + i]);
+            }
+        }
         t0 = SYST_CVR;
         tsa_controller_step(&ctl, &sp, &m, &out);
         t1 = SYST_CVR;
@@ -62,10 +72,10 @@ int main(void) {
         ++compared;
     }
     {
-        const int ok = failures == 0 && worst <= 1e-3f && worst_cmd <= 1.0f;
+        const int ok = failures == 0 && worst <= 1e-3f && worst_cmd <= 1.0f && worst_est <= 1.0f;
         printf("%s n=%d max_rel_err=%.3g compared=%d fault_mismatches=%d max_cmd_err_over_tol=%.3g "
-               "systick_ticks_per_step=%lu\n", ok ? "PASS" : "FAIL", TV_COUNT, (double)worst, compared, failures,
-               (double)worst_cmd, (unsigned long)(ticks / (uint32_t)TV_COUNT));
+               "max_est_err_over_tol=%.3g systick_ticks_per_step=%lu\n", ok ? "PASS" : "FAIL", TV_COUNT, (double)worst,
+               compared, failures, (double)worst_cmd, (double)worst_est, (unsigned long)(ticks / (uint32_t)TV_COUNT));
         exit(ok ? 0 : 1);
     }
 }

@@ -1,9 +1,10 @@
 /*
- * Seeded random fuzz driver for tsa_controller_step, built with AddressSanitizer and
+ * Seeded random fuzz driver for tsa_controller_step and tsa_imu_estimator_step, built with AddressSanitizer and
  * UndefinedBehaviorSanitizer (make fuzz). Inputs mix NaN, +-inf, subnormals, huge and
  * tiny values, and valid-looking trajectories (continuous, in range). Fails (exit 1)
  * on any non-finite output, a command beyond its limit, a non-zero command under a
- * fault, or a fault on a valid-looking episode; the sanitizers abort on any report.
+ * fault, or a fault on a valid-looking episode, or an estimate that is not finite or strays from the
+ * raw angle on one; the sanitizers abort on any report.
  *
  * usage: fuzz_step [inputs] [seed]
  */
@@ -56,6 +57,7 @@ int main(int argc, char **argv) {
     const long n = argc > 1 ? atol(argv[1]) : 1000000L;
     const double limit = TSA_OUTPUT_MODE == TSA_OUTPUT_VELOCITY ? (double)TSA_MAX_VELOCITY : (double)TSA_MAX_CURRENT;
     static tsa_controller ctl;
+    static tsa_imu_estimator est;
     double q[2] = {0, 0}, th[2] = {0, 0}, ma[3] = {78, 78, 78};
     long k, bad = 0, faulted = 0, episodes = 0;
     int mode = 0, i;
@@ -67,6 +69,7 @@ int main(int argc, char **argv) {
         tsa_output out;
         if (k % 200 == 0) {                  /* a new episode: 0 valid-looking, 1 noisy, 2 hostile */
             tsa_controller_init(&ctl);
+            tsa_imu_estimator_init(&est);
             mode = (int)(uniform() * 3.0);
             ++episodes;
             q[0] = q[1] = th[0] = th[1] = 0.0;
@@ -91,6 +94,14 @@ int main(int argc, char **argv) {
                 m.force[i] = pick(1.0 + 7.0 * uniform(), ps, pw);
                 m.motor_angle[i] = pick(ma[i], ps, pw);
             }
+        }
+        {
+            tsa_real est_theta[2], est_rate[2];
+            tsa_imu_estimator_step(&est, m.theta, est_theta, est_rate);
+            for (i = 0; mode == 0 && i < 2; ++i)
+                if (!isfinite(est_theta[i]) || !isfinite(est_rate[i]) || fabs((double)(est_theta[i] - m.theta[i])) > 0.05) {
+                    ++bad; fprintf(stderr, "estimator off on valid-looking input %ld\n", k);
+                }
         }
         tsa_controller_step(&ctl, &sp, &m, &out);
         if (!finite_output(&out)) { ++bad; fprintf(stderr, "non-finite output at input %ld\n", k); }

@@ -20,9 +20,10 @@ def test_firmware_passes_on_emulated_cortex_m4(tmp_path, flags):
                           capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     line = proc.stdout.splitlines()[0]
-    m = re.match(r"PASS n=(\d+) max_rel_err=(\S+) compared=(\d+) fault_mismatches=0 max_cmd_err_over_tol=(\S+)", line)
+    m = re.match(r"PASS n=(\d+) max_rel_err=(\S+) compared=(\d+) fault_mismatches=0 max_cmd_err_over_tol=(\S+) "
+                 r"max_est_err_over_tol=(\S+)", line)
     assert m, line
-    assert int(m.group(1)) >= 1000 and float(m.group(2)) <= 1e-3 and float(m.group(4)) <= 1.0
+    assert int(m.group(1)) >= 1000 and float(m.group(2)) <= 1e-3 and float(m.group(4)) <= 1.0 and float(m.group(5)) <= 1.0
     cover = re.search(r"\((\d+) before both axes track, (\d+) faulted", proc.stdout)
     assert int(cover.group(1)) > 0 and int(cover.group(2)) > 0          # windup and a fault are covered
     assert (tmp_path / "controller_test.elf").exists()
