@@ -36,6 +36,8 @@ size_t tsa_controller_size(void) { return sizeof(tsa_controller); }
 static const tsa_real tsa_imu_w_theta[TSA_IMU_WINDOW] = { -0.20000000000000015, -2.7755575615628914e-16, 0.19999999999999973, 0.39999999999999974, 0.59999999999999987 };
 static const tsa_real tsa_imu_w_rate[TSA_IMU_WINDOW] = { -200.00000000000006, -100.00000000000006, -3.5527136788005009e-14, 100.0, 200.00000000000006 };
 
+size_t tsa_imu_estimator_size(void) { return sizeof(tsa_imu_estimator); }
+
 void tsa_imu_estimator_init(tsa_imu_estimator *e) { memset(e, 0, sizeof(*e)); }
 
 /* Until the window is full: the raw angle, and its backward difference for the rate (0 at the first). */

@@ -81,6 +81,7 @@ size_t   tsa_controller_size(void);
 int      tsa_controller_pretensioned(const tsa_controller *c);  /* 1 once every string has reached f_min */
 void     tsa_controller_init(tsa_controller *c);
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out); /* returns out->faults */
+size_t   tsa_imu_estimator_size(void);
 void     tsa_imu_estimator_init(tsa_imu_estimator *e);
 void     tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N_JOINTS],
                                 tsa_real theta[TSA_N_JOINTS], tsa_real theta_dot[TSA_N_JOINTS]);

@@ -110,9 +110,11 @@ def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
             est.init()
         theta = np.array(row["in"][6:8])
         a, r = est.step(theta)
-        window = np.abs(np.stack(est.samples)) if len(est.samples) == est.window else None
-        scale0 = np.abs(theta) if window is None else np.abs(w0[-len(window):]) @ window
-        scale1 = np.abs(theta) * p.control.rate * 2 if window is None else np.abs(w1[-len(window):]) @ window
+        if len(est.samples) == est.window:              # the fit: sum |w| |x| over the window
+            x = np.abs(np.stack(est.samples))
+            scale0, scale1 = np.abs(w0) @ x, np.abs(w1) @ x
+        else:                                           # warm-up: the raw angle, its backward difference
+            scale0, scale1 = np.abs(theta), 2 * np.abs(theta) * p.control.rate
         row["est"] = [*a, *r]
         row["est_tol"] = [*(COMMAND_ULPS * FLOAT_EPS * (scale0 + 1e-30)), *(COMMAND_ULPS * FLOAT_EPS * (scale1 + 1e-30))]
     faults = [r["out"].faults for r in rec.rows]

@@ -31,7 +31,7 @@ import scipy.signal
 
 from derive.functions import build_functions
 from derive.model import regressor as reg
-from derive.params import Params, ParamsError, dump_params, load, parse
+from derive.params import Params, dump_params, load, parse
 
 LOG_COLUMNS = ("t", "theta_1", "theta_2", "force_top", "force_left", "force_right",
                "motor_angle_top", "motor_angle_left", "motor_angle_right")
@@ -183,9 +183,8 @@ def identify(log_path: Path, base_path: Path, out: Path, mass: float | None = No
     log = read_log(log_path)
     fns = {s.name: s.function for s in build_functions(p)}
     strings, strings_std, strings_rms = identify_strings(p, fns, log)
-    p_strings = parse({**p.raw, "string": {**p.raw["string"], "stiffness": float(strings[0]),
-                                            "radius": float(strings[1])}}, str(base_path))
-    fol = identify_follower(p_strings, {s.name: s.function for s in build_functions(p_strings)}, log)
+    # J_Lambda depends on the geometry and Y_b on gravity alone: BASE's functions serve the follower fit too.
+    fol = identify_follower(p, fns, log)
     m, rho, inertia, consistent_rms = follower_for(p, fol, mass)
     doc = {**p.raw, "name": f"{p.name}_identified",
            "string": {**p.raw["string"], "stiffness": float(strings[0]), "radius": float(strings[1])},

@@ -23,6 +23,8 @@ SETTLE_TIME = 1.0        # s at q = 0 before a trajectory starts; errors are mea
 IMU_NOISE = 0.0005
 IMU_QUANTUM = 0.001
 FORCE_NOISE = 0.005      # N, std: a load cell's noise (the identification experiment)
+NOISY_IMU = SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, seed=3)
+NOISY_SENSOR_LIMITS = (("limits.stuck_change", 0.05),)   # the load-cell check above the noise (see IMU_NOISE)
 
 
 def smooth_moves(waypoints: list[tuple[float, float]], rate: float, move: float = MOVE_TIME,
@@ -199,12 +201,10 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
     Scenario("both", "Pitch and roll trajectory (Fig. 16, column 3)", trajectory="both",
              paper="experimental tracking within +-1.8 deg"),
     Scenario("both_noisy_imu", "Pitch and roll trajectory with a noisy, quantized joint-angle sensor",
-             trajectory="both", sensors=SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, seed=3),
-             param_changes=(("limits.stuck_change", 0.05),),
+             trajectory="both", sensors=NOISY_IMU, param_changes=NOISY_SENSOR_LIMITS,
              paper="the BNO080's accelerometer angle was of poor resolution (Fig. 26)"),
     Scenario("both_noisy_imu_filtered", "Pitch and roll, noisy IMU through the bundle's estimator", trajectory="both",
-             sensors=SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, seed=3),
-             param_changes=(("limits.stuck_change", 0.05),), extra={"imu_estimator": True},
+             sensors=NOISY_IMU, param_changes=NOISY_SENSOR_LIMITS, extra={"imu_estimator": True},
              paper="Fig. 26: the accelerometer angle smoothed by a Savitzky-Golay filter"),
     Scenario("chirp_roll", "Trapezoidal chirp on roll, Table III (Fig. 18)", trajectory="chirp_roll",
              paper="tracking error increasing marginally with velocity and acceleration"),
@@ -222,7 +222,7 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
              params="params/paper_simulation.toml", paper="simulation error very small (Fig. 16)"),
     Scenario("excite", "Identification: multi-sine on both axes, noisy sensors",
              trajectory="excite", sensors=SensorOptions(angle_noise=IMU_NOISE, force_noise=FORCE_NOISE, seed=7),
-             param_changes=(("limits.stuck_change", 0.05),),
+             param_changes=NOISY_SENSOR_LIMITS,
              paper="beyond the paper: the log for python -m validate identify"),
 ]}
 

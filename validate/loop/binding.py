@@ -99,9 +99,9 @@ class CImuEstimator:
         c = controller
         self.real = c.real
         self._init, self._step = c.symbol("imu_estimator_init"), c.symbol("imu_estimator_step")
-        window = int(next(ln.split()[2] for ln in (Path(c.c_dir) / f"{c.prefix}_config.h").read_text().splitlines()
-                          if ln.startswith(f"#define {c.prefix.upper()}_IMU_WINDOW ")))
-        self._mem = ctypes.create_string_buffer(ctypes.sizeof(c.real) * 2 * 2 * window + 64)
+        size = c.symbol("imu_estimator_size")
+        size.restype = ctypes.c_size_t
+        self._mem = ctypes.create_string_buffer(size())
         self.init()
 
     def init(self) -> None:
