@@ -93,7 +93,11 @@ static void prepare_model(model_entry *e) {
     if (strncmp(e->name, "tsa_", 4) == 0) in_buf[0][0] = (tsa_real)78;
     if (strcmp(e->name, "triad_plant") == 0 || strcmp(e->name, "triad_cascade") == 0)
         for (j = 0; j < 3; ++j) { in_buf[2][j] = (tsa_real)78; in_buf[3][j] = (tsa_real)1; }
-    if (strcmp(e->name, "triad_cascade") == 0) for (j = 0; j < 3; ++j) in_buf[3][j] = (tsa_real)78;
+    if (strcmp(e->name, "triad_cascade") == 0) {
+        for (j = 0; j < 3; ++j) in_buf[3][j] = (tsa_real)78;
+        in_buf[4][0] = TSA_F_MIN;                               /* online f_min */
+    }
+    if (strncmp(e->name, "triad_feedforward_col", 21) == 0) in_buf[3][0] = TSA_F_MIN;
 }
 
 static void step_generated(long calls) { run_steps(tsa_controller_step, calls); }

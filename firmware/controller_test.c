@@ -56,6 +56,7 @@ int main(void) {
                 worst_est = fmaxf(worst_est, fabsf(est_rate[i] - v->est[2 + i]) / v->est_tol[2 + i]);
             }
         }
+        if (v->set_f_min > 0.0f && tsa_controller_set_f_min(&ctl, v->set_f_min) != 0) ++failures;   /* online f_min */
         t0 = SYST_CVR;
         tsa_controller_step(&ctl, &sp, &m, &out);
         t1 = SYST_CVR;

@@ -4,7 +4,9 @@
  * tiny values, and valid-looking trajectories (continuous, in range). Fails (exit 1)
  * on any non-finite output, a command beyond its limit, a non-zero command under a
  * fault, or a fault on a valid-looking episode, or an estimate that is not finite or strays from the
- * raw angle on one; the sanitizers abort on any report.
+ * raw angle on one; or an online f_min (tsa_controller_set_f_min, set at random, hostile values
+ * included) that is accepted or refused wrongly, leaves [TSA_F_MIN_MIN, TSA_F_MIN_MAX] or moves
+ * faster than TSA_F_MIN_RATE; the sanitizers abort on any report.
  *
  * usage: fuzz_step [inputs] [seed]
  */
@@ -103,7 +105,24 @@ int main(int argc, char **argv) {
                     ++bad; fprintf(stderr, "estimator off on valid-looking input %ld\n", k);
                 }
         }
-        tsa_controller_step(&ctl, &sp, &m, &out);
+        if (uniform() < 0.01) {              /* online f_min: in range on valid-looking episodes */
+            const double want = mode == 0 ? (double)TSA_F_MIN_MIN + uniform() * (double)(TSA_F_MIN_MAX - TSA_F_MIN_MIN)
+                                          : (double)pick(1.0 + 4.0 * uniform(), 0.3, 0.3);
+            const tsa_real v = (tsa_real)want;
+            const int in_range = isfinite(v) && v >= TSA_F_MIN_MIN && v <= TSA_F_MIN_MAX;
+            if (tsa_controller_set_f_min(&ctl, v) != (in_range ? 0 : -1)) { ++bad; fprintf(stderr, "set_f_min(%g) at %ld\n", want, k); }
+        }
+        {
+            const tsa_real before = tsa_controller_f_min(&ctl);
+            tsa_controller_step(&ctl, &sp, &m, &out);
+            {
+                const tsa_real now = tsa_controller_f_min(&ctl);
+                if (!isfinite(now) || now < TSA_F_MIN_MIN || now > TSA_F_MIN_MAX
+                    || fabs((double)(now - before)) > (double)(TSA_F_MIN_RATE * TSA_DT) * (1.0 + 1e-5) + 1e-6) {   /* + float rounding */
+                    ++bad; fprintf(stderr, "f_min %g -> %g at %ld\n", (double)before, (double)now, k);
+                }
+            }
+        }
         if (!finite_output(&out)) { ++bad; fprintf(stderr, "non-finite output at input %ld\n", k); }
         for (i = 0; i < 3; ++i) {
             if (fabs((double)out.motor_command[i]) > limit) { ++bad; fprintf(stderr, "command beyond limit at %ld\n", k); }

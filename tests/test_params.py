@@ -60,6 +60,11 @@ BAD = [
     ({"limits.motor_angle_max": 1000.0}, "limits.motor_angle_max", "stroke-limit"),
     ({"limits.slack_time": 1e5}, "limits.slack_time", "65535 control periods"),
     ({"name": ""}, "name", "name"),
+    ({"limits.f_min_min": 3.5}, "limits.f_min_min", "at most string.f_min"),
+    ({"limits.f_min_max": 2.5}, "limits.f_min_max", "at least string.f_min"),
+    ({"limits.f_min_max": 25.0}, "limits.f_min_max", "inside the stroke"),
+    ({"limits.f_min_min": 0.4}, "limits.f_min_min", "more than limits.slack_force"),
+    ({"limits.f_min_rate": 0.0}, "limits.f_min_rate", "positive"),
 ]
 
 
@@ -77,6 +82,10 @@ def test_invalid_params_name_key_value_expectation(changes, key, expected):
 def test_limits_are_optional():
     p = parse(variant_doc(limits=DELETE))
     assert p.limits.slack_time == 0.05 and math.isclose(p.limits.motor_angle_min, 2 * math.pi)
+    # online f_min: by default half to one and a half times f_min, never within twice the slack threshold
+    assert (p.limits.f_min_min, p.limits.f_min_max) == (0.5 * p.string.f_min, 1.5 * p.string.f_min)
+    q = parse(variant_doc(**{"limits.slack_force": 1.0}))
+    assert q.limits.f_min_min == 2.0
 
 
 def test_cli_bad_file_exit_2_one_line_nothing_written(tmp_path):

@@ -119,6 +119,10 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
         sweep = runner.fmin_sweep(pf, tuned_dir / "fmin", progress=bar.update)
         sweep["gains"] = gains
         metrics["fmin_sweep"] = sweep
+        online = metrics["scenarios"].get("fmin_online_auto") or (
+            metrics["scenarios"].get("fmin_online") if load(params_of("fmin_online")).control.gains == "auto" else None)
+        if online:
+            metrics["fmin_online"] = runner.fmin_online_summary(online, sweep, load(base).string.f_min)
         if with_figures:
             figures.fmin_figure(sweep, PAPER_FMIN_SLOPES, out / "fmin_sweep.png")
             figs["fmin_sweep"] = "fmin_sweep.png"

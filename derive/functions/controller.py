@@ -14,9 +14,9 @@ from .joint import force_matrix
 from .spec import FunctionSpec, guarded_reciprocal, make_function
 
 
-def _feedforward_targets(m: ModelSX) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
-    """Per column of F: target string lengths, h at them and the tensions, along the setpoint (q, qd, qdd),
-    with sin/cos of q as polynomials (derive/model/feedforward.py)."""
+def _feedforward_targets(m: ModelSX, f_min: ca.SX) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
+    """Per column of F: target string lengths, h at them and the tensions, along the setpoint (q, qd, qdd)
+    at the controller's current f_min, with sin/cos of q as polynomials (derive/model/feedforward.py)."""
     p = m.p
     q, qd, qdd = ca.SX.sym("q", 2), ca.SX.sym("qd", 2), ca.SX.sym("qdd", 2)
     trig, sin_sym, cos_sym = feedforward.trig_symbols()
@@ -30,8 +30,8 @@ def _feedforward_targets(m: ModelSX) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
         return sp_conv.matrix(mat.xreplace(m.numbers).xreplace(trig))
 
     J_sp, lam_sp = at_setpoint(m.model.jacobian), at_setpoint(m.model.string_lengths)
-    cols_sp = allocation.force_columns(J_sp, at_setpoint(m.model.inverse_dynamics), p.string.f_min)
-    F_sp = allocation.force_matrix_entries(J_sp, None, p.string.f_min, guarded_reciprocal, cols_sp)
+    cols_sp = allocation.force_columns(J_sp, at_setpoint(m.model.inverse_dynamics), f_min)
+    F_sp = allocation.force_matrix_entries(J_sp, None, f_min, guarded_reciprocal, cols_sp)
     h_at_length = tsa.transmission_at_length(S.l_s).xreplace(m.numbers)
     targets = []
     for col in range(3):
@@ -44,6 +44,9 @@ def _feedforward_targets(m: ModelSX) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
 def build(m: ModelSX) -> list[FunctionSpec]:
     theta, theta_dot, u = m.theta, m.theta_dot, m.u
     F_id, det_id = force_matrix(m, m.tau_id)
+    # Online f_min (Section V-C): the controller's current f_min is an input of what it evaluates.
+    f_min = ca.SX.sym("f_min")
+    F_online, det_online = force_matrix(m, m.tau_id, f_min)
     # The model tensions K_L (lambda - l_s) of the load-cell and broken-string checks.
     motor_angle = ca.SX.sym("motor_angle", 3)
     ls_meas = ca.vertcat(*[ca.substitute(m.l_s, m.theta_s, motor_angle[n]) for n in range(3)])
@@ -53,15 +56,18 @@ def build(m: ModelSX) -> list[FunctionSpec]:
                       [("tau", m.tau_id), ("F", F_id), ("det", det_id)],
                       "C2 and C3 fused into one CSE'd function: tau (N m), F (N), det (m^2)."),
         make_function("triad_cascade",
-                      [("theta", theta), ("theta_dot", theta_dot), ("u", u), ("motor_angle", motor_angle)],
-                      [("tau", m.tau_id), ("F", F_id), ("det", det_id), ("tension_model", model_tension)],
-                      "One controller step's model, fused: tau (N m), F (N), det (m^2) as triad_controller_model, and the "
-                      "model tensions K_L (lambda - l_s(motor_angle)) (N) of the fault checks."),
-        *[make_function(f"triad_feedforward_col{col + 1}", [("q", q), ("qd", qd), ("qdd", qdd)],
+                      [("theta", theta), ("theta_dot", theta_dot), ("u", u), ("motor_angle", motor_angle),
+                       ("f_min", f_min)],
+                      [("tau", m.tau_id), ("F", F_online), ("det", det_online), ("tension_model", model_tension)],
+                      "One controller step's model, fused: tau (N m), F (N), det (m^2) as triad_controller_model but for "
+                      "the controller's current f_min (N, online f_min), and the model tensions K_L (lambda - "
+                      "l_s(motor_angle)) (N) of the fault checks."),
+        *[make_function(f"triad_feedforward_col{col + 1}", [("q", q), ("qd", qd), ("qdd", qdd), ("f_min", f_min)],
                         [("length", length), ("h", h_l), ("force", force)],
-                        f"Beyond the paper, along the setpoint with column {col + 1} of F (string {col + 1} at f_min): "
+                        f"Beyond the paper, along the setpoint with column {col + 1} of F (string {col + 1} at the "
+                        "controller's current f_min, N): "
                         "target string lengths lambda(q) - f/K_L (m), the transmission h at them (m/rad, 0 where no "
                         "twist gives the length), and the tensions f (N) of C2 + C3 at (q, qd, qdd); sin and cos of q are polynomials "
                         "that hold for |q_i| <= TSA_FF_REACH, where the caller clamps q. derive/model/feedforward.py.")
-          for col, (q, qd, qdd, length, h_l, force) in enumerate(_feedforward_targets(m))],
+          for col, (q, qd, qdd, length, h_l, force) in enumerate(_feedforward_targets(m, f_min))],
     ]

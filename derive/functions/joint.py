@@ -9,10 +9,12 @@ from .common import ModelSX
 from .spec import FunctionSpec, guarded_reciprocal, make_function
 
 
-def force_matrix(m: ModelSX, tau_in: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """C3 (eq. 6): the 3x3 force matrix for the torque ``tau_in`` and each column's 2x2 determinant."""
-    cols = allocation.force_columns(m.J, tau_in, m.p.string.f_min)
-    F = allocation.force_matrix_entries(m.J, tau_in, m.p.string.f_min, guarded_reciprocal, cols)
+def force_matrix(m: ModelSX, tau_in: ca.SX, f_min: ca.SX | float | None = None) -> tuple[ca.SX, ca.SX]:
+    """C3 (eq. 6): the 3x3 force matrix for the torque ``tau_in`` and each column's 2x2 determinant,
+    with the file's f_min or the given one (a number or a symbol: online f_min)."""
+    f_min = m.p.string.f_min if f_min is None else f_min
+    cols = allocation.force_columns(m.J, tau_in, f_min)
+    F = allocation.force_matrix_entries(m.J, tau_in, f_min, guarded_reciprocal, cols)
     return ca.vertcat(*[ca.horzcat(*row) for row in F]), ca.vertcat(*[det for _, det in cols])
 
 

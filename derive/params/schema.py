@@ -63,13 +63,19 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "slack_time": (_POS, "s"),
         "stuck_force": (_POS, "N"),
         "stuck_change": (_POS, "N"),
+        "f_min_min": (_POS, "N"),
+        "f_min_max": (_POS, "N"),
+        "f_min_rate": (_POS, "N/s"),
     },
 }
 _OPTIONAL_SECTIONS = {"limits", "drive", "sensors"}
 _TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive", "sensors"}
 SENSOR_DEFAULTS = {"imu_window": 5, "imu_order": 1}   # measured best under 150 instructions (README)
 LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05,
-                  "stuck_force": 1e-4, "stuck_change": 0.005}
+                  "stuck_force": 1e-4, "stuck_change": 0.005, "f_min_rate": 1.0}
+# Online f_min (tsa_controller_set_f_min): by default f_min may move within [F_MIN_LOW * f_min, F_MIN_HIGH * f_min],
+# never below twice the slack threshold (a string at f_min must read clearly taut).
+F_MIN_LOW, F_MIN_HIGH = 0.5, 1.5
 CONTROL_DEFAULTS = {"feedforward": False, "gains": "manual", "kw": 0.0, "prefix": "tsa"}
 _PREFIX = re.compile(r"[a-z][a-z0-9_]{0,15}")
 _C_RESERVED = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum",
@@ -256,7 +262,13 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
     lu, rs, n = string.unwound_length, string.radius, string.count
     l_min = lu * stroke_limit_ratio(n)
     max_angle_default = math.sqrt(lu * lu - l_min * l_min) / rs
-    lim = _read_section(doc, "limits", source, defaults={**LIMIT_DEFAULTS, "motor_angle_max": max_angle_default})
+    slack_default = (_section(doc, "limits", source, optional=True) or {}).get("slack_force", LIMIT_DEFAULTS["slack_force"])
+    f_min_min_default = string.f_min
+    if _is_number(slack_default):
+        f_min_min_default = min(string.f_min, max(F_MIN_LOW * string.f_min, 2.0 * float(slack_default)))
+    lim = _read_section(doc, "limits", source, defaults={**LIMIT_DEFAULTS, "motor_angle_max": max_angle_default,
+                                                          "f_min_min": f_min_min_default,
+                                                          "f_min_max": F_MIN_HIGH * string.f_min})
     if lim["motor_angle_max"] > max_angle_default * (1 + 1e-12):
         raise ParamsError(
             "limits.motor_angle_max", lim["motor_angle_max"],
@@ -264,6 +276,13 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
         )
     if lim["motor_angle_min"] >= lim["motor_angle_max"]:
         raise ParamsError("limits.motor_angle_min", lim["motor_angle_min"], "less than limits.motor_angle_max", source)
+    if lim["f_min_min"] > string.f_min:
+        raise ParamsError("limits.f_min_min", lim["f_min_min"], f"at most string.f_min = {string.f_min:g} N", source)
+    if lim["f_min_max"] < string.f_min:
+        raise ParamsError("limits.f_min_max", lim["f_min_max"], f"at least string.f_min = {string.f_min:g} N", source)
+    if lim["f_min_min"] < string.f_min and lim["f_min_min"] <= lim["slack_force"]:
+        raise ParamsError("limits.f_min_min", lim["f_min_min"],
+                          f"more than limits.slack_force = {lim['slack_force']:g} N (a string at f_min must read taut)", source)
     periods = math.ceil(lim["slack_time"] * control.rate - 1e-9)
     if periods > 65535:   # the controller counts periods in 16 bits
         raise ParamsError("limits.slack_time", lim["slack_time"],
@@ -277,6 +296,10 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
 
     # The strings must hold f_min at theta = 0 with a length inside the stroke [l_min, l_u].
     working = rest_string_length(geometry) - string.f_min / string.stiffness
+    if l_min <= working <= lu and rest_string_length(geometry) - limits.f_min_max / string.stiffness < l_min:
+        raise ParamsError("limits.f_min_max", limits.f_min_max,
+                          f"a tension that keeps the strings inside the stroke at theta = 0: at most "
+                          f"K_L (lambda(0) - l_min) = {string.stiffness * (rest_string_length(geometry) - l_min):.6g} N", source)
     if not (l_min <= working <= lu):
         raise ParamsError(
             "string.unwound_length", lu,

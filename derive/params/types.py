@@ -129,7 +129,8 @@ class Limits:
     """Fault thresholds: joint angle (rad), motor angle window (rad), slack string
     tension (N) and duration (s); a load cell whose reading moves less than
     stuck_force (N) over slack_time while the model's tension K_L (lambda - l_s)
-    changed by more than stuck_change (N) is stuck."""
+    changed by more than stuck_change (N) is stuck. Online f_min (Section V-C): the controller accepts
+    f_min in [f_min_min, f_min_max] (N) and ramps to it at f_min_rate (N/s)."""
 
     joint_angle: float
     motor_angle_min: float
@@ -138,6 +139,9 @@ class Limits:
     slack_time: float
     stuck_force: float = 1e-4
     stuck_change: float = 0.005
+    f_min_min: float = 1.5
+    f_min_max: float = 4.5
+    f_min_rate: float = 1.0
 
 
 @dataclass(frozen=True)

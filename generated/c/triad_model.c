@@ -1323,7 +1323,7 @@ CASADI_SYMBOL_EXPORT int triad_controller_model_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* triad_cascade:(theta[2],theta_dot[2],u[2],motor_angle[3])->(tau[2],F[3x3],det[3],tension_model[3]) */
+/* triad_cascade:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min)->(tau[2],F[3x3],det[3],tension_model[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1356,7 +1356,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a02*a03);
   a01=(a01+a02);
   if (res[0]!=0) res[0][1]=a01;
-  a02=3.;
+  a02=arg[4]? arg[4][0] : 0;
   if (res[1]!=0) res[1][0]=a02;
   a05=9.9999999999999998e-13;
   a06=1.2674999999999999e-04;
@@ -1443,7 +1443,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15/a12);
   a15=(a15*a08);
   a15=(a15*a03);
-  a08=(a02*a15);
+  a08=(a15*a02);
   a08=(a08+a00);
   a18=(a19*a08);
   a10=1.6899999999999999e-04;
@@ -1453,7 +1453,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03*a04);
   a10=(a10+a03);
   a10=(a10/a12);
-  a03=(a02*a10);
+  a03=(a10*a02);
   a03=(a03+a01);
   a04=(a06*a03);
   a18=(a18-a04);
@@ -1473,10 +1473,10 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11-a03);
   a03=casadi_fabs(a11);
   a03=(a05<a03);
-  a08=(a02*a09);
+  a08=(a09*a02);
   a08=(a08+a00);
   a18=(a19*a08);
-  a04=(a02*a17);
+  a04=(a17*a02);
   a04=(a04+a01);
   a07=(a06*a04);
   a18=(a18-a07);
@@ -1497,10 +1497,10 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03-a04);
   a04=casadi_fabs(a03);
   a05=(a05<a04);
-  a06=(a02*a06);
+  a06=(a06*a02);
   a06=(a06+a00);
   a17=(a17*a06);
-  a19=(a02*a19);
+  a19=(a19*a02);
   a19=(a19+a01);
   a09=(a09*a19);
   a17=(a17-a09);
@@ -1570,7 +1570,7 @@ CASADI_SYMBOL_EXPORT void triad_cascade_incref(void) {
 CASADI_SYMBOL_EXPORT void triad_cascade_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int triad_cascade_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int triad_cascade_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int triad_cascade_n_out(void) { return 4;}
 
@@ -1586,6 +1586,7 @@ CASADI_SYMBOL_EXPORT const char* triad_cascade_name_in(casadi_int i) {
     case 1: return "theta_dot";
     case 2: return "u";
     case 3: return "motor_angle";
+    case 4: return "f_min";
     default: return 0;
   }
 }
@@ -1606,6 +1607,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_sparsity_in(casadi_int i) {
     case 1: return casadi_s0;
     case 2: return casadi_s0;
     case 3: return casadi_s1;
+    case 4: return casadi_s5;
     default: return 0;
   }
 }
@@ -1621,7 +1623,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_sparsity_out(casadi_int i) 
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1629,18 +1631,18 @@ CASADI_SYMBOL_EXPORT int triad_cascade_work(casadi_int *sz_arg, casadi_int* sz_r
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* triad_feedforward_col1:(q[2],qd[2],qdd[2])->(length[3],h[3],force[3]) */
+/* triad_feedforward_col1:(q[2],qd[2],qdd[2],f_min)->(length[3],h[3],force[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
   a00=2.0852399999999995e-03;
   a01=-3.3799999999999998e-04;
   a02=1.;
@@ -1683,177 +1685,177 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10*a03);
   a01=(a01+a10);
   a01=sqrt(a01);
-  a10=3.0000000000000001e-03;
-  a10=(a01-a10);
-  if (res[0]!=0) res[0][0]=a10;
-  a12=-8.4499999999999994e-05;
-  a05=(a12*a09);
-  a00=(a00+a05);
-  a05=-2.5349999999999998e-04;
-  a05=(a05*a02);
-  a00=(a00+a05);
-  a05=9.4119640883292784e-04;
-  a05=(a05*a11);
-  a05=(a00+a05);
-  a06=-5.4339999999999998e-04;
-  a07=(a06*a02);
-  a07=(a07*a03);
-  a05=(a05+a07);
-  a08=1.7320508075688772e+00;
-  a12=(a12*a11);
-  a12=(a12*a03);
-  a12=(a08*a12);
-  a05=(a05+a12);
-  a05=sqrt(a05);
-  a12=9.9999999999999998e-13;
-  a13=1.2674999999999999e-04;
-  a13=(a13*a11);
-  a14=4.7059820441646392e-04;
-  a14=(a14*a02);
-  a14=(a13+a14);
-  a15=2.7169999999999999e-04;
-  a15=(a15*a11);
-  a15=(a15*a03);
-  a14=(a14+a15);
-  a16=-4.2249999999999997e-05;
-  a17=(a16*a02);
-  a17=(a17*a03);
-  a17=(a08*a17);
-  a14=(a14+a17);
-  a14=(a14/a05);
-  a17=4.2249999999999997e-05;
-  a18=(a17*a03);
-  a19=-2.7169999999999999e-04;
-  a19=(a19*a02);
-  a19=(a19*a09);
-  a18=(a18+a19);
-  a19=(a17*a09);
-  a19=(a19*a11);
-  a19=(a08*a19);
-  a19=(a18+a19);
+  a10=arg[3]? arg[3][0] : 0;
+  a12=1000.;
+  a05=(a10/a12);
+  a05=(a01-a05);
+  if (res[0]!=0) res[0][0]=a05;
+  a06=-8.4499999999999994e-05;
+  a07=(a06*a09);
   a00=(a00+a07);
-  a07=-9.4119640883292784e-04;
+  a07=-2.5349999999999998e-04;
+  a07=(a07*a02);
+  a00=(a00+a07);
+  a07=9.4119640883292784e-04;
   a07=(a07*a11);
-  a00=(a00+a07);
-  a07=8.4499999999999994e-05;
-  a07=(a07*a11);
-  a07=(a07*a03);
-  a07=(a08*a07);
-  a00=(a00+a07);
-  a00=sqrt(a00);
-  a19=(a19/a00);
-  a07=(a14*a19);
-  a13=(a13+a15);
-  a15=-4.7059820441646392e-04;
-  a15=(a15*a02);
-  a13=(a13+a15);
-  a17=(a17*a02);
-  a17=(a17*a03);
-  a17=(a08*a17);
-  a13=(a13+a17);
-  a13=(a13/a00);
-  a16=(a16*a09);
-  a16=(a16*a11);
-  a08=(a08*a16);
-  a18=(a18+a08);
-  a18=(a18/a05);
-  a08=(a13*a18);
-  a07=(a07-a08);
-  a08=casadi_fabs(a07);
-  a12=(a12<a08);
-  a08=3.;
+  a07=(a00+a07);
+  a08=-5.4339999999999998e-04;
+  a13=(a08*a02);
+  a13=(a13*a03);
+  a07=(a07+a13);
+  a14=1.7320508075688772e+00;
   a06=(a06*a11);
   a06=(a06*a03);
-  a06=(a06/a01);
-  a06=(a08*a06);
+  a06=(a14*a06);
+  a07=(a07+a06);
+  a07=sqrt(a07);
+  a06=9.9999999999999998e-13;
+  a15=1.2674999999999999e-04;
+  a15=(a15*a11);
+  a16=4.7059820441646392e-04;
+  a16=(a16*a02);
+  a16=(a15+a16);
+  a17=2.7169999999999999e-04;
+  a17=(a17*a11);
+  a17=(a17*a03);
+  a16=(a16+a17);
+  a18=-4.2249999999999997e-05;
+  a19=(a18*a02);
+  a19=(a19*a03);
+  a19=(a14*a19);
+  a16=(a16+a19);
+  a16=(a16/a07);
+  a19=4.2249999999999997e-05;
+  a20=(a19*a03);
+  a21=-2.7169999999999999e-04;
+  a21=(a21*a02);
+  a21=(a21*a09);
+  a20=(a20+a21);
+  a21=(a19*a09);
+  a21=(a21*a11);
+  a21=(a14*a21);
+  a21=(a20+a21);
+  a00=(a00+a13);
+  a13=-9.4119640883292784e-04;
+  a13=(a13*a11);
+  a00=(a00+a13);
+  a13=8.4499999999999994e-05;
+  a13=(a13*a11);
+  a13=(a13*a03);
+  a13=(a14*a13);
+  a00=(a00+a13);
+  a00=sqrt(a00);
+  a21=(a21/a00);
+  a13=(a16*a21);
+  a15=(a15+a17);
+  a17=-4.7059820441646392e-04;
+  a17=(a17*a02);
+  a15=(a15+a17);
+  a19=(a19*a02);
+  a19=(a19*a03);
+  a19=(a14*a19);
+  a15=(a15+a19);
+  a15=(a15/a00);
+  a18=(a18*a09);
+  a18=(a18*a11);
+  a14=(a14*a18);
+  a20=(a20+a14);
+  a20=(a20/a07);
+  a14=(a15*a20);
+  a13=(a13-a14);
+  a14=casadi_fabs(a13);
+  a06=(a06<a14);
+  a08=(a08*a11);
+  a08=(a08*a03);
+  a08=(a08/a01);
+  a08=(a08*a10);
   a11=arg[2]? arg[2][0] : 0;
-  a16=1.4000000000000000e-05;
-  a17=1.7999999999999997e-05;
-  a04=(a17*a04);
-  a16=(a16+a04);
-  a11=(a11*a16);
-  a16=-3.5999999999999994e-05;
-  a16=(a16*a09);
-  a16=(a16*a03);
+  a14=1.4000000000000000e-05;
+  a18=1.7999999999999997e-05;
+  a04=(a18*a04);
+  a14=(a14+a04);
+  a11=(a11*a14);
+  a14=-3.5999999999999994e-05;
+  a14=(a14*a09);
+  a14=(a14*a03);
   a04=arg[1]? arg[1][0] : 0;
-  a16=(a16*a04);
-  a15=arg[1]? arg[1][1] : 0;
-  a16=(a16*a15);
-  a11=(a11+a16);
-  a06=(a06+a11);
-  a19=(a19*a06);
+  a14=(a14*a04);
+  a19=arg[1]? arg[1][1] : 0;
+  a14=(a14*a19);
+  a11=(a11+a14);
+  a08=(a08+a11);
+  a21=(a21*a08);
   a11=1.6899999999999999e-04;
   a11=(a11*a03);
-  a16=5.4339999999999998e-04;
-  a16=(a16*a02);
-  a16=(a16*a09);
-  a11=(a11+a16);
+  a14=5.4339999999999998e-04;
+  a14=(a14*a02);
+  a14=(a14*a09);
+  a11=(a11+a14);
   a11=(a11/a01);
-  a11=(a08*a11);
+  a11=(a11*a10);
   a01=3.0000000000000001e-05;
-  a16=arg[2]? arg[2][1] : 0;
-  a01=(a01*a16);
-  a17=(a17*a09);
-  a17=(a17*a03);
+  a14=arg[2]? arg[2][1] : 0;
+  a01=(a01*a14);
+  a18=(a18*a09);
+  a18=(a18*a03);
   a04=casadi_sq(a04);
-  a17=(a17*a04);
-  a01=(a01+a17);
+  a18=(a18*a04);
+  a01=(a01+a18);
   a11=(a11+a01);
-  a13=(a13*a11);
-  a19=(a19-a13);
-  a19=(a19/a07);
-  a19=(-a19);
-  a19=(a12?a19:0);
-  a13=1000.;
-  a01=(a19/a13);
-  a05=(a05-a01);
-  if (res[0]!=0) res[0][1]=a05;
-  a14=(a14*a11);
-  a18=(a18*a06);
-  a14=(a14-a18);
-  a14=(a14/a07);
-  a14=(-a14);
-  a12=(a12?a14:0);
-  a13=(a12/a13);
-  a00=(a00-a13);
+  a15=(a15*a11);
+  a21=(a21-a15);
+  a21=(a21/a13);
+  a21=(-a21);
+  a21=(a06?a21:0);
+  a15=(a21/a12);
+  a07=(a07-a15);
+  if (res[0]!=0) res[0][1]=a07;
+  a16=(a16*a11);
+  a20=(a20*a08);
+  a16=(a16-a20);
+  a16=(a16/a13);
+  a16=(-a16);
+  a06=(a06?a16:0);
+  a12=(a06/a12);
+  a00=(a00-a12);
   if (res[0]!=0) res[0][2]=a00;
-  a13=4.1800000000000000e-05;
-  a14=(a13<a10);
-  a07=4.1799999999999997e-02;
-  a18=(a10<a07);
-  a14=(a14&&a18);
-  a18=2.0000000000000001e-04;
-  a06=(a18/a10);
+  a12=4.1800000000000000e-05;
+  a16=(a12<a05);
+  a13=4.1799999999999997e-02;
+  a20=(a05<a13);
+  a16=(a16&&a20);
+  a20=2.0000000000000001e-04;
+  a08=(a20/a05);
   a11=1.7472399999999997e-03;
-  a10=casadi_sq(a10);
-  a10=(a11-a10);
-  a10=sqrt(a10);
-  a06=(a06*a10);
-  a14=(a14?a06:0);
-  if (res[1]!=0) res[1][0]=a14;
-  a14=(a13<a05);
-  a06=(a05<a07);
-  a14=(a14&&a06);
-  a06=(a18/a05);
   a05=casadi_sq(a05);
   a05=(a11-a05);
   a05=sqrt(a05);
-  a06=(a06*a05);
-  a14=(a14?a06:0);
-  if (res[1]!=0) res[1][1]=a14;
-  a13=(a13<a00);
-  a07=(a00<a07);
-  a13=(a13&&a07);
-  a18=(a18/a00);
+  a08=(a08*a05);
+  a16=(a16?a08:0);
+  if (res[1]!=0) res[1][0]=a16;
+  a16=(a12<a07);
+  a08=(a07<a13);
+  a16=(a16&&a08);
+  a08=(a20/a07);
+  a07=casadi_sq(a07);
+  a07=(a11-a07);
+  a07=sqrt(a07);
+  a08=(a08*a07);
+  a16=(a16?a08:0);
+  if (res[1]!=0) res[1][1]=a16;
+  a12=(a12<a00);
+  a13=(a00<a13);
+  a12=(a12&&a13);
+  a20=(a20/a00);
   a00=casadi_sq(a00);
   a11=(a11-a00);
   a11=sqrt(a11);
-  a18=(a18*a11);
-  a13=(a13?a18:0);
-  if (res[1]!=0) res[1][2]=a13;
-  if (res[2]!=0) res[2][0]=a08;
-  if (res[2]!=0) res[2][1]=a19;
-  if (res[2]!=0) res[2][2]=a12;
+  a20=(a20*a11);
+  a12=(a12?a20:0);
+  if (res[1]!=0) res[1][2]=a12;
+  if (res[2]!=0) res[2][0]=a10;
+  if (res[2]!=0) res[2][1]=a21;
+  if (res[2]!=0) res[2][2]=a06;
   return 0;
 }
 
@@ -1875,7 +1877,7 @@ CASADI_SYMBOL_EXPORT void triad_feedforward_col1_incref(void) {
 CASADI_SYMBOL_EXPORT void triad_feedforward_col1_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col1_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col1_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col1_n_out(void) { return 3;}
 
@@ -1890,6 +1892,7 @@ CASADI_SYMBOL_EXPORT const char* triad_feedforward_col1_name_in(casadi_int i) {
     case 0: return "q";
     case 1: return "qd";
     case 2: return "qdd";
+    case 3: return "f_min";
     default: return 0;
   }
 }
@@ -1908,6 +1911,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col1_sparsity_in(casadi
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
+    case 3: return casadi_s5;
     default: return 0;
   }
 }
@@ -1922,7 +1926,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col1_sparsity_out(casad
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1930,14 +1934,14 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work(casadi_int *sz_arg, casadi_
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* triad_feedforward_col2:(q[2],qd[2],qdd[2])->(length[3],h[3],force[3]) */
+/* triad_feedforward_col2:(q[2],qd[2],qdd[2],f_min)->(length[3],h[3],force[3]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2045,10 +2049,9 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a16=(a16-a20);
   a20=casadi_fabs(a16);
   a10=(a10<a20);
-  a20=3.;
-  a21=4.7059820441646392e-04;
-  a21=(a21*a02);
-  a17=(a17+a21);
+  a20=4.7059820441646392e-04;
+  a20=(a20*a02);
+  a17=(a17+a20);
   a17=(a17+a18);
   a18=-4.2249999999999997e-05;
   a02=(a18*a02);
@@ -2065,37 +2068,38 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00+a14);
   a00=sqrt(a00);
   a17=(a17/a00);
-  a17=(a20*a17);
-  a14=arg[2]? arg[2][0] : 0;
-  a12=1.4000000000000000e-05;
-  a02=1.7999999999999997e-05;
-  a04=(a02*a04);
-  a12=(a12+a04);
-  a14=(a14*a12);
-  a12=-3.5999999999999994e-05;
-  a12=(a12*a09);
-  a12=(a12*a03);
+  a14=arg[3]? arg[3][0] : 0;
+  a17=(a17*a14);
+  a12=arg[2]? arg[2][0] : 0;
+  a02=1.4000000000000000e-05;
+  a20=1.7999999999999997e-05;
+  a04=(a20*a04);
+  a02=(a02+a04);
+  a12=(a12*a02);
+  a02=-3.5999999999999994e-05;
+  a02=(a02*a09);
+  a02=(a02*a03);
   a04=arg[1]? arg[1][0] : 0;
-  a12=(a12*a04);
+  a02=(a02*a04);
   a21=arg[1]? arg[1][1] : 0;
-  a12=(a12*a21);
-  a14=(a14+a12);
-  a17=(a17+a14);
+  a02=(a02*a21);
+  a12=(a12+a02);
+  a17=(a17+a12);
   a13=(a13*a17);
   a18=(a18*a09);
   a18=(a18*a11);
   a08=(a08*a18);
   a07=(a07+a08);
   a07=(a07/a00);
-  a07=(a20*a07);
+  a07=(a07*a14);
   a08=3.0000000000000001e-05;
   a18=arg[2]? arg[2][1] : 0;
   a08=(a08*a18);
-  a02=(a02*a09);
-  a02=(a02*a03);
+  a20=(a20*a09);
+  a20=(a20*a03);
   a04=casadi_sq(a04);
-  a02=(a02*a04);
-  a08=(a08+a02);
+  a20=(a20*a04);
+  a08=(a08+a20);
   a07=(a07+a08);
   a19=(a19*a07);
   a13=(a13-a19);
@@ -2106,7 +2110,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a08=(a13/a19);
   a01=(a01-a08);
   if (res[0]!=0) res[0][0]=a01;
-  a08=3.0000000000000001e-03;
+  a08=(a14/a19);
   a00=(a00-a08);
   if (res[0]!=0) res[0][1]=a00;
   a05=(a05*a07);
@@ -2153,7 +2157,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a19=(a19?a06:0);
   if (res[1]!=0) res[1][2]=a19;
   if (res[2]!=0) res[2][0]=a13;
-  if (res[2]!=0) res[2][1]=a20;
+  if (res[2]!=0) res[2][1]=a14;
   if (res[2]!=0) res[2][2]=a10;
   return 0;
 }
@@ -2176,7 +2180,7 @@ CASADI_SYMBOL_EXPORT void triad_feedforward_col2_incref(void) {
 CASADI_SYMBOL_EXPORT void triad_feedforward_col2_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col2_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col2_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col2_n_out(void) { return 3;}
 
@@ -2191,6 +2195,7 @@ CASADI_SYMBOL_EXPORT const char* triad_feedforward_col2_name_in(casadi_int i) {
     case 0: return "q";
     case 1: return "qd";
     case 2: return "qdd";
+    case 3: return "f_min";
     default: return 0;
   }
 }
@@ -2209,6 +2214,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col2_sparsity_in(casadi
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
+    case 3: return casadi_s5;
     default: return 0;
   }
 }
@@ -2223,7 +2229,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col2_sparsity_out(casad
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -2231,14 +2237,14 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work(casadi_int *sz_arg, casadi_
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* triad_feedforward_col3:(q[2],qd[2],qdd[2])->(length[3],h[3],force[3]) */
+/* triad_feedforward_col3:(q[2],qd[2],qdd[2],f_min)->(length[3],h[3],force[3]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2346,7 +2352,6 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a15=(a15-a20);
   a20=casadi_fabs(a15);
   a10=(a10<a20);
-  a20=3.;
   a17=(a17+a19);
   a19=-4.7059820441646392e-04;
   a19=(a19*a02);
@@ -2366,37 +2371,38 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00+a12);
   a00=sqrt(a00);
   a17=(a17/a00);
-  a17=(a20*a17);
-  a12=arg[2]? arg[2][0] : 0;
-  a02=1.4000000000000000e-05;
-  a19=1.7999999999999997e-05;
-  a04=(a19*a04);
-  a02=(a02+a04);
-  a12=(a12*a02);
-  a02=-3.5999999999999994e-05;
-  a02=(a02*a09);
-  a02=(a02*a03);
+  a12=arg[3]? arg[3][0] : 0;
+  a17=(a17*a12);
+  a02=arg[2]? arg[2][0] : 0;
+  a19=1.4000000000000000e-05;
+  a20=1.7999999999999997e-05;
+  a04=(a20*a04);
+  a19=(a19+a04);
+  a02=(a02*a19);
+  a19=-3.5999999999999994e-05;
+  a19=(a19*a09);
+  a19=(a19*a03);
   a04=arg[1]? arg[1][0] : 0;
-  a02=(a02*a04);
+  a19=(a19*a04);
   a21=arg[1]? arg[1][1] : 0;
-  a02=(a02*a21);
-  a12=(a12+a02);
-  a17=(a17+a12);
+  a19=(a19*a21);
+  a02=(a02+a19);
+  a17=(a17+a02);
   a14=(a14*a17);
   a06=(a06*a09);
   a06=(a06*a11);
   a08=(a08*a06);
   a07=(a07+a08);
   a07=(a07/a00);
-  a07=(a20*a07);
+  a07=(a07*a12);
   a08=3.0000000000000001e-05;
   a06=arg[2]? arg[2][1] : 0;
   a08=(a08*a06);
-  a19=(a19*a09);
-  a19=(a19*a03);
+  a20=(a20*a09);
+  a20=(a20*a03);
   a04=casadi_sq(a04);
-  a19=(a19*a04);
-  a08=(a08+a19);
+  a20=(a20*a04);
+  a08=(a08+a20);
   a07=(a07+a08);
   a18=(a18*a07);
   a14=(a14-a18);
@@ -2413,10 +2419,10 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a05/a15);
   a05=(-a05);
   a10=(a10?a05:0);
-  a18=(a10/a18);
-  a16=(a16-a18);
+  a05=(a10/a18);
+  a16=(a16-a05);
   if (res[0]!=0) res[0][1]=a16;
-  a18=3.0000000000000001e-03;
+  a18=(a12/a18);
   a00=(a00-a18);
   if (res[0]!=0) res[0][2]=a00;
   a18=4.1800000000000000e-05;
@@ -2455,7 +2461,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[1]!=0) res[1][2]=a18;
   if (res[2]!=0) res[2][0]=a14;
   if (res[2]!=0) res[2][1]=a10;
-  if (res[2]!=0) res[2][2]=a20;
+  if (res[2]!=0) res[2][2]=a12;
   return 0;
 }
 
@@ -2477,7 +2483,7 @@ CASADI_SYMBOL_EXPORT void triad_feedforward_col3_incref(void) {
 CASADI_SYMBOL_EXPORT void triad_feedforward_col3_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col3_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col3_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col3_n_out(void) { return 3;}
 
@@ -2492,6 +2498,7 @@ CASADI_SYMBOL_EXPORT const char* triad_feedforward_col3_name_in(casadi_int i) {
     case 0: return "q";
     case 1: return "qd";
     case 2: return "qdd";
+    case 3: return "f_min";
     default: return 0;
   }
 }
@@ -2510,6 +2517,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col3_sparsity_in(casadi
     case 0: return casadi_s0;
     case 1: return casadi_s0;
     case 2: return casadi_s0;
+    case 3: return casadi_s5;
     default: return 0;
   }
 }
@@ -2524,7 +2532,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col3_sparsity_out(casad
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -2532,7 +2540,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work(casadi_int *sz_arg, casadi_
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

@@ -91,6 +91,9 @@
 #define TSA_SLACK_TIME           ((tsa_real)0.050000000000000003) /* s: slack string duration */
 #define TSA_STUCK_FORCE          ((tsa_real)0.0001)         /* N: load-cell change below which a reading counts as unchanged */
 #define TSA_STUCK_CHANGE         ((tsa_real)0.0050000000000000001) /* N: model tension change that an unchanged reading contradicts */
+#define TSA_F_MIN_MIN            ((tsa_real)1.5)            /* N: online f_min: the least target set_f_min accepts */
+#define TSA_F_MIN_MAX            ((tsa_real)4.5)            /* N: online f_min: the largest target set_f_min accepts */
+#define TSA_F_MIN_RATE           ((tsa_real)1.0)            /* N/s: online f_min: the ramp rate towards a new f_min */
 #define TSA_L_MIN                ((tsa_real)0.02244782357571597) /* m: stroke limit l_min (derived) */
 
 /* Slack-string detection: consecutive periods below TSA_SLACK_FORCE (ceil(slack_time * rate)). */

@@ -63,9 +63,34 @@ void tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N
     if (!full) ++e->count;
 }
 
-void tsa_controller_init(tsa_controller *c) { memset(c, 0, sizeof(*c)); }
+void tsa_controller_init(tsa_controller *c) {
+    memset(c, 0, sizeof(*c));
+    c->f_min = c->f_min_target = c->f_min_from = TSA_F_MIN;
+}
 
 int tsa_controller_pretensioned(const tsa_controller *c) { return c->pretensioned; }
+
+int tsa_controller_set_f_min(tsa_controller *c, tsa_real f_min) {
+    if (!(tsa_is_finite(f_min) && f_min >= TSA_F_MIN_MIN && f_min <= TSA_F_MIN_MAX)) return -1;
+    c->f_min_from = c->f_min;
+    c->f_min_target = f_min;
+    c->f_min_steps = 0u;
+    return 0;
+}
+
+tsa_real tsa_controller_f_min(const tsa_controller *c) { return c->f_min; }
+
+/* Online f_min: the ramp from where the last set_f_min found it, k periods on: from +- k rate dt,
+ * until the target (a product, not a running sum: no rounding accumulates in float). */
+static void tsa_ramp_f_min(tsa_controller *c) {
+    tsa_real moved, d;
+    if (c->f_min == c->f_min_target) return;
+    if (c->f_min_steps < 0xFFFFFFFFu) ++c->f_min_steps;
+    moved = ((tsa_real)c->f_min_steps) * (TSA_F_MIN_RATE * TSA_DT);
+    d = c->f_min_target - c->f_min_from;
+    if (tsa_abs(d) <= moved) c->f_min = c->f_min_target;
+    else c->f_min = d > TSA_C(0.0) ? c->f_min_from + moved : c->f_min_from - moved;
+}
 
 /* C1, per axis: PID with acceleration feedforward and the windup -> tracking switch. */
 static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_real u[2]) {
@@ -128,7 +153,7 @@ static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement 
             if (c->slack_count[i] < TSA_SLACK_STEPS) ++c->slack_count[i];
             if (c->slack_count[i] >= TSA_SLACK_STEPS) faults |= TSA_FAULT_SLACK;
             /* Broken string: no tension although the model says the string is taut (>= f_min / 2). */
-            if (model[i] >= TSA_C(0.5) * TSA_F_MIN) faults |= TSA_FAULT_SLACK;
+            if (model[i] >= TSA_C(0.5) * c->f_min) faults |= TSA_FAULT_SLACK;
         } else {
             c->slack_count[i] = 0u;
         }
@@ -136,11 +161,11 @@ static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement 
     return faults;
 }
 
-static int tsa_column_admissible(const tsa_real F[9], int col) {
+static int tsa_column_admissible(const tsa_real F[9], int col, tsa_real f_min) {
     int n, ok = 1;
     for (n = 0; n < 3; ++n) {
         const tsa_real f = F[n + 3 * col];
-        ok &= tsa_is_finite(f) && f >= TSA_F_MIN * (TSA_C(1.0) - TSA_F_MIN_RTOL);
+        ok &= tsa_is_finite(f) && f >= f_min * (TSA_C(1.0) - TSA_F_MIN_RTOL);
     }
     return ok;
 }
@@ -149,17 +174,17 @@ static int tsa_column_admissible(const tsa_real F[9], int col) {
  * Near a tie (all columns equal, e.g. at rest) rounding can make the printed
  * comparisons eliminate all three; only then the admissible column with the least
  * total tension is taken, which is what the printed rule selects in exact arithmetic. */
-static int tsa_select_column(const tsa_real F[9]) {
+static int tsa_select_column(const tsa_real F[9], tsa_real f_min) {
     int s[3] = {1, 1, 1}, chosen = -1, i;
-    if (F[1 + 3 * 2] > TSA_F_MIN) s[1] = 0; else s[2] = 0;   /* f_23 > f_min */
-    if (F[2 + 3 * 0] > TSA_F_MIN) s[2] = 0; else s[0] = 0;   /* f_31 > f_min */
-    if (F[0 + 3 * 1] >= TSA_F_MIN) s[0] = 0; else s[1] = 0;  /* f_12 >= f_min */
+    if (F[1 + 3 * 2] > f_min) s[1] = 0; else s[2] = 0;   /* f_23 > f_min */
+    if (F[2 + 3 * 0] > f_min) s[2] = 0; else s[0] = 0;   /* f_31 > f_min */
+    if (F[0 + 3 * 1] >= f_min) s[0] = 0; else s[1] = 0;  /* f_12 >= f_min */
     for (i = 0; i < 3; ++i) if (s[i]) chosen = i;
     if (chosen < 0) {
         tsa_real best = TSA_C(0.0);
         for (i = 0; i < 3; ++i) {
             const tsa_real total = F[0 + 3 * i] + F[1 + 3 * i] + F[2 + 3 * i];
-            if (tsa_column_admissible(F, i) && (chosen < 0 || total < best)) { chosen = i; best = total; }
+            if (tsa_column_admissible(F, i, f_min) && (chosen < 0 || total < best)) { chosen = i; best = total; }
         }
     }
     return chosen;
@@ -187,7 +212,7 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
     int n;
     q[0] = tsa_clamp(sp->q[0], TSA_FF_REACH);
     q[1] = tsa_clamp(sp->q[1], TSA_FF_REACH);
-    arg[0] = q; arg[1] = sp->qd; arg[2] = sp->qdd;
+    arg[0] = q; arg[1] = sp->qd; arg[2] = sp->qdd; arg[3] = &c->f_min;
     res[0] = length; res[1] = h; res[2] = force;
     if (col == 0) triad_feedforward_col1(arg, res, c->iw, c->w, 0);
     else if (col == 1) triad_feedforward_col2(arg, res, c->iw, c->w, 0);
@@ -209,8 +234,8 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
 static int tsa_pretension(tsa_controller *c, const tsa_measurement *m, const tsa_real model[3]) {
     int i, done = 1;
     for (i = 0; i < 3; ++i) {
-        if (m->force[i] >= TSA_F_MIN - TSA_PRETENSION_TOL) c->tensioned[i] = 1u;
-        if (!c->tensioned[i] && m->force[i] < TSA_SLACK_FORCE && model[i] >= TSA_C(0.5) * TSA_F_MIN)
+        if (m->force[i] >= c->f_min - TSA_PRETENSION_TOL) c->tensioned[i] = 1u;
+        if (!c->tensioned[i] && m->force[i] < TSA_SLACK_FORCE && model[i] >= TSA_C(0.5) * c->f_min)
             c->faults |= TSA_FAULT_SLACK;
         done &= c->tensioned[i];
     }
@@ -219,8 +244,8 @@ static int tsa_pretension(tsa_controller *c, const tsa_measurement *m, const tsa
 }
 
 /* The pretension command of string i: C4 towards f_min, clamped to the winding rate. */
-static tsa_real tsa_pretension_command(const tsa_measurement *m, int i) {
-    return tsa_clamp(TSA_KPS * (TSA_F_MIN - m->force[i]), TSA_PRETENSION_RATE);
+static tsa_real tsa_pretension_command(const tsa_controller *c, const tsa_measurement *m, int i) {
+    return tsa_clamp(TSA_KPS * (c->f_min - m->force[i]), TSA_PRETENSION_RATE);
 }
 
 /* What goes to the motor: the deadband compensator, then the velocity limit; never a NaN
@@ -238,9 +263,10 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 
     memset(out, 0, sizeof(*out));
     if (!tsa_inputs_finite(sp, m)) c->faults |= TSA_FAULT_NONFINITE;
+    tsa_ramp_f_min(c);
 
     if (c->faults == 0u) {
-        arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = u; arg[3] = m->motor_angle;
+        arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = u; arg[3] = m->motor_angle; arg[4] = &c->f_min;
         res[0] = tau; res[1] = F; res[2] = det; res[3] = model;      /* C2 + C3 + model tensions, fused */
         if (!c->pretensioned) {
             u[0] = u[1] = TSA_C(0.0);
@@ -256,17 +282,17 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 
     if (c->faults == 0u && pretension) {
         for (i = 0; i < 3; ++i) {
-            out->force_setpoint[i] = TSA_F_MIN;
-            out->motor_command[i] = tsa_motor_command(tsa_pretension_command(m, i));
+            out->force_setpoint[i] = c->f_min;
+            out->motor_command[i] = tsa_motor_command(tsa_pretension_command(c, m, i));
         }
         out->faults = c->faults;
         return out->faults;
     }
 
     if (c->faults == 0u) {
-        col = tsa_select_column(F);
+        col = tsa_select_column(F, c->f_min);
         if (col < 0 || !(tsa_abs(det[col]) > TSA_DET_MIN) || !tsa_is_finite(tau[0]) || !tsa_is_finite(tau[1])
-            || !tsa_column_admissible(F, col))
+            || !tsa_column_admissible(F, col, c->f_min))
             c->faults |= TSA_FAULT_ALLOCATION;
     }
 

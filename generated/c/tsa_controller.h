@@ -55,6 +55,10 @@ struct tsa_controller {
     uint8_t  have_prev;          /* prev_motor_angle holds last period's angles */
     uint8_t  tensioned[TSA_N_STRINGS];       /* pretension: this string's load cell has read f_min */
     uint8_t  pretensioned;       /* all three have: the cascade runs */
+    tsa_real f_min;              /* online f_min: the value C3 and the checks use now, N */
+    tsa_real f_min_target;       /* where tsa_controller_set_f_min asked it to go, N */
+    tsa_real f_min_from;         /* where the ramp started, N */
+    uint32_t f_min_steps;        /* periods since the ramp started */
 #if TSA_FEEDFORWARD
     tsa_real ff_length[TSA_N_STRINGS];       /* last period's target string lengths, m */
 #if TSA_OUTPUT_MODE == TSA_OUTPUT_CURRENT
@@ -81,6 +85,12 @@ size_t   tsa_controller_size(void);
 int      tsa_controller_pretensioned(const tsa_controller *c);  /* 1 once every string has reached f_min */
 void     tsa_controller_init(tsa_controller *c);
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out); /* returns out->faults */
+/* Beyond the paper: online f_min (Section V-C, "active transmission adjustment"). From the next step on,
+ * f_min moves towards the new value at TSA_F_MIN_RATE N/s (no tension step); C3, the pretension and the fault
+ * checks follow it. Returns 0, or -1 (target unchanged) for a value outside [TSA_F_MIN_MIN, TSA_F_MIN_MAX]
+ * or not finite. tsa_controller_init returns to TSA_F_MIN. */
+int      tsa_controller_set_f_min(tsa_controller *c, tsa_real f_min);
+tsa_real tsa_controller_f_min(const tsa_controller *c);  /* the f_min in use now (ramping), N */
 size_t   tsa_imu_estimator_size(void);
 void     tsa_imu_estimator_init(tsa_imu_estimator *e);
 void     tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N_JOINTS],

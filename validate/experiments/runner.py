@@ -18,9 +18,9 @@ from derive.generate import generate
 from derive.params import Params, dump_params, load, parse
 from derive.synthesis.resolve import resolve
 
-from ..loop.plant import PlantConfig
+from ..loop.plant import Event, PlantConfig
 from .scenarios import FMIN_VALUES, SCENARIOS, TABLE_III, Scenario, chirp_cycle_samples, ramp
-from ..loop.sil import ClosedLoop, Log, load_python_model
+from ..loop.sil import EVENT_SET_F_MIN, ClosedLoop, Log, load_python_model
 
 ROOT = Path(__file__).resolve().parents[2]
 CACHE = ROOT / "build" / "validate"
@@ -146,8 +146,14 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
         params_file = variant(params_file, dict(sc.param_changes), f"{base.name}_{sc.key}", CACHE / "variants")
     p, out = bundle_for(params_file)
     pp, pout = bundle_for(plant_params_file) if plant_params_file else (p, out)
+    if stop_motor_angle < 0 and "stop_motor_angle" in sc.extra:
+        stop_motor_angle = float(sc.extra["stop_motor_angle"])
+    events = ()
+    if "f_min_online" in sc.extra:          # (s after the settle, N): the bundle's set_f_min mid-run
+        at, value = sc.extra["f_min_online"]
+        events = (Event(EVENT_SET_F_MIN, 0, int(round((sc.settle + at) * p.control.rate)), value=float(value)),)
     cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle, engine=engine,
-                               imu_estimator=bool(sc.extra.get("imu_estimator", False)))
+                               imu_estimator=bool(sc.extra.get("imu_estimator", False)), events=events)
     ref = None
     if python_controller:
         from ..loop.reference import ReferenceController
@@ -164,7 +170,13 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     t0 = time.perf_counter()
     log, steps = loop.run(q, qd, qdd)
     wall = time.perf_counter() - t0
-    return Result(sc.key, sc, p, log, measure(sc, p, log, steps, wall, loop.substeps, short), overrides or {})
+    metrics = measure(sc, p, log, steps, wall, loop.substeps, short)
+    if stop_motor_angle >= 0:
+        metrics["stopped_by_rule"] = bool(steps < len(q))
+        metrics["roll_at_stop_deg"] = float(np.degrees(log["theta0"][-1]))
+    if "f_min_online" in sc.extra:
+        metrics["f_min_final_N"] = loop.controller.f_min()
+    return Result(sc.key, sc, p, log, metrics, overrides or {})
 
 
 def tune(sc: Scenario, params_file: Path | str) -> tuple[dict[str, float], list[dict]]:
@@ -229,4 +241,29 @@ def fmin_sweep(params_file: Path | str, directory: Path, values=FMIN_VALUES, dur
     for label in ("upper", "lower"):
         pts = [(r["f_min"], r["roll_at_stop_deg"]) for r in rows if r["direction"] == label and r["stopped_by_rule"]]
         out[f"{label}_slope_deg_per_N"] = float(np.polyfit(*zip(*pts), 1)[0]) if len(pts) >= 2 else None
+    return out
+
+
+FMIN_ONLINE_TOLERANCE = 0.25   # issue goal: the live range change within 25 % of the sweep's prediction
+
+
+def fmin_online_summary(online: dict, sweep: dict, f_min_from: float) -> dict:
+    """The fmin_online run against the f_min sweep (same gains): the roll reached at the stop rule
+    after f_min was moved mid-ramp, minus the sweep's at the file's f_min, against what the
+    sweep's upper slope predicts for the change of f_min."""
+    from .scenarios import FMIN_ONLINE_TO
+    fixed = [r for r in sweep["rows"] if r["direction"] == "upper" and math.isclose(r["f_min"], f_min_from)
+             and r["stopped_by_rule"]]
+    slope = sweep.get("upper_slope_deg_per_N")
+    out = {"f_min_from_N": f_min_from, "f_min_to_N": FMIN_ONLINE_TO, "roll_at_stop_deg": online.get("roll_at_stop_deg"),
+           "faults": online["faults"], "fixed_roll_at_stop_deg": fixed[0]["roll_at_stop_deg"] if fixed else None,
+           "slope_deg_per_N": slope, "tolerance": FMIN_ONLINE_TOLERANCE}
+    if fixed and slope is not None and online.get("stopped_by_rule"):
+        change = online["roll_at_stop_deg"] - fixed[0]["roll_at_stop_deg"]
+        predicted = slope * (FMIN_ONLINE_TO - f_min_from)
+        out.update({"range_change_deg": change, "predicted_change_deg": predicted,
+                    "relative_deviation": abs(change - predicted) / abs(predicted)})
+        out["met"] = online["faults"] == 0 and out["relative_deviation"] <= FMIN_ONLINE_TOLERANCE
+    else:
+        out.update({"range_change_deg": None, "predicted_change_deg": None, "relative_deviation": None, "met": False})
     return out

@@ -17,6 +17,8 @@ AMPLITUDE = 0.1          # rad (5.7 deg): inside the paper's +-6 deg dual-axis r
 MOVE_TIME = 2.0          # s, one smooth move between waypoints
 HOLD_TIME = 1.0          # s, hold at each waypoint
 SETTLE_TIME = 1.0        # s at q = 0 before a trajectory starts; errors are measured after it
+FMIN_ONLINE_AT = 7.0     # s into fmin_online's ramp (about half-way to the stop rule at f_min = 3 N)
+FMIN_ONLINE_TO = 3.5     # N
 # A joint-angle sensor like the paper's IMU: Gaussian noise and quantization (rad). Its noise moves
 # the model tension of the load-cell check by K_L |J| noise (about 13 N/rad here), so that check's
 # limits.stuck_change must sit above it: 0.05 N (measured: 0.02 N still trips on this sensor).
@@ -173,6 +175,8 @@ class Scenario:
             body = hold(self.extra.get("duration", 3.0), rate)
         elif self.trajectory in ("roll", "pitch", "both"):
             body = smooth_moves({"roll": ROLL, "pitch": PITCH, "both": BOTH}[self.trajectory], rate)
+        elif self.trajectory == "fmin_ramp":
+            body = ramp(0, 1.0, rate, duration=self.extra.get("duration", 40.0))
         elif self.trajectory == "excite":
             body = multisine(rate, 4.0 if short else EXCITE_DURATION)
         elif self.trajectory in ("chirp_roll", "chirp_pitch"):
@@ -220,6 +224,10 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
              paper="k_p = 3e4 cannot reach a steady state; k_p = 1000 tracks"),
     Scenario("sim_current", "The paper's simulation configuration: current mode, k_ps = 19",
              params="params/paper_simulation.toml", paper="simulation error very small (Fig. 16)"),
+    Scenario("fmin_online", "Online f_min: 3.0 -> 3.5 N mid-way through the f_min experiment's roll ramp",
+             trajectory="fmin_ramp", extra={"duration": 40.0, "stop_motor_angle": 2 * math.pi,
+                                            "f_min_online": (FMIN_ONLINE_AT, FMIN_ONLINE_TO)},
+             paper="Section V-C, Fig. 24: the stroke window shifted in operation; Fig. 17: 4-6 deg of range per N"),
     Scenario("excite", "Identification: multi-sine on both axes, noisy sensors",
              trajectory="excite", sensors=SensorOptions(angle_noise=IMU_NOISE, force_noise=FORCE_NOISE, seed=7),
              param_changes=NOISY_SENSOR_LIMITS,

@@ -81,6 +81,18 @@ class CController:
     def init(self) -> None:
         self._init(self._mem)
 
+    def set_f_min(self, f_min: float) -> int:
+        """PREFIX_controller_set_f_min: 0, or -1 for a value outside [f_min_min, f_min_max]."""
+        fn = self.symbol("controller_set_f_min")
+        fn.restype, fn.argtypes = ctypes.c_int, [ctypes.c_void_p, self.real]
+        return fn(self._mem, f_min)
+
+    def f_min(self) -> float:
+        """PREFIX_controller_f_min: the f_min in use now, N."""
+        fn = self.symbol("controller_f_min")
+        fn.restype, fn.argtypes = self.real, [ctypes.c_void_p]
+        return float(fn(self._mem))
+
     def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
         sp = self.Setpoint((self.real * 2)(*q), (self.real * 2)(*qd), (self.real * 2)(*qdd))
         m = self.Measurement((self.real * 2)(*theta), (self.real * 2)(*theta_dot), (self.real * 3)(*force),

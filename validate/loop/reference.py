@@ -4,7 +4,9 @@ A cross-check of the generated C (tests) and of the harness, never the thing
 simulated. It evaluates the same generated model function
 (``triad_controller_model``) through CasADi, and implements C1, the selection of
 C3, C4 and the fault logic from the bundle README's specification; with
-``control.feedforward``, the feedforward from ``triad_feedforward_col*`` as well.
+``control.feedforward``, the feedforward from ``triad_feedforward_col*`` as well. Online f_min
+(``set_f_min``): away from the file's f_min, F comes from the allocation's algebra
+(derive/model/allocation.py) in NumPy on ``triad_jacobian``, not from the generated C3.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import math
 
 import numpy as np
 
-from derive.model.allocation import select_column
+from derive.model.allocation import force_matrix_entries, select_column
 from derive.constants import DET_MIN, FAULT_BIT, F_MIN_RTOL as F_MIN_RTOLS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
 from derive.model.control_law import deadband
 from derive.params import Params
@@ -31,6 +33,7 @@ class ReferenceController:
         self.p = p
         self.model = generated.load("triad_controller_model")
         self.lam = generated.load("triad_lambda")
+        self._generated = generated
         self.l_s = generated.load("tsa_string_length")
         self.slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
         self.feedforward = p.control.feedforward
@@ -53,6 +56,33 @@ class ReferenceController:
         self.ff_length = self.ff_rate = self.ff_motor_angle = None      # last period's, once primed
         self.last_feedforward = np.zeros(3)                              # the last step's term (C4 adds it)
         self.last_ff_length_gain = np.zeros(3)
+        self.f_min = self.f_min_target = self.f_min_from = self.p.string.f_min
+        self.f_min_steps = 0
+
+    def set_f_min(self, f_min: float) -> int:
+        """Bundle README, "Online f_min": 0 and a new target, or -1 outside [f_min_min, f_min_max]."""
+        lim = self.p.limits
+        if not (math.isfinite(f_min) and lim.f_min_min <= f_min <= lim.f_min_max):
+            return -1
+        self.f_min_from, self.f_min_target, self.f_min_steps = self.f_min, float(f_min), 0
+        return 0
+
+    def _ramp_f_min(self) -> None:
+        """From where set_f_min found it, k periods on: from +- k rate dt, until the target."""
+        if self.f_min == self.f_min_target:
+            return
+        self.f_min_steps += 1
+        moved = self.f_min_steps * (self.p.limits.f_min_rate * self.p.control.dt)
+        d = self.f_min_target - self.f_min_from
+        self.f_min = self.f_min_target if abs(d) <= moved else self.f_min_from + math.copysign(moved, d)
+
+    def _force_matrix(self, theta, tau: np.ndarray, F_nominal: np.ndarray) -> np.ndarray:
+        """F of eq. 6 at the current f_min: the generated C3's at the file's f_min, else the allocation's algebra."""
+        if self.f_min == self.p.string.f_min:
+            return F_nominal
+        J = np.array(self._generated.load("triad_jacobian")(np.asarray(theta, float)))
+        rows = force_matrix_entries(J, tau, self.f_min, lambda d: 1.0 / d if abs(d) > DET_MIN else 0.0)
+        return np.array(rows, dtype=float)
 
     def _model_tension(self, theta, motor_angle) -> list[float]:
         """K_L (lambda_n(theta) - l_s(theta_s,n)) for the measured angles."""
@@ -84,7 +114,7 @@ class ReferenceController:
         reach = trig_range(p)
         qc = np.clip(np.asarray(q, float), -reach, reach)
         length, h, tension = (np.array(v).ravel() for v in self.ff_columns[col](qc, np.asarray(qd, float),
-                                                                                  np.asarray(qdd, float)))
+                                                                                  np.asarray(qdd, float), self.f_min))
         primed = self.ff_length is not None
         rate = np.zeros(3)
         self.last_ff_length_gain = np.zeros(3)     # |d rate / d length|: rad/s per m of a length's rounding
@@ -123,9 +153,9 @@ class ReferenceController:
         p = self.p
         tol = PRETENSION_TOL * p.string.f_min
         for n in range(3):
-            if force[n] >= p.string.f_min - tol:
+            if force[n] >= self.f_min - tol:
                 self.tensioned[n] = True
-            if not self.tensioned[n] and force[n] < p.limits.slack_force and model[n] >= 0.5 * p.string.f_min:
+            if not self.tensioned[n] and force[n] < p.limits.slack_force and model[n] >= 0.5 * self.f_min:
                 self.faults |= SLACK
         self.pretensioned = all(self.tensioned)
         return not self.pretensioned
@@ -134,7 +164,7 @@ class ReferenceController:
         """C4 towards f_min: velocity mode clamped to the winding rate; current mode with the rate
         term and no current that would drive a motor already at the winding rate further."""
         p = self.p
-        cmd = p.control.kps * (p.string.f_min - np.asarray(force, float))
+        cmd = p.control.kps * (self.f_min - np.asarray(force, float))
         rate = pretension_rate(p)
         if p.control.output == "velocity":
             return np.clip(cmd, -rate, rate)
@@ -155,6 +185,7 @@ class ReferenceController:
         zero3, zero2 = np.zeros(3), np.zeros(2)
         if not all(math.isfinite(v) for v in values):
             self.faults |= NONFINITE
+        self._ramp_f_min()
         tau = F = None
         col = None
         velocity = p.control.output == "velocity"
@@ -166,7 +197,7 @@ class ReferenceController:
                 self._check_common(theta, motor_angle, False)
                 if self.faults:
                     return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
-                return StepResult(self._motor_command(self._pretension_command(force, omega)), zero2, np.full(3, p.string.f_min), 0,
+                return StepResult(self._motor_command(self._pretension_command(force, omega)), zero2, np.full(3, self.f_min), 0,
                                   tuple(self.tracking))
         if self.faults == 0:
             u = np.zeros(2)
@@ -187,15 +218,16 @@ class ReferenceController:
             for n in range(3):
                 if both and force[n] < lim.slack_force:
                     self.slack_count[n] = min(self.slack_count[n] + 1, self.slack_steps)
-                    if self.slack_count[n] >= self.slack_steps or model[n] >= 0.5 * p.string.f_min:
+                    if self.slack_count[n] >= self.slack_steps or model[n] >= 0.5 * self.f_min:
                         self.faults |= SLACK
                 else:
                     self.slack_count[n] = 0
             tau_dm, F_dm, det_dm = self.model(np.asarray(theta, float), np.asarray(theta_dot, float), u)  # C2 + C3
-            tau, F, det = np.array(tau_dm).ravel(), np.array(F_dm), np.array(det_dm).ravel()
-            col = select_column(F, p.string.f_min, F_MIN_RTOL)
+            tau, det = np.array(tau_dm).ravel(), np.array(det_dm).ravel()
+            F = self._force_matrix(theta, tau, np.array(F_dm))
+            col = select_column(F, self.f_min, F_MIN_RTOL)
             ok = (col is not None and abs(det[col]) > DET_MIN and np.all(np.isfinite(tau))
-                  and np.all(np.isfinite(F[:, col])) and np.all(F[:, col] >= p.string.f_min * (1 - F_MIN_RTOL)))
+                  and np.all(np.isfinite(F[:, col])) and np.all(F[:, col] >= self.f_min * (1 - F_MIN_RTOL)))
             if not ok:
                 self.faults |= ALLOCATION
         if self.faults:

@@ -24,6 +24,7 @@ from .plant import PlantConfig
 
 CSRC = Path(__file__).resolve().parent / "csrc"
 MAX_EVENTS = 4
+EVENT_SET_F_MIN = 6   # csrc/sil_loop.c: not a fault, the bundle's set_f_min(value) before step `start`
 
 COLUMNS = ("t", "q0", "q1", "theta0", "theta1", "theta_meas0", "theta_meas1", "theta_dot0", "theta_dot1",
            "f0", "f1", "f2", "fs0", "fs1", "fs2", "motor_angle0", "motor_angle1", "motor_angle2",
@@ -42,7 +43,8 @@ class _Config(ctypes.Structure):
         "motor_angle_stop", "drive_kp", "drive_ki", "drive_deadband", "dt_control", "angle_noise", "angle_quantum", "force_noise", "force_quantum",
         "stop_motor_angle")] + [(n, ctypes.c_int32) for n in ("velocity_mode", "substeps", "smoothing", "log_every", "drive_first_order")] + [
         ("seed", ctypes.c_uint64), ("n_events", ctypes.c_int32), ("events", _Event * MAX_EVENTS),
-        ("engine", ctypes.c_void_p), ("estimator_fn", ctypes.c_void_p), ("estimator", ctypes.c_void_p)]
+        ("engine", ctypes.c_void_p), ("estimator_fn", ctypes.c_void_p), ("estimator", ctypes.c_void_p),
+        ("set_f_min_fn", ctypes.c_void_p)]
 
 
 class _State(ctypes.Structure):
@@ -183,6 +185,10 @@ class ClosedLoop:
             self.estimator = CImuEstimator(self.controller)
             cfg.estimator_fn = ctypes.cast(self.estimator._step, ctypes.c_void_p)
             cfg.estimator = ctypes.cast(self.estimator._mem, ctypes.c_void_p)
+        if any(e.kind == EVENT_SET_F_MIN for e in plant.events):
+            if python_controller is not None:
+                raise ValueError("online f_min events drive the C bundle's controller, not the Python reference")
+            cfg.set_f_min_fn = ctypes.cast(self.controller.symbol("controller_set_f_min"), ctypes.c_void_p)
         self.cfg = cfg
         self.state = _State()
 

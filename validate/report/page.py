@@ -105,6 +105,16 @@ def comparison_rows(metrics: dict) -> list[dict]:
                                   if v is not None and (v > 0) == (PAPER_FMIN_SLOPES[label] > 0) else
                                   "Different sign or no measurement: see the sweep table.")
                          + f" Gains: {fs.get('gains', 'paper')}."})
+    fo = metrics.get("fmin_online")
+    if fo:
+        ok = fo.get("range_change_deg") is not None
+        rows.append({"what": f"online f_min {fo['f_min_from_N']:g} → {fo['f_min_to_N']:g} N mid-ramp [fmin_online_auto]",
+                     "paper": "proposed (Section V-C, Fig. 24), not demonstrated",
+                     "sim": (f"range {fo['range_change_deg']:+.2f} deg against {fo['predicted_change_deg']:+.2f} deg from the "
+                             f"sweep's slope ({100 * fo['relative_deviation']:.1f} % off), faults: {_fault_names(fo['faults'])}")
+                            if ok else f"no comparison (stop rule or sweep missing), faults: {_fault_names(fo['faults'])}",
+                     "note": ("The bundle's tsa_controller_set_f_min shifts the stroke window live, as the sweep of "
+                              "fixed f_min predicts." if fo.get("met") else "Outside the 25 % goal: see the fmin_online run.")})
     return rows
 
 

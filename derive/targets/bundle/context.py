@@ -58,6 +58,9 @@ def constants(p: Params) -> list[dict[str, Any]]:
         ("TSA_SLACK_TIME", lim.slack_time, "s", "slack string duration"),
         ("TSA_STUCK_FORCE", lim.stuck_force, "N", "load-cell change below which a reading counts as unchanged"),
         ("TSA_STUCK_CHANGE", lim.stuck_change, "N", "model tension change that an unchanged reading contradicts"),
+        ("TSA_F_MIN_MIN", lim.f_min_min, "N", "online f_min: the least target set_f_min accepts"),
+        ("TSA_F_MIN_MAX", lim.f_min_max, "N", "online f_min: the largest target set_f_min accepts"),
+        ("TSA_F_MIN_RATE", lim.f_min_rate, "N/s", "online f_min: the ramp rate towards a new f_min"),
         ("TSA_L_MIN", s.unwound_length * stroke_limit_ratio(s.count), "m", "stroke limit l_min (derived)"),
     ]
     overridable = {"TSA_KPS", "TSA_KW", "TSA_WINDUP_KP", "TSA_WINDUP_KI", "TSA_WINDUP_KD",
@@ -119,6 +122,8 @@ class BundleContext:
     imu_order: int
     imu_theta_weights: tuple[str, ...]      # C literals, oldest sample first
     imu_rate_weights: tuple[str, ...]
+    f_min_range: tuple[str, str]            # online f_min, N (for the README)
+    f_min_rate: str                         # N/s
 
     def variables(self) -> dict[str, Any]:
         """The template variables: one per field."""
@@ -162,4 +167,6 @@ def template_context(p: Params, precision: str, functions: list[dict],
         imu_order=p.sensors.imu_order,
         imu_theta_weights=tuple(c_literal(float(v), prec) for v in imu_estimator.weights_of(p)[0]),
         imu_rate_weights=tuple(c_literal(float(v), prec) for v in imu_estimator.weights_of(p)[1]),
+        f_min_range=(f"{p.limits.f_min_min:g}", f"{p.limits.f_min_max:g}"),
+        f_min_rate=f"{p.limits.f_min_rate:g}",
     )

@@ -35,10 +35,12 @@ typedef struct { ctrl_real theta[2], theta_dot[2], force[3], motor_angle[3]; } s
 typedef struct { ctrl_real motor_command[3], torque[2], force_setpoint[3]; uint32_t faults; uint8_t tracking[2]; } sil_output;
 typedef uint32_t (*sil_step_fn)(void *ctl, const sil_setpoint *, const sil_measurement *, sil_output *);
 typedef void (*sil_estimator_fn)(void *est, const ctrl_real raw[2], ctrl_real theta[2], ctrl_real theta_dot[2]);
+typedef int (*sil_set_f_min_fn)(void *ctl, ctrl_real f_min);
 
 /* Fault injection kinds (validate/faults.py). */
 enum { SIL_EVENT_NONE = 0, SIL_EVENT_STRING_BREAK = 1, SIL_EVENT_LOAD_CELL_STUCK = 2, SIL_EVENT_LOAD_CELL_NAN = 3,
-       SIL_EVENT_IMU_DROPOUT = 4, SIL_EVENT_ENCODER_JUMP = 5 };
+       SIL_EVENT_IMU_DROPOUT = 4, SIL_EVENT_ENCODER_JUMP = 5,
+       SIL_EVENT_SET_F_MIN = 6 };   /* not a fault: the bundle's set_f_min(value) before the step at start */
 #define SIL_MAX_EVENTS 4
 
 typedef struct { int32_t kind, channel; int64_t start, stop; double value; } sil_event;
@@ -59,6 +61,7 @@ typedef struct {
     void *engine;                                               /* SIL_ENGINE_MUJOCO: sil_mujoco_open's; else NULL */
     sil_estimator_fn estimator_fn;   /* the bundle's imu_estimator_step and its state: theta, theta_dot from */
     void *estimator;                 /* the measured angle (NULL: the measured angle, the plant's true rate) */
+    sil_set_f_min_fn set_f_min_fn;   /* the bundle's controller_set_f_min (SIL_EVENT_SET_F_MIN) */
 } sil_config;
 
 typedef tsa_plant_state sil_state;   /* the plant's state (tsa_plant.h) */
@@ -245,6 +248,9 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
             if (!stuck) held_force[i] = x->force[i];
         }
         /* --- controller, held for one period --- */
+        for (e = 0; e < c->n_events; ++e)
+            if (c->events[e].kind == SIL_EVENT_SET_F_MIN && c->events[e].start == kk && c->set_f_min_fn)
+                (void)c->set_f_min_fn(ctl, (ctrl_real)c->events[e].value);
         step(ctl, &sp, &m, &out);
         /* --- plant --- */
         for (i = 0; i < 3; ++i) command[i] = (double)out.motor_command[i];
