@@ -24,6 +24,7 @@ validate: generate | $(INSTALLED)
 	$(PY) -m validate faults --out report
 	$(PY) -m validate figures --params params/paper.toml --out report
 	$(PY) -m validate feedforward --out report
+	$(PY) -m validate chain --params params/arm3.toml --out report
 
 help:
 	@echo "make deps            (root, Debian) install the system packages the tests use"

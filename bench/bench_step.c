@@ -96,6 +96,7 @@ static void prepare_model(model_entry *e) {
     if (strcmp(e->name, "triad_cascade") == 0) {
         for (j = 0; j < 3; ++j) in_buf[3][j] = (tsa_real)78;
         in_buf[4][0] = TSA_F_MIN;                               /* online f_min */
+        in_buf[5][0] = in_buf[5][1] = (tsa_real)0;              /* no torque offset */
     }
     if (strncmp(e->name, "triad_feedforward_col", 21) == 0) in_buf[3][0] = TSA_F_MIN;
 }

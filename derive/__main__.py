@@ -1,4 +1,4 @@
-"""Command line: ``python -m derive generate|tune|errata|fmu|footprint|mjcf|urdf|check-generated``.
+"""Command line: ``python -m derive generate|chain|tune|errata|fmu|footprint|mjcf|urdf|check-generated``.
 
 Bad input gets one line on stderr naming the key, the value and what was
 expected, exit code 2 and nothing written.
@@ -31,6 +31,19 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         print(f"warning: {args.params}: the gains do not hold the loop in the linearised model "
               f"(spectral radius {cert['spectral_radius_max']}); see {args.out}/stability.json, "
               "or set control.gains = \"auto\"", file=sys.stderr)
+    return 0
+
+
+def _cmd_chain(args: argparse.Namespace) -> int:
+    from .params.chain import load_chain
+    from .targets.chain import generate_chain
+
+    chain = load_chain(args.params)
+    print(f"generating the {chain.n}-segment arm {chain.name} (segment gains synthesized) ...", file=sys.stderr)
+    info = generate_chain(chain, Path(args.out), args.precision,
+                          progress=lambda what: print(f"  {what}", file=sys.stderr))
+    print(f"generated {args.out}/c/chain_model.c, {args.out}/primary and {chain.n} segment bundles from {args.params} "
+          f"(chain model in {info['model_generation_s']:.2f} s)")
     return 0
 
 
@@ -107,6 +120,11 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--out", default="generated")
     g.add_argument("--precision", choices=("double", "float"), default="double")
     g.set_defaults(func=_cmd_generate)
+    ch = sub.add_parser("chain", help="a multi-segment arm: chain model C, one bundle per segment, the primary controller")
+    ch.add_argument("--params", default="params/arm3.toml")
+    ch.add_argument("--out", default="build/arm3")
+    ch.add_argument("--precision", choices=("double", "float"), default="double")
+    ch.set_defaults(func=_cmd_chain)
     t = sub.add_parser("tune", help='a copy of a parameter file with the gains of control.gains = "auto" pinned')
     t.add_argument("--params", required=True)
     t.add_argument("--out", required=True)

@@ -214,6 +214,26 @@ def run_feedforward(out: Path) -> dict:
     return result
 
 
+def run_chain(params_file: Path, out: Path) -> dict:
+    """``python -m validate chain``: the multi-segment arm with and without the coupling torques."""
+    from .experiments import chain
+    out.mkdir(parents=True, exist_ok=True)
+    bar = tqdm(total=1, desc="chain", unit="study", file=sys.stderr)
+    m = chain.study(params_file, out)
+    bar.update()
+    bar.close()
+    (out / "chain.json").write_text(json.dumps(m, indent=2) + "\n")
+    metrics_path = out / "metrics.json"
+    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
+    metrics["chain"] = m
+    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
+    verdict = ", ".join(f"{k} {'met' if g['met'] else 'NOT met'}" for k, g in m["goals"].items())
+    print(f"wrote {out / 'chain.json'} and {page}: tip max {m['tip_max_error_mm']:.3f} mm, joints max "
+          f"{m['joint_max_error_deg']:.3f} deg, faults {m['faults']}, {m['real_time_factor']:.0f}x real time, "
+          f"without coupling {m['without_coupling_tip_max_error_mm']:.3g} mm; goals: {verdict}")
+    return m
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -236,7 +256,20 @@ def main(argv: list[str] | None = None) -> int:
     d = sub.add_parser("figures", help="the design figures of Section V (Fig. 3, 5, 21, 23, 24) for a parameter file")
     d.add_argument("--params", default=None)
     d.add_argument("--out", default="report")
+    c = sub.add_parser("chain", help="the multi-segment arm: segment bundles + primary controller + chain plant")
+    c.add_argument("--params", default="params/arm3.toml", help="a chain parameter file")
+    c.add_argument("--out", default="report")
     args = parser.parse_args(argv)
+    if args.command == "chain":
+        from derive.params.chain import load_chain
+        from derive.synthesis.resolve import SynthesisError
+        try:
+            load_chain(args.params)
+            run_chain(Path(args.params), Path(args.out))
+        except (ParamsError, SynthesisError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        return 0
     if args.command == "identify":
         from .experiments.identify import IdentifyError, identify
         try:

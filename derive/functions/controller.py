@@ -46,7 +46,10 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     F_id, det_id = force_matrix(m, m.tau_id)
     # Online f_min (Section V-C): the controller's current f_min is an input of what it evaluates.
     f_min = ca.SX.sym("f_min")
-    F_online, det_online = force_matrix(m, m.tau_id, f_min)
+    # The multi-segment arm: the primary controller's coupling torque, added to C2's (the torque_offset API).
+    tau_offset = ca.SX.sym("tau_offset", 2)
+    tau_total = m.tau_id + tau_offset
+    F_online, det_online = force_matrix(m, tau_total, f_min)
     # The model tensions K_L (lambda - l_s) of the load-cell and broken-string checks.
     motor_angle = ca.SX.sym("motor_angle", 3)
     ls_meas = ca.vertcat(*[ca.substitute(m.l_s, m.theta_s, motor_angle[n]) for n in range(3)])
@@ -57,11 +60,12 @@ def build(m: ModelSX) -> list[FunctionSpec]:
                       "C2 and C3 fused into one CSE'd function: tau (N m), F (N), det (m^2)."),
         make_function("triad_cascade",
                       [("theta", theta), ("theta_dot", theta_dot), ("u", u), ("motor_angle", motor_angle),
-                       ("f_min", f_min)],
-                      [("tau", m.tau_id), ("F", F_online), ("det", det_online), ("tension_model", model_tension)],
+                       ("f_min", f_min), ("tau_offset", tau_offset)],
+                      [("tau", tau_total), ("F", F_online), ("det", det_online), ("tension_model", model_tension)],
                       "One controller step's model, fused: tau (N m), F (N), det (m^2) as triad_controller_model but for "
-                      "the controller's current f_min (N, online f_min), and the model tensions K_L (lambda - "
-                      "l_s(motor_angle)) (N) of the fault checks."),
+                      "the controller's current f_min (N, online f_min) and with tau_offset (N m, the arm's coupling "
+                      "torque) added to C2's tau, and the model tensions K_L (lambda - l_s(motor_angle)) (N) of the "
+                      "fault checks."),
         *[make_function(f"triad_feedforward_col{col + 1}", [("q", q), ("qd", qd), ("qdd", qdd), ("f_min", f_min)],
                         [("length", length), ("h", h_l), ("force", force)],
                         f"Beyond the paper, along the setpoint with column {col + 1} of F (string {col + 1} at the "

@@ -87,6 +87,12 @@ class CController:
         fn.restype, fn.argtypes = ctypes.c_int, [ctypes.c_void_p, self.real]
         return fn(self._mem, f_min)
 
+    def set_torque_offset(self, offset) -> int:
+        """PREFIX_controller_set_torque_offset: 0, or -1 for a non-finite offset."""
+        fn = self.symbol("controller_set_torque_offset")
+        fn.restype = ctypes.c_int
+        return fn(self._mem, (self.real * 2)(*offset))
+
     def f_min(self) -> float:
         """PREFIX_controller_f_min: the f_min in use now, N."""
         fn = self.symbol("controller_f_min")

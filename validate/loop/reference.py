@@ -58,6 +58,15 @@ class ReferenceController:
         self.last_ff_length_gain = np.zeros(3)
         self.f_min = self.f_min_target = self.f_min_from = self.p.string.f_min
         self.f_min_steps = 0
+        self.torque_offset = np.zeros(2)
+
+    def set_torque_offset(self, offset) -> int:
+        """Bundle README, "Arm segment": 0 and the new offset (N m), or -1 for a non-finite one."""
+        offset = np.asarray(offset, float)
+        if not np.all(np.isfinite(offset)):
+            return -1
+        self.torque_offset = offset.copy()
+        return 0
 
     def set_f_min(self, f_min: float) -> int:
         """Bundle README, "Online f_min": 0 and a new target, or -1 outside [f_min_min, f_min_max]."""
@@ -77,8 +86,9 @@ class ReferenceController:
         self.f_min = self.f_min_target if abs(d) <= moved else self.f_min_from + math.copysign(moved, d)
 
     def _force_matrix(self, theta, tau: np.ndarray, F_nominal: np.ndarray) -> np.ndarray:
-        """F of eq. 6 at the current f_min: the generated C3's at the file's f_min, else the allocation's algebra."""
-        if self.f_min == self.p.string.f_min:
+        """F of eq. 6 for tau at the current f_min: the generated C3's at the file's f_min without a torque
+        offset, else the allocation's algebra."""
+        if self.f_min == self.p.string.f_min and not np.any(self.torque_offset):
             return F_nominal
         J = np.array(self._generated.load("triad_jacobian")(np.asarray(theta, float)))
         rows = force_matrix_entries(J, tau, self.f_min, lambda d: 1.0 / d if abs(d) > DET_MIN else 0.0)
@@ -223,7 +233,7 @@ class ReferenceController:
                 else:
                     self.slack_count[n] = 0
             tau_dm, F_dm, det_dm = self.model(np.asarray(theta, float), np.asarray(theta_dot, float), u)  # C2 + C3
-            tau, det = np.array(tau_dm).ravel(), np.array(det_dm).ravel()
+            tau, det = np.array(tau_dm).ravel() + self.torque_offset, np.array(det_dm).ravel()
             F = self._force_matrix(theta, tau, np.array(F_dm))
             col = select_column(F, self.f_min, F_MIN_RTOL)
             ok = (col is not None and abs(det[col]) > DET_MIN and np.all(np.isfinite(tau))

@@ -290,3 +290,43 @@ def feedforward_traces(comparison, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def chain_figure(coupled, uncoupled, path: Path) -> Path:
+    """The arm on its tip circle: tip path against the setpoint (top view), per-joint errors and
+    segment 1's tensions over time, with the coupling torques and without."""
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
+    ax = axes[0]
+    ax.plot(coupled.log[:, 1] * 1e3, coupled.log[:, 2] * 1e3, "k--", lw=1, label="tip setpoint")
+    ax.plot(coupled.tip[:, 0] * 1e3, coupled.tip[:, 1] * 1e3, lw=1.2, label="tip, with coupling")
+    t_u = uncoupled.log[:, 0]
+    ok = np.all(uncoupled.log[:, [uncoupled.columns.index(c) for c in uncoupled.columns if c.startswith("faults_")]] == 0,
+                axis=1)
+    ax.plot(uncoupled.tip[ok, 0] * 1e3, uncoupled.tip[ok, 1] * 1e3, lw=1, alpha=0.7, label="tip, without (until a fault)")
+    ax.set(xlabel="x (mm)", ylabel="y (mm)", title="Tip path, top view (base frame)", aspect="equal")
+    lim = 1.6 * max(np.abs(coupled.log[:, 1:3]).max() * 1e3, 1.0)
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    t = coupled.log[:, 0]
+    n = coupled.metrics["segments"]
+    for k in range(n):
+        for a in ("roll", "pitch"):
+            e = np.degrees(coupled[f"q_sp_{k + 1}{a}"] - coupled[f"q_{k + 1}{a}"])
+            ax.plot(t, e, lw=0.9, label=f"joint {k + 1} {a}")
+    ax.set(xlabel="time (s)", ylabel="setpoint - angle (deg)", title="Joint errors, with coupling")
+    ax.legend(fontsize=7, ncol=2)
+    ax = axes[2]
+    for s in ("top", "left", "right"):
+        ax.plot(t, coupled[f"force_1{s}"], lw=0.9, label=f"segment 1 {s}, with coupling")
+    ax.plot(t_u, uncoupled["force_1top"], "k:", lw=0.9, label="segment 1 top, without")
+    ax.set(xlabel="time (s)", ylabel="tension (N)", title="String tensions")
+    ax.legend(fontsize=7)
+    m = coupled.metrics
+    fig.suptitle(f"{n}-segment arm, {m['trajectory']['radius_m'] * 1e3:g} mm tip circle at {m['trajectory']['hz']:g} Hz: "
+                 f"tip max {m['tip_max_error_mm']:.3f} mm, joints max {m['joint_max_error_deg']:.3f} deg")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

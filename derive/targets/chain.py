@@ -1,0 +1,195 @@
+"""``python -m derive chain``: the multi-segment arm (Section V-F, Fig. 27).
+
+Consumes: a chain parameter file (derive/params/chain.py). Produces, atomically, in OUT:
+
+- ``c/chain_model.{c,h}``: the chain model (derive/functions/chain.py) as CasADi C;
+- ``python/``: the same functions as CasADi files with a loader;
+- ``plant/chain_host_model.{c,h}``: the harness's chain plant under string tensions (host only);
+- ``segment_k/``: segment k's single-joint output (``derive generate``'s, prefix ``segk``, its
+  ``params.toml`` beside it): its file with the distal segments lumped onto its follower at q = 0,
+  and the gains synthesized for that;
+- ``primary/``: the primary controller (templates/primary/), generated C under the firmware rules;
+- ``chain.json``: the segments, their gains and lumped bodies, the functions' sizes, generation time.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import shutil
+import tempfile
+import time
+import tomllib
+from copy import deepcopy
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..codegen.c_literals import c_literal
+from ..codegen.casadi_c import casadi_c
+from ..codegen.jinja_env import TemplateFile
+from ..codegen.render import render
+from ..codegen.stamp import stamp
+from ..functions import chain as chain_fns
+from ..params import Params, dump_params, parse
+from ..params.chain import ChainParams
+from ..synthesis.resolve import resolve
+from .python_loader import write_python
+
+PRIMARY_FILES = (
+    TemplateFile("primary/arm_types.h.jinja", "arm_types.h"),
+    TemplateFile("primary/arm_config.h.jinja", "arm_config.h"),
+    TemplateFile("primary/arm_primary.h.jinja", "arm_primary.h"),
+    TemplateFile("primary/arm_primary.c.jinja", "arm_primary.c"),
+    TemplateFile("primary/README.md.jinja", "README.md"),
+)
+IK_GAIN = 50.0             # 1/s: the tip error's decay rate in the closed-loop inverse kinematics
+IK_DAMPING = 1e-3          # m: lambda of the damped least squares
+IK_NULL_GAIN = 1.0         # 1/s: the redundant joints' pull towards the straight arm
+JOINT_LIMIT_MARGIN = 0.9   # the primary keeps |q| <= this x the segment's limits.joint_angle
+
+
+@dataclass(frozen=True)
+class Lumped:
+    """A rigid body in a follower frame: mass (kg), centre of mass (m), inertia about it (kg m^2)."""
+
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[tuple[float, float, float], ...]
+
+
+def lumped_bodies(chain: ChainParams) -> list[Lumped]:
+    """For each segment k: its follower and every distal follower as one rigid body at q = 0, in
+    F_k (at q = 0 every frame has the base's axes, so only positions along z differ)."""
+    z_origin, z_com = [], []
+    z = 0.0
+    for k, seg in enumerate(chain.segments):
+        z += seg.geometry.l1 + seg.geometry.l2
+        z_origin.append(z)
+        z_com.append(np.array([0.0, 0.0, z]) + np.array(seg.follower.com))
+        if k + 1 < chain.n:
+            z += chain.spacing[k]
+    out = []
+    for k in range(chain.n):
+        bodies = chain.segments[k:]
+        m = sum(s.follower.mass for s in bodies)
+        c = sum(s.follower.mass * z_com[k + j] for j, s in enumerate(bodies)) / m
+        inertia = np.zeros((3, 3))
+        for j, s in enumerate(bodies):
+            d = z_com[k + j] - c
+            inertia += np.array(s.follower.inertia) + s.follower.mass * (d @ d * np.eye(3) - np.outer(d, d))
+        com_fk = c - np.array([0.0, 0.0, z_origin[k]])
+        inertia = 0.5 * (inertia + inertia.T)
+        out.append(Lumped(float(m), tuple(float(v) for v in com_fk), tuple(tuple(float(v) for v in r) for r in inertia)))
+    return out
+
+
+def _doc_params(doc: dict, source: str) -> Params:
+    text = dump_params(doc)
+    return parse(tomllib.loads(text), source, hashlib.sha256(text.encode()).hexdigest())
+
+
+def segment_params(chain: ChainParams, k: int, lumped: Lumped) -> Params:
+    """Segment k's bundle: its file with the follower replaced by the lumped body (its own and every
+    distal follower at q = 0), prefix seg{k+1}, and the gains synthesized for it. Its C2 then knows
+    the distal inertia and gravity at the nominal pose; the primary's coupling torque adds what
+    changes with the pose and the tilt of its base."""
+    seg = chain.segments[k]
+    prefix = f"seg{k + 1}"
+    doc = deepcopy(seg.raw)
+    doc["name"] = f"{chain.name}_{prefix}"
+    ctl = doc.setdefault("control", {})
+    ctl["prefix"] = prefix
+    for key in ("kps", "kw", "windup", "tracking"):
+        ctl.pop(key, None)
+    ctl["gains"] = "auto"
+    doc["follower"] = {**doc["follower"], "mass": lumped.mass, "com": list(lumped.com),
+                       "inertia": [list(r) for r in lumped.inertia]}
+    designed = resolve(_doc_params(doc, f"{Path(chain.source).name}#segment_{k + 1}"))
+    c = designed.control
+    ctl.update({"gains": "manual", "kps": c.kps, "windup": vars(c.windup), "tracking": vars(c.tracking)})
+    if c.kw:
+        ctl["kw"] = c.kw
+    return _doc_params(doc, f"{Path(chain.source).name}#segment_{k + 1}")
+
+
+def primary_constants(chain: ChainParams) -> list[dict]:
+    limit = JOINT_LIMIT_MARGIN * min(s.limits.joint_angle for s in chain.segments)
+    rows = [("ARM_IK_GAIN", IK_GAIN, "1/s", "closed-loop inverse kinematics: the tip error's decay rate"),
+            ("ARM_IK_DAMPING", IK_DAMPING, "m", "damped least squares: lambda"),
+            ("ARM_IK_NULL_GAIN", IK_NULL_GAIN, "1/s", "the redundant joints' pull towards the straight arm"),
+            ("ARM_JOINT_LIMIT", limit, "rad", f"|q_i| limit of the setpoints ({JOINT_LIMIT_MARGIN} x limits.joint_angle)")]
+    return [{"name": n, "value": v, "unit": u, "doc": d} for n, v, u, d in rows]
+
+
+def generate_chain(chain: ChainParams, out: Path, precision: str = "double", progress=None) -> dict:
+    """Write every output of the chain into ``out`` (atomically: a failure leaves nothing)."""
+    from ..generate import generate
+    from ..codegen.config import CodegenConfig
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".chain-", dir=str(out.parent)))
+    try:
+        lumped = lumped_bodies(chain)
+        bundles = []
+        for k in range(chain.n):
+            if progress:
+                progress(f"segment {k + 1}: gains")
+            bundles.append(segment_params(chain, k, lumped[k]))
+        t0 = time.perf_counter()
+        csx = chain_fns.build_chain(list(chain.segments), list(chain.spacing))
+        specs = chain_fns.build(csx)
+        primary_specs = chain_fns.build_primary(csx, bundles)
+        plant_specs = chain_fns.build_plant(csx)
+        model_time = time.perf_counter() - t0
+        for sub, basename, fns, origin in (
+                ("c", "chain_model", specs, "derive/functions/chain.py"),
+                ("plant", "chain_host_model", plant_specs, "derive/functions/chain.py (plant)"),
+                ("primary", "arm_model", primary_specs, "derive/functions/chain.py (primary)")):
+            real, types = ("arm_real", "arm_types.h") if sub == "primary" else ("chain_real", "chain_types.h")
+            (staging / sub).mkdir(parents=True, exist_ok=True)
+            c_code, h_code = casadi_c([s.function for s in fns], basename, precision, real=real, types_header=types)
+            head = stamp(chain, precision, "c", f"CasADi's CodeGenerator, {origin}")
+            (staging / sub / f"{basename}.c").write_text(head + c_code)
+            (staging / sub / f"{basename}.h").write_text(head + h_code)
+            if sub != "primary":
+                (staging / sub / "chain_types.h").write_text(
+                    stamp(chain, precision, "c", "derive/targets/chain.py") +
+                    f"#ifndef CHAIN_TYPES_H\n#define CHAIN_TYPES_H\ntypedef {precision} chain_real;\n#endif\n")
+        write_python(chain, precision, specs + plant_specs + primary_specs, staging / "python")
+        ctx = {"chain_name": chain.name, "n": chain.n, "precision": precision,
+               "sqrt": "sqrtf" if precision == "float" else "sqrt",
+               "rate": f"{chain.segments[0].control.rate:g}", "dt": c_literal(chain.segments[0].control.dt, precision),
+               "constants": [{**c, "literal": c_literal(c["value"], precision)} for c in primary_constants(chain)],
+               "segments": [s.name for s in chain.segments], "spacing": list(chain.spacing)}
+        render(PRIMARY_FILES, ctx, staging / "primary", chain, precision)
+        seg_info = []
+        for k, bundle_p in enumerate(bundles):
+            if progress:
+                progress(f"segment {k + 1}: bundle")
+            generate(bundle_p, staging / f"segment_{k + 1}", CodegenConfig(precision))
+            (staging / f"segment_{k + 1}" / "params.toml").write_text(
+                stamp(chain, precision, "#", "derive/targets/chain.py") + dump_params(bundle_p.raw))
+            g = bundle_p.control
+            seg_info.append({"file": chain.segment_files[k], "prefix": bundle_p.control.prefix,
+                             "lumped": vars(lumped[k]), "gains": {"kps": g.kps, "kw": g.kw, "windup": vars(g.windup),
+                                                                  "tracking": vars(g.tracking)}})
+        info = {"name": chain.name, "segments": seg_info, "spacing": list(chain.spacing), "n": chain.n,
+                "model_generation_s": model_time,
+                "functions": {s.name: {"instructions": int(s.function.n_instructions())}
+                              for s in specs + plant_specs + primary_specs}}
+        (staging / "chain.json").write_text(json.dumps(info, indent=1) + "\n")
+        out.mkdir(parents=True, exist_ok=True)
+        for child in sorted(staging.iterdir()):
+            target = out / child.name
+            if target.is_dir():
+                shutil.rmtree(target)
+            elif target.exists():
+                target.unlink()
+            child.rename(target)
+        return info
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

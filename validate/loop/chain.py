@@ -1,0 +1,127 @@
+"""The arm in the loop: ctypes binding of csrc/chain_loop.c, built with an arm's generated outputs
+(``python -m derive chain``): the chain plant and the primary controller in one library, each
+segment's controller bundle in its own (prefix segk), called through function pointers."""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from derive.model.plant_numbers import choose_substeps, drive_gains, fastest_mode, motor_stop_angle
+from derive.params import load
+
+from . import clib
+from .binding import CController
+
+from .sil import CSRC, load_python_model
+
+CHAIN_MAX = 8
+
+
+class _MotorConfig(ctypes.Structure):     # tsa_plant.h: tsa_plant_config
+    _fields_ = [(n, ctypes.c_double) for n in (
+        "motor_inertia", "coulomb_friction", "torque_constant", "max_velocity", "max_acceleration", "max_current",
+        "motor_angle_stop", "drive_kp", "drive_ki", "drive_deadband")] + [
+        ("velocity_mode", ctypes.c_int), ("drive_first_order", ctypes.c_int)]
+
+
+class _SegState(ctypes.Structure):        # tsa_plant.h: tsa_plant_state
+    _fields_ = [(n, ctypes.c_double * k) for n, k in (
+        ("theta", 2), ("theta_dot", 2), ("theta_s", 3), ("omega", 3), ("drive_integral", 3), ("force", 3))]
+
+
+class _Config(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_int32), ("substeps", ctypes.c_int32), ("log_every", ctypes.c_int32),
+                ("dt_control", ctypes.c_double), ("motor", _MotorConfig * CHAIN_MAX),
+                ("step", ctypes.c_void_p * CHAIN_MAX), ("offset", ctypes.c_void_p * CHAIN_MAX),
+                ("ctl", ctypes.c_void_p * CHAIN_MAX), ("primary", ctypes.c_void_p)]
+
+
+class _State(ctypes.Structure):
+    _fields_ = [("q", ctypes.c_double * (2 * CHAIN_MAX)), ("qd", ctypes.c_double * (2 * CHAIN_MAX)),
+                ("seg", _SegState * CHAIN_MAX)]
+
+
+def columns(n: int) -> list[str]:
+    """The log's columns (csrc/chain_loop.c)."""
+    axes = [f"{k + 1}{a}" for k in range(n) for a in ("roll", "pitch")]
+    strings = [f"{k + 1}{s}" for k in range(n) for s in ("top", "left", "right")]
+    return (["t", "p_sp0", "p_sp1", "p_sp2"] + [f"q_sp_{a}" for a in axes] + [f"q_{a}" for a in axes]
+            + [f"offset_{a}" for a in axes] + [f"force_{s}" for s in strings] + [f"motor_angle_{s}" for s in strings]
+            + [f"cmd_{s}" for s in strings] + [f"faults_{k + 1}" for k in range(n)])
+
+
+class ChainLoop:
+    """An arm's segment bundles and primary controller against its chain plant."""
+
+    def __init__(self, out: Path, coupling: bool = True, log_every: int = 1) -> None:
+        out = Path(out)
+        self.out = out
+        segs = sorted(out.glob("segment_*"), key=lambda d: int(d.name.split("_")[1]))
+        self.n = n = len(segs)
+        if not 1 <= n <= CHAIN_MAX:
+            raise ValueError(f"{out}: {n} segments, the loop holds 1..{CHAIN_MAX}")
+        self.params = [load(d / "params.toml") for d in segs]
+        self.controllers = [CController(d / "c") for d in segs]
+        flags = [f"-DSIL_CTRL_REAL={self.controllers[0].precision}", f"-DARM_COUPLING={int(coupling)}"]
+        self.lib = ctypes.CDLL(str(clib.build_shared(
+            out / "plant", sources=[CSRC / "chain_loop.c", out / "plant" / "chain_host_model.c",
+                                    out / "primary" / "arm_primary.c", out / "primary" / "arm_model.c"],
+            flags=flags, name=f"chain-{n}-{int(coupling)}",
+            include_dirs=[out / "primary", segs[0] / "plant"])))
+        self.lib.chain_run.restype = ctypes.c_int64
+        self.lib.chain_run.argtypes = [ctypes.POINTER(_Config), ctypes.POINTER(_State), ctypes.c_int64, ctypes.c_int64,
+                                       ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        self.lib.chain_primary_size.restype = ctypes.c_size_t
+        self.width = self.lib.chain_log_width(n)
+        self.columns = columns(n)
+        assert self.width == len(self.columns)
+        self._primary = ctypes.create_string_buffer(self.lib.chain_primary_size())
+        cfg = _Config()
+        cfg.n, cfg.log_every = n, log_every
+        cfg.dt_control = self.params[0].control.dt
+        substeps = []
+        for k, (p, c, d) in enumerate(zip(self.params, self.controllers, segs)):
+            py = load_python_model(d)
+            kp, ki = drive_gains(p)
+            substeps.append(choose_substeps(p, fastest_mode(p, py.load("triad_jacobian"), py.load("triad_mass"), kp)))
+            mo = p.motor
+            cfg.motor[k] = _MotorConfig(mo.inertia, mo.coulomb_friction, mo.torque_constant, mo.max_velocity,
+                                        mo.max_acceleration, mo.max_current, motor_stop_angle(p), kp, ki,
+                                        p.control.deadband, int(p.control.output == "velocity"), 0)
+            cfg.step[k] = ctypes.cast(c.symbol("controller_step"), ctypes.c_void_p)
+            cfg.offset[k] = ctypes.cast(c.symbol("controller_set_torque_offset"), ctypes.c_void_p)
+            cfg.ctl[k] = ctypes.cast(c._mem, ctypes.c_void_p)
+        cfg.substeps = self.substeps = max(substeps)
+        cfg.primary = ctypes.cast(self._primary, ctypes.c_void_p)
+        self.cfg = cfg
+        self.py = load_python_model(out)
+        self.reset()
+
+    def reset(self) -> None:
+        """The arm at rest, q = 0, every string wound to its f_min; controllers and primary initialised."""
+        from validate.experiments.runner import wound_motor_angles
+        self.lib.chain_primary_init(self._primary)
+        self.state = _State()
+        lam = np.array(self.py.load("chain_string_lengths")(np.zeros(2 * self.n))).ravel()
+        for k, (p, c) in enumerate(zip(self.params, self.controllers)):
+            c.init()
+            self.state.seg[k].theta_s[:] = list(wound_motor_angles(p, lam[3 * k:3 * k + 3]))
+        self.k = 0
+
+    def rest_tip(self) -> np.ndarray:
+        return np.array(self.py.load("chain_tip")(np.zeros(2 * self.n))).ravel()
+
+    def run(self, p: np.ndarray, pd: np.ndarray, pdd: np.ndarray) -> np.ndarray:
+        """Run len(p) periods on the tip setpoint; the log (rows x columns(n))."""
+        p, pd, pdd = (np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3) for a in (p, pd, pdd))
+        rows = (len(p) + self.cfg.log_every - 1) // self.cfg.log_every
+        log = np.zeros((rows, self.width))
+        ran = self.lib.chain_run(ctypes.byref(self.cfg), ctypes.byref(self.state), self.k, len(p),
+                                 p.ctypes.data, pd.ctypes.data, pdd.ctypes.data, log.ctypes.data)
+        if ran < 0:
+            raise RuntimeError("chain_run refused the configuration (segment count)")
+        self.k += ran
+        return log

@@ -1,0 +1,129 @@
+/*
+ * The multi-segment arm in the loop (Section V-F, Fig. 27): the primary controller (generated
+ * primary/, compiled in this library) and one generated segment bundle per joint (separate
+ * libraries, called through function pointers) around the chain plant: the generated
+ * plant/chain_host_model.c (the arm's rigid-body dynamics under every string's tension, eq. 7)
+ * and, per segment, the same motors and drives as the single-joint loop (tsa_plant.h, motors only).
+ *
+ * Per control period: the primary turns the tip setpoint into one bus message per segment; each
+ * segment's firmware sets the message's torque offset and steps its controller on the message's
+ * setpoint and its own (ideal) sensors; the commands are held for the period while the plant runs
+ * `substeps` semi-implicit Euler steps. Build: see validate/loop/chain.py.
+ */
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#define TSA_PLANT_MOTORS_ONLY
+#include "tsa_plant.h"
+#include "chain_host_model.h"
+#include "arm_primary.h"
+
+#ifndef SIL_CTRL_REAL
+#define SIL_CTRL_REAL double
+#endif
+typedef SIL_CTRL_REAL ctrl_real;
+
+#define CHAIN_MAX 8
+
+/* The segment bundles' API structs (a contract: the single-joint bundle's, unchanged). */
+typedef struct { ctrl_real q[2], qd[2], qdd[2]; } seg_setpoint;
+typedef struct { ctrl_real theta[2], theta_dot[2], force[3], motor_angle[3]; } seg_measurement;
+typedef struct { ctrl_real motor_command[3], torque[2], force_setpoint[3]; uint32_t faults; uint8_t tracking[2]; } seg_output;
+typedef uint32_t (*seg_step_fn)(void *ctl, const seg_setpoint *, const seg_measurement *, seg_output *);
+typedef int (*seg_offset_fn)(void *ctl, const ctrl_real offset[2]);
+
+typedef struct {
+    int32_t n, substeps, log_every;
+    double dt_control;
+    tsa_plant_config motor[CHAIN_MAX];
+    seg_step_fn step[CHAIN_MAX];
+    seg_offset_fn offset[CHAIN_MAX];
+    void *ctl[CHAIN_MAX];
+    void *primary;
+} chain_config;
+
+typedef struct {
+    double q[2 * CHAIN_MAX], qd[2 * CHAIN_MAX];
+    tsa_plant_state seg[CHAIN_MAX];   /* per segment: its motors (theta_s, omega, drive_integral) and tensions */
+} chain_state;
+
+/* Log: t, tip setpoint p[3], then per joint q_sp, q, torque_offset, per string force, motor angle, command,
+ * per segment its faults. */
+int chain_log_width(int n) { return 1 + 3 + 3 * (2 * n) + 3 * (3 * n) + n; }
+int chain_max_segments(void) { return CHAIN_MAX; }
+size_t chain_state_size(void) { return sizeof(chain_state); }
+size_t chain_config_size(void) { return sizeof(chain_config); }
+size_t chain_primary_size(void) { return arm_primary_size(); }
+void chain_primary_init(void *a) { arm_primary_init((arm_primary *)a); }
+
+static void chain_eval(const chain_config *c, chain_state *x, double qdd[], double h[]) {
+    const double *arg[chain_plant_SZ_ARG];
+    double *res[chain_plant_SZ_RES];
+    int iw[chain_plant_SZ_IW > 0 ? chain_plant_SZ_IW : 1];
+    double w[chain_plant_SZ_W > 0 ? chain_plant_SZ_W : 1];
+    double theta_s[3 * CHAIN_MAX], intact[3 * CHAIN_MAX], force[3 * CHAIN_MAX], lam[3 * CHAIN_MAX];
+    int k, i;
+    for (k = 0; k < c->n; ++k)
+        for (i = 0; i < 3; ++i) { theta_s[3 * k + i] = x->seg[k].theta_s[i]; intact[3 * k + i] = 1.0; }
+    arg[0] = x->q; arg[1] = x->qd; arg[2] = theta_s; arg[3] = intact;
+    res[0] = qdd; res[1] = force; res[2] = h; res[3] = lam;
+    chain_plant(arg, res, iw, w, 0);
+    for (k = 0; k < c->n; ++k)
+        for (i = 0; i < 3; ++i) x->seg[k].force[i] = force[3 * k + i];
+}
+
+/* Run n_steps periods from step k0; tip setpoint rows (p, pd, pdd) x 3, row-major. Returns the steps run. */
+int64_t chain_run(const chain_config *c, chain_state *x, int64_t k0, int64_t n_steps,
+                  const double *p, const double *pd, const double *pdd, double *log) {
+    const int n = c->n, width = chain_log_width(c->n);
+    const double dt = c->dt_control / (double)c->substeps;
+    double qdd[2 * CHAIN_MAX], h[3 * CHAIN_MAX], command[3 * CHAIN_MAX];
+    arm_bus_message msg[ARM_N_SEGMENTS];
+    seg_output out[CHAIN_MAX];
+    int64_t k, row = 0;
+    int s, j, i;
+    if (n != ARM_N_SEGMENTS || n > CHAIN_MAX) return -1;
+    for (k = 0; k < n_steps; ++k) {
+        arm_tip_setpoint tsp;
+        for (i = 0; i < 3; ++i) { tsp.p[i] = p[3 * k + i]; tsp.pd[i] = pd[3 * k + i]; tsp.pdd[i] = pdd[3 * k + i]; }
+        arm_primary_step_tip((arm_primary *)c->primary, &tsp, msg);
+        chain_eval(c, x, qdd, h);                                   /* the sensors' state */
+        for (j = 0; j < n; ++j) {
+            seg_setpoint sp;
+            seg_measurement m;
+            ctrl_real off[2];
+            for (i = 0; i < 2; ++i) {
+                sp.q[i] = (ctrl_real)msg[j].q[i]; sp.qd[i] = (ctrl_real)msg[j].qd[i]; sp.qdd[i] = (ctrl_real)msg[j].qdd[i];
+                off[i] = (ctrl_real)msg[j].torque_offset[i];
+                m.theta[i] = (ctrl_real)x->q[2 * j + i];
+                m.theta_dot[i] = (ctrl_real)x->qd[2 * j + i];
+            }
+            for (i = 0; i < 3; ++i) { m.force[i] = (ctrl_real)x->seg[j].force[i]; m.motor_angle[i] = (ctrl_real)x->seg[j].theta_s[i]; }
+            (void)c->offset[j](c->ctl[j], off);
+            c->step[j](c->ctl[j], &sp, &m, &out[j]);
+            for (i = 0; i < 3; ++i) command[3 * j + i] = (double)out[j].motor_command[i];
+        }
+        for (s = 0; s < c->substeps; ++s) {
+            if (s > 0) chain_eval(c, x, qdd, h);
+            for (j = 0; j < n; ++j)
+                for (i = 0; i < 3; ++i) tsa_plant_motor_update(&c->motor[j], &x->seg[j], i, command[3 * j + i], h[3 * j + i], dt);
+            for (i = 0; i < 2 * n; ++i) { x->qd[i] += dt * qdd[i]; x->q[i] += dt * x->qd[i]; }
+        }
+        if (log && (k % c->log_every) == 0) {
+            double *r = log + row * width;
+            int o = 0;
+            r[o++] = (double)(k0 + k + 1) * c->dt_control;
+            for (i = 0; i < 3; ++i) r[o++] = p[3 * k + i];
+            for (j = 0; j < n; ++j) for (i = 0; i < 2; ++i) r[o++] = (double)msg[j].q[i];
+            for (i = 0; i < 2 * n; ++i) r[o++] = x->q[i];
+            for (j = 0; j < n; ++j) for (i = 0; i < 2; ++i) r[o++] = (double)msg[j].torque_offset[i];
+            for (j = 0; j < n; ++j) for (i = 0; i < 3; ++i) r[o++] = x->seg[j].force[i];
+            for (j = 0; j < n; ++j) for (i = 0; i < 3; ++i) r[o++] = x->seg[j].theta_s[i];
+            for (i = 0; i < 3 * n; ++i) r[o++] = command[i];
+            for (j = 0; j < n; ++j) r[o++] = (double)out[j].faults;
+            ++row;
+        }
+    }
+    return n_steps;
+}
