@@ -1323,7 +1323,7 @@ CASADI_SYMBOL_EXPORT int triad_controller_model_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* triad_cascade:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min)->(tau[2],F[3x3],det[3],tension_model[3]) */
+/* triad_cascade:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min,tau_offset[2])->(tau[2],F[3x3],det[3],tension_model[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1346,6 +1346,8 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=sin(a03);
   a01=(a01*a03);
   a00=(a00+a01);
+  a01=arg[5]? arg[5][0] : 0;
+  a00=(a00+a01);
   if (res[0]!=0) res[0][0]=a00;
   a01=3.0000000000000001e-05;
   a06=arg[2]? arg[2][1] : 0;
@@ -1354,6 +1356,8 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a02*a05);
   a02=(a02*a04);
   a02=(a02*a03);
+  a01=(a01+a02);
+  a02=arg[5]? arg[5][1] : 0;
   a01=(a01+a02);
   if (res[0]!=0) res[0][1]=a01;
   a02=arg[4]? arg[4][0] : 0;
@@ -1570,7 +1574,7 @@ CASADI_SYMBOL_EXPORT void triad_cascade_incref(void) {
 CASADI_SYMBOL_EXPORT void triad_cascade_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int triad_cascade_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int triad_cascade_n_in(void) { return 6;}
 
 CASADI_SYMBOL_EXPORT casadi_int triad_cascade_n_out(void) { return 4;}
 
@@ -1587,6 +1591,7 @@ CASADI_SYMBOL_EXPORT const char* triad_cascade_name_in(casadi_int i) {
     case 2: return "u";
     case 3: return "motor_angle";
     case 4: return "f_min";
+    case 5: return "tau_offset";
     default: return 0;
   }
 }
@@ -1608,6 +1613,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_sparsity_in(casadi_int i) {
     case 2: return casadi_s0;
     case 3: return casadi_s1;
     case 4: return casadi_s5;
+    case 5: return casadi_s0;
     default: return 0;
   }
 }
@@ -1623,7 +1629,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_sparsity_out(casadi_int i) 
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 5;
+  if (sz_arg) *sz_arg = 6;
   if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1631,7 +1637,7 @@ CASADI_SYMBOL_EXPORT int triad_cascade_work(casadi_int *sz_arg, casadi_int* sz_r
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 4*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

@@ -183,7 +183,7 @@ const casadi_int* triad_cascade_sparsity_in(casadi_int i);
 const casadi_int* triad_cascade_sparsity_out(casadi_int i);
 int triad_cascade_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define triad_cascade_SZ_ARG 5
+#define triad_cascade_SZ_ARG 6
 #define triad_cascade_SZ_RES 4
 #define triad_cascade_SZ_IW 0
 #define triad_cascade_SZ_W 0

@@ -80,6 +80,13 @@ int tsa_controller_set_f_min(tsa_controller *c, tsa_real f_min) {
 
 tsa_real tsa_controller_f_min(const tsa_controller *c) { return c->f_min; }
 
+int tsa_controller_set_torque_offset(tsa_controller *c, const tsa_real offset[TSA_N_JOINTS]) {
+    if (!(tsa_is_finite(offset[0]) && tsa_is_finite(offset[1]))) return -1;
+    c->torque_offset[0] = offset[0];
+    c->torque_offset[1] = offset[1];
+    return 0;
+}
+
 /* Online f_min: the ramp from where the last set_f_min found it, k periods on: from +- k rate dt,
  * until the target (a product, not a running sum: no rounding accumulates in float). */
 static void tsa_ramp_f_min(tsa_controller *c) {
@@ -266,7 +273,7 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
     tsa_ramp_f_min(c);
 
     if (c->faults == 0u) {
-        arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = u; arg[3] = m->motor_angle; arg[4] = &c->f_min;
+        arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = u; arg[3] = m->motor_angle; arg[4] = &c->f_min; arg[5] = c->torque_offset;
         res[0] = tau; res[1] = F; res[2] = det; res[3] = model;      /* C2 + C3 + model tensions, fused */
         if (!c->pretensioned) {
             u[0] = u[1] = TSA_C(0.0);

@@ -59,6 +59,7 @@ struct tsa_controller {
     tsa_real f_min_target;       /* where tsa_controller_set_f_min asked it to go, N */
     tsa_real f_min_from;         /* where the ramp started, N */
     uint32_t f_min_steps;        /* periods since the ramp started */
+    tsa_real torque_offset[TSA_N_JOINTS]; /* the arm's coupling torque, added to C2's, N m */
 #if TSA_FEEDFORWARD
     tsa_real ff_length[TSA_N_STRINGS];       /* last period's target string lengths, m */
 #if TSA_OUTPUT_MODE == TSA_OUTPUT_CURRENT
@@ -91,6 +92,11 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
  * or not finite. tsa_controller_init returns to TSA_F_MIN. */
 int      tsa_controller_set_f_min(tsa_controller *c, tsa_real f_min);
 tsa_real tsa_controller_f_min(const tsa_controller *c);  /* the f_min in use now (ramping), N */
+/* Beyond the paper: a segment of a multi-segment arm (Section V-F, Fig. 27). From the next step on, C2's
+ * torque is D u + C theta_dot + G + offset: the primary controller's coupling torque (the distal
+ * segments' loads, which this joint's model cannot know). Returns 0, or -1 (unchanged) for a non-finite
+ * value. tsa_controller_init sets it to 0. */
+int      tsa_controller_set_torque_offset(tsa_controller *c, const tsa_real offset[TSA_N_JOINTS]);
 size_t   tsa_imu_estimator_size(void);
 void     tsa_imu_estimator_init(tsa_imu_estimator *e);
 void     tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N_JOINTS],

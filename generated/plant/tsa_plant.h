@@ -22,7 +22,10 @@
 
 #include <math.h>
 
+/* TSA_PLANT_MOTORS_ONLY: only the motors and drives (the arm's chain loop brings its own joint model). */
+#ifndef TSA_PLANT_MOTORS_ONLY
 #include "triad_host_model.h"
+#endif
 
 typedef struct {
     double motor_inertia, coulomb_friction, torque_constant;   /* kg m^2, N m, N m/A */
@@ -42,6 +45,7 @@ typedef struct {
 static double tsa_plant_clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 static double tsa_plant_sign(double x) { return (double)((x > 0.0) - (x < 0.0)); }
 
+#ifndef TSA_PLANT_MOTORS_ONLY
 static void tsa_plant_eval(tsa_plant_state *x, const double intact[3], double theta_ddot[2], double h[3]) {
     const double *arg[triad_plant_SZ_ARG];
     double *res[triad_plant_SZ_RES];
@@ -52,6 +56,7 @@ static void tsa_plant_eval(tsa_plant_state *x, const double intact[3], double th
     res[0] = theta_ddot; res[1] = x->force; res[2] = h; res[3] = lam;
     triad_plant(arg, res, iw, w, 0);
 }
+#endif
 
 /* Coulomb friction opposing the motion, or, at rest, opposing the net torque (Karnopp). */
 static double tsa_plant_friction(double C, double w0, double net_at_rest) {
@@ -121,6 +126,7 @@ static void tsa_plant_motor_update(const tsa_plant_config *c, tsa_plant_state *x
 }
 
 
+#ifndef TSA_PLANT_MOTORS_ONLY
 /* One semi-implicit Euler substep of dt from the evaluated joint acceleration and transmissions. */
 static void tsa_plant_substep(const tsa_plant_config *c, tsa_plant_state *x, const double command[3],
                               const double theta_ddot[2], const double h[3], double dt) {
@@ -131,5 +137,6 @@ static void tsa_plant_substep(const tsa_plant_config *c, tsa_plant_state *x, con
         x->theta[i] += dt * x->theta_dot[i];
     }
 }
+#endif
 
 #endif /* TSA_PLANT_H */

@@ -1,0 +1,209 @@
+"""The multi-segment arm (issue: Section V-F, Fig. 27): chain files, the chain model against two
+independent computations (Euler-Lagrange by automatic differentiation, Pinocchio's algorithms on a
+model built here from the same numbers), the one-segment chain against the single joint, the
+segment API's torque offset (C against the Python reference), and the arm in closed loop."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from derive.functions import build_functions
+from derive.functions import chain as C
+from derive.params import ParamsError, load
+from derive.params.chain import load_chain, parse_chain
+from derive.synthesis.resolve import resolve
+from validate.loop.binding import CController
+from validate.loop.reference import ReferenceController
+from validate.loop.sil import load_python_model
+
+from .conftest import PARAMS, ROOT
+
+
+def _segments():
+    """Three different segments, one with an off-axis centre of mass and a full inertia tensor."""
+    a, b, c = load(PARAMS / "mass_plus300.toml"), load(PARAMS / "mass_plus100.toml"), load(PARAMS / "paper.toml")
+    f = dataclasses.replace(b.follower, com=(0.003, -0.002, 0.01),
+                            inertia=((3e-5, 1e-6, 2e-6), (1e-6, 4e-5, -1e-6), (2e-6, -1e-6, 2e-5)))
+    return [a, dataclasses.replace(b, follower=f), c], [0.06, 0.045]
+
+
+@pytest.fixture(scope="module")
+def chain3():
+    segs, spacing = _segments()
+    c = C.build_chain(segs, spacing)
+    return segs, spacing, c, {s.name: s.function for s in C.build(c)}
+
+
+def test_chain_file_errors_name_key_value_expectation(tmp_path):
+    def bad(doc, key, expected):
+        with pytest.raises(ParamsError) as err:
+            parse_chain(doc, "arm.toml", PARAMS)
+        msg = str(err.value)
+        assert "\n" not in msg and msg.startswith(f"arm.toml: {key} = ") and expected in msg, msg
+    ok = {"name": "a", "chain": {"segments": ["paper.toml", "paper.toml"], "spacing": [0.05]}}
+    assert parse_chain(ok, "arm.toml", PARAMS).n == 2
+    bad({"name": "a", "chain": {"segments": ["paper.toml", "paper.toml"], "spacing": []}}, "chain.spacing", "1 spacings")
+    bad({"name": "a", "chain": {"segments": [], "spacing": []}}, "chain.segments", "non-empty list")
+    bad({"name": "a", "chain": {"segments": ["nope.toml"], "spacing": []}}, "chain.segments", "readable parameter file")
+    bad({"name": "a", "chain": {"segments": ["paper.toml", "paper.toml"], "spacing": [-1.0]}}, "chain.spacing", "non-negative")
+    bad({"name": "a", "chain": {"segments": ["paper.toml"], "spacing": [], "twist": 1}}, "chain.twist", "no such key")
+    upside = PARAMS / "paper.toml"
+    text = upside.read_text().replace("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, 0.0, 9.81]")
+    assert text != upside.read_text()
+    (tmp_path / "down.toml").write_text(text)
+    (tmp_path / "paper.toml").write_text(upside.read_text())
+    with pytest.raises(ParamsError, match="one gravity for all"):
+        parse_chain({"name": "a", "chain": {"segments": ["paper.toml", "down.toml"], "spacing": [0.05]}},
+                    "arm.toml", tmp_path)
+
+
+def test_cli_bad_chain_file_exit_2_nothing_written(tmp_path):
+    arm = tmp_path / "arm.toml"
+    arm.write_text('name = "a"\n[chain]\nsegments = ["missing.toml"]\nspacing = []\n')
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "derive", "chain", "--params", str(arm), "--out", str(out)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "chain.segments" in r.stderr
+    assert not out.exists()
+
+
+def test_one_segment_chain_is_the_single_joint(rng):
+    p = load(PARAMS / "mass_plus300.toml")
+    c = C.build_chain([p], [])
+    fns = {s.name: s.function for s in C.build(c)}
+    single = {s.name: s.function for s in build_functions(p)}
+    for _ in range(20):
+        q, qd, qdd, f = rng.uniform(-0.3, 0.3, 2), rng.normal(0, 1, 2), rng.normal(0, 3, 2), rng.uniform(1, 6, 3)
+        np.testing.assert_allclose(fns["chain_inverse_dynamics"](q, qd, qdd), single["triad_inverse_dynamics"](q, qd, qdd),
+                                   rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(fns["chain_forward_dynamics"](q, qd, f), single["triad_forward_dynamics"](q, qd, f),
+                                   rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(fns["chain_mass_matrix"](q), single["triad_mass"](q), rtol=1e-12, atol=1e-18)
+        np.testing.assert_allclose(fns["chain_string_lengths"](q), single["triad_lambda"](q), rtol=1e-14)
+
+
+def test_newton_euler_matches_euler_lagrange(chain3, rng):
+    """The generated inverse dynamics (recursive Newton-Euler) against M qdd + b, b from Euler-Lagrange
+    by CasADi's automatic differentiation of the kinetic and potential energy."""
+    segs, spacing, c, fns = chain3
+    b = ca.Function("b", [c.q, c.qd], [C.lagrangian_bias(segs, spacing, c.q, c.qd)])
+    for _ in range(20):
+        q, qd, qdd = rng.uniform(-0.4, 0.4, 6), rng.normal(0, 1, 6), rng.normal(0, 3, 6)
+        M = np.array(fns["chain_mass_matrix"](q))
+        assert np.allclose(M, M.T) and np.all(np.linalg.eigvalsh(M) > 0)
+        want = M @ qdd + np.array(b(q, qd)).ravel()
+        got = np.array(fns["chain_inverse_dynamics"](q, qd, qdd)).ravel()
+        np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
+
+
+def _pinocchio_model(segs, spacing):
+    """The arm built in Pinocchio from the parameter files' numbers alone (not from our exports)."""
+    pin = pytest.importorskip("pinocchio")
+    model = pin.Model()
+    model.gravity = pin.Motion(np.array(segs[0].follower.gravity), np.zeros(3))
+    parent, offset = 0, np.zeros(3)
+    for k, s in enumerate(segs):
+        g = s.geometry
+        roll = model.addJoint(parent, pin.JointModelRY(), pin.SE3(np.eye(3), offset + [0, 0, g.l1]), f"roll{k}")
+        pitch = model.addJoint(roll, pin.JointModelRX(), pin.SE3.Identity(), f"pitch{k}")
+        f = s.follower
+        model.appendBodyToJoint(pitch, pin.Inertia(f.mass, np.array([0, 0, g.l2]) + np.array(f.com), np.array(f.inertia)),
+                                pin.SE3.Identity())
+        parent = pitch
+        offset = np.array([0.0, 0.0, g.l2 + (spacing[k] if k < len(spacing) else 0.0)])
+    tip = model.addFrame(pin.Frame("tip", parent, 0, pin.SE3(np.eye(3), np.array([0, 0, segs[-1].geometry.l2])),
+                                   pin.FrameType.OP_FRAME))
+    return pin, model, tip
+
+
+def test_chain_model_matches_pinocchio(chain3, rng):
+    segs, spacing, c, fns = chain3
+    pin, model, tip = _pinocchio_model(segs, spacing)
+    data = model.createData()
+    for _ in range(20):
+        q, qd, qdd = rng.uniform(-0.4, 0.4, 6), rng.normal(0, 1, 6), rng.normal(0, 3, 6)
+        f = rng.uniform(1, 6, 9)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        np.testing.assert_allclose(fns["chain_mass_matrix"](q), M, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(np.array(fns["chain_inverse_dynamics"](q, qd, qdd)).ravel(),
+                                   pin.rnea(model, data, q, qd, qdd), rtol=1e-9, atol=1e-12)
+        tau = np.array(ca.Function("t", [c.q, c.force], [c.tau_strings])(q, f)).ravel()
+        np.testing.assert_allclose(np.array(fns["chain_forward_dynamics"](q, qd, f)).ravel(),
+                                   pin.aba(model, data, q, qd, tau), rtol=1e-8, atol=1e-9)
+        pin.framesForwardKinematics(model, data, q)
+        np.testing.assert_allclose(np.array(fns["chain_tip"](q)).ravel(), data.oMf[tip].translation, atol=1e-14)
+        pin.computeJointJacobians(model, data, q)
+        J = pin.getFrameJacobian(model, data, tip, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        np.testing.assert_allclose(fns["chain_tip_jacobian"](q), J, atol=1e-12)
+
+
+def test_torque_offset_c_matches_reference_and_refuses_nonfinite(rng):
+    from .test_controller import _args, healthy_run
+    p = resolve(load(PARAMS / "paper_auto.toml"))
+    gen = ROOT / "generated"
+    c, ref = CController(gen / "c"), ReferenceController(p, load_python_model(gen))
+    compared = 0
+    for _ in range(20):
+        c.init()
+        ref.init()
+        offset = rng.normal(0, 0.01, 2)
+        assert c.set_torque_offset(offset) == ref.set_torque_offset(offset) == 0
+        for x in healthy_run(rng, 40):
+            a, b = c.step(*_args(x)), ref.step(*_args(x))
+            assert a.faults == b.faults
+            if a.faults:
+                continue
+            for field in ("motor_command", "torque", "force_setpoint"):
+                got, exp = getattr(a, field), getattr(b, field)
+                assert np.all(np.abs(got - exp) <= 1e-9 * np.maximum(np.abs(exp), 1e-6)), (field, got, exp)
+            compared += 1
+    assert compared > 500
+    # the offset reaches C2's torque one for one, and a NaN is refused (the previous offset stays)
+    x = next(healthy_run(rng, 1))
+    c.init()
+    base = c.step(*_args(x)).torque
+    c.init()
+    assert c.set_torque_offset([0.01, -0.02]) == 0
+    assert c.set_torque_offset([float("nan"), 0.0]) == -1
+    np.testing.assert_allclose(c.step(*_args(x)).torque - base, [0.01, -0.02], rtol=1e-9)
+
+
+def test_default_arm_tracks_its_tip_circle_and_coupling_matters():
+    """Issue goals on the default arm (the full 16 s run, about 2 x 50 ms of simulation)."""
+    from validate.experiments import chain
+    m = chain.study(ROOT / "params" / "arm3.toml", figures=False)
+    assert not any(m["faults"])
+    assert m["tip_max_error_mm"] <= 1.0 and m["joint_max_error_deg"] <= 0.5
+    assert m["without_coupling_tip_max_error_mm"] >= 5 * m["tip_max_error_mm"]
+
+
+def test_segment_bundles_and_primary_link_into_one_image(tmp_path):
+    """Every segment bundle (prefix segk) and the primary controller compile under the strict flags and link
+    into one program (no symbol collides), which steps all of them once."""
+    from derive.codegen.toolchain import STRICT
+    from validate.experiments.chain import chain_outputs
+    _, out = chain_outputs(ROOT / "params" / "arm3.toml")
+    segs = sorted(out.glob("segment_*"))
+    main = tmp_path / "main.c"
+    inc = "".join(f'#include "seg{k + 1}_controller.h"\n' for k in range(len(segs)))
+    body = "".join(f"    {{ static seg{k + 1}_controller c; seg{k + 1}_controller_init(&c); }}\n" for k in range(len(segs)))
+    main.write_text(f'#include "arm_primary.h"\n{inc}int main(void) {{\n    static arm_primary a;\n'
+                    f"    arm_tip_setpoint sp = {{{{0, 0, 0.2454}}, {{0, 0, 0}}, {{0, 0, 0}}}};\n"
+                    f"    arm_bus_message msg[ARM_N_SEGMENTS];\n    arm_primary_init(&a);\n"
+                    f"    arm_primary_step_tip(&a, &sp, msg);\n{body}    return msg[0].segment == 1 ? 0 : 1;\n}}\n")
+    sources = [main, out / "primary" / "arm_primary.c", out / "primary" / "arm_model.c"]
+    includes = ["-I", str(out / "primary")]
+    for d in segs:
+        sources += sorted((d / "c").glob("*.c"))
+        includes += ["-I", str(d / "c")]
+    exe = tmp_path / "arm"
+    r = subprocess.run(["gcc", *STRICT, *includes, *map(str, sources), "-lm", "-o", str(exe)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert subprocess.run([str(exe)]).returncode == 0
