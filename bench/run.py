@@ -38,7 +38,7 @@ MODEL_FUNCTIONS = ("triad_lambda", "triad_jacobian", "triad_mass", "triad_coriol
                    "tsa_transmission")
 GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 5.0, "generate_warm_s": 0.5,
          "real_time_factor": 1000.0, "speedup_vs_numpy": 100.0, "float_text_bytes": 16 * 1024, "stack_bytes": 1024,
-         "feedforward_step_ratio": 1.3, "mujoco_real_time_factor": 50.0}
+         "feedforward_step_ratio": 1.3, "mujoco_real_time_factor": 50.0, "arm_real_time_factor": 1000.0}
 
 
 NUMPY_STEPS_QUICK = 1600      # 1 s hold at 1 kHz, then 0.6 s of the move
@@ -175,6 +175,23 @@ def simulation(quick: bool) -> dict:
             "sil_call_wall_s": sil_wall, "mujoco": mujoco_fig}
 
 
+def arm(cg_calls: int) -> dict:
+    """The default arm (params/arm3.toml): the primary controller's step in instructions, and the
+    closed loop's real-time factor (validate chain, with the coupling torques)."""
+    from derive.codegen.toolchain import STRICT
+    from validate.experiments import chain
+    _, out = chain.chain_outputs(ROOT / "params" / "arm3.toml")
+    exe = BUILD / "bench_primary"
+    BUILD.mkdir(parents=True, exist_ok=True)
+    subprocess.run(["gcc", *STRICT, "-O2", "-I", str(out / "primary"), str(ROOT / "bench" / "bench_primary.c"),
+                    str(out / "primary" / "arm_primary.c"), str(out / "primary" / "arm_model.c"), "-lm", "-o", str(exe)],
+                   check=True)
+    per_step = (_callgrind([str(exe), "count", str(cg_calls)]) - _callgrind([str(exe), "count", "0"])) / cg_calls
+    r = chain.run(ROOT / "params" / "arm3.toml")
+    return {"primary_step_instructions": per_step, "segments": r.metrics["segments"],
+            "real_time_factor": r.metrics["real_time_factor"], "tip_max_error_mm": r.metrics["tip_max_error_mm"]}
+
+
 def run(quick: bool) -> dict:
     reps, calls, cg_calls = (3, 2000, 200) if quick else (21, 200000, 2000)
     gen = ROOT / "generated" / "c"
@@ -204,6 +221,7 @@ def run(quick: bool) -> dict:
     cold, warm = generate_times(1 if quick else 3)
     res["generate"] = {"cold_s": cold, "warm_s": warm}
     res["simulation"] = simulation(quick)
+    res["arm"] = arm(cg_calls)
     fp = footprint(float_out / "c")
     res["footprint_float_m4"] = {k: getattr(fp, k) for k in ("available", "compiler", "text", "data", "bss",
                                  "text_with_libm", "data_with_libm", "bss_with_libm", "state_bytes", "stack",
@@ -219,6 +237,8 @@ def run(quick: bool) -> dict:
         ("closed loop ≥ 1000× real time", res["simulation"]["real_time_factor"], GOALS["real_time_factor"], "≥"),
         ("closed loop ≥ 100× faster than NumPy", res["simulation"]["speedup_vs_numpy"], GOALS["speedup_vs_numpy"], "≥"),
         ("MuJoCo-plant loop ≥ 50× real time", res["simulation"]["mujoco"]["rtf"], GOALS["mujoco_real_time_factor"], "≥"),
+        ("arm loop (3 segments + primary) ≥ 1000× real time", res["arm"]["real_time_factor"],
+         GOALS["arm_real_time_factor"], "≥"),
     ]
     if fp.available:
         verdicts += [("float bundle ≤ 16 KiB .text (with libm)", fp.text_with_libm, GOALS["float_text_bytes"], "≤"),
@@ -289,6 +309,14 @@ def markdown(r: dict) -> str:
           f"With MuJoCo as the joint's engine (`validate run --plant mujoco`), {sim['mujoco']['seconds']:g} s of the "
           f"both-axes scenario on auto gains: {sim['mujoco']['rtf']:,.0f}× real time against the compiled plant's "
           f"{sim['mujoco']['compiled_rtf']:,.0f}×, the trajectories equal to {sim['mujoco']['max_theta_diff_rad']:.1e} rad.", ""]
+    if "arm" in r:
+        a = r["arm"]
+        L += ["## Multi-segment arm", "",
+              f"The default arm (`params/arm3.toml`, {a['segments']} segments): the primary controller's step "
+              f"(`arm_primary_step_tip`: tip, tip Jacobian, the 3 × 3 damped least squares, the coupling torques) "
+              f"**{a['primary_step_instructions']:,.0f} instructions** (double, x86-64); the closed loop (every segment "
+              f"bundle, the primary, the chain plant) **{a['real_time_factor']:,.0f}× real time** on one core "
+              f"(tip max {a['tip_max_error_mm']:.3f} mm).", ""]
     fp = r["footprint_float_m4"]
     L += ["## Firmware footprint (float bundle, Cortex-M4F)", ""]
     if fp["available"]:
