@@ -166,7 +166,8 @@ def test_torque_offset_c_matches_reference_and_refuses_nonfinite(rng):
             compared += 1
     assert compared > 500
     # the offset reaches C2's torque one for one, and a NaN is refused (the previous offset stays)
-    x = next(healthy_run(rng, 1))
+    x = dict(q=[0.01, -0.01], qd=[0.0, 0.0], qdd=[0.0, 0.0], theta=[0.0, 0.0], theta_dot=[0.0, 0.0],
+             force=[3.0, 3.0, 3.0], motor_angle=[78.0, 78.0, 78.0])      # wound: the cascade runs at once
     c.init()
     base = c.step(*_args(x)).torque
     c.init()

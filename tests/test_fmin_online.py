@@ -44,10 +44,10 @@ def test_cascade_at_any_f_min_is_the_allocation_algebra(py, rng):
         theta, theta_dot, u = rng.uniform(-0.3, 0.3, 2), rng.normal(0, 0.5, 2), rng.normal(0, 20, 2)
         ma = rng.uniform(30, 140, 3)
         tau_f, F_f, _ = (np.array(v) for v in fixed(theta, theta_dot, u))
-        tau, F, det, _ = (np.array(v) for v in cascade(theta, theta_dot, u, ma, P.string.f_min))
+        tau, F, det, _ = (np.array(v) for v in cascade(theta, theta_dot, u, ma, P.string.f_min, np.zeros(2)))
         np.testing.assert_allclose(F, F_f, rtol=1e-13, atol=1e-13)
         for f_min in rng.uniform(P.limits.f_min_min, P.limits.f_min_max, 3):
-            _, F, _, _ = (np.array(v) for v in cascade(theta, theta_dot, u, ma, f_min))
+            _, F, _, _ = (np.array(v) for v in cascade(theta, theta_dot, u, ma, f_min, np.zeros(2)))
             want = np.array(force_matrix_entries(np.array(jac(theta)), tau.ravel(), f_min,
                                                  lambda d: 1 / d if abs(d) > DET_MIN else 0.0), float)
             np.testing.assert_allclose(F, want, rtol=1e-10, atol=1e-10)

@@ -15,9 +15,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from derive.model.plant_numbers import STEP_FACTOR
 from derive.params import ParamsError, load
 
+from . import studies
+from .report import notes
 from .experiments import runner
 from .experiments.scenarios import FMIN_VALUES, PAPER_FMIN_SLOPES, SCENARIOS
 from .loop.plant import ENGINES, DriveOptions
@@ -27,29 +28,7 @@ from .report import page as report
 ROOT = runner.ROOT
 
 
-def _notes(drive: DriveOptions) -> list[str]:
-    return [
-        "Plant: D(θ) θ̈ + C θ̇ + G = −J_Λ f with the generated functions of the plant's parameter file; tension "
-        "f_n = K_L max(0, λ_n − l_s(θ_s,n)) in the joint and in the motor's load torque h f (the printed eq. 7 uses "
-        "the unsaturated k there: errata k).",
-        "Motors: J ω̇ = K_t I − h f − C sgn ω with Karnopp sticking; |ω| ≤ ω_s, |ω̇| ≤ α_s (eq. 8); a hard stop at the "
-        "stroke-limit angle (string at l_min).",
-        f"Velocity mode: the motor controller ignores commands inside its dead zone (control.deadband, 10 min⁻¹), "
-        f"then runs a velocity PI loop with an assumed {drive.velocity_bandwidth_hz:g} Hz bandwidth "
-        f"(k_p = 2π·{drive.velocity_bandwidth_hz:g}·J/K_t A per rad/s) and a {drive.integral_corner_hz:g} Hz integral "
-        "corner, current limited to I_s. Current mode: the command is the current, limited to I_s.",
-        f"Integration: semi-implicit Euler; the drive's proportional term (the stiffest mode) implicitly; step = "
-        f"{STEP_FACTOR} / the faster of the joint-string and motor-string natural frequencies, as whole substeps of "
-        "the control period (the scenario table lists them per run). The controller runs at control.rate with a "
-        "zero-order hold.",
-        "Sensors are ideal unless a scenario says otherwise (noise, quantization and the causal Savitzky–Golay "
-        "window 11, order 1 are available and off by default).",
-        "Tracking scenarios start after the windup: strings at f_min with θ = q = 0 (tracking from the first step, "
-        "since e = 0); errors are measured after a 1 s settle at q = 0. The startup scenarios start from unwound strings.",
-        "k_ps of Table II's experiment column is read as 100 (rad/s)/N; K_L = 1000 N/m is the paper's estimate. "
-        "With them the force loop's bandwidth is about K_L h k_ps ≈ 8 rad/s at the working point, far below the "
-        "paper's tracking PID (k_p = 3·10⁴ s⁻²), which is why the paper's tracking gains do not hold this model.",
-    ]
+_notes = notes.harness_notes
 
 
 def _write_csv_log(result, path: Path) -> dict:
@@ -214,26 +193,6 @@ def run_feedforward(out: Path) -> dict:
     return result
 
 
-def run_chain(params_file: Path, out: Path) -> dict:
-    """``python -m validate chain``: the multi-segment arm with and without the coupling torques."""
-    from .experiments import chain
-    out.mkdir(parents=True, exist_ok=True)
-    bar = tqdm(total=1, desc="chain", unit="study", file=sys.stderr)
-    m = chain.study(params_file, out)
-    bar.update()
-    bar.close()
-    (out / "chain.json").write_text(json.dumps(m, indent=2) + "\n")
-    metrics_path = out / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
-    metrics["chain"] = m
-    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
-    verdict = ", ".join(f"{k} {'met' if g['met'] else 'NOT met'}" for k, g in m["goals"].items())
-    print(f"wrote {out / 'chain.json'} and {page}: tip max {m['tip_max_error_mm']:.3f} mm, joints max "
-          f"{m['joint_max_error_deg']:.3f} deg, faults {m['faults']}, {m['real_time_factor']:.0f}x real time, "
-          f"without coupling {m['without_coupling_tip_max_error_mm']:.3g} mm; goals: {verdict}")
-    return m
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -259,13 +218,41 @@ def main(argv: list[str] | None = None) -> int:
     c = sub.add_parser("chain", help="the multi-segment arm: segment bundles + primary controller + chain plant")
     c.add_argument("--params", default="params/arm3.toml", help="a chain parameter file")
     c.add_argument("--out", default="report")
+    mc = sub.add_parser("montecarlo", help="sampled plants (strings, payload, friction, drive, noise) per configuration, on Dask")
+    mc.add_argument("--params", default="params/paper.toml")
+    mc.add_argument("--scenario", default="both", choices=list(SCENARIOS))
+    mc.add_argument("--samples", type=int, default=200)
+    mc.add_argument("--seed", type=int, default=1)
+    mc.add_argument("--scheduler", default=None, help="tcp://host:port of a running Dask scheduler (default: a LocalCluster)")
+    mc.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
+    mc.add_argument("--replay", type=int, default=None, help="rerun sample I alone and write its figure")
+    mc.add_argument("--out", default="report")
+    sw = sub.add_parser("sweep", help="a design sweep over parameter-file keys (KEY=LO:HI:N ...), auto gains per point, on Dask")
+    sw.add_argument("--params", default="params/paper.toml")
+    sw.add_argument("axes", nargs="+", metavar="KEY=LO:HI:N")
+    sw.add_argument("--scheduler", default=None)
+    sw.add_argument("--workers", type=int, default=2)
+    sw.add_argument("--out", default="report")
     args = parser.parse_args(argv)
+    if args.command == "sweep":
+        return studies.run_sweep(args)
+    if args.command == "montecarlo":
+        try:
+            load(args.params)
+            if args.samples < 1:
+                print(f"error: --samples = {args.samples}: expected at least 1", file=sys.stderr)
+                return 2
+            studies.run_montecarlo(args)
+        except ParamsError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        return 0
     if args.command == "chain":
         from derive.params.chain import load_chain
         from derive.synthesis.resolve import SynthesisError
         try:
             load_chain(args.params)
-            run_chain(Path(args.params), Path(args.out))
+            studies.run_chain(Path(args.params), Path(args.out))
         except (ParamsError, SynthesisError) as err:
             print(f"error: {err}", file=sys.stderr)
             return 2

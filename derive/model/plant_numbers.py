@@ -52,3 +52,9 @@ def stroke_limit_angle(p: Params) -> float:
 def motor_stop_angle(p: Params) -> float:
     """The plant's hard stop: OVERTWIST_MARGIN past the stroke limit, inside eq. 1's domain."""
     return min(OVERTWIST_MARGIN * stroke_limit_angle(p), 0.999 * p.string.unwound_length / p.string.radius)
+
+
+def wound_motor_angles(p: Params, lam):
+    """Motor angles (rad) at which each string holds f_min at string lengths lam (m): after the windup."""
+    ls = np.asarray(lam, float) - p.string.f_min / p.string.stiffness
+    return np.sqrt(np.maximum(p.string.unwound_length**2 - ls**2, 0.0)) / p.string.radius

@@ -41,11 +41,15 @@ extern "C" {
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
+#define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_f6 CASADI_PREFIX(f6)
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
+#define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -94,10 +98,548 @@ CASADI_SYMBOL_EXPORT int triad_host_model_casadi_real_size(void) { return (int) 
 
 static const casadi_int casadi_s0[3] = {2, 1, 1};
 static const casadi_int casadi_s1[3] = {3, 1, 1};
-static const casadi_int casadi_s2[3] = {1, 1, 1};
+static const casadi_int casadi_s2[3] = {13, 1, 1};
+static const casadi_int casadi_s3[3] = {2, 2, 1};
+static const casadi_int casadi_s4[3] = {1, 1, 1};
+
+/* triad_plant_parametric:(theta[2],theta_dot[2],theta_s[3],intact[3],plant[13])->(theta_ddot[2],force[3],h[3],lambda[3]) */
+static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48;
+  a00=arg[4]? arg[4][7] : 0;
+  a01=arg[4]? arg[4][3] : 0;
+  a02=arg[4]? arg[4][5] : 0;
+  a03=casadi_sq(a02);
+  a03=(a01*a03);
+  a00=(a00+a03);
+  a04=arg[4]? arg[4][6] : 0;
+  a05=casadi_sq(a04);
+  a05=(a01*a05);
+  a00=(a00+a05);
+  a06=9.8100000000000005e+00;
+  a07=arg[4]? arg[4][4] : 0;
+  a08=(a06*a07);
+  a09=arg[0]? arg[0][0] : 0;
+  a10=cos(a09);
+  a08=(a08*a10);
+  a11=(a06*a02);
+  a09=sin(a09);
+  a11=(a11*a09);
+  a12=arg[0]? arg[0][1] : 0;
+  a13=sin(a12);
+  a11=(a11*a13);
+  a08=(a08+a11);
+  a06=(a06*a04);
+  a12=cos(a12);
+  a11=(a06*a12);
+  a11=(a11*a09);
+  a08=(a08+a11);
+  a08=(a01*a08);
+  a11=-5.4339999999999998e-04;
+  a14=2.0852399999999995e-03;
+  a15=-3.3799999999999998e-04;
+  a15=(a15*a12);
+  a15=(a14+a15);
+  a16=1.0868000000000000e-03;
+  a16=(a16*a10);
+  a16=(a16*a13);
+  a15=(a15+a16);
+  a15=sqrt(a15);
+  a16=(a11/a15);
+  a16=(a16*a09);
+  a16=(a16*a13);
+  a17=arg[3]? arg[3][0] : 0;
+  a18=arg[4]? arg[4][0] : 0;
+  a17=(a17*a18);
+  a19=0.;
+  a20=arg[4]? arg[4][2] : 0;
+  a21=arg[2]? arg[2][0] : 0;
+  a22=arg[4]? arg[4][1] : 0;
+  a23=(a21*a22);
+  a24=(a20+a23);
+  a23=(a20-a23);
+  a24=(a24*a23);
+  a24=sqrt(a24);
+  a24=(a15-a24);
+  a24=casadi_fmax(a19,a24);
+  a17=(a17*a24);
+  a16=(a16*a17);
+  a24=1.2674999999999999e-04;
+  a24=(a24*a09);
+  a23=4.7059820441646392e-04;
+  a23=(a23*a10);
+  a23=(a24+a23);
+  a25=2.7169999999999999e-04;
+  a25=(a25*a09);
+  a25=(a25*a13);
+  a23=(a23+a25);
+  a26=-7.3179146619785051e-05;
+  a27=(a26*a10);
+  a27=(a27*a13);
+  a23=(a23+a27);
+  a27=-8.4499999999999994e-05;
+  a27=(a27*a12);
+  a14=(a14+a27);
+  a27=-2.5349999999999998e-04;
+  a27=(a27*a10);
+  a14=(a14+a27);
+  a27=9.4119640883292784e-04;
+  a27=(a27*a09);
+  a27=(a14+a27);
+  a11=(a11*a10);
+  a11=(a11*a13);
+  a27=(a27+a11);
+  a28=-1.4635829323957010e-04;
+  a28=(a28*a09);
+  a28=(a28*a13);
+  a27=(a27+a28);
+  a27=sqrt(a27);
+  a23=(a23/a27);
+  a28=arg[3]? arg[3][1] : 0;
+  a28=(a28*a18);
+  a29=arg[2]? arg[2][1] : 0;
+  a30=(a29*a22);
+  a31=(a20+a30);
+  a30=(a20-a30);
+  a31=(a31*a30);
+  a31=sqrt(a31);
+  a31=(a27-a31);
+  a31=casadi_fmax(a19,a31);
+  a28=(a28*a31);
+  a23=(a23*a28);
+  a16=(a16+a23);
+  a24=(a24+a25);
+  a25=-4.7059820441646392e-04;
+  a25=(a25*a10);
+  a24=(a24+a25);
+  a25=7.3179146619785051e-05;
+  a23=(a25*a10);
+  a23=(a23*a13);
+  a24=(a24+a23);
+  a23=-9.4119640883292784e-04;
+  a23=(a23*a09);
+  a14=(a14+a23);
+  a14=(a14+a11);
+  a11=1.4635829323957010e-04;
+  a11=(a11*a09);
+  a11=(a11*a13);
+  a14=(a14+a11);
+  a14=sqrt(a14);
+  a24=(a24/a14);
+  a11=arg[3]? arg[3][2] : 0;
+  a11=(a11*a18);
+  a18=arg[2]? arg[2][2] : 0;
+  a23=(a18*a22);
+  a31=(a20+a23);
+  a23=(a20-a23);
+  a31=(a31*a23);
+  a31=sqrt(a31);
+  a31=(a14-a31);
+  a19=casadi_fmax(a19,a31);
+  a11=(a11*a19);
+  a24=(a24*a11);
+  a16=(a16+a24);
+  a24=arg[1]? arg[1][1] : 0;
+  a19=arg[4]? arg[4][12] : 0;
+  a31=casadi_sq(a13);
+  a23=(a19*a31);
+  a30=casadi_sq(a12);
+  a32=(a19*a30);
+  a33=(a23-a32);
+  a34=arg[4]? arg[4][9] : 0;
+  a35=(a34*a12);
+  a35=(a35*a13);
+  a33=(a33+a35);
+  a36=arg[4]? arg[4][8] : 0;
+  a37=(a36*a12);
+  a37=(a37*a13);
+  a33=(a33-a37);
+  a38=(a02*a04);
+  a38=(a38*a01);
+  a39=(a38*a30);
+  a33=(a33+a39);
+  a40=(a03*a12);
+  a40=(a40*a13);
+  a33=(a33+a40);
+  a38=(a38*a31);
+  a33=(a33-a38);
+  a31=(a05*a12);
+  a31=(a31*a13);
+  a33=(a33-a31);
+  a41=(a24*a33);
+  a42=arg[1]? arg[1][0] : 0;
+  a41=(a41*a42);
+  a33=(a42*a33);
+  a43=(a07*a02);
+  a43=(a43*a01);
+  a44=(a43*a13);
+  a45=arg[4]? arg[4][10] : 0;
+  a46=(a45*a13);
+  a47=arg[4]? arg[4][11] : 0;
+  a48=(a47*a12);
+  a46=(a46+a48);
+  a44=(a44-a46);
+  a46=(a07*a04);
+  a46=(a46*a01);
+  a48=(a46*a12);
+  a44=(a44+a48);
+  a44=(a24*a44);
+  a33=(a33+a44);
+  a33=(a33*a24);
+  a41=(a41+a33);
+  a16=(a16+a41);
+  a08=(a08-a16);
+  a16=(a00*a08);
+  a45=(a45*a12);
+  a47=(a47*a13);
+  a45=(a45-a47);
+  a46=(a46*a13);
+  a45=(a45+a46);
+  a43=(a43*a12);
+  a45=(a45-a43);
+  a06=(a06*a10);
+  a06=(a06*a13);
+  a43=-9.8100000000000005e+00;
+  a43=(a43*a02);
+  a43=(a43*a10);
+  a43=(a43*a12);
+  a06=(a06+a43);
+  a06=(a01*a06);
+  a43=1.6899999999999999e-04;
+  a43=(a43*a13);
+  a46=5.4339999999999998e-04;
+  a46=(a46*a10);
+  a46=(a46*a12);
+  a43=(a43+a46);
+  a43=(a43/a15);
+  a43=(a43*a17);
+  a46=4.2249999999999997e-05;
+  a46=(a46*a13);
+  a47=-2.7169999999999999e-04;
+  a47=(a47*a10);
+  a47=(a47*a12);
+  a46=(a46+a47);
+  a26=(a26*a12);
+  a26=(a26*a09);
+  a26=(a46+a26);
+  a26=(a26/a27);
+  a26=(a26*a28);
+  a43=(a43+a26);
+  a25=(a25*a12);
+  a25=(a25*a09);
+  a46=(a46+a25);
+  a46=(a46/a14);
+  a46=(a46*a11);
+  a43=(a43+a46);
+  a32=(a32-a23);
+  a32=(a32+a37);
+  a32=(a32-a35);
+  a32=(a32+a38);
+  a32=(a32+a31);
+  a32=(a32-a39);
+  a32=(a32-a40);
+  a32=(a42*a32);
+  a32=(a32*a42);
+  a43=(a43+a32);
+  a06=(a06-a43);
+  a43=(a45*a06);
+  a16=(a16-a43);
+  a36=(a36*a30);
+  a36=(a34+a36);
+  a07=casadi_sq(a07);
+  a07=(a01*a07);
+  a36=(a36+a07);
+  a36=(a36+a03);
+  a34=(a34*a30);
+  a36=(a36-a34);
+  a05=(a05*a30);
+  a36=(a36+a05);
+  a03=(a03*a30);
+  a36=(a36-a03);
+  a03=-2.;
+  a03=(a03*a19);
+  a03=(a03*a12);
+  a03=(a03*a13);
+  a36=(a36+a03);
+  a02=(2.*a02);
+  a02=(a02*a04);
+  a02=(a02*a01);
+  a02=(a02*a12);
+  a02=(a02*a13);
+  a36=(a36+a02);
+  a00=(a36*a00);
+  a02=casadi_sq(a45);
+  a00=(a00-a02);
+  a16=(a16/a00);
+  if (res[0]!=0) res[0][0]=a16;
+  a36=(a36*a06);
+  a45=(a45*a08);
+  a36=(a36-a45);
+  a36=(a36/a00);
+  if (res[0]!=0) res[0][1]=a36;
+  if (res[1]!=0) res[1][0]=a17;
+  if (res[1]!=0) res[1][1]=a28;
+  if (res[1]!=0) res[1][2]=a11;
+  a22=casadi_sq(a22);
+  a11=(a21*a22);
+  a20=casadi_sq(a20);
+  a21=casadi_sq(a21);
+  a21=(a21*a22);
+  a21=(a20-a21);
+  a21=sqrt(a21);
+  a11=(a11/a21);
+  if (res[2]!=0) res[2][0]=a11;
+  a11=(a29*a22);
+  a29=casadi_sq(a29);
+  a29=(a29*a22);
+  a29=(a20-a29);
+  a29=sqrt(a29);
+  a11=(a11/a29);
+  if (res[2]!=0) res[2][1]=a11;
+  a11=(a18*a22);
+  a18=casadi_sq(a18);
+  a18=(a18*a22);
+  a20=(a20-a18);
+  a20=sqrt(a20);
+  a11=(a11/a20);
+  if (res[2]!=0) res[2][2]=a11;
+  if (res[3]!=0) res[3][0]=a15;
+  if (res[3]!=0) res[3][1]=a27;
+  if (res[3]!=0) res[3][2]=a14;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_plant_parametric(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_plant_parametric_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_plant_parametric_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_plant_parametric_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_plant_parametric_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_plant_parametric_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_plant_parametric_n_out(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_plant_parametric_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_plant_parametric_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    case 1: return "theta_dot";
+    case 2: return "theta_s";
+    case 3: return "intact";
+    case 4: return "plant";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_plant_parametric_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "theta_ddot";
+    case 1: return "force";
+    case 2: return "h";
+    case 3: return "lambda";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_plant_parametric_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s1;
+    case 3: return casadi_s1;
+    case 4: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_plant_parametric_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s1;
+    case 3: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_plant_parametric_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_plant_parametric_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_mass_parametric:(theta[2],plant[13])->(D[2x2]) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
+  a00=arg[1]? arg[1][9] : 0;
+  a01=arg[1]? arg[1][8] : 0;
+  a02=arg[0]? arg[0][1] : 0;
+  a03=cos(a02);
+  a04=casadi_sq(a03);
+  a01=(a01*a04);
+  a01=(a00+a01);
+  a05=arg[1]? arg[1][3] : 0;
+  a06=arg[1]? arg[1][4] : 0;
+  a07=casadi_sq(a06);
+  a07=(a05*a07);
+  a01=(a01+a07);
+  a07=arg[1]? arg[1][5] : 0;
+  a08=casadi_sq(a07);
+  a08=(a05*a08);
+  a01=(a01+a08);
+  a00=(a00*a04);
+  a01=(a01-a00);
+  a00=arg[1]? arg[1][6] : 0;
+  a09=casadi_sq(a00);
+  a09=(a05*a09);
+  a10=(a09*a04);
+  a01=(a01+a10);
+  a04=(a08*a04);
+  a01=(a01-a04);
+  a04=-2.;
+  a10=arg[1]? arg[1][12] : 0;
+  a04=(a04*a10);
+  a04=(a04*a03);
+  a02=sin(a02);
+  a04=(a04*a02);
+  a01=(a01+a04);
+  a04=(2.*a07);
+  a04=(a04*a00);
+  a04=(a04*a05);
+  a04=(a04*a03);
+  a04=(a04*a02);
+  a01=(a01+a04);
+  if (res[0]!=0) res[0][0]=a01;
+  a01=arg[1]? arg[1][10] : 0;
+  a01=(a01*a03);
+  a04=arg[1]? arg[1][11] : 0;
+  a04=(a04*a02);
+  a01=(a01-a04);
+  a00=(a06*a00);
+  a00=(a00*a05);
+  a00=(a00*a02);
+  a01=(a01+a00);
+  a06=(a06*a07);
+  a06=(a06*a05);
+  a06=(a06*a03);
+  a01=(a01-a06);
+  if (res[0]!=0) res[0][1]=a01;
+  if (res[0]!=0) res[0][2]=a01;
+  a01=arg[1]? arg[1][7] : 0;
+  a01=(a01+a08);
+  a01=(a01+a09);
+  if (res[0]!=0) res[0][3]=a01;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_mass_parametric(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f1(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_mass_parametric_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_mass_parametric_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_mass_parametric_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_mass_parametric_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_mass_parametric_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_mass_parametric_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_mass_parametric_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_mass_parametric_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    case 1: return "plant";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_mass_parametric_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "D";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_mass_parametric_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_mass_parametric_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_mass_parametric_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_mass_parametric_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
 
 /* triad_forward_dynamics:(theta[2],theta_dot[2],force[3])->(theta_ddot[2]) */
-static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -240,7 +782,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f0(arg, res, iw, w, mem);
+  return casadi_f2(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_forward_dynamics_checkout(void) {
@@ -316,7 +858,7 @@ CASADI_SYMBOL_EXPORT int triad_forward_dynamics_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_plant:(theta[2],theta_dot[2],theta_s[3],intact[3])->(theta_ddot[2],force[3],h[3],lambda[3]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -522,7 +1064,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_plant(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_plant_checkout(void) {
@@ -606,7 +1148,7 @@ CASADI_SYMBOL_EXPORT int triad_plant_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* tsa_performance:(p)->(f_max,p_dot_max) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=2.2500000000000000e+01;
@@ -629,7 +1171,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int tsa_performance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_performance_checkout(void) {
@@ -673,15 +1215,15 @@ CASADI_SYMBOL_EXPORT const char* tsa_performance_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* tsa_performance_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s4;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* tsa_performance_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s2;
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -703,7 +1245,7 @@ CASADI_SYMBOL_EXPORT int tsa_performance_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* tsa_compare_leadscrew:(d_m,lead,mu)->(f_max,p_dot_max) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=8.9999999999999993e-03;
@@ -727,7 +1269,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew_checkout(void) {
@@ -773,17 +1315,17 @@ CASADI_SYMBOL_EXPORT const char* tsa_compare_leadscrew_name_out(casadi_int i) {
 
 CASADI_SYMBOL_EXPORT const casadi_int* tsa_compare_leadscrew_sparsity_in(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s2;
-    case 2: return casadi_s2;
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
+    case 2: return casadi_s4;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT const casadi_int* tsa_compare_leadscrew_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s2;
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }
@@ -805,7 +1347,7 @@ CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* tsa_compare_direct:()->(f_max,p_dot_max) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0;
   a0=3.4615384615384609e-01;
@@ -816,7 +1358,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_direct(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_direct_checkout(void) {
@@ -865,8 +1407,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* tsa_compare_direct_sparsity_in(casadi_int
 
 CASADI_SYMBOL_EXPORT const casadi_int* tsa_compare_direct_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s2;
-    case 1: return casadi_s2;
+    case 0: return casadi_s4;
+    case 1: return casadi_s4;
     default: return 0;
   }
 }

@@ -25,6 +25,42 @@ extern "C" {
 #define casadi_int int
 #endif
 
+int triad_plant_parametric(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_plant_parametric_checkout(void);
+void triad_plant_parametric_release(int mem);
+void triad_plant_parametric_incref(void);
+void triad_plant_parametric_decref(void);
+casadi_int triad_plant_parametric_n_in(void);
+casadi_int triad_plant_parametric_n_out(void);
+casadi_real triad_plant_parametric_default_in(casadi_int i);
+const char* triad_plant_parametric_name_in(casadi_int i);
+const char* triad_plant_parametric_name_out(casadi_int i);
+const casadi_int* triad_plant_parametric_sparsity_in(casadi_int i);
+const casadi_int* triad_plant_parametric_sparsity_out(casadi_int i);
+int triad_plant_parametric_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_plant_parametric_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_plant_parametric_SZ_ARG 5
+#define triad_plant_parametric_SZ_RES 4
+#define triad_plant_parametric_SZ_IW 0
+#define triad_plant_parametric_SZ_W 0
+int triad_mass_parametric(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_mass_parametric_checkout(void);
+void triad_mass_parametric_release(int mem);
+void triad_mass_parametric_incref(void);
+void triad_mass_parametric_decref(void);
+casadi_int triad_mass_parametric_n_in(void);
+casadi_int triad_mass_parametric_n_out(void);
+casadi_real triad_mass_parametric_default_in(casadi_int i);
+const char* triad_mass_parametric_name_in(casadi_int i);
+const char* triad_mass_parametric_name_out(casadi_int i);
+const casadi_int* triad_mass_parametric_sparsity_in(casadi_int i);
+const casadi_int* triad_mass_parametric_sparsity_out(casadi_int i);
+int triad_mass_parametric_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_mass_parametric_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_mass_parametric_SZ_ARG 2
+#define triad_mass_parametric_SZ_RES 1
+#define triad_mass_parametric_SZ_IW 0
+#define triad_mass_parametric_SZ_W 0
 int triad_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int triad_forward_dynamics_checkout(void);
 void triad_forward_dynamics_release(int mem);

@@ -45,7 +45,7 @@ typedef struct {
 static double tsa_plant_clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 static double tsa_plant_sign(double x) { return (double)((x > 0.0) - (x < 0.0)); }
 
-#ifndef TSA_PLANT_MOTORS_ONLY
+#if !defined(TSA_PLANT_MOTORS_ONLY) && !defined(TSA_PLANT_NO_EVAL)   /* NO_EVAL: the caller evaluates the joint */
 static void tsa_plant_eval(tsa_plant_state *x, const double intact[3], double theta_ddot[2], double h[3]) {
     const double *arg[triad_plant_SZ_ARG];
     double *res[triad_plant_SZ_RES];

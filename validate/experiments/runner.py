@@ -16,6 +16,7 @@ import numpy as np
 from derive.codegen.config import CodegenConfig
 from derive.generate import generate
 from derive.params import Params, dump_params, load, parse
+from derive.model.plant_numbers import wound_motor_angles  # noqa: F401 (re-exported: the harness's name)
 from derive.synthesis.resolve import resolve
 
 from ..loop.plant import Event, PlantConfig
@@ -64,12 +65,6 @@ def bundle_for(params_file: Path | str) -> tuple[Params, Path]:
     if not (out / "c" / "tsa_controller.c").exists():
         generate(p, out, CodegenConfig())
     return p, out
-
-
-def wound_motor_angles(p: Params, lam: np.ndarray) -> np.ndarray:
-    """Motor angles at which each string holds f_min at string lengths lam (after windup)."""
-    ls = lam - p.string.f_min / p.string.stiffness
-    return np.sqrt(np.maximum(p.string.unwound_length**2 - ls**2, 0.0)) / p.string.radius
 
 
 @dataclass

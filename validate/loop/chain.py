@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.model.plant_numbers import choose_substeps, drive_gains, fastest_mode, motor_stop_angle
+from derive.model.plant_numbers import choose_substeps, drive_gains, fastest_mode, motor_stop_angle, wound_motor_angles
 from derive.params import load
 
 from . import clib
@@ -102,7 +102,6 @@ class ChainLoop:
 
     def reset(self) -> None:
         """The arm at rest, q = 0, every string wound to its f_min; controllers and primary initialised."""
-        from validate.experiments.runner import wound_motor_angles
         self.lib.chain_primary_init(self._primary)
         self.state = _State()
         lam = np.array(self.py.load("chain_string_lengths")(np.zeros(2 * self.n))).ravel()

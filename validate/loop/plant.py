@@ -78,6 +78,8 @@ class PlantConfig:
     drive_first_order: bool = False     # a plant variant: first-order speed lag instead of the drive's PI
     engine: str = "compiled"            # the joint's multibody engine: "compiled" (triad_plant) or "mujoco"
     imu_estimator: bool = False         # theta and theta_dot through the bundle's imu_estimator (else true rate)
+    parameters: tuple[float, ...] | None = None   # run-time strings and follower (derive.functions.plant.PLANT_PARAMETERS):
+                                                  # the loop runs triad_plant_parametric; params must agree with them
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:

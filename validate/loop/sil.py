@@ -44,7 +44,7 @@ class _Config(ctypes.Structure):
         "stop_motor_angle")] + [(n, ctypes.c_int32) for n in ("velocity_mode", "substeps", "smoothing", "log_every", "drive_first_order")] + [
         ("seed", ctypes.c_uint64), ("n_events", ctypes.c_int32), ("events", _Event * MAX_EVENTS),
         ("engine", ctypes.c_void_p), ("estimator_fn", ctypes.c_void_p), ("estimator", ctypes.c_void_p),
-        ("set_f_min_fn", ctypes.c_void_p)]
+        ("set_f_min_fn", ctypes.c_void_p), ("plant_params", ctypes.c_double * 16)]
 
 
 class _State(ctypes.Structure):
@@ -135,10 +135,14 @@ class ClosedLoop:
         engine_flags, engine_includes, engine_link, engine_sources = [], [], [], []
         if plant.engine == "mujoco":
             engine_flags, engine_includes, engine_link, engine_sources = mujoco_build(plant_dir)
+        if plant.parameters is not None:
+            if plant.engine != "compiled":
+                raise ValueError("run-time plant parameters need the compiled engine")
+            engine_flags = ["-DSIL_PARAMETRIC"]
         self.lib = ctypes.CDLL(str(clib.build_shared(
             plant_c, sources=[CSRC / "sil_loop.c", Path(plant_dir) / "plant" / "triad_host_model.c", *engine_sources],
             flags=[f"-DSIL_CTRL_REAL={real}", *engine_flags],
-            name=f"sil-{real}-{plant.engine}", include_dirs=[Path(plant_dir) / "plant", *engine_includes],
+            name=f"sil-{real}-{plant.engine}{'-parametric' if plant.parameters is not None else ''}", include_dirs=[Path(plant_dir) / "plant", *engine_includes],
             link=engine_link)))
         self.lib.sil_run.restype = ctypes.c_int64
         self.lib.sil_run.argtypes = [ctypes.POINTER(_Config), ctypes.POINTER(_State), ctypes.c_void_p, ctypes.c_void_p,
@@ -153,7 +157,12 @@ class ClosedLoop:
         py = load_python_model(plant_dir)
         p = plant.params
         kp, ki = plant.drive_gains()
-        self.w_fast = fastest_mode(p, py.load("triad_jacobian"), py.load("triad_mass"), kp)
+        mass = py.load("triad_mass")
+        if plant.parameters is not None:
+            vec = list(plant.parameters)
+            mass_p = py.load("triad_mass_parametric")
+            mass = lambda theta: mass_p(theta, vec)  # noqa: E731 (the sample's D)
+        self.w_fast = fastest_mode(p, py.load("triad_jacobian"), mass, kp)
         self.substeps = plant.substeps or choose_substeps(p, self.w_fast)
         cfg = _Config()
         mo = p.motor
@@ -189,6 +198,8 @@ class ClosedLoop:
             if python_controller is not None:
                 raise ValueError("online f_min events drive the C bundle's controller, not the Python reference")
             cfg.set_f_min_fn = ctypes.cast(self.controller.symbol("controller_set_f_min"), ctypes.c_void_p)
+        if plant.parameters is not None:
+            cfg.plant_params[:len(plant.parameters)] = [float(v) for v in plant.parameters]
         self.cfg = cfg
         self.state = _State()
 

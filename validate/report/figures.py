@@ -330,3 +330,68 @@ def chain_figure(coupled, uncoupled, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def montecarlo_cdf_figure(doc: dict, path: Path) -> Path:
+    """Empirical CDF of each configuration's maximum tracking error over the sampled plants."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.6))
+    for config, r in doc["results"].items():
+        err = np.array([np.inf if v is None else v for v in r["max_error_deg"]])
+        ok = np.sort(err[np.isfinite(err)])
+        if len(ok):
+            y = np.arange(1, len(ok) + 1) / len(err)
+            ax.step(ok, y, where="post", label=f"{config}: p_fault {r['p_fault']:.2f}, median {np.median(ok):.3g} deg")
+        else:
+            ax.plot([], [], label=f"{config}: every sample faults")
+    ax.axvline(1.0, color="k", ls=":", lw=1, label="1 deg")
+    ax.set(xscale="log", xlabel="maximum tracking error (deg)", ylabel="fraction of sampled plants (fault-free, ≤ x)",
+           title=f"Monte Carlo: {doc['samples']} plants, {doc['scenario']}, seed {doc['seed']}", ylim=(0, 1.02))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def montecarlo_replay_figure(i: int, plant: dict, runs: dict, path: Path) -> Path:
+    """One sampled plant under every configuration: tracking error and string tensions over time."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    for config, (log, m) in runs.items():
+        t = log["t"]
+        err = np.degrees(np.abs(log.stack("q", 2) - log.stack("theta", 2))).max(axis=1)
+        axes[0].plot(t, err, lw=0.9, label=f"{config} (faults {m['faults']})")
+        axes[1].plot(t, log.stack("f", 3).max(axis=1), lw=0.9, label=config)
+    axes[0].set(xlabel="time (s)", ylabel="|setpoint - angle|, larger axis (deg)", yscale="log",
+                title=f"Sample {i}: K_L {plant['K_L']:.0f} N/m, m {plant['m'] * 1e3:.0f} g, friction x{plant['friction_factor']:.2f}")
+    axes[1].set(xlabel="time (s)", ylabel="largest tension (N)", title="String tension")
+    for a in axes:
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def sweep_figure(doc: dict, path: Path) -> Path:
+    """The design sweep's Pareto view: joint range against tracking error, coloured by peak tension."""
+    pts = [p for p in doc["points"] if "error" not in p]
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    if pts:
+        sc = ax.scatter([p["max_error_deg"] for p in pts], [p["range_deg"] for p in pts],
+                        c=[p["max_tension_N"] for p in pts], cmap="viridis", s=40,
+                        marker="o", edgecolors=["r" if p["faults"] else "none" for p in pts])
+        fig.colorbar(sc, ax=ax, label="peak tension on both (N)")
+        front = sorted((p for p in pts if p["index"] in doc["pareto"]), key=lambda p: p["max_error_deg"])
+        ax.plot([p["max_error_deg"] for p in front], [p["range_deg"] for p in front], "k--", lw=1, label="Pareto front")
+        for p in pts:
+            ax.annotate(", ".join(f"{v:g}" for v in p["values"].values()), (p["max_error_deg"], p["range_deg"]),
+                        fontsize=6, xytext=(3, 3), textcoords="offset points")
+        ax.set_xscale("log")
+        ax.legend(fontsize=8)
+    ax.set(xlabel="maximum tracking error on both (deg)", ylabel="roll range at the stop rule (deg)",
+           title="Design sweep: " + ", ".join(doc["axes"]) + " (labels: the values)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

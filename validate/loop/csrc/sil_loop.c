@@ -9,7 +9,8 @@
  * With -DSIL_ENGINE_MUJOCO (and MuJoCo's headers and library) the joint's dynamics come from MuJoCo
  * instead of the generated triad_plant: the MJCF export of the plant's parameter file, its tendon
  * lengths for Lambda and its forward dynamics under the string tensions; the TSAs (eq. 1, 7), motors,
- * drives, sensors and the integrator stay exactly as below.
+ * drives, sensors and the integrator stay exactly as below. With -DSIL_PARAMETRIC the joint and strings
+ * are the generated triad_plant_parametric at the config's plant_params (one build, any sample).
  * The plant's physics is the generated tsa_plant.h; this file adds sensors, fault events,
  * the zero-order hold around the controller and the log.
  *
@@ -22,6 +23,9 @@
 #include <stdint.h>
 #include <string.h>
 
+#ifdef SIL_PARAMETRIC
+#define TSA_PLANT_NO_EVAL
+#endif
 #include "tsa_plant.h"
 
 #ifndef SIL_CTRL_REAL
@@ -62,6 +66,7 @@ typedef struct {
     sil_estimator_fn estimator_fn;   /* the bundle's imu_estimator_step and its state: theta, theta_dot from */
     void *estimator;                 /* the measured angle (NULL: the measured angle, the plant's true rate) */
     sil_set_f_min_fn set_f_min_fn;   /* the bundle's controller_set_f_min (SIL_EVENT_SET_F_MIN) */
+    double plant_params[16];         /* SIL_PARAMETRIC: triad_plant_parametric's plant vector */
 } sil_config;
 
 typedef tsa_plant_state sil_state;   /* the plant's state (tsa_plant.h) */
@@ -148,6 +153,19 @@ static void sil_mujoco_eval(sil_mujoco *e, tsa_plant_state *x, const double inta
     for (i = 0; i < 2; ++i) theta_ddot[i] = d->qacc[i];
 }
 #define SIL_PLANT_EVAL(x, intact, theta_ddot, h) sil_mujoco_eval((sil_mujoco *)c->engine, x, intact, theta_ddot, h)
+#elif defined(SIL_PARAMETRIC)
+/* The parametric plant (validate montecarlo): triad_plant_parametric with the config's plant_params. */
+static void sil_parametric_eval(const double plant[], sil_state *x, const double intact[3], double theta_ddot[2], double h[3]) {
+    const double *arg[triad_plant_parametric_SZ_ARG];
+    double *res[triad_plant_parametric_SZ_RES];
+    int iw[triad_plant_parametric_SZ_IW > 0 ? triad_plant_parametric_SZ_IW : 1];
+    double w[triad_plant_parametric_SZ_W > 0 ? triad_plant_parametric_SZ_W : 1];
+    double lam[3];
+    arg[0] = x->theta; arg[1] = x->theta_dot; arg[2] = x->theta_s; arg[3] = intact; arg[4] = plant;
+    res[0] = theta_ddot; res[1] = x->force; res[2] = h; res[3] = lam;
+    triad_plant_parametric(arg, res, iw, w, 0);
+}
+#define SIL_PLANT_EVAL(x, intact, theta_ddot, h) sil_parametric_eval(c->plant_params, x, intact, theta_ddot, h)
 #else
 #define SIL_PLANT_EVAL(x, intact, theta_ddot, h) tsa_plant_eval(x, intact, theta_ddot, h)
 #endif

@@ -1,0 +1,115 @@
+"""Monte Carlo on Dask (validate/experiments/montecarlo.py): the parametric plant against the
+per-file generated plant, sampling that depends on (seed, i) alone, and the same results from a
+real scheduler with two worker processes on localhost as from a local cluster."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from derive.functions import build_by_kind
+from derive.functions.plant import plant_parameters
+from derive.params import load
+from validate.experiments import montecarlo as mc
+
+from .conftest import PARAMS
+
+DASK = Path(sys.executable).with_name("dask")
+
+
+def test_parametric_plant_is_the_generated_plant_of_each_file(rng):
+    """triad_plant_parametric at a file's values equals that file's own triad_plant, for different files."""
+    base = load(PARAMS / "paper.toml")
+    plant_p = {s.name: s.function for s in build_by_kind(base)["plant"]}["triad_plant_parametric"]
+    for name in ("mass_plus300.toml", "mass_none.toml"):
+        other = load(PARAMS / name)
+        own = {s.name: s.function for s in build_by_kind(other)["plant"]}["triad_plant"]
+        for _ in range(10):
+            th, thd, ts = rng.uniform(-0.3, 0.3, 2), rng.normal(0, 1, 2), rng.uniform(40, 120, 3)
+            got = plant_p(th, thd, ts, np.ones(3), plant_parameters(other))
+            want = own(th, thd, ts, np.ones(3))
+            for a, b in zip(got, want):
+                np.testing.assert_allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
+
+
+def test_samples_depend_on_seed_and_index_only():
+    p = load(PARAMS / "paper.toml")
+    a, b = mc.sample_plant(p, 7, 3), mc.sample_plant(p, 7, 3)
+    assert a == b and a != mc.sample_plant(p, 7, 4) and a != mc.sample_plant(p, 8, 3)
+    draws = [mc.sample_plant(p, 1, i) for i in range(200)]
+    k = np.array([d["K_L"] for d in draws]) / p.string.stiffness
+    assert 0.8 <= k.min() and k.max() <= 1.2 and k.std() > 0.08          # uniform on +-20 %
+    f = np.array([d["friction_factor"] for d in draws])
+    assert 0.5 <= f.min() and f.max() <= 2.0 and f.min() < 0.6 and f.max() > 1.7
+    for d in draws[:20]:
+        assert np.all(np.linalg.eigvalsh(np.array(d["inertia"])) > 0)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def scheduler():
+    """A real Dask scheduler and two single-threaded worker processes on localhost."""
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    time.sleep(2.0)
+    for _ in range(2):
+        procs.append(subprocess.Popen([str(DASK), "worker", address, "--nworkers", "1", "--nthreads", "1",
+                                       "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    from distributed import Client
+    with Client(address, timeout=60) as c:
+        c.wait_for_workers(2, timeout=60)
+    yield address
+    for p in procs[::-1]:
+        p.terminate()
+    for p in procs:
+        p.wait(timeout=30)
+
+
+def test_cluster_and_local_runs_give_identical_results(scheduler, tmp_path):
+    kw = dict(scenario="both", samples=10, seed=5, configs=("auto",), directory=tmp_path)
+    remote = mc.montecarlo(PARAMS / "paper.toml", scheduler=scheduler, **kw)
+    local = mc.montecarlo(PARAMS / "paper.toml", workers=1, **kw)
+    assert remote["results"] == local["results"]
+    r = remote["results"]["auto"]
+    assert r["p_fault"] == 0.0 and len(r["max_error_deg"]) == 10
+    assert r["quantiles_deg"]["50"] <= r["quantiles_deg"]["99"] < 1.0
+    # the samples differ, so the errors do: the plants were really perturbed
+    assert len(set(round(v, 9) for v in r["max_error_deg"])) == 10
+    # and the worst sample replayed alone is the same run
+    plant, runs = mc.replay(PARAMS / "paper.toml", r["worst"]["sample"], 5, "both", ("auto",), directory=tmp_path)
+    assert max(runs["auto"][1]["max_abs_error_deg"]) == pytest.approx(r["worst"]["max_error_deg"], rel=1e-12)
+    assert plant == r["worst"]["plant"]
+
+
+def test_sweep_axes_and_pareto_front():
+    assert mc.parse_axis("geometry.r=0.01:0.02:3") == ("geometry.r", [0.01, 0.015, 0.02])
+    for bad in ("geometry.r", "geometry.r=1:2", "geometry.r=a:2:3", "geometry.r=1:2:0"):
+        with pytest.raises(ValueError, match="sweep axis"):
+            mc.parse_axis(bad)
+    pts = [{"index": 0, "faults": 0, "range_deg": 10.0, "max_error_deg": 0.1},
+           {"index": 1, "faults": 0, "range_deg": 12.0, "max_error_deg": 0.3},
+           {"index": 2, "faults": 0, "range_deg": 9.0, "max_error_deg": 0.2},       # beaten by 0
+           {"index": 3, "faults": 8, "range_deg": 20.0, "max_error_deg": 0.05},     # faulted: not a design
+           {"index": 4, "error": "no stable gain set"}]
+    assert mc.pareto(pts) == [0, 1]
+
+
+def test_sweep_on_the_cluster_finds_the_f_min_range_gain(scheduler, tmp_path):
+    """Two points of string.f_min on the two workers: more pretension, more joint range (Fig. 17's sign)."""
+    doc = mc.sweep(PARAMS / "paper.toml", [("string.f_min", [3.0, 3.5])], scheduler=scheduler, directory=tmp_path)
+    a, b = doc["points"]
+    assert a["faults"] == b["faults"] == 0 and a["range_stopped_by_rule"] and b["range_stopped_by_rule"]
+    assert b["range_deg"] > a["range_deg"] + 1.0

@@ -1,0 +1,107 @@
+"""The slow studies' command handlers (``python -m validate chain|montecarlo|sweep``): run, write
+the JSON and figures, add their section to the report."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from derive.params import ParamsError, load
+
+from .loop.plant import DriveOptions
+from .report import figures
+from .report import page as report
+from .report.notes import harness_notes
+
+
+_notes = harness_notes
+
+
+def run_chain(params_file: Path, out: Path) -> dict:
+    """``python -m validate chain``: the multi-segment arm with and without the coupling torques."""
+    from .experiments import chain
+    out.mkdir(parents=True, exist_ok=True)
+    bar = tqdm(total=1, desc="chain", unit="study", file=sys.stderr)
+    m = chain.study(params_file, out)
+    bar.update()
+    bar.close()
+    (out / "chain.json").write_text(json.dumps(m, indent=2) + "\n")
+    metrics_path = out / "metrics.json"
+    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
+    metrics["chain"] = m
+    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
+    verdict = ", ".join(f"{k} {'met' if g['met'] else 'NOT met'}" for k, g in m["goals"].items())
+    print(f"wrote {out / 'chain.json'} and {page}: tip max {m['tip_max_error_mm']:.3f} mm, joints max "
+          f"{m['joint_max_error_deg']:.3f} deg, faults {m['faults']}, {m['real_time_factor']:.0f}x real time, "
+          f"without coupling {m['without_coupling_tip_max_error_mm']:.3g} mm; goals: {verdict}")
+    return m
+
+
+def run_montecarlo(args: argparse.Namespace) -> dict | None:
+    """``python -m validate montecarlo``: sampled plants per configuration on Dask (or one sample replayed)."""
+    from .experiments import montecarlo as mc
+    out = Path(args.out)
+    if args.replay is not None:
+        plant, runs = mc.replay(Path(args.params), args.replay, args.seed, args.scenario)
+        out.mkdir(parents=True, exist_ok=True)
+        path = figures.montecarlo_replay_figure(args.replay, plant, runs, out / f"montecarlo_sample{args.replay}.png")
+        for config, (_, m) in runs.items():
+            print(f"sample {args.replay} [{config}]: max error {max(m['max_abs_error_deg']):.3f} deg, faults {m['faults']}")
+        print(f"wrote {path}")
+        return None
+    total = args.samples * len(mc.CONFIGS)
+    bar = tqdm(total=total, desc="montecarlo", unit="run", file=sys.stderr)
+    doc = mc.montecarlo(Path(args.params), args.scenario, args.samples, args.seed, args.scheduler,
+                        workers=args.workers, progress=bar.update)
+    bar.close()
+    path = mc.write(doc, out)
+    doc["figure"] = figures.montecarlo_cdf_figure(doc, out / "montecarlo_cdf.png").name
+    path.write_text(json.dumps(doc, indent=2) + "\n")
+    metrics_path = out / "metrics.json"
+    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
+    metrics["montecarlo"] = {k: v for k, v in doc.items() if k != "results"} | {
+        "results": {c: {k: v for k, v in r.items() if k != "max_error_deg"} for c, r in doc["results"].items()}}
+    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
+    for c, r in doc["results"].items():
+        print(f"{c}: p_fault {r['p_fault']:.3f}, p(error > 1 deg) {r['p_error_above_1deg']:.3f}, "
+              f"median {r['quantiles_deg']['50']}, 99 % {r['quantiles_deg']['99']}")
+    print(f"wrote {path} and {page} ({doc['wall_time_s']:.1f} s)")
+    return doc
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    """``python -m validate sweep``: a design sweep over parameter-file keys on Dask."""
+    from .experiments import montecarlo as mcm
+    try:
+        load(args.params)
+        axes = [mcm.parse_axis(a) for a in args.axes]
+        mcm.check_sweep(Path(args.params), axes)
+    except ParamsError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    total = 1
+    for _, v in axes:
+        total *= len(v)
+    bar = tqdm(total=total, desc="sweep", unit="point", file=sys.stderr)
+    try:
+        doc = mcm.sweep(Path(args.params), axes, args.scheduler, args.workers, progress=bar.update)
+    except ParamsError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    finally:
+        bar.close()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    doc["figure"] = figures.sweep_figure(doc, out / "sweep_pareto.png").name
+    (out / "sweep.json").write_text(json.dumps(doc, indent=2) + "\n")
+    bad = [p for p in doc["points"] if "error" in p]
+    print(f"wrote {out / 'sweep.json'} and {out / doc['figure']}: {len(doc['points'])} points, Pareto {doc['pareto']}"
+          + (f", {len(bad)} without a stable gain set or valid file" if bad else ""))
+    return 0
