@@ -91,10 +91,15 @@ def _cmd_footprint(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from .targets.engines import write_mjcf, write_urdf
+    from .params.chain import is_chain_file, load_chain
+    from .targets.engines import write_chain_mjcf, write_chain_urdf, write_mjcf, write_urdf
 
-    p = load(args.params)
-    path = (write_mjcf if args.command == "mjcf" else write_urdf)(p, Path(args.out))
+    if is_chain_file(args.params):
+        chain = load_chain(args.params)
+        path = (write_chain_mjcf if args.command == "mjcf" else write_chain_urdf)(chain, Path(args.out))
+    else:
+        p = load(args.params)
+        path = (write_mjcf if args.command == "mjcf" else write_urdf)(p, Path(args.out))
     print(f"wrote {path}")
     return 0
 

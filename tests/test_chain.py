@@ -208,3 +208,59 @@ def test_segment_bundles_and_primary_link_into_one_image(tmp_path):
     r = subprocess.run(["gcc", *STRICT, *includes, *map(str, sources), "-lm", "-o", str(exe)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert subprocess.run([str(exe)]).returncode == 0
+
+
+def _chain_file(tmp_path):
+    """A 3-segment arm with different segments (one off-centre, full inertia) as a chain file."""
+    import shutil
+    shutil.copy(PARAMS / "mass_plus300.toml", tmp_path / "a.toml")
+    text = (PARAMS / "mass_plus100.toml").read_text()
+    text = text.replace("com = [0.0, 0.0, 0.05]", "com = [0.003, -0.002, 0.01]")
+    (tmp_path / "b.toml").write_text(text)
+    shutil.copy(PARAMS / "paper.toml", tmp_path / "c.toml")
+    arm = tmp_path / "arm.toml"
+    arm.write_text('name = "armx"\n[chain]\nsegments = ["a.toml", "b.toml", "c.toml"]\nspacing = [0.06, 0.045]\n')
+    return arm
+
+
+def test_chain_exports_agree_with_the_chain_model_in_mujoco_and_pinocchio(tmp_path, rng):
+    """`derive mjcf` / `derive urdf` on a chain file: MuJoCo and Pinocchio load the nested arm and agree with
+    the generated chain model to 1e-9 relative (mass matrix, bias, tendon lengths = Lambda, forward dynamics
+    under tensions, tip)."""
+    import mujoco
+    pin = pytest.importorskip("pinocchio")
+    arm = _chain_file(tmp_path)
+    for fmt in ("mjcf", "urdf"):
+        r = subprocess.run([sys.executable, "-m", "derive", fmt, "--params", str(arm), "--out", str(tmp_path / "x")],
+                           capture_output=True, text=True, cwd=ROOT)
+        assert r.returncode == 0, r.stderr
+    chain = load_chain(arm)
+    c = C.build_chain(list(chain.segments), list(chain.spacing))
+    fns = {s.name: s.function for s in C.build(c)}
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "x" / "armx.xml"))
+    data = mujoco.MjData(model)
+    pm = pin.buildModelFromUrdf(str(tmp_path / "x" / "armx.urdf"))
+    pm.gravity.linear = np.array(chain.gravity)
+    pd = pm.createData()
+    tip_frame = pm.getFrameId("tip")
+    assert model.nv == pm.nv == 6 and model.ntendon == 9
+
+    def close(a, b, what):
+        a, b = np.asarray(a, float).ravel(), np.asarray(b, float).ravel()
+        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b)) + 1e-15, (what, a, b)
+    for _ in range(15):
+        q, qd, f = rng.uniform(-0.4, 0.4, 6), rng.normal(0, 1, 6), rng.uniform(1, 6, 9)
+        data.qpos[:], data.qvel[:], data.ctrl[:] = q, qd, f
+        mujoco.mj_forward(model, data)
+        M = np.zeros((6, 6))
+        mujoco.mj_fullM(model, data, M)
+        close(M, fns["chain_mass_matrix"](q), "MuJoCo M")
+        close(data.qfrc_bias, fns["chain_inverse_dynamics"](q, qd, np.zeros(6)), "MuJoCo bias")
+        close(data.ten_length, fns["chain_string_lengths"](q), "MuJoCo tendon lengths")
+        close(data.qacc, fns["chain_forward_dynamics"](q, qd, f), "MuJoCo forward dynamics")
+        close(data.site("tip").xpos, fns["chain_tip"](q), "MuJoCo tip")
+        Mp = pin.crba(pm, pd, q)
+        close(np.triu(Mp) + np.triu(Mp, 1).T, fns["chain_mass_matrix"](q), "Pinocchio M")
+        close(pin.rnea(pm, pd, q, qd, np.zeros(6)), fns["chain_inverse_dynamics"](q, qd, np.zeros(6)), "Pinocchio RNEA")
+        pin.framesForwardKinematics(pm, pd, q)
+        close(pd.oMf[tip_frame].translation, fns["chain_tip"](q), "Pinocchio tip")

@@ -94,6 +94,14 @@ def parse_chain(doc: dict, source: str, base_dir: Path, sha256: str = "") -> Cha
     return ChainParams(name, tuple(segments), tuple(float(v) for v in spacing), tuple(files), source, sha256, doc)
 
 
+def is_chain_file(path: str | Path) -> bool:
+    """True for a readable TOML file with a [chain] table (anything else is left to the single-joint loader)."""
+    try:
+        return is_chain_document(tomllib.loads(Path(path).read_text(encoding="utf-8")))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False
+
+
 def load_chain(path: str | Path) -> ChainParams:
     """Read and validate a chain parameter file."""
     path = Path(path)
@@ -122,4 +130,4 @@ def chain_hash(c: ChainParams) -> str:
     return _digest_all(c)
 
 
-__all__ = ["ChainParams", "chain_hash", "is_chain_document", "load_chain", "parse_chain"]
+__all__ = ["ChainParams", "chain_hash", "is_chain_document", "is_chain_file", "load_chain", "parse_chain"]
