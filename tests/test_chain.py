@@ -264,3 +264,16 @@ def test_chain_exports_agree_with_the_chain_model_in_mujoco_and_pinocchio(tmp_pa
         close(pin.rnea(pm, pd, q, qd, np.zeros(6)), fns["chain_inverse_dynamics"](q, qd, np.zeros(6)), "Pinocchio RNEA")
         pin.framesForwardKinematics(pm, pd, q)
         close(pd.oMf[tip_frame].translation, fns["chain_tip"](q), "Pinocchio tip")
+
+
+def test_arm_on_mujoco_is_the_arm_on_the_generated_plant():
+    """validate chain --plant mujoco: the same bundles and primary with MuJoCo computing the arm (its MJCF
+    export's bodies and tendon lengths) give the same run as the generated chain plant."""
+    from validate.experiments import chain
+    a = chain.run(ROOT / "params" / "arm3.toml", engine="compiled")
+    b = chain.run(ROOT / "params" / "arm3.toml", engine="mujoco")
+    assert b.metrics["plant_engine"] == "mujoco" and not any(b.metrics["faults"])
+    cols = [c for c in a.columns if c.startswith("q_") and not c.startswith("q_sp")]
+    diff = max(float(np.max(np.abs(a[c] - b[c]))) for c in cols)
+    assert diff < 1e-8                                   # rad, over the 16 s run
+    assert abs(a.metrics["tip_max_error_mm"] - b.metrics["tip_max_error_mm"]) < 0.05

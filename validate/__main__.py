@@ -218,6 +218,8 @@ def main(argv: list[str] | None = None) -> int:
     c = sub.add_parser("chain", help="the multi-segment arm: segment bundles + primary controller + chain plant")
     c.add_argument("--params", default="params/arm3.toml", help="a chain parameter file")
     c.add_argument("--out", default="report")
+    c.add_argument("--plant", choices=ENGINES, default="compiled",
+                   help="the arm's multibody engine: the generated chain model (compiled) or MuJoCo (its MJCF export)")
     mc = sub.add_parser("montecarlo", help="sampled plants (strings, payload, friction, drive, noise) per configuration, on Dask")
     mc.add_argument("--params", default="params/paper.toml")
     mc.add_argument("--scenario", default="both", choices=list(SCENARIOS))
@@ -252,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
         from derive.synthesis.resolve import SynthesisError
         try:
             load_chain(args.params)
-            studies.run_chain(Path(args.params), Path(args.out))
+            studies.run_chain(Path(args.params), Path(args.out), args.plant)
         except (ParamsError, SynthesisError) as err:
             print(f"error: {err}", file=sys.stderr)
             return 2

@@ -21,12 +21,12 @@ from .report.notes import harness_notes
 _notes = harness_notes
 
 
-def run_chain(params_file: Path, out: Path) -> dict:
+def run_chain(params_file: Path, out: Path, engine: str = "compiled") -> dict:
     """``python -m validate chain``: the multi-segment arm with and without the coupling torques."""
     from .experiments import chain
     out.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=1, desc="chain", unit="study", file=sys.stderr)
-    m = chain.study(params_file, out)
+    m = chain.study(params_file, out, engine=engine)
     bar.update()
     bar.close()
     (out / "chain.json").write_text(json.dumps(m, indent=2) + "\n")

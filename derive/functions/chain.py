@@ -254,8 +254,12 @@ def build_plant(c: ChainSX) -> list[FunctionSpec]:
             tension.append(intact[j] * m.p.string.stiffness * ca.fmax(0, c.lam[j] - l_s))
             h.append(ca.substitute(m.h, m.theta_s, theta_s[j]))
     tension = ca.vertcat(*tension)
+    l_s = ca.vertcat(*[ca.substitute(m.l_s, m.theta_s, theta_s[3 * k + i]) for k, m in enumerate(c.models) for i in range(3)])
     qdd = _cholesky_solve(c.M, ca.substitute(c.tau_strings, c.force, tension) - c.bias)
-    return [make_function("chain_plant", [("q", q), ("qd", qd), ("theta_s", theta_s), ("intact", intact)],
+    return [make_function("chain_tsa", [("theta_s", theta_s)], [("l_s", l_s), ("h", ca.vertcat(*h))],
+                          "Every string's TSA (eq. 1, 7) at its motor angle: l_s (m) and h (m), per segment's strings: "
+                          "the chain loop with MuJoCo as the multibody engine."),
+            make_function("chain_plant", [("q", q), ("qd", qd), ("theta_s", theta_s), ("intact", intact)],
                           [("qdd", qdd), ("force", tension), ("h", ca.vertcat(*h)), ("lambda", c.lam)],
                           "Plant, fused: tensions K_L max(0, lambda - l_s) per string (N), the chain's qdd (rad/s^2), "
                           "transmissions h (m), lambda (m).")]

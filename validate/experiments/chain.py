@@ -88,11 +88,13 @@ class ChainRun:
         return self.log[:, self.columns.index(name)]
 
 
-def run(params_file: Path | str = DEFAULT_ARM, coupling: bool = True, short: bool = False) -> ChainRun:
-    """One closed-loop run of the arm on the tip circle (short: 1 s settle + 3 s, for tests)."""
+def run(params_file: Path | str = DEFAULT_ARM, coupling: bool = True, short: bool = False,
+        engine: str = "compiled") -> ChainRun:
+    """One closed-loop run of the arm on the tip circle (short: 1 s settle + 3 s, for tests); engine:
+    the arm's multibody engine ("compiled": the generated chain plant, or "mujoco")."""
     from ..loop.chain import ChainLoop
     chain, out = chain_outputs(params_file)
-    loop = ChainLoop(out, coupling=coupling)
+    loop = ChainLoop(out, coupling=coupling, engine=engine, chain=chain)
     rate = loop.params[0].control.rate
     p0 = loop.rest_tip()
     reach = float(p0[2] - chain.segments[0].geometry.l1)          # segment 1's pivot to the resting tip
@@ -117,7 +119,7 @@ def run(params_file: Path | str = DEFAULT_ARM, coupling: bool = True, short: boo
     sim = len(t) * loop.params[0].control.dt
     first_fault = float(t[np.argmax(~healthy)]) if not healthy.all() else None
     metrics = {
-        "segments": n, "coupling": coupling,
+        "segments": n, "coupling": coupling, "plant_engine": engine,
         "tip_max_error_mm": float(tip_err[after].max()) if after.any() else None,
         "tip_rms_error_mm": float(np.sqrt(np.mean(tip_err[after] ** 2))) if after.any() else None,
         "joint_max_error_deg": float(joint_err[after].max()) if after.any() else None,
@@ -135,9 +137,10 @@ def run(params_file: Path | str = DEFAULT_ARM, coupling: bool = True, short: boo
     return ChainRun(log, cols, tip, metrics)
 
 
-def study(params_file: Path | str = DEFAULT_ARM, out: Path | None = None, figures: bool = True) -> dict:
+def study(params_file: Path | str = DEFAULT_ARM, out: Path | None = None, figures: bool = True,
+          engine: str = "compiled") -> dict:
     """The arm with and without the coupling torques; metrics (issue keys) and, with ``out``, figures."""
-    a, b = run(params_file, True), run(params_file, False)
+    a, b = run(params_file, True, engine=engine), run(params_file, False, engine=engine)
     m = dict(a.metrics)
     m["without_coupling_tip_max_error_mm"] = b.metrics["tip_max_error_mm"]
     m["without_coupling_joint_max_error_deg"] = b.metrics["joint_max_error_deg"]

@@ -36,7 +36,7 @@ class _Config(ctypes.Structure):
     _fields_ = [("n", ctypes.c_int32), ("substeps", ctypes.c_int32), ("log_every", ctypes.c_int32),
                 ("dt_control", ctypes.c_double), ("motor", _MotorConfig * CHAIN_MAX),
                 ("step", ctypes.c_void_p * CHAIN_MAX), ("offset", ctypes.c_void_p * CHAIN_MAX),
-                ("ctl", ctypes.c_void_p * CHAIN_MAX), ("primary", ctypes.c_void_p)]
+                ("ctl", ctypes.c_void_p * CHAIN_MAX), ("primary", ctypes.c_void_p), ("engine", ctypes.c_void_p)]
 
 
 class _State(ctypes.Structure):
@@ -53,11 +53,45 @@ def columns(n: int) -> list[str]:
             + [f"cmd_{s}" for s in strings] + [f"faults_{k + 1}" for k in range(n)])
 
 
+class _MujocoArm:
+    """The chain file's MJCF export (derive.targets.engines), opened in the loop's library."""
+
+    def __init__(self, lib: ctypes.CDLL, chain, stiffness: list[float]) -> None:
+        from derive.targets.engines import write_chain_mjcf
+        from derive.params.chain import chain_hash
+        out = clib.BUILD / "mujoco" / f"chain-{chain_hash(chain)[:16]}"
+        xml = out / f"{chain.name}.xml"
+        if not xml.exists():
+            write_chain_mjcf(chain, out)
+        lib.chain_mujoco_open.restype = ctypes.c_void_p
+        lib.chain_mujoco_open.argtypes = [ctypes.c_char_p, ctypes.POINTER(ctypes.c_double), ctypes.c_int,
+                                          ctypes.c_char_p, ctypes.c_int]
+        lib.chain_mujoco_close.argtypes = [ctypes.c_void_p]
+        k = (ctypes.c_double * (3 * len(stiffness)))(*[s for s in stiffness for _ in range(3)])
+        err = ctypes.create_string_buffer(1000)
+        self.handle = lib.chain_mujoco_open(str(xml).encode(), k, len(stiffness), err, len(err))
+        if not self.handle:
+            raise RuntimeError(f"MuJoCo could not load {xml} as a {len(stiffness)}-segment arm: {err.value.decode()}")
+        self._close = lib.chain_mujoco_close
+
+    def __del__(self) -> None:
+        if getattr(self, "handle", None):
+            self._close(self.handle)
+            self.handle = None
+
+
 class ChainLoop:
     """An arm's segment bundles and primary controller against its chain plant."""
 
-    def __init__(self, out: Path, coupling: bool = True, log_every: int = 1) -> None:
+    def __init__(self, out: Path, coupling: bool = True, log_every: int = 1, engine: str = "compiled",
+                 chain=None) -> None:
+        """engine: the arm's multibody engine, "compiled" (the generated chain_plant) or "mujoco" (the
+        chain file's MJCF export; ``chain``: its ChainParams)."""
         out = Path(out)
+        if engine not in ("compiled", "mujoco"):
+            raise ValueError(f"engine = {engine!r}: expected compiled or mujoco")
+        if engine == "mujoco" and chain is None:
+            raise ValueError("the MuJoCo engine needs the chain's parameters (its MJCF export)")
         self.out = out
         segs = sorted(out.glob("segment_*"), key=lambda d: int(d.name.split("_")[1]))
         self.n = n = len(segs)
@@ -66,11 +100,17 @@ class ChainLoop:
         self.params = [load(d / "params.toml") for d in segs]
         self.controllers = [CController(d / "c") for d in segs]
         flags = [f"-DSIL_CTRL_REAL={self.controllers[0].precision}", f"-DARM_COUPLING={int(coupling)}"]
+        includes, link = [out / "primary", segs[0] / "plant"], []
+        if engine == "mujoco":
+            import mujoco
+            pkg = Path(mujoco.__file__).resolve().parent
+            (libmj,) = sorted(pkg.glob("libmujoco.so.*"))
+            flags += ["-DSIL_ENGINE_MUJOCO", "-isystem", str(pkg / "include")]
+            link = [str(libmj), f"-Wl,-rpath,{pkg}"]
         self.lib = ctypes.CDLL(str(clib.build_shared(
             out / "plant", sources=[CSRC / "chain_loop.c", out / "plant" / "chain_host_model.c",
                                     out / "primary" / "arm_primary.c", out / "primary" / "arm_model.c"],
-            flags=flags, name=f"chain-{n}-{int(coupling)}",
-            include_dirs=[out / "primary", segs[0] / "plant"])))
+            flags=flags, name=f"chain-{n}-{int(coupling)}-{engine}", include_dirs=includes, link=link)))
         self.lib.chain_run.restype = ctypes.c_int64
         self.lib.chain_run.argtypes = [ctypes.POINTER(_Config), ctypes.POINTER(_State), ctypes.c_int64, ctypes.c_int64,
                                        ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
@@ -96,6 +136,11 @@ class ChainLoop:
             cfg.ctl[k] = ctypes.cast(c._mem, ctypes.c_void_p)
         cfg.substeps = self.substeps = max(substeps)
         cfg.primary = ctypes.cast(self._primary, ctypes.c_void_p)
+        self._engine = None
+        if engine == "mujoco":
+            self._engine = _MujocoArm(self.lib, chain, [p.string.stiffness for p in self.params])
+            cfg.engine = self._engine.handle
+        self.engine = engine
         self.cfg = cfg
         self.py = load_python_model(out)
         self.reset()

@@ -41,6 +41,7 @@ typedef struct {
     seg_offset_fn offset[CHAIN_MAX];
     void *ctl[CHAIN_MAX];
     void *primary;
+    void *engine;          /* SIL_ENGINE_MUJOCO: chain_mujoco_open's; else NULL */
 } chain_config;
 
 typedef struct {
@@ -57,6 +58,65 @@ size_t chain_config_size(void) { return sizeof(chain_config); }
 size_t chain_primary_size(void) { return arm_primary_size(); }
 void chain_primary_init(void *a) { arm_primary_init((arm_primary *)a); }
 
+#ifdef SIL_ENGINE_MUJOCO
+#include <stdlib.h>
+#include <mujoco/mujoco.h>
+
+/* The arm in MuJoCo (its chain MJCF export): the rigid bodies' dynamics and the strings' lengths
+ * (tendons); the TSAs' l_s and h (eq. 1, 7) from the generated chain_tsa; the stiffness per string. */
+typedef struct { mjModel *m; mjData *d; double stiffness[3 * CHAIN_MAX]; int n; } chain_mujoco;
+
+void *chain_mujoco_open(const char *mjcf, const double *stiffness, int n, char *error, int error_size) {
+    chain_mujoco *e;
+    int i;
+    if (n < 1 || n > CHAIN_MAX) return NULL;
+    e = (chain_mujoco *)calloc(1, sizeof *e);
+    if (!e) return NULL;
+    e->m = mj_loadXML(mjcf, NULL, error, error_size);
+    if (!e->m || e->m->nv != 2 * n || e->m->ntendon != 3 * n) {
+        if (e->m) mj_deleteModel(e->m);
+        free(e);
+        return NULL;
+    }
+    e->d = mj_makeData(e->m);
+    e->n = n;
+    for (i = 0; i < 3 * n; ++i) e->stiffness[i] = stiffness[i];
+    return e;
+}
+
+void chain_mujoco_close(void *engine) {
+    chain_mujoco *e = (chain_mujoco *)engine;
+    if (!e) return;
+    mj_deleteData(e->d);
+    mj_deleteModel(e->m);
+    free(e);
+}
+
+static void chain_eval(const chain_config *c, chain_state *x, double qdd[], double h[]) {
+    chain_mujoco *e = (chain_mujoco *)c->engine;
+    const double *arg[chain_tsa_SZ_ARG];
+    double *res[chain_tsa_SZ_RES];
+    int iw[chain_tsa_SZ_IW > 0 ? chain_tsa_SZ_IW : 1];
+    double w[chain_tsa_SZ_W > 0 ? chain_tsa_SZ_W : 1];
+    double theta_s[3 * CHAIN_MAX], l_s[3 * CHAIN_MAX];
+    int k, i;
+    for (k = 0; k < c->n; ++k)
+        for (i = 0; i < 3; ++i) theta_s[3 * k + i] = x->seg[k].theta_s[i];
+    arg[0] = theta_s; res[0] = l_s; res[1] = h;
+    chain_tsa(arg, res, iw, w, 0);
+    for (i = 0; i < 2 * c->n; ++i) { e->d->qpos[i] = x->q[i]; e->d->qvel[i] = x->qd[i]; }
+    mj_fwdPosition(e->m, e->d);                    /* tendon lengths at q */
+    for (k = 0; k < c->n; ++k)
+        for (i = 0; i < 3; ++i) {
+            const int j = 3 * k + i;
+            const double slack = e->d->ten_length[j] - l_s[j];
+            x->seg[k].force[i] = e->stiffness[j] * (slack > 0.0 ? slack : 0.0);
+            e->d->ctrl[j] = x->seg[k].force[i];
+        }
+    mj_forwardSkip(e->m, e->d, mjSTAGE_POS, 1);
+    for (i = 0; i < 2 * c->n; ++i) qdd[i] = e->d->qacc[i];
+}
+#else
 static void chain_eval(const chain_config *c, chain_state *x, double qdd[], double h[]) {
     const double *arg[chain_plant_SZ_ARG];
     double *res[chain_plant_SZ_RES];
@@ -72,6 +132,7 @@ static void chain_eval(const chain_config *c, chain_state *x, double qdd[], doub
     for (k = 0; k < c->n; ++k)
         for (i = 0; i < 3; ++i) x->seg[k].force[i] = force[3 * k + i];
 }
+#endif
 
 /* Run n_steps periods from step k0; tip setpoint rows (p, pd, pdd) x 3, row-major. Returns the steps run. */
 int64_t chain_run(const chain_config *c, chain_state *x, int64_t k0, int64_t n_steps,
