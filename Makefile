@@ -117,6 +117,7 @@ fuzz: | $(INSTALLED)
 	fuzz/run.sh generated/c $(FUZZ_INPUTS)
 	fuzz/run.sh build/fuzz-float/c $(FUZZ_INPUTS)
 	fuzz/run.sh generated/c $(FUZZ_INPUTS) 1 1
+	fuzz/run.sh generated/c $(FUZZ_INPUTS) 1 1 1
 	fuzz/run.sh build/fuzz-float/c $(FUZZ_INPUTS) 1 1
 
 clean:

@@ -38,7 +38,8 @@ MODEL_FUNCTIONS = ("triad_lambda", "triad_jacobian", "triad_mass", "triad_coriol
                    "tsa_transmission")
 GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 5.0, "generate_warm_s": 0.5,
          "real_time_factor": 1000.0, "speedup_vs_numpy": 100.0, "float_text_bytes": 16 * 1024, "stack_bytes": 1024,
-         "feedforward_step_ratio": 1.3, "mujoco_real_time_factor": 50.0, "arm_real_time_factor": 1000.0}
+         "feedforward_step_ratio": 1.3, "mujoco_real_time_factor": 50.0, "arm_real_time_factor": 1000.0,
+         "adapt_step_ratio": 2.0}
 
 
 NUMPY_STEPS_QUICK = 1600      # 1 s hold at 1 kHz, then 0.6 s of the move
@@ -200,12 +201,14 @@ def run(quick: bool) -> dict:
     exe_d = build_driver(gen, "bench_double", baseline=True)
     exe_f = build_driver(float_out / "c", "bench_float", baseline=False)
     exe_ff = build_driver(gen, "bench_double_ff", baseline=False, defines=("TSA_FEEDFORWARD=1",))
+    exe_ad = build_driver(gen, "bench_double_adapt", baseline=False, defines=("TSA_ADAPT=1",))
     res: dict = {"machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
                              "gcc": subprocess.run(["gcc", "-dumpversion"], capture_output=True, text=True).stdout.strip()},
                  "quick": quick, "date": datetime.date.today().isoformat()}
     step = {}
     for label, exe, target in (("generated_double", exe_d, "step"), ("baseline_double", exe_d, "baseline"),
-                               ("generated_float", exe_f, "step"), ("generated_double_feedforward", exe_ff, "step")):
+                               ("generated_float", exe_f, "step"), ("generated_double_feedforward", exe_ff, "step"),
+                               ("generated_double_adapt", exe_ad, "step")):
         step[label] = {"ns": time_ns(exe, target, reps, calls), "instructions": instructions(exe, target, cg_calls)}
     step["python"] = {k: {"ns": v} for k, v in python_step_times(reps).items()}
     res["step"] = step
@@ -232,6 +235,8 @@ def run(quick: bool) -> dict:
         ("controller step ≤ 1,500 instructions (double, x86-64)", g[0], GOALS["step_instructions"], "≤"),
         ("feedforward step ≤ 1.3× the cascade's instructions (TSA_FEEDFORWARD=1)",
          step["generated_double_feedforward"]["instructions"] / g[0], GOALS["feedforward_step_ratio"], "≤"),
+        ("adaptation step ≤ 2× the plain step's instructions (TSA_ADAPT=1)",
+         step["generated_double_adapt"]["instructions"] / g[0], GOALS["adapt_step_ratio"], "≤"),
         ("make generate cold ≤ 5 s", cold, GOALS["generate_cold_s"], "≤"),
         ("make generate warm ≤ 0.5 s", warm, GOALS["generate_warm_s"], "≤"),
         ("closed loop ≥ 1000× real time", res["simulation"]["real_time_factor"], GOALS["real_time_factor"], "≥"),
@@ -270,7 +275,10 @@ def markdown(r: dict) -> str:
     gi = s["generated_double"]["instructions"]
     for label, name in (("generated_double", "generated C, double"), ("baseline_double", "hand-written C, double"),
                         ("generated_float", "generated C, float"),
-                        ("generated_double_feedforward", "generated C, double, with the feedforward")):
+                        ("generated_double_feedforward", "generated C, double, with the feedforward"),
+                        ("generated_double_adapt", "generated C, double, with the adaptation")):
+        if label not in s:
+            continue
         L.append(f"| {name} | {_f(s[label]['ns'])} | {_f(s[label]['instructions'], 0)} | "
                  f"{s[label]['instructions'] / gi:.3f}× |")
     for k, v in s["python"].items():

@@ -35,6 +35,20 @@ FAULTS: tuple[tuple[str, str], ...] = (
     ("slack", "tension < TSA_SLACK_FORCE for TSA_SLACK_TIME while tracking"),
     ("allocation", "singular J_Lambda, no admissible column, or non-finite model output"),
     ("load_cell", "a load-cell reading stuck while the model's tension changes, tracking"),
+    ("adapt", "control.adapt: the online estimate left ADAPT_FAULT_RANGE sigma of the file's or is not finite"),
 )
+
+# Online adaptation (control.adapt; bundle README "Adaptation"): recursive least squares on the base
+# parameters pi_b with the measured torque -J_Lambda f, regressor and torque low-passed alike.
+ADAPT_FORGETTING = 0.9995      # per period: a memory of about 2 s at 1 kHz
+ADAPT_FILTER_HZ = 20.0         # the first-order low-pass on the regressor and the measured torque
+ADAPT_EVERY = 4                # periods per estimator step (at 1 kHz: 250 Hz, ten times the filter's corner)
+ADAPT_SIGMA_H = 0.05           # kg m: prior standard deviation of a first moment (0.5 kg at 10 cm)
+ADAPT_SIGMA_J = 0.005          # kg m^2: of an inertia about the pivot (0.5 kg at 10 cm)
+ADAPT_SIGMA_TAU = 3e-4         # N m: the low-passed measured torque's noise per estimator step (load cells through J_Lambda)
+ADAPT_RANGE = 4.0              # sigma: the estimate is projected into the file's pi_b +- this
+ADAPT_FAULT_RANGE = 10.0       # sigma: beyond this (before the projection) the fault bit
+ADAPT_RATE = 1.0               # sigma per second: the largest change of the estimate used
+ADAPT_J_MIN = 1e-7             # kg m^2: the projection keeps each principal inertia about the pivot above it
 FAULT_NAMES: tuple[str, ...] = tuple(name for name, _ in FAULTS)
 FAULT_BIT: dict[str, int] = {name: 1 << i for i, name in enumerate(FAULT_NAMES)}

@@ -32,10 +32,10 @@ def float_bundle(tmp_path_factory):
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])
-@pytest.mark.parametrize("feedforward", ["0", "1"])
-def test_fuzz_step_under_sanitizers(precision, feedforward, float_bundle):
+@pytest.mark.parametrize("feedforward,adapt", [("0", "0"), ("1", "0"), ("1", "1")])
+def test_fuzz_step_under_sanitizers(precision, feedforward, adapt, float_bundle):
     bundle = ROOT / "generated" / "c" if precision == "double" else float_bundle
-    proc = subprocess.run(["bash", str(ROOT / "fuzz" / "run.sh"), str(bundle), "10000", "7", feedforward],
+    proc = subprocess.run(["bash", str(ROOT / "fuzz" / "run.sh"), str(bundle), "10000", "7", feedforward, adapt],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.startswith("PASS inputs=10000"), proc.stdout

@@ -83,8 +83,10 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
         sc = SCENARIOS[key]
         pf = params_of(key)
         result = runner.run(sc, pf, engine=engine)
-        record(key, result, pf, "the file's gains" if load(pf).control.gains == "manual" else "auto gains")
-        if load(pf).control.gains == "manual":
+        gains = ("the file's gains" if load(pf).control.gains == "manual" else "auto gains") if "gains_from" not in sc.extra \
+            else f"auto gains of {sc.extra['gains_from']}"
+        record(key, result, pf, gains)
+        if load(pf).control.gains == "manual" and "gains_from" not in sc.extra:
             af = runner.auto_params_file(pf, tuned_dir)
             r2 = runner.run(replace(sc, key=key + "_auto", title=sc.title + ", auto gains"), af, engine=engine)
             g = r2.params.control

@@ -14,7 +14,7 @@ from .joint import force_matrix
 from .spec import FunctionSpec, guarded_reciprocal, make_function
 
 
-def _feedforward_targets(m: ModelSX, f_min: ca.SX) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
+def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
     """Per column of F: target string lengths, h at them and the tensions, along the setpoint (q, qd, qdd)
     at the controller's current f_min, with sin/cos of q as polynomials (derive/model/feedforward.py)."""
     p = m.p
@@ -30,7 +30,7 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX) -> list[tuple[ca.SX, ca.SX, c
         return sp_conv.matrix(mat.xreplace(m.numbers).xreplace(trig))
 
     J_sp, lam_sp = at_setpoint(m.model.jacobian), at_setpoint(m.model.string_lengths)
-    cols_sp = allocation.force_columns(J_sp, at_setpoint(m.model.inverse_dynamics), f_min)
+    cols_sp = allocation.force_columns(J_sp, at_setpoint(m.model.inverse_dynamics) + tau_offset, f_min)
     F_sp = allocation.force_matrix_entries(J_sp, None, f_min, guarded_reciprocal, cols_sp)
     h_at_length = tsa.transmission_at_length(S.l_s).xreplace(m.numbers)
     targets = []
@@ -66,12 +66,14 @@ def build(m: ModelSX) -> list[FunctionSpec]:
                       "the controller's current f_min (N, online f_min) and with tau_offset (N m, the arm's coupling "
                       "torque) added to C2's tau, and the model tensions K_L (lambda - l_s(motor_angle)) (N) of the "
                       "fault checks."),
-        *[make_function(f"triad_feedforward_col{col + 1}", [("q", q), ("qd", qd), ("qdd", qdd), ("f_min", f_min)],
+        *[make_function(f"triad_feedforward_col{col + 1}", [("q", q), ("qd", qd), ("qdd", qdd), ("f_min", f_min),
+                                                           ("tau_offset", tau_offset)],
                         [("length", length), ("h", h_l), ("force", force)],
                         f"Beyond the paper, along the setpoint with column {col + 1} of F (string {col + 1} at the "
                         "controller's current f_min, N): "
+                        "with tau_offset (N m) added to C2's torque at the setpoint (the adaptation's correction); "
                         "target string lengths lambda(q) - f/K_L (m), the transmission h at them (m/rad, 0 where no "
                         "twist gives the length), and the tensions f (N) of C2 + C3 at (q, qd, qdd); sin and cos of q are polynomials "
                         "that hold for |q_i| <= TSA_FF_REACH, where the caller clamps q. derive/model/feedforward.py.")
-          for col, (q, qd, qdd, length, h_l, force) in enumerate(_feedforward_targets(m, f_min))],
+          for col, (q, qd, qdd, length, h_l, force) in enumerate(_feedforward_targets(m, f_min, tau_offset))],
     ]

@@ -47,6 +47,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "deadband": (_NONNEG, "rad/s"),
         "deadband_h": (_NONNEG, "rad/s"),
         "feedforward": ("bool", ""),
+        "adapt": ("bool", ""),
         "gains": ("gains", ""),
         "prefix": ("prefix", ""),
         "kw": (_NONNEG, "A/(rad/s)"),
@@ -76,7 +77,7 @@ LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slac
 # Online f_min (tsa_controller_set_f_min): by default f_min may move within [F_MIN_LOW * f_min, F_MIN_HIGH * f_min],
 # never below twice the slack threshold (a string at f_min must read clearly taut).
 F_MIN_LOW, F_MIN_HIGH = 0.5, 1.5
-CONTROL_DEFAULTS = {"feedforward": False, "gains": "manual", "kw": 0.0, "prefix": "tsa"}
+CONTROL_DEFAULTS = {"feedforward": False, "gains": "manual", "kw": 0.0, "prefix": "tsa", "adapt": False}
 _PREFIX = re.compile(r"[a-z][a-z0-9_]{0,15}")
 _C_RESERVED = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum",
                "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return",

@@ -95,6 +95,7 @@ class Control:
     gains: str = "manual"       # "manual" (the file's numbers) or "auto" (synthesized at generation)
     kw: float | None = 0.0      # A per rad/s: current mode's motor-rate damping (0 = the paper's C4)
     prefix: str = "tsa"         # every C symbol of the bundle starts with it (derive.codegen.naming)
+    adapt: bool = False         # beyond the paper: online estimate of the follower's base parameters (templates/c README)
 
     @property
     def resolved(self) -> bool:

@@ -1644,7 +1644,7 @@ CASADI_SYMBOL_EXPORT int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-/* triad_feedforward_col1:(q[2],qd[2],qdd[2],f_min)->(length[3],h[3],force[3]) */
+/* triad_feedforward_col1:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1789,6 +1789,8 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=arg[1]? arg[1][1] : 0;
   a14=(a14*a19);
   a11=(a11+a14);
+  a14=arg[4]? arg[4][0] : 0;
+  a11=(a11+a14);
   a08=(a08+a11);
   a21=(a21*a08);
   a11=1.6899999999999999e-04;
@@ -1806,6 +1808,8 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a18*a03);
   a04=casadi_sq(a04);
   a18=(a18*a04);
+  a01=(a01+a18);
+  a18=arg[4]? arg[4][1] : 0;
   a01=(a01+a18);
   a11=(a11+a01);
   a15=(a15*a11);
@@ -1883,7 +1887,7 @@ CASADI_SYMBOL_EXPORT void triad_feedforward_col1_incref(void) {
 CASADI_SYMBOL_EXPORT void triad_feedforward_col1_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col1_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col1_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col1_n_out(void) { return 3;}
 
@@ -1899,6 +1903,7 @@ CASADI_SYMBOL_EXPORT const char* triad_feedforward_col1_name_in(casadi_int i) {
     case 1: return "qd";
     case 2: return "qdd";
     case 3: return "f_min";
+    case 4: return "tau_offset";
     default: return 0;
   }
 }
@@ -1918,6 +1923,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col1_sparsity_in(casadi
     case 1: return casadi_s0;
     case 2: return casadi_s0;
     case 3: return casadi_s5;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
@@ -1932,7 +1938,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col1_sparsity_out(casad
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -1940,14 +1946,14 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work(casadi_int *sz_arg, casadi_
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* triad_feedforward_col2:(q[2],qd[2],qdd[2],f_min)->(length[3],h[3],force[3]) */
+/* triad_feedforward_col2:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2090,6 +2096,8 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a21=arg[1]? arg[1][1] : 0;
   a02=(a02*a21);
   a12=(a12+a02);
+  a02=arg[4]? arg[4][0] : 0;
+  a12=(a12+a02);
   a17=(a17+a12);
   a13=(a13*a17);
   a18=(a18*a09);
@@ -2105,6 +2113,8 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20*a03);
   a04=casadi_sq(a04);
   a20=(a20*a04);
+  a08=(a08+a20);
+  a20=arg[4]? arg[4][1] : 0;
   a08=(a08+a20);
   a07=(a07+a08);
   a19=(a19*a07);
@@ -2186,7 +2196,7 @@ CASADI_SYMBOL_EXPORT void triad_feedforward_col2_incref(void) {
 CASADI_SYMBOL_EXPORT void triad_feedforward_col2_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col2_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col2_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col2_n_out(void) { return 3;}
 
@@ -2202,6 +2212,7 @@ CASADI_SYMBOL_EXPORT const char* triad_feedforward_col2_name_in(casadi_int i) {
     case 1: return "qd";
     case 2: return "qdd";
     case 3: return "f_min";
+    case 4: return "tau_offset";
     default: return 0;
   }
 }
@@ -2221,6 +2232,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col2_sparsity_in(casadi
     case 1: return casadi_s0;
     case 2: return casadi_s0;
     case 3: return casadi_s5;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
@@ -2235,7 +2247,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col2_sparsity_out(casad
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -2243,14 +2255,14 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work(casadi_int *sz_arg, casadi_
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
-/* triad_feedforward_col3:(q[2],qd[2],qdd[2],f_min)->(length[3],h[3],force[3]) */
+/* triad_feedforward_col3:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2393,6 +2405,8 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a21=arg[1]? arg[1][1] : 0;
   a19=(a19*a21);
   a02=(a02+a19);
+  a19=arg[4]? arg[4][0] : 0;
+  a02=(a02+a19);
   a17=(a17+a02);
   a14=(a14*a17);
   a06=(a06*a09);
@@ -2408,6 +2422,8 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20*a03);
   a04=casadi_sq(a04);
   a20=(a20*a04);
+  a08=(a08+a20);
+  a20=arg[4]? arg[4][1] : 0;
   a08=(a08+a20);
   a07=(a07+a08);
   a18=(a18*a07);
@@ -2489,7 +2505,7 @@ CASADI_SYMBOL_EXPORT void triad_feedforward_col3_incref(void) {
 CASADI_SYMBOL_EXPORT void triad_feedforward_col3_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col3_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col3_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int triad_feedforward_col3_n_out(void) { return 3;}
 
@@ -2505,6 +2521,7 @@ CASADI_SYMBOL_EXPORT const char* triad_feedforward_col3_name_in(casadi_int i) {
     case 1: return "qd";
     case 2: return "qdd";
     case 3: return "f_min";
+    case 4: return "tau_offset";
     default: return 0;
   }
 }
@@ -2524,6 +2541,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col3_sparsity_in(casadi
     case 1: return casadi_s0;
     case 2: return casadi_s0;
     case 3: return casadi_s5;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
@@ -2538,7 +2556,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_feedforward_col3_sparsity_out(casad
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 3;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
@@ -2546,7 +2564,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work(casadi_int *sz_arg, casadi_
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 3*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);

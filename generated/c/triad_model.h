@@ -201,7 +201,7 @@ const casadi_int* triad_feedforward_col1_sparsity_in(casadi_int i);
 const casadi_int* triad_feedforward_col1_sparsity_out(casadi_int i);
 int triad_feedforward_col1_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int triad_feedforward_col1_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define triad_feedforward_col1_SZ_ARG 4
+#define triad_feedforward_col1_SZ_ARG 5
 #define triad_feedforward_col1_SZ_RES 3
 #define triad_feedforward_col1_SZ_IW 0
 #define triad_feedforward_col1_SZ_W 0
@@ -219,7 +219,7 @@ const casadi_int* triad_feedforward_col2_sparsity_in(casadi_int i);
 const casadi_int* triad_feedforward_col2_sparsity_out(casadi_int i);
 int triad_feedforward_col2_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int triad_feedforward_col2_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define triad_feedforward_col2_SZ_ARG 4
+#define triad_feedforward_col2_SZ_ARG 5
 #define triad_feedforward_col2_SZ_RES 3
 #define triad_feedforward_col2_SZ_IW 0
 #define triad_feedforward_col2_SZ_W 0
@@ -237,7 +237,7 @@ const casadi_int* triad_feedforward_col3_sparsity_in(casadi_int i);
 const casadi_int* triad_feedforward_col3_sparsity_out(casadi_int i);
 int triad_feedforward_col3_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int triad_feedforward_col3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define triad_feedforward_col3_SZ_ARG 4
+#define triad_feedforward_col3_SZ_ARG 5
 #define triad_feedforward_col3_SZ_RES 3
 #define triad_feedforward_col3_SZ_IW 0
 #define triad_feedforward_col3_SZ_W 0

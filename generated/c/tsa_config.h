@@ -110,6 +110,7 @@
 #define TSA_FAULT_SLACK       (1u << 3) /* tension < TSA_SLACK_FORCE for TSA_SLACK_TIME while tracking */
 #define TSA_FAULT_ALLOCATION  (1u << 4) /* singular J_Lambda, no admissible column, or non-finite model output */
 #define TSA_FAULT_LOAD_CELL   (1u << 5) /* a load-cell reading stuck while the model's tension changes, tracking */
+#define TSA_FAULT_ADAPT       (1u << 6) /* control.adapt: the online estimate left ADAPT_FAULT_RANGE sigma of the file's or is not finite */
 
 /* Encoder plausibility (part of TSA_FAULT_MOTOR_ANGLE): a motor angle that moves
  * more than this in one period (1.5 x max_velocity x dt) is a jump, not motion. */
@@ -129,15 +130,50 @@
 #define TSA_FF_H_MIN ((tsa_real)9.5694875293869094e-07) /* m/rad: h at one radian of twist; below it no feedforward */
 
 /* Static work memory of the model functions the controller calls, from CasADi's sizes:
- * triad_cascade (C2 + C3 + the fault checks' model tensions) and, with the feedforward,
- * triad_feedforward_col1..3 (one column of F along the setpoint). */
+ * triad_cascade (C2 + C3 + the fault checks' model tensions), with the feedforward
+ * triad_feedforward_col1..3 (one column of F along the setpoint), with the adaptation
+ * triad_regressor and triad_jacobian. */
 #define TSA_MAX_(a, b) ((a) > (b) ? (a) : (b))
-#define TSA_SZ_ARG TSA_MAX_(triad_cascade_SZ_ARG, TSA_MAX_(triad_feedforward_col1_SZ_ARG, TSA_MAX_(triad_feedforward_col2_SZ_ARG, triad_feedforward_col3_SZ_ARG)))
-#define TSA_SZ_RES TSA_MAX_(triad_cascade_SZ_RES, TSA_MAX_(triad_feedforward_col1_SZ_RES, TSA_MAX_(triad_feedforward_col2_SZ_RES, triad_feedforward_col3_SZ_RES)))
-#define TSA_SZ_IW_ TSA_MAX_(triad_cascade_SZ_IW, TSA_MAX_(triad_feedforward_col1_SZ_IW, TSA_MAX_(triad_feedforward_col2_SZ_IW, triad_feedforward_col3_SZ_IW)))
-#define TSA_SZ_W_ TSA_MAX_(triad_cascade_SZ_W, TSA_MAX_(triad_feedforward_col1_SZ_W, TSA_MAX_(triad_feedforward_col2_SZ_W, triad_feedforward_col3_SZ_W)))
+#define TSA_SZ_ARG TSA_MAX_(triad_cascade_SZ_ARG, TSA_MAX_(triad_feedforward_col1_SZ_ARG, TSA_MAX_(triad_feedforward_col2_SZ_ARG, TSA_MAX_(triad_feedforward_col3_SZ_ARG, TSA_MAX_(triad_regressor_SZ_ARG, triad_jacobian_SZ_ARG)))))
+#define TSA_SZ_RES TSA_MAX_(triad_cascade_SZ_RES, TSA_MAX_(triad_feedforward_col1_SZ_RES, TSA_MAX_(triad_feedforward_col2_SZ_RES, TSA_MAX_(triad_feedforward_col3_SZ_RES, TSA_MAX_(triad_regressor_SZ_RES, triad_jacobian_SZ_RES)))))
+#define TSA_SZ_IW_ TSA_MAX_(triad_cascade_SZ_IW, TSA_MAX_(triad_feedforward_col1_SZ_IW, TSA_MAX_(triad_feedforward_col2_SZ_IW, TSA_MAX_(triad_feedforward_col3_SZ_IW, TSA_MAX_(triad_regressor_SZ_IW, triad_jacobian_SZ_IW)))))
+#define TSA_SZ_W_ TSA_MAX_(triad_cascade_SZ_W, TSA_MAX_(triad_feedforward_col1_SZ_W, TSA_MAX_(triad_feedforward_col2_SZ_W, TSA_MAX_(triad_feedforward_col3_SZ_W, TSA_MAX_(triad_regressor_SZ_W, triad_jacobian_SZ_W)))))
 #define TSA_SZ_IW (TSA_SZ_IW_ > 0 ? TSA_SZ_IW_ : 1)
 #define TSA_SZ_W (TSA_SZ_W_ > 0 ? TSA_SZ_W_ : 1)
+
+/* Beyond the paper: online adaptation of the follower's base parameters (README.md, "Adaptation").
+ * From control.adapt; may be overridden at compile time (-DTSA_ADAPT=1). */
+#ifndef TSA_ADAPT
+#define TSA_ADAPT 0
+#endif
+#define TSA_ADAPT_EVERY 4u   /* the estimator runs every this many periods (C2's correction every period) */
+#ifndef TSA_ADAPT_FORGETTING
+#define TSA_ADAPT_FORGETTING     ((tsa_real)0.99950000000000006) /* 1: recursive least squares: forgetting factor per period */
+#endif
+#ifndef TSA_ADAPT_FILTER
+#define TSA_ADAPT_FILTER         ((tsa_real)0.39507743723572908) /* 1: low-pass coefficient per estimator step (20 Hz) on Y_b and the torque */
+#endif
+#ifndef TSA_ADAPT_SIGMA_H
+#define TSA_ADAPT_SIGMA_H        ((tsa_real)0.050000000000000003) /* kg m: prior standard deviation of a first moment */
+#endif
+#ifndef TSA_ADAPT_SIGMA_J
+#define TSA_ADAPT_SIGMA_J        ((tsa_real)0.0050000000000000001) /* kg m^2: prior standard deviation of an inertia about the pivot */
+#endif
+#ifndef TSA_ADAPT_SIGMA_TAU
+#define TSA_ADAPT_SIGMA_TAU      ((tsa_real)0.00029999999999999997) /* N m: standard deviation of the measured torque's noise */
+#endif
+#ifndef TSA_ADAPT_RANGE
+#define TSA_ADAPT_RANGE          ((tsa_real)4.0) /* sigma: the estimate used stays within the file's pi_b +- this */
+#endif
+#ifndef TSA_ADAPT_FAULT_RANGE
+#define TSA_ADAPT_FAULT_RANGE    ((tsa_real)10.0) /* sigma: the raw estimate beyond this: FAULT_ADAPT */
+#endif
+#ifndef TSA_ADAPT_RATE
+#define TSA_ADAPT_RATE           ((tsa_real)1.0) /* sigma/s: the largest change of the estimate used */
+#endif
+#ifndef TSA_ADAPT_J_MIN
+#define TSA_ADAPT_J_MIN          ((tsa_real)9.9999999999999995e-08) /* kg m^2: the least principal inertia about the pivot */
+#endif
 
 /* Beyond the paper: the joint-angle estimator (tsa_imu_estimator_*, README.md "Joint-angle estimator"):
  * a causal Savitzky-Golay fit of order 1 over the newest TSA_IMU_WINDOW samples ([sensors]). */

@@ -63,9 +63,32 @@ void tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N
     if (!full) ++e->count;
 }
 
+#if TSA_ADAPT
+/* Beyond the paper (README.md, "Adaptation"): the parameter file's base parameters pi_b (the order of
+ * triad_regressor's columns) and the prior standard deviation of each. */
+static const tsa_real tsa_pi_file[9] = { 0.0, 0.0, 0.0, 3.0000000000000001e-05, 3.1999999999999999e-05, 1.4e-05, 0.0, 0.0, 0.0 };
+static const tsa_real tsa_pi_inv_var[9] = {
+    TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H), TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H),
+    TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
+    TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
+    TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
+    TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J) };
+static const tsa_real tsa_pi_sigma[9] = { TSA_ADAPT_SIGMA_H, TSA_ADAPT_SIGMA_H, TSA_ADAPT_SIGMA_H,
+    TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J };
+
+#endif
 void tsa_controller_init(tsa_controller *c) {
     memset(c, 0, sizeof(*c));
     c->f_min = c->f_min_target = c->f_min_from = TSA_F_MIN;
+#if TSA_ADAPT
+    {
+        int j;
+        for (j = 0; j < 9; ++j) {                 /* the file's pi_b, the prior covariance diag(sigma^2) */
+            c->adapt_pi[j] = c->adapt_pi_raw[j] = tsa_pi_file[j];
+            c->adapt_P[j * 10] = tsa_pi_sigma[j] * tsa_pi_sigma[j];
+        }
+    }
+#endif
 }
 
 int tsa_controller_pretensioned(const tsa_controller *c) { return c->pretensioned; }
@@ -207,6 +230,108 @@ static tsa_real tsa_deadband(tsa_real c) {
     return c;
 }
 
+#if TSA_ADAPT
+/* One recursive-least-squares step with forgetting on y = Y_b(theta, theta_dot, theta_ddot) pi_b + noise (std ADAPT_SIGMA_TAU), y the
+ * measured torque -J_Lambda(theta) f, theta_ddot the backward difference of theta_dot, Y_b and y low-passed
+ * alike; then the used estimate moves towards the projection of the raw one (the file's pi_b +-
+ * ADAPT_RANGE sigma, principal inertias >= ADAPT_J_MIN) by at most ADAPT_RATE sigma per second.
+ * Returns the fault bit when the raw estimate is not finite or beyond ADAPT_FAULT_RANGE sigma. */
+static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
+    const tsa_real *arg[TSA_SZ_ARG];
+    tsa_real *res[TSA_SZ_RES];
+    tsa_real accel[2], Y[18], J[6], y[2], PYt[18], S[4], K[18], det, e0, e1, trace = TSA_C(0.0);
+    const tsa_real a = TSA_ADAPT_FILTER;
+    uint32_t faults = 0u;
+    int i, j, k;
+    if (!c->adapt_primed) {
+        c->adapt_prev_rate[0] = m->theta_dot[0];
+        c->adapt_prev_rate[1] = m->theta_dot[1];
+        c->adapt_primed = 1u;
+        c->adapt_count = 0u;
+        return 0u;
+    }
+    if (++c->adapt_count < TSA_ADAPT_EVERY) return 0u;      /* the estimator runs every ADAPT_EVERY periods */
+    c->adapt_count = 0u;
+    for (i = 0; i < 2; ++i) {
+        accel[i] = (m->theta_dot[i] - c->adapt_prev_rate[i]) * (TSA_RATE / (tsa_real)TSA_ADAPT_EVERY);
+        c->adapt_prev_rate[i] = m->theta_dot[i];
+    }
+    arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = accel; res[0] = Y;
+    triad_regressor(arg, res, c->iw, c->w, 0);
+    res[0] = J;
+    triad_jacobian(arg, res, c->iw, c->w, 0);
+    for (i = 0; i < 2; ++i) {
+        y[i] = -(J[i] * m->force[0] + J[i + 2] * m->force[1] + J[i + 4] * m->force[2]);
+        c->adapt_yf[i] += a * (y[i] - c->adapt_yf[i]);
+    }
+    for (k = 0; k < 18; ++k) c->adapt_Yf[k] += a * (Y[k] - c->adapt_Yf[k]);
+    for (j = 0; j < 9; ++j)                                     /* P Yf^T, 9 x 2 */
+        for (i = 0; i < 2; ++i) {
+            tsa_real acc = TSA_C(0.0);
+            for (k = 0; k < 9; ++k) acc += c->adapt_P[j * 9 + k] * c->adapt_Yf[i + 2 * k];
+            PYt[j * 2 + i] = acc;
+        }
+    for (i = 0; i < 2; ++i)                                     /* S = lambda sigma_tau^2 I + Yf P Yf^T */
+        for (k = 0; k < 2; ++k) {
+            tsa_real acc = i == k ? TSA_ADAPT_FORGETTING * TSA_ADAPT_SIGMA_TAU * TSA_ADAPT_SIGMA_TAU : TSA_C(0.0);
+            for (j = 0; j < 9; ++j) acc += c->adapt_Yf[i + 2 * j] * PYt[j * 2 + k];
+            S[i * 2 + k] = acc;
+        }
+    det = S[0] * S[3] - S[1] * S[2];
+    if (!(det > TSA_C(0.0))) return 0u;                    /* no information this period */
+    for (j = 0; j < 9; ++j) {                                   /* K = P Yf^T S^-1 */
+        K[j * 2 + 0] = (PYt[j * 2 + 0] * S[3] - PYt[j * 2 + 1] * S[2]) / det;
+        K[j * 2 + 1] = (PYt[j * 2 + 1] * S[0] - PYt[j * 2 + 0] * S[1]) / det;
+    }
+    e0 = c->adapt_yf[0];
+    e1 = c->adapt_yf[1];
+    for (j = 0; j < 9; ++j) { e0 -= c->adapt_Yf[0 + 2 * j] * c->adapt_pi_raw[j]; e1 -= c->adapt_Yf[1 + 2 * j] * c->adapt_pi_raw[j]; }
+    for (j = 0; j < 9; ++j) c->adapt_pi_raw[j] += K[j * 2 + 0] * e0 + K[j * 2 + 1] * e1;
+    for (j = 0; j < 9; ++j) trace += (c->adapt_P[j * 10] - (K[j * 2 + 0] * PYt[j * 2 + 0] + K[j * 2 + 1] * PYt[j * 2 + 1]))
+                                     * tsa_pi_inv_var[j];
+    {   /* P <- (P - K Yf P) / lambda (Yf P = (P Yf^T)^T): symmetric, so the upper triangle, mirrored; forgetting,
+         * but never above the prior */
+        const tsa_real g = trace < TSA_C(9.0) ? TSA_C(1.0) / TSA_ADAPT_FORGETTING : TSA_C(1.0);
+        for (j = 0; j < 9; ++j)
+            for (k = j; k < 9; ++k) {
+                const tsa_real v = (c->adapt_P[j * 9 + k] - (K[j * 2 + 0] * PYt[k * 2 + 0] + K[j * 2 + 1] * PYt[k * 2 + 1])) * g;
+                c->adapt_P[j * 9 + k] = c->adapt_P[k * 9 + j] = v;
+            }
+    }
+    for (j = 0; j < 9; ++j) {
+        const tsa_real sigma = tsa_pi_sigma[j], raw = c->adapt_pi_raw[j], dev = raw - tsa_pi_file[j];
+        tsa_real target = tsa_pi_file[j] + tsa_clamp(dev, TSA_ADAPT_RANGE * sigma), step;
+        if (!tsa_is_finite(raw) || tsa_abs(dev) > TSA_ADAPT_FAULT_RANGE * sigma) faults |= TSA_FAULT_ADAPT;
+        if (j >= 3 && j < 6 && target < TSA_ADAPT_J_MIN) target = TSA_ADAPT_J_MIN;
+        step = tsa_clamp(target - c->adapt_pi[j], TSA_ADAPT_RATE * sigma * (TSA_DT * (tsa_real)TSA_ADAPT_EVERY));
+        if (tsa_is_finite(step)) c->adapt_pi[j] += step;
+    }
+    return faults;
+}
+
+void tsa_controller_adapt_estimate(const tsa_controller *c, tsa_real pi_b[9]) {
+    int j;
+    for (j = 0; j < 9; ++j) pi_b[j] = c->adapt_pi[j];
+}
+
+/* The adaptation's torque: Y_b(theta, theta_dot, u) (pi_hat - pi_file), what C2 lacks with the file's follower. */
+static void tsa_adapt_torque(tsa_controller *c, const tsa_real theta[2], const tsa_real theta_dot[2],
+                             const tsa_real u[2], tsa_real tau[2]) {
+    const tsa_real *arg[TSA_SZ_ARG];
+    tsa_real *res[TSA_SZ_RES];
+    tsa_real Y[18];
+    int j;
+    arg[0] = theta; arg[1] = theta_dot; arg[2] = u; res[0] = Y;
+    triad_regressor(arg, res, c->iw, c->w, 0);
+    tau[0] = tau[1] = TSA_C(0.0);
+    for (j = 0; j < 9; ++j) {
+        const tsa_real d = c->adapt_pi[j] - tsa_pi_file[j];
+        tau[0] += Y[0 + 2 * j] * d;
+        tau[1] += Y[1 + 2 * j] * d;
+    }
+}
+
+#endif
 #if TSA_FEEDFORWARD
 /* Beyond the paper (README.md, "Feedforward"): along the setpoint, string n must keep
  * l_n = lambda_n(q) - f_n/K_L with f from column col of F; eq. 1 turns its rate into the
@@ -219,7 +344,11 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
     int n;
     q[0] = tsa_clamp(sp->q[0], TSA_FF_REACH);
     q[1] = tsa_clamp(sp->q[1], TSA_FF_REACH);
-    arg[0] = q; arg[1] = sp->qd; arg[2] = sp->qdd; arg[3] = &c->f_min;
+    tsa_real offset[2] = { TSA_C(0.0), TSA_C(0.0) };
+#if TSA_ADAPT
+    tsa_adapt_torque(c, q, sp->qd, sp->qdd, offset);         /* the estimate's torque along the setpoint */
+#endif
+    arg[0] = q; arg[1] = sp->qd; arg[2] = sp->qdd; arg[3] = &c->f_min; arg[4] = offset;
     res[0] = length; res[1] = h; res[2] = force;
     if (col == 0) triad_feedforward_col1(arg, res, c->iw, c->w, 0);
     else if (col == 1) triad_feedforward_col2(arg, res, c->iw, c->w, 0);
@@ -264,6 +393,9 @@ static tsa_real tsa_motor_command(tsa_real cmd) {
 
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out) {
     tsa_real u[2], tau[2], F[9], det[3], model[3];
+#if TSA_ADAPT
+    tsa_real offset[2];
+#endif
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
     int i, col = -1, pretension = 0;
@@ -282,6 +414,13 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
         }
         if (!pretension) {
             tsa_joint_pid(c, sp, m, u);                              /* C1 */
+#if TSA_ADAPT
+            if (c->tracking[0] && c->tracking[1]) c->faults |= tsa_adapt_update(c, m);
+            tsa_adapt_torque(c, m->theta, m->theta_dot, u, offset);
+            offset[0] += c->torque_offset[0];
+            offset[1] += c->torque_offset[1];
+            arg[5] = offset;
+#endif
             triad_cascade(arg, res, c->iw, c->w, 0);
         }
         c->faults |= tsa_check_measurements(c, m, model);

@@ -60,6 +60,16 @@ struct tsa_controller {
     tsa_real f_min_from;         /* where the ramp started, N */
     uint32_t f_min_steps;        /* periods since the ramp started */
     tsa_real torque_offset[TSA_N_JOINTS]; /* the arm's coupling torque, added to C2's, N m */
+#if TSA_ADAPT
+    tsa_real adapt_pi[9];        /* the estimate C2 uses (projected, rate-limited): pi_b of triad_regressor */
+    tsa_real adapt_pi_raw[9];    /* the recursive least squares' estimate */
+    tsa_real adapt_P[81];        /* its covariance, row-major */
+    tsa_real adapt_Yf[18];       /* the low-passed regressor, column-major 2 x 9 */
+    tsa_real adapt_yf[2];        /* the low-passed measured torque -J_Lambda f, N m */
+    tsa_real adapt_prev_rate[2]; /* last period's theta_dot, rad/s */
+    uint8_t  adapt_primed;
+    uint8_t  adapt_count;        /* periods since the estimator last ran */
+#endif
 #if TSA_FEEDFORWARD
     tsa_real ff_length[TSA_N_STRINGS];       /* last period's target string lengths, m */
 #if TSA_OUTPUT_MODE == TSA_OUTPUT_CURRENT
@@ -96,6 +106,10 @@ tsa_real tsa_controller_f_min(const tsa_controller *c);  /* the f_min in use now
  * torque is D u + C theta_dot + G + offset: the primary controller's coupling torque (the distal
  * segments' loads, which this joint's model cannot know). Returns 0, or -1 (unchanged) for a non-finite
  * value. tsa_controller_init sets it to 0. */
+#if TSA_ADAPT
+/* Beyond the paper: the adaptation's estimate C2 uses, pi_b in triad_regressor's order (README "Adaptation"). */
+void     tsa_controller_adapt_estimate(const tsa_controller *c, tsa_real pi_b[9]);
+#endif
 int      tsa_controller_set_torque_offset(tsa_controller *c, const tsa_real offset[TSA_N_JOINTS]);
 size_t   tsa_imu_estimator_size(void);
 void     tsa_imu_estimator_init(tsa_imu_estimator *e);

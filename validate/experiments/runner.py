@@ -136,9 +136,18 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     """One closed-loop run of scenario sc (optionally with another params file or gain overrides);
     engine: the plant's multibody engine ("compiled" or "mujoco")."""
     params_file = params_file or ROOT / sc.params
-    if sc.param_changes:
+    changes = dict(sc.param_changes)
+    if "gains_from" in sc.extra:          # the gains synthesized for another file (e.g. the heaviest payload)
+        g = resolve(load(auto_params_file(ROOT / sc.extra["gains_from"], CACHE / "auto"))).control
+        changes.update({"control.kps": g.kps, **{f"control.{mode}.{k}": getattr(getattr(g, mode), k)
+                                                for mode in ("windup", "tracking") for k in ("kp", "ki", "kd")}})
+        if g.kw:
+            changes["control.kw"] = g.kw
+    if plant_params_file is None and "plant" in sc.extra:
+        plant_params_file = ROOT / sc.extra["plant"]
+    if changes:
         base = load(params_file)
-        params_file = variant(params_file, dict(sc.param_changes), f"{base.name}_{sc.key}", CACHE / "variants")
+        params_file = variant(params_file, changes, f"{base.name}_{sc.key}", CACHE / "variants")
     p, out = bundle_for(params_file)
     pp, pout = bundle_for(plant_params_file) if plant_params_file else (p, out)
     if stop_motor_angle < 0 and "stop_motor_angle" in sc.extra:
@@ -171,6 +180,15 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
         metrics["roll_at_stop_deg"] = float(np.degrees(log["theta0"][-1]))
     if "f_min_online" in sc.extra:
         metrics["f_min_final_N"] = loop.controller.f_min()
+    est = loop.controller.adapt_estimate() if python_controller is False else None
+    if est is not None:
+        metrics["adapt_estimate"] = [float(v) for v in est]
+    if "error_after_s" in sc.extra:                # the error once an adaptation has had its time
+        t = log["t"]
+        late = (t > sc.extra["error_after_s"]) & (log["faults"] == 0)
+        err = np.degrees(np.abs(log.stack("q", 2) - log.stack("theta", 2)))[late]
+        metrics["error_after_s"] = sc.extra["error_after_s"]
+        metrics["max_error_after_deg"] = float(err.max()) if metrics["faults"] == 0 and len(err) else None
     return Result(sc.key, sc, p, log, metrics, overrides or {})
 
 

@@ -27,6 +27,7 @@ IMU_QUANTUM = 0.001
 FORCE_NOISE = 0.005      # N, std: a load cell's noise (the identification experiment)
 NOISY_IMU = SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, seed=3)
 NOISY_SENSOR_LIMITS = (("limits.stuck_change", 0.05),)   # the load-cell check above the noise (see IMU_NOISE)
+NOISY_SENSORS = SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, force_noise=FORCE_NOISE, seed=5)
 
 
 def smooth_moves(waypoints: list[tuple[float, float]], rate: float, move: float = MOVE_TIME,
@@ -228,6 +229,16 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
              trajectory="fmin_ramp", extra={"duration": 40.0, "stop_motor_angle": 2 * math.pi,
                                             "f_min_online": (FMIN_ONLINE_AT, FMIN_ONLINE_TO)},
              paper="Section V-C, Fig. 24: the stroke window shifted in operation; Fig. 17: 4-6 deg of range per N"),
+    Scenario("adapt_mass", "Adaptation: the light follower's bundle (mass_none) on the +300 g plant, noisy sensors",
+             params="params/mass_none.toml", sensors=NOISY_SENSORS,
+             param_changes=NOISY_SENSOR_LIMITS + (("control.feedforward", True), ("control.adapt", True)),
+             extra={"plant": "params/mass_plus300.toml", "gains_from": "params/mass_plus300.toml", "error_after_s": 4.0},
+             paper="Section V-E asks for control less dependent on the follower's mass and inertia"),
+    Scenario("adapt_mass_fixed", "The same bundle without the adaptation (control.adapt = false)",
+             params="params/mass_none.toml", sensors=NOISY_SENSORS,
+             param_changes=NOISY_SENSOR_LIMITS + (("control.feedforward", True),),
+             extra={"plant": "params/mass_plus300.toml", "gains_from": "params/mass_plus300.toml", "error_after_s": 4.0},
+             paper="Section V-E asks for control less dependent on the follower's mass and inertia"),
     Scenario("excite", "Identification: multi-sine on both axes, noisy sensors",
              trajectory="excite", sensors=SensorOptions(angle_noise=IMU_NOISE, force_noise=FORCE_NOISE, seed=7),
              param_changes=NOISY_SENSOR_LIMITS,

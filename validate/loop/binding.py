@@ -93,6 +93,16 @@ class CController:
         fn.restype = ctypes.c_int
         return fn(self._mem, (self.real * 2)(*offset))
 
+    def adapt_estimate(self) -> np.ndarray | None:
+        """PREFIX_controller_adapt_estimate (pi_b, a bundle with the adaptation), else None."""
+        try:
+            fn = self.symbol("controller_adapt_estimate")
+        except AttributeError:
+            return None
+        out = (self.real * 9)()
+        fn(self._mem, out)
+        return np.array(out[:])
+
     def f_min(self) -> float:
         """PREFIX_controller_f_min: the f_min in use now, N."""
         fn = self.symbol("controller_f_min")

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from derive import constants as K
 from derive.model.allocation import force_matrix_entries, select_column
 from derive.constants import DET_MIN, FAULT_BIT, F_MIN_RTOL as F_MIN_RTOLS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
 from derive.model.control_law import deadband
@@ -22,8 +23,8 @@ from derive.params import Params
 
 from .binding import StepResult
 
-NONFINITE, JOINT_ANGLE, MOTOR_ANGLE, SLACK, ALLOCATION, LOAD_CELL = (
-    FAULT_BIT[k] for k in ("nonfinite", "joint_angle", "motor_angle", "slack", "allocation", "load_cell"))
+NONFINITE, JOINT_ANGLE, MOTOR_ANGLE, SLACK, ALLOCATION, LOAD_CELL, ADAPT = (
+    FAULT_BIT[k] for k in ("nonfinite", "joint_angle", "motor_angle", "slack", "allocation", "load_cell", "adapt"))
 F_MIN_RTOL = F_MIN_RTOLS["double"]
 
 
@@ -59,6 +60,65 @@ class ReferenceController:
         self.f_min = self.f_min_target = self.f_min_from = self.p.string.f_min
         self.f_min_steps = 0
         self.torque_offset = np.zeros(2)
+        if self.p.control.adapt:
+            self._adapt_init()
+
+    # --- bundle README, "Adaptation" (the C's order of operations, in double) ---
+    def _adapt_init(self) -> None:
+        from derive.model.regressor import base_parameters_of
+        self.pi_file = base_parameters_of(self.p).astype(float)
+        self.pi_sigma = np.array([K.ADAPT_SIGMA_H] * 3 + [K.ADAPT_SIGMA_J] * 6)
+        self.adapt_pi, self.adapt_pi_raw = self.pi_file.copy(), self.pi_file.copy()
+        self.adapt_P = np.diag(self.pi_sigma**2)
+        self.adapt_Yf, self.adapt_yf = np.zeros((2, 9)), np.zeros(2)
+        self.adapt_prev_rate = None
+
+    def _regressor(self, theta, theta_dot, accel) -> np.ndarray:
+        return np.array(self._generated.load("triad_regressor")(np.asarray(theta, float), np.asarray(theta_dot, float),
+                                                                 np.asarray(accel, float)))
+
+    def _adapt_update(self, theta, theta_dot, force) -> None:
+        p = self.p
+        if self.adapt_prev_rate is None:
+            self.adapt_prev_rate = np.asarray(theta_dot, float).copy()
+            self.adapt_count = 0
+            return
+        self.adapt_count += 1
+        if self.adapt_count < K.ADAPT_EVERY:
+            return
+        self.adapt_count = 0
+        accel = (np.asarray(theta_dot, float) - self.adapt_prev_rate) * (p.control.rate / K.ADAPT_EVERY)
+        self.adapt_prev_rate = np.asarray(theta_dot, float).copy()
+        Y = self._regressor(theta, theta_dot, accel)
+        J = np.array(self._generated.load("triad_jacobian")(np.asarray(theta, float)))
+        y = -(J @ np.asarray(force, float))
+        a = 1.0 - math.exp(-2.0 * math.pi * K.ADAPT_FILTER_HZ * p.control.dt * K.ADAPT_EVERY)
+        self.adapt_yf += a * (y - self.adapt_yf)
+        self.adapt_Yf += a * (Y - self.adapt_Yf)
+        Yf, P, lam = self.adapt_Yf, self.adapt_P, K.ADAPT_FORGETTING
+        PYt = P @ Yf.T
+        S = lam * K.ADAPT_SIGMA_TAU**2 * np.eye(2) + Yf @ PYt
+        det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+        if not det > 0:
+            return
+        Kg = PYt @ np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
+        e = self.adapt_yf - Yf @ self.adapt_pi_raw
+        self.adapt_pi_raw = self.adapt_pi_raw + Kg @ e
+        P_new = P - Kg @ PYt.T
+        P_new = np.triu(P_new) + np.triu(P_new, 1).T           # the C keeps the upper triangle, mirrored
+        self.adapt_P = P_new / lam if np.sum(np.diag(P_new) / self.pi_sigma**2) < 9.0 else P_new
+        dev = self.adapt_pi_raw - self.pi_file
+        if not np.all(np.isfinite(self.adapt_pi_raw)) or np.any(np.abs(dev) > K.ADAPT_FAULT_RANGE * self.pi_sigma):
+            self.faults |= ADAPT
+        target = self.pi_file + np.clip(dev, -K.ADAPT_RANGE * self.pi_sigma, K.ADAPT_RANGE * self.pi_sigma)
+        target[3:6] = np.maximum(target[3:6], K.ADAPT_J_MIN)
+        dt = p.control.dt * K.ADAPT_EVERY
+        step = np.clip(target - self.adapt_pi, -K.ADAPT_RATE * self.pi_sigma * dt, K.ADAPT_RATE * self.pi_sigma * dt)
+        ok = np.isfinite(step)
+        self.adapt_pi[ok] += step[ok]
+
+    def _adapt_torque(self, theta, theta_dot, u) -> np.ndarray:
+        return self._regressor(theta, theta_dot, u) @ (self.adapt_pi - self.pi_file)
 
     def set_torque_offset(self, offset) -> int:
         """Bundle README, "Arm segment": 0 and the new offset (N m), or -1 for a non-finite one."""
@@ -85,10 +145,10 @@ class ReferenceController:
         d = self.f_min_target - self.f_min_from
         self.f_min = self.f_min_target if abs(d) <= moved else self.f_min_from + math.copysign(moved, d)
 
-    def _force_matrix(self, theta, tau: np.ndarray, F_nominal: np.ndarray) -> np.ndarray:
+    def _force_matrix(self, theta, tau: np.ndarray, F_nominal: np.ndarray, offset=None) -> np.ndarray:
         """F of eq. 6 for tau at the current f_min: the generated C3's at the file's f_min without a torque
         offset, else the allocation's algebra."""
-        if self.f_min == self.p.string.f_min and not np.any(self.torque_offset):
+        if self.f_min == self.p.string.f_min and not np.any(self.torque_offset if offset is None else offset):
             return F_nominal
         J = np.array(self._generated.load("triad_jacobian")(np.asarray(theta, float)))
         rows = force_matrix_entries(J, tau, self.f_min, lambda d: 1.0 / d if abs(d) > DET_MIN else 0.0)
@@ -123,8 +183,10 @@ class ReferenceController:
         p = self.p
         reach = trig_range(p)
         qc = np.clip(np.asarray(q, float), -reach, reach)
+        ff_offset = self._adapt_torque(qc, qd, qdd) if p.control.adapt else np.zeros(2)
         length, h, tension = (np.array(v).ravel() for v in self.ff_columns[col](qc, np.asarray(qd, float),
-                                                                                  np.asarray(qdd, float), self.f_min))
+                                                                                  np.asarray(qdd, float), self.f_min,
+                                                                                  ff_offset))
         primed = self.ff_length is not None
         rate = np.zeros(3)
         self.last_ff_length_gain = np.zeros(3)     # |d rate / d length|: rad/s per m of a length's rounding
@@ -232,9 +294,14 @@ class ReferenceController:
                         self.faults |= SLACK
                 else:
                     self.slack_count[n] = 0
+            offset = self.torque_offset
+            if p.control.adapt:
+                if both:
+                    self._adapt_update(theta, theta_dot, force)
+                offset = offset + self._adapt_torque(theta, theta_dot, u)
             tau_dm, F_dm, det_dm = self.model(np.asarray(theta, float), np.asarray(theta_dot, float), u)  # C2 + C3
-            tau, det = np.array(tau_dm).ravel() + self.torque_offset, np.array(det_dm).ravel()
-            F = self._force_matrix(theta, tau, np.array(F_dm))
+            tau, det = np.array(tau_dm).ravel() + offset, np.array(det_dm).ravel()
+            F = self._force_matrix(theta, tau, np.array(F_dm), offset)
             col = select_column(F, self.f_min, F_MIN_RTOL)
             ok = (col is not None and abs(det[col]) > DET_MIN and np.all(np.isfinite(tau))
                   and np.all(np.isfinite(F[:, col])) and np.all(F[:, col] >= self.f_min * (1 - F_MIN_RTOL)))

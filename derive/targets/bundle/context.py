@@ -10,8 +10,10 @@ from typing import Any
 from ...codegen.c_literals import c_literal
 from ...codegen.naming import Naming
 from ...codegen.toolchain import ARM_FLAGS, STRICT_FLAGS
+from ... import constants as K
 from ...constants import DET_MIN, F_MIN_RTOL, FAULTS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
 from ...model import feedforward, imu_estimator
+from ...model.regressor import base_parameters_of
 from ...params import Params, stroke_limit_ratio
 
 
@@ -124,6 +126,11 @@ class BundleContext:
     imu_rate_weights: tuple[str, ...]
     f_min_range: tuple[str, str]            # online f_min, N (for the README)
     f_min_rate: str                         # N/s
+    adapt: bool                             # control.adapt
+    adapt_pi: tuple[str, ...]               # the file's pi_b, C literals
+    adapt_constants: tuple[Constant, ...]
+    adapt_every: int
+    work_functions: tuple[str, ...]         # the model functions whose work the controller's arrays hold
 
     def variables(self) -> dict[str, Any]:
         """The template variables: one per field."""
@@ -169,4 +176,23 @@ def template_context(p: Params, precision: str, functions: list[dict],
         imu_rate_weights=tuple(c_literal(float(v), prec) for v in imu_estimator.weights_of(p)[1]),
         f_min_range=(f"{p.limits.f_min_min:g}", f"{p.limits.f_min_max:g}"),
         f_min_rate=f"{p.limits.f_min_rate:g}",
+        adapt=p.control.adapt,
+        adapt_pi=tuple(c_literal(float(v), prec) for v in base_parameters_of(p)),
+        adapt_every=K.ADAPT_EVERY,
+        adapt_constants=tuple(Constant(naming.macro(n), v, u, d, False, c_literal(v, prec)) for n, v, u, d in adapt_constants(p)),
+        work_functions=("cascade", "feedforward_col1", "feedforward_col2", "feedforward_col3", "regressor", "jacobian"),
     )
+
+
+def adapt_constants(p: Params) -> list[tuple[str, float, str, str]]:
+    """The adaptation's constants (derive/constants.py), the filter as its per-period coefficient."""
+    a = 1.0 - math.exp(-2.0 * math.pi * K.ADAPT_FILTER_HZ * p.control.dt * K.ADAPT_EVERY)
+    return [("TSA_ADAPT_FORGETTING", K.ADAPT_FORGETTING, "1", "recursive least squares: forgetting factor per period"),
+            ("TSA_ADAPT_FILTER", a, "1", f"low-pass coefficient per estimator step ({K.ADAPT_FILTER_HZ:g} Hz) on Y_b and the torque"),
+            ("TSA_ADAPT_SIGMA_H", K.ADAPT_SIGMA_H, "kg m", "prior standard deviation of a first moment"),
+            ("TSA_ADAPT_SIGMA_J", K.ADAPT_SIGMA_J, "kg m^2", "prior standard deviation of an inertia about the pivot"),
+            ("TSA_ADAPT_SIGMA_TAU", K.ADAPT_SIGMA_TAU, "N m", "standard deviation of the measured torque's noise"),
+            ("TSA_ADAPT_RANGE", K.ADAPT_RANGE, "sigma", "the estimate used stays within the file's pi_b +- this"),
+            ("TSA_ADAPT_FAULT_RANGE", K.ADAPT_FAULT_RANGE, "sigma", "the raw estimate beyond this: FAULT_ADAPT"),
+            ("TSA_ADAPT_RATE", K.ADAPT_RATE, "sigma/s", "the largest change of the estimate used"),
+            ("TSA_ADAPT_J_MIN", K.ADAPT_J_MIN, "kg m^2", "the least principal inertia about the pivot")]
