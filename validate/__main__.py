@@ -191,7 +191,9 @@ def run_feedforward(out: Path) -> dict:
     print(f"wrote {out / 'feedforward.json'} and {page}: worst improvement with noise and mismatch "
           f"{v['worst_noisy_improvement']['factor']:.2f}x ({v['worst_noisy_improvement']['scenario']}, "
           f"{v['worst_noisy_improvement']['condition']}), 10x goal {'met' if v['goal_10x_met'] else 'not met'}, "
-          f"never worse: {v['never_worse']}, new faults: {v['new_faults'] or 'none'}")
+          f"never worse: {v['never_worse']}, new faults: {v['new_faults'] or 'none'}; with the adaptation: worst "
+          f"{v['adapt_worst_noisy_deg']:.3f} deg with noise and mismatch, 0.1 deg goal "
+          f"{'met' if v['adapt_goal_met'] else 'not met'}")
     return result
 
 

@@ -30,12 +30,18 @@ NOISY = SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, force_no
                       force_quantum=FORCE_QUANTUM, seed=3)
 CONDITIONS = ("ideal", "mismatch_plus", "mismatch_minus")
 GOAL_FACTOR = 10.0
+ADAPT_GOAL_DEG = 0.1        # the adaptation's goal: at most this with noise and mismatch, every scenario
 BREAKDOWN = ("both", "mass_plus300")   # scenarios whose mismatch_plus error is split by quantity        # the feedforward's maximum error at most 1/10 of the cascade's, with noise and mismatch
 
 
+OWN_SETUP = ("plant", "gains_from", "stop_motor_angle", "f_min_online")   # scenarios that bring their own plant or stop rule
+
+
 def tracking_scenarios() -> list[str]:
-    """Scenarios that follow a trajectory from wound strings (not the startup holds)."""
-    return [k for k, s in SCENARIOS.items() if s.start == "wound" and s.trajectory != "hold"]
+    """Scenarios that follow a trajectory from wound strings (not the startup holds, nor those with a plant,
+    gains or a stop rule of their own)."""
+    return [k for k, s in SCENARIOS.items() if s.start == "wound" and s.trajectory != "hold"
+            and not any(x in s.extra for x in OWN_SETUP)]
 
 
 def mismatch_changes(params_file: Path, sign: int) -> dict[str, dict]:
@@ -69,6 +75,7 @@ class Comparison:
     params: Path
     cascade: runner.Result
     feedforward: runner.Result
+    adapt: runner.Result | None = None     # the feedforward with the online adaptation (control.adapt)
 
 
 def run_condition(sc: Scenario, params_file: Path, condition: str, directory: Path,
@@ -79,8 +86,8 @@ def run_condition(sc: Scenario, params_file: Path, condition: str, directory: Pa
     if condition != "ideal":
         sc = replace(sc, sensors=NOISY, param_changes=(*sc.param_changes, ("limits.stuck_change", 0.05)))
         plant_file = mismatched_plant(params_file, 1 if condition == "mismatch_plus" else -1, directory, only)
-    runs = [runner.run(sc, params_file, short=short, plant_params_file=plant_file,
-                       overrides={"TSA_FEEDFORWARD": on}) for on in (False, True)]
+    runs = [runner.run(sc, params_file, short=short, plant_params_file=plant_file, overrides=ov)
+            for ov in ({"TSA_FEEDFORWARD": False}, {"TSA_FEEDFORWARD": True}, {"TSA_FEEDFORWARD": True, "TSA_ADAPT": True})]
     return Comparison(sc.key, condition, Path(params_file), *runs)
 
 
@@ -92,6 +99,8 @@ def summary(c: Comparison) -> dict:
         "cascade_rms_error_deg": max(a["rms_error_deg"]), "feedforward_rms_error_deg": max(b["rms_error_deg"]),
         "improvement": ea / eb if eb > 0 else None,
         "cascade_faults": a["faults"], "feedforward_faults": b["faults"],
+        **({"adapt_max_error_deg": max(c.adapt.metrics["max_abs_error_deg"]), "adapt_faults": c.adapt.metrics["faults"]}
+           if c.adapt is not None else {}),
         "params": str(c.params.relative_to(runner.ROOT) if c.params.is_relative_to(runner.ROOT) else c.params),
     }
 
@@ -107,6 +116,9 @@ def verdicts(rows: dict[str, dict[str, dict]]) -> dict:
         "goal_10x_met": all((r["improvement"] or float("inf")) >= GOAL_FACTOR for _, _, r in noisy),
         "never_worse": all(r["feedforward_max_error_deg"] <= r["cascade_max_error_deg"] for _, _, r in allr),
         "new_faults": sorted(f"{k}/{c}" for k, c, r in allr if r["feedforward_faults"] & ~r["cascade_faults"]),
+        "adapt_goal_met": all(r.get("adapt_faults", 1) == 0 and r.get("adapt_max_error_deg", 1e9) <= ADAPT_GOAL_DEG
+                              for _, _, r in noisy),
+        "adapt_worst_noisy_deg": max((r.get("adapt_max_error_deg", float("nan")) for _, _, r in noisy), default=None),
     }
 
 
