@@ -39,7 +39,7 @@ MODEL_FUNCTIONS = ("triad_lambda", "triad_jacobian", "triad_mass", "triad_coriol
 GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 5.0, "generate_warm_s": 0.5,
          "real_time_factor": 1000.0, "speedup_vs_numpy": 100.0, "float_text_bytes": 16 * 1024, "stack_bytes": 1024,
          "feedforward_step_ratio": 1.3, "mujoco_real_time_factor": 50.0, "arm_real_time_factor": 1000.0,
-         "adapt_step_ratio": 2.0}
+         "adapt_step_ratio": 2.0, "montecarlo_10000_s": 600.0, "montecarlo_per_sample_ratio": 2.0}
 
 
 NUMPY_STEPS_QUICK = 1600      # 1 s hold at 1 kHz, then 0.6 s of the move
@@ -193,6 +193,27 @@ def arm(cg_calls: int) -> dict:
             "real_time_factor": r.metrics["real_time_factor"], "tip_max_error_mm": r.metrics["tip_max_error_mm"]}
 
 
+def montecarlo_speed(samples: int) -> dict:
+    """validate montecarlo on `both` (auto gains) on the default 2-worker LocalCluster: wall time, the
+    projection to 10,000 samples, and the per-sample cost against one compiled loop run of `both`."""
+    import time
+    from validate.experiments import montecarlo as mc
+    from validate.experiments import runner
+    from validate.experiments.scenarios import SCENARIOS
+    pf = ROOT / "params" / "paper.toml"
+    doc = mc.montecarlo(pf, "both", samples, seed=1, configs=("auto",))
+    one = []
+    af = mc.config_file(pf, "auto", ROOT / "build" / "validate" / "montecarlo")
+    for _ in range(5):
+        t0 = time.perf_counter()
+        runner.run(SCENARIOS["both"], af)
+        one.append(time.perf_counter() - t0)
+    per_sample = doc["wall_time_s"] * 2 / samples          # two workers: core-seconds per sample
+    return {"samples": samples, "wall_time_s": doc["wall_time_s"], "projected_10000_s": doc["wall_time_s"] * 10000 / samples,
+            "core_s_per_sample": per_sample, "one_run_s": float(np.median(one)),
+            "per_sample_vs_one_run": per_sample / float(np.median(one))}
+
+
 def run(quick: bool) -> dict:
     reps, calls, cg_calls = (3, 2000, 200) if quick else (21, 200000, 2000)
     gen = ROOT / "generated" / "c"
@@ -225,6 +246,7 @@ def run(quick: bool) -> dict:
     res["generate"] = {"cold_s": cold, "warm_s": warm}
     res["simulation"] = simulation(quick)
     res["arm"] = arm(cg_calls)
+    res["montecarlo"] = montecarlo_speed(40 if quick else 2000)
     fp = footprint(float_out / "c")
     res["footprint_float_m4"] = {k: getattr(fp, k) for k in ("available", "compiler", "text", "data", "bss",
                                  "text_with_libm", "data_with_libm", "bss_with_libm", "state_bytes", "stack",
@@ -244,6 +266,10 @@ def run(quick: bool) -> dict:
         ("MuJoCo-plant loop ≥ 50× real time", res["simulation"]["mujoco"]["rtf"], GOALS["mujoco_real_time_factor"], "≥"),
         ("arm loop (3 segments + primary) ≥ 1000× real time", res["arm"]["real_time_factor"],
          GOALS["arm_real_time_factor"], "≥"),
+        ("Monte Carlo: 10,000 samples of both ≤ 10 min (2 workers, projected)", res["montecarlo"]["projected_10000_s"],
+         GOALS["montecarlo_10000_s"], "≤"),
+        ("Monte Carlo: per-sample cost ≤ 2× one compiled run", res["montecarlo"]["per_sample_vs_one_run"],
+         GOALS["montecarlo_per_sample_ratio"], "≤"),
     ]
     if fp.available:
         verdicts += [("float bundle ≤ 16 KiB .text (with libm)", fp.text_with_libm, GOALS["float_text_bytes"], "≤"),

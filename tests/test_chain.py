@@ -277,3 +277,19 @@ def test_arm_on_mujoco_is_the_arm_on_the_generated_plant():
     diff = max(float(np.max(np.abs(a[c] - b[c]))) for c in cols)
     assert diff < 1e-8                                   # rad, over the 16 s run
     assert abs(a.metrics["tip_max_error_mm"] - b.metrics["tip_max_error_mm"]) < 0.05
+
+
+def test_float_arm_cross_compiles_warning_free_for_the_cortex_m4(tmp_path):
+    """The float build of the default arm (every segment bundle and the primary) under the strict flags and
+    arm-none-eabi-gcc's Cortex-M4F options."""
+    from derive.codegen.toolchain import ARM, ARM_CC, STRICT
+    from derive.targets.chain import generate_chain
+    out = tmp_path / "arm"
+    generate_chain(load_chain(ROOT / "params" / "arm3.toml"), out, "float")
+    units = [(out / "primary", f) for f in ("arm_primary.c", "arm_model.c")]
+    for d in sorted(out.glob("segment_*")):
+        units += [(d / "c", f.name) for f in sorted((d / "c").glob("*.c"))]
+    for folder, name in units:
+        r = subprocess.run([ARM_CC, *ARM, *STRICT, "-c", name, "-o", str(tmp_path / (name + ".o"))], cwd=folder,
+                           capture_output=True, text=True)
+        assert r.returncode == 0 and not r.stderr, (name, r.stderr)

@@ -85,7 +85,7 @@ def test_feedforward_functions_match_the_model_at_the_setpoint(py, rng):
         F = np.array(fm(q, np.array(tau_id(q, qd, qdd)).ravel())[0])
         lq = np.array(lam(q)).ravel()
         for col in range(3):
-            length, h, force = (np.array(v).ravel() for v in ffs[col](q, qd, qdd, P.string.f_min))
+            length, h, force = (np.array(v).ravel() for v in ffs[col](q, qd, qdd, P.string.f_min, np.zeros(2)))
             np.testing.assert_allclose(force, F[:, col], rtol=1e-9, atol=1e-9)
             np.testing.assert_allclose(length, lq - F[:, col] / P.string.stiffness, rtol=0, atol=1e-12)
             wound = length < P.string.unwound_length
@@ -140,7 +140,7 @@ def test_c_feedforward_rate_is_the_target_lengths_rate_over_h(no_deadband, rng):
         assert a.faults == b.faults == 0
         col = int(np.argmin(np.abs(a.force_setpoint - p.string.f_min)))   # column i holds string i at f_min
         assert a.force_setpoint[col] == p.string.f_min
-        length, h, _ = (np.array(v).ravel() for v in ffs[col](np.clip(q, -FF.trig_range(p), FF.trig_range(p)), qd, qdd, p.string.f_min))
+        length, h, _ = (np.array(v).ravel() for v in ffs[col](np.clip(q, -FF.trig_range(p), FF.trig_range(p)), qd, qdd, p.string.f_min, np.zeros(2)))
         if prev is not None and prev[0] == col:
             expected = -(length - prev[1]) * p.control.rate / h
             free = (np.abs(a.motor_command) < p.motor.max_velocity) & (np.abs(b.motor_command) < p.motor.max_velocity)
@@ -159,13 +159,13 @@ def test_guard_keeps_outputs_finite_as_h_goes_to_zero(tmp_path):
     f1 = py.load("triad_feedforward_col1")
     hs = []
     for roll in np.linspace(0.0, 0.8, 81):           # lambda of one string grows towards and past l_u
-        length, h, _ = (np.array(v).ravel() for v in f1(np.array([roll, 0.0]), np.zeros(2), np.zeros(2), P.string.f_min))
+        length, h, _ = (np.array(v).ravel() for v in f1(np.array([roll, 0.0]), np.zeros(2), np.zeros(2), P.string.f_min, np.zeros(2)))
         assert np.all(np.isfinite(length)) and np.all(np.isfinite(h)) and np.all(h >= 0)
         hs.append(h)
     hs = np.array(hs)
     assert hs.min() == 0.0 and hs.max() > 0          # the sweep crosses l_u: the guard engages
     for qdd in (1e6, -1e6, 1e300):                   # lengths far below zero: still finite
-        _, h, _ = (np.array(v).ravel() for v in f1(np.zeros(2), np.zeros(2), np.array([qdd, qdd]), P.string.f_min))
+        _, h, _ = (np.array(v).ravel() for v in f1(np.zeros(2), np.zeros(2), np.array([qdd, qdd]), P.string.f_min, np.zeros(2)))
         assert np.all(np.isfinite(h)) and np.all(h >= 0) and np.any(h == 0)   # string 1 stays at f_min
     c = CController(tmp_path / "gen" / "c")
     motor = np.full(3, 80.0)

@@ -113,3 +113,18 @@ def test_sweep_on_the_cluster_finds_the_f_min_range_gain(scheduler, tmp_path):
     a, b = doc["points"]
     assert a["faults"] == b["faults"] == 0 and a["range_stopped_by_rule"] and b["range_stopped_by_rule"]
     assert b["range_deg"] > a["range_deg"] + 1.0
+
+
+def test_bad_input_is_one_line_exit_2(tmp_path):
+    """An unreachable scheduler, an unknown key, an empty range: one line on stderr, exit 2, no output."""
+    cases = [
+        ["montecarlo", "--samples", "2", "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--out", str(tmp_path / "a")],
+        ["sweep", "geometry.colour=1:2:2", "--out", str(tmp_path / "b")],
+        ["sweep", "geometry.r=0.01:0.02:0", "--out", str(tmp_path / "c")],
+        ["montecarlo", "--samples", "0", "--out", str(tmp_path / "d")],
+    ]
+    for args in cases:
+        r = subprocess.run([sys.executable, "-m", "validate", *args], capture_output=True, text=True, cwd=PARAMS.parent)
+        lines = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
+        assert r.returncode == 2 and len(lines) == 1, (args, r.stderr)
+        assert not (tmp_path / args[-1].rsplit("/", 1)[-1]).exists()

@@ -197,6 +197,11 @@ def run_feedforward(out: Path) -> dict:
     return result
 
 
+def montecarlo_errors() -> type:
+    from .experiments.montecarlo import SchedulerError
+    return SchedulerError
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -249,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"error: --samples = {args.samples}: expected at least 1", file=sys.stderr)
                 return 2
             studies.run_montecarlo(args)
-        except ParamsError as err:
+        except (ParamsError, montecarlo_errors()) as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
         return 0

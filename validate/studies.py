@@ -53,6 +53,7 @@ def run_montecarlo(args: argparse.Namespace) -> dict | None:
             print(f"sample {args.replay} [{config}]: max error {max(m['max_abs_error_deg']):.3f} deg, faults {m['faults']}")
         print(f"wrote {path}")
         return None
+    mc.check_scheduler(args.scheduler)
     total = args.samples * len(mc.CONFIGS)
     bar = tqdm(total=total, desc="montecarlo", unit="run", file=sys.stderr)
     doc = mc.montecarlo(Path(args.params), args.scenario, args.samples, args.seed, args.scheduler,
@@ -80,7 +81,8 @@ def run_sweep(args: argparse.Namespace) -> int:
         load(args.params)
         axes = [mcm.parse_axis(a) for a in args.axes]
         mcm.check_sweep(Path(args.params), axes)
-    except ParamsError as err:
+        mcm.check_scheduler(args.scheduler)
+    except (ParamsError, mcm.SchedulerError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except ValueError as err:
@@ -92,7 +94,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     bar = tqdm(total=total, desc="sweep", unit="point", file=sys.stderr)
     try:
         doc = mcm.sweep(Path(args.params), axes, args.scheduler, args.workers, progress=bar.update)
-    except ParamsError as err:
+    except (ParamsError, mcm.SchedulerError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     finally:

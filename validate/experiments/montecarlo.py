@@ -108,10 +108,14 @@ def run_samples(params_file: str, config: str, scenario: str, seed: int, indices
     q, qd, qdd = sc.setpoints(p.control.rate)
     lam_fn = load_python_model(out).load("triad_lambda")
     rows = []
+    loop = None
     for i in indices:
         plant = sample_plant(nominal, seed, i)
         pp = plant_of(nominal, plant)
-        loop = ClosedLoop(out, out, _plant_config(pp, nominal, plant))
+        if loop is None:               # one build and load per task; each sample only reconfigures it
+            loop = ClosedLoop(out, out, _plant_config(pp, nominal, plant))
+        else:
+            loop.retarget(_plant_config(pp, nominal, plant))
         theta0 = np.array(sc.initial_theta, float)
         ts0 = runner.wound_motor_angles(pp, np.array(lam_fn(theta0)).ravel()) if sc.start == "wound" else np.zeros(3)
         loop.reset(theta=theta0, theta_s=ts0)
@@ -152,10 +156,25 @@ def summarize(rows: list[dict], nominal: Params, seed: int) -> dict:
     }
 
 
+class SchedulerError(RuntimeError):
+    """No Dask scheduler answered at the address given (the one-line message says where)."""
+
+
+def check_scheduler(scheduler: str | None) -> None:
+    """SchedulerError unless ``scheduler`` (when given) answers: before any progress bar or output."""
+    if scheduler:
+        client, _ = _client(scheduler, 0)
+        client.close()
+
+
 def _client(scheduler: str | None, workers: int):
     from distributed import Client, LocalCluster
     if scheduler:
-        return Client(scheduler), None
+        try:
+            return Client(scheduler, timeout=10), None
+        except (OSError, TimeoutError, ValueError) as err:
+            raise SchedulerError(f"--scheduler = {scheduler!r}: expected a running Dask scheduler "
+                                 f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else 'no answer'})") from None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
     return Client(cluster), cluster
 

@@ -153,8 +153,40 @@ class ClosedLoop:
         if python_controller is not None:
             self._callback = self._wrap(python_controller)
             self.step_fn = ctypes.cast(self._callback, ctypes.c_void_p)
+        self._py = load_python_model(plant_dir)
+        cfg = self._configure(plant, _Config())
+        p = plant.params
+        self._engine = None
+        if plant.engine == "mujoco":
+            self._engine = _MujocoJoint(self.lib, p)
+            cfg.engine = self._engine.handle
+        self.estimator = None
+        if plant.imu_estimator:
+            from .binding import CImuEstimator
+            self.estimator = CImuEstimator(self.controller)
+            cfg.estimator_fn = ctypes.cast(self.estimator._step, ctypes.c_void_p)
+            cfg.estimator = ctypes.cast(self.estimator._mem, ctypes.c_void_p)
+        if any(e.kind == EVENT_SET_F_MIN for e in plant.events):
+            if python_controller is not None:
+                raise ValueError("online f_min events drive the C bundle's controller, not the Python reference")
+            cfg.set_f_min_fn = ctypes.cast(self.controller.symbol("controller_set_f_min"), ctypes.c_void_p)
+        self.cfg = cfg
+        self.state = _State()
+
+    def retarget(self, plant: PlantConfig) -> None:
+        """Another plant of the same build (run-time parameters, motors, drive, sensors, events): the
+        libraries stay loaded, the configuration is rebuilt (validate montecarlo's samples)."""
+        if (plant.engine, plant.parameters is None, plant.imu_estimator) != \
+                (self.plant.engine, self.plant.parameters is None, self.plant.imu_estimator):
+            raise ValueError("retarget: the plant needs another build of the loop")
+        engine, est_fn, est, f_fn = self.cfg.engine, self.cfg.estimator_fn, self.cfg.estimator, self.cfg.set_f_min_fn
+        self.cfg = self._configure(plant, _Config())
+        self.cfg.engine, self.cfg.estimator_fn, self.cfg.estimator, self.cfg.set_f_min_fn = engine, est_fn, est, f_fn
+
+    def _configure(self, plant: PlantConfig, cfg: _Config) -> _Config:
+        """The loop's run-time configuration for ``plant``: motors, drive, integration, sensors, events."""
         self.plant = plant
-        py = load_python_model(plant_dir)
+        py = self._py
         p = plant.params
         kp, ki = plant.drive_gains()
         mass = py.load("triad_mass")
@@ -164,7 +196,6 @@ class ClosedLoop:
             mass = lambda theta: mass_p(theta, vec)  # noqa: E731 (the sample's D)
         self.w_fast = fastest_mode(p, py.load("triad_jacobian"), mass, kp)
         self.substeps = plant.substeps or choose_substeps(p, self.w_fast)
-        cfg = _Config()
         mo = p.motor
         cfg.motor_inertia, cfg.coulomb_friction, cfg.torque_constant = mo.inertia, mo.coulomb_friction, mo.torque_constant
         cfg.max_velocity, cfg.max_acceleration, cfg.max_current = mo.max_velocity, mo.max_acceleration, mo.max_current
@@ -184,24 +215,9 @@ class ClosedLoop:
         cfg.n_events = len(plant.events)
         for i, e in enumerate(plant.events):
             cfg.events[i] = _Event(e.kind, e.channel, e.start, e.stop, e.value)
-        self._engine = None
-        if plant.engine == "mujoco":
-            self._engine = _MujocoJoint(self.lib, p)
-            cfg.engine = self._engine.handle
-        self.estimator = None
-        if plant.imu_estimator:
-            from .binding import CImuEstimator
-            self.estimator = CImuEstimator(self.controller)
-            cfg.estimator_fn = ctypes.cast(self.estimator._step, ctypes.c_void_p)
-            cfg.estimator = ctypes.cast(self.estimator._mem, ctypes.c_void_p)
-        if any(e.kind == EVENT_SET_F_MIN for e in plant.events):
-            if python_controller is not None:
-                raise ValueError("online f_min events drive the C bundle's controller, not the Python reference")
-            cfg.set_f_min_fn = ctypes.cast(self.controller.symbol("controller_set_f_min"), ctypes.c_void_p)
         if plant.parameters is not None:
             cfg.plant_params[:len(plant.parameters)] = [float(v) for v in plant.parameters]
-        self.cfg = cfg
-        self.state = _State()
+        return cfg
 
     def _wrap(self, pc):
         c = self.controller
