@@ -142,7 +142,8 @@ def test_c_feedforward_rate_is_the_target_lengths_rate_over_h(no_deadband, rng):
         assert a.force_setpoint[col] == p.string.f_min
         length, h, _ = (np.array(v).ravel() for v in ffs[col](np.clip(q, -FF.trig_range(p), FF.trig_range(p)), qd, qdd, p.string.f_min, np.zeros(2)))
         if prev is not None and prev[0] == col:
-            expected = -(length - prev[1]) * p.control.rate / h
+            live = h > FF.h_min(p)                      # below it the C gives no feedforward (its guard)
+            expected = np.where(live, -(length - prev[1]) * p.control.rate / np.where(live, h, 1.0), 0.0)
             free = (np.abs(a.motor_command) < p.motor.max_velocity) & (np.abs(b.motor_command) < p.motor.max_velocity)
             np.testing.assert_allclose((a.motor_command - b.motor_command)[free], expected[free], rtol=1e-9, atol=1e-9)
             checked += int(free.sum())
