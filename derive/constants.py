@@ -42,7 +42,7 @@ FAULTS: tuple[tuple[str, str], ...] = (
 # parameters pi_b with the measured torque -J_Lambda f, regressor and torque low-passed alike.
 ADAPT_FORGETTING = 0.9995      # per period: a memory of about 2 s at 1 kHz
 ADAPT_FILTER_HZ = 20.0         # the first-order low-pass on the regressor and the measured torque
-ADAPT_EVERY = 4                # periods per estimator step (at 1 kHz: 250 Hz, ten times the filter's corner)
+ADAPT_EVERY = 5                # periods per estimator step (at 1 kHz: 200 Hz, ten times the filter's corner)
 ADAPT_SIGMA_H = 0.05           # kg m: prior standard deviation of a first moment (0.5 kg at 10 cm)
 ADAPT_SIGMA_J = 0.005          # kg m^2: of an inertia about the pivot (0.5 kg at 10 cm)
 ADAPT_SIGMA_TAU = 3e-4         # N m: the low-passed measured torque's noise per estimator step (load cells through J_Lambda)

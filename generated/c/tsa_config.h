@@ -146,12 +146,12 @@
 #ifndef TSA_ADAPT
 #define TSA_ADAPT 0
 #endif
-#define TSA_ADAPT_EVERY 4u   /* the estimator runs every this many periods (C2's correction every period) */
+#define TSA_ADAPT_EVERY 5u   /* the estimator runs every this many periods (C2's correction every period) */
 #ifndef TSA_ADAPT_FORGETTING
 #define TSA_ADAPT_FORGETTING     ((tsa_real)0.99950000000000006) /* 1: recursive least squares: forgetting factor per period */
 #endif
 #ifndef TSA_ADAPT_FILTER
-#define TSA_ADAPT_FILTER         ((tsa_real)0.39507743723572908) /* 1: low-pass coefficient per estimator step (20 Hz) on Y_b and the torque */
+#define TSA_ADAPT_FILTER         ((tsa_real)0.46651190890889671) /* 1: low-pass coefficient per estimator step (20 Hz) on Y_b and the torque */
 #endif
 #ifndef TSA_ADAPT_SIGMA_H
 #define TSA_ADAPT_SIGMA_H        ((tsa_real)0.050000000000000003) /* kg m: prior standard deviation of a first moment */
