@@ -129,12 +129,8 @@ int main(int argc, char **argv) {
             if (out.faults && out.motor_command[i] != (tsa_real)0) { ++bad; fprintf(stderr, "command under fault at %ld\n", k); }
         }
         if (out.faults) ++faulted;
-#if TSA_ADAPT
-        /* random tensions are no follower's: the adaptation may rightly give up on them (its own bit) */
-        if (mode == 0 && (out.faults & ~TSA_FAULT_ADAPT)) { ++bad; fprintf(stderr, "fault 0x%x on valid-looking input %ld\n", (unsigned)out.faults, k); }
-#else
-        if (mode == 0 && out.faults) { ++bad; fprintf(stderr, "fault 0x%x on valid-looking input %ld\n", (unsigned)out.faults, k); }
-#endif
+        /* random tensions are no follower's: with the adaptation, its own bit may rightly give up on them */
+        if (mode == 0 && (out.faults & ~(TSA_ADAPT ? TSA_FAULT_ADAPT : 0u))) { ++bad; fprintf(stderr, "fault 0x%x on valid-looking input %ld\n", (unsigned)out.faults, k); }
         if (bad > 10) break;
     }
     printf("%s inputs=%ld episodes=%ld faulted_steps=%ld violations=%ld\n", bad ? "FAIL" : "PASS", k, episodes, faulted, bad);

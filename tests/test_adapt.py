@@ -6,7 +6,6 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-import pytest
 
 from derive.constants import FAULT_BIT
 from derive.model.regressor import base_parameters_of
@@ -15,8 +14,6 @@ from derive.synthesis.resolve import resolve
 from validate.experiments import runner
 from validate.experiments.scenarios import SCENARIOS
 from validate.loop.binding import CController
-from validate.loop.reference import ReferenceController
-from validate.loop.sil import load_python_model
 
 from .conftest import PARAMS, ROOT
 

@@ -145,7 +145,7 @@ def test_chain_model_matches_pinocchio(chain3, rng):
 
 
 def test_torque_offset_c_matches_reference_and_refuses_nonfinite(rng):
-    from .test_controller import _args, healthy_run
+    from .test_controller import _args, assert_outputs_close, healthy_run
     p = resolve(load(PARAMS / "paper_auto.toml"))
     gen = ROOT / "generated"
     c, ref = CController(gen / "c"), ReferenceController(p, load_python_model(gen))
@@ -160,9 +160,7 @@ def test_torque_offset_c_matches_reference_and_refuses_nonfinite(rng):
             assert a.faults == b.faults
             if a.faults:
                 continue
-            for field in ("motor_command", "torque", "force_setpoint"):
-                got, exp = getattr(a, field), getattr(b, field)
-                assert np.all(np.abs(got - exp) <= 1e-9 * np.maximum(np.abs(exp), 1e-6)), (field, got, exp)
+            assert_outputs_close(a, b)
             compared += 1
     assert compared > 500
     # the offset reaches C2's torque one for one, and a NaN is refused (the previous offset stays)

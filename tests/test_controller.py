@@ -85,13 +85,18 @@ def _rel_close(a, b, rtol):
     return np.all(np.abs(a - b) <= rtol * np.maximum(1.0, np.abs(b)))
 
 
+def assert_outputs_close(a, b, rtol: float = 1e-9) -> None:
+    """One step of the C against the reference: commands, torque and force setpoints to rtol."""
+    for field in ("motor_command", "torque", "force_setpoint"):
+        got, exp = getattr(a, field), getattr(b, field)
+        assert np.all(np.abs(got - exp) <= rtol * np.maximum(np.abs(exp), 1e-6)), (field, got, exp)
+
+
 def test_c_matches_reference_double(ctl, ref, rng):
     n = 0
     for x, a, b in _paired_runs(ctl, ref, rng, 100, 40):
         assert a.faults == b.faults == 0 and a.tracking == b.tracking
-        for field in ("motor_command", "torque", "force_setpoint"):
-            got, exp = getattr(a, field), getattr(b, field)
-            assert np.all(np.abs(got - exp) <= 1e-9 * np.maximum(np.abs(exp), 1e-6)), (field, got, exp)
+        assert_outputs_close(a, b)
         n += 1
     assert n == 4000
 

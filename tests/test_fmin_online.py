@@ -100,7 +100,7 @@ def test_ramp_is_rate_limited_and_the_setpoints_follow_it(ctl):
 def test_c_matches_reference_through_a_change_of_f_min(py, rng):
     """The C bundle and the Python reference (F from the NumPy allocation away from the file's
     f_min) through the same healthy sequences, with set_f_min mid-way up and down."""
-    from .test_controller import healthy_run, _args
+    from .test_controller import _args, assert_outputs_close, healthy_run
     c, ref = CController(GEN / "c"), ReferenceController(P, py)
     compared = 0
     for run in range(20):
@@ -115,9 +115,7 @@ def test_c_matches_reference_through_a_change_of_f_min(py, rng):
             assert c.f_min() == pytest.approx(ref.f_min, rel=1e-15)
             if a.faults:
                 continue
-            for field in ("motor_command", "torque", "force_setpoint"):
-                got, exp = getattr(a, field), getattr(b, field)
-                assert np.all(np.abs(got - exp) <= 1e-9 * np.maximum(np.abs(exp), 1e-6)), (field, got, exp)
+            assert_outputs_close(a, b)
             compared += 1
     assert compared > 1000
 

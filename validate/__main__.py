@@ -197,11 +197,6 @@ def run_feedforward(out: Path) -> dict:
     return result
 
 
-def montecarlo_errors() -> type:
-    from .experiments.montecarlo import SchedulerError
-    return SchedulerError
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -248,16 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "sweep":
         return studies.run_sweep(args)
     if args.command == "montecarlo":
-        try:
-            load(args.params)
-            if args.samples < 1:
-                print(f"error: --samples = {args.samples}: expected at least 1", file=sys.stderr)
-                return 2
-            studies.run_montecarlo(args)
-        except (ParamsError, montecarlo_errors()) as err:
-            print(f"error: {err}", file=sys.stderr)
-            return 2
-        return 0
+        return studies.run_montecarlo(args)
     if args.command == "chain":
         from derive.params.chain import load_chain
         from derive.synthesis.resolve import SynthesisError

@@ -18,7 +18,6 @@ from .report import page as report
 from .report.notes import harness_notes
 
 
-_notes = harness_notes
 
 
 def run_chain(params_file: Path, out: Path, engine: str = "compiled") -> dict:
@@ -33,7 +32,7 @@ def run_chain(params_file: Path, out: Path, engine: str = "compiled") -> dict:
     metrics_path = out / "metrics.json"
     metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
     metrics["chain"] = m
-    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
+    page = report.write(out, metrics, report.figures_of(out), harness_notes(DriveOptions()))
     verdict = ", ".join(f"{k} {'met' if g['met'] else 'NOT met'}" for k, g in m["goals"].items())
     print(f"wrote {out / 'chain.json'} and {page}: tip max {m['tip_max_error_mm']:.3f} mm, joints max "
           f"{m['joint_max_error_deg']:.3f} deg, faults {m['faults']}, {m['real_time_factor']:.0f}x real time, "
@@ -41,10 +40,19 @@ def run_chain(params_file: Path, out: Path, engine: str = "compiled") -> dict:
     return m
 
 
-def run_montecarlo(args: argparse.Namespace) -> dict | None:
-    """``python -m validate montecarlo``: sampled plants per configuration on Dask (or one sample replayed)."""
+def run_montecarlo(args: argparse.Namespace) -> int:
+    """``python -m validate montecarlo``: sampled plants per configuration on Dask (or one sample replayed);
+    bad input is one line and exit 2."""
     from .experiments import montecarlo as mc
     out = Path(args.out)
+    try:
+        load(args.params)
+        if args.samples < 1:
+            raise ValueError(f"--samples = {args.samples}: expected at least 1")
+        mc.check_scheduler(args.scheduler)
+    except (ParamsError, mc.SchedulerError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if args.replay is not None:
         plant, runs = mc.replay(Path(args.params), args.replay, args.seed, args.scenario)
         out.mkdir(parents=True, exist_ok=True)
@@ -52,26 +60,25 @@ def run_montecarlo(args: argparse.Namespace) -> dict | None:
         for config, (_, m) in runs.items():
             print(f"sample {args.replay} [{config}]: max error {max(m['max_abs_error_deg']):.3f} deg, faults {m['faults']}")
         print(f"wrote {path}")
-        return None
-    mc.check_scheduler(args.scheduler)
+        return 0
     total = args.samples * len(mc.CONFIGS)
     bar = tqdm(total=total, desc="montecarlo", unit="run", file=sys.stderr)
     doc = mc.montecarlo(Path(args.params), args.scenario, args.samples, args.seed, args.scheduler,
                         workers=args.workers, progress=bar.update)
     bar.close()
-    path = mc.write(doc, out)
+    out.mkdir(parents=True, exist_ok=True)
     doc["figure"] = figures.montecarlo_cdf_figure(doc, out / "montecarlo_cdf.png").name
-    path.write_text(json.dumps(doc, indent=2) + "\n")
+    path = mc.write(doc, out)
     metrics_path = out / "metrics.json"
     metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
     metrics["montecarlo"] = {k: v for k, v in doc.items() if k != "results"} | {
         "results": {c: {k: v for k, v in r.items() if k != "max_error_deg"} for c, r in doc["results"].items()}}
-    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
+    page = report.write(out, metrics, report.figures_of(out), harness_notes(DriveOptions()))
     for c, r in doc["results"].items():
         print(f"{c}: p_fault {r['p_fault']:.3f}, p(error > 1 deg) {r['p_error_above_1deg']:.3f}, "
               f"median {r['quantiles_deg']['50']}, 99 % {r['quantiles_deg']['99']}")
     print(f"wrote {path} and {page} ({doc['wall_time_s']:.1f} s)")
-    return doc
+    return 0
 
 
 def run_sweep(args: argparse.Namespace) -> int:

@@ -17,7 +17,6 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from .schema import MAX_MAGNITUDE
 from .toml_io import load
@@ -118,16 +117,12 @@ def load_chain(path: str | Path) -> ChainParams:
     return parse_chain(doc, str(path), path.parent, hashlib.sha256(data).hexdigest())
 
 
-def _digest_all(c: ChainParams) -> str:
+def chain_hash(c: ChainParams) -> str:
+    """The hash of the chain file's and every segment file's bytes."""
     h = hashlib.sha256(c.sha256.encode())
     for s in c.segments:
         h.update(s.sha256.encode())
     return h.hexdigest()
-
-
-def chain_hash(c: ChainParams) -> str:
-    """The chain file's and every segment file's bytes."""
-    return _digest_all(c)
 
 
 __all__ = ["ChainParams", "chain_hash", "is_chain_document", "is_chain_file", "load_chain", "parse_chain"]

@@ -46,8 +46,8 @@ class ChainSegment:
     prefix: str
     j: RigidJoint
     parent: str              # URDF: the parent link
-    parent_offset: float     # m along the parent's z: 0 for segment 1, l2 + spacing of the previous follower after
-    offset: float            # MJCF: the same offset, in the parent body's frame
+    offset: float            # m along the parent's z (its frame at the previous pivot): 0 for segment 1, else the
+                             # previous follower's l2 + the spacing
 
     def base_site(self, a) -> tuple[float, float, float]:
         return (a.base[0], a.base[1], a.base[2] + self.offset)
@@ -62,7 +62,7 @@ def chain_segments(chain) -> list[ChainSegment]:
         else:
             prev = chain.segments[k - 1]
             parent, off = f"seg{k}_follower", prev.geometry.l2 + chain.spacing[k - 1]
-        out.append(ChainSegment(prefix, rigid_joint(seg), parent, off, off))
+        out.append(ChainSegment(prefix, rigid_joint(seg), parent, off))
     return out
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.params.chain import ChainParams, load_chain
+from derive.params.chain import ChainParams, chain_hash, load_chain
 
 ROOT = Path(__file__).resolve().parents[2]
 CACHE = ROOT / "build" / "validate"
@@ -33,9 +33,7 @@ def chain_outputs(params_file: Path | str) -> tuple[ChainParams, Path]:
     """The arm's generated folder, cached by the chain file, its segments and the generator's sources."""
     from derive.targets.chain import generate_chain
     chain = load_chain(params_file)
-    h = hashlib.sha256(chain.sha256.encode())
-    for s in chain.segments:
-        h.update(s.sha256.encode())
+    h = hashlib.sha256(chain_hash(chain).encode())
     for src in sorted((ROOT / "derive").rglob("*.py")) + sorted((ROOT / "templates").rglob("*.jinja")):
         h.update(src.read_bytes())
     out = CACHE / f"chain-{chain.name}-{h.hexdigest()[:12]}"
