@@ -49,7 +49,11 @@ def float_ctl(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def current_mode(tmp_path_factory):
-    p = load(PARAMS / "paper_simulation.toml")
+    """The paper's simulation file in current mode with C4's rate term on (k_ω > 0) and gains small
+    enough that the random healthy inputs seldom saturate the current."""
+    from dataclasses import replace
+    base = load(PARAMS / "paper_simulation.toml")
+    p = replace(base, control=replace(base.control, kps=0.01, kw=1e-4))
     out = tmp_path_factory.mktemp("current-bundle")
     generate(p, out)
     return p, CController(out / "c"), ReferenceController(p, _python_model(out))
@@ -103,10 +107,13 @@ def test_c_matches_reference_double(ctl, ref, rng):
 
 def test_current_mode_matches_reference(current_mode, rng):
     _, c, r = current_mode
+    inside = 0
     for _, a, b in _paired_runs(c, r, rng, 30, 30):
         assert a.faults == b.faults == 0
         assert np.allclose(a.motor_command, b.motor_command, rtol=1e-9, atol=1e-15)
         assert np.all(np.abs(a.motor_command) <= 0.19)
+        inside += int(np.sum(np.abs(a.motor_command) < 0.19))
+    assert inside > 0.9 * 30 * 30 * 3              # compared where the clamp does not hide the terms
 
 
 def test_float_bundle_matches_double_reference(float_ctl, ref, rng):

@@ -138,3 +138,81 @@ def test_tune_pins_the_synthesized_gains(tmp_path):
     assert (pinned.geometry, pinned.string, pinned.motor, pinned.limits) == \
            (printed.geometry, printed.string, printed.motor, printed.limits)
     assert "stability: holds" in out.read_text().splitlines()[1]
+
+
+def test_current_mode_auto_gains_hold_sim_current_and_plant_variants(tmp_path):
+    """Current mode (the paper's simulation configuration): the auto gains hold `sim_current` within
+    0.3 deg fault-free, the startup from unwound strings with the joint off its setpoint, and plants
+    with K_L 20 % off and no Coulomb friction within 0.6 deg. The clamped release (criterion 4) is
+    checked against the harness: gains stable in the small that it rejects are lost at startup."""
+    from derive.synthesis.tuning import Evaluator, SynthesisConfig, gain_sets, grid
+    pf = runner.auto_params_file(PARAMS / "paper_simulation.toml", tmp_path)
+    sc, start = SCENARIOS["sim_current"], SCENARIOS["startup_offset"]
+    r = runner.run(sc, pf)
+    assert r.metrics["faults"] == 0 and max(r.metrics["max_abs_error_deg"]) <= 0.3, r.metrics["max_abs_error_deg"]
+    c = r.params.control
+    assert c.kw > 0
+    m = runner.run(start, pf).metrics
+    assert m["faults"] == 0 and all(s is not None for s in m["tracking_switch_s"])
+    for k in (0.8, 1.2):
+        plant = runner.variant(PARAMS / "paper_simulation.toml", {"string.stiffness": 1000.0 * k,
+                               "motor.coulomb_friction": 0.0}, f"sim_plant_kl{int(k * 100)}", tmp_path)
+        m = runner.run(sc, pf, plant_params_file=plant).metrics
+        assert m["faults"] == 0 and max(m["max_abs_error_deg"]) <= 0.6, (k, m["max_abs_error_deg"])
+    cfg = SynthesisConfig()
+    model = ClosedLoopModel(r.params, {s.name: s.function for s in build_functions(r.params)})
+    points = grid(model, cfg)
+    ev = Evaluator(model, points, cfg)
+    assert all(ev.transient_ok(g) for g in gain_sets(r.params, c.kps, c.tracking.kd / 3, cfg))
+    windup, tracking = gain_sets(r.params, 40.0, 34.0, cfg)          # stable in the small, lost in the large
+    assert max(model.spectral_radius(th, g) for th in points for g in (windup, tracking)) < 1
+    assert not ev.transient_ok(tracking) or not ev.transient_ok(windup)
+    ov = {"TSA_KPS": tracking.kps, "TSA_KW": tracking.kw,
+          **{f"TSA_{name}_{k.upper()}": getattr(g, k) for name, g in (("TRACKING", tracking), ("WINDUP", windup))
+             for k in ("kp", "ki", "kd")}}
+    lost = runner.run(start, pf, overrides=ov).metrics
+    assert lost["faults"] != 0 or max(lost["max_abs_error_deg"]) > 5
+
+
+def test_kinematic_motor_rate_is_the_rate_that_holds_the_tensions():
+    """The cascade's current-mode motor_rate, -(J_Λ θ̇)/h, against finite differences: moving the joint
+    at θ̇ and the motors at that rate leaves K_L (λ(θ) − l_s(θ_s)) unchanged to first order."""
+    from derive.functions.common import ModelSX
+    from derive.functions.controller import build as build_controller
+    p = load(PARAMS / "paper_simulation.toml")
+    fns = {s.name: s.function for s in build_functions(p)}
+    cascade = {s.name: s.function for s in build_controller(ModelSX.build(p))}["triad_cascade"]
+    lam, ls = fns["triad_lambda"], fns["tsa_string_length"]
+    th, thd, ts = np.array([0.08, -0.05]), np.array([0.7, -0.4]), np.array([40.0, 55.0, 70.0])
+    out = cascade(th, thd, np.zeros(2), ts, p.string.f_min, np.zeros(2))
+    rate = np.array(out[4]).ravel()
+    dt = 1e-7
+    tension = lambda t: np.array(lam(th + thd * t)).ravel() - np.array([float(ls(a)) for a in ts + rate * t])
+    assert np.max(np.abs(tension(dt) - tension(-dt))) / (2 * dt) < 1e-6 * np.max(np.abs(np.array(lam(th)).ravel()))
+    assert np.all(np.abs(rate) > 1)                                # the joint's motion does ask for motor motion
+    assert cascade.n_out() == 5
+    assert {s.name: s.function for s in build_controller(ModelSX.build(load(PARAMS / "paper.toml")))}[
+        "triad_cascade"].n_out() == 4                              # velocity mode: no rate reference, no cost
+
+
+def test_current_mode_linearisation_with_the_rate_term_equals_casadi(rng):
+    p = load(PARAMS / "paper_simulation.toml")
+    m = ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
+    for _ in range(4):
+        th = rng.uniform(-0.1, 0.1, 2)
+        g = GainSet(*rng.uniform([1, 100, 10, 10, 1e-3], [10, 2000, 2e4, 100, 1e-2]))
+        mis = Mismatch(*rng.uniform(0.8, 1.2, 2))
+        for col in m.column_candidates(th):
+            a, b = m.matrix(th, g, col, mis), m.matrix_casadi(th, g, col, mis)
+            assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b))
+
+
+def test_clamped_release_equals_the_linear_one_below_the_clamp(model):
+    """The clamp changes nothing while the commands stay inside it, and bounds what the plant gets."""
+    g = GainSet(268.8, 3486.0, 39617.0, 102.3)
+    off = np.full(2, 0.005)
+    c, dev = model.transient(np.zeros(2), g, 0, off, 200)
+    c2, dev2 = model.transient(np.zeros(2), g, 0, off, 200, limit=1e9)
+    assert np.array_equal(c, c2) and np.array_equal(dev, dev2)
+    _, dev3 = model.transient(np.zeros(2), g, 0, off, 200, limit=0.5 * np.max(np.abs(c)))
+    assert not np.allclose(dev, dev3)

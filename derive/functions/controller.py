@@ -41,6 +41,19 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
     return targets
 
 
+def kinematic_motor_rate(m: ModelSX, motor_angle: ca.SX) -> ca.SX:
+    """The motor rates that keep every tension constant while the joint moves at theta_dot:
+    l_s must follow lambda, and dl_s/dt = -h(theta_s) omega (eq. 1, 7), so
+    omega_n = -(J_Lambda theta_dot)_n / h(theta_s,n); 0 where h <= h_min (a nearly unwound string)."""
+    lam_dot = ca.mtimes(m.J.T, m.theta_dot)
+    h_min = feedforward.h_min(m.p)
+    rates = []
+    for n in range(3):
+        h = ca.substitute(m.h, m.theta_s, motor_angle[n])
+        rates.append(ca.if_else(h > h_min, -lam_dot[n] / h, 0))
+    return ca.vertcat(*rates)
+
+
 def build(m: ModelSX) -> list[FunctionSpec]:
     theta, theta_dot, u = m.theta, m.theta_dot, m.u
     F_id, det_id = force_matrix(m, m.tau_id)
@@ -54,6 +67,12 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     motor_angle = ca.SX.sym("motor_angle", 3)
     ls_meas = ca.vertcat(*[ca.substitute(m.l_s, m.theta_s, motor_angle[n]) for n in range(3)])
     model_tension = m.p.string.stiffness * (m.lam - ls_meas)
+    outputs = [("tau", tau_total), ("F", F_online), ("det", det_online), ("tension_model", model_tension)]
+    rate_doc = ""
+    if m.p.control.output == "current":
+        outputs.append(("motor_rate", kinematic_motor_rate(m, motor_angle)))
+        rate_doc = (", and (current mode) the motor rates the joint's motion asks for, -(J_Lambda theta_dot)_n / "
+                    "h(motor_angle_n) (rad/s, 0 where h <= TSA_FF_H_MIN), the reference of C4's rate term")
     return [
         make_function("triad_controller_model", [("theta", theta), ("theta_dot", theta_dot), ("u", u)],
                       [("tau", m.tau_id), ("F", F_id), ("det", det_id)],
@@ -61,11 +80,11 @@ def build(m: ModelSX) -> list[FunctionSpec]:
         make_function("triad_cascade",
                       [("theta", theta), ("theta_dot", theta_dot), ("u", u), ("motor_angle", motor_angle),
                        ("f_min", f_min), ("tau_offset", tau_offset)],
-                      [("tau", tau_total), ("F", F_online), ("det", det_online), ("tension_model", model_tension)],
+                      outputs,
                       "One controller step's model, fused: tau (N m), F (N), det (m^2) as triad_controller_model but for "
                       "the controller's current f_min (N, online f_min) and with tau_offset (N m, the arm's coupling "
-                      "torque) added to C2's tau, and the model tensions K_L (lambda - l_s(motor_angle)) (N) of the "
-                      "fault checks."),
+                      f"torque) added to C2's tau, {'' if rate_doc else 'and '}the model tensions K_L "
+                      f"(lambda - l_s(motor_angle)) (N) of the fault checks{rate_doc}."),
         *[make_function(f"triad_feedforward_col{col + 1}", [("q", q), ("qd", qd), ("qdd", qdd), ("f_min", f_min),
                                                            ("tau_offset", tau_offset)],
                         [("length", length), ("h", h_l), ("force", force)],

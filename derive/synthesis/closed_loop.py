@@ -13,8 +13,9 @@ factor, as m and I enter them linearly); stiffness mismatch scales K_L.
 
 Controller (discrete, period dt, the bundle's step): C1 with the trapezoidal integral
 I⁺ = I + dt (e + e₋₁)/2, u = q̈ + k_p e + k_i I⁺ + k_d (q̇ − θ̇); C2 + C3 of the
-*nominal* model; C4 c = k_ps (f_sel − f̂) − k_ω ω̂ with ω̂ the backward difference of
-the encoder (k_ω = 0 in velocity mode and for the paper's current-mode C4). The command
+*nominal* model; C4 c = k_ps (f_sel − f̂) − k_ω (ω̂ − ω_λ) with ω̂ the backward difference
+of the encoder and ω_λ = −J_Λ θ̇ / h the motor rates the joint's motion asks for (k_ω = 0 in
+velocity mode and for the paper's current-mode C4). The command
 is held over the period (zero-order hold) and applied without delay, as in the harness.
 
 Discretisation: the exact zero-order hold of the linearised plant, [A_d B_d] from
@@ -33,6 +34,7 @@ import numpy as np
 import scipy.linalg
 
 from ..model.allocation import select_column
+from ..model.feedforward import h_min
 from ..params import Params
 from ..model.plant_numbers import drive_gains
 
@@ -114,7 +116,10 @@ class ClosedLoopModel:
         _tau, F, _det = ctrl(theta, theta_dot, u)
         f_sel = ca.mtimes(F, col)
         omega_hat = (theta_s - ts_prev) / self.dt
-        c = g[0] * (f_sel - f) - g[4] * omega_hat
+        lam_dot = ca.mtimes(functions["triad_jacobian"](theta).T, theta_dot)
+        omega_lam = ca.if_else(h > h_min(p), -lam_dot / h, 0)           # C4's rate reference (current mode)
+        c = g[0] * (f_sel - f) - g[4] * (omega_hat - omega_lam)
+        self._rate_ref = ca.Function("rate_ref", [x], [ca.jacobian(omega_lam, theta_dot)])
         z_next = ca.vertcat(i_next, e, theta_s)
         self._ctrl = ca.Function("ctrl_lin", [x, z, g, q, col, mis],
                                  [c, ca.jacobian(c, x), ca.jacobian(c, z), ca.jacobian(z_next, x),
@@ -222,9 +227,9 @@ class ClosedLoopModel:
         return np.concatenate(parts)
 
     def linear_plant(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch):
-        """Cached (x*, v*, A_d, B_d, F_x, F_u, f_x) at the equilibrium: v* = k_i I* the integral
-        action at rest, F_x and F_u the selected column's partials at fixed u, f_x the plant
-        tension's. In velocity mode the equilibrium does not depend on the gains (c* = 0, so
+        """Cached (x*, v*, e*, A_d, B_d, F_x, F_u, f_x, B_d (F_x − f_x), B_d F_u, B_d W) at the
+        equilibrium: v* = k_i I* the integral action at rest, F_x and F_u the selected column's
+        partials at fixed u, f_x the plant tension's, W = ∂ω_λ/∂θ̇ the rate reference's. In velocity mode the equilibrium does not depend on the gains (c* = 0, so
         f = f_sel, and v* is what the plant needs); in current mode it depends on k_ps and C1
         (the motor's load current is a force error)."""
         key = (tuple(np.round(theta0, 12)), col, mis, gains.ki > 0,
@@ -242,7 +247,8 @@ class ClosedLoopModel:
             phi = scipy.linalg.expm(aug * self.dt)
             Fx, Fu, fx = (np.array(a) for a in self._partials(x, v, np.eye(3)[col], mvec))
             Ad, Bd = phi[:nx, :nx], phi[:nx, nx:]
-            hit = self._cache[key] = (x, v, z[2:4], Ad, Bd, Fx, Fu, fx, Bd @ (Fx - fx), Bd @ Fu)
+            W = np.array(self._rate_ref(x))                   # ∂ω_λ/∂θ̇ (at rest ω_λ depends on nothing else)
+            hit = self._cache[key] = (x, v, z[2:4], Ad, Bd, Fx, Fu, fx, Bd @ (Fx - fx), Bd @ Fu, Bd @ W)
         return hit
 
     def _state(self, gains: GainSet, x, v, e) -> np.ndarray:
@@ -263,7 +269,7 @@ class ClosedLoopModel:
         the cached gain-free partials (equal to matrix_casadi; tested). Without integral action
         (k_i = 0) the integral states, which then drive nothing, are left out; without the rate
         term (k_ω = 0) so are the previous motor angles."""
-        _, _, _, Ad, Bd, _, _, _, BdF, BdFu = self.linear_plant(theta0, gains, col, mis)
+        _, _, _, Ad, Bd, _, _, _, BdF, BdFu, BdW = self.linear_plant(theta0, gains, col, mis)
         nx, dt = self.nx, self.dt
         kps, kp, ki, kd, kw = gains.vector()
         n = nx + 7
@@ -272,6 +278,7 @@ class ClosedLoopModel:
         M[:nx, :nx] = Ad + kps * BdF
         M[:nx, 0:2] -= (kps * (kp + ki * dt / 2)) * BdFu
         M[:nx, 2:4] -= (kps * kd) * BdFu
+        M[:nx, 2:4] += kw * BdW                               # C4's rate reference ω_λ = −J_Λ θ̇ / h
         M[:nx, 4:7] -= (kw / dt) * Bd
         # B_d K_z: the integral and the previous error through u, the previous motor angles through ω̂.
         M[:nx, nx:nx + 2] = (kps * ki) * BdFu
@@ -296,20 +303,33 @@ class ClosedLoopModel:
         K = np.hstack([kx, kz])
         return K[:, self._kept(gains)]
 
-    def transient(self, theta0: np.ndarray, gains: GainSet, col: int, offset: np.ndarray, steps: int) -> np.ndarray:
-        """Commands c_k (steps x 3) of the linearised loop released from rest at θ₀ + offset with
-        q = θ₀ (the joint displaced, strings at their rest lengths)."""
+    def transient(self, theta0: np.ndarray, gains: GainSet, col: int, offset: np.ndarray, steps: int,
+                  limit: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(commands c_k, steps x 3; joint deviations θ_k − θ₀, steps x 2) of the linearised loop
+        released from rest at θ₀ + offset with q = θ₀ (the joint displaced, strings at their rest
+        lengths). With ``limit`` the plant receives each command clamped to ±limit (the current
+        clamp of a current-mode drive: c* + δc saturated, c* the equilibrium's command); the
+        commands returned are the controller's, before the clamp."""
         M = self.matrix(theta0, gains, col)
         K = self.command_rows(theta0, gains, col)
         X = np.zeros(M.shape[0])
         X[0:2] = offset
         if gains.ki > 0:
             X[self.nx + 2:self.nx + 4] = -offset          # e₋₁ = q − θ
-        out = np.empty((steps, 3))
+        if limit is not None:
+            x, v, e, _, Bd, *_ = self.linear_plant(theta0, gains, col, Mismatch())
+            z = self._state(gains, x, v, e)
+            c_star = np.array(self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], np.ones(2))[0]).ravel()
+            B = np.zeros((M.shape[0], 3))
+            B[:self.nx] = Bd
+        out, dev = np.empty((steps, 3)), np.empty((steps, 2))
         for k in range(steps):
-            out[k] = K @ X
+            c = K @ X
+            out[k], dev[k] = c, X[0:2]
             X = M @ X
-        return out
+            if limit is not None:
+                X += B @ (np.clip(c_star + c, -limit, limit) - c_star - c)
+        return out, dev
 
     def _kept(self, gains: GainSet) -> list[int]:
         """The states of X that act: the integral and previous errors only with k_i > 0, the

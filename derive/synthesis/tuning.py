@@ -6,8 +6,9 @@ Criteria (the design, stated once; the certificate reports the result):
    makes of the joint when C3 and C4 deliver the torque), at a triple real pole −ω:
    s³ + k_d s² + k_p s + k_i = (s + ω)³, so k_d = 3ω, k_p = 3ω², k_i = ω³. The windup set
    uses ω/2 (gentler while the joint finds its first zero crossing). In current mode C4's
-   motor-rate term damps the motor on its string: k_ω = 2 ζ_m sqrt(k J) / K_t with
-   ζ_m = 0.7 and k = K_L h (K_t k_ps + h) the stiffness the motor sees (h at f_min).
+   motor-rate term damps the motor on its string, about the rate the joint's motion asks for
+   (ω_λ = −J_Λ θ̇ / h): k_ω = 2 ζ_m sqrt(k J) / K_t with ζ_m = 0.7 and k = K_L h (K_t k_ps + h)
+   the stiffness the motor sees (h at f_min).
 2. Robustness. For each candidate (k_ps, ω) the closed loop's discrete linearisation
    (closed_loop.py) is evaluated at every point of the joint grid, for both gain sets, for
    the nominal plant and the four corners of ±20 % K_L × ±20 % payload (mass and inertia).
@@ -19,10 +20,15 @@ Criteria (the design, stated once; the certificate reports the result):
    saturates on noise and the loop is lost, which the harness shows); in current mode a
    quarter of I_s.
 4. Large signals. Released from rest with the joint 0.005 rad off its setpoint on both axes (a
-   startup hand-off), the linearised loop's commands must stay within what the drive
-   delivers: |c| ≤ ω_s and |Δc|/dt ≤ min(α_s, K_t I_s/J) in velocity mode, |c| ≤ I_s in current
-   mode. Beyond them the drive saturates and a loop that is stable in the small is lost in the
-   large (measured in the harness: startup_offset diverged at k_ps = 579 without this rule).
+   startup hand-off). Velocity mode: the linearised loop's commands must stay within what the
+   drive delivers, |c| ≤ ω_s and |Δc|/dt ≤ min(α_s, K_t I_s/J): beyond them the drive's PI
+   winds up inside the drive, which the linearisation does not carry, and a loop that is stable
+   in the small is lost in the large (measured in the harness: startup_offset diverged at
+   k_ps = 579 without this rule). Current mode: the clamp at I_s is the drive's only limit, so
+   it is simulated: the linearised loop with its commands clamped must keep the joint within
+   2 x the offset (measured in the harness on sim_current: k_ps = 5 A/N, ω = 20 holds at
+   0.16 deg and this rule admits it; ω = 40 diverges and the rule rejects it; the unclamped
+   bound |c| ≤ I_s rejected both).
 5. Choice. Among candidates within the noise and large-signal bounds, the least robust spectral radius (the
    fastest slowest mode under mismatch); log grids over k_ps and ω, then a finer grid around
    the best. Deterministic: fixed grids, no random starts, ties to the smaller k_ps.
@@ -51,6 +57,7 @@ class SynthesisConfig:
     current_noise_fraction: float = 0.25  # of I_s (current mode)
     transient_offset: float = 0.005       # rad on each axis: the large-signal release (criterion 4)
     transient_steps: int = 1000           # periods simulated
+    transient_bound: float = 2.0          # current mode: |θ − θ₀| stays within this x the offset
     windup_ratio: float = 0.5             # windup omega / tracking omega
     motor_damping: float = 0.7            # zeta_m of the current-mode rate term
     omega_range: tuple[float, float] = (3.0, 300.0)   # rad/s, C1's triple pole
@@ -98,12 +105,12 @@ def rate_gain(p: Params, kps: float, zeta: float) -> float:
 
 def kps_range(p: Params) -> tuple[float, float]:
     """The k_ps search range: force-loop bandwidths K_L h k_ps from 1 rad/s to 10 x the control
-    rate in velocity mode; in current mode the stiffness K_t k_ps K_L h from 1/10 to 10^3 x
-    the string's own K_L h^2."""
+    rate in velocity mode; in current mode the stiffness K_t k_ps K_L h from 1 to 10^5 x the
+    string's own K_L h^2 (the motor-rate term k_ω damps the stiffer loops)."""
     h, kl = wound_transmission(p), p.string.stiffness
     if p.control.output == "velocity":
         return 1.0 / (kl * h), 10 * p.control.rate / (kl * h)
-    return 0.1 * h / p.motor.torque_constant, 1e3 * h / p.motor.torque_constant
+    return h / p.motor.torque_constant, 1e5 * h / p.motor.torque_constant
 
 
 def grid(model: ClosedLoopModel, cfg: SynthesisConfig) -> list[np.ndarray]:
@@ -127,15 +134,22 @@ class Evaluator:
         return float(np.max(np.abs(np.linalg.eigvals(np.stack(mats)))))
 
     def transient_ok(self, g: GainSet) -> bool:
-        """Large signals: released with the joint cfg.transient_offset off its setpoint at θ = 0,
-        the linearised loop must not ask the drive for more than it has (criterion 4)."""
+        """Large signals: released with the joint cfg.transient_offset off its setpoint at θ = 0
+        (criterion 4). Velocity mode: the linearised loop must not ask the drive for more than it
+        has. Current mode: with the current clamp in the loop, the joint must stay within
+        cfg.transient_bound x the offset (the loop recovers from its own saturation)."""
         p, cfg, model = self.model.p, self.cfg, self.model
         c_max, a_max = drive_capability(p)
         off = np.full(2, cfg.transient_offset)
         for col in model.column_candidates(np.zeros(2)):
-            c = model.transient(np.zeros(2), g, col, off, cfg.transient_steps)
-            if np.max(np.abs(c)) > c_max or (a_max is not None and np.max(np.abs(np.diff(c, axis=0))) * p.control.rate > a_max):
-                return False
+            if p.control.output == "velocity":
+                c, _ = model.transient(np.zeros(2), g, col, off, cfg.transient_steps)
+                if np.max(np.abs(c)) > c_max or np.max(np.abs(np.diff(c, axis=0))) * p.control.rate > a_max:
+                    return False
+            else:
+                _, dev = model.transient(np.zeros(2), g, col, off, cfg.transient_steps, limit=c_max)
+                if not np.max(np.abs(dev)) <= cfg.transient_bound * cfg.transient_offset:
+                    return False
         return True
 
     def noise_ok(self, g: GainSet) -> bool:

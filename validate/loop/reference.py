@@ -36,6 +36,7 @@ class ReferenceController:
         self.lam = generated.load("triad_lambda")
         self._generated = generated
         self.l_s = generated.load("tsa_string_length")
+        self.jacobian, self.transmission = generated.load("triad_jacobian"), generated.load("tsa_transmission")
         self.slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
         self.feedforward = p.control.feedforward
         self.ff_columns = [generated.load(f"triad_feedforward_col{i + 1}") for i in range(3)] if self.feedforward else []
@@ -251,6 +252,16 @@ class ReferenceController:
             return np.clip(cmd, -p.motor.max_velocity, p.motor.max_velocity)
         return np.clip(cmd, -p.motor.max_current, p.motor.max_current)
 
+    def _kinematic_rate(self, theta, theta_dot, motor_angle) -> np.ndarray:
+        """Current mode: the motor rates that hold every tension while the joint moves, -(J_Λ θ̇)_n / h_n
+        (0 where h <= h_min): C4's rate term damps the motor about them (0 = the paper's C4 with k_ω = 0)."""
+        from derive.model.feedforward import h_min
+        J = np.array(self.jacobian(np.asarray(theta, float)))          # 2 x 3: J_Λ transposed
+        h = np.array([float(self.transmission(a)) for a in motor_angle])
+        lam_dot = J.T @ np.asarray(theta_dot, float)
+        safe = h > h_min(self.p)
+        return np.where(safe, -lam_dot / np.where(safe, h, 1.0), 0.0)
+
     def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
         p, dt = self.p, self.p.control.dt
         values = [*q, *qd, *qdd, *theta, *theta_dot, *force, *motor_angle]
@@ -312,7 +323,7 @@ class ReferenceController:
         f = F[:, col].copy()
         cmd = p.control.kps * (f - np.asarray(force, float))   # C4
         if not velocity:
-            cmd = cmd - p.control.kw * omega                      # motor-rate damping (0: the paper's C4)
+            cmd = cmd - p.control.kw * (omega - self._kinematic_rate(theta, theta_dot, motor_angle))
         if self.feedforward:
             cmd = cmd + self._feedforward(q, qd, qdd, motor_angle, col)
         return StepResult(self._motor_command(cmd), tau, f, 0, tuple(self.tracking))
