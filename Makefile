@@ -110,6 +110,7 @@ fmu: | $(INSTALLED)
 firmware-test: | $(INSTALLED)
 	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware
 	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware-ff --feedforward
+	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware-adapt --adapt
 
 # The controller step under ASan + UBSan, double and float bundles.
 fuzz: | $(INSTALLED)

@@ -241,6 +241,24 @@ def test_fault_nonfinite_latches(ctl):
     _assert_faulted(ctl.step(*_args(_healthy(qd=[math.inf, 0.0]))), 0)
 
 
+@pytest.mark.parametrize("bundle", ["ctl", "float_ctl"])
+def test_every_input_nonfinite_faults_and_huge_finite_does_not(bundle, request):
+    """Bit 0 for a NaN, +inf or -inf in any one of the sixteen inputs; never for a finite one, however
+    large (the check sums x - x: +0 for every finite x, so no overflow can fake a NaN)."""
+    c = request.getfixturevalue(bundle)
+    huge = 3.0e38 if bundle == "float_ctl" else 1.0e308
+    fields = [(k, i) for k, n in (("q", 2), ("qd", 2), ("qdd", 2), ("theta", 2), ("theta_dot", 2), ("force", 3),
+                                  ("motor_angle", 3)) for i in range(n)]
+    assert len(fields) == 16
+    for key, i in fields:
+        for value, bad in ((math.nan, True), (math.inf, True), (-math.inf, True), (huge, False), (-huge, False)):
+            c.init()
+            x = _healthy()
+            x[key] = list(x[key])
+            x[key][i] = value
+            assert bool(c.step(*_args(x)).faults & 1) == bad, (key, i, value)
+
+
 def test_fault_joint_angle(ctl):
     ctl.init()
     assert ctl.step(*_args(_healthy(theta=[0.78, -0.78]))).faults == 0

@@ -14,7 +14,7 @@ from .conftest import ROOT
 
 @pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None,
                     reason="needs gcc-arm-none-eabi, libnewlib-arm-none-eabi and qemu-system-arm (.ci/run installs them)")
-@pytest.mark.parametrize("flags", [[], ["--feedforward"]])
+@pytest.mark.parametrize("flags", [[], ["--feedforward"], ["--adapt"]])
 def test_firmware_passes_on_emulated_cortex_m4(tmp_path, flags):
     proc = subprocess.run([sys.executable, "-m", "validate.experiments.firmware", "--out", str(tmp_path), *flags],
                           capture_output=True, text=True, cwd=ROOT, timeout=300)
@@ -27,6 +27,8 @@ def test_firmware_passes_on_emulated_cortex_m4(tmp_path, flags):
     cover = re.search(r"\((\d+) before both axes track, (\d+) faulted", proc.stdout)
     assert int(cover.group(1)) > 0 and int(cover.group(2)) > 0          # windup and a fault are covered
     assert (tmp_path / "controller_test.elf").exists()
+    if "--adapt" in flags:                        # the estimate did move, so its float state was exercised
+        assert float(re.search(r"estimate moved by up to (\S+) ", proc.stdout).group(1)) > 0
 
 
 @pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None,

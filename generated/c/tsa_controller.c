@@ -19,14 +19,16 @@ static tsa_real tsa_clamp(tsa_real x, tsa_real limit) {
     return x > limit ? limit : (x < -limit ? -limit : x);
 }
 
+/* Every input finite: x - x is +0 for a finite x and NaN for NaN and +-inf, and a sum of +0s stays
+ * +0 while a NaN term makes it NaN (IEEE 754; one test instead of sixteen). */
 static int tsa_inputs_finite(const tsa_setpoint *sp, const tsa_measurement *m) {
-    int ok = 1, i;
-    for (i = 0; i < 2; ++i) {
-        ok &= tsa_is_finite(sp->q[i]) & tsa_is_finite(sp->qd[i]) & tsa_is_finite(sp->qdd[i]);
-        ok &= tsa_is_finite(m->theta[i]) & tsa_is_finite(m->theta_dot[i]);
-    }
-    for (i = 0; i < 3; ++i) ok &= tsa_is_finite(m->force[i]) & tsa_is_finite(m->motor_angle[i]);
-    return ok;
+    tsa_real acc = TSA_C(0.0);
+    int i;
+    for (i = 0; i < 2; ++i)
+        acc += (sp->q[i] - sp->q[i]) + (sp->qd[i] - sp->qd[i]) + (sp->qdd[i] - sp->qdd[i])
+             + (m->theta[i] - m->theta[i]) + (m->theta_dot[i] - m->theta_dot[i]);
+    for (i = 0; i < 3; ++i) acc += (m->force[i] - m->force[i]) + (m->motor_angle[i] - m->motor_angle[i]);
+    return acc == acc;
 }
 
 size_t tsa_controller_size(void) { return sizeof(tsa_controller); }

@@ -83,21 +83,25 @@ class Recorder:
 
 
 def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
-                   feedforward: bool = False) -> tuple[list[dict], dict]:
+                   feedforward: bool = False, adapt: bool = False) -> tuple[list[dict], dict]:
     """Pretension from unwound strings into a fault (startup_offset with an encoder jump of
     +50 rad at step 60: the fault checks run during the pretension), then tracking (both), with
-    the online f_min moved to FIRMWARE_F_MIN part-way (its ramp and C3 following it)."""
+    the online f_min moved to FIRMWARE_F_MIN part-way (its ramp and C3 following it). With
+    ``adapt`` the bundle estimates the payload online (TSA_ADAPT=1) and the plant carries the
+    heaviest Table IV payload, so that the estimate moves and its torque enters C2."""
     p, out = bundle_for(ROOT / "params" / "paper.toml")
+    pout = bundle_for(ROOT / "params" / "mass_plus300.toml")[1] if adapt else out
     ref = None
     if feedforward:
         from ..loop.reference import ReferenceController
         ref = ReferenceController(replace(p, control=replace(p.control, feedforward=True)), load_python_model(out))
-    rec = Recorder(CController(out / "c", overrides={"TSA_FEEDFORWARD": feedforward}), ref,
+    rec = Recorder(CController(out / "c", overrides={"TSA_FEEDFORWARD": feedforward, "TSA_ADAPT": adapt}), ref,
                    set_f_min={windup_steps + tracking_steps // 4: FIRMWARE_F_MIN})
     for key, steps in (("startup_offset", windup_steps), ("both", tracking_steps)):
         sc = SCENARIOS[key]
         events = (Event(kind=5, channel=0, start=60, value=50.0),) if sc.start == "unwound" else ()
-        loop = ClosedLoop(out, out, PlantConfig(p, events=events), python_controller=rec)
+        loop = ClosedLoop(out, pout, PlantConfig(load(ROOT / "params" / "mass_plus300.toml") if adapt else p,
+                                                 events=events), python_controller=rec)
         theta0 = np.array(sc.initial_theta, float)
         ts0 = wound_motor_angles(p, np.array(load_python_model(out).load("triad_lambda")(theta0)).ravel()) \
             if sc.start == "wound" else np.zeros(3)
@@ -110,6 +114,8 @@ def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
         row["edge"] = bool(np.min(np.abs(np.abs(raw)[:, None] - np.array([h, b])[None, :])) < EDGE_MARGIN)
         row["tol"] = command_tolerance(p.control.kps, row["out"].force_setpoint, np.array(row["in"][10:13]),
                                        row["out"].motor_command, row["ff_scale"])
+        if adapt:       # the estimate is a recursive float state: its rounding accumulates over the run
+            row["tol"] = row["tol"] + p.control.kps * ADAPT_FORCE_RTOL * np.abs(row["out"].force_setpoint)
     # The joint-angle estimator on the same angles, from the Python reference, with tolerances from the
     # float precision of its sums (COMMAND_ULPS roundings of sum |w| |x|).
     from ..loop.estimator import ReferenceImuEstimator
@@ -130,12 +136,19 @@ def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
     faults = [r["out"].faults for r in rec.rows]
     summary = {"vectors": len(rec.rows), "windup": sum(1 for r in rec.rows if r["out"].tracking != (1, 1)),
                "faulted": sum(1 for f in faults if f), "edge_skipped": sum(r["edge"] for r in rec.rows)}
+    if adapt:                  # how far the estimate moved from the file's follower by the last vector
+        end = rec.c.adapt_estimate()
+        rec.c.init()
+        summary["adapt_moved"] = float(np.max(np.abs(end - rec.c.adapt_estimate())))
     return rec.rows, summary
 
 
 FLOAT_EPS = float(np.finfo(np.float32).eps)
 FIRMWARE_F_MIN = 3.4    # N: the online f_min the vectors move to during tracking
 COMMAND_ULPS = 16.0     # float roundings a command may accumulate, in units of its inputs' own precision (measured: 1.5)
+# With the adaptation, the part of a command that the estimate moves, bounded through the force setpoint it
+# moves: k_ps x this x |f_sp| (the float force setpoints measured within 2.6e-5 of the double ones).
+ADAPT_FORCE_RTOL = 1e-4
 
 
 def command_tolerance(kps: float, force_setpoint, force, command, ff_scale) -> np.ndarray:
@@ -178,7 +191,7 @@ class FirmwareResult:
     instructions_per_step: float | None
 
 
-def build(out: Path, feedforward: bool = False) -> Path:
+def build(out: Path, feedforward: bool = False, adapt: bool = False) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     bundle = out / "bundle"
     generate(load(ROOT / "params" / "paper.toml"), bundle, CodegenConfig("float"))
@@ -186,7 +199,7 @@ def build(out: Path, feedforward: bool = False) -> Path:
     srcs = [FIRMWARE / "startup.c", FIRMWARE / "controller_test.c", FIRMWARE / "integration_example.c",
             c / "tsa_controller.c", c / "triad_model.c"]
     elf = out / "controller_test.elf"
-    subprocess.run([ARM_CC, *ARM_FLAGS, f"-DTSA_FEEDFORWARD={int(feedforward)}", *FIRMWARE_WARN,
+    subprocess.run([ARM_CC, *ARM_FLAGS, f"-DTSA_FEEDFORWARD={int(feedforward)}", f"-DTSA_ADAPT={int(adapt)}", *FIRMWARE_WARN,
                     "-fstack-usage", "-fcallgraph-info=su", "-dumpdir", str(out) + "/",
                     "-I", str(c), "-I", str(out), *map(str, srcs), "--specs=rdimon.specs", "-T",
                     str(FIRMWARE / "mps2_an386.ld"), "-Wl,--gc-sections", "-lm", "-o", str(elf)],
@@ -203,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m validate.experiments.firmware", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "build" / "firmware"))
     ap.add_argument("--feedforward", action="store_true", help="the bundle with TSA_FEEDFORWARD=1")
+    ap.add_argument("--adapt", action="store_true", help="the bundle with TSA_ADAPT=1 (the plant with +300 g)")
     args = ap.parse_args(argv)
     missing = [t for t in ("arm-none-eabi-gcc", "qemu-system-arm") if shutil.which(t) is None]
     if missing:
@@ -210,10 +224,10 @@ def main(argv: list[str] | None = None) -> int:
               "qemu-system-arm)", file=sys.stderr)
         return 2
     out = Path(args.out)
-    rows, summary = record_vectors(feedforward=args.feedforward)
+    rows, summary = record_vectors(feedforward=args.feedforward, adapt=args.adapt)
     out.mkdir(parents=True, exist_ok=True)
     write_vectors(rows, out / "test_vectors.h")
-    elf = build(out, args.feedforward)
+    elf = build(out, args.feedforward, args.adapt)
     proc = run_qemu(elf)
     line = (proc.stdout.strip().splitlines() or [""])[-1]
     size = subprocess.run(["arm-none-eabi-size", str(elf)], capture_output=True, text=True).stdout.splitlines()[1].split()
@@ -224,6 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     print(line)
     print(f"vectors: {summary['vectors']} ({summary['windup']} before both axes track, {summary['faulted']} faulted, "
           f"{summary['edge_skipped']} commands near a deadband edge not compared)")
+    if "adapt_moved" in summary:
+        print(f"adaptation: the estimate moved by up to {summary['adapt_moved']:.3g} from the file's base parameters")
     print(f"elf: .text {size[0]} B, .data {size[1]} B, .bss {size[2]} B (test image, vectors included); "
           f"tsa_controller_step worst stack {stack} B plus libm")
     if instr is not None:
