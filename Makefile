@@ -85,7 +85,7 @@ check-generated: | $(INSTALLED)
 	$(PY) -m derive check-generated --params params/paper_auto.toml --golden generated --scratch build/check-generated
 
 test: check-generated | $(INSTALLED)
-	$(PY) -m pytest
+	$(PY) -m pytest -n 2 --dist loadfile
 
 # Generated code and pipeline against the alternatives: bench/results.md (committed).
 # The joint for other engines: build/export/paper.xml (MuJoCo) and paper.urdf (ROS, Pinocchio).

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -50,7 +51,7 @@ def resolve(p: Params, functions=None, cache: Path | None = CACHE, progress=None
          "omega": auto.omega, "robust_radius": auto.robust_radius, "searched": auto.searched}
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp")       # several processes may synthesize at once
         tmp.write_text(json.dumps(d, indent=1))
         tmp.replace(path)
     return with_gains(p, auto.kps, auto.kw, auto.windup, auto.tracking)

@@ -6,6 +6,8 @@ from __future__ import annotations
 import copy
 import hashlib
 import math
+import os
+import shutil
 import time
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -63,7 +65,19 @@ def bundle_for(params_file: Path | str) -> tuple[Params, Path]:
         gen_hash.update(src.read_bytes())
     out = CACHE / f"gen-{p.name}-{gen_hash.hexdigest()[:12]}"
     if not (out / "c" / "tsa_controller.c").exists():
-        generate(p, out, CodegenConfig())
+        # Into a folder of this process's own, then renamed into place: another process generating the
+        # same bundle (a Dask worker, a parallel test) never sees a half-written one.
+        tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        generate(p, tmp, CodegenConfig())
+        try:
+            tmp.rename(out)
+        except OSError:
+            if (out / "c" / "tsa_controller.c").exists():     # another process was first: the same bundle
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:                                              # a leftover without its bundle
+                shutil.rmtree(out, ignore_errors=True)
+                tmp.rename(out)
     return p, out
 
 

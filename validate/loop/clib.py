@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import os
 import subprocess
 from pathlib import Path
 
@@ -29,12 +30,15 @@ def _digest(paths: list[Path], extra: str) -> str:
 
 
 def _cached(out: Path, cmd: list[str]) -> Path:
+    """out, built by cmd unless it exists. Safe with several processes building the same file (Dask
+    workers, parallel tests): each compiles into its own temporary name, then replaces atomically."""
     if not out.exists():
-        tmp = out.with_name(out.name + ".tmp")
+        tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")
         proc = subprocess.run([*cmd, "-o", str(tmp)], capture_output=True, text=True)
         if proc.returncode != 0:
+            tmp.unlink(missing_ok=True)
             raise RuntimeError(f"compile failed: {' '.join(cmd)}\n{proc.stderr}")
-        tmp.rename(out)
+        tmp.replace(out)
     return out
 
 

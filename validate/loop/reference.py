@@ -36,7 +36,8 @@ class ReferenceController:
         self.lam = generated.load("triad_lambda")
         self._generated = generated
         self.l_s = generated.load("tsa_string_length")
-        self.jacobian, self.transmission = generated.load("triad_jacobian"), generated.load("tsa_transmission")
+        if p.control.output == "current":             # C4's rate reference (_kinematic_rate)
+            self.jacobian, self.transmission = generated.load("triad_jacobian"), generated.load("tsa_transmission")
         self.slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
         self.feedforward = p.control.feedforward
         self.ff_columns = [generated.load(f"triad_feedforward_col{i + 1}") for i in range(3)] if self.feedforward else []
