@@ -7,6 +7,7 @@ import casadi as ca
 import sympy as sp
 
 from ..model import allocation, feedforward, tsa
+from ..model import regressor as reg
 from ..model import symbols as S
 from .common import ModelSX
 from .convert import SympyToCasadi
@@ -61,30 +62,40 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     f_min = ca.SX.sym("f_min")
     # The multi-segment arm: the primary controller's coupling torque, added to C2's (the torque_offset API).
     tau_offset = ca.SX.sym("tau_offset", 2)
-    tau_total = m.tau_id + tau_offset
-    F_online, det_online = force_matrix(m, tau_total, f_min)
     # The model tensions K_L (lambda - l_s) of the load-cell and broken-string checks.
     motor_angle = ca.SX.sym("motor_angle", 3)
     ls_meas = ca.vertcat(*[ca.substitute(m.l_s, m.theta_s, motor_angle[n]) for n in range(3)])
     model_tension = m.p.string.stiffness * (m.lam - ls_meas)
-    outputs = [("tau", tau_total), ("F", F_online), ("det", det_online), ("tension_model", model_tension)]
+    rate = kinematic_motor_rate(m, motor_angle) if m.p.control.output == "current" else None
+
+    def cascade_outputs(tau_total: ca.SX) -> list[tuple[str, ca.SX]]:
+        F_online, det_online = force_matrix(m, tau_total, f_min)
+        out = [("tau", tau_total), ("F", F_online), ("det", det_online), ("tension_model", model_tension)]
+        return out + ([("motor_rate", rate)] if rate is not None else [])
+
     rate_doc = ""
-    if m.p.control.output == "current":
-        outputs.append(("motor_rate", kinematic_motor_rate(m, motor_angle)))
+    if rate is not None:
         rate_doc = (", and (current mode) the motor rates the joint's motion asks for, -(J_Lambda theta_dot)_n / "
                     "h(motor_angle_n) (rad/s, 0 where h <= TSA_FF_H_MIN), the reference of C4's rate term")
+    inputs = [("theta", theta), ("theta_dot", theta_dot), ("u", u), ("motor_angle", motor_angle),
+              ("f_min", f_min), ("tau_offset", tau_offset)]
+    # The adaptation's torque Y_b(theta, theta_dot, u) (pi_hat - pi_file) inside the same function, so that it
+    # shares the cascade's sines and cosines (one libm sincos per angle and step instead of two).
+    dpi = ca.SX.sym("dpi", 9)
+    Y = SympyToCasadi(m.bind).matrix(reg.regressor().xreplace(m.numbers))
     return [
         make_function("triad_controller_model", [("theta", theta), ("theta_dot", theta_dot), ("u", u)],
                       [("tau", m.tau_id), ("F", F_id), ("det", det_id)],
                       "C2 and C3 fused into one CSE'd function: tau (N m), F (N), det (m^2)."),
-        make_function("triad_cascade",
-                      [("theta", theta), ("theta_dot", theta_dot), ("u", u), ("motor_angle", motor_angle),
-                       ("f_min", f_min), ("tau_offset", tau_offset)],
-                      outputs,
+        make_function("triad_cascade", inputs, cascade_outputs(m.tau_id + tau_offset),
                       "One controller step's model, fused: tau (N m), F (N), det (m^2) as triad_controller_model but for "
                       "the controller's current f_min (N, online f_min) and with tau_offset (N m, the arm's coupling "
                       f"torque) added to C2's tau, {'' if rate_doc else 'and '}the model tensions K_L "
                       f"(lambda - l_s(motor_angle)) (N) of the fault checks{rate_doc}."),
+        make_function("triad_cascade_adapt", inputs + [("dpi", dpi)],
+                      cascade_outputs(m.tau_id + tau_offset + ca.mtimes(Y, dpi)),
+                      "triad_cascade with the online adaptation's torque Y_b(theta, theta_dot, u) dpi (N m) added to C2's "
+                      "tau, dpi = pi_hat - pi_b of the file (triad_regressor's order): the adaptation's step."),
         *[make_function(f"triad_feedforward_col{col + 1}", [("q", q), ("qd", qd), ("qdd", qdd), ("f_min", f_min),
                                                            ("tau_offset", tau_offset)],
                         [("length", length), ("h", h_l), ("force", force)],

@@ -44,6 +44,7 @@ extern "C" {
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -104,8 +105,8 @@ static const casadi_int casadi_s2[3] = {2, 3, 1};
 static const casadi_int casadi_s3[3] = {2, 2, 1};
 static const casadi_int casadi_s4[3] = {3, 3, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
-static const casadi_int casadi_s6[3] = {2, 9, 1};
-static const casadi_int casadi_s7[3] = {9, 1, 1};
+static const casadi_int casadi_s6[3] = {9, 1, 1};
+static const casadi_int casadi_s7[3] = {2, 9, 1};
 
 /* triad_lambda:(theta[2])->(lambda[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -1644,8 +1645,447 @@ CASADI_SYMBOL_EXPORT int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-/* triad_feedforward_col1:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
+/* triad_cascade_adapt:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min,tau_offset[2],dpi[9])->(tau[2],F[3x3],det[3],tension_model[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27;
+  a00=arg[2]? arg[2][0] : 0;
+  a01=1.4000000000000000e-05;
+  a02=1.7999999999999997e-05;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=casadi_sq(a04);
+  a06=(a02*a05);
+  a01=(a01+a06);
+  a01=(a00*a01);
+  a06=-3.5999999999999994e-05;
+  a07=arg[1]? arg[1][0] : 0;
+  a06=(a06*a07);
+  a08=arg[1]? arg[1][1] : 0;
+  a06=(a06*a08);
+  a06=(a06*a04);
+  a03=sin(a03);
+  a06=(a06*a03);
+  a01=(a01+a06);
+  a06=arg[5]? arg[5][0] : 0;
+  a01=(a01+a06);
+  a06=-9.8100000000000005e+00;
+  a09=arg[0]? arg[0][0] : 0;
+  a10=cos(a09);
+  a11=(a06*a10);
+  a12=arg[6]? arg[6][0] : 0;
+  a12=(a11*a12);
+  a09=sin(a09);
+  a13=(a06*a09);
+  a13=(a13*a03);
+  a14=arg[6]? arg[6][1] : 0;
+  a13=(a13*a14);
+  a12=(a12+a13);
+  a06=(a06*a04);
+  a06=(a06*a09);
+  a13=arg[6]? arg[6][2] : 0;
+  a06=(a06*a13);
+  a12=(a12+a06);
+  a06=(a00*a05);
+  a15=-2.;
+  a16=(a15*a07);
+  a16=(a16*a08);
+  a17=(a16*a04);
+  a17=(a17*a03);
+  a06=(a06+a17);
+  a17=arg[6]? arg[6][4] : 0;
+  a06=(a06*a17);
+  a12=(a12+a06);
+  a06=casadi_sq(a03);
+  a18=(a00*a06);
+  a19=(2.*a07);
+  a19=(a19*a08);
+  a20=(a19*a04);
+  a20=(a20*a03);
+  a18=(a18+a20);
+  a20=arg[6]? arg[6][5] : 0;
+  a18=(a18*a20);
+  a12=(a12+a18);
+  a18=arg[2]? arg[2][1] : 0;
+  a21=casadi_sq(a10);
+  a22=(a18*a21);
+  a23=(a22*a04);
+  a24=casadi_sq(a09);
+  a25=(a18*a24);
+  a26=(a25*a04);
+  a23=(a23+a26);
+  a08=casadi_sq(a08);
+  a26=(a08*a21);
+  a27=(a26*a03);
+  a23=(a23-a27);
+  a08=(a08*a24);
+  a27=(a08*a03);
+  a23=(a23-a27);
+  a27=arg[6]? arg[6][6] : 0;
+  a23=(a23*a27);
+  a12=(a12+a23);
+  a22=(a22*a03);
+  a25=(a25*a03);
+  a22=(a22+a25);
+  a26=(a26*a04);
+  a22=(a22+a26);
+  a08=(a08*a04);
+  a22=(a22+a08);
+  a08=arg[6]? arg[6][7] : 0;
+  a22=(a22*a08);
+  a12=(a12-a22);
+  a16=(a16*a05);
+  a15=(a15*a00);
+  a15=(a15*a04);
+  a15=(a15*a03);
+  a16=(a16+a15);
+  a19=(a19*a06);
+  a16=(a16+a19);
+  a19=arg[6]? arg[6][8] : 0;
+  a16=(a16*a19);
+  a12=(a12+a16);
+  a01=(a01+a12);
+  if (res[0]!=0) res[0][0]=a01;
+  a12=3.0000000000000001e-05;
+  a12=(a12*a18);
+  a07=casadi_sq(a07);
+  a02=(a02*a07);
+  a02=(a02*a04);
+  a02=(a02*a03);
+  a12=(a12+a02);
+  a02=arg[5]? arg[5][1] : 0;
+  a12=(a12+a02);
+  a02=9.8100000000000005e+00;
+  a02=(a02*a10);
+  a02=(a02*a04);
+  a02=(a02*a14);
+  a11=(a11*a03);
+  a11=(a11*a13);
+  a02=(a02+a11);
+  a11=casadi_sq(a21);
+  a11=(a18*a11);
+  a13=casadi_sq(a24);
+  a13=(a18*a13);
+  a11=(a11+a13);
+  a18=(2.*a18);
+  a18=(a18*a21);
+  a18=(a18*a24);
+  a11=(a11+a18);
+  a18=arg[6]? arg[6][3] : 0;
+  a11=(a11*a18);
+  a02=(a02+a11);
+  a11=(a07*a04);
+  a11=(a11*a03);
+  a17=(a11*a17);
+  a02=(a02+a17);
+  a11=(a11*a20);
+  a02=(a02-a11);
+  a21=(a00*a21);
+  a11=(a21*a04);
+  a00=(a00*a24);
+  a24=(a00*a04);
+  a11=(a11+a24);
+  a11=(a11*a27);
+  a02=(a02+a11);
+  a21=(a21*a03);
+  a00=(a00*a03);
+  a21=(a21+a00);
+  a21=(a21*a08);
+  a02=(a02-a21);
+  a05=(a07*a05);
+  a07=(a07*a06);
+  a05=(a05-a07);
+  a05=(a05*a19);
+  a02=(a02+a05);
+  a12=(a12+a02);
+  if (res[0]!=0) res[0][1]=a12;
+  a02=arg[4]? arg[4][0] : 0;
+  if (res[1]!=0) res[1][0]=a02;
+  a05=9.9999999999999998e-13;
+  a19=1.2674999999999999e-04;
+  a19=(a19*a09);
+  a07=4.7059820441646392e-04;
+  a07=(a07*a10);
+  a07=(a19+a07);
+  a06=2.7169999999999999e-04;
+  a06=(a06*a09);
+  a06=(a06*a03);
+  a07=(a07+a06);
+  a21=-7.3179146619785051e-05;
+  a08=(a21*a10);
+  a08=(a08*a03);
+  a07=(a07+a08);
+  a08=2.0852399999999995e-03;
+  a00=-8.4499999999999994e-05;
+  a00=(a00*a04);
+  a00=(a08+a00);
+  a11=-2.5349999999999998e-04;
+  a11=(a11*a10);
+  a00=(a00+a11);
+  a11=9.4119640883292784e-04;
+  a11=(a11*a09);
+  a11=(a00+a11);
+  a27=-5.4339999999999998e-04;
+  a24=(a27*a10);
+  a24=(a24*a03);
+  a11=(a11+a24);
+  a20=-1.4635829323957010e-04;
+  a20=(a20*a09);
+  a20=(a20*a03);
+  a11=(a11+a20);
+  a11=sqrt(a11);
+  a07=(a07/a11);
+  a20=4.2249999999999997e-05;
+  a20=(a20*a03);
+  a17=-2.7169999999999999e-04;
+  a17=(a17*a10);
+  a17=(a17*a04);
+  a20=(a20+a17);
+  a17=7.3179146619785051e-05;
+  a18=(a17*a04);
+  a18=(a18*a09);
+  a18=(a20+a18);
+  a13=-9.4119640883292784e-04;
+  a13=(a13*a09);
+  a00=(a00+a13);
+  a00=(a00+a24);
+  a24=1.4635829323957010e-04;
+  a24=(a24*a09);
+  a24=(a24*a03);
+  a00=(a00+a24);
+  a00=sqrt(a00);
+  a18=(a18/a00);
+  a24=(a07*a18);
+  a19=(a19+a06);
+  a06=-4.7059820441646392e-04;
+  a06=(a06*a10);
+  a19=(a19+a06);
+  a17=(a17*a10);
+  a17=(a17*a03);
+  a19=(a19+a17);
+  a19=(a19/a00);
+  a21=(a21*a04);
+  a21=(a21*a09);
+  a20=(a20+a21);
+  a20=(a20/a11);
+  a21=(a19*a20);
+  a24=(a24-a21);
+  a21=casadi_fabs(a24);
+  a21=(a05<a21);
+  a17=-3.3799999999999998e-04;
+  a17=(a17*a04);
+  a08=(a08+a17);
+  a17=1.0868000000000000e-03;
+  a17=(a17*a10);
+  a17=(a17*a03);
+  a08=(a08+a17);
+  a08=sqrt(a08);
+  a27=(a27/a08);
+  a27=(a27*a09);
+  a27=(a27*a03);
+  a09=(a27*a02);
+  a09=(a09+a01);
+  a17=(a18*a09);
+  a06=1.6899999999999999e-04;
+  a06=(a06*a03);
+  a03=5.4339999999999998e-04;
+  a03=(a03*a10);
+  a03=(a03*a04);
+  a06=(a06+a03);
+  a06=(a06/a08);
+  a03=(a06*a02);
+  a03=(a03+a12);
+  a04=(a19*a03);
+  a17=(a17-a04);
+  a17=(a17/a24);
+  a17=(-a17);
+  a17=(a21?a17:0);
+  if (res[1]!=0) res[1][1]=a17;
+  a03=(a07*a03);
+  a09=(a20*a09);
+  a03=(a03-a09);
+  a03=(a03/a24);
+  a03=(-a03);
+  a21=(a21?a03:0);
+  if (res[1]!=0) res[1][2]=a21;
+  a21=(a27*a18);
+  a03=(a19*a06);
+  a21=(a21-a03);
+  a03=casadi_fabs(a21);
+  a03=(a05<a03);
+  a09=(a07*a02);
+  a09=(a09+a01);
+  a17=(a18*a09);
+  a04=(a20*a02);
+  a04=(a04+a12);
+  a10=(a19*a04);
+  a17=(a17-a10);
+  a17=(a17/a21);
+  a17=(-a17);
+  a17=(a03?a17:0);
+  if (res[1]!=0) res[1][3]=a17;
+  if (res[1]!=0) res[1][4]=a02;
+  a04=(a27*a04);
+  a09=(a06*a09);
+  a04=(a04-a09);
+  a04=(a04/a21);
+  a04=(-a04);
+  a03=(a03?a04:0);
+  if (res[1]!=0) res[1][5]=a03;
+  a03=(a27*a20);
+  a04=(a07*a06);
+  a03=(a03-a04);
+  a04=casadi_fabs(a03);
+  a05=(a05<a04);
+  a19=(a19*a02);
+  a19=(a19+a01);
+  a20=(a20*a19);
+  a18=(a18*a02);
+  a18=(a18+a12);
+  a07=(a07*a18);
+  a20=(a20-a07);
+  a20=(a20/a03);
+  a20=(-a20);
+  a20=(a05?a20:0);
+  if (res[1]!=0) res[1][6]=a20;
+  a27=(a27*a18);
+  a06=(a06*a19);
+  a27=(a27-a06);
+  a27=(a27/a03);
+  a27=(-a27);
+  a05=(a05?a27:0);
+  if (res[1]!=0) res[1][7]=a05;
+  if (res[1]!=0) res[1][8]=a02;
+  if (res[2]!=0) res[2][0]=a24;
+  if (res[2]!=0) res[2][1]=a21;
+  if (res[2]!=0) res[2][2]=a03;
+  a03=1000.;
+  a21=4.1799999999999997e-02;
+  a24=2.0000000000000001e-04;
+  a02=arg[3]? arg[3][0] : 0;
+  a02=(a24*a02);
+  a05=(a21+a02);
+  a02=(a21-a02);
+  a05=(a05*a02);
+  a05=sqrt(a05);
+  a08=(a08-a05);
+  a08=(a03*a08);
+  if (res[3]!=0) res[3][0]=a08;
+  a08=arg[3]? arg[3][1] : 0;
+  a08=(a24*a08);
+  a05=(a21+a08);
+  a08=(a21-a08);
+  a05=(a05*a08);
+  a05=sqrt(a05);
+  a11=(a11-a05);
+  a11=(a03*a11);
+  if (res[3]!=0) res[3][1]=a11;
+  a11=arg[3]? arg[3][2] : 0;
+  a24=(a24*a11);
+  a11=(a21+a24);
+  a21=(a21-a24);
+  a11=(a11*a21);
+  a11=sqrt(a11);
+  a00=(a00-a11);
+  a03=(a03*a00);
+  if (res[3]!=0) res[3][2]=a03;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_adapt(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_adapt_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_adapt_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_adapt_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_adapt_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_cascade_adapt_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_cascade_adapt_n_out(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_cascade_adapt_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_cascade_adapt_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    case 1: return "theta_dot";
+    case 2: return "u";
+    case 3: return "motor_angle";
+    case 4: return "f_min";
+    case 5: return "tau_offset";
+    case 6: return "dpi";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_cascade_adapt_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "F";
+    case 2: return "det";
+    case 3: return "tension_model";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_adapt_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s1;
+    case 4: return casadi_s5;
+    case 5: return casadi_s0;
+    case 6: return casadi_s6;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_adapt_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s4;
+    case 2: return casadi_s1;
+    case 3: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_adapt_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_adapt_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_feedforward_col1:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -1870,7 +2310,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1_checkout(void) {
@@ -1954,7 +2394,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_feedforward_col2:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -2179,7 +2619,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2_checkout(void) {
@@ -2263,7 +2703,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_feedforward_col3:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -2488,7 +2928,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3_checkout(void) {
@@ -2572,7 +3012,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work_bytes(casadi_int *sz_arg, c
 }
 
 /* tsa_string_length:(theta_s)->(l_s) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=4.1799999999999997e-02;
@@ -2588,7 +3028,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length_checkout(void) {
@@ -2660,7 +3100,7 @@ CASADI_SYMBOL_EXPORT int tsa_string_length_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* tsa_transmission:(theta_s)->(h) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=4.0000000000000001e-08;
@@ -2677,7 +3117,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission_checkout(void) {
@@ -2749,7 +3189,7 @@ CASADI_SYMBOL_EXPORT int tsa_transmission_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* triad_regressor:(theta[2],theta_dot[2],theta_ddot[2])->(Y[2x9]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
@@ -2865,7 +3305,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_regressor_checkout(void) {
@@ -2919,7 +3359,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_regressor_sparsity_in(casadi_int i)
 
 CASADI_SYMBOL_EXPORT const casadi_int* triad_regressor_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s6;
+    case 0: return casadi_s7;
     default: return 0;
   }
 }
@@ -2941,7 +3381,7 @@ CASADI_SYMBOL_EXPORT int triad_regressor_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* triad_base_parameters:()->(pi_b[9]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
   a0=0.;
@@ -2961,7 +3401,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_base_parameters(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_base_parameters_checkout(void) {
@@ -3009,7 +3449,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* triad_base_parameters_sparsity_in(casadi_
 
 CASADI_SYMBOL_EXPORT const casadi_int* triad_base_parameters_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s7;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }

@@ -187,6 +187,24 @@ int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define triad_cascade_SZ_RES 4
 #define triad_cascade_SZ_IW 0
 #define triad_cascade_SZ_W 0
+int triad_cascade_adapt(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_cascade_adapt_checkout(void);
+void triad_cascade_adapt_release(int mem);
+void triad_cascade_adapt_incref(void);
+void triad_cascade_adapt_decref(void);
+casadi_int triad_cascade_adapt_n_in(void);
+casadi_int triad_cascade_adapt_n_out(void);
+casadi_real triad_cascade_adapt_default_in(casadi_int i);
+const char* triad_cascade_adapt_name_in(casadi_int i);
+const char* triad_cascade_adapt_name_out(casadi_int i);
+const casadi_int* triad_cascade_adapt_sparsity_in(casadi_int i);
+const casadi_int* triad_cascade_adapt_sparsity_out(casadi_int i);
+int triad_cascade_adapt_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_cascade_adapt_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_cascade_adapt_SZ_ARG 7
+#define triad_cascade_adapt_SZ_RES 4
+#define triad_cascade_adapt_SZ_IW 0
+#define triad_cascade_adapt_SZ_W 0
 int triad_feedforward_col1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int triad_feedforward_col1_checkout(void);
 void triad_feedforward_col1_release(int mem);

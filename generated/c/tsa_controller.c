@@ -316,7 +316,9 @@ void tsa_controller_adapt_estimate(const tsa_controller *c, tsa_real pi_b[9]) {
     for (j = 0; j < 9; ++j) pi_b[j] = c->adapt_pi[j];
 }
 
-/* The adaptation's torque: Y_b(theta, theta_dot, u) (pi_hat - pi_file), what C2 lacks with the file's follower. */
+#if TSA_FEEDFORWARD
+/* The adaptation's torque along the setpoint (the feedforward's): Y_b(theta, theta_dot, u) (pi_hat - pi_file),
+ * what C2 lacks with the file's follower. At the measured state the step has it fused into triad_cascade_adapt. */
 static void tsa_adapt_torque(tsa_controller *c, const tsa_real theta[2], const tsa_real theta_dot[2],
                              const tsa_real u[2], tsa_real tau[2]) {
     const tsa_real *arg[TSA_SZ_ARG];
@@ -332,6 +334,7 @@ static void tsa_adapt_torque(tsa_controller *c, const tsa_real theta[2], const t
         tau[1] += Y[1 + 2 * j] * d;
     }
 }
+#endif
 
 #endif
 #if TSA_FEEDFORWARD
@@ -396,7 +399,7 @@ static tsa_real tsa_motor_command(tsa_real cmd) {
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out) {
     tsa_real u[2], tau[2], F[9], det[3], model[3];
 #if TSA_ADAPT
-    tsa_real offset[2];
+    tsa_real dpi[9];
 #endif
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
@@ -418,12 +421,12 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
             tsa_joint_pid(c, sp, m, u);                              /* C1 */
 #if TSA_ADAPT
             if (c->tracking[0] && c->tracking[1]) c->faults |= tsa_adapt_update(c, m);
-            tsa_adapt_torque(c, m->theta, m->theta_dot, u, offset);
-            offset[0] += c->torque_offset[0];
-            offset[1] += c->torque_offset[1];
-            arg[5] = offset;
-#endif
+            for (i = 0; i < 9; ++i) dpi[i] = c->adapt_pi[i] - tsa_pi_file[i];
+            arg[6] = dpi;
+            triad_cascade_adapt(arg, res, c->iw, c->w, 0);          /* with the estimate's torque, fused */
+#else
             triad_cascade(arg, res, c->iw, c->w, 0);
+#endif
         }
         c->faults |= tsa_check_measurements(c, m, model);
     }

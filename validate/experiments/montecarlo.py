@@ -16,8 +16,12 @@ Distributions (each factor independent, uniform unless stated):
 - motor Coulomb friction: x 2^U(-1, 1) (0.5 to 2); the drive's velocity bandwidth: x U(0.7, 1.3);
 - sensors: the noisy IMU of ``both_noisy_imu`` and load-cell noise (``excite``'s), seeded per sample.
 
-Configurations: ``printed`` (the file's gains), ``auto`` (``control.gains = "auto"``) and
-``feedforward`` (auto gains with ``control.feedforward``). Online adaptation does not exist yet.
+Configurations: ``printed`` (the file's gains), ``auto`` (``control.gains = "auto"``),
+``feedforward`` (auto gains with ``control.feedforward``) and ``adapt`` (the feedforward with the
+online payload estimate, ``control.adapt``).
+
+Each Dask worker builds a configuration's loop once and keeps it for every later task of that
+configuration (``_loop_for``): a task then costs its samples only.
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ from ..loop.plant import DriveOptions, PlantConfig, SensorOptions
 from .scenarios import FORCE_NOISE, IMU_NOISE, IMU_QUANTUM, NOISY_SENSOR_LIMITS, SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[2]
-CONFIGS = ("printed", "auto", "feedforward")
+CONFIGS = ("printed", "auto", "feedforward", "adapt")
 QUANTILES = ("50", "90", "99", "99.9")
 ERROR_LIMIT_DEG = 1.0
 BATCH = 8                      # samples per Dask task
@@ -56,6 +60,9 @@ def config_file(params_file: Path | str, config: str, directory: Path) -> Path:
         return af
     if config == "feedforward":
         return runner.variant(af, {"control.feedforward": True}, f"{load(af).name}_ff", directory)
+    if config == "adapt":
+        return runner.variant(af, {"control.feedforward": True, "control.adapt": True}, f"{load(af).name}_ff_adapt",
+                              directory)
     raise KeyError(config)
 
 
@@ -96,26 +103,41 @@ def _plant_config(p_plant: Params, nominal: Params, plant: dict) -> PlantConfig:
     return PlantConfig(p_plant, sensors=sensors, drive=drive, parameters=tuple(plant_parameters(p_plant)))
 
 
+_LOOPS: dict = {}           # per worker process: (params file and its bytes, config, scenario, directory) -> built
+
+
+def _loop_for(params_file: str, config: str, scenario: str, directory: str):
+    """(bundle's Params, nominal Params, setpoints, λ, loop or None) of a configuration, built once per
+    process; the key holds the parameter file's bytes, so an edited file is built anew. The loop is
+    made by the first sample (it needs a plant) and then only retargeted."""
+    key = (params_file, Path(params_file).read_bytes(), config, scenario, directory)
+    if key not in _LOOPS:
+        from . import runner
+        from ..loop.sil import load_python_model
+        p, out = runner.bundle_for(config_file(params_file, config, Path(directory)))
+        _LOOPS[key] = {"p": p, "out": out, "nominal": load(params_file), "setpoints": SCENARIOS[scenario].setpoints(p.control.rate),
+                       "lam": load_python_model(out).load("triad_lambda"), "loop": None}
+    return _LOOPS[key]
+
+
 def run_samples(params_file: str, config: str, scenario: str, seed: int, indices: list[int],
                 directory: str) -> list[dict]:
     """One Dask task: the configuration's bundle against samples ``indices`` (in order)."""
     from . import runner
-    from ..loop.sil import ClosedLoop, load_python_model
-    cf = config_file(params_file, config, Path(directory))
-    p, out = runner.bundle_for(cf)
-    nominal = load(params_file)
+    from ..loop.sil import ClosedLoop
+    built = _loop_for(params_file, config, scenario, directory)
+    p, nominal, (q, qd, qdd), lam_fn = built["p"], built["nominal"], built["setpoints"], built["lam"]
     sc = SCENARIOS[scenario]
-    q, qd, qdd = sc.setpoints(p.control.rate)
-    lam_fn = load_python_model(out).load("triad_lambda")
     rows = []
-    loop = None
     for i in indices:
         plant = sample_plant(nominal, seed, i)
         pp = plant_of(nominal, plant)
-        if loop is None:               # one build and load per task; each sample only reconfigures it
-            loop = ClosedLoop(out, out, _plant_config(pp, nominal, plant))
+        cfg = _plant_config(pp, nominal, plant)
+        if built["loop"] is None:       # one build and load per process; each sample only reconfigures it
+            built["loop"] = ClosedLoop(built["out"], built["out"], cfg)
         else:
-            loop.retarget(_plant_config(pp, nominal, plant))
+            built["loop"].retarget(cfg)
+        loop = built["loop"]
         theta0 = np.array(sc.initial_theta, float)
         ts0 = runner.wound_motor_angles(pp, np.array(lam_fn(theta0)).ravel()) if sc.start == "wound" else np.zeros(3)
         loop.reset(theta=theta0, theta_s=ts0)

@@ -180,7 +180,7 @@ def template_context(p: Params, precision: str, functions: list[dict],
         adapt_pi=tuple(c_literal(float(v), prec) for v in base_parameters_of(p)),
         adapt_every=K.ADAPT_EVERY,
         adapt_constants=tuple(Constant(naming.macro(n), v, u, d, False, c_literal(v, prec)) for n, v, u, d in adapt_constants(p)),
-        work_functions=("cascade", "feedforward_col1", "feedforward_col2", "feedforward_col3", "regressor", "jacobian"),
+        work_functions=("cascade", "cascade_adapt", "feedforward_col1", "feedforward_col2", "feedforward_col3", "regressor", "jacobian"),
     )
 
 
