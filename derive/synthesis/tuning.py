@@ -26,9 +26,10 @@ Criteria (the design, stated once; the certificate reports the result):
    in the small is lost in the large (measured in the harness: startup_offset diverged at
    k_ps = 579 without this rule). Current mode: the clamp at I_s is the drive's only limit, so
    it is simulated: the linearised loop with its commands clamped must keep the joint within
-   2 x the offset (measured in the harness on sim_current: k_ps = 5 A/N, ω = 20 holds at
-   0.16 deg and this rule admits it; ω = 40 diverges and the rule rejects it; the unclamped
-   bound |c| ≤ I_s rejected both).
+   2 x the offset. Checked in the harness on params/paper_simulation.toml, 16 (k_ps, ω) pairs
+   on 3–40 A/N x 20–100 rad/s: every pair it rejects that is stable in the small (k_ps = 15,
+   ω = 34; k_ps = 40, ω = 20, 34, 60) loses the current-mode startup_offset (17–46 deg), every
+   pair it admits holds it; the unclamped bound |c| ≤ I_s rejected all 16.
 5. Choice. Among candidates within the noise and large-signal bounds, the least robust spectral radius (the
    fastest slowest mode under mismatch); log grids over k_ps and ω, then a finer grid around
    the best. Deterministic: fixed grids, no random starts, ties to the smaller k_ps.
