@@ -43,6 +43,26 @@ def _write_csv_log(result, path: Path) -> dict:
         "condition_number"]}
 
 
+def _pool():
+    """Two worker processes (this machine's cores; VALIDATE_WORKERS overrides, 1 runs in this process)."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+    workers = int(os.environ.get("VALIDATE_WORKERS", "2"))
+    if workers <= 1:
+        class _Serial:
+            def __enter__(self):
+                return self
+
+            def __exit__(self, *exc):
+                return False
+
+            def map(self, fn, items):
+                return map(fn, items)
+        return _Serial()
+    import multiprocessing
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+
 def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: bool, with_figures: bool = True,
             engine: str = "compiled", log_dir: Path | None = None) -> dict:
     """The scenarios (and their _auto rows) against the plant whose joint runs on ``engine``; with
@@ -78,27 +98,37 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
             figs[key] = name
 
     t_start = time.perf_counter()
+    # Every run of the set (a scenario with its file's gains, then its _auto row), in order; the runs are
+    # independent, so they go to a process per core (each builds, or finds cached, its own bundles) and
+    # come back in this order.
+    jobs = []
     for key in keys:
-        bar.set_postfix_str(key)
         sc = SCENARIOS[key]
         pf = params_of(key)
-        result = runner.run(sc, pf, engine=engine)
         gains = ("the file's gains" if load(pf).control.gains == "manual" else "auto gains") if "gains_from" not in sc.extra \
             else f"auto gains of {sc.extra['gains_from']}"
-        record(key, result, pf, gains)
+        jobs.append((key, sc, pf, gains, True))
         if load(pf).control.gains == "manual" and "gains_from" not in sc.extra:
-            af = runner.auto_params_file(pf, tuned_dir)
-            r2 = runner.run(replace(sc, key=key + "_auto", title=sc.title + ", auto gains"), af, engine=engine)
-            g = r2.params.control
-            record(key + "_auto", r2, af, f"auto: k_ps={g.kps:.4g}, tracking k_p={g.tracking.kp:.4g}, "
-                                          f"k_i={g.tracking.ki:.4g}, k_d={g.tracking.kd:.4g}")
-        bar.update()
+            jobs.append((key + "_auto", replace(sc, key=key + "_auto", title=sc.title + ", auto gains"),
+                         runner.auto_params_file(pf, tuned_dir), None, False))
+    pool = _pool()
+    with pool:
+        results = pool.map(runner.run_job, [(sc, pf, engine) for _, sc, pf, _, _ in jobs])
+        for (key, sc, pf, gains, first), result in zip(jobs, results):
+            if gains is None:
+                g = result.params.control
+                gains = f"auto: k_ps={g.kps:.4g}, tracking k_p={g.tracking.kp:.4g}, k_i={g.tracking.ki:.4g}, k_d={g.tracking.kd:.4g}"
+            record(key, result, pf, gains)
+            if first:
+                bar.set_postfix_str(key)
+                bar.update()
+        if with_fmin:
+            bar.set_postfix_str("fmin_sweep")
+            fmin_file = runner.auto_params_file(params_of("roll"), tuned_dir)
+            sweep = runner.fmin_sweep(fmin_file, tuned_dir / "fmin", progress=bar.update, pool=pool)
     if with_fmin:
         base = params_of("roll")
-        pf, gains = runner.auto_params_file(base, tuned_dir), "auto"
-        bar.set_postfix_str("fmin_sweep")
-        sweep = runner.fmin_sweep(pf, tuned_dir / "fmin", progress=bar.update)
-        sweep["gains"] = gains
+        sweep["gains"] = "auto"
         metrics["fmin_sweep"] = sweep
         online = metrics["scenarios"].get("fmin_online_auto") or (
             metrics["scenarios"].get("fmin_online") if load(params_of("fmin_online")).control.gains == "auto" else None)

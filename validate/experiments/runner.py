@@ -206,6 +206,12 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     return Result(sc.key, sc, p, log, metrics, overrides or {})
 
 
+def run_job(job: tuple[Scenario, Path, str]) -> Result:
+    """run(scenario, params_file, engine=engine) for a worker process (validate run's pool)."""
+    sc, params_file, engine = job
+    return run(sc, params_file, engine=engine)
+
+
 def tune(sc: Scenario, params_file: Path | str) -> tuple[dict[str, float], list[dict]]:
     """Grid search of the tracking gains (compile-time overrides of the generated bundle) on the
     scenario's own trajectory: the gains with the least maximum error among fault-free runs."""
@@ -240,14 +246,18 @@ def tuned_params_file(params_file: Path | str, gains: dict[str, float], director
 
 
 def fmin_sweep(params_file: Path | str, directory: Path, values=FMIN_VALUES, duration: float = 60.0,
-               progress=None) -> dict:
+               progress=None, pool=None) -> dict:
     """Section IV-C.2: for each f_min, ramp the roll setpoint up (then down) until the smallest
-    motor angle reaches 2 pi (the experiment's stop rule); the roll angle there against f_min."""
+    motor angle reaches 2 pi (the experiment's stop rule); the roll angle there against f_min.
+    With ``pool`` (an executor's map) the f_min files' bundles are built in it first."""
     base = load(params_file)
     sc = replace(SCENARIOS["roll"], key="fmin_sweep", trajectory="hold")
     rows = []
-    for fmin in values:
-        pf = variant(params_file, {"string.f_min": fmin}, f"{base.name}_fmin{int(round(fmin * 100))}", directory)
+    files = [variant(params_file, {"string.f_min": fmin}, f"{base.name}_fmin{int(round(fmin * 100))}", directory)
+             for fmin in values]
+    if pool is not None:
+        list(pool.map(bundle_for, files))
+    for fmin, pf in zip(values, files):
         p = load(pf)
         for direction, label in ((1.0, "upper"), (-1.0, "lower")):
             settle = np.zeros((int(sc.settle * p.control.rate), 2))
