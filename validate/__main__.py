@@ -7,9 +7,13 @@ writes metrics.json, figures and index.html into the output folder.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import multiprocessing
+import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
@@ -41,26 +45,6 @@ def _write_csv_log(result, path: Path) -> dict:
     fns = {s.name: s.function for s in build_functions(result.params)}
     return {"csv_log": str(path), "regressor_condition_number": identify_follower(result.params, fns, read_log(path))[
         "condition_number"]}
-
-
-def _pool():
-    """Two worker processes (this machine's cores; VALIDATE_WORKERS overrides, 1 runs in this process)."""
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-    workers = int(os.environ.get("VALIDATE_WORKERS", "2"))
-    if workers <= 1:
-        class _Serial:
-            def __enter__(self):
-                return self
-
-            def __exit__(self, *exc):
-                return False
-
-            def map(self, fn, items):
-                return map(fn, items)
-        return _Serial()
-    import multiprocessing
-    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
 
 
 def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: bool, with_figures: bool = True,
@@ -111,9 +95,11 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
         if load(pf).control.gains == "manual" and "gains_from" not in sc.extra:
             jobs.append((key + "_auto", replace(sc, key=key + "_auto", title=sc.title + ", auto gains"),
                          runner.auto_params_file(pf, tuned_dir), None, False))
-    pool = _pool()
-    with pool:
-        results = pool.map(runner.run_job, [(sc, pf, engine) for _, sc, pf, _, _ in jobs])
+    workers = int(os.environ.get("VALIDATE_WORKERS", "2"))       # 1: in this process
+    with (ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) if workers > 1
+          else contextlib.nullcontext()) as pool:
+        pmap = pool.map if pool is not None else map
+        results = pmap(runner.run_job, [(sc, pf, engine) for _, sc, pf, _, _ in jobs])
         for (key, sc, pf, gains, first), result in zip(jobs, results):
             if gains is None:
                 g = result.params.control
@@ -125,7 +111,7 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
         if with_fmin:
             bar.set_postfix_str("fmin_sweep")
             fmin_file = runner.auto_params_file(params_of("roll"), tuned_dir)
-            sweep = runner.fmin_sweep(fmin_file, tuned_dir / "fmin", progress=bar.update, pool=pool)
+            sweep = runner.fmin_sweep(fmin_file, tuned_dir / "fmin", progress=bar.update, map_fn=pmap)
     if with_fmin:
         base = params_of("roll")
         sweep["gains"] = "auto"

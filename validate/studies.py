@@ -18,8 +18,6 @@ from .report import page as report
 from .report.notes import harness_notes
 
 
-
-
 def run_chain(params_file: Path, out: Path, engine: str = "compiled") -> dict:
     """``python -m validate chain``: the multi-segment arm with and without the coupling torques."""
     from .experiments import chain

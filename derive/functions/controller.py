@@ -42,17 +42,19 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
     return targets
 
 
+def motor_rate_reference(J: ca.SX, theta_dot: ca.SX, h: ca.SX, h_min: float) -> ca.SX:
+    """The motor rates that keep every tension constant while the joint moves at theta_dot (C4's rate
+    reference in current mode): l_s must follow lambda, and dl_s/dt = -h(theta_s) omega (eq. 1, 7), so
+    omega_n = -(J_Lambda theta_dot)_n / h_n; 0 where h_n <= h_min (a nearly unwound string).
+    J: 2 x 3 (J_Lambda transposed, as triad_jacobian), h: the three strings' transmissions."""
+    lam_dot = ca.mtimes(J.T, theta_dot)
+    return ca.vertcat(*[ca.if_else(h[n] > h_min, -lam_dot[n] / h[n], 0) for n in range(3)])
+
+
 def kinematic_motor_rate(m: ModelSX, motor_angle: ca.SX) -> ca.SX:
-    """The motor rates that keep every tension constant while the joint moves at theta_dot:
-    l_s must follow lambda, and dl_s/dt = -h(theta_s) omega (eq. 1, 7), so
-    omega_n = -(J_Lambda theta_dot)_n / h(theta_s,n); 0 where h <= h_min (a nearly unwound string)."""
-    lam_dot = ca.mtimes(m.J.T, m.theta_dot)
-    h_min = feedforward.h_min(m.p)
-    rates = []
-    for n in range(3):
-        h = ca.substitute(m.h, m.theta_s, motor_angle[n])
-        rates.append(ca.if_else(h > h_min, -lam_dot[n] / h, 0))
-    return ca.vertcat(*rates)
+    """motor_rate_reference at the measured motor angles."""
+    h = ca.vertcat(*[ca.substitute(m.h, m.theta_s, motor_angle[n]) for n in range(3)])
+    return motor_rate_reference(m.J, m.theta_dot, h, feedforward.h_min(m.p))
 
 
 def build(m: ModelSX) -> list[FunctionSpec]:

@@ -33,6 +33,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from ..functions.controller import motor_rate_reference
 from ..model.allocation import select_column
 from ..model.feedforward import h_min
 from ..params import Params
@@ -116,8 +117,7 @@ class ClosedLoopModel:
         _tau, F, _det = ctrl(theta, theta_dot, u)
         f_sel = ca.mtimes(F, col)
         omega_hat = (theta_s - ts_prev) / self.dt
-        lam_dot = ca.mtimes(functions["triad_jacobian"](theta).T, theta_dot)
-        omega_lam = ca.if_else(h > h_min(p), -lam_dot / h, 0)           # C4's rate reference (current mode)
+        omega_lam = motor_rate_reference(functions["triad_jacobian"](theta), theta_dot, h, h_min(p))
         c = g[0] * (f_sel - f) - g[4] * (omega_hat - omega_lam)
         self._rate_ref = ca.Function("rate_ref", [x], [ca.jacobian(omega_lam, theta_dot)])
         z_next = ca.vertcat(i_next, e, theta_s)
@@ -229,7 +229,8 @@ class ClosedLoopModel:
     def linear_plant(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch):
         """Cached (x*, v*, e*, A_d, B_d, F_x, F_u, f_x, B_d (F_x − f_x), B_d F_u, B_d W) at the
         equilibrium: v* = k_i I* the integral action at rest, F_x and F_u the selected column's
-        partials at fixed u, f_x the plant tension's, W = ∂ω_λ/∂θ̇ the rate reference's. In velocity mode the equilibrium does not depend on the gains (c* = 0, so
+        partials at fixed u, f_x the plant tension's, W = ∂ω_λ/∂θ̇ the rate reference's. In
+        velocity mode the equilibrium does not depend on the gains (c* = 0, so
         f = f_sel, and v* is what the plant needs); in current mode it depends on k_ps and C1
         (the motor's load current is a force error)."""
         key = (tuple(np.round(theta0, 12)), col, mis, gains.ki > 0,

@@ -90,7 +90,7 @@ def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
     ``adapt`` the bundle estimates the payload online (TSA_ADAPT=1) and the plant carries the
     heaviest Table IV payload, so that the estimate moves and its torque enters C2."""
     p, out = bundle_for(ROOT / "params" / "paper.toml")
-    pout = bundle_for(ROOT / "params" / "mass_plus300.toml")[1] if adapt else out
+    pp, pout = bundle_for(ROOT / "params" / "mass_plus300.toml") if adapt else (p, out)
     ref = None
     if feedforward:
         from ..loop.reference import ReferenceController
@@ -100,8 +100,7 @@ def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
     for key, steps in (("startup_offset", windup_steps), ("both", tracking_steps)):
         sc = SCENARIOS[key]
         events = (Event(kind=5, channel=0, start=60, value=50.0),) if sc.start == "unwound" else ()
-        loop = ClosedLoop(out, pout, PlantConfig(load(ROOT / "params" / "mass_plus300.toml") if adapt else p,
-                                                 events=events), python_controller=rec)
+        loop = ClosedLoop(out, pout, PlantConfig(pp, events=events), python_controller=rec)
         theta0 = np.array(sc.initial_theta, float)
         ts0 = wound_motor_angles(p, np.array(load_python_model(out).load("triad_lambda")(theta0)).ravel()) \
             if sc.start == "wound" else np.zeros(3)

@@ -29,7 +29,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -103,20 +103,31 @@ def _plant_config(p_plant: Params, nominal: Params, plant: dict) -> PlantConfig:
     return PlantConfig(p_plant, sensors=sensors, drive=drive, parameters=tuple(plant_parameters(p_plant)))
 
 
-_LOOPS: dict = {}           # per worker process: (params file and its bytes, config, scenario, directory) -> built
+_LOOPS: dict = {}           # per process: (params file, its bytes, config, scenario, directory) -> its _Built
 
 
-def _loop_for(params_file: str, config: str, scenario: str, directory: str):
-    """(bundle's Params, nominal Params, setpoints, λ, loop or None) of a configuration, built once per
-    process; the key holds the parameter file's bytes, so an edited file is built anew. The loop is
-    made by the first sample (it needs a plant) and then only retargeted."""
+@dataclass
+class _Built:
+    p: Params                  # the configuration's bundle's parameters
+    nominal: Params            # the parameter file the plants are sampled around
+    setpoints: tuple
+    lam: object                # the bundle's triad_lambda (Python)
+    loop: object               # its ClosedLoop, retargeted for every sample
+
+
+def _loop_for(params_file: str, config: str, scenario: str, directory: str) -> _Built:
+    """A configuration's bundle and loop, built once per process (the key holds the parameter file's
+    bytes, so an edited file is built anew); samples only retarget the loop."""
     key = (params_file, Path(params_file).read_bytes(), config, scenario, directory)
     if key not in _LOOPS:
         from . import runner
-        from ..loop.sil import load_python_model
+        from ..loop.sil import ClosedLoop, load_python_model
         p, out = runner.bundle_for(config_file(params_file, config, Path(directory)))
-        _LOOPS[key] = {"p": p, "out": out, "nominal": load(params_file), "setpoints": SCENARIOS[scenario].setpoints(p.control.rate),
-                       "lam": load_python_model(out).load("triad_lambda"), "loop": None}
+        nominal = load(params_file)
+        plant = sample_plant(nominal, 0, 0)
+        loop = ClosedLoop(out, out, _plant_config(plant_of(nominal, plant), nominal, plant))
+        _LOOPS[key] = _Built(p, nominal, SCENARIOS[scenario].setpoints(p.control.rate),
+                             load_python_model(out).load("triad_lambda"), loop)
     return _LOOPS[key]
 
 
@@ -124,20 +135,14 @@ def run_samples(params_file: str, config: str, scenario: str, seed: int, indices
                 directory: str) -> list[dict]:
     """One Dask task: the configuration's bundle against samples ``indices`` (in order)."""
     from . import runner
-    from ..loop.sil import ClosedLoop
     built = _loop_for(params_file, config, scenario, directory)
-    p, nominal, (q, qd, qdd), lam_fn = built["p"], built["nominal"], built["setpoints"], built["lam"]
+    p, nominal, (q, qd, qdd), lam_fn, loop = built.p, built.nominal, built.setpoints, built.lam, built.loop
     sc = SCENARIOS[scenario]
     rows = []
     for i in indices:
         plant = sample_plant(nominal, seed, i)
         pp = plant_of(nominal, plant)
-        cfg = _plant_config(pp, nominal, plant)
-        if built["loop"] is None:       # one build and load per process; each sample only reconfigures it
-            built["loop"] = ClosedLoop(built["out"], built["out"], cfg)
-        else:
-            built["loop"].retarget(cfg)
-        loop = built["loop"]
+        loop.retarget(_plant_config(pp, nominal, plant))
         theta0 = np.array(sc.initial_theta, float)
         ts0 = runner.wound_motor_angles(pp, np.array(lam_fn(theta0)).ravel()) if sc.start == "wound" else np.zeros(3)
         loop.reset(theta=theta0, theta_s=ts0)
@@ -150,13 +155,8 @@ def run_samples(params_file: str, config: str, scenario: str, seed: int, indices
 
 def prepare(params_file: Path, configs, scenario: str, directory: Path) -> None:
     """Build every configuration's bundle and loop once, on the client, before the workers need them."""
-    from . import runner
-    from ..loop.sil import ClosedLoop
-    nominal = load(params_file)
     for config in configs:
-        p, out = runner.bundle_for(config_file(params_file, config, directory))
-        plant = sample_plant(nominal, 0, 0)
-        ClosedLoop(out, out, _plant_config(plant_of(nominal, plant), nominal, plant))
+        _loop_for(str(params_file), config, scenario, str(directory))
 
 
 def summarize(rows: list[dict], nominal: Params, seed: int) -> dict:

@@ -246,17 +246,16 @@ def tuned_params_file(params_file: Path | str, gains: dict[str, float], director
 
 
 def fmin_sweep(params_file: Path | str, directory: Path, values=FMIN_VALUES, duration: float = 60.0,
-               progress=None, pool=None) -> dict:
+               progress=None, map_fn=map) -> dict:
     """Section IV-C.2: for each f_min, ramp the roll setpoint up (then down) until the smallest
     motor angle reaches 2 pi (the experiment's stop rule); the roll angle there against f_min.
-    With ``pool`` (an executor's map) the f_min files' bundles are built in it first."""
+    The f_min files' bundles are built first with ``map_fn`` (an executor's map builds them in parallel)."""
     base = load(params_file)
     sc = replace(SCENARIOS["roll"], key="fmin_sweep", trajectory="hold")
     rows = []
     files = [variant(params_file, {"string.f_min": fmin}, f"{base.name}_fmin{int(round(fmin * 100))}", directory)
              for fmin in values]
-    if pool is not None:
-        list(pool.map(bundle_for, files))
+    list(map_fn(bundle_for, files))
     for fmin, pf in zip(values, files):
         p = load(pf)
         for direction, label in ((1.0, "upper"), (-1.0, "lower")):

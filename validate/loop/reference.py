@@ -19,6 +19,7 @@ from derive import constants as K
 from derive.model.allocation import force_matrix_entries, select_column
 from derive.constants import DET_MIN, FAULT_BIT, F_MIN_RTOL as F_MIN_RTOLS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
 from derive.model.control_law import deadband
+from derive.model.feedforward import h_min
 from derive.params import Params
 
 from .binding import StepResult
@@ -181,7 +182,7 @@ class ReferenceController:
     def _feedforward(self, q, qd, qdd, motor_angle, col: int) -> np.ndarray:
         """Beyond the paper (bundle README, "Feedforward"): the motor command that keeps the
         target string lengths lambda(q) - f/K_L of column col along the setpoint."""
-        from derive.model.feedforward import h_min, rate_bandwidth, trig_range
+        from derive.model.feedforward import rate_bandwidth, trig_range
         p = self.p
         reach = trig_range(p)
         qc = np.clip(np.asarray(q, float), -reach, reach)
@@ -256,7 +257,6 @@ class ReferenceController:
     def _kinematic_rate(self, theta, theta_dot, motor_angle) -> np.ndarray:
         """Current mode: the motor rates that hold every tension while the joint moves, -(J_Λ θ̇)_n / h_n
         (0 where h <= h_min): C4's rate term damps the motor about them (0 = the paper's C4 with k_ω = 0)."""
-        from derive.model.feedforward import h_min
         J = np.array(self.jacobian(np.asarray(theta, float)))          # 2 x 3: J_Λ transposed
         h = np.array([float(self.transmission(a)) for a in motor_angle])
         lam_dot = J.T @ np.asarray(theta_dot, float)
