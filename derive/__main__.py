@@ -68,9 +68,10 @@ def _cmd_errata(args: argparse.Namespace) -> int:
 
 
 def _cmd_fmu(args: argparse.Namespace) -> int:
+    from .synthesis.resolve import resolve
     from .targets.fmu import build_controller_fmu, build_plant_fmu
 
-    p = load(args.params)
+    p = resolve(load(args.params))          # control.gains = "auto": the same gains as generate's
     for path in (build_controller_fmu(p, Path(args.out)), build_plant_fmu(p, Path(args.out))):
         print(f"wrote {path} (FMI 2.0 co-simulation, linux64)")
     return 0

@@ -1,18 +1,19 @@
 """Turn a parameter file with ``control.gains = "auto"`` into one with numbers.
 
 The synthesized gains are a pure function of the file's content and the synthesis code,
-so they are cached under ``build/synthesis/`` by the hash of both: a second generation of
+so they are cached under ``build/synthesis/`` by the hash of both (derive.cache_key: the file and
+every module of derive/ and template, since the gains depend on the whole model): a second generation of
 the same file reuses them (bit for bit the same numbers) instead of searching again.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import replace
 from pathlib import Path
 
+from ..cache_key import cache_key
 from ..params import Gains, Params
 
 ROOT = Path(__file__).resolve().parent.parent.parent
@@ -20,10 +21,7 @@ CACHE = ROOT / "build" / "synthesis"
 
 
 def _key(p: Params) -> str:
-    h = hashlib.sha256(json.dumps(p.raw, sort_keys=True, default=str).encode())
-    for src in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(src.read_bytes())
-    return h.hexdigest()[:20]
+    return cache_key(json.dumps(p.raw, sort_keys=True, default=str))
 
 
 def with_gains(p: Params, kps: float, kw: float, windup: Gains, tracking: Gains) -> Params:

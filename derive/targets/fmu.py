@@ -7,13 +7,14 @@ zipped deterministically (sorted entries, fixed timestamps).
 
 from __future__ import annotations
 
-import math
 import shutil
 import subprocess
 import tempfile
 import uuid
 import zipfile
 from pathlib import Path
+
+import numpy as np
 
 from .. import __version__
 from ..codegen.c_literals import c_literal
@@ -24,7 +25,7 @@ from ..codegen.stamp import comment_style, stamp
 from ..codegen.toolchain import FMU as FMU_FLAGS
 from ..functions import build_functions
 from ..generate import generate
-from ..model.plant_numbers import choose_substeps, drive_gains, fastest_mode, motor_stop_angle
+from ..model.plant_numbers import choose_substeps, drive_gains, fastest_mode, motor_stop_angle, wound_motor_angles
 from ..params import Params
 from .bundle import constants
 from .plant import HOST_BASENAME
@@ -125,7 +126,7 @@ def _package(fmu: Path, model: str, ctx: dict, wrapper_template: str, files: lis
 
 
 def build_controller_fmu(p: Params, out: Path) -> Path:
-    """triad_controller.fmu for linux64 in ``out``."""
+    """triad_controller.fmu for linux64 in ``out`` (p resolved: every gain a number)."""
     model = "triad_controller"
     cfg = CodegenConfig("double")
     with tempfile.TemporaryDirectory() as tmp_s:
@@ -179,9 +180,7 @@ def build_plant_fmu(p: Params, out: Path) -> Path:
     fns = {s.name: s.function for s in build_functions(p)}
     kp, _ = drive_gains(p)
     substeps = choose_substeps(p, fastest_mode(p, fns["triad_jacobian"], fns["triad_mass"], kp))
-    lam0 = p.geometry.l1 + p.geometry.l2
-    ls0 = lam0 - p.string.f_min / p.string.stiffness
-    ts0 = math.sqrt(p.string.unwound_length**2 - ls0**2) / p.string.radius
+    ts0 = float(wound_motor_angles(p, [np.array(fns["triad_lambda"](np.zeros(2))).ravel()[0]])[0])
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
         generate(p, tmp / "gen", cfg)

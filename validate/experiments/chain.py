@@ -8,7 +8,6 @@ primary's coupling torques off (``-DARM_COUPLING=0``) for the comparison.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
 from dataclasses import dataclass
@@ -16,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.cache_key import cache_key
 from derive.params.chain import ChainParams, chain_hash, load_chain
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -33,10 +33,7 @@ def chain_outputs(params_file: Path | str) -> tuple[ChainParams, Path]:
     """The arm's generated folder, cached by the chain file, its segments and the generator's sources."""
     from derive.targets.chain import generate_chain
     chain = load_chain(params_file)
-    h = hashlib.sha256(chain_hash(chain).encode())
-    for src in sorted((ROOT / "derive").rglob("*.py")) + sorted((ROOT / "templates").rglob("*.jinja")):
-        h.update(src.read_bytes())
-    out = CACHE / f"chain-{chain.name}-{h.hexdigest()[:12]}"
+    out = CACHE / f"chain-{chain.name}-{cache_key(chain_hash(chain), length=12)}"
     if not (out / "chain.json").exists():
         generate_chain(chain, out)
     return chain, out

@@ -4,7 +4,6 @@ closed loop, measure, and tune where the paper's gains do not hold the loop."""
 from __future__ import annotations
 
 import copy
-import hashlib
 import math
 import os
 import shutil
@@ -15,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from derive.cache_key import cache_key
 from derive.codegen.config import CodegenConfig
 from derive.generate import generate
 from derive.params import Params, dump_params, load, parse
@@ -60,10 +60,7 @@ def variant(base: Path | str, changes: dict[str, object], name: str, directory: 
 def bundle_for(params_file: Path | str) -> tuple[Params, Path]:
     """Generated output folder for a parameter file (cached by its hash and the generator's sources)."""
     p = resolve(load(params_file))       # control.gains = "auto": the synthesized numbers (cached)
-    gen_hash = hashlib.sha256(p.sha256.encode())
-    for src in sorted((ROOT / "derive").rglob("*.py")) + sorted((ROOT / "templates").rglob("*.jinja")):
-        gen_hash.update(src.read_bytes())
-    out = CACHE / f"gen-{p.name}-{gen_hash.hexdigest()[:12]}"
+    out = CACHE / f"gen-{p.name}-{cache_key(p.sha256, length=12)}"
     if not (out / "c" / "tsa_controller.c").exists():
         # Into a folder of this process's own, then renamed into place: another process generating the
         # same bundle (a Dask worker, a parallel test) never sees a half-written one.

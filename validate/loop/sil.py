@@ -18,6 +18,7 @@ import numpy as np
 
 from . import clib
 from .binding import CController
+from derive.cache_key import cache_key
 from derive.model.plant_numbers import choose_substeps, fastest_mode, motor_stop_angle
 
 from .plant import PlantConfig
@@ -81,7 +82,7 @@ class _MujocoJoint:
 
     def __init__(self, lib: ctypes.CDLL, p) -> None:
         from derive.targets.engines import write_mjcf
-        out = clib.BUILD / "mujoco" / p.sha256[:16]
+        out = clib.BUILD / "mujoco" / cache_key(p.sha256, length=16)
         xml = out / f"{p.name}.xml"
         if not xml.exists():
             write_mjcf(p, out)

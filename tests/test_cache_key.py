@@ -1,0 +1,59 @@
+"""Cache keys (derive/cache_key.py): every cache changes its key when anything the product depends on
+changes: the parameter file, any module of derive/ (the model, the functions, the synthesis) or a template."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from derive import cache_key as ck
+from derive.params import load
+from derive.synthesis import resolve as rs
+
+from .conftest import PARAMS
+
+
+@pytest.fixture()
+def scratch_generator(tmp_path, monkeypatch):
+    """A copy of derive/ and templates/ whose files the test may edit; the module reads it instead."""
+    shutil.copytree(ck.DERIVE, tmp_path / "derive", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ck.TEMPLATES, tmp_path / "templates")
+    monkeypatch.setattr(ck, "ROOT", tmp_path)
+    monkeypatch.setattr(ck, "DERIVE", tmp_path / "derive")
+    monkeypatch.setattr(ck, "TEMPLATES", tmp_path / "templates")
+    return tmp_path
+
+
+@pytest.mark.parametrize("edited", ["derive/model/kinematics.py", "derive/functions/plant.py",
+                                    "derive/synthesis/tuning.py", "templates/c/tsa_controller.c.jinja"])
+def test_an_edit_anywhere_in_the_generator_changes_the_synthesis_key(scratch_generator, edited):
+    p = load(PARAMS / "paper_auto.toml")
+    before = rs._key(p)
+    assert rs._key(p) == before                       # deterministic
+    with (scratch_generator / edited).open("a") as f:
+        f.write("\n# an edit\n")
+    assert rs._key(p) != before
+
+
+def test_the_parameter_file_and_its_content_change_the_key():
+    a, b = load(PARAMS / "paper_auto.toml"), load(PARAMS / "mass_none.toml")
+    assert rs._key(a) != rs._key(b)
+    assert ck.cache_key(a.sha256) != ck.cache_key(b.sha256)
+    assert ck.cache_key("x", "y") != ck.cache_key("xy")   # parts are separated, not concatenated
+
+
+def test_an_edit_of_the_model_serves_no_stale_gains(scratch_generator, tmp_path):
+    """resolve() with a cache: a cached entry is used while the generator is unchanged, and ignored
+    once derive/model/ changes (the stale entry is planted with different gains)."""
+    p = load(PARAMS / "paper_auto.toml")
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    planted = {"kps": 1.0, "kw": 0.0, "windup": {"kp": 1.0, "ki": 1.0, "kd": 1.0},
+               "tracking": {"kp": 2.0, "ki": 2.0, "kd": 2.0}}
+    import json
+    (cache / f"{p.name}-{rs._key(p)}.json").write_text(json.dumps(planted))
+    assert rs.resolve(p, cache=cache).control.kps == 1.0       # served from the cache
+    with (scratch_generator / "derive/model/dynamics.py").open("a") as f:
+        f.write("\n# the model changed\n")
+    assert not (cache / f"{p.name}-{rs._key(p)}.json").exists()   # a fresh key: resolve would synthesize
