@@ -9,7 +9,7 @@ INSTALLED := $(VENV)/.installed
 GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py derive/*/*/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports montecarlo sweep chain
+.PHONY: paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports montecarlo sweep chain zoo
 # System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind, and a headless
 # Chromium that opens the report the way a person does.
 APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm chromium-headless-shell
@@ -30,6 +30,10 @@ validate: generate | $(INSTALLED)
 montecarlo: generate | $(INSTALLED)
 	$(PY) -m validate montecarlo --params params/paper.toml --samples 1000 --out report
 
+# Every stage of the toolchain on 200 designs drawn from params/space.toml (slow: about an hour on 2 cores).
+zoo: | $(INSTALLED)
+	$(PY) -m validate zoo --samples 200 --seed 1 --out report
+
 sweep: generate | $(INSTALLED)
 	$(PY) -m validate sweep --params params/paper.toml geometry.r=0.010:0.016:4 string.f_min=3.0:3.5:3 --out report
 
@@ -42,6 +46,7 @@ help:
 	@echo "make validate        run the paper's experiments against the generated C: report/index.html"
 	@echo "make montecarlo      1000 sampled plants per configuration on Dask (slow): report/montecarlo.json"
 	@echo "make sweep           a design sweep of the triad radius and f_min on Dask (slow): report/sweep.json"
+	@echo "make zoo             the toolchain on 200 designs of params/space.toml on Dask (slow): report/zoo.json"
 	@echo "make chain           the default 3-segment arm's outputs: build/arm3/"
 	@echo "make generate PARAMS=params/mass_plus100.toml OUT=generated [PRECISION=float]"
 	@echo "make paper-bundle    build/paper/: the bundle of params/paper.toml with Table II's printed gains"

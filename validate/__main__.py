@@ -255,7 +255,17 @@ def main(argv: list[str] | None = None) -> int:
     sw.add_argument("--scheduler", default=None)
     sw.add_argument("--workers", type=int, default=2)
     sw.add_argument("--out", default="report")
+    z = sub.add_parser("zoo", help="the whole toolchain on designs drawn from the design space (params/space.toml), on Dask")
+    z.add_argument("--space", default="params/space.toml", help="the design-space file")
+    z.add_argument("--samples", type=int, default=200, help="designs to draw (default 200)")
+    z.add_argument("--seed", type=int, default=1, help="the sampler's seed (default 1)")
+    z.add_argument("--scheduler", default=None, help="tcp://host:port of a running Dask scheduler (default: a LocalCluster)")
+    z.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
+    z.add_argument("--no-identify", action="store_true", help="skip the excite log's identification")
+    z.add_argument("--out", default="report", help="zoo.json, the figure and the report section (default report/)")
     args = parser.parse_args(argv)
+    if args.command == "zoo":
+        return studies.run_zoo(args)
     if args.command == "sweep":
         return studies.run_sweep(args)
     if args.command == "montecarlo":

@@ -112,3 +112,43 @@ def run_sweep(args: argparse.Namespace) -> int:
     print(f"wrote {out / 'sweep.json'} and {out / doc['figure']}: {len(doc['points'])} points, Pareto {doc['pareto']}"
           + (f", {len(bad)} without a stable gain set or valid file" if bad else ""))
     return 0
+
+
+def run_zoo(args: argparse.Namespace) -> int:
+    """``python -m validate zoo``: the toolchain on designs sampled from the design space, on Dask."""
+    from derive.space import load_space
+    from .experiments import montecarlo as mc
+    from .experiments import zoo
+    from .report.zoo_figure import zoo_figure
+    out = Path(args.out)
+    try:
+        load_space(args.space)
+        if args.samples < 1:
+            raise ValueError(f"--samples = {args.samples}: expected at least 1")
+        mc.check_scheduler(args.scheduler)
+    except (ParamsError, mc.SchedulerError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    bar = tqdm(total=args.samples, desc="zoo", unit="design", file=sys.stderr)
+    doc = zoo.zoo(args.space, args.samples, args.seed, out, args.scheduler, args.workers,
+                  identification=not args.no_identify, progress=lambda row: bar.update())
+    bar.close()
+    out.mkdir(parents=True, exist_ok=True)
+    doc["figure"] = zoo_figure(doc, out / "zoo_tracking.png").name
+    (out / "zoo.json").write_text(json.dumps(doc, indent=1) + "\n")
+    metrics_path = out / "metrics.json"
+    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
+    metrics["zoo"] = {k: v for k, v in doc.items() if k != "designs"} | {
+        "designs": [{k: v for k, v in r.items() if k != "params"} for r in doc["designs"]]}
+    page = report.write(out, metrics, report.figures_of(out), harness_notes(DriveOptions()))
+    s = doc["summary"]
+    print(f"{'design':<14} {'status':<10} {'both (deg)':>10} {'chirp (deg)':>11}  reason")
+    for r in doc["designs"]:
+        m = r["metrics"]
+        both = f"{m['both']['max_error_deg']:.3f}" if "both" in m else "-"
+        chirp = f"{m['chirp_roll']['max_error_deg']:.3f}" if "chirp_roll" in m else "-"
+        print(f"{r['name']:<14} {r['status']:<10} {both:>10} {chirp:>11}  {r['reason']}")
+    print(f"wrote {out / 'zoo.json'} and {page}: {s['designs']} designs, {s['held']} held, {s['generated']} generated, "
+          f"{s['refused']} refused, {s['tracebacks']} tracebacks, worst both {s['worst_tracking_deg']} deg "
+          f"({doc['wall_time_s']:.0f} s)")
+    return 0

@@ -19,7 +19,7 @@ import numpy as np
 from ..params import Params
 from ..model.plant_numbers import drive_gains
 from .closed_loop import ClosedLoopModel, GainSet
-from .tuning import Evaluator, SynthesisConfig, command_noise, grid, noise_limit
+from .tuning import Evaluator, SynthesisConfig, command_noise, grid, noise_limit, reach
 
 
 def _r(x: float) -> float:
@@ -54,7 +54,8 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
     slowest = -p.control.dt / math.log(worst) if 0 < worst < 1 else None
     kpd, kid = drive_gains(p)
     c = p.control
-    axis = np.linspace(-cfg.grid_half_width, cfg.grid_half_width, cfg.grid_points)
+    w = reach(model, cfg)
+    axis = np.linspace(-w, w, cfg.grid_points)
     excluded = [[_r(a), _r(b)] for a in axis for b in axis
                 if not any(abs(a - t[0]) < 1e-12 and abs(b - t[1]) < 1e-12 for t in points)]
     try:
@@ -67,8 +68,11 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
         "gains": {"source": c.gains, "kps": _r(c.kps), "kw": _r(c.kw),
                   "windup": {"kp": _r(c.windup.kp), "ki": _r(c.windup.ki), "kd": _r(c.windup.kd)},
                   "tracking": {"kp": _r(c.tracking.kp), "ki": _r(c.tracking.ki), "kd": _r(c.tracking.kd)}},
-        "grid": {"theta_max_rad": cfg.grid_half_width, "points_per_axis": cfg.grid_points,
+        "grid": {"theta_max_rad": w, "points_per_axis": cfg.grid_points,
                  "excluded_outside_stroke_window": excluded,
+                 "excluded_under_mismatch": [{"theta": [_r(v) for v in mismatched.points[i]], "stiffness": m.stiffness,
+                                              "payload": m.payload}
+                                             for (i, m), ok in mismatched.feasible.items() if not ok],
                  "equilibrium": "q = theta held, rest tensions of the allocation (one string at f_min), "
                                 "motor angles from eq. 1; at ties every tied column"},
         "points": rows,

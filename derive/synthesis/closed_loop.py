@@ -42,6 +42,11 @@ from ..model.plant_numbers import drive_gains
 Functions = Mapping[str, ca.Function]
 
 
+class NoEquilibrium(ValueError):
+    """The plant cannot rest at a grid point with the loop closed: its tensions need a string length
+    outside the stroke window (or Newton found no rest state inside it)."""
+
+
 @dataclass(frozen=True)
 class GainSet:
     """One set of loop gains: C4's k_ps ((rad/s)/N or A/N) and k_ω (A per rad/s, current mode),
@@ -76,6 +81,7 @@ class ClosedLoopModel:
         fd, lam_f = functions["triad_forward_dynamics"], functions["triad_lambda"]
         ls_f, h_f = functions["tsa_string_length"], functions["tsa_transmission"]
         ctrl = functions["triad_controller_model"]
+        self._ctrl_model = ctrl
         self._lam = lam_f
         self._cache: dict = {}
         self._columns: dict = {}
@@ -165,16 +171,23 @@ class ClosedLoopModel:
                 cols.append(i)
         return sorted(cols)
 
-    def rest_tensions(self, theta0: np.ndarray, col: int) -> np.ndarray:
-        """Column col of the allocation at rest at theta0 (τ = G(θ₀)), N."""
-        return np.array(self._alloc(theta0, np.zeros(2), np.zeros(2)))[:, col]
+    def rest_tensions(self, theta0: np.ndarray, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
+        """Column col of the allocation at rest at theta0, N: the tensions the plant of payload factor s
+        needs, τ = s G(θ₀). The controller's model asks for G(θ₀) + D u, and its integral settles at the
+        u that supplies the rest, u* = (s − 1) D⁻¹ G(θ₀) (s = 1: u* = 0)."""
+        z2 = np.zeros(2)
+        if mis.payload == 1.0:
+            return np.array(self._alloc(theta0, z2, z2))[:, col]
+        g = np.array(self._ctrl_model(theta0, z2, z2)[0]).ravel()
+        d = np.column_stack([np.array(self._ctrl_model(theta0, z2, e)[0]).ravel() - g for e in np.eye(2)])
+        return np.array(self._alloc(theta0, z2, (mis.payload - 1.0) * np.linalg.solve(d, g)))[:, col]
 
     def rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch = Mismatch()) -> np.ndarray | None:
-        """Motor angles that hold the rest tensions at theta0 (eq. 1 inverted), or None when a
-        string cannot: its length λ − f/K_L lies outside the stroke window between the motor-angle
-        floor (limits.motor_angle_min) and the ceiling (limits.motor_angle_max)."""
+        """Motor angles that hold the rest tensions of the plant ``mis`` at theta0 (eq. 1 inverted), or
+        None when a string cannot: its length λ − f/K_L lies outside the stroke window between the
+        motor-angle floor (limits.motor_angle_min) and the ceiling (limits.motor_angle_max)."""
         p = self.p
-        ls = self._plant_lambda(theta0) - self.rest_tensions(theta0, col) / (p.string.stiffness * mis.stiffness)
+        ls = self._plant_lambda(theta0) - self.rest_tensions(theta0, col, mis) / (p.string.stiffness * mis.stiffness)
         lu, rs = p.string.unwound_length, p.string.radius
         if not np.all((ls > 0) & (ls < lu)):     # also catches the huge tensions of a near-singular allocation
             return None
@@ -191,7 +204,7 @@ class ClosedLoopModel:
         mvec = np.array([mis.stiffness, mis.payload])
         ts = self.rest_motor_angles(theta0, col, mis)
         if ts is None:
-            raise ValueError(f"theta = {list(theta0)}: outside the stroke window")
+            raise NoEquilibrium(f"theta = {list(theta0)}, {mis}: the rest tensions lie outside the stroke window")
         y = np.concatenate([theta0, ts, *([np.zeros(3)] if self.velocity else []), np.zeros(2)])
         if self.velocity:                                   # the drive's integral holds the load: K_t xi = h f
             _, _, _, f, h = (np.array(a).ravel() for a in self._plant(self._x_of(y), np.zeros(3), mvec))
@@ -200,15 +213,23 @@ class ClosedLoopModel:
         y = self._warm.get(warm_key, y).copy()            # the last solution nearby in the gains
         g = gains.vector()
         has_i = 1.0 if gains.ki > 0 else 0.0
+        converged = False
         for _ in range(30):
             r, jac, _ = self._eq(y, g, theta0, onehot, mvec, has_i)
             r = np.array(r).ravel()
             step = np.linalg.solve(np.array(jac), r)
             y = y - step
             if np.max(np.abs(step)) < 1e-13 * max(1.0, np.max(np.abs(y))):
+                converged = True
                 break
-        if not np.all(np.isfinite(y)):
-            raise ValueError(f"theta = {list(theta0)}: no equilibrium found")
+        ts = y[2:5]
+        lim = p.limits
+        # Newton may cross the fold of eq. 1 at θ_s = 0 onto the mirrored branch (h < 0: C4's force loop
+        # then feeds back positively): outside the stroke window, not an operating point.
+        if not (np.all(np.isfinite(y)) and converged) or np.any(ts < lim.motor_angle_min * (1 - 1e-9)) \
+                or np.any(ts > lim.motor_angle_max * (1 + 1e-9)):
+            raise NoEquilibrium(f"theta = {list(theta0)}, {mis}: no equilibrium inside the stroke window "
+                                f"(motor angles {np.round(ts, 3).tolist()} rad)")
         self._warm[warm_key] = y
         x = self._x_of(y)
         v = y[-2:]

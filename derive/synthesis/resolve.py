@@ -38,11 +38,14 @@ def resolve(p: Params, functions=None, cache: Path | None = CACHE, progress=None
     if path is not None and path.exists():
         d = json.loads(path.read_text())
         return with_gains(p, d["kps"], d["kw"], Gains(**d["windup"]), Gains(**d["tracking"]))
-    from .tuning import synthesize
+    from .tuning import NoOperatingPoint, synthesize
     if functions is None:
         from ..functions import build_functions
         functions = {s.name: s.function for s in build_functions(p)}
-    auto = synthesize(p, functions, progress=progress)
+    try:
+        auto = synthesize(p, functions, progress=progress)
+    except NoOperatingPoint as err:
+        raise SynthesisError(p.source or p.name, None, str(err)) from None
     if not auto.robust_radius < 1:
         raise SynthesisError(p.source or p.name, auto)
     d = {"kps": auto.kps, "kw": auto.kw, "windup": vars(auto.windup), "tracking": vars(auto.tracking),
@@ -58,6 +61,6 @@ def resolve(p: Params, functions=None, cache: Path | None = CACHE, progress=None
 class SynthesisError(RuntimeError):
     """No gain set within the criteria holds the loop: the one-line message says how close it got."""
 
-    def __init__(self, source: str, auto) -> None:
+    def __init__(self, source: str, auto, reason: str = "") -> None:
         self.auto = auto
-        super().__init__(f"{source}: control.gains = \"auto\": no stable gain set found ({auto.limit})")
+        super().__init__(f"{source}: control.gains = \"auto\": no stable gain set found ({reason or auto.limit})")

@@ -38,7 +38,7 @@ Criteria (the design, stated once; the certificate reports the result):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -81,6 +81,7 @@ class AutoGains:
     searched: int
     limit: str = ""
     trials: tuple = field(default=(), repr=False)
+    windup_ratio: float = 0.5
 
 
 def pid_from_pole(omega: float) -> Gains:
@@ -114,10 +115,27 @@ def kps_range(p: Params) -> tuple[float, float]:
     return h / p.motor.torque_constant, 1e5 * h / p.motor.torque_constant
 
 
+def reach(model: ClosedLoopModel, cfg: SynthesisConfig) -> float:
+    """The grid's half-width w: cfg.grid_half_width, or less when the joint cannot rest that far along
+    an axis. The largest w ≤ cfg.grid_half_width (bisection to 1 mrad) at which the nominal plant holds its
+    rest tensions inside the stroke window at (±w, 0) and (0, ±w): the joint's own reachable range."""
+    def ok(w: float) -> bool:
+        return all(model.feasible(np.array(th)) for th in ((w, 0.0), (-w, 0.0), (0.0, w), (0.0, -w)))
+
+    if ok(cfg.grid_half_width):
+        return cfg.grid_half_width
+    lo, hi = 0.0, cfg.grid_half_width
+    while hi - lo > 1e-3:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return float(f"{lo:.3g}")
+
+
 def grid(model: ClosedLoopModel, cfg: SynthesisConfig) -> list[np.ndarray]:
-    """The joint grid: cfg.grid_points² angles on [-w, w]², without those where the rest
+    """The joint grid: cfg.grid_points² angles on [-w, w]² (w = reach()), without those where the rest
     tensions cannot be held inside the stroke window (they are not operating points)."""
-    axis = np.linspace(-cfg.grid_half_width, cfg.grid_half_width, cfg.grid_points)
+    w = reach(model, cfg)
+    axis = np.linspace(-w, w, cfg.grid_points)
     return [np.array([a, b]) for a in axis for b in axis if model.feasible(np.array([a, b]))]
 
 
@@ -157,9 +175,9 @@ class Evaluator:
         return command_noise(self.model, self.points, g, self.cfg) <= noise_limit(self.model.p, self.cfg)
 
 
-def _on_subgrid(v: float, cfg: SynthesisConfig) -> bool:
-    step = 2 * cfg.grid_half_width / (cfg.grid_points - 1)
-    k = round((v + cfg.grid_half_width) / step)
+def _on_subgrid(v: float, w: float, cfg: SynthesisConfig) -> bool:
+    step = 2 * w / (cfg.grid_points - 1)
+    k = round((v + w) / step)
     return k % 2 == 0
 
 
@@ -193,23 +211,69 @@ def gain_sets(p: Params, kps: float, omega: float, cfg: SynthesisConfig) -> tupl
 
 
 def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), progress=None) -> AutoGains:
-    """The gains of the module docstring's criteria for parameter file p."""
+    """The gains of the module docstring's criteria for parameter file p. When no gain set holds with
+    the windup set at cfg.windup_ratio x ω, the search is repeated with the larger ratios of
+    WINDUP_RATIOS (a heavy or top-heavy follower needs a windup pole fast enough for its gravity
+    gradient under the payload mismatch, while the sensor noise caps the tracking ω)."""
     model = ClosedLoopModel(p, functions)
     points = grid(model, cfg)
+    if not points:
+        raise NoOperatingPoint(no_operating_point(model, cfg))
+    best = None
+    for ratio in (cfg.windup_ratio, *[r for r in WINDUP_RATIOS if r > cfg.windup_ratio]):
+        auto = _search(p, model, points, replace(cfg, windup_ratio=ratio), progress)
+        if best is None or auto.robust_radius < best.robust_radius:
+            best = auto
+        if auto.robust_radius < 1:
+            return auto
+    return replace(best, limit=refusal(p, best, cfg, binding(model, points, best, cfg)))
+
+
+WINDUP_RATIOS = (0.7, 1.0)
+
+
+class NoOperatingPoint(ValueError):
+    """Not one grid point where the joint can rest with its strings inside the stroke window."""
+
+
+def no_operating_point(model: ClosedLoopModel, cfg: SynthesisConfig) -> str:
+    """Why the joint cannot rest even at θ = 0, in the user's terms."""
+    p = model.p
+    s, lim = p.string, p.limits
+    col = model.column_candidates(np.zeros(2))[0]
+    f = model.rest_tensions(np.zeros(2), col)
+    lam0 = p.geometry.l1 + p.geometry.l2
+    ls = lam0 - f / s.stiffness
+    ts = np.sqrt(np.maximum(s.unwound_length**2 - ls**2, 0.0)) / s.radius
+    n = int(np.argmin(ts))
+    return (f"the joint cannot rest at theta = 0: string {n + 1} needs {f[n]:.3g} N, at a motor angle of "
+            f"{ts[n]:.3g} rad against limits.motor_angle_min = {lim.motor_angle_min:g} rad; lengthen "
+            f"string.unwound_length, or lower limits.motor_angle_min")
+
+
+def _evaluate(ev: Evaluator, windup: GainSet, tracking: GainSet) -> tuple[float, str]:
+    """(robust spectral radius or inf, the criterion that rejected the pair: noise, transient, equilibrium)."""
+    try:
+        if not ev.noise_ok(tracking):
+            return math.inf, "noise"
+        if not (ev.transient_ok(tracking) and ev.transient_ok(windup)):
+            return math.inf, "transient"
+        return max(ev.radius(tracking), ev.radius(windup)), ""
+    except (ValueError, np.linalg.LinAlgError):         # no equilibrium: the loop cannot hold a point
+        return math.inf, "equilibrium"
+
+
+def _search(p: Params, model: ClosedLoopModel, points: list[np.ndarray], cfg: SynthesisConfig, progress) -> AutoGains:
     ev = Evaluator(model, points, cfg)
     # The coarse search looks at every other grid point (corners, edge midpoints, centre); the fine
     # search and the result at all of them.
-    coarse = Evaluator(model, [th for th in points if all(_on_subgrid(v, cfg) for v in th)], cfg)
+    w = reach(model, cfg)
+    coarse = Evaluator(model, [th for th in points if all(_on_subgrid(v, w, cfg) for v in th)], cfg)
     trials = []
 
     def score(kps: float, omega: float, ev: Evaluator = ev) -> float:
-        windup, tracking = gain_sets(p, kps, omega, cfg)
-        try:
-            ok = ev.noise_ok(tracking) and ev.transient_ok(tracking) and ev.transient_ok(windup)
-            r = max(ev.radius(tracking), ev.radius(windup)) if ok else math.inf
-        except (ValueError, np.linalg.LinAlgError):     # no equilibrium: the loop cannot hold a point
-            r = math.inf
-        trials.append((kps, omega, r))
+        r, why = _evaluate(ev, *gain_sets(p, kps, omega, cfg))
+        trials.append((kps, omega, r, why))
         if progress:
             progress()
         return r
@@ -217,7 +281,7 @@ def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), p
     lo, hi = kps_range(p)
     kps_axis = np.geomspace(lo, hi, cfg.coarse_steps)
     om_axis = np.geomspace(*cfg.omega_range, cfg.coarse_steps)
-    coarse_best = min(((score(k, w, coarse), k, w) for k in kps_axis for w in om_axis), key=lambda t: (t[0], t[1]))
+    coarse_best = min(((score(k, w_, coarse), k, w_) for k in kps_axis for w_ in om_axis), key=lambda t: (t[0], t[1]))
     best = (score(coarse_best[1], coarse_best[2]), coarse_best[1], coarse_best[2])
     step_k = (hi / lo) ** (1 / (cfg.coarse_steps - 1))
     step_w = (cfg.omega_range[1] / cfg.omega_range[0]) ** (1 / (cfg.coarse_steps - 1))
@@ -228,17 +292,56 @@ def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), p
     r, kps, omega = best
     kps, omega = float(f"{kps:.4g}"), float(f"{omega:.4g}")     # numbers a person can pin in a file
     windup, tracking = gain_sets(p, kps, omega, cfg)
-    ok = ev.noise_ok(tracking) and ev.transient_ok(tracking) and ev.transient_ok(windup)
-    r = max(ev.radius(tracking), ev.radius(windup)) if ok else math.inf
-    limit = ""
-    if not r < 1:
-        finite = [t for t in trials if math.isfinite(t[2])]
-        reach = min((t[2] for t in finite), default=math.inf)
-        limit = (f"best robust spectral radius {reach:.6g} >= 1" if finite else
-                 "no candidate within the sensor-noise bound")
-        if p.control.output == "velocity":
-            limit += (f"; the drive's {p.drive.velocity_bandwidth_hz:g} Hz velocity bandwidth against the "
-                      f"{p.control.rate:g} Hz control rate and the force loop K_L h k_ps limit it")
+    r, _ = _evaluate(ev, windup, tracking)
     return AutoGains(kps, round(rate_gain(p, kps, cfg.motor_damping), 9),
                      Gains(windup.kp, windup.ki, windup.kd), Gains(tracking.kp, tracking.ki, tracking.kd),
-                     omega, r, len(trials), limit, tuple(trials))
+                     omega, r, len(trials), "", tuple(trials), cfg.windup_ratio)
+
+
+def binding(model: ClosedLoopModel, points: list[np.ndarray], auto: AutoGains, cfg: SynthesisConfig) -> str:
+    """Where the best refused candidate's largest eigenvalue sits: grid point, gain set, mismatch corner."""
+    ev = Evaluator(model, points, replace(cfg, windup_ratio=auto.windup_ratio))
+    sets = dict(zip(("windup", "tracking"), gain_sets(model.p, auto.kps, auto.omega, replace(cfg, windup_ratio=auto.windup_ratio))))
+    worst, where = -1.0, ""
+    for i, th in enumerate(points):
+        for m in ev.mismatches:
+            if not ev.feasible[(i, m)]:
+                continue
+            for name, g in sets.items():
+                try:
+                    r = model.spectral_radius(th, g, m)
+                except (ValueError, np.linalg.LinAlgError):
+                    continue
+                if r > worst:
+                    worst, where = r, (f"at theta = ({th[0]:.3g}, {th[1]:.3g}) rad, {name} gains, K_L x {m.stiffness:g}, "
+                                       f"payload x {m.payload:g}")
+    return where
+
+
+def refusal(p: Params, auto: AutoGains, cfg: SynthesisConfig, where: str = "") -> str:
+    """The binding constraint of a refused design, in the user's terms (one line)."""
+    trials = auto.trials
+    finite = [t for t in trials if math.isfinite(t[2])]
+    why = {k: sum(t[3] == k for t in trials) for k in ("noise", "transient", "equilibrium")}
+    unit = "rad/s" if p.control.output == "velocity" else "A"
+    mo = p.motor
+    if finite:
+        reach_ = min(t[2] for t in finite)
+        growth = math.log(reach_) * p.control.rate
+        return (f"best robust spectral radius {reach_:.6g} >= 1, a mode growing at {growth:.3g} 1/s {where} "
+                f"(k_ps = {auto.kps:g}, pole {auto.omega:g} rad/s, windup at {auto.windup_ratio:g} x): no gain set "
+                f"within the sensor-noise bound holds the ±{cfg.mismatch:.0%} stiffness x payload mismatch; lighten "
+                f"the follower or lower its centre of mass, raise string.stiffness, or narrow [envelope]")
+    if why["noise"] == len(trials):
+        return (f"no candidate within the sensor-noise bound: the motor command's noise exceeds "
+                f"{noise_limit(p, cfg):.3g} {unit} (what the drive follows in one period) for every gain set; "
+                + ("raise motor.max_current or lower motor.inertia (faster drive), or lower control.rate"
+                   if p.control.output == "velocity" else "raise motor.max_current"))
+    if why["equilibrium"] >= max(why["noise"], why["transient"]):
+        return ("the loop cannot hold the joint at rest on the grid under the ±20 % mismatch (tensions outside "
+                "the stroke window); lengthen string.unwound_length or lower string.f_min")
+    c_max, a_max = drive_capability(p)
+    return (f"every gain set within the noise bound loses the startup hand-off (criterion 4: the drive's "
+            f"{c_max:g} {unit}" + (f", {a_max:.3g} {unit}/s" if a_max else "") + " are exceeded); "
+            + ("raise motor.max_velocity or motor.max_current" if p.control.output == "velocity"
+               else f"raise motor.max_current (now {mo.max_current:g} A)"))

@@ -1,0 +1,244 @@
+"""The design space (``params/space.toml``): the joints a user may describe, and a seeded sampler.
+
+A design is a parameter document: the space's base file with every key of ``[ranges]`` drawn, and
+the quantities of ``[derived]`` computed the way a user would choose them:
+
+- l_u = (λ(0) − f_min/K_L)(1 + margin): strings a little longer than the span they hold at rest;
+- follower.com = (c_x, c_y, c_z), lateral and axial offsets drawn separately;
+- follower.inertia = R diag(I_1, I_2, I_3) Rᵀ of a box of the drawn side lengths a, b, c carrying the
+  follower's mass, I_1 = m (b² + c²)/12 and cyclic (so the triangle inequality of principal moments
+  holds), turned by a rotation R drawn uniformly (three more dimensions of the sample);
+- follower.gravity = 9.81 (sin t cos a, sin t sin a, −cos t), t the tilt from the joint's axis.
+
+Samples come from a scrambled Latin hypercube (scipy.stats.qmc) in the fixed order of the keys, one
+row per candidate; a candidate that breaks a ``[constraints]`` rule or that the loader refuses is
+skipped, so a seed always gives the same designs.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from .params import Params, ParamsError, parse, stroke_limit_ratio
+
+ROOT = Path(__file__).resolve().parent.parent
+SPACE_FILE = ROOT / "params" / "space.toml"
+GRAVITY = 9.81
+DERIVED_KEYS = ("unwound_margin", "com_lateral", "com_axial", "box_side", "gravity_tilt_deg")
+CONSTRAINT_KEYS = ("max_rest_stretch", "min_rest_twist", "min_reach")
+SAMPLE_BATCH = 64          # candidates per Latin hypercube draw
+
+
+@dataclass(frozen=True)
+class Range:
+    """One sampled key: uniform or log-uniform on [lo, hi], or a choice among ``choices``."""
+
+    key: str
+    lo: float = 0.0
+    hi: float = 0.0
+    log: bool = False
+    choices: tuple = ()
+
+    def value(self, u: float):
+        if self.choices:
+            return self.choices[min(int(u * len(self.choices)), len(self.choices) - 1)]
+        if self.log:
+            return float(math.exp(math.log(self.lo) + u * (math.log(self.hi) - math.log(self.lo))))
+        return float(self.lo + u * (self.hi - self.lo))
+
+
+@dataclass(frozen=True)
+class DesignSpace:
+    source: str
+    sha256: str
+    base: dict
+    ranges: tuple[Range, ...]
+    derived: dict[str, tuple[float, float]]
+    constraints: dict[str, float]
+    names: tuple[str, ...] = field(default=())
+
+    @property
+    def dimensions(self) -> int:
+        """Sampled dimensions: the ranges, the derived quantities (com lateral twice, the box's three
+        sides and gravity's azimuth beside its tilt) and the inertia's rotation (three)."""
+        return len(self.ranges) + len(DERIVED_KEYS) + 1 + 2 + 1 + 3
+
+
+def _bad(key: str, value, expected: str, source: str) -> ParamsError:
+    return ParamsError(key, value, expected, source)
+
+
+def _range(key: str, v, source: str) -> Range:
+    if isinstance(v, list) and v and all(isinstance(x, str) for x in v):
+        return Range(key, choices=tuple(v))
+    if isinstance(v, list) and v and all(isinstance(x, int) and not isinstance(x, bool) for x in v) and len(v) != 2:
+        return Range(key, choices=tuple(v))
+    ok = (isinstance(v, list) and len(v) in (2, 3) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                           for x in v[:2]) and (len(v) == 2 or v[2] == "log"))
+    if not ok or not v[0] <= v[1] or (len(v) == 3 and v[0] <= 0):
+        raise _bad(f"ranges.{key}", v, '[min, max] with min <= max, [min, max, "log"] with 0 < min, or a list '
+                   "of choices", source)
+    if all(isinstance(x, int) for x in v[:2]) and len(v) == 2 and key == "string.count":
+        return Range(key, choices=tuple(range(int(v[0]), int(v[1]) + 1)))
+    return Range(key, float(v[0]), float(v[1]), len(v) == 3)
+
+
+def load_space(path: str | Path = SPACE_FILE) -> DesignSpace:
+    """Read and check a design-space file; its base parameter file must load."""
+    path = Path(path)
+    source = str(path)
+    try:
+        data = path.read_bytes()
+        doc = tomllib.loads(data.decode())
+    except OSError as err:
+        raise _bad("space", source, f"a readable file ({err.strerror})", source) from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise _bad("space", source, f"valid TOML ({err})", source) from None
+    base_path = (ROOT / doc.get("base", "")).resolve() if not Path(doc.get("base", "")).is_absolute() else Path(doc["base"])
+    try:
+        base = tomllib.loads(base_path.read_text())
+    except OSError:
+        raise _bad("base", doc.get("base"), "a readable parameter file", source) from None
+    parse(base, str(base_path))
+    ranges = tuple(_range(k, v, source) for k, v in doc.get("ranges", {}).items())
+    derived = {}
+    for key in DERIVED_KEYS:
+        v = doc.get("derived", {}).get(key)
+        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v) and v[0] <= v[1]):
+            raise _bad(f"derived.{key}", v, "[min, max] with min <= max", source)
+        derived[key] = (float(v[0]), float(v[1]))
+    constraints = {}
+    for key in CONSTRAINT_KEYS:
+        v = doc.get("constraints", {}).get(key)
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0:
+            raise _bad(f"constraints.{key}", v, "a non-negative number", source)
+        constraints[key] = float(v)
+    for section in doc.get("derived", {}), doc.get("constraints", {}):
+        for key in section:
+            if key not in DERIVED_KEYS + CONSTRAINT_KEYS:
+                raise _bad(key, section[key], f"no such key (known: {', '.join(DERIVED_KEYS + CONSTRAINT_KEYS)})", source)
+    return DesignSpace(source, hashlib.sha256(data).hexdigest(), base, ranges, derived, constraints)
+
+
+def _set(doc: dict, dotted: str, value) -> None:
+    node = doc
+    *path, last = dotted.split(".")
+    for part in path:
+        node = node.setdefault(part, {})
+    node[last] = value
+
+
+def _rotation(u: np.ndarray) -> np.ndarray:
+    """A rotation matrix uniformly distributed on SO(3) from three uniforms (Shoemake's quaternion)."""
+    a, b, c = u
+    q = np.array([math.sqrt(1 - a) * math.sin(2 * math.pi * b), math.sqrt(1 - a) * math.cos(2 * math.pi * b),
+                  math.sqrt(a) * math.sin(2 * math.pi * c), math.sqrt(a) * math.cos(2 * math.pi * c)])
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def design_document(space: DesignSpace, u: np.ndarray, name: str) -> dict:
+    """The parameter document of one row u ∈ [0, 1)^dimensions of the sample."""
+    doc = copy.deepcopy(space.base)
+    doc["name"] = name
+    doc["control"]["gains"] = "auto"
+    for key in ("kps", "kw", "windup", "tracking"):
+        doc["control"].pop(key, None)
+    k = 0
+    for r in space.ranges:
+        v = r.value(float(u[k]))
+        _set(doc, r.key, float(f"{v:.4g}") if isinstance(v, float) else v)   # numbers a person can read
+        k += 1
+    lin = lambda key, x: space.derived[key][0] + x * (space.derived[key][1] - space.derived[key][0])  # noqa: E731
+    u = [float(x) for x in u]
+    margin = lin("unwound_margin", u[k])
+    cx, cy, cz = lin("com_lateral", u[k + 1]), lin("com_lateral", u[k + 2]), lin("com_axial", u[k + 3])
+    sides = [lin("box_side", u[k + 4 + i]) for i in range(3)]
+    tilt = math.radians(lin("gravity_tilt_deg", u[k + 7]))
+    azimuth = 2 * math.pi * u[k + 8]
+    rot = _rotation(np.array(u[k + 9:k + 12]))
+    g, s = doc["geometry"], doc["string"]
+    working = g["l1"] + g["l2"] - s["f_min"] / s["stiffness"]
+    s["unwound_length"] = round(working * (1 + margin), 9)
+    m = doc["follower"]["mass"]
+    a, b, c = sides
+    principal = np.diag([m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12])
+    inertia = rot @ principal @ rot.T
+    inertia = (inertia + inertia.T) / 2
+    doc["follower"]["inertia"] = [[float(f"{v:.6g}") for v in row] for row in inertia]
+    doc["follower"]["inertia"] = [[doc["follower"]["inertia"][min(i, j)][max(i, j)] for j in range(3)] for i in range(3)]
+    doc["follower"]["com"] = [round(cx, 6), round(cy, 6), round(cz, 6)]
+    doc["follower"]["gravity"] = [round(GRAVITY * math.sin(tilt) * math.cos(azimuth), 6),
+                                  round(GRAVITY * math.sin(tilt) * math.sin(azimuth), 6),
+                                  round(-GRAVITY * math.cos(tilt), 6)]
+    return doc
+
+
+@lru_cache(maxsize=1)
+def _lengths_function():
+    """λ(θ; l1, l2, r) of eq. 3-4 as a NumPy function (the derivation, lambdified once)."""
+    import sympy as sp
+
+    from .model import symbols as S
+    from .model.kinematics import string_lengths
+    return sp.lambdify((S.theta[0], S.theta[1], S.l1, S.l2, S.r), list(string_lengths()), "numpy")
+
+
+def violated(space: DesignSpace, p: Params) -> str:
+    """The first ``[constraints]`` rule design p breaks ('' when none): a joint a user would not build."""
+    g, s, lim = p.geometry, p.string, p.limits
+    lam0 = g.l1 + g.l2
+    c = space.constraints
+    if s.f_min / s.stiffness > c["max_rest_stretch"] * lam0:
+        return "max_rest_stretch"
+    ls0 = lam0 - s.f_min / s.stiffness
+    twist = math.sqrt(max(s.unwound_length**2 - ls0**2, 0.0)) / s.radius
+    if twist < c["min_rest_twist"] * lim.motor_angle_min:
+        return "min_rest_twist"
+    # Along each axis to ±min_reach, every string at f_min stays between the motor-angle floor and ceiling.
+    lam = _lengths_function()
+    l_floor = math.sqrt(max(s.unwound_length**2 - (s.radius * lim.motor_angle_min) ** 2, 0.0))
+    l_ceiling = math.sqrt(max(s.unwound_length**2 - (s.radius * lim.motor_angle_max) ** 2, 0.0))
+    l_ceiling = max(l_ceiling, s.unwound_length * stroke_limit_ratio(s.count))
+    for t in np.linspace(-c["min_reach"], c["min_reach"], 9):
+        for th in ((t, 0.0), (0.0, t)):
+            ls = np.array(lam(th[0], th[1], g.l1, g.l2, g.r), float) - s.f_min / s.stiffness
+            if np.any(ls > l_floor) or np.any(ls < l_ceiling):
+                return "min_reach"
+    return ""
+
+
+def sample(space: DesignSpace, n: int, seed: int, prefix: str = "zoo") -> list[dict]:
+    """n design documents (named PREFIX_SEED_I), drawn in a fixed order from a scrambled Latin hypercube
+    of seed ``seed``; candidates that break a constraint or that the loader refuses are skipped."""
+    from scipy.stats import qmc
+
+    out: list[dict] = []
+    batch, drawn = SAMPLE_BATCH, 0                # fixed: the first k designs are the same for every n >= k
+    while len(out) < n:
+        u = qmc.LatinHypercube(d=space.dimensions, seed=seed + 7919 * drawn).random(batch)
+        drawn += 1
+        for row in u:
+            doc = design_document(space, row, f"{prefix}_{seed}_{len(out)}")
+            try:
+                p = parse(doc, f"{space.source}#{doc['name']}")
+            except ParamsError:
+                continue
+            if violated(space, p):
+                continue
+            out.append(doc)
+            if len(out) == n:
+                break
+        if drawn > 50 + n // 8:
+            raise RuntimeError(f"{space.source}: fewer than {n} designs pass the constraints in {drawn * batch} draws")
+    return out

@@ -1,0 +1,113 @@
+"""The design space (derive/space.py, params/space.toml) and its sampler: every design is a valid file
+inside the declared ranges, physical (inertia, gravity, stroke), and a seed always gives the same designs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from derive.params import ParamsError, parse
+from derive.space import SPACE_FILE, load_space, sample, violated
+
+from .conftest import ROOT
+
+
+@pytest.fixture(scope="module")
+def space():
+    return load_space(SPACE_FILE)
+
+
+@pytest.fixture(scope="module")
+def designs(space):
+    return sample(space, 40, seed=3)
+
+
+def _get(doc, dotted):
+    for part in dotted.split("."):
+        doc = doc[part]
+    return doc
+
+
+def test_every_design_loads_inside_the_declared_ranges(space, designs):
+    for doc in designs:
+        p = parse(doc, doc["name"])
+        assert p.control.gains == "auto"
+        assert violated(space, p) == ""
+        for r in space.ranges:
+            v = _get(doc, r.key)
+            if r.choices:
+                assert v in r.choices
+            else:
+                assert r.lo * (1 - 1e-3) <= v <= r.hi * (1 + 1e-3), (r.key, v)
+
+
+def test_every_design_is_physical(space, designs):
+    lo, hi = space.derived["unwound_margin"]
+    for doc in designs:
+        p = parse(doc, doc["name"])
+        inertia = np.array(p.follower.inertia)
+        principal = np.linalg.eigvalsh(inertia)
+        assert np.all(principal > 0)
+        assert principal[0] + principal[1] >= principal[2] * (1 - 1e-6)     # the triangle inequality of a body
+        box = space.derived["box_side"][1]
+        assert principal[2] <= p.follower.mass * 2 * box**2 / 12 * (1 + 1e-6)  # no larger than its largest box
+        g = np.array(p.follower.gravity)
+        assert math.isclose(np.linalg.norm(g), 9.81, rel_tol=1e-5)
+        assert g[2] <= 1e-9                                                   # tilted at most 90 deg from the axis
+        working = p.geometry.l1 + p.geometry.l2 - p.string.f_min / p.string.stiffness
+        margin = p.string.unwound_length / working - 1
+        assert lo - 1e-6 <= margin <= hi + 1e-6
+
+
+def test_the_sample_covers_the_space(space, designs):
+    """Both output modes, every string count, l2 > 0 and tilted gravity are all drawn."""
+    assert {d["control"]["output"] for d in designs} == {"velocity", "current"}
+    assert {d["string"]["count"] for d in designs} == {2, 3, 4}
+    assert sum(d["geometry"]["l2"] > 0.005 for d in designs) >= 10
+    assert max(math.degrees(math.acos(-d["follower"]["gravity"][2] / 9.81)) for d in designs) > 60
+    masses = [d["follower"]["mass"] for d in designs]
+    assert min(masses) < 0.05 and max(masses) > 0.2
+
+
+def test_a_seed_gives_the_same_designs_whatever_the_count(space):
+    a, b = sample(space, 5, seed=11), sample(space, 9, seed=11)
+    assert a == b[:5]
+    assert sample(space, 5, seed=12) != a
+
+
+def test_constraints_reject_what_a_user_would_not_build(space, designs):
+    doc = designs[0]
+    p = parse(doc)
+    lam0 = p.geometry.l1 + p.geometry.l2
+    stretched = {**doc, "string": {**doc["string"], "stiffness": 0.5 * doc["string"]["f_min"] / (0.5 * lam0)}}
+    stretched["string"]["unwound_length"] = doc["string"]["unwound_length"]
+    try:
+        q = parse(stretched)
+    except ParamsError:
+        return                                   # the loader refuses it already
+    assert violated(space, q) in ("max_rest_stretch", "min_rest_twist", "min_reach")
+
+
+@pytest.mark.parametrize("edit, key", [
+    ('"geometry.r" = [0.016, 0.005]', "ranges.geometry.r"),
+    ('"string.radius" = [0.0, 4e-4, "log"]', "ranges.string.radius"),
+])
+def test_a_bad_space_file_is_one_line_naming_the_key(tmp_path, edit, key):
+    text = SPACE_FILE.read_text()
+    name = edit.split(" = ")[0]
+    lines = [edit if ln.startswith(name + " ") else ln for ln in text.splitlines()]
+    bad = tmp_path / "space.toml"
+    bad.write_text("\n".join(lines).replace('base = "params/', f'base = "{ROOT}/params/'))
+    with pytest.raises(ParamsError) as err:
+        load_space(bad)
+    assert key in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_design_round_trips_through_the_projects_toml_writer(designs):
+    import tomllib
+
+    from derive.params import dump_params
+    for doc in designs[:5]:
+        assert tomllib.loads(dump_params(doc)) == doc

@@ -1,0 +1,208 @@
+"""The design zoo (``python -m validate zoo``): the whole toolchain on joints drawn from the design space.
+
+For every design of ``derive.space.sample`` (a parameter file with ``control.gains = "auto"``), as a user
+would run it: ``derive generate`` (the CLI, in-process, its exit code and its one line); then every
+target (``fmu``, ``mjcf``, ``urdf``, ``tune``, the float bundle); then in the SIL the scenarios of
+:data:`SCENARIO_KEYS`, and optionally the ``excite`` log through the identification. A design's status:
+
+- ``held``: generated, the certificate holds, every scenario fault-free within :data:`GOALS`;
+- ``generated``: generated, but a scenario missed its goal (the metrics say which);
+- ``refused``: ``derive generate`` exited 2 with one line (the reason);
+- ``traceback``: any stage raised (the stage and the exception's last line): a bug of the toolchain.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from derive.params import dump_params, load
+
+STATUSES = ("held", "generated", "refused", "traceback")
+SCENARIO_KEYS = ("both", "chirp_roll", "startup_offset")
+TARGETS = ("fmu", "mjcf", "urdf", "tune", "float")
+GOALS = {"both_max_error_deg": 0.5, "chirp_roll_max_error_deg": 1.0, "strings_rel_error": 0.03,
+         "follower_rel_error": 0.05}
+
+
+def _cli(module: str, argv: list[str]) -> tuple[int, str]:
+    """(exit code, the last line it wrote on stderr) of ``python -m MODULE ARGV``, run in this process."""
+    main = __import__(f"{module}.__main__", fromlist=["main"]).main
+    err, out = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        rc = main(argv)
+    lines = [ln for ln in err.getvalue().splitlines() if ln.strip() and not ln.startswith("synthesizing")]
+    return int(rc or 0), (lines[-1] if lines else "")
+
+
+def _stage_error(stage: str, err: BaseException) -> str:
+    last = traceback.format_exception_only(type(err), err)[-1].strip()
+    return f"{stage}: {last}"
+
+
+def _scenario_metrics(key: str, params_file: Path) -> dict:
+    from . import runner
+    from .scenarios import SCENARIOS
+    m = runner.run(SCENARIOS[key], params_file).metrics
+    return {"max_error_deg": float(max(m["max_abs_error_deg"])), "faults": int(m["faults"]),
+            "first_fault_s": m.get("first_fault_s"), "tracking_switch_s": m.get("tracking_switch_s")}
+
+
+def _identification(params_file: Path, directory: Path) -> dict:
+    """The excite run's sensor log through ``identify`` (the weighed mass given): relative errors of K_L,
+    r_s, and of the follower's mass and first moment about the pivot, m (ρ + l2 e_z)."""
+    from . import runner
+    from .identify import identify, write_log
+    from .scenarios import SCENARIOS
+    r = runner.run(SCENARIOS["excite"], params_file)
+    log = r.log
+    csv = directory / "excite.csv"
+    write_log(csv, log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3))
+    p = load(params_file)
+    got = identify(csv, params_file, directory / "identified.toml", mass=p.follower.mass)
+    k_err = abs(got["strings"]["stiffness_N_per_m"] / p.string.stiffness - 1)
+    r_err = abs(got["strings"]["radius_m"] / p.string.radius - 1)
+    l2 = np.array([0.0, 0.0, p.geometry.l2])
+    true_moment = p.follower.mass * (np.array(p.follower.com) + l2)
+    got_moment = got["follower"]["mass_kg"] * (np.array(got["follower"]["com_m"]) + l2)
+    scale = p.follower.mass * max(np.linalg.norm(np.array(p.follower.com) + l2), 1e-3)
+    return {"stiffness_rel_error": float(k_err), "radius_rel_error": float(r_err),
+            "mass_rel_error": float(abs(got["follower"]["mass_kg"] / p.follower.mass - 1)),
+            "first_moment_rel_error": float(np.linalg.norm(got_moment - true_moment) / scale),
+            "excite_faults": int(r.metrics["faults"])}
+
+
+def run_design(doc: dict, directory: str | Path, identification: bool = False, targets: bool = True) -> dict:
+    """One design, every stage (a Dask task): {name, params, status, reason, metrics, seconds}."""
+    t0 = time.perf_counter()
+    d = Path(directory) / doc["name"]
+    d.mkdir(parents=True, exist_ok=True)
+    pf = d / f"{doc['name']}.toml"
+    pf.write_text(dump_params(doc))
+    row: dict = {"name": doc["name"], "params": doc, "status": "traceback", "reason": "", "metrics": {}}
+    stage = "generate"
+    try:
+        rc, line = _cli("derive", ["generate", "--params", str(pf), "--out", str(d / "gen")])
+        if rc != 0:
+            row.update(status="refused" if rc == 2 else "traceback", reason=line or f"exit {rc}")
+            return row
+        import json
+        cert = json.loads((d / "gen" / "stability.json").read_text())
+        m = row["metrics"]
+        m["holds"] = bool(cert["holds"])
+        m["spectral_radius"] = float(cert["spectral_radius_max"])
+        m["robust_spectral_radius"] = float(cert.get("robust", {}).get("spectral_radius_max", math.nan))
+        if targets:
+            m["targets"] = {}
+            for target in TARGETS:
+                stage = target
+                argv = {"fmu": ["fmu", "--params", str(pf), "--out", str(d / "fmu")],
+                        "mjcf": ["mjcf", "--params", str(pf), "--out", str(d / "export")],
+                        "urdf": ["urdf", "--params", str(pf), "--out", str(d / "export")],
+                        "tune": ["tune", "--params", str(pf), "--out", str(d / "tuned.toml")],
+                        "float": ["generate", "--params", str(pf), "--out", str(d / "gen-float"),
+                                  "--precision", "float"]}[target]
+                rc, line = _cli("derive", argv)
+                m["targets"][target] = rc
+                if rc != 0:
+                    row.update(status="traceback", reason=f"{target}: exit {rc}: {line}")
+                    return row
+        for key in SCENARIO_KEYS:
+            stage = key
+            m[key] = _scenario_metrics(key, pf)
+        if identification:
+            stage = "identify"
+            m["identify"] = _identification(pf, d)
+        row["status"] = "held" if meets_goals(m) else "generated"
+        row["reason"] = "" if row["status"] == "held" else missed_goals(m)
+    except Exception as err:   # noqa: BLE001 -- the zoo records a crash of any stage instead of dying
+        row.update(status="traceback", reason=_stage_error(stage, err))
+    finally:
+        row["seconds"] = time.perf_counter() - t0
+    return row
+
+
+def missed_goals(m: dict) -> str:
+    """What a generated design missed, in one line ('' when nothing)."""
+    out = []
+    if not m.get("holds", False):
+        out.append(f"certificate does not hold (radius {m.get('spectral_radius')})")
+    for key, goal in (("both", GOALS["both_max_error_deg"]), ("chirp_roll", GOALS["chirp_roll_max_error_deg"]),
+                      ("startup_offset", math.inf)):
+        s = m.get(key)
+        if s is None:
+            continue
+        if s["faults"]:
+            out.append(f"{key}: fault {s['faults']} at {s['first_fault_s']} s")
+        elif not s["max_error_deg"] <= goal:
+            out.append(f"{key}: {s['max_error_deg']:.3g} deg > {goal} deg")
+    ident = m.get("identify")
+    if ident:
+        for key, goal in (("stiffness_rel_error", GOALS["strings_rel_error"]), ("radius_rel_error", GOALS["strings_rel_error"]),
+                          ("mass_rel_error", GOALS["follower_rel_error"]),
+                          ("first_moment_rel_error", GOALS["follower_rel_error"])):
+            if not ident[key] <= goal:
+                out.append(f"identify {key} {ident[key]:.3g} > {goal}")
+    return "; ".join(out)
+
+
+def meets_goals(m: dict) -> bool:
+    return missed_goals(m) == ""
+
+
+def summarize(rows: list[dict]) -> dict:
+    """Counts by status, the worst tracking, and the share generated with holding gains."""
+    n = len(rows)
+    counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+    generated = [r for r in rows if r["status"] in ("held", "generated")]
+    worst = max((r["metrics"]["both"]["max_error_deg"] for r in generated if "both" in r["metrics"]), default=None)
+    worst_chirp = max((r["metrics"]["chirp_roll"]["max_error_deg"] for r in generated if "chirp_roll" in r["metrics"]),
+                      default=None)
+    holding = sum(r["metrics"].get("holds", False) for r in generated)
+    return {"designs": n, **counts, "generated": len(generated), "tracebacks": counts["traceback"],
+            "generated_holding_fraction": holding / n if n else None,
+            "worst_tracking_deg": worst, "worst_chirp_roll_deg": worst_chirp,
+            "median_seconds_per_design": float(np.median([r["seconds"] for r in rows])) if rows else None}
+
+
+def ordered(rows: list[dict]) -> list[dict]:
+    """The report's order: refusals and tracebacks first, then the worst tracking first."""
+    rank = {"traceback": 0, "refused": 1, "generated": 2, "held": 3}
+    return sorted(rows, key=lambda r: (rank[r["status"]],
+                                       -(r["metrics"].get("both", {}).get("max_error_deg") or 0.0), r["name"]))
+
+
+def zoo(space_path: Path | str, samples: int, seed: int, out: Path, scheduler: str | None = None, workers: int = 2,
+        identification: bool = True, targets: bool = True, progress=None, designs: list[dict] | None = None) -> dict:
+    """Every sampled design on Dask (a LocalCluster of ``workers`` processes, or ``scheduler``): zoo.json's document.
+    ``designs`` replaces the sample (fixtures: designs that once failed)."""
+    from distributed import as_completed
+
+    from derive.space import load_space, sample
+    from .montecarlo import _client
+    space = load_space(space_path)
+    docs = designs if designs is not None else sample(space, samples, seed)
+    directory = Path(out) / "zoo"
+    t0 = time.perf_counter()
+    client, cluster = _client(scheduler, workers)
+    rows = []
+    try:
+        futures = [client.submit(run_design, doc, str(directory), identification, targets, pure=False) for doc in docs]
+        for f in as_completed(futures):
+            rows.append(f.result())
+            if progress:
+                progress(rows[-1])
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    rows = ordered(rows)
+    return {"samples": len(docs), "seed": seed, "space": {"file": str(space_path), "sha256": space.sha256},
+            "wall_time_s": time.perf_counter() - t0, "scheduler": scheduler or f"LocalCluster({workers} workers)",
+            "goals": GOALS, "designs": rows, "summary": summarize(rows)}

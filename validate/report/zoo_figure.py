@@ -1,0 +1,74 @@
+"""The design zoo's figure: tracking error against the design parameters that explain it most."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.stats import spearmanr  # noqa: E402
+
+# (label, unit, value of a design's parameter document)
+FEATURES = {
+    "triad radius r": ("mm", lambda d: 1e3 * d["geometry"]["r"]),
+    "l1": ("mm", lambda d: 1e3 * d["geometry"]["l1"]),
+    "l2": ("mm", lambda d: 1e3 * d["geometry"]["l2"]),
+    "string stiffness K_L": ("N/m", lambda d: d["string"]["stiffness"]),
+    "string radius r_s": ("mm", lambda d: 1e3 * d["string"]["radius"]),
+    "f_min": ("N", lambda d: d["string"]["f_min"]),
+    "follower mass": ("g", lambda d: 1e3 * d["follower"]["mass"]),
+    "centre of mass height": ("mm", lambda d: 1e3 * d["follower"]["com"][2]),
+    "gravity tilt": ("deg", lambda d: math.degrees(math.acos(min(1.0, -d["follower"]["gravity"][2] / 9.81)))),
+    "motor inertia": ("kg m²", lambda d: d["motor"]["inertia"]),
+    "drive bandwidth": ("Hz", lambda d: d.get("drive", {}).get("velocity_bandwidth_hz", 100.0)),
+    "control rate": ("Hz", lambda d: d["control"]["rate"]),
+}
+
+
+def explaining_features(rows: list[dict], k: int = 3) -> list[tuple[str, float]]:
+    """The k features with the largest |Spearman rank correlation| with the `both` tracking error."""
+    gen = [r for r in rows if "both" in r["metrics"]]
+    if len(gen) < 3:
+        return [(name, float("nan")) for name in list(FEATURES)[:k]]
+    err = np.array([r["metrics"]["both"]["max_error_deg"] for r in gen])
+    scores = []
+    for name, (_, f) in FEATURES.items():
+        x = np.array([f(r["params"]) for r in gen])
+        rho = spearmanr(x, err).statistic if np.ptp(x) > 0 else 0.0
+        scores.append((name, float(0.0 if not np.isfinite(rho) else rho)))
+    return sorted(scores, key=lambda s: -abs(s[1]))[:k]
+
+
+def zoo_figure(doc: dict, path: Path) -> Path:
+    """One panel per explaining feature: each design's `both` maximum error (log scale), by status;
+    refused designs and tracebacks as marks on the lower edge."""
+    rows = doc["designs"]
+    feats = explaining_features(rows)
+    fig, axes = plt.subplots(1, len(feats), figsize=(4.3 * len(feats), 4.0), squeeze=False)
+    styles = {"held": ("tab:green", "o"), "generated": ("tab:orange", "s"), "refused": ("tab:red", "x"),
+              "traceback": ("k", "*")}
+    errs = [r["metrics"]["both"]["max_error_deg"] for r in rows if "both" in r["metrics"]]
+    floor = 0.5 * min([e for e in errs if e > 0], default=0.01)
+    for ax, (name, rho) in zip(axes[0], feats):
+        unit, f = FEATURES[name]
+        for status, (color, marker) in styles.items():
+            sel = [r for r in rows if r["status"] == status]
+            if not sel:
+                continue
+            x = [f(r["params"]) for r in sel]
+            y = [r["metrics"]["both"]["max_error_deg"] if "both" in r["metrics"] else floor for r in sel]
+            ax.scatter(x, y, c=color, marker=marker, s=22, label=f"{status} ({len(sel)})")
+        ax.axhline(0.5, color="k", ls=":", lw=1, label="goal 0.5 deg")
+        ax.set(xlabel=f"{name} ({unit})", ylabel="both: maximum tracking error (deg)", yscale="log",
+               title=f"rank correlation {rho:+.2f}")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"Design zoo: {doc['samples']} designs of {Path(doc['space']['file']).name}, seed {doc['seed']}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
