@@ -6,6 +6,7 @@ sweep of fixed f_min."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -131,7 +132,5 @@ def test_fmin_online_widens_the_range_as_the_sweep_predicts(tmp_path):
     assert s["predicted_change_deg"] > 1.0                      # the sweep sees a real range gain
     assert s["relative_deviation"] <= 0.25 and s["met"]
     # without the change, the run is the sweep's fixed-f_min run: the change is the online f_min's doing
-    fixed = runner.run(SCENARIOS["fmin_online"].__class__(**{**SCENARIOS["fmin_online"].__dict__,
-                                                            "extra": {"duration": 40.0, "stop_motor_angle": 2 * math.pi}}),
-                       af).metrics
+    fixed = runner.run(replace(SCENARIOS["fmin_online"], f_min_online=None), af).metrics
     assert fixed["roll_at_stop_deg"] == pytest.approx(s["fixed_roll_at_stop_deg"], abs=0.05)

@@ -89,10 +89,10 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
     for key in keys:
         sc = SCENARIOS[key]
         pf = params_of(key)
-        gains = ("the file's gains" if load(pf).control.gains == "manual" else "auto gains") if "gains_from" not in sc.extra \
-            else f"auto gains of {sc.extra['gains_from']}"
+        gains = ("the file's gains" if load(pf).control.gains == "manual" else "auto gains") if sc.gains_from is None \
+            else f"auto gains of {sc.gains_from}"
         jobs.append((key, sc, pf, gains, True))
-        if load(pf).control.gains == "manual" and "gains_from" not in sc.extra:
+        if load(pf).control.gains == "manual" and sc.gains_from is None:
             jobs.append((key + "_auto", replace(sc, key=key + "_auto", title=sc.title + ", auto gains"),
                          runner.auto_params_file(pf, tuned_dir), None, False))
     workers = int(os.environ.get("VALIDATE_WORKERS", "2"))       # 1: in this process

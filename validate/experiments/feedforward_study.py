@@ -34,14 +34,10 @@ ADAPT_GOAL_DEG = 0.1        # the adaptation's goal: at most this with noise and
 BREAKDOWN = ("both", "mass_plus300")   # scenarios whose mismatch_plus error is split by quantity        # the feedforward's maximum error at most 1/10 of the cascade's, with noise and mismatch
 
 
-OWN_SETUP = ("plant", "gains_from", "stop_motor_angle", "f_min_online")   # scenarios that bring their own plant or stop rule
-
-
 def tracking_scenarios() -> list[str]:
-    """Scenarios that follow a trajectory from wound strings (not the startup holds, nor those with a plant,
-    gains or a stop rule of their own)."""
-    return [k for k, s in SCENARIOS.items() if s.start == "wound" and s.trajectory != "hold"
-            and not any(x in s.extra for x in OWN_SETUP)]
+    """The scenarios that declare themselves part of this study (``studies=FEEDFORWARD_STUDY``): those that
+    follow a trajectory from wound strings, without a plant, gains or a stop rule of their own."""
+    return [k for k, s in SCENARIOS.items() if "feedforward" in s.studies]
 
 
 def mismatch_changes(params_file: Path, sign: int) -> dict[str, dict]:

@@ -151,27 +151,27 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     engine: the plant's multibody engine ("compiled" or "mujoco")."""
     params_file = params_file or ROOT / sc.params
     changes = dict(sc.param_changes)
-    if "gains_from" in sc.extra:          # the gains synthesized for another file (e.g. the heaviest payload)
-        g = resolve(load(auto_params_file(ROOT / sc.extra["gains_from"], CACHE / "auto"))).control
+    if sc.gains_from is not None:          # the gains synthesized for another file (e.g. the heaviest payload)
+        g = resolve(load(auto_params_file(ROOT / sc.gains_from, CACHE / "auto"))).control
         changes.update({"control.kps": g.kps, **{f"control.{mode}.{k}": getattr(getattr(g, mode), k)
                                                 for mode in ("windup", "tracking") for k in ("kp", "ki", "kd")}})
         if g.kw:
             changes["control.kw"] = g.kw
-    if plant_params_file is None and "plant" in sc.extra:
-        plant_params_file = ROOT / sc.extra["plant"]
+    if plant_params_file is None and sc.plant is not None:
+        plant_params_file = ROOT / sc.plant
     if changes:
         base = load(params_file)
         params_file = variant(params_file, changes, f"{base.name}_{sc.key}", CACHE / "variants")
     p, out = bundle_for(params_file)
     pp, pout = bundle_for(plant_params_file) if plant_params_file else (p, out)
-    if stop_motor_angle < 0 and "stop_motor_angle" in sc.extra:
-        stop_motor_angle = float(sc.extra["stop_motor_angle"])
+    if stop_motor_angle < 0 and sc.stop_motor_angle is not None:
+        stop_motor_angle = float(sc.stop_motor_angle)
     events = ()
-    if "f_min_online" in sc.extra:          # (s after the settle, N): the bundle's set_f_min mid-run
-        at, value = sc.extra["f_min_online"]
+    if sc.f_min_online is not None:          # (s after the settle, N): the bundle's set_f_min mid-run
+        at, value = sc.f_min_online
         events = (Event(EVENT_SET_F_MIN, 0, int(round((sc.settle + at) * p.control.rate)), value=float(value)),)
     cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle, engine=engine,
-                               imu_estimator=bool(sc.extra.get("imu_estimator", False)), events=events)
+                               imu_estimator=sc.imu_estimator, events=events)
     ref = None
     if python_controller:
         from ..loop.reference import ReferenceController
@@ -192,16 +192,16 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     if stop_motor_angle >= 0:
         metrics["stopped_by_rule"] = bool(steps < len(q))
         metrics["roll_at_stop_deg"] = float(np.degrees(log["theta0"][-1]))
-    if "f_min_online" in sc.extra:
+    if sc.f_min_online is not None:
         metrics["f_min_final_N"] = loop.controller.f_min()
     est = loop.controller.adapt_estimate() if python_controller is False else None
     if est is not None:
         metrics["adapt_estimate"] = [float(v) for v in est]
-    if "error_after_s" in sc.extra:                # the error once an adaptation has had its time
+    if sc.error_after_s is not None:                # the error once an adaptation has had its time
         t = log["t"]
-        late = (t > sc.extra["error_after_s"]) & (log["faults"] == 0)
+        late = (t > sc.error_after_s) & (log["faults"] == 0)
         err = np.degrees(np.abs(log.stack("q", 2) - log.stack("theta", 2)))[late]
-        metrics["error_after_s"] = sc.extra["error_after_s"]
+        metrics["error_after_s"] = sc.error_after_s
         metrics["max_error_after_deg"] = float(err.max()) if metrics["faults"] == 0 and len(err) else None
     return Result(sc.key, sc, p, log, metrics, overrides or {})
 

@@ -1,5 +1,6 @@
 """The paper's experiments as data: trajectories, parameter files, start states,
-stop rules. Adding a scenario is adding an entry to SCENARIOS.
+stop rules. Adding a scenario is adding an entry to SCENARIOS; adding a trajectory is a
+function registered with ``@trajectory(name)``.
 
 Trajectories are sampled at the control rate as (q, qd, qdd), each n x 2.
 """
@@ -7,7 +8,9 @@ Trajectories are sampled at the control rate as (q, qd, qdd), each n x 2.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -149,42 +152,134 @@ ROLL = [(0.0, 0.0), (AMPLITUDE, 0.0), (-AMPLITUDE, 0.0), (0.0, 0.0)]
 PITCH = [(0.0, 0.0), (0.0, AMPLITUDE), (0.0, -AMPLITUDE), (0.0, 0.0)]
 BOTH = [(0.0, 0.0), (AMPLITUDE, AMPLITUDE), (-AMPLITUDE, -AMPLITUDE), (AMPLITUDE, -AMPLITUDE),
         (-AMPLITUDE, AMPLITUDE), (0.0, 0.0)]
+WAYPOINTS = {"roll": ROLL, "pitch": PITCH, "both": BOTH}
+
+Setpoints = tuple[np.ndarray, np.ndarray, np.ndarray]
+TrajectoryFn = Callable[["Scenario", float, bool], Setpoints]
+TRAJECTORIES: dict[str, TrajectoryFn] = {}   # Scenario.trajectory -> fn(scenario, rate, short): the body after the settle
+
+
+def trajectory(*names: str) -> Callable[[TrajectoryFn], TrajectoryFn]:
+    """Register a trajectory generator under each of names (it reads scenario.trajectory if it serves several)."""
+    def register(fn: TrajectoryFn) -> TrajectoryFn:
+        for name in names:
+            TRAJECTORIES[name] = fn
+        return fn
+    return register
+
+
+@trajectory("hold")
+def _hold(sc: Scenario, rate: float, short: bool) -> Setpoints:
+    """q = 0 for the scenario's duration (3 s unless given): the startup experiments."""
+    return hold(3.0 if sc.duration is None else sc.duration, rate)
+
+
+@trajectory("roll", "pitch", "both")
+def _waypoint_moves(sc: Scenario, rate: float, short: bool) -> Setpoints:
+    """Fig. 16's smooth moves through the waypoints of the scenario's trajectory name."""
+    return smooth_moves(WAYPOINTS[sc.trajectory], rate)
+
+
+@trajectory("fmin_ramp")
+def _fmin_ramp(sc: Scenario, rate: float, short: bool) -> Setpoints:
+    """The f_min experiment's roll ramp for the scenario's duration (40 s unless given)."""
+    return ramp(0, 1.0, rate, duration=40.0 if sc.duration is None else sc.duration)
+
+
+@trajectory("excite")
+def _excite(sc: Scenario, rate: float, short: bool) -> Setpoints:
+    """The identification multi-sine (4 s when short)."""
+    return multisine(rate, 4.0 if short else EXCITE_DURATION)
+
+
+@trajectory("chirp_roll", "chirp_pitch")
+def _chirp(sc: Scenario, rate: float, short: bool) -> Setpoints:
+    """Table III's trapezoidal chirp on roll or pitch (only the last cycle when short)."""
+    cycles = TABLE_III[-1:] if short else TABLE_III
+    return trapezoid_chirp(0 if sc.trajectory == "chirp_roll" else 1, rate, cycles=cycles)
+
+
+Start = Literal["wound", "unwound"]
+FigureStyle = Literal["tracking", "startup"]
+# The report's "paper vs this simulation" rows, in the table's order (validate/report/page.py builds each).
+PaperRow = Literal["tracking_error", "windup_transition", "chirp_cycles", "follower_mass", "paper_simulation"]
+STUDIES = ("feedforward",)                   # studies a scenario can declare itself part of
+FEEDFORWARD_STUDY = frozenset({"feedforward"})
+
+
+def _one_of(sc: Scenario, name: str, value, allowed: Iterable[str]) -> None:
+    """ValueError naming the field, its value and the allowed values unless value is one of them."""
+    allowed = sorted(allowed)
+    if value not in allowed:
+        raise ValueError(f"scenario {sc.key!r}: {name} = {value!r}: expected one of {', '.join(allowed)}")
+
+
+def _number(sc: Scenario, name: str, value, positive: bool = False, optional: bool = True) -> None:
+    """ValueError unless value is a finite number (> 0 if positive, >= 0 otherwise), or None if optional."""
+    if value is None and optional:
+        return
+    ok = (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+          and (value > 0 if positive else value >= 0))
+    if not ok:
+        what = "a finite number > 0" if positive else "a finite number >= 0"
+        raise ValueError(f"scenario {sc.key!r}: {name} = {value!r}: expected {what}" + (" or None" if optional else ""))
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """One experiment. ``trajectory`` names a generator; ``start`` is "wound" (strings at
-    f_min, theta = 0: after the windup) or "unwound" (theta_s = 0, the paper's startup)."""
+    """One experiment. ``trajectory`` names a generator of TRAJECTORIES; ``start`` is "wound" (strings at
+    f_min, theta = 0: after the windup) or "unwound" (theta_s = 0, the paper's startup). Every field is
+    checked on construction: a bad one is a ValueError naming it and the values it may take."""
 
     key: str
     title: str
     params: str = "params/paper.toml"
     trajectory: str = "both"
-    start: str = "wound"
+    start: Start = "wound"
     initial_theta: tuple[float, float] = (0.0, 0.0)
     settle: float = SETTLE_TIME
     sensors: SensorOptions = SensorOptions()
-    figure: str = "tracking"                 # figure style: tracking (Fig. 16-19) or startup (Fig. 15)
+    figure: FigureStyle = "tracking"         # closed-loop figure style: tracking (Fig. 16-19) or startup (Fig. 15)
     paper: str = ""                          # what the paper reports for it
-    extra: dict = field(default_factory=dict)
     param_changes: tuple = ()                # ((dotted key, value), ...) applied to the parameter file
+    duration: float | None = None            # s of the hold or fmin_ramp trajectory (None: its default)
+    imu_estimator: bool = False              # the joint angle through the bundle's IMU estimator
+    plant: str | None = None                 # the plant's own parameter file (None: the controller's)
+    gains_from: str | None = None            # the auto gains synthesized for this parameter file instead
+    stop_motor_angle: float | None = None    # rad: the run stops when a motor angle falls to it
+    f_min_online: tuple[float, float] | None = None   # (s after the settle, N): the bundle's set_f_min mid-run
+    error_after_s: float | None = None       # s: also the max error after this time (an adaptation's)
+    studies: frozenset[str] = frozenset()    # studies that run it (of STUDIES), e.g. FEEDFORWARD_STUDY
+    compare: PaperRow | None = None          # its row kind in the report's paper comparison (None: no row)
 
-    def setpoints(self, rate: float, short: bool = False):
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "studies", frozenset(self.studies))
+        _one_of(self, "trajectory", self.trajectory, TRAJECTORIES)
+        _one_of(self, "start", self.start, get_args(Start))
+        _one_of(self, "figure", self.figure, get_args(FigureStyle))
+        if self.compare is not None:
+            _one_of(self, "compare", self.compare, get_args(PaperRow))
+        for study in sorted(self.studies):
+            _one_of(self, "studies", study, STUDIES)
+        if len(self.initial_theta) != 2:
+            raise ValueError(f"scenario {self.key!r}: initial_theta = {self.initial_theta!r}: expected 2 angles (rad)")
+        _number(self, "settle", self.settle, optional=False)
+        _number(self, "duration", self.duration, positive=True)
+        _number(self, "stop_motor_angle", self.stop_motor_angle)
+        _number(self, "error_after_s", self.error_after_s)
+        if not isinstance(self.imu_estimator, bool):
+            raise ValueError(f"scenario {self.key!r}: imu_estimator = {self.imu_estimator!r}: expected True or False")
+        if self.f_min_online is not None:
+            if len(self.f_min_online) != 2:
+                raise ValueError(f"scenario {self.key!r}: f_min_online = {self.f_min_online!r}: "
+                                 "expected (s after the settle, N) or None")
+            _number(self, "f_min_online[0]", self.f_min_online[0], optional=False)
+            _number(self, "f_min_online[1]", self.f_min_online[1], positive=True, optional=False)
+
+    def setpoints(self, rate: float, short: bool = False) -> Setpoints:
         """(q, qd, qdd) including the settle period; short: a few seconds for tests."""
         pre = hold(self.settle, rate)
-        if self.trajectory == "hold":
-            body = hold(self.extra.get("duration", 3.0), rate)
-        elif self.trajectory in ("roll", "pitch", "both"):
-            body = smooth_moves({"roll": ROLL, "pitch": PITCH, "both": BOTH}[self.trajectory], rate)
-        elif self.trajectory == "fmin_ramp":
-            body = ramp(0, 1.0, rate, duration=self.extra.get("duration", 40.0))
-        elif self.trajectory == "excite":
-            body = multisine(rate, 4.0 if short else EXCITE_DURATION)
-        elif self.trajectory in ("chirp_roll", "chirp_pitch"):
-            cycles = TABLE_III[-1:] if short else TABLE_III
-            body = trapezoid_chirp(0 if self.trajectory == "chirp_roll" else 1, rate, cycles=cycles)
-        else:
-            raise KeyError(self.trajectory)
+        body = TRAJECTORIES[self.trajectory](self, rate, short)
         q, qd, qdd = (np.vstack([a, b]) for a, b in zip(pre, body))
         if short:
             n = int(min(len(q), (self.settle + 4.0) * rate))
@@ -194,54 +289,62 @@ class Scenario:
 
 SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
     Scenario("startup", "Startup from unwound strings (Fig. 15)", trajectory="hold", start="unwound", settle=0.0,
-             figure="startup", extra={"duration": 3.0},
+             figure="startup", duration=3.0, compare="windup_transition",
              paper="windup gains until the first zero crossing of the angle error, then tracking"),
     Scenario("startup_offset", "Startup from unwound strings, joint resting at (1.7, -1.1) deg", trajectory="hold",
-             start="unwound", initial_theta=(0.03, -0.02), settle=0.0, figure="startup", extra={"duration": 3.0},
+             start="unwound", initial_theta=(0.03, -0.02), settle=0.0, figure="startup", duration=3.0,
+             compare="windup_transition",
              paper="windup gains until the first zero crossing of the angle error, then tracking"),
-    Scenario("roll", "Roll trajectory (Fig. 16, column 1)", trajectory="roll",
-             paper="experimental tracking within +-1.8 deg"),
-    Scenario("pitch", "Pitch trajectory (Fig. 16, column 2)", trajectory="pitch",
-             paper="experimental tracking within +-1.8 deg"),
-    Scenario("both", "Pitch and roll trajectory (Fig. 16, column 3)", trajectory="both",
-             paper="experimental tracking within +-1.8 deg"),
+    Scenario("roll", "Roll trajectory (Fig. 16, column 1)", trajectory="roll", studies=FEEDFORWARD_STUDY,
+             compare="tracking_error", paper="experimental tracking within +-1.8 deg"),
+    Scenario("pitch", "Pitch trajectory (Fig. 16, column 2)", trajectory="pitch", studies=FEEDFORWARD_STUDY,
+             compare="tracking_error", paper="experimental tracking within +-1.8 deg"),
+    Scenario("both", "Pitch and roll trajectory (Fig. 16, column 3)", trajectory="both", studies=FEEDFORWARD_STUDY,
+             compare="tracking_error", paper="experimental tracking within +-1.8 deg"),
     Scenario("both_noisy_imu", "Pitch and roll trajectory with a noisy, quantized joint-angle sensor",
-             trajectory="both", sensors=NOISY_IMU, param_changes=NOISY_SENSOR_LIMITS,
+             trajectory="both", sensors=NOISY_IMU, param_changes=NOISY_SENSOR_LIMITS, studies=FEEDFORWARD_STUDY,
              paper="the BNO080's accelerometer angle was of poor resolution (Fig. 26)"),
     Scenario("both_noisy_imu_filtered", "Pitch and roll, noisy IMU through the bundle's estimator", trajectory="both",
-             sensors=NOISY_IMU, param_changes=NOISY_SENSOR_LIMITS, extra={"imu_estimator": True},
+             sensors=NOISY_IMU, param_changes=NOISY_SENSOR_LIMITS, imu_estimator=True, studies=FEEDFORWARD_STUDY,
              paper="Fig. 26: the accelerometer angle smoothed by a Savitzky-Golay filter"),
     Scenario("chirp_roll", "Trapezoidal chirp on roll, Table III (Fig. 18)", trajectory="chirp_roll",
+             studies=FEEDFORWARD_STUDY, compare="chirp_cycles",
              paper="tracking error increasing marginally with velocity and acceleration"),
     Scenario("chirp_pitch", "Trapezoidal chirp on pitch, Table III (Fig. 18)", trajectory="chirp_pitch",
+             studies=FEEDFORWARD_STUDY, compare="chirp_cycles",
              paper="tracking error increasing marginally with velocity and acceleration"),
     Scenario("mass_none", "No added mass, Table IV (Fig. 19)", params="params/mass_none.toml",
+             studies=FEEDFORWARD_STUDY, compare="follower_mass",
              paper="k_p = 3e4 tracks; k_p = 1000 tracks poorly"),
     Scenario("mass_plus100", "+100 g, Table IV (Fig. 19)", params="params/mass_plus100.toml",
+             studies=FEEDFORWARD_STUDY, compare="follower_mass",
              paper="k_p = 3e4 cannot reach a steady state; k_p = 1000 tracks"),
     Scenario("mass_plus200", "+200 g, Table IV (Fig. 19)", params="params/mass_plus200.toml",
+             studies=FEEDFORWARD_STUDY, compare="follower_mass",
              paper="k_p = 3e4 cannot reach a steady state; k_p = 1000 tracks"),
     Scenario("mass_plus300", "+300 g, Table IV (Fig. 19)", params="params/mass_plus300.toml",
+             studies=FEEDFORWARD_STUDY, compare="follower_mass",
              paper="k_p = 3e4 cannot reach a steady state; k_p = 1000 tracks"),
     Scenario("sim_current", "The paper's simulation configuration: current mode, k_ps = 19",
-             params="params/paper_simulation.toml", paper="simulation error very small (Fig. 16)"),
+             params="params/paper_simulation.toml", studies=FEEDFORWARD_STUDY, compare="paper_simulation",
+             paper="simulation error very small (Fig. 16)"),
     Scenario("fmin_online", "Online f_min: 3.0 -> 3.5 N mid-way through the f_min experiment's roll ramp",
-             trajectory="fmin_ramp", extra={"duration": 40.0, "stop_motor_angle": 2 * math.pi,
-                                            "f_min_online": (FMIN_ONLINE_AT, FMIN_ONLINE_TO)},
+             trajectory="fmin_ramp", duration=40.0, stop_motor_angle=2 * math.pi,
+             f_min_online=(FMIN_ONLINE_AT, FMIN_ONLINE_TO),
              paper="Section V-C, Fig. 24: the stroke window shifted in operation; Fig. 17: 4-6 deg of range per N"),
     Scenario("adapt_mass", "Adaptation: the light follower's bundle (mass_none) on the +300 g plant, noisy sensors",
              params="params/mass_none.toml", sensors=NOISY_SENSORS,
              param_changes=NOISY_SENSOR_LIMITS + (("control.feedforward", True), ("control.adapt", True)),
-             extra={"plant": "params/mass_plus300.toml", "gains_from": "params/mass_plus300.toml", "error_after_s": 4.0},
+             plant="params/mass_plus300.toml", gains_from="params/mass_plus300.toml", error_after_s=4.0,
              paper="Section V-E asks for control less dependent on the follower's mass and inertia"),
     Scenario("adapt_mass_fixed", "The same bundle without the adaptation (control.adapt = false)",
              params="params/mass_none.toml", sensors=NOISY_SENSORS,
              param_changes=NOISY_SENSOR_LIMITS + (("control.feedforward", True),),
-             extra={"plant": "params/mass_plus300.toml", "gains_from": "params/mass_plus300.toml", "error_after_s": 4.0},
+             plant="params/mass_plus300.toml", gains_from="params/mass_plus300.toml", error_after_s=4.0,
              paper="Section V-E asks for control less dependent on the follower's mass and inertia"),
     Scenario("excite", "Identification: multi-sine on both axes, noisy sensors",
              trajectory="excite", sensors=SensorOptions(angle_noise=IMU_NOISE, force_noise=FORCE_NOISE, seed=7),
-             param_changes=NOISY_SENSOR_LIMITS,
+             param_changes=NOISY_SENSOR_LIMITS, studies=FEEDFORWARD_STUDY,
              paper="beyond the paper: the log for python -m validate identify"),
 ]}
 
