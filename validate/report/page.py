@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import html
 import json
+from collections.abc import Callable
 from pathlib import Path
+from typing import get_args
 
 import jinja2
 
 from derive.model.plant_numbers import STEP_FACTOR
-from ..experiments.scenarios import PAPER_FMIN_SLOPES, PAPER_TRACKING_BOUND_DEG, SCENARIOS
+from ..experiments.scenarios import PAPER_FMIN_SLOPES, PAPER_TRACKING_BOUND_DEG, SCENARIOS, PaperRow, Scenario
 
 TEMPLATE = Path(__file__).resolve().parent / "report.html.jinja"
 
@@ -28,72 +30,90 @@ def _fault_names(bits: int) -> str:
     return ", ".join(n for i, n in enumerate(names) if bits & (1 << i)) or "none"
 
 
+def _tracking_row(k: str, m: dict, sc: Scenario) -> dict:
+    """Fig. 16's experiments: the maximum error against the paper's bound."""
+    worst = max(m["max_abs_error_deg"])
+    gains = "the paper's gains" if not k.endswith("_auto") else m.get("gains_text", "auto gains")
+    if m["faults"]:
+        sentence = (f"With {gains} the loop does not hold in this model: fault "
+                    f"({_fault_names(m['faults'])}) at {_fmt(m['first_fault_s'])} s.")
+    elif worst > 5.0:
+        sentence = (f"With {gains} the loop does not hold in this model: it oscillates with a growing "
+                    f"error ({worst:.2f} deg) without latching a fault.")
+    elif worst <= PAPER_TRACKING_BOUND_DEG:
+        sentence = f"With {gains} the simulation stays inside the paper's bound ({worst:.2f} deg)."
+    else:
+        sentence = (f"With {gains} the error ({worst:.2f} deg) exceeds the paper's "
+                    f"{PAPER_TRACKING_BOUND_DEG} deg: the simulated force loop (K_L = 1000 N/m, k_ps read "
+                    f"as (rad/s)/N) is slower than the paper's hardware.")
+    return {"what": f"tracking error, experiment [{k}]", "paper": f"±{PAPER_TRACKING_BOUND_DEG} deg",
+            "sim": f"max {_fmt(m['max_abs_error_deg'])} deg (roll / pitch)", "note": sentence}
+
+
+def _windup_row(k: str, m: dict, sc: Scenario) -> dict:
+    """Fig. 15: when the startup leaves the windup gains."""
+    sw = m["tracking_switch_s"]
+    note = (f"Both axes switch to tracking at {_fmt(sw, 3)} s. "
+            + (f"Then fault ({_fault_names(m['faults'])}) at {_fmt(m['first_fault_s'], 3)} s: "
+               "with these gains the loop does not hold after the pretension."
+               if m["faults"] else "No fault: the bundle pretensioned the strings to f_min first."))
+    return {"what": f"windup -> tracking transition [{k}]",
+            "paper": "windup gains until the first zero crossing of the angle error (Fig. 15)",
+            "sim": f"switch at {_fmt(sw, 3)} s", "note": note}
+
+
+def _chirp_row(k: str, m: dict, sc: Scenario) -> dict | None:
+    """Fig. 18 / Table III: the error per chirp cycle (None if the run has no per-cycle errors)."""
+    if "cycle_max_error_deg" not in m:
+        return None
+    c = m["cycle_max_error_deg"]
+    trend = "grows" if all(a is not None and b is not None and b >= a for a, b in zip(c, c[1:])) else "does not grow monotonically"
+    return {"what": f"error per Table III cycle [{k}]",
+            "paper": "increasing marginally with velocity and acceleration",
+            "sim": f"{_fmt(c)} deg", "note": f"The per-cycle maximum error {trend} with the cycle's speed"
+            + (f"; fault ({_fault_names(m['faults'])})." if m["faults"] else ".")}
+
+
+def _mass_row(k: str, m: dict, sc: Scenario) -> dict:
+    """Fig. 19 / Table IV: whether the loop holds with the follower's added mass."""
+    return {"what": f"follower mass [{k}]", "paper": sc.paper,
+            "sim": f"max {_fmt(m['max_abs_error_deg'])} deg, faults: {_fault_names(m['faults'])}",
+            "note": "Holds the loop." if not m["faults"] and max(m["max_abs_error_deg"]) < 5 else
+            "Does not hold the loop with these gains in this model."}
+
+
+def _simulation_row(k: str, m: dict, sc: Scenario) -> dict:
+    """Fig. 16's simulation: the paper's current-mode configuration."""
+    return {"what": f"paper's simulation configuration [{k}]", "paper": "simulation error very small",
+            "sim": f"max {_fmt(m['max_abs_error_deg'])} deg, faults: {_fault_names(m['faults'])}",
+            "note": "A pure P force loop on motor current cannot hold the string tension against the "
+                    "load torque h f without steady error; the paper's Simscape model evidently differs."}
+
+
+# Scenario.compare -> its row (None: no row); the table's order is PaperRow's.
+ROW_BUILDERS: dict[str, Callable[[str, dict, Scenario], dict | None]] = {
+    "tracking_error": _tracking_row, "windup_transition": _windup_row, "chirp_cycles": _chirp_row,
+    "follower_mass": _mass_row, "paper_simulation": _simulation_row}
+
+
+def scenario_rows(S: dict) -> list[dict]:
+    """The rows of the scenarios that declare a ``compare`` kind, by kind, then in SCENARIOS order:
+    each with its file's gains, then its KEY_auto run, those present in S."""
+    rows = []
+    for kind in get_args(PaperRow):
+        for sc in SCENARIOS.values():
+            if sc.compare != kind:
+                continue
+            for k in (sc.key, sc.key + "_auto"):
+                row = ROW_BUILDERS[kind](k, S[k], sc) if k in S else None
+                if row is not None:
+                    rows.append(row)
+    return rows
+
+
 def comparison_rows(metrics: dict) -> list[dict]:
     """Every number the paper reports, beside this simulation's, with a sentence on the difference."""
-    S = metrics.get("scenarios", {})
-    rows = []
-
-    def tracking_row(keys: list[str], claim: str):
-        for key in keys:
-            for k in (key, key + "_auto"):
-                if k not in S:
-                    continue
-                m = S[k]
-                worst = max(m["max_abs_error_deg"])
-                gains = "the paper's gains" if not k.endswith("_auto") else S[k].get("gains_text", "auto gains")
-                if m["faults"]:
-                    sentence = (f"With {gains} the loop does not hold in this model: fault "
-                                f"({_fault_names(m['faults'])}) at {_fmt(m['first_fault_s'])} s.")
-                elif worst > 5.0:
-                    sentence = (f"With {gains} the loop does not hold in this model: it oscillates with a growing "
-                                f"error ({worst:.2f} deg) without latching a fault.")
-                elif worst <= PAPER_TRACKING_BOUND_DEG:
-                    sentence = f"With {gains} the simulation stays inside the paper's bound ({worst:.2f} deg)."
-                else:
-                    sentence = (f"With {gains} the error ({worst:.2f} deg) exceeds the paper's "
-                                f"{PAPER_TRACKING_BOUND_DEG} deg: the simulated force loop (K_L = 1000 N/m, k_ps read "
-                                f"as (rad/s)/N) is slower than the paper's hardware.")
-                rows.append({"what": f"{claim} [{k}]", "paper": f"±{PAPER_TRACKING_BOUND_DEG} deg",
-                             "sim": f"max {_fmt(m['max_abs_error_deg'])} deg (roll / pitch)", "note": sentence})
-
-    tracking_row(["roll", "pitch", "both"], "tracking error, experiment")
-    for k in [kk for base in ("startup", "startup_offset") for kk in (base, base + "_auto")]:
-        if k in S:
-            m = S[k]
-            sw = m["tracking_switch_s"]
-            note = (f"Both axes switch to tracking at {_fmt(sw, 3)} s. "
-                    + (f"Then fault ({_fault_names(m['faults'])}) at {_fmt(m['first_fault_s'], 3)} s: "
-                       "with these gains the loop does not hold after the pretension."
-                       if m["faults"] else "No fault: the bundle pretensioned the strings to f_min first."))
-            rows.append({"what": f"windup -> tracking transition [{k}]",
-                         "paper": "windup gains until the first zero crossing of the angle error (Fig. 15)",
-                         "sim": f"switch at {_fmt(sw, 3)} s", "note": note})
-    for k in ("chirp_roll", "chirp_pitch"):
-        for kk in (k, k + "_auto"):
-            if kk in S and "cycle_max_error_deg" in S[kk]:
-                c = S[kk]["cycle_max_error_deg"]
-                trend = "grows" if all(a is not None and b is not None and b >= a for a, b in zip(c, c[1:])) else "does not grow monotonically"
-                rows.append({"what": f"error per Table III cycle [{kk}]",
-                             "paper": "increasing marginally with velocity and acceleration",
-                             "sim": f"{_fmt(c)} deg", "note": f"The per-cycle maximum error {trend} with the cycle's speed"
-                             + (f"; fault ({_fault_names(S[kk]['faults'])})." if S[kk]["faults"] else ".")})
-    for k in ("mass_none", "mass_plus100", "mass_plus200", "mass_plus300"):
-        for kk in (k, k + "_auto"):
-            if kk in S:
-                m = S[kk]
-                paper = SCENARIOS[k].paper
-                rows.append({"what": f"follower mass [{kk}]", "paper": paper,
-                             "sim": f"max {_fmt(m['max_abs_error_deg'])} deg, faults: {_fault_names(m['faults'])}",
-                             "note": "Holds the loop." if not m["faults"] and max(m["max_abs_error_deg"]) < 5 else
-                             "Does not hold the loop with these gains in this model."})
-    if "sim_current" in S:
-        for kk in ("sim_current", "sim_current_auto"):
-            if kk in S:
-                m = S[kk]
-                rows.append({"what": f"paper's simulation configuration [{kk}]", "paper": "simulation error very small",
-                             "sim": f"max {_fmt(m['max_abs_error_deg'])} deg, faults: {_fault_names(m['faults'])}",
-                             "note": "A pure P force loop on motor current cannot hold the string tension against the "
-                                     "load torque h f without steady error; the paper's Simscape model evidently differs."})
+    rows = scenario_rows(metrics.get("scenarios", {}))
     fs = metrics.get("fmin_sweep")
     if fs:
         for label in ("upper", "lower"):
