@@ -17,7 +17,7 @@ COLOURS = ("#1f77b4", "#d62728", "#2ca02c")
 
 
 def closed_loop_figure(result, path: Path, motor_angle_max: float | None = None) -> Path:
-    """Three stacked panels sharing time: angles (deg), tensions (N), motor angles (rad)."""
+    """Three stacked panels sharing time: angles (deg), tensions (N), motor angles (rad); scenario.figure's title."""
     log, m, p = result.log, result.metrics, result.params
     t = log["t"]
     fig, axes = plt.subplots(3, 1, figsize=(9, 8.2), sharex=True, constrained_layout=True)
@@ -55,9 +55,11 @@ def closed_loop_figure(result, path: Path, motor_angle_max: float | None = None)
     ax.set_xlabel("time [s]")
     ax.legend(loc="upper right", fontsize=8, ncol=5)
     ax.grid(alpha=0.3)
-    err = m["max_abs_error_deg"]
-    fig.suptitle(f"{result.scenario.title} [{result.key}]\nmax |error| after {m['error_measured_after_s']:g} s: "
-                 f"roll {err[0]:.2f} deg, pitch {err[1]:.2f} deg", fontsize=11)
+    err, switch = m["max_abs_error_deg"], m["tracking_switch_s"]
+    line = f"max |error| after {m['error_measured_after_s']:g} s: roll {err[0]:.2f} deg, pitch {err[1]:.2f} deg"
+    if result.scenario.figure == "startup":      # Fig. 15's style: when each axis leaves the windup gains
+        line = f"windup -> tracking at {' / '.join('never' if s is None else f'{s:.3f} s' for s in switch)}; {line}"
+    fig.suptitle(f"{result.scenario.title} [{result.key}]\n{line}", fontsize=11)
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
