@@ -185,13 +185,31 @@ def design_document(space: DesignSpace, u: np.ndarray, name: str) -> dict:
 
 
 @lru_cache(maxsize=1)
-def _lengths_function():
-    """λ(θ; l1, l2, r) of eq. 3-4 as a NumPy function (the derivation, lambdified once)."""
+def _rest_model():
+    """(λ(θ), J_Λ(θ), G(θ)) of eq. 4-6 as one NumPy function of θ and the design's numbers: the
+    derivation, lambdified once for every design."""
     import sympy as sp
 
     from .model import symbols as S
-    from .model.kinematics import string_lengths
-    return sp.lambdify((S.theta[0], S.theta[1], S.l1, S.l2, S.r), list(string_lengths()), "numpy")
+    from .model.dynamics import follower_kinematics, gravity_vector
+    from .model.kinematics import jacobian, string_lengths
+    lam = string_lengths()
+    args = (S.theta[0], S.theta[1], S.l1, S.l2, S.r, S.m, *S.rho, *S.gravity)
+    return sp.lambdify(args, [lam, jacobian(lam), gravity_vector(follower_kinematics())], "numpy")
+
+
+def rest_lengths(p: Params, theta: tuple[float, float]) -> np.ndarray:
+    """The string lengths l_s = λ − f/K_L that hold the follower at rest at θ with the allocation's
+    tensions (eq. 6, τ = G(θ), the selected column)."""
+    from .model.allocation import force_matrix_entries, select_column
+    g, fo = p.geometry, p.follower
+    lam, jac, grav = _rest_model()(theta[0], theta[1], g.l1, g.l2, g.r, fo.mass, *fo.com, *fo.gravity)
+    lam, jac, tau = np.array(lam, float).ravel(), np.array(jac, float), np.array(grav, float).ravel()
+    F = np.array(force_matrix_entries(jac, tau, p.string.f_min), float)
+    col = select_column(F, p.string.f_min, 1e-9)
+    if col is None:
+        return np.full(3, np.nan)
+    return lam - F[:, col] / p.string.stiffness
 
 
 def violated(space: DesignSpace, p: Params) -> str:
@@ -205,15 +223,15 @@ def violated(space: DesignSpace, p: Params) -> str:
     twist = math.sqrt(max(s.unwound_length**2 - ls0**2, 0.0)) / s.radius
     if twist < c["min_rest_twist"] * lim.motor_angle_min:
         return "min_rest_twist"
-    # Along each axis to ±min_reach, every string at f_min stays between the motor-angle floor and ceiling.
-    lam = _lengths_function()
+    # Along each axis to ±min_reach the joint holds its follower at rest with every string between the
+    # motor-angle floor and ceiling (a joint that cannot carry its own payload is not a design).
     l_floor = math.sqrt(max(s.unwound_length**2 - (s.radius * lim.motor_angle_min) ** 2, 0.0))
     l_ceiling = math.sqrt(max(s.unwound_length**2 - (s.radius * lim.motor_angle_max) ** 2, 0.0))
     l_ceiling = max(l_ceiling, s.unwound_length * stroke_limit_ratio(s.count))
     for t in np.linspace(-c["min_reach"], c["min_reach"], 9):
         for th in ((t, 0.0), (0.0, t)):
-            ls = np.array(lam(th[0], th[1], g.l1, g.l2, g.r), float) - s.f_min / s.stiffness
-            if np.any(ls > l_floor) or np.any(ls < l_ceiling):
+            ls = rest_lengths(p, th)
+            if not np.all((ls <= l_floor) & (ls >= l_ceiling)):
                 return "min_reach"
     return ""
 

@@ -291,3 +291,21 @@ def test_float_arm_cross_compiles_warning_free_for_the_cortex_m4(tmp_path):
         r = subprocess.run([ARM_CC, *ARM, *STRICT, "-c", name, "-o", str(tmp_path / (name + ".o"))], cwd=folder,
                            capture_output=True, text=True)
         assert r.returncode == 0 and not r.stderr, (name, r.stderr)
+
+
+def test_lumped_bodies_load_as_parameter_files(tmp_path):
+    """The lumped body of every segment of an arm of 210, 150 and 90 g followers is a valid follower: the
+    sums leave a rounding residue (a com of 2.8e-17 m at the tip) that the loader refuses, so it must be 0."""
+    from derive.params import dump_params, parse
+    from derive.targets.chain import lumped_bodies
+    from .conftest import variant_doc
+    names = []
+    for grams in (210, 150, 90):
+        (tmp_path / f"seg{grams}.toml").write_text(dump_params(variant_doc(**{"follower.mass": grams / 1000})))
+        names.append(f"seg{grams}.toml")
+    chain = parse_chain({"name": "a", "chain": {"segments": names, "spacing": [0.06, 0.06]}}, "arm.toml", tmp_path)
+    for k, lump in enumerate(lumped_bodies(chain)):
+        assert all(v == 0.0 or abs(v) >= 1e-12 for v in lump.com), lump.com
+        doc = {**chain.segments[k].raw, "follower": {**chain.segments[k].raw["follower"], "mass": lump.mass,
+                                                     "com": list(lump.com), "inertia": [list(r) for r in lump.inertia]}}
+        parse(doc, "lumped")

@@ -237,17 +237,23 @@ class NoOperatingPoint(ValueError):
 
 
 def no_operating_point(model: ClosedLoopModel, cfg: SynthesisConfig) -> str:
-    """Why the joint cannot rest even at θ = 0, in the user's terms."""
+    """Why the joint cannot rest even at θ = 0, in the user's terms: the string and the stroke limit it breaks."""
     p = model.p
     s, lim = p.string, p.limits
     col = model.column_candidates(np.zeros(2))[0]
     f = model.rest_tensions(np.zeros(2), col)
-    lam0 = p.geometry.l1 + p.geometry.l2
-    ls = lam0 - f / s.stiffness
+    ls = (p.geometry.l1 + p.geometry.l2) - f / s.stiffness
     ts = np.sqrt(np.maximum(s.unwound_length**2 - ls**2, 0.0)) / s.radius
+    names = ("top", "left", "right")
+    high = [n for n in range(3) if ts[n] > lim.motor_angle_max or ls[n] <= 0]
+    if high:
+        n = max(high, key=lambda k: f[k])
+        return (f"the joint cannot hold its follower at theta = 0: the {names[n]} string needs {f[n]:.3g} N, more "
+                f"than it reaches wound to limits.motor_angle_max = {lim.motor_angle_max:.4g} rad; raise "
+                f"string.stiffness or geometry.r, or lighten the follower or lower its centre of mass")
     n = int(np.argmin(ts))
-    return (f"the joint cannot rest at theta = 0: string {n + 1} needs {f[n]:.3g} N, at a motor angle of "
-            f"{ts[n]:.3g} rad against limits.motor_angle_min = {lim.motor_angle_min:g} rad; lengthen "
+    return (f"the joint cannot rest at theta = 0: the {names[n]} string at {f[n]:.3g} N sits at a motor angle of "
+            f"{ts[n]:.3g} rad, below limits.motor_angle_min = {lim.motor_angle_min:g} rad; lengthen "
             f"string.unwound_length, or lower limits.motor_angle_min")
 
 

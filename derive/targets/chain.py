@@ -81,6 +81,9 @@ def lumped_bodies(chain: ChainParams) -> list[Lumped]:
             inertia += np.array(s.follower.inertia) + s.follower.mass * (d @ d * np.eye(3) - np.outer(d, d))
         com_fk = c - np.array([0.0, 0.0, z_origin[k]])
         inertia = 0.5 * (inertia + inertia.T)
+        # Rounding residue of the sums (a com of 3e-17 m) is zero: the loader refuses magnitudes below 1e-12.
+        com_fk = np.where(np.abs(com_fk) < 1e-12, 0.0, com_fk)
+        inertia = np.where(np.abs(inertia) < 1e-15, 0.0, inertia)
         out.append(Lumped(float(m), tuple(float(v) for v in com_fk), tuple(tuple(float(v) for v in r) for r in inertia)))
     return out
 

@@ -18,6 +18,7 @@ from derive.cache_key import cache_key
 from derive.codegen.config import CodegenConfig
 from derive.generate import generate
 from derive.params import Params, dump_params, load, parse
+from derive.model.allocation import select_column
 from derive.model.plant_numbers import wound_motor_angles  # noqa: F401 (re-exported: the harness's name)
 from derive.synthesis.resolve import resolve
 
@@ -140,6 +141,22 @@ def holds(metrics: dict) -> bool:
     return metrics["faults"] == 0 and max(metrics["max_abs_error_deg"]) <= HOLD_LIMIT_DEG
 
 
+def rest_motor_angles(p: Params, model, theta0: np.ndarray) -> np.ndarray:
+    """The "wound" start: motor angles at which the strings hold the follower at rest at theta0 with the
+    allocation's tensions (eq. 6 at τ = G(θ₀), the selected column), as after the windup. Where gravity
+    exerts no torque there (a centred follower, the joint upright) that is every string at f_min."""
+    lam = np.array(model.load("triad_lambda")(theta0)).ravel()
+    tau = np.array(model.load("triad_gravity")(theta0)).ravel()
+    if not np.any(tau):
+        return wound_motor_angles(p, lam)
+    F = np.array(model.load("triad_force_matrix")(theta0, tau)[0])
+    col = select_column(F, p.string.f_min, 1e-9)
+    if col is None:
+        return wound_motor_angles(p, lam)
+    ls = lam - F[:, col] / p.string.stiffness
+    return np.sqrt(np.maximum(p.string.unwound_length**2 - ls**2, 0.0)) / p.string.radius
+
+
 def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False,
         overrides: dict[str, float] | None = None, plant_params_file: Path | str | None = None,
         plant: PlantConfig | None = None, setpoints=None, stop_motor_angle: float = -1.0,
@@ -176,8 +193,7 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     loop = ClosedLoop(out, pout, cfg, overrides, python_controller=ref)
     theta0 = np.array(sc.initial_theta, float)
     if sc.start == "wound":
-        lam = np.array(load_python_model(pout).load("triad_lambda")(theta0)).ravel()
-        theta_s0 = wound_motor_angles(pp, lam)
+        theta_s0 = rest_motor_angles(pp, load_python_model(pout), theta0)
     else:
         theta_s0 = np.zeros(3)
     loop.reset(theta=theta0, theta_s=theta_s0)

@@ -46,10 +46,10 @@ def _stage_error(stage: str, err: BaseException) -> str:
     return f"{stage}: {last}"
 
 
-def _scenario_metrics(key: str, params_file: Path) -> dict:
+def _scenario_metrics(key: str, params_file: Path, short: bool = False) -> dict:
     from . import runner
     from .scenarios import SCENARIOS
-    m = runner.run(SCENARIOS[key], params_file).metrics
+    m = runner.run(SCENARIOS[key], params_file, short=short).metrics
     return {"max_error_deg": float(max(m["max_abs_error_deg"])), "faults": int(m["faults"]),
             "first_fault_s": m.get("first_fault_s"), "tracking_switch_s": m.get("tracking_switch_s")}
 
@@ -78,8 +78,10 @@ def _identification(params_file: Path, directory: Path) -> dict:
             "excite_faults": int(r.metrics["faults"])}
 
 
-def run_design(doc: dict, directory: str | Path, identification: bool = False, targets: bool = True) -> dict:
-    """One design, every stage (a Dask task): {name, params, status, reason, metrics, seconds}."""
+def run_design(doc: dict, directory: str | Path, identification: bool = False, targets: bool = True,
+               short: bool = False) -> dict:
+    """One design, every stage (a Dask task): {name, params, status, reason, metrics, seconds, stage_seconds}.
+    short: the scenarios' first seconds only (the test suite's budget)."""
     t0 = time.perf_counter()
     d = Path(directory) / doc["name"]
     d.mkdir(parents=True, exist_ok=True)
@@ -87,6 +89,13 @@ def run_design(doc: dict, directory: str | Path, identification: bool = False, t
     pf.write_text(dump_params(doc))
     row: dict = {"name": doc["name"], "params": doc, "status": "traceback", "reason": "", "metrics": {}}
     stage = "generate"
+    stages: dict[str, float] = {}
+    t_stage = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal t_stage
+        stages[name] = round(time.perf_counter() - t_stage, 3)
+        t_stage = time.perf_counter()
     try:
         rc, line = _cli("derive", ["generate", "--params", str(pf), "--out", str(d / "gen")])
         if rc != 0:
@@ -97,7 +106,8 @@ def run_design(doc: dict, directory: str | Path, identification: bool = False, t
         m = row["metrics"]
         m["holds"] = bool(cert["holds"])
         m["spectral_radius"] = float(cert["spectral_radius_max"])
-        m["robust_spectral_radius"] = float(cert.get("robust", {}).get("spectral_radius_max", math.nan))
+        m["robust_spectral_radius"] = float(cert.get("robust", {}).get("spectral_radius_max") or math.nan)
+        lap("generate")
         if targets:
             m["targets"] = {}
             for target in TARGETS:
@@ -109,22 +119,26 @@ def run_design(doc: dict, directory: str | Path, identification: bool = False, t
                         "float": ["generate", "--params", str(pf), "--out", str(d / "gen-float"),
                                   "--precision", "float"]}[target]
                 rc, line = _cli("derive", argv)
+                lap(target)
                 m["targets"][target] = rc
                 if rc != 0:
                     row.update(status="traceback", reason=f"{target}: exit {rc}: {line}")
                     return row
         for key in SCENARIO_KEYS:
             stage = key
-            m[key] = _scenario_metrics(key, pf)
+            m[key] = _scenario_metrics(key, pf, short)
+            lap(key)
         if identification:
             stage = "identify"
             m["identify"] = _identification(pf, d)
+            lap("identify")
         row["status"] = "held" if meets_goals(m) else "generated"
         row["reason"] = "" if row["status"] == "held" else missed_goals(m)
     except Exception as err:   # noqa: BLE001 -- the zoo records a crash of any stage instead of dying
         row.update(status="traceback", reason=_stage_error(stage, err))
     finally:
         row["seconds"] = time.perf_counter() - t0
+        row["stage_seconds"] = stages
     return row
 
 
