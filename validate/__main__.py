@@ -20,6 +20,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from derive.params import ParamsError, load
+from derive.synthesis.resolve import SynthesisError
 
 from . import studies
 from .report import notes
@@ -101,6 +102,12 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
         pmap = pool.map if pool is not None else map
         results = pmap(runner.run_job, [(sc, pf, engine) for _, sc, pf, _, _ in jobs])
         for (key, sc, pf, gains, first), result in zip(jobs, results):
+            if isinstance(result, runner.Refused):        # its synthesis found no gain set: one line, the rest runs
+                metrics.setdefault("refused", {})[key] = result.reason
+                print(f"warning: {key}: {result.reason}", file=sys.stderr)
+                if first:
+                    bar.update()
+                continue
             if gains is None:
                 g = result.params.control
                 gains = f"auto: k_ps={g.kps:.4g}, tracking k_p={g.tracking.kp:.4g}, k_i={g.tracking.ki:.4g}, k_d={g.tracking.kd:.4g}"
@@ -111,7 +118,12 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
         if with_fmin:
             bar.set_postfix_str("fmin_sweep")
             fmin_file = runner.auto_params_file(params_of("roll"), tuned_dir)
-            sweep = runner.fmin_sweep(fmin_file, tuned_dir / "fmin", progress=bar.update, map_fn=pmap)
+            try:
+                sweep = runner.fmin_sweep(fmin_file, tuned_dir / "fmin", progress=bar.update, map_fn=pmap)
+            except SynthesisError as err:
+                metrics.setdefault("refused", {})["fmin_sweep"] = str(err)
+                print(f"warning: fmin_sweep: {err}", file=sys.stderr)
+                with_fmin = False
     if with_fmin:
         base = params_of("roll")
         sweep["gains"] = "auto"

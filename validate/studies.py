@@ -131,7 +131,7 @@ def run_zoo(args: argparse.Namespace) -> int:
         return 2
     bar = tqdm(total=args.samples, desc="zoo", unit="design", file=sys.stderr)
     doc = zoo.zoo(args.space, args.samples, args.seed, out, args.scheduler, args.workers,
-                  identification=not args.no_identify, progress=lambda row: bar.update())
+                  identify=0 if args.no_identify else None, progress=lambda row: bar.update())
     bar.close()
     out.mkdir(parents=True, exist_ok=True)
     doc["figure"] = zoo_figure(doc, out / "zoo_tracking.png").name
@@ -148,7 +148,7 @@ def run_zoo(args: argparse.Namespace) -> int:
         both = f"{m['both']['max_error_deg']:.3f}" if "both" in m else "-"
         chirp = f"{m['chirp_roll']['max_error_deg']:.3f}" if "chirp_roll" in m else "-"
         print(f"{r['name']:<14} {r['status']:<10} {both:>10} {chirp:>11}  {r['reason']}")
-    print(f"wrote {out / 'zoo.json'} and {page}: {s['designs']} designs, {s['held']} held, {s['generated']} generated, "
+    print(f"wrote {out / 'zoo.json'} and {page}: {s['designs']} designs, {s['generated']} generated, {s['held']} of them held, "
           f"{s['refused']} refused, {s['tracebacks']} tracebacks, worst both {s['worst_tracking_deg']} deg "
           f"({doc['wall_time_s']:.0f} s)")
     return 0

@@ -7,7 +7,8 @@ import math
 import re
 from typing import Any
 
-from .types import Control, Drive, Follower, Gains, Geometry, Limits, Motor, Params, ParamsError, Sensors, StringParams
+from .types import (Control, Drive, Envelope, Follower, Gains, Geometry, Limits, Motor, Params, ParamsError, Sensors,
+                    StringParams)
 
 # ---------------------------------------------------------------------------
 # Schema: section -> key -> (kind, expectation). Kinds are checked by _check.
@@ -56,6 +57,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
     "control.tracking": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
     "drive": {"velocity_bandwidth_hz": (_POS, "Hz"), "integral_corner_hz": (_NONNEG, "Hz")},
     "sensors": {"imu_window": ("window", ""), "imu_order": ("order", "")},
+    "envelope": {"mass": ("range+", "kg"), "com_z": ("range", "m"), "stiffness_scale": ("range+", "")},
     "limits": {
         "joint_angle": (_POS, "rad"),
         "motor_angle_min": (_NONNEG, "rad"),
@@ -69,8 +71,9 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "f_min_rate": (_POS, "N/s"),
     },
 }
-_OPTIONAL_SECTIONS = {"limits", "drive", "sensors"}
-_TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive", "sensors"}
+_OPTIONAL_SECTIONS = {"limits", "drive", "sensors", "envelope"}
+_TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive", "sensors", "envelope"}
+ENVELOPE_DEFAULTS = {"stiffness_scale": [0.8, 1.2]}
 SENSOR_DEFAULTS = {"imu_window": 5, "imu_order": 1}   # measured best under 150 instructions (README)
 LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05,
                   "stuck_force": 1e-4, "stuck_change": 0.005, "f_min_rate": 1.0}
@@ -126,6 +129,14 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
         if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
             raise ParamsError(key, value, f"an integer from {lo} to {hi}", source)
         return value
+    if kind in ("range", "range+"):
+        ok = isinstance(value, list) and len(value) == 2 and all(_is_number(v) and math.isfinite(v) for v in value)
+        if not ok or not value[0] <= value[1] or (kind == "range+" and value[0] <= 0):
+            raise ParamsError(key, value, f"[min, max] with {'0 < ' if kind == 'range+' else ''}min <= max{unit_text}",
+                              source)
+        for v in value:
+            _check_magnitude(key, v, unit_text, source, value)
+        return (float(value[0]), float(value[1]))
     if kind == "bool":
         if not isinstance(value, bool):
             raise ParamsError(key, value, "true or false", source)
@@ -295,6 +306,17 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
         raise ParamsError("sensors.imu_order", sensors.imu_order,
                           f"less than sensors.imu_window - 1 = {sensors.imu_window - 1} (a smoothing fit)", source)
 
+    envelope = None
+    if "envelope" in doc:
+        env = _read_section(doc, "envelope", source, defaults={"stiffness_scale": (0.8, 1.2)})
+        envelope = Envelope(**env)
+        if not env["mass"][0] <= follower.mass <= env["mass"][1]:
+            raise ParamsError("envelope.mass", list(env["mass"]),
+                              f"a range that contains follower.mass = {follower.mass:g} kg", source)
+        if not env["com_z"][0] <= follower.com[2] <= env["com_z"][1]:
+            raise ParamsError("envelope.com_z", list(env["com_z"]),
+                              f"a range that contains follower.com[2] = {follower.com[2]:g} m", source)
+
     # The strings must hold f_min at theta = 0 with a length inside the stroke [l_min, l_u].
     working = rest_string_length(geometry) - string.f_min / string.stiffness
     if l_min <= working <= lu and rest_string_length(geometry) - limits.f_min_max / string.stiffness < l_min:
@@ -307,5 +329,6 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
             f"a length that spans the triad at theta = 0: lambda(0) - f_min/K_L = {working:.6g} m "
             f"must lie in [l_min, l_u] = [{l_min:.6g}, {lu:.6g}] m", source,
         )
-    return Params(name, geometry, follower, string, motor, control, limits, drive, source, sha256, doc, sensors=sensors)
+    return Params(name, geometry, follower, string, motor, control, limits, drive, source, sha256, doc, sensors=sensors,
+                  envelope=envelope)
 

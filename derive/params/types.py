@@ -126,6 +126,18 @@ class Sensors:
 
 
 @dataclass(frozen=True)
+class Envelope:
+    """The payloads the joint must hold ([envelope], optional; the synthesis holds every corner): the
+    follower's total mass (kg) and its centre of mass along the follower's axis, com_z (m), each a
+    [min, max]; the inertia of a corner is the file's scaled by its mass (a payload of the same shape);
+    stiffness_scale: the strings' K_L against the file's, [min, max] (default ±20 %)."""
+
+    mass: tuple[float, float]
+    com_z: tuple[float, float]
+    stiffness_scale: tuple[float, float] = (0.8, 1.2)
+
+
+@dataclass(frozen=True)
 class Limits:
     """Fault thresholds: joint angle (rad), motor angle window (rad), slack string
     tension (N) and duration (s); a load cell whose reading moves less than
@@ -161,4 +173,5 @@ class Params:
     sha256: str = ""
     raw: dict = field(default_factory=dict, repr=False, compare=False)
     sensors: Sensors = Sensors()
+    envelope: Envelope | None = None
 

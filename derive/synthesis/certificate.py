@@ -71,7 +71,8 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
         "grid": {"theta_max_rad": w, "points_per_axis": cfg.grid_points,
                  "excluded_outside_stroke_window": excluded,
                  "excluded_under_mismatch": [{"theta": [_r(v) for v in mismatched.points[i]], "stiffness": m.stiffness,
-                                              "payload": m.payload}
+                                              "payload": m.payload,
+                                              **({"mass": m.mass, "com_z": m.com_z} if m.mass is not None else {})}
                                              for (i, m), ok in mismatched.feasible.items() if not ok],
                  "equilibrium": "q = theta held, rest tensions of the allocation (one string at f_min), "
                                 "motor angles from eq. 1; at ties every tied column"},
@@ -82,7 +83,9 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
         "rate_hz": c.rate,
         "discretisation": "exact zero-order hold of the linearised plant over 1/rate, no computation delay (as the harness)",
         "robust": {"mismatch": cfg.mismatch, "spectral_radius_max": _r(robust) if math.isfinite(robust) else None,
-                   "holds": bool(robust < 1)},
+                   "holds": bool(robust < 1),
+                   **({"envelope": {"mass": list(p.envelope.mass), "com_z": list(p.envelope.com_z),
+                                    "stiffness_scale": list(p.envelope.stiffness_scale)}} if p.envelope else {})},
         "command_noise": {"std": _r(noise) if math.isfinite(noise) else None, "limit": _r(noise_limit(p, cfg)),
                           "unit": "rad/s" if c.output == "velocity" else "A",
                           "sensors": {"angle_noise_rad": cfg.angle_noise, "force_noise_N": cfg.force_noise}},

@@ -8,8 +8,10 @@ Plant (continuous, the harness's assumptions without its non-smooth parts):
     current mode:  I_n = c_n
 
 with taut strings, no Coulomb friction, no dead zone and no limits (a linearisation sees
-none of them). Payload mismatch scales D, C, G together (mass and inertia by the same
-factor, as m and I enter them linearly); stiffness mismatch scales K_L.
+none of them). The plant is the generated ``triad_plant_parametric`` with its strings and
+follower as a vector of numbers: payload mismatch scales m and I together (so D, C, G, which
+they enter linearly), an [envelope] corner sets the follower's mass (its inertia scaled with
+it) and centre-of-mass height; stiffness mismatch scales K_L.
 
 Controller (discrete, period dt, the bundle's step): C1 with the trapezoidal integral
 I⁺ = I + dt (e + e₋₁)/2, u = q̈ + k_p e + k_i I⁺ + k_d (q̇ − θ̇); C2 + C3 of the
@@ -37,6 +39,7 @@ from ..functions.controller import motor_rate_reference
 from ..model.allocation import select_column
 from ..model.feedforward import h_min
 from ..params import Params
+from ..functions.plant import PLANT_PARAMETERS, plant_parameters
 from ..model.plant_numbers import drive_gains
 
 Functions = Mapping[str, ca.Function]
@@ -64,10 +67,13 @@ class GainSet:
 
 @dataclass(frozen=True)
 class Mismatch:
-    """The plant against the controller's model: K_L and payload (mass and inertia) factors."""
+    """The plant against the controller's model: K_L and payload (mass and inertia) factors, or an
+    [envelope] corner: the follower's mass (kg; its inertia scaled with it) and com_z (m)."""
 
     stiffness: float = 1.0
     payload: float = 1.0
+    mass: float | None = None
+    com_z: float | None = None
 
 
 class ClosedLoopModel:
@@ -78,8 +84,7 @@ class ClosedLoopModel:
         self.p = p
         self.velocity = p.control.output == "velocity"
         self.dt = p.control.dt
-        fd, lam_f = functions["triad_forward_dynamics"], functions["triad_lambda"]
-        ls_f, h_f = functions["tsa_string_length"], functions["tsa_transmission"]
+        lam_f, h_f = functions["triad_lambda"], functions["tsa_transmission"]
         ctrl = functions["triad_controller_model"]
         self._ctrl_model = ctrl
         self._lam = lam_f
@@ -92,22 +97,21 @@ class ClosedLoopModel:
         theta, theta_dot = ca.SX.sym("theta", 2), ca.SX.sym("theta_dot", 2)
         theta_s, omega, xi = ca.SX.sym("theta_s", 3), ca.SX.sym("omega", 3), ca.SX.sym("xi", 3)
         cmd = ca.SX.sym("cmd", 3)
-        k_l, s_pay = ca.SX.sym("k_l"), ca.SX.sym("s_pay")
+        # The plant: the generated triad_plant_parametric, its strings and follower a run-time vector
+        # (PLANT_PARAMETERS), so that a mismatch corner or an [envelope] corner is a vector of numbers.
+        mis = ca.SX.sym("plant", len(PLANT_PARAMETERS))
+        self._plant_nominal = np.array(plant_parameters(p))
         x = ca.vertcat(theta, theta_dot, theta_s, omega, *( [xi] if self.velocity else []))
         self.nx = x.numel()
 
-        lam = lam_f(theta)
-        ls = ca.vertcat(*[ls_f(theta_s[n]) for n in range(3)])
-        h = ca.vertcat(*[h_f(theta_s[n]) for n in range(3)])
-        f = k_l * p.string.stiffness * (lam - ls)
-        a_free = fd(theta, theta_dot, ca.DM.zeros(3))                  # −D⁻¹ (C θ̇ + G): payload-invariant
-        a_strings = fd(theta, theta_dot, f) - a_free                   # −D⁻¹ J f: divided by the payload factor
-        theta_ddot = a_free + a_strings / s_pay
+        theta_ddot, f, h, _ = functions["triad_plant_parametric"](theta, theta_dot, theta_s, ca.DM.ones(3), mis)
+        self._mass_p = functions["triad_mass_parametric"]
+        self._free_p = ca.Function("free", [theta, mis], [functions["triad_plant_parametric"](
+            theta, ca.DM.zeros(2), ca.DM.zeros(3), ca.DM.zeros(3), mis)[0]])
         current = kpd * (cmd - omega) + xi if self.velocity else cmd
         omega_dot = (mo.torque_constant * current - h * f) / mo.inertia
         rhs = [theta_dot, theta_ddot, omega, omega_dot] + ([kid * (cmd - omega)] if self.velocity else [])
         xdot = ca.vertcat(*rhs)
-        mis = ca.vertcat(k_l, s_pay)
         self._plant = ca.Function("plant_lin", [x, cmd, mis],
                                   [xdot, ca.jacobian(xdot, x), ca.jacobian(xdot, cmd), f, h])
 
@@ -123,7 +127,8 @@ class ClosedLoopModel:
         _tau, F, _det = ctrl(theta, theta_dot, u)
         f_sel = ca.mtimes(F, col)
         omega_hat = (theta_s - ts_prev) / self.dt
-        omega_lam = motor_rate_reference(functions["triad_jacobian"](theta), theta_dot, h, h_min(p))
+        h_ctrl = ca.vertcat(*[h_f(theta_s[n]) for n in range(3)])      # the controller's own model of h
+        omega_lam = motor_rate_reference(functions["triad_jacobian"](theta), theta_dot, h_ctrl, h_min(p))
         c = g[0] * (f_sel - f) - g[4] * (omega_hat - omega_lam)
         self._rate_ref = ca.Function("rate_ref", [x], [ca.jacobian(omega_lam, theta_dot)])
         z_next = ca.vertcat(i_next, e, theta_s)
@@ -176,11 +181,25 @@ class ClosedLoopModel:
         needs, τ = s G(θ₀). The controller's model asks for G(θ₀) + D u, and its integral settles at the
         u that supplies the rest, u* = (s − 1) D⁻¹ G(θ₀) (s = 1: u* = 0)."""
         z2 = np.zeros(2)
-        if mis.payload == 1.0:
+        if mis.payload == 1.0 and mis.mass is None and mis.com_z is None:
             return np.array(self._alloc(theta0, z2, z2))[:, col]
         g = np.array(self._ctrl_model(theta0, z2, z2)[0]).ravel()
         d = np.column_stack([np.array(self._ctrl_model(theta0, z2, e)[0]).ravel() - g for e in np.eye(2)])
-        return np.array(self._alloc(theta0, z2, (mis.payload - 1.0) * np.linalg.solve(d, g)))[:, col]
+        pv = self.plant_vector(mis)                     # the plant's G = −D_p θ̈ with no tension and at rest
+        g_plant = -np.array(self._mass_p(theta0, pv)) @ np.array(self._free_p(theta0, pv)).ravel()
+        return np.array(self._alloc(theta0, z2, np.linalg.solve(d, g_plant - g)))[:, col]
+
+    def plant_vector(self, mis: Mismatch) -> np.ndarray:
+        """PLANT_PARAMETERS of the plant ``mis``: K_L scaled; the follower's mass and inertia scaled by the
+        payload factor, or (an [envelope] corner) its mass set, the inertia scaled with it, its com_z set."""
+        v = self._plant_nominal.copy()
+        v[0] *= mis.stiffness
+        scale = mis.payload if mis.mass is None else mis.mass / v[3]
+        v[3] *= scale
+        v[7:13] *= scale
+        if mis.com_z is not None:
+            v[6] = mis.com_z
+        return v
 
     def rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch = Mismatch()) -> np.ndarray | None:
         """Motor angles that hold the rest tensions of the plant ``mis`` at theta0 (eq. 1 inverted), or
@@ -201,7 +220,7 @@ class ClosedLoopModel:
         that hold the nominal rest tensions."""
         p = self.p
         onehot = np.eye(3)[col]
-        mvec = np.array([mis.stiffness, mis.payload])
+        mvec = self.plant_vector(mis)
         ts = self.rest_motor_angles(theta0, col, mis)
         if ts is None:
             raise NoEquilibrium(f"theta = {list(theta0)}, {mis}: the rest tensions lie outside the stroke window")
@@ -260,7 +279,7 @@ class ClosedLoopModel:
         if hit is None:
             x, z = self.equilibrium(theta0, gains, col, mis)
             v = gains.ki * z[:2] + gains.kp * z[2:4]          # u* = k_p e* + k_i I*
-            mvec = np.array([mis.stiffness, mis.payload])
+            mvec = self.plant_vector(mis)
             c = np.array(self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], mvec)[0]).ravel()
             _, A, B, _, _ = (np.array(a) for a in self._plant(x, c, mvec))
             nx, nu = self.nx, 3
@@ -281,7 +300,7 @@ class ClosedLoopModel:
         """M from CasADi's Jacobians of the controller step (the reference for matrix())."""
         x, v, e, Ad, Bd, *_ = self.linear_plant(theta0, gains, col, mis)
         z = self._state(gains, x, v, e)
-        mvec = np.array([mis.stiffness, mis.payload])
+        mvec = self.plant_vector(mis)
         _, kx, kz, zx, zz, _ = (np.array(a) for a in self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], mvec))
         keep = self._kept(gains)
         return np.block([[Ad + Bd @ kx, Bd @ kz], [zx, zz]])[np.ix_(keep, keep)]
@@ -320,7 +339,7 @@ class ClosedLoopModel:
         """K with c = K X (the linearised C4 command in the coordinates of matrix())."""
         x, v, e, Ad, Bd, *_ = self.linear_plant(theta0, gains, col, mis)
         z = self._state(gains, x, v, e)
-        mvec = np.array([mis.stiffness, mis.payload])
+        mvec = self.plant_vector(mis)
         _, kx, kz, *_ = (np.array(a) for a in self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], mvec))
         K = np.hstack([kx, kz])
         return K[:, self._kept(gains)]
@@ -341,7 +360,7 @@ class ClosedLoopModel:
         if limit is not None:
             x, v, e, _, Bd, *_ = self.linear_plant(theta0, gains, col, Mismatch())
             z = self._state(gains, x, v, e)
-            c_star = np.array(self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], np.ones(2))[0]).ravel()
+            c_star = np.array(self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], self._plant_nominal)[0]).ravel()
             B = np.zeros((M.shape[0], 3))
             B[:self.nx] = Bd
         out, dev = np.empty((steps, 3)), np.empty((steps, 2))

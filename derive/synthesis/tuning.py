@@ -65,7 +65,13 @@ class SynthesisConfig:
     coarse_steps: int = 13                # per axis of the coarse grid (log-spaced)
     fine_steps: int = 7                   # per axis of the fine grid around the best
 
-    def mismatches(self) -> list[Mismatch]:
+    def mismatches(self, p: Params | None = None) -> list[Mismatch]:
+        """The plants the gains must hold: the nominal and the corners of ±mismatch K_L x payload, or, with
+        an [envelope], every corner of its stiffness_scale x mass x com_z."""
+        if p is not None and p.envelope is not None:
+            env = p.envelope
+            return [Mismatch()] + [Mismatch(k, mass=m, com_z=c) for k in env.stiffness_scale for m in env.mass
+                                   for c in env.com_z]
         d = self.mismatch
         return [Mismatch()] + [Mismatch(1 + a, 1 + b) for a in (-d, d) for b in (-d, d)]
 
@@ -117,10 +123,14 @@ def kps_range(p: Params) -> tuple[float, float]:
 
 def reach(model: ClosedLoopModel, cfg: SynthesisConfig) -> float:
     """The grid's half-width w: cfg.grid_half_width, or less when the joint cannot rest that far along
-    an axis. The largest w ≤ cfg.grid_half_width (bisection to 1 mrad) at which the nominal plant holds its
-    rest tensions inside the stroke window at (±w, 0) and (0, ±w): the joint's own reachable range."""
+    an axis. The largest w ≤ cfg.grid_half_width (bisection to 1 mrad) at which the nominal plant (and every
+    corner of an [envelope]) holds its rest tensions inside the stroke window at (±w, 0) and (0, ±w): the
+    joint's own reachable range."""
+    # With an [envelope] the range is where every declared payload can rest (each corner is a real plant).
+    plants = cfg.mismatches(model.p) if model.p.envelope is not None else [Mismatch()]
+
     def ok(w: float) -> bool:
-        return all(model.feasible(np.array(th)) for th in ((w, 0.0), (-w, 0.0), (0.0, w), (0.0, -w)))
+        return all(model.feasible(np.array(th), m) for th in ((w, 0.0), (-w, 0.0), (0.0, w), (0.0, -w)) for m in plants)
 
     if ok(cfg.grid_half_width):
         return cfg.grid_half_width
@@ -142,7 +152,7 @@ def grid(model: ClosedLoopModel, cfg: SynthesisConfig) -> list[np.ndarray]:
 class Evaluator:
     def __init__(self, model: ClosedLoopModel, points: list[np.ndarray], cfg: SynthesisConfig) -> None:
         self.model, self.points, self.cfg = model, points, cfg
-        self.mismatches = cfg.mismatches()
+        self.mismatches = cfg.mismatches(model.p)
         self.feasible = {(i, m): model.feasible(th, m) for i, th in enumerate(points) for m in self.mismatches}
 
     def radius(self, g: GainSet) -> float:
@@ -226,7 +236,8 @@ def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), p
             best = auto
         if auto.robust_radius < 1:
             return auto
-    return replace(best, limit=refusal(p, best, cfg, binding(model, points, best, cfg)))
+    return replace(best, limit=refusal(p, best, cfg, binding(model, points, best, cfg),
+                                       small_signal(model, points, best, cfg)))
 
 
 WINDUP_RATIOS = (0.7, 1.0)
@@ -319,12 +330,29 @@ def binding(model: ClosedLoopModel, points: list[np.ndarray], auto: AutoGains, c
                 except (ValueError, np.linalg.LinAlgError):
                     continue
                 if r > worst:
+                    plant = (f"payload x {m.payload:g}" if m.mass is None else
+                             f"follower {1e3 * m.mass:.4g} g with its centre of mass at {1e3 * m.com_z:.3g} mm")
                     worst, where = r, (f"at theta = ({th[0]:.3g}, {th[1]:.3g}) rad, {name} gains, K_L x {m.stiffness:g}, "
-                                       f"payload x {m.payload:g}")
+                                       f"{plant}")
     return where
 
 
-def refusal(p: Params, auto: AutoGains, cfg: SynthesisConfig, where: str = "") -> str:
+def small_signal(model: ClosedLoopModel, points: list[np.ndarray], auto: AutoGains, cfg: SynthesisConfig,
+                 n: int = 12) -> float:
+    """The least robust spectral radius among (up to n) candidates the large-signal rule rejected: below 1
+    when that rule binds, 1 or more when no candidate within the noise bound is stable even in the small."""
+    ev = Evaluator(model, points, replace(cfg, windup_ratio=auto.windup_ratio))
+    rejected = [t for t in auto.trials if t[3] == "transient"]
+    best = math.inf
+    for t in rejected[:: max(1, len(rejected) // n)][:n]:
+        try:
+            best = min(best, max(ev.radius(g) for g in gain_sets(model.p, t[0], t[1], ev.cfg)))
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+    return best
+
+
+def refusal(p: Params, auto: AutoGains, cfg: SynthesisConfig, where: str = "", small: float = math.inf) -> str:
     """The binding constraint of a refused design, in the user's terms (one line)."""
     trials = auto.trials
     finite = [t for t in trials if math.isfinite(t[2])]
@@ -336,8 +364,10 @@ def refusal(p: Params, auto: AutoGains, cfg: SynthesisConfig, where: str = "") -
         growth = math.log(reach_) * p.control.rate
         return (f"best robust spectral radius {reach_:.6g} >= 1, a mode growing at {growth:.3g} 1/s {where} "
                 f"(k_ps = {auto.kps:g}, pole {auto.omega:g} rad/s, windup at {auto.windup_ratio:g} x): no gain set "
-                f"within the sensor-noise bound holds the ±{cfg.mismatch:.0%} stiffness x payload mismatch; lighten "
-                f"the follower or lower its centre of mass, raise string.stiffness, or narrow [envelope]")
+                f"within the sensor-noise bound holds "
+                + ("every corner of [envelope]; narrow envelope.mass or envelope.com_z" if p.envelope else
+                   f"the ±{cfg.mismatch:.0%} stiffness x payload mismatch; lighten the follower or lower its centre "
+                   "of mass, or raise string.stiffness"))
     if why["noise"] == len(trials):
         return (f"no candidate within the sensor-noise bound: the motor command's noise exceeds "
                 f"{noise_limit(p, cfg):.3g} {unit} (what the drive follows in one period) for every gain set; "
@@ -346,6 +376,13 @@ def refusal(p: Params, auto: AutoGains, cfg: SynthesisConfig, where: str = "") -
     if why["equilibrium"] >= max(why["noise"], why["transient"]):
         return ("the loop cannot hold the joint at rest on the grid under the ±20 % mismatch (tensions outside "
                 "the stroke window); lengthen string.unwound_length or lower string.f_min")
+    if not small < 1:
+        return (f"no gain set within the sensor-noise bound is stable even in the small (least robust spectral radius "
+                f"{small:.4g}, a mode growing at {math.log(small) * p.control.rate:.3g} 1/s): the "
+                + ('force loop of C4 on a current-driven motor cannot hold this follower with these motors; use '
+                   'control.output = "velocity"' if p.control.output == "current" else
+                   f"velocity drive at {p.drive.velocity_bandwidth_hz:g} Hz cannot hold this follower; raise "
+                   f"[drive] velocity_bandwidth_hz or control.rate"))
     c_max, a_max = drive_capability(p)
     return (f"every gain set within the noise bound loses the startup hand-off (criterion 4: the drive's "
             f"{c_max:g} {unit}" + (f", {a_max:.3g} {unit}/s" if a_max else "") + " are exceeded); "

@@ -15,16 +15,17 @@ from pathlib import Path
 import numpy as np
 
 from derive.cache_key import cache_key
+from derive.constants import PRETENSION_TOL
 from derive.codegen.config import CodegenConfig
 from derive.generate import generate
 from derive.params import Params, dump_params, load, parse
 from derive.model.allocation import select_column
 from derive.model.plant_numbers import wound_motor_angles  # noqa: F401 (re-exported: the harness's name)
-from derive.synthesis.resolve import resolve
+from derive.synthesis.resolve import SynthesisError, resolve
 
 from ..loop.plant import Event, PlantConfig
 from .scenarios import FMIN_VALUES, SCENARIOS, TABLE_III, Scenario, chirp_cycle_samples, ramp
-from ..loop.sil import EVENT_SET_F_MIN, ClosedLoop, Log, load_python_model
+from ..loop.sil import EVENT_SET_F_MIN, EVENT_SUPPORT, ClosedLoop, Log, load_python_model
 
 ROOT = Path(__file__).resolve().parents[2]
 CACHE = ROOT / "build" / "validate"
@@ -184,6 +185,8 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     if sc.f_min_online is not None:          # (s after the settle, N): the bundle's set_f_min mid-run
         at, value = sc.f_min_online
         events = (Event(EVENT_SET_F_MIN, 0, int(round((sc.settle + at) * p.control.rate)), value=float(value)),)
+    if sc.support:                           # held from the first period until every string carries f_min
+        events = (*events, Event(EVENT_SUPPORT, 0, 0, value=float(pp.string.f_min) * (1 - PRETENSION_TOL)))
     cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle, engine=engine,
                                imu_estimator=sc.imu_estimator, events=events)
     ref = None
@@ -219,10 +222,22 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     return Result(sc.key, sc, p, log, metrics, overrides or {})
 
 
-def run_job(job: tuple[Scenario, Path, str]) -> Result:
-    """run(scenario, params_file, engine=engine) for a worker process (validate run's pool)."""
+@dataclass(frozen=True)
+class Refused:
+    """A run that could not start: its parameter file's control.gains = "auto" found no gain set (the line why)."""
+
+    key: str
+    reason: str
+
+
+def run_job(job: tuple[Scenario, Path, str]) -> Result | Refused:
+    """run(scenario, params_file, engine=engine) for a worker process (validate run's pool); a file whose
+    synthesis refuses is a Refused row, not the end of the whole run."""
     sc, params_file, engine = job
-    return run(sc, params_file, engine=engine)
+    try:
+        return run(sc, params_file, engine=engine)
+    except SynthesisError as err:
+        return Refused(sc.key, str(err))
 
 
 def tune(sc: Scenario, params_file: Path | str) -> tuple[dict[str, float], list[dict]]:

@@ -251,6 +251,7 @@ class Scenario:
     error_after_s: float | None = None       # s: also the max error after this time (an adaptation's)
     studies: frozenset[str] = frozenset()    # studies that run it (of STUDIES), e.g. FEEDFORWARD_STUDY
     compare: PaperRow | None = None          # its row kind in the report's paper comparison (None: no row)
+    support: bool = False                    # the follower held still until every string carries f_min (a hand, a latch)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "studies", frozenset(self.studies))
@@ -295,6 +296,10 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
              start="unwound", initial_theta=(0.03, -0.02), settle=0.0, figure="startup", duration=3.0,
              compare="windup_transition",
              paper="windup gains until the first zero crossing of the angle error, then tracking"),
+    Scenario("startup_supported", "Startup from unwound strings, the follower held at (1.7, -1.1) deg until its "
+             "strings are taut", trajectory="hold", start="unwound", initial_theta=(0.03, -0.02), settle=0.0,
+             figure="startup", duration=3.0, support=True,
+             paper="beyond the paper: a follower whose weight pulls it over is held while the strings take it up"),
     Scenario("roll", "Roll trajectory (Fig. 16, column 1)", trajectory="roll", studies=FEEDFORWARD_STUDY,
              compare="tracking_error", paper="experimental tracking within +-1.8 deg"),
     Scenario("pitch", "Pitch trajectory (Fig. 16, column 2)", trajectory="pitch", studies=FEEDFORWARD_STUDY,

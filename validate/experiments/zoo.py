@@ -25,7 +25,7 @@ import numpy as np
 from derive.params import dump_params, load
 
 STATUSES = ("held", "generated", "refused", "traceback")
-SCENARIO_KEYS = ("both", "chirp_roll", "startup_offset")
+SCENARIO_KEYS = ("both", "chirp_roll", "startup_offset", "startup_supported")
 TARGETS = ("fmu", "mjcf", "urdf", "tune", "float")
 GOALS = {"both_max_error_deg": 0.5, "chirp_roll_max_error_deg": 1.0, "strings_rel_error": 0.03,
          "follower_rel_error": 0.05}
@@ -87,7 +87,8 @@ def run_design(doc: dict, directory: str | Path, identification: bool = False, t
     d.mkdir(parents=True, exist_ok=True)
     pf = d / f"{doc['name']}.toml"
     pf.write_text(dump_params(doc))
-    row: dict = {"name": doc["name"], "params": doc, "status": "traceback", "reason": "", "metrics": {}}
+    row: dict = {"name": doc["name"], "params": doc, "status": "traceback", "reason": "",
+                 "metrics": {"mode": doc["control"]["output"]}}
     stage = "generate"
     stages: dict[str, float] = {}
     t_stage = time.perf_counter()
@@ -148,7 +149,7 @@ def missed_goals(m: dict) -> str:
     if not m.get("holds", False):
         out.append(f"certificate does not hold (radius {m.get('spectral_radius')})")
     for key, goal in (("both", GOALS["both_max_error_deg"]), ("chirp_roll", GOALS["chirp_roll_max_error_deg"]),
-                      ("startup_offset", math.inf)):
+                      ("startup_supported", math.inf)):
         s = m.get(key)
         if s is None:
             continue
@@ -179,7 +180,8 @@ def summarize(rows: list[dict]) -> dict:
     worst_chirp = max((r["metrics"]["chirp_roll"]["max_error_deg"] for r in generated if "chirp_roll" in r["metrics"]),
                       default=None)
     holding = sum(r["metrics"].get("holds", False) for r in generated)
-    return {"designs": n, **counts, "generated": len(generated), "tracebacks": counts["traceback"],
+    return {"designs": n, "generated": len(generated), "held": counts["held"], "missed_goals": counts["generated"],
+            "refused": counts["refused"], "tracebacks": counts["traceback"],
             "generated_holding_fraction": holding / n if n else None,
             "worst_tracking_deg": worst, "worst_chirp_roll_deg": worst_chirp,
             "median_seconds_per_design": float(np.median([r["seconds"] for r in rows])) if rows else None}
@@ -193,9 +195,11 @@ def ordered(rows: list[dict]) -> list[dict]:
 
 
 def zoo(space_path: Path | str, samples: int, seed: int, out: Path, scheduler: str | None = None, workers: int = 2,
-        identification: bool = True, targets: bool = True, progress=None, designs: list[dict] | None = None) -> dict:
+        identify: int | None = None, targets: int | None = None, progress=None, designs: list[dict] | None = None,
+        short: bool = False) -> dict:
     """Every sampled design on Dask (a LocalCluster of ``workers`` processes, or ``scheduler``): zoo.json's document.
-    ``designs`` replaces the sample (fixtures: designs that once failed)."""
+    ``identify`` and ``targets``: how many of the designs (the first) also go through the identification and
+    every target (None: all); ``designs`` replaces the sample; short: the scenarios' first seconds only."""
     from distributed import as_completed
 
     from derive.space import load_space, sample
@@ -207,7 +211,10 @@ def zoo(space_path: Path | str, samples: int, seed: int, out: Path, scheduler: s
     client, cluster = _client(scheduler, workers)
     rows = []
     try:
-        futures = [client.submit(run_design, doc, str(directory), identification, targets, pure=False) for doc in docs]
+        n = len(docs)
+        futures = [client.submit(run_design, doc, str(directory), i < (n if identify is None else identify),
+                                 i < (n if targets is None else targets), short, pure=False)
+                   for i, doc in enumerate(docs)]
         for f in as_completed(futures):
             rows.append(f.result())
             if progress:
@@ -218,5 +225,6 @@ def zoo(space_path: Path | str, samples: int, seed: int, out: Path, scheduler: s
             cluster.close()
     rows = ordered(rows)
     return {"samples": len(docs), "seed": seed, "space": {"file": str(space_path), "sha256": space.sha256},
+            "directory": str(directory),
             "wall_time_s": time.perf_counter() - t0, "scheduler": scheduler or f"LocalCluster({workers} workers)",
             "goals": GOALS, "designs": rows, "summary": summarize(rows)}

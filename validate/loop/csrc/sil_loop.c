@@ -44,7 +44,8 @@ typedef int (*sil_set_f_min_fn)(void *ctl, ctrl_real f_min);
 /* Fault injection kinds (validate/faults.py). */
 enum { SIL_EVENT_NONE = 0, SIL_EVENT_STRING_BREAK = 1, SIL_EVENT_LOAD_CELL_STUCK = 2, SIL_EVENT_LOAD_CELL_NAN = 3,
        SIL_EVENT_IMU_DROPOUT = 4, SIL_EVENT_ENCODER_JUMP = 5,
-       SIL_EVENT_SET_F_MIN = 6 };   /* not a fault: the bundle's set_f_min(value) before the step at start */
+       SIL_EVENT_SET_F_MIN = 6,     /* not a fault: the bundle's set_f_min(value) before the step at start */
+       SIL_EVENT_SUPPORT = 7 };     /* not a fault: the joint held still from start until every string carries value N */
 #define SIL_MAX_EVENTS 4
 
 typedef struct { int32_t kind, channel; int64_t start, stop; double value; } sil_event;
@@ -192,7 +193,7 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
     sil_measurement m;
     sil_output out;
     int64_t k, row = 0;
-    int i, s, e;
+    int i, s, e, held = 0;
 
     memset(ring, 0, sizeof(ring));
     for (k = 0; k < n_steps; ++k) {
@@ -202,6 +203,10 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
         for (e = 0; e < c->n_events; ++e) {
             const sil_event *ev = &c->events[e];
             if (ev->kind == SIL_EVENT_STRING_BREAK && event_active(ev, kk)) intact[ev->channel] = 0.0;
+            /* A hand or a latch holds the follower until its strings are taut; released once, for good. */
+            if (ev->kind == SIL_EVENT_SUPPORT && kk == ev->start) held = 1;
+            if (ev->kind == SIL_EVENT_SUPPORT && held && x->force[0] >= ev->value && x->force[1] >= ev->value
+                && x->force[2] >= ev->value) held = 0;
         }
         SIL_PLANT_EVAL(x, intact, theta_ddot, h);
         /* --- sensors --- */
@@ -274,6 +279,9 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
         for (i = 0; i < 3; ++i) command[i] = (double)out.motor_command[i];
         for (s = 0; s < c->substeps; ++s) {
             if (s > 0) SIL_PLANT_EVAL(x, intact, theta_ddot, h);
+            if (held) {
+                for (i = 0; i < 2; ++i) theta_ddot[i] = x->theta_dot[i] = 0.0;
+            }
             tsa_plant_substep(&pc, x, command, theta_ddot, h, dt);
         }
         /* --- log --- */

@@ -1,0 +1,43 @@
+"""Every target on every file: each `derive` subcommand on each shipped parameter file, and the designs
+that once failed (tests/fixtures/zoo/), either works or refuses in one line, never a traceback."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from validate.experiments import zoo
+
+from .conftest import PARAMS
+
+FIXTURES = Path(__file__).parent / "fixtures" / "zoo"
+
+
+@pytest.mark.parametrize("fixture", sorted(p.name for p in FIXTURES.glob("*.toml")))
+def test_designs_that_once_failed_now_generate_and_track(fixture, tmp_path):
+    row = zoo.run_design(tomllib.loads((FIXTURES / fixture).read_text()), tmp_path, targets=False, short=True)
+    assert row["status"] in ("held", "generated"), row["reason"]
+    assert row["metrics"]["holds"]
+    assert row["metrics"]["both"]["faults"] == 0 and row["metrics"]["both"]["max_error_deg"] <= 0.5
+
+
+SHIPPED = sorted(p.name for p in PARAMS.glob("*.toml") if p.name not in ("space.toml", "arm3.toml"))
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_target_on_every_shipped_file(name, tmp_path):
+    """generate, tune, mjcf, urdf on each shipped file (and fmu on the default): exit 0, or 2 with one line."""
+    from validate.experiments.zoo import _cli
+    pf = str(PARAMS / name)
+    commands = [["generate", "--params", pf, "--out", str(tmp_path / "gen")],
+                ["tune", "--params", pf, "--out", str(tmp_path / "tuned.toml")],
+                ["mjcf", "--params", pf, "--out", str(tmp_path / "export")],
+                ["urdf", "--params", pf, "--out", str(tmp_path / "export")]]
+    if name == "paper_auto.toml":                 # the Makefile's default, on which `make fmu` once crashed
+        commands.append(["fmu", "--params", pf, "--out", str(tmp_path / "fmu")])
+    for argv in commands:
+        rc, line = _cli("derive", argv)
+        assert rc == 0 or (rc == 2 and line.startswith("error:") and "\n" not in line), (argv[0], rc, line)
+        assert rc == 0, (argv[0], line)

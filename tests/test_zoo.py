@@ -1,0 +1,109 @@
+"""The design zoo (validate/experiments/zoo.py): the toolchain on joints other than the paper's.
+
+A seeded sample of the design space (both output modes, l2 > 0 among them) through every stage, the
+designs that once failed kept as fixtures, and every `derive` subcommand on every shipped parameter
+file: each either works or refuses in one line that names what to change, never a traceback."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from derive.space import load_space, sample
+from validate.experiments import zoo
+
+from .conftest import ROOT
+
+SEED = 4          # the suite's fixed sample: six designs, both output modes, l2 > 0 among them
+KEY_NAMES = ("string.", "motor.", "follower", "geometry.", "control.", "limits.", "drive.", "[envelope]")
+
+
+def _one_line_naming_a_key(reason: str) -> bool:
+    return "\n" not in reason and "Traceback" not in reason and any(k in reason for k in KEY_NAMES)
+
+
+@pytest.fixture(scope="module")
+def sampled(tmp_path_factory):
+    docs = sample(load_space(), 6, SEED)
+    out = tmp_path_factory.mktemp("zoo")
+    doc = zoo.zoo(ROOT / "params" / "space.toml", 6, SEED, out, workers=2, identify=2, targets=1, designs=docs,
+                  short=True)
+    print("\n".join(f"{r['name']} {r['metrics']['mode']} {r['status']}: {r['reason']}" for r in doc["designs"]))
+    return docs, doc
+
+
+def test_the_sample_spans_both_modes_and_l2(sampled):
+    docs, _ = sampled
+    assert {d["control"]["output"] for d in docs} == {"velocity", "current"}
+    assert any(d["geometry"]["l2"] > 0.002 for d in docs)
+
+
+def test_no_design_ends_in_a_traceback_and_refusals_name_the_key(sampled):
+    _, doc = sampled
+    assert doc["summary"]["tracebacks"] == 0, [(r["name"], r["reason"]) for r in doc["designs"]
+                                              if r["status"] == "traceback"]
+    for r in doc["designs"]:
+        if r["status"] == "refused":
+            assert _one_line_naming_a_key(r["reason"]), r["reason"]
+
+
+def test_generated_designs_hold_and_their_targets_build(sampled):
+    """Every generated design's certificate holds and `both` runs fault-free; the design that went through
+    every target got exit 0 from each."""
+    _, doc = sampled
+    generated = [r for r in doc["designs"] if r["status"] in ("held", "generated")]
+    assert generated
+    for r in generated:
+        m = r["metrics"]
+        assert m["holds"] and m["spectral_radius"] < 1, r["name"]
+        assert m["both"]["faults"] == 0, (r["name"], m["both"])
+        assert m["both"]["max_error_deg"] <= zoo.GOALS["both_max_error_deg"], (r["name"], m["both"])
+    with_targets = [r for r in generated if "targets" in r["metrics"]]
+    for r in with_targets:
+        assert set(r["metrics"]["targets"]) == set(zoo.TARGETS) and not any(r["metrics"]["targets"].values())
+
+
+def test_identification_recovers_strings_and_first_moment(sampled):
+    """On the identified designs (l2 > 0 included): K_L and r_s within 3 %, the first moment within 5 %."""
+    docs, doc = sampled
+    rows = [r for r in doc["designs"] if "identify" in r["metrics"]]
+    for r in rows:
+        ident = r["metrics"]["identify"]
+        assert ident["stiffness_rel_error"] <= zoo.GOALS["strings_rel_error"], (r["name"], ident)
+        assert ident["radius_rel_error"] <= zoo.GOALS["strings_rel_error"], (r["name"], ident)
+        assert ident["first_moment_rel_error"] <= zoo.GOALS["follower_rel_error"], (r["name"], ident)
+
+
+def test_the_zoo_document_orders_refusals_and_worst_first(sampled):
+    _, doc = sampled
+    rank = {"traceback": 0, "refused": 1, "generated": 2, "held": 3}
+    ranks = [rank[r["status"]] for r in doc["designs"]]
+    assert ranks == sorted(ranks)
+    s = doc["summary"]
+    assert s["designs"] == 6 and s["generated"] + s["refused"] + s["tracebacks"] == 6
+    assert s["held"] + s["missed_goals"] == s["generated"]
+    json.dumps(doc)                                             # the document is JSON
+
+
+def test_generated_designs_on_mujoco_follow_the_compiled_plant(sampled):
+    """Checked independently: one generated design per output mode runs `both` on the plant whose joint is
+    MuJoCo's (its MJCF export) and stays within 0.1 deg of the compiled plant's angles."""
+    import numpy as np
+
+    from validate.experiments import runner
+    from validate.experiments.scenarios import SCENARIOS
+    _, doc = sampled
+    checked = set()
+    for r in doc["designs"]:
+        mode = r["params"]["control"]["output"]
+        if r["status"] not in ("held", "generated") or mode in checked:
+            continue
+        pf = Path(doc["directory"]) / r["name"] / f"{r['name']}.toml"
+        a = runner.run(SCENARIOS["both"], pf, short=True)
+        b = runner.run(SCENARIOS["both"], pf, short=True, engine="mujoco")
+        gap = np.degrees(np.max(np.abs(a.log.stack("theta", 2) - b.log.stack("theta", 2))))
+        assert gap <= 0.1, (r["name"], mode, gap)
+        checked.add(mode)
+    assert checked == {"velocity", "current"}
