@@ -26,7 +26,7 @@ CASES = {
     # off-centre follower, full inertia tensor, a follower triangle away from the pivot, tilted gravity
     "general": {"geometry.l2": 0.012, "follower.com": [0.002, -0.0015, 0.006],
                 "follower.inertia": [[3e-5, 2e-6, -1e-6], [2e-6, 3.2e-5, 1.5e-6], [-1e-6, 1.5e-6, 1.4e-5]],
-                "follower.gravity": [0.8, -1.2, -9.7], "string.unwound_length": 0.066},
+                "follower.gravity": [0.8, -1.2, -9.7], "string.unwound_length": 0.060},
 }
 
 

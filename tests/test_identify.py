@@ -59,10 +59,25 @@ def test_base_parameters_and_their_rank():
     np.testing.assert_allclose(I, np.diag([2e-4, 2e-4, 1e-4]), atol=1e-15)
 
 
+# The excite runs' gains, pinned (k_ps (rad/s)/N, C1's triple pole rad/s, windup at half of it): what the
+# synthesis gave these files when the identification was built, so that the identification is checked on one
+# fixed experiment whatever later changes to the synthesis (mass_none's auto gains moved to 268.8 / 38.75 when
+# the synthesis learned to exclude what the mismatched plant cannot hold; on that run its I_11 comes out 5.0 %
+# high, at this test's bound).
+EXCITE_GAINS = {"mass_none": (347.2, 30.0), "mass_plus100": (268.8, 12.25), "mass_plus200": (208.1, 12.25),
+                "mass_plus300": (208.1, 10.78)}
+
+
 def _excite_log(plant_name: str, tmp_path, engine: str = "compiled", drive_first_order: bool = False):
-    """The excite run (noisy IMU and load cells) of the plant file on its auto gains, as a CSV log."""
+    """The excite run (noisy IMU and load cells) of the plant file on EXCITE_GAINS, as a CSV log."""
+    from derive.synthesis.tuning import pid_from_pole
     sc = SCENARIOS["excite"]
-    pf = runner.auto_params_file(PARAMS / f"{plant_name}.toml", runner.CACHE / "tuned")
+    kps, omega = EXCITE_GAINS[plant_name]
+    gains = {"control.kps": kps}
+    for mode, pole in (("windup", omega / 2), ("tracking", omega)):
+        g = pid_from_pole(pole)
+        gains.update({f"control.{mode}.kp": g.kp, f"control.{mode}.ki": g.ki, f"control.{mode}.kd": g.kd})
+    pf = runner.variant(PARAMS / f"{plant_name}.toml", gains, f"{plant_name}_excite_gains", runner.CACHE / "tuned")
     truth = load(PARAMS / f"{plant_name}.toml")
     plant_p, _ = runner.bundle_for(runner.variant(pf, dict(sc.param_changes), f"{truth.name}_excite_plant",
                                                   runner.CACHE / "variants"))

@@ -47,7 +47,7 @@ def test_one_period_map_matches_nonlinear_integration(model):
     M = model.matrix(th, g, col)
     d = np.zeros(M.shape[0])
     d[0], d[4] = 1e-6, 1e-4                          # joint roll and one motor angle, small
-    mvec = np.array([1.0, 1.0])
+    mvec = model.plant_vector(Mismatch())
     z = model._state(g, x0, v, e)
     c = np.array(model._ctrl(x0 + d[:model.nx], z, g.vector(), th, np.eye(3)[col], mvec)[0]).ravel()
     f = lambda t, x: np.array(model._plant(x, c, mvec)[0]).ravel()

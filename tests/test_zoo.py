@@ -107,3 +107,28 @@ def test_generated_designs_on_mujoco_follow_the_compiled_plant(sampled):
         assert gap <= 0.1, (r["name"], mode, gap)
         checked.add(mode)
     assert checked == {"velocity", "current"}
+
+
+def test_the_figure_and_the_report_section_show_the_designs(sampled, tmp_path):
+    """The figure's panels are the parameters most rank-correlated with the error (in that order), and the
+    report lists every design with its status and the summary's counts."""
+    from validate.report import page
+    from validate.report.zoo_figure import FEATURES, explaining_features, zoo_figure
+    _, doc = sampled
+    feats = explaining_features(doc["designs"])
+    assert len(feats) == 3 and all(name in FEATURES for name, _ in feats)
+    assert [abs(r) for _, r in feats] == sorted((abs(r) for _, r in feats), reverse=True)
+    assert zoo_figure(doc, tmp_path / "zoo_tracking.png").stat().st_size > 10_000
+    html = page.write(tmp_path, {"scenarios": {}, "zoo": {**doc, "figure": "zoo_tracking.png"}}, {}, []).read_text()
+    for r in doc["designs"]:
+        assert r["name"] in html
+    assert f"{doc['summary']['generated']} generated" in html and "zoo_tracking.png" in html
+
+
+@pytest.mark.parametrize("argv, key", [(["--samples", "0"], "--samples"), (["--space", "nope.toml"], "space")])
+def test_bad_zoo_input_is_one_line_and_exit_2(argv, key, tmp_path, capsys):
+    from validate.__main__ import main
+    assert main(["zoo", *argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error:") and key in err and "\n" not in err
+    assert not (tmp_path / "out").exists()

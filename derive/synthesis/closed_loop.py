@@ -28,7 +28,6 @@ expm([[A, B], [0, 0]] dt). Closed loop on X = (x, z), z = (I, e₋₁, θ_s,₋�
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Callable, Mapping
 
 import casadi as ca
@@ -40,40 +39,10 @@ from ..model.allocation import select_column
 from ..model.feedforward import h_min
 from ..params import Params
 from ..functions.plant import PLANT_PARAMETERS, plant_parameters
+from .loop_types import GainSet, Mismatch, NoEquilibrium, plant_vector
 from ..model.plant_numbers import drive_gains
 
 Functions = Mapping[str, ca.Function]
-
-
-class NoEquilibrium(ValueError):
-    """The plant cannot rest at a grid point with the loop closed: its tensions need a string length
-    outside the stroke window (or Newton found no rest state inside it)."""
-
-
-@dataclass(frozen=True)
-class GainSet:
-    """One set of loop gains: C4's k_ps ((rad/s)/N or A/N) and k_ω (A per rad/s, current mode),
-    C1's k_p (1/s²), k_i (1/s³), k_d (1/s)."""
-
-    kps: float
-    kp: float
-    ki: float
-    kd: float
-    kw: float = 0.0
-
-    def vector(self) -> np.ndarray:
-        return np.array([self.kps, self.kp, self.ki, self.kd, self.kw])
-
-
-@dataclass(frozen=True)
-class Mismatch:
-    """The plant against the controller's model: K_L and payload (mass and inertia) factors, or an
-    [envelope] corner: the follower's mass (kg; its inertia scaled with it) and com_z (m)."""
-
-    stiffness: float = 1.0
-    payload: float = 1.0
-    mass: float | None = None
-    com_z: float | None = None
 
 
 class ClosedLoopModel:
@@ -190,16 +159,8 @@ class ClosedLoopModel:
         return np.array(self._alloc(theta0, z2, np.linalg.solve(d, g_plant - g)))[:, col]
 
     def plant_vector(self, mis: Mismatch) -> np.ndarray:
-        """PLANT_PARAMETERS of the plant ``mis``: K_L scaled; the follower's mass and inertia scaled by the
-        payload factor, or (an [envelope] corner) its mass set, the inertia scaled with it, its com_z set."""
-        v = self._plant_nominal.copy()
-        v[0] *= mis.stiffness
-        scale = mis.payload if mis.mass is None else mis.mass / v[3]
-        v[3] *= scale
-        v[7:13] *= scale
-        if mis.com_z is not None:
-            v[6] = mis.com_z
-        return v
+        """PLANT_PARAMETERS of the plant ``mis`` (see plant_vector)."""
+        return plant_vector(self._plant_nominal, mis)
 
     def rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch = Mismatch()) -> np.ndarray | None:
         """Motor angles that hold the rest tensions of the plant ``mis`` at theta0 (eq. 1 inverted), or

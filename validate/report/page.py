@@ -140,7 +140,7 @@ def comparison_rows(metrics: dict) -> list[dict]:
 
 def figures_of(out: Path) -> dict[str, str]:
     """The scenario figures already in a report folder, by key."""
-    return {p.stem: p.name for p in sorted(out.glob("*.png")) if not p.name.startswith(("fault_", "feedforward", "chain", "montecarlo", "sweep"))}
+    return {p.stem: p.name for p in sorted(out.glob("*.png")) if not p.name.startswith(("fault_", "feedforward", "chain", "montecarlo", "sweep", "zoo"))}
 
 
 def _mm(values) -> list:

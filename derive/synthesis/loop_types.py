@@ -1,0 +1,53 @@
+"""What the closed-loop model is evaluated for: a gain set, a plant against the controller's model (a
+mismatch or an [envelope] corner) as the generated plant's parameter vector, and the failure to rest."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class NoEquilibrium(ValueError):
+    """The plant cannot rest at a grid point with the loop closed: its tensions need a string length
+    outside the stroke window (or Newton found no rest state inside it)."""
+
+
+@dataclass(frozen=True)
+class GainSet:
+    """One set of loop gains: C4's k_ps ((rad/s)/N or A/N) and k_ω (A per rad/s, current mode),
+    C1's k_p (1/s²), k_i (1/s³), k_d (1/s)."""
+
+    kps: float
+    kp: float
+    ki: float
+    kd: float
+    kw: float = 0.0
+
+    def vector(self) -> np.ndarray:
+        return np.array([self.kps, self.kp, self.ki, self.kd, self.kw])
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """The plant against the controller's model: K_L and payload (mass and inertia) factors, or an
+    [envelope] corner: the follower's mass (kg; its inertia scaled with it) and com_z (m)."""
+
+    stiffness: float = 1.0
+    payload: float = 1.0
+    mass: float | None = None
+    com_z: float | None = None
+
+
+def plant_vector(nominal: np.ndarray, mis: Mismatch) -> np.ndarray:
+    """PLANT_PARAMETERS (derive.functions.plant) of the plant ``mis`` from the file's ``nominal`` vector: K_L
+    scaled; the follower's mass and inertia scaled by the payload factor (D, C, G scale with them), or, at an
+    [envelope] corner, its mass set with the inertia scaled alike (a payload of the same shape) and com_z set."""
+    v = np.array(nominal, float)
+    v[0] *= mis.stiffness
+    scale = mis.payload if mis.mass is None else mis.mass / v[3]
+    v[3] *= scale
+    v[7:13] *= scale
+    if mis.com_z is not None:
+        v[6] = mis.com_z
+    return v
