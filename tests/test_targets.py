@@ -41,3 +41,15 @@ def test_every_target_on_every_shipped_file(name, tmp_path):
         rc, line = _cli("derive", argv)
         assert rc == 0 or (rc == 2 and line.startswith("error:") and "\n" not in line), (argv[0], rc, line)
         assert rc == 0, (argv[0], line)
+
+
+def test_validate_run_records_a_refused_auto_twin_and_runs_the_rest(tmp_path):
+    """validate run --params FILE also runs FILE's _auto twin; when its synthesis refuses, the run goes on: the
+    file's own gains are run and the twin is listed with its one line (it once ended in a traceback)."""
+    from validate.__main__ import run_all
+    fixture = Path(__file__).parent / "fixtures" / "slow_drive_manual.toml"
+    metrics = run_all(["both"], str(fixture), tmp_path / "report", with_fmin=False, with_figures=False)
+    assert "both" in metrics["scenarios"] and "both_auto" not in metrics["scenarios"]
+    reason = metrics["refused"]["both_auto"]
+    assert "no stable gain set" in reason and "\n" not in reason
+    assert "Runs that could not start" in (tmp_path / "report" / "index.html").read_text()

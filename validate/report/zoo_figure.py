@@ -61,7 +61,8 @@ def zoo_figure(doc: dict, path: Path) -> Path:
                 continue
             x = [f(r["params"]) for r in sel]
             y = [r["metrics"]["both"]["max_error_deg"] if "both" in r["metrics"] else floor for r in sel]
-            ax.scatter(x, y, c=color, marker=marker, s=22, label=f"{status} ({len(sel)})")
+            label = {"generated": "generated, a goal missed"}.get(status, status)
+            ax.scatter(x, y, c=color, marker=marker, s=22, label=f"{label} ({len(sel)})")
         ax.axhline(0.5, color="k", ls=":", lw=1, label="goal 0.5 deg")
         ax.set(xlabel=f"{name} ({unit})", ylabel="both: maximum tracking error (deg)", yscale="log",
                title=f"rank correlation {rho:+.2f}")
