@@ -2,7 +2,7 @@
 
 A cached product (synthesized gains, a generated bundle, the harness's MJCF of a plant) is a pure
 function of its parameter file's content and of the generator: every module of ``derive/`` and
-every template under ``templates/``. Keying a cache on less serves stale results after a change
+every template under ``templates/``, and the pinned tools (``pyproject.toml``). Keying a cache on less serves stale results after a change
 in the model (a changed anchor angle once kept cached gains that a fresh search no longer gives),
 so every cache of the project asks this module for its key.
 """
@@ -18,8 +18,10 @@ TEMPLATES = ROOT / "templates"
 
 
 def generator_sources() -> list[Path]:
-    """Every file whose content can change what ``derive`` writes, in a fixed order."""
-    return sorted(DERIVE.rglob("*.py")) + sorted(TEMPLATES.rglob("*.jinja"))
+    """Every file whose content can change what ``derive`` writes, in a fixed order: the modules, the
+    templates and pyproject.toml (its exact pins of SymPy, CasADi, ...)."""
+    pins = [ROOT / "pyproject.toml"] if (ROOT / "pyproject.toml").exists() else []
+    return sorted(DERIVE.rglob("*.py")) + sorted(TEMPLATES.rglob("*.jinja")) + pins
 
 
 def generator_digest() -> str:

@@ -21,13 +21,13 @@ import copy
 import hashlib
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from .params import Params, ParamsError, parse, stroke_limit_ratio
+from .params import Params, ParamsError, load, parse, stroke_limit_ratio
 
 ROOT = Path(__file__).resolve().parent.parent
 SPACE_FILE = ROOT / "params" / "space.toml"
@@ -55,7 +55,7 @@ class Range:
         return float(self.lo + u * (self.hi - self.lo))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DesignSpace:
     source: str
     sha256: str
@@ -63,7 +63,6 @@ class DesignSpace:
     ranges: tuple[Range, ...]
     derived: dict[str, tuple[float, float]]
     constraints: dict[str, float]
-    names: tuple[str, ...] = field(default=())
 
     @property
     def dimensions(self) -> int:
@@ -102,12 +101,10 @@ def load_space(path: str | Path = SPACE_FILE) -> DesignSpace:
         raise _bad("space", source, f"a readable file ({err.strerror})", source) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise _bad("space", source, f"valid TOML ({err})", source) from None
-    base_path = (ROOT / doc.get("base", "")).resolve() if not Path(doc.get("base", "")).is_absolute() else Path(doc["base"])
-    try:
-        base = tomllib.loads(base_path.read_text())
-    except OSError:
-        raise _bad("base", doc.get("base"), "a readable parameter file", source) from None
-    parse(base, str(base_path))
+    if not isinstance(doc.get("base"), str):
+        raise _bad("base", doc.get("base"), "the path of a parameter file", source)
+    base_path = Path(doc["base"]) if Path(doc["base"]).is_absolute() else ROOT / doc["base"]
+    base = load(base_path).raw                                       # one line on a bad base file
     ranges = tuple(_range(k, v, source) for k, v in doc.get("ranges", {}).items())
     derived = {}
     for key in DERIVED_KEYS:
@@ -125,7 +122,16 @@ def load_space(path: str | Path = SPACE_FILE) -> DesignSpace:
         for key in section:
             if key not in DERIVED_KEYS + CONSTRAINT_KEYS:
                 raise _bad(key, section[key], f"no such key (known: {', '.join(DERIVED_KEYS + CONSTRAINT_KEYS)})", source)
-    return DesignSpace(source, hashlib.sha256(data).hexdigest(), base, ranges, derived, constraints)
+    space = DesignSpace(source, hashlib.sha256(data).hexdigest(), base, ranges, derived, constraints)
+    for u in (0.0, 0.999999):           # every key must exist in a parameter file and take its values' type
+        doc = design_document(space, np.full(space.dimensions, u), "space_check")
+        try:
+            parse(doc, source)
+        except ParamsError as err:
+            if err.key.split("[")[0] in {r.key for r in ranges} or "no such key" in str(err) or "integer" in str(err):
+                raise _bad(f"ranges.{err.key}", err.value, f"a range the parameter files accept ({err.expected})",
+                           source) from None
+    return space
 
 
 def _set(doc: dict, dotted: str, value) -> None:

@@ -40,7 +40,7 @@ def test_a_bad_envelope_is_one_line_naming_the_key(envelope, key):
     assert key in str(err.value) and "\n" not in str(err.value)
 
 
-def test_the_synthesis_holds_every_corner():
+def test_the_synthesis_evaluates_every_corner():
     p = parse(_doc(mass=[0.06, 0.33], com_z=[0.0, 0.05], stiffness_scale=[0.9, 1.1]))
     plants = SynthesisConfig().mismatches(p)
     assert plants[0] == Mismatch()

@@ -78,16 +78,25 @@ def test_a_seed_gives_the_same_designs_whatever_the_count(space):
 
 
 def test_constraints_reject_what_a_user_would_not_build(space, designs):
-    doc = designs[0]
+    """A string stretched by 16 % of the span at rest (the rule allows 15 %) loads, and the space refuses it."""
+    import copy
+    doc = copy.deepcopy(designs[0])
     p = parse(doc)
     lam0 = p.geometry.l1 + p.geometry.l2
-    stretched = {**doc, "string": {**doc["string"], "stiffness": 0.5 * doc["string"]["f_min"] / (0.5 * lam0)}}
-    stretched["string"]["unwound_length"] = doc["string"]["unwound_length"]
-    try:
-        q = parse(stretched)
-    except ParamsError:
-        return                                   # the loader refuses it already
-    assert violated(space, q) in ("max_rest_stretch", "min_rest_twist", "min_reach")
+    doc["string"].update(count=2, stiffness=p.string.f_min / (0.16 * lam0), unwound_length=0.84 * lam0 * 1.1)
+    assert violated(space, parse(doc)) == "max_rest_stretch"
+    doc["string"]["stiffness"] = p.string.f_min / (0.10 * lam0)
+    doc["string"]["unwound_length"] = 0.90 * lam0 * 1.1
+    assert violated(space, parse(doc)) != "max_rest_stretch"
+
+
+def test_a_space_key_the_parameter_files_do_not_have_is_one_line(tmp_path):
+    text = SPACE_FILE.read_text().replace("[ranges]\n", '[ranges]\n"geometry.rr" = [0.005, 0.016]\n')
+    bad = tmp_path / "space.toml"
+    bad.write_text(text.replace('base = "params/', f'base = "{ROOT}/params/'))
+    with pytest.raises(ParamsError) as err:
+        load_space(bad)
+    assert "geometry.rr" in str(err.value) and "\n" not in str(err.value)
 
 
 @pytest.mark.parametrize("edit, key", [

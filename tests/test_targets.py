@@ -28,7 +28,8 @@ SHIPPED = sorted(p.name for p in PARAMS.glob("*.toml") if p.name not in ("space.
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_every_target_on_every_shipped_file(name, tmp_path):
-    """generate, tune, mjcf, urdf on each shipped file (and fmu on the default): exit 0, or 2 with one line."""
+    """generate, tune, mjcf, urdf on each shipped file (and fmu on the default): exit 0 (a warning line at most:
+    paper.toml's printed gains do not hold and generate says so)."""
     from validate.experiments.zoo import _cli
     pf = str(PARAMS / name)
     commands = [["generate", "--params", pf, "--out", str(tmp_path / "gen")],
@@ -38,9 +39,8 @@ def test_every_target_on_every_shipped_file(name, tmp_path):
     if name == "paper_auto.toml":                 # the Makefile's default, on which `make fmu` once crashed
         commands.append(["fmu", "--params", pf, "--out", str(tmp_path / "fmu")])
     for argv in commands:
-        rc, line = _cli("derive", argv)
-        assert rc == 0 or (rc == 2 and line.startswith("error:") and "\n" not in line), (argv[0], rc, line)
-        assert rc == 0, (argv[0], line)
+        rc, err = _cli("derive", argv)
+        assert rc == 0 and err.count("\n") == 0 and not err.startswith("error"), (argv[0], rc, err)
 
 
 def test_validate_run_records_a_refused_auto_twin_and_runs_the_rest(tmp_path):
@@ -53,3 +53,13 @@ def test_validate_run_records_a_refused_auto_twin_and_runs_the_rest(tmp_path):
     reason = metrics["refused"]["both_auto"]
     assert "no stable gain set" in reason and "\n" not in reason
     assert "Runs that could not start" in (tmp_path / "report" / "index.html").read_text()
+
+
+def test_a_refusal_crosses_a_process_boundary():
+    """validate run's worker processes hand a SynthesisError back by pickling it: it must arrive as itself."""
+    import pickle
+
+    from derive.synthesis.resolve import SynthesisError
+    err = SynthesisError("x.toml", None, "the drive (35 Hz) is too slow")
+    back = pickle.loads(pickle.dumps(err))
+    assert isinstance(back, SynthesisError) and str(back) == str(err)

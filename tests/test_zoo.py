@@ -84,7 +84,7 @@ def test_the_zoo_document_orders_refusals_and_worst_first(sampled):
     s = doc["summary"]
     assert s["designs"] == 6 and s["generated"] + s["refused"] + s["tracebacks"] == 6
     assert s["held"] + s["missed_goals"] == s["generated"]
-    json.dumps(doc)                                             # the document is JSON
+    json.dumps(doc, allow_nan=False)                            # the document is JSON (no NaN)
 
 
 def test_generated_designs_on_mujoco_follow_the_compiled_plant(sampled):

@@ -1,4 +1,4 @@
-"""The slow studies' command handlers (``python -m validate chain|montecarlo|sweep``): run, write
+"""The slow studies' command handlers (``python -m validate chain|montecarlo|sweep|zoo``): run, write
 the JSON and figures, add their section to the report."""
 
 from __future__ import annotations
@@ -125,14 +125,21 @@ def run_zoo(args: argparse.Namespace) -> int:
         load_space(args.space)
         if args.samples < 1:
             raise ValueError(f"--samples = {args.samples}: expected at least 1")
+        if args.workers < 1:
+            raise ValueError(f"--workers = {args.workers}: expected at least 1")
         mc.check_scheduler(args.scheduler)
     except (ParamsError, mc.SchedulerError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     bar = tqdm(total=args.samples, desc="zoo", unit="design", file=sys.stderr)
-    doc = zoo.zoo(args.space, args.samples, args.seed, out, args.scheduler, args.workers,
-                  identify=0 if args.no_identify else None, progress=lambda row: bar.update())
-    bar.close()
+    try:
+        doc = zoo.zoo(args.space, args.samples, args.seed, out, args.scheduler, args.workers,
+                      identify=0 if args.no_identify else None, progress=lambda row: bar.update())
+    except (ParamsError, RuntimeError) as err:      # e.g. a space whose constraints leave too few designs
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    finally:
+        bar.close()
     out.mkdir(parents=True, exist_ok=True)
     doc["figure"] = zoo_figure(doc, out / "zoo_tracking.png").name
     (out / "zoo.json").write_text(json.dumps(doc, indent=1) + "\n")

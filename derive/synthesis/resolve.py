@@ -64,3 +64,14 @@ class SynthesisError(RuntimeError):
     def __init__(self, source: str, auto, reason: str = "") -> None:
         self.auto = auto
         super().__init__(f"{source}: control.gains = \"auto\": no stable gain set found ({reason or auto.limit})")
+
+    def __reduce__(self):
+        """Picklable as its message (a worker process's refusal reaches the parent as this error)."""
+        return (_synthesis_error_from_message, (str(self),))
+
+
+def _synthesis_error_from_message(message: str) -> SynthesisError:
+    err = SynthesisError.__new__(SynthesisError)
+    RuntimeError.__init__(err, message)
+    err.auto = None
+    return err

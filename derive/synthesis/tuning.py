@@ -5,14 +5,17 @@ Criteria (the design, stated once; the certificate reports the result):
 1. Structure. C1's gains place the ideal torque-controlled joint's poles, θ̈ = u (what C2
    makes of the joint when C3 and C4 deliver the torque), at a triple real pole −ω:
    s³ + k_d s² + k_p s + k_i = (s + ω)³, so k_d = 3ω, k_p = 3ω², k_i = ω³. The windup set
-   uses ω/2 (gentler while the joint finds its first zero crossing). In current mode C4's
+   uses ω/2 (gentler while the joint finds its first zero crossing); when no set holds, the search
+   is repeated with the windup pole at 0.7 ω and ω (WINDUP_RATIOS) before refusing. In current mode C4's
    motor-rate term damps the motor on its string, about the rate the joint's motion asks for
    (ω_λ = −J_Λ θ̇ / h): k_ω = 2 ζ_m sqrt(k J) / K_t with ζ_m = 0.7 and k = K_L h (K_t k_ps + h)
    the stiffness the motor sees (h at f_min).
 2. Robustness. For each candidate (k_ps, ω) the closed loop's discrete linearisation
-   (closed_loop.py) is evaluated at every point of the joint grid, for both gain sets, for
-   the nominal plant and the four corners of ±20 % K_L × ±20 % payload (mass and inertia).
-   Its robust spectral radius is the largest eigenvalue modulus over all of them.
+   (closed_loop.py) is evaluated at every point of the joint grid (|θᵢ| ≤ reach(), the joint's own
+   range up to 0.2 rad), for both gain sets, for the nominal plant and the four corners of ±20 % K_L
+   × ±20 % payload (mass and inertia), or every corner of the file's [envelope]; (point, plant) pairs
+   whose rest tensions lie outside the stroke window are excluded. Its robust spectral radius is the
+   largest eigenvalue modulus over all of them.
 3. Noise. The motor command's response to the harness's noisy sensors (joint angle 0.5 mrad,
    load cells 5 mN, std; combined as independent) must stay within what the drive can follow:
    in velocity mode the speed change it can make in one period at its current limit,
@@ -227,7 +230,7 @@ def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), p
     gradient under the payload mismatch, while the sensor noise caps the tracking ω)."""
     model = ClosedLoopModel(p, functions)
     points = grid(model, cfg)
-    if not points:
+    if not points or reach(model, cfg) < MIN_REACH:
         raise NoOperatingPoint(no_operating_point(model, cfg))
     best = None
     for ratio in (cfg.windup_ratio, *[r for r in WINDUP_RATIOS if r > cfg.windup_ratio]):
@@ -241,6 +244,7 @@ def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), p
 
 
 WINDUP_RATIOS = (0.7, 1.0)
+MIN_REACH = 1e-3      # rad: a joint that cannot rest 1 mrad off centre has no operating range to tune for
 
 
 class NoOperatingPoint(ValueError):
@@ -374,8 +378,9 @@ def refusal(p: Params, auto: AutoGains, cfg: SynthesisConfig, where: str = "", s
                 + ("raise motor.max_current or lower motor.inertia (faster drive), or lower control.rate"
                    if p.control.output == "velocity" else "raise motor.max_current"))
     if why["equilibrium"] >= max(why["noise"], why["transient"]):
-        return ("the loop cannot hold the joint at rest on the grid under the ±20 % mismatch (tensions outside "
-                "the stroke window); lengthen string.unwound_length or lower string.f_min")
+        return (f"the loop cannot hold the joint at rest on the grid under "
+                + ("the [envelope]" if p.envelope else f"the ±{cfg.mismatch:.0%} mismatch")
+                + " (tensions outside the stroke window); lengthen string.unwound_length or lower string.f_min")
     if not small < 1:
         return (f"no gain set within the sensor-noise bound is stable even in the small (least robust spectral radius "
                 f"{small:.4g}, a mode growing at {math.log(small) * p.control.rate:.3g} 1/s): the "

@@ -32,7 +32,7 @@ from ..codegen.jinja_env import TemplateFile
 from ..codegen.render import render
 from ..codegen.stamp import stamp
 from ..functions import chain as chain_fns
-from ..params import Params, dump_params, parse
+from ..params import MIN_POSITIVE, Params, dump_params, parse
 from ..params.chain import ChainParams
 from ..synthesis.resolve import resolve
 from .python_loader import write_python
@@ -82,8 +82,8 @@ def lumped_bodies(chain: ChainParams) -> list[Lumped]:
         com_fk = c - np.array([0.0, 0.0, z_origin[k]])
         inertia = 0.5 * (inertia + inertia.T)
         # Rounding residue of the sums (a com of 3e-17 m) is zero: the loader refuses magnitudes below 1e-12.
-        com_fk = np.where(np.abs(com_fk) < 1e-12, 0.0, com_fk)
-        inertia = np.where(np.abs(inertia) < 1e-15, 0.0, inertia)
+        com_fk = np.where(np.abs(com_fk) < MIN_POSITIVE, 0.0, com_fk)
+        inertia = np.where(np.abs(inertia) < MIN_POSITIVE, 0.0, inertia)
         out.append(Lumped(float(m), tuple(float(v) for v in com_fk), tuple(tuple(float(v) for v in r) for r in inertia)))
     return out
 

@@ -227,8 +227,9 @@ def _number(sc: Scenario, name: str, value, positive: bool = False, optional: bo
 
 @dataclass(frozen=True)
 class Scenario:
-    """One experiment. ``trajectory`` names a generator of TRAJECTORIES; ``start`` is "wound" (strings at
-    f_min, theta = 0: after the windup) or "unwound" (theta_s = 0, the paper's startup). Every field is
+    """One experiment. ``trajectory`` names a generator of TRAJECTORIES; ``start`` is "wound" (after the
+    windup: the strings hold the follower at rest at initial_theta with the allocation's tensions, every one
+    at f_min where gravity exerts no torque) or "unwound" (theta_s = 0, the paper's startup). Every field is
     checked on construction: a bad one is a ValueError naming it and the values it may take."""
 
     key: str

@@ -5,7 +5,9 @@ would run it: ``derive generate`` (the CLI, in-process, its exit code and its on
 target (``fmu``, ``mjcf``, ``urdf``, ``tune``, the float bundle); then in the SIL the scenarios of
 :data:`SCENARIO_KEYS`, and optionally the ``excite`` log through the identification. A design's status:
 
-- ``held``: generated, the certificate holds, every scenario fault-free within :data:`GOALS`;
+- ``held``: generated, the certificate holds, ``both`` and ``chirp_roll`` fault-free within :data:`GOALS`,
+  ``startup_supported`` fault-free and the identification within its goals (``startup_offset``, the follower
+  unsupported while its strings are slack, is recorded, not a goal: a top-heavy follower falls then);
 - ``generated``: generated, but a scenario missed its goal (the metrics say which);
 - ``refused``: ``derive generate`` exited 2 with one line (the reason);
 - ``traceback``: any stage raised (the stage and the exception's last line): a bug of the toolchain.
@@ -28,17 +30,18 @@ STATUSES = ("held", "generated", "refused", "traceback")
 SCENARIO_KEYS = ("both", "chirp_roll", "startup_offset", "startup_supported")
 TARGETS = ("fmu", "mjcf", "urdf", "tune", "float")
 GOALS = {"both_max_error_deg": 0.5, "chirp_roll_max_error_deg": 1.0, "strings_rel_error": 0.03,
-         "follower_rel_error": 0.05}
+         "follower_rel_error": 0.05}     # follower: its first moment (the mass is weighed: given to identify)
 
 
 def _cli(module: str, argv: list[str]) -> tuple[int, str]:
-    """(exit code, the last line it wrote on stderr) of ``python -m MODULE ARGV``, run in this process."""
+    """(exit code, what it wrote on stderr besides its progress line) of ``python -m MODULE ARGV``, run in
+    this process: on exit 2 that is the one-line error."""
     main = __import__(f"{module}.__main__", fromlist=["main"]).main
     err, out = io.StringIO(), io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
         rc = main(argv)
     lines = [ln for ln in err.getvalue().splitlines() if ln.strip() and not ln.startswith("synthesizing")]
-    return int(rc or 0), (lines[-1] if lines else "")
+    return int(rc or 0), "\n".join(lines)
 
 
 def _stage_error(stage: str, err: BaseException) -> str:
@@ -56,7 +59,7 @@ def _scenario_metrics(key: str, params_file: Path, short: bool = False) -> dict:
 
 def _identification(params_file: Path, directory: Path) -> dict:
     """The excite run's sensor log through ``identify`` (the weighed mass given): relative errors of K_L,
-    r_s, and of the follower's mass and first moment about the pivot, m (ρ + l2 e_z)."""
+    r_s, and of the follower's first moment about the pivot, m (ρ + l2 e_z)."""
     from . import runner
     from .identify import identify, write_log
     from .scenarios import SCENARIOS
@@ -73,7 +76,6 @@ def _identification(params_file: Path, directory: Path) -> dict:
     got_moment = got["follower"]["mass_kg"] * (np.array(got["follower"]["com_m"]) + l2)
     scale = p.follower.mass * max(np.linalg.norm(np.array(p.follower.com) + l2), 1e-3)
     return {"stiffness_rel_error": float(k_err), "radius_rel_error": float(r_err),
-            "mass_rel_error": float(abs(got["follower"]["mass_kg"] / p.follower.mass - 1)),
             "first_moment_rel_error": float(np.linalg.norm(got_moment - true_moment) / scale),
             "excite_faults": int(r.metrics["faults"])}
 
@@ -100,14 +102,16 @@ def run_design(doc: dict, directory: str | Path, identification: bool = False, t
     try:
         rc, line = _cli("derive", ["generate", "--params", str(pf), "--out", str(d / "gen")])
         if rc != 0:
-            row.update(status="refused" if rc == 2 else "traceback", reason=line or f"exit {rc}")
+            row.update(status="refused" if rc == 2 and "\n" not in line else "traceback",
+                       reason=line or f"exit {rc}")
             return row
         import json
         cert = json.loads((d / "gen" / "stability.json").read_text())
         m = row["metrics"]
         m["holds"] = bool(cert["holds"])
         m["spectral_radius"] = float(cert["spectral_radius_max"])
-        m["robust_spectral_radius"] = float(cert.get("robust", {}).get("spectral_radius_max") or math.nan)
+        robust = cert.get("robust", {}).get("spectral_radius_max")
+        m["robust_spectral_radius"] = None if robust is None else float(robust)
         lap("generate")
         if targets:
             m["targets"] = {}
@@ -160,7 +164,6 @@ def missed_goals(m: dict) -> str:
     ident = m.get("identify")
     if ident:
         for key, goal in (("stiffness_rel_error", GOALS["strings_rel_error"]), ("radius_rel_error", GOALS["strings_rel_error"]),
-                          ("mass_rel_error", GOALS["follower_rel_error"]),
                           ("first_moment_rel_error", GOALS["follower_rel_error"])):
             if not ident[key] <= goal:
                 out.append(f"identify {key} {ident[key]:.3g} > {goal}")
@@ -182,7 +185,7 @@ def summarize(rows: list[dict]) -> dict:
     holding = sum(r["metrics"].get("holds", False) for r in generated)
     return {"designs": n, "generated": len(generated), "held": counts["held"], "missed_goals": counts["generated"],
             "refused": counts["refused"], "tracebacks": counts["traceback"],
-            "generated_holding_fraction": holding / n if n else None,
+            "generated_holding_fraction": holding / n if n else None,    # of all designs: the issue's goal
             "worst_tracking_deg": worst, "worst_chirp_roll_deg": worst_chirp,
             "median_seconds_per_design": float(np.median([r["seconds"] for r in rows])) if rows else None}
 

@@ -22,7 +22,8 @@ FEATURES = {
     "f_min": ("N", lambda d: d["string"]["f_min"]),
     "follower mass": ("g", lambda d: 1e3 * d["follower"]["mass"]),
     "centre of mass height": ("mm", lambda d: 1e3 * d["follower"]["com"][2]),
-    "gravity tilt": ("deg", lambda d: math.degrees(math.acos(min(1.0, -d["follower"]["gravity"][2] / 9.81)))),
+    "gravity tilt": ("deg", lambda d: math.degrees(math.acos(max(-1.0, min(1.0, -d["follower"]["gravity"][2]
+                                                                        / math.hypot(*d["follower"]["gravity"])))))),
     "motor inertia": ("kg m²", lambda d: d["motor"]["inertia"]),
     "drive bandwidth": ("Hz", lambda d: d.get("drive", {}).get("velocity_bandwidth_hz", 100.0)),
     "control rate": ("Hz", lambda d: d["control"]["rate"]),
