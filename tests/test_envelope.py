@@ -48,7 +48,7 @@ def test_the_synthesis_evaluates_every_corner():
     assert corners == {(k, m, c) for k in (0.9, 1.1) for m in (0.06, 0.33) for c in (0.0, 0.05)}
 
 
-def test_a_corner_plant_is_the_follower_of_that_corner(rng):
+def test_a_corner_plant_is_the_follower_of_that_corner():
     """plant_vector(corner) through the generated triad_mass_parametric and the plant's gravity equals the
     D and G that a parameter file with the corner's follower (mass, com_z, inertia scaled) generates."""
     p = parse(_doc(mass=[0.06, 0.33], com_z=[0.0, 0.05]))
@@ -60,6 +60,7 @@ def test_a_corner_plant_is_the_follower_of_that_corner(rng):
     q = parse(variant_doc(**{"follower.mass": mass, "follower.com": [0.0, 0.0, com_z], "follower.inertia": inertia}))
     qf = {s.name: s.function for s in build_functions(q)}
     pv = model.plant_vector(Mismatch(1.1, mass=mass, com_z=com_z))
+    rng = np.random.default_rng(27)              # its own draws: the session's generator stays as the other tests had it
     assert pv[0] == pytest.approx(1.1 * p.string.stiffness)
     for _ in range(5):
         th = rng.uniform(-0.3, 0.3, 2)
