@@ -38,18 +38,28 @@ def run_chain(params_file: Path, out: Path, engine: str = "compiled") -> dict:
     return m
 
 
+def _study_input_ok(args: argparse.Namespace, load_input) -> bool:
+    """A sampled study's input checked before any cluster starts: its file (load_input()), --samples and
+    --workers at least 1, the scheduler answering. False after one line on stderr (the caller exits 2)."""
+    from .experiments import montecarlo as mc
+    try:
+        load_input()
+        for flag in ("samples", "workers"):
+            if getattr(args, flag) < 1:
+                raise ValueError(f"--{flag} = {getattr(args, flag)}: expected at least 1")
+        mc.check_scheduler(args.scheduler)
+    except (ParamsError, mc.SchedulerError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return False
+    return True
+
+
 def run_montecarlo(args: argparse.Namespace) -> int:
     """``python -m validate montecarlo``: sampled plants per configuration on Dask (or one sample replayed);
     bad input is one line and exit 2."""
     from .experiments import montecarlo as mc
     out = Path(args.out)
-    try:
-        load(args.params)
-        if args.samples < 1:
-            raise ValueError(f"--samples = {args.samples}: expected at least 1")
-        mc.check_scheduler(args.scheduler)
-    except (ParamsError, mc.SchedulerError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
+    if not _study_input_ok(args, lambda: load(args.params)):
         return 2
     if args.replay is not None:
         plant, runs = mc.replay(Path(args.params), args.replay, args.seed, args.scenario)
@@ -117,19 +127,10 @@ def run_sweep(args: argparse.Namespace) -> int:
 def run_zoo(args: argparse.Namespace) -> int:
     """``python -m validate zoo``: the toolchain on designs sampled from the design space, on Dask."""
     from derive.space import load_space
-    from .experiments import montecarlo as mc
     from .experiments import zoo
     from .report.zoo_figure import zoo_figure
     out = Path(args.out)
-    try:
-        load_space(args.space)
-        if args.samples < 1:
-            raise ValueError(f"--samples = {args.samples}: expected at least 1")
-        if args.workers < 1:
-            raise ValueError(f"--workers = {args.workers}: expected at least 1")
-        mc.check_scheduler(args.scheduler)
-    except (ParamsError, mc.SchedulerError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
+    if not _study_input_ok(args, lambda: load_space(args.space)):
         return 2
     bar = tqdm(total=args.samples, desc="zoo", unit="design", file=sys.stderr)
     try:

@@ -54,7 +54,14 @@ def motor_stop_angle(p: Params) -> float:
     return min(OVERTWIST_MARGIN * stroke_limit_angle(p), 0.999 * p.string.unwound_length / p.string.radius)
 
 
-def wound_motor_angles(p: Params, lam):
-    """Motor angles (rad) at which each string holds f_min at string lengths lam (m): after the windup."""
-    ls = np.asarray(lam, float) - p.string.f_min / p.string.stiffness
+def motor_angles_for_lengths(p: Params, ls):
+    """Motor angles (rad) that twist the strings to lengths ls (m): eq. 1 inverted, 0 beyond l_u."""
+    ls = np.asarray(ls, float)
     return np.sqrt(np.maximum(p.string.unwound_length**2 - ls**2, 0.0)) / p.string.radius
+
+
+def wound_motor_angles(p: Params, lam, tensions=None):
+    """Motor angles (rad) at which the strings spanning lam (m) carry ``tensions`` (N; default every one at
+    f_min: after the windup of a follower gravity exerts no torque on)."""
+    f = p.string.f_min if tensions is None else np.asarray(tensions, float)
+    return motor_angles_for_lengths(p, np.asarray(lam, float) - f / p.string.stiffness)

@@ -40,7 +40,7 @@ from ..model.feedforward import h_min
 from ..params import Params
 from ..functions.plant import PLANT_PARAMETERS, plant_parameters
 from .loop_types import GainSet, Mismatch, NoEquilibrium, plant_vector
-from ..model.plant_numbers import drive_gains
+from ..model.plant_numbers import drive_gains, motor_angles_for_lengths
 
 Functions = Mapping[str, ca.Function]
 
@@ -168,10 +168,9 @@ class ClosedLoopModel:
         motor-angle floor (limits.motor_angle_min) and the ceiling (limits.motor_angle_max)."""
         p = self.p
         ls = self._plant_lambda(theta0) - self.rest_tensions(theta0, col, mis) / (p.string.stiffness * mis.stiffness)
-        lu, rs = p.string.unwound_length, p.string.radius
-        if not np.all((ls > 0) & (ls < lu)):     # also catches the huge tensions of a near-singular allocation
+        if not np.all((ls > 0) & (ls < p.string.unwound_length)):     # also catches the huge tensions of a near-singular allocation
             return None
-        ts = np.sqrt(lu**2 - ls**2) / rs
+        ts = motor_angles_for_lengths(p, ls)
         if np.any(ts < p.limits.motor_angle_min) or np.any(ts > p.limits.motor_angle_max):
             return None
         return ts

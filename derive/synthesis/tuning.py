@@ -46,6 +46,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..params import Gains, Params
+from ..model.plant_numbers import motor_angles_for_lengths
 from .closed_loop import ClosedLoopModel, GainSet, Mismatch
 
 
@@ -258,7 +259,7 @@ def no_operating_point(model: ClosedLoopModel, cfg: SynthesisConfig) -> str:
     col = model.column_candidates(np.zeros(2))[0]
     f = model.rest_tensions(np.zeros(2), col)
     ls = (p.geometry.l1 + p.geometry.l2) - f / s.stiffness
-    ts = np.sqrt(np.maximum(s.unwound_length**2 - ls**2, 0.0)) / s.radius
+    ts = motor_angles_for_lengths(p, ls)
     names = ("top", "left", "right")
     high = [n for n in range(3) if ts[n] > lim.motor_angle_max or ls[n] <= 0]
     if high:

@@ -20,7 +20,7 @@ from derive.codegen.config import CodegenConfig
 from derive.generate import generate
 from derive.params import Params, dump_params, load, parse
 from derive.model.allocation import select_column
-from derive.model.plant_numbers import wound_motor_angles  # noqa: F401 (re-exported: the harness's name)
+from derive.model.plant_numbers import wound_motor_angles
 from derive.synthesis.resolve import SynthesisError, resolve
 
 from ..loop.plant import Event, PlantConfig
@@ -154,8 +154,7 @@ def rest_motor_angles(p: Params, model, theta0: np.ndarray) -> np.ndarray:
     col = select_column(F, p.string.f_min, 1e-9)
     if col is None:
         return wound_motor_angles(p, lam)
-    ls = lam - F[:, col] / p.string.stiffness
-    return np.sqrt(np.maximum(p.string.unwound_length**2 - ls**2, 0.0)) / p.string.radius
+    return wound_motor_angles(p, lam, F[:, col])
 
 
 def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False,
