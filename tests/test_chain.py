@@ -167,11 +167,14 @@ def test_torque_offset_c_matches_reference_and_refuses_nonfinite(rng):
     x = dict(q=[0.01, -0.01], qd=[0.0, 0.0], qdd=[0.0, 0.0], theta=[0.0, 0.0], theta_dot=[0.0, 0.0],
              force=[3.0, 3.0, 3.0], motor_angle=[78.0, 78.0, 78.0])      # wound: the cascade runs at once
     c.init()
-    base = c.step(*_args(x)).torque
-    c.init()
+    c.step(*_args(x))                          # the pretension ends here (the offset would move its targets)
+    assert c.pretensioned()
     assert c.set_torque_offset([0.01, -0.02]) == 0
     assert c.set_torque_offset([float("nan"), 0.0]) == -1
-    np.testing.assert_allclose(c.step(*_args(x)).torque - base, [0.01, -0.02], rtol=1e-9)
+    second = c.step(*_args(x)).torque
+    c.init()
+    c.step(*_args(x))
+    np.testing.assert_allclose(second - c.step(*_args(x)).torque, [0.01, -0.02], rtol=1e-9)
 
 
 def test_default_arm_tracks_its_tip_circle_and_coupling_matters():

@@ -368,3 +368,31 @@ def test_bundle_builds_with_its_own_makefile_and_cmake(tmp_path):
     subprocess.run(["cmake", "-S", str(GEN / "c"), "-B", str(build)], check=True, capture_output=True, text=True)
     subprocess.run(["cmake", "--build", str(build)], check=True, capture_output=True, text=True)
     assert (build / "libtsa_controller.a").exists()
+
+
+@pytest.mark.parametrize("theta", [(0.05, -0.03), (-0.04, 0.03)])
+def test_pretension_winds_to_the_tensions_that_hold_the_follower_where_it_is(theta):
+    """A follower that gravity pulls over (60 deg tilt, l2 > 0): while the strings are slack the force
+    setpoints are a torque balance at the measured angle, -J_Λ(θ) f = G(θ) (the generated Jacobian and
+    gravity, not C3), with the least string at f_min and none below; C and the Python reference agree."""
+    from validate.experiments.runner import bundle_for
+    p, out = bundle_for(ROOT / "tests" / "fixtures" / "zoo" / "tilted_gravity.toml")
+    py = _python_model(out)
+    c, r = CController(out / "c"), ReferenceController(p, py)
+    x = dict(q=[0.0, 0.0], qd=[0.0, 0.0], qdd=[0.0, 0.0], theta=list(theta), theta_dot=[0.0, 0.0],
+             force=[0.0, 0.0, 0.0], motor_angle=[0.0, 0.0, 0.0])
+    c.init()
+    r.init()
+    a, b = c.step(*_args(x)), r.step(*_args(x))
+    assert a.faults == b.faults == 0 and not c.pretensioned()
+    f = np.asarray(a.force_setpoint, float)
+    J = np.array(py.load("triad_jacobian")(np.array(theta)))
+    G = np.array(py.load("triad_gravity")(np.array(theta))).ravel()
+    assert np.linalg.norm(G) > 0.01                                        # gravity does pull it over
+    np.testing.assert_allclose(-J @ f, G, rtol=1e-9, atol=1e-12)
+    assert f.min() == pytest.approx(p.string.f_min, rel=1e-9) and f.max() > p.string.f_min * 1.1
+    np.testing.assert_allclose(f, b.force_setpoint, rtol=1e-9)
+    np.testing.assert_allclose(a.motor_command, b.motor_command, rtol=1e-9, atol=1e-12)
+    x["force"] = list(f)                                                   # they carry it: the cascade runs
+    c.step(*_args(x))
+    assert c.pretensioned()

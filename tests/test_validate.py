@@ -199,3 +199,14 @@ def test_noisy_imu_needs_a_larger_stuck_change(tuned_file, tmp_path):
     assert strict["faults"] == 1 << 5
     relaxed = runner.run(sc, tuned_file).metrics
     assert relaxed["faults"] == 0 and max(relaxed["max_abs_error_deg"]) < 5.0
+
+
+def test_a_top_heavy_follower_held_until_its_strings_carry_it_starts_fault_free():
+    """startup_supported on a follower that gravity pulls over (the tilted-gravity zoo fixture): the hand
+    lets go once the strings carry what the bundle asks, its pretension targets, so the release is at rest
+    (a pretension to f_min each let such followers fall and fault)."""
+    r = runner.run(SCENARIOS["startup_supported"], runner.ROOT / "tests" / "fixtures" / "zoo" / "tilted_gravity.toml")
+    m, log = r.metrics, r.log
+    assert m["faults"] == 0, m
+    moved = np.degrees(np.abs(log.stack("theta", 2) - np.array(SCENARIOS["startup_supported"].initial_theta)))
+    assert moved.max() < 1.0                       # it did not fall: within a degree of where it was held

@@ -368,14 +368,21 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
 }
 
 #endif
-/* Pretension (before C1): wind every string, rate-limited, towards f_min with C4's gain; a
- * string counts as tensioned once its load cell reads f_min within TSA_PRETENSION_TOL (latched).
- * Returns 1 once all three are (from that step on the cascade runs). Broken string (bit 3):
- * the model says the string is taut (K_L (lambda - l_s) >= f_min / 2) but it reads no tension. */
-static int tsa_pretension(tsa_controller *c, const tsa_measurement *m, const tsa_real model[3]) {
+/* Pretension (before C1): wind every string, rate-limited, towards its target tension with C4's
+ * gain; a string counts as tensioned once its load cell reads its target within
+ * TSA_PRETENSION_TOL (latched). The targets are the tensions that hold the follower at rest
+ * where it is (Section IV-B 2: the strings "wind up to closely match the initial state of f"):
+ * C3's column for C2's torque at u = 0, each >= f_min; f_min each where no column is admissible.
+ * Returns 1 once all three are tensioned (from that step on the cascade runs). Broken string
+ * (bit 3): the model says the string is taut (K_L (lambda - l_s) >= f_min / 2) but it reads no tension. */
+static int tsa_pretension(tsa_controller *c, const tsa_measurement *m, const tsa_real model[3],
+                             const tsa_real F[9], const tsa_real det[3], tsa_real target[3]) {
+    const int col = tsa_select_column(F, c->f_min);
+    const int held = col >= 0 && tsa_abs(det[col]) > TSA_DET_MIN && tsa_column_admissible(F, col, c->f_min);
     int i, done = 1;
     for (i = 0; i < 3; ++i) {
-        if (m->force[i] >= c->f_min - TSA_PRETENSION_TOL) c->tensioned[i] = 1u;
+        target[i] = held && F[i + 3 * col] > c->f_min ? F[i + 3 * col] : c->f_min;
+        if (m->force[i] >= target[i] - TSA_PRETENSION_TOL) c->tensioned[i] = 1u;
         if (!c->tensioned[i] && m->force[i] < TSA_SLACK_FORCE && model[i] >= TSA_C(0.5) * c->f_min)
             c->faults |= TSA_FAULT_SLACK;
         done &= c->tensioned[i];
@@ -384,9 +391,9 @@ static int tsa_pretension(tsa_controller *c, const tsa_measurement *m, const tsa
     return done;
 }
 
-/* The pretension command of string i: C4 towards f_min, clamped to the winding rate. */
-static tsa_real tsa_pretension_command(const tsa_controller *c, const tsa_measurement *m, int i) {
-    return tsa_clamp(TSA_KPS * (c->f_min - m->force[i]), TSA_PRETENSION_RATE);
+/* The pretension command of string i: C4 towards its target, clamped to the winding rate. */
+static tsa_real tsa_pretension_command(tsa_real target, const tsa_measurement *m, int i) {
+    return tsa_clamp(TSA_KPS * (target - m->force[i]), TSA_PRETENSION_RATE);
 }
 
 /* What goes to the motor: the deadband compensator, then the velocity limit; never a NaN
@@ -398,6 +405,7 @@ static tsa_real tsa_motor_command(tsa_real cmd) {
 
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out) {
     tsa_real u[2], tau[2], F[9], det[3], model[3];
+    tsa_real target[3] = {0};   /* the pretension's tensions (set only while it runs) */
 #if TSA_ADAPT
     tsa_real dpi[9];
 #endif
@@ -415,7 +423,7 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
         if (!c->pretensioned) {
             u[0] = u[1] = TSA_C(0.0);
             triad_cascade(arg, res, c->iw, c->w, 0);                 /* the model tensions, at u = 0 */
-            pretension = !tsa_pretension(c, m, model);
+            pretension = !tsa_pretension(c, m, model, F, det, target);
         }
         if (!pretension) {
             tsa_joint_pid(c, sp, m, u);                              /* C1 */
@@ -433,8 +441,8 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 
     if (c->faults == 0u && pretension) {
         for (i = 0; i < 3; ++i) {
-            out->force_setpoint[i] = c->f_min;
-            out->motor_command[i] = tsa_motor_command(tsa_pretension_command(c, m, i));
+            out->force_setpoint[i] = target[i];
+            out->motor_command[i] = tsa_motor_command(tsa_pretension_command(target[i], m, i));
         }
         out->faults = c->faults;
         return out->faults;

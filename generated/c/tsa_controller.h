@@ -53,7 +53,7 @@ struct tsa_controller {
     uint8_t  tracking[TSA_N_JOINTS];        /* per axis: 0 windup, 1 tracking */
     uint8_t  started;            /* 0 before the first step (k = 0) */
     uint8_t  have_prev;          /* prev_motor_angle holds last period's angles */
-    uint8_t  tensioned[TSA_N_STRINGS];       /* pretension: this string's load cell has read f_min */
+    uint8_t  tensioned[TSA_N_STRINGS];       /* pretension: this string's load cell has read its target */
     uint8_t  pretensioned;       /* all three have: the cascade runs */
     tsa_real f_min;              /* online f_min: the value C3 and the checks use now, N */
     tsa_real f_min_target;       /* where tsa_controller_set_f_min asked it to go, N */
@@ -93,7 +93,7 @@ typedef struct {
 } tsa_imu_estimator;
 
 size_t   tsa_controller_size(void);
-int      tsa_controller_pretensioned(const tsa_controller *c);  /* 1 once every string has reached f_min */
+int      tsa_controller_pretensioned(const tsa_controller *c);  /* 1 once every string has reached its pretension target (>= f_min) */
 void     tsa_controller_init(tsa_controller *c);
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out); /* returns out->faults */
 /* Beyond the paper: online f_min (Section V-C, "active transmission adjustment"). From the next step on,

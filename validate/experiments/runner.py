@@ -184,8 +184,8 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     if sc.f_min_online is not None:          # (s after the settle, N): the bundle's set_f_min mid-run
         at, value = sc.f_min_online
         events = (Event(EVENT_SET_F_MIN, 0, int(round((sc.settle + at) * p.control.rate)), value=float(value)),)
-    if sc.support:                           # held from the first period until every string carries f_min
-        events = (*events, Event(EVENT_SUPPORT, 0, 0, value=float(pp.string.f_min) * (1 - PRETENSION_TOL)))
+    if sc.support:                           # held from the first period until the strings carry what the controller asks
+        events = (*events, Event(EVENT_SUPPORT, 0, 0, value=PRETENSION_TOL * float(p.string.f_min)))
     cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle, engine=engine,
                                imu_estimator=sc.imu_estimator, events=events)
     ref = None

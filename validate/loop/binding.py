@@ -87,6 +87,12 @@ class CController:
         fn.restype, fn.argtypes = ctypes.c_int, [ctypes.c_void_p, self.real]
         return fn(self._mem, f_min)
 
+    def pretensioned(self) -> bool:
+        """PREFIX_controller_pretensioned: every string has reached its pretension target."""
+        fn = self.symbol("controller_pretensioned")
+        fn.restype, fn.argtypes = ctypes.c_int, [ctypes.c_void_p]
+        return bool(fn(self._mem))
+
     def set_torque_offset(self, offset) -> int:
         """PREFIX_controller_set_torque_offset: 0, or -1 for a non-finite offset."""
         fn = self.symbol("controller_set_torque_offset")

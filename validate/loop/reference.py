@@ -223,23 +223,38 @@ class ReferenceController:
                 self.faults |= MOTOR_ANGLE
         self.prev_motor_angle = list(motor_angle)
 
-    def _pretension(self, force, model) -> bool:
-        """Bundle README, "Pretension": True while strings are still being wound to f_min."""
+    def _pretension_target(self, theta, theta_dot) -> np.ndarray:
+        """Bundle README, "Pretension": the tensions that hold the follower at rest where it is, C3's
+        column for C2's torque at u = 0 (each >= f_min), or f_min each where no column is admissible."""
+        theta, theta_dot = np.asarray(theta, float), np.asarray(theta_dot, float)
+        tau_dm, F_dm, det_dm = self.model(theta, theta_dot, np.zeros(2))
+        offset = self.torque_offset
+        tau, det = np.array(tau_dm).ravel() + offset, np.array(det_dm).ravel()
+        F = self._force_matrix(theta, tau, np.array(F_dm), offset)
+        col = select_column(F, self.f_min, F_MIN_RTOL)
+        held = (col is not None and abs(det[col]) > DET_MIN and np.all(np.isfinite(F[:, col]))
+                and np.all(F[:, col] >= self.f_min * (1 - F_MIN_RTOL)))
+        if not held:
+            return np.full(3, self.f_min)
+        return np.where(F[:, col] > self.f_min, F[:, col], self.f_min)
+
+    def _pretension(self, force, model, target) -> bool:
+        """Bundle README, "Pretension": True while strings are still being wound to their targets."""
         p = self.p
         tol = PRETENSION_TOL * p.string.f_min
         for n in range(3):
-            if force[n] >= self.f_min - tol:
+            if force[n] >= target[n] - tol:
                 self.tensioned[n] = True
             if not self.tensioned[n] and force[n] < p.limits.slack_force and model[n] >= 0.5 * self.f_min:
                 self.faults |= SLACK
         self.pretensioned = all(self.tensioned)
         return not self.pretensioned
 
-    def _pretension_command(self, force, omega) -> np.ndarray:
-        """C4 towards f_min: velocity mode clamped to the winding rate; current mode with the rate
+    def _pretension_command(self, force, omega, target) -> np.ndarray:
+        """C4 towards the targets: velocity mode clamped to the winding rate; current mode with the rate
         term and no current that would drive a motor already at the winding rate further."""
         p = self.p
-        cmd = p.control.kps * (self.f_min - np.asarray(force, float))
+        cmd = p.control.kps * (np.asarray(target, float) - np.asarray(force, float))
         rate = pretension_rate(p)
         if p.control.output == "velocity":
             return np.clip(cmd, -rate, rate)
@@ -277,11 +292,12 @@ class ReferenceController:
         if not velocity and self.prev_motor_angle is not None:
             omega = (np.asarray(motor_angle, float) - np.asarray(self.prev_motor_angle, float)) * p.control.rate
         if self.faults == 0 and not self.pretensioned:
-            if self._pretension(force, self._model_tension(theta, motor_angle)):
+            target = self._pretension_target(theta, theta_dot)
+            if self._pretension(force, self._model_tension(theta, motor_angle), target):
                 self._check_common(theta, motor_angle, False)
                 if self.faults:
                     return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
-                return StepResult(self._motor_command(self._pretension_command(force, omega)), zero2, np.full(3, self.f_min), 0,
+                return StepResult(self._motor_command(self._pretension_command(force, omega, target)), zero2, target, 0,
                                   tuple(self.tracking))
         if self.faults == 0:
             u = np.zeros(2)

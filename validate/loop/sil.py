@@ -26,7 +26,7 @@ from .plant import PlantConfig
 CSRC = Path(__file__).resolve().parent / "csrc"
 MAX_EVENTS = 4
 EVENT_SET_F_MIN = 6   # csrc/sil_loop.c: not a fault, the bundle's set_f_min(value) before step `start`
-EVENT_SUPPORT = 7     # csrc/sil_loop.c: not a fault, the joint held from `start` until every string carries `value` N
+EVENT_SUPPORT = 7     # csrc/sil_loop.c: not a fault, the joint held from `start` until every string carries what the controller asks within `value` N
 
 COLUMNS = ("t", "q0", "q1", "theta0", "theta1", "theta_meas0", "theta_meas1", "theta_dot0", "theta_dot1",
            "f0", "f1", "f2", "fs0", "fs1", "fs2", "motor_angle0", "motor_angle1", "motor_angle2",

@@ -45,7 +45,8 @@ typedef int (*sil_set_f_min_fn)(void *ctl, ctrl_real f_min);
 enum { SIL_EVENT_NONE = 0, SIL_EVENT_STRING_BREAK = 1, SIL_EVENT_LOAD_CELL_STUCK = 2, SIL_EVENT_LOAD_CELL_NAN = 3,
        SIL_EVENT_IMU_DROPOUT = 4, SIL_EVENT_ENCODER_JUMP = 5,
        SIL_EVENT_SET_F_MIN = 6,     /* not a fault: the bundle's set_f_min(value) before the step at start */
-       SIL_EVENT_SUPPORT = 7 };     /* not a fault: the joint held still from start until every string carries value N */
+       SIL_EVENT_SUPPORT = 7 };     /* not a fault: the joint held still from start until every string carries
+                                  * the tension the controller asked of it within value N */
 #define SIL_MAX_EVENTS 4
 
 typedef struct { int32_t kind, channel; int64_t start, stop; double value; } sil_event;
@@ -173,6 +174,14 @@ static void sil_parametric_eval(const double plant[], sil_state *x, const double
 
 static int event_active(const sil_event *e, int64_t k) { return k >= e->start && (e->stop < 0 || k < e->stop); }
 
+/* The support's release: every string carries the tension the controller asked of it in the last
+ * period (its pretension target, or C3's allocation once the cascade runs) within `tol` N. */
+static int supported_enough(const double force[3], const ctrl_real asked[3], double tol) {
+    int i, ok = 1;
+    for (i = 0; i < 3; ++i) ok &= force[i] >= (double)asked[i] - tol;
+    return ok;
+}
+
 /*
  * Run n_steps control periods from state x (updated in place). Setpoints q, qd,
  * qdd: n_steps x 2, row-major. Log: (n_steps / log_every) x L_WIDTH, row-major.
@@ -205,8 +214,8 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
             if (ev->kind == SIL_EVENT_STRING_BREAK && event_active(ev, kk)) intact[ev->channel] = 0.0;
             /* A hand or a latch holds the follower until its strings are taut; released once, for good. */
             if (ev->kind == SIL_EVENT_SUPPORT && kk == ev->start) held = 1;
-            if (ev->kind == SIL_EVENT_SUPPORT && held && x->force[0] >= ev->value && x->force[1] >= ev->value
-                && x->force[2] >= ev->value) held = 0;
+            if (ev->kind == SIL_EVENT_SUPPORT && held && k > 0 && supported_enough(x->force, out.force_setpoint, ev->value))
+                held = 0;
         }
         SIL_PLANT_EVAL(x, intact, theta_ddot, h);
         /* --- sensors --- */
