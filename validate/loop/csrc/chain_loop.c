@@ -78,6 +78,11 @@ void *chain_mujoco_open(const char *mjcf, const double *stiffness, int n, char *
         free(e);
         return NULL;
     }
+    for (i = 0; i < e->m->njnt; ++i) e->m->jnt_limited[i] = 0;   /* no joint stop and no tension clamp: */
+    for (i = 0; i < e->m->nu; ++i) {                               /* the compiled plant has neither */
+        e->m->actuator_ctrllimited[i] = 0;
+        e->m->actuator_forcelimited[i] = 0;
+    }
     e->d = mj_makeData(e->m);
     e->n = n;
     for (i = 0; i < 3 * n; ++i) e->stiffness[i] = stiffness[i];

@@ -116,12 +116,21 @@ static double sil_casadi1(sil_casadi_fn f, double x) {
     return y;
 }
 
+/* The export's joint ranges and pull-only actuator ranges off: the compiled plant has no joint stop
+ * and applies every tension the strings carry, so the harness's MuJoCo plant must not clamp them. */
+static void sil_mujoco_unlimit(mjModel *m) {
+    int i;
+    for (i = 0; i < m->njnt; ++i) m->jnt_limited[i] = 0;
+    for (i = 0; i < m->nu; ++i) { m->actuator_ctrllimited[i] = 0; m->actuator_forcelimited[i] = 0; }
+}
+
 void *sil_mujoco_open(const char *mjcf, double stiffness, char *error, int error_size) {
     sil_mujoco *e = (sil_mujoco *)calloc(1, sizeof *e);
     (void)tsa_plant_eval;                       /* the generated joint is not used in this build */
     if (!e) return NULL;
     e->m = mj_loadXML(mjcf, NULL, error, error_size);
     if (!e->m) { free(e); return NULL; }
+    sil_mujoco_unlimit(e->m);
     e->d = mj_makeData(e->m);
     e->stiffness = stiffness;
     return e;
