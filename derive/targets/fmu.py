@@ -105,12 +105,14 @@ def _zip(target: Path, root: Path) -> None:
 
 def _package(fmu: Path, model: str, ctx: dict, wrapper_template: str, files: list[Path], sources: tuple[str, ...],
              out: Path) -> Path:
-    """Lay out an FMU (modelDescription.xml, sources/, binaries/linux64/), compile and zip it."""
+    """Lay out an FMU (modelDescription.xml, sources/, binaries/linux64/), compile and zip it. The wrapper and
+    ``sources`` are the C files the binary is compiled from: modelDescription.xml lists them as its SourceFiles."""
     env = environment()
     (fmu / "sources").mkdir(parents=True)
     (fmu / "binaries" / "linux64").mkdir(parents=True)
-    (fmu / "modelDescription.xml").write_text(env.get_template("fmu/modelDescription.xml.jinja").render(**ctx))
     wrapper = f"fmu_{model.removeprefix('triad_')}.c"
+    (fmu / "modelDescription.xml").write_text(
+        env.get_template("fmu/modelDescription.xml.jinja").render(**ctx, source_files=(wrapper, *sources)))
     head = stamp(ctx["params"], "double", comment_style(wrapper), f"templates/{wrapper_template}")
     (fmu / "sources" / wrapper).write_text(head + "\n" + env.get_template(wrapper_template).render(**ctx))
     for f in files:
