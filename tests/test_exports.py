@@ -67,6 +67,20 @@ def _f_max(p, fns) -> np.ndarray:
     return p.motor.stall_torque / _rest_transmission(p, fns)
 
 
+def _expected_limits(p, fns) -> tuple[list[float], list[float]]:
+    """(effort, velocity) of roll and pitch. effort: the largest |torque| on the joint over the corners
+    of the pull-only box [0, f_max]^3 (the extremes of a linear map), through the generated J_Lambda at
+    theta = 0; velocity: the largest rate of the joint alone at which no string needs more than omega_s."""
+    J = np.array(fns["triad_jacobian"]([0.0, 0.0]), float)           # 2 x 3: d lambda_n / d theta_i
+    f_max, h = _f_max(p, fns), _rest_transmission(p, fns)
+    corners = [np.array(c) * f_max for c in itertools.product((0.0, 1.0), repeat=3)]
+    effort = [max(abs(J[i] @ f) for f in corners) for i in range(2)]
+    rate = [p.motor.max_velocity * np.min(h[J[i] != 0] / np.abs(J[i][J[i] != 0])) for i in range(2)]
+    for i in range(2):                                                # the fastest string's motor at omega_s
+        assert np.max(np.abs(J[i]) * rate[i] / h) == pytest.approx(p.motor.max_velocity, rel=1e-12)
+    return effort, rate
+
+
 def test_mujoco_loads_the_urdf_with_the_mjcf_mass_matrix(export):
     """MuJoCo's URDF compiler accepts the URDF (the cross has an inertial) and its mass matrix equals
     the MJCF's to 1e-9 relative at several angles: the cross's 1e-14 kg m^2 is below the tolerance."""
@@ -104,23 +118,16 @@ def test_mjcf_actuators_pull_only_up_to_f_max(export):
 
 
 def test_urdf_effort_and_velocity_from_the_parameter_file(export):
-    """effort: the largest |torque| on the joint over the corners of the pull-only box [0, f_max]^3
-    (the extremes of a linear map), through the generated J_Lambda at theta = 0; velocity: the
-    largest rate of the joint alone at which no string needs more than omega_s of its motor."""
+    """URDF effort and velocity of each joint: the values of _expected_limits, recomputed in NumPy."""
     p, fns, _, urdf = export
-    J = np.array(fns["triad_jacobian"]([0.0, 0.0]), float)           # 2 x 3: d lambda_n / d theta_i
-    f_max, h = _f_max(p, fns), _rest_transmission(p, fns)
-    corners = [np.array(c) * f_max for c in itertools.product((0.0, 1.0), repeat=3)]
+    effort, rate = _expected_limits(p, fns)
     limits = {j.get("name"): j.find("limit") for j in ET.parse(urdf).getroot().iter("joint")}
     for i, name in enumerate(("roll", "pitch")):
-        effort = max(abs(J[i] @ f) for f in corners)
-        rate = p.motor.max_velocity * np.min(h[J[i] != 0] / np.abs(J[i][J[i] != 0]))
-        assert np.max(np.abs(J[i]) * rate / h) == pytest.approx(p.motor.max_velocity, rel=1e-12)
         lim = limits[name]
-        print(p.name, name, f"effort {float(lim.get('effort')):.6g} N m (expected {effort:.6g}), "
-              f"velocity {float(lim.get('velocity')):.6g} rad/s (expected {rate:.6g})")
-        assert float(lim.get("effort")) == pytest.approx(effort, rel=1e-12)
-        assert float(lim.get("velocity")) == pytest.approx(rate, rel=1e-12)
+        print(p.name, name, f"effort {float(lim.get('effort')):.6g} N m (expected {effort[i]:.6g}), "
+              f"velocity {float(lim.get('velocity')):.6g} rad/s (expected {rate[i]:.6g})")
+        assert float(lim.get("effort")) == pytest.approx(effort[i], rel=1e-12)
+        assert float(lim.get("velocity")) == pytest.approx(rate[i], rel=1e-12)
         assert float(lim.get("upper")) == -float(lim.get("lower")) == p.limits.joint_angle
 
 
@@ -175,3 +182,16 @@ def test_fmpy_compile_rebuilds_both_fmus_and_they_validate(name, tmp_path):
         assert any(np.any(a[c] != 0) for c in a.dtype.names if c != "time")      # the unit computed something
         for col in a.dtype.names:
             np.testing.assert_allclose(b[col], a[col], rtol=1e-9, atol=1e-12, err_msg=f"{model} {col}")
+
+
+def test_readme_quotes_the_paper_export_limits():
+    """The README's export section quotes f_max, effort and velocity of params/paper.toml: recomputed
+    here as in the tests above, they must be the figures it prints."""
+    p = load(PARAMS / "paper.toml")
+    fns = {s.name: s.function for s in build_functions(p)}
+    effort, rate = _expected_limits(p, fns)
+    f_max = _f_max(p, fns)
+    text = " ".join((ROOT / "README.md").read_text().split())
+    assert f"τₛ / h₀ (eq. 13 with the stall torque; {f_max[0]:.3g} N for the paper)" in text
+    assert f"(paper: roll {effort[0]:.3f}, pitch {effort[1]:.3f} N m)" in text
+    assert f"(paper: {rate[0]:.3g}, {rate[1]:.3g} rad/s)" in text
