@@ -11,13 +11,25 @@ import shutil
 from pathlib import Path
 
 IGNORED_PREFIXES = (".stamp-",)
+# Build products are not generated output: running the bundle's own ``make`` (or CMake) inside
+# generated/c must not make the tree stale. Ignored: anything under a folder named ``build``
+# (the bundle Makefile's default BUILD) and, wherever they are (BUILD=dir inside the tree),
+# objects, archives and dependency files.
+IGNORED_DIRS = ("build",)
+IGNORED_SUFFIXES = (".o", ".a", ".d")
 UPDATE_COMMAND = "make generate errata"
 DIFF_LINES = 40
 
 
+def ignored(rel: Path) -> bool:
+    """True for a path (relative to the compared root) that the check does not compare."""
+    return (rel.name.startswith(IGNORED_PREFIXES) or rel.suffix in IGNORED_SUFFIXES
+            or any(part in IGNORED_DIRS for part in rel.parts[:-1]))
+
+
 def _files(root: Path) -> set[str]:
     return {str(f.relative_to(root)) for f in root.rglob("*")
-            if f.is_file() and not f.name.startswith(IGNORED_PREFIXES)}
+            if f.is_file() and not ignored(f.relative_to(root))}
 
 
 def compare(golden: Path, fresh: Path) -> list[str]:

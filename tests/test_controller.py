@@ -358,13 +358,42 @@ def test_hostile_inputs_give_finite_outputs_and_zero_commands_under_fault(ctl, r
 
 
 def test_bundle_builds_with_its_own_makefile_and_cmake(tmp_path):
+    """The bundle builds out of tree: objects and the library go to BUILD (default build/), never next
+    to the sources; make -f from another folder works too."""
     work = tmp_path / "bundle"
     shutil.copytree(GEN / "c", work)
+    sources = sorted(f.name for f in work.iterdir())
     subprocess.run(["make", "-s"], cwd=work, check=True, capture_output=True, text=True)
-    assert (work / "libtsa_controller.a").exists()
+    assert (work / "build" / "libtsa_controller.a").exists() and (work / "build" / "tsa_controller.o").exists()
+    assert sorted(f.name for f in work.iterdir()) == sorted([*sources, "build"])     # nothing beside the sources
+    out = tmp_path / "elsewhere" / "objs"
+    subprocess.run(["make", "-s", "-f", str(work / "Makefile"), f"BUILD={out}"], cwd=tmp_path, check=True,
+                   capture_output=True, text=True)
+    assert (out / "libtsa_controller.a").exists() and (out / "triad_model.o").exists()
+    subprocess.run(["make", "-s", "clean"], cwd=work, check=True, capture_output=True, text=True)
+    assert sorted(f.name for f in work.iterdir()) == sources
     if shutil.which("cmake") is None:
         pytest.skip("cmake not installed")
     build = tmp_path / "cmake-build"
     subprocess.run(["cmake", "-S", str(GEN / "c"), "-B", str(build)], check=True, capture_output=True, text=True)
     subprocess.run(["cmake", "--build", str(build)], check=True, capture_output=True, text=True)
     assert (build / "libtsa_controller.a").exists()
+
+
+def test_check_generated_ignores_build_products(tmp_path):
+    """make run inside generated/c (default BUILD and BUILD=dir inside it) leaves the golden check passing;
+    a stray file that is not a build product is still reported."""
+    import sys
+    golden = tmp_path / "generated"
+    shutil.copytree(GEN, golden, ignore=shutil.ignore_patterns(".stamp-*"))
+    for extra in ([], ["BUILD=objs"]):
+        subprocess.run(["make", "-s", *extra], cwd=golden / "c", check=True, capture_output=True, text=True)
+    (golden / "c" / "objs" / "tsa_controller.d").write_text("dependency file of -MMD\n")
+    assert (golden / "c" / "build" / "libtsa_controller.a").exists() and (golden / "c" / "objs" / "triad_model.o").exists()
+    cmd = [sys.executable, "-m", "derive", "check-generated", "--params", str(PARAMS / "paper_auto.toml"),
+           "--golden", str(golden), "--scratch", str(tmp_path / "scratch")]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    from derive.golden import compare
+    (golden / "c" / "notes.txt").write_text("not a build product\n")
+    assert compare(golden, tmp_path / "scratch") == [f"{golden / 'c' / 'notes.txt'}: committed but no longer generated"]

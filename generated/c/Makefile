@@ -3,22 +3,37 @@
 # Tools: sympy 1.14.0, casadi 3.8.2, jinja2 3.1.6; precision double.
 # From: templates/c/Makefile.jinja.
 
-# Builds libtsa_controller.a. Cross-compile for a Cortex-M4F:
-#   make CC=arm-none-eabi-gcc AR=arm-none-eabi-ar CFLAGS="-mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -O2"
+# Builds libtsa_controller.a out of tree: objects and the library go to $(BUILD), never next to
+# the sources, so this folder stays as generated (`derive check-generated` compares it).
+#   make                                  # host: build/libtsa_controller.a
+#   make BUILD=/tmp/tsa-host              # any folder, created if missing
+#   make -f path/to/this/Makefile BUILD=out   # from another folder
+# Cross-compile for a Cortex-M4F:
+#   make CC=arm-none-eabi-gcc AR=arm-none-eabi-ar CFLAGS="-mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -O2" BUILD=build/m4f
 CC ?= cc
 AR ?= ar
 CFLAGS ?= -O2
+BUILD ?= build
 WARN := -std=c99 -Wall -Wextra -Wpedantic -Werror -Wdouble-promotion -Wfloat-conversion
+SRC := $(patsubst %/,%,$(dir $(abspath $(lastword $(MAKEFILE_LIST)))))
 SRCS := triad_model.c tsa_controller.c
-OBJS := $(SRCS:.c=.o)
+HDRS := $(addprefix $(SRC)/,tsa_types.h triad_model.h tsa_config.h tsa_controller.h)
+OBJS := $(addprefix $(BUILD)/,$(SRCS:.c=.o))
+LIB := $(BUILD)/libtsa_controller.a
 
-libtsa_controller.a: $(OBJS)
+all: $(LIB)
+
+$(LIB): $(OBJS)
 	$(AR) rcs $@ $^
 
-%.o: %.c tsa_types.h triad_model.h tsa_config.h tsa_controller.h
-	$(CC) $(WARN) $(CFLAGS) -c $< -o $@
+$(BUILD)/%.o: $(SRC)/%.c $(HDRS) | $(BUILD)
+	$(CC) $(WARN) $(CFLAGS) -I$(SRC) -c $< -o $@
+
+$(BUILD):
+	mkdir -p $@
 
 clean:
-	rm -f $(OBJS) libtsa_controller.a
+	rm -f $(OBJS) $(LIB)
+	rmdir $(BUILD) 2>/dev/null || true
 
-.PHONY: clean
+.PHONY: all clean
