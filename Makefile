@@ -6,7 +6,8 @@ PARAMS   ?= params/paper_auto.toml
 OUT      ?= generated
 PRECISION ?= double
 INSTALLED := $(VENV)/.installed
-GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py derive/*/*/*.py) $(wildcard templates/*/*.jinja) pyproject.toml
+GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py derive/*/*/*.py) $(wildcard templates/*/*.jinja templates/*/*/*.jinja) pyproject.toml \
+	$(wildcard firmware/footprint.json)
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
 .PHONY: paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports montecarlo sweep chain zoo
@@ -56,7 +57,8 @@ help:
 	@echo "make fmu             build/fmu/triad_controller.fmu and triad_plant.fmu (FMI 2.0 co-simulation, linux64)"
 	@echo "make firmware-test   the float bundle on QEMU's Cortex-M4F, compared with the host"
 	@echo "make exports         build/export/paper.xml (MuJoCo MJCF) and paper.urdf (ROS, Pinocchio)"
-	@echo "make footprint       the float bundle's Cortex-M4F code, data and stack: build/footprint/footprint.md"
+	@echo "make footprint       the float bundle's Cortex-M4F code, data and stack: build/footprint/footprint.md;"
+	@echo "                     generated/c's per optional feature: firmware/footprint.md (its README quotes it)"
 	@echo "make bench           benchmarks against hand-written C, CasADi/SymPy from Python, NumPy: bench/results.md"
 
 # Install the system packages (as root, Debian) that the tests use.
@@ -99,10 +101,14 @@ exports: | $(INSTALLED)
 	$(PY) -m derive urdf --params params/paper.toml --out build/export
 
 # The float bundle's Cortex-M4F code, data and stack (arm-none-eabi-gcc): build/footprint/footprint.{md,json}.
-# Not part of generation: the figures depend on the installed compiler, generated/ must not.
-footprint: | $(INSTALLED)
+# Then the committed bundle's, per optional feature: firmware/footprint.{json,md} (committed), which
+# $(OUT)/c/README.md quotes when they are of its exact sources; so generate again.
+# Not part of generation: the figures depend on the installed compiler, the generated sources must not.
+footprint: generate | $(INSTALLED)
 	$(PY) -m derive generate --params $(PARAMS) --out build/footprint/bundle --precision float > /dev/null
 	$(PY) -m derive footprint --bundle build/footprint/bundle/c --out build/footprint
+	$(PY) -m derive footprint --bundle $(OUT)/c --out firmware
+	$(MAKE) generate
 
 bench: generate | $(INSTALLED)
 	$(PY) bench/run.py

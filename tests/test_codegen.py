@@ -47,7 +47,7 @@ def test_every_file_is_stamped(tmp_path):
     p = load(PARAMS / "paper.toml")
     generate(p, tmp_path)
     for f in sorted(tmp_path.rglob("*")):
-        if f.suffix in (".c", ".h", ".py", ".md", ".txt") or f.name in ("Makefile", "CMakeLists.txt"):
+        if f.suffix in (".c", ".h", ".py", ".md", ".txt", ".cmake") or f.name in ("Makefile", "CMakeLists.txt"):
             head = f.read_text()[:600]
             assert "do not edit" in head and p.sha256 in head, f
 

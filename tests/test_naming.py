@@ -79,7 +79,7 @@ def test_naming_rules():
 def test_bundle_files_and_symbols_carry_the_prefix(two_bundles, tmp_path):
     for c_dir, prefix in zip(two_bundles, ("seg1", "seg2")):
         names = sorted(f.name for f in c_dir.iterdir())
-        assert names == sorted(["CMakeLists.txt", "Makefile", "README.md", f"{prefix}_config.h", f"{prefix}_controller.c",
+        assert names == sorted(["CMakeLists.txt", "Makefile", "README.md", "cmake", f"{prefix}_config.h", f"{prefix}_controller.c",
                                 f"{prefix}_controller.h", f"{prefix}_triad_model.c", f"{prefix}_triad_model.h",
                                 f"{prefix}_types.h"])
         for src in (f"{prefix}_controller.c", f"{prefix}_triad_model.c"):

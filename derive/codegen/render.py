@@ -17,5 +17,6 @@ def render(files: tuple[TemplateFile, ...], context: Mapping[str, Any], out_dir:
     out_dir.mkdir(parents=True, exist_ok=True)
     for f in files:
         head = stamp(origin, precision, comment_style(f.output), f"templates/{f.template}")
+        (out_dir / f.output).parent.mkdir(parents=True, exist_ok=True)
         (out_dir / f.output).write_text(head + "\n" + env.get_template(f.template).render(**context))
     return [f.output for f in files]

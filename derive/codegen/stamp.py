@@ -51,7 +51,7 @@ def comment_style(output: str) -> str:
     name = Path(output).name
     if name.endswith((".c", ".h")):
         return "c"
-    if name.endswith((".py", ".txt", ".toml")) or name == "Makefile":
+    if name.endswith((".py", ".txt", ".toml", ".cmake")) or name == "Makefile":
         return "#"
     if name.endswith((".md", ".xml", ".html", ".urdf")):
         return "md"

@@ -10,6 +10,9 @@ ARM_TARGET = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d
 ARM = (*ARM_TARGET, "-O2")
 HOST_SHARED = ("-O2", "-fPIC")
 SECTIONS = ("-ffunction-sections", "-fdata-sections")
+# A bare-metal Cortex-M link without a board support package: newlib-nano with the system calls as
+# stubs (the bundle README, the CMake toolchain file and the consumer test).
+BARE_METAL_LINK = ("--specs=nano.specs", "--specs=nosys.specs")
 
 STRICT_FLAGS = " ".join(STRICT)
 ARM_FLAGS = " ".join(ARM)

@@ -6,13 +6,18 @@
 # Static library of the TSA triad controller bundle. Use from a firmware project:
 #   add_subdirectory(path/to/this/folder tsa_controller)
 #   target_link_libraries(my_firmware PRIVATE tsa_controller)
+# Cross-compiling for a Cortex-M4F: configure the project with the example toolchain file
+#   cmake -S . -B build -DCMAKE_TOOLCHAIN_FILE=path/to/this/folder/cmake/arm-cortex-m4f.cmake
 cmake_minimum_required(VERSION 3.13)
 project(tsa_controller C)
 
 add_library(tsa_controller STATIC triad_model.c tsa_controller.c)
 target_include_directories(tsa_controller PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 set_target_properties(tsa_controller PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
-find_library(TSA_LIBM m)
-if(TSA_LIBM)
-  target_link_libraries(tsa_controller PUBLIC ${TSA_LIBM})
+# The math library by name (-lm), not by a found path: the compiler driver then takes the libm of
+# its own target and multilib (glibc's on a host, newlib's hard-float one for -mfloat-abi=hard),
+# where find_library finds nothing (CMAKE_SYSTEM_NAME Generic) or the soft-float archive of a
+# sysroot. MSVC has the math functions in its C runtime and no libm.
+if(NOT MSVC)
+  target_link_libraries(tsa_controller PUBLIC m)
 endif()

@@ -96,6 +96,12 @@
 #define TSA_F_MIN_RATE           ((tsa_real)1.0)            /* N/s: online f_min: the ramp rate towards a new f_min */
 #define TSA_L_MIN                ((tsa_real)0.02244782357571597) /* m: stroke limit l_min (derived) */
 
+/* The controller rate as an integer constant expression, for timer reloads and #if
+ * (TSA_RATE is a double literal). Exact: control.rate = 1000 Hz.
+ * TSA_RATE_HZ_EXACT is 1 when TSA_RATE_HZ == TSA_RATE (#if !TSA_RATE_HZ_EXACT to refuse otherwise). */
+#define TSA_RATE_HZ 1000u
+#define TSA_RATE_HZ_EXACT 1
+
 /* Slack-string detection: consecutive periods below TSA_SLACK_FORCE (ceil(slack_time * rate)). */
 #define TSA_SLACK_STEPS 50u
 /* Allocation: a column's 2x2 determinant (m^2) at or below this magnitude is singular. */

@@ -8,6 +8,7 @@ and the stability certificate. Produces: ``triad_model.{c,h}`` (CasADi C) and th
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import casadi as ca
@@ -19,6 +20,7 @@ from ...codegen.render import render
 from ...codegen.stamp import stamp
 from ...functions import FunctionSpec
 from ...params import Params
+from . import footprint
 from .context import BundleContext, constants, template_context
 
 MODEL_BASENAME = "triad_model"          # canonical; a bundle's is Naming.file("triad_model")
@@ -34,6 +36,7 @@ def files(naming: Naming) -> tuple[TemplateFile, ...]:
         TemplateFile("c/tsa_controller.c.jinja", n("tsa_controller.c")),
         TemplateFile("c/Makefile.jinja", "Makefile"),
         TemplateFile("c/CMakeLists.txt.jinja", "CMakeLists.txt"),
+        TemplateFile("c/cmake/arm-cortex-m4f.cmake.jinja", "cmake/arm-cortex-m4f.cmake"),
         TemplateFile("c/README.md.jinja", "README.md"),
     )
 
@@ -66,7 +69,12 @@ def write_bundle(p: Params, precision: str, specs: list[FunctionSpec], out_c: Pa
     (out_c / f"{base}.c").write_text(head + c_code)
     (out_c / f"{base}.h").write_text(head + h_code)
     ctx = template_context(p, precision, function_table((s.name, s.doc, s.function) for s in specs), stability)
-    return [f"{base}.c", f"{base}.h", *render(files(naming), ctx.variables(), out_c, p, precision)]
+    # The README last: it quotes the recorded footprint only if that was measured on the bytes just written.
+    readme = tuple(f for f in files(naming) if f.output == "README.md")
+    written = render(tuple(f for f in files(naming) if f not in readme), ctx.variables(), out_c, p, precision)
+    ctx = replace(ctx, footprint=footprint.recorded(out_c))
+    written += render(readme, ctx.variables(), out_c, p, precision)
+    return [f"{base}.c", f"{base}.h", *written]
 
 
 __all__ = ["BundleContext", "FILES", "MODEL_BASENAME", "constants", "files", "template_context", "write_bundle"]

@@ -9,7 +9,7 @@ from typing import Any
 
 from ...codegen.c_literals import c_literal
 from ...codegen.naming import Naming
-from ...codegen.toolchain import ARM_FLAGS, STRICT_FLAGS
+from ...codegen.toolchain import ARM_FLAGS, ARM_TARGET, BARE_METAL_LINK, SECTIONS, STRICT_FLAGS
 from ... import constants as K
 from ...constants import DET_MIN, F_MIN_RTOL, FAULTS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
 from ...model import feedforward, imu_estimator
@@ -70,6 +70,12 @@ def constants(p: Params) -> list[dict[str, Any]]:
     return [{"name": n, "value": v, "unit": u, "doc": d, "overridable": n in overridable} for n, v, u, d in rows]
 
 
+def rate_hz(rate: float) -> int:
+    """``TSA_RATE_HZ``: the controller rate as the nearest integer (halves up), at least 1, so a
+    timer reload or an ``#if`` can use it; a non-integer rate keeps its exact value in ``TSA_RATE``."""
+    return max(1, math.floor(rate + 0.5))
+
+
 @dataclass(frozen=True)
 class Constant:
     """One ``#define`` of the bundle's config header."""
@@ -111,6 +117,8 @@ class BundleContext:
     ff_h_min: str
     ff_rate_bandwidth: str
     rate: str
+    rate_hz: int                            # control.rate as an integer (nearest, at least 1) for TSA_RATE_HZ
+    rate_hz_exact: bool                     # control.rate is that integer
     det_min: str
     f_min_rtol: str
     motor_step_factor: str
@@ -118,6 +126,9 @@ class BundleContext:
     sources: tuple[str, ...]
     headers: tuple[str, ...]
     arm_flags: str
+    arm_target_flags: str                   # -mcpu ... -mfpu, without -O (the CMake toolchain file)
+    sections_flags: str
+    bare_metal_link_flags: str
     strict_flags: str
     stability: dict | None
     imu_window: int
@@ -131,6 +142,7 @@ class BundleContext:
     adapt_constants: tuple[Constant, ...]
     adapt_every: int
     work_functions: tuple[str, ...]         # the model functions whose work the controller's arrays hold
+    footprint: dict | None = None           # the recorded footprint of these sources (footprint.recorded), README only
 
     def variables(self) -> dict[str, Any]:
         """The template variables: one per field."""
@@ -161,6 +173,8 @@ def template_context(p: Params, precision: str, functions: list[dict],
         ff_h_min=c_literal(feedforward.h_min(p), prec),
         ff_rate_bandwidth=c_literal(feedforward.rate_bandwidth(p), prec),
         rate=f"{p.control.rate:g}",
+        rate_hz=rate_hz(p.control.rate),
+        rate_hz_exact=float(rate_hz(p.control.rate)) == p.control.rate,
         det_min=c_literal(DET_MIN, prec),
         f_min_rtol=c_literal(F_MIN_RTOL[prec], prec),
         motor_step_factor=f"{MOTOR_STEP_FACTOR:g}",
@@ -168,6 +182,9 @@ def template_context(p: Params, precision: str, functions: list[dict],
         sources=tuple(naming.file(f) for f in ("triad_model.c", "tsa_controller.c")),
         headers=tuple(naming.file(f) for f in ("tsa_types.h", "triad_model.h", "tsa_config.h", "tsa_controller.h")),
         arm_flags=ARM_FLAGS,
+        arm_target_flags=" ".join(ARM_TARGET),
+        sections_flags=" ".join(SECTIONS),
+        bare_metal_link_flags=" ".join(BARE_METAL_LINK),
         strict_flags=STRICT_FLAGS,
         stability=stability,
         imu_window=p.sensors.imu_window,

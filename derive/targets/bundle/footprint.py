@@ -9,7 +9,9 @@ Runs only where ``arm-none-eabi-gcc`` is installed; otherwise it says so.
 
 from __future__ import annotations
 
+import hashlib
 import json
+import platform
 import re
 import shutil
 import subprocess
@@ -23,6 +25,17 @@ ARM_FLAGS = ["-std=c99", *ARM, *SECTIONS]
 ENTRY = ["-Wl,--gc-sections", "-Wl,--entry=tsa_controller_step", "-Wl,-u,tsa_controller_init",
          "-Wl,-u,tsa_controller_size"]
 SOURCES = ("triad_model.c", "tsa_controller.c")
+MEASURED_FILES = (*SOURCES, "triad_model.h", "tsa_config.h", "tsa_controller.h", "tsa_types.h")
+# The optional features measured one by one: (struct, step function, the bundle's compile-time switches).
+VARIANTS = {
+    "paper": ("tsa_controller", "tsa_controller_step", ("-DTSA_FEEDFORWARD=0", "-DTSA_ADAPT=0")),
+    "feedforward": ("tsa_controller", "tsa_controller_step", ("-DTSA_FEEDFORWARD=1", "-DTSA_ADAPT=0")),
+    "adapt": ("tsa_controller", "tsa_controller_step", ("-DTSA_FEEDFORWARD=0", "-DTSA_ADAPT=1")),
+    "feedforward+adapt": ("tsa_controller", "tsa_controller_step", ("-DTSA_FEEDFORWARD=1", "-DTSA_ADAPT=1")),
+    "estimator": ("tsa_imu_estimator", "tsa_imu_estimator_step", ()),
+}
+# The committed figures of generated/c that its README quotes (make footprint records them).
+RESULTS = Path(__file__).resolve().parents[3] / "firmware" / "footprint.json"
 
 
 @dataclass
@@ -41,6 +54,9 @@ class Footprint:
     external_calls: list[str] = field(default_factory=list)
     heap_symbols: list[str] = field(default_factory=list)
     reason: str = ""
+    variants: dict[str, dict] = field(default_factory=dict)   # measure_variants
+    sources_sha256: str = ""                                     # of the measured bundle (sources_sha256)
+    host: str = ""                                               # machine and compiler of the sizeof_host figures
 
 
 def _size(elf: Path) -> tuple[int, int, int]:
@@ -88,19 +104,58 @@ def worst_stack(ci_texts: list[str], root: str = "tsa_controller_step") -> tuple
     return total, path, ext
 
 
+def sources_sha256(c_dir: Path) -> str:
+    """sha256 over the bundle's C sources and headers (name and bytes, sorted): what the figures are of."""
+    h = hashlib.sha256()
+    for name in MEASURED_FILES:
+        f = c_dir / name
+        if not f.is_file():
+            return ""
+        h.update(name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def recorded(c_dir: Path) -> dict | None:
+    """The committed figures (RESULTS) when they were measured on the bundle in ``c_dir``, else None."""
+    if not RESULTS.is_file():
+        return None
+    r = json.loads(RESULTS.read_text())
+    return r if r.get("available") and r.get("variants") and r.get("sources_sha256") == sources_sha256(c_dir) else None
+
+
+def _arm_objects(c_dir: Path, tmp: Path, defines: tuple[str, ...]) -> tuple[list[str], list[str]]:
+    """The bundle's objects for the target, with GCC's call graph and stack usage: (objects, .ci texts)."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    objs = []
+    for src in SOURCES:
+        obj = tmp / (Path(src).stem + ".o")
+        subprocess.run([ARM_CC, *ARM_FLAGS, *defines, "-fstack-usage", "-fcallgraph-info=su", "-dumpdir", str(tmp) + "/",
+                        "-I", str(c_dir), "-c", str(c_dir / src), "-o", str(obj)],
+                       check=True, capture_output=True, text=True)
+        objs.append(str(obj))
+    return objs, [p.read_text() for p in sorted(tmp.glob("*.ci"))]
+
+
+def sizeof(cc: str, flags: list[str], nm: str, c_dir: Path, tmp: Path, struct: str,
+           defines: tuple[str, ...] = ()) -> int:
+    """sizeof(struct) as ``cc flags`` lays it out: the size of one object of it in a compiled probe."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    probe = tmp / f"probe_{struct}.c"
+    probe.write_text(f'#include "tsa_controller.h"\n{struct} tsa_footprint_probe;\n')
+    obj = tmp / f"probe_{struct}.o"
+    subprocess.run([cc, *flags, *defines, "-fno-common", "-I", str(c_dir), "-c", str(probe), "-o", str(obj)],
+                   check=True, capture_output=True, text=True)
+    sym = subprocess.run([nm, "-S", str(obj)], capture_output=True, text=True, check=True).stdout.split()
+    return int(sym[1], 16)
+
+
 def measure(c_dir: Path) -> Footprint:
     if shutil.which(ARM_CC) is None:
         return Footprint(False, reason=f"{ARM_CC} not found (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")
     version = subprocess.run([ARM_CC, "-dumpversion"], capture_output=True, text=True).stdout.strip()
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
-        objs = []
-        for src in SOURCES:
-            obj = tmp / (Path(src).stem + ".o")
-            subprocess.run([ARM_CC, *ARM_FLAGS, "-fstack-usage", "-fcallgraph-info=su", "-dumpdir", str(tmp) + "/",
-                            "-I", str(c_dir), "-c", str(c_dir / src), "-o", str(obj)],
-                           check=True, capture_output=True, text=True)
-            objs.append(str(obj))
+        objs, cis = _arm_objects(c_dir, tmp, ())
         alone = tmp / "alone.elf"
         subprocess.run([ARM_CC, *ARM_FLAGS, "-nostdlib", *ENTRY, "-Wl,--unresolved-symbols=ignore-all", *objs,
                         "-o", str(alone)], check=True, capture_output=True, text=True)
@@ -110,17 +165,35 @@ def measure(c_dir: Path) -> Footprint:
         nm = subprocess.run(["arm-none-eabi-nm", str(full)], capture_output=True, text=True, check=True).stdout
         heap = sorted({ln.split()[-1] for ln in nm.splitlines()
                        if re.search(r"\b(_?malloc|_?free|_sbrk\w*|calloc|realloc)\b", ln.split()[-1])})
-        cis = [p.read_text() for p in sorted(tmp.glob("*.ci"))]
         stack, path, ext = worst_stack(cis)
-        probe = tmp / "probe.c"
-        probe.write_text('#include "tsa_controller.h"\ntsa_controller tsa_footprint_probe;\n')
-        subprocess.run([ARM_CC, *ARM_FLAGS, "-fno-common", "-I", str(c_dir), "-c", str(probe), "-o", str(tmp / "probe.o")],
-                       check=True, capture_output=True, text=True)
-        sym = subprocess.run(["arm-none-eabi-nm", "-S", str(tmp / "probe.o")], capture_output=True, text=True,
-                             check=True).stdout.split()
-        state = int(sym[1], 16)
+        state = sizeof(ARM_CC, ARM_FLAGS, "arm-none-eabi-nm", c_dir, tmp, "tsa_controller")
         fp = Footprint(True, version, *_size(alone), *_size(full), state, stack, path, ext, heap)
+    fp.variants = measure_variants(c_dir)
+    fp.sources_sha256 = sources_sha256(c_dir)
+    host_cc = shutil.which("cc") or shutil.which("gcc")
+    if host_cc:
+        fp.host = f"{platform.machine()}, {Path(host_cc).name} " + subprocess.run(
+            [host_cc, "-dumpversion"], capture_output=True, text=True).stdout.strip()
     return fp
+
+
+def measure_variants(c_dir: Path) -> dict[str, dict]:
+    """Per optional feature: sizeof of its state on the target and on this host, and the target's worst-case
+    stack of its step. The controller compiled with each of VARIANTS' switches (the bundle's
+    ``-DTSA_FEEDFORWARD`` / ``-DTSA_ADAPT`` overrides); the estimator is its own struct and step."""
+    host_cc = shutil.which("cc") or shutil.which("gcc")
+    out: dict[str, dict] = {}
+    with tempfile.TemporaryDirectory() as tmp_s:
+        for name, (struct, root, defines) in VARIANTS.items():
+            tmp = Path(tmp_s) / name.replace("+", "_")
+            _objs, cis = _arm_objects(c_dir, tmp, defines)
+            stack, path, ext = worst_stack(cis, root)
+            row = {"struct": struct, "step": root, "defines": list(defines),
+                   "sizeof_target": sizeof(ARM_CC, ARM_FLAGS, "arm-none-eabi-nm", c_dir, tmp, struct, defines),
+                   "sizeof_host": sizeof(host_cc, ["-std=c99", "-O2"], "nm", c_dir, tmp, struct, defines) if host_cc else None,
+                   "stack_target": stack, "stack_path": path, "external_calls": ext}
+            out[name] = row
+    return out
 
 
 def report(fp: Footprint, bundle: Path) -> str:
@@ -138,7 +211,20 @@ def report(fp: Footprint, bundle: Path) -> str:
         f"- `sizeof(tsa_controller)` = {fp.state_bytes} B: the state plus CasADi's work arrays; the caller allocates it statically.",
         f"- Worst-case stack of `tsa_controller_step` within the bundle (`-fstack-usage`, `-fcallgraph-info`): "
         f"**{fp.stack} B** along {' -> '.join(fp.stack_path)}{ext}.",
-        f"- Heap: {heap}.", ""])
+        f"- Heap: {heap}.", "", *variants_table(fp)])
+
+
+def variants_table(fp: Footprint) -> list[str]:
+    """The optional features' state and stack (measure_variants) as Markdown lines; [] when not measured."""
+    if not fp.variants:
+        return []
+    lines = [f"Per optional feature ({ARM_CC} {fp.compiler} for the target, sizeof on the host: {fp.host}):", "",
+             "| variant | struct | sizeof, target | sizeof, host | worst-case stack of its step, target |",
+             "|---|---|---|---|---|"]
+    for name, v in fp.variants.items():
+        lines.append(f"| {name} | `{v['struct']}` | {v['sizeof_target']} B | {v['sizeof_host']} B | "
+                     f"{v['stack_target']} B (`{v['step']}`) |")
+    return lines + [""]
 
 
 def write(fp: Footprint, bundle: Path, out: Path) -> tuple[Path, Path]:
