@@ -12,7 +12,28 @@ import sys
 from pathlib import Path
 
 from .params import ParamsError, load
+from .resources import data_path
+from .staging import OutputError, check_output
 from .synthesis.resolve import SynthesisError
+
+
+GOLDEN_PARAMS = "params/paper_auto.toml"     # the file the committed generated/ is a fresh generation of
+
+
+def _generate_out(args: argparse.Namespace) -> Path:
+    """OUT of ``generate``: the committed generated/ for its golden file, build/NAME for any other file
+    (printed-gains files never overwrite the golden output); an explicit --out is checked the same way."""
+    from .resources import CHECKOUT, DATA
+    params = Path(args.params).resolve()
+    golden_params = (DATA / GOLDEN_PARAMS).resolve()
+    if args.out is None:
+        return Path("generated") if params == golden_params or not CHECKOUT else Path("build") / params.stem
+    out = Path(args.out)
+    if CHECKOUT and out.resolve() == (DATA / "generated").resolve() and params != golden_params:
+        raise OutputError(f"--out = {args.out!r}: generated/ is the committed output of {GOLDEN_PARAMS} "
+                          f"(derive check-generated compares it); write {args.params} elsewhere, e.g. "
+                          f"--out build/{params.stem}")
+    return out
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
@@ -20,16 +41,18 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     from .generate import generate
     from .synthesis.certificate import verdict
 
+    out = _generate_out(args)
+    check_output(out)
     p = load(args.params)
     if p.control.gains == "auto":
         print(f"synthesizing gains for {args.params} (control.gains = \"auto\") ...", file=sys.stderr)
-    generate(p, Path(args.out), CodegenConfig(precision=args.precision))
-    cert = json.loads((Path(args.out) / "stability.json").read_text())
-    print(f"generated {args.out}/c and {args.out}/python from {args.params} ({args.precision})")
+    generate(p, out, CodegenConfig(precision=args.precision))
+    cert = json.loads((out / "stability.json").read_text())
+    print(f"generated {out}/c and {out}/python from {args.params} ({args.precision})")
     print(verdict(cert))
     if not cert["holds"]:
         print(f"warning: {args.params}: the gains do not hold the loop in the linearised model "
-              f"(spectral radius {cert['spectral_radius_max']}); see {args.out}/stability.json, "
+              f"(spectral radius {cert['spectral_radius_max']}); see {out}/stability.json, "
               "or set control.gains = \"auto\"", file=sys.stderr)
     return 0
 
@@ -38,6 +61,7 @@ def _cmd_chain(args: argparse.Namespace) -> int:
     from .params.chain import load_chain
     from .targets.chain import generate_chain
 
+    check_output(args.out)
     chain = load_chain(args.params)
     print(f"generating the {chain.n}-segment arm {chain.name} (segment gains synthesized) ...", file=sys.stderr)
     info = generate_chain(chain, Path(args.out), args.precision,
@@ -50,18 +74,26 @@ def _cmd_chain(args: argparse.Namespace) -> int:
 def _cmd_tune(args: argparse.Namespace) -> int:
     from .synthesis.pin import pinned_text
 
-    text = pinned_text(load(args.params))
     out = Path(args.out)
+    check_output(out, kind="file")
+    text = pinned_text(load(args.params))
+    out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp")
     tmp.write_text(text)
     tmp.replace(out)
     print(f"wrote {out}: {args.params} with the synthesized gains pinned")
+    for line in text.splitlines():                       # the certificate's verdict, robust radius, noise
+        if not line.startswith("#"):
+            break
+        if not line.startswith(f"# {load(args.params).source}"):
+            print(line[2:])
     return 0
 
 
 def _cmd_errata(args: argparse.Namespace) -> int:
     from .errata import write
 
+    check_output(args.out)
     json_path, md_path = write(Path(args.out))
     print(f"wrote {json_path} and {md_path}")
     return 0
@@ -71,6 +103,7 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
     from .synthesis.resolve import resolve
     from .targets.fmu import build_controller_fmu, build_plant_fmu
 
+    check_output(args.out)
     p = resolve(load(args.params))          # control.gains = "auto": the same gains as generate's
     for path in (build_controller_fmu(p, Path(args.out)), build_plant_fmu(p, Path(args.out))):
         print(f"wrote {path} (FMI 2.0 co-simulation, linux64)")
@@ -85,6 +118,7 @@ def _cmd_footprint(args: argparse.Namespace) -> int:
         print(f"error: --bundle = {str(bundle)!r}: expected a generated bundle folder (with tsa_controller.c)",
               file=sys.stderr)
         return 2
+    check_output(args.out)
     fp = measure(bundle)
     json_path, md_path = write(fp, bundle, Path(args.out))
     print(f"wrote {json_path} and {md_path}" + ("" if fp.available else f" (not measured: {fp.reason})"))
@@ -95,6 +129,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from .params.chain import is_chain_file, load_chain
     from .targets.engines import write_chain_mjcf, write_chain_urdf, write_mjcf, write_urdf
 
+    check_output(args.out)
     if is_chain_file(args.params):
         chain = load_chain(args.params)
         path = (write_chain_mjcf if args.command == "mjcf" else write_chain_urdf)(chain, Path(args.out))
@@ -118,52 +153,82 @@ def _cmd_check_generated(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m derive", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    g = sub.add_parser("generate", help="generate model C, Python functions and the controller bundle")
-    g.add_argument("--params", default="params/paper.toml")
-    g.add_argument("--out", default="generated")
-    g.add_argument("--precision", choices=("double", "float"), default="double")
-    g.set_defaults(func=_cmd_generate)
-    ch = sub.add_parser("chain", help="a multi-segment arm: chain model C, one bundle per segment, the primary controller")
-    ch.add_argument("--params", default="params/arm3.toml")
-    ch.add_argument("--out", default="build/arm3")
-    ch.add_argument("--precision", choices=("double", "float"), default="double")
-    ch.set_defaults(func=_cmd_chain)
-    t = sub.add_parser("tune", help='a copy of a parameter file with the gains of control.gains = "auto" pinned')
-    t.add_argument("--params", required=True)
-    t.add_argument("--out", required=True)
-    t.set_defaults(func=_cmd_tune)
-    e = sub.add_parser("errata", help="check the paper's printed closed forms against the derivation")
-    e.add_argument("--out", default="generated")
-    e.set_defaults(func=_cmd_errata)
-    f = sub.add_parser("fmu", help="FMI 2.0 co-simulation FMUs of the controller and the plant (linux64)")
-    f.add_argument("--params", default="params/paper.toml")
-    f.add_argument("--out", default="build/fmu")
-    f.set_defaults(func=_cmd_fmu)
-    fp = sub.add_parser("footprint", help="measure a bundle's Cortex-M4F code, data and stack (arm-none-eabi-gcc)")
-    fp.add_argument("--bundle", default="generated/c")
-    fp.add_argument("--out", default="build/footprint")
-    fp.set_defaults(func=_cmd_footprint)
-    for fmt, what in (("mjcf", "MuJoCo MJCF (hinges, inertial, string tendons and actuators)"),
-                      ("urdf", "URDF (ROS, Pinocchio): the rigid joint with the anchors as fixed frames")):
-        x = sub.add_parser(fmt, help=f"{what}: DIR/<name>.{'xml' if fmt == 'mjcf' else 'urdf'}")
-        x.add_argument("--params", default="params/paper.toml")
-        x.add_argument("--out", default="build/export")
-        x.set_defaults(func=_cmd_export)
-    cg = sub.add_parser("check-generated", help="regenerate into a scratch folder and compare with the committed output")
-    cg.add_argument("--params", default="params/paper_auto.toml")
-    cg.add_argument("--golden", default="generated")
-    cg.add_argument("--scratch", default="build/check-generated")
-    cg.set_defaults(func=_cmd_check_generated)
-    args = parser.parse_args(argv)
+def _options(parser: argparse.ArgumentParser, *names: str, **overrides) -> None:
+    """The options every subcommand spells the same way: ``--params``, ``--out``, ``--precision``."""
+    spec = {
+        "params": dict(default=GOLDEN_PARAMS, help="the parameter file (TOML; README: parameter keys)"),
+        "out": dict(default="build/out", help="the output folder (created; its previous outputs replaced at once)"),
+        "precision": dict(choices=("double", "float"), default="double", help="the C type of every real"),
+    }
+    for name in names:
+        parser.add_argument(f"--{name}", **{**spec[name], **overrides.get(name, {})})
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Every option's help with its default, where it has one."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default in (None, argparse.SUPPRESS) or action.required or action.option_strings == ["-h", "--help"]:
+            return action.help or ""
+        return super()._get_help_string(action)
+
+
+DESCRIPTION = ("derive the joint's model from the parameter file and generate its outputs: the model's C and "
+               "Python functions, the controller bundle, FMUs, MJCF and URDF")
+
+
+def _parser(prog: str) -> argparse.ArgumentParser:
+    fmt = HelpFormatter
+    epilog = ("`tsa-triad validate ...`: the validation harness's subcommands (`tsa-triad validate --help`)"
+              if prog == "tsa-triad" else None)
+    parser = argparse.ArgumentParser(prog=prog, description=DESCRIPTION, formatter_class=fmt, epilog=epilog)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def command(name: str, func, help: str) -> argparse.ArgumentParser:
+        x = sub.add_parser(name, help=help, description=help, formatter_class=fmt)
+        x.set_defaults(func=func)
+        return x
+    g = command("generate", _cmd_generate, "the model's C and Python functions, the controller bundle and its "
+                "stability certificate: OUT/c, OUT/plant, OUT/python, OUT/stability.json")
+    _options(g, "params", "out", "precision", out=dict(default=None, help=(
+        f"the output folder; default generated/ for {GOLDEN_PARAMS} (the committed output), build/NAME "
+        "for any other parameter file")))
+    ch = command("chain", _cmd_chain, "a multi-segment arm: chain model C, one bundle per segment, the primary controller")
+    _options(ch, "params", "out", "precision", params=dict(default="params/arm3.toml", help="the arm's file ([chain])"),
+             out=dict(default="build/arm3"))
+    t = command("tune", _cmd_tune, 'a copy of a parameter file with the gains of control.gains = "auto" pinned '
+                "(prints the certificate's verdict)")
+    _options(t, "params", "out", out=dict(required=True, default=None, help="the TOML file to write"))
+    e = command("errata", _cmd_errata, "check the paper's printed closed forms against the derivation: "
+                "OUT/errata.json, OUT/errata.md")
+    _options(e, "out", out=dict(default="generated"))
+    f = command("fmu", _cmd_fmu, "FMI 2.0 co-simulation FMUs of the controller and the plant (linux64): "
+                "OUT/triad_controller.fmu, OUT/triad_plant.fmu")
+    _options(f, "params", "out", out=dict(default="build/fmu"))
+    fp = command("footprint", _cmd_footprint, "measure a bundle's Cortex-M4F code, data and stack (arm-none-eabi-gcc)")
+    fp.add_argument("--bundle", default="generated/c", help="a generated bundle folder (OUT/c of generate)")
+    _options(fp, "out", out=dict(default="build/footprint"))
+    for fmt_name, what in (("mjcf", "MuJoCo MJCF (hinges, inertial, string tendons and actuators)"),
+                           ("urdf", "URDF (ROS, Pinocchio): the rigid joint with the anchors as fixed frames")):
+        x = command(fmt_name, _cmd_export, f"{what}: OUT/<name>.{'xml' if fmt_name == 'mjcf' else 'urdf'}")
+        _options(x, "params", "out", params=dict(default=GOLDEN_PARAMS, help="a joint's or an arm's parameter file"),
+                 out=dict(default="build/export"))
+    cg = command("check-generated", _cmd_check_generated,
+                 "regenerate into a scratch folder and compare with the committed output (exit 1 when stale)")
+    _options(cg, "params")
+    cg.add_argument("--golden", default="generated", help="the committed output folder")
+    cg.add_argument("--scratch", default="build/check-generated", help="where the fresh generation is written")
+    return parser
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m derive") -> int:
+    args = _parser(prog).parse_args(argv)
+    for name in ("params",):                   # the toolchain's own files wherever it is installed
+        if getattr(args, name, None) is not None:
+            setattr(args, name, str(data_path(getattr(args, name))))
     try:
         return args.func(args)
-    except ParamsError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    except SynthesisError as err:
+    except (ParamsError, SynthesisError, OutputError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 

@@ -12,9 +12,9 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from .resources import PACKAGES_PARENT as ROOT, TEMPLATES
+
 DERIVE = ROOT / "derive"
-TEMPLATES = ROOT / "templates"
 
 
 def generator_sources() -> list[Path]:

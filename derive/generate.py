@@ -12,14 +12,13 @@ are replaced only once the new ones are complete; other files in OUT (errata) ar
 from __future__ import annotations
 
 import json
-import shutil
-import tempfile
 from pathlib import Path
 
 from .codegen.config import CodegenConfig
 from .functions import FIRMWARE_KINDS, HOST_KINDS, build_by_kind
 from .params import Params
 from .synthesis.certificate import certify, write as write_certificate
+from .staging import move_into, staged
 from .synthesis.resolve import resolve
 from .targets.bundle import write_bundle
 from .targets.plant import write_plant
@@ -35,28 +34,12 @@ def generate(p: Params, out: Path, cfg: CodegenConfig = CodegenConfig()) -> list
     functions = {s.name: s.function for s in specs}
     p = resolve(p, functions)                           # control.gains = "auto": synthesized here
     cert = certify(p, functions)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".generate-", dir=str(out.parent)))
-    try:
+    with staged(out) as staging:
         write_certificate(cert, staging / "stability.json")
         stability = json.loads((staging / "stability.json").read_text())
         write_bundle(p, cfg.precision, [s for k in FIRMWARE_KINDS for s in by_kind[k]], staging / "c", stability)
         write_plant(p, cfg.precision, [s for k in HOST_KINDS for s in by_kind[k]], staging / "plant")
         write_python(p, cfg.precision, specs, staging / "python")
-        out.mkdir(parents=True, exist_ok=True)
-        (staging / "stability.json").replace(out / "stability.json")
-        written = [out / "stability.json"]
-        for sub in SUBFOLDERS:
-            target = out / sub
-            old = None
-            if target.exists():
-                old = staging / f"old-{sub}"
-                target.rename(old)
-            (staging / sub).rename(target)
-            if old is not None:
-                shutil.rmtree(old)
-            written.extend(sorted(target.rglob("*")))
-        return written
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        for stale in Path(out).glob(".stamp-*"):      # make's stamp named what was there before
+            stale.unlink()
+        return move_into(staging, Path(out), ["stability.json", *SUBFOLDERS])

@@ -28,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from .params import Params, ParamsError, load, parse, stroke_limit_ratio
+from .resources import PARAMS, data_path
 
-ROOT = Path(__file__).resolve().parent.parent
-SPACE_FILE = ROOT / "params" / "space.toml"
+SPACE_FILE = PARAMS / "space.toml"
 GRAVITY = 9.81
 DERIVED_KEYS = ("unwound_margin", "com_lateral", "com_axial", "box_side", "gravity_tilt_deg")
 CONSTRAINT_KEYS = ("max_rest_stretch", "min_rest_twist", "min_reach")
@@ -103,7 +103,7 @@ def load_space(path: str | Path = SPACE_FILE) -> DesignSpace:
         raise _bad("space", source, f"valid TOML ({err})", source) from None
     if not isinstance(doc.get("base"), str):
         raise _bad("base", doc.get("base"), "the path of a parameter file", source)
-    base_path = Path(doc["base"]) if Path(doc["base"]).is_absolute() else ROOT / doc["base"]
+    base_path = Path(doc["base"]) if Path(doc["base"]).is_absolute() else data_path(doc["base"])
     base = load(base_path).raw                                       # one line on a bad base file
     ranges = tuple(_range(k, v, source) for k, v in doc.get("ranges", {}).items())
     derived = {}

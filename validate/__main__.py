@@ -1,281 +1,105 @@
-"""Command line: ``python -m validate run [--params FILE] [--scenario KEY|all] [--out DIR]``.
+"""Command line: ``python -m validate run|identify|faults|feedforward|figures|chain|montecarlo|sweep|zoo``.
 
-Runs the paper's experiments in closed loop against the generated controller and
-writes metrics.json, figures and index.html into the output folder.
+Runs the paper's experiments in closed loop against the generated controller and writes metrics.json,
+figures and index.html into the output folder; every command ends with a summary on stdout. Bad input
+gets one line on stderr naming the option or key, the value and what was expected, and exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
-import json
-import multiprocessing
-import os
 import sys
-import time
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
 from pathlib import Path
 
-from tqdm import tqdm
-
+from derive.__main__ import HelpFormatter
 from derive.params import ParamsError, load
+from derive.resources import data_path
+from derive.staging import OutputError, check_output
 from derive.synthesis.resolve import SynthesisError
 
 from . import studies
-from .report import notes
-from .experiments import runner
-from .experiments.scenarios import FMIN_VALUES, PAPER_FMIN_SLOPES, SCENARIOS
-from .loop.plant import ENGINES, DriveOptions
-from .report import figures
-from .report import page as report
+from .commands import AUTO, run_all, run_design, run_faults, run_feedforward
+from .experiments.scenarios import SCENARIOS
+from .loop.plant import ENGINES
 
-ROOT = runner.ROOT
-
-
-_notes = notes.harness_notes
+__all__ = ["main", "run_all"]
+DESCRIPTION = "the validation harness: the generated C in closed loop with a plant of the paper's tables"
+SCENARIO_CHOICES = f"all, fmin_sweep, one of {', '.join(SCENARIOS)}, or KEY{AUTO} (that scenario's auto-gains row alone)"
 
 
-def _write_csv_log(result, path: Path) -> dict:
-    """The run as a sensor log (validate identify's CSV format): measured angles and tensions, motor angles;
-    returns the identification's regressor condition number on it."""
-    from .experiments.identify import identify_follower, read_log, write_log
-    log = result.log
-    write_log(path, log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3))
-    from derive.functions import build_functions
-    fns = {s.name: s.function for s in build_functions(result.params)}
-    return {"csv_log": str(path), "regressor_condition_number": identify_follower(result.params, fns, read_log(path))[
-        "condition_number"]}
+def _parser(prog: str) -> argparse.ArgumentParser:
+    fmt = HelpFormatter
+    parser = argparse.ArgumentParser(prog=prog, description=DESCRIPTION, formatter_class=fmt)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
+    def command(name: str, help: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help, description=help, formatter_class=fmt)
 
-def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: bool, with_figures: bool = True,
-            engine: str = "compiled", log_dir: Path | None = None) -> dict:
-    """The scenarios (and their _auto rows) against the plant whose joint runs on ``engine``; with
-    ``log_dir``, each run's sensor log as KEY.csv (validate identify's input)."""
-    out.mkdir(parents=True, exist_ok=True)
-    tuned_dir = out / "tuned"
-    metrics: dict = {"scenarios": {}, "hold_limit_deg": runner.HOLD_LIMIT_DEG, "plant_engine": engine,
-                     "auto_gains": "KEY_auto: the scenario's parameter file with control.gains = \"auto\" "
-                                   "(derive/synthesis/tuning.py)"}
-    figs: dict[str, str] = {}
-    total = len(keys) + (len(FMIN_VALUES) * 2 if with_fmin else 0)
-    bar = tqdm(total=total, desc="validate", unit="run", file=sys.stderr)
+    def out(x: argparse.ArgumentParser, what: str = "metrics.json, the figures and index.html") -> None:
+        x.add_argument("--out", default="report", help=f"the output folder: {what}")
 
-    def params_of(key: str) -> Path:
-        sc = SCENARIOS[key]
-        if params_override and sc.params == "params/paper.toml":
-            return Path(params_override)
-        return ROOT / sc.params
-
-    def record(key: str, result, params_file: Path, gains_text: str = "") -> None:
-        m = dict(result.metrics)
-        m.update({"title": result.scenario.title, "paper": result.scenario.paper,
-                  "params": str(Path(params_file).relative_to(ROOT) if Path(params_file).is_relative_to(ROOT) else params_file),
-                  "holds": runner.holds(result.metrics), "gains_text": gains_text})
-        if log_dir is not None:
-            log_dir.mkdir(parents=True, exist_ok=True)
-            m.update(_write_csv_log(result, log_dir / f"{key}.csv"))
-        metrics["scenarios"][key] = m
-        if with_figures:
-            p = result.params
-            name = f"{key}.png"
-            figures.closed_loop_figure(result, out / name, p.limits.motor_angle_max)
-            figs[key] = name
-
-    t_start = time.perf_counter()
-    # Every run of the set (a scenario with its file's gains, then its _auto row), in order; the runs are
-    # independent, so they go to a process per core (each builds, or finds cached, its own bundles) and
-    # come back in this order.
-    jobs = []
-    for key in keys:
-        sc = SCENARIOS[key]
-        pf = params_of(key)
-        gains = ("the file's gains" if load(pf).control.gains == "manual" else "auto gains") if sc.gains_from is None \
-            else f"auto gains of {sc.gains_from}"
-        jobs.append((key, sc, pf, gains, True))
-        if load(pf).control.gains == "manual" and sc.gains_from is None:
-            jobs.append((key + "_auto", replace(sc, key=key + "_auto", title=sc.title + ", auto gains"),
-                         runner.auto_params_file(pf, tuned_dir), None, False))
-    workers = int(os.environ.get("VALIDATE_WORKERS", "2"))       # 1: in this process
-    with (ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) if workers > 1
-          else contextlib.nullcontext()) as pool:
-        pmap = pool.map if pool is not None else map
-        results = pmap(runner.run_job, [(sc, pf, engine) for _, sc, pf, _, _ in jobs])
-        for (key, sc, pf, gains, first), result in zip(jobs, results):
-            if isinstance(result, runner.Refused):        # its synthesis found no gain set: one line, the rest runs
-                metrics.setdefault("refused", {})[key] = result.reason
-                print(f"warning: {key}: {result.reason}", file=sys.stderr)
-                if first:
-                    bar.update()
-                continue
-            if gains is None:
-                g = result.params.control
-                gains = f"auto: k_ps={g.kps:.4g}, tracking k_p={g.tracking.kp:.4g}, k_i={g.tracking.ki:.4g}, k_d={g.tracking.kd:.4g}"
-            record(key, result, pf, gains)
-            if first:
-                bar.set_postfix_str(key)
-                bar.update()
-        if with_fmin:
-            bar.set_postfix_str("fmin_sweep")
-            fmin_file = runner.auto_params_file(params_of("roll"), tuned_dir)
-            try:
-                sweep = runner.fmin_sweep(fmin_file, tuned_dir / "fmin", progress=bar.update, map_fn=pmap)
-            except SynthesisError as err:
-                metrics.setdefault("refused", {})["fmin_sweep"] = str(err)
-                print(f"warning: fmin_sweep: {err}", file=sys.stderr)
-                with_fmin = False
-    if with_fmin:
-        base = params_of("roll")
-        sweep["gains"] = "auto"
-        metrics["fmin_sweep"] = sweep
-        online = metrics["scenarios"].get("fmin_online_auto") or (
-            metrics["scenarios"].get("fmin_online") if load(params_of("fmin_online")).control.gains == "auto" else None)
-        if online:
-            metrics["fmin_online"] = runner.fmin_online_summary(online, sweep, load(base).string.f_min)
-        if with_figures:
-            figures.fmin_figure(sweep, PAPER_FMIN_SLOPES, out / "fmin_sweep.png")
-            figs["fmin_sweep"] = "fmin_sweep.png"
-    bar.close()
-    sim = sum(m["sim_time_s"] for m in metrics["scenarios"].values())
-    wall = sum(m["wall_time_s"] for m in metrics["scenarios"].values())
-    metrics["totals"] = {"sim_time_s": sim, "wall_time_s": wall, "real_time_factor": sim / wall if wall else None,
-                         "harness_wall_time_s": time.perf_counter() - t_start}
-    page = report.write(out, metrics, figs, _notes(DriveOptions()))
-    print(f"wrote {page} and {out / 'metrics.json'}: {sim:.0f} s simulated in {wall:.2f} s "
-          f"({sim / wall:.0f}x real time)" if wall else f"wrote {page}")
-    return metrics
-
-
-def run_faults(out: Path) -> dict:
-    """``python -m validate faults``: each fault of validate.faults injected mid-run."""
-    from .experiments import faults
-    out.mkdir(parents=True, exist_ok=True)
-    bar = tqdm(total=len(faults.CASES), desc="faults", unit="case", file=sys.stderr)
-    results, gains = faults.run_all(out / "tuned", progress=bar.update)
-    bar.close()
-    figs = {}
-    for key, r in results.items():
-        log = r.pop("_log", None)
-        if log is not None:
-            figures.fault_figure(key, r, log, out / f"fault_{key}.png")
-            figs[key] = f"fault_{key}.png"
-    summary = {"gains": gains, "cases": results, "figures": figs}
-    (out / "faults.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
-    metrics_path = out / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
-    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
-    print(f"wrote {out / 'faults.json'} and {page}")
-    return summary
-
-
-def run_design(params_file: str | None, out: Path) -> dict:
-    """``python -m validate figures``: the design figures of Section V for a parameter file."""
-    from .experiments import design
-    pf = Path(params_file) if params_file else ROOT / "params" / "paper.toml"
-    out.mkdir(parents=True, exist_ok=True)
-    bar = tqdm(total=6, desc="design figures", unit="step", file=sys.stderr)
-    numbers, data = design.analyse(pf, out / "tuned" / "design")
-    bar.update()
-    base = data["base"]
-    made = {
-        "design_fig3": figures.fig3_string_length(base, data["l_min"], out / "design_fig3.png"),
-        "design_fig5": figures.fig5_lambda_surfaces(base, out / "design_fig5.png"),
-        "design_fig21": figures.fig21_comparison(base, numbers, data["p_max"], out / "design_fig21.png"),
-        "design_fig23": figures.fig23_radius(data["radii"], data["lambda_range"], out / "design_fig23.png",
-                                             design.FIG23_RANGE),
-        "design_fig24": figures.fig24_window([base, data["radii"][0.005]],
-                                             [numbers["stroke_windows"], numbers["stroke_windows_r_0.005"]],
-                                             data["p_max"], out / "design_fig24.png"),
-    }
-    bar.update(5)
-    bar.close()
-    metrics_path = out / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
-    metrics.update({k: numbers[k] for k in ("lambda_range", "crossover", "l_min_ratio")})
-    metrics["design"] = {k: v for k, v in numbers.items() if k not in ("lambda_range", "crossover", "l_min_ratio")}
-    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
-    print(f"wrote {len(made)} design figures, {metrics_path} and {page}")
-    return metrics
-
-
-def run_feedforward(out: Path) -> dict:
-    """``python -m validate feedforward``: the paper's cascade against the feedforward cascade."""
-    from .experiments import feedforward_study as feedforward
-    out.mkdir(parents=True, exist_ok=True)
-    keys = feedforward.tracking_scenarios()
-    bar = tqdm(total=len(keys) * len(feedforward.CONDITIONS), desc="feedforward", unit="pair", file=sys.stderr)
-    result, comparisons = feedforward.run_all(out / "tuned", keys, progress=bar.update)
-    bar.close()
-    names = [figures.feedforward_bars(result["rows"], out / "feedforward_errors.png").name]
-    for key, cond in (("both", "mismatch_plus"), ("chirp_roll", "mismatch_minus"), ("mass_plus300", "mismatch_plus")):
-        if (key, cond) in comparisons:
-            names.append(figures.feedforward_traces(comparisons[(key, cond)], out / f"feedforward_{key}_{cond}.png").name)
-    result["figures"] = names
-    (out / "feedforward.json").write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
-    metrics_path = out / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
-    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
-    v = result["verdicts"]
-    print(f"wrote {out / 'feedforward.json'} and {page}: worst improvement with noise and mismatch "
-          f"{v['worst_noisy_improvement']['factor']:.2f}x ({v['worst_noisy_improvement']['scenario']}, "
-          f"{v['worst_noisy_improvement']['condition']}), 10x goal {'met' if v['goal_10x_met'] else 'not met'}, "
-          f"never worse: {v['never_worse']}, new faults: {v['new_faults'] or 'none'}; with the adaptation: worst "
-          f"{v['adapt_worst_noisy_deg']:.3f} deg with noise and mismatch, 0.1 deg goal "
-          f"{'met' if v['adapt_goal_met'] else 'not met'}")
-    return result
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m validate", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run", help="run scenarios and write the report")
-    r.add_argument("--params", default=None, help="replaces params/paper.toml for the scenarios that use it")
-    r.add_argument("--scenario", default="all", help=f"all, fmin_sweep, or one of: {', '.join(SCENARIOS)}")
-    r.add_argument("--out", default="report")
+    def cluster(x: argparse.ArgumentParser) -> None:
+        x.add_argument("--scheduler", default=None, help="tcp://host:port of a running Dask scheduler "
+                       "(default: a LocalCluster on this machine)")
+        x.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
+    r = command("run", "run scenarios against the generated C and write the report")
+    r.add_argument("--params", default=None, help="a parameter file that replaces params/paper.toml for the "
+                   "scenarios that use it (default: each scenario's own file)")
+    r.add_argument("--scenario", default="all", help=SCENARIO_CHOICES)
+    out(r)
     r.add_argument("--plant", choices=ENGINES, default="compiled",
                    help="the plant's multibody engine: the generated model (compiled) or MuJoCo (its MJCF export)")
     r.add_argument("--log", default=None, help="write each run's sensor log as DIR/KEY.csv (validate identify's input)")
-    i = sub.add_parser("identify", help="identify the strings (K_L, r_s) and the follower from a CSV sensor log")
-    i.add_argument("--log", required=True)
+    i = command("identify", "identify the strings (K_L, r_s) and the follower from a CSV sensor log")
+    i.add_argument("--log", required=True, help="the CSV log (columns: README, identification)")
     i.add_argument("--params", required=True, help="BASE: the parameter file for what is not identified")
-    i.add_argument("--mass", type=float, default=None, help="the weighed follower mass, kg")
-    i.add_argument("--out", required=True, help="OUT.toml (OUT.json beside it)")
-    f = sub.add_parser("faults", help="inject faults into the both-axes run and report the controller's response")
-    f.add_argument("--out", default="report")
-    sub.add_parser("feedforward", help="the paper's cascade against the feedforward cascade, with noise and mismatch"
-                   ).add_argument("--out", default="report")
-    d = sub.add_parser("figures", help="the design figures of Section V (Fig. 3, 5, 21, 23, 24) for a parameter file")
-    d.add_argument("--params", default=None)
-    d.add_argument("--out", default="report")
-    c = sub.add_parser("chain", help="the multi-segment arm: segment bundles + primary controller + chain plant")
-    c.add_argument("--params", default="params/arm3.toml", help="a chain parameter file")
-    c.add_argument("--out", default="report")
+    i.add_argument("--mass", type=float, default=None, help="the weighed follower mass, kg (default: identified)")
+    i.add_argument("--out", required=True, help="OUT.toml, the identified parameter file (OUT.json beside it)")
+    out(command("faults", "inject faults into the both-axes run and report the controller's response"))
+    out(command("feedforward", "the paper's cascade against the feedforward cascade, with noise and mismatch"))
+    d = command("figures", "the design figures of Section V (Fig. 3, 5, 21, 23, 24) for a parameter file")
+    d.add_argument("--params", default=None, help="the parameter file (default: params/paper.toml)")
+    out(d)
+    c = command("chain", "the multi-segment arm: segment bundles + primary controller + chain plant")
+    c.add_argument("--params", default="params/arm3.toml", help="a chain parameter file ([chain])")
+    out(c)
     c.add_argument("--plant", choices=ENGINES, default="compiled",
                    help="the arm's multibody engine: the generated chain model (compiled) or MuJoCo (its MJCF export)")
-    mc = sub.add_parser("montecarlo", help="sampled plants (strings, payload, friction, drive, noise) per configuration, on Dask")
-    mc.add_argument("--params", default="params/paper.toml")
-    mc.add_argument("--scenario", default="both", choices=list(SCENARIOS))
-    mc.add_argument("--samples", type=int, default=200)
-    mc.add_argument("--seed", type=int, default=1)
-    mc.add_argument("--scheduler", default=None, help="tcp://host:port of a running Dask scheduler (default: a LocalCluster)")
-    mc.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
+    mc = command("montecarlo", "sampled plants (strings, payload, friction, drive, noise) per configuration, on Dask")
+    mc.add_argument("--params", default="params/paper.toml", help="the parameter file of the nominal joint")
+    mc.add_argument("--scenario", default="both", choices=list(SCENARIOS), help="the scenario each sample runs")
+    mc.add_argument("--samples", type=int, default=200, help="plants per configuration")
+    mc.add_argument("--seed", type=int, default=1, help="the sampler's seed")
+    cluster(mc)
     mc.add_argument("--replay", type=int, default=None, help="rerun sample I alone and write its figure")
-    mc.add_argument("--out", default="report")
-    sw = sub.add_parser("sweep", help="a design sweep over parameter-file keys (KEY=LO:HI:N ...), auto gains per point, on Dask")
-    sw.add_argument("--params", default="params/paper.toml")
-    sw.add_argument("axes", nargs="+", metavar="KEY=LO:HI:N")
-    sw.add_argument("--scheduler", default=None)
-    sw.add_argument("--workers", type=int, default=2)
-    sw.add_argument("--out", default="report")
-    z = sub.add_parser("zoo", help="the whole toolchain on designs drawn from the design space (params/space.toml), on Dask")
+    out(mc, "montecarlo.json, its figure and the report section")
+    sw = command("sweep", "a design sweep over parameter-file keys (KEY=LO:HI:N ...), auto gains per point, on Dask")
+    sw.add_argument("--params", default="params/paper.toml", help="the parameter file swept")
+    sw.add_argument("axes", nargs="+", metavar="KEY=LO:HI:N", help="a dotted key, its range and number of points")
+    cluster(sw)
+    out(sw, "sweep.json, its figure and the report section")
+    z = command("zoo", "the whole toolchain on designs drawn from the design space (params/space.toml), on Dask")
     z.add_argument("--space", default="params/space.toml", help="the design-space file")
-    z.add_argument("--samples", type=int, default=200, help="designs to draw (default 200)")
-    z.add_argument("--seed", type=int, default=1, help="the sampler's seed (default 1)")
-    z.add_argument("--scheduler", default=None, help="tcp://host:port of a running Dask scheduler (default: a LocalCluster)")
-    z.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
+    z.add_argument("--samples", type=int, default=200, help="designs to draw")
+    z.add_argument("--seed", type=int, default=1, help="the sampler's seed")
+    cluster(z)
     z.add_argument("--no-identify", action="store_true", help="skip the excite log's identification")
-    z.add_argument("--out", default="report", help="zoo.json, the figure and the report section (default report/)")
-    args = parser.parse_args(argv)
+    out(z, "zoo.json, the figure and the report section")
+    return parser
+
+
+def _scenario_keys(scenario: str) -> tuple[list[str], bool] | None:
+    """(keys, with the f_min sweep) of --scenario, or None when it names nothing."""
+    if scenario == "all":
+        return list(SCENARIOS), True
+    if scenario == "fmin_sweep":
+        return [], True
+    if scenario in SCENARIOS or (scenario.endswith(AUTO) and scenario[:-len(AUTO)] in SCENARIOS):
+        return [scenario], False
+    return None
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "zoo":
         return studies.run_zoo(args)
     if args.command == "sweep":
@@ -284,58 +108,49 @@ def main(argv: list[str] | None = None) -> int:
         return studies.run_montecarlo(args)
     if args.command == "chain":
         from derive.params.chain import load_chain
-        from derive.synthesis.resolve import SynthesisError
-        try:
-            load_chain(args.params)
-            studies.run_chain(Path(args.params), Path(args.out), args.plant)
-        except (ParamsError, SynthesisError) as err:
-            print(f"error: {err}", file=sys.stderr)
-            return 2
+        check_output(args.out)
+        load_chain(args.params)
+        studies.run_chain(Path(args.params), Path(args.out), args.plant)
         return 0
     if args.command == "identify":
-        from .experiments.identify import IdentifyError, identify
-        try:
-            r = identify(Path(args.log), Path(args.params), Path(args.out), args.mass)
-        except (IdentifyError, ParamsError) as err:
-            print(f"error: {err}", file=sys.stderr)
-            return 2
+        from .experiments.identify import identify
+        check_output(args.out, kind="file")
+        r = identify(Path(args.log), Path(args.params), Path(args.out), args.mass)
         s = r["strings"]
         print(f"wrote {args.out} and {Path(args.out).with_suffix('.json')}: K_L = {s['stiffness_N_per_m']:.5g} N/m, "
               f"r_s = {s['radius_m']:.5g} m, regressor condition number {r['condition_number']:.3g}, "
               f"residual {r['residual_rms_Nm']:.3g} N m")
         return 0
+    check_output(args.out)
     if args.command == "faults":
         run_faults(Path(args.out))
         return 0
     if args.command == "feedforward":
         run_feedforward(Path(args.out))
         return 0
+    if args.params:
+        load(args.params)
     if args.command == "figures":
-        try:
-            if args.params:
-                load(args.params)
-            run_design(args.params, Path(args.out))
-            return 0
-        except ParamsError as err:
-            print(f"error: {err}", file=sys.stderr)
-            return 2
-    try:
-        if args.params:
-            load(args.params)
-        if args.scenario == "all":
-            keys, fmin = list(SCENARIOS), True
-        elif args.scenario == "fmin_sweep":
-            keys, fmin = [], True
-        elif args.scenario in SCENARIOS:
-            keys, fmin = [args.scenario], False
-        else:
-            print(f"error: --scenario = {args.scenario!r}: expected all, fmin_sweep or one of {', '.join(SCENARIOS)}",
-                  file=sys.stderr)
-            return 2
-        run_all(keys, args.params, Path(args.out), fmin, engine=args.plant,
-                log_dir=Path(args.log) if args.log else None)
+        run_design(args.params, Path(args.out))
         return 0
-    except ParamsError as err:
+    chosen = _scenario_keys(args.scenario)
+    if chosen is None:
+        print(f"error: --scenario = {args.scenario!r}: expected {SCENARIO_CHOICES}", file=sys.stderr)
+        return 2
+    run_all(chosen[0], args.params, Path(args.out), chosen[1], engine=args.plant,
+            log_dir=Path(args.log) if args.log else None)
+    return 0
+
+
+def main(argv: list[str] | None = None, prog: str = "python -m validate") -> int:
+    from .experiments.identify import IdentifyError
+    args = _parser(prog).parse_args(argv)
+    for name in ("params", "space"):           # the toolchain's own files wherever it is installed
+        if getattr(args, name, None) is not None:
+            setattr(args, name, str(data_path(getattr(args, name))))
+    try:
+        return _dispatch(args)
+    except (ParamsError, SynthesisError, OutputError, IdentifyError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from derive.params import ParamsError, load
+from derive.staging import check_output
 
 from .loop.plant import DriveOptions
 from .report import figures
@@ -40,9 +41,11 @@ def run_chain(params_file: Path, out: Path, engine: str = "compiled") -> dict:
 
 def _study_input_ok(args: argparse.Namespace, load_input) -> bool:
     """A sampled study's input checked before any cluster starts: its file (load_input()), --samples and
-    --workers at least 1, the scheduler answering. False after one line on stderr (the caller exits 2)."""
+    --workers at least 1, --out writable, the scheduler answering. False after one line on stderr (the
+    caller exits 2)."""
     from .experiments import montecarlo as mc
     try:
+        check_output(args.out)
         load_input()
         for flag in ("samples", "workers"):
             if getattr(args, flag) < 1:
@@ -83,8 +86,9 @@ def run_montecarlo(args: argparse.Namespace) -> int:
         "results": {c: {k: v for k, v in r.items() if k != "max_error_deg"} for c, r in doc["results"].items()}}
     page = report.write(out, metrics, report.figures_of(out), harness_notes(DriveOptions()))
     for c, r in doc["results"].items():
-        print(f"{c}: p_fault {r['p_fault']:.3f}, p(error > 1 deg) {r['p_error_above_1deg']:.3f}, "
-              f"median {r['quantiles_deg']['50']}, 99 % {r['quantiles_deg']['99']}")
+        q = r["quantiles_deg"]
+        print(f"{c}: p_fault {r['p_fault']:.3f}, p(error > 1 deg) {r['p_error_above_1deg']:.3f}, max error "
+              + ", ".join(f"{k} % " + ("n/a" if v is None else f"{v:.3f} deg") for k, v in q.items()))
     print(f"wrote {path} and {page} ({doc['wall_time_s']:.1f} s)")
     return 0
 

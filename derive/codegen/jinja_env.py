@@ -7,8 +7,8 @@ from pathlib import Path
 
 import jinja2
 
-ROOT = Path(__file__).resolve().parents[2]
-TEMPLATES = ROOT / "templates"
+from ..resources import TEMPLATES
+
 
 
 def environment() -> jinja2.Environment:

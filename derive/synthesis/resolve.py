@@ -15,9 +15,9 @@ from pathlib import Path
 
 from ..cache_key import cache_key
 from ..params import Gains, Params
+from ..resources import BUILD
 
-ROOT = Path(__file__).resolve().parent.parent.parent
-CACHE = ROOT / "build" / "synthesis"
+CACHE = BUILD / "synthesis"
 
 
 def _key(p: Params) -> str:

@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import shutil
-import tempfile
 import time
 import tomllib
 from copy import deepcopy
@@ -34,6 +32,7 @@ from ..codegen.stamp import stamp
 from ..functions import chain as chain_fns
 from ..params import MIN_POSITIVE, Params, dump_params, parse
 from ..params.chain import ChainParams
+from ..staging import move_into, staged
 from ..synthesis.resolve import resolve
 from .python_loader import write_python
 
@@ -130,10 +129,7 @@ def generate_chain(chain: ChainParams, out: Path, precision: str = "double", pro
     """Write every output of the chain into ``out`` (atomically: a failure leaves nothing)."""
     from ..generate import generate
     from ..codegen.config import CodegenConfig
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".chain-", dir=str(out.parent)))
-    try:
+    with staged(out) as staging:
         lumped = lumped_bodies(chain)
         bundles = []
         for k in range(chain.n):
@@ -183,14 +179,5 @@ def generate_chain(chain: ChainParams, out: Path, precision: str = "double", pro
                 "functions": {s.name: {"instructions": int(s.function.n_instructions())}
                               for s in specs + plant_specs + primary_specs}}
         (staging / "chain.json").write_text(json.dumps(info, indent=1) + "\n")
-        out.mkdir(parents=True, exist_ok=True)
-        for child in sorted(staging.iterdir()):
-            target = out / child.name
-            if target.is_dir():
-                shutil.rmtree(target)
-            elif target.exists():
-                target.unlink()
-            child.rename(target)
+        move_into(staging, Path(out))
         return info
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)

@@ -17,10 +17,10 @@ import numpy as np
 
 from derive.cache_key import cache_key
 from derive.params.chain import ChainParams, chain_hash, load_chain
+from derive.resources import BUILD, DATA, PARAMS
 
-ROOT = Path(__file__).resolve().parents[2]
-CACHE = ROOT / "build" / "validate"
-DEFAULT_ARM = ROOT / "params" / "arm3.toml"
+CACHE = BUILD / "validate"
+DEFAULT_ARM = PARAMS / "arm3.toml"
 CIRCLE_RADIUS = 0.02      # m
 CIRCLE_HZ = 0.2           # Hz
 SETTLE = 1.0              # s at the resting tip; errors are measured after it
@@ -141,7 +141,7 @@ def study(params_file: Path | str = DEFAULT_ARM, out: Path | None = None, figure
     m["without_coupling_joint_max_error_deg"] = b.metrics["joint_max_error_deg"]
     m["without_coupling_faults"] = b.metrics["faults"]
     pf = Path(params_file).resolve()
-    m["params"] = str(pf.relative_to(ROOT) if pf.is_relative_to(ROOT) else pf)
+    m["params"] = str(pf.relative_to(DATA) if pf.is_relative_to(DATA) else pf)
     gain = (b.metrics["tip_max_error_mm"] / a.metrics["tip_max_error_mm"]
             if a.metrics["tip_max_error_mm"] and b.metrics["tip_max_error_mm"] is not None else None)
     m["coupling_gain"] = gain

@@ -27,6 +27,7 @@ from derive.codegen.config import CodegenConfig
 from derive.generate import generate
 from derive.targets.bundle.footprint import worst_stack
 from derive.params import load
+from derive.resources import BUILD
 
 from ..loop.binding import CController
 from ..loop.plant import Event, PlantConfig
@@ -213,7 +214,7 @@ def run_qemu(elf: Path, timeout: float = 120.0) -> subprocess.CompletedProcess:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m validate.experiments.firmware", description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(ROOT / "build" / "firmware"))
+    ap.add_argument("--out", default=str(BUILD / "firmware"))
     ap.add_argument("--feedforward", action="store_true", help="the bundle with TSA_FEEDFORWARD=1")
     ap.add_argument("--adapt", action="store_true", help="the bundle with TSA_ADAPT=1 (the plant with +300 g)")
     args = ap.parse_args(argv)

@@ -33,6 +33,7 @@ from derive.functions import build_functions
 from derive.model import regressor as reg
 from derive.params import Params, dump_params, load, parse
 
+MIN_ROWS = 100          # a log shorter than this cannot excite the regressor
 LOG_COLUMNS = ("t", "theta_1", "theta_2", "force_top", "force_left", "force_right",
                "motor_angle_top", "motor_angle_left", "motor_angle_right")
 TAUT_FORCE = 0.5          # N: samples with every tension above this enter the string fit
@@ -53,20 +54,52 @@ class Log:
     motor_angle: np.ndarray   # n x 3
 
 
-def read_log(path: Path) -> Log:
+def read_log(path: Path, warn=None) -> Log:
+    """The CSV log (header :data:`LOG_COLUMNS`). A row with a non-finite value (a dropped sample, NaN or
+    inf) is left out, with one warning through ``warn`` (default: a line on stderr) that gives their count
+    and the first one's line number; a cell that is no number, a short row or fewer than
+    :data:`MIN_ROWS` usable rows is an IdentifyError naming the line and column."""
     path = Path(path)
+    where = f"--log = {str(path)!r}"
     try:
-        header = path.open().readline().strip().split(",")
-    except OSError as err:
-        raise IdentifyError(f"--log = {str(path)!r}: expected a readable CSV file ({err.strerror})") from None
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as err:
+        reason = getattr(err, "strerror", None) or "not text"
+        raise IdentifyError(f"{where}: expected a readable CSV file ({reason})") from None
+    header = lines[0].strip().split(",") if lines else []
     if tuple(header) != LOG_COLUMNS:
-        raise IdentifyError(f"--log = {str(path)!r}: header {','.join(header)!r}: expected {','.join(LOG_COLUMNS)!r}")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    if len(data) < 100 or not np.all(np.isfinite(data)):
-        raise IdentifyError(f"--log = {str(path)!r}: expected at least 100 finite rows, found {len(data)}")
+        raise IdentifyError(f"{where}: header {','.join(header)!r}: expected {','.join(LOG_COLUMNS)!r}")
+    rows, dropped = [], []
+    for number, line in enumerate(lines[1:], start=2):             # file line numbers, the header is 1
+        if not line.strip():
+            continue
+        cells = line.split(",")
+        if len(cells) != len(LOG_COLUMNS):
+            raise IdentifyError(f"{where}: line {number}: {len(cells)} values, expected {len(LOG_COLUMNS)}")
+        values = []
+        for column, cell in zip(LOG_COLUMNS, cells):
+            try:
+                values.append(float(cell))
+            except ValueError:
+                raise IdentifyError(f"{where}: line {number}, column {column}: {cell.strip()!r} is not a number") from None
+        if all(math.isfinite(v) for v in values):
+            rows.append(values)
+        else:
+            dropped.append(number)
+    if dropped:
+        (warn or _stderr)(f"warning: {where}: left out {len(dropped)} row(s) with a non-finite value "
+                          f"(the first on line {dropped[0]})")
+    if len(rows) < MIN_ROWS:
+        raise IdentifyError(f"{where}: expected at least {MIN_ROWS} rows of finite values, found {len(rows)}")
+    data = np.array(rows, float)
     if np.any(np.diff(data[:, 0]) <= 0):
-        raise IdentifyError(f"--log = {str(path)!r}: expected increasing times in column t")
+        raise IdentifyError(f"{where}: expected increasing times in column t")
     return Log(data[:, 0], data[:, 1:3], data[:, 3:6], data[:, 6:9])
+
+
+def _stderr(message: str) -> None:
+    import sys
+    print(message, file=sys.stderr)
 
 
 def write_log(path: Path, t, theta, force, motor_angle) -> Path:

@@ -37,11 +37,11 @@ import numpy as np
 from derive.functions.plant import PLANT_PARAMETERS, plant_parameters
 from derive.model.plant_numbers import stroke_limit_angle
 from derive.params import Params, load
+from derive.resources import BUILD
 
 from ..loop.plant import DriveOptions, PlantConfig, SensorOptions
 from .scenarios import FORCE_NOISE, IMU_NOISE, IMU_QUANTUM, NOISY_SENSOR_LIMITS, SCENARIOS
 
-ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ("printed", "auto", "feedforward", "adapt")
 QUANTILES = ("50", "90", "99", "99.9")
 ERROR_LIMIT_DEG = 1.0
@@ -207,7 +207,7 @@ def montecarlo(params_file: Path | str, scenario: str = "both", samples: int = 2
     """Every configuration on ``samples`` sampled plants, on Dask; the montecarlo.json document."""
     from distributed import as_completed
     params_file = Path(params_file)
-    directory = Path(directory or ROOT / "build" / "validate" / "montecarlo")
+    directory = Path(directory or BUILD / "validate" / "montecarlo")
     nominal = load(params_file)
     t0 = time.perf_counter()
     prepare(params_file, configs, scenario, directory)
@@ -240,7 +240,7 @@ def replay(params_file: Path | str, i: int, seed: int, scenario: str = "both", c
     """Sample i alone, every configuration: {config: (runner Result-like log, metrics)}."""
     from . import runner
     from ..loop.sil import ClosedLoop, load_python_model
-    directory = Path(directory or ROOT / "build" / "validate" / "montecarlo")
+    directory = Path(directory or BUILD / "validate" / "montecarlo")
     nominal = load(params_file)
     plant = sample_plant(nominal, seed, i)
     pp = plant_of(nominal, plant)
@@ -321,7 +321,7 @@ def check_sweep(params_file: Path | str, axes: list[tuple[str, list[float]]], di
     ParamsError here, in one line, before any work."""
     import itertools
     from . import runner
-    directory = Path(directory or ROOT / "build" / "validate" / "sweep")
+    directory = Path(directory or BUILD / "validate" / "sweep")
     grid = [dict(zip([k for k, _ in axes], vals)) for vals in itertools.product(*[v for _, v in axes])]
     for g in (grid[0], grid[-1]):
         runner.variant(params_file, g, "sweep_check", directory)
@@ -333,7 +333,7 @@ def sweep(params_file: Path | str, axes: list[tuple[str, list[float]]], schedule
     """Every point of the axes' grid on Dask; the sweep.json document."""
     import itertools
     from distributed import as_completed
-    directory = Path(directory or ROOT / "build" / "validate" / "sweep")
+    directory = Path(directory or BUILD / "validate" / "sweep")
     load(params_file)
     grid = check_sweep(params_file, axes, directory)
     t0 = time.perf_counter()

@@ -22,13 +22,14 @@ from derive.params import Params, dump_params, load, parse
 from derive.model.allocation import select_column
 from derive.model.plant_numbers import wound_motor_angles
 from derive.synthesis.resolve import SynthesisError, resolve
+from derive.resources import BUILD, DATA
 
 from ..loop.plant import Event, PlantConfig
 from .scenarios import FMIN_VALUES, SCENARIOS, TABLE_III, Scenario, chirp_cycle_samples, ramp
 from ..loop.sil import EVENT_SET_F_MIN, EVENT_SUPPORT, ClosedLoop, Log, load_python_model
 
-ROOT = Path(__file__).resolve().parents[2]
-CACHE = ROOT / "build" / "validate"
+ROOT = DATA                       # scenarios name their parameter files relative to the toolchain's data
+CACHE = BUILD / "validate"
 HOLD_LIMIT_DEG = 5.0       # a run "holds the loop" when it never faults and stays within this error
 TUNING_GRID = {"kp": (100.0, 300.0, 1000.0, 3000.0, 10000.0), "ki": (0.0, 35.0, 350.0), "kd": (5.0, 20.0, 50.0)}
 

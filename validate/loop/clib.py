@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from derive.codegen.toolchain import HOST_SHARED, STRICT
+from derive.resources import BUILD as WORK_BUILD
 
-ROOT = Path(__file__).resolve().parents[2]
-BUILD = ROOT / "build" / "clib"
+BUILD = WORK_BUILD / "clib"
 
 
 def _digest(paths: list[Path], extra: str) -> str:
