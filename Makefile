@@ -49,7 +49,7 @@ help:
 	@echo "make sweep           a design sweep of the triad radius and f_min on Dask (slow): report/sweep.json"
 	@echo "make zoo             the toolchain on 200 designs of params/space.toml on Dask (slow): report/zoo.json"
 	@echo "make chain           the default 3-segment arm's outputs: build/arm3/"
-	@echo "make generate PARAMS=params/mass_plus100.toml OUT=generated [PRECISION=float]"
+	@echo "make generate PARAMS=my_joint.toml OUT=build/my_joint [PRECISION=float]   (generated/ is params/paper_auto.toml's)"
 	@echo "make paper-bundle    build/paper/: the bundle of params/paper.toml with Table II's printed gains"
 	@echo "make errata          check the paper's printed formulas against the derivation"
 	@echo "make test            run the test suite (includes check-generated)"

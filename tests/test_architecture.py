@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("derive", "validate")
+PACKAGES = ("derive", "validate", "tsa_triad")
 MAX_LINES = 400
 LEAVES = ("derive.constants", "derive.codegen.config", "derive.codegen.stamp", "derive.codegen.jinja_env",
-          "derive.codegen.c_literals", "derive.codegen.toolchain")
+          "derive.codegen.c_literals", "derive.codegen.toolchain", "derive.resources", "derive.staging")
 
 
 def module_name(path: Path) -> str:
@@ -136,7 +136,8 @@ def test_no_import_cycle_in_derive_or_validate():
 @pytest.mark.parametrize("leaf", LEAVES)
 def test_leaf_modules_import_nothing_of_the_package(leaf):
     deps = import_graph()[leaf]
-    assert deps <= {"derive"}, f"{leaf} imports {sorted(deps)}"   # "derive" itself: the version string
+    # "derive" itself: the version string; derive.resources (a leaf): where the templates are
+    assert deps <= {"derive", "derive.resources"} - {leaf}, f"{leaf} imports {sorted(deps)}"
 
 
 def test_stage_rules():

@@ -82,8 +82,8 @@ def test_every_command_from_an_empty_directory(installed):
     assert any(line.startswith("both_auto") and line.endswith("yes") for line in r.stdout.splitlines())
     site = Path(subprocess.run([str(installed[0].parent / "python"), "-c", "import derive, pathlib; "
                                 "print(pathlib.Path(derive.__file__).parent.parent)"],
-                               env=_clean_env(), capture_output=True, text=True, check=True).stdout.strip())
-    assert not (site / "build").exists() and (work / "build" / "synthesis").is_dir()
+                               cwd=work, env=_clean_env(), capture_output=True, text=True, check=True).stdout.strip())
+    assert "site-packages" in str(site) and not (site / "build").exists() and (work / "build" / "synthesis").is_dir()
 
 
 def test_bad_input_from_the_console_script_is_one_line(installed):

@@ -1,4 +1,6 @@
-"""tsa-triad: the toolchain's public face.
+"""tsa-triad: the toolchain's public face. It consumes what the user types (the command line) and an
+output folder's path; it produces the stages' outputs (through derive and validate) and that folder's
+generated functions.
 
 - ``tsa-triad`` (the console script, :func:`tsa_triad.cli.main`): every subcommand of ``python -m derive``
   (``tsa-triad generate``, ``fmu``, ``mjcf``, ``urdf``, ``chain``, ...) and ``python -m validate``'s under
