@@ -101,3 +101,26 @@ def test_plant_fmu_validates_and_cosimulation_reproduces_the_harness(tmp_path):
     assert np.max(np.abs(theta - sil.log.stack("theta", 2))) < 1e-9
     err = np.degrees(np.abs(q - theta))[1000:].max(axis=0)
     assert np.allclose(err, sil.metrics["max_abs_error_deg"], atol=1e-6)
+
+
+def test_a_second_importer_libcosim_follows_the_harness(tmp_path):
+    """The controller and plant FMUs of an auto-gains file co-simulated by libcosim (OSP, a C++ master with
+    its own FMI loader, nothing shared with FMPy) on 4 s of `both`: within 1e-6 rad of the harness's
+    compiled loop run with the one-period command delay that a Jacobi master implies."""
+    from derive.synthesis.resolve import resolve
+    from derive.targets.fmu import build_plant_fmu
+    from validate.experiments import runner
+    from validate.experiments.fmu_cosim import cosimulate_libcosim
+    from validate.experiments.scenarios import SCENARIOS
+    from validate.loop.plant import PlantConfig
+    pf = PARAMS / "paper_auto.toml"
+    p = resolve(load(pf))
+    ctrl, plant = build_controller_fmu(p, tmp_path), build_plant_fmu(p, tmp_path)
+    sc = SCENARIOS["both"]                               # wound at rest, as the plant FMU starts
+    q, qd, qdd = (a[:4000] for a in sc.setpoints(p.control.rate))
+    theta = cosimulate_libcosim(ctrl, plant, q, qd, qdd, p.control.dt)
+    delayed = runner.run(sc, pf, setpoints=(q, qd, qdd), plant=PlantConfig(p, command_delay=1))
+    at_once = runner.run(sc, pf, setpoints=(q, qd, qdd))
+    assert delayed.metrics["faults"] == 0
+    assert np.max(np.abs(theta - delayed.log.stack("theta", 2))) < 1e-6
+    assert np.max(np.abs(theta - at_once.log.stack("theta", 2))) > 1e-5     # the delay is what it models

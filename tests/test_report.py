@@ -102,3 +102,32 @@ def test_browser_check_catches_a_broken_report(report, tmp_path):
     (broken / "index.html").write_text(html)
     seen = open_in_browser(broken / "index.html", tmp_path)
     assert "roll.png" in seen["broken"] and "#nowhere" in seen["dangling"] and seen["empty_tables"], seen
+
+
+def test_the_first_screen_says_what_was_run_and_whether_it_met_its_goal(report):
+    """The report's cards: the roll run decides Tracking (its auto row, against the paper's bound); what
+    the report did not run is "not run", never a pass; the page shows one card per capability."""
+    from validate.experiments.scenarios import PAPER_TRACKING_BOUND_DEG
+    from validate.report.glance import MET, MISSED, NOT_RUN, verdicts
+    metrics = json.loads((report / "metrics.json").read_text())
+    cards = {v.capability: v for v in verdicts(metrics, None, {}, PAPER_TRACKING_BOUND_DEG)}
+    roll = metrics["scenarios"]["roll_auto"]
+    expected = MET if roll["faults"] == 0 and max(roll["max_abs_error_deg"]) <= PAPER_TRACKING_BOUND_DEG else MISSED
+    assert cards["Tracking"].status == expected and f"{max(roll['max_abs_error_deg']):.3f}°" in cards["Tracking"].headline
+    assert {k for k, v in cards.items() if v.status == NOT_RUN} == set(cards) - {"Tracking"}
+    page = (report / "index.html").read_text()
+    assert page.index('id="glance"') < page.index("Paper vs this simulation")
+    assert page.count('<div class="card') == len(cards)
+
+
+def test_a_missed_fault_or_a_failed_identification_is_not_a_pass():
+    from validate.report.glance import MET, MISSED, verdicts
+    case = {"expected_bit": "slack", "detected": True, "within_deadline": True}
+    for cases, status in (({"a": case, "b": case}, MET), ({"a": case, "b": {**case, "within_deadline": False}}, MISSED),
+                          ({"a": case, "step": {"expected_bit": "", "detected": False}}, MET)):
+        cards = {v.capability: v for v in verdicts({}, {"cases": cases}, {}, 1.8)}
+        assert cards["Fault detection"].status == status, cases
+    bad = {"identification": {"error": "--log: expected at least 100 rows", "log": "excite"}}
+    assert {v.capability: v for v in verdicts(bad, None, {}, 1.8)}["Identification"].status == MISSED
+    far = {"identification": {"stiffness_rel_error": 0.2, "radius_rel_error": 0.0, "first_moment_rel_error": 0.0}}
+    assert {v.capability: v for v in verdicts(far, None, {}, 1.8)}["Identification"].status == MISSED

@@ -21,12 +21,14 @@ from derive.synthesis.resolve import SynthesisError
 
 from .report import notes
 from .experiments import runner
+from .experiments.identify import IdentifyError, identify_run
 from .experiments.scenarios import FMIN_VALUES, PAPER_FMIN_SLOPES, SCENARIOS
 from .loop.plant import DriveOptions
 from .report import figures
 from .report import page as report
 
 ROOT = runner.ROOT
+IDENTIFICATION_LOG = "excite"    # the scenario whose log `validate identify` is scored on
 AUTO = "_auto"                  # a scenario's row with control.gains = "auto"
 
 
@@ -64,10 +66,14 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
             return Path(params_override)
         return ROOT / sc.params
 
-    def record(key: str, result, params_file: Path, gains_text: str = "") -> None:
+    def shown(params_file: Path) -> str:
+        """A parameter file as the report names it: relative to the toolchain's data where it is one of them."""
+        path = Path(params_file)
+        return str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path)
+
+    def record(key: str, result, params_text: str, gains_text: str = "") -> None:
         m = dict(result.metrics)
-        m.update({"title": result.scenario.title, "paper": result.scenario.paper,
-                  "params": str(Path(params_file).relative_to(ROOT) if Path(params_file).is_relative_to(ROOT) else params_file),
+        m.update({"title": result.scenario.title, "paper": result.scenario.paper, "params": params_text,
                   "holds": runner.holds(result.metrics), "gains_text": gains_text})
         if log_dir is not None:
             log_dir.mkdir(parents=True, exist_ok=True)
@@ -93,16 +99,17 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
         gains = ("the file's gains" if load(pf).control.gains == "manual" else "auto gains") if sc.gains_from is None \
             else f"auto gains of {sc.gains_from}"
         if not (auto_only and manual):
-            jobs.append((base, sc, pf, gains, True))
-        if manual:
+            jobs.append((base, sc, pf, shown(pf), gains, True))
+        if manual:              # its file with control.gains = "auto" (a copy in tuned/, not a path to show)
             jobs.append((base + AUTO, replace(sc, key=base + AUTO, title=sc.title + ", auto gains"),
-                         runner.auto_params_file(pf, tuned_dir), None, auto_only))
+                         runner.auto_params_file(pf, tuned_dir), f'{shown(pf)} with control.gains = "auto"', None,
+                         auto_only))
     workers = int(os.environ.get("VALIDATE_WORKERS", "2"))       # 1: in this process
     with (ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) if workers > 1
           else contextlib.nullcontext()) as pool:
         pmap = pool.map if pool is not None else map
-        results = pmap(runner.run_job, [(sc, pf, engine) for _, sc, pf, _, _ in jobs])
-        for (key, sc, pf, gains, first), result in zip(jobs, results):
+        results = pmap(runner.run_job, [(sc, pf, engine) for _, sc, pf, _, _, _ in jobs])
+        for (key, sc, pf, params_text, gains, first), result in zip(jobs, results):
             if isinstance(result, runner.Refused):        # its synthesis found no gain set: one line, the rest runs
                 metrics.setdefault("refused", {})[key] = result.reason
                 print(f"warning: {key}: {result.reason}", file=sys.stderr)
@@ -112,7 +119,13 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
             if gains is None:
                 g = result.params.control
                 gains = f"auto: k_ps={g.kps:.4g}, tracking k_p={g.tracking.kp:.4g}, k_i={g.tracking.ki:.4g}, k_d={g.tracking.kd:.4g}"
-            record(key, result, pf, gains)
+            record(key, result, params_text, gains)
+            if key in (IDENTIFICATION_LOG, IDENTIFICATION_LOG + AUTO):    # the model learns its strings and payload
+                # from that log (the auto row, where there is one, comes last: the gains that hold)
+                try:
+                    metrics["identification"] = identify_run(result, pf, tuned_dir / "identify")
+                except IdentifyError as err:
+                    metrics["identification"] = {"error": str(err), "log": key}
             if first:
                 bar.set_postfix_str(key)
                 bar.update()

@@ -57,3 +57,41 @@ def cosimulate(controller_fmu: Path, plant_fmu: Path, q, qd, qdd, dt: float) -> 
         ctrl.close()
         plant.close()
     return theta
+
+
+def cosimulate_libcosim(controller_fmu: Path, plant_fmu: Path, q, qd, qdd, dt: float) -> np.ndarray:
+    """The same two FMUs under a second importer, the Open Simulation Platform's libcosim (libcosimpy):
+    its fixed-step master exchanges the connected variables at each communication point and then steps
+    every slave (Jacobi), so the plant drives with the command of the period before, as in the harness
+    with ``PlantConfig(command_delay=1)``. Setpoints enter through an override manipulator. Returns the
+    joint angles after each period, shape (n, 2)."""
+    from libcosimpy import CosimLogging
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    CosimLogging.log_output_level(CosimLogging.CosimLogLevel.ERROR)      # its FMI library's debug lines otherwise
+    step_ns = int(round(dt * 1e9))
+    if abs(step_ns - dt * 1e9) > 1e-6:
+        raise ValueError(f"dt = {dt} s: libcosim steps in whole nanoseconds")
+    execution = CosimExecution.from_step_size(step_size=step_ns)
+    ctrl = execution.add_local_slave(CosimLocalSlave(fmu_path=str(controller_fmu), instance_name="controller"))
+    plant = execution.add_local_slave(CosimLocalSlave(fmu_path=str(plant_fmu), instance_name="plant"))
+    refs = {index: {v.name.decode(): v.reference for v in execution.slave_variables(index)} for index in (ctrl, plant)}
+    for name in SENSORS:
+        execution.connect_real_variables(plant, refs[plant][name], ctrl, refs[ctrl][name])
+    for name in COMMANDS:
+        execution.connect_real_variables(ctrl, refs[ctrl][name], plant, refs[plant][name])
+    observer, override = CosimObserver.create_last_value(), CosimManipulator.create_override()
+    execution.add_observer(observer)
+    execution.add_manipulator(override)
+    theta_refs = [refs[plant]["theta[1]"], refs[plant]["theta[2]"]]
+    setpoint_refs = [refs[ctrl][name] for name in SETPOINTS]
+    theta = np.zeros((len(q), 2))
+    for k in range(len(q)):
+        override.slave_real_values(ctrl, setpoint_refs, [*q[k], *qd[k], *qdd[k]])
+        if not execution.step():
+            raise RuntimeError(f"libcosim: step {k} failed")
+        theta[k] = observer.last_real_values(plant, theta_refs)
+    return theta

@@ -242,3 +242,24 @@ def identify(log_path: Path, base_path: Path, out: Path, mass: float | None = No
         tmp.write_text(body)
         tmp.replace(path)
     return result
+
+
+def identify_run(result, params_file: Path, directory: Path) -> dict:
+    """A closed-loop run's sensor log (its measured angles and tensions, the motor angles) through
+    :func:`identify` with the weighed mass given, scored against the plant that produced it: relative
+    errors of K_L, r_s and the follower's first moment about the pivot, m (ρ + l2 e_z)."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    log = result.log
+    csv = directory / f"{result.key}.csv"
+    write_log(csv, log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3))
+    p = load(params_file)
+    got = identify(csv, params_file, directory / "identified.toml", mass=p.follower.mass)
+    l2 = np.array([0.0, 0.0, p.geometry.l2])
+    true_moment = p.follower.mass * (np.array(p.follower.com) + l2)
+    got_moment = got["follower"]["mass_kg"] * (np.array(got["follower"]["com_m"]) + l2)
+    scale = p.follower.mass * max(np.linalg.norm(np.array(p.follower.com) + l2), 1e-3)
+    return {"stiffness_rel_error": float(abs(got["strings"]["stiffness_N_per_m"] / p.string.stiffness - 1)),
+            "radius_rel_error": float(abs(got["strings"]["radius_m"] / p.string.radius - 1)),
+            "first_moment_rel_error": float(np.linalg.norm(got_moment - true_moment) / scale),
+            "excite_faults": int(result.metrics["faults"]), "log": result.key}

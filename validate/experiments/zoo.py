@@ -58,26 +58,12 @@ def _scenario_metrics(key: str, params_file: Path, short: bool = False) -> dict:
 
 
 def _identification(params_file: Path, directory: Path) -> dict:
-    """The excite run's sensor log through ``identify`` (the weighed mass given): relative errors of K_L,
-    r_s, and of the follower's first moment about the pivot, m (ρ + l2 e_z)."""
+    """The excite run's sensor log through ``identify`` (identify.identify_run: the weighed mass given,
+    the errors against this design's own file)."""
     from . import runner
-    from .identify import identify, write_log
+    from .identify import identify_run
     from .scenarios import SCENARIOS
-    r = runner.run(SCENARIOS["excite"], params_file)
-    log = r.log
-    csv = directory / "excite.csv"
-    write_log(csv, log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3))
-    p = load(params_file)
-    got = identify(csv, params_file, directory / "identified.toml", mass=p.follower.mass)
-    k_err = abs(got["strings"]["stiffness_N_per_m"] / p.string.stiffness - 1)
-    r_err = abs(got["strings"]["radius_m"] / p.string.radius - 1)
-    l2 = np.array([0.0, 0.0, p.geometry.l2])
-    true_moment = p.follower.mass * (np.array(p.follower.com) + l2)
-    got_moment = got["follower"]["mass_kg"] * (np.array(got["follower"]["com_m"]) + l2)
-    scale = p.follower.mass * max(np.linalg.norm(np.array(p.follower.com) + l2), 1e-3)
-    return {"stiffness_rel_error": float(k_err), "radius_rel_error": float(r_err),
-            "first_moment_rel_error": float(np.linalg.norm(got_moment - true_moment) / scale),
-            "excite_faults": int(r.metrics["faults"])}
+    return identify_run(runner.run(SCENARIOS["excite"], params_file), params_file, directory)
 
 
 def run_design(doc: dict, directory: str | Path, identification: bool = False, targets: bool = True,

@@ -78,6 +78,7 @@ class PlantConfig:
     drive_first_order: bool = False     # a plant variant: first-order speed lag instead of the drive's PI
     engine: str = "compiled"            # the joint's multibody engine: "compiled" (triad_plant) or "mujoco"
     imu_estimator: bool = False         # theta and theta_dot through the bundle's imu_estimator (else true rate)
+    command_delay: int = 0              # control periods between a command and the drive (csrc/sil_loop.c)
     parameters: tuple[float, ...] | None = None   # run-time strings and follower (derive.functions.plant.PLANT_PARAMETERS):
                                                   # the loop runs triad_plant_parametric; params must agree with them
 

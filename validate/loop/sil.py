@@ -25,6 +25,7 @@ from .plant import PlantConfig
 
 CSRC = Path(__file__).resolve().parent / "csrc"
 MAX_EVENTS = 4
+MAX_DELAY = 4        # csrc/sil_loop.c SIL_MAX_DELAY: control periods a command may wait
 EVENT_SET_F_MIN = 6   # csrc/sil_loop.c: not a fault, the bundle's set_f_min(value) before step `start`
 EVENT_SUPPORT = 7     # csrc/sil_loop.c: not a fault, the joint held from `start` until every string carries what the controller asks within `value` N
 
@@ -46,7 +47,7 @@ class _Config(ctypes.Structure):
         "stop_motor_angle")] + [(n, ctypes.c_int32) for n in ("velocity_mode", "substeps", "smoothing", "log_every", "drive_first_order")] + [
         ("seed", ctypes.c_uint64), ("n_events", ctypes.c_int32), ("events", _Event * MAX_EVENTS),
         ("engine", ctypes.c_void_p), ("estimator_fn", ctypes.c_void_p), ("estimator", ctypes.c_void_p),
-        ("set_f_min_fn", ctypes.c_void_p), ("plant_params", ctypes.c_double * 16)]
+        ("set_f_min_fn", ctypes.c_void_p), ("plant_params", ctypes.c_double * 16), ("command_delay", ctypes.c_int32)]
 
 
 class _State(ctypes.Structure):
@@ -212,6 +213,9 @@ class ClosedLoop:
         cfg.substeps = self.substeps
         cfg.log_every = plant.log_every
         cfg.drive_first_order = int(plant.drive_first_order)
+        if not 0 <= plant.command_delay <= MAX_DELAY:
+            raise ValueError(f"command_delay = {plant.command_delay}: expected 0 to {MAX_DELAY} control periods")
+        cfg.command_delay = plant.command_delay
         if len(plant.events) > MAX_EVENTS:
             raise ValueError(f"at most {MAX_EVENTS} events")
         cfg.n_events = len(plant.events)

@@ -13,6 +13,7 @@ import jinja2
 
 from derive.model.plant_numbers import STEP_FACTOR
 from ..experiments.scenarios import PAPER_FMIN_SLOPES, PAPER_TRACKING_BOUND_DEG, SCENARIOS, PaperRow, Scenario
+from .glance import verdicts
 
 TEMPLATE = Path(__file__).resolve().parent / "report.html.jinja"
 
@@ -158,7 +159,8 @@ def write(out: Path, metrics: dict, figures: dict[str, str], notes: list[str]) -
     env = jinja2.Environment(undefined=jinja2.StrictUndefined, autoescape=True, trim_blocks=True, lstrip_blocks=True)
     text = env.from_string(TEMPLATE.read_text()).render(
         metrics=metrics, figures=figures, rows=comparison_rows(metrics), notes=notes, fmt=_fmt, faults=faults,
-        fault_names=_fault_names, feedforward=feedforward, scenarios=SCENARIOS, zip=zip, mm=_mm, step_factor=STEP_FACTOR, escape=html.escape)
+        fault_names=_fault_names, feedforward=feedforward, scenarios=SCENARIOS, zip=zip, mm=_mm, step_factor=STEP_FACTOR, escape=html.escape,
+        glance=verdicts(metrics, faults, figures, PAPER_TRACKING_BOUND_DEG))
     path = out / "index.html"
     path.write_text(text)
     return path

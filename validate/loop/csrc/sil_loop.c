@@ -48,6 +48,7 @@ enum { SIL_EVENT_NONE = 0, SIL_EVENT_STRING_BREAK = 1, SIL_EVENT_LOAD_CELL_STUCK
        SIL_EVENT_SUPPORT = 7 };     /* not a fault: the joint held still from start until every string carries
                                   * the tension the controller asked of it within value N */
 #define SIL_MAX_EVENTS 4
+#define SIL_MAX_DELAY 4
 
 typedef struct { int32_t kind, channel; int64_t start, stop; double value; } sil_event;
 
@@ -69,6 +70,8 @@ typedef struct {
     void *estimator;                 /* the measured angle (NULL: the measured angle, the plant's true rate) */
     sil_set_f_min_fn set_f_min_fn;   /* the bundle's controller_set_f_min (SIL_EVENT_SET_F_MIN) */
     double plant_params[16];         /* SIL_PARAMETRIC: triad_plant_parametric's plant vector */
+    int32_t command_delay;           /* control periods between a command and the drive (0..SIL_MAX_DELAY): a bus,
+                                      * or a co-simulation master that exchanges values at communication points */
 } sil_config;
 
 typedef tsa_plant_state sil_state;   /* the plant's state (tsa_plant.h) */
@@ -212,8 +215,12 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
     sil_output out;
     int64_t k, row = 0;
     int i, s, e, held = 0;
+    const int delay = c->command_delay < 0 ? 0 : (c->command_delay > SIL_MAX_DELAY ? SIL_MAX_DELAY : c->command_delay);
+    double pending[SIL_MAX_DELAY][3];   /* the commands on their way, oldest at pending_i */
+    int pending_i = 0;
 
     memset(ring, 0, sizeof(ring));
+    memset(pending, 0, sizeof(pending));
     for (k = 0; k < n_steps; ++k) {
         const int64_t kk = k0 + k;
         double meas_theta[2];
@@ -293,8 +300,16 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
             if (c->events[e].kind == SIL_EVENT_SET_F_MIN && c->events[e].start == kk && c->set_f_min_fn)
                 (void)c->set_f_min_fn(ctl, (ctrl_real)c->events[e].value);
         step(ctl, &sp, &m, &out);
-        /* --- plant --- */
-        for (i = 0; i < 3; ++i) command[i] = (double)out.motor_command[i];
+        /* --- plant: the command of `command_delay` periods ago (0 before the first) --- */
+        for (i = 0; i < 3; ++i) {
+            if (delay == 0) {
+                command[i] = (double)out.motor_command[i];
+            } else {
+                command[i] = pending[pending_i][i];
+                pending[pending_i][i] = (double)out.motor_command[i];
+            }
+        }
+        if (delay > 0) pending_i = (pending_i + 1) % delay;
         for (s = 0; s < c->substeps; ++s) {
             if (s > 0) SIL_PLANT_EVAL(x, intact, theta_ddot, h);
             if (held) {
