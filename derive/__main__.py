@@ -156,7 +156,7 @@ def _cmd_check_generated(args: argparse.Namespace) -> int:
 def _options(parser: argparse.ArgumentParser, *names: str, **overrides) -> None:
     """The options every subcommand spells the same way: ``--params``, ``--out``, ``--precision``."""
     spec = {
-        "params": dict(default=GOLDEN_PARAMS, help="the parameter file (TOML; README: parameter keys)"),
+        "params": dict(default=GOLDEN_PARAMS, help="the parameter file (TOML; keys: docs/parameters.md)"),
         "out": dict(default="build/out", help="the output folder (created; its previous outputs replaced at once)"),
         "precision": dict(choices=("double", "float"), default="double", help="the C type of every real"),
     }

@@ -106,3 +106,21 @@ def test_cli_unparsable_toml(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "derive", "generate", "--params", str(bad), "--out", str(tmp_path / "o")],
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2 and "valid TOML" in proc.stderr and proc.stderr.count("\n") == 1
+
+
+def test_docs_key_table_is_the_schema():
+    """docs/parameters.md's key table is rendered from the schema (derive/params/keys.py), not by hand:
+    every key the loader accepts is in it, with its unit, default and check."""
+    from derive.params import keys
+    from derive.params.schema import _SCHEMA
+    table = keys.key_table_markdown()
+    page = (ROOT / "docs" / "parameters.md").read_text()
+    assert keys.block_in(page) == table, (
+        f"docs/parameters.md's key table differs from derive/params/schema.py: run "
+        f"`{keys.UPDATE_COMMAND}` (from the repository root) and commit docs/parameters.md")
+    for section, entries in _SCHEMA.items():
+        for key in entries:
+            assert f"| `{section}.{key}` |" in table, f"{section}.{key} is missing from the key table"
+    for wanted in ("`sensors.imu_window`", "`control.prefix`", "`control.adapt`", "`limits.f_min_min`",
+                   "`limits.f_min_max`", "`envelope.mass`"):
+        assert wanted in table

@@ -51,7 +51,7 @@ def _parser(prog: str) -> argparse.ArgumentParser:
                    help="the plant's multibody engine: the generated model (compiled) or MuJoCo (its MJCF export)")
     r.add_argument("--log", default=None, help="write each run's sensor log as DIR/KEY.csv (validate identify's input)")
     i = command("identify", "identify the strings (K_L, r_s) and the follower from a CSV sensor log")
-    i.add_argument("--log", required=True, help="the CSV log (columns: README, identification)")
+    i.add_argument("--log", required=True, help="the CSV log (columns: docs/identification.md)")
     i.add_argument("--params", required=True, help="BASE: the parameter file for what is not identified")
     i.add_argument("--mass", type=float, default=None, help="the weighed follower mass, kg (default: identified)")
     i.add_argument("--out", required=True, help="OUT.toml, the identified parameter file (OUT.json beside it)")

@@ -74,7 +74,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
 _OPTIONAL_SECTIONS = {"limits", "drive", "sensors", "envelope"}
 _TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive", "sensors", "envelope"}
 ENVELOPE_DEFAULTS = {"stiffness_scale": [0.8, 1.2]}
-SENSOR_DEFAULTS = {"imu_window": 5, "imu_order": 1}   # measured best under 150 instructions (README)
+SENSOR_DEFAULTS = {"imu_window": 5, "imu_order": 1}   # measured best under 150 instructions (docs/firmware.md)
 LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05,
                   "stuck_force": 1e-4, "stuck_change": 0.005, "f_min_rate": 1.0}
 # Online f_min (tsa_controller_set_f_min): by default f_min may move within [F_MIN_LOW * f_min, F_MIN_HIGH * f_min],
