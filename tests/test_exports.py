@@ -184,14 +184,14 @@ def test_fmpy_compile_rebuilds_both_fmus_and_they_validate(name, tmp_path):
             np.testing.assert_allclose(b[col], a[col], rtol=1e-9, atol=1e-12, err_msg=f"{model} {col}")
 
 
-def test_readme_quotes_the_paper_export_limits():
-    """The README's export section quotes f_max, effort and velocity of params/paper.toml: recomputed
+def test_docs_quote_the_paper_export_limits():
+    """docs/exports.md quotes f_max, effort and velocity of params/paper.toml: recomputed
     here as in the tests above, they must be the figures it prints."""
     p = load(PARAMS / "paper.toml")
     fns = {s.name: s.function for s in build_functions(p)}
     effort, rate = _expected_limits(p, fns)
     f_max = _f_max(p, fns)
-    text = " ".join((ROOT / "README.md").read_text().split())
+    text = " ".join((ROOT / "docs" / "exports.md").read_text().split())
     assert f"τₛ / h₀ (eq. 13 with the stall torque; {f_max[0]:.3g} N for the paper)" in text
     assert f"(paper: roll {effort[0]:.3f}, pitch {effort[1]:.3f} N m)" in text
     assert f"(paper: {rate[0]:.3g}, {rate[1]:.3g} rad/s)" in text
