@@ -83,7 +83,7 @@
 #define TSA_KW                   ((tsa_real)0.0)            /* A/(rad/s): current mode: motor-rate damping k_w of C4 (0 = the paper's C4) */
 #endif
 #define TSA_PRETENSION_RATE      ((tsa_real)110.47499999999999) /* rad/s: pretension: motor winding-rate limit */
-#define TSA_PRETENSION_TOL       ((tsa_real)0.029999999999999999) /* N: pretension: a string reading f_min within this is tensioned */
+#define TSA_PRETENSION_TOL       ((tsa_real)0.029999999999999999) /* N: pretension: a string reading its target within this is tensioned */
 #define TSA_JOINT_ANGLE_LIMIT    ((tsa_real)0.78539999999999999) /* rad: |theta_i| above this is a fault */
 #define TSA_MOTOR_ANGLE_MIN      ((tsa_real)6.2831999999999999) /* rad: motor angle floor once tracking */
 #define TSA_MOTOR_ANGLE_MAX      ((tsa_real)176.3047940863726) /* rad: motor angle ceiling */

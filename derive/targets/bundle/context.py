@@ -52,7 +52,7 @@ def constants(p: Params) -> list[dict[str, Any]]:
         ("TSA_TRACKING_KD", c.tracking.kd, "1/s", "tracking k_d"),
         ("TSA_KW", c.kw, "A/(rad/s)", "current mode: motor-rate damping k_w of C4 (0 = the paper's C4)"),
         ("TSA_PRETENSION_RATE", pretension_rate(p), "rad/s", "pretension: motor winding-rate limit"),
-        ("TSA_PRETENSION_TOL", PRETENSION_TOL * s.f_min, "N", "pretension: a string reading f_min within this is tensioned"),
+        ("TSA_PRETENSION_TOL", PRETENSION_TOL * s.f_min, "N", "pretension: a string reading its target within this is tensioned"),
         ("TSA_JOINT_ANGLE_LIMIT", lim.joint_angle, "rad", "|theta_i| above this is a fault"),
         ("TSA_MOTOR_ANGLE_MIN", lim.motor_angle_min, "rad", "motor angle floor once tracking"),
         ("TSA_MOTOR_ANGLE_MAX", lim.motor_angle_max, "rad", "motor angle ceiling"),
