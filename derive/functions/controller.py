@@ -6,7 +6,7 @@ from __future__ import annotations
 import casadi as ca
 import sympy as sp
 
-from ..model import allocation, feedforward, tsa
+from ..model import allocation, feedforward, observer, tsa
 from ..model import regressor as reg
 from ..model import symbols as S
 from .common import ModelSX
@@ -85,7 +85,18 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     # shares the cascade's sines and cosines (one libm sincos per angle and step instead of two).
     dpi = ca.SX.sym("dpi", 9)
     Y = SympyToCasadi(m.bind).matrix(reg.regressor().xreplace(m.numbers))
+    # The external-torque observer's terms (derive/model/observer.py): p = D theta_dot, and the integrand
+    # tau_act + n with tau_act = -J_Lambda f measured through the load cells.
+    model = m.model
+    drift = SympyToCasadi(m.bind).matrix(
+        observer.momentum_drift(model.mass, model.coriolis, model.gravity).xreplace(m.numbers))
+    force = ca.SX.sym("force", 3)
     return [
+        make_function("triad_observer", [("theta", theta), ("theta_dot", theta_dot), ("force", force)],
+                      [("p", ca.mtimes(m.D, theta_dot)), ("rhs", -ca.mtimes(m.J, force) + drift)],
+                      "Beyond the paper (Section V-E): the momentum observer's terms, p = D(theta) theta_dot "
+                      "(kg m^2/s) and tau_act + n = -J_Lambda f + D_dot theta_dot - C theta_dot - G (N m), "
+                      "whose integral p - p(0) follows without external torque. derive/model/observer.py."),
         make_function("triad_controller_model", [("theta", theta), ("theta_dot", theta_dot), ("u", u)],
                       [("tau", m.tau_id), ("F", F_id), ("det", det_id)],
                       "C2 and C3 fused into one CSE'd function: tau (N m), F (N), det (m^2)."),

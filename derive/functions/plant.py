@@ -69,6 +69,11 @@ def build(m: ModelSX) -> list[FunctionSpec]:
                       "of validate montecarlo."),
         make_function("triad_mass_parametric", [("theta", theta), ("plant", par)], [("D", D_p)],
                       "D(theta) for run-time plant parameters (as triad_plant_parametric), kg m^2."),
+        make_function("triad_external_acceleration", [("theta", theta), ("tau_ext", m.tau)],
+                      [("theta_ddot", ca.vertcat(D[1, 1] * m.tau[0] - D[0, 1] * m.tau[1],
+                                                 -D[1, 0] * m.tau[0] + D[0, 0] * m.tau[1]) / det_D)],
+                      "Plant: the joint acceleration D^-1 tau_ext (rad/s^2) an external torque tau_ext (N m) adds "
+                      "(the harness's pushes and loads)."),
         make_function("triad_forward_dynamics", [("theta", theta), ("theta_dot", theta_dot), ("force", force)],
                       [("theta_ddot", theta_ddot)],
                       "Plant: theta_ddot = D^-1 (-J_Lambda f - C theta_dot - G), rad/s^2."),

@@ -7,7 +7,7 @@ import math
 import re
 from typing import Any
 
-from .types import (Control, Drive, Envelope, Follower, Gains, Geometry, Limits, Motor, Params, ParamsError, Sensors,
+from .types import (Control, Drive, Envelope, Follower, Gains, Geometry, Limits, Motor, Observer, Params, ParamsError, Sensors,
                     StringParams)
 
 # ---------------------------------------------------------------------------
@@ -52,12 +52,17 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "gains": ("gains", ""),
         "prefix": ("prefix", ""),
         "kw": (_NONNEG, "A/(rad/s)"),
+        "observer": ("bool", ""),
+        "reject": ("bool", ""),
+        "on_contact": ("contact", ""),
     },
     "control.windup": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
     "control.tracking": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
     "drive": {"velocity_bandwidth_hz": (_POS, "Hz"), "integral_corner_hz": (_NONNEG, "Hz")},
     "sensors": {"imu_window": ("window", ""), "imu_order": ("order", "")},
     "envelope": {"mass": ("range+", "kg"), "com_z": ("range", "m"), "stiffness_scale": ("range+", "")},
+    "observer": {"bandwidth_hz": (_POS, "Hz"), "threshold": (_POS, "N m"), "force_noise": (_NONNEG, "N"),
+                 "rate_noise": (_NONNEG, "rad/s")},
     "limits": {
         "joint_angle": (_POS, "rad"),
         "motor_angle_min": (_NONNEG, "rad"),
@@ -71,8 +76,9 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
         "f_min_rate": (_POS, "N/s"),
     },
 }
-_OPTIONAL_SECTIONS = {"limits", "drive", "sensors", "envelope"}
-_TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive", "sensors", "envelope"}
+_OPTIONAL_SECTIONS = {"limits", "drive", "sensors", "envelope", "observer"}
+_TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive", "sensors", "envelope",
+              "observer"}
 ENVELOPE_DEFAULTS = {"stiffness_scale": [0.8, 1.2]}
 SENSOR_DEFAULTS = {"imu_window": 5, "imu_order": 1}   # measured best under 150 instructions (docs/firmware.md)
 LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05,
@@ -80,7 +86,14 @@ LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slac
 # Online f_min (tsa_controller_set_f_min): by default f_min may move within [F_MIN_LOW * f_min, F_MIN_HIGH * f_min],
 # never below twice the slack threshold (a string at f_min must read clearly taut).
 F_MIN_LOW, F_MIN_HIGH = 0.5, 1.5
-CONTROL_DEFAULTS = {"feedforward": False, "gains": "manual", "kw": 0.0, "prefix": "tsa", "adapt": False}
+CONTROL_DEFAULTS = {"feedforward": False, "gains": "manual", "kw": 0.0, "prefix": "tsa", "adapt": False,
+                    "observer": False, "reject": False, "on_contact": "continue"}
+CONTACT_REACTIONS = ("continue", "stop")
+# The external-torque observer ([observer], optional): its bandwidth, and the sensor noise the contact threshold
+# is derived from: the load cells' (N, std) and the joint rate's as the controller gets it (rad/s, std; 0: a rate
+# sensor; the bundle's IMU estimator's is the angle noise times the norm of its rate weights); threshold (N m):
+# a fixed threshold instead of the derived one.
+OBSERVER_DEFAULTS = {"bandwidth_hz": 10.0, "force_noise": 0.005, "rate_noise": 0.0, "threshold": None}
 _PREFIX = re.compile(r"[a-z][a-z0-9_]{0,15}")
 _C_RESERVED = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum",
                "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return",
@@ -149,6 +162,10 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
         if not isinstance(value, str) or not _PREFIX.fullmatch(value) or value in _C_RESERVED:
             raise ParamsError(key, value, "a C identifier prefix: a lowercase letter, then up to 15 lowercase "
                               "letters, digits or '_', not a C keyword", source)
+        return value
+    if kind == "contact":
+        if value not in CONTACT_REACTIONS:
+            raise ParamsError(key, value, f"one of {', '.join(repr(r) for r in CONTACT_REACTIONS)}", source)
         return value
     if kind == "output":
         if value not in OUTPUT_MODES:
@@ -329,6 +346,17 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
             f"a length that spans the triad at theta = 0: lambda(0) - f_min/K_L = {working:.6g} m "
             f"must lie in [l_min, l_u] = [{l_min:.6g}, {lu:.6g}] m", source,
         )
+    obs = _read_section(doc, "observer", source, defaults=OBSERVER_DEFAULTS)
+    observer = Observer(**obs)
+    if observer.bandwidth_hz >= control.rate / 4:
+        raise ParamsError("observer.bandwidth_hz", observer.bandwidth_hz,
+                          f"below a quarter of control.rate ({control.rate / 4:g} Hz): the observer's Euler step", source)
+    if control.reject and not control.observer:
+        raise ParamsError("control.reject", True, "control.observer = true beside it (it adds the observer's estimate)",
+                          source)
+    if control.on_contact != "continue" and not control.observer:
+        raise ParamsError("control.on_contact", control.on_contact,
+                          '"continue" unless control.observer = true (the contact flag is the observer\'s)', source)
     return Params(name, geometry, follower, string, motor, control, limits, drive, source, sha256, doc, sensors=sensors,
-                  envelope=envelope)
+                  envelope=envelope, observer=observer)
 

@@ -96,6 +96,9 @@ class Control:
     kw: float | None = 0.0      # A per rad/s: current mode's motor-rate damping (0 = the paper's C4)
     prefix: str = "tsa"         # every C symbol of the bundle starts with it (derive.codegen.naming)
     adapt: bool = False         # beyond the paper: online estimate of the follower's base parameters (templates/c README)
+    observer: bool = False      # beyond the paper (Section V-E): the external-torque observer and its contact flag
+    reject: bool = False        # the observer's estimate added to C2's torque (disturbance rejection)
+    on_contact: str = "continue"   # the reaction to the contact flag: "continue" (flag only) or "stop" (hold there)
 
     @property
     def resolved(self) -> bool:
@@ -123,6 +126,18 @@ class Sensors:
 
     imu_window: int = 5
     imu_order: int = 1
+
+
+@dataclass(frozen=True)
+class Observer:
+    """The external-torque observer ([observer], optional; control.observer = true): bandwidth K_O / 2 pi (Hz),
+    the load cells' and the joint rate's noise std (N, rad/s) the contact threshold is derived from, or a
+    fixed threshold (N m)."""
+
+    bandwidth_hz: float = 10.0
+    force_noise: float = 0.005
+    rate_noise: float = 0.0
+    threshold: float | None = None
 
 
 @dataclass(frozen=True)
@@ -174,4 +189,5 @@ class Params:
     raw: dict = field(default_factory=dict, repr=False, compare=False)
     sensors: Sensors = Sensors()
     envelope: Envelope | None = None
+    observer: Observer = Observer()
 

@@ -45,6 +45,7 @@ extern "C" {
 #define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -1045,8 +1046,217 @@ CASADI_SYMBOL_EXPORT int triad_force_matrix_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* triad_controller_model:(theta[2],theta_dot[2],u[2])->(tau[2],F[3x3],det[3]) */
+/* triad_observer:(theta[2],theta_dot[2],force[3])->(p[2],rhs[2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=1.4000000000000000e-05;
+  a01=1.7999999999999997e-05;
+  a02=arg[0]? arg[0][1] : 0;
+  a03=cos(a02);
+  a04=casadi_sq(a03);
+  a01=(a01*a04);
+  a00=(a00+a01);
+  a01=arg[1]? arg[1][0] : 0;
+  a00=(a00*a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a00=3.0000000000000001e-05;
+  a04=arg[1]? arg[1][1] : 0;
+  a00=(a00*a04);
+  if (res[0]!=0) res[0][1]=a00;
+  a00=-5.4339999999999998e-04;
+  a04=2.0852399999999995e-03;
+  a05=-3.3799999999999998e-04;
+  a05=(a05*a03);
+  a05=(a04+a05);
+  a06=1.0868000000000000e-03;
+  a07=arg[0]? arg[0][0] : 0;
+  a08=cos(a07);
+  a06=(a06*a08);
+  a02=sin(a02);
+  a06=(a06*a02);
+  a05=(a05+a06);
+  a05=sqrt(a05);
+  a06=(a00/a05);
+  a07=sin(a07);
+  a06=(a06*a07);
+  a06=(a06*a02);
+  a09=arg[2]? arg[2][0] : 0;
+  a06=(a06*a09);
+  a10=1.2674999999999999e-04;
+  a10=(a10*a07);
+  a11=4.7059820441646392e-04;
+  a11=(a11*a08);
+  a11=(a10+a11);
+  a12=2.7169999999999999e-04;
+  a12=(a12*a07);
+  a12=(a12*a02);
+  a11=(a11+a12);
+  a13=-7.3179146619785051e-05;
+  a14=(a13*a08);
+  a14=(a14*a02);
+  a11=(a11+a14);
+  a14=-8.4499999999999994e-05;
+  a14=(a14*a03);
+  a04=(a04+a14);
+  a14=-2.5349999999999998e-04;
+  a14=(a14*a08);
+  a04=(a04+a14);
+  a14=9.4119640883292784e-04;
+  a14=(a14*a07);
+  a14=(a04+a14);
+  a00=(a00*a08);
+  a00=(a00*a02);
+  a14=(a14+a00);
+  a15=-1.4635829323957010e-04;
+  a15=(a15*a07);
+  a15=(a15*a02);
+  a14=(a14+a15);
+  a14=sqrt(a14);
+  a11=(a11/a14);
+  a15=arg[2]? arg[2][1] : 0;
+  a11=(a11*a15);
+  a06=(a06+a11);
+  a10=(a10+a12);
+  a12=-4.7059820441646392e-04;
+  a12=(a12*a08);
+  a10=(a10+a12);
+  a12=7.3179146619785051e-05;
+  a11=(a12*a08);
+  a11=(a11*a02);
+  a10=(a10+a11);
+  a11=-9.4119640883292784e-04;
+  a11=(a11*a07);
+  a04=(a04+a11);
+  a04=(a04+a00);
+  a00=1.4635829323957010e-04;
+  a00=(a00*a07);
+  a00=(a00*a02);
+  a04=(a04+a00);
+  a04=sqrt(a04);
+  a10=(a10/a04);
+  a00=arg[2]? arg[2][2] : 0;
+  a10=(a10*a00);
+  a06=(a06+a10);
+  a06=(-a06);
+  if (res[1]!=0) res[1][0]=a06;
+  a06=-1.7999999999999997e-05;
+  a01=casadi_sq(a01);
+  a06=(a06*a01);
+  a06=(a06*a03);
+  a06=(a06*a02);
+  a01=1.6899999999999999e-04;
+  a01=(a01*a02);
+  a10=5.4339999999999998e-04;
+  a10=(a10*a08);
+  a10=(a10*a03);
+  a01=(a01+a10);
+  a01=(a01/a05);
+  a01=(a01*a09);
+  a09=4.2249999999999997e-05;
+  a09=(a09*a02);
+  a02=-2.7169999999999999e-04;
+  a02=(a02*a08);
+  a02=(a02*a03);
+  a09=(a09+a02);
+  a13=(a13*a03);
+  a13=(a13*a07);
+  a13=(a09+a13);
+  a13=(a13/a14);
+  a13=(a13*a15);
+  a01=(a01+a13);
+  a12=(a12*a03);
+  a12=(a12*a07);
+  a09=(a09+a12);
+  a09=(a09/a04);
+  a09=(a09*a00);
+  a01=(a01+a09);
+  a06=(a06-a01);
+  if (res[1]!=0) res[1][1]=a06;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_observer(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_observer_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_observer_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_observer_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_observer_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_observer_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_observer_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_observer_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_observer_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    case 1: return "theta_dot";
+    case 2: return "force";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_observer_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "p";
+    case 1: return "rhs";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_observer_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_observer_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_observer_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_observer_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_controller_model:(theta[2],theta_dot[2],u[2])->(tau[2],F[3x3],det[3]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
@@ -1245,7 +1455,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_controller_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f8(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_controller_model_checkout(void) {
@@ -1325,7 +1535,7 @@ CASADI_SYMBOL_EXPORT int triad_controller_model_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_cascade:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min,tau_offset[2])->(tau[2],F[3x3],det[3],tension_model[3]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
@@ -1558,7 +1768,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_checkout(void) {
@@ -1646,7 +1856,7 @@ CASADI_SYMBOL_EXPORT int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int
 }
 
 /* triad_cascade_adapt:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min,tau_offset[2],dpi[9])->(tau[2],F[3x3],det[3],tension_model[3]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1995,7 +2205,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_adapt(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_adapt_checkout(void) {
@@ -2085,7 +2295,7 @@ CASADI_SYMBOL_EXPORT int triad_cascade_adapt_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* triad_feedforward_col1:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -2310,7 +2520,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1_checkout(void) {
@@ -2394,7 +2604,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_feedforward_col2:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -2619,7 +2829,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2_checkout(void) {
@@ -2703,7 +2913,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_feedforward_col3:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -2928,7 +3138,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3_checkout(void) {
@@ -3012,7 +3222,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work_bytes(casadi_int *sz_arg, c
 }
 
 /* tsa_string_length:(theta_s)->(l_s) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=4.1799999999999997e-02;
@@ -3028,7 +3238,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length_checkout(void) {
@@ -3100,7 +3310,7 @@ CASADI_SYMBOL_EXPORT int tsa_string_length_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* tsa_transmission:(theta_s)->(h) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=4.0000000000000001e-08;
@@ -3117,7 +3327,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission_checkout(void) {
@@ -3189,7 +3399,7 @@ CASADI_SYMBOL_EXPORT int tsa_transmission_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* triad_regressor:(theta[2],theta_dot[2],theta_ddot[2])->(Y[2x9]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
@@ -3305,7 +3515,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_regressor_checkout(void) {
@@ -3381,7 +3591,7 @@ CASADI_SYMBOL_EXPORT int triad_regressor_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* triad_base_parameters:()->(pi_b[9]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
   a0=0.;
@@ -3401,7 +3611,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_base_parameters(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_base_parameters_checkout(void) {

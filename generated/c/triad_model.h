@@ -151,6 +151,24 @@ int triad_force_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define triad_force_matrix_SZ_RES 2
 #define triad_force_matrix_SZ_IW 0
 #define triad_force_matrix_SZ_W 0
+int triad_observer(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_observer_checkout(void);
+void triad_observer_release(int mem);
+void triad_observer_incref(void);
+void triad_observer_decref(void);
+casadi_int triad_observer_n_in(void);
+casadi_int triad_observer_n_out(void);
+casadi_real triad_observer_default_in(casadi_int i);
+const char* triad_observer_name_in(casadi_int i);
+const char* triad_observer_name_out(casadi_int i);
+const casadi_int* triad_observer_sparsity_in(casadi_int i);
+const casadi_int* triad_observer_sparsity_out(casadi_int i);
+int triad_observer_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_observer_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_observer_SZ_ARG 3
+#define triad_observer_SZ_RES 2
+#define triad_observer_SZ_IW 0
+#define triad_observer_SZ_W 0
 int triad_controller_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int triad_controller_model_checkout(void);
 void triad_controller_model_release(int mem);

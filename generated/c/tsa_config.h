@@ -140,10 +140,10 @@
  * triad_feedforward_col1..3 (one column of F along the setpoint), with the adaptation
  * triad_regressor and triad_jacobian. */
 #define TSA_MAX_(a, b) ((a) > (b) ? (a) : (b))
-#define TSA_SZ_ARG TSA_MAX_(triad_cascade_SZ_ARG, TSA_MAX_(triad_cascade_adapt_SZ_ARG, TSA_MAX_(triad_feedforward_col1_SZ_ARG, TSA_MAX_(triad_feedforward_col2_SZ_ARG, TSA_MAX_(triad_feedforward_col3_SZ_ARG, TSA_MAX_(triad_regressor_SZ_ARG, triad_jacobian_SZ_ARG))))))
-#define TSA_SZ_RES TSA_MAX_(triad_cascade_SZ_RES, TSA_MAX_(triad_cascade_adapt_SZ_RES, TSA_MAX_(triad_feedforward_col1_SZ_RES, TSA_MAX_(triad_feedforward_col2_SZ_RES, TSA_MAX_(triad_feedforward_col3_SZ_RES, TSA_MAX_(triad_regressor_SZ_RES, triad_jacobian_SZ_RES))))))
-#define TSA_SZ_IW_ TSA_MAX_(triad_cascade_SZ_IW, TSA_MAX_(triad_cascade_adapt_SZ_IW, TSA_MAX_(triad_feedforward_col1_SZ_IW, TSA_MAX_(triad_feedforward_col2_SZ_IW, TSA_MAX_(triad_feedforward_col3_SZ_IW, TSA_MAX_(triad_regressor_SZ_IW, triad_jacobian_SZ_IW))))))
-#define TSA_SZ_W_ TSA_MAX_(triad_cascade_SZ_W, TSA_MAX_(triad_cascade_adapt_SZ_W, TSA_MAX_(triad_feedforward_col1_SZ_W, TSA_MAX_(triad_feedforward_col2_SZ_W, TSA_MAX_(triad_feedforward_col3_SZ_W, TSA_MAX_(triad_regressor_SZ_W, triad_jacobian_SZ_W))))))
+#define TSA_SZ_ARG TSA_MAX_(triad_cascade_SZ_ARG, TSA_MAX_(triad_cascade_adapt_SZ_ARG, TSA_MAX_(triad_feedforward_col1_SZ_ARG, TSA_MAX_(triad_feedforward_col2_SZ_ARG, TSA_MAX_(triad_feedforward_col3_SZ_ARG, TSA_MAX_(triad_regressor_SZ_ARG, TSA_MAX_(triad_jacobian_SZ_ARG, triad_observer_SZ_ARG)))))))
+#define TSA_SZ_RES TSA_MAX_(triad_cascade_SZ_RES, TSA_MAX_(triad_cascade_adapt_SZ_RES, TSA_MAX_(triad_feedforward_col1_SZ_RES, TSA_MAX_(triad_feedforward_col2_SZ_RES, TSA_MAX_(triad_feedforward_col3_SZ_RES, TSA_MAX_(triad_regressor_SZ_RES, TSA_MAX_(triad_jacobian_SZ_RES, triad_observer_SZ_RES)))))))
+#define TSA_SZ_IW_ TSA_MAX_(triad_cascade_SZ_IW, TSA_MAX_(triad_cascade_adapt_SZ_IW, TSA_MAX_(triad_feedforward_col1_SZ_IW, TSA_MAX_(triad_feedforward_col2_SZ_IW, TSA_MAX_(triad_feedforward_col3_SZ_IW, TSA_MAX_(triad_regressor_SZ_IW, TSA_MAX_(triad_jacobian_SZ_IW, triad_observer_SZ_IW)))))))
+#define TSA_SZ_W_ TSA_MAX_(triad_cascade_SZ_W, TSA_MAX_(triad_cascade_adapt_SZ_W, TSA_MAX_(triad_feedforward_col1_SZ_W, TSA_MAX_(triad_feedforward_col2_SZ_W, TSA_MAX_(triad_feedforward_col3_SZ_W, TSA_MAX_(triad_regressor_SZ_W, TSA_MAX_(triad_jacobian_SZ_W, triad_observer_SZ_W)))))))
 #define TSA_SZ_IW (TSA_SZ_IW_ > 0 ? TSA_SZ_IW_ : 1)
 #define TSA_SZ_W (TSA_SZ_W_ > 0 ? TSA_SZ_W_ : 1)
 
@@ -179,6 +179,22 @@
 #endif
 #ifndef TSA_ADAPT_J_MIN
 #define TSA_ADAPT_J_MIN          ((tsa_real)9.9999999999999995e-08) /* kg m^2: the least principal inertia about the pivot */
+#endif
+
+/* Beyond the paper (Section V-E): the external-torque observer (README.md, "External torque").
+ * From control.observer; may be overridden at compile time (-DTSA_OBSERVER=1). */
+#ifndef TSA_OBSERVER
+#define TSA_OBSERVER 0
+#endif
+#ifndef TSA_REJECT
+#define TSA_REJECT 0          /* control.reject: the estimate added to C2's torque */
+#endif
+#define TSA_ON_CONTACT_STOP 0     /* control.on_contact = "stop": hold the angle at contact */
+#ifndef TSA_OBSERVER_GAIN
+#define TSA_OBSERVER_GAIN ((tsa_real)62.831853071795862) /* 1/s: K_O = 2 pi [observer] bandwidth_hz */
+#endif
+#ifndef TSA_CONTACT_THRESHOLD
+#define TSA_CONTACT_THRESHOLD ((tsa_real)0.001) /* N m: |estimate| above it on either axis is a contact */
 #endif
 
 /* Beyond the paper: the joint-angle estimator (tsa_imu_estimator_*, README.md "Joint-angle estimator"):

@@ -95,6 +95,24 @@ void tsa_controller_init(tsa_controller *c) {
 
 int tsa_controller_pretensioned(const tsa_controller *c) { return c->pretensioned; }
 
+void tsa_controller_external_torque(const tsa_controller *c, tsa_real tau_ext[TSA_N_JOINTS]) {
+#if TSA_OBSERVER
+    tau_ext[0] = c->obs_r[0];
+    tau_ext[1] = c->obs_r[1];
+#else
+    (void)c;
+    tau_ext[0] = tau_ext[1] = TSA_C(0.0);
+#endif
+}
+
+void tsa_controller_clear_contact(tsa_controller *c) {
+#if TSA_OBSERVER
+    c->contact = 0u;
+#else
+    (void)c;
+#endif
+}
+
 int tsa_controller_set_f_min(tsa_controller *c, tsa_real f_min) {
     if (!(tsa_is_finite(f_min) && f_min >= TSA_F_MIN_MIN && f_min <= TSA_F_MIN_MAX)) return -1;
     c->f_min_from = c->f_min;
@@ -368,6 +386,50 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
 }
 
 #endif
+#if TSA_OBSERVER
+/* Beyond the paper (Section V-E): the generalized-momentum observer (derive/model/observer.py). With
+ * tau_act = -J_Lambda f from the load cells, r = K_O (p - p(0) - int (tau_act + n + r) dt) follows
+ * dr/dt = K_O (tau_ext - r); the integral by the trapezoid rule on tau_act + n, r from the last period.
+ * The contact flag rises (latched) when |r_i| > TSA_CONTACT_THRESHOLD on either axis. */
+static void tsa_observe(tsa_controller *c, const tsa_measurement *m) {
+    const tsa_real *arg[TSA_SZ_ARG];
+    tsa_real *res[TSA_SZ_RES];
+    tsa_real p[2], rhs[2];
+    int i;
+    arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = m->force;
+    res[0] = p; res[1] = rhs;
+    triad_observer(arg, res, c->iw, c->w, 0);
+    for (i = 0; i < 2; ++i) {
+        if (!c->obs_primed) {
+            c->obs_p0[i] = p[i];
+            c->obs_integral[i] = c->obs_r[i] = TSA_C(0.0);
+        } else {
+            c->obs_integral[i] += TSA_DT * (TSA_C(0.5) * (c->obs_rhs[i] + rhs[i]) + c->obs_r[i]);
+            c->obs_r[i] = TSA_OBSERVER_GAIN * (p[i] - c->obs_p0[i] - c->obs_integral[i]);
+        }
+        c->obs_rhs[i] = rhs[i];
+        if (!c->contact && tsa_abs(c->obs_r[i]) > TSA_CONTACT_THRESHOLD) {
+            c->contact = 1u;
+            c->contact_hold[0] = m->theta[0];
+            c->contact_hold[1] = m->theta[1];
+        }
+    }
+    c->obs_primed = 1u;
+}
+
+#endif
+/* The observer's outputs (zero without it). */
+static void tsa_observer_output(const tsa_controller *c, tsa_output *out) {
+#if TSA_OBSERVER
+    out->external_torque[0] = c->obs_r[0];
+    out->external_torque[1] = c->obs_r[1];
+    out->contact = c->contact;
+#else
+    (void)c;
+    (void)out;
+#endif
+}
+
 /* Pretension (before C1): wind every string, rate-limited, towards its target tension with C4's
  * gain; a string counts as tensioned once its load cell reads its target within
  * TSA_PRETENSION_TOL (latched). The targets are the tensions that hold the follower at rest
@@ -406,6 +468,12 @@ static tsa_real tsa_motor_command(tsa_real cmd) {
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out) {
     tsa_real u[2], tau[2], F[9], det[3], model[3];
     tsa_real target[3] = {0};   /* the pretension's tensions (set only while it runs) */
+#if TSA_OBSERVER
+    tsa_real offset[2];          /* C2's added torque: the arm's, minus the observed external torque (reject) */
+#if TSA_ON_CONTACT_STOP
+    tsa_setpoint held;
+#endif
+#endif
 #if TSA_ADAPT
     tsa_real dpi[9];
 #endif
@@ -417,8 +485,31 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
     if (!tsa_inputs_finite(sp, m)) c->faults |= TSA_FAULT_NONFINITE;
     tsa_ramp_f_min(c);
 
+#if TSA_OBSERVER
     if (c->faults == 0u) {
-        arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = u; arg[3] = m->motor_angle; arg[4] = &c->f_min; arg[5] = c->torque_offset;
+        tsa_observe(c, m);
+        offset[0] = c->torque_offset[0];
+        offset[1] = c->torque_offset[1];
+#if TSA_REJECT
+        offset[0] -= c->obs_r[0];                  /* C2 takes on the external torque: tau_act = ... - tau_ext */
+        offset[1] -= c->obs_r[1];
+#endif
+#if TSA_ON_CONTACT_STOP
+        if (c->contact) {                          /* hold the angle at contact: the setpoint frozen there */
+            held.q[0] = c->contact_hold[0]; held.q[1] = c->contact_hold[1];
+            held.qd[0] = held.qd[1] = held.qdd[0] = held.qdd[1] = TSA_C(0.0);
+            sp = &held;
+        }
+#endif
+    }
+#endif
+    if (c->faults == 0u) {
+        arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = u; arg[3] = m->motor_angle; arg[4] = &c->f_min;
+#if TSA_OBSERVER
+        arg[5] = offset;
+#else
+        arg[5] = c->torque_offset;
+#endif
         res[0] = tau; res[1] = F; res[2] = det; res[3] = model;      /* C2 + C3 + model tensions, fused */
         if (!c->pretensioned) {
             u[0] = u[1] = TSA_C(0.0);
@@ -444,6 +535,7 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
             out->force_setpoint[i] = target[i];
             out->motor_command[i] = tsa_motor_command(tsa_pretension_command(target[i], m, i));
         }
+        tsa_observer_output(c, out);
         out->faults = c->faults;
         return out->faults;
     }
@@ -472,6 +564,7 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
             out->motor_command[i] = tsa_motor_command(cmd);
         }
     }
+    tsa_observer_output(c, out);
     out->faults = c->faults;
     out->tracking[0] = c->tracking[0];
     out->tracking[1] = c->tracking[1];

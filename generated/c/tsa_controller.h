@@ -37,6 +37,9 @@ typedef struct {
     tsa_real force_setpoint[TSA_N_STRINGS];/* C3 output, N */
     uint32_t faults;                               /* 0 = healthy */
     uint8_t  tracking[TSA_N_JOINTS];           /* per axis: 0 windup, 1 tracking */
+    uint8_t  contact;                              /* 1: the observer saw an external torque above
+                                                    * TSA_CONTACT_THRESHOLD (latched; not a fault) */
+    tsa_real external_torque[TSA_N_JOINTS];/* the observer's estimate of tau_ext, N m (0 without it) */
 } tsa_output;
 
 /* Controller state. Its fields are not part of the API; the definition is here
@@ -78,6 +81,15 @@ struct tsa_controller {
 #endif
     uint8_t  ff_primed;          /* ff_length, ff_rate hold last period's values */
 #endif
+#if TSA_OBSERVER
+    tsa_real obs_p0[TSA_N_JOINTS];        /* the generalized momentum D theta_dot at the first step */
+    tsa_real obs_integral[TSA_N_JOINTS];  /* int (tau_act + n + r) dt, N m s */
+    tsa_real obs_rhs[TSA_N_JOINTS];       /* last period's tau_act + n, N m */
+    tsa_real obs_r[TSA_N_JOINTS];         /* the residual: the estimate of tau_ext, N m */
+    tsa_real contact_hold[TSA_N_JOINTS];  /* on_contact = "stop": the angle held, rad */
+    uint8_t  obs_primed;
+    uint8_t  contact;            /* latched until tsa_controller_clear_contact */
+#endif
     int      iw[TSA_SZ_IW];      /* CasADi integer work */
     tsa_real w[TSA_SZ_W];        /* CasADi real work */
 };
@@ -92,6 +104,11 @@ typedef struct {
     uint16_t count;                                  /* samples seen, up to the window */
 } tsa_imu_estimator;
 
+/* Beyond the paper (Section V-E): the external torque on the follower as the momentum observer sees it
+ * (N m, roll and pitch; 0 without TSA_OBSERVER), and the contact flag's way back: clear_contact
+ * unlatches it (with on_contact = "stop" the setpoint is followed again from the next step). */
+void     tsa_controller_external_torque(const tsa_controller *c, tsa_real tau_ext[TSA_N_JOINTS]);
+void     tsa_controller_clear_contact(tsa_controller *c);
 size_t   tsa_controller_size(void);
 int      tsa_controller_pretensioned(const tsa_controller *c);  /* 1 once every string has reached its pretension target (>= f_min) */
 void     tsa_controller_init(tsa_controller *c);

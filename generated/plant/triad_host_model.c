@@ -43,6 +43,7 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
@@ -638,8 +639,106 @@ CASADI_SYMBOL_EXPORT int triad_mass_parametric_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* triad_forward_dynamics:(theta[2],theta_dot[2],force[3])->(theta_ddot[2]) */
+/* triad_external_acceleration:(theta[2],tau_ext[2])->(theta_ddot[2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4;
+  a0=3.0000000000000001e-05;
+  a1=arg[1]? arg[1][0] : 0;
+  a1=(a0*a1);
+  a2=1.4000000000000000e-05;
+  a3=1.7999999999999997e-05;
+  a4=arg[0]? arg[0][1] : 0;
+  a4=cos(a4);
+  a4=casadi_sq(a4);
+  a3=(a3*a4);
+  a2=(a2+a3);
+  a0=(a0*a2);
+  a1=(a1/a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a1=arg[1]? arg[1][1] : 0;
+  a2=(a2*a1);
+  a2=(a2/a0);
+  if (res[0]!=0) res[0][1]=a2;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_external_acceleration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_external_acceleration_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_external_acceleration_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_external_acceleration_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_external_acceleration_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_external_acceleration_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_external_acceleration_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_external_acceleration_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_external_acceleration_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    case 1: return "tau_ext";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_external_acceleration_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "theta_ddot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_external_acceleration_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_external_acceleration_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_external_acceleration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_external_acceleration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_forward_dynamics:(theta[2],theta_dot[2],force[3])->(theta_ddot[2]) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -782,7 +881,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_forward_dynamics_checkout(void) {
@@ -858,7 +957,7 @@ CASADI_SYMBOL_EXPORT int triad_forward_dynamics_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_plant:(theta[2],theta_dot[2],theta_s[3],intact[3])->(theta_ddot[2],force[3],h[3],lambda[3]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1064,7 +1163,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_plant(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_plant_checkout(void) {
@@ -1148,7 +1247,7 @@ CASADI_SYMBOL_EXPORT int triad_plant_work_bytes(casadi_int *sz_arg, casadi_int* 
 }
 
 /* tsa_performance:(p)->(f_max,p_dot_max) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=2.2500000000000000e+01;
@@ -1171,7 +1270,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int tsa_performance(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f5(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_performance_checkout(void) {
@@ -1245,7 +1344,7 @@ CASADI_SYMBOL_EXPORT int tsa_performance_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* tsa_compare_leadscrew:(d_m,lead,mu)->(f_max,p_dot_max) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=8.9999999999999993e-03;
@@ -1269,7 +1368,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew_checkout(void) {
@@ -1347,7 +1446,7 @@ CASADI_SYMBOL_EXPORT int tsa_compare_leadscrew_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* tsa_compare_direct:()->(f_max,p_dot_max) */
-static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0;
   a0=3.4615384615384609e-01;
@@ -1358,7 +1457,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_direct(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f6(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_compare_direct_checkout(void) {

@@ -61,6 +61,24 @@ int triad_mass_parametric_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define triad_mass_parametric_SZ_RES 1
 #define triad_mass_parametric_SZ_IW 0
 #define triad_mass_parametric_SZ_W 0
+int triad_external_acceleration(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_external_acceleration_checkout(void);
+void triad_external_acceleration_release(int mem);
+void triad_external_acceleration_incref(void);
+void triad_external_acceleration_decref(void);
+casadi_int triad_external_acceleration_n_in(void);
+casadi_int triad_external_acceleration_n_out(void);
+casadi_real triad_external_acceleration_default_in(casadi_int i);
+const char* triad_external_acceleration_name_in(casadi_int i);
+const char* triad_external_acceleration_name_out(casadi_int i);
+const casadi_int* triad_external_acceleration_sparsity_in(casadi_int i);
+const casadi_int* triad_external_acceleration_sparsity_out(casadi_int i);
+int triad_external_acceleration_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_external_acceleration_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_external_acceleration_SZ_ARG 2
+#define triad_external_acceleration_SZ_RES 1
+#define triad_external_acceleration_SZ_IW 0
+#define triad_external_acceleration_SZ_W 0
 int triad_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int triad_forward_dynamics_checkout(void);
 void triad_forward_dynamics_release(int mem);

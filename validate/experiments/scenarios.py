@@ -29,7 +29,12 @@ IMU_NOISE = 0.0005
 IMU_QUANTUM = 0.001
 FORCE_NOISE = 0.005      # N, std: a load cell's noise (the identification experiment)
 NOISY_IMU = SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, seed=3)
-NOISY_SENSOR_LIMITS = (("limits.stuck_change", 0.05),)   # the load-cell check above the noise (see IMU_NOISE)
+NOISY_SENSOR_LIMITS = (("limits.stuck_change", 0.05),)
+OBSERVER_ON = (("control.observer", True),)               # the external-torque observer compiled in
+# The paper's follower is light (D about 3e-5 kg m^2): 3 mN m is what its cascade rides out fault-free
+# (5 mN m sets it into a limit cycle that ends at the joint limit: docs/control.md, "External torque").
+LOAD_STEP_NM = 0.003
+PUSH_NM = 0.003   # the load-cell check above the noise (see IMU_NOISE)
 NOISY_SENSORS = SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, force_noise=FORCE_NOISE, seed=5)
 
 
@@ -253,6 +258,8 @@ class Scenario:
     studies: frozenset[str] = frozenset()    # studies that run it (of STUDIES), e.g. FEEDFORWARD_STUDY
     compare: PaperRow | None = None          # its row kind in the report's paper comparison (None: no row)
     support: bool = False                    # the follower held still until every string carries f_min (a hand, a latch)
+    external: tuple = ()                     # ((axis 0 roll / 1 pitch, from s, until s or None, N m), ...): a push
+                                             # or a load on the follower (the SIL's EVENT_EXTERNAL_TORQUE)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "studies", frozenset(self.studies))
@@ -271,6 +278,10 @@ class Scenario:
         _number(self, "error_after_s", self.error_after_s)
         if not isinstance(self.imu_estimator, bool):
             raise ValueError(f"scenario {self.key!r}: imu_estimator = {self.imu_estimator!r}: expected True or False")
+        for push in self.external:
+            if len(push) != 4 or push[0] not in (0, 1) or not push[1] >= 0 or not (push[2] is None or push[2] > push[1]):
+                raise ValueError(f"scenario {self.key!r}: external = {push!r}: expected (axis 0 or 1, from s >= 0, "
+                                 "until s > from or None, N m)")
         if self.f_min_online is not None:
             if len(self.f_min_online) != 2:
                 raise ValueError(f"scenario {self.key!r}: f_min_online = {self.f_min_online!r}: "
@@ -348,6 +359,20 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
              param_changes=NOISY_SENSOR_LIMITS + (("control.feedforward", True),),
              plant="params/mass_plus300.toml", gains_from="params/mass_plus300.toml", error_after_s=4.0,
              paper="Section V-E asks for control less dependent on the follower's mass and inertia"),
+    Scenario("load_step", f"Pitch and roll with a sustained {LOAD_STEP_NM * 1e3:g} mN m roll torque on the follower from 4 s, observed",
+             params="params/paper_auto.toml", param_changes=OBSERVER_ON, external=((0, 4.0, None, LOAD_STEP_NM),),
+             paper="beyond the paper (Section V-E): the momentum observer's estimate of an external torque"),
+    Scenario("load_step_reject", "As load_step, the observed torque added to C2's (control.reject)",
+             params="params/paper_auto.toml", param_changes=OBSERVER_ON + (("control.reject", True),),
+             external=((0, 4.0, None, LOAD_STEP_NM),),
+             paper="beyond the paper (Section V-E): disturbance rejection with the observer's estimate"),
+    Scenario("push", f"Pitch and roll with a 50 ms, {PUSH_NM * 1e3:g} mN m pitch push at 3 s", params="params/paper_auto.toml",
+             param_changes=OBSERVER_ON, external=((1, 3.0, 3.05, PUSH_NM),),
+             paper="beyond the paper (Section V-E): a push on the follower, detected as a contact"),
+    Scenario("push_stop", "As push, the joint told to stop where the contact was seen (control.on_contact = \"stop\")",
+             params="params/paper_auto.toml", param_changes=OBSERVER_ON + (("control.on_contact", "stop"),),
+             external=((1, 3.0, 3.05, PUSH_NM),),
+             paper="beyond the paper (Section V-E): hold the angle at contact"),
     Scenario("excite", "Identification: multi-sine on both axes, noisy sensors",
              trajectory="excite", sensors=SensorOptions(angle_noise=IMU_NOISE, force_noise=FORCE_NOISE, seed=7),
              param_changes=NOISY_SENSOR_LIMITS, studies=FEEDFORWARD_STUDY,

@@ -24,7 +24,8 @@ def _structs(real):
 
     class Output(ctypes.Structure):
         _fields_ = [("motor_command", real * 3), ("torque", real * 2), ("force_setpoint", real * 3),
-                    ("faults", ctypes.c_uint32), ("tracking", ctypes.c_uint8 * 2)]
+                    ("faults", ctypes.c_uint32), ("tracking", ctypes.c_uint8 * 2), ("contact", ctypes.c_uint8),
+                    ("external_torque", real * 2)]
     return Setpoint, Measurement, Output
 
 
@@ -35,6 +36,8 @@ class StepResult:
     force_setpoint: np.ndarray
     faults: int
     tracking: tuple[int, int]
+    contact: int = 0                                  # the observer's contact flag (0 without it)
+    external_torque: np.ndarray | None = None         # its estimate of tau_ext, N m (the C bundle's only)
 
 
 def detect_prefix(c_dir: Path) -> str:
@@ -93,6 +96,20 @@ class CController:
         fn.restype, fn.argtypes = ctypes.c_int, [ctypes.c_void_p]
         return bool(fn(self._mem))
 
+    def external_torque(self) -> np.ndarray:
+        """PREFIX_controller_external_torque: the observer's estimate of tau_ext (N m; 0 without it)."""
+        fn = self.symbol("controller_external_torque")
+        out = (self.real * 2)()
+        fn.restype, fn.argtypes = None, [ctypes.c_void_p, ctypes.c_void_p]
+        fn(self._mem, out)
+        return np.array(out[:], float)
+
+    def clear_contact(self) -> None:
+        """PREFIX_controller_clear_contact: unlatch the contact flag."""
+        fn = self.symbol("controller_clear_contact")
+        fn.restype, fn.argtypes = None, [ctypes.c_void_p]
+        fn(self._mem)
+
     def set_torque_offset(self, offset) -> int:
         """PREFIX_controller_set_torque_offset: 0, or -1 for a non-finite offset."""
         fn = self.symbol("controller_set_torque_offset")
@@ -123,7 +140,8 @@ class CController:
         rc = self._step(self._mem, ctypes.byref(sp), ctypes.byref(m), ctypes.byref(out))
         assert rc == out.faults
         return StepResult(np.array(out.motor_command[:]), np.array(out.torque[:]), np.array(out.force_setpoint[:]),
-                          int(out.faults), (out.tracking[0], out.tracking[1]))
+                          int(out.faults), (out.tracking[0], out.tracking[1]), int(out.contact),
+                          np.array(out.external_torque[:]))
 
 
 class CImuEstimator:

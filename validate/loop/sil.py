@@ -28,11 +28,13 @@ MAX_EVENTS = 4
 MAX_DELAY = 4        # csrc/sil_loop.c SIL_MAX_DELAY: control periods a command may wait
 EVENT_SET_F_MIN = 6   # csrc/sil_loop.c: not a fault, the bundle's set_f_min(value) before step `start`
 EVENT_SUPPORT = 7     # csrc/sil_loop.c: not a fault, the joint held from `start` until every string carries what the controller asks within `value` N
+EVENT_EXTERNAL_TORQUE = 8   # csrc/sil_loop.c: not a fault, `value` N m on joint axis `channel` over [start, stop)
 
 COLUMNS = ("t", "q0", "q1", "theta0", "theta1", "theta_meas0", "theta_meas1", "theta_dot0", "theta_dot1",
            "f0", "f1", "f2", "fs0", "fs1", "fs2", "motor_angle0", "motor_angle1", "motor_angle2",
            "cmd0", "cmd1", "cmd2", "tau0", "tau1", "faults", "tracking0", "tracking1", "omega0", "omega1", "omega2",
-           "force_meas0", "force_meas1", "force_meas2")
+           "force_meas0", "force_meas1", "force_meas2", "external_torque0", "external_torque1",
+           "external_torque_estimate0", "external_torque_estimate1", "contact")
 
 
 class _Event(ctypes.Structure):
@@ -138,6 +140,8 @@ class ClosedLoop:
         engine_flags, engine_includes, engine_link, engine_sources = [], [], [], []
         if plant.engine == "mujoco":
             engine_flags, engine_includes, engine_link, engine_sources = mujoco_build(plant_dir)
+        if plant.parameters is not None and any(e.kind == EVENT_EXTERNAL_TORQUE for e in plant.events):
+            raise ValueError("external torques need the compiled or the MuJoCo plant, not run-time plant parameters")
         if plant.parameters is not None:
             if plant.engine != "compiled":
                 raise ValueError("run-time plant parameters need the compiled engine")

@@ -13,6 +13,7 @@ from ...codegen.toolchain import ARM_FLAGS, ARM_TARGET, BARE_METAL_LINK, SECTION
 from ... import constants as K
 from ...constants import DET_MIN, F_MIN_RTOL, FAULTS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
 from ...model import feedforward, imu_estimator
+from ...model.observer import observer_constants
 from ...model.regressor import base_parameters_of
 from ...params import Params, stroke_limit_ratio
 
@@ -142,6 +143,12 @@ class BundleContext:
     adapt_constants: tuple[Constant, ...]
     adapt_every: int
     work_functions: tuple[str, ...]         # the model functions whose work the controller's arrays hold
+    observer: bool                          # control.observer: the external-torque observer compiled in
+    reject: bool                            # control.reject: its estimate added to C2's torque
+    on_contact_stop: bool                   # control.on_contact = "stop"
+    observer_gain: str                      # K_O, 1/s (C literal)
+    contact_threshold: str                  # N m (C literal)
+    observer_numbers: dict                  # derive.model.observer.observer_constants (README)
     footprint: dict | None = None           # the recorded footprint of these sources (footprint.recorded), README only
 
     def variables(self) -> dict[str, Any]:
@@ -154,6 +161,7 @@ def template_context(p: Params, precision: str, functions: list[dict],
     """The bundle's context for parameter file p in ``precision``."""
     prec = precision
     naming = Naming(p.control.prefix)
+    obs = observer_constants(p)
     consts = tuple(Constant(naming.macro(row["name"]), row["value"], row["unit"], row["doc"], row["overridable"],
                             c_literal(row["value"], prec)) for row in constants(p))
     return BundleContext(
@@ -197,7 +205,14 @@ def template_context(p: Params, precision: str, functions: list[dict],
         adapt_pi=tuple(c_literal(float(v), prec) for v in base_parameters_of(p)),
         adapt_every=K.ADAPT_EVERY,
         adapt_constants=tuple(Constant(naming.macro(n), v, u, d, False, c_literal(v, prec)) for n, v, u, d in adapt_constants(p)),
-        work_functions=("cascade", "cascade_adapt", "feedforward_col1", "feedforward_col2", "feedforward_col3", "regressor", "jacobian"),
+        work_functions=("cascade", "cascade_adapt", "feedforward_col1", "feedforward_col2", "feedforward_col3", "regressor",
+                        "jacobian", "observer"),
+        observer=p.control.observer,
+        reject=p.control.reject,
+        on_contact_stop=p.control.on_contact == "stop",
+        observer_gain=c_literal(obs["gain"], prec),
+        contact_threshold=c_literal(obs["threshold"], prec),
+        observer_numbers=obs,
     )
 
 

@@ -29,7 +29,8 @@ typedef SIL_CTRL_REAL ctrl_real;
 /* The segment bundles' API structs (a contract: the single-joint bundle's, unchanged). */
 typedef struct { ctrl_real q[2], qd[2], qdd[2]; } seg_setpoint;
 typedef struct { ctrl_real theta[2], theta_dot[2], force[3], motor_angle[3]; } seg_measurement;
-typedef struct { ctrl_real motor_command[3], torque[2], force_setpoint[3]; uint32_t faults; uint8_t tracking[2]; } seg_output;
+typedef struct { ctrl_real motor_command[3], torque[2], force_setpoint[3]; uint32_t faults; uint8_t tracking[2];
+                 uint8_t contact; ctrl_real external_torque[2]; } seg_output;   /* the bundles' PREFIX_output */
 typedef uint32_t (*seg_step_fn)(void *ctl, const seg_setpoint *, const seg_measurement *, seg_output *);
 typedef int (*seg_offset_fn)(void *ctl, const ctrl_real offset[2]);
 

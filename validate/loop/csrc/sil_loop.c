@@ -36,7 +36,8 @@ typedef SIL_CTRL_REAL ctrl_real;
 /* The controller bundle's API structs (a contract: fields in exactly this order and these types). */
 typedef struct { ctrl_real q[2], qd[2], qdd[2]; } sil_setpoint;
 typedef struct { ctrl_real theta[2], theta_dot[2], force[3], motor_angle[3]; } sil_measurement;
-typedef struct { ctrl_real motor_command[3], torque[2], force_setpoint[3]; uint32_t faults; uint8_t tracking[2]; } sil_output;
+typedef struct { ctrl_real motor_command[3], torque[2], force_setpoint[3]; uint32_t faults; uint8_t tracking[2];
+                 uint8_t contact; ctrl_real external_torque[2]; } sil_output;   /* the bundle's PREFIX_output */
 typedef uint32_t (*sil_step_fn)(void *ctl, const sil_setpoint *, const sil_measurement *, sil_output *);
 typedef void (*sil_estimator_fn)(void *est, const ctrl_real raw[2], ctrl_real theta[2], ctrl_real theta_dot[2]);
 typedef int (*sil_set_f_min_fn)(void *ctl, ctrl_real f_min);
@@ -45,8 +46,9 @@ typedef int (*sil_set_f_min_fn)(void *ctl, ctrl_real f_min);
 enum { SIL_EVENT_NONE = 0, SIL_EVENT_STRING_BREAK = 1, SIL_EVENT_LOAD_CELL_STUCK = 2, SIL_EVENT_LOAD_CELL_NAN = 3,
        SIL_EVENT_IMU_DROPOUT = 4, SIL_EVENT_ENCODER_JUMP = 5,
        SIL_EVENT_SET_F_MIN = 6,     /* not a fault: the bundle's set_f_min(value) before the step at start */
-       SIL_EVENT_SUPPORT = 7 };     /* not a fault: the joint held still from start until every string carries
-                                  * the tension the controller asked of it within value N */
+       SIL_EVENT_SUPPORT = 7,       /* not a fault: the joint held still from start until every string carries
+                                     * the tension the controller asked of it within value N */
+       SIL_EVENT_EXTERNAL_TORQUE = 8 };  /* not a fault: value N m on joint axis `channel` over [start, stop) */
 #define SIL_MAX_EVENTS 4
 #define SIL_MAX_DELAY 4
 
@@ -79,7 +81,8 @@ typedef tsa_plant_state sil_state;   /* the plant's state (tsa_plant.h) */
 /* Log columns, one row per logged control step. */
 enum { L_T, L_Q0, L_Q1, L_TH0, L_TH1, L_THM0, L_THM1, L_THD0, L_THD1, L_F0, L_F1, L_F2, L_FS0, L_FS1, L_FS2,
        L_MA0, L_MA1, L_MA2, L_CMD0, L_CMD1, L_CMD2, L_TAU0, L_TAU1, L_FAULTS, L_TR0, L_TR1, L_W0, L_W1, L_W2,
-       L_FM0, L_FM1, L_FM2, L_WIDTH };   /* L_FM: the load cells as the controller read them */
+       L_FM0, L_FM1, L_FM2, L_TEXT0, L_TEXT1, L_REXT0, L_REXT1, L_CONTACT, L_WIDTH };
+       /* L_TEXT: the external torque applied (N m); L_REXT: the bundle's estimate of it; L_CONTACT: its flag */   /* L_FM: the load cells as the controller read them */
 
 int sil_log_width(void) { return L_WIDTH; }
 
@@ -100,8 +103,9 @@ static double sil_gauss(uint64_t *s) {                          /* Box-Muller */
 #include <stdlib.h>
 #include <mujoco/mujoco.h>
 
-/* The joint in MuJoCo: its model and data, and the string stiffness K_L for the tensions. */
-typedef struct { mjModel *m; mjData *d; double stiffness; } sil_mujoco;
+/* The joint in MuJoCo: its model and data, the string stiffness K_L for the tensions, and the external
+ * torque of the period (applied as MuJoCo's generalized force qfrc_applied on the two hinges). */
+typedef struct { mjModel *m; mjData *d; double stiffness; double tau_ext[2]; } sil_mujoco;
 
 /* The string's l_s (eq. 1) and h (eq. 7): the plant folder's firmware model functions, whose
  * names (the bundle's prefix) the build passes as SIL_TSA_STRING_LENGTH and SIL_TSA_TRANSMISSION. */
@@ -155,7 +159,7 @@ static void sil_mujoco_eval(sil_mujoco *e, tsa_plant_state *x, const double inta
                             double h[3]) {
     mjData *d = e->d;
     int i;
-    for (i = 0; i < 2; ++i) { d->qpos[i] = x->theta[i]; d->qvel[i] = x->theta_dot[i]; }
+    for (i = 0; i < 2; ++i) { d->qpos[i] = x->theta[i]; d->qvel[i] = x->theta_dot[i]; d->qfrc_applied[i] = e->tau_ext[i]; }
     mj_fwdPosition(e->m, d);
     for (i = 0; i < 3; ++i) {
         const double slack = d->ten_length[i] - sil_casadi1(SIL_TSA_STRING_LENGTH, x->theta_s[i]);
@@ -167,6 +171,9 @@ static void sil_mujoco_eval(sil_mujoco *e, tsa_plant_state *x, const double inta
     for (i = 0; i < 2; ++i) theta_ddot[i] = d->qacc[i];
 }
 #define SIL_PLANT_EVAL(x, intact, theta_ddot, h) sil_mujoco_eval((sil_mujoco *)c->engine, x, intact, theta_ddot, h)
+#define SIL_SET_EXTERNAL(tau) do { ((sil_mujoco *)c->engine)->tau_ext[0] = (tau)[0]; \
+                                   ((sil_mujoco *)c->engine)->tau_ext[1] = (tau)[1]; } while (0)
+#define SIL_ADD_EXTERNAL(x, tau, theta_ddot) ((void)0)
 #elif defined(SIL_PARAMETRIC)
 /* The parametric plant (validate montecarlo): triad_plant_parametric with the config's plant_params. */
 static void sil_parametric_eval(const double plant[], sil_state *x, const double intact[3], double theta_ddot[2], double h[3]) {
@@ -180,8 +187,26 @@ static void sil_parametric_eval(const double plant[], sil_state *x, const double
     triad_plant_parametric(arg, res, iw, w, 0);
 }
 #define SIL_PLANT_EVAL(x, intact, theta_ddot, h) sil_parametric_eval(c->plant_params, x, intact, theta_ddot, h)
+#define SIL_SET_EXTERNAL(tau) ((void)(tau))       /* validate/loop/sil.py refuses external torques here */
+#define SIL_ADD_EXTERNAL(x, tau, theta_ddot) ((void)0)
 #else
 #define SIL_PLANT_EVAL(x, intact, theta_ddot, h) tsa_plant_eval(x, intact, theta_ddot, h)
+#define SIL_SET_EXTERNAL(tau) ((void)(tau))
+/* The generated plant's D^-1 tau_ext (triad_external_acceleration) added to the joint's acceleration. */
+static void sil_add_external(const tsa_plant_state *x, const double tau[2], double theta_ddot[2]) {
+    const double *arg[triad_external_acceleration_SZ_ARG];
+    double *res[triad_external_acceleration_SZ_RES];
+    int iw[triad_external_acceleration_SZ_IW > 0 ? triad_external_acceleration_SZ_IW : 1];
+    double w[triad_external_acceleration_SZ_W > 0 ? triad_external_acceleration_SZ_W : 1];
+    double a[2];
+    if (tau[0] == 0.0 && tau[1] == 0.0) return;
+    arg[0] = x->theta; arg[1] = tau;
+    res[0] = a;
+    triad_external_acceleration(arg, res, iw, w, 0);
+    theta_ddot[0] += a[0];
+    theta_ddot[1] += a[1];
+}
+#define SIL_ADD_EXTERNAL(x, tau, theta_ddot) sil_add_external(x, tau, theta_ddot)
 #endif
 
 static int event_active(const sil_event *e, int64_t k) { return k >= e->start && (e->stop < 0 || k < e->stop); }
@@ -215,6 +240,7 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
     sil_output out;
     int64_t k, row = 0;
     int i, s, e, held = 0;
+    double tau_ext[2] = {0.0, 0.0};      /* the period's external torque on the joint, N m */
     const int delay = c->command_delay < 0 ? 0 : (c->command_delay > SIL_MAX_DELAY ? SIL_MAX_DELAY : c->command_delay);
     double pending[SIL_MAX_DELAY][3];   /* the commands on their way, oldest at pending_i */
     int pending_i = 0;
@@ -233,7 +259,13 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
             if (ev->kind == SIL_EVENT_SUPPORT && held && k > 0 && supported_enough(x->force, out.force_setpoint, ev->value))
                 held = 0;
         }
+        tau_ext[0] = tau_ext[1] = 0.0;
+        for (e = 0; e < c->n_events; ++e)
+            if (c->events[e].kind == SIL_EVENT_EXTERNAL_TORQUE && event_active(&c->events[e], kk))
+                tau_ext[c->events[e].channel] += c->events[e].value;
+        SIL_SET_EXTERNAL(tau_ext);
         SIL_PLANT_EVAL(x, intact, theta_ddot, h);
+        SIL_ADD_EXTERNAL(x, tau_ext, theta_ddot);
         /* --- sensors --- */
         for (i = 0; i < 2; ++i) {
             double th = x->theta[i];
@@ -311,7 +343,10 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
         }
         if (delay > 0) pending_i = (pending_i + 1) % delay;
         for (s = 0; s < c->substeps; ++s) {
-            if (s > 0) SIL_PLANT_EVAL(x, intact, theta_ddot, h);
+            if (s > 0) {
+                SIL_PLANT_EVAL(x, intact, theta_ddot, h);
+                SIL_ADD_EXTERNAL(x, tau_ext, theta_ddot);
+            }
             if (held) {
                 for (i = 0; i < 2; ++i) theta_ddot[i] = x->theta_dot[i] = 0.0;
             }
@@ -336,6 +371,9 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
             r[L_TAU0] = (double)out.torque[0]; r[L_TAU1] = (double)out.torque[1];
             r[L_FAULTS] = (double)out.faults;
             r[L_TR0] = out.tracking[0]; r[L_TR1] = out.tracking[1];
+            r[L_TEXT0] = tau_ext[0]; r[L_TEXT1] = tau_ext[1];
+            r[L_REXT0] = (double)out.external_torque[0]; r[L_REXT1] = (double)out.external_torque[1];
+            r[L_CONTACT] = out.contact;
             ++row;
         }
         if (c->stop_motor_angle >= 0.0 && out.tracking[0] && out.tracking[1]) {

@@ -1,0 +1,148 @@
+"""External forces (issue 31, Section V-E): the momentum observer's terms against a second derivation,
+its estimate against the torque the harness applies (the compiled plant and MuJoCo), the contact flag
+(no false flags, a push seen in time), the reaction "stop", and disturbance rejection."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from derive.params import ParamsError, load, parse
+from validate.experiments import runner
+from validate.experiments.contact_study import false_flags
+from validate.experiments.scenarios import SCENARIOS
+from validate.loop.binding import CController
+from validate.loop.sil import load_python_model
+
+from .conftest import PARAMS, ROOT, variant_doc
+
+
+def test_the_drift_is_the_christoffel_form():
+    """n = Ḋ θ̇ − C θ̇ − G (chain rule, derive/model/observer.py) equals Cᵀ θ̇ − G, the textbook term that
+    holds because eq. 5's C comes from Christoffel symbols (Ḋ = C + Cᵀ), on a general follower."""
+    import sympy as sp
+    from derive.model import assemble, symbols as S
+    from derive.model.observer import momentum_drift
+    m = assemble.build()
+    p = load(ROOT / "tests" / "fixtures" / "zoo" / "lateral_com.toml")
+    n = momentum_drift(m.mass, m.coriolis, m.gravity)
+    textbook = m.coriolis.T * S.theta_dot - m.gravity
+    rng = np.random.default_rng(31)
+    values = S.values(p)
+    for _ in range(5):
+        point = {**values, **dict(zip(S.theta, rng.uniform(-0.3, 0.3, 2))), **dict(zip(S.theta_dot, rng.normal(0, 2, 2)))}
+        a = np.array(n.xreplace(point).evalf(), float).ravel()
+        b = np.array(textbook.xreplace(point).evalf(), float).ravel()
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-14)
+
+
+def test_generated_terms_against_finite_differences_of_the_mass_matrix():
+    """triad_observer's p = D θ̇ (triad_mass) and τ_act + n with Ḋ θ̇ by central differences of the generated
+    D along θ̇, and C, G, J from their own generated functions: a second way to the same numbers."""
+    p, out = runner.bundle_for(ROOT / "tests" / "fixtures" / "zoo" / "tilted_gravity.toml")
+    py = load_python_model(out)
+    obs, D, C, G, J = (py.load(n) for n in ("triad_observer", "triad_mass", "triad_coriolis", "triad_gravity",
+                                            "triad_jacobian"))
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        th, thd, f = rng.uniform(-0.2, 0.2, 2), rng.normal(0, 1.5, 2), rng.uniform(2, 8, 3)
+        pm, rhs = (np.array(v).ravel() for v in obs(th, thd, f))
+        np.testing.assert_allclose(pm, np.array(D(th)) @ thd, rtol=1e-12)
+        h = 1e-6
+        D_dot = (np.array(D(th + h * thd)) - np.array(D(th - h * thd))) / (2 * h)
+        expected = -np.array(J(th)) @ f + D_dot @ thd - np.array(C(th, thd)) @ thd - np.array(G(th)).ravel()
+        np.testing.assert_allclose(rhs, expected, rtol=1e-6, atol=1e-9)
+
+
+def test_at_rest_the_estimate_is_the_torque_the_strings_do_not_balance():
+    """A joint held still by something else while its strings pull unevenly: ṗ = 0, so the external torque
+    holding it is −(τ_act + n) = J_Λ f + G; after five observer time constants the estimate is that, the
+    contact flag is up, and clear_contact lowers it."""
+    doc = variant_doc(**{"control.observer": True})
+    doc.pop("name", None)
+    p = parse({**doc, "name": "observer_rest"}, "observer_rest")
+    from derive.generate import generate
+    from derive.model.observer import observer_constants
+    import tempfile
+    from pathlib import Path
+    out = Path(tempfile.mkdtemp(prefix="observer-rest-"))
+    generate(p, out)
+    c, py = CController(out / "c"), load_python_model(out)
+    th, f = np.array([0.05, -0.04]), np.array([3.4, 3.0, 3.2])
+    x = dict(q=[0.05, -0.04], qd=[0.0, 0.0], qdd=[0.0, 0.0], theta=list(th), theta_dot=[0.0, 0.0], force=list(f),
+             motor_angle=[78.0, 78.0, 78.0])
+    c.init()
+    k_o = observer_constants(p)["gain"]
+    for _ in range(int(5 / k_o * p.control.rate)):
+        r = c.step(x["q"], x["qd"], x["qdd"], x["theta"], x["theta_dot"], x["force"], x["motor_angle"])
+    held = np.array(py.load("triad_jacobian")(th)) @ f + np.array(py.load("triad_gravity")(th)).ravel()
+    np.testing.assert_allclose(r.external_torque, held, rtol=0.01, atol=1e-6)
+    np.testing.assert_allclose(c.external_torque(), r.external_torque, rtol=0, atol=0)
+    assert r.contact == 1
+    c.clear_contact()
+    assert c.external_torque() is not None and c.step(*[x[k] for k in ("q", "qd", "qdd", "theta", "theta_dot", "force", "motor_angle")]).contact == 1
+
+
+@pytest.mark.parametrize("engine", ["compiled", "mujoco"])
+def test_a_load_step_is_estimated_and_flagged(engine):
+    """load_step on the compiled plant and on MuJoCo (qfrc_applied, its own multibody model): within 5 %
+    or 1 mN m after three observer time constants, flagged within 10 ms, no flag before, fault-free."""
+    r = runner.run(SCENARIOS["load_step"], engine=engine)
+    o = r.metrics["observer"]
+    assert r.metrics["faults"] == 0
+    push, = o["pushes"]
+    assert push["estimate_met"] and push["detection_met"] and not o["false_contact"], o
+    assert o["max_estimate_before_Nm"] < 0.05 * o["threshold_Nm"]
+
+
+def test_the_observer_only_watches_unless_asked_to_reject():
+    """Compiled in with reject off, the control is the plain bundle's bit for bit (the same joint angles)."""
+    plain = runner.run(SCENARIOS["both"], PARAMS / "paper_auto.toml", short=True)
+    watched = runner.run(dataclasses.replace(SCENARIOS["both"], param_changes=(("control.observer", True),)),
+                         PARAMS / "paper_auto.toml", short=True)
+    assert np.array_equal(plain.log.stack("theta", 2), watched.log.stack("theta", 2))
+    assert not np.any(plain.log.stack("external_torque_estimate", 2))
+
+
+def test_stop_holds_the_angle_where_the_push_was_seen():
+    r = runner.run(SCENARIOS["push_stop"])
+    log = r.log
+    k = int(np.argmax(log["contact"] > 0))
+    assert r.metrics["faults"] == 0 and k > 0
+    held = log.stack("theta", 2)[k]
+    assert np.degrees(np.abs(log.stack("theta", 2)[-1] - held)).max() < 0.1
+
+
+def deviation_after_the_step(key: str, after_s: float, until_s: float) -> float:
+    """deg: the roll angle's largest departure from the same run without the load, over a window after it."""
+    sc = SCENARIOS[key]
+    loaded, unloaded = runner.run(sc), runner.run(dataclasses.replace(sc, external=()))
+    assert loaded.metrics["faults"] == unloaded.metrics["faults"] == 0
+    t, step = loaded.log["t"], sc.settle + sc.external[0][1]
+    window = (t >= step + after_s) & (t < step + until_s)
+    return float(np.degrees(np.abs(loaded.log["theta0"] - unloaded.log["theta0"]))[window].max())
+
+
+def test_rejection_shortens_what_the_load_costs():
+    """With the estimate in C2 the departure the load causes, 0.1 to 1 s after it, is at most 0.7 of the
+    observer-only run's (measured 0.66 against 1.16 deg); the first 100 ms are the actuators' to bound."""
+    assert deviation_after_the_step("load_step_reject", 0.1, 1.0) < 0.7 * deviation_after_the_step("load_step", 0.1, 1.0)
+
+
+def test_no_false_flags_on_healthy_runs():
+    """The derived threshold over healthy runs, noisy sensors (the estimator's rate noise declared), a
+    Table IV payload and an unwound start: the flag never rises."""
+    flags = false_flags(["both_noisy_imu_filtered", "mass_plus300", "startup_offset", "chirp_roll"], short=True)
+    for key, v in flags.items():
+        assert not v["contact"] and v["faults"] == 0, (key, v)
+
+
+@pytest.mark.parametrize("changes, key", [({"control.reject": True}, "control.reject"),
+                                          ({"control.on_contact": "stop"}, "control.on_contact"),
+                                          ({"control.observer": True, "control.on_contact": "comply"}, "control.on_contact"),
+                                          ({"control.observer": True, "observer.bandwidth_hz": 400.0}, "observer.bandwidth_hz")])
+def test_observer_keys_are_checked(changes, key):
+    with pytest.raises(ParamsError, match=key.replace(".", r"\.")):
+        parse(variant_doc(**changes), "bad.toml")
