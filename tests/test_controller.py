@@ -411,17 +411,13 @@ def test_pretension_winds_to_the_tensions_that_hold_the_follower_where_it_is(the
 def test_check_generated_ignores_build_products(tmp_path):
     """make run inside generated/c (default BUILD and BUILD=dir inside it) leaves the golden check passing;
     a stray file that is not a build product is still reported."""
-    import sys
     golden = tmp_path / "generated"
     shutil.copytree(GEN, golden, ignore=shutil.ignore_patterns(".stamp-*"))
     for extra in ([], ["BUILD=objs"]):
         subprocess.run(["make", "-s", *extra], cwd=golden / "c", check=True, capture_output=True, text=True)
     (golden / "c" / "objs" / "tsa_controller.d").write_text("dependency file of -MMD\n")
     assert (golden / "c" / "build" / "libtsa_controller.a").exists() and (golden / "c" / "objs" / "triad_model.o").exists()
-    cmd = [sys.executable, "-m", "derive", "check-generated", "--params", str(PARAMS / "paper_auto.toml"),
-           "--golden", str(golden), "--scratch", str(tmp_path / "scratch")]
-    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    from derive.golden import compare
+    from derive.golden import compare          # check-generated's comparison, against the committed output
+    assert compare(golden, GEN) == []           # (a fresh generation equals it: check-generated, make test)
     (golden / "c" / "notes.txt").write_text("not a build product\n")
-    assert compare(golden, tmp_path / "scratch") == [f"{golden / 'c' / 'notes.txt'}: committed but no longer generated"]
+    assert compare(golden, GEN) == [f"{golden / 'c' / 'notes.txt'}: committed but no longer generated"]

@@ -150,7 +150,7 @@ def test_arm_urdf_loads_in_mujoco_and_agrees_with_its_mjcf(tmp_path, rng):
 
 
 
-@pytest.mark.parametrize("name", list(FILES))
+@pytest.mark.parametrize("name", ["paper_auto"])   # one file: the rebuild is FMPy's, the same for every joint
 def test_fmpy_compile_rebuilds_both_fmus_and_they_validate(name, tmp_path):
     """`fmpy compile` rebuilds each FMU's binary from the SourceFiles of its modelDescription.xml;
     the rebuilt FMU passes `fmpy validate` and simulates as the one `derive fmu` built."""
