@@ -39,7 +39,7 @@ MODEL_FUNCTIONS = ("triad_lambda", "triad_jacobian", "triad_mass", "triad_coriol
 GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 5.0, "generate_warm_s": 0.5,
          "real_time_factor": 1000.0, "speedup_vs_numpy": 100.0, "float_text_bytes": 16 * 1024, "stack_bytes": 1024,
          "feedforward_step_ratio": 1.3, "mujoco_real_time_factor": 50.0, "arm_real_time_factor": 1000.0,
-         "adapt_step_ratio": 2.0, "montecarlo_10000_s": 600.0, "montecarlo_per_sample_ratio": 2.0}
+         "adapt_step_ratio": 2.0, "observer_instructions": 250.0, "montecarlo_10000_s": 600.0, "montecarlo_per_sample_ratio": 2.0}
 
 
 NUMPY_STEPS_QUICK = 1600      # 1 s hold at 1 kHz, then 0.6 s of the move
@@ -223,13 +223,14 @@ def run(quick: bool) -> dict:
     exe_f = build_driver(float_out / "c", "bench_float", baseline=False)
     exe_ff = build_driver(gen, "bench_double_ff", baseline=False, defines=("TSA_FEEDFORWARD=1",))
     exe_ad = build_driver(gen, "bench_double_adapt", baseline=False, defines=("TSA_ADAPT=1",))
+    exe_ob = build_driver(gen, "bench_double_observer", baseline=False, defines=("TSA_OBSERVER=1",))
     res: dict = {"machine": {"python": platform.python_version(), "cpu": platform.processor() or platform.machine(),
                              "gcc": subprocess.run(["gcc", "-dumpversion"], capture_output=True, text=True).stdout.strip()},
                  "quick": quick, "date": datetime.date.today().isoformat()}
     step = {}
     for label, exe, target in (("generated_double", exe_d, "step"), ("baseline_double", exe_d, "baseline"),
                                ("generated_float", exe_f, "step"), ("generated_double_feedforward", exe_ff, "step"),
-                               ("generated_double_adapt", exe_ad, "step")):
+                               ("generated_double_adapt", exe_ad, "step"), ("generated_double_observer", exe_ob, "step")):
         step[label] = {"ns": time_ns(exe, target, reps, calls), "instructions": instructions(exe, target, cg_calls)}
     step["python"] = {k: {"ns": v} for k, v in python_step_times(reps).items()}
     res["step"] = step
@@ -259,6 +260,8 @@ def run(quick: bool) -> dict:
          step["generated_double_feedforward"]["instructions"] / g[0], GOALS["feedforward_step_ratio"], "≤"),
         ("adaptation step ≤ 2× the plain step's instructions (TSA_ADAPT=1)",
          step["generated_double_adapt"]["instructions"] / g[0], GOALS["adapt_step_ratio"], "≤"),
+        ("external-torque observer ≤ 250 instructions per step (TSA_OBSERVER=1 minus the plain step)",
+         step["generated_double_observer"]["instructions"] - g[0], GOALS["observer_instructions"], "≤"),
         ("make generate cold ≤ 5 s", cold, GOALS["generate_cold_s"], "≤"),
         ("make generate warm ≤ 0.5 s", warm, GOALS["generate_warm_s"], "≤"),
         ("closed loop ≥ 1000× real time", res["simulation"]["real_time_factor"], GOALS["real_time_factor"], "≥"),

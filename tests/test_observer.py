@@ -97,6 +97,16 @@ def test_a_load_step_is_estimated_and_flagged(engine):
     assert o["max_estimate_before_Nm"] < 0.05 * o["threshold_Nm"]
 
 
+def test_a_load_step_in_current_mode():
+    """The fused call's outputs sit after the motor-rate output in current mode: the same estimate there."""
+    sc = dataclasses.replace(SCENARIOS["load_step"], params="params/paper_simulation.toml",
+                             gains_from="params/paper_simulation.toml", external=((0, 4.0, None, 0.002),))
+    r = runner.run(sc)
+    assert r.params.control.output == "current" and r.metrics["faults"] == 0
+    push, = r.metrics["observer"]["pushes"]
+    assert push["estimate_met"] and not r.metrics["observer"]["false_contact"]
+
+
 def test_the_observer_only_watches_unless_asked_to_reject():
     """Compiled in with reject off, the control is the plain bundle's bit for bit (the same joint angles)."""
     plain = runner.run(SCENARIOS["both"], PARAMS / "paper_auto.toml", short=True)

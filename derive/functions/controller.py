@@ -91,9 +91,16 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     drift = SympyToCasadi(m.bind).matrix(
         observer.momentum_drift(model.mass, model.coriolis, model.gravity).xreplace(m.numbers))
     force = ca.SX.sym("force", 3)
+    observed = [("p", ca.mtimes(m.D, theta_dot)), ("rhs", -ca.mtimes(m.J, force) + drift)]
     return [
-        make_function("triad_observer", [("theta", theta), ("theta_dot", theta_dot), ("force", force)],
-                      [("p", ca.mtimes(m.D, theta_dot)), ("rhs", -ca.mtimes(m.J, force) + drift)],
+        make_function("triad_cascade_observer", inputs + [("force", force)],
+                      cascade_outputs(m.tau_id + tau_offset) + observed,
+                      "triad_cascade with the external-torque observer's terms of triad_observer for the load cells' "
+                      "force (N), fused: one sincos per angle for both (the step with control.observer)."),
+        make_function("triad_cascade_adapt_observer", inputs + [("dpi", dpi), ("force", force)],
+                      cascade_outputs(m.tau_id + tau_offset + ca.mtimes(Y, dpi)) + observed,
+                      "triad_cascade_adapt with the observer's terms, fused (control.adapt and control.observer)."),
+        make_function("triad_observer", [("theta", theta), ("theta_dot", theta_dot), ("force", force)], observed,
                       "Beyond the paper (Section V-E): the momentum observer's terms, p = D(theta) theta_dot "
                       "(kg m^2/s) and tau_act + n = -J_Lambda f + D_dot theta_dot - C theta_dot - G (N m), "
                       "whose integral p - p(0) follows without external torque. derive/model/observer.py."),

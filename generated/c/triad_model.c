@@ -46,6 +46,8 @@ extern "C" {
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
+#define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -1046,8 +1048,831 @@ CASADI_SYMBOL_EXPORT int triad_force_matrix_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* triad_observer:(theta[2],theta_dot[2],force[3])->(p[2],rhs[2]) */
+/* triad_cascade_observer:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min,tau_offset[2],force[3])->(tau[2],F[3x3],det[3],tension_model[3],p[2],rhs[2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26;
+  a00=arg[2]? arg[2][0] : 0;
+  a01=1.4000000000000000e-05;
+  a02=1.7999999999999997e-05;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=casadi_sq(a04);
+  a05=(a02*a05);
+  a01=(a01+a05);
+  a00=(a00*a01);
+  a05=-3.5999999999999994e-05;
+  a06=arg[1]? arg[1][0] : 0;
+  a05=(a05*a06);
+  a07=arg[1]? arg[1][1] : 0;
+  a05=(a05*a07);
+  a05=(a05*a04);
+  a03=sin(a03);
+  a05=(a05*a03);
+  a00=(a00+a05);
+  a05=arg[5]? arg[5][0] : 0;
+  a00=(a00+a05);
+  if (res[0]!=0) res[0][0]=a00;
+  a05=3.0000000000000001e-05;
+  a08=arg[2]? arg[2][1] : 0;
+  a08=(a05*a08);
+  a09=casadi_sq(a06);
+  a02=(a02*a09);
+  a02=(a02*a04);
+  a02=(a02*a03);
+  a08=(a08+a02);
+  a02=arg[5]? arg[5][1] : 0;
+  a08=(a08+a02);
+  if (res[0]!=0) res[0][1]=a08;
+  a02=arg[4]? arg[4][0] : 0;
+  if (res[1]!=0) res[1][0]=a02;
+  a10=9.9999999999999998e-13;
+  a11=1.2674999999999999e-04;
+  a12=arg[0]? arg[0][0] : 0;
+  a13=sin(a12);
+  a11=(a11*a13);
+  a14=4.7059820441646392e-04;
+  a12=cos(a12);
+  a14=(a14*a12);
+  a14=(a11+a14);
+  a15=2.7169999999999999e-04;
+  a15=(a15*a13);
+  a15=(a15*a03);
+  a14=(a14+a15);
+  a16=-7.3179146619785051e-05;
+  a17=(a16*a12);
+  a17=(a17*a03);
+  a14=(a14+a17);
+  a17=2.0852399999999995e-03;
+  a18=-8.4499999999999994e-05;
+  a18=(a18*a04);
+  a18=(a17+a18);
+  a19=-2.5349999999999998e-04;
+  a19=(a19*a12);
+  a18=(a18+a19);
+  a19=9.4119640883292784e-04;
+  a19=(a19*a13);
+  a19=(a18+a19);
+  a20=-5.4339999999999998e-04;
+  a21=(a20*a12);
+  a21=(a21*a03);
+  a19=(a19+a21);
+  a22=-1.4635829323957010e-04;
+  a22=(a22*a13);
+  a22=(a22*a03);
+  a19=(a19+a22);
+  a19=sqrt(a19);
+  a14=(a14/a19);
+  a22=4.2249999999999997e-05;
+  a22=(a22*a03);
+  a23=-2.7169999999999999e-04;
+  a23=(a23*a12);
+  a23=(a23*a04);
+  a22=(a22+a23);
+  a23=7.3179146619785051e-05;
+  a24=(a23*a04);
+  a24=(a24*a13);
+  a24=(a22+a24);
+  a25=-9.4119640883292784e-04;
+  a25=(a25*a13);
+  a18=(a18+a25);
+  a18=(a18+a21);
+  a21=1.4635829323957010e-04;
+  a21=(a21*a13);
+  a21=(a21*a03);
+  a18=(a18+a21);
+  a18=sqrt(a18);
+  a24=(a24/a18);
+  a21=(a14*a24);
+  a11=(a11+a15);
+  a15=-4.7059820441646392e-04;
+  a15=(a15*a12);
+  a11=(a11+a15);
+  a23=(a23*a12);
+  a23=(a23*a03);
+  a11=(a11+a23);
+  a11=(a11/a18);
+  a16=(a16*a04);
+  a16=(a16*a13);
+  a22=(a22+a16);
+  a22=(a22/a19);
+  a16=(a11*a22);
+  a21=(a21-a16);
+  a16=casadi_fabs(a21);
+  a16=(a10<a16);
+  a23=-3.3799999999999998e-04;
+  a23=(a23*a04);
+  a17=(a17+a23);
+  a23=1.0868000000000000e-03;
+  a23=(a23*a12);
+  a23=(a23*a03);
+  a17=(a17+a23);
+  a17=sqrt(a17);
+  a20=(a20/a17);
+  a20=(a20*a13);
+  a20=(a20*a03);
+  a13=(a20*a02);
+  a13=(a13+a00);
+  a23=(a24*a13);
+  a15=1.6899999999999999e-04;
+  a15=(a15*a03);
+  a25=5.4339999999999998e-04;
+  a25=(a25*a12);
+  a25=(a25*a04);
+  a15=(a15+a25);
+  a15=(a15/a17);
+  a25=(a15*a02);
+  a25=(a25+a08);
+  a12=(a11*a25);
+  a23=(a23-a12);
+  a23=(a23/a21);
+  a23=(-a23);
+  a23=(a16?a23:0);
+  if (res[1]!=0) res[1][1]=a23;
+  a25=(a14*a25);
+  a13=(a22*a13);
+  a25=(a25-a13);
+  a25=(a25/a21);
+  a25=(-a25);
+  a16=(a16?a25:0);
+  if (res[1]!=0) res[1][2]=a16;
+  a16=(a20*a24);
+  a25=(a11*a15);
+  a16=(a16-a25);
+  a25=casadi_fabs(a16);
+  a25=(a10<a25);
+  a13=(a14*a02);
+  a13=(a13+a00);
+  a23=(a24*a13);
+  a12=(a22*a02);
+  a12=(a12+a08);
+  a26=(a11*a12);
+  a23=(a23-a26);
+  a23=(a23/a16);
+  a23=(-a23);
+  a23=(a25?a23:0);
+  if (res[1]!=0) res[1][3]=a23;
+  if (res[1]!=0) res[1][4]=a02;
+  a12=(a20*a12);
+  a13=(a15*a13);
+  a12=(a12-a13);
+  a12=(a12/a16);
+  a12=(-a12);
+  a25=(a25?a12:0);
+  if (res[1]!=0) res[1][5]=a25;
+  a25=(a20*a22);
+  a12=(a14*a15);
+  a25=(a25-a12);
+  a12=casadi_fabs(a25);
+  a10=(a10<a12);
+  a12=(a11*a02);
+  a12=(a12+a00);
+  a00=(a22*a12);
+  a13=(a24*a02);
+  a13=(a13+a08);
+  a08=(a14*a13);
+  a00=(a00-a08);
+  a00=(a00/a25);
+  a00=(-a00);
+  a00=(a10?a00:0);
+  if (res[1]!=0) res[1][6]=a00;
+  a13=(a20*a13);
+  a12=(a15*a12);
+  a13=(a13-a12);
+  a13=(a13/a25);
+  a13=(-a13);
+  a10=(a10?a13:0);
+  if (res[1]!=0) res[1][7]=a10;
+  if (res[1]!=0) res[1][8]=a02;
+  if (res[2]!=0) res[2][0]=a21;
+  if (res[2]!=0) res[2][1]=a16;
+  if (res[2]!=0) res[2][2]=a25;
+  a25=1000.;
+  a16=4.1799999999999997e-02;
+  a21=2.0000000000000001e-04;
+  a02=arg[3]? arg[3][0] : 0;
+  a02=(a21*a02);
+  a10=(a16+a02);
+  a02=(a16-a02);
+  a10=(a10*a02);
+  a10=sqrt(a10);
+  a17=(a17-a10);
+  a17=(a25*a17);
+  if (res[3]!=0) res[3][0]=a17;
+  a17=arg[3]? arg[3][1] : 0;
+  a17=(a21*a17);
+  a10=(a16+a17);
+  a17=(a16-a17);
+  a10=(a10*a17);
+  a10=sqrt(a10);
+  a19=(a19-a10);
+  a19=(a25*a19);
+  if (res[3]!=0) res[3][1]=a19;
+  a19=arg[3]? arg[3][2] : 0;
+  a21=(a21*a19);
+  a19=(a16+a21);
+  a16=(a16-a21);
+  a19=(a19*a16);
+  a19=sqrt(a19);
+  a18=(a18-a19);
+  a25=(a25*a18);
+  if (res[3]!=0) res[3][2]=a25;
+  a01=(a01*a06);
+  if (res[4]!=0) res[4][0]=a01;
+  a05=(a05*a07);
+  if (res[4]!=0) res[4][1]=a05;
+  a05=arg[6]? arg[6][0] : 0;
+  a20=(a20*a05);
+  a07=arg[6]? arg[6][1] : 0;
+  a14=(a14*a07);
+  a20=(a20+a14);
+  a14=arg[6]? arg[6][2] : 0;
+  a11=(a11*a14);
+  a20=(a20+a11);
+  a20=(-a20);
+  if (res[5]!=0) res[5][0]=a20;
+  a20=-1.7999999999999997e-05;
+  a20=(a20*a09);
+  a20=(a20*a04);
+  a20=(a20*a03);
+  a15=(a15*a05);
+  a22=(a22*a07);
+  a15=(a15+a22);
+  a24=(a24*a14);
+  a15=(a15+a24);
+  a20=(a20-a15);
+  if (res[5]!=0) res[5][1]=a20;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_observer(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_observer_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_observer_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_observer_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_observer_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_cascade_observer_n_in(void) { return 7;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_cascade_observer_n_out(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_cascade_observer_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_cascade_observer_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    case 1: return "theta_dot";
+    case 2: return "u";
+    case 3: return "motor_angle";
+    case 4: return "f_min";
+    case 5: return "tau_offset";
+    case 6: return "force";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_cascade_observer_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "F";
+    case 2: return "det";
+    case 3: return "tension_model";
+    case 4: return "p";
+    case 5: return "rhs";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_observer_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s1;
+    case 4: return casadi_s5;
+    case 5: return casadi_s0;
+    case 6: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_observer_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s4;
+    case 2: return casadi_s1;
+    case 3: return casadi_s1;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_observer_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_observer_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_cascade_adapt_observer:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min,tau_offset[2],dpi[9],force[3])->(tau[2],F[3x3],det[3],tension_model[3],p[2],rhs[2]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29;
+  a00=arg[2]? arg[2][0] : 0;
+  a01=1.4000000000000000e-05;
+  a02=1.7999999999999997e-05;
+  a03=arg[0]? arg[0][1] : 0;
+  a04=cos(a03);
+  a05=casadi_sq(a04);
+  a06=(a02*a05);
+  a01=(a01+a06);
+  a06=(a00*a01);
+  a07=-3.5999999999999994e-05;
+  a08=arg[1]? arg[1][0] : 0;
+  a07=(a07*a08);
+  a09=arg[1]? arg[1][1] : 0;
+  a07=(a07*a09);
+  a07=(a07*a04);
+  a03=sin(a03);
+  a07=(a07*a03);
+  a06=(a06+a07);
+  a07=arg[5]? arg[5][0] : 0;
+  a06=(a06+a07);
+  a07=-9.8100000000000005e+00;
+  a10=arg[0]? arg[0][0] : 0;
+  a11=cos(a10);
+  a12=(a07*a11);
+  a13=arg[6]? arg[6][0] : 0;
+  a13=(a12*a13);
+  a10=sin(a10);
+  a14=(a07*a10);
+  a14=(a14*a03);
+  a15=arg[6]? arg[6][1] : 0;
+  a14=(a14*a15);
+  a13=(a13+a14);
+  a07=(a07*a04);
+  a07=(a07*a10);
+  a14=arg[6]? arg[6][2] : 0;
+  a07=(a07*a14);
+  a13=(a13+a07);
+  a07=(a00*a05);
+  a16=-2.;
+  a17=(a16*a08);
+  a17=(a17*a09);
+  a18=(a17*a04);
+  a18=(a18*a03);
+  a07=(a07+a18);
+  a18=arg[6]? arg[6][4] : 0;
+  a07=(a07*a18);
+  a13=(a13+a07);
+  a07=casadi_sq(a03);
+  a19=(a00*a07);
+  a20=(2.*a08);
+  a20=(a20*a09);
+  a21=(a20*a04);
+  a21=(a21*a03);
+  a19=(a19+a21);
+  a21=arg[6]? arg[6][5] : 0;
+  a19=(a19*a21);
+  a13=(a13+a19);
+  a19=arg[2]? arg[2][1] : 0;
+  a22=casadi_sq(a11);
+  a23=(a19*a22);
+  a24=(a23*a04);
+  a25=casadi_sq(a10);
+  a26=(a19*a25);
+  a27=(a26*a04);
+  a24=(a24+a27);
+  a27=casadi_sq(a09);
+  a28=(a27*a22);
+  a29=(a28*a03);
+  a24=(a24-a29);
+  a27=(a27*a25);
+  a29=(a27*a03);
+  a24=(a24-a29);
+  a29=arg[6]? arg[6][6] : 0;
+  a24=(a24*a29);
+  a13=(a13+a24);
+  a23=(a23*a03);
+  a26=(a26*a03);
+  a23=(a23+a26);
+  a28=(a28*a04);
+  a23=(a23+a28);
+  a27=(a27*a04);
+  a23=(a23+a27);
+  a27=arg[6]? arg[6][7] : 0;
+  a23=(a23*a27);
+  a13=(a13-a23);
+  a17=(a17*a05);
+  a16=(a16*a00);
+  a16=(a16*a04);
+  a16=(a16*a03);
+  a17=(a17+a16);
+  a20=(a20*a07);
+  a17=(a17+a20);
+  a20=arg[6]? arg[6][8] : 0;
+  a17=(a17*a20);
+  a13=(a13+a17);
+  a06=(a06+a13);
+  if (res[0]!=0) res[0][0]=a06;
+  a13=3.0000000000000001e-05;
+  a17=(a13*a19);
+  a16=casadi_sq(a08);
+  a02=(a02*a16);
+  a02=(a02*a04);
+  a02=(a02*a03);
+  a17=(a17+a02);
+  a02=arg[5]? arg[5][1] : 0;
+  a17=(a17+a02);
+  a02=9.8100000000000005e+00;
+  a02=(a02*a11);
+  a02=(a02*a04);
+  a02=(a02*a15);
+  a12=(a12*a03);
+  a12=(a12*a14);
+  a02=(a02+a12);
+  a12=casadi_sq(a22);
+  a12=(a19*a12);
+  a14=casadi_sq(a25);
+  a14=(a19*a14);
+  a12=(a12+a14);
+  a19=(2.*a19);
+  a19=(a19*a22);
+  a19=(a19*a25);
+  a12=(a12+a19);
+  a19=arg[6]? arg[6][3] : 0;
+  a12=(a12*a19);
+  a02=(a02+a12);
+  a12=(a16*a04);
+  a12=(a12*a03);
+  a18=(a12*a18);
+  a02=(a02+a18);
+  a12=(a12*a21);
+  a02=(a02-a12);
+  a22=(a00*a22);
+  a12=(a22*a04);
+  a00=(a00*a25);
+  a25=(a00*a04);
+  a12=(a12+a25);
+  a12=(a12*a29);
+  a02=(a02+a12);
+  a22=(a22*a03);
+  a00=(a00*a03);
+  a22=(a22+a00);
+  a22=(a22*a27);
+  a02=(a02-a22);
+  a05=(a16*a05);
+  a07=(a16*a07);
+  a05=(a05-a07);
+  a05=(a05*a20);
+  a02=(a02+a05);
+  a17=(a17+a02);
+  if (res[0]!=0) res[0][1]=a17;
+  a02=arg[4]? arg[4][0] : 0;
+  if (res[1]!=0) res[1][0]=a02;
+  a05=9.9999999999999998e-13;
+  a20=1.2674999999999999e-04;
+  a20=(a20*a10);
+  a07=4.7059820441646392e-04;
+  a07=(a07*a11);
+  a07=(a20+a07);
+  a22=2.7169999999999999e-04;
+  a22=(a22*a10);
+  a22=(a22*a03);
+  a07=(a07+a22);
+  a27=-7.3179146619785051e-05;
+  a00=(a27*a11);
+  a00=(a00*a03);
+  a07=(a07+a00);
+  a00=2.0852399999999995e-03;
+  a12=-8.4499999999999994e-05;
+  a12=(a12*a04);
+  a12=(a00+a12);
+  a29=-2.5349999999999998e-04;
+  a29=(a29*a11);
+  a12=(a12+a29);
+  a29=9.4119640883292784e-04;
+  a29=(a29*a10);
+  a29=(a12+a29);
+  a25=-5.4339999999999998e-04;
+  a21=(a25*a11);
+  a21=(a21*a03);
+  a29=(a29+a21);
+  a18=-1.4635829323957010e-04;
+  a18=(a18*a10);
+  a18=(a18*a03);
+  a29=(a29+a18);
+  a29=sqrt(a29);
+  a07=(a07/a29);
+  a18=4.2249999999999997e-05;
+  a18=(a18*a03);
+  a19=-2.7169999999999999e-04;
+  a19=(a19*a11);
+  a19=(a19*a04);
+  a18=(a18+a19);
+  a19=7.3179146619785051e-05;
+  a14=(a19*a04);
+  a14=(a14*a10);
+  a14=(a18+a14);
+  a15=-9.4119640883292784e-04;
+  a15=(a15*a10);
+  a12=(a12+a15);
+  a12=(a12+a21);
+  a21=1.4635829323957010e-04;
+  a21=(a21*a10);
+  a21=(a21*a03);
+  a12=(a12+a21);
+  a12=sqrt(a12);
+  a14=(a14/a12);
+  a21=(a07*a14);
+  a20=(a20+a22);
+  a22=-4.7059820441646392e-04;
+  a22=(a22*a11);
+  a20=(a20+a22);
+  a19=(a19*a11);
+  a19=(a19*a03);
+  a20=(a20+a19);
+  a20=(a20/a12);
+  a27=(a27*a04);
+  a27=(a27*a10);
+  a18=(a18+a27);
+  a18=(a18/a29);
+  a27=(a20*a18);
+  a21=(a21-a27);
+  a27=casadi_fabs(a21);
+  a27=(a05<a27);
+  a19=-3.3799999999999998e-04;
+  a19=(a19*a04);
+  a00=(a00+a19);
+  a19=1.0868000000000000e-03;
+  a19=(a19*a11);
+  a19=(a19*a03);
+  a00=(a00+a19);
+  a00=sqrt(a00);
+  a25=(a25/a00);
+  a25=(a25*a10);
+  a25=(a25*a03);
+  a10=(a25*a02);
+  a10=(a10+a06);
+  a19=(a14*a10);
+  a22=1.6899999999999999e-04;
+  a22=(a22*a03);
+  a15=5.4339999999999998e-04;
+  a15=(a15*a11);
+  a15=(a15*a04);
+  a22=(a22+a15);
+  a22=(a22/a00);
+  a15=(a22*a02);
+  a15=(a15+a17);
+  a11=(a20*a15);
+  a19=(a19-a11);
+  a19=(a19/a21);
+  a19=(-a19);
+  a19=(a27?a19:0);
+  if (res[1]!=0) res[1][1]=a19;
+  a15=(a07*a15);
+  a10=(a18*a10);
+  a15=(a15-a10);
+  a15=(a15/a21);
+  a15=(-a15);
+  a27=(a27?a15:0);
+  if (res[1]!=0) res[1][2]=a27;
+  a27=(a25*a14);
+  a15=(a20*a22);
+  a27=(a27-a15);
+  a15=casadi_fabs(a27);
+  a15=(a05<a15);
+  a10=(a07*a02);
+  a10=(a10+a06);
+  a19=(a14*a10);
+  a11=(a18*a02);
+  a11=(a11+a17);
+  a23=(a20*a11);
+  a19=(a19-a23);
+  a19=(a19/a27);
+  a19=(-a19);
+  a19=(a15?a19:0);
+  if (res[1]!=0) res[1][3]=a19;
+  if (res[1]!=0) res[1][4]=a02;
+  a11=(a25*a11);
+  a10=(a22*a10);
+  a11=(a11-a10);
+  a11=(a11/a27);
+  a11=(-a11);
+  a15=(a15?a11:0);
+  if (res[1]!=0) res[1][5]=a15;
+  a15=(a25*a18);
+  a11=(a07*a22);
+  a15=(a15-a11);
+  a11=casadi_fabs(a15);
+  a05=(a05<a11);
+  a11=(a20*a02);
+  a11=(a11+a06);
+  a06=(a18*a11);
+  a10=(a14*a02);
+  a10=(a10+a17);
+  a17=(a07*a10);
+  a06=(a06-a17);
+  a06=(a06/a15);
+  a06=(-a06);
+  a06=(a05?a06:0);
+  if (res[1]!=0) res[1][6]=a06;
+  a10=(a25*a10);
+  a11=(a22*a11);
+  a10=(a10-a11);
+  a10=(a10/a15);
+  a10=(-a10);
+  a05=(a05?a10:0);
+  if (res[1]!=0) res[1][7]=a05;
+  if (res[1]!=0) res[1][8]=a02;
+  if (res[2]!=0) res[2][0]=a21;
+  if (res[2]!=0) res[2][1]=a27;
+  if (res[2]!=0) res[2][2]=a15;
+  a15=1000.;
+  a27=4.1799999999999997e-02;
+  a21=2.0000000000000001e-04;
+  a02=arg[3]? arg[3][0] : 0;
+  a02=(a21*a02);
+  a05=(a27+a02);
+  a02=(a27-a02);
+  a05=(a05*a02);
+  a05=sqrt(a05);
+  a00=(a00-a05);
+  a00=(a15*a00);
+  if (res[3]!=0) res[3][0]=a00;
+  a00=arg[3]? arg[3][1] : 0;
+  a00=(a21*a00);
+  a05=(a27+a00);
+  a00=(a27-a00);
+  a05=(a05*a00);
+  a05=sqrt(a05);
+  a29=(a29-a05);
+  a29=(a15*a29);
+  if (res[3]!=0) res[3][1]=a29;
+  a29=arg[3]? arg[3][2] : 0;
+  a21=(a21*a29);
+  a29=(a27+a21);
+  a27=(a27-a21);
+  a29=(a29*a27);
+  a29=sqrt(a29);
+  a12=(a12-a29);
+  a15=(a15*a12);
+  if (res[3]!=0) res[3][2]=a15;
+  a01=(a01*a08);
+  if (res[4]!=0) res[4][0]=a01;
+  a13=(a13*a09);
+  if (res[4]!=0) res[4][1]=a13;
+  a13=arg[7]? arg[7][0] : 0;
+  a25=(a25*a13);
+  a09=arg[7]? arg[7][1] : 0;
+  a07=(a07*a09);
+  a25=(a25+a07);
+  a07=arg[7]? arg[7][2] : 0;
+  a20=(a20*a07);
+  a25=(a25+a20);
+  a25=(-a25);
+  if (res[5]!=0) res[5][0]=a25;
+  a25=-1.7999999999999997e-05;
+  a25=(a25*a16);
+  a25=(a25*a04);
+  a25=(a25*a03);
+  a22=(a22*a13);
+  a18=(a18*a09);
+  a22=(a22+a18);
+  a14=(a14*a07);
+  a22=(a22+a14);
+  a25=(a25-a22);
+  if (res[5]!=0) res[5][1]=a25;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_adapt_observer(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_adapt_observer_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_adapt_observer_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_adapt_observer_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_cascade_adapt_observer_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_cascade_adapt_observer_n_in(void) { return 8;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_cascade_adapt_observer_n_out(void) { return 6;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_cascade_adapt_observer_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_cascade_adapt_observer_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    case 1: return "theta_dot";
+    case 2: return "u";
+    case 3: return "motor_angle";
+    case 4: return "f_min";
+    case 5: return "tau_offset";
+    case 6: return "dpi";
+    case 7: return "force";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_cascade_adapt_observer_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "F";
+    case 2: return "det";
+    case 3: return "tension_model";
+    case 4: return "p";
+    case 5: return "rhs";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_adapt_observer_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s1;
+    case 4: return casadi_s5;
+    case 5: return casadi_s0;
+    case 6: return casadi_s6;
+    case 7: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_cascade_adapt_observer_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s4;
+    case 2: return casadi_s1;
+    case 3: return casadi_s1;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_adapt_observer_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8;
+  if (sz_res) *sz_res = 6;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_cascade_adapt_observer_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 6*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_observer:(theta[2],theta_dot[2],force[3])->(p[2],rhs[2]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
@@ -1178,7 +2003,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_observer(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f7(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_observer_checkout(void) {
@@ -1256,7 +2081,7 @@ CASADI_SYMBOL_EXPORT int triad_observer_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* triad_controller_model:(theta[2],theta_dot[2],u[2])->(tau[2],F[3x3],det[3]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
@@ -1455,7 +2280,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_controller_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_controller_model_checkout(void) {
@@ -1535,7 +2360,7 @@ CASADI_SYMBOL_EXPORT int triad_controller_model_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_cascade:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min,tau_offset[2])->(tau[2],F[3x3],det[3],tension_model[3]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
@@ -1768,7 +2593,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_checkout(void) {
@@ -1856,7 +2681,7 @@ CASADI_SYMBOL_EXPORT int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int
 }
 
 /* triad_cascade_adapt:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min,tau_offset[2],dpi[9])->(tau[2],F[3x3],det[3],tension_model[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -2205,7 +3030,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_adapt(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_adapt_checkout(void) {
@@ -2295,7 +3120,7 @@ CASADI_SYMBOL_EXPORT int triad_cascade_adapt_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* triad_feedforward_col1:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -2520,7 +3345,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1_checkout(void) {
@@ -2604,7 +3429,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_feedforward_col2:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -2829,7 +3654,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2_checkout(void) {
@@ -2913,7 +3738,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_feedforward_col3:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -3138,7 +3963,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3_checkout(void) {
@@ -3222,7 +4047,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work_bytes(casadi_int *sz_arg, c
 }
 
 /* tsa_string_length:(theta_s)->(l_s) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=4.1799999999999997e-02;
@@ -3238,7 +4063,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length_checkout(void) {
@@ -3310,7 +4135,7 @@ CASADI_SYMBOL_EXPORT int tsa_string_length_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* tsa_transmission:(theta_s)->(h) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=4.0000000000000001e-08;
@@ -3327,7 +4152,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission_checkout(void) {
@@ -3399,7 +4224,7 @@ CASADI_SYMBOL_EXPORT int tsa_transmission_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* triad_regressor:(theta[2],theta_dot[2],theta_ddot[2])->(Y[2x9]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
@@ -3515,7 +4340,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_regressor_checkout(void) {
@@ -3591,7 +4416,7 @@ CASADI_SYMBOL_EXPORT int triad_regressor_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* triad_base_parameters:()->(pi_b[9]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
   a0=0.;
@@ -3611,7 +4436,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_base_parameters(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_base_parameters_checkout(void) {

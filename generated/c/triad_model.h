@@ -151,6 +151,42 @@ int triad_force_matrix_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define triad_force_matrix_SZ_RES 2
 #define triad_force_matrix_SZ_IW 0
 #define triad_force_matrix_SZ_W 0
+int triad_cascade_observer(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_cascade_observer_checkout(void);
+void triad_cascade_observer_release(int mem);
+void triad_cascade_observer_incref(void);
+void triad_cascade_observer_decref(void);
+casadi_int triad_cascade_observer_n_in(void);
+casadi_int triad_cascade_observer_n_out(void);
+casadi_real triad_cascade_observer_default_in(casadi_int i);
+const char* triad_cascade_observer_name_in(casadi_int i);
+const char* triad_cascade_observer_name_out(casadi_int i);
+const casadi_int* triad_cascade_observer_sparsity_in(casadi_int i);
+const casadi_int* triad_cascade_observer_sparsity_out(casadi_int i);
+int triad_cascade_observer_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_cascade_observer_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_cascade_observer_SZ_ARG 7
+#define triad_cascade_observer_SZ_RES 6
+#define triad_cascade_observer_SZ_IW 0
+#define triad_cascade_observer_SZ_W 0
+int triad_cascade_adapt_observer(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_cascade_adapt_observer_checkout(void);
+void triad_cascade_adapt_observer_release(int mem);
+void triad_cascade_adapt_observer_incref(void);
+void triad_cascade_adapt_observer_decref(void);
+casadi_int triad_cascade_adapt_observer_n_in(void);
+casadi_int triad_cascade_adapt_observer_n_out(void);
+casadi_real triad_cascade_adapt_observer_default_in(casadi_int i);
+const char* triad_cascade_adapt_observer_name_in(casadi_int i);
+const char* triad_cascade_adapt_observer_name_out(casadi_int i);
+const casadi_int* triad_cascade_adapt_observer_sparsity_in(casadi_int i);
+const casadi_int* triad_cascade_adapt_observer_sparsity_out(casadi_int i);
+int triad_cascade_adapt_observer_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_cascade_adapt_observer_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_cascade_adapt_observer_SZ_ARG 8
+#define triad_cascade_adapt_observer_SZ_RES 6
+#define triad_cascade_adapt_observer_SZ_IW 0
+#define triad_cascade_adapt_observer_SZ_W 0
 int triad_observer(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int triad_observer_checkout(void);
 void triad_observer_release(int mem);

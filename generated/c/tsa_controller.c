@@ -386,19 +386,25 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
 }
 
 #endif
+/* The cascade's model function: with the observer, the variant that also gives its terms (fused). */
+#if TSA_OBSERVER
+#define TSA_CASCADE triad_cascade_observer
+#define TSA_CASCADE_ADAPT triad_cascade_adapt_observer
+#else
+#define TSA_CASCADE triad_cascade
+#define TSA_CASCADE_ADAPT triad_cascade_adapt
+#endif
+
 #if TSA_OBSERVER
 /* Beyond the paper (Section V-E): the generalized-momentum observer (derive/model/observer.py). With
  * tau_act = -J_Lambda f from the load cells, r = K_O (p - p(0) - int (tau_act + n + r) dt) follows
  * dr/dt = K_O (tau_ext - r); the integral by the trapezoid rule on tau_act + n, r from the last period.
- * The contact flag rises (latched) when |r_i| > TSA_CONTACT_THRESHOLD on either axis. */
-static void tsa_observe(tsa_controller *c, const tsa_measurement *m) {
-    const tsa_real *arg[TSA_SZ_ARG];
-    tsa_real *res[TSA_SZ_RES];
-    tsa_real p[2], rhs[2];
+ * p and tau_act + n come from the cascade's fused call (triad_cascade_observer). The contact flag rises
+ * (latched) when |r_i| > TSA_CONTACT_THRESHOLD on either axis; C2's reject term and the "stop"
+ * setpoint use the last period's r and flag. */
+static void tsa_observe(tsa_controller *c, const tsa_measurement *m, const tsa_real p[2],
+                          const tsa_real rhs[2]) {
     int i;
-    arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = m->force;
-    res[0] = p; res[1] = rhs;
-    triad_observer(arg, res, c->iw, c->w, 0);
     for (i = 0; i < 2; ++i) {
         if (!c->obs_primed) {
             c->obs_p0[i] = p[i];
@@ -470,6 +476,7 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
     tsa_real target[3] = {0};   /* the pretension's tensions (set only while it runs) */
 #if TSA_OBSERVER
     tsa_real offset[2];          /* C2's added torque: the arm's, minus the observed external torque (reject) */
+    tsa_real obs_p[2], obs_rhs[2];   /* the observer's terms, from the cascade's call */
 #if TSA_ON_CONTACT_STOP
     tsa_setpoint held;
 #endif
@@ -487,7 +494,6 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 
 #if TSA_OBSERVER
     if (c->faults == 0u) {
-        tsa_observe(c, m);
         offset[0] = c->torque_offset[0];
         offset[1] = c->torque_offset[1];
 #if TSA_REJECT
@@ -511,9 +517,13 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
         arg[5] = c->torque_offset;
 #endif
         res[0] = tau; res[1] = F; res[2] = det; res[3] = model;      /* C2 + C3 + model tensions, fused */
+#if TSA_OBSERVER
+        arg[6] = m->force;                                           /* and the observer's terms */
+        res[4] = obs_p; res[5] = obs_rhs;
+#endif
         if (!c->pretensioned) {
             u[0] = u[1] = TSA_C(0.0);
-            triad_cascade(arg, res, c->iw, c->w, 0);                 /* the model tensions, at u = 0 */
+            TSA_CASCADE(arg, res, c->iw, c->w, 0);                 /* the model tensions, at u = 0 */
             pretension = !tsa_pretension(c, m, model, F, det, target);
         }
         if (!pretension) {
@@ -522,11 +532,17 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
             if (c->tracking[0] && c->tracking[1]) c->faults |= tsa_adapt_update(c, m);
             for (i = 0; i < 9; ++i) dpi[i] = c->adapt_pi[i] - tsa_pi_file[i];
             arg[6] = dpi;
-            triad_cascade_adapt(arg, res, c->iw, c->w, 0);          /* with the estimate's torque, fused */
+#if TSA_OBSERVER
+            arg[7] = m->force;
+#endif
+            TSA_CASCADE_ADAPT(arg, res, c->iw, c->w, 0);          /* with the estimate's torque, fused */
 #else
-            triad_cascade(arg, res, c->iw, c->w, 0);
+            TSA_CASCADE(arg, res, c->iw, c->w, 0);
 #endif
         }
+#if TSA_OBSERVER
+        tsa_observe(c, m, obs_p, obs_rhs);                      /* p, tau_act + n do not depend on u */
+#endif
         c->faults |= tsa_check_measurements(c, m, model);
     }
 
