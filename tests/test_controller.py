@@ -299,6 +299,22 @@ def test_fault_broken_string_at_once(ctl):
     _assert_faulted(ctl.step(*_args(_healthy(force=[3.0, 0.2, 3.0]))), 3)
 
 
+def test_fault_broken_string_during_the_pretension(ctl, ref):
+    """Bundle README, "Pretension": a string that the model says is taut (motor wound to mid-stroke:
+    K_L (lambda - l_s) far above f_min / 2) but reads no tension while the strings are still being wound is
+    broken: bit 3 in that period, motors stopped, in the C and the reference alike. Wound to nothing (the
+    model says slack) the same zero reading is a string still to wind, not a fault."""
+    for c in (ctl, ref):
+        c.init()
+        broken = c.step(*_args(_healthy(force=[3.0, 0.0, 3.0])))
+        assert broken.faults == 1 << 3, broken.faults
+        assert np.all(broken.motor_command == 0)
+        c.init()
+        slack = c.step(*_args(_healthy(force=[3.0, 0.0, 3.0], motor_angle=[78.0, 0.0, 78.0])))
+        assert slack.faults == 0 and slack.motor_command[1] > 0          # it winds string 2 instead
+        assert not (ctl.pretensioned() if c is ctl else ref.pretensioned)
+
+
 def test_fault_encoder_jump(ctl):
     _into_tracking(ctl)
     assert ctl.step(*_args(_healthy(motor_angle=[78.3, 78.0, 78.0]))).faults == 0

@@ -216,3 +216,25 @@ def test_clamped_release_equals_the_linear_one_below_the_clamp(model):
     assert np.array_equal(c, c2) and np.array_equal(dev, dev2)
     _, dev3 = model.transient(np.zeros(2), g, 0, off, 200, limit=0.5 * np.max(np.abs(c)))
     assert not np.allclose(dev, dev3)
+
+
+def test_certificate_of_the_printed_gains_does_not_hold():
+    """params/paper.toml (Table II's gains as printed): its certificate must say "does not hold", its
+    worst spectral radius above 1 (the README's 1.0174), and `holds` must agree with its own points in
+    both directions (generated/stability.json, the auto gains, is the file where it holds)."""
+    p, out = runner.bundle_for(PARAMS / "paper.toml")
+    printed = json.loads((out / "stability.json").read_text())
+    auto = json.loads((ROOT / "generated" / "stability.json").read_text())
+    assert printed["holds"] is False and printed["spectral_radius_max"] > 1
+    assert printed["spectral_radius_max"] == pytest.approx(1.0174, abs=5e-4)
+    for cert in (printed, auto):
+        radii = [r["spectral_radius"] for r in cert["points"]]
+        assert cert["holds"] == all(r is not None and r < 1 for r in radii)
+        assert max(radii) == pytest.approx(cert["spectral_radius_max"], rel=1e-12)
+    assert auto["holds"] is True
+    # independently of the certificate module: the linearisation at the worst point, recomputed
+    model = ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
+    worst = max(printed["points"], key=lambda r: r["spectral_radius"])
+    g = getattr(p.control, worst["gain_set"])
+    rho = model.spectral_radius(np.array(worst["theta"]), GainSet(p.control.kps, g.kp, g.ki, g.kd, p.control.kw))
+    assert rho > 1 and rho == pytest.approx(printed["spectral_radius_max"], rel=1e-6)
