@@ -86,3 +86,47 @@ def test_adaptation_fault_when_the_estimate_runs_away():
             break
     assert faulted is not None and faulted.faults & bit
     assert np.all(faulted.motor_command == 0)
+
+
+def _cap_run(ctrl, trace: list | None = None) -> np.ndarray:
+    """Both axes tracking, 5 s at rest (theta = 0, equal tensions: the data excite only the horizontal first
+    moments, so forgetting inflates every other direction of P), then 2 s of a small motion with slightly
+    uneven tensions; `trace` collects the reference's trace(P / sigma^2) after every period. The used estimate."""
+    def step(th, thd, f):
+        r = ctrl.step(list(th), list(thd), [0.0, 0.0], list(th), list(thd), list(f), [78.0, 78.0, 78.0])
+        assert r.faults == 0, r.faults
+        if trace is not None:
+            trace.append(float(np.sum(np.diag(ctrl.adapt_P) / ctrl.pi_sigma**2)))
+        return r
+    ctrl.init()
+    step([0.001, 0.001], [0.0, 0.0], [3.0, 3.0, 3.0])
+    assert step([0.0, 0.0], [0.0, 0.0], [3.0, 3.0, 3.0]).tracking == (1, 1)
+    for _ in range(5000):
+        step([0.0, 0.0], [0.0, 0.0], [3.0, 3.0, 3.0])
+    for k in range(2000):
+        t = k * 1e-3
+        shape = np.array([1.0, -0.5])
+        step(0.02 * np.sin(2 * np.pi * t) * shape, 0.04 * np.pi * np.cos(2 * np.pi * t) * shape,
+             3.0 + 0.05 * np.sin(2 * np.pi * np.array([0.7, 0.9, 1.1]) * t))
+    return np.array(ctrl.adapt_estimate() if isinstance(ctrl, CController) else ctrl.adapt_pi)
+
+
+def test_covariance_cap_is_reached_and_the_c_agrees_beyond_it():
+    """Bundle README, "Adaptation": forgetting never lifts trace(P / sigma^2) above the prior's (9 for the
+    nine base parameters; the prior P = diag(sigma^2)). At rest the forgetting runs into that cap: the
+    reference's trace reaches 9 and never exceeds 9 / lambda (one period's forgetting past it); without the cap
+    it grows past 11 in the same run. The C's estimate, after the motion that follows, equals the reference's
+    (an uncapped C differs by ~0.04 sigma)."""
+    from derive import constants as K
+    from validate.loop.reference import ReferenceController
+    from validate.loop.sil import load_python_model
+    p = replace(P, control=replace(P.control, adapt=True))
+    ref = ReferenceController(p, load_python_model(GEN))
+    trace: list[float] = []
+    want = _cap_run(ref, trace)
+    prior = 9.0                                  # sum over the nine parameters of sigma_j^2 / sigma_j^2
+    assert max(trace) >= prior and max(trace) <= prior / K.ADAPT_FORGETTING * (1 + 1e-12), max(trace)
+    assert sum(t >= prior for t in trace) > 100            # held at the cap, not touched once
+    got = _cap_run(CController(GEN / "c", overrides={"TSA_ADAPT": True}))
+    assert np.max(np.abs(got - want) / ref.pi_sigma) < 1e-8
+    assert np.max(np.abs(want - ref.pi_file) / ref.pi_sigma) > 1e-3      # the estimate did move

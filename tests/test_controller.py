@@ -441,3 +441,29 @@ def test_check_generated_ignores_build_products(tmp_path):
     from derive.golden import compare
     (golden / "c" / "notes.txt").write_text("not a build product\n")
     assert compare(golden, tmp_path / "scratch") == [f"{golden / 'c' / 'notes.txt'}: committed but no longer generated"]
+
+
+def test_golden_compare_reports_every_planted_difference(tmp_path):
+    """derive/golden.py's compare() on a copy of generated/ against generated/: identical is []; the last
+    byte of any one file changed (each file in turn, errata.md among them), a file removed and a file added
+    are each reported once, naming that file."""
+    from derive.golden import compare
+    fresh = tmp_path / "fresh"
+    shutil.copytree(GEN, fresh, ignore=shutil.ignore_patterns(".stamp-*"))
+    assert compare(GEN, fresh) == []
+    names = sorted(str(f.relative_to(fresh)) for f in fresh.rglob("*") if f.is_file())
+    assert "errata.md" in names and len(names) > 20
+    for name in names:
+        f = fresh / name
+        data = f.read_bytes()
+        f.write_bytes(data[:-1] + bytes([data[-1] ^ 0x01]))
+        problems = compare(GEN, fresh)
+        assert len(problems) == 1 and f"{GEN / name} differs" in problems[0], (name, problems)
+        f.write_bytes(data)
+    gone = fresh / "c" / "tsa_config.h"
+    kept = gone.read_bytes()
+    gone.unlink()
+    assert compare(GEN, fresh) == [f"{GEN / 'c' / 'tsa_config.h'}: committed but no longer generated"]
+    gone.write_bytes(kept)
+    (fresh / "c" / "stray.c").write_text("int x;\n")
+    assert compare(GEN, fresh) == [f"{GEN / 'c' / 'stray.c'}: generated but not committed"]

@@ -128,3 +128,41 @@ def test_bad_input_is_one_line_exit_2(tmp_path):
         lines = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
         assert r.returncode == 2 and len(lines) == 1, (args, r.stderr)
         assert not (tmp_path / args[-1].rsplit("/", 1)[-1]).exists()
+
+
+def _type7_quantile(values: list[float], q: float) -> float:
+    """Hyndman and Fan's type 7 (linear between order statistics), written out: h = (n - 1) q."""
+    xs = sorted(values)
+    h = (len(xs) - 1) * q
+    lo = int(h // 1)
+    hi = min(lo + 1, len(xs) - 1)
+    return xs[lo] + (h - lo) * (xs[hi] - xs[lo])
+
+
+def test_summary_tail_probabilities_and_quantiles_against_an_exact_count():
+    """summarize() on a seeded sample of 2000 rows (errors spread over 0.01-3 deg, 3 % faulted): the fault
+    and > 1 deg probabilities against counts over the rows, and each quantile q against the order
+    statistics of the healthy errors at fraction q / 100 (and, as a property, the share of errors at or
+    below it within a sample's step of q / 100)."""
+    nominal = load(PARAMS / "paper.toml")
+    g = np.random.default_rng(29)
+    rows = []
+    for i in range(2000):
+        faulted = g.random() < 0.03
+        rows.append({"sample": i, "faults": 8 if faulted else 0, "first_fault_s": 0.5 if faulted else None,
+                     "max_error_deg": float("inf") if faulted else float(10 ** g.uniform(-2, 0.5))})
+    s = mc.summarize(list(reversed(rows)), nominal, seed=1)
+    n_fault = sum(1 for r in rows if r["faults"])
+    n_above = sum(1 for r in rows if r["faults"] or r["max_error_deg"] > 1.0)
+    assert 30 < n_fault < 100 and 200 < n_above - n_fault < 1500
+    assert s["p_fault"] == n_fault / len(rows)
+    assert s["p_error_above_1deg"] == n_above / len(rows)
+    healthy = [r["max_error_deg"] for r in rows if not r["faults"]]
+    assert set(s["quantiles_deg"]) == {"50", "90", "99", "99.9"}
+    for key, value in s["quantiles_deg"].items():
+        q = float(key) / 100
+        assert value == pytest.approx(_type7_quantile(healthy, q), rel=1e-12), key
+        share = sum(e <= value for e in healthy) / len(healthy)
+        assert q - 1 / len(healthy) <= share <= q + 1 / len(healthy), (key, share)
+    assert s["worst"]["sample"] == min(r["sample"] for r in rows if r["faults"])
+    assert s["max_error_deg"][:5] == [None if r["faults"] else r["max_error_deg"] for r in rows[:5]]
