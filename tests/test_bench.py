@@ -46,7 +46,7 @@ def test_baseline_equals_generated_step(both):
     40 fresh seeds; left for a closer look)."""
     rng = np.random.default_rng(12345)
     gen, lib, mem, base_step = both
-    compared = 0
+    faults, tracked = 0, set()
     for episode in range(60):
         gen.init()
         lib.baseline_init(mem)
@@ -65,8 +65,10 @@ def test_baseline_equals_generated_step(both):
             for got, exp in ((a.motor_command, b.motor_command), (a.torque, b.torque), (a.force_setpoint, b.force_setpoint)):
                 exp = np.array(exp[:])
                 assert np.allclose(got, exp, rtol=1e-11, atol=1e-14), (got, exp)
-            compared += 1
-    assert compared == 3600
+            faults |= a.faults
+            tracked.add(a.tracking)
+    # both the healthy cascade (windup and tracking, each axis) and the hostile episodes' fault paths compared
+    assert faults & 1 and {(0, 0), (1, 1)} <= tracked, (faults, tracked)
 
 
 def test_lambdify_model_equals_generated_functions(rng):

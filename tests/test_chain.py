@@ -312,3 +312,43 @@ def test_lumped_bodies_load_as_parameter_files(tmp_path):
         doc = {**chain.segments[k].raw, "follower": {**chain.segments[k].raw["follower"], "mass": lump.mass,
                                                      "com": list(lump.com), "inertia": [list(r) for r in lump.inertia]}}
         parse(doc, "lumped")
+
+
+def test_lumped_bodies_are_the_distal_followers_about_each_follower_frame(tmp_path):
+    """lumped_bodies() against plain NumPy: each follower's centre of mass placed along the straight arm
+    (base, l1 to the pivot, l2 to the follower frame, spacing to the next base), then for segment k the
+    total mass, the first moment about F_k's origin and the inertia about that origin of followers k..n
+    (parallel axis about the origin, not about the centre of mass the lump reports)."""
+    from derive.params import dump_params
+    from derive.targets.chain import lumped_bodies
+    from .conftest import GEOMETRIES, variant_doc
+    files = [variant_doc(**{"follower.mass": 0.21}),
+             variant_doc(**{**GEOMETRIES["offset"], "follower.mass": 0.15, "follower.com": [0.003, -0.002, 0.02],
+                            "follower.inertia": [[3e-5, 1e-6, 2e-6], [1e-6, 4e-5, -1e-6], [2e-6, -1e-6, 2e-5]]}),
+             variant_doc(**{"follower.mass": 0.09, "follower.com": [0.0, 0.001, 0.015]})]
+    spacing = [0.06, 0.045]
+    for i, doc in enumerate(files):
+        (tmp_path / f"s{i}.toml").write_text(dump_params(doc))
+    chain = parse_chain({"name": "a", "chain": {"segments": [f"s{i}.toml" for i in range(3)], "spacing": spacing}},
+                        "arm.toml", tmp_path)
+    origin, com = [], []
+    base = np.zeros(3)
+    for i, doc in enumerate(files):
+        o = base + np.array([0.0, 0.0, doc["geometry"]["l1"] + doc["geometry"]["l2"]])
+        origin.append(o)
+        com.append(o + np.array(doc["follower"]["com"], float))
+        base = o + np.array([0.0, 0.0, spacing[i] if i < 2 else 0.0])
+    lumps = lumped_bodies(chain)
+    assert len(lumps) == 3
+    for k, lump in enumerate(lumps):
+        masses = [files[j]["follower"]["mass"] for j in range(k, 3)]
+        first = sum(m * (com[j] - origin[k]) for m, j in zip(masses, range(k, 3)))
+        about = np.zeros((3, 3))
+        for m, j in zip(masses, range(k, 3)):
+            d = com[j] - origin[k]
+            about += np.array(files[j]["follower"]["inertia"], float) + m * (d @ d * np.eye(3) - np.outer(d, d))
+        c = np.array(lump.com)
+        assert lump.mass == pytest.approx(sum(masses), rel=1e-12)
+        np.testing.assert_allclose(lump.mass * c, first, rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(np.array(lump.inertia) + lump.mass * (c @ c * np.eye(3) - np.outer(c, c)), about,
+                                   rtol=1e-9, atol=1e-15)

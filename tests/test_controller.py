@@ -97,12 +97,19 @@ def assert_outputs_close(a, b, rtol: float = 1e-9) -> None:
 
 
 def test_c_matches_reference_double(ctl, ref, rng):
-    n = 0
+    """What the comparison visited, not how often: the pretension (no torque yet), windup and tracking on
+    each axis, and every string as the one held at f_min (each of the three columns selected)."""
+    modes, at_f_min = set(), set()
     for x, a, b in _paired_runs(ctl, ref, rng, 100, 40):
         assert a.faults == b.faults == 0 and a.tracking == b.tracking
         assert_outputs_close(a, b)
-        n += 1
-    assert n == 4000
+        if np.all(a.torque == 0):
+            modes.add("pretension")
+        else:
+            modes.update(f"axis{i}:{'tracking' if a.tracking[i] else 'windup'}" for i in range(2))
+            at_f_min.add(int(np.argmin(a.force_setpoint)))
+    assert modes == {"pretension", "axis0:windup", "axis0:tracking", "axis1:windup", "axis1:tracking"}, modes
+    assert at_f_min == {0, 1, 2}
 
 
 def test_current_mode_matches_reference(current_mode, rng):
@@ -354,7 +361,7 @@ def test_healthy_sequences_never_fault(ctl, rng):
 
 def test_hostile_inputs_give_finite_outputs_and_zero_commands_under_fault(ctl, rng):
     specials = np.array([math.nan, math.inf, -math.inf, 1e308, -1e308, 1e-310, -1e-310, 0.0, 1e30, -1e30])
-    n = 0
+    bits, healthy = 0, 0
     for trial in range(10_000):
         if trial % 20 == 0:
             ctl.init()
@@ -369,8 +376,11 @@ def test_hostile_inputs_give_finite_outputs_and_zero_commands_under_fault(ctl, r
         if out.faults:
             assert np.all(out.motor_command == 0)
         assert np.all(np.abs(out.motor_command) <= P.motor.max_velocity)
-        n += 1
-    assert n == 10_000
+        bits |= out.faults
+        healthy += not out.faults
+    # the inputs reached the non-finite, joint-angle and motor-angle checks, and some steps passed them all
+    assert bits & 0b111 == 0b111, bin(bits)
+    assert healthy > 10
 
 
 def test_bundle_builds_with_its_own_makefile_and_cmake(tmp_path):

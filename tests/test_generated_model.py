@@ -147,7 +147,7 @@ def test_selection_picks_minimum_total_admissible_column(rng):
     from .conftest import PARAMS
     p = load(PARAMS / "paper.toml")
     fm = {s.name: s.function for s in build_functions(p)}["triad_force_matrix"]
-    checked = 0
+    chosen: set[int] = set()
     for _ in range(2000):
         th = rng.uniform(-0.6, 0.6, 2)
         tau = rng.uniform(-0.3, 0.3, 2)
@@ -157,8 +157,8 @@ def test_selection_picks_minimum_total_admissible_column(rng):
         assert admissible, "the triad always has an admissible column"
         best = min(admissible, key=lambda i: F[:, i].sum())
         assert col == best
-        checked += 1
-    assert checked == 2000
+        chosen.add(col)
+    assert chosen == {0, 1, 2}                 # every selection line's column was the answer somewhere
 
 
 @pytest.mark.parametrize("case", MASS_CASES := ["paper", "mass_none", "mass_plus100", "mass_plus300"])
