@@ -210,3 +210,29 @@ def test_a_top_heavy_follower_held_until_its_strings_carry_it_starts_fault_free(
     assert m["faults"] == 0, m
     moved = np.degrees(np.abs(log.stack("theta", 2) - np.array(SCENARIOS["startup_supported"].initial_theta)))
     assert moved.max() < 1.0                       # it did not fall: within a degree of where it was held
+
+
+def test_a_run_faulted_before_the_settle_time_has_no_max_error():
+    """A string that breaks half-way through the settle time: the error after it was never measured, so
+    measure() says None (not 0), the run does not hold, and every consumer shows it as not available: the
+    summary table, the report's rows and first screen, the zoo's goals and the feedforward summary."""
+    from validate.commands import summary_table
+    from validate.experiments import zoo
+    from validate.experiments.faults import STRING_BREAK
+    from validate.loop.plant import Event
+    from validate.report import page
+    from validate.report.glance import MISSED, verdicts
+    sc = SCENARIOS["both"]
+    p, _ = runner.bundle_for(PARAMS / "paper_auto.toml")
+    k = int(0.5 * sc.settle * p.control.rate)
+    m = runner.run(sc, PARAMS / "paper_auto.toml",
+                   plant=PlantConfig(p, events=(Event(STRING_BREAK, 0, k, -1, 0.0),))).metrics
+    assert m["faults"] and m["first_fault_s"] < sc.settle and m["error_samples"] == 0
+    assert m["max_abs_error_deg"] is None and m["rms_error_deg"] is None and runner.worst_error(m) is None
+    assert not runner.holds(m)
+    row = summary_table({"scenarios": {"both": {**m, "holds": runner.holds(m)}}}).splitlines()[1]
+    assert row.split()[:2] == ["both", "n/a"], row
+    assert "n/a" in page._mass_row("both", m, sc)["sim"] and "fault" in page._tracking_row("both", m, sc)["note"]
+    card = {v.capability: v for v in verdicts({"scenarios": {"both": m}}, None, {}, 1.8)}["Tracking"]
+    assert card.status == MISSED and "n/a" in card.headline
+    assert "both: no error measured after the settle time" in zoo.missed_goals({"holds": True, "both": {"max_error_deg": None, "faults": 0}})

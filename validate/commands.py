@@ -172,11 +172,12 @@ def summary_table(metrics: dict) -> str:
     tracking switch per axis (s), and whether it held; refused auto rows with their one line."""
     rows = [f"{'scenario':<28} {'max error (deg)':>16} {'faults':<22} {'tracking at (s)':<16} held"]
     for key, m in metrics["scenarios"].items():
-        err = max(m["max_abs_error_deg"])
+        err = m["max_abs_error_deg"]
+        shown = "n/a" if err is None else f"{max(err):.3f}"
         switch = "/".join("-" if t is None else f"{t:.2f}" for t in m.get("tracking_switch_s", [None, None]))
         first = m.get("first_fault_s")
         faults = fault_names(m["faults"]) + ("" if first is None else f" at {first:.2f} s")
-        rows.append(f"{key:<28} {err:>16.3f} {faults:<22} {switch:<16} {'yes' if m['holds'] else 'no'}")
+        rows.append(f"{key:<28} {shown:>16} {faults:<22} {switch:<16} {'yes' if m['holds'] else 'no'}")
     for key, reason in metrics.get("refused", {}).items():
         rows.append(f"{key:<28} refused: {reason}")
     return "\n".join(rows)

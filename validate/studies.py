@@ -69,7 +69,7 @@ def run_montecarlo(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
         path = figures.montecarlo_replay_figure(args.replay, plant, runs, out / f"montecarlo_sample{args.replay}.png")
         for config, (_, m) in runs.items():
-            print(f"sample {args.replay} [{config}]: max error {max(m['max_abs_error_deg']):.3f} deg, faults {m['faults']}")
+            print(f"sample {args.replay} [{config}]: max error {'n/a' if m['max_abs_error_deg'] is None else format(max(m['max_abs_error_deg']), '.3f')} deg, faults {m['faults']}")
         print(f"wrote {path}")
         return 0
     total = args.samples * len(mc.CONFIGS)

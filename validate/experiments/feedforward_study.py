@@ -89,13 +89,14 @@ def run_condition(sc: Scenario, params_file: Path, condition: str, directory: Pa
 
 def summary(c: Comparison) -> dict:
     a, b = c.cascade.metrics, c.feedforward.metrics
-    ea, eb = max(a["max_abs_error_deg"]), max(b["max_abs_error_deg"])
+    ea, eb = runner.worst_error(a), runner.worst_error(b)
+    rms = lambda m: None if m["rms_error_deg"] is None else max(m["rms_error_deg"])
     return {
         "cascade_max_error_deg": ea, "feedforward_max_error_deg": eb,
-        "cascade_rms_error_deg": max(a["rms_error_deg"]), "feedforward_rms_error_deg": max(b["rms_error_deg"]),
-        "improvement": ea / eb if eb > 0 else None,
+        "cascade_rms_error_deg": rms(a), "feedforward_rms_error_deg": rms(b),
+        "improvement": ea / eb if ea is not None and eb else None,
         "cascade_faults": a["faults"], "feedforward_faults": b["faults"],
-        **({"adapt_max_error_deg": max(c.adapt.metrics["max_abs_error_deg"]), "adapt_faults": c.adapt.metrics["faults"]}
+        **({"adapt_max_error_deg": runner.worst_error(c.adapt.metrics), "adapt_faults": c.adapt.metrics["faults"]}
            if c.adapt is not None else {}),
         "params": str(c.params.relative_to(runner.ROOT) if c.params.is_relative_to(runner.ROOT) else c.params),
     }

@@ -148,7 +148,8 @@ def run_samples(params_file: str, config: str, scenario: str, seed: int, indices
         loop.reset(theta=theta0, theta_s=ts0)
         log, steps = loop.run(q, qd, qdd)
         m = runner.measure(sc, p, log, steps, 0.0, loop.substeps)
-        err = max(m["max_abs_error_deg"]) if m["faults"] == 0 else math.inf
+        worst = runner.worst_error(m)
+        err = worst if m["faults"] == 0 and worst is not None else math.inf
         rows.append({"sample": i, "max_error_deg": err, "faults": m["faults"], "first_fault_s": m["first_fault_s"]})
     return rows
 
@@ -300,7 +301,7 @@ def sweep_point(params_file: str, changes: dict, index: int, directory: str) -> 
         rng_run = runner.run(sc, pf, setpoints=sp, stop_motor_angle=2 * math.pi)
     except (ParamsError, SynthesisError) as err:
         return {**row, "error": str(err)}
-    return {**row, "max_error_deg": max(both["max_abs_error_deg"]), "max_tension_N": both["max_tension_N"],
+    return {**row, "max_error_deg": runner.worst_error(both), "max_tension_N": both["max_tension_N"],
             "faults": both["faults"], "range_deg": rng_run.metrics["roll_at_stop_deg"],
             "range_faults": rng_run.metrics["faults"], "range_stopped_by_rule": rng_run.metrics["stopped_by_rule"]}
 

@@ -100,7 +100,8 @@ def measure(sc: Scenario, p: Params, log: Log, steps: int, wall: float, substeps
     # After the settle period, and only while healthy: once faulted the motors stop and the
     # error only says how far the unactuated joint drifted.
     after = (t > sc.settle + 1e-9) & (faults == 0)
-    e = err[after] if after.any() else np.zeros((1, 2))
+    e = err[after]
+    measured = bool(after.any())       # a run faulted before the settle time has no error to report: None
     tracking = log.stack("tracking", 2)
     switch = [float(t[np.argmax(tracking[:, i] > 0)]) if tracking[:, i].any() else None for i in range(2)]
     sim_time = steps * p.control.dt
@@ -120,8 +121,8 @@ def measure(sc: Scenario, p: Params, log: Log, steps: int, wall: float, substeps
         extra["cycles"] = [{"max_velocity": v, "acceleration": a} for v, a in cycles]
     return {
         **extra,
-        "max_abs_error_deg": [float(v) for v in np.max(np.abs(e), axis=0)],
-        "rms_error_deg": [float(v) for v in np.sqrt(np.mean(e**2, axis=0))],
+        "max_abs_error_deg": [float(v) for v in np.max(np.abs(e), axis=0)] if measured else None,
+        "rms_error_deg": [float(v) for v in np.sqrt(np.mean(e**2, axis=0))] if measured else None,
         "sim_time_s": sim_time,
         "wall_time_s": wall,
         "real_time_factor": sim_time / wall if wall > 0 else math.inf,
@@ -139,8 +140,15 @@ def measure(sc: Scenario, p: Params, log: Log, steps: int, wall: float, substeps
     }
 
 
+def worst_error(metrics: dict) -> float | None:
+    """The larger axis's max error (deg) after the settle time; None when none was measured (a fault before it)."""
+    err = metrics["max_abs_error_deg"]
+    return None if err is None else max(err)
+
+
 def holds(metrics: dict) -> bool:
-    return metrics["faults"] == 0 and max(metrics["max_abs_error_deg"]) <= HOLD_LIMIT_DEG
+    worst = worst_error(metrics)
+    return metrics["faults"] == 0 and worst is not None and worst <= HOLD_LIMIT_DEG
 
 
 def rest_motor_angles(p: Params, model, theta0: np.ndarray) -> np.ndarray:
@@ -249,7 +257,7 @@ def tune(sc: Scenario, params_file: Path | str) -> tuple[dict[str, float], list[
             for kd in TUNING_GRID["kd"]:
                 ov = {"TSA_TRACKING_KP": kp, "TSA_TRACKING_KI": ki, "TSA_TRACKING_KD": kd}
                 m = run(sc, params_file, overrides=ov).metrics
-                trials.append({"kp": kp, "ki": ki, "kd": kd, "max_error_deg": max(m["max_abs_error_deg"]),
+                trials.append({"kp": kp, "ki": ki, "kd": kd, "max_error_deg": worst_error(m) if worst_error(m) is not None else math.inf,
                                "faults": m["faults"]})
     ok = [t for t in trials if t["faults"] == 0 and math.isfinite(t["max_error_deg"])]
     if not ok:

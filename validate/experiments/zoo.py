@@ -53,7 +53,7 @@ def _scenario_metrics(key: str, params_file: Path, short: bool = False) -> dict:
     from . import runner
     from .scenarios import SCENARIOS
     m = runner.run(SCENARIOS[key], params_file, short=short).metrics
-    return {"max_error_deg": float(max(m["max_abs_error_deg"])), "faults": int(m["faults"]),
+    return {"max_error_deg": runner.worst_error(m), "faults": int(m["faults"]),
             "first_fault_s": m.get("first_fault_s"), "tracking_switch_s": m.get("tracking_switch_s")}
 
 
@@ -145,6 +145,8 @@ def missed_goals(m: dict) -> str:
             continue
         if s["faults"]:
             out.append(f"{key}: fault {s['faults']} at {s['first_fault_s']} s")
+        elif s["max_error_deg"] is None:
+            out.append(f"{key}: no error measured after the settle time")
         elif not s["max_error_deg"] <= goal:
             out.append(f"{key}: {s['max_error_deg']:.3g} deg > {goal} deg")
     ident = m.get("identify")
@@ -165,8 +167,9 @@ def summarize(rows: list[dict]) -> dict:
     n = len(rows)
     counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
     generated = [r for r in rows if r["status"] in ("held", "generated")]
-    worst = max((r["metrics"]["both"]["max_error_deg"] for r in generated if "both" in r["metrics"]), default=None)
-    worst_chirp = max((r["metrics"]["chirp_roll"]["max_error_deg"] for r in generated if "chirp_roll" in r["metrics"]),
+    worst = max((e for r in generated if (e := r["metrics"].get("both", {}).get("max_error_deg")) is not None),
+                default=None)
+    worst_chirp = max((e for r in generated if (e := r["metrics"].get("chirp_roll", {}).get("max_error_deg")) is not None),
                       default=None)
     holding = sum(r["metrics"].get("holds", False) for r in generated)
     return {"designs": n, "generated": len(generated), "held": counts["held"], "missed_goals": counts["generated"],

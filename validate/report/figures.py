@@ -56,7 +56,8 @@ def closed_loop_figure(result, path: Path, motor_angle_max: float | None = None)
     ax.legend(loc="upper right", fontsize=8, ncol=5)
     ax.grid(alpha=0.3)
     err, switch = m["max_abs_error_deg"], m["tracking_switch_s"]
-    line = f"max |error| after {m['error_measured_after_s']:g} s: roll {err[0]:.2f} deg, pitch {err[1]:.2f} deg"
+    line = (f"max |error| after {m['error_measured_after_s']:g} s: roll {err[0]:.2f} deg, pitch {err[1]:.2f} deg"
+            if err is not None else f"no error measured after {m['error_measured_after_s']:g} s (faulted before)")
     if result.scenario.figure == "startup":      # Fig. 15's style: when each axis leaves the windup gains
         line = f"windup -> tracking at {' / '.join('never' if s is None else f'{s:.3f} s' for s in switch)}; {line}"
     fig.suptitle(f"{result.scenario.title} [{result.key}]\n{line}", fontsize=11)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..experiments.runner import worst_error
 from ..experiments.scenarios import SCENARIOS
 from ..experiments.zoo import GOALS as IDENTIFY_GOALS      # the identification's goals, the zoo's
 
@@ -36,14 +37,20 @@ def _runs(S: dict, keys: list[str]) -> dict[str, dict]:
     return out
 
 
+def _or_inf(x: float | None) -> float:
+    """None (not measured) sorts as the worst."""
+    return float("inf") if x is None else x
+
+
 def _tracking(S: dict, figures: dict, limit: float) -> Verdict:
     runs = _runs(S, TRACKING)
     if not runs:
         return Verdict("Tracking", NOT_RUN, "no tracking scenario in this report", "scenarios", None)
-    worst = max(runs, key=lambda k: max(runs[k]["max_abs_error_deg"]))
-    err = max(runs[worst]["max_abs_error_deg"])
-    ok = all(m["faults"] == 0 for m in runs.values()) and err <= limit
-    return Verdict("Tracking", MET if ok else MISSED, f"worst {err:.3f}° ({worst}), goal ≤ {limit:g}°, "
+    worst = max(runs, key=lambda k: _or_inf(worst_error(runs[k])))
+    err = worst_error(runs[worst])
+    ok = all(m["faults"] == 0 for m in runs.values()) and err is not None and err <= limit
+    shown = "n/a" if err is None else f"{err:.3f}°"
+    return Verdict("Tracking", MET if ok else MISSED, f"worst {shown} ({worst}), goal ≤ {limit:g}°, "
                    f"{sum(m['faults'] == 0 for m in runs.values())}/{len(runs)} fault-free", "scenarios",
                    figures.get(worst))
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import html
+import math
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -12,6 +13,7 @@ from typing import get_args
 import jinja2
 
 from derive.model.plant_numbers import STEP_FACTOR
+from ..experiments.runner import worst_error
 from ..experiments.scenarios import PAPER_FMIN_SLOPES, PAPER_TRACKING_BOUND_DEG, SCENARIOS, PaperRow, Scenario
 from .glance import verdicts
 
@@ -33,11 +35,13 @@ def _fault_names(bits: int) -> str:
 
 def _tracking_row(k: str, m: dict, sc: Scenario) -> dict:
     """Fig. 16's experiments: the maximum error against the paper's bound."""
-    worst = max(m["max_abs_error_deg"])
+    worst = worst_error(m)
     gains = "the paper's gains" if not k.endswith("_auto") else m.get("gains_text", "auto gains")
     if m["faults"]:
         sentence = (f"With {gains} the loop does not hold in this model: fault "
                     f"({_fault_names(m['faults'])}) at {_fmt(m['first_fault_s'])} s.")
+    elif worst is None:
+        sentence = f"With {gains} no error was measured after the settle time."
     elif worst > 5.0:
         sentence = (f"With {gains} the loop does not hold in this model: it oscillates with a growing "
                     f"error ({worst:.2f} deg) without latching a fault.")
@@ -79,7 +83,7 @@ def _mass_row(k: str, m: dict, sc: Scenario) -> dict:
     """Fig. 19 / Table IV: whether the loop holds with the follower's added mass."""
     return {"what": f"follower mass [{k}]", "paper": sc.paper,
             "sim": f"max {_fmt(m['max_abs_error_deg'])} deg, faults: {_fault_names(m['faults'])}",
-            "note": "Holds the loop." if not m["faults"] and max(m["max_abs_error_deg"]) < 5 else
+            "note": "Holds the loop." if not m["faults"] and (worst_error(m) or math.inf) < 5 else
             "Does not hold the loop with these gains in this model."}
 
 

@@ -32,7 +32,7 @@ FEATURES = {
 
 def explaining_features(rows: list[dict], k: int = 3) -> list[tuple[str, float]]:
     """The k features with the largest |Spearman rank correlation| with the `both` tracking error."""
-    gen = [r for r in rows if "both" in r["metrics"]]
+    gen = [r for r in rows if r["metrics"].get("both", {}).get("max_error_deg") is not None]
     if len(gen) < 3:
         return [(name, float("nan")) for name in list(FEATURES)[:k]]
     err = np.array([r["metrics"]["both"]["max_error_deg"] for r in gen])
@@ -52,8 +52,8 @@ def zoo_figure(doc: dict, path: Path) -> Path:
     fig, axes = plt.subplots(1, len(feats), figsize=(4.3 * len(feats), 4.0), squeeze=False)
     styles = {"held": ("tab:green", "o"), "generated": ("tab:orange", "s"), "refused": ("tab:red", "x"),
               "traceback": ("k", "*")}
-    errs = [r["metrics"]["both"]["max_error_deg"] for r in rows if "both" in r["metrics"]]
-    floor = 0.5 * min([e for e in errs if e > 0], default=0.01)
+    errs = [r["metrics"].get("both", {}).get("max_error_deg") for r in rows]
+    floor = 0.5 * min([e for e in errs if e is not None and e > 0], default=0.01)
     for ax, (name, rho) in zip(axes[0], feats):
         unit, f = FEATURES[name]
         for status, (color, marker) in styles.items():
@@ -61,7 +61,7 @@ def zoo_figure(doc: dict, path: Path) -> Path:
             if not sel:
                 continue
             x = [f(r["params"]) for r in sel]
-            y = [r["metrics"]["both"]["max_error_deg"] if "both" in r["metrics"] else floor for r in sel]
+            y = [e if (e := r["metrics"].get("both", {}).get("max_error_deg")) is not None else floor for r in sel]
             label = {"generated": "generated, a goal missed"}.get(status, status)
             ax.scatter(x, y, c=color, marker=marker, s=22, label=f"{label} ({len(sel)})")
         ax.axhline(0.5, color="k", ls=":", lw=1, label="goal 0.5 deg")
