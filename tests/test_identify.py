@@ -65,7 +65,13 @@ def test_base_parameters_and_their_rank():
 # the synthesis learned to exclude what the mismatched plant cannot hold; on that run its I_11 comes out 5.0 %
 # high, at this test's bound).
 EXCITE_GAINS = {"mass_none": (347.2, 30.0), "mass_plus100": (268.8, 12.25), "mass_plus200": (208.1, 12.25),
-                "mass_plus300": (208.1, 10.78)}
+                "mass_plus300": (208.1, 10.78), "tilted_gravity": (268.8, 12.25)}
+# Files that are not in params/: l2 = 8 mm, 120 g, gravity tilted 60 deg (the shipped files all have l2 = 0).
+FIXTURES = {"tilted_gravity": ROOT / "tests" / "fixtures" / "zoo" / "tilted_gravity.toml"}
+
+
+def _file(name: str):
+    return FIXTURES.get(name, PARAMS / f"{name}.toml")
 
 
 def _excite_log(plant_name: str, tmp_path, engine: str = "compiled", drive_first_order: bool = False):
@@ -73,12 +79,12 @@ def _excite_log(plant_name: str, tmp_path, engine: str = "compiled", drive_first
     from derive.synthesis.tuning import pid_from_pole
     sc = SCENARIOS["excite"]
     kps, omega = EXCITE_GAINS[plant_name]
-    gains = {"control.kps": kps}
+    gains = {"control.kps": kps, "control.gains": "manual"}
     for mode, pole in (("windup", omega / 2), ("tracking", omega)):
         g = pid_from_pole(pole)
         gains.update({f"control.{mode}.kp": g.kp, f"control.{mode}.ki": g.ki, f"control.{mode}.kd": g.kd})
-    pf = runner.variant(PARAMS / f"{plant_name}.toml", gains, f"{plant_name}_excite_gains", runner.CACHE / "tuned")
-    truth = load(PARAMS / f"{plant_name}.toml")
+    pf = runner.variant(_file(plant_name), gains, f"{plant_name}_excite_gains", runner.CACHE / "tuned")
+    truth = load(_file(plant_name))
     plant_p, _ = runner.bundle_for(runner.variant(pf, dict(sc.param_changes), f"{truth.name}_excite_plant",
                                                   runner.CACHE / "variants"))
     cfg = PlantConfig(plant_p, sensors=sc.sensors, engine=engine, drive_first_order=drive_first_order)
@@ -94,8 +100,8 @@ def _check_identified(truth, out_toml):
     assert abs(ident.string.stiffness / truth.string.stiffness - 1) <= 0.03
     assert abs(ident.string.radius / truth.string.radius - 1) <= 0.03
     ft, fi = _functions(truth), _functions(ident)
-    g_scale = max(max(np.max(np.abs(np.array(ft["triad_gravity"](th)))) for th in GRID),
-                  truth.follower.mass * 9.81 * truth.geometry.r)
+    # G's own scale: its largest entry over the grid (mass_none's is a tenth of m g r)
+    g_scale = max(np.max(np.abs(np.array(ft["triad_gravity"](th)))) for th in GRID)
     for th in GRID:
         D, Di = np.array(ft["triad_mass"](th)), np.array(fi["triad_mass"](th))
         assert np.linalg.norm(Di - D, 2) <= 0.05 * np.linalg.norm(D, 2), th
@@ -142,3 +148,16 @@ def test_identify_asks_for_the_mass_when_base_cannot_represent_the_follower(tmp_
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2 and "--mass" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
     assert not (tmp_path / "o.toml").exists()
+
+
+def test_identification_with_the_follower_frame_above_the_pivot(tmp_path):
+    """l2 = 8 mm (tests/fixtures/zoo/tilted_gravity.toml, its own file as BASE): the regressor's first moment
+    is about the pivot, m (rho + l2 e_z), so the identified centre of mass in the follower frame is that
+    moment / m less l2; unshifted it would be 8 mm off and G ~20 % off. K_L, r_s, D and G as for the others,
+    and the centre of mass itself within 1 mm."""
+    truth, log = _excite_log("tilted_gravity", tmp_path)
+    assert truth.geometry.l2 > 0.005
+    identify(log, _file("tilted_gravity"), tmp_path / "id.toml", mass=truth.follower.mass)
+    _check_identified(truth, tmp_path / "id.toml")
+    got = load(tmp_path / "id.toml").follower.com
+    assert np.max(np.abs(np.array(got) - np.array(truth.follower.com))) < 1e-3, got
