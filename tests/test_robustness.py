@@ -64,6 +64,21 @@ mutation = st.one_of(
     st.tuples(st.just("scale"), st.sampled_from(PATHS), st.sampled_from([0.0, -1.0, 0.5, 2.0, 1e-3, 10.0, 1e6])),
     st.tuples(st.just("add"), st.sampled_from(PATHS), st.text(min_size=1, max_size=6)),
 )
+# Towards valid files: a real number of the file nudged by at most 3 %, or an optional table dropped. A
+# document of these (three of four examples) should generate; the hostile ones above test the refusals.
+def _leaf(doc: dict, path: tuple):
+    for part in path:
+        doc = doc.get(part) if isinstance(doc, dict) else None
+    return doc
+
+
+FLOAT_PATHS = [path for path in PATHS if isinstance(_leaf(paper_doc(), path), float)]
+benign = st.one_of(
+    st.tuples(st.just("scale"), st.sampled_from(FLOAT_PATHS), st.floats(0.97, 1.03)),
+    st.tuples(st.just("delete"), st.just(("limits",)), st.none()),
+)
+documents = st.sampled_from(("benign", "benign", "benign", "hostile")).flatmap(
+    lambda kind: st.lists(benign if kind == "benign" else mutation, min_size=1, max_size=3))
 
 
 def _apply(doc, mut):
@@ -96,9 +111,18 @@ def _toml(doc) -> str:
     return text
 
 
-@settings(max_examples=int(__import__("os").environ.get("TSA_HYPOTHESIS_EXAMPLES", "40")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.lists(mutation, min_size=1, max_size=3))
-def test_loader_generates_or_fails_cleanly(mutations):
+def test_loader_generates_or_fails_cleanly():
+    """Every document generates (and its C compiles) or is refused in one line with exit 2; at least half
+    of the examples generate, so the generating branch is tested as much as the refusals."""
+    outcomes: list[int] = []
+    examples = int(__import__("os").environ.get("TSA_HYPOTHESIS_EXAMPLES", "30"))
+    settings(max_examples=examples, deadline=None, derandomize=True, database=None,
+             suppress_health_check=[HealthCheck.too_slow])(given(documents)(_generates_or_fails_cleanly))(outcomes)
+    assert len(outcomes) >= examples // 2, len(outcomes)
+    assert outcomes.count(0) >= len(outcomes) / 2, outcomes
+
+
+def _generates_or_fails_cleanly(outcomes: list[int], mutations) -> None:
     doc = paper_doc()
     for mut in mutations:
         _apply(doc, mut)
@@ -117,6 +141,7 @@ def test_loader_generates_or_fails_cleanly(mutations):
         assert not leftovers
         from hypothesis import event
         event(f"rc={rc}")
+        outcomes.append(rc)
         if rc == 0:
             assert (out / "c" / "tsa_controller.c").exists() and (out / "python" / "__init__.py").exists()
             subprocess.run(["gcc", *toolchain.STRICT, "-fsyntax-only", "-I", str(out / "c"),
