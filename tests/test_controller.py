@@ -477,3 +477,69 @@ def test_golden_compare_reports_every_planted_difference(tmp_path):
     gone.write_bytes(kept)
     (fresh / "c" / "stray.c").write_text("int x;\n")
     assert compare(GEN, fresh) == [f"{GEN / 'c' / 'stray.c'}: generated but not committed"]
+
+
+def _paper_selection(F, f_min: float) -> int | None:
+    """Section II-C, lines 1-7 as printed (1-based f_ij in the paper, 0-based here); the last surviving column."""
+    s = [True, True, True]                                  # 1: s <- [T T T]
+    if F[1][2] > f_min: s[1] = False                        # 2: if f_23 > f_min then s_2 <- F else s_3 <- F
+    else: s[2] = False
+    if F[2][0] > f_min: s[2] = False                        # 3: if f_31 > f_min then s_3 <- F else s_1 <- F
+    else: s[0] = False
+    if F[0][1] >= f_min: s[0] = False                       # 4: if f_12 >= f_min then s_1 <- F else s_2 <- F
+    else: s[1] = False
+    chosen = None
+    for i in range(3):                                      # 5-7: f <- f_{*,i} for each s_i = T
+        if s[i]:
+            chosen = i
+    return chosen
+
+
+def test_c_and_reference_select_the_papers_column_and_use_the_documented_constants(ctl, ref, rng):
+    """An independent reference, not derive/constants.py nor allocation.select_column: the selection written
+    here from the paper's lines 1-7 on F of the generated triad_force_matrix at the step's own torque, and the
+    bundle README's constants by what they do: an encoder step above 1.5 x max velocity x dt is a jump (bit 2),
+    one below is not; the pretension winds at most 0.25 x max velocity; a string within 1 % of f_min of its
+    target is tensioned; the fault bits in the README's order."""
+    py = _python_model(GEN)
+    fm = py.load("triad_force_matrix")
+    cols = set()
+    for x, a, b in _paired_runs(ctl, ref, rng, 40, 30):
+        if np.all(a.torque == 0):
+            continue                                         # the pretension: no torque, no selection
+        for out in (a, b):
+            F = np.array(fm(np.asarray(x["theta"], float), np.asarray(out.torque, float))[0])
+            col = _paper_selection(F, P.string.f_min)
+            assert col is not None
+            np.testing.assert_allclose(out.force_setpoint, F[:, col], rtol=1e-9)
+            cols.add(col)
+    assert cols == {0, 1, 2}
+    w, dt = P.motor.max_velocity, P.control.dt
+    for c in (ctl, ref):
+        for step, bit in ((1.49 * w * dt, 0), (1.51 * w * dt, 1 << 2)):
+            _into_tracking(c) if c is ctl else _into_tracking_ref(c)
+            r = c.step(*_args(_healthy(motor_angle=[78.0 + step, 78.0, 78.0])))
+            assert r.faults == bit, (step, r.faults)
+        c.init()                                             # every string far below its target: full rate
+        r = c.step(*_args(_healthy(force=[0.5, 0.5, 0.5], motor_angle=[0.0, 0.0, 0.0])))
+        assert np.allclose(r.motor_command, 0.25 * w, rtol=1e-12), r.motor_command
+        c.init()                                             # 0.9 % of f_min short: tensioned, the cascade runs
+        target = c.step(*_args(_healthy(force=[0.5, 0.5, 0.5], motor_angle=[0.0, 0.0, 0.0]))).force_setpoint
+        c.init()
+        c.step(*_args(_healthy(force=list(np.asarray(target) - 0.009 * P.string.f_min))))
+        assert (c.pretensioned() if c is ctl else c.pretensioned)
+        c.init()
+        c.step(*_args(_healthy(force=list(np.asarray(target) - 0.011 * P.string.f_min))))
+        assert not (c.pretensioned() if c is ctl else c.pretensioned)    # 1.1 % short: still pretensioning
+    c = ctl                                                  # bit order of the README's fault table
+    c.init()
+    assert c.step(*_args(_healthy(qd=[math.nan, 0.0]))).faults == 1 << 0
+    c.init()
+    assert c.step(*_args(_healthy(theta=[0.0, -0.80]))).faults == 1 << 1
+
+
+def _into_tracking_ref(r):
+    """_into_tracking for the Python reference."""
+    r.init()
+    r.step(*_args(_healthy(theta=[0.001, 0.001])))
+    assert r.step(*_args(_healthy(theta=[0.0, 0.0]))).tracking == (1, 1)
