@@ -295,7 +295,8 @@ def markdown(r: dict) -> str:
          + (" **Quick run (tiny repetition counts).**" if r["quick"] else ""), "",
          "## Goals", "", "| goal | value | limit | verdict |", "|---|---|---|---|"]
     for g in r["goals"]:
-        L.append(f"| {g['goal']} | {_f(float(g['value']), 3)} | {_f(float(g['limit']), 1)} | {'**met**' if g['met'] else '**not met**'} |")
+        value = None if g["value"] is None else float(g["value"])      # None: no figure (loops that disagree)
+        L.append(f"| {g['goal']} | {_f(value, 3)} | {_f(float(g['limit']), 1)} | {'**met**' if g['met'] else '**not met**'} |")
     L += ["", "## One controller step (both axes tracking, gcc -O2)", "",
           "| implementation | ns per step | instructions per step | vs generated |", "|---|---|---|---|"]
     gi = s["generated_double"]["instructions"]

@@ -52,3 +52,10 @@ ADAPT_RATE = 1.0               # sigma per second: the largest change of the est
 ADAPT_J_MIN = 1e-7             # kg m^2: the projection keeps each principal inertia about the pivot above it
 FAULT_NAMES: tuple[str, ...] = tuple(name for name, _ in FAULTS)
 FAULT_BIT: dict[str, int] = {name: 1 << i for i, name in enumerate(FAULT_NAMES)}
+
+
+def fault_names(bits: int, sep: str = ", ") -> str:
+    """A fault word as FAULT_NAMES (bit 0 first) joined by sep, "none" when 0; an unknown bit as "bit N"."""
+    bits = int(bits)
+    names = [FAULT_NAMES[i] if i < len(FAULT_NAMES) else f"bit {i}" for i in range(bits.bit_length()) if bits >> i & 1]
+    return sep.join(names) or "none"

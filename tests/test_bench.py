@@ -113,3 +113,19 @@ def test_readme_benchmark_figures_come_from_the_committed_results():
     from bench.summary import block_in, readme_block
     committed = json.loads((ROOT / "bench" / "results.json").read_text())
     assert block_in(ROOT / "README.md") == readme_block(committed)
+
+
+def test_results_page_when_the_numpy_loop_disagrees():
+    """bench/run.py's page from the committed results with the NumPy loop disagreeing: no speed ratio (None),
+    its goal "n/a" and not met; the page renders (no float(None))."""
+    import copy
+    from bench.run import markdown
+    r = copy.deepcopy(json.loads((ROOT / "bench" / "results.json").read_text()))
+    r["simulation"].update({"speedup_vs_numpy": None, "numpy_vs_sil_agree": False, "numpy_vs_sil_max_theta_diff_rad": 0.1})
+    for g in r["goals"]:
+        if "NumPy" in g["goal"]:
+            g.update({"value": None, "met": False})
+    page = markdown(r)
+    row = next(line for line in page.splitlines() if "faster than NumPy" in line and line.startswith("|"))
+    assert "| n/a |" in row and "**not met**" in row, row
+    assert "no ratio: the loops disagree" in page

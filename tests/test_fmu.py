@@ -37,6 +37,9 @@ def test_fmu_validates(fmu_path):
     assert names["q[1]"].causality == "input" and names["q[1]"].unit == "rad"
     assert names["motor_command[3]"].causality == "output" and names["faults"].type == "Integer"
     assert names["kps"].causality == "calculatedParameter"
+    from derive.constants import FAULTS
+    for i, (name, _) in enumerate(FAULTS):           # every bit of the word named in its description
+        assert f"{1 << i} {name}" in names["faults"].description, (name, names["faults"].description)
 
 
 def test_fmu_equals_bundle(fmu_path, rng):

@@ -131,3 +131,16 @@ def test_a_missed_fault_or_a_failed_identification_is_not_a_pass():
     assert {v.capability: v for v in verdicts(bad, None, {}, 1.8)}["Identification"].status == MISSED
     far = {"identification": {"stiffness_rel_error": 0.2, "radius_rel_error": 0.0, "first_moment_rel_error": 0.0}}
     assert {v.capability: v for v in verdicts(far, None, {}, 1.8)}["Identification"].status == MISSED
+
+
+def test_fault_names_cover_every_bit_of_the_fault_word():
+    """The report, the summary table and the terminal name each fault bit from derive/constants.py FAULTS,
+    the adaptation's bit 6 included (a page that names bits 0-5 only prints it as "none")."""
+    from derive.constants import FAULTS
+    from validate.commands import fault_names
+    from validate.report import page
+    assert len(FAULTS) == 7
+    for i, (name, _) in enumerate(FAULTS):
+        assert page._fault_names(1 << i) == name and fault_names(1 << i) == name
+    assert page._fault_names(0) == "none" and page._fault_names((1 << 6) | (1 << 3)) == "slack, adapt"
+    assert page._fault_names(1 << 9) == "bit 9"

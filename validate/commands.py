@@ -15,7 +15,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from derive.constants import FAULT_NAMES
+from derive import constants
 from derive.params import load
 from derive.synthesis.resolve import SynthesisError
 
@@ -163,8 +163,7 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
 
 def fault_names(bits: int) -> str:
     """The fault word as names (derive/constants.py FAULT_NAMES, bit 0 first), "none" when 0."""
-    names = [name for i, name in enumerate(FAULT_NAMES) if int(bits) >> i & 1]
-    return ",".join(names) or "none"
+    return constants.fault_names(bits, ",")
 
 
 def summary_table(metrics: dict) -> str:

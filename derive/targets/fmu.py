@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import __version__
 from ..codegen.c_literals import c_literal
+from ..constants import FAULT_NAMES
 from ..codegen.config import CodegenConfig
 from ..codegen.jinja_env import environment
 from ..codegen.naming import Naming
@@ -76,7 +77,8 @@ def controller_variables(p: Params) -> tuple[list[dict], list[dict], list[dict]]
                                 ("torque", 2, "N.m", "C2 joint torque"), ("force_setpoint", 3, "N", "C3 tension setpoint")):
         for i in range(n):
             add(f"{field}[{i + 1}]", "output", f"s->out.{field}[{i}]", unit, f"{doc}, {i + 1}", initial="exact", start=0.0)
-    add("faults", "output", "s->out.faults", "", "latched fault bits (0 = healthy)", "Integer", initial="exact", start=0)
+    add("faults", "output", "s->out.faults", "", "latched fault bits (0 = healthy): "
+        + ", ".join(f"{1 << i} {name}" for i, name in enumerate(FAULT_NAMES)), "Integer", initial="exact", start=0)
     for i in range(2):
         add(f"tracking[{i + 1}]", "output", f"s->out.tracking[{i}]", "", f"axis {i + 1}: 0 windup, 1 tracking", "Integer",
             initial="exact", start=0)

@@ -12,6 +12,7 @@ from typing import get_args
 
 import jinja2
 
+from derive.constants import fault_names
 from derive.model.plant_numbers import STEP_FACTOR
 from ..experiments.runner import worst_error
 from ..experiments.scenarios import PAPER_FMIN_SLOPES, PAPER_TRACKING_BOUND_DEG, SCENARIOS, PaperRow, Scenario
@@ -29,8 +30,8 @@ def _fmt(x, digits=2):
 
 
 def _fault_names(bits: int) -> str:
-    names = ("non-finite input", "joint angle", "motor angle", "slack string", "allocation", "load cell stuck")
-    return ", ".join(n for i, n in enumerate(names) if bits & (1 << i)) or "none"
+    """Every bit of the fault word by its name in derive/constants.py (bit 6, adaptation, among them)."""
+    return fault_names(bits)
 
 
 def _tracking_row(k: str, m: dict, sc: Scenario) -> dict:
