@@ -10,7 +10,7 @@ GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py derive/*/*/*.py) $(wildcard t
 	$(wildcard firmware/footprint.json)
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports montecarlo sweep chain zoo
+.PHONY: mutants mutants-quick paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports montecarlo sweep chain zoo
 # System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind, and a headless
 # Chromium that opens the report the way a person does.
 APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm chromium-headless-shell
@@ -53,6 +53,8 @@ help:
 	@echo "make paper-bundle    build/paper/: the bundle of params/paper.toml with Table II's printed gains"
 	@echo "make errata          check the paper's printed formulas against the derivation"
 	@echo "make test            run the test suite (includes check-generated)"
+	@echo "make mutants         apply each curated fault of tests/mutants/ and run the tests that must catch it: build/mutants/report.md"
+	@echo "make mutants-quick   the CI subset of make mutants"
 	@echo "make fuzz            10^6 hostile inputs to the controller step under ASan + UBSan"
 	@echo "make fmu             build/fmu/triad_controller.fmu and triad_plant.fmu (FMI 2.0 co-simulation, linux64)"
 	@echo "make firmware-test   the float bundle on QEMU's Cortex-M4F, compared with the host"
@@ -93,6 +95,14 @@ check-generated: | $(INSTALLED)
 
 test: check-generated | $(INSTALLED)
 	$(PY) -m pytest -n 2 --dist loadfile
+
+# The mutation run (tests/mutants/): each curated fault alone in a scratch copy, generated/ regenerated, the tests
+# that must catch it run; build/mutants/report.md. A survivor fails. mutants-quick: the CI subset.
+mutants: | $(INSTALLED)
+	$(PY) -m tests.mutants.runner --jobs 2
+
+mutants-quick: | $(INSTALLED)
+	$(PY) -m tests.mutants.runner --quick --jobs 2
 
 # Generated code and pipeline against the alternatives: bench/results.md (committed).
 # The joint for other engines: build/export/paper.xml (MuJoCo) and paper.urdf (ROS, Pinocchio).

@@ -144,3 +144,24 @@ def test_fault_names_cover_every_bit_of_the_fault_word():
         assert page._fault_names(1 << i) == name and fault_names(1 << i) == name
     assert page._fault_names(0) == "none" and page._fault_names((1 << 6) | (1 << 3)) == "slack, adapt"
     assert page._fault_names(1 << 9) == "bit 9"
+
+
+def test_scenario_table_cells_are_the_numbers_of_metrics_json(report):
+    """Each scenario row of the report's table against metrics.json, parsed from the HTML: the max and rms
+    errors per axis (2 decimals), the faults by name, holds, simulated seconds, each in its own column."""
+    from derive.constants import fault_names
+    metrics = json.loads((report / "metrics.json").read_text())["scenarios"]
+    html = (report / "index.html").read_text()
+    table = html.split('<h2 id="scenarios">', 1)[1].split("</table>", 1)[0]
+    rows = {}
+    for match in re.finditer(r"<tr><td><a href=\"#([^\"]+)\">(.*?)</tr>", table, re.S):
+        cells = [re.sub(r"<[^>]+>", " ", c).strip() for c in re.findall(r"<td[^>]*>(.*?)</td>", "<td>" + match.group(2), re.S)]
+        rows[match.group(1)] = cells
+    assert set(rows) == set(metrics) and len(rows) >= 2
+    for key, m in metrics.items():
+        cells = rows[key]
+        nums = lambda text: [float(v) for v in re.findall(r"-?\d+\.\d+", text)]
+        assert nums(cells[3]) == pytest.approx([round(v, 2) for v in m["max_abs_error_deg"]], abs=0.0051), (key, cells)
+        assert nums(cells[4]) == pytest.approx([round(v, 2) for v in m["rms_error_deg"]], abs=0.0051), (key, cells)
+        assert cells[5] == fault_names(m["faults"]) and cells[6] == ("yes" if m["holds"] else "no")
+        assert float(cells[7]) == pytest.approx(m["sim_time_s"], abs=0.051)
