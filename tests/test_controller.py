@@ -123,6 +123,17 @@ def test_current_mode_matches_reference(current_mode, rng):
     assert inside > 0.9 * 30 * 30 * 3              # compared where the clamp does not hide the terms
 
 
+def test_current_mode_command_is_clamped_to_the_max_current(current_mode):
+    """Current mode: a load cell reading far above the setpoint asks for -k_ps 10^4 N, about -100 A; the motor gets
+    -max_current, in the C and the reference."""
+    p, c, r = current_mode
+    for ctl_ in (c, r):
+        ctl_.init()
+        out = ctl_.step(*_args(_healthy(force=[1e4, 1e4, 1e4])))
+        assert out.faults == 0, out
+        np.testing.assert_allclose(out.motor_command, -p.motor.max_current, rtol=1e-12)
+
+
 def test_float_bundle_matches_double_reference(float_ctl, ref, rng):
     """Float C vs double reference: 1e-4 relative on forces and on commands (relative to k_ps |f|,
     the size of the terms whose difference is the command). Steps whose pre-deadband command lies

@@ -29,8 +29,10 @@ from .catalog import MUTANTS, QUICK, Mutant
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "build" / "mutants"
-# Not copied into a scratch tree: caches, environments, outputs, version control.
-SKIP = {".git", ".venv", "build", "report", "__pycache__", ".pytest_cache", ".hypothesis", ".tsa-staging"}
+# Not copied into a scratch tree: at the top, outputs, environments, version control; anywhere, caches and
+# build products (generated/c/build after the bundle's own make).
+TOP_SKIP = {".git", ".venv", "build", "report"}
+SKIP = {"__pycache__", ".pytest_cache", ".hypothesis", "build"}
 SEED_CACHES = ("synthesis", "validate", "clib")     # build/ caches keyed by content: reused, not rebuilt
 GENERATE = ["-m", "derive", "generate", "--params", "params/paper_auto.toml", "--out", "generated"]
 TIMEOUT_S = 1200
@@ -64,7 +66,7 @@ def _sync(tree: Path) -> None:
                 shutil.rmtree(child) if child.is_dir() else child.unlink()
     tree.mkdir(parents=True, exist_ok=True)
     for child in ROOT.iterdir():
-        if child.name in SKIP:
+        if child.name in TOP_SKIP or child.name in SKIP:
             continue
         if child.is_dir():
             shutil.copytree(child, tree / child.name, ignore=_ignore, symlinks=True)
@@ -204,6 +206,8 @@ def main(argv: list[str] | None = None) -> int:
             tree = free.pop()
         try:
             o = run_one(m, tree)
+        except (OSError, MutantError, subprocess.SubprocessError) as err:     # this mutant not run: a failure
+            o = Outcome(m.id, m.area, m.file, "error", f"{type(err).__name__}: {err}"[:160], 0.0, list(m.tests), m.why)
         finally:
             with lock:
                 free.append(tree)
