@@ -217,9 +217,10 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     with ThreadPoolExecutor(jobs) as pool:
         outcomes = list(pool.map(work, chosen))
-    head = report(outcomes, time.perf_counter() - t0, jobs, args.out)
+    where = args.out / "quick" if args.quick else args.out        # the quick run leaves the full run's report
+    head = report(outcomes, time.perf_counter() - t0, jobs, where)
     print(head)
-    print(f"wrote {args.out / 'report.md'}")
+    print(f"wrote {where / 'report.md'}")
     return 0 if all(o.status == "killed" for o in outcomes) else 1
 
 
