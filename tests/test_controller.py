@@ -97,12 +97,19 @@ def assert_outputs_close(a, b, rtol: float = 1e-9) -> None:
 
 
 def test_c_matches_reference_double(ctl, ref, rng):
-    n = 0
+    """What the comparison visited, not how often: the pretension (no torque yet), windup and tracking on
+    each axis, and every string as the one held at f_min (each of the three columns selected)."""
+    modes, at_f_min = set(), set()
     for x, a, b in _paired_runs(ctl, ref, rng, 100, 40):
         assert a.faults == b.faults == 0 and a.tracking == b.tracking
         assert_outputs_close(a, b)
-        n += 1
-    assert n == 4000
+        if np.all(a.torque == 0):
+            modes.add("pretension")
+        else:
+            modes.update(f"axis{i}:{'tracking' if a.tracking[i] else 'windup'}" for i in range(2))
+            at_f_min.add(int(np.argmin(a.force_setpoint)))
+    assert modes == {"pretension", "axis0:windup", "axis0:tracking", "axis1:windup", "axis1:tracking"}, modes
+    assert at_f_min == {0, 1, 2}
 
 
 def test_current_mode_matches_reference(current_mode, rng):
@@ -114,6 +121,17 @@ def test_current_mode_matches_reference(current_mode, rng):
         assert np.all(np.abs(a.motor_command) <= 0.19)
         inside += int(np.sum(np.abs(a.motor_command) < 0.19))
     assert inside > 0.9 * 30 * 30 * 3              # compared where the clamp does not hide the terms
+
+
+def test_current_mode_command_is_clamped_to_the_max_current(current_mode):
+    """Current mode: a load cell reading far above the setpoint asks for -k_ps 10^4 N, about -100 A; the motor gets
+    -max_current, in the C and the reference."""
+    p, c, r = current_mode
+    for ctl_ in (c, r):
+        ctl_.init()
+        out = ctl_.step(*_args(_healthy(force=[1e4, 1e4, 1e4])))
+        assert out.faults == 0, out
+        np.testing.assert_allclose(out.motor_command, -p.motor.max_current, rtol=1e-12)
 
 
 def test_float_bundle_matches_double_reference(float_ctl, ref, rng):
@@ -299,6 +317,22 @@ def test_fault_broken_string_at_once(ctl):
     _assert_faulted(ctl.step(*_args(_healthy(force=[3.0, 0.2, 3.0]))), 3)
 
 
+def test_fault_broken_string_during_the_pretension(ctl, ref):
+    """Bundle README, "Pretension": a string that the model says is taut (motor wound to mid-stroke:
+    K_L (lambda - l_s) far above f_min / 2) but reads no tension while the strings are still being wound is
+    broken: bit 3 in that period, motors stopped, in the C and the reference alike. Wound to nothing (the
+    model says slack) the same zero reading is a string still to wind, not a fault."""
+    for c in (ctl, ref):
+        c.init()
+        broken = c.step(*_args(_healthy(force=[3.0, 0.0, 3.0])))
+        assert broken.faults == 1 << 3, broken.faults
+        assert np.all(broken.motor_command == 0)
+        c.init()
+        slack = c.step(*_args(_healthy(force=[3.0, 0.0, 3.0], motor_angle=[78.0, 0.0, 78.0])))
+        assert slack.faults == 0 and slack.motor_command[1] > 0          # it winds string 2 instead
+        assert not (ctl.pretensioned() if c is ctl else ref.pretensioned)
+
+
 def test_fault_encoder_jump(ctl):
     _into_tracking(ctl)
     assert ctl.step(*_args(_healthy(motor_angle=[78.3, 78.0, 78.0]))).faults == 0
@@ -338,7 +372,7 @@ def test_healthy_sequences_never_fault(ctl, rng):
 
 def test_hostile_inputs_give_finite_outputs_and_zero_commands_under_fault(ctl, rng):
     specials = np.array([math.nan, math.inf, -math.inf, 1e308, -1e308, 1e-310, -1e-310, 0.0, 1e30, -1e30])
-    n = 0
+    bits, healthy = 0, 0
     for trial in range(10_000):
         if trial % 20 == 0:
             ctl.init()
@@ -353,8 +387,11 @@ def test_hostile_inputs_give_finite_outputs_and_zero_commands_under_fault(ctl, r
         if out.faults:
             assert np.all(out.motor_command == 0)
         assert np.all(np.abs(out.motor_command) <= P.motor.max_velocity)
-        n += 1
-    assert n == 10_000
+        bits |= out.faults
+        healthy += not out.faults
+    # the inputs reached the non-finite, joint-angle and motor-angle checks, and some steps passed them all
+    assert bits & 0b111 == 0b111, bin(bits)
+    assert healthy > 10
 
 
 def test_bundle_builds_with_its_own_makefile_and_cmake(tmp_path):
@@ -421,3 +458,95 @@ def test_check_generated_ignores_build_products(tmp_path):
     assert compare(golden, GEN) == []           # (a fresh generation equals it: check-generated, make test)
     (golden / "c" / "notes.txt").write_text("not a build product\n")
     assert compare(golden, GEN) == [f"{golden / 'c' / 'notes.txt'}: committed but no longer generated"]
+
+
+def test_golden_compare_reports_every_planted_difference(tmp_path):
+    """derive/golden.py's compare() on a copy of generated/ against generated/: identical is []; the last
+    byte of any one file changed (each file in turn, errata.md among them), a file removed and a file added
+    are each reported once, naming that file."""
+    from derive.golden import compare
+    fresh = tmp_path / "fresh"
+    shutil.copytree(GEN, fresh, ignore=shutil.ignore_patterns(".stamp-*"))
+    assert compare(GEN, fresh) == []
+    names = sorted(str(f.relative_to(fresh)) for f in fresh.rglob("*") if f.is_file())
+    assert "errata.md" in names and len(names) > 20
+    for name in names:
+        f = fresh / name
+        data = f.read_bytes()
+        f.write_bytes(data[:-1] + bytes([data[-1] ^ 0x01]))
+        problems = compare(GEN, fresh)
+        assert len(problems) == 1 and f"{GEN / name} differs" in problems[0], (name, problems)
+        f.write_bytes(data)
+    gone = fresh / "c" / "tsa_config.h"
+    kept = gone.read_bytes()
+    gone.unlink()
+    assert compare(GEN, fresh) == [f"{GEN / 'c' / 'tsa_config.h'}: committed but no longer generated"]
+    gone.write_bytes(kept)
+    (fresh / "c" / "stray.c").write_text("int x;\n")
+    assert compare(GEN, fresh) == [f"{GEN / 'c' / 'stray.c'}: generated but not committed"]
+
+
+def _paper_selection(F, f_min: float) -> int | None:
+    """Section II-C, lines 1-7 as printed (1-based f_ij in the paper, 0-based here); the last surviving column."""
+    s = [True, True, True]                                  # 1: s <- [T T T]
+    if F[1][2] > f_min: s[1] = False                        # 2: if f_23 > f_min then s_2 <- F else s_3 <- F
+    else: s[2] = False
+    if F[2][0] > f_min: s[2] = False                        # 3: if f_31 > f_min then s_3 <- F else s_1 <- F
+    else: s[0] = False
+    if F[0][1] >= f_min: s[0] = False                       # 4: if f_12 >= f_min then s_1 <- F else s_2 <- F
+    else: s[1] = False
+    chosen = None
+    for i in range(3):                                      # 5-7: f <- f_{*,i} for each s_i = T
+        if s[i]:
+            chosen = i
+    return chosen
+
+
+def test_c_and_reference_select_the_papers_column_and_use_the_documented_constants(ctl, ref, rng):
+    """An independent reference, not derive/constants.py nor allocation.select_column: the selection written
+    here from the paper's lines 1-7 on F of the generated triad_force_matrix at the step's own torque, and the
+    bundle README's constants by what they do: an encoder step above 1.5 x max velocity x dt is a jump (bit 2),
+    one below is not; the pretension winds at most 0.25 x max velocity; a string within 1 % of f_min of its
+    target is tensioned; the fault bits in the README's order."""
+    py = _python_model(GEN)
+    fm = py.load("triad_force_matrix")
+    cols = set()
+    for x, a, b in _paired_runs(ctl, ref, rng, 40, 30):
+        if np.all(a.torque == 0):
+            continue                                         # the pretension: no torque, no selection
+        for out in (a, b):
+            F = np.array(fm(np.asarray(x["theta"], float), np.asarray(out.torque, float))[0])
+            col = _paper_selection(F, P.string.f_min)
+            assert col is not None
+            np.testing.assert_allclose(out.force_setpoint, F[:, col], rtol=1e-9)
+            cols.add(col)
+    assert cols == {0, 1, 2}
+    w, dt = P.motor.max_velocity, P.control.dt
+    for c in (ctl, ref):
+        for step, bit in ((1.49 * w * dt, 0), (1.51 * w * dt, 1 << 2)):
+            _into_tracking(c) if c is ctl else _into_tracking_ref(c)
+            r = c.step(*_args(_healthy(motor_angle=[78.0 + step, 78.0, 78.0])))
+            assert r.faults == bit, (step, r.faults)
+        c.init()                                             # every string far below its target: full rate
+        r = c.step(*_args(_healthy(force=[0.5, 0.5, 0.5], motor_angle=[0.0, 0.0, 0.0])))
+        assert np.allclose(r.motor_command, 0.25 * w, rtol=1e-12), r.motor_command
+        c.init()                                             # 0.9 % of f_min short: tensioned, the cascade runs
+        target = c.step(*_args(_healthy(force=[0.5, 0.5, 0.5], motor_angle=[0.0, 0.0, 0.0]))).force_setpoint
+        c.init()
+        c.step(*_args(_healthy(force=list(np.asarray(target) - 0.009 * P.string.f_min))))
+        assert (c.pretensioned() if c is ctl else c.pretensioned)
+        c.init()
+        c.step(*_args(_healthy(force=list(np.asarray(target) - 0.011 * P.string.f_min))))
+        assert not (c.pretensioned() if c is ctl else c.pretensioned)    # 1.1 % short: still pretensioning
+    c = ctl                                                  # bit order of the README's fault table
+    c.init()
+    assert c.step(*_args(_healthy(qd=[math.nan, 0.0]))).faults == 1 << 0
+    c.init()
+    assert c.step(*_args(_healthy(theta=[0.0, -0.80]))).faults == 1 << 1
+
+
+def _into_tracking_ref(r):
+    """_into_tracking for the Python reference."""
+    r.init()
+    r.step(*_args(_healthy(theta=[0.001, 0.001])))
+    assert r.step(*_args(_healthy(theta=[0.0, 0.0]))).tracking == (1, 1)

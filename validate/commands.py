@@ -15,7 +15,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from derive.constants import FAULT_NAMES
+from derive import constants
 from derive.params import load
 from derive.synthesis.resolve import SynthesisError
 
@@ -163,8 +163,7 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
 
 def fault_names(bits: int) -> str:
     """The fault word as names (derive/constants.py FAULT_NAMES, bit 0 first), "none" when 0."""
-    names = [name for i, name in enumerate(FAULT_NAMES) if int(bits) >> i & 1]
-    return ",".join(names) or "none"
+    return constants.fault_names(bits, ",")
 
 
 def summary_table(metrics: dict) -> str:
@@ -172,11 +171,12 @@ def summary_table(metrics: dict) -> str:
     tracking switch per axis (s), and whether it held; refused auto rows with their one line."""
     rows = [f"{'scenario':<28} {'max error (deg)':>16} {'faults':<22} {'tracking at (s)':<16} held"]
     for key, m in metrics["scenarios"].items():
-        err = max(m["max_abs_error_deg"])
+        err = m["max_abs_error_deg"]
+        shown = "n/a" if err is None else f"{max(err):.3f}"
         switch = "/".join("-" if t is None else f"{t:.2f}" for t in m.get("tracking_switch_s", [None, None]))
         first = m.get("first_fault_s")
         faults = fault_names(m["faults"]) + ("" if first is None else f" at {first:.2f} s")
-        rows.append(f"{key:<28} {err:>16.3f} {faults:<22} {switch:<16} {'yes' if m['holds'] else 'no'}")
+        rows.append(f"{key:<28} {shown:>16} {faults:<22} {switch:<16} {'yes' if m['holds'] else 'no'}")
     for key, reason in metrics.get("refused", {}).items():
         rows.append(f"{key:<28} refused: {reason}")
     return "\n".join(rows)
