@@ -163,16 +163,17 @@ def test_fmpy_compile_rebuilds_both_fmus_and_they_validate(name, tmp_path):
     for model in ("triad_controller", "triad_plant"):
         built = out / f"{model}.fmu"
         rebuilt = tmp_path / f"rebuilt_{model}.fmu"
-        shutil.copy(built, rebuilt)
         md = read_model_description(str(built))
-        with zipfile.ZipFile(built) as z:
+        with zipfile.ZipFile(built) as z, zipfile.ZipFile(rebuilt, "w") as w:   # the FMU without its binary
             sources = sorted(n.removeprefix("sources/") for n in z.namelist() if n.startswith("sources/") and n.endswith(".c"))
-            binary = z.read(f"binaries/linux64/{model}.so")
+            for item in z.infolist():
+                if not item.filename.startswith("binaries/"):
+                    w.writestr(item, z.read(item.filename))
         assert sorted(md.buildConfigurations[0].sourceFileSets[0].sourceFiles) == sources and sources
         proc = subprocess.run([sys.executable, "-m", "fmpy", "compile", str(rebuilt)], capture_output=True, text=True)
         assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
         with zipfile.ZipFile(rebuilt) as z:
-            assert z.read(f"binaries/linux64/{model}.so") != binary          # fmpy's CMake build, not ours
+            assert f"binaries/linux64/{model}.so" in z.namelist()            # fmpy built it from the sources alone
         problems = validate_fmu(str(rebuilt))
         print(name, model, "fmpy validate:", problems or "no problems")
         assert problems == []
