@@ -223,18 +223,23 @@ class ReferenceController:
                 self.faults |= MOTOR_ANGLE
         self.prev_motor_angle = list(motor_angle)
 
-    def _pretension_target(self, theta, theta_dot) -> np.ndarray:
-        """Bundle README, "Pretension": the tensions that hold the follower at rest where it is, C3's
-        column for C2's torque at u = 0 (each >= f_min), or f_min each where no column is admissible."""
+    def _allocate(self, theta, theta_dot, u, offset) -> tuple[np.ndarray, np.ndarray, np.ndarray, int | None]:
+        """C2 + C3 with ``offset`` added to C2's torque: (tau, F, det, col), col the selected column when it
+        is admissible (finite, every entry >= f_min within F_MIN_RTOL, det beyond DET_MIN), else None."""
         theta, theta_dot = np.asarray(theta, float), np.asarray(theta_dot, float)
-        tau_dm, F_dm, det_dm = self.model(theta, theta_dot, np.zeros(2))
-        offset = self.torque_offset
+        tau_dm, F_dm, det_dm = self.model(theta, theta_dot, u)
         tau, det = np.array(tau_dm).ravel() + offset, np.array(det_dm).ravel()
         F = self._force_matrix(theta, tau, np.array(F_dm), offset)
         col = select_column(F, self.f_min, F_MIN_RTOL)
-        held = (col is not None and abs(det[col]) > DET_MIN and np.all(np.isfinite(F[:, col]))
-                and np.all(F[:, col] >= self.f_min * (1 - F_MIN_RTOL)))
-        if not held:
+        ok = (col is not None and abs(det[col]) > DET_MIN and np.all(np.isfinite(F[:, col]))
+              and np.all(F[:, col] >= self.f_min * (1 - F_MIN_RTOL)))
+        return tau, F, det, col if ok else None
+
+    def _pretension_target(self, theta, theta_dot) -> np.ndarray:
+        """Bundle README, "Pretension": the tensions that hold the follower at rest where it is, C3's
+        column for C2's torque at u = 0 (each >= f_min), or f_min each where no column is admissible."""
+        _, F, _, col = self._allocate(theta, theta_dot, np.zeros(2), self.torque_offset)
+        if col is None:
             return np.full(3, self.f_min)
         return np.where(F[:, col] > self.f_min, F[:, col], self.f_min)
 
@@ -327,13 +332,8 @@ class ReferenceController:
                 if both:
                     self._adapt_update(theta, theta_dot, force)
                 offset = offset + self._adapt_torque(theta, theta_dot, u)
-            tau_dm, F_dm, det_dm = self.model(np.asarray(theta, float), np.asarray(theta_dot, float), u)  # C2 + C3
-            tau, det = np.array(tau_dm).ravel() + offset, np.array(det_dm).ravel()
-            F = self._force_matrix(theta, tau, np.array(F_dm), offset)
-            col = select_column(F, self.f_min, F_MIN_RTOL)
-            ok = (col is not None and abs(det[col]) > DET_MIN and np.all(np.isfinite(tau))
-                  and np.all(np.isfinite(F[:, col])) and np.all(F[:, col] >= self.f_min * (1 - F_MIN_RTOL)))
-            if not ok:
+            tau, F, _, col = self._allocate(theta, theta_dot, u, offset)           # C2 + C3
+            if col is None or not np.all(np.isfinite(tau)):
                 self.faults |= ALLOCATION
         if self.faults:
             return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
