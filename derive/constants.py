@@ -50,6 +50,7 @@ ADAPT_RANGE = 4.0              # sigma: the estimate is projected into the file'
 ADAPT_FAULT_RANGE = 10.0       # sigma: beyond this (before the projection) the fault bit
 ADAPT_RATE = 1.0               # sigma per second: the largest change of the estimate used
 ADAPT_J_MIN = 1e-7             # kg m^2: the projection keeps each principal inertia about the pivot above it
+ADAPT_ENVELOPE_MARGIN = 0.1      # sigma: with [envelope], the projection box is the payloads' pi_b hull widened by this
 FAULT_NAMES: tuple[str, ...] = tuple(name for name, _ in FAULTS)
 FAULT_BIT: dict[str, int] = {name: 1 << i for i, name in enumerate(FAULT_NAMES)}
 

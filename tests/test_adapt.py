@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from derive.constants import FAULT_BIT
 from derive.model.regressor import base_parameters_of
@@ -54,8 +55,9 @@ def test_c_matches_reference_with_adaptation_in_closed_loop():
 
 
 def test_estimate_converges_to_the_plant_and_the_loop_holds():
-    """Issue goal: the light follower's bundle (mass_none, feedforward, adaptation) on the +300 g plant with
-    noisy sensors: fault-free, <= 0.15 deg after 4 s, >= 3x better than without the adaptation (which faults),
+    """Issue goals: the light follower's bundle with a 60-330 g [envelope] (mass_envelope: feedforward, adaptation;
+    gains synthesized for that envelope, not for the plant) on the +300 g plant with noisy sensors: fault-free,
+    <= 0.15 deg after 4 s, >= 3x better than the same bundle and gains without the adaptation (or that faults),
     and the estimate close to the plant's base parameters where the motion excites them."""
     on, off = runner.run(SCENARIOS["adapt_mass"]), runner.run(SCENARIOS["adapt_mass_fixed"])
     assert on.metrics["faults"] == 0 and on.metrics["max_error_after_deg"] <= 0.15
@@ -65,6 +67,18 @@ def test_estimate_converges_to_the_plant_and_the_loop_holds():
     est, plant = np.array(on.metrics["adapt_estimate"]), base_parameters_of(load(PARAMS / "mass_plus300.toml"))
     for j in (2, 3, 4):
         assert abs(est[j] - plant[j]) <= 0.2 * abs(plant[j]), (j, est[j], plant[j])
+
+
+@pytest.mark.parametrize("plant", ["mass_none", "mass_plus100", "mass_plus200"])
+def test_the_envelope_bundle_holds_every_table_iv_plant_without_knowing_which(plant):
+    """Issue goal (#27, envelope): the light follower's bundle with [envelope] mass = [0.06, 0.33], com_z =
+    [0, 0.05] (params/mass_envelope.toml, adaptation on) on each Table IV plant it is not told about, noisy
+    sensors: fault-free and <= 0.3 deg after 4 s (the +300 g plant: the full adapt_mass run above). The first
+    7 s of the motion: by 4 s the estimate has converged, and the 3 s after show the error it then keeps."""
+    sc = replace(SCENARIOS["adapt_mass"], plant=f"params/{plant}.toml")
+    q, qd, qdd = (a[:int((sc.settle + 7.0) * 1000)] for a in sc.setpoints(1000.0))
+    m = runner.run(sc, setpoints=(q, qd, qdd)).metrics
+    assert m["faults"] == 0 and m["max_error_after_deg"] <= 0.3, m
 
 
 def test_adaptation_fault_when_the_estimate_runs_away():

@@ -34,7 +34,11 @@ _BUILDERS = {"joint": joint.build, "controller": controller.build, "plant": plan
 def build_by_kind(p: Params, model: SymbolicModel | None = None) -> dict[str, list[FunctionSpec]]:
     """Every generated function of one parameter file, grouped by kind, each group in a fixed order."""
     m = ModelSX.build(p, model)
-    return {kind: _BUILDERS[kind](m) for kind in KINDS}
+    # The controller's functions carry the follower its model assumes (Params.controller_view: the file's, or
+    # an [envelope]'s design point); the joint's model, the plant and the regressor stay the file's.
+    view = p.controller_view()
+    mc = m if view is p else ModelSX.build(view, m.model)
+    return {kind: _BUILDERS[kind](mc if kind == "controller" else m) for kind in KINDS}
 
 
 def build_functions(p: Params, model: SymbolicModel | None = None) -> list[FunctionSpec]:

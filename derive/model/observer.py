@@ -54,6 +54,7 @@ def observer_constants(p) -> dict[str, float]:
     replaces the sum."""
     import numpy as np
     from . import assemble
+    p = p.controller_view()          # the observer's D and G are the controller's model
     model = assemble.build()
     values = S.values(p)
     k_o = 2.0 * np.pi * p.observer.bandwidth_hz

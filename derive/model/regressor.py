@@ -75,6 +75,33 @@ def base_parameters_of(p) -> np.ndarray:
     return base_parameters(f.mass, np.array([0.0, 0.0, p.geometry.l2]) + np.array(f.com), np.array(f.inertia))
 
 
+def payload_base_parameters(p, mass: float, com_z: float | None = None) -> np.ndarray:
+    """pi_b of the parameter file's follower carrying another total mass (kg; its inertia scaled alike, a payload
+    of the same shape) and, when given, another centre-of-mass height com_z (m, rho_z): an [envelope] corner."""
+    f = p.follower
+    scale = mass / f.mass
+    rho_z = f.com[2] if com_z is None else com_z
+    return base_parameters(mass, np.array([f.com[0], f.com[1], p.geometry.l2 + rho_z]), scale * np.array(f.inertia))
+
+
+def prior_sigma() -> np.ndarray:
+    """The adaptation's prior standard deviation of each component of pi_b (derive.constants)."""
+    from ..constants import ADAPT_SIGMA_H, ADAPT_SIGMA_J
+    return np.array([ADAPT_SIGMA_H] * 3 + [ADAPT_SIGMA_J] * 6)
+
+
+def envelope_bounds(p, sigma: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """The adaptation's projection box with an [envelope] (None without): per component of pi_b, the least and
+    the largest over the envelope's corners (mass x com_z) and its design point, widened by margin x sigma
+    (the prior standard deviations), so that the estimate C2 uses is always a payload the user declared."""
+    env = p.envelope
+    if env is None:
+        return None
+    pis = np.array([payload_base_parameters(p, m, c) for m in env.mass for c in env.com_z]
+                   + [payload_base_parameters(p, env.design_mass, env.design_com_z)])
+    return pis.min(axis=0) - margin * sigma, pis.max(axis=0) + margin * sigma
+
+
 def follower_from_base(pi_b: np.ndarray, mass: float) -> tuple[np.ndarray, np.ndarray]:
     """(centre of mass in the follower frame, inertia about it) that reproduce pi_b with ``mass``."""
     pi_b = np.asarray(pi_b, float)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 
@@ -151,6 +151,17 @@ class Envelope:
     com_z: tuple[float, float]
     stiffness_scale: tuple[float, float] = (0.8, 1.2)
 
+    @property
+    def design_mass(self) -> float:
+        """kg: the controller's model carries the geometric mean of the mass range, so that its worst ratio to a
+        corner's (and its inertia's, which scales with it) is the smallest, sqrt(max/min) either way."""
+        return float((self.mass[0] * self.mass[1]) ** 0.5)
+
+    @property
+    def design_com_z(self) -> float:
+        """m: the controller's model puts the centre of mass at the middle of the com_z range."""
+        return 0.5 * (self.com_z[0] + self.com_z[1])
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -191,3 +202,20 @@ class Params:
     envelope: Envelope | None = None
     observer: Observer = Observer()
 
+
+    def controller_view(self) -> "Params":
+        """The follower the controller's model assumes (C2, C3, the feedforward, the observer, the adaptation's
+        prior). Without an [envelope] it is the file's; with one it is the envelope's design point (mass
+        Envelope.design_mass with the file's inertia scaled by it, a payload of the same shape, and com_z
+        Envelope.design_com_z), so that no declared payload is far from the model: for a 60-330 g envelope the
+        pivot inertia the model assumes is within 6x of every corner's, against 28x from the bare follower,
+        and C1's PID (whose (s + omega)^3 placement needs the plant's inertia within 9x of the model's) holds
+        them all. The plant, the joint's model functions and the file's own follower are unchanged."""
+        env = self.envelope
+        if env is None:
+            return self
+        f = self.follower
+        scale = env.design_mass / f.mass
+        follower = replace(f, mass=env.design_mass, com=(f.com[0], f.com[1], env.design_com_z),
+                           inertia=tuple(tuple(scale * v for v in row) for row in f.inertia))
+        return replace(self, follower=follower)

@@ -39,8 +39,9 @@ from ..model.allocation import select_column
 from ..model.feedforward import h_min
 from ..params import Params
 from ..functions.plant import PLANT_PARAMETERS, plant_parameters
-from .loop_types import GainSet, Mismatch, NoEquilibrium, plant_vector
+from .loop_types import GainSet, Mismatch, NoEquilibrium, plant_base_parameters, plant_vector
 from ..model.plant_numbers import drive_gains, motor_angles_for_lengths
+from ..model.regressor import base_parameters_of
 
 Functions = Mapping[str, ca.Function]
 
@@ -68,15 +69,29 @@ class ClosedLoopModel:
         cmd = ca.SX.sym("cmd", 3)
         # The plant: the generated triad_plant_parametric, its strings and follower a run-time vector
         # (PLANT_PARAMETERS), so that a mismatch corner or an [envelope] corner is a vector of numbers.
-        mis = ca.SX.sym("plant", len(PLANT_PARAMETERS))
+        # With control.adapt and an [envelope] the plant may be paired with C2 at its own follower (the
+        # estimate converged): C2 + C3 of triad_cascade_adapt with dpi = pi_b(plant) - pi_b(model) appended to
+        # the vector; otherwise the vector is the plant's alone and C2 is the controller's fixed model.
+        self.adaptive = p.control.adapt and p.envelope is not None
+        n_plant = len(PLANT_PARAMETERS)
+        mis = ca.SX.sym("plant", n_plant + (9 if self.adaptive else 0))
         self._plant_nominal = np.array(plant_parameters(p))
+        self._pi_model = base_parameters_of(p.controller_view())
+        if self.adaptive:
+            adapt, f_min0 = functions["triad_cascade_adapt"], p.string.f_min
+
+            def ctrl(th, thd, u_, dpi=mis[n_plant:]):
+                tau_, F_, det_ = adapt(th, thd, u_, ca.DM.zeros(3), f_min0, ca.DM.zeros(2), dpi)[:3]
+                return tau_, F_, det_
+        plant_par = mis[:n_plant]
         x = ca.vertcat(theta, theta_dot, theta_s, omega, *( [xi] if self.velocity else []))
         self.nx = x.numel()
 
-        theta_ddot, f, h, _ = functions["triad_plant_parametric"](theta, theta_dot, theta_s, ca.DM.ones(3), mis)
-        self._mass_p = functions["triad_mass_parametric"]
+        theta_ddot, f, h, _ = functions["triad_plant_parametric"](theta, theta_dot, theta_s, ca.DM.ones(3), plant_par)
+        mass_p = functions["triad_mass_parametric"]
+        self._mass_p = lambda th, pv: mass_p(th, pv[:n_plant])
         self._free_p = ca.Function("free", [theta, mis], [functions["triad_plant_parametric"](
-            theta, ca.DM.zeros(2), ca.DM.zeros(3), ca.DM.zeros(3), mis)[0]])
+            theta, ca.DM.zeros(2), ca.DM.zeros(3), ca.DM.zeros(3), plant_par)[0]])
         current = kpd * (cmd - omega) + xi if self.velocity else cmd
         omega_dot = (mo.torque_constant * current - h * f) / mo.inertia
         rhs = [theta_dot, theta_ddot, omega, omega_dot] + ([kid * (cmd - omega)] if self.velocity else [])
@@ -110,7 +125,12 @@ class ClosedLoopModel:
         self._partials = ca.Function("partials", [x, u_in, col, mis],
                                      [ca.jacobian(F_u, x), ca.jacobian(F_u, u_in), ca.jacobian(f, x)])
         u_sym = ca.SX.sym("u", 2)
-        self._alloc = ca.Function("alloc", [theta, theta_dot, u_sym], [ctrl(theta, theta_dot, u_sym)[1]])
+        # The columns the selection takes at rest: of the controller's own model (dpi = 0).
+        self._alloc = ca.Function("alloc", [theta, theta_dot, u_sym], [
+            (ctrl(theta, theta_dot, u_sym, ca.DM.zeros(9)) if self.adaptive else ctrl(theta, theta_dot, u_sym))[1]])
+        if self.adaptive:
+            self._alloc_adapted = ca.Function("alloc_adapted", [theta, theta_dot, u_sym, mis], [ctrl(theta, theta_dot, u_sym)[1]])
+            self._ctrl_model = ca.Function("ctrl_model", [theta, theta_dot, u_sym, mis], [ctrl(theta, theta_dot, u_sym)[0]])
         # Equilibrium unknowns y = (theta, theta_s, [xi], v = k_i I): residual and its Jacobian.
         v = ca.SX.sym("v", 2)
         u_eq = g[1] * e + v
@@ -148,19 +168,33 @@ class ClosedLoopModel:
     def rest_tensions(self, theta0: np.ndarray, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
         """Column col of the allocation at rest at theta0, N: the tensions the plant of payload factor s
         needs, τ = s G(θ₀). The controller's model asks for G(θ₀) + D u, and its integral settles at the
-        u that supplies the rest, u* = (s − 1) D⁻¹ G(θ₀) (s = 1: u* = 0)."""
+        u that supplies the rest, u* = (s − 1) D⁻¹ G(θ₀) (s = 1: u* = 0). With an [envelope] the model is its
+        design point (Params.controller_view), not the file's follower: u* ≠ 0 for the nominal plant too."""
         z2 = np.zeros(2)
-        if mis.payload == 1.0 and mis.mass is None and mis.com_z is None:
-            return np.array(self._alloc(theta0, z2, z2))[:, col]
-        g = np.array(self._ctrl_model(theta0, z2, z2)[0]).ravel()
-        d = np.column_stack([np.array(self._ctrl_model(theta0, z2, e)[0]).ravel() - g for e in np.eye(2)])
+        if self.adaptive:                               # C2 at the plant's own follower or the fixed model
+            pv = self.plant_vector(mis)
+            if mis.adapted:
+                return np.array(self._alloc_adapted(theta0, z2, z2, pv))[:, col]
+            model = lambda th, thd, u: self._ctrl_model(th, thd, u, pv)     # noqa: E731
+        else:
+            if mis.payload == 1.0 and mis.mass is None and mis.com_z is None and self.p.envelope is None:
+                return np.array(self._alloc(theta0, z2, z2))[:, col]
+            model = lambda th, thd, u: self._ctrl_model(th, thd, u)[0]     # noqa: E731
+        g = np.array(model(theta0, z2, z2)).ravel()
+        d = np.column_stack([np.array(model(theta0, z2, e)).ravel() - g for e in np.eye(2)])
         pv = self.plant_vector(mis)                     # the plant's G = −D_p θ̈ with no tension and at rest
         g_plant = -np.array(self._mass_p(theta0, pv)) @ np.array(self._free_p(theta0, pv)).ravel()
-        return np.array(self._alloc(theta0, z2, np.linalg.solve(d, g_plant - g)))[:, col]
+        alloc = (lambda th, thd, u: self._alloc_adapted(th, thd, u, pv)) if self.adaptive else self._alloc  # noqa: E731
+        return np.array(alloc(theta0, z2, np.linalg.solve(d, g_plant - g)))[:, col]
 
     def plant_vector(self, mis: Mismatch) -> np.ndarray:
-        """PLANT_PARAMETERS of the plant ``mis`` (see plant_vector)."""
-        return plant_vector(self._plant_nominal, mis)
+        """PLANT_PARAMETERS of the plant ``mis`` (see plant_vector); in the adaptive case followed by dpi, the
+        pi_b C2 adds to its model's: the plant's own minus the model's when ``mis.adapted``, else 0."""
+        v = plant_vector(self._plant_nominal, mis)
+        if not self.adaptive:
+            return v
+        dpi = plant_base_parameters(self.p, mis) - self._pi_model if mis.adapted else np.zeros(9)
+        return np.concatenate([v, dpi])
 
     def rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch = Mismatch()) -> np.ndarray | None:
         """Motor angles that hold the rest tensions of the plant ``mis`` at theta0 (eq. 1 inverted), or
@@ -320,7 +354,7 @@ class ClosedLoopModel:
         if limit is not None:
             x, v, e, _, Bd, *_ = self.linear_plant(theta0, gains, col, Mismatch())
             z = self._state(gains, x, v, e)
-            c_star = np.array(self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], self._plant_nominal)[0]).ravel()
+            c_star = np.array(self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], self.plant_vector(Mismatch()))[0]).ravel()
             B = np.zeros((M.shape[0], 3))
             B[:self.nx] = Bd
         out, dev = np.empty((steps, 3)), np.empty((steps, 2))

@@ -37,6 +37,7 @@ class Mismatch:
     payload: float = 1.0
     mass: float | None = None
     com_z: float | None = None
+    adapted: bool = False       # C2's model is this plant's follower (control.adapt: the estimate converged to it)
 
 
 def plant_vector(nominal: np.ndarray, mis: Mismatch) -> np.ndarray:
@@ -51,3 +52,12 @@ def plant_vector(nominal: np.ndarray, mis: Mismatch) -> np.ndarray:
     if mis.com_z is not None:
         v[6] = mis.com_z
     return v
+
+
+def plant_base_parameters(p, mis: Mismatch) -> np.ndarray:
+    """pi_b (derive.model.regressor) of the follower of the plant ``mis``: the file's follower with its mass
+    and inertia scaled by the payload factor, or at an [envelope] corner its mass (inertia scaled alike) and
+    com_z set."""
+    from ..model.regressor import payload_base_parameters
+    mass = p.follower.mass * mis.payload if mis.mass is None else mis.mass
+    return payload_base_parameters(p, mass, mis.com_z)

@@ -48,36 +48,8 @@ import numpy as np
 from ..params import Gains, Params
 from ..model.plant_numbers import motor_angles_for_lengths
 from .closed_loop import ClosedLoopModel, GainSet, Mismatch
-
-
-@dataclass(frozen=True)
-class SynthesisConfig:
-    """The synthesis's fixed choices (see the module docstring)."""
-
-    grid_half_width: float = 0.2          # rad: the joint grid spans [-w, w]^2 ...
-    grid_points: int = 5                  # ... with this many points per axis
-    mismatch: float = 0.2                 # ±20 % K_L and payload
-    angle_noise: float = 0.5e-3           # rad, std
-    force_noise: float = 5e-3             # N, std
-    current_noise_fraction: float = 0.25  # of I_s (current mode)
-    transient_offset: float = 0.005       # rad on each axis: the large-signal release (criterion 4)
-    transient_steps: int = 1000           # periods simulated
-    transient_bound: float = 2.0          # current mode: |θ − θ₀| stays within this x the offset
-    windup_ratio: float = 0.5             # windup omega / tracking omega
-    motor_damping: float = 0.7            # zeta_m of the current-mode rate term
-    omega_range: tuple[float, float] = (3.0, 300.0)   # rad/s, C1's triple pole
-    coarse_steps: int = 13                # per axis of the coarse grid (log-spaced)
-    fine_steps: int = 7                   # per axis of the fine grid around the best
-
-    def mismatches(self, p: Params | None = None) -> list[Mismatch]:
-        """The plants the gains must hold: the nominal and the corners of ±mismatch K_L x payload, or, with
-        an [envelope], every corner of its stiffness_scale x mass x com_z."""
-        if p is not None and p.envelope is not None:
-            env = p.envelope
-            return [Mismatch()] + [Mismatch(k, mass=m, com_z=c) for k in env.stiffness_scale for m in env.mass
-                                   for c in env.com_z]
-        d = self.mismatch
-        return [Mismatch()] + [Mismatch(1 + a, 1 + b) for a in (-d, d) for b in (-d, d)]
+from .criteria import (Evaluator, SynthesisConfig, command_noise, drive_capability, gain_sets, noise_limit,  # noqa: F401
+                       pid_from_pole, rate_gain, wound_transmission)
 
 
 @dataclass(frozen=True)
@@ -92,27 +64,6 @@ class AutoGains:
     limit: str = ""
     trials: tuple = field(default=(), repr=False)
     windup_ratio: float = 0.5
-
-
-def pid_from_pole(omega: float) -> Gains:
-    """C1 gains with the ideal joint's poles at a triple −ω."""
-    return Gains(kp=3 * omega**2, ki=omega**3, kd=3 * omega)
-
-
-def wound_transmission(p: Params) -> float:
-    """h at θ = 0 with every string at f_min (m/rad)."""
-    lu, rs = p.string.unwound_length, p.string.radius
-    ls = p.geometry.l1 + p.geometry.l2 - p.string.f_min / p.string.stiffness
-    return math.sqrt(lu**2 - ls**2) * rs / ls
-
-
-def rate_gain(p: Params, kps: float, zeta: float) -> float:
-    """Current mode: k_ω that damps the motor on its string at ζ (A per rad/s); 0 in velocity mode."""
-    if p.control.output == "velocity":
-        return 0.0
-    mo, h = p.motor, wound_transmission(p)
-    k = p.string.stiffness * h * (mo.torque_constant * kps + h)
-    return 2 * zeta * math.sqrt(k * mo.inertia) / mo.torque_constant
 
 
 def kps_range(p: Params) -> tuple[float, float]:
@@ -153,75 +104,10 @@ def grid(model: ClosedLoopModel, cfg: SynthesisConfig) -> list[np.ndarray]:
     return [np.array([a, b]) for a in axis for b in axis if model.feasible(np.array([a, b]))]
 
 
-class Evaluator:
-    def __init__(self, model: ClosedLoopModel, points: list[np.ndarray], cfg: SynthesisConfig) -> None:
-        self.model, self.points, self.cfg = model, points, cfg
-        self.mismatches = cfg.mismatches(model.p)
-        self.feasible = {(i, m): model.feasible(th, m) for i, th in enumerate(points) for m in self.mismatches}
-
-    def radius(self, g: GainSet) -> float:
-        """The robust spectral radius: over the grid, the mismatches and the candidate columns."""
-        mats = [self.model.matrix(th, g, col, m)
-                for i, th in enumerate(self.points) for m in self.mismatches if self.feasible[(i, m)]
-                for col in self.model.column_candidates(th)]
-        return float(np.max(np.abs(np.linalg.eigvals(np.stack(mats)))))
-
-    def transient_ok(self, g: GainSet) -> bool:
-        """Large signals: released with the joint cfg.transient_offset off its setpoint at θ = 0
-        (criterion 4). Velocity mode: the linearised loop must not ask the drive for more than it
-        has. Current mode: with the current clamp in the loop, the joint must stay within
-        cfg.transient_bound x the offset (the loop recovers from its own saturation)."""
-        p, cfg, model = self.model.p, self.cfg, self.model
-        c_max, a_max = drive_capability(p)
-        off = np.full(2, cfg.transient_offset)
-        for col in model.column_candidates(np.zeros(2)):
-            if p.control.output == "velocity":
-                c, _ = model.transient(np.zeros(2), g, col, off, cfg.transient_steps)
-                if np.max(np.abs(c)) > c_max or np.max(np.abs(np.diff(c, axis=0))) * p.control.rate > a_max:
-                    return False
-            else:
-                _, dev = model.transient(np.zeros(2), g, col, off, cfg.transient_steps, limit=c_max)
-                if not np.max(np.abs(dev)) <= cfg.transient_bound * cfg.transient_offset:
-                    return False
-        return True
-
-    def noise_ok(self, g: GainSet) -> bool:
-        return command_noise(self.model, self.points, g, self.cfg) <= noise_limit(self.model.p, self.cfg)
-
-
 def _on_subgrid(v: float, w: float, cfg: SynthesisConfig) -> bool:
     step = 2 * w / (cfg.grid_points - 1)
     k = round((v + w) / step)
     return k % 2 == 0
-
-
-def drive_capability(p: Params) -> tuple[float, float | None]:
-    """(largest command, largest command rate the drive follows): velocity mode ω_s and the
-    acceleration at the current limit, min(α_s, K_t I_s / J); current mode I_s (no rate limit)."""
-    mo = p.motor
-    if p.control.output == "velocity":
-        return mo.max_velocity, min(mo.max_acceleration, mo.torque_constant * mo.max_current / mo.inertia)
-    return mo.max_current, None
-
-
-def noise_limit(p: Params, cfg: SynthesisConfig) -> float:
-    """The command noise (std) the drive can follow: rad/s in velocity mode, A in current mode."""
-    mo = p.motor
-    if p.control.output == "velocity":
-        return min(mo.max_acceleration, mo.torque_constant * mo.max_current / mo.inertia) * p.control.dt
-    return cfg.current_noise_fraction * mo.max_current
-
-
-def command_noise(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisConfig) -> float:
-    """Std of the motor command from the sensor noise, worst grid point (independent sources)."""
-    d_theta = max(model.command_sensitivity(th, g)[0] for th in points)
-    return math.hypot(d_theta * cfg.angle_noise, g.kps * cfg.force_noise)
-
-
-def gain_sets(p: Params, kps: float, omega: float, cfg: SynthesisConfig) -> tuple[GainSet, GainSet]:
-    kw = rate_gain(p, kps, cfg.motor_damping)
-    w, t = pid_from_pole(cfg.windup_ratio * omega), pid_from_pole(omega)
-    return GainSet(kps, w.kp, w.ki, w.kd, kw), GainSet(kps, t.kp, t.ki, t.kd, kw)
 
 
 def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), progress=None) -> AutoGains:
@@ -370,7 +256,9 @@ def refusal(p: Params, auto: AutoGains, cfg: SynthesisConfig, where: str = "", s
         return (f"best robust spectral radius {reach_:.6g} >= 1, a mode growing at {growth:.3g} 1/s {where} "
                 f"(k_ps = {auto.kps:g}, pole {auto.omega:g} rad/s, windup at {auto.windup_ratio:g} x): no gain set "
                 f"within the sensor-noise bound holds "
-                + ("every corner of [envelope]; narrow envelope.mass or envelope.com_z" if p.envelope else
+                + (("every corner of [envelope]; narrow envelope.mass or envelope.com_z"
+                    + ("" if p.control.adapt else ", or set control.adapt = true (the synthesis then holds each corner "
+                       "with the adaptation's estimate converged to it)")) if p.envelope else
                    f"the ±{cfg.mismatch:.0%} stiffness x payload mismatch; lighten the follower or lower its centre "
                    "of mass, or raise string.stiffness"))
     if why["noise"] == len(trials):

@@ -176,7 +176,7 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     changes = dict(sc.param_changes)
     if sc.gains_from is not None:          # the gains synthesized for another file (e.g. the heaviest payload)
         g = resolve(load(auto_params_file(ROOT / sc.gains_from, CACHE / "auto"))).control
-        changes.update({"control.kps": g.kps, **{f"control.{mode}.{k}": getattr(getattr(g, mode), k)
+        changes.update({"control.gains": "manual", "control.kps": g.kps, **{f"control.{mode}.{k}": getattr(getattr(g, mode), k)
                                                 for mode in ("windup", "tracking") for k in ("kp", "ki", "kd")}})
         if g.kw:
             changes["control.kw"] = g.kw

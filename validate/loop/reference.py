@@ -68,11 +68,12 @@ class ReferenceController:
 
     # --- bundle README, "Adaptation" (the C's order of operations, in double) ---
     def _adapt_init(self) -> None:
-        from derive.model.regressor import base_parameters_of
-        self.pi_file = base_parameters_of(self.p).astype(float)
+        from derive.model.regressor import base_parameters_of, envelope_bounds
+        self.pi_file = base_parameters_of(self.p.controller_view()).astype(float)   # C2's model's
         self.pi_sigma = np.array([K.ADAPT_SIGMA_H] * 3 + [K.ADAPT_SIGMA_J] * 6)
         self.adapt_pi, self.adapt_pi_raw = self.pi_file.copy(), self.pi_file.copy()
         self.adapt_P = np.diag(self.pi_sigma**2)
+        self.adapt_box = envelope_bounds(self.p, self.pi_sigma, K.ADAPT_ENVELOPE_MARGIN)   # [envelope]: the projection box
         self.adapt_Yf, self.adapt_yf = np.zeros((2, 9)), np.zeros(2)
         self.adapt_prev_rate = None
 
@@ -113,7 +114,9 @@ class ReferenceController:
         dev = self.adapt_pi_raw - self.pi_file
         if not np.all(np.isfinite(self.adapt_pi_raw)) or np.any(np.abs(dev) > K.ADAPT_FAULT_RANGE * self.pi_sigma):
             self.faults |= ADAPT
-        target = self.pi_file + np.clip(dev, -K.ADAPT_RANGE * self.pi_sigma, K.ADAPT_RANGE * self.pi_sigma)
+        box = self.adapt_box
+        target = (self.pi_file + np.clip(dev, -K.ADAPT_RANGE * self.pi_sigma, K.ADAPT_RANGE * self.pi_sigma)
+                  if box is None else np.clip(self.adapt_pi_raw, *box))
         target[3:6] = np.maximum(target[3:6], K.ADAPT_J_MIN)
         dt = p.control.dt * K.ADAPT_EVERY
         step = np.clip(target - self.adapt_pi, -K.ADAPT_RATE * self.pi_sigma * dt, K.ADAPT_RATE * self.pi_sigma * dt)

@@ -14,7 +14,7 @@ from ... import constants as K
 from ...constants import DET_MIN, F_MIN_RTOL, FAULTS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
 from ...model import feedforward, imu_estimator
 from ...model.observer import observer_constants
-from ...model.regressor import base_parameters_of
+from ...model.regressor import base_parameters_of, envelope_bounds, prior_sigma
 from ...params import Params, stroke_limit_ratio
 
 
@@ -139,7 +139,8 @@ class BundleContext:
     f_min_range: tuple[str, str]            # online f_min, N (for the README)
     f_min_rate: str                         # N/s
     adapt: bool                             # control.adapt
-    adapt_pi: tuple[str, ...]               # the file's pi_b, C literals
+    adapt_pi: tuple[str, ...]               # pi_b of C2's model (the file's or its [envelope]'s design point), C literals
+    adapt_bounds: tuple[tuple[str, ...], tuple[str, ...]] | None   # [envelope]: the projection box (lo, hi), C literals
     adapt_constants: tuple[Constant, ...]
     adapt_every: int
     work_functions: tuple[str, ...]         # the model functions whose work the controller's arrays hold
@@ -202,7 +203,9 @@ def template_context(p: Params, precision: str, functions: list[dict],
         f_min_range=(f"{p.limits.f_min_min:g}", f"{p.limits.f_min_max:g}"),
         f_min_rate=f"{p.limits.f_min_rate:g}",
         adapt=p.control.adapt,
-        adapt_pi=tuple(c_literal(float(v), prec) for v in base_parameters_of(p)),
+        adapt_pi=tuple(c_literal(float(v), prec) for v in base_parameters_of(p.controller_view())),
+        adapt_bounds=None if (box := envelope_bounds(p, prior_sigma(), K.ADAPT_ENVELOPE_MARGIN)) is None else
+        tuple(tuple(c_literal(float(v), prec) for v in side) for side in box),
         adapt_every=K.ADAPT_EVERY,
         adapt_constants=tuple(Constant(naming.macro(n), v, u, d, False, c_literal(v, prec)) for n, v, u, d in adapt_constants(p)),
         work_functions=("cascade", "cascade_adapt", "feedforward_col1", "feedforward_col2", "feedforward_col3", "regressor",
