@@ -24,6 +24,16 @@ def pretension_rate(p) -> float:
     """The pretension's winding-rate limit (rad/s) of a parameter set: PRETENSION_RATE * omega_s."""
     return PRETENSION_RATE * p.motor.max_velocity
 
+# C1's anti-windup: the joint error integral is clamped to +- INTEGRAL_HORIZON x 2 x the joint-angle limit,
+# the integral of the largest error a healthy loop can have (setpoint and angle at opposite limits) for
+# INTEGRAL_HORIZON seconds: far above what a loop that tracks accumulates, and a bound on the step's state.
+INTEGRAL_HORIZON = 10.0        # s
+
+
+def integral_limit(p) -> float:
+    """C1's error-integral clamp (rad s) of a parameter set: INTEGRAL_HORIZON x 2 x limits.joint_angle."""
+    return INTEGRAL_HORIZON * 2.0 * p.limits.joint_angle
+
 # Encoder plausibility: a motor angle moving more than this x omega_s x dt in one period is a jump.
 MOTOR_STEP_FACTOR = 1.5
 

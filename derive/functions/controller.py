@@ -12,7 +12,7 @@ from ..model import symbols as S
 from .common import ModelSX
 from .convert import SympyToCasadi
 from .joint import force_matrix
-from .spec import FunctionSpec, guarded_reciprocal, make_function
+from .spec import FunctionSpec, guarded_divide, make_function
 
 
 def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
@@ -32,7 +32,7 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
 
     J_sp, lam_sp = at_setpoint(m.model.jacobian), at_setpoint(m.model.string_lengths)
     cols_sp = allocation.force_columns(J_sp, at_setpoint(m.model.inverse_dynamics) + tau_offset, f_min)
-    F_sp = allocation.force_matrix_entries(J_sp, None, f_min, guarded_reciprocal, cols_sp)
+    F_sp = allocation.force_matrix_entries(J_sp, None, f_min, columns=cols_sp, divide=guarded_divide)
     h_at_length = tsa.transmission_at_length(S.l_s).xreplace(m.numbers)
     targets = []
     for col in range(3):
@@ -40,6 +40,17 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
         length, h_l = feedforward.string_targets(p, lam_sp, tensions, lambda l: SympyToCasadi({S.l_s: l})(h_at_length))
         targets.append((q, qd, qdd, length, h_l, ca.vertcat(*tensions)))
     return targets
+
+
+def clamped_string_length(m: ModelSX, motor_angle: ca.SX) -> ca.SX:
+    """l_s(theta_s) of eq. 1 at a measured motor angle with its radicand l_u^2 - theta_s^2 r_s^2 clamped at 0.
+
+    A reading beyond l_u / r_s (a corrupt encoder; the motor-angle check faults on it) would otherwise
+    take the square root of a negative number; every reading where eq. 1 holds gives the same l_s."""
+    length = m.model.string_length
+    assert length.is_Pow and length.exp == sp.Rational(1, 2), length
+    radicand = SympyToCasadi(m.bind)(length.base.xreplace(m.numbers))
+    return ca.sqrt(ca.fmax(ca.substitute(radicand, m.theta_s, motor_angle), 0))
 
 
 def motor_rate_reference(J: ca.SX, theta_dot: ca.SX, h: ca.SX, h_min: float) -> ca.SX:
@@ -66,7 +77,7 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     tau_offset = ca.SX.sym("tau_offset", 2)
     # The model tensions K_L (lambda - l_s) of the load-cell and broken-string checks.
     motor_angle = ca.SX.sym("motor_angle", 3)
-    ls_meas = ca.vertcat(*[ca.substitute(m.l_s, m.theta_s, motor_angle[n]) for n in range(3)])
+    ls_meas = ca.vertcat(*[clamped_string_length(m, motor_angle[n]) for n in range(3)])
     model_tension = m.p.string.stiffness * (m.lam - ls_meas)
     rate = kinematic_motor_rate(m, motor_angle) if m.p.control.output == "current" else None
 

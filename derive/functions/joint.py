@@ -6,7 +6,7 @@ import casadi as ca
 
 from ..model import allocation
 from .common import ModelSX
-from .spec import FunctionSpec, guarded_reciprocal, make_function
+from .spec import FunctionSpec, guarded_divide, make_function
 
 
 def force_matrix(m: ModelSX, tau_in: ca.SX, f_min: ca.SX | float | None = None) -> tuple[ca.SX, ca.SX]:
@@ -14,7 +14,7 @@ def force_matrix(m: ModelSX, tau_in: ca.SX, f_min: ca.SX | float | None = None) 
     with the file's f_min or the given one (a number or a symbol: online f_min)."""
     f_min = m.p.string.f_min if f_min is None else f_min
     cols = allocation.force_columns(m.J, tau_in, f_min)
-    F = allocation.force_matrix_entries(m.J, tau_in, f_min, guarded_reciprocal, cols)
+    F = allocation.force_matrix_entries(m.J, tau_in, f_min, columns=cols, divide=guarded_divide)
     return ca.vertcat(*[ca.horzcat(*row) for row in F]), ca.vertcat(*[det for _, det in cols])
 
 

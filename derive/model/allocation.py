@@ -35,14 +35,19 @@ def force_columns(J: Any, tau: Any, f_min: Any) -> list[tuple[tuple[Any, Any], A
 
 def force_matrix_entries(J: Any, tau: Any, f_min: Any,
                          reciprocal: Callable[[Any], Any] = lambda d: 1 / d,
-                         columns: list | None = None) -> list[list[Any]]:
+                         columns: list | None = None,
+                         divide: Callable[[Any, Any], Any] | None = None) -> list[list[Any]]:
     """F of eq. 6 as a 3x3 nested list, F[n][i] = tension of string n in column i
-    (``columns``: the result of force_columns, if already computed)."""
+    (``columns``: the result of force_columns, if already computed). ``divide(n, det)``, if given,
+    replaces ``n * reciprocal(det)``: a guard that must hold before the division (the generated C)."""
     F: list[list[Any]] = [[None] * 3 for _ in range(3)]
     for i, ((nj, nk), det) in enumerate(columns or force_columns(J, tau, f_min)):
-        inv = reciprocal(det)
         j, k = OTHERS[i]
         F[i][i] = f_min
+        if divide is not None:
+            F[j][i], F[k][i] = divide(nj, det), divide(nk, det)
+            continue
+        inv = reciprocal(det)
         F[j][i] = nj * inv
         F[k][i] = nk * inv
     return F

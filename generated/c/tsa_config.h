@@ -79,6 +79,7 @@
 #ifndef TSA_TRACKING_KD
 #define TSA_TRACKING_KD          ((tsa_real)102.27000000000001) /* 1/s: tracking k_d */
 #endif
+#define TSA_INTEGRAL_LIMIT       ((tsa_real)15.708)         /* rad s: C1 anti-windup: |error integral| clamp (derived) */
 #ifndef TSA_KW
 #define TSA_KW                   ((tsa_real)0.0)            /* A/(rad/s): current mode: motor-rate damping k_w of C4 (0 = the paper's C4) */
 #endif

@@ -6,9 +6,13 @@
  */
 
 /* One step of the cascade (Section II); the specification is in README.md. */
+#include <float.h>
 #include <string.h>
 
 #include "tsa_controller.h"
+
+/* The largest finite tsa_real. */
+#define TSA_REAL_MAX DBL_MAX
 
 /* True for every finite value, false for NaN and +-inf, without libm. */
 static int tsa_is_finite(tsa_real x) { return (x - x) == (x - x); }
@@ -61,7 +65,7 @@ void tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N
             theta_dot[i] = e->count == 0u ? TSA_C(0.0) : (raw_theta[i] - last) * TSA_RATE;
         }
     }
-    e->head = (uint16_t)(h + 1u == TSA_IMU_WINDOW ? 0u : h + 1u);
+    e->head = (uint16_t)(h + 1u < TSA_IMU_WINDOW ? h + 1u : 0u);   /* in [0, window) whatever it held */
     if (!full) ++e->count;
 }
 
@@ -131,7 +135,9 @@ int tsa_controller_set_torque_offset(tsa_controller *c, const tsa_real offset[TS
 }
 
 /* Online f_min: the ramp from where the last set_f_min found it, k periods on: from +- k rate dt,
- * until the target (a product, not a running sum: no rounding accumulates in float). */
+ * until the target (a product, not a running sum: no rounding accumulates in float). Both ends lie in
+ * [F_MIN_MIN, F_MIN_MAX] (set_f_min and the parameter file check it), so the ramp does too; the clamp
+ * says so to an interval analysis, which cannot relate f_min to the ramp's ends. */
 static void tsa_ramp_f_min(tsa_controller *c) {
     tsa_real moved, d;
     if (c->f_min == c->f_min_target) return;
@@ -139,10 +145,15 @@ static void tsa_ramp_f_min(tsa_controller *c) {
     moved = ((tsa_real)c->f_min_steps) * (TSA_F_MIN_RATE * TSA_DT);
     d = c->f_min_target - c->f_min_from;
     if (tsa_abs(d) <= moved) c->f_min = c->f_min_target;
-    else c->f_min = d > TSA_C(0.0) ? c->f_min_from + moved : c->f_min_from - moved;
+    else {
+        moved = d > TSA_C(0.0) ? c->f_min_from + moved : c->f_min_from - moved;
+        c->f_min = moved < TSA_F_MIN_MIN ? TSA_F_MIN_MIN : (moved > TSA_F_MIN_MAX ? TSA_F_MIN_MAX : moved);
+    }
 }
 
-/* C1, per axis: PID with acceleration feedforward and the windup -> tracking switch. */
+/* C1, per axis: PID with acceleration feedforward and the windup -> tracking switch. The error integral
+ * is clamped to +-TSA_INTEGRAL_LIMIT (anti-windup; a bound the loop does not reach while it tracks):
+ * every state the step keeps is bounded, whatever the inputs in range do for however long. */
 static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_real u[2]) {
     int i;
     for (i = 0; i < 2; ++i) {
@@ -150,7 +161,7 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
         const tsa_real e_prev = c->prev_error[i];      /* e_{-1} = 0 */
         tsa_real kp, ki, kd;
         if (c->started && !c->tracking[i] && e * e_prev <= TSA_C(0.0)) c->tracking[i] = 1u;
-        c->integral[i] += TSA_DT * (e + e_prev) * TSA_C(0.5);
+        c->integral[i] = tsa_clamp(c->integral[i] + TSA_DT * (e + e_prev) * TSA_C(0.5), TSA_INTEGRAL_LIMIT);
         if (c->tracking[i]) { kp = TSA_TRACKING_KP; ki = TSA_TRACKING_KI; kd = TSA_TRACKING_KD; }
         else                { kp = TSA_WINDUP_KP;   ki = TSA_WINDUP_KI;   kd = TSA_WINDUP_KD; }
         u[i] = sp->qdd[i] + kp * e + ki * c->integral[i] + kd * (sp->qd[i] - m->theta_dot[i]);
@@ -211,11 +222,14 @@ static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement 
     return faults;
 }
 
+/* Every tension of column col finite and >= f_min (to the rounding tolerance): lo <= f <= the largest
+ * finite value is false for NaN and +-inf alike, two comparisons and no x - x. */
 static int tsa_column_admissible(const tsa_real F[9], int col, tsa_real f_min) {
+    const tsa_real lo = f_min * (TSA_C(1.0) - TSA_F_MIN_RTOL);
     int n, ok = 1;
     for (n = 0; n < 3; ++n) {
         const tsa_real f = F[n + 3 * col];
-        ok &= tsa_is_finite(f) && f >= f_min * (TSA_C(1.0) - TSA_F_MIN_RTOL);
+        ok &= (f >= lo) & (f <= TSA_REAL_MAX);
     }
     return ok;
 }
@@ -446,10 +460,11 @@ static void tsa_observer_output(const tsa_controller *c, tsa_output *out) {
 static int tsa_pretension(tsa_controller *c, const tsa_measurement *m, const tsa_real model[3],
                              const tsa_real F[9], const tsa_real det[3], tsa_real target[3]) {
     const int col = tsa_select_column(F, c->f_min);
-    const int held = col >= 0 && tsa_abs(det[col]) > TSA_DET_MIN && tsa_column_admissible(F, col, c->f_min);
+    const int sel = col < 0 ? 0 : col;   /* the column read: never -1 (no column is never held) */
+    const int held = col >= 0 && tsa_abs(det[sel]) > TSA_DET_MIN && tsa_column_admissible(F, sel, c->f_min);
     int i, done = 1;
     for (i = 0; i < 3; ++i) {
-        target[i] = held && F[i + 3 * col] > c->f_min ? F[i + 3 * col] : c->f_min;
+        target[i] = held && F[i + 3 * sel] > c->f_min ? F[i + 3 * sel] : c->f_min;
         if (m->force[i] >= target[i] - TSA_PRETENSION_TOL) c->tensioned[i] = 1u;
         if (!c->tensioned[i] && m->force[i] < TSA_SLACK_FORCE && model[i] >= TSA_C(0.5) * c->f_min)
             c->faults |= TSA_FAULT_SLACK;
@@ -468,7 +483,32 @@ static tsa_real tsa_pretension_command(tsa_real target, const tsa_measurement *m
  * (a huge but finite force error can overflow k_ps (f - f_hat)). */
 static tsa_real tsa_motor_command(tsa_real cmd) {
     cmd = tsa_clamp(tsa_deadband(cmd), TSA_MAX_VELOCITY);
-    return tsa_is_finite(cmd) ? cmd : TSA_C(0.0);
+    return cmd == cmd ? cmd : TSA_C(0.0);   /* the clamp took +-inf to the limit: only a NaN is left */
+}
+
+/* C4 for the selected column col (0..2, admissible, det above DET_MIN, tau finite): the outputs of a
+ * cascade step. */
+static void tsa_cascade_output(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m,
+                                  const tsa_real tau[2], const tsa_real F[9], int col, tsa_output *out) {
+    int i;
+#if TSA_FEEDFORWARD
+    tsa_real ff[3];
+    tsa_feedforward(c, sp, col, ff);
+#else
+    (void)c;
+    (void)sp;
+#endif
+    out->torque[0] = tau[0];
+    out->torque[1] = tau[1];
+    for (i = 0; i < 3; ++i) {
+        const tsa_real f = F[i + 3 * col];
+        tsa_real cmd = TSA_KPS * (f - m->force[i]);               /* C4 */
+#if TSA_FEEDFORWARD
+        cmd += ff[i];
+#endif
+        out->force_setpoint[i] = f;
+        out->motor_command[i] = tsa_motor_command(cmd);
+    }
 }
 
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out) {
@@ -544,40 +584,25 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
         tsa_observe(c, m, obs_p, obs_rhs);                      /* p, tau_act + n do not depend on u */
 #endif
         c->faults |= tsa_check_measurements(c, m, model);
-    }
 
-    if (c->faults == 0u && pretension) {
-        for (i = 0; i < 3; ++i) {
-            out->force_setpoint[i] = target[i];
-            out->motor_command[i] = tsa_motor_command(tsa_pretension_command(target[i], m, i));
+        /* Nested in the branch that called the cascade, and the outputs in the else of col < 0: tau and F
+         * are set and col is an index on every path into the reads (no analysis has to relate them). */
+        if (c->faults == 0u && pretension) {
+            for (i = 0; i < 3; ++i) {
+                out->force_setpoint[i] = target[i];
+                out->motor_command[i] = tsa_motor_command(tsa_pretension_command(target[i], m, i));
+            }
+            tsa_observer_output(c, out);
+            out->faults = c->faults;
+            return out->faults;
         }
-        tsa_observer_output(c, out);
-        out->faults = c->faults;
-        return out->faults;
-    }
-
-    if (c->faults == 0u) {
-        col = tsa_select_column(F, c->f_min);
-        if (col < 0 || !(tsa_abs(det[col]) > TSA_DET_MIN) || !tsa_is_finite(tau[0]) || !tsa_is_finite(tau[1])
-            || !tsa_column_admissible(F, col, c->f_min))
-            c->faults |= TSA_FAULT_ALLOCATION;
-    }
-
-    if (c->faults == 0u) {
-#if TSA_FEEDFORWARD
-        tsa_real ff[3];
-        tsa_feedforward(c, sp, col, ff);
-#endif
-        out->torque[0] = tau[0];
-        out->torque[1] = tau[1];
-        for (i = 0; i < 3; ++i) {
-            const tsa_real f = F[i + 3 * col];
-            tsa_real cmd = TSA_KPS * (f - m->force[i]);               /* C4 */
-#if TSA_FEEDFORWARD
-            cmd += ff[i];
-#endif
-            out->force_setpoint[i] = f;
-            out->motor_command[i] = tsa_motor_command(cmd);
+        if (c->faults == 0u) {
+            col = tsa_select_column(F, c->f_min);
+            if (col < 0 || !(tsa_abs(det[col]) > TSA_DET_MIN) || !tsa_is_finite(tau[0]) || !tsa_is_finite(tau[1])
+                || !tsa_column_admissible(F, col, c->f_min))
+                c->faults |= TSA_FAULT_ALLOCATION;
+            else
+                tsa_cascade_output(c, sp, m, tau, F, col, out);
         }
     }
     tsa_observer_output(c, out);

@@ -310,7 +310,8 @@ class ReferenceController:
                 e = q[i] - theta[i]
                 if self.started and not self.tracking[i] and e * self.prev_error[i] <= 0:
                     self.tracking[i] = 1
-                self.integral[i] += dt * (e + self.prev_error[i]) * 0.5
+                bound = K.integral_limit(p)                      # the C's anti-windup clamp
+                self.integral[i] = min(bound, max(-bound, self.integral[i] + dt * (e + self.prev_error[i]) * 0.5))
                 g = p.control.tracking if self.tracking[i] else p.control.windup
                 u[i] = qdd[i] + g.kp * e + g.ki * self.integral[i] + g.kd * (qd[i] - theta_dot[i])
                 self.prev_error[i] = e

@@ -11,7 +11,7 @@ from ...codegen.c_literals import c_literal
 from ...codegen.naming import Naming
 from ...codegen.toolchain import ARM_FLAGS, ARM_TARGET, BARE_METAL_LINK, SECTIONS, STRICT_FLAGS
 from ... import constants as K
-from ...constants import DET_MIN, F_MIN_RTOL, FAULTS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
+from ...constants import DET_MIN, F_MIN_RTOL, FAULTS, MOTOR_STEP_FACTOR, PRETENSION_TOL, integral_limit, pretension_rate
 from ...model import feedforward, imu_estimator
 from ...model.observer import observer_constants
 from ...model.regressor import base_parameters_of
@@ -51,6 +51,7 @@ def constants(p: Params) -> list[dict[str, Any]]:
         ("TSA_TRACKING_KP", c.tracking.kp, "1/s^2", "tracking k_p"),
         ("TSA_TRACKING_KI", c.tracking.ki, "1/s^3", "tracking k_i"),
         ("TSA_TRACKING_KD", c.tracking.kd, "1/s", "tracking k_d"),
+        ("TSA_INTEGRAL_LIMIT", integral_limit(p), "rad s", "C1 anti-windup: |error integral| clamp (derived)"),
         ("TSA_KW", c.kw, "A/(rad/s)", "current mode: motor-rate damping k_w of C4 (0 = the paper's C4)"),
         ("TSA_PRETENSION_RATE", pretension_rate(p), "rad/s", "pretension: motor winding-rate limit"),
         ("TSA_PRETENSION_TOL", PRETENSION_TOL * s.f_min, "N", "pretension: a string reading its target within this is tensioned"),
