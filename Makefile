@@ -10,10 +10,11 @@ GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py derive/*/*/*.py) $(wildcard t
 	$(wildcard firmware/footprint.json)
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: mutants mutants-quick paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports montecarlo sweep chain zoo
-# System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind, and a headless
-# Chromium that opens the report the way a person does.
-APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm chromium-headless-shell
+.PHONY: prove prove-ci misra mutants mutants-quick paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports montecarlo sweep chain zoo
+# System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind, a headless
+# Chromium that opens the report the way a person does, Frama-C (make prove) and cppcheck (its MISRA addon).
+APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm chromium-headless-shell \
+	frama-c-base cppcheck
 FUZZ_INPUTS ?= 1000000
 .DEFAULT_GOAL := all
 
@@ -61,6 +62,8 @@ help:
 	@echo "make exports         build/export/paper.xml (MuJoCo MJCF) and paper.urdf (ROS, Pinocchio)"
 	@echo "make footprint       the float bundle's Cortex-M4F code, data and stack: build/footprint/footprint.md;"
 	@echo "                     generated/c's per optional feature: firmware/footprint.md (its README quotes it)"
+	@echo "make prove           Frama-C EVA on every bundle variant, in-range and NaN/inf inputs: build/prove/report.md"
+	@echo "make prove-ci        the same for the default (double, velocity, plain) and the float variant"
 	@echo "make bench           benchmarks against hand-written C, CasADi/SymPy from Python, NumPy: bench/results.md"
 
 # Install the system packages (as root, Debian) that the tests use.
@@ -141,6 +144,15 @@ fuzz: | $(INSTALLED)
 	fuzz/run.sh generated/c $(FUZZ_INPUTS) 1 1
 	fuzz/run.sh generated/c $(FUZZ_INPUTS) 1 1 1
 	fuzz/run.sh build/fuzz-float/c $(FUZZ_INPUTS) 1 1
+
+# Frama-C's EVA on the bundle: every variant (output mode x plain/feedforward/adaptation x precision), an
+# unbounded loop of steps with inputs over the parameter file's ranges, and with NaN/inf inputs too.
+# build/prove/report.md; one verdict line per variant; fails on any alarm. prove-ci: the two CI variants.
+prove: | $(INSTALLED)
+	$(PY) -m validate.prove --params $(PARAMS) --out build/prove
+
+prove-ci: | $(INSTALLED)
+	$(PY) -m validate.prove --params $(PARAMS) --out build/prove-ci --variants double-velocity-plain,float-velocity-plain
 
 clean:
 	rm -rf build $(OUT)/.stamp-*

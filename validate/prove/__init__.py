@@ -1,0 +1,7 @@
+"""make prove: Frama-C's EVA on the generated controller bundle, every variant (output mode x feature x
+precision), for an unbounded loop of steps with inputs over ranges derived from the parameter file, and
+again with every input possibly NaN or +-inf. build/prove/report.md; one verdict line per variant.
+
+A sound analysis shows that no input in the ranges makes the step do a run-time error (an out-of-bounds
+access, an uninitialized read, an integer overflow, a non-finite float), where the fuzz tests show it for
+the inputs they tried."""
