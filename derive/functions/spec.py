@@ -36,8 +36,10 @@ def guarded_reciprocal(det: ca.SX) -> ca.SX:
 def guarded_divide(numerator: ca.SX, det: ca.SX) -> ca.SX:
     """numerator/det where |det| > DET_MIN (m^2), else 0: guarded_reciprocal's guard before the division.
 
-    CasADi evaluates both branches of an if_else, so 1/det alone would divide by a zero det and only then
-    discard it. det / max(det^2, DET_MIN^2) is 1/det wherever the guard holds (to an ulp or two) and never
-    divides by less than DET_MIN^2; an interval analysis (make prove) sees that without relating the guard
-    to det. One guarded reciprocal per column, times each numerator: cheaper than two divisions."""
-    return numerator * ca.if_else(ca.fabs(det) > DET_MIN, det / ca.fmax(det * det, DET_MIN * DET_MIN), 0)
+    CasADi evaluates both branches of an if_else, so numerator/det alone would divide by a zero det and
+    only then discard it. (numerator sign(det)) / max(|det|, DET_MIN) never does, is numerator/det bit
+    for bit where the guard holds (IEEE division rounds |x|/|y| and sets the sign apart; a reciprocal
+    times the numerator would round twice and move the closed loop's metrics by 1e-8), and an interval
+    analysis (make prove) sees a denominator in [DET_MIN, ...] without relating the guard to det."""
+    magnitude = ca.fabs(det)
+    return ca.if_else(magnitude > DET_MIN, (numerator * ca.sign(det)) / ca.fmax(magnitude, DET_MIN), 0)

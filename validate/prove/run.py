@@ -46,10 +46,15 @@ class Variant:
 ALL = tuple(Variant(m, f, pr) for pr in PRECISIONS for m in MODES for f in FEATURES)
 
 
+_GENERATED: set[Path] = set()
+
+
 def bundle(params: Path, mode: str, precision: str, out: Path) -> Path:
-    """The bundle of ``params`` with control.output = mode in ``precision`` (its c/ folder), generated once."""
+    """The bundle of ``params`` with control.output = mode in ``precision`` (its c/ folder), generated once per
+    process (never an earlier run's: the generator may have changed since)."""
     c_dir = out / "bundles" / f"{precision}-{mode}"
-    if not (c_dir / "c" / "tsa_controller.c").exists():
+    if c_dir not in _GENERATED:
+        _GENERATED.add(c_dir)
         doc = tomllib.loads(params.read_text())
         doc.setdefault("control", {})["output"] = mode
         c_dir.mkdir(parents=True, exist_ok=True)
