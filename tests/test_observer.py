@@ -125,6 +125,38 @@ def test_stop_holds_the_angle_where_the_push_was_seen():
     assert np.degrees(np.abs(log.stack("theta", 2)[-1] - held)).max() < 0.1
 
 
+@pytest.fixture(scope="module", params=["compiled", "mujoco"])
+def wall_runs(request):
+    """wall, wall_comply, wall_stop over their first 4.5 s (the contact is flagged at about 2.1 s), on the
+    compiled plant and on MuJoCo (the same obstacle as qfrc_applied on MuJoCo's own multibody model)."""
+    out = {}
+    for key in ("wall", "wall_comply", "wall_stop"):
+        sc = SCENARIOS[key]
+        q, qd, qdd = (a[:4500] for a in sc.setpoints(1000.0))
+        out[key] = runner.run(sc, setpoints=(q, qd, qdd), engine=request.param).metrics
+    return out
+
+
+def test_comply_yields_to_the_wall(wall_runs):
+    """Issue goal (comply): the peak contact torque with on_contact = "comply" at most half of "continue"'s, no
+    fault, C3 asking every string for at least f_min throughout and the strings carrying it (within 1 %: the
+    force loop's own lag); the contact seen where the follower met the obstacle (the wall at 0.05 rad)."""
+    cont, comply = wall_runs["wall"], wall_runs["wall_comply"]
+    assert comply["faults"] == 0
+    w, wc = cont["wall"], comply["wall"]
+    assert wc["peak_contact_torque_Nm"] <= 0.5 * w["peak_contact_torque_Nm"], (wc, w)
+    assert wc["min_tension_asked_N"] >= wc["f_min_N"] * (1 - 1e-9) and wc["min_tension_N"] >= 0.99 * wc["f_min_N"], wc
+    assert wc["contact_angle_deg"] == pytest.approx(np.degrees(0.05), abs=0.3)
+    # continue keeps pushing into the wall: the tracking error it cannot close stays, and so does the torque
+    assert w["peak_contact_torque_Nm"] > 5 * wc["peak_contact_torque_Nm"]
+
+
+def test_stop_holds_at_the_wall(wall_runs):
+    """Issue goal: "stop" holds within 0.1 deg of the angle at contact (from 0.2 s after the flag), fault-free."""
+    stop = wall_runs["wall_stop"]
+    assert stop["faults"] == 0 and stop["wall"]["hold_max_deviation_deg"] <= 0.1, stop["wall"]
+
+
 def deviation_after_the_step(key: str, after_s: float, until_s: float) -> float:
     """deg: the roll angle's largest departure from the same run without the load, over a window after it."""
     sc = SCENARIOS[key]
@@ -151,7 +183,8 @@ def test_no_false_flags_on_healthy_runs():
 
 @pytest.mark.parametrize("changes, key", [({"control.reject": True}, "control.reject"),
                                           ({"control.on_contact": "stop"}, "control.on_contact"),
-                                          ({"control.observer": True, "control.on_contact": "comply"}, "control.on_contact"),
+                                          ({"control.observer": True, "control.on_contact": "yield"}, "control.on_contact"),
+                                          ({"control.observer": True, "observer.comply_time": 0.0}, "observer.comply_time"),
                                           ({"control.observer": True, "observer.bandwidth_hz": 400.0}, "observer.bandwidth_hz")])
 def test_observer_keys_are_checked(changes, key):
     with pytest.raises(ParamsError, match=key.replace(".", r"\.")):

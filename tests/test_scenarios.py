@@ -21,7 +21,8 @@ RATE = 1000.0
 # The contract (metrics.json keys, validate run --scenario KEY), in order.
 KEYS = ["startup", "startup_offset", "startup_supported", "roll", "pitch", "both", "both_noisy_imu", "both_noisy_imu_filtered",
         "chirp_roll", "chirp_pitch", "mass_none", "mass_plus100", "mass_plus200", "mass_plus300", "sim_current",
-        "fmin_online", "adapt_mass", "adapt_mass_fixed", "load_step", "load_step_reject", "push", "push_stop", "excite"]
+        "fmin_online", "adapt_mass", "adapt_mass_fixed", "load_step", "load_step_reject", "push", "push_stop", "excite",
+        "wall", "wall_comply", "wall_stop"]
 # feedforward_study.tracking_scenarios() as the OWN_SETUP exclusion rule selected them (recorded before the change).
 FEEDFORWARD_KEYS = ["roll", "pitch", "both", "both_noisy_imu", "both_noisy_imu_filtered", "chirp_roll", "chirp_pitch",
                     "mass_none", "mass_plus100", "mass_plus200", "mass_plus300", "sim_current", "excite"]

@@ -50,7 +50,7 @@ DESCRIPTIONS: dict[str, str] = {
     "control.adapt": "the online estimate of the follower's base parameters (beyond the paper; docs/identification.md)",
     "control.observer": "the external-torque observer and its contact flag (beyond the paper; docs/control.md)",
     "control.reject": "the observer's estimate added to C2's torque; needs `control.observer`",
-    "control.on_contact": "the reaction to the contact flag: `\"continue\"` (flag only) or `\"stop\"` (hold the angle)",
+    "control.on_contact": "the reaction to the contact flag: `\"continue\"` (flag only), `\"stop\"` (hold the angle) or `\"comply\"` (yield: C1's position gains faded out, gravity compensation kept)",
     "control.gains": "`\"auto\"`: synthesized at generation; then `control.kps`, `control.kw`, "
                      "`[control.windup]`, `[control.tracking]` must be absent",
     "control.prefix": "names every C symbol, macro and file of the bundle (docs/firmware.md, named bundles)",
@@ -73,6 +73,7 @@ DESCRIPTIONS: dict[str, str] = {
     "observer.force_noise": "the load cells' noise (std) the contact threshold is derived from",
     "observer.rate_noise": "the joint rate's noise (std) as the controller gets it (0: a rate sensor)",
     "observer.threshold": "a fixed contact threshold instead of the derived one (per axis)",
+    "observer.comply_time": "`on_contact = \"comply\"`: C1's position gains fade out over it at contact (back in after clear_contact)",
     "limits.joint_angle": "joint-angle fault threshold; the exports' joint range",
     "limits.motor_angle_min": "the motor-angle floor",
     "limits.motor_angle_max": "the motor-angle ceiling; at most the stroke-limit angle",

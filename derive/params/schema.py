@@ -62,7 +62,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
     "sensors": {"imu_window": ("window", ""), "imu_order": ("order", "")},
     "envelope": {"mass": ("range+", "kg"), "com_z": ("range", "m"), "stiffness_scale": ("range+", "")},
     "observer": {"bandwidth_hz": (_POS, "Hz"), "threshold": (_POS, "N m"), "force_noise": (_NONNEG, "N"),
-                 "rate_noise": (_NONNEG, "rad/s")},
+                 "rate_noise": (_NONNEG, "rad/s"), "comply_time": (_POS, "s")},
     "limits": {
         "joint_angle": (_POS, "rad"),
         "motor_angle_min": (_NONNEG, "rad"),
@@ -88,12 +88,13 @@ LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slac
 F_MIN_LOW, F_MIN_HIGH = 0.5, 1.5
 CONTROL_DEFAULTS = {"feedforward": False, "gains": "manual", "kw": 0.0, "prefix": "tsa", "adapt": False,
                     "observer": False, "reject": False, "on_contact": "continue"}
-CONTACT_REACTIONS = ("continue", "stop")
+CONTACT_REACTIONS = ("continue", "stop", "comply")
 # The external-torque observer ([observer], optional): its bandwidth, and the sensor noise the contact threshold
 # is derived from: the load cells' (N, std) and the joint rate's as the controller gets it (rad/s, std; 0: a rate
 # sensor; the bundle's IMU estimator's is the angle noise times the norm of its rate weights); threshold (N m):
-# a fixed threshold instead of the derived one.
-OBSERVER_DEFAULTS = {"bandwidth_hz": 10.0, "force_noise": 0.005, "rate_noise": 0.0, "threshold": None}
+# a fixed threshold instead of the derived one; comply_time (s): on_contact = "comply" fades C1's position gains out
+# (and, after clear_contact, back in) over it.
+OBSERVER_DEFAULTS = {"bandwidth_hz": 10.0, "force_noise": 0.005, "rate_noise": 0.0, "threshold": None, "comply_time": 0.05}
 _PREFIX = re.compile(r"[a-z][a-z0-9_]{0,15}")
 _C_RESERVED = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum",
                "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return",

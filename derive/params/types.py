@@ -98,7 +98,8 @@ class Control:
     adapt: bool = False         # beyond the paper: online estimate of the follower's base parameters (templates/c README)
     observer: bool = False      # beyond the paper (Section V-E): the external-torque observer and its contact flag
     reject: bool = False        # the observer's estimate added to C2's torque (disturbance rejection)
-    on_contact: str = "continue"   # the reaction to the contact flag: "continue" (flag only) or "stop" (hold there)
+    on_contact: str = "continue"   # the reaction to the contact flag: "continue" (flag only), "stop" (hold there) or
+                                   # "comply" (yield: C1's position gains faded out over observer.comply_time)
 
     @property
     def resolved(self) -> bool:
@@ -132,12 +133,13 @@ class Sensors:
 class Observer:
     """The external-torque observer ([observer], optional; control.observer = true): bandwidth K_O / 2 pi (Hz),
     the load cells' and the joint rate's noise std (N, rad/s) the contact threshold is derived from, or a
-    fixed threshold (N m)."""
+    fixed threshold (N m); comply_time (s): with on_contact = "comply" C1's position gains fade out over it."""
 
     bandwidth_hz: float = 10.0
     force_noise: float = 0.005
     rate_noise: float = 0.0
     threshold: float | None = None
+    comply_time: float = 0.05
 
 
 @dataclass(frozen=True)

@@ -191,6 +191,8 @@
 #define TSA_REJECT 0          /* control.reject: the estimate added to C2's torque */
 #endif
 #define TSA_ON_CONTACT_STOP 0     /* control.on_contact = "stop": hold the angle at contact */
+#define TSA_ON_CONTACT_COMPLY 0   /* "comply": yield, C1's position gains faded out */
+#define TSA_COMPLY_TIME ((tsa_real)0.050000000000000003)   /* s: [observer] comply_time, the fade out and back in */
 #ifndef TSA_OBSERVER_GAIN
 #define TSA_OBSERVER_GAIN ((tsa_real)62.831853071795862) /* 1/s: K_O = 2 pi [observer] bandwidth_hz */
 #endif

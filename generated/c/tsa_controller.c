@@ -161,9 +161,16 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
         const tsa_real e_prev = c->prev_error[i];      /* e_{-1} = 0 */
         tsa_real kp, ki, kd;
         if (c->started && !c->tracking[i] && e * e_prev <= TSA_C(0.0)) c->tracking[i] = 1u;
+#if TSA_OBSERVER && TSA_ON_CONTACT_COMPLY
+        if (!c->contact)                              /* complying: the integral frozen, so no windup waits for the way back */
+#endif
         c->integral[i] = tsa_clamp(c->integral[i] + TSA_DT * (e + e_prev) * TSA_C(0.5), TSA_INTEGRAL_LIMIT);
         if (c->tracking[i]) { kp = TSA_TRACKING_KP; ki = TSA_TRACKING_KI; kd = TSA_TRACKING_KD; }
         else                { kp = TSA_WINDUP_KP;   ki = TSA_WINDUP_KI;   kd = TSA_WINDUP_KD; }
+#if TSA_OBSERVER && TSA_ON_CONTACT_COMPLY
+        kp *= TSA_C(1.0) - c->comply_fade;       /* complying: the position gains faded out, the damping kept */
+        ki *= TSA_C(1.0) - c->comply_fade;
+#endif
         u[i] = sp->qdd[i] + kp * e + ki * c->integral[i] + kd * (sp->qd[i] - m->theta_dot[i]);
         c->prev_error[i] = e;
     }
@@ -517,7 +524,7 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 #if TSA_OBSERVER
     tsa_real offset[2];          /* C2's added torque: the arm's, minus the observed external torque (reject) */
     tsa_real obs_p[2], obs_rhs[2];   /* the observer's terms, from the cascade's call */
-#if TSA_ON_CONTACT_STOP
+#if TSA_ON_CONTACT_STOP || TSA_ON_CONTACT_COMPLY
     tsa_setpoint held;
 #endif
 #endif
@@ -540,7 +547,14 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
         offset[0] -= c->obs_r[0];                  /* C2 takes on the external torque: tau_act = ... - tau_ext */
         offset[1] -= c->obs_r[1];
 #endif
-#if TSA_ON_CONTACT_STOP
+#if TSA_ON_CONTACT_COMPLY
+        /* yield at contact: C1's position gains fade out over COMPLY_TIME (C2's gravity compensation and C1's
+         * damping stay, C3 keeps every tension >= f_min); after clear_contact they fade back in */
+        c->comply_fade += (c->contact ? TSA_DT : -TSA_DT) / TSA_COMPLY_TIME;
+        if (c->comply_fade > TSA_C(1.0)) c->comply_fade = TSA_C(1.0);
+        if (c->comply_fade < TSA_C(0.0)) c->comply_fade = TSA_C(0.0);
+#endif
+#if TSA_ON_CONTACT_STOP || TSA_ON_CONTACT_COMPLY
         if (c->contact) {                          /* hold the angle at contact: the setpoint frozen there */
             held.q[0] = c->contact_hold[0]; held.q[1] = c->contact_hold[1];
             held.qd[0] = held.qd[1] = held.qdd[0] = held.qdd[1] = TSA_C(0.0);

@@ -86,7 +86,8 @@ struct tsa_controller {
     tsa_real obs_integral[TSA_N_JOINTS];  /* int (tau_act + n + r) dt, N m s */
     tsa_real obs_rhs[TSA_N_JOINTS];       /* last period's tau_act + n, N m */
     tsa_real obs_r[TSA_N_JOINTS];         /* the residual: the estimate of tau_ext, N m */
-    tsa_real contact_hold[TSA_N_JOINTS];  /* on_contact = "stop": the angle held, rad */
+    tsa_real contact_hold[TSA_N_JOINTS];  /* on_contact = "stop" or "comply": the angle held, rad */
+    tsa_real comply_fade;    /* on_contact = "comply": how far C1's position gains are faded out, 0 to 1 */
     uint8_t  obs_primed;
     uint8_t  contact;            /* latched until tsa_controller_clear_contact */
 #endif

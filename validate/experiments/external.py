@@ -46,3 +46,30 @@ def observer_metrics(sc, p: Params, log) -> dict:
             "false_contact": bool(np.any(contact & before)),
             "max_estimate_before_Nm": float(np.max(np.abs(estimate[before]))) if before.any() else 0.0}
 
+
+
+HOLD_SETTLE_S = 0.2        # "stop": the hold is judged from this long after the contact flag rose
+
+
+def wall_metrics(sc, p: Params, log) -> dict:
+    """An obstacle in the follower's path (``sc.wall``): the peak contact torque it exerted (N m, the issue's
+    contact force about the joint axis), when the flag rose and where, the least string tension while the
+    loop ran fault-free after the pretension (N; the comply goal: never below f_min), and the hold: the
+    largest distance (deg) of the contact axis from the angle at the flag, from HOLD_SETTLE_S after it on."""
+    t, faults = log["t"], log["faults"].astype(int)
+    axis = sc.wall[0][0]
+    applied = log.stack("external_torque", 2)[:, axis]
+    contact = log["contact"] > 0
+    theta = log.stack("theta", 2)[:, axis]
+    flagged = np.where(contact)[0]
+    at = int(flagged[0]) if len(flagged) else None
+    tracking = (log["tracking0"] > 0) & (log["tracking1"] > 0) & (faults == 0)
+    tensions, asked = log.stack("f", 3)[tracking], log.stack("fs", 3)[tracking]
+    held = (t >= t[at] + HOLD_SETTLE_S) & (faults == 0) if at is not None else np.zeros(len(t), bool)
+    return {"peak_contact_torque_Nm": float(np.max(np.abs(applied))),
+            "contact_time_s": float(t[at]) if at is not None else None,
+            "contact_angle_deg": float(np.degrees(theta[at])) if at is not None else None,
+            "min_tension_N": float(tensions.min()) if len(tensions) else None,
+            "min_tension_asked_N": float(asked.min()) if len(asked) else None,
+            "f_min_N": p.string.f_min,
+            "hold_max_deviation_deg": float(np.degrees(np.max(np.abs(theta[held] - theta[at])))) if held.any() else None}

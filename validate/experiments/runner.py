@@ -26,7 +26,7 @@ from derive.resources import BUILD, DATA
 
 from ..loop.plant import Event, PlantConfig
 from .scenarios import FMIN_VALUES, SCENARIOS, TABLE_III, Scenario, chirp_cycle_samples, ramp
-from ..loop.sil import EVENT_EXTERNAL_TORQUE, EVENT_SET_F_MIN, EVENT_SUPPORT, ClosedLoop, Log, load_python_model
+from ..loop.sil import EVENT_EXTERNAL_TORQUE, EVENT_SET_F_MIN, EVENT_SUPPORT, EVENT_WALL, ClosedLoop, Log, load_python_model
 
 ROOT = DATA                       # scenarios name their parameter files relative to the toolchain's data
 CACHE = BUILD / "validate"
@@ -197,6 +197,9 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
         rate = pp.control.rate
         events = (*events, Event(EVENT_EXTERNAL_TORQUE, axis, int(round((sc.settle + start) * rate)),
                                  -1 if stop is None else int(round((sc.settle + stop) * rate)), value=float(value)))
+    for axis, angle, stiffness, damping in sc.wall:      # an obstacle in the follower's path
+        events = (*events, Event(EVENT_WALL, axis, 0, -1, value=float(angle), stiffness=float(stiffness),
+                                 damping=float(damping)))
     if sc.support:                           # held from the first period until the strings carry what the controller asks
         events = (*events, Event(EVENT_SUPPORT, 0, 0, value=PRETENSION_TOL * float(p.string.f_min)))
     cfg = plant or PlantConfig(pp, sensors=sc.sensors, stop_motor_angle=stop_motor_angle, engine=engine,
@@ -228,6 +231,9 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     if sc.external:                                 # the observer against the torque applied
         from .external import observer_metrics
         metrics["observer"] = observer_metrics(sc, p, log)
+    if sc.wall:                                     # the obstacle: contact torque, flag, tensions, hold
+        from .external import wall_metrics
+        metrics["wall"] = wall_metrics(sc, p, log)
     if sc.error_after_s is not None:                # the error once an adaptation has had its time
         t = log["t"]
         late = (t > sc.error_after_s) & (log["faults"] == 0)

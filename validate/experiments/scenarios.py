@@ -34,6 +34,10 @@ OBSERVER_ON = (("control.observer", True),)               # the external-torque 
 # The paper's follower is light (D about 3e-5 kg m^2): 3 mN m is what its cascade rides out fault-free
 # (5 mN m sets it into a limit cycle that ends at the joint limit: docs/control.md, "External torque").
 LOAD_STEP_NM = 0.003
+# An obstacle half-way along the roll amplitude of `both` (0.1 rad): stiff against the follower (its natural
+# frequency sqrt(k / D) about 120 rad/s on the paper's follower, an eighth of the control rate), damped at
+# about half the critical.
+WALL = (0, 0.05, 0.5, 0.004)          # axis, rad, N m/rad, N m s/rad
 PUSH_NM = 0.003   # the load-cell check above the noise (see IMU_NOISE)
 NOISY_SENSORS = SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, force_noise=FORCE_NOISE, seed=5)
 
@@ -260,6 +264,8 @@ class Scenario:
     support: bool = False                    # the follower held still until every string carries f_min (a hand, a latch)
     external: tuple = ()                     # ((axis 0 roll / 1 pitch, from s, until s or None, N m), ...): a push
                                              # or a load on the follower (the SIL's EVENT_EXTERNAL_TORQUE)
+    wall: tuple = ()                         # ((axis, angle rad, stiffness N m/rad, damping N m s/rad), ...): an obstacle
+                                             # in the follower's path (the SIL's EVENT_WALL), present from the start
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "studies", frozenset(self.studies))
@@ -282,6 +288,10 @@ class Scenario:
             if len(push) != 4 or push[0] not in (0, 1) or not push[1] >= 0 or not (push[2] is None or push[2] > push[1]):
                 raise ValueError(f"scenario {self.key!r}: external = {push!r}: expected (axis 0 or 1, from s >= 0, "
                                  "until s > from or None, N m)")
+        for wall in self.wall:
+            if len(wall) != 4 or wall[0] not in (0, 1) or not wall[2] > 0 or not wall[3] >= 0:
+                raise ValueError(f"scenario {self.key!r}: wall = {wall!r}: expected (axis 0 or 1, angle rad, "
+                                 "stiffness N m/rad > 0, damping N m s/rad >= 0)")
         if self.f_min_online is not None:
             if len(self.f_min_online) != 2:
                 raise ValueError(f"scenario {self.key!r}: f_min_online = {self.f_min_online!r}: "
@@ -376,6 +386,15 @@ SCENARIOS: dict[str, Scenario] = {s.key: s for s in [
              trajectory="excite", sensors=SensorOptions(angle_noise=IMU_NOISE, force_noise=FORCE_NOISE, seed=7),
              param_changes=NOISY_SENSOR_LIMITS, studies=FEEDFORWARD_STUDY,
              paper="beyond the paper: the log for python -m validate identify"),
+    Scenario("wall", f"Pitch and roll with an obstacle at roll = {WALL[1]:g} rad in the follower's path, observed",
+             params="params/paper_auto.toml", param_changes=OBSERVER_ON, wall=(WALL,),
+             paper="beyond the paper (Section V-E): a segment that meets an obstacle (a pipe wall, the ground)"),
+    Scenario("wall_comply", "As wall, the joint told to yield at contact (control.on_contact = \"comply\")",
+             params="params/paper_auto.toml", param_changes=OBSERVER_ON + (("control.on_contact", "comply"),), wall=(WALL,),
+             paper="beyond the paper (Section V-E): yield to an obstacle, gravity compensation kept"),
+    Scenario("wall_stop", "As wall, the joint told to stop where the contact was seen (control.on_contact = \"stop\")",
+             params="params/paper_auto.toml", param_changes=OBSERVER_ON + (("control.on_contact", "stop"),), wall=(WALL,),
+             paper="beyond the paper (Section V-E): hold the angle at contact"),
 ]}
 
 FMIN_VALUES = (3.0, 3.1, 3.2, 3.3, 3.4, 3.5)

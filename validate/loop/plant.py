@@ -64,6 +64,8 @@ class Event:
     start: int                 # control step
     stop: int = -1             # control step, -1 = never
     value: float = 0.0
+    stiffness: float = 0.0     # EVENT_WALL: N m/rad
+    damping: float = 0.0       # EVENT_WALL: N m s/rad
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ MAX_DELAY = 4        # csrc/sil_loop.c SIL_MAX_DELAY: control periods a command 
 EVENT_SET_F_MIN = 6   # csrc/sil_loop.c: not a fault, the bundle's set_f_min(value) before step `start`
 EVENT_SUPPORT = 7     # csrc/sil_loop.c: not a fault, the joint held from `start` until every string carries what the controller asks within `value` N
 EVENT_EXTERNAL_TORQUE = 8   # csrc/sil_loop.c: not a fault, `value` N m on joint axis `channel` over [start, stop)
+EVENT_WALL = 9              # csrc/sil_loop.c: not a fault, an obstacle at `value` rad on axis `channel` (stiffness, damping)
 
 COLUMNS = ("t", "q0", "q1", "theta0", "theta1", "theta_meas0", "theta_meas1", "theta_dot0", "theta_dot1",
            "f0", "f1", "f2", "fs0", "fs1", "fs2", "motor_angle0", "motor_angle1", "motor_angle2",
@@ -39,7 +40,8 @@ COLUMNS = ("t", "q0", "q1", "theta0", "theta1", "theta_meas0", "theta_meas1", "t
 
 class _Event(ctypes.Structure):
     _fields_ = [("kind", ctypes.c_int32), ("channel", ctypes.c_int32), ("start", ctypes.c_int64),
-                ("stop", ctypes.c_int64), ("value", ctypes.c_double)]
+                ("stop", ctypes.c_int64), ("value", ctypes.c_double), ("stiffness", ctypes.c_double),
+                ("damping", ctypes.c_double)]
 
 
 class _Config(ctypes.Structure):
@@ -140,7 +142,7 @@ class ClosedLoop:
         engine_flags, engine_includes, engine_link, engine_sources = [], [], [], []
         if plant.engine == "mujoco":
             engine_flags, engine_includes, engine_link, engine_sources = mujoco_build(plant_dir)
-        if plant.parameters is not None and any(e.kind == EVENT_EXTERNAL_TORQUE for e in plant.events):
+        if plant.parameters is not None and any(e.kind in (EVENT_EXTERNAL_TORQUE, EVENT_WALL) for e in plant.events):
             raise ValueError("external torques need the compiled or the MuJoCo plant, not run-time plant parameters")
         if plant.parameters is not None:
             if plant.engine != "compiled":
@@ -224,7 +226,7 @@ class ClosedLoop:
             raise ValueError(f"at most {MAX_EVENTS} events")
         cfg.n_events = len(plant.events)
         for i, e in enumerate(plant.events):
-            cfg.events[i] = _Event(e.kind, e.channel, e.start, e.stop, e.value)
+            cfg.events[i] = _Event(e.kind, e.channel, e.start, e.stop, e.value, e.stiffness, e.damping)
         if plant.parameters is not None:
             cfg.plant_params[:len(plant.parameters)] = [float(v) for v in plant.parameters]
         return cfg

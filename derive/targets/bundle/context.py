@@ -148,8 +148,10 @@ class BundleContext:
     observer: bool                          # control.observer: the external-torque observer compiled in
     reject: bool                            # control.reject: its estimate added to C2's torque
     on_contact_stop: bool                   # control.on_contact = "stop"
+    on_contact_comply: bool                 # control.on_contact = "comply"
     observer_gain: str                      # K_O, 1/s (C literal)
     contact_threshold: str                  # N m (C literal)
+    comply_time: str                        # s (C literal): on_contact = "comply", the fade out and back in
     observer_numbers: dict                  # derive.model.observer.observer_constants (README)
     footprint: dict | None = None           # the recorded footprint of these sources (footprint.recorded), README only
 
@@ -214,7 +216,9 @@ def template_context(p: Params, precision: str, functions: list[dict],
         observer=p.control.observer,
         reject=p.control.reject,
         on_contact_stop=p.control.on_contact == "stop",
+        on_contact_comply=p.control.on_contact == "comply",
         observer_gain=c_literal(obs["gain"], prec),
+        comply_time=c_literal(p.observer.comply_time, prec),
         contact_threshold=c_literal(obs["threshold"], prec),
         observer_numbers=obs,
     )

@@ -48,11 +48,14 @@ enum { SIL_EVENT_NONE = 0, SIL_EVENT_STRING_BREAK = 1, SIL_EVENT_LOAD_CELL_STUCK
        SIL_EVENT_SET_F_MIN = 6,     /* not a fault: the bundle's set_f_min(value) before the step at start */
        SIL_EVENT_SUPPORT = 7,       /* not a fault: the joint held still from start until every string carries
                                      * the tension the controller asked of it within value N */
-       SIL_EVENT_EXTERNAL_TORQUE = 8 };  /* not a fault: value N m on joint axis `channel` over [start, stop) */
+       SIL_EVENT_EXTERNAL_TORQUE = 8,    /* not a fault: value N m on joint axis `channel` over [start, stop) */
+       SIL_EVENT_WALL = 9 };             /* not a fault: an obstacle at joint angle `value` (rad) on axis `channel`,
+                                          * beyond it (on the side of value's sign) the one-sided spring-damper
+                                          * -stiffness (theta - value) - damping theta_dot that only pushes */
 #define SIL_MAX_EVENTS 4
 #define SIL_MAX_DELAY 4
 
-typedef struct { int32_t kind, channel; int64_t start, stop; double value; } sil_event;
+typedef struct { int32_t kind, channel; int64_t start, stop; double value, stiffness, damping; } sil_event;
 
 typedef struct {
     double motor_inertia, coulomb_friction, torque_constant;   /* kg m^2, N m, N m/A */
@@ -261,8 +264,16 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
         }
         tau_ext[0] = tau_ext[1] = 0.0;
         for (e = 0; e < c->n_events; ++e)
-            if (c->events[e].kind == SIL_EVENT_EXTERNAL_TORQUE && event_active(&c->events[e], kk))
-                tau_ext[c->events[e].channel] += c->events[e].value;
+        {
+            const sil_event *ev = &c->events[e];
+            if (ev->kind == SIL_EVENT_EXTERNAL_TORQUE && event_active(ev, kk)) tau_ext[ev->channel] += ev->value;
+            if (ev->kind == SIL_EVENT_WALL && event_active(ev, kk)) {
+                const double th = x->theta[ev->channel], pen = th - ev->value;
+                const double push = -ev->stiffness * pen - ev->damping * x->theta_dot[ev->channel];
+                if (ev->value >= 0.0 && pen > 0.0 && push < 0.0) tau_ext[ev->channel] += push;
+                if (ev->value < 0.0 && pen < 0.0 && push > 0.0) tau_ext[ev->channel] += push;
+            }
+        }
         SIL_SET_EXTERNAL(tau_ext);
         SIL_PLANT_EVAL(x, intact, theta_ddot, h);
         SIL_ADD_EXTERNAL(x, tau_ext, theta_ddot);
