@@ -17,7 +17,6 @@ skipped, so a seed always gives the same designs.
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import math
 import tomllib
@@ -27,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .params import Params, ParamsError, load, parse, stroke_limit_ratio
+from .params import Params, ParamsError, load, parse, patched, stroke_limit_ratio
 from .resources import PARAMS, data_path
 
 SPACE_FILE = PARAMS / "space.toml"
@@ -134,14 +133,6 @@ def load_space(path: str | Path = SPACE_FILE) -> DesignSpace:
     return space
 
 
-def _set(doc: dict, dotted: str, value) -> None:
-    node = doc
-    *path, last = dotted.split(".")
-    for part in path:
-        node = node.setdefault(part, {})
-    node[last] = value
-
-
 def _rotation(u: np.ndarray) -> np.ndarray:
     """A rotation matrix uniformly distributed on SO(3) from three uniforms (Shoemake's quaternion)."""
     a, b, c = u
@@ -155,16 +146,12 @@ def _rotation(u: np.ndarray) -> np.ndarray:
 
 def design_document(space: DesignSpace, u: np.ndarray, name: str) -> dict:
     """The parameter document of one row u ∈ [0, 1)^dimensions of the sample."""
-    doc = copy.deepcopy(space.base)
-    doc["name"] = name
-    doc["control"]["gains"] = "auto"
-    for key in ("kps", "kw", "windup", "tracking"):
-        doc["control"].pop(key, None)
-    k = 0
-    for r in space.ranges:
-        v = r.value(float(u[k]))
-        _set(doc, r.key, float(f"{v:.4g}") if isinstance(v, float) else v)   # numbers a person can read
-        k += 1
+    values = {r.key: r.value(float(u[i])) for i, r in enumerate(space.ranges)}
+    doc = patched(space.base, {"name": name, "control.gains": "auto",
+                               **{key: float(f"{v:.4g}") if isinstance(v, float) else v      # numbers a person can read
+                                  for key, v in values.items()}},
+                  remove=("control.kps", "control.kw", "control.windup", "control.tracking"))
+    k = len(space.ranges)
     lin = lambda key, x: space.derived[key][0] + x * (space.derived[key][1] - space.derived[key][0])  # noqa: E731
     u = [float(x) for x in u]
     margin = lin("unwound_margin", u[k])

@@ -2,50 +2,21 @@
 
 from __future__ import annotations
 
-import copy
-import math
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from derive.params import dump_params, patched
+
 ROOT = Path(__file__).resolve().parent.parent
 PARAMS = ROOT / "params"
 
 
 def dump_toml(doc: dict) -> str:
-    """A minimal TOML writer for parameter documents (tables of scalars and lists)."""
-    def val(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, float):
-            if math.isnan(v):
-                return "nan"
-            if math.isinf(v):
-                return "inf" if v > 0 else "-inf"
-            return repr(v)
-        if isinstance(v, int):
-            return str(v)
-        if isinstance(v, list):
-            return "[" + ", ".join(val(x) for x in v) + "]"
-        raise TypeError(type(v))
-
-    lines: list[str] = []
-
-    def table(prefix: str, d: dict) -> None:
-        scalars = {k: v for k, v in d.items() if not isinstance(v, dict)}
-        if prefix:
-            lines.append(f"[{prefix}]")
-        for k, v in scalars.items():
-            lines.append(f"{k} = {val(v)}")
-        for k, v in d.items():
-            if isinstance(v, dict):
-                table(f"{prefix}.{k}" if prefix else k, v)
-    table("", doc)
-    return "\n".join(lines) + "\n"
+    """The project's own TOML writer (derive.params.dump_params), under the name the tests know."""
+    return dump_params(doc)
 
 
 def paper_doc() -> dict:
@@ -53,18 +24,9 @@ def paper_doc() -> dict:
 
 
 def variant_doc(**changes) -> dict:
-    """paper.toml with dotted-key changes, e.g. variant_doc(**{"geometry.r": 0.01})."""
-    doc = copy.deepcopy(paper_doc())
-    for dotted, value in changes.items():
-        node = doc
-        *path, last = dotted.split(".")
-        for part in path:
-            node = node.setdefault(part, {})
-        if value is _DELETE:
-            node.pop(last, None)
-        else:
-            node[last] = value
-    return doc
+    """paper.toml with dotted-key changes, e.g. variant_doc(**{"geometry.r": 0.01}); _DELETE removes a key."""
+    gone = tuple(k for k, v in changes.items() if v is _DELETE)
+    return patched(paper_doc(), {k: v for k, v in changes.items() if v is not _DELETE}, gone)
 
 
 _DELETE = object()

@@ -163,8 +163,8 @@ def test_fmin_sweep_stop_rule_and_slope_sign(tuned_file, tmp_path):
     assert sweep["upper_slope_deg_per_N"] > 0 and sweep["lower_slope_deg_per_N"] < 0
 
 
-def test_cli_rejects_unknown_scenario():
-    proc = subprocess.run([sys.executable, "-m", "validate", "run", "--scenario", "nope", "--out", "/tmp/x"],
+def test_cli_rejects_unknown_scenario(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "validate", "run", "--scenario", "nope", "--out", str(tmp_path / "x")],
                           capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 2 and "--scenario = 'nope'" in proc.stderr
 

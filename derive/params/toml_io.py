@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import tomllib
 from pathlib import Path
@@ -11,15 +12,16 @@ from .types import Params, ParamsError
 
 
 def _toml_value(v) -> str:
+    """TOML of a scalar or a list: strings escaped, floats as repr (nan, inf and -inf are TOML too)."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
-        return '"' + v + '"'
-    if isinstance(v, float):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (int, float)):
         return repr(v)
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return str(v)
+    raise TypeError(f"no TOML for {type(v).__name__}")
 
 
 def dump_params(doc: dict) -> str:
@@ -37,6 +39,25 @@ def dump_params(doc: dict) -> str:
                 table(f"{prefix}.{k}" if prefix else k, v)
     table("", doc)
     return "\n".join(lines).lstrip() + "\n"
+
+
+def patched(doc: dict, changes: dict[str, object] | None = None, remove: tuple[str, ...] = ()) -> dict:
+    """A deep copy of a parameter document with dotted keys removed (absent ones ignored) and dotted-key
+    changes set ("control.tracking.kp": 1000.0), the tables on the way created where missing."""
+    out = copy.deepcopy(doc)
+    for dotted in remove:
+        node = out
+        *path, last = dotted.split(".")
+        for part in path:
+            node = node.get(part, {})
+        node.pop(last, None)
+    for dotted, value in (changes or {}).items():
+        node = out
+        *path, last = dotted.split(".")
+        for part in path:
+            node = node.setdefault(part, {})
+        node[last] = value
+    return out
 
 
 def load(path: str | Path) -> Params:

@@ -3,7 +3,6 @@ closed loop, measure, and tune where the paper's gains do not hold the loop."""
 
 from __future__ import annotations
 
-import copy
 import math
 import os
 import shutil
@@ -18,7 +17,7 @@ from derive.cache_key import cache_key
 from derive.constants import PRETENSION_TOL
 from derive.codegen.config import CodegenConfig
 from derive.generate import generate
-from derive.params import Params, dump_params, load, parse
+from derive.params import Params, dump_params, load, parse, patched
 from derive.model.allocation import select_column
 from derive.model.plant_numbers import wound_motor_angles
 from derive.synthesis.resolve import SynthesisError, resolve
@@ -37,20 +36,7 @@ TUNING_GRID = {"kp": (100.0, 300.0, 1000.0, 3000.0, 10000.0), "ki": (0.0, 35.0, 
 def variant(base: Path | str, changes: dict[str, object], name: str, directory: Path,
             remove: tuple[str, ...] = ()) -> Path:
     """Write a parameter file: ``base`` with dotted-key changes (and dotted keys removed), under ``directory``."""
-    doc = copy.deepcopy(tomllib.loads(Path(base).read_text()))
-    doc["name"] = name
-    for dotted in remove:
-        node = doc
-        *path, last = dotted.split(".")
-        for part in path:
-            node = node.get(part, {})
-        node.pop(last, None)
-    for dotted, value in changes.items():
-        node = doc
-        *path, last = dotted.split(".")
-        for part in path:
-            node = node.setdefault(part, {})
-        node[last] = value
+    doc = patched(tomllib.loads(Path(base).read_text()), {"name": name, **changes}, remove)
     directory.mkdir(parents=True, exist_ok=True)
     out = directory / f"{name}.toml"
     text = dump_params(doc)
