@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from .cli_errors import one_line_errors, refuse
 from .params import ParamsError, load
 from .resources import data_path
 from .staging import OutputError, check_output
@@ -115,9 +116,7 @@ def _cmd_footprint(args: argparse.Namespace) -> int:
 
     bundle = Path(args.bundle)
     if not (bundle / "tsa_controller.c").is_file():
-        print(f"error: --bundle = {str(bundle)!r}: expected a generated bundle folder (with tsa_controller.c)",
-              file=sys.stderr)
-        return 2
+        return refuse(ValueError(f"--bundle = {str(bundle)!r}: expected a generated bundle folder (with tsa_controller.c)"))
     check_output(args.out)
     fp = measure(bundle)
     json_path, md_path = write(fp, bundle, Path(args.out))
@@ -226,11 +225,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m derive") -> int:
     for name in ("params",):                   # the toolchain's own files wherever it is installed
         if getattr(args, name, None) is not None:
             setattr(args, name, str(data_path(getattr(args, name))))
-    try:
-        return args.func(args)
-    except (ParamsError, SynthesisError, OutputError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    return one_line_errors(lambda: args.func(args), ParamsError, SynthesisError, OutputError)
 
 
 if __name__ == "__main__":

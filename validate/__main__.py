@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from derive.__main__ import HelpFormatter
+from derive.cli_errors import one_line_errors, refuse
 from derive.params import ParamsError, load
 from derive.resources import data_path
 from derive.staging import OutputError, check_output
@@ -135,8 +136,7 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     chosen = _scenario_keys(args.scenario)
     if chosen is None:
-        print(f"error: --scenario = {args.scenario!r}: expected {SCENARIO_CHOICES}", file=sys.stderr)
-        return 2
+        return refuse(ValueError(f"--scenario = {args.scenario!r}: expected {SCENARIO_CHOICES}"))
     run_all(chosen[0], args.params, Path(args.out), chosen[1], engine=args.plant,
             log_dir=Path(args.log) if args.log else None)
     return 0
@@ -148,11 +148,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m validate") -> int
     for name in ("params", "space"):           # the toolchain's own files wherever it is installed
         if getattr(args, name, None) is not None:
             setattr(args, name, str(data_path(getattr(args, name))))
-    try:
-        return _dispatch(args)
-    except (ParamsError, SynthesisError, OutputError, IdentifyError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    return one_line_errors(lambda: _dispatch(args), ParamsError, SynthesisError, OutputError, IdentifyError)
 
 
 if __name__ == "__main__":

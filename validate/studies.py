@@ -10,6 +10,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from derive.cli_errors import refuse
 from derive.params import ParamsError, load
 from derive.staging import check_output
 
@@ -52,7 +53,7 @@ def _study_input_ok(args: argparse.Namespace, load_input) -> bool:
                 raise ValueError(f"--{flag} = {getattr(args, flag)}: expected at least 1")
         mc.check_scheduler(args.scheduler)
     except (ParamsError, mc.SchedulerError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
+        refuse(err)
         return False
     return True
 
@@ -102,11 +103,9 @@ def run_sweep(args: argparse.Namespace) -> int:
         mcm.check_sweep(Path(args.params), axes)
         mcm.check_scheduler(args.scheduler)
     except (ParamsError, mcm.SchedulerError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        return refuse(err)
     except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        return refuse(err)
     total = 1
     for _, v in axes:
         total *= len(v)
@@ -114,8 +113,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     try:
         doc = mcm.sweep(Path(args.params), axes, args.scheduler, args.workers, progress=bar.update)
     except (ParamsError, mcm.SchedulerError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        return refuse(err)
     finally:
         bar.close()
     out = Path(args.out)
@@ -141,8 +139,7 @@ def run_zoo(args: argparse.Namespace) -> int:
         doc = zoo.zoo(args.space, args.samples, args.seed, out, args.scheduler, args.workers,
                       identify=0 if args.no_identify else None, progress=lambda row: bar.update())
     except (ParamsError, RuntimeError) as err:      # e.g. a space whose constraints leave too few designs
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        return refuse(err)
     finally:
         bar.close()
     out.mkdir(parents=True, exist_ok=True)

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from derive.params import Params
+from derive.params import Drive, Params
 # The plant's numbers (drive gains, hard stop, integration step) live with its physics in
 # derive/plant_numbers.py, beside templates/plant/tsa_plant.h.jinja: the plant FMU uses them too.
 from derive.model.plant_numbers import drive_gains
@@ -49,10 +49,8 @@ class SensorOptions:
     seed: int = 1
 
 
-@dataclass(frozen=True)
-class DriveOptions:
-    velocity_bandwidth_hz: float = 100.0
-    integral_corner_hz: float = 10.0
+# The drive's PI ([drive]): one type for the parameter file and the harness (a PlantConfig may override the file's).
+DriveOptions = Drive
 
 
 @dataclass(frozen=True)
