@@ -61,6 +61,23 @@ ADAPT_FAULT_RANGE = 10.0       # sigma: beyond this (before the projection) the 
 ADAPT_RATE = 1.0               # sigma per second: the largest change of the estimate used
 ADAPT_J_MIN = 1e-7             # kg m^2: the projection keeps each principal inertia about the pivot above it
 ADAPT_ENVELOPE_MARGIN = 0.1      # sigma: with [envelope], the projection box is the payloads' pi_b hull widened by this
+# The estimator's state in declared bounds (make prove: a bounded set by construction, each clamp a no-op in a
+# healthy loop). The low-passed regressor and torque within +- ADAPT_SIGNAL_LIMIT (SI: rad/s^2, m/s^2, N m; far
+# beyond any joint of this scale); |P_jk| <= ADAPT_P_LIMIT sigma_j sigma_k (the covariance cap keeps
+# trace(P / sigma^2) <= 9 / lambda, which bounds every such ratio of a positive semi-definite P by 9.0045); the
+# raw estimate within the file's pi_b +- ADAPT_RAW_LIMIT sigma (past ADAPT_FAULT_RANGE, so bit 6 is as before);
+# no gain from S with det S below ADAPT_DET_FLOOR (lambda sigma_tau^2)^2 (S >= lambda sigma_tau^2 I: its det is
+# at least that); the used estimate within the projection box and the file's pi_b, widened by one sigma.
+ADAPT_SIGNAL_LIMIT = 1e4
+ADAPT_P_LIMIT = 10.0           # sigma_j sigma_k
+ADAPT_RAW_LIMIT = 2.0 * ADAPT_FAULT_RANGE   # sigma
+ADAPT_DET_FLOOR = 0.5          # x (lambda sigma_tau^2)^2
+
+
+def adapt_det_min() -> float:
+    """ADAPT_DET_FLOOR (lambda sigma_tau^2)^2: det S's least value for a positive semi-definite P, halved."""
+    return ADAPT_DET_FLOOR * (ADAPT_FORGETTING * ADAPT_SIGMA_TAU * ADAPT_SIGMA_TAU) ** 2
+
 FAULT_NAMES: tuple[str, ...] = tuple(name for name, _ in FAULTS)
 FAULT_BIT: dict[str, int] = {name: 1 << i for i, name in enumerate(FAULT_NAMES)}
 

@@ -37,7 +37,8 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
     targets = []
     for col in range(3):
         tensions = [F_sp[n][col] for n in range(3)]
-        length, h_l = feedforward.string_targets(p, lam_sp, tensions, lambda l: SympyToCasadi({S.l_s: l})(h_at_length))
+        length, h_l = feedforward.string_targets(
+            p, lam_sp, tensions, lambda l: SympyToCasadi({S.l_s: l}, sqrt_floor=0.0)(h_at_length))
         targets.append((q, qd, qdd, length, h_l, ca.vertcat(*tensions)))
     return targets
 
@@ -59,12 +60,18 @@ def motor_rate_reference(J: ca.SX, theta_dot: ca.SX, h: ca.SX, h_min: float) -> 
     omega_n = -(J_Lambda theta_dot)_n / h_n; 0 where h_n <= h_min (a nearly unwound string).
     J: 2 x 3 (J_Lambda transposed, as triad_jacobian), h: the three strings' transmissions."""
     lam_dot = ca.mtimes(J.T, theta_dot)
-    return ca.vertcat(*[ca.if_else(h[n] > h_min, -lam_dot[n] / h[n], 0) for n in range(3)])
+    # The division by max(h_n, h_min): h_n itself where the guard holds, never a zero or negative h evaluated
+    # in the branch the if_else discards.
+    return ca.vertcat(*[ca.if_else(h[n] > h_min, -lam_dot[n] / ca.fmax(h[n], h_min), 0) for n in range(3)])
 
 
 def kinematic_motor_rate(m: ModelSX, motor_angle: ca.SX) -> ca.SX:
-    """motor_rate_reference at the measured motor angles."""
-    h = ca.vertcat(*[ca.substitute(m.h, m.theta_s, motor_angle[n]) for n in range(3)])
+    """motor_rate_reference at the measured motor angles, h(theta_s) = theta_s r_s^2 / l_s(theta_s) with
+    l_s^2 clamped below at feedforward.min_length^2 (a reading beyond the stroke limit, a motor-angle fault,
+    would take the root of a negative or divide by 0; every reading within it gives the same h)."""
+    floor = feedforward.min_length(m.p) ** 2
+    h_sx = SympyToCasadi(m.bind, sqrt_floor=floor)(m.model.transmission)
+    h = ca.vertcat(*[ca.substitute(h_sx, m.theta_s, motor_angle[n]) for n in range(3)])
     return motor_rate_reference(m.J, m.theta_dot, h, feedforward.h_min(m.p))
 
 

@@ -9,9 +9,16 @@ import sympy as sp
 class SympyToCasadi:
     """Memoizing converter of SymPy expression trees into CasADi SX."""
 
-    def __init__(self, bindings: dict[sp.Symbol, object]) -> None:
+    def __init__(self, bindings: dict[sp.Symbol, object], sqrt_floor: float | None = None) -> None:
+        """``sqrt_floor``: every square root's radicand clamped below at it (casadi fmax), for an expression
+        whose radicand a corrupt input can take below its physical range (make prove: no sqrt of a negative,
+        no division by a zero root); the same value wherever the radicand is at or above the floor."""
         self.bindings = dict(bindings)
+        self.sqrt_floor = sqrt_floor
         self.memo: dict[sp.Expr, ca.SX] = {}
+
+    def _sqrt(self, b: ca.SX) -> ca.SX:
+        return ca.sqrt(b if self.sqrt_floor is None else ca.fmax(b, self.sqrt_floor))
 
     def __call__(self, expr: sp.Expr) -> ca.SX:
         expr = sp.sympify(expr)
@@ -51,15 +58,16 @@ class SympyToCasadi:
             base, ex = e.args
             b = self(base)
             if ex == sp.Rational(1, 2):
-                return ca.sqrt(b)
+                return self._sqrt(b)
             if ex == -sp.Rational(1, 2):
-                return 1 / ca.sqrt(b)
+                return 1 / self._sqrt(b)
             if ex.is_Integer:
                 n = int(ex)
                 p = _int_power(b, abs(n))
                 return 1 / p if n < 0 else p
             if ex.is_Rational and ex.q == 2:
-                return ca.sqrt(_int_power(b, abs(int(ex.p)))) if ex > 0 else 1 / ca.sqrt(_int_power(b, abs(int(ex.p))))
+                root = self._sqrt(_int_power(b, abs(int(ex.p))))
+                return root if ex > 0 else 1 / root
             return b ** self(ex)
         unary = {sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.Abs: ca.fabs, sp.sign: ca.sign,
                  sp.exp: ca.exp, sp.log: ca.log, sp.atan: ca.atan, sp.asin: ca.asin, sp.acos: ca.acos}

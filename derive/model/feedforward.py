@@ -99,10 +99,18 @@ def string_targets(p, lam: ca.SX, tensions: list[ca.SX], h_of_length) -> tuple[c
     """(l_n = lambda_n - f_n / K_L (m), h(l_n) (m/rad, 0 where no twist gives the length: at or
     past l_u, or at (nearly) no length, which only absurd setpoints ask for)) for one column's
     tensions along the setpoint; finite for every finite input."""
-    lu = p.string.unwound_length
+    lu, lo = p.string.unwound_length, min_length(p)
     length, h = [], []
     for n in range(3):
         l_n = lam[n] - tensions[n] / p.string.stiffness
-        h.append(ca.if_else(ca.logic_and(l_n > 1e-3 * lu, l_n < lu), h_of_length(l_n), 0))
+        # h_of_length at max(l_n, lo): the value at l_n where the guard holds, and no division by a length
+        # near 0 evaluated where it does not (CasADi computes both branches of an if_else).
+        h.append(ca.if_else(ca.logic_and(l_n > lo, l_n < lu), h_of_length(ca.fmax(l_n, lo)), 0))
         length.append(l_n)
     return ca.vertcat(*length), ca.vertcat(*h)
+
+
+def min_length(p) -> float:
+    """m: the shortest string length the model's h is evaluated at, 1e-3 l_u (far below the stroke limit's:
+    only a corrupt reading or an absurd setpoint asks for less)."""
+    return 1e-3 * p.string.unwound_length

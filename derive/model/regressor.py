@@ -102,6 +102,21 @@ def envelope_bounds(p, sigma: np.ndarray, margin: float) -> tuple[np.ndarray, np
     return pis.min(axis=0) - margin * sigma, pis.max(axis=0) + margin * sigma
 
 
+def used_bounds(p) -> tuple[np.ndarray, np.ndarray]:
+    """Where the adaptation's used estimate can be (the bundle clamps it there, a no-op: a bound on its state
+    for make prove): it starts at the file's pi_b and moves towards targets in the projection box (the file's
+    pi_b +- ADAPT_RANGE sigma, or the [envelope]'s), inertias at least ADAPT_J_MIN; the hull, widened by sigma."""
+    from .. import constants as K
+    pi_file = base_parameters_of(p.controller_view()).astype(float)
+    sigma = prior_sigma()
+    box = envelope_bounds(p, sigma, K.ADAPT_ENVELOPE_MARGIN)
+    if box is None:
+        box = (pi_file - K.ADAPT_RANGE * sigma, pi_file + K.ADAPT_RANGE * sigma)
+    lo, hi = np.minimum(box[0], pi_file), np.maximum(box[1], pi_file)
+    hi[3:6] = np.maximum(hi[3:6], K.ADAPT_J_MIN)
+    return lo - sigma, hi + sigma
+
+
 def follower_from_base(pi_b: np.ndarray, mass: float) -> tuple[np.ndarray, np.ndarray]:
     """(centre of mass in the follower frame, inertia about it) that reproduce pi_b with ``mass``."""
     pi_b = np.asarray(pi_b, float)

@@ -181,6 +181,18 @@
 #ifndef TSA_ADAPT_J_MIN
 #define TSA_ADAPT_J_MIN          ((tsa_real)9.9999999999999995e-08) /* kg m^2: the least principal inertia about the pivot */
 #endif
+#ifndef TSA_ADAPT_SIGNAL_LIMIT
+#define TSA_ADAPT_SIGNAL_LIMIT   ((tsa_real)10000.0) /* SI: the low-passed regressor and torque stay within +- this */
+#endif
+#ifndef TSA_ADAPT_P_LIMIT
+#define TSA_ADAPT_P_LIMIT        ((tsa_real)10.0) /* sigma_j sigma_k: the covariance's entries stay within +- this */
+#endif
+#ifndef TSA_ADAPT_RAW_LIMIT
+#define TSA_ADAPT_RAW_LIMIT      ((tsa_real)20.0) /* sigma: the raw estimate stays within the file's pi_b +- this */
+#endif
+#ifndef TSA_ADAPT_DET_MIN
+#define TSA_ADAPT_DET_MIN        ((tsa_real)4.0459510124999988e-15) /* N^2 m^2: no gain from S with det S at or below this */
+#endif
 
 /* Beyond the paper (Section V-E): the external-torque observer (README.md, "External torque").
  * From control.observer; may be overridden at compile time (-DTSA_OBSERVER=1). */

@@ -79,6 +79,10 @@ static const tsa_real tsa_pi_inv_var[9] = {
     TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
     TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
     TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J) };
+/* Where the used estimate can be: the projection box and the file's pi_b, widened by one sigma (a clamp
+ * that never binds, and a bound on the state for an interval analysis). */
+static const tsa_real tsa_pi_used_lo[9] = { -0.25, -0.25, -0.25, -0.024970000000000003, -0.024968000000000001, -0.024986000000000001, -0.025000000000000001, -0.025000000000000001, -0.025000000000000001 };
+static const tsa_real tsa_pi_used_hi[9] = { 0.25, 0.25, 0.25, 0.02503, 0.025032000000000002, 0.025014000000000002, 0.025000000000000001, 0.025000000000000001, 0.025000000000000001 };
 static const tsa_real tsa_pi_sigma[9] = { TSA_ADAPT_SIGMA_H, TSA_ADAPT_SIGMA_H, TSA_ADAPT_SIGMA_H,
     TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J };
 
@@ -296,9 +300,9 @@ static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
     triad_jacobian(arg, res, c->iw, c->w, 0);
     for (i = 0; i < 2; ++i) {
         y[i] = -(J[i] * m->force[0] + J[i + 2] * m->force[1] + J[i + 4] * m->force[2]);
-        c->adapt_yf[i] += a * (y[i] - c->adapt_yf[i]);
+        c->adapt_yf[i] = tsa_clamp(c->adapt_yf[i] + a * (y[i] - c->adapt_yf[i]), TSA_ADAPT_SIGNAL_LIMIT);
     }
-    for (k = 0; k < 18; ++k) c->adapt_Yf[k] += a * (Y[k] - c->adapt_Yf[k]);
+    for (k = 0; k < 18; ++k) c->adapt_Yf[k] = tsa_clamp(c->adapt_Yf[k] + a * (Y[k] - c->adapt_Yf[k]), TSA_ADAPT_SIGNAL_LIMIT);
     for (j = 0; j < 9; ++j)                                     /* P Yf^T, 9 x 2 */
         for (i = 0; i < 2; ++i) {
             tsa_real acc = TSA_C(0.0);
@@ -312,7 +316,7 @@ static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
             S[i * 2 + k] = acc;
         }
     det = S[0] * S[3] - S[1] * S[2];
-    if (!(det > TSA_C(0.0))) return 0u;                    /* no information this period */
+    if (!(det > TSA_ADAPT_DET_MIN)) return 0u;             /* no information this period (or a P gone astray) */
     for (j = 0; j < 9; ++j) {                                   /* K = P Yf^T S^-1 */
         K[j * 2 + 0] = (PYt[j * 2 + 0] * S[3] - PYt[j * 2 + 1] * S[2]) / det;
         K[j * 2 + 1] = (PYt[j * 2 + 1] * S[0] - PYt[j * 2 + 0] * S[1]) / det;
@@ -320,7 +324,11 @@ static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
     e0 = c->adapt_yf[0];
     e1 = c->adapt_yf[1];
     for (j = 0; j < 9; ++j) { e0 -= c->adapt_Yf[0 + 2 * j] * c->adapt_pi_raw[j]; e1 -= c->adapt_Yf[1 + 2 * j] * c->adapt_pi_raw[j]; }
-    for (j = 0; j < 9; ++j) c->adapt_pi_raw[j] += K[j * 2 + 0] * e0 + K[j * 2 + 1] * e1;
+    for (j = 0; j < 9; ++j) {                                   /* within the file's pi_b +- ADAPT_RAW_LIMIT sigma */
+        const tsa_real lim = TSA_ADAPT_RAW_LIMIT * tsa_pi_sigma[j];
+        const tsa_real v = c->adapt_pi_raw[j] + (K[j * 2 + 0] * e0 + K[j * 2 + 1] * e1);
+        c->adapt_pi_raw[j] = v > tsa_pi_file[j] + lim ? tsa_pi_file[j] + lim : (v < tsa_pi_file[j] - lim ? tsa_pi_file[j] - lim : v);
+    }
     for (j = 0; j < 9; ++j) trace += (c->adapt_P[j * 10] - (K[j * 2 + 0] * PYt[j * 2 + 0] + K[j * 2 + 1] * PYt[j * 2 + 1]))
                                      * tsa_pi_inv_var[j];
     {   /* P <- (P - K Yf P) / lambda (Yf P = (P Yf^T)^T): symmetric, so the upper triangle, mirrored; forgetting,
@@ -329,7 +337,8 @@ static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
         for (j = 0; j < 9; ++j)
             for (k = j; k < 9; ++k) {
                 const tsa_real v = (c->adapt_P[j * 9 + k] - (K[j * 2 + 0] * PYt[k * 2 + 0] + K[j * 2 + 1] * PYt[k * 2 + 1])) * g;
-                c->adapt_P[j * 9 + k] = c->adapt_P[k * 9 + j] = v;
+                c->adapt_P[j * 9 + k] = c->adapt_P[k * 9 + j]
+                    = tsa_clamp(v, TSA_ADAPT_P_LIMIT * tsa_pi_sigma[j] * tsa_pi_sigma[k]);
             }
     }
     for (j = 0; j < 9; ++j) {
@@ -339,6 +348,8 @@ static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
         if (j >= 3 && j < 6 && target < TSA_ADAPT_J_MIN) target = TSA_ADAPT_J_MIN;
         step = tsa_clamp(target - c->adapt_pi[j], TSA_ADAPT_RATE * sigma * (TSA_DT * (tsa_real)TSA_ADAPT_EVERY));
         if (tsa_is_finite(step)) c->adapt_pi[j] += step;
+        c->adapt_pi[j] = c->adapt_pi[j] < tsa_pi_used_lo[j] ? tsa_pi_used_lo[j]
+                       : (c->adapt_pi[j] > tsa_pi_used_hi[j] ? tsa_pi_used_hi[j] : c->adapt_pi[j]);
     }
     return faults;
 }

@@ -68,13 +68,14 @@ class ReferenceController:
 
     # --- bundle README, "Adaptation" (the C's order of operations, in double) ---
     def _adapt_init(self) -> None:
-        from derive.model.regressor import base_parameters_of, envelope_bounds
+        from derive.model.regressor import base_parameters_of, envelope_bounds, used_bounds
         self.pi_file = base_parameters_of(self.p.controller_view()).astype(float)   # C2's model's
         self.pi_sigma = np.array([K.ADAPT_SIGMA_H] * 3 + [K.ADAPT_SIGMA_J] * 6)
         self.adapt_pi, self.adapt_pi_raw = self.pi_file.copy(), self.pi_file.copy()
         self.adapt_P = np.diag(self.pi_sigma**2)
         self.adapt_box = envelope_bounds(self.p, self.pi_sigma, K.ADAPT_ENVELOPE_MARGIN)   # [envelope]: the projection box
         self.adapt_Yf, self.adapt_yf = np.zeros((2, 9)), np.zeros(2)
+        self.adapt_used = used_bounds(self.p)                     # where the used estimate can be (the C clamps it)
         self.adapt_prev_rate = None
 
     def _regressor(self, theta, theta_dot, accel) -> np.ndarray:
@@ -97,20 +98,24 @@ class ReferenceController:
         J = np.array(self._generated.load("triad_jacobian")(np.asarray(theta, float)))
         y = -(J @ np.asarray(force, float))
         a = 1.0 - math.exp(-2.0 * math.pi * K.ADAPT_FILTER_HZ * p.control.dt * K.ADAPT_EVERY)
-        self.adapt_yf += a * (y - self.adapt_yf)
-        self.adapt_Yf += a * (Y - self.adapt_Yf)
+        lim = K.ADAPT_SIGNAL_LIMIT                                 # the C's bounds on the state (no-ops when healthy)
+        self.adapt_yf = np.clip(self.adapt_yf + a * (y - self.adapt_yf), -lim, lim)
+        self.adapt_Yf = np.clip(self.adapt_Yf + a * (Y - self.adapt_Yf), -lim, lim)
         Yf, P, lam = self.adapt_Yf, self.adapt_P, K.ADAPT_FORGETTING
         PYt = P @ Yf.T
         S = lam * K.ADAPT_SIGMA_TAU**2 * np.eye(2) + Yf @ PYt
         det = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-        if not det > 0:
+        if not det > K.adapt_det_min():
             return
         Kg = PYt @ np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
         e = self.adapt_yf - Yf @ self.adapt_pi_raw
-        self.adapt_pi_raw = self.adapt_pi_raw + Kg @ e
+        raw_lim = K.ADAPT_RAW_LIMIT * self.pi_sigma
+        self.adapt_pi_raw = np.clip(self.adapt_pi_raw + Kg @ e, self.pi_file - raw_lim, self.pi_file + raw_lim)
         P_new = P - Kg @ PYt.T
         P_new = np.triu(P_new) + np.triu(P_new, 1).T           # the C keeps the upper triangle, mirrored
         self.adapt_P = P_new / lam if np.sum(np.diag(P_new) / self.pi_sigma**2) < 9.0 else P_new
+        p_lim = K.ADAPT_P_LIMIT * np.outer(self.pi_sigma, self.pi_sigma)
+        self.adapt_P = np.clip(self.adapt_P, -p_lim, p_lim)
         dev = self.adapt_pi_raw - self.pi_file
         if not np.all(np.isfinite(self.adapt_pi_raw)) or np.any(np.abs(dev) > K.ADAPT_FAULT_RANGE * self.pi_sigma):
             self.faults |= ADAPT
@@ -122,6 +127,7 @@ class ReferenceController:
         step = np.clip(target - self.adapt_pi, -K.ADAPT_RATE * self.pi_sigma * dt, K.ADAPT_RATE * self.pi_sigma * dt)
         ok = np.isfinite(step)
         self.adapt_pi[ok] += step[ok]
+        self.adapt_pi = np.clip(self.adapt_pi, *self.adapt_used)
 
     def _adapt_torque(self, theta, theta_dot, u) -> np.ndarray:
         return self._regressor(theta, theta_dot, u) @ (self.adapt_pi - self.pi_file)

@@ -14,7 +14,7 @@ from ... import constants as K
 from ...constants import DET_MIN, F_MIN_RTOL, FAULTS, MOTOR_STEP_FACTOR, PRETENSION_TOL, integral_limit, pretension_rate
 from ...model import feedforward, imu_estimator
 from ...model.observer import observer_constants
-from ...model.regressor import base_parameters_of, envelope_bounds, prior_sigma
+from ...model.regressor import base_parameters_of, envelope_bounds, prior_sigma, used_bounds
 from ...params import Params, stroke_limit_ratio
 
 
@@ -144,6 +144,7 @@ class BundleContext:
     adapt_bounds: tuple[tuple[str, ...], tuple[str, ...]] | None   # [envelope]: the projection box (lo, hi), C literals
     adapt_constants: tuple[Constant, ...]
     adapt_every: int
+    adapt_used: tuple[tuple[str, ...], tuple[str, ...]]   # where the used estimate can be (lo, hi), C literals
     work_functions: tuple[str, ...]         # the model functions whose work the controller's arrays hold
     observer: bool                          # control.observer: the external-torque observer compiled in
     reject: bool                            # control.reject: its estimate added to C2's torque
@@ -208,6 +209,7 @@ def template_context(p: Params, precision: str, functions: list[dict],
         adapt_bounds=None if (box := envelope_bounds(p, prior_sigma(), K.ADAPT_ENVELOPE_MARGIN)) is None else
         tuple(tuple(c_literal(float(v), prec) for v in side) for side in box),
         adapt_every=K.ADAPT_EVERY,
+        adapt_used=tuple(tuple(c_literal(float(v), prec) for v in side) for side in used_bounds(p)),
         adapt_constants=tuple(Constant(naming.macro(n), v, u, d, False, c_literal(v, prec)) for n, v, u, d in adapt_constants(p)),
         work_functions=("cascade", "cascade_adapt", "feedforward_col1", "feedforward_col2", "feedforward_col3", "regressor",
                         "jacobian", "cascade_observer", "cascade_adapt_observer"),
@@ -231,4 +233,8 @@ def adapt_constants(p: Params) -> list[tuple[str, float, str, str]]:
             ("TSA_ADAPT_RANGE", K.ADAPT_RANGE, "sigma", "the estimate used stays within the file's pi_b +- this"),
             ("TSA_ADAPT_FAULT_RANGE", K.ADAPT_FAULT_RANGE, "sigma", "the raw estimate beyond this: FAULT_ADAPT"),
             ("TSA_ADAPT_RATE", K.ADAPT_RATE, "sigma/s", "the largest change of the estimate used"),
-            ("TSA_ADAPT_J_MIN", K.ADAPT_J_MIN, "kg m^2", "the least principal inertia about the pivot")]
+            ("TSA_ADAPT_J_MIN", K.ADAPT_J_MIN, "kg m^2", "the least principal inertia about the pivot"),
+            ("TSA_ADAPT_SIGNAL_LIMIT", K.ADAPT_SIGNAL_LIMIT, "SI", "the low-passed regressor and torque stay within +- this"),
+            ("TSA_ADAPT_P_LIMIT", K.ADAPT_P_LIMIT, "sigma_j sigma_k", "the covariance's entries stay within +- this"),
+            ("TSA_ADAPT_RAW_LIMIT", K.ADAPT_RAW_LIMIT, "sigma", "the raw estimate stays within the file's pi_b +- this"),
+            ("TSA_ADAPT_DET_MIN", K.adapt_det_min(), "N^2 m^2", "no gain from S with det S at or below this")]
