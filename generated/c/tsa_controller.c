@@ -44,7 +44,7 @@ static const tsa_real tsa_imu_w_rate[TSA_IMU_WINDOW] = { -200.00000000000006, -1
 
 size_t tsa_imu_estimator_size(void) { return sizeof(tsa_imu_estimator); }
 
-void tsa_imu_estimator_init(tsa_imu_estimator *e) { memset(e, 0, sizeof(*e)); }
+void tsa_imu_estimator_init(tsa_imu_estimator *e) { (void)memset(e, 0, sizeof(*e)); }
 
 /* Until the window is full: the raw angle, and its backward difference for the rate (0 at the first). */
 void tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N_JOINTS],
@@ -55,9 +55,10 @@ void tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N
     for (i = 0; i < TSA_N_JOINTS; ++i) {
         tsa_real *x = e->ring[i];
         const tsa_real last = x[prev];
-        x[h] = x[h + TSA_IMU_WINDOW] = raw_theta[i];
-        if (full) {
-            const tsa_real *w = x + h + 1u;           /* oldest .. newest, contiguous */
+        x[h] = raw_theta[i];
+        x[h + TSA_IMU_WINDOW] = raw_theta[i];
+        if (full != 0) {
+            const tsa_real *w = &x[h + 1u];           /* oldest .. newest, contiguous */
             theta[i] = tsa_imu_w_theta[0] * w[0] + tsa_imu_w_theta[1] * w[1] + tsa_imu_w_theta[2] * w[2] + tsa_imu_w_theta[3] * w[3] + tsa_imu_w_theta[4] * w[4];
             theta_dot[i] = tsa_imu_w_rate[0] * w[0] + tsa_imu_w_rate[1] * w[1] + tsa_imu_w_rate[2] * w[2] + tsa_imu_w_rate[3] * w[3] + tsa_imu_w_rate[4] * w[4];
         } else {
@@ -88,13 +89,16 @@ static const tsa_real tsa_pi_sigma[9] = { TSA_ADAPT_SIGMA_H, TSA_ADAPT_SIGMA_H, 
 
 #endif
 void tsa_controller_init(tsa_controller *c) {
-    memset(c, 0, sizeof(*c));
-    c->f_min = c->f_min_target = c->f_min_from = TSA_F_MIN;
+    (void)memset(c, 0, sizeof(*c));
+    c->f_min = TSA_F_MIN;
+    c->f_min_target = TSA_F_MIN;
+    c->f_min_from = TSA_F_MIN;
 #if TSA_ADAPT
     {
         int j;
         for (j = 0; j < 9; ++j) {                 /* the file's pi_b, the prior covariance diag(sigma^2) */
-            c->adapt_pi[j] = c->adapt_pi_raw[j] = tsa_pi_file[j];
+            c->adapt_pi[j] = tsa_pi_file[j];
+            c->adapt_pi_raw[j] = tsa_pi_file[j];
             c->adapt_P[j * 10] = tsa_pi_sigma[j] * tsa_pi_sigma[j];
         }
     }
@@ -109,7 +113,8 @@ void tsa_controller_external_torque(const tsa_controller *c, tsa_real tau_ext[TS
     tau_ext[1] = c->obs_r[1];
 #else
     (void)c;
-    tau_ext[0] = tau_ext[1] = TSA_C(0.0);
+    tau_ext[0] = TSA_C(0.0);
+    tau_ext[1] = TSA_C(0.0);
 #endif
 }
 
@@ -143,7 +148,8 @@ int tsa_controller_set_torque_offset(tsa_controller *c, const tsa_real offset[TS
  * [F_MIN_MIN, F_MIN_MAX] (set_f_min and the parameter file check it), so the ramp does too; the clamp
  * says so to an interval analysis, which cannot relate f_min to the ramp's ends. */
 static void tsa_ramp_f_min(tsa_controller *c) {
-    tsa_real moved, d;
+    tsa_real moved;
+    tsa_real d;
     if (c->f_min == c->f_min_target) return;
     if (c->f_min_steps < 0xFFFFFFFFu) ++c->f_min_steps;
     moved = ((tsa_real)c->f_min_steps) * (TSA_F_MIN_RATE * TSA_DT);
@@ -163,10 +169,12 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
     for (i = 0; i < 2; ++i) {
         const tsa_real e = sp->q[i] - m->theta[i];
         const tsa_real e_prev = c->prev_error[i];      /* e_{-1} = 0 */
-        tsa_real kp, ki, kd;
+        tsa_real kp;
+        tsa_real ki;
+        tsa_real kd;
         if (c->started && !c->tracking[i] && e * e_prev <= TSA_C(0.0)) c->tracking[i] = 1u;
         c->integral[i] = tsa_clamp(c->integral[i] + TSA_DT * (e + e_prev) * TSA_C(0.5), TSA_INTEGRAL_LIMIT);
-        if (c->tracking[i]) { kp = TSA_TRACKING_KP; ki = TSA_TRACKING_KI; kd = TSA_TRACKING_KD; }
+        if (c->tracking[i] != 0u) { kp = TSA_TRACKING_KP; ki = TSA_TRACKING_KI; kd = TSA_TRACKING_KD; }
         else                { kp = TSA_WINDUP_KP;   ki = TSA_WINDUP_KI;   kd = TSA_WINDUP_KD; }
         u[i] = sp->qdd[i] + kp * e + ki * c->integral[i] + kd * (sp->qd[i] - m->theta_dot[i]);
         c->prev_error[i] = e;
@@ -181,7 +189,12 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
 static uint32_t tsa_check_load_cell(tsa_controller *c, const tsa_measurement *m, int tracking, const tsa_real model[3]) {
     uint32_t faults = 0u;
     int i;
-    if (!tracking) { c->stuck_count[0] = c->stuck_count[1] = c->stuck_count[2] = 0u; return 0u; }
+    if (!tracking) {
+        c->stuck_count[0] = 0u;
+        c->stuck_count[1] = 0u;
+        c->stuck_count[2] = 0u;
+        return 0u;
+    }
     for (i = 0; i < 3; ++i) {
         if (c->stuck_count[i] == 0u || m->force[i] < TSA_SLACK_FORCE
             || tsa_abs(m->force[i] - c->stuck_force[i]) > TSA_STUCK_FORCE) {
@@ -230,7 +243,8 @@ static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement 
  * finite value is false for NaN and +-inf alike, two comparisons and no x - x. */
 static int tsa_column_admissible(const tsa_real F[9], int col, tsa_real f_min) {
     const tsa_real lo = f_min * (TSA_C(1.0) - TSA_F_MIN_RTOL);
-    int n, ok = 1;
+    int n;
+    int ok = 1;
     for (n = 0; n < 3; ++n) {
         const tsa_real f = F[n + 3 * col];
         ok &= (f >= lo) & (f <= TSA_REAL_MAX);
@@ -243,15 +257,19 @@ static int tsa_column_admissible(const tsa_real F[9], int col, tsa_real f_min) {
  * comparisons eliminate all three; only then the admissible column with the least
  * total tension is taken, which is what the printed rule selects in exact arithmetic. */
 static int tsa_select_column(const tsa_real F[9], tsa_real f_min) {
-    int s[3] = {1, 1, 1}, chosen = -1, i;
+    int s[3] = {1, 1, 1};
+    int chosen = -1;
+    int i;
     if (F[1 + 3 * 2] > f_min) s[1] = 0; else s[2] = 0;   /* f_23 > f_min */
-    if (F[2 + 3 * 0] > f_min) s[2] = 0; else s[0] = 0;   /* f_31 > f_min */
-    if (F[0 + 3 * 1] >= f_min) s[0] = 0; else s[1] = 0;  /* f_12 >= f_min */
-    for (i = 0; i < 3; ++i) if (s[i]) chosen = i;
+    if (F[2] > f_min) s[2] = 0; else s[0] = 0;   /* f_31 > f_min */
+    if (F[3] >= f_min) s[0] = 0; else s[1] = 0;  /* f_12 >= f_min */
+    for (i = 0; i < 3; ++i) {
+        if (s[i] != 0) { chosen = i; }
+    }
     if (chosen < 0) {
         tsa_real best = TSA_C(0.0);
         for (i = 0; i < 3; ++i) {
-            const tsa_real total = F[0 + 3 * i] + F[1 + 3 * i] + F[2 + 3 * i];
+            const tsa_real total = F[3 * i] + F[1 + (3 * i)] + F[2 + (3 * i)];
             if (tsa_column_admissible(F, i, f_min) && (chosen < 0 || total < best)) { chosen = i; best = total; }
         }
     }
@@ -260,7 +278,8 @@ static int tsa_select_column(const tsa_real F[9], tsa_real f_min) {
 
 /* Eq. 12 as meant: b if h <= c < b, -b if -b < c <= -h, 0 if -h < c < h, c otherwise. */
 static tsa_real tsa_deadband(tsa_real c) {
-    const tsa_real b = TSA_DEADBAND, h = TSA_DEADBAND_H;
+    const tsa_real b = TSA_DEADBAND;
+    const tsa_real h = TSA_DEADBAND_H;
     if (b <= TSA_C(0.0)) return c;
     if (c >= h && c < b) return b;
     if (c > -b && c <= -h) return -b;
@@ -277,10 +296,22 @@ static tsa_real tsa_deadband(tsa_real c) {
 static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
-    tsa_real accel[2], Y[18], J[6], y[2], PYt[18], S[4], K[18], det, e0, e1, trace = TSA_C(0.0);
+    tsa_real accel[2];
+    tsa_real Y[18];
+    tsa_real J[6];
+    tsa_real y[2];
+    tsa_real PYt[18];
+    tsa_real S[4];
+    tsa_real K[18];
+    tsa_real det;
+    tsa_real e0;
+    tsa_real e1;
+    tsa_real trace = TSA_C(0.0);
     const tsa_real a = TSA_ADAPT_FILTER;
     uint32_t faults = 0u;
-    int i, j, k;
+    int i;
+    int j;
+    int k;
     if (!c->adapt_primed) {
         c->adapt_prev_rate[0] = m->theta_dot[0];
         c->adapt_prev_rate[1] = m->theta_dot[1];
@@ -295,9 +326,9 @@ static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
         c->adapt_prev_rate[i] = m->theta_dot[i];
     }
     arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = accel; res[0] = Y;
-    triad_regressor(arg, res, c->iw, c->w, 0);
+    (void)triad_regressor(arg, res, c->iw, c->w, 0);
     res[0] = J;
-    triad_jacobian(arg, res, c->iw, c->w, 0);
+    (void)triad_jacobian(arg, res, c->iw, c->w, 0);
     for (i = 0; i < 2; ++i) {
         y[i] = -(J[i] * m->force[0] + J[i + 2] * m->force[1] + J[i + 4] * m->force[2]);
         c->adapt_yf[i] = tsa_clamp(c->adapt_yf[i] + a * (y[i] - c->adapt_yf[i]), TSA_ADAPT_SIGNAL_LIMIT);
@@ -318,32 +349,36 @@ static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
     det = S[0] * S[3] - S[1] * S[2];
     if (!(det > TSA_ADAPT_DET_MIN)) return 0u;             /* no information this period (or a P gone astray) */
     for (j = 0; j < 9; ++j) {                                   /* K = P Yf^T S^-1 */
-        K[j * 2 + 0] = (PYt[j * 2 + 0] * S[3] - PYt[j * 2 + 1] * S[2]) / det;
-        K[j * 2 + 1] = (PYt[j * 2 + 1] * S[0] - PYt[j * 2 + 0] * S[1]) / det;
+        K[j * 2] = (PYt[j * 2] * S[3] - PYt[j * 2 + 1] * S[2]) / det;
+        K[j * 2 + 1] = (PYt[j * 2 + 1] * S[0] - PYt[j * 2] * S[1]) / det;
     }
     e0 = c->adapt_yf[0];
     e1 = c->adapt_yf[1];
-    for (j = 0; j < 9; ++j) { e0 -= c->adapt_Yf[0 + 2 * j] * c->adapt_pi_raw[j]; e1 -= c->adapt_Yf[1 + 2 * j] * c->adapt_pi_raw[j]; }
+    for (j = 0; j < 9; ++j) { e0 -= c->adapt_Yf[2 * j] * c->adapt_pi_raw[j]; e1 -= c->adapt_Yf[1 + 2 * j] * c->adapt_pi_raw[j]; }
     for (j = 0; j < 9; ++j) {                                   /* within the file's pi_b +- ADAPT_RAW_LIMIT sigma */
         const tsa_real lim = TSA_ADAPT_RAW_LIMIT * tsa_pi_sigma[j];
-        const tsa_real v = c->adapt_pi_raw[j] + (K[j * 2 + 0] * e0 + K[j * 2 + 1] * e1);
+        const tsa_real v = c->adapt_pi_raw[j] + (K[j * 2] * e0 + K[j * 2 + 1] * e1);
         c->adapt_pi_raw[j] = v > tsa_pi_file[j] + lim ? tsa_pi_file[j] + lim : (v < tsa_pi_file[j] - lim ? tsa_pi_file[j] - lim : v);
     }
-    for (j = 0; j < 9; ++j) trace += (c->adapt_P[j * 10] - (K[j * 2 + 0] * PYt[j * 2 + 0] + K[j * 2 + 1] * PYt[j * 2 + 1]))
+    for (j = 0; j < 9; ++j) trace += (c->adapt_P[j * 10] - (K[j * 2] * PYt[j * 2] + K[j * 2 + 1] * PYt[j * 2 + 1]))
                                      * tsa_pi_inv_var[j];
     {   /* P <- (P - K Yf P) / lambda (Yf P = (P Yf^T)^T): symmetric, so the upper triangle, mirrored; forgetting,
          * but never above the prior */
         const tsa_real g = trace < TSA_C(9.0) ? TSA_C(1.0) / TSA_ADAPT_FORGETTING : TSA_C(1.0);
         for (j = 0; j < 9; ++j)
             for (k = j; k < 9; ++k) {
-                const tsa_real v = (c->adapt_P[j * 9 + k] - (K[j * 2 + 0] * PYt[k * 2 + 0] + K[j * 2 + 1] * PYt[k * 2 + 1])) * g;
-                c->adapt_P[j * 9 + k] = c->adapt_P[k * 9 + j]
-                    = tsa_clamp(v, TSA_ADAPT_P_LIMIT * tsa_pi_sigma[j] * tsa_pi_sigma[k]);
+                const tsa_real v = (c->adapt_P[j * 9 + k] - (K[j * 2] * PYt[k * 2] + K[j * 2 + 1] * PYt[k * 2 + 1])) * g;
+                const tsa_real bounded = tsa_clamp(v, TSA_ADAPT_P_LIMIT * tsa_pi_sigma[j] * tsa_pi_sigma[k]);
+                c->adapt_P[j * 9 + k] = bounded;
+                c->adapt_P[k * 9 + j] = bounded;
             }
     }
     for (j = 0; j < 9; ++j) {
-        const tsa_real sigma = tsa_pi_sigma[j], raw = c->adapt_pi_raw[j], dev = raw - tsa_pi_file[j];
-        tsa_real target = tsa_pi_file[j] + tsa_clamp(dev, TSA_ADAPT_RANGE * sigma), step;
+        const tsa_real sigma = tsa_pi_sigma[j];
+        const tsa_real raw = c->adapt_pi_raw[j];
+        const tsa_real dev = raw - tsa_pi_file[j];
+        tsa_real target = tsa_pi_file[j] + tsa_clamp(dev, TSA_ADAPT_RANGE * sigma);
+        tsa_real step;
         if (!tsa_is_finite(raw) || tsa_abs(dev) > TSA_ADAPT_FAULT_RANGE * sigma) faults |= TSA_FAULT_ADAPT;
         if (j >= 3 && j < 6 && target < TSA_ADAPT_J_MIN) target = TSA_ADAPT_J_MIN;
         step = tsa_clamp(target - c->adapt_pi[j], TSA_ADAPT_RATE * sigma * (TSA_DT * (tsa_real)TSA_ADAPT_EVERY));
@@ -369,11 +404,12 @@ static void tsa_adapt_torque(tsa_controller *c, const tsa_real theta[2], const t
     tsa_real Y[18];
     int j;
     arg[0] = theta; arg[1] = theta_dot; arg[2] = u; res[0] = Y;
-    triad_regressor(arg, res, c->iw, c->w, 0);
-    tau[0] = tau[1] = TSA_C(0.0);
+    (void)triad_regressor(arg, res, c->iw, c->w, 0);
+    tau[0] = TSA_C(0.0);
+    tau[1] = TSA_C(0.0);
     for (j = 0; j < 9; ++j) {
         const tsa_real d = c->adapt_pi[j] - tsa_pi_file[j];
-        tau[0] += Y[0 + 2 * j] * d;
+        tau[0] += Y[2 * j] * d;
         tau[1] += Y[1 + 2 * j] * d;
     }
 }
@@ -388,7 +424,10 @@ static void tsa_adapt_torque(tsa_controller *c, const tsa_real theta[2], const t
 static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,                            int col, tsa_real ff[3]) {
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
-    tsa_real q[2], length[3], h[3], force[3];
+    tsa_real q[2];
+    tsa_real length[3];
+    tsa_real h[3];
+    tsa_real force[3];
     int n;
     q[0] = tsa_clamp(sp->q[0], TSA_FF_REACH);
     q[1] = tsa_clamp(sp->q[1], TSA_FF_REACH);
@@ -398,9 +437,9 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
 #endif
     arg[0] = q; arg[1] = sp->qd; arg[2] = sp->qdd; arg[3] = &c->f_min; arg[4] = offset;
     res[0] = length; res[1] = h; res[2] = force;
-    if (col == 0) triad_feedforward_col1(arg, res, c->iw, c->w, 0);
-    else if (col == 1) triad_feedforward_col2(arg, res, c->iw, c->w, 0);
-    else triad_feedforward_col3(arg, res, c->iw, c->w, 0);
+    if (col == 0) (void)triad_feedforward_col1(arg, res, c->iw, c->w, 0);
+    else if (col == 1) (void)triad_feedforward_col2(arg, res, c->iw, c->w, 0);
+    else (void)triad_feedforward_col3(arg, res, c->iw, c->w, 0);
     for (n = 0; n < 3; ++n) {
         tsa_real rate = TSA_C(0.0);
         if (c->ff_primed && h[n] > TSA_FF_H_MIN) rate = -(length[n] - c->ff_length[n]) * TSA_RATE / h[n];
@@ -433,7 +472,8 @@ static void tsa_observe(tsa_controller *c, const tsa_measurement *m, const tsa_r
     for (i = 0; i < 2; ++i) {
         if (!c->obs_primed) {
             c->obs_p0[i] = p[i];
-            c->obs_integral[i] = c->obs_r[i] = TSA_C(0.0);
+            c->obs_integral[i] = TSA_C(0.0);
+            c->obs_r[i] = TSA_C(0.0);
         } else {
             c->obs_integral[i] += TSA_DT * (TSA_C(0.5) * (c->obs_rhs[i] + rhs[i]) + c->obs_r[i]);
             c->obs_r[i] = TSA_OBSERVER_GAIN * (p[i] - c->obs_p0[i] - c->obs_integral[i]);
@@ -473,7 +513,8 @@ static int tsa_pretension(tsa_controller *c, const tsa_measurement *m, const tsa
     const int col = tsa_select_column(F, c->f_min);
     const int sel = col < 0 ? 0 : col;   /* the column read: never -1 (no column is never held) */
     const int held = col >= 0 && tsa_abs(det[sel]) > TSA_DET_MIN && tsa_column_admissible(F, sel, c->f_min);
-    int i, done = 1;
+    int i;
+    int done = 1;
     for (i = 0; i < 3; ++i) {
         target[i] = held && F[i + 3 * sel] > c->f_min ? F[i + 3 * sel] : c->f_min;
         if (m->force[i] >= target[i] - TSA_PRETENSION_TOL) c->tensioned[i] = 1u;
@@ -523,11 +564,16 @@ static void tsa_cascade_output(tsa_controller *c, const tsa_setpoint *sp, const 
 }
 
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out) {
-    tsa_real u[2], tau[2], F[9], det[3], model[3];
+    tsa_real u[2];
+    tsa_real tau[2];
+    tsa_real F[9];
+    tsa_real det[3];
+    tsa_real model[3];
     tsa_real target[3] = {0};   /* the pretension's tensions (set only while it runs) */
 #if TSA_OBSERVER
     tsa_real offset[2];          /* C2's added torque: the arm's, minus the observed external torque (reject) */
-    tsa_real obs_p[2], obs_rhs[2];   /* the observer's terms, from the cascade's call */
+    tsa_real obs_p[2];
+    tsa_real obs_rhs[2];   /* the observer's terms, from the cascade's call */
 #if TSA_ON_CONTACT_STOP
     tsa_setpoint held;
 #endif
@@ -537,9 +583,11 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 #endif
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
-    int i, col = -1, pretension = 0;
+    int i;
+    int col = -1;
+    int pretension = 0;
 
-    memset(out, 0, sizeof(*out));
+    (void)memset(out, 0, sizeof(*out));
     if (!tsa_inputs_finite(sp, m)) c->faults |= TSA_FAULT_NONFINITE;
     tsa_ramp_f_min(c);
 
@@ -554,7 +602,10 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 #if TSA_ON_CONTACT_STOP
         if (c->contact) {                          /* hold the angle at contact: the setpoint frozen there */
             held.q[0] = c->contact_hold[0]; held.q[1] = c->contact_hold[1];
-            held.qd[0] = held.qd[1] = held.qdd[0] = held.qdd[1] = TSA_C(0.0);
+            held.qd[0] = TSA_C(0.0);
+            held.qd[1] = TSA_C(0.0);
+            held.qdd[0] = TSA_C(0.0);
+            held.qdd[1] = TSA_C(0.0);
             sp = &held;
         }
 #endif
@@ -573,8 +624,9 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
         res[4] = obs_p; res[5] = obs_rhs;
 #endif
         if (!c->pretensioned) {
-            u[0] = u[1] = TSA_C(0.0);
-            TSA_CASCADE(arg, res, c->iw, c->w, 0);                 /* the model tensions, at u = 0 */
+            u[0] = TSA_C(0.0);
+            u[1] = TSA_C(0.0);
+            (void)TSA_CASCADE(arg, res, c->iw, c->w, 0);                 /* the model tensions, at u = 0 */
             pretension = !tsa_pretension(c, m, model, F, det, target);
         }
         if (!pretension) {
@@ -586,9 +638,9 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 #if TSA_OBSERVER
             arg[7] = m->force;
 #endif
-            TSA_CASCADE_ADAPT(arg, res, c->iw, c->w, 0);          /* with the estimate's torque, fused */
+            (void)TSA_CASCADE_ADAPT(arg, res, c->iw, c->w, 0);          /* with the estimate's torque, fused */
 #else
-            TSA_CASCADE(arg, res, c->iw, c->w, 0);
+            (void)TSA_CASCADE(arg, res, c->iw, c->w, 0);
 #endif
         }
 #if TSA_OBSERVER
