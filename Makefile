@@ -16,6 +16,9 @@ STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm chromium-headless-shell
 FUZZ_INPUTS ?= 1000000
 .DEFAULT_GOAL := all
+# One BLAS thread per process (derive/__init__.py says why: tiny matrices, 200x slower expm on a loaded machine).
+export OPENBLAS_NUM_THREADS ?= 1
+export OMP_NUM_THREADS ?= 1
 
 all: generate validate
 

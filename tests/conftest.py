@@ -7,6 +7,7 @@ import math
 import tomllib
 from pathlib import Path
 
+import derive  # noqa: F401 -- before NumPy: one BLAS thread per process (derive/__init__.py), inherited by the workers
 import numpy as np
 import pytest
 

@@ -13,3 +13,5 @@ Stages, each a folder:
 
 It reaches ``derive`` only through generated code, the params loader and documented entry points.
 """
+
+import derive  # noqa: F401,E402 -- first: its one-BLAS-thread setting precedes NumPy
