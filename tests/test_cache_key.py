@@ -57,3 +57,23 @@ def test_an_edit_of_the_model_serves_no_stale_gains(scratch_generator, tmp_path)
     with (scratch_generator / "derive/model/dynamics.py").open("a") as f:
         f.write("\n# the model changed\n")
     assert not (cache / f"{p.name}-{rs._key(p)}.json").exists()   # a fresh key: resolve would synthesize
+
+
+def test_a_renamed_copy_finds_the_gains_of_its_original(tmp_path):
+    """The synthesis key leaves out the file's name (the gains are of its hardware): a copy under another
+    name is served the planted entry of the original; a copy with one number changed is not."""
+    import json
+
+    from derive.params import dump_params, parse
+    p = load(PARAMS / "paper_auto.toml")
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    planted = {"kps": 1.0, "kw": 0.0, "windup": {"kp": 1.0, "ki": 1.0, "kd": 1.0},
+               "tracking": {"kp": 2.0, "ki": 2.0, "kd": 2.0}}
+    (cache / f"{p.name}-{rs._key(p)}.json").write_text(json.dumps(planted))
+    renamed = parse({**p.raw, "name": "another_name"}, "copy.toml")
+    assert renamed.name != p.name and rs._key(renamed) == rs._key(p)
+    assert rs.resolve(renamed, cache=cache).control.kps == 1.0
+    changed = dict(p.raw, name="another_name", string=dict(p.raw["string"], f_min=p.raw["string"]["f_min"] + 0.5))
+    assert rs._key(parse(changed, "changed.toml")) != rs._key(p)
+    assert dump_params(renamed.raw) != dump_params(p.raw)

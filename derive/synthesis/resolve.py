@@ -1,9 +1,10 @@
 """Turn a parameter file with ``control.gains = "auto"`` into one with numbers.
 
 The synthesized gains are a pure function of the file's content and the synthesis code,
-so they are cached under ``build/synthesis/`` by the hash of both (derive.cache_key: the file and
-every module of derive/ and template, since the gains depend on the whole model): a second generation of
-the same file reuses them (bit for bit the same numbers) instead of searching again.
+so they are cached under ``build/synthesis/`` by the hash of both (derive.cache_key: the file's content
+less its name, and every module of derive/ and template, since the gains depend on the whole model): a
+second generation of the same file, or of a renamed copy, reuses them (bit for bit the same numbers)
+instead of searching again.
 """
 
 from __future__ import annotations
@@ -21,7 +22,17 @@ CACHE = BUILD / "synthesis"
 
 
 def _key(p: Params) -> str:
-    return cache_key(json.dumps(p.raw, sort_keys=True, default=str))
+    """The file's content without its ``name``: the gains are of the hardware and the control settings, so
+    a copy under another name (``tune``'s auto document, the harness's ``*_auto`` twins, a test's variant)
+    finds the gains its original's synthesis cached instead of searching again."""
+    return cache_key(json.dumps({k: v for k, v in p.raw.items() if k != "name"}, sort_keys=True, default=str))
+
+
+def _cached(cache: Path, p: Params) -> Path | None:
+    """The cache entry of p's key, under whichever file's name it was written first."""
+    key = _key(p)
+    own = cache / f"{p.name}-{key}.json"
+    return own if own.exists() else next(iter(sorted(cache.glob(f"*-{key}.json"))), None)
 
 
 def with_gains(p: Params, kps: float, kw: float, windup: Gains, tracking: Gains) -> Params:
@@ -35,8 +46,9 @@ def resolve(p: Params, functions=None, cache: Path | None = CACHE, progress=None
     if p.control.gains != "auto":
         return p
     path = cache / f"{p.name}-{_key(p)}.json" if cache else None
-    if path is not None and path.exists():
-        d = json.loads(path.read_text())
+    hit = _cached(cache, p) if cache else None
+    if hit is not None:
+        d = json.loads(hit.read_text())
         return with_gains(p, d["kps"], d["kw"], Gains(**d["windup"]), Gains(**d["tracking"]))
     from .tuning import NoOperatingPoint, synthesize
     if functions is None:
