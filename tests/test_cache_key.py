@@ -3,6 +3,7 @@ changes: the parameter file, any module of derive/ (the model, the functions, th
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import pytest
@@ -12,6 +13,10 @@ from derive.params import load
 from derive.synthesis import resolve as rs
 
 from .conftest import PARAMS
+
+# A cache entry no synthesis gives (k_ps = 1): served only by a cache hit.
+PLANTED = {"kps": 1.0, "kw": 0.0, "windup": {"kp": 1.0, "ki": 1.0, "kd": 1.0},
+           "tracking": {"kp": 2.0, "ki": 2.0, "kd": 2.0}}
 
 
 @pytest.fixture()
@@ -49,10 +54,7 @@ def test_an_edit_of_the_model_serves_no_stale_gains(scratch_generator, tmp_path)
     p = load(PARAMS / "paper_auto.toml")
     cache = tmp_path / "cache"
     cache.mkdir()
-    planted = {"kps": 1.0, "kw": 0.0, "windup": {"kp": 1.0, "ki": 1.0, "kd": 1.0},
-               "tracking": {"kp": 2.0, "ki": 2.0, "kd": 2.0}}
-    import json
-    (cache / f"{p.name}-{rs._key(p)}.json").write_text(json.dumps(planted))
+    (cache / f"{p.name}-{rs._key(p)}.json").write_text(json.dumps(PLANTED))
     assert rs.resolve(p, cache=cache).control.kps == 1.0       # served from the cache
     with (scratch_generator / "derive/model/dynamics.py").open("a") as f:
         f.write("\n# the model changed\n")
@@ -62,15 +64,11 @@ def test_an_edit_of_the_model_serves_no_stale_gains(scratch_generator, tmp_path)
 def test_a_renamed_copy_finds_the_gains_of_its_original(tmp_path):
     """The synthesis key leaves out the file's name (the gains are of its hardware): a copy under another
     name is served the planted entry of the original; a copy with one number changed is not."""
-    import json
-
     from derive.params import dump_params, parse
     p = load(PARAMS / "paper_auto.toml")
     cache = tmp_path / "cache"
     cache.mkdir()
-    planted = {"kps": 1.0, "kw": 0.0, "windup": {"kp": 1.0, "ki": 1.0, "kd": 1.0},
-               "tracking": {"kp": 2.0, "ki": 2.0, "kd": 2.0}}
-    (cache / f"{p.name}-{rs._key(p)}.json").write_text(json.dumps(planted))
+    (cache / f"{p.name}-{rs._key(p)}.json").write_text(json.dumps(PLANTED))
     renamed = parse({**p.raw, "name": "another_name"}, "copy.toml")
     assert renamed.name != p.name and rs._key(renamed) == rs._key(p)
     assert rs.resolve(renamed, cache=cache).control.kps == 1.0
