@@ -9,7 +9,7 @@ import shutil
 import pytest
 
 from derive import cache_key as ck
-from derive.params import load
+from derive.params import load, parse
 from derive.synthesis import resolve as rs
 
 from .conftest import PARAMS
@@ -64,7 +64,7 @@ def test_an_edit_of_the_model_serves_no_stale_gains(scratch_generator, tmp_path)
 def test_a_renamed_copy_finds_the_gains_of_its_original(tmp_path):
     """The synthesis key leaves out the file's name (the gains are of its hardware): a copy under another
     name is served the planted entry of the original; a copy with one number changed is not."""
-    from derive.params import dump_params, parse
+    from derive.params import dump_params
     p = load(PARAMS / "paper_auto.toml")
     cache = tmp_path / "cache"
     cache.mkdir()
@@ -75,3 +75,32 @@ def test_a_renamed_copy_finds_the_gains_of_its_original(tmp_path):
     changed = dict(p.raw, name="another_name", string=dict(p.raw["string"], f_min=p.raw["string"]["f_min"] + 0.5))
     assert rs._key(parse(changed, "changed.toml")) != rs._key(p)
     assert dump_params(renamed.raw) != dump_params(p.raw)
+
+
+def test_cached_functions_generate_the_same_c_as_a_fresh_derivation(tmp_path):
+    """build_by_kind's cache (build/functions/): served back, every function writes the same C as the
+    fresh derivation and evaluates the same; another number of the file is another entry."""
+    import casadi as ca
+    import numpy as np
+
+    from derive import functions as fs
+    p = load(PARAMS / "paper_auto.toml")
+    fresh = fs.build_by_kind(p, cache=tmp_path)
+    assert len(list(tmp_path.glob("*.json"))) == 1
+    served = fs.build_by_kind(p, cache=tmp_path)
+
+    def c_text(fn):
+        cg = ca.CodeGenerator("f.c", {"with_header": True})
+        cg.add(fn)
+        return cg.dump()
+    for kind in fs.KINDS:
+        assert [s.name for s in served[kind]] == [s.name for s in fresh[kind]] and served[kind]
+        for a, b in zip(fresh[kind], served[kind]):
+            assert a.doc == b.doc and c_text(a.function) == c_text(b.function), a.name
+            args = [np.linspace(0.1, 0.3, a.function.size1_in(i) * a.function.size2_in(i)).reshape(
+                a.function.size_in(i), order="F") for i in range(a.function.n_in())]
+            for x, y in zip(a.function.call(args), b.function.call(args)):
+                assert np.array_equal(np.array(x), np.array(y), equal_nan=True), a.name
+    heavier = parse(dict(p.raw, follower=dict(p.raw["follower"], mass=p.raw["follower"]["mass"] * 2)), "heavy.toml")
+    assert fs._key(heavier) != fs._key(p)
+    assert fs._key(parse(p.raw, "elsewhere.toml")) == fs._key(p)    # where the file was read from is not part of it

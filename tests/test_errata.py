@@ -24,8 +24,14 @@ EXPECTED = {
 
 
 @pytest.fixture(scope="module")
-def verdicts():
-    return {(v.equation, v.quantity): v for v in errata.all_verdicts()}
+def computed():
+    """errata.all_verdicts() once for the module, in its order (SymPy's comparisons take a minute)."""
+    return errata.all_verdicts()
+
+
+@pytest.fixture(scope="module")
+def verdicts(computed):
+    return {(v.equation, v.quantity): v for v in computed}
 
 
 def test_every_required_quantity_has_the_expected_verdict(verdicts):
@@ -35,10 +41,10 @@ def test_every_required_quantity_has_the_expected_verdict(verdicts):
         assert verdicts[key].detail
 
 
-def test_committed_errata_match(verdicts):
+def test_committed_errata_match(computed):
     committed = json.loads((ROOT / "generated" / "errata.json").read_text())
     assert [(d["equation"], d["quantity"], d["agrees"], d["detail"]) for d in committed] == \
-        [(v.equation, v.quantity, v.agrees, v.detail) for v in errata.all_verdicts()]
+        [(v.equation, v.quantity, v.agrees, v.detail) for v in computed]
     assert set(committed[0]) == {"equation", "quantity", "agrees", "detail"}
 
 

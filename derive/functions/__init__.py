@@ -17,8 +17,17 @@ The names and shapes are a contract with the templates, the harness and other to
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import os
+from pathlib import Path
+
+import casadi as ca
+
+from ..cache_key import cache_key
 from ..model import SymbolicModel
 from ..params import Params
+from ..resources import BUILD
 from . import controller, design, joint, plant, regressor, tsa
 from .common import ModelSX
 from .spec import FunctionSpec
@@ -31,10 +40,35 @@ _BUILDERS = {"joint": joint.build, "controller": controller.build, "plant": plan
              "design": design.build, "tsa": tsa.build, "regressor": regressor.build}
 
 
-def build_by_kind(p: Params, model: SymbolicModel | None = None) -> dict[str, list[FunctionSpec]]:
-    """Every generated function of one parameter file, grouped by kind, each group in a fixed order."""
+CACHE = BUILD / "functions"
+
+
+def _key(p: Params) -> str:
+    """Every field of p (each number exactly, as repr writes it) but where it was read from, and the generator."""
+    return cache_key("functions", repr(dataclasses.replace(p, source="", sha256="")))
+
+
+def build_by_kind(p: Params, model: SymbolicModel | None = None,
+                  cache: Path | None = CACHE) -> dict[str, list[FunctionSpec]]:
+    """Every generated function of one parameter file, grouped by kind, each group in a fixed order.
+
+    The derivation (SymPy, about 5 s) is a pure function of p and the generator, so its CasADi functions
+    are cached under ``build/functions/`` serialized (CasADi's own format: a deserialized function
+    generates the same C and evaluates the same, tested); a given ``model`` is built, not cached."""
+    path = cache / f"{_key(p)}.json" if cache is not None and model is None else None
+    if path is not None and path.exists():
+        doc = json.loads(path.read_text())
+        return {kind: [FunctionSpec(name, text, ca.Function.deserialize(fn)) for name, text, fn in doc[kind]]
+                for kind in KINDS}
     m = ModelSX.build(p, model)
-    return {kind: _BUILDERS[kind](m) for kind in KINDS}
+    built = {kind: _BUILDERS[kind](m) for kind in KINDS}
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp")    # several processes may build at once
+        tmp.write_text(json.dumps({kind: [(s.name, s.doc, s.function.serialize()) for s in specs]
+                                   for kind, specs in built.items()}))
+        tmp.replace(path)
+    return built
 
 
 def build_functions(p: Params, model: SymbolicModel | None = None) -> list[FunctionSpec]:
