@@ -22,13 +22,15 @@ export OMP_NUM_THREADS ?= 1
 
 all: generate validate
 
-# The paper's experiments in closed loop against the generated C: report/index.html.
+# The paper's experiments in closed loop against the generated C: report/index.html. `validate run` uses both
+# cores itself; the later stages run two at a time (each adds its part to report/metrics.json under a lock):
+# faults beside the design figures, then the feedforward study (which reuses the tuned file faults wrote
+# into report/tuned/) beside the arm.
+BOTH = a=$$!; $(1); b=$$?; wait $$a && exit $$b
 validate: generate | $(INSTALLED)
 	$(PY) -m validate run --params params/paper.toml --out report
-	$(PY) -m validate faults --out report
-	$(PY) -m validate figures --params params/paper.toml --out report
-	$(PY) -m validate feedforward --out report
-	$(PY) -m validate chain --params params/arm3.toml --out report
+	$(PY) -m validate faults --out report & $(call BOTH,$(PY) -m validate figures --params params/paper.toml --out report)
+	$(PY) -m validate feedforward --out report & $(call BOTH,$(PY) -m validate chain --params params/arm3.toml --out report)
 
 # Slow studies (not part of `make`): thousands of plants on Dask, and a design sweep.
 montecarlo: generate | $(INSTALLED)

@@ -197,9 +197,7 @@ def run_faults(out: Path) -> dict:
             figs[key] = f"fault_{key}.png"
     summary = {"gains": gains, "cases": results, "figures": figs}
     (out / "faults.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
-    metrics_path = out / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
-    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
+    page, _ = report.update(out, _notes(DriveOptions()))
     print(f"wrote {out / 'faults.json'} and {page}")
     return summary
 
@@ -225,12 +223,11 @@ def run_design(params_file: str | None, out: Path) -> dict:
     }
     bar.update(5)
     bar.close()
-    metrics_path = out / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
-    metrics.update({k: numbers[k] for k in ("lambda_range", "crossover", "l_min_ratio")})
-    metrics["design"] = {k: v for k, v in numbers.items() if k not in ("lambda_range", "crossover", "l_min_ratio")}
-    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
-    print(f"wrote {len(made)} design figures, {metrics_path} and {page}")
+    def add(metrics: dict) -> None:
+        metrics.update({k: numbers[k] for k in ("lambda_range", "crossover", "l_min_ratio")})
+        metrics["design"] = {k: v for k, v in numbers.items() if k not in ("lambda_range", "crossover", "l_min_ratio")}
+    page, metrics = report.update(out, _notes(DriveOptions()), add)
+    print(f"wrote {len(made)} design figures, {out / 'metrics.json'} and {page}")
     return metrics
 
 
@@ -248,9 +245,7 @@ def run_feedforward(out: Path) -> dict:
             names.append(figures.feedforward_traces(comparisons[(key, cond)], out / f"feedforward_{key}_{cond}.png").name)
     result["figures"] = names
     (out / "feedforward.json").write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
-    metrics_path = out / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
-    page = report.write(out, metrics, report.figures_of(out), _notes(DriveOptions()))
+    page, _ = report.update(out, _notes(DriveOptions()))
     v = result["verdicts"]
     print(f"wrote {out / 'feedforward.json'} and {page}: worst improvement with noise and mismatch "
           f"{v['worst_noisy_improvement']['factor']:.2f}x ({v['worst_noisy_improvement']['scenario']}, "

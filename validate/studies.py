@@ -28,10 +28,7 @@ def run_chain(params_file: Path, out: Path, engine: str = "compiled") -> dict:
     bar.update()
     bar.close()
     (out / "chain.json").write_text(json.dumps(m, indent=2) + "\n")
-    metrics_path = out / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
-    metrics["chain"] = m
-    page = report.write(out, metrics, report.figures_of(out), harness_notes(DriveOptions()))
+    page, _ = report.update(out, harness_notes(DriveOptions()), lambda metrics: metrics.update(chain=m))
     verdict = ", ".join(f"{k} {'met' if g['met'] else 'NOT met'}" for k, g in m["goals"].items())
     print(f"wrote {out / 'chain.json'} and {page}: tip max {m['tip_max_error_mm']:.3f} mm, joints max "
           f"{m['joint_max_error_deg']:.3f} deg, faults {m['faults']}, {m['real_time_factor']:.0f}x real time, "
@@ -80,11 +77,9 @@ def run_montecarlo(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     doc["figure"] = figures.montecarlo_cdf_figure(doc, out / "montecarlo_cdf.png").name
     path = mc.write(doc, out)
-    metrics_path = out / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
-    metrics["montecarlo"] = {k: v for k, v in doc.items() if k != "results"} | {
+    section = {k: v for k, v in doc.items() if k != "results"} | {
         "results": {c: {k: v for k, v in r.items() if k != "max_error_deg"} for c, r in doc["results"].items()}}
-    page = report.write(out, metrics, report.figures_of(out), harness_notes(DriveOptions()))
+    page, _ = report.update(out, harness_notes(DriveOptions()), lambda metrics: metrics.update(montecarlo=section))
     for c, r in doc["results"].items():
         q = r["quantiles_deg"]
         print(f"{c}: p_fault {r['p_fault']:.3f}, p(error > 1 deg) {r['p_error_above_1deg']:.3f}, max error "
@@ -148,11 +143,9 @@ def run_zoo(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     doc["figure"] = zoo_figure(doc, out / "zoo_tracking.png").name
     (out / "zoo.json").write_text(json.dumps(doc, indent=1) + "\n")
-    metrics_path = out / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {"scenarios": {}}
-    metrics["zoo"] = {k: v for k, v in doc.items() if k != "designs"} | {
+    section = {k: v for k, v in doc.items() if k != "designs"} | {
         "designs": [{k: v for k, v in r.items() if k != "params"} for r in doc["designs"]]}
-    page = report.write(out, metrics, report.figures_of(out), harness_notes(DriveOptions()))
+    page, _ = report.update(out, harness_notes(DriveOptions()), lambda metrics: metrics.update(zoo=section))
     s = doc["summary"]
     print(f"{'design':<14} {'status':<10} {'both (deg)':>10} {'chirp (deg)':>11}  reason")
     for r in doc["designs"]:

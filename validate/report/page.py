@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import html
 import math
 import json
@@ -169,3 +171,28 @@ def write(out: Path, metrics: dict, figures: dict[str, str], notes: list[str]) -
     path = out / "index.html"
     path.write_text(text)
     return path
+
+
+@contextlib.contextmanager
+def _locked(out: Path):
+    """The report folder to one command at a time: `make validate` runs its stages two at a time, and each
+    reads metrics.json, adds its part and writes it back with the page (without the lock one could write
+    over what the other had just added)."""
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / ".metrics.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def update(out: Path, notes: list[str], change: Callable[[dict], None] | None = None) -> tuple[Path, dict]:
+    """(index.html, metrics): OUT/metrics.json as it is now ({"scenarios": {}} when there is none) with
+    ``change`` applied, written back with the page of every figure in OUT, under the folder's lock."""
+    with _locked(out):
+        path = out / "metrics.json"
+        metrics = json.loads(path.read_text()) if path.exists() else {"scenarios": {}}
+        if change is not None:
+            change(metrics)
+        return write(out, metrics, figures_of(out), notes), metrics
