@@ -367,8 +367,28 @@ def markdown(r: dict) -> str:
               f"heap: {'none' if not fp['heap_symbols'] else ', '.join(fp['heap_symbols'])}."]
     else:
         L.append(f"Not measured: {fp['reason']}.")
+    if "make_times" in r:
+        L += ["", *make_times_section(r["make_times"])]
     L += ["", "Not compared: a MATLAB/Simulink pipeline (not available on this machine).", ""]
     return "\n".join(L)
+
+
+def make_times_section(m: dict) -> list[str]:
+    """bench/make_times.py's measured run: cold `make` on a fresh clone and `make test` after it."""
+    L = ["## The main job and the suite", "",
+         f"Measured by `bench/make_times.py` on {m['date']} at {m['commit']} ({m['cores']} cores, shared: load average "
+         f"{m['load_average_before'][0]:.1f} at the start), in a fresh clone (no build/ caches; virtual environment "
+         f"{m['venv']}):", "", "| command | wall | CPU (user + system) | goal | verdict |", "|---|---|---|---|---|"]
+    for key, label in (("make", "`make` (cold)"), ("make_test", "`make test` (after it)")):
+        c, goal = m[key], m["goals_min"][key]
+        ok = c["exit"] == 0 and c["wall_s"] <= goal * 60
+        failed = "" if c["exit"] == 0 else f" (exit {c['exit']})"
+        L.append(f"| {label} | {c['wall_s'] / 60:.1f} min | {c['cpu_s'] / 60:.1f} min | ≤ {goal:g} min | "
+                 f"{'**met**' if ok else '**not met**'}{failed} |")
+    if m.get("slowest_tests"):
+        L += ["", "The suite's slowest tests in that run:", "", "| s | test |", "|---|---|"]
+        L += [f"| {t['seconds']:.1f} | `{t['test']}` ({t['phase']}) |" for t in m["slowest_tests"]]
+    return L
 
 
 def main() -> None:
@@ -381,6 +401,9 @@ def main() -> None:
     r = run(args.quick)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    previous = out / "results.json"
+    if previous.exists() and "make_times" in (kept := json.loads(previous.read_text())):
+        r["make_times"] = kept["make_times"]          # bench/make_times.py's measured run, not redone here
     (out / "results.json").write_text(json.dumps(r, indent=2) + "\n")
     (out / "results.md").write_text(markdown(r))
     for g in r["goals"]:

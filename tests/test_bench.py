@@ -129,3 +129,27 @@ def test_results_page_when_the_numpy_loop_disagrees():
     row = next(line for line in page.splitlines() if "faster than NumPy" in line and line.startswith("|"))
     assert "| n/a |" in row and "**not met**" in row, row
     assert "no ratio: the loops disagree" in page
+
+
+def test_the_measured_make_times_render_with_their_verdicts():
+    """bench/make_times.py's entry in results.json (a measured run) on the results page: each command's minutes
+    against its goal, a failed command never a pass; the slowest tests parsed from pytest's --durations rows."""
+    import copy
+    from bench.make_times import slowest
+    from bench.run import markdown
+    r = copy.deepcopy(json.loads((ROOT / "bench" / "results.json").read_text()))
+    rows = slowest("==== slowest 40 durations ====\n120.25s call     tests/test_a.py::test_x[p]\n"
+                   "3.00s setup    tests/test_b.py::test_y\n")
+    assert rows == [{"seconds": 120.25, "phase": "call", "test": "tests/test_a.py::test_x[p]"},
+                    {"seconds": 3.0, "phase": "setup", "test": "tests/test_b.py::test_y"}]
+    r["make_times"] = {"date": "d", "commit": "c0ffee", "cores": 2, "venv": "linked (not timed)",
+                       "load_average_before": [2.5, 2.0, 1.5], "goals_min": {"make": 5.0, "make_test": 7.0},
+                       "make": {"wall_s": 240.0, "cpu_s": 400.0, "exit": 0},
+                       "make_test": {"wall_s": 300.0, "cpu_s": 580.0, "exit": 2}, "slowest_tests": rows}
+    page = markdown(r)
+    lines = page.splitlines()
+    assert "| `make` (cold) | 4.0 min | 6.7 min | ≤ 5 min | **met** |" in lines
+    assert "| `make test` (after it) | 5.0 min | 9.7 min | ≤ 7 min | **not met** (exit 2) |" in lines
+    assert "| 120.2 | `tests/test_a.py::test_x[p]` (call) |" in lines or "| 120.3 | `tests/test_a.py::test_x[p]` (call) |" in lines
+    del r["make_times"]
+    assert "## The main job and the suite" not in markdown(r)
