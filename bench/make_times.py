@@ -61,7 +61,10 @@ def measure(venv: Path | None) -> dict:
     if venv is not None:
         (clone / ".venv").symlink_to(Path(venv).resolve())
         env["PYTHONPATH"] = str(clone)
-        make += ["-o", ".venv/.installed"]                 # the linked environment is installed already
+        # The linked environment is installed already: its stamp must not look older than the clone's
+        # pyproject.toml, or a nested `make generate` (the suite's quick benchmark) would install again.
+        os.utime(clone / "pyproject.toml", (0, 0))
+        make += ["-o", ".venv/.installed"]
     load_before = [round(v, 2) for v in os.getloadavg()]
     main = _timed(make, clone, env, work / "make.log")
     test = _timed([*make, "test"], clone, {**env, "PYTEST_ADDOPTS": "--durations=40"}, work / "make-test.log")

@@ -385,6 +385,8 @@ def make_times_section(m: dict) -> list[str]:
         failed = "" if c["exit"] == 0 else f" (exit {c['exit']})"
         L.append(f"| {label} | {c['wall_s'] / 60:.1f} min | {c['cpu_s'] / 60:.1f} min | ≤ {goal:g} min | "
                  f"{'**met**' if ok else '**not met**'}{failed} |")
+    if m.get("note"):
+        L += ["", m["note"]]
     if m.get("slowest_tests"):
         L += ["", "The suite's slowest tests in that run:", "", "| s | test |", "|---|---|"]
         L += [f"| {t['seconds']:.1f} | `{t['test']}` ({t['phase']}) |" for t in m["slowest_tests"]]
