@@ -120,6 +120,9 @@ uint32_t baseline_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_meas
             double kp, ki, kd;
             if (c->started && !c->tracking[i] && e * ep <= 0.0) c->tracking[i] = 1u;
             c->integral[i] += TSA_DT * (e + ep) * 0.5;
+            /* C1's anti-windup, as the bundle README states it: |integral| <= TSA_INTEGRAL_LIMIT */
+            if (c->integral[i] > TSA_INTEGRAL_LIMIT) c->integral[i] = TSA_INTEGRAL_LIMIT;
+            if (c->integral[i] < -TSA_INTEGRAL_LIMIT) c->integral[i] = -TSA_INTEGRAL_LIMIT;
             if (c->tracking[i]) { kp = TSA_TRACKING_KP; ki = TSA_TRACKING_KI; kd = TSA_TRACKING_KD; }
             else { kp = TSA_WINDUP_KP; ki = TSA_WINDUP_KI; kd = TSA_WINDUP_KD; }
             u[i] = sp->qdd[i] + kp * e + ki * c->integral[i] + kd * (sp->qd[i] - m->theta_dot[i]);
