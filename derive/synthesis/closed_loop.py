@@ -56,7 +56,6 @@ class ClosedLoopModel:
         self.dt = p.control.dt
         lam_f, h_f = functions["triad_lambda"], functions["tsa_transmission"]
         ctrl = functions["triad_controller_model"]
-        self._ctrl_model = ctrl
         self._lam = lam_f
         self._cache: dict = {}
         self._columns: dict = {}
@@ -128,9 +127,9 @@ class ClosedLoopModel:
         # The columns the selection takes at rest: of the controller's own model (dpi = 0).
         self._alloc = ca.Function("alloc", [theta, theta_dot, u_sym], [
             (ctrl(theta, theta_dot, u_sym, ca.DM.zeros(9)) if self.adaptive else ctrl(theta, theta_dot, u_sym))[1]])
-        if self.adaptive:
-            self._alloc_adapted = ca.Function("alloc_adapted", [theta, theta_dot, u_sym, mis], [ctrl(theta, theta_dot, u_sym)[1]])
-            self._ctrl_model = ca.Function("ctrl_model", [theta, theta_dot, u_sym, mis], [ctrl(theta, theta_dot, u_sym)[0]])
+        # C2's torque and C3's allocation for the plant vector (its dpi in the adaptive case; unused otherwise).
+        self._model_tau = ca.Function("model_tau", [theta, theta_dot, u_sym, mis], [ctrl(theta, theta_dot, u_sym)[0]])
+        self._model_alloc = ca.Function("model_alloc", [theta, theta_dot, u_sym, mis], [ctrl(theta, theta_dot, u_sym)[1]])
         # Equilibrium unknowns y = (theta, theta_s, [xi], v = k_i I): residual and its Jacobian.
         v = ca.SX.sym("v", 2)
         u_eq = g[1] * e + v
@@ -171,21 +170,16 @@ class ClosedLoopModel:
         u that supplies the rest, u* = (s − 1) D⁻¹ G(θ₀) (s = 1: u* = 0). With an [envelope] the model is its
         design point (Params.controller_view), not the file's follower: u* ≠ 0 for the nominal plant too."""
         z2 = np.zeros(2)
-        if self.adaptive:                               # C2 at the plant's own follower or the fixed model
-            pv = self.plant_vector(mis)
-            if mis.adapted:
-                return np.array(self._alloc_adapted(theta0, z2, z2, pv))[:, col]
-            model = lambda th, thd, u: self._ctrl_model(th, thd, u, pv)     # noqa: E731
-        else:
-            if mis.payload == 1.0 and mis.mass is None and mis.com_z is None and self.p.envelope is None:
-                return np.array(self._alloc(theta0, z2, z2))[:, col]
-            model = lambda th, thd, u: self._ctrl_model(th, thd, u)[0]     # noqa: E731
-        g = np.array(model(theta0, z2, z2)).ravel()
-        d = np.column_stack([np.array(model(theta0, z2, e)).ravel() - g for e in np.eye(2)])
-        pv = self.plant_vector(mis)                     # the plant's G = −D_p θ̈ with no tension and at rest
+        pv = self.plant_vector(mis)
+        model_is_plant = mis.adapted or (mis.payload == 1.0 and mis.mass is None and mis.com_z is None
+                                         and self.p.envelope is None)
+        if model_is_plant:                              # C2's model is the plant's follower: u* = 0
+            return np.array(self._model_alloc(theta0, z2, z2, pv))[:, col]
+        g = np.array(self._model_tau(theta0, z2, z2, pv)).ravel()
+        d = np.column_stack([np.array(self._model_tau(theta0, z2, e, pv)).ravel() - g for e in np.eye(2)])
+        # the plant's G = −D_p θ̈ with no tension and at rest
         g_plant = -np.array(self._mass_p(theta0, pv)) @ np.array(self._free_p(theta0, pv)).ravel()
-        alloc = (lambda th, thd, u: self._alloc_adapted(th, thd, u, pv)) if self.adaptive else self._alloc  # noqa: E731
-        return np.array(alloc(theta0, z2, np.linalg.solve(d, g_plant - g)))[:, col]
+        return np.array(self._model_alloc(theta0, z2, np.linalg.solve(d, g_plant - g), pv))[:, col]
 
     def plant_vector(self, mis: Mismatch) -> np.ndarray:
         """PLANT_PARAMETERS of the plant ``mis`` (see plant_vector); in the adaptive case followed by dpi, the
