@@ -97,6 +97,19 @@ def test_a_load_step_is_estimated_and_flagged(engine):
     assert o["max_estimate_before_Nm"] < 0.05 * o["threshold_Nm"]
 
 
+@pytest.mark.parametrize("params", ["paper_auto", "mass_plus300"])
+def test_a_20_mNm_step_is_flagged_within_10_ms(params):
+    """Issue goal (detection): a 20 mN m roll step flagged within 10 ms, nothing flagged before it, on the paper's
+    follower and Table IV's heaviest (each with its own auto gains). The step is larger than these cascades ride
+    out (docs/control.md: beyond about 5 mN m the paper's follower is driven to a limit), so only the flag is
+    asserted here: it is what tells the firmware, before any fault."""
+    pf = f"params/{params}.toml"
+    sc = dataclasses.replace(SCENARIOS["load_step"], params=pf, gains_from=pf, external=((0, 4.0, None, 0.02),))
+    o = runner.run(sc).metrics["observer"]
+    push, = o["pushes"]
+    assert push["detection_met"] and push["contact_latency_s"] <= 0.010 and not o["false_contact"], o
+
+
 def test_a_load_step_in_current_mode():
     """The fused call's outputs sit after the motor-rate output in current mode: the same estimate there."""
     sc = dataclasses.replace(SCENARIOS["load_step"], params="params/paper_simulation.toml",
@@ -189,3 +202,63 @@ def test_no_false_flags_on_healthy_runs():
 def test_observer_keys_are_checked(changes, key):
     with pytest.raises(ParamsError, match=key.replace(".", r"\.")):
         parse(variant_doc(**changes), "bad.toml")
+
+
+def test_clear_contact_fades_the_position_gains_back_in():
+    """on_contact = "comply" and its way back (PREFIX_controller_clear_contact), on the compiled bundle. Two
+    controllers see the same joint held still by something else, one with a roll setpoint 10 mrad away: the
+    difference of their C2 torques is C1's position term (D times the faded k_p e + k_i ∫e). Once the
+    contact is flagged it is zero (both setpoints held where the contact was seen, the gains faded out); with
+    the strings then balancing the follower the latched flag stays up until clear_contact; after it the flag
+    stays down, each controller's own setpoint is back and the position term returns with the gains over
+    comply_time, growing monotonically (issue 31's "documented way back")."""
+    import tempfile
+    from pathlib import Path
+    from derive.generate import generate
+    doc = variant_doc(**{"control.observer": True, "control.on_contact": "comply"})
+    doc.pop("name", None)
+    p = parse({**doc, "name": "observer_comply"}, "observer_comply")
+    out = Path(tempfile.mkdtemp(prefix="observer-comply-"))
+    generate(p, out)
+    py = load_python_model(out)
+    th = np.array([0.05, -0.04])
+    uneven = np.array([3.4, 3.0, 3.2])
+    jac = np.array(py.load("triad_jacobian")(th))
+    held = jac @ uneven + np.array(py.load("triad_gravity")(th)).ravel()       # what holds the joint: tau_ext
+    balanced = uneven - np.linalg.pinv(jac) @ held                             # J f + G = 0: no external torque
+    assert np.all(balanced > p.string.f_min) and np.abs(jac @ balanced + held - jac @ uneven).max() < 1e-12
+    a, b = CController(out / "c"), CController(out / "c")
+    a.init(), b.init()
+    fade_steps = int(round(p.observer.comply_time * p.control.rate))
+
+    def step(force):
+        common = dict(qd=[0.0, 0.0], qdd=[0.0, 0.0], theta=list(th), theta_dot=[0.0, 0.0], force=list(force),
+                      motor_angle=[78.0, 78.0, 78.0])
+        ra = a.step([th[0] + 0.01, th[1]], **common)
+        rb = b.step(list(th), **common)
+        assert ra.faults == rb.faults == 0 and ra.contact == rb.contact
+        return float(ra.torque[0] - rb.torque[0]), ra.contact
+
+    first, contact = step(uneven)
+    assert contact == 0 and abs(first) > 0
+    n = 0
+    while contact == 0:
+        _, contact = step(uneven)
+        n += 1
+        assert n < p.control.rate, "the held joint was never flagged"
+    for _ in range(fade_steps + 2):
+        faded, contact = step(uneven)
+    assert contact == 1 and faded == pytest.approx(0.0, abs=1e-12)
+    k_o = 2 * np.pi * p.observer.bandwidth_hz
+    for _ in range(int(8 / k_o * p.control.rate)):           # the residual decays; the flag stays latched
+        faded, contact = step(balanced)
+    assert contact == 1 and faded == pytest.approx(0.0, abs=1e-12)
+    a.clear_contact(), b.clear_contact()
+    back = [step(balanced) for _ in range(fade_steps + 5)]
+    assert all(c == 0 for _, c in back)
+    terms = np.array([d for d, _ in back])
+    assert np.all(np.diff(terms[:fade_steps]) * np.sign(first) > 0)      # growing back, never overshooting the sign
+    # full again comply_time after the clear (the fade steps down from its first step): from then on only the (unfrozen) integral moves it, a small fraction per step
+    during, after = np.diff(terms[:fade_steps]), np.diff(terms[fade_steps - 1:])
+    assert np.abs(after).max() < 0.05 * np.abs(during).min()
+    assert abs(terms[-1]) >= 0.9 * abs(first)

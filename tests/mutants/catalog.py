@@ -216,6 +216,29 @@ MUTANTS: tuple[Mutant, ...] = (
        "cmd -= {{ P }}_KW * (omega[i] - rate_kin[i]);", "cmd -= {{ P }}_KW * omega[i];",
        "C4's rate term damps the motor towards 0 instead of the joint's kinematic rate",
        f"{TC}::test_current_mode_matches_reference"),
+    # --- the external-torque observer (issue 31) ------------------------------------------------------------------
+    _m("obs-drift-coriolis-sign", "observer: model", "derive/model/observer.py",
+       "return D_dot * theta_dot - C * theta_dot - G", "return D_dot * theta_dot + C * theta_dot - G",
+       "the momentum's drift with the Coriolis term of the wrong sign: the estimate moves with the joint's speed",
+       "tests/test_observer.py::test_the_drift_is_the_christoffel_form"),
+    _m("c-observer-feedback", "controller: observer", C,
+       "c->obs_integral[i] += {{ P }}_DT * ({{ P }}_C(0.5) * (c->obs_rhs[i] + rhs[i]) + c->obs_r[i]);",
+       "c->obs_integral[i] += {{ P }}_DT * ({{ P }}_C(0.5) * (c->obs_rhs[i] + rhs[i]));",
+       "the residual without its own feedback: r integrates the external torque instead of following it",
+       "tests/test_observer.py::test_at_rest_the_estimate_is_the_torque_the_strings_do_not_balance"),
+    _m("c-contact-hold-angle", "controller: observer", C,
+       "            c->contact_hold[0] = m->theta[0];", "            c->contact_hold[0] = {{ P }}_C(0.0);",
+       "on_contact = \"stop\" holds roll at 0 instead of where the contact was seen: the joint swings after a push",
+       "tests/test_observer.py::test_stop_holds_the_angle_where_the_push_was_seen"),
+    _m("c-comply-fade-back", "controller: observer", C,
+       "c->comply_fade += ((c->contact != 0u) ? {{ P }}_DT : -{{ P }}_DT) / {{ P }}_COMPLY_TIME;",
+       "c->comply_fade += ((c->contact != 0u) ? {{ P }}_DT : {{ P }}_C(0.0)) / {{ P }}_COMPLY_TIME;",
+       "after clear_contact the position gains never come back: a complied joint stays limp",
+       "tests/test_observer.py::test_clear_contact_fades_the_position_gains_back_in"),
+    _m("c-reject-sign", "controller: observer", C,
+       "        offset[0] -= c->obs_r[0];", "        offset[0] += c->obs_r[0];",
+       "control.reject adds the external torque to the push instead of cancelling it",
+       "tests/test_observer.py::test_rejection_shortens_what_the_load_costs"),
     # --- synthesis and certificate -------------------------------------------------------------------------------
     _m("cert-holds-threshold", "synthesis: certificate", "derive/synthesis/certificate.py",
        "holds = bool(worst < 1) and bool(points)", "holds = bool(worst < 1.1) and bool(points)",
@@ -327,4 +350,4 @@ MUTANTS: tuple[Mutant, ...] = (
 # The CI subset (make mutants-quick): across the areas, tests of seconds.
 QUICK = ("alloc-select-line2", "c-pretension-broken-string", "c-fault-encoder-jump", "c-slack-timer", "c-adapt-cap",
          "c-imu-window-full", "cert-holds-threshold", "chain-lump-com", "mc-quantile-scale", "report-fault-bits",
-         "measure-zero-error", "golden-prefix", "loader-positive", "py-adapt-cap")
+         "measure-zero-error", "golden-prefix", "loader-positive", "py-adapt-cap", "c-comply-fade-back")
