@@ -149,6 +149,8 @@ fuzz: | $(INSTALLED)
 	fuzz/run.sh generated/c $(FUZZ_INPUTS) 1 1
 	fuzz/run.sh generated/c $(FUZZ_INPUTS) 1 1 1
 	fuzz/run.sh build/fuzz-float/c $(FUZZ_INPUTS) 1 1
+	fuzz/run.sh generated/c $(FUZZ_INPUTS) 1 0 0 1
+	fuzz/run.sh build/fuzz-float/c $(FUZZ_INPUTS) 1 1 1 1
 
 # Frama-C's EVA on the bundle: every variant (output mode x plain/feedforward/adaptation x precision), an
 # unbounded loop of steps with inputs over the parameter file's ranges, and with NaN/inf inputs too.

@@ -6,7 +6,10 @@
  * fault, or a fault on a valid-looking episode, or an estimate that is not finite or strays from the
  * raw angle on one; or an online f_min (tsa_controller_set_f_min, set at random, hostile values
  * included) that is accepted or refused wrongly, leaves [TSA_F_MIN_MIN, TSA_F_MIN_MAX] or moves
- * faster than TSA_F_MIN_RATE; the sanitizers abort on any report.
+ * faster than TSA_F_MIN_RATE; with the observer (TSA_OBSERVER=1), an estimate that is not finite on a
+ * healthy step, a contact flag other than 0 or 1, tsa_controller_external_torque disagreeing with the
+ * output, or a step after tsa_controller_clear_contact (called at random on a raised flag) that breaks any
+ * of the above; the sanitizers abort on any report.
  *
  * usage: fuzz_step [inputs] [seed]
  */
@@ -61,7 +64,7 @@ int main(int argc, char **argv) {
     static tsa_controller ctl;
     static tsa_imu_estimator est;
     double q[2] = {0, 0}, th[2] = {0, 0}, ma[3] = {78, 78, 78};
-    long k, bad = 0, faulted = 0, episodes = 0;
+    long k, bad = 0, faulted = 0, episodes = 0, contacts = 0, clears = 0;
     int mode = 0, i;
     rng_state = argc > 2 ? strtoull(argv[2], 0, 10) : 0x2545F4914F6CDD1DULL;
     if (!rng_state) rng_state = 1;
@@ -124,6 +127,25 @@ int main(int argc, char **argv) {
             }
         }
         if (!finite_output(&out)) { ++bad; fprintf(stderr, "non-finite output at input %ld\n", k); }
+#if TSA_OBSERVER
+        {
+            tsa_real api[2];
+            tsa_controller_external_torque(&ctl, api);
+            for (i = 0; i < 2; ++i) {
+                if (out.faults == 0u && !isfinite(out.external_torque[i])) { ++bad; fprintf(stderr, "non-finite estimate at %ld\n", k); }
+                if (memcmp(&api[i], &out.external_torque[i], sizeof(api[i])) != 0) { ++bad; fprintf(stderr, "external_torque() differs at %ld\n", k); }
+            }
+            contacts += out.contact != 0u;
+            if (out.contact > 1u) { ++bad; fprintf(stderr, "contact flag %u at %ld\n", (unsigned)out.contact, k); }
+            if (out.contact && uniform() < 0.05) {           /* the way back, at random */
+                tsa_output again;
+                tsa_controller_clear_contact(&ctl);
+                ++clears;
+                if (tsa_controller_step(&ctl, &sp, &m, &again) != again.faults) { ++bad; fprintf(stderr, "step's return at %ld\n", k); }
+                if (!finite_output(&again)) { ++bad; fprintf(stderr, "non-finite output after clear_contact at %ld\n", k); }
+            }
+        }
+#endif
         for (i = 0; i < 3; ++i) {
             if (fabs((double)out.motor_command[i]) > limit) { ++bad; fprintf(stderr, "command beyond limit at %ld\n", k); }
             if (out.faults && out.motor_command[i] != (tsa_real)0) { ++bad; fprintf(stderr, "command under fault at %ld\n", k); }
@@ -133,6 +155,8 @@ int main(int argc, char **argv) {
         if (mode == 0 && (out.faults & ~(TSA_ADAPT ? TSA_FAULT_ADAPT : 0u))) { ++bad; fprintf(stderr, "fault 0x%x on valid-looking input %ld\n", (unsigned)out.faults, k); }
         if (bad > 10) break;
     }
-    printf("%s inputs=%ld episodes=%ld faulted_steps=%ld violations=%ld\n", bad ? "FAIL" : "PASS", k, episodes, faulted, bad);
+    printf("%s inputs=%ld episodes=%ld faulted_steps=%ld violations=%ld", bad ? "FAIL" : "PASS", k, episodes, faulted, bad);
+    if (TSA_OBSERVER) printf(" contact_steps=%ld clears=%ld", contacts, clears);
+    printf("\n");
     return bad ? 1 : 0;
 }

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 import shutil
 import subprocess
 import tempfile
@@ -19,9 +20,9 @@ from derive.__main__ import main as derive_main
 from derive.codegen import toolchain
 from derive.codegen.config import CodegenConfig
 from derive.generate import generate
-from derive.params import load
+from derive.params import load, parse
 
-from .conftest import PARAMS, ROOT, dump_toml, paper_doc
+from .conftest import PARAMS, ROOT, dump_toml, paper_doc, variant_doc
 
 
 @pytest.fixture(scope="module")
@@ -31,15 +32,44 @@ def float_bundle(tmp_path_factory):
     return out / "c"
 
 
-@pytest.mark.parametrize("precision", ["double", "float"])
-@pytest.mark.parametrize("feedforward,adapt", [("0", "0"), ("1", "0"), ("1", "1")])
-def test_fuzz_step_under_sanitizers(precision, feedforward, adapt, float_bundle):
-    bundle = ROOT / "generated" / "c" if precision == "double" else float_bundle
-    proc = subprocess.run(["bash", str(ROOT / "fuzz" / "run.sh"), str(bundle), "10000", "7", feedforward, adapt],
+@pytest.fixture(scope="module")
+def contact_bundles(tmp_path_factory):
+    """The observer with each reaction compiled in (on_contact is the file's, not a compile-time switch)."""
+    out = {}
+    for reaction in ("stop", "comply"):
+        doc = variant_doc(**{"control.observer": True, "control.on_contact": reaction, "control.reject": True})
+        doc["name"] = f"fuzz_{reaction}"
+        d = tmp_path_factory.mktemp(f"fuzz-{reaction}")
+        generate(parse(doc, doc["name"]), d)
+        out[reaction] = d / "c"
+    return out
+
+
+def fuzz(bundle: Path, *flags: str) -> str:
+    proc = subprocess.run(["bash", str(ROOT / "fuzz" / "run.sh"), str(bundle), "10000", "7", *flags],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.startswith("PASS inputs=10000"), proc.stdout
     assert "runtime error" not in proc.stderr and "AddressSanitizer" not in proc.stderr
+    return proc.stdout
+
+
+@pytest.mark.parametrize("precision,feedforward,adapt,observer",
+                         [(pr, *flags) for pr in ("double", "float") for flags in (("0", "0", "0"), ("1", "0", "0"), ("1", "1", "0"))]
+                         + [("double", "0", "0", "1"), ("float", "1", "1", "1")])
+def test_fuzz_step_under_sanitizers(precision, feedforward, adapt, observer, float_bundle):
+    bundle = ROOT / "generated" / "c" if precision == "double" else float_bundle
+    line = fuzz(bundle, feedforward, adapt, observer)
+    if observer == "1":         # the observer's checks ran, clear_contact included
+        assert int(re.search(r"clears=(\d+)", line).group(1)) > 0, line
+
+
+@pytest.mark.parametrize("reaction", ["stop", "comply"])
+def test_fuzz_step_with_a_reaction_to_contact(reaction, contact_bundles):
+    """on_contact = "stop" / "comply" with reject (the setpoint held, the gains faded, the estimate in C2) under
+    the same hostile inputs, clear_contact called at random on a raised flag."""
+    line = fuzz(contact_bundles[reaction], "0", "0")
+    assert int(re.search(r"clears=(\d+)", line).group(1)) > 0, line
 
 
 # --- the parameter loader: arbitrary TOML-shaped documents -------------------------------
