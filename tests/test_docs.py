@@ -1,7 +1,9 @@
 """The README and docs/: a guide of at most 250 lines whose links resolve, and whose figures are their
-results files' (the auto gains and certificate from generated/stability.json, the errata count from
-generated/errata.json); the benchmark block (tests/test_bench.py), the key table (tests/test_params.py)
-and the export limits (tests/test_exports.py) are checked beside their generators."""
+results files': every marked number (``<!--@KEY-->``, validate/results.py) equals its results file's value
+as written, no measured-looking number of a "measured" paragraph is left unmarked but the inputs named
+below, every results/ file names its source; the auto gains and certificate from generated/stability.json,
+the errata count from generated/errata.json. The benchmark block (tests/test_bench.py), the key table
+(tests/test_params.py) and the export limits (tests/test_exports.py) are checked beside their generators."""
 
 from __future__ import annotations
 
@@ -10,6 +12,8 @@ import re
 from pathlib import Path
 
 import pytest
+
+from validate import results
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -69,3 +73,43 @@ def test_errata_count_quoted_is_the_errata_files():
     verdicts = json.loads((ROOT / "generated" / "errata.json").read_text())
     quote = f"Of the {len(verdicts)} checked, {sum(not v['agrees'] for v in verdicts)} disagree"
     assert quote in flat(ROOT / "README.md"), quote
+
+
+def test_rewrite_follows_the_written_style(tmp_path, monkeypatch):
+    """The convention itself, on a planted results file: one number per marker in prose, a row's numbers
+    in a table, the written precision, grouping, sign and exponent kept; a changed value is rewritten,
+    a count that does not match is an error."""
+    (tmp_path / "t.json").write_text(json.dumps({"a": 1234.5678, "b": 0.0251, "c": 2.5118e-15, "d": 3,
+                                                 "row": [0.2449, 12, 1.0]}))
+    monkeypatch.setattr(results, "RESULTS", tmp_path)
+    text = ("x <!--@t.a-->1,235 instructions, <!--@t.b-->+0.03°, <!--@t.c-->2.5e-15 rad, 4 of <!--@t.d-->3\n"
+            "| `k` | <!--@t.row-->0.24 → 12 (**1.0×**) |\n")
+    assert results.rewrite(text) == text
+    assert "<!--@t.a-->1,234.6" in results.rewrite(text.replace("1,235", "1,000.0"))
+    assert "<!--@t.a-->1235 " in results.rewrite(text.replace("1,235", "999"))
+    assert results.fmt(7.7757e-07, "7.8e-07") == "7.8e-07" and results.fmt(1e-9, "1e-9") == "1e-9"
+    with pytest.raises(ValueError, match="2 numbers"):
+        results.rewrite("| `k` | <!--@t.row-->0.24 → 12 |\n")
+    with pytest.raises(KeyError):
+        results.rewrite("<!--@t.nothing-->1\n")
+    assert results.unmarked("Measured: it took 3.5 s and <!--@t.d-->3 ms, goal 2 s.\n") == \
+        ["line 1: 3.5 in 'Measured: it took 3.5 s and <!--@t.d-->3 ms, goal 2 s.'"]
+
+
+def test_record_writes_a_studys_figures_with_their_source(tmp_path, monkeypatch):
+    """``python -m validate.results record zoo``: the summary from zoo.json, the command, date and commit;
+    figures the extractor does not produce keep their earlier source."""
+    monkeypatch.setattr(results, "RESULTS", tmp_path)
+    earlier = {"source": {"command": "old", "date": "2026-01-01", "commit": "abc"}, "refusals": {"robust": 2},
+               "wall_time_alone_s": 470}
+    (tmp_path / "zoo.json").write_text(json.dumps(earlier))
+    summary = {"designs": 20, "generated": 14, "held": 10, "missed_goals": 4, "refused": 6, "tracebacks": 0,
+               "worst_tracking_deg": 0.16, "worst_chirp_roll_deg": 0.07, "median_seconds_per_design": 30.0}
+    out = tmp_path / "run" / "zoo.json"
+    out.parent.mkdir()
+    out.write_text(json.dumps({"samples": 20, "seed": 1, "wall_time_s": 650.0, "summary": summary}))
+    doc = json.loads(results.record("zoo", out, "python -m validate zoo --samples 20 --seed 1").read_text())
+    assert doc["summary"]["generated"] == 14 and doc["wall_time_s"] == 650.0
+    assert doc["source"]["command"].startswith("python -m validate zoo") and doc["source"]["commit"]
+    assert doc["refusals"]["source"]["command"] == "old"
+    assert doc["source"]["kept"]["keys"] == ["wall_time_alone_s"]
