@@ -75,6 +75,52 @@ def test_errata_count_quoted_is_the_errata_files():
     assert quote in flat(ROOT / "README.md"), quote
 
 
+# Numbers that measured paragraphs state as inputs (a scenario's settings, an injected fault, a tolerance,
+# a goal without the word), each as the phrase of the page that covers it; everything else measured-looking
+# in a paragraph that says "measured" (and in the table after it) carries a marker.
+INPUTS = {
+    "arm.md": ("20 mm tip circle", "1000× would leave 1 µs per period", "16 s run"),
+    "control.md": ("20 % above", "r_s 20 % larger"),
+    "exports.md": ("to 1e-9 rad",),
+    "firmware.md": ("(20 ms)", "(10 ms)", "(+50 rad)", "k_ps × 1e-4", "0.3 rad/s", "0.5–1.5 ×", "7 s into"),
+    "identification.md": ("0–50 mm", "28× the light one's", "within 0.15° after 4 s", "after 4 s", "1e-9 rad",
+                          "0.1° goal"),
+    "montecarlo.md": ("99 %", "r = 10 mm"),
+}
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_marked_figures_are_their_results_files(page):
+    """Rewriting the page's marked numbers from results/ (``python -m validate.results sync``) changes nothing."""
+    text = page.read_text()
+    new = results.rewrite(text, str(page.relative_to(ROOT)))
+    stale = [f"line {i + 1}: {a.strip()} -> {b.strip()}" for i, (a, b) in
+             enumerate(zip(text.splitlines(), new.splitlines())) if a != b]
+    assert not stale, "stale figures (run `python -m validate.results sync`):\n" + "\n".join(stale)
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_unmarked_measured_figure(page):
+    found = results.unmarked(page.read_text(), INPUTS.get(page.name, ()))
+    assert not found, ("measured figures without a results marker (docs/development.md#quoted-figures), "
+                       "or inputs to name in INPUTS:\n" + "\n".join(found))
+
+
+def test_every_results_file_names_its_source():
+    files = sorted((ROOT / "results").glob("*.json"))
+    assert files
+    for path in files:
+        source = json.loads(path.read_text()).get("source", {})
+        assert {"command", "date", "commit"} <= set(source), path.name
+
+
+def test_every_results_file_is_quoted():
+    """A results file no page marks is dead weight, or a figure the docs lost."""
+    used = {key.partition(".")[0] for page in PAGES for _, k, _, _ in results.ties(page.read_text())
+            for key in k.replace("*", "/").split("/") if "." in key}
+    assert {p.stem for p in (ROOT / "results").glob("*.json")} <= used
+
+
 def test_rewrite_follows_the_written_style(tmp_path, monkeypatch):
     """The convention itself, on a planted results file: one number per marker in prose, a row's numbers
     in a table, the written precision, grouping, sign and exponent kept; a changed value is rewritten,
