@@ -21,7 +21,8 @@ PAGES = [ROOT / "README.md", *sorted(DOCS.glob("*.md"))]
 
 
 def flat(path: Path) -> str:
-    return " ".join(path.read_text().split())
+    """The page's text in one line, its results markers dropped (the quotes below may carry them)."""
+    return " ".join(results.MARKER.sub("", path.read_text()).split())
 
 
 def slug(heading: str) -> str:
