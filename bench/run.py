@@ -416,6 +416,9 @@ def main() -> None:
         from bench.summary import update_readme
         update_readme(ROOT / "README.md", out / "results.json")
         print("updated the benchmark block of README.md")
+        from validate.results import sync             # the docs' figures marked <!--@bench.…-->
+        for page in sync():
+            print(f"rewrote the figures of {page.relative_to(ROOT)} from bench/results.json")
 
 
 if __name__ == "__main__":
