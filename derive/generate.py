@@ -1,7 +1,9 @@
 """The generate step: one parameter file in, ``OUT/`` out.
 
 params -> CasADi functions (``derive.functions``) -> gains resolved (``control.gains = "auto"``)
--> stability certificate -> every target rendered into a staging folder -> moved into place.
+-> stability certificate -> every registered target (``derive.targets.registry.TARGETS``) rendered
+into a staging folder -> moved into place. Parameters, gains and functions are resolved once
+(:func:`prepare`); every target's writer gets the same :class:`~derive.targets.target.Inputs`.
 
 Everything written is deterministic (no timestamps, fixed ordering) and a pure function of the
 parameter file and the pinned Python tools; each file starts with a "generated, do not edit"
@@ -15,31 +17,38 @@ import json
 from pathlib import Path
 
 from .codegen.config import CodegenConfig
-from .functions import FIRMWARE_KINDS, HOST_KINDS, build_by_kind
+from .functions import build_by_kind
 from .params import Params
-from .synthesis.certificate import certify, write as write_certificate
 from .staging import move_into, staged
+from .synthesis.certificate import certify, write as write_certificate
 from .synthesis.resolve import resolve
-from .targets.bundle import write_bundle
-from .targets.plant import write_plant
-from .targets.python_loader import write_python
+from .targets.registry import TARGETS
+from .targets.target import Inputs, Target
 
-SUBFOLDERS = ("c", "plant", "python")
+CERTIFICATE = "stability.json"
 
 
-def generate(p: Params, out: Path, cfg: CodegenConfig = CodegenConfig()) -> list[Path]:
-    """Write OUT/stability.json, OUT/c/ (firmware bundle), OUT/plant/ (host) and OUT/python/ atomically."""
+def prepare(p: Params, cfg: CodegenConfig = CodegenConfig()) -> tuple[Inputs, dict]:
+    """The inputs every target's writer gets (gains resolved, functions built) and the stability
+    certificate, computed once."""
     by_kind = build_by_kind(p)
-    specs = [s for kind in by_kind.values() for s in kind]
-    functions = {s.name: s.function for s in specs}
+    functions = {s.name: s.function for kind in by_kind.values() for s in kind}
     p = resolve(p, functions)                           # control.gains = "auto": synthesized here
     cert = certify(p, functions)
+    return Inputs(p, cfg.precision, by_kind), cert
+
+
+def generate(p: Params, out: Path, cfg: CodegenConfig = CodegenConfig(),
+             targets: tuple[Target, ...] = TARGETS) -> list[Path]:
+    """Write OUT/stability.json and each target's OUT/<subfolder>/ (by default every registered one:
+    c/, plant/, python/) atomically; returns the paths written."""
+    inputs, cert = prepare(p, cfg)
     with staged(out) as staging:
-        write_certificate(cert, staging / "stability.json")
-        stability = json.loads((staging / "stability.json").read_text())
-        write_bundle(p, cfg.precision, [s for k in FIRMWARE_KINDS for s in by_kind[k]], staging / "c", stability)
-        write_plant(p, cfg.precision, [s for k in HOST_KINDS for s in by_kind[k]], staging / "plant")
-        write_python(p, cfg.precision, specs, staging / "python")
+        write_certificate(cert, staging / CERTIFICATE)
+        stability = json.loads((staging / CERTIFICATE).read_text())
+        inputs = Inputs(inputs.params, inputs.precision, inputs.by_kind, stability)
+        for t in targets:
+            t.write(inputs, staging / t.subfolder)
         for stale in Path(out).glob(".stamp-*"):      # make's stamp named what was there before
             stale.unlink()
-        return move_into(staging, Path(out), ["stability.json", *SUBFOLDERS])
+        return move_into(staging, Path(out), [CERTIFICATE, *(t.subfolder for t in targets)])

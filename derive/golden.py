@@ -10,12 +10,14 @@ import difflib
 import shutil
 from pathlib import Path
 
+from .targets.registry import build_products
+
 IGNORED_PREFIXES = (".stamp-",)
 # Build products are not generated output: running the bundle's own ``make`` (or CMake) inside
-# generated/c must not make the tree stale. Ignored: anything under a folder named ``build``
-# (the bundle Makefile's default BUILD) and, wherever they are (BUILD=dir inside the tree),
-# objects, archives and dependency files.
-IGNORED_DIRS = ("build",)
+# generated/c must not make the tree stale. Ignored: anything under a folder a target names in its
+# ``build_products`` (the bundle Makefile's default BUILD, ``build``), a file so named and, wherever
+# they are (BUILD=dir inside the tree), objects, archives and dependency files.
+IGNORED_DIRS = tuple(sorted(build_products()))
 IGNORED_SUFFIXES = (".o", ".a", ".d")
 UPDATE_COMMAND = "make generate errata"
 DIFF_LINES = 40
@@ -24,7 +26,7 @@ DIFF_LINES = 40
 def ignored(rel: Path) -> bool:
     """True for a path (relative to the compared root) that the check does not compare."""
     return (rel.name.startswith(IGNORED_PREFIXES) or rel.suffix in IGNORED_SUFFIXES
-            or any(part in IGNORED_DIRS for part in rel.parts[:-1]))
+            or any(part in IGNORED_DIRS for part in rel.parts))
 
 
 def _files(root: Path) -> set[str]:

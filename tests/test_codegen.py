@@ -38,18 +38,27 @@ def test_generation_is_byte_for_byte_deterministic(tmp_path):
     generate(p, tmp_path / "b")
     assert _files(tmp_path / "a") == _files(tmp_path / "b")
     # ... and equals the committed output.
+    from derive.generate import CERTIFICATE
+    from derive.targets.registry import TARGETS
     committed = {k: v for k, v in _files(ROOT / "generated").items()
-                 if k.parts[0] in ("c", "plant", "python", "stability.json")}
+                 if k.parts[0] in (CERTIFICATE, *(t.subfolder for t in TARGETS))}
     assert committed == _files(tmp_path / "a")
 
 
 def test_every_file_is_stamped(tmp_path):
     p = load(PARAMS / "paper.toml")
     generate(p, tmp_path)
+    from derive.codegen.stamp import comment_style
+    stamped = 0
     for f in sorted(tmp_path.rglob("*")):
-        if f.suffix in (".c", ".h", ".py", ".md", ".txt", ".cmake") or f.name in ("Makefile", "CMakeLists.txt"):
-            head = f.read_text()[:600]
-            assert "do not edit" in head and p.sha256 in head, f
+        try:
+            comment_style(f.name)               # a file type of the stamp table (not the serialized .casadi)
+        except ValueError:
+            continue
+        head = f.read_text()[:600]
+        assert "do not edit" in head and p.sha256 in head, f
+        stamped += 1
+    assert stamped >= 15
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])

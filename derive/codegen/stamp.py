@@ -1,13 +1,14 @@
 """The generated-file header: where a file came from and how to regenerate it.
 
-The comment style follows the output's extension (``.c``/``.h`` -> ``/* */``,
-``.py``/``CMakeLists.txt``/``Makefile`` -> ``#``, ``.md``/``.xml`` -> ``<!-- -->``).
+The comment style follows the output's extension, from one table (:data:`FILE_TYPES`: ``.c``/``.h``
+-> ``/* */``, ``.py``/``CMakeLists.txt``/``Makefile`` -> ``#``, ``.md``/``.xml`` -> ``<!-- -->``); a new
+file type or comment style is a row there (and in :data:`COMMENT_STYLES`).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Protocol
+from typing import Callable, Protocol
 
 import casadi as ca
 import jinja2
@@ -34,25 +35,32 @@ def stamp_lines(p: Stamped, precision: str, origin: str | None = None) -> list[s
     ]
 
 
+# The one table of comment styles: style -> how the header's lines are wrapped.
+COMMENT_STYLES: dict[str, Callable[[list[str]], str]] = {
+    "c": lambda lines: "/*\n" + "".join(f" * {ln}\n" for ln in lines) + " */\n",
+    "#": lambda lines: "".join(f"# {ln}\n" for ln in lines),
+    "md": lambda lines: "<!-- " + " ".join(lines) + " -->\n",
+}
+
+# The one table of file types: an output's name ending (or whole name) -> its comment style.
+FILE_TYPES: tuple[tuple[str, str], ...] = (
+    (".c", "c"), (".h", "c"),
+    (".py", "#"), (".txt", "#"), (".toml", "#"), (".cmake", "#"), ("Makefile", "#"),
+    (".md", "md"), (".xml", "md"), (".html", "md"), (".urdf", "md"),
+)
+
+
 def stamp(p: Stamped, precision: str, comment: str = "c", origin: str | None = None) -> str:
-    """The header in one comment style: "c", "#" or "md"; ``origin`` names the template or generator."""
-    lines = stamp_lines(p, precision, origin)
-    if comment == "c":
-        return "/*\n" + "".join(f" * {ln}\n" for ln in lines) + " */\n"
-    if comment == "#":
-        return "".join(f"# {ln}\n" for ln in lines)
-    if comment == "md":
-        return "<!-- " + " ".join(lines) + " -->\n"
-    raise ValueError(comment)
+    """The header in one comment style of :data:`COMMENT_STYLES`; ``origin`` names the template or generator."""
+    if comment not in COMMENT_STYLES:
+        raise ValueError(comment)
+    return COMMENT_STYLES[comment](stamp_lines(p, precision, origin))
 
 
 def comment_style(output: str) -> str:
-    """The stamp's comment style for an output file name."""
+    """The stamp's comment style for an output file name (:data:`FILE_TYPES`)."""
     name = Path(output).name
-    if name.endswith((".c", ".h")):
-        return "c"
-    if name.endswith((".py", ".txt", ".toml", ".cmake")) or name == "Makefile":
-        return "#"
-    if name.endswith((".md", ".xml", ".html", ".urdf")):
-        return "md"
+    for ending, style in FILE_TYPES:
+        if name.endswith(ending) if ending.startswith(".") else name == ending:
+            return style
     raise ValueError(f"no stamp comment style for {output!r}")

@@ -1,5 +1,6 @@
 """Output targets, one module or folder each, each with its context and an explicit list of
-(template, output) pairs:
+(template, output) pairs; the ones ``derive generate`` writes are described by a
+:class:`~.target.Target` each and listed in :mod:`.registry` (README.md: how to add one):
 
 - :mod:`.bundle`: ``OUT/c/``, the firmware bundle (the model functions the controller calls,
   the controller, its config, build files and README); measuring its footprint is a step

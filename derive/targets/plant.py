@@ -16,8 +16,9 @@ from ..codegen.jinja_env import TemplateFile
 from ..codegen.naming import Naming
 from ..codegen.render import render
 from ..codegen.stamp import stamp
-from ..functions import FunctionSpec
+from ..functions import HOST_KINDS, FunctionSpec
 from ..params import Params
+from .target import Target
 
 HOST_BASENAME = "triad_host_model"
 
@@ -36,3 +37,7 @@ def write_plant(p: Params, precision: str, specs: list[FunctionSpec], out_plant:
     ctx = {**Naming().template_names(), "real": precision, "precision": precision,
            "suffix": "f" if precision == "float" else ""}
     return [f"{HOST_BASENAME}.c", f"{HOST_BASENAME}.h", *render(FILES, ctx, out_plant, p, precision)]
+
+
+TARGET = Target("plant", "plant", "the host-side plant: physics header and the plant's and design curves' CasADi C",
+                lambda i, folder: write_plant(i.params, i.precision, i.specs(HOST_KINDS), folder))

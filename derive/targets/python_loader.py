@@ -11,6 +11,7 @@ from pathlib import Path
 from ..codegen.stamp import stamp
 from ..functions import FunctionSpec
 from ..params import Params
+from .target import Target
 
 _LOADER = '''"""Loader for the generated model functions as CasADi Functions (same maths as the C)."""
 
@@ -49,3 +50,7 @@ def write_python(p: Params, precision: str, specs: list[FunctionSpec], out_py: P
     (out_py / "__init__.py").write_text(stamp(p, precision, "#")
                                         + _LOADER.format(names=names, sha=p.sha256, precision=precision))
     return [*(f"{s.name}.casadi" for s in specs), "__init__.py"]
+
+
+TARGET = Target("python", "python", "every generated function as a serialized CasADi Function, and a loader",
+                lambda i, folder: write_python(i.params, i.precision, i.specs(), folder))

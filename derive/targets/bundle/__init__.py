@@ -19,7 +19,9 @@ from ...codegen.naming import Naming
 from ...codegen.render import render
 from ...codegen.stamp import stamp
 from ...functions import FunctionSpec
+from ...functions import FIRMWARE_KINDS
 from ...params import Params
+from ..target import Inputs, Target
 from . import footprint
 from .context import BundleContext, constants, template_context
 
@@ -77,4 +79,9 @@ def write_bundle(p: Params, precision: str, specs: list[FunctionSpec], out_c: Pa
     return [f"{base}.c", f"{base}.h", *written]
 
 
-__all__ = ["BundleContext", "FILES", "MODEL_BASENAME", "constants", "files", "template_context", "write_bundle"]
+TARGET = Target("bundle", "c", "the firmware bundle: the model's CasADi C, the controller, its config, build files, README",
+                lambda i, folder: write_bundle(i.params, i.precision, i.specs(FIRMWARE_KINDS), folder, i.stability),
+                build_products=("build",))      # the bundle Makefile's default BUILD (objects, archives: see golden)
+
+__all__ = ["BundleContext", "FILES", "MODEL_BASENAME", "TARGET", "constants", "files", "template_context",
+           "write_bundle"]
