@@ -10,7 +10,7 @@ GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py derive/*/*/*.py) $(wildcard t
 	$(wildcard firmware/footprint.json)
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: prove prove-ci misra mutants mutants-quick paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports montecarlo sweep chain zoo
+.PHONY: rust-test prove prove-ci misra mutants mutants-quick paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports montecarlo sweep chain zoo
 # System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind, a headless
 # Chromium that opens the report the way a person does, Frama-C (make prove) and cppcheck (its MISRA addon).
 APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm chromium-headless-shell \
@@ -64,6 +64,7 @@ help:
 	@echo "make fuzz            10^6 hostile inputs to the controller step under ASan + UBSan"
 	@echo "make fmu             build/fmu/triad_controller.fmu and triad_plant.fmu (FMI 2.0 co-simulation, linux64)"
 	@echo "make firmware-test   the float bundle on QEMU's Cortex-M4F, compared with the host"
+	@echo "make rust-test       cargo test of $(OUT)/rust (the bundle as a Rust crate): the QEMU vectors, bit for bit as the C"
 	@echo "make exports         build/export/paper.xml (MuJoCo MJCF) and paper.urdf (ROS, Pinocchio)"
 	@echo "make footprint       the float bundle's Cortex-M4F code, data and stack: build/footprint/footprint.md;"
 	@echo "                     generated/c's per optional feature: firmware/footprint.md (its README quotes it)"
@@ -140,6 +141,11 @@ firmware-test: | $(INSTALLED)
 	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware
 	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware-ff --feedforward
 	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware-adapt --adapt
+
+# The bundle as a Rust crate ($(OUT)/rust, and a float one): cargo test (--offline when the pinned cc crate is cached)
+# on the host, the struct layouts against the C compiler's and the QEMU test's vectors bit for bit as the C.
+rust-test: generate | $(INSTALLED)
+	$(PY) -m pytest -q tests/test_rust.py
 
 # The controller step under ASan + UBSan, double and float bundles.
 fuzz: | $(INSTALLED)

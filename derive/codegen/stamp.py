@@ -39,6 +39,7 @@ def stamp_lines(p: Stamped, precision: str, origin: str | None = None) -> list[s
 COMMENT_STYLES: dict[str, Callable[[list[str]], str]] = {
     "c": lambda lines: "/*\n" + "".join(f" * {ln}\n" for ln in lines) + " */\n",
     "#": lambda lines: "".join(f"# {ln}\n" for ln in lines),
+    "//": lambda lines: "".join(f"// {ln}\n" for ln in lines),
     "md": lambda lines: "<!-- " + " ".join(lines) + " -->\n",
 }
 
@@ -46,6 +47,7 @@ COMMENT_STYLES: dict[str, Callable[[list[str]], str]] = {
 FILE_TYPES: tuple[tuple[str, str], ...] = (
     (".c", "c"), (".h", "c"),
     (".py", "#"), (".txt", "#"), (".toml", "#"), (".cmake", "#"), ("Makefile", "#"),
+    (".gitignore", "#"), (".rs", "//"),
     (".md", "md"), (".xml", "md"), (".html", "md"), (".urdf", "md"),
 )
 

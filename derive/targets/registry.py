@@ -6,13 +6,14 @@ Order is the order they are written in; each owns its ``subfolder`` of OUT.
 
 from __future__ import annotations
 
-from . import bundle, plant, python_loader
+from . import bundle, plant, python_loader, rust
 from .target import Target
 
 TARGETS: tuple[Target, ...] = (
     bundle.TARGET,
     plant.TARGET,
     python_loader.TARGET,
+    rust.TARGET,
 )
 
 
