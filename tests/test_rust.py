@@ -24,6 +24,7 @@ from derive.targets.rust import CC_VERSION
 from .conftest import PARAMS, ROOT, variant_doc, write_params
 
 TARGET_DIR = ROOT / "build" / "rust-target"      # cargo's build products, shared by the runs (not generated/)
+NO_CARGO = "needs cargo >= 1.77 (rustup.rs: make deps does not install it, Debian 12's own cargo is too old)"
 FORMAT = {"double": ("<d", "<Q", "016x"), "float": ("<f", "<I", "08x")}
 
 
@@ -90,7 +91,7 @@ VARIANTS = {
 }
 
 
-@pytest.mark.skipif(shutil.which("cargo") is None, reason="needs cargo (rustup or apt-get install cargo)")
+@pytest.mark.skipif(shutil.which("cargo") is None, reason=NO_CARGO)
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_cargo_test_steps_the_firmware_vectors_bit_for_bit_as_the_c(variant, vectors, tmp_path):
     out = tmp_path / variant
