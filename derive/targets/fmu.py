@@ -30,6 +30,7 @@ from ..model.plant_numbers import choose_substeps, drive_gains, fastest_mode, mo
 from ..params import Params
 from .bundle import constants
 from .plant import HOST_BASENAME
+from .registry import target
 
 # FMI unit name -> BaseUnit exponents (SI).
 UNITS = {
@@ -135,7 +136,7 @@ def build_controller_fmu(p: Params, out: Path) -> Path:
     cfg = CodegenConfig("double")
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
-        generate(p, tmp / "gen", cfg)
+        generate(p, tmp / "gen", cfg, targets=(target("bundle"),))       # OUT/c alone: what the FMU compiles
         rows, reals, ints = controller_variables(p)
         ctx = {"params": p, **Naming(p.control.prefix).template_names(), "stamp_plain": stamp(p, cfg.precision, "md")[5:-5].replace("--", "-"),
                "guid": guid(p), "model": model, "version": __version__, "reals": reals, "ints": ints,
@@ -187,7 +188,7 @@ def build_plant_fmu(p: Params, out: Path) -> Path:
     ts0 = float(wound_motor_angles(p, [np.array(fns["triad_lambda"](np.zeros(2))).ravel()[0]])[0])
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
-        generate(p, tmp / "gen", cfg)
+        generate(p, tmp / "gen", cfg, targets=(target("plant"),))        # OUT/plant alone
         rows, reals = plant_variables(p, [ts0] * 3)
         lit = lambda x: c_literal(float(x), "double")  # noqa: E731
         mo = p.motor
