@@ -20,6 +20,12 @@ FUZZ_INPUTS ?= 1000000
 # One BLAS thread per process (derive/__init__.py says why: tiny matrices, 200x slower expm on a loaded machine).
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
+# The Rust target's test (make rust-test, tests/test_rust.py) needs cargo >= 1.77, which Debian 12 does not
+# package: rustup's, where the machine has it, is put on PATH for every recipe.
+CARGO_BIN := $(wildcard $(HOME)/.cargo/bin)
+ifneq ($(CARGO_BIN),)
+export PATH := $(CARGO_BIN):$(PATH)
+endif
 
 all: generate validate
 
@@ -76,6 +82,8 @@ help:
 deps:
 	apt-get update -qq
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $(APT_PACKAGES) > /dev/null
+	@cargo --version 2>/dev/null | awk '{ split($$2, v, "."); if (v[1] > 1 || v[2] >= 77) ok = 1 } END { exit !ok }' \
+		|| { echo "make deps: cargo >= 1.77 not found (install Rust with rustup; Debian 12's cargo is too old)" >&2; exit 2; }
 
 $(INSTALLED): pyproject.toml
 	$(PYTHON) -m venv $(VENV)

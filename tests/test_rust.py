@@ -24,7 +24,7 @@ from derive.targets.rust import CC_VERSION
 from .conftest import PARAMS, ROOT, variant_doc, write_params
 
 TARGET_DIR = ROOT / "build" / "rust-target"      # cargo's build products, shared by the runs (not generated/)
-NO_CARGO = "needs cargo >= 1.77 (rustup.rs: make deps does not install it, Debian 12's own cargo is too old)"
+NO_CARGO = "needs cargo >= 1.77 (rustup; make deps checks for it, Debian 12's own cargo is too old)"
 FORMAT = {"double": ("<d", "<Q", "016x"), "float": ("<f", "<I", "08x")}
 
 
