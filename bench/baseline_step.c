@@ -118,7 +118,13 @@ uint32_t baseline_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_meas
         for (i = 0; i < 2; ++i) {   /* C1 */
             const double e = sp->q[i] - m->theta[i], ep = c->prev_error[i];
             double kp, ki, kd;
-            if (c->started && !c->tracking[i] && e * ep <= 0.0) c->tracking[i] = 1u;
+            if (c->started && !c->tracking[i] && e * ep <= 0.0) {
+                /* C1's bumpless transfer, as the bundle README states it: k_i,t I_new = k_i,w I_old, clamped */
+                c->tracking[i] = 1u;
+                c->integral[i] = TSA_TRACKING_KI > 0.0 ? c->integral[i] * (TSA_WINDUP_KI / TSA_TRACKING_KI) : 0.0;
+                if (c->integral[i] > TSA_INTEGRAL_LIMIT) c->integral[i] = TSA_INTEGRAL_LIMIT;
+                if (c->integral[i] < -TSA_INTEGRAL_LIMIT) c->integral[i] = -TSA_INTEGRAL_LIMIT;
+            }
             c->integral[i] += TSA_DT * (e + ep) * 0.5;
             /* C1's anti-windup, as the bundle README states it: |integral| <= TSA_INTEGRAL_LIMIT */
             if (c->integral[i] > TSA_INTEGRAL_LIMIT) c->integral[i] = TSA_INTEGRAL_LIMIT;

@@ -206,8 +206,9 @@ def test_deadband_cases_and_boundaries(dyadic_ctl, c, expected):
 
 
 def test_windup_to_tracking_switch_and_gains(ctl):
-    """Axis 1's error changes sign at k = 2: tracking from that step, with the tracking gains
-    (u recovered from tau = D u, theta_dot = 0 and G = 0 for the paper's follower)."""
+    """Axis 1's error changes sign at k = 2: tracking from that step, with the tracking gains and the
+    integral rescaled by k_i,windup / k_i,tracking there (bumpless transfer) (u recovered from tau = D u,
+    theta_dot = 0 and G = 0 for the paper's follower)."""
     model = clib.load_model(GEN / "c")
     thetas = [0.010, 0.005, -0.002, -0.003]
     ctl.init()
@@ -217,6 +218,8 @@ def test_windup_to_tracking_switch_and_gains(ctl):
         theta = np.array([th, 0.001])
         out = ctl.step([0.0, 0.0], [0, 0], [0, 0], theta, [0, 0], [3, 3, 3], [78, 78, 78])
         e = -th
+        if k == 2:
+            integral *= P.control.windup.ki / P.control.tracking.ki
         integral += dt * (e + e_prev) / 2
         tracking = k >= 2
         assert out.tracking[0] == (1 if tracking else 0), k
@@ -226,6 +229,50 @@ def test_windup_to_tracking_switch_and_gains(ctl):
         g = P.control.tracking if tracking else P.control.windup
         assert math.isclose(u[0], g.kp * e + g.ki * integral, rel_tol=1e-9), (k, u[0])
         e_prev = e
+
+
+def _switch_torques(c, hold_steps: int, theta_hold: float, force: float = 3.0):
+    """Axis 1 held theta_hold off its setpoint for hold_steps periods (the integral grows, still in windup),
+    axis 2 1 mrad off throughout (its error never changes sign), then two periods at -+1e-7 rad: the error crosses zero in the second, the switch. (torque before, torque
+    at the switch, their tracking flags, the integral before the switch as the C1 update rule gives it); every
+    string reads `force` N, at least its pretension target from the first period (C1 runs from there)."""
+    c.init()
+    dt, I, e_prev = 1.0 / P.control.rate, 0.0, 0.0
+    steps = [theta_hold] * hold_steps + [1e-7, -1e-7]
+    outs = []
+    for th in steps:
+        outs.append(c.step([0.0, 0.0], [0, 0], [0, 0], [th, 0.001], [0, 0], [force] * 3, [78, 78, 78]))
+        e = -th
+        I += dt * (e + e_prev) / 2 if len(outs) < len(steps) else 0.0
+        e_prev = e
+    return np.asarray(outs[-2].torque, float), np.asarray(outs[-1].torque, float), (outs[-2].tracking, outs[-1].tracking), I
+
+
+def test_windup_to_tracking_switch_is_bumpless(ctl):
+    """Bumpless transfer: with the integral grown in windup (0.01 rad for 0.3 s), the torque across the switch
+    (the error -1e-7 -> +1e-7 rad) moves by less than 1e-3 of what the paper's switch (integral kept) makes
+    it step, D (k_i,t - k_i,w) I, which is what the C did before (issue #27)."""
+    before, at, flags, I = _switch_torques(ctl, int(0.3 * P.control.rate), 0.01)
+    assert flags == ((0, 0), (1, 0))
+    D = np.array(clib.load_model(GEN / "c")["triad_mass"](np.array([-1e-7, 0.001]))[0])
+    old_step = D @ np.array([(P.control.tracking.ki - P.control.windup.ki) * I, 0.0])
+    assert np.linalg.norm(old_step) > 1e-3                 # the paper's switch would step the torque
+    assert np.linalg.norm(at - before) < 1e-3 * np.linalg.norm(old_step), (at - before, old_step)
+
+
+@pytest.mark.parametrize("tracking_ki", [0.0, 0.1])
+def test_bumpless_transfer_keeps_the_integral_clamp(tracking_ki):
+    """With a tracking k_i of 0 the integral restarts at 0 at the switch; with one 10x below the windup k_i
+    (gains the file may set by hand) the rescaled integral, 10x the old, stays within TSA_INTEGRAL_LIMIT:
+    u = k_i,t I_LIMIT after a windup that left |I| > I_LIMIT / 10 (0.7 rad for 2.5 s)."""
+    from derive.constants import integral_limit
+    ov = {"TSA_WINDUP_KI": 1.0, "TSA_TRACKING_KI": tracking_ki, "TSA_WINDUP_KP": 0.0, "TSA_TRACKING_KP": 0.0}
+    c = CController(GEN / "c", overrides=ov)
+    _, at, flags, I = _switch_torques(c, int(2.5 * P.control.rate), 0.7, force=50.0)
+    assert flags[1] == (1, 0) and abs(I) * 10 > integral_limit(P)
+    D = np.array(clib.load_model(GEN / "c")["triad_mass"](np.array([-1e-7, 0.001]))[0])
+    u = np.linalg.solve(D, at)
+    assert u[0] == pytest.approx(-tracking_ki * integral_limit(P), rel=1e-9, abs=1e-12), (u, I)
 
 
 def _healthy(**kw):

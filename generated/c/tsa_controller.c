@@ -161,9 +161,23 @@ static void tsa_ramp_f_min(tsa_controller *c) {
     }
 }
 
-/* C1, per axis: PID with acceleration feedforward and the windup -> tracking switch. The error integral
- * is clamped to +-TSA_INTEGRAL_LIMIT (anti-windup; a bound the loop does not reach while it tracks):
- * every state the step keeps is bounded, whatever the inputs in range do for however long. */
+/* Bumpless transfer at C1's windup -> tracking switch (an addition to the paper, whose switch keeps the
+ * integral): the axis's integral is rescaled so that its torque term is continuous across the change of
+ * gains, k_i,tracking I_new = k_i,windup I_old. Without it the term steps by the ratio of the two k_i
+ * (8x for the synthesized poles at 0.5 x) at the moment the error is zero (issue #27). A tracking
+ * k_i of 0 has no integral term to continue: the integral restarts at 0. Clamped as every update. */
+static tsa_real tsa_integral_transfer(tsa_real integral) {
+    const tsa_real ki = TSA_TRACKING_KI;
+    tsa_real rescaled = TSA_C(0.0);
+    if (ki > TSA_C(0.0)) {
+        rescaled = tsa_clamp(integral * (TSA_WINDUP_KI / ki), TSA_INTEGRAL_LIMIT);
+    }
+    return rescaled;
+}
+
+/* C1, per axis: PID with acceleration feedforward and the windup -> tracking switch (bumpless: above).
+ * The error integral is clamped to +-TSA_INTEGRAL_LIMIT (anti-windup; a bound the loop does not reach
+ * while it tracks): every state the step keeps is bounded, whatever the inputs in range do for however long. */
 static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_real u[2]) {
     int i;
     for (i = 0; i < 2; ++i) {
@@ -172,7 +186,10 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
         tsa_real kp;
         tsa_real ki;
         tsa_real kd;
-        if (c->started && !c->tracking[i] && e * e_prev <= TSA_C(0.0)) c->tracking[i] = 1u;
+        if (c->started && !c->tracking[i] && e * e_prev <= TSA_C(0.0)) {
+            c->tracking[i] = 1u;
+            c->integral[i] = tsa_integral_transfer(c->integral[i]);
+        }
 #if TSA_OBSERVER && TSA_ON_CONTACT_COMPLY
         if (c->contact == 0u) {                       /* complying: the integral frozen, so no windup waits for the way back */
 #else

@@ -29,6 +29,16 @@ NONFINITE, JOINT_ANGLE, MOTOR_ANGLE, SLACK, ALLOCATION, LOAD_CELL, ADAPT = (
 F_MIN_RTOL = F_MIN_RTOLS["double"]
 
 
+def integral_transfer(integral: float, p: Params, bound: float) -> float:
+    """C1's bumpless transfer at an axis's windup -> tracking switch (bundle README, C1): the integral
+    rescaled so that k_i,tracking I_new = k_i,windup I_old, clamped to the anti-windup bound; 0 when the
+    tracking k_i is 0 (no integral term to continue)."""
+    ki = p.control.tracking.ki
+    if not ki > 0:
+        return 0.0
+    return min(bound, max(-bound, integral * (p.control.windup.ki / ki)))
+
+
 class ReferenceController:
     def __init__(self, p: Params, generated) -> None:
         """generated: the generated Python loader module (``load(name)``) of the same bundle."""
@@ -317,9 +327,10 @@ class ReferenceController:
             u = np.zeros(2)
             for i in range(2):                                   # C1
                 e = q[i] - theta[i]
+                bound = K.integral_limit(p)                      # the C's anti-windup clamp
                 if self.started and not self.tracking[i] and e * self.prev_error[i] <= 0:
                     self.tracking[i] = 1
-                bound = K.integral_limit(p)                      # the C's anti-windup clamp
+                    self.integral[i] = integral_transfer(self.integral[i], p, bound)   # bumpless
                 self.integral[i] = min(bound, max(-bound, self.integral[i] + dt * (e + self.prev_error[i]) * 0.5))
                 g = p.control.tracking if self.tracking[i] else p.control.windup
                 u[i] = qdd[i] + g.kp * e + g.ki * self.integral[i] + g.kd * (qd[i] - theta_dot[i])
