@@ -7,6 +7,8 @@ two cannot drift. A leaf module: it imports nothing of the package.
 
 from __future__ import annotations
 
+import math
+
 # Allocation: a column's 2x2 determinant (m^2) at or below this magnitude is singular,
 # and its tensions are zeroed (eq. 6).
 DET_MIN = 1e-12
@@ -15,14 +17,32 @@ DET_MIN = 1e-12
 F_MIN_RTOL = {"double": 1e-9, "float": 1e-5}
 
 # Pretension before the windup: a string reading f_min within PRETENSION_TOL * f_min is
-# tensioned; the motors wind at most PRETENSION_RATE * omega_s while pretensioning.
+# tensioned; the motors wind at most PRETENSION_RATE * omega_s while pretensioning, and no faster than
+# a rate the drive can stop the motor from within PRETENSION_OVERSHOOT * f_min of string tension.
 PRETENSION_TOL = 0.01
 PRETENSION_RATE = 0.25
+PRETENSION_OVERSHOOT = 0.1
 
 
 def pretension_rate(p) -> float:
-    """The pretension's winding-rate limit (rad/s) of a parameter set: PRETENSION_RATE * omega_s."""
-    return PRETENSION_RATE * p.motor.max_velocity
+    """The pretension's winding-rate limit (rad/s) of a parameter set: PRETENSION_RATE * omega_s, or less where
+    the drive cannot stop a motor winding at that rate before its string overshoots the target by more than
+    PRETENSION_OVERSHOOT * f_min: braking at a = min(alpha_s, K_t I_s / J) (velocity mode; K_t I_s / J in current
+    mode, neither counting the string's help) a motor at rate w turns w^2 / (2 a) more, which stretches its string
+    by K_L h w^2 / (2 a) (h at f_min, theta = 0), so w <= sqrt(2 a PRETENSION_OVERSHOOT f_min / (K_L h)).
+    Issue #27: a weak current-mode drive (zoo_1_5, 143 rad/s against a 79 rad/s bound) ended the pretension
+    with its motors still at 60-90 rad/s and the tensions up to 0.6 N past their targets, and the cascade never
+    left the saturated limit cycle that hand-off started (80 rad/s: fault-free, unsaturated)."""
+    mo, s, g = p.motor, p.string, p.geometry
+    ls = g.l1 + g.l2 - s.f_min / s.stiffness
+    h = math.sqrt(max(s.unwound_length**2 - ls**2, 0.0)) * s.radius / ls
+    a = mo.torque_constant * mo.max_current / mo.inertia
+    if p.control.output == "velocity":
+        a = min(a, mo.max_acceleration)
+    rate = PRETENSION_RATE * mo.max_velocity
+    if h > 0:
+        rate = min(rate, math.sqrt(2.0 * a * PRETENSION_OVERSHOOT * s.f_min / (s.stiffness * h)))
+    return rate
 
 # C1's anti-windup: the joint error integral is clamped to +- INTEGRAL_HORIZON x 2 x the joint-angle limit,
 # the integral of the largest error a healthy loop can have (setpoint and angle at opposite limits) for

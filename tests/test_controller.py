@@ -597,3 +597,18 @@ def _into_tracking_ref(r):
     r.init()
     r.step(*_args(_healthy(theta=[0.001, 0.001])))
     assert r.step(*_args(_healthy(theta=[0.0, 0.0]))).tracking == (1, 1)
+
+
+def test_pretension_rate_is_one_the_drive_can_stop_from():
+    """TSA_PRETENSION_RATE: 1/4 omega_s for the paper's motors (their bound is far above it); for the weak current-mode
+    drive of tests/fixtures/zoo/weak_current_drive.toml (issue #27) less, the rate from which braking at K_t I_s / J
+    stretches the string by 10 % of f_min (h at f_min) before the motor stops."""
+    from derive.constants import PRETENSION_OVERSHOOT, pretension_rate
+    from derive.synthesis.criteria import wound_transmission
+    paper = load(PARAMS / "paper_auto.toml")
+    assert pretension_rate(paper) == 0.25 * paper.motor.max_velocity
+    weak = load(ROOT / "tests" / "fixtures" / "zoo" / "weak_current_drive.toml")
+    w, mo = pretension_rate(weak), weak.motor
+    assert w < 0.25 * mo.max_velocity
+    stretch = weak.string.stiffness * wound_transmission(weak) * w**2 / (2 * mo.torque_constant * mo.max_current / mo.inertia)
+    assert stretch == pytest.approx(PRETENSION_OVERSHOOT * weak.string.f_min, rel=1e-9)

@@ -132,3 +132,31 @@ def test_bad_zoo_input_is_one_line_and_exit_2(argv, key, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and key in err and "\n" not in err
     assert not (tmp_path / "out").exists()
+
+
+STARTUP_FIXTURES = ("top_heavy_velocity", "weak_current_drive")
+
+
+@pytest.mark.parametrize("name", STARTUP_FIXTURES)
+def test_formerly_faulting_startups_reach_tracking_and_settle(name):
+    """Issue #27: designs whose certificate held but faulted in startup_supported (the follower held until its
+    strings carry it, then let go) run it fault-free, both axes switch to tracking, and over the last 0.25 s the
+    joint is within 0.05 deg of its setpoint with no motor command at its limit (not a saturated limit cycle that
+    merely outlasts the 3 s). top_heavy_velocity faulted at the windup -> tracking switch (bumpless transfer);
+    weak_current_drive at the pretension's hand-off (its winding rate, derive/constants.py pretension_rate)."""
+    import numpy as np
+
+    from derive.params import load
+    from validate.experiments import runner
+    from validate.experiments.scenarios import SCENARIOS
+    pf = ROOT / "tests" / "fixtures" / "zoo" / f"{name}.toml"
+    r = runner.run(SCENARIOS["startup_supported"], pf)
+    m, log = r.metrics, r.log
+    assert m["faults"] == 0, (m["faults"], m["first_fault_s"])
+    assert all(s is not None for s in m["tracking_switch_s"]), m["tracking_switch_s"]
+    p = load(pf)
+    limit = p.motor.max_velocity if p.control.output == "velocity" else p.motor.max_current
+    late = log["t"] > log["t"][-1] - 0.25
+    err = np.degrees(np.abs(log.stack("q", 2) - log.stack("theta", 2)))[late]
+    assert err.max() < 0.05, err.max()
+    assert not np.any(np.abs(log.stack("cmd", 3)[late]) >= limit * (1 - 1e-9))
