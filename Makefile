@@ -149,6 +149,7 @@ firmware-test: | $(INSTALLED)
 	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware
 	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware-ff --feedforward
 	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware-adapt --adapt
+	timeout 300 $(PY) -m validate.experiments.firmware --out build/firmware-observer --observer
 
 # The bundle as a Rust crate ($(OUT)/rust, and a float one): cargo test (--offline when the pinned cc crate is cached)
 # on the host, the struct layouts against the C compiler's and the QEMU test's vectors bit for bit as the C.

@@ -3,7 +3,9 @@
  * closed-loop run of the validation harness, generated into test_vectors.h), each output
  * compared with the host's double-precision result. Prints one line through semihosting,
  *   PASS n=<vectors> max_rel_err=<value> ... max_cmd_err_over_tol=<value> ...   or   FAIL ...
- * (force setpoints within 1e-3 relative; each motor command within its own absolute tolerance).
+ * (force setpoints within 1e-3 relative; each motor command within its own absolute tolerance; with
+ * TSA_OBSERVER, the external-torque estimate within its absolute tolerance and the contact flag equal
+ * away from the threshold).
  * and exits with 0 or 1. Step cost is measured with SysTick; under QEMU's -icount shift=0
  * one instruction takes 1 ns of virtual time, so ticks convert to instructions.
  */
@@ -30,6 +32,7 @@ static float rel_err(float got, float want, float scale) {
 int main(void) {
     float worst = 0.0f, worst_cmd = 0.0f;   /* force setpoints: relative; commands: error / absolute tolerance */
     float worst_est = 0.0f;                 /* the joint-angle estimator: error / absolute tolerance */
+    float worst_ext = 0.0f;                 /* the external-torque observer: error / absolute tolerance */
     int failures = 0, compared = 0, n;
     uint32_t ticks = 0u;
     SYST_RVR = 0x00FFFFFFu;
@@ -70,13 +73,18 @@ int main(void) {
             worst = fmaxf(worst, ef);
             worst_cmd = fmaxf(worst_cmd, ec);
         }
+#if TSA_OBSERVER
+        for (i = 0; i < 2; ++i) worst_ext = fmaxf(worst_ext, fabsf(out.external_torque[i] - v->ext[i]) / v->ext_tol);
+        if (!v->contact_edge && out.contact != v->contact) ++failures;
+#endif
         ++compared;
     }
     {
-        const int ok = failures == 0 && worst <= 1e-3f && worst_cmd <= 1.0f && worst_est <= 1.0f;
+        const int ok = failures == 0 && worst <= 1e-3f && worst_cmd <= 1.0f && worst_est <= 1.0f && worst_ext <= 1.0f;
         printf("%s n=%d max_rel_err=%.3g compared=%d fault_mismatches=%d max_cmd_err_over_tol=%.3g "
-               "max_est_err_over_tol=%.3g systick_ticks_per_step=%lu\n", ok ? "PASS" : "FAIL", TV_COUNT, (double)worst,
-               compared, failures, (double)worst_cmd, (double)worst_est, (unsigned long)(ticks / (uint32_t)TV_COUNT));
+               "max_est_err_over_tol=%.3g max_ext_err_over_tol=%.3g systick_ticks_per_step=%lu\n", ok ? "PASS" : "FAIL",
+               TV_COUNT, (double)worst, compared, failures, (double)worst_cmd, (double)worst_est, (double)worst_ext,
+               (unsigned long)(ticks / (uint32_t)TV_COUNT));
         exit(ok ? 0 : 1);
     }
 }

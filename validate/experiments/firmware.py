@@ -27,13 +27,14 @@ from derive.codegen.config import CodegenConfig
 from derive.generate import generate
 from derive.targets.bundle.footprint import worst_stack
 from derive.params import load
+from derive.model.observer import observer_constants
 from derive.resources import BUILD
 
 from ..loop.binding import CController
 from ..loop.plant import Event, PlantConfig
 from .runner import ROOT, bundle_for, wound_motor_angles
 from .scenarios import SCENARIOS
-from ..loop.sil import ClosedLoop, load_python_model
+from ..loop.sil import EVENT_EXTERNAL_TORQUE, ClosedLoop, load_python_model
 
 FIRMWARE = ROOT / "firmware"
 ARM_FLAGS = [*ARM, "-std=c99", *SECTIONS]
@@ -84,23 +85,29 @@ class Recorder:
 
 
 def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
-                   feedforward: bool = False, adapt: bool = False) -> tuple[list[dict], dict]:
+                   feedforward: bool = False, adapt: bool = False, observer: bool = False) -> tuple[list[dict], dict]:
     """Pretension from unwound strings into a fault (startup_offset with an encoder jump of
     +50 rad at step 60: the fault checks run during the pretension), then tracking (both), with
     the online f_min moved to FIRMWARE_F_MIN part-way (its ramp and C3 following it). With
     ``adapt`` the bundle estimates the payload online (TSA_ADAPT=1) and the plant carries the
-    heaviest Table IV payload, so that the estimate moves and its torque enters C2."""
+    heaviest Table IV payload, so that the estimate moves and its torque enters C2. With ``observer``
+    the bundle watches for external torques (TSA_OBSERVER=1) and the plant applies OBSERVER_LOAD_NM on
+    roll from a third of the tracking part, so that the estimate moves and the contact flag rises."""
     p, out = bundle_for(ROOT / "params" / "paper.toml")
     pp, pout = bundle_for(ROOT / "params" / "mass_plus300.toml") if adapt else (p, out)
+    threshold = observer_constants(p)["threshold"] if observer else 0.0
     ref = None
     if feedforward:
         from ..loop.reference import ReferenceController
         ref = ReferenceController(replace(p, control=replace(p.control, feedforward=True)), load_python_model(out))
-    rec = Recorder(CController(out / "c", overrides={"TSA_FEEDFORWARD": feedforward, "TSA_ADAPT": adapt}), ref,
+    rec = Recorder(CController(out / "c", overrides={"TSA_FEEDFORWARD": feedforward, "TSA_ADAPT": adapt,
+                                                     "TSA_OBSERVER": observer}), ref,
                    set_f_min={windup_steps + tracking_steps // 4: FIRMWARE_F_MIN})
     for key, steps in (("startup_offset", windup_steps), ("both", tracking_steps)):
         sc = SCENARIOS[key]
         events = (Event(kind=5, channel=0, start=60, value=50.0),) if sc.start == "unwound" else ()
+        if observer and sc.start != "unwound":
+            events = (Event(kind=EVENT_EXTERNAL_TORQUE, channel=0, start=steps // 3, value=OBSERVER_LOAD_NM),)
         loop = ClosedLoop(out, pout, PlantConfig(pp, events=events), python_controller=rec)
         theta0 = np.array(sc.initial_theta, float)
         ts0 = wound_motor_angles(p, np.array(load_python_model(out).load("triad_lambda")(theta0)).ravel()) \
@@ -116,6 +123,11 @@ def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
                                        row["out"].motor_command, row["ff_scale"])
         if adapt:       # the estimate is a recursive float state: its rounding accumulates over the run
             row["tol"] = row["tol"] + p.control.kps * ADAPT_FORCE_RTOL * np.abs(row["out"].force_setpoint)
+        # the observer's residual is a recursive float state too: an absolute tolerance (N m), and the
+        # contact flag not compared where the double residual is that close to the threshold (it may cross a
+        # period apart); once latched both stay latched, so the rows after an edge compare again
+        row["ext_tol"] = OBSERVER_ATOL
+        row["contact_edge"] = bool(observer and np.min(np.abs(np.abs(row["out"].external_torque) - threshold)) < OBSERVER_ATOL)
     # The joint-angle estimator on the same angles, from the Python reference, with tolerances from the
     # float precision of its sums (COMMAND_ULPS roundings of sum |w| |x|).
     from ..loop.estimator import ReferenceImuEstimator
@@ -136,6 +148,9 @@ def record_vectors(windup_steps: int = 80, tracking_steps: int = 1500,
     faults = [r["out"].faults for r in rec.rows]
     summary = {"vectors": len(rec.rows), "windup": sum(1 for r in rec.rows if r["out"].tracking != (1, 1)),
                "faulted": sum(1 for f in faults if f), "edge_skipped": sum(r["edge"] for r in rec.rows)}
+    if observer:
+        summary["observer_max_estimate"] = float(max(np.max(np.abs(r["out"].external_torque)) for r in rec.rows))
+        summary["contact_rows"] = sum(r["out"].contact for r in rec.rows)
     if adapt:                  # how far the estimate moved from the file's follower by the last vector
         end = rec.c.adapt_estimate()
         rec.c.init()
@@ -149,6 +164,10 @@ COMMAND_ULPS = 16.0     # float roundings a command may accumulate, in units of 
 # With the adaptation, the part of a command that the estimate moves, bounded through the force setpoint it
 # moves: k_ps x this x |f_sp| (the float force setpoints measured within 2.6e-5 of the double ones).
 ADAPT_FORCE_RTOL = 1e-4
+# The observer's check (--observer): a roll load during tracking, large enough for the flag (the paper's file: 1 mN m
+# threshold), small enough for the cascade to ride out; the float estimate within OBSERVER_ATOL of the double one.
+OBSERVER_LOAD_NM = 0.003
+OBSERVER_ATOL = 1e-6    # N m: a thousandth of the threshold (measured: 4.9e-9, float against double)
 
 
 def command_tolerance(kps: float, force_setpoint, force, command, ff_scale) -> np.ndarray:
@@ -168,15 +187,17 @@ def write_vectors(rows: list[dict], path: Path) -> None:
     lines = ["/* Generated by validate/experiments/firmware.py from closed-loop runs of the harness: do not edit. */",
              "#ifndef TEST_VECTORS_H", "#define TEST_VECTORS_H", "#include <stdint.h>",
              "typedef struct { float in[16]; float motor_command[3]; float force_setpoint[3]; float command_tol[3];"
-             " float est[4]; float est_tol[4]; float set_f_min; uint32_t faults; uint8_t init; uint8_t edge; } tv_vector;",
+             " float est[4]; float est_tol[4]; float ext[2]; float ext_tol; float set_f_min; uint32_t faults; uint8_t init;"
+             " uint8_t edge; uint8_t contact; uint8_t contact_edge; } tv_vector;",
              f"#define TV_COUNT {len(rows)}", "static const tv_vector tv_vectors[TV_COUNT] = {"]
     for r in rows:
         o = r["out"]
         lines.append("  {{" + ", ".join(_f(v) for v in r["in"]) + "}, {" + ", ".join(_f(v) for v in o.motor_command)
                      + "}, {" + ", ".join(_f(v) for v in o.force_setpoint) + "}, {" + ", ".join(_f(v) for v in r["tol"])
                      + "}, {" + ", ".join(_f(v) for v in r["est"]) + "}, {" + ", ".join(_f(v) for v in r["est_tol"])
-                     + f"}}, {_f(r['set_f_min'])}, {o.faults}u, {int(r['init'])}, "
-                     f"{int(r['edge'])}}},")
+                     + "}, {" + ", ".join(_f(v) for v in o.external_torque) + f"}}, {_f(r.get('ext_tol', OBSERVER_ATOL))}, "
+                     + f"{_f(r['set_f_min'])}, {o.faults}u, {int(r['init'])}, "
+                     f"{int(r['edge'])}, {int(o.contact)}, {int(r.get('contact_edge', False))}}},")
     lines += ["};", "#endif", ""]
     path.write_text("\n".join(lines))
 
@@ -191,7 +212,7 @@ class FirmwareResult:
     instructions_per_step: float | None
 
 
-def build(out: Path, feedforward: bool = False, adapt: bool = False) -> Path:
+def build(out: Path, feedforward: bool = False, adapt: bool = False, observer: bool = False) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     bundle = out / "bundle"
     generate(load(ROOT / "params" / "paper.toml"), bundle, CodegenConfig("float"))
@@ -199,7 +220,8 @@ def build(out: Path, feedforward: bool = False, adapt: bool = False) -> Path:
     srcs = [FIRMWARE / "startup.c", FIRMWARE / "controller_test.c", FIRMWARE / "integration_example.c",
             c / "tsa_controller.c", c / "triad_model.c"]
     elf = out / "controller_test.elf"
-    subprocess.run([ARM_CC, *ARM_FLAGS, f"-DTSA_FEEDFORWARD={int(feedforward)}", f"-DTSA_ADAPT={int(adapt)}", *FIRMWARE_WARN,
+    subprocess.run([ARM_CC, *ARM_FLAGS, f"-DTSA_FEEDFORWARD={int(feedforward)}", f"-DTSA_ADAPT={int(adapt)}",
+                    f"-DTSA_OBSERVER={int(observer)}", *FIRMWARE_WARN,
                     "-fstack-usage", "-fcallgraph-info=su", "-dumpdir", str(out) + "/",
                     "-I", str(c), "-I", str(out), *map(str, srcs), "--specs=rdimon.specs", "-T",
                     str(FIRMWARE / "mps2_an386.ld"), "-Wl,--gc-sections", "-lm", "-o", str(elf)],
@@ -217,6 +239,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(BUILD / "firmware"))
     ap.add_argument("--feedforward", action="store_true", help="the bundle with TSA_FEEDFORWARD=1")
     ap.add_argument("--adapt", action="store_true", help="the bundle with TSA_ADAPT=1 (the plant with +300 g)")
+    ap.add_argument("--observer", action="store_true",
+                    help=f"the bundle with TSA_OBSERVER=1 (the plant with a {OBSERVER_LOAD_NM * 1e3:g} mN m roll load)")
     args = ap.parse_args(argv)
     missing = [t for t in ("arm-none-eabi-gcc", "qemu-system-arm") if shutil.which(t) is None]
     if missing:
@@ -224,10 +248,10 @@ def main(argv: list[str] | None = None) -> int:
               "qemu-system-arm)", file=sys.stderr)
         return 2
     out = Path(args.out)
-    rows, summary = record_vectors(feedforward=args.feedforward, adapt=args.adapt)
+    rows, summary = record_vectors(feedforward=args.feedforward, adapt=args.adapt, observer=args.observer)
     out.mkdir(parents=True, exist_ok=True)
     write_vectors(rows, out / "test_vectors.h")
-    elf = build(out, args.feedforward, args.adapt)
+    elf = build(out, args.feedforward, args.adapt, args.observer)
     proc = run_qemu(elf)
     line = (proc.stdout.strip().splitlines() or [""])[-1]
     size = subprocess.run(["arm-none-eabi-size", str(elf)], capture_output=True, text=True).stdout.splitlines()[1].split()
@@ -238,6 +262,9 @@ def main(argv: list[str] | None = None) -> int:
     print(line)
     print(f"vectors: {summary['vectors']} ({summary['windup']} before both axes track, {summary['faulted']} faulted, "
           f"{summary['edge_skipped']} commands near a deadband edge not compared)")
+    if "observer_max_estimate" in summary:
+        print(f"observer: the estimate reached {summary['observer_max_estimate'] * 1e3:.3g} mN m, the contact flag up on "
+              f"{summary['contact_rows']} vectors")
     if "adapt_moved" in summary:
         print(f"adaptation: the estimate moved by up to {summary['adapt_moved']:.3g} from the file's base parameters")
     print(f"elf: .text {size[0]} B, .data {size[1]} B, .bss {size[2]} B (test image, vectors included); "
