@@ -238,3 +238,25 @@ def test_certificate_of_the_printed_gains_does_not_hold():
     g = getattr(p.control, worst["gain_set"])
     rho = model.spectral_radius(np.array(worst["theta"]), GainSet(p.control.kps, g.kp, g.ki, g.kd, p.control.kw))
     assert rho > 1 and rho == pytest.approx(printed["spectral_radius_max"], rel=1e-6)
+
+
+def test_fallback_holds_a_design_the_two_parameter_search_refused():
+    """tests/fixtures/zoo/current_top_heavy.toml (issue 27): refused by the search over (k_ps, ω) with C1's triple
+    pole and ζ_m = 0.7 at every windup ratio, held by the fallback (C1's ζ and ζ_m searched). The gains are a
+    fallback configuration's (k_d/ω = k_p/ω² = 1 + 2ζ with ζ of FALLBACK_C1_DAMPING, k_ω the rate gain of a ζ_m of
+    FALLBACK_MOTOR_DAMPING), and the certificate of exactly those numbers, the k_ω the bundle gets included, holds
+    nominally and under the ±20 % mismatch. (tests/test_targets.py runs `both` on it in the harness.)"""
+    from derive.synthesis.certificate import certify
+    from derive.synthesis.criteria import rate_gain
+    from derive.synthesis.tuning import FALLBACK_C1_DAMPING, FALLBACK_MOTOR_DAMPING
+    p = resolve(load(ROOT / "tests" / "fixtures" / "zoo" / "current_top_heavy.toml"))
+    c = p.control
+    omega = c.tracking.ki ** (1 / 3)
+    zeta = (c.tracking.kd / omega - 1) / 2
+    assert any(abs(zeta - z) < 1e-6 for z in FALLBACK_C1_DAMPING), zeta
+    assert c.tracking.kp / omega**2 == pytest.approx(1 + 2 * zeta, rel=1e-9)
+    assert c.windup == c.tracking                                  # the fallback's windup ratio is 1
+    assert any(abs(c.kw - round(rate_gain(p, c.kps, z), 9)) < 1e-12 for z in FALLBACK_MOTOR_DAMPING), c.kw
+    cert = certify(p, {s.name: s.function for s in build_functions(p)})
+    assert cert["holds"] and cert["robust"]["holds"] and cert["robust"]["spectral_radius_max"] < 1
+    assert cert["gains"]["kw"] == c.kw

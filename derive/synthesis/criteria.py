@@ -28,6 +28,7 @@ class SynthesisConfig:
     transient_bound: float = 2.0          # current mode: |θ − θ₀| stays within this x the offset
     windup_ratio: float = 0.5             # windup omega / tracking omega
     motor_damping: float = 0.7            # zeta_m of the current-mode rate term
+    c1_damping: float = 1.0               # zeta of C1's pole pair, (s + ω)(s² + 2ζωs + ω²): 1 = the triple pole
     omega_range: tuple[float, float] = (3.0, 300.0)   # rad/s, C1's triple pole
     coarse_steps: int = 13                # per axis of the coarse grid (log-spaced)
     fine_steps: int = 7                   # per axis of the fine grid around the best
@@ -46,9 +47,12 @@ class SynthesisConfig:
         return [Mismatch()] + [Mismatch(1 + a, 1 + b) for a in (-d, d) for b in (-d, d)]
 
 
-def pid_from_pole(omega: float) -> Gains:
-    """C1 gains with the ideal joint's poles at a triple −ω."""
-    return Gains(kp=3 * omega**2, ki=omega**3, kd=3 * omega)
+def pid_from_pole(omega: float, zeta: float = 1.0) -> Gains:
+    """C1 gains with the ideal joint's poles at (s + ω)(s² + 2ζωs + ω²) = s³ + (1+2ζ)ω s² + (1+2ζ)ω² s + ω³:
+    a triple −ω at ζ = 1; ζ > 1 splits the pair into a slower and a faster real pole (more damping, k_d and
+    k_p larger for the same k_i)."""
+    c = 3 if zeta == 1 else 1 + 2 * zeta
+    return Gains(kp=c * omega**2, ki=omega**3, kd=c * omega)
 
 
 def wound_transmission(p: Params) -> float:
@@ -127,6 +131,7 @@ def command_noise(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisConf
 
 
 def gain_sets(p: Params, kps: float, omega: float, cfg: SynthesisConfig) -> tuple[GainSet, GainSet]:
+    """(windup, tracking) of candidate (k_ps, ω) under cfg's windup ratio, ζ_m and C1's ζ."""
     kw = rate_gain(p, kps, cfg.motor_damping)
-    w, t = pid_from_pole(cfg.windup_ratio * omega), pid_from_pole(omega)
+    w, t = pid_from_pole(cfg.windup_ratio * omega, cfg.c1_damping), pid_from_pole(omega, cfg.c1_damping)
     return GainSet(kps, w.kp, w.ki, w.kd, kw), GainSet(kps, t.kp, t.ki, t.kd, kw)

@@ -61,7 +61,8 @@ def resolve(p: Params, functions=None, cache: Path | None = CACHE, progress=None
     if not auto.robust_radius < 1:
         raise SynthesisError(p.source or p.name, auto)
     d = {"kps": auto.kps, "kw": auto.kw, "windup": vars(auto.windup), "tracking": vars(auto.tracking),
-         "omega": auto.omega, "robust_radius": auto.robust_radius, "searched": auto.searched}
+         "omega": auto.omega, "robust_radius": auto.robust_radius, "searched": auto.searched,
+         "windup_ratio": auto.windup_ratio, "motor_damping": auto.motor_damping, "c1_damping": auto.c1_damping}
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp")       # several processes may synthesize at once

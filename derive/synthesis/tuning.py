@@ -6,10 +6,16 @@ Criteria (the design, stated once; the certificate reports the result):
    makes of the joint when C3 and C4 deliver the torque), at a triple real pole −ω:
    s³ + k_d s² + k_p s + k_i = (s + ω)³, so k_d = 3ω, k_p = 3ω², k_i = ω³. The windup set
    uses ω/2 (gentler while the joint finds its first zero crossing); when no set holds, the search
-   is repeated with the windup pole at 0.7 ω and ω (WINDUP_RATIOS) before refusing. In current mode C4's
+   is repeated with the windup pole at 0.7 ω and ω (WINDUP_RATIOS). In current mode C4's
    motor-rate term damps the motor on its string, about the rate the joint's motion asks for
    (ω_λ = −J_Λ θ̇ / h): k_ω = 2 ζ_m sqrt(k J) / K_t with ζ_m = 0.7 and k = K_L h (K_t k_ps + h)
-   the stiffness the motor sees (h at f_min).
+   the stiffness the motor sees (h at f_min). Fallback, only when none of these holds (so a design
+   that holds keeps its gains): C1's poles at (s + ω)(s² + 2ζωs + ω²), k_d = (1+2ζ)ω, k_p = (1+2ζ)ω²,
+   k_i = ω³, with ζ in FALLBACK_C1_DAMPING (ζ = 1 is the triple pole), and in current mode ζ_m in
+   FALLBACK_MOTOR_DAMPING, windup set = tracking set; each configuration in turn searched as below, the
+   first that holds gives the gains (as the windup ratios do). The k_ω reported (control.kw, the bundle's TSA_KW) is the one of the ζ_m evaluated.
+   A design still refused is told its binding constraint (refusal.py): the noise bound when gain sets
+   beyond it hold the loop, the large-signal rule, or the joint itself.
 2. Robustness. For each candidate (k_ps, ω) the closed loop's discrete linearisation
    (closed_loop.py) is evaluated at every point of the joint grid (|θᵢ| ≤ reach(), the joint's own
    range up to 0.2 rad), for both gain sets, for the nominal plant and the four corners of ±20 % K_L
@@ -46,10 +52,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..params import Gains, Params
-from ..model.plant_numbers import motor_angles_for_lengths
 from .closed_loop import ClosedLoopModel, GainSet, Mismatch
 from .criteria import (Evaluator, SynthesisConfig, command_noise, drive_capability, gain_sets, noise_limit,  # noqa: F401
                        pid_from_pole, rate_gain, wound_transmission)
+from .refusal import beyond_noise, binding, no_operating_point, refusal, small_signal  # noqa: F401
 
 
 @dataclass(frozen=True)
@@ -64,6 +70,8 @@ class AutoGains:
     limit: str = ""
     trials: tuple = field(default=(), repr=False)
     windup_ratio: float = 0.5
+    motor_damping: float = 0.7      # ζ_m of k_ω (current mode)
+    c1_damping: float = 1.0         # ζ of C1's pole pair (1: the triple pole)
 
 
 def kps_range(p: Params) -> tuple[float, float]:
@@ -114,49 +122,49 @@ def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), p
     """The gains of the module docstring's criteria for parameter file p. When no gain set holds with
     the windup set at cfg.windup_ratio x ω, the search is repeated with the larger ratios of
     WINDUP_RATIOS (a heavy or top-heavy follower needs a windup pole fast enough for its gravity
-    gradient under the payload mismatch, while the sensor noise caps the tracking ω)."""
+    gradient under the payload mismatch, while the sensor noise caps the tracking ω); when none of
+    them holds either, under each of fallback_configs() in turn (C1's ζ and, in current mode, ζ_m:
+    criterion 1); the first configuration that holds gives the gains."""
     model = ClosedLoopModel(p, functions)
     points = grid(model, cfg)
     if not points or reach(model, cfg) < MIN_REACH:
         raise NoOperatingPoint(no_operating_point(model, cfg))
-    best = None
-    for ratio in (cfg.windup_ratio, *[r for r in WINDUP_RATIOS if r > cfg.windup_ratio]):
-        auto = _search(p, model, points, replace(cfg, windup_ratio=ratio), progress)
+    best, trials = None, []
+    ratios = [replace(cfg, windup_ratio=r) for r in (cfg.windup_ratio, *[r for r in WINDUP_RATIOS if r > cfg.windup_ratio])]
+    for c in ratios + fallback_configs(p, cfg):
+        auto = _search(p, model, points, c, progress)
+        trials += auto.trials
         if best is None or auto.robust_radius < best.robust_radius:
             best = auto
         if auto.robust_radius < 1:
             return auto
+    w = reach(model, cfg)
+    coarse = [th for th in points if all(_on_subgrid(v, w, cfg) for v in th)]
     return replace(best, limit=refusal(p, best, cfg, binding(model, points, best, cfg),
-                                       small_signal(model, points, best, cfg)))
+                                       small_signal(model, points, trials, cfg), trials,
+                                       beyond_noise(model, points, coarse, trials, cfg)))
+
+
+def fallback_configs(p: Params, cfg: SynthesisConfig) -> list[SynthesisConfig]:
+    """The configurations of the fallback search (criterion 1), in the order tried, all with the windup set
+    equal to the tracking set (the last of WINDUP_RATIOS): C1's ζ in FALLBACK_C1_DAMPING, under each in
+    current mode ζ_m in FALLBACK_MOTOR_DAMPING (velocity mode has no motor-rate term: ζ_m stays)."""
+    zms = FALLBACK_MOTOR_DAMPING if p.control.output == "current" else (cfg.motor_damping,)
+    return [replace(cfg, windup_ratio=WINDUP_RATIOS[-1], motor_damping=zm, c1_damping=zc)
+            for zc in FALLBACK_C1_DAMPING for zm in zms]
 
 
 WINDUP_RATIOS = (0.7, 1.0)
+# The fallback's grid, measured on the zoo designs the two-parameter search refused (issue 27): a lightly damped
+# motor-rate term (ζ_m 0.15-0.5; 0.7 and above never held one) with C1's pair split (ζ 2-3) held two of them
+# (robust radius 0.998-0.9999 where the triple pole at ζ_m = 0.7 gave 1.007-1.014); ζ = 0.6 and 4 held none better.
+FALLBACK_MOTOR_DAMPING = (0.3, 0.15, 0.5)     # in the order tried: the best of the measured first
+FALLBACK_C1_DAMPING = (2.0, 3.0)
 MIN_REACH = 1e-3      # rad: a joint that cannot rest 1 mrad off centre has no operating range to tune for
 
 
 class NoOperatingPoint(ValueError):
     """Not one grid point where the joint can rest with its strings inside the stroke window."""
-
-
-def no_operating_point(model: ClosedLoopModel, cfg: SynthesisConfig) -> str:
-    """Why the joint cannot rest even at θ = 0, in the user's terms: the string and the stroke limit it breaks."""
-    p = model.p
-    s, lim = p.string, p.limits
-    col = model.column_candidates(np.zeros(2))[0]
-    f = model.rest_tensions(np.zeros(2), col)
-    ls = (p.geometry.l1 + p.geometry.l2) - f / s.stiffness
-    ts = motor_angles_for_lengths(p, ls)
-    names = ("top", "left", "right")
-    high = [n for n in range(3) if ts[n] > lim.motor_angle_max or ls[n] <= 0]
-    if high:
-        n = max(high, key=lambda k: f[k])
-        return (f"the joint cannot hold its follower at theta = 0: the {names[n]} string needs {f[n]:.3g} N, more "
-                f"than it reaches wound to limits.motor_angle_max = {lim.motor_angle_max:.4g} rad; raise "
-                f"string.stiffness or geometry.r, or lighten the follower or lower its centre of mass")
-    n = int(np.argmin(ts))
-    return (f"the joint cannot rest at theta = 0: the {names[n]} string at {f[n]:.3g} N sits at a motor angle of "
-            f"{ts[n]:.3g} rad, below limits.motor_angle_min = {lim.motor_angle_min:g} rad; lengthen "
-            f"string.unwound_length, or lower limits.motor_angle_min")
 
 
 def _evaluate(ev: Evaluator, windup: GainSet, tracking: GainSet) -> tuple[float, str]:
@@ -172,6 +180,7 @@ def _evaluate(ev: Evaluator, windup: GainSet, tracking: GainSet) -> tuple[float,
 
 
 def _search(p: Params, model: ClosedLoopModel, points: list[np.ndarray], cfg: SynthesisConfig, progress) -> AutoGains:
+    """Criterion 5 under configuration cfg: the coarse (k_ps, ω) grid, then the fine grid around its best."""
     ev = Evaluator(model, points, cfg)
     # The coarse search looks at every other grid point (corners, edge midpoints, centre); the fine
     # search and the result at all of them.
@@ -181,7 +190,7 @@ def _search(p: Params, model: ClosedLoopModel, points: list[np.ndarray], cfg: Sy
 
     def score(kps: float, omega: float, ev: Evaluator = ev) -> float:
         r, why = _evaluate(ev, *gain_sets(p, kps, omega, cfg))
-        trials.append((kps, omega, r, why))
+        trials.append((kps, omega, r, why, cfg.windup_ratio, cfg.motor_damping, cfg.c1_damping))
         if progress:
             progress()
         return r
@@ -201,84 +210,7 @@ def _search(p: Params, model: ClosedLoopModel, points: list[np.ndarray], cfg: Sy
     kps, omega = float(f"{kps:.4g}"), float(f"{omega:.4g}")     # numbers a person can pin in a file
     windup, tracking = gain_sets(p, kps, omega, cfg)
     r, _ = _evaluate(ev, windup, tracking)
+    # k_ω is the one the synthesis evaluated (ζ_m of this configuration): it reaches the bundle as control.kw.
     return AutoGains(kps, round(rate_gain(p, kps, cfg.motor_damping), 9),
                      Gains(windup.kp, windup.ki, windup.kd), Gains(tracking.kp, tracking.ki, tracking.kd),
-                     omega, r, len(trials), "", tuple(trials), cfg.windup_ratio)
-
-
-def binding(model: ClosedLoopModel, points: list[np.ndarray], auto: AutoGains, cfg: SynthesisConfig) -> str:
-    """Where the best refused candidate's largest eigenvalue sits: grid point, gain set, mismatch corner."""
-    ev = Evaluator(model, points, replace(cfg, windup_ratio=auto.windup_ratio))
-    sets = dict(zip(("windup", "tracking"), gain_sets(model.p, auto.kps, auto.omega, replace(cfg, windup_ratio=auto.windup_ratio))))
-    worst, where = -1.0, ""
-    for i, th in enumerate(points):
-        for m in ev.mismatches:
-            if not ev.feasible[(i, m)]:
-                continue
-            for name, g in sets.items():
-                try:
-                    r = model.spectral_radius(th, g, m)
-                except (ValueError, np.linalg.LinAlgError):
-                    continue
-                if r > worst:
-                    plant = (f"payload x {m.payload:g}" if m.mass is None else
-                             f"follower {1e3 * m.mass:.4g} g with its centre of mass at {1e3 * m.com_z:.3g} mm")
-                    worst, where = r, (f"at theta = ({th[0]:.3g}, {th[1]:.3g}) rad, {name} gains, K_L x {m.stiffness:g}, "
-                                       f"{plant}")
-    return where
-
-
-def small_signal(model: ClosedLoopModel, points: list[np.ndarray], auto: AutoGains, cfg: SynthesisConfig,
-                 n: int = 12) -> float:
-    """The least robust spectral radius among (up to n) candidates the large-signal rule rejected: below 1
-    when that rule binds, 1 or more when no candidate within the noise bound is stable even in the small."""
-    ev = Evaluator(model, points, replace(cfg, windup_ratio=auto.windup_ratio))
-    rejected = [t for t in auto.trials if t[3] == "transient"]
-    best = math.inf
-    for t in rejected[:: max(1, len(rejected) // n)][:n]:
-        try:
-            best = min(best, max(ev.radius(g) for g in gain_sets(model.p, t[0], t[1], ev.cfg)))
-        except (ValueError, np.linalg.LinAlgError):
-            continue
-    return best
-
-
-def refusal(p: Params, auto: AutoGains, cfg: SynthesisConfig, where: str = "", small: float = math.inf) -> str:
-    """The binding constraint of a refused design, in the user's terms (one line)."""
-    trials = auto.trials
-    finite = [t for t in trials if math.isfinite(t[2])]
-    why = {k: sum(t[3] == k for t in trials) for k in ("noise", "transient", "equilibrium")}
-    unit = "rad/s" if p.control.output == "velocity" else "A"
-    mo = p.motor
-    if finite:
-        reach_ = min(t[2] for t in finite)
-        growth = math.log(reach_) * p.control.rate
-        return (f"best robust spectral radius {reach_:.6g} >= 1, a mode growing at {growth:.3g} 1/s {where} "
-                f"(k_ps = {auto.kps:g}, pole {auto.omega:g} rad/s, windup at {auto.windup_ratio:g} x): no gain set "
-                f"within the sensor-noise bound holds "
-                + (("every corner of [envelope]; narrow envelope.mass or envelope.com_z"
-                    + ("" if p.control.adapt else ", or set control.adapt = true (the synthesis then holds each corner "
-                       "with the adaptation's estimate converged to it)")) if p.envelope else
-                   f"the ±{cfg.mismatch:.0%} stiffness x payload mismatch; lighten the follower or lower its centre "
-                   "of mass, or raise string.stiffness"))
-    if why["noise"] == len(trials):
-        return (f"no candidate within the sensor-noise bound: the motor command's noise exceeds "
-                f"{noise_limit(p, cfg):.3g} {unit} (what the drive follows in one period) for every gain set; "
-                + ("raise motor.max_current or lower motor.inertia (faster drive), or lower control.rate"
-                   if p.control.output == "velocity" else "raise motor.max_current"))
-    if why["equilibrium"] >= max(why["noise"], why["transient"]):
-        return (f"the loop cannot hold the joint at rest on the grid under "
-                + ("the [envelope]" if p.envelope else f"the ±{cfg.mismatch:.0%} mismatch")
-                + " (tensions outside the stroke window); lengthen string.unwound_length or lower string.f_min")
-    if not small < 1:
-        return (f"no gain set within the sensor-noise bound is stable even in the small (least robust spectral radius "
-                f"{small:.4g}, a mode growing at {math.log(small) * p.control.rate:.3g} 1/s): the "
-                + ('force loop of C4 on a current-driven motor cannot hold this follower with these motors; use '
-                   'control.output = "velocity"' if p.control.output == "current" else
-                   f"velocity drive at {p.drive.velocity_bandwidth_hz:g} Hz cannot hold this follower; raise "
-                   f"[drive] velocity_bandwidth_hz or control.rate"))
-    c_max, a_max = drive_capability(p)
-    return (f"every gain set within the noise bound loses the startup hand-off (criterion 4: the drive's "
-            f"{c_max:g} {unit}" + (f", {a_max:.3g} {unit}/s" if a_max else "") + " are exceeded); "
-            + ("raise motor.max_velocity or motor.max_current" if p.control.output == "velocity"
-               else f"raise motor.max_current (now {mo.max_current:g} A)"))
+                     omega, r, len(trials), "", tuple(trials), cfg.windup_ratio, cfg.motor_damping, cfg.c1_damping)
