@@ -27,7 +27,7 @@ from .closed_loop import ClosedLoopModel
 from .criteria import Evaluator, SynthesisConfig, command_noise, drive_capability, gain_sets, noise_limit
 
 Trial = tuple          # (kps, omega, radius, why, windup_ratio, motor_damping, c1_damping)
-NOISE_REACH = 30.0     # x the noise bound: how far beyond it beyond_noise() looks for gain sets that hold
+NOISE_TIERS = (10.0, 100.0)     # x the noise bound: the bands, nearest first, where beyond_noise() looks
 
 
 def trial_cfg(cfg: SynthesisConfig, t: Trial) -> SynthesisConfig:
@@ -110,8 +110,8 @@ def beyond_noise(model: ClosedLoopModel, points: list[np.ndarray], coarse: list[
     """(command noise / bound, the trial, its robust spectral radius, whether it keeps the large-signal release)
     of the least-noise candidate the noise bound rejected that is stable in the small (robust radius < 1 on the
     grid), preferring one that also keeps the release (criterion 4); None when none is. Searched among the
-    noise-rejected trials within NOISE_REACH x the bound, ordered by their noise on the coarse grid (where the
-    search evaluated it): up to n
+    noise-rejected trials in the bands of NOISE_TIERS x the bound (the nearer first), ordered by their noise on
+    the coarse grid (where the search evaluated it): in a band up to n
     evenly spread, then bisection between the first that holds and the pick before it; the noise reported
     is the full grid's."""
     p = model.p
@@ -122,11 +122,23 @@ def beyond_noise(model: ClosedLoopModel, points: list[np.ndarray], coarse: list[
             return command_noise(model, pts, gain_sets(p, t[0], t[1], trial_cfg(cfg, t))[1], cfg) / limit
         except (ValueError, np.linalg.LinAlgError):
             return math.inf
-    ranked = sorted(((noise(t, coarse), t) for t in trials if t[3] == "noise"), key=lambda a: (a[0], a[1][0]))
-    ranked = [t for r, t in ranked if r <= NOISE_REACH]
+    scored = sorted(((noise(t, coarse), t) for t in trials if t[3] == "noise"), key=lambda a: (a[0], a[1][0]))
+    ev = Evaluator(model, points, cfg)
+    low = 0.0
+    for tier in NOISE_TIERS:                  # the nearer band first: the gain sets that hold lie in a narrow one
+        found = _least_noise(ev, p, [t for r, t in scored if low < r <= tier], cfg, n)
+        if found is not None:
+            t, r, release = found
+            return noise(t, points), t, r, release
+        low = tier
+    return None
+
+
+def _least_noise(ev: Evaluator, p: Params, ranked: list[Trial], cfg: SynthesisConfig,
+                 n: int) -> tuple[Trial, float, bool] | None:
+    """beyond_noise()'s search in one band of noise: ranked in ascending noise."""
     if not ranked:
         return None
-    ev = Evaluator(model, points, cfg)
     seen: dict[int, tuple[float, bool]] = {}
 
     def check(k: int) -> tuple[float, bool]:
@@ -151,7 +163,7 @@ def beyond_noise(model: ClosedLoopModel, points: list[np.ndarray], coarse: list[
             prev = k
         if found is not None:
             r, release = check(found)
-            return noise(ranked[found], points), ranked[found], r, release
+            return ranked[found], r, release
     return None
 
 
