@@ -7,6 +7,7 @@
 
 /* One step of the cascade (Section II); the specification is in README.md. */
 #include <float.h>
+#include <stdbool.h>
 #include <string.h>
 
 #include "tsa_controller.h"
@@ -15,32 +16,30 @@
 #define TSA_REAL_MAX DBL_MAX
 
 /* True for every finite value, false for NaN and +-inf, without libm. */
-static int tsa_is_finite(tsa_real x) { return (x - x) == (x - x); }
+static bool tsa_is_finite(tsa_real x) { return (x - x) == (x - x); }
 
-static tsa_real tsa_abs(tsa_real x) { return x < TSA_C(0.0) ? -x : x; }
+static tsa_real tsa_abs(tsa_real x) { return (x < TSA_C(0.0)) ? -x : x; }
 
 static tsa_real tsa_clamp(tsa_real x, tsa_real limit) {
-    return x > limit ? limit : (x < -limit ? -limit : x);
+    return (x > limit) ? limit : ((x < -limit) ? -limit : x);
 }
 
 /* Every input finite: x - x is +0 for a finite x and NaN for NaN and +-inf, and a sum of +0s stays
  * +0 while a NaN term makes it NaN (IEEE 754; one test instead of sixteen). */
-static int tsa_inputs_finite(const tsa_setpoint *sp, const tsa_measurement *m) {
+static bool tsa_inputs_finite(const tsa_setpoint *sp, const tsa_measurement *m) {
     tsa_real acc = TSA_C(0.0);
     int i;
-    for (i = 0; i < 2; ++i)
+    for (i = 0; i < 2; ++i) {
         acc += (sp->q[i] - sp->q[i]) + (sp->qd[i] - sp->qd[i]) + (sp->qdd[i] - sp->qdd[i])
              + (m->theta[i] - m->theta[i]) + (m->theta_dot[i] - m->theta_dot[i]);
-    for (i = 0; i < 3; ++i) acc += (m->force[i] - m->force[i]) + (m->motor_angle[i] - m->motor_angle[i]);
+    }
+    for (i = 0; i < 3; ++i) {
+        acc += (m->force[i] - m->force[i]) + (m->motor_angle[i] - m->motor_angle[i]);
+    }
     return acc == acc;
 }
 
 size_t tsa_controller_size(void) { return sizeof(tsa_controller); }
-
-/* The estimator's weights, oldest sample first (scipy.signal.savgol_coeffs, pos = window - 1):
- * theta = sum w_theta x, theta_dot = sum w_rate x (1/s). */
-static const tsa_real tsa_imu_w_theta[TSA_IMU_WINDOW] = { -0.20000000000000015, -2.7755575615628914e-16, 0.19999999999999973, 0.39999999999999974, 0.59999999999999987 };
-static const tsa_real tsa_imu_w_rate[TSA_IMU_WINDOW] = { -200.00000000000006, -100.00000000000006, -3.5527136788005009e-14, 100.0, 200.00000000000006 };
 
 size_t tsa_imu_estimator_size(void) { return sizeof(tsa_imu_estimator); }
 
@@ -49,41 +48,40 @@ void tsa_imu_estimator_init(tsa_imu_estimator *e) { (void)memset(e, 0, sizeof(*e
 /* Until the window is full: the raw angle, and its backward difference for the rate (0 at the first). */
 void tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N_JOINTS],
                            tsa_real theta[TSA_N_JOINTS], tsa_real theta_dot[TSA_N_JOINTS]) {
-    const unsigned h = e->head, prev = h == 0u ? TSA_IMU_WINDOW - 1u : h - 1u;
-    const int full = e->count + 1u >= TSA_IMU_WINDOW;
+    /* The estimator's weights, oldest sample first (scipy.signal.savgol_coeffs, pos = window - 1):
+     * theta = sum w_theta x, theta_dot = sum w_rate x (1/s). */
+    static const tsa_real tsa_imu_w_theta[TSA_IMU_WINDOW] = { -0.20000000000000015, -2.7755575615628914e-16, 0.19999999999999973, 0.39999999999999974, 0.59999999999999987 };
+    static const tsa_real tsa_imu_w_rate[TSA_IMU_WINDOW] = { -200.00000000000006, -100.00000000000006, -3.5527136788005009e-14, 100.0, 200.00000000000006 };
+    const unsigned window = (unsigned)TSA_IMU_WINDOW;      /* the ring's indices are unsigned */
+    const unsigned h = e->head;
+    const unsigned next = h + 1u;
+    const unsigned prev = ((h == 0u) ? window : h) - 1u;     /* the slot before h, round the ring */
+    const bool full = (e->count + 1u) >= window;
     int i;
     for (i = 0; i < TSA_N_JOINTS; ++i) {
         tsa_real *x = e->ring[i];
         const tsa_real last = x[prev];
         x[h] = raw_theta[i];
-        x[h + TSA_IMU_WINDOW] = raw_theta[i];
-        if (full != 0) {
+        x[h + window] = raw_theta[i];
+        if (full) {
             const tsa_real *w = &x[h + 1u];           /* oldest .. newest, contiguous */
-            theta[i] = tsa_imu_w_theta[0] * w[0] + tsa_imu_w_theta[1] * w[1] + tsa_imu_w_theta[2] * w[2] + tsa_imu_w_theta[3] * w[3] + tsa_imu_w_theta[4] * w[4];
-            theta_dot[i] = tsa_imu_w_rate[0] * w[0] + tsa_imu_w_rate[1] * w[1] + tsa_imu_w_rate[2] * w[2] + tsa_imu_w_rate[3] * w[3] + tsa_imu_w_rate[4] * w[4];
+            theta[i] = (tsa_imu_w_theta[0] * w[0]) + (tsa_imu_w_theta[1] * w[1]) + (tsa_imu_w_theta[2] * w[2]) + (tsa_imu_w_theta[3] * w[3]) + (tsa_imu_w_theta[4] * w[4]);
+            theta_dot[i] = (tsa_imu_w_rate[0] * w[0]) + (tsa_imu_w_rate[1] * w[1]) + (tsa_imu_w_rate[2] * w[2]) + (tsa_imu_w_rate[3] * w[3]) + (tsa_imu_w_rate[4] * w[4]);
         } else {
             theta[i] = raw_theta[i];
-            theta_dot[i] = e->count == 0u ? TSA_C(0.0) : (raw_theta[i] - last) * TSA_RATE;
+            theta_dot[i] = (e->count == 0u) ? TSA_C(0.0) : ((raw_theta[i] - last) * TSA_RATE);
         }
     }
-    e->head = (uint16_t)(h + 1u < TSA_IMU_WINDOW ? h + 1u : 0u);   /* in [0, window) whatever it held */
-    if (!full) ++e->count;
+    e->head = (uint16_t)((next < window) ? next : 0u);   /* in [0, window) whatever it held */
+    if (!full) {
+        ++e->count;
+    }
 }
 
 #if TSA_ADAPT
 /* Beyond the paper (README.md, "Adaptation"): the parameter file's base parameters pi_b (the order of
  * triad_regressor's columns) and the prior standard deviation of each. */
 static const tsa_real tsa_pi_file[9] = { 0.0, 0.0, 0.0, 3.0000000000000001e-05, 3.1999999999999999e-05, 1.4e-05, 0.0, 0.0, 0.0 };
-static const tsa_real tsa_pi_inv_var[9] = {
-    TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H), TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H),
-    TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
-    TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
-    TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
-    TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J) };
-/* Where the used estimate can be: the projection box and the file's pi_b, widened by one sigma (a clamp
- * that never binds, and a bound on the state for an interval analysis). */
-static const tsa_real tsa_pi_used_lo[9] = { -0.25, -0.25, -0.25, -0.024970000000000003, -0.024968000000000001, -0.024986000000000001, -0.025000000000000001, -0.025000000000000001, -0.025000000000000001 };
-static const tsa_real tsa_pi_used_hi[9] = { 0.25, 0.25, 0.25, 0.02503, 0.025032000000000002, 0.025014000000000002, 0.025000000000000001, 0.025000000000000001, 0.025000000000000001 };
 static const tsa_real tsa_pi_sigma[9] = { TSA_ADAPT_SIGMA_H, TSA_ADAPT_SIGMA_H, TSA_ADAPT_SIGMA_H,
     TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J };
 
@@ -127,20 +125,26 @@ void tsa_controller_clear_contact(tsa_controller *c) {
 }
 
 int tsa_controller_set_f_min(tsa_controller *c, tsa_real f_min) {
-    if (!(tsa_is_finite(f_min) && f_min >= TSA_F_MIN_MIN && f_min <= TSA_F_MIN_MAX)) return -1;
-    c->f_min_from = c->f_min;
-    c->f_min_target = f_min;
-    c->f_min_steps = 0u;
-    return 0;
+    int result = -1;
+    if (tsa_is_finite(f_min) && (f_min >= TSA_F_MIN_MIN) && (f_min <= TSA_F_MIN_MAX)) {
+        c->f_min_from = c->f_min;
+        c->f_min_target = f_min;
+        c->f_min_steps = 0u;
+        result = 0;
+    }
+    return result;
 }
 
 tsa_real tsa_controller_f_min(const tsa_controller *c) { return c->f_min; }
 
 int tsa_controller_set_torque_offset(tsa_controller *c, const tsa_real offset[TSA_N_JOINTS]) {
-    if (!(tsa_is_finite(offset[0]) && tsa_is_finite(offset[1]))) return -1;
-    c->torque_offset[0] = offset[0];
-    c->torque_offset[1] = offset[1];
-    return 0;
+    int result = -1;
+    if (tsa_is_finite(offset[0]) && tsa_is_finite(offset[1])) {
+        c->torque_offset[0] = offset[0];
+        c->torque_offset[1] = offset[1];
+        result = 0;
+    }
+    return result;
 }
 
 /* Online f_min: the ramp from where the last set_f_min found it, k periods on: from +- k rate dt,
@@ -150,14 +154,18 @@ int tsa_controller_set_torque_offset(tsa_controller *c, const tsa_real offset[TS
 static void tsa_ramp_f_min(tsa_controller *c) {
     tsa_real moved;
     tsa_real d;
-    if (c->f_min == c->f_min_target) return;
-    if (c->f_min_steps < 0xFFFFFFFFu) ++c->f_min_steps;
-    moved = ((tsa_real)c->f_min_steps) * (TSA_F_MIN_RATE * TSA_DT);
-    d = c->f_min_target - c->f_min_from;
-    if (tsa_abs(d) <= moved) c->f_min = c->f_min_target;
-    else {
-        moved = d > TSA_C(0.0) ? c->f_min_from + moved : c->f_min_from - moved;
-        c->f_min = moved < TSA_F_MIN_MIN ? TSA_F_MIN_MIN : (moved > TSA_F_MIN_MAX ? TSA_F_MIN_MAX : moved);
+    if (c->f_min != c->f_min_target) {
+        if (c->f_min_steps < 0xFFFFFFFFu) {
+            ++c->f_min_steps;
+        }
+        moved = ((tsa_real)c->f_min_steps) * (TSA_F_MIN_RATE * TSA_DT);
+        d = c->f_min_target - c->f_min_from;
+        if (tsa_abs(d) <= moved) {
+            c->f_min = c->f_min_target;
+        } else {
+            moved = (d > TSA_C(0.0)) ? (c->f_min_from + moved) : (c->f_min_from - moved);
+            c->f_min = (moved < TSA_F_MIN_MIN) ? TSA_F_MIN_MIN : ((moved > TSA_F_MIN_MAX) ? TSA_F_MIN_MAX : moved);
+        }
     }
 }
 
@@ -186,7 +194,7 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
         tsa_real kp;
         tsa_real ki;
         tsa_real kd;
-        if (c->started && !c->tracking[i] && e * e_prev <= TSA_C(0.0)) {
+        if (c->started && !c->tracking[i] && ((e * e_prev) <= TSA_C(0.0))) {
             c->tracking[i] = 1u;
             c->integral[i] = tsa_integral_transfer(c->integral[i]);
         }
@@ -195,15 +203,15 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
 #else
         {
 #endif
-            c->integral[i] = tsa_clamp(c->integral[i] + TSA_DT * (e + e_prev) * TSA_C(0.5), TSA_INTEGRAL_LIMIT);
+            c->integral[i] = tsa_clamp(c->integral[i] + (TSA_DT * (e + e_prev) * TSA_C(0.5)), TSA_INTEGRAL_LIMIT);
         }
         if (c->tracking[i] != 0u) { kp = TSA_TRACKING_KP; ki = TSA_TRACKING_KI; kd = TSA_TRACKING_KD; }
-        else                { kp = TSA_WINDUP_KP;   ki = TSA_WINDUP_KI;   kd = TSA_WINDUP_KD; }
+        else                      { kp = TSA_WINDUP_KP;   ki = TSA_WINDUP_KI;   kd = TSA_WINDUP_KD; }
 #if TSA_OBSERVER && TSA_ON_CONTACT_COMPLY
         kp *= TSA_C(1.0) - c->comply_fade;       /* complying: the position gains faded out, the damping kept */
         ki *= TSA_C(1.0) - c->comply_fade;
 #endif
-        u[i] = sp->qdd[i] + kp * e + ki * c->integral[i] + kd * (sp->qd[i] - m->theta_dot[i]);
+        u[i] = sp->qdd[i] + (kp * e) + (ki * c->integral[i]) + (kd * (sp->qd[i] - m->theta_dot[i]));
         c->prev_error[i] = e;
     }
     c->started = 1u;
@@ -213,26 +221,29 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
  * that stays within TSA_STUCK_FORCE for TSA_SLACK_STEPS periods although the model's
  * tension for the measured joint and motor angles changed by more than
  * TSA_STUCK_CHANGE is stuck. */
-static uint32_t tsa_check_load_cell(tsa_controller *c, const tsa_measurement *m, int tracking, const tsa_real model[3]) {
+static uint32_t tsa_check_load_cell(tsa_controller *c, const tsa_measurement *m, bool tracking, const tsa_real model[3]) {
     uint32_t faults = 0u;
     int i;
     if (!tracking) {
         c->stuck_count[0] = 0u;
         c->stuck_count[1] = 0u;
         c->stuck_count[2] = 0u;
-        return 0u;
-    }
-    for (i = 0; i < 3; ++i) {
-        if (c->stuck_count[i] == 0u || m->force[i] < TSA_SLACK_FORCE
-            || tsa_abs(m->force[i] - c->stuck_force[i]) > TSA_STUCK_FORCE) {
-            c->stuck_count[i] = 1u;
-            c->stuck_force[i] = m->force[i];
-            c->stuck_model[i] = model[i];
-            continue;
+    } else {
+        for (i = 0; i < 3; ++i) {
+            if ((c->stuck_count[i] == 0u) || (m->force[i] < TSA_SLACK_FORCE)
+                || (tsa_abs(m->force[i] - c->stuck_force[i]) > TSA_STUCK_FORCE)) {
+                c->stuck_count[i] = 1u;
+                c->stuck_force[i] = m->force[i];
+                c->stuck_model[i] = model[i];
+            } else {
+                if (c->stuck_count[i] < TSA_SLACK_STEPS) {
+                    ++c->stuck_count[i];
+                }
+                if ((c->stuck_count[i] >= TSA_SLACK_STEPS) && (tsa_abs(model[i] - c->stuck_model[i]) > TSA_STUCK_CHANGE)) {
+                    faults |= TSA_FAULT_LOAD_CELL;
+                }
+            }
         }
-        if (c->stuck_count[i] < TSA_SLACK_STEPS) ++c->stuck_count[i];
-        if (c->stuck_count[i] >= TSA_SLACK_STEPS && tsa_abs(model[i] - c->stuck_model[i]) > TSA_STUCK_CHANGE)
-            faults |= TSA_FAULT_LOAD_CELL;
     }
     return faults;
 }
@@ -240,25 +251,36 @@ static uint32_t tsa_check_load_cell(tsa_controller *c, const tsa_measurement *m,
 /* Fault checks on the measurements (bits 1-3, 5); model: K_L (lambda - l_s) for the measured angles. */
 static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement *m, const tsa_real model[3]) {
     uint32_t faults = 0u;
-    const int tracking = c->tracking[0] && c->tracking[1];
+    const bool tracking = c->tracking[0] && c->tracking[1];
     int i;
-    for (i = 0; i < 2; ++i)
-        if (tsa_abs(m->theta[i]) > TSA_JOINT_ANGLE_LIMIT) faults |= TSA_FAULT_JOINT_ANGLE;
+    for (i = 0; i < 2; ++i) {
+        if (tsa_abs(m->theta[i]) > TSA_JOINT_ANGLE_LIMIT) {
+            faults |= TSA_FAULT_JOINT_ANGLE;
+        }
+    }
     for (i = 0; i < 3; ++i) {
-        if (m->motor_angle[i] > TSA_MOTOR_ANGLE_MAX || (tracking && m->motor_angle[i] < TSA_MOTOR_ANGLE_MIN))
+        if ((m->motor_angle[i] > TSA_MOTOR_ANGLE_MAX) || (tracking && (m->motor_angle[i] < TSA_MOTOR_ANGLE_MIN))) {
             faults |= TSA_FAULT_MOTOR_ANGLE;
-        if (c->have_prev && tsa_abs(m->motor_angle[i] - c->prev_motor_angle[i]) > TSA_MOTOR_STEP_MAX)
+        }
+        if (c->have_prev && (tsa_abs(m->motor_angle[i] - c->prev_motor_angle[i]) > TSA_MOTOR_STEP_MAX)) {
             faults |= TSA_FAULT_MOTOR_ANGLE;                          /* encoder jump */
+        }
         c->prev_motor_angle[i] = m->motor_angle[i];
     }
     c->have_prev = 1u;
     faults |= tsa_check_load_cell(c, m, tracking, model);
     for (i = 0; i < 3; ++i) {
-        if (tracking && m->force[i] < TSA_SLACK_FORCE) {
-            if (c->slack_count[i] < TSA_SLACK_STEPS) ++c->slack_count[i];
-            if (c->slack_count[i] >= TSA_SLACK_STEPS) faults |= TSA_FAULT_SLACK;
+        if (tracking && (m->force[i] < TSA_SLACK_FORCE)) {
+            if (c->slack_count[i] < TSA_SLACK_STEPS) {
+                ++c->slack_count[i];
+            }
+            if (c->slack_count[i] >= TSA_SLACK_STEPS) {
+                faults |= TSA_FAULT_SLACK;
+            }
             /* Broken string: no tension although the model says the string is taut (>= f_min / 2). */
-            if (model[i] >= TSA_C(0.5) * c->f_min) faults |= TSA_FAULT_SLACK;
+            if (model[i] >= (TSA_C(0.5) * c->f_min)) {
+                faults |= TSA_FAULT_SLACK;
+            }
         } else {
             c->slack_count[i] = 0u;
         }
@@ -268,12 +290,12 @@ static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement 
 
 /* Every tension of column col finite and >= f_min (to the rounding tolerance): lo <= f <= the largest
  * finite value is false for NaN and +-inf alike, two comparisons and no x - x. */
-static int tsa_column_admissible(const tsa_real F[9], int col, tsa_real f_min) {
+static bool tsa_column_admissible(const tsa_real F[9], int col, tsa_real f_min) {
     const tsa_real lo = f_min * (TSA_C(1.0) - TSA_F_MIN_RTOL);
     int n;
-    int ok = 1;
+    bool ok = true;
     for (n = 0; n < 3; ++n) {
-        const tsa_real f = F[n + 3 * col];
+        const tsa_real f = F[n + (3 * col)];
         ok &= (f >= lo) & (f <= TSA_REAL_MAX);
     }
     return ok;
@@ -287,9 +309,9 @@ static int tsa_select_column(const tsa_real F[9], tsa_real f_min) {
     int s[3] = {1, 1, 1};
     int chosen = -1;
     int i;
-    if (F[1 + 3 * 2] > f_min) s[1] = 0; else s[2] = 0;   /* f_23 > f_min */
-    if (F[2] > f_min) s[2] = 0; else s[0] = 0;   /* f_31 > f_min */
-    if (F[3] >= f_min) s[0] = 0; else s[1] = 0;  /* f_12 >= f_min */
+    if (F[1 + (3 * 2)] > f_min) { s[1] = 0; } else { s[2] = 0; }   /* f_23 > f_min */
+    if (F[2] > f_min) { s[2] = 0; } else { s[0] = 0; }   /* f_31 > f_min */
+    if (F[3] >= f_min) { s[0] = 0; } else { s[1] = 0; }  /* f_12 >= f_min */
     for (i = 0; i < 3; ++i) {
         if (s[i] != 0) { chosen = i; }
     }
@@ -297,7 +319,7 @@ static int tsa_select_column(const tsa_real F[9], tsa_real f_min) {
         tsa_real best = TSA_C(0.0);
         for (i = 0; i < 3; ++i) {
             const tsa_real total = F[3 * i] + F[1 + (3 * i)] + F[2 + (3 * i)];
-            if (tsa_column_admissible(F, i, f_min) && (chosen < 0 || total < best)) { chosen = i; best = total; }
+            if (tsa_column_admissible(F, i, f_min) && ((chosen < 0) || (total < best))) { chosen = i; best = total; }
         }
     }
     return chosen;
@@ -307,20 +329,99 @@ static int tsa_select_column(const tsa_real F[9], tsa_real f_min) {
 static tsa_real tsa_deadband(tsa_real c) {
     const tsa_real b = TSA_DEADBAND;
     const tsa_real h = TSA_DEADBAND_H;
-    if (b <= TSA_C(0.0)) return c;
-    if (c >= h && c < b) return b;
-    if (c > -b && c <= -h) return -b;
-    if (c > -h && c < h) return TSA_C(0.0);
-    return c;
+    tsa_real out = c;
+    if (b > TSA_C(0.0)) {
+        if ((c >= h) && (c < b)) {
+            out = b;
+        } else if ((c > -b) && (c <= -h)) {
+            out = -b;
+        } else if ((c > -h) && (c < h)) {
+            out = TSA_C(0.0);
+        } else {
+            /* outside the dead zone: c as it is */
+        }
+    }
+    return out;
 }
 
 #if TSA_ADAPT
+/* The gain and the update of one recursive-least-squares step (below), given P Yf^T, S and det S > ADAPT_DET_MIN. */
+static uint32_t tsa_adapt_gain(tsa_controller *c, const tsa_real PYt[18], const tsa_real S[4], tsa_real det) {
+    /* 1 / sigma^2 of each base parameter: the weights of the covariance's trace (its cap below). */
+    static const tsa_real tsa_pi_inv_var[9] = {
+        TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H), TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H),
+        TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
+        TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
+        TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
+        TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J) };
+    /* Where the used estimate can be: the projection box and the file's pi_b, widened by one sigma (a clamp
+     * that never binds, and a bound on the state for an interval analysis). */
+    static const tsa_real tsa_pi_used_lo[9] = { -0.25, -0.25, -0.25, -0.024970000000000003, -0.024968000000000001, -0.024986000000000001, -0.025000000000000001, -0.025000000000000001, -0.025000000000000001 };
+    static const tsa_real tsa_pi_used_hi[9] = { 0.25, 0.25, 0.25, 0.02503, 0.025032000000000002, 0.025014000000000002, 0.025000000000000001, 0.025000000000000001, 0.025000000000000001 };
+    tsa_real K[18];
+    tsa_real e0;
+    tsa_real e1;
+    tsa_real trace = TSA_C(0.0);
+    uint32_t faults = 0u;
+    int j;
+    int k;
+    for (j = 0; j < 9; ++j) {                                   /* K = P Yf^T S^-1 */
+        K[j * 2] = ((PYt[j * 2] * S[3]) - (PYt[(j * 2) + 1] * S[2])) / det;
+        K[(j * 2) + 1] = ((PYt[(j * 2) + 1] * S[0]) - (PYt[j * 2] * S[1])) / det;
+    }
+    e0 = c->adapt_yf[0];
+    e1 = c->adapt_yf[1];
+    for (j = 0; j < 9; ++j) { e0 -= c->adapt_Yf[2 * j] * c->adapt_pi_raw[j]; e1 -= c->adapt_Yf[1 + (2 * j)] * c->adapt_pi_raw[j]; }
+    for (j = 0; j < 9; ++j) {                                   /* within the file's pi_b +- ADAPT_RAW_LIMIT sigma */
+        const tsa_real lim = TSA_ADAPT_RAW_LIMIT * tsa_pi_sigma[j];
+        const tsa_real v = c->adapt_pi_raw[j] + ((K[j * 2] * e0) + (K[(j * 2) + 1] * e1));
+        c->adapt_pi_raw[j] = (v > (tsa_pi_file[j] + lim)) ? (tsa_pi_file[j] + lim)
+                           : ((v < (tsa_pi_file[j] - lim)) ? (tsa_pi_file[j] - lim) : v);
+    }
+    for (j = 0; j < 9; ++j) {
+        trace += (c->adapt_P[j * 10] - ((K[j * 2] * PYt[j * 2]) + (K[(j * 2) + 1] * PYt[(j * 2) + 1])))
+                 * tsa_pi_inv_var[j];
+    }
+    {   /* P <- (P - K Yf P) / lambda (Yf P = (P Yf^T)^T): symmetric, so the upper triangle, mirrored; forgetting,
+         * but never above the prior */
+        const tsa_real g = (trace < TSA_C(9.0)) ? (TSA_C(1.0) / TSA_ADAPT_FORGETTING) : TSA_C(1.0);
+        for (j = 0; j < 9; ++j) {
+            for (k = j; k < 9; ++k) {
+                const tsa_real v = (c->adapt_P[(j * 9) + k] - ((K[j * 2] * PYt[k * 2]) + (K[(j * 2) + 1] * PYt[(k * 2) + 1]))) * g;
+                const tsa_real bounded = tsa_clamp(v, TSA_ADAPT_P_LIMIT * tsa_pi_sigma[j] * tsa_pi_sigma[k]);
+                c->adapt_P[(j * 9) + k] = bounded;
+                c->adapt_P[(k * 9) + j] = bounded;
+            }
+        }
+    }
+    for (j = 0; j < 9; ++j) {
+        const tsa_real sigma = tsa_pi_sigma[j];
+        const tsa_real raw = c->adapt_pi_raw[j];
+        const tsa_real dev = raw - tsa_pi_file[j];
+        tsa_real target = tsa_pi_file[j] + tsa_clamp(dev, TSA_ADAPT_RANGE * sigma);
+        tsa_real step;
+        if (!tsa_is_finite(raw) || (tsa_abs(dev) > (TSA_ADAPT_FAULT_RANGE * sigma))) {
+            faults |= TSA_FAULT_ADAPT;
+        }
+        if ((j >= 3) && (j < 6) && (target < TSA_ADAPT_J_MIN)) {
+            target = TSA_ADAPT_J_MIN;
+        }
+        step = tsa_clamp(target - c->adapt_pi[j], TSA_ADAPT_RATE * sigma * (TSA_DT * (tsa_real)TSA_ADAPT_EVERY));
+        if (tsa_is_finite(step)) {
+            c->adapt_pi[j] += step;
+        }
+        c->adapt_pi[j] = (c->adapt_pi[j] < tsa_pi_used_lo[j]) ? tsa_pi_used_lo[j]
+                       : ((c->adapt_pi[j] > tsa_pi_used_hi[j]) ? tsa_pi_used_hi[j] : c->adapt_pi[j]);
+    }
+    return faults;
+}
+
 /* One recursive-least-squares step with forgetting on y = Y_b(theta, theta_dot, theta_ddot) pi_b + noise (std ADAPT_SIGMA_TAU), y the
  * measured torque -J_Lambda(theta) f, theta_ddot the backward difference of theta_dot, Y_b and y low-passed
  * alike; then the used estimate moves towards the projection of the raw one (the file's pi_b +-
  * ADAPT_RANGE sigma, principal inertias >= ADAPT_J_MIN) by at most ADAPT_RATE sigma per second.
  * Returns the fault bit when the raw estimate is not finite or beyond ADAPT_FAULT_RANGE sigma. */
-static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
+static uint32_t tsa_adapt_rls(tsa_controller *c, const tsa_measurement *m) {
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
     tsa_real accel[2];
@@ -329,25 +430,12 @@ static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
     tsa_real y[2];
     tsa_real PYt[18];
     tsa_real S[4];
-    tsa_real K[18];
     tsa_real det;
-    tsa_real e0;
-    tsa_real e1;
-    tsa_real trace = TSA_C(0.0);
     const tsa_real a = TSA_ADAPT_FILTER;
     uint32_t faults = 0u;
     int i;
     int j;
     int k;
-    if (!c->adapt_primed) {
-        c->adapt_prev_rate[0] = m->theta_dot[0];
-        c->adapt_prev_rate[1] = m->theta_dot[1];
-        c->adapt_primed = 1u;
-        c->adapt_count = 0u;
-        return 0u;
-    }
-    if (++c->adapt_count < TSA_ADAPT_EVERY) return 0u;      /* the estimator runs every ADAPT_EVERY periods */
-    c->adapt_count = 0u;
     for (i = 0; i < 2; ++i) {
         accel[i] = (m->theta_dot[i] - c->adapt_prev_rate[i]) * (TSA_RATE / (tsa_real)TSA_ADAPT_EVERY);
         c->adapt_prev_rate[i] = m->theta_dot[i];
@@ -357,68 +445,60 @@ static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
     res[0] = J;
     (void)triad_jacobian(arg, res, c->iw, c->w, 0);
     for (i = 0; i < 2; ++i) {
-        y[i] = -(J[i] * m->force[0] + J[i + 2] * m->force[1] + J[i + 4] * m->force[2]);
-        c->adapt_yf[i] = tsa_clamp(c->adapt_yf[i] + a * (y[i] - c->adapt_yf[i]), TSA_ADAPT_SIGNAL_LIMIT);
+        y[i] = -((J[i] * m->force[0]) + (J[i + 2] * m->force[1]) + (J[i + 4] * m->force[2]));
+        c->adapt_yf[i] = tsa_clamp(c->adapt_yf[i] + (a * (y[i] - c->adapt_yf[i])), TSA_ADAPT_SIGNAL_LIMIT);
     }
-    for (k = 0; k < 18; ++k) c->adapt_Yf[k] = tsa_clamp(c->adapt_Yf[k] + a * (Y[k] - c->adapt_Yf[k]), TSA_ADAPT_SIGNAL_LIMIT);
-    for (j = 0; j < 9; ++j)                                     /* P Yf^T, 9 x 2 */
+    for (k = 0; k < 18; ++k) {
+        c->adapt_Yf[k] = tsa_clamp(c->adapt_Yf[k] + (a * (Y[k] - c->adapt_Yf[k])), TSA_ADAPT_SIGNAL_LIMIT);
+    }
+    for (j = 0; j < 9; ++j) {                                   /* P Yf^T, 9 x 2 */
         for (i = 0; i < 2; ++i) {
             tsa_real acc = TSA_C(0.0);
-            for (k = 0; k < 9; ++k) acc += c->adapt_P[j * 9 + k] * c->adapt_Yf[i + 2 * k];
-            PYt[j * 2 + i] = acc;
-        }
-    for (i = 0; i < 2; ++i)                                     /* S = lambda sigma_tau^2 I + Yf P Yf^T */
-        for (k = 0; k < 2; ++k) {
-            tsa_real acc = i == k ? TSA_ADAPT_FORGETTING * TSA_ADAPT_SIGMA_TAU * TSA_ADAPT_SIGMA_TAU : TSA_C(0.0);
-            for (j = 0; j < 9; ++j) acc += c->adapt_Yf[i + 2 * j] * PYt[j * 2 + k];
-            S[i * 2 + k] = acc;
-        }
-    det = S[0] * S[3] - S[1] * S[2];
-    if (!(det > TSA_ADAPT_DET_MIN)) return 0u;             /* no information this period (or a P gone astray) */
-    for (j = 0; j < 9; ++j) {                                   /* K = P Yf^T S^-1 */
-        K[j * 2] = (PYt[j * 2] * S[3] - PYt[j * 2 + 1] * S[2]) / det;
-        K[j * 2 + 1] = (PYt[j * 2 + 1] * S[0] - PYt[j * 2] * S[1]) / det;
-    }
-    e0 = c->adapt_yf[0];
-    e1 = c->adapt_yf[1];
-    for (j = 0; j < 9; ++j) { e0 -= c->adapt_Yf[2 * j] * c->adapt_pi_raw[j]; e1 -= c->adapt_Yf[1 + 2 * j] * c->adapt_pi_raw[j]; }
-    for (j = 0; j < 9; ++j) {                                   /* within the file's pi_b +- ADAPT_RAW_LIMIT sigma */
-        const tsa_real lim = TSA_ADAPT_RAW_LIMIT * tsa_pi_sigma[j];
-        const tsa_real v = c->adapt_pi_raw[j] + (K[j * 2] * e0 + K[j * 2 + 1] * e1);
-        c->adapt_pi_raw[j] = v > tsa_pi_file[j] + lim ? tsa_pi_file[j] + lim : (v < tsa_pi_file[j] - lim ? tsa_pi_file[j] - lim : v);
-    }
-    for (j = 0; j < 9; ++j) trace += (c->adapt_P[j * 10] - (K[j * 2] * PYt[j * 2] + K[j * 2 + 1] * PYt[j * 2 + 1]))
-                                     * tsa_pi_inv_var[j];
-    {   /* P <- (P - K Yf P) / lambda (Yf P = (P Yf^T)^T): symmetric, so the upper triangle, mirrored; forgetting,
-         * but never above the prior */
-        const tsa_real g = trace < TSA_C(9.0) ? TSA_C(1.0) / TSA_ADAPT_FORGETTING : TSA_C(1.0);
-        for (j = 0; j < 9; ++j)
-            for (k = j; k < 9; ++k) {
-                const tsa_real v = (c->adapt_P[j * 9 + k] - (K[j * 2] * PYt[k * 2] + K[j * 2 + 1] * PYt[k * 2 + 1])) * g;
-                const tsa_real bounded = tsa_clamp(v, TSA_ADAPT_P_LIMIT * tsa_pi_sigma[j] * tsa_pi_sigma[k]);
-                c->adapt_P[j * 9 + k] = bounded;
-                c->adapt_P[k * 9 + j] = bounded;
+            for (k = 0; k < 9; ++k) {
+                acc += c->adapt_P[(j * 9) + k] * c->adapt_Yf[i + (2 * k)];
             }
+            PYt[(j * 2) + i] = acc;
+        }
     }
-    for (j = 0; j < 9; ++j) {
-        const tsa_real sigma = tsa_pi_sigma[j];
-        const tsa_real raw = c->adapt_pi_raw[j];
-        const tsa_real dev = raw - tsa_pi_file[j];
-        tsa_real target = tsa_pi_file[j] + tsa_clamp(dev, TSA_ADAPT_RANGE * sigma);
-        tsa_real step;
-        if (!tsa_is_finite(raw) || tsa_abs(dev) > TSA_ADAPT_FAULT_RANGE * sigma) faults |= TSA_FAULT_ADAPT;
-        if (j >= 3 && j < 6 && target < TSA_ADAPT_J_MIN) target = TSA_ADAPT_J_MIN;
-        step = tsa_clamp(target - c->adapt_pi[j], TSA_ADAPT_RATE * sigma * (TSA_DT * (tsa_real)TSA_ADAPT_EVERY));
-        if (tsa_is_finite(step)) c->adapt_pi[j] += step;
-        c->adapt_pi[j] = c->adapt_pi[j] < tsa_pi_used_lo[j] ? tsa_pi_used_lo[j]
-                       : (c->adapt_pi[j] > tsa_pi_used_hi[j] ? tsa_pi_used_hi[j] : c->adapt_pi[j]);
+    for (i = 0; i < 2; ++i) {                                   /* S = lambda sigma_tau^2 I + Yf P Yf^T */
+        for (k = 0; k < 2; ++k) {
+            tsa_real acc = (i == k) ? (TSA_ADAPT_FORGETTING * TSA_ADAPT_SIGMA_TAU * TSA_ADAPT_SIGMA_TAU) : TSA_C(0.0);
+            for (j = 0; j < 9; ++j) {
+                acc += c->adapt_Yf[i + (2 * j)] * PYt[(j * 2) + k];
+            }
+            S[(i * 2) + k] = acc;
+        }
+    }
+    det = (S[0] * S[3]) - (S[1] * S[2]);
+    if (det > TSA_ADAPT_DET_MIN) {                        /* else no information this period (or a P gone astray) */
+        faults = tsa_adapt_gain(c, PYt, S, det);
+    }
+    return faults;
+}
+
+/* The estimator's schedule: primed at the first tracking step, then one step every ADAPT_EVERY periods. */
+static uint32_t tsa_adapt_update(tsa_controller *c, const tsa_measurement *m) {
+    uint32_t faults = 0u;
+    if (!c->adapt_primed) {
+        c->adapt_prev_rate[0] = m->theta_dot[0];
+        c->adapt_prev_rate[1] = m->theta_dot[1];
+        c->adapt_primed = 1u;
+        c->adapt_count = 0u;
+    } else {
+        ++c->adapt_count;
+        if (c->adapt_count >= TSA_ADAPT_EVERY) {          /* the estimator runs every ADAPT_EVERY periods */
+            c->adapt_count = 0u;
+            faults = tsa_adapt_rls(c, m);
+        }
     }
     return faults;
 }
 
 void tsa_controller_adapt_estimate(const tsa_controller *c, tsa_real pi_b[9]) {
     int j;
-    for (j = 0; j < 9; ++j) pi_b[j] = c->adapt_pi[j];
+    for (j = 0; j < 9; ++j) {
+        pi_b[j] = c->adapt_pi[j];
+    }
 }
 
 #if TSA_FEEDFORWARD
@@ -437,7 +517,7 @@ static void tsa_adapt_torque(tsa_controller *c, const tsa_real theta[2], const t
     for (j = 0; j < 9; ++j) {
         const tsa_real d = c->adapt_pi[j] - tsa_pi_file[j];
         tau[0] += Y[2 * j] * d;
-        tau[1] += Y[1 + 2 * j] * d;
+        tau[1] += Y[1 + (2 * j)] * d;
     }
 }
 #endif
@@ -464,12 +544,18 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
 #endif
     arg[0] = q; arg[1] = sp->qd; arg[2] = sp->qdd; arg[3] = &c->f_min; arg[4] = offset;
     res[0] = length; res[1] = h; res[2] = force;
-    if (col == 0) (void)triad_feedforward_col1(arg, res, c->iw, c->w, 0);
-    else if (col == 1) (void)triad_feedforward_col2(arg, res, c->iw, c->w, 0);
-    else (void)triad_feedforward_col3(arg, res, c->iw, c->w, 0);
+    if (col == 0) {
+        (void)triad_feedforward_col1(arg, res, c->iw, c->w, 0);
+    } else if (col == 1) {
+        (void)triad_feedforward_col2(arg, res, c->iw, c->w, 0);
+    } else {
+        (void)triad_feedforward_col3(arg, res, c->iw, c->w, 0);
+    }
     for (n = 0; n < 3; ++n) {
         tsa_real rate = TSA_C(0.0);
-        if (c->ff_primed && h[n] > TSA_FF_H_MIN) rate = -(length[n] - c->ff_length[n]) * TSA_RATE / h[n];
+        if (c->ff_primed && (h[n] > TSA_FF_H_MIN)) {
+            rate = -(length[n] - c->ff_length[n]) * TSA_RATE / h[n];
+        }
         ff[n] = rate;          /* C4 clamps the sum; a NaN leaves that command at 0 */
         c->ff_length[n] = length[n];
     }
@@ -502,11 +588,11 @@ static void tsa_observe(tsa_controller *c, const tsa_measurement *m, const tsa_r
             c->obs_integral[i] = TSA_C(0.0);
             c->obs_r[i] = TSA_C(0.0);
         } else {
-            c->obs_integral[i] += TSA_DT * (TSA_C(0.5) * (c->obs_rhs[i] + rhs[i]) + c->obs_r[i]);
+            c->obs_integral[i] += TSA_DT * ((TSA_C(0.5) * (c->obs_rhs[i] + rhs[i])) + c->obs_r[i]);
             c->obs_r[i] = TSA_OBSERVER_GAIN * (p[i] - c->obs_p0[i] - c->obs_integral[i]);
         }
         c->obs_rhs[i] = rhs[i];
-        if (!c->contact && tsa_abs(c->obs_r[i]) > TSA_CONTACT_THRESHOLD) {
+        if (!c->contact && (tsa_abs(c->obs_r[i]) > TSA_CONTACT_THRESHOLD)) {
             c->contact = 1u;
             c->contact_hold[0] = m->theta[0];
             c->contact_hold[1] = m->theta[1];
@@ -538,15 +624,18 @@ static void tsa_observer_output(const tsa_controller *c, tsa_output *out) {
 static int tsa_pretension(tsa_controller *c, const tsa_measurement *m, const tsa_real model[3],
                              const tsa_real F[9], const tsa_real det[3], tsa_real target[3]) {
     const int col = tsa_select_column(F, c->f_min);
-    const int sel = col < 0 ? 0 : col;   /* the column read: never -1 (no column is never held) */
-    const int held = col >= 0 && tsa_abs(det[sel]) > TSA_DET_MIN && tsa_column_admissible(F, sel, c->f_min);
+    const int sel = (col < 0) ? 0 : col;   /* the column read: never -1 (no column is never held) */
+    const bool held = (col >= 0) && (tsa_abs(det[sel]) > TSA_DET_MIN) && tsa_column_admissible(F, sel, c->f_min);
     int i;
     int done = 1;
     for (i = 0; i < 3; ++i) {
-        target[i] = held && F[i + 3 * sel] > c->f_min ? F[i + 3 * sel] : c->f_min;
-        if (m->force[i] >= target[i] - TSA_PRETENSION_TOL) c->tensioned[i] = 1u;
-        if (!c->tensioned[i] && m->force[i] < TSA_SLACK_FORCE && model[i] >= TSA_C(0.5) * c->f_min)
+        target[i] = (held && (F[i + (3 * sel)] > c->f_min)) ? F[i + (3 * sel)] : c->f_min;
+        if (m->force[i] >= (target[i] - TSA_PRETENSION_TOL)) {
+            c->tensioned[i] = 1u;
+        }
+        if (!c->tensioned[i] && (m->force[i] < TSA_SLACK_FORCE) && (model[i] >= (TSA_C(0.5) * c->f_min))) {
             c->faults |= TSA_FAULT_SLACK;
+        }
         done &= c->tensioned[i];
     }
     c->pretensioned = (uint8_t)done;
@@ -561,8 +650,8 @@ static tsa_real tsa_pretension_command(tsa_real target, const tsa_measurement *m
 /* What goes to the motor: the deadband compensator, then the velocity limit; never a NaN
  * (a huge but finite force error can overflow k_ps (f - f_hat)). */
 static tsa_real tsa_motor_command(tsa_real cmd) {
-    cmd = tsa_clamp(tsa_deadband(cmd), TSA_MAX_VELOCITY);
-    return cmd == cmd ? cmd : TSA_C(0.0);   /* the clamp took +-inf to the limit: only a NaN is left */
+    const tsa_real limited = tsa_clamp(tsa_deadband(cmd), TSA_MAX_VELOCITY);
+    return (limited == limited) ? limited : TSA_C(0.0);   /* the clamp took +-inf to the limit: only a NaN is left */
 }
 
 /* C4 for the selected column col (0..2, admissible, det above DET_MIN, tau finite): the outputs of a
@@ -580,7 +669,7 @@ static void tsa_cascade_output(tsa_controller *c, const tsa_setpoint *sp, const 
     out->torque[0] = tau[0];
     out->torque[1] = tau[1];
     for (i = 0; i < 3; ++i) {
-        const tsa_real f = F[i + 3 * col];
+        const tsa_real f = F[i + (3 * col)];
         tsa_real cmd = TSA_KPS * (f - m->force[i]);               /* C4 */
 #if TSA_FEEDFORWARD
         cmd += ff[i];
@@ -610,12 +699,15 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 #endif
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
+    const tsa_setpoint *follow = sp;   /* the setpoint C1 follows: sp, or the angle held at a contact */
     int i;
     int col = -1;
-    int pretension = 0;
+    bool pretension = false;
 
     (void)memset(out, 0, sizeof(*out));
-    if (!tsa_inputs_finite(sp, m)) c->faults |= TSA_FAULT_NONFINITE;
+    if (!tsa_inputs_finite(sp, m)) {
+        c->faults |= TSA_FAULT_NONFINITE;
+    }
     tsa_ramp_f_min(c);
 
 #if TSA_OBSERVER
@@ -639,13 +731,13 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
         }
 #endif
 #if TSA_ON_CONTACT_STOP || TSA_ON_CONTACT_COMPLY
-        if (c->contact) {                          /* hold the angle at contact: the setpoint frozen there */
+        if (c->contact != 0u) {                    /* hold the angle at contact: the setpoint frozen there */
             held.q[0] = c->contact_hold[0]; held.q[1] = c->contact_hold[1];
             held.qd[0] = TSA_C(0.0);
             held.qd[1] = TSA_C(0.0);
             held.qdd[0] = TSA_C(0.0);
             held.qdd[1] = TSA_C(0.0);
-            sp = &held;
+            follow = &held;
         }
 #endif
     }
@@ -666,13 +758,17 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
             u[0] = TSA_C(0.0);
             u[1] = TSA_C(0.0);
             (void)TSA_CASCADE(arg, res, c->iw, c->w, 0);                 /* the model tensions, at u = 0 */
-            pretension = !tsa_pretension(c, m, model, F, det, target);
+            pretension = (tsa_pretension(c, m, model, F, det, target) == 0);
         }
         if (!pretension) {
-            tsa_joint_pid(c, sp, m, u);                              /* C1 */
+            tsa_joint_pid(c, follow, m, u);                          /* C1 */
 #if TSA_ADAPT
-            if (c->tracking[0] && c->tracking[1]) c->faults |= tsa_adapt_update(c, m);
-            for (i = 0; i < 9; ++i) dpi[i] = c->adapt_pi[i] - tsa_pi_file[i];
+            if (c->tracking[0] && c->tracking[1]) {
+                c->faults |= tsa_adapt_update(c, m);
+            }
+            for (i = 0; i < 9; ++i) {
+                dpi[i] = c->adapt_pi[i] - tsa_pi_file[i];
+            }
             arg[6] = dpi;
 #if TSA_OBSERVER
             arg[7] = m->force;
@@ -689,22 +785,21 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
 
         /* Nested in the branch that called the cascade, and the outputs in the else of col < 0: tau and F
          * are set and col is an index on every path into the reads (no analysis has to relate them). */
-        if (c->faults == 0u && pretension) {
+        if ((c->faults == 0u) && pretension) {
             for (i = 0; i < 3; ++i) {
                 out->force_setpoint[i] = target[i];
                 out->motor_command[i] = tsa_motor_command(tsa_pretension_command(target[i], m, i));
             }
-            tsa_observer_output(c, out);
-            out->faults = c->faults;
-            return out->faults;
-        }
-        if (c->faults == 0u) {
+        } else if (c->faults == 0u) {
             col = tsa_select_column(F, c->f_min);
-            if (col < 0 || !(tsa_abs(det[col]) > TSA_DET_MIN) || !tsa_is_finite(tau[0]) || !tsa_is_finite(tau[1])
-                || !tsa_column_admissible(F, col, c->f_min))
+            if ((col < 0) || !(tsa_abs(det[col]) > TSA_DET_MIN) || !tsa_is_finite(tau[0]) || !tsa_is_finite(tau[1])
+                || !tsa_column_admissible(F, col, c->f_min)) {
                 c->faults |= TSA_FAULT_ALLOCATION;
-            else
-                tsa_cascade_output(c, sp, m, tau, F, col, out);
+            } else {
+                tsa_cascade_output(c, follow, m, tau, F, col, out);
+            }
+        } else {
+            /* a fault: every command stays 0 */
         }
     }
     tsa_observer_output(c, out);

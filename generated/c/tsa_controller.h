@@ -25,9 +25,14 @@ extern "C" {
 #endif
 
 /* Setpoint: rad, rad/s, rad/s^2 per joint axis (roll, pitch). */
-typedef struct { tsa_real q[TSA_N_JOINTS], qd[TSA_N_JOINTS], qdd[TSA_N_JOINTS]; } tsa_setpoint;
 typedef struct {
-    tsa_real theta[TSA_N_JOINTS], theta_dot[TSA_N_JOINTS]; /* joint (roll, pitch): rad, rad/s */
+    tsa_real q[TSA_N_JOINTS];
+    tsa_real qd[TSA_N_JOINTS];
+    tsa_real qdd[TSA_N_JOINTS];
+} tsa_setpoint;
+typedef struct {
+    tsa_real theta[TSA_N_JOINTS];          /* joint (roll, pitch): rad */
+    tsa_real theta_dot[TSA_N_JOINTS];      /* rad/s */
     tsa_real force[TSA_N_STRINGS];         /* load cells, N: top, left, right */
     tsa_real motor_angle[TSA_N_STRINGS];   /* rad */
 } tsa_measurement;
