@@ -81,13 +81,13 @@ def test_committed_bundle_is_proven(tmp_path):
 
 @needs_frama_c
 def test_a_negative_index_is_found(tmp_path):
-    """The pretension reading F[i + 3 * col] with col possibly -1 (before issue 30): EVA must say so."""
+    """The pretension reading F[i + (3 * col)] with col possibly -1 (before issue 30): EVA must say so."""
     c_dir = tmp_path / "c"
     shutil.copytree(ROOT / "generated" / "c", c_dir)
     src = c_dir / "tsa_controller.c"
     text = src.read_text()
-    assert text.count("F[i + 3 * sel]") == 2
-    src.write_text(text.replace("F[i + 3 * sel]", "F[i + 3 * col]"))
+    assert text.count("F[i + (3 * sel)]") == 2
+    src.write_text(text.replace("F[i + (3 * sel)]", "F[i + (3 * col)]"))
     r = _eva(c_dir, tmp_path)
     assert r.ok and not r.proven
-    assert any(f == "tsa_controller.c" and "3 * col" in text for f, _, text in r.where), r.where
+    assert any(f == "tsa_controller.c" and "(3 * col)" in text for f, _, text in r.where), r.where
