@@ -115,8 +115,11 @@ def test_sweep_on_the_cluster_finds_the_f_min_range_gain(scheduler, tmp_path):
     assert b["range_deg"] > a["range_deg"] + 1.0
 
 
-def test_bad_input_is_one_line_exit_2(tmp_path):
-    """An unreachable scheduler, an unknown key, an empty range: one line on stderr, exit 2, no output."""
+def test_bad_input_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
+    """An unreachable scheduler, an unknown key, an empty range: one line on stderr, exit 2, no output
+    (the CLI's main in this process: the same code as ``python -m validate``, without four interpreter starts)."""
+    from validate.__main__ import main
+    monkeypatch.chdir(PARAMS.parent)
     cases = [
         ["montecarlo", "--samples", "2", "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--out", str(tmp_path / "a")],
         ["sweep", "geometry.colour=1:2:2", "--out", str(tmp_path / "b")],
@@ -124,9 +127,13 @@ def test_bad_input_is_one_line_exit_2(tmp_path):
         ["montecarlo", "--samples", "0", "--out", str(tmp_path / "d")],
     ]
     for args in cases:
-        r = subprocess.run([sys.executable, "-m", "validate", *args], capture_output=True, text=True, cwd=PARAMS.parent)
-        lines = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
-        assert r.returncode == 2 and len(lines) == 1, (args, r.stderr)
+        try:
+            rc = main(args)
+        except SystemExit as exit_:          # argparse's own refusals exit
+            rc = exit_.code
+        err = capsys.readouterr().err
+        lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
+        assert rc == 2 and len(lines) == 1, (args, err)
         assert not (tmp_path / args[-1].rsplit("/", 1)[-1]).exists()
 
 

@@ -28,8 +28,10 @@ def _one_line_naming_a_key(reason: str) -> bool:
 def sampled(tmp_path_factory):
     docs = sample(load_space(), 6, SEED)
     out = tmp_path_factory.mktemp("zoo")
-    doc = zoo.zoo(ROOT / "params" / "space.toml", 6, SEED, out, workers=2, identify=2, targets=1, designs=docs,
-                  short=True)
+    # the identification on two velocity designs with l2 > 0, every target on the current-mode one: the slow
+    # stages on different designs, so the two workers share them
+    doc = zoo.zoo(ROOT / "params" / "space.toml", 6, SEED, out, workers=2, identify={"zoo_4_1", "zoo_4_3"},
+                  targets={"zoo_4_0"}, designs=docs, short=True)
     print("\n".join(f"{r['name']} {r['metrics']['mode']} {r['status']}: {r['reason']}" for r in doc["designs"]))
     return docs, doc
 
@@ -69,6 +71,8 @@ def test_identification_recovers_strings_and_first_moment(sampled):
     """On the identified designs (l2 > 0 included): K_L and r_s within 3 %, the first moment within 5 %."""
     docs, doc = sampled
     rows = [r for r in doc["designs"] if "identify" in r["metrics"]]
+    assert {r["name"] for r in rows} == {"zoo_4_1", "zoo_4_3"}
+    assert all(r["params"]["geometry"]["l2"] > 0.01 for r in rows)
     for r in rows:
         ident = r["metrics"]["identify"]
         assert ident["stiffness_rel_error"] <= zoo.GOALS["strings_rel_error"], (r["name"], ident)

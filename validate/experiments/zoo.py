@@ -20,6 +20,7 @@ import io
 import math
 import time
 import traceback
+from collections.abc import Collection
 from pathlib import Path
 
 import numpy as np
@@ -186,12 +187,22 @@ def ordered(rows: list[dict]) -> list[dict]:
                                        -(r["metrics"].get("both", {}).get("max_error_deg") or 0.0), r["name"]))
 
 
+def _chosen(which: int | Collection[str] | None, index: int, name: str) -> bool:
+    """Whether design ``index`` (called ``name``) is among ``which``: all (None), the first n (an int), or by name."""
+    if which is None:
+        return True
+    if isinstance(which, int):
+        return index < which
+    return name in which
+
+
 def zoo(space_path: Path | str, samples: int, seed: int, out: Path, scheduler: str | None = None, workers: int = 2,
-        identify: int | None = None, targets: int | None = None, progress=None, designs: list[dict] | None = None,
-        short: bool = False) -> dict:
+        identify: int | Collection[str] | None = None, targets: int | Collection[str] | None = None, progress=None,
+        designs: list[dict] | None = None, short: bool = False) -> dict:
     """Every sampled design on Dask (a LocalCluster of ``workers`` processes, or ``scheduler``): zoo.json's document.
-    ``identify`` and ``targets``: how many of the designs (the first) also go through the identification and
-    every target (None: all); ``designs`` replaces the sample; short: the scenarios' first seconds only."""
+    ``identify`` and ``targets``: how many of the designs (the first), or which (by name), also go through the
+    identification and every target (None: all); ``designs`` replaces the sample; short: the scenarios' first
+    seconds only."""
     from distributed import as_completed
 
     from derive.space import load_space, sample
@@ -204,8 +215,8 @@ def zoo(space_path: Path | str, samples: int, seed: int, out: Path, scheduler: s
     rows = []
     try:
         n = len(docs)
-        futures = [client.submit(run_design, doc, str(directory), i < (n if identify is None else identify),
-                                 i < (n if targets is None else targets), short, pure=False)
+        futures = [client.submit(run_design, doc, str(directory), _chosen(identify, i, doc["name"]),
+                                 _chosen(targets, i, doc["name"]), short, pure=False)
                    for i, doc in enumerate(docs)]
         for f in as_completed(futures):
             rows.append(f.result())
