@@ -104,3 +104,58 @@ def test_cached_functions_generate_the_same_c_as_a_fresh_derivation(tmp_path):
     heavier = parse(dict(p.raw, follower=dict(p.raw["follower"], mass=p.raw["follower"]["mass"] * 2)), "heavy.toml")
     assert fs._key(heavier) != fs._key(p)
     assert fs._key(parse(p.raw, "elsewhere.toml")) == fs._key(p)    # where the file was read from is not part of it
+
+
+def _fake_search(calls: list, radius: float, seconds: float = 0.0):
+    """A stand-in for tuning.synthesize that counts its calls (the real search takes seconds to minutes)."""
+    import time
+    from types import SimpleNamespace
+
+    from derive.params import Gains
+
+    def synthesize(p, functions, progress=None):
+        calls.append(p.name)
+        time.sleep(seconds)
+        return SimpleNamespace(kps=123.0, kw=0.0, windup=Gains(10.0, 20.0, 3.0), tracking=Gains(40.0, 80.0, 6.0),
+                               omega=2.0, robust_radius=radius, searched=1, windup_ratio=0.5, motor_damping=0.7,
+                               c1_damping=None, limit=f"best robust spectral radius {radius}")
+    return synthesize
+
+
+def test_a_refusal_is_cached_and_refused_again_with_the_same_line(tmp_path, monkeypatch):
+    """A refused file costs its search once: the second resolve (or a renamed copy's) raises the same line
+    without searching (a refusal searches every fallback, minutes for some zoo designs)."""
+    from derive.synthesis import tuning
+    calls: list = []
+    monkeypatch.setattr(tuning, "synthesize", _fake_search(calls, 1.004))
+    p = load(PARAMS / "paper_auto.toml")
+    with pytest.raises(rs.SynthesisError) as first:
+        rs.resolve(p, functions={}, cache=tmp_path)
+    with pytest.raises(rs.SynthesisError) as again:
+        rs.resolve(p, functions={}, cache=tmp_path)
+    assert calls == ["paper_auto"] and str(again.value) == str(first.value)
+    assert "best robust spectral radius 1.004" in str(again.value)
+    copy = parse({**p.raw, "name": "renamed"}, source="renamed.toml")
+    with pytest.raises(rs.SynthesisError, match=r"^renamed\.toml: .*1\.004\)$"):
+        rs.resolve(copy, functions={}, cache=tmp_path)
+    assert calls == ["paper_auto"]
+
+
+def test_one_search_per_key_when_two_ask_at_once(tmp_path, monkeypatch):
+    """Two callers of the same key at the same time (the suite's workers, a zoo's): the second waits for the
+    first's entry instead of searching again, and both get its gains."""
+    import threading
+
+    from derive.synthesis import tuning
+    calls: list = []
+    monkeypatch.setattr(tuning, "synthesize", _fake_search(calls, 0.9, seconds=0.5))
+    p = load(PARAMS / "paper_auto.toml")
+    got: list = []
+    threads = [threading.Thread(target=lambda: got.append(rs.resolve(p, functions={}, cache=tmp_path)))
+               for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(calls) == 1 and len(got) == 2
+    assert got[0].control.kps == got[1].control.kps == 123.0

@@ -4,13 +4,18 @@ The synthesized gains are a pure function of the file's content and the synthesi
 so they are cached under ``build/synthesis/`` by the hash of both (derive.cache_key: the file's content
 less its name, and every module of derive/ and template, since the gains depend on the whole model): a
 second generation of the same file, or of a renamed copy, reuses them (bit for bit the same numbers)
-instead of searching again.
+instead of searching again. A refusal is as deterministic as a success and costs more (every fallback is
+searched before it), so it is cached too: the same file is refused again at once, with the same line. One
+process synthesizes a key at a time (an advisory lock per key: the suite's workers, a zoo's Dask workers and
+``make -j`` that want the same gains wait for the first instead of searching twice).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -28,9 +33,8 @@ def _key(p: Params) -> str:
     return cache_key(json.dumps({k: v for k, v in p.raw.items() if k != "name"}, sort_keys=True, default=str))
 
 
-def _cached(cache: Path, p: Params) -> Path | None:
+def _cached(cache: Path, p: Params, key: str) -> Path | None:
     """The cache entry of p's key, under whichever file's name it was written first."""
-    key = _key(p)
     own = cache / f"{p.name}-{key}.json"
     return own if own.exists() else next(iter(sorted(cache.glob(f"*-{key}.json"))), None)
 
@@ -39,17 +43,61 @@ def with_gains(p: Params, kps: float, kw: float, windup: Gains, tracking: Gains)
     return replace(p, control=replace(p.control, kps=kps, kw=kw, windup=windup, tracking=tracking))
 
 
+@contextlib.contextmanager
+def _exclusive(lock: Path) -> Iterator[None]:
+    """Hold an advisory lock on ``lock`` (POSIX flock; none where fcntl is missing): one synthesis per key."""
+    try:
+        import fcntl
+    except ImportError:                                    # not POSIX: concurrent searches only cost time
+        yield
+        return
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with lock.open("a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _write(path: Path, doc: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp")       # readers never see half a file
+    tmp.write_text(json.dumps(doc, indent=1))
+    tmp.replace(path)
+
+
 def resolve(p: Params, functions=None, cache: Path | None = CACHE, progress=None) -> Params:
     """p with every gain a number: unchanged for ``gains = "manual"``; for ``"auto"`` the
     gains of derive.synthesis.tuning.synthesize (functions: the model's CasADi functions by
     name; built from p when None). Raises SynthesisError when no gain set holds the loop."""
     if p.control.gains != "auto":
         return p
-    path = cache / f"{p.name}-{_key(p)}.json" if cache else None
-    hit = _cached(cache, p) if cache else None
-    if hit is not None:
-        d = json.loads(hit.read_text())
-        return with_gains(p, d["kps"], d["kw"], Gains(**d["windup"]), Gains(**d["tracking"]))
+    if cache is None:
+        return _with_entry(p, _synthesize(p, functions, progress))
+    key = _key(p)
+    with _exclusive(cache / f"{key}.lock"):
+        hit = _cached(cache, p, key)
+        if hit is not None:
+            d = json.loads(hit.read_text())
+        else:
+            try:
+                d = _synthesize(p, functions, progress)
+            except SynthesisError as err:
+                _write(cache / f"{p.name}-{key}.json", {"refused": err.reason})
+                raise
+            _write(cache / f"{p.name}-{key}.json", d)
+    if "refused" in d:
+        raise SynthesisError(p.source or p.name, None, d["refused"])
+    return _with_entry(p, d)
+
+
+def _with_entry(p: Params, d: dict) -> Params:
+    return with_gains(p, d["kps"], d["kw"], Gains(**d["windup"]), Gains(**d["tracking"]))
+
+
+def _synthesize(p: Params, functions, progress) -> dict:
+    """The search (derive.synthesis.tuning) as a cache entry; SynthesisError when nothing holds."""
     from .tuning import NoOperatingPoint, synthesize
     if functions is None:
         from ..functions import build_functions
@@ -60,15 +108,9 @@ def resolve(p: Params, functions=None, cache: Path | None = CACHE, progress=None
         raise SynthesisError(p.source or p.name, None, str(err)) from None
     if not auto.robust_radius < 1:
         raise SynthesisError(p.source or p.name, auto)
-    d = {"kps": auto.kps, "kw": auto.kw, "windup": vars(auto.windup), "tracking": vars(auto.tracking),
-         "omega": auto.omega, "robust_radius": auto.robust_radius, "searched": auto.searched,
-         "windup_ratio": auto.windup_ratio, "motor_damping": auto.motor_damping, "c1_damping": auto.c1_damping}
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp")       # several processes may synthesize at once
-        tmp.write_text(json.dumps(d, indent=1))
-        tmp.replace(path)
-    return with_gains(p, auto.kps, auto.kw, auto.windup, auto.tracking)
+    return {"kps": auto.kps, "kw": auto.kw, "windup": vars(auto.windup), "tracking": vars(auto.tracking),
+            "omega": auto.omega, "robust_radius": auto.robust_radius, "searched": auto.searched,
+            "windup_ratio": auto.windup_ratio, "motor_damping": auto.motor_damping, "c1_damping": auto.c1_damping}
 
 
 class SynthesisError(RuntimeError):
@@ -76,7 +118,8 @@ class SynthesisError(RuntimeError):
 
     def __init__(self, source: str, auto, reason: str = "") -> None:
         self.auto = auto
-        super().__init__(f"{source}: control.gains = \"auto\": no stable gain set found ({reason or auto.limit})")
+        self.reason = reason or auto.limit            # the part in parentheses: of the file's content, not its path
+        super().__init__(f"{source}: control.gains = \"auto\": no stable gain set found ({self.reason})")
 
     def __reduce__(self):
         """Picklable as its message (a worker process's refusal reaches the parent as this error)."""
@@ -87,4 +130,5 @@ def _synthesis_error_from_message(message: str) -> SynthesisError:
     err = SynthesisError.__new__(SynthesisError)
     RuntimeError.__init__(err, message)
     err.auto = None
+    err.reason = message.split("no stable gain set found (", 1)[-1].rstrip(")")
     return err
