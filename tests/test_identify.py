@@ -74,16 +74,21 @@ def _file(name: str):
     return FIXTURES.get(name, PARAMS / f"{name}.toml")
 
 
-def _excite_log(plant_name: str, tmp_path, engine: str = "compiled", drive_first_order: bool = False):
-    """The excite run (noisy IMU and load cells) of the plant file on EXCITE_GAINS, as a CSV log."""
+def _excite_gains(plant_name: str) -> dict:
+    """EXCITE_GAINS' k_ps and pole as manual gains (C1's windup pole at half the tracking one)."""
     from derive.synthesis.tuning import pid_from_pole
-    sc = SCENARIOS["excite"]
     kps, omega = EXCITE_GAINS[plant_name]
     gains = {"control.kps": kps, "control.gains": "manual"}
     for mode, pole in (("windup", omega / 2), ("tracking", omega)):
         g = pid_from_pole(pole)
         gains.update({f"control.{mode}.kp": g.kp, f"control.{mode}.ki": g.ki, f"control.{mode}.kd": g.kd})
-    pf = runner.variant(_file(plant_name), gains, f"{plant_name}_excite_gains", runner.CACHE / "tuned")
+    return gains
+
+
+def _excite_log(plant_name: str, tmp_path, engine: str = "compiled", drive_first_order: bool = False):
+    """The excite run (noisy IMU and load cells) of the plant file on EXCITE_GAINS, as a CSV log."""
+    sc = SCENARIOS["excite"]
+    pf = runner.variant(_file(plant_name), _excite_gains(plant_name), f"{plant_name}_excite_gains", runner.CACHE / "tuned")
     truth = load(_file(plant_name))
     plant_p, _ = runner.bundle_for(runner.variant(pf, dict(sc.param_changes), f"{truth.name}_excite_plant",
                                                   runner.CACHE / "variants"))
@@ -161,3 +166,40 @@ def test_identification_with_the_follower_frame_above_the_pivot(tmp_path):
     _check_identified(truth, tmp_path / "id.toml")
     got = load(tmp_path / "id.toml").follower.com
     assert np.max(np.abs(np.array(got) - np.array(truth.follower.com))) < 1e-3, got
+
+
+def test_a_push_during_the_excitation_is_left_out_by_the_logged_estimate(tmp_path):
+    """mass_plus100's excite run with the observer in the bundle and an 8 mN m roll push from 5 s to 7 s that
+    the log's forces know nothing of (tau_act = -J f no longer equals Y_b pi_b there): with the bundle's
+    estimate as the log's two extra columns, the rows above the contact threshold (and the observer's
+    settling) are left out and the follower is identified as without the push; the same log without those
+    columns gives a wrong gravity torque."""
+    import dataclasses
+
+    from validate.experiments.identify import read_log
+    sc = dataclasses.replace(SCENARIOS["excite"], external=((0, 5.0, 7.0, 0.008),))
+    base = _file("mass_plus100")
+    pf = runner.variant(base, {**_excite_gains("mass_plus100"), "control.observer": True}, "mass_plus100_excite_push",
+                        runner.CACHE / "tuned")
+    r = runner.run(sc, pf)
+    assert r.metrics["faults"] == 0
+    log, truth = r.log, load(base)
+    columns = (log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3))
+    with_estimate = write_log(tmp_path / "with.csv", *columns, log.stack("external_torque_estimate", 2))
+    without = write_log(tmp_path / "without.csv", *columns)
+    assert read_log(with_estimate).external_torque.shape == (len(log["t"]), 2) and read_log(without).external_torque is None
+    got = identify(with_estimate, PARAMS / "paper.toml", tmp_path / "with.toml", mass=truth.follower.mass)
+    pushed_rows = int(np.sum((log["t"] >= 5.0) & (log["t"] < 7.0)))
+    assert pushed_rows <= got["external_torque"]["rows_left_out"] <= 2 * pushed_rows, got["external_torque"]
+    _check_identified(truth, tmp_path / "with.toml")
+    identify(without, PARAMS / "paper.toml", tmp_path / "without.toml", mass=truth.follower.mass)
+    with pytest.raises(AssertionError):
+        _check_identified(truth, tmp_path / "without.toml")
+
+
+def test_a_log_with_one_estimate_column_is_one_line(tmp_path):
+    from validate.experiments.identify import LOG_COLUMNS, IdentifyError, read_log
+    bad = tmp_path / "one.csv"
+    bad.write_text(",".join(LOG_COLUMNS + ("external_torque_1",)) + "\n")
+    with pytest.raises(IdentifyError, match=r"optionally followed by 'external_torque_1,external_torque_2'"):
+        read_log(bad)

@@ -1,8 +1,9 @@
 """Offline identification (``python -m validate identify``): a joint's strings and follower from a log.
 
 Input: a CSV log with the header of :data:`LOG_COLUMNS` (s, rad, N, rad; any sample rate; noisy),
-from the harness (``validate run --log DIR``) or from hardware, and a BASE parameter file for what is
-not identified (geometry, l_u, motors, control).
+optionally followed by :data:`ESTIMATE_COLUMNS` (N m: the bundle's external-torque estimate; its rows
+above the contact threshold are left out of step 2), from the harness (``validate run --log DIR``) or
+from hardware, and a BASE parameter file for what is not identified (geometry, l_u, motors, control).
 
 1. Strings, eq. 1: f_n = K_L (lambda_n(theta) - sqrt(l_u^2 - theta_s,n^2 r_s^2)) on the samples
    where the string is taut, for (K_L, r_s) by nonlinear least squares (scipy.optimize.least_squares).
@@ -36,6 +37,11 @@ from derive.params import Params, dump_params, load, parse
 MIN_ROWS = 100          # a log shorter than this cannot excite the regressor
 LOG_COLUMNS = ("t", "theta_1", "theta_2", "force_top", "force_left", "force_right",
                "motor_angle_top", "motor_angle_left", "motor_angle_right")
+# Optional: the bundle's external-torque estimate (PREFIX_controller_external_torque, N m per axis) as two more
+# columns. Rows where it exceeds BASE's contact threshold, and the observer's settling after them, are left
+# out of the follower's fit: a push during the excitation is no part of the follower's dynamics.
+ESTIMATE_COLUMNS = ("external_torque_1", "external_torque_2")
+CONTACT_SETTLE_TIME_CONSTANTS = 3.0     # after a row above the threshold: 3 / K_O s of the estimate's decay
 TAUT_FORCE = 0.5          # N: samples with every tension above this enter the string fit
 SG_WINDOW_S = 0.1         # s: the Savitzky-Golay window (odd number of samples at the log's rate)
 SG_ORDER = 3
@@ -52,6 +58,7 @@ class Log:
     theta: np.ndarray         # n x 2
     force: np.ndarray         # n x 3
     motor_angle: np.ndarray   # n x 3
+    external_torque: np.ndarray | None = None   # n x 2 (N m): the observer's estimate, when the log has it
 
 
 def read_log(path: Path, warn=None) -> Log:
@@ -66,18 +73,19 @@ def read_log(path: Path, warn=None) -> Log:
     except (OSError, UnicodeDecodeError) as err:
         reason = getattr(err, "strerror", None) or "not text"
         raise IdentifyError(f"{where}: expected a readable CSV file ({reason})") from None
-    header = lines[0].strip().split(",") if lines else []
-    if tuple(header) != LOG_COLUMNS:
-        raise IdentifyError(f"{where}: header {','.join(header)!r}: expected {','.join(LOG_COLUMNS)!r}")
+    header = tuple(lines[0].strip().split(",")) if lines else ()
+    if header not in (LOG_COLUMNS, LOG_COLUMNS + ESTIMATE_COLUMNS):
+        raise IdentifyError(f"{where}: header {','.join(header)!r}: expected {','.join(LOG_COLUMNS)!r}, "
+                            f"optionally followed by {','.join(ESTIMATE_COLUMNS)!r}")
     rows, dropped = [], []
     for number, line in enumerate(lines[1:], start=2):             # file line numbers, the header is 1
         if not line.strip():
             continue
         cells = line.split(",")
-        if len(cells) != len(LOG_COLUMNS):
-            raise IdentifyError(f"{where}: line {number}: {len(cells)} values, expected {len(LOG_COLUMNS)}")
+        if len(cells) != len(header):
+            raise IdentifyError(f"{where}: line {number}: {len(cells)} values, expected {len(header)}")
         values = []
-        for column, cell in zip(LOG_COLUMNS, cells):
+        for column, cell in zip(header, cells):
             try:
                 values.append(float(cell))
             except ValueError:
@@ -94,7 +102,7 @@ def read_log(path: Path, warn=None) -> Log:
     data = np.array(rows, float)
     if np.any(np.diff(data[:, 0]) <= 0):
         raise IdentifyError(f"{where}: expected increasing times in column t")
-    return Log(data[:, 0], data[:, 1:3], data[:, 3:6], data[:, 6:9])
+    return Log(data[:, 0], data[:, 1:3], data[:, 3:6], data[:, 6:9], data[:, 9:11] if len(header) > 9 else None)
 
 
 def _stderr(message: str) -> None:
@@ -102,10 +110,29 @@ def _stderr(message: str) -> None:
     print(message, file=sys.stderr)
 
 
-def write_log(path: Path, t, theta, force, motor_angle) -> Path:
-    data = np.column_stack([t, theta, force, motor_angle])
-    np.savetxt(path, data, delimiter=",", header=",".join(LOG_COLUMNS), comments="", fmt="%.10g")
+def write_log(path: Path, t, theta, force, motor_angle, external_torque=None) -> Path:
+    """The CSV log; with ``external_torque`` (n x 2, N m: the observer's estimate) its two columns too."""
+    columns = LOG_COLUMNS if external_torque is None else LOG_COLUMNS + ESTIMATE_COLUMNS
+    data = np.column_stack([t, theta, force, motor_angle, *([] if external_torque is None else [external_torque])])
+    np.savetxt(path, data, delimiter=",", header=",".join(columns), comments="", fmt="%.10g")
     return path
+
+
+def contact_rows(p: Params, log: Log) -> tuple[np.ndarray, float]:
+    """(rows to leave out of the follower's fit, the threshold in N m): where the logged estimate exceeds
+    BASE's contact threshold (derive.model.observer.observer_constants, the bundle's TSA_CONTACT_THRESHOLD)
+    on either axis, widened by the smoothing window before and CONTACT_SETTLE_TIME_CONSTANTS / K_O after."""
+    from derive.model.observer import observer_constants
+    obs = observer_constants(p)
+    above = np.any(np.abs(log.external_torque) > obs["threshold"], axis=1)
+    dt = float(np.median(np.diff(log.t)))
+    before = int(math.ceil(SG_WINDOW_S / dt))
+    after = int(math.ceil(CONTACT_SETTLE_TIME_CONSTANTS / obs["gain"] / dt)) + before
+    marks = np.zeros(len(above) + 1, int)
+    for i in np.flatnonzero(above):                  # difference array: +1 where a left-out span starts
+        marks[max(0, i - before)] += 1
+        marks[min(len(above), i + after + 1)] -= 1
+    return np.cumsum(marks[:-1]) > 0, float(obs["threshold"])
 
 
 def identify_strings(p: Params, fns, log: Log) -> tuple[np.ndarray, np.ndarray, float]:
@@ -136,13 +163,20 @@ def _savgol(x: np.ndarray, dt: float, deriv: int) -> np.ndarray:
     return scipy.signal.savgol_filter(x, n, SG_ORDER, deriv=deriv, delta=dt, axis=0)
 
 
-def identify_follower(p: Params, fns, log: Log) -> dict:
-    """pi_b by least squares on tau = -J_Lambda f = Y_b pi_b, with standard errors, cond(Y) and residual RMS."""
+def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = None) -> dict:
+    """pi_b by least squares on tau = -J_Lambda f = Y_b pi_b, with standard errors, cond(Y) and residual RMS;
+    ``leave_out``: rows (of the log) kept out of the fit after the filtering, e.g. :func:`contact_rows`."""
     dt = float(np.median(np.diff(log.t)))
     theta = _savgol(log.theta, dt, 0)
     theta_dot, theta_ddot = _savgol(log.theta, dt, 1), _savgol(log.theta, dt, 2)
-    keep = slice(int(EDGE_S / dt), len(log.t) - int(EDGE_S / dt))
     n_all = len(log.t)
+    keep = np.zeros(n_all, bool)
+    keep[int(EDGE_S / dt):n_all - int(EDGE_S / dt)] = True
+    if leave_out is not None:
+        keep &= ~leave_out
+        if keep.sum() < MIN_ROWS:
+            raise IdentifyError(f"the log has {int(keep.sum())} rows without an external torque above the contact "
+                                f"threshold: expected at least {MIN_ROWS}")
     J_all = np.array(fns["triad_jacobian"].map(n_all)(theta.T)).reshape(2, 3, n_all, order="F")
     # The same zero-phase filter on both sides of tau = Y pi: what it does to theta_ddot it does to tau.
     tau_all = _savgol(-np.einsum("isk,ks->ki", J_all, log.force), dt, 0)   # n x 2: -J_Lambda f
@@ -217,7 +251,8 @@ def identify(log_path: Path, base_path: Path, out: Path, mass: float | None = No
     fns = {s.name: s.function for s in build_functions(p)}
     strings, strings_std, strings_rms = identify_strings(p, fns, log)
     # J_Lambda depends on the geometry and Y_b on gravity alone: BASE's functions serve the follower fit too.
-    fol = identify_follower(p, fns, log)
+    contact, threshold = contact_rows(p, log) if log.external_torque is not None else (None, None)
+    fol = identify_follower(p, fns, log, leave_out=contact)
     m, rho, inertia, consistent_rms = follower_for(p, fol, mass)
     doc = {**p.raw, "name": f"{p.name}_identified",
            "string": {**p.raw["string"], "stiffness": float(strings[0]), "radius": float(strings[1])},
@@ -235,6 +270,9 @@ def identify(log_path: Path, base_path: Path, out: Path, mass: float | None = No
               "consistent_residual_rms_Nm": consistent_rms,
               "follower": {"mass_kg": float(m), "mass_from": "--mass" if mass is not None else "BASE",
                            "com_m": [float(v) for v in rho], "inertia_kg_m2": doc["follower"]["inertia"]}}
+    if contact is not None:
+        result["external_torque"] = {"threshold_Nm": threshold, "rows_left_out": int(contact.sum()),
+                                     "max_abs_Nm": float(np.max(np.abs(log.external_torque)))}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for path, body in ((out, text), (out.with_suffix(".json"), json.dumps(result, indent=1) + "\n")):
@@ -252,7 +290,8 @@ def identify_run(result, params_file: Path, directory: Path) -> dict:
     directory.mkdir(parents=True, exist_ok=True)
     log = result.log
     csv = directory / f"{result.key}.csv"
-    write_log(csv, log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3))
+    write_log(csv, log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3),
+              log.stack("external_torque_estimate", 2) if result.params.control.observer else None)
     p = load(params_file)
     got = identify(csv, params_file, directory / "identified.toml", mass=p.follower.mass)
     l2 = np.array([0.0, 0.0, p.geometry.l2])
