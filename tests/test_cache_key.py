@@ -159,3 +159,12 @@ def test_one_search_per_key_when_two_ask_at_once(tmp_path, monkeypatch):
         t.join()
     assert len(calls) == 1 and len(got) == 2
     assert got[0].control.kps == got[1].control.kps == 123.0
+
+
+def test_a_refusal_crossing_a_process_keeps_its_reason_whole():
+    """A worker's refusal reaches the parent pickled as its message: the reason, parentheses of its own
+    included, is the one raised (what a cache entry and the CLI line are made of)."""
+    import pickle
+    reason = "no gain set within the sensor-noise bound is stable even in the small (least radius 1.013)"
+    err = pickle.loads(pickle.dumps(rs.SynthesisError("zoo_1_2.toml", None, reason)))
+    assert err.reason == reason and str(err).endswith(f"({reason})")

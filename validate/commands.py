@@ -38,10 +38,8 @@ _notes = notes.harness_notes
 def _write_csv_log(result, path: Path) -> dict:
     """The run as a sensor log (validate identify's CSV format): measured angles and tensions, motor angles;
     returns the identification's regressor condition number on it."""
-    from .experiments.identify import identify_follower, read_log, write_log
-    log = result.log
-    write_log(path, log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3),
-              log.stack("external_torque_estimate", 2) if result.params.control.observer else None)
+    from .experiments.identify import identify_follower, read_log, write_run_log
+    write_run_log(path, result)
     from derive.functions import build_functions
     fns = {s.name: s.function for s in build_functions(result.params)}
     return {"csv_log": str(path), "regressor_condition_number": identify_follower(result.params, fns, read_log(path))[

@@ -130,5 +130,5 @@ def _synthesis_error_from_message(message: str) -> SynthesisError:
     err = SynthesisError.__new__(SynthesisError)
     RuntimeError.__init__(err, message)
     err.auto = None
-    err.reason = message.split("no stable gain set found (", 1)[-1].rstrip(")")
+    err.reason = message.split("no stable gain set found (", 1)[-1].removesuffix(")")   # only the message's own
     return err

@@ -118,6 +118,14 @@ def write_log(path: Path, t, theta, force, motor_angle, external_torque=None) ->
     return path
 
 
+def write_run_log(path: Path, result) -> Path:
+    """A harness run (validate.experiments.runner.run) as the CSV log: the measured angles and tensions, the
+    motor angles and, when its bundle has the observer, the observer's estimate."""
+    log = result.log
+    return write_log(path, log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3),
+                     log.stack("external_torque_estimate", 2) if result.params.control.observer else None)
+
+
 def contact_rows(p: Params, log: Log) -> tuple[np.ndarray, float]:
     """(rows to leave out of the follower's fit, the threshold in N m): where the logged estimate exceeds
     BASE's contact threshold (derive.model.observer.observer_constants, the bundle's TSA_CONTACT_THRESHOLD)
@@ -128,10 +136,10 @@ def contact_rows(p: Params, log: Log) -> tuple[np.ndarray, float]:
     dt = float(np.median(np.diff(log.t)))
     before = int(math.ceil(SG_WINDOW_S / dt))
     after = int(math.ceil(CONTACT_SETTLE_TIME_CONSTANTS / obs["gain"] / dt)) + before
-    marks = np.zeros(len(above) + 1, int)
-    for i in np.flatnonzero(above):                  # difference array: +1 where a left-out span starts
-        marks[max(0, i - before)] += 1
-        marks[min(len(above), i + after + 1)] -= 1
+    rows = np.flatnonzero(above)
+    marks = np.zeros(len(above) + 1, int)            # difference array: +1 where a left-out span starts, -1 past it
+    np.add.at(marks, np.maximum(rows - before, 0), 1)
+    np.add.at(marks, np.minimum(rows + after + 1, len(above)), -1)
     return np.cumsum(marks[:-1]) > 0, float(obs["threshold"])
 
 
@@ -288,10 +296,7 @@ def identify_run(result, params_file: Path, directory: Path) -> dict:
     errors of K_L, r_s and the follower's first moment about the pivot, m (ρ + l2 e_z)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    log = result.log
-    csv = directory / f"{result.key}.csv"
-    write_log(csv, log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3),
-              log.stack("external_torque_estimate", 2) if result.params.control.observer else None)
+    csv = write_run_log(directory / f"{result.key}.csv", result)
     p = load(params_file)
     got = identify(csv, params_file, directory / "identified.toml", mass=p.follower.mass)
     l2 = np.array([0.0, 0.0, p.geometry.l2])

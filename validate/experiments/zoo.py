@@ -214,7 +214,6 @@ def zoo(space_path: Path | str, samples: int, seed: int, out: Path, scheduler: s
     client, cluster = _client(scheduler, workers)
     rows = []
     try:
-        n = len(docs)
         futures = [client.submit(run_design, doc, str(directory), _chosen(identify, i, doc["name"]),
                                  _chosen(targets, i, doc["name"]), short, pure=False)
                    for i, doc in enumerate(docs)]
