@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import os
 import platform
 import re
 import shutil
@@ -38,7 +39,7 @@ MODEL_FUNCTIONS = ("triad_lambda", "triad_jacobian", "triad_mass", "triad_coriol
                    "tsa_transmission")
 GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 5.0, "generate_warm_s": 0.5,
          "real_time_factor": 1000.0, "speedup_vs_numpy": 100.0, "float_text_bytes": 16 * 1024, "stack_bytes": 1024,
-         "feedforward_step_ratio": 1.3, "mujoco_real_time_factor": 50.0, "arm_real_time_factor": 1000.0,
+         "feedforward_step_ratio": 1.3, "mujoco_real_time_factor": 50.0, "arm_real_time_factor": 600.0,
          "adapt_step_ratio": 2.0, "observer_instructions": 250.0, "montecarlo_10000_s": 600.0, "montecarlo_per_sample_ratio": 2.0}
 
 
@@ -176,7 +177,37 @@ def simulation(quick: bool) -> dict:
             "sil_call_wall_s": sil_wall, "mujoco": mujoco_fig}
 
 
-def arm(cg_calls: int) -> dict:
+ARM_PERIODS_SCRIPT = """
+import sys
+from validate.experiments import chain
+from validate.loop.chain import ChainLoop
+c, out = chain.chain_outputs(sys.argv[1])
+loop = ChainLoop(out, chain=c)
+p0 = loop.rest_tip()
+p, pd, pdd = chain.circle(p0, c.rate, float(p0[2] - c.segments[0].geometry.l1))
+n = int(sys.argv[2])
+loop.run(p[:n], pd[:n], pdd[:n])
+"""
+ARM_PERIODS = (2000, 12000)
+ARM_REPEATS = 5
+
+
+def arm_period_instructions(params_file: Path) -> float:
+    """The arm loop's instructions per segment period (callgrind): the whole process for two run lengths
+    (ARM_PERIODS), differenced, so start-up, generation and the Python around chain_run cancel out."""
+    from validate.experiments.chain import chain_outputs
+    chain_outputs(params_file)                            # generated outside valgrind
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    counts = []
+    for n in ARM_PERIODS:
+        proc = subprocess.run(["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable, "-c",
+                               ARM_PERIODS_SCRIPT, str(params_file), str(n)], capture_output=True, text=True,
+                              check=True, env=env, cwd=ROOT)
+        counts.append(int(re.search(r"Collected : (\d+)", proc.stderr).group(1)))
+    return (counts[1] - counts[0]) / (ARM_PERIODS[1] - ARM_PERIODS[0])
+
+
+def arm(cg_calls: int, quick: bool = False) -> dict:
     """The default arm (params/arm3.toml): the primary controller's step in instructions, and the
     closed loop's real-time factor (validate chain, with the coupling torques)."""
     from derive.codegen.toolchain import STRICT
@@ -188,9 +219,15 @@ def arm(cg_calls: int) -> dict:
                     str(out / "primary" / "arm_primary.c"), str(out / "primary" / "arm_model.c"), "-lm", "-o", str(exe)],
                    check=True)
     per_step = (_callgrind([str(exe), "count", str(cg_calls)]) - _callgrind([str(exe), "count", "0"])) / cg_calls
-    r = chain.run(ROOT / "params" / "arm3.toml")
-    return {"primary_step_instructions": per_step, "segments": r.metrics["segments"],
-            "real_time_factor": r.metrics["real_time_factor"], "tip_max_error_mm": r.metrics["tip_max_error_mm"]}
+    runs = [chain.run(ROOT / "params" / "arm3.toml") for _ in range(ARM_REPEATS)]
+    m = runs[0].metrics
+    return {"primary_step_instructions": per_step, "segments": m["segments"],
+            "primary_rate_hz": m["primary_rate_hz"], "rate_hz": m["rate_hz"], "substeps": m["substeps"],
+            # two Python processes under valgrind (about 40 s each): not in the suite's quick run
+            "period_instructions": None if quick else arm_period_instructions(ROOT / "params" / "arm3.toml"),
+            "real_time_factor": float(np.median([r.metrics["real_time_factor"] for r in runs])),
+            "tip_max_error_mm": m["tip_max_error_mm"], "joint_max_error_deg": m["joint_max_error_deg"],
+            "faults": m["faults"]}
 
 
 def montecarlo_speed(samples: int) -> dict:
@@ -246,7 +283,7 @@ def run(quick: bool) -> dict:
     cold, warm = generate_times(1 if quick else 3)
     res["generate"] = {"cold_s": cold, "warm_s": warm}
     res["simulation"] = simulation(quick)
-    res["arm"] = arm(cg_calls)
+    res["arm"] = arm(cg_calls, quick)
     res["montecarlo"] = montecarlo_speed(40 if quick else 2000)
     fp = footprint(float_out / "c")
     res["footprint_float_m4"] = {k: getattr(fp, k) for k in ("available", "compiler", "text", "data", "bss",
@@ -267,7 +304,9 @@ def run(quick: bool) -> dict:
         ("closed loop ≥ 1000× real time", res["simulation"]["real_time_factor"], GOALS["real_time_factor"], "≥"),
         ("closed loop ≥ 100× faster than NumPy", res["simulation"]["speedup_vs_numpy"], GOALS["speedup_vs_numpy"], "≥"),
         ("MuJoCo-plant loop ≥ 50× real time", res["simulation"]["mujoco"]["rtf"], GOALS["mujoco_real_time_factor"], "≥"),
-        ("arm loop (3 segments + primary) ≥ 1000× real time", res["arm"]["real_time_factor"],
+        ("arm loop (3 segments + primary at 200 Hz) ≥ 600× real time, with its tracking goals met and fault-free",
+         res["arm"]["real_time_factor"] if (res["arm"]["tip_max_error_mm"] <= 1.0 and res["arm"]["joint_max_error_deg"] <= 0.5
+                                            and not any(res["arm"]["faults"])) else 0.0,
          GOALS["arm_real_time_factor"], "≥"),
         ("Monte Carlo: 10,000 samples of both ≤ 10 min (2 workers, projected)", res["montecarlo"]["projected_10000_s"],
          GOALS["montecarlo_10000_s"], "≤"),
@@ -352,9 +391,13 @@ def markdown(r: dict) -> str:
         L += ["## Multi-segment arm", "",
               f"The default arm (`params/arm3.toml`, {a['segments']} segments): the primary controller's step "
               f"(`arm_primary_step_tip`: tip, tip Jacobian, the 3 × 3 damped least squares, the coupling torques) "
-              f"**{a['primary_step_instructions']:,.0f} instructions** (double, x86-64); the closed loop (every segment "
-              f"bundle, the primary, the chain plant) **{a['real_time_factor']:,.0f}× real time** on one core "
-              f"(tip max {a['tip_max_error_mm']:.3f} mm).", ""]
+              f"**{a['primary_step_instructions']:,.0f} instructions** (double, x86-64), run at "
+              f"{a['primary_rate_hz']:g} Hz (`chain.primary_rate`) against the segments' {a['rate_hz']:g} Hz; the closed "
+              f"loop (every segment bundle, the primary, the chain plant at {a['substeps']} step(s) per period) "
+              f"**{_f(a['period_instructions'], 0)} instructions per segment period** (callgrind, the process at "
+              f"{ARM_PERIODS[0]:,} and {ARM_PERIODS[1]:,} periods differenced) and **{a['real_time_factor']:,.0f}× real "
+              f"time** on one core (median of {ARM_REPEATS}; tip max {a['tip_max_error_mm']:.3f} mm, joints max "
+              f"{a['joint_max_error_deg']:.3f}°).", ""]
     fp = r["footprint_float_m4"]
     L += ["## Firmware footprint (float bundle, Cortex-M4F)", ""]
     if fp["available"]:

@@ -53,11 +53,22 @@ def test_chain_file_errors_name_key_value_expectation(tmp_path):
     bad({"name": "a", "chain": {"segments": ["nope.toml"], "spacing": []}}, "chain.segments", "readable parameter file")
     bad({"name": "a", "chain": {"segments": ["paper.toml", "paper.toml"], "spacing": [-1.0]}}, "chain.spacing", "non-negative")
     bad({"name": "a", "chain": {"segments": ["paper.toml"], "spacing": [], "twist": 1}}, "chain.twist", "no such key")
+    assert parse_chain(ok, "arm.toml", PARAMS).primary_rate == 200.0                   # the default
+    assert parse_chain(ok, "arm.toml", PARAMS).primary_periods == 5                    # paper.toml: 1 kHz
+    for rate in (300, 0, -200, 2000, True, "200", float("nan")):
+        bad({"name": "a", "chain": {"segments": ["paper.toml"], "spacing": [], "primary_rate": rate}},
+            "chain.primary_rate", "divides the segments' control.rate 1000 Hz")
+    fast = (PARAMS / "paper.toml").read_text().replace("rate = 1000", "rate = 2000")
+    assert fast != (PARAMS / "paper.toml").read_text()
+    (tmp_path / "fast.toml").write_text(fast)
+    (tmp_path / "paper.toml").write_text((PARAMS / "paper.toml").read_text())
+    with pytest.raises(ParamsError, match="one bus clock for all"):
+        parse_chain({"name": "a", "chain": {"segments": ["paper.toml", "fast.toml"], "spacing": [0.05]}},
+                    "arm.toml", tmp_path)
     upside = PARAMS / "paper.toml"
     text = upside.read_text().replace("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, 0.0, 9.81]")
     assert text != upside.read_text()
     (tmp_path / "down.toml").write_text(text)
-    (tmp_path / "paper.toml").write_text(upside.read_text())
     with pytest.raises(ParamsError, match="one gravity for all"):
         parse_chain({"name": "a", "chain": {"segments": ["paper.toml", "down.toml"], "spacing": [0.05]}},
                     "arm.toml", tmp_path)
@@ -209,6 +220,91 @@ def test_segment_bundles_and_primary_link_into_one_image(tmp_path):
     r = subprocess.run(["gcc", *STRICT, *includes, *map(str, sources), "-lm", "-o", str(exe)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert subprocess.run([str(exe)]).returncode == 0
+
+
+def test_segments_follow_the_primarys_path_between_its_messages(tmp_path):
+    """The primary at chain.primary_rate (200 Hz), the segments at 1 kHz: arm_bus_setpoint after 0 periods is
+    the message itself, after ARM_SEGMENT_PERIODS it is the next message's q (the segment's setpoint is
+    continuous), q̇ and q̈ are held; one message per primary step (its sequence)."""
+    from derive.codegen.toolchain import STRICT
+    from validate.experiments.chain import chain_outputs
+    chain, out = chain_outputs(ROOT / "params" / "arm3.toml")
+    assert chain.primary_periods == 5
+    main = tmp_path / "bus.c"
+    main.write_text(r"""#include <math.h>
+#include <stdio.h>
+#include "arm_primary.h"
+int main(void) {
+    static arm_primary a;
+    arm_bus_message m0[ARM_N_SEGMENTS], m1[ARM_N_SEGMENTS];
+    arm_tip_setpoint sp = {{0.0, 0.0, 0.2454}, {0.01, -0.02, 0.0}, {0.0, 0.0, 0.0}};
+    double jump = 0.0, first = 0.0, held = 0.0, moved = 0.0;
+    int k, i, j;
+    arm_primary_init(&a);
+    arm_primary_step_tip(&a, &sp, m0);
+    for (k = 0; k < 40; ++k) {
+        for (i = 0; i < 3; ++i) sp.p[i] += ARM_DT * sp.pd[i];
+        arm_primary_step_tip(&a, &sp, m1);
+        for (j = 0; j < ARM_N_SEGMENTS; ++j) {
+            arm_real q[2], qd[2], qdd[2];
+            arm_bus_setpoint(&m0[j], 0u, q, qd, qdd);
+            for (i = 0; i < 2; ++i) first = fmax(first, fabs(q[i] - (arm_real)m0[j].q[i]));
+            arm_bus_setpoint(&m0[j], ARM_SEGMENT_PERIODS, q, qd, qdd);
+            for (i = 0; i < 2; ++i) {
+                jump = fmax(jump, fabs(q[i] - (arm_real)m1[j].q[i]));
+                moved = fmax(moved, fabs((arm_real)m1[j].q[i] - (arm_real)m0[j].q[i]));
+                held = fmax(held, fabs(qd[i] - (arm_real)m0[j].qd[i]) + fabs(qdd[i] - (arm_real)m0[j].qdd[i]));
+            }
+        }
+        if (m1[0].sequence != (uint16_t)(m0[0].sequence + 1u)) return 2;
+        for (j = 0; j < ARM_N_SEGMENTS; ++j) m0[j] = m1[j];
+    }
+    printf("%d %g %g %g %g %g %g\n", (int)ARM_SEGMENT_PERIODS, (double)ARM_RATE, (double)ARM_SEGMENT_RATE, first, jump,
+           held, moved);
+    return 0;
+}
+""")
+    exe = tmp_path / "bus"
+    r = subprocess.run(["gcc", *STRICT, "-I", str(out / "primary"), str(main), str(out / "primary" / "arm_primary.c"),
+                        str(out / "primary" / "arm_model.c"), "-lm", "-o", str(exe)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout
+    periods, rate, segment_rate, first, jump, held, moved = r.stdout.split()
+    assert (int(periods), float(rate), float(segment_rate)) == (5, 200.0, 1000.0)
+    assert float(first) == 0.0 and float(held) == 0.0
+    assert float(moved) > 1e-4         # rad per message: the path moves
+    assert float(jump) < 1e-6          # rad: the float message's rounding
+
+
+def test_the_arms_fastest_mode_of_one_segment_is_the_single_joints():
+    """chain_fastest_mode on a one-segment chain (its string-length Jacobian and mass matrix) equals the
+    generalized eigenvalue problem on the single joint's own derivation (triad_jacobian, triad_mass)."""
+    import scipy.linalg
+    from derive.model.plant_numbers import chain_fastest_mode, motor_string_mode
+    p = load(PARAMS / "mass_plus100.toml")
+    c = C.build_chain([p], [])
+    fns = {s.name: s.function for s in C.build(c)}
+    q = ca.SX.sym("q", 2)
+    jl = np.array(ca.Function("chain_string_jacobian", [q], [ca.jacobian(fns["chain_string_lengths"](q), q)])([0, 0]))
+    w = chain_fastest_mode([p], jl, np.array(fns["chain_mass_matrix"]([0, 0])))
+    single = {s.name: s.function for s in build_functions(p)}
+    J = np.array(single["triad_jacobian"]([0, 0]))                  # 2 x 3: tau = -J f
+    D = np.array(single["triad_mass"]([0, 0]))
+    w_joint = np.sqrt(scipy.linalg.eigh(p.string.stiffness * J @ J.T, D, eigvals_only=True).max())
+    assert w == pytest.approx(max(w_joint, motor_string_mode(p)), rel=1e-9)
+    assert w_joint > motor_string_mode(p)                           # the check reaches the joint's mode
+
+
+def test_the_arms_plant_step_changes_no_goal_figure():
+    """The chain plant at its chosen step (one per 1 kHz period on the default arm: h w = 0.1) against four
+    times finer: the tip's max and rms errors within 1 %, the joints' max within 3 %."""
+    from validate.experiments import chain
+    a = chain.run(ROOT / "params" / "arm3.toml")
+    b = chain.run(ROOT / "params" / "arm3.toml", substeps=4 * a.metrics["substeps"])
+    assert a.metrics["substeps"] == 1 and not any(a.metrics["faults"]) and not any(b.metrics["faults"])
+    for key, rel in (("tip_max_error_mm", 0.01), ("tip_rms_error_mm", 0.01), ("joint_max_error_deg", 0.03)):
+        assert a.metrics[key] == pytest.approx(b.metrics[key], rel=rel), key
 
 
 def _chain_file(tmp_path):

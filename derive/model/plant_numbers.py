@@ -19,6 +19,13 @@ def drive_gains(p: Params, bandwidth_hz: float | None = None, corner_hz: float |
     return kp, 2 * math.pi * corner_hz * kp
 
 
+def motor_string_mode(p: Params) -> float:
+    """rad/s: a motor on its string at the stroke limit, sqrt(K_L h_max^2 / J_m) (h = dl_s/dtheta_s, eq. 1)."""
+    lu, rs, th = p.string.unwound_length, p.string.radius, p.limits.motor_angle_max
+    h_max = th * rs**2 / math.sqrt(lu**2 - (th * rs) ** 2)
+    return math.sqrt(p.string.stiffness * h_max**2 / p.motor.inertia)
+
+
 def fastest_mode(p: Params, jacobian, mass, drive_kp: float) -> float:
     """rad/s: the faster of the joint-string and motor-string modes (the explicitly
     integrated ones; the velocity-loop pole is integrated implicitly)."""
@@ -26,17 +33,32 @@ def fastest_mode(p: Params, jacobian, mass, drive_kp: float) -> float:
     D = np.array(mass([0.0, 0.0]))
     k_joint = p.string.stiffness * np.linalg.norm(J, 2) ** 2
     w_joint = math.sqrt(k_joint / np.linalg.eigvalsh(D).min())
-    lu, rs, th = p.string.unwound_length, p.string.radius, p.limits.motor_angle_max
-    h_max = th * rs**2 / math.sqrt(lu**2 - (th * rs) ** 2)
-    w_motor = math.sqrt(p.string.stiffness * h_max**2 / p.motor.inertia)
-    return max(w_joint, w_motor)
+    return max(w_joint, motor_string_mode(p))
+
+
+def chain_fastest_mode(segments: list[Params], lengths_jacobian: np.ndarray, mass_matrix: np.ndarray) -> float:
+    """rad/s: the arm's fastest explicitly integrated mode at q = 0: the strings' stiffness seen at the joints,
+    K_q = J_L^T diag(K_L) J_L (J_L = dLambda/dq, 3N x 2N), against the chain's mass matrix M, the largest
+    root of det(K_q - w^2 M) = 0, or a motor-string mode if faster. Coupled, the tip's mode is not its
+    single-joint one: the distal joints ride on the proximal ones."""
+    import scipy.linalg
+    k = np.repeat([s.string.stiffness for s in segments], 3)
+    K = lengths_jacobian.T @ (k[:, None] * lengths_jacobian)
+    w_joint = math.sqrt(max(scipy.linalg.eigh(K, mass_matrix, eigvals_only=True)))
+    return max(w_joint, max(motor_string_mode(s) for s in segments))
 
 
 STEP_FACTOR = 0.05
+# The arm's plant (chain_loop.c): h w_fast <= 0.15, where semi-implicit Euler's frequency error
+# (2 / (h w)) asin(h w / 2) - 1 ~ (h w)^2 / 24 stays below 0.1 % (0.05 keeps it below 0.01 %). Measured on
+# params/arm3.toml (one step per 1 kHz period, h w = 0.096, against 16): the tip's max and rms errors
+# within 0.2 %, the joints' max within 2 % (tests/test_chain.py). The single joint keeps STEP_FACTOR.
+CHAIN_STEP_FACTOR = 0.15
 
 
-def choose_substeps(p: Params, w_fast: float) -> int:
-    return max(1, math.ceil(p.control.dt / (STEP_FACTOR / w_fast)))
+def choose_substeps(p: Params, w_fast: float, factor: float = STEP_FACTOR) -> int:
+    """Integration steps per control period: the largest step h = period / n with h w_fast <= factor."""
+    return max(1, math.ceil(p.control.dt / (factor / w_fast)))
 
 
 OVERTWIST_MARGIN = 1.1

@@ -5,6 +5,8 @@ files, base to tip, and the spacing between consecutive segments.
     [chain]
     segments = ["paper.toml", "mass_plus100.toml", "paper.toml"]   # relative to this file
     spacing = [0.06, 0.06]   # m: follower-triangle centroid k to base-triangle centroid k+1, along follower k's z
+    primary_rate = 200       # Hz (optional, default 200): the primary controller's rate, a whole
+                             # fraction of the segments' common control.rate
 
 Segment k's ``[follower]`` is the whole rigid body between joint k and joint k+1. Every
 failure is a :class:`ParamsError` naming the key, the value and what was expected.
@@ -23,7 +25,8 @@ from .toml_io import load
 from .types import Params, ParamsError
 
 MAX_SEGMENTS = 16
-_CHAIN_KEYS = {"segments", "spacing"}
+DEFAULT_PRIMARY_RATE = 200.0   # Hz: the primary's rate on the proposed bus (issue 33), below the segments'
+_CHAIN_KEYS = {"segments", "spacing", "primary_rate"}
 
 
 @dataclass(frozen=True)
@@ -34,6 +37,7 @@ class ChainParams:
     segments: tuple[Params, ...]
     spacing: tuple[float, ...]
     segment_files: tuple[str, ...]
+    primary_rate: float = DEFAULT_PRIMARY_RATE
     source: str = ""
     sha256: str = ""
     raw: dict = field(default_factory=dict, repr=False, compare=False)
@@ -41,6 +45,16 @@ class ChainParams:
     @property
     def n(self) -> int:
         return len(self.segments)
+
+    @property
+    def rate(self) -> float:
+        """Hz: every segment's control rate (one bus clock for all)."""
+        return self.segments[0].control.rate
+
+    @property
+    def primary_periods(self) -> int:
+        """Segment periods per primary period (the primary runs every this many segment steps)."""
+        return round(self.rate / self.primary_rate)
 
     @property
     def gravity(self) -> tuple[float, float, float]:
@@ -65,7 +79,7 @@ def parse_chain(doc: dict, source: str, base_dir: Path, sha256: str = "") -> Cha
         raise ParamsError("chain", chain, "a [chain] table", source)
     for key in chain:
         if key not in _CHAIN_KEYS:
-            raise ParamsError(f"chain.{key}", chain[key], "no such key (known: segments, spacing)", source)
+            raise ParamsError(f"chain.{key}", chain[key], "no such key (known: segments, spacing, primary_rate)", source)
     files = chain.get("segments")
     if not isinstance(files, list) or not files or not all(isinstance(f, str) and f for f in files):
         raise ParamsError("chain.segments", files, "a non-empty list of single-joint parameter files", source)
@@ -90,7 +104,19 @@ def parse_chain(doc: dict, source: str, base_dir: Path, sha256: str = "") -> Cha
         if any(abs(a - b) > 1e-12 * max(1.0, abs(b)) for a, b in zip(seg.follower.gravity, g0)):
             raise ParamsError("chain.segments", files[k - 1], f"follower.gravity {list(seg.follower.gravity)} equal "
                                                               f"to segment 1's {list(g0)} (one gravity for all)", source)
-    return ChainParams(name, tuple(segments), tuple(float(v) for v in spacing), tuple(files), source, sha256, doc)
+    rate = segments[0].control.rate
+    for k, seg in enumerate(segments[1:], start=2):
+        if abs(seg.control.rate - rate) > 1e-9 * rate:
+            raise ParamsError("chain.segments", files[k - 1], f"control.rate {seg.control.rate:g} Hz equal to segment "
+                                                              f"1's {rate:g} Hz (one bus clock for all)", source)
+    primary_rate = chain.get("primary_rate", DEFAULT_PRIMARY_RATE)
+    if (not isinstance(primary_rate, (int, float)) or isinstance(primary_rate, bool) or not math.isfinite(primary_rate)
+            or not 0 < primary_rate <= rate or abs(rate / primary_rate - round(rate / primary_rate)) > 1e-9 * rate / primary_rate):
+        raise ParamsError("chain.primary_rate", primary_rate, f"a rate in Hz that divides the segments' control.rate "
+                                                              f"{rate:g} Hz a whole number of times (e.g. {rate:g}, "
+                                                              f"{rate / 2:g}, {rate / 5:g})", source)
+    return ChainParams(name, tuple(segments), tuple(float(v) for v in spacing), tuple(files), float(primary_rate),
+                       source, sha256, doc)
 
 
 def is_chain_file(path: str | Path) -> bool:
@@ -125,4 +151,4 @@ def chain_hash(c: ChainParams) -> str:
     return h.hexdigest()
 
 
-__all__ = ["ChainParams", "chain_hash", "is_chain_document", "is_chain_file", "load_chain", "parse_chain"]
+__all__ = ["DEFAULT_PRIMARY_RATE", "ChainParams", "chain_hash", "is_chain_document", "is_chain_file", "load_chain", "parse_chain"]

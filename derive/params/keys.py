@@ -10,7 +10,7 @@ import re
 import sys
 from pathlib import Path
 
-from .chain import MAX_SEGMENTS
+from .chain import DEFAULT_PRIMARY_RATE, MAX_SEGMENTS
 from .schema import (_OPTIONAL_SECTIONS, _SCHEMA, AUTO_GAIN_KEYS, CONTACT_REACTIONS, CONTROL_DEFAULTS, DRIVE_DEFAULTS,
                      ENVELOPE_DEFAULTS, OBSERVER_DEFAULTS, F_MIN_HIGH, F_MIN_LOW, GAIN_MODES, LIMIT_DEFAULTS, OUTPUT_MODES, SENSOR_DEFAULTS)
 
@@ -84,7 +84,10 @@ DESCRIPTIONS: dict[str, str] = {
     "limits.f_min_min": "the least f_min `tsa_controller_set_f_min` accepts (more than `slack_force` when below f_min)",
     "limits.f_min_max": "the largest it accepts (at least f_min; keeps the strings inside the stroke at θ = 0)",
     "limits.f_min_rate": "the rate the online f_min ramps at",
-    "chain.segments": "single-joint parameter files, base to tip, relative to the chain file; one gravity for all",
+    "chain.segments": "single-joint parameter files, base to tip, relative to the chain file; one gravity and one "
+                      "`control.rate` for all",
+    "chain.primary_rate": "the primary controller's rate (inverse kinematics, coupling torques, one bus message per "
+                          "segment); the segments follow its joint path in between",
     "chain.spacing": "follower-triangle centroid k to base-triangle centroid k+1, along follower k's z",
 }
 
@@ -154,6 +157,8 @@ def key_table_markdown() -> str:
               "| **`[chain]`** | | | | |",
               _row("chain.segments", "", "required", f"1–{MAX_SEGMENTS} readable files"),
               _row("chain.spacing", "m", "required", "one fewer than the segments, each ≥ 0"),
+              _row("chain.primary_rate", "Hz", f"{DEFAULT_PRIMARY_RATE:g}",
+                   "> 0, divides the segments' `control.rate` a whole number of times"),
               "", END]
     return "\n".join(lines)
 

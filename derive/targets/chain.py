@@ -159,7 +159,8 @@ def generate_chain(chain: ChainParams, out: Path, precision: str = "double", pro
         write_python(chain, precision, specs + plant_specs + primary_specs, staging / "python")
         ctx = {"chain_name": chain.name, "n": chain.n, "precision": precision,
                "sqrt": "sqrtf" if precision == "float" else "sqrt",
-               "rate": f"{chain.segments[0].control.rate:g}", "dt": c_literal(chain.segments[0].control.dt, precision),
+               "rate": f"{chain.primary_rate:g}", "dt": c_literal(1.0 / chain.primary_rate, precision),
+               "segment_rate": f"{chain.rate:g}", "segment_periods": chain.primary_periods,
                "constants": [{**c, "literal": c_literal(c["value"], precision)} for c in primary_constants(chain)],
                "segments": [s.name for s in chain.segments], "spacing": list(chain.spacing)}
         render(PRIMARY_FILES, ctx, staging / "primary", chain, precision)
@@ -175,6 +176,7 @@ def generate_chain(chain: ChainParams, out: Path, precision: str = "double", pro
                              "lumped": vars(lumped[k]), "gains": {"kps": g.kps, "kw": g.kw, "windup": vars(g.windup),
                                                                   "tracking": vars(g.tracking)}})
         info = {"name": chain.name, "segments": seg_info, "spacing": list(chain.spacing), "n": chain.n,
+                "rate_hz": chain.rate, "primary_rate_hz": chain.primary_rate, "primary_periods": chain.primary_periods,
                 "model_generation_s": model_time,
                 "functions": {s.name: {"instructions": int(s.function.n_instructions())}
                               for s in specs + plant_specs + primary_specs}}

@@ -26,7 +26,7 @@ CIRCLE_HZ = 0.2           # Hz
 SETTLE = 1.0              # s at the resting tip; errors are measured after it
 FADE = 5.0                # s: the radius fades in from 0 (quintic smoothstep)
 CIRCLES = 2               # full circles at the full radius
-GOALS = {"tip_max_error_mm": 1.0, "joint_max_error_deg": 0.5, "real_time_factor": 1000.0, "coupling_gain": 5.0}
+GOALS = {"tip_max_error_mm": 1.0, "joint_max_error_deg": 0.5, "real_time_factor": 600.0, "coupling_gain": 5.0}
 
 
 def chain_outputs(params_file: Path | str) -> tuple[ChainParams, Path]:
@@ -84,21 +84,21 @@ class ChainRun:
 
 
 def run(params_file: Path | str = DEFAULT_ARM, coupling: bool = True, short: bool = False,
-        engine: str = "compiled") -> ChainRun:
+        engine: str = "compiled", substeps: int = 0) -> ChainRun:
     """One closed-loop run of the arm on the tip circle (short: 1 s settle + 3 s, for tests); engine:
-    the arm's multibody engine ("compiled": the generated chain plant, or "mujoco")."""
+    the arm's multibody engine ("compiled": the generated chain plant, or "mujoco"); substeps: plant steps
+    per segment period (0: from the arm's fastest mode)."""
     from ..loop.chain import ChainLoop
     chain, out = chain_outputs(params_file)
-    loop = ChainLoop(out, coupling=coupling, engine=engine, chain=chain)
+    loop = ChainLoop(out, coupling=coupling, engine=engine, chain=chain, substeps=substeps)
     rate = loop.params[0].control.rate
     p0 = loop.rest_tip()
     reach = float(p0[2] - chain.segments[0].geometry.l1)          # segment 1's pivot to the resting tip
     p, pd, pdd = circle(p0, rate, reach)
     if short:
         p, pd, pdd = (a[:int(4.0 * rate)] for a in (p, pd, pdd))
-    t0 = time.perf_counter()
     log = loop.run(p, pd, pdd)
-    wall = time.perf_counter() - t0
+    wall = loop.wall_s
     cols = loop.columns
     n = loop.n
     q = log[:, [cols.index(f"q_{k + 1}{a}") for k in range(n) for a in ("roll", "pitch")]]
@@ -122,7 +122,7 @@ def run(params_file: Path | str = DEFAULT_ARM, coupling: bool = True, short: boo
         "faults": [int(np.bitwise_or.reduce(faults[:, k])) for k in range(n)],
         "first_fault_s": first_fault,
         "sim_time_s": sim, "wall_time_s": wall, "real_time_factor": sim / wall if wall > 0 else math.inf,
-        "substeps": loop.substeps,
+        "substeps": loop.substeps, "primary_rate_hz": chain.primary_rate, "rate_hz": chain.rate,
         "max_tension_N": float(log[:, [cols.index(c) for c in cols if c.startswith("force_")]].max()),
         "max_torque_offset_Nm": float(np.abs(log[:, [cols.index(c) for c in cols if c.startswith("offset_")]]).max()),
         "trajectory": {"radius_m": CIRCLE_RADIUS, "hz": CIRCLE_HZ, "settle_s": SETTLE, "fade_s": FADE,

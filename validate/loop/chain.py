@@ -5,11 +5,14 @@ segment's controller bundle in its own (prefix segk), called through function po
 from __future__ import annotations
 
 import ctypes
+import json
+import time
 from pathlib import Path
 
 import numpy as np
 
-from derive.model.plant_numbers import choose_substeps, drive_gains, fastest_mode, motor_stop_angle, wound_motor_angles
+from derive.model.plant_numbers import (CHAIN_STEP_FACTOR, chain_fastest_mode, choose_substeps, drive_gains, motor_stop_angle,
+                                       wound_motor_angles)
 from derive.params import load
 
 from . import clib
@@ -34,14 +37,30 @@ class _SegState(ctypes.Structure):        # tsa_plant.h: tsa_plant_state
 
 class _Config(ctypes.Structure):
     _fields_ = [("n", ctypes.c_int32), ("substeps", ctypes.c_int32), ("log_every", ctypes.c_int32),
-                ("dt_control", ctypes.c_double), ("motor", _MotorConfig * CHAIN_MAX),
+                ("primary_periods", ctypes.c_int32), ("dt_control", ctypes.c_double), ("motor", _MotorConfig * CHAIN_MAX),
                 ("step", ctypes.c_void_p * CHAIN_MAX), ("offset", ctypes.c_void_p * CHAIN_MAX),
                 ("ctl", ctypes.c_void_p * CHAIN_MAX), ("primary", ctypes.c_void_p), ("engine", ctypes.c_void_p)]
 
 
+class _BusMessage(ctypes.Structure):     # arm_primary.h: arm_bus_message (36 bytes)
+    _fields_ = [("segment", ctypes.c_uint8), ("flags", ctypes.c_uint8), ("sequence", ctypes.c_uint16)] + [
+        (n, ctypes.c_float * 2) for n in ("q", "qd", "qdd", "torque_offset")]
+
+
 class _State(ctypes.Structure):
     _fields_ = [("q", ctypes.c_double * (2 * CHAIN_MAX)), ("qd", ctypes.c_double * (2 * CHAIN_MAX)),
-                ("seg", _SegState * CHAIN_MAX)]
+                ("seg", _SegState * CHAIN_MAX), ("msg", _BusMessage * CHAIN_MAX)]
+
+
+def chain_substeps(params: list, py) -> int:
+    """Plant steps per segment period, from the arm's own fastest mode (plant_numbers.chain_fastest_mode),
+    not each segment's alone, at the arm's step factor (plant_numbers.CHAIN_STEP_FACTOR)."""
+    import casadi as ca
+    n = len(params)
+    q = ca.SX.sym("q", 2 * n)
+    jac = ca.Function("string_length_jacobian", [q], [ca.jacobian(py.load("chain_string_lengths")(q), q)])
+    w = chain_fastest_mode(params, np.array(jac(np.zeros(2 * n))), np.array(py.load("chain_mass_matrix")(np.zeros(2 * n))))
+    return choose_substeps(params[0], w, CHAIN_STEP_FACTOR)
 
 
 def columns(n: int) -> list[str]:
@@ -84,9 +103,10 @@ class ChainLoop:
     """An arm's segment bundles and primary controller against its chain plant."""
 
     def __init__(self, out: Path, coupling: bool = True, log_every: int = 1, engine: str = "compiled",
-                 chain=None) -> None:
+                 chain=None, substeps: int = 0) -> None:
         """engine: the arm's multibody engine, "compiled" (the generated chain_plant) or "mujoco" (the
-        chain file's MJCF export; ``chain``: its ChainParams)."""
+        chain file's MJCF export; ``chain``: its ChainParams); substeps: plant steps per segment period
+        (0: chosen from the arm's fastest mode, :func:`chain_substeps`)."""
         out = Path(out)
         if engine not in ("compiled", "mujoco"):
             raise ValueError(f"engine = {engine!r}: expected compiled or mujoco")
@@ -110,23 +130,26 @@ class ChainLoop:
         self.lib = ctypes.CDLL(str(clib.build_shared(
             out / "plant", sources=[CSRC / "chain_loop.c", out / "plant" / "chain_host_model.c",
                                     out / "primary" / "arm_primary.c", out / "primary" / "arm_model.c"],
-            flags=flags, name=f"chain-{n}-{int(coupling)}-{engine}", include_dirs=includes, link=link)))
+            flags=flags, name=f"chain-{n}-{int(coupling)}-{engine}", include_dirs=includes, link=link,
+            # the host plant only (not firmware): sin and cos of one angle fused into one sincos
+            flags_for={"chain_host_model.c": ["-fno-math-errno"]})))
         self.lib.chain_run.restype = ctypes.c_int64
         self.lib.chain_run.argtypes = [ctypes.POINTER(_Config), ctypes.POINTER(_State), ctypes.c_int64, ctypes.c_int64,
                                        ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
         self.lib.chain_primary_size.restype = ctypes.c_size_t
+        self.lib.chain_state_size.restype = self.lib.chain_config_size.restype = ctypes.c_size_t
         self.width = self.lib.chain_log_width(n)
         self.columns = columns(n)
         assert self.width == len(self.columns)
         self._primary = ctypes.create_string_buffer(self.lib.chain_primary_size())
         cfg = _Config()
+        info = json.loads((out / "chain.json").read_text())
         cfg.n, cfg.log_every = n, log_every
+        cfg.primary_periods = self.primary_periods = int(info["primary_periods"])
         cfg.dt_control = self.params[0].control.dt
-        substeps = []
+        self.py = load_python_model(out)
         for k, (p, c, d) in enumerate(zip(self.params, self.controllers, segs)):
-            py = load_python_model(d)
             kp, ki = drive_gains(p)
-            substeps.append(choose_substeps(p, fastest_mode(p, py.load("triad_jacobian"), py.load("triad_mass"), kp)))
             mo = p.motor
             cfg.motor[k] = _MotorConfig(mo.inertia, mo.coulomb_friction, mo.torque_constant, mo.max_velocity,
                                         mo.max_acceleration, mo.max_current, motor_stop_angle(p), kp, ki,
@@ -134,7 +157,7 @@ class ChainLoop:
             cfg.step[k] = ctypes.cast(c.symbol("controller_step"), ctypes.c_void_p)
             cfg.offset[k] = ctypes.cast(c.symbol("controller_set_torque_offset"), ctypes.c_void_p)
             cfg.ctl[k] = ctypes.cast(c._mem, ctypes.c_void_p)
-        cfg.substeps = self.substeps = max(substeps)
+        cfg.substeps = self.substeps = substeps or chain_substeps(self.params, self.py)
         cfg.primary = ctypes.cast(self._primary, ctypes.c_void_p)
         self._engine = None
         if engine == "mujoco":
@@ -142,7 +165,8 @@ class ChainLoop:
             cfg.engine = self._engine.handle
         self.engine = engine
         self.cfg = cfg
-        self.py = load_python_model(out)
+        if ctypes.sizeof(_State) != self.lib.chain_state_size() or ctypes.sizeof(_Config) != self.lib.chain_config_size():
+            raise RuntimeError("validate/loop/chain.py's _State or _Config does not match csrc/chain_loop.c")
         self.reset()
 
     def reset(self) -> None:
@@ -162,9 +186,11 @@ class ChainLoop:
         """Run len(p) periods on the tip setpoint; the log (rows x columns(n))."""
         p, pd, pdd = (np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3) for a in (p, pd, pdd))
         rows = (len(p) + self.cfg.log_every - 1) // self.cfg.log_every
-        log = np.zeros((rows, self.width))
+        log = np.full((rows, self.width), np.nan)      # written here, so its pages are not faulted in on the clock
+        t0 = time.perf_counter()
         ran = self.lib.chain_run(ctypes.byref(self.cfg), ctypes.byref(self.state), self.k, len(p),
                                  p.ctypes.data, pd.ctypes.data, pdd.ctypes.data, log.ctypes.data)
+        self.wall_s = time.perf_counter() - t0        # the simulation alone (chain_run)
         if ran < 0:
             raise RuntimeError("chain_run refused the configuration (segment count)")
         self.k += ran

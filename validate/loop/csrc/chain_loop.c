@@ -5,10 +5,12 @@
  * plant/chain_host_model.c (the arm's rigid-body dynamics under every string's tension, eq. 7)
  * and, per segment, the same motors and drives as the single-joint loop (tsa_plant.h, motors only).
  *
- * Per control period: the primary turns the tip setpoint into one bus message per segment; each
- * segment's firmware sets the message's torque offset and steps its controller on the message's
- * setpoint and its own (ideal) sensors; the commands are held for the period while the plant runs
- * `substeps` semi-implicit Euler steps. Build: see validate/loop/chain.py.
+ * Every `primary_periods` segment periods the primary turns the tip setpoint into one bus message per
+ * segment (chain.primary_rate); every segment period each segment's firmware sets the last message's
+ * torque offset and steps its controller on the setpoint arm_bus_setpoint gives for the periods since
+ * that message, and on its own (ideal) sensors; the commands are held for the period while the plant
+ * runs `substeps` semi-implicit Euler steps, one chain-plant evaluation each. Build: see
+ * validate/loop/chain.py.
  */
 #include <math.h>
 #include <stdint.h>
@@ -35,7 +37,7 @@ typedef uint32_t (*seg_step_fn)(void *ctl, const seg_setpoint *, const seg_measu
 typedef int (*seg_offset_fn)(void *ctl, const ctrl_real offset[2]);
 
 typedef struct {
-    int32_t n, substeps, log_every;
+    int32_t n, substeps, log_every, primary_periods;
     double dt_control;
     tsa_plant_config motor[CHAIN_MAX];
     seg_step_fn step[CHAIN_MAX];
@@ -48,6 +50,7 @@ typedef struct {
 typedef struct {
     double q[2 * CHAIN_MAX], qd[2 * CHAIN_MAX];
     tsa_plant_state seg[CHAIN_MAX];   /* per segment: its motors (theta_s, omega, drive_integral) and tensions */
+    arm_bus_message msg[CHAIN_MAX];   /* the primary's last messages, one per segment */
 } chain_state;
 
 /* Log: t, tip setpoint p[3], then per joint q_sp, q, torque_offset, per string force, motor angle, command,
@@ -146,22 +149,30 @@ int64_t chain_run(const chain_config *c, chain_state *x, int64_t k0, int64_t n_s
     const int n = c->n, width = chain_log_width(c->n);
     const double dt = c->dt_control / (double)c->substeps;
     double qdd[2 * CHAIN_MAX], h[3 * CHAIN_MAX], command[3 * CHAIN_MAX];
-    arm_bus_message msg[ARM_N_SEGMENTS];
+    arm_bus_message *msg = x->msg;
     seg_output out[CHAIN_MAX];
+    double q_sp[2 * CHAIN_MAX];
     int64_t k, row = 0;
     int s, j, i;
-    if (n != ARM_N_SEGMENTS || n > CHAIN_MAX) return -1;
+    if (n != ARM_N_SEGMENTS || n > CHAIN_MAX || c->primary_periods < 1 || c->primary_periods != ARM_SEGMENT_PERIODS)
+        return -1;
     for (k = 0; k < n_steps; ++k) {
-        arm_tip_setpoint tsp;
-        for (i = 0; i < 3; ++i) { tsp.p[i] = p[3 * k + i]; tsp.pd[i] = pd[3 * k + i]; tsp.pdd[i] = pdd[3 * k + i]; }
-        arm_primary_step_tip((arm_primary *)c->primary, &tsp, msg);
+        const uint32_t since = (uint32_t)((k0 + k) % c->primary_periods);   /* segment periods since the message */
+        if (since == 0) {
+            arm_tip_setpoint tsp;
+            for (i = 0; i < 3; ++i) { tsp.p[i] = p[3 * k + i]; tsp.pd[i] = pd[3 * k + i]; tsp.pdd[i] = pdd[3 * k + i]; }
+            arm_primary_step_tip((arm_primary *)c->primary, &tsp, msg);
+        }
         chain_eval(c, x, qdd, h);                                   /* the sensors' state */
         for (j = 0; j < n; ++j) {
             seg_setpoint sp;
             seg_measurement m;
             ctrl_real off[2];
+            arm_real bq[2], bqd[2], bqdd[2];
+            arm_bus_setpoint(&msg[j], since, bq, bqd, bqdd);
             for (i = 0; i < 2; ++i) {
-                sp.q[i] = (ctrl_real)msg[j].q[i]; sp.qd[i] = (ctrl_real)msg[j].qd[i]; sp.qdd[i] = (ctrl_real)msg[j].qdd[i];
+                sp.q[i] = (ctrl_real)bq[i]; sp.qd[i] = (ctrl_real)bqd[i]; sp.qdd[i] = (ctrl_real)bqdd[i];
+                q_sp[2 * j + i] = (double)bq[i];
                 off[i] = (ctrl_real)msg[j].torque_offset[i];
                 m.theta[i] = (ctrl_real)x->q[2 * j + i];
                 m.theta_dot[i] = (ctrl_real)x->qd[2 * j + i];
@@ -182,7 +193,7 @@ int64_t chain_run(const chain_config *c, chain_state *x, int64_t k0, int64_t n_s
             int o = 0;
             r[o++] = (double)(k0 + k + 1) * c->dt_control;
             for (i = 0; i < 3; ++i) r[o++] = p[3 * k + i];
-            for (j = 0; j < n; ++j) for (i = 0; i < 2; ++i) r[o++] = (double)msg[j].q[i];
+            for (i = 0; i < 2 * n; ++i) r[o++] = q_sp[i];
             for (i = 0; i < 2 * n; ++i) r[o++] = x->q[i];
             for (j = 0; j < n; ++j) for (i = 0; i < 2; ++i) r[o++] = (double)msg[j].torque_offset[i];
             for (j = 0; j < n; ++j) for (i = 0; i < 3; ++i) r[o++] = x->seg[j].force[i];
