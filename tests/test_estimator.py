@@ -40,6 +40,22 @@ def test_c_estimator_equals_its_python_reference(window, order, tmp_path, rng):
         np.testing.assert_allclose(ad, bd, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("window, order", [(2, 1), (5, 1), (5, 0), (9, 2), (15, 2), (31, 5)])
+def test_weights_are_savitzky_golays(window, order):
+    """The weights (computed in rationals) against an independent implementation, SciPy's savgol_coeffs at the
+    newest sample: to its rounding (its unscaled least squares loses up to 3e-9 relative at (31, 5)); each row
+    sums to 1 (angle) and 0 (rate), as a fit of a constant must."""
+    import scipy.signal
+    from derive.model.imu_estimator import weights
+    dt = 1e-3
+    w0, w1 = weights(window, order, dt)
+    np.testing.assert_allclose(w0, scipy.signal.savgol_coeffs(window, order, deriv=0, pos=window - 1, use="dot"),
+                               rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(w1 * dt, scipy.signal.savgol_coeffs(window, order, deriv=1, pos=window - 1, use="dot"),
+                               rtol=1e-8, atol=1e-12)
+    assert abs(w0.sum() - 1.0) < 1e-14 and abs(w1.sum() * dt) < 1e-13
+
+
 @pytest.mark.parametrize("window, order", [(5, 1), (9, 2)])
 def test_estimator_is_exact_on_polynomials_of_its_order(window, order, tmp_path):
     """A least-squares fit of order n reproduces a polynomial of degree n: angle and rate at the newest sample."""

@@ -50,8 +50,8 @@ void tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N
                            tsa_real theta[TSA_N_JOINTS], tsa_real theta_dot[TSA_N_JOINTS]) {
     /* The estimator's weights, oldest sample first (scipy.signal.savgol_coeffs, pos = window - 1):
      * theta = sum w_theta x, theta_dot = sum w_rate x (1/s). */
-    static const tsa_real tsa_imu_w_theta[TSA_IMU_WINDOW] = { -0.20000000000000015, -2.7755575615628914e-16, 0.19999999999999973, 0.39999999999999974, 0.59999999999999987 };
-    static const tsa_real tsa_imu_w_rate[TSA_IMU_WINDOW] = { -200.00000000000006, -100.00000000000006, -3.5527136788005009e-14, 100.0, 200.00000000000006 };
+    static const tsa_real tsa_imu_w_theta[TSA_IMU_WINDOW] = { -0.20000000000000001, 0.0, 0.20000000000000001, 0.40000000000000002, 0.59999999999999998 };
+    static const tsa_real tsa_imu_w_rate[TSA_IMU_WINDOW] = { -200.0, -100.0, 0.0, 100.0, 200.0 };
     const unsigned window = (unsigned)TSA_IMU_WINDOW;      /* the ring's indices are unsigned */
     const unsigned h = e->head;
     const unsigned next = h + 1u;

@@ -28,7 +28,6 @@ from pathlib import Path
 
 import numpy as np
 import scipy.optimize
-import scipy.signal
 
 from derive.functions import build_functions
 from derive.model import regressor as reg
@@ -168,6 +167,7 @@ def identify_strings(p: Params, fns, log: Log) -> tuple[np.ndarray, np.ndarray, 
 
 def _savgol(x: np.ndarray, dt: float, deriv: int) -> np.ndarray:
     n = max(SG_ORDER + 2, int(round(SG_WINDOW_S / dt)) | 1)
+    import scipy.signal                    # here: its import costs every `validate` process a second
     return scipy.signal.savgol_filter(x, n, SG_ORDER, deriv=deriv, delta=dt, axis=0)
 
 
