@@ -197,7 +197,7 @@ def arm_period_instructions(params_file: Path) -> float:
     (ARM_PERIODS), differenced, so start-up, generation and the Python around chain_run cancel out."""
     from validate.experiments.chain import chain_outputs
     chain_outputs(params_file)                            # generated outside valgrind
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONHASHSEED": "0"}   # the same Python work in both runs
     counts = []
     for n in ARM_PERIODS:
         proc = subprocess.run(["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable, "-c",

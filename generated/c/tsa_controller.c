@@ -7,6 +7,7 @@
 
 /* One step of the cascade (Section II); the specification is in README.md. */
 #include <float.h>
+#include <math.h>
 #include <stdbool.h>
 #include <string.h>
 
@@ -18,7 +19,9 @@
 /* True for every finite value, false for NaN and +-inf, without libm. */
 static bool tsa_is_finite(tsa_real x) { return (x - x) == (x - x); }
 
-static tsa_real tsa_abs(tsa_real x) { return (x < TSA_C(0.0)) ? -x : x; }
+/* |x| for the step's comparisons only (-0 and NaN compare alike either way): fabs is one instruction where
+ * the select is a compare and a branch. */
+static tsa_real tsa_abs(tsa_real x) { return fabs(x); }
 
 static tsa_real tsa_clamp(tsa_real x, tsa_real limit) {
     return (x > limit) ? limit : ((x < -limit) ? -limit : x);
