@@ -130,9 +130,7 @@ class ChainLoop:
         self.lib = ctypes.CDLL(str(clib.build_shared(
             out / "plant", sources=[CSRC / "chain_loop.c", out / "plant" / "chain_host_model.c",
                                     out / "primary" / "arm_primary.c", out / "primary" / "arm_model.c"],
-            flags=flags, name=f"chain-{n}-{int(coupling)}-{engine}", include_dirs=includes, link=link,
-            # the host plant only (not firmware): sin and cos of one angle fused into one sincos
-            flags_for={"chain_host_model.c": ["-fno-math-errno"]})))
+            flags=flags, name=f"chain-{n}-{int(coupling)}-{engine}", include_dirs=includes, link=link)))
         self.lib.chain_run.restype = ctypes.c_int64
         self.lib.chain_run.argtypes = [ctypes.POINTER(_Config), ctypes.POINTER(_State), ctypes.c_int64, ctypes.c_int64,
                                        ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]

@@ -6,8 +6,8 @@
  * and, per segment, the same motors and drives as the single-joint loop (tsa_plant.h, motors only).
  *
  * Every `primary_periods` segment periods the primary turns the tip setpoint into one bus message per
- * segment (chain.primary_rate); every segment period each segment's firmware sets the last message's
- * torque offset and steps its controller on the setpoint arm_bus_setpoint gives for the periods since
+ * segment (chain.primary_rate); each segment's firmware sets a message's torque offset as it arrives and,
+ * every segment period, steps its controller on the setpoint arm_bus_setpoint gives for the periods since
  * that message, and on its own (ideal) sensors; the commands are held for the period while the plant
  * runs `substeps` semi-implicit Euler steps, one chain-plant evaluation each. Build: see
  * validate/loop/chain.py.
@@ -167,18 +167,19 @@ int64_t chain_run(const chain_config *c, chain_state *x, int64_t k0, int64_t n_s
         for (j = 0; j < n; ++j) {
             seg_setpoint sp;
             seg_measurement m;
-            ctrl_real off[2];
             arm_real bq[2], bqd[2], bqdd[2];
             arm_bus_setpoint(&msg[j], since, bq, bqd, bqdd);
             for (i = 0; i < 2; ++i) {
                 sp.q[i] = (ctrl_real)bq[i]; sp.qd[i] = (ctrl_real)bqd[i]; sp.qdd[i] = (ctrl_real)bqdd[i];
                 q_sp[2 * j + i] = (double)bq[i];
-                off[i] = (ctrl_real)msg[j].torque_offset[i];
                 m.theta[i] = (ctrl_real)x->q[2 * j + i];
                 m.theta_dot[i] = (ctrl_real)x->qd[2 * j + i];
             }
             for (i = 0; i < 3; ++i) { m.force[i] = (ctrl_real)x->seg[j].force[i]; m.motor_angle[i] = (ctrl_real)x->seg[j].theta_s[i]; }
-            (void)c->offset[j](c->ctl[j], off);
+            if (since == 0) {                                       /* on the message's arrival */
+                const ctrl_real off[2] = {(ctrl_real)msg[j].torque_offset[0], (ctrl_real)msg[j].torque_offset[1]};
+                (void)c->offset[j](c->ctl[j], off);
+            }
             c->step[j](c->ctl[j], &sp, &m, &out[j]);
             for (i = 0; i < 3; ++i) command[3 * j + i] = (double)out[j].motor_command[i];
         }
