@@ -15,7 +15,7 @@ from derive.functions import build_functions
 from derive.model import regressor as reg
 from derive.params import load
 from validate.experiments import runner
-from validate.experiments.identify import identify, write_log
+from validate.experiments.identify import identify, identify_run, write_log
 from validate.experiments.scenarios import SCENARIOS
 from validate.loop.plant import PlantConfig
 
@@ -67,7 +67,7 @@ def test_base_parameters_and_their_rank():
 EXCITE_GAINS = {"mass_none": (347.2, 30.0), "mass_plus100": (268.8, 12.25), "mass_plus200": (208.1, 12.25),
                 "mass_plus300": (208.1, 10.78), "tilted_gravity": (268.8, 12.25)}
 # Files that are not in params/: l2 = 8 mm, 120 g, gravity tilted 60 deg (the shipped files all have l2 = 0).
-FIXTURES = {"tilted_gravity": ROOT / "tests" / "fixtures" / "zoo" / "tilted_gravity.toml"}
+FIXTURES = {name: ROOT / "tests" / "fixtures" / "zoo" / f"{name}.toml" for name in ("tilted_gravity", "drive_limited_excite")}
 
 
 def _file(name: str):
@@ -166,6 +166,24 @@ def test_identification_with_the_follower_frame_above_the_pivot(tmp_path):
     _check_identified(truth, tmp_path / "id.toml")
     got = load(tmp_path / "id.toml").follower.com
     assert np.max(np.abs(np.array(got) - np.array(truth.follower.com))) < 1e-3, got
+
+
+def test_an_excitation_too_fast_for_the_drive_is_slowed_until_the_joint_follows_it(tmp_path):
+    """tests/fixtures/zoo/drive_limited_excite.toml (a zoo design, current mode, a 0.33 A drive, gravity 76 deg
+    from the axis): at the multi-sine's own pace the drive saturates and the joint is lost (a fault), and
+    that log gave the first moment 69 % off. runner.run_followed plays it twice as slow, fault-free, and the
+    identification then meets the zoo's goals: K_L and r_s within 3 %, the first moment within 5 %."""
+    pf = _file("drive_limited_excite")
+    fast = runner.run(SCENARIOS["excite"], pf)
+    assert fast.metrics["faults"] != 0
+    slowed = runner.run_followed(SCENARIOS["excite"], pf, first=fast)
+    assert slowed.metrics["faults"] == 0 and slowed.scenario.time_scale == 2.0
+    got = identify_run(slowed, pf, tmp_path)
+    assert got["time_scale"] == 2.0 and got["excite_faults"] == 0
+    assert got["stiffness_rel_error"] <= 0.03 and got["radius_rel_error"] <= 0.03, got
+    assert got["first_moment_rel_error"] <= 0.05, got
+    # a run that follows at its own pace is kept as it is
+    assert runner.run_followed(SCENARIOS["excite"], pf, first=slowed) is slowed
 
 
 def test_a_push_during_the_excitation_is_left_out_by_the_logged_estimate(tmp_path):

@@ -103,6 +103,7 @@ def test_a_missing_run_has_no_row_and_a_run_without_cycles_no_chirp_row():
     ("f_min_online", (7.0,), "f_min_online = (7.0,): expected (s after the settle, N) or None"),
     ("f_min_online", (7.0, 0.0), "f_min_online[1] = 0.0: expected a finite number > 0"),
     ("initial_theta", (0.0,), "initial_theta = (0.0,): expected 2 angles (rad)"),
+    ("time_scale", 0.0, "time_scale = 0.0: expected a finite number > 0"),
 ])
 def test_a_bad_field_is_one_line_naming_it_and_the_allowed_values(field, value, expected):
     with pytest.raises(ValueError) as e:
@@ -118,12 +119,13 @@ def test_a_scenario_built_directly_is_checked_too():
         == frozenset({"feedforward"})
 
 
+@pytest.mark.parametrize("time_scale", [1.0, 2.5])
 @pytest.mark.parametrize("short", [False, True])
 @pytest.mark.parametrize("name", sorted(TRAJECTORIES))
-def test_every_registered_trajectory_is_finite_and_consistent(name, short):
+def test_every_registered_trajectory_is_finite_and_consistent(name, short, time_scale):
     """(q, qd, qdd) n x 2 and finite; qd the central difference of q everywhere inside; qdd that of
-    qd except at the few samples where a trapezoid's acceleration jumps."""
-    q, qd, qdd = replace(SCENARIOS["both"], trajectory=name).setpoints(RATE, short)
+    qd except at the few samples where a trapezoid's acceleration jumps; slowed (time_scale) as well."""
+    q, qd, qdd = replace(SCENARIOS["both"], trajectory=name, time_scale=time_scale).setpoints(RATE, short)
     assert q.shape == qd.shape == qdd.shape and q.shape[1] == 2 and len(q) > RATE
     assert np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))
     dt = 1.0 / RATE
@@ -134,3 +136,16 @@ def test_every_registered_trajectory_is_finite_and_consistent(name, short):
     assert np.abs(central(q) - qd[1:-1]).max() <= 1e-3 * scale_v
     off = np.abs(central(qd) - qdd[1:-1]) > 2e-2 * scale_a
     assert off.mean() <= 1e-3
+
+
+def test_a_slowed_excitation_is_the_same_path_at_k_times_the_time():
+    """time_scale k: q_k(t) = q(t / k), sample for sample (every k-th sample of the slowed body is the
+    original's), its rates divided by k and its accelerations by k^2, the settle unchanged."""
+    sc, k = SCENARIOS["excite"], 2
+    q, qd, qdd = sc.setpoints(RATE)
+    qs, qds, qdds = replace(sc, time_scale=float(k)).setpoints(RATE)
+    n0 = int(round(sc.settle * RATE))
+    assert len(qs) - n0 == k * (len(q) - n0) and not np.any(qs[:n0])
+    for slow, fast, power in ((qs, q, 0), (qds, qd, 1), (qdds, qdd, 2)):
+        np.testing.assert_allclose(slow[n0 + k - 1::k] * k**power, fast[n0:], rtol=1e-12, atol=1e-15)
+    assert np.abs(qs).max() == pytest.approx(np.abs(q).max(), rel=1e-3)

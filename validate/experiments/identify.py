@@ -306,4 +306,5 @@ def identify_run(result, params_file: Path, directory: Path) -> dict:
     return {"stiffness_rel_error": float(abs(got["strings"]["stiffness_N_per_m"] / p.string.stiffness - 1)),
             "radius_rel_error": float(abs(got["strings"]["radius_m"] / p.string.radius - 1)),
             "first_moment_rel_error": float(np.linalg.norm(got_moment - true_moment) / scale),
-            "excite_faults": int(result.metrics["faults"]), "log": result.key}
+            "excite_faults": int(result.metrics["faults"]), "time_scale": float(result.scenario.time_scale),
+            "log": result.key}

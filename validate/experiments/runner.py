@@ -229,6 +229,24 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
     return Result(sc.key, sc, p, log, metrics, overrides or {})
 
 
+FOLLOWED_TIME_SCALES = (1.0, 2.0, 4.0)   # the excitation's paces tried in turn: 1 x, then 2 x and 4 x slower
+
+
+def run_followed(sc: Scenario, params_file: Path | str | None = None, first: Result | None = None) -> Result:
+    """The scenario at the first pace of FOLLOWED_TIME_SCALES (Scenario.time_scale) whose run is fault-free;
+    ``first``: its run at sc's own pace, when already made. A drive too weak for an excitation's pace
+    saturates and loses the joint, and a log that goes on after the fault is no identification data; a
+    slower pass of the same multi-sine (the same angles, rates / k, accelerations / k^2) is what an
+    experimenter runs next. The slowest pace's run when every one faults (its scenario's time_scale says which)."""
+    result = first if first is not None else run(sc, params_file)
+    for k in FOLLOWED_TIME_SCALES:
+        if result.metrics["faults"] == 0:
+            break
+        if k > sc.time_scale:
+            result = run(replace(sc, time_scale=k), params_file)
+    return result
+
+
 @dataclass(frozen=True)
 class Refused:
     """A run that could not start: its parameter file's control.gains = "auto" found no gain set (the line why)."""

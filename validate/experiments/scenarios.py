@@ -152,6 +152,8 @@ class Scenario:
                                              # or a load on the follower (the SIL's EVENT_EXTERNAL_TORQUE)
     wall: tuple = ()                         # ((axis, angle rad, stiffness N m/rad, damping N m s/rad), ...): an obstacle
                                              # in the follower's path (the SIL's EVENT_WALL), present from the start
+    time_scale: float = 1.0                  # the trajectory played this many times slower, q(t / k) (the settle
+                                             # unchanged): an excitation slowed for a drive that cannot follow it
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "studies", frozenset(self.studies))
@@ -168,6 +170,7 @@ class Scenario:
         _number(self, "duration", self.duration, positive=True)
         _number(self, "stop_motor_angle", self.stop_motor_angle)
         _number(self, "error_after_s", self.error_after_s)
+        _number(self, "time_scale", self.time_scale, positive=True, optional=False)
         if not isinstance(self.imu_estimator, bool):
             raise ValueError(f"scenario {self.key!r}: imu_estimator = {self.imu_estimator!r}: expected True or False")
         for push in self.external:
@@ -186,9 +189,13 @@ class Scenario:
             _number(self, "f_min_online[1]", self.f_min_online[1], positive=True, optional=False)
 
     def setpoints(self, rate: float, short: bool = False) -> Setpoints:
-        """(q, qd, qdd) including the settle period; short: a few seconds for tests."""
+        """(q, qd, qdd) including the settle period; short: a few seconds for tests. With time_scale k the
+        trajectory's body is q(t / k): generated at k x the rate, its rates divided by k, accelerations by k^2."""
         pre = hold(self.settle, rate)
-        body = TRAJECTORIES[self.trajectory](self, rate, short)
+        k = self.time_scale
+        body = TRAJECTORIES[self.trajectory](self, rate * k, short)
+        if k != 1.0:
+            body = (body[0], body[1] / k, body[2] / k**2)
         q, qd, qdd = (np.vstack([a, b]) for a, b in zip(pre, body))
         if short:
             n = int(min(len(q), (self.settle + 4.0) * rate))

@@ -64,7 +64,7 @@ def _identification(params_file: Path, directory: Path) -> dict:
     from . import runner
     from .identify import identify_run
     from .scenarios import SCENARIOS
-    return identify_run(runner.run(SCENARIOS["excite"], params_file), params_file, directory)
+    return identify_run(runner.run_followed(SCENARIOS["excite"], params_file), params_file, directory)
 
 
 def run_design(doc: dict, directory: str | Path, identification: bool = False, targets: bool = True,
