@@ -182,7 +182,7 @@ def deviation_after_the_step(key: str, after_s: float, until_s: float) -> float:
 
 def test_rejection_shortens_what_the_load_costs():
     """With the estimate in C2 the departure the load causes, 0.1 to 1 s after it, is at most 0.7 of the
-    observer-only run's (measured 0.66 against 1.16 deg); the first 100 ms are the actuators' to bound."""
+    observer-only run's (measured 0.63 against 1.16 deg); the first 100 ms are the actuators' to bound."""
     assert deviation_after_the_step("load_step_reject", 0.1, 1.0) < 0.7 * deviation_after_the_step("load_step", 0.1, 1.0)
 
 
@@ -192,6 +192,16 @@ def test_no_false_flags_on_healthy_runs():
     flags = false_flags(["both_noisy_imu_filtered", "mass_plus300", "startup_offset", "chirp_roll"], short=True)
     for key, v in flags.items():
         assert not v["contact"] and v["faults"] == 0, (key, v)
+
+
+def test_rejection_with_the_imu_estimator_keeps_a_healthy_run_healthy():
+    """control.reject on both_noisy_imu_filtered (the joint's rate from the bundle's IMU estimator, the angle
+    noisy and quantized, the estimator's rate noise declared): no flag, no fault. C2 takes the residual
+    low-passed at K_O; fed r itself, whose K_O D theta_dot carries the rate's noise unfiltered, the healthy run
+    faulted (the joint angle) with the residual at 14 mN m against a 2.2 mN m threshold."""
+    flags = false_flags(["both_noisy_imu_filtered"], short=True, changes=(("control.reject", True),))
+    v = flags["both_noisy_imu_filtered"]
+    assert v["faults"] == 0 and not v["contact"], v
 
 
 @pytest.mark.parametrize("changes, key", [({"control.reject": True}, "control.reject"),

@@ -73,8 +73,10 @@ def controller_fields(p) -> list[tuple[str, str]]:
             fields += [("ff_rate", arr(r, s)), ("ff_motor_angle", arr(r, s))]
         fields += [("ff_primed", "u8")]
     if c.observer:
-        fields += [("obs_p0", arr(r, j)), ("obs_integral", arr(r, j)), ("obs_rhs", arr(r, j)), ("obs_r", arr(r, j)),
-                   ("contact_hold", arr(r, j)), ("comply_fade", r), ("obs_primed", "u8"), ("contact", "u8")]
+        fields += [("obs_p0", arr(r, j)), ("obs_integral", arr(r, j)), ("obs_rhs", arr(r, j)), ("obs_r", arr(r, j))]
+        if c.reject:
+            fields += [("obs_reject", arr(r, j))]
+        fields += [("contact_hold", arr(r, j)), ("comply_fade", r), ("obs_primed", "u8"), ("contact", "u8")]
     return fields + [("iw", arr("c_int", "SZ_IW")), ("w", arr(r, "SZ_W"))]
 
 

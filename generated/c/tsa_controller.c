@@ -590,9 +590,15 @@ static void tsa_observe(tsa_controller *c, const tsa_measurement *m, const tsa_r
             c->obs_p0[i] = p[i];
             c->obs_integral[i] = TSA_C(0.0);
             c->obs_r[i] = TSA_C(0.0);
+#if TSA_REJECT
+            c->obs_reject[i] = TSA_C(0.0);
+#endif
         } else {
             c->obs_integral[i] += TSA_DT * ((TSA_C(0.5) * (c->obs_rhs[i] + rhs[i])) + c->obs_r[i]);
             c->obs_r[i] = TSA_OBSERVER_GAIN * (p[i] - c->obs_p0[i] - c->obs_integral[i]);
+#if TSA_REJECT
+            c->obs_reject[i] += (TSA_OBSERVER_GAIN * TSA_DT) * (c->obs_r[i] - c->obs_reject[i]);
+#endif
         }
         c->obs_rhs[i] = rhs[i];
         if (!c->contact && (tsa_abs(c->obs_r[i]) > TSA_CONTACT_THRESHOLD)) {
@@ -718,8 +724,8 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
         offset[0] = c->torque_offset[0];
         offset[1] = c->torque_offset[1];
 #if TSA_REJECT
-        offset[0] -= c->obs_r[0];                  /* C2 takes on the external torque: tau_act = ... - tau_ext */
-        offset[1] -= c->obs_r[1];
+        offset[0] -= c->obs_reject[0];             /* C2 takes on the external torque: tau_act = ... - tau_ext */
+        offset[1] -= c->obs_reject[1];
 #endif
 #if TSA_ON_CONTACT_COMPLY
         /* yield at contact: C1's position gains fade out over COMPLY_TIME (C2's gravity compensation and C1's

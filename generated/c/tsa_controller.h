@@ -91,6 +91,9 @@ struct tsa_controller {
     tsa_real obs_integral[TSA_N_JOINTS];  /* int (tau_act + n + r) dt, N m s */
     tsa_real obs_rhs[TSA_N_JOINTS];       /* last period's tau_act + n, N m */
     tsa_real obs_r[TSA_N_JOINTS];         /* the residual: the estimate of tau_ext, N m */
+#if TSA_REJECT
+    tsa_real obs_reject[TSA_N_JOINTS];    /* the residual low-passed at K_O: C2's reject term, N m */
+#endif
     tsa_real contact_hold[TSA_N_JOINTS];  /* on_contact = "stop" or "comply": the angle held, rad */
     tsa_real comply_fade;    /* on_contact = "comply": how far C1's position gains are faded out, 0 to 1 */
     uint8_t  obs_primed;

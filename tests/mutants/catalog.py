@@ -241,9 +241,15 @@ MUTANTS: tuple[Mutant, ...] = (
        "after clear_contact the position gains never come back: a complied joint stays limp",
        "tests/test_observer.py::test_clear_contact_fades_the_position_gains_back_in"),
     _m("c-reject-sign", "controller: observer", C,
-       "        offset[0] -= c->obs_r[0];", "        offset[0] += c->obs_r[0];",
+       "        offset[0] -= c->obs_reject[0];", "        offset[0] += c->obs_reject[0];",
        "control.reject adds the external torque to the push instead of cancelling it",
        "tests/test_observer.py::test_rejection_shortens_what_the_load_costs"),
+    _m("c-reject-unfiltered", "controller: observer", C,
+       "c->obs_reject[i] += ({{ P }}_OBSERVER_GAIN * {{ P }}_DT) * (c->obs_r[i] - c->obs_reject[i]);",
+       "c->obs_reject[i] = c->obs_r[i];",
+       "C2 takes the residual itself, the rate estimate's noise with it (K_O D theta_dot): with the IMU estimator "
+       "the healthy joint is shaken to a fault",
+       "tests/test_observer.py::test_rejection_with_the_imu_estimator_keeps_a_healthy_run_healthy"),
     # --- synthesis and certificate -------------------------------------------------------------------------------
     _m("cert-holds-threshold", "synthesis: certificate", "derive/synthesis/certificate.py",
        "holds = bool(worst < 1) and bool(points)", "holds = bool(worst < 1.1) and bool(points)",

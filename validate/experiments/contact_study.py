@@ -9,10 +9,11 @@ from derive.model.observer import observer_constants
 from derive.params import Params
 
 
-def false_flags(keys, short: bool = False) -> dict[str, dict]:
-    """Each scenario of ``keys`` as it is, with the observer compiled in and no external torque at all:
-    whether the contact flag rose (a false flag) and the residual's largest magnitude (N m). A scenario
-    whose own gains are the paper's printed ones runs with its auto twin's (the gains that hold)."""
+def false_flags(keys, short: bool = False, changes: tuple = ()) -> dict[str, dict]:
+    """Each scenario of ``keys`` as it is, with the observer compiled in (and ``changes``, e.g. control.reject)
+    and no external torque at all: whether the contact flag rose (a false flag) and the residual's largest
+    magnitude (N m). A scenario whose own gains are the paper's printed ones runs with its auto twin's (the
+    gains that hold)."""
     from dataclasses import replace
 
     from . import runner
@@ -24,10 +25,10 @@ def false_flags(keys, short: bool = False) -> dict[str, dict]:
         pf = runner.ROOT / sc.params
         if load(pf).control.gains == "manual" and sc.gains_from is None:
             pf = runner.auto_params_file(pf)
-        changes = tuple(sc.param_changes) + OBSERVER_ON
+        run_changes = tuple(sc.param_changes) + OBSERVER_ON + tuple(changes)
         if sc.imu_estimator:           # the rate the controller gets is the estimator's: its noise, declared
-            changes += (("observer.rate_noise", estimator_rate_noise(load(pf), sc.sensors)),)
-        r = runner.run(replace(sc, param_changes=changes, external=()), pf, short=short)
+            run_changes += (("observer.rate_noise", estimator_rate_noise(load(pf), sc.sensors)),)
+        r = runner.run(replace(sc, param_changes=run_changes, external=()), pf, short=short)
         log = r.log
         out[key] = {"contact": bool(np.any(log["contact"] > 0)),
                     "max_residual_Nm": float(np.max(np.abs(log.stack("external_torque_estimate", 2)))),
