@@ -260,3 +260,27 @@ def test_fallback_holds_a_design_the_two_parameter_search_refused():
     cert = certify(p, {s.name: s.function for s in build_functions(p)})
     assert cert["holds"] and cert["robust"]["holds"] and cert["robust"]["spectral_radius_max"] < 1
     assert cert["gains"]["kw"] == c.kw
+
+
+def test_a_quieter_angle_sensor_admits_gains_the_imu_does_not(tmp_path):
+    """tests/fixtures/zoo/encoder_angle.toml (a zoo design, velocity mode): with the default joint-angle sensor
+    (sensors.angle_noise = 0.5 mrad) no gain set within the noise bound holds the ±20 % mismatch, and the
+    refusal's line names sensors.angle_noise among what to change; declared as a 0.1 mrad encoder it gets
+    gains whose certificate holds, and in the harness, with that sensor's noise on the joint angle and 5 mN on
+    the load cells, `both` runs fault-free within 0.5 deg."""
+    import dataclasses
+
+    from derive.synthesis.resolve import SynthesisError
+    from validate.experiments.scenarios import FORCE_NOISE, SensorOptions
+    pf = ROOT / "tests" / "fixtures" / "zoo" / "encoder_angle.toml"
+    doc = load(pf).raw
+    imu = write_params(tmp_path / "imu.toml", {**doc, "name": "encoder_angle_imu", "sensors": {}})
+    with pytest.raises(SynthesisError) as refused:
+        resolve(load(imu))
+    line = str(refused.value)
+    assert "\n" not in line and "sensors.angle_noise, now 0.0005 rad" in line, line
+    p = resolve(load(pf))
+    assert p.sensors.angle_noise == 1e-4 and p.control.kps > 0
+    sc = dataclasses.replace(SCENARIOS["both"], sensors=SensorOptions(angle_noise=1e-4, force_noise=FORCE_NOISE, seed=5))
+    m = runner.run(sc, pf).metrics
+    assert m["faults"] == 0 and runner.worst_error(m) <= 0.5, m

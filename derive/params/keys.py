@@ -66,6 +66,7 @@ DESCRIPTIONS: dict[str, str] = {
     "drive.integral_corner_hz": "that PI's integral corner",
     "sensors.imu_window": "the joint-angle estimator's Savitzky–Golay window (samples)",
     "sensors.imu_order": "its polynomial order; less than `imu_window` − 1",
+    "sensors.angle_noise": "the joint-angle sensor's noise (std) that `gains = \"auto\"` must tolerate",
     "envelope.mass": "the follower's total mass range the joint must hold (contains `follower.mass`)",
     "envelope.com_z": "the centre of mass along the follower's axis (contains `follower.com[2]`)",
     "envelope.stiffness_scale": "K_L against the file's; the synthesis holds every corner",

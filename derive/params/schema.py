@@ -59,7 +59,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
     "control.windup": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
     "control.tracking": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
     "drive": {"velocity_bandwidth_hz": (_POS, "Hz"), "integral_corner_hz": (_NONNEG, "Hz")},
-    "sensors": {"imu_window": ("window", ""), "imu_order": ("order", "")},
+    "sensors": {"imu_window": ("window", ""), "imu_order": ("order", ""), "angle_noise": (_NONNEG, "rad")},
     "envelope": {"mass": ("range+", "kg"), "com_z": ("range", "m"), "stiffness_scale": ("range+", "")},
     "observer": {"bandwidth_hz": (_POS, "Hz"), "threshold": (_POS, "N m"), "force_noise": (_NONNEG, "N"),
                  "rate_noise": (_NONNEG, "rad/s"), "comply_time": (_POS, "s")},
@@ -80,7 +80,9 @@ _OPTIONAL_SECTIONS = {"limits", "drive", "sensors", "envelope", "observer"}
 _TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive", "sensors", "envelope",
               "observer"}
 ENVELOPE_DEFAULTS = {"stiffness_scale": [0.8, 1.2]}
-SENSOR_DEFAULTS = {"imu_window": 5, "imu_order": 1}   # measured best under 150 instructions (docs/firmware.md)
+# imu_window, imu_order: measured best under 150 instructions (docs/firmware.md); angle_noise: the harness's noisy
+# IMU (validate/experiments/scenarios.py IMU_NOISE, the paper's BNO080 as the harness models it)
+SENSOR_DEFAULTS = {"imu_window": 5, "imu_order": 1, "angle_noise": 5e-4}
 LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05,
                   "stuck_force": 1e-4, "stuck_change": 0.005, "f_min_rate": 1.0}
 # Online f_min (tsa_controller_set_f_min): by default f_min may move within [F_MIN_LOW * f_min, F_MIN_HIGH * f_min],

@@ -123,10 +123,13 @@ class Drive:
 @dataclass(frozen=True)
 class Sensors:
     """The bundle's joint-angle estimator ([sensors], optional): a causal Savitzky-Golay fit of order
-    imu_order over the newest imu_window samples, evaluated at the newest (Section V-D, Fig. 26)."""
+    imu_order over the newest imu_window samples, evaluated at the newest (Section V-D, Fig. 26); and
+    angle_noise (rad, std), the joint-angle sensor's noise that auto gains must tolerate (the synthesis's
+    criterion 3: an encoder's 0.1 mrad admits gains a 0.5 mrad IMU does not)."""
 
     imu_window: int = 5
     imu_order: int = 1
+    angle_noise: float = 5e-4
 
 
 @dataclass(frozen=True)

@@ -90,7 +90,7 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
                                     "corners_adapted": bool(model.adaptive)}} if p.envelope else {})},
         "command_noise": {"std": _r(noise) if math.isfinite(noise) else None, "limit": _r(noise_limit(p, cfg)),
                           "unit": "rad/s" if c.output == "velocity" else "A",
-                          "sensors": {"angle_noise_rad": cfg.angle_noise, "force_noise_N": cfg.force_noise}},
+                          "sensors": {"angle_noise_rad": p.sensors.angle_noise, "force_noise_N": cfg.force_noise}},
     }
 
 

@@ -20,8 +20,7 @@ class SynthesisConfig:
     grid_half_width: float = 0.2          # rad: the joint grid spans [-w, w]^2 ...
     grid_points: int = 5                  # ... with this many points per axis
     mismatch: float = 0.2                 # ±20 % K_L and payload
-    angle_noise: float = 0.5e-3           # rad, std
-    force_noise: float = 5e-3             # N, std
+    force_noise: float = 5e-3             # N, std (the joint angle's: the file's sensors.angle_noise)
     current_noise_fraction: float = 0.25  # of I_s (current mode)
     transient_offset: float = 0.005       # rad on each axis: the large-signal release (criterion 4)
     transient_steps: int = 1000           # periods simulated
@@ -127,7 +126,7 @@ def noise_limit(p: Params, cfg: SynthesisConfig) -> float:
 def command_noise(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisConfig) -> float:
     """Std of the motor command from the sensor noise, worst grid point (independent sources)."""
     d_theta = max(model.command_sensitivity(th, g)[0] for th in points)
-    return math.hypot(d_theta * cfg.angle_noise, g.kps * cfg.force_noise)
+    return math.hypot(d_theta * model.p.sensors.angle_noise, g.kps * cfg.force_noise)
 
 
 def gain_sets(p: Params, kps: float, omega: float, cfg: SynthesisConfig) -> tuple[GainSet, GainSet]:

@@ -179,7 +179,8 @@ def _auto_trial(auto) -> Trial:
 def noise_remedy(p: Params) -> str:
     """The keys that widen the noise bound (criterion 3), or that let a smaller k_ps hold the force loop."""
     mo = p.motor
-    stiffer = "or raise string.stiffness (the force loop then holds at a smaller k_ps)"
+    stiffer = (f"or declare a quieter joint-angle sensor (sensors.angle_noise, now {p.sensors.angle_noise:g} rad), "
+               "or raise string.stiffness (the force loop then holds at a smaller k_ps)")
     if p.control.output == "current":
         return f"raise motor.max_current (now {mo.max_current:g} A; the bound is a quarter of it), {stiffer}"
     drive = ("raise motor.max_current or lower motor.inertia" if mo.torque_constant * mo.max_current / mo.inertia

@@ -22,8 +22,9 @@ Criteria (the design, stated once; the certificate reports the result):
    × ±20 % payload (mass and inertia), or every corner of the file's [envelope]; (point, plant) pairs
    whose rest tensions lie outside the stroke window are excluded. Its robust spectral radius is the
    largest eigenvalue modulus over all of them.
-3. Noise. The motor command's response to the harness's noisy sensors (joint angle 0.5 mrad,
-   load cells 5 mN, std; combined as independent) must stay within what the drive can follow:
+3. Noise. The motor command's response to the sensor noise (the joint angle's declared as
+   sensors.angle_noise, by default the harness's noisy IMU, 0.5 mrad; load cells 5 mN; std, combined
+   as independent) must stay within what the drive can follow:
    in velocity mode the speed change it can make in one period at its current limit,
    min(α_s, K_t I_s / J) dt (5 rad/s for the paper's motor at 1 kHz: beyond it the drive
    saturates on noise and the loop is lost, which the harness shows); in current mode a
