@@ -171,7 +171,7 @@ def test_identification_with_the_follower_frame_above_the_pivot(tmp_path):
 def test_an_excitation_too_fast_for_the_drive_is_slowed_until_the_joint_follows_it(tmp_path):
     """tests/fixtures/zoo/drive_limited_excite.toml (a zoo design, current mode, a 0.33 A drive, gravity 76 deg
     from the axis): at the multi-sine's own pace the drive saturates and the joint is lost (a fault), and
-    that log gave the first moment 69 % off. runner.run_followed plays it twice as slow, fault-free, and the
+    that log gave the first moment 72 % off. runner.run_followed plays it twice as slow, fault-free, and the
     identification then meets the zoo's goals: K_L and r_s within 3 %, the first moment within 5 %."""
     pf = _file("drive_limited_excite")
     fast = runner.run(SCENARIOS["excite"], pf)

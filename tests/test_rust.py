@@ -82,13 +82,14 @@ def cargo_test(out: Path, work: Path, vectors_file: Path) -> subprocess.Complete
 
 
 # The committed crate, and fresh ones whose mirrored structs differ: float reals; every optional state of
-# the controller (feedforward, adaptation, observer and its reject term) under another prefix; current mode's feedforward state.
+# the controller (feedforward, adaptation, observer and its reject term) under another prefix; current mode's feedforward
+# state beside the observer without reject.
 VARIANTS = {
     "double": None,
     "float": {},
     "switches": {"control.feedforward": True, "control.adapt": True, "control.observer": True, "control.reject": True,
                  "control.prefix": "arm"},
-    "current": {"control.output": "current", "control.feedforward": True, "control.kps": 0.05},
+    "current": {"control.output": "current", "control.feedforward": True, "control.observer": True, "control.kps": 0.05},
 }
 
 

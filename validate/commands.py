@@ -122,8 +122,8 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
             if key in (IDENTIFICATION_LOG, IDENTIFICATION_LOG + AUTO):    # the model learns its strings and payload
                 # from that log (the auto row, where there is one, comes last: the gains that hold)
                 try:        # at a pace the drive follows (runner.run_followed: slower when this run faulted)
-                    metrics["identification"] = identify_run(runner.run_followed(sc, pf, first=result), pf,
-                                                             tuned_dir / "identify")
+                    followed = runner.run_followed(sc, pf, first=result, engine=engine)
+                    metrics["identification"] = identify_run(followed, pf, tuned_dir / "identify")
                 except IdentifyError as err:
                     metrics["identification"] = {"error": str(err), "log": key}
             if first:

@@ -49,7 +49,7 @@ DESCRIPTIONS: dict[str, str] = {
     "control.feedforward": "the model-based motor feedforward (beyond the paper; docs/control.md)",
     "control.adapt": "the online estimate of the follower's base parameters (beyond the paper; docs/identification.md)",
     "control.observer": "the external-torque observer and its contact flag (beyond the paper; docs/control.md)",
-    "control.reject": "the observer's estimate added to C2's torque; needs `control.observer`",
+    "control.reject": "the observer's estimate, low-passed at its bandwidth, added to C2's torque; needs `control.observer`",
     "control.on_contact": "the reaction to the contact flag: `\"continue\"` (flag only), `\"stop\"` (hold the angle) or `\"comply\"` (yield: C1's position gains faded out, gravity compensation kept)",
     "control.gains": "`\"auto\"`: synthesized at generation; then `control.kps`, `control.kw`, "
                      "`[control.windup]`, `[control.tracking]` must be absent",

@@ -580,8 +580,9 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,          
  * tau_act = -J_Lambda f from the load cells, r = K_O (p - p(0) - int (tau_act + n + r) dt) follows
  * dr/dt = K_O (tau_ext - r); the integral by the trapezoid rule on tau_act + n, r from the last period.
  * p and tau_act + n come from the cascade's fused call (triad_cascade_observer). The contact flag rises
- * (latched) when |r_i| > TSA_CONTACT_THRESHOLD on either axis; C2's reject term and the "stop"
- * setpoint use the last period's r and flag. */
+ * (latched) when |r_i| > TSA_CONTACT_THRESHOLD on either axis. C2's reject term is r low-passed at K_O
+ * (obs_reject: r carries the rate's noise unfiltered, K_O D theta_dot); it and the "stop" setpoint use the
+ * last period's values. */
 static void tsa_observe(tsa_controller *c, const tsa_measurement *m, const tsa_real p[2],
                           const tsa_real rhs[2]) {
     int i;

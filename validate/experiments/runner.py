@@ -232,18 +232,20 @@ def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False
 FOLLOWED_TIME_SCALES = (1.0, 2.0, 4.0)   # the excitation's paces tried in turn: 1 x, then 2 x and 4 x slower
 
 
-def run_followed(sc: Scenario, params_file: Path | str | None = None, first: Result | None = None) -> Result:
+def run_followed(sc: Scenario, params_file: Path | str | None = None, first: Result | None = None,
+                 engine: str = "compiled") -> Result:
     """The scenario at the first pace of FOLLOWED_TIME_SCALES (Scenario.time_scale) whose run is fault-free;
     ``first``: its run at sc's own pace, when already made. A drive too weak for an excitation's pace
     saturates and loses the joint, and a log that goes on after the fault is no identification data; a
     slower pass of the same multi-sine (the same angles, rates / k, accelerations / k^2) is what an
-    experimenter runs next. The slowest pace's run when every one faults (its scenario's time_scale says which)."""
-    result = first if first is not None else run(sc, params_file)
+    experimenter runs next. The slowest pace's run when every one faults (its scenario's time_scale says which;
+    validate zoo counts that a missed goal). ``engine``: the plant's, as for run()."""
+    result = first if first is not None else run(sc, params_file, engine=engine)
     for k in FOLLOWED_TIME_SCALES:
         if result.metrics["faults"] == 0:
             break
         if k > sc.time_scale:
-            result = run(replace(sc, time_scale=k), params_file)
+            result = run(replace(sc, time_scale=k), params_file, engine=engine)
     return result
 
 

@@ -151,7 +151,9 @@ def missed_goals(m: dict) -> str:
         elif not s["max_error_deg"] <= goal:
             out.append(f"{key}: {s['max_error_deg']:.3g} deg > {goal} deg")
     ident = m.get("identify")
-    if ident:
+    if ident and ident.get("excite_faults"):      # lost at every pace run_followed tried: not identification data
+        out.append(f"identify: the excite run faulted ({ident['excite_faults']}) even {ident['time_scale']:g} x slower")
+    elif ident:
         for key, goal in (("stiffness_rel_error", GOALS["strings_rel_error"]), ("radius_rel_error", GOALS["strings_rel_error"]),
                           ("first_moment_rel_error", GOALS["follower_rel_error"])):
             if not ident[key] <= goal:
