@@ -67,7 +67,8 @@ def test_base_parameters_and_their_rank():
 EXCITE_GAINS = {"mass_none": (347.2, 30.0), "mass_plus100": (268.8, 12.25), "mass_plus200": (208.1, 12.25),
                 "mass_plus300": (208.1, 10.78), "tilted_gravity": (268.8, 12.25)}
 # Files that are not in params/: l2 = 8 mm, 120 g, gravity tilted 60 deg (the shipped files all have l2 = 0).
-FIXTURES = {name: ROOT / "tests" / "fixtures" / "zoo" / f"{name}.toml" for name in ("tilted_gravity", "drive_limited_excite")}
+FIXTURES = {name: ROOT / "tests" / "fixtures" / "zoo" / f"{name}.toml"
+            for name in ("tilted_gravity", "drive_limited_excite", "faint_inertia")}
 
 
 def _file(name: str):
@@ -221,3 +222,22 @@ def test_a_log_with_one_estimate_column_is_one_line(tmp_path):
     bad.write_text(",".join(LOG_COLUMNS + ("external_torque_1",)) + "\n")
     with pytest.raises(IdentifyError, match=r"optionally followed by 'external_torque_1,external_torque_2'"):
         read_log(bad)
+
+
+def test_an_unexcited_inertia_is_one_line_not_a_traceback(tmp_path):
+    """tests/fixtures/zoo/faint_inertia.toml (a zoo design, a 21 g follower): its excite log leaves the inertia
+    unexcited and the consistent fit puts it near 1e-13 kg m^2, which no parameter file may hold. identify
+    says so in one IdentifyError line naming the key, and writes nothing (validate zoo recorded it as a
+    traceback before); the zoo counts it a missed goal with that line."""
+    from validate.experiments import zoo
+    from validate.experiments.identify import IdentifyError
+    pf = _file("faint_inertia")
+    run = runner.run_followed(SCENARIOS["excite"], pf)
+    assert run.metrics["faults"] == 0
+    with pytest.raises(IdentifyError) as err:
+        identify_run(run, pf, tmp_path)
+    line = str(err.value)
+    assert "\n" not in line and "follower.inertia" in line and "excite" in line, line
+    assert not (tmp_path / "identified.toml").exists()
+    got = zoo._identification(pf, tmp_path / "zoo")
+    assert zoo.missed_goals({"holds": True, "identify": got}).startswith("identify: the identified follower"), got

@@ -31,7 +31,7 @@ import scipy.optimize
 
 from derive.functions import build_functions
 from derive.model import regressor as reg
-from derive.params import Params, dump_params, load, parse
+from derive.params import Params, ParamsError, dump_params, load, parse
 
 MIN_ROWS = 100          # a log shorter than this cannot excite the regressor
 LOG_COLUMNS = ("t", "theta_1", "theta_2", "force_top", "force_left", "force_right",
@@ -267,7 +267,12 @@ def identify(log_path: Path, base_path: Path, out: Path, mass: float | None = No
            "follower": {**p.raw["follower"], "mass": float(m), "com": [float(v) for v in rho],
                         "inertia": [[float(v) for v in row] for row in 0.5 * (inertia + inertia.T)]}}
     text = dump_params(doc)
-    parse(tomllib.loads(text), str(out))                       # the result is a valid parameter file
+    try:
+        parse(tomllib.loads(text), str(out))                   # the result is a valid parameter file
+    except ParamsError as err:      # e.g. an inertia the log never excited, fitted to ~0
+        raise IdentifyError(f"the identified follower is no valid parameter file ({err.key} = {err.value!r:.60}: "
+                            f"{err.expected}): the log does not excite it enough; log a longer or larger "
+                            "excitation") from None
     result = {"log": str(log_path), "base": str(base_path), "samples": len(log.t),
               "strings": {"stiffness_N_per_m": float(strings[0]), "stiffness_std": float(strings_std[0]),
                           "radius_m": float(strings[1]), "radius_std": float(strings_std[1]),

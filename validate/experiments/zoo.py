@@ -62,9 +62,12 @@ def _identification(params_file: Path, directory: Path) -> dict:
     """The excite run's sensor log through ``identify`` (identify.identify_run: the weighed mass given,
     the errors against this design's own file)."""
     from . import runner
-    from .identify import identify_run
+    from .identify import IdentifyError, identify_run
     from .scenarios import SCENARIOS
-    return identify_run(runner.run_followed(SCENARIOS["excite"], params_file), params_file, directory)
+    try:
+        return identify_run(runner.run_followed(SCENARIOS["excite"], params_file), params_file, directory)
+    except IdentifyError as err:        # the identification's own one-line refusal: a missed goal, not a crash
+        return {"error": str(err)}
 
 
 def run_design(doc: dict, directory: str | Path, identification: bool = False, targets: bool = True,
@@ -151,7 +154,9 @@ def missed_goals(m: dict) -> str:
         elif not s["max_error_deg"] <= goal:
             out.append(f"{key}: {s['max_error_deg']:.3g} deg > {goal} deg")
     ident = m.get("identify")
-    if ident and ident.get("excite_faults"):      # lost at every pace run_followed tried: not identification data
+    if ident and "error" in ident:
+        out.append(f"identify: {ident['error']}")
+    elif ident and ident.get("excite_faults"):      # lost at every pace run_followed tried: not identification data
         out.append(f"identify: the excite run faulted ({ident['excite_faults']}) even {ident['time_scale']:g} x slower")
     elif ident:
         for key, goal in (("stiffness_rel_error", GOALS["strings_rel_error"]), ("radius_rel_error", GOALS["strings_rel_error"]),
