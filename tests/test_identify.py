@@ -67,8 +67,9 @@ def test_base_parameters_and_their_rank():
 EXCITE_GAINS = {"mass_none": (347.2, 30.0), "mass_plus100": (268.8, 12.25), "mass_plus200": (208.1, 12.25),
                 "mass_plus300": (208.1, 10.78), "tilted_gravity": (268.8, 12.25)}
 # Files that are not in params/: l2 = 8 mm, 120 g, gravity tilted 60 deg (the shipped files all have l2 = 0).
-FIXTURES = {name: ROOT / "tests" / "fixtures" / "zoo" / f"{name}.toml"
-            for name in ("tilted_gravity", "drive_limited_excite", "faint_inertia")}
+FIXTURES = {name: ROOT / "tests" / "fixtures" / "zoo" / f"{name}.toml" for name in ("tilted_gravity", "drive_limited_excite")}
+# a zoo design that generates but does not track `both` within the zoo's goal (so not among tests/fixtures/zoo/)
+FIXTURES["faint_inertia"] = ROOT / "tests" / "fixtures" / "identify" / "faint_inertia.toml"
 
 
 def _file(name: str):
@@ -225,7 +226,7 @@ def test_a_log_with_one_estimate_column_is_one_line(tmp_path):
 
 
 def test_an_unexcited_inertia_is_one_line_not_a_traceback(tmp_path):
-    """tests/fixtures/zoo/faint_inertia.toml (a zoo design, a 21 g follower): its excite log leaves the inertia
+    """tests/fixtures/identify/faint_inertia.toml (a zoo design, a 21 g follower): its excite log leaves the inertia
     unexcited and the consistent fit puts it near 1e-13 kg m^2, which no parameter file may hold. identify
     says so in one IdentifyError line naming the key, and writes nothing (validate zoo recorded it as a
     traceback before); the zoo counts it a missed goal with that line."""
