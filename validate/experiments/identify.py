@@ -270,9 +270,8 @@ def identify(log_path: Path, base_path: Path, out: Path, mass: float | None = No
     try:
         parse(tomllib.loads(text), str(out))                   # the result is a valid parameter file
     except ParamsError as err:      # e.g. an inertia the log never excited, fitted to ~0
-        raise IdentifyError(f"the identified follower is no valid parameter file ({err.key} = {err.value!r:.60}: "
-                            f"{err.expected}): the log does not excite it enough; log a longer or larger "
-                            "excitation") from None
+        raise IdentifyError(f"the identified follower is no valid parameter file ({err}): the log does not "
+                            "excite it enough; log a longer or larger excitation") from None
     result = {"log": str(log_path), "base": str(base_path), "samples": len(log.t),
               "strings": {"stiffness_N_per_m": float(strings[0]), "stiffness_std": float(strings_std[0]),
                           "radius_m": float(strings[1]), "radius_std": float(strings_std[1]),
