@@ -118,7 +118,8 @@ def _fake_search(calls: list, radius: float, seconds: float = 0.0):
         time.sleep(seconds)
         return SimpleNamespace(kps=123.0, kw=0.0, windup=Gains(10.0, 20.0, 3.0), tracking=Gains(40.0, 80.0, 6.0),
                                omega=2.0, robust_radius=radius, searched=1, windup_ratio=0.5, motor_damping=0.7,
-                               c1_damping=None, limit=f"best robust spectral radius {radius}")
+                               c1_damping=None, noise_margin=1.0, drive_noise_gain=1.0,
+                               limit=f"best robust spectral radius {radius}")
     return synthesize
 
 

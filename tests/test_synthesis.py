@@ -262,25 +262,83 @@ def test_fallback_holds_a_design_the_two_parameter_search_refused():
     assert cert["gains"]["kw"] == c.kw
 
 
-def test_a_quieter_angle_sensor_admits_gains_the_imu_does_not(tmp_path):
-    """tests/fixtures/zoo/encoder_angle.toml (a zoo design, velocity mode): with the default joint-angle sensor
-    (sensors.angle_noise = 0.5 mrad) no gain set within the noise bound holds the ±20 % mismatch, and the
-    refusal's line names sensors.angle_noise among what to change; declared as a 0.1 mrad encoder it gets
-    gains whose certificate holds, and in the harness, with that sensor's noise on the joint angle and 5 mN on
-    the load cells, `both` runs fault-free within 0.5 deg."""
+def test_saturation_gain_is_the_clipped_noises_small_signal_gain():
+    """criteria.saturation_gain against a Monte Carlo of the saturation itself: the slope of E[clip(m + x)] in
+    the mean m, x Gaussian (common draws on both sides of m = 0), for symmetric and offset limits."""
+    from derive.synthesis.criteria import saturation_gain
+    x = np.random.default_rng(7).standard_normal(2_000_000)
+    for sigma, lo, hi in ((1.0, -1.0, 1.0), (2.0, -0.5, 3.0), (0.3, -1.0, 0.2), (5.0, -1.0, 1.0)):
+        dm = 1e-2
+        slope = (np.mean(np.clip(sigma * x + dm, lo, hi)) - np.mean(np.clip(sigma * x - dm, lo, hi))) / (2 * dm)
+        assert saturation_gain(sigma, lo, hi) == pytest.approx(slope, abs=3e-3), (sigma, lo, hi)
+    assert saturation_gain(1e-9, -1.0, 1.0) == 1.0 and saturation_gain(1e9, -1.0, 1.0) < 1e-8
+    assert saturation_gain(1.0, -1.0, 1.0) > saturation_gain(2.0, -1.0, 1.0)
+
+
+def test_a_drive_at_its_noise_gain_is_a_slower_drive(tmp_path):
+    """Mismatch.drive = N (the drive's current gain times N) gives the closed loop of the same joint with a drive
+    N times slower ([drive] velocity_bandwidth_hz x N: k_pd and k_id both scale by N): the same matrix up to the
+    drive integral's scale (ξ' = N ξ, a similarity), so the same eigenvalues, to rounding; two routes to the same
+    loop, one through the Jacobians, one through the parameter file."""
+    slow = write_params(tmp_path / "slow.toml", variant_doc(**{"drive.velocity_bandwidth_hz": 100.0 * 0.3}))
+    p, q = load(PARAMS / "paper.toml"), load(slow)
+    assert p.drive.velocity_bandwidth_hz == 100.0
+    fns = {s.name: s.function for s in build_functions(p)}
+    a, b = ClosedLoopModel(p, fns), ClosedLoopModel(q, fns)
+    g = GainSet(p.control.kps, p.control.tracking.kp, p.control.tracking.ki, p.control.tracking.kd)
+    for th in (np.zeros(2), np.array([0.1, -0.05])):
+        for col in a.column_candidates(th):
+            m_n, m_slow = a.matrix(th, g, col, Mismatch(drive=0.3)), b.matrix(th, g, col, Mismatch())
+            scale = np.ones(len(m_n))
+            scale[10:13] = 0.3                                        # the drive integrals xi (velocity mode)
+            assert np.allclose(scale[:, None] * m_n / scale[None, :], m_slow, rtol=1e-9, atol=1e-12 * np.max(np.abs(m_slow)))
+            eig = np.sort_complex(np.linalg.eigvals(m_n))
+            assert np.allclose(eig, np.sort_complex(np.linalg.eigvals(m_slow)), rtol=1e-8, atol=1e-10)
+            assert not np.allclose(eig, np.sort_complex(np.linalg.eigvals(a.matrix(th, g, col, Mismatch()))), rtol=1e-6)
+
+
+def test_the_refusal_says_where_the_second_tier_stops():
+    """A refusal whose holding gains lie beyond the second tier (refusal.refusal with beyond_noise's finding at
+    17 x) says no gains are admitted beyond 10 x; one whose second-tier gains lose the loop with the drive at
+    its noise-equivalent gain says so with N and the radius."""
+    from derive.params import Gains
+    from derive.synthesis.refusal import refusal
+    from derive.synthesis.tuning import AutoGains, SynthesisConfig
+    p, cfg = load(PARAMS / "paper.toml"), SynthesisConfig()
+    g = Gains(100.0, 100.0, 10.0)
+    auto = AutoGains(10.0, 0.0, g, g, 5.0, 1.02, 1, "", ((10.0, 5.0, 1.02, "", 0.5, 0.7, 1.0),))
+    far = refusal(p, auto, cfg, "at theta = (0, 0) rad", noisy=(17.0, (500.0, 4.0, 0.999, "noise", 1.0, 0.7, 3.0), 0.999, True))
+    assert "17 x the" in far and "beyond 10 x it no gains are admitted" in far and "\n" not in far, far
+    near = refusal(p, auto, cfg, "", noisy=(4.0, (300.0, 4.0, 0.999, "noise", 1.0, 0.7, 3.0), 0.999, True),
+                   saturated=(auto, 0.25, 1.0012))
+    assert "beyond 10 x" not in near and "noise-equivalent gain 0.25" in near and "1.0012" in near, near
+
+
+def test_a_quieter_angle_sensor_admits_gains_the_imu_admits_only_in_the_second_tier(tmp_path):
+    """tests/fixtures/zoo/encoder_angle.toml (zoo seed 1 sample 12, velocity mode): with the default joint-angle
+    sensor (sensors.angle_noise = 0.5 mrad) no gain set within the noise bound holds the ±20 % mismatch; the
+    second tier admits gains whose command noise is beyond the bound (at most 10 x) and whose loop holds with
+    the drive at its noise-equivalent gain N < 1, and in the harness, with the noisy IMU on the joint angle and
+    5 mN on the load cells, `both` runs fault-free within 0.5 deg. Declared as a 0.1 mrad encoder it gets
+    first-tier gains (noise within the bound) that track `both` within 0.5 deg under that encoder's noise."""
     import dataclasses
 
-    from derive.synthesis.resolve import SynthesisError
-    from validate.experiments.scenarios import FORCE_NOISE, SensorOptions
+    from derive.synthesis.certificate import certify
+    from validate.experiments.scenarios import FORCE_NOISE, NOISY_IMU, SensorOptions
     pf = ROOT / "tests" / "fixtures" / "zoo" / "encoder_angle.toml"
     doc = load(pf).raw
     imu = write_params(tmp_path / "imu.toml", {**doc, "name": "encoder_angle_imu", "sensors": {}})
-    with pytest.raises(SynthesisError) as refused:
-        resolve(load(imu))
-    line = str(refused.value)
-    assert "\n" not in line and "sensors.angle_noise, now 0.0005 rad" in line, line
-    p = resolve(load(pf))
-    assert p.sensors.angle_noise == 1e-4 and p.control.kps > 0
-    sc = dataclasses.replace(SCENARIOS["both"], sensors=SensorOptions(angle_noise=1e-4, force_noise=FORCE_NOISE, seed=5))
-    m = runner.run(sc, pf).metrics
-    assert m["faults"] == 0 and runner.worst_error(m) <= 0.5, m
+    for path, sensors, tier_two in ((imu, dataclasses.replace(NOISY_IMU, force_noise=FORCE_NOISE), True),
+                                    (pf, SensorOptions(angle_noise=1e-4, force_noise=FORCE_NOISE, seed=5), False)):
+        p = resolve(load(path))
+        noise = certify(p, {s.name: s.function for s in build_functions(p)})["command_noise"]
+        if tier_two:
+            assert 1 < noise["ratio"] <= 10 and noise["drive_noise_gain"] < 1, noise
+            assert noise["saturated_drive"]["holds"], noise
+        else:
+            assert p.sensors.angle_noise == 1e-4 and noise["ratio"] <= 1 and "saturated_drive" not in noise, noise
+        pinned = write_params(tmp_path / f"pinned_{path.stem}.toml", {**p.raw, "control": {
+            **p.raw["control"], "gains": "manual", "kps": p.control.kps, "kw": p.control.kw,
+            "windup": vars(p.control.windup), "tracking": vars(p.control.tracking)}})
+        m = runner.run(dataclasses.replace(SCENARIOS["both"], sensors=sensors), pinned).metrics
+        assert m["faults"] == 0 and runner.worst_error(m) <= 0.5, (path.name, m)

@@ -51,7 +51,7 @@ def test_validate_run_records_a_refused_auto_twin_and_runs_the_rest(tmp_path):
     metrics = run_all(["both"], str(fixture), tmp_path / "report", with_fmin=False, with_figures=False)
     assert "both" in metrics["scenarios"] and "both_auto" not in metrics["scenarios"]
     reason = metrics["refused"]["both_auto"]
-    assert "no stable gain set" in reason and "\n" not in reason
+    assert "no stable gain set" in reason and "\n" not in reason and "sensors.angle_noise, now 0.01 rad" in reason, reason
     assert "Runs that could not start" in (tmp_path / "report" / "index.html").read_text()
 
 

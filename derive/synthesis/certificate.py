@@ -19,6 +19,7 @@ import numpy as np
 from ..params import Params
 from ..model.plant_numbers import drive_gains
 from .closed_loop import ClosedLoopModel, GainSet
+from .criteria import drive_noise_gain
 from .tuning import Evaluator, SynthesisConfig, command_noise, grid, noise_limit, reach
 
 
@@ -62,6 +63,18 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
         noise = command_noise(model, points, sets["tracking"], cfg)
     except (ValueError, np.linalg.LinAlgError):
         noise = math.inf
+    saturated = {}
+    if math.isfinite(noise) and points:
+        limit = noise_limit(p, cfg)
+        try:       # beyond the bound (the second tier): the loop with the drive at its noise-equivalent gain
+            n, r_n = mismatched.saturated_radius(sets["windup"], sets["tracking"]) if noise > limit else \
+                (drive_noise_gain(model, points, sets["tracking"], cfg), None)
+        except (ValueError, np.linalg.LinAlgError):
+            n, r_n = None, math.inf
+        saturated = {"ratio": _r(noise / limit), "drive_noise_gain": None if n is None else _r(n)}
+        if r_n is not None:
+            saturated["saturated_drive"] = {"spectral_radius_max": _r(r_n) if math.isfinite(r_n) else None,
+                                            "holds": bool(r_n < 1)}
     return {
         "holds": holds,
         "spectral_radius_max": _r(worst) if math.isfinite(worst) else None,
@@ -90,7 +103,8 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
                                     "corners_adapted": bool(model.adaptive)}} if p.envelope else {})},
         "command_noise": {"std": _r(noise) if math.isfinite(noise) else None, "limit": _r(noise_limit(p, cfg)),
                           "unit": "rad/s" if c.output == "velocity" else "A",
-                          "sensors": {"angle_noise_rad": p.sensors.angle_noise, "force_noise_N": cfg.force_noise}},
+                          "sensors": {"angle_noise_rad": p.sensors.angle_noise, "force_noise_N": cfg.force_noise},
+                          **saturated},
     }
 
 
@@ -102,8 +116,13 @@ def verdict(cert: dict) -> str:
     tail = (f"spectral radius max {r:.6f} over {len(cert['points'])} (angle, gain set) points"
             if r is not None else "no equilibrium at some grid point")
     t = cert["slowest_time_constant_s"]
+    noise = cert.get("command_noise", {})
+    sat = noise.get("saturated_drive")
+    beyond = (f"; command noise {noise['ratio']:.3g} x the drive's bound: the drive saturates on noise, and at its "
+              f"noise-equivalent gain {noise['drive_noise_gain']:.3g} the loop {'holds' if sat['holds'] else 'DOES NOT HOLD'} "
+              f"(robust spectral radius {sat['spectral_radius_max']})" if sat else "")
     return (f"{head}: {tail}" + (f", slowest time constant {t:.3g} s" if t else "")
-            + f"; {g['source']} gains k_ps={g['kps']:g}, tracking k_p={g['tracking']['kp']:g}")
+            + f"; {g['source']} gains k_ps={g['kps']:g}, tracking k_p={g['tracking']['kp']:g}" + beyond)
 
 
 def write(cert: dict, path: Path) -> None:

@@ -28,6 +28,7 @@ expm([[A, B], [0, 0]] dt). Closed loop on X = (x, z), z = (I, e₋₁, θ_s,₋�
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Callable, Mapping
 
 import casadi as ca
@@ -265,11 +266,15 @@ class ClosedLoopModel:
                None if self.velocity else (gains.kps, gains.kp, gains.ki, gains.kw))
         hit = self._cache.get(key)
         if hit is None:
-            x, z = self.equilibrium(theta0, gains, col, mis)
+            x, z = self.equilibrium(theta0, gains, col, replace(mis, drive=1.0))    # the rest does not see the drive's gain
             v = gains.ki * z[:2] + gains.kp * z[2:4]          # u* = k_p e* + k_i I*
             mvec = self.plant_vector(mis)
             c = np.array(self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], mvec)[0]).ravel()
             _, A, B, _, _ = (np.array(a) for a in self._plant(x, c, mvec))
+            if mis.drive != 1.0:       # the drive's current (and so the motor's acceleration) at its equivalent gain
+                B[7:10] *= mis.drive
+                if self.velocity:      # I = k_pd (c - omega) + xi: the omega and xi columns of the omega_dot rows
+                    A[7:10, 7:13] *= mis.drive
             nx, nu = self.nx, 3
             aug = np.zeros((nx + nu, nx + nu))
             aug[:nx, :nx], aug[:nx, nx:] = A, B

@@ -5,10 +5,11 @@ candidate's robust spectral radius over the grid and the plants the gains must h
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..model.plant_numbers import drive_gains
 from ..params import Gains, Params
 from .closed_loop import ClosedLoopModel, GainSet, Mismatch
 
@@ -31,6 +32,8 @@ class SynthesisConfig:
     omega_range: tuple[float, float] = (3.0, 300.0)   # rad/s, C1's triple pole
     coarse_steps: int = 13                # per axis of the coarse grid (log-spaced)
     fine_steps: int = 7                   # per axis of the fine grid around the best
+    noise_margin: float = 1.0             # x the noise bound a candidate's command noise may reach (criterion 3) ...
+    relaxed_noise_margin: float = 10.0    # ... and in the second tier, when nothing holds within the bound itself
 
     def mismatches(self, p: Params | None = None) -> list[Mismatch]:
         """The plants the gains must hold: the nominal and the corners of ±mismatch K_L x payload, or, with
@@ -103,7 +106,16 @@ class Evaluator:
         return True
 
     def noise_ok(self, g: GainSet) -> bool:
-        return command_noise(self.model, self.points, g, self.cfg) <= noise_limit(self.model.p, self.cfg)
+        return command_noise(self.model, self.points, g, self.cfg) <= self.cfg.noise_margin * noise_limit(self.model.p, self.cfg)
+
+    def saturated_radius(self, windup: GainSet, tracking: GainSet) -> tuple[float, float]:
+        """(N, the robust spectral radius of both sets with the drive at N): N = drive_noise_gain of the tracking
+        set (the noisier), the drive's equivalent gain when its command noise reaches its limits."""
+        n = drive_noise_gain(self.model, self.points, tracking, self.cfg)
+        mats = [self.model.matrix(th, g, col, replace(m, drive=n))
+                for i, th in enumerate(self.points) for m in self.mismatches if self.feasible[(i, m)]
+                for col in self.model.column_candidates(th) for g in (windup, tracking)]
+        return n, float(np.max(np.abs(np.linalg.eigvals(np.stack(mats)))))
 
 
 def drive_capability(p: Params) -> tuple[float, float | None]:
@@ -127,6 +139,45 @@ def command_noise(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisConf
     """Std of the motor command from the sensor noise, worst grid point (independent sources)."""
     d_theta = max(model.command_sensitivity(th, g)[0] for th in points)
     return math.hypot(d_theta * model.p.sensors.angle_noise, g.kps * cfg.force_noise)
+
+
+def motor_load_torque(model: ClosedLoopModel, points, g: GainSet) -> float:
+    """N m: the largest string torque h f a motor holds at rest over the grid (nominal plant, every candidate column)."""
+    worst = 0.0
+    for th in points:
+        for col in model.column_candidates(th):
+            x = model.linear_plant(th, g, col, Mismatch())[0]
+            _, _, _, f, h = (np.array(a).ravel() for a in model._plant(x, np.zeros(3), model.plant_vector(Mismatch())))
+            worst = max(worst, float(np.max(np.abs(h * f))))
+    return worst
+
+
+def drive_noise_gain(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisConfig) -> float:
+    """N: the drive's equivalent gain when the motor-command noise drives it into its limits (the random-input
+    describing function of a saturation, Gelb & Vander Velde 1968, ch. 2). The motor's acceleration demand
+    a = (K_t I − h f)/J is Gaussian about the rest point with std σ_a = K_t σ_I / J, σ_I the current demand's:
+    k_pd σ_c through the drive's PI in velocity mode, σ_c in current mode (σ_c = command_noise); its limits are
+    the current's, (±K_t I_s − h f)/J with h f the largest load torque at rest, and ±α_s. A small signal through
+    a saturation at [a_lo, a_hi] with such noise sees the gain
+    N = ½ [erf(a_hi / (√2 σ_a)) + erf(−a_lo / (√2 σ_a))]: the drive then acts as if its current gain were N times
+    its own (1: the noise never reaches a limit)."""
+    p, mo = model.p, model.p.motor
+    sigma_c = command_noise(model, points, g, cfg)
+    k_i = drive_gains(p)[0] if p.control.output == "velocity" else 1.0
+    sigma_a = mo.torque_constant * k_i * sigma_c / mo.inertia
+    load = motor_load_torque(model, points, g)
+    a_hi = min(mo.max_acceleration, (mo.torque_constant * mo.max_current - load) / mo.inertia)
+    a_lo = -min(mo.max_acceleration, (mo.torque_constant * mo.max_current + load) / mo.inertia)
+    return saturation_gain(sigma_a, a_lo, a_hi)
+
+
+def saturation_gain(sigma: float, lo: float, hi: float) -> float:
+    """The small-signal gain of y = clip(x, lo, hi) with x Gaussian, zero mean, std sigma (lo < 0 < hi):
+    d E[clip(m + x)] / dm at m = 0 = P(lo < x < hi) = ½ [erf(hi / (√2 σ)) + erf(−lo / (√2 σ))]."""
+    if sigma == 0:
+        return 1.0 if lo < 0 < hi else 0.0
+    s = math.sqrt(2) * sigma
+    return 0.5 * (math.erf(max(hi, 0.0) / s) + math.erf(max(-lo, 0.0) / s))
 
 
 def gain_sets(p: Params, kps: float, omega: float, cfg: SynthesisConfig) -> tuple[GainSet, GainSet]:

@@ -38,6 +38,7 @@ class Mismatch:
     mass: float | None = None
     com_z: float | None = None
     adapted: bool = False       # C2's model is this plant's follower (control.adapt: the estimate converged to it)
+    drive: float = 1.0          # the drive's equivalent gain under command noise (criteria.drive_noise_gain; 1: unsaturated)
 
 
 def plant_vector(nominal: np.ndarray, mis: Mismatch) -> np.ndarray:

@@ -11,7 +11,9 @@ evaluated under, so that each diagnosis below re-evaluates it exactly as the sea
   noise, as a multiple of the bound, among noise-rejected candidates whose robust spectral radius is below 1
   and that pass the large-signal rule. When one exists the joint is holdable and the noise bound is what
   binds, and the line says how to widen the bound (a faster drive, a larger current) or to need a smaller
-  k_ps (stiffer strings), instead of blaming the follower.
+  k_ps (stiffer strings), instead of blaming the follower. Such gains are admitted by the noise bound's second
+  tier (tuning.py, criterion 3) up to 10 x the bound when the loop also holds with the drive at its noise-equivalent
+  gain; a refusal that remains says which of the two stopped them.
 """
 
 from __future__ import annotations
@@ -189,9 +191,11 @@ def noise_remedy(p: Params) -> str:
 
 
 def refusal(p: Params, auto, cfg: SynthesisConfig, where: str = "", small: float = math.inf,
-            trials: list[Trial] | None = None, noisy: tuple[float, Trial, float, bool] | None = None) -> str:
+            trials: list[Trial] | None = None, noisy: tuple[float, Trial, float, bool] | None = None,
+            saturated: tuple | None = None) -> str:
     """The binding constraint of a refused design, in the user's terms (one line). trials: every trial of
-    the search (auto.trials when None); noisy: beyond_noise()'s finding."""
+    the search (auto.trials when None); noisy: beyond_noise()'s finding; saturated: the second tier's
+    (AutoGains, N, robust radius with the drive at N) whose loop does not hold with the drive saturated."""
     trials = list(auto.trials if trials is None else trials)
     finite = [t for t in trials if math.isfinite(t[2])]
     why = {k: sum(t[3] == k for t in trials) for k in ("noise", "transient", "equilibrium")}
@@ -205,7 +209,13 @@ def refusal(p: Params, auto, cfg: SynthesisConfig, where: str = "", small: float
                 f"(k_ps = {t[0]:.4g}, pole {t[1]:.4g} rad/s{_shape(t)}: robust spectral radius {r:.5g}, but a "
                 f"motor-command noise {ratio:.3g} x the {noise_limit(p, cfg):.3g} {unit} the drive follows"
                 + ("" if release else f", and they lose the startup hand-off: the drive's {c_max:g} {unit}"
-                   + (f", {a_max:.3g} {unit}/s" if a_max else "") + " are exceeded") + f"); {noise_remedy(p)}")
+                   + (f", {a_max:.3g} {unit}/s" if a_max else "") + " are exceeded")
+                + (f"; beyond {cfg.relaxed_noise_margin:g} x it no gains are admitted" if ratio > cfg.relaxed_noise_margin
+                   else "") + ")"
+                + (f"; within {cfg.relaxed_noise_margin:g} x, k_ps = {saturated[0].kps:.4g}, pole {saturated[0].omega:.4g} "
+                   f"rad/s drive it into its limits on noise: at its noise-equivalent gain {saturated[1]:.3g} the loop "
+                   f"does not hold (robust spectral radius {saturated[2]:.5g})" if saturated else "")
+                + f"; {noise_remedy(p)}")
     if finite:
         reach_ = min(t[2] for t in finite)
         growth = math.log(reach_) * p.control.rate
@@ -222,9 +232,11 @@ def refusal(p: Params, auto, cfg: SynthesisConfig, where: str = "", small: float
                        "of mass, or raise string.stiffness")
     if why["noise"] == len(trials):
         return (f"no candidate within the sensor-noise bound: the motor command's noise exceeds "
-                f"{noise_limit(p, cfg):.3g} {unit} (what the drive follows in one period) for every gain set; "
-                + ("raise motor.max_current or lower motor.inertia (faster drive), or lower control.rate"
-                   if p.control.output == "velocity" else "raise motor.max_current"))
+                f"{noise_limit(p, cfg):.3g} {unit} (what the drive follows in one period) for every gain set, and "
+                f"none within {cfg.relaxed_noise_margin:g} x it holds the loop with the drive saturating on noise"
+                + (f" (k_ps = {saturated[0].kps:.4g}, pole {saturated[0].omega:.4g} rad/s: at the drive's "
+                   f"noise-equivalent gain {saturated[1]:.3g} the robust spectral radius is {saturated[2]:.5g})"
+                   if saturated else "") + f"; {noise_remedy(p)}")
     if why["equilibrium"] >= max(why["noise"], why["transient"]):
         return (f"the loop cannot hold the joint at rest on the grid under "
                 + ("the [envelope]" if p.envelope else f"the ±{cfg.mismatch:.0%} mismatch")

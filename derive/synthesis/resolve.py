@@ -110,7 +110,8 @@ def _synthesize(p: Params, functions, progress) -> dict:
         raise SynthesisError(p.source or p.name, auto)
     return {"kps": auto.kps, "kw": auto.kw, "windup": vars(auto.windup), "tracking": vars(auto.tracking),
             "omega": auto.omega, "robust_radius": auto.robust_radius, "searched": auto.searched,
-            "windup_ratio": auto.windup_ratio, "motor_damping": auto.motor_damping, "c1_damping": auto.c1_damping}
+            "windup_ratio": auto.windup_ratio, "motor_damping": auto.motor_damping, "c1_damping": auto.c1_damping,
+            "noise_margin": auto.noise_margin, "drive_noise_gain": auto.drive_noise_gain}
 
 
 class SynthesisError(RuntimeError):

@@ -28,7 +28,15 @@ Criteria (the design, stated once; the certificate reports the result):
    in velocity mode the speed change it can make in one period at its current limit,
    min(α_s, K_t I_s / J) dt (5 rad/s for the paper's motor at 1 kHz: beyond it the drive
    saturates on noise and the loop is lost, which the harness shows); in current mode a
-   quarter of I_s.
+   quarter of I_s. A second tier, searched only when no gain set holds within that bound (so every
+   design that holds in the first keeps its gains): up to SynthesisConfig.relaxed_noise_margin = 10 x
+   the bound, where the drive does reach its limits on noise, provided the loop also holds with the
+   drive at its noise-equivalent gain N (criteria.drive_noise_gain: the random-input describing function
+   of its current and acceleration limits; the robust radius over the grid and the plants with the
+   drive's current gain times N). The bound itself is conservative: of the 45 designs of the 200-design
+   zoo (seed 1) it refused, the second tier gives 32 gains, 30 of which track `both` fault-free under the
+   harness's noisy IMU and 5 mN load-cell noise; two lose the joint there, so the check is not a
+   guarantee (docs/control.md, "Beyond the noise bound").
 4. Large signals. Released from rest with the joint 0.005 rad off its setpoint on both axes (a
    startup hand-off). Velocity mode: the linearised loop's commands must stay within what the
    drive delivers, |c| ≤ ω_s and |Δc|/dt ≤ min(α_s, K_t I_s/J): beyond them the drive's PI
@@ -73,6 +81,8 @@ class AutoGains:
     windup_ratio: float = 0.5
     motor_damping: float = 0.7      # ζ_m of k_ω (current mode)
     c1_damping: float = 1.0         # ζ of C1's pole pair (1: the triple pole)
+    noise_margin: float = 1.0       # the tier of criterion 3 that admitted the gains (x the noise bound)
+    drive_noise_gain: float = 1.0   # N of that tier's check (criteria.drive_noise_gain; 1 in the first tier)
 
 
 def kps_range(p: Params) -> tuple[float, float]:
@@ -125,25 +135,61 @@ def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), p
     WINDUP_RATIOS (a heavy or top-heavy follower needs a windup pole fast enough for its gravity
     gradient under the payload mismatch, while the sensor noise caps the tracking ω); when none of
     them holds either, under each of fallback_configs() in turn (C1's ζ and, in current mode, ζ_m:
-    criterion 1); the first configuration that holds gives the gains."""
+    criterion 1); the first configuration that holds gives the gains. When none holds within the noise bound,
+    the same configurations in the same order under its second tier (criterion 3, _second_tier)."""
     model = ClosedLoopModel(p, functions)
     points = grid(model, cfg)
     if not points or reach(model, cfg) < MIN_REACH:
         raise NoOperatingPoint(no_operating_point(model, cfg))
     best, trials = None, []
     ratios = [replace(cfg, windup_ratio=r) for r in (cfg.windup_ratio, *[r for r in WINDUP_RATIOS if r > cfg.windup_ratio])]
-    for c in ratios + fallback_configs(p, cfg):
+    configs = ratios + fallback_configs(p, cfg)
+    for c in configs:
         auto = _search(p, model, points, c, progress)
         trials += auto.trials
         if best is None or auto.robust_radius < best.robust_radius:
             best = auto
         if auto.robust_radius < 1:
             return auto
+    saturated = None
+    for c in configs:                       # the second tier of criterion 3 (the drive saturating on noise), in the same order
+        found = _search(p, model, points, replace(c, noise_margin=cfg.relaxed_noise_margin), progress).trials
+        auto, failed = _second_tier(p, model, points, found, cfg)
+        if auto is not None:
+            return auto
+        saturated = saturated or failed
     w = reach(model, cfg)
     coarse = [th for th in points if all(_on_subgrid(v, w, cfg) for v in th)]
     return replace(best, limit=refusal(p, best, cfg, binding(model, points, best, cfg),
                                        small_signal(model, points, trials, cfg), trials,
-                                       beyond_noise(model, points, coarse, trials, cfg)))
+                                       beyond_noise(model, points, coarse, trials, cfg), saturated))
+
+
+def _second_tier(p: Params, model: ClosedLoopModel, points: list[np.ndarray], trials: list, cfg: SynthesisConfig,
+                 n: int = 16) -> tuple[AutoGains | None, tuple | None]:
+    """(the gains, None), or (None, the least-radius candidate's (AutoGains, N, radius at N)) when none holds:
+    the second tier's candidates stable in the small (robust radius < 1, within the large-signal rule), in
+    ascending radius, up to n of them evenly spread, checked on the whole grid and with the drive at its
+    noise-equivalent gain N (criteria.drive_noise_gain); the first that holds both gives the gains."""
+    ranked = sorted((t for t in trials if t[2] < 1), key=lambda t: (t[2], t[0]))
+    first = None
+    for k in sorted({round(i) for i in np.linspace(0, len(ranked) - 1, min(n, len(ranked)))}):
+        t = ranked[k]
+        c = replace(cfg, windup_ratio=t[4], motor_damping=t[5], c1_damping=t[6], noise_margin=cfg.relaxed_noise_margin)
+        kps, omega = float(f"{t[0]:.4g}"), float(f"{t[1]:.4g}")
+        windup, tracking = gain_sets(p, kps, omega, c)
+        ev = Evaluator(model, points, c)
+        r, _ = _evaluate(ev, windup, tracking)
+        if not r < 1:
+            continue
+        n_drive, r_n = ev.saturated_radius(windup, tracking)
+        auto = AutoGains(kps, round(rate_gain(p, kps, c.motor_damping), 9), Gains(windup.kp, windup.ki, windup.kd),
+                         Gains(tracking.kp, tracking.ki, tracking.kd), omega, r, len(trials), "", (), c.windup_ratio,
+                         c.motor_damping, c.c1_damping, c.noise_margin, round(n_drive, 9))
+        if r_n < 1:
+            return auto, None
+        first = first or (auto, n_drive, r_n)
+    return None, first
 
 
 def fallback_configs(p: Params, cfg: SynthesisConfig) -> list[SynthesisConfig]:
