@@ -5,6 +5,7 @@ against a nonlinear integration (scipy), and the certificate against the compile
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -312,6 +313,16 @@ def test_the_refusal_says_where_the_second_tier_stops():
     near = refusal(p, auto, cfg, "", noisy=(4.0, (300.0, 4.0, 0.999, "noise", 1.0, 0.7, 3.0), 0.999, True),
                    saturated=(auto, 0.25, 1.0012))
     assert "beyond 10 x" not in near and "noise-equivalent gain 0.25" in near and "1.0012" in near, near
+    # every first-tier candidate rejected by the noise bound: the line says what the second tier found, or that
+    # nothing within 10 x was stable
+    noisy_only = AutoGains(10.0, 0.0, g, g, 5.0, math.inf, 1, "", ((10.0, 5.0, math.inf, "noise", 0.5, 0.7, 1.0),))
+    none = refusal(p, noisy_only, cfg)
+    assert "none within 10 x it is stable" in none and "sensors.angle_noise" in none, none
+    some = refusal(p, noisy_only, cfg, saturated=(auto, 0.25, 1.0012))
+    assert "noise-equivalent gain 0.25" in some and "is stable" not in some and "\n" not in some, some
+    # a candidate stable in the small within the bound's second tier, without beyond_noise's finding
+    unsat = refusal(p, auto, cfg, "", saturated=(auto, 0.3, 1.004))
+    assert "noise-equivalent gain 0.3" in unsat and "1.004" in unsat, unsat
 
 
 def test_a_quieter_angle_sensor_admits_gains_the_imu_admits_only_in_the_second_tier(tmp_path):

@@ -70,7 +70,7 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
             n, r_n = mismatched.saturated_radius(sets["windup"], sets["tracking"]) if noise > limit else \
                 (drive_noise_gain(model, points, sets["tracking"], cfg), None)
         except (ValueError, np.linalg.LinAlgError):
-            n, r_n = None, math.inf
+            n, r_n = None, (math.inf if noise > limit else None)
         saturated = {"ratio": _r(noise / limit), "drive_noise_gain": None if n is None else _r(n)}
         if r_n is not None:
             saturated["saturated_drive"] = {"spectral_radius_max": _r(r_n) if math.isfinite(r_n) else None,
@@ -118,9 +118,11 @@ def verdict(cert: dict) -> str:
     t = cert["slowest_time_constant_s"]
     noise = cert.get("command_noise", {})
     sat = noise.get("saturated_drive")
+    n = noise.get("drive_noise_gain")
     beyond = (f"; command noise {noise['ratio']:.3g} x the drive's bound: the drive saturates on noise, and at its "
-              f"noise-equivalent gain {noise['drive_noise_gain']:.3g} the loop {'holds' if sat['holds'] else 'DOES NOT HOLD'} "
-              f"(robust spectral radius {sat['spectral_radius_max']})" if sat else "")
+              f"noise-equivalent gain {'(not computed)' if n is None else f'{n:.3g}'} the loop "
+              f"{'holds' if sat['holds'] else 'DOES NOT HOLD'} (robust spectral radius {sat['spectral_radius_max']})"
+              if sat else "")
     return (f"{head}: {tail}" + (f", slowest time constant {t:.3g} s" if t else "")
             + f"; {g['source']} gains k_ps={g['kps']:g}, tracking k_p={g['tracking']['kp']:g}" + beyond)
 

@@ -160,11 +160,13 @@ def drive_noise_gain(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisC
     the current's, (±K_t I_s − h f)/J with h f the largest load torque at rest, and ±α_s. A small signal through
     a saturation at [a_lo, a_hi] with such noise sees the gain
     N = ½ [erf(a_hi / (√2 σ_a)) + erf(−a_lo / (√2 σ_a))]: the drive then acts as if its current gain were N times
-    its own (1: the noise never reaches a limit)."""
+    its own (1: the noise never reaches a limit). Two simplifications against the harness's drive: it freezes
+    its integral while the current saturates (here ξ̇ keeps its full rate), and its α_s clamp acts on the net
+    acceleration (here only the drive's share, K_t I / J, is scaled)."""
     p, mo = model.p, model.p.motor
     sigma_c = command_noise(model, points, g, cfg)
-    k_i = drive_gains(p)[0] if p.control.output == "velocity" else 1.0
-    sigma_a = mo.torque_constant * k_i * sigma_c / mo.inertia
+    k_pd = drive_gains(p)[0] if p.control.output == "velocity" else 1.0     # A per command unit
+    sigma_a = mo.torque_constant * k_pd * sigma_c / mo.inertia
     load = motor_load_torque(model, points, g)
     a_hi = min(mo.max_acceleration, (mo.torque_constant * mo.max_current - load) / mo.inertia)
     a_lo = -min(mo.max_acceleration, (mo.torque_constant * mo.max_current + load) / mo.inertia)

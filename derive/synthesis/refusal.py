@@ -202,6 +202,10 @@ def refusal(p: Params, auto, cfg: SynthesisConfig, where: str = "", small: float
     unit = "rad/s" if p.control.output == "velocity" else "A"
     mo = p.motor
     held = ""
+    second = (f"within {cfg.relaxed_noise_margin:g} x the bound, k_ps = {saturated[0].kps:.4g}, pole "
+              f"{saturated[0].omega:.4g} rad/s{_shape(_auto_trial(saturated[0]))} saturate the drive on noise, and at "
+              f"its noise-equivalent gain {saturated[1]:.3g} the loop does not hold (robust spectral radius "
+              f"{saturated[2]:.5g})" if saturated else "")
     if noisy is not None:
         ratio, t, r, release = noisy
         c_max, a_max = drive_capability(p)
@@ -212,10 +216,7 @@ def refusal(p: Params, auto, cfg: SynthesisConfig, where: str = "", small: float
                    + (f", {a_max:.3g} {unit}/s" if a_max else "") + " are exceeded")
                 + (f"; beyond {cfg.relaxed_noise_margin:g} x it no gains are admitted" if ratio > cfg.relaxed_noise_margin
                    else "") + ")"
-                + (f"; within {cfg.relaxed_noise_margin:g} x, k_ps = {saturated[0].kps:.4g}, pole {saturated[0].omega:.4g} "
-                   f"rad/s drive it into its limits on noise: at its noise-equivalent gain {saturated[1]:.3g} the loop "
-                   f"does not hold (robust spectral radius {saturated[2]:.5g})" if saturated else "")
-                + f"; {noise_remedy(p)}")
+                + (f"; {second}" if second else "") + f"; {noise_remedy(p)}")
     if finite:
         reach_ = min(t[2] for t in finite)
         growth = math.log(reach_) * p.control.rate
@@ -225,6 +226,9 @@ def refusal(p: Params, auto, cfg: SynthesisConfig, where: str = "", small: float
                 f"within the sensor-noise bound holds ")
         if held:
             return head + ("every corner of [envelope]" if p.envelope else f"the ±{cfg.mismatch:.0%} mismatch") + "; " + held
+        if second:
+            return head + ("every corner of [envelope]" if p.envelope else f"the ±{cfg.mismatch:.0%} mismatch") + "; " \
+                + second + f"; {noise_remedy(p)}"
         return head + (("every corner of [envelope]; narrow envelope.mass or envelope.com_z"
                         + ("" if p.control.adapt else ", or set control.adapt = true (the synthesis then holds each corner "
                            "with the adaptation's estimate converged to it)")) if p.envelope else
@@ -232,11 +236,9 @@ def refusal(p: Params, auto, cfg: SynthesisConfig, where: str = "", small: float
                        "of mass, or raise string.stiffness")
     if why["noise"] == len(trials):
         return (f"no candidate within the sensor-noise bound: the motor command's noise exceeds "
-                f"{noise_limit(p, cfg):.3g} {unit} (what the drive follows in one period) for every gain set, and "
-                f"none within {cfg.relaxed_noise_margin:g} x it holds the loop with the drive saturating on noise"
-                + (f" (k_ps = {saturated[0].kps:.4g}, pole {saturated[0].omega:.4g} rad/s: at the drive's "
-                   f"noise-equivalent gain {saturated[1]:.3g} the robust spectral radius is {saturated[2]:.5g})"
-                   if saturated else "") + f"; {noise_remedy(p)}")
+                f"{noise_limit(p, cfg):.3g} {unit} (what the drive follows in one period) for every gain set; "
+                + (second if second else f"none within {cfg.relaxed_noise_margin:g} x it is stable")
+                + f"; {noise_remedy(p)}")
     if why["equilibrium"] >= max(why["noise"], why["transient"]):
         return (f"the loop cannot hold the joint at rest on the grid under "
                 + ("the [envelope]" if p.envelope else f"the ±{cfg.mismatch:.0%} mismatch")
