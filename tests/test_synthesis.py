@@ -348,8 +348,5 @@ def test_a_quieter_angle_sensor_admits_gains_the_imu_admits_only_in_the_second_t
             assert noise["saturated_drive"]["holds"], noise
         else:
             assert p.sensors.angle_noise == 1e-4 and noise["ratio"] <= 1 and "saturated_drive" not in noise, noise
-        pinned = write_params(tmp_path / f"pinned_{path.stem}.toml", {**p.raw, "control": {
-            **p.raw["control"], "gains": "manual", "kps": p.control.kps, "kw": p.control.kw,
-            "windup": vars(p.control.windup), "tracking": vars(p.control.tracking)}})
-        m = runner.run(dataclasses.replace(SCENARIOS["both"], sensors=sensors), pinned).metrics
+        m = runner.run(dataclasses.replace(SCENARIOS["both"], sensors=sensors), path).metrics     # the same gains, cached
         assert m["faults"] == 0 and runner.worst_error(m) <= 0.5, (path.name, m)

@@ -246,6 +246,12 @@ class ClosedLoopModel:
         z = np.concatenate([integral, e, y[2:5]])
         return x, z
 
+    def rest_load_torques(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
+        """N m: h f, the string torque each motor holds at the equilibrium with q = theta0."""
+        x = self.linear_plant(theta0, gains, col, mis)[0]
+        _, _, _, f, h = (np.array(a).ravel() for a in self._plant(x, np.zeros(3), self.plant_vector(mis)))
+        return h * f
+
     def _plant_lambda(self, theta0):
         return np.array(self._lam(theta0)).ravel()
 

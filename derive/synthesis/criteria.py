@@ -143,13 +143,8 @@ def command_noise(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisConf
 
 def motor_load_torque(model: ClosedLoopModel, points, g: GainSet) -> float:
     """N m: the largest string torque h f a motor holds at rest over the grid (nominal plant, every candidate column)."""
-    worst = 0.0
-    for th in points:
-        for col in model.column_candidates(th):
-            x = model.linear_plant(th, g, col, Mismatch())[0]
-            _, _, _, f, h = (np.array(a).ravel() for a in model._plant(x, np.zeros(3), model.plant_vector(Mismatch())))
-            worst = max(worst, float(np.max(np.abs(h * f))))
-    return worst
+    return max((float(np.max(np.abs(model.rest_load_torques(th, g, col)))) for th in points
+                for col in model.column_candidates(th)), default=0.0)
 
 
 def drive_noise_gain(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisConfig) -> float:

@@ -173,12 +173,12 @@ def _second_tier(p: Params, model: ClosedLoopModel, points: list[np.ndarray], tr
     noise-equivalent gain N (criteria.drive_noise_gain); the first that holds both gives the gains."""
     ranked = sorted((t for t in trials if t[2] < 1), key=lambda t: (t[2], t[0]))
     first = None
+    ev = Evaluator(model, points, replace(cfg, noise_margin=cfg.relaxed_noise_margin))   # of the grid, not the candidate
     for k in sorted({round(i) for i in np.linspace(0, len(ranked) - 1, min(n, len(ranked)))}):
         t = ranked[k]
-        c = replace(cfg, windup_ratio=t[4], motor_damping=t[5], c1_damping=t[6], noise_margin=cfg.relaxed_noise_margin)
+        c = replace(ev.cfg, windup_ratio=t[4], motor_damping=t[5], c1_damping=t[6])
         kps, omega = float(f"{t[0]:.4g}"), float(f"{t[1]:.4g}")
         windup, tracking = gain_sets(p, kps, omega, c)
-        ev = Evaluator(model, points, c)
         r, _ = _evaluate(ev, windup, tracking)
         if not r < 1:
             continue
