@@ -391,15 +391,3 @@ class ClosedLoopModel:
     def feasible(self, theta0: np.ndarray, mis: Mismatch = Mismatch()) -> bool:
         """Every candidate column's rest tensions can be held inside the stroke window at theta0."""
         return all(self.rest_motor_angles(theta0, col, mis) is not None for col in self.column_candidates(theta0))
-
-    def command_sensitivity(self, theta0: np.ndarray, gains: GainSet) -> tuple[float, float]:
-        """(|∂c/∂θ̂|, |∂c/∂f̂|): the largest motor-command response to a joint-angle measurement
-        error (per rad) and to a load-cell error (per N), over the strings and the candidate
-        columns. A measured angle enters C1 and the allocation, not the load cells."""
-        worst = 0.0
-        kps, kp, ki = gains.kps, gains.kp, gains.ki
-        for col in self.column_candidates(theta0):
-            _, _, _, _, _, Fx, Fu, *_ = self.linear_plant(theta0, gains, col, Mismatch())
-            d = kps * (Fx[:, 0:2] - Fu * (kp + ki * self.dt / 2))
-            worst = max(worst, float(np.max(np.abs(d))))
-        return worst, kps

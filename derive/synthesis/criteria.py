@@ -137,8 +137,21 @@ def noise_limit(p: Params, cfg: SynthesisConfig) -> float:
 
 def command_noise(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisConfig) -> float:
     """Std of the motor command from the sensor noise, worst grid point (independent sources)."""
-    d_theta = max(model.command_sensitivity(th, g)[0] for th in points)
+    d_theta = max(command_sensitivity(model, th, g)[0] for th in points)
     return math.hypot(d_theta * model.p.sensors.angle_noise, g.kps * cfg.force_noise)
+
+
+def command_sensitivity(model: ClosedLoopModel, theta0: np.ndarray, gains: GainSet) -> tuple[float, float]:
+    """(|∂c/∂θ̂|, |∂c/∂f̂|): the largest motor-command response to a joint-angle measurement
+    error (per rad) and to a load-cell error (per N), over the strings and the candidate
+    columns. A measured angle enters C1 and the allocation, not the load cells."""
+    worst = 0.0
+    kps, kp, ki = gains.kps, gains.kp, gains.ki
+    for col in model.column_candidates(theta0):
+        _, _, _, _, _, Fx, Fu, *_ = model.linear_plant(theta0, gains, col, Mismatch())
+        d = kps * (Fx[:, 0:2] - Fu * (kp + ki * model.dt / 2))
+        worst = max(worst, float(np.max(np.abs(d))))
+    return worst, kps
 
 
 def motor_load_torque(model: ClosedLoopModel, points, g: GainSet) -> float:
