@@ -61,6 +61,7 @@ class ClosedLoopModel:
         self._cache: dict = {}
         self._columns: dict = {}
         self._warm: dict = {}
+        self._rest: dict = {}
         mo = p.motor
         kpd, kid = drive_gains(p)                         # the file's [drive], as the plant
 
@@ -194,7 +195,14 @@ class ClosedLoopModel:
     def rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch = Mismatch()) -> np.ndarray | None:
         """Motor angles that hold the rest tensions of the plant ``mis`` at theta0 (eq. 1 inverted), or
         None when a string cannot: its length λ − f/K_L lies outside the stroke window between the
-        motor-angle floor (limits.motor_angle_min) and the ceiling (limits.motor_angle_max)."""
+        motor-angle floor (limits.motor_angle_min) and the ceiling (limits.motor_angle_max). Gain-free:
+        computed once per (θ₀, column, plant) (a current-mode search asks at every candidate)."""
+        key = (tuple(np.round(theta0, 12)), col, mis)
+        if key not in self._rest:
+            self._rest[key] = self._rest_motor_angles(theta0, col, mis)
+        return self._rest[key]
+
+    def _rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch) -> np.ndarray | None:
         p = self.p
         ls = self._plant_lambda(theta0) - self.rest_tensions(theta0, col, mis) / (p.string.stiffness * mis.stiffness)
         if not np.all((ls > 0) & (ls < p.string.unwound_length)):     # also catches the huge tensions of a near-singular allocation
@@ -204,9 +212,11 @@ class ClosedLoopModel:
             return None
         return ts
 
-    def equilibrium(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch) -> tuple[np.ndarray, np.ndarray]:
-        """(x*, z*) with q = theta0 held: Newton on the rest conditions, from the motor angles
-        that hold the nominal rest tensions."""
+    def _rest_state(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x*, u*, e*) with q = theta0 held: Newton on the rest conditions, from the motor angles
+        that hold the nominal rest tensions (warm-started from the last solution nearby in the gains).
+        With integral action e* = 0 (set exactly once converged: θ* = q) and u* = v* = k_i I*; without
+        it v* = 0 and u* = k_p e*."""
         p = self.p
         onehot = np.eye(3)[col]
         mvec = self.plant_vector(mis)
@@ -239,12 +249,11 @@ class ClosedLoopModel:
             raise NoEquilibrium(f"theta = {list(theta0)}, {mis}: no equilibrium inside the stroke window "
                                 f"(motor angles {np.round(ts, 3).tolist()} rad)")
         self._warm[warm_key] = y
-        x = self._x_of(y)
-        v = y[-2:]
-        integral = v / gains.ki if gains.ki > 0 else np.zeros(2)
+        if gains.ki > 0:
+            y = y.copy()
+            y[:2] = theta0
         e = theta0 - y[:2]
-        z = np.concatenate([integral, e, y[2:5]])
-        return x, z
+        return self._x_of(y), y[-2:] + gains.kp * e, e
 
     def rest_load_torques(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
         """N m: h f, the string torque each motor holds at the equilibrium with q = theta0."""
@@ -262,21 +271,19 @@ class ClosedLoopModel:
         return np.concatenate(parts)
 
     def linear_plant(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch):
-        """Cached (x*, v*, e*, A_d, B_d, F_x, F_u, f_x, B_d (F_x − f_x), B_d F_u, B_d W) at the
-        equilibrium: v* = k_i I* the integral action at rest, F_x and F_u the selected column's
-        partials at fixed u, f_x the plant tension's, W = ∂ω_λ/∂θ̇ the rate reference's. In
-        velocity mode the equilibrium does not depend on the gains (c* = 0, so
-        f = f_sel, and v* is what the plant needs); in current mode it depends on k_ps and C1
-        (the motor's load current is a force error)."""
+        """Cached (x*, u*, e*, A_d, B_d, F_x, F_u, f_x, B_d (F_x − f_x), B_d F_u, B_d W) at the
+        equilibrium: u* C1's output at rest, F_x and F_u the selected column's partials at fixed u,
+        f_x the plant tension's, W = ∂ω_λ/∂θ̇ the rate reference's. The rest depends on the gains only
+        through k_ps in current mode (the motor's load current is a force error; in velocity mode
+        c* = 0 and f = f_sel) and through k_p without integral action (e* = u*/k_p; with it e* = 0).
+        A and B do not depend on the command (it enters xdot linearly): taken at c = 0."""
         key = (tuple(np.round(theta0, 12)), col, mis, gains.ki > 0,
-               None if self.velocity else (gains.kps, gains.kp, gains.ki, gains.kw))
+               None if self.velocity else gains.kps, None if gains.ki > 0 else gains.kp)
         hit = self._cache.get(key)
         if hit is None:
-            x, z = self.equilibrium(theta0, gains, col, replace(mis, drive=1.0))    # the rest does not see the drive's gain
-            v = gains.ki * z[:2] + gains.kp * z[2:4]          # u* = k_p e* + k_i I*
+            x, v, e = self._rest_state(theta0, gains, col, replace(mis, drive=1.0))    # the rest does not see the drive's gain
             mvec = self.plant_vector(mis)
-            c = np.array(self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], mvec)[0]).ravel()
-            _, A, B, _, _ = (np.array(a) for a in self._plant(x, c, mvec))
+            _, A, B, _, _ = (np.array(a) for a in self._plant(x, np.zeros(3), mvec))
             if mis.drive != 1.0:       # the drive's current (and so the motor's acceleration) at its equivalent gain
                 B[7:10] *= mis.drive
                 if self.velocity:      # I = k_pd (c - omega) + xi: the omega and xi columns of the omega_dot rows
@@ -288,7 +295,7 @@ class ClosedLoopModel:
             Fx, Fu, fx = (np.array(a) for a in self._partials(x, v, np.eye(3)[col], mvec))
             Ad, Bd = phi[:nx, :nx], phi[:nx, nx:]
             W = np.array(self._rate_ref(x))                   # ∂ω_λ/∂θ̇ (at rest ω_λ depends on nothing else)
-            hit = self._cache[key] = (x, v, z[2:4], Ad, Bd, Fx, Fu, fx, Bd @ (Fx - fx), Bd @ Fu, Bd @ W)
+            hit = self._cache[key] = (x, v, e, Ad, Bd, Fx, Fu, fx, Bd @ (Fx - fx), Bd @ Fu, Bd @ W)
         return hit
 
     def _state(self, gains: GainSet, x, v, e) -> np.ndarray:
