@@ -5,9 +5,14 @@ state space of eq. 7-8, and the performance curves of eq. 13-14.
 Helix model: n strings twisted by the motor angle theta_s form N = theta_s/(2 pi)
 turns of pitch q on a helix of radius r_s. The bundle length is l_s = N q and
 each string's length is l_u = N sqrt(q^2 + (2 pi r_s)^2).
+
+Each derivation is a pure function of its symbolic arguments, solved once per process (lru_cache):
+every parameter file substitutes its numbers into the same expressions.
 """
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import sympy as sp
 
@@ -25,6 +30,7 @@ def _helix_length_relation() -> sp.Expr:
     return sp.expand(S.l_u**2 - (turns * sp.sqrt(q**2 + (2 * sp.pi * S.r_s) ** 2)) ** 2), l_s
 
 
+@lru_cache(maxsize=None)
 def string_length(theta_s: sp.Expr = S.theta_s) -> sp.Expr:
     """l_s(theta_s) = sqrt(l_u^2 - theta_s^2 r_s^2) (eq. 1), solved from the helix model."""
     relation, l_s = _helix_length_relation()
@@ -32,6 +38,7 @@ def string_length(theta_s: sp.Expr = S.theta_s) -> sp.Expr:
     return solution.subs(S.theta_s, theta_s)
 
 
+@lru_cache(maxsize=None)
 def stroke_limit() -> tuple[sp.Expr, sp.Expr]:
     """(l_min, theta_s at l_min): the helix stops being geometric once its pitch q falls
     below 2 n r_s (4 r_s for two strings). With q = 2 pi l_s / theta_s and eq. 1,
@@ -44,6 +51,7 @@ def stroke_limit() -> tuple[sp.Expr, sp.Expr]:
     return sp.simplify(l_min), theta_max
 
 
+@lru_cache(maxsize=None)
 def transmission(theta_s: sp.Expr = S.theta_s) -> sp.Expr:
     """h(theta_s) = -d l_s / d theta_s = theta_s r_s^2 / sqrt(l_u^2 - theta_s^2 r_s^2) (eq. 7):
     load torque on the motor per newton of tension, and contraction rate per motor rate."""
@@ -71,12 +79,14 @@ def contraction(theta_s: sp.Expr = S.theta_s) -> sp.Expr:
     return S.l_u - string_length(theta_s)
 
 
+@lru_cache(maxsize=None)
 def angle_at_contraction(p: sp.Expr = S.contraction) -> sp.Expr:
     """k^-1(p) of eq. 13: the non-negative motor angle with contraction p."""
     (sol,) = [s for s in sp.solve(sp.Eq(contraction(S.theta_s), p), S.theta_s) if s.could_extract_minus_sign() is False]
     return sp.simplify(sol)
 
 
+@lru_cache(maxsize=None)
 def force_per_torque(p: sp.Expr = S.contraction) -> sp.Expr:
     """f(p) = 1 / h(k^-1(p)) (eq. 13): tension per newton-metre of motor torque at contraction p."""
     return sp.simplify(1 / transmission(angle_at_contraction(p)))
@@ -87,11 +97,13 @@ def max_force(p: sp.Expr = S.contraction) -> sp.Expr:
     return force_per_torque(p) * tau_max
 
 
+@lru_cache(maxsize=None)
 def max_stroke_velocity(p: sp.Expr = S.contraction) -> sp.Expr:
     """p_dot_max(p) = h(k^-1(p)) theta_dot_max (eq. 14): contraction rate at full motor speed."""
     return sp.simplify(transmission(angle_at_contraction(p)) * omega_max)
 
 
+@lru_cache(maxsize=None)
 def motor_angle_at_length(l_s: sp.Expr) -> sp.Expr:
     """theta_s(l_s) = sqrt(l_u^2 - l_s^2) / r_s: eq. 1 inverted on the wound branch theta_s >= 0."""
     (solution,) = [s for s in sp.solve(sp.Eq(string_length(S.theta_s), S.l_s), S.theta_s)
@@ -99,6 +111,7 @@ def motor_angle_at_length(l_s: sp.Expr) -> sp.Expr:
     return solution.subs(S.l_s, l_s)
 
 
+@lru_cache(maxsize=None)
 def transmission_at_length(l_s: sp.Expr = None) -> sp.Expr:
     """h as a function of the string length, h(theta_s(l_s)) = r_s sqrt(l_u^2 - l_s^2) / l_s
     (eq. 7 with eq. 1 inverted). Evaluated at a length known from the geometry and the
