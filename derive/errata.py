@@ -71,6 +71,12 @@ def _sample(symbols: list[sp.Symbol], rng: random.Random) -> dict[sp.Symbol, flo
     return point
 
 
+def _at(e: sp.Matrix | sp.Expr, point: dict[sp.Symbol, float]) -> sp.Matrix | sp.Expr:
+    """e at a numeric point, in 30-digit arithmetic: the numbers substituted (each shared subexpression
+    evaluated once, unlike evalf(subs=...), which walks the expression as a tree) and evaluated."""
+    return e.xreplace({s: sp.Float(v, 30) for s, v in point.items()}).evalf(30)
+
+
 def _compare(printed: sp.Matrix | sp.Expr, derived: sp.Matrix | sp.Expr,
              simplifier: Callable[[sp.Expr], sp.Expr] | None = None, points: int = 8,
              rtol: float = 1e-9) -> tuple[bool, str]:
@@ -84,8 +90,7 @@ def _compare(printed: sp.Matrix | sp.Expr, derived: sp.Matrix | sp.Expr,
     rng = random.Random(20240601)
     for _ in range(points):
         pt = _sample(symbols, rng)
-        dn = diff.evalf(subs=pt)
-        ref = Dm.evalf(subs=pt)
+        dn, ref = _at(diff, pt), _at(Dm, pt)
         scale = max([1e-30] + [abs(complex(v)) for v in ref])
         worst = max(abs(complex(v)) for v in dn)
         if worst > rtol * scale:
@@ -93,7 +98,7 @@ def _compare(printed: sp.Matrix | sp.Expr, derived: sp.Matrix | sp.Expr,
             idx = max(range(len(dn)), key=lambda i: abs(complex(dn[i])))
             return False, (
                 f"numeric counterexample at {where}: element {idx} printed "
-                f"{complex(P[idx].evalf(subs=pt)).real:.6g} vs derived {complex(Dm[idx].evalf(subs=pt)).real:.6g}"
+                f"{complex(_at(P[idx], pt)).real:.6g} vs derived {complex(ref[idx]).real:.6g}"
             )
     simp = simplifier or (lambda e: sp.simplify(sp.trigsimp(sp.expand(e))))
     reduced = diff.applyfunc(simp)
@@ -177,7 +182,8 @@ def check_dynamics() -> list[Verdict]:
     ok, ev = _compare(C_p, C)
     detail = ev
     if not ok:
-        detail += (f". The derived Christoffel form is C = {_short(C.applyfunc(sp.trigsimp), 300)}: every printed entry "
+        christoffel = C.applyfunc(lambda e: sp.trigsimp(sp.expand(e)))     # = trigsimp(e), 9x faster
+        detail += (f". The derived Christoffel form is C = {_short(christoffel, 300)}: every printed entry "
                    "carries a squared rate (thetadot_2^2, thetadot_1^2) where the Christoffel sum is linear in the "
                    "rates, so the printed C thetadot would be cubic in the rates. The toolchain uses the derived C.")
     out.append(Verdict("5", "C", ok, detail))
