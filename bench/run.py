@@ -37,6 +37,7 @@ MODEL_FUNCTIONS = ("triad_lambda", "triad_jacobian", "triad_mass", "triad_coriol
                    "triad_inverse_dynamics", "triad_force_matrix", "triad_controller_model", "triad_cascade",
                    "triad_feedforward_col1", "triad_forward_dynamics", "triad_plant", "tsa_string_length",
                    "tsa_transmission")
+FUSION_FUNCTIONS = ("triad_controller_model", "triad_lambda", "tsa_string_length", "triad_cascade")  # the quick run's
 GOALS = {"step_vs_baseline": 1.0, "step_instructions": 1500, "generate_cold_s": 5.0, "generate_warm_s": 0.5,
          "real_time_factor": 1000.0, "speedup_vs_numpy": 100.0, "float_text_bytes": 16 * 1024, "stack_bytes": 1024,
          "feedforward_step_ratio": 1.3, "mujoco_real_time_factor": 50.0, "arm_real_time_factor": 600.0,
@@ -48,12 +49,26 @@ NUMPY_STEPS = 4000
 NUMPY_AGREEMENT_RAD = 2e-6    # the two loops are the same loop when their angles agree to this (measured: 7.8e-7)
 
 
+_MODEL_OBJECTS: dict[Path, Path] = {}
+
+
+def _model_object(src: Path) -> Path:
+    """src (a CasADi model file, which reads none of the bundle's TSA_* switches) compiled once per run
+    with the drivers' flags: the drivers of one bundle link the same object."""
+    if src not in _MODEL_OBJECTS:
+        obj = BUILD / "obj" / f"{len(_MODEL_OBJECTS)}-{src.stem}.o"
+        obj.parent.mkdir(parents=True, exist_ok=True)
+        subprocess.run(["gcc", "-O2", "-std=c99", "-I", str(src.parent), "-c", str(src), "-o", str(obj)], check=True)
+        _MODEL_OBJECTS[src] = obj
+    return _MODEL_OBJECTS[src]
+
+
 def build_driver(c_dir: Path, name: str, baseline: bool, defines: tuple[str, ...] = ()) -> Path:
     BUILD.mkdir(parents=True, exist_ok=True)
     exe = BUILD / name
     host = c_dir.parent / "plant"
-    srcs = [ROOT / "bench" / "bench_step.c", c_dir / "tsa_controller.c", c_dir / "triad_model.c",
-            host / "triad_host_model.c"]
+    srcs = [ROOT / "bench" / "bench_step.c", c_dir / "tsa_controller.c",
+            _model_object(c_dir / "triad_model.c"), _model_object(host / "triad_host_model.c")]
     flags = ["-O2", "-std=c99", "-I", str(c_dir), "-I", str(host), *(f"-D{d}" for d in defines)]
     if baseline:
         srcs.append(ROOT / "bench" / "baseline_step.c")
@@ -274,7 +289,7 @@ def run(quick: bool) -> dict:
     res["step_breakdown"] = breakdown(exe_d, "step", cg_calls)
     res["step_breakdown_feedforward"] = breakdown(exe_ff, "step", cg_calls)
     res["model_functions"] = {f: {"ns": time_ns(exe_d, f, reps, calls // 2), "instructions": instructions(exe_d, f, cg_calls)}
-                              for f in MODEL_FUNCTIONS}
+                              for f in (FUSION_FUNCTIONS if quick else MODEL_FUNCTIONS)}
     mf = res["model_functions"]
     separate = mf["triad_controller_model"]["instructions"] + mf["triad_lambda"]["instructions"] \
         + 3 * mf["tsa_string_length"]["instructions"]

@@ -123,17 +123,24 @@ def recorded(c_dir: Path) -> dict | None:
     return r if r.get("available") and r.get("variants") and r.get("sources_sha256") == sources_sha256(c_dir) else None
 
 
-def _arm_objects(c_dir: Path, tmp: Path, defines: tuple[str, ...]) -> tuple[list[str], list[str]]:
-    """The bundle's objects for the target, with GCC's call graph and stack usage: (objects, .ci texts)."""
+def _arm_object(c_dir: Path, src: str, tmp: Path, defines: tuple[str, ...]) -> tuple[str, str]:
+    """One source compiled for the target with GCC's call graph and stack usage: (object, .ci text)."""
     tmp.mkdir(parents=True, exist_ok=True)
-    objs = []
-    for src in SOURCES:
-        obj = tmp / (Path(src).stem + ".o")
-        subprocess.run([ARM_CC, *ARM_FLAGS, *defines, "-fstack-usage", "-fcallgraph-info=su", "-dumpdir", str(tmp) + "/",
-                        "-I", str(c_dir), "-c", str(c_dir / src), "-o", str(obj)],
-                       check=True, capture_output=True, text=True)
-        objs.append(str(obj))
-    return objs, [p.read_text() for p in sorted(tmp.glob("*.ci"))]
+    obj = tmp / (Path(src).stem + ".o")
+    subprocess.run([ARM_CC, *ARM_FLAGS, *defines, "-fstack-usage", "-fcallgraph-info=su", "-dumpdir", str(tmp) + "/",
+                    "-I", str(c_dir), "-c", str(c_dir / src), "-o", str(obj)],
+                   check=True, capture_output=True, text=True)
+    return str(obj), (tmp / (Path(src).stem + ".ci")).read_text()
+
+
+def _arm_objects(c_dir: Path, tmp: Path, defines: tuple[str, ...],
+                 model: tuple[str, str] | None = None) -> tuple[list[str], list[str]]:
+    """The bundle's objects for the target (SOURCES' order), with their call graphs: (objects, .ci texts).
+    model: triad_model.c's (object, .ci) already compiled; CasADi's model file reads none of the TSA_*
+    switches, so every variant links the same one (the largest source: compiled once per measurement)."""
+    built = [model if src == SOURCES[0] and model is not None else _arm_object(c_dir, src, tmp, defines)
+             for src in SOURCES]
+    return [o for o, _ in built], [ci for _, ci in built]
 
 
 def sizeof(cc: str, flags: list[str], nm: str, c_dir: Path, tmp: Path, struct: str,
@@ -156,6 +163,7 @@ def measure(c_dir: Path) -> Footprint:
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
         objs, cis = _arm_objects(c_dir, tmp, ())
+        model = objs[0], cis[0]
         alone = tmp / "alone.elf"
         subprocess.run([ARM_CC, *ARM_FLAGS, "-nostdlib", *ENTRY, "-Wl,--unresolved-symbols=ignore-all", *objs,
                         "-o", str(alone)], check=True, capture_output=True, text=True)
@@ -168,7 +176,7 @@ def measure(c_dir: Path) -> Footprint:
         stack, path, ext = worst_stack(cis)
         state = sizeof(ARM_CC, ARM_FLAGS, "arm-none-eabi-nm", c_dir, tmp, "tsa_controller")
         fp = Footprint(True, version, *_size(alone), *_size(full), state, stack, path, ext, heap)
-    fp.variants = measure_variants(c_dir)
+        fp.variants = measure_variants(c_dir, model)
     fp.sources_sha256 = sources_sha256(c_dir)
     host_cc = shutil.which("cc") or shutil.which("gcc")
     if host_cc:
@@ -177,16 +185,18 @@ def measure(c_dir: Path) -> Footprint:
     return fp
 
 
-def measure_variants(c_dir: Path) -> dict[str, dict]:
+def measure_variants(c_dir: Path, model: tuple[str, str] | None = None) -> dict[str, dict]:
     """Per optional feature: sizeof of its state on the target and on this host, and the target's worst-case
     stack of its step. The controller compiled with each of VARIANTS' switches (the bundle's
     ``-DTSA_FEEDFORWARD`` / ``-DTSA_ADAPT`` overrides); the estimator is its own struct and step."""
     host_cc = shutil.which("cc") or shutil.which("gcc")
     out: dict[str, dict] = {}
     with tempfile.TemporaryDirectory() as tmp_s:
+        if model is None:
+            model = _arm_object(c_dir, SOURCES[0], Path(tmp_s) / "model", ())
         for name, (struct, root, defines) in VARIANTS.items():
             tmp = Path(tmp_s) / name.replace("+", "_")
-            _objs, cis = _arm_objects(c_dir, tmp, defines)
+            _objs, cis = _arm_objects(c_dir, tmp, defines, model)
             stack, path, ext = worst_stack(cis, root)
             row = {"struct": struct, "step": root, "defines": list(defines),
                    "sizeof_target": sizeof(ARM_CC, ARM_FLAGS, "arm-none-eabi-nm", c_dir, tmp, struct, defines),
