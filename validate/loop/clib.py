@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -42,11 +43,35 @@ def _cached(out: Path, cmd: list[str]) -> Path:
     return out
 
 
+_INCLUDE = re.compile(r'^\s*#\s*include\s*"([^"]+)"', re.MULTILINE)
+
+
+def included_headers(src: Path, include_dirs: list[Path]) -> list[Path]:
+    """The headers src includes with quotes, transitively, found where gcc looks for them (the including
+    file's folder, then include_dirs); conditionals are not evaluated, so this is a superset of what the
+    preprocessor reads. Angle-bracket (system) headers are not followed."""
+    seen: dict[Path, None] = {}
+    todo = [Path(src)]
+    while todo:
+        f = todo.pop()
+        for name in _INCLUDE.findall(f.read_text(errors="replace")):
+            for d in (f.parent, *map(Path, include_dirs)):
+                h = (d / name).resolve()
+                if h.is_file():
+                    if h not in seen:
+                        seen[h] = None
+                        todo.append(h)
+                    break
+    return sorted(seen)
+
+
 def compile_object(src: Path, include_dirs: list[Path], flags: list[str] = ()) -> Path:
-    """One object file, cached by the source, the headers it can see and the flags."""
-    headers = sorted(h for d in include_dirs for h in Path(d).glob("*.h"))
+    """One object file, cached by the source, the headers it includes and the flags: the bundles of two
+    parameter files with the same model share triad_model.c's object (its only header is tsa_types.h),
+    whatever their tsa_config.h."""
+    headers = included_headers(Path(src), include_dirs)
     cmd_flags = [*STRICT, *HOST_SHARED, *flags]
-    tag = _digest([Path(src), *headers], " ".join(cmd_flags + [str(d) for d in include_dirs]))
+    tag = _digest([Path(src), *headers], " ".join(cmd_flags))      # where the headers live changes no byte
     BUILD.mkdir(parents=True, exist_ok=True)
     includes = [a for d in include_dirs for a in ("-I", str(d))]
     return _cached(BUILD / f"{Path(src).stem}-{tag}.o", ["gcc", *cmd_flags, *includes, "-c", str(src)])
