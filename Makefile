@@ -32,7 +32,7 @@ all: generate validate
 # The paper's experiments in closed loop against the generated C: report/index.html. `validate run` uses both
 # cores itself; the later stages run two at a time (each adds its part to report/metrics.json under a lock):
 # faults beside the design figures, then the feedforward study (which reuses the tuned file faults wrote
-# into report/tuned/) beside the arm.
+# into report/tuned/; its runs on two workers of its own, VALIDATE_WORKERS) beside the arm.
 BOTH = a=$$!; $(1); b=$$?; wait $$a && exit $$b
 validate: generate | $(INSTALLED)
 	$(PY) -m validate run --params params/paper.toml --out report

@@ -3,13 +3,9 @@ experiments against the generated C, write metrics.json, the figures and the rep
 
 from __future__ import annotations
 
-import contextlib
 import json
-import multiprocessing
-import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
@@ -103,10 +99,7 @@ def run_all(keys: list[str], params_override: str | None, out: Path, with_fmin: 
             jobs.append((base + AUTO, replace(sc, key=base + AUTO, title=sc.title + ", auto gains"),
                          runner.auto_params_file(pf, tuned_dir), f'{shown(pf)} with control.gains = "auto"', None,
                          auto_only))
-    workers = int(os.environ.get("VALIDATE_WORKERS", "2"))       # 1: in this process
-    with (ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) if workers > 1
-          else contextlib.nullcontext()) as pool:
-        pmap = pool.map if pool is not None else map
+    with runner.pool_map() as pmap:
         results = pmap(runner.run_job, [(sc, pf, engine) for _, sc, pf, _, _, _ in jobs])
         for (key, sc, pf, params_text, gains, first), result in zip(jobs, results):
             if isinstance(result, runner.Refused):        # its synthesis found no gain set: one line, the rest runs

@@ -134,27 +134,36 @@ def gains_file(sc: Scenario, directory: Path, cache: dict) -> tuple[Path, str]:
     return cache[str(pf)]
 
 
+def _condition_job(job: tuple) -> Comparison:
+    """run_condition for one (scenario key, parameter file, condition, folder, short, only): a pool task."""
+    key, pf, cond, directory, short, only = job
+    return run_condition(SCENARIOS[key], pf, cond, directory, short=short, only=only)
+
+
 def run_all(directory: Path, keys: list[str] | None = None, progress=None, short: bool = False):
-    """Every tracking scenario in every condition: (rows for the report, the comparisons)."""
+    """Every tracking scenario in every condition: (rows for the report, the comparisons). The gains of each
+    parameter file are settled first (in this process); the pairs of runs then go to VALIDATE_WORKERS
+    processes (default 2; 1: in this one) and come back in order, each run the same as alone."""
     cache: dict = {}
-    rows: dict[str, dict[str, dict]] = {}
+    keys = keys or tracking_scenarios()
+    files = {key: gains_file(SCENARIOS[key], directory, cache) for key in keys}
+    jobs = [(key, files[key][0], cond, directory, short, None) for key in keys for cond in CONDITIONS]
+    for key in [k for k in BREAKDOWN if k in files]:
+        pf = files[key][0]
+        jobs += [(key, pf, "mismatch_plus", directory, short, name)          # a name not in the changes: none
+                 for name in ["none (noise only)", *mismatch_changes(pf, 1)]]
+    rows: dict[str, dict[str, dict]] = {key: {} for key in keys}
     comparisons: dict[tuple[str, str], Comparison] = {}
-    for key in keys or tracking_scenarios():
-        sc = SCENARIOS[key]
-        pf, gains = gains_file(sc, directory, cache)
-        rows[key] = {}
-        for cond in CONDITIONS:
-            c = run_condition(sc, pf, cond, directory, short=short)
-            rows[key][cond] = {**summary(c), "gains": gains, "title": sc.title}
-            comparisons[(key, cond)] = c
-            if progress:
-                progress()
     parts: dict[str, dict] = {}
-    for key in [k for k in BREAKDOWN if k in rows]:
-        pf, _ = gains_file(SCENARIOS[key], directory, cache)
-        parts[key] = {}
-        for name in ["none (noise only)", *mismatch_changes(pf, 1)]:    # a name not in the changes: none
-            parts[key][name] = summary(run_condition(SCENARIOS[key], pf, "mismatch_plus", directory, short, only=name))
+    with runner.pool_map() as pmap:
+        for (key, _, cond, _, _, only), c in zip(jobs, pmap(_condition_job, jobs)):
+            if only is None:
+                rows[key][cond] = {**summary(c), "gains": files[key][1], "title": SCENARIOS[key].title}
+                comparisons[(key, cond)] = c
+                if progress:
+                    progress()
+            else:
+                parts.setdefault(key, {})[only] = summary(c)
     return {"rows": rows, "verdicts": verdicts(rows), "breakdown": parts, "mismatch": MISMATCH, "friction_factor": FRICTION_FACTOR,
             "sensors": {"angle_noise_rad": IMU_NOISE, "angle_quantum_rad": IMU_QUANTUM,
                         "force_noise_N": FORCE_NOISE, "force_quantum_N": FORCE_QUANTUM}}, comparisons

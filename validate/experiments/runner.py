@@ -3,11 +3,14 @@ closed loop, measure, and tune where the paper's gains do not hold the loop."""
 
 from __future__ import annotations
 
+import contextlib
 import math
+import multiprocessing
 import os
 import shutil
 import time
 import tomllib
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -33,6 +36,18 @@ HOLD_LIMIT_DEG = 5.0       # a run "holds the loop" when it never faults and sta
 TUNING_GRID = {"kp": (100.0, 300.0, 1000.0, 3000.0, 10000.0), "ki": (0.0, 35.0, 350.0), "kd": (5.0, 20.0, 50.0)}
 
 
+@contextlib.contextmanager
+def pool_map():
+    """A map over VALIDATE_WORKERS spawned processes (default 2; 1: the built-in map, in this process),
+    its results in the order of its inputs."""
+    workers = int(os.environ.get("VALIDATE_WORKERS", "2"))
+    if workers <= 1:
+        yield map
+        return
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        yield pool.map
+
+
 def variant(base: Path | str, changes: dict[str, object], name: str, directory: Path,
             remove: tuple[str, ...] = ()) -> Path:
     """Write a parameter file: ``base`` with dotted-key changes (and dotted keys removed), under ``directory``."""
@@ -42,7 +57,9 @@ def variant(base: Path | str, changes: dict[str, object], name: str, directory: 
     text = dump_params(doc)
     parse(tomllib.loads(text), str(out))          # validate before writing
     if not out.exists() or out.read_text() != text:
-        out.write_text(text)
+        tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")     # workers may write the same variant at once
+        tmp.write_text(text)
+        tmp.replace(out)
     return out
 
 
