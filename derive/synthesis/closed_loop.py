@@ -312,34 +312,37 @@ class ClosedLoopModel:
         return np.block([[Ad + Bd @ kx, Bd @ kz], [zx, zz]])[np.ix_(keep, keep)]
 
     def matrix(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
-        """M of the one-period closed-loop map at the equilibrium with q = theta0, assembled from
-        the cached gain-free partials (equal to matrix_casadi; tested). Without integral action
-        (k_i = 0) the integral states, which then drive nothing, are left out; without the rate
-        term (k_ω = 0) so are the previous motor angles."""
-        _, _, _, Ad, Bd, _, _, _, BdF, BdFu, BdW = self.linear_plant(theta0, gains, col, mis)
+        """M of the one-period closed-loop map at the equilibrium with q = theta0 (matrices() of one case)."""
+        return self.matrices([(theta0, col, mis)], gains)[0]
+
+    def matrices(self, cases, gains: GainSet) -> np.ndarray:
+        """M at each (theta0, col, mis) of ``cases``, stacked, on the states that act (_kept): assembled from
+        the cached gain-free partials (equal to matrix_casadi; tested), all cases in one elementwise pass."""
+        hits = [self.linear_plant(th, gains, col, mis) for th, col, mis in cases]
+        Ad, Bd, BdF, BdFu, BdW = (np.stack([h[k] for h in hits]) for k in (3, 4, 8, 9, 10))
         nx, dt = self.nx, self.dt
         kps, kp, ki, kd, kw = gains.vector()
         n = nx + 7
-        M = np.zeros((n, n))
+        M = np.zeros((len(hits), n, n))
         # x-rows: A_d + B_d K_x, with K_x = k_ps (F_x − f_x + F_u u_x) − k_ω/dt on the motor angles.
-        M[:nx, :nx] = Ad + kps * BdF
-        M[:nx, 0:2] -= (kps * (kp + ki * dt / 2)) * BdFu
-        M[:nx, 2:4] -= (kps * kd) * BdFu
-        M[:nx, 2:4] += kw * BdW                               # C4's rate reference ω_λ = −J_Λ θ̇ / h
-        M[:nx, 4:7] -= (kw / dt) * Bd
+        M[:, :nx, :nx] = Ad + kps * BdF
+        M[:, :nx, 0:2] -= (kps * (kp + ki * dt / 2)) * BdFu
+        M[:, :nx, 2:4] -= (kps * kd) * BdFu
+        M[:, :nx, 2:4] += kw * BdW                            # C4's rate reference ω_λ = −J_Λ θ̇ / h
+        M[:, :nx, 4:7] -= (kw / dt) * Bd
         # B_d K_z: the integral and the previous error through u, the previous motor angles through ω̂.
-        M[:nx, nx:nx + 2] = (kps * ki) * BdFu
-        M[:nx, nx + 2:nx + 4] = (kps * ki * dt / 2) * BdFu
-        M[:nx, nx + 4:nx + 7] = (kw / dt) * Bd
+        M[:, :nx, nx:nx + 2] = (kps * ki) * BdFu
+        M[:, :nx, nx + 2:nx + 4] = (kps * ki * dt / 2) * BdFu
+        M[:, :nx, nx + 4:nx + 7] = (kw / dt) * Bd
         # z-rows: I⁺ = I + dt (e + e₋₁)/2, e₋₁⁺ = e = q − θ, θ_s,₋₁⁺ = θ_s.
         eye2 = np.eye(2)
-        M[nx:nx + 2, 0:2] = -dt / 2 * eye2
-        M[nx:nx + 2, nx:nx + 2] = eye2
-        M[nx:nx + 2, nx + 2:nx + 4] = dt / 2 * eye2
-        M[nx + 2:nx + 4, 0:2] = -eye2
-        M[nx + 4:nx + 7, 4:7] = np.eye(3)
+        M[:, nx:nx + 2, 0:2] = -dt / 2 * eye2
+        M[:, nx:nx + 2, nx:nx + 2] = eye2
+        M[:, nx:nx + 2, nx + 2:nx + 4] = dt / 2 * eye2
+        M[:, nx + 2:nx + 4, 0:2] = -eye2
+        M[:, nx + 4:nx + 7, 4:7] = np.eye(3)
         keep = self._kept(gains)
-        return M[np.ix_(keep, keep)]
+        return M[:, keep][:, :, keep]
 
     def command_rows(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
         """K with c = K X (the linearised C4 command in the coordinates of matrix())."""
@@ -386,14 +389,10 @@ class ClosedLoopModel:
         keep += [self.nx + 4 + i for i in range(3)] if gains.kw != 0 else []
         return keep
 
-    def eigenvalues(self, theta0, gains: GainSet, mis: Mismatch = Mismatch()) -> np.ndarray:
-        """Eigenvalues of M over the columns the selection can take at theta0."""
-        return np.concatenate([np.linalg.eigvals(self.matrix(theta0, gains, col, mis))
-                               for col in self.column_candidates(theta0)])
-
     def spectral_radius(self, theta0, gains: GainSet, mis: Mismatch = Mismatch()) -> float:
         """The largest eigenvalue modulus of M over the columns the selection can take at theta0."""
-        return float(np.max(np.abs(self.eigenvalues(theta0, gains, mis))))
+        cases = [(theta0, col, mis) for col in self.column_candidates(theta0)]
+        return float(np.max(np.abs(np.linalg.eigvals(self.matrices(cases, gains)))))
 
     def feasible(self, theta0: np.ndarray, mis: Mismatch = Mismatch()) -> bool:
         """Every candidate column's rest tensions can be held inside the stroke window at theta0."""

@@ -81,10 +81,14 @@ class Evaluator:
 
     def radius(self, g: GainSet) -> float:
         """The robust spectral radius: over the grid, the mismatches and the candidate columns."""
-        mats = [self.model.matrix(th, g, col, m)
+        return float(np.max(np.abs(np.linalg.eigvals(self.model.matrices(self.cases(), g)))))
+
+    def cases(self, drive: float = 1.0) -> list[tuple]:
+        """(θ, column, mismatch) of every matrix the radius takes: the feasible grid points, their columns;
+        ``drive``: every mismatch with the drive at that gain."""
+        return [(th, col, m if drive == 1.0 else replace(m, drive=drive))
                 for i, th in enumerate(self.points) for m in self.mismatches if self.feasible[(i, m)]
                 for col in self.model.column_candidates(th)]
-        return float(np.max(np.abs(np.linalg.eigvals(np.stack(mats)))))
 
     def transient_ok(self, g: GainSet) -> bool:
         """Large signals: released with the joint cfg.transient_offset off its setpoint at θ = 0
@@ -112,10 +116,8 @@ class Evaluator:
         """(N, the robust spectral radius of both sets with the drive at N): N = drive_noise_gain of the tracking
         set (the noisier), the drive's equivalent gain when its command noise reaches its limits."""
         n = drive_noise_gain(self.model, self.points, tracking, self.cfg)
-        mats = [self.model.matrix(th, g, col, replace(m, drive=n))
-                for i, th in enumerate(self.points) for m in self.mismatches if self.feasible[(i, m)]
-                for col in self.model.column_candidates(th) for g in (windup, tracking)]
-        return n, float(np.max(np.abs(np.linalg.eigvals(np.stack(mats)))))
+        mats = np.concatenate([self.model.matrices(self.cases(n), g) for g in (windup, tracking)])
+        return n, float(np.max(np.abs(np.linalg.eigvals(mats))))
 
 
 def drive_capability(p: Params) -> tuple[float, float | None]:
