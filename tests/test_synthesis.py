@@ -40,6 +40,45 @@ def test_assembled_matrix_equals_casadi_jacobian(model, rng):
             assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b))
 
 
+def test_stacked_matrices_are_the_matrices_one_at_a_time(model, rng):
+    """ClosedLoopModel.matrices (the radius' one pass over every case) gives, case by case, what matrix()
+    gives for that case alone: the same numbers, bit for bit."""
+    g = GainSet(268.8, 3486.0, 39617.0, 102.3)
+    cases = [(th, col, Mismatch(*rng.uniform(0.8, 1.2, 2)))
+             for th in [np.zeros(2), *rng.uniform(-0.1, 0.1, (6, 2))] for col in model.column_candidates(th)]
+    stacked = model.matrices(cases, g)
+    assert stacked.shape[0] == len(cases) > 7            # θ = 0: every column a candidate
+    for k, (th, col, mis) in enumerate(cases):
+        assert np.array_equal(stacked[k], model.matrix(th, g, col, mis))
+
+
+def test_current_mode_rest_state_depends_on_kps_and_not_on_c1_with_integral_action():
+    """The linearisation's cache key (closed_loop.linear_plant): in current mode the equilibrium moves with
+    k_ps (the motor's load current is a force error) but, with integral action, not with C1's k_p, k_i, k_d
+    or k_omega. Each case solved by a fresh model, so no cache entry is shared."""
+    p = load(PARAMS / "paper_simulation.toml")
+    assert p.control.output == "current"
+    fns = {s.name: s.function for s in build_functions(p)}
+    th, mis = np.array([0.06, -0.04]), Mismatch(1.2, 0.8)
+
+    def rest(g: GainSet):
+        m = ClosedLoopModel(p, fns)
+        x, u, e, *_ = m.linear_plant(th, g, m.column_candidates(th)[0], mis)
+        return x, u, e
+    base = rest(GainSet(19.0, 3000.0, 3e4, 100.0, 0.01))
+    other_c1 = rest(GainSet(19.0, 800.0, 5e3, 20.0, 0.0))
+    other_kps = rest(GainSet(40.0, 3000.0, 3e4, 100.0, 0.01))
+    for a, b in zip(base, other_c1):
+        assert np.allclose(a, b, rtol=1e-10, atol=1e-12)
+    assert not np.allclose(base[0], other_kps[0], rtol=1e-10, atol=1e-12)
+    assert np.array_equal(base[2], np.zeros(2))         # e* = 0 with integral action
+    shared = ClosedLoopModel(p, fns)                     # one model, its cache: the k_ps change is not served stale
+    col = shared.column_candidates(th)[0]
+    shared.linear_plant(th, GainSet(19.0, 3000.0, 3e4, 100.0, 0.01), col, mis)
+    assert np.allclose(shared.linear_plant(th, GainSet(40.0, 3000.0, 3e4, 100.0, 0.01), col, mis)[0], other_kps[0],
+                       rtol=1e-10, atol=1e-12)
+
+
 def test_one_period_map_matches_nonlinear_integration(model):
     """x_{k+1} from scipy's RK45 on the nonlinear plant with the held command, against M's plant rows."""
     th, g = np.array([0.05, -0.03]), GainSet(268.8, 3486.0, 39617.0, 102.3)

@@ -78,6 +78,7 @@ class Evaluator:
         self.model, self.points, self.cfg = model, points, cfg
         self.mismatches = cfg.mismatches(model.p)
         self.feasible = {(i, m): model.feasible(th, m) for i, th in enumerate(points) for m in self.mismatches}
+        self._cases: dict[float, list[tuple]] = {}
 
     def radius(self, g: GainSet) -> float:
         """The robust spectral radius: over the grid, the mismatches and the candidate columns."""
@@ -85,10 +86,12 @@ class Evaluator:
 
     def cases(self, drive: float = 1.0) -> list[tuple]:
         """(θ, column, mismatch) of every matrix the radius takes: the feasible grid points, their columns;
-        ``drive``: every mismatch with the drive at that gain."""
-        return [(th, col, m if drive == 1.0 else replace(m, drive=drive))
-                for i, th in enumerate(self.points) for m in self.mismatches if self.feasible[(i, m)]
-                for col in self.model.column_candidates(th)]
+        ``drive``: every mismatch with the drive at that gain. Listed once per drive gain (every candidate's)."""
+        if drive not in self._cases:
+            self._cases[drive] = [(th, col, m if drive == 1.0 else replace(m, drive=drive))
+                                  for i, th in enumerate(self.points) for m in self.mismatches if self.feasible[(i, m)]
+                                  for col in self.model.column_candidates(th)]
+        return self._cases[drive]
 
     def transient_ok(self, g: GainSet) -> bool:
         """Large signals: released with the joint cfg.transient_offset off its setpoint at θ = 0
