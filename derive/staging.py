@@ -20,6 +20,17 @@ from pathlib import Path
 STAGING_PREFIX = ".tsa-staging-"
 
 
+def write_text_atomic(path: Path, text: str) -> Path:
+    """path with text, written into a file of this process's own beside it and renamed into place: a reader
+    (another worker, a parallel test) sees the old file or the new one, never half of it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+    return path
+
+
 class OutputError(ValueError):
     """An output path the toolchain cannot write: one line naming the option, the path and the reason."""
 

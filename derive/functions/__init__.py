@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 from pathlib import Path
 
 import casadi as ca
@@ -28,6 +27,7 @@ from ..cache_key import cache_key
 from ..model import SymbolicModel
 from ..params import Params
 from ..resources import BUILD
+from ..staging import write_text_atomic
 from . import controller, design, joint, plant, regressor, tsa
 from .common import ModelSX
 from .spec import FunctionSpec
@@ -66,12 +66,9 @@ def build_by_kind(p: Params, model: SymbolicModel | None = None,
     view = p.controller_view()
     mc = m if view is p else ModelSX.build(view, m.model)
     built = {kind: _BUILDERS[kind](mc if kind == "controller" else m) for kind in KINDS}
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp")    # several processes may build at once
-        tmp.write_text(json.dumps({kind: [(s.name, s.doc, s.function.serialize()) for s in specs]
-                                   for kind, specs in built.items()}))
-        tmp.replace(path)
+    if path is not None:                                  # several processes may build at once
+        write_text_atomic(path, json.dumps({kind: [(s.name, s.doc, s.function.serialize()) for s in specs]
+                                            for kind, specs in built.items()}))
     return built
 
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -22,6 +21,7 @@ from pathlib import Path
 from ..cache_key import cache_key
 from ..params import Gains, Params
 from ..resources import BUILD
+from ..staging import write_text_atomic
 
 CACHE = BUILD / "synthesis"
 
@@ -61,10 +61,7 @@ def _exclusive(lock: Path) -> Iterator[None]:
 
 
 def _write(path: Path, doc: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp")       # readers never see half a file
-    tmp.write_text(json.dumps(doc, indent=1))
-    tmp.replace(path)
+    write_text_atomic(path, json.dumps(doc, indent=1))
 
 
 def resolve(p: Params, functions=None, cache: Path | None = CACHE, progress=None) -> Params:

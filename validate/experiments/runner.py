@@ -25,6 +25,7 @@ from derive.model.allocation import select_column
 from derive.model.plant_numbers import wound_motor_angles
 from derive.synthesis.resolve import SynthesisError, resolve
 from derive.resources import BUILD, DATA
+from derive.staging import write_text_atomic
 
 from ..loop.plant import Event, PlantConfig
 from .scenarios import FMIN_VALUES, SCENARIOS, TABLE_III, Scenario, chirp_cycle_samples, ramp
@@ -57,9 +58,7 @@ def variant(base: Path | str, changes: dict[str, object], name: str, directory: 
     text = dump_params(doc)
     parse(tomllib.loads(text), str(out))          # validate before writing
     if not out.exists() or out.read_text() != text:
-        tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")     # workers may write the same variant at once
-        tmp.write_text(text)
-        tmp.replace(out)
+        write_text_atomic(out, text)                  # workers may write the same variant at once
     return out
 
 
