@@ -612,3 +612,39 @@ def test_pretension_rate_is_one_the_drive_can_stop_from():
     assert w < 0.25 * mo.max_velocity
     stretch = weak.string.stiffness * wound_transmission(weak) * w**2 / (2 * mo.torque_constant * mo.max_current / mo.inertia)
     assert stretch == pytest.approx(PRETENSION_OVERSHOOT * weak.string.f_min, rel=1e-9)
+
+
+def _parameters(c: CController, members: list[str]) -> dict[str, float]:
+    """PREFIX_controller_parameters() read through a ctypes struct of ``members`` (reals), then rate_hz and
+    rate_hz_exact, the layout the bundle header declares."""
+    import ctypes
+
+    class Parameters(ctypes.Structure):
+        _fields_ = [*((m, c.real) for m in members), ("rate_hz", ctypes.c_uint32), ("rate_hz_exact", ctypes.c_uint8)]
+    fn = c.symbol("controller_parameters")
+    fn.restype, fn.argtypes = ctypes.POINTER(Parameters), []
+    s = fn().contents
+    return {name: getattr(s, name) for name, _ in Parameters._fields_}
+
+
+def test_the_compiled_in_parameters_are_the_parameter_files(ctl, current_mode):
+    """PREFIX_controller_parameters (the struct that also keeps config.h's published constants in use, MISRA rule 2.5):
+    every member is the parameter file's value, read from Params itself (in both output modes), and a -D gain
+    override is what it reports."""
+    from derive.targets.bundle.context import constants
+    members = [row["name"].removeprefix("TSA_").lower() for row in constants(P)]
+    for p, c in ((P, ctl), (current_mode[0], current_mode[1])):
+        got = _parameters(c, members)
+        g, f, s, mo = p.geometry, p.follower, p.string, p.motor
+        expect = {"l1": g.l1, "l2": g.l2, "r": g.r, "mass": f.mass, "com_2": f.com[2], "inertia_00": f.inertia[0][0],
+                  "inertia_22": f.inertia[2][2], "gravity_z": f.gravity[2], "unwound_length": s.unwound_length,
+                  "string_radius": s.radius, "string_stiffness": s.stiffness, "f_min": s.f_min,
+                  "torque_constant": mo.torque_constant, "max_current": mo.max_current, "rate": p.control.rate,
+                  "dt": 1.0 / p.control.rate, "kps": p.control.kps, "kw": p.control.kw,
+                  "tracking_kp": p.control.tracking.kp, "windup_kd": p.control.windup.kd,
+                  "motor_angle_max": p.limits.motor_angle_max, "rate_hz": round(p.control.rate), "rate_hz_exact": 1}
+        assert {k: got[k] for k in expect} == pytest.approx(expect, rel=1e-15)
+        wired = {row["name"].removeprefix("TSA_").lower(): row["value"] for row in constants(p)}
+        assert {k: got[k] for k in wired} == pytest.approx(wired, rel=1e-15)   # each member its own macro
+    tuned = CController(GEN / "c", overrides={"TSA_TRACKING_KP": 1234.5})
+    assert _parameters(tuned, members)["tracking_kp"] == 1234.5

@@ -42,8 +42,9 @@ def test_parsers_on_a_sample():
 def test_misra_findings_within_the_deviation_table():
     proc = subprocess.run(["cppcheck", "--addon=misra", "-q", "--std=c99", "tsa_controller.c"], cwd=BUNDLE,
                           capture_output=True, text=True, timeout=600)
-    found = findings(proc.stdout + proc.stderr)
-    assert sum(found.values()) > 0, proc.stderr[-2000:]       # the addon ran (the table is not all zeros)
+    out = proc.stdout + proc.stderr
+    assert "[misra-c2012-" in out, out[-2000:]    # the addon ran: it reports on CasADi's header, which is not counted
+    found = findings(out)
     table = deviation_table((BUNDLE / "README.md").read_text())
     over = {rule: (n, table.get(rule, 0)) for rule, n in found.items() if n > table.get(rule, 0)}
     assert not over, f"MISRA findings above the bundle README's deviation table (rule: found, allowed): {over}"

@@ -195,15 +195,25 @@
 #endif
 
 /* Beyond the paper (Section V-E): the external-torque observer (README.md, "External torque").
- * From control.observer; may be overridden at compile time (-DTSA_OBSERVER=1). */
+ * From control.observer, .reject and .on_contact; each may be overridden at compile time (-DTSA_OBSERVER=1). */
 #ifndef TSA_OBSERVER
 #define TSA_OBSERVER 0
 #endif
 #ifndef TSA_REJECT
 #define TSA_REJECT 0          /* control.reject: the estimate added to C2's torque */
 #endif
+#ifndef TSA_ON_CONTACT_STOP
 #define TSA_ON_CONTACT_STOP 0     /* control.on_contact = "stop": hold the angle at contact */
+#endif
+#ifndef TSA_ON_CONTACT_COMPLY
 #define TSA_ON_CONTACT_COMPLY 0   /* "comply": yield, C1's position gains faded out */
+#endif
+#if TSA_ON_CONTACT_STOP && TSA_ON_CONTACT_COMPLY
+#error "TSA_ON_CONTACT_STOP and TSA_ON_CONTACT_COMPLY: control.on_contact is one reaction"
+#endif
+#if (TSA_ON_CONTACT_STOP || TSA_ON_CONTACT_COMPLY) && !TSA_OBSERVER
+#error "a reaction to contact (TSA_ON_CONTACT_STOP or _COMPLY) needs the observer (TSA_OBSERVER = 1)"
+#endif
 #define TSA_COMPLY_TIME ((tsa_real)0.050000000000000003)   /* s: [observer] comply_time, the fade out and back in */
 #ifndef TSA_OBSERVER_GAIN
 #define TSA_OBSERVER_GAIN ((tsa_real)62.831853071795862) /* 1/s: K_O = 2 pi [observer] bandwidth_hz */

@@ -44,6 +44,71 @@ static bool tsa_inputs_finite(const tsa_setpoint *sp, const tsa_measurement *m) 
 
 size_t tsa_controller_size(void) { return sizeof(tsa_controller); }
 
+const tsa_parameters *tsa_controller_parameters(void)
+{
+    static const tsa_parameters parameters = {
+        .l1 = TSA_L1,
+        .l2 = TSA_L2,
+        .r = TSA_R,
+        .mass = TSA_MASS,
+        .com_0 = TSA_COM_0,
+        .com_1 = TSA_COM_1,
+        .com_2 = TSA_COM_2,
+        .inertia_00 = TSA_INERTIA_00,
+        .inertia_01 = TSA_INERTIA_01,
+        .inertia_02 = TSA_INERTIA_02,
+        .inertia_10 = TSA_INERTIA_10,
+        .inertia_11 = TSA_INERTIA_11,
+        .inertia_12 = TSA_INERTIA_12,
+        .inertia_20 = TSA_INERTIA_20,
+        .inertia_21 = TSA_INERTIA_21,
+        .inertia_22 = TSA_INERTIA_22,
+        .gravity_x = TSA_GRAVITY_X,
+        .gravity_y = TSA_GRAVITY_Y,
+        .gravity_z = TSA_GRAVITY_Z,
+        .unwound_length = TSA_UNWOUND_LENGTH,
+        .string_radius = TSA_STRING_RADIUS,
+        .string_stiffness = TSA_STRING_STIFFNESS,
+        .f_min = TSA_F_MIN,
+        .motor_inertia = TSA_MOTOR_INERTIA,
+        .motor_friction = TSA_MOTOR_FRICTION,
+        .torque_constant = TSA_TORQUE_CONSTANT,
+        .max_velocity = TSA_MAX_VELOCITY,
+        .max_acceleration = TSA_MAX_ACCELERATION,
+        .max_current = TSA_MAX_CURRENT,
+        .stall_torque = TSA_STALL_TORQUE,
+        .rate = TSA_RATE,
+        .dt = TSA_DT,
+        .kps = TSA_KPS,
+        .deadband = TSA_DEADBAND,
+        .deadband_h = TSA_DEADBAND_H,
+        .windup_kp = TSA_WINDUP_KP,
+        .windup_ki = TSA_WINDUP_KI,
+        .windup_kd = TSA_WINDUP_KD,
+        .tracking_kp = TSA_TRACKING_KP,
+        .tracking_ki = TSA_TRACKING_KI,
+        .tracking_kd = TSA_TRACKING_KD,
+        .integral_limit = TSA_INTEGRAL_LIMIT,
+        .kw = TSA_KW,
+        .pretension_rate = TSA_PRETENSION_RATE,
+        .pretension_tol = TSA_PRETENSION_TOL,
+        .joint_angle_limit = TSA_JOINT_ANGLE_LIMIT,
+        .motor_angle_min = TSA_MOTOR_ANGLE_MIN,
+        .motor_angle_max = TSA_MOTOR_ANGLE_MAX,
+        .slack_force = TSA_SLACK_FORCE,
+        .slack_time = TSA_SLACK_TIME,
+        .stuck_force = TSA_STUCK_FORCE,
+        .stuck_change = TSA_STUCK_CHANGE,
+        .f_min_min = TSA_F_MIN_MIN,
+        .f_min_max = TSA_F_MIN_MAX,
+        .f_min_rate = TSA_F_MIN_RATE,
+        .l_min = TSA_L_MIN,
+        .rate_hz = TSA_RATE_HZ,
+        .rate_hz_exact = TSA_RATE_HZ_EXACT,
+    };
+    return &parameters;
+}
+
 size_t tsa_imu_estimator_size(void) { return sizeof(tsa_imu_estimator); }
 
 void tsa_imu_estimator_init(tsa_imu_estimator *e) { (void)memset(e, 0, sizeof(*e)); }

@@ -113,12 +113,77 @@ typedef struct {
     uint16_t count;                                  /* samples seen, up to the window */
 } tsa_imu_estimator;
 
+/* The parameters this bundle was compiled with, as tsa_config.h defines them (a gain with its -D override,
+ * if any), in SI units: for a firmware's telemetry, a bus's "describe this joint" reply, or a check of the
+ * flashed build against the parameter file. tsa_controller_parameters returns the one read-only copy. */
+typedef struct {
+    tsa_real       l1;                   /* m: pivot to base-triangle centroid (TSA_L1) */
+    tsa_real       l2;                   /* m: pivot to follower-triangle centroid (TSA_L2) */
+    tsa_real       r;                    /* m: triangle exradius (TSA_R) */
+    tsa_real       mass;                 /* kg: follower mass (TSA_MASS) */
+    tsa_real       com_0;                /* m: centre of mass rho_1 (TSA_COM_0) */
+    tsa_real       com_1;                /* m: centre of mass rho_2 (TSA_COM_1) */
+    tsa_real       com_2;                /* m: centre of mass rho_3 (TSA_COM_2) */
+    tsa_real       inertia_00;           /* kg m^2: inertia I_11 (TSA_INERTIA_00) */
+    tsa_real       inertia_01;           /* kg m^2: inertia I_12 (TSA_INERTIA_01) */
+    tsa_real       inertia_02;           /* kg m^2: inertia I_13 (TSA_INERTIA_02) */
+    tsa_real       inertia_10;           /* kg m^2: inertia I_21 (TSA_INERTIA_10) */
+    tsa_real       inertia_11;           /* kg m^2: inertia I_22 (TSA_INERTIA_11) */
+    tsa_real       inertia_12;           /* kg m^2: inertia I_23 (TSA_INERTIA_12) */
+    tsa_real       inertia_20;           /* kg m^2: inertia I_31 (TSA_INERTIA_20) */
+    tsa_real       inertia_21;           /* kg m^2: inertia I_32 (TSA_INERTIA_21) */
+    tsa_real       inertia_22;           /* kg m^2: inertia I_33 (TSA_INERTIA_22) */
+    tsa_real       gravity_x;            /* m/s^2: gravity, base frame (TSA_GRAVITY_X) */
+    tsa_real       gravity_y;            /* m/s^2: gravity, base frame (TSA_GRAVITY_Y) */
+    tsa_real       gravity_z;            /* m/s^2: gravity, base frame (TSA_GRAVITY_Z) */
+    tsa_real       unwound_length;       /* m: string unwound length l_u (TSA_UNWOUND_LENGTH) */
+    tsa_real       string_radius;        /* m: string helix radius r_s (TSA_STRING_RADIUS) */
+    tsa_real       string_stiffness;     /* N/m: load stiffness K_L (TSA_STRING_STIFFNESS) */
+    tsa_real       f_min;                /* N: minimum allocated tension f_min (TSA_F_MIN) */
+    tsa_real       motor_inertia;        /* kg m^2: motor inertia J (TSA_MOTOR_INERTIA) */
+    tsa_real       motor_friction;       /* N m: motor Coulomb friction C (TSA_MOTOR_FRICTION) */
+    tsa_real       torque_constant;      /* N m/A: motor torque constant K_t (TSA_TORQUE_CONSTANT) */
+    tsa_real       max_velocity;         /* rad/s: motor velocity limit omega_s (TSA_MAX_VELOCITY) */
+    tsa_real       max_acceleration;     /* rad/s^2: motor acceleration limit alpha_s (TSA_MAX_ACCELERATION) */
+    tsa_real       max_current;          /* A: motor current limit I_s (TSA_MAX_CURRENT) */
+    tsa_real       stall_torque;         /* N m: motor stall torque tau_s (TSA_STALL_TORQUE) */
+    tsa_real       rate;                 /* Hz: controller rate (TSA_RATE) */
+    tsa_real       dt;                   /* s: controller period 1/rate (TSA_DT) */
+    tsa_real       kps;                  /* (rad/s)/N: force P gain k_ps (C4) (TSA_KPS) */
+    tsa_real       deadband;             /* rad/s: motor controller dead zone b (eq. 12) (TSA_DEADBAND) */
+    tsa_real       deadband_h;           /* rad/s: deadband compensator threshold h (eq. 12) (TSA_DEADBAND_H) */
+    tsa_real       windup_kp;            /* 1/s^2: windup k_p (TSA_WINDUP_KP) */
+    tsa_real       windup_ki;            /* 1/s^3: windup k_i (TSA_WINDUP_KI) */
+    tsa_real       windup_kd;            /* 1/s: windup k_d (TSA_WINDUP_KD) */
+    tsa_real       tracking_kp;          /* 1/s^2: tracking k_p (TSA_TRACKING_KP) */
+    tsa_real       tracking_ki;          /* 1/s^3: tracking k_i (TSA_TRACKING_KI) */
+    tsa_real       tracking_kd;          /* 1/s: tracking k_d (TSA_TRACKING_KD) */
+    tsa_real       integral_limit;       /* rad s: C1 anti-windup: |error integral| clamp (derived) (TSA_INTEGRAL_LIMIT) */
+    tsa_real       kw;                   /* A/(rad/s): current mode: motor-rate damping k_w of C4 (0 = the paper's C4) (TSA_KW) */
+    tsa_real       pretension_rate;      /* rad/s: pretension: motor winding-rate limit (TSA_PRETENSION_RATE) */
+    tsa_real       pretension_tol;       /* N: pretension: a string reading its target within this is tensioned (TSA_PRETENSION_TOL) */
+    tsa_real       joint_angle_limit;    /* rad: |theta_i| above this is a fault (TSA_JOINT_ANGLE_LIMIT) */
+    tsa_real       motor_angle_min;      /* rad: motor angle floor once tracking (TSA_MOTOR_ANGLE_MIN) */
+    tsa_real       motor_angle_max;      /* rad: motor angle ceiling (TSA_MOTOR_ANGLE_MAX) */
+    tsa_real       slack_force;          /* N: slack string tension threshold (TSA_SLACK_FORCE) */
+    tsa_real       slack_time;           /* s: slack string duration (TSA_SLACK_TIME) */
+    tsa_real       stuck_force;          /* N: load-cell change below which a reading counts as unchanged (TSA_STUCK_FORCE) */
+    tsa_real       stuck_change;         /* N: model tension change that an unchanged reading contradicts (TSA_STUCK_CHANGE) */
+    tsa_real       f_min_min;            /* N: online f_min: the least target set_f_min accepts (TSA_F_MIN_MIN) */
+    tsa_real       f_min_max;            /* N: online f_min: the largest target set_f_min accepts (TSA_F_MIN_MAX) */
+    tsa_real       f_min_rate;           /* N/s: online f_min: the ramp rate towards a new f_min (TSA_F_MIN_RATE) */
+    tsa_real       l_min;                /* m: stroke limit l_min (derived) (TSA_L_MIN) */
+    uint32_t       rate_hz;              /* Hz: the rate as an integer (TSA_RATE_HZ) */
+    uint8_t        rate_hz_exact;        /* 1 when rate_hz == rate (TSA_RATE_HZ_EXACT) */
+} tsa_parameters;
+
 /* Beyond the paper (Section V-E): the external torque on the follower as the momentum observer sees it
  * (N m, roll and pitch; 0 without TSA_OBSERVER), and the contact flag's way back: clear_contact
  * unlatches it (with on_contact = "stop" the setpoint is followed again from the next step). */
 void     tsa_controller_external_torque(const tsa_controller *c, tsa_real tau_ext[TSA_N_JOINTS]);
 void     tsa_controller_clear_contact(tsa_controller *c);
 size_t   tsa_controller_size(void);
+const tsa_parameters *tsa_controller_parameters(void);  /* the compiled-in parameters (above) */
 int      tsa_controller_pretensioned(const tsa_controller *c);  /* 1 once every string has reached its pretension target (>= f_min) */
 void     tsa_controller_init(tsa_controller *c);
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out); /* returns out->faults */

@@ -88,6 +88,7 @@ class Constant:
     doc: str
     overridable: bool  # a gain: -DNAME=... may override it at compile time
     literal: str       # the C literal in the bundle's precision
+    member: str = ""   # its member of the bundle's parameters struct (the unprefixed name, lower case)
 
 
 @dataclass(frozen=True)
@@ -168,7 +169,8 @@ def template_context(p: Params, precision: str, functions: list[dict],
     naming = Naming(p.control.prefix)
     obs = observer_constants(p)
     consts = tuple(Constant(naming.macro(row["name"]), row["value"], row["unit"], row["doc"], row["overridable"],
-                            c_literal(row["value"], prec)) for row in constants(p))
+                            c_literal(row["value"], prec), row["name"].removeprefix("TSA_").lower())
+                   for row in constants(p))
     return BundleContext(
         **naming.template_names(),
         precision=prec,
