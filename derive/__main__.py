@@ -154,7 +154,7 @@ def _cmd_check_generated(args: argparse.Namespace) -> int:
 
 def _options(parser: argparse.ArgumentParser, *names: str, **overrides) -> None:
     """The options every subcommand spells the same way: ``--params``, ``--out``, ``--precision``."""
-    spec = {
+    spec: dict[str, dict] = {
         "params": dict(default=GOLDEN_PARAMS, help="the parameter file (TOML; keys: docs/parameters.md)"),
         "out": dict(default="build/out", help="the output folder (created; its previous outputs replaced at once)"),
         "precision": dict(choices=("double", "float"), default="double", help="the C type of every real"),
@@ -166,7 +166,7 @@ def _options(parser: argparse.ArgumentParser, *names: str, **overrides) -> None:
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Every option's help with its default, where it has one."""
 
-    def _get_help_string(self, action: argparse.Action) -> str:
+    def _get_help_string(self, action: argparse.Action) -> str | None:
         if action.default in (None, argparse.SUPPRESS) or action.required or action.option_strings == ["-h", "--help"]:
             return action.help or ""
         return super()._get_help_string(action)

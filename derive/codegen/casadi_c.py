@@ -15,7 +15,7 @@ from .c_literals import postprocess_c
 def casadi_c(functions: Iterable[ca.Function], basename: str, precision: str, real: str = "tsa_real",
              types_header: str = "tsa_types.h") -> tuple[str, str]:
     """(C source, header) of ``basename.c``/``.h`` holding ``functions`` with ``casadi_real`` = ``real``."""
-    opts = {"with_header": True, "casadi_real": real, "casadi_int": "int", "verbose": False}
+    opts: dict = {"with_header": True, "casadi_real": real, "casadi_int": "int", "verbose": False}
     cg = ca.CodeGenerator(basename + ".c", opts)
     for fn in functions:
         cg.add(fn)

@@ -69,15 +69,15 @@ def chain_kinematics(segments: list[Params], spacing: list[float], q):
 def _cholesky_solve(M: ca.SX, b: ca.SX) -> ca.SX:
     """x with M x = b for symmetric positive-definite M, by an unrolled Cholesky factorisation."""
     n = M.shape[0]
-    L = [[None] * n for _ in range(n)]
+    L: list[list[ca.SX]] = [[ca.SX(0)] * n for _ in range(n)]
     for i in range(n):
         for j in range(i + 1):
             s = M[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), ca.SX(0))
             L[i][j] = ca.sqrt(s) if i == j else s / L[j][j]
-    y = [None] * n
+    y: list[ca.SX] = [ca.SX(0)] * n
     for i in range(n):
         y[i] = (b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))) / L[i][i]
-    x = [None] * n
+    x: list[ca.SX] = [ca.SX(0)] * n
     for i in reversed(range(n)):
         x[i] = (y[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))) / L[i][i]
     return ca.vertcat(*x)
@@ -141,8 +141,9 @@ def rnea(segments: list[Params], spacing: list[float], q, qd, qdd, gravity: bool
         w, al, a_prev, o_prev = w2, al2, a_o, o
         if k + 1 < n:
             base, R = origin + ca.mtimes(Rk, ez * spacing[k]), Rk
-    tau = [None] * (2 * n)
-    f_next = n_next = o_next = None
+    tau: list[ca.SX] = [ca.SX(0)] * (2 * n)
+    f_next: ca.SX | None = None
+    n_next = o_next = ca.SX(0)
     for k in reversed(range(n)):
         o, c, force, moment, ax_r, ax_p = rec[k]
         f, m = force, moment + ca.cross(c - o, force)
@@ -253,13 +254,13 @@ def build_plant(c: ChainSX) -> list[FunctionSpec]:
             l_s = ca.substitute(m.l_s, m.theta_s, theta_s[j])
             tension.append(intact[j] * m.p.string.stiffness * ca.fmax(0, c.lam[j] - l_s))
             h.append(ca.substitute(m.h, m.theta_s, theta_s[j]))
-    tension = ca.vertcat(*tension)
+    tensions = ca.vertcat(*tension)
     l_s = ca.vertcat(*[ca.substitute(m.l_s, m.theta_s, theta_s[3 * k + i]) for k, m in enumerate(c.models) for i in range(3)])
-    qdd = _cholesky_solve(c.M, ca.substitute(c.tau_strings, c.force, tension) - c.bias)
+    qdd = _cholesky_solve(c.M, ca.substitute(c.tau_strings, c.force, tensions) - c.bias)
     return [make_function("chain_tsa", [("theta_s", theta_s)], [("l_s", l_s), ("h", ca.vertcat(*h))],
                           "Every string's TSA (eq. 1, 7) at its motor angle: l_s (m) and h (m), per segment's strings: "
                           "the chain loop with MuJoCo as the multibody engine."),
             make_function("chain_plant", [("q", q), ("qd", qd), ("theta_s", theta_s), ("intact", intact)],
-                          [("qdd", qdd), ("force", tension), ("h", ca.vertcat(*h)), ("lambda", c.lam)],
+                          [("qdd", qdd), ("force", tensions), ("h", ca.vertcat(*h)), ("lambda", c.lam)],
                           "Plant, fused: tensions K_L max(0, lambda - l_s) per string (N), the chain's qdd (rad/s^2), "
                           "transmissions h (m), lambda (m).")]

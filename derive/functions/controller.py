@@ -15,7 +15,7 @@ from .joint import force_matrix
 from .spec import FunctionSpec, guarded_divide, make_function
 
 
-def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tuple[ca.SX, ca.SX, ca.SX]]:
+def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tuple[ca.SX, ...]]:
     """Per column of F: target string lengths, h at them and the tensions, along the setpoint (q, qd, qdd)
     at the controller's current f_min, with sin/cos of q as polynomials (derive/model/feedforward.py)."""
     p = m.p
@@ -34,7 +34,7 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
     cols_sp = allocation.force_columns(J_sp, at_setpoint(m.model.inverse_dynamics) + tau_offset, f_min)
     F_sp = allocation.force_matrix_entries(J_sp, None, f_min, columns=cols_sp, divide=guarded_divide)
     h_at_length = tsa.transmission_at_length(S.l_s).xreplace(m.numbers)
-    targets = []
+    targets: list[tuple[ca.SX, ...]] = []
     for col in range(3):
         tensions = [F_sp[n][col] for n in range(3)]
         length, h_l = feedforward.string_targets(

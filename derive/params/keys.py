@@ -98,7 +98,7 @@ _COMPUTED_DEFAULTS = {
     "limits.f_min_max": f"{F_MIN_HIGH:g} f_min",
     "observer.threshold": "derived from the noise and the payload's uncertainty (bundle README, \"External torque\")",
 }
-_DEFAULTS = {"control": CONTROL_DEFAULTS, "drive": DRIVE_DEFAULTS, "sensors": SENSOR_DEFAULTS,
+_DEFAULTS: dict[str, dict] = {"control": CONTROL_DEFAULTS, "drive": DRIVE_DEFAULTS, "sensors": SENSOR_DEFAULTS,
              "envelope": ENVELOPE_DEFAULTS, "limits": LIMIT_DEFAULTS, "observer": OBSERVER_DEFAULTS}
 
 

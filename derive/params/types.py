@@ -20,6 +20,10 @@ def _show(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _scaled(row: tuple[float, float, float], scale: float) -> tuple[float, float, float]:
+    return scale * row[0], scale * row[1], scale * row[2]
+
+
 @dataclass(frozen=True)
 class Geometry:
     """Fig. 4: pivot to base centroid ``l1``, pivot to follower centroid ``l2``, exradius ``r`` (m)."""
@@ -104,6 +108,13 @@ class Control:
     @property
     def resolved(self) -> bool:
         return self.kps is not None and self.windup is not None and self.tracking is not None and self.kw is not None
+
+    def resolved_gains(self) -> tuple[float, Gains, Gains, float]:
+        """(k_ps, windup, tracking, k_w) once every gain is set (by the file, or by the synthesis for
+        ``gains = "auto"``); ValueError before."""
+        if self.kps is None or self.windup is None or self.tracking is None or self.kw is None:
+            raise ValueError('control: gains not resolved yet (gains = "auto" before the synthesis)')
+        return self.kps, self.windup, self.tracking, self.kw
 
     @property
     def dt(self) -> float:
@@ -222,5 +233,5 @@ class Params:
         f = self.follower
         scale = env.design_mass / f.mass
         follower = replace(f, mass=env.design_mass, com=(f.com[0], f.com[1], env.design_com_z),
-                           inertia=tuple(tuple(scale * v for v in row) for row in f.inertia))
+                           inertia=tuple(_scaled(row, scale) for row in f.inertia))
         return replace(self, follower=follower)

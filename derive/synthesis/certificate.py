@@ -28,8 +28,8 @@ def _r(x: float) -> float:
 
 
 def gain_sets(p: Params) -> dict[str, GainSet]:
-    c = p.control
-    return {name: GainSet(c.kps, g.kp, g.ki, g.kd, c.kw) for name, g in (("windup", c.windup), ("tracking", c.tracking))}
+    kps, windup, tracking, kw = p.control.resolved_gains()
+    return {name: GainSet(kps, g.kp, g.ki, g.kd, kw) for name, g in (("windup", windup), ("tracking", tracking))}
 
 
 def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> dict:
@@ -55,6 +55,7 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
     slowest = -p.control.dt / math.log(worst) if 0 < worst < 1 else None
     kpd, kid = drive_gains(p)
     c = p.control
+    kps, windup, tracking, kw = c.resolved_gains()
     w = reach(model, cfg)
     axis = np.linspace(-w, w, cfg.grid_points)
     excluded = [[_r(a), _r(b)] for a in axis for b in axis
@@ -63,7 +64,7 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
         noise = command_noise(model, points, sets["tracking"], cfg)
     except (ValueError, np.linalg.LinAlgError):
         noise = math.inf
-    saturated = {}
+    saturated: dict[str, object] = {}
     if math.isfinite(noise) and points:
         limit = noise_limit(p, cfg)
         try:       # beyond the bound (the second tier): the loop with the drive at its noise-equivalent gain
@@ -78,9 +79,9 @@ def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> d
     return {
         "holds": holds,
         "spectral_radius_max": _r(worst) if math.isfinite(worst) else None,
-        "gains": {"source": c.gains, "kps": _r(c.kps), "kw": _r(c.kw),
-                  "windup": {"kp": _r(c.windup.kp), "ki": _r(c.windup.ki), "kd": _r(c.windup.kd)},
-                  "tracking": {"kp": _r(c.tracking.kp), "ki": _r(c.tracking.ki), "kd": _r(c.tracking.kd)}},
+        "gains": {"source": c.gains, "kps": _r(kps), "kw": _r(kw),
+                  "windup": {"kp": _r(windup.kp), "ki": _r(windup.ki), "kd": _r(windup.kd)},
+                  "tracking": {"kp": _r(tracking.kp), "ki": _r(tracking.ki), "kd": _r(tracking.kd)}},
         "grid": {"theta_max_rad": w, "points_per_axis": cfg.grid_points,
                  "excluded_outside_stroke_window": excluded,
                  "excluded_under_mismatch": [{"theta": [_r(v) for v in mismatched.points[i]], "stiffness": m.stiffness,

@@ -56,7 +56,7 @@ class ClosedLoopModel:
         self.velocity = p.control.output == "velocity"
         self.dt = p.control.dt
         lam_f, h_f = functions["triad_lambda"], functions["tsa_transmission"]
-        ctrl = functions["triad_controller_model"]
+        ctrl: Callable = functions["triad_controller_model"]
         self._lam = lam_f
         self._cache: dict = {}
         self._columns: dict = {}

@@ -38,9 +38,10 @@ def pinned_text(p: Params) -> str:
     control = doc["control"]
     for key in ("kps", "kw", "windup", "tracking", "gains"):
         control.pop(key, None)
-    control.update({"gains": "manual", "kps": c.kps, "kw": c.kw,
-                    "windup": {"kp": c.windup.kp, "ki": c.windup.ki, "kd": c.windup.kd},
-                    "tracking": {"kp": c.tracking.kp, "ki": c.tracking.ki, "kd": c.tracking.kd}})
+    kps, windup, tracking, kw = c.resolved_gains()
+    control.update({"gains": "manual", "kps": kps, "kw": kw,
+                    "windup": {"kp": windup.kp, "ki": windup.ki, "kd": windup.kd},
+                    "tracking": {"kp": tracking.kp, "ki": tracking.ki, "kd": tracking.kd}})
     head = [
         f"# {p.source}: gains synthesized by `python -m derive tune` (derive/synthesis/tuning.py), pinned.",
         f"# {verdict(cert)}",

@@ -79,8 +79,8 @@ def binding(model: ClosedLoopModel, points: list[np.ndarray], auto, cfg: Synthes
                 except (ValueError, np.linalg.LinAlgError):
                     continue
                 if r > worst:
-                    plant = (f"payload x {m.payload:g}" if m.mass is None else
-                             f"follower {1e3 * m.mass:.4g} g with its centre of mass at {1e3 * m.com_z:.3g} mm")
+                    plant = (f"payload x {m.payload:g}" if m.mass is None else f"follower {1e3 * m.mass:.4g} g" +
+                             ("" if m.com_z is None else f" with its centre of mass at {1e3 * m.com_z:.3g} mm"))
                     worst, where = r, (f"at theta = ({th[0]:.3g}, {th[1]:.3g}) rad, {name} gains, K_L x {m.stiffness:g}, "
                                        f"{plant}")
     return where

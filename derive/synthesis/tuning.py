@@ -56,6 +56,7 @@ Criteria (the design, stated once; the certificate reports the result):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -141,7 +142,8 @@ def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), p
     points = grid(model, cfg)
     if not points or reach(model, cfg) < MIN_REACH:
         raise NoOperatingPoint(no_operating_point(model, cfg))
-    best, trials = None, []
+    best: AutoGains | None = None
+    trials: list = []
     ratios = [replace(cfg, windup_ratio=r) for r in (cfg.windup_ratio, *[r for r in WINDUP_RATIOS if r > cfg.windup_ratio])]
     configs = ratios + fallback_configs(p, cfg)
     for c in configs:
@@ -154,18 +156,19 @@ def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), p
     saturated = None
     for c in configs:                       # the second tier of criterion 3 (the drive saturating on noise), in the same order
         found = _search(p, model, points, replace(c, noise_margin=cfg.relaxed_noise_margin), progress).trials
-        auto, failed = _second_tier(p, model, points, found, cfg)
-        if auto is not None:
-            return auto
+        second, failed = _second_tier(p, model, points, found, cfg)
+        if second is not None:
+            return second
         saturated = saturated or failed
     w = reach(model, cfg)
     coarse = [th for th in points if all(_on_subgrid(v, w, cfg) for v in th)]
+    assert best is not None                 # configs is never empty
     return replace(best, limit=refusal(p, best, cfg, binding(model, points, best, cfg),
                                        small_signal(model, points, trials, cfg), trials,
                                        beyond_noise(model, points, coarse, trials, cfg), saturated))
 
 
-def _second_tier(p: Params, model: ClosedLoopModel, points: list[np.ndarray], trials: list, cfg: SynthesisConfig,
+def _second_tier(p: Params, model: ClosedLoopModel, points: list[np.ndarray], trials: Sequence, cfg: SynthesisConfig,
                  n: int = 16) -> tuple[AutoGains | None, tuple | None]:
     """(the gains, None), or (None, the least-radius candidate's (AutoGains, N, radius at N)) when none holds:
     the second tier's candidates stable in the small (robust radius < 1, within the large-signal rule), in

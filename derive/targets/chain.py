@@ -58,6 +58,11 @@ class Lumped:
     inertia: tuple[tuple[float, float, float], ...]
 
 
+def _triple(v) -> tuple[float, float, float]:
+    x, y, z = (float(c) for c in v)
+    return x, y, z
+
+
 def lumped_bodies(chain: ChainParams) -> list[Lumped]:
     """For each segment k: its follower and every distal follower as one rigid body at q = 0, in
     F_k (at q = 0 every frame has the base's axes, so only positions along z differ)."""
@@ -83,7 +88,7 @@ def lumped_bodies(chain: ChainParams) -> list[Lumped]:
         # Rounding residue of the sums (a com of 3e-17 m) is zero: the loader refuses magnitudes below 1e-12.
         com_fk = np.where(np.abs(com_fk) < MIN_POSITIVE, 0.0, com_fk)
         inertia = np.where(np.abs(inertia) < MIN_POSITIVE, 0.0, inertia)
-        out.append(Lumped(float(m), tuple(float(v) for v in com_fk), tuple(tuple(float(v) for v in r) for r in inertia)))
+        out.append(Lumped(float(m), _triple(com_fk), tuple(_triple(r) for r in inertia)))
     return out
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..codegen.stamp import stamp
+from ..codegen.stamp import Stamped, stamp
 from ..functions import FunctionSpec
 from ..params import Params
 from .target import Target
@@ -41,7 +41,7 @@ def load_all() -> dict[str, casadi.Function]:
 '''
 
 
-def write_python(p: Params, precision: str, specs: list[FunctionSpec], out_py: Path) -> list[str]:
+def write_python(p: Stamped, precision: str, specs: list[FunctionSpec], out_py: Path) -> list[str]:
     """Write the serialized functions and the loader into ``out_py``; returns the written names."""
     out_py.mkdir(parents=True, exist_ok=True)
     for spec in specs:

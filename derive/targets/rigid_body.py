@@ -79,8 +79,14 @@ class RigidJoint:
         return (i[0][0], i[1][1], i[2][2], i[0][1], i[0][2], i[1][2])
 
 
+def _triple(v) -> tuple[float, float, float]:
+    x, y, z = v
+    return x, y, z
+
+
 def _vector(m: sp.Matrix, numbers: dict) -> tuple[float, float, float]:
-    return tuple(float(v) for v in m[0:3, 3].xreplace(numbers))
+    x, y, z = (float(v) for v in m[0:3, 3].xreplace(numbers))
+    return x, y, z
 
 
 def rigid_joint(p: Params) -> RigidJoint:
@@ -92,7 +98,7 @@ def rigid_joint(p: Params) -> RigidJoint:
         for name, phi in zip(STRING_NAMES, VERTEX_ANGLES))
     f = p.follower
     com = (f.com[0], f.com[1], p.geometry.l2 + f.com[2])
-    return RigidJoint(p.name, p.geometry.l1, com, f.mass, tuple(tuple(r) for r in f.inertia), tuple(f.gravity),
+    return RigidJoint(p.name, p.geometry.l1, com, f.mass, tuple(tuple(r) for r in f.inertia), _triple(f.gravity),
                       anchors, p.geometry.r, p.geometry.l2, p.limits.joint_angle, export_limits(p))
 
 
@@ -109,9 +115,9 @@ def export_limits(p: Params) -> ExportLimits:
                           "a length the strings are twisted at at rest (lambda(0) - f_min/K_L < l_u): "
                           "f_max = tau_s / h needs h > 0", p.source)
     f_max = [p.motor.stall_torque / h for h in h0]
-    effort = tuple(max(sum(f * max(0.0, s * j) for f, j in zip(f_max, row)) for s in (1.0, -1.0)) for row in J)
-    velocity = tuple(p.motor.max_velocity * min(h / abs(j) for h, j in zip(h0, row) if j != 0.0) for row in J)
-    return ExportLimits(min(theta_s0), max(h0), min(f_max), effort, velocity)
+    effort = [max(sum((f * max(0.0, s * j) for f, j in zip(f_max, row)), 0.0) for s in (1.0, -1.0)) for row in J]
+    velocity = [p.motor.max_velocity * min(h / abs(j) for h, j in zip(h0, row) if j != 0.0) for row in J]
+    return ExportLimits(min(theta_s0), max(h0), min(f_max), (effort[0], effort[1]), (velocity[0], velocity[1]))
 
 
 def number(x: float) -> str:

@@ -46,6 +46,14 @@ PUBLIC_FIELDS = {
 }
 
 
+def _define(header: str, name: str) -> str:
+    """The integer value of ``#define name N`` in a header; ValueError when it has none."""
+    found = re.search(rf"^#define {name} (\d+)$", header, re.M)
+    if found is None:
+        raise ValueError(f"no #define {name} N")
+    return found.group(1)
+
+
 def rust_literal(value: float, precision: str) -> str:
     """A Rust literal of the bundle's real type: the same decimal digits as the C literal of
     ``derive.codegen.c_literals`` (so that both round to the same number), with the type's suffix."""
@@ -91,7 +99,7 @@ def work_sizes(bundle: Path, naming: Naming) -> tuple[int, int]:
         if expr is None:
             raise ValueError(f"{bundle}: no {naming.upper}_SZ_{kind}_ in {naming.file('tsa_config.h')}")
         names = re.findall(rf"\b(\w+)_SZ_{kind}\b", expr.group(1))
-        values = [int(re.search(rf"^#define {n}_SZ_{kind} (\d+)$", model, re.M).group(1)) for n in names]
+        values = [int(_define(model, f"{n}_SZ_{kind}")) for n in names]
         sizes.append(max(1, max(values, default=0)))
     return sizes[0], sizes[1]
 

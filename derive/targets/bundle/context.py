@@ -21,6 +21,7 @@ from ...params import Params, stroke_limit_ratio
 def constants(p: Params) -> list[dict[str, Any]]:
     """Every parameter as (C name, value, unit, meaning), in the file's order."""
     g, f, s, mo, c, lim = p.geometry, p.follower, p.string, p.motor, p.control, p.limits
+    kps, windup, tracking, kw = c.resolved_gains()
     rows = [
         ("TSA_L1", g.l1, "m", "pivot to base-triangle centroid"),
         ("TSA_L2", g.l2, "m", "pivot to follower-triangle centroid"),
@@ -42,17 +43,17 @@ def constants(p: Params) -> list[dict[str, Any]]:
         ("TSA_STALL_TORQUE", mo.stall_torque, "N m", "motor stall torque tau_s"),
         ("TSA_RATE", c.rate, "Hz", "controller rate"),
         ("TSA_DT", c.dt, "s", "controller period 1/rate"),
-        ("TSA_KPS", c.kps, "(rad/s)/N" if c.output == "velocity" else "A/N", "force P gain k_ps (C4)"),
+        ("TSA_KPS", kps, "(rad/s)/N" if c.output == "velocity" else "A/N", "force P gain k_ps (C4)"),
         ("TSA_DEADBAND", c.deadband, "rad/s", "motor controller dead zone b (eq. 12)"),
         ("TSA_DEADBAND_H", c.deadband_h, "rad/s", "deadband compensator threshold h (eq. 12)"),
-        ("TSA_WINDUP_KP", c.windup.kp, "1/s^2", "windup k_p"),
-        ("TSA_WINDUP_KI", c.windup.ki, "1/s^3", "windup k_i"),
-        ("TSA_WINDUP_KD", c.windup.kd, "1/s", "windup k_d"),
-        ("TSA_TRACKING_KP", c.tracking.kp, "1/s^2", "tracking k_p"),
-        ("TSA_TRACKING_KI", c.tracking.ki, "1/s^3", "tracking k_i"),
-        ("TSA_TRACKING_KD", c.tracking.kd, "1/s", "tracking k_d"),
+        ("TSA_WINDUP_KP", windup.kp, "1/s^2", "windup k_p"),
+        ("TSA_WINDUP_KI", windup.ki, "1/s^3", "windup k_i"),
+        ("TSA_WINDUP_KD", windup.kd, "1/s", "windup k_d"),
+        ("TSA_TRACKING_KP", tracking.kp, "1/s^2", "tracking k_p"),
+        ("TSA_TRACKING_KI", tracking.ki, "1/s^3", "tracking k_i"),
+        ("TSA_TRACKING_KD", tracking.kd, "1/s", "tracking k_d"),
         ("TSA_INTEGRAL_LIMIT", integral_limit(p), "rad s", "C1 anti-windup: |error integral| clamp (derived)"),
-        ("TSA_KW", c.kw, "A/(rad/s)", "current mode: motor-rate damping k_w of C4 (0 = the paper's C4)"),
+        ("TSA_KW", kw, "A/(rad/s)", "current mode: motor-rate damping k_w of C4 (0 = the paper's C4)"),
         ("TSA_PRETENSION_RATE", pretension_rate(p), "rad/s", "pretension: motor winding-rate limit"),
         ("TSA_PRETENSION_TOL", PRETENSION_TOL * s.f_min, "N", "pretension: a string reading its target within this is tensioned"),
         ("TSA_JOINT_ANGLE_LIMIT", lim.joint_angle, "rad", "|theta_i| above this is a fault"),
@@ -162,6 +163,12 @@ class BundleContext:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
+def _literal_sides(box, prec: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """(lo, hi) bounds as C literals in ``prec``."""
+    lo, hi = box
+    return tuple(c_literal(float(v), prec) for v in lo), tuple(c_literal(float(v), prec) for v in hi)
+
+
 def template_context(p: Params, precision: str, functions: list[dict],
                      stability: dict | None = None) -> BundleContext:
     """The bundle's context for parameter file p in ``precision``."""
@@ -171,8 +178,9 @@ def template_context(p: Params, precision: str, functions: list[dict],
     consts = tuple(Constant(naming.macro(row["name"]), row["value"], row["unit"], row["doc"], row["overridable"],
                             c_literal(row["value"], prec), row["name"].removeprefix("TSA_").lower())
                    for row in constants(p))
+    names = naming.template_names()
     return BundleContext(
-        **naming.template_names(),
+        p=names["p"], P=names["P"], m=names["m"],
         precision=prec,
         real=prec,
         suffix="f" if prec == "float" else "",
@@ -211,9 +219,9 @@ def template_context(p: Params, precision: str, functions: list[dict],
         adapt=p.control.adapt,
         adapt_pi=tuple(c_literal(float(v), prec) for v in base_parameters_of(p.controller_view())),
         adapt_bounds=None if (box := envelope_bounds(p, prior_sigma(), K.ADAPT_ENVELOPE_MARGIN)) is None else
-        tuple(tuple(c_literal(float(v), prec) for v in side) for side in box),
+        _literal_sides(box, prec),
         adapt_every=K.ADAPT_EVERY,
-        adapt_used=tuple(tuple(c_literal(float(v), prec) for v in side) for side in used_bounds(p)),
+        adapt_used=_literal_sides(used_bounds(p), prec),
         adapt_constants=tuple(Constant(naming.macro(n), v, u, d, False, c_literal(v, prec)) for n, v, u, d in adapt_constants(p)),
         work_functions=("cascade", "cascade_adapt", "feedforward_col1", "feedforward_col2", "feedforward_col3", "regressor",
                         "jacobian", "cascade_observer", "cascade_adapt_observer"),

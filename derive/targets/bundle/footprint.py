@@ -89,7 +89,7 @@ def worst_stack(ci_texts: list[str], root: str = "tsa_controller_step") -> tuple
             return memo[fn]
         if depth > 64:
             raise RuntimeError("recursion in the call graph")
-        best = (0, [])
+        best: tuple[int, list[str]] = (0, [])
         for callee in sorted(edges.get(fn, ())):
             if callee in frames:
                 best = max(best, walk(callee, depth + 1), key=lambda t: t[0])
