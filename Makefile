@@ -10,7 +10,7 @@ GEN_INPUTS := $(wildcard derive/*.py derive/*/*.py derive/*/*/*.py) $(wildcard t
 	$(wildcard firmware/footprint.json)
 STAMP    := $(OUT)/.stamp-$(subst /,_,$(PARAMS))-$(PRECISION)
 
-.PHONY: rust-test prove prove-ci misra mutants mutants-quick paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports montecarlo sweep chain zoo
+.PHONY: rust-test prove prove-ci misra mutants mutants-quick paper-bundle all generate errata validate check-generated test clean help fuzz bench firmware-test deps fmu footprint exports montecarlo sweep chain zoo arm-zoo
 # System packages the tests use (Debian): compilers, the Cortex-M toolchain, QEMU, valgrind, a headless
 # Chromium that opens the report the way a person does, Frama-C (make prove) and cppcheck (its MISRA addon).
 APT_PACKAGES := gcc make cmake python3-venv valgrind gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm chromium-headless-shell \
@@ -47,6 +47,9 @@ montecarlo: generate | $(INSTALLED)
 zoo: | $(INSTALLED)
 	$(PY) -m validate zoo --samples 200 --seed 1 --out report
 
+arm-zoo: | $(INSTALLED)
+	$(PY) -m validate zoo --arms 20 --seed 1 --out report
+
 sweep: generate | $(INSTALLED)
 	$(PY) -m validate sweep --params params/paper.toml geometry.r=0.010:0.016:4 string.f_min=3.0:3.5:3 --out report
 
@@ -60,6 +63,7 @@ help:
 	@echo "make montecarlo      1000 sampled plants per configuration on Dask (slow): report/montecarlo.json"
 	@echo "make sweep           a design sweep of the triad radius and f_min on Dask (slow): report/sweep.json"
 	@echo "make zoo             the toolchain on 200 designs of params/space.toml on Dask (slow): report/zoo.json"
+	@echo "make arm-zoo         20 arms of 3 sampled segments through derive chain and validate chain: report/arms.json"
 	@echo "make chain           the default 3-segment arm's outputs: build/arm3/"
 	@echo "make generate PARAMS=my_joint.toml OUT=build/my_joint [PRECISION=float]   (generated/ is params/paper_auto.toml's)"
 	@echo "make paper-bundle    build/paper/: the bundle of params/paper.toml with Table II's printed gains"

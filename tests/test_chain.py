@@ -448,3 +448,24 @@ def test_lumped_bodies_are_the_distal_followers_about_each_follower_frame(tmp_pa
         np.testing.assert_allclose(lump.mass * c, first, rtol=1e-9, atol=1e-15)
         np.testing.assert_allclose(np.array(lump.inertia) + lump.mass * (c @ c * np.eye(3) - np.outer(c, c)), about,
                                    rtol=1e-9, atol=1e-15)
+
+
+def test_an_arm_mounted_off_vertical_starts_held_and_tracks(tmp_path):
+    """Gravity 30 deg from the arm's axis (an arm on a tilted base): each segment's strings start at the
+    tensions that hold its lumped load at q = 0, the allocation at the chain's static torque on that joint
+    (validate/loop/chain.py, ChainLoop.reset). Wound to f_min instead, as for the upright arm, this arm fell
+    within 0.25 s and every segment faulted. Two paper segments, the short run."""
+    import math
+    import tomllib
+    from derive.params import dump_params, patched
+    from validate.experiments.chain import SETTLE, run
+    t = math.radians(30.0)
+    doc = patched(tomllib.loads((PARAMS / "paper.toml").read_text()),
+                  {"name": "paper_tilted", "follower.gravity": [0.0, 9.81 * math.sin(t), -9.81 * math.cos(t)]})
+    (tmp_path / "seg.toml").write_text(dump_params(doc))
+    (tmp_path / "arm.toml").write_text('name = "tilted2"\n[chain]\nsegments = ["seg.toml", "seg.toml"]\nspacing = [0.06]\n')
+    r = run(tmp_path / "arm.toml", short=True)
+    assert not any(r.metrics["faults"]), r.metrics
+    q = r.log[:, [r.columns.index(c) for c in r.columns if c.startswith("q_") and not c.startswith("q_sp")]]
+    assert np.degrees(np.abs(q[r.log[:, 0] < SETTLE]).max()) < 0.05      # at rest while the setpoint is
+    assert r.metrics["joint_max_error_deg"] <= 0.5

@@ -85,7 +85,10 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     z.add_argument("--seed", type=int, default=1, help="the sampler's seed")
     cluster(z)
     z.add_argument("--no-identify", action="store_true", help="skip the excite log's identification")
-    out(z, "zoo.json, the figure and the report section")
+    z.add_argument("--arms", type=int, default=0, metavar="N",
+                   help="instead of joints, N arms of joints from the space (derive/arm_space.py): arms.json")
+    z.add_argument("--segments", type=int, default=3, help="segments per arm, with --arms (2 to 5)")
+    out(z, "zoo.json (arms.json with --arms), the figure and the report section")
     return parser
 
 

@@ -127,8 +127,13 @@ def run_zoo(args: argparse.Namespace) -> int:
     from .experiments import zoo
     from .report.zoo_figure import zoo_figure
     out = Path(args.out)
+    if args.arms < 0 or not 2 <= args.segments <= 5:
+        return refuse(ParamsError("--arms" if args.arms < 0 else "--segments", args.arms if args.arms < 0 else args.segments,
+                                  "a count of arms >= 0" if args.arms < 0 else "2 to 5 segments per arm"))
     if not _study_input_ok(args, lambda: load_space(args.space)):
         return 2
+    if args.arms:
+        return _run_arm_zoo(args, out)
     bar = tqdm(total=args.samples, desc="zoo", unit="design", file=sys.stderr)
     try:
         doc = zoo.zoo(args.space, args.samples, args.seed, out, args.scheduler, args.workers,
@@ -154,3 +159,28 @@ def run_zoo(args: argparse.Namespace) -> int:
           f"{s['refused']} refused, {s['tracebacks']} tracebacks, worst both {s['worst_tracking_deg']} deg "
           f"({doc['wall_time_s']:.0f} s)")
     return 0
+
+
+def _run_arm_zoo(args: argparse.Namespace, out: Path) -> int:
+    """``python -m validate zoo --arms N``: arms of sampled joints through derive chain and validate chain."""
+    from .experiments import arm_zoo
+    bar = tqdm(total=args.arms, desc="arms", unit="arm", file=sys.stderr)
+    try:
+        doc = arm_zoo.arm_zoo(args.space, args.arms, args.seed, out, args.segments, args.scheduler, args.workers,
+                              progress=lambda row: bar.update())
+    except (ParamsError, RuntimeError) as err:      # e.g. too few arms that hold their loads
+        return refuse(err)
+    finally:
+        bar.close()
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "arms.json").write_text(json.dumps(doc, indent=1) + "\n")
+    s = doc["summary"]
+    print(f"{'arm':<12} {'status':<10} {'masses (g)':<22} {'tip (mm)':>9}  reason")
+    for r in doc["rows"]:
+        tip = r["metrics"].get("tip_max_error_mm")
+        masses = ", ".join(f"{seg['mass_g']:g}" for seg in r["segments"])
+        print(f"{r['name']:<12} {r['status']:<10} {masses:<22} {('-' if tip is None else f'{tip:.3f}'):>9}  {r['reason']}")
+    print(f"wrote {out / 'arms.json'}: {s['arms']} arms of {doc['segments']} segments, {s['generated']} generated, "
+          f"{s['held']} held, {s['refused']} refused, {s['tracebacks']} tracebacks ({doc['wall_time_s']:.0f} s)")
+    return 0
+

@@ -92,6 +92,11 @@ def lumped_bodies(chain: ChainParams) -> list[Lumped]:
     return out
 
 
+def lumped_follower(follower: dict, lumped: Lumped) -> dict:
+    """A segment file's [follower] table with its mass, centre of mass and inertia those of the lumped body."""
+    return {**follower, "mass": lumped.mass, "com": list(lumped.com), "inertia": [list(r) for r in lumped.inertia]}
+
+
 def _doc_params(doc: dict, source: str) -> Params:
     text = dump_params(doc)
     return parse(tomllib.loads(text), source, hashlib.sha256(text.encode()).hexdigest())
@@ -111,8 +116,7 @@ def segment_params(chain: ChainParams, k: int, lumped: Lumped) -> Params:
     for key in ("kps", "kw", "windup", "tracking"):
         ctl.pop(key, None)
     ctl["gains"] = "auto"
-    doc["follower"] = {**doc["follower"], "mass": lumped.mass, "com": list(lumped.com),
-                       "inertia": [list(r) for r in lumped.inertia]}
+    doc["follower"] = lumped_follower(doc["follower"], lumped)
     designed = resolve(_doc_params(doc, f"{Path(chain.source).name}#segment_{k + 1}"))
     c = designed.control
     ctl.update({"gains": "manual", "kps": c.kps, "windup": vars(c.windup), "tracking": vars(c.tracking)})

@@ -84,12 +84,13 @@ class ChainRun:
 
 
 def run(params_file: Path | str = DEFAULT_ARM, coupling: bool = True, short: bool = False,
-        engine: str = "compiled", substeps: int = 0) -> ChainRun:
+        engine: str = "compiled", substeps: int = 0, outputs: Path | None = None) -> ChainRun:
     """One closed-loop run of the arm on the tip circle (short: 1 s settle + 3 s, for tests); engine:
     the arm's multibody engine ("compiled": the generated chain plant, or "mujoco"); substeps: plant steps
-    per segment period (0: from the arm's fastest mode)."""
+    per segment period (0: from the arm's fastest mode); outputs: the arm's ``derive chain`` folder (None:
+    generated into the cache)."""
     from ..loop.chain import ChainLoop
-    chain, out = chain_outputs(params_file)
+    chain, out = (load_chain(params_file), Path(outputs)) if outputs is not None else chain_outputs(params_file)
     loop = ChainLoop(out, coupling=coupling, engine=engine, chain=chain, substeps=substeps)
     rate = loop.params[0].control.rate
     p0 = loop.rest_tip()

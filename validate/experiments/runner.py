@@ -21,13 +21,12 @@ from derive.constants import PRETENSION_TOL
 from derive.codegen.config import CodegenConfig
 from derive.generate import generate
 from derive.params import Params, dump_params, load, parse, patched
-from derive.model.allocation import select_column
 from derive.model.plant_numbers import wound_motor_angles
 from derive.synthesis.resolve import SynthesisError, resolve
 from derive.resources import BUILD, DATA
 from derive.staging import write_text_atomic
 
-from ..loop.plant import Event, PlantConfig
+from ..loop.plant import Event, PlantConfig, rest_motor_angles
 from .scenarios import FMIN_VALUES, SCENARIOS, TABLE_III, Scenario, chirp_cycle_samples, ramp
 from ..loop.sil import EVENT_EXTERNAL_TORQUE, EVENT_SET_F_MIN, EVENT_SUPPORT, EVENT_WALL, ClosedLoop, Log, load_python_model
 
@@ -151,21 +150,6 @@ def worst_error(metrics: dict) -> float | None:
 def holds(metrics: dict) -> bool:
     worst = worst_error(metrics)
     return metrics["faults"] == 0 and worst is not None and worst <= HOLD_LIMIT_DEG
-
-
-def rest_motor_angles(p: Params, model, theta0: np.ndarray) -> np.ndarray:
-    """The "wound" start: motor angles at which the strings hold the follower at rest at theta0 with the
-    allocation's tensions (eq. 6 at τ = G(θ₀), the selected column), as after the windup. Where gravity
-    exerts no torque there (a centred follower, the joint upright) that is every string at f_min."""
-    lam = np.array(model.load("triad_lambda")(theta0)).ravel()
-    tau = np.array(model.load("triad_gravity")(theta0)).ravel()
-    if not np.any(tau):
-        return wound_motor_angles(p, lam)
-    F = np.array(model.load("triad_force_matrix")(theta0, tau)[0])
-    col = select_column(F, p.string.f_min, 1e-9)
-    if col is None:
-        return wound_motor_angles(p, lam)
-    return wound_motor_angles(p, lam, F[:, col])
 
 
 def run(sc: Scenario, params_file: Path | str | None = None, short: bool = False,

@@ -203,28 +203,16 @@ def _chosen(which: int | Collection[str] | None, index: int, name: str) -> bool:
     return name in which
 
 
-def zoo(space_path: Path | str, samples: int, seed: int, out: Path, scheduler: str | None = None, workers: int = 2,
-        identify: int | Collection[str] | None = None, targets: int | Collection[str] | None = None, progress=None,
-        designs: list[dict] | None = None, short: bool = False) -> dict:
-    """Every sampled design on Dask (a LocalCluster of ``workers`` processes, or ``scheduler``): zoo.json's document.
-    ``identify`` and ``targets``: how many of the designs (the first), or which (by name), also go through the
-    identification and every target (None: all); ``designs`` replaces the sample; short: the scenarios' first
-    seconds only."""
+def on_dask(task, jobs: list[tuple], scheduler: str | None, workers: int, progress=None) -> list:
+    """task(*job) for every job on Dask (a LocalCluster of ``workers`` processes, or ``scheduler``), in the
+    order they finish; progress(result) after each."""
     from distributed import as_completed
 
-    from derive.space import load_space, sample
     from .montecarlo import _client
-    space = load_space(space_path)
-    docs = designs if designs is not None else sample(space, samples, seed)
-    directory = Path(out) / "zoo"
-    t0 = time.perf_counter()
     client, cluster = _client(scheduler, workers)
     rows = []
     try:
-        futures = [client.submit(run_design, doc, str(directory), _chosen(identify, i, doc["name"]),
-                                 _chosen(targets, i, doc["name"]), short, pure=False)
-                   for i, doc in enumerate(docs)]
-        for f in as_completed(futures):
+        for f in as_completed([client.submit(task, *job, pure=False) for job in jobs]):
             rows.append(f.result())
             if progress:
                 progress(rows[-1])
@@ -232,7 +220,24 @@ def zoo(space_path: Path | str, samples: int, seed: int, out: Path, scheduler: s
         client.close()
         if cluster is not None:
             cluster.close()
-    rows = ordered(rows)
+    return rows
+
+
+def zoo(space_path: Path | str, samples: int, seed: int, out: Path, scheduler: str | None = None, workers: int = 2,
+        identify: int | Collection[str] | None = None, targets: int | Collection[str] | None = None, progress=None,
+        designs: list[dict] | None = None, short: bool = False) -> dict:
+    """Every sampled design on Dask (a LocalCluster of ``workers`` processes, or ``scheduler``): zoo.json's document.
+    ``identify`` and ``targets``: how many of the designs (the first), or which (by name), also go through the
+    identification and every target (None: all); ``designs`` replaces the sample; short: the scenarios' first
+    seconds only."""
+    from derive.space import load_space, sample
+    space = load_space(space_path)
+    docs = designs if designs is not None else sample(space, samples, seed)
+    directory = Path(out) / "zoo"
+    t0 = time.perf_counter()
+    rows = ordered(on_dask(run_design, [(doc, str(directory), _chosen(identify, i, doc["name"]),
+                                         _chosen(targets, i, doc["name"]), short) for i, doc in enumerate(docs)],
+                           scheduler, workers, progress))
     return {"samples": len(docs), "seed": seed, "space": {"file": str(space_path), "sha256": space.sha256},
             "directory": str(directory),
             "wall_time_s": time.perf_counter() - t0, "scheduler": scheduler or f"LocalCluster({workers} workers)",

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.model.plant_numbers import (CHAIN_STEP_FACTOR, chain_fastest_mode, choose_substeps, drive_gains, motor_stop_angle,
-                                       wound_motor_angles)
+from derive.model.plant_numbers import CHAIN_STEP_FACTOR, chain_fastest_mode, choose_substeps, drive_gains, motor_stop_angle
 from derive.params import load
 
 from . import clib
 from .binding import CController
+from .plant import rest_motor_angles
 
 from .sil import CSRC, load_python_model
 
@@ -146,6 +146,7 @@ class ChainLoop:
         cfg.primary_periods = self.primary_periods = int(info["primary_periods"])
         cfg.dt_control = self.params[0].control.dt
         self.py = load_python_model(out)
+        self.segment_models = [load_python_model(d) for d in segs]
         for k, (p, c, d) in enumerate(zip(self.params, self.controllers, segs)):
             kp, ki = drive_gains(p)
             mo = p.motor
@@ -168,13 +169,15 @@ class ChainLoop:
         self.reset()
 
     def reset(self) -> None:
-        """The arm at rest, q = 0, every string wound to its f_min; controllers and primary initialised."""
+        """The arm at rest, q = 0, each segment's strings wound to the tensions that hold it there (its
+        allocation at the gravity torque of its lumped load, which at q = 0 is the chain's static torque on
+        that joint; every string at f_min where gravity exerts none, as for the upright arm); controllers
+        and primary initialised."""
         self.lib.chain_primary_init(self._primary)
         self.state = _State()
-        lam = np.array(self.py.load("chain_string_lengths")(np.zeros(2 * self.n))).ravel()
-        for k, (p, c) in enumerate(zip(self.params, self.controllers)):
+        for k, (p, c, model) in enumerate(zip(self.params, self.controllers, self.segment_models)):
             c.init()
-            self.state.seg[k].theta_s[:] = list(wound_motor_angles(p, lam[3 * k:3 * k + 3]))
+            self.state.seg[k].theta_s[:] = list(rest_motor_angles(p, model, np.zeros(2)))
         self.k = 0
 
     def rest_tip(self) -> np.ndarray:

@@ -26,13 +26,31 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from derive.params import Drive, Params
+import numpy as np
+
+from derive.model.allocation import select_column
 # The plant's numbers (drive gains, hard stop, integration step) live with its physics in
-# derive/plant_numbers.py, beside templates/plant/tsa_plant.h.jinja: the plant FMU uses them too.
-from derive.model.plant_numbers import drive_gains
+# derive/model/plant_numbers.py, beside templates/plant/tsa_plant.h.jinja: the plant FMU uses them too.
+from derive.model.plant_numbers import drive_gains, wound_motor_angles
+from derive.params import Drive, Params
 
 
 ENGINES = ("compiled", "mujoco")
+
+
+def rest_motor_angles(p: Params, model, theta0: np.ndarray) -> np.ndarray:
+    """The "wound" start: motor angles at which the strings hold the follower at rest at theta0 with the
+    allocation's tensions (eq. 6 at τ = G(θ₀), the selected column), as after the windup. Where gravity
+    exerts no torque there (a centred follower, the joint upright) that is every string at f_min."""
+    lam = np.array(model.load("triad_lambda")(theta0)).ravel()
+    tau = np.array(model.load("triad_gravity")(theta0)).ravel()
+    if not np.any(tau):
+        return wound_motor_angles(p, lam)
+    F = np.array(model.load("triad_force_matrix")(theta0, tau)[0])
+    col = select_column(F, p.string.f_min, 1e-9)
+    if col is None:
+        return wound_motor_angles(p, lam)
+    return wound_motor_angles(p, lam, F[:, col])
 
 
 @dataclass(frozen=True)
