@@ -7,6 +7,7 @@ expected, exit code 2 and nothing written.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 import json
 import sys
 from pathlib import Path
@@ -152,7 +153,7 @@ def _cmd_check_generated(args: argparse.Namespace) -> int:
     return 0
 
 
-def _options(parser: argparse.ArgumentParser, *names: str, **overrides) -> None:
+def _options(parser: argparse.ArgumentParser, *names: str, **overrides: dict) -> None:
     """The options every subcommand spells the same way: ``--params``, ``--out``, ``--precision``."""
     spec: dict[str, dict] = {
         "params": dict(default=GOLDEN_PARAMS, help="the parameter file (TOML; keys: docs/parameters.md)"),
@@ -183,7 +184,7 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog=prog, description=DESCRIPTION, formatter_class=fmt, epilog=epilog)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    def command(name: str, func, help: str) -> argparse.ArgumentParser:
+    def command(name: str, func: Callable[[argparse.Namespace], int], help: str) -> argparse.ArgumentParser:
         x = sub.add_parser(name, help=help, description=help, formatter_class=fmt)
         x.set_defaults(func=func)
         return x

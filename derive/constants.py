@@ -8,6 +8,10 @@ two cannot drift. A leaf module: it imports nothing of the package.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .params import Params
 
 # Allocation: a column's 2x2 determinant (m^2) at or below this magnitude is singular,
 # and its tensions are zeroed (eq. 6).
@@ -24,7 +28,7 @@ PRETENSION_RATE = 0.25
 PRETENSION_OVERSHOOT = 0.1
 
 
-def pretension_rate(p) -> float:
+def pretension_rate(p: Params) -> float:
     """The pretension's winding-rate limit (rad/s) of a parameter set: PRETENSION_RATE * omega_s, or less where
     the drive cannot stop a motor winding at that rate before its string overshoots the target by more than
     PRETENSION_OVERSHOOT * f_min: braking at a = min(alpha_s, K_t I_s / J) (velocity mode; K_t I_s / J in current
@@ -50,7 +54,7 @@ def pretension_rate(p) -> float:
 INTEGRAL_HORIZON = 10.0        # s
 
 
-def integral_limit(p) -> float:
+def integral_limit(p: Params) -> float:
     """C1's error-integral clamp (rad s) of a parameter set: INTEGRAL_HORIZON x 2 x limits.joint_angle."""
     return INTEGRAL_HORIZON * 2.0 * p.limits.joint_angle
 

@@ -150,7 +150,7 @@ def check_lambdas() -> list[Verdict]:
     return out
 
 
-def _paper_dynamics():
+def _paper_dynamics() -> tuple:
     fk = dynamics.follower_kinematics()
     D = dynamics.mass_matrix(fk)
     C = dynamics.coriolis_matrix(D)

@@ -18,6 +18,7 @@ skipped, so a seed always gives the same designs.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 import math
 import tomllib
 from dataclasses import dataclass
@@ -46,7 +47,7 @@ class Range:
     log: bool = False
     choices: tuple = ()
 
-    def value(self, u: float):
+    def value(self, u: float) -> object:
         if self.choices:
             return self.choices[min(int(u * len(self.choices)), len(self.choices) - 1)]
         if self.log:
@@ -70,11 +71,11 @@ class DesignSpace:
         return len(self.ranges) + len(DERIVED_KEYS) + 1 + 2 + 1 + 3
 
 
-def _bad(key: str, value, expected: str, source: str) -> ParamsError:
+def _bad(key: str, value: object, expected: str, source: str) -> ParamsError:
     return ParamsError(key, value, expected, source)
 
 
-def _range(key: str, v, source: str) -> Range:
+def _range(key: str, v: list, source: str) -> Range:
     if isinstance(v, list) and v and all(isinstance(x, str) for x in v):
         return Range(key, choices=tuple(v))
     if isinstance(v, list) and v and all(isinstance(x, int) and not isinstance(x, bool) for x in v) and len(v) != 2:
@@ -178,7 +179,7 @@ def design_document(space: DesignSpace, u: np.ndarray, name: str) -> dict:
 
 
 @lru_cache(maxsize=1)
-def _rest_model():
+def _rest_model() -> Callable[..., tuple]:
     """(λ(θ), J_Λ(θ), G(θ)) of eq. 4-6 as one NumPy function of θ and the design's numbers: the
     derivation, lambdified once for every design."""
     import sympy as sp

@@ -67,7 +67,7 @@ def _sigterm_as_exit() -> Iterator[None]:
         yield
         return
 
-    def _exit(signum, frame):  # noqa: ARG001 -- the signal handler's signature
+    def _exit(signum: int, frame: object) -> None:  # noqa: ARG001 -- the signal handler's signature
         raise SystemExit(128 + signum)
     previous = signal.signal(signal.SIGTERM, _exit)
     try:

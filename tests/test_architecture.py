@@ -29,11 +29,25 @@ def modules() -> dict[str, Path]:
     return {module_name(p): p for pkg in PACKAGES for p in sorted((ROOT / pkg).rglob("*.py"))}
 
 
+def _type_only(tree: ast.AST) -> set[int]:
+    """ids of the nodes under ``if TYPE_CHECKING:``: imports for annotations, which never run."""
+    out: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING":
+            out.update(id(n) for stmt in node.body for n in ast.walk(stmt))
+    return out
+
+
 def imports_of(name: str, path: Path, known: set[str]) -> set[str]:
-    """Every module of ``known`` that ``name`` (at ``path``) imports explicitly, anywhere in the file."""
+    """Every module of ``known`` that ``name`` (at ``path``) imports explicitly, anywhere in the file but under
+    ``if TYPE_CHECKING:`` (annotations only: no run-time dependency)."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    tree = ast.parse(path.read_text())
+    type_only = _type_only(tree)
+    for node in ast.walk(tree):
+        if id(node) in type_only:
+            continue
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -104,6 +118,8 @@ def test_graph_sees_imports_inside_functions(tmp_path):
     src = tmp_path / "m.py"
     src.write_text("def f():\n    from .other import thing\n    return thing\n")
     assert imports_of("pkg.m", src, {"pkg.m", "pkg.other"}) == {"pkg.other"}
+    src.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .other import Thing\n")
+    assert imports_of("pkg.m", src, {"pkg.m", "pkg.other"}) == set()     # annotations only
 
 
 def test_every_relative_import_resolves():

@@ -34,17 +34,17 @@ from .common import ModelSX
 from .spec import FunctionSpec, make_function
 
 
-def _rot_y(a):
+def _rot_y(a: ca.SX) -> ca.SX:
     c, s = ca.cos(a), ca.sin(a)
     return ca.vertcat(ca.horzcat(c, 0, s), ca.horzcat(0, 1, 0), ca.horzcat(-s, 0, c))
 
 
-def _rot_x(a):
+def _rot_x(a: ca.SX) -> ca.SX:
     c, s = ca.cos(a), ca.sin(a)
     return ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, c, -s), ca.horzcat(0, s, c))
 
 
-def chain_kinematics(segments: list[Params], spacing: list[float], q):
+def chain_kinematics(segments: list[Params], spacing: list[float], q: ca.SX) -> tuple:
     """Per body: (centre of mass in B_1, rotation of F_k, the joint axes in B_1), and the tip."""
     R, p = ca.SX.eye(3), ca.SX.zeros(3, 1)
     bodies, axes = [], []
@@ -107,7 +107,7 @@ class ChainSX:
         return len(self.segments)
 
 
-def rnea(segments: list[Params], spacing: list[float], q, qd, qdd, gravity: bool = True) -> ca.SX:
+def rnea(segments: list[Params], spacing: list[float], q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
     """Joint torques M qdd + h + G by recursive Newton-Euler in B_1. Forward: angular velocity and
     acceleration after each axis (an axis fixed in its parent turns with it: d a/dt = w x a), the
     pivot's acceleration as a point of the previous body; backward: the force and the moment about
@@ -154,7 +154,7 @@ def rnea(segments: list[Params], spacing: list[float], q, qd, qdd, gravity: bool
     return ca.vertcat(*tau)
 
 
-def mass_matrix(segments: list[Params], spacing: list[float], q) -> ca.SX:
+def mass_matrix(segments: list[Params], spacing: list[float], q: ca.SX) -> ca.SX:
     bodies, _ = chain_kinematics(segments, spacing, q)
     n2 = 2 * len(segments)
     M = ca.SX.zeros(n2, n2)
@@ -166,7 +166,7 @@ def mass_matrix(segments: list[Params], spacing: list[float], q) -> ca.SX:
     return M
 
 
-def lagrangian_bias(segments: list[Params], spacing: list[float], q, qd) -> ca.SX:
+def lagrangian_bias(segments: list[Params], spacing: list[float], q: ca.SX, qd: ca.SX) -> ca.SX:
     """b = d/dt(dT/dqd) - dT/dq + dV/dq at qdd = 0: Euler-Lagrange on T = sum 1/2 m |v|^2 + 1/2 w^T I w
     and V = -sum m g . p, differentiated by CasADi (a derivation independent of :func:`rnea`)."""
     bodies, _ = chain_kinematics(segments, spacing, q)
@@ -218,7 +218,7 @@ def build(c: ChainSX) -> list[FunctionSpec]:
     ]
 
 
-def single_joint_torques(models: list[ModelSX], q, qd, qdd) -> ca.SX:
+def single_joint_torques(models: list[ModelSX], q: ca.SX, qd: ca.SX, qdd: ca.SX) -> ca.SX:
     """What each segment's bundle computes for its axes: D_k u + C_k theta_dot + G_k (its C2, with
     the bundle's follower and gravity fixed in its own base frame)."""
     out = []

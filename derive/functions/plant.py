@@ -6,6 +6,7 @@ import casadi as ca
 import sympy as sp
 
 from ..model import symbols as S
+from ..params import Params
 from .common import ModelSX
 from .convert import SympyToCasadi
 from .spec import FunctionSpec, make_function
@@ -16,13 +17,13 @@ PLANT_PARAMETERS = ("K_L", "r_s", "l_u", "m", "rho_1", "rho_2", "rho_3", "I_11",
 _PLANT_SYMBOLS = (S.K_L, S.r_s, S.l_u, S.m, *S.rho, S.I11, S.I22, S.I33, S.I12, S.I13, S.I23)
 
 
-def plant_parameters(p) -> list[float]:
+def plant_parameters(p: Params) -> list[float]:
     """The parameter file's values of PLANT_PARAMETERS."""
     v = S.values(p)
     return [float(v[s]) for s in _PLANT_SYMBOLS]
 
 
-def _parametric(m: ModelSX):
+def _parametric(m: ModelSX) -> tuple[ca.SX, ...]:
     """D, C, G, J_Lambda, Lambda, l_s, h with PLANT_PARAMETERS as a run-time vector (the rest folded in)."""
     par = ca.SX.sym("plant", len(_PLANT_SYMBOLS))
     bind = dict(m.bind)
@@ -31,7 +32,7 @@ def _parametric(m: ModelSX):
     numbers = {k: sp.Float(v) for k, v in S.values(m.p).items() if k not in _PLANT_SYMBOLS}
     conv = SympyToCasadi(bind)
 
-    def c(mat):
+    def c(mat: sp.Matrix) -> ca.SX:
         return conv.matrix(mat.xreplace(numbers))
     mod = m.model
     return par, c(mod.mass), c(mod.coriolis), c(mod.gravity), c(mod.jacobian), c(mod.string_lengths), \

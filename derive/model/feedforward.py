@@ -33,11 +33,16 @@ the setpoint there before the call): the feedforward costs no libm trigonometry.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import sympy as sp
 
 from . import symbols as S
+
+if TYPE_CHECKING:
+    from ..params import Params
 
 TRIG_TOLERANCE = 1e-8     # of the sin/cos polynomials: far below what a rate feedforward resolves
 
@@ -64,13 +69,13 @@ def trig_symbols() -> tuple[dict[sp.Expr, sp.Symbol], list[sp.Symbol], list[sp.S
     return subs, s, c
 
 
-def rate_bandwidth(p) -> float:
+def rate_bandwidth(p: Params) -> float:
     """rad/s: current mode, the bandwidth of the motor rate loop that realises the feedforward rate,
     a fifth of the control rate (well inside the sampling limit)."""
     return 0.2 * p.control.rate
 
 
-def h_min(p) -> float:
+def h_min(p: Params) -> float:
     """m/rad: the transmission at one radian of twist, r_s^2 / sqrt(l_u^2 - r_s^2); below it no feedforward."""
     lu, rs = p.string.unwound_length, p.string.radius
     return rs * rs / math.sqrt(lu * lu - rs * rs)
@@ -89,13 +94,14 @@ def taylor_degree(angle_range: float, tol: float = TRIG_TOLERANCE) -> int:
 TRIG_LIMIT = 1.4          # rad: past it cos = sqrt(1 - sin^2) loses digits (tan 1.4 = 5.8)
 
 
-def trig_range(p) -> float:
+def trig_range(p: Params) -> float:
     """rad: where the polynomials must hold, the joint-angle fault limit with 5 % margin (at most
     TRIG_LIMIT); the controller clamps the setpoint there before the call."""
     return min(TRIG_LIMIT, 1.05 * p.limits.joint_angle)
 
 
-def string_targets(p, lam: ca.SX, tensions: list[ca.SX], h_of_length) -> tuple[ca.SX, ca.SX]:
+def string_targets(p: Params, lam: ca.SX, tensions: list[ca.SX],
+                   h_of_length: Callable[[ca.SX], ca.SX]) -> tuple[ca.SX, ca.SX]:
     """(l_n = lambda_n - f_n / K_L (m), h(l_n) (m/rad, 0 where no twist gives the length: at or
     past l_u, or at (nearly) no length, which only absurd setpoints ask for)) for one column's
     tensions along the setpoint; finite for every finite input."""
@@ -110,7 +116,7 @@ def string_targets(p, lam: ca.SX, tensions: list[ca.SX], h_of_length) -> tuple[c
     return ca.vertcat(*length), ca.vertcat(*h)
 
 
-def min_length(p) -> float:
+def min_length(p: Params) -> float:
     """m: the shortest string length the model's h is evaluated at, 1e-3 l_u (far below the stroke limit's:
     only a corrupt reading or an absurd setpoint asks for less)."""
     return 1e-3 * p.string.unwound_length

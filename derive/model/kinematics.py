@@ -9,6 +9,8 @@ and "right" string.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import sympy as sp
 
 from . import symbols as S
@@ -69,7 +71,7 @@ def string_lengths(theta: sp.Matrix = S.theta) -> sp.Matrix:
     return sp.Matrix([sp.sqrt(sum(c**2 for c in v)) for v in string_vectors(theta)])
 
 
-def reduce_trig_squares(expr: sp.Expr, angles) -> sp.Expr:
+def reduce_trig_squares(expr: sp.Expr, angles: Iterable[sp.Symbol]) -> sp.Expr:
     """Expand, then eliminate sin(a)^2 = 1 - cos(a)^2 for each angle a: a fast, exact
     simplification of sums of squared rotation components."""
     e = sp.expand(expr)

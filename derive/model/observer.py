@@ -17,9 +17,14 @@ then obeys ṙ = K_O (τ_ext − r): a first-order estimate of the external torq
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import sympy as sp
 
 from . import symbols as S
+
+if TYPE_CHECKING:
+    from ..params import Params
 
 
 def momentum(D: sp.Matrix, theta_dot: sp.Matrix = S.theta_dot) -> sp.Matrix:
@@ -41,7 +46,7 @@ GRID_HALF_WIDTH = 0.2         # rad: the gravity-torque error is bounded over |t
 THRESHOLD_FLOOR = 1e-3        # N m: never below this (the goals' resolution)
 
 
-def observer_constants(p) -> dict[str, float]:
+def observer_constants(p: Params) -> dict[str, float]:
     """K_O = 2 pi [observer] bandwidth_hz (1/s) and the contact threshold (N m, per axis the larger):
 
         threshold = NOISE_SIGMAS σ_r + max_θ |G_plant(θ) − G(θ)|  (at least THRESHOLD_FLOOR),

@@ -4,8 +4,10 @@ harness and the plant FMU share: drive PI gains, the hard stop, the integration 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..params import Params, stroke_limit_ratio
 
@@ -26,7 +28,7 @@ def motor_string_mode(p: Params) -> float:
     return math.sqrt(p.string.stiffness * h_max**2 / p.motor.inertia)
 
 
-def fastest_mode(p: Params, jacobian, mass, drive_kp: float) -> float:
+def fastest_mode(p: Params, jacobian: Callable, mass: Callable, drive_kp: float) -> float:
     """rad/s: the faster of the joint-string and motor-string modes (the explicitly
     integrated ones; the velocity-loop pole is integrated implicitly)."""
     J = np.array(jacobian([0.0, 0.0]))
@@ -76,13 +78,13 @@ def motor_stop_angle(p: Params) -> float:
     return min(OVERTWIST_MARGIN * stroke_limit_angle(p), 0.999 * p.string.unwound_length / p.string.radius)
 
 
-def motor_angles_for_lengths(p: Params, ls):
+def motor_angles_for_lengths(p: Params, ls: ArrayLike) -> np.ndarray:
     """Motor angles (rad) that twist the strings to lengths ls (m): eq. 1 inverted, 0 beyond l_u."""
     ls = np.asarray(ls, float)
     return np.sqrt(np.maximum(p.string.unwound_length**2 - ls**2, 0.0)) / p.string.radius
 
 
-def wound_motor_angles(p: Params, lam, tensions=None):
+def wound_motor_angles(p: Params, lam: ArrayLike, tensions: ArrayLike | None = None) -> np.ndarray:
     """Motor angles (rad) at which the strings spanning lam (m) carry ``tensions`` (N; default every one at
     f_min: after the windup of a follower gravity exerts no torque on)."""
     f = p.string.f_min if tensions is None else np.asarray(tensions, float)

@@ -20,13 +20,18 @@ which is derived differently (m J_v^T J_v + J_omega^T R I_c R^T J_omega about th
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 import sympy as sp
 
 from . import symbols as S
 from .dynamics import follower_kinematics
+
+if TYPE_CHECKING:
+    from ..params import Params
 
 h = sp.Matrix(sp.symbols("h_1 h_2 h_3", real=True))
 J_xx, J_yy, J_zz, J_xy, J_xz, J_yz = sp.symbols("J_xx J_yy J_zz J_xy J_xz J_yz", real=True)
@@ -69,13 +74,13 @@ def base_parameters(mass: float, com_follower: np.ndarray, inertia_com: np.ndarr
     return np.array([*(mass * c), J[0, 0], J[1, 1], J[2, 2], J[0, 1], J[0, 2], J[1, 2]])
 
 
-def base_parameters_of(p) -> np.ndarray:
+def base_parameters_of(p: Params) -> np.ndarray:
     """pi_b of a parameter file's follower (c = (0, 0, l_2) + rho)."""
     f = p.follower
     return base_parameters(f.mass, np.array([0.0, 0.0, p.geometry.l2]) + np.array(f.com), np.array(f.inertia))
 
 
-def payload_base_parameters(p, mass: float, com_z: float | None = None) -> np.ndarray:
+def payload_base_parameters(p: Params, mass: float, com_z: float | None = None) -> np.ndarray:
     """pi_b of the parameter file's follower carrying another total mass (kg; its inertia scaled alike, a payload
     of the same shape) and, when given, another centre-of-mass height com_z (m, rho_z): an [envelope] corner."""
     f = p.follower
@@ -90,7 +95,7 @@ def prior_sigma() -> np.ndarray:
     return np.array([ADAPT_SIGMA_H] * 3 + [ADAPT_SIGMA_J] * 6)
 
 
-def envelope_bounds(p, sigma: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray] | None:
+def envelope_bounds(p: Params, sigma: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray] | None:
     """The adaptation's projection box with an [envelope] (None without): per component of pi_b, the least and
     the largest over the envelope's corners (mass x com_z) and its design point, widened by margin x sigma
     (the prior standard deviations), so that the estimate C2 uses is always a payload the user declared."""
@@ -102,7 +107,7 @@ def envelope_bounds(p, sigma: np.ndarray, margin: float) -> tuple[np.ndarray, np
     return pis.min(axis=0) - margin * sigma, pis.max(axis=0) + margin * sigma
 
 
-def used_bounds(p) -> tuple[np.ndarray, np.ndarray]:
+def used_bounds(p: Params) -> tuple[np.ndarray, np.ndarray]:
     """Where the adaptation's used estimate can be (the bundle clamps it there, a no-op: a bound on its state
     for make prove): it starts at the file's pi_b and moves towards targets in the projection box (the file's
     pi_b +- ADAPT_RANGE sigma, or the [envelope]'s), inertias at least ADAPT_J_MIN; the hull, widened by sigma."""
@@ -125,7 +130,7 @@ def follower_from_base(pi_b: np.ndarray, mass: float) -> tuple[np.ndarray, np.nd
     return c, J - mass * (c @ c * np.eye(3) - np.outer(c, c))
 
 
-def base_parameter_rank(gravity, samples: int = 60, seed: int = 0) -> tuple[int, list[str]]:
+def base_parameter_rank(gravity: Sequence[float], samples: int = 60, seed: int = 0) -> tuple[int, list[str]]:
     """Rank of Y stacked at random states for a gravity vector (QR with column pivoting), and the
     parameters in pivot order: how the base set was found and when it shrinks."""
     import scipy.linalg

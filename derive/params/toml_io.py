@@ -11,7 +11,7 @@ from .schema import parse
 from .types import Params, ParamsError
 
 
-def _toml_value(v) -> str:
+def _toml_value(v: object) -> str:
     """TOML of a scalar or a list: strings escaped, floats as repr (nan, inf and -inf are TOML too)."""
     if isinstance(v, bool):
         return "true" if v else "false"

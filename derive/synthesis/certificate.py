@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 from ..params import Params
@@ -32,7 +34,7 @@ def gain_sets(p: Params) -> dict[str, GainSet]:
     return {name: GainSet(kps, g.kp, g.ki, g.kd, kw) for name, g in (("windup", windup), ("tracking", tracking))}
 
 
-def certify(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig()) -> dict:
+def certify(p: Params, functions: Mapping[str, ca.Function], cfg: SynthesisConfig = SynthesisConfig()) -> dict:
     """The certificate as a JSON-ready dict (schema in the README, "Stability certificate")."""
     model = ClosedLoopModel(p, functions)
     points = grid(model, cfg)

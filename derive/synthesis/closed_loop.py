@@ -29,7 +29,7 @@ expm([[A, B], [0, 0]] dt). Closed loop on X = (x, z), z = (I, e₋₁, θ_s,₋�
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Callable, Mapping
+from typing import Callable, Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -81,7 +81,7 @@ class ClosedLoopModel:
         if self.adaptive:
             adapt, f_min0 = functions["triad_cascade_adapt"], p.string.f_min
 
-            def ctrl(th, thd, u_, dpi=mis[n_plant:]):
+            def ctrl(th: ca.SX, thd: ca.SX, u_: ca.SX, dpi: ca.SX = mis[n_plant:]) -> tuple[ca.SX, ca.SX, ca.SX]:
                 tau_, F_, det_ = adapt(th, thd, u_, ca.DM.zeros(3), f_min0, ca.DM.zeros(2), dpi)[:3]
                 return tau_, F_, det_
         plant_par = mis[:n_plant]
@@ -261,7 +261,7 @@ class ClosedLoopModel:
         _, _, _, f, h = (np.array(a).ravel() for a in self._plant(x, np.zeros(3), self.plant_vector(mis)))
         return h * f
 
-    def _plant_lambda(self, theta0):
+    def _plant_lambda(self, theta0: np.ndarray) -> np.ndarray:
         return np.array(self._lam(theta0)).ravel()
 
     def _x_of(self, y: np.ndarray) -> np.ndarray:
@@ -270,7 +270,7 @@ class ClosedLoopModel:
             parts.append(y[5:8])
         return np.concatenate(parts)
 
-    def linear_plant(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch):
+    def linear_plant(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch) -> tuple:
         """Cached (x*, u*, e*, A_d, B_d, F_x, F_u, f_x, B_d (F_x − f_x), B_d F_u, B_d W) at the
         equilibrium: u* C1's output at rest, F_x and F_u the selected column's partials at fixed u,
         f_x the plant tension's, W = ∂ω_λ/∂θ̇ the rate reference's. The rest depends on the gains only
@@ -298,7 +298,7 @@ class ClosedLoopModel:
             hit = self._cache[key] = (x, v, e, Ad, Bd, Fx, Fu, fx, Bd @ (Fx - fx), Bd @ Fu, Bd @ W)
         return hit
 
-    def _state(self, gains: GainSet, x, v, e) -> np.ndarray:
+    def _state(self, gains: GainSet, x: np.ndarray, v: np.ndarray, e: np.ndarray) -> np.ndarray:
         integral = (v - gains.kp * e) / gains.ki if gains.ki > 0 else np.zeros(2)
         return np.concatenate([integral, e, x[4:7]])
 
@@ -315,7 +315,7 @@ class ClosedLoopModel:
         """M of the one-period closed-loop map at the equilibrium with q = theta0 (matrices() of one case)."""
         return self.matrices([(theta0, col, mis)], gains)[0]
 
-    def matrices(self, cases, gains: GainSet) -> np.ndarray:
+    def matrices(self, cases: Sequence[tuple[np.ndarray, int, Mismatch]], gains: GainSet) -> np.ndarray:
         """M at each (theta0, col, mis) of ``cases``, stacked, on the states that act (_kept): assembled from
         the cached gain-free partials (equal to matrix_casadi; tested), all cases in one elementwise pass."""
         hits = [self.linear_plant(th, gains, col, mis) for th, col, mis in cases]
@@ -389,7 +389,7 @@ class ClosedLoopModel:
         keep += [self.nx + 4 + i for i in range(3)] if gains.kw != 0 else []
         return keep
 
-    def spectral_radius(self, theta0, gains: GainSet, mis: Mismatch = Mismatch()) -> float:
+    def spectral_radius(self, theta0: np.ndarray, gains: GainSet, mis: Mismatch = Mismatch()) -> float:
         """The largest eigenvalue modulus of M over the columns the selection can take at theta0."""
         cases = [(theta0, col, mis) for col in self.column_candidates(theta0)]
         return float(np.max(np.abs(np.linalg.eigvals(self.matrices(cases, gains)))))

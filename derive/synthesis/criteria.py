@@ -140,7 +140,7 @@ def noise_limit(p: Params, cfg: SynthesisConfig) -> float:
     return cfg.current_noise_fraction * mo.max_current
 
 
-def command_noise(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisConfig) -> float:
+def command_noise(model: ClosedLoopModel, points: list[np.ndarray], g: GainSet, cfg: SynthesisConfig) -> float:
     """Std of the motor command from the sensor noise, worst grid point (independent sources)."""
     d_theta = max(command_sensitivity(model, th, g)[0] for th in points)
     return math.hypot(d_theta * model.p.sensors.angle_noise, g.kps * cfg.force_noise)
@@ -159,13 +159,13 @@ def command_sensitivity(model: ClosedLoopModel, theta0: np.ndarray, gains: GainS
     return worst, kps
 
 
-def motor_load_torque(model: ClosedLoopModel, points, g: GainSet) -> float:
+def motor_load_torque(model: ClosedLoopModel, points: list[np.ndarray], g: GainSet) -> float:
     """N m: the largest string torque h f a motor holds at rest over the grid (nominal plant, every candidate column)."""
     return max((float(np.max(np.abs(model.rest_load_torques(th, g, col)))) for th in points
                 for col in model.column_candidates(th)), default=0.0)
 
 
-def drive_noise_gain(model: ClosedLoopModel, points, g: GainSet, cfg: SynthesisConfig) -> float:
+def drive_noise_gain(model: ClosedLoopModel, points: list[np.ndarray], g: GainSet, cfg: SynthesisConfig) -> float:
     """N: the drive's equivalent gain when the motor-command noise drives it into its limits (the random-input
     describing function of a saturation, Gelb & Vander Velde 1968, ch. 2). The motor's acceleration demand
     a = (K_t I − h f)/J is Gaussian about the rest point with std σ_a = K_t σ_I / J, σ_I the current demand's:

@@ -4,8 +4,12 @@ mismatch or an [envelope] corner) as the generated plant's parameter vector, and
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ..params import Params
 
 
 class NoEquilibrium(ValueError):
@@ -55,7 +59,7 @@ def plant_vector(nominal: np.ndarray, mis: Mismatch) -> np.ndarray:
     return v
 
 
-def plant_base_parameters(p, mis: Mismatch) -> np.ndarray:
+def plant_base_parameters(p: Params, mis: Mismatch) -> np.ndarray:
     """pi_b (derive.model.regressor) of the follower of the plant ``mis``: the file's follower with its mass
     and inertia scaled by the payload factor, or at an [envelope] corner its mass (inertia scaled alike) and
     com_z set."""

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,6 +28,9 @@ from ..model.plant_numbers import motor_angles_for_lengths
 from ..params import Params
 from .closed_loop import ClosedLoopModel
 from .criteria import Evaluator, SynthesisConfig, command_noise, drive_capability, gain_sets, noise_limit
+
+if TYPE_CHECKING:
+    from .tuning import AutoGains
 
 Trial = tuple          # (kps, omega, radius, why, windup_ratio, motor_damping, c1_damping)
 NOISE_TIERS = (10.0, 100.0)     # x the noise bound: the bands, nearest first, where beyond_noise() looks
@@ -37,7 +41,7 @@ def trial_cfg(cfg: SynthesisConfig, t: Trial) -> SynthesisConfig:
     return replace(cfg, windup_ratio=t[4], motor_damping=t[5], c1_damping=t[6])
 
 
-def auto_cfg(cfg: SynthesisConfig, auto) -> SynthesisConfig:
+def auto_cfg(cfg: SynthesisConfig, auto: AutoGains) -> SynthesisConfig:
     """The configuration of the search that found ``auto`` (an AutoGains)."""
     return replace(cfg, windup_ratio=auto.windup_ratio, motor_damping=auto.motor_damping, c1_damping=auto.c1_damping)
 
@@ -63,7 +67,7 @@ def no_operating_point(model: ClosedLoopModel, cfg: SynthesisConfig) -> str:
             f"string.unwound_length, or lower limits.motor_angle_min")
 
 
-def binding(model: ClosedLoopModel, points: list[np.ndarray], auto, cfg: SynthesisConfig) -> str:
+def binding(model: ClosedLoopModel, points: list[np.ndarray], auto: AutoGains, cfg: SynthesisConfig) -> str:
     """Where the best refused candidate's largest eigenvalue sits: grid point, gain set, mismatch corner."""
     c = auto_cfg(cfg, auto)
     ev = Evaluator(model, points, c)
@@ -174,7 +178,7 @@ def _shape(t: Trial) -> str:
     return (f", C1's zeta {t[6]:g}" if t[6] != 1 else "") + (f", zeta_m {t[5]:g}" if t[5] != 0.7 else "")
 
 
-def _auto_trial(auto) -> Trial:
+def _auto_trial(auto: AutoGains) -> Trial:
     return (auto.kps, auto.omega, auto.robust_radius, "", auto.windup_ratio, auto.motor_damping, auto.c1_damping)
 
 
@@ -190,7 +194,7 @@ def noise_remedy(p: Params) -> str:
     return f"{drive} (a drive that follows a larger speed change per period), or lower control.rate, {stiffer}"
 
 
-def refusal(p: Params, auto, cfg: SynthesisConfig, where: str = "", small: float = math.inf,
+def refusal(p: Params, auto: AutoGains, cfg: SynthesisConfig, where: str = "", small: float = math.inf,
             trials: list[Trial] | None = None, noisy: tuple[float, Trial, float, bool] | None = None,
             saturated: tuple | None = None) -> str:
     """The binding constraint of a refused design, in the user's terms (one line). trials: every trial of

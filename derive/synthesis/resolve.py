@@ -14,14 +14,20 @@ from __future__ import annotations
 
 import contextlib
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+import casadi as ca
 
 from ..cache_key import cache_key
 from ..params import Gains, Params
 from ..resources import BUILD
 from ..staging import write_text_atomic
+
+if TYPE_CHECKING:
+    from .tuning import AutoGains
 
 CACHE = BUILD / "synthesis"
 
@@ -64,7 +70,8 @@ def _write(path: Path, doc: dict) -> None:
     write_text_atomic(path, json.dumps(doc, indent=1))
 
 
-def resolve(p: Params, functions=None, cache: Path | None = CACHE, progress=None) -> Params:
+def resolve(p: Params, functions: Mapping[str, ca.Function] | None = None, cache: Path | None = CACHE,
+            progress: Callable[[], None] | None = None) -> Params:
     """p with every gain a number: unchanged for ``gains = "manual"``; for ``"auto"`` the
     gains of derive.synthesis.tuning.synthesize (functions: the model's CasADi functions by
     name; built from p when None). Raises SynthesisError when no gain set holds the loop."""
@@ -93,7 +100,7 @@ def _with_entry(p: Params, d: dict) -> Params:
     return with_gains(p, d["kps"], d["kw"], Gains(**d["windup"]), Gains(**d["tracking"]))
 
 
-def _synthesize(p: Params, functions, progress) -> dict:
+def _synthesize(p: Params, functions: Mapping[str, ca.Function] | None, progress: Callable[[], None] | None) -> dict:
     """The search (derive.synthesis.tuning) as a cache entry; SynthesisError when nothing holds."""
     from .tuning import NoOperatingPoint, synthesize
     if functions is None:
@@ -114,12 +121,12 @@ def _synthesize(p: Params, functions, progress) -> dict:
 class SynthesisError(RuntimeError):
     """No gain set within the criteria holds the loop: the one-line message says how close it got."""
 
-    def __init__(self, source: str, auto, reason: str = "") -> None:
+    def __init__(self, source: str, auto: AutoGains | None, reason: str = "") -> None:
         self.auto = auto
-        self.reason = reason or auto.limit            # the part in parentheses: of the file's content, not its path
+        self.reason = reason or (auto.limit if auto is not None else "")   # the part in parentheses: of the file's content
         super().__init__(f"{source}: control.gains = \"auto\": no stable gain set found ({self.reason})")
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple:
         """Picklable as its message (a worker process's refusal reaches the parent as this error)."""
         return (_synthesis_error_from_message, (str(self),))
 

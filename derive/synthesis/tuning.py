@@ -56,9 +56,10 @@ Criteria (the design, stated once; the certificate reports the result):
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
+import casadi as ca
 import numpy as np
 
 from ..params import Gains, Params
@@ -130,7 +131,8 @@ def _on_subgrid(v: float, w: float, cfg: SynthesisConfig) -> bool:
     return k % 2 == 0
 
 
-def synthesize(p: Params, functions, cfg: SynthesisConfig = SynthesisConfig(), progress=None) -> AutoGains:
+def synthesize(p: Params, functions: Mapping[str, ca.Function], cfg: SynthesisConfig = SynthesisConfig(),
+               progress: Callable[[], None] | None = None) -> AutoGains:
     """The gains of the module docstring's criteria for parameter file p. When no gain set holds with
     the windup set at cfg.windup_ratio x ω, the search is repeated with the larger ratios of
     WINDUP_RATIOS (a heavy or top-heavy follower needs a windup pole fast enough for its gravity
@@ -229,7 +231,8 @@ def _evaluate(ev: Evaluator, windup: GainSet, tracking: GainSet) -> tuple[float,
         return math.inf, "equilibrium"
 
 
-def _search(p: Params, model: ClosedLoopModel, points: list[np.ndarray], cfg: SynthesisConfig, progress) -> AutoGains:
+def _search(p: Params, model: ClosedLoopModel, points: list[np.ndarray], cfg: SynthesisConfig,
+            progress: Callable[[], None] | None) -> AutoGains:
     """Criterion 5 under configuration cfg: the coarse (k_ps, ω) grid, then the fine grid around its best."""
     ev = Evaluator(model, points, cfg)
     # The coarse search looks at every other grid point (corners, edge midpoints, centre); the fine

@@ -19,6 +19,7 @@ import json
 import time
 import tomllib
 from copy import deepcopy
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,7 +59,7 @@ class Lumped:
     inertia: tuple[tuple[float, float, float], ...]
 
 
-def _triple(v) -> tuple[float, float, float]:
+def _triple(v: np.ndarray) -> tuple[float, float, float]:
     x, y, z = (float(c) for c in v)
     return x, y, z
 
@@ -134,7 +135,8 @@ def primary_constants(chain: ChainParams) -> list[dict]:
     return [{"name": n, "value": v, "unit": u, "doc": d} for n, v, u, d in rows]
 
 
-def generate_chain(chain: ChainParams, out: Path, precision: str = "double", progress=None) -> dict:
+def generate_chain(chain: ChainParams, out: Path, precision: str = "double",
+                   progress: Callable[[str], None] | None = None) -> dict:
     """Write every output of the chain into ``out`` (atomically: a failure leaves nothing)."""
     from ..generate import generate
     from ..codegen.config import CodegenConfig

@@ -16,7 +16,8 @@ from pathlib import Path
 from ..codegen.jinja_env import TemplateFile
 from ..codegen.render import render
 from ..params import Params
-from .rigid_body import RigidJoint, number, rigid_joint, vec
+from ..params.chain import ChainParams
+from .rigid_body import Anchor, RigidJoint, number, rigid_joint, vec
 
 MJCF_TIMESTEP = 1e-4     # s: the exported model's own step (the harness's MuJoCo plant sets its own)
 
@@ -49,11 +50,11 @@ class ChainSegment:
     offset: float            # m along the parent's z (its frame at the previous pivot): 0 for segment 1, else the
                              # previous follower's l2 + the spacing
 
-    def base_site(self, a) -> tuple[float, float, float]:
+    def base_site(self, a: Anchor) -> tuple[float, float, float]:
         return (a.base[0], a.base[1], a.base[2] + self.offset)
 
 
-def chain_segments(chain) -> list[ChainSegment]:
+def chain_segments(chain: ChainParams) -> list[ChainSegment]:
     out = []
     for k, seg in enumerate(chain.segments):
         prefix = f"seg{k + 1}_"
@@ -66,7 +67,7 @@ def chain_segments(chain) -> list[ChainSegment]:
     return out
 
 
-def _write_chain(chain, template: str, suffix: str, out: Path) -> Path:
+def _write_chain(chain: ChainParams, template: str, suffix: str, out: Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     ctx = {"name": chain.name, "segs": chain_segments(chain), "gravity": chain.gravity, "vec": vec, "number": number,
            "timestep": number(MJCF_TIMESTEP)}
@@ -77,11 +78,11 @@ def _write_chain(chain, template: str, suffix: str, out: Path) -> Path:
     return target
 
 
-def write_chain_mjcf(chain, out: Path) -> Path:
+def write_chain_mjcf(chain: ChainParams, out: Path) -> Path:
     """The arm as nested MuJoCo bodies: per segment two hinges, its inertial, its strings as tendons."""
     return _write_chain(chain, "mjcf/chain.xml.jinja", ".xml", out)
 
 
-def write_chain_urdf(chain, out: Path) -> Path:
+def write_chain_urdf(chain: ChainParams, out: Path) -> Path:
     """The arm as a URDF chain: per segment a fixed base frame, roll, a massless link, pitch, the follower."""
     return _write_chain(chain, "urdf/chain.urdf.jinja", ".urdf", out)

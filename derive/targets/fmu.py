@@ -60,7 +60,8 @@ def controller_variables(p: Params) -> tuple[list[dict], list[dict], list[dict]]
     cmd_unit = "rad/s" if p.control.output == "velocity" else "A"
     rows: list[dict] = []
 
-    def add(name, causality, c_expr, unit, doc, type_="Real", variability=None, initial=None, start=None):
+    def add(name: str, causality: str, c_expr: str, unit: str, doc: str, type_: str = "Real",
+            variability: str | None = None, initial: str | None = None, start: object = None) -> None:
         rows.append({"name": name, "causality": causality, "c_expr": c_expr, "unit": unit, "doc": doc, "type": type_,
                      "variability": variability or ("continuous" if causality == "input" else "discrete"),
                      "initial": initial, "start": start})
@@ -152,7 +153,8 @@ def plant_variables(p: Params, theta_s0: list[float]) -> tuple[list[dict], list[
     cmd_unit = "rad/s" if p.control.output == "velocity" else "A"
     rows: list[dict] = []
 
-    def add(name, causality, c_expr, unit, doc, variability, initial=None, start=None):
+    def add(name: str, causality: str, c_expr: str, unit: str, doc: str, variability: str,
+            initial: str | None = None, start: object = None) -> None:
         rows.append({"name": name, "causality": causality, "c_expr": c_expr, "unit": unit, "doc": doc, "type": "Real",
                      "variability": variability, "initial": initial, "start": start})
 

@@ -18,6 +18,7 @@ omega_s min_n h0 / |J_in| (string n shortens at J_in thetadot_i, a motor winds i
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import sympy as sp
@@ -79,7 +80,7 @@ class RigidJoint:
         return (i[0][0], i[1][1], i[2][2], i[0][1], i[0][2], i[1][2])
 
 
-def _triple(v) -> tuple[float, float, float]:
+def _triple(v: tuple[float, ...]) -> tuple[float, float, float]:
     x, y, z = v
     return x, y, z
 
@@ -125,5 +126,5 @@ def number(x: float) -> str:
     return repr(float(x))
 
 
-def vec(v) -> str:
+def vec(v: Iterable[float]) -> str:
     return " ".join(number(x) for x in v)

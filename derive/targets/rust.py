@@ -21,6 +21,7 @@ from ..codegen.jinja_env import TemplateFile
 from ..codegen.naming import Naming
 from ..codegen.render import render
 from ..constants import FAULTS
+from ..params import Params
 from .bundle import TARGET as BUNDLE, constants
 from .target import Inputs, Target
 
@@ -60,7 +61,7 @@ def rust_literal(value: float, precision: str) -> str:
     return c_literal(value, precision).removesuffix("f") + ("_f64" if precision == "double" else "_f32")
 
 
-def controller_fields(p) -> list[tuple[str, str]]:
+def controller_fields(p: Params) -> list[tuple[str, str]]:
     """``struct PREFIX_controller``'s fields in order, as (name, Rust type), for the bundle's default
     switches (templates/c/tsa_controller.h.jinja is the layout's one source; tests/bundle.rs checks)."""
     r, j, s = "Real", "N_JOINTS", "N_STRINGS"

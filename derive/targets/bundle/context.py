@@ -7,6 +7,8 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
+import numpy as np
+
 from ...codegen.c_literals import c_literal
 from ...codegen.naming import Naming
 from ...codegen.toolchain import ARM_FLAGS, ARM_TARGET, BARE_METAL_LINK, SECTIONS, STRICT_FLAGS
@@ -163,7 +165,7 @@ class BundleContext:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
-def _literal_sides(box, prec: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+def _literal_sides(box: tuple[np.ndarray, np.ndarray], prec: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(lo, hi) bounds as C literals in ``prec``."""
     lo, hi = box
     return tuple(c_literal(float(v), prec) for v in lo), tuple(c_literal(float(v), prec) for v in hi)
