@@ -12,11 +12,9 @@ would not build. The order is fixed, so a seed always gives the same arms.
 
 from __future__ import annotations
 
-import hashlib
-import json
 from dataclasses import replace
 
-from .params import Params, ParamsError, dump_params, parse, patched
+from .params import ParamsError, parse_as_file, patched
 from .params.chain import DEFAULT_PRIMARY_RATE, ChainParams
 from .space import DesignSpace, sample, violated
 from .targets.chain import lumped_bodies, lumped_follower
@@ -30,11 +28,6 @@ def light_space(space: DesignSpace, max_mass: float = MAX_MASS) -> DesignSpace:
     """The space with follower.mass at most ``max_mass`` (kg)."""
     ranges = tuple(replace(r, hi=min(r.hi, max_mass)) if r.key == "follower.mass" else r for r in space.ranges)
     return replace(space, ranges=ranges)
-
-
-def _params(doc: dict, source: str) -> Params:
-    text = dump_params(doc)
-    return parse(json.loads(json.dumps(doc)), source, hashlib.sha256(text.encode()).hexdigest())
 
 
 def primary_rate(rate: float) -> float:
@@ -59,13 +52,13 @@ def arm_documents(joints: list[dict], name: str, spacing: float = SPACING) -> tu
 def overloaded(space: DesignSpace, segs: list[dict], name: str, spacing: float = SPACING) -> str:
     """'' when every segment holds its lumped load within the space's constraints, else 'segment K: RULE'."""
     try:
-        params = tuple(_params(d, f"{name}#seg{k + 1}") for k, d in enumerate(segs))
+        params = tuple(parse_as_file(d, f"{name}#seg{k + 1}") for k, d in enumerate(segs))
     except ParamsError as err:
         return f"loader: {err}"
     chain = ChainParams(name, params, (spacing,) * (len(segs) - 1), tuple(f"seg{k + 1}.toml" for k in range(len(segs))))
     for k, (doc, lumped) in enumerate(zip(segs, lumped_bodies(chain), strict=True)):
         try:
-            p = _params({**doc, "follower": lumped_follower(doc["follower"], lumped)}, f"{name}#seg{k + 1}")
+            p = parse_as_file({**doc, "follower": lumped_follower(doc["follower"], lumped)}, f"{name}#seg{k + 1}")
         except ParamsError as err:
             return f"segment {k + 1}: loader: {err}"
         rule = violated(space, p)

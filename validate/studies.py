@@ -127,9 +127,10 @@ def run_zoo(args: argparse.Namespace) -> int:
     from .experiments import zoo
     from .report.zoo_figure import zoo_figure
     out = Path(args.out)
-    if args.arms < 0 or not 2 <= args.segments <= 5:
-        return refuse(ParamsError("--arms" if args.arms < 0 else "--segments", args.arms if args.arms < 0 else args.segments,
-                                  "a count of arms >= 0" if args.arms < 0 else "2 to 5 segments per arm"))
+    if args.arms < 0:
+        return refuse(ParamsError("--arms", args.arms, "a count of arms >= 0"))
+    if not 2 <= args.segments <= 5:
+        return refuse(ParamsError("--segments", args.segments, "2 to 5 segments per arm"))
     if not _study_input_ok(args, lambda: load_space(args.space)):
         return 2
     if args.arms:

@@ -73,3 +73,9 @@ def load(path: str | Path) -> Params:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise ParamsError("params", source, f"valid TOML ({err})") from None
     return parse(doc, source, hashlib.sha256(data).hexdigest())
+
+
+def parse_as_file(doc: dict, source: str) -> Params:
+    """A document loaded as the file :func:`dump_params` writes of it would be (its sha256 that text's)."""
+    text = dump_params(doc)
+    return parse(tomllib.loads(text), source, hashlib.sha256(text.encode()).hexdigest())

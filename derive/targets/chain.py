@@ -14,10 +14,8 @@ Consumes: a chain parameter file (derive/params/chain.py). Produces, atomically,
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
-import tomllib
 from copy import deepcopy
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -31,11 +29,12 @@ from ..codegen.jinja_env import TemplateFile
 from ..codegen.render import render
 from ..codegen.stamp import stamp
 from ..functions import chain as chain_fns
-from ..params import MIN_POSITIVE, Params, dump_params, parse
+from ..params import MIN_POSITIVE, Params, dump_params, parse_as_file
 from ..params.chain import ChainParams
 from ..staging import move_into, staged
 from ..synthesis.resolve import resolve
 from .python_loader import write_python
+from .rigid_body import triple
 
 PRIMARY_FILES = (
     TemplateFile("primary/arm_types.h.jinja", "arm_types.h"),
@@ -57,11 +56,6 @@ class Lumped:
     mass: float
     com: tuple[float, float, float]
     inertia: tuple[tuple[float, float, float], ...]
-
-
-def _triple(v: np.ndarray) -> tuple[float, float, float]:
-    x, y, z = (float(c) for c in v)
-    return x, y, z
 
 
 def lumped_bodies(chain: ChainParams) -> list[Lumped]:
@@ -89,18 +83,13 @@ def lumped_bodies(chain: ChainParams) -> list[Lumped]:
         # Rounding residue of the sums (a com of 3e-17 m) is zero: the loader refuses magnitudes below 1e-12.
         com_fk = np.where(np.abs(com_fk) < MIN_POSITIVE, 0.0, com_fk)
         inertia = np.where(np.abs(inertia) < MIN_POSITIVE, 0.0, inertia)
-        out.append(Lumped(float(m), _triple(com_fk), tuple(_triple(r) for r in inertia)))
+        out.append(Lumped(float(m), triple(com_fk), tuple(triple(r) for r in inertia)))
     return out
 
 
 def lumped_follower(follower: dict, lumped: Lumped) -> dict:
     """A segment file's [follower] table with its mass, centre of mass and inertia those of the lumped body."""
     return {**follower, "mass": lumped.mass, "com": list(lumped.com), "inertia": [list(r) for r in lumped.inertia]}
-
-
-def _doc_params(doc: dict, source: str) -> Params:
-    text = dump_params(doc)
-    return parse(tomllib.loads(text), source, hashlib.sha256(text.encode()).hexdigest())
 
 
 def segment_params(chain: ChainParams, k: int, lumped: Lumped) -> Params:
@@ -118,12 +107,12 @@ def segment_params(chain: ChainParams, k: int, lumped: Lumped) -> Params:
         ctl.pop(key, None)
     ctl["gains"] = "auto"
     doc["follower"] = lumped_follower(doc["follower"], lumped)
-    designed = resolve(_doc_params(doc, f"{Path(chain.source).name}#segment_{k + 1}"))
+    designed = resolve(parse_as_file(doc, f"{Path(chain.source).name}#segment_{k + 1}"))
     c = designed.control
     ctl.update({"gains": "manual", "kps": c.kps, "windup": vars(c.windup), "tracking": vars(c.tracking)})
     if c.kw:
         ctl["kw"] = c.kw
-    return _doc_params(doc, f"{Path(chain.source).name}#segment_{k + 1}")
+    return parse_as_file(doc, f"{Path(chain.source).name}#segment_{k + 1}")
 
 
 def primary_constants(chain: ChainParams) -> list[dict]:

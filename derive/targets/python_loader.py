@@ -10,7 +10,6 @@ from pathlib import Path
 
 from ..codegen.stamp import Stamped, stamp
 from ..functions import FunctionSpec
-from ..params import Params
 from .target import Target
 
 _LOADER = '''"""Loader for the generated model functions as CasADi Functions (same maths as the C)."""

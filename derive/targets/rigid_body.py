@@ -80,8 +80,9 @@ class RigidJoint:
         return (i[0][0], i[1][1], i[2][2], i[0][1], i[0][2], i[1][2])
 
 
-def _triple(v: tuple[float, ...]) -> tuple[float, float, float]:
-    x, y, z = v
+def triple(v: Iterable[float]) -> tuple[float, float, float]:
+    """A 3-vector as a tuple of three floats."""
+    x, y, z = (float(c) for c in v)
     return x, y, z
 
 
@@ -99,7 +100,7 @@ def rigid_joint(p: Params) -> RigidJoint:
         for name, phi in zip(STRING_NAMES, VERTEX_ANGLES))
     f = p.follower
     com = (f.com[0], f.com[1], p.geometry.l2 + f.com[2])
-    return RigidJoint(p.name, p.geometry.l1, com, f.mass, tuple(tuple(r) for r in f.inertia), _triple(f.gravity),
+    return RigidJoint(p.name, p.geometry.l1, com, f.mass, tuple(tuple(r) for r in f.inertia), triple(f.gravity),
                       anchors, p.geometry.r, p.geometry.l2, p.limits.joint_angle, export_limits(p))
 
 
