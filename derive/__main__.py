@@ -69,7 +69,8 @@ def _cmd_chain(args: argparse.Namespace) -> int:
     info = generate_chain(chain, Path(args.out), args.precision,
                           progress=lambda what: print(f"  {what}", file=sys.stderr))
     print(f"generated {args.out}/c/chain_model.c, {args.out}/primary and {chain.n} segment bundles from {args.params} "
-          f"(chain model in {info['model_generation_s']:.2f} s)")
+          f"(chain model in {info['model_generation_s']:.2f} s; the coupled arm's slowest mode "
+          f"{info['coupled']['slowest_time_constant_s']:.3g} s{', gains scaled down' if info['coupled']['searched'] else ''})")
     return 0
 
 

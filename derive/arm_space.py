@@ -7,16 +7,20 @@ Segment k carries its own follower and every distal one: an arm is kept only whe
 follower replaced by that lumped body (:func:`derive.targets.chain.lumped_bodies`, what ``derive chain``
 synthesizes it for), still passes the space's ``[constraints]`` (it holds its load at rest to
 ``min_reach`` inside the stroke window), the rule by which the joint sampler redraws a design a user
-would not build. The order is fixed, so a seed always gives the same arms.
+would not build, and every motor holds its string at rest within its current limit (h f ≤ K_t I_s: a
+segment whose lumped load back-drives a motor is refused by the synthesis). The order is fixed, so a seed
+always gives the same arms.
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
+
 from .params import ParamsError, parse_as_file, patched
 from .params.chain import DEFAULT_PRIMARY_RATE, ChainParams
-from .space import DesignSpace, sample, violated
+from .space import DesignSpace, holding_torques, sample, violated
 from .targets.chain import lumped_bodies, lumped_follower
 
 MAX_MASS = 0.25        # kg: the issue's "followers up to 250 g per segment"
@@ -64,6 +68,8 @@ def overloaded(space: DesignSpace, segs: list[dict], name: str, spacing: float =
         rule = violated(space, p)
         if rule:
             return f"segment {k + 1}: {rule}"
+        if np.any(holding_torques(p, (0.0, 0.0)) > p.motor.torque_constant * p.motor.max_current):
+            return f"segment {k + 1}: a motor cannot hold its string at rest (h f > K_t I_s)"
     return ""
 
 

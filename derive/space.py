@@ -192,18 +192,39 @@ def _rest_model() -> Callable[..., tuple]:
     return sp.lambdify(args, [lam, jacobian(lam), gravity_vector(follower_kinematics())], "numpy")
 
 
-def rest_lengths(p: Params, theta: tuple[float, float]) -> np.ndarray:
-    """The string lengths l_s = λ − f/K_L that hold the follower at rest at θ with the allocation's
-    tensions (eq. 6, τ = G(θ), the selected column)."""
+def rest_tensions(p: Params, theta: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """(λ(θ), the allocation's tensions that hold the follower at rest at θ: eq. 6, τ = G(θ), the selected
+    column; NaN when no column is admissible)."""
     from .model.allocation import force_matrix_entries, select_column
     g, fo = p.geometry, p.follower
     lam, jac, grav = _rest_model()(theta[0], theta[1], g.l1, g.l2, g.r, fo.mass, *fo.com, *fo.gravity)
     lam, jac, tau = np.array(lam, float).ravel(), np.array(jac, float), np.array(grav, float).ravel()
     F = np.array(force_matrix_entries(jac, tau, p.string.f_min), float)
     col = select_column(F, p.string.f_min, 1e-9)
-    if col is None:
-        return np.full(3, np.nan)
-    return lam - F[:, col] / p.string.stiffness
+    return lam, (np.full(3, np.nan) if col is None else F[:, col])
+
+
+def rest_lengths(p: Params, theta: tuple[float, float]) -> np.ndarray:
+    """The string lengths l_s = λ − f/K_L that hold the follower at rest at θ with the allocation's tensions."""
+    lam, f = rest_tensions(p, theta)
+    return lam - f / p.string.stiffness
+
+
+@lru_cache(maxsize=1)
+def _transmission_at_length() -> Callable[..., float]:
+    import sympy as sp
+
+    from .model import symbols as S
+    from .model.tsa import transmission_at_length
+    return sp.lambdify((S.l_s, S.l_u, S.r_s), transmission_at_length(), "numpy")
+
+
+def holding_torques(p: Params, theta: tuple[float, float]) -> np.ndarray:
+    """N m: h(l_s) f, the torque each motor holds its string with at rest at θ (eq. 7 at ω̇ = 0, h of the
+    derivation's eq. 1 inverted), with rest_tensions' tensions."""
+    lam, f = rest_tensions(p, theta)
+    ls = lam - f / p.string.stiffness
+    return np.array(_transmission_at_length()(ls, p.string.unwound_length, p.string.radius), float) * f
 
 
 def violated(space: DesignSpace, p: Params) -> str:

@@ -57,7 +57,7 @@ class ClosedLoopModel:
         self.dt = p.control.dt
         lam_f, h_f = functions["triad_lambda"], functions["tsa_transmission"]
         ctrl: Callable = functions["triad_controller_model"]
-        self._lam = lam_f
+        self._lam, self._h = lam_f, h_f
         self._cache: dict = {}
         self._columns: dict = {}
         self._warm: dict = {}
@@ -173,9 +173,7 @@ class ClosedLoopModel:
         design point (Params.controller_view), not the file's follower: u* ≠ 0 for the nominal plant too."""
         z2 = np.zeros(2)
         pv = self.plant_vector(mis)
-        model_is_plant = mis.adapted or (mis.payload == 1.0 and mis.mass is None and mis.com_z is None
-                                         and self.p.envelope is None)
-        if model_is_plant:                              # C2's model is the plant's follower: u* = 0
+        if mis.adapted or (mis.payload == 1.0 and mis.mass is None and mis.com_z is None and self.p.envelope is None):                              # C2's model is the plant's follower: u* = 0
             return np.array(self._model_alloc(theta0, z2, z2, pv))[:, col]
         g = np.array(self._model_tau(theta0, z2, z2, pv)).ravel()
         d = np.column_stack([np.array(self._model_tau(theta0, z2, e, pv)).ravel() - g for e in np.eye(2)])
@@ -193,10 +191,9 @@ class ClosedLoopModel:
         return np.concatenate([v, dpi])
 
     def rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch = Mismatch()) -> np.ndarray | None:
-        """Motor angles that hold the rest tensions of the plant ``mis`` at theta0 (eq. 1 inverted), or
-        None when a string cannot: its length λ − f/K_L lies outside the stroke window between the
-        motor-angle floor (limits.motor_angle_min) and the ceiling (limits.motor_angle_max). Gain-free:
-        computed once per (θ₀, column, plant) (a current-mode search asks at every candidate)."""
+        """Motor angles that hold the rest tensions of the plant ``mis`` at theta0 (eq. 1 inverted), or None when a
+        string cannot: its length λ − f/K_L lies outside the stroke window (limits.motor_angle_min to _max), or its
+        torque h f exceeds what its motor holds, K_t I_s. Gain-free: cached per (θ₀, column, plant)."""
         key = (tuple(np.round(theta0, 12)), col, mis)
         if key not in self._rest:
             self._rest[key] = self._rest_motor_angles(theta0, col, mis)
@@ -204,13 +201,19 @@ class ClosedLoopModel:
 
     def _rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch) -> np.ndarray | None:
         p = self.p
-        ls = self._plant_lambda(theta0) - self.rest_tensions(theta0, col, mis) / (p.string.stiffness * mis.stiffness)
+        f = self.rest_tensions(theta0, col, mis)
+        ls = np.array(self._lam(theta0)).ravel() - f / (p.string.stiffness * mis.stiffness)
         if not np.all((ls > 0) & (ls < p.string.unwound_length)):     # also catches the huge tensions of a near-singular allocation
             return None
         ts = motor_angles_for_lengths(p, ls)
         if np.any(ts < p.limits.motor_angle_min) or np.any(ts > p.limits.motor_angle_max):
             return None
-        return ts
+        held = np.all(self.holding_torques(ts, f) <= p.motor.torque_constant * p.motor.max_current)
+        return ts if held else None    # else the motor cannot hold the string: it is back-driven at its current limit
+
+    def holding_torques(self, theta_s: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """N m: h(θ_s) f, the torque each motor holds its string with at rest (eq. 7 at ω̇ = 0)."""
+        return np.array([float(self._h(t)) for t in theta_s]) * np.asarray(f)
 
     def _rest_state(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x*, u*, e*) with q = theta0 held: Newton on the rest conditions, from the motor angles
@@ -260,9 +263,6 @@ class ClosedLoopModel:
         x = self.linear_plant(theta0, gains, col, mis)[0]
         _, _, _, f, h = (np.array(a).ravel() for a in self._plant(x, np.zeros(3), self.plant_vector(mis)))
         return h * f
-
-    def _plant_lambda(self, theta0: np.ndarray) -> np.ndarray:
-        return np.array(self._lam(theta0)).ravel()
 
     def _x_of(self, y: np.ndarray) -> np.ndarray:
         parts = [y[:2], np.zeros(2), y[2:5], np.zeros(3)]

@@ -61,6 +61,12 @@ def no_operating_point(model: ClosedLoopModel, cfg: SynthesisConfig) -> str:
         return (f"the joint cannot hold its follower at theta = 0: the {names[n]} string needs {f[n]:.3g} N, more "
                 f"than it reaches wound to limits.motor_angle_max = {lim.motor_angle_max:.4g} rad; raise "
                 f"string.stiffness or geometry.r, or lighten the follower or lower its centre of mass")
+    torque, hold = model.holding_torques(ts, f), p.motor.torque_constant * p.motor.max_current
+    if np.all(ts >= lim.motor_angle_min) and np.any(torque > hold):
+        n = int(np.argmax(torque))
+        return (f"the joint cannot hold its follower at theta = 0: the {names[n]} string's {f[n]:.3g} N back-drives its "
+                f"motor with {1e3 * torque[n]:.3g} mN m, more than motor.torque_constant x motor.max_current = "
+                f"{1e3 * hold:.3g} mN m; raise motor.max_current, or lighten the follower or lower its centre of mass")
     n = int(np.argmin(ts))
     return (f"the joint cannot rest at theta = 0: the {names[n]} string at {f[n]:.3g} N sits at a motor angle of "
             f"{ts[n]:.3g} rad, below limits.motor_angle_min = {lim.motor_angle_min:g} rad; lengthen "
@@ -244,7 +250,7 @@ def refusal(p: Params, auto: AutoGains, cfg: SynthesisConfig, where: str = "", s
                 + (second if second else f"none within {cfg.relaxed_noise_margin:g} x it is stable")
                 + f"; {noise_remedy(p)}")
     if why["equilibrium"] >= max(why["noise"], why["transient"]):
-        return (f"the loop cannot hold the joint at rest on the grid under "
+        return ("the loop cannot hold the joint at rest on the grid under "
                 + ("the [envelope]" if p.envelope else f"the ±{cfg.mismatch:.0%} mismatch")
                 + " (tensions outside the stroke window); lengthen string.unwound_length or lower string.f_min")
     if not small < 1:

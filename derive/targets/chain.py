@@ -15,6 +15,7 @@ Consumes: a chain parameter file (derive/params/chain.py). Produces, atomically,
 from __future__ import annotations
 
 import json
+import math
 import time
 from copy import deepcopy
 from collections.abc import Callable
@@ -32,7 +33,11 @@ from ..functions import chain as chain_fns
 from ..params import MIN_POSITIVE, Params, dump_params, parse_as_file
 from ..params.chain import ChainParams
 from ..staging import move_into, staged
-from ..synthesis.resolve import resolve
+from ..functions import build_functions
+from ..synthesis.certificate import gain_sets
+from ..synthesis.arm_gains import Stabilised, stabilise, windup_bound
+from ..synthesis.coupled import CoupledArm, SegmentGains
+from ..synthesis.resolve import SynthesisError, resolve
 from .python_loader import write_python
 from .rigid_body import triple
 
@@ -115,6 +120,27 @@ def segment_params(chain: ChainParams, k: int, lumped: Lumped) -> Params:
     return parse_as_file(doc, f"{Path(chain.source).name}#segment_{k + 1}")
 
 
+def with_segment_gains(p: Params, sets: SegmentGains) -> Params:
+    """p (a segment's bundle file) with the coupled arm's gains (derive.synthesis.coupled.stabilise)."""
+    if sets == SegmentGains(**gain_sets(p)):
+        return p
+    doc = deepcopy(p.raw)
+    w, t = sets.windup, sets.tracking
+    doc["control"].update({"kps": float(t.kps), "windup": {"kp": float(w.kp), "ki": float(w.ki), "kd": float(w.kd)},
+                           "tracking": {"kp": float(t.kp), "ki": float(t.ki), "kd": float(t.kd)}})
+    return parse_as_file(doc, p.source)
+
+
+def coupled_refusal(c: Stabilised) -> str:
+    """The one line of an arm whose segments hold alone but not together."""
+    _, hz, k, pose = c.mode
+    where = "straight" if not any(pose) else f"at q = ({', '.join(f'{v:.3g}' for v in pose)}) rad"
+    return (f"the arm: every segment's loop holds on a fixed base with its distal segments lumped, but not coupled on "
+            f"the arm: best spectral radius {c.tracking:.6g} >= 1 tracking, {c.windup:.6g} with a windup set, over {c.searched} scalings of C1 and k_ps (at rest "
+            f"{where}, a {hz:.3g} Hz mode moving segment {k + 1}'s joint most); make the segments' followers more alike "
+            f"in mass, or lighten segment {k + 1}'s distal load")
+
+
 def primary_constants(chain: ChainParams) -> list[dict]:
     limit = JOINT_LIMIT_MARGIN * min(s.limits.joint_angle for s in chain.segments)
     rows = [("ARM_IK_GAIN", IK_GAIN, "1/s", "closed-loop inverse kinematics: the tip error's decay rate"),
@@ -139,9 +165,17 @@ def generate_chain(chain: ChainParams, out: Path, precision: str = "double",
         t0 = time.perf_counter()
         csx = chain_fns.build_chain(list(chain.segments), list(chain.spacing))
         specs = chain_fns.build(csx)
-        primary_specs = chain_fns.build_primary(csx, bundles)
         plant_specs = chain_fns.build_plant(csx)
         model_time = time.perf_counter() - t0
+        if progress:
+            progress("the segments' loops coupled on the arm")
+        arm = CoupledArm(next(s.function for s in plant_specs if s.name == "chain_plant"), bundles,
+                         [{s.name: s.function for s in build_functions(b)} for b in bundles])
+        coupled = stabilise(arm)
+        if not coupled.holds:
+            raise SynthesisError(chain.source or chain.name, None, coupled_refusal(coupled))
+        bundles = [with_segment_gains(b, g) for b, g in zip(bundles, coupled.sets)]
+        primary_specs = chain_fns.build_primary(csx, bundles)
         for sub, basename, fns, origin in (
                 ("c", "chain_model", specs, "derive/functions/chain.py"),
                 ("plant", "chain_host_model", plant_specs, "derive/functions/chain.py (plant)"),
@@ -176,6 +210,12 @@ def generate_chain(chain: ChainParams, out: Path, precision: str = "double",
                              "lumped": vars(lumped[k]), "gains": {"kps": g.kps, "kw": g.kw, "windup": vars(g.windup),
                                                                   "tracking": vars(g.tracking)}})
         info = {"name": chain.name, "segments": seg_info, "spacing": list(chain.spacing), "n": chain.n,
+                "coupled": {"tracking_radius_alone": coupled.tracking_alone, "windup_radius_alone": coupled.windup_alone,
+                            "tracking_radius": coupled.tracking, "windup_radius": coupled.windup,
+                            "slowest_time_constant_s": -1.0 / (chain.rate * math.log(coupled.tracking)),
+                            "windup_bound": windup_bound(1.0 / chain.rate), "poses_rad": [[round(float(v), 9) for v in q] for q in arm.poses],
+                            "scales": [{"c1_pole": a, "kps": b} for a, b in coupled.scales], "searched": coupled.searched,
+                            "fixed_base_robust_radius": list(coupled.fixed_base)},
                 "rate_hz": chain.rate, "primary_rate_hz": chain.primary_rate, "primary_periods": chain.primary_periods,
                 "model_generation_s": model_time,
                 "functions": {s.name: {"instructions": int(s.function.n_instructions())}

@@ -13,6 +13,7 @@ closed loop on the compiled chain plant (the tip circle). An arm's status:
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -44,6 +45,10 @@ def run_arm(segments: list[dict], chain: dict, directory: str | Path, short: boo
             refused = rc == 2 and len(errors) == 1
             row.update(status="refused" if refused else "traceback", reason=errors[0] if refused else line or f"exit {rc}")
             return row
+        c = json.loads((d / "out" / "chain.json").read_text())["coupled"]
+        row["coupled"] = {k: c[k] for k in ("tracking_radius_alone", "windup_radius_alone", "tracking_radius", "windup_radius",
+                                            "slowest_time_constant_s", "searched")}
+        row["coupled"]["c1_pole_scales"] = [s["c1_pole"] for s in c["scales"]]
         stage = "validate chain"
         from .chain import run
         m = run(d / "arm.toml", short=short, outputs=d / "out").metrics
@@ -71,7 +76,10 @@ def summarize(rows: list[dict]) -> dict:
     return {"arms": n, "generated": generated, "held": counts["held"], "missed_goals": counts["generated"],
             "refused": counts["refused"], "tracebacks": counts["traceback"],
             "generated_fraction": generated / n if n else None, "held_fraction": counts["held"] / n if n else None,
-            "worst_tip_mm": max(tips, default=None)}
+            "worst_tip_mm": max(tips, default=None),
+            # why: the arm's segments hold alone but not coupled (derive/synthesis/arm_gains.py), or a segment cannot
+            "refused_coupled": sum(r["status"] == "refused" and "not coupled on the arm" in r["reason"] for r in rows),
+            "gains_scaled_down": sum(bool(r.get("coupled", {}).get("searched")) for r in rows)}
 
 
 def arm_zoo(space_path: Path | str, arms: int, seed: int, out: Path, segments: int = 3, scheduler: str | None = None,

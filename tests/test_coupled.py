@@ -1,0 +1,110 @@
+"""The arm's coupled certificate (derive/synthesis/coupled.py): the chain plant with every segment's loop closed.
+
+Cross-checks: a one-segment arm is the single joint, so its coupled map must have the single-joint map's
+spectrum (closed_loop.py, built on triad_plant_parametric) although its plant is the chain's Newton-Euler
+(derive/functions/chain.py); the arm's rest at q = 0 is every segment's own rest with its distal segments
+lumped (derive/targets/chain.py lumped_bodies), and at every certificate pose the plant is at rest.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from derive.functions import build_functions
+from derive.functions import chain as chain_fns
+from derive.params import load, parse_as_file
+from derive.params.chain import load_chain
+from derive.synthesis.certificate import gain_sets
+from derive.synthesis.closed_loop import ClosedLoopModel
+from derive.synthesis.loop_types import Mismatch
+from derive.synthesis.arm_gains import scaled
+from derive.synthesis.coupled import CoupledArm, SegmentGains, poses
+from derive.targets.chain import lumped_bodies, lumped_follower
+
+from .conftest import ROOT
+
+
+def _functions(p):
+    return {s.name: s.function for s in build_functions(p)}
+
+
+def _arm(segments, bundles, spacing):
+    plant = next(s.function for s in chain_fns.build_plant(chain_fns.build_chain(list(segments), list(spacing)))
+                 if s.name == "chain_plant")
+    return CoupledArm(plant, bundles, [_functions(b) for b in bundles])
+
+
+@pytest.mark.parametrize("name", ["paper.toml", "paper_simulation.toml"])       # velocity and current mode
+def test_one_segment_arm_is_the_single_joint(name):
+    p = load(ROOT / "params" / name)
+    arm = _arm([p], [p], [])
+    model = ClosedLoopModel(p, _functions(p))
+    for which, g in gain_sets(p).items():
+        for pose in (np.zeros(2), np.array([0.1, -0.05]), np.array([-0.08, 0.12])):
+            col = model.column_candidates(pose)[0]
+            single = np.linalg.eigvals(model.matrix(pose, g, col))
+            coupled = np.linalg.eigvals(arm.matrix(pose, [g], [col]))
+            # The coupled map also carries the states that drive nothing (zero eigenvalues).
+            big = lambda ev: np.sort_complex(ev[np.abs(ev) > 1e-6])     # noqa: E731
+            assert big(coupled) == pytest.approx(big(single), abs=1e-8), (name, which, pose)
+
+
+def _arm3_with_gains():
+    chain = load_chain(ROOT / "params" / "arm3.toml")
+    bundles = []            # arm3's segments are params/paper.toml, whose printed gains are manual
+    for k, (seg, body) in enumerate(zip(chain.segments, lumped_bodies(chain))):
+        doc = {**seg.raw, "follower": lumped_follower(seg.raw["follower"], body)}
+        bundles.append(parse_as_file(doc, f"arm3#segment_{k + 1}"))
+    return chain, bundles
+
+
+def test_arm_rests_at_every_pose_and_is_the_segments_own_rest_straight():
+    chain, bundles = _arm3_with_gains()
+    arm = _arm(chain.segments, bundles, chain.spacing)
+    gains = [gain_sets(b)["tracking"] for b in bundles]
+    assert len(arm.poses) == 7 and not any(arm.poses[0])
+    for pose in arm.poses:
+        assert arm.residual(pose, gains) < 1e-6, pose
+    x, _ = arm._rest(np.zeros(2 * chain.n), gains, [c[0] for c in arm.columns(np.zeros(2 * chain.n))])
+    own = np.concatenate([m.linear_plant(np.zeros(2), g, m.column_candidates(np.zeros(2))[0], Mismatch())[0]
+                          for m, g in zip(arm.models, gains)])
+    assert x == pytest.approx(own, rel=1e-9, abs=1e-12)
+
+
+def test_poses_and_scaling():
+    ps = poses(2, 0.1)
+    assert len(ps) == 7 and all(np.max(np.abs(p)) <= 0.1 + 1e-15 for p in ps)
+    assert {tuple(np.sign(p).astype(int)) for p in ps[1:3]} == {(1, 0, 1, 0), (-1, 0, -1, 0)}
+    p = load(ROOT / "params" / "paper.toml")
+    g = gain_sets(p)["tracking"]
+    h = scaled(g, 0.5, 0.25)
+    assert (h.kp, h.ki, h.kd, h.kps, h.kw) == pytest.approx((g.kp / 4, g.ki / 8, g.kd / 2, g.kps / 4, g.kw))
+    assert SegmentGains(g, g) == SegmentGains(replace(g), replace(g))
+
+
+def test_fast_matrix_equals_casadis_linearisation():
+    chain, bundles = _arm3_with_gains()
+    arm = _arm(chain.segments, bundles, chain.spacing)
+    rng = np.random.default_rng(3)
+    for pose in arm.poses[:3]:
+        cols = [c[0] for c in arm.columns(pose)]
+        for which in ("windup", "tracking"):
+            gains = [scaled(gain_sets(b)[which], float(rng.uniform(0.2, 1)), float(rng.uniform(0.2, 1))) for b in bundles]
+            fast, ref = arm.matrix(pose, gains, cols), arm.matrix_casadi(pose, gains, cols)
+            assert fast == pytest.approx(ref, rel=1e-9, abs=1e-9 * np.max(np.abs(ref)))
+
+
+def test_arm3_keeps_its_segments_own_gains():
+    """The shipped arm holds coupled with the gains each segment's synthesis gives it: no search, no change.
+    Its windup arm grows slowly (a startup transient), within the windup bound, which is what admits it."""
+    from derive.synthesis.arm_gains import stabilise, windup_bound
+    from derive.targets.chain import segment_params
+    chain = load_chain(ROOT / "params" / "arm3.toml")
+    bundles = [segment_params(chain, k, body) for k, body in enumerate(lumped_bodies(chain))]
+    res = stabilise(_arm(chain.segments, bundles, chain.spacing))
+    assert res.holds and res.searched == 0
+    assert res.sets == tuple(SegmentGains(**gain_sets(b)) for b in bundles)
+    assert res.tracking < 1 < res.windup <= windup_bound(chain.segments[0].control.dt)
