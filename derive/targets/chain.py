@@ -131,14 +131,14 @@ def with_segment_gains(p: Params, sets: SegmentGains) -> Params:
     return parse_as_file(doc, p.source)
 
 
-def coupled_refusal(c: Stabilised) -> str:
+def coupled_refusal(c: Stabilised, dt: float) -> str:
     """The one line of an arm whose segments hold alone but not together."""
     _, hz, k, pose = c.mode
-    where = "straight" if not any(pose) else f"at q = ({', '.join(f'{v:.3g}' for v in pose)}) rad"
+    where = "straight" if not any(pose) else f"at q = ({', '.join(f'{v + 0.0:.3g}' for v in pose)}) rad"
     return (f"the arm: every segment's loop holds on a fixed base with its distal segments lumped, but not coupled on "
-            f"the arm: best spectral radius {c.tracking:.6g} >= 1 tracking, {c.windup:.6g} with a windup set, over {c.searched} scalings of C1 and k_ps (at rest "
-            f"{where}, a {hz:.3g} Hz mode moving segment {k + 1}'s joint most); make the segments' followers more alike "
-            f"in mass, or lighten segment {k + 1}'s distal load")
+            f"the arm: best spectral radius {c.tracking:.6g} >= 1 with every segment tracking, {c.windup:.6g} with a "
+            f"windup set (bound {windup_bound(dt):.6g}), over {c.searched} scalings of C1 and k_ps down; at rest {where}, "
+            f"a {hz:.3g} Hz mode moves segment {k + 1}'s joint most (docs/arm.md, The coupled certificate)")
 
 
 def primary_constants(chain: ChainParams) -> list[dict]:
@@ -173,7 +173,7 @@ def generate_chain(chain: ChainParams, out: Path, precision: str = "double",
                          [{s.name: s.function for s in build_functions(b)} for b in bundles])
         coupled = stabilise(arm)
         if not coupled.holds:
-            raise SynthesisError(chain.source or chain.name, None, coupled_refusal(coupled))
+            raise SynthesisError(chain.source or chain.name, None, coupled_refusal(coupled, arm.dt))
         bundles = [with_segment_gains(b, g) for b, g in zip(bundles, coupled.sets)]
         primary_specs = chain_fns.build_primary(csx, bundles)
         for sub, basename, fns, origin in (
