@@ -108,3 +108,43 @@ def test_arm3_keeps_its_segments_own_gains():
     assert res.holds and res.searched == 0
     assert res.sets == tuple(SegmentGains(**gain_sets(b)) for b in bundles)
     assert res.tracking < 1 < res.windup <= windup_bound(chain.segments[0].control.dt)
+
+
+def _at_rest_faults(out, chain, seconds=2.0):
+    """First fault time (s) of the arm held at its resting tip on the compiled chain plant, or None. The tip
+    setpoint is nudged 10 um sideways for the first 0.1 s, so that every axis leaves its windup set (at its
+    error's first zero crossing) and the arm rests on its tracking gains."""
+    from validate.loop.chain import ChainLoop
+    loop = ChainLoop(out, chain=chain)
+    rate = loop.params[0].control.rate
+    p = np.tile(loop.rest_tip(), (int(seconds * rate), 1))
+    p[:int(0.1 * rate), 0] += 1e-5
+    log = loop.run(p, np.zeros_like(p), np.zeros_like(p))
+    faults = log[:, [loop.columns.index(f"faults_{k + 1}") for k in range(loop.n)]]
+    bad = np.any(faults != 0, axis=1)
+    return float(log[np.argmax(bad), 0]) if bad.any() else None
+
+
+def test_a_pair_that_holds_alone_but_not_together_is_scaled_until_it_does(tmp_path, monkeypatch):
+    """Segments 2-3 of the zoo's arm_1_4: coupled with their own gains the arm is unstable at rest, and the
+    compiled plant faults there; derive chain's search scales a C1 pole down until the certificate holds,
+    and the compiled plant then rests fault-free."""
+    import derive.targets.chain as tc
+    from derive.synthesis.arm_gains import Stabilised, windup_bound
+    chain = load_chain(ROOT / "tests" / "fixtures" / "arms" / "arm_1_4_distal" / "arm.toml")
+    info = tc.generate_chain(chain, tmp_path / "scaled")
+    c = info["coupled"]
+    assert c["tracking_radius_alone"] > 1.005
+    assert c["tracking_radius"] < 1 and c["windup_radius"] <= windup_bound(1 / chain.rate) and c["searched"] > 0
+    scales = [v for s in c["scales"] for v in s.values()]
+    assert all(v <= 1 for v in scales) and min(scales) < 0.9
+    assert _at_rest_faults(tmp_path / "scaled", chain) is None
+
+    def own_gains(arm):           # the segments' own gains, as derive chain wrote them before the certificate
+        own = tuple(SegmentGains(**gain_sets(b)) for b in arm.bundles)
+        t, w = arm.radii(own)
+        return Stabilised(own, t, w, t, w, tuple((1.0, 1.0) for _ in own), 0, True)
+    monkeypatch.setattr(tc, "stabilise", own_gains)
+    tc.generate_chain(chain, tmp_path / "own")
+    fault = _at_rest_faults(tmp_path / "own", chain)
+    assert fault is not None and fault < 2.0

@@ -52,7 +52,8 @@ def run_arm(segments: list[dict], chain: dict, directory: str | Path, short: boo
         stage = "validate chain"
         from .chain import run
         m = run(d / "arm.toml", short=short, outputs=d / "out").metrics
-        keys = ("tip_max_error_mm", "joint_max_error_deg", "faults", "first_fault_s", "real_time_factor")
+        keys = ("tip_max_error_mm", "joint_max_error_deg", "faults", "first_fault_s", "real_time_factor",
+                "max_joint_setpoint_rad", "certified_joint_rad")
         row["metrics"] = {k: m[k] for k in keys}
         held = (not any(m["faults"]) and m["tip_max_error_mm"] is not None
                 and m["tip_max_error_mm"] <= GOALS["tip_max_error_mm"]
@@ -61,6 +62,9 @@ def run_arm(segments: list[dict], chain: dict, directory: str | Path, short: boo
         if not held:
             row["reason"] = (f"faults {m['faults']} from {m['first_fault_s']:.3g} s" if any(m["faults"]) else
                              f"tip {m['tip_max_error_mm']:.3g} mm, joints {m['joint_max_error_deg']:.3g} deg")
+            if m["certified_joint_rad"] is not None and m["max_joint_setpoint_rad"] > m["certified_joint_rad"]:
+                row["reason"] += (f"; the circle swings a joint to {m['max_joint_setpoint_rad']:.3g} rad, the coupled "
+                                  f"certificate covers {m['certified_joint_rad']:.3g}")
     except Exception as err:                        # noqa: BLE001 -- any failure is this arm's row, not the zoo's end
         row.update(status="traceback", reason=_stage_error(stage, err))
     finally:

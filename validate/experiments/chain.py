@@ -126,11 +126,22 @@ def run(params_file: Path | str = DEFAULT_ARM, coupling: bool = True, short: boo
         "substeps": loop.substeps, "primary_rate_hz": chain.primary_rate, "rate_hz": chain.rate,
         "max_tension_N": float(log[:, [cols.index(c) for c in cols if c.startswith("force_")]].max()),
         "max_torque_offset_Nm": float(np.abs(log[:, [cols.index(c) for c in cols if c.startswith("offset_")]]).max()),
+        # The poses derive chain's coupled certificate covers (chain.json), against the joints' largest setpoint:
+        # beyond them the arm runs where nothing certified it (derive/synthesis/coupled.py).
+        "max_joint_setpoint_rad": float(np.abs(q_sp).max()),
+        "certified_joint_rad": _certified_joint(out),
         "trajectory": {"radius_m": CIRCLE_RADIUS, "hz": CIRCLE_HZ, "settle_s": SETTLE, "fade_s": FADE,
                        "circles": CIRCLES, "plane_below_rest_tip_m": CIRCLE_RADIUS**2 / reach,
                        "plane": "normal to the resting arm, radius^2 / reach below its tip (the reachable margin)"},
     }
     return ChainRun(log, cols, tip, metrics)
+
+
+def _certified_joint(out: Path) -> float | None:
+    """rad: the largest |q| of the coupled certificate's poses in OUT/chain.json (None before it existed)."""
+    import json
+    poses = json.loads((Path(out) / "chain.json").read_text()).get("coupled", {}).get("poses_rad")
+    return float(np.abs(np.array(poses)).max()) if poses else None
 
 
 def study(params_file: Path | str = DEFAULT_ARM, out: Path | None = None, figures: bool = True,
