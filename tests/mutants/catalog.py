@@ -287,6 +287,22 @@ MUTANTS: tuple[Mutant, ...] = (
        "moment = ca.mtimes(inertia, al2) + ca.cross(w2, ca.mtimes(inertia, w2))", "moment = ca.mtimes(inertia, al2)",
        "the chain's Newton-Euler without the gyroscopic moment",
        "tests/test_chain.py::test_chain_model_matches_pinocchio"),
+    # --- the arm's coupled certificate and its search ----------------------------------------------------------
+    _m("coupled-features", "chain: coupled certificate", "derive/synthesis/coupled.py",
+       "return np.array([g[0], g[0] * g[1], g[0] * g[2], g[0] * g[3], g[4]])",
+       "return np.array([g[0], g[0] * g[1], g[2], g[0] * g[3], g[4]])",
+       "the fast command rows with k_i's product wrong: the coupled map no longer the linearised step",
+       "tests/test_coupled.py::test_fast_matrix_equals_casadis_linearisation",
+       "tests/test_coupled.py::test_one_segment_arm_is_the_single_joint"),
+    _m("coupled-chain-drive", "chain: coupled certificate", "derive/synthesis/coupled.py",
+       "current = kpd * (cmd - omega) + blk[4] if len(blk) == 5 else cmd",
+       "current = kpd * (cmd - omega) if len(blk) == 5 else cmd",
+       "the arm's velocity-mode drives without their integral",
+       "tests/test_coupled.py::test_one_segment_arm_is_the_single_joint"),
+    _m("arm-windup-bound", "chain: coupled certificate", "derive/synthesis/arm_gains.py",
+       "return math.exp(dt / WINDUP_HORIZON)", "return 1.0",
+       "every windup combination must hold strictly: arm3's slow startup mode forces a search and new gains",
+       "tests/test_coupled.py::test_arm3_keeps_its_segments_own_gains"),
     # --- exports: MJCF, URDF, FMU -----------------------------------------------------------------------------
     _m("mjcf-follower-origin", "exports: MJCF", "templates/mjcf/model.xml.jinja",
        '<body name="follower" pos="0 0 {{ number(j.l1) }}">', '<body name="follower" pos="0 0 {{ number(j.l1 + j.l2) }}">',
@@ -359,6 +375,6 @@ MUTANTS: tuple[Mutant, ...] = (
 )
 
 # The CI subset (make mutants-quick): across the areas, tests of seconds.
-QUICK = ("alloc-select-line2", "c-pretension-broken-string", "c-fault-encoder-jump", "c-slack-timer", "c-adapt-cap",
+QUICK = ("coupled-features", "alloc-select-line2", "c-pretension-broken-string", "c-fault-encoder-jump", "c-slack-timer", "c-adapt-cap",
          "c-imu-window-full", "cert-holds-threshold", "chain-lump-com", "mc-quantile-scale", "report-fault-bits",
          "measure-zero-error", "golden-prefix", "loader-positive", "py-adapt-cap", "c-comply-fade-back")
