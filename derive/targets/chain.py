@@ -22,6 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
 from ..codegen.c_literals import c_literal
@@ -30,7 +31,7 @@ from ..codegen.jinja_env import TemplateFile
 from ..codegen.render import render
 from ..codegen.stamp import stamp
 from ..functions import chain as chain_fns
-from ..params import MIN_POSITIVE, Params, dump_params, parse_as_file
+from ..params import MIN_POSITIVE, Params, dump_params, parse_as_file, patched
 from ..params.chain import ChainParams
 from ..staging import move_into, staged
 from ..functions import build_functions
@@ -120,6 +121,22 @@ def segment_params(chain: ChainParams, k: int, lumped: Lumped) -> Params:
     return parse_as_file(doc, f"{Path(chain.source).name}#segment_{k + 1}")
 
 
+MISMATCH = (0.8, 1.2)      # the corners of the coupled arm's mismatch report: K_L and payload factors, every segment
+
+
+def _corner_plant(chain: ChainParams, stiffness: float, payload: float) -> ca.Function:
+    """The arm's chain_plant with every segment's K_L and follower (mass and inertia) scaled: the synthesis's
+    mismatch corners (tuning.py criterion 2), for the whole arm at once."""
+    segs = []
+    for seg in chain.segments:
+        fo = seg.follower
+        segs.append(parse_as_file(patched(seg.raw, {
+            "string.stiffness": seg.string.stiffness * stiffness, "follower.mass": fo.mass * payload,
+            "follower.inertia": [[v * payload for v in row] for row in fo.inertia]}), seg.source))
+    csx = chain_fns.build_chain(segs, list(chain.spacing))
+    return next(s.function for s in chain_fns.build_plant(csx) if s.name == "chain_plant")
+
+
 def with_segment_gains(p: Params, sets: SegmentGains) -> Params:
     """p (a segment's bundle file) with the coupled arm's gains (derive.synthesis.coupled.stabilise)."""
     if sets == SegmentGains(**gain_sets(p)):
@@ -174,6 +191,9 @@ def generate_chain(chain: ChainParams, out: Path, precision: str = "double",
         coupled = stabilise(arm)
         if not coupled.holds:
             raise SynthesisError(chain.source or chain.name, None, coupled_refusal(coupled, arm.dt))
+        functions = [{s.name: s.function for s in build_functions(b)} for b in bundles]
+        mismatched = {f"K_L x {k:g}, payload x {m:g}": CoupledArm(_corner_plant(chain, k, m), bundles, functions).radii(coupled.sets)
+                      for k in MISMATCH for m in MISMATCH}
         bundles = [with_segment_gains(b, g) for b, g in zip(bundles, coupled.sets)]
         primary_specs = chain_fns.build_primary(csx, bundles)
         for sub, basename, fns, origin in (
@@ -215,7 +235,9 @@ def generate_chain(chain: ChainParams, out: Path, precision: str = "double",
                             "slowest_time_constant_s": -1.0 / (chain.rate * math.log(coupled.tracking)),
                             "windup_bound": windup_bound(1.0 / chain.rate), "poses_rad": [[round(float(v), 9) for v in q] for q in arm.poses],
                             "scales": [{"c1_pole": a, "kps": b} for a, b in coupled.scales], "searched": coupled.searched,
-                            "fixed_base_robust_radius": list(coupled.fixed_base)},
+                            "fixed_base_robust_radius": list(coupled.fixed_base),
+                            # reported, not required: the arm's plant at the corners of +-20 % K_L x payload
+                            "mismatch": {name: {"tracking_radius": t, "windup_radius": w} for name, (t, w) in mismatched.items()}},
                 "rate_hz": chain.rate, "primary_rate_hz": chain.primary_rate, "primary_periods": chain.primary_periods,
                 "model_generation_s": model_time,
                 "functions": {s.name: {"instructions": int(s.function.n_instructions())}
