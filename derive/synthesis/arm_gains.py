@@ -35,8 +35,8 @@ from .criteria import Evaluator, SynthesisConfig
 from .loop_types import GainSet
 from .tuning import grid
 
-SCALE_FLOOR = (0.05, 0.1)                  # the search's bounds on s_k and κ_k
-SCALE_CEILING = (1.0, 1.0)
+SCALE_FLOOR = (0.05, 0.1)                  # the search's bounds on s_k and κ_k: down only, so that the noise
+SCALE_CEILING = (1.0, 1.0)                 # and large-signal criteria the segment's own gains meet still hold
 STARTS = (0.0, np.log(0.5), np.log(0.25))  # log s_k of the search's deterministic starts (κ_k = 1)
 WINDUP_HORIZON = 1.0                       # s: a combination with a windup set may grow by e per this, no faster
 MAX_EVALUATIONS = 400                      # per start

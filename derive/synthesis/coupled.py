@@ -3,10 +3,11 @@
 Each segment's gains are synthesized for a fixed base, its distal segments lumped onto its follower as one
 rigid body (derive/targets/chain.py, tuning.py). In the arm neither holds. A segment's base is the previous
 follower, and its distal segments hang on their own strings. At the strings' frequencies the inertia the
-segment's strings move is close to the Schur complement ((M⁻¹)_kk)⁻¹ of the chain's mass matrix, not the
-lumped block M_kk: as little as a tenth of it. C2 still multiplies C1's output by M_kk. On the arm's modes
-the decentralized loop gain is then several times the designed one. Every segment of the sampled arms
-was certified alone, and 16 of 20 arms faulted at rest (results/arm_zoo.json, seed 1).
+segment's strings move is near the Schur complement ((M⁻¹)_kk)⁻¹ of the chain's mass matrix, not the
+lumped block M_kk: on arm_1_4 of seed 1, 0.04 to 0.11 of it. C2 still multiplies C1's output by M_kk, so
+on the arm's modes the decentralized loop gain is several times the designed one. Before this
+certificate, every segment of the 20 sampled arms (seed 1) was certified alone, and 16 of the arms
+faulted at rest (results/arm_zoo.json, before_coupled_certificate).
 
 The model, on X = (x_1 … x_n, z_1 … z_n) with x_k = (θ_k, θ̇_k, θ_s,k, ω_k, [ξ_k]) segment k's plant state and
 z_k = (I_k, e₋₁,k, θ_s,₋₁,k) its controller's, in closed_loop.py's order:
