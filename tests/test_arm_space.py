@@ -69,3 +69,19 @@ def test_arm_zoo_bad_counts_are_one_line_exit_2(tmp_path, argv, key):
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and key in proc.stderr, proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_the_arm_zoo_figure_and_report_section_show_every_arm(tmp_path):
+    """On the committed measurement (results/arm_zoo.json): the figure is drawn and the report's section lists
+    every arm with its status, the summary's counts and the coupled radii of the arms derive chain generated."""
+    import json
+    from validate.report import page
+    from validate.report.zoo_figure import arm_zoo_figure
+    doc = json.loads((ROOT / "results" / "arm_zoo.json").read_text())
+    assert arm_zoo_figure(doc, tmp_path / "zoo_arms.png").stat().st_size > 10_000
+    html = page.write(tmp_path, {"scenarios": {}, "arm_zoo": {**doc, "figure": "zoo_arms.png"}}, {}, []).read_text()
+    for r in doc["rows"]:
+        assert r["name"] in html
+    assert f"{doc['summary']['generated']} generated" in html and "zoo_arms.png" in html
+    generated = [r for r in doc["rows"] if r.get("coupled")]
+    assert generated and all(f"{r['coupled']['tracking_radius']:.6f}"[:6] in html for r in generated)

@@ -174,14 +174,17 @@ def _run_arm_zoo(args: argparse.Namespace, out: Path) -> int:
     finally:
         bar.close()
     out.mkdir(parents=True, exist_ok=True)
+    from .report.zoo_figure import arm_zoo_figure
+    doc["figure"] = arm_zoo_figure(doc, out / "zoo_arms.png").name
     (out / "arms.json").write_text(json.dumps(doc, indent=1) + "\n")
+    page, _ = report.update(out, harness_notes(DriveOptions()), lambda metrics: metrics.update(arm_zoo=doc))
     s = doc["summary"]
     print(f"{'arm':<12} {'status':<10} {'masses (g)':<22} {'tip (mm)':>9}  reason")
     for r in doc["rows"]:
         tip = r["metrics"].get("tip_max_error_mm")
         masses = ", ".join(f"{seg['mass_g']:g}" for seg in r["segments"])
         print(f"{r['name']:<12} {r['status']:<10} {masses:<22} {('-' if tip is None else f'{tip:.3f}'):>9}  {r['reason']}")
-    print(f"wrote {out / 'arms.json'}: {s['arms']} arms of {doc['segments']} segments, {s['generated']} generated, "
+    print(f"wrote {out / 'arms.json'} and {page}: {s['arms']} arms of {doc['segments']} segments, {s['generated']} generated, "
           f"{s['held']} held, {s['refused']} refused, {s['tracebacks']} tracebacks ({doc['wall_time_s']:.0f} s)")
     return 0
 

@@ -74,3 +74,43 @@ def zoo_figure(doc: dict, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def arm_zoo_figure(doc: dict, path: Path) -> Path:
+    """The arm zoo: each arm's tip error on the circle (log scale) against its followers' total mass, by
+    status (refused arms as marks on the lower edge), and the coupled certificate's radius with the
+    segments' own gains against the gains derive chain generated (arms it generated)."""
+    rows = doc["rows"]
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.0, 4.0))
+    styles = {"held": ("tab:green", "o"), "generated": ("tab:orange", "s"), "refused": ("tab:red", "x"),
+              "traceback": ("k", "*")}
+    tips = [r["metrics"].get("tip_max_error_mm") for r in rows]
+    floor = 0.5 * min([t for t in tips if t], default=0.1)
+    for status, (color, marker) in styles.items():
+        sel = [r for r in rows if r["status"] == status]
+        if not sel:
+            continue
+        x = [sum(s["mass_g"] for s in r["segments"]) for r in sel]
+        y = [t if (t := r["metrics"].get("tip_max_error_mm")) else floor for r in sel]
+        label = {"generated": "generated, a goal missed"}.get(status, status)
+        ax.scatter(x, y, c=color, marker=marker, s=24, label=f"{label} ({len(sel)})")
+        coupled = [r["coupled"] for r in sel if r.get("coupled")]
+        if coupled:
+            bx.scatter([c["tracking_radius_alone"] for c in coupled], [c["tracking_radius"] for c in coupled],
+                       c=color, marker=marker, s=24, label=label)
+    goal = doc.get("goals", {}).get("tip_max_error_mm", 2.0)
+    ax.axhline(goal, color="k", ls=":", lw=1, label=f"goal {goal:g} mm")
+    ax.set(xlabel="followers' total mass (g)", ylabel="tip circle: maximum error (mm)", yscale="log",
+           title="tracking (refused arms on the lower edge)")
+    ax.legend(fontsize=7, loc="upper left")
+    bx.axvline(1.0, color="k", lw=0.8)
+    bx.axhline(1.0, color="k", lw=0.8)
+    bx.set(xlabel="coupled spectral radius, the segments' own gains", ylabel="coupled spectral radius, generated",
+           title="the coupled certificate (derive chain)")
+    for a in (ax, bx):
+        a.grid(True, which="both", alpha=0.3)
+    fig.suptitle(f"Arm zoo: {doc['arms']} arms of {doc['segments']} sampled segments, seed {doc['seed']}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
