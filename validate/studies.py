@@ -165,6 +165,7 @@ def run_zoo(args: argparse.Namespace) -> int:
 def _run_arm_zoo(args: argparse.Namespace, out: Path) -> int:
     """``python -m validate zoo --arms N``: arms of sampled joints through derive chain and validate chain."""
     from .experiments import arm_zoo
+    from .report.zoo_figure import arm_zoo_figure
     bar = tqdm(total=args.arms, desc="arms", unit="arm", file=sys.stderr)
     try:
         doc = arm_zoo.arm_zoo(args.space, args.arms, args.seed, out, args.segments, args.scheduler, args.workers,
@@ -174,7 +175,6 @@ def _run_arm_zoo(args: argparse.Namespace, out: Path) -> int:
     finally:
         bar.close()
     out.mkdir(parents=True, exist_ok=True)
-    from .report.zoo_figure import arm_zoo_figure
     doc["figure"] = arm_zoo_figure(doc, out / "zoo_arms.png").name
     (out / "arms.json").write_text(json.dumps(doc, indent=1) + "\n")
     page, _ = report.update(out, harness_notes(DriveOptions()), lambda metrics: metrics.update(arm_zoo=doc))

@@ -173,7 +173,8 @@ class ClosedLoopModel:
         design point (Params.controller_view), not the file's follower: u* ≠ 0 for the nominal plant too."""
         z2 = np.zeros(2)
         pv = self.plant_vector(mis)
-        if mis.adapted or (mis.payload == 1.0 and mis.mass is None and mis.com_z is None and self.p.envelope is None):                              # C2's model is the plant's follower: u* = 0
+        # C2's model is the plant's follower: u* = 0
+        if mis.adapted or (mis.payload == 1.0 and mis.mass is None and mis.com_z is None and self.p.envelope is None):
             return np.array(self._model_alloc(theta0, z2, z2, pv))[:, col]
         g = np.array(self._model_tau(theta0, z2, z2, pv)).ravel()
         d = np.column_stack([np.array(self._model_tau(theta0, z2, e, pv)).ravel() - g for e in np.eye(2)])

@@ -29,6 +29,7 @@ The gains that hold the arm are derive/synthesis/arm_gains.py's.
 
 from __future__ import annotations
 
+import copy
 import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -68,10 +69,23 @@ class CoupledArm:
         self.models = [ClosedLoopModel(p, f) for p, f in zip(self.bundles, functions)]
         if any(p.control.resolved_gains()[1].ki <= 0 or p.control.resolved_gains()[2].ki <= 0 for p in self.bundles):
             raise ValueError("the coupled certificate needs C1's integral action (k_i > 0) in every segment")
+        self._bases: dict = {}         # the controllers' linearisations: the same on any plant (on_plant)
+        self._zrows: dict = {}
+        w = min([half_width] + [reach(m, SynthesisConfig()) for m in self.models])
+        self.poses = poses(n, w)
+        self._build(plant)
+
+    def on_plant(self, plant: ca.Function) -> CoupledArm:
+        """The same segments' controllers, models and poses closed on another chain_plant (a mismatch corner)."""
+        other = copy.copy(self)
+        other._build(plant)
+        return other
+
+    def _build(self, plant: ca.Function) -> None:
+        """The plant's linearisation and the rest equations of the segments' loops closed on ``plant``."""
+        n = self.n
         self._cache: dict = {}
         self._rests: dict = {}
-        self._bases: dict = {}
-        self._zrows: dict = {}
         blocks, cmds, rhs = [], [], []
         for k, p in enumerate(self.bundles):
             velocity = p.control.output == "velocity"
@@ -114,8 +128,6 @@ class CoupledArm:
         res = [at_rest] + [rest_c[k] for k, blk in enumerate(blocks) if len(blk) == 5]
         r = ca.vertcat(*res)
         self._rest_eq = ca.Function("arm_rest", [y, q, gains, onehot], [r, ca.jacobian(r, y), x_rest])
-        w = min([half_width] + [reach(m, SynthesisConfig()) for m in self.models])
-        self.poses = poses(n, w)
 
     def _rest(self, pose: np.ndarray, gains: Sequence[GainSet], cols: Sequence[int]) -> tuple[np.ndarray, list]:
         """(X, [(x_k, z_k)]) at rest at ``pose``: Newton from the segments' own rests at their angles of the
@@ -261,11 +273,11 @@ class CoupledArm:
         """The largest eigenvalue modulus over the poses (all of :attr:`poses` by default) and the columns
         each selection can take there."""
         out = -1.0
+        keep = self._kept(gains)
         for pose in self.poses if poses is None else poses:
             for cols in itertools.product(*self.columns(pose)):
                 try:
                     M = self.matrix(pose, gains, list(cols))
-                    keep = self._kept(gains)
                     out = max(out, float(np.max(np.abs(np.linalg.eigvals(M[np.ix_(keep, keep)])))))
                 except NoEquilibrium:
                     if not np.any(pose):      # straight, the arm rests where its segments do: never excluded

@@ -191,8 +191,7 @@ def generate_chain(chain: ChainParams, out: Path, precision: str = "double",
         coupled = stabilise(arm)
         if not coupled.holds:
             raise SynthesisError(chain.source or chain.name, None, coupled_refusal(coupled, arm.dt))
-        functions = [{s.name: s.function for s in build_functions(b)} for b in bundles]
-        mismatched = {f"K_L x {k:g}, payload x {m:g}": CoupledArm(_corner_plant(chain, k, m), bundles, functions).radii(coupled.sets)
+        mismatched = {f"K_L x {k:g}, payload x {m:g}": arm.on_plant(_corner_plant(chain, k, m)).radii(coupled.sets)
                       for k in MISMATCH for m in MISMATCH}
         bundles = [with_segment_gains(b, g) for b, g in zip(bundles, coupled.sets)]
         primary_specs = chain_fns.build_primary(csx, bundles)
