@@ -79,6 +79,10 @@ def test_sil_equals_python_reference_driven_loop(tuned_file):
     a = runner.run(sc, tuned_file, short=True)
     b = runner.run(sc, tuned_file, short=True, python_controller=True)
     assert a.log.data.shape == b.log.data.shape
+    # The reference sets no observer fields: the loop logs zeros for them, not stack leftovers
+    # (CI once saw 6.9e-310 and -1.7e11 there).
+    for name in ("external_torque_estimate0", "external_torque_estimate1", "contact"):
+        assert not b.log[name].any(), name
     # Same algebra evaluated by CasADi's VM and by its generated C: equal to rounding.
     assert np.allclose(a.log.data, b.log.data, rtol=1e-9, atol=1e-12)
 

@@ -248,6 +248,10 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
     double pending[SIL_MAX_DELAY][3];   /* the commands on their way, oldest at pending_i */
     int pending_i = 0;
 
+    /* A step that leaves a field unwritten (the Python reference sets no observer fields) logs zeros,
+       not the stack's leftovers. */
+    memset(&out, 0, sizeof out);
+
     memset(ring, 0, sizeof(ring));
     memset(pending, 0, sizeof(pending));
     for (k = 0; k < n_steps; ++k) {
