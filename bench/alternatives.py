@@ -12,8 +12,8 @@ import sympy as sp
 from derive import model
 from derive.model import allocation
 from derive.model import symbols as S
-from derive.params import Params
 from derive.model.plant_numbers import motor_stop_angle
+from derive.params import Params
 from validate.loop.plant import PlantConfig
 
 
@@ -29,8 +29,12 @@ class LambdifyModel:
         F = sp.Matrix(allocation.force_matrix_entries(M.jacobian, M.inverse_dynamics, S.f_min, columns=cols))
         dets = [d for _, d in cols]
         self.p = p
-        self._cm = sp.lambdify([th, td, u], [M.inverse_dynamics.xreplace(nums), F.xreplace(nums),
-                                              sp.Matrix(dets).xreplace(nums)], "numpy", cse=True)
+        self._cm = sp.lambdify(
+            [th, td, u],
+            [M.inverse_dynamics.xreplace(nums), F.xreplace(nums), sp.Matrix(dets).xreplace(nums)],
+            "numpy",
+            cse=True,
+        )
         self._lam = sp.lambdify([th], M.string_lengths.xreplace(nums), "numpy", cse=True)
         self._J = sp.lambdify([th], M.jacobian.xreplace(nums), "numpy", cse=True)
         self._D = sp.lambdify([th], M.mass.xreplace(nums), "numpy", cse=True)
@@ -49,8 +53,9 @@ class LambdifyModel:
         raise KeyError(name)
 
 
-def numpy_closed_loop(plant: PlantConfig, lm: LambdifyModel, controller, q, qd, qdd, substeps: int,
-                      theta_s0: np.ndarray) -> np.ndarray:
+def numpy_closed_loop(
+    plant: PlantConfig, lm: LambdifyModel, controller, q, qd, qdd, substeps: int, theta_s0: np.ndarray
+) -> np.ndarray:
     """The closed loop of validate/loop/csrc/sil_loop.c (semi-implicit Euler, drive PI with the
     proportional term implicit, Karnopp friction, eq. 8 limits), written in NumPy.
     Returns the joint angles after each control period."""
@@ -65,14 +70,17 @@ def numpy_closed_loop(plant: PlantConfig, lm: LambdifyModel, controller, q, qd, 
 
     def tensions(th, ts):
         lam = np.array(lm._lam(list(th)), float).ravel()
-        ls = np.sqrt((p.string.unwound_length - p.string.radius * ts) * (p.string.unwound_length + p.string.radius * ts))
+        ls = np.sqrt(
+            (p.string.unwound_length - p.string.radius * ts)
+            * (p.string.unwound_length + p.string.radius * ts)
+        )
         return p.string.stiffness * np.maximum(0.0, lam - ls)
 
     for k in range(len(q)):
         f = tensions(th, ts)
         r = controller.step(q[k], qd[k], qdd[k], th, td, f, ts)
         cmd = r.motor_command
-        for s in range(substeps):
+        for _ in range(substeps):
             f = tensions(th, ts)
             J = np.array(lm._J(list(th)), float)
             D = np.array(lm._D(list(th)), float)

@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-GOALS_MIN = {"make": 5.0, "make_test": 7.0}       # issue 33: cold make on a fresh clone, make test
+GOALS_MIN = {"make": 5.0, "make_test": 7.0}  # issue 33: cold make on a fresh clone, make test
 
 
 def _timed(cmd: list[str], cwd: Path, env: dict, log: Path) -> dict:
@@ -38,8 +38,13 @@ def _timed(cmd: list[str], cwd: Path, env: dict, log: Path) -> dict:
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return {"command": " ".join(cmd), "wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "exit": rc,
-            "load_average_after": [round(v, 2) for v in os.getloadavg()]}
+    return {
+        "command": " ".join(cmd),
+        "wall_s": round(wall, 1),
+        "cpu_s": round(cpu, 1),
+        "exit": rc,
+        "load_average_after": [round(v, 2) for v in os.getloadavg()],
+    }
 
 
 def slowest(log_text: str, n: int = 15) -> list[dict]:
@@ -54,8 +59,9 @@ def measure(venv: Path | None) -> dict:
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     subprocess.run(["git", "clone", "--quiet", str(ROOT), str(clone)], check=True)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=clone, capture_output=True, text=True,
-                            check=True).stdout.strip()
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], cwd=clone, capture_output=True, text=True, check=True
+    ).stdout.strip()
     env = dict(os.environ)
     make = ["make", "--no-print-directory"]
     if venv is not None:
@@ -68,20 +74,30 @@ def measure(venv: Path | None) -> dict:
     load_before = [round(v, 2) for v in os.getloadavg()]
     main = _timed(make, clone, env, work / "make.log")
     test = _timed([*make, "test"], clone, {**env, "PYTEST_ADDOPTS": "--durations=40"}, work / "make-test.log")
-    return {"date": datetime.date.today().isoformat(), "commit": commit, "cores": os.cpu_count(),
-            "venv": "linked (not timed)" if venv is not None else "created by make (timed)",
-            "load_average_before": load_before, "make": main, "make_test": test,
-            "slowest_tests": slowest((work / "make-test.log").read_text()), "goals_min": GOALS_MIN}
+    return {
+        "date": datetime.date.today().isoformat(),
+        "commit": commit,
+        "cores": os.cpu_count(),
+        "venv": "linked (not timed)" if venv is not None else "created by make (timed)",
+        "load_average_before": load_before,
+        "make": main,
+        "make_test": test,
+        "slowest_tests": slowest((work / "make-test.log").read_text()),
+        "goals_min": GOALS_MIN,
+    }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--venv", default=None, help="link this virtual environment into the clone instead of creating one")
+    ap.add_argument(
+        "--venv", default=None, help="link this virtual environment into the clone instead of creating one"
+    )
     ap.add_argument("--out", default=str(ROOT / "bench"))
     args = ap.parse_args()
     m = measure(Path(args.venv) if args.venv else None)
     sys.path.insert(0, str(ROOT))
     from bench.run import markdown
+
     out = Path(args.out)
     path = out / "results.json"
     r = json.loads(path.read_text())
@@ -89,8 +105,10 @@ def main() -> None:
     path.write_text(json.dumps(r, indent=2) + "\n")
     (out / "results.md").write_text(markdown(r))
     for key in ("make", "make_test"):
-        print(f"{m[key]['command']}: {m[key]['wall_s'] / 60:.1f} min wall, {m[key]['cpu_s'] / 60:.1f} min CPU, "
-              f"exit {m[key]['exit']}")
+        print(
+            f"{m[key]['command']}: {m[key]['wall_s'] / 60:.1f} min wall, {m[key]['cpu_s'] / 60:.1f} min CPU, "
+            f"exit {m[key]['exit']}"
+        )
     print(f"wrote {path} and {out / 'results.md'}")
 
 

@@ -64,15 +64,20 @@ def main(argv: list[str] | None = None) -> None:
                         except (ValueError, np.linalg.LinAlgError):
                             continue
                         if a.beyond:
-                            print(f"  zeta_m {zm} zeta {zc} ratio {ratio} k_ps {k:.4g} omega {om:.4g}: "
-                                  f"radius {r:.5f} noise {n:.3g} x release {'kept' if ok else 'lost'}")
+                            print(
+                                f"  zeta_m {zm} zeta {zc} ratio {ratio} k_ps {k:.4g} omega {om:.4g}: radius "
+                                f"{r:.5f} noise {n:.3g} x release {'kept' if ok else 'lost'}"
+                            )
                         if n <= 1 and r < best_small[0]:
                             best_small = (r, k, om)
                         if n <= 1 and ok and r < best_ok[0]:
                             best_ok = (r, k, om)
-                print(f"zeta_m {zm} zeta {zc} ratio {ratio}: within the noise bound least radius "
-                      f"{np.round(best_small, 5).tolist()}, with the release kept {np.round(best_ok, 5).tolist()}",
-                      flush=True)
+                print(
+                    f"zeta_m {zm} zeta {zc} ratio {ratio}: within the noise bound least radius "
+                    f"{np.round(best_small, 5).tolist()}, with the release kept "
+                    f"{np.round(best_ok, 5).tolist()}",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

@@ -23,14 +23,16 @@ from .params.chain import DEFAULT_PRIMARY_RATE, ChainParams
 from .space import DesignSpace, holding_torques, sample, violated
 from .targets.chain import lumped_bodies, lumped_follower
 
-MAX_MASS = 0.25        # kg: the issue's "followers up to 250 g per segment"
-SPACING = 0.06         # m: follower-triangle centroid k to base-triangle centroid k + 1, as params/arm3.toml
-POOL_FACTOR = 40       # joint designs drawn per arm asked for: about 1 in 10 random arms holds its loads
+MAX_MASS = 0.25  # kg: the issue's "followers up to 250 g per segment"
+SPACING = 0.06  # m: follower-triangle centroid k to base-triangle centroid k + 1, as params/arm3.toml
+POOL_FACTOR = 40  # joint designs drawn per arm asked for: about 1 in 10 random arms holds its loads
 
 
 def light_space(space: DesignSpace, max_mass: float = MAX_MASS) -> DesignSpace:
     """The space with follower.mass at most ``max_mass`` (kg)."""
-    ranges = tuple(replace(r, hi=min(r.hi, max_mass)) if r.key == "follower.mass" else r for r in space.ranges)
+    ranges = tuple(
+        replace(r, hi=min(r.hi, max_mass)) if r.key == "follower.mass" else r for r in space.ranges
+    )
     return replace(space, ranges=ranges)
 
 
@@ -46,10 +48,18 @@ def arm_documents(joints: list[dict], name: str, spacing: float = SPACING) -> tu
     """(segment documents, chain document) of an arm of ``joints`` (base to tip), each segment named
     NAME_segK with segment 1's rate and gravity; the chain document names the files ``segK.toml``."""
     rate, gravity = joints[0]["control"]["rate"], joints[0]["follower"]["gravity"]
-    segs = [patched(j, {"name": f"{name}_seg{k + 1}", "control.rate": rate, "follower.gravity": list(gravity)})
-            for k, j in enumerate(joints)]
-    chain = {"name": name, "chain": {"segments": [f"seg{k + 1}.toml" for k in range(len(segs))],
-                                     "spacing": [spacing] * (len(segs) - 1), "primary_rate": primary_rate(rate)}}
+    segs = [
+        patched(j, {"name": f"{name}_seg{k + 1}", "control.rate": rate, "follower.gravity": list(gravity)})
+        for k, j in enumerate(joints)
+    ]
+    chain = {
+        "name": name,
+        "chain": {
+            "segments": [f"seg{k + 1}.toml" for k in range(len(segs))],
+            "spacing": [spacing] * (len(segs) - 1),
+            "primary_rate": primary_rate(rate),
+        },
+    }
     return segs, chain
 
 
@@ -59,10 +69,14 @@ def overloaded(space: DesignSpace, segs: list[dict], name: str, spacing: float =
         params = tuple(parse_as_file(d, f"{name}#seg{k + 1}") for k, d in enumerate(segs))
     except ParamsError as err:
         return f"loader: {err}"
-    chain = ChainParams(name, params, (spacing,) * (len(segs) - 1), tuple(f"seg{k + 1}.toml" for k in range(len(segs))))
+    chain = ChainParams(
+        name, params, (spacing,) * (len(segs) - 1), tuple(f"seg{k + 1}.toml" for k in range(len(segs)))
+    )
     for k, (doc, lumped) in enumerate(zip(segs, lumped_bodies(chain), strict=True)):
         try:
-            p = parse_as_file({**doc, "follower": lumped_follower(doc["follower"], lumped)}, f"{name}#seg{k + 1}")
+            p = parse_as_file(
+                {**doc, "follower": lumped_follower(doc["follower"], lumped)}, f"{name}#seg{k + 1}"
+            )
         except ParamsError as err:
             return f"segment {k + 1}: loader: {err}"
         rule = violated(space, p)
@@ -73,8 +87,9 @@ def overloaded(space: DesignSpace, segs: list[dict], name: str, spacing: float =
     return ""
 
 
-def sample_arms(space: DesignSpace, n: int, seed: int, segments: int = 3, max_mass: float = MAX_MASS,
-                prefix: str = "arm") -> list[tuple[list[dict], dict]]:
+def sample_arms(
+    space: DesignSpace, n: int, seed: int, segments: int = 3, max_mass: float = MAX_MASS, prefix: str = "arm"
+) -> list[tuple[list[dict], dict]]:
     """n arms (segment documents, chain document), named PREFIX_SEED_I: consecutive groups of ``segments``
     joint designs of the light space, an overloaded group skipped (module docstring)."""
     light = light_space(space, max_mass)
@@ -82,10 +97,12 @@ def sample_arms(space: DesignSpace, n: int, seed: int, segments: int = 3, max_ma
     out: list[tuple[list[dict], dict]] = []
     for i in range(0, len(pool) - segments + 1, segments):
         name = f"{prefix}_{seed}_{len(out)}"
-        segs, chain = arm_documents(pool[i:i + segments], name)
+        segs, chain = arm_documents(pool[i : i + segments], name)
         if not overloaded(space, segs, name):
             out.append((segs, chain))
             if len(out) == n:
                 return out
-    raise RuntimeError(f"{space.source}: fewer than {n} arms of {segments} segments hold their loads "
-                       f"in {len(pool)} joint designs")
+    raise RuntimeError(
+        f"{space.source}: fewer than {n} arms of {segments} segments hold their loads in {len(pool)} joint "
+        "designs"
+    )

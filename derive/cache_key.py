@@ -1,10 +1,10 @@
 """Cache keys from everything a generated output depends on.
 
-A cached product (synthesized gains, a generated bundle, the harness's MJCF of a plant) is a pure
-function of its parameter file's content and of the generator: every module of ``derive/`` and
-every template under ``templates/``, and the pinned tools (``pyproject.toml``). Keying a cache on less serves stale results after a change
-in the model (a changed anchor angle once kept cached gains that a fresh search no longer gives),
-so every cache of the project asks this module for its key.
+A cached product (synthesized gains, a generated bundle, the harness's MJCF of a plant) is a pure function of
+its parameter file's content and of the generator: every module of ``derive/`` and every template under
+``templates/``, and the pinned tools (``pyproject.toml``). Keying a cache on less serves stale results after a
+change in the model (a changed anchor angle once kept cached gains that a fresh search no longer gives), so
+every cache of the project asks this module for its key.
 """
 
 from __future__ import annotations
@@ -12,7 +12,8 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from .resources import PACKAGES_PARENT as ROOT, TEMPLATES
+from .resources import PACKAGES_PARENT as ROOT
+from .resources import TEMPLATES
 
 DERIVE = ROOT / "derive"
 
@@ -25,7 +26,8 @@ def generator_sources() -> list[Path]:
 
 
 def generator_digest() -> str:
-    """SHA-256 over the generator's sources (names and bytes): changes with any edit of derive/ or templates/."""
+    """SHA-256 over the generator's sources (names and bytes): changes with any edit of derive/ or
+    templates/."""
     h = hashlib.sha256()
     for src in generator_sources():
         h.update(str(src.relative_to(ROOT)).encode())

@@ -6,22 +6,21 @@ must reduce to zero for ``agrees`` to be true. Where they differ, ``detail``
 gives a numeric counterexample (and the simplified difference where it is
 short) and what the toolchain uses instead. Assumptions are the paper's own:
 rho_1 = rho_2 = 0, diagonal inertia, gravity along -z, Table I symbols left
-symbolic.
+symbolic. The comparison itself is in :mod:`derive.errata_compare`.
 """
 
 from __future__ import annotations
 
 import json
-import random
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Callable
 
 import sympy as sp
 
+from .errata_compare import _compare, _short
 from .model import allocation, comparison, dynamics, kinematics, tsa
-from .model.control_law import deadband
 from .model import symbols as S
+from .model.control_law import deadband
 
 th1, th2 = S.theta
 dth1, dth2 = S.theta_dot
@@ -29,9 +28,14 @@ c1, s1, c2, s2 = sp.cos(th1), sp.sin(th1), sp.cos(th2), sp.sin(th2)
 
 # The paper's special case of the general model.
 PAPER_CASE = {
-    S.rho[0]: 0, S.rho[1]: 0,
-    S.inertia[0, 1]: 0, S.inertia[0, 2]: 0, S.inertia[1, 2]: 0,
-    S.gravity[0]: 0, S.gravity[1]: 0, S.gravity[2]: -S.g,
+    S.rho[0]: 0,
+    S.rho[1]: 0,
+    S.inertia[0, 1]: 0,
+    S.inertia[0, 2]: 0,
+    S.inertia[1, 2]: 0,
+    S.gravity[0]: 0,
+    S.gravity[1]: 0,
+    S.gravity[2]: -S.g,
 }
 
 
@@ -43,75 +47,6 @@ class Verdict:
     detail: str
 
 
-def _free(expr: sp.Basic) -> list[sp.Symbol]:
-    return sorted(expr.free_symbols, key=lambda s: s.name)
-
-
-def _sample(symbols: list[sp.Symbol], rng: random.Random) -> dict[sp.Symbol, float]:
-    """Physically plausible values: angles in (-1, 1) rad, lengths in mm to cm, etc."""
-    point = {}
-    for s in symbols:
-        name = s.name
-        if name.startswith(("theta_", "thetadot", "tau_", "u_")) and name != "theta_s":
-            point[s] = rng.uniform(-1.0, 1.0)
-        elif name == "theta_s":
-            point[s] = rng.uniform(5.0, 100.0)
-        elif name in ("r_s",):
-            point[s] = rng.uniform(1e-4, 3e-4)
-        elif name in ("p",):
-            point[s] = rng.uniform(1e-3, 1e-2)
-        elif name == "n":
-            point[s] = 2
-        elif name == "mu":
-            point[s] = rng.uniform(0.05, 0.3)
-        elif name == "rho_3":
-            point[s] = rng.uniform(-0.02, 0.05)
-        else:
-            point[s] = rng.uniform(0.5, 2.0) * (0.05 if name.startswith(("l_", "r", "d_m", "lambda")) else 1.0)
-    return point
-
-
-def _at(e: sp.Matrix | sp.Expr, point: dict[sp.Symbol, float]) -> sp.Matrix | sp.Expr:
-    """e at a numeric point, in 30-digit arithmetic: the numbers substituted (each shared subexpression
-    evaluated once, unlike evalf(subs=...), which walks the expression as a tree) and evaluated."""
-    return e.xreplace({s: sp.Float(v, 30) for s, v in point.items()}).evalf(30)
-
-
-def _compare(printed: sp.Matrix | sp.Expr, derived: sp.Matrix | sp.Expr,
-             simplifier: Callable[[sp.Expr], sp.Expr] | None = None, points: int = 8,
-             rtol: float = 1e-9) -> tuple[bool, str]:
-    """(agrees, evidence) for printed vs derived."""
-    P = sp.Matrix(printed) if isinstance(printed, (sp.MatrixBase, list)) else sp.Matrix([printed])
-    Dm = sp.Matrix(derived) if isinstance(derived, (sp.MatrixBase, list)) else sp.Matrix([derived])
-    if P.shape != Dm.shape:
-        return False, f"shape {P.shape} printed vs {Dm.shape} derived"
-    diff = P - Dm
-    symbols = _free(P.row_join(Dm))
-    rng = random.Random(20240601)
-    for _ in range(points):
-        pt = _sample(symbols, rng)
-        dn, ref = _at(diff, pt), _at(Dm, pt)
-        scale = max([1e-30] + [abs(complex(v)) for v in ref])
-        worst = max(abs(complex(v)) for v in dn)
-        if worst > rtol * scale:
-            where = ", ".join(f"{k}={float(v):.4g}" for k, v in pt.items())
-            idx = max(range(len(dn)), key=lambda i: abs(complex(dn[i])))
-            return False, (
-                f"numeric counterexample at {where}: element {idx} printed "
-                f"{complex(_at(P[idx], pt)).real:.6g} vs derived {complex(ref[idx]).real:.6g}"
-            )
-    simp = simplifier or (lambda e: sp.simplify(sp.trigsimp(sp.expand(e))))
-    reduced = diff.applyfunc(simp)
-    if all(v == 0 for v in reduced):
-        return True, "symbolic difference simplifies to 0"
-    return False, f"numerically equal at {points} points but the difference did not simplify to 0: {reduced}"
-
-
-def _short(expr: sp.Basic, limit: int = 160) -> str:
-    text = sp.sstr(expr)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
 def _rot_x_printed(a: sp.Expr) -> sp.Matrix:
     c, s = sp.cos(a), sp.sin(a)
     return sp.Matrix([[0, 0, 0, 1], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1]])
@@ -120,19 +55,30 @@ def _rot_x_printed(a: sp.Expr) -> sp.Matrix:
 def check_R2() -> Verdict:
     printed, derived = _rot_x_printed(th2), kinematics.rot_x(th2)
     ok, ev = _compare(printed, derived)
-    detail = (f"{ev}. The printed first row [0 0 0 1] makes R_2 singular (det {sp.simplify(printed.det())}) and adds a "
-              "unit x translation; a rotation about x has first row [1 0 0 0], which the toolchain uses.")
+    detail = (
+        f"{ev}. The printed first row [0 0 0 1] makes R_2 singular (det {sp.simplify(printed.det())}) "
+        "and adds a unit x translation; a rotation about x has first row [1 0 0 0], which the toolchain "
+        "uses."
+    )
     return Verdict("3", "R_2", ok, detail)
 
 
 def _printed_lambda_squares() -> list[sp.Expr]:
     l1, l2, r = S.l1, S.l2, S.r
     q3 = sp.sqrt(3)
-    lam1 = l1**2 + 2*l1*l2*c1*c2 + 2*l1*r*s2*c1 + l2**2 + 2*l2*r*s2 - 2*r**2*c2 + 2*r**2
-    a = l1**2 + 2*l1*l2*c1*c2
-    b = q3*l1*r*s1 - l1*r*s2*c1 + l2**2
-    c = q3*l2*r*s1*c2 - l2*r*s2
-    d = q3*r**2*s1*s2/2 - 3*r**2*c1/2 - r**2*c2/2 + 2*r**2
+    lam1 = (
+        l1**2
+        + 2 * l1 * l2 * c1 * c2
+        + 2 * l1 * r * s2 * c1
+        + l2**2
+        + 2 * l2 * r * s2
+        - 2 * r**2 * c2
+        + 2 * r**2
+    )
+    a = l1**2 + 2 * l1 * l2 * c1 * c2
+    b = q3 * l1 * r * s1 - l1 * r * s2 * c1 + l2**2
+    c = q3 * l2 * r * s1 * c2 - l2 * r * s2
+    d = q3 * r**2 * s1 * s2 / 2 - 3 * r**2 * c1 / 2 - r**2 * c2 / 2 + 2 * r**2
     return [lam1, a + b + c - d, a - b - c + d]
 
 
@@ -143,9 +89,11 @@ def check_lambdas() -> list[Verdict]:
         ok, ev = _compare(printed, derived[n])
         detail = f"radicands compared (both lengths are their positive square roots): {ev}"
         if not ok:
-            detail += (f"; printed - derived radicand = {_short(sp.expand(printed - derived[n]))}. "
-                       f"The toolchain uses the norm of the transform chain's position part, whose radicand is "
-                       f"{_short(sp.expand(derived[n]), 400)}")
+            detail += (
+                f"; printed - derived radicand = {_short(sp.expand(printed - derived[n]))}. "
+                f"The toolchain uses the norm of the transform chain's position part, whose radicand is "
+                f"{_short(sp.expand(derived[n]), 400)}"
+            )
         out.append(Verdict("4", f"lambda_{n + 1}", ok, detail))
     return out
 
@@ -155,7 +103,10 @@ def _paper_dynamics() -> tuple:
     D = dynamics.mass_matrix(fk)
     C = dynamics.coriolis_matrix(D)
     G = dynamics.gravity_vector(fk)
-    sub = lambda M: M.subs(PAPER_CASE)
+
+    def sub(M: sp.Matrix) -> sp.Matrix:
+        return M.subs(PAPER_CASE)
+
     return fk, sub(fk.J_v), sub(fk.J_omega), sub(D), sub(C), sub(G)
 
 
@@ -163,29 +114,41 @@ def check_dynamics() -> list[Verdict]:
     fk, Jv, Jw, D, C, G = _paper_dynamics()
     L = S.l2 + S.rho[2]
     I11, I22, I33, m, g = S.inertia[0, 0], S.inertia[1, 1], S.inertia[2, 2], S.m, S.g
-    Jv_p = sp.Matrix([[L*c1*c2, -L*s1*s2], [0, -L*c2], [-L*s1*c2, -L*s2*c1]])
+    Jv_p = sp.Matrix([[L * c1 * c2, -L * s1 * s2], [0, -L * c2], [-L * s1 * c2, -L * s2 * c1]])
     Jw_p = sp.Matrix([[0, c1], [1, 0], [0, -s1]])
     l2, rho3 = S.l2, S.rho[2]
-    D_p = sp.diag(I22*c2**2 - I33*c2**2 + I33 + l2**2*m*c2**2 + 2*l2*m*rho3*c2**2 + m*rho3**2*c2**2,
-                  I11 + l2**2*m + 2*l2*m*rho3 + m*rho3**2)
-    k = (-I22 + I33 - l2**2*m - 2*l2*m*rho3 - m*rho3**2)
-    C_p = sp.Matrix([[k*sp.sin(2*th2)*dth2**2/2, k*sp.sin(2*th2)*dth1**2/2],
-                     [-k*sp.sin(2*th2)*dth1**2/2, 0]])
-    G_p = sp.Matrix([-g*m*L*s1*c2, -g*m*L*s2*c1])
+    D_p = sp.diag(
+        I22 * c2**2 - I33 * c2**2 + I33 + l2**2 * m * c2**2 + 2 * l2 * m * rho3 * c2**2 + m * rho3**2 * c2**2,
+        I11 + l2**2 * m + 2 * l2 * m * rho3 + m * rho3**2,
+    )
+    k = -I22 + I33 - l2**2 * m - 2 * l2 * m * rho3 - m * rho3**2
+    C_p = sp.Matrix(
+        [
+            [k * sp.sin(2 * th2) * dth2**2 / 2, k * sp.sin(2 * th2) * dth1**2 / 2],
+            [-k * sp.sin(2 * th2) * dth1**2 / 2, 0],
+        ]
+    )
+    G_p = sp.Matrix([-g * m * L * s1 * c2, -g * m * L * s2 * c1])
     out = []
     ok, ev = _compare(Jv_p, Jv)
-    out.append(Verdict("5", "J_v", ok, f"{ev} (J_v = d/dtheta of the centre of mass R_1 R_2 (l_2 + rho_3) e_z)"))
+    out.append(
+        Verdict("5", "J_v", ok, f"{ev} (J_v = d/dtheta of the centre of mass R_1 R_2 (l_2 + rho_3) e_z)")
+    )
     ok, ev = _compare(Jw_p, Jw)
     out.append(Verdict("5", "J_omega", ok, f"{ev} (omega = thetadot_1 e_y + thetadot_2 R_1 e_x)"))
     ok, ev = _compare(D_p, D)
-    out.append(Verdict("5", "D", ok, f"{ev}; the toolchain's D also keeps rho_1, rho_2 and the off-diagonal inertia"))
+    out.append(
+        Verdict("5", "D", ok, f"{ev}; the toolchain's D also keeps rho_1, rho_2 and the off-diagonal inertia")
+    )
     ok, ev = _compare(C_p, C)
     detail = ev
     if not ok:
-        christoffel = C.applyfunc(lambda e: sp.trigsimp(sp.expand(e)))     # = trigsimp(e), 9x faster
-        detail += (f". The derived Christoffel form is C = {_short(christoffel, 300)}: every printed entry "
-                   "carries a squared rate (thetadot_2^2, thetadot_1^2) where the Christoffel sum is linear in the "
-                   "rates, so the printed C thetadot would be cubic in the rates. The toolchain uses the derived C.")
+        christoffel = C.applyfunc(lambda e: sp.trigsimp(sp.expand(e)))  # = trigsimp(e), 9x faster
+        detail += (
+            f". The derived Christoffel form is C = {_short(christoffel, 300)}: every printed entry "
+            "carries a squared rate (thetadot_2^2, thetadot_1^2) where the Christoffel sum is linear in the "
+            "rates, so the printed C thetadot would be cubic in the rates. The toolchain uses the derived C."
+        )
     out.append(Verdict("5", "C", ok, detail))
     ok, ev = _compare(G_p, G)
     out.append(Verdict("5", "G", ok, f"{ev} (G = dP/dtheta, P = -m g . p, gravity (0, 0, -g))"))
@@ -203,53 +166,80 @@ def check_force_matrix() -> Verdict:
         A_minus = A.extract(keep, [0, 1])
         gamma = -(A_minus.T).inv() * (A[i, :].T * fmin + tau)
         cols.append(gamma)
-    printed = sp.Matrix([[fmin, cols[1][0], cols[2][0]],
-                         [cols[0][0], fmin, cols[2][1]],
-                         [cols[0][1], cols[1][1], fmin]])
+    printed = sp.Matrix(
+        [[fmin, cols[1][0], cols[2][0]], [cols[0][0], fmin, cols[2][1]], [cols[0][1], cols[1][1], fmin]]
+    )
     derived = sp.Matrix(allocation.force_matrix_entries(Jg, tau, fmin))
     ok, ev = _compare(printed, derived, simplifier=sp.simplify)
     # Independent property: each derived column produces tau through tau = -J f.
     resid = (-Jg * derived[:, 0] - tau).applyfunc(sp.simplify)
-    detail = (f"{ev}, for a generic 2x3 J_Lambda. The printed J_Lambda is 2x3 with rows theta_i, yet gamma(i) "
-              f"removes 'row i' for i = 1..3: the rows meant are the strings', i.e. rows of J_Lambda^T; read so, with "
-              f"tau = -J_Lambda f, the printed form equals the derivation (residual -J f - tau of column 1 = "
-              f"{list(resid)}).")
+    detail = (
+        f"{ev}, for a generic 2x3 J_Lambda. The printed J_Lambda is 2x3 with rows theta_i, yet gamma(i) "
+        f"removes 'row i' for i = 1..3: the rows meant are the strings', i.e. rows of J_Lambda^T; read so, "
+        f"with tau = -J_Lambda f, the printed form equals the derivation (residual -J f - tau of column 1 = "
+        f"{list(resid)})."
+    )
     return Verdict("6", "F", ok, detail)
 
 
 def check_tsa() -> list[Verdict]:
-    theta_lit = sp.Symbol("theta", real=True)   # the printed numerator's bare theta
+    theta_lit = sp.Symbol("theta", real=True)  # the printed numerator's bare theta
     lu, rs, ts = S.l_u, S.r_s, S.theta_s
     out = []
-    ok, ev = _compare(sp.sqrt(lu**2 - ts**2*rs**2), tsa.string_length())
-    out.append(Verdict("1", "l_s", ok, f"{ev} (helix: l_s = N q, l_u = N sqrt(q^2 + (2 pi r_s)^2), N = theta_s/2pi)"))
+    ok, ev = _compare(sp.sqrt(lu**2 - ts**2 * rs**2), tsa.string_length())
+    out.append(
+        Verdict("1", "l_s", ok, f"{ev} (helix: l_s = N q, l_u = N sqrt(q^2 + (2 pi r_s)^2), N = theta_s/2pi)")
+    )
 
     l_min, theta_max = tsa.stroke_limit()
-    printed_lmin = lu / sp.sqrt(sp.pi**2/2 + 1)
+    printed_lmin = lu / sp.sqrt(sp.pi**2 / 2 + 1)
     derived2 = l_min.subs(S.n_strings, 2)
     ok, ev = _compare(printed_lmin, derived2)
-    out.append(Verdict("2", "l_min", ok, (
-        f"{ev}. From the pitch condition q >= 2 n r_s with q = 2 pi l_s/theta_s and eq. 1: "
-        f"l_min = {sp.sstr(l_min)}; for n = 2, l_min/l_u = 1/sqrt(1 + pi^2/4) = {float(derived2 / lu):.4f}, "
-        f"while the printed 1/sqrt(pi^2/2 + 1) = {float(printed_lmin / lu):.4f} and the text's 'approx. 0.46' "
-        f"matches neither. The toolchain uses the derived l_min (motor angle {sp.sstr(theta_max)})."
-    )))
+    out.append(
+        Verdict(
+            "2",
+            "l_min",
+            ok,
+            (
+                f"{ev}. From the pitch condition q >= 2 n r_s with q = 2 pi l_s/theta_s and eq. 1: "
+                f"l_min = {sp.sstr(l_min)}; for n = 2, l_min/l_u = 1/sqrt(1 + pi^2/4) = "
+                f"{float(derived2 / lu):.4f}, while the printed 1/sqrt(pi^2/2 + 1) = "
+                f"{float(printed_lmin / lu):.4f} and the text's 'approx. 0.46' matches neither. The "
+                f"toolchain uses the derived l_min (motor angle {sp.sstr(theta_max)})."
+            ),
+        )
+    )
 
     printed_h = theta_lit * rs**2 / sp.sqrt(lu**2 - ts**2 * rs**2)
     ok, ev = _compare(printed_h, tsa.transmission())
     ok_fixed, _ = _compare(printed_h.subs(theta_lit, ts), tsa.transmission())
-    out.append(Verdict("7", "h", ok, (
-        f"{ev}. The numerator's bare theta (the joint angle's symbol) must be theta_s: with theta -> theta_s the "
-        f"printed h {'equals' if ok_fixed else 'still differs from'} -d l_s/d theta_s, which the toolchain uses."
-    )))
+    out.append(
+        Verdict(
+            "7",
+            "h",
+            ok,
+            (
+                f"{ev}. The numerator's bare theta (the joint angle's symbol) must be theta_s: with "
+                f"theta -> theta_s the printed h {'equals' if ok_fixed else 'still differs from'} "
+                f"-d l_s/d theta_s, which the toolchain uses."
+            ),
+        )
+    )
 
     lam = sp.Symbol("lambda_n", positive=True)
-    ok, ev = _compare(lam - sp.sqrt(lu**2 - ts**2*rs**2), tsa.elongation(ts, lam))
-    out.append(Verdict("7", "k", ok, (
-        f"{ev}. But eq. 7 feeds this unsaturated k into the motor's load torque K_L h k, so a slack string "
-        f"(k < 0) would push the motor; the plant uses the saturated tension K_L max(0, k) in both the load torque "
-        f"and the output."
-    )))
+    ok, ev = _compare(lam - sp.sqrt(lu**2 - ts**2 * rs**2), tsa.elongation(ts, lam))
+    out.append(
+        Verdict(
+            "7",
+            "k",
+            ok,
+            (
+                f"{ev}. But eq. 7 feeds this unsaturated k into the motor's load torque K_L h k, so a slack "
+                f"string (k < 0) would push the motor; the plant uses the saturated tension K_L max(0, k) in "
+                f"both the load torque and the output."
+            ),
+        )
+    )
     return out
 
 
@@ -273,12 +263,19 @@ def check_deadband() -> Verdict:
                 mismatches.append((h, w, _deadband_printed(w, h), deadband(w, b, h)))
     ok = not mismatches
     ex = mismatches[len(mismatches) // 2] if mismatches else None
-    detail = ("printed cases compared with the intended compensator on a grid of omega in [-15, 15], h in {0, 2.5, 5, 10}: "
-              + (f"{len(mismatches)} mismatches, e.g. h = {ex[0]}, omega = {ex[1]}: printed {ex[2]}, intended {ex[3]}. "
-                 if ex else "no mismatch. ")
-              + "For h in [0, 10] the printed case '10 <= omega < h' is empty and 'h <= omega <= -h' holds only at "
-                "h = omega = 0, so as printed the compensator never acts. The toolchain uses, with dead zone b and "
-                "threshold h: b if h <= c < b, -b if -b < c <= -h, 0 if -h < c < h, c otherwise.")
+    detail = (
+        "printed cases compared with the intended compensator on a grid of omega in [-15, 15], "
+        "h in {0, 2.5, 5, 10}: "
+        + (
+            f"{len(mismatches)} mismatches, e.g. h = {ex[0]}, omega = {ex[1]}: printed {ex[2]}, "
+            f"intended {ex[3]}. "
+            if ex
+            else "no mismatch. "
+        )
+        + "For h in [0, 10] the printed case '10 <= omega < h' is empty and 'h <= omega <= -h' holds only at "
+        "h = omega = 0, so as printed the compensator never acts. The toolchain uses, with dead zone b and "
+        "threshold h: b if h <= c < b, -b if -b < c <= -h, 0 if -h < c < h, c otherwise."
+    )
     return Verdict("12", "deadband", ok, detail)
 
 
@@ -286,28 +283,50 @@ def check_performance() -> list[Verdict]:
     lu, rs, p = S.l_u, S.r_s, S.contraction
     tmax, wmax = tsa.tau_max, tsa.omega_max
     out = []
-    printed_f = sp.sqrt((lu - p)**2) / (rs * sp.sqrt(p * (2*lu - p))) * tmax
+    printed_f = sp.sqrt((lu - p) ** 2) / (rs * sp.sqrt(p * (2 * lu - p))) * tmax
     ok, ev = _compare(printed_f, tsa.max_force(p))
-    out.append(Verdict("13", "f_max_tsa", ok, f"{ev} (+ branch; f(p) = 1/h(k^-1(p)), k^-1(p) = sqrt(p(2 l_u - p))/r_s)"))
-    printed_pd = wmax * rs * sp.sqrt(p * (2*lu - p)) / sp.sqrt((lu - p)**2)
+    out.append(
+        Verdict(
+            "13", "f_max_tsa", ok, f"{ev} (+ branch; f(p) = 1/h(k^-1(p)), k^-1(p) = sqrt(p(2 l_u - p))/r_s)"
+        )
+    )
+    printed_pd = wmax * rs * sp.sqrt(p * (2 * lu - p)) / sp.sqrt((lu - p) ** 2)
     ok, ev = _compare(printed_pd, tsa.max_stroke_velocity(p))
     out.append(Verdict("14", "p_dot_tsa", ok, f"{ev} (+ branch; p_dot = h(k^-1(p)) thetadot)"))
     dm, lead, mu = comparison.d_m, comparison.lead, comparison.mu
-    printed_ls = 2*tmax*(sp.pi*dm - lead*mu) / (dm * (lead + sp.pi*dm*mu))
+    printed_ls = 2 * tmax * (sp.pi * dm - lead * mu) / (dm * (lead + sp.pi * dm * mu))
     ok, ev = _compare(printed_ls, comparison.leadscrew_max_force())
-    out.append(Verdict("15", "f_max_leadscrew", ok, f"{ev} (force balance on the thread, lead angle tan a = lead/(pi d_m))"))
-    ok, ev = _compare(lead * wmax / (2*sp.pi), comparison.leadscrew_max_velocity())
+    out.append(
+        Verdict(
+            "15",
+            "f_max_leadscrew",
+            ok,
+            f"{ev} (force balance on the thread, lead angle tan a = lead/(pi d_m))",
+        )
+    )
+    ok, ev = _compare(lead * wmax / (2 * sp.pi), comparison.leadscrew_max_velocity())
     out.append(Verdict("16", "p_dot_leadscrew", ok, ev))
     ok, ev = _compare(tmax / sp.sqrt(S.l2**2 + S.r**2), comparison.direct_drive_max_force())
-    out.append(Verdict("17", "f_max_direct", ok, f"{ev} (lever arm = pivot to follower anchor from the transform chain)"))
+    out.append(
+        Verdict(
+            "17", "f_max_direct", ok, f"{ev} (lever arm = pivot to follower anchor from the transform chain)"
+        )
+    )
     ok, ev = _compare(wmax * sp.sqrt(S.l2**2 + S.r**2), comparison.direct_drive_max_velocity())
     out.append(Verdict("18", "p_dot_direct", ok, ev))
     return out
 
 
 def all_verdicts() -> list[Verdict]:
-    return [check_R2(), *check_lambdas(), *check_dynamics(), check_force_matrix(), *check_tsa(),
-            check_deadband(), *check_performance()]
+    return [
+        check_R2(),
+        *check_lambdas(),
+        *check_dynamics(),
+        check_force_matrix(),
+        *check_tsa(),
+        check_deadband(),
+        *check_performance(),
+    ]
 
 
 def to_markdown(verdicts: list[Verdict]) -> str:
@@ -316,8 +335,9 @@ def to_markdown(verdicts: list[Verdict]) -> str:
         "# Errata: the paper's printed closed forms checked against the derivation",
         "",
         "Each printed form was transcribed literally and compared with the toolchain's derivation under the "
-        "paper's own assumptions (rho_1 = rho_2 = 0, diagonal inertia, gravity along -z, Table I symbols symbolic): "
-        "numerically at seeded random points, then symbolically (the difference must simplify to 0).",
+        "paper's own assumptions (rho_1 = rho_2 = 0, diagonal inertia, gravity along -z, Table I symbols "
+        "symbolic): numerically at seeded random points, then symbolically (the difference must simplify "
+        "to 0).",
         "",
         f"{sum(v.agrees for v in verdicts)} of {len(verdicts)} agree.",
         "",
@@ -325,7 +345,10 @@ def to_markdown(verdicts: list[Verdict]) -> str:
         "|---|---|---|---|",
     ]
     for v in verdicts:
-        lines.append(f"| {v.equation} | `{v.quantity}` | {'yes' if v.agrees else '**no**'} | {v.detail.replace('|', '/')} |")
+        lines.append(
+            f"| {v.equation} | `{v.quantity}` | {'yes' if v.agrees else '**no**'} "
+            f"| {v.detail.replace('|', '/')} |"
+        )
     return "\n".join(lines) + "\n"
 
 

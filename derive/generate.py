@@ -20,7 +20,8 @@ from .codegen.config import CodegenConfig
 from .functions import build_by_kind
 from .params import Params
 from .staging import move_into, staged
-from .synthesis.certificate import certify, write as write_certificate
+from .synthesis.certificate import certify
+from .synthesis.certificate import write as write_certificate
 from .synthesis.resolve import resolve
 from .targets.registry import TARGETS
 from .targets.target import Inputs, Target
@@ -33,13 +34,14 @@ def prepare(p: Params, cfg: CodegenConfig = CodegenConfig()) -> tuple[Inputs, di
     certificate, computed once."""
     by_kind = build_by_kind(p)
     functions = {s.name: s.function for kind in by_kind.values() for s in kind}
-    p = resolve(p, functions)                           # control.gains = "auto": synthesized here
+    p = resolve(p, functions)  # control.gains = "auto": synthesized here
     cert = certify(p, functions)
     return Inputs(p, cfg.precision, by_kind), cert
 
 
-def generate(p: Params, out: Path, cfg: CodegenConfig = CodegenConfig(),
-             targets: tuple[Target, ...] = TARGETS) -> list[Path]:
+def generate(
+    p: Params, out: Path, cfg: CodegenConfig = CodegenConfig(), targets: tuple[Target, ...] = TARGETS
+) -> list[Path]:
     """Write OUT/stability.json and each target's OUT/<subfolder>/ (by default every registered one:
     c/, plant/, python/) atomically; returns the paths written."""
     inputs, cert = prepare(p, cfg)
@@ -49,6 +51,6 @@ def generate(p: Params, out: Path, cfg: CodegenConfig = CodegenConfig(),
         inputs = Inputs(inputs.params, inputs.precision, inputs.by_kind, stability)
         for t in targets:
             t.write(inputs, staging / t.subfolder)
-        for stale in Path(out).glob(".stamp-*"):      # make's stamp named what was there before
+        for stale in Path(out).glob(".stamp-*"):  # make's stamp named what was there before
             stale.unlink()
         return move_into(staging, Path(out), [CERTIFICATE, *(t.subfolder for t in targets)])

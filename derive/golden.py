@@ -25,13 +25,17 @@ DIFF_LINES = 40
 
 def ignored(rel: Path) -> bool:
     """True for a path (relative to the compared root) that the check does not compare."""
-    return (rel.name.startswith(IGNORED_PREFIXES) or rel.suffix in IGNORED_SUFFIXES
-            or any(part in IGNORED_DIRS for part in rel.parts))
+    return (
+        rel.name.startswith(IGNORED_PREFIXES)
+        or rel.suffix in IGNORED_SUFFIXES
+        or any(part in IGNORED_DIRS for part in rel.parts)
+    )
 
 
 def _files(root: Path) -> set[str]:
-    return {str(f.relative_to(root)) for f in root.rglob("*")
-            if f.is_file() and not ignored(f.relative_to(root))}
+    return {
+        str(f.relative_to(root)) for f in root.rglob("*") if f.is_file() and not ignored(f.relative_to(root))
+    }
 
 
 def compare(golden: Path, fresh: Path) -> list[str]:
@@ -47,8 +51,16 @@ def compare(golden: Path, fresh: Path) -> list[str]:
         if a == b:
             continue
         try:
-            diff = list(difflib.unified_diff(a.decode().splitlines(), b.decode().splitlines(),
-                                             f"{golden / name} (committed)", f"{name} (fresh)", lineterm="", n=1))
+            diff = list(
+                difflib.unified_diff(
+                    a.decode().splitlines(),
+                    b.decode().splitlines(),
+                    f"{golden / name} (committed)",
+                    f"{name} (fresh)",
+                    lineterm="",
+                    n=1,
+                )
+            )
         except UnicodeDecodeError:
             diff = ["(binary files differ)"]
         more = f"\n... {len(diff) - DIFF_LINES} more diff lines" if len(diff) > DIFF_LINES else ""

@@ -12,12 +12,14 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-PACKAGES_PARENT = Path(__file__).resolve().parent.parent     # the checkout, or site-packages
+PACKAGES_PARENT = Path(__file__).resolve().parent.parent  # the checkout, or site-packages
 
 
 def is_checkout(root: Path = PACKAGES_PARENT) -> bool:
     """True where ``root`` is the repository (its templates and pyproject.toml beside derive/)."""
-    return (root / "templates").is_dir() and (root / "pyproject.toml").is_file() and (root / "derive").is_dir()
+    return (
+        (root / "templates").is_dir() and (root / "pyproject.toml").is_file() and (root / "derive").is_dir()
+    )
 
 
 CHECKOUT = is_checkout()

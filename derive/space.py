@@ -18,9 +18,9 @@ skipped, so a seed always gives the same designs.
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable
 import math
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -34,7 +34,7 @@ SPACE_FILE = PARAMS / "space.toml"
 GRAVITY = 9.81
 DERIVED_KEYS = ("unwound_margin", "com_lateral", "com_axial", "box_side", "gravity_tilt_deg")
 CONSTRAINT_KEYS = ("max_rest_stretch", "min_rest_twist", "min_reach")
-SAMPLE_BATCH = 64          # candidates per Latin hypercube draw
+SAMPLE_BATCH = 64  # candidates per Latin hypercube draw
 
 
 @dataclass(frozen=True)
@@ -78,13 +78,26 @@ def _bad(key: str, value: object, expected: str, source: str) -> ParamsError:
 def _range(key: str, v: list, source: str) -> Range:
     if isinstance(v, list) and v and all(isinstance(x, str) for x in v):
         return Range(key, choices=tuple(v))
-    if isinstance(v, list) and v and all(isinstance(x, int) and not isinstance(x, bool) for x in v) and len(v) != 2:
+    if (
+        isinstance(v, list)
+        and v
+        and all(isinstance(x, int) and not isinstance(x, bool) for x in v)
+        and len(v) != 2
+    ):
         return Range(key, choices=tuple(v))
-    ok = (isinstance(v, list) and len(v) in (2, 3) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                           for x in v[:2]) and (len(v) == 2 or v[2] == "log"))
+    ok = (
+        isinstance(v, list)
+        and len(v) in (2, 3)
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v[:2])
+        and (len(v) == 2 or v[2] == "log")
+    )
     if not ok or not v[0] <= v[1] or (len(v) == 3 and v[0] <= 0):
-        raise _bad(f"ranges.{key}", v, '[min, max] with min <= max, [min, max, "log"] with 0 < min, or a list '
-                   "of choices", source)
+        raise _bad(
+            f"ranges.{key}",
+            v,
+            '[min, max] with min <= max, [min, max, "log"] with 0 < min, or a list of choices',
+            source,
+        )
     if all(isinstance(x, int) for x in v[:2]) and len(v) == 2 and key == "string.count":
         return Range(key, choices=tuple(range(int(v[0]), int(v[1]) + 1)))
     return Range(key, float(v[0]), float(v[1]), len(v) == 3)
@@ -104,12 +117,17 @@ def load_space(path: str | Path = SPACE_FILE) -> DesignSpace:
     if not isinstance(doc.get("base"), str):
         raise _bad("base", doc.get("base"), "the path of a parameter file", source)
     base_path = Path(doc["base"]) if Path(doc["base"]).is_absolute() else data_path(doc["base"])
-    base = load(base_path).raw                                       # one line on a bad base file
+    base = load(base_path).raw  # one line on a bad base file
     ranges = tuple(_range(k, v, source) for k, v in doc.get("ranges", {}).items())
     derived = {}
     for key in DERIVED_KEYS:
         v = doc.get("derived", {}).get(key)
-        if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, (int, float)) for x in v) and v[0] <= v[1]):
+        if not (
+            isinstance(v, list)
+            and len(v) == 2
+            and all(isinstance(x, (int, float)) for x in v)
+            and v[0] <= v[1]
+        ):
             raise _bad(f"derived.{key}", v, "[min, max] with min <= max", source)
         derived[key] = (float(v[0]), float(v[1]))
     constraints = {}
@@ -121,37 +139,68 @@ def load_space(path: str | Path = SPACE_FILE) -> DesignSpace:
     for section in doc.get("derived", {}), doc.get("constraints", {}):
         for key in section:
             if key not in DERIVED_KEYS + CONSTRAINT_KEYS:
-                raise _bad(key, section[key], f"no such key (known: {', '.join(DERIVED_KEYS + CONSTRAINT_KEYS)})", source)
+                raise _bad(
+                    key,
+                    section[key],
+                    f"no such key (known: {', '.join(DERIVED_KEYS + CONSTRAINT_KEYS)})",
+                    source,
+                )
     space = DesignSpace(source, hashlib.sha256(data).hexdigest(), base, ranges, derived, constraints)
-    for u in (0.0, 0.999999):           # every key must exist in a parameter file and take its values' type
+    for u in (0.0, 0.999999):  # every key must exist in a parameter file and take its values' type
         doc = design_document(space, np.full(space.dimensions, u), "space_check")
         try:
             parse(doc, source)
         except ParamsError as err:
-            if err.key.split("[")[0] in {r.key for r in ranges} or "no such key" in str(err) or "integer" in str(err):
-                raise _bad(f"ranges.{err.key}", err.value, f"a range the parameter files accept ({err.expected})",
-                           source) from None
+            if (
+                err.key.split("[")[0] in {r.key for r in ranges}
+                or "no such key" in str(err)
+                or "integer" in str(err)
+            ):
+                raise _bad(
+                    f"ranges.{err.key}",
+                    err.value,
+                    f"a range the parameter files accept ({err.expected})",
+                    source,
+                ) from None
     return space
 
 
 def _rotation(u: np.ndarray) -> np.ndarray:
     """A rotation matrix uniformly distributed on SO(3) from three uniforms (Shoemake's quaternion)."""
     a, b, c = u
-    q = np.array([math.sqrt(1 - a) * math.sin(2 * math.pi * b), math.sqrt(1 - a) * math.cos(2 * math.pi * b),
-                  math.sqrt(a) * math.sin(2 * math.pi * c), math.sqrt(a) * math.cos(2 * math.pi * c)])
+    q = np.array(
+        [
+            math.sqrt(1 - a) * math.sin(2 * math.pi * b),
+            math.sqrt(1 - a) * math.cos(2 * math.pi * b),
+            math.sqrt(a) * math.sin(2 * math.pi * c),
+            math.sqrt(a) * math.cos(2 * math.pi * c),
+        ]
+    )
     x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def design_document(space: DesignSpace, u: np.ndarray, name: str) -> dict:
     """The parameter document of one row u ∈ [0, 1)^dimensions of the sample."""
     values = {r.key: r.value(float(u[i])) for i, r in enumerate(space.ranges)}
-    doc = patched(space.base, {"name": name, "control.gains": "auto",
-                               **{key: float(f"{v:.4g}") if isinstance(v, float) else v      # numbers a person can read
-                                  for key, v in values.items()}},
-                  remove=("control.kps", "control.kw", "control.windup", "control.tracking"))
+    doc = patched(
+        space.base,
+        {
+            "name": name,
+            "control.gains": "auto",
+            **{
+                key: float(f"{v:.4g}") if isinstance(v, float) else v  # numbers a person can read
+                for key, v in values.items()
+            },
+        },
+        remove=("control.kps", "control.kw", "control.windup", "control.tracking"),
+    )
     k = len(space.ranges)
     lin = lambda key, x: space.derived[key][0] + x * (space.derived[key][1] - space.derived[key][0])  # noqa: E731
     us = [float(x) for x in u]
@@ -160,7 +209,7 @@ def design_document(space: DesignSpace, u: np.ndarray, name: str) -> dict:
     sides = [lin("box_side", us[k + 4 + i]) for i in range(3)]
     tilt = math.radians(lin("gravity_tilt_deg", us[k + 7]))
     azimuth = 2 * math.pi * us[k + 8]
-    rot = _rotation(np.array(us[k + 9:k + 12]))
+    rot = _rotation(np.array(us[k + 9 : k + 12]))
     g, s = doc["geometry"], doc["string"]
     working = g["l1"] + g["l2"] - s["f_min"] / s["stiffness"]
     s["unwound_length"] = round(working * (1 + margin), 9)
@@ -170,11 +219,15 @@ def design_document(space: DesignSpace, u: np.ndarray, name: str) -> dict:
     inertia = rot @ principal @ rot.T
     inertia = (inertia + inertia.T) / 2
     doc["follower"]["inertia"] = [[float(f"{v:.6g}") for v in row] for row in inertia]
-    doc["follower"]["inertia"] = [[doc["follower"]["inertia"][min(i, j)][max(i, j)] for j in range(3)] for i in range(3)]
+    doc["follower"]["inertia"] = [
+        [doc["follower"]["inertia"][min(i, j)][max(i, j)] for j in range(3)] for i in range(3)
+    ]
     doc["follower"]["com"] = [round(cx, 6), round(cy, 6), round(cz, 6)]
-    doc["follower"]["gravity"] = [round(GRAVITY * math.sin(tilt) * math.cos(azimuth), 6),
-                                  round(GRAVITY * math.sin(tilt) * math.sin(azimuth), 6),
-                                  round(-GRAVITY * math.cos(tilt), 6)]
+    doc["follower"]["gravity"] = [
+        round(GRAVITY * math.sin(tilt) * math.cos(azimuth), 6),
+        round(GRAVITY * math.sin(tilt) * math.sin(azimuth), 6),
+        round(-GRAVITY * math.cos(tilt), 6),
+    ]
     return doc
 
 
@@ -187,6 +240,7 @@ def _rest_model() -> Callable[..., tuple]:
     from .model import symbols as S
     from .model.dynamics import follower_kinematics, gravity_vector
     from .model.kinematics import jacobian, string_lengths
+
     lam = string_lengths()
     args = (S.theta[0], S.theta[1], S.l1, S.l2, S.r, S.m, *S.rho, *S.gravity)
     return sp.lambdify(args, [lam, jacobian(lam), gravity_vector(follower_kinematics())], "numpy")
@@ -196,6 +250,7 @@ def rest_tensions(p: Params, theta: tuple[float, float]) -> tuple[np.ndarray, np
     """(λ(θ), the allocation's tensions that hold the follower at rest at θ: eq. 6, τ = G(θ), the selected
     column; NaN when no column is admissible)."""
     from .model.allocation import force_matrix_entries, select_column
+
     g, fo = p.geometry, p.follower
     lam, jac, grav = _rest_model()(theta[0], theta[1], g.l1, g.l2, g.r, fo.mass, *fo.com, *fo.gravity)
     lam, jac, tau = np.array(lam, float).ravel(), np.array(jac, float), np.array(grav, float).ravel()
@@ -205,7 +260,8 @@ def rest_tensions(p: Params, theta: tuple[float, float]) -> tuple[np.ndarray, np
 
 
 def rest_lengths(p: Params, theta: tuple[float, float]) -> np.ndarray:
-    """The string lengths l_s = λ − f/K_L that hold the follower at rest at θ with the allocation's tensions."""
+    """The string lengths l_s = λ − f/K_L that hold the follower at rest at θ with the allocation's
+    tensions."""
     lam, f = rest_tensions(p, theta)
     return lam - f / p.string.stiffness
 
@@ -216,6 +272,7 @@ def _transmission_at_length() -> Callable[..., float]:
 
     from .model import symbols as S
     from .model.tsa import transmission_at_length
+
     return sp.lambdify((S.l_s, S.l_u, S.r_s), transmission_at_length(), "numpy")
 
 
@@ -257,7 +314,7 @@ def sample(space: DesignSpace, n: int, seed: int, prefix: str = "zoo") -> list[d
     from scipy.stats import qmc
 
     out: list[dict] = []
-    batch, drawn = SAMPLE_BATCH, 0                # fixed: the first k designs are the same for every n >= k
+    batch, drawn = SAMPLE_BATCH, 0  # fixed: the first k designs are the same for every n >= k
     while len(out) < n:
         u = qmc.LatinHypercube(d=space.dimensions, seed=seed + 7919 * drawn).random(batch)
         drawn += 1
@@ -273,5 +330,7 @@ def sample(space: DesignSpace, n: int, seed: int, prefix: str = "zoo") -> list[d
             if len(out) == n:
                 break
         if drawn > 50 + n // 8:
-            raise RuntimeError(f"{space.source}: fewer than {n} designs pass the constraints in {drawn * batch} draws")
+            raise RuntimeError(
+                f"{space.source}: fewer than {n} designs pass the constraints in {drawn * batch} draws"
+            )
     return out

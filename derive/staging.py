@@ -56,7 +56,9 @@ def check_output(out: Path | str, option: str = "--out", kind: str = "folder") -
     try:
         probe = tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=str(base))
     except OSError as err:
-        raise OutputError(f"{option} = {str(out)!r}: cannot write in {str(base)!r} ({err.strerror})") from None
+        raise OutputError(
+            f"{option} = {str(out)!r}: cannot write in {str(base)!r} ({err.strerror})"
+        ) from None
     os.rmdir(probe)
 
 
@@ -69,6 +71,7 @@ def _sigterm_as_exit() -> Iterator[None]:
 
     def _exit(signum: int, frame: object) -> None:  # noqa: ARG001 -- the signal handler's signature
         raise SystemExit(128 + signum)
+
     previous = signal.signal(signal.SIGTERM, _exit)
     try:
         yield
@@ -97,7 +100,7 @@ def move_into(staging: Path, out: Path, names: list[str] | None = None) -> list[
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-    for name in (sorted(c.name for c in staging.iterdir()) if names is None else names):
+    for name in sorted(c.name for c in staging.iterdir()) if names is None else names:
         source, target = staging / name, out / name
         if target.is_dir() and source.is_dir():
             aside = staging / f".old-{name}"

@@ -5,10 +5,10 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-import derive  # noqa: F401 -- before NumPy: one BLAS thread per process (derive/__init__.py), inherited by the workers
 import numpy as np
 import pytest
 
+import derive  # noqa: F401 -- before NumPy: one BLAS thread per process (derive/__init__.py), inherited by the workers
 from derive.params import dump_params, patched
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,12 +37,22 @@ DELETE = _DELETE
 # general centre of mass and a full inertia tensor (what the paper drops).
 GEOMETRIES = {
     "paper": {},
-    "offset": {"geometry.l2": 0.012, "geometry.r": 0.010, "geometry.l1": 0.035, "follower.com": [0.0, 0.0, 0.02],
-               "string.unwound_length": 0.05},
-    "general": {"geometry.l2": 0.02, "geometry.r": 0.005, "geometry.l1": 0.03,
-                "follower.com": [0.003, -0.002, 0.015],
-                "follower.inertia": [[4e-5, 2e-6, -1e-6], [2e-6, 3e-5, 3e-6], [-1e-6, 3e-6, 2e-5]],
-                "follower.gravity": [0.5, -0.3, -9.7], "string.unwound_length": 0.055},
+    "offset": {
+        "geometry.l2": 0.012,
+        "geometry.r": 0.010,
+        "geometry.l1": 0.035,
+        "follower.com": [0.0, 0.0, 0.02],
+        "string.unwound_length": 0.05,
+    },
+    "general": {
+        "geometry.l2": 0.02,
+        "geometry.r": 0.005,
+        "geometry.l1": 0.03,
+        "follower.com": [0.003, -0.002, 0.015],
+        "follower.inertia": [[4e-5, 2e-6, -1e-6], [2e-6, 3e-5, 3e-6], [-1e-6, 3e-6, 2e-5]],
+        "follower.gravity": [0.5, -0.3, -9.7],
+        "string.unwound_length": 0.055,
+    },
 }
 MASS_FILES = ["mass_none", "mass_plus100", "mass_plus200", "mass_plus300"]
 
@@ -83,9 +93,12 @@ def pytest_sessionfinish(session, exitstatus):
     """With TSA_NO_SKIPS=1 (set by .ci/run) a skipped test fails the run: in CI every tool is installed,
     so a skip means a missing install step, not a missing tool."""
     import os
+
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
     skipped = reporter.stats.get("skipped", []) if reporter else []
     if os.environ.get("TSA_NO_SKIPS") == "1" and skipped:
         for rep in skipped:
-            reporter.write_line(f"SKIPPED in CI (TSA_NO_SKIPS=1): {rep.nodeid}: {rep.longrepr[-1] if rep.longrepr else ''}")
+            reporter.write_line(
+                f"SKIPPED in CI (TSA_NO_SKIPS=1): {rep.nodeid}: {rep.longrepr[-1] if rep.longrepr else ''}"
+            )
         session.exitstatus = 1

@@ -33,8 +33,15 @@ def smooth_run(rng, steps, dt=1e-3):
         theta = amp * np.sin(2 * np.pi * f * t + ph[:2])
         rate = amp * 2 * np.pi * f * np.cos(2 * np.pi * f * t + ph[:2])
         force = 3.2 + 0.8 * np.sin(2 * np.pi * np.array([0.7, 0.9, 1.1]) * t + ph[2:])
-        yield dict(q=theta + 0.002 * np.sin(2 * np.pi * 3.0 * t), qd=rate, qdd=-(2 * np.pi * f) ** 2 * theta, theta=theta, theta_dot=rate,
-                   force=force, motor_angle=78.0 + 5 * np.sin(2 * np.pi * 0.5 * t + ph[2:]))
+        yield dict(
+            q=theta + 0.002 * np.sin(2 * np.pi * 3.0 * t),
+            qd=rate,
+            qdd=-((2 * np.pi * f) ** 2) * theta,
+            theta=theta,
+            theta_dot=rate,
+            force=force,
+            motor_angle=78.0 + 5 * np.sin(2 * np.pi * 0.5 * t + ph[2:]),
+        )
 
 
 def _args(x):
@@ -44,7 +51,7 @@ def _args(x):
 def test_c_matches_reference_with_adaptation_in_closed_loop():
     """The C bundle and the Python reference, each adapting while it drives the +300 g plant with the light
     follower's model (feedforward on): the same trajectory (the data are the plant's, so consistent)."""
-    sc = replace(SCENARIOS["adapt_mass"], sensors=SCENARIOS["both"].sensors)      # noise-free: one trajectory
+    sc = replace(SCENARIOS["adapt_mass"], sensors=SCENARIOS["both"].sensors)  # noise-free: one trajectory
     q, qd, qdd = (a[:2500] for a in sc.setpoints(1000.0))
     c = runner.run(sc, setpoints=(q, qd, qdd))
     r = runner.run(sc, setpoints=(q, qd, qdd), python_controller=True)
@@ -55,16 +62,22 @@ def test_c_matches_reference_with_adaptation_in_closed_loop():
 
 
 def test_estimate_converges_to_the_plant_and_the_loop_holds():
-    """Issue goals: the light follower's bundle with a 60-330 g [envelope] (mass_envelope: feedforward, adaptation;
-    gains synthesized for that envelope, not for the plant) on the +300 g plant with noisy sensors: fault-free,
-    <= 0.15 deg after 4 s, >= 3x better than the same bundle and gains without the adaptation (or that faults),
-    and the estimate close to the plant's base parameters where the motion excites them."""
+    """Issue goals: the light follower's bundle with a 60-330 g [envelope] (mass_envelope: feedforward,
+    adaptation; gains synthesized for that envelope, not for the plant) on the +300 g plant with noisy
+    sensors: fault-free, <= 0.15 deg after 4 s, >= 3x better than the same bundle and gains without the
+    adaptation (or that faults), and the estimate close to the plant's base parameters where the motion
+    excites them."""
     on, off = runner.run(SCENARIOS["adapt_mass"]), runner.run(SCENARIOS["adapt_mass_fixed"])
     assert on.metrics["faults"] == 0 and on.metrics["max_error_after_deg"] <= 0.15
-    assert off.metrics["faults"] != 0 or max(off.metrics["max_abs_error_deg"]) >= 3 * max(on.metrics["max_abs_error_deg"])
+    assert off.metrics["faults"] != 0 or max(off.metrics["max_abs_error_deg"]) >= 3 * max(
+        on.metrics["max_abs_error_deg"]
+    )
     # the estimate the C ends with: the +300 g follower's first moment and the rolling and pitching inertias
     # about the pivot within 20 % (the motion barely excites the others)
-    est, plant = np.array(on.metrics["adapt_estimate"]), base_parameters_of(load(PARAMS / "mass_plus300.toml"))
+    est, plant = (
+        np.array(on.metrics["adapt_estimate"]),
+        base_parameters_of(load(PARAMS / "mass_plus300.toml")),
+    )
     for j in (2, 3, 4):
         assert abs(est[j] - plant[j]) <= 0.2 * abs(plant[j]), (j, est[j], plant[j])
 
@@ -76,7 +89,7 @@ def test_the_envelope_bundle_holds_every_table_iv_plant_without_knowing_which(pl
     sensors: fault-free and <= 0.3 deg after 4 s (the +300 g plant: the full adapt_mass run above). The first
     7 s of the motion: by 4 s the estimate has converged, and the 3 s after show the error it then keeps."""
     sc = replace(SCENARIOS["adapt_mass"], plant=f"params/{plant}.toml")
-    q, qd, qdd = (a[:int((sc.settle + 7.0) * 1000)] for a in sc.setpoints(1000.0))
+    q, qd, qdd = (a[: int((sc.settle + 7.0) * 1000)] for a in sc.setpoints(1000.0))
     m = runner.run(sc, setpoints=(q, qd, qdd)).metrics
     assert m["faults"] == 0 and m["max_error_after_deg"] <= 0.3, m
 
@@ -93,7 +106,9 @@ def test_adaptation_fault_when_the_estimate_runs_away():
         th = 0.1 * np.sin(2 * np.pi * 1.0 * t)
         theta = [th, -th]
         thd = [0.2 * np.pi * np.cos(2 * np.pi * t), -0.2 * np.pi * np.cos(2 * np.pi * t)]
-        base = np.array([3.0, 3.0, 3.0]) + 200.0 * np.array([1.0 + th, 1.0 - th, 1.0]) + 1e-3 * (-1) ** k  # a live load cell
+        base = (
+            np.array([3.0, 3.0, 3.0]) + 200.0 * np.array([1.0 + th, 1.0 - th, 1.0]) + 1e-3 * (-1) ** k
+        )  # a live load cell
         r = c.step(theta, thd, [0.0, 0.0], theta, thd, base, [78.0, 78.0, 78.0])
         if r.faults:
             faulted = r
@@ -105,13 +120,16 @@ def test_adaptation_fault_when_the_estimate_runs_away():
 def _cap_run(ctrl, trace: list | None = None) -> np.ndarray:
     """Both axes tracking, 5 s at rest (theta = 0, equal tensions: the data excite only the horizontal first
     moments, so forgetting inflates every other direction of P), then 2 s of a small motion with slightly
-    uneven tensions; `trace` collects the reference's trace(P / sigma^2) after every period. The used estimate."""
+    uneven tensions; `trace` collects the reference's trace(P / sigma^2) after every period. The used
+    estimate."""
+
     def step(th, thd, f):
         r = ctrl.step(list(th), list(thd), [0.0, 0.0], list(th), list(thd), list(f), [78.0, 78.0, 78.0])
         assert r.faults == 0, r.faults
         if trace is not None:
             trace.append(float(np.sum(np.diag(ctrl.adapt_P) / ctrl.pi_sigma**2)))
         return r
+
     ctrl.init()
     step([0.001, 0.001], [0.0, 0.0], [3.0, 3.0, 3.0])
     assert step([0.0, 0.0], [0.0, 0.0], [3.0, 3.0, 3.0]).tracking == (1, 1)
@@ -120,27 +138,31 @@ def _cap_run(ctrl, trace: list | None = None) -> np.ndarray:
     for k in range(2000):
         t = k * 1e-3
         shape = np.array([1.0, -0.5])
-        step(0.02 * np.sin(2 * np.pi * t) * shape, 0.04 * np.pi * np.cos(2 * np.pi * t) * shape,
-             3.0 + 0.05 * np.sin(2 * np.pi * np.array([0.7, 0.9, 1.1]) * t))
+        step(
+            0.02 * np.sin(2 * np.pi * t) * shape,
+            0.04 * np.pi * np.cos(2 * np.pi * t) * shape,
+            3.0 + 0.05 * np.sin(2 * np.pi * np.array([0.7, 0.9, 1.1]) * t),
+        )
     return np.array(ctrl.adapt_estimate() if isinstance(ctrl, CController) else ctrl.adapt_pi)
 
 
 def test_covariance_cap_is_reached_and_the_c_agrees_beyond_it():
     """Bundle README, "Adaptation": forgetting never lifts trace(P / sigma^2) above the prior's (9 for the
     nine base parameters; the prior P = diag(sigma^2)). At rest the forgetting runs into that cap: the
-    reference's trace reaches 9 and never exceeds 9 / lambda (one period's forgetting past it); without the cap
-    it grows past 11 in the same run. The C's estimate, after the motion that follows, equals the reference's
-    (an uncapped C differs by ~0.04 sigma)."""
+    reference's trace reaches 9 and never exceeds 9 / lambda (one period's forgetting past it); without the
+    cap it grows past 11 in the same run. The C's estimate, after the motion that follows, equals the
+    reference's (an uncapped C differs by ~0.04 sigma)."""
     from derive import constants as K
     from validate.loop.reference import ReferenceController
     from validate.loop.sil import load_python_model
+
     p = replace(P, control=replace(P.control, adapt=True))
     ref = ReferenceController(p, load_python_model(GEN))
     trace: list[float] = []
     want = _cap_run(ref, trace)
-    prior = 9.0                                  # sum over the nine parameters of sigma_j^2 / sigma_j^2
+    prior = 9.0  # sum over the nine parameters of sigma_j^2 / sigma_j^2
     assert max(trace) >= prior and max(trace) <= prior / K.ADAPT_FORGETTING * (1 + 1e-12), max(trace)
-    assert sum(t >= prior for t in trace) > 100            # held at the cap, not touched once
+    assert sum(t >= prior for t in trace) > 100  # held at the cap, not touched once
     got = _cap_run(CController(GEN / "c", overrides={"TSA_ADAPT": True}))
     assert np.max(np.abs(got - want) / ref.pi_sigma) < 1e-8
-    assert np.max(np.abs(want - ref.pi_file) / ref.pi_sigma) > 1e-3      # the estimate did move
+    assert np.max(np.abs(want - ref.pi_file) / ref.pi_sigma) > 1e-3  # the estimate did move

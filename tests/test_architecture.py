@@ -14,8 +14,16 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("derive", "validate", "tsa_triad")
 MAX_LINES = 400
-LEAVES = ("derive.constants", "derive.codegen.config", "derive.codegen.stamp", "derive.codegen.jinja_env",
-          "derive.codegen.c_literals", "derive.codegen.toolchain", "derive.resources", "derive.staging")
+LEAVES = (
+    "derive.constants",
+    "derive.codegen.config",
+    "derive.codegen.stamp",
+    "derive.codegen.jinja_env",
+    "derive.codegen.c_literals",
+    "derive.codegen.toolchain",
+    "derive.resources",
+    "derive.staging",
+)
 
 
 def module_name(path: Path) -> str:
@@ -39,8 +47,8 @@ def _type_only(tree: ast.AST) -> set[int]:
 
 
 def imports_of(name: str, path: Path, known: set[str]) -> set[str]:
-    """Every module of ``known`` that ``name`` (at ``path``) imports explicitly, anywhere in the file but under
-    ``if TYPE_CHECKING:`` (annotations only: no run-time dependency)."""
+    """Every module of ``known`` that ``name`` (at ``path``) imports explicitly, anywhere in the file but
+    under ``if TYPE_CHECKING:`` (annotations only: no run-time dependency)."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     out: set[str] = set()
     tree = ast.parse(path.read_text())
@@ -119,7 +127,7 @@ def test_graph_sees_imports_inside_functions(tmp_path):
     src.write_text("def f():\n    from .other import thing\n    return thing\n")
     assert imports_of("pkg.m", src, {"pkg.m", "pkg.other"}) == {"pkg.other"}
     src.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .other import Thing\n")
-    assert imports_of("pkg.m", src, {"pkg.m", "pkg.other"}) == set()     # annotations only
+    assert imports_of("pkg.m", src, {"pkg.m", "pkg.other"}) == set()  # annotations only
 
 
 def test_every_relative_import_resolves():
@@ -137,7 +145,9 @@ def test_every_relative_import_resolves():
                 if mod not in known:
                     missing.append(f"{path.relative_to(ROOT)}:{node.lineno} {mod}")
             elif isinstance(node, (ast.Import, ast.ImportFrom)) and not getattr(node, "level", 0):
-                for mod in [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]:
+                for mod in (
+                    [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
+                ):
                     if mod.split(".")[0] in PACKAGES and mod not in known:
                         missing.append(f"{path.relative_to(ROOT)}:{node.lineno} {mod}")
     assert missing == []
@@ -145,7 +155,7 @@ def test_every_relative_import_resolves():
 
 def test_no_import_cycle_in_derive_or_validate():
     graph = import_graph()
-    assert len(graph) > 40                      # the walk found the packages
+    assert len(graph) > 40  # the walk found the packages
     assert cycles(graph) == []
 
 
@@ -160,24 +170,43 @@ def test_stage_rules():
     graph = import_graph()
     for name, deps in graph.items():
         if name.startswith("derive.model"):
-            assert not any(d.startswith(("derive.codegen", "derive.targets", "derive.functions", "derive.generate",
-                                         "derive.synthesis")) for d in deps), (name, deps)
-        if name.startswith("derive.codegen"):           # helpers of every target: leaves and what builds on leaves
+            assert not any(
+                d.startswith(
+                    (
+                        "derive.codegen",
+                        "derive.targets",
+                        "derive.functions",
+                        "derive.generate",
+                        "derive.synthesis",
+                    )
+                )
+                for d in deps
+            ), (name, deps)
+        if name.startswith("derive.codegen"):  # helpers of every target: leaves and what builds on leaves
             assert deps <= {"derive", "derive.codegen", *LEAVES}, (name, deps)
         if name.startswith("derive"):
             assert not any(d.startswith("validate") for d in deps), (name, deps)
         if name.startswith("validate.loop"):
-            assert not any(d.startswith(("validate.experiments", "validate.report")) for d in deps), (name, deps)
+            assert not any(d.startswith(("validate.experiments", "validate.report")) for d in deps), (
+                name,
+                deps,
+            )
 
 
-@pytest.mark.parametrize("path", sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")),
-                         ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize(
+    "path",
+    sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")),
+    ids=lambda p: str(p.relative_to(ROOT)),
+)
 def test_module_size(path):
     assert len(path.read_text().splitlines()) <= MAX_LINES
 
 
-@pytest.mark.parametrize("init", sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob("__init__.py")
-                                        if p.parent.name != "derive"), ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize(
+    "init",
+    sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob("__init__.py") if p.parent.name != "derive"),
+    ids=lambda p: str(p.relative_to(ROOT)),
+)
 def test_every_stage_says_what_it_consumes_and_produces(init):
     doc = ast.get_docstring(ast.parse(init.read_text())) or ""
     assert re.search(r"consume", doc, re.I) and re.search(r"produce", doc, re.I), init
@@ -187,7 +216,10 @@ def test_compiler_flags_have_one_home():
     """The target and warning flags are spelled out only in derive/codegen/toolchain.py."""
     home = ROOT / "derive" / "codegen" / "toolchain.py"
     spelled = re.compile(r"-mfpu=|-Wdouble-promotion|-Wpedantic|-mfloat-abi")
-    offenders = [str(p.relative_to(ROOT)) for d in ("derive", "validate", "tests", "bench")
-                 for p in (ROOT / d).rglob("*.py") if p != home and spelled.search(p.read_text())
-                 and p != Path(__file__).resolve()]
+    offenders = [
+        str(p.relative_to(ROOT))
+        for d in ("derive", "validate", "tests", "bench")
+        for p in (ROOT / d).rglob("*.py")
+        if p != home and spelled.search(p.read_text()) and p != Path(__file__).resolve()
+    ]
     assert offenders == []

@@ -23,7 +23,7 @@ def _doc(name: str) -> dict:
 def test_sampled_arms_share_one_clock_and_gravity_and_hold_their_loads():
     space = load_space()
     arms = sample_arms(space, 2, 3)
-    assert arms == sample_arms(space, 2, 3)                  # seeded: the same arms every time
+    assert arms == sample_arms(space, 2, 3)  # seeded: the same arms every time
     for segs, chain in arms:
         assert len(segs) == 3 and chain["chain"]["segments"] == ["seg1.toml", "seg2.toml", "seg3.toml"]
         rate, gravity = segs[0]["control"]["rate"], segs[0]["follower"]["gravity"]
@@ -37,9 +37,9 @@ def test_sampled_arms_share_one_clock_and_gravity_and_hold_their_loads():
 
 
 def test_an_arm_that_cannot_hold_its_load_is_not_drawn():
-    """Three Table IV +200 g segments overload segment 1 (it carries all three, the distal ones far out), while
-    one of them alone is a joint of the space (a one-segment arm is its joint's constraints), and three +100 g
-    segments hold their loads."""
+    """Three Table IV +200 g segments overload segment 1 (it carries all three, the distal ones far out),
+    while one of them alone is a joint of the space (a one-segment arm is its joint's constraints), and three
+    +100 g segments hold their loads."""
     space = load_space()
     heavy = _doc("mass_plus200.toml")
     assert overloaded(space, arm_documents([heavy], "one")[0], "one") == ""
@@ -51,35 +51,51 @@ def test_an_arm_that_cannot_hold_its_load_is_not_drawn():
 
 
 def test_a_refused_arm_is_one_line_naming_its_segment(tmp_path):
-    """The arm zoo's row for an arm derive chain refuses (three Table IV +300 g segments across gravity: segment 1
-    cannot hold the three at q = 0): status refused, the CLI's one line naming the segment and what to change."""
+    """The arm zoo's row for an arm derive chain refuses (three Table IV +300 g segments across gravity:
+    segment 1 cannot hold the three at q = 0): status refused, the CLI's one line naming the segment and what
+    to change."""
     from derive.params import patched
     from validate.experiments.arm_zoo import run_arm
+
     heavy = patched(_doc("mass_plus300.toml"), {"follower.gravity": [0.0, 9.81, 0.0]})
     segs, chain = arm_documents([heavy] * 3, "heavy300")
     row = run_arm(segs, chain, tmp_path)
     assert row["status"] == "refused", row
-    assert "\n" not in row["reason"] and "segment_1" in row["reason"] and "control.gains" in row["reason"], row["reason"]
+    assert "\n" not in row["reason"] and "segment_1" in row["reason"] and "control.gains" in row["reason"], (
+        row["reason"]
+    )
     assert "raise" in row["reason"] or "lower" in row["reason"] or "lighten" in row["reason"], row["reason"]
 
 
-@pytest.mark.parametrize("argv, key", [(["--arms", "-1"], "--arms"), (["--arms", "1", "--segments", "6"], "--segments")])
+@pytest.mark.parametrize(
+    "argv, key", [(["--arms", "-1"], "--arms"), (["--arms", "1", "--segments", "6"], "--segments")]
+)
 def test_arm_zoo_bad_counts_are_one_line_exit_2(tmp_path, argv, key):
-    proc = subprocess.run([sys.executable, "-m", "validate", "zoo", *argv, "--out", str(tmp_path / "o")], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "validate", "zoo", *argv, "--out", str(tmp_path / "o")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and key in proc.stderr, proc.stderr
     assert not (tmp_path / "o").exists()
 
 
 def test_the_arm_zoo_figure_and_report_section_show_every_arm(tmp_path):
     """On the committed measurement (results/arm_zoo.json): the figure is drawn and the report's section lists
-    every arm with its status, the summary's counts and the coupled radii of the arms derive chain generated."""
+    every arm with its status, the summary's counts and the coupled radii of the arms derive chain generated.
+    """
     import json
+
     from validate.report import page
     from validate.report.zoo_figure import arm_zoo_figure
+
     doc = json.loads((ROOT / "results" / "arm_zoo.json").read_text())
     assert arm_zoo_figure(doc, tmp_path / "zoo_arms.png").stat().st_size > 10_000
-    html = page.write(tmp_path, {"scenarios": {}, "arm_zoo": {**doc, "figure": "zoo_arms.png"}}, {}, []).read_text()
+    html = page.write(
+        tmp_path, {"scenarios": {}, "arm_zoo": {**doc, "figure": "zoo_arms.png"}}, {}, []
+    ).read_text()
     for r in doc["rows"]:
         assert r["name"] in html
     assert f"{doc['summary']['generated']} generated" in html and "zoo_arms.png" in html

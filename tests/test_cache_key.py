@@ -16,8 +16,12 @@ from derive.synthesis import resolve as rs
 from .conftest import PARAMS
 
 # A cache entry no synthesis gives (k_ps = 1): served only by a cache hit.
-PLANTED = {"kps": 1.0, "kw": 0.0, "windup": {"kp": 1.0, "ki": 1.0, "kd": 1.0},
-           "tracking": {"kp": 2.0, "ki": 2.0, "kd": 2.0}}
+PLANTED = {
+    "kps": 1.0,
+    "kw": 0.0,
+    "windup": {"kp": 1.0, "ki": 1.0, "kd": 1.0},
+    "tracking": {"kp": 2.0, "ki": 2.0, "kd": 2.0},
+}
 
 
 @pytest.fixture()
@@ -31,12 +35,19 @@ def scratch_generator(tmp_path, monkeypatch):
     return tmp_path
 
 
-@pytest.mark.parametrize("edited", ["derive/model/kinematics.py", "derive/functions/plant.py",
-                                    "derive/synthesis/tuning.py", "templates/c/tsa_controller.c.jinja"])
+@pytest.mark.parametrize(
+    "edited",
+    [
+        "derive/model/kinematics.py",
+        "derive/functions/plant.py",
+        "derive/synthesis/tuning.py",
+        "templates/c/tsa_controller.c.jinja",
+    ],
+)
 def test_an_edit_anywhere_in_the_generator_changes_the_synthesis_key(scratch_generator, edited):
     p = load(PARAMS / "paper_auto.toml")
     before = rs._key(p)
-    assert rs._key(p) == before                       # deterministic
+    assert rs._key(p) == before  # deterministic
     with (scratch_generator / edited).open("a") as f:
         f.write("\n# an edit\n")
     assert rs._key(p) != before
@@ -46,7 +57,7 @@ def test_the_parameter_file_and_its_content_change_the_key():
     a, b = load(PARAMS / "paper_auto.toml"), load(PARAMS / "mass_none.toml")
     assert rs._key(a) != rs._key(b)
     assert ck.cache_key(a.sha256) != ck.cache_key(b.sha256)
-    assert ck.cache_key("x", "y") != ck.cache_key("xy")   # parts are separated, not concatenated
+    assert ck.cache_key("x", "y") != ck.cache_key("xy")  # parts are separated, not concatenated
 
 
 def test_an_edit_of_the_model_serves_no_stale_gains(scratch_generator, tmp_path):
@@ -56,16 +67,17 @@ def test_an_edit_of_the_model_serves_no_stale_gains(scratch_generator, tmp_path)
     cache = tmp_path / "cache"
     cache.mkdir()
     (cache / f"{p.name}-{rs._key(p)}.json").write_text(json.dumps(PLANTED))
-    assert rs.resolve(p, cache=cache).control.kps == 1.0       # served from the cache
+    assert rs.resolve(p, cache=cache).control.kps == 1.0  # served from the cache
     with (scratch_generator / "derive/model/dynamics.py").open("a") as f:
         f.write("\n# the model changed\n")
-    assert not (cache / f"{p.name}-{rs._key(p)}.json").exists()   # a fresh key: resolve would synthesize
+    assert not (cache / f"{p.name}-{rs._key(p)}.json").exists()  # a fresh key: resolve would synthesize
 
 
 def test_a_renamed_copy_finds_the_gains_of_its_original(tmp_path):
     """The synthesis key leaves out the file's name (the gains are of its hardware): a copy under another
     name is served the planted entry of the original; a copy with one number changed is not."""
     from derive.params import dump_params
+
     p = load(PARAMS / "paper_auto.toml")
     cache = tmp_path / "cache"
     cache.mkdir()
@@ -73,7 +85,9 @@ def test_a_renamed_copy_finds_the_gains_of_its_original(tmp_path):
     renamed = parse({**p.raw, "name": "another_name"}, "copy.toml")
     assert renamed.name != p.name and rs._key(renamed) == rs._key(p)
     assert rs.resolve(renamed, cache=cache).control.kps == 1.0
-    changed = dict(p.raw, name="another_name", string=dict(p.raw["string"], f_min=p.raw["string"]["f_min"] + 0.5))
+    changed = dict(
+        p.raw, name="another_name", string=dict(p.raw["string"], f_min=p.raw["string"]["f_min"] + 0.5)
+    )
     assert rs._key(parse(changed, "changed.toml")) != rs._key(p)
     assert dump_params(renamed.raw) != dump_params(p.raw)
 
@@ -85,6 +99,7 @@ def test_cached_functions_generate_the_same_c_as_a_fresh_derivation(tmp_path):
     import numpy as np
 
     from derive import functions as fs
+
     p = load(PARAMS / "paper_auto.toml")
     fresh = fs.build_by_kind(p, cache=tmp_path)
     assert len(list(tmp_path.glob("*.json"))) == 1
@@ -94,17 +109,26 @@ def test_cached_functions_generate_the_same_c_as_a_fresh_derivation(tmp_path):
         cg = ca.CodeGenerator("f.c", {"with_header": True})
         cg.add(fn)
         return cg.dump()
+
     for kind in fs.KINDS:
         assert [s.name for s in served[kind]] == [s.name for s in fresh[kind]] and served[kind]
-        for a, b in zip(fresh[kind], served[kind]):
+        for a, b in zip(fresh[kind], served[kind], strict=True):
             assert a.doc == b.doc and c_text(a.function) == c_text(b.function), a.name
-            args = [np.linspace(0.1, 0.3, a.function.size1_in(i) * a.function.size2_in(i)).reshape(
-                a.function.size_in(i), order="F") for i in range(a.function.n_in())]
-            for x, y in zip(a.function.call(args), b.function.call(args)):
+            args = [
+                np.linspace(0.1, 0.3, a.function.size1_in(i) * a.function.size2_in(i)).reshape(
+                    a.function.size_in(i), order="F"
+                )
+                for i in range(a.function.n_in())
+            ]
+            for x, y in zip(a.function.call(args), b.function.call(args), strict=True):
                 assert np.array_equal(np.array(x), np.array(y), equal_nan=True), a.name
-    heavier = parse(dict(p.raw, follower=dict(p.raw["follower"], mass=p.raw["follower"]["mass"] * 2)), "heavy.toml")
+    heavier = parse(
+        dict(p.raw, follower=dict(p.raw["follower"], mass=p.raw["follower"]["mass"] * 2)), "heavy.toml"
+    )
     assert fs._key(heavier) != fs._key(p)
-    assert fs._key(parse(p.raw, "elsewhere.toml")) == fs._key(p)    # where the file was read from is not part of it
+    assert fs._key(parse(p.raw, "elsewhere.toml")) == fs._key(
+        p
+    )  # where the file was read from is not part of it
 
 
 def _fake_search(calls: list, radius: float, seconds: float = 0.0):
@@ -117,10 +141,22 @@ def _fake_search(calls: list, radius: float, seconds: float = 0.0):
     def synthesize(p, functions, progress=None):
         calls.append(p.name)
         time.sleep(seconds)
-        return SimpleNamespace(kps=123.0, kw=0.0, windup=Gains(10.0, 20.0, 3.0), tracking=Gains(40.0, 80.0, 6.0),
-                               omega=2.0, robust_radius=radius, searched=1, windup_ratio=0.5, motor_damping=0.7,
-                               c1_damping=None, noise_margin=1.0, drive_noise_gain=1.0,
-                               limit=f"best robust spectral radius {radius}")
+        return SimpleNamespace(
+            kps=123.0,
+            kw=0.0,
+            windup=Gains(10.0, 20.0, 3.0),
+            tracking=Gains(40.0, 80.0, 6.0),
+            omega=2.0,
+            robust_radius=radius,
+            searched=1,
+            windup_ratio=0.5,
+            motor_damping=0.7,
+            c1_damping=None,
+            noise_margin=1.0,
+            drive_noise_gain=1.0,
+            limit=f"best robust spectral radius {radius}",
+        )
+
     return synthesize
 
 
@@ -128,6 +164,7 @@ def test_a_refusal_is_cached_and_refused_again_with_the_same_line(tmp_path, monk
     """A refused file costs its search once: the second resolve (or a renamed copy's) raises the same line
     without searching (a refusal searches every fallback, minutes for some zoo designs)."""
     from derive.synthesis import tuning
+
     calls: list = []
     monkeypatch.setattr(tuning, "synthesize", _fake_search(calls, 1.004))
     p = load(PARAMS / "paper_auto.toml")
@@ -149,12 +186,15 @@ def test_one_search_per_key_when_two_ask_at_once(tmp_path, monkeypatch):
     import threading
 
     from derive.synthesis import tuning
+
     calls: list = []
     monkeypatch.setattr(tuning, "synthesize", _fake_search(calls, 0.9, seconds=0.5))
     p = load(PARAMS / "paper_auto.toml")
     got: list = []
-    threads = [threading.Thread(target=lambda: got.append(rs.resolve(p, functions={}, cache=tmp_path)))
-               for _ in range(2)]
+    threads = [
+        threading.Thread(target=lambda: got.append(rs.resolve(p, functions={}, cache=tmp_path)))
+        for _ in range(2)
+    ]
     for t in threads:
         t.start()
     for t in threads:
@@ -167,6 +207,7 @@ def test_a_refusal_crossing_a_process_keeps_its_reason_whole():
     """A worker's refusal reaches the parent pickled as its message: the reason, parentheses of its own
     included, is the one raised (what a cache entry and the CLI line are made of)."""
     import pickle
+
     reason = "no gain set within the sensor-noise bound is stable even in the small (least radius 1.013)"
     err = pickle.loads(pickle.dumps(rs.SynthesisError("zoo_1_2.toml", None, reason)))
     assert err.reason == reason and str(err).endswith(f"({reason})")
@@ -177,6 +218,7 @@ def test_an_object_is_rebuilt_exactly_when_what_it_includes_changes(tmp_path, mo
     the flags: a header it does not include (another bundle's tsa_config.h) or the folder it lives in
     leaves the object as it was; an edit of an included header, however deep, rebuilds it."""
     from validate.loop import clib
+
     monkeypatch.setattr(clib, "BUILD", tmp_path / "clib")
 
     def bundle(name: str, depth_value: int, config_value: int) -> Path:
@@ -185,12 +227,12 @@ def test_an_object_is_rebuilt_exactly_when_what_it_includes_changes(tmp_path, mo
         (d / "model.c").write_text('#include "outer.h"\nint model(void) { return DEPTH; }\n')
         (d / "outer.h").write_text('#include "inner.h"\n')
         (d / "inner.h").write_text(f"#define DEPTH {depth_value}\n")
-        (d / "config.h").write_text(f"#define CONFIG {config_value}\n")      # included by nothing here
+        (d / "config.h").write_text(f"#define CONFIG {config_value}\n")  # included by nothing here
         return d
 
     a, b, c = bundle("a", 1, 1), bundle("b", 1, 2), bundle("c", 2, 1)
     assert [h.name for h in clib.included_headers(a / "model.c", [a])] == ["inner.h", "outer.h"]
     obj_a = clib.compile_object(a / "model.c", [a])
-    assert clib.compile_object(b / "model.c", [b]) == obj_a                  # another config.h, another folder
-    assert clib.compile_object(c / "model.c", [c]) != obj_a                  # inner.h, two levels down
-    assert clib.compile_object(a / "model.c", [a], ["-DX=1"]) != obj_a       # the flags
+    assert clib.compile_object(b / "model.c", [b]) == obj_a  # another config.h, another folder
+    assert clib.compile_object(c / "model.c", [c]) != obj_a  # inner.h, two levels down
+    assert clib.compile_object(a / "model.c", [a], ["-DX=1"]) != obj_a  # the flags

@@ -8,8 +8,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from derive.codegen.c_literals import postprocess_c
 from derive.codegen import toolchain
+from derive.codegen.c_literals import postprocess_c
 from derive.codegen.config import CodegenConfig
 from derive.generate import generate
 from derive.params import load
@@ -17,7 +17,7 @@ from validate.loop import clib
 
 from .conftest import PARAMS, ROOT
 
-STRICT = [*toolchain.STRICT, "-Wshadow"]          # the bundle's flags and one more
+STRICT = [*toolchain.STRICT, "-Wshadow"]  # the bundle's flags and one more
 ARM = [toolchain.ARM_CC, *toolchain.ARM]
 
 
@@ -33,15 +33,19 @@ def _files(d):
 
 
 def test_generation_is_byte_for_byte_deterministic(tmp_path):
-    p = load(PARAMS / "paper_auto.toml")     # the default of make generate, committed in generated/
+    p = load(PARAMS / "paper_auto.toml")  # the default of make generate, committed in generated/
     generate(p, tmp_path / "a")
     generate(p, tmp_path / "b")
     assert _files(tmp_path / "a") == _files(tmp_path / "b")
     # ... and equals the committed output.
     from derive.generate import CERTIFICATE
     from derive.targets.registry import TARGETS
-    committed = {k: v for k, v in _files(ROOT / "generated").items()
-                 if k.parts[0] in (CERTIFICATE, *(t.subfolder for t in TARGETS))}
+
+    committed = {
+        k: v
+        for k, v in _files(ROOT / "generated").items()
+        if k.parts[0] in (CERTIFICATE, *(t.subfolder for t in TARGETS))
+    }
     assert committed == _files(tmp_path / "a")
 
 
@@ -49,10 +53,11 @@ def test_every_file_is_stamped(tmp_path):
     p = load(PARAMS / "paper.toml")
     generate(p, tmp_path)
     from derive.codegen.stamp import comment_style
+
     stamped = 0
     for f in sorted(tmp_path.rglob("*")):
         try:
-            comment_style(f.name)               # a file type of the stamp table (not the serialized .casadi)
+            comment_style(f.name)  # a file type of the stamp table (not the serialized .casadi)
         except ValueError:
             continue
         head = f.read_text()[:600]
@@ -65,24 +70,44 @@ def test_every_file_is_stamped(tmp_path):
 def test_strict_host_compile(precision, tmp_path, float_bundle):
     c_dir = ROOT / "generated" / "c" if precision == "double" else float_bundle / "c"
     for src in sorted(c_dir.glob("*.c")):
-        subprocess.run(["gcc", *STRICT, "-O2", "-c", str(src), "-o", str(tmp_path / (src.stem + ".o"))],
-                       check=True, capture_output=True, text=True)
+        subprocess.run(
+            ["gcc", *STRICT, "-O2", "-c", str(src), "-o", str(tmp_path / (src.stem + ".o"))],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
 
 
 def test_arm_cross_compile_float_bundle(tmp_path, float_bundle):
     if shutil.which("arm-none-eabi-gcc") is None:
-        pytest.skip("arm-none-eabi-gcc not installed (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")
+        pytest.skip(
+            "arm-none-eabi-gcc not installed (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)"
+        )
     c_dir = float_bundle / "c"
-    allowed = {"sinf", "cosf", "sqrtf", "tanf", "fabsf", "atan2f", "fmaxf", "fminf", "memcpy", "memset"}  # libm float + mem*
+    allowed = {
+        "sinf",
+        "cosf",
+        "sqrtf",
+        "tanf",
+        "fabsf",
+        "atan2f",
+        "fmaxf",
+        "fminf",
+        "memcpy",
+        "memset",
+    }  # libm float + mem*
     objs = []
     for src in sorted(c_dir.glob("*.c")):
         obj = tmp_path / (src.stem + ".o")
-        subprocess.run([*ARM, *STRICT, "-c", str(src), "-o", str(obj)], check=True, capture_output=True, text=True)
+        subprocess.run(
+            [*ARM, *STRICT, "-c", str(src), "-o", str(obj)], check=True, capture_output=True, text=True
+        )
         objs.append(str(obj))
-    combined = tmp_path / "bundle.o"           # partial link: what the bundle needs from outside
+    combined = tmp_path / "bundle.o"  # partial link: what the bundle needs from outside
     subprocess.run(["arm-none-eabi-ld", "-r", *objs, "-o", str(combined)], check=True, capture_output=True)
-    undefined = subprocess.run(["arm-none-eabi-nm", "-u", str(combined)], capture_output=True, text=True,
-                               check=True).stdout.split()
+    undefined = subprocess.run(
+        ["arm-none-eabi-nm", "-u", str(combined)], capture_output=True, text=True, check=True
+    ).stdout.split()
     names = {u for u in undefined if u != "U"}
     assert names and names <= allowed, names - allowed
 

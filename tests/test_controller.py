@@ -12,11 +12,12 @@ import pytest
 
 from derive.codegen.config import CodegenConfig
 from derive.generate import generate
+from derive.model.control_law import deadband
 from derive.params import load
 from derive.synthesis.resolve import resolve
 from validate.loop import clib
 from validate.loop.binding import CController
-from validate.loop.reference import ReferenceController, deadband
+from validate.loop.reference import ReferenceController
 
 from .conftest import PARAMS, ROOT
 
@@ -27,6 +28,7 @@ P = resolve(load(PARAMS / "paper_auto.toml"))
 
 def _python_model(out):
     from validate.loop.sil import load_python_model
+
     return load_python_model(out)
 
 
@@ -52,6 +54,7 @@ def current_mode(tmp_path_factory):
     """The paper's simulation file in current mode with C4's rate term on (k_ω > 0) and gains small
     enough that the random healthy inputs seldom saturate the current."""
     from dataclasses import replace
+
     base = load(PARAMS / "paper_simulation.toml")
     p = replace(base, control=replace(base.control, kps=0.01, kw=1e-4))
     out = tmp_path_factory.mktemp("current-bundle")
@@ -63,12 +66,18 @@ def healthy_run(rng, steps):
     """A random but healthy input sequence: small angles, tensions, mid-stroke motor angles."""
     q0 = rng.uniform(-0.2, 0.2, 2)
     motor = rng.uniform(30.0, 140.0, 3)
-    for k in range(steps):
+    for _ in range(steps):
         theta = q0 + rng.normal(0, 0.01, 2)
-        motor = motor + rng.uniform(-0.3, 0.3, 3)          # encoders move continuously (< max_velocity dt)
-        yield dict(q=q0 + rng.normal(0, 0.01, 2), qd=rng.normal(0, 0.1, 2), qdd=rng.normal(0, 1, 2),
-                   theta=theta, theta_dot=rng.normal(0, 0.2, 2), force=rng.uniform(1.0, 8.0, 3),
-                   motor_angle=motor.copy())
+        motor = motor + rng.uniform(-0.3, 0.3, 3)  # encoders move continuously (< max_velocity dt)
+        yield dict(
+            q=q0 + rng.normal(0, 0.01, 2),
+            qd=rng.normal(0, 0.1, 2),
+            qdd=rng.normal(0, 1, 2),
+            theta=theta,
+            theta_dot=rng.normal(0, 0.2, 2),
+            force=rng.uniform(1.0, 8.0, 3),
+            motor_angle=motor.copy(),
+        )
 
 
 def _args(x):
@@ -100,7 +109,7 @@ def test_c_matches_reference_double(ctl, ref, rng):
     """What the comparison visited, not how often: the pretension (no torque yet), windup and tracking on
     each axis, and every string as the one held at f_min (each of the three columns selected)."""
     modes, at_f_min = set(), set()
-    for x, a, b in _paired_runs(ctl, ref, rng, 100, 40):
+    for _, a, b in _paired_runs(ctl, ref, rng, 100, 40):
         assert a.faults == b.faults == 0 and a.tracking == b.tracking
         assert_outputs_close(a, b)
         if np.all(a.torque == 0):
@@ -120,12 +129,12 @@ def test_current_mode_matches_reference(current_mode, rng):
         assert np.allclose(a.motor_command, b.motor_command, rtol=1e-9, atol=1e-15)
         assert np.all(np.abs(a.motor_command) <= 0.19)
         inside += int(np.sum(np.abs(a.motor_command) < 0.19))
-    assert inside > 0.9 * 30 * 30 * 3              # compared where the clamp does not hide the terms
+    assert inside > 0.9 * 30 * 30 * 3  # compared where the clamp does not hide the terms
 
 
 def test_current_mode_command_is_clamped_to_the_max_current(current_mode):
-    """Current mode: a load cell reading far above the setpoint asks for -k_ps 10^4 N, about -100 A; the motor gets
-    -max_current, in the C and the reference."""
+    """Current mode: a load cell reading far above the setpoint asks for -k_ps 10^4 N, about -100 A; the
+    motor gets -max_current, in the C and the reference."""
     p, c, r = current_mode
     for ctl_ in (c, r):
         ctl_.init()
@@ -159,19 +168,21 @@ def test_allocation_yields_torque_with_tensions_above_f_min(ctl, rng):
     model = clib.load_model(GEN / "c")
     for x in healthy_run(rng, 500):
         ctl.init()
-        x = dict(x, force=np.maximum(x["force"], P.string.f_min))      # tensioned: no pretension
+        x = dict(x, force=np.maximum(x["force"], P.string.f_min))  # tensioned: no pretension
         out = ctl.step(*_args(x))
         J = model["triad_jacobian"](x["theta"])[0]
         assert np.allclose(-J @ out.force_setpoint, out.torque, rtol=1e-9, atol=1e-13)
         assert np.all(out.force_setpoint >= P.string.f_min * (1 - 1e-12))
-        assert np.isclose(out.force_setpoint.min(), P.string.f_min)    # minimum total: one string at f_min
+        assert np.isclose(out.force_setpoint.min(), P.string.f_min)  # minimum total: one string at f_min
 
 
 @pytest.fixture(scope="module")
 def dyadic_ctl(tmp_path_factory):
     """A bundle with k_ps = 1, b = 1, h = 0.5: the boundaries of eq. 12 are exactly representable."""
     from derive.params import parse
+
     from .conftest import variant_doc
+
     doc = variant_doc(**{"control.kps": 1.0, "control.deadband": 1.0, "control.deadband_h": 0.5})
     p = parse(doc, "dyadic.toml", "0" * 64)
     out = tmp_path_factory.mktemp("dyadic")
@@ -179,24 +190,48 @@ def dyadic_ctl(tmp_path_factory):
     return CController(out / "c")
 
 
-@pytest.mark.parametrize("c,expected", [
-    (0.0, 0.0), (0.25, 0.0), (-0.25, 0.0), (0.4999, 0.0), (-0.4999, 0.0),
-    (0.5, 1.0), (0.75, 1.0), (0.9999, 1.0), (1.0, 1.0), (1.5, 1.5),
-    (-0.5, -1.0), (-0.75, -1.0), (-0.9999, -1.0), (-1.0, -1.0), (-1.0001, -1.0001), (-3.0, -3.0),
-    (1e4, 441.9), (-1e4, -441.9),
-])
+@pytest.mark.parametrize(
+    "c,expected",
+    [
+        (0.0, 0.0),
+        (0.25, 0.0),
+        (-0.25, 0.0),
+        (0.4999, 0.0),
+        (-0.4999, 0.0),
+        (0.5, 1.0),
+        (0.75, 1.0),
+        (0.9999, 1.0),
+        (1.0, 1.0),
+        (1.5, 1.5),
+        (-0.5, -1.0),
+        (-0.75, -1.0),
+        (-0.9999, -1.0),
+        (-1.0, -1.0),
+        (-1.0001, -1.0001),
+        (-3.0, -3.0),
+        (1e4, 441.9),
+        (-1e4, -441.9),
+    ],
+)
 def test_deadband_cases_and_boundaries(dyadic_ctl, c, expected):
     """c = f_min - f_hat on the string held at f_min (its setpoint is exactly f_min)."""
     # q a hair off theta: the error keeps its sign, so the second step is still in windup (no
     # tracking-only checks), and string at_min's setpoint is still exactly f_min.
-    x = dict(q=[1e-9, 1e-9], qd=[0, 0], qdd=[0, 0], theta=[0.0, 0.0], theta_dot=[0, 0],
-             force=[3.0, 3.0, 3.0], motor_angle=[78.0, 78.0, 78.0])
+    x = dict(
+        q=[1e-9, 1e-9],
+        qd=[0, 0],
+        qdd=[0, 0],
+        theta=[0.0, 0.0],
+        theta_dot=[0, 0],
+        force=[3.0, 3.0, 3.0],
+        motor_angle=[78.0, 78.0, 78.0],
+    )
     dyadic_ctl.init()
     f = dyadic_ctl.step(*_args(x)).force_setpoint
     at_min = int(np.argmin(f))
     assert f[at_min] == P.string.f_min
     dyadic_ctl.init()
-    dyadic_ctl.step(*_args(x))             # tensioned: the pretension ends here, at rest (e = 0, tau = 0)
+    dyadic_ctl.step(*_args(x))  # tensioned: the pretension ends here, at rest (e = 0, tau = 0)
     force = np.array(x["force"], float)
     force[at_min] = P.string.f_min - c
     cmd = dyadic_ctl.step(*_args(dict(x, force=force))).motor_command[at_min]
@@ -223,7 +258,7 @@ def test_windup_to_tracking_switch_and_gains(ctl):
         integral += dt * (e + e_prev) / 2
         tracking = k >= 2
         assert out.tracking[0] == (1 if tracking else 0), k
-        assert out.tracking[1] == 0                      # axis 2's error never changes sign
+        assert out.tracking[1] == 0  # axis 2's error never changes sign
         D = model["triad_mass"](theta)[0]
         u = np.linalg.solve(D, out.torque)
         g = P.control.tracking if tracking else P.control.windup
@@ -233,30 +268,36 @@ def test_windup_to_tracking_switch_and_gains(ctl):
 
 def _switch_torques(c, hold_steps: int, theta_hold: float, force: float = 3.0):
     """Axis 1 held theta_hold off its setpoint for hold_steps periods (the integral grows, still in windup),
-    axis 2 1 mrad off throughout (its error never changes sign), then two periods at -+1e-7 rad: the error crosses zero in the second, the switch. (torque before, torque
-    at the switch, their tracking flags, the integral before the switch as the C1 update rule gives it); every
-    string reads `force` N, at least its pretension target from the first period (C1 runs from there)."""
+    axis 2 1 mrad off throughout (its error never changes sign), then two periods at -+1e-7 rad: the error
+    crosses zero in the second, the switch. (torque before, torque at the switch, their tracking flags, the
+    integral before the switch as the C1 update rule gives it); every string reads `force` N, at least its
+    pretension target from the first period (C1 runs from there)."""
     c.init()
-    dt, I, e_prev = 1.0 / P.control.rate, 0.0, 0.0
+    dt, integral, e_prev = 1.0 / P.control.rate, 0.0, 0.0
     steps = [theta_hold] * hold_steps + [1e-7, -1e-7]
     outs = []
     for th in steps:
         outs.append(c.step([0.0, 0.0], [0, 0], [0, 0], [th, 0.001], [0, 0], [force] * 3, [78, 78, 78]))
         e = -th
-        I += dt * (e + e_prev) / 2 if len(outs) < len(steps) else 0.0
+        integral += dt * (e + e_prev) / 2 if len(outs) < len(steps) else 0.0
         e_prev = e
-    return np.asarray(outs[-2].torque, float), np.asarray(outs[-1].torque, float), (outs[-2].tracking, outs[-1].tracking), I
+    return (
+        np.asarray(outs[-2].torque, float),
+        np.asarray(outs[-1].torque, float),
+        (outs[-2].tracking, outs[-1].tracking),
+        integral,
+    )
 
 
 def test_windup_to_tracking_switch_is_bumpless(ctl):
     """Bumpless transfer: with the integral grown in windup (0.01 rad for 0.3 s), the torque across the switch
     (the error -1e-7 -> +1e-7 rad) moves by less than 1e-3 of what the paper's switch (integral kept) makes
     it step, D (k_i,t - k_i,w) I, which is what the C did before (issue #27)."""
-    before, at, flags, I = _switch_torques(ctl, int(0.3 * P.control.rate), 0.01)
+    before, at, flags, integral = _switch_torques(ctl, int(0.3 * P.control.rate), 0.01)
     assert flags == ((0, 0), (1, 0))
     D = np.array(clib.load_model(GEN / "c")["triad_mass"](np.array([-1e-7, 0.001]))[0])
-    old_step = D @ np.array([(P.control.tracking.ki - P.control.windup.ki) * I, 0.0])
-    assert np.linalg.norm(old_step) > 1e-3                 # the paper's switch would step the torque
+    old_step = D @ np.array([(P.control.tracking.ki - P.control.windup.ki) * integral, 0.0])
+    assert np.linalg.norm(old_step) > 1e-3  # the paper's switch would step the torque
     assert np.linalg.norm(at - before) < 1e-3 * np.linalg.norm(old_step), (at - before, old_step)
 
 
@@ -266,18 +307,26 @@ def test_bumpless_transfer_keeps_the_integral_clamp(tracking_ki):
     (gains the file may set by hand) the rescaled integral, 10x the old, stays within TSA_INTEGRAL_LIMIT:
     u = k_i,t I_LIMIT after a windup that left |I| > I_LIMIT / 10 (0.7 rad for 2.5 s)."""
     from derive.constants import integral_limit
+
     ov = {"TSA_WINDUP_KI": 1.0, "TSA_TRACKING_KI": tracking_ki, "TSA_WINDUP_KP": 0.0, "TSA_TRACKING_KP": 0.0}
     c = CController(GEN / "c", overrides=ov)
-    _, at, flags, I = _switch_torques(c, int(2.5 * P.control.rate), 0.7, force=50.0)
-    assert flags[1] == (1, 0) and abs(I) * 10 > integral_limit(P)
+    _, at, flags, integral = _switch_torques(c, int(2.5 * P.control.rate), 0.7, force=50.0)
+    assert flags[1] == (1, 0) and abs(integral) * 10 > integral_limit(P)
     D = np.array(clib.load_model(GEN / "c")["triad_mass"](np.array([-1e-7, 0.001]))[0])
     u = np.linalg.solve(D, at)
-    assert u[0] == pytest.approx(-tracking_ki * integral_limit(P), rel=1e-9, abs=1e-12), (u, I)
+    assert u[0] == pytest.approx(-tracking_ki * integral_limit(P), rel=1e-9, abs=1e-12), (u, integral)
 
 
 def _healthy(**kw):
-    x = dict(q=[0.0, 0.0], qd=[0.0, 0.0], qdd=[0.0, 0.0], theta=[0.0, 0.0], theta_dot=[0.0, 0.0],
-             force=[3.0, 3.0, 3.0], motor_angle=[78.0, 78.0, 78.0])
+    x = dict(
+        q=[0.0, 0.0],
+        qd=[0.0, 0.0],
+        qdd=[0.0, 0.0],
+        theta=[0.0, 0.0],
+        theta_dot=[0.0, 0.0],
+        force=[3.0, 3.0, 3.0],
+        motor_angle=[78.0, 78.0, 78.0],
+    )
     x.update(kw)
     return x
 
@@ -300,7 +349,7 @@ def test_fault_nonfinite_latches(ctl):
     ctl.init()
     assert ctl.step(*_args(_healthy())).faults == 0
     _assert_faulted(ctl.step(*_args(_healthy(force=[3.0, math.nan, 3.0]))), 0)
-    _assert_faulted(ctl.step(*_args(_healthy())), 0)      # latched
+    _assert_faulted(ctl.step(*_args(_healthy())), 0)  # latched
     ctl.init()
     assert ctl.step(*_args(_healthy())).faults == 0
     _assert_faulted(ctl.step(*_args(_healthy(qd=[math.inf, 0.0]))), 0)
@@ -312,11 +361,28 @@ def test_every_input_nonfinite_faults_and_huge_finite_does_not(bundle, request):
     large (the check sums x - x: +0 for every finite x, so no overflow can fake a NaN)."""
     c = request.getfixturevalue(bundle)
     huge = 3.0e38 if bundle == "float_ctl" else 1.0e308
-    fields = [(k, i) for k, n in (("q", 2), ("qd", 2), ("qdd", 2), ("theta", 2), ("theta_dot", 2), ("force", 3),
-                                  ("motor_angle", 3)) for i in range(n)]
+    fields = [
+        (k, i)
+        for k, n in (
+            ("q", 2),
+            ("qd", 2),
+            ("qdd", 2),
+            ("theta", 2),
+            ("theta_dot", 2),
+            ("force", 3),
+            ("motor_angle", 3),
+        )
+        for i in range(n)
+    ]
     assert len(fields) == 16
     for key, i in fields:
-        for value, bad in ((math.nan, True), (math.inf, True), (-math.inf, True), (huge, False), (-huge, False)):
+        for value, bad in (
+            (math.nan, True),
+            (math.inf, True),
+            (-math.inf, True),
+            (huge, False),
+            (-huge, False),
+        ):
             c.init()
             x = _healthy()
             x[key] = list(x[key])
@@ -352,7 +418,7 @@ def test_fault_slack_after_slack_time(ctl):
     _assert_faulted(ctl.step(*_args(low)), 3)
     # A tension that recovers resets the count.
     _into_tracking(ctl, (78.0, 10.0, 78.0))
-    for k in range(steps - 1):
+    for _ in range(steps - 1):
         ctl.step(*_args(low))
     assert ctl.step(*_args(_healthy(motor_angle=[78.0, 10.0, 78.0]))).faults == 0
     assert ctl.step(*_args(low)).faults == 0
@@ -376,7 +442,7 @@ def test_fault_broken_string_during_the_pretension(ctl, ref):
         assert np.all(broken.motor_command == 0)
         c.init()
         slack = c.step(*_args(_healthy(force=[3.0, 0.0, 3.0], motor_angle=[78.0, 0.0, 78.0])))
-        assert slack.faults == 0 and slack.motor_command[1] > 0          # it winds string 2 instead
+        assert slack.faults == 0 and slack.motor_command[1] > 0  # it winds string 2 instead
         assert not (ctl.pretensioned() if c is ctl else ref.pretensioned)
 
 
@@ -394,7 +460,9 @@ def test_fault_load_cell_stuck(ctl):
     for k in range(3 * steps):
         assert ctl.step(*_args(_healthy(force=[3.0, 3.0, 3.0]))).faults == 0, k
     _into_tracking(ctl)
-    faults = [ctl.step(*_args(_healthy(motor_angle=[78.0 + 0.05 * k, 78.0, 78.0]))).faults for k in range(steps + 1)]
+    faults = [
+        ctl.step(*_args(_healthy(motor_angle=[78.0 + 0.05 * k, 78.0, 78.0]))).faults for k in range(steps + 1)
+    ]
     # The run of unchanged readings began at the second _into_tracking step (the first one tracking),
     # so its count reaches TSA_SLACK_STEPS at loop step steps - 2; the model's change must also pass
     # TSA_STUCK_CHANGE. Never earlier, and raised by the last step.
@@ -405,7 +473,7 @@ def test_fault_load_cell_stuck(ctl):
 
 def test_fault_allocation_on_overflowing_model(ctl):
     ctl.init()
-    _assert_faulted(ctl.step(*_args(_healthy(q=[1e307, 0.0]))), 4)   # k_p e overflows to inf
+    _assert_faulted(ctl.step(*_args(_healthy(q=[1e307, 0.0]))), 4)  # k_p e overflows to inf
     ctl.init()
     _assert_faulted(ctl.step(*_args(_healthy(theta_dot=[1e200, -1e200]))), 4)
 
@@ -426,8 +494,15 @@ def test_hostile_inputs_give_finite_outputs_and_zero_commands_under_fault(ctl, r
         vals = rng.normal(0, 1, 16) * 10 ** rng.uniform(-3, 3, 16)
         mask = rng.random(16) < 0.15
         vals[mask] = rng.choice(specials, mask.sum())
-        x = dict(q=vals[0:2], qd=vals[2:4], qdd=vals[4:6], theta=vals[6:8], theta_dot=vals[8:10],
-                 force=vals[10:13], motor_angle=vals[13:16])
+        x = dict(
+            q=vals[0:2],
+            qd=vals[2:4],
+            qdd=vals[4:6],
+            theta=vals[6:8],
+            theta_dot=vals[8:10],
+            force=vals[10:13],
+            motor_angle=vals[13:16],
+        )
         out = ctl.step(*_args(x))
         for field in (out.motor_command, out.torque, out.force_setpoint):
             assert np.all(np.isfinite(field))
@@ -448,18 +523,27 @@ def test_bundle_builds_with_its_own_makefile_and_cmake(tmp_path):
     shutil.copytree(GEN / "c", work)
     sources = sorted(f.name for f in work.iterdir())
     subprocess.run(["make", "-s"], cwd=work, check=True, capture_output=True, text=True)
-    assert (work / "build" / "libtsa_controller.a").exists() and (work / "build" / "tsa_controller.o").exists()
-    assert sorted(f.name for f in work.iterdir()) == sorted([*sources, "build"])     # nothing beside the sources
+    assert (work / "build" / "libtsa_controller.a").exists() and (
+        work / "build" / "tsa_controller.o"
+    ).exists()
+    assert sorted(f.name for f in work.iterdir()) == sorted([*sources, "build"])  # nothing beside the sources
     out = tmp_path / "elsewhere" / "objs"
-    subprocess.run(["make", "-s", "-f", str(work / "Makefile"), f"BUILD={out}"], cwd=tmp_path, check=True,
-                   capture_output=True, text=True)
+    subprocess.run(
+        ["make", "-s", "-f", str(work / "Makefile"), f"BUILD={out}"],
+        cwd=tmp_path,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     assert (out / "libtsa_controller.a").exists() and (out / "triad_model.o").exists()
     subprocess.run(["make", "-s", "clean"], cwd=work, check=True, capture_output=True, text=True)
     assert sorted(f.name for f in work.iterdir()) == sources
     if shutil.which("cmake") is None:
         pytest.skip("cmake not installed")
     build = tmp_path / "cmake-build"
-    subprocess.run(["cmake", "-S", str(GEN / "c"), "-B", str(build)], check=True, capture_output=True, text=True)
+    subprocess.run(
+        ["cmake", "-S", str(GEN / "c"), "-B", str(build)], check=True, capture_output=True, text=True
+    )
     subprocess.run(["cmake", "--build", str(build)], check=True, capture_output=True, text=True)
     assert (build / "libtsa_controller.a").exists()
 
@@ -470,11 +554,19 @@ def test_pretension_winds_to_the_tensions_that_hold_the_follower_where_it_is(the
     setpoints are a torque balance at the measured angle, -J_Λ(θ) f = G(θ) (the generated Jacobian and
     gravity, not C3), with the least string at f_min and none below; C and the Python reference agree."""
     from validate.experiments.runner import bundle_for
+
     p, out = bundle_for(ROOT / "tests" / "fixtures" / "zoo" / "tilted_gravity.toml")
     py = _python_model(out)
     c, r = CController(out / "c"), ReferenceController(p, py)
-    x = dict(q=[0.0, 0.0], qd=[0.0, 0.0], qdd=[0.0, 0.0], theta=list(theta), theta_dot=[0.0, 0.0],
-             force=[0.0, 0.0, 0.0], motor_angle=[0.0, 0.0, 0.0])
+    x = dict(
+        q=[0.0, 0.0],
+        qd=[0.0, 0.0],
+        qdd=[0.0, 0.0],
+        theta=list(theta),
+        theta_dot=[0.0, 0.0],
+        force=[0.0, 0.0, 0.0],
+        motor_angle=[0.0, 0.0, 0.0],
+    )
     c.init()
     r.init()
     a, b = c.step(*_args(x)), r.step(*_args(x))
@@ -482,12 +574,12 @@ def test_pretension_winds_to_the_tensions_that_hold_the_follower_where_it_is(the
     f = np.asarray(a.force_setpoint, float)
     J = np.array(py.load("triad_jacobian")(np.array(theta)))
     G = np.array(py.load("triad_gravity")(np.array(theta))).ravel()
-    assert np.linalg.norm(G) > 0.01                                        # gravity does pull it over
+    assert np.linalg.norm(G) > 0.01  # gravity does pull it over
     np.testing.assert_allclose(-J @ f, G, rtol=1e-9, atol=1e-12)
     assert f.min() == pytest.approx(p.string.f_min, rel=1e-9) and f.max() > p.string.f_min * 1.1
     np.testing.assert_allclose(f, b.force_setpoint, rtol=1e-9)
     np.testing.assert_allclose(a.motor_command, b.motor_command, rtol=1e-9, atol=1e-12)
-    x["force"] = list(f)                                                   # they carry it: the cascade runs
+    x["force"] = list(f)  # they carry it: the cascade runs
     c.step(*_args(x))
     assert c.pretensioned()
 
@@ -500,9 +592,12 @@ def test_check_generated_ignores_build_products(tmp_path):
     for extra in ([], ["BUILD=objs"]):
         subprocess.run(["make", "-s", *extra], cwd=golden / "c", check=True, capture_output=True, text=True)
     (golden / "c" / "objs" / "tsa_controller.d").write_text("dependency file of -MMD\n")
-    assert (golden / "c" / "build" / "libtsa_controller.a").exists() and (golden / "c" / "objs" / "triad_model.o").exists()
-    from derive.golden import compare          # check-generated's comparison, against the committed output
-    assert compare(golden, GEN) == []           # (a fresh generation equals it: check-generated, make test)
+    assert (golden / "c" / "build" / "libtsa_controller.a").exists() and (
+        golden / "c" / "objs" / "triad_model.o"
+    ).exists()
+    from derive.golden import compare  # check-generated's comparison, against the committed output
+
+    assert compare(golden, GEN) == []  # (a fresh generation equals it: check-generated, make test)
     (golden / "c" / "notes.txt").write_text("not a build product\n")
     assert compare(golden, GEN) == [f"{golden / 'c' / 'notes.txt'}: committed but no longer generated"]
 
@@ -512,6 +607,7 @@ def test_golden_compare_reports_every_planted_difference(tmp_path):
     byte of any one file changed (each file in turn, errata.md among them), a file removed and a file added
     are each reported once, naming that file."""
     from derive.golden import compare
+
     fresh = tmp_path / "fresh"
     shutil.copytree(GEN, fresh, ignore=shutil.ignore_patterns(".stamp-*"))
     assert compare(GEN, fresh) == []
@@ -534,16 +630,23 @@ def test_golden_compare_reports_every_planted_difference(tmp_path):
 
 
 def _paper_selection(F, f_min: float) -> int | None:
-    """Section II-C, lines 1-7 as printed (1-based f_ij in the paper, 0-based here); the last surviving column."""
-    s = [True, True, True]                                  # 1: s <- [T T T]
-    if F[1][2] > f_min: s[1] = False                        # 2: if f_23 > f_min then s_2 <- F else s_3 <- F
-    else: s[2] = False
-    if F[2][0] > f_min: s[2] = False                        # 3: if f_31 > f_min then s_3 <- F else s_1 <- F
-    else: s[0] = False
-    if F[0][1] >= f_min: s[0] = False                       # 4: if f_12 >= f_min then s_1 <- F else s_2 <- F
-    else: s[1] = False
+    """Section II-C, lines 1-7 as printed (1-based f_ij in the paper, 0-based here); the last surviving
+    column."""
+    s = [True, True, True]  # 1: s <- [T T T]
+    if F[1][2] > f_min:
+        s[1] = False  # 2: if f_23 > f_min then s_2 <- F else s_3 <- F
+    else:
+        s[2] = False
+    if F[2][0] > f_min:
+        s[2] = False  # 3: if f_31 > f_min then s_3 <- F else s_1 <- F
+    else:
+        s[0] = False
+    if F[0][1] >= f_min:
+        s[0] = False  # 4: if f_12 >= f_min then s_1 <- F else s_2 <- F
+    else:
+        s[1] = False
     chosen = None
-    for i in range(3):                                      # 5-7: f <- f_{*,i} for each s_i = T
+    for i in range(3):  # 5-7: f <- f_{*,i} for each s_i = T
         if s[i]:
             chosen = i
     return chosen
@@ -552,15 +655,15 @@ def _paper_selection(F, f_min: float) -> int | None:
 def test_c_and_reference_select_the_papers_column_and_use_the_documented_constants(ctl, ref, rng):
     """An independent reference, not derive/constants.py nor allocation.select_column: the selection written
     here from the paper's lines 1-7 on F of the generated triad_force_matrix at the step's own torque, and the
-    bundle README's constants by what they do: an encoder step above 1.5 x max velocity x dt is a jump (bit 2),
-    one below is not; the pretension winds at most 0.25 x max velocity; a string within 1 % of f_min of its
-    target is tensioned; the fault bits in the README's order."""
+    bundle README's constants by what they do: an encoder step above 1.5 x max velocity x dt is a jump (bit
+    2), one below is not; the pretension winds at most 0.25 x max velocity; a string within 1 % of f_min of
+    its target is tensioned; the fault bits in the README's order."""
     py = _python_model(GEN)
     fm = py.load("triad_force_matrix")
     cols = set()
     for x, a, b in _paired_runs(ctl, ref, rng, 40, 30):
         if np.all(a.torque == 0):
-            continue                                         # the pretension: no torque, no selection
+            continue  # the pretension: no torque, no selection
         for out in (a, b):
             F = np.array(fm(np.asarray(x["theta"], float), np.asarray(out.torque, float))[0])
             col = _paper_selection(F, P.string.f_min)
@@ -574,18 +677,18 @@ def test_c_and_reference_select_the_papers_column_and_use_the_documented_constan
             _into_tracking(c) if c is ctl else _into_tracking_ref(c)
             r = c.step(*_args(_healthy(motor_angle=[78.0 + step, 78.0, 78.0])))
             assert r.faults == bit, (step, r.faults)
-        c.init()                                             # every string far below its target: full rate
+        c.init()  # every string far below its target: full rate
         r = c.step(*_args(_healthy(force=[0.5, 0.5, 0.5], motor_angle=[0.0, 0.0, 0.0])))
         assert np.allclose(r.motor_command, 0.25 * w, rtol=1e-12), r.motor_command
-        c.init()                                             # 0.9 % of f_min short: tensioned, the cascade runs
+        c.init()  # 0.9 % of f_min short: tensioned, the cascade runs
         target = c.step(*_args(_healthy(force=[0.5, 0.5, 0.5], motor_angle=[0.0, 0.0, 0.0]))).force_setpoint
         c.init()
         c.step(*_args(_healthy(force=list(np.asarray(target) - 0.009 * P.string.f_min))))
-        assert (c.pretensioned() if c is ctl else c.pretensioned)
+        assert c.pretensioned() if c is ctl else c.pretensioned
         c.init()
         c.step(*_args(_healthy(force=list(np.asarray(target) - 0.011 * P.string.f_min))))
-        assert not (c.pretensioned() if c is ctl else c.pretensioned)    # 1.1 % short: still pretensioning
-    c = ctl                                                  # bit order of the README's fault table
+        assert not (c.pretensioned() if c is ctl else c.pretensioned)  # 1.1 % short: still pretensioning
+    c = ctl  # bit order of the README's fault table
     c.init()
     assert c.step(*_args(_healthy(qd=[math.nan, 0.0]))).faults == 1 << 0
     c.init()
@@ -600,17 +703,23 @@ def _into_tracking_ref(r):
 
 
 def test_pretension_rate_is_one_the_drive_can_stop_from():
-    """TSA_PRETENSION_RATE: 1/4 omega_s for the paper's motors (their bound is far above it); for the weak current-mode
-    drive of tests/fixtures/zoo/weak_current_drive.toml (issue #27) less, the rate from which braking at K_t I_s / J
-    stretches the string by 10 % of f_min (h at f_min) before the motor stops."""
+    """TSA_PRETENSION_RATE: 1/4 omega_s for the paper's motors (their bound is far above it); for the weak
+    current-mode drive of tests/fixtures/zoo/weak_current_drive.toml (issue #27) less, the rate from which
+    braking at K_t I_s / J stretches the string by 10 % of f_min (h at f_min) before the motor stops."""
     from derive.constants import PRETENSION_OVERSHOOT, pretension_rate
     from derive.synthesis.criteria import wound_transmission
+
     paper = load(PARAMS / "paper_auto.toml")
     assert pretension_rate(paper) == 0.25 * paper.motor.max_velocity
     weak = load(ROOT / "tests" / "fixtures" / "zoo" / "weak_current_drive.toml")
     w, mo = pretension_rate(weak), weak.motor
     assert w < 0.25 * mo.max_velocity
-    stretch = weak.string.stiffness * wound_transmission(weak) * w**2 / (2 * mo.torque_constant * mo.max_current / mo.inertia)
+    stretch = (
+        weak.string.stiffness
+        * wound_transmission(weak)
+        * w**2
+        / (2 * mo.torque_constant * mo.max_current / mo.inertia)
+    )
     assert stretch == pytest.approx(PRETENSION_OVERSHOOT * weak.string.f_min, rel=1e-9)
 
 
@@ -620,7 +729,12 @@ def _parameters(c: CController, members: list[str]) -> dict[str, float]:
     import ctypes
 
     class Parameters(ctypes.Structure):
-        _fields_ = [*((m, c.real) for m in members), ("rate_hz", ctypes.c_uint32), ("rate_hz_exact", ctypes.c_uint8)]
+        _fields_ = [
+            *((m, c.real) for m in members),
+            ("rate_hz", ctypes.c_uint32),
+            ("rate_hz_exact", ctypes.c_uint8),
+        ]
+
     fn = c.symbol("controller_parameters")
     fn.restype, fn.argtypes = ctypes.POINTER(Parameters), []
     s = fn().contents
@@ -628,23 +742,42 @@ def _parameters(c: CController, members: list[str]) -> dict[str, float]:
 
 
 def test_the_compiled_in_parameters_are_the_parameter_files(ctl, current_mode):
-    """PREFIX_controller_parameters (the struct that also keeps config.h's published constants in use, MISRA rule 2.5):
-    every member is the parameter file's value, read from Params itself (in both output modes), and a -D gain
-    override is what it reports."""
+    """PREFIX_controller_parameters (the struct that also keeps config.h's published constants in use, MISRA
+    rule 2.5): every member is the parameter file's value, read from Params itself (in both output modes), and
+    a -D gain override is what it reports."""
     from derive.targets.bundle.context import constants
+
     members = [row["name"].removeprefix("TSA_").lower() for row in constants(P)]
     for p, c in ((P, ctl), (current_mode[0], current_mode[1])):
         got = _parameters(c, members)
         g, f, s, mo = p.geometry, p.follower, p.string, p.motor
-        expect = {"l1": g.l1, "l2": g.l2, "r": g.r, "mass": f.mass, "com_2": f.com[2], "inertia_00": f.inertia[0][0],
-                  "inertia_22": f.inertia[2][2], "gravity_z": f.gravity[2], "unwound_length": s.unwound_length,
-                  "string_radius": s.radius, "string_stiffness": s.stiffness, "f_min": s.f_min,
-                  "torque_constant": mo.torque_constant, "max_current": mo.max_current, "rate": p.control.rate,
-                  "dt": 1.0 / p.control.rate, "kps": p.control.kps, "kw": p.control.kw,
-                  "tracking_kp": p.control.tracking.kp, "windup_kd": p.control.windup.kd,
-                  "motor_angle_max": p.limits.motor_angle_max, "rate_hz": round(p.control.rate), "rate_hz_exact": 1}
+        expect = {
+            "l1": g.l1,
+            "l2": g.l2,
+            "r": g.r,
+            "mass": f.mass,
+            "com_2": f.com[2],
+            "inertia_00": f.inertia[0][0],
+            "inertia_22": f.inertia[2][2],
+            "gravity_z": f.gravity[2],
+            "unwound_length": s.unwound_length,
+            "string_radius": s.radius,
+            "string_stiffness": s.stiffness,
+            "f_min": s.f_min,
+            "torque_constant": mo.torque_constant,
+            "max_current": mo.max_current,
+            "rate": p.control.rate,
+            "dt": 1.0 / p.control.rate,
+            "kps": p.control.kps,
+            "kw": p.control.kw,
+            "tracking_kp": p.control.tracking.kp,
+            "windup_kd": p.control.windup.kd,
+            "motor_angle_max": p.limits.motor_angle_max,
+            "rate_hz": round(p.control.rate),
+            "rate_hz_exact": 1,
+        }
         assert {k: got[k] for k in expect} == pytest.approx(expect, rel=1e-15)
         wired = {row["name"].removeprefix("TSA_").lower(): row["value"] for row in constants(p)}
-        assert {k: got[k] for k in wired} == pytest.approx(wired, rel=1e-15)   # each member its own macro
+        assert {k: got[k] for k in wired} == pytest.approx(wired, rel=1e-15)  # each member its own macro
     tuned = CController(GEN / "c", overrides={"TSA_TRACKING_KP": 1234.5})
     assert _parameters(tuned, members)["tracking_kp"] == 1234.5

@@ -1,4 +1,5 @@
-"""The arm's coupled certificate (derive/synthesis/coupled.py): the chain plant with every segment's loop closed.
+"""The arm's coupled certificate (derive/synthesis/coupled.py): the chain plant with every segment's loop
+closed.
 
 Cross-checks: a one-segment arm is the single joint, so its coupled map must have the single-joint map's
 spectrum (closed_loop.py, built on triad_plant_parametric) although its plant is the chain's Newton-Euler
@@ -17,11 +18,11 @@ from derive.functions import build_functions
 from derive.functions import chain as chain_fns
 from derive.params import load, parse_as_file
 from derive.params.chain import load_chain
+from derive.synthesis.arm_gains import scaled
 from derive.synthesis.certificate import gain_sets
 from derive.synthesis.closed_loop import ClosedLoopModel
-from derive.synthesis.loop_types import Mismatch
-from derive.synthesis.arm_gains import scaled
 from derive.synthesis.coupled import CoupledArm, SegmentGains, poses
+from derive.synthesis.loop_types import Mismatch
 from derive.targets.chain import lumped_bodies, lumped_follower
 
 from .conftest import ROOT
@@ -32,12 +33,15 @@ def _functions(p):
 
 
 def _arm(segments, bundles, spacing):
-    plant = next(s.function for s in chain_fns.build_plant(chain_fns.build_chain(list(segments), list(spacing)))
-                 if s.name == "chain_plant")
+    plant = next(
+        s.function
+        for s in chain_fns.build_plant(chain_fns.build_chain(list(segments), list(spacing)))
+        if s.name == "chain_plant"
+    )
     return CoupledArm(plant, bundles, [_functions(b) for b in bundles])
 
 
-@pytest.mark.parametrize("name", ["paper.toml", "paper_simulation.toml"])       # velocity and current mode
+@pytest.mark.parametrize("name", ["paper.toml", "paper_simulation.toml"])  # velocity and current mode
 def test_one_segment_arm_is_the_single_joint(name):
     p = load(ROOT / "params" / name)
     arm = _arm([p], [p], [])
@@ -48,14 +52,14 @@ def test_one_segment_arm_is_the_single_joint(name):
             single = np.linalg.eigvals(model.matrix(pose, g, col))
             coupled = np.linalg.eigvals(arm.matrix(pose, [g], [col]))
             # The coupled map also carries the states that drive nothing (zero eigenvalues).
-            big = lambda ev: np.sort_complex(ev[np.abs(ev) > 1e-6])     # noqa: E731
+            big = lambda ev: np.sort_complex(ev[np.abs(ev) > 1e-6])  # noqa: E731
             assert big(coupled) == pytest.approx(big(single), abs=1e-8), (name, which, pose)
 
 
 def _arm3_with_gains():
     chain = load_chain(ROOT / "params" / "arm3.toml")
-    bundles = []            # arm3's segments are params/paper.toml, whose printed gains are manual
-    for k, (seg, body) in enumerate(zip(chain.segments, lumped_bodies(chain))):
+    bundles = []  # arm3's segments are params/paper.toml, whose printed gains are manual
+    for k, (seg, body) in enumerate(zip(chain.segments, lumped_bodies(chain), strict=True)):
         doc = {**seg.raw, "follower": lumped_follower(seg.raw["follower"], body)}
         bundles.append(parse_as_file(doc, f"arm3#segment_{k + 1}"))
     return chain, bundles
@@ -69,8 +73,12 @@ def test_arm_rests_at_every_pose_and_is_the_segments_own_rest_straight():
     for pose in arm.poses:
         assert arm.residual(pose, gains) < 1e-6, pose
     x, _ = arm._rest(np.zeros(2 * chain.n), gains, [c[0] for c in arm.columns(np.zeros(2 * chain.n))])
-    own = np.concatenate([m.linear_plant(np.zeros(2), g, m.column_candidates(np.zeros(2))[0], Mismatch())[0]
-                          for m, g in zip(arm.models, gains)])
+    own = np.concatenate(
+        [
+            m.linear_plant(np.zeros(2), g, m.column_candidates(np.zeros(2))[0], Mismatch())[0]
+            for m, g in zip(arm.models, gains, strict=True)
+        ]
+    )
     assert x == pytest.approx(own, rel=1e-9, abs=1e-12)
 
 
@@ -92,7 +100,10 @@ def test_fast_matrix_equals_casadis_linearisation():
     for pose in arm.poses[:3]:
         cols = [c[0] for c in arm.columns(pose)]
         for which in ("windup", "tracking"):
-            gains = [scaled(gain_sets(b)[which], float(rng.uniform(0.2, 1)), float(rng.uniform(0.2, 1))) for b in bundles]
+            gains = [
+                scaled(gain_sets(b)[which], float(rng.uniform(0.2, 1)), float(rng.uniform(0.2, 1)))
+                for b in bundles
+            ]
             fast, ref = arm.matrix(pose, gains, cols), arm.matrix_casadi(pose, gains, cols)
             assert fast == pytest.approx(ref, rel=1e-9, abs=1e-9 * np.max(np.abs(ref)))
 
@@ -102,6 +113,7 @@ def test_arm3_keeps_its_segments_own_gains():
     Its windup arm grows slowly (a startup transient), within the windup bound, which is what admits it."""
     from derive.synthesis.arm_gains import stabilise, windup_bound
     from derive.targets.chain import segment_params
+
     chain = load_chain(ROOT / "params" / "arm3.toml")
     bundles = [segment_params(chain, k, body) for k, body in enumerate(lumped_bodies(chain))]
     res = stabilise(_arm(chain.segments, bundles, chain.spacing))
@@ -115,10 +127,11 @@ def _at_rest_faults(out, chain, seconds=2.0):
     setpoint is nudged 10 um sideways for the first 0.1 s, so that every axis leaves its windup set (at its
     error's first zero crossing) and the arm rests on its tracking gains."""
     from validate.loop.chain import ChainLoop
+
     loop = ChainLoop(out, chain=chain)
     rate = loop.params[0].control.rate
     p = np.tile(loop.rest_tip(), (int(seconds * rate), 1))
-    p[:int(0.1 * rate), 0] += 1e-5
+    p[: int(0.1 * rate), 0] += 1e-5
     log = loop.run(p, np.zeros_like(p), np.zeros_like(p))
     faults = log[:, [loop.columns.index(f"faults_{k + 1}") for k in range(loop.n)]]
     bad = np.any(faults != 0, axis=1)
@@ -131,19 +144,23 @@ def test_a_pair_that_holds_alone_but_not_together_is_scaled_until_it_does(tmp_pa
     and the compiled plant then rests fault-free."""
     import derive.targets.chain as tc
     from derive.synthesis.arm_gains import Stabilised, windup_bound
+
     chain = load_chain(ROOT / "tests" / "fixtures" / "arms" / "arm_1_4_distal" / "arm.toml")
     info = tc.generate_chain(chain, tmp_path / "scaled")
     c = info["coupled"]
     assert c["tracking_radius_alone"] > 1.005
-    assert c["tracking_radius"] < 1 and c["windup_radius"] <= windup_bound(1 / chain.rate) and c["searched"] > 0
+    assert (
+        c["tracking_radius"] < 1 and c["windup_radius"] <= windup_bound(1 / chain.rate) and c["searched"] > 0
+    )
     scales = [v for s in c["scales"] for v in s.values()]
     assert all(v <= 1 for v in scales) and min(scales) < 0.9
     assert _at_rest_faults(tmp_path / "scaled", chain) is None
 
-    def own_gains(arm):           # the segments' own gains, as derive chain wrote them before the certificate
+    def own_gains(arm):  # the segments' own gains, as derive chain wrote them before the certificate
         own = tuple(SegmentGains(**gain_sets(b)) for b in arm.bundles)
         t, w = arm.radii(own)
         return Stabilised(own, t, w, t, w, tuple((1.0, 1.0) for _ in own), 0, True)
+
     monkeypatch.setattr(tc, "stabilise", own_gains)
     tc.generate_chain(chain, tmp_path / "own")
     fault = _at_rest_faults(tmp_path / "own", chain)

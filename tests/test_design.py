@@ -31,10 +31,21 @@ def test_lambda_extrema_are_true_extrema(analysis):
         for n in range(3):
             assert e["min"][n] <= L[n].min() + 1e-12
             assert e["max"][n] >= L[n].max() - 1e-12
-            assert e["min"][n] >= L[n].min() - 1e-5 and e["max"][n] <= L[n].max() + 1e-5   # and near the grid's
+            assert (
+                e["min"][n] >= L[n].min() - 1e-5 and e["max"][n] <= L[n].max() + 1e-5
+            )  # and near the grid's
     # Fig. 23: a smaller radius needs a smaller stroke range.
-    spreads = [max(b - a for a, b in zip(numbers["lambda_range"][f"{r:g}"]["min"], numbers["lambda_range"][f"{r:g}"]["max"]))
-               for r in design.RADII]
+    spreads = [
+        max(
+            b - a
+            for a, b in zip(
+                numbers["lambda_range"][f"{r:g}"]["min"],
+                numbers["lambda_range"][f"{r:g}"]["max"],
+                strict=True,
+            )
+        )
+        for r in design.RADII
+    ]
     assert spreads[0] > spreads[1] > spreads[2]
 
 
@@ -50,7 +61,9 @@ def test_curves_satisfy_the_printed_closed_forms(analysis):
     assert np.allclose(pd, wmax * rs * np.sqrt(ps * (2 * lu - ps)) / np.sqrt((lu - ps) ** 2), rtol=1e-12)
     for _, d_m, lead in design.LEADSCREWS:
         f, v = m.leadscrew(d_m, lead, 0.1)
-        assert math.isclose(f, 2 * tmax * (math.pi * d_m - lead * 0.1) / (d_m * (lead + math.pi * d_m * 0.1)), rel_tol=1e-12)
+        assert math.isclose(
+            f, 2 * tmax * (math.pi * d_m - lead * 0.1) / (d_m * (lead + math.pi * d_m * 0.1)), rel_tol=1e-12
+        )
         assert math.isclose(v, lead * wmax / (2 * math.pi), rel_tol=1e-12)
     f, v = m.direct()
     arm = math.hypot(p.geometry.l2, p.geometry.r)
@@ -83,12 +96,29 @@ def test_l_min_ratio_is_the_derived_one(analysis):
 
 def test_cli_figures_for_another_file(tmp_path):
     out = tmp_path / "r"
-    proc = subprocess.run([sys.executable, "-m", "validate", "figures", "--params", str(PARAMS / "mass_plus100.toml"),
-                           "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "validate",
+            "figures",
+            "--params",
+            str(PARAMS / "mass_plus100.toml"),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 0, proc.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["lambda_range"]) == {"0.013", "0.01", "0.005"}
-    assert len(metrics["lambda_range"]["0.013"]["min"]) == 3 and "crossover" in metrics and "l_min_ratio" in metrics
+    assert (
+        len(metrics["lambda_range"]["0.013"]["min"]) == 3
+        and "crossover" in metrics
+        and "l_min_ratio" in metrics
+    )
     for n in (3, 5, 21, 23, 24):
         assert (out / f"design_fig{n}.png").stat().st_size > 20_000
     assert "Design analysis" in (out / "index.html").read_text()

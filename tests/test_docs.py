@@ -33,9 +33,11 @@ def slug(heading: str) -> str:
 def test_readme_is_a_guide():
     text = (ROOT / "README.md").read_text()
     assert len(text.splitlines()) <= 250
-    for page in DOCS.glob("*.md"):     # every page is reachable from the README or the docs index
+    for page in DOCS.glob("*.md"):  # every page is reachable from the README or the docs index
         if page.name != "README.md":
-            assert f"docs/{page.name}" in text or f"({page.name}" in (DOCS / "README.md").read_text(), page.name
+            assert f"docs/{page.name}" in text or f"({page.name}" in (DOCS / "README.md").read_text(), (
+                page.name
+            )
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
@@ -54,9 +56,11 @@ def test_links_resolve(page):
 def auto_gains_line(cert: dict) -> str:
     g = cert["gains"]
     t, w = g["tracking"], g["windup"]
-    return (f"For `params/paper_auto.toml`: k_ps = {g['kps']:.1f} (rad/s)/N, tracking k_p = {t['kp']:.0f}, "
-            f"k_i = {t['ki']:.0f}, k_d = {t['kd']:.1f}; windup k_p = {w['kp']:.0f}, k_i = {w['ki']:.0f}, "
-            f"k_d = {w['kd']:.1f}; spectral radius {cert['spectral_radius_max']:.5f}.")
+    return (
+        f"For `params/paper_auto.toml`: k_ps = {g['kps']:.1f} (rad/s)/N, tracking k_p = {t['kp']:.0f}, k_i = "
+        f"{t['ki']:.0f}, k_d = {t['kd']:.1f}; windup k_p = {w['kp']:.0f}, k_i = {w['ki']:.0f}, k_d = "
+        f"{w['kd']:.1f}; spectral radius {cert['spectral_radius_max']:.5f}."
+    )
 
 
 def test_auto_gains_quoted_are_the_certificates():
@@ -84,27 +88,39 @@ INPUTS = {
     "control.md": ("20 % above", "r_s 20 % larger"),
     "exports.md": ("to 1e-9 rad",),
     "firmware.md": ("(20 ms)", "(10 ms)", "(+50 rad)", "k_ps × 1e-4", "0.3 rad/s", "0.5–1.5 ×", "7 s into"),
-    "identification.md": ("0–50 mm", "28× the light one's", "within 0.15° after 4 s", "after 4 s", "1e-9 rad",
-                          "0.1° goal"),
+    "identification.md": (
+        "0–50 mm",
+        "28× the light one's",
+        "within 0.15° after 4 s",
+        "after 4 s",
+        "1e-9 rad",
+        "0.1° goal",
+    ),
     "montecarlo.md": ("99 %", "r = 10 mm"),
 }
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_marked_figures_are_their_results_files(page):
-    """Rewriting the page's marked numbers from results/ (``python -m validate.results sync``) changes nothing."""
+    """Rewriting the page's marked numbers from results/ (``python -m validate.results sync``) changes
+    nothing."""
     text = page.read_text()
     new = results.rewrite(text, str(page.relative_to(ROOT)))
-    stale = [f"line {i + 1}: {a.strip()} -> {b.strip()}" for i, (a, b) in
-             enumerate(zip(text.splitlines(), new.splitlines())) if a != b]
+    stale = [
+        f"line {i + 1}: {a.strip()} -> {b.strip()}"
+        for i, (a, b) in enumerate(zip(text.splitlines(), new.splitlines(), strict=False))
+        if a != b
+    ]
     assert not stale, "stale figures (run `python -m validate.results sync`):\n" + "\n".join(stale)
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_no_unmarked_measured_figure(page):
     found = results.unmarked(page.read_text(), INPUTS.get(page.name, ()))
-    assert not found, ("measured figures without a results marker (docs/development.md#quoted-figures), "
-                       "or inputs to name in INPUTS:\n" + "\n".join(found))
+    assert not found, (
+        "measured figures without a results marker (docs/development.md#quoted-figures), or inputs to name "
+        "in INPUTS:\n" + "\n".join(found)
+    )
 
 
 def test_every_results_file_names_its_source():
@@ -117,8 +133,13 @@ def test_every_results_file_names_its_source():
 
 def test_every_results_file_is_quoted():
     """A results file no page marks is dead weight, or a figure the docs lost."""
-    used = {key.partition(".")[0] for page in PAGES for _, k, _, _ in results.ties(page.read_text())
-            for key in k.replace("*", "/").split("/") if "." in key}
+    used = {
+        key.partition(".")[0]
+        for page in PAGES
+        for _, k, _, _ in results.ties(page.read_text())
+        for key in k.replace("*", "/").split("/")
+        if "." in key
+    }
     assert {p.stem for p in (ROOT / "results").glob("*.json")} <= used
 
 
@@ -126,11 +147,14 @@ def test_rewrite_follows_the_written_style(tmp_path, monkeypatch):
     """The convention itself, on a planted results file: one number per marker in prose, a row's numbers
     in a table, the written precision, grouping, sign and exponent kept; a changed value is rewritten,
     a count that does not match is an error."""
-    (tmp_path / "t.json").write_text(json.dumps({"a": 1234.5678, "b": 0.0251, "c": 2.5118e-15, "d": 3,
-                                                 "row": [0.2449, 12, 1.0]}))
+    (tmp_path / "t.json").write_text(
+        json.dumps({"a": 1234.5678, "b": 0.0251, "c": 2.5118e-15, "d": 3, "row": [0.2449, 12, 1.0]})
+    )
     monkeypatch.setattr(results, "RESULTS", tmp_path)
-    text = ("x <!--@t.a-->1,235 instructions, <!--@t.b-->+0.03°, <!--@t.c-->2.5e-15 rad, 4 of <!--@t.d-->3\n"
-            "| `k` | <!--@t.row-->0.24 → 12 (**1.0×**) |\n")
+    text = (
+        "x <!--@t.a-->1,235 instructions, <!--@t.b-->+0.03°, <!--@t.c-->2.5e-15 rad, 4 of <!--@t.d-->3\n| "
+        "`k` | <!--@t.row-->0.24 → 12 (**1.0×**) |\n"
+    )
     assert results.rewrite(text) == text
     assert "<!--@t.a-->1,234.6" in results.rewrite(text.replace("1,235", "1,000.0"))
     assert "<!--@t.a-->1235 " in results.rewrite(text.replace("1,235", "999"))
@@ -139,19 +163,32 @@ def test_rewrite_follows_the_written_style(tmp_path, monkeypatch):
         results.rewrite("| `k` | <!--@t.row-->0.24 → 12 |\n")
     with pytest.raises(KeyError):
         results.rewrite("<!--@t.nothing-->1\n")
-    assert results.unmarked("Measured: it took 3.5 s and <!--@t.d-->3 ms, goal 2 s.\n") == \
-        ["line 1: 3.5 in 'Measured: it took 3.5 s and <!--@t.d-->3 ms, goal 2 s.'"]
+    assert results.unmarked("Measured: it took 3.5 s and <!--@t.d-->3 ms, goal 2 s.\n") == [
+        "line 1: 3.5 in 'Measured: it took 3.5 s and <!--@t.d-->3 ms, goal 2 s.'"
+    ]
 
 
 def test_record_writes_a_studys_figures_with_their_source(tmp_path, monkeypatch):
     """``python -m validate.results record zoo``: the summary from zoo.json, the command, date and commit;
     figures the extractor does not produce keep their earlier source."""
     monkeypatch.setattr(results, "RESULTS", tmp_path)
-    earlier = {"source": {"command": "old", "date": "2026-01-01", "commit": "abc"}, "refusals": {"robust": 2},
-               "wall_time_alone_s": 470}
+    earlier = {
+        "source": {"command": "old", "date": "2026-01-01", "commit": "abc"},
+        "refusals": {"robust": 2},
+        "wall_time_alone_s": 470,
+    }
     (tmp_path / "zoo.json").write_text(json.dumps(earlier))
-    summary = {"designs": 20, "generated": 14, "held": 10, "missed_goals": 4, "refused": 6, "tracebacks": 0,
-               "worst_tracking_deg": 0.16, "worst_chirp_roll_deg": 0.07, "median_seconds_per_design": 30.0}
+    summary = {
+        "designs": 20,
+        "generated": 14,
+        "held": 10,
+        "missed_goals": 4,
+        "refused": 6,
+        "tracebacks": 0,
+        "worst_tracking_deg": 0.16,
+        "worst_chirp_roll_deg": 0.07,
+        "median_seconds_per_design": 30.0,
+    }
     out = tmp_path / "run" / "zoo.json"
     out.parent.mkdir()
     out.write_text(json.dumps({"samples": 20, "seed": 1, "wall_time_s": 650.0, "summary": summary}))

@@ -17,18 +17,26 @@ def mechanics_model():
     """M(q) q'' = forcing(q, q') from sympy.physics.mechanics, in the model's symbols."""
     q1, q2 = me.dynamicsymbols("q1 q2")
     N = me.ReferenceFrame("N")
-    A = N.orientnew("A", "Axis", (q1, N.y))        # roll about the base y axis
-    B = A.orientnew("B", "Axis", (q2, A.x))        # pitch about the rotated x axis
-    O = me.Point("O")
-    O.set_vel(N, 0)
+    A = N.orientnew("A", "Axis", (q1, N.y))  # roll about the base y axis
+    B = A.orientnew("B", "Axis", (q2, A.x))  # pitch about the rotated x axis
+    origin = me.Point("origin")
+    origin.set_vel(N, 0)
     rho1, rho2, rho3 = S.rho
-    P = O.locatenew("P", rho1 * B.x + rho2 * B.y + (S.l2 + rho3) * B.z)
-    P.v2pt_theory(O, N, B)
-    I = S.inertia
-    dyadic = me.inertia(B, I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[1, 2], I[0, 2])
+    P = origin.locatenew("P", rho1 * B.x + rho2 * B.y + (S.l2 + rho3) * B.z)
+    P.v2pt_theory(origin, N, B)
+    inertia_matrix = S.inertia
+    dyadic = me.inertia(
+        B,
+        inertia_matrix[0, 0],
+        inertia_matrix[1, 1],
+        inertia_matrix[2, 2],
+        inertia_matrix[0, 1],
+        inertia_matrix[1, 2],
+        inertia_matrix[0, 2],
+    )
     body = me.RigidBody("follower", P, B, S.m, (dyadic, P))
     gvec = S.gravity[0] * N.x + S.gravity[1] * N.y + S.gravity[2] * N.z
-    body.potential_energy = -S.m * gvec.dot(P.pos_from(O))
+    body.potential_energy = -S.m * gvec.dot(P.pos_from(origin))
     lm = me.LagrangesMethod(me.Lagrangian(N, body), [q1, q2])
     lm.form_lagranges_equations()
     qd = [sp.diff(q1), sp.diff(q2)]
@@ -43,10 +51,10 @@ def _random_params(rng):
     vals = {S.l2: rng.uniform(0, 0.03), S.m: rng.uniform(0.05, 0.4), S.g: 9.81}
     vals.update({S.rho[i]: rng.uniform(-0.01, 0.05) for i in range(3)})
     A = rng.normal(size=(3, 3)) * 1e-3
-    I = A @ A.T + np.eye(3) * 1e-5
+    inertia_matrix = A @ A.T + np.eye(3) * 1e-5
     for i in range(3):
         for j in range(i, 3):
-            vals[S.inertia[i, j]] = I[i, j]
+            vals[S.inertia[i, j]] = inertia_matrix[i, j]
     vals.update({S.gravity[i]: rng.normal() * 5 for i in range(3)})
     return vals
 
@@ -73,7 +81,9 @@ def test_mass_coriolis_gravity_match_lagranges_method(mechanics_model, rng):
 def test_mass_matrix_symmetric_positive_definite_and_skew_property(rng):
     """D = D^T > 0, and D_dot - 2C is skew-symmetric (the Christoffel choice of C)."""
     M = model.build()
-    D_dot = sp.Matrix(2, 2, lambda i, j: sum(sp.diff(M.mass[i, j], S.theta[k]) * S.theta_dot[k] for k in range(2)))
+    D_dot = sp.Matrix(
+        2, 2, lambda i, j: sum(sp.diff(M.mass[i, j], S.theta[k]) * S.theta_dot[k] for k in range(2))
+    )
     N = D_dot - 2 * M.coriolis
     for _ in range(10):
         vals = _random_params(rng)

@@ -24,16 +24,24 @@ RTOL = 1e-9
 CASES = {
     "paper": {},
     # off-centre follower, full inertia tensor, a follower triangle away from the pivot, tilted gravity
-    "general": {"geometry.l2": 0.012, "follower.com": [0.002, -0.0015, 0.006],
-                "follower.inertia": [[3e-5, 2e-6, -1e-6], [2e-6, 3.2e-5, 1.5e-6], [-1e-6, 1.5e-6, 1.4e-5]],
-                "follower.gravity": [0.8, -1.2, -9.7], "string.unwound_length": 0.060},
+    "general": {
+        "geometry.l2": 0.012,
+        "follower.com": [0.002, -0.0015, 0.006],
+        "follower.inertia": [[3e-5, 2e-6, -1e-6], [2e-6, 3.2e-5, 1.5e-6], [-1e-6, 1.5e-6, 1.4e-5]],
+        "follower.gravity": [0.8, -1.2, -9.7],
+        "string.unwound_length": 0.060,
+    },
 }
 
 
 @pytest.fixture(scope="module", params=list(CASES))
 def case(request, tmp_path_factory):
     tmp = tmp_path_factory.mktemp(request.param)
-    p = load(write_params(tmp / f"{request.param}.toml", variant_doc(**{"name": request.param, **CASES[request.param]})))
+    p = load(
+        write_params(
+            tmp / f"{request.param}.toml", variant_doc(**{"name": request.param, **CASES[request.param]})
+        )
+    )
     fns = {s.name: s.function for s in build_functions(p)}
     return p, fns, write_mjcf(p, tmp), write_urdf(p, tmp)
 
@@ -74,8 +82,10 @@ def test_pinocchio_agrees_with_the_generated_model(case, rng):
     model.gravity.linear = np.array(p.follower.gravity)
     data = model.createData()
     assert (model.nq, model.nv) == (2, 2)
-    anchors = [(model.getFrameId(f"base_{n}_anchor"), model.getFrameId(f"follower_{n}_anchor"))
-               for n in ("top", "left", "right")]
+    anchors = [
+        (model.getFrameId(f"base_{n}_anchor"), model.getFrameId(f"follower_{n}_anchor"))
+        for n in ("top", "left", "right")
+    ]
     for q, qd, f in _states(rng):
         M = pin.crba(model, data, q)
         M = np.triu(M) + np.triu(M, 1).T
@@ -86,7 +96,9 @@ def test_pinocchio_agrees_with_the_generated_model(case, rng):
         lengths = [np.linalg.norm(data.oMf[b].translation - data.oMf[e].translation) for b, e in anchors]
         _close(lengths, fns["triad_lambda"](q), "anchor distances = Lambda")
         tau = -np.array(fns["triad_jacobian"](q)) @ f
-        _close(pin.aba(model, data, q, qd, tau), fns["triad_forward_dynamics"](q, qd, f), "ABA under tensions")
+        _close(
+            pin.aba(model, data, q, qd, tau), fns["triad_forward_dynamics"](q, qd, f), "ABA under tensions"
+        )
 
 
 def test_exports_are_deterministic_and_stamped(tmp_path):
@@ -100,8 +112,12 @@ def test_exports_are_deterministic_and_stamped(tmp_path):
 def test_hostile_file_fails_as_generate_does_and_writes_nothing(tmp_path, fmt):
     bad = write_params(tmp_path / "bad.toml", variant_doc(**{"follower.mass": -1.0}))
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "derive", fmt, "--params", str(bad), "--out", str(out)],
-                          capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "derive", fmt, "--params", str(bad), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "follower.mass = -1.0" in proc.stderr
     assert not out.exists() or not any(out.iterdir())
 
@@ -119,13 +135,17 @@ def test_mujoco_plant_equals_the_compiled_plant_in_closed_loop(plant_case, tmp_p
     pf = runner.auto_params_file(ROOT / sc.params, runner.CACHE / "tuned")
     plant_file = None
     if plant_case == "general":
-        plant_file = write_params(tmp_path / "general.toml", variant_doc(**{"name": "general_plant", **CASES["general"]}))
-    runs = {eng: runner.run(sc, pf, plant_params_file=plant_file, engine=eng) for eng in ("compiled", "mujoco")}
+        plant_file = write_params(
+            tmp_path / "general.toml", variant_doc(**{"name": "general_plant", **CASES["general"]})
+        )
+    runs = {
+        eng: runner.run(sc, pf, plant_params_file=plant_file, engine=eng) for eng in ("compiled", "mujoco")
+    }
     a, b = (runs[e].metrics for e in ("compiled", "mujoco"))
     assert a["faults"] == b["faults"]
     assert np.max(np.abs(np.subtract(a["max_abs_error_deg"], b["max_abs_error_deg"]))) <= 0.05
     th_a, th_b = (runs[e].log.stack("theta", 2) for e in ("compiled", "mujoco"))
-    assert np.max(np.abs(th_a)) > 0.02                           # the joint moved
+    assert np.max(np.abs(th_a)) > 0.02  # the joint moved
     assert np.max(np.abs(th_a - th_b)) <= 1e-9
     f_a, f_b = (runs[e].log.stack("f", 3) for e in ("compiled", "mujoco"))
     assert np.max(np.abs(f_a - f_b)) <= 1e-6 * np.max(np.abs(f_a))

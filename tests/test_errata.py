@@ -15,11 +15,26 @@ from derive import errata
 from .conftest import ROOT
 
 EXPECTED = {
-    ("3", "R_2"): False, ("4", "lambda_1"): True, ("4", "lambda_2"): False, ("4", "lambda_3"): False,
-    ("5", "J_v"): True, ("5", "J_omega"): True, ("5", "D"): True, ("5", "C"): False, ("5", "G"): True,
-    ("6", "F"): True, ("7", "h"): False, ("7", "k"): True, ("2", "l_min"): False, ("12", "deadband"): False,
-    ("13", "f_max_tsa"): True, ("14", "p_dot_tsa"): True, ("15", "f_max_leadscrew"): True,
-    ("16", "p_dot_leadscrew"): True, ("17", "f_max_direct"): True, ("18", "p_dot_direct"): True,
+    ("3", "R_2"): False,
+    ("4", "lambda_1"): True,
+    ("4", "lambda_2"): False,
+    ("4", "lambda_3"): False,
+    ("5", "J_v"): True,
+    ("5", "J_omega"): True,
+    ("5", "D"): True,
+    ("5", "C"): False,
+    ("5", "G"): True,
+    ("6", "F"): True,
+    ("7", "h"): False,
+    ("7", "k"): True,
+    ("2", "l_min"): False,
+    ("12", "deadband"): False,
+    ("13", "f_max_tsa"): True,
+    ("14", "p_dot_tsa"): True,
+    ("15", "f_max_leadscrew"): True,
+    ("16", "p_dot_leadscrew"): True,
+    ("17", "f_max_direct"): True,
+    ("18", "p_dot_direct"): True,
 }
 
 
@@ -43,8 +58,9 @@ def test_every_required_quantity_has_the_expected_verdict(verdicts):
 
 def test_committed_errata_match(computed):
     committed = json.loads((ROOT / "generated" / "errata.json").read_text())
-    assert [(d["equation"], d["quantity"], d["agrees"], d["detail"]) for d in committed] == \
-        [(v.equation, v.quantity, v.agrees, v.detail) for v in computed]
+    assert [(d["equation"], d["quantity"], d["agrees"], d["detail"]) for d in committed] == [
+        (v.equation, v.quantity, v.agrees, v.detail) for v in computed
+    ]
     assert set(committed[0]) == {"equation", "quantity", "agrees", "detail"}
 
 
@@ -58,6 +74,7 @@ def test_checker_accepts_identical_and_rejects_perturbed_forms():
     """The checker itself: a form equals itself, and a one-term perturbation is caught."""
     from derive.model import kinematics
     from derive.model import symbols as S
+
     lam2 = kinematics.string_lengths_squared()[1]
     assert errata._compare(lam2, lam2)[0]
     assert not errata._compare(lam2 + S.r**2 * 1e-3, lam2)[0]

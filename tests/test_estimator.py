@@ -4,7 +4,6 @@ what a Savitzky-Golay fit must do, and in closed loop on the noisy, quantized IM
 from __future__ import annotations
 
 import dataclasses
-
 import tomllib
 
 import numpy as np
@@ -33,7 +32,7 @@ def _bundle(window: int, order: int, tmp_path):
 def test_c_estimator_equals_its_python_reference(window, order, tmp_path, rng):
     p, c = _bundle(window, order, tmp_path)
     ref = ReferenceImuEstimator(p)
-    for k in range(3 * window):
+    for _ in range(3 * window):
         raw = rng.normal(0.0, 0.05, 2)
         (a, ad), (b, bd) = c.step(raw), ref.step(raw)
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
@@ -46,19 +45,30 @@ def test_weights_are_savitzky_golays(window, order):
     newest sample: to its rounding (its unscaled least squares loses up to 3e-9 relative at (31, 5)); each row
     sums to 1 (angle) and 0 (rate), as a fit of a constant must."""
     import scipy.signal
+
     from derive.model.imu_estimator import weights
+
     dt = 1e-3
     w0, w1 = weights(window, order, dt)
-    np.testing.assert_allclose(w0, scipy.signal.savgol_coeffs(window, order, deriv=0, pos=window - 1, use="dot"),
-                               rtol=1e-8, atol=1e-12)
-    np.testing.assert_allclose(w1 * dt, scipy.signal.savgol_coeffs(window, order, deriv=1, pos=window - 1, use="dot"),
-                               rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(
+        w0,
+        scipy.signal.savgol_coeffs(window, order, deriv=0, pos=window - 1, use="dot"),
+        rtol=1e-8,
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        w1 * dt,
+        scipy.signal.savgol_coeffs(window, order, deriv=1, pos=window - 1, use="dot"),
+        rtol=1e-8,
+        atol=1e-12,
+    )
     assert abs(w0.sum() - 1.0) < 1e-14 and abs(w1.sum() * dt) < 1e-13
 
 
 @pytest.mark.parametrize("window, order", [(5, 1), (9, 2)])
 def test_estimator_is_exact_on_polynomials_of_its_order(window, order, tmp_path):
-    """A least-squares fit of order n reproduces a polynomial of degree n: angle and rate at the newest sample."""
+    """A least-squares fit of order n reproduces a polynomial of degree n: angle and rate at the newest
+    sample."""
     p, c = _bundle(window, order, tmp_path)
     dt = p.control.dt
     coef = np.array([[0.01, -0.3, 2.0][: order + 1], [-0.02, 0.5, -1.5][: order + 1]])
@@ -88,18 +98,31 @@ def test_estimator_in_closed_loop_on_the_noisy_imu():
         worst.append(max(r.metrics["max_abs_error_deg"]))
     assert np.median(worst) <= 0.3 and max(worst) <= 1.2 * 0.3, worst
     meas, true = r.log.stack("theta_meas", 2), r.log.stack("theta", 2)
-    assert np.std(meas - true) < 0.5e-3                  # the estimate is closer than the raw sensor's noise
+    assert np.std(meas - true) < 0.5e-3  # the estimate is closer than the raw sensor's noise
 
 
-@pytest.mark.parametrize("key, value, expected", [("imu_window", 2, "from 3 to 255"), ("imu_order", 0, "from 1 to 5"),
-                                                  ("imu_order", 4, "less than sensors.imu_window - 1")])
+@pytest.mark.parametrize(
+    "key, value, expected",
+    [
+        ("imu_window", 2, "from 3 to 255"),
+        ("imu_order", 0, "from 1 to 5"),
+        ("imu_order", 4, "less than sensors.imu_window - 1"),
+    ],
+)
 def test_bad_sensors_section_is_one_line(key, value, expected):
     doc = tomllib.loads((PARAMS / "paper.toml").read_text())
     doc["sensors"] = {"imu_window": 5, "imu_order": 1, key: value}
     with pytest.raises(ParamsError) as err:
         parse(doc, "x.toml")
-    assert f"sensors.{key} = {value}" in str(err.value) and expected in str(err.value) and "\n" not in str(err.value)
+    assert (
+        f"sensors.{key} = {value}" in str(err.value)
+        and expected in str(err.value)
+        and "\n" not in str(err.value)
+    )
 
 
 def test_default_sensors_section():
-    assert (load(PARAMS / "paper.toml").sensors.imu_window, load(PARAMS / "paper.toml").sensors.imu_order) == (5, 1)
+    assert (
+        load(PARAMS / "paper.toml").sensors.imu_window,
+        load(PARAMS / "paper.toml").sensors.imu_order,
+    ) == (5, 1)

@@ -7,12 +7,10 @@ rebuilds both FMUs from their listed SourceFiles and the rebuilt ones validate a
 from __future__ import annotations
 
 import itertools
-import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,7 +26,10 @@ mujoco = pytest.importorskip("mujoco")
 fmpy = pytest.importorskip("fmpy")
 
 RTOL = 1e-9
-FILES = {"paper_auto": PARAMS / "paper_auto.toml", "lateral_com": ROOT / "tests" / "fixtures" / "zoo" / "lateral_com.toml"}
+FILES = {
+    "paper_auto": PARAMS / "paper_auto.toml",
+    "lateral_com": ROOT / "tests" / "fixtures" / "zoo" / "lateral_com.toml",
+}
 ANGLES = [(0.0, 0.0), (0.3, -0.2), (-0.5, 0.6), (0.7, 0.7), (-0.78, 0.1)]
 
 
@@ -71,12 +72,12 @@ def _expected_limits(p, fns) -> tuple[list[float], list[float]]:
     """(effort, velocity) of roll and pitch. effort: the largest |torque| on the joint over the corners
     of the pull-only box [0, f_max]^3 (the extremes of a linear map), through the generated J_Lambda at
     theta = 0; velocity: the largest rate of the joint alone at which no string needs more than omega_s."""
-    J = np.array(fns["triad_jacobian"]([0.0, 0.0]), float)           # 2 x 3: d lambda_n / d theta_i
+    J = np.array(fns["triad_jacobian"]([0.0, 0.0]), float)  # 2 x 3: d lambda_n / d theta_i
     f_max, h = _f_max(p, fns), _rest_transmission(p, fns)
     corners = [np.array(c) * f_max for c in itertools.product((0.0, 1.0), repeat=3)]
     effort = [max(abs(J[i] @ f) for f in corners) for i in range(2)]
     rate = [p.motor.max_velocity * np.min(h[J[i] != 0] / np.abs(J[i][J[i] != 0])) for i in range(2)]
-    for i in range(2):                                                # the fastest string's motor at omega_s
+    for i in range(2):  # the fastest string's motor at omega_s
         assert np.max(np.abs(J[i]) * rate[i] / h) == pytest.approx(p.motor.max_velocity, rel=1e-12)
     return effort, rate
 
@@ -124,8 +125,12 @@ def test_urdf_effort_and_velocity_from_the_parameter_file(export):
     limits = {j.get("name"): j.find("limit") for j in ET.parse(urdf).getroot().iter("joint")}
     for i, name in enumerate(("roll", "pitch")):
         lim = limits[name]
-        print(p.name, name, f"effort {float(lim.get('effort')):.6g} N m (expected {effort[i]:.6g}), "
-              f"velocity {float(lim.get('velocity')):.6g} rad/s (expected {rate[i]:.6g})")
+        print(
+            p.name,
+            name,
+            f"effort {float(lim.get('effort')):.6g} N m (expected {effort[i]:.6g}), velocity "
+            f"{float(lim.get('velocity')):.6g} rad/s (expected {rate[i]:.6g})",
+        )
         assert float(lim.get("effort")) == pytest.approx(effort[i], rel=1e-12)
         assert float(lim.get("velocity")) == pytest.approx(rate[i], rel=1e-12)
         assert float(lim.get("upper")) == -float(lim.get("lower")) == p.limits.joint_angle
@@ -149,38 +154,53 @@ def test_arm_urdf_loads_in_mujoco_and_agrees_with_its_mjcf(tmp_path, rng):
     assert np.all(mx.actuator_ctrlrange[:, 1] > 0)
 
 
-
-@pytest.mark.parametrize("name", ["paper_auto"])   # one file: the rebuild is FMPy's, the same for every joint
+@pytest.mark.parametrize("name", ["paper_auto"])  # one file: the rebuild is FMPy's, the same for every joint
 def test_fmpy_compile_rebuilds_both_fmus_and_they_validate(name, tmp_path):
     """`fmpy compile` rebuilds each FMU's binary from the SourceFiles of its modelDescription.xml;
     the rebuilt FMU passes `fmpy validate` and simulates as the one `derive fmu` built."""
     from fmpy import read_model_description, simulate_fmu
     from fmpy.validation import validate_fmu
+
     out = tmp_path / "fmu"
-    proc = subprocess.run([sys.executable, "-m", "derive", "fmu", "--params", str(FILES[name]), "--out", str(out)],
-                          capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "derive", "fmu", "--params", str(FILES[name]), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 0, proc.stderr
     for model in ("triad_controller", "triad_plant"):
         built = out / f"{model}.fmu"
         rebuilt = tmp_path / f"rebuilt_{model}.fmu"
         md = read_model_description(str(built))
-        with zipfile.ZipFile(built) as z, zipfile.ZipFile(rebuilt, "w") as w:   # the FMU without its binary
-            sources = sorted(n.removeprefix("sources/") for n in z.namelist() if n.startswith("sources/") and n.endswith(".c"))
+        with zipfile.ZipFile(built) as z, zipfile.ZipFile(rebuilt, "w") as w:  # the FMU without its binary
+            sources = sorted(
+                n.removeprefix("sources/")
+                for n in z.namelist()
+                if n.startswith("sources/") and n.endswith(".c")
+            )
             for item in z.infolist():
                 if not item.filename.startswith("binaries/"):
                     w.writestr(item, z.read(item.filename))
         assert sorted(md.buildConfigurations[0].sourceFileSets[0].sourceFiles) == sources and sources
-        proc = subprocess.run([sys.executable, "-m", "fmpy", "compile", str(rebuilt)], capture_output=True, text=True)
+        proc = subprocess.run(
+            [sys.executable, "-m", "fmpy", "compile", str(rebuilt)], capture_output=True, text=True
+        )
         assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
         with zipfile.ZipFile(rebuilt) as z:
-            assert f"binaries/linux64/{model}.so" in z.namelist()            # fmpy built it from the sources alone
+            assert f"binaries/linux64/{model}.so" in z.namelist()  # fmpy built it from the sources alone
         problems = validate_fmu(str(rebuilt))
         print(name, model, "fmpy validate:", problems or "no problems")
         assert problems == []
-        proc = subprocess.run([sys.executable, "-m", "fmpy", "validate", str(rebuilt)], capture_output=True, text=True)
+        proc = subprocess.run(
+            [sys.executable, "-m", "fmpy", "validate", str(rebuilt)], capture_output=True, text=True
+        )
         assert proc.returncode == 0 and "No problems found" in proc.stdout, proc.stdout + proc.stderr
-        a, b = (simulate_fmu(str(f), stop_time=0.05, output_interval=float(md.defaultExperiment.stepSize)) for f in (built, rebuilt))
-        assert any(np.any(a[c] != 0) for c in a.dtype.names if c != "time")      # the unit computed something
+        a, b = (
+            simulate_fmu(str(f), stop_time=0.05, output_interval=float(md.defaultExperiment.stepSize))
+            for f in (built, rebuilt)
+        )
+        assert any(np.any(a[c] != 0) for c in a.dtype.names if c != "time")  # the unit computed something
         for col in a.dtype.names:
             np.testing.assert_allclose(b[col], a[col], rtol=1e-9, atol=1e-12, err_msg=f"{model} {col}")
 

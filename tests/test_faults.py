@@ -13,8 +13,9 @@ def results(tmp_path_factory):
     return res
 
 
-@pytest.mark.parametrize("key", ["string_break", "load_cell_stuck", "load_cell_nan", "imu_dropout",
-                                 "encoder_jump", "overtwist"])
+@pytest.mark.parametrize(
+    "key", ["string_break", "load_cell_stuck", "load_cell_nan", "imu_dropout", "encoder_jump", "overtwist"]
+)
 def test_fault_detected_in_time_with_motors_stopped(results, key):
     r = results[key]
     bit = 1 << faults.BIT[r["expected_bit"]]

@@ -6,7 +6,6 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
-
 from pathlib import Path
 
 import numpy as np
@@ -17,8 +16,8 @@ from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
-from derive.targets.fmu import build_controller_fmu, guid  # noqa: E402
 from derive.params import load  # noqa: E402
+from derive.targets.fmu import build_controller_fmu, guid  # noqa: E402
 from validate.loop.binding import CController  # noqa: E402
 
 from .conftest import PARAMS, ROOT  # noqa: E402
@@ -38,7 +37,8 @@ def test_fmu_validates(fmu_path):
     assert names["motor_command[3]"].causality == "output" and names["faults"].type == "Integer"
     assert names["kps"].causality == "calculatedParameter"
     from derive.constants import FAULTS
-    for i, (name, _) in enumerate(FAULTS):           # every bit of the word named in its description
+
+    for i, (name, _) in enumerate(FAULTS):  # every bit of the word named in its description
         assert f"{1 << i} {name}" in names["faults"].description, (name, names["faults"].description)
 
 
@@ -46,27 +46,55 @@ def test_fmu_equals_bundle(fmu_path, rng):
     md = read_model_description(str(fmu_path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     unzip = extract(str(fmu_path))
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName="ctl")
+    slave = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=unzip,
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="ctl",
+    )
     slave.instantiate()
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
+    import tempfile
+
     from derive.codegen.config import CodegenConfig
     from derive.generate import generate
-    import tempfile
+
     paper = Path(tempfile.mkdtemp(prefix="fmu-ref-", dir=ROOT / "build"))
-    generate(load(PARAMS / "paper.toml"), paper, CodegenConfig())   # the FMU's own parameter file
+    generate(load(PARAMS / "paper.toml"), paper, CodegenConfig())  # the FMU's own parameter file
     ref = CController(paper / "c")
     motor = np.full(3, 78.0)
     dt = load(PARAMS / "paper.toml").control.dt
-    inputs = [f"{f}[{i + 1}]" for f, n in (("q", 2), ("qd", 2), ("qdd", 2), ("theta", 2), ("theta_dot", 2),
-                                           ("force", 3), ("motor_angle", 3)) for i in range(n)]
-    outputs = [f"{f}[{i + 1}]" for f, n in (("motor_command", 3), ("torque", 2), ("force_setpoint", 3)) for i in range(n)]
+    inputs = [
+        f"{f}[{i + 1}]"
+        for f, n in (
+            ("q", 2),
+            ("qd", 2),
+            ("qdd", 2),
+            ("theta", 2),
+            ("theta_dot", 2),
+            ("force", 3),
+            ("motor_angle", 3),
+        )
+        for i in range(n)
+    ]
+    outputs = [
+        f"{f}[{i + 1}]"
+        for f, n in (("motor_command", 3), ("torque", 2), ("force_setpoint", 3))
+        for i in range(n)
+    ]
     for k in range(300):
         motor = motor + rng.uniform(-0.2, 0.2, 3)
-        x = [*rng.normal(0, 0.01, 2), *rng.normal(0, 0.1, 2), *rng.normal(0, 1, 2), *rng.normal(0, 0.01, 2),
-             *rng.normal(0, 0.2, 2), *rng.uniform(1, 8, 3), *motor]
+        x = [
+            *rng.normal(0, 0.01, 2),
+            *rng.normal(0, 0.1, 2),
+            *rng.normal(0, 1, 2),
+            *rng.normal(0, 0.01, 2),
+            *rng.normal(0, 0.2, 2),
+            *rng.uniform(1, 8, 3),
+            *motor,
+        ]
         slave.setReal([vr[n] for n in inputs], x)
         slave.doStep(currentCommunicationPoint=k * dt, communicationStepSize=dt)
         got = slave.getReal([vr[n] for n in outputs])
@@ -79,8 +107,21 @@ def test_fmu_equals_bundle(fmu_path, rng):
 
 
 def test_fmu_cli(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "derive", "fmu", "--params", str(PARAMS / "paper.toml"),
-                           "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "derive",
+            "fmu",
+            "--params",
+            str(PARAMS / "paper.toml"),
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "triad_controller.fmu").exists() and (tmp_path / "triad_plant.fmu").exists()
 
@@ -92,6 +133,7 @@ def test_plant_fmu_validates_and_cosimulation_reproduces_the_harness(tmp_path):
     from validate.experiments import runner
     from validate.experiments.fmu_cosim import cosimulate
     from validate.experiments.scenarios import SCENARIOS
+
     tuned = runner.tuned_params_file(PARAMS / "paper.toml", {"kp": 3000.0, "ki": 0.0, "kd": 50.0}, tmp_path)
     p = load(tuned)
     ctrl = build_controller_fmu(p, tmp_path)
@@ -116,14 +158,15 @@ def test_a_second_importer_libcosim_follows_the_harness(tmp_path):
     from validate.experiments.fmu_cosim import cosimulate_libcosim
     from validate.experiments.scenarios import SCENARIOS
     from validate.loop.plant import PlantConfig
+
     pf = PARAMS / "paper_auto.toml"
     p = resolve(load(pf))
     ctrl, plant = build_controller_fmu(p, tmp_path), build_plant_fmu(p, tmp_path)
-    sc = SCENARIOS["both"]                               # wound at rest, as the plant FMU starts
+    sc = SCENARIOS["both"]  # wound at rest, as the plant FMU starts
     q, qd, qdd = (a[:4000] for a in sc.setpoints(p.control.rate))
     theta = cosimulate_libcosim(ctrl, plant, q, qd, qdd, p.control.dt)
     delayed = runner.run(sc, pf, setpoints=(q, qd, qdd), plant=PlantConfig(p, command_delay=1))
     at_once = runner.run(sc, pf, setpoints=(q, qd, qdd))
     assert delayed.metrics["faults"] == 0
     assert np.max(np.abs(theta - delayed.log.stack("theta", 2))) < 1e-6
-    assert np.max(np.abs(theta - at_once.log.stack("theta", 2))) > 1e-5     # the delay is what it models
+    assert np.max(np.abs(theta - at_once.log.stack("theta", 2))) > 1e-5  # the delay is what it models

@@ -9,9 +9,9 @@ import pytest
 import sympy as sp
 
 from derive import model
+from derive.errata import _printed_lambda_squares
 from derive.model import allocation
 from derive.model import symbols as S
-from derive.errata import _printed_lambda_squares
 from validate.loop import clib
 
 CASES = ["paper", "offset", "general", "mass_none", "mass_plus100", "mass_plus200", "mass_plus300"]
@@ -23,10 +23,15 @@ def _lambdified(p):
     vals = S.values(p)
     args = [*S.theta, *S.theta_dot, *S.u, *S.tau, S.theta_s]
     exprs = {
-        "triad_lambda": M.string_lengths, "triad_jacobian": M.jacobian, "triad_mass": M.mass,
-        "triad_coriolis": M.coriolis, "triad_gravity": M.gravity, "triad_inverse_dynamics": M.inverse_dynamics,
+        "triad_lambda": M.string_lengths,
+        "triad_jacobian": M.jacobian,
+        "triad_mass": M.mass,
+        "triad_coriolis": M.coriolis,
+        "triad_gravity": M.gravity,
+        "triad_inverse_dynamics": M.inverse_dynamics,
         "triad_force_matrix": M.force_matrix,
-        "tsa_string_length": sp.Matrix([M.string_length]), "tsa_transmission": sp.Matrix([M.transmission]),
+        "tsa_string_length": sp.Matrix([M.string_length]),
+        "tsa_transmission": sp.Matrix([M.transmission]),
     }
     return {k: sp.lambdify(args, e.xreplace(vals), "numpy") for k, e in exprs.items()}, args
 
@@ -43,6 +48,7 @@ def test_c_and_python_match_sympy(case, model_cases, rng):
     ref, _ = _lambdified(p)
     c = clib.load_model(out / "c")
     import importlib.util
+
     spec = importlib.util.spec_from_file_location(f"gen_{case}", out / "python" / "__init__.py")
     py = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(py)
@@ -54,14 +60,22 @@ def test_c_and_python_match_sympy(case, model_cases, rng):
         ts = rng.uniform(1.0, 0.9 * p.limits.motor_angle_max)
         point = [*th, *thd, *u, *tau, ts]
         calls = {
-            "triad_lambda": (th,), "triad_jacobian": (th,), "triad_mass": (th,), "triad_coriolis": (th, thd),
-            "triad_gravity": (th,), "triad_inverse_dynamics": (th, thd, u), "triad_force_matrix": (th, tau),
-            "tsa_string_length": (ts,), "tsa_transmission": (ts,),
+            "triad_lambda": (th,),
+            "triad_jacobian": (th,),
+            "triad_mass": (th,),
+            "triad_coriolis": (th, thd),
+            "triad_gravity": (th,),
+            "triad_inverse_dynamics": (th, thd, u),
+            "triad_force_matrix": (th, tau),
+            "tsa_string_length": (ts,),
+            "tsa_transmission": (ts,),
         }
         for name, inputs in calls.items():
             expected = np.array(ref[name](*point), dtype=float)
             got_c = c[name](*inputs)[0]
-            got_py = np.array(py.load(name)(*inputs)[0] if py.load(name).n_out() > 1 else py.load(name)(*inputs))
+            got_py = np.array(
+                py.load(name)(*inputs)[0] if py.load(name).n_out() > 1 else py.load(name)(*inputs)
+            )
             assert got_c.shape == expected.shape, name
             assert _close(got_c, expected), (case, name, got_c, expected)
             assert _close(got_py.reshape(expected.shape, order="F"), expected), (case, name)
@@ -144,7 +158,9 @@ def test_selection_picks_minimum_total_admissible_column(rng):
     """Lines 1-7 against brute force: the chosen column is admissible and has the least total force."""
     from derive.functions import build_functions
     from derive.params import load
+
     from .conftest import PARAMS
+
     p = load(PARAMS / "paper.toml")
     fm = {s.name: s.function for s in build_functions(p)}["triad_force_matrix"]
     chosen: set[int] = set()
@@ -158,7 +174,7 @@ def test_selection_picks_minimum_total_admissible_column(rng):
         best = min(admissible, key=lambda i: F[:, i].sum())
         assert col == best
         chosen.add(col)
-    assert chosen == {0, 1, 2}                 # every selection line's column was the answer somewhere
+    assert chosen == {0, 1, 2}  # every selection line's column was the answer somewhere
 
 
 @pytest.mark.parametrize("case", MASS_CASES := ["paper", "mass_none", "mass_plus100", "mass_plus300"])
@@ -167,12 +183,17 @@ def test_generated_D_G_and_l_s_match_printed_forms(case, model_cases, rng):
     (diagonal inertia, rho = (0, 0, rho_3), gravity -z), which these files satisfy."""
     p, out = model_cases[case]
     c = clib.load_model(out / "c")
-    I = p.follower.inertia
+    inertia = p.follower.inertia
     L, m, g = p.geometry.l2 + p.follower.com[2], p.follower.mass, -p.follower.gravity[2]
     for _ in range(30):
         t1, t2 = rng.uniform(-0.8, 0.8, 2)
         c1, s1, c2, s2 = np.cos(t1), np.sin(t1), np.cos(t2), np.sin(t2)
-        D = np.diag([I[1][1] * c2**2 - I[2][2] * c2**2 + I[2][2] + m * L**2 * c2**2, I[0][0] + m * L**2])
+        D = np.diag(
+            [
+                inertia[1][1] * c2**2 - inertia[2][2] * c2**2 + inertia[2][2] + m * L**2 * c2**2,
+                inertia[0][0] + m * L**2,
+            ]
+        )
         G = np.array([-g * m * L * s1 * c2, -g * m * L * s2 * c1])
         assert _close(c["triad_mass"]([t1, t2])[0], D)
         assert np.allclose(c["triad_gravity"]([t1, t2])[0].ravel(), G, rtol=1e-12, atol=1e-15)
@@ -188,7 +209,7 @@ def test_generated_F_matches_printed_gamma(model_cases, rng):
     for _ in range(50):
         th = rng.uniform(-0.5, 0.5, 2)
         tau = rng.uniform(-0.1, 0.1, 2)
-        A = c["triad_jacobian"](th)[0].T          # rows: strings
+        A = c["triad_jacobian"](th)[0].T  # rows: strings
         F = c["triad_force_matrix"](th, tau)[0]
         for i in range(3):
             keep = [n for n in range(3) if n != i]

@@ -34,9 +34,15 @@ def test_regressor_times_base_parameters_is_the_inverse_dynamics(name, tmp_path,
     """Two derivations: Y_b pi_b (pivot inertia, Lagrangian in pi_b) against D u + C theta_dot + G
     (centre-of-mass inertia, m J_v^T J_v + J_omega^T R I R^T J_omega)."""
     if name == "general":
-        doc = variant_doc(**{"geometry.l2": 0.012, "follower.com": [0.002, -0.0015, 0.006],
-                             "follower.inertia": [[3e-5, 2e-6, -1e-6], [2e-6, 3.2e-5, 1.5e-6], [-1e-6, 1.5e-6, 1.4e-5]],
-                             "follower.gravity": [0.8, -1.2, -9.7], "string.unwound_length": 0.066})
+        doc = variant_doc(
+            **{
+                "geometry.l2": 0.012,
+                "follower.com": [0.002, -0.0015, 0.006],
+                "follower.inertia": [[3e-5, 2e-6, -1e-6], [2e-6, 3.2e-5, 1.5e-6], [-1e-6, 1.5e-6, 1.4e-5]],
+                "follower.gravity": [0.8, -1.2, -9.7],
+                "string.unwound_length": 0.066,
+            }
+        )
         p = load(write_params(tmp_path / "general.toml", doc))
     else:
         p = load(PARAMS / f"{name}.toml")
@@ -51,12 +57,15 @@ def test_regressor_times_base_parameters_is_the_inverse_dynamics(name, tmp_path,
 
 
 def test_base_parameters_and_their_rank():
-    """Nine base parameters under gravity (m's column is zero: a fixed pivot), six without it (h drops out)."""
+    """Nine base parameters under gravity (m's column is zero: a fixed pivot), six without it (h drops
+    out)."""
     assert reg.base_parameter_rank((0.0, 0.0, -9.81))[0] == 9
     assert reg.base_parameter_rank((0.0, 0.0, 0.0))[0] == 6
-    c, I = reg.follower_from_base(reg.base_parameters(0.3, np.array([0.001, -0.002, 0.05]), np.diag([2e-4, 2e-4, 1e-4])), 0.3)
+    c, inertia = reg.follower_from_base(
+        reg.base_parameters(0.3, np.array([0.001, -0.002, 0.05]), np.diag([2e-4, 2e-4, 1e-4])), 0.3
+    )
     np.testing.assert_allclose(c, [0.001, -0.002, 0.05], rtol=1e-12)
-    np.testing.assert_allclose(I, np.diag([2e-4, 2e-4, 1e-4]), atol=1e-15)
+    np.testing.assert_allclose(inertia, np.diag([2e-4, 2e-4, 1e-4]), atol=1e-15)
 
 
 # The excite runs' gains, pinned (k_ps (rad/s)/N, C1's triple pole rad/s, windup at half of it): what the
@@ -64,11 +73,20 @@ def test_base_parameters_and_their_rank():
 # fixed experiment whatever later changes to the synthesis (mass_none's auto gains moved to 268.8 / 38.75 when
 # the synthesis learned to exclude what the mismatched plant cannot hold; on that run its I_11 comes out 5.0 %
 # high, at this test's bound).
-EXCITE_GAINS = {"mass_none": (347.2, 30.0), "mass_plus100": (268.8, 12.25), "mass_plus200": (208.1, 12.25),
-                "mass_plus300": (208.1, 10.78), "tilted_gravity": (268.8, 12.25)}
+EXCITE_GAINS = {
+    "mass_none": (347.2, 30.0),
+    "mass_plus100": (268.8, 12.25),
+    "mass_plus200": (208.1, 12.25),
+    "mass_plus300": (208.1, 10.78),
+    "tilted_gravity": (268.8, 12.25),
+}
 # Files that are not in params/: l2 = 8 mm, 120 g, gravity tilted 60 deg (the shipped files all have l2 = 0).
-FIXTURES = {name: ROOT / "tests" / "fixtures" / "zoo" / f"{name}.toml" for name in ("tilted_gravity", "drive_limited_excite")}
-# a zoo design that generates but does not track `both` within the zoo's goal (so not among tests/fixtures/zoo/)
+FIXTURES = {
+    name: ROOT / "tests" / "fixtures" / "zoo" / f"{name}.toml"
+    for name in ("tilted_gravity", "drive_limited_excite")
+}
+# a zoo design that generates but does not track `both` within the zoo's goal (so not among
+# tests/fixtures/zoo/)
 FIXTURES["faint_inertia"] = ROOT / "tests" / "fixtures" / "identify" / "faint_inertia.toml"
 
 
@@ -78,7 +96,8 @@ def _file(name: str):
 
 def _excite_gains(plant_name: str) -> dict:
     """EXCITE_GAINS' k_ps and pole as manual gains (C1's windup pole at half the tracking one)."""
-    from derive.synthesis.tuning import pid_from_pole
+    from derive.synthesis.criteria import pid_from_pole
+
     kps, omega = EXCITE_GAINS[plant_name]
     gains = {"control.kps": kps, "control.gains": "manual"}
     for mode, pole in (("windup", omega / 2), ("tracking", omega)):
@@ -90,16 +109,24 @@ def _excite_gains(plant_name: str) -> dict:
 def _excite_log(plant_name: str, tmp_path, engine: str = "compiled", drive_first_order: bool = False):
     """The excite run (noisy IMU and load cells) of the plant file on EXCITE_GAINS, as a CSV log."""
     sc = SCENARIOS["excite"]
-    pf = runner.variant(_file(plant_name), _excite_gains(plant_name), f"{plant_name}_excite_gains", runner.CACHE / "tuned")
+    pf = runner.variant(
+        _file(plant_name), _excite_gains(plant_name), f"{plant_name}_excite_gains", runner.CACHE / "tuned"
+    )
     truth = load(_file(plant_name))
-    plant_p, _ = runner.bundle_for(runner.variant(pf, dict(sc.param_changes), f"{truth.name}_excite_plant",
-                                                  runner.CACHE / "variants"))
+    plant_p, _ = runner.bundle_for(
+        runner.variant(pf, dict(sc.param_changes), f"{truth.name}_excite_plant", runner.CACHE / "variants")
+    )
     cfg = PlantConfig(plant_p, sensors=sc.sensors, engine=engine, drive_first_order=drive_first_order)
     r = runner.run(sc, pf, plant=cfg)
     assert r.metrics["faults"] == 0
     log = r.log
-    return truth, write_log(tmp_path / f"{plant_name}.csv", log["t"], log.stack("theta_meas", 2),
-                            log.stack("force_meas", 3), log.stack("motor_angle", 3))
+    return truth, write_log(
+        tmp_path / f"{plant_name}.csv",
+        log["t"],
+        log.stack("theta_meas", 2),
+        log.stack("force_meas", 3),
+        log.stack("motor_angle", 3),
+    )
 
 
 def _check_identified(truth, out_toml):
@@ -139,10 +166,26 @@ def test_identify_cli_bad_input_is_one_line(tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("t,theta\n0,0\n")
     out = tmp_path / "o.toml"
-    for args, needle in ((["--log", str(bad)], "header"),
-                         (["--log", str(bad), "--mass", "-1"], "--mass = -1.0")):
-        proc = subprocess.run([sys.executable, "-m", "validate", "identify", *args, "--params",
-                               str(PARAMS / "paper.toml"), "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    for args, needle in (
+        (["--log", str(bad)], "header"),
+        (["--log", str(bad), "--mass", "-1"], "--mass = -1.0"),
+    ):
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "validate",
+                "identify",
+                *args,
+                "--params",
+                str(PARAMS / "paper.toml"),
+                "--out",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+        )
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and needle in proc.stderr, proc.stderr
         assert not out.exists()
 
@@ -150,9 +193,23 @@ def test_identify_cli_bad_input_is_one_line(tmp_path):
 def test_identify_asks_for_the_mass_when_base_cannot_represent_the_follower(tmp_path):
     """mass_plus300's follower with the paper's 73 g: no positive-definite inertia gives its D and G."""
     truth, log = _excite_log("mass_plus300", tmp_path)
-    proc = subprocess.run([sys.executable, "-m", "validate", "identify", "--log", str(log), "--params",
-                           str(PARAMS / "paper.toml"), "--out", str(tmp_path / "o.toml")],
-                          capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "validate",
+            "identify",
+            "--log",
+            str(log),
+            "--params",
+            str(PARAMS / "paper.toml"),
+            "--out",
+            str(tmp_path / "o.toml"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2 and "--mass" in proc.stderr and proc.stderr.count("\n") == 1, proc.stderr
     assert not (tmp_path / "o.toml").exists()
 
@@ -171,8 +228,8 @@ def test_identification_with_the_follower_frame_above_the_pivot(tmp_path):
 
 
 def test_an_excitation_too_fast_for_the_drive_is_slowed_until_the_joint_follows_it(tmp_path):
-    """tests/fixtures/zoo/drive_limited_excite.toml (a zoo design, current mode, a 0.33 A drive, gravity 76 deg
-    from the axis): at the multi-sine's own pace the drive saturates and the joint is lost (a fault), and
+    """tests/fixtures/zoo/drive_limited_excite.toml (a zoo design, current mode, a 0.33 A drive, gravity 76
+    deg from the axis): at the multi-sine's own pace the drive saturates and the joint is lost (a fault), and
     that log gave the first moment 72 % off. runner.run_followed plays it twice as slow, fault-free, and the
     identification then meets the zoo's goals: K_L and r_s within 3 %, the first moment within 5 %."""
     pf = _file("drive_limited_excite")
@@ -197,17 +254,25 @@ def test_a_push_during_the_excitation_is_left_out_by_the_logged_estimate(tmp_pat
     import dataclasses
 
     from validate.experiments.identify import read_log
+
     sc = dataclasses.replace(SCENARIOS["excite"], external=((0, 5.0, 7.0, 0.008),))
     base = _file("mass_plus100")
-    pf = runner.variant(base, {**_excite_gains("mass_plus100"), "control.observer": True}, "mass_plus100_excite_push",
-                        runner.CACHE / "tuned")
+    pf = runner.variant(
+        base,
+        {**_excite_gains("mass_plus100"), "control.observer": True},
+        "mass_plus100_excite_push",
+        runner.CACHE / "tuned",
+    )
     r = runner.run(sc, pf)
     assert r.metrics["faults"] == 0
     log, truth = r.log, load(base)
     columns = (log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3))
     with_estimate = write_log(tmp_path / "with.csv", *columns, log.stack("external_torque_estimate", 2))
     without = write_log(tmp_path / "without.csv", *columns)
-    assert read_log(with_estimate).external_torque.shape == (len(log["t"]), 2) and read_log(without).external_torque is None
+    assert (
+        read_log(with_estimate).external_torque.shape == (len(log["t"]), 2)
+        and read_log(without).external_torque is None
+    )
     got = identify(with_estimate, PARAMS / "paper.toml", tmp_path / "with.toml", mass=truth.follower.mass)
     pushed_rows = int(np.sum((log["t"] >= 5.0) & (log["t"] < 7.0)))
     assert pushed_rows <= got["external_torque"]["rows_left_out"] <= 2 * pushed_rows, got["external_torque"]
@@ -219,6 +284,7 @@ def test_a_push_during_the_excitation_is_left_out_by_the_logged_estimate(tmp_pat
 
 def test_a_log_with_one_estimate_column_is_one_line(tmp_path):
     from validate.experiments.identify import LOG_COLUMNS, IdentifyError, read_log
+
     bad = tmp_path / "one.csv"
     bad.write_text(",".join(LOG_COLUMNS + ("external_torque_1",)) + "\n")
     with pytest.raises(IdentifyError, match=r"optionally followed by 'external_torque_1,external_torque_2'"):
@@ -226,12 +292,13 @@ def test_a_log_with_one_estimate_column_is_one_line(tmp_path):
 
 
 def test_an_unexcited_inertia_is_one_line_not_a_traceback(tmp_path):
-    """tests/fixtures/identify/faint_inertia.toml (a zoo design, a 21 g follower): its excite log leaves the inertia
-    unexcited and the consistent fit puts it near 1e-13 kg m^2, which no parameter file may hold. identify
-    says so in one IdentifyError line naming the key, and writes nothing (validate zoo recorded it as a
-    traceback before); the zoo counts it a missed goal with that line."""
+    """tests/fixtures/identify/faint_inertia.toml (a zoo design, a 21 g follower): its excite log leaves the
+    inertia unexcited and the consistent fit puts it near 1e-13 kg m^2, which no parameter file may hold.
+    identify says so in one IdentifyError line naming the key, and writes nothing (validate zoo recorded it as
+    a traceback before); the zoo counts it a missed goal with that line."""
     from validate.experiments import zoo
     from validate.experiments.identify import IdentifyError
+
     pf = _file("faint_inertia")
     run = runner.run_followed(SCENARIOS["excite"], pf)
     assert run.metrics["faults"] == 0
@@ -241,4 +308,6 @@ def test_an_unexcited_inertia_is_one_line_not_a_traceback(tmp_path):
     assert "\n" not in line and "follower.inertia" in line and "excite" in line, line
     assert not (tmp_path / "identified.toml").exists()
     got = zoo._identification(pf, tmp_path / "zoo")
-    assert zoo.missed_goals({"holds": True, "identify": got}).startswith("identify: the identified follower"), got
+    assert zoo.missed_goals({"holds": True, "identify": got}).startswith(
+        "identify: the identified follower"
+    ), got

@@ -25,18 +25,52 @@ ROOT = Path(__file__).resolve().parent.parent
 def installed(tmp_path_factory) -> tuple[Path, Path]:
     """(the console script, an empty work directory)."""
     base = tmp_path_factory.mktemp("install")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--quiet",
-                    "--disable-pip-version-check", "-w", str(base / "dist"), str(ROOT)], check=True)
-    wheel, = (base / "dist").glob("tsa_triad-*.whl")
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--no-deps",
+            "--no-build-isolation",
+            "--quiet",
+            "--disable-pip-version-check",
+            "-w",
+            str(base / "dist"),
+            str(ROOT),
+        ],
+        check=True,
+    )
+    (wheel,) = (base / "dist").glob("tsa_triad-*.whl")
     env_dir = base / "venv"
     venv.create(env_dir, with_pip=True)
     python = env_dir / "bin" / "python"
-    subprocess.run([str(python), "-m", "pip", "install", "--no-deps", "--no-index", "--quiet",   # away from the
-                    "--disable-pip-version-check", str(wheel)], check=True, cwd=base, env=_clean_env())  # checkout's egg-info
-    purelib = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                                  check=True, capture_output=True, text=True).stdout.strip())
+    subprocess.run(
+        [
+            str(python),
+            "-m",
+            "pip",
+            "install",
+            "--no-deps",
+            "--no-index",
+            "--quiet",  # away from the
+            "--disable-pip-version-check",
+            str(wheel),
+        ],
+        check=True,
+        cwd=base,
+        env=_clean_env(),
+    )  # checkout's egg-info
+    purelib = Path(
+        subprocess.run(
+            [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
+    )
     (purelib / "tsa_triad_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    script = env_dir / "bin" / "tsa-triad"          # written by pip from [project.scripts]
+    script = env_dir / "bin" / "tsa-triad"  # written by pip from [project.scripts]
     work = base / "work"
     work.mkdir()
     return script, work
@@ -48,14 +82,25 @@ def _clean_env() -> dict[str, str]:
 
 def _run(installed, *argv: str) -> subprocess.CompletedProcess:
     script, work = installed
-    return subprocess.run([str(script), *argv], cwd=work, env=_clean_env(), capture_output=True, text=True, timeout=1200)
+    return subprocess.run(
+        [str(script), *argv], cwd=work, env=_clean_env(), capture_output=True, text=True, timeout=1200
+    )
 
 
 def test_the_wheel_carries_the_data_and_not_the_checkout(installed):
     script, work = installed
-    probe = subprocess.run([str(script.parent / "python"), "-c",
-                            "import derive.resources as r, derive; print(r.CHECKOUT, r.TEMPLATES, derive.__file__)"],
-                           cwd=work, env=_clean_env(), capture_output=True, text=True, check=True).stdout.split()
+    probe = subprocess.run(
+        [
+            str(script.parent / "python"),
+            "-c",
+            "import derive.resources as r, derive; print(r.CHECKOUT, r.TEMPLATES, derive.__file__)",
+        ],
+        cwd=work,
+        env=_clean_env(),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
     assert probe[0] == "False" and "site-packages" in probe[1] and str(ROOT) not in probe[2]
     assert (Path(probe[1]) / "c" / "tsa_controller.c.jinja").is_file()
 
@@ -67,9 +112,12 @@ def test_every_command_from_an_empty_directory(installed):
     r = _run(installed, "generate")
     assert r.returncode == 0, r.stderr
     assert "stability: holds" in r.stdout and (work / "generated" / "c" / "tsa_controller.c").is_file()
-    for argv, made in ((["fmu"], ["build/fmu/triad_controller.fmu", "build/fmu/triad_plant.fmu"]),
-                       (["mjcf"], ["build/export/paper_auto.xml"]), (["urdf"], ["build/export/paper_auto.urdf"]),
-                       (["chain"], ["build/arm3/chain.json", "build/arm3/segment_3/c/seg3_controller.c"])):
+    for argv, made in (
+        (["fmu"], ["build/fmu/triad_controller.fmu", "build/fmu/triad_plant.fmu"]),
+        (["mjcf"], ["build/export/paper_auto.xml"]),
+        (["urdf"], ["build/export/paper_auto.urdf"]),
+        (["chain"], ["build/arm3/chain.json", "build/arm3/segment_3/c/seg3_controller.c"]),
+    ):
         r = _run(installed, *argv)
         assert r.returncode == 0, (argv, r.stderr)
         for path in made:
@@ -80,10 +128,25 @@ def test_every_command_from_an_empty_directory(installed):
     auto = metrics["scenarios"]["both_auto"]
     assert auto["holds"] and (work / "report" / "index.html").is_file()
     assert any(line.startswith("both_auto") and line.endswith("yes") for line in r.stdout.splitlines())
-    site = Path(subprocess.run([str(installed[0].parent / "python"), "-c", "import derive, pathlib; "
-                                "print(pathlib.Path(derive.__file__).parent.parent)"],
-                               cwd=work, env=_clean_env(), capture_output=True, text=True, check=True).stdout.strip())
-    assert "site-packages" in str(site) and not (site / "build").exists() and (work / "build" / "synthesis").is_dir()
+    site = Path(
+        subprocess.run(
+            [
+                str(installed[0].parent / "python"),
+                "-c",
+                "import derive, pathlib; print(pathlib.Path(derive.__file__).parent.parent)",
+            ],
+            cwd=work,
+            env=_clean_env(),
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    )
+    assert (
+        "site-packages" in str(site)
+        and not (site / "build").exists()
+        and (work / "build" / "synthesis").is_dir()
+    )
 
 
 def test_bad_input_from_the_console_script_is_one_line(installed):

@@ -1,5 +1,5 @@
-"""MISRA C:2012 (issue 30 item 3): cppcheck's MISRA addon on the C the templates write, counted by rule against
-the deviation table of the bundle README; a count above its row, or a rule without one, fails."""
+"""MISRA C:2012 (issue 30 item 3): cppcheck's MISRA addon on the C the templates write, counted by rule
+against the deviation table of the bundle README; a count above its row, or a rule without one, fails."""
 
 from __future__ import annotations
 
@@ -30,21 +30,34 @@ def deviation_table(readme: str) -> dict[str, int]:
 
 
 def test_parsers_on_a_sample():
-    out = ("tsa_controller.c:20:61: style: misra violation (use --rule-texts=<file> to get proper output) "
-           "[misra-c2012-12.1]\ntriad_model.h:3:1: style: misra violation [misra-c2012-2.5]\n"
-           "a/tsa_config.h:9:9: style: misra violation [misra-c2012-2.5]\n")
+    out = (
+        "tsa_controller.c:20:61: style: misra violation (use --rule-texts=<file> to get proper output) "
+        "[misra-c2012-12.1]\ntriad_model.h:3:1: style: misra violation "
+        "[misra-c2012-2.5]\na/tsa_config.h:9:9: style: misra violation [misra-c2012-2.5]\n"
+    )
     assert findings(out) == Counter({"12.1": 1, "2.5": 1})
-    assert deviation_table("## MISRA C:2012\n| rule | findings | why |\n|---|---|---|\n| 15.6 | 3 | x |\n\n## Next\n"
-                           "| 1.1 | 9 | y |\n") == {"15.6": 3}
+    assert deviation_table(
+        "## MISRA C:2012\n| rule | findings | why |\n|---|---|---|\n| 15.6 | 3 | x |\n\n## Next\n| 1.1 | 9 "
+        "| y |\n"
+    ) == {"15.6": 3}
 
 
 @pytest.mark.skipif(shutil.which("cppcheck") is None, reason="needs cppcheck (make deps)")
 def test_misra_findings_within_the_deviation_table():
-    proc = subprocess.run(["cppcheck", "--addon=misra", "-q", "--std=c99", "tsa_controller.c"], cwd=BUNDLE,
-                          capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        ["cppcheck", "--addon=misra", "-q", "--std=c99", "tsa_controller.c"],
+        cwd=BUNDLE,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     out = proc.stdout + proc.stderr
-    assert "[misra-c2012-" in out, out[-2000:]    # the addon ran: it reports on CasADi's header, which is not counted
+    assert "[misra-c2012-" in out, out[
+        -2000:
+    ]  # the addon ran: it reports on CasADi's header, which is not counted
     found = findings(out)
     table = deviation_table((BUNDLE / "README.md").read_text())
     over = {rule: (n, table.get(rule, 0)) for rule, n in found.items() if n > table.get(rule, 0)}
-    assert not over, f"MISRA findings above the bundle README's deviation table (rule: found, allowed): {over}"
+    assert not over, (
+        f"MISRA findings above the bundle README's deviation table (rule: found, allowed): {over}"
+    )

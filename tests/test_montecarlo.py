@@ -16,6 +16,7 @@ import pytest
 from derive.functions import build_by_kind
 from derive.functions.plant import plant_parameters
 from derive.params import load
+from validate.experiments import design_sweep as ds
 from validate.experiments import montecarlo as mc
 
 from .conftest import PARAMS
@@ -34,7 +35,7 @@ def test_parametric_plant_is_the_generated_plant_of_each_file(rng):
             th, thd, ts = rng.uniform(-0.3, 0.3, 2), rng.normal(0, 1, 2), rng.uniform(40, 120, 3)
             got = plant_p(th, thd, ts, np.ones(3), plant_parameters(other))
             want = own(th, thd, ts, np.ones(3))
-            for a, b in zip(got, want):
+            for a, b in zip(got, want, strict=True):
                 np.testing.assert_allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-12)
 
 
@@ -44,7 +45,7 @@ def test_samples_depend_on_seed_and_index_only():
     assert a == b and a != mc.sample_plant(p, 7, 4) and a != mc.sample_plant(p, 8, 3)
     draws = [mc.sample_plant(p, 1, i) for i in range(200)]
     k = np.array([d["K_L"] for d in draws]) / p.string.stiffness
-    assert 0.8 <= k.min() and k.max() <= 1.2 and k.std() > 0.08          # uniform on +-20 %
+    assert 0.8 <= k.min() and k.max() <= 1.2 and k.std() > 0.08  # uniform on +-20 %
     f = np.array([d["friction_factor"] for d in draws])
     assert 0.5 <= f.min() and f.max() <= 2.0 and f.min() < 0.6 and f.max() > 1.7
     for d in draws[:20]:
@@ -62,13 +63,24 @@ def scheduler():
     """A real Dask scheduler and two single-threaded worker processes on localhost."""
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
-    procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    procs = [
+        subprocess.Popen(
+            [str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
     time.sleep(2.0)
     for _ in range(2):
-        procs.append(subprocess.Popen([str(DASK), "worker", address, "--nworkers", "1", "--nthreads", "1",
-                                       "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [str(DASK), "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
     from distributed import Client
+
     with Client(address, timeout=60) as c:
         c.wait_for_workers(2, timeout=60)
     yield address
@@ -89,39 +101,54 @@ def test_cluster_and_local_runs_give_identical_results(scheduler, tmp_path):
     # the samples differ, so the errors do: the plants were really perturbed
     assert len(set(round(v, 9) for v in r["max_error_deg"])) == 10
     # and the worst sample replayed alone is the same run
-    plant, runs = mc.replay(PARAMS / "paper.toml", r["worst"]["sample"], 5, "both", ("auto",), directory=tmp_path)
+    plant, runs = mc.replay(
+        PARAMS / "paper.toml", r["worst"]["sample"], 5, "both", ("auto",), directory=tmp_path
+    )
     assert max(runs["auto"][1]["max_abs_error_deg"]) == pytest.approx(r["worst"]["max_error_deg"], rel=1e-12)
     assert plant == r["worst"]["plant"]
 
 
 def test_sweep_axes_and_pareto_front():
-    assert mc.parse_axis("geometry.r=0.01:0.02:3") == ("geometry.r", [0.01, 0.015, 0.02])
+    assert ds.parse_axis("geometry.r=0.01:0.02:3") == ("geometry.r", [0.01, 0.015, 0.02])
     for bad in ("geometry.r", "geometry.r=1:2", "geometry.r=a:2:3", "geometry.r=1:2:0"):
         with pytest.raises(ValueError, match="sweep axis"):
-            mc.parse_axis(bad)
-    pts = [{"index": 0, "faults": 0, "range_deg": 10.0, "max_error_deg": 0.1},
-           {"index": 1, "faults": 0, "range_deg": 12.0, "max_error_deg": 0.3},
-           {"index": 2, "faults": 0, "range_deg": 9.0, "max_error_deg": 0.2},       # beaten by 0
-           {"index": 3, "faults": 8, "range_deg": 20.0, "max_error_deg": 0.05},     # faulted: not a design
-           {"index": 4, "error": "no stable gain set"}]
-    assert mc.pareto(pts) == [0, 1]
+            ds.parse_axis(bad)
+    pts = [
+        {"index": 0, "faults": 0, "range_deg": 10.0, "max_error_deg": 0.1},
+        {"index": 1, "faults": 0, "range_deg": 12.0, "max_error_deg": 0.3},
+        {"index": 2, "faults": 0, "range_deg": 9.0, "max_error_deg": 0.2},  # beaten by 0
+        {"index": 3, "faults": 8, "range_deg": 20.0, "max_error_deg": 0.05},  # faulted: not a design
+        {"index": 4, "error": "no stable gain set"},
+    ]
+    assert ds.pareto(pts) == [0, 1]
 
 
 def test_sweep_on_the_cluster_finds_the_f_min_range_gain(scheduler, tmp_path):
     """Two points of string.f_min on the two workers: more pretension, more joint range (Fig. 17's sign)."""
-    doc = mc.sweep(PARAMS / "paper.toml", [("string.f_min", [3.0, 3.5])], scheduler=scheduler, directory=tmp_path)
+    doc = ds.sweep(
+        PARAMS / "paper.toml", [("string.f_min", [3.0, 3.5])], scheduler=scheduler, directory=tmp_path
+    )
     a, b = doc["points"]
     assert a["faults"] == b["faults"] == 0 and a["range_stopped_by_rule"] and b["range_stopped_by_rule"]
     assert b["range_deg"] > a["range_deg"] + 1.0
 
 
 def test_bad_input_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
-    """An unreachable scheduler, an unknown key, an empty range: one line on stderr, exit 2, no output
-    (the CLI's main in this process: the same code as ``python -m validate``, without four interpreter starts)."""
+    """An unreachable scheduler, an unknown key, an empty range: one line on stderr, exit 2, no output (the
+    CLI's main in this process: the same code as ``python -m validate``, without four interpreter starts)."""
     from validate.__main__ import main
+
     monkeypatch.chdir(PARAMS.parent)
     cases = [
-        ["montecarlo", "--samples", "2", "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--out", str(tmp_path / "a")],
+        [
+            "montecarlo",
+            "--samples",
+            "2",
+            "--scheduler",
+            f"tcp://127.0.0.1:{_free_port()}",
+            "--out",
+            str(tmp_path / "a"),
+        ],
         ["sweep", "geometry.colour=1:2:2", "--out", str(tmp_path / "b")],
         ["sweep", "geometry.r=0.01:0.02:0", "--out", str(tmp_path / "c")],
         ["montecarlo", "--samples", "0", "--out", str(tmp_path / "d")],
@@ -129,7 +156,7 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
     for args in cases:
         try:
             rc = main(args)
-        except SystemExit as exit_:          # argparse's own refusals exit
+        except SystemExit as exit_:  # argparse's own refusals exit
             rc = exit_.code
         err = capsys.readouterr().err
         lines = [ln for ln in err.splitlines() if ln.startswith("error:")]
@@ -156,8 +183,14 @@ def test_summary_tail_probabilities_and_quantiles_against_an_exact_count():
     rows = []
     for i in range(2000):
         faulted = g.random() < 0.03
-        rows.append({"sample": i, "faults": 8 if faulted else 0, "first_fault_s": 0.5 if faulted else None,
-                     "max_error_deg": float("inf") if faulted else float(10 ** g.uniform(-2, 0.5))})
+        rows.append(
+            {
+                "sample": i,
+                "faults": 8 if faulted else 0,
+                "first_fault_s": 0.5 if faulted else None,
+                "max_error_deg": float("inf") if faulted else float(10 ** g.uniform(-2, 0.5)),
+            }
+        )
     s = mc.summarize(list(reversed(rows)), nominal, seed=1)
     n_fault = sum(1 for r in rows if r["faults"])
     n_above = sum(1 for r in rows if r["faults"] or r["max_error_deg"] > 1.0)

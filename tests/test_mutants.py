@@ -11,8 +11,18 @@ def test_every_mutant_applies_exactly_once_and_names_existing_tests():
     assert check(list(MUTANTS)) == []
     assert len(MUTANTS) >= 50 and len({m.id for m in MUTANTS}) == len(MUTANTS)
     areas = {m.area.split(":")[0] for m in MUTANTS}
-    assert {"model", "controller", "synthesis", "identification", "chain", "exports", "Monte Carlo", "report",
-            "golden checker", "loader"} <= areas, areas
+    assert {
+        "model",
+        "controller",
+        "synthesis",
+        "identification",
+        "chain",
+        "exports",
+        "Monte Carlo",
+        "report",
+        "golden checker",
+        "loader",
+    } <= areas, areas
     assert len(QUICK) >= 12 and set(QUICK) <= {m.id for m in MUTANTS}
     assert len({m.area.split(":")[0] for m in MUTANTS if m.id in QUICK}) >= 8
 

@@ -45,8 +45,26 @@ int main(void) {
     return 0;
 }
 """
-SP = {"seg1": ([0.05, -0.02], [0.1, 0.0], [0.0, 0.3], [0.01, 0.0], [0.0, 0.0], [3.1, 2.9, 3.4], [20.0, 21.0, 22.0]),
-      "seg2": ([-0.03, 0.04], [0.0, -0.2], [0.5, 0.0], [0.0, -0.01], [0.0, 0.1], [3.2, 3.0, 3.3], [23.0, 22.0, 21.0])}
+SP = {
+    "seg1": (
+        [0.05, -0.02],
+        [0.1, 0.0],
+        [0.0, 0.3],
+        [0.01, 0.0],
+        [0.0, 0.0],
+        [3.1, 2.9, 3.4],
+        [20.0, 21.0, 22.0],
+    ),
+    "seg2": (
+        [-0.03, 0.04],
+        [0.0, -0.2],
+        [0.5, 0.0],
+        [0.0, -0.01],
+        [0.0, 0.1],
+        [3.2, 3.0, 3.3],
+        [23.0, 22.0, 21.0],
+    ),
+}
 
 
 def _named(src: str, prefix: str, tmp_path):
@@ -67,31 +85,61 @@ def two_bundles(tmp_path_factory):
 
 def test_naming_rules():
     n = Naming("seg1")
-    assert (n.function("triad_cascade"), n.function("tsa_transmission")) == ("seg1_triad_cascade", "seg1_transmission")
-    assert (n.macro("TSA_KPS"), n.file("tsa_controller.h"), n.file("triad_model.c")) == \
-        ("SEG1_KPS", "seg1_controller.h", "seg1_triad_model.c")
+    assert (n.function("triad_cascade"), n.function("tsa_transmission")) == (
+        "seg1_triad_cascade",
+        "seg1_transmission",
+    )
+    assert (n.macro("TSA_KPS"), n.file("tsa_controller.h"), n.file("triad_model.c")) == (
+        "SEG1_KPS",
+        "seg1_controller.h",
+        "seg1_triad_model.c",
+    )
     d = Naming()
-    assert (d.function("triad_cascade"), d.macro("TSA_KPS"), d.file("tsa_types.h")) == ("triad_cascade", "TSA_KPS", "tsa_types.h")
+    assert (d.function("triad_cascade"), d.macro("TSA_KPS"), d.file("tsa_types.h")) == (
+        "triad_cascade",
+        "TSA_KPS",
+        "tsa_types.h",
+    )
     with pytest.raises(ValueError):
         n.function("cascade")
 
 
 def test_bundle_files_and_symbols_carry_the_prefix(two_bundles, tmp_path):
-    for c_dir, prefix in zip(two_bundles, ("seg1", "seg2")):
+    for c_dir, prefix in zip(two_bundles, ("seg1", "seg2"), strict=True):
         names = sorted(f.name for f in c_dir.iterdir())
-        assert names == sorted(["CMakeLists.txt", "Makefile", "README.md", "cmake", f"{prefix}_config.h", f"{prefix}_controller.c",
-                                f"{prefix}_controller.h", f"{prefix}_triad_model.c", f"{prefix}_triad_model.h",
-                                f"{prefix}_types.h"])
+        assert names == sorted(
+            [
+                "CMakeLists.txt",
+                "Makefile",
+                "README.md",
+                "cmake",
+                f"{prefix}_config.h",
+                f"{prefix}_controller.c",
+                f"{prefix}_controller.h",
+                f"{prefix}_triad_model.c",
+                f"{prefix}_triad_model.h",
+                f"{prefix}_types.h",
+            ]
+        )
         for src in (f"{prefix}_controller.c", f"{prefix}_triad_model.c"):
             obj = tmp_path / f"{prefix}-{src}.o"
-            subprocess.run(["gcc", *toolchain.STRICT, "-O2", "-I", str(c_dir), "-c", str(c_dir / src), "-o", str(obj)],
-                           check=True, capture_output=True, text=True)
-            syms = subprocess.run(["nm", "--defined-only", "-g", str(obj)], capture_output=True, text=True,
-                                  check=True).stdout.split("\n")
+            subprocess.run(
+                ["gcc", *toolchain.STRICT, "-O2", "-I", str(c_dir), "-c", str(c_dir / src), "-o", str(obj)],
+                check=True,
+                capture_output=True,
+                text=True,
+            )
+            syms = subprocess.run(
+                ["nm", "--defined-only", "-g", str(obj)], capture_output=True, text=True, check=True
+            ).stdout.split("\n")
             globals_ = [ln.split()[-1] for ln in syms if ln.strip()]
             assert globals_ and all(s.startswith(prefix + "_") for s in globals_), (src, globals_)
-        text = (c_dir / f"{prefix}_controller.h").read_text().split(" */\n", 1)[1]   # after the stamp (names the template)
-        assert "tsa_" not in text and "TSA_" not in text and "triad_" not in text.replace(f"{prefix}_triad_", "")
+        text = (
+            (c_dir / f"{prefix}_controller.h").read_text().split(" */\n", 1)[1]
+        )  # after the stamp (names the template)
+        assert (
+            "tsa_" not in text and "TSA_" not in text and "triad_" not in text.replace(f"{prefix}_triad_", "")
+        )
 
 
 def test_two_bundles_link_into_one_image_and_each_steps_as_alone(two_bundles, tmp_path):
@@ -99,10 +147,35 @@ def test_two_bundles_link_into_one_image_and_each_steps_as_alone(two_bundles, tm
     main = tmp_path / "main.c"
     main.write_text(MAIN)
     exe = tmp_path / "two"
-    srcs = [main, c1 / "seg1_controller.c", c1 / "seg1_triad_model.c", c2 / "seg2_controller.c", c2 / "seg2_triad_model.c"]
-    subprocess.run(["gcc", *toolchain.STRICT, "-O2", "-I", str(c1), "-I", str(c2), *map(str, srcs), "-lm", "-o", str(exe)],
-                   check=True, capture_output=True, text=True)
-    rows = [ln.split() for ln in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.splitlines()]
+    srcs = [
+        main,
+        c1 / "seg1_controller.c",
+        c1 / "seg1_triad_model.c",
+        c2 / "seg2_controller.c",
+        c2 / "seg2_triad_model.c",
+    ]
+    subprocess.run(
+        [
+            "gcc",
+            *toolchain.STRICT,
+            "-O2",
+            "-I",
+            str(c1),
+            "-I",
+            str(c2),
+            *map(str, srcs),
+            "-lm",
+            "-o",
+            str(exe),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    rows = [
+        ln.split()
+        for ln in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.splitlines()
+    ]
     assert len(rows) == 5
     alone = {}
     for prefix, c_dir in (("seg1", c1), ("seg2", c2)):

@@ -45,7 +45,11 @@ BAD = [
     ({"geometry.colour": 3}, "geometry.colour", "no such key"),
     ({"extra": 1}, "extra", "no such key"),
     ({"follower.inertia": [[3e-5, 1e-6, 0], [0, 3e-5, 0], [0, 0, 1e-5]]}, "follower.inertia", "symmetric"),
-    ({"follower.inertia": [[3e-5, 0, 0], [0, -3e-5, 0], [0, 0, 1e-5]]}, "follower.inertia", "positive-definite"),
+    (
+        {"follower.inertia": [[3e-5, 0, 0], [0, -3e-5, 0], [0, 0, 1e-5]]},
+        "follower.inertia",
+        "positive-definite",
+    ),
     ({"follower.inertia": [[1, 0], [0, 1]]}, "follower.inertia", "3x3"),
     ({"follower.com": [0, 0]}, "follower.com", "3 numbers"),
     ({"string.count": 1}, "string.count", "from 2 to 64"),
@@ -92,10 +96,16 @@ def test_cli_bad_file_exit_2_one_line_nothing_written(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(dump_toml(variant_doc(**{"geometry.r": -1.0})))
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "derive", "generate", "--params", str(bad), "--out", str(out)],
-                          capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "derive", "generate", "--params", str(bad), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2
-    assert proc.stderr.count("\n") == 1 and "geometry.r = -1.0" in proc.stderr and "Traceback" not in proc.stderr
+    assert (
+        proc.stderr.count("\n") == 1 and "geometry.r = -1.0" in proc.stderr and "Traceback" not in proc.stderr
+    )
     assert not out.exists()
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".generate-")]
 
@@ -103,8 +113,12 @@ def test_cli_bad_file_exit_2_one_line_nothing_written(tmp_path):
 def test_cli_unparsable_toml(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("name = \n")
-    proc = subprocess.run([sys.executable, "-m", "derive", "generate", "--params", str(bad), "--out", str(tmp_path / "o")],
-                          capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "derive", "generate", "--params", str(bad), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2 and "valid TOML" in proc.stderr and proc.stderr.count("\n") == 1
 
 
@@ -113,14 +127,22 @@ def test_docs_key_table_is_the_schema():
     every key the loader accepts is in it, with its unit, default and check."""
     from derive.params import keys
     from derive.params.schema import _SCHEMA
+
     table = keys.key_table_markdown()
     page = (ROOT / "docs" / "parameters.md").read_text()
     assert keys.block_in(page) == table, (
-        f"docs/parameters.md's key table differs from derive/params/schema.py: run "
-        f"`{keys.UPDATE_COMMAND}` (from the repository root) and commit docs/parameters.md")
+        f"docs/parameters.md's key table differs from derive/params/schema.py: run `{keys.UPDATE_COMMAND}` "
+        "(from the repository root) and commit docs/parameters.md"
+    )
     for section, entries in _SCHEMA.items():
         for key in entries:
             assert f"| `{section}.{key}` |" in table, f"{section}.{key} is missing from the key table"
-    for wanted in ("`sensors.imu_window`", "`control.prefix`", "`control.adapt`", "`limits.f_min_min`",
-                   "`limits.f_min_max`", "`envelope.mass`"):
+    for wanted in (
+        "`sensors.imu_window`",
+        "`control.prefix`",
+        "`control.adapt`",
+        "`limits.f_min_min`",
+        "`limits.f_min_max`",
+        "`envelope.mass`",
+    ):
         assert wanted in table

@@ -1,5 +1,6 @@
-"""make prove (validate/prove/): the EVA summary parser, the driver's ranges, and Frama-C itself on the committed
-bundle (the default variant proven) and on a copy with a known fault (the alarm found: the proof can fail)."""
+"""make prove (validate/prove/): the EVA summary parser, the driver's ranges, and Frama-C itself on the
+committed bundle (the default variant proven) and on a copy with a known fault (the alarm found: the proof can
+fail)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,9 @@ from validate.prove.run import ALL, Variant, driver
 
 ROOT = Path(__file__).resolve().parent.parent
 PARAMS = ROOT / "params" / "paper_auto.toml"
-needs_frama_c = pytest.mark.skipif(shutil.which("frama-c") is None, reason="needs frama-c (make deps: frama-c-base)")
+needs_frama_c = pytest.mark.skipif(
+    shutil.which("frama-c") is None, reason="needs frama-c (make deps: frama-c-base)"
+)
 
 SUMMARY = """[eva:alarm] a/tsa_controller.c:574: Warning: 
   accessing out of bounds index. assert 0 ≤ (int)(i + (int)(3 * col));
@@ -35,7 +38,9 @@ def test_parse_counts_alarms_kinds_and_properties():
     assert r.ok and not r.proven
     assert (r.alarms, r.valid, r.unknown) == (22, 19, 3)
     assert r.kinds == {"nan or infinite floating-point values": 14, "invalid memory accesses": 4}
-    assert r.where == [("tsa_controller.c", 574, "accessing out of bounds index. assert 0 ≤ (int)(i + (int)(3 * col));")]
+    assert r.where == [
+        ("tsa_controller.c", 574, "accessing out of bounds index. assert 0 ≤ (int)(i + (int)(3 * col));")
+    ]
 
 
 def test_parse_without_summary_is_not_proven():
@@ -61,6 +66,7 @@ def test_ranges_follow_the_parameter_file():
 
 def test_bad_variant_is_a_one_line_error(capsys):
     from validate.prove.__main__ import main
+
     assert main(["--variants", "double-sideways-plain"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and err.count("\n") == 1
@@ -68,8 +74,13 @@ def test_bad_variant_is_a_one_line_error(capsys):
 
 def _eva(c_dir: Path, tmp_path: Path) -> eva.EvaResult:
     drv = driver(PARAMS, False, tmp_path)
-    return eva.run([drv, c_dir / "tsa_controller.c", c_dir / "triad_model.c"], c_dir,
-                   {"TSA_FEEDFORWARD": 0, "TSA_ADAPT": 0}, False, tmp_path / "eva.log")
+    return eva.run(
+        [drv, c_dir / "tsa_controller.c", c_dir / "triad_model.c"],
+        c_dir,
+        {"TSA_FEEDFORWARD": 0, "TSA_ADAPT": 0},
+        False,
+        tmp_path / "eva.log",
+    )
 
 
 @needs_frama_c

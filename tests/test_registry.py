@@ -22,7 +22,7 @@ def test_each_target_has_its_own_name_and_folder():
     assert {"bundle", "plant", "python"} <= {t.name for t in TARGETS}
     assert all(isinstance(t, Target) and t.produces and callable(t.write) for t in TARGETS)
     with pytest.raises(FrozenInstanceError):
-        TARGETS[0].name = "other"                    # type: ignore[misc]
+        TARGETS[0].name = "other"  # type: ignore[misc]
 
 
 def test_an_unknown_target_is_one_line_naming_the_known_ones():

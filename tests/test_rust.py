@@ -23,7 +23,7 @@ from derive.targets.rust import CC_VERSION
 
 from .conftest import PARAMS, ROOT, variant_doc, write_params
 
-TARGET_DIR = ROOT / "build" / "rust-target"      # cargo's build products, shared by the runs (not generated/)
+TARGET_DIR = ROOT / "build" / "rust-target"  # cargo's build products, shared by the runs (not generated/)
 NO_CARGO = "needs cargo >= 1.77 (rustup; make deps checks for it, Debian 12's own cargo is too old)"
 FORMAT = {"double": ("<d", "<Q", "016x"), "float": ("<f", "<I", "08x")}
 
@@ -42,7 +42,8 @@ def _offline() -> bool:
 @pytest.fixture(scope="module")
 def vectors():
     from validate.experiments.firmware import record_vectors
-    rows, summary = record_vectors()            # the QEMU firmware test's vectors (make firmware-test)
+
+    rows, summary = record_vectors()  # the QEMU firmware test's vectors (make firmware-test)
     assert summary["windup"] > 0 and summary["faulted"] > 0
     return rows
 
@@ -50,6 +51,7 @@ def vectors():
 def write_vectors(rows, c_dir: Path, path: Path) -> int:
     """The vectors with the C bundle's outputs for them (one line each, tests/bundle.rs reads it)."""
     from validate.loop.binding import CController
+
     c = CController(c_dir)
     prec = c.precision
     lines = [f"tsa-rust-vectors {prec} {len(rows)}"]
@@ -62,9 +64,17 @@ def write_vectors(rows, c_dir: Path, path: Path) -> int:
         out = c.step(x[0:2], x[2:4], x[4:6], x[6:8], x[8:10], x[10:13], x[13:16])
         reals = [*out.motor_command, *out.torque, *out.force_setpoint, *out.external_torque]
         ints = [out.faults, *out.tracking, out.contact]
-        lines.append(" ".join([str(int(r["init"])), _word(r["set_f_min"], prec) if r["set_f_min"] else "0",
-                               *(_word(v, prec) for v in x), *(_word(v, prec) for v in reals),
-                               *(format(int(v), "x") for v in ints)]))
+        lines.append(
+            " ".join(
+                [
+                    str(int(r["init"])),
+                    _word(r["set_f_min"], prec) if r["set_f_min"] else "0",
+                    *(_word(v, prec) for v in x),
+                    *(_word(v, prec) for v in reals),
+                    *(format(int(v), "x") for v in ints),
+                ]
+            )
+        )
     path.write_text("\n".join(lines) + "\n")
     return len(rows)
 
@@ -74,22 +84,43 @@ def cargo_test(out: Path, work: Path, vectors_file: Path) -> subprocess.Complete
     for sub in ("c", "rust"):
         shutil.copytree(out / sub, work / sub, ignore=shutil.ignore_patterns("target", "Cargo.lock", "build"))
     from validate.loop.binding import detect_prefix
-    env = {**os.environ, "CARGO_TARGET_DIR": str(TARGET_DIR),
-           f"{detect_prefix(out / 'c').upper()}_RUST_VECTORS": str(vectors_file)}
-    cmd = ["cargo", "test", *(["--offline"] if _offline() else []),
-           "--", "--include-ignored", "--nocapture", "--test-threads=1"]    # one thread: its print on its own line
+
+    env = {
+        **os.environ,
+        "CARGO_TARGET_DIR": str(TARGET_DIR),
+        f"{detect_prefix(out / 'c').upper()}_RUST_VECTORS": str(vectors_file),
+    }
+    cmd = [
+        "cargo",
+        "test",
+        *(["--offline"] if _offline() else []),
+        "--",
+        "--include-ignored",
+        "--nocapture",
+        "--test-threads=1",
+    ]  # one thread: its print on its own line
     return subprocess.run(cmd, cwd=work / "rust", env=env, capture_output=True, text=True, timeout=900)
 
 
-# The committed crate, and fresh ones whose mirrored structs differ: float reals; every optional state of
-# the controller (feedforward, adaptation, observer and its reject term) under another prefix; current mode's feedforward
-# state beside the observer without reject.
+# The committed crate, and fresh ones whose mirrored structs differ: float reals; every optional state of the
+# controller (feedforward, adaptation, observer and its reject term) under another prefix; current mode's
+# feedforward state beside the observer without reject.
 VARIANTS = {
     "double": None,
     "float": {},
-    "switches": {"control.feedforward": True, "control.adapt": True, "control.observer": True, "control.reject": True,
-                 "control.prefix": "arm"},
-    "current": {"control.output": "current", "control.feedforward": True, "control.observer": True, "control.kps": 0.05},
+    "switches": {
+        "control.feedforward": True,
+        "control.adapt": True,
+        "control.observer": True,
+        "control.reject": True,
+        "control.prefix": "arm",
+    },
+    "current": {
+        "control.output": "current",
+        "control.feedforward": True,
+        "control.observer": True,
+        "control.kps": 0.05,
+    },
 }
 
 
@@ -98,7 +129,7 @@ VARIANTS = {
 def test_cargo_test_steps_the_firmware_vectors_bit_for_bit_as_the_c(variant, vectors, tmp_path):
     out = tmp_path / variant
     if VARIANTS[variant] is None:
-        out = ROOT / "generated"                 # the committed crate
+        out = ROOT / "generated"  # the committed crate
     elif variant == "float":
         generate(load(PARAMS / "paper_auto.toml"), out, CodegenConfig("float"))
     else:
@@ -108,12 +139,15 @@ def test_cargo_test_steps_the_firmware_vectors_bit_for_bit_as_the_c(variant, vec
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
     m = re.search(r"rust vectors: (\d+) stepped, (\d+) bit-identical to the C", proc.stdout)
     assert m and int(m.group(1)) == int(m.group(2)) == n >= 1000, proc.stdout[-2000:]
-    ran = re.findall(r"^test (\w+) \.\.\. ", proc.stdout, re.M)      # (a test's own print may follow the name)
-    assert {"every_size_and_offset_matches_the_c_compiler", "the_firmware_vectors_step_bit_for_bit_as_the_c",
-            "faults_are_the_bundle_bits"} <= set(ran), proc.stdout[-2000:]
+    ran = re.findall(r"^test (\w+) \.\.\. ", proc.stdout, re.M)  # (a test's own print may follow the name)
+    assert {
+        "every_size_and_offset_matches_the_c_compiler",
+        "the_firmware_vectors_step_bit_for_bit_as_the_c",
+        "faults_are_the_bundle_bits",
+    } <= set(ran), proc.stdout[-2000:]
     results = re.findall(r"^test result: ok\. (\d+) passed; 0 failed; (\d+) ignored", proc.stdout, re.M)
-    assert results and all(ignored == "0" for _, ignored in results), proc.stdout[-2000:]   # nothing left out
-    assert "warning" not in proc.stderr, proc.stderr[-2000:]     # rustc and the C compiler (cc: -Wall -Wextra)
+    assert results and all(ignored == "0" for _, ignored in results), proc.stdout[-2000:]  # nothing left out
+    assert "warning" not in proc.stderr, proc.stderr[-2000:]  # rustc and the C compiler (cc: -Wall -Wextra)
 
 
 def test_the_crate_is_generated_for_the_committed_output():
@@ -122,5 +156,6 @@ def test_the_crate_is_generated_for_the_committed_output():
     lib = (crate / "src" / "lib.rs").read_text()
     assert lib.startswith("// Generated by tsa-triad derive") and "#![no_std]" in lib
     from derive.constants import FAULT_NAMES
-    for k, name in enumerate(FAULT_NAMES):         # the fault bits from derive/constants.py
+
+    for k, name in enumerate(FAULT_NAMES):  # the fault bits from derive/constants.py
         assert f"pub const {name.upper()}: Faults = Faults(1 << {k});" in lib

@@ -50,12 +50,14 @@ def test_every_design_is_physical(space, designs):
         inertia = np.array(p.follower.inertia)
         principal = np.linalg.eigvalsh(inertia)
         assert np.all(principal > 0)
-        assert principal[0] + principal[1] >= principal[2] * (1 - 1e-6)     # the triangle inequality of a body
+        assert principal[0] + principal[1] >= principal[2] * (1 - 1e-6)  # the triangle inequality of a body
         box = space.derived["box_side"][1]
-        assert principal[2] <= p.follower.mass * 2 * box**2 / 12 * (1 + 1e-6)  # no larger than its largest box
+        assert principal[2] <= p.follower.mass * 2 * box**2 / 12 * (
+            1 + 1e-6
+        )  # no larger than its largest box
         g = np.array(p.follower.gravity)
         assert math.isclose(np.linalg.norm(g), 9.81, rel_tol=1e-5)
-        assert g[2] <= 1e-9                                                   # tilted at most 90 deg from the axis
+        assert g[2] <= 1e-9  # tilted at most 90 deg from the axis
         working = p.geometry.l1 + p.geometry.l2 - p.string.f_min / p.string.stiffness
         margin = p.string.unwound_length / working - 1
         assert lo - 1e-6 <= margin <= hi + 1e-6
@@ -78,8 +80,10 @@ def test_a_seed_gives_the_same_designs_whatever_the_count(space):
 
 
 def test_constraints_reject_what_a_user_would_not_build(space, designs):
-    """A string stretched by 16 % of the span at rest (the rule allows 15 %) loads, and the space refuses it."""
+    """A string stretched by 16 % of the span at rest (the rule allows 15 %) loads, and the space refuses
+    it."""
     import copy
+
     doc = copy.deepcopy(designs[0])
     p = parse(doc)
     lam0 = p.geometry.l1 + p.geometry.l2
@@ -99,10 +103,13 @@ def test_a_space_key_the_parameter_files_do_not_have_is_one_line(tmp_path):
     assert "geometry.rr" in str(err.value) and "\n" not in str(err.value)
 
 
-@pytest.mark.parametrize("edit, key", [
-    ('"geometry.r" = [0.016, 0.005]', "ranges.geometry.r"),
-    ('"string.radius" = [0.0, 4e-4, "log"]', "ranges.string.radius"),
-])
+@pytest.mark.parametrize(
+    "edit, key",
+    [
+        ('"geometry.r" = [0.016, 0.005]', "ranges.geometry.r"),
+        ('"string.radius" = [0.0, 4e-4, "log"]', "ranges.string.radius"),
+    ],
+)
 def test_a_bad_space_file_is_one_line_naming_the_key(tmp_path, edit, key):
     text = SPACE_FILE.read_text()
     name = edit.split(" = ")[0]
@@ -118,5 +125,6 @@ def test_a_design_round_trips_through_the_projects_toml_writer(designs):
     import tomllib
 
     from derive.params import dump_params
+
     for doc in designs[:5]:
         assert tomllib.loads(dump_params(doc)) == doc

@@ -18,8 +18,8 @@ from derive.params import ParamsError, load, parse
 from derive.synthesis.closed_loop import ClosedLoopModel, GainSet, Mismatch
 from derive.synthesis.resolve import resolve
 from validate.experiments import runner
-from validate.loop.plant import PlantConfig
 from validate.experiments.scenarios import SCENARIOS
+from validate.loop.plant import PlantConfig
 
 from .conftest import PARAMS, ROOT, variant_doc, write_params
 
@@ -44,10 +44,13 @@ def test_stacked_matrices_are_the_matrices_one_at_a_time(model, rng):
     """ClosedLoopModel.matrices (the radius' one pass over every case) gives, case by case, what matrix()
     gives for that case alone: the same numbers, bit for bit."""
     g = GainSet(268.8, 3486.0, 39617.0, 102.3)
-    cases = [(th, col, Mismatch(*rng.uniform(0.8, 1.2, 2)))
-             for th in [np.zeros(2), *rng.uniform(-0.1, 0.1, (6, 2))] for col in model.column_candidates(th)]
+    cases = [
+        (th, col, Mismatch(*rng.uniform(0.8, 1.2, 2)))
+        for th in [np.zeros(2), *rng.uniform(-0.1, 0.1, (6, 2))]
+        for col in model.column_candidates(th)
+    ]
     stacked = model.matrices(cases, g)
-    assert stacked.shape[0] == len(cases) > 7            # θ = 0: every column a candidate
+    assert stacked.shape[0] == len(cases) > 7  # θ = 0: every column a candidate
     for k, (th, col, mis) in enumerate(cases):
         assert np.array_equal(stacked[k], model.matrix(th, g, col, mis))
 
@@ -65,18 +68,23 @@ def test_current_mode_rest_state_depends_on_kps_and_not_on_c1_with_integral_acti
         m = ClosedLoopModel(p, fns)
         x, u, e, *_ = m.linear_plant(th, g, m.column_candidates(th)[0], mis)
         return x, u, e
+
     base = rest(GainSet(19.0, 3000.0, 3e4, 100.0, 0.01))
     other_c1 = rest(GainSet(19.0, 800.0, 5e3, 20.0, 0.0))
     other_kps = rest(GainSet(40.0, 3000.0, 3e4, 100.0, 0.01))
-    for a, b in zip(base, other_c1):
+    for a, b in zip(base, other_c1, strict=True):
         assert np.allclose(a, b, rtol=1e-10, atol=1e-12)
     assert not np.allclose(base[0], other_kps[0], rtol=1e-10, atol=1e-12)
-    assert np.array_equal(base[2], np.zeros(2))         # e* = 0 with integral action
-    shared = ClosedLoopModel(p, fns)                     # one model, its cache: the k_ps change is not served stale
+    assert np.array_equal(base[2], np.zeros(2))  # e* = 0 with integral action
+    shared = ClosedLoopModel(p, fns)  # one model, its cache: the k_ps change is not served stale
     col = shared.column_candidates(th)[0]
     shared.linear_plant(th, GainSet(19.0, 3000.0, 3e4, 100.0, 0.01), col, mis)
-    assert np.allclose(shared.linear_plant(th, GainSet(40.0, 3000.0, 3e4, 100.0, 0.01), col, mis)[0], other_kps[0],
-                       rtol=1e-10, atol=1e-12)
+    assert np.allclose(
+        shared.linear_plant(th, GainSet(40.0, 3000.0, 3e4, 100.0, 0.01), col, mis)[0],
+        other_kps[0],
+        rtol=1e-10,
+        atol=1e-12,
+    )
 
 
 def test_one_period_map_matches_nonlinear_integration(model):
@@ -86,21 +94,26 @@ def test_one_period_map_matches_nonlinear_integration(model):
     x0, v, e, *_ = model.linear_plant(th, g, col, Mismatch())
     M = model.matrix(th, g, col)
     d = np.zeros(M.shape[0])
-    d[0], d[4] = 1e-6, 1e-4                          # joint roll and one motor angle, small
+    d[0], d[4] = 1e-6, 1e-4  # joint roll and one motor angle, small
     mvec = model.plant_vector(Mismatch())
     z = model._state(g, x0, v, e)
-    c = np.array(model._ctrl(x0 + d[:model.nx], z, g.vector(), th, np.eye(3)[col], mvec)[0]).ravel()
-    f = lambda t, x: np.array(model._plant(x, c, mvec)[0]).ravel()
-    sol = scipy.integrate.solve_ivp(f, (0, model.dt), x0 + d[:model.nx], rtol=1e-12, atol=1e-14, method="Radau")
+    c = np.array(model._ctrl(x0 + d[: model.nx], z, g.vector(), th, np.eye(3)[col], mvec)[0]).ravel()
+
+    def f(t, x):
+        return np.array(model._plant(x, c, mvec)[0]).ravel()
+
+    sol = scipy.integrate.solve_ivp(
+        f, (0, model.dt), x0 + d[: model.nx], rtol=1e-12, atol=1e-14, method="Radau"
+    )
     got = sol.y[:, -1] - x0
-    want = (M @ d)[:model.nx]
+    want = (M @ d)[: model.nx]
     assert np.allclose(got, want, rtol=1e-3, atol=1e-3 * np.max(np.abs(want)))
 
 
 def test_certificate_tells_the_truth_about_printed_and_auto_gains(model):
     printed = load(PARAMS / "paper.toml").control
     g = GainSet(printed.kps, printed.tracking.kp, printed.tracking.ki, printed.tracking.kd)
-    assert model.spectral_radius(np.zeros(2), g) > 1                      # the harness diverges with them
+    assert model.spectral_radius(np.zeros(2), g) > 1  # the harness diverges with them
     cert = json.loads((ROOT / "generated" / "stability.json").read_text())
     assert cert["holds"] and cert["spectral_radius_max"] < 1 and cert["robust"]["holds"]
     assert cert["gains"]["source"] == "auto"
@@ -119,42 +132,54 @@ def test_auto_gains_hold_the_harness_and_plant_variants(tmp_path):
         assert lag["faults"] == 0 and all(s is not None for s in lag["tracking_switch_s"])
         if key == "both":
             assert max(lag["max_abs_error_deg"]) <= 0.6
-            assert lag["max_abs_error_deg"] != r.metrics["max_abs_error_deg"]     # it is another plant
+            assert lag["max_abs_error_deg"] != r.metrics["max_abs_error_deg"]  # it is another plant
     base = runner.variant(PARAMS / "paper.toml", {}, "plant_base", tmp_path)
     for k in (0.8, 1.2):
-        plant = runner.variant(base, {"string.stiffness": 1000.0 * k, "motor.coulomb_friction": 0.0},
-                               f"plant_kl{int(k * 100)}", tmp_path)
+        plant = runner.variant(
+            base,
+            {"string.stiffness": 1000.0 * k, "motor.coulomb_friction": 0.0},
+            f"plant_kl{int(k * 100)}",
+            tmp_path,
+        )
         m = runner.run(SCENARIOS["both"], pf, plant_params_file=plant).metrics
         assert m["faults"] == 0 and max(m["max_abs_error_deg"]) <= 0.6, (k, m["max_abs_error_deg"])
 
 
 def test_auto_beside_explicit_gains_is_one_line_error(tmp_path):
     doc = variant_doc(**{"control.gains": "auto"})
-    with pytest.raises(ParamsError, match=r"control.gains = 'auto': expected no explicit gains beside it \(remove control.kps"):
+    with pytest.raises(
+        ParamsError,
+        match=r"control.gains = 'auto': expected no explicit gains beside it \(remove control.kps",
+    ):
         parse(doc, "x.toml")
     f = write_params(tmp_path / "bad.toml", doc)
-    proc = subprocess.run([sys.executable, "-m", "derive", "generate", "--params", str(f), "--out", str(tmp_path / "o")],
-                          capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "derive", "generate", "--params", str(f), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "control.kps" in proc.stderr
     assert not (tmp_path / "o").exists()
 
 
 def test_resolution_is_deterministic_and_cached():
     p = load(PARAMS / "paper_auto.toml")
-    a = resolve(p)                     # from the cache generate filled
-    b = resolve(p, cache=None)         # searched again
+    a = resolve(p)  # from the cache generate filled
+    b = resolve(p, cache=None)  # searched again
     assert a.control == b.control and a.control.resolved
 
 
 def test_drive_table_reaches_the_plant_and_the_linearisation():
     """[drive] is one source: the harness's plant PI and the synthesis's linearisation both read it."""
     import math
+
     doc = variant_doc(**{"drive.velocity_bandwidth_hz": 50.0, "drive.integral_corner_hz": 5.0})
     p = parse(doc, "drive.toml")
     kp, ki = PlantConfig(p).drive_gains()
     assert math.isclose(kp, 2 * math.pi * 50.0 * p.motor.inertia / p.motor.torque_constant)
     assert math.isclose(ki, 2 * math.pi * 5.0 * kp)
-    assert PlantConfig(load(PARAMS / "paper.toml")).drive_gains()[0] > kp          # the default is 100 Hz
+    assert PlantConfig(load(PARAMS / "paper.toml")).drive_gains()[0] > kp  # the default is 100 Hz
     fns = {s.name: s.function for s in build_functions(p)}
     slow, fast = ClosedLoopModel(p, fns), ClosedLoopModel(load(PARAMS / "paper.toml"), fns)
     g = GainSet(268.8, 3486.0, 39617.0, 102.3)
@@ -167,16 +192,27 @@ def test_tune_pins_the_synthesized_gains(tmp_path):
     """derive tune on the printed-gains file: a manual-gains copy whose numbers are the auto gains of the
     same hardware (paper_auto.toml), with the certificate as comments; every other key unchanged."""
     out = tmp_path / "pinned.toml"
-    proc = subprocess.run([sys.executable, "-m", "derive", "tune", "--params", str(PARAMS / "paper.toml"),
-                           "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "derive", "tune", "--params", str(PARAMS / "paper.toml"), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 0, proc.stderr
     pinned, auto, printed = load(out), resolve(load(PARAMS / "paper_auto.toml")), load(PARAMS / "paper.toml")
     assert pinned.control.gains == "manual"
-    assert (pinned.control.kps, pinned.control.windup, pinned.control.tracking) == \
-           (auto.control.kps, auto.control.windup, auto.control.tracking)
+    assert (pinned.control.kps, pinned.control.windup, pinned.control.tracking) == (
+        auto.control.kps,
+        auto.control.windup,
+        auto.control.tracking,
+    )
     assert pinned.control.kps != printed.control.kps
-    assert (pinned.geometry, pinned.string, pinned.motor, pinned.limits) == \
-           (printed.geometry, printed.string, printed.motor, printed.limits)
+    assert (pinned.geometry, pinned.string, pinned.motor, pinned.limits) == (
+        printed.geometry,
+        printed.string,
+        printed.motor,
+        printed.limits,
+    )
     assert "stability: holds" in out.read_text().splitlines()[1]
 
 
@@ -186,17 +222,24 @@ def test_current_mode_auto_gains_hold_sim_current_and_plant_variants(tmp_path):
     with K_L 20 % off and no Coulomb friction within 0.6 deg. The clamped release (criterion 4) is
     checked against the harness: gains stable in the small that it rejects are lost at startup."""
     from derive.synthesis.tuning import Evaluator, SynthesisConfig, gain_sets, grid
+
     pf = runner.auto_params_file(PARAMS / "paper_simulation.toml", tmp_path)
     sc, start = SCENARIOS["sim_current"], SCENARIOS["startup_offset"]
     r = runner.run(sc, pf)
-    assert r.metrics["faults"] == 0 and max(r.metrics["max_abs_error_deg"]) <= 0.3, r.metrics["max_abs_error_deg"]
+    assert r.metrics["faults"] == 0 and max(r.metrics["max_abs_error_deg"]) <= 0.3, r.metrics[
+        "max_abs_error_deg"
+    ]
     c = r.params.control
     assert c.kw > 0
     m = runner.run(start, pf).metrics
     assert m["faults"] == 0 and all(s is not None for s in m["tracking_switch_s"])
     for k in (0.8, 1.2):
-        plant = runner.variant(PARAMS / "paper_simulation.toml", {"string.stiffness": 1000.0 * k,
-                               "motor.coulomb_friction": 0.0}, f"sim_plant_kl{int(k * 100)}", tmp_path)
+        plant = runner.variant(
+            PARAMS / "paper_simulation.toml",
+            {"string.stiffness": 1000.0 * k, "motor.coulomb_friction": 0.0},
+            f"sim_plant_kl{int(k * 100)}",
+            tmp_path,
+        )
         m = runner.run(sc, pf, plant_params_file=plant).metrics
         assert m["faults"] == 0 and max(m["max_abs_error_deg"]) <= 0.6, (k, m["max_abs_error_deg"])
     cfg = SynthesisConfig()
@@ -204,12 +247,18 @@ def test_current_mode_auto_gains_hold_sim_current_and_plant_variants(tmp_path):
     points = grid(model, cfg)
     ev = Evaluator(model, points, cfg)
     assert all(ev.transient_ok(g) for g in gain_sets(r.params, c.kps, c.tracking.kd / 3, cfg))
-    windup, tracking = gain_sets(r.params, 40.0, 34.0, cfg)          # stable in the small, lost in the large
+    windup, tracking = gain_sets(r.params, 40.0, 34.0, cfg)  # stable in the small, lost in the large
     assert max(model.spectral_radius(th, g) for th in points for g in (windup, tracking)) < 1
     assert not ev.transient_ok(tracking) or not ev.transient_ok(windup)
-    ov = {"TSA_KPS": tracking.kps, "TSA_KW": tracking.kw,
-          **{f"TSA_{name}_{k.upper()}": getattr(g, k) for name, g in (("TRACKING", tracking), ("WINDUP", windup))
-             for k in ("kp", "ki", "kd")}}
+    ov = {
+        "TSA_KPS": tracking.kps,
+        "TSA_KW": tracking.kw,
+        **{
+            f"TSA_{name}_{k.upper()}": getattr(g, k)
+            for name, g in (("TRACKING", tracking), ("WINDUP", windup))
+            for k in ("kp", "ki", "kd")
+        },
+    }
     lost = runner.run(start, pf, overrides=ov).metrics
     assert lost["faults"] != 0 or max(lost["max_abs_error_deg"]) > 5
 
@@ -219,6 +268,7 @@ def test_kinematic_motor_rate_is_the_rate_that_holds_the_tensions():
     at θ̇ and the motors at that rate leaves K_L (λ(θ) − l_s(θ_s)) unchanged to first order."""
     from derive.functions.common import ModelSX
     from derive.functions.controller import build as build_controller
+
     p = load(PARAMS / "paper_simulation.toml")
     fns = {s.name: s.function for s in build_functions(p)}
     cascade = {s.name: s.function for s in build_controller(ModelSX.build(p))}["triad_cascade"]
@@ -227,12 +277,18 @@ def test_kinematic_motor_rate_is_the_rate_that_holds_the_tensions():
     out = cascade(th, thd, np.zeros(2), ts, p.string.f_min, np.zeros(2))
     rate = np.array(out[4]).ravel()
     dt = 1e-7
-    tension = lambda t: np.array(lam(th + thd * t)).ravel() - np.array([float(ls(a)) for a in ts + rate * t])
-    assert np.max(np.abs(tension(dt) - tension(-dt))) / (2 * dt) < 1e-6 * np.max(np.abs(np.array(lam(th)).ravel()))
-    assert np.all(np.abs(rate) > 1)                                # the joint's motion does ask for motor motion
+
+    def tension(t):
+        return np.array(lam(th + thd * t)).ravel() - np.array([float(ls(a)) for a in ts + rate * t])
+
+    assert np.max(np.abs(tension(dt) - tension(-dt))) / (2 * dt) < 1e-6 * np.max(
+        np.abs(np.array(lam(th)).ravel())
+    )
+    assert np.all(np.abs(rate) > 1)  # the joint's motion does ask for motor motion
     assert cascade.n_out() == 5
     assert {s.name: s.function for s in build_controller(ModelSX.build(load(PARAMS / "paper.toml")))}[
-        "triad_cascade"].n_out() == 4                              # velocity mode: no rate reference, no cost
+        "triad_cascade"
+    ].n_out() == 4  # velocity mode: no rate reference, no cost
 
 
 def test_current_mode_linearisation_with_the_rate_term_equals_casadi(rng):
@@ -276,26 +332,30 @@ def test_certificate_of_the_printed_gains_does_not_hold():
     model = ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
     worst = max(printed["points"], key=lambda r: r["spectral_radius"])
     g = getattr(p.control, worst["gain_set"])
-    rho = model.spectral_radius(np.array(worst["theta"]), GainSet(p.control.kps, g.kp, g.ki, g.kd, p.control.kw))
+    rho = model.spectral_radius(
+        np.array(worst["theta"]), GainSet(p.control.kps, g.kp, g.ki, g.kd, p.control.kw)
+    )
     assert rho > 1 and rho == pytest.approx(printed["spectral_radius_max"], rel=1e-6)
 
 
 def test_fallback_holds_a_design_the_two_parameter_search_refused():
-    """tests/fixtures/zoo/current_top_heavy.toml (issue 27): refused by the search over (k_ps, ω) with C1's triple
-    pole and ζ_m = 0.7 at every windup ratio, held by the fallback (C1's ζ and ζ_m searched). The gains are a
-    fallback configuration's (k_d/ω = k_p/ω² = 1 + 2ζ with ζ of FALLBACK_C1_DAMPING, k_ω the rate gain of a ζ_m of
-    FALLBACK_MOTOR_DAMPING), and the certificate of exactly those numbers, the k_ω the bundle gets included, holds
-    nominally and under the ±20 % mismatch. (tests/test_targets.py runs `both` on it in the harness.)"""
+    """tests/fixtures/zoo/current_top_heavy.toml (issue 27): refused by the search over (k_ps, ω) with C1's
+    triple pole and ζ_m = 0.7 at every windup ratio, held by the fallback (C1's ζ and ζ_m searched). The gains
+    are a fallback configuration's (k_d/ω = k_p/ω² = 1 + 2ζ with ζ of FALLBACK_C1_DAMPING, k_ω the rate gain
+    of a ζ_m of FALLBACK_MOTOR_DAMPING), and the certificate of exactly those numbers, the k_ω the bundle gets
+    included, holds nominally and under the ±20 % mismatch. (tests/test_targets.py runs `both` on it in the
+    harness.)"""
     from derive.synthesis.certificate import certify
     from derive.synthesis.criteria import rate_gain
     from derive.synthesis.tuning import FALLBACK_C1_DAMPING, FALLBACK_MOTOR_DAMPING
+
     p = resolve(load(ROOT / "tests" / "fixtures" / "zoo" / "current_top_heavy.toml"))
     c = p.control
     omega = c.tracking.ki ** (1 / 3)
     zeta = (c.tracking.kd / omega - 1) / 2
     assert any(abs(zeta - z) < 1e-6 for z in FALLBACK_C1_DAMPING), zeta
     assert c.tracking.kp / omega**2 == pytest.approx(1 + 2 * zeta, rel=1e-9)
-    assert c.windup == c.tracking                                  # the fallback's windup ratio is 1
+    assert c.windup == c.tracking  # the fallback's windup ratio is 1
     assert any(abs(c.kw - round(rate_gain(p, c.kps, z), 9)) < 1e-12 for z in FALLBACK_MOTOR_DAMPING), c.kw
     cert = certify(p, {s.name: s.function for s in build_functions(p)})
     assert cert["holds"] and cert["robust"]["holds"] and cert["robust"]["spectral_radius_max"] < 1
@@ -306,20 +366,23 @@ def test_saturation_gain_is_the_clipped_noises_small_signal_gain():
     """criteria.saturation_gain against a Monte Carlo of the saturation itself: the slope of E[clip(m + x)] in
     the mean m, x Gaussian (common draws on both sides of m = 0), for symmetric and offset limits."""
     from derive.synthesis.criteria import saturation_gain
+
     x = np.random.default_rng(7).standard_normal(2_000_000)
     for sigma, lo, hi in ((1.0, -1.0, 1.0), (2.0, -0.5, 3.0), (0.3, -1.0, 0.2), (5.0, -1.0, 1.0)):
         dm = 1e-2
-        slope = (np.mean(np.clip(sigma * x + dm, lo, hi)) - np.mean(np.clip(sigma * x - dm, lo, hi))) / (2 * dm)
+        slope = (np.mean(np.clip(sigma * x + dm, lo, hi)) - np.mean(np.clip(sigma * x - dm, lo, hi))) / (
+            2 * dm
+        )
         assert saturation_gain(sigma, lo, hi) == pytest.approx(slope, abs=3e-3), (sigma, lo, hi)
     assert saturation_gain(1e-9, -1.0, 1.0) == 1.0 and saturation_gain(1e9, -1.0, 1.0) < 1e-8
     assert saturation_gain(1.0, -1.0, 1.0) > saturation_gain(2.0, -1.0, 1.0)
 
 
 def test_a_drive_at_its_noise_gain_is_a_slower_drive(tmp_path):
-    """Mismatch.drive = N (the drive's current gain times N) gives the closed loop of the same joint with a drive
-    N times slower ([drive] velocity_bandwidth_hz x N: k_pd and k_id both scale by N): the same matrix up to the
-    drive integral's scale (ξ' = N ξ, a similarity), so the same eigenvalues, to rounding; two routes to the same
-    loop, one through the Jacobians, one through the parameter file."""
+    """Mismatch.drive = N (the drive's current gain times N) gives the closed loop of the same joint with a
+    drive N times slower ([drive] velocity_bandwidth_hz x N: k_pd and k_id both scale by N): the same matrix
+    up to the drive integral's scale (ξ' = N ξ, a similarity), so the same eigenvalues, to rounding; two
+    routes to the same loop, one through the Jacobians, one through the parameter file."""
     slow = write_params(tmp_path / "slow.toml", variant_doc(**{"drive.velocity_bandwidth_hz": 100.0 * 0.3}))
     p, q = load(PARAMS / "paper.toml"), load(slow)
     assert p.drive.velocity_bandwidth_hz == 100.0
@@ -330,31 +393,50 @@ def test_a_drive_at_its_noise_gain_is_a_slower_drive(tmp_path):
         for col in a.column_candidates(th):
             m_n, m_slow = a.matrix(th, g, col, Mismatch(drive=0.3)), b.matrix(th, g, col, Mismatch())
             scale = np.ones(len(m_n))
-            scale[10:13] = 0.3                                        # the drive integrals xi (velocity mode)
-            assert np.allclose(scale[:, None] * m_n / scale[None, :], m_slow, rtol=1e-9, atol=1e-12 * np.max(np.abs(m_slow)))
+            scale[10:13] = 0.3  # the drive integrals xi (velocity mode)
+            assert np.allclose(
+                scale[:, None] * m_n / scale[None, :], m_slow, rtol=1e-9, atol=1e-12 * np.max(np.abs(m_slow))
+            )
             eig = np.sort_complex(np.linalg.eigvals(m_n))
             assert np.allclose(eig, np.sort_complex(np.linalg.eigvals(m_slow)), rtol=1e-8, atol=1e-10)
-            assert not np.allclose(eig, np.sort_complex(np.linalg.eigvals(a.matrix(th, g, col, Mismatch()))), rtol=1e-6)
+            assert not np.allclose(
+                eig, np.sort_complex(np.linalg.eigvals(a.matrix(th, g, col, Mismatch()))), rtol=1e-6
+            )
 
 
 def test_the_refusal_says_where_the_second_tier_stops():
-    """A refusal whose holding gains lie beyond the second tier (refusal.refusal with beyond_noise's finding at
-    17 x) says no gains are admitted beyond 10 x; one whose second-tier gains lose the loop with the drive at
-    its noise-equivalent gain says so with N and the radius."""
+    """A refusal whose holding gains lie beyond the second tier (refusal.refusal with beyond_noise's finding
+    at 17 x) says no gains are admitted beyond 10 x; one whose second-tier gains lose the loop with the drive
+    at its noise-equivalent gain says so with N and the radius."""
     from derive.params import Gains
     from derive.synthesis.refusal import refusal
     from derive.synthesis.tuning import AutoGains, SynthesisConfig
+
     p, cfg = load(PARAMS / "paper.toml"), SynthesisConfig()
     g = Gains(100.0, 100.0, 10.0)
     auto = AutoGains(10.0, 0.0, g, g, 5.0, 1.02, 1, "", ((10.0, 5.0, 1.02, "", 0.5, 0.7, 1.0),))
-    far = refusal(p, auto, cfg, "at theta = (0, 0) rad", noisy=(17.0, (500.0, 4.0, 0.999, "noise", 1.0, 0.7, 3.0), 0.999, True))
+    far = refusal(
+        p,
+        auto,
+        cfg,
+        "at theta = (0, 0) rad",
+        noisy=(17.0, (500.0, 4.0, 0.999, "noise", 1.0, 0.7, 3.0), 0.999, True),
+    )
     assert "17 x the" in far and "beyond 10 x it no gains are admitted" in far and "\n" not in far, far
-    near = refusal(p, auto, cfg, "", noisy=(4.0, (300.0, 4.0, 0.999, "noise", 1.0, 0.7, 3.0), 0.999, True),
-                   saturated=(auto, 0.25, 1.0012))
+    near = refusal(
+        p,
+        auto,
+        cfg,
+        "",
+        noisy=(4.0, (300.0, 4.0, 0.999, "noise", 1.0, 0.7, 3.0), 0.999, True),
+        saturated=(auto, 0.25, 1.0012),
+    )
     assert "beyond 10 x" not in near and "noise-equivalent gain 0.25" in near and "1.0012" in near, near
-    # every first-tier candidate rejected by the noise bound: the line says what the second tier found, or that
-    # nothing within 10 x was stable
-    noisy_only = AutoGains(10.0, 0.0, g, g, 5.0, math.inf, 1, "", ((10.0, 5.0, math.inf, "noise", 0.5, 0.7, 1.0),))
+    # every first-tier candidate rejected by the noise bound: the line says what the second tier found, or
+    # that nothing within 10 x was stable
+    noisy_only = AutoGains(
+        10.0, 0.0, g, g, 5.0, math.inf, 1, "", ((10.0, 5.0, math.inf, "noise", 0.5, 0.7, 1.0),)
+    )
     none = refusal(p, noisy_only, cfg)
     assert "none within 10 x it is stable" in none and "sensors.angle_noise" in none, none
     some = refusal(p, noisy_only, cfg, saturated=(auto, 0.25, 1.0012))
@@ -365,27 +447,35 @@ def test_the_refusal_says_where_the_second_tier_stops():
 
 
 def test_a_quieter_angle_sensor_admits_gains_the_imu_admits_only_in_the_second_tier(tmp_path):
-    """tests/fixtures/zoo/encoder_angle.toml (zoo seed 1 sample 12, velocity mode): with the default joint-angle
-    sensor (sensors.angle_noise = 0.5 mrad) no gain set within the noise bound holds the ±20 % mismatch; the
-    second tier admits gains whose command noise is beyond the bound (at most 10 x) and whose loop holds with
-    the drive at its noise-equivalent gain N < 1, and in the harness, with the noisy IMU on the joint angle and
-    5 mN on the load cells, `both` runs fault-free within 0.5 deg. Declared as a 0.1 mrad encoder it gets
-    first-tier gains (noise within the bound) that track `both` within 0.5 deg under that encoder's noise."""
+    """tests/fixtures/zoo/encoder_angle.toml (zoo seed 1 sample 12, velocity mode): with the default
+    joint-angle sensor (sensors.angle_noise = 0.5 mrad) no gain set within the noise bound holds the ±20 %
+    mismatch; the second tier admits gains whose command noise is beyond the bound (at most 10 x) and whose
+    loop holds with the drive at its noise-equivalent gain N < 1, and in the harness, with the noisy IMU on
+    the joint angle and 5 mN on the load cells, `both` runs fault-free within 0.5 deg. Declared as a 0.1 mrad
+    encoder it gets first-tier gains (noise within the bound) that track `both` within 0.5 deg under that
+    encoder's noise."""
     import dataclasses
 
     from derive.synthesis.certificate import certify
     from validate.experiments.scenarios import FORCE_NOISE, NOISY_IMU, SensorOptions
+
     pf = ROOT / "tests" / "fixtures" / "zoo" / "encoder_angle.toml"
     doc = load(pf).raw
     imu = write_params(tmp_path / "imu.toml", {**doc, "name": "encoder_angle_imu", "sensors": {}})
-    for path, sensors, tier_two in ((imu, dataclasses.replace(NOISY_IMU, force_noise=FORCE_NOISE), True),
-                                    (pf, SensorOptions(angle_noise=1e-4, force_noise=FORCE_NOISE, seed=5), False)):
+    for path, sensors, tier_two in (
+        (imu, dataclasses.replace(NOISY_IMU, force_noise=FORCE_NOISE), True),
+        (pf, SensorOptions(angle_noise=1e-4, force_noise=FORCE_NOISE, seed=5), False),
+    ):
         p = resolve(load(path))
         noise = certify(p, {s.name: s.function for s in build_functions(p)})["command_noise"]
         if tier_two:
             assert 1 < noise["ratio"] <= 10 and noise["drive_noise_gain"] < 1, noise
             assert noise["saturated_drive"]["holds"], noise
         else:
-            assert p.sensors.angle_noise == 1e-4 and noise["ratio"] <= 1 and "saturated_drive" not in noise, noise
-        m = runner.run(dataclasses.replace(SCENARIOS["both"], sensors=sensors), path).metrics     # the same gains, cached
+            assert p.sensors.angle_noise == 1e-4 and noise["ratio"] <= 1 and "saturated_drive" not in noise, (
+                noise
+            )
+        m = runner.run(
+            dataclasses.replace(SCENARIOS["both"], sensors=sensors), path
+        ).metrics  # the same gains, cached
         assert m["faults"] == 0 and runner.worst_error(m) <= 0.5, (path.name, m)

@@ -19,8 +19,10 @@ def test_string_length_is_helix_geometry(rng):
     for theta in rng.uniform(1, 150, 20):
         ls = f(theta)
         turns = theta / (2 * math.pi)
-        t = np.linspace(0, 1, 200001)   # polyline: chord error ~1e-8 relative
-        pts = np.stack([rs * np.cos(2 * math.pi * turns * t), rs * np.sin(2 * math.pi * turns * t), ls * t], 1)
+        t = np.linspace(0, 1, 200001)  # polyline: chord error ~1e-8 relative
+        pts = np.stack(
+            [rs * np.cos(2 * math.pi * turns * t), rs * np.sin(2 * math.pi * turns * t), ls * t], 1
+        )
         length = np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))
         assert math.isclose(length, lu, rel_tol=1e-6)
 
@@ -33,7 +35,7 @@ def test_transmission_is_minus_derivative_and_power_balance(rng):
     for theta in rng.uniform(1, 170, 20):
         d = 1e-5
         fd = -(ls(theta + d) - ls(theta - d)) / (2 * d)
-        assert math.isclose(h(theta), fd, rel_tol=1e-7, abs_tol=1e-11)   # FD rounding: eps l_s / d ~ 1e-12 m
+        assert math.isclose(h(theta), fd, rel_tol=1e-7, abs_tol=1e-11)  # FD rounding: eps l_s / d ~ 1e-12 m
 
 
 def test_stroke_limit_is_where_pitch_reaches_2n_rs():
@@ -41,7 +43,7 @@ def test_stroke_limit_is_where_pitch_reaches_2n_rs():
     for n in (2, 3, 4):
         vals = {S.l_u: 0.05, S.r_s: 1.5e-4, S.n_strings: n}
         lm, tm = float(l_min.subs(vals)), float(theta_max.subs(vals))
-        pitch = 2 * math.pi * lm / tm                          # q = l_s / N
+        pitch = 2 * math.pi * lm / tm  # q = l_s / N
         assert math.isclose(pitch, 2 * n * 1.5e-4, rel_tol=1e-12)
         assert math.isclose(math.sqrt(0.05**2 - (tm * 1.5e-4) ** 2), lm, rel_tol=1e-12)  # on eq. 1
         assert math.isclose(lm / 0.05, stroke_limit_ratio(n), rel_tol=1e-12)
@@ -59,8 +61,8 @@ def test_performance_curves_are_consistent():
 PROBE = r"""
 #include "tsa_plant.h"
 /* One motor update of the plant (current mode), exposed for the test. */
-int probe_motor(const double p[7], double theta_s, double omega, double force, double current, double h, double dt,
-                double out[2]) {
+int probe_motor(const double p[7], double theta_s, double omega, double force, double current, double h,
+                double dt, double out[2]) {
     tsa_plant_config c = {p[0], p[1], p[2], p[3], p[4], p[5], p[6], 0.0, 0.0, 0.0, 0, 0};
     tsa_plant_state x;
     memset(&x, 0, sizeof x);
@@ -94,9 +96,13 @@ def test_plant_motor_update_follows_the_derived_eq8(tmp_path, rng):
     lib.probe_motor.argtypes = [ctypes.POINTER(D)] + [D] * 6 + [ctypes.POINTER(D)]
     w, ts, f, i_m = sp.symbols("w ts f i_m")
     nums = {k: v for k, v in S.values(p).items()}
-    acc = sp.lambdify((ts, w, f, i_m), tsa.motor_acceleration(ts, w, f, mo.torque_constant * i_m).xreplace(nums))
+    acc = sp.lambdify(
+        (ts, w, f, i_m), tsa.motor_acceleration(ts, w, f, mo.torque_constant * i_m).xreplace(nums)
+    )
     h_of = sp.lambdify(ts, tsa.transmission(ts).xreplace(nums))
-    cfg = (D * 7)(mo.inertia, mo.coulomb_friction, mo.torque_constant, 1e9, 1e12, 1e9, 1e9)   # limits out of reach
+    cfg = (D * 7)(
+        mo.inertia, mo.coulomb_friction, mo.torque_constant, 1e9, 1e12, 1e9, 1e9
+    )  # limits out of reach
     dt, checked = 1e-5, 0
     for _ in range(200):
         theta_s, omega = rng.uniform(5.0, 60.0), rng.choice([-1, 1]) * rng.uniform(5.0, 50.0)
@@ -106,7 +112,7 @@ def test_plant_motor_update_follows_the_derived_eq8(tmp_path, rng):
         lib.probe_motor(cfg, theta_s, omega, force, current, h, dt, out)
         w1 = omega + dt * float(acc(theta_s, omega, force, current))
         if w1 * omega <= 0:
-            continue                                   # friction would stop it: Karnopp, not eq. 8
+            continue  # friction would stop it: Karnopp, not eq. 8
         assert out[0] == pytest.approx(w1, rel=1e-12, abs=1e-12)
         assert out[1] == pytest.approx(theta_s + dt * w1, rel=1e-12)
         checked += 1

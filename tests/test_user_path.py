@@ -14,9 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from derive.__main__ import _parser as derive_parser, main as derive_main
+from derive.__main__ import _parser as derive_parser
+from derive.__main__ import main as derive_main
 from derive.staging import STAGING_PREFIX, OutputError, check_output
-from validate.__main__ import _parser as validate_parser, main as validate_main
+from validate.__main__ import _parser as validate_parser
+from validate.__main__ import main as validate_main
 
 ROOT = Path(__file__).resolve().parent.parent
 PARAMS = ROOT / "params"
@@ -30,11 +32,19 @@ def _one_line_exit_2(capsys, rc: int, *needles: str) -> str:
     return err
 
 
-@pytest.mark.parametrize("argv", [
-    ["generate", "--out", "{file}"], ["generate", "--out", "{file}/below"], ["fmu", "--out", "{file}"],
-    ["mjcf", "--out", "{file}"], ["urdf", "--out", "{file}"], ["chain", "--out", "{file}"],
-    ["errata", "--out", "{file}"], ["tune", "--out", "{dir}"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["generate", "--out", "{file}"],
+        ["generate", "--out", "{file}/below"],
+        ["fmu", "--out", "{file}"],
+        ["mjcf", "--out", "{file}"],
+        ["urdf", "--out", "{file}"],
+        ["chain", "--out", "{file}"],
+        ["errata", "--out", "{file}"],
+        ["tune", "--out", "{dir}"],
+    ],
+)
 def test_derive_output_errors_are_one_line_before_any_slow_work(argv, tmp_path, capsys):
     (tmp_path / "a_file").write_text("x")
     (tmp_path / "a_dir").mkdir()
@@ -44,9 +54,15 @@ def test_derive_output_errors_are_one_line_before_any_slow_work(argv, tmp_path, 
     assert not list(tmp_path.glob(f"{STAGING_PREFIX}*"))
 
 
-@pytest.mark.parametrize("argv", [["run", "--out", "{file}"], ["faults", "--out", "{file}"],
-                                  ["zoo", "--samples", "2", "--out", "{file}"],
-                                  ["identify", "--log", "x.csv", "--params", "params/paper.toml", "--out", "{dir}"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "--out", "{file}"],
+        ["faults", "--out", "{file}"],
+        ["zoo", "--samples", "2", "--out", "{file}"],
+        ["identify", "--log", "x.csv", "--params", "params/paper.toml", "--out", "{dir}"],
+    ],
+)
 def test_validate_output_errors_are_one_line(argv, tmp_path, capsys):
     (tmp_path / "a_file").write_text("x")
     (tmp_path / "a_dir").mkdir()
@@ -64,12 +80,15 @@ def test_the_committed_output_has_one_source(capsys):
     golden = sorted((ROOT / "generated").rglob("*"))
     before = {p: p.stat().st_mtime_ns for p in golden if p.is_file()}
     rc = derive_main(["generate", "--params", str(PARAMS / "paper.toml"), "--out", str(ROOT / "generated")])
-    _one_line_exit_2(capsys, rc, "generated/ is the committed output of params/paper_auto.toml", "build/paper")
+    _one_line_exit_2(
+        capsys, rc, "generated/ is the committed output of params/paper_auto.toml", "build/paper"
+    )
     assert {p: p.stat().st_mtime_ns for p in golden if p.is_file()} == before
 
 
 def test_a_printed_gains_file_defaults_into_build():
     from derive.__main__ import _generate_out
+
     args = argparse.Namespace(params=str(PARAMS / "paper.toml"), out=None)
     assert _generate_out(args) == Path("build") / "paper"
     args = argparse.Namespace(params=str(PARAMS / "paper_auto.toml"), out=None)
@@ -85,8 +104,9 @@ def _actions(parser: argparse.ArgumentParser):
             yield "/".join(action.option_strings) or action.dest, action
 
 
-@pytest.mark.parametrize("parser", [derive_parser("tsa-triad"), validate_parser("tsa-triad validate")],
-                         ids=["derive", "validate"])
+@pytest.mark.parametrize(
+    "parser", [derive_parser("tsa-triad"), validate_parser("tsa-triad validate")], ids=["derive", "validate"]
+)
 def test_every_option_says_what_it_is_and_its_default(parser):
     actions = list(_actions(parser))
     assert len(actions) >= 15
@@ -94,7 +114,9 @@ def test_every_option_says_what_it_is_and_its_default(parser):
         assert action.help and len(action.help) > 8, name
         if action.default not in (None, False) and action.option_strings and not action.required:
             sub = name.split()[0]
-            text = next(p for n, p in parser._subparsers._group_actions[0].choices.items() if n == sub).format_help()
+            text = next(
+                p for n, p in parser._subparsers._group_actions[0].choices.items() if n == sub
+            ).format_help()
             assert f"(default: {action.default})" in " ".join(text.split()), name
 
 
@@ -102,11 +124,27 @@ def test_sigterm_while_writing_leaves_no_staging_folder(tmp_path):
     """The generation killed while it writes its staging folder: exit 143, nothing left beside OUT."""
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen([sys.executable, "-m", "derive", "generate", "--params", str(PARAMS / "paper.toml"),
-                             "--out", str(out)], cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "derive",
+            "generate",
+            "--params",
+            str(PARAMS / "paper.toml"),
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.monotonic() + 300
-    def writing() -> bool:          # the stage has begun (not the writability probe, an empty folder)
+
+    def writing() -> bool:  # the stage has begun (not the writability probe, an empty folder)
         return any((d / "stability.json").exists() for d in tmp_path.glob(f"{STAGING_PREFIX}*"))
+
     while not writing() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.002)
     assert proc.poll() is None, "the generation ended before its staging folder was seen"
@@ -119,12 +157,14 @@ def test_generate_removes_make_stamps_and_the_loader_finds_the_folder(tmp_path, 
     """A bare generate into a folder that make stamped: the stamp goes (make regenerates next time), and
     tsa_triad.load reads the folder's functions by its path."""
     import tsa_triad
+
     out = tmp_path / "gen"
     out.mkdir()
     (out / ".stamp-params_paper_auto.toml-double").touch()
     assert derive_main(["generate", "--params", str(PARAMS / "paper.toml"), "--out", str(out)]) == 0
     assert not list(out.glob(".stamp-*"))
     import casadi
+
     lam = tsa_triad.load(out, "triad_lambda")
     direct = casadi.Function.deserialize((out / "python" / "triad_lambda.casadi").read_text().strip())
     theta = np.array([0.1, -0.05])
@@ -136,6 +176,7 @@ def test_generate_removes_make_stamps_and_the_loader_finds_the_folder(tmp_path, 
 
 def _log(path: Path, rows: int, bad: dict[int, str] | None = None) -> Path:
     from validate.experiments.identify import write_log
+
     t = np.arange(rows) / 1000.0
     write_log(path, t, np.zeros((rows, 2)), np.ones((rows, 3)), np.ones((rows, 3)))
     if bad:
@@ -148,27 +189,50 @@ def _log(path: Path, rows: int, bad: dict[int, str] | None = None) -> Path:
 
 def test_a_log_with_non_finite_rows_loses_only_them(tmp_path):
     from validate.experiments.identify import read_log
+
     warnings: list[str] = []
-    path = _log(tmp_path / "log.csv", 21000,
-                {502: "0.5,nan,0,1,1,1,1,1,1", 9000: "8.998,0,0,inf,1,1,1,1,1"})
+    path = _log(tmp_path / "log.csv", 21000, {502: "0.5,nan,0,1,1,1,1,1,1", 9000: "8.998,0,0,inf,1,1,1,1,1"})
     log = read_log(path, warn=warnings.append)
     assert len(log.t) == 20998 and np.all(np.isfinite(log.force))
     assert len(warnings) == 1 and "2 row(s)" in warnings[0] and "line 502" in warnings[0]
 
 
-@pytest.mark.parametrize("bad, needle", [({701: "0.7,0,0,abc,1,1,1,1,1"}, "line 701, column force_top: 'abc'"),
-                                         ({30: "0.1,0,0"}, "line 30: 3 values")])
+@pytest.mark.parametrize(
+    "bad, needle",
+    [
+        ({701: "0.7,0,0,abc,1,1,1,1,1"}, "line 701, column force_top: 'abc'"),
+        ({30: "0.1,0,0"}, "line 30: 3 values"),
+    ],
+)
 def test_a_bad_cell_is_one_line(tmp_path, capsys, bad, needle):
     path = _log(tmp_path / "log.csv", 1000, bad)
-    rc = validate_main(["identify", "--log", str(path), "--params", str(PARAMS / "paper.toml"),
-                        "--out", str(tmp_path / "id.toml")])
+    rc = validate_main(
+        [
+            "identify",
+            "--log",
+            str(path),
+            "--params",
+            str(PARAMS / "paper.toml"),
+            "--out",
+            str(tmp_path / "id.toml"),
+        ]
+    )
     _one_line_exit_2(capsys, rc, needle)
 
 
 def test_a_header_only_log_is_one_line_and_nothing_else(tmp_path, capsys):
     path = _log(tmp_path / "log.csv", 0)
-    rc = validate_main(["identify", "--log", str(path), "--params", str(PARAMS / "paper.toml"),
-                        "--out", str(tmp_path / "id.toml")])
+    rc = validate_main(
+        [
+            "identify",
+            "--log",
+            str(path),
+            "--params",
+            str(PARAMS / "paper.toml"),
+            "--out",
+            str(tmp_path / "id.toml"),
+        ]
+    )
     _one_line_exit_2(capsys, rc, "found 0")
 
 
@@ -176,10 +240,11 @@ def test_an_auto_row_alone_and_the_summary_table(tmp_path, capsys):
     """--scenario KEY_auto runs that row only; stdout ends with the table (error in deg, faults by name)."""
     assert validate_main(["run", "--scenario", "pitch_auto", "--out", str(tmp_path)]) == 0
     import json
+
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert list(metrics["scenarios"]) == ["pitch_auto"]
     out = capsys.readouterr().out.splitlines()
-    table = out[out.index(next(line for line in out if line.startswith("scenario"))):]
+    table = out[out.index(next(line for line in out if line.startswith("scenario"))) :]
     assert "max error (deg)" in table[0]
     row = next(line for line in table if line.startswith("pitch_auto"))
     err = max(metrics["scenarios"]["pitch_auto"]["max_abs_error_deg"])

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import subprocess
 import sys
@@ -11,9 +10,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from validate.experiments import runner
+from validate.experiments import fmin_study, runner
+from validate.experiments.scenarios import SCENARIOS
+from validate.experiments.waveforms import chirp_cycle_samples, smooth_moves, trapezoid_segment
 from validate.loop.plant import PlantConfig
-from validate.experiments.scenarios import SCENARIOS, chirp_cycle_samples, smooth_moves, trapezoid_segment
 from validate.loop.sil import ClosedLoop, load_python_model
 
 from .conftest import PARAMS, ROOT
@@ -67,8 +67,8 @@ def test_startup_pretensions_then_tracks(key):
     assert m["faults"] == 0 and all(s is not None for s in m["tracking_switch_s"])
     tracking = (log["tracking0"] > 0) & (log["tracking1"] > 0)
     first = int(np.argmax(tracking))
-    assert first > 100                                        # the pretension took a while (unwound strings)
-    assert np.all(log["tau0"][:first // 2] == 0)              # C1..C3 did not run while winding
+    assert first > 100  # the pretension took a while (unwound strings)
+    assert np.all(log["tau0"][: first // 2] == 0)  # C1..C3 did not run while winding
     assert np.all(log.stack("f", 3)[first:] >= 0.9 * r.params.string.f_min)
     assert np.all(log.stack("motor_angle", 3)[first:] > r.params.limits.motor_angle_min)
 
@@ -88,19 +88,24 @@ def test_sil_equals_python_reference_driven_loop(tuned_file):
 
 
 def test_passive_joint_conserves_energy(tmp_path):
-    """Motors off, strings slack (long l_u), no gravity: kinetic energy 1/2 thetadot' D thetadot is conserved."""
-    pf = runner.variant(PARAMS / "paper.toml", {"string.unwound_length": 0.06, "follower.gravity": [0.0, 0.0, 0.0]},
-                        "passive", tmp_path)
+    """Motors off, strings slack (long l_u), no gravity: kinetic energy 1/2 thetadot' D thetadot is
+    conserved."""
+    pf = runner.variant(
+        PARAMS / "paper.toml",
+        {"string.unwound_length": 0.06, "follower.gravity": [0.0, 0.0, 0.0]},
+        "passive",
+        tmp_path,
+    )
     p, out, loop = _loop(pf)
     loop.reset(theta=(0.1, -0.1), theta_dot=(1.0, 0.6))
     log, _ = loop.run(*_faulted_setpoints(2000))
-    assert np.all(log.stack("f", 3) == 0.0)                   # slack
+    assert np.all(log.stack("f", 3) == 0.0)  # slack
     mass = load_python_model(out).load("triad_mass")
     th, thd = log.stack("theta", 2), log.stack("theta_dot", 2)
-    energy = np.array([0.5 * v @ np.array(mass(x)) @ v for x, v in zip(th, thd)])
+    energy = np.array([0.5 * v @ np.array(mass(x)) @ v for x, v in zip(th, thd, strict=True)])
     drift = np.max(np.abs(energy - energy[0])) / energy[0]
     assert drift < 1e-3, drift
-    assert np.ptp(th[:, 0]) > 0.5                             # it really moved
+    assert np.ptp(th[:, 0]) > 0.5  # it really moved
 
 
 def test_static_equilibrium_under_gravity_holds_still(tmp_path):
@@ -114,7 +119,7 @@ def test_static_equilibrium_under_gravity_holds_still(tmp_path):
     col = int(np.argmin(F.sum(axis=0) + 1e9 * (F.min(axis=0) < p.string.f_min - 1e-9)))
     f = F[:, col]
     assert np.allclose(-np.array(py.load("triad_jacobian")(theta0)) @ f, np.array(tau).ravel(), atol=1e-12)
-    assert np.linalg.norm(np.array(tau)) > 1e-3                # gravity torque is not negligible
+    assert np.linalg.norm(np.array(tau)) > 1e-3  # gravity torque is not negligible
     lam = np.array(py.load("triad_lambda")(theta0)).ravel()
     ls = lam - f / p.string.stiffness
     theta_s = np.sqrt(p.string.unwound_length**2 - ls**2) / p.string.radius
@@ -139,7 +144,7 @@ def test_slack_string_pulls_nothing():
     slack = int(np.argmin(lam))
     assert lam[slack] < p.string.unwound_length
     theta_s = np.full(3, 80.0)
-    theta_s[slack] = 0.0                                      # unwound: l_s = l_u > lambda
+    theta_s[slack] = 0.0  # unwound: l_s = l_u > lambda
     acc, force, h, _ = plant(theta, [0.3, -0.2], theta_s, [1.0, 1.0, 1.0])
     force = np.array(force).ravel()
     assert force[slack] == 0.0 and np.all(np.delete(force, slack) > 0)
@@ -156,20 +161,28 @@ def test_trajectories_are_consistent():
     assert np.allclose(np.gradient(q[:, 0], 1e-3), qd[:, 0], atol=2e-4)
     assert np.allclose(np.gradient(qd[:, 0], 1e-3), qdd[:, 0], atol=2e-3)
     q1, v1, a1 = trapezoid_segment(0.0, 0.2, 0.05, 0.04125, 1000.0)
-    assert abs(q1[-1] - 0.2) < 1e-9 and np.max(np.abs(v1)) <= 0.05 + 1e-12 and np.max(np.abs(a1)) <= 0.04125 + 1e-12
+    assert (
+        abs(q1[-1] - 0.2) < 1e-9
+        and np.max(np.abs(v1)) <= 0.05 + 1e-12
+        and np.max(np.abs(a1)) <= 0.04125 + 1e-12
+    )
     assert len(chirp_cycle_samples(1000.0)) == 4
 
 
 def test_fmin_sweep_stop_rule_and_slope_sign(tuned_file, tmp_path):
-    sweep = runner.fmin_sweep(tuned_file, tmp_path, values=(3.0, 3.5), duration=30.0)
+    sweep = fmin_study.fmin_sweep(tuned_file, tmp_path, values=(3.0, 3.5), duration=30.0)
     up = [r for r in sweep["rows"] if r["direction"] == "upper"]
     assert all(r["stopped_by_rule"] and r["smallest_motor_angle_rad"] <= 2 * math.pi for r in up)
     assert sweep["upper_slope_deg_per_N"] > 0 and sweep["lower_slope_deg_per_N"] < 0
 
 
 def test_cli_rejects_unknown_scenario(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "validate", "run", "--scenario", "nope", "--out", str(tmp_path / "x")],
-                          capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "validate", "run", "--scenario", "nope", "--out", str(tmp_path / "x")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2 and "--scenario = 'nope'" in proc.stderr
 
 
@@ -177,13 +190,16 @@ def test_sensor_noise_quantization_and_smoothing():
     """Off by default; when on, the measured angle is quantized / noisy, and the causal
     Savitzky-Golay (window 11, order 1) reduces the noise."""
     from validate.loop.plant import SensorOptions
+
     p, out = runner.bundle_for(PARAMS / "paper.toml")
+
     def measured(sensors):
         loop = ClosedLoop(out, out, PlantConfig(p, sensors=sensors))
         loop.reset(theta=(0.05, 0.0), theta_dot=(0.0, 0.0))
         log, _ = loop.run(*_faulted_setpoints(400))
         # theta_meas is sampled at the start of a period, theta logged at its end.
         return log.stack("theta_meas", 2)[1:, 0], log.stack("theta", 2)[:-1, 0]
+
     ideal, true = measured(SensorOptions())
     assert np.array_equal(ideal, true)
     quant, true = measured(SensorOptions(angle_quantum=0.01))
@@ -209,11 +225,13 @@ def test_a_top_heavy_follower_held_until_its_strings_carry_it_starts_fault_free(
     """startup_supported on a follower that gravity pulls over (the tilted-gravity zoo fixture): the hand
     lets go once the strings carry what the bundle asks, its pretension targets, so the release is at rest
     (a pretension to f_min each let such followers fall and fault)."""
-    r = runner.run(SCENARIOS["startup_supported"], runner.ROOT / "tests" / "fixtures" / "zoo" / "tilted_gravity.toml")
+    r = runner.run(
+        SCENARIOS["startup_supported"], runner.ROOT / "tests" / "fixtures" / "zoo" / "tilted_gravity.toml"
+    )
     m, log = r.metrics, r.log
     assert m["faults"] == 0, m
     moved = np.degrees(np.abs(log.stack("theta", 2) - np.array(SCENARIOS["startup_supported"].initial_theta)))
-    assert moved.max() < 1.0                       # it did not fall: within a degree of where it was held
+    assert moved.max() < 1.0  # it did not fall: within a degree of where it was held
 
 
 def test_a_run_faulted_before_the_settle_time_has_no_max_error():
@@ -226,17 +244,23 @@ def test_a_run_faulted_before_the_settle_time_has_no_max_error():
     from validate.loop.plant import Event
     from validate.report import page
     from validate.report.glance import MISSED, verdicts
+
     sc = SCENARIOS["both"]
     p, _ = runner.bundle_for(PARAMS / "paper_auto.toml")
     k = int(0.5 * sc.settle * p.control.rate)
-    m = runner.run(sc, PARAMS / "paper_auto.toml",
-                   plant=PlantConfig(p, events=(Event(STRING_BREAK, 0, k, -1, 0.0),))).metrics
+    m = runner.run(
+        sc, PARAMS / "paper_auto.toml", plant=PlantConfig(p, events=(Event(STRING_BREAK, 0, k, -1, 0.0),))
+    ).metrics
     assert m["faults"] and m["first_fault_s"] < sc.settle and m["error_samples"] == 0
     assert m["max_abs_error_deg"] is None and m["rms_error_deg"] is None and runner.worst_error(m) is None
     assert not runner.holds(m)
     row = summary_table({"scenarios": {"both": {**m, "holds": runner.holds(m)}}}).splitlines()[1]
     assert row.split()[:2] == ["both", "n/a"], row
-    assert "n/a" in page._mass_row("both", m, sc)["sim"] and "fault" in page._tracking_row("both", m, sc)["note"]
+    assert (
+        "n/a" in page._mass_row("both", m, sc)["sim"] and "fault" in page._tracking_row("both", m, sc)["note"]
+    )
     card = {v.capability: v for v in verdicts({"scenarios": {"both": m}}, None, {}, 1.8)}["Tracking"]
     assert card.status == MISSED and "n/a" in card.headline
-    assert "both: no error measured after the settle time" in zoo.missed_goals({"holds": True, "both": {"max_error_deg": None, "faults": 0}})
+    assert "both: no error measured after the settle time" in zoo.missed_goals(
+        {"holds": True, "both": {"max_error_deg": None, "faults": 0}}
+    )

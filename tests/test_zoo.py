@@ -16,7 +16,7 @@ from validate.experiments import zoo
 
 from .conftest import ROOT
 
-SEED = 4          # the suite's fixed sample: six designs, both output modes, l2 > 0 among them
+SEED = 4  # the suite's fixed sample: six designs, both output modes, l2 > 0 among them
 KEY_NAMES = ("string.", "motor.", "follower", "geometry.", "control.", "limits.", "drive.", "[envelope]")
 
 
@@ -30,9 +30,20 @@ def sampled(tmp_path_factory):
     out = tmp_path_factory.mktemp("zoo")
     # the identification on two velocity designs with l2 > 0, every target on the current-mode one: the slow
     # stages on different designs, so the two workers share them
-    doc = zoo.zoo(ROOT / "params" / "space.toml", 6, SEED, out, workers=2, identify={"zoo_4_1", "zoo_4_3"},
-                  targets={"zoo_4_0"}, designs=docs, short=True)
-    print("\n".join(f"{r['name']} {r['metrics']['mode']} {r['status']}: {r['reason']}" for r in doc["designs"]))
+    doc = zoo.zoo(
+        ROOT / "params" / "space.toml",
+        6,
+        SEED,
+        out,
+        workers=2,
+        identify={"zoo_4_1", "zoo_4_3"},
+        targets={"zoo_4_0"},
+        designs=docs,
+        short=True,
+    )
+    print(
+        "\n".join(f"{r['name']} {r['metrics']['mode']} {r['status']}: {r['reason']}" for r in doc["designs"])
+    )
     return docs, doc
 
 
@@ -44,8 +55,9 @@ def test_the_sample_spans_both_modes_and_l2(sampled):
 
 def test_no_design_ends_in_a_traceback_and_refusals_name_the_key(sampled):
     _, doc = sampled
-    assert doc["summary"]["tracebacks"] == 0, [(r["name"], r["reason"]) for r in doc["designs"]
-                                              if r["status"] == "traceback"]
+    assert doc["summary"]["tracebacks"] == 0, [
+        (r["name"], r["reason"]) for r in doc["designs"] if r["status"] == "traceback"
+    ]
     for r in doc["designs"]:
         if r["status"] == "refused":
             assert _one_line_naming_a_key(r["reason"]), r["reason"]
@@ -88,7 +100,7 @@ def test_the_zoo_document_orders_refusals_and_worst_first(sampled):
     s = doc["summary"]
     assert s["designs"] == 6 and s["generated"] + s["refused"] + s["tracebacks"] == 6
     assert s["held"] + s["missed_goals"] == s["generated"]
-    json.dumps(doc, allow_nan=False)                            # the document is JSON (no NaN)
+    json.dumps(doc, allow_nan=False)  # the document is JSON (no NaN)
 
 
 def test_generated_designs_on_mujoco_follow_the_compiled_plant(sampled):
@@ -98,6 +110,7 @@ def test_generated_designs_on_mujoco_follow_the_compiled_plant(sampled):
 
     from validate.experiments import runner
     from validate.experiments.scenarios import SCENARIOS
+
     _, doc = sampled
     checked = set()
     for r in doc["designs"]:
@@ -118,20 +131,26 @@ def test_the_figure_and_the_report_section_show_the_designs(sampled, tmp_path):
     report lists every design with its status and the summary's counts."""
     from validate.report import page
     from validate.report.zoo_figure import FEATURES, explaining_features, zoo_figure
+
     _, doc = sampled
     feats = explaining_features(doc["designs"])
     assert len(feats) == 3 and all(name in FEATURES for name, _ in feats)
     assert [abs(r) for _, r in feats] == sorted((abs(r) for _, r in feats), reverse=True)
     assert zoo_figure(doc, tmp_path / "zoo_tracking.png").stat().st_size > 10_000
-    html = page.write(tmp_path, {"scenarios": {}, "zoo": {**doc, "figure": "zoo_tracking.png"}}, {}, []).read_text()
+    html = page.write(
+        tmp_path, {"scenarios": {}, "zoo": {**doc, "figure": "zoo_tracking.png"}}, {}, []
+    ).read_text()
     for r in doc["designs"]:
         assert r["name"] in html
     assert f"{doc['summary']['generated']} generated" in html and "zoo_tracking.png" in html
 
 
-@pytest.mark.parametrize("argv, key", [(["--samples", "0"], "--samples"), (["--space", "nope.toml"], "space")])
+@pytest.mark.parametrize(
+    "argv, key", [(["--samples", "0"], "--samples"), (["--space", "nope.toml"], "space")]
+)
 def test_bad_zoo_input_is_one_line_and_exit_2(argv, key, tmp_path, capsys):
     from validate.__main__ import main
+
     assert main(["zoo", *argv, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and key in err and "\n" not in err
@@ -144,15 +163,17 @@ STARTUP_FIXTURES = ("top_heavy_velocity", "weak_current_drive")
 @pytest.mark.parametrize("name", STARTUP_FIXTURES)
 def test_formerly_faulting_startups_reach_tracking_and_settle(name):
     """Issue #27: designs whose certificate held but faulted in startup_supported (the follower held until its
-    strings carry it, then let go) run it fault-free, both axes switch to tracking, and over the last 0.25 s the
-    joint is within 0.05 deg of its setpoint with no motor command at its limit (not a saturated limit cycle that
-    merely outlasts the 3 s). top_heavy_velocity faulted at the windup -> tracking switch (bumpless transfer);
-    weak_current_drive at the pretension's hand-off (its winding rate, derive/constants.py pretension_rate)."""
+    strings carry it, then let go) run it fault-free, both axes switch to tracking, and over the last 0.25 s
+    the joint is within 0.05 deg of its setpoint with no motor command at its limit (not a saturated limit
+    cycle that merely outlasts the 3 s). top_heavy_velocity faulted at the windup -> tracking switch (bumpless
+    transfer); weak_current_drive at the pretension's hand-off (its winding rate, derive/constants.py
+    pretension_rate)."""
     import numpy as np
 
     from derive.params import load
     from validate.experiments import runner
     from validate.experiments.scenarios import SCENARIOS
+
     pf = ROOT / "tests" / "fixtures" / "zoo" / f"{name}.toml"
     r = runner.run(SCENARIOS["startup_supported"], pf)
     m, log = r.metrics, r.log

@@ -27,7 +27,9 @@ def model(directory: str | Path) -> ModuleType:
     as a module: ``model(DIR).load(name)``, ``.FUNCTION_NAMES``, ``.PARAMS_SHA256``, ``.PRECISION``."""
     init = Path(directory).resolve() / "python" / "__init__.py"
     if not init.is_file():
-        raise FileNotFoundError(f"{directory}: expected an output folder of `tsa-triad generate` (with python/__init__.py)")
+        raise FileNotFoundError(
+            f"{directory}: expected an output folder of `tsa-triad generate` (with python/__init__.py)"
+        )
     name = f"tsa_triad_generated_{abs(hash(str(init)))}"
     if name in sys.modules:
         return sys.modules[name]

@@ -33,11 +33,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "results"
-ALIASES = {"bench": ROOT / "bench" / "results.json", "stability": ROOT / "generated" / "stability.json",
-           "footprint": ROOT / "firmware" / "footprint.json"}
+ALIASES = {
+    "bench": ROOT / "bench" / "results.json",
+    "stability": ROOT / "generated" / "stability.json",
+    "footprint": ROOT / "firmware" / "footprint.json",
+}
 MARKER = re.compile(r"<!--@([^\s>]+?)-->")
 NUMBER = re.compile(r"(?<![\w.])\+?\d+(?:,\d{3})*(?:\.\d+)?(?:e[-+]?\d+)?(?![\w])")
-SKIP = re.compile(r"`[^`]*`|<!--.*?-->|\]\([^)]*\)")    # inline code, comments, link targets
+SKIP = re.compile(r"`[^`]*`|<!--.*?-->|\]\([^)]*\)")  # inline code, comments, link targets
 
 
 def pages() -> list[Path]:
@@ -109,7 +112,7 @@ def ties(text: str):
             fenced = not fenced
         marks = [] if fenced else list(MARKER.finditer(line))
         for j, m in enumerate(marks):
-            row = line.lstrip().startswith("|") and line[:m.start()].rstrip(" ").endswith("|")
+            row = line.lstrip().startswith("|") and line[: m.start()].rstrip(" ").endswith("|")
             stop = marks[j + 1].start() if j + 1 < len(marks) else None
             found = numbers(line, m.end(), stop)
             yield i, m.group(1), (found if row else found[:1]), row
@@ -125,8 +128,12 @@ def rewrite(text: str, where: str = "") -> str:
         if not row and isinstance(value, list):
             raise ValueError(f"{where}:{i + 1}: {key} is a list; mark it at the start of a table cell")
         if len(found) != len(values):
-            raise ValueError(f"{where}:{i + 1}: {key} has {len(values)} values, the text {len(found)} numbers")
-        edits.setdefault(i, []).extend((m.start(), m.end(), fmt(float(v), m.group(0))) for m, v in zip(found, values))
+            raise ValueError(
+                f"{where}:{i + 1}: {key} has {len(values)} values, the text {len(found)} numbers"
+            )
+        edits.setdefault(i, []).extend(
+            (m.start(), m.end(), fmt(float(v), m.group(0))) for m, v in zip(found, values, strict=True)
+        )
     for i, spans in edits.items():
         line = lines[i]
         for a, b, new in sorted(spans, reverse=True):
@@ -166,7 +173,9 @@ def blocks(text: str):
             continue
         if buf:
             block = "\n".join(buf)
-            measured = bool(re.search(r"\bmeasured\b", block, re.I)) or (block.lstrip().startswith("|") and prev)
+            measured = bool(re.search(r"\bmeasured\b", block, re.I)) or (
+                block.lstrip().startswith("|") and prev
+            )
             out.append((start, block, measured))
             prev, buf = measured, []
     return out
@@ -178,17 +187,30 @@ def unmarked(text: str, allowed: tuple[str, ...] = ()) -> list[str]:
     table every number counts but the header's."""
     found = []
     for start, block, measured in blocks(text):
-        if not measured or "bench:begin" in block or "keys:begin" in block or block.lstrip().startswith("```"):
+        if (
+            not measured
+            or "bench:begin" in block
+            or "keys:begin" in block
+            or block.lstrip().startswith("```")
+        ):
             continue
         tied = {(i, m.start()) for i, _, ms, _ in ties(block) for m in ms}
         lines = block.splitlines()
         for i, line in enumerate(lines):
             table = line.lstrip().startswith("|")
-            if table and (set(line.strip()) <= set("|-: ") or i == 0 or not lines[i - 1].lstrip().startswith("|")):
-                continue                                        # a table's header or rule
-            covered = [(s.start(), s.end()) for phrase in allowed for s in re.finditer(re.escape(phrase), line)]
+            if table and (
+                set(line.strip()) <= set("|-: ") or i == 0 or not lines[i - 1].lstrip().startswith("|")
+            ):
+                continue  # a table's header or rule
+            covered = [
+                (s.start(), s.end()) for phrase in allowed for s in re.finditer(re.escape(phrase), line)
+            ]
             for m in numbers(line):
-                if (i, m.start()) in tied or BOUND.search(line[:m.start()]) or (not table and not UNIT.match(line, m.end())):
+                if (
+                    (i, m.start()) in tied
+                    or BOUND.search(line[: m.start()])
+                    or (not table and not UNIT.match(line, m.end()))
+                ):
                     continue
                 if any(a <= m.start() and m.end() <= b for a, b in covered):
                     continue
@@ -198,23 +220,45 @@ def unmarked(text: str, allowed: tuple[str, ...] = ()) -> list[str]:
 
 def git_commit() -> str:
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True,
-                              check=True).stdout.strip()
+        return subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
 
 def _zoo(doc: dict) -> dict:
     s = doc["summary"]
-    return {"samples": doc["samples"], "seed": doc["seed"], "wall_time_s": doc.get("wall_time_s"),
-            "summary": {k: s.get(k) for k in ("designs", "generated", "held", "missed_goals", "refused",
-                                               "tracebacks", "worst_tracking_deg", "worst_chirp_roll_deg")}}
+    return {
+        "samples": doc["samples"],
+        "seed": doc["seed"],
+        "wall_time_s": doc.get("wall_time_s"),
+        "summary": {
+            k: s.get(k)
+            for k in (
+                "designs",
+                "generated",
+                "held",
+                "missed_goals",
+                "refused",
+                "tracebacks",
+                "worst_tracking_deg",
+                "worst_chirp_roll_deg",
+            )
+        },
+    }
 
 
 def _montecarlo(doc: dict) -> dict:
-    return {"samples": doc["samples"], "seed": doc["seed"], "scenario": doc["scenario"],
-            "results": {c: {"p_fault": r["p_fault"], "quantiles_deg": r["quantiles_deg"]}
-                        for c, r in doc["results"].items()}}
+    return {
+        "samples": doc["samples"],
+        "seed": doc["seed"],
+        "scenario": doc["scenario"],
+        "results": {
+            c: {"p_fault": r["p_fault"], "quantiles_deg": r["quantiles_deg"]}
+            for c, r in doc["results"].items()
+        },
+    }
 
 
 RECORDERS = {"zoo": _zoo, "montecarlo": _montecarlo}
@@ -227,14 +271,21 @@ def record(study: str, output: Path, command: str, name: str | None = None) -> P
     path = RESULTS / f"{name or study}.json"
     old = json.loads(path.read_text()) if path.exists() else {}
     fresh = RECORDERS[study](doc)
-    source = {"command": command, "date": datetime.date.today().isoformat(), "commit": git_commit(),
-              "from": str(output)}
+    source = {
+        "command": command,
+        "date": datetime.date.today().isoformat(),
+        "commit": git_commit(),
+        "from": str(output),
+    }
     kept = [k for k in old if k not in fresh and k != "source"]
-    for k in kept:                      # a kept figure keeps its provenance
+    for k in kept:  # a kept figure keeps its provenance
         if isinstance(old[k], dict):
             old[k].setdefault("source", old.get("source"))
     if [k for k in kept if not isinstance(old[k], dict)]:
-        source["kept"] = {"keys": [k for k in kept if not isinstance(old[k], dict)], "source": old.get("source")}
+        source["kept"] = {
+            "keys": [k for k in kept if not isinstance(old[k], dict)],
+            "source": old.get("source"),
+        }
     new = {"source": source, **{k: v for k, v in old.items() if k != "source"}, **fresh}
     RESULTS.mkdir(exist_ok=True)
     path.write_text(json.dumps(new, indent=2, ensure_ascii=False) + "\n")
@@ -253,8 +304,10 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("check", help="exit 1 when sync would change a page")
     args = ap.parse_args(argv)
     if args.cmd == "record":
-        print(f"wrote {record(args.study, args.output, args.command, args.name).relative_to(ROOT)}; "
-              "now `python -m validate.results sync`")
+        print(
+            f"wrote {record(args.study, args.output, args.command, args.name).relative_to(ROOT)}; now "
+            "`python -m validate.results sync`"
+        )
         return 0
     changed = sync(write=args.cmd == "sync")
     for page in changed:

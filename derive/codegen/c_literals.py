@@ -6,15 +6,20 @@ import math
 import re
 
 _UNUSED_SIG = re.compile(
-    r"(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, casadi_real\* w, int mem\) \{\n)"
+    r"(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
+    r"casadi_real\* w, int mem\) \{\n)"
 )
 _RELEASE_SIG = re.compile(r"(void \w+_release\(int mem\) \{\n)")
-_MATH_CALL = re.compile(r"\b(sin|cos|tan|asin|acos|atan|atan2|sqrt|fabs|exp|log|pow|fmin|fmax|floor|ceil|fmod|sinh|cosh|tanh)\(")
+_MATH_CALL = re.compile(
+    r"\b(sin|cos|tan|asin|acos|atan|atan2|sqrt|fabs|exp|log|pow|fmin|fmax|floor|ceil|fmod|sinh|cosh|tanh)\("
+)
 # CasADi's casadi_fmax calls libm's fmax in C99: a call gcc does not inline, and one Frama-C's EVA has no
 # contract for. Its own pre-C99 body, a comparison, is one maxsd and an interval analysis reduces through it;
 # the same value for every argument but a NaN y (x first: fmax(x, 0) of a NaN x is 0 either way).
-_FMAX_C99 = re.compile(r"(casadi_real casadi_fmax\(casadi_real x, casadi_real y\) \{\n)/\* Pre-c99 compatibility \*/\n"
-                       r"#if __STDC_VERSION__ < 199901L\n  return x>y \? x : y;\n#else\n  return fmax\(x, y\);\n#endif\n")
+_FMAX_C99 = re.compile(
+    r"(casadi_real casadi_fmax\(casadi_real x, casadi_real y\) \{\n)/\* Pre-c99 compatibility \*/\n"
+    r"#if __STDC_VERSION__ < 199901L\n  return x>y \? x : y;\n#else\n  return fmax\(x, y\);\n#endif\n"
+)
 _LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
 
 
@@ -24,7 +29,7 @@ def c_literal(value: float, precision: str) -> str:
         raise ValueError(f"non-finite constant {value}")
     text = f"{value:.17g}" if precision == "double" else f"{value:.9g}"
     if not any(ch in text for ch in ".e"):
-        text += ".0"                      # "3" -> "3.0": every literal is floating-point
+        text += ".0"  # "3" -> "3.0": every literal is floating-point
     return text if precision == "double" else text + "f"
 
 

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
-from pathlib import Path
+from functools import cache
 
 import jinja2
 
 from ..resources import TEMPLATES
 
 
-@lru_cache(maxsize=None)
+@cache
 def environment() -> jinja2.Environment:
     """One environment per process: its templates are compiled once (0.7 s a generation otherwise), and
     Jinja's loader still reloads a template whose file changed."""

@@ -33,7 +33,8 @@ class Naming:
         return self.prefix == DEFAULT_PREFIX
 
     def function(self, canonical: str) -> str:
-        """A generated function's C name: ``triad_lambda`` -> ``M_lambda``, ``tsa_transmission`` -> ``P_transmission``."""
+        """A generated function's C name: ``triad_lambda`` -> ``M_lambda``, ``tsa_transmission`` ->
+        ``P_transmission``."""
         head, _, rest = canonical.partition("_")
         if head == MODEL_PREFIX:
             return f"{self.model}_{rest}"
@@ -45,7 +46,7 @@ class Naming:
         """``TSA_L1`` -> ``PU_L1``."""
         if not canonical.startswith(DEFAULT_PREFIX.upper() + "_"):
             raise ValueError(f"not a canonical macro: {canonical!r}")
-        return self.upper + canonical[len(DEFAULT_PREFIX):]
+        return self.upper + canonical[len(DEFAULT_PREFIX) :]
 
     def file(self, canonical: str) -> str:
         """``tsa_controller.c`` -> ``P_controller.c``, ``triad_model.h`` -> ``M_model.h``."""

@@ -3,15 +3,21 @@ the comment style follows the output's extension and the stamp names the templat
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from .jinja_env import TemplateFile, environment
 from .stamp import Stamped, comment_style, stamp
 
 
-def render(files: tuple[TemplateFile, ...], context: Mapping[str, Any], out_dir: Path, origin: Stamped,
-           precision: str) -> list[str]:
+def render(
+    files: tuple[TemplateFile, ...],
+    context: Mapping[str, Any],
+    out_dir: Path,
+    origin: Stamped,
+    precision: str,
+) -> list[str]:
     """Render each template with ``context`` into ``out_dir``; returns the written output names."""
     env = environment()
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -33,23 +33,36 @@ from .common import ModelSX
 from .spec import FunctionSpec
 
 KINDS = ("joint", "controller", "plant", "design", "tsa", "regressor")
-FIRMWARE_KINDS = ("joint", "controller", "tsa", "regressor")   # what the controller calls and the model users embed
-HOST_KINDS = ("plant", "design")                  # the harness's plant and the design curves
+FIRMWARE_KINDS = (
+    "joint",
+    "controller",
+    "tsa",
+    "regressor",
+)  # what the controller calls and the model users embed
+HOST_KINDS = ("plant", "design")  # the harness's plant and the design curves
 
-_BUILDERS = {"joint": joint.build, "controller": controller.build, "plant": plant.build,
-             "design": design.build, "tsa": tsa.build, "regressor": regressor.build}
+_BUILDERS = {
+    "joint": joint.build,
+    "controller": controller.build,
+    "plant": plant.build,
+    "design": design.build,
+    "tsa": tsa.build,
+    "regressor": regressor.build,
+}
 
 
 CACHE = BUILD / "functions"
 
 
 def _key(p: Params) -> str:
-    """Every field of p (each number exactly, as repr writes it) but where it was read from, and the generator."""
+    """Every field of p (each number exactly, as repr writes it) but where it was read from, and the
+    generator."""
     return cache_key("functions", repr(dataclasses.replace(p, source="", sha256="")))
 
 
-def build_by_kind(p: Params, model: SymbolicModel | None = None,
-                  cache: Path | None = CACHE) -> dict[str, list[FunctionSpec]]:
+def build_by_kind(
+    p: Params, model: SymbolicModel | None = None, cache: Path | None = CACHE
+) -> dict[str, list[FunctionSpec]]:
     """Every generated function of one parameter file, grouped by kind, each group in a fixed order.
 
     The derivation (SymPy, about 5 s) is a pure function of p and the generator, so its CasADi functions
@@ -58,17 +71,26 @@ def build_by_kind(p: Params, model: SymbolicModel | None = None,
     path = cache / f"{_key(p)}.json" if cache is not None and model is None else None
     if path is not None and path.exists():
         doc = json.loads(path.read_text())
-        return {kind: [FunctionSpec(name, text, ca.Function.deserialize(fn)) for name, text, fn in doc[kind]]
-                for kind in KINDS}
+        return {
+            kind: [FunctionSpec(name, text, ca.Function.deserialize(fn)) for name, text, fn in doc[kind]]
+            for kind in KINDS
+        }
     m = ModelSX.build(p, model)
     # The controller's functions carry the follower its model assumes (Params.controller_view: the file's, or
     # an [envelope]'s design point); the joint's model, the plant and the regressor stay the file's.
     view = p.controller_view()
     mc = m if view is p else ModelSX.build(view, m.model)
     built = {kind: _BUILDERS[kind](mc if kind == "controller" else m) for kind in KINDS}
-    if path is not None:                                  # several processes may build at once
-        write_text_atomic(path, json.dumps({kind: [(s.name, s.doc, s.function.serialize()) for s in specs]
-                                            for kind, specs in built.items()}))
+    if path is not None:  # several processes may build at once
+        write_text_atomic(
+            path,
+            json.dumps(
+                {
+                    kind: [(s.name, s.doc, s.function.serialize()) for s in specs]
+                    for kind, specs in built.items()
+                }
+            ),
+        )
     return built
 
 
@@ -77,4 +99,12 @@ def build_functions(p: Params, model: SymbolicModel | None = None) -> list[Funct
     return [spec for specs in build_by_kind(p, model).values() for spec in specs]
 
 
-__all__ = ["FunctionSpec", "ModelSX", "build_by_kind", "build_functions", "KINDS", "FIRMWARE_KINDS", "HOST_KINDS"]
+__all__ = [
+    "FunctionSpec",
+    "ModelSX",
+    "build_by_kind",
+    "build_functions",
+    "KINDS",
+    "FIRMWARE_KINDS",
+    "HOST_KINDS",
+]

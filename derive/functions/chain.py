@@ -52,11 +52,11 @@ def chain_kinematics(segments: list[Params], spacing: list[float], q: ca.SX) -> 
     for k, seg in enumerate(segments):
         g = seg.geometry
         pivot = p + ca.mtimes(R, ez * g.l1)
-        axes.append(ca.mtimes(R, ca.DM([0, 1, 0])))                         # roll about B_k's y
+        axes.append(ca.mtimes(R, ca.DM([0, 1, 0])))  # roll about B_k's y
         R1 = ca.mtimes(R, _rot_y(q[2 * k]))
-        axes.append(ca.mtimes(R1, ca.DM([1, 0, 0])))                        # pitch about the rotated x
+        axes.append(ca.mtimes(R1, ca.DM([1, 0, 0])))  # pitch about the rotated x
         Rk = ca.mtimes(R1, _rot_x(q[2 * k + 1]))
-        origin = pivot + ca.mtimes(Rk, ez * g.l2)                          # F_k: follower-triangle centroid
+        origin = pivot + ca.mtimes(Rk, ez * g.l2)  # F_k: follower-triangle centroid
         com = origin + ca.mtimes(Rk, ca.DM(list(seg.follower.com)))
         bodies.append((com, Rk, list(axes)))
         if k + 1 < len(segments):
@@ -94,12 +94,12 @@ class ChainSX:
     qdd: ca.SX
     force: ca.SX
     M: ca.SX
-    bias: ca.SX           # h + G
-    tau_id: ca.SX         # M qdd + h + G (recursive Newton-Euler)
+    bias: ca.SX  # h + G
+    tau_id: ca.SX  # M qdd + h + G (recursive Newton-Euler)
     tau_strings: ca.SX
     tip: ca.SX
     tip_jacobian: ca.SX
-    lam: ca.SX            # 3N string lengths
+    lam: ca.SX  # 3N string lengths
     models: list[ModelSX]
 
     @property
@@ -107,7 +107,9 @@ class ChainSX:
         return len(self.segments)
 
 
-def rnea(segments: list[Params], spacing: list[float], q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True) -> ca.SX:
+def rnea(
+    segments: list[Params], spacing: list[float], q: ca.SX, qd: ca.SX, qdd: ca.SX, gravity: bool = True
+) -> ca.SX:
     """Joint torques M qdd + h + G by recursive Newton-Euler in B_1. Forward: angular velocity and
     acceleration after each axis (an axis fixed in its parent turns with it: d a/dt = w x a), the
     pivot's acceleration as a point of the previous body; backward: the force and the moment about
@@ -120,8 +122,11 @@ def rnea(segments: list[Params], spacing: list[float], q: ca.SX, qd: ca.SX, qdd:
     rec = []
     for k, seg in enumerate(segments):
         o = base + ca.mtimes(R, ez * seg.geometry.l1)
-        a_o = ca.SX.zeros(3, 1) if o_prev is None else (
-            a_prev + ca.cross(al, o - o_prev) + ca.cross(w, ca.cross(w, o - o_prev)))
+        a_o = (
+            ca.SX.zeros(3, 1)
+            if o_prev is None
+            else (a_prev + ca.cross(al, o - o_prev) + ca.cross(w, ca.cross(w, o - o_prev)))
+        )
         ax_r = ca.mtimes(R, ca.DM([0, 1, 0]))
         R1 = ca.mtimes(R, _rot_y(q[2 * k]))
         ax_p = ca.mtimes(R1, ca.DM([1, 0, 0]))
@@ -158,7 +163,7 @@ def mass_matrix(segments: list[Params], spacing: list[float], q: ca.SX) -> ca.SX
     bodies, _ = chain_kinematics(segments, spacing, q)
     n2 = 2 * len(segments)
     M = ca.SX.zeros(n2, n2)
-    for seg, (com, Rk, axes) in zip(segments, bodies):
+    for seg, (com, Rk, axes) in zip(segments, bodies, strict=True):
         Jv = ca.jacobian(com, q)
         Jw = ca.horzcat(*axes, ca.SX.zeros(3, n2 - len(axes)))
         I_world = ca.mtimes([Rk, ca.DM(np.array(seg.follower.inertia)), Rk.T])
@@ -172,7 +177,7 @@ def lagrangian_bias(segments: list[Params], spacing: list[float], q: ca.SX, qd: 
     bodies, _ = chain_kinematics(segments, spacing, q)
     g = ca.DM(list(segments[0].follower.gravity))
     T, V = ca.SX(0), ca.SX(0)
-    for seg, (com, Rk, axes) in zip(segments, bodies):
+    for seg, (com, Rk, axes) in zip(segments, bodies, strict=True):
         v = ca.jtimes(com, q, qd)
         w = sum((axes[j] * qd[j] for j in range(len(axes))), ca.SX.zeros(3, 1))
         I_world = ca.mtimes([Rk, ca.DM(np.array(seg.follower.inertia)), Rk.T])
@@ -190,31 +195,63 @@ def build_chain(segments: list[Params], spacing: list[float]) -> ChainSX:
     models = [ModelSX.build(s) for s in segments]
     tau_strings, lam = [], []
     for k, m in enumerate(models):
-        qk = q[2 * k:2 * k + 2]
-        tau_strings.append(-ca.mtimes(ca.substitute(m.J, m.theta, qk), force[3 * k:3 * k + 3]))
+        qk = q[2 * k : 2 * k + 2]
+        tau_strings.append(-ca.mtimes(ca.substitute(m.J, m.theta, qk), force[3 * k : 3 * k + 3]))
         lam.append(ca.substitute(m.lam, m.theta, qk))
-    return ChainSX(segments, spacing, q, qd, qdd, force, mass_matrix(segments, spacing, q),
-                   rnea(segments, spacing, q, qd, ca.SX.zeros(2 * n)), rnea(segments, spacing, q, qd, qdd),
-                   ca.vertcat(*tau_strings), tip, ca.jacobian(tip, q), ca.vertcat(*lam), models)
+    return ChainSX(
+        segments,
+        spacing,
+        q,
+        qd,
+        qdd,
+        force,
+        mass_matrix(segments, spacing, q),
+        rnea(segments, spacing, q, qd, ca.SX.zeros(2 * n)),
+        rnea(segments, spacing, q, qd, qdd),
+        ca.vertcat(*tau_strings),
+        tip,
+        ca.jacobian(tip, q),
+        ca.vertcat(*lam),
+        models,
+    )
 
 
 def build(c: ChainSX) -> list[FunctionSpec]:
     """The chain's generated functions (OUT/c/chain_model.c): names and shapes are a contract."""
     q, qd, qdd, force = c.q, c.qd, c.qdd, c.force
     return [
-        make_function("chain_forward_dynamics", [("q", q), ("qd", qd), ("force", force)],
-                      [("qdd", _cholesky_solve(c.M, c.tau_strings - c.bias))],
-                      f"qdd (rad/s^2, {2 * c.n}) of the {c.n}-segment arm under string tensions force (N, top, left, "
-                      "right per segment): M qdd + h + G = tau, tau_k = -J_Lambda,k f_k."),
-        make_function("chain_inverse_dynamics", [("q", q), ("qd", qd), ("qdd", qdd)], [("tau", c.tau_id)],
-                      "tau = M(q) qdd + h(q, qd) + G(q), N m per joint axis (recursive Newton-Euler)."),
+        make_function(
+            "chain_forward_dynamics",
+            [("q", q), ("qd", qd), ("force", force)],
+            [("qdd", _cholesky_solve(c.M, c.tau_strings - c.bias))],
+            f"qdd (rad/s^2, {2 * c.n}) of the {c.n}-segment arm under string tensions force (N, top, left, "
+            "right per segment): M qdd + h + G = tau, tau_k = -J_Lambda,k f_k.",
+        ),
+        make_function(
+            "chain_inverse_dynamics",
+            [("q", q), ("qd", qd), ("qdd", qdd)],
+            [("tau", c.tau_id)],
+            "tau = M(q) qdd + h(q, qd) + G(q), N m per joint axis (recursive Newton-Euler).",
+        ),
         make_function("chain_mass_matrix", [("q", q)], [("M", c.M)], "M(q), kg m^2, column-major."),
-        make_function("chain_tip", [("q", q)], [("p", c.tip)],
-                      "The last follower-triangle centroid in the chain's base frame (segment 1's base frame), m."),
-        make_function("chain_tip_jacobian", [("q", q)], [("J", c.tip_jacobian)],
-                      f"d chain_tip / d q: 3 x {2 * c.n}, column-major, m/rad."),
-        make_function("chain_string_lengths", [("q", q)], [("lambda", c.lam)],
-                      "Every segment's Lambda(theta_k) (eq. 3-4), m: top, left, right per segment."),
+        make_function(
+            "chain_tip",
+            [("q", q)],
+            [("p", c.tip)],
+            "The last follower-triangle centroid in the chain's base frame (segment 1's base frame), m.",
+        ),
+        make_function(
+            "chain_tip_jacobian",
+            [("q", q)],
+            [("J", c.tip_jacobian)],
+            f"d chain_tip / d q: 3 x {2 * c.n}, column-major, m/rad.",
+        ),
+        make_function(
+            "chain_string_lengths",
+            [("q", q)],
+            [("lambda", c.lam)],
+            "Every segment's Lambda(theta_k) (eq. 3-4), m: top, left, right per segment.",
+        ),
     ]
 
 
@@ -224,7 +261,9 @@ def single_joint_torques(models: list[ModelSX], q: ca.SX, qd: ca.SX, qdd: ca.SX)
     out = []
     for k, m in enumerate(models):
         sl = slice(2 * k, 2 * k + 2)
-        out.append(ca.substitute(m.tau_id, ca.vertcat(m.theta, m.theta_dot, m.u), ca.vertcat(q[sl], qd[sl], qdd[sl])))
+        out.append(
+            ca.substitute(m.tau_id, ca.vertcat(m.theta, m.theta_dot, m.u), ca.vertcat(q[sl], qd[sl], qdd[sl]))
+        )
     return ca.vertcat(*out)
 
 
@@ -236,10 +275,13 @@ def build_primary(c: ChainSX, bundles: list[Params]) -> list[FunctionSpec]:
     return [
         make_function("arm_tip", [("q", q)], [("p", c.tip)], "chain_tip: the tip in the base frame, m."),
         make_function("arm_tip_jacobian", [("q", q)], [("J", c.tip_jacobian)], "chain_tip_jacobian, m/rad."),
-        make_function("arm_coupling", [("q", q), ("qd", qd), ("qdd", qdd)],
-                      [("torque_offset", c.tau_id - single_joint_torques(models, q, qd, qdd))],
-                      "The coupling torque per joint axis (N m): the chain's inverse dynamics minus each segment "
-                      "bundle's single-joint C2 at the same setpoint."),
+        make_function(
+            "arm_coupling",
+            [("q", q), ("qd", qd), ("qdd", qdd)],
+            [("torque_offset", c.tau_id - single_joint_torques(models, q, qd, qdd))],
+            "The coupling torque per joint axis (N m): the chain's inverse dynamics minus each segment "
+            "bundle's single-joint C2 at the same setpoint.",
+        ),
     ]
 
 
@@ -255,12 +297,27 @@ def build_plant(c: ChainSX) -> list[FunctionSpec]:
             tension.append(intact[j] * m.p.string.stiffness * ca.fmax(0, c.lam[j] - l_s))
             h.append(ca.substitute(m.h, m.theta_s, theta_s[j]))
     tensions = ca.vertcat(*tension)
-    l_s = ca.vertcat(*[ca.substitute(m.l_s, m.theta_s, theta_s[3 * k + i]) for k, m in enumerate(c.models) for i in range(3)])
+    l_s = ca.vertcat(
+        *[
+            ca.substitute(m.l_s, m.theta_s, theta_s[3 * k + i])
+            for k, m in enumerate(c.models)
+            for i in range(3)
+        ]
+    )
     qdd = _cholesky_solve(c.M, ca.substitute(c.tau_strings, c.force, tensions) - c.bias)
-    return [make_function("chain_tsa", [("theta_s", theta_s)], [("l_s", l_s), ("h", ca.vertcat(*h))],
-                          "Every string's TSA (eq. 1, 7) at its motor angle: l_s (m) and h (m), per segment's strings: "
-                          "the chain loop with MuJoCo as the multibody engine."),
-            make_function("chain_plant", [("q", q), ("qd", qd), ("theta_s", theta_s), ("intact", intact)],
-                          [("qdd", qdd), ("force", tensions), ("h", ca.vertcat(*h)), ("lambda", c.lam)],
-                          "Plant, fused: tensions K_L max(0, lambda - l_s) per string (N), the chain's qdd (rad/s^2), "
-                          "transmissions h (m), lambda (m).")]
+    return [
+        make_function(
+            "chain_tsa",
+            [("theta_s", theta_s)],
+            [("l_s", l_s), ("h", ca.vertcat(*h))],
+            "Every string's TSA (eq. 1, 7) at its motor angle: l_s (m) and h (m), per segment's strings: "
+            "the chain loop with MuJoCo as the multibody engine.",
+        ),
+        make_function(
+            "chain_plant",
+            [("q", q), ("qd", qd), ("theta_s", theta_s), ("intact", intact)],
+            [("qdd", qdd), ("force", tensions), ("h", ca.vertcat(*h)), ("lambda", c.lam)],
+            "Plant, fused: tensions K_L max(0, lambda - l_s) per string (N), the chain's qdd (rad/s^2), "
+            "transmissions h (m), lambda (m).",
+        ),
+    ]

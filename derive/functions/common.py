@@ -37,7 +37,7 @@ class ModelSX:
     h: ca.SX
 
     @classmethod
-    def build(cls, p: Params, model: SymbolicModel | None = None) -> "ModelSX":
+    def build(cls, p: Params, model: SymbolicModel | None = None) -> ModelSX:
         model = model or build()
         theta, theta_dot, u = ca.SX.sym("theta", 2), ca.SX.sym("theta_dot", 2), ca.SX.sym("u", 2)
         tau, force, theta_s = ca.SX.sym("tau", 2), ca.SX.sym("force", 3), ca.SX.sym("theta_s")
@@ -54,7 +54,23 @@ class ModelSX:
         def numeric(mat: sp.Matrix) -> ca.SX:
             return conv.matrix(mat.xreplace(numbers))
 
-        return cls(p, model, theta, theta_dot, u, tau, force, theta_s, bind, numbers,
-                   numeric(model.string_lengths), numeric(model.jacobian), numeric(model.mass),
-                   numeric(model.coriolis), numeric(model.gravity), numeric(model.inverse_dynamics),
-                   conv(model.string_length), conv(model.transmission))
+        return cls(
+            p,
+            model,
+            theta,
+            theta_dot,
+            u,
+            tau,
+            force,
+            theta_s,
+            bind,
+            numbers,
+            numeric(model.string_lengths),
+            numeric(model.jacobian),
+            numeric(model.mass),
+            numeric(model.coriolis),
+            numeric(model.gravity),
+            numeric(model.inverse_dynamics),
+            conv(model.string_length),
+            conv(model.transmission),
+        )

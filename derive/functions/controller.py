@@ -22,9 +22,15 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
     q, qd, qdd = ca.SX.sym("q", 2), ca.SX.sym("qd", 2), ca.SX.sym("qdd", 2)
     trig, sin_sym, cos_sym = feedforward.trig_symbols()
     reach = feedforward.trig_range(p)
-    sp_bind = {**S.values(p), **{S.theta_dot[i]: qd[i] for i in range(2)}, **{S.u[i]: qdd[i] for i in range(2)}}
+    sp_bind = {
+        **S.values(p),
+        **{S.theta_dot[i]: qd[i] for i in range(2)},
+        **{S.u[i]: qdd[i] for i in range(2)},
+    }
     for i in range(2):
-        sp_bind[sin_sym[i]], sp_bind[cos_sym[i]] = feedforward.taylor_sin_cos(q[i], feedforward.taylor_degree(reach))
+        sp_bind[sin_sym[i]], sp_bind[cos_sym[i]] = feedforward.taylor_sin_cos(
+            q[i], feedforward.taylor_degree(reach)
+        )
     sp_conv = SympyToCasadi(sp_bind)
 
     def at_setpoint(mat: sp.Matrix) -> ca.SX:
@@ -38,7 +44,8 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
     for col in range(3):
         tensions = [F_sp[n][col] for n in range(3)]
         length, h_l = feedforward.string_targets(
-            p, lam_sp, tensions, lambda l: SympyToCasadi({S.l_s: l}, sqrt_floor=0.0)(h_at_length))
+            p, lam_sp, tensions, lambda length: SympyToCasadi({S.l_s: length}, sqrt_floor=0.0)(h_at_length)
+        )
         targets.append((q, qd, qdd, length, h_l, ca.vertcat(*tensions)))
     return targets
 
@@ -95,10 +102,18 @@ def build(m: ModelSX) -> list[FunctionSpec]:
 
     rate_doc = ""
     if rate is not None:
-        rate_doc = (", and (current mode) the motor rates the joint's motion asks for, -(J_Lambda theta_dot)_n / "
-                    "h(motor_angle_n) (rad/s, 0 where h <= TSA_FF_H_MIN), the reference of C4's rate term")
-    inputs = [("theta", theta), ("theta_dot", theta_dot), ("u", u), ("motor_angle", motor_angle),
-              ("f_min", f_min), ("tau_offset", tau_offset)]
+        rate_doc = (
+            ", and (current mode) the motor rates the joint's motion asks for, -(J_Lambda theta_dot)_n / "
+            "h(motor_angle_n) (rad/s, 0 where h <= TSA_FF_H_MIN), the reference of C4's rate term"
+        )
+    inputs = [
+        ("theta", theta),
+        ("theta_dot", theta_dot),
+        ("u", u),
+        ("motor_angle", motor_angle),
+        ("f_min", f_min),
+        ("tau_offset", tau_offset),
+    ]
     # The adaptation's torque Y_b(theta, theta_dot, u) (pi_hat - pi_file) inside the same function, so that it
     # shares the cascade's sines and cosines (one libm sincos per angle and step instead of two).
     dpi = ca.SX.sym("dpi", 9)
@@ -107,41 +122,66 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     # tau_act + n with tau_act = -J_Lambda f measured through the load cells.
     model = m.model
     drift = SympyToCasadi(m.bind).matrix(
-        observer.momentum_drift(model.mass, model.coriolis, model.gravity).xreplace(m.numbers))
+        observer.momentum_drift(model.mass, model.coriolis, model.gravity).xreplace(m.numbers)
+    )
     force = ca.SX.sym("force", 3)
     observed = [("p", ca.mtimes(m.D, theta_dot)), ("rhs", -ca.mtimes(m.J, force) + drift)]
     return [
-        make_function("triad_cascade_observer", inputs + [("force", force)],
-                      cascade_outputs(m.tau_id + tau_offset) + observed,
-                      "triad_cascade with the external-torque observer's terms of triad_observer for the load cells' "
-                      "force (N), fused: one sincos per angle for both (the step with control.observer)."),
-        make_function("triad_cascade_adapt_observer", inputs + [("dpi", dpi), ("force", force)],
-                      cascade_outputs(m.tau_id + tau_offset + ca.mtimes(Y, dpi)) + observed,
-                      "triad_cascade_adapt with the observer's terms, fused (control.adapt and control.observer)."),
-        make_function("triad_observer", [("theta", theta), ("theta_dot", theta_dot), ("force", force)], observed,
-                      "Beyond the paper (Section V-E): the momentum observer's terms, p = D(theta) theta_dot "
-                      "(kg m^2/s) and tau_act + n = -J_Lambda f + D_dot theta_dot - C theta_dot - G (N m), "
-                      "whose integral p - p(0) follows without external torque. derive/model/observer.py."),
-        make_function("triad_controller_model", [("theta", theta), ("theta_dot", theta_dot), ("u", u)],
-                      [("tau", m.tau_id), ("F", F_id), ("det", det_id)],
-                      "C2 and C3 fused into one CSE'd function: tau (N m), F (N), det (m^2)."),
-        make_function("triad_cascade", inputs, cascade_outputs(m.tau_id + tau_offset),
-                      "One controller step's model, fused: tau (N m), F (N), det (m^2) as triad_controller_model but for "
-                      "the controller's current f_min (N, online f_min) and with tau_offset (N m, the arm's coupling "
-                      f"torque) added to C2's tau, {'' if rate_doc else 'and '}the model tensions K_L "
-                      f"(lambda - l_s(motor_angle)) (N) of the fault checks{rate_doc}."),
-        make_function("triad_cascade_adapt", inputs + [("dpi", dpi)],
-                      cascade_outputs(m.tau_id + tau_offset + ca.mtimes(Y, dpi)),
-                      "triad_cascade with the online adaptation's torque Y_b(theta, theta_dot, u) dpi (N m) added to C2's "
-                      "tau, dpi = pi_hat - pi_b of the file (triad_regressor's order): the adaptation's step."),
-        *[make_function(f"triad_feedforward_col{col + 1}", [("q", q), ("qd", qd), ("qdd", qdd), ("f_min", f_min),
-                                                           ("tau_offset", tau_offset)],
-                        [("length", length), ("h", h_l), ("force", force)],
-                        f"Beyond the paper, along the setpoint with column {col + 1} of F (string {col + 1} at the "
-                        "controller's current f_min, N): "
-                        "with tau_offset (N m) added to C2's torque at the setpoint (the adaptation's correction); "
-                        "target string lengths lambda(q) - f/K_L (m), the transmission h at them (m/rad, 0 where no "
-                        "twist gives the length), and the tensions f (N) of C2 + C3 at (q, qd, qdd); sin and cos of q are polynomials "
-                        "that hold for |q_i| <= TSA_FF_REACH, where the caller clamps q. derive/model/feedforward.py.")
-          for col, (q, qd, qdd, length, h_l, force) in enumerate(_feedforward_targets(m, f_min, tau_offset))],
+        make_function(
+            "triad_cascade_observer",
+            inputs + [("force", force)],
+            cascade_outputs(m.tau_id + tau_offset) + observed,
+            "triad_cascade with the external-torque observer's terms of triad_observer for the load cells' "
+            "force (N), fused: one sincos per angle for both (the step with control.observer).",
+        ),
+        make_function(
+            "triad_cascade_adapt_observer",
+            inputs + [("dpi", dpi), ("force", force)],
+            cascade_outputs(m.tau_id + tau_offset + ca.mtimes(Y, dpi)) + observed,
+            "triad_cascade_adapt with the observer's terms, fused (control.adapt and control.observer).",
+        ),
+        make_function(
+            "triad_observer",
+            [("theta", theta), ("theta_dot", theta_dot), ("force", force)],
+            observed,
+            "Beyond the paper (Section V-E): the momentum observer's terms, p = D(theta) theta_dot (kg "
+            "m^2/s) and tau_act + n = -J_Lambda f + D_dot theta_dot - C theta_dot - G (N m), whose integral "
+            "p - p(0) follows without external torque. derive/model/observer.py.",
+        ),
+        make_function(
+            "triad_controller_model",
+            [("theta", theta), ("theta_dot", theta_dot), ("u", u)],
+            [("tau", m.tau_id), ("F", F_id), ("det", det_id)],
+            "C2 and C3 fused into one CSE'd function: tau (N m), F (N), det (m^2).",
+        ),
+        make_function(
+            "triad_cascade",
+            inputs,
+            cascade_outputs(m.tau_id + tau_offset),
+            "One controller step's model, fused: tau (N m), F (N), det (m^2) as triad_controller_model but "
+            "for the controller's current f_min (N, online f_min) and with tau_offset (N m, the arm's "
+            f"coupling torque) added to C2's tau, {'' if rate_doc else 'and '}the model tensions K_L (lambda "
+            f"- l_s(motor_angle)) (N) of the fault checks{rate_doc}.",
+        ),
+        make_function(
+            "triad_cascade_adapt",
+            inputs + [("dpi", dpi)],
+            cascade_outputs(m.tau_id + tau_offset + ca.mtimes(Y, dpi)),
+            "triad_cascade with the online adaptation's torque Y_b(theta, theta_dot, u) dpi (N m) added to "
+            "C2's tau, dpi = pi_hat - pi_b of the file (triad_regressor's order): the adaptation's step.",
+        ),
+        *[
+            make_function(
+                f"triad_feedforward_col{col + 1}",
+                [("q", q), ("qd", qd), ("qdd", qdd), ("f_min", f_min), ("tau_offset", tau_offset)],
+                [("length", length), ("h", h_l), ("force", force)],
+                f"Beyond the paper, along the setpoint with column {col + 1} of F (string {col + 1} at the "
+                "controller's current f_min, N): with tau_offset (N m) added to C2's torque at the setpoint "
+                "(the adaptation's correction); target string lengths lambda(q) - f/K_L (m), the "
+                "transmission h at them (m/rad, 0 where no twist gives the length), and the tensions f (N) "
+                "of C2 + C3 at (q, qd, qdd); sin and cos of q are polynomials that hold for |q_i| <= "
+                "TSA_FF_REACH, where the caller clamps q. derive/model/feedforward.py.",
+            )
+            for col, (q, qd, qdd, length, h_l, force) in enumerate(_feedforward_targets(m, f_min, tau_offset))
+        ],
     ]

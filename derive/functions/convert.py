@@ -69,8 +69,18 @@ class SympyToCasadi:
                 root = self._sqrt(_int_power(b, abs(int(ex.p))))
                 return root if ex > 0 else 1 / root
             return b ** self(ex)
-        unary = {sp.sin: ca.sin, sp.cos: ca.cos, sp.tan: ca.tan, sp.Abs: ca.fabs, sp.sign: ca.sign,
-                 sp.exp: ca.exp, sp.log: ca.log, sp.atan: ca.atan, sp.asin: ca.asin, sp.acos: ca.acos}
+        unary = {
+            sp.sin: ca.sin,
+            sp.cos: ca.cos,
+            sp.tan: ca.tan,
+            sp.Abs: ca.fabs,
+            sp.sign: ca.sign,
+            sp.exp: ca.exp,
+            sp.log: ca.log,
+            sp.atan: ca.atan,
+            sp.asin: ca.asin,
+            sp.acos: ca.acos,
+        }
         if e.func in unary:
             return unary[e.func](self(e.args[0]))
         if isinstance(e, (sp.Max, sp.Min)):
@@ -91,5 +101,3 @@ def _int_power(b: ca.SX, n: int) -> ca.SX:
     half = _int_power(b, n // 2)
     sq = half * half
     return sq * b if n % 2 else sq
-
-

@@ -13,7 +13,21 @@ from .spec import FunctionSpec, make_function
 
 # The run-time parameters of triad_plant_parametric, in order (validate montecarlo): the strings
 # (K_L N/m, r_s m, l_u m) and the follower (m kg, rho m, inertia about the centre of mass kg m^2).
-PLANT_PARAMETERS = ("K_L", "r_s", "l_u", "m", "rho_1", "rho_2", "rho_3", "I_11", "I_22", "I_33", "I_12", "I_13", "I_23")
+PLANT_PARAMETERS = (
+    "K_L",
+    "r_s",
+    "l_u",
+    "m",
+    "rho_1",
+    "rho_2",
+    "rho_3",
+    "I_11",
+    "I_22",
+    "I_33",
+    "I_12",
+    "I_13",
+    "I_23",
+)
 _PLANT_SYMBOLS = (S.K_L, S.r_s, S.l_u, S.m, *S.rho, S.I11, S.I22, S.I33, S.I12, S.I13, S.I23)
 
 
@@ -34,9 +48,18 @@ def _parametric(m: ModelSX) -> tuple[ca.SX, ...]:
 
     def c(mat: sp.Matrix) -> ca.SX:
         return conv.matrix(mat.xreplace(numbers))
+
     mod = m.model
-    return par, c(mod.mass), c(mod.coriolis), c(mod.gravity), c(mod.jacobian), c(mod.string_lengths), \
-        conv(mod.string_length.xreplace(numbers)), conv(mod.transmission.xreplace(numbers))
+    return (
+        par,
+        c(mod.mass),
+        c(mod.coriolis),
+        c(mod.gravity),
+        c(mod.jacobian),
+        c(mod.string_lengths),
+        conv(mod.string_length.xreplace(numbers)),
+        conv(mod.transmission.xreplace(numbers)),
+    )
 
 
 def build(m: ModelSX) -> list[FunctionSpec]:
@@ -55,32 +78,65 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     par, D_p, C_p, G_p, J_p, lam_p, ls_p, h_p = _parametric(m)
     rhs_p = -J_p @ force - C_p @ theta_dot - G_p
     det_p = D_p[0, 0] * D_p[1, 1] - D_p[0, 1] * D_p[1, 0]
-    qdd_p = ca.vertcat(D_p[1, 1] * rhs_p[0] - D_p[0, 1] * rhs_p[1], -D_p[1, 0] * rhs_p[0] + D_p[0, 0] * rhs_p[1]) / det_p
+    qdd_p = (
+        ca.vertcat(D_p[1, 1] * rhs_p[0] - D_p[0, 1] * rhs_p[1], -D_p[1, 0] * rhs_p[0] + D_p[0, 0] * rhs_p[1])
+        / det_p
+    )
     ls3_p = ca.vertcat(*[ca.substitute(ls_p, m.theta_s, theta_s3[n]) for n in range(3)])
     h3_p = ca.vertcat(*[ca.substitute(h_p, m.theta_s, theta_s3[n]) for n in range(3)])
     tension_p = intact * par[0] * ca.fmax(0, lam_p - ls3_p)
     return [
-        make_function("triad_plant_parametric",
-                      [("theta", theta), ("theta_dot", theta_dot), ("theta_s", theta_s3), ("intact", intact),
-                       ("plant", par)],
-                      [("theta_ddot", ca.substitute(qdd_p, force, tension_p)), ("force", tension_p), ("h", h3_p),
-                       ("lambda", lam_p)],
-                      "triad_plant with the strings and the follower as run-time inputs, plant = (K_L N/m, r_s m, "
-                      "l_u m, m kg, rho_1..3 m, I_11 I_22 I_33 I_12 I_13 I_23 kg m^2): one build for every sample "
-                      "of validate montecarlo."),
-        make_function("triad_mass_parametric", [("theta", theta), ("plant", par)], [("D", D_p)],
-                      "D(theta) for run-time plant parameters (as triad_plant_parametric), kg m^2."),
-        make_function("triad_external_acceleration", [("theta", theta), ("tau_ext", m.tau)],
-                      [("theta_ddot", ca.vertcat(D[1, 1] * m.tau[0] - D[0, 1] * m.tau[1],
-                                                 -D[1, 0] * m.tau[0] + D[0, 0] * m.tau[1]) / det_D)],
-                      "Plant: the joint acceleration D^-1 tau_ext (rad/s^2) an external torque tau_ext (N m) adds "
-                      "(the harness's pushes and loads)."),
-        make_function("triad_forward_dynamics", [("theta", theta), ("theta_dot", theta_dot), ("force", force)],
-                      [("theta_ddot", theta_ddot)],
-                      "Plant: theta_ddot = D^-1 (-J_Lambda f - C theta_dot - G), rad/s^2."),
-        make_function("triad_plant",
-                      [("theta", theta), ("theta_dot", theta_dot), ("theta_s", theta_s3), ("intact", intact)],
-                      [("theta_ddot", theta_ddot_plant), ("force", tension), ("h", h3), ("lambda", m.lam)],
-                      "Plant, fused: tensions K_L max(0, lambda - l_s) (N, 0 where intact = 0), joint theta_ddot (rad/s^2), "
-                      "transmissions h (m), lambda (m)."),
+        make_function(
+            "triad_plant_parametric",
+            [
+                ("theta", theta),
+                ("theta_dot", theta_dot),
+                ("theta_s", theta_s3),
+                ("intact", intact),
+                ("plant", par),
+            ],
+            [
+                ("theta_ddot", ca.substitute(qdd_p, force, tension_p)),
+                ("force", tension_p),
+                ("h", h3_p),
+                ("lambda", lam_p),
+            ],
+            "triad_plant with the strings and the follower as run-time inputs, plant = (K_L N/m, r_s m, l_u "
+            "m, m kg, rho_1..3 m, I_11 I_22 I_33 I_12 I_13 I_23 kg m^2): one build for every sample of "
+            "validate montecarlo.",
+        ),
+        make_function(
+            "triad_mass_parametric",
+            [("theta", theta), ("plant", par)],
+            [("D", D_p)],
+            "D(theta) for run-time plant parameters (as triad_plant_parametric), kg m^2.",
+        ),
+        make_function(
+            "triad_external_acceleration",
+            [("theta", theta), ("tau_ext", m.tau)],
+            [
+                (
+                    "theta_ddot",
+                    ca.vertcat(
+                        D[1, 1] * m.tau[0] - D[0, 1] * m.tau[1], -D[1, 0] * m.tau[0] + D[0, 0] * m.tau[1]
+                    )
+                    / det_D,
+                )
+            ],
+            "Plant: the joint acceleration D^-1 tau_ext (rad/s^2) an external torque tau_ext (N m) adds "
+            "(the harness's pushes and loads).",
+        ),
+        make_function(
+            "triad_forward_dynamics",
+            [("theta", theta), ("theta_dot", theta_dot), ("force", force)],
+            [("theta_ddot", theta_ddot)],
+            "Plant: theta_ddot = D^-1 (-J_Lambda f - C theta_dot - G), rad/s^2.",
+        ),
+        make_function(
+            "triad_plant",
+            [("theta", theta), ("theta_dot", theta_dot), ("theta_s", theta_s3), ("intact", intact)],
+            [("theta_ddot", theta_ddot_plant), ("force", tension), ("h", h3), ("lambda", m.lam)],
+            "Plant, fused: tensions K_L max(0, lambda - l_s) (N, 0 where intact = 0), joint theta_ddot "
+            "(rad/s^2), transmissions h (m), lambda (m).",
+        ),
     ]

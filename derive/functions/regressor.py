@@ -19,9 +19,17 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     pi_b = ca.DM(reg.base_parameters_of(m.p).reshape(-1, 1))
     names = ", ".join(reg.BASE_NAMES)
     return [
-        make_function("triad_regressor", [("theta", m.theta), ("theta_dot", m.theta_dot), ("theta_ddot", theta_ddot)],
-                      [("Y", Y)], f"Y_b: tau = Y_b(theta, theta_dot, theta_ddot) pi_b, 2x9 column-major, pi_b = ({names}): "
-                      "first moments m c (kg m) and inertia about the pivot (kg m^2), follower axes (eq. 5)."),
-        make_function("triad_base_parameters", [], [("pi_b", ca.SX(pi_b))],
-                      "pi_b of the parameter file's follower, the order of triad_regressor's columns."),
+        make_function(
+            "triad_regressor",
+            [("theta", m.theta), ("theta_dot", m.theta_dot), ("theta_ddot", theta_ddot)],
+            [("Y", Y)],
+            f"Y_b: tau = Y_b(theta, theta_dot, theta_ddot) pi_b, 2x9 column-major, pi_b = ({names}): first "
+            "moments m c (kg m) and inertia about the pivot (kg m^2), follower axes (eq. 5).",
+        ),
+        make_function(
+            "triad_base_parameters",
+            [],
+            [("pi_b", ca.SX(pi_b))],
+            "pi_b of the parameter file's follower, the order of triad_regressor's columns.",
+        ),
     ]

@@ -18,11 +18,18 @@ class FunctionSpec:
     function: ca.Function
 
 
-def make_function(name: str, inputs: list[tuple[str, ca.SX]], outputs: list[tuple[str, ca.SX]],
-                  doc: str) -> FunctionSpec:
+def make_function(
+    name: str, inputs: list[tuple[str, ca.SX]], outputs: list[tuple[str, ca.SX]], doc: str
+) -> FunctionSpec:
     """A dense, CSE'd CasADi function with named inputs and outputs."""
-    fn = ca.Function(name, [x for _, x in inputs], [ca.densify(y) for _, y in outputs],
-                     [n for n, _ in inputs], [n for n, _ in outputs], {"cse": True})
+    fn = ca.Function(
+        name,
+        [x for _, x in inputs],
+        [ca.densify(y) for _, y in outputs],
+        [n for n, _ in inputs],
+        [n for n, _ in outputs],
+        {"cse": True},
+    )
     for i in range(fn.n_out()):
         assert fn.sparsity_out(i).is_dense(), (name, i)
     return FunctionSpec(name, doc, fn)

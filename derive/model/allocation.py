@@ -16,7 +16,8 @@ NumPy), so the symbolic model and the generated code share one algebra.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 OTHERS = ((1, 2), (0, 2), (0, 1))
 
@@ -33,10 +34,14 @@ def force_columns(J: Any, tau: Any, f_min: Any) -> list[tuple[tuple[Any, Any], A
     return cols
 
 
-def force_matrix_entries(J: Any, tau: Any, f_min: Any,
-                         reciprocal: Callable[[Any], Any] = lambda d: 1 / d,
-                         columns: list | None = None,
-                         divide: Callable[[Any, Any], Any] | None = None) -> list[list[Any]]:
+def force_matrix_entries(
+    J: Any,
+    tau: Any,
+    f_min: Any,
+    reciprocal: Callable[[Any], Any] = lambda d: 1 / d,
+    columns: list | None = None,
+    divide: Callable[[Any, Any], Any] | None = None,
+) -> list[list[Any]]:
     """F of eq. 6 as a 3x3 nested list, F[n][i] = tension of string n in column i
     (``columns``: the result of force_columns, if already computed). ``divide(n, det)``, if given,
     replaces ``n * reciprocal(det)``: a guard that must hold before the division (the generated C)."""
@@ -58,32 +63,38 @@ def select_column(F: Any, f_min: float, rtol: float | None = None) -> int | None
     line 4; the last surviving column wins). F is indexable as F[row][col] or
     F[row, col] with 0-based indices; returns the 0-based column or None. With rtol,
     the tie fallback of the generated controller applies."""
+
     def at(a: int, b: int) -> float:
         try:
             return F[a][b]
         except (TypeError, IndexError, KeyError):
             return F[a, b]
+
     s = [True, True, True]
-    if at(1, 2) > f_min:      # line 2: f_23 > f_min
+    if at(1, 2) > f_min:  # line 2: f_23 > f_min
         s[1] = False
     else:
         s[2] = False
-    if at(2, 0) > f_min:      # line 3: f_31 > f_min
+    if at(2, 0) > f_min:  # line 3: f_31 > f_min
         s[2] = False
     else:
         s[0] = False
-    if at(0, 1) >= f_min:     # line 4: f_12 >= f_min
+    if at(0, 1) >= f_min:  # line 4: f_12 >= f_min
         s[0] = False
     else:
         s[1] = False
     chosen = None
-    for i in range(3):        # lines 5-7
+    for i in range(3):  # lines 5-7
         if s[i]:
             chosen = i
     if chosen is None and rtol is not None:
         # Rounding at a tie (all columns equal) can eliminate all three: then the
         # admissible column of least total tension, as the rule picks exactly.
-        ok = [i for i in range(3) if all(math.isfinite(at(n, i)) and at(n, i) >= f_min * (1 - rtol) for n in range(3))]
+        ok = [
+            i
+            for i in range(3)
+            if all(math.isfinite(at(n, i)) and at(n, i) >= f_min * (1 - rtol) for n in range(3))
+        ]
         if ok:
             chosen = min(ok, key=lambda i: sum(at(n, i) for n in range(3)))
     return chosen

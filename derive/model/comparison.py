@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import sympy as sp
 
@@ -14,7 +14,7 @@ d_m, lead, mu = sp.symbols("d_m lambda_lead mu", positive=True)
 force = sp.Symbol("f", positive=True)
 
 
-@lru_cache(maxsize=None)
+@cache
 def leadscrew_raising_torque(f: sp.Expr = force) -> sp.Expr:
     """|tau(f)| to raise a load f (eq. 15), from the force balance on the nut's thread,
     an incline of lead angle alpha with tan(alpha) = lead / (pi d_m) and friction mu:
@@ -25,7 +25,7 @@ def leadscrew_raising_torque(f: sp.Expr = force) -> sp.Expr:
     return sp.simplify(push * d_m / 2)
 
 
-@lru_cache(maxsize=None)
+@cache
 def leadscrew_max_force() -> sp.Expr:
     """f_max = |f(tau_max)| (eq. 15): the raising-torque relation solved for f."""
     (sol,) = sp.solve(sp.Eq(leadscrew_raising_torque(force), tau_max), force)

@@ -42,20 +42,27 @@ def follower_kinematics(theta: sp.Matrix = S.theta) -> FollowerKinematics:
 
 
 def mass_matrix(fk: FollowerKinematics) -> sp.Matrix:
-    """D(theta) = m J_v^T J_v + J_omega^T R I R^T J_omega (eq. 5), I about the centre of mass in follower axes."""
+    """D(theta) = m J_v^T J_v + J_omega^T R I R^T J_omega (eq. 5), I about the centre of mass in follower
+    axes."""
     world_inertia = fk.rotation * S.inertia * fk.rotation.T
     return S.m * fk.J_v.T * fk.J_v + fk.J_omega.T * world_inertia * fk.J_omega
 
 
-def coriolis_matrix(D: sp.Matrix, theta: sp.Matrix = S.theta, theta_dot: sp.Matrix = S.theta_dot) -> sp.Matrix:
+def coriolis_matrix(
+    D: sp.Matrix, theta: sp.Matrix = S.theta, theta_dot: sp.Matrix = S.theta_dot
+) -> sp.Matrix:
     """C(theta, theta_dot) from the Christoffel symbols of the first kind (eq. 5):
     c_kj = sum_i 1/2 (d d_kj/d theta_i + d d_ki/d theta_j - d d_ij/d theta_k) theta_dot_i,
     so that C theta_dot is the Coriolis and centrifugal torque."""
     n = len(theta)
     dD = [D.diff(theta[i]) for i in range(n)]
-    return sp.Matrix(n, n, lambda k, j: sum(
-        sp.Rational(1, 2) * (dD[i][k, j] + dD[j][k, i] - dD[k][i, j]) * theta_dot[i] for i in range(n)
-    ))
+    return sp.Matrix(
+        n,
+        n,
+        lambda k, j: sum(
+            sp.Rational(1, 2) * (dD[i][k, j] + dD[j][k, i] - dD[k][i, j]) * theta_dot[i] for i in range(n)
+        ),
+    )
 
 
 def potential_energy(fk: FollowerKinematics) -> sp.Expr:
@@ -69,7 +76,8 @@ def gravity_vector(fk: FollowerKinematics, theta: sp.Matrix = S.theta) -> sp.Mat
     return sp.Matrix([P.diff(t) for t in theta])
 
 
-def inverse_dynamics(D: sp.Matrix, C: sp.Matrix, G: sp.Matrix,
-                     u: sp.Matrix = S.u, theta_dot: sp.Matrix = S.theta_dot) -> sp.Matrix:
+def inverse_dynamics(
+    D: sp.Matrix, C: sp.Matrix, G: sp.Matrix, u: sp.Matrix = S.u, theta_dot: sp.Matrix = S.theta_dot
+) -> sp.Matrix:
     """C2: tau = D(theta) u + C(theta, theta_dot) theta_dot + G(theta) (Section II-B)."""
     return D * u + C * theta_dot + G

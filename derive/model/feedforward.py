@@ -8,7 +8,7 @@ setpoint (q, qd, qdd) the model already says where each string must be:
 
 and eq. 1 turns that length's rate into a motor rate: d l_s / dt = -h theta_s_dot, so
 
-    theta_s_dot_n = -(d l_n / dt) / h(l_n),      h(l) = r_s sqrt(l_u^2 - l^2) / l   (eq. 7 with eq. 1 inverted)
+    theta_s_dot_n = -(d l_n / dt) / h(l_n),   h(l) = r_s sqrt(l_u^2 - l^2) / l   (eq. 7, eq. 1 inverted)
 
 In current mode the feedforward is the motor current that drives that rate against the
 string (eq. 8), K_t I = J theta_s_ddot + h f, plus a motor rate loop J b (theta_s_dot -
@@ -44,7 +44,7 @@ from . import symbols as S
 if TYPE_CHECKING:
     from ..params import Params
 
-TRIG_TOLERANCE = 1e-8     # of the sin/cos polynomials: far below what a rate feedforward resolves
+TRIG_TOLERANCE = 1e-8  # of the sin/cos polynomials: far below what a rate feedforward resolves
 
 
 def taylor_sin_cos(x: ca.SX, sin_degree: int) -> tuple[ca.SX, ca.SX]:
@@ -76,7 +76,8 @@ def rate_bandwidth(p: Params) -> float:
 
 
 def h_min(p: Params) -> float:
-    """m/rad: the transmission at one radian of twist, r_s^2 / sqrt(l_u^2 - r_s^2); below it no feedforward."""
+    """m/rad: the transmission at one radian of twist, r_s^2 / sqrt(l_u^2 - r_s^2); below it no
+    feedforward."""
     lu, rs = p.string.unwound_length, p.string.radius
     return rs * rs / math.sqrt(lu * lu - rs * rs)
 
@@ -91,7 +92,7 @@ def taylor_degree(angle_range: float, tol: float = TRIG_TOLERANCE) -> int:
     return n
 
 
-TRIG_LIMIT = 1.4          # rad: past it cos = sqrt(1 - sin^2) loses digits (tan 1.4 = 5.8)
+TRIG_LIMIT = 1.4  # rad: past it cos = sqrt(1 - sin^2) loses digits (tan 1.4 = 5.8)
 
 
 def trig_range(p: Params) -> float:
@@ -100,8 +101,9 @@ def trig_range(p: Params) -> float:
     return min(TRIG_LIMIT, 1.05 * p.limits.joint_angle)
 
 
-def string_targets(p: Params, lam: ca.SX, tensions: list[ca.SX],
-                   h_of_length: Callable[[ca.SX], ca.SX]) -> tuple[ca.SX, ca.SX]:
+def string_targets(
+    p: Params, lam: ca.SX, tensions: list[ca.SX], h_of_length: Callable[[ca.SX], ca.SX]
+) -> tuple[ca.SX, ca.SX]:
     """(l_n = lambda_n - f_n / K_L (m), h(l_n) (m/rad, 0 where no twist gives the length: at or
     past l_u, or at (nearly) no length, which only absurd setpoints ask for)) for one column's
     tensions along the setpoint; finite for every finite input."""

@@ -19,6 +19,7 @@ def weights(window: int, order: int, dt: float) -> tuple[np.ndarray, np.ndarray]
     derivative c_1 / dt, so w0 and w1 are the first two rows of (V^T V)^-1 V^T, computed in rationals
     (each weight correctly rounded, the same bits on every machine)."""
     import sympy
+
     V = sympy.Matrix(window, order + 1, lambda j, k: sympy.Integer(j - (window - 1)) ** k)
     rows = (V.T * V).inv() * V.T
     w0 = np.array([float(v) for v in rows.row(0)])

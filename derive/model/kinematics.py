@@ -15,7 +15,7 @@ import sympy as sp
 
 from . import symbols as S
 
-VERTEX_ANGLES = (sp.Integer(0), 2 * sp.pi / 3, -2 * sp.pi / 3)   # top, left, right
+VERTEX_ANGLES = (sp.Integer(0), 2 * sp.pi / 3, -2 * sp.pi / 3)  # top, left, right
 STRING_NAMES = ("top", "left", "right")
 
 
@@ -76,8 +76,12 @@ def reduce_trig_squares(expr: sp.Expr, angles: Iterable[sp.Symbol]) -> sp.Expr:
     simplification of sums of squared rotation components."""
     e = sp.expand(expr)
     sines = {sp.sin(a) for a in angles}
-    powers = {pw: sp.sin(pw.base.args[0]) ** (int(pw.exp) % 2) * (1 - sp.cos(pw.base.args[0]) ** 2) ** (int(pw.exp) // 2)
-              for pw in e.atoms(sp.Pow) if pw.base in sines and pw.exp.is_Integer and pw.exp >= 2}
+    powers = {
+        pw: sp.sin(pw.base.args[0]) ** (int(pw.exp) % 2)
+        * (1 - sp.cos(pw.base.args[0]) ** 2) ** (int(pw.exp) // 2)
+        for pw in e.atoms(sp.Pow)
+        if pw.base in sines and pw.exp.is_Integer and pw.exp >= 2
+    }
     return sp.expand(e.xreplace(powers))
 
 

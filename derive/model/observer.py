@@ -32,18 +32,21 @@ def momentum(D: sp.Matrix, theta_dot: sp.Matrix = S.theta_dot) -> sp.Matrix:
     return D * theta_dot
 
 
-def momentum_drift(D: sp.Matrix, C: sp.Matrix, G: sp.Matrix, theta: sp.Matrix = S.theta,
-                   theta_dot: sp.Matrix = S.theta_dot) -> sp.Matrix:
+def momentum_drift(
+    D: sp.Matrix, C: sp.Matrix, G: sp.Matrix, theta: sp.Matrix = S.theta, theta_dot: sp.Matrix = S.theta_dot
+) -> sp.Matrix:
     """n(θ, θ̇) = Ḋ θ̇ − C θ̇ − G (N m): ṗ − τ_act − τ_ext, the part of ṗ the model knows."""
     D_dot = sum((D.diff(theta[k]) * theta_dot[k] for k in range(len(theta))), sp.zeros(*D.shape))
     return D_dot * theta_dot - C * theta_dot - G
 
 
 # The contact threshold's ingredients (observer_constants): how far the residual may stray on a healthy joint.
-NOISE_SIGMAS = 6.0            # the load-cell noise's share: this many standard deviations of the filtered residual
-PAYLOAD_UNCERTAINTY = 0.2     # without [envelope]: the follower's mass known to +-20 % (the certificate's robust case)
-GRID_HALF_WIDTH = 0.2         # rad: the gravity-torque error is bounded over |theta_i| <= this
-THRESHOLD_FLOOR = 1e-3        # N m: never below this (the goals' resolution)
+NOISE_SIGMAS = 6.0  # the load-cell noise's share: this many standard deviations of the filtered residual
+PAYLOAD_UNCERTAINTY = (
+    0.2  # without [envelope]: the follower's mass known to +-20 % (the certificate's robust case)
+)
+GRID_HALF_WIDTH = 0.2  # rad: the gravity-torque error is bounded over |theta_i| <= this
+THRESHOLD_FLOOR = 1e-3  # N m: never below this (the goals' resolution)
 
 
 def observer_constants(p: Params) -> dict[str, float]:
@@ -58,30 +61,46 @@ def observer_constants(p: Params) -> dict[str, float]:
     ±PAYLOAD_UNCERTAINTY mass without it, on the grid |θ_i| <= GRID_HALF_WIDTH. ``[observer] threshold``
     replaces the sum."""
     import numpy as np
+
     from . import assemble
-    p = p.controller_view()          # the observer's D and G are the controller's model
+
+    p = p.controller_view()  # the observer's D and G are the controller's model
     model = assemble.build()
     values = S.values(p)
     k_o = 2.0 * np.pi * p.observer.bandwidth_hz
     J0 = np.array(model.jacobian.xreplace({**values, S.theta[0]: 0.0, S.theta[1]: 0.0}).evalf(), float)
     alpha = k_o * p.control.dt
     D0 = np.array(model.mass.xreplace({**values, S.theta[0]: 0.0, S.theta[1]: 0.0}).evalf(), float)
-    sigma_r = np.hypot(p.observer.force_noise * np.linalg.norm(J0, axis=1) * np.sqrt(alpha / (2.0 - alpha)),
-                       k_o * np.linalg.norm(D0, axis=1) * p.observer.rate_noise)
-    G = sp.lambdify([S.theta, S.m, S.rho[2]], model.gravity.xreplace(
-        {k: v for k, v in values.items() if k not in (S.m, S.rho[2])}), "numpy")
+    sigma_r = np.hypot(
+        p.observer.force_noise * np.linalg.norm(J0, axis=1) * np.sqrt(alpha / (2.0 - alpha)),
+        k_o * np.linalg.norm(D0, axis=1) * p.observer.rate_noise,
+    )
+    G = sp.lambdify(
+        [S.theta, S.m, S.rho[2]],
+        model.gravity.xreplace({k: v for k, v in values.items() if k not in (S.m, S.rho[2])}),
+        "numpy",
+    )
     m, com_z = p.follower.mass, p.follower.com[2]
     env = p.envelope
-    corners = ([(mc, cz) for mc in env.mass for cz in env.com_z] if env is not None else
-               [(m * (1 - PAYLOAD_UNCERTAINTY), com_z), (m * (1 + PAYLOAD_UNCERTAINTY), com_z)])
+    corners = (
+        [(mc, cz) for mc in env.mass for cz in env.com_z]
+        if env is not None
+        else [(m * (1 - PAYLOAD_UNCERTAINTY), com_z), (m * (1 + PAYLOAD_UNCERTAINTY), com_z)]
+    )
     grid = np.linspace(-GRID_HALF_WIDTH, GRID_HALF_WIDTH, 9)
     model_error = np.zeros(2)
     for a in grid:
         for b in grid:
             nominal = np.array(G([a, b], m, com_z), float).ravel()
             for mc, cz in corners:
-                model_error = np.maximum(model_error, np.abs(np.array(G([a, b], mc, cz), float).ravel() - nominal))
+                model_error = np.maximum(
+                    model_error, np.abs(np.array(G([a, b], mc, cz), float).ravel() - nominal)
+                )
     derived = float(np.max(NOISE_SIGMAS * sigma_r + model_error))
     threshold = p.observer.threshold if p.observer.threshold is not None else max(derived, THRESHOLD_FLOOR)
-    return {"gain": float(k_o), "threshold": float(threshold), "noise_sigma": float(np.max(sigma_r)),
-            "model_error": float(np.max(model_error))}
+    return {
+        "gain": float(k_o),
+        "threshold": float(threshold),
+        "noise_sigma": float(np.max(sigma_r)),
+        "model_error": float(np.max(model_error)),
+    }

@@ -12,7 +12,9 @@ from numpy.typing import ArrayLike
 from ..params import Params, stroke_limit_ratio
 
 
-def drive_gains(p: Params, bandwidth_hz: float | None = None, corner_hz: float | None = None) -> tuple[float, float]:
+def drive_gains(
+    p: Params, bandwidth_hz: float | None = None, corner_hz: float | None = None
+) -> tuple[float, float]:
     """The motor controller's velocity PI gains: k_p = 2 pi bandwidth J / K_t (A per rad/s),
     k_i = 2 pi corner k_p (A per rad); bandwidth and corner from the file's [drive] unless given."""
     bandwidth_hz = p.drive.velocity_bandwidth_hz if bandwidth_hz is None else bandwidth_hz
@@ -22,7 +24,8 @@ def drive_gains(p: Params, bandwidth_hz: float | None = None, corner_hz: float |
 
 
 def motor_string_mode(p: Params) -> float:
-    """rad/s: a motor on its string at the stroke limit, sqrt(K_L h_max^2 / J_m) (h = dl_s/dtheta_s, eq. 1)."""
+    """rad/s: a motor on its string at the stroke limit, sqrt(K_L h_max^2 / J_m) (h = dl_s/dtheta_s, eq.
+    1)."""
     lu, rs, th = p.string.unwound_length, p.string.radius, p.limits.motor_angle_max
     h_max = th * rs**2 / math.sqrt(lu**2 - (th * rs) ** 2)
     return math.sqrt(p.string.stiffness * h_max**2 / p.motor.inertia)
@@ -38,12 +41,15 @@ def fastest_mode(p: Params, jacobian: Callable, mass: Callable, drive_kp: float)
     return max(w_joint, motor_string_mode(p))
 
 
-def chain_fastest_mode(segments: list[Params], lengths_jacobian: np.ndarray, mass_matrix: np.ndarray) -> float:
-    """rad/s: the arm's fastest explicitly integrated mode at q = 0: the strings' stiffness seen at the joints,
-    K_q = J_L^T diag(K_L) J_L (J_L = dLambda/dq, 3N x 2N), against the chain's mass matrix M, the largest
-    root of det(K_q - w^2 M) = 0, or a motor-string mode if faster. Coupled, the tip's mode is not its
+def chain_fastest_mode(
+    segments: list[Params], lengths_jacobian: np.ndarray, mass_matrix: np.ndarray
+) -> float:
+    """rad/s: the arm's fastest explicitly integrated mode at q = 0: the strings' stiffness seen at the
+    joints, K_q = J_L^T diag(K_L) J_L (J_L = dLambda/dq, 3N x 2N), against the chain's mass matrix M, the
+    largest root of det(K_q - w^2 M) = 0, or a motor-string mode if faster. Coupled, the tip's mode is not its
     single-joint one: the distal joints ride on the proximal ones."""
     import scipy.linalg
+
     k = np.repeat([s.string.stiffness for s in segments], 3)
     K = lengths_jacobian.T @ (k[:, None] * lengths_jacobian)
     w_joint = math.sqrt(max(scipy.linalg.eigh(K, mass_matrix, eigvals_only=True)))

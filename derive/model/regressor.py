@@ -54,7 +54,9 @@ def inverse_dynamics_in_base_parameters() -> sp.Matrix:
     tau = []
     for i in range(2):
         dL = sp.diff(L, S.theta_dot[i])
-        ddt = sum(sp.diff(dL, S.theta[j]) * S.theta_dot[j] + sp.diff(dL, S.theta_dot[j]) * S.u[j] for j in range(2))
+        ddt = sum(
+            sp.diff(dL, S.theta[j]) * S.theta_dot[j] + sp.diff(dL, S.theta_dot[j]) * S.u[j] for j in range(2)
+        )
         tau.append(sp.expand(ddt - sp.diff(L, S.theta[i])))
     return sp.Matrix(tau)
 
@@ -81,17 +83,21 @@ def base_parameters_of(p: Params) -> np.ndarray:
 
 
 def payload_base_parameters(p: Params, mass: float, com_z: float | None = None) -> np.ndarray:
-    """pi_b of the parameter file's follower carrying another total mass (kg; its inertia scaled alike, a payload
-    of the same shape) and, when given, another centre-of-mass height com_z (m, rho_z): an [envelope] corner."""
+    """pi_b of the parameter file's follower carrying another total mass (kg; its inertia scaled alike, a
+    payload of the same shape) and, when given, another centre-of-mass height com_z (m, rho_z): an [envelope]
+    corner."""
     f = p.follower
     scale = mass / f.mass
     rho_z = f.com[2] if com_z is None else com_z
-    return base_parameters(mass, np.array([f.com[0], f.com[1], p.geometry.l2 + rho_z]), scale * np.array(f.inertia))
+    return base_parameters(
+        mass, np.array([f.com[0], f.com[1], p.geometry.l2 + rho_z]), scale * np.array(f.inertia)
+    )
 
 
 def prior_sigma() -> np.ndarray:
     """The adaptation's prior standard deviation of each component of pi_b (derive.constants)."""
     from ..constants import ADAPT_SIGMA_H, ADAPT_SIGMA_J
+
     return np.array([ADAPT_SIGMA_H] * 3 + [ADAPT_SIGMA_J] * 6)
 
 
@@ -102,16 +108,20 @@ def envelope_bounds(p: Params, sigma: np.ndarray, margin: float) -> tuple[np.nda
     env = p.envelope
     if env is None:
         return None
-    pis = np.array([payload_base_parameters(p, m, c) for m in env.mass for c in env.com_z]
-                   + [payload_base_parameters(p, env.design_mass, env.design_com_z)])
+    pis = np.array(
+        [payload_base_parameters(p, m, c) for m in env.mass for c in env.com_z]
+        + [payload_base_parameters(p, env.design_mass, env.design_com_z)]
+    )
     return pis.min(axis=0) - margin * sigma, pis.max(axis=0) + margin * sigma
 
 
 def used_bounds(p: Params) -> tuple[np.ndarray, np.ndarray]:
     """Where the adaptation's used estimate can be (the bundle clamps it there, a no-op: a bound on its state
     for make prove): it starts at the file's pi_b and moves towards targets in the projection box (the file's
-    pi_b +- ADAPT_RANGE sigma, or the [envelope]'s), inertias at least ADAPT_J_MIN; the hull, widened by sigma."""
+    pi_b +- ADAPT_RANGE sigma, or the [envelope]'s), inertias at least ADAPT_J_MIN; the hull, widened by
+    sigma."""
     from .. import constants as K
+
     pi_file = base_parameters_of(p.controller_view()).astype(float)
     sigma = prior_sigma()
     box = envelope_bounds(p, sigma, K.ADAPT_ENVELOPE_MARGIN)
@@ -134,6 +144,7 @@ def base_parameter_rank(gravity: Sequence[float], samples: int = 60, seed: int =
     """Rank of Y stacked at random states for a gravity vector (QR with column pivoting), and the
     parameters in pivot order: how the base set was found and when it shrinks."""
     import scipy.linalg
+
     f = sp.lambdify([*S.theta, *S.theta_dot, *S.u, *S.gravity], regressor(), "numpy")
     rng = np.random.default_rng(seed)
     W = np.vstack([np.array(f(*rng.uniform(-1, 1, 6), *gravity), float) for _ in range(samples)])

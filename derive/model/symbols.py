@@ -15,10 +15,10 @@ theta = sp.Matrix(sp.symbols("theta_1 theta_2", real=True))
 theta_dot = sp.Matrix(sp.symbols("thetadot_1 thetadot_2", real=True))
 tau = sp.Matrix(sp.symbols("tau_1 tau_2", real=True))
 u = sp.Matrix(sp.symbols("u_1 u_2", real=True))
-theta_s = sp.Symbol("theta_s", real=True)          # one TSA motor angle
+theta_s = sp.Symbol("theta_s", real=True)  # one TSA motor angle
 theta_s_dot = sp.Symbol("thetadot_s", real=True)
-l_s = sp.Symbol("l_s", positive=True)               # one TSA's string (bundle) length
-contraction = sp.Symbol("p", nonnegative=True)      # TSA contraction l_u - l_s
+l_s = sp.Symbol("l_s", positive=True)  # one TSA's string (bundle) length
+contraction = sp.Symbol("p", nonnegative=True)  # TSA contraction l_u - l_s
 
 # Geometry and follower (Fig. 4, Fig. 6).
 l1, r = sp.symbols("l_1 r", positive=True)
@@ -29,7 +29,7 @@ I11, I22, I33 = sp.symbols("I_11 I_22 I_33", positive=True)
 I12, I13, I23 = sp.symbols("I_12 I_13 I_23", real=True)
 inertia = sp.Matrix([[I11, I12, I13], [I12, I22, I23], [I13, I23, I33]])
 gravity = sp.Matrix(sp.symbols("g_x g_y g_z", real=True))
-g = sp.Symbol("g", positive=True)                   # magnitude, for the paper's -z gravity
+g = sp.Symbol("g", positive=True)  # magnitude, for the paper's -z gravity
 
 # String and motor (Table I).
 l_u, r_s = sp.symbols("l_u r_s", positive=True)
@@ -42,9 +42,18 @@ def values(p: Params) -> dict[sp.Symbol, float]:
     """Numeric substitution map for one parameter file (SI units)."""
     gm, f, s, mo = p.geometry, p.follower, p.string, p.motor
     out = {
-        l1: gm.l1, l2: gm.l2, r: gm.r, m: f.mass,
-        l_u: s.unwound_length, r_s: s.radius, n_strings: s.count, K_L: s.stiffness, f_min: s.f_min,
-        J_m: mo.inertia, C_m: mo.coulomb_friction, K_t: mo.torque_constant,
+        l1: gm.l1,
+        l2: gm.l2,
+        r: gm.r,
+        m: f.mass,
+        l_u: s.unwound_length,
+        r_s: s.radius,
+        n_strings: s.count,
+        K_L: s.stiffness,
+        f_min: s.f_min,
+        J_m: mo.inertia,
+        C_m: mo.coulomb_friction,
+        K_t: mo.torque_constant,
     }
     out.update({rho[i]: f.com[i] for i in range(3)})
     out.update({gravity[i]: f.gravity[i] for i in range(3)})

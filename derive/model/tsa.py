@@ -12,7 +12,7 @@ every parameter file substitutes its numbers into the same expressions.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import sympy as sp
 
@@ -26,11 +26,11 @@ def _helix_length_relation() -> sp.Expr:
     """l_u^2 - l_s^2 - theta_s^2 r_s^2 after eliminating the pitch q from the helix model."""
     l_s = sp.Symbol("l_s", positive=True)
     turns = S.theta_s / (2 * sp.pi)
-    q = l_s / turns                                     # l_s = N q
+    q = l_s / turns  # l_s = N q
     return sp.expand(S.l_u**2 - (turns * sp.sqrt(q**2 + (2 * sp.pi * S.r_s) ** 2)) ** 2), l_s
 
 
-@lru_cache(maxsize=None)
+@cache
 def string_length(theta_s: sp.Expr = S.theta_s) -> sp.Expr:
     """l_s(theta_s) = sqrt(l_u^2 - theta_s^2 r_s^2) (eq. 1), solved from the helix model."""
     relation, l_s = _helix_length_relation()
@@ -38,7 +38,7 @@ def string_length(theta_s: sp.Expr = S.theta_s) -> sp.Expr:
     return solution.subs(S.theta_s, theta_s)
 
 
-@lru_cache(maxsize=None)
+@cache
 def stroke_limit() -> tuple[sp.Expr, sp.Expr]:
     """(l_min, theta_s at l_min): the helix stops being geometric once its pitch q falls
     below 2 n r_s (4 r_s for two strings). With q = 2 pi l_s / theta_s and eq. 1,
@@ -51,7 +51,7 @@ def stroke_limit() -> tuple[sp.Expr, sp.Expr]:
     return sp.simplify(l_min), theta_max
 
 
-@lru_cache(maxsize=None)
+@cache
 def transmission(theta_s: sp.Expr = S.theta_s) -> sp.Expr:
     """h(theta_s) = -d l_s / d theta_s = theta_s r_s^2 / sqrt(l_u^2 - theta_s^2 r_s^2) (eq. 7):
     load torque on the motor per newton of tension, and contraction rate per motor rate."""
@@ -79,14 +79,18 @@ def contraction(theta_s: sp.Expr = S.theta_s) -> sp.Expr:
     return S.l_u - string_length(theta_s)
 
 
-@lru_cache(maxsize=None)
+@cache
 def angle_at_contraction(p: sp.Expr = S.contraction) -> sp.Expr:
     """k^-1(p) of eq. 13: the non-negative motor angle with contraction p."""
-    (sol,) = [s for s in sp.solve(sp.Eq(contraction(S.theta_s), p), S.theta_s) if s.could_extract_minus_sign() is False]
+    (sol,) = [
+        s
+        for s in sp.solve(sp.Eq(contraction(S.theta_s), p), S.theta_s)
+        if s.could_extract_minus_sign() is False
+    ]
     return sp.simplify(sol)
 
 
-@lru_cache(maxsize=None)
+@cache
 def force_per_torque(p: sp.Expr = S.contraction) -> sp.Expr:
     """f(p) = 1 / h(k^-1(p)) (eq. 13): tension per newton-metre of motor torque at contraction p."""
     return sp.simplify(1 / transmission(angle_at_contraction(p)))
@@ -97,21 +101,24 @@ def max_force(p: sp.Expr = S.contraction) -> sp.Expr:
     return force_per_torque(p) * tau_max
 
 
-@lru_cache(maxsize=None)
+@cache
 def max_stroke_velocity(p: sp.Expr = S.contraction) -> sp.Expr:
     """p_dot_max(p) = h(k^-1(p)) theta_dot_max (eq. 14): contraction rate at full motor speed."""
     return sp.simplify(transmission(angle_at_contraction(p)) * omega_max)
 
 
-@lru_cache(maxsize=None)
+@cache
 def motor_angle_at_length(l_s: sp.Expr) -> sp.Expr:
     """theta_s(l_s) = sqrt(l_u^2 - l_s^2) / r_s: eq. 1 inverted on the wound branch theta_s >= 0."""
-    (solution,) = [s for s in sp.solve(sp.Eq(string_length(S.theta_s), S.l_s), S.theta_s)
-                   if s.subs({S.l_u: 2, S.l_s: 1, S.r_s: 1}) > 0]
+    (solution,) = [
+        s
+        for s in sp.solve(sp.Eq(string_length(S.theta_s), S.l_s), S.theta_s)
+        if s.subs({S.l_u: 2, S.l_s: 1, S.r_s: 1}) > 0
+    ]
     return solution.subs(S.l_s, l_s)
 
 
-@lru_cache(maxsize=None)
+@cache
 def transmission_at_length(l_s: sp.Expr = None) -> sp.Expr:
     """h as a function of the string length, h(theta_s(l_s)) = r_s sqrt(l_u^2 - l_s^2) / l_s
     (eq. 7 with eq. 1 inverted). Evaluated at a length known from the geometry and the

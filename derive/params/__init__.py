@@ -7,12 +7,61 @@ renamed. Every validation failure raises :class:`ParamsError`, whose message is 
 line naming the key, the value and what was expected.
 """
 
-from .schema import (AUTO_GAIN_KEYS, CONTROL_DEFAULTS, DRIVE_DEFAULTS, GAIN_MODES, LIMIT_DEFAULTS, MAX_MAGNITUDE,
-                     MIN_POSITIVE, OUTPUT_MODES, parse, rest_string_length, stroke_limit_ratio)
+from .rules import parse, rest_string_length, stroke_limit_ratio
+from .schema import (
+    AUTO_GAIN_KEYS,
+    CONTROL_DEFAULTS,
+    DRIVE_DEFAULTS,
+    GAIN_MODES,
+    LIMIT_DEFAULTS,
+    MAX_MAGNITUDE,
+    MIN_POSITIVE,
+    OUTPUT_MODES,
+)
 from .toml_io import dump_params, load, parse_as_file, patched
-from .types import Control, Drive, Envelope, Follower, Gains, Geometry, Limits, Motor, Observer, Params, ParamsError, Sensors, StringParams
+from .types import (
+    Control,
+    Drive,
+    Envelope,
+    Follower,
+    Gains,
+    Geometry,
+    Limits,
+    Motor,
+    Observer,
+    Params,
+    ParamsError,
+    Sensors,
+    StringParams,
+)
 
-__all__ = ["AUTO_GAIN_KEYS", "CONTROL_DEFAULTS", "DRIVE_DEFAULTS", "GAIN_MODES", "LIMIT_DEFAULTS", "MAX_MAGNITUDE",
-           "MIN_POSITIVE", "OUTPUT_MODES", "Control", "Drive", "Envelope", "Follower", "Observer", "Gains", "Geometry", "Limits", "Motor",
-           "Params", "ParamsError", "Sensors", "StringParams", "dump_params", "load", "parse", "parse_as_file", "patched", "rest_string_length",
-           "stroke_limit_ratio"]
+__all__ = [
+    "AUTO_GAIN_KEYS",
+    "CONTROL_DEFAULTS",
+    "DRIVE_DEFAULTS",
+    "GAIN_MODES",
+    "LIMIT_DEFAULTS",
+    "MAX_MAGNITUDE",
+    "MIN_POSITIVE",
+    "OUTPUT_MODES",
+    "Control",
+    "Drive",
+    "Envelope",
+    "Follower",
+    "Observer",
+    "Gains",
+    "Geometry",
+    "Limits",
+    "Motor",
+    "Params",
+    "ParamsError",
+    "Sensors",
+    "StringParams",
+    "dump_params",
+    "load",
+    "parse",
+    "parse_as_file",
+    "patched",
+    "rest_string_length",
+    "stroke_limit_ratio",
+]

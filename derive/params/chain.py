@@ -4,7 +4,7 @@ files, base to tip, and the spacing between consecutive segments.
     name = "arm3"
     [chain]
     segments = ["paper.toml", "mass_plus100.toml", "paper.toml"]   # relative to this file
-    spacing = [0.06, 0.06]   # m: follower-triangle centroid k to base-triangle centroid k+1, along follower k's z
+    spacing = [0.06, 0.06]   # m: follower centroid k to base centroid k+1, along follower k's z
     primary_rate = 200       # Hz (optional, default 200): the primary controller's rate, a whole
                              # fraction of the segments' common control.rate
 
@@ -25,7 +25,7 @@ from .toml_io import load
 from .types import Params, ParamsError
 
 MAX_SEGMENTS = 16
-DEFAULT_PRIMARY_RATE = 200.0   # Hz: the primary's rate on the proposed bus (issue 33), below the segments'
+DEFAULT_PRIMARY_RATE = 200.0  # Hz: the primary's rate on the proposed bus (issue 33), below the segments'
 _CHAIN_KEYS = {"segments", "spacing", "primary_rate"}
 
 
@@ -79,7 +79,9 @@ def parse_chain(doc: dict, source: str, base_dir: Path, sha256: str = "") -> Cha
         raise ParamsError("chain", chain, "a [chain] table", source)
     for key in chain:
         if key not in _CHAIN_KEYS:
-            raise ParamsError(f"chain.{key}", chain[key], "no such key (known: segments, spacing, primary_rate)", source)
+            raise ParamsError(
+                f"chain.{key}", chain[key], "no such key (known: segments, spacing, primary_rate)", source
+            )
     files = chain.get("segments")
     if not isinstance(files, list) or not files or not all(isinstance(f, str) and f for f in files):
         raise ParamsError("chain.segments", files, "a non-empty list of single-joint parameter files", source)
@@ -87,40 +89,77 @@ def parse_chain(doc: dict, source: str, base_dir: Path, sha256: str = "") -> Cha
         raise ParamsError("chain.segments", files, f"at most {MAX_SEGMENTS} segments", source)
     spacing = chain.get("spacing", [])
     if not isinstance(spacing, list) or len(spacing) != len(files) - 1:
-        raise ParamsError("chain.spacing", spacing, f"a list of {len(files) - 1} spacings in m (one fewer than "
-                                                    f"the {len(files)} segments)", source)
+        raise ParamsError(
+            "chain.spacing",
+            spacing,
+            f"a list of {len(files) - 1} spacings in m (one fewer than the {len(files)} segments)",
+            source,
+        )
     for v in spacing:
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or not 0 <= v <= MAX_MAGNITUDE:
+        if (
+            not isinstance(v, (int, float))
+            or isinstance(v, bool)
+            or not math.isfinite(v)
+            or not 0 <= v <= MAX_MAGNITUDE
+        ):
             raise ParamsError("chain.spacing", spacing, "non-negative finite numbers in m", source)
     segments = []
     for f in files:
-        path = (base_dir / f)
+        path = base_dir / f
         if not path.is_file():
             raise ParamsError("chain.segments", f, f"a readable parameter file (no {path})", source)
-        seg = load(path)                     # its own errors name its own file
+        seg = load(path)  # its own errors name its own file
         segments.append(seg)
     g0 = segments[0].follower.gravity
     for k, seg in enumerate(segments[1:], start=2):
-        if any(abs(a - b) > 1e-12 * max(1.0, abs(b)) for a, b in zip(seg.follower.gravity, g0)):
-            raise ParamsError("chain.segments", files[k - 1], f"follower.gravity {list(seg.follower.gravity)} equal "
-                                                              f"to segment 1's {list(g0)} (one gravity for all)", source)
+        if any(abs(a - b) > 1e-12 * max(1.0, abs(b)) for a, b in zip(seg.follower.gravity, g0, strict=True)):
+            raise ParamsError(
+                "chain.segments",
+                files[k - 1],
+                f"follower.gravity {list(seg.follower.gravity)} equal to segment 1's {list(g0)} (one gravity "
+                "for all)",
+                source,
+            )
     rate = segments[0].control.rate
     for k, seg in enumerate(segments[1:], start=2):
         if abs(seg.control.rate - rate) > 1e-9 * rate:
-            raise ParamsError("chain.segments", files[k - 1], f"control.rate {seg.control.rate:g} Hz equal to segment "
-                                                              f"1's {rate:g} Hz (one bus clock for all)", source)
+            raise ParamsError(
+                "chain.segments",
+                files[k - 1],
+                f"control.rate {seg.control.rate:g} Hz equal to segment 1's {rate:g} Hz (one bus clock for "
+                "all)",
+                source,
+            )
     primary_rate = chain.get("primary_rate", DEFAULT_PRIMARY_RATE)
-    if (not isinstance(primary_rate, (int, float)) or isinstance(primary_rate, bool) or not math.isfinite(primary_rate)
-            or not 0 < primary_rate <= rate or abs(rate / primary_rate - round(rate / primary_rate)) > 1e-9 * rate / primary_rate):
-        raise ParamsError("chain.primary_rate", primary_rate, f"a rate in Hz that divides the segments' control.rate "
-                                                              f"{rate:g} Hz a whole number of times (e.g. {rate:g}, "
-                                                              f"{rate / 2:g}, {rate / 5:g})", source)
-    return ChainParams(name, tuple(segments), tuple(float(v) for v in spacing), tuple(files), float(primary_rate),
-                       source, sha256, doc)
+    if (
+        not isinstance(primary_rate, (int, float))
+        or isinstance(primary_rate, bool)
+        or not math.isfinite(primary_rate)
+        or not 0 < primary_rate <= rate
+        or abs(rate / primary_rate - round(rate / primary_rate)) > 1e-9 * rate / primary_rate
+    ):
+        raise ParamsError(
+            "chain.primary_rate",
+            primary_rate,
+            f"a rate in Hz that divides the segments' control.rate {rate:g} Hz a whole number of times (e.g. "
+            f"{rate:g}, {rate / 2:g}, {rate / 5:g})",
+            source,
+        )
+    return ChainParams(
+        name,
+        tuple(segments),
+        tuple(float(v) for v in spacing),
+        tuple(files),
+        float(primary_rate),
+        source,
+        sha256,
+        doc,
+    )
 
 
 def is_chain_file(path: str | Path) -> bool:
-    """True for a readable TOML file with a [chain] table (anything else is left to the single-joint loader)."""
+    """True for a readable TOML file with a [chain] table (anything else is left to the single-joint
+    loader)."""
     try:
         return is_chain_document(tomllib.loads(Path(path).read_text(encoding="utf-8")))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
@@ -139,7 +178,12 @@ def load_chain(path: str | Path) -> ChainParams:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise ParamsError("params", str(path), f"valid TOML ({err})") from None
     if not is_chain_document(doc):
-        raise ParamsError("chain", None, "a [chain] table (a chain file; single-joint files go to derive generate)", str(path))
+        raise ParamsError(
+            "chain",
+            None,
+            "a [chain] table (a chain file; single-joint files go to derive generate)",
+            str(path),
+        )
     return parse_chain(doc, str(path), path.parent, hashlib.sha256(data).hexdigest())
 
 
@@ -151,4 +195,12 @@ def chain_hash(c: ChainParams) -> str:
     return h.hexdigest()
 
 
-__all__ = ["DEFAULT_PRIMARY_RATE", "ChainParams", "chain_hash", "is_chain_document", "is_chain_file", "load_chain", "parse_chain"]
+__all__ = [
+    "DEFAULT_PRIMARY_RATE",
+    "ChainParams",
+    "chain_hash",
+    "is_chain_document",
+    "is_chain_file",
+    "load_chain",
+    "parse_chain",
+]

@@ -1,5 +1,7 @@
-"""Validation of a TOML document into :class:`~derive.params.types.Params`: the schema, its
-checks, the defaults and the cross-key rules. Every failure is one :class:`ParamsError` line."""
+"""The schema of a parameter file: section -> key -> (kind, unit), the check of one value against its
+kind (finite, in range, of the right shape), the defaults of the optional keys and tables, and the reading
+of one table against it. Every failure is one :class:`ParamsError` line. The rules across keys and the
+assembly of :class:`~derive.params.types.Params` are in :mod:`derive.params.rules`."""
 
 from __future__ import annotations
 
@@ -7,8 +9,7 @@ import math
 import re
 from typing import Any
 
-from .types import (Control, Drive, Envelope, Follower, Gains, Geometry, Limits, Motor, Observer, Params, ParamsError, Sensors,
-                    StringParams)
+from .types import ParamsError
 
 # ---------------------------------------------------------------------------
 # Schema: section -> key -> (kind, expectation). Kinds are checked by _check.
@@ -61,8 +62,13 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
     "drive": {"velocity_bandwidth_hz": (_POS, "Hz"), "integral_corner_hz": (_NONNEG, "Hz")},
     "sensors": {"imu_window": ("window", ""), "imu_order": ("order", ""), "angle_noise": (_NONNEG, "rad")},
     "envelope": {"mass": ("range+", "kg"), "com_z": ("range", "m"), "stiffness_scale": ("range+", "")},
-    "observer": {"bandwidth_hz": (_POS, "Hz"), "threshold": (_POS, "N m"), "force_noise": (_NONNEG, "N"),
-                 "rate_noise": (_NONNEG, "rad/s"), "comply_time": (_POS, "s")},
+    "observer": {
+        "bandwidth_hz": (_POS, "Hz"),
+        "threshold": (_POS, "N m"),
+        "force_noise": (_NONNEG, "N"),
+        "rate_noise": (_NONNEG, "rad/s"),
+        "comply_time": (_POS, "s"),
+    },
     "limits": {
         "joint_angle": (_POS, "rad"),
         "motor_angle_min": (_NONNEG, "rad"),
@@ -77,31 +83,98 @@ _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
     },
 }
 _OPTIONAL_SECTIONS = {"limits", "drive", "sensors", "envelope", "observer"}
-_TOP_LEVEL = {"name", "geometry", "follower", "string", "motor", "control", "limits", "drive", "sensors", "envelope",
-              "observer"}
+_TOP_LEVEL = {
+    "name",
+    "geometry",
+    "follower",
+    "string",
+    "motor",
+    "control",
+    "limits",
+    "drive",
+    "sensors",
+    "envelope",
+    "observer",
+}
 ENVELOPE_DEFAULTS = {"stiffness_scale": [0.8, 1.2]}
-# imu_window, imu_order: measured best under 150 instructions (docs/firmware.md); angle_noise: the harness's noisy
-# IMU (validate/experiments/scenarios.py IMU_NOISE, the paper's BNO080 as the harness models it)
+# imu_window, imu_order: measured best under 150 instructions (docs/firmware.md); angle_noise: the
+# harness's noisy IMU (validate/experiments/scenarios.py IMU_NOISE, the paper's BNO080 as the harness
+# models it)
 SENSOR_DEFAULTS = {"imu_window": 5, "imu_order": 1, "angle_noise": 5e-4}
-LIMIT_DEFAULTS = {"joint_angle": 0.7854, "motor_angle_min": 2.0 * math.pi, "slack_force": 0.5, "slack_time": 0.05,
-                  "stuck_force": 1e-4, "stuck_change": 0.005, "f_min_rate": 1.0}
-# Online f_min (tsa_controller_set_f_min): by default f_min may move within [F_MIN_LOW * f_min, F_MIN_HIGH * f_min],
-# never below twice the slack threshold (a string at f_min must read clearly taut).
+LIMIT_DEFAULTS = {
+    "joint_angle": 0.7854,
+    "motor_angle_min": 2.0 * math.pi,
+    "slack_force": 0.5,
+    "slack_time": 0.05,
+    "stuck_force": 1e-4,
+    "stuck_change": 0.005,
+    "f_min_rate": 1.0,
+}
+# Online f_min (tsa_controller_set_f_min): by default f_min may move within
+# [F_MIN_LOW * f_min, F_MIN_HIGH * f_min], never below twice the slack threshold (a string at f_min must
+# read clearly taut).
 F_MIN_LOW, F_MIN_HIGH = 0.5, 1.5
-CONTROL_DEFAULTS = {"feedforward": False, "gains": "manual", "kw": 0.0, "prefix": "tsa", "adapt": False,
-                    "observer": False, "reject": False, "on_contact": "continue"}
+CONTROL_DEFAULTS = {
+    "feedforward": False,
+    "gains": "manual",
+    "kw": 0.0,
+    "prefix": "tsa",
+    "adapt": False,
+    "observer": False,
+    "reject": False,
+    "on_contact": "continue",
+}
 CONTACT_REACTIONS = ("continue", "stop", "comply")
-# The external-torque observer ([observer], optional): its bandwidth, and the sensor noise the contact threshold
-# is derived from: the load cells' (N, std) and the joint rate's as the controller gets it (rad/s, std; 0: a rate
-# sensor; the bundle's IMU estimator's is the angle noise times the norm of its rate weights); threshold (N m):
-# a fixed threshold instead of the derived one; comply_time (s): on_contact = "comply" fades C1's position gains out
-# (and, after clear_contact, back in) over it.
-OBSERVER_DEFAULTS = {"bandwidth_hz": 10.0, "force_noise": 0.005, "rate_noise": 0.0, "threshold": None, "comply_time": 0.05}
+# The external-torque observer ([observer], optional): its bandwidth, and the sensor noise the contact
+# threshold is derived from: the load cells' (N, std) and the joint rate's as the controller gets it
+# (rad/s, std; 0: a rate sensor; the bundle's IMU estimator's is the angle noise times the norm of its
+# rate weights); threshold (N m): a fixed threshold instead of the derived one; comply_time (s):
+# on_contact = "comply" fades C1's position gains out (and, after clear_contact, back in) over it.
+OBSERVER_DEFAULTS = {
+    "bandwidth_hz": 10.0,
+    "force_noise": 0.005,
+    "rate_noise": 0.0,
+    "threshold": None,
+    "comply_time": 0.05,
+}
 _PREFIX = re.compile(r"[a-z][a-z0-9_]{0,15}")
-_C_RESERVED = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum",
-               "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return",
-               "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void",
-               "volatile", "while", "casadi"}
+_C_RESERVED = {
+    "auto",
+    "break",
+    "case",
+    "char",
+    "const",
+    "continue",
+    "default",
+    "do",
+    "double",
+    "else",
+    "enum",
+    "extern",
+    "float",
+    "for",
+    "goto",
+    "if",
+    "inline",
+    "int",
+    "long",
+    "register",
+    "restrict",
+    "return",
+    "short",
+    "signed",
+    "sizeof",
+    "static",
+    "struct",
+    "switch",
+    "typedef",
+    "union",
+    "unsigned",
+    "void",
+    "volatile",
+    "while",
+    "casadi",
+}
 GAIN_MODES = ("manual", "auto")
 AUTO_GAIN_KEYS = ("control.kps", "control.kw", "control.windup", "control.tracking")
 DRIVE_DEFAULTS = {"velocity_bandwidth_hz": 100.0, "integral_corner_hz": 10.0}
@@ -119,8 +192,12 @@ MIN_POSITIVE = 1e-12
 
 def _check_magnitude(key: str, value: Any, unit_text: str, source: str, raw: Any = None) -> None:
     if abs(value) > MAX_MAGNITUDE or (value != 0 and abs(value) < MIN_POSITIVE):
-        raise ParamsError(key, raw if raw is not None else value,
-                          f"a magnitude between {MIN_POSITIVE:g} and {MAX_MAGNITUDE:g} (or 0){unit_text}", source)
+        raise ParamsError(
+            key,
+            raw if raw is not None else value,
+            f"a magnitude between {MIN_POSITIVE:g} and {MAX_MAGNITUDE:g} (or 0){unit_text}",
+            source,
+        )
 
 
 def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
@@ -146,10 +223,18 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
             raise ParamsError(key, value, f"an integer from {lo} to {hi}", source)
         return value
     if kind in ("range", "range+"):
-        ok = isinstance(value, list) and len(value) == 2 and all(_is_number(v) and math.isfinite(v) for v in value)
+        ok = (
+            isinstance(value, list)
+            and len(value) == 2
+            and all(_is_number(v) and math.isfinite(v) for v in value)
+        )
         if not ok or not value[0] <= value[1] or (kind == "range+" and value[0] <= 0):
-            raise ParamsError(key, value, f"[min, max] with {'0 < ' if kind == 'range+' else ''}min <= max{unit_text}",
-                              source)
+            raise ParamsError(
+                key,
+                value,
+                f"[min, max] with {'0 < ' if kind == 'range+' else ''}min <= max{unit_text}",
+                source,
+            )
         for v in value:
             _check_magnitude(key, v, unit_text, source, value)
         return (float(value[0]), float(value[1]))
@@ -163,8 +248,13 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
         return value
     if kind == "prefix":
         if not isinstance(value, str) or not _PREFIX.fullmatch(value) or value in _C_RESERVED:
-            raise ParamsError(key, value, "a C identifier prefix: a lowercase letter, then up to 15 lowercase "
-                              "letters, digits or '_', not a C keyword", source)
+            raise ParamsError(
+                key,
+                value,
+                "a C identifier prefix: a lowercase letter, then up to 15 lowercase "
+                "letters, digits or '_', not a C keyword",
+                source,
+            )
         return value
     if kind == "contact":
         if value not in CONTACT_REACTIONS:
@@ -183,8 +273,12 @@ def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
             _check_magnitude(key, v, unit_text, source, value)
         return tuple(float(v) for v in value)
     if kind == "mat3":
-        ok = isinstance(value, list) and len(value) == 3 and all(
-            isinstance(row, list) and len(row) == 3 and all(_is_number(v) for v in row) for row in value
+        ok = (
+            isinstance(value, list)
+            and len(value) == 3
+            and all(
+                isinstance(row, list) and len(row) == 3 and all(_is_number(v) for v in row) for row in value
+            )
         )
         if not ok:
             raise ParamsError(key, value, f"a 3x3 list of lists of numbers{unit_text}", source)
@@ -216,150 +310,17 @@ def _read_section(doc: dict, path: str, source: str, defaults: dict | None = Non
     subtables = {p.split(".", 1)[1] for p in _SCHEMA if p.startswith(path + ".")}
     for key in table:
         if key not in schema and key not in subtables:
-            raise ParamsError(f"{path}.{key}", table[key], f"no such key (known: {', '.join(schema)})", source)
+            raise ParamsError(
+                f"{path}.{key}", table[key], f"no such key (known: {', '.join(schema)})", source
+            )
     values: dict[str, Any] = {}
     for key, (kind, unit) in schema.items():
         if key not in table:
             if defaults is not None and key in defaults:
                 values[key] = defaults[key]
                 continue
-            raise ParamsError(f"{path}.{key}", None, f"a value (missing key){' in ' + unit if unit else ''}", source)
+            raise ParamsError(
+                f"{path}.{key}", None, f"a value (missing key){' in ' + unit if unit else ''}", source
+            )
         values[key] = _check(f"{path}.{key}", table[key], kind, unit, source)
     return values
-
-
-def _check_inertia(inertia: tuple, source: str) -> None:
-    for i in range(3):
-        for j in range(i + 1, 3):
-            a, b = inertia[i][j], inertia[j][i]
-            if abs(a - b) > 1e-12 * max(1.0, abs(a), abs(b)):
-                raise ParamsError("follower.inertia", [list(r) for r in inertia], "a symmetric tensor", source)
-    # Sylvester's criterion: all leading principal minors positive.
-    m = inertia
-    d1 = m[0][0]
-    d2 = m[0][0] * m[1][1] - m[0][1] * m[1][0]
-    d3 = (
-        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-    )
-    if not (d1 > 0 and d2 > 0 and d3 > 0):
-        raise ParamsError("follower.inertia", [list(r) for r in inertia], "a positive-definite tensor", source)
-
-
-def stroke_limit_ratio(count: int) -> float:
-    """l_min / l_u from the helix-pitch condition q >= 2 n r_s (see derive.model.tsa.stroke_limit)."""
-    return 1.0 / math.sqrt(1.0 + (math.pi / count) ** 2)
-
-
-def rest_string_length(g: Geometry) -> float:
-    """lambda_n(0) = sqrt((l1 + l2)^2) for all three strings (from eq. 3 at theta = 0)."""
-    return g.l1 + g.l2
-
-
-def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
-    """Validate a TOML document (already parsed) and build :class:`Params`."""
-    for key in doc:
-        if key not in _TOP_LEVEL:
-            raise ParamsError(key, doc[key], f"no such key (known: {', '.join(sorted(_TOP_LEVEL))})", source)
-    name = doc.get("name")
-    if not isinstance(name, str) or not name or not all(c.isalnum() or c in "_-" for c in name):
-        raise ParamsError("name", name, "a non-empty name of letters, digits, '_' or '-'", source)
-
-    geometry = Geometry(**_read_section(doc, "geometry", source))
-    fol = _read_section(doc, "follower", source)
-    _check_inertia(fol["inertia"], source)
-    follower = Follower(**fol)
-    string = StringParams(**_read_section(doc, "string", source))
-    motor = Motor(**_read_section(doc, "motor", source))
-    raw_control = _section(doc, "control", source)
-    auto = raw_control.get("gains") == "auto"
-    if auto:
-        given = [k for k in AUTO_GAIN_KEYS if k.split(".", 1)[1] in raw_control]
-        if given:
-            raise ParamsError("control.gains", "auto", f"no explicit gains beside it (remove {', '.join(given)})", source)
-    ctl = _read_section(doc, "control", source, defaults={**CONTROL_DEFAULTS, **({"kps": None} if auto else {})})
-    if auto:
-        windup = tracking = None
-        ctl["kw"] = None
-    else:
-        windup = Gains(**_read_section(doc, "control.windup", source))
-        tracking = Gains(**_read_section(doc, "control.tracking", source))
-    if ctl["kw"] and ctl["output"] != "current":
-        raise ParamsError("control.kw", ctl["kw"], '0 unless control.output = "current" (a motor-rate term of current mode)', source)
-    if ctl["deadband_h"] > ctl["deadband"]:
-        raise ParamsError("control.deadband_h", ctl["deadband_h"], f"0 <= h <= control.deadband ({ctl['deadband']})", source)
-    control = Control(windup=windup, tracking=tracking, **ctl)
-
-    lu, rs, n = string.unwound_length, string.radius, string.count
-    l_min = lu * stroke_limit_ratio(n)
-    max_angle_default = math.sqrt(lu * lu - l_min * l_min) / rs
-    slack_default = (_section(doc, "limits", source, optional=True) or {}).get("slack_force", LIMIT_DEFAULTS["slack_force"])
-    f_min_min_default = string.f_min
-    if _is_number(slack_default):
-        f_min_min_default = min(string.f_min, max(F_MIN_LOW * string.f_min, 2.0 * float(slack_default)))
-    lim = _read_section(doc, "limits", source, defaults={**LIMIT_DEFAULTS, "motor_angle_max": max_angle_default,
-                                                          "f_min_min": f_min_min_default,
-                                                          "f_min_max": F_MIN_HIGH * string.f_min})
-    if lim["motor_angle_max"] > max_angle_default * (1 + 1e-12):
-        raise ParamsError(
-            "limits.motor_angle_max", lim["motor_angle_max"],
-            f"at most the stroke-limit angle {max_angle_default:.6g} rad", source,
-        )
-    if lim["motor_angle_min"] >= lim["motor_angle_max"]:
-        raise ParamsError("limits.motor_angle_min", lim["motor_angle_min"], "less than limits.motor_angle_max", source)
-    if lim["f_min_min"] > string.f_min:
-        raise ParamsError("limits.f_min_min", lim["f_min_min"], f"at most string.f_min = {string.f_min:g} N", source)
-    if lim["f_min_max"] < string.f_min:
-        raise ParamsError("limits.f_min_max", lim["f_min_max"], f"at least string.f_min = {string.f_min:g} N", source)
-    if lim["f_min_min"] < string.f_min and lim["f_min_min"] <= lim["slack_force"]:
-        raise ParamsError("limits.f_min_min", lim["f_min_min"],
-                          f"more than limits.slack_force = {lim['slack_force']:g} N (a string at f_min must read taut)", source)
-    periods = math.ceil(lim["slack_time"] * control.rate - 1e-9)
-    if periods > 65535:   # the controller counts periods in 16 bits
-        raise ParamsError("limits.slack_time", lim["slack_time"],
-                          f"at most 65535 control periods ({65535 / control.rate:g} s at {control.rate:g} Hz)", source)
-    limits = Limits(**lim)
-    drive = Drive(**_read_section(doc, "drive", source, defaults=DRIVE_DEFAULTS))
-    sensors = Sensors(**_read_section(doc, "sensors", source, defaults=SENSOR_DEFAULTS))
-    if sensors.imu_order >= sensors.imu_window - 1:
-        raise ParamsError("sensors.imu_order", sensors.imu_order,
-                          f"less than sensors.imu_window - 1 = {sensors.imu_window - 1} (a smoothing fit)", source)
-
-    envelope = None
-    if "envelope" in doc:
-        env = _read_section(doc, "envelope", source, defaults={"stiffness_scale": (0.8, 1.2)})
-        envelope = Envelope(**env)
-        if not env["mass"][0] <= follower.mass <= env["mass"][1]:
-            raise ParamsError("envelope.mass", list(env["mass"]),
-                              f"a range that contains follower.mass = {follower.mass:g} kg", source)
-        if not env["com_z"][0] <= follower.com[2] <= env["com_z"][1]:
-            raise ParamsError("envelope.com_z", list(env["com_z"]),
-                              f"a range that contains follower.com[2] = {follower.com[2]:g} m", source)
-
-    # The strings must hold f_min at theta = 0 with a length inside the stroke [l_min, l_u].
-    working = rest_string_length(geometry) - string.f_min / string.stiffness
-    if l_min <= working <= lu and rest_string_length(geometry) - limits.f_min_max / string.stiffness < l_min:
-        raise ParamsError("limits.f_min_max", limits.f_min_max,
-                          f"a tension that keeps the strings inside the stroke at theta = 0: at most "
-                          f"K_L (lambda(0) - l_min) = {string.stiffness * (rest_string_length(geometry) - l_min):.6g} N", source)
-    if not (l_min <= working <= lu):
-        raise ParamsError(
-            "string.unwound_length", lu,
-            f"a length that spans the triad at theta = 0: lambda(0) - f_min/K_L = {working:.6g} m "
-            f"must lie in [l_min, l_u] = [{l_min:.6g}, {lu:.6g}] m", source,
-        )
-    obs = _read_section(doc, "observer", source, defaults=OBSERVER_DEFAULTS)
-    observer = Observer(**obs)
-    if observer.bandwidth_hz >= control.rate / 4:
-        raise ParamsError("observer.bandwidth_hz", observer.bandwidth_hz,
-                          f"below a quarter of control.rate ({control.rate / 4:g} Hz): the observer's Euler step", source)
-    if control.reject and not control.observer:
-        raise ParamsError("control.reject", True, "control.observer = true beside it (it adds the observer's estimate)",
-                          source)
-    if control.on_contact != "continue" and not control.observer:
-        raise ParamsError("control.on_contact", control.on_contact,
-                          '"continue" unless control.observer = true (the contact flag is the observer\'s)', source)
-    return Params(name, geometry, follower, string, motor, control, limits, drive, source, sha256, doc, sensors=sensors,
-                  envelope=envelope, observer=observer)
-

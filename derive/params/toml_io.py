@@ -7,7 +7,7 @@ import hashlib
 import tomllib
 from pathlib import Path
 
-from .schema import parse
+from .rules import parse
 from .types import Params, ParamsError
 
 
@@ -37,6 +37,7 @@ def dump_params(doc: dict) -> str:
         for k, v in d.items():
             if isinstance(v, dict):
                 table(f"{prefix}.{k}" if prefix else k, v)
+
     table("", doc)
     return "\n".join(lines).lstrip() + "\n"
 

@@ -95,19 +95,30 @@ class Control:
     deadband_h: float
     windup: Gains | None
     tracking: Gains | None
-    feedforward: bool = False   # beyond the paper: model-based motor feedforward (templates/c README)
-    gains: str = "manual"       # "manual" (the file's numbers) or "auto" (synthesized at generation)
-    kw: float | None = 0.0      # A per rad/s: current mode's motor-rate damping (0 = the paper's C4)
-    prefix: str = "tsa"         # every C symbol of the bundle starts with it (derive.codegen.naming)
-    adapt: bool = False         # beyond the paper: online estimate of the follower's base parameters (templates/c README)
-    observer: bool = False      # beyond the paper (Section V-E): the external-torque observer and its contact flag
-    reject: bool = False        # the observer's estimate added to C2's torque (disturbance rejection)
-    on_contact: str = "continue"   # the reaction to the contact flag: "continue" (flag only), "stop" (hold there) or
-                                   # "comply" (yield: C1's position gains faded out over observer.comply_time)
+    feedforward: bool = False  # beyond the paper: model-based motor feedforward (templates/c README)
+    gains: str = "manual"  # "manual" (the file's numbers) or "auto" (synthesized at generation)
+    kw: float | None = 0.0  # A per rad/s: current mode's motor-rate damping (0 = the paper's C4)
+    prefix: str = "tsa"  # every C symbol of the bundle starts with it (derive.codegen.naming)
+    adapt: bool = (
+        False  # beyond the paper: online estimate of the follower's base parameters (templates/c README)
+    )
+    observer: bool = (
+        False  # beyond the paper (Section V-E): the external-torque observer and its contact flag
+    )
+    reject: bool = False  # the observer's estimate added to C2's torque (disturbance rejection)
+    on_contact: str = (
+        "continue"  # the reaction to the contact flag: "continue" (flag only), "stop" (hold there) or
+    )
+    # "comply" (yield: C1's position gains faded out over observer.comply_time)
 
     @property
     def resolved(self) -> bool:
-        return self.kps is not None and self.windup is not None and self.tracking is not None and self.kw is not None
+        return (
+            self.kps is not None
+            and self.windup is not None
+            and self.tracking is not None
+            and self.kw is not None
+        )
 
     def resolved_gains(self) -> tuple[float, Gains, Gains, float]:
         """(k_ps, windup, tracking, k_w) once every gain is set (by the file, or by the synthesis for
@@ -145,9 +156,10 @@ class Sensors:
 
 @dataclass(frozen=True)
 class Observer:
-    """The external-torque observer ([observer], optional; control.observer = true): bandwidth K_O / 2 pi (Hz),
-    the load cells' and the joint rate's noise std (N, rad/s) the contact threshold is derived from, or a
-    fixed threshold (N m); comply_time (s): with on_contact = "comply" C1's position gains fade out over it."""
+    """The external-torque observer ([observer], optional; control.observer = true): bandwidth K_O / 2 pi
+    (Hz), the load cells' and the joint rate's noise std (N, rad/s) the contact threshold is derived from, or
+    a fixed threshold (N m); comply_time (s): with on_contact = "comply" C1's position gains fade out over it.
+    """
 
     bandwidth_hz: float = 10.0
     force_noise: float = 0.005
@@ -169,8 +181,8 @@ class Envelope:
 
     @property
     def design_mass(self) -> float:
-        """kg: the controller's model carries the geometric mean of the mass range, so that its worst ratio to a
-        corner's (and its inertia's, which scales with it) is the smallest, sqrt(max/min) either way."""
+        """kg: the controller's model carries the geometric mean of the mass range, so that its worst ratio to
+        a corner's (and its inertia's, which scales with it) is the smallest, sqrt(max/min) either way."""
         return float((self.mass[0] * self.mass[1]) ** 0.5)
 
     @property
@@ -218,20 +230,24 @@ class Params:
     envelope: Envelope | None = None
     observer: Observer = Observer()
 
-
-    def controller_view(self) -> "Params":
-        """The follower the controller's model assumes (C2, C3, the feedforward, the observer, the adaptation's
-        prior). Without an [envelope] it is the file's; with one it is the envelope's design point (mass
-        Envelope.design_mass with the file's inertia scaled by it, a payload of the same shape, and com_z
-        Envelope.design_com_z), so that no declared payload is far from the model: for a 60-330 g envelope the
-        pivot inertia the model assumes is within 6x of every corner's, against 28x from the bare follower,
-        and C1's PID (whose (s + omega)^3 placement needs the plant's inertia within 9x of the model's) holds
-        them all. The plant, the joint's model functions and the file's own follower are unchanged."""
+    def controller_view(self) -> Params:
+        """The follower the controller's model assumes (C2, C3, the feedforward, the observer, the
+        adaptation's prior). Without an [envelope] it is the file's; with one it is the envelope's design
+        point (mass Envelope.design_mass with the file's inertia scaled by it, a payload of the same shape,
+        and com_z Envelope.design_com_z), so that no declared payload is far from the model: for a 60-330 g
+        envelope the pivot inertia the model assumes is within 6x of every corner's, against 28x from the bare
+        follower, and C1's PID (whose (s + omega)^3 placement needs the plant's inertia within 9x of the
+        model's) holds them all. The plant, the joint's model functions and the file's own follower are
+        unchanged."""
         env = self.envelope
         if env is None:
             return self
         f = self.follower
         scale = env.design_mass / f.mass
-        follower = replace(f, mass=env.design_mass, com=(f.com[0], f.com[1], env.design_com_z),
-                           inertia=tuple(_scaled(row, scale) for row in f.inertia))
+        follower = replace(
+            f,
+            mass=env.design_mass,
+            com=(f.com[0], f.com[1], env.design_com_z),
+            inertia=tuple(_scaled(row, scale) for row in f.inertia),
+        )
         return replace(self, follower=follower)

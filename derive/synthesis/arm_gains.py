@@ -35,11 +35,11 @@ from .criteria import Evaluator, SynthesisConfig
 from .loop_types import GainSet
 from .tuning import grid
 
-SCALE_FLOOR = (0.05, 0.1)                  # the search's bounds on s_k and κ_k: down only, so that the noise
-SCALE_CEILING = (1.0, 1.0)                 # and large-signal criteria the segment's own gains meet still hold
+SCALE_FLOOR = (0.05, 0.1)  # the search's bounds on s_k and κ_k: down only, so that the noise
+SCALE_CEILING = (1.0, 1.0)  # and large-signal criteria the segment's own gains meet still hold
 STARTS = (0.0, np.log(0.5), np.log(0.25))  # log s_k of the search's deterministic starts (κ_k = 1)
-WINDUP_HORIZON = 1.0                       # s: a combination with a windup set may grow by e per this, no faster
-MAX_EVALUATIONS = 400                      # per start
+WINDUP_HORIZON = 1.0  # s: a combination with a windup set may grow by e per this, no faster
+MAX_EVALUATIONS = 400  # per start
 
 
 def scaled(g: GainSet, s: float, kappa: float) -> GainSet:
@@ -49,21 +49,24 @@ def scaled(g: GainSet, s: float, kappa: float) -> GainSet:
 
 @dataclass(frozen=True)
 class Stabilised:
-    """stabilise()'s answer: the gains to generate, the coupled radii of the segments' own gains and of these."""
+    """stabilise()'s answer: the gains to generate, the coupled radii of the segments' own gains and of
+    these."""
 
     sets: tuple[SegmentGains, ...]
-    tracking_alone: float              # the segments' own synthesized gains: the all-tracking arm ...
-    windup_alone: float                # ... and every combination with a windup set
-    tracking: float                    # the gains returned, likewise
+    tracking_alone: float  # the segments' own synthesized gains: the all-tracking arm ...
+    windup_alone: float  # ... and every combination with a windup set
+    tracking: float  # the gains returned, likewise
     windup: float
-    scales: tuple[tuple[float, float], ...]   # (s_k, κ_k) per segment
+    scales: tuple[tuple[float, float], ...]  # (s_k, κ_k) per segment
     searched: int
     holds: bool
-    mode: tuple = ()                                 # the least stable mode of the best found (CoupledArm.mode)
-    fixed_base: tuple[float, ...] = ()               # each segment's own robust radius for the gains returned
+    mode: tuple = ()  # the least stable mode of the best found (CoupledArm.mode)
+    fixed_base: tuple[float, ...] = ()  # each segment's own robust radius for the gains returned
 
 
-def fixed_base_radius(model: ClosedLoopModel, sets: SegmentGains, cfg: SynthesisConfig = SynthesisConfig()) -> float:
+def fixed_base_radius(
+    model: ClosedLoopModel, sets: SegmentGains, cfg: SynthesisConfig = SynthesisConfig()
+) -> float:
     """The segment's own robust radius (tuning.py's criterion 2) for both of its sets."""
     ev = Evaluator(model, grid(model, cfg), cfg)
     return max(ev.radius(sets.windup), ev.radius(sets.tracking))
@@ -83,17 +86,20 @@ def stabilise(arm: CoupledArm) -> Stabilised:
     if t0 < 1 and w0 <= bound:
         return Stabilised(own, t0, w0, t0, w0, ones, 0, True, fixed_base=_fixed_base(arm, own))
     lo = np.log(np.array(SCALE_FLOOR * arm.n))
-    bounds = list(zip(lo, np.log(np.array(SCALE_CEILING * arm.n))))
+    bounds = list(zip(lo, np.log(np.array(SCALE_CEILING * arm.n)), strict=True))
 
     def sets_of(v: np.ndarray) -> tuple[SegmentGains, ...]:
         s, kappa = np.exp(v[0::2]), np.exp(v[1::2])
-        return tuple(SegmentGains(scaled(o.windup, a, b), scaled(o.tracking, a, b)) for o, a, b in zip(own, s, kappa))
+        return tuple(
+            SegmentGains(scaled(o.windup, a, b), scaled(o.tracking, a, b))
+            for o, a, b in zip(own, s, kappa, strict=True)
+        )
 
     def objective(v: np.ndarray) -> float:
         sets = sets_of(v)
         try:
             windup, tracking = arm.radius([s.windup for s in sets]), arm.radius([s.tracking for s in sets])
-        except (ValueError, np.linalg.LinAlgError):       # no rest state for these gains
+        except (ValueError, np.linalg.LinAlgError):  # no rest state for these gains
             return np.inf
         return tracking if windup <= bound else max(windup - bound + 1, tracking)
 
@@ -101,8 +107,13 @@ def stabilise(arm: CoupledArm) -> Stabilised:
     for start in STARTS:
         v0 = np.zeros(2 * arm.n)
         v0[0::2] = start
-        res = scipy.optimize.minimize(objective, v0, method="Nelder-Mead", bounds=bounds,
-                                      options={"maxfev": MAX_EVALUATIONS, "xatol": 1e-3, "fatol": 1e-7})
+        res = scipy.optimize.minimize(
+            objective,
+            v0,
+            method="Nelder-Mead",
+            bounds=bounds,
+            options={"maxfev": MAX_EVALUATIONS, "xatol": 1e-3, "fatol": 1e-7},
+        )
         searched += int(res.nfev)
         found.append((float(res.fun), tuple(res.x)))
     for _, v in sorted(found):
@@ -117,4 +128,4 @@ def stabilise(arm: CoupledArm) -> Stabilised:
 
 
 def _fixed_base(arm: CoupledArm, sets: Sequence[SegmentGains]) -> tuple[float, ...]:
-    return tuple(fixed_base_radius(m, g) for m, g in zip(arm.models, sets))
+    return tuple(fixed_base_radius(m, g) for m, g in zip(arm.models, sets, strict=True))

@@ -1,24 +1,10 @@
 """The one-period closed-loop map of plant + controller, linearised at an equilibrium.
 
-Plant (continuous, the harness's assumptions without its non-smooth parts):
-
-    D(θ) θ̈ + C(θ, θ̇) θ̇ + G(θ) = −J_Λ(θ) f,        f_n = K_L (λ_n(θ) − l_s(θ_s,n))     (eq. 5, 7)
-    J ω̇_n = K_t I_n − h(θ_s,n) f_n,                  θ̇_s,n = ω_n                         (eq. 7)
-    velocity mode: I_n = k_pd (c_n − ω_n) + ξ_n,     ξ̇_n = k_id (c_n − ω_n)              (the drive's PI, [drive])
-    current mode:  I_n = c_n
-
-with taut strings, no Coulomb friction, no dead zone and no limits (a linearisation sees
-none of them). The plant is the generated ``triad_plant_parametric`` with its strings and
-follower as a vector of numbers: payload mismatch scales m and I together (so D, C, G, which
-they enter linearly), an [envelope] corner sets the follower's mass (its inertia scaled with
-it) and centre-of-mass height; stiffness mismatch scales K_L.
-
-Controller (discrete, period dt, the bundle's step): C1 with the trapezoidal integral
-I⁺ = I + dt (e + e₋₁)/2, u = q̈ + k_p e + k_i I⁺ + k_d (q̇ − θ̇); C2 + C3 of the
-*nominal* model; C4 c = k_ps (f_sel − f̂) − k_ω (ω̂ − ω_λ) with ω̂ the backward difference
-of the encoder and ω_λ = −J_Λ θ̇ / h the motor rates the joint's motion asks for (k_ω = 0 in
-velocity mode and for the paper's current-mode C4). The command
-is held over the period (zero-order hold) and applied without delay, as in the harness.
+The plant (eq. 5, 7 with taut strings, in velocity mode the drive's PI of [drive]; no Coulomb
+friction, dead zone or limits: a linearisation sees none of them) and the controller's step (C1
+with the trapezoidal integral, C2 + C3 of the *nominal* model, C4), their equations and their
+CasADi functions: loop_functions.py. The command is held over the period (zero-order hold) and
+applied without delay, as in the harness.
 
 Discretisation: the exact zero-order hold of the linearised plant, [A_d B_d] from
 expm([[A, B], [0, 0]] dt). Closed loop on X = (x, z), z = (I, e₋₁, θ_s,₋₁):
@@ -28,23 +14,21 @@ expm([[A, B], [0, 0]] dt). Closed loop on X = (x, z), z = (I, e₋₁, θ_s,₋�
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
-from typing import Callable, Mapping, Sequence
 
-import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from ..functions.controller import motor_rate_reference
+from ..functions.plant import plant_parameters
 from ..model.allocation import select_column
-from ..model.feedforward import h_min
-from ..params import Params
-from ..functions.plant import PLANT_PARAMETERS, plant_parameters
-from .loop_types import GainSet, Mismatch, NoEquilibrium, plant_base_parameters, plant_vector
-from ..model.plant_numbers import drive_gains, motor_angles_for_lengths
+from ..model.plant_numbers import motor_angles_for_lengths
 from ..model.regressor import base_parameters_of
+from ..params import Params
+from .loop_functions import Functions, loop_functions
+from .loop_types import GainSet, Mismatch, NoEquilibrium, plant_base_parameters, plant_vector
 
-Functions = Mapping[str, ca.Function]
+NOMINAL = Mismatch()  # the plant of the controller's model (the default of every method's ``mis``)
 
 
 class ClosedLoopModel:
@@ -53,99 +37,19 @@ class ClosedLoopModel:
 
     def __init__(self, p: Params, functions: Functions) -> None:
         self.p = p
-        self.velocity = p.control.output == "velocity"
         self.dt = p.control.dt
-        lam_f, h_f = functions["triad_lambda"], functions["tsa_transmission"]
-        ctrl: Callable = functions["triad_controller_model"]
-        self._lam, self._h = lam_f, h_f
+        self._lam, self._h = functions["triad_lambda"], functions["tsa_transmission"]
         self._cache: dict = {}
         self._columns: dict = {}
         self._warm: dict = {}
         self._rest: dict = {}
-        mo = p.motor
-        kpd, kid = drive_gains(p)                         # the file's [drive], as the plant
-
-        theta, theta_dot = ca.SX.sym("theta", 2), ca.SX.sym("theta_dot", 2)
-        theta_s, omega, xi = ca.SX.sym("theta_s", 3), ca.SX.sym("omega", 3), ca.SX.sym("xi", 3)
-        cmd = ca.SX.sym("cmd", 3)
-        # The plant: the generated triad_plant_parametric, its strings and follower a run-time vector
-        # (PLANT_PARAMETERS), so that a mismatch corner or an [envelope] corner is a vector of numbers.
-        # With control.adapt and an [envelope] the plant may be paired with C2 at its own follower (the
-        # estimate converged): C2 + C3 of triad_cascade_adapt with dpi = pi_b(plant) - pi_b(model) appended to
-        # the vector; otherwise the vector is the plant's alone and C2 is the controller's fixed model.
-        self.adaptive = p.control.adapt and p.envelope is not None
-        n_plant = len(PLANT_PARAMETERS)
-        mis = ca.SX.sym("plant", n_plant + (9 if self.adaptive else 0))
         self._plant_nominal = np.array(plant_parameters(p))
         self._pi_model = base_parameters_of(p.controller_view())
-        if self.adaptive:
-            adapt, f_min0 = functions["triad_cascade_adapt"], p.string.f_min
-
-            def ctrl(th: ca.SX, thd: ca.SX, u_: ca.SX, dpi: ca.SX = mis[n_plant:]) -> tuple[ca.SX, ca.SX, ca.SX]:
-                tau_, F_, det_ = adapt(th, thd, u_, ca.DM.zeros(3), f_min0, ca.DM.zeros(2), dpi)[:3]
-                return tau_, F_, det_
-        plant_par = mis[:n_plant]
-        x = ca.vertcat(theta, theta_dot, theta_s, omega, *( [xi] if self.velocity else []))
-        self.nx = x.numel()
-
-        theta_ddot, f, h, _ = functions["triad_plant_parametric"](theta, theta_dot, theta_s, ca.DM.ones(3), plant_par)
-        mass_p = functions["triad_mass_parametric"]
-        self._mass_p = lambda th, pv: mass_p(th, pv[:n_plant])
-        self._free_p = ca.Function("free", [theta, mis], [functions["triad_plant_parametric"](
-            theta, ca.DM.zeros(2), ca.DM.zeros(3), ca.DM.zeros(3), plant_par)[0]])
-        current = kpd * (cmd - omega) + xi if self.velocity else cmd
-        omega_dot = (mo.torque_constant * current - h * f) / mo.inertia
-        rhs = [theta_dot, theta_ddot, omega, omega_dot] + ([kid * (cmd - omega)] if self.velocity else [])
-        xdot = ca.vertcat(*rhs)
-        self._plant = ca.Function("plant_lin", [x, cmd, mis],
-                                  [xdot, ca.jacobian(xdot, x), ca.jacobian(xdot, cmd), f, h])
-
-        # Controller: z = (I, e_prev, theta_s_prev), gains g = (kps, kp, ki, kd, kw), q fixed.
-        integral, e_prev, ts_prev = ca.SX.sym("I", 2), ca.SX.sym("e_prev", 2), ca.SX.sym("ts_prev", 3)
-        z = ca.vertcat(integral, e_prev, ts_prev)
-        self.nz = z.numel()
-        g, q = ca.SX.sym("g", 5), ca.SX.sym("q", 2)
-        col = ca.SX.sym("col_onehot", 3)
-        e = q - theta
-        i_next = integral + self.dt * (e + e_prev) / 2
-        u = g[1] * e + g[2] * i_next - g[3] * theta_dot
-        _tau, F, _det = ctrl(theta, theta_dot, u)
-        f_sel = ca.mtimes(F, col)
-        omega_hat = (theta_s - ts_prev) / self.dt
-        h_ctrl = ca.vertcat(*[h_f(theta_s[n]) for n in range(3)])      # the controller's own model of h
-        omega_lam = motor_rate_reference(functions["triad_jacobian"](theta), theta_dot, h_ctrl, h_min(p))
-        c = g[0] * (f_sel - f) - g[4] * (omega_hat - omega_lam)
-        self._rate_ref = ca.Function("rate_ref", [x], [ca.jacobian(omega_lam, theta_dot)])
-        z_next = ca.vertcat(i_next, e, theta_s)
-        self._ctrl = ca.Function("ctrl_lin", [x, z, g, q, col, mis],
-                                 [c, ca.jacobian(c, x), ca.jacobian(c, z), ca.jacobian(z_next, x),
-                                  ca.jacobian(z_next, z), F])
-        # Gain-free partials of the selected column at fixed u (the fast path of matrix()).
-        u_in = ca.SX.sym("u_in", 2)
-        F_u = ca.mtimes(ctrl(theta, theta_dot, u_in)[1], col)
-        self._partials = ca.Function("partials", [x, u_in, col, mis],
-                                     [ca.jacobian(F_u, x), ca.jacobian(F_u, u_in), ca.jacobian(f, x)])
-        u_sym = ca.SX.sym("u", 2)
-        # The columns the selection takes at rest: of the controller's own model (dpi = 0).
-        self._alloc = ca.Function("alloc", [theta, theta_dot, u_sym], [
-            (ctrl(theta, theta_dot, u_sym, ca.DM.zeros(9)) if self.adaptive else ctrl(theta, theta_dot, u_sym))[1]])
-        # C2's torque and C3's allocation for the plant vector (its dpi in the adaptive case; unused otherwise).
-        self._model_tau = ca.Function("model_tau", [theta, theta_dot, u_sym, mis], [ctrl(theta, theta_dot, u_sym)[0]])
-        self._model_alloc = ca.Function("model_alloc", [theta, theta_dot, u_sym, mis], [ctrl(theta, theta_dot, u_sym)[1]])
-        # Equilibrium unknowns y = (theta, theta_s, [xi], v = k_i I): residual and its Jacobian.
-        v = ca.SX.sym("v", 2)
-        u_eq = g[1] * e + v
-        F_eq = ctrl(theta, ca.DM.zeros(2), u_eq)[1]
-        c_eq = g[0] * (ca.mtimes(F_eq, col) - f)                       # omega = 0: no rate term
-        x_eq = ca.vertcat(theta, ca.DM.zeros(2), theta_s, ca.DM.zeros(3), *([xi] if self.velocity else []))
-        xdot_eq = ca.substitute(xdot, ca.vertcat(x, cmd), ca.vertcat(x_eq, c_eq))
-        y = ca.vertcat(theta, theta_s, *([xi] if self.velocity else []), v)
-        # theta_ddot = 0, omega_dot = 0, (xi_dot = 0 <=> c = 0), and the integral's fixed point:
-        # e = 0 when k_i > 0, otherwise v = 0.
-        has_i = ca.SX.sym("has_i")
-        res = ca.vertcat(xdot_eq[2:4], xdot_eq[7:10], *([c_eq] if self.velocity else []),
-                         has_i * e + (1 - has_i) * v)
-        self._eq = ca.Function("equilibrium", [y, g, q, col, mis, has_i], [res, ca.jacobian(res, y), c_eq])
+        fn = loop_functions(p, functions)
+        self.velocity, self.adaptive, self.nx, self.nz = fn.velocity, fn.adaptive, fn.nx, fn.nz
+        self._plant, self._free_p, self._mass_p, self._ctrl = fn.plant, fn.free, fn.mass, fn.ctrl
+        self._rate_ref, self._partials, self._alloc = fn.rate_ref, fn.partials, fn.alloc
+        self._model_tau, self._model_alloc, self._eq = fn.model_tau, fn.model_alloc, fn.equilibrium
 
     # ------------------------------------------------------------------
     def column_candidates(self, theta0: np.ndarray, tol: float = 1e-6) -> list[int]:
@@ -161,12 +65,13 @@ class ClosedLoopModel:
         chosen = select_column(F, self.p.string.f_min, 1e-9)
         cols = [chosen] if chosen is not None else []
         for i in range(3):
-            if i not in cols and np.allclose(F[:, i], F[:, chosen if chosen is not None else i],
-                                             rtol=tol, atol=tol * self.p.string.f_min):
+            if i not in cols and np.allclose(
+                F[:, i], F[:, chosen if chosen is not None else i], rtol=tol, atol=tol * self.p.string.f_min
+            ):
                 cols.append(i)
         return sorted(cols)
 
-    def rest_tensions(self, theta0: np.ndarray, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
+    def rest_tensions(self, theta0: np.ndarray, col: int, mis: Mismatch = NOMINAL) -> np.ndarray:
         """Column col of the allocation at rest at theta0, N: the tensions the plant of payload factor s
         needs, τ = s G(θ₀). The controller's model asks for G(θ₀) + D u, and its integral settles at the
         u that supplies the rest, u* = (s − 1) D⁻¹ G(θ₀) (s = 1: u* = 0). With an [envelope] the model is its
@@ -174,7 +79,9 @@ class ClosedLoopModel:
         z2 = np.zeros(2)
         pv = self.plant_vector(mis)
         # C2's model is the plant's follower: u* = 0
-        if mis.adapted or (mis.payload == 1.0 and mis.mass is None and mis.com_z is None and self.p.envelope is None):
+        if mis.adapted or (
+            mis.payload == 1.0 and mis.mass is None and mis.com_z is None and self.p.envelope is None
+        ):
             return np.array(self._model_alloc(theta0, z2, z2, pv))[:, col]
         g = np.array(self._model_tau(theta0, z2, z2, pv)).ravel()
         d = np.column_stack([np.array(self._model_tau(theta0, z2, e, pv)).ravel() - g for e in np.eye(2)])
@@ -191,10 +98,11 @@ class ClosedLoopModel:
         dpi = plant_base_parameters(self.p, mis) - self._pi_model if mis.adapted else np.zeros(9)
         return np.concatenate([v, dpi])
 
-    def rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch = Mismatch()) -> np.ndarray | None:
-        """Motor angles that hold the rest tensions of the plant ``mis`` at theta0 (eq. 1 inverted), or None when a
-        string cannot: its length λ − f/K_L lies outside the stroke window (limits.motor_angle_min to _max), or its
-        torque h f exceeds what its motor holds, K_t I_s. Gain-free: cached per (θ₀, column, plant)."""
+    def rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch = NOMINAL) -> np.ndarray | None:
+        """Motor angles that hold the rest tensions of the plant ``mis`` at theta0 (eq. 1 inverted), or
+        None when a string cannot: its length λ − f/K_L lies outside the stroke window
+        (limits.motor_angle_min to _max), or its torque h f exceeds what its motor holds, K_t I_s.
+        Gain-free: cached per (θ₀, column, plant)."""
         key = (tuple(np.round(theta0, 12)), col, mis)
         if key not in self._rest:
             self._rest[key] = self._rest_motor_angles(theta0, col, mis)
@@ -204,19 +112,23 @@ class ClosedLoopModel:
         p = self.p
         f = self.rest_tensions(theta0, col, mis)
         ls = np.array(self._lam(theta0)).ravel() - f / (p.string.stiffness * mis.stiffness)
-        if not np.all((ls > 0) & (ls < p.string.unwound_length)):     # also catches the huge tensions of a near-singular allocation
+        # also catches the huge tensions of a near-singular allocation
+        if not np.all((ls > 0) & (ls < p.string.unwound_length)):
             return None
         ts = motor_angles_for_lengths(p, ls)
         if np.any(ts < p.limits.motor_angle_min) or np.any(ts > p.limits.motor_angle_max):
             return None
         held = np.all(self.holding_torques(ts, f) <= p.motor.torque_constant * p.motor.max_current)
-        return ts if held else None    # else the motor cannot hold the string: it is back-driven at its current limit
+        # else the motor cannot hold the string: it is back-driven at its current limit
+        return ts if held else None
 
     def holding_torques(self, theta_s: np.ndarray, f: np.ndarray) -> np.ndarray:
         """N m: h(θ_s) f, the torque each motor holds its string with at rest (eq. 7 at ω̇ = 0)."""
         return np.array([float(self._h(t)) for t in theta_s]) * np.asarray(f)
 
-    def _rest_state(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _rest_state(
+        self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x*, u*, e*) with q = theta0 held: Newton on the rest conditions, from the motor angles
         that hold the nominal rest tensions (warm-started from the last solution nearby in the gains).
         With integral action e* = 0 (set exactly once converged: θ* = q) and u* = v* = k_i I*; without
@@ -226,13 +138,15 @@ class ClosedLoopModel:
         mvec = self.plant_vector(mis)
         ts = self.rest_motor_angles(theta0, col, mis)
         if ts is None:
-            raise NoEquilibrium(f"theta = {list(theta0)}, {mis}: the rest tensions lie outside the stroke window")
+            raise NoEquilibrium(
+                f"theta = {list(theta0)}, {mis}: the rest tensions lie outside the stroke window"
+            )
         y = np.concatenate([theta0, ts, *([np.zeros(3)] if self.velocity else []), np.zeros(2)])
-        if self.velocity:                                   # the drive's integral holds the load: K_t xi = h f
+        if self.velocity:  # the drive's integral holds the load: K_t xi = h f
             _, _, _, f, h = (np.array(a).ravel() for a in self._plant(self._x_of(y), np.zeros(3), mvec))
             y[5:8] = h * f / p.motor.torque_constant
         warm_key = (tuple(np.round(theta0, 12)), col, mis, gains.ki > 0)
-        y = self._warm.get(warm_key, y).copy()            # the last solution nearby in the gains
+        y = self._warm.get(warm_key, y).copy()  # the last solution nearby in the gains
         g = gains.vector()
         has_i = 1.0 if gains.ki > 0 else 0.0
         converged = False
@@ -248,10 +162,15 @@ class ClosedLoopModel:
         lim = p.limits
         # Newton may cross the fold of eq. 1 at θ_s = 0 onto the mirrored branch (h < 0: C4's force loop
         # then feeds back positively): outside the stroke window, not an operating point.
-        if not (np.all(np.isfinite(y)) and converged) or np.any(ts < lim.motor_angle_min * (1 - 1e-9)) \
-                or np.any(ts > lim.motor_angle_max * (1 + 1e-9)):
-            raise NoEquilibrium(f"theta = {list(theta0)}, {mis}: no equilibrium inside the stroke window "
-                                f"(motor angles {np.round(ts, 3).tolist()} rad)")
+        if (
+            not (np.all(np.isfinite(y)) and converged)
+            or np.any(ts < lim.motor_angle_min * (1 - 1e-9))
+            or np.any(ts > lim.motor_angle_max * (1 + 1e-9))
+        ):
+            raise NoEquilibrium(
+                f"theta = {list(theta0)}, {mis}: no equilibrium inside the stroke window (motor angles "
+                f"{np.round(ts, 3).tolist()} rad)"
+            )
         self._warm[warm_key] = y
         if gains.ki > 0:
             y = y.copy()
@@ -259,7 +178,9 @@ class ClosedLoopModel:
         e = theta0 - y[:2]
         return self._x_of(y), y[-2:] + gains.kp * e, e
 
-    def rest_load_torques(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
+    def rest_load_torques(
+        self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = NOMINAL
+    ) -> np.ndarray:
         """N m: h f, the string torque each motor holds at the equilibrium with q = theta0."""
         x = self.linear_plant(theta0, gains, col, mis)[0]
         _, _, _, f, h = (np.array(a).ravel() for a in self._plant(x, np.zeros(3), self.plant_vector(mis)))
@@ -278,16 +199,24 @@ class ClosedLoopModel:
         through k_ps in current mode (the motor's load current is a force error; in velocity mode
         c* = 0 and f = f_sel) and through k_p without integral action (e* = u*/k_p; with it e* = 0).
         A and B do not depend on the command (it enters xdot linearly): taken at c = 0."""
-        key = (tuple(np.round(theta0, 12)), col, mis, gains.ki > 0,
-               None if self.velocity else gains.kps, None if gains.ki > 0 else gains.kp)
+        key = (
+            tuple(np.round(theta0, 12)),
+            col,
+            mis,
+            gains.ki > 0,
+            None if self.velocity else gains.kps,
+            None if gains.ki > 0 else gains.kp,
+        )
         hit = self._cache.get(key)
         if hit is None:
-            x, v, e = self._rest_state(theta0, gains, col, replace(mis, drive=1.0))    # the rest does not see the drive's gain
+            # the rest does not see the drive's gain
+            x, v, e = self._rest_state(theta0, gains, col, replace(mis, drive=1.0))
             mvec = self.plant_vector(mis)
             _, A, B, _, _ = (np.array(a) for a in self._plant(x, np.zeros(3), mvec))
-            if mis.drive != 1.0:       # the drive's current (and so the motor's acceleration) at its equivalent gain
+            # the drive's current (and so the motor's acceleration) at its equivalent gain
+            if mis.drive != 1.0:
                 B[7:10] *= mis.drive
-                if self.velocity:      # I = k_pd (c - omega) + xi: the omega and xi columns of the omega_dot rows
+                if self.velocity:  # I = k_pd (c - omega) + xi: the omega and xi columns of the omega_dot rows
                     A[7:10, 7:13] *= mis.drive
             nx, nu = self.nx, 3
             aug = np.zeros((nx + nu, nx + nu))
@@ -295,7 +224,7 @@ class ClosedLoopModel:
             phi = scipy.linalg.expm(aug * self.dt)
             Fx, Fu, fx = (np.array(a) for a in self._partials(x, v, np.eye(3)[col], mvec))
             Ad, Bd = phi[:nx, :nx], phi[:nx, nx:]
-            W = np.array(self._rate_ref(x))                   # ∂ω_λ/∂θ̇ (at rest ω_λ depends on nothing else)
+            W = np.array(self._rate_ref(x))  # ∂ω_λ/∂θ̇ (at rest ω_λ depends on nothing else)
             hit = self._cache[key] = (x, v, e, Ad, Bd, Fx, Fu, fx, Bd @ (Fx - fx), Bd @ Fu, Bd @ W)
         return hit
 
@@ -303,16 +232,20 @@ class ClosedLoopModel:
         integral = (v - gains.kp * e) / gains.ki if gains.ki > 0 else np.zeros(2)
         return np.concatenate([integral, e, x[4:7]])
 
-    def matrix_casadi(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
+    def matrix_casadi(
+        self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = NOMINAL
+    ) -> np.ndarray:
         """M from CasADi's Jacobians of the controller step (the reference for matrix())."""
         x, v, e, Ad, Bd, *_ = self.linear_plant(theta0, gains, col, mis)
         z = self._state(gains, x, v, e)
         mvec = self.plant_vector(mis)
-        _, kx, kz, zx, zz, _ = (np.array(a) for a in self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], mvec))
+        _, kx, kz, zx, zz, _ = (
+            np.array(a) for a in self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], mvec)
+        )
         keep = self._kept(gains)
         return np.block([[Ad + Bd @ kx, Bd @ kz], [zx, zz]])[np.ix_(keep, keep)]
 
-    def matrix(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
+    def matrix(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = NOMINAL) -> np.ndarray:
         """M of the one-period closed-loop map at the equilibrium with q = theta0 (matrices() of one case)."""
         return self.matrices([(theta0, col, mis)], gains)[0]
 
@@ -329,23 +262,25 @@ class ClosedLoopModel:
         M[:, :nx, :nx] = Ad + kps * BdF
         M[:, :nx, 0:2] -= (kps * (kp + ki * dt / 2)) * BdFu
         M[:, :nx, 2:4] -= (kps * kd) * BdFu
-        M[:, :nx, 2:4] += kw * BdW                            # C4's rate reference ω_λ = −J_Λ θ̇ / h
+        M[:, :nx, 2:4] += kw * BdW  # C4's rate reference ω_λ = −J_Λ θ̇ / h
         M[:, :nx, 4:7] -= (kw / dt) * Bd
         # B_d K_z: the integral and the previous error through u, the previous motor angles through ω̂.
-        M[:, :nx, nx:nx + 2] = (kps * ki) * BdFu
-        M[:, :nx, nx + 2:nx + 4] = (kps * ki * dt / 2) * BdFu
-        M[:, :nx, nx + 4:nx + 7] = (kw / dt) * Bd
+        M[:, :nx, nx : nx + 2] = (kps * ki) * BdFu
+        M[:, :nx, nx + 2 : nx + 4] = (kps * ki * dt / 2) * BdFu
+        M[:, :nx, nx + 4 : nx + 7] = (kw / dt) * Bd
         # z-rows: I⁺ = I + dt (e + e₋₁)/2, e₋₁⁺ = e = q − θ, θ_s,₋₁⁺ = θ_s.
         eye2 = np.eye(2)
-        M[:, nx:nx + 2, 0:2] = -dt / 2 * eye2
-        M[:, nx:nx + 2, nx:nx + 2] = eye2
-        M[:, nx:nx + 2, nx + 2:nx + 4] = dt / 2 * eye2
-        M[:, nx + 2:nx + 4, 0:2] = -eye2
-        M[:, nx + 4:nx + 7, 4:7] = np.eye(3)
+        M[:, nx : nx + 2, 0:2] = -dt / 2 * eye2
+        M[:, nx : nx + 2, nx : nx + 2] = eye2
+        M[:, nx : nx + 2, nx + 2 : nx + 4] = dt / 2 * eye2
+        M[:, nx + 2 : nx + 4, 0:2] = -eye2
+        M[:, nx + 4 : nx + 7, 4:7] = np.eye(3)
         keep = self._kept(gains)
         return M[:, keep][:, :, keep]
 
-    def command_rows(self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = Mismatch()) -> np.ndarray:
+    def command_rows(
+        self, theta0: np.ndarray, gains: GainSet, col: int, mis: Mismatch = NOMINAL
+    ) -> np.ndarray:
         """K with c = K X (the linearised C4 command in the coordinates of matrix())."""
         x, v, e, Ad, Bd, *_ = self.linear_plant(theta0, gains, col, mis)
         z = self._state(gains, x, v, e)
@@ -354,8 +289,15 @@ class ClosedLoopModel:
         K = np.hstack([kx, kz])
         return K[:, self._kept(gains)]
 
-    def transient(self, theta0: np.ndarray, gains: GainSet, col: int, offset: np.ndarray, steps: int,
-                  limit: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def transient(
+        self,
+        theta0: np.ndarray,
+        gains: GainSet,
+        col: int,
+        offset: np.ndarray,
+        steps: int,
+        limit: float | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(commands c_k, steps x 3; joint deviations θ_k − θ₀, steps x 2) of the linearised loop
         released from rest at θ₀ + offset with q = θ₀ (the joint displaced, strings at their rest
         lengths). With ``limit`` the plant receives each command clamped to ±limit (the current
@@ -366,13 +308,15 @@ class ClosedLoopModel:
         X = np.zeros(M.shape[0])
         X[0:2] = offset
         if gains.ki > 0:
-            X[self.nx + 2:self.nx + 4] = -offset          # e₋₁ = q − θ
+            X[self.nx + 2 : self.nx + 4] = -offset  # e₋₁ = q − θ
         if limit is not None:
             x, v, e, _, Bd, *_ = self.linear_plant(theta0, gains, col, Mismatch())
             z = self._state(gains, x, v, e)
-            c_star = np.array(self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], self.plant_vector(Mismatch()))[0]).ravel()
+            c_star = np.array(
+                self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], self.plant_vector(Mismatch()))[0]
+            ).ravel()
             B = np.zeros((M.shape[0], 3))
-            B[:self.nx] = Bd
+            B[: self.nx] = Bd
         out, dev = np.empty((steps, 3)), np.empty((steps, 2))
         for k in range(steps):
             c = K @ X
@@ -390,11 +334,13 @@ class ClosedLoopModel:
         keep += [self.nx + 4 + i for i in range(3)] if gains.kw != 0 else []
         return keep
 
-    def spectral_radius(self, theta0: np.ndarray, gains: GainSet, mis: Mismatch = Mismatch()) -> float:
+    def spectral_radius(self, theta0: np.ndarray, gains: GainSet, mis: Mismatch = NOMINAL) -> float:
         """The largest eigenvalue modulus of M over the columns the selection can take at theta0."""
         cases = [(theta0, col, mis) for col in self.column_candidates(theta0)]
         return float(np.max(np.abs(np.linalg.eigvals(self.matrices(cases, gains)))))
 
-    def feasible(self, theta0: np.ndarray, mis: Mismatch = Mismatch()) -> bool:
+    def feasible(self, theta0: np.ndarray, mis: Mismatch = NOMINAL) -> bool:
         """Every candidate column's rest tensions can be held inside the stroke window at theta0."""
-        return all(self.rest_motor_angles(theta0, col, mis) is not None for col in self.column_candidates(theta0))
+        return all(
+            self.rest_motor_angles(theta0, col, mis) is not None for col in self.column_candidates(theta0)
+        )

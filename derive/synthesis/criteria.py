@@ -1,6 +1,6 @@
-"""The synthesis's criteria (derive/synthesis/tuning.py's docstring states them): the fixed choices, C1's gains from
-a pole, the current-mode rate gain, the drive's capability and the command-noise bound, and the evaluator of a
-candidate's robust spectral radius over the grid and the plants the gains must hold."""
+"""The synthesis's criteria (derive/synthesis/tuning.py's docstring states them): the fixed choices, C1's
+gains from a pole, the current-mode rate gain, the drive's capability and the command-noise bound, and the
+evaluator of a candidate's robust spectral radius over the grid and the plants the gains must hold."""
 
 from __future__ import annotations
 
@@ -18,33 +18,40 @@ from .closed_loop import ClosedLoopModel, GainSet, Mismatch
 class SynthesisConfig:
     """The synthesis's fixed choices (see the module docstring)."""
 
-    grid_half_width: float = 0.2          # rad: the joint grid spans [-w, w]^2 ...
-    grid_points: int = 5                  # ... with this many points per axis
-    mismatch: float = 0.2                 # ±20 % K_L and payload
-    force_noise: float = 5e-3             # N, std (the joint angle's: the file's sensors.angle_noise)
+    grid_half_width: float = 0.2  # rad: the joint grid spans [-w, w]^2 ...
+    grid_points: int = 5  # ... with this many points per axis
+    mismatch: float = 0.2  # ±20 % K_L and payload
+    force_noise: float = 5e-3  # N, std (the joint angle's: the file's sensors.angle_noise)
     current_noise_fraction: float = 0.25  # of I_s (current mode)
-    transient_offset: float = 0.005       # rad on each axis: the large-signal release (criterion 4)
-    transient_steps: int = 1000           # periods simulated
-    transient_bound: float = 2.0          # current mode: |θ − θ₀| stays within this x the offset
-    windup_ratio: float = 0.5             # windup omega / tracking omega
-    motor_damping: float = 0.7            # zeta_m of the current-mode rate term
-    c1_damping: float = 1.0               # zeta of C1's pole pair, (s + ω)(s² + 2ζωs + ω²): 1 = the triple pole
-    omega_range: tuple[float, float] = (3.0, 300.0)   # rad/s, C1's triple pole
-    coarse_steps: int = 13                # per axis of the coarse grid (log-spaced)
-    fine_steps: int = 7                   # per axis of the fine grid around the best
-    noise_margin: float = 1.0             # x the noise bound a candidate's command noise may reach (criterion 3) ...
-    relaxed_noise_margin: float = 10.0    # ... and in the second tier, when nothing holds within the bound itself
+    transient_offset: float = 0.005  # rad on each axis: the large-signal release (criterion 4)
+    transient_steps: int = 1000  # periods simulated
+    transient_bound: float = 2.0  # current mode: |θ − θ₀| stays within this x the offset
+    windup_ratio: float = 0.5  # windup omega / tracking omega
+    motor_damping: float = 0.7  # zeta_m of the current-mode rate term
+    c1_damping: float = 1.0  # zeta of C1's pole pair, (s + ω)(s² + 2ζωs + ω²): 1 = the triple pole
+    omega_range: tuple[float, float] = (3.0, 300.0)  # rad/s, C1's triple pole
+    coarse_steps: int = 13  # per axis of the coarse grid (log-spaced)
+    fine_steps: int = 7  # per axis of the fine grid around the best
+    noise_margin: float = 1.0  # x the noise bound a candidate's command noise may reach (criterion 3) ...
+    relaxed_noise_margin: float = (
+        10.0  # ... and in the second tier, when nothing holds within the bound itself
+    )
 
     def mismatches(self, p: Params | None = None) -> list[Mismatch]:
         """The plants the gains must hold: the nominal and the corners of ±mismatch K_L x payload, or, with
         an [envelope], every corner of its stiffness_scale x mass x com_z."""
         if p is not None and p.envelope is not None:
             env = p.envelope
-            if p.control.adapt:         # C2 at each plant's own follower: the estimate converged to it
-                return [Mismatch(adapted=True)] + [Mismatch(k, mass=m, com_z=c, adapted=True) for k in env.stiffness_scale
-                                                   for m in env.mass for c in env.com_z]
-            return [Mismatch()] + [Mismatch(k, mass=m, com_z=c) for k in env.stiffness_scale for m in env.mass
-                                   for c in env.com_z]
+            if p.control.adapt:  # C2 at each plant's own follower: the estimate converged to it
+                return [Mismatch(adapted=True)] + [
+                    Mismatch(k, mass=m, com_z=c, adapted=True)
+                    for k in env.stiffness_scale
+                    for m in env.mass
+                    for c in env.com_z
+                ]
+            return [Mismatch()] + [
+                Mismatch(k, mass=m, com_z=c) for k in env.stiffness_scale for m in env.mass for c in env.com_z
+            ]
         d = self.mismatch
         return [Mismatch()] + [Mismatch(1 + a, 1 + b) for a in (-d, d) for b in (-d, d)]
 
@@ -77,7 +84,9 @@ class Evaluator:
     def __init__(self, model: ClosedLoopModel, points: list[np.ndarray], cfg: SynthesisConfig) -> None:
         self.model, self.points, self.cfg = model, points, cfg
         self.mismatches = cfg.mismatches(model.p)
-        self.feasible = {(i, m): model.feasible(th, m) for i, th in enumerate(points) for m in self.mismatches}
+        self.feasible = {
+            (i, m): model.feasible(th, m) for i, th in enumerate(points) for m in self.mismatches
+        }
         self._cases: dict[float, list[tuple]] = {}
 
     def radius(self, g: GainSet) -> float:
@@ -86,11 +95,16 @@ class Evaluator:
 
     def cases(self, drive: float = 1.0) -> list[tuple]:
         """(θ, column, mismatch) of every matrix the radius takes: the feasible grid points, their columns;
-        ``drive``: every mismatch with the drive at that gain. Listed once per drive gain (every candidate's)."""
+        ``drive``: every mismatch with the drive at that gain. Listed once per drive gain (every candidate's).
+        """
         if drive not in self._cases:
-            self._cases[drive] = [(th, col, m if drive == 1.0 else replace(m, drive=drive))
-                                  for i, th in enumerate(self.points) for m in self.mismatches if self.feasible[(i, m)]
-                                  for col in self.model.column_candidates(th)]
+            self._cases[drive] = [
+                (th, col, m if drive == 1.0 else replace(m, drive=drive))
+                for i, th in enumerate(self.points)
+                for m in self.mismatches
+                if self.feasible[(i, m)]
+                for col in self.model.column_candidates(th)
+            ]
         return self._cases[drive]
 
     def transient_ok(self, g: GainSet) -> bool:
@@ -113,11 +127,13 @@ class Evaluator:
         return True
 
     def noise_ok(self, g: GainSet) -> bool:
-        return command_noise(self.model, self.points, g, self.cfg) <= self.cfg.noise_margin * noise_limit(self.model.p, self.cfg)
+        return command_noise(self.model, self.points, g, self.cfg) <= self.cfg.noise_margin * noise_limit(
+            self.model.p, self.cfg
+        )
 
     def saturated_radius(self, windup: GainSet, tracking: GainSet) -> tuple[float, float]:
-        """(N, the robust spectral radius of both sets with the drive at N): N = drive_noise_gain of the tracking
-        set (the noisier), the drive's equivalent gain when its command noise reaches its limits."""
+        """(N, the robust spectral radius of both sets with the drive at N): N = drive_noise_gain of the
+        tracking set (the noisier), the drive's equivalent gain when its command noise reaches its limits."""
         n = drive_noise_gain(self.model, self.points, tracking, self.cfg)
         mats = np.concatenate([self.model.matrices(self.cases(n), g) for g in (windup, tracking)])
         return n, float(np.max(np.abs(np.linalg.eigvals(mats))))
@@ -140,7 +156,9 @@ def noise_limit(p: Params, cfg: SynthesisConfig) -> float:
     return cfg.current_noise_fraction * mo.max_current
 
 
-def command_noise(model: ClosedLoopModel, points: list[np.ndarray], g: GainSet, cfg: SynthesisConfig) -> float:
+def command_noise(
+    model: ClosedLoopModel, points: list[np.ndarray], g: GainSet, cfg: SynthesisConfig
+) -> float:
     """Std of the motor command from the sensor noise, worst grid point (independent sources)."""
     d_theta = max(command_sensitivity(model, th, g)[0] for th in points)
     return math.hypot(d_theta * model.p.sensors.angle_noise, g.kps * cfg.force_noise)
@@ -160,25 +178,34 @@ def command_sensitivity(model: ClosedLoopModel, theta0: np.ndarray, gains: GainS
 
 
 def motor_load_torque(model: ClosedLoopModel, points: list[np.ndarray], g: GainSet) -> float:
-    """N m: the largest string torque h f a motor holds at rest over the grid (nominal plant, every candidate column)."""
-    return max((float(np.max(np.abs(model.rest_load_torques(th, g, col)))) for th in points
-                for col in model.column_candidates(th)), default=0.0)
+    """N m: the largest string torque h f a motor holds at rest over the grid (nominal plant, every candidate
+    column)."""
+    return max(
+        (
+            float(np.max(np.abs(model.rest_load_torques(th, g, col))))
+            for th in points
+            for col in model.column_candidates(th)
+        ),
+        default=0.0,
+    )
 
 
-def drive_noise_gain(model: ClosedLoopModel, points: list[np.ndarray], g: GainSet, cfg: SynthesisConfig) -> float:
+def drive_noise_gain(
+    model: ClosedLoopModel, points: list[np.ndarray], g: GainSet, cfg: SynthesisConfig
+) -> float:
     """N: the drive's equivalent gain when the motor-command noise drives it into its limits (the random-input
-    describing function of a saturation, Gelb & Vander Velde 1968, ch. 2). The motor's acceleration demand
-    a = (K_t I − h f)/J is Gaussian about the rest point with std σ_a = K_t σ_I / J, σ_I the current demand's:
-    k_pd σ_c through the drive's PI in velocity mode, σ_c in current mode (σ_c = command_noise); its limits are
-    the current's, (±K_t I_s − h f)/J with h f the largest load torque at rest, and ±α_s. A small signal through
-    a saturation at [a_lo, a_hi] with such noise sees the gain
-    N = ½ [erf(a_hi / (√2 σ_a)) + erf(−a_lo / (√2 σ_a))]: the drive then acts as if its current gain were N times
-    its own (1: the noise never reaches a limit). Two simplifications against the harness's drive: it freezes
-    its integral while the current saturates (here ξ̇ keeps its full rate), and its α_s clamp acts on the net
-    acceleration (here only the drive's share, K_t I / J, is scaled)."""
+    describing function of a saturation, Gelb & Vander Velde 1968, ch. 2). The motor's acceleration demand a =
+    (K_t I − h f)/J is Gaussian about the rest point with std σ_a = K_t σ_I / J, σ_I the current demand's:
+    k_pd σ_c through the drive's PI in velocity mode, σ_c in current mode (σ_c = command_noise); its limits
+    are the current's, (±K_t I_s − h f)/J with h f the largest load torque at rest, and ±α_s. A small signal
+    through a saturation at [a_lo, a_hi] with such noise sees the gain N = ½ [erf(a_hi / (√2 σ_a)) + erf(−a_lo
+    / (√2 σ_a))]: the drive then acts as if its current gain were N times its own (1: the noise never reaches
+    a limit). Two simplifications against the harness's drive: it freezes its integral while the current
+    saturates (here ξ̇ keeps its full rate), and its α_s clamp acts on the net acceleration (here only the
+    drive's share, K_t I / J, is scaled)."""
     p, mo = model.p, model.p.motor
     sigma_c = command_noise(model, points, g, cfg)
-    k_pd = drive_gains(p)[0] if p.control.output == "velocity" else 1.0     # A per command unit
+    k_pd = drive_gains(p)[0] if p.control.output == "velocity" else 1.0  # A per command unit
     sigma_a = mo.torque_constant * k_pd * sigma_c / mo.inertia
     load = motor_load_torque(model, points, g)
     a_hi = min(mo.max_acceleration, (mo.torque_constant * mo.max_current - load) / mo.inertia)

@@ -41,14 +41,17 @@ class Mismatch:
     payload: float = 1.0
     mass: float | None = None
     com_z: float | None = None
-    adapted: bool = False       # C2's model is this plant's follower (control.adapt: the estimate converged to it)
-    drive: float = 1.0          # the drive's equivalent gain under command noise (criteria.drive_noise_gain; 1: unsaturated)
+    adapted: bool = False  # C2's model is this plant's follower (control.adapt: the estimate converged to it)
+    drive: float = (
+        1.0  # the drive's equivalent gain under command noise (criteria.drive_noise_gain; 1: unsaturated)
+    )
 
 
 def plant_vector(nominal: np.ndarray, mis: Mismatch) -> np.ndarray:
     """PLANT_PARAMETERS (derive.functions.plant) of the plant ``mis`` from the file's ``nominal`` vector: K_L
     scaled; the follower's mass and inertia scaled by the payload factor (D, C, G scale with them), or, at an
-    [envelope] corner, its mass set with the inertia scaled alike (a payload of the same shape) and com_z set."""
+    [envelope] corner, its mass set with the inertia scaled alike (a payload of the same shape) and com_z set.
+    """
     v = np.array(nominal, float)
     v[0] *= mis.stiffness
     scale = mis.payload if mis.mass is None else mis.mass / v[3]
@@ -64,5 +67,6 @@ def plant_base_parameters(p: Params, mis: Mismatch) -> np.ndarray:
     and inertia scaled by the payload factor, or at an [envelope] corner its mass (inertia scaled alike) and
     com_z set."""
     from ..model.regressor import payload_base_parameters
+
     mass = p.follower.mass * mis.payload if mis.mass is None else mis.mass
     return payload_base_parameters(p, mass, mis.com_z)

@@ -39,9 +39,15 @@ def pinned_text(p: Params) -> str:
     for key in ("kps", "kw", "windup", "tracking", "gains"):
         control.pop(key, None)
     kps, windup, tracking, kw = c.resolved_gains()
-    control.update({"gains": "manual", "kps": kps, "kw": kw,
-                    "windup": {"kp": windup.kp, "ki": windup.ki, "kd": windup.kd},
-                    "tracking": {"kp": tracking.kp, "ki": tracking.ki, "kd": tracking.kd}})
+    control.update(
+        {
+            "gains": "manual",
+            "kps": kps,
+            "kw": kw,
+            "windup": {"kp": windup.kp, "ki": windup.ki, "kd": windup.kd},
+            "tracking": {"kp": tracking.kp, "ki": tracking.ki, "kd": tracking.kd},
+        }
+    )
     head = [
         f"# {p.source}: gains synthesized by `python -m derive tune` (derive/synthesis/tuning.py), pinned.",
         f"# {verdict(cert)}",
@@ -50,5 +56,5 @@ def pinned_text(p: Params) -> str:
         f"{cert['command_noise']['unit']} (limit {cert['command_noise']['limit']}).",
     ]
     text = "\n".join(head) + "\n" + dump_params(doc)
-    parse(tomllib.loads(text), "tuned copy")            # what is written loads
+    parse(tomllib.loads(text), "tuned copy")  # what is written loads
     return text

@@ -54,7 +54,7 @@ def _exclusive(lock: Path) -> Iterator[None]:
     """Hold an advisory lock on ``lock`` (POSIX flock; none where fcntl is missing): one synthesis per key."""
     try:
         import fcntl
-    except ImportError:                                    # not POSIX: concurrent searches only cost time
+    except ImportError:  # not POSIX: concurrent searches only cost time
         yield
         return
     lock.parent.mkdir(parents=True, exist_ok=True)
@@ -70,8 +70,12 @@ def _write(path: Path, doc: dict) -> None:
     write_text_atomic(path, json.dumps(doc, indent=1))
 
 
-def resolve(p: Params, functions: Mapping[str, ca.Function] | None = None, cache: Path | None = CACHE,
-            progress: Callable[[], None] | None = None) -> Params:
+def resolve(
+    p: Params,
+    functions: Mapping[str, ca.Function] | None = None,
+    cache: Path | None = CACHE,
+    progress: Callable[[], None] | None = None,
+) -> Params:
     """p with every gain a number: unchanged for ``gains = "manual"``; for ``"auto"`` the
     gains of derive.synthesis.tuning.synthesize (functions: the model's CasADi functions by
     name; built from p when None). Raises SynthesisError when no gain set holds the loop."""
@@ -100,11 +104,15 @@ def _with_entry(p: Params, d: dict) -> Params:
     return with_gains(p, d["kps"], d["kw"], Gains(**d["windup"]), Gains(**d["tracking"]))
 
 
-def _synthesize(p: Params, functions: Mapping[str, ca.Function] | None, progress: Callable[[], None] | None) -> dict:
+def _synthesize(
+    p: Params, functions: Mapping[str, ca.Function] | None, progress: Callable[[], None] | None
+) -> dict:
     """The search (derive.synthesis.tuning) as a cache entry; SynthesisError when nothing holds."""
     from .tuning import NoOperatingPoint, synthesize
+
     if functions is None:
         from ..functions import build_functions
+
         functions = {s.name: s.function for s in build_functions(p)}
     try:
         auto = synthesize(p, functions, progress=progress)
@@ -112,10 +120,20 @@ def _synthesize(p: Params, functions: Mapping[str, ca.Function] | None, progress
         raise SynthesisError(p.source or p.name, None, str(err)) from None
     if not auto.robust_radius < 1:
         raise SynthesisError(p.source or p.name, auto)
-    return {"kps": auto.kps, "kw": auto.kw, "windup": vars(auto.windup), "tracking": vars(auto.tracking),
-            "omega": auto.omega, "robust_radius": auto.robust_radius, "searched": auto.searched,
-            "windup_ratio": auto.windup_ratio, "motor_damping": auto.motor_damping, "c1_damping": auto.c1_damping,
-            "noise_margin": auto.noise_margin, "drive_noise_gain": auto.drive_noise_gain}
+    return {
+        "kps": auto.kps,
+        "kw": auto.kw,
+        "windup": vars(auto.windup),
+        "tracking": vars(auto.tracking),
+        "omega": auto.omega,
+        "robust_radius": auto.robust_radius,
+        "searched": auto.searched,
+        "windup_ratio": auto.windup_ratio,
+        "motor_damping": auto.motor_damping,
+        "c1_damping": auto.c1_damping,
+        "noise_margin": auto.noise_margin,
+        "drive_noise_gain": auto.drive_noise_gain,
+    }
 
 
 class SynthesisError(RuntimeError):
@@ -123,8 +141,10 @@ class SynthesisError(RuntimeError):
 
     def __init__(self, source: str, auto: AutoGains | None, reason: str = "") -> None:
         self.auto = auto
-        self.reason = reason or (auto.limit if auto is not None else "")   # the part in parentheses: of the file's content
-        super().__init__(f"{source}: control.gains = \"auto\": no stable gain set found ({self.reason})")
+        self.reason = reason or (
+            auto.limit if auto is not None else ""
+        )  # the part in parentheses: of the file's content
+        super().__init__(f'{source}: control.gains = "auto": no stable gain set found ({self.reason})')
 
     def __reduce__(self) -> tuple:
         """Picklable as its message (a worker process's refusal reaches the parent as this error)."""
@@ -135,5 +155,7 @@ def _synthesis_error_from_message(message: str) -> SynthesisError:
     err = SynthesisError.__new__(SynthesisError)
     RuntimeError.__init__(err, message)
     err.auto = None
-    err.reason = message.split("no stable gain set found (", 1)[-1].removesuffix(")")   # only the message's own
+    err.reason = message.split("no stable gain set found (", 1)[-1].removesuffix(
+        ")"
+    )  # only the message's own
     return err

@@ -3,19 +3,18 @@
 Criteria (the design, stated once; the certificate reports the result):
 
 1. Structure. C1's gains place the ideal torque-controlled joint's poles, θ̈ = u (what C2
-   makes of the joint when C3 and C4 deliver the torque), at a triple real pole −ω:
-   s³ + k_d s² + k_p s + k_i = (s + ω)³, so k_d = 3ω, k_p = 3ω², k_i = ω³. The windup set
-   uses ω/2 (gentler while the joint finds its first zero crossing); when no set holds, the search
-   is repeated with the windup pole at 0.7 ω and ω (WINDUP_RATIOS). In current mode C4's
-   motor-rate term damps the motor on its string, about the rate the joint's motion asks for
-   (ω_λ = −J_Λ θ̇ / h): k_ω = 2 ζ_m sqrt(k J) / K_t with ζ_m = 0.7 and k = K_L h (K_t k_ps + h)
-   the stiffness the motor sees (h at f_min). Fallback, only when none of these holds (so a design
-   that holds keeps its gains): C1's poles at (s + ω)(s² + 2ζωs + ω²), k_d = (1+2ζ)ω, k_p = (1+2ζ)ω²,
-   k_i = ω³, with ζ in FALLBACK_C1_DAMPING (ζ = 1 is the triple pole), and in current mode ζ_m in
-   FALLBACK_MOTOR_DAMPING, windup set = tracking set; each configuration in turn searched as below, the
-   first that holds gives the gains (as the windup ratios do). The k_ω reported (control.kw, the bundle's TSA_KW) is the one of the ζ_m evaluated.
-   A design still refused is told its binding constraint (refusal.py): the noise bound when gain sets
-   beyond it hold the loop, the large-signal rule, or the joint itself.
+   makes of the joint when C3 and C4 deliver the torque), at a triple real pole −ω: s³ + k_d s² + k_p s + k_i
+   = (s + ω)³, so k_d = 3ω, k_p = 3ω², k_i = ω³. The windup set uses ω/2 (gentler while the joint finds its
+   first zero crossing); when no set holds, the search is repeated with the windup pole at 0.7 ω and ω
+   (WINDUP_RATIOS). In current mode C4's motor-rate term damps the motor on its string, about the rate the
+   joint's motion asks for (ω_λ = −J_Λ θ̇ / h): k_ω = 2 ζ_m sqrt(k J) / K_t with ζ_m = 0.7 and k = K_L h (K_t
+   k_ps + h) the stiffness the motor sees (h at f_min). Fallback, only when none of these holds (so a design
+   that holds keeps its gains): C1's poles at (s + ω)(s² + 2ζωs + ω²), k_d = (1+2ζ)ω, k_p = (1+2ζ)ω², k_i =
+   ω³, with ζ in FALLBACK_C1_DAMPING (ζ = 1 is the triple pole), and in current mode ζ_m in
+   FALLBACK_MOTOR_DAMPING, windup set = tracking set; each configuration in turn searched as below, the first
+   that holds gives the gains (as the windup ratios do). The k_ω reported (control.kw, the bundle's TSA_KW) is
+   the one of the ζ_m evaluated. A design still refused is told its binding constraint (refusal.py): the noise
+   bound when gain sets beyond it hold the loop, the large-signal rule, or the joint itself.
 2. Robustness. For each candidate (k_ps, ω) the closed loop's discrete linearisation
    (closed_loop.py) is evaluated at every point of the joint grid (|θᵢ| ≤ reach(), the joint's own
    range up to 0.2 rad), for both gain sets, for the nominal plant and the four corners of ±20 % K_L
@@ -64,8 +63,14 @@ import numpy as np
 
 from ..params import Gains, Params
 from .closed_loop import ClosedLoopModel, GainSet, Mismatch
-from .criteria import (Evaluator, SynthesisConfig, command_noise, drive_capability, gain_sets, noise_limit,  # noqa: F401
-                       pid_from_pole, rate_gain, wound_transmission)
+from .criteria import (
+    Evaluator,
+    SynthesisConfig,
+    gain_sets,
+    noise_limit,  # noqa: F401
+    rate_gain,
+    wound_transmission,
+)
 from .refusal import beyond_noise, binding, no_operating_point, refusal, small_signal  # noqa: F401
 
 
@@ -81,10 +86,10 @@ class AutoGains:
     limit: str = ""
     trials: tuple = field(default=(), repr=False)
     windup_ratio: float = 0.5
-    motor_damping: float = 0.7      # ζ_m of k_ω (current mode)
-    c1_damping: float = 1.0         # ζ of C1's pole pair (1: the triple pole)
-    noise_margin: float = 1.0       # the tier of criterion 3 that admitted the gains (x the noise bound)
-    drive_noise_gain: float = 1.0   # N of that tier's check (criteria.drive_noise_gain; 1 in the first tier)
+    motor_damping: float = 0.7  # ζ_m of k_ω (current mode)
+    c1_damping: float = 1.0  # ζ of C1's pole pair (1: the triple pole)
+    noise_margin: float = 1.0  # the tier of criterion 3 that admitted the gains (x the noise bound)
+    drive_noise_gain: float = 1.0  # N of that tier's check (criteria.drive_noise_gain; 1 in the first tier)
 
 
 def kps_range(p: Params) -> tuple[float, float]:
@@ -106,7 +111,11 @@ def reach(model: ClosedLoopModel, cfg: SynthesisConfig) -> float:
     plants = cfg.mismatches(model.p) if model.p.envelope is not None else [Mismatch()]
 
     def ok(w: float) -> bool:
-        return all(model.feasible(np.array(th), m) for th in ((w, 0.0), (-w, 0.0), (0.0, w), (0.0, -w)) for m in plants)
+        return all(
+            model.feasible(np.array(th), m)
+            for th in ((w, 0.0), (-w, 0.0), (0.0, w), (0.0, -w))
+            for m in plants
+        )
 
     if ok(cfg.grid_half_width):
         return cfg.grid_half_width
@@ -131,8 +140,12 @@ def _on_subgrid(v: float, w: float, cfg: SynthesisConfig) -> bool:
     return k % 2 == 0
 
 
-def synthesize(p: Params, functions: Mapping[str, ca.Function], cfg: SynthesisConfig = SynthesisConfig(),
-               progress: Callable[[], None] | None = None) -> AutoGains:
+def synthesize(
+    p: Params,
+    functions: Mapping[str, ca.Function],
+    cfg: SynthesisConfig = SynthesisConfig(),
+    progress: Callable[[], None] | None = None,
+) -> AutoGains:
     """The gains of the module docstring's criteria for parameter file p. When no gain set holds with
     the windup set at cfg.windup_ratio x ω, the search is repeated with the larger ratios of
     WINDUP_RATIOS (a heavy or top-heavy follower needs a windup pole fast enough for its gravity
@@ -146,7 +159,10 @@ def synthesize(p: Params, functions: Mapping[str, ca.Function], cfg: SynthesisCo
         raise NoOperatingPoint(no_operating_point(model, cfg))
     best: AutoGains | None = None
     trials: list = []
-    ratios = [replace(cfg, windup_ratio=r) for r in (cfg.windup_ratio, *[r for r in WINDUP_RATIOS if r > cfg.windup_ratio])]
+    ratios = [
+        replace(cfg, windup_ratio=r)
+        for r in (cfg.windup_ratio, *[r for r in WINDUP_RATIOS if r > cfg.windup_ratio])
+    ]
     configs = ratios + fallback_configs(p, cfg)
     for c in configs:
         auto = _search(p, model, points, c, progress)
@@ -156,7 +172,7 @@ def synthesize(p: Params, functions: Mapping[str, ca.Function], cfg: SynthesisCo
         if auto.robust_radius < 1:
             return auto
     saturated = None
-    for c in configs:                       # the second tier of criterion 3 (the drive saturating on noise), in the same order
+    for c in configs:  # the second tier of criterion 3 (the drive saturating on noise), in the same order
         found = _search(p, model, points, replace(c, noise_margin=cfg.relaxed_noise_margin), progress).trials
         second, failed = _second_tier(p, model, points, found, cfg)
         if second is not None:
@@ -164,21 +180,39 @@ def synthesize(p: Params, functions: Mapping[str, ca.Function], cfg: SynthesisCo
         saturated = saturated or failed
     w = reach(model, cfg)
     coarse = [th for th in points if all(_on_subgrid(v, w, cfg) for v in th)]
-    assert best is not None                 # configs is never empty
-    return replace(best, limit=refusal(p, best, cfg, binding(model, points, best, cfg),
-                                       small_signal(model, points, trials, cfg), trials,
-                                       beyond_noise(model, points, coarse, trials, cfg), saturated))
+    assert best is not None  # configs is never empty
+    return replace(
+        best,
+        limit=refusal(
+            p,
+            best,
+            cfg,
+            binding(model, points, best, cfg),
+            small_signal(model, points, trials, cfg),
+            trials,
+            beyond_noise(model, points, coarse, trials, cfg),
+            saturated,
+        ),
+    )
 
 
-def _second_tier(p: Params, model: ClosedLoopModel, points: list[np.ndarray], trials: Sequence, cfg: SynthesisConfig,
-                 n: int = 16) -> tuple[AutoGains | None, tuple | None]:
+def _second_tier(
+    p: Params,
+    model: ClosedLoopModel,
+    points: list[np.ndarray],
+    trials: Sequence,
+    cfg: SynthesisConfig,
+    n: int = 16,
+) -> tuple[AutoGains | None, tuple | None]:
     """(the gains, None), or (None, the least-radius candidate's (AutoGains, N, radius at N)) when none holds:
     the second tier's candidates stable in the small (robust radius < 1, within the large-signal rule), in
     ascending radius, up to n of them evenly spread, checked on the whole grid and with the drive at its
     noise-equivalent gain N (criteria.drive_noise_gain); the first that holds both gives the gains."""
     ranked = sorted((t for t in trials if t[2] < 1), key=lambda t: (t[2], t[0]))
     first = None
-    ev = Evaluator(model, points, replace(cfg, noise_margin=cfg.relaxed_noise_margin))   # of the grid, not the candidate
+    ev = Evaluator(
+        model, points, replace(cfg, noise_margin=cfg.relaxed_noise_margin)
+    )  # of the grid, not the candidate
     for k in sorted({round(i) for i in np.linspace(0, len(ranked) - 1, min(n, len(ranked)))}):
         t = ranked[k]
         c = replace(ev.cfg, windup_ratio=t[4], motor_damping=t[5], c1_damping=t[6])
@@ -188,9 +222,22 @@ def _second_tier(p: Params, model: ClosedLoopModel, points: list[np.ndarray], tr
         if not r < 1:
             continue
         n_drive, r_n = ev.saturated_radius(windup, tracking)
-        auto = AutoGains(kps, round(rate_gain(p, kps, c.motor_damping), 9), Gains(windup.kp, windup.ki, windup.kd),
-                         Gains(tracking.kp, tracking.ki, tracking.kd), omega, r, len(trials), "", (), c.windup_ratio,
-                         c.motor_damping, c.c1_damping, c.noise_margin, round(n_drive, 9))
+        auto = AutoGains(
+            kps,
+            round(rate_gain(p, kps, c.motor_damping), 9),
+            Gains(windup.kp, windup.ki, windup.kd),
+            Gains(tracking.kp, tracking.ki, tracking.kd),
+            omega,
+            r,
+            len(trials),
+            "",
+            (),
+            c.windup_ratio,
+            c.motor_damping,
+            c.c1_damping,
+            c.noise_margin,
+            round(n_drive, 9),
+        )
         if r_n < 1:
             return auto, None
         first = first or (auto, n_drive, r_n)
@@ -202,17 +249,21 @@ def fallback_configs(p: Params, cfg: SynthesisConfig) -> list[SynthesisConfig]:
     equal to the tracking set (the last of WINDUP_RATIOS): C1's ζ in FALLBACK_C1_DAMPING, under each in
     current mode ζ_m in FALLBACK_MOTOR_DAMPING (velocity mode has no motor-rate term: ζ_m stays)."""
     zms = FALLBACK_MOTOR_DAMPING if p.control.output == "current" else (cfg.motor_damping,)
-    return [replace(cfg, windup_ratio=WINDUP_RATIOS[-1], motor_damping=zm, c1_damping=zc)
-            for zc in FALLBACK_C1_DAMPING for zm in zms]
+    return [
+        replace(cfg, windup_ratio=WINDUP_RATIOS[-1], motor_damping=zm, c1_damping=zc)
+        for zc in FALLBACK_C1_DAMPING
+        for zm in zms
+    ]
 
 
 WINDUP_RATIOS = (0.7, 1.0)
-# The fallback's grid, measured on the zoo designs the two-parameter search refused (issue 27): a lightly damped
-# motor-rate term (ζ_m 0.15-0.5; 0.7 and above never held one) with C1's pair split (ζ 2-3) held two of them
-# (robust radius 0.998-0.9999 where the triple pole at ζ_m = 0.7 gave 1.007-1.014); ζ = 0.6 and 4 held none better.
-FALLBACK_MOTOR_DAMPING = (0.3, 0.15, 0.5)     # in the order tried: the best of the measured first
+# The fallback's grid, measured on the zoo designs the two-parameter search refused (issue 27): a lightly
+# damped motor-rate term (ζ_m 0.15-0.5; 0.7 and above never held one) with C1's pair split (ζ 2-3) held two of
+# them (robust radius 0.998-0.9999 where the triple pole at ζ_m = 0.7 gave 1.007-1.014); ζ = 0.6 and 4 held
+# none better.
+FALLBACK_MOTOR_DAMPING = (0.3, 0.15, 0.5)  # in the order tried: the best of the measured first
 FALLBACK_C1_DAMPING = (2.0, 3.0)
-MIN_REACH = 1e-3      # rad: a joint that cannot rest 1 mrad off centre has no operating range to tune for
+MIN_REACH = 1e-3  # rad: a joint that cannot rest 1 mrad off centre has no operating range to tune for
 
 
 class NoOperatingPoint(ValueError):
@@ -220,19 +271,25 @@ class NoOperatingPoint(ValueError):
 
 
 def _evaluate(ev: Evaluator, windup: GainSet, tracking: GainSet) -> tuple[float, str]:
-    """(robust spectral radius or inf, the criterion that rejected the pair: noise, transient, equilibrium)."""
+    """(robust spectral radius or inf, the criterion that rejected the pair: noise, transient,
+    equilibrium)."""
     try:
         if not ev.noise_ok(tracking):
             return math.inf, "noise"
         if not (ev.transient_ok(tracking) and ev.transient_ok(windup)):
             return math.inf, "transient"
         return max(ev.radius(tracking), ev.radius(windup)), ""
-    except (ValueError, np.linalg.LinAlgError):         # no equilibrium: the loop cannot hold a point
+    except (ValueError, np.linalg.LinAlgError):  # no equilibrium: the loop cannot hold a point
         return math.inf, "equilibrium"
 
 
-def _search(p: Params, model: ClosedLoopModel, points: list[np.ndarray], cfg: SynthesisConfig,
-            progress: Callable[[], None] | None) -> AutoGains:
+def _search(
+    p: Params,
+    model: ClosedLoopModel,
+    points: list[np.ndarray],
+    cfg: SynthesisConfig,
+    progress: Callable[[], None] | None,
+) -> AutoGains:
     """Criterion 5 under configuration cfg: the coarse (k_ps, ω) grid, then the fine grid around its best."""
     ev = Evaluator(model, points, cfg)
     # The coarse search looks at every other grid point (corners, edge midpoints, centre); the fine
@@ -251,19 +308,35 @@ def _search(p: Params, model: ClosedLoopModel, points: list[np.ndarray], cfg: Sy
     lo, hi = kps_range(p)
     kps_axis = np.geomspace(lo, hi, cfg.coarse_steps)
     om_axis = np.geomspace(*cfg.omega_range, cfg.coarse_steps)
-    coarse_best = min(((score(k, w_, coarse), k, w_) for k in kps_axis for w_ in om_axis), key=lambda t: (t[0], t[1]))
+    coarse_best = min(
+        ((score(k, w_, coarse), k, w_) for k in kps_axis for w_ in om_axis), key=lambda t: (t[0], t[1])
+    )
     best = (score(coarse_best[1], coarse_best[2]), coarse_best[1], coarse_best[2])
     step_k = (hi / lo) ** (1 / (cfg.coarse_steps - 1))
     step_w = (cfg.omega_range[1] / cfg.omega_range[0]) ** (1 / (cfg.coarse_steps - 1))
     if math.isfinite(best[0]):
-        fine = [(score(best[1] * step_k**a, best[2] * step_w**b), best[1] * step_k**a, best[2] * step_w**b)
-                for a in np.linspace(-1, 1, cfg.fine_steps) for b in np.linspace(-1, 1, cfg.fine_steps)]
+        fine = [
+            (score(best[1] * step_k**a, best[2] * step_w**b), best[1] * step_k**a, best[2] * step_w**b)
+            for a in np.linspace(-1, 1, cfg.fine_steps)
+            for b in np.linspace(-1, 1, cfg.fine_steps)
+        ]
         best = min([best] + fine, key=lambda t: (t[0], t[1]))
     r, kps, omega = best
-    kps, omega = float(f"{kps:.4g}"), float(f"{omega:.4g}")     # numbers a person can pin in a file
+    kps, omega = float(f"{kps:.4g}"), float(f"{omega:.4g}")  # numbers a person can pin in a file
     windup, tracking = gain_sets(p, kps, omega, cfg)
     r, _ = _evaluate(ev, windup, tracking)
     # k_ω is the one the synthesis evaluated (ζ_m of this configuration): it reaches the bundle as control.kw.
-    return AutoGains(kps, round(rate_gain(p, kps, cfg.motor_damping), 9),
-                     Gains(windup.kp, windup.ki, windup.kd), Gains(tracking.kp, tracking.ki, tracking.kd),
-                     omega, r, len(trials), "", tuple(trials), cfg.windup_ratio, cfg.motor_damping, cfg.c1_damping)
+    return AutoGains(
+        kps,
+        round(rate_gain(p, kps, cfg.motor_damping), 9),
+        Gains(windup.kp, windup.ki, windup.kd),
+        Gains(tracking.kp, tracking.ki, tracking.kd),
+        omega,
+        r,
+        len(trials),
+        "",
+        tuple(trials),
+        cfg.windup_ratio,
+        cfg.motor_damping,
+        cfg.c1_damping,
+    )

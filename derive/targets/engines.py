@@ -19,7 +19,7 @@ from ..params import Params
 from ..params.chain import ChainParams
 from .rigid_body import Anchor, RigidJoint, number, rigid_joint, vec
 
-MJCF_TIMESTEP = 1e-4     # s: the exported model's own step (the harness's MuJoCo plant sets its own)
+MJCF_TIMESTEP = 1e-4  # s: the exported model's own step (the harness's MuJoCo plant sets its own)
 
 
 def _write(p: Params, template: str, suffix: str, out: Path) -> Path:
@@ -46,9 +46,9 @@ class ChainSegment:
 
     prefix: str
     j: RigidJoint
-    parent: str              # URDF: the parent link
-    offset: float            # m along the parent's z (its frame at the previous pivot): 0 for segment 1, else the
-                             # previous follower's l2 + the spacing
+    parent: str  # URDF: the parent link
+    offset: float  # m along the parent's z (its frame at the previous pivot): 0 for segment 1, else the
+    # previous follower's l2 + the spacing
 
     def base_site(self, a: Anchor) -> tuple[float, float, float]:
         return (a.base[0], a.base[1], a.base[2] + self.offset)
@@ -69,8 +69,14 @@ def chain_segments(chain: ChainParams) -> list[ChainSegment]:
 
 def _write_chain(chain: ChainParams, template: str, suffix: str, out: Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
-    ctx = {"name": chain.name, "segs": chain_segments(chain), "gravity": chain.gravity, "vec": vec, "number": number,
-           "timestep": number(MJCF_TIMESTEP)}
+    ctx = {
+        "name": chain.name,
+        "segs": chain_segments(chain),
+        "gravity": chain.gravity,
+        "vec": vec,
+        "number": number,
+        "timestep": number(MJCF_TIMESTEP),
+    }
     with tempfile.TemporaryDirectory(prefix=".export-", dir=str(out)) as tmp:
         (name,) = render((TemplateFile(template, f"{chain.name}{suffix}"),), ctx, Path(tmp), chain, "double")
         target = out / name

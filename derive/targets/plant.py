@@ -23,8 +23,10 @@ from .target import Target
 HOST_BASENAME = "triad_host_model"
 
 # Host code keeps the default names whatever the bundle's prefix: its own tsa_types.h beside it.
-FILES: tuple[TemplateFile, ...] = (TemplateFile("c/tsa_types.h.jinja", "tsa_types.h"),
-                                   TemplateFile("plant/tsa_plant.h.jinja", "tsa_plant.h"))
+FILES: tuple[TemplateFile, ...] = (
+    TemplateFile("c/tsa_types.h.jinja", "tsa_types.h"),
+    TemplateFile("plant/tsa_plant.h.jinja", "tsa_plant.h"),
+)
 
 
 def write_plant(p: Params, precision: str, specs: list[FunctionSpec], out_plant: Path) -> list[str]:
@@ -34,10 +36,18 @@ def write_plant(p: Params, precision: str, specs: list[FunctionSpec], out_plant:
     head = stamp(p, precision, "c", "CasADi's CodeGenerator, derive/functions/ (plant, design)")
     (out_plant / f"{HOST_BASENAME}.c").write_text(head + c_code)
     (out_plant / f"{HOST_BASENAME}.h").write_text(head + h_code)
-    ctx = {**Naming().template_names(), "real": precision, "precision": precision,
-           "suffix": "f" if precision == "float" else ""}
+    ctx = {
+        **Naming().template_names(),
+        "real": precision,
+        "precision": precision,
+        "suffix": "f" if precision == "float" else "",
+    }
     return [f"{HOST_BASENAME}.c", f"{HOST_BASENAME}.h", *render(FILES, ctx, out_plant, p, precision)]
 
 
-TARGET = Target("plant", "plant", "the host-side plant: physics header and the plant's and design curves' CasADi C",
-                lambda i, folder: write_plant(i.params, i.precision, i.specs(HOST_KINDS), folder))
+TARGET = Target(
+    "plant",
+    "plant",
+    "the host-side plant: physics header and the plant's and design curves' CasADi C",
+    lambda i, folder: write_plant(i.params, i.precision, i.specs(HOST_KINDS), folder),
+)

@@ -46,10 +46,15 @@ def write_python(p: Stamped, precision: str, specs: list[FunctionSpec], out_py: 
     for spec in specs:
         (out_py / f"{spec.name}.casadi").write_text(spec.function.serialize() + "\n")
     names = ", ".join(repr(s.name) for s in specs)
-    (out_py / "__init__.py").write_text(stamp(p, precision, "#")
-                                        + _LOADER.format(names=names, sha=p.sha256, precision=precision))
+    (out_py / "__init__.py").write_text(
+        stamp(p, precision, "#") + _LOADER.format(names=names, sha=p.sha256, precision=precision)
+    )
     return [*(f"{s.name}.casadi" for s in specs), "__init__.py"]
 
 
-TARGET = Target("python", "python", "every generated function as a serialized CasADi Function, and a loader",
-                lambda i, folder: write_python(i.params, i.precision, i.specs(), folder))
+TARGET = Target(
+    "python",
+    "python",
+    "every generated function as a serialized CasADi Function, and a loader",
+    lambda i, folder: write_python(i.params, i.precision, i.specs(), folder),
+)

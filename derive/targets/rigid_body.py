@@ -30,30 +30,30 @@ from ..model.tsa import transmission
 from ..params import Params, ParamsError
 
 # The URDF's cross (roll_link, between the two hinges) is massless in the model; MuJoCo's URDF compiler
-# refuses a moving body whose mass or inertia is below mjMINVAL (1e-15), so it gets a negligible but
-# valid inertial at the pivot: 1e-12 kg with an isotropic 1e-14 kg m^2. At the pivot it lies on both of its
-# joint's axes: in the single joint it adds CROSS_INERTIA to M[0][0] alone (3.1e-10 to 3.3e-10 of the paper's M) and no
-# gravity or Coriolis term; in an arm it adds CROSS_MASS d^2 to the joints upstream at a distance d (below
+# refuses a moving body whose mass or inertia is below mjMINVAL (1e-15), so it gets a negligible but valid
+# inertial at the pivot: 1e-12 kg with an isotropic 1e-14 kg m^2. At the pivot it lies on both of its joint's
+# axes: in the single joint it adds CROSS_INERTIA to M[0][0] alone (3.1e-10 to 3.3e-10 of the paper's M) and
+# no gravity or Coriolis term; in an arm it adds CROSS_MASS d^2 to the joints upstream at a distance d (below
 # 1e-13 kg m^2 for d < 0.3 m). The MJCF keeps the file's dynamics exactly (no cross body).
-CROSS_MASS = 1e-12         # kg
-CROSS_INERTIA = 1e-14      # kg m^2, ixx = iyy = izz
+CROSS_MASS = 1e-12  # kg
+CROSS_INERTIA = 1e-14  # kg m^2, ixx = iyy = izz
 
 
 @dataclass(frozen=True)
 class ExportLimits:
     """The drive limits the exports state, at the wound rest state (the module docstring's formulas)."""
 
-    rest_motor_angle: float                    # rad: theta_s0, every string at f_min at theta = 0
-    rest_transmission: float                   # m/rad: h0 = h(theta_s0), eq. 7
-    f_max: float                               # N: tau_s / h0, the MJCF actuators' ctrlrange and forcerange
-    effort: tuple[float, float]                # N m: URDF effort of roll, pitch
-    velocity: tuple[float, float]              # rad/s: URDF velocity of roll, pitch
+    rest_motor_angle: float  # rad: theta_s0, every string at f_min at theta = 0
+    rest_transmission: float  # m/rad: h0 = h(theta_s0), eq. 7
+    f_max: float  # N: tau_s / h0, the MJCF actuators' ctrlrange and forcerange
+    effort: tuple[float, float]  # N m: URDF effort of roll, pitch
+    velocity: tuple[float, float]  # rad/s: URDF velocity of roll, pitch
 
 
 @dataclass(frozen=True)
 class Anchor:
-    string: str                       # top, left, right
-    base: tuple[float, float, float]      # in the base frame, m
+    string: str  # top, left, right
+    base: tuple[float, float, float]  # in the base frame, m
     follower: tuple[float, float, float]  # in the follower body's frame (at the pivot), m
 
 
@@ -61,17 +61,17 @@ class Anchor:
 class RigidJoint:
     name: str
     l1: float
-    com: tuple[float, float, float]           # follower body frame, m
+    com: tuple[float, float, float]  # follower body frame, m
     mass: float
-    inertia: tuple[tuple[float, ...], ...]    # about the centre of mass, follower axes, kg m^2
-    gravity: tuple[float, float, float]       # base frame, m/s^2
+    inertia: tuple[tuple[float, ...], ...]  # about the centre of mass, follower axes, kg m^2
+    gravity: tuple[float, float, float]  # base frame, m/s^2
     anchors: tuple[Anchor, ...]
-    radius: float                              # triangle exradius, for the visuals
+    radius: float  # triangle exradius, for the visuals
     l2: float
-    joint_limit: float                         # rad: limits.joint_angle
-    drive: ExportLimits | None = None          # the actuators' and joints' drive limits
-    cross_mass: float = CROSS_MASS             # kg: the URDF cross's inertial
-    cross_inertia: float = CROSS_INERTIA       # kg m^2
+    joint_limit: float  # rad: limits.joint_angle
+    drive: ExportLimits | None = None  # the actuators' and joints' drive limits
+    cross_mass: float = CROSS_MASS  # kg: the URDF cross's inertial
+    cross_inertia: float = CROSS_INERTIA  # kg m^2
 
     @property
     def full_inertia(self) -> tuple[float, ...]:
@@ -94,14 +94,28 @@ def _vector(m: sp.Matrix, numbers: dict) -> tuple[float, float, float]:
 def rigid_joint(p: Params) -> RigidJoint:
     numbers = S.values(p)
     anchors = tuple(
-        Anchor(name,
-               _vector(rot_z(phi) * translate(y=S.r), numbers),                       # base vertex (eq. 3's P_r)
-               _vector(translate(z=S.l2) * rot_z(phi) * translate(y=S.r), numbers))  # follower vertex
-        for name, phi in zip(STRING_NAMES, VERTEX_ANGLES))
+        Anchor(
+            name,
+            _vector(rot_z(phi) * translate(y=S.r), numbers),  # base vertex (eq. 3's P_r)
+            _vector(translate(z=S.l2) * rot_z(phi) * translate(y=S.r), numbers),
+        )  # follower vertex
+        for name, phi in zip(STRING_NAMES, VERTEX_ANGLES, strict=True)
+    )
     f = p.follower
     com = (f.com[0], f.com[1], p.geometry.l2 + f.com[2])
-    return RigidJoint(p.name, p.geometry.l1, com, f.mass, tuple(tuple(r) for r in f.inertia), triple(f.gravity),
-                      anchors, p.geometry.r, p.geometry.l2, p.limits.joint_angle, export_limits(p))
+    return RigidJoint(
+        p.name,
+        p.geometry.l1,
+        com,
+        f.mass,
+        tuple(tuple(r) for r in f.inertia),
+        triple(f.gravity),
+        anchors,
+        p.geometry.r,
+        p.geometry.l2,
+        p.limits.joint_angle,
+        export_limits(p),
+    )
 
 
 def export_limits(p: Params) -> ExportLimits:
@@ -109,17 +123,30 @@ def export_limits(p: Params) -> ExportLimits:
     numbers = {**S.values(p), S.theta[0]: 0, S.theta[1]: 0}
     lengths = string_lengths()
     lam = [float(v.xreplace(numbers)) for v in lengths]
-    J = [[float(v.xreplace(numbers)) for v in row] for row in jacobian(lengths).tolist()]   # 2 x 3, d lambda_n / d theta_i
+    J = [
+        [float(v.xreplace(numbers)) for v in row] for row in jacobian(lengths).tolist()
+    ]  # 2 x 3, d lambda_n / d theta_i
     theta_s0 = [float(t) for t in wound_motor_angles(p, lam)]
     h0 = [float(transmission(sp.Float(t)).xreplace(numbers)) for t in theta_s0]
     if min(h0) <= 0.0:
-        raise ParamsError("string.unwound_length", p.string.unwound_length,
-                          "a length the strings are twisted at at rest (lambda(0) - f_min/K_L < l_u): "
-                          "f_max = tau_s / h needs h > 0", p.source)
+        raise ParamsError(
+            "string.unwound_length",
+            p.string.unwound_length,
+            "a length the strings are twisted at at rest (lambda(0) - f_min/K_L < l_u): f_max = tau_s / h "
+            "needs h > 0",
+            p.source,
+        )
     f_max = [p.motor.stall_torque / h for h in h0]
-    effort = [max(sum((f * max(0.0, s * j) for f, j in zip(f_max, row)), 0.0) for s in (1.0, -1.0)) for row in J]
-    velocity = [p.motor.max_velocity * min(h / abs(j) for h, j in zip(h0, row) if j != 0.0) for row in J]
-    return ExportLimits(min(theta_s0), max(h0), min(f_max), (effort[0], effort[1]), (velocity[0], velocity[1]))
+    effort = [
+        max(sum((f * max(0.0, s * j) for f, j in zip(f_max, row, strict=True)), 0.0) for s in (1.0, -1.0))
+        for row in J
+    ]
+    velocity = [
+        p.motor.max_velocity * min(h / abs(j) for h, j in zip(h0, row, strict=True) if j != 0.0) for row in J
+    ]
+    return ExportLimits(
+        min(theta_s0), max(h0), min(f_max), (effort[0], effort[1]), (velocity[0], velocity[1])
+    )
 
 
 def number(x: float) -> str:

@@ -22,11 +22,14 @@ from ..codegen.naming import Naming
 from ..codegen.render import render
 from ..constants import FAULTS
 from ..params import Params
-from .bundle import TARGET as BUNDLE, constants
+from .bundle import TARGET as BUNDLE
+from .bundle import constants
 from .target import Inputs, Target
 
-CC_VERSION = "1.14.0"          # the cc crate, pinned exactly (Cargo.toml)
-VECTORS_ENV = "RUST_VECTORS"   # PU_RUST_VECTORS: the vectors file tests/bundle.rs steps through (tests/test_rust.py)
+CC_VERSION = "1.14.0"  # the cc crate, pinned exactly (Cargo.toml)
+VECTORS_ENV = (
+    "RUST_VECTORS"  # PU_RUST_VECTORS: the vectors file tests/bundle.rs steps through (tests/test_rust.py)
+)
 
 FILES: tuple[TemplateFile, ...] = (
     TemplateFile("rust/Cargo.toml.jinja", "Cargo.toml"),
@@ -43,7 +46,15 @@ RUST_STRUCT = {"setpoint": "Setpoint", "measurement": "Measurement", "output": "
 PUBLIC_FIELDS = {
     "setpoint": ("q", "qd", "qdd"),
     "measurement": ("theta", "theta_dot", "force", "motor_angle"),
-    "output": ("motor_command", "torque", "force_setpoint", "faults", "tracking", "contact", "external_torque"),
+    "output": (
+        "motor_command",
+        "torque",
+        "force_setpoint",
+        "faults",
+        "tracking",
+        "contact",
+        "external_torque",
+    ),
 }
 
 
@@ -67,22 +78,49 @@ def controller_fields(p: Params) -> list[tuple[str, str]]:
     r, j, s = "Real", "N_JOINTS", "N_STRINGS"
     arr = lambda t, n: f"[{t}; {n}]"  # noqa: E731
     c = p.control
-    fields = [("integral", arr(r, j)), ("prev_error", arr(r, j)), ("faults", "u32"), ("slack_count", arr("u16", s)),
-              ("stuck_count", arr("u16", s)), ("stuck_force", arr(r, s)), ("stuck_model", arr(r, s)),
-              ("prev_motor_angle", arr(r, s)), ("tracking", arr("u8", j)), ("started", "u8"), ("have_prev", "u8"),
-              ("tensioned", arr("u8", s)), ("pretensioned", "u8"), ("f_min", r), ("f_min_target", r),
-              ("f_min_from", r), ("f_min_steps", "u32"), ("torque_offset", arr(r, j))]
+    fields = [
+        ("integral", arr(r, j)),
+        ("prev_error", arr(r, j)),
+        ("faults", "u32"),
+        ("slack_count", arr("u16", s)),
+        ("stuck_count", arr("u16", s)),
+        ("stuck_force", arr(r, s)),
+        ("stuck_model", arr(r, s)),
+        ("prev_motor_angle", arr(r, s)),
+        ("tracking", arr("u8", j)),
+        ("started", "u8"),
+        ("have_prev", "u8"),
+        ("tensioned", arr("u8", s)),
+        ("pretensioned", "u8"),
+        ("f_min", r),
+        ("f_min_target", r),
+        ("f_min_from", r),
+        ("f_min_steps", "u32"),
+        ("torque_offset", arr(r, j)),
+    ]
     if c.adapt:
-        fields += [("adapt_pi", arr(r, 9)), ("adapt_pi_raw", arr(r, 9)), ("adapt_P", arr(r, 81)),
-                   ("adapt_Yf", arr(r, 18)), ("adapt_yf", arr(r, 2)), ("adapt_prev_rate", arr(r, 2)),
-                   ("adapt_primed", "u8"), ("adapt_count", "u8")]
+        fields += [
+            ("adapt_pi", arr(r, 9)),
+            ("adapt_pi_raw", arr(r, 9)),
+            ("adapt_P", arr(r, 81)),
+            ("adapt_Yf", arr(r, 18)),
+            ("adapt_yf", arr(r, 2)),
+            ("adapt_prev_rate", arr(r, 2)),
+            ("adapt_primed", "u8"),
+            ("adapt_count", "u8"),
+        ]
     if c.feedforward:
         fields += [("ff_length", arr(r, s))]
         if c.output != "velocity":
             fields += [("ff_rate", arr(r, s)), ("ff_motor_angle", arr(r, s))]
         fields += [("ff_primed", "u8")]
     if c.observer:
-        fields += [("obs_p0", arr(r, j)), ("obs_integral", arr(r, j)), ("obs_rhs", arr(r, j)), ("obs_r", arr(r, j))]
+        fields += [
+            ("obs_p0", arr(r, j)),
+            ("obs_integral", arr(r, j)),
+            ("obs_rhs", arr(r, j)),
+            ("obs_r", arr(r, j)),
+        ]
         if c.reject:
             fields += [("obs_reject", arr(r, j))]
         fields += [("contact_hold", arr(r, j)), ("comply_fade", r), ("obs_primed", "u8"), ("contact", "u8")]
@@ -132,13 +170,26 @@ def context(i: Inputs, bundle: Path) -> dict:
         "bits": bits,
         "c_dir": f"../{BUNDLE.subfolder}",
         "sources": [naming.file(f) for f in ("triad_model.c", "tsa_controller.c")],
-        "headers": [naming.file(f) for f in ("tsa_types.h", "triad_model.h", "tsa_config.h", "tsa_controller.h")],
+        "headers": [
+            naming.file(f) for f in ("tsa_types.h", "triad_model.h", "tsa_config.h", "tsa_controller.h")
+        ],
         "controller_header": naming.file("tsa_controller.h"),
         "config_header": naming.file("tsa_config.h"),
-        "constants": [{"name": c["name"].removeprefix("TSA_"), "macro": naming.macro(c["name"]),
-                       "literal": rust_literal(c["value"], prec), "unit": c["unit"], "doc": c["doc"],
-                       "overridable": c["overridable"]} for c in constants(p)],
-        "faults": [{"const": name.upper(), "name": name, "bit": k, "doc": doc} for k, (name, doc) in enumerate(FAULTS)],
+        "constants": [
+            {
+                "name": c["name"].removeprefix("TSA_"),
+                "macro": naming.macro(c["name"]),
+                "literal": rust_literal(c["value"], prec),
+                "unit": c["unit"],
+                "doc": c["doc"],
+                "overridable": c["overridable"],
+            }
+            for c in constants(p)
+        ],
+        "faults": [
+            {"const": name.upper(), "name": name, "bit": k, "doc": doc}
+            for k, (name, doc) in enumerate(FAULTS)
+        ],
         "rate": f"{p.control.rate:g}",
         "rate_hz": max(1, int(p.control.rate + 0.5)),
         "dt": f"{p.control.dt:g}",
@@ -160,10 +211,18 @@ def write_crate(i: Inputs, folder: Path) -> list[str]:
     """Write the crate into ``folder``; the bundle it wraps is its sibling ``../c`` (already written)."""
     bundle = folder.parent / BUNDLE.subfolder
     if not (bundle / Naming(i.params.control.prefix).file("tsa_config.h")).is_file():
-        raise ValueError(f"{folder}: the rust target wraps the bundle beside it, {bundle}, which is not there "
-                         "(generate the bundle target first)")
+        raise ValueError(
+            f"{folder}: the rust target wraps the bundle beside it, {bundle}, which is not there (generate "
+            "the bundle target first)"
+        )
     return render(FILES, context(i, bundle), folder, i.params, i.precision)
 
 
-TARGET = Target("rust", "rust", "the bundle as a #![no_std] Rust crate: FFI declarations, a safe Controller, "
-                "build.rs compiling ../c with the cc crate", write_crate, build_products=("target", "Cargo.lock"))
+TARGET = Target(
+    "rust",
+    "rust",
+    "the bundle as a #![no_std] Rust crate: FFI declarations, a safe Controller, build.rs compiling ../c "
+    "with the cc crate",
+    write_crate,
+    build_products=("target", "Cargo.lock"),
+)

@@ -19,10 +19,10 @@ from ..params import Params
 class Inputs:
     """What every writer receives, resolved once per generation."""
 
-    params: Params                                   # every gain a number (control.gains = "auto" resolved)
-    precision: str                                   # "double" or "float": the C type of every real
-    by_kind: Mapping[str, list[FunctionSpec]]        # the CasADi functions, grouped by kind (derive.functions)
-    stability: dict | None = None                    # the stability certificate as written to OUT/stability.json
+    params: Params  # every gain a number (control.gains = "auto" resolved)
+    precision: str  # "double" or "float": the C type of every real
+    by_kind: Mapping[str, list[FunctionSpec]]  # the CasADi functions, grouped by kind (derive.functions)
+    stability: dict | None = None  # the stability certificate as written to OUT/stability.json
 
     def specs(self, kinds: tuple[str, ...] | None = None) -> list[FunctionSpec]:
         """The functions of ``kinds`` (every kind where None), in kind order."""

@@ -33,7 +33,7 @@ OUT = ROOT / "build" / "mutants"
 # build products (generated/c/build after the bundle's own make).
 TOP_SKIP = {".git", ".venv", "build", "report"}
 SKIP = {"__pycache__", ".pytest_cache", ".hypothesis", "build"}
-SEED_CACHES = ("synthesis", "validate", "clib")     # build/ caches keyed by content: reused, not rebuilt
+SEED_CACHES = ("synthesis", "validate", "clib")  # build/ caches keyed by content: reused, not rebuilt
 GENERATE = ["-m", "derive", "generate", "--params", "params/paper_auto.toml", "--out", "generated"]
 TIMEOUT_S = 1200
 
@@ -47,7 +47,7 @@ class Outcome:
     id: str
     area: str
     file: str
-    status: str          # killed, survived, error
+    status: str  # killed, survived, error
     killed_by: str
     seconds: float
     tests: list[str]
@@ -88,7 +88,9 @@ def apply(m: Mutant, tree: Path) -> None:
     text = path.read_text()
     n = text.count(m.old)
     if n != 1:
-        raise MutantError(f"{m.id}: {m.file}: the text occurs {n} times, expected exactly once: {m.old[:60]!r}")
+        raise MutantError(
+            f"{m.id}: {m.file}: the text occurs {n} times, expected exactly once: {m.old[:60]!r}"
+        )
     path.write_text(text.replace(m.old, m.new))
 
 
@@ -108,18 +110,29 @@ def run_one(m: Mutant, tree: Path) -> Outcome:
     env.pop("TSA_NO_SKIPS", None)
 
     def done(status: str, by: str) -> Outcome:
-        return Outcome(m.id, m.area, m.file, status, by, round(time.perf_counter() - t0, 1), list(m.tests), m.why)
+        return Outcome(
+            m.id, m.area, m.file, status, by, round(time.perf_counter() - t0, 1), list(m.tests), m.why
+        )
 
     _sync(tree)
     apply(m, tree)
     if m.file.startswith(("derive/", "templates/")):
-        gen = subprocess.run([sys.executable, *GENERATE], cwd=tree, env=env, capture_output=True, text=True,
-                             timeout=TIMEOUT_S)
+        gen = subprocess.run(
+            [sys.executable, *GENERATE], cwd=tree, env=env, capture_output=True, text=True, timeout=TIMEOUT_S
+        )
         if gen.returncode != 0:
-            return done("killed", "derive generate: " + (gen.stderr.strip().splitlines() or ["failed"])[-1][:120])
+            return done(
+                "killed", "derive generate: " + (gen.stderr.strip().splitlines() or ["failed"])[-1][:120]
+            )
     try:
-        proc = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-n", "0", "-p", "no:cacheprovider",
-                               *m.tests], cwd=tree, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+        proc = subprocess.run(
+            [sys.executable, "-m", "pytest", "-x", "-q", "-n", "0", "-p", "no:cacheprovider", *m.tests],
+            cwd=tree,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=TIMEOUT_S,
+        )
     except subprocess.TimeoutExpired:
         return done("error", f"timeout after {TIMEOUT_S} s")
     out = proc.stdout + proc.stderr
@@ -127,7 +140,7 @@ def run_one(m: Mutant, tree: Path) -> Outcome:
         return done("survived", "")
     if proc.returncode == 1:
         return done("killed", _killer(out))
-    if proc.returncode == 2 and "during collection" in out:      # the mutant broke an import: the suite fails
+    if proc.returncode == 2 and "during collection" in out:  # the mutant broke an import: the suite fails
         return done("killed", "collection: " + _killer(out))
     return done("error", f"pytest exit {proc.returncode}: " + (out.strip().splitlines() or [""])[-1][:160])
 
@@ -136,16 +149,39 @@ def report(outcomes: list[Outcome], wall: float, jobs: int, out: Path) -> str:
     """build/mutants/report.md (and .json): per mutant status, killer, seconds; the totals."""
     out.mkdir(parents=True, exist_ok=True)
     killed = sum(o.status == "killed" for o in outcomes)
-    head = (f"{len(outcomes)} mutants: {killed} killed, {sum(o.status == 'survived' for o in outcomes)} survived, "
-            f"{sum(o.status == 'error' for o in outcomes)} errors; wall time {wall:.0f} s on {jobs} job(s)")
-    lines = ["<!-- Written by `make mutants` (tests/mutants/runner.py): do not edit. -->", "# Mutation run", "", head, "",
-             "| id | area | file | status | killed by | s | why it matters |", "|---|---|---|---|---|---|---|"]
+    head = (
+        f"{len(outcomes)} mutants: {killed} killed, {sum(o.status == 'survived' for o in outcomes)} "
+        f"survived, {sum(o.status == 'error' for o in outcomes)} errors; wall time {wall:.0f} s on {jobs} "
+        "job(s)"
+    )
+    lines = [
+        "<!-- Written by `make mutants` (tests/mutants/runner.py): do not edit. -->",
+        "# Mutation run",
+        "",
+        head,
+        "",
+        "| id | area | file | status | killed by | s | why it matters |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for o in outcomes:
-        lines.append(f"| {o.id} | {o.area} | `{o.file}` | {'**' + o.status + '**' if o.status != 'killed' else o.status} "
-                     f"| {o.killed_by.replace('|', '/')} | {o.seconds:.0f} | {o.why} |")
+        lines.append(
+            f"| {o.id} | {o.area} | `{o.file}` | "
+            f"{'**' + o.status + '**' if o.status != 'killed' else o.status} | "
+            f"{o.killed_by.replace('|', '/')} | {o.seconds:.0f} | {o.why} |"
+        )
     (out / "report.md").write_text("\n".join(lines) + "\n")
-    (out / "report.json").write_text(json.dumps({"summary": head, "wall_time_s": round(wall, 1), "jobs": jobs,
-                                                 "mutants": [asdict(o) for o in outcomes]}, indent=1) + "\n")
+    (out / "report.json").write_text(
+        json.dumps(
+            {
+                "summary": head,
+                "wall_time_s": round(wall, 1),
+                "jobs": jobs,
+                "mutants": [asdict(o) for o in outcomes],
+            },
+            indent=1,
+        )
+        + "\n"
+    )
     return head
 
 
@@ -159,12 +195,16 @@ def check(mutants: list[Mutant]) -> list[str]:
             problems.append(f"{m.id}: {m.file}: {err.strerror}")
             continue
         if text.count(m.old) != 1:
-            problems.append(f"{m.id}: {m.file}: the text occurs {text.count(m.old)} times, expected exactly once")
+            problems.append(
+                f"{m.id}: {m.file}: the text occurs {text.count(m.old)} times, expected exactly once"
+            )
         if m.old == m.new:
             problems.append(f"{m.id}: the replacement is the text itself")
         for t in m.tests:
             path, _, name = t.partition("::")
-            if not (ROOT / path).is_file() or (name and f"def {name.split('[')[0]}(" not in (ROOT / path).read_text()):
+            if not (ROOT / path).is_file() or (
+                name and f"def {name.split('[')[0]}(" not in (ROOT / path).read_text()
+            ):
                 problems.append(f"{m.id}: no such test {t}")
     return problems
 
@@ -182,7 +222,10 @@ def main(argv: list[str] | None = None) -> int:
         wanted = set(args.only.split(","))
         unknown = wanted - {m.id for m in MUTANTS}
         if unknown:
-            print(f"error: --only = {','.join(sorted(unknown))}: expected ids of tests/mutants/catalog.py", file=sys.stderr)
+            print(
+                f"error: --only = {','.join(sorted(unknown))}: expected ids of tests/mutants/catalog.py",
+                file=sys.stderr,
+            )
             return 2
         chosen = [m for m in MUTANTS if m.id in wanted]
     problems = check(chosen)
@@ -199,6 +242,7 @@ def main(argv: list[str] | None = None) -> int:
         _seed(tree)
     free = list(slots)
     import threading
+
     lock = threading.Lock()
 
     def work(m: Mutant) -> Outcome:
@@ -206,8 +250,10 @@ def main(argv: list[str] | None = None) -> int:
             tree = free.pop()
         try:
             o = run_one(m, tree)
-        except (OSError, MutantError, subprocess.SubprocessError) as err:     # this mutant not run: a failure
-            o = Outcome(m.id, m.area, m.file, "error", f"{type(err).__name__}: {err}"[:160], 0.0, list(m.tests), m.why)
+        except (OSError, MutantError, subprocess.SubprocessError) as err:  # this mutant not run: a failure
+            o = Outcome(
+                m.id, m.area, m.file, "error", f"{type(err).__name__}: {err}"[:160], 0.0, list(m.tests), m.why
+            )
         finally:
             with lock:
                 free.append(tree)
@@ -217,7 +263,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     with ThreadPoolExecutor(jobs) as pool:
         outcomes = list(pool.map(work, chosen))
-    where = args.out / "quick" if args.quick else args.out        # the quick run leaves the full run's report
+    where = args.out / "quick" if args.quick else args.out  # the quick run leaves the full run's report
     head = report(outcomes, time.perf_counter() - t0, jobs, where)
     print(head)
     print(f"wrote {where / 'report.md'}")

@@ -9,7 +9,6 @@ primary's coupling torques off (``-DARM_COUPLING=0``) for the comparison.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,17 +20,18 @@ from derive.resources import BUILD, DATA, PARAMS
 
 CACHE = BUILD / "validate"
 DEFAULT_ARM = PARAMS / "arm3.toml"
-CIRCLE_RADIUS = 0.02      # m
-CIRCLE_HZ = 0.2           # Hz
-SETTLE = 1.0              # s at the resting tip; errors are measured after it
-FADE = 5.0                # s: the radius fades in from 0 (quintic smoothstep)
-CIRCLES = 2               # full circles at the full radius
+CIRCLE_RADIUS = 0.02  # m
+CIRCLE_HZ = 0.2  # Hz
+SETTLE = 1.0  # s at the resting tip; errors are measured after it
+FADE = 5.0  # s: the radius fades in from 0 (quintic smoothstep)
+CIRCLES = 2  # full circles at the full radius
 GOALS = {"tip_max_error_mm": 1.0, "joint_max_error_deg": 0.5, "real_time_factor": 600.0, "coupling_gain": 5.0}
 
 
 def chain_outputs(params_file: Path | str) -> tuple[ChainParams, Path]:
     """The arm's generated folder, cached by the chain file, its segments and the generator's sources."""
     from derive.targets.chain import generate_chain
+
     chain = load_chain(params_file)
     out = CACHE / f"chain-{chain.name}-{cache_key(chain_hash(chain), length=12)}"
     if not (out / "chain.json").exists():
@@ -39,8 +39,16 @@ def chain_outputs(params_file: Path | str) -> tuple[ChainParams, Path]:
     return chain, out
 
 
-def circle(p0: np.ndarray, rate: float, reach: float, radius: float = CIRCLE_RADIUS, hz: float = CIRCLE_HZ,
-           settle: float = SETTLE, fade: float = FADE, circles: int = CIRCLES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def circle(
+    p0: np.ndarray,
+    rate: float,
+    reach: float,
+    radius: float = CIRCLE_RADIUS,
+    hz: float = CIRCLE_HZ,
+    settle: float = SETTLE,
+    fade: float = FADE,
+    circles: int = CIRCLES,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Tip setpoint (p, pd, pdd), rows at the control rate: at the resting tip p0 for ``settle`` s,
     then p0 + rho(t) (cos wt, sin wt, 0) - delta(t) e_z, both faded in over ``fade`` s by one
     quintic smoothstep s(t): rho = radius s, delta = (radius^2 / reach) s; then ``circles`` full
@@ -76,28 +84,37 @@ def circle(p0: np.ndarray, rate: float, reach: float, radius: float = CIRCLE_RAD
 class ChainRun:
     log: np.ndarray
     columns: list[str]
-    tip: np.ndarray           # the actual tip, rows x 3, m
+    tip: np.ndarray  # the actual tip, rows x 3, m
     metrics: dict
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.log[:, self.columns.index(name)]
 
 
-def run(params_file: Path | str = DEFAULT_ARM, coupling: bool = True, short: bool = False,
-        engine: str = "compiled", substeps: int = 0, outputs: Path | None = None) -> ChainRun:
+def run(
+    params_file: Path | str = DEFAULT_ARM,
+    coupling: bool = True,
+    short: bool = False,
+    engine: str = "compiled",
+    substeps: int = 0,
+    outputs: Path | None = None,
+) -> ChainRun:
     """One closed-loop run of the arm on the tip circle (short: 1 s settle + 3 s, for tests); engine:
     the arm's multibody engine ("compiled": the generated chain plant, or "mujoco"); substeps: plant steps
     per segment period (0: from the arm's fastest mode); outputs: the arm's ``derive chain`` folder (None:
     generated into the cache)."""
     from ..loop.chain import ChainLoop
-    chain, out = (load_chain(params_file), Path(outputs)) if outputs is not None else chain_outputs(params_file)
+
+    chain, out = (
+        (load_chain(params_file), Path(outputs)) if outputs is not None else chain_outputs(params_file)
+    )
     loop = ChainLoop(out, coupling=coupling, engine=engine, chain=chain, substeps=substeps)
     rate = loop.params[0].control.rate
     p0 = loop.rest_tip()
-    reach = float(p0[2] - chain.segments[0].geometry.l1)          # segment 1's pivot to the resting tip
+    reach = float(p0[2] - chain.segments[0].geometry.l1)  # segment 1's pivot to the resting tip
     p, pd, pdd = circle(p0, rate, reach)
     if short:
-        p, pd, pdd = (a[:int(4.0 * rate)] for a in (p, pd, pdd))
+        p, pd, pdd = (a[: int(4.0 * rate)] for a in (p, pd, pdd))
     log = loop.run(p, pd, pdd)
     wall = loop.wall_s
     cols = loop.columns
@@ -115,24 +132,40 @@ def run(params_file: Path | str = DEFAULT_ARM, coupling: bool = True, short: boo
     sim = len(t) * loop.params[0].control.dt
     first_fault = float(t[np.argmax(~healthy)]) if not healthy.all() else None
     metrics = {
-        "segments": n, "coupling": coupling, "plant_engine": engine,
+        "segments": n,
+        "coupling": coupling,
+        "plant_engine": engine,
         "tip_max_error_mm": float(tip_err[after].max()) if after.any() else None,
         "tip_rms_error_mm": float(np.sqrt(np.mean(tip_err[after] ** 2))) if after.any() else None,
         "joint_max_error_deg": float(joint_err[after].max()) if after.any() else None,
-        "joint_max_error_deg_per_axis": [float(v) for v in joint_err[after].max(axis=0)] if after.any() else None,
+        "joint_max_error_deg_per_axis": [float(v) for v in joint_err[after].max(axis=0)]
+        if after.any()
+        else None,
         "faults": [int(np.bitwise_or.reduce(faults[:, k])) for k in range(n)],
         "first_fault_s": first_fault,
-        "sim_time_s": sim, "wall_time_s": wall, "real_time_factor": sim / wall if wall > 0 else math.inf,
-        "substeps": loop.substeps, "primary_rate_hz": chain.primary_rate, "rate_hz": chain.rate,
+        "sim_time_s": sim,
+        "wall_time_s": wall,
+        "real_time_factor": sim / wall if wall > 0 else math.inf,
+        "substeps": loop.substeps,
+        "primary_rate_hz": chain.primary_rate,
+        "rate_hz": chain.rate,
         "max_tension_N": float(log[:, [cols.index(c) for c in cols if c.startswith("force_")]].max()),
-        "max_torque_offset_Nm": float(np.abs(log[:, [cols.index(c) for c in cols if c.startswith("offset_")]]).max()),
-        # The poses derive chain's coupled certificate covers (chain.json), against the joints' largest setpoint:
-        # beyond them the arm runs where nothing certified it (derive/synthesis/coupled.py).
+        "max_torque_offset_Nm": float(
+            np.abs(log[:, [cols.index(c) for c in cols if c.startswith("offset_")]]).max()
+        ),
+        # The poses derive chain's coupled certificate covers (chain.json), against the joints' largest
+        # setpoint: beyond them the arm runs where nothing certified it (derive/synthesis/coupled.py).
         "max_joint_setpoint_rad": float(np.abs(q_sp).max()),
         "certified_joint_rad": _certified_joint(out),
-        "trajectory": {"radius_m": CIRCLE_RADIUS, "hz": CIRCLE_HZ, "settle_s": SETTLE, "fade_s": FADE,
-                       "circles": CIRCLES, "plane_below_rest_tip_m": CIRCLE_RADIUS**2 / reach,
-                       "plane": "normal to the resting arm, radius^2 / reach below its tip (the reachable margin)"},
+        "trajectory": {
+            "radius_m": CIRCLE_RADIUS,
+            "hz": CIRCLE_HZ,
+            "settle_s": SETTLE,
+            "fade_s": FADE,
+            "circles": CIRCLES,
+            "plane_below_rest_tip_m": CIRCLE_RADIUS**2 / reach,
+            "plane": "normal to the resting arm, radius^2 / reach below its tip (the reachable margin)",
+        },
     }
     return ChainRun(log, cols, tip, metrics)
 
@@ -140,12 +173,17 @@ def run(params_file: Path | str = DEFAULT_ARM, coupling: bool = True, short: boo
 def _certified_joint(out: Path) -> float | None:
     """rad: the largest |q| of the coupled certificate's poses in OUT/chain.json (None before it existed)."""
     import json
+
     poses = json.loads((Path(out) / "chain.json").read_text()).get("coupled", {}).get("poses_rad")
     return float(np.abs(np.array(poses)).max()) if poses else None
 
 
-def study(params_file: Path | str = DEFAULT_ARM, out: Path | None = None, figures: bool = True,
-          engine: str = "compiled") -> dict:
+def study(
+    params_file: Path | str = DEFAULT_ARM,
+    out: Path | None = None,
+    figures: bool = True,
+    engine: str = "compiled",
+) -> dict:
     """The arm with and without the coupling torques; metrics (issue keys) and, with ``out``, figures."""
     a, b = run(params_file, True, engine=engine), run(params_file, False, engine=engine)
     m = dict(a.metrics)
@@ -154,8 +192,11 @@ def study(params_file: Path | str = DEFAULT_ARM, out: Path | None = None, figure
     m["without_coupling_faults"] = b.metrics["faults"]
     pf = Path(params_file).resolve()
     m["params"] = str(pf.relative_to(DATA) if pf.is_relative_to(DATA) else pf)
-    gain = (b.metrics["tip_max_error_mm"] / a.metrics["tip_max_error_mm"]
-            if a.metrics["tip_max_error_mm"] and b.metrics["tip_max_error_mm"] is not None else None)
+    gain = (
+        b.metrics["tip_max_error_mm"] / a.metrics["tip_max_error_mm"]
+        if a.metrics["tip_max_error_mm"] and b.metrics["tip_max_error_mm"] is not None
+        else None
+    )
     m["coupling_gain"] = gain
     m["goals"] = {
         "tip_max_error_mm": {"value": m["tip_max_error_mm"], "goal": GOALS["tip_max_error_mm"]},
@@ -166,8 +207,16 @@ def study(params_file: Path | str = DEFAULT_ARM, out: Path | None = None, figure
     }
     for key, g in m["goals"].items():
         v = g["value"]
-        g["met"] = bool(v) if key == "fault_free" else (v is not None and (v >= g["goal"] if key in ("real_time_factor", "coupling_gain") else v <= g["goal"]))
+        g["met"] = (
+            bool(v)
+            if key == "fault_free"
+            else (
+                v is not None
+                and (v >= g["goal"] if key in ("real_time_factor", "coupling_gain") else v <= g["goal"])
+            )
+        )
     if out is not None and figures:
         from ..report.figures import chain_figure
+
         m["figure"] = chain_figure(a, b, Path(out) / "chain.png").name
     return m

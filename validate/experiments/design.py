@@ -15,20 +15,25 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq, minimize
 
+from derive.model.plant_numbers import stroke_limit_angle
 from derive.params import Params
 
-from . import runner
-from derive.model.plant_numbers import stroke_limit_angle
 from ..loop.sil import load_python_model
+from . import runner
 
-RADII = (0.013, 0.010, 0.005)                  # m, Fig. 23
+RADII = (0.013, 0.010, 0.005)  # m, Fig. 23
 FIG23_RANGE = math.pi / 5
 FIG5_RANGE = math.pi / 2
 MU = 0.1
 # Common small leadscrews that fit a joint of this size: (name, pitch diameter d_m, lead), m.
-LEADSCREWS = (("M3x0.5", 2.675e-3, 0.5e-3), ("M4x0.7", 3.545e-3, 0.7e-3), ("M5x0.8", 4.480e-3, 0.8e-3),
-              ("Tr8x2", 7.0e-3, 2.0e-3), ("Tr8x8 (4-start)", 7.0e-3, 8.0e-3))
-FMIN_WINDOWS = (1.0, 3.0, 6.0)                 # N, Fig. 24
+LEADSCREWS = (
+    ("M3x0.5", 2.675e-3, 0.5e-3),
+    ("M4x0.7", 3.545e-3, 0.7e-3),
+    ("M5x0.8", 4.480e-3, 0.8e-3),
+    ("Tr8x2", 7.0e-3, 2.0e-3),
+    ("Tr8x8 (4-start)", 7.0e-3, 8.0e-3),
+)
+FMIN_WINDOWS = (1.0, 3.0, 6.0)  # N, Fig. 24
 
 
 @dataclass
@@ -99,9 +104,14 @@ def lambda_extrema(m: Model, bound: float = FIG23_RANGE, grid: int = 41) -> dict
             starts = [np.unravel_index(i, vals.shape) for i in np.argsort(vals, axis=None)[:4]]
             best = None
             for i, j in starts:
-                res = minimize(lambda x: sense * m.lam(x)[n], [T1[i, j], T2[i, j]],
-                               jac=lambda x: sense * m.jac(x)[:, n], bounds=[(-bound, bound)] * 2, method="L-BFGS-B",
-                               options={"ftol": 1e-15, "gtol": 1e-12})
+                res = minimize(
+                    lambda x, sense=sense, n=n: sense * m.lam(x)[n],
+                    [T1[i, j], T2[i, j]],
+                    jac=lambda x, sense=sense, n=n: sense * m.jac(x)[:, n],
+                    bounds=[(-bound, bound)] * 2,
+                    method="L-BFGS-B",
+                    options={"ftol": 1e-15, "gtol": 1e-12},
+                )
                 if best is None or res.fun < best.fun:
                     best = res
             out[key].append(float(sense * best.fun))
@@ -123,7 +133,12 @@ def crossovers(m: Model, p_hi: float) -> dict:
             idx = np.where(np.sign(diff[:-1]) * np.sign(diff[1:]) < 0)[0]
             if len(idx):
                 a, b = ps[idx[0]], ps[idx[0] + 1]
-                root = brentq(lambda x: m.performance(np.array([x]))[fn][0] - level, a, b, xtol=1e-14)
+                root = brentq(
+                    lambda x, fn=fn, level=level: m.performance(np.array([x]))[fn][0] - level,
+                    a,
+                    b,
+                    xtol=1e-14,
+                )
                 entry[f"{key}_crossover_p"] = float(root)
             else:
                 entry[f"{key}_crossover_p"] = None
@@ -148,16 +163,28 @@ def analyse(params_file: Path | str, directory: Path) -> tuple[dict, dict]:
     for r in RADII:
         pf = runner.variant(params_file, {"geometry.r": r}, f"{p.name}_r{int(round(r * 1e4)):03d}", directory)
         radius_models[r] = model_for(pf)
-    lambda_range = {f"{r:g}": {k: v for k, v in lambda_extrema(mr).items()} for r, mr in radius_models.items()}
+    lambda_range = {
+        f"{r:g}": {k: v for k, v in lambda_extrema(mr).items()} for r, mr in radius_models.items()
+    }
     numbers = {
         "lambda_range": {k: {"min": v["min"], "max": v["max"]} for k, v in lambda_range.items()},
-        "lambda_range_arg": {k: {"argmin": v["argmin"], "argmax": v["argmax"]} for k, v in lambda_range.items()},
+        "lambda_range_arg": {
+            k: {"argmin": v["argmin"], "argmax": v["argmax"]} for k, v in lambda_range.items()
+        },
         "crossover": crossovers(base, p_max),
         "l_min_ratio": l_min / p.string.unwound_length,
         "l_min_ratio_printed_eq2": 1 / math.sqrt(math.pi**2 / 2 + 1),
-        "direct_drive": dict(zip(("f_max", "p_dot_max"), base.direct())),
+        "direct_drive": dict(zip(("f_max", "p_dot_max"), base.direct(), strict=True)),
         "stroke_windows": {f"{f:g}": list(stroke_window(base, f)) for f in FMIN_WINDOWS},
-        "stroke_windows_r_0.005": {f"{f:g}": list(stroke_window(radius_models[0.005], f)) for f in FMIN_WINDOWS},
+        "stroke_windows_r_0.005": {
+            f"{f:g}": list(stroke_window(radius_models[0.005], f)) for f in FMIN_WINDOWS
+        },
         "params": str(params_file),
     }
-    return numbers, {"base": base, "radii": radius_models, "lambda_range": lambda_range, "p_max": p_max, "l_min": l_min}
+    return numbers, {
+        "base": base,
+        "radii": radius_models,
+        "lambda_range": lambda_range,
+        "p_max": p_max,
+        "l_min": l_min,
+    }

@@ -12,9 +12,9 @@ import numpy as np
 from derive.model.observer import observer_constants
 from derive.params import Params
 
-ESTIMATE_RTOL, ESTIMATE_ATOL = 0.05, 1e-3      # the estimate's goal: 5 % of the torque, or 1 mN m
-DETECTION_DEADLINE_S = 0.010                   # a step flagged within 10 ms
-SETTLE_TIME_CONSTANTS = 3.0                    # the estimate is judged after 3 / K_O
+ESTIMATE_RTOL, ESTIMATE_ATOL = 0.05, 1e-3  # the estimate's goal: 5 % of the torque, or 1 mN m
+DETECTION_DEADLINE_S = 0.010  # a step flagged within 10 ms
+SETTLE_TIME_CONSTANTS = 3.0  # the estimate is judged after 3 / K_O
 
 
 def observer_metrics(sc, p: Params, log) -> dict:
@@ -31,24 +31,36 @@ def observer_metrics(sc, p: Params, log) -> dict:
         t0 = sc.settle + start
         t1 = t[-1] if stop is None else sc.settle + stop
         settled = (t >= t0 + SETTLE_TIME_CONSTANTS / k_o) & (t <= t1) & (faults == 0)
-        err = np.abs(estimate[settled, axis] - applied[settled, axis]) if settled.any() else np.array([np.nan])
+        err = (
+            np.abs(estimate[settled, axis] - applied[settled, axis]) if settled.any() else np.array([np.nan])
+        )
         goal = max(ESTIMATE_RTOL * abs(value), ESTIMATE_ATOL)
         flagged = np.where(contact & (t >= t0))[0]
         latency = float(t[flagged[0]] - t0) if len(flagged) else None
-        pushes.append({"axis": axis, "from_s": t0, "until_s": None if stop is None else t1, "torque_Nm": value,
-                       "estimate_max_error_Nm": float(np.max(err)) if np.isfinite(err).all() else None,
-                       "estimate_goal_Nm": goal,
-                       "estimate_met": bool(np.isfinite(err).all() and np.max(err) <= goal),
-                       "contact_latency_s": latency,
-                       "detection_met": latency is not None and latency <= DETECTION_DEADLINE_S})
+        pushes.append(
+            {
+                "axis": axis,
+                "from_s": t0,
+                "until_s": None if stop is None else t1,
+                "torque_Nm": value,
+                "estimate_max_error_Nm": float(np.max(err)) if np.isfinite(err).all() else None,
+                "estimate_goal_Nm": goal,
+                "estimate_met": bool(np.isfinite(err).all() and np.max(err) <= goal),
+                "contact_latency_s": latency,
+                "detection_met": latency is not None and latency <= DETECTION_DEADLINE_S,
+            }
+        )
     before = t < first_start
-    return {"gain_per_s": k_o, "threshold_Nm": observer_constants(p)["threshold"], "pushes": pushes,
-            "false_contact": bool(np.any(contact & before)),
-            "max_estimate_before_Nm": float(np.max(np.abs(estimate[before]))) if before.any() else 0.0}
+    return {
+        "gain_per_s": k_o,
+        "threshold_Nm": observer_constants(p)["threshold"],
+        "pushes": pushes,
+        "false_contact": bool(np.any(contact & before)),
+        "max_estimate_before_Nm": float(np.max(np.abs(estimate[before]))) if before.any() else 0.0,
+    }
 
 
-
-HOLD_SETTLE_S = 0.2        # "stop": the hold is judged from this long after the contact flag rose
+HOLD_SETTLE_S = 0.2  # "stop": the hold is judged from this long after the contact flag rose
 
 
 def wall_metrics(sc, p: Params, log) -> dict:
@@ -66,10 +78,14 @@ def wall_metrics(sc, p: Params, log) -> dict:
     tracking = (log["tracking0"] > 0) & (log["tracking1"] > 0) & (faults == 0)
     tensions, asked = log.stack("f", 3)[tracking], log.stack("fs", 3)[tracking]
     held = (t >= t[at] + HOLD_SETTLE_S) & (faults == 0) if at is not None else np.zeros(len(t), bool)
-    return {"peak_contact_torque_Nm": float(np.max(np.abs(applied))),
-            "contact_time_s": float(t[at]) if at is not None else None,
-            "contact_angle_deg": float(np.degrees(theta[at])) if at is not None else None,
-            "min_tension_N": float(tensions.min()) if len(tensions) else None,
-            "min_tension_asked_N": float(asked.min()) if len(asked) else None,
-            "f_min_N": p.string.f_min,
-            "hold_max_deviation_deg": float(np.degrees(np.max(np.abs(theta[held] - theta[at])))) if held.any() else None}
+    return {
+        "peak_contact_torque_Nm": float(np.max(np.abs(applied))),
+        "contact_time_s": float(t[at]) if at is not None else None,
+        "contact_angle_deg": float(np.degrees(theta[at])) if at is not None else None,
+        "min_tension_N": float(tensions.min()) if len(tensions) else None,
+        "min_tension_asked_N": float(asked.min()) if len(asked) else None,
+        "f_min_N": p.string.f_min,
+        "hold_max_deviation_deg": float(np.degrees(np.max(np.abs(theta[held] - theta[at]))))
+        if held.any()
+        else None,
+    }

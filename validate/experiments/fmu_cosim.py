@@ -10,8 +10,12 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-SENSORS = ([f"theta[{i}]" for i in (1, 2)] + [f"theta_dot[{i}]" for i in (1, 2)]
-           + [f"force[{i}]" for i in (1, 2, 3)] + [f"motor_angle[{i}]" for i in (1, 2, 3)])
+SENSORS = (
+    [f"theta[{i}]" for i in (1, 2)]
+    + [f"theta_dot[{i}]" for i in (1, 2)]
+    + [f"force[{i}]" for i in (1, 2, 3)]
+    + [f"motor_angle[{i}]" for i in (1, 2, 3)]
+)
 COMMANDS = [f"motor_command[{i}]" for i in (1, 2, 3)]
 SETPOINTS = [f"{f}[{i}]" for f in ("q", "qd", "qdd") for i in (1, 2)]
 
@@ -21,8 +25,12 @@ class _Unit:
         self.md = read_model_description(str(path))
         self.dir = extract(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=self.dir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
         self.fmu.instantiate()
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
@@ -71,14 +79,19 @@ def cosimulate_libcosim(controller_fmu: Path, plant_fmu: Path, q, qd, qdd, dt: f
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
-    CosimLogging.log_output_level(CosimLogging.CosimLogLevel.ERROR)      # its FMI library's debug lines otherwise
+    CosimLogging.log_output_level(CosimLogging.CosimLogLevel.ERROR)  # its FMI library's debug lines otherwise
     step_ns = int(round(dt * 1e9))
     if abs(step_ns - dt * 1e9) > 1e-6:
         raise ValueError(f"dt = {dt} s: libcosim steps in whole nanoseconds")
     execution = CosimExecution.from_step_size(step_size=step_ns)
-    ctrl = execution.add_local_slave(CosimLocalSlave(fmu_path=str(controller_fmu), instance_name="controller"))
+    ctrl = execution.add_local_slave(
+        CosimLocalSlave(fmu_path=str(controller_fmu), instance_name="controller")
+    )
     plant = execution.add_local_slave(CosimLocalSlave(fmu_path=str(plant_fmu), instance_name="plant"))
-    refs = {index: {v.name.decode(): v.reference for v in execution.slave_variables(index)} for index in (ctrl, plant)}
+    refs = {
+        index: {v.name.decode(): v.reference for v in execution.slave_variables(index)}
+        for index in (ctrl, plant)
+    }
     for name in SENSORS:
         execution.connect_real_variables(plant, refs[plant][name], ctrl, refs[ctrl][name])
     for name in COMMANDS:

@@ -33,18 +33,27 @@ from derive.functions import build_functions
 from derive.model import regressor as reg
 from derive.params import Params, ParamsError, dump_params, load, parse
 
-MIN_ROWS = 100          # a log shorter than this cannot excite the regressor
-LOG_COLUMNS = ("t", "theta_1", "theta_2", "force_top", "force_left", "force_right",
-               "motor_angle_top", "motor_angle_left", "motor_angle_right")
-# Optional: the bundle's external-torque estimate (PREFIX_controller_external_torque, N m per axis) as two more
-# columns. Rows where it exceeds BASE's contact threshold, and the observer's settling after them, are left
-# out of the follower's fit: a push during the excitation is no part of the follower's dynamics.
+MIN_ROWS = 100  # a log shorter than this cannot excite the regressor
+LOG_COLUMNS = (
+    "t",
+    "theta_1",
+    "theta_2",
+    "force_top",
+    "force_left",
+    "force_right",
+    "motor_angle_top",
+    "motor_angle_left",
+    "motor_angle_right",
+)
+# Optional: the bundle's external-torque estimate (PREFIX_controller_external_torque, N m per axis) as two
+# more columns. Rows where it exceeds BASE's contact threshold, and the observer's settling after them, are
+# left out of the follower's fit: a push during the excitation is no part of the follower's dynamics.
 ESTIMATE_COLUMNS = ("external_torque_1", "external_torque_2")
-CONTACT_SETTLE_TIME_CONSTANTS = 3.0     # after a row above the threshold: 3 / K_O s of the estimate's decay
-TAUT_FORCE = 0.5          # N: samples with every tension above this enter the string fit
-SG_WINDOW_S = 0.1         # s: the Savitzky-Golay window (odd number of samples at the log's rate)
+CONTACT_SETTLE_TIME_CONSTANTS = 3.0  # after a row above the threshold: 3 / K_O s of the estimate's decay
+TAUT_FORCE = 0.5  # N: samples with every tension above this enter the string fit
+SG_WINDOW_S = 0.1  # s: the Savitzky-Golay window (odd number of samples at the log's rate)
 SG_ORDER = 3
-EDGE_S = 0.1              # s trimmed at each end (the filter's edges)
+EDGE_S = 0.1  # s trimmed at each end (the filter's edges)
 
 
 class IdentifyError(ValueError):
@@ -54,10 +63,10 @@ class IdentifyError(ValueError):
 @dataclass
 class Log:
     t: np.ndarray
-    theta: np.ndarray         # n x 2
-    force: np.ndarray         # n x 3
-    motor_angle: np.ndarray   # n x 3
-    external_torque: np.ndarray | None = None   # n x 2 (N m): the observer's estimate, when the log has it
+    theta: np.ndarray  # n x 2
+    force: np.ndarray  # n x 3
+    motor_angle: np.ndarray  # n x 3
+    external_torque: np.ndarray | None = None  # n x 2 (N m): the observer's estimate, when the log has it
 
 
 def read_log(path: Path, warn=None) -> Log:
@@ -74,45 +83,56 @@ def read_log(path: Path, warn=None) -> Log:
         raise IdentifyError(f"{where}: expected a readable CSV file ({reason})") from None
     header = tuple(lines[0].strip().split(",")) if lines else ()
     if header not in (LOG_COLUMNS, LOG_COLUMNS + ESTIMATE_COLUMNS):
-        raise IdentifyError(f"{where}: header {','.join(header)!r}: expected {','.join(LOG_COLUMNS)!r}, "
-                            f"optionally followed by {','.join(ESTIMATE_COLUMNS)!r}")
+        raise IdentifyError(
+            f"{where}: header {','.join(header)!r}: expected {','.join(LOG_COLUMNS)!r}, optionally followed "
+            f"by {','.join(ESTIMATE_COLUMNS)!r}"
+        )
     rows, dropped = [], []
-    for number, line in enumerate(lines[1:], start=2):             # file line numbers, the header is 1
+    for number, line in enumerate(lines[1:], start=2):  # file line numbers, the header is 1
         if not line.strip():
             continue
         cells = line.split(",")
         if len(cells) != len(header):
             raise IdentifyError(f"{where}: line {number}: {len(cells)} values, expected {len(header)}")
         values = []
-        for column, cell in zip(header, cells):
+        for column, cell in zip(header, cells, strict=True):
             try:
                 values.append(float(cell))
             except ValueError:
-                raise IdentifyError(f"{where}: line {number}, column {column}: {cell.strip()!r} is not a number") from None
+                raise IdentifyError(
+                    f"{where}: line {number}, column {column}: {cell.strip()!r} is not a number"
+                ) from None
         if all(math.isfinite(v) for v in values):
             rows.append(values)
         else:
             dropped.append(number)
     if dropped:
-        (warn or _stderr)(f"warning: {where}: left out {len(dropped)} row(s) with a non-finite value "
-                          f"(the first on line {dropped[0]})")
+        (warn or _stderr)(
+            f"warning: {where}: left out {len(dropped)} row(s) with a non-finite value (the first on line "
+            f"{dropped[0]})"
+        )
     if len(rows) < MIN_ROWS:
         raise IdentifyError(f"{where}: expected at least {MIN_ROWS} rows of finite values, found {len(rows)}")
     data = np.array(rows, float)
     if np.any(np.diff(data[:, 0]) <= 0):
         raise IdentifyError(f"{where}: expected increasing times in column t")
-    return Log(data[:, 0], data[:, 1:3], data[:, 3:6], data[:, 6:9], data[:, 9:11] if len(header) > 9 else None)
+    return Log(
+        data[:, 0], data[:, 1:3], data[:, 3:6], data[:, 6:9], data[:, 9:11] if len(header) > 9 else None
+    )
 
 
 def _stderr(message: str) -> None:
     import sys
+
     print(message, file=sys.stderr)
 
 
 def write_log(path: Path, t, theta, force, motor_angle, external_torque=None) -> Path:
     """The CSV log; with ``external_torque`` (n x 2, N m: the observer's estimate) its two columns too."""
     columns = LOG_COLUMNS if external_torque is None else LOG_COLUMNS + ESTIMATE_COLUMNS
-    data = np.column_stack([t, theta, force, motor_angle, *([] if external_torque is None else [external_torque])])
+    data = np.column_stack(
+        [t, theta, force, motor_angle, *([] if external_torque is None else [external_torque])]
+    )
     np.savetxt(path, data, delimiter=",", header=",".join(columns), comments="", fmt="%.10g")
     return path
 
@@ -121,8 +141,14 @@ def write_run_log(path: Path, result) -> Path:
     """A harness run (validate.experiments.runner.run) as the CSV log: the measured angles and tensions, the
     motor angles and, when its bundle has the observer, the observer's estimate."""
     log = result.log
-    return write_log(path, log["t"], log.stack("theta_meas", 2), log.stack("force_meas", 3), log.stack("motor_angle", 3),
-                     log.stack("external_torque_estimate", 2) if result.params.control.observer else None)
+    return write_log(
+        path,
+        log["t"],
+        log.stack("theta_meas", 2),
+        log.stack("force_meas", 3),
+        log.stack("motor_angle", 3),
+        log.stack("external_torque_estimate", 2) if result.params.control.observer else None,
+    )
 
 
 def contact_rows(p: Params, log: Log) -> tuple[np.ndarray, float]:
@@ -130,13 +156,14 @@ def contact_rows(p: Params, log: Log) -> tuple[np.ndarray, float]:
     BASE's contact threshold (derive.model.observer.observer_constants, the bundle's TSA_CONTACT_THRESHOLD)
     on either axis, widened by the smoothing window before and CONTACT_SETTLE_TIME_CONSTANTS / K_O after."""
     from derive.model.observer import observer_constants
+
     obs = observer_constants(p)
     above = np.any(np.abs(log.external_torque) > obs["threshold"], axis=1)
     dt = float(np.median(np.diff(log.t)))
     before = int(math.ceil(SG_WINDOW_S / dt))
     after = int(math.ceil(CONTACT_SETTLE_TIME_CONSTANTS / obs["gain"] / dt)) + before
     rows = np.flatnonzero(above)
-    marks = np.zeros(len(above) + 1, int)            # difference array: +1 where a left-out span starts, -1 past it
+    marks = np.zeros(len(above) + 1, int)  # difference array: +1 where a left-out span starts, -1 past it
     np.add.at(marks, np.maximum(rows - before, 0), 1)
     np.add.at(marks, np.minimum(rows + after + 1, len(above)), -1)
     return np.cumsum(marks[:-1]) > 0, float(obs["threshold"])
@@ -146,8 +173,10 @@ def identify_strings(p: Params, fns, log: Log) -> tuple[np.ndarray, np.ndarray, 
     """(K_L, r_s), their standard errors and the residual RMS (N) of eq. 1 on the taut samples."""
     taut = np.all(log.force > TAUT_FORCE, axis=1)
     if taut.sum() < 50:
-        raise IdentifyError(f"the log has {int(taut.sum())} samples with every string above {TAUT_FORCE} N: "
-                            "expected at least 50 (wound strings)")
+        raise IdentifyError(
+            f"the log has {int(taut.sum())} samples with every string above {TAUT_FORCE} N: expected at "
+            "least 50 (wound strings)"
+        )
     lam = np.array(fns["triad_lambda"].map(int(taut.sum()))(log.theta[taut].T)).T
     ts, f, lu = log.motor_angle[taut], log.force[taut], p.string.unwound_length
 
@@ -159,7 +188,7 @@ def identify_strings(p: Params, fns, log: Log) -> tuple[np.ndarray, np.ndarray, 
     sol = scipy.optimize.least_squares(residual, x0, x_scale=x0, method="lm")
     dof = max(1, sol.fun.size - 2)
     s2 = float(sol.fun @ sol.fun) / dof
-    norms = np.linalg.norm(sol.jac, axis=0)                  # columns scaled: K_L and r_s differ by 10^7
+    norms = np.linalg.norm(sol.jac, axis=0)  # columns scaled: K_L and r_s differ by 10^7
     Js = sol.jac / norms
     cov = s2 * np.linalg.inv(Js.T @ Js) / np.outer(norms, norms)
     return sol.x, np.sqrt(np.diag(cov)), math.sqrt(s2)
@@ -167,7 +196,8 @@ def identify_strings(p: Params, fns, log: Log) -> tuple[np.ndarray, np.ndarray, 
 
 def _savgol(x: np.ndarray, dt: float, deriv: int) -> np.ndarray:
     n = max(SG_ORDER + 2, int(round(SG_WINDOW_S / dt)) | 1)
-    import scipy.signal                    # here: its import costs every `validate` process a second
+    import scipy.signal  # here: its import costs every `validate` process a second
+
     return scipy.signal.savgol_filter(x, n, SG_ORDER, deriv=deriv, delta=dt, axis=0)
 
 
@@ -179,15 +209,17 @@ def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = N
     theta_dot, theta_ddot = _savgol(log.theta, dt, 1), _savgol(log.theta, dt, 2)
     n_all = len(log.t)
     keep = np.zeros(n_all, bool)
-    keep[int(EDGE_S / dt):n_all - int(EDGE_S / dt)] = True
+    keep[int(EDGE_S / dt) : n_all - int(EDGE_S / dt)] = True
     if leave_out is not None:
         keep &= ~leave_out
         if keep.sum() < MIN_ROWS:
-            raise IdentifyError(f"the log has {int(keep.sum())} rows without an external torque above the contact "
-                                f"threshold: expected at least {MIN_ROWS}")
+            raise IdentifyError(
+                f"the log has {int(keep.sum())} rows without an external torque above the contact threshold: "
+                f"expected at least {MIN_ROWS}"
+            )
     J_all = np.array(fns["triad_jacobian"].map(n_all)(theta.T)).reshape(2, 3, n_all, order="F")
     # The same zero-phase filter on both sides of tau = Y pi: what it does to theta_ddot it does to tau.
-    tau_all = _savgol(-np.einsum("isk,ks->ki", J_all, log.force), dt, 0)   # n x 2: -J_Lambda f
+    tau_all = _savgol(-np.einsum("isk,ks->ki", J_all, log.force), dt, 0)  # n x 2: -J_Lambda f
     th, thd, thdd, tau = theta[keep], theta_dot[keep], theta_ddot[keep], tau_all[keep]
     n = len(th)
     Y = np.array(fns["triad_regressor"].map(n)(th.T, thd.T, thdd.T)).reshape(2, 9, n, order="F")
@@ -202,8 +234,15 @@ def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = N
     res = b - A @ pi_b
     s2 = float(res @ res) / max(1, len(b) - 9)
     cov = s2 * np.linalg.inv(As.T @ As) / np.outer(scale, scale)
-    return {"pi_b": pi_b, "std": np.sqrt(np.diag(cov)), "condition_number": float(np.linalg.cond(As)),
-            "residual_rms_Nm": math.sqrt(s2), "samples": int(n), "A": A, "b": b}
+    return {
+        "pi_b": pi_b,
+        "std": np.sqrt(np.diag(cov)),
+        "condition_number": float(np.linalg.cond(As)),
+        "residual_rms_Nm": math.sqrt(s2),
+        "samples": int(n),
+        "A": A,
+        "b": b,
+    }
 
 
 def _tril(x: np.ndarray) -> np.ndarray:
@@ -229,29 +268,35 @@ def consistent_fit(fit: dict, mass: float) -> tuple[np.ndarray, np.ndarray, floa
     def residual(x):
         return A @ pi_of(x) - b
 
-    scale = np.concatenate([np.full(3, max(np.abs(c0).max(), 1e-3)), np.full(6, math.sqrt(max(w.max(), 1e-12)))])
+    scale = np.concatenate(
+        [np.full(3, max(np.abs(c0).max(), 1e-3)), np.full(6, math.sqrt(max(w.max(), 1e-12)))]
+    )
     sol = scipy.optimize.least_squares(residual, x0, x_scale=scale, method="trf")
     L = _tril(sol.x[3:])
     return sol.x[:3], L @ L.T, math.sqrt(float(sol.fun @ sol.fun) / max(1, len(b) - 9))
 
 
-REPRESENT_TOLERANCE = 1.05   # a mass represents the data when the consistent fit's residual is within 5 %
+REPRESENT_TOLERANCE = 1.05  # a mass represents the data when the consistent fit's residual is within 5 %
 
 
 def follower_for(p: Params, fit: dict, mass: float | None) -> tuple[float, np.ndarray, np.ndarray, float]:
-    """(mass, rho, inertia about the centre of mass, residual RMS) of the consistent follower: with the weighed
-    mass, else BASE's mass when its consistent fit explains the data as well as the unconstrained one."""
+    """(mass, rho, inertia about the centre of mass, residual RMS) of the consistent follower: with the
+    weighed mass, else BASE's mass when its consistent fit explains the data as well as the unconstrained one.
+    """
     m = mass if mass is not None else p.follower.mass
-    c, I, rms = consistent_fit(fit, m)
+    c, inertia, rms = consistent_fit(fit, m)
     if mass is None and rms > REPRESENT_TOLERANCE * fit["residual_rms_Nm"]:
-        raise IdentifyError(f"follower.mass = {m!r} (BASE's) cannot represent the identified follower with a "
-                            f"positive-definite inertia (residual {rms:.3g} against {fit['residual_rms_Nm']:.3g} N m): "
-                            "expected --mass KG, the weighed follower")
-    return m, c - np.array([0.0, 0.0, p.geometry.l2]), I, rms
+        raise IdentifyError(
+            f"follower.mass = {m!r} (BASE's) cannot represent the identified follower with a "
+            f"positive-definite inertia (residual {rms:.3g} against {fit['residual_rms_Nm']:.3g} N m): "
+            "expected --mass KG, the weighed follower"
+        )
+    return m, c - np.array([0.0, 0.0, p.geometry.l2]), inertia, rms
 
 
 def identify(log_path: Path, base_path: Path, out: Path, mass: float | None = None) -> dict:
-    """Identify from ``log_path`` with BASE ``base_path``; write OUT.toml and OUT.json; returns the JSON dict."""
+    """Identify from ``log_path`` with BASE ``base_path``; write OUT.toml and OUT.json; returns the JSON
+    dict."""
     if mass is not None and not (math.isfinite(mass) and mass > 0):
         raise IdentifyError(f"--mass = {mass!r}: expected a positive mass in kg")
     p = load(base_path)
@@ -262,29 +307,56 @@ def identify(log_path: Path, base_path: Path, out: Path, mass: float | None = No
     contact, threshold = contact_rows(p, log) if log.external_torque is not None else (None, None)
     fol = identify_follower(p, fns, log, leave_out=contact)
     m, rho, inertia, consistent_rms = follower_for(p, fol, mass)
-    doc = {**p.raw, "name": f"{p.name}_identified",
-           "string": {**p.raw["string"], "stiffness": float(strings[0]), "radius": float(strings[1])},
-           "follower": {**p.raw["follower"], "mass": float(m), "com": [float(v) for v in rho],
-                        "inertia": [[float(v) for v in row] for row in 0.5 * (inertia + inertia.T)]}}
+    doc = {
+        **p.raw,
+        "name": f"{p.name}_identified",
+        "string": {**p.raw["string"], "stiffness": float(strings[0]), "radius": float(strings[1])},
+        "follower": {
+            **p.raw["follower"],
+            "mass": float(m),
+            "com": [float(v) for v in rho],
+            "inertia": [[float(v) for v in row] for row in 0.5 * (inertia + inertia.T)],
+        },
+    }
     text = dump_params(doc)
     try:
-        parse(tomllib.loads(text), str(out))                   # the result is a valid parameter file
-    except ParamsError as err:      # e.g. an inertia the log never excited, fitted to ~0
-        raise IdentifyError(f"the identified follower is no valid parameter file ({err}): the log does not "
-                            "excite it enough; log a longer or larger excitation") from None
-    result = {"log": str(log_path), "base": str(base_path), "samples": len(log.t),
-              "strings": {"stiffness_N_per_m": float(strings[0]), "stiffness_std": float(strings_std[0]),
-                          "radius_m": float(strings[1]), "radius_std": float(strings_std[1]),
-                          "residual_rms_N": strings_rms},
-              "base_parameters": {name: {"value": float(v), "std": float(s), "unit": u}
-                                  for name, v, s, u in zip(reg.BASE_NAMES, fol["pi_b"], fol["std"], reg.BASE_UNITS)},
-              "condition_number": fol["condition_number"], "residual_rms_Nm": fol["residual_rms_Nm"],
-              "consistent_residual_rms_Nm": consistent_rms,
-              "follower": {"mass_kg": float(m), "mass_from": "--mass" if mass is not None else "BASE",
-                           "com_m": [float(v) for v in rho], "inertia_kg_m2": doc["follower"]["inertia"]}}
+        parse(tomllib.loads(text), str(out))  # the result is a valid parameter file
+    except ParamsError as err:  # e.g. an inertia the log never excited, fitted to ~0
+        raise IdentifyError(
+            f"the identified follower is no valid parameter file ({err}): the log does not excite it enough; "
+            "log a longer or larger excitation"
+        ) from None
+    result = {
+        "log": str(log_path),
+        "base": str(base_path),
+        "samples": len(log.t),
+        "strings": {
+            "stiffness_N_per_m": float(strings[0]),
+            "stiffness_std": float(strings_std[0]),
+            "radius_m": float(strings[1]),
+            "radius_std": float(strings_std[1]),
+            "residual_rms_N": strings_rms,
+        },
+        "base_parameters": {
+            name: {"value": float(v), "std": float(s), "unit": u}
+            for name, v, s, u in zip(reg.BASE_NAMES, fol["pi_b"], fol["std"], reg.BASE_UNITS, strict=True)
+        },
+        "condition_number": fol["condition_number"],
+        "residual_rms_Nm": fol["residual_rms_Nm"],
+        "consistent_residual_rms_Nm": consistent_rms,
+        "follower": {
+            "mass_kg": float(m),
+            "mass_from": "--mass" if mass is not None else "BASE",
+            "com_m": [float(v) for v in rho],
+            "inertia_kg_m2": doc["follower"]["inertia"],
+        },
+    }
     if contact is not None:
-        result["external_torque"] = {"threshold_Nm": threshold, "rows_left_out": int(contact.sum()),
-                                     "max_abs_Nm": float(np.max(np.abs(log.external_torque)))}
+        result["external_torque"] = {
+            "threshold_Nm": threshold,
+            "rows_left_out": int(contact.sum()),
+            "max_abs_Nm": float(np.max(np.abs(log.external_torque))),
+        }
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for path, body in ((out, text), (out.with_suffix(".json"), json.dumps(result, indent=1) + "\n")):
@@ -307,8 +379,11 @@ def identify_run(result, params_file: Path, directory: Path) -> dict:
     true_moment = p.follower.mass * (np.array(p.follower.com) + l2)
     got_moment = got["follower"]["mass_kg"] * (np.array(got["follower"]["com_m"]) + l2)
     scale = p.follower.mass * max(np.linalg.norm(np.array(p.follower.com) + l2), 1e-3)
-    return {"stiffness_rel_error": float(abs(got["strings"]["stiffness_N_per_m"] / p.string.stiffness - 1)),
-            "radius_rel_error": float(abs(got["strings"]["radius_m"] / p.string.radius - 1)),
-            "first_moment_rel_error": float(np.linalg.norm(got_moment - true_moment) / scale),
-            "excite_faults": int(result.metrics["faults"]), "time_scale": float(result.scenario.time_scale),
-            "log": result.key}
+    return {
+        "stiffness_rel_error": float(abs(got["strings"]["stiffness_N_per_m"] / p.string.stiffness - 1)),
+        "radius_rel_error": float(abs(got["strings"]["radius_m"] / p.string.radius - 1)),
+        "first_moment_rel_error": float(np.linalg.norm(got_moment - true_moment) / scale),
+        "excite_faults": int(result.metrics["faults"]),
+        "time_scale": float(result.scenario.time_scale),
+        "log": result.key,
+    }

@@ -1,4 +1,5 @@
-"""``python -m validate montecarlo`` and ``python -m validate sweep``: many plants on Dask.
+"""``python -m validate montecarlo``: many plants on Dask (``python -m validate sweep``, the design sweep on
+the same cluster helpers, is validate/experiments/design_sweep.py).
 
 Monte Carlo: one build of the loop serves every sample (the plant's strings and follower are
 run-time inputs of the generated ``triad_plant_parametric``; motor inertia and friction, the
@@ -45,12 +46,13 @@ from .scenarios import FORCE_NOISE, IMU_NOISE, IMU_QUANTUM, NOISY_SENSOR_LIMITS,
 CONFIGS = ("printed", "auto", "feedforward", "adapt")
 QUANTILES = ("50", "90", "99", "99.9")
 ERROR_LIMIT_DEG = 1.0
-BATCH = 8                      # samples per Dask task
+BATCH = 8  # samples per Dask task
 
 
 def config_file(params_file: Path | str, config: str, directory: Path) -> Path:
     """The parameter file of a configuration (noise-tolerant load-cell check as the noisy scenarios)."""
     from . import runner
+
     base = load(params_file)
     pf = runner.variant(params_file, dict(NOISY_SENSOR_LIMITS), f"{base.name}_mc", directory)
     if config == "printed":
@@ -61,22 +63,30 @@ def config_file(params_file: Path | str, config: str, directory: Path) -> Path:
     if config == "feedforward":
         return runner.variant(af, {"control.feedforward": True}, f"{load(af).name}_ff", directory)
     if config == "adapt":
-        return runner.variant(af, {"control.feedforward": True, "control.adapt": True}, f"{load(af).name}_ff_adapt",
-                              directory)
+        return runner.variant(
+            af, {"control.feedforward": True, "control.adapt": True}, f"{load(af).name}_ff_adapt", directory
+        )
     raise KeyError(config)
 
 
 def sample_plant(p: Params, seed: int, i: int) -> dict:
-    """Sample i's plant: the perturbed parameters (PLANT_PARAMETERS), friction, drive bandwidth, sensor seed."""
+    """Sample i's plant: the perturbed parameters (PLANT_PARAMETERS), friction, drive bandwidth, sensor
+    seed."""
     rng = np.random.default_rng([seed, i])
     u = lambda lo=0.8, hi=1.2: float(rng.uniform(lo, hi))  # noqa: E731
     f, s = p.follower, p.string
     diag = [u() for _ in range(3)]
-    inertia = [[f.inertia[a][b] * (diag[a] if a == b else 0.5 * (diag[a] + diag[b])) for b in range(3)] for a in range(3)]
+    inertia = [
+        [f.inertia[a][b] * (diag[a] if a == b else 0.5 * (diag[a] + diag[b])) for b in range(3)]
+        for a in range(3)
+    ]
     if np.any(np.linalg.eigvalsh(np.array(inertia)) <= 0):
         inertia = [[f.inertia[a][b] * (diag[a] if a == b else 1.0) for b in range(3)] for a in range(3)]
     return {
-        "K_L": s.stiffness * u(), "r_s": s.radius * u(), "l_u": s.unwound_length, "m": f.mass * u(),
+        "K_L": s.stiffness * u(),
+        "r_s": s.radius * u(),
+        "l_u": s.unwound_length,
+        "m": f.mass * u(),
         "com": [c * u() + float(rng.uniform(-0.2, 0.2)) * p.geometry.r for c in f.com],
         "inertia": inertia,
         "friction_factor": float(2.0 ** rng.uniform(-1.0, 1.0)),
@@ -88,31 +98,41 @@ def sample_plant(p: Params, seed: int, i: int) -> dict:
 def plant_of(p: Params, plant: dict) -> Params:
     """The parameter file with sample's strings, follower and friction (what the loop's config reads)."""
     s = replace(p.string, stiffness=plant["K_L"], radius=plant["r_s"], unwound_length=plant["l_u"])
-    f = replace(p.follower, mass=plant["m"], com=tuple(plant["com"]), inertia=tuple(tuple(r) for r in plant["inertia"]))
+    f = replace(
+        p.follower,
+        mass=plant["m"],
+        com=tuple(plant["com"]),
+        inertia=tuple(tuple(r) for r in plant["inertia"]),
+    )
     mo = replace(p.motor, coulomb_friction=p.motor.coulomb_friction * plant["friction_factor"])
     out = replace(p, string=s, follower=f, motor=mo)
     # the plant's own stroke: its motor angle range follows its strings
-    return replace(out, limits=replace(p.limits, motor_angle_max=min(p.limits.motor_angle_max, stroke_limit_angle(out))))
+    return replace(
+        out, limits=replace(p.limits, motor_angle_max=min(p.limits.motor_angle_max, stroke_limit_angle(out)))
+    )
 
 
 def _plant_config(p_plant: Params, nominal: Params, plant: dict) -> PlantConfig:
-    sensors = SensorOptions(angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, force_noise=FORCE_NOISE,
-                            seed=plant["sensor_seed"])
-    drive = DriveOptions(velocity_bandwidth_hz=nominal.drive.velocity_bandwidth_hz * plant["bandwidth_factor"],
-                         integral_corner_hz=nominal.drive.integral_corner_hz)
+    sensors = SensorOptions(
+        angle_noise=IMU_NOISE, angle_quantum=IMU_QUANTUM, force_noise=FORCE_NOISE, seed=plant["sensor_seed"]
+    )
+    drive = DriveOptions(
+        velocity_bandwidth_hz=nominal.drive.velocity_bandwidth_hz * plant["bandwidth_factor"],
+        integral_corner_hz=nominal.drive.integral_corner_hz,
+    )
     return PlantConfig(p_plant, sensors=sensors, drive=drive, parameters=tuple(plant_parameters(p_plant)))
 
 
-_LOOPS: dict = {}           # per process: (params file, its bytes, config, scenario, directory) -> its _Built
+_LOOPS: dict = {}  # per process: (params file, its bytes, config, scenario, directory) -> its _Built
 
 
 @dataclass
 class _Built:
-    p: Params                  # the configuration's bundle's parameters
-    nominal: Params            # the parameter file the plants are sampled around
+    p: Params  # the configuration's bundle's parameters
+    nominal: Params  # the parameter file the plants are sampled around
     setpoints: tuple
-    lam: object                # the bundle's triad_lambda (Python)
-    loop: object               # its ClosedLoop, retargeted for every sample
+    lam: object  # the bundle's triad_lambda (Python)
+    loop: object  # its ClosedLoop, retargeted for every sample
 
 
 def _loop_for(params_file: str, config: str, scenario: str, directory: str) -> _Built:
@@ -120,21 +140,29 @@ def _loop_for(params_file: str, config: str, scenario: str, directory: str) -> _
     bytes, so an edited file is built anew); samples only retarget the loop."""
     key = (params_file, Path(params_file).read_bytes(), config, scenario, directory)
     if key not in _LOOPS:
-        from . import runner
         from ..loop.sil import ClosedLoop, load_python_model
+        from . import runner
+
         p, out = runner.bundle_for(config_file(params_file, config, Path(directory)))
         nominal = load(params_file)
         plant = sample_plant(nominal, 0, 0)
         loop = ClosedLoop(out, out, _plant_config(plant_of(nominal, plant), nominal, plant))
-        _LOOPS[key] = _Built(p, nominal, SCENARIOS[scenario].setpoints(p.control.rate),
-                             load_python_model(out).load("triad_lambda"), loop)
+        _LOOPS[key] = _Built(
+            p,
+            nominal,
+            SCENARIOS[scenario].setpoints(p.control.rate),
+            load_python_model(out).load("triad_lambda"),
+            loop,
+        )
     return _LOOPS[key]
 
 
-def run_samples(params_file: str, config: str, scenario: str, seed: int, indices: list[int],
-                directory: str) -> list[dict]:
+def run_samples(
+    params_file: str, config: str, scenario: str, seed: int, indices: list[int], directory: str
+) -> list[dict]:
     """One Dask task: the configuration's bundle against samples ``indices`` (in order)."""
     from . import runner
+
     built = _loop_for(params_file, config, scenario, directory)
     p, nominal, (q, qd, qdd), lam_fn, loop = built.p, built.nominal, built.setpoints, built.lam, built.loop
     sc = SCENARIOS[scenario]
@@ -144,13 +172,19 @@ def run_samples(params_file: str, config: str, scenario: str, seed: int, indices
         pp = plant_of(nominal, plant)
         loop.retarget(_plant_config(pp, nominal, plant))
         theta0 = np.array(sc.initial_theta, float)
-        ts0 = runner.wound_motor_angles(pp, np.array(lam_fn(theta0)).ravel()) if sc.start == "wound" else np.zeros(3)
+        ts0 = (
+            runner.wound_motor_angles(pp, np.array(lam_fn(theta0)).ravel())
+            if sc.start == "wound"
+            else np.zeros(3)
+        )
         loop.reset(theta=theta0, theta_s=ts0)
         log, steps = loop.run(q, qd, qdd)
         m = runner.measure(sc, p, log, steps, 0.0, loop.substeps)
         worst = runner.worst_error(m)
         err = worst if m["faults"] == 0 and worst is not None else math.inf
-        rows.append({"sample": i, "max_error_deg": err, "faults": m["faults"], "first_fault_s": m["first_fault_s"]})
+        rows.append(
+            {"sample": i, "max_error_deg": err, "faults": m["faults"], "first_fault_s": m["first_fault_s"]}
+        )
     return rows
 
 
@@ -166,15 +200,24 @@ def summarize(rows: list[dict], nominal: Params, seed: int) -> dict:
     ok = np.isfinite(err)
     faulted = [r for r in rows if r["faults"]]
     if faulted:
-        worst = min(faulted, key=lambda r: (r["first_fault_s"] if r["first_fault_s"] is not None else math.inf, r["sample"]))
+        worst = min(
+            faulted,
+            key=lambda r: (r["first_fault_s"] if r["first_fault_s"] is not None else math.inf, r["sample"]),
+        )
     else:
         worst = max(rows, key=lambda r: (r["max_error_deg"], -r["sample"]))
     return {
         "p_fault": float(np.mean(~ok)),
         "p_error_above_1deg": float(np.mean(~ok | (err > ERROR_LIMIT_DEG))),
-        "quantiles_deg": {q: (float(np.quantile(err[ok], float(q) / 100)) if ok.any() else None) for q in QUANTILES},
-        "worst": {"sample": worst["sample"], "max_error_deg": worst["max_error_deg"] if math.isfinite(worst["max_error_deg"]) else None,
-                  "faults": worst["faults"], "plant": sample_plant(nominal, seed, worst["sample"])},
+        "quantiles_deg": {
+            q: (float(np.quantile(err[ok], float(q) / 100)) if ok.any() else None) for q in QUANTILES
+        },
+        "worst": {
+            "sample": worst["sample"],
+            "max_error_deg": worst["max_error_deg"] if math.isfinite(worst["max_error_deg"]) else None,
+            "faults": worst["faults"],
+            "plant": sample_plant(nominal, seed, worst["sample"]),
+        },
         "max_error_deg": [float(v) if math.isfinite(v) else None for v in err],
     }
 
@@ -192,21 +235,33 @@ def check_scheduler(scheduler: str | None) -> None:
 
 def _client(scheduler: str | None, workers: int):
     from distributed import Client, LocalCluster
+
     if scheduler:
         try:
             return Client(scheduler, timeout=10), None
         except (OSError, TimeoutError, ValueError) as err:
-            raise SchedulerError(f"--scheduler = {scheduler!r}: expected a running Dask scheduler "
-                                 f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else 'no answer'})") from None
+            raise SchedulerError(
+                f"--scheduler = {scheduler!r}: expected a running Dask scheduler "
+                f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else 'no answer'})"
+            ) from None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
     return Client(cluster), cluster
 
 
-def montecarlo(params_file: Path | str, scenario: str = "both", samples: int = 200, seed: int = 1,
-               scheduler: str | None = None, configs=CONFIGS, workers: int = 2, progress=None,
-               directory: Path | None = None) -> dict:
+def montecarlo(
+    params_file: Path | str,
+    scenario: str = "both",
+    samples: int = 200,
+    seed: int = 1,
+    scheduler: str | None = None,
+    configs=CONFIGS,
+    workers: int = 2,
+    progress=None,
+    directory: Path | None = None,
+) -> dict:
     """Every configuration on ``samples`` sampled plants, on Dask; the montecarlo.json document."""
     from distributed import as_completed
+
     params_file = Path(params_file)
     directory = Path(directory or BUILD / "validate" / "montecarlo")
     nominal = load(params_file)
@@ -218,8 +273,9 @@ def montecarlo(params_file: Path | str, scenario: str = "both", samples: int = 2
         for config in configs:
             for start in range(0, samples, BATCH):
                 idx = list(range(start, min(samples, start + BATCH)))
-                f = client.submit(run_samples, str(params_file), config, scenario, seed, idx, str(directory),
-                                  pure=False)
+                f = client.submit(
+                    run_samples, str(params_file), config, scenario, seed, idx, str(directory), pure=False
+                )
                 futures[f] = config
         rows: dict[str, list] = {c: [] for c in configs}
         for f in as_completed(futures):
@@ -230,17 +286,30 @@ def montecarlo(params_file: Path | str, scenario: str = "both", samples: int = 2
         client.close()
         if cluster is not None:
             cluster.close()
-    return {"samples": samples, "seed": seed, "scenario": scenario, "params": str(params_file),
-            "wall_time_s": time.perf_counter() - t0, "scheduler": scheduler or f"LocalCluster({workers} workers)",
-            "plant_parameters": list(PLANT_PARAMETERS),
-            "results": {c: summarize(rows[c], nominal, seed) for c in configs}}
+    return {
+        "samples": samples,
+        "seed": seed,
+        "scenario": scenario,
+        "params": str(params_file),
+        "wall_time_s": time.perf_counter() - t0,
+        "scheduler": scheduler or f"LocalCluster({workers} workers)",
+        "plant_parameters": list(PLANT_PARAMETERS),
+        "results": {c: summarize(rows[c], nominal, seed) for c in configs},
+    }
 
 
-def replay(params_file: Path | str, i: int, seed: int, scenario: str = "both", configs=CONFIGS,
-           directory: Path | None = None):
+def replay(
+    params_file: Path | str,
+    i: int,
+    seed: int,
+    scenario: str = "both",
+    configs=CONFIGS,
+    directory: Path | None = None,
+):
     """Sample i alone, every configuration: {config: (runner Result-like log, metrics)}."""
-    from . import runner
     from ..loop.sil import ClosedLoop, load_python_model
+    from . import runner
+
     directory = Path(directory or BUILD / "validate" / "montecarlo")
     nominal = load(params_file)
     plant = sample_plant(nominal, seed, i)
@@ -263,93 +332,3 @@ def write(doc: dict, out: Path) -> Path:
     path = out / "montecarlo.json"
     path.write_text(json.dumps(doc, indent=2) + "\n")
     return path
-
-
-def parse_axis(text: str) -> tuple[str, list[float]]:
-    """KEY=LO:HI:N (N >= 1 evenly spaced values) -> (key, values); ValueError with one line otherwise."""
-    key, sep, rng = text.partition("=")
-    parts = rng.split(":")
-    if not sep or not key or len(parts) != 3:
-        raise ValueError(f"sweep axis {text!r}: expected KEY=LO:HI:N, e.g. geometry.r=0.01:0.02:5")
-    try:
-        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
-    except ValueError:
-        raise ValueError(f"sweep axis {text!r}: LO and HI numbers, N an integer") from None
-    if n < 1 or not (math.isfinite(lo) and math.isfinite(hi)):
-        raise ValueError(f"sweep axis {text!r}: N >= 1 and finite LO, HI")
-    return key, [float(v) for v in np.linspace(lo, hi, n)] if n > 1 else [lo]
-
-
-def sweep_point(params_file: str, changes: dict, index: int, directory: str) -> dict:
-    """One design point (a Dask task): the file with ``changes``, auto gains, then the both-axes run
-    (error, peak tension) and the f_min experiment's roll ramp to its stop rule (the joint range)."""
-    from derive.params import ParamsError
-    from derive.synthesis.resolve import SynthesisError
-    from . import runner
-    from .scenarios import ramp
-    d = Path(directory)
-    base = load(params_file)
-    row = {"index": index, "values": changes}
-    try:
-        pf = runner.variant(params_file, {**changes, "control.gains": "auto"}, f"{base.name}_sweep{index}", d,
-                            remove=("control.kps", "control.kw", "control.windup", "control.tracking"))
-        both = runner.run(SCENARIOS["both"], pf).metrics
-        sc = replace(SCENARIOS["roll"], key="range", trajectory="hold")
-        p = load(pf)
-        settle = np.zeros((int(sc.settle * p.control.rate), 2))
-        sp = tuple(np.vstack([settle, a]) for a in ramp(0, 1.0, p.control.rate, duration=60.0))
-        rng_run = runner.run(sc, pf, setpoints=sp, stop_motor_angle=2 * math.pi)
-    except (ParamsError, SynthesisError) as err:
-        return {**row, "error": str(err)}
-    return {**row, "max_error_deg": runner.worst_error(both), "max_tension_N": both["max_tension_N"],
-            "faults": both["faults"], "range_deg": rng_run.metrics["roll_at_stop_deg"],
-            "range_faults": rng_run.metrics["faults"], "range_stopped_by_rule": rng_run.metrics["stopped_by_rule"]}
-
-
-def pareto(points: list[dict]) -> list[int]:
-    """Indices of the points no other fault-free point beats on both range (higher) and error (lower)."""
-    ok = [p for p in points if "error" not in p and p["faults"] == 0]
-    front = []
-    for a in ok:
-        if not any((b["range_deg"] >= a["range_deg"] and b["max_error_deg"] <= a["max_error_deg"])
-                   and (b["range_deg"] > a["range_deg"] or b["max_error_deg"] < a["max_error_deg"]) for b in ok):
-            front.append(a["index"])
-    return sorted(front)
-
-
-def check_sweep(params_file: Path | str, axes: list[tuple[str, list[float]]], directory: Path | None = None) -> list[dict]:
-    """The grid of changes; a key the file does not know, or a value it rejects at a corner, raises
-    ParamsError here, in one line, before any work."""
-    import itertools
-    from . import runner
-    directory = Path(directory or BUILD / "validate" / "sweep")
-    grid = [dict(zip([k for k, _ in axes], vals)) for vals in itertools.product(*[v for _, v in axes])]
-    for g in (grid[0], grid[-1]):
-        runner.variant(params_file, g, "sweep_check", directory)
-    return grid
-
-
-def sweep(params_file: Path | str, axes: list[tuple[str, list[float]]], scheduler: str | None = None,
-          workers: int = 2, progress=None, directory: Path | None = None) -> dict:
-    """Every point of the axes' grid on Dask; the sweep.json document."""
-    import itertools
-    from distributed import as_completed
-    directory = Path(directory or BUILD / "validate" / "sweep")
-    load(params_file)
-    grid = check_sweep(params_file, axes, directory)
-    t0 = time.perf_counter()
-    client, cluster = _client(scheduler, workers)
-    try:
-        futures = [client.submit(sweep_point, str(params_file), g, i, str(directory), pure=False) for i, g in enumerate(grid)]
-        points = []
-        for f in as_completed(futures):
-            points.append(f.result())
-            if progress:
-                progress(1)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    points.sort(key=lambda p: p["index"])
-    return {"params": str(params_file), "axes": {k: v for k, v in axes}, "points": points, "pareto": pareto(points),
-            "wall_time_s": time.perf_counter() - t0}

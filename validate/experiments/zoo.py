@@ -25,13 +25,17 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.params import dump_params, load
+from derive.params import dump_params
 
 STATUSES = ("held", "generated", "refused", "traceback")
 SCENARIO_KEYS = ("both", "chirp_roll", "startup_offset", "startup_supported")
 TARGETS = ("fmu", "mjcf", "urdf", "tune", "float")
-GOALS = {"both_max_error_deg": 0.5, "chirp_roll_max_error_deg": 1.0, "strings_rel_error": 0.03,
-         "follower_rel_error": 0.05}     # follower: its first moment (the mass is weighed: given to identify)
+GOALS = {
+    "both_max_error_deg": 0.5,
+    "chirp_roll_max_error_deg": 1.0,
+    "strings_rel_error": 0.03,
+    "follower_rel_error": 0.05,
+}  # follower: its first moment (the mass is weighed: given to identify)
 
 
 def _cli(module: str, argv: list[str]) -> tuple[int, str]:
@@ -53,9 +57,14 @@ def _stage_error(stage: str, err: BaseException) -> str:
 def _scenario_metrics(key: str, params_file: Path, short: bool = False) -> dict:
     from . import runner
     from .scenarios import SCENARIOS
+
     m = runner.run(SCENARIOS[key], params_file, short=short).metrics
-    return {"max_error_deg": runner.worst_error(m), "faults": int(m["faults"]),
-            "first_fault_s": m.get("first_fault_s"), "tracking_switch_s": m.get("tracking_switch_s")}
+    return {
+        "max_error_deg": runner.worst_error(m),
+        "faults": int(m["faults"]),
+        "first_fault_s": m.get("first_fault_s"),
+        "tracking_switch_s": m.get("tracking_switch_s"),
+    }
 
 
 def _identification(params_file: Path, directory: Path) -> dict:
@@ -64,14 +73,16 @@ def _identification(params_file: Path, directory: Path) -> dict:
     from . import runner
     from .identify import IdentifyError, identify_run
     from .scenarios import SCENARIOS
+
     try:
         return identify_run(runner.run_followed(SCENARIOS["excite"], params_file), params_file, directory)
-    except IdentifyError as err:        # the identification's own one-line refusal: a missed goal, not a crash
+    except IdentifyError as err:  # the identification's own one-line refusal: a missed goal, not a crash
         return {"error": str(err)}
 
 
-def run_design(doc: dict, directory: str | Path, identification: bool = False, targets: bool = True,
-               short: bool = False) -> dict:
+def run_design(
+    doc: dict, directory: str | Path, identification: bool = False, targets: bool = True, short: bool = False
+) -> dict:
     """One design, every stage (a Dask task): {name, params, status, reason, metrics, seconds, stage_seconds}.
     short: the scenarios' first seconds only (the test suite's budget)."""
     t0 = time.perf_counter()
@@ -79,8 +90,13 @@ def run_design(doc: dict, directory: str | Path, identification: bool = False, t
     d.mkdir(parents=True, exist_ok=True)
     pf = d / f"{doc['name']}.toml"
     pf.write_text(dump_params(doc))
-    row: dict = {"name": doc["name"], "params": doc, "status": "traceback", "reason": "",
-                 "metrics": {"mode": doc["control"]["output"]}}
+    row: dict = {
+        "name": doc["name"],
+        "params": doc,
+        "status": "traceback",
+        "reason": "",
+        "metrics": {"mode": doc["control"]["output"]},
+    }
     stage = "generate"
     stages: dict[str, float] = {}
     t_stage = time.perf_counter()
@@ -89,13 +105,16 @@ def run_design(doc: dict, directory: str | Path, identification: bool = False, t
         nonlocal t_stage
         stages[name] = round(time.perf_counter() - t_stage, 3)
         t_stage = time.perf_counter()
+
     try:
         rc, line = _cli("derive", ["generate", "--params", str(pf), "--out", str(d / "gen")])
         if rc != 0:
-            row.update(status="refused" if rc == 2 and "\n" not in line else "traceback",
-                       reason=line or f"exit {rc}")
+            row.update(
+                status="refused" if rc == 2 and "\n" not in line else "traceback", reason=line or f"exit {rc}"
+            )
             return row
         import json
+
         cert = json.loads((d / "gen" / "stability.json").read_text())
         m = row["metrics"]
         m["holds"] = bool(cert["holds"])
@@ -107,12 +126,21 @@ def run_design(doc: dict, directory: str | Path, identification: bool = False, t
             m["targets"] = {}
             for target in TARGETS:
                 stage = target
-                argv = {"fmu": ["fmu", "--params", str(pf), "--out", str(d / "fmu")],
-                        "mjcf": ["mjcf", "--params", str(pf), "--out", str(d / "export")],
-                        "urdf": ["urdf", "--params", str(pf), "--out", str(d / "export")],
-                        "tune": ["tune", "--params", str(pf), "--out", str(d / "tuned.toml")],
-                        "float": ["generate", "--params", str(pf), "--out", str(d / "gen-float"),
-                                  "--precision", "float"]}[target]
+                argv = {
+                    "fmu": ["fmu", "--params", str(pf), "--out", str(d / "fmu")],
+                    "mjcf": ["mjcf", "--params", str(pf), "--out", str(d / "export")],
+                    "urdf": ["urdf", "--params", str(pf), "--out", str(d / "export")],
+                    "tune": ["tune", "--params", str(pf), "--out", str(d / "tuned.toml")],
+                    "float": [
+                        "generate",
+                        "--params",
+                        str(pf),
+                        "--out",
+                        str(d / "gen-float"),
+                        "--precision",
+                        "float",
+                    ],
+                }[target]
                 rc, line = _cli("derive", argv)
                 lap(target)
                 m["targets"][target] = rc
@@ -129,7 +157,7 @@ def run_design(doc: dict, directory: str | Path, identification: bool = False, t
             lap("identify")
         row["status"] = "held" if meets_goals(m) else "generated"
         row["reason"] = "" if row["status"] == "held" else missed_goals(m)
-    except Exception as err:   # noqa: BLE001 -- the zoo records a crash of any stage instead of dying
+    except Exception as err:  # noqa: BLE001 -- the zoo records a crash of any stage instead of dying
         row.update(status="traceback", reason=_stage_error(stage, err))
     finally:
         row["seconds"] = time.perf_counter() - t0
@@ -142,8 +170,11 @@ def missed_goals(m: dict) -> str:
     out = []
     if not m.get("holds", False):
         out.append(f"certificate does not hold (radius {m.get('spectral_radius')})")
-    for key, goal in (("both", GOALS["both_max_error_deg"]), ("chirp_roll", GOALS["chirp_roll_max_error_deg"]),
-                      ("startup_supported", math.inf)):
+    for key, goal in (
+        ("both", GOALS["both_max_error_deg"]),
+        ("chirp_roll", GOALS["chirp_roll_max_error_deg"]),
+        ("startup_supported", math.inf),
+    ):
         s = m.get(key)
         if s is None:
             continue
@@ -156,11 +187,19 @@ def missed_goals(m: dict) -> str:
     ident = m.get("identify")
     if ident and "error" in ident:
         out.append(f"identify: {ident['error']}")
-    elif ident and ident.get("excite_faults"):      # lost at every pace run_followed tried: not identification data
-        out.append(f"identify: the excite run faulted ({ident['excite_faults']}) even {ident['time_scale']:g} x slower")
+    elif ident and ident.get(
+        "excite_faults"
+    ):  # lost at every pace run_followed tried: not identification data
+        out.append(
+            f"identify: the excite run faulted ({ident['excite_faults']}) even {ident['time_scale']:g} x "
+            "slower"
+        )
     elif ident:
-        for key, goal in (("stiffness_rel_error", GOALS["strings_rel_error"]), ("radius_rel_error", GOALS["strings_rel_error"]),
-                          ("first_moment_rel_error", GOALS["follower_rel_error"])):
+        for key, goal in (
+            ("stiffness_rel_error", GOALS["strings_rel_error"]),
+            ("radius_rel_error", GOALS["strings_rel_error"]),
+            ("first_moment_rel_error", GOALS["follower_rel_error"]),
+        ):
             if not ident[key] <= goal:
                 out.append(f"identify {key} {ident[key]:.3g} > {goal}")
     return "; ".join(out)
@@ -175,27 +214,45 @@ def summarize(rows: list[dict]) -> dict:
     n = len(rows)
     counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
     generated = [r for r in rows if r["status"] in ("held", "generated")]
-    worst = max((e for r in generated if (e := r["metrics"].get("both", {}).get("max_error_deg")) is not None),
-                default=None)
-    worst_chirp = max((e for r in generated if (e := r["metrics"].get("chirp_roll", {}).get("max_error_deg")) is not None),
-                      default=None)
+    worst = max(
+        (e for r in generated if (e := r["metrics"].get("both", {}).get("max_error_deg")) is not None),
+        default=None,
+    )
+    worst_chirp = max(
+        (e for r in generated if (e := r["metrics"].get("chirp_roll", {}).get("max_error_deg")) is not None),
+        default=None,
+    )
     holding = sum(r["metrics"].get("holds", False) for r in generated)
-    return {"designs": n, "generated": len(generated), "held": counts["held"], "missed_goals": counts["generated"],
-            "refused": counts["refused"], "tracebacks": counts["traceback"],
-            "generated_holding_fraction": holding / n if n else None,    # of all designs: the issue's goal
-            "worst_tracking_deg": worst, "worst_chirp_roll_deg": worst_chirp,
-            "median_seconds_per_design": float(np.median([r["seconds"] for r in rows])) if rows else None}
+    return {
+        "designs": n,
+        "generated": len(generated),
+        "held": counts["held"],
+        "missed_goals": counts["generated"],
+        "refused": counts["refused"],
+        "tracebacks": counts["traceback"],
+        "generated_holding_fraction": holding / n if n else None,  # of all designs: the issue's goal
+        "worst_tracking_deg": worst,
+        "worst_chirp_roll_deg": worst_chirp,
+        "median_seconds_per_design": float(np.median([r["seconds"] for r in rows])) if rows else None,
+    }
 
 
 def ordered(rows: list[dict]) -> list[dict]:
     """The report's order: refusals and tracebacks first, then the worst tracking first."""
     rank = {"traceback": 0, "refused": 1, "generated": 2, "held": 3}
-    return sorted(rows, key=lambda r: (rank[r["status"]],
-                                       -(r["metrics"].get("both", {}).get("max_error_deg") or 0.0), r["name"]))
+    return sorted(
+        rows,
+        key=lambda r: (
+            rank[r["status"]],
+            -(r["metrics"].get("both", {}).get("max_error_deg") or 0.0),
+            r["name"],
+        ),
+    )
 
 
 def _chosen(which: int | Collection[str] | None, index: int, name: str) -> bool:
-    """Whether design ``index`` (called ``name``) is among ``which``: all (None), the first n (an int), or by name."""
+    """Whether design ``index`` (called ``name``) is among ``which``: all (None), the first n (an int), or by
+    name."""
     if which is None:
         return True
     if isinstance(which, int):
@@ -209,6 +266,7 @@ def on_dask(task, jobs: list[tuple], scheduler: str | None, workers: int, progre
     from distributed import as_completed
 
     from .montecarlo import _client
+
     client, cluster = _client(scheduler, workers)
     rows = []
     try:
@@ -223,22 +281,55 @@ def on_dask(task, jobs: list[tuple], scheduler: str | None, workers: int, progre
     return rows
 
 
-def zoo(space_path: Path | str, samples: int, seed: int, out: Path, scheduler: str | None = None, workers: int = 2,
-        identify: int | Collection[str] | None = None, targets: int | Collection[str] | None = None, progress=None,
-        designs: list[dict] | None = None, short: bool = False) -> dict:
-    """Every sampled design on Dask (a LocalCluster of ``workers`` processes, or ``scheduler``): zoo.json's document.
-    ``identify`` and ``targets``: how many of the designs (the first), or which (by name), also go through the
-    identification and every target (None: all); ``designs`` replaces the sample; short: the scenarios' first
-    seconds only."""
+def zoo(
+    space_path: Path | str,
+    samples: int,
+    seed: int,
+    out: Path,
+    scheduler: str | None = None,
+    workers: int = 2,
+    identify: int | Collection[str] | None = None,
+    targets: int | Collection[str] | None = None,
+    progress=None,
+    designs: list[dict] | None = None,
+    short: bool = False,
+) -> dict:
+    """Every sampled design on Dask (a LocalCluster of ``workers`` processes, or ``scheduler``): zoo.json's
+    document. ``identify`` and ``targets``: how many of the designs (the first), or which (by name), also go
+    through the identification and every target (None: all); ``designs`` replaces the sample; short: the
+    scenarios' first seconds only."""
     from derive.space import load_space, sample
+
     space = load_space(space_path)
     docs = designs if designs is not None else sample(space, samples, seed)
     directory = Path(out) / "zoo"
     t0 = time.perf_counter()
-    rows = ordered(on_dask(run_design, [(doc, str(directory), _chosen(identify, i, doc["name"]),
-                                         _chosen(targets, i, doc["name"]), short) for i, doc in enumerate(docs)],
-                           scheduler, workers, progress))
-    return {"samples": len(docs), "seed": seed, "space": {"file": str(space_path), "sha256": space.sha256},
-            "directory": str(directory),
-            "wall_time_s": time.perf_counter() - t0, "scheduler": scheduler or f"LocalCluster({workers} workers)",
-            "goals": GOALS, "designs": rows, "summary": summarize(rows)}
+    rows = ordered(
+        on_dask(
+            run_design,
+            [
+                (
+                    doc,
+                    str(directory),
+                    _chosen(identify, i, doc["name"]),
+                    _chosen(targets, i, doc["name"]),
+                    short,
+                )
+                for i, doc in enumerate(docs)
+            ],
+            scheduler,
+            workers,
+            progress,
+        )
+    )
+    return {
+        "samples": len(docs),
+        "seed": seed,
+        "space": {"file": str(space_path), "sha256": space.sha256},
+        "directory": str(directory),
+        "wall_time_s": time.perf_counter() - t0,
+        "scheduler": scheduler or f"LocalCluster({workers} workers)",
+        "goals": GOALS,
+        "designs": rows,
+        "summary": summarize(rows),
+    }

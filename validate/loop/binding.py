@@ -12,7 +12,8 @@ from derive.constants import FAULT_NAMES
 
 from . import clib
 
-FAULT_BITS = FAULT_NAMES   # bit i of tsa_output.faults is FAULT_BITS[i] (rendered into tsa_config.h from the same tuple)
+# bit i of tsa_output.faults is FAULT_BITS[i] (rendered into tsa_config.h from the same tuple)
+FAULT_BITS = FAULT_NAMES
 
 
 def _structs(real):
@@ -20,12 +21,24 @@ def _structs(real):
         _fields_ = [("q", real * 2), ("qd", real * 2), ("qdd", real * 2)]
 
     class Measurement(ctypes.Structure):
-        _fields_ = [("theta", real * 2), ("theta_dot", real * 2), ("force", real * 3), ("motor_angle", real * 3)]
+        _fields_ = [
+            ("theta", real * 2),
+            ("theta_dot", real * 2),
+            ("force", real * 3),
+            ("motor_angle", real * 3),
+        ]
 
     class Output(ctypes.Structure):
-        _fields_ = [("motor_command", real * 3), ("torque", real * 2), ("force_setpoint", real * 3),
-                    ("faults", ctypes.c_uint32), ("tracking", ctypes.c_uint8 * 2), ("contact", ctypes.c_uint8),
-                    ("external_torque", real * 2)]
+        _fields_ = [
+            ("motor_command", real * 3),
+            ("torque", real * 2),
+            ("force_setpoint", real * 3),
+            ("faults", ctypes.c_uint32),
+            ("tracking", ctypes.c_uint8 * 2),
+            ("contact", ctypes.c_uint8),
+            ("external_torque", real * 2),
+        ]
+
     return Setpoint, Measurement, Output
 
 
@@ -36,15 +49,17 @@ class StepResult:
     force_setpoint: np.ndarray
     faults: int
     tracking: tuple[int, int]
-    contact: int = 0                                  # the observer's contact flag (0 without it)
-    external_torque: np.ndarray | None = None         # its estimate of tau_ext, N m (the C bundle's only)
+    contact: int = 0  # the observer's contact flag (0 without it)
+    external_torque: np.ndarray | None = None  # its estimate of tau_ext, N m (the C bundle's only)
 
 
 def detect_prefix(c_dir: Path) -> str:
     """The bundle's ``[control] prefix``, from its one ``PREFIX_controller.h``."""
     heads = sorted(Path(c_dir).glob("*_controller.h"))
     if len(heads) != 1:
-        raise ValueError(f"{c_dir}: expected one *_controller.h of a generated bundle, found {[h.name for h in heads]}")
+        raise ValueError(
+            f"{c_dir}: expected one *_controller.h of a generated bundle, found {[h.name for h in heads]}"
+        )
     return heads[0].name.removesuffix("_controller.h")
 
 
@@ -55,9 +70,12 @@ def detect_precision(c_dir: Path) -> str:
 
 
 class CController:
-    """The compiled bundle's controller: ``init()``, then ``step(q, qd, qdd, theta, theta_dot, force, motor_angle)``."""
+    """The compiled bundle's controller: ``init()``, then ``step(q, qd, qdd, theta, theta_dot, force,
+    motor_angle)``."""
 
-    def __init__(self, c_dir: Path, extra_sources: list[Path] = (), overrides: dict[str, float] | None = None) -> None:
+    def __init__(
+        self, c_dir: Path, extra_sources: list[Path] = (), overrides: dict[str, float] | None = None
+    ) -> None:
         """overrides: compile-time overrides, e.g. {"TSA_TRACKING_KP": 1000.0} (gains, tuning only) or
         {"TSA_FEEDFORWARD": True} (a bool: the feedforward switch)."""
         self.c_dir = Path(c_dir)
@@ -65,10 +83,17 @@ class CController:
         self.precision = detect_precision(c_dir)
         self.real = ctypes.c_double if self.precision == "double" else ctypes.c_float
         macro = lambda k: p.upper() + k[3:] if k.startswith("TSA_") else k  # noqa: E731 (canonical -> bundle)
-        flags = [f"-D{macro(k)}={int(v)}" if isinstance(v, bool) else f"-D{macro(k)}=(({p}_real){float(v)!r})"
-                 for k, v in sorted((overrides or {}).items())]
-        self.lib = ctypes.CDLL(str(clib.build_shared(Path(c_dir), extra_sources, name="controller",
-                                                     flags_for={f"{p}_controller.c": flags})))
+        flags = [
+            f"-D{macro(k)}={int(v)}" if isinstance(v, bool) else f"-D{macro(k)}=(({p}_real){float(v)!r})"
+            for k, v in sorted((overrides or {}).items())
+        ]
+        self.lib = ctypes.CDLL(
+            str(
+                clib.build_shared(
+                    Path(c_dir), extra_sources, name="controller", flags_for={f"{p}_controller.c": flags}
+                )
+            )
+        )
         self.Setpoint, self.Measurement, self.Output = _structs(self.real)
         self._size, self._init = self.symbol("controller_size"), self.symbol("controller_init")
         self._step = self.symbol("controller_step")
@@ -134,14 +159,24 @@ class CController:
 
     def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
         sp = self.Setpoint((self.real * 2)(*q), (self.real * 2)(*qd), (self.real * 2)(*qdd))
-        m = self.Measurement((self.real * 2)(*theta), (self.real * 2)(*theta_dot), (self.real * 3)(*force),
-                             (self.real * 3)(*motor_angle))
+        m = self.Measurement(
+            (self.real * 2)(*theta),
+            (self.real * 2)(*theta_dot),
+            (self.real * 3)(*force),
+            (self.real * 3)(*motor_angle),
+        )
         out = self.Output()
         rc = self._step(self._mem, ctypes.byref(sp), ctypes.byref(m), ctypes.byref(out))
         assert rc == out.faults
-        return StepResult(np.array(out.motor_command[:]), np.array(out.torque[:]), np.array(out.force_setpoint[:]),
-                          int(out.faults), (out.tracking[0], out.tracking[1]), int(out.contact),
-                          np.array(out.external_torque[:]))
+        return StepResult(
+            np.array(out.motor_command[:]),
+            np.array(out.torque[:]),
+            np.array(out.force_setpoint[:]),
+            int(out.faults),
+            (out.tracking[0], out.tracking[1]),
+            int(out.contact),
+            np.array(out.external_torque[:]),
+        )
 
 
 class CImuEstimator:

@@ -71,24 +71,35 @@ def compile_object(src: Path, include_dirs: list[Path], flags: list[str] = ()) -
     whatever their tsa_config.h."""
     headers = included_headers(Path(src), include_dirs)
     cmd_flags = [*STRICT, *HOST_SHARED, *flags]
-    tag = _digest([Path(src), *headers], " ".join(cmd_flags))      # where the headers live changes no byte
+    tag = _digest([Path(src), *headers], " ".join(cmd_flags))  # where the headers live changes no byte
     BUILD.mkdir(parents=True, exist_ok=True)
     includes = [a for d in include_dirs for a in ("-I", str(d))]
     return _cached(BUILD / f"{Path(src).stem}-{tag}.o", ["gcc", *cmd_flags, *includes, "-c", str(src)])
 
 
-def build_shared(c_dir: Path, extra_sources: list[Path] = (), flags: list[str] = (), name: str = "bundle",
-                 sources: list[Path] | None = None, flags_for: dict[str, list[str]] | None = None,
-                 include_dirs: list[Path] = (), link: list[str] = ()) -> Path:
+def build_shared(
+    c_dir: Path,
+    extra_sources: list[Path] = (),
+    flags: list[str] = (),
+    name: str = "bundle",
+    sources: list[Path] | None = None,
+    flags_for: dict[str, list[str]] | None = None,
+    include_dirs: list[Path] = (),
+    link: list[str] = (),
+) -> Path:
     """Compile every .c in c_dir (or the given sources) plus extra_sources, with c_dir on the
     include path, into one shared library. Objects and the library are cached by content and
     flags; flags_for adds flags to the named sources only (e.g. gain overrides)."""
     c_dir = Path(c_dir)
-    sources = (sorted(c_dir.glob("*.c")) if sources is None else [Path(s) for s in sources]) + [Path(s) for s in extra_sources]
+    sources = (sorted(c_dir.glob("*.c")) if sources is None else [Path(s) for s in sources]) + [
+        Path(s) for s in extra_sources
+    ]
     dirs = [c_dir, *map(Path, include_dirs)]
     objs = [compile_object(src, dirs, [*flags, *(flags_for or {}).get(src.name, [])]) for src in sources]
     tag = _digest(objs, name + " ".join(link))
-    return _cached(BUILD / f"lib{name}-{tag}.so", ["gcc", "-shared", "-Wl,-Bsymbolic", *map(str, objs), *link, "-lm"])
+    return _cached(
+        BUILD / f"lib{name}-{tag}.so", ["gcc", "-shared", "-Wl,-Bsymbolic", *map(str, objs), *link, "-lm"]
+    )
 
 
 class CasadiCFunction:
@@ -115,8 +126,10 @@ class CasadiCFunction:
         self.sz_arg, self.sz_res, self.sz_iw, self.sz_w = (s.value for s in sizes)
 
     def __call__(self, *inputs) -> list[np.ndarray]:
-        arrays = [np.asfortranarray(np.asarray(x, dtype=self.np_real).reshape(shape, order="F"))
-                  for x, shape in zip(inputs, self.shape_in)]
+        arrays = [
+            np.asfortranarray(np.asarray(x, dtype=self.np_real).reshape(shape, order="F"))
+            for x, shape in zip(inputs, self.shape_in, strict=True)
+        ]
         outs = [np.zeros(shape, dtype=self.np_real, order="F") for shape in self.shape_out]
         RP = ctypes.POINTER(self.real)
         arg = (RP * max(1, self.sz_arg))(*[a.ctypes.data_as(RP) for a in arrays])
@@ -137,6 +150,10 @@ def load_model(c_dir: Path, precision: str = "double") -> dict[str, CasadiCFunct
     sources = [c_dir / "triad_model.c", *([host] if host.exists() else [])]
     lib = ctypes.CDLL(str(build_shared(c_dir, name="model", sources=sources, include_dirs=[host.parent])))
     real = ctypes.c_double if precision == "double" else ctypes.c_float
-    names = [line.split("(")[0].split()[-1] for src in sources for line in src.with_suffix(".h").read_text().splitlines()
-             if line.startswith("int ") and line.rstrip().endswith("int mem);")]
+    names = [
+        line.split("(")[0].split()[-1]
+        for src in sources
+        for line in src.with_suffix(".h").read_text().splitlines()
+        if line.startswith("int ") and line.rstrip().endswith("int mem);")
+    ]
     return {n: CasadiCFunction(lib, n, real) for n in names}

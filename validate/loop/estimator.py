@@ -21,8 +21,8 @@ class ReferenceImuEstimator:
     def step(self, raw_theta) -> tuple[np.ndarray, np.ndarray]:
         raw = np.asarray(raw_theta, float)
         last = self.samples[-1] if self.samples else None
-        self.samples = (self.samples + [raw])[-self.window:]
+        self.samples = (self.samples + [raw])[-self.window :]
         if len(self.samples) < self.window:
             return raw.copy(), np.zeros(2) if last is None else (raw - last) * self.rate
-        x = np.stack(self.samples)                 # oldest first
+        x = np.stack(self.samples)  # oldest first
         return self.w_theta @ x, self.w_rate @ x

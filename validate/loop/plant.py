@@ -29,11 +29,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from derive.model.allocation import select_column
+
 # The plant's numbers (drive gains, hard stop, integration step) live with its physics in
 # derive/model/plant_numbers.py, beside templates/plant/tsa_plant.h.jinja: the plant FMU uses them too.
 from derive.model.plant_numbers import drive_gains, wound_motor_angles
 from derive.params import Drive, Params
-
 
 ENGINES = ("compiled", "mujoco")
 
@@ -67,7 +67,8 @@ class SensorOptions:
     seed: int = 1
 
 
-# The drive's PI ([drive]): one type for the parameter file and the harness (a PlantConfig may override the file's).
+# The drive's PI ([drive]): one type for the parameter file and the harness (a PlantConfig may override the
+# file's).
 DriveOptions = Drive
 
 
@@ -77,28 +78,30 @@ class Event:
 
     kind: int
     channel: int
-    start: int                 # control step
-    stop: int = -1             # control step, -1 = never
+    start: int  # control step
+    stop: int = -1  # control step, -1 = never
     value: float = 0.0
-    stiffness: float = 0.0     # EVENT_WALL: N m/rad
-    damping: float = 0.0       # EVENT_WALL: N m s/rad
+    stiffness: float = 0.0  # EVENT_WALL: N m/rad
+    damping: float = 0.0  # EVENT_WALL: N m s/rad
 
 
 @dataclass(frozen=True)
 class PlantConfig:
     params: Params
     sensors: SensorOptions = SensorOptions()
-    drive: DriveOptions | None = None      # None: the parameter file's [drive]
+    drive: DriveOptions | None = None  # None: the parameter file's [drive]
     events: tuple[Event, ...] = ()
     stop_motor_angle: float = -1.0
     log_every: int = 1
-    substeps: int = field(default=0)    # 0: chosen from the fastest mode
-    drive_first_order: bool = False     # a plant variant: first-order speed lag instead of the drive's PI
-    engine: str = "compiled"            # the joint's multibody engine: "compiled" (triad_plant) or "mujoco"
-    imu_estimator: bool = False         # theta and theta_dot through the bundle's imu_estimator (else true rate)
-    command_delay: int = 0              # control periods between a command and the drive (csrc/sil_loop.c)
-    parameters: tuple[float, ...] | None = None   # run-time strings and follower (derive.functions.plant.PLANT_PARAMETERS):
-                                                  # the loop runs triad_plant_parametric; params must agree with them
+    substeps: int = field(default=0)  # 0: chosen from the fastest mode
+    drive_first_order: bool = False  # a plant variant: first-order speed lag instead of the drive's PI
+    engine: str = "compiled"  # the joint's multibody engine: "compiled" (triad_plant) or "mujoco"
+    imu_estimator: bool = False  # theta and theta_dot through the bundle's imu_estimator (else true rate)
+    command_delay: int = 0  # control periods between a command and the drive (csrc/sil_loop.c)
+    parameters: tuple[float, ...] | None = (
+        None  # run-time strings and follower (derive.functions.plant.PLANT_PARAMETERS):
+    )
+    # the loop runs triad_plant_parametric; params must agree with them
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
@@ -108,5 +111,3 @@ class PlantConfig:
         if self.drive is None:
             return drive_gains(self.params)
         return drive_gains(self.params, self.drive.velocity_bandwidth_hz, self.drive.integral_corner_hz)
-
-

@@ -6,7 +6,9 @@ simulated. It evaluates the same generated model function
 C3, C4 and the fault logic from the bundle README's specification; with
 ``control.feedforward``, the feedforward from ``triad_feedforward_col*`` as well. Online f_min
 (``set_f_min``): away from the file's f_min, F comes from the allocation's algebra
-(derive/model/allocation.py) in NumPy on ``triad_jacobian``, not from the generated C3.
+(derive/model/allocation.py) in NumPy on ``triad_jacobian``, not from the generated C3. The
+stateless pieces of the law (no controller state: C1's transfer, C4's output stage) are functions
+in ``reference_law``.
 """
 
 from __future__ import annotations
@@ -16,27 +18,20 @@ import math
 import numpy as np
 
 from derive import constants as K
+from derive.constants import DET_MIN, FAULT_BIT, MOTOR_STEP_FACTOR, PRETENSION_TOL
+from derive.constants import F_MIN_RTOL as F_MIN_RTOLS
 from derive.model.allocation import force_matrix_entries, select_column
-from derive.constants import DET_MIN, FAULT_BIT, F_MIN_RTOL as F_MIN_RTOLS, MOTOR_STEP_FACTOR, PRETENSION_TOL, pretension_rate
-from derive.model.control_law import deadband
 from derive.model.feedforward import h_min
 from derive.params import Params
 
 from .binding import StepResult
+from .reference_law import integral_transfer, kinematic_rate, model_tension, motor_command, pretension_command
 
 NONFINITE, JOINT_ANGLE, MOTOR_ANGLE, SLACK, ALLOCATION, LOAD_CELL, ADAPT = (
-    FAULT_BIT[k] for k in ("nonfinite", "joint_angle", "motor_angle", "slack", "allocation", "load_cell", "adapt"))
+    FAULT_BIT[k]
+    for k in ("nonfinite", "joint_angle", "motor_angle", "slack", "allocation", "load_cell", "adapt")
+)
 F_MIN_RTOL = F_MIN_RTOLS["double"]
-
-
-def integral_transfer(integral: float, p: Params, bound: float) -> float:
-    """C1's bumpless transfer at an axis's windup -> tracking switch (bundle README, C1): the integral
-    rescaled so that k_i,tracking I_new = k_i,windup I_old, clamped to the anti-windup bound; 0 when the
-    tracking k_i is 0 (no integral term to continue)."""
-    ki = p.control.tracking.ki
-    if not ki > 0:
-        return 0.0
-    return min(bound, max(-bound, integral * (p.control.windup.ki / ki)))
 
 
 class ReferenceController:
@@ -47,11 +42,16 @@ class ReferenceController:
         self.lam = generated.load("triad_lambda")
         self._generated = generated
         self.l_s = generated.load("tsa_string_length")
-        if p.control.output == "current":             # C4's rate reference (_kinematic_rate)
-            self.jacobian, self.transmission = generated.load("triad_jacobian"), generated.load("tsa_transmission")
+        if p.control.output == "current":  # C4's rate reference (_kinematic_rate)
+            self.jacobian, self.transmission = (
+                generated.load("triad_jacobian"),
+                generated.load("tsa_transmission"),
+            )
         self.slack_steps = max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9))
         self.feedforward = p.control.feedforward
-        self.ff_columns = [generated.load(f"triad_feedforward_col{i + 1}") for i in range(3)] if self.feedforward else []
+        self.ff_columns = (
+            [generated.load(f"triad_feedforward_col{i + 1}") for i in range(3)] if self.feedforward else []
+        )
         self.init()
 
     def init(self) -> None:
@@ -67,8 +67,8 @@ class ReferenceController:
         self.prev_motor_angle = None
         self.tensioned = [False, False, False]
         self.pretensioned = False
-        self.ff_length = self.ff_rate = self.ff_motor_angle = None      # last period's, once primed
-        self.last_feedforward = np.zeros(3)                              # the last step's term (C4 adds it)
+        self.ff_length = self.ff_rate = self.ff_motor_angle = None  # last period's, once primed
+        self.last_feedforward = np.zeros(3)  # the last step's term (C4 adds it)
         self.last_ff_length_gain = np.zeros(3)
         self.f_min = self.f_min_target = self.f_min_from = self.p.string.f_min
         self.f_min_steps = 0
@@ -79,18 +79,24 @@ class ReferenceController:
     # --- bundle README, "Adaptation" (the C's order of operations, in double) ---
     def _adapt_init(self) -> None:
         from derive.model.regressor import base_parameters_of, envelope_bounds, used_bounds
-        self.pi_file = base_parameters_of(self.p.controller_view()).astype(float)   # C2's model's
+
+        self.pi_file = base_parameters_of(self.p.controller_view()).astype(float)  # C2's model's
         self.pi_sigma = np.array([K.ADAPT_SIGMA_H] * 3 + [K.ADAPT_SIGMA_J] * 6)
         self.adapt_pi, self.adapt_pi_raw = self.pi_file.copy(), self.pi_file.copy()
         self.adapt_P = np.diag(self.pi_sigma**2)
-        self.adapt_box = envelope_bounds(self.p, self.pi_sigma, K.ADAPT_ENVELOPE_MARGIN)   # [envelope]: the projection box
+        self.adapt_box = envelope_bounds(
+            self.p, self.pi_sigma, K.ADAPT_ENVELOPE_MARGIN
+        )  # [envelope]: the projection box
         self.adapt_Yf, self.adapt_yf = np.zeros((2, 9)), np.zeros(2)
-        self.adapt_used = used_bounds(self.p)                     # where the used estimate can be (the C clamps it)
+        self.adapt_used = used_bounds(self.p)  # where the used estimate can be (the C clamps it)
         self.adapt_prev_rate = None
 
     def _regressor(self, theta, theta_dot, accel) -> np.ndarray:
-        return np.array(self._generated.load("triad_regressor")(np.asarray(theta, float), np.asarray(theta_dot, float),
-                                                                 np.asarray(accel, float)))
+        return np.array(
+            self._generated.load("triad_regressor")(
+                np.asarray(theta, float), np.asarray(theta_dot, float), np.asarray(accel, float)
+            )
+        )
 
     def _adapt_update(self, theta, theta_dot, force) -> None:
         p = self.p
@@ -108,7 +114,7 @@ class ReferenceController:
         J = np.array(self._generated.load("triad_jacobian")(np.asarray(theta, float)))
         y = -(J @ np.asarray(force, float))
         a = 1.0 - math.exp(-2.0 * math.pi * K.ADAPT_FILTER_HZ * p.control.dt * K.ADAPT_EVERY)
-        lim = K.ADAPT_SIGNAL_LIMIT                                 # the C's bounds on the state (no-ops when healthy)
+        lim = K.ADAPT_SIGNAL_LIMIT  # the C's bounds on the state (no-ops when healthy)
         self.adapt_yf = np.clip(self.adapt_yf + a * (y - self.adapt_yf), -lim, lim)
         self.adapt_Yf = np.clip(self.adapt_Yf + a * (Y - self.adapt_Yf), -lim, lim)
         Yf, P, lam = self.adapt_Yf, self.adapt_P, K.ADAPT_FORGETTING
@@ -120,21 +126,30 @@ class ReferenceController:
         Kg = PYt @ np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det
         e = self.adapt_yf - Yf @ self.adapt_pi_raw
         raw_lim = K.ADAPT_RAW_LIMIT * self.pi_sigma
-        self.adapt_pi_raw = np.clip(self.adapt_pi_raw + Kg @ e, self.pi_file - raw_lim, self.pi_file + raw_lim)
+        self.adapt_pi_raw = np.clip(
+            self.adapt_pi_raw + Kg @ e, self.pi_file - raw_lim, self.pi_file + raw_lim
+        )
         P_new = P - Kg @ PYt.T
-        P_new = np.triu(P_new) + np.triu(P_new, 1).T           # the C keeps the upper triangle, mirrored
+        P_new = np.triu(P_new) + np.triu(P_new, 1).T  # the C keeps the upper triangle, mirrored
         self.adapt_P = P_new / lam if np.sum(np.diag(P_new) / self.pi_sigma**2) < 9.0 else P_new
         p_lim = K.ADAPT_P_LIMIT * np.outer(self.pi_sigma, self.pi_sigma)
         self.adapt_P = np.clip(self.adapt_P, -p_lim, p_lim)
         dev = self.adapt_pi_raw - self.pi_file
-        if not np.all(np.isfinite(self.adapt_pi_raw)) or np.any(np.abs(dev) > K.ADAPT_FAULT_RANGE * self.pi_sigma):
+        if not np.all(np.isfinite(self.adapt_pi_raw)) or np.any(
+            np.abs(dev) > K.ADAPT_FAULT_RANGE * self.pi_sigma
+        ):
             self.faults |= ADAPT
         box = self.adapt_box
-        target = (self.pi_file + np.clip(dev, -K.ADAPT_RANGE * self.pi_sigma, K.ADAPT_RANGE * self.pi_sigma)
-                  if box is None else np.clip(self.adapt_pi_raw, *box))
+        target = (
+            self.pi_file + np.clip(dev, -K.ADAPT_RANGE * self.pi_sigma, K.ADAPT_RANGE * self.pi_sigma)
+            if box is None
+            else np.clip(self.adapt_pi_raw, *box)
+        )
         target[3:6] = np.maximum(target[3:6], K.ADAPT_J_MIN)
         dt = p.control.dt * K.ADAPT_EVERY
-        step = np.clip(target - self.adapt_pi, -K.ADAPT_RATE * self.pi_sigma * dt, K.ADAPT_RATE * self.pi_sigma * dt)
+        step = np.clip(
+            target - self.adapt_pi, -K.ADAPT_RATE * self.pi_sigma * dt, K.ADAPT_RATE * self.pi_sigma * dt
+        )
         ok = np.isfinite(step)
         self.adapt_pi[ok] += step[ok]
         self.adapt_pi = np.clip(self.adapt_pi, *self.adapt_used)
@@ -176,11 +191,6 @@ class ReferenceController:
         rows = force_matrix_entries(J, tau, self.f_min, lambda d: 1.0 / d if abs(d) > DET_MIN else 0.0)
         return np.array(rows, dtype=float)
 
-    def _model_tension(self, theta, motor_angle) -> list[float]:
-        """K_L (lambda_n(theta) - l_s(theta_s,n)) for the measured angles."""
-        lam = np.array(self.lam(np.asarray(theta, float))).ravel()
-        return [self.p.string.stiffness * (lam[n] - float(self.l_s(motor_angle[n]))) for n in range(3)]
-
     def _check_load_cells(self, force, models, tracking: bool) -> None:
         """Bit 5: a reading unchanged (within stuck_force) for slack_time while the model's
         tension K_L (lambda - l_s) moved by more than stuck_change."""
@@ -190,40 +200,52 @@ class ReferenceController:
             return
         for n in range(3):
             model = models[n]
-            if (self.stuck_count[n] == 0 or force[n] < lim.slack_force
-                    or abs(force[n] - self.stuck_force[n]) > lim.stuck_force):
+            if (
+                self.stuck_count[n] == 0
+                or force[n] < lim.slack_force
+                or abs(force[n] - self.stuck_force[n]) > lim.stuck_force
+            ):
                 self.stuck_count[n], self.stuck_force[n], self.stuck_model[n] = 1, force[n], model
                 continue
             self.stuck_count[n] = min(self.stuck_count[n] + 1, self.slack_steps)
-            if self.stuck_count[n] >= self.slack_steps and abs(model - self.stuck_model[n]) > lim.stuck_change:
+            if (
+                self.stuck_count[n] >= self.slack_steps
+                and abs(model - self.stuck_model[n]) > lim.stuck_change
+            ):
                 self.faults |= LOAD_CELL
 
     def _feedforward(self, q, qd, qdd, motor_angle, col: int) -> np.ndarray:
         """Beyond the paper (bundle README, "Feedforward"): the motor command that keeps the
         target string lengths lambda(q) - f/K_L of column col along the setpoint."""
         from derive.model.feedforward import rate_bandwidth, trig_range
+
         p = self.p
         reach = trig_range(p)
         qc = np.clip(np.asarray(q, float), -reach, reach)
         ff_offset = self._adapt_torque(qc, qd, qdd) if p.control.adapt else np.zeros(2)
-        length, h, tension = (np.array(v).ravel() for v in self.ff_columns[col](qc, np.asarray(qd, float),
-                                                                                  np.asarray(qdd, float), self.f_min,
-                                                                                  ff_offset))
+        length, h, tension = (
+            np.array(v).ravel()
+            for v in self.ff_columns[col](
+                qc, np.asarray(qd, float), np.asarray(qdd, float), self.f_min, ff_offset
+            )
+        )
         primed = self.ff_length is not None
         rate = np.zeros(3)
-        self.last_ff_length_gain = np.zeros(3)     # |d rate / d length|: rad/s per m of a length's rounding
+        self.last_ff_length_gain = np.zeros(3)  # |d rate / d length|: rad/s per m of a length's rounding
         if primed:
             ok = h > h_min(p)
             rate[ok] = -(length[ok] - self.ff_length[ok]) * p.control.rate / h[ok]
             self.last_ff_length_gain[ok] = p.control.rate / h[ok]
         if p.control.output == "velocity":
-            out = rate                         # C4 clamps the sum
+            out = rate  # C4 clamps the sum
         else:
             rate = np.clip(rate, -p.motor.max_velocity, p.motor.max_velocity)
             mo, ma = p.motor, np.asarray(motor_angle, float)
             accel = (rate - self.ff_rate) * p.control.rate if primed else np.zeros(3)
             omega = (ma - self.ff_motor_angle) * p.control.rate if primed else rate
-            out = (mo.inertia * (accel + rate_bandwidth(p) * (rate - omega)) + h * tension) / mo.torque_constant
+            out = (
+                mo.inertia * (accel + rate_bandwidth(p) * (rate - omega)) + h * tension
+            ) / mo.torque_constant
             self.ff_motor_angle = ma.copy()
         self.ff_length, self.ff_rate = length, rate
         self.last_feedforward = out
@@ -238,7 +260,10 @@ class ReferenceController:
         for n in range(3):
             if motor_angle[n] > lim.motor_angle_max or (both and motor_angle[n] < lim.motor_angle_min):
                 self.faults |= MOTOR_ANGLE
-            if self.prev_motor_angle is not None and abs(motor_angle[n] - self.prev_motor_angle[n]) > step_max:
+            if (
+                self.prev_motor_angle is not None
+                and abs(motor_angle[n] - self.prev_motor_angle[n]) > step_max
+            ):
                 self.faults |= MOTOR_ANGLE
         self.prev_motor_angle = list(motor_angle)
 
@@ -250,8 +275,12 @@ class ReferenceController:
         tau, det = np.array(tau_dm).ravel() + offset, np.array(det_dm).ravel()
         F = self._force_matrix(theta, tau, np.array(F_dm), offset)
         col = select_column(F, self.f_min, F_MIN_RTOL)
-        ok = (col is not None and abs(det[col]) > DET_MIN and np.all(np.isfinite(F[:, col]))
-              and np.all(F[:, col] >= self.f_min * (1 - F_MIN_RTOL)))
+        ok = (
+            col is not None
+            and abs(det[col]) > DET_MIN
+            and np.all(np.isfinite(F[:, col]))
+            and np.all(F[:, col] >= self.f_min * (1 - F_MIN_RTOL))
+        )
         return tau, F, det, col if ok else None
 
     def _pretension_target(self, theta, theta_dot) -> np.ndarray:
@@ -274,34 +303,6 @@ class ReferenceController:
         self.pretensioned = all(self.tensioned)
         return not self.pretensioned
 
-    def _pretension_command(self, force, omega, target) -> np.ndarray:
-        """C4 towards the targets: velocity mode clamped to the winding rate; current mode with the rate
-        term and no current that would drive a motor already at the winding rate further."""
-        p = self.p
-        cmd = p.control.kps * (np.asarray(target, float) - np.asarray(force, float))
-        rate = pretension_rate(p)
-        if p.control.output == "velocity":
-            return np.clip(cmd, -rate, rate)
-        cmd = cmd - p.control.kw * omega
-        return np.where(((omega >= rate) & (cmd > 0)) | ((omega <= -rate) & (cmd < 0)), 0.0, cmd)
-
-    def _motor_command(self, cmd: np.ndarray) -> np.ndarray:
-        """What goes to the motor: the deadband compensator and the velocity limit, or the current limit."""
-        p = self.p
-        if p.control.output == "velocity":
-            cmd = np.array([deadband(c, p.control.deadband, p.control.deadband_h) for c in cmd])
-            return np.clip(cmd, -p.motor.max_velocity, p.motor.max_velocity)
-        return np.clip(cmd, -p.motor.max_current, p.motor.max_current)
-
-    def _kinematic_rate(self, theta, theta_dot, motor_angle) -> np.ndarray:
-        """Current mode: the motor rates that hold every tension while the joint moves, -(J_Λ θ̇)_n / h_n
-        (0 where h <= h_min): C4's rate term damps the motor about them (0 = the paper's C4 with k_ω = 0)."""
-        J = np.array(self.jacobian(np.asarray(theta, float)))          # 2 x 3: J_Λ transposed
-        h = np.array([float(self.transmission(a)) for a in motor_angle])
-        lam_dot = J.T @ np.asarray(theta_dot, float)
-        safe = h > h_min(self.p)
-        return np.where(safe, -lam_dot / np.where(safe, h, 1.0), 0.0)
-
     def step(self, q, qd, qdd, theta, theta_dot, force, motor_angle) -> StepResult:
         p, dt = self.p, self.p.control.dt
         values = [*q, *qd, *qdd, *theta, *theta_dot, *force, *motor_angle]
@@ -314,24 +315,33 @@ class ReferenceController:
         velocity = p.control.output == "velocity"
         omega = np.zeros(3)
         if not velocity and self.prev_motor_angle is not None:
-            omega = (np.asarray(motor_angle, float) - np.asarray(self.prev_motor_angle, float)) * p.control.rate
+            omega = (
+                np.asarray(motor_angle, float) - np.asarray(self.prev_motor_angle, float)
+            ) * p.control.rate
         if self.faults == 0 and not self.pretensioned:
             target = self._pretension_target(theta, theta_dot)
-            if self._pretension(force, self._model_tension(theta, motor_angle), target):
+            if self._pretension(force, model_tension(p, self.lam, self.l_s, theta, motor_angle), target):
                 self._check_common(theta, motor_angle, False)
                 if self.faults:
                     return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
-                return StepResult(self._motor_command(self._pretension_command(force, omega, target)), zero2, target, 0,
-                                  tuple(self.tracking))
+                return StepResult(
+                    motor_command(p, pretension_command(p, force, omega, target)),
+                    zero2,
+                    target,
+                    0,
+                    tuple(self.tracking),
+                )
         if self.faults == 0:
             u = np.zeros(2)
-            for i in range(2):                                   # C1
+            for i in range(2):  # C1
                 e = q[i] - theta[i]
-                bound = K.integral_limit(p)                      # the C's anti-windup clamp
+                bound = K.integral_limit(p)  # the C's anti-windup clamp
                 if self.started and not self.tracking[i] and e * self.prev_error[i] <= 0:
                     self.tracking[i] = 1
-                    self.integral[i] = integral_transfer(self.integral[i], p, bound)   # bumpless
-                self.integral[i] = min(bound, max(-bound, self.integral[i] + dt * (e + self.prev_error[i]) * 0.5))
+                    self.integral[i] = integral_transfer(self.integral[i], p, bound)  # bumpless
+                self.integral[i] = min(
+                    bound, max(-bound, self.integral[i] + dt * (e + self.prev_error[i]) * 0.5)
+                )
                 g = p.control.tracking if self.tracking[i] else p.control.windup
                 u[i] = qdd[i] + g.kp * e + g.ki * self.integral[i] + g.kd * (qd[i] - theta_dot[i])
                 self.prev_error[i] = e
@@ -339,7 +349,7 @@ class ReferenceController:
             both = self.tracking[0] and self.tracking[1]
             lim = p.limits
             self._check_common(theta, motor_angle, both)
-            model = self._model_tension(theta, motor_angle) if both else [0.0, 0.0, 0.0]
+            model = model_tension(p, self.lam, self.l_s, theta, motor_angle) if both else [0.0, 0.0, 0.0]
             self._check_load_cells(force, model, both)
             for n in range(3):
                 if both and force[n] < lim.slack_force:
@@ -353,15 +363,17 @@ class ReferenceController:
                 if both:
                     self._adapt_update(theta, theta_dot, force)
                 offset = offset + self._adapt_torque(theta, theta_dot, u)
-            tau, F, _, col = self._allocate(theta, theta_dot, u, offset)           # C2 + C3
+            tau, F, _, col = self._allocate(theta, theta_dot, u, offset)  # C2 + C3
             if col is None or not np.all(np.isfinite(tau)):
                 self.faults |= ALLOCATION
         if self.faults:
             return StepResult(zero3, zero2, zero3, self.faults, tuple(self.tracking))
         f = F[:, col].copy()
-        cmd = p.control.kps * (f - np.asarray(force, float))   # C4
+        cmd = p.control.kps * (f - np.asarray(force, float))  # C4
         if not velocity:
-            cmd = cmd - p.control.kw * (omega - self._kinematic_rate(theta, theta_dot, motor_angle))
+            cmd = cmd - p.control.kw * (
+                omega - kinematic_rate(p, self.jacobian, self.transmission, theta, theta_dot, motor_angle)
+            )
         if self.feedforward:
             cmd = cmd + self._feedforward(q, qd, qdd, motor_angle, col)
-        return StepResult(self._motor_command(cmd), tau, f, 0, tuple(self.tracking))
+        return StepResult(motor_command(p, cmd), tau, f, 0, tuple(self.tracking))

@@ -1,7 +1,7 @@
 """The input ranges of make prove's driver, from the parameter file (issue 30's list): joint angles to 2x the
 joint limit, rates to 2x the joint's drive velocity, forces from -f_max to 2 f_max, motor angles to 2x the
-stroke-limit angle (either sign), setpoints over the joint range, set_f_min over 0 .. 2x f_min_max (its refusals
-included) and torque offsets to 2x the joint's effort."""
+stroke-limit angle (either sign), setpoints over the joint range, set_f_min over 0 .. 2x f_min_max (its
+refusals included) and torque offsets to 2x the joint's effort."""
 
 from __future__ import annotations
 

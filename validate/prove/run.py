@@ -16,9 +16,11 @@ from . import eva
 from .ranges import input_ranges
 
 MODES = ("velocity", "current")
-FEATURES = {"plain": {"TSA_FEEDFORWARD": 0, "TSA_ADAPT": 0},
-            "feedforward": {"TSA_FEEDFORWARD": 1, "TSA_ADAPT": 0},
-            "adaptation": {"TSA_FEEDFORWARD": 0, "TSA_ADAPT": 1}}
+FEATURES = {
+    "plain": {"TSA_FEEDFORWARD": 0, "TSA_ADAPT": 0},
+    "feedforward": {"TSA_FEEDFORWARD": 1, "TSA_ADAPT": 0},
+    "adaptation": {"TSA_FEEDFORWARD": 0, "TSA_ADAPT": 1},
+}
 PRECISIONS = ("double", "float")
 DRIVERS = ("in-range", "nonfinite")
 
@@ -34,12 +36,14 @@ class Variant:
         return f"{self.precision}-{self.mode}-{self.feature}"
 
     @classmethod
-    def parse(cls, text: str) -> "Variant":
+    def parse(cls, text: str) -> Variant:
         """``double-velocity-plain`` and the like; ValueError for anything else."""
         parts = text.split("-")
         if len(parts) != 3 or parts[0] not in PRECISIONS or parts[1] not in MODES or parts[2] not in FEATURES:
-            raise ValueError(f"variant {text!r}: want PRECISION-MODE-FEATURE, one of {PRECISIONS} x {MODES} x "
-                             f"{tuple(FEATURES)}")
+            raise ValueError(
+                f"variant {text!r}: want PRECISION-MODE-FEATURE, one of {PRECISIONS} x {MODES} x "
+                f"{tuple(FEATURES)}"
+            )
         return cls(parts[1], parts[2], parts[0])
 
 
@@ -50,8 +54,8 @@ _GENERATED: set[Path] = set()
 
 
 def bundle(params: Path, mode: str, precision: str, out: Path) -> Path:
-    """The bundle of ``params`` with control.output = mode in ``precision`` (its c/ folder), generated once per
-    process (never an earlier run's: the generator may have changed since)."""
+    """The bundle of ``params`` with control.output = mode in ``precision`` (its c/ folder), generated once
+    per process (never an earlier run's: the generator may have changed since)."""
     c_dir = out / "bundles" / f"{precision}-{mode}"
     if c_dir not in _GENERATED:
         _GENERATED.add(c_dir)
@@ -68,8 +72,11 @@ def driver(params: Path, nonfinite: bool, out: Path) -> Path:
     """make prove's driver for ``params`` (templates/prove/driver.c.jinja)."""
     p = load(params)
     ranges = {k: (repr(float(lo)), repr(float(hi))) for k, (lo, hi) in input_ranges(p).items()}
-    text = environment().get_template("prove/driver.c.jinja").render(
-        p="tsa", params_name=p.name, nonfinite=nonfinite, ranges=ranges)
+    text = (
+        environment()
+        .get_template("prove/driver.c.jinja")
+        .render(p="tsa", params_name=p.name, nonfinite=nonfinite, ranges=ranges)
+    )
     path = out / f"driver-{'nonfinite' if nonfinite else 'in-range'}.c"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
@@ -82,5 +89,10 @@ def prove(params: Path, variant: Variant, nonfinite: bool, out: Path) -> eva.Eva
     drv = driver(params, nonfinite, out)
     log = out / "logs" / f"{variant.name}-{'nonfinite' if nonfinite else 'in-range'}.log"
     log.parent.mkdir(parents=True, exist_ok=True)
-    return eva.run([drv, c_dir / "tsa_controller.c", c_dir / "triad_model.c"], c_dir, FEATURES[variant.feature],
-                   nonfinite, log)
+    return eva.run(
+        [drv, c_dir / "tsa_controller.c", c_dir / "triad_model.c"],
+        c_dir,
+        FEATURES[variant.feature],
+        nonfinite,
+        log,
+    )

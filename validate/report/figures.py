@@ -1,5 +1,7 @@
 """Figures in the style of the paper's Fig. 15-19: orientation against setpoint,
-the three tensions, the motor angles; and the f_min sweep of Fig. 17."""
+the three tensions, the motor angles; the f_min sweep of Fig. 17; the injected faults; and the
+studies beyond the paper: feedforward against the cascade, the arm's tip circle, the Monte Carlo
+plants and the design sweep. The design analysis of Section V is drawn in ``design_figures``."""
 
 from __future__ import annotations
 
@@ -17,12 +19,13 @@ COLOURS = ("#1f77b4", "#d62728", "#2ca02c")
 
 
 def closed_loop_figure(result, path: Path, motor_angle_max: float | None = None) -> Path:
-    """Three stacked panels sharing time: angles (deg), tensions (N), motor angles (rad); scenario.figure's title."""
+    """Three stacked panels sharing time: angles (deg), tensions (N), motor angles (rad); scenario.figure's
+    title."""
     log, m, p = result.log, result.metrics, result.params
     t = log["t"]
     fig, axes = plt.subplots(3, 1, figsize=(9, 8.2), sharex=True, constrained_layout=True)
     ax = axes[0]
-    for i, (name, c) in enumerate(zip(("roll $\\theta_1$", "pitch $\\theta_2$"), COLOURS[:2])):
+    for i, (name, c) in enumerate(zip(("roll $\\theta_1$", "pitch $\\theta_2$"), COLOURS[:2], strict=True)):
         ax.plot(t, np.degrees(log[f"q{i}"]), color=c, ls="--", lw=1.2, label=f"setpoint {name}")
         ax.plot(t, np.degrees(log[f"theta{i}"]), color=c, lw=1.4, label=f"simulated {name}")
     ax.set_ylabel("joint angle [deg]")
@@ -35,8 +38,14 @@ def closed_loop_figure(result, path: Path, motor_angle_max: float | None = None)
     if m["first_fault_s"] is not None:
         for a in axes:
             a.axvspan(m["first_fault_s"], t[-1], color="#ffcccc", alpha=0.5, lw=0)
-        axes[0].text(m["first_fault_s"], axes[0].get_ylim()[1], f" fault 0x{m['faults']:x}", va="top",
-                     fontsize=8, color="#aa0000")
+        axes[0].text(
+            m["first_fault_s"],
+            axes[0].get_ylim()[1],
+            f" fault 0x{m['faults']:x}",
+            va="top",
+            fontsize=8,
+            color="#aa0000",
+        )
     ax = axes[1]
     for n in range(3):
         ax.plot(t, log[f"f{n}"], color=COLOURS[n], lw=1.2, label=f"{STRINGS[n]} measured")
@@ -56,10 +65,14 @@ def closed_loop_figure(result, path: Path, motor_angle_max: float | None = None)
     ax.legend(loc="upper right", fontsize=8, ncol=5)
     ax.grid(alpha=0.3)
     err, switch = m["max_abs_error_deg"], m["tracking_switch_s"]
-    line = (f"max |error| after {m['error_measured_after_s']:g} s: roll {err[0]:.2f} deg, pitch {err[1]:.2f} deg"
-            if err is not None else f"no error measured after {m['error_measured_after_s']:g} s (faulted before)")
-    if result.scenario.figure == "startup":      # Fig. 15's style: when each axis leaves the windup gains
-        line = f"windup -> tracking at {' / '.join('never' if s is None else f'{s:.3f} s' for s in switch)}; {line}"
+    line = (
+        f"max |error| after {m['error_measured_after_s']:g} s: roll {err[0]:.2f} deg, pitch {err[1]:.2f} deg"
+        if err is not None
+        else f"no error measured after {m['error_measured_after_s']:g} s (faulted before)"
+    )
+    if result.scenario.figure == "startup":  # Fig. 15's style: when each axis leaves the windup gains
+        at = " / ".join("never" if s is None else f"{s:.3f} s" for s in switch)
+        line = f"windup -> tracking at {at}; {line}"
     fig.suptitle(f"{result.scenario.title} [{result.key}]\n{line}", fontsize=11)
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -77,8 +90,13 @@ def fmin_figure(sweep: dict, paper_slopes: dict, path: Path) -> Path:
         if slope is not None and len(x) >= 2:
             fit = np.polyfit(x, y, 1)
             xs = np.linspace(min(x), max(x), 10)
-            ax.plot(xs, np.polyval(fit, xs), color=c, lw=1,
-                    label=f"fit {slope:+.2f} deg/N (paper {paper_slopes[label]:+.3f} deg/N)")
+            ax.plot(
+                xs,
+                np.polyval(fit, xs),
+                color=c,
+                lw=1,
+                label=f"fit {slope:+.2f} deg/N (paper {paper_slopes[label]:+.3f} deg/N)",
+            )
     ax.set_xlabel("$f_{min}$ [N]")
     ax.set_ylabel("roll angle when the smallest motor angle reaches $2\\pi$ [deg]")
     ax.set_title("Effect of $f_{min}$ on the roll range limits (Fig. 17)")
@@ -97,7 +115,9 @@ def fault_figure(key: str, r: dict, log, path: Path) -> Path:
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True, constrained_layout=True)
     for i, name in enumerate(("roll", "pitch")):
         axes[0].plot(t[win], np.degrees(log[f"theta{i}"][win]), color=COLOURS[i], label=f"{name}")
-        axes[0].plot(t[win], np.degrees(log[f"q{i}"][win]), color=COLOURS[i], ls="--", lw=0.8, label=f"{name} setpoint")
+        axes[0].plot(
+            t[win], np.degrees(log[f"q{i}"][win]), color=COLOURS[i], ls="--", lw=0.8, label=f"{name} setpoint"
+        )
     axes[0].set_ylabel("joint angle [deg]")
     for n in range(3):
         axes[1].plot(t[win], log[f"f{n}"][win], color=COLOURS[n], label=f"{STRINGS[n]} tension")
@@ -112,140 +132,12 @@ def fault_figure(key: str, r: dict, log, path: Path) -> Path:
         a.grid(alpha=0.3)
         a.legend(fontsize=7, loc="upper right", ncol=3)
     lat = r.get("latency_s")
-    fig.suptitle(f"fault {key}: {r['what']}\ninjected at {t0:g} s (dotted)"
-                 + (f", detected after {lat * 1000:.0f} ms (dashed)" if lat is not None else ""), fontsize=10)
+    fig.suptitle(
+        f"fault {key}: {r['what']}\ninjected at {t0:g} s (dotted)"
+        + (f", detected after {lat * 1000:.0f} ms (dashed)" if lat is not None else ""),
+        fontsize=10,
+    )
     fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
-
-
-# --- design analysis (Section V) ---------------------------------------------------------
-
-def fig3_string_length(m, l_min: float, path: Path) -> Path:
-    """Fig. 3: l_s against theta_s (eq. 1) with the derived stroke limit and eq. 2's printed value."""
-    p = m.params
-    lu, rs = p.string.unwound_length, p.string.radius
-    th = np.linspace(0, 0.999 * lu / rs, 600)
-    ls = m.string_length(th)
-    fig, ax = plt.subplots(figsize=(7.5, 4.5), constrained_layout=True)
-    ax.plot(th, ls * 1e3, color=COLOURS[0], label="$l_s(\\theta_s)$ (eq. 1)")
-    printed = lu / math.sqrt(math.pi**2 / 2 + 1)
-    ax.axhline(l_min * 1e3, color=COLOURS[1], ls="--",
-               label=f"$l_{{min}}$ derived: {l_min * 1e3:.2f} mm ({l_min / lu:.3f} $l_u$)")
-    ax.axhline(printed * 1e3, color="grey", ls=":", label=f"eq. 2 as printed: {printed * 1e3:.2f} mm ({printed / lu:.3f} $l_u$)")
-    th_lim = math.sqrt(lu**2 - l_min**2) / rs
-    ax.axvline(th_lim, color=COLOURS[1], ls="--", lw=0.8)
-    ax.annotate(f"{th_lim:.1f} rad", (th_lim, l_min * 1e3), textcoords="offset points", xytext=(5, 8), fontsize=8)
-    ax.set_xlabel("motor angle $\\theta_s$ [rad]")
-    ax.set_ylabel("string length $l_s$ [mm]")
-    ax.set_title(f"TSA string length ($l_u$ = {lu * 1e3:g} mm, $r_s$ = {rs * 1e6:g} µm, {p.string.count} strings)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
-
-
-def _surface(ax, T1, T2, Z, title):
-    ax.plot_surface(np.degrees(T1), np.degrees(T2), Z * 1e3, cmap="viridis", linewidth=0, antialiased=True)
-    ax.view_init(elev=32, azim=-115)
-    ax.set_xlabel("$\\theta_1$ [deg]", fontsize=8)
-    ax.set_ylabel("$\\theta_2$ [deg]", fontsize=8)
-    ax.set_zlabel("length [mm]", fontsize=8)
-    ax.set_title(title, fontsize=9)
-    ax.tick_params(labelsize=7)
-
-
-def fig5_lambda_surfaces(m, path: Path, bound: float = math.pi / 2) -> Path:
-    t = np.linspace(-bound, bound, 61)
-    T1, T2 = np.meshgrid(t, t, indexing="ij")
-    L = m.lam_grid(T1, T2)
-    fig = plt.figure(figsize=(13, 4.4), constrained_layout=True)
-    for n in range(3):
-        ax = fig.add_subplot(1, 3, n + 1, projection="3d")
-        _surface(ax, T1, T2, L[n], f"$\\lambda_{n + 1}$ ({STRINGS[n]})")
-    fig.suptitle(f"String lengths $\\Lambda(\\theta)$ over $[-\\pi/2, \\pi/2]^2$ (Fig. 5), r = {m.params.geometry.r * 1e3:g} mm")
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
-
-
-def fig23_radius(models: dict, extrema: dict, path: Path, bound: float) -> Path:
-    t = np.linspace(-bound, bound, 41)
-    T1, T2 = np.meshgrid(t, t, indexing="ij")
-    fig = plt.figure(figsize=(13, 12), constrained_layout=True)
-    for row, (r, m) in enumerate(models.items()):
-        L = m.lam_grid(T1, T2)
-        ext = extrema[f"{r:g}"]
-        for n in range(3):
-            ax = fig.add_subplot(len(models), 3, 3 * row + n + 1, projection="3d")
-            _surface(ax, T1, T2, L[n], f"r = {r * 1e3:g} mm, $\\lambda_{n + 1}$: min {ext['min'][n] * 1e3:.2f}, "
-                                        f"max {ext['max'][n] * 1e3:.2f} mm")
-            for key, c in (("argmin", "red"), ("argmax", "k")):
-                a = ext[key][n]
-                val = ext[key[3:]][n]
-                ax.scatter([math.degrees(a[0])], [math.degrees(a[1])], [val * 1e3], color=c, s=25, depthshade=False)
-    fig.suptitle("$\\lambda_{1,2,3}$ over $[-\\pi/5, \\pi/5]^2$ for three triad radii, minima (red) and maxima (black) (Fig. 23)")
-    fig.savefig(path, dpi=75)
-    plt.close(fig)
-    return path
-
-
-def fig21_comparison(m, numbers: dict, p_max: float, path: Path) -> Path:
-    ps = np.linspace(p_max * 1e-3, p_max, 500)
-    fm, pd = m.performance(ps)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True)
-    axes[0].plot(ps * 1e3, fm, color="k", lw=2, label="TSA")
-    axes[1].plot(ps * 1e3, pd, color="k", lw=2, label="TSA")
-    for i, (name, e) in enumerate(numbers["crossover"].items()):
-        c = plt.cm.tab10(i)
-        axes[0].axhline(e["f_max"], color=c, ls="--", lw=1, label=f"leadscrew {name}")
-        axes[1].axhline(e["p_dot_max"], color=c, ls="--", lw=1, label=f"leadscrew {name}")
-    fd, vd = numbers["direct_drive"]["f_max"], numbers["direct_drive"]["p_dot_max"]
-    axes[0].axhline(fd, color="grey", ls=":", lw=1.5, label="direct drive")
-    axes[1].axhline(vd, color="grey", ls=":", lw=1.5, label="direct drive")
-    p = m.params
-    axes[0].set_yscale("log")
-    axes[1].set_yscale("log")
-    axes[0].set_ylabel("maximum tension force $f_{max}$ [N]")
-    axes[1].set_ylabel("maximum stroke velocity $\\dot p_{max}$ [m/s]")
-    for a in axes:
-        a.set_xlabel("contraction $p$ [mm]")
-        a.grid(alpha=0.3, which="both")
-        a.legend(fontsize=7)
-    fig.suptitle(f"TSA vs leadscrews ($\\mu$ = 0.1) and direct drive, same motor: $\\tau_{{max}}$ = {p.motor.stall_torque * 1e3:g} mN m, "
-                 f"$\\dot\\theta_{{max}}$ = {p.motor.max_velocity:g} rad/s (Fig. 21)")
-    fig.savefig(path, dpi=85)
-    plt.close(fig)
-    return path
-
-
-def fig24_window(models: list, windows: list[dict], p_max: float, path: Path) -> Path:
-    """Rows: one triad radius each; the stroke window over theta in [-pi/5, pi/5]^2 for each f_min,
-    drawn on the f_max and p_dot_max curves; outside [0, p at l_min] the TSA cannot go."""
-    fig, axes = plt.subplots(len(models), 2, figsize=(12, 4.2 * len(models)), constrained_layout=True, squeeze=False)
-    lo_all = min(min(w[0] for w in win.values()) for win in windows)
-    for row, (m, win) in enumerate(zip(models, windows)):
-        ps = np.linspace(p_max * 1e-3, p_max, 500)
-        fm, pd = m.performance(ps)
-        for a, y, label in ((axes[row][0], fm, "$f_{max}$ [N]"), (axes[row][1], pd, "$\\dot p_{max}$ [m/s]")):
-            a.plot(ps * 1e3, y, color="k", lw=1.8, label="TSA")
-            a.axvspan(min(lo_all, 0) * 1e3 - 1, 0, facecolor="none", hatch="//", edgecolor="#bbbbbb", lw=0)
-            a.axvspan(p_max * 1e3, p_max * 1e3 + 3, facecolor="none", hatch="//", edgecolor="#bbbbbb", lw=0,
-                      label="beyond the stroke (p < 0 or l < $l_{min}$)")
-            for i, (fmin, (lo, hi)) in enumerate(win.items()):
-                c = plt.cm.tab10(i + 1)
-                a.axvspan(lo * 1e3, hi * 1e3, color=c, alpha=0.15)
-                a.axvline(lo * 1e3, color=c, lw=1.2)
-                a.axvline(hi * 1e3, color=c, lw=1.2, label=f"$f_{{min}}$ = {fmin} N: p in [{lo * 1e3:.2f}, {hi * 1e3:.2f}] mm")
-            a.set_yscale("log")
-            a.set_xlabel("contraction $p$ [mm]")
-            a.set_ylabel(label)
-            a.set_title(f"r = {m.params.geometry.r * 1e3:g} mm", fontsize=10)
-            a.grid(alpha=0.3, which="both")
-            a.legend(fontsize=7, loc="best")
-    fig.suptitle("Active TSA stroke window over $\\theta \\in [-\\pi/5, \\pi/5]^2$ and how $f_{min}$ shifts it (Fig. 24)")
-    fig.savefig(path, dpi=85)
     plt.close(fig)
     return path
 
@@ -256,7 +148,7 @@ def feedforward_bars(rows: dict, path: Path) -> Path:
     conds = list(next(iter(rows.values())))
     fig, axes = plt.subplots(1, len(conds), figsize=(5 * len(conds), 4.5), sharey=True)
     x = np.arange(len(keys))
-    for ax, cond in zip(np.atleast_1d(axes), conds):
+    for ax, cond in zip(np.atleast_1d(axes), conds, strict=False):
         a = [rows[k][cond]["cascade_max_error_deg"] for k in keys]
         b = [rows[k][cond]["feedforward_max_error_deg"] for k in keys]
         ax.bar(x - 0.2, a, 0.4, label="paper's cascade")
@@ -274,7 +166,8 @@ def feedforward_bars(rows: dict, path: Path) -> Path:
 
 
 def feedforward_traces(comparison, path: Path) -> Path:
-    """Tracking error and string tensions over time, cascade against feedforward, one scenario and condition."""
+    """Tracking error and string tensions over time, cascade against feedforward, one scenario and
+    condition."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     for label, r in (("paper's cascade", comparison.cascade), ("with feedforward", comparison.feedforward)):
         log = r.log
@@ -303,9 +196,18 @@ def chain_figure(coupled, uncoupled, path: Path) -> Path:
     ax.plot(coupled.log[:, 1] * 1e3, coupled.log[:, 2] * 1e3, "k--", lw=1, label="tip setpoint")
     ax.plot(coupled.tip[:, 0] * 1e3, coupled.tip[:, 1] * 1e3, lw=1.2, label="tip, with coupling")
     t_u = uncoupled.log[:, 0]
-    ok = np.all(uncoupled.log[:, [uncoupled.columns.index(c) for c in uncoupled.columns if c.startswith("faults_")]] == 0,
-                axis=1)
-    ax.plot(uncoupled.tip[ok, 0] * 1e3, uncoupled.tip[ok, 1] * 1e3, lw=1, alpha=0.7, label="tip, without (until a fault)")
+    ok = np.all(
+        uncoupled.log[:, [uncoupled.columns.index(c) for c in uncoupled.columns if c.startswith("faults_")]]
+        == 0,
+        axis=1,
+    )
+    ax.plot(
+        uncoupled.tip[ok, 0] * 1e3,
+        uncoupled.tip[ok, 1] * 1e3,
+        lw=1,
+        alpha=0.7,
+        label="tip, without (until a fault)",
+    )
     ax.set(xlabel="x (mm)", ylabel="y (mm)", title="Tip path, top view (base frame)", aspect="equal")
     lim = 1.6 * max(np.abs(coupled.log[:, 1:3]).max() * 1e3, 1.0)
     ax.set_xlim(-lim, lim)
@@ -327,8 +229,11 @@ def chain_figure(coupled, uncoupled, path: Path) -> Path:
     ax.set(xlabel="time (s)", ylabel="tension (N)", title="String tensions")
     ax.legend(fontsize=7)
     m = coupled.metrics
-    fig.suptitle(f"{n}-segment arm, {m['trajectory']['radius_m'] * 1e3:g} mm tip circle at {m['trajectory']['hz']:g} Hz: "
-                 f"tip max {m['tip_max_error_mm']:.3f} mm, joints max {m['joint_max_error_deg']:.3f} deg")
+    fig.suptitle(
+        f"{n}-segment arm, {m['trajectory']['radius_m'] * 1e3:g} mm tip circle "
+        f"at {m['trajectory']['hz']:g} Hz: "
+        f"tip max {m['tip_max_error_mm']:.3f} mm, joints max {m['joint_max_error_deg']:.3f} deg"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -343,12 +248,22 @@ def montecarlo_cdf_figure(doc: dict, path: Path) -> Path:
         ok = np.sort(err[np.isfinite(err)])
         if len(ok):
             y = np.arange(1, len(ok) + 1) / len(err)
-            ax.step(ok, y, where="post", label=f"{config}: p_fault {r['p_fault']:.2f}, median {np.median(ok):.3g} deg")
+            ax.step(
+                ok,
+                y,
+                where="post",
+                label=f"{config}: p_fault {r['p_fault']:.2f}, median {np.median(ok):.3g} deg",
+            )
         else:
             ax.plot([], [], label=f"{config}: every sample faults")
     ax.axvline(1.0, color="k", ls=":", lw=1, label="1 deg")
-    ax.set(xscale="log", xlabel="maximum tracking error (deg)", ylabel="fraction of sampled plants (fault-free, ≤ x)",
-           title=f"Monte Carlo: {doc['samples']} plants, {doc['scenario']}, seed {doc['seed']}", ylim=(0, 1.02))
+    ax.set(
+        xscale="log",
+        xlabel="maximum tracking error (deg)",
+        ylabel="fraction of sampled plants (fault-free, ≤ x)",
+        title=f"Monte Carlo: {doc['samples']} plants, {doc['scenario']}, seed {doc['seed']}",
+        ylim=(0, 1.02),
+    )
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
@@ -365,8 +280,13 @@ def montecarlo_replay_figure(i: int, plant: dict, runs: dict, path: Path) -> Pat
         err = np.degrees(np.abs(log.stack("q", 2) - log.stack("theta", 2))).max(axis=1)
         axes[0].plot(t, err, lw=0.9, label=f"{config} (faults {m['faults']})")
         axes[1].plot(t, log.stack("f", 3).max(axis=1), lw=0.9, label=config)
-    axes[0].set(xlabel="time (s)", ylabel="|setpoint - angle|, larger axis (deg)", yscale="log",
-                title=f"Sample {i}: K_L {plant['K_L']:.0f} N/m, m {plant['m'] * 1e3:.0f} g, friction x{plant['friction_factor']:.2f}")
+    axes[0].set(
+        xlabel="time (s)",
+        ylabel="|setpoint - angle|, larger axis (deg)",
+        yscale="log",
+        title=f"Sample {i}: K_L {plant['K_L']:.0f} N/m, m {plant['m'] * 1e3:.0f} g, "
+        f"friction x{plant['friction_factor']:.2f}",
+    )
     axes[1].set(xlabel="time (s)", ylabel="largest tension (N)", title="String tension")
     for a in axes:
         a.legend(fontsize=8)
@@ -381,19 +301,39 @@ def sweep_figure(doc: dict, path: Path) -> Path:
     pts = [p for p in doc["points"] if "error" not in p]
     fig, ax = plt.subplots(figsize=(7.5, 5))
     if pts:
-        sc = ax.scatter([p["max_error_deg"] for p in pts], [p["range_deg"] for p in pts],
-                        c=[p["max_tension_N"] for p in pts], cmap="viridis", s=40,
-                        marker="o", edgecolors=["r" if p["faults"] else "none" for p in pts])
+        sc = ax.scatter(
+            [p["max_error_deg"] for p in pts],
+            [p["range_deg"] for p in pts],
+            c=[p["max_tension_N"] for p in pts],
+            cmap="viridis",
+            s=40,
+            marker="o",
+            edgecolors=["r" if p["faults"] else "none" for p in pts],
+        )
         fig.colorbar(sc, ax=ax, label="peak tension on both (N)")
         front = sorted((p for p in pts if p["index"] in doc["pareto"]), key=lambda p: p["max_error_deg"])
-        ax.plot([p["max_error_deg"] for p in front], [p["range_deg"] for p in front], "k--", lw=1, label="Pareto front")
+        ax.plot(
+            [p["max_error_deg"] for p in front],
+            [p["range_deg"] for p in front],
+            "k--",
+            lw=1,
+            label="Pareto front",
+        )
         for p in pts:
-            ax.annotate(", ".join(f"{v:g}" for v in p["values"].values()), (p["max_error_deg"], p["range_deg"]),
-                        fontsize=6, xytext=(3, 3), textcoords="offset points")
+            ax.annotate(
+                ", ".join(f"{v:g}" for v in p["values"].values()),
+                (p["max_error_deg"], p["range_deg"]),
+                fontsize=6,
+                xytext=(3, 3),
+                textcoords="offset points",
+            )
         ax.set_xscale("log")
         ax.legend(fontsize=8)
-    ax.set(xlabel="maximum tracking error on both (deg)", ylabel="roll range at the stop rule (deg)",
-           title="Design sweep: " + ", ".join(doc["axes"]) + " (labels: the values)")
+    ax.set(
+        xlabel="maximum tracking error on both (deg)",
+        ylabel="roll range at the stop rule (deg)",
+        title="Design sweep: " + ", ".join(doc["axes"]) + " (labels: the values)",
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

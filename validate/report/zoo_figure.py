@@ -22,8 +22,14 @@ FEATURES = {
     "f_min": ("N", lambda d: d["string"]["f_min"]),
     "follower mass": ("g", lambda d: 1e3 * d["follower"]["mass"]),
     "centre of mass height": ("mm", lambda d: 1e3 * d["follower"]["com"][2]),
-    "gravity tilt": ("deg", lambda d: math.degrees(math.acos(max(-1.0, min(1.0, -d["follower"]["gravity"][2]
-                                                                        / math.hypot(*d["follower"]["gravity"])))))),
+    "gravity tilt": (
+        "deg",
+        lambda d: math.degrees(
+            math.acos(
+                max(-1.0, min(1.0, -d["follower"]["gravity"][2] / math.hypot(*d["follower"]["gravity"])))
+            )
+        ),
+    ),
     "motor inertia": ("kg m²", lambda d: d["motor"]["inertia"]),
     "drive bandwidth": ("Hz", lambda d: d.get("drive", {}).get("velocity_bandwidth_hz", 100.0)),
     "control rate": ("Hz", lambda d: d["control"]["rate"]),
@@ -50,26 +56,39 @@ def zoo_figure(doc: dict, path: Path) -> Path:
     rows = doc["designs"]
     feats = explaining_features(rows)
     fig, axes = plt.subplots(1, len(feats), figsize=(4.3 * len(feats), 4.0), squeeze=False)
-    styles = {"held": ("tab:green", "o"), "generated": ("tab:orange", "s"), "refused": ("tab:red", "x"),
-              "traceback": ("k", "*")}
+    styles = {
+        "held": ("tab:green", "o"),
+        "generated": ("tab:orange", "s"),
+        "refused": ("tab:red", "x"),
+        "traceback": ("k", "*"),
+    }
     errs = [r["metrics"].get("both", {}).get("max_error_deg") for r in rows]
     floor = 0.5 * min([e for e in errs if e is not None and e > 0], default=0.01)
-    for ax, (name, rho) in zip(axes[0], feats):
+    for ax, (name, rho) in zip(axes[0], feats, strict=True):
         unit, f = FEATURES[name]
         for status, (color, marker) in styles.items():
             sel = [r for r in rows if r["status"] == status]
             if not sel:
                 continue
             x = [f(r["params"]) for r in sel]
-            y = [e if (e := r["metrics"].get("both", {}).get("max_error_deg")) is not None else floor for r in sel]
+            y = [
+                e if (e := r["metrics"].get("both", {}).get("max_error_deg")) is not None else floor
+                for r in sel
+            ]
             label = {"generated": "generated, a goal missed"}.get(status, status)
             ax.scatter(x, y, c=color, marker=marker, s=22, label=f"{label} ({len(sel)})")
         ax.axhline(0.5, color="k", ls=":", lw=1, label="goal 0.5 deg")
-        ax.set(xlabel=f"{name} ({unit})", ylabel="both: maximum tracking error (deg)", yscale="log",
-               title=f"rank correlation {rho:+.2f}")
+        ax.set(
+            xlabel=f"{name} ({unit})",
+            ylabel="both: maximum tracking error (deg)",
+            yscale="log",
+            title=f"rank correlation {rho:+.2f}",
+        )
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].legend(fontsize=7, loc="upper left")
-    fig.suptitle(f"Design zoo: {doc['samples']} designs of {Path(doc['space']['file']).name}, seed {doc['seed']}")
+    fig.suptitle(
+        f"Design zoo: {doc['samples']} designs of {Path(doc['space']['file']).name}, seed {doc['seed']}"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -82,8 +101,12 @@ def arm_zoo_figure(doc: dict, path: Path) -> Path:
     segments' own gains against the gains derive chain generated (arms it generated)."""
     rows = doc["rows"]
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.0, 4.0))
-    styles = {"held": ("tab:green", "o"), "generated": ("tab:orange", "s"), "refused": ("tab:red", "x"),
-              "traceback": ("k", "*")}
+    styles = {
+        "held": ("tab:green", "o"),
+        "generated": ("tab:orange", "s"),
+        "refused": ("tab:red", "x"),
+        "traceback": ("k", "*"),
+    }
     tips = [r["metrics"].get("tip_max_error_mm") for r in rows]
     floor = 0.5 * min([t for t in tips if t], default=0.1)
     for status, (color, marker) in styles.items():
@@ -96,17 +119,30 @@ def arm_zoo_figure(doc: dict, path: Path) -> Path:
         ax.scatter(x, y, c=color, marker=marker, s=24, label=f"{label} ({len(sel)})")
         coupled = [r["coupled"] for r in sel if r.get("coupled")]
         if coupled:
-            bx.scatter([c["tracking_radius_alone"] for c in coupled], [c["tracking_radius"] for c in coupled],
-                       c=color, marker=marker, s=24, label=label)
+            bx.scatter(
+                [c["tracking_radius_alone"] for c in coupled],
+                [c["tracking_radius"] for c in coupled],
+                c=color,
+                marker=marker,
+                s=24,
+                label=label,
+            )
     goal = doc.get("goals", {}).get("tip_max_error_mm", 2.0)
     ax.axhline(goal, color="k", ls=":", lw=1, label=f"goal {goal:g} mm")
-    ax.set(xlabel="followers' total mass (g)", ylabel="tip circle: maximum error (mm)", yscale="log",
-           title="tracking (refused arms on the lower edge)")
+    ax.set(
+        xlabel="followers' total mass (g)",
+        ylabel="tip circle: maximum error (mm)",
+        yscale="log",
+        title="tracking (refused arms on the lower edge)",
+    )
     ax.legend(fontsize=7, loc="upper left")
     bx.axvline(1.0, color="k", lw=0.8)
     bx.axhline(1.0, color="k", lw=0.8)
-    bx.set(xlabel="coupled spectral radius, the segments' own gains", ylabel="coupled spectral radius, generated",
-           title="the coupled certificate (derive chain)")
+    bx.set(
+        xlabel="coupled spectral radius, the segments' own gains",
+        ylabel="coupled spectral radius, generated",
+        title="the coupled certificate (derive chain)",
+    )
     for a in (ax, bx):
         a.grid(True, which="both", alpha=0.3)
     fig.suptitle(f"Arm zoo: {doc['arms']} arms of {doc['segments']} sampled segments, seed {doc['seed']}")

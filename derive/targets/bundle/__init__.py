@@ -18,14 +18,13 @@ from ...codegen.jinja_env import TemplateFile
 from ...codegen.naming import Naming
 from ...codegen.render import render
 from ...codegen.stamp import stamp
-from ...functions import FunctionSpec
-from ...functions import FIRMWARE_KINDS
+from ...functions import FIRMWARE_KINDS, FunctionSpec
 from ...params import Params
-from ..target import Inputs, Target
+from ..target import Target
 from . import footprint
 from .context import BundleContext, constants, template_context
 
-MODEL_BASENAME = "triad_model"          # canonical; a bundle's is Naming.file("triad_model")
+MODEL_BASENAME = "triad_model"  # canonical; a bundle's is Naming.file("triad_model")
 
 
 def files(naming: Naming) -> tuple[TemplateFile, ...]:
@@ -57,20 +56,24 @@ def renamed(spec: FunctionSpec, naming: Naming) -> FunctionSpec:
     return FunctionSpec(name, spec.doc, fn)
 
 
-def write_bundle(p: Params, precision: str, specs: list[FunctionSpec], out_c: Path,
-                 stability: dict | None) -> list[str]:
+def write_bundle(
+    p: Params, precision: str, specs: list[FunctionSpec], out_c: Path, stability: dict | None
+) -> list[str]:
     """Write the bundle into ``out_c``; returns the written names."""
     naming = Naming(p.control.prefix)
     out_c.mkdir(parents=True, exist_ok=True)
     specs = [renamed(s, naming) for s in specs]
     base = naming.file(MODEL_BASENAME)
     types = naming.file("tsa_types.h")
-    c_code, h_code = casadi_c([s.function for s in specs], base, precision, real=f"{naming.prefix}_real",
-                              types_header=types)
+    c_code, h_code = casadi_c(
+        [s.function for s in specs], base, precision, real=f"{naming.prefix}_real", types_header=types
+    )
     head = stamp(p, precision, "c", "CasADi's CodeGenerator, derive/functions/ (joint, controller, tsa)")
     (out_c / f"{base}.c").write_text(head + c_code)
     (out_c / f"{base}.h").write_text(head + h_code)
-    ctx = template_context(p, precision, function_table((s.name, s.doc, s.function) for s in specs), stability)
+    ctx = template_context(
+        p, precision, function_table((s.name, s.doc, s.function) for s in specs), stability
+    )
     # The README last: it quotes the recorded footprint only if that was measured on the bytes just written.
     readme = tuple(f for f in files(naming) if f.output == "README.md")
     written = render(tuple(f for f in files(naming) if f not in readme), ctx.variables(), out_c, p, precision)
@@ -79,9 +82,21 @@ def write_bundle(p: Params, precision: str, specs: list[FunctionSpec], out_c: Pa
     return [f"{base}.c", f"{base}.h", *written]
 
 
-TARGET = Target("bundle", "c", "the firmware bundle: the model's CasADi C, the controller, its config, build files, README",
-                lambda i, folder: write_bundle(i.params, i.precision, i.specs(FIRMWARE_KINDS), folder, i.stability),
-                build_products=("build",))      # the bundle Makefile's default BUILD (objects, archives: see golden)
+TARGET = Target(
+    "bundle",
+    "c",
+    "the firmware bundle: the model's CasADi C, the controller, its config, build files, README",
+    lambda i, folder: write_bundle(i.params, i.precision, i.specs(FIRMWARE_KINDS), folder, i.stability),
+    build_products=("build",),
+)  # the bundle Makefile's default BUILD (objects, archives: see golden)
 
-__all__ = ["BundleContext", "FILES", "MODEL_BASENAME", "TARGET", "constants", "files", "template_context",
-           "write_bundle"]
+__all__ = [
+    "BundleContext",
+    "FILES",
+    "MODEL_BASENAME",
+    "TARGET",
+    "constants",
+    "files",
+    "template_context",
+    "write_bundle",
+]

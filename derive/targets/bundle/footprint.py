@@ -22,8 +22,12 @@ from pathlib import Path
 from ...codegen.toolchain import ARM, ARM_CC, SECTIONS
 
 ARM_FLAGS = ["-std=c99", *ARM, *SECTIONS]
-ENTRY = ["-Wl,--gc-sections", "-Wl,--entry=tsa_controller_step", "-Wl,-u,tsa_controller_init",
-         "-Wl,-u,tsa_controller_size"]
+ENTRY = [
+    "-Wl,--gc-sections",
+    "-Wl,--entry=tsa_controller_step",
+    "-Wl,-u,tsa_controller_init",
+    "-Wl,-u,tsa_controller_size",
+]
 SOURCES = ("triad_model.c", "tsa_controller.c")
 MEASURED_FILES = (*SOURCES, "triad_model.h", "tsa_config.h", "tsa_controller.h", "tsa_types.h")
 # The optional features measured one by one: (struct, step function, the bundle's compile-time switches).
@@ -42,21 +46,21 @@ RESULTS = Path(__file__).resolve().parents[3] / "firmware" / "footprint.json"
 class Footprint:
     available: bool
     compiler: str = ""
-    text: int = 0               # bytes, bundle code alone
+    text: int = 0  # bytes, bundle code alone
     data: int = 0
     bss: int = 0
-    text_with_libm: int = 0     # bytes, linked with newlib-nano's libm and libgcc
+    text_with_libm: int = 0  # bytes, linked with newlib-nano's libm and libgcc
     data_with_libm: int = 0
     bss_with_libm: int = 0
-    state_bytes: int = 0        # sizeof(tsa_controller) on the target
-    stack: int = 0              # bytes, worst path from tsa_controller_step within the bundle
+    state_bytes: int = 0  # sizeof(tsa_controller) on the target
+    stack: int = 0  # bytes, worst path from tsa_controller_step within the bundle
     stack_path: list[str] = field(default_factory=list)
     external_calls: list[str] = field(default_factory=list)
     heap_symbols: list[str] = field(default_factory=list)
     reason: str = ""
-    variants: dict[str, dict] = field(default_factory=dict)   # measure_variants
-    sources_sha256: str = ""                                     # of the measured bundle (sources_sha256)
-    host: str = ""                                               # machine and compiler of the sizeof_host figures
+    variants: dict[str, dict] = field(default_factory=dict)  # measure_variants
+    sources_sha256: str = ""  # of the measured bundle (sources_sha256)
+    host: str = ""  # machine and compiler of the sizeof_host figures
 
 
 def _size(elf: Path) -> tuple[int, int, int]:
@@ -120,59 +124,124 @@ def recorded(c_dir: Path) -> dict | None:
     if not RESULTS.is_file():
         return None
     r = json.loads(RESULTS.read_text())
-    return r if r.get("available") and r.get("variants") and r.get("sources_sha256") == sources_sha256(c_dir) else None
+    return (
+        r
+        if r.get("available") and r.get("variants") and r.get("sources_sha256") == sources_sha256(c_dir)
+        else None
+    )
 
 
 def _arm_object(c_dir: Path, src: str, tmp: Path, defines: tuple[str, ...]) -> tuple[str, str]:
     """One source compiled for the target with GCC's call graph and stack usage: (object, .ci text)."""
     tmp.mkdir(parents=True, exist_ok=True)
     obj = tmp / (Path(src).stem + ".o")
-    subprocess.run([ARM_CC, *ARM_FLAGS, *defines, "-fstack-usage", "-fcallgraph-info=su", "-dumpdir", str(tmp) + "/",
-                    "-I", str(c_dir), "-c", str(c_dir / src), "-o", str(obj)],
-                   check=True, capture_output=True, text=True)
+    subprocess.run(
+        [
+            ARM_CC,
+            *ARM_FLAGS,
+            *defines,
+            "-fstack-usage",
+            "-fcallgraph-info=su",
+            "-dumpdir",
+            str(tmp) + "/",
+            "-I",
+            str(c_dir),
+            "-c",
+            str(c_dir / src),
+            "-o",
+            str(obj),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     return str(obj), (tmp / (Path(src).stem + ".ci")).read_text()
 
 
-def _arm_objects(c_dir: Path, tmp: Path, defines: tuple[str, ...],
-                 model: tuple[str, str] | None = None) -> tuple[list[str], list[str]]:
+def _arm_objects(
+    c_dir: Path, tmp: Path, defines: tuple[str, ...], model: tuple[str, str] | None = None
+) -> tuple[list[str], list[str]]:
     """The bundle's objects for the target (SOURCES' order), with their call graphs: (objects, .ci texts).
     model: triad_model.c's (object, .ci) already compiled; CasADi's model file reads none of the TSA_*
     switches, so every variant links the same one (the largest source: compiled once per measurement)."""
-    built = [model if src == SOURCES[0] and model is not None else _arm_object(c_dir, src, tmp, defines)
-             for src in SOURCES]
+    built = [
+        model if src == SOURCES[0] and model is not None else _arm_object(c_dir, src, tmp, defines)
+        for src in SOURCES
+    ]
     return [o for o, _ in built], [ci for _, ci in built]
 
 
-def sizeof(cc: str, flags: list[str], nm: str, c_dir: Path, tmp: Path, struct: str,
-           defines: tuple[str, ...] = ()) -> int:
+def sizeof(
+    cc: str, flags: list[str], nm: str, c_dir: Path, tmp: Path, struct: str, defines: tuple[str, ...] = ()
+) -> int:
     """sizeof(struct) as ``cc flags`` lays it out: the size of one object of it in a compiled probe."""
     tmp.mkdir(parents=True, exist_ok=True)
     probe = tmp / f"probe_{struct}.c"
     probe.write_text(f'#include "tsa_controller.h"\n{struct} tsa_footprint_probe;\n')
     obj = tmp / f"probe_{struct}.o"
-    subprocess.run([cc, *flags, *defines, "-fno-common", "-I", str(c_dir), "-c", str(probe), "-o", str(obj)],
-                   check=True, capture_output=True, text=True)
+    subprocess.run(
+        [cc, *flags, *defines, "-fno-common", "-I", str(c_dir), "-c", str(probe), "-o", str(obj)],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     sym = subprocess.run([nm, "-S", str(obj)], capture_output=True, text=True, check=True).stdout.split()
     return int(sym[1], 16)
 
 
 def measure(c_dir: Path) -> Footprint:
     if shutil.which(ARM_CC) is None:
-        return Footprint(False, reason=f"{ARM_CC} not found (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")
+        return Footprint(
+            False, reason=f"{ARM_CC} not found (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)"
+        )
     version = subprocess.run([ARM_CC, "-dumpversion"], capture_output=True, text=True).stdout.strip()
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
         objs, cis = _arm_objects(c_dir, tmp, ())
         model = objs[0], cis[0]
         alone = tmp / "alone.elf"
-        subprocess.run([ARM_CC, *ARM_FLAGS, "-nostdlib", *ENTRY, "-Wl,--unresolved-symbols=ignore-all", *objs,
-                        "-o", str(alone)], check=True, capture_output=True, text=True)
+        subprocess.run(
+            [
+                ARM_CC,
+                *ARM_FLAGS,
+                "-nostdlib",
+                *ENTRY,
+                "-Wl,--unresolved-symbols=ignore-all",
+                *objs,
+                "-o",
+                str(alone),
+            ],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
         full = tmp / "libm.elf"
-        subprocess.run([ARM_CC, *ARM_FLAGS, "-nostartfiles", "--specs=nano.specs", *ENTRY, *objs, "-lm",
-                        "-o", str(full)], check=True, capture_output=True, text=True)
-        nm = subprocess.run(["arm-none-eabi-nm", str(full)], capture_output=True, text=True, check=True).stdout
-        heap = sorted({ln.split()[-1] for ln in nm.splitlines()
-                       if re.search(r"\b(_?malloc|_?free|_sbrk\w*|calloc|realloc)\b", ln.split()[-1])})
+        subprocess.run(
+            [
+                ARM_CC,
+                *ARM_FLAGS,
+                "-nostartfiles",
+                "--specs=nano.specs",
+                *ENTRY,
+                *objs,
+                "-lm",
+                "-o",
+                str(full),
+            ],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+        nm = subprocess.run(
+            ["arm-none-eabi-nm", str(full)], capture_output=True, text=True, check=True
+        ).stdout
+        heap = sorted(
+            {
+                ln.split()[-1]
+                for ln in nm.splitlines()
+                if re.search(r"\b(_?malloc|_?free|_sbrk\w*|calloc|realloc)\b", ln.split()[-1])
+            }
+        )
         stack, path, ext = worst_stack(cis)
         state = sizeof(ARM_CC, ARM_FLAGS, "arm-none-eabi-nm", c_dir, tmp, "tsa_controller")
         fp = Footprint(True, version, *_size(alone), *_size(full), state, stack, path, ext, heap)
@@ -180,8 +249,10 @@ def measure(c_dir: Path) -> Footprint:
     fp.sources_sha256 = sources_sha256(c_dir)
     host_cc = shutil.which("cc") or shutil.which("gcc")
     if host_cc:
-        fp.host = f"{platform.machine()}, {Path(host_cc).name} " + subprocess.run(
-            [host_cc, "-dumpversion"], capture_output=True, text=True).stdout.strip()
+        fp.host = (
+            f"{platform.machine()}, {Path(host_cc).name} "
+            + subprocess.run([host_cc, "-dumpversion"], capture_output=True, text=True).stdout.strip()
+        )
     return fp
 
 
@@ -198,10 +269,18 @@ def measure_variants(c_dir: Path, model: tuple[str, str] | None = None) -> dict[
             tmp = Path(tmp_s) / name.replace("+", "_")
             _objs, cis = _arm_objects(c_dir, tmp, defines, model)
             stack, path, ext = worst_stack(cis, root)
-            row = {"struct": struct, "step": root, "defines": list(defines),
-                   "sizeof_target": sizeof(ARM_CC, ARM_FLAGS, "arm-none-eabi-nm", c_dir, tmp, struct, defines),
-                   "sizeof_host": sizeof(host_cc, ["-std=c99", "-O2"], "nm", c_dir, tmp, struct, defines) if host_cc else None,
-                   "stack_target": stack, "stack_path": path, "external_calls": ext}
+            row = {
+                "struct": struct,
+                "step": root,
+                "defines": list(defines),
+                "sizeof_target": sizeof(ARM_CC, ARM_FLAGS, "arm-none-eabi-nm", c_dir, tmp, struct, defines),
+                "sizeof_host": sizeof(host_cc, ["-std=c99", "-O2"], "nm", c_dir, tmp, struct, defines)
+                if host_cc
+                else None,
+                "stack_target": stack,
+                "stack_path": path,
+                "external_calls": ext,
+            }
             out[name] = row
     return out
 
@@ -211,29 +290,53 @@ def report(fp: Footprint, bundle: Path) -> str:
     head = f"# Footprint of `{bundle}` (Cortex-M4F, `{ARM_CC} {' '.join(ARM)}`)\n\n"
     if not fp.available:
         return head + f"Not measured: {fp.reason}.\n"
-    ext = f", plus the frames of the library calls it makes ({', '.join(fp.external_calls)})" if fp.external_calls else ""
-    heap = "none (no allocator symbol in the linked image)" if not fp.heap_symbols else ", ".join(fp.heap_symbols)
-    return head + "\n".join([
-        f"Measured with {ARM_CC} {fp.compiler}, linked with `--gc-sections` from the three API functions:", "",
-        "| | .text | .data | .bss |", "|---|---|---|---|",
-        f"| bundle code alone | {fp.text} B | {fp.data} B | {fp.bss} B |",
-        f"| with newlib-nano libm and libgcc | {fp.text_with_libm} B | {fp.data_with_libm} B | {fp.bss_with_libm} B |", "",
-        f"- `sizeof(tsa_controller)` = {fp.state_bytes} B: the state plus CasADi's work arrays; the caller allocates it statically.",
-        f"- Worst-case stack of `tsa_controller_step` within the bundle (`-fstack-usage`, `-fcallgraph-info`): "
-        f"**{fp.stack} B** along {' -> '.join(fp.stack_path)}{ext}.",
-        f"- Heap: {heap}.", "", *variants_table(fp)])
+    ext = (
+        f", plus the frames of the library calls it makes ({', '.join(fp.external_calls)})"
+        if fp.external_calls
+        else ""
+    )
+    heap = (
+        "none (no allocator symbol in the linked image)"
+        if not fp.heap_symbols
+        else ", ".join(fp.heap_symbols)
+    )
+    return head + "\n".join(
+        [
+            f"Measured with {ARM_CC} {fp.compiler}, linked with `--gc-sections` from the three API "
+            "functions:",
+            "",
+            "| | .text | .data | .bss |",
+            "|---|---|---|---|",
+            f"| bundle code alone | {fp.text} B | {fp.data} B | {fp.bss} B |",
+            f"| with newlib-nano libm and libgcc | {fp.text_with_libm} B | {fp.data_with_libm} B | "
+            f"{fp.bss_with_libm} B |",
+            "",
+            f"- `sizeof(tsa_controller)` = {fp.state_bytes} B: the state plus CasADi's work arrays; the "
+            "caller allocates it statically.",
+            "- Worst-case stack of `tsa_controller_step` within the bundle (`-fstack-usage`, "
+            f"`-fcallgraph-info`): **{fp.stack} B** along {' -> '.join(fp.stack_path)}{ext}.",
+            f"- Heap: {heap}.",
+            "",
+            *variants_table(fp),
+        ]
+    )
 
 
 def variants_table(fp: Footprint) -> list[str]:
     """The optional features' state and stack (measure_variants) as Markdown lines; [] when not measured."""
     if not fp.variants:
         return []
-    lines = [f"Per optional feature ({ARM_CC} {fp.compiler} for the target, sizeof on the host: {fp.host}):", "",
-             "| variant | struct | sizeof, target | sizeof, host | worst-case stack of its step, target |",
-             "|---|---|---|---|---|"]
+    lines = [
+        f"Per optional feature ({ARM_CC} {fp.compiler} for the target, sizeof on the host: {fp.host}):",
+        "",
+        "| variant | struct | sizeof, target | sizeof, host | worst-case stack of its step, target |",
+        "|---|---|---|---|---|",
+    ]
     for name, v in fp.variants.items():
-        lines.append(f"| {name} | `{v['struct']}` | {v['sizeof_target']} B | {v['sizeof_host']} B | "
-                     f"{v['stack_target']} B (`{v['step']}`) |")
+        lines.append(
+            f"| {name} | `{v['struct']}` | {v['sizeof_target']} B | {v['sizeof_host']} B | "
+            f"{v['stack_target']} B (`{v['step']}`) |"
+        )
     return lines + [""]
 
 

@@ -112,7 +112,7 @@ typedef struct { mjModel *m; mjData *d; double stiffness; double tau_ext[2]; } s
 
 /* The string's l_s (eq. 1) and h (eq. 7): the plant folder's firmware model functions, whose
  * names (the bundle's prefix) the build passes as SIL_TSA_STRING_LENGTH and SIL_TSA_TRANSMISSION. */
-#define SIL_W 64   /* real work of either function: checked by validate/loop/sil.py */
+#define SIL_W 64   /* real work of either function: checked by validate/loop/sil_mujoco.py */
 typedef int (*sil_casadi_fn)(const double **, double **, int *, double *, int);
 int SIL_TSA_STRING_LENGTH(const double **arg, double **res, int *iw, double *w, int mem);
 int SIL_TSA_TRANSMISSION(const double **arg, double **res, int *iw, double *w, int mem);
