@@ -193,6 +193,22 @@ def test_stage_rules():
             )
 
 
+# What validate/loop may read of the symbolic model: numbers of the design, never the algebra the generated C
+# comes from (the allocation, the control law, the feedforward, the dynamics): the reference that checks the C
+# implements C1-C4 and the selection from the paper's definitions (validate/loop/selection.py).
+LOOP_MODEL_NUMBERS = {"derive.model.plant_numbers", "derive.model.regressor", "derive.model.imu_estimator"}
+
+
+def test_the_harness_loop_reads_numbers_of_the_model_not_its_algebra():
+    graph = import_graph()
+    loop = {name: deps for name, deps in graph.items() if name.startswith("validate.loop")}
+    assert "validate.loop.reference" in loop and "validate.loop.selection" in loop
+    for name, deps in loop.items():
+        model = {d for d in deps if d == "derive.model" or d.startswith("derive.model.")}
+        assert model <= LOOP_MODEL_NUMBERS, (name, sorted(model - LOOP_MODEL_NUMBERS))
+        assert not any(d.startswith(("derive.functions", "derive.synthesis")) for d in deps), (name, deps)
+
+
 @pytest.mark.parametrize(
     "path",
     sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")),

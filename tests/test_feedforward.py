@@ -13,6 +13,7 @@ import pytest
 
 from derive.generate import generate
 from derive.model import feedforward as FF
+from derive.model import plant_numbers as PN
 from derive.model import symbols as S
 from derive.model import tsa
 from derive.params import ParamsError, load, parse
@@ -54,7 +55,7 @@ def test_params_key_defaults_off_and_rejects_non_bool():
         parse(variant_doc(**{"control.feedforward": "yes"}))
 
 
-@pytest.mark.parametrize("reach", [FF.TRIG_LIMIT, 1.05 * 0.7854])
+@pytest.mark.parametrize("reach", [PN.TRIG_LIMIT, 1.05 * 0.7854])
 def test_taylor_sin_cos_within_tolerance(reach):
     x = ca.SX.sym("x")
     s, c = FF.taylor_sin_cos(x, FF.taylor_degree(reach))
@@ -165,11 +166,11 @@ def test_c_feedforward_rate_is_the_target_lengths_rate_over_h(no_deadband, rng):
         length, h, _ = (
             np.array(v).ravel()
             for v in ffs[col](
-                np.clip(q, -FF.trig_range(p), FF.trig_range(p)), qd, qdd, p.string.f_min, np.zeros(2)
+                np.clip(q, -PN.trig_range(p), PN.trig_range(p)), qd, qdd, p.string.f_min, np.zeros(2)
             )
         )
         if prev is not None and prev[0] == col:
-            live = h > FF.h_min(p)  # below it the C gives no feedforward (its guard)
+            live = h > PN.h_min(p)  # below it the C gives no feedforward (its guard)
             expected = np.where(live, -(length - prev[1]) * p.control.rate / np.where(live, h, 1.0), 0.0)
             free = (np.abs(a.motor_command) < p.motor.max_velocity) & (
                 np.abs(b.motor_command) < p.motor.max_velocity

@@ -6,7 +6,7 @@ from __future__ import annotations
 import casadi as ca
 import sympy as sp
 
-from ..model import allocation, feedforward, observer, tsa
+from ..model import allocation, feedforward, observer, plant_numbers, tsa
 from ..model import regressor as reg
 from ..model import symbols as S
 from .common import ModelSX
@@ -21,7 +21,7 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
     p = m.p
     q, qd, qdd = ca.SX.sym("q", 2), ca.SX.sym("qd", 2), ca.SX.sym("qdd", 2)
     trig, sin_sym, cos_sym = feedforward.trig_symbols()
-    reach = feedforward.trig_range(p)
+    reach = plant_numbers.trig_range(p)
     sp_bind = {
         **S.values(p),
         **{S.theta_dot[i]: qd[i] for i in range(2)},
@@ -79,7 +79,7 @@ def kinematic_motor_rate(m: ModelSX, motor_angle: ca.SX) -> ca.SX:
     floor = feedforward.min_length(m.p) ** 2
     h_sx = SympyToCasadi(m.bind, sqrt_floor=floor)(m.model.transmission)
     h = ca.vertcat(*[ca.substitute(h_sx, m.theta_s, motor_angle[n]) for n in range(3)])
-    return motor_rate_reference(m.J, m.theta_dot, h, feedforward.h_min(m.p))
+    return motor_rate_reference(m.J, m.theta_dot, h, plant_numbers.h_min(m.p))
 
 
 def build(m: ModelSX) -> list[FunctionSpec]:

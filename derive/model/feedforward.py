@@ -69,19 +69,6 @@ def trig_symbols() -> tuple[dict[sp.Expr, sp.Symbol], list[sp.Symbol], list[sp.S
     return subs, s, c
 
 
-def rate_bandwidth(p: Params) -> float:
-    """rad/s: current mode, the bandwidth of the motor rate loop that realises the feedforward rate,
-    a fifth of the control rate (well inside the sampling limit)."""
-    return 0.2 * p.control.rate
-
-
-def h_min(p: Params) -> float:
-    """m/rad: the transmission at one radian of twist, r_s^2 / sqrt(l_u^2 - r_s^2); below it no
-    feedforward."""
-    lu, rs = p.string.unwound_length, p.string.radius
-    return rs * rs / math.sqrt(lu * lu - rs * rs)
-
-
 def taylor_degree(angle_range: float, tol: float = TRIG_TOLERANCE) -> int:
     """The least odd degree of sin's Taylor polynomial whose remainder on |x| <= angle_range is
     below tol (|x|^(n+2) / (n+2)!, the first omitted term of an alternating series). cos from it,
@@ -90,15 +77,6 @@ def taylor_degree(angle_range: float, tol: float = TRIG_TOLERANCE) -> int:
     while angle_range ** (n + 2) / math.factorial(n + 2) >= tol:
         n += 2
     return n
-
-
-TRIG_LIMIT = 1.4  # rad: past it cos = sqrt(1 - sin^2) loses digits (tan 1.4 = 5.8)
-
-
-def trig_range(p: Params) -> float:
-    """rad: where the polynomials must hold, the joint-angle fault limit with 5 % margin (at most
-    TRIG_LIMIT); the controller clamps the setpoint there before the call."""
-    return min(TRIG_LIMIT, 1.05 * p.limits.joint_angle)
 
 
 def string_targets(

@@ -1,5 +1,9 @@
-"""Numbers of the plant model (templates/plant/tsa_plant.h.jinja) that the validation
-harness and the plant FMU share: drive PI gains, the hard stop, the integration step."""
+"""Numbers derived from a parameter file that the generated code, the validation harness and the plant
+FMU share: the plant model's (templates/plant/tsa_plant.h.jinja: drive PI gains, the hard stop, the
+integration step) and the controller's guards and reaches that the bundle compiles in (the feedforward's
+h_min and trigonometric reach, the current-mode rate bandwidth). validate/loop reads numbers of the
+design through this module only (tests/test_architecture.py); its algebra comes from the generated
+functions or, for the reference, from the paper's definitions."""
 
 from __future__ import annotations
 
@@ -95,3 +99,25 @@ def wound_motor_angles(p: Params, lam: ArrayLike, tensions: ArrayLike | None = N
     f_min: after the windup of a follower gravity exerts no torque on)."""
     f = p.string.f_min if tensions is None else np.asarray(tensions, float)
     return motor_angles_for_lengths(p, np.asarray(lam, float) - f / p.string.stiffness)
+
+
+def rate_bandwidth(p: Params) -> float:
+    """rad/s: current mode, the bandwidth of the motor rate loop that realises the feedforward rate,
+    a fifth of the control rate (well inside the sampling limit; derive/model/feedforward.py)."""
+    return 0.2 * p.control.rate
+
+
+def h_min(p: Params) -> float:
+    """m/rad: the transmission at one radian of twist, r_s^2 / sqrt(l_u^2 - r_s^2); below it no
+    feedforward and no current-mode rate reference."""
+    lu, rs = p.string.unwound_length, p.string.radius
+    return rs * rs / math.sqrt(lu * lu - rs * rs)
+
+
+TRIG_LIMIT = 1.4  # rad: past it cos = sqrt(1 - sin^2) loses digits (tan 1.4 = 5.8)
+
+
+def trig_range(p: Params) -> float:
+    """rad: where the feedforward's sin/cos polynomials must hold, the joint-angle fault limit with 5 %
+    margin (at most TRIG_LIMIT); the controller clamps the setpoint there before the call."""
+    return min(TRIG_LIMIT, 1.05 * p.limits.joint_angle)

@@ -35,8 +35,7 @@ import numpy as np
 
 from ..functions.controller import motor_rate_reference
 from ..functions.plant import PLANT_PARAMETERS
-from ..model.feedforward import h_min
-from ..model.plant_numbers import drive_gains
+from ..model.plant_numbers import drive_gains, h_min
 from ..params import Params
 
 Functions = Mapping[str, ca.Function]

@@ -28,12 +28,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from derive.model.allocation import select_column
-
 # The plant's numbers (drive gains, hard stop, integration step) live with its physics in
 # derive/model/plant_numbers.py, beside templates/plant/tsa_plant.h.jinja: the plant FMU uses them too.
 from derive.model.plant_numbers import drive_gains, wound_motor_angles
 from derive.params import Drive, Params
+
+from .selection import select
 
 ENGINES = ("compiled", "mujoco")
 
@@ -47,7 +47,7 @@ def rest_motor_angles(p: Params, model, theta0: np.ndarray) -> np.ndarray:
     if not np.any(tau):
         return wound_motor_angles(p, lam)
     F = np.array(model.load("triad_force_matrix")(theta0, tau)[0])
-    col = select_column(F, p.string.f_min, 1e-9)
+    col = select(F, p.string.f_min, 1e-9)
     if col is None:
         return wound_motor_angles(p, lam)
     return wound_motor_angles(p, lam, F[:, col])

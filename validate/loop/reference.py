@@ -5,8 +5,8 @@ simulated. It evaluates the same generated model function
 (``triad_controller_model``) through CasADi, and implements C1, the selection of
 C3, C4 and the fault logic from the bundle README's specification; with
 ``control.feedforward``, the feedforward from ``triad_feedforward_col*`` as well. Online f_min
-(``set_f_min``): away from the file's f_min, F comes from the allocation's algebra
-(derive/model/allocation.py) in NumPy on ``triad_jacobian``, not from the generated C3. The
+(``set_f_min``): away from the file's f_min, F comes from eq. 6 solved in NumPy on ``triad_jacobian``
+(``selection``, the harness's own C3, which also selects the column), not from the generated C3. The
 stateless pieces of the law (no controller state: C1's transfer, C4's output stage) are functions
 in ``reference_law``.
 """
@@ -20,12 +20,12 @@ import numpy as np
 from derive import constants as K
 from derive.constants import DET_MIN, FAULT_BIT, MOTOR_STEP_FACTOR, PRETENSION_TOL
 from derive.constants import F_MIN_RTOL as F_MIN_RTOLS
-from derive.model.allocation import force_matrix_entries, select_column
-from derive.model.feedforward import h_min
+from derive.model.plant_numbers import h_min
 from derive.params import Params
 
 from .binding import StepResult
 from .reference_law import integral_transfer, kinematic_rate, model_tension, motor_command, pretension_command
+from .selection import force_matrix, select
 
 NONFINITE, JOINT_ANGLE, MOTOR_ANGLE, SLACK, ALLOCATION, LOAD_CELL, ADAPT = (
     FAULT_BIT[k]
@@ -188,8 +188,7 @@ class ReferenceController:
         if self.f_min == self.p.string.f_min and not np.any(self.torque_offset if offset is None else offset):
             return F_nominal
         J = np.array(self._generated.load("triad_jacobian")(np.asarray(theta, float)))
-        rows = force_matrix_entries(J, tau, self.f_min, lambda d: 1.0 / d if abs(d) > DET_MIN else 0.0)
-        return np.array(rows, dtype=float)
+        return force_matrix(J, tau, self.f_min, DET_MIN)
 
     def _check_load_cells(self, force, models, tracking: bool) -> None:
         """Bit 5: a reading unchanged (within stuck_force) for slack_time while the model's
@@ -217,7 +216,7 @@ class ReferenceController:
     def _feedforward(self, q, qd, qdd, motor_angle, col: int) -> np.ndarray:
         """Beyond the paper (bundle README, "Feedforward"): the motor command that keeps the
         target string lengths lambda(q) - f/K_L of column col along the setpoint."""
-        from derive.model.feedforward import rate_bandwidth, trig_range
+        from derive.model.plant_numbers import rate_bandwidth, trig_range
 
         p = self.p
         reach = trig_range(p)
@@ -274,7 +273,7 @@ class ReferenceController:
         tau_dm, F_dm, det_dm = self.model(theta, theta_dot, u)
         tau, det = np.array(tau_dm).ravel() + offset, np.array(det_dm).ravel()
         F = self._force_matrix(theta, tau, np.array(F_dm), offset)
-        col = select_column(F, self.f_min, F_MIN_RTOL)
+        col = select(F, self.f_min, F_MIN_RTOL)
         ok = (
             col is not None
             and abs(det[col]) > DET_MIN

@@ -11,8 +11,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from derive.constants import pretension_rate
-from derive.model.control_law import deadband
-from derive.model.feedforward import h_min
+from derive.model.plant_numbers import h_min
 from derive.params import Params
 
 
@@ -42,6 +41,19 @@ def pretension_command(p: Params, force, omega, target) -> np.ndarray:
         return np.clip(cmd, -rate, rate)
     cmd = cmd - p.control.kw * omega
     return np.where(((omega >= rate) & (cmd > 0)) | ((omega <= -rate) & (cmd < 0)), 0.0, cmd)
+
+
+def deadband(c: float, b: float, h: float) -> float:
+    """Eq. 12 as the paper means it (bundle README, C4; errata "deadband"): inside the motor controller's
+    dead zone (-b, b) a command is lifted to the zone's edge once past the threshold h and is 0 below it;
+    outside the zone, or with b = 0 (no compensator), it passes unchanged."""
+    if b <= 0 or not -b < c < b:
+        return c
+    if c >= h:
+        return b
+    if c <= -h:
+        return -b
+    return 0.0
 
 
 def motor_command(p: Params, cmd: np.ndarray) -> np.ndarray:

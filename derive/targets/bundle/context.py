@@ -22,7 +22,7 @@ from ...constants import (
     integral_limit,
     pretension_rate,
 )
-from ...model import feedforward, imu_estimator
+from ...model import imu_estimator, plant_numbers
 from ...model.observer import observer_constants
 from ...model.regressor import base_parameters_of, envelope_bounds, prior_sigma, used_bounds
 from ...params import Params, stroke_limit_ratio
@@ -250,9 +250,9 @@ def template_context(
         functions=tuple(functions),
         slack_steps=max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9)),
         feedforward=p.control.feedforward,
-        ff_reach=c_literal(feedforward.trig_range(p), prec),
-        ff_h_min=c_literal(feedforward.h_min(p), prec),
-        ff_rate_bandwidth=c_literal(feedforward.rate_bandwidth(p), prec),
+        ff_reach=c_literal(plant_numbers.trig_range(p), prec),
+        ff_h_min=c_literal(plant_numbers.h_min(p), prec),
+        ff_rate_bandwidth=c_literal(plant_numbers.rate_bandwidth(p), prec),
         rate=f"{p.control.rate:g}",
         rate_hz=rate_hz(p.control.rate),
         rate_hz_exact=float(rate_hz(p.control.rate)) == p.control.rate,
