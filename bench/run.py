@@ -60,6 +60,12 @@ GOALS = {
     "step_instructions": 1500,
     "generate_cold_s": 5.0,
     "generate_warm_s": 0.5,
+    # issue 33's: the step below the hand-written one, the float build with it, generation from scratch
+    "step_instructions_33": 1000,
+    "step_vs_baseline_33": 0.84,
+    "float_step_instructions_33": 880,
+    "adapt_step_ratio_33": 1.8,
+    "generate_scratch_auto_s": 8.0,
     "real_time_factor": 1000.0,
     "speedup_vs_numpy": 100.0,
     "float_text_bytes": 16 * 1024,
@@ -429,7 +435,9 @@ def run(quick: bool) -> dict:
         "saved_instructions": separate - mf["triad_cascade"]["instructions"],
     }
     cold, warm = generate_times(1 if quick else 3)
-    res["generate"] = {"cold_s": cold, "warm_s": warm}
+    # From scratch moves the shared caches aside: not in the quick run (the suite runs it beside other tests).
+    scratch = None if quick else generate_times(5, "params/paper_auto.toml", from_scratch=True)[0]
+    res["generate"] = {"cold_s": cold, "warm_s": warm, "scratch_auto_s": scratch}
     res["simulation"] = simulation(quick)
     res["arm"] = arm(cg_calls, quick)
     res["montecarlo"] = montecarlo_speed(40 if quick else 2000)
@@ -482,6 +490,31 @@ def run(quick: bool) -> dict:
         ),
         ("make generate cold ≤ 5 s", cold, GOALS["generate_cold_s"], "≤"),
         ("make generate warm ≤ 0.5 s", warm, GOALS["generate_warm_s"], "≤"),
+        (
+            "make generate from scratch on params/paper_auto.toml (synthesis included) ≤ 8 s",
+            scratch,
+            GOALS["generate_scratch_auto_s"],
+            "≤",
+        ),
+        ("controller step ≤ 1,000 instructions (issue 33)", g[0], GOALS["step_instructions_33"], "≤"),
+        (
+            "controller step ≤ 0.84× the hand-written baseline's instructions (issue 33)",
+            g[0] / g[1],
+            GOALS["step_vs_baseline_33"],
+            "≤",
+        ),
+        (
+            "float controller step ≤ 880 instructions (issue 33)",
+            step["generated_float"]["instructions"],
+            GOALS["float_step_instructions_33"],
+            "≤",
+        ),
+        (
+            "adaptation step ≤ 1.8× the plain step's instructions (issue 33)",
+            step["generated_double_adapt"]["instructions"] / g[0],
+            GOALS["adapt_step_ratio_33"],
+            "≤",
+        ),
         (
             "closed loop ≥ 1000× real time",
             res["simulation"]["real_time_factor"],
@@ -639,7 +672,9 @@ def markdown(r: dict) -> str:
         "## Generation",
         "",
         f"`make generate`: cold {g['cold_s']:.2f} s (bytecode caches removed), warm {g['warm_s']:.3f} s "
-        "(nothing changed: a no-op).",
+        "(nothing changed: a no-op). From scratch on `params/paper_auto.toml` (the derived functions' and "
+        "the synthesis's caches empty too, as on a fresh clone: the gains are searched again): "
+        + ("not measured (--quick)." if g.get("scratch_auto_s") is None else f"{g['scratch_auto_s']:.2f} s."),
         "",
         "## Simulation",
         "",

@@ -112,14 +112,12 @@ def test_benchmark_runs_quick(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     r = json.loads((tmp_path / "results.json").read_text())
     goals = {g["goal"]: g for g in r["goals"]}
-    for (
-        name,
-        g,
-    ) in goals.items():  # each verdict is its value against its limit, in the direction its name says
+    # each verdict is its value against its limit, in the direction its name says
+    for name, g in goals.items():
         v = g["value"]
         assert g["met"] == (v is not None and (v <= g["limit"] if "≤" in name else v >= g["limit"])), name
-    # instruction counts are stable (callgrind), not timings: the step's budget is a property of the generated
-    # C
+    # instruction counts are stable (callgrind), not timings: the step's budget is a property of the
+    # generated C
     step_goal = goals["controller step ≤ 1,500 instructions (double, x86-64)"]
     assert step_goal["value"] == r["step"]["generated_double"]["instructions"] and step_goal["met"]
     assert r["step"]["generated_double"]["instructions"] > 100
