@@ -62,12 +62,20 @@ def _parametric(m: ModelSX) -> tuple[ca.SX, ...]:
     )
 
 
+def solve_mass(D: ca.SX, rhs: ca.SX) -> ca.SX:
+    """D^-1 rhs for the 2 x 2 mass matrix, by its adjugate: the plant's one solve (eq. 5 for theta_ddot)."""
+    det = D[0, 0] * D[1, 1] - D[0, 1] * D[1, 0]
+    return ca.vertcat(D[1, 1] * rhs[0] - D[0, 1] * rhs[1], -D[1, 0] * rhs[0] + D[0, 0] * rhs[1]) / det
+
+
+def forward_dynamics(D: ca.SX, C: ca.SX, G: ca.SX, J: ca.SX, force: ca.SX, theta_dot: ca.SX) -> ca.SX:
+    """theta_ddot of eq. 5 under string tensions f: D theta_ddot = -J_Lambda f - C theta_dot - G."""
+    return solve_mass(D, -J @ force - C @ theta_dot - G)
+
+
 def build(m: ModelSX) -> list[FunctionSpec]:
     D, theta, theta_dot, force = m.D, m.theta, m.theta_dot, m.force
-    # D theta_ddot = -J f - C theta_dot - G, solved by the 2x2 inverse.
-    rhs = -m.J @ force - m.C @ theta_dot - m.G
-    det_D = D[0, 0] * D[1, 1] - D[0, 1] * D[1, 0]
-    theta_ddot = ca.vertcat(D[1, 1] * rhs[0] - D[0, 1] * rhs[1], -D[1, 0] * rhs[0] + D[0, 0] * rhs[1]) / det_D
+    theta_ddot = forward_dynamics(D, m.C, m.G, m.J, force, theta_dot)
     # Fused: tensions of eq. 7 with the saturation in both places (errata k),
     # f_n = intact_n K_L max(0, lambda_n - l_s(theta_s,n)), and the joint's response to them.
     theta_s3, intact = ca.SX.sym("theta_s", 3), ca.SX.sym("intact", 3)
@@ -76,12 +84,7 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     tension = intact * m.p.string.stiffness * ca.fmax(0, m.lam - ls3)
     theta_ddot_plant = ca.substitute(theta_ddot, force, tension)
     par, D_p, C_p, G_p, J_p, lam_p, ls_p, h_p = _parametric(m)
-    rhs_p = -J_p @ force - C_p @ theta_dot - G_p
-    det_p = D_p[0, 0] * D_p[1, 1] - D_p[0, 1] * D_p[1, 0]
-    qdd_p = (
-        ca.vertcat(D_p[1, 1] * rhs_p[0] - D_p[0, 1] * rhs_p[1], -D_p[1, 0] * rhs_p[0] + D_p[0, 0] * rhs_p[1])
-        / det_p
-    )
+    qdd_p = forward_dynamics(D_p, C_p, G_p, J_p, force, theta_dot)
     ls3_p = ca.vertcat(*[ca.substitute(ls_p, m.theta_s, theta_s3[n]) for n in range(3)])
     h3_p = ca.vertcat(*[ca.substitute(h_p, m.theta_s, theta_s3[n]) for n in range(3)])
     tension_p = intact * par[0] * ca.fmax(0, lam_p - ls3_p)
@@ -114,15 +117,7 @@ def build(m: ModelSX) -> list[FunctionSpec]:
         make_function(
             "triad_external_acceleration",
             [("theta", theta), ("tau_ext", m.tau)],
-            [
-                (
-                    "theta_ddot",
-                    ca.vertcat(
-                        D[1, 1] * m.tau[0] - D[0, 1] * m.tau[1], -D[1, 0] * m.tau[0] + D[0, 0] * m.tau[1]
-                    )
-                    / det_D,
-                )
-            ],
+            [("theta_ddot", solve_mass(D, m.tau))],
             "Plant: the joint acceleration D^-1 tau_ext (rad/s^2) an external torque tau_ext (N m) adds "
             "(the harness's pushes and loads).",
         ),
