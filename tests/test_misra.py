@@ -43,18 +43,21 @@ def test_parsers_on_a_sample():
 
 
 @pytest.mark.skipif(shutil.which("cppcheck") is None, reason="needs cppcheck (make deps)")
-def test_misra_findings_within_the_deviation_table():
+def test_misra_findings_within_the_deviation_table(tmp_path):
+    # On a copy: cppcheck writes its .dump and .ctu-info beside the sources, which a check-generated test
+    # running at the same time would see in generated/c.
+    bundle = tmp_path / "c"
+    shutil.copytree(BUNDLE, bundle)
     proc = subprocess.run(
         ["cppcheck", "--addon=misra", "-q", "--std=c99", "tsa_controller.c"],
-        cwd=BUNDLE,
+        cwd=bundle,
         capture_output=True,
         text=True,
         timeout=600,
     )
     out = proc.stdout + proc.stderr
-    assert "[misra-c2012-" in out, out[
-        -2000:
-    ]  # the addon ran: it reports on CasADi's header, which is not counted
+    # the addon ran: it reports on CasADi's header, which is not counted
+    assert "[misra-c2012-" in out, out[-2000:]
     found = findings(out)
     table = deviation_table((BUNDLE / "README.md").read_text())
     over = {rule: (n, table.get(rule, 0)) for rule, n in found.items() if n > table.get(rule, 0)}

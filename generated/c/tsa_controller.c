@@ -596,7 +596,8 @@ static void tsa_adapt_torque(tsa_controller *c, const tsa_real theta[2], const t
  * l_n = lambda_n(q) - f_n/K_L with f from column col of F; eq. 1 turns its rate into the
  * motor rate -(d l_n/dt) / h(l_n). Backward differences over one period; h below
  * TSA_FF_H_MIN (a nearly unwound string) gives no feedforward. */
-static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,                            int col, tsa_real ff[3]) {
+static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,
+                            int col, tsa_real ff[3]) {
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
     tsa_real q[2];
