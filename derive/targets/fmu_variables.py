@@ -12,6 +12,8 @@ base-unit exponents (UNITS); the bundle's unit strings map onto them through UNI
 
 from __future__ import annotations
 
+from typing import Any
+
 from ..codegen.naming import Naming
 from ..constants import FAULT_NAMES
 from ..params import Params
@@ -69,35 +71,40 @@ def unit_definitions(rows: list[dict]) -> list[dict]:
     return [{"name": u, "base": UNITS[u]} for u in sorted({r["unit"] for r in rows if r["unit"]})]
 
 
+def variable(
+    name: str,
+    causality: str,
+    c_expr: str,
+    unit: str,
+    doc: str,
+    *,
+    type_: str = "Real",
+    variability: str | None = None,
+    initial: str | None = None,
+    start: object = None,
+) -> dict:
+    """One FMU variable's row: its C expression and unit; an input is continuous and anything else discrete
+    unless ``variability`` says otherwise."""
+    return {
+        "name": name,
+        "causality": causality,
+        "c_expr": c_expr,
+        "unit": unit,
+        "doc": doc,
+        "type": type_,
+        "variability": variability or ("continuous" if causality == "input" else "discrete"),
+        "initial": initial,
+        "start": start,
+    }
+
+
 def controller_variables(p: Params) -> tuple[list[dict], list[dict], list[dict]]:
     """(all variables in index order, the Real ones, the Integer ones) with their C expressions."""
     cmd_unit = "rad/s" if p.control.output == "velocity" else "A"
     rows: list[dict] = []
 
-    def add(
-        name: str,
-        causality: str,
-        c_expr: str,
-        unit: str,
-        doc: str,
-        type_: str = "Real",
-        variability: str | None = None,
-        initial: str | None = None,
-        start: object = None,
-    ) -> None:
-        rows.append(
-            {
-                "name": name,
-                "causality": causality,
-                "c_expr": c_expr,
-                "unit": unit,
-                "doc": doc,
-                "type": type_,
-                "variability": variability or ("continuous" if causality == "input" else "discrete"),
-                "initial": initial,
-                "start": start,
-            }
-        )
+    def add(name: str, causality: str, c_expr: str, unit: str, doc: str, **kw: Any) -> None:
+        rows.append(variable(name, causality, c_expr, unit, doc, **kw))
 
     for field, n, unit, doc in (
         ("q", 2, "rad", "setpoint angle"),
@@ -143,7 +150,7 @@ def controller_variables(p: Params) -> tuple[list[dict], list[dict], list[dict]]
         "",
         "latched fault bits (0 = healthy): "
         + ", ".join(f"{1 << i} {name}" for i, name in enumerate(FAULT_NAMES)),
-        "Integer",
+        type_="Integer",
         initial="exact",
         start=0,
     )
@@ -154,7 +161,7 @@ def controller_variables(p: Params) -> tuple[list[dict], list[dict], list[dict]]
             f"s->out.tracking[{i}]",
             "",
             f"axis {i + 1}: 0 windup, 1 tracking",
-            "Integer",
+            type_="Integer",
             initial="exact",
             start=0,
         )
@@ -186,29 +193,8 @@ def plant_variables(p: Params, theta_s0: list[float]) -> tuple[list[dict], list[
     cmd_unit = "rad/s" if p.control.output == "velocity" else "A"
     rows: list[dict] = []
 
-    def add(
-        name: str,
-        causality: str,
-        c_expr: str,
-        unit: str,
-        doc: str,
-        variability: str,
-        initial: str | None = None,
-        start: object = None,
-    ) -> None:
-        rows.append(
-            {
-                "name": name,
-                "causality": causality,
-                "c_expr": c_expr,
-                "unit": unit,
-                "doc": doc,
-                "type": "Real",
-                "variability": variability,
-                "initial": initial,
-                "start": start,
-            }
-        )
+    def add(name: str, causality: str, c_expr: str, unit: str, doc: str, **kw: Any) -> None:
+        rows.append(variable(name, causality, c_expr, unit, doc, **kw))
 
     for i in range(3):
         add(
@@ -217,7 +203,7 @@ def plant_variables(p: Params, theta_s0: list[float]) -> tuple[list[dict], list[
             f"s->command[{i}]",
             cmd_unit,
             f"motor command {i + 1} (top, left, right)",
-            "continuous",
+            variability="continuous",
             start=0.0,
         )
     for field, c, n, unit, doc in (
@@ -233,7 +219,7 @@ def plant_variables(p: Params, theta_s0: list[float]) -> tuple[list[dict], list[
                 f"s->{c}[{i}]",
                 unit,
                 f"{doc}, {i + 1}",
-                "continuous",
+                variability="continuous",
                 initial="calculated",
             )
     pars = [
@@ -252,7 +238,16 @@ def plant_variables(p: Params, theta_s0: list[float]) -> tuple[list[dict], list[
         ],
     ]
     for k, (name, unit, doc, start) in enumerate(pars):
-        add(name, "parameter", f"s->par[{k}]", unit, doc, "fixed", initial="exact", start=repr(float(start)))
+        add(
+            name,
+            "parameter",
+            f"s->par[{k}]",
+            unit,
+            doc,
+            variability="fixed",
+            initial="exact",
+            start=repr(float(start)),
+        )
     for i, r in enumerate(rows):
         r["vr"] = i
         r["index"] = i + 1

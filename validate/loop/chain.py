@@ -24,7 +24,7 @@ from . import clib
 from .binding import CController
 from .plant import rest_motor_angles
 from .sil import CSRC, load_python_model
-from .sil_structs import MOTOR_FIELDS
+from .sil_structs import MOTOR_FIELDS, SilState
 
 CHAIN_MAX = 8
 
@@ -33,20 +33,6 @@ class _MotorConfig(ctypes.Structure):  # tsa_plant.h: tsa_plant_config
     _fields_ = [(n, ctypes.c_double) for n in MOTOR_FIELDS] + [
         ("velocity_mode", ctypes.c_int),
         ("drive_first_order", ctypes.c_int),
-    ]
-
-
-class _SegState(ctypes.Structure):  # tsa_plant.h: tsa_plant_state
-    _fields_ = [
-        (n, ctypes.c_double * k)
-        for n, k in (
-            ("theta", 2),
-            ("theta_dot", 2),
-            ("theta_s", 3),
-            ("omega", 3),
-            ("drive_integral", 3),
-            ("force", 3),
-        )
     ]
 
 
@@ -76,7 +62,7 @@ class _State(ctypes.Structure):
     _fields_ = [
         ("q", ctypes.c_double * (2 * CHAIN_MAX)),
         ("qd", ctypes.c_double * (2 * CHAIN_MAX)),
-        ("seg", _SegState * CHAIN_MAX),
+        ("seg", SilState * CHAIN_MAX),  # tsa_plant.h: tsa_plant_state, per segment
         ("msg", _BusMessage * CHAIN_MAX),
     ]
 

@@ -74,8 +74,8 @@ class SilConfig(ctypes.Structure):
 
 
 class SilState(ctypes.Structure):
-    """sil_state (tsa_plant_state): joint angles and rates, motor angles and rates, the drives'
-    integrals, and the string tensions of the last evaluation."""
+    """sil_state (tsa_plant_state; each segment's in the chain loop too): joint angles and rates, motor
+    angles and rates, the drives' integrals, and the string tensions of the last evaluation."""
 
     _fields_ = [
         (n, ctypes.c_double * k)
