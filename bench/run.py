@@ -655,8 +655,9 @@ def markdown(r: dict) -> str:
         f"(`triad_cascade`, {fu['fused_instructions']:,.0f} instructions) instead of calling "
         "`triad_controller_model`, `triad_lambda` and `tsa_string_length` ×3 "
         f"({fu['separate_calls_instructions']:,.0f}) saves {fu['saved_instructions']:,.0f} instructions per "
-        "step: the joint angles' sin/cos and the string lengths are computed once. No allocation anywhere; "
-        "libm's `sincos` is called once per joint angle.",
+        "step: the joint angles' sin/cos and the string lengths are computed once. No allocation anywhere, "
+        "and no libm trigonometry: the measured angles' sin and cos are polynomials equal to libm's to "
+        "rounding on the joint's range (derive/model/trig.py).",
         "",
         "## Model functions (double)",
         "",

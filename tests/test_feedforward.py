@@ -7,12 +7,10 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-import casadi as ca
 import numpy as np
 import pytest
 
 from derive.generate import generate
-from derive.model import feedforward as FF
 from derive.model import plant_numbers as PN
 from derive.model import symbols as S
 from derive.model import tsa
@@ -53,17 +51,6 @@ def test_params_key_defaults_off_and_rejects_non_bool():
     assert parse(doc).control.feedforward is True
     with pytest.raises(ParamsError, match=r"control.feedforward = 'yes'.*true or false"):
         parse(variant_doc(**{"control.feedforward": "yes"}))
-
-
-@pytest.mark.parametrize("reach", [PN.TRIG_LIMIT, 1.05 * 0.7854])
-def test_taylor_sin_cos_within_tolerance(reach):
-    x = ca.SX.sym("x")
-    s, c = FF.taylor_sin_cos(x, FF.taylor_degree(reach))
-    f = ca.Function("f", [x], [s, c])
-    grid = np.linspace(-reach, reach, 2001)
-    sv, cv = (np.array(v).ravel() for v in f(grid[None, :]))
-    assert np.max(np.abs(sv - np.sin(grid))) < FF.TRIG_TOLERANCE
-    assert np.max(np.abs(cv - np.cos(grid))) < FF.TRIG_TOLERANCE * math.tan(reach)
 
 
 def test_transmission_at_length_equals_transmission_at_motor_angle():

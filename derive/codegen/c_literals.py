@@ -13,12 +13,14 @@ _RELEASE_SIG = re.compile(r"(void \w+_release\(int mem\) \{\n)")
 _MATH_CALL = re.compile(
     r"\b(sin|cos|tan|asin|acos|atan|atan2|sqrt|fabs|exp|log|pow|fmin|fmax|floor|ceil|fmod|sinh|cosh|tanh)\("
 )
-# CasADi's casadi_fmax calls libm's fmax in C99: a call gcc does not inline, and one Frama-C's EVA has no
-# contract for. Its own pre-C99 body, a comparison, is one maxsd and an interval analysis reduces through it;
-# the same value for every argument but a NaN y (x first: fmax(x, 0) of a NaN x is 0 either way).
+# CasADi's casadi_fmax and casadi_fmin call libm's fmax and fmin in C99: calls gcc does not inline, and ones
+# Frama-C's EVA has no contract for. Their own pre-C99 bodies, a comparison, are one maxsd (minsd) and an
+# interval analysis reduces through them; the same value for every argument but a NaN y (x first: fmax(x, 0)
+# of a NaN x is 0 either way).
 _FMAX_C99 = re.compile(
-    r"(casadi_real casadi_fmax\(casadi_real x, casadi_real y\) \{\n)/\* Pre-c99 compatibility \*/\n"
-    r"#if __STDC_VERSION__ < 199901L\n  return x>y \? x : y;\n#else\n  return fmax\(x, y\);\n#endif\n"
+    r"(casadi_real casadi_fm(?:ax|in)\(casadi_real x, casadi_real y\) \{\n)/\* Pre-c99 compatibility \*/\n"
+    r"#if __STDC_VERSION__ < 199901L\n  return (x[<>]y \? x : y);\n"
+    r"#else\n  return fm(?:ax|in)\(x, y\);\n#endif\n"
 )
 _LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
 
@@ -41,7 +43,7 @@ def postprocess_c(code: str, precision: str, types_header: str = "tsa_types.h") 
     """Make CasADi's C strict-flag clean and, for float, single precision throughout."""
     code = _UNUSED_SIG.sub(r"\1  (void)arg; (void)res; (void)iw; (void)w; (void)mem;\n", code)
     code = _RELEASE_SIG.sub(r"\1  (void)mem;\n", code)
-    code = _FMAX_C99.sub(r"\1  return x>y ? x : y;\n", code)
+    code = _FMAX_C99.sub(r"\1  return \2;\n", code)
     code = code.replace("#include <math.h>\n", f'#include <math.h>\n#include "{types_header}"\n', 1)
     if precision == "float":
         out = []

@@ -24,7 +24,7 @@ from pathlib import Path
 import casadi as ca
 
 from ..cache_key import cache_key
-from ..model import SymbolicModel
+from ..model import SymbolicModel, plant_numbers
 from ..params import Params
 from ..resources import BUILD
 from ..staging import write_text_atomic
@@ -79,7 +79,8 @@ def build_by_kind(
     # The controller's functions carry the follower its model assumes (Params.controller_view: the file's, or
     # an [envelope]'s design point); the joint's model, the plant and the regressor stay the file's.
     view = p.controller_view()
-    mc = m if view is p else ModelSX.build(view, m.model)
+    # Its sin and cos of the measured angles are polynomials on the joint's range (no libm trigonometry).
+    mc = ModelSX.build(view, m.model, plant_numbers.cascade_trig_reach(view))
     built = {kind: _BUILDERS[kind](mc if kind == "controller" else m) for kind in KINDS}
     if path is not None:  # several processes may build at once
         write_text_atomic(

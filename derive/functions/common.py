@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import casadi as ca
 import sympy as sp
 
-from ..model import SymbolicModel, build
+from ..model import SymbolicModel, build, trig
 from ..model import symbols as S
 from ..params import Params
 from .convert import SympyToCasadi
@@ -35,9 +35,17 @@ class ModelSX:
     tau_id: ca.SX
     l_s: ca.SX
     h: ca.SX
+    replace: dict  # sin(theta_i), cos(theta_i) -> their polynomials, or empty (libm's)
+    trig_reach: float | None  # rad: where those polynomials hold
+
+    def converter(self, sqrt_floor: float | None = None) -> SympyToCasadi:
+        """SymPy -> SX with this model's bindings and its sin/cos of the joint angles."""
+        return SympyToCasadi(self.bind, sqrt_floor=sqrt_floor, replace=self.replace)
 
     @classmethod
-    def build(cls, p: Params, model: SymbolicModel | None = None) -> ModelSX:
+    def build(cls, p: Params, model: SymbolicModel | None = None, trig_reach: float | None = None) -> ModelSX:
+        """``trig_reach`` (rad): the joint angles' sin and cos as polynomials that equal libm's to rounding
+        on |theta_i| <= trig_reach (derive/model/trig.py); None: libm's sin and cos."""
         model = model or build()
         theta, theta_dot, u = ca.SX.sym("theta", 2), ca.SX.sym("theta_dot", 2), ca.SX.sym("u", 2)
         tau, force, theta_s = ca.SX.sym("tau", 2), ca.SX.sym("force", 3), ca.SX.sym("theta_s")
@@ -46,7 +54,8 @@ class ModelSX:
         bind.update({S.theta_dot[i]: theta_dot[i] for i in range(2)})
         bind.update({S.u[i]: u[i] for i in range(2)})
         bind.update({S.theta_s: theta_s})
-        conv = SympyToCasadi(bind)
+        replace = {} if trig_reach is None else trig.joint_trig(theta, trig_reach, trig.CASCADE_TOLERANCE)
+        conv = SympyToCasadi(bind, replace=replace)
         # Substitute the numbers in SymPy first: its Add merges the numeric coefficients of
         # equal monomials (I_33 c s - I_22 c s -> (I_33 - I_22) c s), which CasADi would not.
         numbers = {k: sp.Float(v) for k, v in S.values(p).items()}
@@ -73,4 +82,6 @@ class ModelSX:
             numeric(model.inverse_dynamics),
             conv(model.string_length),
             conv(model.transmission),
+            replace,
+            trig_reach,
         )

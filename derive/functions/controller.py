@@ -6,7 +6,7 @@ from __future__ import annotations
 import casadi as ca
 import sympy as sp
 
-from ..model import allocation, feedforward, observer, plant_numbers, tsa
+from ..model import allocation, feedforward, observer, plant_numbers, trig, tsa
 from ..model import regressor as reg
 from ..model import symbols as S
 from .common import ModelSX
@@ -20,7 +20,7 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
     at the controller's current f_min, with sin/cos of q as polynomials (derive/model/feedforward.py)."""
     p = m.p
     q, qd, qdd = ca.SX.sym("q", 2), ca.SX.sym("qd", 2), ca.SX.sym("qdd", 2)
-    trig, sin_sym, cos_sym = feedforward.trig_symbols()
+    placeholders, sin_sym, cos_sym = trig.trig_symbols()
     reach = plant_numbers.trig_range(p)
     sp_bind = {
         **S.values(p),
@@ -28,13 +28,13 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
         **{S.u[i]: qdd[i] for i in range(2)},
     }
     for i in range(2):
-        sp_bind[sin_sym[i]], sp_bind[cos_sym[i]] = feedforward.taylor_sin_cos(
-            q[i], feedforward.taylor_degree(reach)
+        sp_bind[sin_sym[i]], sp_bind[cos_sym[i]] = trig.taylor_sin_cos(
+            q[i], trig.taylor_degree(reach, trig.FEEDFORWARD_TOLERANCE)
         )
     sp_conv = SympyToCasadi(sp_bind)
 
     def at_setpoint(mat: sp.Matrix) -> ca.SX:
-        return sp_conv.matrix(mat.xreplace(m.numbers).xreplace(trig))
+        return sp_conv.matrix(mat.xreplace(m.numbers).xreplace(placeholders))
 
     J_sp, lam_sp = at_setpoint(m.model.jacobian), at_setpoint(m.model.string_lengths)
     cols_sp = allocation.force_columns(J_sp, at_setpoint(m.model.inverse_dynamics) + tau_offset, f_min)
@@ -115,24 +115,24 @@ def build(m: ModelSX) -> list[FunctionSpec]:
         ("tau_offset", tau_offset),
     ]
     # The adaptation's torque Y_b(theta, theta_dot, u) (pi_hat - pi_file) inside the same function, so that it
-    # shares the cascade's sines and cosines (one libm sincos per angle and step instead of two).
+    # shares the cascade's sines and cosines (one evaluation per angle and step instead of two).
     dpi = ca.SX.sym("dpi", 9)
-    Y = SympyToCasadi(m.bind).matrix(reg.regressor().xreplace(m.numbers))
+    Y = m.converter().matrix(reg.regressor().xreplace(m.numbers))
     # The external-torque observer's terms (derive/model/observer.py): p = D theta_dot, and the integrand
     # tau_act + n with tau_act = -J_Lambda f measured through the load cells.
     model = m.model
-    drift = SympyToCasadi(m.bind).matrix(
+    drift = m.converter().matrix(
         observer.momentum_drift(model.mass, model.coriolis, model.gravity).xreplace(m.numbers)
     )
     force = ca.SX.sym("force", 3)
     observed = [("p", ca.mtimes(m.D, theta_dot)), ("rhs", -ca.mtimes(m.J, force) + drift)]
-    return [
+    specs = [
         make_function(
             "triad_cascade_observer",
             inputs + [("force", force)],
             cascade_outputs(m.tau_id + tau_offset) + observed,
             "triad_cascade with the external-torque observer's terms of triad_observer for the load cells' "
-            "force (N), fused: one sincos per angle for both (the step with control.observer).",
+            "force (N), fused: one sin and cos per angle for both (the step with control.observer).",
         ),
         make_function(
             "triad_cascade_adapt_observer",
@@ -185,3 +185,15 @@ def build(m: ModelSX) -> list[FunctionSpec]:
             for col, (q, qd, qdd, length, h_l, force) in enumerate(_feedforward_targets(m, f_min, tau_offset))
         ],
     ]
+    return specs if m.trig_reach is None else [_with_trig_note(s, m.trig_reach) for s in specs]
+
+
+def _with_trig_note(spec: FunctionSpec, reach: float) -> FunctionSpec:
+    """The doc of a function of the measured angles says where its sin and cos hold."""
+    if spec.function.name_in(0) != "theta":
+        return spec
+    note = (
+        f" sin and cos of theta are polynomials equal to libm's to rounding on |theta_i| <= {reach:.6g} rad "
+        "(the joint-angle fault limit with 5 % margin; theta clamped there). derive/model/trig.py."
+    )
+    return FunctionSpec(spec.name, spec.doc + note, spec.function)

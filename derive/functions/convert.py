@@ -9,13 +9,20 @@ import sympy as sp
 class SympyToCasadi:
     """Memoizing converter of SymPy expression trees into CasADi SX."""
 
-    def __init__(self, bindings: dict[sp.Symbol, object], sqrt_floor: float | None = None) -> None:
+    def __init__(
+        self,
+        bindings: dict[sp.Symbol, object],
+        sqrt_floor: float | None = None,
+        replace: dict[sp.Expr, ca.SX] | None = None,
+    ) -> None:
         """``sqrt_floor``: every square root's radicand clamped below at it (casadi fmax), for an expression
         whose radicand a corrupt input can take below its physical range (make prove: no sqrt of a negative,
-        no division by a zero root); the same value wherever the radicand is at or above the floor."""
+        no division by a zero root); the same value wherever the radicand is at or above the floor.
+        ``replace``: subexpressions converted to given SX instead (the joint angles' sin and cos as
+        polynomials, derive/model/trig.py)."""
         self.bindings = dict(bindings)
         self.sqrt_floor = sqrt_floor
-        self.memo: dict[sp.Expr, ca.SX] = {}
+        self.memo: dict[sp.Expr, ca.SX] = dict(replace or {})
 
     def _sqrt(self, b: ca.SX) -> ca.SX:
         return ca.sqrt(b if self.sqrt_floor is None else ca.fmax(b, self.sqrt_floor))

@@ -25,58 +25,20 @@ radian of twist, near an unwound string) the rate is 0; it is clamped to the mot
 omega_s (in velocity mode together with the rest of C4's command); a non-finite term
 leaves C4's command at 0 like any other.
 
-The joint angles' sin is a Taylor polynomial and cos = sqrt(1 - sin^2), accurate to 1e-8 on
-|q| <= trig_range(p) (the joint-angle fault limit with 5 % margin; the controller clamps
-the setpoint there before the call): the feedforward costs no libm trigonometry.
+The joint angles' sin is a Taylor polynomial and cos = sqrt(1 - sin^2) (derive/model/trig.py),
+accurate to 1e-8 on |q| <= trig_range(p) (the joint-angle fault limit with 5 % margin; the
+controller clamps the setpoint there before the call): the feedforward costs no libm trigonometry.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import casadi as ca
-import sympy as sp
-
-from . import symbols as S
 
 if TYPE_CHECKING:
     from ..params import Params
-
-TRIG_TOLERANCE = 1e-8  # of the sin/cos polynomials: far below what a rate feedforward resolves
-
-
-def taylor_sin_cos(x: ca.SX, sin_degree: int) -> tuple[ca.SX, ca.SX]:
-    """sin x as its Taylor polynomial of the given degree, in Horner form in x^2,
-    sin x = x (1 + x^2 (-1/3! + x^2 (1/5! - ...))), and cos x = sqrt(1 - sin^2 x) (|x| < pi/2)."""
-    x2 = x * x
-    acc = ca.SX((-1) ** (sin_degree // 2) / math.factorial(sin_degree))
-    for k in range(sin_degree - 2, 0, -2):
-        acc = (-1) ** (k // 2) / math.factorial(k) + x2 * acc
-    s = x * acc
-    return s, ca.sqrt(1 - s * s)
-
-
-def trig_symbols() -> tuple[dict[sp.Expr, sp.Symbol], list[sp.Symbol], list[sp.Symbol]]:
-    """Placeholders for sin(theta_i), cos(theta_i): the model is polynomial in them."""
-    s = list(sp.symbols("sin_theta_1 sin_theta_2", real=True))
-    c = list(sp.symbols("cos_theta_1 cos_theta_2", real=True))
-    subs = {}
-    for i in range(2):
-        subs[sp.sin(S.theta[i])] = s[i]
-        subs[sp.cos(S.theta[i])] = c[i]
-    return subs, s, c
-
-
-def taylor_degree(angle_range: float, tol: float = TRIG_TOLERANCE) -> int:
-    """The least odd degree of sin's Taylor polynomial whose remainder on |x| <= angle_range is
-    below tol (|x|^(n+2) / (n+2)!, the first omitted term of an alternating series). cos from it,
-    sqrt(1 - s^2), errs by at most tol tan(angle_range)."""
-    n = 1
-    while angle_range ** (n + 2) / math.factorial(n + 2) >= tol:
-        n += 2
-    return n
 
 
 def string_targets(

@@ -121,3 +121,12 @@ def trig_range(p: Params) -> float:
     """rad: where the feedforward's sin/cos polynomials must hold, the joint-angle fault limit with 5 %
     margin (at most TRIG_LIMIT); the controller clamps the setpoint there before the call."""
     return min(TRIG_LIMIT, 1.05 * p.limits.joint_angle)
+
+
+def cascade_trig_reach(p: Params) -> float | None:
+    """rad: where the controller's model (triad_cascade and its kin) takes the measured joint angles' sin and
+    cos as polynomials (derive/model/trig.py), the joint-angle fault limit with 5 % margin: past the limit
+    the step faults whatever the model says. None (libm's sin and cos) for a limit whose margin passes
+    TRIG_LIMIT."""
+    reach = 1.05 * p.limits.joint_angle
+    return reach if reach <= TRIG_LIMIT else None
