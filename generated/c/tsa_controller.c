@@ -262,7 +262,7 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
         tsa_real kp;
         tsa_real ki;
         tsa_real kd;
-        if (c->started && !c->tracking[i] && ((e * e_prev) <= TSA_C(0.0))) {
+        if (!c->tracking[i] && c->started && ((e * e_prev) <= TSA_C(0.0))) {
             c->tracking[i] = 1u;
             c->integral[i] = tsa_integral_transfer(c->integral[i]);
         }
@@ -320,24 +320,21 @@ static uint32_t tsa_check_load_cell(tsa_controller *c, const tsa_measurement *m,
 static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement *m, const tsa_real model[3]) {
     uint32_t faults = 0u;
     const bool tracking = c->tracking[0] && c->tracking[1];
+    const tsa_real lo = tracking ? TSA_MOTOR_ANGLE_MIN : -TSA_REAL_MAX;   /* the floor while tracking only */
+    bool range = false;
+    bool jump = false;
     int i;
     for (i = 0; i < 2; ++i) {
         if (tsa_abs(m->theta[i]) > TSA_JOINT_ANGLE_LIMIT) {
             faults |= TSA_FAULT_JOINT_ANGLE;
         }
     }
+    /* One pass over the strings (the motor-angle and the slack checks; inputs are finite here): the
+     * comparisons accumulate, the fault bits are set once after the loop. */
     for (i = 0; i < 3; ++i) {
-        if ((m->motor_angle[i] > TSA_MOTOR_ANGLE_MAX) || (tracking && (m->motor_angle[i] < TSA_MOTOR_ANGLE_MIN))) {
-            faults |= TSA_FAULT_MOTOR_ANGLE;
-        }
-        if (c->have_prev && (tsa_abs(m->motor_angle[i] - c->prev_motor_angle[i]) > TSA_MOTOR_STEP_MAX)) {
-            faults |= TSA_FAULT_MOTOR_ANGLE;                          /* encoder jump */
-        }
+        range |= (m->motor_angle[i] > TSA_MOTOR_ANGLE_MAX) | (m->motor_angle[i] < lo);
+        jump |= tsa_abs(m->motor_angle[i] - c->prev_motor_angle[i]) > TSA_MOTOR_STEP_MAX;
         c->prev_motor_angle[i] = m->motor_angle[i];
-    }
-    c->have_prev = 1u;
-    faults |= tsa_check_load_cell(c, m, tracking, model);
-    for (i = 0; i < 3; ++i) {
         if (tracking && (m->force[i] < TSA_SLACK_FORCE)) {
             if (c->slack_count[i] < TSA_SLACK_STEPS) {
                 ++c->slack_count[i];
@@ -353,6 +350,11 @@ static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement 
             c->slack_count[i] = 0u;
         }
     }
+    if (range || (c->have_prev && jump)) {   /* out of range, or an encoder jump */
+        faults |= TSA_FAULT_MOTOR_ANGLE;
+    }
+    c->have_prev = 1u;
+    faults |= tsa_check_load_cell(c, m, tracking, model);
     return faults;
 }
 
@@ -360,13 +362,9 @@ static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement 
  * finite value is false for NaN and +-inf alike, two comparisons and no x - x. */
 static bool tsa_column_admissible(const tsa_real F[9], int col, tsa_real f_min) {
     const tsa_real lo = f_min * (TSA_C(1.0) - TSA_F_MIN_RTOL);
-    int n;
-    bool ok = true;
-    for (n = 0; n < 3; ++n) {
-        const tsa_real f = F[n + (3 * col)];
-        ok &= (f >= lo) & (f <= TSA_REAL_MAX);
-    }
-    return ok;
+    const tsa_real *f = &F[3 * col];
+    return (f[0] >= lo) && (f[0] <= TSA_REAL_MAX) && (f[1] >= lo) && (f[1] <= TSA_REAL_MAX)
+        && (f[2] >= lo) && (f[2] <= TSA_REAL_MAX);
 }
 
 /* C3 selection, lines 1-7 of Section II-C exactly as printed (F column-major, 0-based).
@@ -393,18 +391,18 @@ static int tsa_select_column(const tsa_real F[9], tsa_real f_min) {
     return chosen;
 }
 
-/* Eq. 12 as meant: b if h <= c < b, -b if -b < c <= -h, 0 if -h < c < h, c otherwise. */
+/* Eq. 12 as meant: b if h <= c < b, -b if -b < c <= -h, 0 if -h < c < h, c otherwise; on |c| (a NaN
+ * is c; -0 is +0's b where h = 0). */
 static tsa_real tsa_deadband(tsa_real c) {
     const tsa_real b = TSA_DEADBAND;
     const tsa_real h = TSA_DEADBAND_H;
+    const tsa_real mag = tsa_abs(c);
     tsa_real out = c;
     if (b > TSA_C(0.0)) {
-        if ((c >= h) && (c < b)) {
-            out = b;
-        } else if ((c > -b) && (c <= -h)) {
-            out = -b;
-        } else if ((c > -h) && (c < h)) {
+        if (mag < h) {
             out = TSA_C(0.0);
+        } else if (mag < b) {
+            out = (c >= TSA_C(0.0)) ? b : -b;
         } else {
             /* outside the dead zone: c as it is */
         }
