@@ -166,3 +166,18 @@ def test_covariance_cap_is_reached_and_the_c_agrees_beyond_it():
     got = _cap_run(CController(GEN / "c", overrides={"TSA_ADAPT": True}))
     assert np.max(np.abs(got - want) / ref.pi_sigma) < 1e-8
     assert np.max(np.abs(want - ref.pi_file) / ref.pi_sigma) > 1e-3  # the estimate did move
+
+
+def test_the_fused_regression_is_the_regressor_and_the_measured_torque(rng):
+    """triad_adapt_regression (what the estimator calls, sin/cos as polynomials) against triad_regressor and
+    -J_Lambda f from triad_jacobian (libm's sin/cos), on the joint's range."""
+    from derive.functions import build_by_kind
+
+    fns = {s.name: s.function for specs in build_by_kind(P).values() for s in specs}
+    fused, reg, jac = fns["triad_adapt_regression"], fns["triad_regressor"], fns["triad_jacobian"]
+    for _ in range(30):
+        th = rng.uniform(-P.limits.joint_angle, P.limits.joint_angle, 2)
+        thd, thdd, f = rng.uniform(-3, 3, 2), rng.uniform(-40, 40, 2), rng.uniform(1, 20, 3)
+        Y, y = (np.array(v) for v in fused(th, thd, thdd, f))
+        assert np.allclose(Y, np.array(reg(th, thd, thdd)), rtol=1e-12, atol=1e-15)
+        assert np.allclose(y.ravel(), -np.array(jac(th)) @ f, rtol=1e-12, atol=1e-15)

@@ -141,6 +141,14 @@ def build(m: ModelSX) -> list[FunctionSpec]:
             "triad_cascade_adapt with the observer's terms, fused (control.adapt and control.observer).",
         ),
         make_function(
+            "triad_adapt_regression",
+            [("theta", theta), ("theta_dot", theta_dot), ("theta_ddot", u), ("force", force)],
+            [("Y", Y), ("y", -ca.mtimes(m.J, force))],
+            "Beyond the paper: one recursive-least-squares step's data, fused: the regressor Y_b(theta, "
+            "theta_dot, theta_ddot) of triad_regressor (2 x 9, column-major) and the torque the load cells "
+            "measure, y = -J_Lambda f (N m, f the load cells' force in N; eq. 6's tau = -J_Lambda F).",
+        ),
+        make_function(
             "triad_observer",
             [("theta", theta), ("theta_dot", theta_dot), ("force", force)],
             observed,

@@ -106,6 +106,7 @@ def controller_fields(p: Params) -> list[tuple[str, str]]:
             ("adapt_Yf", arr(r, 18)),
             ("adapt_yf", arr(r, 2)),
             ("adapt_prev_rate", arr(r, 2)),
+            ("adapt_dpi", arr(r, 9)),
             ("adapt_primed", "u8"),
             ("adapt_count", "u8"),
         ]

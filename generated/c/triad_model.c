@@ -49,6 +49,7 @@ extern "C" {
 #define casadi_f18 CASADI_PREFIX(f18)
 #define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
+#define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -2037,8 +2038,353 @@ CASADI_SYMBOL_EXPORT int triad_cascade_adapt_observer_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* triad_observer:(theta[2],theta_dot[2],force[3])->(p[2],rhs[2]) */
+/* triad_adapt_regression:(theta[2],theta_dot[2],theta_ddot[2],force[3])->(Y[2x9],y[2]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  a00=-9.8100000000000005e+00;
+  a01=1.;
+  a02=arg[0]? arg[0][0] : 0;
+  a03=-8.2467000000000001e-01;
+  a02=casadi_fmax(a02,a03);
+  a04=8.2467000000000001e-01;
+  a02=casadi_fmin(a02,a04);
+  a05=casadi_sq(a02);
+  a06=-1.6666666666666666e-01;
+  a07=8.3333333333333332e-03;
+  a08=-1.9841269841269841e-04;
+  a09=2.7557319223985893e-06;
+  a10=-2.5052108385441720e-08;
+  a11=1.6059043836821613e-10;
+  a12=-7.6471637318198164e-13;
+  a13=2.8114572543455206e-15;
+  a14=(a13*a05);
+  a14=(a12+a14);
+  a14=(a05*a14);
+  a14=(a11+a14);
+  a14=(a05*a14);
+  a14=(a10+a14);
+  a14=(a05*a14);
+  a14=(a09+a14);
+  a14=(a05*a14);
+  a14=(a08+a14);
+  a14=(a05*a14);
+  a14=(a07+a14);
+  a14=(a05*a14);
+  a14=(a06+a14);
+  a05=(a05*a14);
+  a05=(a01+a05);
+  a02=(a02*a05);
+  a05=casadi_sq(a02);
+  a14=(a01-a05);
+  a15=sqrt(a14);
+  a16=(a00*a15);
+  if (res[0]!=0) res[0][0]=a16;
+  a17=0.;
+  if (res[0]!=0) res[0][1]=a17;
+  a18=(a00*a02);
+  a19=arg[0]? arg[0][1] : 0;
+  a19=casadi_fmax(a19,a03);
+  a19=casadi_fmin(a19,a04);
+  a04=casadi_sq(a19);
+  a13=(a13*a04);
+  a12=(a12+a13);
+  a12=(a04*a12);
+  a11=(a11+a12);
+  a11=(a04*a11);
+  a10=(a10+a11);
+  a10=(a04*a10);
+  a09=(a09+a10);
+  a09=(a04*a09);
+  a08=(a08+a09);
+  a08=(a04*a08);
+  a07=(a07+a08);
+  a07=(a04*a07);
+  a06=(a06+a07);
+  a04=(a04*a06);
+  a04=(a01+a04);
+  a19=(a19*a04);
+  a18=(a18*a19);
+  if (res[0]!=0) res[0][2]=a18;
+  a18=9.8100000000000005e+00;
+  a18=(a18*a15);
+  a04=casadi_sq(a19);
+  a01=(a01-a04);
+  a06=sqrt(a01);
+  a18=(a18*a06);
+  if (res[0]!=0) res[0][3]=a18;
+  a00=(a00*a06);
+  a00=(a00*a02);
+  if (res[0]!=0) res[0][4]=a00;
+  a16=(a16*a19);
+  if (res[0]!=0) res[0][5]=a16;
+  if (res[0]!=0) res[0][6]=a17;
+  a17=arg[2]? arg[2][1] : 0;
+  a16=casadi_sq(a14);
+  a16=(a17*a16);
+  a00=casadi_sq(a05);
+  a00=(a17*a00);
+  a16=(a16+a00);
+  a00=(2.*a17);
+  a00=(a00*a14);
+  a00=(a00*a05);
+  a16=(a16+a00);
+  if (res[0]!=0) res[0][7]=a16;
+  a16=arg[2]? arg[2][0] : 0;
+  a00=(a16*a01);
+  a18=-2.;
+  a07=arg[1]? arg[1][0] : 0;
+  a08=(a18*a07);
+  a09=arg[1]? arg[1][1] : 0;
+  a08=(a08*a09);
+  a10=(a08*a06);
+  a10=(a10*a19);
+  a00=(a00+a10);
+  if (res[0]!=0) res[0][8]=a00;
+  a00=casadi_sq(a07);
+  a10=(a00*a06);
+  a10=(a10*a19);
+  if (res[0]!=0) res[0][9]=a10;
+  a11=(a16*a04);
+  a07=(2.*a07);
+  a07=(a07*a09);
+  a12=(a07*a06);
+  a12=(a12*a19);
+  a11=(a11+a12);
+  if (res[0]!=0) res[0][10]=a11;
+  a10=(-a10);
+  if (res[0]!=0) res[0][11]=a10;
+  a10=(a17*a14);
+  a11=(a10*a06);
+  a17=(a17*a05);
+  a12=(a17*a06);
+  a11=(a11+a12);
+  a09=casadi_sq(a09);
+  a12=(a09*a14);
+  a13=(a12*a19);
+  a11=(a11-a13);
+  a09=(a09*a05);
+  a13=(a09*a19);
+  a11=(a11-a13);
+  if (res[0]!=0) res[0][12]=a11;
+  a14=(a16*a14);
+  a11=(a14*a06);
+  a05=(a16*a05);
+  a13=(a05*a06);
+  a11=(a11+a13);
+  if (res[0]!=0) res[0][13]=a11;
+  a10=(a10*a19);
+  a17=(a17*a19);
+  a10=(a10+a17);
+  a12=(a12*a06);
+  a10=(a10+a12);
+  a09=(a09*a06);
+  a10=(a10+a09);
+  a10=(-a10);
+  if (res[0]!=0) res[0][14]=a10;
+  a14=(a14*a19);
+  a05=(a05*a19);
+  a14=(a14+a05);
+  a14=(-a14);
+  if (res[0]!=0) res[0][15]=a14;
+  a08=(a08*a01);
+  a18=(a18*a16);
+  a18=(a18*a06);
+  a18=(a18*a19);
+  a08=(a08+a18);
+  a07=(a07*a04);
+  a08=(a08+a07);
+  if (res[0]!=0) res[0][16]=a08;
+  a01=(a00*a01);
+  a00=(a00*a04);
+  a01=(a01-a00);
+  if (res[0]!=0) res[0][17]=a01;
+  a01=-5.4339999999999998e-04;
+  a00=2.0852399999999995e-03;
+  a04=-3.3799999999999998e-04;
+  a04=(a04*a06);
+  a04=(a00+a04);
+  a08=1.0868000000000000e-03;
+  a08=(a08*a15);
+  a08=(a08*a19);
+  a04=(a04+a08);
+  a04=sqrt(a04);
+  a08=(a01/a04);
+  a08=(a08*a02);
+  a08=(a08*a19);
+  a07=arg[3]? arg[3][0] : 0;
+  a08=(a08*a07);
+  a18=1.2674999999999999e-04;
+  a18=(a18*a02);
+  a16=4.7059820441646392e-04;
+  a16=(a16*a15);
+  a16=(a18+a16);
+  a14=2.7169999999999999e-04;
+  a14=(a14*a02);
+  a14=(a14*a19);
+  a16=(a16+a14);
+  a05=-7.3179146619785051e-05;
+  a10=(a05*a15);
+  a10=(a10*a19);
+  a16=(a16+a10);
+  a10=-8.4499999999999994e-05;
+  a10=(a10*a06);
+  a00=(a00+a10);
+  a10=-2.5349999999999998e-04;
+  a10=(a10*a15);
+  a00=(a00+a10);
+  a10=9.4119640883292784e-04;
+  a10=(a10*a02);
+  a10=(a00+a10);
+  a01=(a01*a15);
+  a01=(a01*a19);
+  a10=(a10+a01);
+  a09=-1.4635829323957010e-04;
+  a09=(a09*a02);
+  a09=(a09*a19);
+  a10=(a10+a09);
+  a10=sqrt(a10);
+  a16=(a16/a10);
+  a09=arg[3]? arg[3][1] : 0;
+  a16=(a16*a09);
+  a08=(a08+a16);
+  a18=(a18+a14);
+  a14=-4.7059820441646392e-04;
+  a14=(a14*a15);
+  a18=(a18+a14);
+  a14=7.3179146619785051e-05;
+  a16=(a14*a15);
+  a16=(a16*a19);
+  a18=(a18+a16);
+  a16=-9.4119640883292784e-04;
+  a16=(a16*a02);
+  a00=(a00+a16);
+  a00=(a00+a01);
+  a01=1.4635829323957010e-04;
+  a01=(a01*a02);
+  a01=(a01*a19);
+  a00=(a00+a01);
+  a00=sqrt(a00);
+  a18=(a18/a00);
+  a01=arg[3]? arg[3][2] : 0;
+  a18=(a18*a01);
+  a08=(a08+a18);
+  a08=(-a08);
+  if (res[1]!=0) res[1][0]=a08;
+  a08=1.6899999999999999e-04;
+  a08=(a08*a19);
+  a18=5.4339999999999998e-04;
+  a18=(a18*a15);
+  a18=(a18*a06);
+  a08=(a08+a18);
+  a08=(a08/a04);
+  a08=(a08*a07);
+  a07=4.2249999999999997e-05;
+  a07=(a07*a19);
+  a19=-2.7169999999999999e-04;
+  a19=(a19*a15);
+  a19=(a19*a06);
+  a07=(a07+a19);
+  a05=(a05*a06);
+  a05=(a05*a02);
+  a05=(a07+a05);
+  a05=(a05/a10);
+  a05=(a05*a09);
+  a08=(a08+a05);
+  a14=(a14*a06);
+  a14=(a14*a02);
+  a07=(a07+a14);
+  a07=(a07/a00);
+  a07=(a07*a01);
+  a08=(a08+a07);
+  a08=(-a08);
+  if (res[1]!=0) res[1][1]=a08;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_adapt_regression(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f9(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int triad_adapt_regression_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void triad_adapt_regression_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void triad_adapt_regression_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void triad_adapt_regression_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_adapt_regression_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int triad_adapt_regression_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real triad_adapt_regression_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_adapt_regression_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "theta";
+    case 1: return "theta_dot";
+    case 2: return "theta_ddot";
+    case 3: return "force";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* triad_adapt_regression_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Y";
+    case 1: return "y";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_adapt_regression_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* triad_adapt_regression_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int triad_adapt_regression_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int triad_adapt_regression_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* triad_observer:(theta[2],theta_dot[2],force[3])->(p[2],rhs[2]) */
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
@@ -2221,7 +2567,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int triad_observer(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_observer_checkout(void) {
@@ -2299,7 +2645,7 @@ CASADI_SYMBOL_EXPORT int triad_observer_work_bytes(casadi_int *sz_arg, casadi_in
 }
 
 /* triad_controller_model:(theta[2],theta_dot[2],u[2])->(tau[2],F[3x3],det[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
@@ -2562,7 +2908,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_controller_model(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_controller_model_checkout(void) {
@@ -2642,7 +2988,7 @@ CASADI_SYMBOL_EXPORT int triad_controller_model_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_cascade:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min,tau_offset[2])->(tau[2],F[3x3],det[3],tension_model[3]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20;
@@ -2947,7 +3293,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_checkout(void) {
@@ -3035,7 +3381,7 @@ CASADI_SYMBOL_EXPORT int triad_cascade_work_bytes(casadi_int *sz_arg, casadi_int
 }
 
 /* triad_cascade_adapt:(theta[2],theta_dot[2],u[2],motor_angle[3],f_min,tau_offset[2],dpi[9])->(tau[2],F[3x3],det[3],tension_model[3]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -3453,7 +3799,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_adapt(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_cascade_adapt_checkout(void) {
@@ -3543,7 +3889,7 @@ CASADI_SYMBOL_EXPORT int triad_cascade_adapt_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* triad_feedforward_col1:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
@@ -3779,7 +4125,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col1_checkout(void) {
@@ -3863,7 +4209,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col1_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_feedforward_col2:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4099,7 +4445,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col2_checkout(void) {
@@ -4183,7 +4529,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col2_work_bytes(casadi_int *sz_arg, c
 }
 
 /* triad_feedforward_col3:(q[2],qd[2],qdd[2],f_min,tau_offset[2])->(length[3],h[3],force[3]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4419,7 +4765,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_feedforward_col3_checkout(void) {
@@ -4503,7 +4849,7 @@ CASADI_SYMBOL_EXPORT int triad_feedforward_col3_work_bytes(casadi_int *sz_arg, c
 }
 
 /* tsa_string_length:(theta_s)->(l_s) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=4.1799999999999997e-02;
@@ -4519,7 +4865,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_string_length_checkout(void) {
@@ -4591,7 +4937,7 @@ CASADI_SYMBOL_EXPORT int tsa_string_length_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* tsa_transmission:(theta_s)->(h) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=4.0000000000000001e-08;
@@ -4608,7 +4954,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int tsa_transmission_checkout(void) {
@@ -4680,7 +5026,7 @@ CASADI_SYMBOL_EXPORT int tsa_transmission_work_bytes(casadi_int *sz_arg, casadi_
 }
 
 /* triad_regressor:(theta[2],theta_dot[2],theta_ddot[2])->(Y[2x9]) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
@@ -4796,7 +5142,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_regressor_checkout(void) {
@@ -4872,7 +5218,7 @@ CASADI_SYMBOL_EXPORT int triad_regressor_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* triad_base_parameters:()->(pi_b[9]) */
-static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
   a0=0.;
@@ -4892,7 +5238,7 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int triad_base_parameters(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f19(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int triad_base_parameters_checkout(void) {

@@ -187,6 +187,24 @@ int triad_cascade_adapt_observer_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define triad_cascade_adapt_observer_SZ_RES 6
 #define triad_cascade_adapt_observer_SZ_IW 0
 #define triad_cascade_adapt_observer_SZ_W 0
+int triad_adapt_regression(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_adapt_regression_checkout(void);
+void triad_adapt_regression_release(int mem);
+void triad_adapt_regression_incref(void);
+void triad_adapt_regression_decref(void);
+casadi_int triad_adapt_regression_n_in(void);
+casadi_int triad_adapt_regression_n_out(void);
+casadi_real triad_adapt_regression_default_in(casadi_int i);
+const char* triad_adapt_regression_name_in(casadi_int i);
+const char* triad_adapt_regression_name_out(casadi_int i);
+const casadi_int* triad_adapt_regression_sparsity_in(casadi_int i);
+const casadi_int* triad_adapt_regression_sparsity_out(casadi_int i);
+int triad_adapt_regression_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_adapt_regression_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_adapt_regression_SZ_ARG 4
+#define triad_adapt_regression_SZ_RES 2
+#define triad_adapt_regression_SZ_IW 0
+#define triad_adapt_regression_SZ_W 0
 int triad_observer(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int triad_observer_checkout(void);
 void triad_observer_release(int mem);

@@ -139,12 +139,12 @@
 /* Static work memory of the model functions the controller calls, from CasADi's sizes:
  * triad_cascade (C2 + C3 + the fault checks' model tensions), with the feedforward
  * triad_feedforward_col1..3 (one column of F along the setpoint), with the adaptation
- * triad_regressor and triad_jacobian. */
+ * triad_adapt_regression (and triad_regressor along the setpoint with the feedforward). */
 #define TSA_MAX_(a, b) (((a) > (b)) ? (a) : (b))
-#define TSA_SZ_ARG TSA_MAX_(triad_cascade_SZ_ARG, TSA_MAX_(triad_cascade_adapt_SZ_ARG, TSA_MAX_(triad_feedforward_col1_SZ_ARG, TSA_MAX_(triad_feedforward_col2_SZ_ARG, TSA_MAX_(triad_feedforward_col3_SZ_ARG, TSA_MAX_(triad_regressor_SZ_ARG, TSA_MAX_(triad_jacobian_SZ_ARG, TSA_MAX_(triad_cascade_observer_SZ_ARG, triad_cascade_adapt_observer_SZ_ARG))))))))
-#define TSA_SZ_RES TSA_MAX_(triad_cascade_SZ_RES, TSA_MAX_(triad_cascade_adapt_SZ_RES, TSA_MAX_(triad_feedforward_col1_SZ_RES, TSA_MAX_(triad_feedforward_col2_SZ_RES, TSA_MAX_(triad_feedforward_col3_SZ_RES, TSA_MAX_(triad_regressor_SZ_RES, TSA_MAX_(triad_jacobian_SZ_RES, TSA_MAX_(triad_cascade_observer_SZ_RES, triad_cascade_adapt_observer_SZ_RES))))))))
-#define TSA_SZ_IW_ TSA_MAX_(triad_cascade_SZ_IW, TSA_MAX_(triad_cascade_adapt_SZ_IW, TSA_MAX_(triad_feedforward_col1_SZ_IW, TSA_MAX_(triad_feedforward_col2_SZ_IW, TSA_MAX_(triad_feedforward_col3_SZ_IW, TSA_MAX_(triad_regressor_SZ_IW, TSA_MAX_(triad_jacobian_SZ_IW, TSA_MAX_(triad_cascade_observer_SZ_IW, triad_cascade_adapt_observer_SZ_IW))))))))
-#define TSA_SZ_W_ TSA_MAX_(triad_cascade_SZ_W, TSA_MAX_(triad_cascade_adapt_SZ_W, TSA_MAX_(triad_feedforward_col1_SZ_W, TSA_MAX_(triad_feedforward_col2_SZ_W, TSA_MAX_(triad_feedforward_col3_SZ_W, TSA_MAX_(triad_regressor_SZ_W, TSA_MAX_(triad_jacobian_SZ_W, TSA_MAX_(triad_cascade_observer_SZ_W, triad_cascade_adapt_observer_SZ_W))))))))
+#define TSA_SZ_ARG TSA_MAX_(triad_cascade_SZ_ARG, TSA_MAX_(triad_cascade_adapt_SZ_ARG, TSA_MAX_(triad_feedforward_col1_SZ_ARG, TSA_MAX_(triad_feedforward_col2_SZ_ARG, TSA_MAX_(triad_feedforward_col3_SZ_ARG, TSA_MAX_(triad_regressor_SZ_ARG, TSA_MAX_(triad_adapt_regression_SZ_ARG, TSA_MAX_(triad_cascade_observer_SZ_ARG, triad_cascade_adapt_observer_SZ_ARG))))))))
+#define TSA_SZ_RES TSA_MAX_(triad_cascade_SZ_RES, TSA_MAX_(triad_cascade_adapt_SZ_RES, TSA_MAX_(triad_feedforward_col1_SZ_RES, TSA_MAX_(triad_feedforward_col2_SZ_RES, TSA_MAX_(triad_feedforward_col3_SZ_RES, TSA_MAX_(triad_regressor_SZ_RES, TSA_MAX_(triad_adapt_regression_SZ_RES, TSA_MAX_(triad_cascade_observer_SZ_RES, triad_cascade_adapt_observer_SZ_RES))))))))
+#define TSA_SZ_IW_ TSA_MAX_(triad_cascade_SZ_IW, TSA_MAX_(triad_cascade_adapt_SZ_IW, TSA_MAX_(triad_feedforward_col1_SZ_IW, TSA_MAX_(triad_feedforward_col2_SZ_IW, TSA_MAX_(triad_feedforward_col3_SZ_IW, TSA_MAX_(triad_regressor_SZ_IW, TSA_MAX_(triad_adapt_regression_SZ_IW, TSA_MAX_(triad_cascade_observer_SZ_IW, triad_cascade_adapt_observer_SZ_IW))))))))
+#define TSA_SZ_W_ TSA_MAX_(triad_cascade_SZ_W, TSA_MAX_(triad_cascade_adapt_SZ_W, TSA_MAX_(triad_feedforward_col1_SZ_W, TSA_MAX_(triad_feedforward_col2_SZ_W, TSA_MAX_(triad_feedforward_col3_SZ_W, TSA_MAX_(triad_regressor_SZ_W, TSA_MAX_(triad_adapt_regression_SZ_W, TSA_MAX_(triad_cascade_observer_SZ_W, triad_cascade_adapt_observer_SZ_W))))))))
 #define TSA_SZ_IW ((TSA_SZ_IW_ > 0) ? TSA_SZ_IW_ : 1)
 #define TSA_SZ_W ((TSA_SZ_W_ > 0) ? TSA_SZ_W_ : 1)
 

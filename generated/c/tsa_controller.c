@@ -478,6 +478,7 @@ static uint32_t tsa_adapt_gain(tsa_controller *c, const tsa_real PYt[18], const 
         }
         c->adapt_pi[j] = (c->adapt_pi[j] < tsa_pi_used_lo[j]) ? tsa_pi_used_lo[j]
                        : ((c->adapt_pi[j] > tsa_pi_used_hi[j]) ? tsa_pi_used_hi[j] : c->adapt_pi[j]);
+        c->adapt_dpi[j] = c->adapt_pi[j] - tsa_pi_file[j];
     }
     return faults;
 }
@@ -492,7 +493,6 @@ static uint32_t tsa_adapt_rls(tsa_controller *c, const tsa_measurement *m) {
     tsa_real *res[TSA_SZ_RES];
     tsa_real accel[2];
     tsa_real Y[18];
-    tsa_real J[6];
     tsa_real y[2];
     tsa_real PYt[18];
     tsa_real S[4];
@@ -506,12 +506,10 @@ static uint32_t tsa_adapt_rls(tsa_controller *c, const tsa_measurement *m) {
         accel[i] = (m->theta_dot[i] - c->adapt_prev_rate[i]) * (TSA_RATE / (tsa_real)TSA_ADAPT_EVERY);
         c->adapt_prev_rate[i] = m->theta_dot[i];
     }
-    arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = accel; res[0] = Y;
-    (void)triad_regressor(arg, res, c->iw, c->w, 0);
-    res[0] = J;
-    (void)triad_jacobian(arg, res, c->iw, c->w, 0);
+    arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = accel; arg[3] = m->force;
+    res[0] = Y; res[1] = y;                                   /* Y_b and y = -J_Lambda f, fused */
+    (void)triad_adapt_regression(arg, res, c->iw, c->w, 0);
     for (i = 0; i < 2; ++i) {
-        y[i] = -((J[i] * m->force[0]) + (J[i + 2] * m->force[1]) + (J[i + 4] * m->force[2]));
         c->adapt_yf[i] = tsa_clamp(c->adapt_yf[i] + (a * (y[i] - c->adapt_yf[i])), TSA_ADAPT_SIGNAL_LIMIT);
     }
     for (k = 0; k < 18; ++k) {
@@ -581,9 +579,8 @@ static void tsa_adapt_torque(tsa_controller *c, const tsa_real theta[2], const t
     tau[0] = TSA_C(0.0);
     tau[1] = TSA_C(0.0);
     for (j = 0; j < 9; ++j) {
-        const tsa_real d = c->adapt_pi[j] - tsa_pi_file[j];
-        tau[0] += Y[2 * j] * d;
-        tau[1] += Y[1 + (2 * j)] * d;
+        tau[0] += Y[2 * j] * c->adapt_dpi[j];
+        tau[1] += Y[1 + (2 * j)] * c->adapt_dpi[j];
     }
 }
 #endif
@@ -768,9 +765,6 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
     tsa_setpoint held;
 #endif
 #endif
-#if TSA_ADAPT
-    tsa_real dpi[9];
-#endif
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
     const tsa_setpoint *follow = sp;   /* the setpoint C1 follows: sp, or the angle held at a contact */
@@ -840,10 +834,7 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
             if (c->tracking[0] && c->tracking[1]) {
                 c->faults |= tsa_adapt_update(c, m);
             }
-            for (i = 0; i < 9; ++i) {
-                dpi[i] = c->adapt_pi[i] - tsa_pi_file[i];
-            }
-            arg[6] = dpi;
+            arg[6] = c->adapt_dpi;                                     /* pi_hat - pi_b of the file */
 #if TSA_OBSERVER
             arg[7] = m->force;
 #endif

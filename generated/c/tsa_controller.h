@@ -75,6 +75,7 @@ struct tsa_controller {
     tsa_real adapt_Yf[18];       /* the low-passed regressor, column-major 2 x 9 */
     tsa_real adapt_yf[2];        /* the low-passed measured torque -J_Lambda f, N m */
     tsa_real adapt_prev_rate[2]; /* last period's theta_dot, rad/s */
+    tsa_real adapt_dpi[9];       /* adapt_pi minus the file's pi_b: what C2's correction multiplies (set with adapt_pi) */
     uint8_t  adapt_primed;
     uint8_t  adapt_count;        /* periods since the estimator last ran */
 #endif

@@ -296,7 +296,7 @@ def template_context(
             "feedforward_col2",
             "feedforward_col3",
             "regressor",
-            "jacobian",
+            "adapt_regression",
             "cascade_observer",
             "cascade_adapt_observer",
         ),
