@@ -319,7 +319,7 @@ static uint32_t tsa_check_load_cell(tsa_controller *c, const tsa_measurement *m,
 /* Fault checks on the measurements (bits 1-3, 5); model: K_L (lambda - l_s) for the measured angles. */
 static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement *m, const tsa_real model[3]) {
     uint32_t faults = 0u;
-    const bool tracking = c->tracking[0] && c->tracking[1];
+    const bool tracking = (c->tracking[0] & c->tracking[1]) != 0u;
     const tsa_real lo = tracking ? TSA_MOTOR_ANGLE_MIN : -TSA_REAL_MAX;   /* the floor while tracking only */
     bool range = false;
     bool jump = false;
@@ -371,7 +371,7 @@ static bool tsa_column_admissible(const tsa_real F[9], int col, tsa_real f_min) 
  * Near a tie (all columns equal, e.g. at rest) rounding can make the printed
  * comparisons eliminate all three; only then the admissible column with the least
  * total tension is taken, which is what the printed rule selects in exact arithmetic. */
-static int tsa_select_column(const tsa_real F[9], tsa_real f_min) {
+static inline int tsa_select_column(const tsa_real F[9], tsa_real f_min) {
     int s[3] = {1, 1, 1};
     int chosen = -1;
     int i;
@@ -751,6 +751,7 @@ static void tsa_cascade_output(tsa_controller *c, const tsa_setpoint *sp, const 
 }
 
 uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_output *out) {
+    static const tsa_output zero = {0};   /* every output 0, what a step starts from (a copy the compiler inlines) */
     tsa_real u[2];
     tsa_real tau[2];
     tsa_real F[9];
@@ -772,7 +773,7 @@ uint32_t tsa_controller_step(tsa_controller *c, const tsa_setpoint *sp, const ts
     int col = -1;
     bool pretension = false;
 
-    (void)memset(out, 0, sizeof(*out));
+    *out = zero;
     if (!tsa_inputs_finite(sp, m)) {
         c->faults |= TSA_FAULT_NONFINITE;
     }
