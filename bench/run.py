@@ -139,9 +139,12 @@ def _callgrind(args: list[str], out_file: str = "/dev/null") -> int:
 
 
 def instructions(exe: Path, target: str, calls: int) -> float:
-    """Instructions per call: the difference of two runs (calls and 0) divided by calls."""
+    """Instructions per call in steady state: the difference of two runs (2 calls and calls) divided by
+    calls, so that what runs once (set-up, the dynamic linker's first resolution of a library call)
+    cancels."""
     return (
-        _callgrind([str(exe), "count", target, str(calls)]) - _callgrind([str(exe), "count", target, "0"])
+        _callgrind([str(exe), "count", target, str(2 * calls)])
+        - _callgrind([str(exe), "count", target, str(calls)])
     ) / calls
 
 
@@ -160,8 +163,8 @@ def _self_costs(exe: Path, target: str, calls: int) -> dict[str, int]:
 
 def breakdown(exe: Path, target: str, calls: int) -> dict[str, float]:
     """Where one call's instructions go, per function (self cost; the difference of a run
-    with ``calls`` calls and one with none, so start-up is not counted)."""
-    a, b = _self_costs(exe, target, calls), _self_costs(exe, target, 0)
+    with 2 ``calls`` calls and one with ``calls``, so start-up and first calls are not counted)."""
+    a, b = _self_costs(exe, target, 2 * calls), _self_costs(exe, target, calls)
     rows = {fn: (a.get(fn, 0) - b.get(fn, 0)) / calls for fn in a}
     keep = {k: v for k, v in rows.items() if v >= 1.0 and k not in ("main", "run_steps", "run_model")}
     return dict(sorted(keep.items(), key=lambda kv: -kv[1]))
@@ -589,7 +592,8 @@ def markdown(r: dict) -> str:
         "",
         f"Machine: {r['machine']['cpu']}, gcc {r['machine']['gcc']}, Python {r['machine']['python']}. Times "
         "are medians of repeated runs on a shared 2-core machine (noisy); instruction counts are from "
-        "`valgrind --tool=callgrind` (deterministic) and are what every ratio and goal uses."
+        "`valgrind --tool=callgrind` (deterministic; per call in steady state: runs of 2N and N calls "
+        "differenced) and are what every ratio and goal uses."
         + (" **Quick run (tiny repetition counts).**" if r["quick"] else ""),
         "",
         "## Goals",
@@ -600,7 +604,7 @@ def markdown(r: dict) -> str:
     for g in r["goals"]:
         value = None if g["value"] is None else float(g["value"])  # None: no figure (loops that disagree)
         L.append(
-            f"| {g['goal']} | {_f(value, 3)} | {_f(float(g['limit']), 1)} | "
+            f"| {g['goal']} | {_f(value, 3)} | {float(g['limit']):,.6g} | "
             f"{'**met**' if g['met'] else '**not met**'} |"
         )
     L += [
