@@ -2,7 +2,8 @@
 
 The controller evaluates the model only where the joint is: |theta_i| beyond the joint-angle fault
 limit ends the step in a fault (bit 1) whatever the model says there, so the model's sin and cos need
-to hold on |theta| <= 1.05 limit only (plant_numbers.trig_range). On that range
+to hold on |theta| <= 1.05 limit only (plant_numbers.cascade_trig_reach; the feedforward's, at the
+setpoint, plant_numbers.trig_range). On that range
 
     sin x = x (1 - x^2/3! + x^4/5! - ...)      the Taylor polynomial of odd degree n, Horner in x^2
     cos x = sqrt(1 - sin^2 x)                  (|x| < pi/2)
@@ -11,7 +12,8 @@ with the remainder of an alternating series, |x|^(n+2) / (n+2)!, below a chosen 
 the feedforward (a rate command resolves far less), the double's rounding (2^-56) for the cascade,
 where the polynomial then equals libm's sin to rounding. cos from sin errs by the sin's error times
 tan x: for the cascade's ranges (at most TRIG_LIMIT = 1.4 rad, tan 1.4 = 5.8) a few units in the last
-place. A libm sincos costs about 97 instructions per angle (x86-64 glibc), the polynomial about 25.
+place. A libm sincos costs about 97 instructions per angle (x86-64 glibc); with the polynomials,
+clamp included, triad_cascade and its two sincos calls (404 + 194 instructions) became 436.
 """
 
 from __future__ import annotations
