@@ -17,7 +17,7 @@ from derive.model import plant_numbers as PN
 from derive.model import trig
 from derive.params import load
 
-from .conftest import PARAMS
+from .conftest import PARAMS, ROOT
 
 EPS = np.finfo(float).eps
 
@@ -54,8 +54,30 @@ def _cascades(p):
     return reach, poly, libm
 
 
-def test_the_controllers_functions_equal_the_libm_model_on_the_joint_range(rng):
-    p = load(PARAMS / "paper_auto.toml")
+def _with_joint_limit(p, joint_angle):
+    return dataclasses.replace(p, limits=dataclasses.replace(p.limits, joint_angle=joint_angle))
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        PARAMS / "paper_auto.toml",
+        ROOT
+        / "tests"
+        / "fixtures"
+        / "zoo"
+        / "current_top_heavy.toml",  # current mode, l2 > 0, heavy follower
+        (
+            ROOT / "tests" / "fixtures" / "zoo" / "tilted_gravity.toml",
+            0.5,
+        ),  # tilted gravity, a narrower reach
+        (PARAMS / "paper_auto.toml", 1.3),  # the widest reach the polynomials take
+    ],
+    ids=["paper_auto", "current_top_heavy", "tilted_gravity_0.5rad", "paper_auto_1.3rad"],
+)
+def test_the_controllers_functions_equal_the_libm_model_on_the_joint_range(rng, params):
+    path, limit = params if isinstance(params, tuple) else (params, None)
+    p = load(path) if limit is None else _with_joint_limit(load(path), limit)
     reach, poly, libm = _cascades(p)
     assert reach == pytest.approx(1.05 * p.limits.joint_angle)
     for name in ("triad_cascade", "triad_cascade_adapt_observer", "triad_controller_model", "triad_observer"):
@@ -79,7 +101,7 @@ def test_no_libm_trigonometry_on_a_range_the_polynomials_hold_and_libm_past_it()
     p = load(PARAMS / "paper_auto.toml")
     _, poly, libm = _cascades(p)
     assert not _has_trig(poly["triad_cascade"]) and _has_trig(libm["triad_cascade"])
-    wide = dataclasses.replace(p, limits=dataclasses.replace(p.limits, joint_angle=1.4))
+    wide = _with_joint_limit(p, 1.4)
     assert PN.cascade_trig_reach(wide) is None  # 1.05 x 1.4 passes TRIG_LIMIT
     _, poly_wide, _ = _cascades(wide)
     assert _has_trig(poly_wide["triad_cascade"])

@@ -20,21 +20,17 @@ def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tu
     at the controller's current f_min, with sin/cos of q as polynomials (derive/model/feedforward.py)."""
     p = m.p
     q, qd, qdd = ca.SX.sym("q", 2), ca.SX.sym("qd", 2), ca.SX.sym("qdd", 2)
-    placeholders, sin_sym, cos_sym = trig.trig_symbols()
-    reach = plant_numbers.trig_range(p)
     sp_bind = {
         **S.values(p),
         **{S.theta_dot[i]: qd[i] for i in range(2)},
         **{S.u[i]: qdd[i] for i in range(2)},
     }
-    for i in range(2):
-        sp_bind[sin_sym[i]], sp_bind[cos_sym[i]] = trig.taylor_sin_cos(
-            q[i], trig.taylor_degree(reach, trig.FEEDFORWARD_TOLERANCE)
-        )
-    sp_conv = SympyToCasadi(sp_bind)
+    # The caller clamps q to the reach (TSA_FF_REACH) before the call: no clamp in the function.
+    sin_cos = trig.joint_trig(q, plant_numbers.trig_range(p), trig.FEEDFORWARD_TOLERANCE, clamp=False)
+    sp_conv = SympyToCasadi(sp_bind, replace=sin_cos)
 
     def at_setpoint(mat: sp.Matrix) -> ca.SX:
-        return sp_conv.matrix(mat.xreplace(m.numbers).xreplace(placeholders))
+        return sp_conv.matrix(mat.xreplace(m.numbers))
 
     J_sp, lam_sp = at_setpoint(m.model.jacobian), at_setpoint(m.model.string_lengths)
     cols_sp = allocation.force_columns(J_sp, at_setpoint(m.model.inverse_dynamics) + tau_offset, f_min)

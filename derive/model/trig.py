@@ -50,27 +50,17 @@ def taylor_sin_cos(x: ca.SX, sin_degree: int) -> tuple[ca.SX, ca.SX]:
     return s, ca.sqrt(1 - s * s)
 
 
-def trig_symbols() -> tuple[dict[sp.Expr, sp.Symbol], list[sp.Symbol], list[sp.Symbol]]:
-    """Placeholders for sin(theta_i), cos(theta_i): the model is polynomial in them."""
-    s = list(sp.symbols("sin_theta_1 sin_theta_2", real=True))
-    c = list(sp.symbols("cos_theta_1 cos_theta_2", real=True))
-    subs = {}
-    for i in range(2):
-        subs[sp.sin(S.theta[i])] = s[i]
-        subs[sp.cos(S.theta[i])] = c[i]
-    return subs, s, c
-
-
-def joint_trig(theta: ca.SX, angle_range: float, tol: float) -> dict[sp.Expr, ca.SX]:
+def joint_trig(theta: ca.SX, angle_range: float, tol: float, clamp: bool = True) -> dict[sp.Expr, ca.SX]:
     """sin(theta_i), cos(theta_i) of the derivation (SymPy) -> their polynomials in the SX angles theta,
     to hold on |theta_i| <= angle_range to tol: what SympyToCasadi puts in their place.
 
-    The angle is clamped to +-angle_range first: an angle past it (which the step faults on) gives the
-    model at the range's edge, not a polynomial far from its range, and 1 - s^2 stays positive for every
-    input (make prove's interval analysis, which runs the joint angles to twice the fault limit)."""
+    ``clamp``: the angle clamped to +-angle_range first: an angle past it (which the step faults on) gives
+    the model at the range's edge, not a polynomial far from its range, and 1 - s^2 stays positive for
+    every input (make prove's interval analysis, which runs the joint angles to twice the fault limit).
+    Without it the caller clamps (the feedforward's setpoint)."""
     degree = taylor_degree(angle_range, tol)
     out: dict[sp.Expr, ca.SX] = {}
     for i in range(2):
-        x = ca.fmin(ca.fmax(theta[i], -angle_range), angle_range)
+        x = ca.fmin(ca.fmax(theta[i], -angle_range), angle_range) if clamp else theta[i]
         out[sp.sin(S.theta[i])], out[sp.cos(S.theta[i])] = taylor_sin_cos(x, degree)
     return out

@@ -330,7 +330,7 @@ static uint32_t tsa_check_measurements(tsa_controller *c, const tsa_measurement 
         }
     }
     /* One pass over the strings (the motor-angle and the slack checks; inputs are finite here): the
-     * comparisons accumulate, the fault bits are set once after the loop. */
+     * motor-angle comparisons accumulate and set bit 2 once, after the loop. */
     for (i = 0; i < 3; ++i) {
         range |= (m->motor_angle[i] > TSA_MOTOR_ANGLE_MAX) | (m->motor_angle[i] < lo);
         jump |= tsa_abs(m->motor_angle[i] - c->prev_motor_angle[i]) > TSA_MOTOR_STEP_MAX;
