@@ -1,6 +1,7 @@
 """The design space (``params/space.toml``): the joints a user may describe, and a seeded sampler.
 
-A design is a parameter document: the space's base file with every key of ``[ranges]`` drawn, and
+A design is a parameter document: the space's base file with the keys of ``[set]`` set (the
+configuration the project recommends for a new joint), every key of ``[ranges]`` drawn, and
 the quantities of ``[derived]`` computed the way a user would choose them:
 
 - l_u = (λ(0) − f_min/K_L)(1 + margin): strings a little longer than the span they hold at rest;
@@ -21,7 +22,7 @@ import hashlib
 import math
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -63,6 +64,7 @@ class DesignSpace:
     ranges: tuple[Range, ...]
     derived: dict[str, tuple[float, float]]
     constraints: dict[str, float]
+    fixed: dict[str, object] = field(default_factory=dict)  # [set]: dotted key = the value every design takes
 
     @property
     def dimensions(self) -> int:
@@ -145,12 +147,24 @@ def load_space(path: str | Path = SPACE_FILE) -> DesignSpace:
                     f"no such key (known: {', '.join(DERIVED_KEYS + CONSTRAINT_KEYS)})",
                     source,
                 )
-    space = DesignSpace(source, hashlib.sha256(data).hexdigest(), base, ranges, derived, constraints)
+    fixed = doc.get("set", {})
+    if not isinstance(fixed, dict) or any(isinstance(v, dict) for v in fixed.values()):
+        raise _bad("set", fixed, 'a table of dotted keys, e.g. "control.feedforward" = true', source)
+    for key in fixed:
+        if key in {r.key for r in ranges} or key == "name" or key.startswith("control.gains"):
+            raise _bad(
+                f"set.{key}", fixed[key], "a key not sampled in [ranges] (nor name, control.gains)", source
+            )
+    space = DesignSpace(
+        source, hashlib.sha256(data).hexdigest(), base, ranges, derived, constraints, dict(fixed)
+    )
     for u in (0.0, 0.999999):  # every key must exist in a parameter file and take its values' type
         doc = design_document(space, np.full(space.dimensions, u), "space_check")
         try:
             parse(doc, source)
         except ParamsError as err:
+            if err.key.split("[")[0] in fixed:
+                raise _bad(f"set.{err.key}", err.value, err.expected, source) from None
             if (
                 err.key.split("[")[0] in {r.key for r in ranges}
                 or "no such key" in str(err)
@@ -194,6 +208,7 @@ def design_document(space: DesignSpace, u: np.ndarray, name: str) -> dict:
         {
             "name": name,
             "control.gains": "auto",
+            **space.fixed,
             **{
                 key: float(f"{v:.4g}") if isinstance(v, float) else v  # numbers a person can read
                 for key, v in values.items()

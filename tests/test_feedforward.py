@@ -363,3 +363,44 @@ def test_float_bundle_feedforward_in_closed_loop(tmp_path):
         assert m["faults"] == 0
         errors[on] = max(m["max_abs_error_deg"])
     assert errors[True] * 10 <= errors[False]
+
+
+@pytest.mark.parametrize("kw", [0.0, 0.003])
+def test_current_mode_feedforward_adds_feedback_only_where_c4_has_no_rate_damping(tmp_path, rng, kw):
+    """Current mode: with the synthesis' rate damping k_w > 0 in C4 the feedforward is a function of the
+    setpoint alone (plant_numbers.rate_bandwidth = 0), so the certified loop is the one that runs: what
+    it adds to the command does not depend on the encoder. With k_w = 0 (the paper's C4) it brings its
+    own motor rate loop, which does."""
+    doc = variant_doc(
+        **{
+            "control.output": "current",
+            "control.kps": 19.0,
+            "control.kw": kw,
+            "control.deadband": 0.0,
+            "control.deadband_h": 0.0,
+            "control.feedforward": True,
+            "motor.max_current": 1e3,  # no clamp: the commands compared are the linear sums
+        }
+    )
+    p = load(write_params(tmp_path / "cur.toml", doc))
+    generate(p, tmp_path / "gen")
+    assert (PN.rate_bandwidth(p) == 0.0) == (kw > 0)
+    on, off = (CController(tmp_path / "gen" / "c", overrides={"TSA_FEEDFORWARD": v}) for v in (True, False))
+    seq = list(_sequence(rng, 300))
+    moved = [(*x[:6], x[6] + rng.uniform(-0.05, 0.05, 3)) for x in seq]  # the encoders read otherwise
+    added = []
+    for run in (seq, moved):
+        on.init()
+        off.init()
+        rows = []
+        for x in run:
+            a, b = on.step(*x), off.step(*x)
+            assert a.faults == 0 == b.faults
+            rows.append(np.array(a.motor_command) - np.array(b.motor_command))
+        added.append(np.array(rows))
+    assert np.any(np.abs(added[0]) > 1e-3)  # the feedforward is on
+    gap = np.max(np.abs(added[0] - added[1]))
+    if kw > 0:
+        assert gap < 1e-9
+    else:
+        assert gap > 1e-3

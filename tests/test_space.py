@@ -31,9 +31,13 @@ def _get(doc, dotted):
 
 
 def test_every_design_loads_inside_the_declared_ranges(space, designs):
+    assert space.fixed == {
+        "control.feedforward": True
+    }  # [set]: the configuration recommended for a new joint
     for doc in designs:
         p = parse(doc, doc["name"])
         assert p.control.gains == "auto"
+        assert p.control.feedforward is True
         assert violated(space, p) == ""
         for r in space.ranges:
             v = _get(doc, r.key)
@@ -108,11 +112,18 @@ def test_a_space_key_the_parameter_files_do_not_have_is_one_line(tmp_path):
     [
         ('"geometry.r" = [0.016, 0.005]', "ranges.geometry.r"),
         ('"string.radius" = [0.0, 4e-4, "log"]', "ranges.string.radius"),
+        ('"control.feedforward" = "yes"', "set.control.feedforward"),
+        ('"control.feedforwrd" = true', "set.control.feedforwrd"),
+        ('"geometry.r" = 0.01\n"control.feedforward" = true', "set.geometry.r"),
     ],
 )
 def test_a_bad_space_file_is_one_line_naming_the_key(tmp_path, edit, key):
     text = SPACE_FILE.read_text()
     name = edit.split(" = ")[0]
+    if name.startswith('"control.feedforw'):  # an edit of [set], whose one line is the feedforward's
+        name = '"control.feedforward"'
+    if edit.startswith('"geometry.r" = 0.01'):  # a sampled key set too
+        name = '"control.feedforward"'
     lines = [edit if ln.startswith(name + " ") else ln for ln in text.splitlines()]
     bad = tmp_path / "space.toml"
     bad.write_text("\n".join(lines).replace('base = "params/', f'base = "{ROOT}/params/'))

@@ -102,9 +102,14 @@ def wound_motor_angles(p: Params, lam: ArrayLike, tensions: ArrayLike | None = N
 
 
 def rate_bandwidth(p: Params) -> float:
-    """rad/s: current mode, the bandwidth of the motor rate loop that realises the feedforward rate,
-    a fifth of the control rate (well inside the sampling limit; derive/model/feedforward.py)."""
-    return 0.2 * p.control.rate
+    """rad/s: current mode, the bandwidth of the feedforward's own motor rate loop: a fifth of the
+    control rate (well inside the sampling limit; derive/model/feedforward.py) where C4 has no rate
+    damping (k_w = 0, the paper's C4), 0 where it has (k_w > 0, the synthesis'): that loop is feedback
+    on the encoder's rate the stability certificate does not contain, and on top of a certified k_w it
+    unsettles the loop (validate zoo: a current-mode design's `both` 0.72 -> 12 deg). With k_w > 0
+    the feedforward is a function of the setpoint alone and the certified loop is the one that runs."""
+    damped = p.control.output == "current" and p.control.resolved_gains()[3] > 0.0
+    return 0.0 if damped else 0.2 * p.control.rate
 
 
 def h_min(p: Params) -> float:
