@@ -165,3 +165,31 @@ def test_a_pair_that_holds_alone_but_not_together_is_scaled_until_it_does(tmp_pa
     tc.generate_chain(chain, tmp_path / "own")
     fault = _at_rest_faults(tmp_path / "own", chain)
     assert fault is not None and fault < 2.0
+
+
+def test_a_mismatch_corner_without_a_rest_is_reported_not_raised():
+    """chain.json's mismatch report is not required: a corner whose arm cannot rest inside the stroke
+    window (the arm zoo's arm_1_19, K_L x 0.8 and payload x 1.2 of a certified arm) is a row with no radii
+    and the reason, where derive chain used to end in a traceback."""
+    import derive.targets.chain as tc
+    from derive.synthesis.loop_types import NoEquilibrium
+
+    class Corner:
+        def __init__(self, rests: bool):
+            self.rests = rests
+
+        def radii(self, sets):
+            if not self.rests:
+                raise NoEquilibrium("the arm at q = [0.0, 0.0]: no rest inside the stroke window")
+            return 0.99, 1.0
+
+    class Arm:
+        def on_plant(self, plant):
+            return Corner(plant)
+
+    class Coupled:
+        sets = ()
+
+    assert tc._corner_radii(Arm(), Coupled(), True) == {"tracking_radius": 0.99, "windup_radius": 1.0}
+    row = tc._corner_radii(Arm(), Coupled(), False)
+    assert row["tracking_radius"] is None and row["windup_radius"] is None and "no rest" in row["no_rest"]

@@ -38,6 +38,7 @@ from ..staging import move_into, staged
 from ..synthesis.arm_gains import Stabilised, stabilise, windup_bound
 from ..synthesis.certificate import gain_sets
 from ..synthesis.coupled import CoupledArm, SegmentGains
+from ..synthesis.loop_types import NoEquilibrium
 from ..synthesis.resolve import SynthesisError, resolve
 from .python_loader import write_python
 from .rigid_body import triple
@@ -172,6 +173,17 @@ def with_segment_gains(p: Params, sets: SegmentGains) -> Params:
     return parse_as_file(doc, p.source)
 
 
+def _corner_radii(arm: CoupledArm, coupled: Stabilised, plant: ca.Function) -> dict:
+    """The coupled arm's radii with its gains on a mismatch corner's plant; a corner whose arm cannot rest
+    inside the stroke window at a pose is reported so (radii None), not raised: the report is not required
+    (arm_1_19 of the arm zoo, certified on its nominal plant, ended derive chain in a traceback there)."""
+    try:
+        t, w = arm.on_plant(plant).radii(coupled.sets)
+    except NoEquilibrium as err:
+        return {"tracking_radius": None, "windup_radius": None, "no_rest": str(err)}
+    return {"tracking_radius": t, "windup_radius": w}
+
+
 def coupled_refusal(c: Stabilised, dt: float) -> str:
     """The one line of an arm whose segments hold alone but not together."""
     _, hz, k, pose = c.mode
@@ -231,7 +243,7 @@ def generate_chain(
         if not coupled.holds:
             raise SynthesisError(chain.source or chain.name, None, coupled_refusal(coupled, arm.dt))
         mismatched = {
-            f"K_L x {k:g}, payload x {m:g}": arm.on_plant(_corner_plant(chain, k, m)).radii(coupled.sets)
+            f"K_L x {k:g}, payload x {m:g}": _corner_radii(arm, coupled, _corner_plant(chain, k, m))
             for k in MISMATCH
             for m in MISMATCH
         }
@@ -312,9 +324,7 @@ def generate_chain(
                 "searched": coupled.searched,
                 "fixed_base_robust_radius": list(coupled.fixed_base),
                 # reported, not required: the arm's plant at the corners of +-20 % K_L x payload
-                "mismatch": {
-                    name: {"tracking_radius": t, "windup_radius": w} for name, (t, w) in mismatched.items()
-                },
+                "mismatch": mismatched,
             },
             "rate_hz": chain.rate,
             "primary_rate_hz": chain.primary_rate,
