@@ -115,7 +115,7 @@ check-generated: | $(INSTALLED)
 	$(PY) -m derive check-generated --params params/paper_auto.toml --golden generated --scratch build/check-generated
 
 test: check-generated | $(INSTALLED)
-	$(PY) -m pytest -n 2 --dist loadfile
+	$(PY) -m pytest -n 2 --dist loadfile --no-loadscope-reorder
 
 # The mutation run (tests/mutants/): each curated fault alone in a scratch copy, generated/ regenerated, the tests
 # that must catch it run; build/mutants/report.md. A survivor fails. mutants-quick: the CI subset.

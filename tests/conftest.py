@@ -89,6 +89,40 @@ def rng():
     return np.random.default_rng(12345)
 
 
+# The suite's heaviest files, slowest first (seconds of one core under make test at a28b741: 71 to 13). They
+# run first, so that make test's two workers end together: xdist's loadfile hands out whole files in
+# collection order (with --no-loadscope-reorder; by default it orders files by their number of tests),
+# and a heavy file handed out last kept one core busy alone for up to a minute.
+HEAVY_FILES = (
+    "test_robustness.py",
+    "test_zoo.py",
+    "test_targets.py",
+    "test_install.py",
+    "test_validate.py",
+    "test_chain.py",
+    "test_synthesis.py",
+    "test_firmware.py",
+    "test_identify.py",
+    "test_observer.py",
+    "test_controller.py",
+    "test_bench.py",
+    "test_misra.py",
+    "test_coupled.py",
+    "test_montecarlo.py",
+    "test_estimator.py",
+    "test_fmu.py",
+    "test_prove.py",
+    "test_design.py",
+    "test_architecture.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    """The heavy files first, in HEAVY_FILES' order; the rest after them, as collected (a stable sort)."""
+    rank = {name: i for i, name in enumerate(HEAVY_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
 def pytest_sessionfinish(session, exitstatus):
     """With TSA_NO_SKIPS=1 (set by .ci/run) a skipped test fails the run: in CI every tool is installed,
     so a skip means a missing install step, not a missing tool."""
