@@ -6,7 +6,6 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,7 +41,7 @@ def test_fmu_validates(fmu_path):
         assert f"{1 << i} {name}" in names["faults"].description, (name, names["faults"].description)
 
 
-def test_fmu_equals_bundle(fmu_path, rng):
+def test_fmu_equals_bundle(fmu_path, rng, tmp_path):
     md = read_model_description(str(fmu_path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     unzip = extract(str(fmu_path))
@@ -56,12 +55,11 @@ def test_fmu_equals_bundle(fmu_path, rng):
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
-    import tempfile
 
     from derive.codegen.config import CodegenConfig
     from derive.generate import generate
 
-    paper = Path(tempfile.mkdtemp(prefix="fmu-ref-", dir=ROOT / "build"))
+    paper = tmp_path / "fmu-ref"
     generate(load(PARAMS / "paper.toml"), paper, CodegenConfig())  # the FMU's own parameter file
     ref = CController(paper / "c")
     motor = np.full(3, 78.0)

@@ -63,20 +63,18 @@ def test_generated_terms_against_finite_differences_of_the_mass_matrix():
         np.testing.assert_allclose(rhs, expected, rtol=1e-6, atol=1e-9)
 
 
-def test_at_rest_the_estimate_is_the_torque_the_strings_do_not_balance():
+def test_at_rest_the_estimate_is_the_torque_the_strings_do_not_balance(tmp_path):
     """A joint held still by something else while its strings pull unevenly: ṗ = 0, so the external torque
     holding it is −(τ_act + n) = J_Λ f + G; after five observer time constants the estimate is that, the
     contact flag is up, and clear_contact lowers it."""
     doc = variant_doc(**{"control.observer": True})
     doc.pop("name", None)
     p = parse({**doc, "name": "observer_rest"}, "observer_rest")
-    import tempfile
-    from pathlib import Path
 
     from derive.generate import generate
     from derive.model.observer import observer_constants
 
-    out = Path(tempfile.mkdtemp(prefix="observer-rest-"))
+    out = tmp_path / "observer-rest"
     generate(p, out)
     c, py = CController(out / "c"), load_python_model(out)
     th, f = np.array([0.05, -0.04]), np.array([3.4, 3.0, 3.2])
@@ -256,7 +254,7 @@ def test_observer_keys_are_checked(changes, key):
         parse(variant_doc(**changes), "bad.toml")
 
 
-def test_clear_contact_fades_the_position_gains_back_in():
+def test_clear_contact_fades_the_position_gains_back_in(tmp_path):
     """on_contact = "comply" and its way back (PREFIX_controller_clear_contact), on the compiled bundle. Two
     controllers see the same joint held still by something else, one with a roll setpoint 10 mrad away: the
     difference of their C2 torques is C1's position term (D times the faded k_p e + k_i ∫e). Once the
@@ -264,15 +262,13 @@ def test_clear_contact_fades_the_position_gains_back_in():
     the strings then balancing the follower the latched flag stays up until clear_contact; after it the flag
     stays down, each controller's own setpoint is back and the position term returns with the gains over
     comply_time, growing monotonically (issue 31's "documented way back")."""
-    import tempfile
-    from pathlib import Path
 
     from derive.generate import generate
 
     doc = variant_doc(**{"control.observer": True, "control.on_contact": "comply"})
     doc.pop("name", None)
     p = parse({**doc, "name": "observer_comply"}, "observer_comply")
-    out = Path(tempfile.mkdtemp(prefix="observer-comply-"))
+    out = tmp_path / "observer-comply"
     generate(p, out)
     py = load_python_model(out)
     th = np.array([0.05, -0.04])
