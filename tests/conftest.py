@@ -91,8 +91,8 @@ def rng():
 
 # The suite's heaviest files, slowest first (seconds of one core under make test at a28b741: 71 to 13). They
 # run first, so that make test's two workers end together: xdist's loadfile hands out whole files in
-# collection order (with --no-loadscope-reorder; by default it orders files by their number of tests),
-# and a heavy file handed out last kept one core busy alone for up to a minute.
+# collection order (with --no-loadscope-reorder; by default it orders files by their number of tests).
+# Measured with warm build caches, one pair of runs back to back: 260 s by default, 253 s in this order.
 HEAVY_FILES = (
     "test_robustness.py",
     "test_zoo.py",
