@@ -187,9 +187,6 @@ def test_a_mismatch_corner_without_a_rest_is_reported_not_raised():
         def on_plant(self, plant):
             return Corner(plant)
 
-    class Coupled:
-        sets = ()
-
-    assert tc._corner_radii(Arm(), Coupled(), True) == {"tracking_radius": 0.99, "windup_radius": 1.0}
-    row = tc._corner_radii(Arm(), Coupled(), False)
+    assert tc._corner_radii(Arm(), (), True) == {"tracking_radius": 0.99, "windup_radius": 1.0}
+    row = tc._corner_radii(Arm(), (), False)
     assert row["tracking_radius"] is None and row["windup_radius"] is None and "no rest" in row["no_rest"]

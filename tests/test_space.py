@@ -108,23 +108,20 @@ def test_a_space_key_the_parameter_files_do_not_have_is_one_line(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "edit, key",
+    "line, edit, key",
     [
-        ('"geometry.r" = [0.016, 0.005]', "ranges.geometry.r"),
-        ('"string.radius" = [0.0, 4e-4, "log"]', "ranges.string.radius"),
-        ('"control.feedforward" = "yes"', "set.control.feedforward"),
-        ('"control.feedforwrd" = true', "set.control.feedforwrd"),
-        ('"geometry.r" = 0.01\n"control.feedforward" = true', "set.geometry.r"),
+        ('"geometry.r"', '"geometry.r" = [0.016, 0.005]', "ranges.geometry.r"),
+        ('"string.radius"', '"string.radius" = [0.0, 4e-4, "log"]', "ranges.string.radius"),
+        ('"control.feedforward"', '"control.feedforward" = "yes"', "set.control.feedforward"),
+        ('"control.feedforward"', '"control.feedforwrd" = true', "set.control.feedforwrd"),
+        ('"control.feedforward"', '"geometry.r" = 0.01', "set.geometry.r"),  # [set] a sampled key
     ],
 )
-def test_a_bad_space_file_is_one_line_naming_the_key(tmp_path, edit, key):
-    text = SPACE_FILE.read_text()
-    name = edit.split(" = ")[0]
-    if name.startswith('"control.feedforw'):  # an edit of [set], whose one line is the feedforward's
-        name = '"control.feedforward"'
-    if edit.startswith('"geometry.r" = 0.01'):  # a sampled key set too
-        name = '"control.feedforward"'
-    lines = [edit if ln.startswith(name + " ") else ln for ln in text.splitlines()]
+def test_a_bad_space_file_is_one_line_naming_the_key(tmp_path, line, edit, key):
+    """The space file with its first line that starts with ``line`` replaced by ``edit``."""
+    lines = SPACE_FILE.read_text().splitlines()
+    at = next(i for i, ln in enumerate(lines) if ln.startswith(line + " "))
+    lines[at] = edit
     bad = tmp_path / "space.toml"
     bad.write_text("\n".join(lines).replace('base = "params/', f'base = "{ROOT}/params/'))
     with pytest.raises(ParamsError) as err:

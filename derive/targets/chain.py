@@ -173,12 +173,13 @@ def with_segment_gains(p: Params, sets: SegmentGains) -> Params:
     return parse_as_file(doc, p.source)
 
 
-def _corner_radii(arm: CoupledArm, coupled: Stabilised, plant: ca.Function) -> dict:
-    """The coupled arm's radii with its gains on a mismatch corner's plant; a corner whose arm cannot rest
-    inside the stroke window at a pose is reported so (radii None), not raised: the report is not required
-    (arm_1_19 of the arm zoo, certified on its nominal plant, ended derive chain in a traceback there)."""
+def _corner_radii(arm: CoupledArm, sets: tuple[SegmentGains, ...], plant: ca.Function) -> dict:
+    """The coupled arm's radii with the gain sets ``sets`` on a mismatch corner's plant; a corner whose arm
+    cannot rest inside the stroke window at a pose is reported so (radii None), not raised: the report is
+    not required (arm_1_19 of the arm zoo, certified on its nominal plant, ended derive chain in a
+    traceback there)."""
     try:
-        t, w = arm.on_plant(plant).radii(coupled.sets)
+        t, w = arm.on_plant(plant).radii(sets)
     except NoEquilibrium as err:
         return {"tracking_radius": None, "windup_radius": None, "no_rest": str(err)}
     return {"tracking_radius": t, "windup_radius": w}
@@ -243,7 +244,7 @@ def generate_chain(
         if not coupled.holds:
             raise SynthesisError(chain.source or chain.name, None, coupled_refusal(coupled, arm.dt))
         mismatched = {
-            f"K_L x {k:g}, payload x {m:g}": _corner_radii(arm, coupled, _corner_plant(chain, k, m))
+            f"K_L x {k:g}, payload x {m:g}": _corner_radii(arm, coupled.sets, _corner_plant(chain, k, m))
             for k in MISMATCH
             for m in MISMATCH
         }
