@@ -314,6 +314,43 @@ def test_clamped_release_equals_the_linear_one_below_the_clamp(model):
     assert not np.allclose(dev, dev3)
 
 
+@pytest.fixture(scope="module")
+def current_model():
+    p = load(PARAMS / "paper_simulation.toml")
+    return ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
+
+
+@pytest.mark.parametrize("steps", [1, 49, 50, 51, 237])
+def test_clamped_release_equals_stepping_period_by_period(current_model, steps):
+    """transient(limit=L) in current mode: stepping X⁺ = M X + B (sat(c* + c) − c* − c) one period at a
+    time, written here on its own from the model's pieces, gives the same commands and deviations, with
+    the clamp acting early, late and never (_released propagates blocks of periods by powers of M)."""
+    m = current_model
+    th = np.zeros(2)
+    g = GainSet(8.0, 1500.0, 12000.0, 70.0, 5e-3)
+    M, K = m.matrix(th, g, 0), m.command_rows(th, g, 0)
+    x, v, e, _, Bd, *_ = m.linear_plant(th, g, 0, Mismatch())
+    z = m._state(g, x, v, e)
+    c_star = np.array(m._ctrl(x, z, g.vector(), th, np.eye(3)[0], m.plant_vector(Mismatch()))[0]).ravel()
+    B = np.zeros((M.shape[0], 3))
+    B[: m.nx] = Bd
+    offset = np.full(2, 0.005)
+    free, _ = m.transient(th, g, 0, offset, steps)
+    peak = np.max(np.abs(c_star + free))
+    for limit in (1e9, 0.5 * peak, 0.999 * peak):
+        X = np.zeros(M.shape[0])
+        X[0:2], X[m.nx + 2 : m.nx + 4] = offset, -offset
+        ref_c, ref_dev = [], []
+        for _ in range(steps):
+            c = K @ X
+            ref_c.append(c)
+            ref_dev.append(X[0:2])
+            X = M @ X + B @ (np.clip(c_star + c, -limit, limit) - c_star - c)
+        c, dev = m.transient(th, g, 0, offset, steps, limit=limit)
+        assert np.max(np.abs(c - np.array(ref_c))) <= 1e-9 * np.max(np.abs(ref_c))
+        assert np.max(np.abs(dev - np.array(ref_dev))) <= 1e-9 * np.max(np.abs(ref_dev))
+
+
 def test_certificate_of_the_printed_gains_does_not_hold():
     """params/paper.toml (Table II's gains as printed): its certificate must say "does not hold", its
     worst spectral radius above 1 (the README's 1.0174), and `holds` must agree with its own points in
