@@ -4,6 +4,7 @@ Table IV follower and from a plant built differently (MuJoCo joint, first-order 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -18,6 +19,7 @@ from validate.experiments import runner
 from validate.experiments.identify import identify, identify_run, write_log
 from validate.experiments.scenarios import SCENARIOS
 from validate.loop.plant import PlantConfig
+from validate.loop.sil import Log
 
 from .conftest import PARAMS, ROOT, variant_doc, write_params
 
@@ -291,22 +293,28 @@ def test_a_log_with_one_estimate_column_is_one_line(tmp_path):
         read_log(bad)
 
 
-def test_an_unexcited_inertia_is_one_line_not_a_traceback(tmp_path):
-    """tests/fixtures/identify/faint_inertia.toml (a zoo design, a 21 g follower): its excite log leaves the
-    inertia unexcited and the consistent fit puts it near 1e-13 kg m^2, which no parameter file may hold.
-    identify says so in one IdentifyError line naming the key, and writes nothing (validate zoo recorded it as
-    a traceback before); the zoo counts it a missed goal with that line."""
+def test_an_unexcited_inertia_is_one_line_not_a_traceback(tmp_path, monkeypatch):
+    """tests/fixtures/identify/faint_inertia.toml (a zoo design, a 21 g follower). Its excite log at its own
+    pace left the inertia unexcited while θ̇, θ̈ were a Savitzky-Golay filter's derivatives (the consistent
+    fit put it near 1e-13 kg m^2); with the low-pass-then-differences filter (identify._lowpass) it meets
+    the zoo's goals there. Its log's first 1.2 s (the multi-sine still fading in over EXCITE_FADE) leave the
+    inertia unexcited: identify says so in one IdentifyError line naming the key and writes nothing, and the
+    zoo counts it a missed goal with that line."""
     from validate.experiments import zoo
     from validate.experiments.identify import IdentifyError
 
     pf = _file("faint_inertia")
     run = runner.run_followed(SCENARIOS["excite"], pf)
+    own = identify_run(run, pf, tmp_path / "own")
+    assert own["time_scale"] == 1.0 and own["first_moment_rel_error"] <= zoo.GOALS["follower_rel_error"], own
     assert run.metrics["faults"] == 0
+    fading = dataclasses.replace(run, log=Log(run.log.data[run.log["t"] < 1.2]))
     with pytest.raises(IdentifyError) as err:
-        identify_run(run, pf, tmp_path)
+        identify_run(fading, pf, tmp_path)
     line = str(err.value)
     assert "\n" not in line and "follower.inertia" in line and "excite" in line, line
     assert not (tmp_path / "identified.toml").exists()
+    monkeypatch.setattr(runner, "run_followed", lambda *args, **kwargs: fading)
     got = zoo._identification(pf, tmp_path / "zoo")
     assert zoo.missed_goals({"holds": True, "identify": got}).startswith(
         "identify: the identified follower"

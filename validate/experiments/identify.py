@@ -8,8 +8,10 @@ from hardware, and a BASE parameter file for what is not identified (geometry, l
 1. Strings, eq. 1: f_n = K_L (lambda_n(theta) - sqrt(l_u^2 - theta_s,n^2 r_s^2)) on the samples
    where the string is taut, for (K_L, r_s) by nonlinear least squares (scipy.optimize.least_squares).
 2. Follower: tau = -J_Lambda(theta) f = Y_b(theta, theta_dot, theta_ddot) pi_b (derive.model.regressor),
-   theta_dot and theta_ddot from a zero-phase Savitzky-Golay filter (scipy.signal.savgol_filter), by
-   least squares with the columns scaled to unit norm; standard errors from the residual variance.
+   by least squares with the columns scaled to unit norm; standard errors from the residual variance.
+   Both sides through the same zero-phase low-pass (Butterworth, FILTER_ORDER, FILTER_HZ, forward and
+   backward), theta_dot and theta_ddot the derivatives of the filtered theta: a linear time-invariant
+   filter commutes with d/dt, so what it does to theta_ddot it does to the torque (:func:`_lowpass`).
 3. OUT.toml: BASE with the identified K_L, r_s and the physically consistent follower nearest the data
    (centre of mass and a Cholesky factor of its inertia fitted to the same equations: a positive-definite
    inertia by construction, poorly excited directions kept physical), with the weighed mass (--mass: the
@@ -51,9 +53,10 @@ LOG_COLUMNS = (
 ESTIMATE_COLUMNS = ("external_torque_1", "external_torque_2")
 CONTACT_SETTLE_TIME_CONSTANTS = 3.0  # after a row above the threshold: 3 / K_O s of the estimate's decay
 TAUT_FORCE = 0.5  # N: samples with every tension above this enter the string fit
-SG_WINDOW_S = 0.1  # s: the Savitzky-Golay window (odd number of samples at the log's rate)
-SG_ORDER = 3
-EDGE_S = 0.1  # s trimmed at each end (the filter's edges)
+FILTER_HZ = 5.0  # Hz: the low-pass on theta and the torque (the excite multi-sine reaches 2.3 Hz)
+FILTER_ORDER = 4  # forward and backward: a zero-phase filter of twice this order
+FILTER_REACH_S = 1.0 / FILTER_HZ  # s: how far a sample spreads through the filter
+EDGE_S = FILTER_REACH_S  # s trimmed at each end (the filter's edges)
 
 
 class IdentifyError(ValueError):
@@ -154,13 +157,13 @@ def write_run_log(path: Path, result) -> Path:
 def contact_rows(p: Params, log: Log) -> tuple[np.ndarray, float]:
     """(rows to leave out of the follower's fit, the threshold in N m): where the logged estimate exceeds
     BASE's contact threshold (derive.model.observer.observer_constants, the bundle's TSA_CONTACT_THRESHOLD)
-    on either axis, widened by the smoothing window before and CONTACT_SETTLE_TIME_CONSTANTS / K_O after."""
+    on either axis, widened by the filter's reach before and CONTACT_SETTLE_TIME_CONSTANTS / K_O after."""
     from derive.model.observer import observer_constants
 
     obs = observer_constants(p)
     above = np.any(np.abs(log.external_torque) > obs["threshold"], axis=1)
     dt = float(np.median(np.diff(log.t)))
-    before = int(math.ceil(SG_WINDOW_S / dt))
+    before = int(math.ceil(FILTER_REACH_S / dt))
     after = int(math.ceil(CONTACT_SETTLE_TIME_CONSTANTS / obs["gain"] / dt)) + before
     rows = np.flatnonzero(above)
     marks = np.zeros(len(above) + 1, int)  # difference array: +1 where a left-out span starts, -1 past it
@@ -194,19 +197,27 @@ def identify_strings(p: Params, fns, log: Log) -> tuple[np.ndarray, np.ndarray, 
     return sol.x, np.sqrt(np.diag(cov)), math.sqrt(s2)
 
 
-def _savgol(x: np.ndarray, dt: float, deriv: int) -> np.ndarray:
-    n = max(SG_ORDER + 2, int(round(SG_WINDOW_S / dt)) | 1)
+def _lowpass(x: np.ndarray, dt: float, deriv: int) -> np.ndarray:
+    """The ``deriv``-th time derivative (0, 1, 2) of x (rows: samples dt apart) low-passed at FILTER_HZ,
+    zero phase. The derivatives are central differences of the filtered signal, not a differentiating
+    filter's own: a Savitzky-Golay derivative is not the derivative of the Savitzky-Golay smoothing, and
+    on a log with a 6.5 Hz oscillation beside the excitation (zoo_1_127 of seed 1, its drive at its
+    speed limit on 10 % of the periods) that mismatch alone moved the identified first moment by 9 %."""
     import scipy.signal  # here: its import costs every `validate` process a second
 
-    return scipy.signal.savgol_filter(x, n, SG_ORDER, deriv=deriv, delta=dt, axis=0)
+    sos = scipy.signal.butter(FILTER_ORDER, FILTER_HZ, fs=1.0 / dt, output="sos")
+    y = scipy.signal.sosfiltfilt(sos, x, axis=0)
+    for _ in range(deriv):
+        y = np.gradient(y, dt, axis=0)
+    return y
 
 
 def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = None) -> dict:
     """pi_b by least squares on tau = -J_Lambda f = Y_b pi_b, with standard errors, cond(Y) and residual RMS;
     ``leave_out``: rows (of the log) kept out of the fit after the filtering, e.g. :func:`contact_rows`."""
     dt = float(np.median(np.diff(log.t)))
-    theta = _savgol(log.theta, dt, 0)
-    theta_dot, theta_ddot = _savgol(log.theta, dt, 1), _savgol(log.theta, dt, 2)
+    theta = _lowpass(log.theta, dt, 0)
+    theta_dot, theta_ddot = _lowpass(log.theta, dt, 1), _lowpass(log.theta, dt, 2)
     n_all = len(log.t)
     keep = np.zeros(n_all, bool)
     keep[int(EDGE_S / dt) : n_all - int(EDGE_S / dt)] = True
@@ -219,7 +230,7 @@ def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = N
             )
     J_all = np.array(fns["triad_jacobian"].map(n_all)(theta.T)).reshape(2, 3, n_all, order="F")
     # The same zero-phase filter on both sides of tau = Y pi: what it does to theta_ddot it does to tau.
-    tau_all = _savgol(-np.einsum("isk,ks->ki", J_all, log.force), dt, 0)  # n x 2: -J_Lambda f
+    tau_all = _lowpass(-np.einsum("isk,ks->ki", J_all, log.force), dt, 0)  # n x 2: -J_Lambda f
     th, thd, thdd, tau = theta[keep], theta_dot[keep], theta_ddot[keep], tau_all[keep]
     n = len(th)
     Y = np.array(fns["triad_regressor"].map(n)(th.T, thd.T, thdd.T)).reshape(2, 9, n, order="F")
