@@ -16,7 +16,7 @@ from derive.functions import build_functions
 from derive.model import regressor as reg
 from derive.params import load
 from validate.experiments import runner
-from validate.experiments.identify import identify, identify_run, write_log
+from validate.experiments.identify import identify, identify_run, write_log, write_run_log
 from validate.experiments.scenarios import SCENARIOS
 from validate.loop.plant import PlantConfig
 from validate.loop.sil import Log
@@ -190,6 +190,29 @@ def test_identify_cli_bad_input_is_one_line(tmp_path):
         )
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and needle in proc.stderr, proc.stderr
         assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "rows, needle",
+    [
+        (lambda t: slice(None, None, 100), r"sample rate is 19.52 Hz: expected at least 50 Hz"),
+        (lambda t: t < 0.9, r"rows once 0.5 s are trimmed"),
+    ],
+)
+def test_a_log_too_slow_or_too_short_for_the_filter_is_one_line(rows, needle, tmp_path):
+    """The follower's fit low-passes at FILTER_HZ and differentiates: a log at 19.5 Hz (every 100th row of a
+    1952 Hz excite log) or of 0.9 s (0.5 s trimmed at each end) is refused in one IdentifyError line, and
+    nothing is written, not a filter's or a solver's exception."""
+    from validate.experiments.identify import IdentifyError, read_log
+
+    pf = _file("faint_inertia")
+    full = read_log(write_run_log(tmp_path / "full.csv", runner.run_followed(SCENARIOS["excite"], pf)))
+    r = rows(full.t)
+    cut = write_log(tmp_path / "cut.csv", full.t[r], full.theta[r], full.force[r], full.motor_angle[r])
+    with pytest.raises(IdentifyError, match=needle) as err:
+        identify(cut, pf, tmp_path / "out.toml", mass=load(pf).follower.mass)
+    assert "\n" not in str(err.value)
+    assert not (tmp_path / "out.toml").exists()
 
 
 def test_identify_asks_for_the_mass_when_base_cannot_represent_the_follower(tmp_path):

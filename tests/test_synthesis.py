@@ -351,6 +351,36 @@ def test_clamped_release_equals_stepping_period_by_period(current_model, steps):
         assert np.max(np.abs(dev - np.array(ref_dev))) <= 1e-9 * np.max(np.abs(ref_dev))
 
 
+@pytest.mark.parametrize("limit, first", [(np.inf, None), (4.0, 49), (8.0, 75), (12.0, 99)])
+def test_blocked_release_is_stepping_exactly_where_the_clamp_first_acts_late(limit, first):
+    """_released against stepping, in exact arithmetic: M shifts a 120-state vector by one place per period
+    (a signed permutation), K reads it at places 49, 75 and 99, so a command first exceeds the clamp at
+    period 49 (a block's last row), 75 (inside the second block) or 99 (its last row), and the clamp's
+    correction B re-enters the vector to come round again. Integers throughout: equal bit for bit."""
+    from derive.synthesis.closed_loop import _released
+
+    n, steps = 120, 237
+    M = np.roll(np.eye(n), 1, axis=0)
+    M[0, n - 1] = -1.0
+    K = np.zeros((3, n))
+    K[0, 49], K[1, 75], K[2, 99] = 1.0, -2.0, 3.0
+    B = np.zeros((n, 3))
+    B[3, 0], B[10, 1], B[30, 2] = 1.0, 2.0, -1.0
+    c_star = np.array([0.0, 1.0, -1.0])
+    X0 = np.zeros(n)
+    X0[0] = 5.0
+    X, ref_c, ref_dev = X0.copy(), [], []
+    for _ in range(steps):
+        c = K @ X
+        ref_c.append(c)
+        ref_dev.append(X[0:2])
+        X = M @ X + B @ (np.clip(c_star + c, -limit, limit) - c_star - c)
+    c, dev = _released(M, K, X0, steps, (np.asarray(B), c_star, limit))
+    acted = np.any(np.abs(c_star + np.array(ref_c)) > limit, axis=1)
+    assert (int(np.argmax(acted)) if acted.any() else None) == first
+    assert np.array_equal(c, np.array(ref_c)) and np.array_equal(dev, np.array(ref_dev))
+
+
 def test_certificate_of_the_printed_gains_does_not_hold():
     """params/paper.toml (Table II's gains as printed): its certificate must say "does not hold", its
     worst spectral radius above 1 (the README's 1.0174), and `holds` must agree with its own points in

@@ -1,6 +1,6 @@
 """Offline identification (``python -m validate identify``): a joint's strings and follower from a log.
 
-Input: a CSV log with the header of :data:`LOG_COLUMNS` (s, rad, N, rad; any sample rate; noisy),
+Input: a CSV log with the header of :data:`LOG_COLUMNS` (s, rad, N, rad; at least MIN_RATE_HZ; noisy),
 optionally followed by :data:`ESTIMATE_COLUMNS` (N m: the bundle's external-torque estimate; its rows
 above the contact threshold are left out of step 2), from the harness (``validate run --log DIR``) or
 from hardware, and a BASE parameter file for what is not identified (geometry, l_u, motors, control).
@@ -11,7 +11,9 @@ from hardware, and a BASE parameter file for what is not identified (geometry, l
    by least squares with the columns scaled to unit norm; standard errors from the residual variance.
    Both sides through the same zero-phase low-pass (Butterworth, FILTER_ORDER, FILTER_HZ, forward and
    backward), theta_dot and theta_ddot the derivatives of the filtered theta: a linear time-invariant
-   filter commutes with d/dt, so what it does to theta_ddot it does to the torque (:func:`_lowpass`).
+   filter commutes with d/dt, so what it does to theta_ddot it does to the torque's terms linear in it
+   (the inertia's; the rest, nonlinear in theta and theta_dot, alike where they vary slowly against the
+   filter) (:func:`_lowpass`). The log's rate must be at least MIN_RATE_HZ.
 3. OUT.toml: BASE with the identified K_L, r_s and the physically consistent follower nearest the data
    (centre of mass and a Cholesky factor of its inertia fitted to the same equations: a positive-definite
    inertia by construction, poorly excited directions kept physical), with the weighed mass (--mass: the
@@ -56,7 +58,10 @@ TAUT_FORCE = 0.5  # N: samples with every tension above this enter the string fi
 FILTER_HZ = 5.0  # Hz: the low-pass on theta and the torque (the excite multi-sine reaches 2.3 Hz)
 FILTER_ORDER = 4  # forward and backward: a zero-phase filter of twice this order
 FILTER_REACH_S = 1.0 / FILTER_HZ  # s: how far a sample spreads through the filter
-EDGE_S = FILTER_REACH_S  # s trimmed at each end (the filter's edges)
+EDGE_S = (
+    0.5  # s trimmed at each end: the filter's edge transient (at 0.2 s θ̈ is off by up to 6 %, at 0.5 s 0.2 %)
+)
+MIN_RATE_HZ = 10 * FILTER_HZ  # a slower log cannot carry the filtered band through central differences
 
 
 class IdentifyError(ValueError):
@@ -216,6 +221,11 @@ def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = N
     """pi_b by least squares on tau = -J_Lambda f = Y_b pi_b, with standard errors, cond(Y) and residual RMS;
     ``leave_out``: rows (of the log) kept out of the fit after the filtering, e.g. :func:`contact_rows`."""
     dt = float(np.median(np.diff(log.t)))
+    if not 1.0 / dt >= MIN_RATE_HZ:
+        raise IdentifyError(
+            f"the log's sample rate is {1.0 / dt:.4g} Hz: expected at least {MIN_RATE_HZ:g} Hz "
+            f"(the follower's fit low-passes at {FILTER_HZ:g} Hz and differentiates twice)"
+        )
     theta = _lowpass(log.theta, dt, 0)
     theta_dot, theta_ddot = _lowpass(log.theta, dt, 1), _lowpass(log.theta, dt, 2)
     n_all = len(log.t)
@@ -228,6 +238,11 @@ def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = N
                 f"the log has {int(keep.sum())} rows without an external torque above the contact threshold: "
                 f"expected at least {MIN_ROWS}"
             )
+    if keep.sum() < MIN_ROWS:
+        raise IdentifyError(
+            f"the log has {int(keep.sum())} rows once {EDGE_S:g} s are trimmed at each end (the filter's "
+            f"edges): expected at least {MIN_ROWS}; log a longer excitation"
+        )
     J_all = np.array(fns["triad_jacobian"].map(n_all)(theta.T)).reshape(2, 3, n_all, order="F")
     # The same zero-phase filter on both sides of tau = Y pi: what it does to theta_ddot it does to tau.
     tau_all = _lowpass(-np.einsum("isk,ks->ki", J_all, log.force), dt, 0)  # n x 2: -J_Lambda f
