@@ -50,9 +50,8 @@ TAUT_FORCE = 0.5  # N: samples with every tension above this enter the string fi
 FILTER_HZ = 5.0  # Hz: the low-pass on theta and the torque (the excite multi-sine reaches 2.3 Hz)
 FILTER_ORDER = 4  # forward and backward: a zero-phase filter of twice this order
 FILTER_REACH_S = 1.0 / FILTER_HZ  # s: how far a sample spreads through the filter
-EDGE_S = (
-    0.5  # s trimmed at each end: the filter's edge transient (at 0.2 s θ̈ is off by up to 6 %, at 0.5 s 0.2 %)
-)
+# s trimmed at each end: the filter's edge transient (at 0.2 s θ̈ is off by up to 6 %, at 0.5 s 0.2 %)
+EDGE_S = 0.5
 MIN_RATE_HZ = 10 * FILTER_HZ  # a slower log cannot carry the filtered band through central differences
 
 
@@ -99,19 +98,16 @@ def identify_strings(p: Params, fns, log: Log) -> tuple[np.ndarray, np.ndarray, 
     return sol.x, np.sqrt(np.diag(cov)), math.sqrt(s2)
 
 
-def _lowpass(x: np.ndarray, dt: float, deriv: int) -> np.ndarray:
-    """The ``deriv``-th time derivative (0, 1, 2) of x (rows: samples dt apart) low-passed at FILTER_HZ,
-    zero phase. The derivatives are central differences of the filtered signal, not a differentiating
-    filter's own: a Savitzky-Golay derivative is not the derivative of the Savitzky-Golay smoothing, and
-    on a log with a 6.5 Hz oscillation beside the excitation (zoo_1_127 of seed 1, its drive at its
-    speed limit on 10 % of the periods) that mismatch alone moved the identified first moment by 9 %."""
+def _lowpass(x: np.ndarray, dt: float) -> np.ndarray:
+    """x (rows: samples dt apart) low-passed at FILTER_HZ, zero phase. Its derivatives are taken as central
+    differences of this, not a differentiating filter's own: a Savitzky-Golay derivative is not the
+    derivative of the Savitzky-Golay smoothing, and on a log with a 6.5 Hz oscillation beside the
+    excitation (zoo_1_127 of seed 1, its drive at its speed limit on 10 % of the periods) that mismatch
+    alone moved the identified first moment by 9 %."""
     import scipy.signal  # here: its import costs every `validate` process a second
 
     sos = scipy.signal.butter(FILTER_ORDER, FILTER_HZ, fs=1.0 / dt, output="sos")
-    y = scipy.signal.sosfiltfilt(sos, x, axis=0)
-    for _ in range(deriv):
-        y = np.gradient(y, dt, axis=0)
-    return y
+    return scipy.signal.sosfiltfilt(sos, x, axis=0)
 
 
 def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = None) -> dict:
@@ -123,8 +119,9 @@ def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = N
             f"the log's sample rate is {1.0 / dt:.4g} Hz: expected at least {MIN_RATE_HZ:g} Hz "
             f"(the follower's fit low-passes at {FILTER_HZ:g} Hz and differentiates twice)"
         )
-    theta = _lowpass(log.theta, dt, 0)
-    theta_dot, theta_ddot = _lowpass(log.theta, dt, 1), _lowpass(log.theta, dt, 2)
+    theta = _lowpass(log.theta, dt)
+    theta_dot = np.gradient(theta, dt, axis=0)
+    theta_ddot = np.gradient(theta_dot, dt, axis=0)
     n_all = len(log.t)
     keep = np.zeros(n_all, bool)
     keep[int(EDGE_S / dt) : n_all - int(EDGE_S / dt)] = True
@@ -142,7 +139,7 @@ def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = N
         )
     J_all = np.array(fns["triad_jacobian"].map(n_all)(theta.T)).reshape(2, 3, n_all, order="F")
     # The same zero-phase filter on both sides of tau = Y pi: what it does to theta_ddot it does to tau.
-    tau_all = _lowpass(-np.einsum("isk,ks->ki", J_all, log.force), dt, 0)  # n x 2: -J_Lambda f
+    tau_all = _lowpass(-np.einsum("isk,ks->ki", J_all, log.force), dt)  # n x 2: -J_Lambda f
     th, thd, thdd, tau = theta[keep], theta_dot[keep], theta_ddot[keep], tau_all[keep]
     n = len(th)
     Y = np.array(fns["triad_regressor"].map(n)(th.T, thd.T, thdd.T)).reshape(2, 9, n, order="F")
