@@ -181,3 +181,63 @@ def test_the_fused_regression_is_the_regressor_and_the_measured_torque(rng):
         Y, y = (np.array(v) for v in fused(th, thd, thdd, f))
         assert np.allclose(Y, np.array(reg(th, thd, thdd)), rtol=1e-12, atol=1e-15)
         assert np.allclose(y.ravel(), -np.array(jac(th)) @ f, rtol=1e-12, atol=1e-15)
+
+
+def test_in_place_holds_where_each_entry_is_read_before_it_is_written():
+    """adaptation.in_place, the check that lets the bundle pass the state as both input and output of
+    triad_adapt_rls: true for an entry-wise update, false for a swap (its second read comes after the first
+    write of the same memory), and true for the generated step (P and pi_raw in place)."""
+    import casadi as ca
+
+    from derive.functions import adaptation, build_by_kind
+
+    x = ca.SX.sym("x", 2)
+    assert adaptation.in_place(ca.Function("scale", [x], [2 * x]), {0: 0})
+    assert not adaptation.in_place(ca.Function("swap", [x], [ca.vertcat(x[1], x[0])]), {0: 0})
+    fns = {s.name: s.function for specs in build_by_kind(P).values() for s in specs}
+    assert adaptation.in_place(fns[adaptation.NAME], {0: 1, 3: 2})
+
+
+def test_a_period_without_information_leaves_the_estimator_state_bit_for_bit(rng):
+    """triad_adapt_rls where det S <= ADAPT_DET_MIN (the bundle's gate): the next covariance and raw estimate
+    are its inputs exactly, so the step in place needs no copy; above the gate they move."""
+    from derive import constants as K
+    from derive.functions import adaptation, build_by_kind
+    from derive.model.regressor import prior_sigma
+
+    fn = {s.name: s.function for specs in build_by_kind(P).values() for s in specs}[adaptation.NAME]
+    sigma = prior_sigma()
+    A = rng.normal(size=(9, 9))
+    cov = np.diag(sigma) @ (A @ A.T / 9 + np.eye(9)) @ np.diag(sigma) * 0.5
+    Yf, yf = rng.normal(size=(2, 9)) * 0.01, rng.normal(size=2) * 1e-3
+    Yf[0, 3] = Yf[1, 0] = 0.0  # Y_b's structural zeros (the low-pass keeps them)
+    pi_raw = base_parameters_of(P) + 0.1 * sigma * rng.normal(size=9)
+    lam, st = K.ADAPT_FORGETTING, K.ADAPT_SIGMA_TAU
+    tuning = {
+        "noise": lam * st * st,
+        "inv_forgetting": 1 / lam,
+        "inv_var_h": 1 / K.ADAPT_SIGMA_H**2,
+        "inv_var_j": 1 / K.ADAPT_SIGMA_J**2,
+        "p_bound_hh": K.ADAPT_P_LIMIT * K.ADAPT_SIGMA_H**2,
+        "p_bound_hj": K.ADAPT_P_LIMIT * K.ADAPT_SIGMA_H * K.ADAPT_SIGMA_J,
+        "p_bound_jj": K.ADAPT_P_LIMIT * K.ADAPT_SIGMA_J**2,
+        "raw_h": K.ADAPT_RAW_LIMIT * K.ADAPT_SIGMA_H,
+        "raw_j": K.ADAPT_RAW_LIMIT * K.ADAPT_SIGMA_J,
+        "det_min": K.adapt_det_min(),
+    }
+    det, cov_next, raw_next = (
+        np.array(v) for v in fn(cov, Yf, yf, pi_raw, [tuning[n] for n in adaptation.TUNING])
+    )
+    assert det.item() > tuning["det_min"]
+    assert np.max(np.abs(cov_next - cov)) > 0 and np.max(np.abs(raw_next.ravel() - pi_raw)) > 0
+    # the reference's update (validate/loop/reference.py): K = P Yf^T S^-1, P - K Yf P, forgetting
+    S = lam * st * st * np.eye(2) + Yf @ cov @ Yf.T
+    gain = cov @ Yf.T @ np.linalg.inv(S)
+    want = cov - gain @ Yf @ cov
+    want = want / lam if np.sum(np.diag(want) / sigma**2) < 9.0 else want
+    assert np.allclose(cov_next, want, rtol=1e-9, atol=1e-18)
+    assert np.allclose(raw_next.ravel(), pi_raw + gain @ (yf - Yf @ pi_raw), rtol=1e-9, atol=1e-15)
+    tuning["det_min"] = 2 * det.item()  # the same data, below the gate
+    det2, cov2, raw2 = (np.array(v) for v in fn(cov, Yf, yf, pi_raw, [tuning[n] for n in adaptation.TUNING]))
+    assert det2.item() == det.item()
+    assert np.array_equal(cov2, np.triu(cov) + np.triu(cov, 1).T) and np.array_equal(raw2.ravel(), pi_raw)

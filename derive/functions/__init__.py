@@ -6,7 +6,7 @@ CasADi ``Function`` with numbers folded in and ``cse``), one module per kind:
 
 - :mod:`.joint`: Lambda, J_Lambda, D, C, G, inverse dynamics, the force matrix (eq. 3-6);
 - :mod:`.controller`: what one controller step evaluates (C2 + C3 + fault-check tensions, the
-  feedforward columns);
+  feedforward columns, the adaptation's least-squares step of :mod:`.adaptation`);
 - :mod:`.tsa`: the string equations l_s and h (eq. 1, 7);
 - :mod:`.plant`: the plant's forward dynamics under string tensions (host only);
 - :mod:`.design`: Section V-A's performance curves (eq. 13-18, host only);

@@ -9,6 +9,7 @@ import sympy as sp
 from ..model import allocation, feedforward, observer, plant_numbers, trig, tsa
 from ..model import regressor as reg
 from ..model import symbols as S
+from . import adaptation
 from .common import ModelSX
 from .convert import SympyToCasadi
 from .joint import force_matrix
@@ -188,6 +189,7 @@ def build(m: ModelSX) -> list[FunctionSpec]:
             )
             for col, (q, qd, qdd, length, h_l, force) in enumerate(_feedforward_targets(m, f_min, tau_offset))
         ],
+        *adaptation.build(m),
     ]
     return specs if m.trig_reach is None else [_with_trig_note(s, m.trig_reach) for s in specs]
 

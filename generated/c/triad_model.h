@@ -331,6 +331,24 @@ int triad_feedforward_col3_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define triad_feedforward_col3_SZ_RES 3
 #define triad_feedforward_col3_SZ_IW 0
 #define triad_feedforward_col3_SZ_W 0
+int triad_adapt_rls(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int triad_adapt_rls_checkout(void);
+void triad_adapt_rls_release(int mem);
+void triad_adapt_rls_incref(void);
+void triad_adapt_rls_decref(void);
+casadi_int triad_adapt_rls_n_in(void);
+casadi_int triad_adapt_rls_n_out(void);
+casadi_real triad_adapt_rls_default_in(casadi_int i);
+const char* triad_adapt_rls_name_in(casadi_int i);
+const char* triad_adapt_rls_name_out(casadi_int i);
+const casadi_int* triad_adapt_rls_sparsity_in(casadi_int i);
+const casadi_int* triad_adapt_rls_sparsity_out(casadi_int i);
+int triad_adapt_rls_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int triad_adapt_rls_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define triad_adapt_rls_SZ_ARG 5
+#define triad_adapt_rls_SZ_RES 3
+#define triad_adapt_rls_SZ_IW 0
+#define triad_adapt_rls_SZ_W 0
 int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int tsa_string_length_checkout(void);
 void tsa_string_length_release(int mem);

@@ -411,55 +411,15 @@ static tsa_real tsa_deadband(tsa_real c) {
 }
 
 #if TSA_ADAPT
-/* The gain and the update of one recursive-least-squares step (below), given P Yf^T, S and det S > ADAPT_DET_MIN. */
-static uint32_t tsa_adapt_gain(tsa_controller *c, const tsa_real PYt[18], const tsa_real S[4], tsa_real det) {
-    /* 1 / sigma^2 of each base parameter: the weights of the covariance's trace (its cap below). */
-    static const tsa_real tsa_pi_inv_var[9] = {
-        TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H), TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H),
-        TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
-        TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
-        TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
-        TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J) };
+/* The used estimate moves towards the projection of the raw one (below), by at most ADAPT_RATE sigma per second;
+ * the fault bit when the raw estimate is not finite or beyond ADAPT_FAULT_RANGE sigma. */
+static uint32_t tsa_adapt_project(tsa_controller *c) {
     /* Where the used estimate can be: the projection box and the file's pi_b, widened by one sigma (a clamp
      * that never binds, and a bound on the state for an interval analysis). */
     static const tsa_real tsa_pi_used_lo[9] = { -0.25, -0.25, -0.25, -0.024970000000000003, -0.024968000000000001, -0.024986000000000001, -0.025000000000000001, -0.025000000000000001, -0.025000000000000001 };
     static const tsa_real tsa_pi_used_hi[9] = { 0.25, 0.25, 0.25, 0.02503, 0.025032000000000002, 0.025014000000000002, 0.025000000000000001, 0.025000000000000001, 0.025000000000000001 };
-    tsa_real K[18];
-    tsa_real e0;
-    tsa_real e1;
-    tsa_real trace = TSA_C(0.0);
     uint32_t faults = 0u;
     int j;
-    int k;
-    for (j = 0; j < 9; ++j) {                                   /* K = P Yf^T S^-1 */
-        K[j * 2] = ((PYt[j * 2] * S[3]) - (PYt[(j * 2) + 1] * S[2])) / det;
-        K[(j * 2) + 1] = ((PYt[(j * 2) + 1] * S[0]) - (PYt[j * 2] * S[1])) / det;
-    }
-    e0 = c->adapt_yf[0];
-    e1 = c->adapt_yf[1];
-    for (j = 0; j < 9; ++j) { e0 -= c->adapt_Yf[2 * j] * c->adapt_pi_raw[j]; e1 -= c->adapt_Yf[1 + (2 * j)] * c->adapt_pi_raw[j]; }
-    for (j = 0; j < 9; ++j) {                                   /* within the file's pi_b +- ADAPT_RAW_LIMIT sigma */
-        const tsa_real lim = TSA_ADAPT_RAW_LIMIT * tsa_pi_sigma[j];
-        const tsa_real v = c->adapt_pi_raw[j] + ((K[j * 2] * e0) + (K[(j * 2) + 1] * e1));
-        c->adapt_pi_raw[j] = (v > (tsa_pi_file[j] + lim)) ? (tsa_pi_file[j] + lim)
-                           : ((v < (tsa_pi_file[j] - lim)) ? (tsa_pi_file[j] - lim) : v);
-    }
-    for (j = 0; j < 9; ++j) {
-        trace += (c->adapt_P[j * 10] - ((K[j * 2] * PYt[j * 2]) + (K[(j * 2) + 1] * PYt[(j * 2) + 1])))
-                 * tsa_pi_inv_var[j];
-    }
-    {   /* P <- (P - K Yf P) / lambda (Yf P = (P Yf^T)^T): symmetric, so the upper triangle, mirrored; forgetting,
-         * but never above the prior */
-        const tsa_real g = (trace < TSA_C(9.0)) ? (TSA_C(1.0) / TSA_ADAPT_FORGETTING) : TSA_C(1.0);
-        for (j = 0; j < 9; ++j) {
-            for (k = j; k < 9; ++k) {
-                const tsa_real v = (c->adapt_P[(j * 9) + k] - ((K[j * 2] * PYt[k * 2]) + (K[(j * 2) + 1] * PYt[(k * 2) + 1]))) * g;
-                const tsa_real bounded = tsa_clamp(v, TSA_ADAPT_P_LIMIT * tsa_pi_sigma[j] * tsa_pi_sigma[k]);
-                c->adapt_P[(j * 9) + k] = bounded;
-                c->adapt_P[(k * 9) + j] = bounded;
-            }
-        }
-    }
     for (j = 0; j < 9; ++j) {
         const tsa_real sigma = tsa_pi_sigma[j];
         const tsa_real raw = c->adapt_pi_raw[j];
@@ -489,18 +449,22 @@ static uint32_t tsa_adapt_gain(tsa_controller *c, const tsa_real PYt[18], const 
  * ADAPT_RANGE sigma, principal inertias >= ADAPT_J_MIN) by at most ADAPT_RATE sigma per second.
  * Returns the fault bit when the raw estimate is not finite or beyond ADAPT_FAULT_RANGE sigma. */
 static uint32_t tsa_adapt_rls(tsa_controller *c, const tsa_measurement *m) {
+    /* The ADAPT_* macros the generated step takes (derive/functions/adaptation.py's TUNING order). */
+    static const tsa_real tsa_adapt_tuning[10] = {
+        TSA_ADAPT_FORGETTING * TSA_ADAPT_SIGMA_TAU * TSA_ADAPT_SIGMA_TAU, TSA_C(1.0) / TSA_ADAPT_FORGETTING,
+        TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
+        TSA_ADAPT_P_LIMIT * TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H, TSA_ADAPT_P_LIMIT * TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_J,
+        TSA_ADAPT_P_LIMIT * TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J, TSA_ADAPT_RAW_LIMIT * TSA_ADAPT_SIGMA_H,
+        TSA_ADAPT_RAW_LIMIT * TSA_ADAPT_SIGMA_J, TSA_ADAPT_DET_MIN };
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
     tsa_real accel[2];
     tsa_real Y[18];
     tsa_real y[2];
-    tsa_real PYt[18];
-    tsa_real S[4];
     tsa_real det;
     const tsa_real a = TSA_ADAPT_FILTER;
     uint32_t faults = 0u;
     int i;
-    int j;
     int k;
     for (i = 0; i < 2; ++i) {
         accel[i] = (m->theta_dot[i] - c->adapt_prev_rate[i]) * (TSA_RATE / (tsa_real)TSA_ADAPT_EVERY);
@@ -515,27 +479,13 @@ static uint32_t tsa_adapt_rls(tsa_controller *c, const tsa_measurement *m) {
     for (k = 0; k < 18; ++k) {
         c->adapt_Yf[k] = tsa_clamp(c->adapt_Yf[k] + (a * (Y[k] - c->adapt_Yf[k])), TSA_ADAPT_SIGNAL_LIMIT);
     }
-    for (j = 0; j < 9; ++j) {                                   /* P Yf^T, 9 x 2 */
-        for (i = 0; i < 2; ++i) {
-            tsa_real acc = TSA_C(0.0);
-            for (k = 0; k < 9; ++k) {
-                acc += c->adapt_P[(j * 9) + k] * c->adapt_Yf[i + (2 * k)];
-            }
-            PYt[(j * 2) + i] = acc;
-        }
-    }
-    for (i = 0; i < 2; ++i) {                                   /* S = lambda sigma_tau^2 I + Yf P Yf^T */
-        for (k = 0; k < 2; ++k) {
-            tsa_real acc = (i == k) ? (TSA_ADAPT_FORGETTING * TSA_ADAPT_SIGMA_TAU * TSA_ADAPT_SIGMA_TAU) : TSA_C(0.0);
-            for (j = 0; j < 9; ++j) {
-                acc += c->adapt_Yf[i + (2 * j)] * PYt[(j * 2) + k];
-            }
-            S[(i * 2) + k] = acc;
-        }
-    }
-    det = (S[0] * S[3]) - (S[1] * S[2]);
+    arg[0] = c->adapt_P; arg[1] = c->adapt_Yf; arg[2] = c->adapt_yf; arg[3] = c->adapt_pi_raw; arg[4] = tsa_adapt_tuning;
+    res[0] = &det; res[1] = c->adapt_P; res[2] = c->adapt_pi_raw;
+    /* The least-squares step, unrolled and in place: each entry of P and pi_raw is read once, before its next
+     * value is written (checked when it is generated); with det S <= ADAPT_DET_MIN both stay as they are. */
+    (void)triad_adapt_rls(arg, res, c->iw, c->w, 0);
     if (det > TSA_ADAPT_DET_MIN) {                        /* else no information this period (or a P gone astray) */
-        faults = tsa_adapt_gain(c, PYt, S, det);
+        faults = tsa_adapt_project(c);
     }
     return faults;
 }

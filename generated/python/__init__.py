@@ -10,7 +10,7 @@ from pathlib import Path
 
 import casadi
 
-FUNCTION_NAMES = ('triad_lambda', 'triad_jacobian', 'triad_mass', 'triad_coriolis', 'triad_gravity', 'triad_inverse_dynamics', 'triad_force_matrix', 'triad_cascade_observer', 'triad_cascade_adapt_observer', 'triad_adapt_regression', 'triad_observer', 'triad_controller_model', 'triad_cascade', 'triad_cascade_adapt', 'triad_feedforward_col1', 'triad_feedforward_col2', 'triad_feedforward_col3', 'triad_plant_parametric', 'triad_mass_parametric', 'triad_external_acceleration', 'triad_forward_dynamics', 'triad_plant', 'tsa_performance', 'tsa_compare_leadscrew', 'tsa_compare_direct', 'tsa_string_length', 'tsa_transmission', 'triad_regressor', 'triad_base_parameters',)
+FUNCTION_NAMES = ('triad_lambda', 'triad_jacobian', 'triad_mass', 'triad_coriolis', 'triad_gravity', 'triad_inverse_dynamics', 'triad_force_matrix', 'triad_cascade_observer', 'triad_cascade_adapt_observer', 'triad_adapt_regression', 'triad_observer', 'triad_controller_model', 'triad_cascade', 'triad_cascade_adapt', 'triad_feedforward_col1', 'triad_feedforward_col2', 'triad_feedforward_col3', 'triad_adapt_rls', 'triad_plant_parametric', 'triad_mass_parametric', 'triad_external_acceleration', 'triad_forward_dynamics', 'triad_plant', 'tsa_performance', 'tsa_compare_leadscrew', 'tsa_compare_direct', 'tsa_string_length', 'tsa_transmission', 'triad_regressor', 'triad_base_parameters',)
 PARAMS_SHA256 = '87f22308796d238c682ca70179b4a4b99c30608293e090d3b640e3ca7f1bc3fd'
 PRECISION = 'double'
 

@@ -367,10 +367,9 @@ MUTANTS: tuple[Mutant, ...] = (
     _m(
         "c-adapt-cap",
         "controller: adaptation",
-        C,
-        "const {{ p }}_real g = (trace < {{ P }}_C(9.0)) ? ({{ P }}_C(1.0) / {{ P }}_ADAPT_FORGETTING) : {{ "
-        "P }}_C(1.0);",
-        "const {{ p }}_real g = {{ P }}_C(1.0) / {{ P }}_ADAPT_FORGETTING;",
+        "derive/functions/adaptation.py",
+        'g = ca.if_else(ca.logic_and(informed, trace < 9.0), t["inv_forgetting"], 1.0)',
+        'g = ca.if_else(informed, t["inv_forgetting"], 1.0)',
         "no covariance cap: at rest the forgetting inflates P without bound, the next motion jerks the "
         "estimate",
         "tests/test_adapt.py::test_covariance_cap_is_reached_and_the_c_agrees_beyond_it",

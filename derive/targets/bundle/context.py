@@ -297,6 +297,7 @@ def template_context(
             "feedforward_col3",
             "regressor",
             "adapt_regression",
+            "adapt_rls",
             "cascade_observer",
             "cascade_adapt_observer",
         ),

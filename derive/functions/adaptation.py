@@ -1,0 +1,146 @@
+"""The online adaptation's recursive-least-squares step as one generated function (the bundle's
+control.adapt; its README, "Adaptation").
+
+On the low-passed regressor Y_f (2 x 9) and measured torque y_f (2), with the covariance P (9 x 9) and the raw
+estimate pi_raw of the base parameters pi_b (derive/model/regressor.py):
+
+    S = lambda sigma_tau^2 I + Y_f P Y_f^T,            K = P Y_f^T S^-1  (S by its adjugate over det S)
+    pi_raw <- clamp(pi_raw + K (y_f - Y_f pi_raw),  pi_file +- ADAPT_RAW_LIMIT sigma)
+    P      <- clamp((P - K Y_f P) g,  +- ADAPT_P_LIMIT sigma_j sigma_k),  g = 1/lambda while
+              trace(P_new / sigma^2) < 9 (the prior's), else 1: forgetting, but never above the prior
+
+in the order of operations of the loops it replaced in the bundle's C (sums left to right), the upper
+triangle of P read only. The bundle applies the result only where det S > ADAPT_DET_MIN: below it the period
+carries no information. The file's pi_b is folded in; the bundle's ADAPT_* macros, which a firmware build may
+override, enter as the run-time input ``tuning`` (TUNING's order). Unrolled, it costs fewer instructions than
+the loops did (bench/results.md, the adaptation's step).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ..model import regressor as reg
+from .common import ModelSX
+from .spec import FunctionSpec, make_function
+
+NAME = "triad_adapt_rls"
+
+
+TUNING = (
+    "noise",  # lambda sigma_tau^2 (N^2 m^2)
+    "inv_forgetting",  # 1 / lambda
+    "inv_var_h",  # 1 / sigma_h^2, 1 / sigma_J^2: the trace's weights
+    "inv_var_j",
+    "p_bound_hh",  # ADAPT_P_LIMIT sigma_j sigma_k: two first moments, a moment and an inertia, two inertias
+    "p_bound_hj",
+    "p_bound_jj",
+    "raw_h",  # ADAPT_RAW_LIMIT sigma_h, ADAPT_RAW_LIMIT sigma_J
+    "raw_j",
+    "det_min",  # ADAPT_DET_MIN (N^2 m^2): the division's floor, where the bundle discards the result anyway
+)  # the bundle's overridable ADAPT_* macros as a run-time input (tsa_config.h), in this order
+
+
+def _between(v: ca.SX, lo: ca.SX, hi: ca.SX) -> ca.SX:
+    """v clamped to [lo, hi] by fmax and fmin (C ternaries in the generated code, which an interval analysis
+    bounds; CasADi's if_else is a sum of products, which it does not). A NaN comes out as lo: the state stays
+    bounded and finite."""
+    return ca.fmin(ca.fmax(v, lo), hi)
+
+
+def _sum(terms: list[ca.SX], start: ca.SX | float = 0.0) -> ca.SX:
+    """start + terms[0] + terms[1] + ..., left to right (the C's accumulation order)."""
+    acc = ca.SX(start)
+    for t in terms:
+        acc = acc + t
+    return acc
+
+
+def in_place(fn: ca.Function, pairs: dict[int, int]) -> bool:
+    """Whether output pairs[i] may overwrite input i (res[pairs[i]] = arg[i]) in fn's generated C: in fn's
+    algorithm (the order its C runs in) every entry of input i is read once, before the output writes the same
+    entry; an entry the function does not read may be written at any time."""
+    read: dict[tuple[int, int], int] = {}
+    written: dict[tuple[int, int], int] = {}
+    for k in range(fn.n_instructions()):
+        op = fn.instruction_id(k)
+        if op == ca.OP_INPUT and fn.instruction_input(k)[0] in pairs:
+            i, nz = fn.instruction_input(k)
+            if (i, nz) in read:
+                return False
+            read[(i, nz)] = k
+        elif op == ca.OP_OUTPUT:
+            o, nz = fn.instruction_output(k)
+            written.setdefault((o, nz), k)
+    return all(written.get((pairs[i], nz), fn.n_instructions()) > at for (i, nz), at in read.items())
+
+
+def build(m: ModelSX) -> list[FunctionSpec]:
+    P, Yf_in = ca.SX.sym("P", 9, 9), ca.SX.sym("Yf", 2, 9)
+    yf, pi_raw, tuning = ca.SX.sym("yf", 2), ca.SX.sym("pi_raw", 9), ca.SX.sym("tuning", len(TUNING))
+    t = dict(zip(TUNING, ca.vertsplit(tuning), strict=True))
+    # An entry of Y_b that is 0 in the derivation stays 0 in its low-pass (which starts at 0): 0 here.
+    Y_b = reg.regressor()
+    Yf = ca.SX(2, 9)
+    for i in range(2):
+        for k in range(9):
+            Yf[i, k] = 0 if Y_b[i, k] == 0 else Yf_in[i, k]
+    moment = [j < 3 for j in range(9)]  # pi_b = (h_1, h_2, h_3, J_xx, ...): first moments, then inertias
+    pi_file = [float(v) for v in reg.base_parameters_of(m.p)]
+
+    def upper(j: int, k: int) -> ca.SX:  # P is symmetric: its upper triangle is read only
+        return P[min(j, k), max(j, k)]
+
+    PYt = [[_sum([upper(j, k) * Yf[i, k] for k in range(9)]) for i in range(2)] for j in range(9)]
+    S = [
+        [_sum([Yf[i, j] * PYt[j][k] for j in range(9)], t["noise"] if i == k else 0.0) for k in range(2)]
+        for i in range(2)
+    ]
+    det = S[0][0] * S[1][1] - S[0][1] * S[1][0]
+    # No information (det S <= ADAPT_DET_MIN): a zero gain and no forgetting leave P and pi_raw as they are,
+    # exactly. The division's floor never divides by det <= 0 in the branch not taken.
+    informed = det > t["det_min"]
+    safe_det = ca.fmax(det, t["det_min"])
+    gain = [
+        [
+            ca.if_else(informed, (PYt[j][0] * S[1][1] - PYt[j][1] * S[1][0]) / safe_det, 0),
+            ca.if_else(informed, (PYt[j][1] * S[0][0] - PYt[j][0] * S[0][1]) / safe_det, 0),
+        ]
+        for j in range(9)
+    ]
+    e = []  # term by term, as the C did: e_i = yf_i - Y_i0 pi_0 - Y_i1 pi_1 - ...
+    for i in range(2):
+        acc = yf[i]
+        for j in range(9):
+            acc = acc - Yf[i, j] * pi_raw[j]
+        e.append(acc)
+    raw = []
+    for j in range(9):
+        lim = t["raw_h"] if moment[j] else t["raw_j"]
+        v = pi_raw[j] + (gain[j][0] * e[0] + gain[j][1] * e[1])
+        raw.append(_between(v, pi_file[j] - lim, pi_file[j] + lim))
+    weight = [t["inv_var_h"] if moment[j] else t["inv_var_j"] for j in range(9)]
+    trace = _sum(
+        [(P[j, j] - (gain[j][0] * PYt[j][0] + gain[j][1] * PYt[j][1])) * weight[j] for j in range(9)]
+    )
+    g = ca.if_else(ca.logic_and(informed, trace < 9.0), t["inv_forgetting"], 1.0)
+    cov = ca.SX(9, 9)
+    for j in range(9):
+        for k in range(j, 9):
+            v = (P[j, k] - (gain[j][0] * PYt[k][0] + gain[j][1] * PYt[k][1])) * g
+            bound = t["p_bound_" + ("h" if moment[j] else "j") + ("h" if moment[k] else "j")]
+            cov[j, k] = cov[k, j] = ca.fmin(ca.fmax(v, -bound), bound)
+    spec = make_function(
+        NAME,
+        [("P", P), ("Yf", Yf_in), ("yf", yf), ("pi_raw", pi_raw), ("tuning", tuning)],
+        [("det", det), ("P_next", cov), ("pi_raw_next", ca.vertcat(*raw))],
+        "Beyond the paper: one recursive-least-squares step of the online adaptation, unrolled: for the "
+        "covariance P (9 x 9, symmetric, its upper triangle read; pi_b's units squared), the low-passed "
+        "regressor Yf (2 x 9, column-major) and torque yf (N m) of triad_adapt_regression, the raw estimate "
+        f"pi_raw (triad_regressor's order) and the bundle's tuning ({', '.join(TUNING)}): det S (N^2 m^2), "
+        "the next covariance and raw estimate (both unchanged where det S <= ADAPT_DET_MIN). Each entry of P "
+        "and pi_raw is read once, before its next value is written: the bundle updates them in place. "
+        "derive/functions/adaptation.py.",
+    )
+    assert in_place(spec.function, {0: 1, 3: 2}), "triad_adapt_rls cannot update in place"
+    return [spec]
