@@ -43,7 +43,8 @@ validate: generate | $(INSTALLED)
 montecarlo: generate | $(INSTALLED)
 	$(PY) -m validate montecarlo --params params/paper.toml --samples 1000 --out report
 
-# Every stage of the toolchain on 200 designs drawn from params/space.toml (slow: 74 min on 2 cores on 2026-12-23, docs/zoo.md).
+# Every stage of the toolchain on 200 designs drawn from params/space.toml (slow: about half an hour on 2 cores;
+# results/zoo200.json, docs/zoo.md).
 zoo: | $(INSTALLED)
 	$(PY) -m validate zoo --samples 200 --seed 1 --out report
 

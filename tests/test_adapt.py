@@ -195,12 +195,13 @@ def test_in_place_holds_where_each_entry_is_read_before_it_is_written():
     assert adaptation.in_place(ca.Function("scale", [x], [2 * x]), {0: 0})
     assert not adaptation.in_place(ca.Function("swap", [x], [ca.vertcat(x[1], x[0])]), {0: 0})
     fns = {s.name: s.function for specs in build_by_kind(P).values() for s in specs}
-    assert adaptation.in_place(fns[adaptation.NAME], {0: 1, 3: 2})
+    assert adaptation.in_place(fns[adaptation.NAME], {0: 1, 3: 2, 4: 3})
 
 
 def test_a_period_without_information_leaves_the_estimator_state_bit_for_bit(rng):
-    """triad_adapt_rls where det S <= ADAPT_DET_MIN (the bundle's gate): the next covariance and raw estimate
-    are its inputs exactly, so the step in place needs no copy; above the gate they move."""
+    """triad_adapt_rls where det S <= ADAPT_DET_MIN (the bundle's gate): the next covariance, raw estimate and
+    estimate used are its inputs exactly and no fault, so the step in place needs no copy; above the gate they
+    move as the least-squares update (written here with NumPy) and the rate limit say."""
     from derive import constants as K
     from derive.functions import adaptation, build_by_kind
     from derive.model.regressor import prior_sigma
@@ -224,20 +225,58 @@ def test_a_period_without_information_leaves_the_estimator_state_bit_for_bit(rng
         "raw_h": K.ADAPT_RAW_LIMIT * K.ADAPT_SIGMA_H,
         "raw_j": K.ADAPT_RAW_LIMIT * K.ADAPT_SIGMA_J,
         "det_min": K.adapt_det_min(),
+        "range_h": K.ADAPT_RANGE * K.ADAPT_SIGMA_H,
+        "range_j": K.ADAPT_RANGE * K.ADAPT_SIGMA_J,
+        "fault_h": K.ADAPT_FAULT_RANGE * K.ADAPT_SIGMA_H,
+        "fault_j": K.ADAPT_FAULT_RANGE * K.ADAPT_SIGMA_J,
+        "rate_h": K.ADAPT_RATE * K.ADAPT_SIGMA_H * (P.control.dt * K.ADAPT_EVERY),
+        "rate_j": K.ADAPT_RATE * K.ADAPT_SIGMA_J * (P.control.dt * K.ADAPT_EVERY),
+        "j_min": K.ADAPT_J_MIN,
     }
-    det, cov_next, raw_next = (
-        np.array(v) for v in fn(cov, Yf, yf, pi_raw, [tuning[n] for n in adaptation.TUNING])
-    )
-    assert det.item() > tuning["det_min"]
-    assert np.max(np.abs(cov_next - cov)) > 0 and np.max(np.abs(raw_next.ravel() - pi_raw)) > 0
+    pi_used = base_parameters_of(P) + 0.05 * sigma * rng.normal(size=9)
+
+    def run(values):
+        out = [np.array(v) for v in fn(cov, Yf, yf, pi_raw, pi_used, values)]
+        return [v.ravel() if i != 1 else v for i, v in enumerate(out)]
+
+    det, cov_next, raw_next, used_next, dpi, beyond = run([tuning[n] for n in adaptation.TUNING])
+    assert det.item() > tuning["det_min"] and beyond.item() == 0
+    assert np.max(np.abs(cov_next - cov)) > 0 and np.max(np.abs(raw_next - pi_raw)) > 0
     # the reference's update (validate/loop/reference.py): K = P Yf^T S^-1, P - K Yf P, forgetting
     S = lam * st * st * np.eye(2) + Yf @ cov @ Yf.T
     gain = cov @ Yf.T @ np.linalg.inv(S)
     want = cov - gain @ Yf @ cov
     want = want / lam if np.sum(np.diag(want) / sigma**2) < 9.0 else want
     assert np.allclose(cov_next, want, rtol=1e-9, atol=1e-18)
-    assert np.allclose(raw_next.ravel(), pi_raw + gain @ (yf - Yf @ pi_raw), rtol=1e-9, atol=1e-15)
+    raw_want = pi_raw + gain @ (yf - Yf @ pi_raw)
+    assert np.allclose(raw_next, raw_want, rtol=1e-9, atol=1e-15)
+    # the estimate used: towards the raw one projected (pi_b +- ADAPT_RANGE sigma, inertias >= ADAPT_J_MIN)
+    # by at most ADAPT_RATE sigma per estimator step's time (the reference's order)
+    pi_file = base_parameters_of(P)
+    target = pi_file + np.clip(raw_want - pi_file, -K.ADAPT_RANGE * sigma, K.ADAPT_RANGE * sigma)
+    target[3:6] = np.maximum(target[3:6], K.ADAPT_J_MIN)
+    limit = K.ADAPT_RATE * sigma * (P.control.dt * K.ADAPT_EVERY)
+    step = np.clip(target - pi_used, -limit, limit)
+    assert np.allclose(used_next, pi_used + step, rtol=1e-12, atol=1e-15) and np.max(np.abs(step)) > 0
+    assert np.array_equal(dpi, used_next - base_parameters_of(P))
     tuning["det_min"] = 2 * det.item()  # the same data, below the gate
-    det2, cov2, raw2 = (np.array(v) for v in fn(cov, Yf, yf, pi_raw, [tuning[n] for n in adaptation.TUNING]))
-    assert det2.item() == det.item()
-    assert np.array_equal(cov2, np.triu(cov) + np.triu(cov, 1).T) and np.array_equal(raw2.ravel(), pi_raw)
+    det2, cov2, raw2, used2, _, beyond2 = run([tuning[n] for n in adaptation.TUNING])
+    assert det2.item() == det.item() and beyond2.item() == 0
+    assert np.array_equal(cov2, np.triu(cov) + np.triu(cov, 1).T) and np.array_equal(raw2, pi_raw)
+    assert np.array_equal(used2, pi_used)
+
+
+def test_the_bundle_passes_every_tuning_entry_the_generated_step_reads():
+    """The bundle's table of ADAPT_* macros (tsa_controller.c) has one initializer per entry of
+    adaptation.TUNING, in a table of that size: fewer would leave C's zeros where a bound belongs."""
+    import re
+
+    from derive.functions import adaptation
+
+    text = (GEN / "c" / "tsa_controller.c").read_text()
+    m = re.search(r"tsa_adapt_tuning\[(\d+)\] = \{(.*?)\};", text, re.S)
+    assert m is not None
+    entries = [
+        e for e in re.sub(r"\([^()]*\)", "", re.sub(r"\([^()]*\)", "", m.group(2))).split(",") if e.strip()
+    ]
+    assert int(m.group(1)) == len(adaptation.TUNING) == len(entries), (m.group(1), len(entries))

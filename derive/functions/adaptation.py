@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import casadi as ca
 
+from .. import constants as K
 from ..model import regressor as reg
 from .common import ModelSX
 from .spec import FunctionSpec, make_function
@@ -37,7 +38,14 @@ TUNING = (
     "p_bound_jj",
     "raw_h",  # ADAPT_RAW_LIMIT sigma_h, ADAPT_RAW_LIMIT sigma_J
     "raw_j",
-    "det_min",  # ADAPT_DET_MIN (N^2 m^2): the division's floor, where the bundle discards the result anyway
+    "det_min",  # ADAPT_DET_MIN (N^2 m^2): the gate (below it the period carries no information)
+    "range_h",  # ADAPT_RANGE sigma_h, ADAPT_RANGE sigma_J: the projection about the file's pi_b
+    "range_j",
+    "fault_h",  # ADAPT_FAULT_RANGE sigma_h, ADAPT_FAULT_RANGE sigma_J: beyond it, the fault bit
+    "fault_j",
+    "rate_h",  # ADAPT_RATE sigma_h DT ADAPT_EVERY, the same for sigma_J: the used estimate's largest change
+    "rate_j",
+    "j_min",  # ADAPT_J_MIN (kg m^2): the least principal inertia about the pivot the estimate used takes
 )  # the bundle's overridable ADAPT_* macros as a run-time input (tsa_config.h), in this order
 
 
@@ -78,13 +86,12 @@ def in_place(fn: ca.Function, pairs: dict[int, int]) -> bool:
 def build(m: ModelSX) -> list[FunctionSpec]:
     P, Yf_in = ca.SX.sym("P", 9, 9), ca.SX.sym("Yf", 2, 9)
     yf, pi_raw, tuning = ca.SX.sym("yf", 2), ca.SX.sym("pi_raw", 9), ca.SX.sym("tuning", len(TUNING))
+    pi_used = ca.SX.sym("pi", 9)
     t = dict(zip(TUNING, ca.vertsplit(tuning), strict=True))
     # An entry of Y_b that is 0 in the derivation stays 0 in its low-pass (which starts at 0): 0 here.
-    Y_b = reg.regressor()
     Yf = ca.SX(2, 9)
-    for i in range(2):
-        for k in range(9):
-            Yf[i, k] = 0 if Y_b[i, k] == 0 else Yf_in[i, k]
+    for k in reg.adapt_signals():
+        Yf[k % 2, k // 2] = Yf_in[k % 2, k // 2]
     moment = [j < 3 for j in range(9)]  # pi_b = (h_1, h_2, h_3, J_xx, ...): first moments, then inertias
     pi_file = [float(v) for v in reg.base_parameters_of(m.p)]
 
@@ -96,6 +103,7 @@ def build(m: ModelSX) -> list[FunctionSpec]:
         [_sum([Yf[i, j] * PYt[j][k] for j in range(9)], t["noise"] if i == k else 0.0) for k in range(2)]
         for i in range(2)
     ]
+    S[1][0] = S[0][1]  # S is symmetric: Yf P Yf^T with P symmetric
     det = S[0][0] * S[1][1] - S[0][1] * S[1][0]
     # No information (det S <= ADAPT_DET_MIN): a zero gain and no forgetting leave P and pi_raw as they are,
     # exactly. The division's floor never divides by det <= 0 in the branch not taken.
@@ -124,6 +132,27 @@ def build(m: ModelSX) -> list[FunctionSpec]:
         [(P[j, j] - (gain[j][0] * PYt[j][0] + gain[j][1] * PYt[j][1])) * weight[j] for j in range(9)]
     )
     g = ca.if_else(ca.logic_and(informed, trace < 9.0), t["inv_forgetting"], 1.0)
+    # The estimate used moves towards the raw one projected (into the [envelope]'s box, or the file's
+    # pi_b +- ADAPT_RANGE sigma; principal inertias >= ADAPT_J_MIN) by at most ADAPT_RATE sigma per second,
+    # and stays where it can be (used_bounds: a clamp that never binds, a bound for an interval analysis).
+    # The fault: the raw estimate beyond ADAPT_FAULT_RANGE sigma.
+    box = reg.envelope_bounds(m.p, reg.prior_sigma(), K.ADAPT_ENVELOPE_MARGIN)
+    used_lo, used_hi = reg.used_bounds(m.p)
+    used, excess = [], ca.SX(-1.0)
+    rate = {kind: ca.if_else(informed, t["rate_" + kind], 0) for kind in ("h", "j")}
+    for j in range(9):
+        kind = "h" if moment[j] else "j"
+        dev = raw[j] - pi_file[j]
+        if box is None:
+            target = pi_file[j] + ca.fmin(ca.fmax(dev, -t["range_" + kind]), t["range_" + kind])
+        else:
+            target = ca.fmin(ca.fmax(raw[j], float(box[0][j])), float(box[1][j]))
+        if 3 <= j < 6:
+            target = ca.fmax(target, t["j_min"])
+        step = ca.fmin(ca.fmax(target - pi_used[j], -rate[kind]), rate[kind])  # +-0 without information
+        moved = pi_used[j] + step
+        used.append(ca.fmin(ca.fmax(moved, float(used_lo[j])), float(used_hi[j])))
+        excess = ca.fmax(excess, ca.fabs(dev) - t["fault_" + kind])
     cov = ca.SX(9, 9)
     for j in range(9):
         for k in range(j, 9):
@@ -132,15 +161,24 @@ def build(m: ModelSX) -> list[FunctionSpec]:
             cov[j, k] = cov[k, j] = ca.fmin(ca.fmax(v, -bound), bound)
     spec = make_function(
         NAME,
-        [("P", P), ("Yf", Yf_in), ("yf", yf), ("pi_raw", pi_raw), ("tuning", tuning)],
-        [("det", det), ("P_next", cov), ("pi_raw_next", ca.vertcat(*raw))],
-        "Beyond the paper: one recursive-least-squares step of the online adaptation, unrolled: for the "
-        "covariance P (9 x 9, symmetric, its upper triangle read; pi_b's units squared), the low-passed "
-        "regressor Yf (2 x 9, column-major) and torque yf (N m) of triad_adapt_regression, the raw estimate "
-        f"pi_raw (triad_regressor's order) and the bundle's tuning ({', '.join(TUNING)}): det S (N^2 m^2), "
-        "the next covariance and raw estimate (both unchanged where det S <= ADAPT_DET_MIN). Each entry of P "
-        "and pi_raw is read once, before its next value is written: the bundle updates them in place. "
-        "derive/functions/adaptation.py.",
+        [("P", P), ("Yf", Yf_in), ("yf", yf), ("pi_raw", pi_raw), ("pi", pi_used), ("tuning", tuning)],
+        [
+            ("det", det),
+            ("P_next", cov),
+            ("pi_raw_next", ca.vertcat(*raw)),
+            ("pi_next", ca.vertcat(*used)),
+            ("dpi", ca.vertcat(*used) - ca.DM(pi_file)),
+            ("beyond", ca.if_else(ca.logic_and(informed, excess > 0), 1, 0)),
+        ],
+        "Beyond the paper: one step of the online adaptation's estimator, unrolled: for the covariance P "
+        "(9 x 9, symmetric, its upper triangle read; pi_b's units squared), the low-passed regressor Yf (2 x "
+        "9, column-major) and torque yf (N m) of triad_adapt_regression, the raw estimate pi_raw and the "
+        "estimate used pi (triad_regressor's order) and the bundle's tuning "
+        f"({', '.join(TUNING)}): det S (N^2 m^2), the next covariance and raw estimate by recursive least "
+        "squares, the next estimate used, pi - pi_b of the file (C2's dpi), and 1 where the raw estimate "
+        "is beyond ADAPT_FAULT_RANGE sigma (the fault), else 0; where det S <= ADAPT_DET_MIN every state "
+        "stays as it is and beyond is 0. Each entry of P, pi_raw and pi is read once, before its "
+        "next value is written: the bundle updates them in place. derive/functions/adaptation.py.",
     )
-    assert in_place(spec.function, {0: 1, 3: 2}), "triad_adapt_rls cannot update in place"
+    assert in_place(spec.function, {0: 1, 3: 2, 4: 3}), "triad_adapt_rls cannot update in place"
     return [spec]

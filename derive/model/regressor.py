@@ -68,6 +68,13 @@ def regressor() -> sp.Matrix:
     return sp.Matrix(2, len(BASE_SYMBOLS), lambda i, k: sp.diff(tau[i], BASE_SYMBOLS[k]))
 
 
+def adapt_signals() -> tuple[int, ...]:
+    """The entries of Y_b (2 x 9, column-major: i + 2 k) that are not 0 in the derivation: the only ones the
+    adaptation's low-pass has to follow (an entry that is 0 stays 0 in it, from its start at 0)."""
+    Y = regressor()
+    return tuple(i + 2 * k for k in range(Y.cols) for i in range(Y.rows) if Y[i, k] != 0)
+
+
 def base_parameters(mass: float, com_follower: np.ndarray, inertia_com: np.ndarray) -> np.ndarray:
     """pi_b of a follower: mass (kg), centre of mass in the follower frame at the pivot (m), inertia about
     the centre of mass in follower axes (kg m^2)."""

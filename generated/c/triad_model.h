@@ -345,8 +345,8 @@ const casadi_int* triad_adapt_rls_sparsity_in(casadi_int i);
 const casadi_int* triad_adapt_rls_sparsity_out(casadi_int i);
 int triad_adapt_rls_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int triad_adapt_rls_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define triad_adapt_rls_SZ_ARG 5
-#define triad_adapt_rls_SZ_RES 3
+#define triad_adapt_rls_SZ_ARG 6
+#define triad_adapt_rls_SZ_RES 6
 #define triad_adapt_rls_SZ_IW 0
 #define triad_adapt_rls_SZ_W 0
 int tsa_string_length(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

@@ -146,14 +146,6 @@ void tsa_imu_estimator_step(tsa_imu_estimator *e, const tsa_real raw_theta[TSA_N
     }
 }
 
-#if TSA_ADAPT
-/* Beyond the paper (README.md, "Adaptation"): the parameter file's base parameters pi_b (the order of
- * triad_regressor's columns) and the prior standard deviation of each. */
-static const tsa_real tsa_pi_file[9] = { 0.0, 0.0, 0.0, 3.0000000000000001e-05, 3.1999999999999999e-05, 1.4e-05, 0.0, 0.0, 0.0 };
-static const tsa_real tsa_pi_sigma[9] = { TSA_ADAPT_SIGMA_H, TSA_ADAPT_SIGMA_H, TSA_ADAPT_SIGMA_H,
-    TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J };
-
-#endif
 void tsa_controller_init(tsa_controller *c) {
     (void)memset(c, 0, sizeof(*c));
     c->f_min = TSA_F_MIN;
@@ -161,6 +153,12 @@ void tsa_controller_init(tsa_controller *c) {
     c->f_min_from = TSA_F_MIN;
 #if TSA_ADAPT
     {
+        /* Beyond the paper (README.md, "Adaptation"): the parameter file's base parameters pi_b (the order of
+         * triad_regressor's columns) and the prior standard deviation of each. */
+        static const tsa_real tsa_pi_file[9] = { 0.0, 0.0, 0.0, 3.0000000000000001e-05, 3.1999999999999999e-05, 1.4e-05, 0.0, 0.0, 0.0 };
+        static const tsa_real tsa_pi_sigma[9] = { TSA_ADAPT_SIGMA_H, TSA_ADAPT_SIGMA_H, TSA_ADAPT_SIGMA_H,
+            TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J, TSA_ADAPT_SIGMA_J,
+            TSA_ADAPT_SIGMA_J };
         int j;
         for (j = 0; j < 9; ++j) {                 /* the file's pi_b, the prior covariance diag(sigma^2) */
             c->adapt_pi[j] = tsa_pi_file[j];
@@ -411,61 +409,34 @@ static tsa_real tsa_deadband(tsa_real c) {
 }
 
 #if TSA_ADAPT
-/* The used estimate moves towards the projection of the raw one (below), by at most ADAPT_RATE sigma per second;
- * the fault bit when the raw estimate is not finite or beyond ADAPT_FAULT_RANGE sigma. */
-static uint32_t tsa_adapt_project(tsa_controller *c) {
-    /* Where the used estimate can be: the projection box and the file's pi_b, widened by one sigma (a clamp
-     * that never binds, and a bound on the state for an interval analysis). */
-    static const tsa_real tsa_pi_used_lo[9] = { -0.25, -0.25, -0.25, -0.024970000000000003, -0.024968000000000001, -0.024986000000000001, -0.025000000000000001, -0.025000000000000001, -0.025000000000000001 };
-    static const tsa_real tsa_pi_used_hi[9] = { 0.25, 0.25, 0.25, 0.02503, 0.025032000000000002, 0.025014000000000002, 0.025000000000000001, 0.025000000000000001, 0.025000000000000001 };
-    uint32_t faults = 0u;
-    int j;
-    for (j = 0; j < 9; ++j) {
-        const tsa_real sigma = tsa_pi_sigma[j];
-        const tsa_real raw = c->adapt_pi_raw[j];
-        const tsa_real dev = raw - tsa_pi_file[j];
-        tsa_real target = tsa_pi_file[j] + tsa_clamp(dev, TSA_ADAPT_RANGE * sigma);
-        tsa_real step;
-        if (!tsa_is_finite(raw) || (tsa_abs(dev) > (TSA_ADAPT_FAULT_RANGE * sigma))) {
-            faults |= TSA_FAULT_ADAPT;
-        }
-        if ((j >= 3) && (j < 6) && (target < TSA_ADAPT_J_MIN)) {
-            target = TSA_ADAPT_J_MIN;
-        }
-        step = tsa_clamp(target - c->adapt_pi[j], TSA_ADAPT_RATE * sigma * (TSA_DT * (tsa_real)TSA_ADAPT_EVERY));
-        if (tsa_is_finite(step)) {
-            c->adapt_pi[j] += step;
-        }
-        c->adapt_pi[j] = (c->adapt_pi[j] < tsa_pi_used_lo[j]) ? tsa_pi_used_lo[j]
-                       : ((c->adapt_pi[j] > tsa_pi_used_hi[j]) ? tsa_pi_used_hi[j] : c->adapt_pi[j]);
-        c->adapt_dpi[j] = c->adapt_pi[j] - tsa_pi_file[j];
-    }
-    return faults;
-}
-
 /* One recursive-least-squares step with forgetting on y = Y_b(theta, theta_dot, theta_ddot) pi_b + noise (std ADAPT_SIGMA_TAU), y the
  * measured torque -J_Lambda(theta) f, theta_ddot the backward difference of theta_dot, Y_b and y low-passed
- * alike; then the used estimate moves towards the projection of the raw one (the file's pi_b +-
- * ADAPT_RANGE sigma, principal inertias >= ADAPT_J_MIN) by at most ADAPT_RATE sigma per second.
- * Returns the fault bit when the raw estimate is not finite or beyond ADAPT_FAULT_RANGE sigma. */
+ * alike; then the used estimate moves towards the projection of the raw one (the [envelope]'s box or the file's
+ * pi_b +- ADAPT_RANGE sigma, principal inertias >= ADAPT_J_MIN) by at most ADAPT_RATE sigma per second.
+ * Returns the fault bit when the raw estimate is beyond ADAPT_FAULT_RANGE sigma (a NaN comes out of its clamp
+ * at the far bound, beyond it). */
 static uint32_t tsa_adapt_rls(tsa_controller *c, const tsa_measurement *m) {
     /* The ADAPT_* macros the generated step takes (derive/functions/adaptation.py's TUNING order). */
-    static const tsa_real tsa_adapt_tuning[10] = {
+    static const tsa_real tsa_adapt_tuning[17] = {
         TSA_ADAPT_FORGETTING * TSA_ADAPT_SIGMA_TAU * TSA_ADAPT_SIGMA_TAU, TSA_C(1.0) / TSA_ADAPT_FORGETTING,
         TSA_C(1.0) / (TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H), TSA_C(1.0) / (TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J),
         TSA_ADAPT_P_LIMIT * TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_H, TSA_ADAPT_P_LIMIT * TSA_ADAPT_SIGMA_H * TSA_ADAPT_SIGMA_J,
         TSA_ADAPT_P_LIMIT * TSA_ADAPT_SIGMA_J * TSA_ADAPT_SIGMA_J, TSA_ADAPT_RAW_LIMIT * TSA_ADAPT_SIGMA_H,
-        TSA_ADAPT_RAW_LIMIT * TSA_ADAPT_SIGMA_J, TSA_ADAPT_DET_MIN };
+        TSA_ADAPT_RAW_LIMIT * TSA_ADAPT_SIGMA_J, TSA_ADAPT_DET_MIN,
+        TSA_ADAPT_RANGE * TSA_ADAPT_SIGMA_H, TSA_ADAPT_RANGE * TSA_ADAPT_SIGMA_J,
+        TSA_ADAPT_FAULT_RANGE * TSA_ADAPT_SIGMA_H, TSA_ADAPT_FAULT_RANGE * TSA_ADAPT_SIGMA_J,
+        TSA_ADAPT_RATE * TSA_ADAPT_SIGMA_H * (TSA_DT * (tsa_real)TSA_ADAPT_EVERY),
+        TSA_ADAPT_RATE * TSA_ADAPT_SIGMA_J * (TSA_DT * (tsa_real)TSA_ADAPT_EVERY), TSA_ADAPT_J_MIN };
     const tsa_real *arg[TSA_SZ_ARG];
     tsa_real *res[TSA_SZ_RES];
     tsa_real accel[2];
     tsa_real Y[18];
     tsa_real y[2];
     tsa_real det;
+    tsa_real beyond;
     const tsa_real a = TSA_ADAPT_FILTER;
     uint32_t faults = 0u;
     int i;
-    int k;
     for (i = 0; i < 2; ++i) {
         accel[i] = (m->theta_dot[i] - c->adapt_prev_rate[i]) * (TSA_RATE / (tsa_real)TSA_ADAPT_EVERY);
         c->adapt_prev_rate[i] = m->theta_dot[i];
@@ -473,19 +444,35 @@ static uint32_t tsa_adapt_rls(tsa_controller *c, const tsa_measurement *m) {
     arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = accel; arg[3] = m->force;
     res[0] = Y; res[1] = y;                                   /* Y_b and y = -J_Lambda f, fused */
     (void)triad_adapt_regression(arg, res, c->iw, c->w, 0);
-    for (i = 0; i < 2; ++i) {
-        c->adapt_yf[i] = tsa_clamp(c->adapt_yf[i] + (a * (y[i] - c->adapt_yf[i])), TSA_ADAPT_SIGNAL_LIMIT);
-    }
-    for (k = 0; k < 18; ++k) {
-        c->adapt_Yf[k] = tsa_clamp(c->adapt_Yf[k] + (a * (Y[k] - c->adapt_Yf[k])), TSA_ADAPT_SIGNAL_LIMIT);
-    }
-    arg[0] = c->adapt_P; arg[1] = c->adapt_Yf; arg[2] = c->adapt_yf; arg[3] = c->adapt_pi_raw; arg[4] = tsa_adapt_tuning;
-    res[0] = &det; res[1] = c->adapt_P; res[2] = c->adapt_pi_raw;
-    /* The least-squares step, unrolled and in place: each entry of P and pi_raw is read once, before its next
-     * value is written (checked when it is generated); with det S <= ADAPT_DET_MIN both stay as they are. */
+    c->adapt_yf[0] = tsa_clamp(c->adapt_yf[0] + (a * (y[0] - c->adapt_yf[0])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_yf[1] = tsa_clamp(c->adapt_yf[1] + (a * (y[1] - c->adapt_yf[1])), TSA_ADAPT_SIGNAL_LIMIT);
+    /* the entries of Y_b that are not 0 in the derivation (the others stay 0, from the start) */
+    c->adapt_Yf[0] = tsa_clamp(c->adapt_Yf[0] + (a * (Y[0] - c->adapt_Yf[0])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[2] = tsa_clamp(c->adapt_Yf[2] + (a * (Y[2] - c->adapt_Yf[2])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[3] = tsa_clamp(c->adapt_Yf[3] + (a * (Y[3] - c->adapt_Yf[3])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[4] = tsa_clamp(c->adapt_Yf[4] + (a * (Y[4] - c->adapt_Yf[4])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[5] = tsa_clamp(c->adapt_Yf[5] + (a * (Y[5] - c->adapt_Yf[5])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[7] = tsa_clamp(c->adapt_Yf[7] + (a * (Y[7] - c->adapt_Yf[7])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[8] = tsa_clamp(c->adapt_Yf[8] + (a * (Y[8] - c->adapt_Yf[8])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[9] = tsa_clamp(c->adapt_Yf[9] + (a * (Y[9] - c->adapt_Yf[9])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[10] = tsa_clamp(c->adapt_Yf[10] + (a * (Y[10] - c->adapt_Yf[10])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[11] = tsa_clamp(c->adapt_Yf[11] + (a * (Y[11] - c->adapt_Yf[11])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[12] = tsa_clamp(c->adapt_Yf[12] + (a * (Y[12] - c->adapt_Yf[12])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[13] = tsa_clamp(c->adapt_Yf[13] + (a * (Y[13] - c->adapt_Yf[13])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[14] = tsa_clamp(c->adapt_Yf[14] + (a * (Y[14] - c->adapt_Yf[14])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[15] = tsa_clamp(c->adapt_Yf[15] + (a * (Y[15] - c->adapt_Yf[15])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[16] = tsa_clamp(c->adapt_Yf[16] + (a * (Y[16] - c->adapt_Yf[16])), TSA_ADAPT_SIGNAL_LIMIT);
+    c->adapt_Yf[17] = tsa_clamp(c->adapt_Yf[17] + (a * (Y[17] - c->adapt_Yf[17])), TSA_ADAPT_SIGNAL_LIMIT);
+    arg[0] = c->adapt_P; arg[1] = c->adapt_Yf; arg[2] = c->adapt_yf; arg[3] = c->adapt_pi_raw; arg[4] = c->adapt_pi;
+    arg[5] = tsa_adapt_tuning;
+    res[0] = &det; res[1] = c->adapt_P; res[2] = c->adapt_pi_raw; res[3] = c->adapt_pi; res[4] = c->adapt_dpi;
+    res[5] = &beyond;
+    /* The least-squares step and the projection, unrolled and in place: each entry of P, pi_raw and pi is read
+     * once, before its next value is written (checked when it is generated); with det S <= ADAPT_DET_MIN
+     * (no information this period, or a P gone astray) all stay as they are. */
     (void)triad_adapt_rls(arg, res, c->iw, c->w, 0);
-    if (det > TSA_ADAPT_DET_MIN) {                        /* else no information this period (or a P gone astray) */
-        faults = tsa_adapt_project(c);
+    if (beyond > TSA_C(0.5)) {                               /* a raw estimate beyond ADAPT_FAULT_RANGE sigma */
+        faults = TSA_FAULT_ADAPT;
     }
     return faults;
 }

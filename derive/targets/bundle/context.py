@@ -7,8 +7,6 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-import numpy as np
-
 from ... import constants as K
 from ...codegen.c_literals import c_literal
 from ...codegen.naming import Naming
@@ -24,7 +22,7 @@ from ...constants import (
 )
 from ...model import imu_estimator, plant_numbers
 from ...model.observer import observer_constants
-from ...model.regressor import base_parameters_of, envelope_bounds, prior_sigma, used_bounds
+from ...model.regressor import adapt_signals, base_parameters_of
 from ...params import Params, stroke_limit_ratio
 
 
@@ -187,12 +185,9 @@ class BundleContext:
     f_min_rate: str  # N/s
     adapt: bool  # control.adapt
     adapt_pi: tuple[str, ...]  # pi_b of C2's model (the file's or its [envelope]'s design point), C literals
-    adapt_bounds: (
-        tuple[tuple[str, ...], tuple[str, ...]] | None
-    )  # [envelope]: the projection box (lo, hi), C literals
+    adapt_signals: tuple[int, ...]  # the entries of Y_b (column-major) that are not 0 in the derivation
     adapt_constants: tuple[Constant, ...]
     adapt_every: int
-    adapt_used: tuple[tuple[str, ...], tuple[str, ...]]  # where the used estimate can be (lo, hi), C literals
     work_functions: tuple[str, ...]  # the model functions whose work the controller's arrays hold
     observer: bool  # control.observer: the external-torque observer compiled in
     reject: bool  # control.reject: its estimate added to C2's torque
@@ -207,12 +202,6 @@ class BundleContext:
     def variables(self) -> dict[str, Any]:
         """The template variables: one per field."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
-
-
-def _literal_sides(box: tuple[np.ndarray, np.ndarray], prec: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """(lo, hi) bounds as C literals in ``prec``."""
-    lo, hi = box
-    return tuple(c_literal(float(v), prec) for v in lo), tuple(c_literal(float(v), prec) for v in hi)
 
 
 def template_context(
@@ -281,11 +270,8 @@ def template_context(
         f_min_rate=f"{p.limits.f_min_rate:g}",
         adapt=p.control.adapt,
         adapt_pi=tuple(c_literal(float(v), prec) for v in base_parameters_of(p.controller_view())),
-        adapt_bounds=None
-        if (box := envelope_bounds(p, prior_sigma(), K.ADAPT_ENVELOPE_MARGIN)) is None
-        else _literal_sides(box, prec),
+        adapt_signals=adapt_signals(),
         adapt_every=K.ADAPT_EVERY,
-        adapt_used=_literal_sides(used_bounds(p), prec),
         adapt_constants=tuple(
             Constant(naming.macro(n), v, u, d, False, c_literal(v, prec)) for n, v, u, d in adapt_constants(p)
         ),
