@@ -4,6 +4,7 @@ the estimate converging to the plant's base parameters, the fault bit, and the c
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -280,3 +281,39 @@ def test_the_bundle_passes_every_tuning_entry_the_generated_step_reads():
         e for e in re.sub(r"\([^()]*\)", "", re.sub(r"\([^()]*\)", "", m.group(2))).split(",") if e.strip()
     ]
     assert int(m.group(1)) == len(adaptation.TUNING) == len(entries), (m.group(1), len(entries))
+
+
+ZOO = ROOT / "tests" / "fixtures" / "zoo"
+ADAPT_ON = replace(SCENARIOS["both"], param_changes=(("control.adapt", True),))
+
+
+def _adapt_run(fixture: Path, seconds: float, python_controller: bool = False):
+    rate = load(fixture).control.rate
+    q, qd, qdd = (a[: int(seconds * rate)] for a in ADAPT_ON.setpoints(rate))
+    return runner.run(ADAPT_ON, fixture, setpoints=(q, qd, qdd), python_controller=python_controller)
+
+
+def test_c_matches_reference_with_adaptation_on_another_joint():
+    """triad_adapt_rls is generated per joint (the file's pi_b folded in, Y_b's zeros from the
+    derivation). On a zoo design with l2 = 9 mm, a lateral centre of mass, gravity tilted 34 deg and a full
+    inertia at 1267 Hz (the encoder_angle fixture, adaptation on, its own synthesized gains) the C bundle and
+    the Python reference (the estimator in NumPy) agree in closed loop over 3 s of both, fault-free, and the
+    C's estimate has moved off the file's pi_b."""
+    c, r = _adapt_run(ZOO / "encoder_angle.toml", 3.0), _adapt_run(ZOO / "encoder_angle.toml", 3.0, True)
+    assert c.metrics["faults"] == r.metrics["faults"] == 0
+    diff = np.max(np.abs(c.log.stack("theta", 2) - r.log.stack("theta", 2)))
+    assert diff < 1e-9, diff
+    pi_file = base_parameters_of(load(ZOO / "encoder_angle.toml"))
+    assert np.max(np.abs(np.array(c.metrics["adapt_estimate"]) - pi_file)) > 1e-6
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known (docs/identification.md): with the priors sized for the paper's payloads "
+    "(ADAPT_SIGMA_H = 0.05 kg m) the estimate runs off and the motors leave their stroke at 1.36 s "
+    "(fault bit 2), C and reference alike; with -DTSA_ADAPT_SIGMA_H and _J at 0.1x it holds to 0.012 deg",
+)
+def test_adaptation_holds_the_lateral_com_joint():
+    """The lateral_com fixture (l2 = 2.3 mm, its centre of mass 5 mm off the axis, 572 Hz) with
+    control.adapt = true, plant = model, noise-free: both for 3 s, fault-free."""
+    assert _adapt_run(ZOO / "lateral_com.toml", 3.0).metrics["faults"] == 0
