@@ -8,6 +8,7 @@ import dataclasses
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -85,7 +86,7 @@ EXCITE_GAINS = {
 # Files that are not in params/: l2 = 8 mm, 120 g, gravity tilted 60 deg (the shipped files all have l2 = 0).
 FIXTURES = {
     name: ROOT / "tests" / "fixtures" / "zoo" / f"{name}.toml"
-    for name in ("tilted_gravity", "drive_limited_excite")
+    for name in ("tilted_gravity", "drive_limited_excite", "range_limited_excite")
 }
 # a zoo design that generates but does not track `both` within the zoo's goal (so not among
 # tests/fixtures/zoo/)
@@ -250,6 +251,38 @@ def test_identification_with_the_follower_frame_above_the_pivot(tmp_path):
     _check_identified(truth, tmp_path / "id.toml")
     got = load(tmp_path / "id.toml").follower.com
     assert np.max(np.abs(np.array(got) - np.array(truth.follower.com))) < 1e-3, got
+
+
+def test_the_reachable_box_is_the_largest_grid_square_whose_points_rest_inside_the_stroke_window():
+    """runner.reachable_box on certificates' grids (5 points per axis on +-w): every point free gives w; a
+    corner outside the stroke window gives w / 2; a point outside at (w/2, 0) leaves no free square."""
+    grid = {"theta_max_rad": 0.2, "points_per_axis": 5}
+    assert runner.reachable_box({"grid": {**grid, "excluded_outside_stroke_window": []}}) == 0.2
+    corner = {**grid, "excluded_outside_stroke_window": [[0.2, 0.2], [-0.1, 0.2]]}
+    assert runner.reachable_box({"grid": corner}) == pytest.approx(0.1)
+    near = {**grid, "excluded_outside_stroke_window": [[0.1, 0.0]]}
+    assert runner.reachable_box({"grid": near}) is None
+
+
+def test_an_excitation_beyond_the_joints_reach_is_played_inside_it(tmp_path):
+    """tests/fixtures/zoo/range_limited_excite.toml rests inside its stroke window only to 0.159 rad, not at
+    two grid corners: the multi-sine (0.173 rad on an axis) loses it at every pace. runner.run_followed then
+    plays it inside the reachable box (0.0795 rad: 0.458 x its amplitude), fault-free at its own pace, and
+    the identification meets the zoo's goals. The paper's joint, followed at full amplitude, keeps it."""
+    pf = _file("range_limited_excite")
+    run = runner.run_followed(SCENARIOS["excite"], pf)
+    assert run.metrics["faults"] == 0 and run.scenario.time_scale == 1.0
+    assert run.scenario.amplitude_scale == pytest.approx(0.0795 / 0.17341502, rel=1e-6)
+    assert np.max(np.abs(run.log.stack("q", 2))) <= 0.0795 + 1e-9
+    got = identify_run(run, pf, tmp_path)
+    assert got["amplitude_scale"] == run.scenario.amplitude_scale
+    assert got["stiffness_rel_error"] <= 0.03 and got["radius_rel_error"] <= 0.03, got
+    assert got["first_moment_rel_error"] <= 0.05, got
+    for k in runner.FOLLOWED_TIME_SCALES:  # at full amplitude it is lost at every pace
+        full = runner.run(replace(SCENARIOS["excite"], time_scale=k), pf)
+        assert full.metrics["faults"] != 0, k
+    paper = runner.run_followed(SCENARIOS["excite"], PARAMS / "paper_auto.toml")
+    assert paper.metrics["faults"] == 0 and paper.scenario.amplitude_scale == 1.0
 
 
 def test_an_excitation_too_fast_for_the_drive_is_slowed_until_the_joint_follows_it(tmp_path):

@@ -305,5 +305,6 @@ def identify_run(result, params_file: Path, directory: Path) -> dict:
         "first_moment_rel_error": float(np.linalg.norm(got_moment - true_moment) / scale),
         "excite_faults": int(result.metrics["faults"]),
         "time_scale": float(result.scenario.time_scale),
+        "amplitude_scale": float(result.scenario.amplitude_scale),
         "log": result.key,
     }

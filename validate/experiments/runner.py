@@ -6,6 +6,7 @@ experiment built on run() is validate/experiments/fmin_study.py."""
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import multiprocessing
 import os
@@ -256,6 +257,31 @@ def run(
 FOLLOWED_TIME_SCALES = (1.0, 2.0, 4.0)  # the excitation's paces tried in turn: 1 x, then 2 x and 4 x slower
 
 
+def reachable_box(certificate: dict) -> float | None:
+    """rad: the half-width of the largest square about q = 0 on the certificate's grid (stability.json) whose
+    points all rest inside the stroke window (none in grid.excluded_outside_stroke_window); None when even the
+    smallest is not free."""
+    grid = certificate["grid"]
+    w, n = float(grid["theta_max_rad"]), int(grid["points_per_axis"])
+    out = [max(abs(a), abs(b)) for a, b in grid.get("excluded_outside_stroke_window", [])]
+    levels = [w * k / ((n - 1) / 2) for k in range(1, (n - 1) // 2 + 1)]
+    free = [level for level in levels if all(o > level + 1e-12 for o in out)]
+    return max(free) if free else None
+
+
+def inside_reach(sc: Scenario, params_file: Path | str | None = None) -> Scenario:
+    """sc with its amplitude scaled down (Scenario.amplitude_scale) so that its angles stay inside the joint's
+    reachable box (reachable_box of its bundle's certificate), or sc itself when they already do: an
+    excitation an experimenter sizes to the joint, since past the stroke window no allocation holds it."""
+    _, out = bundle_for(params_file or ROOT / sc.params)
+    box = reachable_box(json.loads((out / "stability.json").read_text()))
+    q = sc.setpoints(1000.0)[0]  # the angles do not depend on the sampling rate
+    peak = float(np.max(np.abs(q))) if len(q) else 0.0
+    if box is None or peak <= box:
+        return sc
+    return replace(sc, amplitude_scale=sc.amplitude_scale * box / peak)
+
+
 def run_followed(
     sc: Scenario, params_file: Path | str | None = None, first: Result | None = None, engine: str = "compiled"
 ) -> Result:
@@ -263,14 +289,24 @@ def run_followed(
     ``first``: its run at sc's own pace, when already made. A drive too weak for an excitation's pace
     saturates and loses the joint, and a log that goes on after the fault is no identification data; a
     slower pass of the same multi-sine (the same angles, rates / k, accelerations / k^2) is what an
-    experimenter runs next. The slowest pace's run when every one faults (its scenario's time_scale says
-    which; validate zoo counts that a missed goal). ``engine``: the plant's, as for run()."""
+    experimenter runs next. When every pace faults and the scenario leaves the joint's reachable box, the
+    same paces inside it (inside_reach: past the stroke window no allocation holds the joint). The last
+    run when every one faults (its scenario's time_scale and amplitude_scale say which; validate zoo counts
+    that a missed goal). ``engine``: the plant's, as for run()."""
     result = first if first is not None else run(sc, params_file, engine=engine)
     for k in FOLLOWED_TIME_SCALES:
         if result.metrics["faults"] == 0:
-            break
+            return result
         if k > sc.time_scale:
             result = run(replace(sc, time_scale=k), params_file, engine=engine)
+    if result.metrics["faults"] == 0:
+        return result
+    inside = inside_reach(sc, params_file)
+    for k in FOLLOWED_TIME_SCALES if inside is not sc else ():
+        if k >= sc.time_scale:
+            result = run(replace(inside, time_scale=k), params_file, engine=engine)
+            if result.metrics["faults"] == 0:
+                break
     return result
 
 

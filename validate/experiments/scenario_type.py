@@ -151,6 +151,8 @@ class Scenario:
     # in the follower's path (the SIL's EVENT_WALL), present from the start
     time_scale: float = 1.0  # the trajectory played this many times slower, q(t / k) (the settle
     # unchanged): an excitation slowed for a drive that cannot follow it
+    amplitude_scale: float = 1.0  # the trajectory's angles (so its rates and accelerations) times this:
+    # an excitation kept inside a joint's reachable range (runner.run_followed)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "studies", frozenset(self.studies))
@@ -170,6 +172,7 @@ class Scenario:
         _number(self, "stop_motor_angle", self.stop_motor_angle)
         _number(self, "error_after_s", self.error_after_s)
         _number(self, "time_scale", self.time_scale, positive=True, optional=False)
+        _number(self, "amplitude_scale", self.amplitude_scale, positive=True, optional=False)
         if not isinstance(self.imu_estimator, bool):
             raise ValueError(
                 f"scenario {self.key!r}: imu_estimator = {self.imu_estimator!r}: expected True or False"
@@ -203,12 +206,14 @@ class Scenario:
     def setpoints(self, rate: float, short: bool = False) -> Setpoints:
         """(q, qd, qdd) including the settle period; short: a few seconds for tests. With time_scale k the
         trajectory's body is q(t / k): generated at k x the rate, its rates divided by k, accelerations by
-        k^2."""
+        k^2; with amplitude_scale a, a q(t / k)."""
         pre = hold(self.settle, rate)
         k = self.time_scale
         body = TRAJECTORIES[self.trajectory](self, rate * k, short)
         if k != 1.0:
             body = (body[0], body[1] / k, body[2] / k**2)
+        if self.amplitude_scale != 1.0:
+            body = tuple(self.amplitude_scale * b for b in body)
         q, qd, qdd = (np.vstack([a, b]) for a, b in zip(pre, body, strict=False))
         if short:
             n = int(min(len(q), (self.settle + 4.0) * rate))

@@ -192,7 +192,7 @@ def missed_goals(m: dict) -> str:
     ):  # lost at every pace run_followed tried: not identification data
         out.append(
             f"identify: the excite run faulted ({ident['excite_faults']}) even {ident['time_scale']:g} x "
-            "slower"
+            f"slower (at {ident.get('amplitude_scale', 1.0):.3g} x its amplitude, inside the joint's reach)"
         )
     elif ident:
         for key, goal in (
