@@ -241,7 +241,7 @@ def test_a_period_without_information_leaves_the_estimator_state_bit_for_bit(rng
         return [v.ravel() if i != 1 else v for i, v in enumerate(out)]
 
     det, cov_next, raw_next, used_next, dpi, beyond = run([tuning[n] for n in adaptation.TUNING])
-    assert det.item() > tuning["det_min"] and beyond.item() == 0
+    assert det.item() > tuning["det_min"] and beyond.item() <= 0
     assert np.max(np.abs(cov_next - cov)) > 0 and np.max(np.abs(raw_next - pi_raw)) > 0
     # the reference's update (validate/loop/reference.py): K = P Yf^T S^-1, P - K Yf P, forgetting
     S = lam * st * st * np.eye(2) + Yf @ cov @ Yf.T
@@ -262,7 +262,7 @@ def test_a_period_without_information_leaves_the_estimator_state_bit_for_bit(rng
     assert np.array_equal(dpi, used_next - base_parameters_of(P))
     tuning["det_min"] = 2 * det.item()  # the same data, below the gate
     det2, cov2, raw2, used2, _, beyond2 = run([tuning[n] for n in adaptation.TUNING])
-    assert det2.item() == det.item() and beyond2.item() == 0
+    assert det2.item() == det.item() and beyond2.item() <= 0
     assert np.array_equal(cov2, np.triu(cov) + np.triu(cov, 1).T) and np.array_equal(raw2, pi_raw)
     assert np.array_equal(used2, pi_used)
 
@@ -317,3 +317,188 @@ def test_adaptation_holds_the_lateral_com_joint():
     """The lateral_com fixture (l2 = 2.3 mm, its centre of mass 5 mm off the axis, 572 Hz) with
     control.adapt = true, plant = model, noise-free: both for 3 s, fault-free."""
     assert _adapt_run(ZOO / "lateral_com.toml", 3.0).metrics["faults"] == 0
+
+
+PROBE = r"""
+#include <stdio.h>
+#include "tsa_controller.c"
+int main(void) {
+    tsa_controller c;
+    tsa_measurement m = {{0.05, -0.08}, {0.4, 0.3}, {3.5, 4.2, 3.9}, {70.0, 75.0, 80.0}};
+    uint32_t faults;
+    int j;
+    tsa_controller_init(&c);
+    c.adapt_prev_rate[0] = 0.2; c.adapt_prev_rate[1] = 0.45;
+    for (j = 0; j < 18; ++j) { c.adapt_Yf[j] = (j == 1 || j == 6) ? 0.0 : 0.01 * (double)((j % 5) - 2); }
+    c.adapt_yf[0] = 2e-3; c.adapt_yf[1] = -1e-3;
+    for (j = 0; j < 9; ++j) {  /* raw estimates between the projection and the fault range, the estimate */
+        const double side = (j % 2) ? 1.0 : -1.0;    /* used just inside the projection range */
+        c.adapt_pi_raw[j] = c.adapt_pi[j] + side * PROBE_RAW * tsa_pi_sigma_probe(j);
+        c.adapt_pi[j] += side * PROBE_USED * tsa_pi_sigma_probe(j);
+    }
+    faults = tsa_adapt_rls(&c, &m);
+    printf("%u\n", faults);
+    for (j = 0; j < 81; ++j) { printf("%.17g\n", c.adapt_P[j]); }
+    for (j = 0; j < 9; ++j) {
+        printf("%.17g %.17g %.17g\n", c.adapt_pi_raw[j], c.adapt_pi[j], c.adapt_dpi[j]);
+    }
+    for (j = 0; j < 18; ++j) { printf("%.17g\n", c.adapt_Yf[j]); }
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize(
+    "macros",
+    [
+        {},
+        {
+            "TSA_ADAPT_RANGE": 3.0,
+            "TSA_ADAPT_FAULT_RANGE": 7.0,
+            "TSA_ADAPT_RATE": 2.0,
+            "TSA_ADAPT_P_LIMIT": 4.0,
+        },
+    ],
+)
+def test_the_c_estimator_step_equals_the_generated_function_with_the_tuning_its_macros_give(tmp_path, macros):
+    """tsa_adapt_rls in the bundle's C (a probe that includes tsa_controller.c, a crafted state whose raw
+    estimate lies between the projection range and the fault range) against triad_adapt_rls evaluated by
+    CasADi with the tuning computed here from the same macros' values: the covariance, both estimates, dpi and
+    the fault agree, with the defaults and with four macros overridden at compile time. A tuning entry the C
+    table misplaces (RANGE for FAULT_RANGE, say) fails it."""
+    import subprocess
+
+    from derive import constants as K
+    from derive.functions import adaptation, build_by_kind
+    from derive.model.regressor import prior_sigma
+
+    v = {"TSA_ADAPT_RANGE": K.ADAPT_RANGE, "TSA_ADAPT_FAULT_RANGE": K.ADAPT_FAULT_RANGE}
+    v |= {"TSA_ADAPT_RATE": K.ADAPT_RATE, "TSA_ADAPT_P_LIMIT": K.ADAPT_P_LIMIT} | macros
+    raw = 0.5 * (v["TSA_ADAPT_RANGE"] + v["TSA_ADAPT_FAULT_RANGE"])  # sigma: projected, no fault
+    used0 = v["TSA_ADAPT_RANGE"] - 1e-3  # sigma: one rate step from the projection's edge
+    (tmp_path / "probe.c").write_text(
+        "static double tsa_pi_sigma_probe(int j) { return (j < 3) ? 0.05 : 0.005; }\n"
+        f"#define PROBE_RAW {raw!r}\n#define PROBE_USED {used0!r}\n" + PROBE
+    )
+    defines = [f"-D{k}={val!r}" for k, val in macros.items()]
+    exe = tmp_path / "probe"
+    subprocess.run(
+        [
+            "gcc",
+            "-std=c99",
+            "-O2",
+            "-DTSA_ADAPT=1",
+            *defines,
+            "-I",
+            str(GEN / "c"),
+            str(tmp_path / "probe.c"),
+            str(GEN / "c" / "triad_model.c"),
+            "-lm",
+            "-o",
+            str(exe),
+        ],
+        check=True,
+    )
+    lines = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")
+    c_faults, c_P = int(lines[0]), np.array([float(x) for x in lines[1:82]]).reshape(9, 9)
+    c_est = np.array([[float(x) for x in line.split()] for line in lines[82:91]])
+    c_Yf = np.array([float(x) for x in lines[91:109]])
+    # the same step here: the regression and the low-pass, then the generated step with the tuning
+    fns = {s.name: s.function for specs in build_by_kind(P).values() for s in specs}
+    sigma, pi_file = prior_sigma(), base_parameters_of(P)
+    accel = (np.array([0.4, 0.3]) - np.array([0.2, 0.45])) * (P.control.rate / K.ADAPT_EVERY)
+    Y, y = (
+        np.array(a) for a in fns["triad_adapt_regression"]([0.05, -0.08], [0.4, 0.3], accel, [3.5, 4.2, 3.9])
+    )
+    a = 1.0 - np.exp(-2.0 * np.pi * K.ADAPT_FILTER_HZ * P.control.dt * K.ADAPT_EVERY)
+    Yf0 = np.array([0.0 if k in (1, 6) else 0.01 * ((k % 5) - 2) for k in range(18)]).reshape(9, 2).T
+    Yf = Yf0 + a * (Y - Yf0)
+    yf = np.array([2e-3, -1e-3]) + a * (y.ravel() - np.array([2e-3, -1e-3]))
+    side = np.array([1.0 if j % 2 else -1.0 for j in range(9)])
+    pi_raw, pi_used = pi_file + side * raw * sigma, pi_file + side * used0 * sigma
+    lam, st, rng_, fault, rate = (
+        K.ADAPT_FORGETTING,
+        K.ADAPT_SIGMA_TAU,
+        v["TSA_ADAPT_RANGE"],
+        v["TSA_ADAPT_FAULT_RANGE"],
+        v["TSA_ADAPT_RATE"],
+    )
+    sh, sj, pl, steps = K.ADAPT_SIGMA_H, K.ADAPT_SIGMA_J, v["TSA_ADAPT_P_LIMIT"], P.control.dt * K.ADAPT_EVERY
+    tuning = {
+        "noise": lam * st * st,
+        "inv_forgetting": 1 / lam,
+        "inv_var_h": 1 / sh**2,
+        "inv_var_j": 1 / sj**2,
+        "p_bound_hh": pl * sh * sh,
+        "p_bound_hj": pl * sh * sj,
+        "p_bound_jj": pl * sj * sj,
+        "raw_h": K.ADAPT_RAW_LIMIT * sh,
+        "raw_j": K.ADAPT_RAW_LIMIT * sj,
+        "det_min": K.adapt_det_min(),
+        "range_h": rng_ * sh,
+        "range_j": rng_ * sj,
+        "fault_h": fault * sh,
+        "fault_j": fault * sj,
+        "rate_h": rate * sh * steps,
+        "rate_j": rate * sj * steps,
+        "j_min": K.ADAPT_J_MIN,
+    }
+    out = fns[adaptation.NAME](
+        np.diag(sigma**2), Yf, yf, pi_raw, pi_used, [tuning[n] for n in adaptation.TUNING]
+    )
+    det, P_next, raw_next, used, dpi, beyond = (np.array(o) for o in out)
+    assert det.item() > K.adapt_det_min()
+    assert np.allclose(c_Yf, Yf.T.ravel(), rtol=1e-13, atol=1e-16)
+    assert np.allclose(c_P, P_next, rtol=1e-12, atol=1e-20)
+    for col, want in enumerate((raw_next.ravel(), used.ravel(), dpi.ravel())):
+        assert np.allclose(c_est[:, col], want, rtol=1e-12, atol=1e-15), (col, c_est[:, col], want)
+    assert c_faults == (64 if beyond.item() > 0 else 0)
+    # the raw estimate sits between the ranges: no fault, and the estimate used reaches the projection's edge
+    # (the first moments; an inertia's edge may be below ADAPT_J_MIN)
+    assert np.max(np.abs(raw_next.ravel() - pi_file) / sigma) > rng_ and c_faults == 0
+    beyond_range = np.abs(raw_next.ravel()[:3] - pi_file[:3]) / sigma[:3] > rng_
+    assert beyond_range.any()
+    assert np.allclose((np.abs(c_est[:3, 1] - pi_file[:3]) / sigma[:3])[beyond_range], rng_, rtol=1e-9)
+
+
+def test_the_c_estimator_step_without_information_leaves_its_state_bit_for_bit(tmp_path):
+    """The gate in the C itself (the probe above, compiled with ADAPT_DET_MIN above any det S): the low-pass
+    runs, and the covariance and both estimates stay exactly as they were, no fault; C's fmin and fmax,
+    not CasADi's evaluator, are what carry it."""
+    import subprocess
+
+    from derive import constants as K
+    from derive.model.regressor import prior_sigma
+
+    (tmp_path / "probe.c").write_text(
+        "static double tsa_pi_sigma_probe(int j) { return (j < 3) ? 0.05 : 0.005; }\n"
+        f"#define PROBE_RAW 7.0\n#define PROBE_USED {K.ADAPT_RANGE - 1e-3!r}\n" + PROBE
+    )
+    exe = tmp_path / "probe"
+    subprocess.run(
+        [
+            "gcc",
+            "-std=c99",
+            "-O2",
+            "-DTSA_ADAPT=1",
+            "-DTSA_ADAPT_DET_MIN=1e30",
+            "-I",
+            str(GEN / "c"),
+            str(tmp_path / "probe.c"),
+            str(GEN / "c" / "triad_model.c"),
+            "-lm",
+            "-o",
+            str(exe),
+        ],
+        check=True,
+    )
+    lines = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")
+    sigma, pi_file = prior_sigma(), base_parameters_of(P)
+    side = np.array([1.0 if j % 2 else -1.0 for j in range(9)])
+    c_P = np.array([float(x) for x in lines[1:82]]).reshape(9, 9)
+    c_est = np.array([[float(x) for x in line.split()] for line in lines[82:91]])
+    assert int(lines[0]) == 0
+    assert np.array_equal(c_P, np.diag(sigma**2))
+    used = pi_file + side * (K.ADAPT_RANGE - 1e-3) * sigma
+    assert np.array_equal(c_est[:, 0], pi_file + side * 7.0 * sigma) and np.array_equal(c_est[:, 1], used)
+    assert np.any(np.array([float(x) for x in lines[91:109]]) != 0)  # the low-pass ran

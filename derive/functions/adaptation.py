@@ -9,11 +9,14 @@ estimate pi_raw of the base parameters pi_b (derive/model/regressor.py):
     P      <- clamp((P - K Y_f P) g,  +- ADAPT_P_LIMIT sigma_j sigma_k),  g = 1/lambda while
               trace(P_new / sigma^2) < 9 (the prior's), else 1: forgetting, but never above the prior
 
-in the order of operations of the loops it replaced in the bundle's C (sums left to right), the upper
-triangle of P read only. The bundle applies the result only where det S > ADAPT_DET_MIN: below it the period
-carries no information. The file's pi_b is folded in; the bundle's ADAPT_* macros, which a firmware build may
-override, enter as the run-time input ``tuning`` (TUNING's order). Unrolled, it costs fewer instructions than
-the loops did (bench/results.md, the adaptation's step).
+then the estimate used moves towards the raw one projected (the [envelope]'s box or pi_file +- ADAPT_RANGE
+sigma, principal inertias >= ADAPT_J_MIN) by at most ADAPT_RATE sigma per second. In the order of operations
+of the loops it replaced in the bundle's C (sums left to right), but for S's off-diagonal, taken once (S is
+symmetric), and with the upper triangle of P read only. Where det S <= ADAPT_DET_MIN the period carries no
+information: the function itself leaves every state as it is (a zero gain, no forgetting, a zero rate bound).
+The file's pi_b is folded in; the bundle's ADAPT_* macros, which a firmware build may override, enter as the
+run-time input ``tuning`` (TUNING's order). Unrolled, it costs fewer instructions than the loops did
+(bench/results.md, the adaptation's step).
 """
 
 from __future__ import annotations
@@ -64,10 +67,15 @@ def _sum(terms: list[ca.SX], start: ca.SX | float = 0.0) -> ca.SX:
     return acc
 
 
+IN_PLACE = {0: 1, 3: 2, 4: 3}  # input -> the output the bundle writes over it: P, pi_raw, pi
+
+
 def in_place(fn: ca.Function, pairs: dict[int, int]) -> bool:
     """Whether output pairs[i] may overwrite input i (res[pairs[i]] = arg[i]) in fn's generated C: in fn's
     algorithm (the order its C runs in) every entry of input i is read once, before the output writes the same
     entry; an entry the function does not read may be written at any time."""
+    if not fn.is_a("SXFunction"):  # an MX function's algorithm is not its generated C's order
+        return False
     read: dict[tuple[int, int], int] = {}
     written: dict[tuple[int, int], int] = {}
     for k in range(fn.n_instructions()):
@@ -168,17 +176,18 @@ def build(m: ModelSX) -> list[FunctionSpec]:
             ("pi_raw_next", ca.vertcat(*raw)),
             ("pi_next", ca.vertcat(*used)),
             ("dpi", ca.vertcat(*used) - ca.DM(pi_file)),
-            ("beyond", ca.if_else(ca.logic_and(informed, excess > 0), 1, 0)),
+            ("beyond", excess),
         ],
         "Beyond the paper: one step of the online adaptation's estimator, unrolled: for the covariance P "
         "(9 x 9, symmetric, its upper triangle read; pi_b's units squared), the low-passed regressor Yf (2 x "
         "9, column-major) and torque yf (N m) of triad_adapt_regression, the raw estimate pi_raw and the "
         "estimate used pi (triad_regressor's order) and the bundle's tuning "
         f"({', '.join(TUNING)}): det S (N^2 m^2), the next covariance and raw estimate by recursive least "
-        "squares, the next estimate used, pi - pi_b of the file (C2's dpi), and 1 where the raw estimate "
-        "is beyond ADAPT_FAULT_RANGE sigma (the fault), else 0; where det S <= ADAPT_DET_MIN every state "
-        "stays as it is and beyond is 0. Each entry of P, pi_raw and pi is read once, before its "
-        "next value is written: the bundle updates them in place. derive/functions/adaptation.py.",
+        "squares, the next estimate used, pi - pi_b of the file (C2's dpi), and beyond, > 0 where the raw "
+        "estimate is beyond ADAPT_FAULT_RANGE sigma in some base parameter (the fault; the largest excess, "
+        "in that parameter's units); where det S <= ADAPT_DET_MIN every state stays as it is. Each entry "
+        "of P, pi_raw and pi is read once, before its next value is written: the bundle updates them in "
+        "place. derive/functions/adaptation.py.",
     )
-    assert in_place(spec.function, {0: 1, 3: 2, 4: 3}), "triad_adapt_rls cannot update in place"
+    assert in_place(spec.function, IN_PLACE), "triad_adapt_rls cannot update in place"
     return [spec]

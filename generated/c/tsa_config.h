@@ -139,7 +139,7 @@
 /* Static work memory of the model functions the controller calls, from CasADi's sizes:
  * triad_cascade (C2 + C3 + the fault checks' model tensions), with the feedforward
  * triad_feedforward_col1..3 (one column of F along the setpoint), with the adaptation
- * triad_adapt_regression (and triad_regressor along the setpoint with the feedforward). */
+ * triad_adapt_regression and triad_adapt_rls (and triad_regressor along the setpoint with the feedforward). */
 #define TSA_MAX_(a, b) (((a) > (b)) ? (a) : (b))
 #define TSA_SZ_ARG TSA_MAX_(triad_cascade_SZ_ARG, TSA_MAX_(triad_cascade_adapt_SZ_ARG, TSA_MAX_(triad_feedforward_col1_SZ_ARG, TSA_MAX_(triad_feedforward_col2_SZ_ARG, TSA_MAX_(triad_feedforward_col3_SZ_ARG, TSA_MAX_(triad_regressor_SZ_ARG, TSA_MAX_(triad_adapt_regression_SZ_ARG, TSA_MAX_(triad_adapt_rls_SZ_ARG, TSA_MAX_(triad_cascade_observer_SZ_ARG, triad_cascade_adapt_observer_SZ_ARG)))))))))
 #define TSA_SZ_RES TSA_MAX_(triad_cascade_SZ_RES, TSA_MAX_(triad_cascade_adapt_SZ_RES, TSA_MAX_(triad_feedforward_col1_SZ_RES, TSA_MAX_(triad_feedforward_col2_SZ_RES, TSA_MAX_(triad_feedforward_col3_SZ_RES, TSA_MAX_(triad_regressor_SZ_RES, TSA_MAX_(triad_adapt_regression_SZ_RES, TSA_MAX_(triad_adapt_rls_SZ_RES, TSA_MAX_(triad_cascade_observer_SZ_RES, triad_cascade_adapt_observer_SZ_RES)))))))))

@@ -413,8 +413,7 @@ static tsa_real tsa_deadband(tsa_real c) {
  * measured torque -J_Lambda(theta) f, theta_ddot the backward difference of theta_dot, Y_b and y low-passed
  * alike; then the used estimate moves towards the projection of the raw one (the [envelope]'s box or the file's
  * pi_b +- ADAPT_RANGE sigma, principal inertias >= ADAPT_J_MIN) by at most ADAPT_RATE sigma per second.
- * Returns the fault bit when the raw estimate is beyond ADAPT_FAULT_RANGE sigma (a NaN comes out of its clamp
- * at the far bound, beyond it). */
+ * Returns the fault bit when the raw estimate is beyond ADAPT_FAULT_RANGE sigma or the data are not finite. */
 static uint32_t tsa_adapt_rls(tsa_controller *c, const tsa_measurement *m) {
     /* The ADAPT_* macros the generated step takes (derive/functions/adaptation.py's TUNING order). */
     static const tsa_real tsa_adapt_tuning[17] = {
@@ -436,11 +435,10 @@ static uint32_t tsa_adapt_rls(tsa_controller *c, const tsa_measurement *m) {
     tsa_real beyond;
     const tsa_real a = TSA_ADAPT_FILTER;
     uint32_t faults = 0u;
-    int i;
-    for (i = 0; i < 2; ++i) {
-        accel[i] = (m->theta_dot[i] - c->adapt_prev_rate[i]) * (TSA_RATE / (tsa_real)TSA_ADAPT_EVERY);
-        c->adapt_prev_rate[i] = m->theta_dot[i];
-    }
+    accel[0] = (m->theta_dot[0] - c->adapt_prev_rate[0]) * (TSA_RATE / (tsa_real)TSA_ADAPT_EVERY);
+    accel[1] = (m->theta_dot[1] - c->adapt_prev_rate[1]) * (TSA_RATE / (tsa_real)TSA_ADAPT_EVERY);
+    c->adapt_prev_rate[0] = m->theta_dot[0];
+    c->adapt_prev_rate[1] = m->theta_dot[1];
     arg[0] = m->theta; arg[1] = m->theta_dot; arg[2] = accel; arg[3] = m->force;
     res[0] = Y; res[1] = y;                                   /* Y_b and y = -J_Lambda f, fused */
     (void)triad_adapt_regression(arg, res, c->iw, c->w, 0);
@@ -471,7 +469,10 @@ static uint32_t tsa_adapt_rls(tsa_controller *c, const tsa_measurement *m) {
      * once, before its next value is written (checked when it is generated); with det S <= ADAPT_DET_MIN
      * (no information this period, or a P gone astray) all stay as they are. */
     (void)triad_adapt_rls(arg, res, c->iw, c->w, 0);
-    if (beyond > TSA_C(0.5)) {                               /* a raw estimate beyond ADAPT_FAULT_RANGE sigma */
+    /* a raw estimate beyond ADAPT_FAULT_RANGE sigma, or data that are not finite: a NaN or an infinity in P or
+     * Yf makes det S one, in yf the sum (each term is bounded, so a finite sum cannot overflow) */
+    if (((det > TSA_ADAPT_DET_MIN) && (beyond > TSA_C(0.0)))
+        || !tsa_is_finite((det + c->adapt_yf[0]) + c->adapt_yf[1])) {
         faults = TSA_FAULT_ADAPT;
     }
     return faults;

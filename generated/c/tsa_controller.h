@@ -71,7 +71,7 @@ struct tsa_controller {
 #if TSA_ADAPT
     tsa_real adapt_pi[9];        /* the estimate C2 uses (projected, rate-limited): pi_b of triad_regressor */
     tsa_real adapt_pi_raw[9];    /* the recursive least squares' estimate */
-    tsa_real adapt_P[81];        /* its covariance, row-major */
+    tsa_real adapt_P[81];        /* its covariance, 9 x 9, symmetric (either order) */
     tsa_real adapt_Yf[18];       /* the low-passed regressor, column-major 2 x 9 */
     tsa_real adapt_yf[2];        /* the low-passed measured torque -J_Lambda f, N m */
     tsa_real adapt_prev_rate[2]; /* last period's theta_dot, rad/s */

@@ -18,7 +18,7 @@ from ...codegen.jinja_env import TemplateFile
 from ...codegen.naming import Naming
 from ...codegen.render import render
 from ...codegen.stamp import stamp
-from ...functions import FIRMWARE_KINDS, FunctionSpec
+from ...functions import FIRMWARE_KINDS, FunctionSpec, adaptation
 from ...params import Params
 from ..target import Target
 from . import footprint
@@ -63,6 +63,11 @@ def write_bundle(
     naming = Naming(p.control.prefix)
     out_c.mkdir(parents=True, exist_ok=True)
     specs = [renamed(s, naming) for s in specs]
+    for s in specs:  # the function the bundle's C updates its state with in place, as it is emitted
+        if s.name == naming.function(adaptation.NAME) and not adaptation.in_place(
+            s.function, adaptation.IN_PLACE
+        ):
+            raise RuntimeError(f"{s.name}: an entry of its state is read after it is written: not in place")
     base = naming.file(MODEL_BASENAME)
     types = naming.file("tsa_types.h")
     c_code, h_code = casadi_c(
