@@ -36,6 +36,10 @@ def prepare(p: Params, cfg: CodegenConfig = CodegenConfig()) -> tuple[Inputs, di
     functions = {s.name: s.function for kind in by_kind.values() for s in kind}
     p = resolve(p, functions)  # control.gains = "auto": synthesized here
     cert = certify(p, functions)
+    # The gains and the certificate from the double model whatever the precision; a float bundle's own
+    # functions take sin and cos to the float's rounding (trig.CASCADE_TOLERANCES).
+    if cfg.precision != "double":
+        by_kind = build_by_kind(p, precision=cfg.precision)
     return Inputs(p, cfg.precision, by_kind), cert
 
 

@@ -126,6 +126,7 @@ def test_cached_functions_generate_the_same_c_as_a_fresh_derivation(tmp_path):
         dict(p.raw, follower=dict(p.raw["follower"], mass=p.raw["follower"]["mass"] * 2)), "heavy.toml"
     )
     assert fs._key(heavier) != fs._key(p)
+    assert fs._key(p, "float") != fs._key(p)  # a float bundle's polynomials are its own
     assert fs._key(parse(p.raw, "elsewhere.toml")) == fs._key(
         p
     )  # where the file was read from is not part of it

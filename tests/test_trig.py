@@ -23,7 +23,7 @@ EPS = np.finfo(float).eps
 
 
 @pytest.mark.parametrize("reach", [1.05 * 0.7854, PN.TRIG_LIMIT])
-@pytest.mark.parametrize("tol", [trig.CASCADE_TOLERANCE, trig.FEEDFORWARD_TOLERANCE])
+@pytest.mark.parametrize("tol", [*trig.CASCADE_TOLERANCES.values(), trig.FEEDFORWARD_TOLERANCE])
 def test_the_polynomials_hold_to_their_tolerance(reach, tol):
     """The cascade's to rounding (a few units in the last place), the feedforward's to 1e-8; cos =
     sqrt(1 - s^2) errs by the sin's error times tan, and the rounding of 1 - s^2 grows as tan^2."""
@@ -118,3 +118,20 @@ def test_an_angle_past_the_reach_gives_the_model_at_the_reach():
         edge = f(np.array([sign * reach, 0.1]), np.array([0.3, -0.2]), np.array([1.0, 2.0]))
         for a, b in zip(past, edge, strict=True):
             assert np.array_equal(np.array(a), np.array(b))
+
+
+def test_a_float_bundles_polynomials_equal_sinf_to_the_floats_rounding():
+    """The float bundle's cascade (trig.CASCADE_TOLERANCES["float"], derive generate --precision float) on
+    the paper's reach: its sin, evaluated in float arithmetic by Horner as the C does, within 2 float units in
+    the last place of numpy's float32 sin (relative, near 0 too), with fewer terms than the double's."""
+    reach = PN.cascade_trig_reach(load(PARAMS / "paper_auto.toml"))
+    n_f = trig.taylor_degree(reach, trig.CASCADE_TOLERANCES["float"])
+    assert n_f < trig.taylor_degree(reach, trig.CASCADE_TOLERANCE)
+    x = np.linspace(-reach, reach, 20001, dtype=np.float32)
+    x2, acc = x * x, np.float32((-1) ** (n_f // 2) / math.factorial(n_f))
+    for k in range(n_f - 2, 0, -2):
+        acc = np.float32((-1) ** (k // 2) / math.factorial(k)) + x2 * acc
+    s = x * acc
+    want = np.sin(x.astype(np.float64))
+    ulp = np.spacing(np.abs(want).astype(np.float32)).astype(np.float64)
+    assert np.max(np.abs(s.astype(np.float64) - want) / ulp) <= 2.0

@@ -24,7 +24,7 @@ from pathlib import Path
 import casadi as ca
 
 from ..cache_key import cache_key
-from ..model import SymbolicModel, plant_numbers
+from ..model import SymbolicModel, plant_numbers, trig
 from ..params import Params
 from ..resources import BUILD
 from ..staging import write_text_atomic
@@ -54,21 +54,21 @@ _BUILDERS = {
 CACHE = BUILD / "functions"
 
 
-def _key(p: Params) -> str:
-    """Every field of p (each number exactly, as repr writes it) but where it was read from, and the
-    generator."""
-    return cache_key("functions", repr(dataclasses.replace(p, source="", sha256="")))
+def _key(p: Params, precision: str = "double") -> str:
+    """Every field of p (each number exactly, as repr writes it) but where it was read from, the precision
+    and the generator."""
+    return cache_key("functions", repr(dataclasses.replace(p, source="", sha256="")), precision)
 
 
 def build_by_kind(
-    p: Params, model: SymbolicModel | None = None, cache: Path | None = CACHE
+    p: Params, model: SymbolicModel | None = None, cache: Path | None = CACHE, precision: str = "double"
 ) -> dict[str, list[FunctionSpec]]:
     """Every generated function of one parameter file, grouped by kind, each group in a fixed order.
 
     The derivation (SymPy, about 5 s) is a pure function of p and the generator, so its CasADi functions
     are cached under ``build/functions/`` serialized (CasADi's own format: a deserialized function
     generates the same C and evaluates the same, tested); a given ``model`` is built, not cached."""
-    path = cache / f"{_key(p)}.json" if cache is not None and model is None else None
+    path = cache / f"{_key(p, precision)}.json" if cache is not None and model is None else None
     if path is not None and path.exists():
         doc = json.loads(path.read_text())
         return {
@@ -80,7 +80,10 @@ def build_by_kind(
     # an [envelope]'s design point); the joint's model, the plant and the regressor stay the file's.
     view = p.controller_view()
     # Its sin and cos of the measured angles are polynomials on the joint's range (no libm trigonometry).
-    mc = ModelSX.build(view, m.model, plant_numbers.cascade_trig_reach(view))
+    # precision: the bundle's; its polynomials stop at its rounding (trig.CASCADE_TOLERANCES).
+    mc = ModelSX.build(
+        view, m.model, plant_numbers.cascade_trig_reach(view), trig.CASCADE_TOLERANCES[precision]
+    )
     built = {kind: _BUILDERS[kind](mc if kind == "controller" else m) for kind in KINDS}
     if path is not None:  # several processes may build at once
         write_text_atomic(

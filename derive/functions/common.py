@@ -43,9 +43,16 @@ class ModelSX:
         return SympyToCasadi(self.bind, sqrt_floor=sqrt_floor, replace=self.replace)
 
     @classmethod
-    def build(cls, p: Params, model: SymbolicModel | None = None, trig_reach: float | None = None) -> ModelSX:
+    def build(
+        cls,
+        p: Params,
+        model: SymbolicModel | None = None,
+        trig_reach: float | None = None,
+        trig_tolerance: float = trig.CASCADE_TOLERANCE,
+    ) -> ModelSX:
         """``trig_reach`` (rad): the joint angles' sin and cos as polynomials that equal libm's to rounding
-        on |theta_i| <= trig_reach (derive/model/trig.py); None: libm's sin and cos."""
+        (``trig_tolerance``: the double's, or trig.CASCADE_TOLERANCES of another precision) on |theta_i| <=
+        trig_reach (derive/model/trig.py); None: libm's sin and cos."""
         model = model or build()
         theta, theta_dot, u = ca.SX.sym("theta", 2), ca.SX.sym("theta_dot", 2), ca.SX.sym("u", 2)
         tau, force, theta_s = ca.SX.sym("tau", 2), ca.SX.sym("force", 3), ca.SX.sym("theta_s")
@@ -54,7 +61,7 @@ class ModelSX:
         bind.update({S.theta_dot[i]: theta_dot[i] for i in range(2)})
         bind.update({S.u[i]: u[i] for i in range(2)})
         bind.update({S.theta_s: theta_s})
-        replace = {} if trig_reach is None else trig.joint_trig(theta, trig_reach, trig.CASCADE_TOLERANCE)
+        replace = {} if trig_reach is None else trig.joint_trig(theta, trig_reach, trig_tolerance)
         conv = SympyToCasadi(bind, replace=replace)
         # Substitute the numbers in SymPy first: its Add merges the numeric coefficients of
         # equal monomials (I_33 c s - I_22 c s -> (I_33 - I_22) c s), which CasADi would not.

@@ -9,11 +9,12 @@ setpoint, plant_numbers.trig_range). On that range
     cos x = sqrt(1 - sin^2 x)                  (|x| < pi/2)
 
 with the remainder of an alternating series, |x|^(n+2) / (n+2)!, below a chosen tolerance: 1e-8 for
-the feedforward (a rate command resolves far less), the double's rounding (2^-56) for the cascade,
-where the polynomial then equals libm's sin to rounding. cos from sin errs by the sin's error times
-tan x: for the cascade's ranges (at most TRIG_LIMIT = 1.4 rad, tan 1.4 = 5.8) a few units in the last
-place. A libm sincos costs about 97 instructions per angle (x86-64 glibc); with the polynomials,
-clamp included, triad_cascade and its two sincos calls (404 + 194 instructions) became 436.
+the feedforward (a rate command resolves far less), the bundle's rounding (2^-56 in double, 2^-26 in
+float) for the cascade, where the polynomial then equals libm's sin to rounding. cos from sin errs by
+the sin's error times tan x: for the cascade's ranges (at most TRIG_LIMIT = 1.4 rad, tan 1.4 = 5.8) a
+few units in the last place. A libm sincos costs about 97 instructions per angle (x86-64 glibc); with
+the polynomials, clamp included, triad_cascade and its two sincos calls (404 + 194 instructions) became
+436.
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ from . import symbols as S
 
 FEEDFORWARD_TOLERANCE = 1e-8
 CASCADE_TOLERANCE = 2.0**-56  # a quarter of the double's unit roundoff: the remainder below rounding
+# The same for each precision the bundle is generated in: a float bundle's polynomials stop at the float's
+# rounding (2^-26, a quarter of its unit roundoff), four Horner steps fewer per angle on the paper's range.
+CASCADE_TOLERANCES = {"double": CASCADE_TOLERANCE, "float": 2.0**-26}
 
 
 def taylor_degree(angle_range: float, tol: float) -> int:
