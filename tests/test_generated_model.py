@@ -77,8 +77,16 @@ def test_c_and_python_match_sympy(case, model_cases, rng):
                 py.load(name)(*inputs)[0] if py.load(name).n_out() > 1 else py.load(name)(*inputs)
             )
             assert got_c.shape == expected.shape, name
-            assert _close(got_c, expected), (case, name, got_c, expected)
-            assert _close(got_py.reshape(expected.shape, order="F"), expected), (case, name)
+            # F near a singular column: its entries are numerator / det, and two algebraically equal forms
+            # (SymPy's expression order follows the hash seed) round apart by about their size over f_min
+            # times the unit roundoff; the tolerance follows that conditioning
+            rtol = (
+                RTOL * max(1.0, np.max(np.abs(expected)) / p.string.f_min)
+                if name == "triad_force_matrix"
+                else RTOL
+            )
+            assert _close(got_c, expected, rtol), (case, name, got_c, expected)
+            assert _close(got_py.reshape(expected.shape, order="F"), expected, rtol), (case, name)
 
 
 @pytest.mark.parametrize("case", ["paper", "offset", "general"])
