@@ -199,6 +199,38 @@ def test_in_place_holds_where_each_entry_is_read_before_it_is_written():
     assert adaptation.in_place(fns[adaptation.NAME], {0: 1, 3: 2, 4: 3})
 
 
+def _tuning(**macros: float) -> list[float]:
+    """adaptation.TUNING's values computed here from the ADAPT_* constants, any of them given as its bundle
+    macro's value (e.g. TSA_ADAPT_RANGE=3.0): what the bundle's C table must hold for those macros."""
+    from derive import constants as K
+    from derive.functions import adaptation
+
+    v = {n: getattr(K, n) for n in ("ADAPT_RANGE", "ADAPT_FAULT_RANGE", "ADAPT_RATE", "ADAPT_P_LIMIT")}
+    v |= {k.removeprefix("TSA_"): val for k, val in macros.items()}
+    lam, st, sh, sj = K.ADAPT_FORGETTING, K.ADAPT_SIGMA_TAU, K.ADAPT_SIGMA_H, K.ADAPT_SIGMA_J
+    pl, step_time = v["ADAPT_P_LIMIT"], P.control.dt * K.ADAPT_EVERY
+    t = {
+        "noise": lam * st * st,
+        "inv_forgetting": 1 / lam,
+        "inv_var_h": 1 / sh**2,
+        "inv_var_j": 1 / sj**2,
+        "p_bound_hh": pl * sh * sh,
+        "p_bound_hj": pl * sh * sj,
+        "p_bound_jj": pl * sj * sj,
+        "raw_h": K.ADAPT_RAW_LIMIT * sh,
+        "raw_j": K.ADAPT_RAW_LIMIT * sj,
+        "det_min": K.adapt_det_min(),
+        "range_h": v["ADAPT_RANGE"] * sh,
+        "range_j": v["ADAPT_RANGE"] * sj,
+        "fault_h": v["ADAPT_FAULT_RANGE"] * sh,
+        "fault_j": v["ADAPT_FAULT_RANGE"] * sj,
+        "rate_h": v["ADAPT_RATE"] * sh * step_time,
+        "rate_j": v["ADAPT_RATE"] * sj * step_time,
+        "j_min": K.ADAPT_J_MIN,
+    }
+    return [t[n] for n in adaptation.TUNING]
+
+
 def test_a_period_without_information_leaves_the_estimator_state_bit_for_bit(rng):
     """triad_adapt_rls where det S <= ADAPT_DET_MIN (the bundle's gate): the next covariance, raw estimate and
     estimate used are its inputs exactly and no fault, so the step in place needs no copy; above the gate they
@@ -215,33 +247,16 @@ def test_a_period_without_information_leaves_the_estimator_state_bit_for_bit(rng
     Yf[0, 3] = Yf[1, 0] = 0.0  # Y_b's structural zeros (the low-pass keeps them)
     pi_raw = base_parameters_of(P) + 0.1 * sigma * rng.normal(size=9)
     lam, st = K.ADAPT_FORGETTING, K.ADAPT_SIGMA_TAU
-    tuning = {
-        "noise": lam * st * st,
-        "inv_forgetting": 1 / lam,
-        "inv_var_h": 1 / K.ADAPT_SIGMA_H**2,
-        "inv_var_j": 1 / K.ADAPT_SIGMA_J**2,
-        "p_bound_hh": K.ADAPT_P_LIMIT * K.ADAPT_SIGMA_H**2,
-        "p_bound_hj": K.ADAPT_P_LIMIT * K.ADAPT_SIGMA_H * K.ADAPT_SIGMA_J,
-        "p_bound_jj": K.ADAPT_P_LIMIT * K.ADAPT_SIGMA_J**2,
-        "raw_h": K.ADAPT_RAW_LIMIT * K.ADAPT_SIGMA_H,
-        "raw_j": K.ADAPT_RAW_LIMIT * K.ADAPT_SIGMA_J,
-        "det_min": K.adapt_det_min(),
-        "range_h": K.ADAPT_RANGE * K.ADAPT_SIGMA_H,
-        "range_j": K.ADAPT_RANGE * K.ADAPT_SIGMA_J,
-        "fault_h": K.ADAPT_FAULT_RANGE * K.ADAPT_SIGMA_H,
-        "fault_j": K.ADAPT_FAULT_RANGE * K.ADAPT_SIGMA_J,
-        "rate_h": K.ADAPT_RATE * K.ADAPT_SIGMA_H * (P.control.dt * K.ADAPT_EVERY),
-        "rate_j": K.ADAPT_RATE * K.ADAPT_SIGMA_J * (P.control.dt * K.ADAPT_EVERY),
-        "j_min": K.ADAPT_J_MIN,
-    }
+    tuning = _tuning()
     pi_used = base_parameters_of(P) + 0.05 * sigma * rng.normal(size=9)
 
     def run(values):
         out = [np.array(v) for v in fn(cov, Yf, yf, pi_raw, pi_used, values)]
         return [v.ravel() if i != 1 else v for i, v in enumerate(out)]
 
-    det, cov_next, raw_next, used_next, dpi, beyond = run([tuning[n] for n in adaptation.TUNING])
-    assert det.item() > tuning["det_min"] and beyond.item() <= 0
+    det, cov_next, raw_next, used_next, dpi, beyond = run(tuning)
+    det_min = tuning[adaptation.TUNING.index("det_min")]
+    assert det.item() > det_min and beyond.item() <= 0
     assert np.max(np.abs(cov_next - cov)) > 0 and np.max(np.abs(raw_next - pi_raw)) > 0
     # the reference's update (validate/loop/reference.py): K = P Yf^T S^-1, P - K Yf P, forgetting
     S = lam * st * st * np.eye(2) + Yf @ cov @ Yf.T
@@ -260,8 +275,8 @@ def test_a_period_without_information_leaves_the_estimator_state_bit_for_bit(rng
     step = np.clip(target - pi_used, -limit, limit)
     assert np.allclose(used_next, pi_used + step, rtol=1e-12, atol=1e-15) and np.max(np.abs(step)) > 0
     assert np.array_equal(dpi, used_next - base_parameters_of(P))
-    tuning["det_min"] = 2 * det.item()  # the same data, below the gate
-    det2, cov2, raw2, used2, _, beyond2 = run([tuning[n] for n in adaptation.TUNING])
+    tuning[adaptation.TUNING.index("det_min")] = 2 * det.item()  # the same data, below the gate
+    det2, cov2, raw2, used2, _, beyond2 = run(tuning)
     assert det2.item() == det.item() and beyond2.item() <= 0
     assert np.array_equal(cov2, np.triu(cov) + np.triu(cov, 1).T) and np.array_equal(raw2, pi_raw)
     assert np.array_equal(used2, pi_used)
@@ -333,8 +348,9 @@ int main(void) {
     c.adapt_yf[0] = 2e-3; c.adapt_yf[1] = -1e-3;
     for (j = 0; j < 9; ++j) {  /* raw estimates between the projection and the fault range, the estimate */
         const double side = (j % 2) ? 1.0 : -1.0;    /* used just inside the projection range */
-        c.adapt_pi_raw[j] = c.adapt_pi[j] + side * PROBE_RAW * tsa_pi_sigma_probe(j);
-        c.adapt_pi[j] += side * PROBE_USED * tsa_pi_sigma_probe(j);
+        const double sigma = (j < 3) ? TSA_ADAPT_SIGMA_H : TSA_ADAPT_SIGMA_J;
+        c.adapt_pi_raw[j] = c.adapt_pi[j] + side * PROBE_RAW * sigma;
+        c.adapt_pi[j] += side * PROBE_USED * sigma;
     }
     faults = tsa_adapt_rls(&c, &m);
     printf("%u\n", faults);
@@ -346,6 +362,39 @@ int main(void) {
     return 0;
 }
 """
+
+
+def _probe(
+    tmp_path, raw: float, used: float, *defines: str
+) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """PROBE built against the generated bundle with -DTSA_ADAPT=1 and ``defines``, its raw estimate ``raw``
+    and its estimate used ``used`` sigma off the file's pi_b: (faults, P 9 x 9, [pi_raw, pi, dpi] 9 x 3, Yf)
+    after one tsa_adapt_rls."""
+    import subprocess
+
+    (tmp_path / "probe.c").write_text(f"#define PROBE_RAW {raw!r}\n#define PROBE_USED {used!r}\n" + PROBE)
+    exe = tmp_path / "probe"
+    sources = [str(tmp_path / "probe.c"), str(GEN / "c" / "triad_model.c")]
+    subprocess.run(
+        [
+            "gcc",
+            "-std=c99",
+            "-O2",
+            "-DTSA_ADAPT=1",
+            *defines,
+            "-I",
+            str(GEN / "c"),
+            *sources,
+            "-lm",
+            "-o",
+            str(exe),
+        ],
+        check=True,
+    )
+    lines = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")
+    estimates = np.array([[float(x) for x in line.split()] for line in lines[82:91]])
+    P_c = np.array([float(x) for x in lines[1:82]]).reshape(9, 9)
+    return int(lines[0]), P_c, estimates, np.array([float(x) for x in lines[91:109]])
 
 
 @pytest.mark.parametrize(
@@ -366,43 +415,17 @@ def test_the_c_estimator_step_equals_the_generated_function_with_the_tuning_its_
     CasADi with the tuning computed here from the same macros' values: the covariance, both estimates, dpi and
     the fault agree, with the defaults and with four macros overridden at compile time. A tuning entry the C
     table misplaces (RANGE for FAULT_RANGE, say) fails it."""
-    import subprocess
-
     from derive import constants as K
     from derive.functions import adaptation, build_by_kind
     from derive.model.regressor import prior_sigma
 
-    v = {"TSA_ADAPT_RANGE": K.ADAPT_RANGE, "TSA_ADAPT_FAULT_RANGE": K.ADAPT_FAULT_RANGE}
-    v |= {"TSA_ADAPT_RATE": K.ADAPT_RATE, "TSA_ADAPT_P_LIMIT": K.ADAPT_P_LIMIT} | macros
-    raw = 0.5 * (v["TSA_ADAPT_RANGE"] + v["TSA_ADAPT_FAULT_RANGE"])  # sigma: projected, no fault
-    used0 = v["TSA_ADAPT_RANGE"] - 1e-3  # sigma: one rate step from the projection's edge
-    (tmp_path / "probe.c").write_text(
-        "static double tsa_pi_sigma_probe(int j) { return (j < 3) ? 0.05 : 0.005; }\n"
-        f"#define PROBE_RAW {raw!r}\n#define PROBE_USED {used0!r}\n" + PROBE
+    rng_ = macros.get("TSA_ADAPT_RANGE", K.ADAPT_RANGE)
+    # sigma: the raw estimate projected, not faulted
+    raw = 0.5 * (rng_ + macros.get("TSA_ADAPT_FAULT_RANGE", K.ADAPT_FAULT_RANGE))
+    used0 = rng_ - 1e-3  # sigma: one rate step from the projection's edge
+    c_faults, c_P, c_est, c_Yf = _probe(
+        tmp_path, raw, used0, *(f"-D{k}={val!r}" for k, val in macros.items())
     )
-    defines = [f"-D{k}={val!r}" for k, val in macros.items()]
-    exe = tmp_path / "probe"
-    subprocess.run(
-        [
-            "gcc",
-            "-std=c99",
-            "-O2",
-            "-DTSA_ADAPT=1",
-            *defines,
-            "-I",
-            str(GEN / "c"),
-            str(tmp_path / "probe.c"),
-            str(GEN / "c" / "triad_model.c"),
-            "-lm",
-            "-o",
-            str(exe),
-        ],
-        check=True,
-    )
-    lines = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")
-    c_faults, c_P = int(lines[0]), np.array([float(x) for x in lines[1:82]]).reshape(9, 9)
-    c_est = np.array([[float(x) for x in line.split()] for line in lines[82:91]])
-    c_Yf = np.array([float(x) for x in lines[91:109]])
     # the same step here: the regression and the low-pass, then the generated step with the tuning
     fns = {s.name: s.function for specs in build_by_kind(P).values() for s in specs}
     sigma, pi_file = prior_sigma(), base_parameters_of(P)
@@ -416,36 +439,7 @@ def test_the_c_estimator_step_equals_the_generated_function_with_the_tuning_its_
     yf = np.array([2e-3, -1e-3]) + a * (y.ravel() - np.array([2e-3, -1e-3]))
     side = np.array([1.0 if j % 2 else -1.0 for j in range(9)])
     pi_raw, pi_used = pi_file + side * raw * sigma, pi_file + side * used0 * sigma
-    lam, st, rng_, fault, rate = (
-        K.ADAPT_FORGETTING,
-        K.ADAPT_SIGMA_TAU,
-        v["TSA_ADAPT_RANGE"],
-        v["TSA_ADAPT_FAULT_RANGE"],
-        v["TSA_ADAPT_RATE"],
-    )
-    sh, sj, pl, steps = K.ADAPT_SIGMA_H, K.ADAPT_SIGMA_J, v["TSA_ADAPT_P_LIMIT"], P.control.dt * K.ADAPT_EVERY
-    tuning = {
-        "noise": lam * st * st,
-        "inv_forgetting": 1 / lam,
-        "inv_var_h": 1 / sh**2,
-        "inv_var_j": 1 / sj**2,
-        "p_bound_hh": pl * sh * sh,
-        "p_bound_hj": pl * sh * sj,
-        "p_bound_jj": pl * sj * sj,
-        "raw_h": K.ADAPT_RAW_LIMIT * sh,
-        "raw_j": K.ADAPT_RAW_LIMIT * sj,
-        "det_min": K.adapt_det_min(),
-        "range_h": rng_ * sh,
-        "range_j": rng_ * sj,
-        "fault_h": fault * sh,
-        "fault_j": fault * sj,
-        "rate_h": rate * sh * steps,
-        "rate_j": rate * sj * steps,
-        "j_min": K.ADAPT_J_MIN,
-    }
-    out = fns[adaptation.NAME](
-        np.diag(sigma**2), Yf, yf, pi_raw, pi_used, [tuning[n] for n in adaptation.TUNING]
-    )
+    out = fns[adaptation.NAME](np.diag(sigma**2), Yf, yf, pi_raw, pi_used, _tuning(**macros))
     det, P_next, raw_next, used, dpi, beyond = (np.array(o) for o in out)
     assert det.item() > K.adapt_det_min()
     assert np.allclose(c_Yf, Yf.T.ravel(), rtol=1e-13, atol=1e-16)
@@ -465,40 +459,14 @@ def test_the_c_estimator_step_without_information_leaves_its_state_bit_for_bit(t
     """The gate in the C itself (the probe above, compiled with ADAPT_DET_MIN above any det S): the low-pass
     runs, and the covariance and both estimates stay exactly as they were, no fault; C's fmin and fmax,
     not CasADi's evaluator, are what carry it."""
-    import subprocess
-
     from derive import constants as K
     from derive.model.regressor import prior_sigma
 
-    (tmp_path / "probe.c").write_text(
-        "static double tsa_pi_sigma_probe(int j) { return (j < 3) ? 0.05 : 0.005; }\n"
-        f"#define PROBE_RAW 7.0\n#define PROBE_USED {K.ADAPT_RANGE - 1e-3!r}\n" + PROBE
-    )
-    exe = tmp_path / "probe"
-    subprocess.run(
-        [
-            "gcc",
-            "-std=c99",
-            "-O2",
-            "-DTSA_ADAPT=1",
-            "-DTSA_ADAPT_DET_MIN=1e30",
-            "-I",
-            str(GEN / "c"),
-            str(tmp_path / "probe.c"),
-            str(GEN / "c" / "triad_model.c"),
-            "-lm",
-            "-o",
-            str(exe),
-        ],
-        check=True,
-    )
-    lines = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")
+    faults, c_P, c_est, c_Yf = _probe(tmp_path, 7.0, K.ADAPT_RANGE - 1e-3, "-DTSA_ADAPT_DET_MIN=1e30")
     sigma, pi_file = prior_sigma(), base_parameters_of(P)
     side = np.array([1.0 if j % 2 else -1.0 for j in range(9)])
-    c_P = np.array([float(x) for x in lines[1:82]]).reshape(9, 9)
-    c_est = np.array([[float(x) for x in line.split()] for line in lines[82:91]])
-    assert int(lines[0]) == 0
+    assert faults == 0
     assert np.array_equal(c_P, np.diag(sigma**2))
     used = pi_file + side * (K.ADAPT_RANGE - 1e-3) * sigma
     assert np.array_equal(c_est[:, 0], pi_file + side * 7.0 * sigma) and np.array_equal(c_est[:, 1], used)
-    assert np.any(np.array([float(x) for x in lines[91:109]]) != 0)  # the low-pass ran
+    assert np.any(c_Yf != 0)  # the low-pass ran

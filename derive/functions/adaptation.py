@@ -107,14 +107,16 @@ def build(m: ModelSX) -> list[FunctionSpec]:
         return P[min(j, k), max(j, k)]
 
     PYt = [[_sum([upper(j, k) * Yf[i, k] for k in range(9)]) for i in range(2)] for j in range(9)]
-    S = [
-        [_sum([Yf[i, j] * PYt[j][k] for j in range(9)], t["noise"] if i == k else 0.0) for k in range(2)]
-        for i in range(2)
-    ]
-    S[1][0] = S[0][1]  # S is symmetric: Yf P Yf^T with P symmetric
+    # S = lambda sigma_tau^2 I + Yf P Yf^T is symmetric: its off-diagonal once
+    S00, S01, S11 = (
+        _sum([Yf[i, j] * PYt[j][k] for j in range(9)], t["noise"] if i == k else 0.0)
+        for i, k in ((0, 0), (0, 1), (1, 1))
+    )
+    S = [[S00, S01], [S01, S11]]
     det = S[0][0] * S[1][1] - S[0][1] * S[1][0]
-    # No information (det S <= ADAPT_DET_MIN): a zero gain and no forgetting leave P and pi_raw as they are,
-    # exactly. The division's floor never divides by det <= 0 in the branch not taken.
+    # No information (det S <= ADAPT_DET_MIN): a zero gain, no forgetting and a zero rate bound leave P,
+    # pi_raw and pi as they are, exactly. The division's floor never divides by det <= 0 in the branch not
+    # taken.
     informed = det > t["det_min"]
     safe_det = ca.fmax(det, t["det_min"])
     gain = [
@@ -152,21 +154,20 @@ def build(m: ModelSX) -> list[FunctionSpec]:
         kind = "h" if moment[j] else "j"
         dev = raw[j] - pi_file[j]
         if box is None:
-            target = pi_file[j] + ca.fmin(ca.fmax(dev, -t["range_" + kind]), t["range_" + kind])
+            target = pi_file[j] + _between(dev, -t["range_" + kind], t["range_" + kind])
         else:
-            target = ca.fmin(ca.fmax(raw[j], float(box[0][j])), float(box[1][j]))
+            target = _between(raw[j], float(box[0][j]), float(box[1][j]))
         if 3 <= j < 6:
             target = ca.fmax(target, t["j_min"])
-        step = ca.fmin(ca.fmax(target - pi_used[j], -rate[kind]), rate[kind])  # +-0 without information
-        moved = pi_used[j] + step
-        used.append(ca.fmin(ca.fmax(moved, float(used_lo[j])), float(used_hi[j])))
+        step = _between(target - pi_used[j], -rate[kind], rate[kind])  # +-0 without information
+        used.append(_between(pi_used[j] + step, float(used_lo[j]), float(used_hi[j])))
         excess = ca.fmax(excess, ca.fabs(dev) - t["fault_" + kind])
     cov = ca.SX(9, 9)
     for j in range(9):
         for k in range(j, 9):
             v = (P[j, k] - (gain[j][0] * PYt[k][0] + gain[j][1] * PYt[k][1])) * g
             bound = t["p_bound_" + ("h" if moment[j] else "j") + ("h" if moment[k] else "j")]
-            cov[j, k] = cov[k, j] = ca.fmin(ca.fmax(v, -bound), bound)
+            cov[j, k] = cov[k, j] = _between(v, -bound, bound)
     spec = make_function(
         NAME,
         [("P", P), ("Yf", Yf_in), ("yf", yf), ("pi_raw", pi_raw), ("pi", pi_used), ("tuning", tuning)],

@@ -396,7 +396,7 @@ MUTANTS: tuple[Mutant, ...] = (
         "c-adapt-rate-limit",
         "controller: adaptation",
         "derive/functions/adaptation.py",
-        "step = ca.fmin(ca.fmax(target - pi_used[j], -rate[kind]), rate[kind])",
+        "step = _between(target - pi_used[j], -rate[kind], rate[kind])",
         "step = ca.if_else(informed, target - pi_used[j], 0)",
         "the used estimate jumps to the raw one: no rate limit",
         "tests/test_adapt.py::test_c_matches_reference_with_adaptation_in_closed_loop",
