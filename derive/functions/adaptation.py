@@ -52,7 +52,7 @@ TUNING = (
 )  # the bundle's overridable ADAPT_* macros as a run-time input (tsa_config.h), in this order
 
 
-def _between(v: ca.SX, lo: ca.SX, hi: ca.SX) -> ca.SX:
+def _between(v: ca.SX, lo: ca.SX | float, hi: ca.SX | float) -> ca.SX:
     """v clamped to [lo, hi] by fmax and fmin (C ternaries in the generated code, which an interval analysis
     bounds; CasADi's if_else is a sum of products, which it does not). A NaN comes out as lo: the state stays
     bounded and finite."""
