@@ -83,14 +83,13 @@ FAULTS: tuple[tuple[str, str], ...] = (
 ADAPT_FORGETTING = 0.9995  # per period: a memory of about 2 s at 1 kHz
 ADAPT_FILTER_HZ = 20.0  # the first-order low-pass on the regressor and the measured torque
 ADAPT_EVERY = 5  # periods per estimator step (at 1 kHz: 200 Hz, ten times the filter's corner)
-ADAPT_SIGMA_H = 0.05  # kg m: prior standard deviation of a first moment (0.5 kg at 10 cm)
-ADAPT_SIGMA_J = 0.005  # kg m^2: of an inertia about the pivot (0.5 kg at 10 cm)
+# The prior standard deviations of pi_b come from the joint (derive/model/regressor.py, prior_scale).
 ADAPT_SIGMA_TAU = (
     3e-4  # N m: the low-passed measured torque's noise per estimator step (load cells through J_Lambda)
 )
 ADAPT_RANGE = 4.0  # sigma: the estimate is projected into the file's pi_b +- this
 ADAPT_FAULT_RANGE = 10.0  # sigma: beyond this (before the projection) the fault bit
-ADAPT_RATE = 1.0  # sigma per second: the largest change of the estimate used
+ADAPT_RATE = 10.0  # sigma per second: the largest change of the estimate used
 ADAPT_J_MIN = 1e-7  # kg m^2: the projection keeps each principal inertia about the pivot above it
 ADAPT_ENVELOPE_MARGIN = (
     0.1  # sigma: with [envelope], the projection box is the payloads' pi_b hull widened by this

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from derive.constants import FAULT_BIT
-from derive.model.regressor import base_parameters_of
+from derive.model.regressor import base_parameters_of, prior_scale, prior_sigma
 from derive.params import load
 from derive.synthesis.resolve import resolve
 from validate.experiments import runner
@@ -207,7 +207,8 @@ def _tuning(**macros: float) -> list[float]:
 
     v = {n: getattr(K, n) for n in ("ADAPT_RANGE", "ADAPT_FAULT_RANGE", "ADAPT_RATE", "ADAPT_P_LIMIT")}
     v |= {k.removeprefix("TSA_"): val for k, val in macros.items()}
-    lam, st, sh, sj = K.ADAPT_FORGETTING, K.ADAPT_SIGMA_TAU, K.ADAPT_SIGMA_H, K.ADAPT_SIGMA_J
+    lam, st = K.ADAPT_FORGETTING, K.ADAPT_SIGMA_TAU
+    sh, sj = (macros.get(f"TSA_ADAPT_SIGMA_{k}", d) for k, d in zip("HJ", prior_scale(P), strict=True))
     pl, step_time = v["ADAPT_P_LIMIT"], P.control.dt * K.ADAPT_EVERY
     t = {
         "noise": lam * st * st,
@@ -237,10 +238,9 @@ def test_a_period_without_information_leaves_the_estimator_state_bit_for_bit(rng
     move as the least-squares update (written here with NumPy) and the rate limit say."""
     from derive import constants as K
     from derive.functions import adaptation, build_by_kind
-    from derive.model.regressor import prior_sigma
 
     fn = {s.name: s.function for specs in build_by_kind(P).values() for s in specs}[adaptation.NAME]
-    sigma = prior_sigma()
+    sigma = prior_sigma(P)
     A = rng.normal(size=(9, 9))
     cov = np.diag(sigma) @ (A @ A.T / 9 + np.eye(9)) @ np.diag(sigma) * 0.5
     Yf, yf = rng.normal(size=(2, 9)) * 0.01, rng.normal(size=2) * 1e-3
@@ -318,20 +318,59 @@ def test_c_matches_reference_with_adaptation_on_another_joint():
     assert c.metrics["faults"] == r.metrics["faults"] == 0
     diff = np.max(np.abs(c.log.stack("theta", 2) - r.log.stack("theta", 2)))
     assert diff < 1e-9, diff
-    pi_file = base_parameters_of(load(ZOO / "encoder_angle.toml"))
-    assert np.max(np.abs(np.array(c.metrics["adapt_estimate"]) - pi_file)) > 1e-6
+    p = load(ZOO / "encoder_angle.toml")
+    moved = np.abs(np.array(c.metrics["adapt_estimate"]) - base_parameters_of(p)) / prior_sigma(p)
+    assert np.max(moved) > 1e-4, moved  # in prior standard deviations: far above rounding
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known (docs/identification.md): with the priors sized for the paper's payloads "
-    "(ADAPT_SIGMA_H = 0.05 kg m) the estimate runs off and the motors leave their stroke at 1.36 s "
-    "(fault bit 2), C and reference alike; with -DTSA_ADAPT_SIGMA_H and _J at 0.1x it holds to 0.012 deg",
-)
 def test_adaptation_holds_the_lateral_com_joint():
-    """The lateral_com fixture (l2 = 2.3 mm, its centre of mass 5 mm off the axis, 572 Hz) with
-    control.adapt = true, plant = model, noise-free: both for 3 s, fault-free."""
-    assert _adapt_run(ZOO / "lateral_com.toml", 3.0).metrics["faults"] == 0
+    """The lateral_com fixture (73 g, l2 = 2.3 mm, its centre of mass 5 mm off the axis, 572 Hz) with
+    control.adapt = true, plant = model, noise-free: both for 3 s, fault-free, within 0.05 deg, and the
+    estimate stays near the file's pi_b. With priors sized for the paper's payloads (0.05 kg m, "0.5 kg at
+    10 cm", a hundred times this follower's) its first moment ran off to four times the file's and the motors
+    left their stroke at 1.36 s."""
+    fixture = ZOO / "lateral_com.toml"
+    m = _adapt_run(fixture, 3.0).metrics
+    assert m["faults"] == 0
+    assert runner.worst_error(m) < 0.05
+    sigma_h = prior_scale(load(fixture))[0]
+    drift = np.abs(np.array(m["adapt_estimate"][:3]) - base_parameters_of(load(fixture))[:3])
+    assert np.max(drift) < 0.5 * sigma_h, drift
+
+
+@pytest.mark.parametrize(
+    "path",
+    [PARAMS / "paper_auto.toml", PARAMS / "mass_envelope.toml", PARAMS / "mass_plus300.toml"]
+    + sorted(ZOO.glob("*.toml")),
+    ids=lambda p: p.stem,
+)
+def test_the_adaptation_priors_come_from_the_joint(path):
+    """prior_scale: linear in the payload's mass (the follower's mass and inertia doubled double both sigmas);
+    each sigma covers the file's own follower (its first moment within one sigma_h, its largest principal
+    inertia about the pivot within sigma_J), and every payload an [envelope] declares sits inside the
+    projection box and well inside the fault range."""
+    from derive import constants as K
+    from derive.model.regressor import envelope_bounds
+
+    p = load(path)
+    sigma_h, sigma_j = prior_scale(p)
+    pi = base_parameters_of(p)
+    assert np.linalg.norm(pi[:3]) <= sigma_h * (1 + 1e-12)
+    J = np.array([[pi[3], pi[6], pi[7]], [pi[6], pi[4], pi[8]], [pi[7], pi[8], pi[5]]])
+    assert np.max(np.linalg.eigvalsh(J)) < sigma_j
+    if p.envelope is None:
+        f = p.follower
+        heavy = replace(
+            p, follower=replace(f, mass=2 * f.mass, inertia=tuple(tuple(2 * v for v in r) for r in f.inertia))
+        )
+        assert np.allclose(prior_scale(heavy), (2 * sigma_h, 2 * sigma_j), rtol=1e-12)
+    else:
+        sigma = prior_sigma(p)
+        lo, hi = envelope_bounds(p, sigma, K.ADAPT_ENVELOPE_MARGIN)
+        design = base_parameters_of(p.controller_view())
+        reach = np.maximum(np.abs(lo - design), np.abs(hi - design)) / sigma
+        assert np.all(reach <= K.ADAPT_RANGE), reach
+        assert np.all(reach < K.ADAPT_FAULT_RANGE / 2), reach
 
 
 PROBE = r"""
@@ -417,7 +456,6 @@ def test_the_c_estimator_step_equals_the_generated_function_with_the_tuning_its_
     table misplaces (RANGE for FAULT_RANGE, say) fails it."""
     from derive import constants as K
     from derive.functions import adaptation, build_by_kind
-    from derive.model.regressor import prior_sigma
 
     rng_ = macros.get("TSA_ADAPT_RANGE", K.ADAPT_RANGE)
     # sigma: the raw estimate projected, not faulted
@@ -428,7 +466,7 @@ def test_the_c_estimator_step_equals_the_generated_function_with_the_tuning_its_
     )
     # the same step here: the regression and the low-pass, then the generated step with the tuning
     fns = {s.name: s.function for specs in build_by_kind(P).values() for s in specs}
-    sigma, pi_file = prior_sigma(), base_parameters_of(P)
+    sigma, pi_file = prior_sigma(P), base_parameters_of(P)
     accel = (np.array([0.4, 0.3]) - np.array([0.2, 0.45])) * (P.control.rate / K.ADAPT_EVERY)
     Y, y = (
         np.array(a) for a in fns["triad_adapt_regression"]([0.05, -0.08], [0.4, 0.3], accel, [3.5, 4.2, 3.9])
@@ -460,10 +498,9 @@ def test_the_c_estimator_step_without_information_leaves_its_state_bit_for_bit(t
     runs, and the covariance and both estimates stay exactly as they were, no fault; C's fmin and fmax,
     not CasADi's evaluator, are what carry it."""
     from derive import constants as K
-    from derive.model.regressor import prior_sigma
 
     faults, c_P, c_est, c_Yf = _probe(tmp_path, 7.0, K.ADAPT_RANGE - 1e-3, "-DTSA_ADAPT_DET_MIN=1e30")
-    sigma, pi_file = prior_sigma(), base_parameters_of(P)
+    sigma, pi_file = prior_sigma(P), base_parameters_of(P)
     side = np.array([1.0 if j % 2 else -1.0 for j in range(9)])
     assert faults == 0
     assert np.array_equal(c_P, np.diag(sigma**2))

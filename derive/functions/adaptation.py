@@ -146,7 +146,7 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     # pi_b +- ADAPT_RANGE sigma; principal inertias >= ADAPT_J_MIN) by at most ADAPT_RATE sigma per second,
     # and stays where it can be (used_bounds: a clamp that never binds, a bound for an interval analysis).
     # The fault: the raw estimate beyond ADAPT_FAULT_RANGE sigma.
-    box = reg.envelope_bounds(m.p, reg.prior_sigma(), K.ADAPT_ENVELOPE_MARGIN)
+    box = reg.envelope_bounds(m.p, reg.prior_sigma(m.p), K.ADAPT_ENVELOPE_MARGIN)
     used_lo, used_hi = reg.used_bounds(m.p)
     used, excess = [], ca.SX(-1.0)
     rate = {kind: ca.if_else(informed, t["rate_" + kind], 0) for kind in ("h", "j")}

@@ -20,6 +20,7 @@ which is derived differently (m J_v^T J_v + J_omega^T R I_c R^T J_omega about th
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from functools import lru_cache
 from typing import TYPE_CHECKING
@@ -101,11 +102,34 @@ def payload_base_parameters(p: Params, mass: float, com_z: float | None = None) 
     )
 
 
-def prior_sigma() -> np.ndarray:
-    """The adaptation's prior standard deviation of each component of pi_b (derive.constants)."""
-    from ..constants import ADAPT_SIGMA_H, ADAPT_SIGMA_J
+def prior_scale(p: Params) -> tuple[float, float]:
+    """The adaptation's prior standard deviations (sigma_h kg m, sigma_J kg m^2), from the joint: the largest
+    payload it is declared to carry (the follower's mass, or [envelope]'s largest) placed at the follower's
+    reach L, the farthest of its anchor points (sqrt(l_2^2 + r^2) from the pivot) and its centres of mass (the
+    file's, and [envelope]'s com_z): sigma_h = m L, sigma_J = m L^2 plus the largest principal inertia about
+    the pivot of the file's follower and of [envelope]'s corners. So a joint's prior scales with its own
+    payload: constants sized for one joint let the estimate of a joint ten times lighter wander across every
+    payload it could hold (docs/identification.md)."""
+    f, g, env = p.follower, p.geometry, p.envelope
+    mass = max(env.mass) if env is not None else f.mass
+    heights = [f.com[2], *(env.com_z if env is not None else ())]
+    reach = max(math.hypot(g.l2, g.r), *(math.hypot(f.com[0], f.com[1], g.l2 + z) for z in heights))
+    pis = [base_parameters_of(p)]
+    if env is not None:
+        pis += [payload_base_parameters(p, m, c) for m in env.mass for c in env.com_z]
+    inertia = max(float(np.max(np.linalg.eigvalsh(_pivot_inertia(pi)))) for pi in pis)
+    return mass * reach, mass * reach**2 + inertia
 
-    return np.array([ADAPT_SIGMA_H] * 3 + [ADAPT_SIGMA_J] * 6)
+
+def _pivot_inertia(pi_b: np.ndarray) -> np.ndarray:
+    J = pi_b[3:]
+    return np.array([[J[0], J[3], J[4]], [J[3], J[1], J[5]], [J[4], J[5], J[2]]])
+
+
+def prior_sigma(p: Params) -> np.ndarray:
+    """The adaptation's prior standard deviation of each component of pi_b (prior_scale)."""
+    sigma_h, sigma_j = prior_scale(p)
+    return np.array([sigma_h] * 3 + [sigma_j] * 6)
 
 
 def envelope_bounds(p: Params, sigma: np.ndarray, margin: float) -> tuple[np.ndarray, np.ndarray] | None:
@@ -130,7 +154,7 @@ def used_bounds(p: Params) -> tuple[np.ndarray, np.ndarray]:
     from .. import constants as K
 
     pi_file = base_parameters_of(p.controller_view()).astype(float)
-    sigma = prior_sigma()
+    sigma = prior_sigma(p)
     box = envelope_bounds(p, sigma, K.ADAPT_ENVELOPE_MARGIN)
     if box is None:
         box = (pi_file - K.ADAPT_RANGE * sigma, pi_file + K.ADAPT_RANGE * sigma)
@@ -143,8 +167,7 @@ def follower_from_base(pi_b: np.ndarray, mass: float) -> tuple[np.ndarray, np.nd
     """(centre of mass in the follower frame, inertia about it) that reproduce pi_b with ``mass``."""
     pi_b = np.asarray(pi_b, float)
     c = pi_b[:3] / mass
-    J = np.array([[pi_b[3], pi_b[6], pi_b[7]], [pi_b[6], pi_b[4], pi_b[8]], [pi_b[7], pi_b[8], pi_b[5]]])
-    return c, J - mass * (c @ c * np.eye(3) - np.outer(c, c))
+    return c, _pivot_inertia(pi_b) - mass * (c @ c * np.eye(3) - np.outer(c, c))
 
 
 def base_parameter_rank(gravity: Sequence[float], samples: int = 60, seed: int = 0) -> tuple[int, list[str]]:

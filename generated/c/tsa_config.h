@@ -161,10 +161,10 @@
 #define TSA_ADAPT_FILTER         ((tsa_real)0.46651190890889671) /* 1: low-pass coefficient per estimator step (20 Hz) on Y_b and the torque */
 #endif
 #ifndef TSA_ADAPT_SIGMA_H
-#define TSA_ADAPT_SIGMA_H        ((tsa_real)0.050000000000000003) /* kg m: prior standard deviation of a first moment */
+#define TSA_ADAPT_SIGMA_H        ((tsa_real)0.00094404869000000002) /* kg m: prior standard deviation of a first moment: the largest payload at the follower's reach */
 #endif
 #ifndef TSA_ADAPT_SIGMA_J
-#define TSA_ADAPT_SIGMA_J        ((tsa_real)0.0050000000000000001) /* kg m^2: prior standard deviation of an inertia about the pivot */
+#define TSA_ADAPT_SIGMA_J        ((tsa_real)4.4272632969999994e-05) /* kg m^2: prior standard deviation of an inertia about the pivot: that payload's, plus the follower's */
 #endif
 #ifndef TSA_ADAPT_SIGMA_TAU
 #define TSA_ADAPT_SIGMA_TAU      ((tsa_real)0.00029999999999999997) /* N m: standard deviation of the measured torque's noise */
@@ -176,7 +176,7 @@
 #define TSA_ADAPT_FAULT_RANGE    ((tsa_real)10.0) /* sigma: the raw estimate beyond this: FAULT_ADAPT */
 #endif
 #ifndef TSA_ADAPT_RATE
-#define TSA_ADAPT_RATE           ((tsa_real)1.0) /* sigma/s: the largest change of the estimate used */
+#define TSA_ADAPT_RATE           ((tsa_real)10.0) /* sigma/s: the largest change of the estimate used */
 #endif
 #ifndef TSA_ADAPT_J_MIN
 #define TSA_ADAPT_J_MIN          ((tsa_real)9.9999999999999995e-08) /* kg m^2: the least principal inertia about the pivot */

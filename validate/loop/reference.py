@@ -78,10 +78,10 @@ class ReferenceController:
 
     # --- bundle README, "Adaptation" (the C's order of operations, in double) ---
     def _adapt_init(self) -> None:
-        from derive.model.regressor import base_parameters_of, envelope_bounds, used_bounds
+        from derive.model.regressor import base_parameters_of, envelope_bounds, prior_sigma, used_bounds
 
         self.pi_file = base_parameters_of(self.p.controller_view()).astype(float)  # C2's model's
-        self.pi_sigma = np.array([K.ADAPT_SIGMA_H] * 3 + [K.ADAPT_SIGMA_J] * 6)
+        self.pi_sigma = prior_sigma(self.p)
         self.adapt_pi, self.adapt_pi_raw = self.pi_file.copy(), self.pi_file.copy()
         self.adapt_P = np.diag(self.pi_sigma**2)
         self.adapt_box = envelope_bounds(

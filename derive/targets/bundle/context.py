@@ -22,7 +22,7 @@ from ...constants import (
 )
 from ...model import imu_estimator, plant_numbers
 from ...model.observer import observer_constants
-from ...model.regressor import adapt_signals, base_parameters_of
+from ...model.regressor import adapt_signals, base_parameters_of, prior_scale
 from ...params import Params, stroke_limit_ratio
 
 
@@ -301,6 +301,7 @@ def template_context(
 def adapt_constants(p: Params) -> list[tuple[str, float, str, str]]:
     """The adaptation's constants (derive/constants.py), the filter as its per-period coefficient."""
     a = 1.0 - math.exp(-2.0 * math.pi * K.ADAPT_FILTER_HZ * p.control.dt * K.ADAPT_EVERY)
+    sigma_h, sigma_j = prior_scale(p)
     return [
         (
             "TSA_ADAPT_FORGETTING",
@@ -314,12 +315,17 @@ def adapt_constants(p: Params) -> list[tuple[str, float, str, str]]:
             "1",
             f"low-pass coefficient per estimator step ({K.ADAPT_FILTER_HZ:g} Hz) on Y_b and the torque",
         ),
-        ("TSA_ADAPT_SIGMA_H", K.ADAPT_SIGMA_H, "kg m", "prior standard deviation of a first moment"),
+        (
+            "TSA_ADAPT_SIGMA_H",
+            sigma_h,
+            "kg m",
+            "prior standard deviation of a first moment: the largest payload at the follower's reach",
+        ),
         (
             "TSA_ADAPT_SIGMA_J",
-            K.ADAPT_SIGMA_J,
+            sigma_j,
             "kg m^2",
-            "prior standard deviation of an inertia about the pivot",
+            "prior standard deviation of an inertia about the pivot: that payload's, plus the follower's",
         ),
         (
             "TSA_ADAPT_SIGMA_TAU",
