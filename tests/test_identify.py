@@ -12,6 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import sympy as sp
 
 from derive.functions import build_functions
 from derive.model import regressor as reg
@@ -34,8 +35,9 @@ def _functions(p):
 
 @pytest.mark.parametrize("name", ["paper", *FOLLOWERS, "general"])
 def test_regressor_times_base_parameters_is_the_inverse_dynamics(name, tmp_path, rng):
-    """Two derivations: Y_b pi_b (pivot inertia, Lagrangian in pi_b) against D u + C theta_dot + G
-    (centre-of-mass inertia, m J_v^T J_v + J_omega^T R I R^T J_omega)."""
+    """The generated functions: Y_b pi_b against D u + C theta_dot + G (centre-of-mass inertia, m J_v^T J_v +
+    J_omega^T R I R^T J_omega) on the paper's, the Table IV and a general follower (the second derivation of
+    Y_b is test_the_regressor_equals_the_pivot_lagrangians_symbolically's)."""
     if name == "general":
         doc = variant_doc(
             **{
@@ -57,6 +59,42 @@ def test_regressor_times_base_parameters_is_the_inverse_dynamics(name, tmp_path,
         tau = np.array(fns["triad_inverse_dynamics"](th, td, tdd)).ravel()
         got = np.array(fns["triad_regressor"](th, td, tdd)) @ pi_b
         assert np.max(np.abs(got - tau)) <= 1e-12 * np.max(np.abs(tau))
+
+
+def _pivot_lagrangian_regressor() -> sp.Matrix:
+    """A second method for Y_b: Euler-Lagrange on the pivot Lagrangian written in pi_b,
+    L = 1/2 w_b^T J_O w_b + g^T R h,  w_b = R^T J_omega theta_dot (body angular velocity),
+    tau_i = d/dt dL/d theta_dot_i - dL/d theta_i, Y_b = d tau / d pi_b."""
+    from derive.model import symbols as S
+    from derive.model.dynamics import follower_kinematics
+
+    fk = follower_kinematics(S.theta)
+    R = fk.rotation
+    w_b = R.T * fk.J_omega * S.theta_dot
+    L = sp.Rational(1, 2) * (w_b.T * reg.pivot_inertia_matrix() * w_b)[0, 0] + (S.gravity.T * R * reg.h)[0, 0]
+    tau = []
+    for i in range(2):
+        dL = sp.diff(L, S.theta_dot[i])
+        ddt = sum(
+            sp.diff(dL, S.theta[j]) * S.theta_dot[j] + sp.diff(dL, S.theta_dot[j]) * S.u[j] for j in range(2)
+        )
+        tau.append(sp.expand(ddt - sp.diff(L, S.theta[i])))
+    return sp.Matrix(2, 9, lambda i, k: sp.diff(tau[i], reg.BASE_SYMBOLS[k]))
+
+
+def test_the_regressor_equals_the_pivot_lagrangians_symbolically():
+    """derive's Y_b comes from the model's inverse dynamics (centre-of-mass form, rho and I_c written in
+    pi_b); the pivot Lagrangian's Euler-Lagrange equations give the same 18 entries exactly (sin^2 = 1 - cos^2
+    reduced), and the model's tau holds nothing beyond Y_b pi_b (known_torque = 0 for eq. 5)."""
+    from derive.model import symbols as S
+    from derive.model.kinematics import reduce_trig_squares
+
+    other = _pivot_lagrangian_regressor()
+    Y = reg.regressor()
+    for i in range(2):
+        for k in range(9):
+            assert reduce_trig_squares(Y[i, k] - other[i, k], list(S.theta)) == 0, (i, k)
+    assert reg.known_torque() == sp.zeros(2, 1)
 
 
 def test_base_parameters_and_their_rank():

@@ -20,15 +20,16 @@ from .conftest import PARAMS, ROOT, variant_doc
 
 
 def test_the_drift_is_the_christoffel_form():
-    """n = Ḋ θ̇ − C θ̇ − G (chain rule, derive/model/observer.py) equals Cᵀ θ̇ − G, the textbook term that
-    holds because eq. 5's C comes from Christoffel symbols (Ḋ = C + Cᵀ), on a general follower."""
+    """n = Ḋ θ̇ − h, h = C θ̇ + G the bias torque (chain rule, derive/model/observer.py), equals Cᵀ θ̇ − G, the
+    textbook term that holds because eq. 5's C comes from Christoffel symbols (Ḋ = C + Cᵀ), on a general
+    follower."""
     from derive.model import assemble
     from derive.model import symbols as S
     from derive.model.observer import momentum_drift
 
     m = assemble.build()
     p = load(ROOT / "tests" / "fixtures" / "zoo" / "lateral_com.toml")
-    n = momentum_drift(m.mass, m.coriolis, m.gravity)
+    n = momentum_drift(m.mass, m.bias)
     textbook = m.coriolis.T * S.theta_dot - m.gravity
     rng = np.random.default_rng(31)
     values = S.values(p)

@@ -94,7 +94,7 @@ class ChainSX:
     qdd: ca.SX
     force: ca.SX
     M: ca.SX
-    bias: ca.SX  # h + G
+    bias: ca.SX  # h + G + the joints' own torques (none in eq. 5)
     tau_id: ca.SX  # M qdd + h + G (recursive Newton-Euler)
     tau_strings: ca.SX
     tip: ca.SX
@@ -193,11 +193,15 @@ def build_chain(segments: list[Params], spacing: list[float]) -> ChainSX:
     force = ca.SX.sym("force", 3 * n)
     _, tip = chain_kinematics(segments, spacing, q)
     models = [ModelSX.build(s) for s in segments]
-    tau_strings, lam = [], []
+    tau_strings, lam, joint = [], [], []
     for k, m in enumerate(models):
         qk = q[2 * k : 2 * k + 2]
         tau_strings.append(-ca.mtimes(ca.substitute(m.J, m.theta, qk), force[3 * k : 3 * k + 3]))
         lam.append(ca.substitute(m.lam, m.theta, qk))
+        # each joint's own torques (derive/model/dynamics.py joint_torque; none in eq. 5) beside the bodies'
+        state = ca.vertcat(m.theta, m.theta_dot)
+        joint.append(ca.substitute(m.joint_torque, state, ca.vertcat(qk, qd[2 * k : 2 * k + 2])))
+    joint_torques = ca.vertcat(*joint)
     return ChainSX(
         segments,
         spacing,
@@ -206,8 +210,8 @@ def build_chain(segments: list[Params], spacing: list[float]) -> ChainSX:
         qdd,
         force,
         mass_matrix(segments, spacing, q),
-        rnea(segments, spacing, q, qd, ca.SX.zeros(2 * n)),
-        rnea(segments, spacing, q, qd, qdd),
+        rnea(segments, spacing, q, qd, ca.SX.zeros(2 * n)) + joint_torques,
+        rnea(segments, spacing, q, qd, qdd) + joint_torques,
         ca.vertcat(*tau_strings),
         tip,
         ca.jacobian(tip, q),

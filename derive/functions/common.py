@@ -32,6 +32,8 @@ class ModelSX:
     D: ca.SX
     C: ca.SX
     G: ca.SX
+    joint_torque: ca.SX  # the joint's own torques (none in eq. 5)
+    bias: ca.SX  # C theta_dot + G + joint_torque
     tau_id: ca.SX
     l_s: ca.SX
     h: ca.SX
@@ -86,6 +88,8 @@ class ModelSX:
             numeric(model.mass),
             numeric(model.coriolis),
             numeric(model.gravity),
+            numeric(model.joint_torque),
+            numeric(model.bias),
             numeric(model.inverse_dynamics),
             conv(model.string_length),
             conv(model.transmission),

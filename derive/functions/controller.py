@@ -115,12 +115,11 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     # shares the cascade's sines and cosines (one evaluation per angle and step instead of two).
     dpi = ca.SX.sym("dpi", 9)
     Y = m.converter().matrix(reg.regressor().xreplace(m.numbers))
+    known = m.converter().matrix(reg.known_torque().xreplace(m.numbers))
     # The external-torque observer's terms (derive/model/observer.py): p = D theta_dot, and the integrand
     # tau_act + n with tau_act = -J_Lambda f measured through the load cells.
     model = m.model
-    drift = m.converter().matrix(
-        observer.momentum_drift(model.mass, model.coriolis, model.gravity).xreplace(m.numbers)
-    )
+    drift = m.converter().matrix(observer.momentum_drift(model.mass, model.bias).xreplace(m.numbers))
     force = ca.SX.sym("force", 3)
     observed = [("p", ca.mtimes(m.D, theta_dot)), ("rhs", -ca.mtimes(m.J, force) + drift)]
     specs = [
@@ -140,10 +139,11 @@ def build(m: ModelSX) -> list[FunctionSpec]:
         make_function(
             "triad_adapt_regression",
             [("theta", theta), ("theta_dot", theta_dot), ("theta_ddot", u), ("force", force)],
-            [("Y", Y), ("y", -ca.mtimes(m.J, force))],
+            [("Y", Y), ("y", -ca.mtimes(m.J, force) - known)],
             "Beyond the paper: one recursive-least-squares step's data, fused: the regressor Y_b(theta, "
             "theta_dot, theta_ddot) of triad_regressor (2 x 9, column-major) and the torque the load cells "
-            "measure, y = -J_Lambda f (N m, f the load cells' force in N; eq. 6's tau = -J_Lambda F).",
+            "measure, y = -J_Lambda f (N m, f the load cells' force in N; eq. 6's tau = -J_Lambda F), less "
+            "the model's torque that is not the follower's inertia (0 for eq. 5).",
         ),
         make_function(
             "triad_observer",

@@ -38,7 +38,8 @@ def plant_parameters(p: Params) -> list[float]:
 
 
 def _parametric(m: ModelSX) -> tuple[ca.SX, ...]:
-    """D, C, G, J_Lambda, Lambda, l_s, h with PLANT_PARAMETERS as a run-time vector (the rest folded in)."""
+    """D, the bias torque, J_Lambda, Lambda, l_s, h with PLANT_PARAMETERS as a run-time vector (the rest
+    folded in)."""
     par = ca.SX.sym("plant", len(_PLANT_SYMBOLS))
     bind = dict(m.bind)
     for i, sym in enumerate(_PLANT_SYMBOLS):
@@ -53,8 +54,7 @@ def _parametric(m: ModelSX) -> tuple[ca.SX, ...]:
     return (
         par,
         c(mod.mass),
-        c(mod.coriolis),
-        c(mod.gravity),
+        c(mod.bias),
         c(mod.jacobian),
         c(mod.string_lengths),
         conv(mod.string_length.xreplace(numbers)),
@@ -68,14 +68,15 @@ def solve_mass(D: ca.SX, rhs: ca.SX) -> ca.SX:
     return ca.vertcat(D[1, 1] * rhs[0] - D[0, 1] * rhs[1], -D[1, 0] * rhs[0] + D[0, 0] * rhs[1]) / det
 
 
-def forward_dynamics(D: ca.SX, C: ca.SX, G: ca.SX, J: ca.SX, force: ca.SX, theta_dot: ca.SX) -> ca.SX:
-    """theta_ddot of eq. 5 under string tensions f: D theta_ddot = -J_Lambda f - C theta_dot - G."""
-    return solve_mass(D, -J @ force - C @ theta_dot - G)
+def forward_dynamics(D: ca.SX, bias: ca.SX, J: ca.SX, force: ca.SX) -> ca.SX:
+    """theta_ddot of eq. 5 under string tensions f: D theta_ddot = -J_Lambda f - h, h = C theta_dot + G the
+    model's bias torque (derive/model/dynamics.py)."""
+    return solve_mass(D, -J @ force - bias)
 
 
 def build(m: ModelSX) -> list[FunctionSpec]:
     D, theta, theta_dot, force = m.D, m.theta, m.theta_dot, m.force
-    theta_ddot = forward_dynamics(D, m.C, m.G, m.J, force, theta_dot)
+    theta_ddot = forward_dynamics(D, m.bias, m.J, force)
     # Fused: tensions of eq. 7 with the saturation in both places (errata k),
     # f_n = intact_n K_L max(0, lambda_n - l_s(theta_s,n)), and the joint's response to them.
     theta_s3, intact = ca.SX.sym("theta_s", 3), ca.SX.sym("intact", 3)
@@ -83,8 +84,8 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     h3 = ca.vertcat(*[ca.substitute(m.h, m.theta_s, theta_s3[n]) for n in range(3)])
     tension = intact * m.p.string.stiffness * ca.fmax(0, m.lam - ls3)
     theta_ddot_plant = ca.substitute(theta_ddot, force, tension)
-    par, D_p, C_p, G_p, J_p, lam_p, ls_p, h_p = _parametric(m)
-    qdd_p = forward_dynamics(D_p, C_p, G_p, J_p, force, theta_dot)
+    par, D_p, bias_p, J_p, lam_p, ls_p, h_p = _parametric(m)
+    qdd_p = forward_dynamics(D_p, bias_p, J_p, force)
     ls3_p = ca.vertcat(*[ca.substitute(ls_p, m.theta_s, theta_s3[n]) for n in range(3)])
     h3_p = ca.vertcat(*[ca.substitute(h_p, m.theta_s, theta_s3[n]) for n in range(3)])
     tension_p = intact * par[0] * ca.fmax(0, lam_p - ls3_p)

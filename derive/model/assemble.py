@@ -14,15 +14,17 @@ from . import symbols as S
 
 @dataclass(frozen=True)
 class SymbolicModel:
-    """Lambda (3x1, eq. 4), J_Lambda (2x3, eq. 6), D, C (2x2), G (2x1) and the
-    inverse dynamics tau (eq. 5), the force matrix F (3x3, eq. 6), and the TSA's
-    l_s, h (eq. 1, 7)."""
+    """Lambda (3x1, eq. 4), J_Lambda (2x3, eq. 6), D, C (2x2), G (2x1), the joint's own torques
+    (none in eq. 5), the bias torque C theta_dot + G + those and the inverse dynamics tau = D u +
+    bias (eq. 5), the force matrix F (3x3, eq. 6), and the TSA's l_s, h (eq. 1, 7)."""
 
     string_lengths: sp.Matrix
     jacobian: sp.Matrix
     mass: sp.Matrix
     coriolis: sp.Matrix
     gravity: sp.Matrix
+    joint_torque: sp.Matrix
+    bias: sp.Matrix
     inverse_dynamics: sp.Matrix
     force_matrix: sp.Matrix
     string_length: sp.Expr
@@ -43,6 +45,8 @@ def build() -> SymbolicModel:
     D = dynamics.mass_matrix(fk).applyfunc(lambda e: kinematics.reduce_trig_squares(e, list(S.theta)))
     C = dynamics.coriolis_matrix(D)
     G = dynamics.gravity_vector(fk)
-    tau = dynamics.inverse_dynamics(D, C, G)
+    joint = dynamics.joint_torque()
+    bias = dynamics.bias_torque(C, G, joint)
+    tau = dynamics.inverse_dynamics(D, bias)
     F = sp.Matrix(allocation.force_matrix_entries(J, S.tau, S.f_min))
-    return SymbolicModel(lam, J, D, C, G, tau, F, tsa.string_length(), tsa.transmission(), fk)
+    return SymbolicModel(lam, J, D, C, G, joint, bias, tau, F, tsa.string_length(), tsa.transmission(), fk)

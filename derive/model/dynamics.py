@@ -76,8 +76,22 @@ def gravity_vector(fk: FollowerKinematics, theta: sp.Matrix = S.theta) -> sp.Mat
     return sp.Matrix([P.diff(t) for t in theta])
 
 
-def inverse_dynamics(
-    D: sp.Matrix, C: sp.Matrix, G: sp.Matrix, u: sp.Matrix = S.u, theta_dot: sp.Matrix = S.theta_dot
+def joint_torque(theta: sp.Matrix = S.theta, theta_dot: sp.Matrix = S.theta_dot) -> sp.Matrix:
+    """The torques acting at the joint itself, beyond the follower's rigid body (a viscous damping
+    B theta_dot, a spring in the cross): none in eq. 5, a 2x1 zero. The one place such a term is added; the
+    plant, C2, the observer, the regressor's known torque and each segment of an arm take it from here
+    (derive/model/README.md)."""
+    return sp.zeros(2, 1)
+
+
+def bias_torque(
+    C: sp.Matrix, G: sp.Matrix, joint: sp.Matrix, theta_dot: sp.Matrix = S.theta_dot
 ) -> sp.Matrix:
-    """C2: tau = D(theta) u + C(theta, theta_dot) theta_dot + G(theta) (Section II-B)."""
-    return D * u + C * theta_dot + G
+    """h(theta, theta_dot) = C theta_dot + G + the joint's own torques (eq. 5): every joint torque but the
+    inertial D theta_ddot, the plant's forward dynamics, C2 and the momentum observer's."""
+    return C * theta_dot + G + joint
+
+
+def inverse_dynamics(D: sp.Matrix, bias: sp.Matrix, u: sp.Matrix = S.u) -> sp.Matrix:
+    """C2: tau = D(theta) u + h(theta, theta_dot) (Section II-B), h the bias torque C theta_dot + G."""
+    return D * u + bias

@@ -5,7 +5,7 @@ Detection, Isolation, and Identification", 2017), from the derivation of eq. 5.
 With eq. 5 as the plant, D(θ) θ̈ + C(θ, θ̇) θ̇ + G(θ) = τ_act + τ_ext, and the actuators' torque
 measured through the load cells, τ_act = −J_Λ(θ) f (eq. 6), the generalized momentum p = D(θ) θ̇ obeys
 
-    ṗ = Ḋ θ̇ + D θ̈ = τ_act + τ_ext + n(θ, θ̇),   n = Ḋ(θ, θ̇) θ̇ − C(θ, θ̇) θ̇ − G(θ),
+    ṗ = Ḋ θ̇ + D θ̈ = τ_act + τ_ext + n(θ, θ̇),   n = Ḋ(θ, θ̇) θ̇ − h(θ, θ̇),  h = C(θ, θ̇) θ̇ + G(θ),
 
 with Ḋ = Σ_k ∂D/∂θ_k θ̇_k by the chain rule (no property of C assumed; for eq. 5's Christoffel C,
 Ḋ = C + Cᵀ and n = Cᵀ θ̇ − G, which tests/test_observer.py checks). The residual
@@ -33,11 +33,12 @@ def momentum(D: sp.Matrix, theta_dot: sp.Matrix = S.theta_dot) -> sp.Matrix:
 
 
 def momentum_drift(
-    D: sp.Matrix, C: sp.Matrix, G: sp.Matrix, theta: sp.Matrix = S.theta, theta_dot: sp.Matrix = S.theta_dot
+    D: sp.Matrix, bias: sp.Matrix, theta: sp.Matrix = S.theta, theta_dot: sp.Matrix = S.theta_dot
 ) -> sp.Matrix:
-    """n(θ, θ̇) = Ḋ θ̇ − C θ̇ − G (N m): ṗ − τ_act − τ_ext, the part of ṗ the model knows."""
+    """n(θ, θ̇) = Ḋ θ̇ − h(θ, θ̇) (N m), h = C θ̇ + G the model's bias torque: ṗ − τ_act − τ_ext, the part of ṗ
+    the model knows."""
     D_dot = sum((D.diff(theta[k]) * theta_dot[k] for k in range(len(theta))), sp.zeros(*D.shape))
-    return D_dot * theta_dot - C * theta_dot - G
+    return D_dot * theta_dot - bias
 
 
 # The contact threshold's ingredients (observer_constants): how far the residual may stray on a healthy joint.

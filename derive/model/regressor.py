@@ -1,21 +1,22 @@
-"""The follower's inertial regressor: tau = Y(theta, theta_dot, theta_ddot) pi, derived from the same
-Lagrangian as D, C, G (eq. 5) but written in the parameters it is linear in.
+"""The follower's inertial regressor: tau = Y_b(theta, theta_dot, theta_ddot) pi_b, the model's own inverse
+dynamics (eq. 5, derive/model/dynamics.py) written in the parameters it is linear in.
 
-The follower turns about the fixed pivot, so with its frame at the pivot (after both rotations; the
-triangle's centroid at (0, 0, l_2)) the Lagrangian is
+The follower turns about the fixed pivot, so its dynamics are linear in pi = (m, h, J_O): the mass m, the
+first moments h = m c (c = (0, 0, l_2) + rho, the centre of mass, follower frame at the pivot) and the six
+entries of the inertia about the pivot J_O = I_c + m (|c|^2 E - c c^T). Substituting rho = h / m - (0, 0, l_2)
+and I_c = J_O - m (|c|^2 E - c c^T) into the model's tau = D u + C theta_dot + G (derived about the centre of
+mass) gives tau in (h, J_O, m); its m-terms cancel (the parallel-axis theorem: m J_v^T J_v is the m (|c|^2 E -
+c c^T) part of the inertia's), so Y_b = d tau / d pi_b, reduced exactly (sin^2 = 1 - cos^2), holds for any m.
+m does not enter (a fixed pivot). The base parameters, the identifiable combinations, were found by a QR
+decomposition with column pivoting of Y stacked at random states (``base_parameter_rank``): rank 9 under any
+non-zero gravity, and no combination of columns is needed, so pi_b = (h_1, h_2, h_3, J_xx, J_yy, J_zz, J_xy,
+J_xz, J_yz): the first moments and the pivot inertia, each a physical quantity on its own. With zero gravity h
+drops out (rank 6).
 
-    L = 1/2 w_b^T J_O w_b + g^T R h,    w_b = R^T J_omega theta_dot,
-
-linear in pi = (m, h, J_O): the mass m, the first moments h = m c (c = (0, 0, l_2) + rho, the centre
-of mass) and the six entries of the inertia about the pivot J_O = I_c + m (|c|^2 E - c c^T).
-m does not enter (a fixed pivot): its column of Y is zero. The base parameters, the identifiable
-combinations, were found by a QR decomposition with column pivoting of Y stacked at random states
-(``base_parameter_rank``): rank 9 under any non-zero gravity, and no combination of columns is
-needed, so pi_b = (h_1, h_2, h_3, J_xx, J_yy, J_zz, J_xy, J_xz, J_yz): the first moments and the
-pivot inertia, each a physical quantity on its own. With zero gravity h drops out (rank 6).
-
-Cross-check (tests/test_regressor.py): Y pi_b equals D theta_ddot + C theta_dot + G of the model,
-which is derived differently (m J_v^T J_v + J_omega^T R I_c R^T J_omega about the centre of mass).
+What the model's tau holds beyond Y_b pi_b (``known_torque``: a joint term with a parameter of its own, a
+declared damping say; 0 for eq. 5) is the torque the adaptation and the identification subtract from the
+measured one. Cross-check (tests/test_identify.py): Y_b equals the Euler-Lagrange derivation of the pivot
+Lagrangian 1/2 w_b^T J_O w_b + g^T R h, a second method, symbolically.
 """
 
 from __future__ import annotations
@@ -29,7 +30,6 @@ import numpy as np
 import sympy as sp
 
 from . import symbols as S
-from .dynamics import follower_kinematics
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -46,27 +46,47 @@ def pivot_inertia_matrix() -> sp.Matrix:
 
 
 @lru_cache(maxsize=1)
-def inverse_dynamics_in_base_parameters() -> sp.Matrix:
-    """tau (2x1) from the Lagrangian in pi_b, by Euler-Lagrange: d/dt dL/d theta_dot - dL/d theta."""
-    fk = follower_kinematics(S.theta)
-    R = fk.rotation
-    w_b = R.T * fk.J_omega * S.theta_dot
-    L = sp.Rational(1, 2) * (w_b.T * pivot_inertia_matrix() * w_b)[0, 0] + (S.gravity.T * R * h)[0, 0]
-    tau = []
-    for i in range(2):
-        dL = sp.diff(L, S.theta_dot[i])
-        ddt = sum(
-            sp.diff(dL, S.theta[j]) * S.theta_dot[j] + sp.diff(dL, S.theta_dot[j]) * S.u[j] for j in range(2)
-        )
-        tau.append(sp.expand(ddt - sp.diff(L, S.theta[i])))
-    return sp.Matrix(tau)
+def _in_base_parameters() -> tuple[sp.Matrix, sp.Matrix]:
+    """The model's inverse dynamics with rho and I_c written in (h, J_O, m), and Y_b = d tau / d pi_b."""
+    from .assemble import build
+    from .kinematics import reduce_trig_squares
+
+    c = h / S.m
+    centre = pivot_inertia_matrix() - S.m * ((c.T * c)[0, 0] * sp.eye(3) - c * c.T)
+    sub = {S.rho[i]: c[i] - (S.l2 if i == 2 else 0) for i in range(3)}
+    sub.update({S.inertia[i, j]: centre[i, j] for i in range(3) for j in range(i, 3)})
+    tau = build().inverse_dynamics.xreplace(sub)
+    # each column is free of m (the parallel-axis theorem), so m = 1 in it is exact
+    Y = sp.Matrix(
+        2,
+        len(BASE_SYMBOLS),
+        lambda i, k: reduce_trig_squares(sp.diff(tau[i], BASE_SYMBOLS[k]).xreplace({S.m: 1}), list(S.theta)),
+    )
+    return tau, Y
 
 
 @lru_cache(maxsize=1)
 def regressor() -> sp.Matrix:
-    """Y_b (2x9): tau = Y_b(theta, theta_dot, u = theta_ddot) pi_b; gravity symbolic."""
-    tau = inverse_dynamics_in_base_parameters()
-    return sp.Matrix(2, len(BASE_SYMBOLS), lambda i, k: sp.diff(tau[i], BASE_SYMBOLS[k]))
+    """Y_b (2x9): tau = Y_b(theta, theta_dot, u = theta_ddot) pi_b + known_torque(); gravity symbolic."""
+    return _in_base_parameters()[1]
+
+
+@lru_cache(maxsize=1)
+def known_torque() -> sp.Matrix:
+    """tau - Y_b pi_b (2x1, N m): the model's joint torque that is not the follower's inertia, a term with
+    a parameter of its own (0 for eq. 5). Raises where it still holds a base parameter or the mass: a term
+    not linear in pi_b, which the adaptation and the identification cannot take."""
+    from .kinematics import reduce_trig_squares
+
+    tau, Y = _in_base_parameters()
+    rest = (tau - Y * sp.Matrix(BASE_SYMBOLS)).applyfunc(lambda e: reduce_trig_squares(e, list(S.theta)))
+    left = rest.free_symbols & {*BASE_SYMBOLS, S.m}
+    if left:
+        raise ValueError(
+            f"the joint's inverse dynamics is not linear in the base parameters: tau - Y_b pi_b still holds "
+            f"{sorted(map(str, left))} (derive/model/README.md)"
+        )
+    return rest
 
 
 def adapt_signals() -> tuple[int, ...]:

@@ -76,10 +76,11 @@ MUTANTS: tuple[Mutant, ...] = (
         "dyn-coriolis-dropped",
         "model: dynamics",
         "derive/model/dynamics.py",
-        "return D * u + C * theta_dot + G",
-        "return D * u + G",
-        "C2 without the Coriolis and centrifugal torques",
-        "tests/test_identify.py::test_regressor_times_base_parameters_is_the_inverse_dynamics",
+        "return C * theta_dot + G + joint",
+        "return G + joint",
+        "the bias torque without the Coriolis and centrifugal terms: C2, the plant and the observer without "
+        "them",
+        "tests/test_identify.py::test_the_regressor_equals_the_pivot_lagrangians_symbolically",
     ),
     _m(
         "tsa-transmission-sign",
@@ -427,10 +428,10 @@ MUTANTS: tuple[Mutant, ...] = (
         "obs-drift-coriolis-sign",
         "observer: model",
         "derive/model/observer.py",
-        "return D_dot * theta_dot - C * theta_dot - G",
-        "return D_dot * theta_dot + C * theta_dot - G",
-        "the momentum's drift with the Coriolis term of the wrong sign: the estimate moves with the joint's "
-        "speed",
+        "return D_dot * theta_dot - bias",
+        "return D_dot * theta_dot + bias",
+        "the momentum's drift with the bias torque of the wrong sign: the estimate moves with the joint's "
+        "speed and its gravity",
         "tests/test_observer.py::test_the_drift_is_the_christoffel_form",
     ),
     _m(
@@ -713,6 +714,25 @@ MUTANTS: tuple[Mutant, ...] = (
         "a generated file missing from the commit is not reported",
         f"{TC}::test_golden_compare_reports_every_planted_difference",
     ),
+    _m(
+        "chain-joint-torque-dropped",
+        "model: dynamics",
+        "derive/functions/chain.py",
+        "        rnea(segments, spacing, q, qd, ca.SX.zeros(2 * n)) + joint_torques,",
+        "        rnea(segments, spacing, q, qd, ca.SX.zeros(2 * n)),",
+        "the arm's forward dynamics without its joints' own torques (a damping added in dynamics.py)",
+        "tests/test_physics_terms.py::test_the_arm_takes_each_joints_damping_too",
+    ),
+    _m(
+        "plant-bias-not-the-models",
+        "model: dynamics",
+        "derive/functions/plant.py",
+        "    theta_ddot = forward_dynamics(D, m.bias, m.J, force)",
+        "    theta_ddot = forward_dynamics(D, m.C @ theta_dot + m.G, m.J, force)",
+        "the plant's forward dynamics rebuilt from C and G: a joint term added in dynamics.py never "
+        "reaches it",
+        "tests/test_physics_terms.py::test_a_joint_damping_added_in_dynamics_reaches_every_function",
+    ),
     # --- the loader's validation
     # -------------------------------------------------------------------------------
     _m(
@@ -754,4 +774,5 @@ QUICK = (
     "loader-positive",
     "py-adapt-cap",
     "c-comply-fade-back",
+    "plant-bias-not-the-models",
 )

@@ -143,8 +143,14 @@ def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = N
     th, thd, thdd, tau = theta[keep], theta_dot[keep], theta_ddot[keep], tau_all[keep]
     n = len(th)
     Y = np.array(fns["triad_regressor"].map(n)(th.T, thd.T, thdd.T)).reshape(2, 9, n, order="F")
+    # The model's torque beyond the follower's inertia (tau - Y_b pi_b: a joint term with a parameter of its
+    # own, derive/model/regressor.py known_torque; 0 for eq. 5) is not the follower's to fit.
+    pi_file = np.array(fns["triad_base_parameters"]()["pi_b"]).ravel()
+    known = np.array(fns["triad_inverse_dynamics"].map(n)(th.T, thd.T, thdd.T)).T - np.einsum(
+        "ijk,j->ki", Y, pi_file
+    )
     A = np.transpose(Y, (2, 0, 1)).reshape(2 * n, 9)
-    b = tau.reshape(2 * n)
+    b = (tau - known).reshape(2 * n)
     scale = np.linalg.norm(A, axis=0)
     if np.any(scale == 0):
         raise IdentifyError("the log does not excite every base parameter (a regressor column is zero)")

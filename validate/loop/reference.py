@@ -91,12 +91,11 @@ class ReferenceController:
         self.adapt_used = used_bounds(self.p)  # where the used estimate can be (the C clamps it)
         self.adapt_prev_rate = None
 
-    def _regressor(self, theta, theta_dot, accel) -> np.ndarray:
-        return np.array(
-            self._generated.load("triad_regressor")(
-                np.asarray(theta, float), np.asarray(theta_dot, float), np.asarray(accel, float)
-            )
+    def _regression(self, theta, theta_dot, accel, force) -> tuple[np.ndarray, np.ndarray]:
+        Y, y = self._generated.load("triad_adapt_regression")(
+            *(np.asarray(a, float) for a in (theta, theta_dot, accel, force))
         )
+        return np.array(Y), np.array(y).ravel()
 
     def _adapt_update(self, theta, theta_dot, force) -> None:
         p = self.p
@@ -110,9 +109,8 @@ class ReferenceController:
         self.adapt_count = 0
         accel = (np.asarray(theta_dot, float) - self.adapt_prev_rate) * (p.control.rate / K.ADAPT_EVERY)
         self.adapt_prev_rate = np.asarray(theta_dot, float).copy()
-        Y = self._regressor(theta, theta_dot, accel)
-        J = np.array(self._generated.load("triad_jacobian")(np.asarray(theta, float)))
-        y = -(J @ np.asarray(force, float))
+        # Y_b and the measured torque -J_Lambda f, less the model's torque beyond the follower's inertia
+        Y, y = self._regression(theta, theta_dot, accel, force)
         a = 1.0 - math.exp(-2.0 * math.pi * K.ADAPT_FILTER_HZ * p.control.dt * K.ADAPT_EVERY)
         lim = K.ADAPT_SIGNAL_LIMIT  # the C's bounds on the state (no-ops when healthy)
         self.adapt_yf = np.clip(self.adapt_yf + a * (y - self.adapt_yf), -lim, lim)
@@ -155,7 +153,8 @@ class ReferenceController:
         self.adapt_pi = np.clip(self.adapt_pi, *self.adapt_used)
 
     def _adapt_torque(self, theta, theta_dot, u) -> np.ndarray:
-        return self._regressor(theta, theta_dot, u) @ (self.adapt_pi - self.pi_file)
+        Y = self._generated.load("triad_regressor")(*(np.asarray(a, float) for a in (theta, theta_dot, u)))
+        return np.array(Y) @ (self.adapt_pi - self.pi_file)
 
     def set_torque_offset(self, offset) -> int:
         """Bundle README, "Arm segment": 0 and the new offset (N m), or -1 for a non-finite one."""

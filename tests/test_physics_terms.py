@@ -1,0 +1,138 @@
+"""One home per piece of physics (derive/model/README.md): a joint term added in derive/model/dynamics.py
+alone, with its symbol and value, reaches every function whose physics holds it.
+
+The dummy term is a viscous joint damping B theta_dot (B = b E, b in N m s/rad), which no shipped file has.
+With it patched into ``dynamics.joint_torque`` and its value into ``symbols.values`` (what a parameter key
+would give), the functions built again must change by exactly that torque, each in its own way: the inverse
+dynamics and C2 by +B theta_dot, the plant's forward dynamics by -D^-1 B theta_dot, the momentum observer's
+known drift by -B theta_dot, the adaptation's data by -B theta_dot, the regressor not at all (the term is
+not the follower's inertia: it is the regressor's known torque), and the arm's Newton-Euler with it.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+import sympy as sp
+
+from derive.functions import build_by_kind
+from derive.functions.chain import build as build_chain_functions
+from derive.functions.chain import build_chain
+from derive.functions.plant import plant_parameters
+from derive.params import load
+
+from .conftest import PARAMS
+
+B = sp.Symbol("b_joint", nonnegative=True)
+B_VALUE = 0.004  # N m s/rad
+P = load(PARAMS / "paper_auto.toml")
+
+
+def _functions(model=None) -> dict[str, ca.Function]:
+    return {s.name: s.function for specs in build_by_kind(P, model, cache=None).values() for s in specs}
+
+
+def _caches():
+    from derive.model import assemble, regressor
+
+    return (assemble.build, regressor._in_base_parameters, regressor.regressor, regressor.known_torque)
+
+
+@pytest.fixture(scope="module")
+def plain() -> dict[str, ca.Function]:
+    return _functions()
+
+
+@pytest.fixture
+def damped(monkeypatch, plain):
+    """The model with the dummy damping, and its functions."""
+    from derive.model import assemble, dynamics
+    from derive.model import symbols as S
+
+    values = S.values
+    monkeypatch.setattr(dynamics, "joint_torque", lambda theta=S.theta, theta_dot=S.theta_dot: B * theta_dot)
+    monkeypatch.setattr(S, "values", lambda p: {**values(p), B: B_VALUE})
+    for c in _caches():
+        c.cache_clear()
+    try:
+        model = assemble.build()
+        yield model, _functions(model)
+    finally:
+        monkeypatch.undo()
+        for c in _caches():
+            c.cache_clear()
+
+
+def _states(rng, n=8):
+    for _ in range(n):
+        yield rng.uniform(-0.2, 0.2, 2), rng.uniform(-2.0, 2.0, 2), rng.uniform(-20.0, 20.0, 2)
+
+
+def _v(x) -> np.ndarray:
+    return np.array(x, float).ravel()
+
+
+def _out(fn: ca.Function, *args, k: int = 0) -> np.ndarray:
+    """Output k of fn at args, flat."""
+    return _v(fn.call([ca.DM(np.atleast_1d(np.asarray(a, float))) for a in args])[k])
+
+
+def test_a_joint_damping_added_in_dynamics_reaches_every_function(damped, plain, rng):
+    from derive.model import regressor as reg
+
+    model, fns = damped
+    assert model.joint_torque == B * sp.Matrix(sp.symbols("thetadot_1 thetadot_2", real=True))
+    assert reg.known_torque() == model.joint_torque  # not the follower's: the regressor's known torque
+    force, theta_s, intact = np.array([4.0, 5.0, 3.5]), np.array([70.0, 75.0, 80.0]), np.ones(3)
+    for th, td, u in _states(rng):
+        damping = B_VALUE * td
+        D = np.array(fns["triad_mass"](th))
+        for name in ("triad_inverse_dynamics", "triad_controller_model"):
+            d = _out(fns[name], th, td, u) - _out(plain[name], th, td, u)
+            np.testing.assert_allclose(d, damping, rtol=1e-9, atol=1e-15, err_msg=name)
+        cascade = [th, td, u, theta_s, P.string.f_min, np.zeros(2)]
+        d = _out(fns["triad_cascade"], *cascade) - _out(plain["triad_cascade"], *cascade)
+        np.testing.assert_allclose(d, damping, rtol=1e-9, atol=1e-15, err_msg="C2 in the cascade")
+        d = _v(fns["triad_forward_dynamics"](th, td, force)) - _v(
+            plain["triad_forward_dynamics"](th, td, force)
+        )
+        np.testing.assert_allclose(D @ d, -damping, rtol=1e-9, atol=1e-15, err_msg="forward dynamics")
+        plant = [th, td, theta_s, intact]
+        d = _out(fns["triad_plant"], *plant) - _out(plain["triad_plant"], *plant)
+        np.testing.assert_allclose(D @ d, -damping, rtol=1e-9, atol=1e-15, err_msg="the plant")
+        par = [th, td, theta_s, intact, plant_parameters(P)]
+        d = _out(fns["triad_plant_parametric"], *par) - _out(plain["triad_plant_parametric"], *par)
+        np.testing.assert_allclose(D @ d, -damping, rtol=1e-9, atol=1e-15, err_msg="the parametric plant")
+        d = _out(fns["triad_observer"], th, td, force, k=1) - _out(
+            plain["triad_observer"], th, td, force, k=1
+        )
+        np.testing.assert_allclose(d, -damping, rtol=1e-9, atol=1e-15, err_msg="the observer's drift")
+        Yd, yd = fns["triad_adapt_regression"](th, td, u, force)
+        Yp, yp = plain["triad_adapt_regression"](th, td, u, force)
+        np.testing.assert_array_equal(np.array(Yd), np.array(Yp))
+        np.testing.assert_allclose(_v(yd) - _v(yp), -damping, rtol=1e-9, atol=1e-15, err_msg="adapt data")
+        np.testing.assert_array_equal(
+            np.array(fns["triad_regressor"](th, td, u)), plain["triad_regressor"](th, td, u)
+        )
+        # validate identify's torque beyond the follower's: tau - Y_b pi_b of the generated functions
+        pi_b = _v(fns["triad_base_parameters"]()["pi_b"])
+        known = (
+            _v(fns["triad_inverse_dynamics"](th, td, u)) - np.array(fns["triad_regressor"](th, td, u)) @ pi_b
+        )
+        np.testing.assert_allclose(known, damping, rtol=1e-9, atol=1e-12, err_msg="identify's known torque")
+
+
+def test_the_arm_takes_each_joints_damping_too(damped, rng):
+    """A one-segment arm's Newton-Euler (derive/functions/chain.py, its own derivation of the bodies) with
+    the segment's joint term equals the damped joint's forward dynamics."""
+    _, fns = damped
+    chain = {s.name: s.function for s in build_chain_functions(build_chain([P], [0.06]))}
+    force = np.array([4.0, 5.0, 3.5])
+    for th, td, _ in _states(rng):
+        np.testing.assert_allclose(
+            _v(chain["chain_forward_dynamics"](th, td, force)),
+            _v(fns["triad_forward_dynamics"](th, td, force)),
+            rtol=1e-9,
+            atol=1e-12,
+        )
