@@ -22,7 +22,8 @@ from derive.functions import build_functions
 from derive.params import load
 from derive.synthesis.closed_loop import ClosedLoopModel
 from derive.synthesis.criteria import Evaluator, SynthesisConfig, command_noise, gain_sets, noise_limit
-from derive.synthesis.tuning import _on_subgrid, grid, kps_range, reach
+from derive.synthesis.operating import coarse_points, grid, reach
+from derive.synthesis.tuning import kps_range
 
 
 def _floats(text: str) -> list[float]:
@@ -41,7 +42,7 @@ def main(argv: list[str] | None = None) -> None:
     base = SynthesisConfig()
     model = ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
     w = reach(model, base)
-    coarse = [th for th in grid(model, base) if all(_on_subgrid(v, w, base) for v in th)]
+    coarse = coarse_points(grid(model, base), w, base)
     ev = Evaluator(model, coarse, base)
     limit = noise_limit(p, base)
     ks = np.geomspace(*kps_range(p), base.coarse_steps)

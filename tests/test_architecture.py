@@ -196,6 +196,40 @@ def test_stage_rules():
 # What validate/loop may read of the symbolic model: numbers of the design, never the algebra the generated C
 # comes from (the allocation, the control law, the feedforward, the dynamics): the reference that checks the C
 # implements C1-C4 and the selection from the paper's definitions (validate/loop/selection.py).
+# The synthesis in one direction: the linear model, the evaluator on it and where it looks, the refusal's
+# reasons, then the search and the reports of the evaluator's numbers (the certificate, the arm's), which
+# do not call each other, then the entry points. A module imports only from layers before its own.
+SYNTHESIS_LAYERS = (
+    ("loop_types",),
+    ("loop_functions",),
+    ("closed_loop",),
+    ("criteria",),
+    ("operating",),
+    ("refusal",),
+    ("tuning", "certificate", "coupled"),  # the search and the reports, each on the evaluator alone
+    ("arm_gains",),
+    ("resolve",),
+    ("pin",),
+)
+
+
+def test_the_synthesis_runs_in_one_direction():
+    """derive/synthesis: model -> evaluator -> search -> certificate; no module reaches forward (its
+    imports, in functions too, only go to earlier layers of SYNTHESIS_LAYERS), and every module has a
+    layer."""
+    layer = {f"derive.synthesis.{m}": i for i, names in enumerate(SYNTHESIS_LAYERS) for m in names}
+    graph = import_graph()
+    ours = {n for n in graph if n.startswith("derive.synthesis.")}
+    assert ours == set(layer), sorted(ours ^ set(layer))
+    forward = [
+        f"{n} imports {t}"
+        for n in sorted(ours)
+        for t in sorted(graph[n])
+        if t in layer and layer[t] >= layer[n]
+    ]
+    assert forward == []
+
+
 LOOP_MODEL_NUMBERS = {"derive.model.plant_numbers", "derive.model.regressor", "derive.model.imu_estimator"}
 
 

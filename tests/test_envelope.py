@@ -12,7 +12,7 @@ import pytest
 from derive.functions import build_functions
 from derive.params import ParamsError, parse
 from derive.synthesis.closed_loop import ClosedLoopModel, GainSet, Mismatch
-from derive.synthesis.tuning import SynthesisConfig
+from derive.synthesis.criteria import SynthesisConfig
 
 from .conftest import variant_doc
 

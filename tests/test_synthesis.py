@@ -221,7 +221,8 @@ def test_current_mode_auto_gains_hold_sim_current_and_plant_variants(tmp_path):
     0.3 deg fault-free, the startup from unwound strings with the joint off its setpoint, and plants
     with K_L 20 % off and no Coulomb friction within 0.6 deg. The clamped release (criterion 4) is
     checked against the harness: gains stable in the small that it rejects are lost at startup."""
-    from derive.synthesis.tuning import Evaluator, SynthesisConfig, gain_sets, grid
+    from derive.synthesis.criteria import Evaluator, SynthesisConfig, gain_sets
+    from derive.synthesis.operating import grid
 
     pf = runner.auto_params_file(PARAMS / "paper_simulation.toml", tmp_path)
     sc, start = SCENARIOS["sim_current"], SCENARIOS["startup_offset"]
@@ -476,8 +477,9 @@ def test_the_refusal_says_where_the_second_tier_stops():
     at 17 x) says no gains are admitted beyond 10 x; one whose second-tier gains lose the loop with the drive
     at its noise-equivalent gain says so with N and the radius."""
     from derive.params import Gains
+    from derive.synthesis.criteria import SynthesisConfig
+    from derive.synthesis.loop_types import AutoGains
     from derive.synthesis.refusal import refusal
-    from derive.synthesis.tuning import AutoGains, SynthesisConfig
 
     p, cfg = load(PARAMS / "paper.toml"), SynthesisConfig()
     g = Gains(100.0, 100.0, 10.0)

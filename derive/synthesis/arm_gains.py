@@ -33,7 +33,7 @@ from .closed_loop import ClosedLoopModel
 from .coupled import CoupledArm, SegmentGains
 from .criteria import Evaluator, SynthesisConfig
 from .loop_types import GainSet
-from .tuning import grid
+from .operating import grid
 
 SCALE_FLOOR = (0.05, 0.1)  # the search's bounds on s_k and κ_k: down only, so that the noise
 SCALE_CEILING = (1.0, 1.0)  # and large-signal criteria the segment's own gains meet still hold

@@ -21,8 +21,8 @@ import numpy as np
 from ..model.plant_numbers import drive_gains
 from ..params import Params
 from .closed_loop import ClosedLoopModel, GainSet
-from .criteria import SynthesisConfig, command_noise, drive_noise_gain, noise_limit
-from .tuning import Evaluator, grid, reach
+from .criteria import Evaluator, SynthesisConfig, command_noise, drive_noise_gain, noise_limit
+from .operating import grid, reach
 
 
 def _r(x: float) -> float:

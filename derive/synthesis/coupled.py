@@ -44,7 +44,7 @@ from ..params import Params
 from .closed_loop import ClosedLoopModel
 from .criteria import SynthesisConfig
 from .loop_types import GainSet, Mismatch, NoEquilibrium
-from .tuning import reach
+from .operating import reach
 
 Z_STATES = 7  # z_k = (I, e_prev, theta_s_prev), closed_loop.py
 POSE_HALF_WIDTH = 0.15  # rad: the certificate's poses (validate chain's circle swings arm_1_4 to 0.17)

@@ -1,12 +1,15 @@
 """What the closed-loop model is evaluated for: a gain set, a plant against the controller's model (a
-mismatch or an [envelope] corner) as the generated plant's parameter vector, and the failure to rest."""
+mismatch or an [envelope] corner) as the generated plant's parameter vector, the failure to rest, and what
+the search returns (AutoGains)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from ..params import Gains
 
 if TYPE_CHECKING:
     from ..params import Params
@@ -70,3 +73,24 @@ def plant_base_parameters(p: Params, mis: Mismatch) -> np.ndarray:
 
     mass = p.follower.mass * mis.payload if mis.mass is None else mis.mass
     return payload_base_parameters(p, mass, mis.com_z)
+
+
+@dataclass(frozen=True)
+class AutoGains:
+    """The search's result (tuning.synthesize): the gains, the robust spectral radius they reach and how they
+    were found."""
+
+    kps: float
+    kw: float
+    windup: Gains
+    tracking: Gains
+    omega: float
+    robust_radius: float
+    searched: int
+    limit: str = ""
+    trials: tuple = field(default=(), repr=False)
+    windup_ratio: float = 0.5
+    motor_damping: float = 0.7  # ζ_m of k_ω (current mode)
+    c1_damping: float = 1.0  # ζ of C1's pole pair (1: the triple pole)
+    noise_margin: float = 1.0  # the tier of criterion 3 that admitted the gains (x the noise bound)
+    drive_noise_gain: float = 1.0  # N of that tier's check (criteria.drive_noise_gain; 1 in the first tier)

@@ -30,7 +30,7 @@ from .closed_loop import ClosedLoopModel
 from .criteria import Evaluator, SynthesisConfig, command_noise, drive_capability, gain_sets, noise_limit
 
 if TYPE_CHECKING:
-    from .tuning import AutoGains
+    from .loop_types import AutoGains
 
 Trial = tuple  # (kps, omega, radius, why, windup_ratio, motor_damping, c1_damping)
 NOISE_TIERS = (10.0, 100.0)  # x the noise bound: the bands, nearest first, where beyond_noise() looks

@@ -27,7 +27,7 @@ from ..resources import BUILD
 from ..staging import write_text_atomic
 
 if TYPE_CHECKING:
-    from .tuning import AutoGains
+    from .loop_types import AutoGains
 
 CACHE = BUILD / "synthesis"
 

@@ -56,40 +56,23 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
 
 from ..params import Gains, Params
-from .closed_loop import ClosedLoopModel, GainSet, Mismatch
+from .closed_loop import ClosedLoopModel, GainSet
 from .criteria import (
     Evaluator,
     SynthesisConfig,
     gain_sets,
-    noise_limit,  # noqa: F401
     rate_gain,
     wound_transmission,
 )
-from .refusal import beyond_noise, binding, no_operating_point, refusal, small_signal  # noqa: F401
-
-
-@dataclass(frozen=True)
-class AutoGains:
-    kps: float
-    kw: float
-    windup: Gains
-    tracking: Gains
-    omega: float
-    robust_radius: float
-    searched: int
-    limit: str = ""
-    trials: tuple = field(default=(), repr=False)
-    windup_ratio: float = 0.5
-    motor_damping: float = 0.7  # ζ_m of k_ω (current mode)
-    c1_damping: float = 1.0  # ζ of C1's pole pair (1: the triple pole)
-    noise_margin: float = 1.0  # the tier of criterion 3 that admitted the gains (x the noise bound)
-    drive_noise_gain: float = 1.0  # N of that tier's check (criteria.drive_noise_gain; 1 in the first tier)
+from .loop_types import AutoGains
+from .operating import MIN_REACH, coarse_points, grid, reach
+from .refusal import beyond_noise, binding, no_operating_point, refusal, small_signal
 
 
 def kps_range(p: Params) -> tuple[float, float]:
@@ -100,44 +83,6 @@ def kps_range(p: Params) -> tuple[float, float]:
     if p.control.output == "velocity":
         return 1.0 / (kl * h), 10 * p.control.rate / (kl * h)
     return h / p.motor.torque_constant, 1e5 * h / p.motor.torque_constant
-
-
-def reach(model: ClosedLoopModel, cfg: SynthesisConfig) -> float:
-    """The grid's half-width w: cfg.grid_half_width, or less when the joint cannot rest that far along
-    an axis. The largest w ≤ cfg.grid_half_width (bisection to 1 mrad) at which the nominal plant (and every
-    corner of an [envelope]) holds its rest tensions inside the stroke window at (±w, 0) and (0, ±w): the
-    joint's own reachable range."""
-    # With an [envelope] the range is where every declared payload can rest (each corner is a real plant).
-    plants = cfg.mismatches(model.p) if model.p.envelope is not None else [Mismatch()]
-
-    def ok(w: float) -> bool:
-        return all(
-            model.feasible(np.array(th), m)
-            for th in ((w, 0.0), (-w, 0.0), (0.0, w), (0.0, -w))
-            for m in plants
-        )
-
-    if ok(cfg.grid_half_width):
-        return cfg.grid_half_width
-    lo, hi = 0.0, cfg.grid_half_width
-    while hi - lo > 1e-3:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return float(f"{lo:.3g}")
-
-
-def grid(model: ClosedLoopModel, cfg: SynthesisConfig) -> list[np.ndarray]:
-    """The joint grid: cfg.grid_points² angles on [-w, w]² (w = reach()), without those where the rest
-    tensions cannot be held inside the stroke window (they are not operating points)."""
-    w = reach(model, cfg)
-    axis = np.linspace(-w, w, cfg.grid_points)
-    return [np.array([a, b]) for a in axis for b in axis if model.feasible(np.array([a, b]))]
-
-
-def _on_subgrid(v: float, w: float, cfg: SynthesisConfig) -> bool:
-    step = 2 * w / (cfg.grid_points - 1)
-    k = round((v + w) / step)
-    return k % 2 == 0
 
 
 def synthesize(
@@ -179,7 +124,7 @@ def synthesize(
             return second
         saturated = saturated or failed
     w = reach(model, cfg)
-    coarse = [th for th in points if all(_on_subgrid(v, w, cfg) for v in th)]
+    coarse = coarse_points(points, w, cfg)
     assert best is not None  # configs is never empty
     return replace(
         best,
@@ -263,7 +208,6 @@ WINDUP_RATIOS = (0.7, 1.0)
 # none better.
 FALLBACK_MOTOR_DAMPING = (0.3, 0.15, 0.5)  # in the order tried: the best of the measured first
 FALLBACK_C1_DAMPING = (2.0, 3.0)
-MIN_REACH = 1e-3  # rad: a joint that cannot rest 1 mrad off centre has no operating range to tune for
 
 
 class NoOperatingPoint(ValueError):
@@ -295,7 +239,7 @@ def _search(
     # The coarse search looks at every other grid point (corners, edge midpoints, centre); the fine
     # search and the result at all of them.
     w = reach(model, cfg)
-    coarse = Evaluator(model, [th for th in points if all(_on_subgrid(v, w, cfg) for v in th)], cfg)
+    coarse = Evaluator(model, coarse_points(points, w, cfg), cfg)
     trials = []
 
     def score(kps: float, omega: float, ev: Evaluator = ev) -> float:

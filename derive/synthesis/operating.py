@@ -1,0 +1,56 @@
+"""The joint's operating points, where the synthesis and its certificate evaluate the linear model
+(tuning.py's criterion 2): a grid of joint angles inside the joint's own reach, the rest tensions of each
+held inside the stroke window, and the coarse subgrid the first pass of the search uses."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .closed_loop import ClosedLoopModel
+from .criteria import SynthesisConfig
+from .loop_types import Mismatch
+
+MIN_REACH = 1e-3  # rad: a joint that cannot rest 1 mrad off centre has no operating range to tune for
+
+
+def reach(model: ClosedLoopModel, cfg: SynthesisConfig) -> float:
+    """The grid's half-width w: cfg.grid_half_width, or less when the joint cannot rest that far along
+    an axis. The largest w ≤ cfg.grid_half_width (bisection to 1 mrad) at which the nominal plant (and every
+    corner of an [envelope]) holds its rest tensions inside the stroke window at (±w, 0) and (0, ±w): the
+    joint's own reachable range."""
+    # With an [envelope] the range is where every declared payload can rest (each corner is a real plant).
+    plants = cfg.mismatches(model.p) if model.p.envelope is not None else [Mismatch()]
+
+    def ok(w: float) -> bool:
+        return all(
+            model.feasible(np.array(th), m)
+            for th in ((w, 0.0), (-w, 0.0), (0.0, w), (0.0, -w))
+            for m in plants
+        )
+
+    if ok(cfg.grid_half_width):
+        return cfg.grid_half_width
+    lo, hi = 0.0, cfg.grid_half_width
+    while hi - lo > 1e-3:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return float(f"{lo:.3g}")
+
+
+def grid(model: ClosedLoopModel, cfg: SynthesisConfig) -> list[np.ndarray]:
+    """The joint grid: cfg.grid_points² angles on [-w, w]² (w = reach()), without those where the rest
+    tensions cannot be held inside the stroke window (they are not operating points)."""
+    w = reach(model, cfg)
+    axis = np.linspace(-w, w, cfg.grid_points)
+    return [np.array([a, b]) for a in axis for b in axis if model.feasible(np.array([a, b]))]
+
+
+def _on_subgrid(v: float, w: float, cfg: SynthesisConfig) -> bool:
+    step = 2 * w / (cfg.grid_points - 1)
+    k = round((v + w) / step)
+    return k % 2 == 0
+
+
+def coarse_points(points: list[np.ndarray], w: float, cfg: SynthesisConfig) -> list[np.ndarray]:
+    """The points of grid() on every other line of it (half-width w): the search's first, coarse pass."""
+    return [th for th in points if all(_on_subgrid(v, w, cfg) for v in th)]
