@@ -38,8 +38,7 @@ class LambdifyModel:
         self._lam = sp.lambdify([th], M.string_lengths.xreplace(nums), "numpy", cse=True)
         self._J = sp.lambdify([th], M.jacobian.xreplace(nums), "numpy", cse=True)
         self._D = sp.lambdify([th], M.mass.xreplace(nums), "numpy", cse=True)
-        self._C = sp.lambdify([th, td], M.coriolis.xreplace(nums), "numpy", cse=True)
-        self._G = sp.lambdify([th], M.gravity.xreplace(nums), "numpy", cse=True)
+        self._bias = sp.lambdify([th, td], M.bias.xreplace(nums), "numpy", cse=True)
         self._ls = sp.lambdify([S.theta_s], M.string_length.xreplace(nums), "numpy")
         self._h = sp.lambdify([S.theta_s], M.transmission.xreplace(nums), "numpy")
 
@@ -84,9 +83,8 @@ def numpy_closed_loop(
             f = tensions(th, ts)
             J = np.array(lm._J(list(th)), float)
             D = np.array(lm._D(list(th)), float)
-            C = np.array(lm._C(list(th), list(td)), float)
-            G = np.array(lm._G(list(th)), float).ravel()
-            acc = np.linalg.solve(D, -J @ f - C @ td - G)
+            bias = np.array(lm._bias(list(th), list(td)), float).ravel()
+            acc = np.linalg.solve(D, -J @ f - bias)
             h = ts * p.string.radius**2 / np.sqrt(p.string.unwound_length**2 - (ts * p.string.radius) ** 2)
             for n in range(3):
                 a = dt / mo.inertia

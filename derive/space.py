@@ -247,27 +247,31 @@ def design_document(space: DesignSpace, u: np.ndarray, name: str) -> dict:
 
 
 @lru_cache(maxsize=1)
-def _rest_model() -> Callable[..., tuple]:
-    """(λ(θ), J_Λ(θ), G(θ)) of eq. 4-6 as one NumPy function of θ and the design's numbers: the
+def _rest_model() -> tuple[Callable[..., tuple], tuple]:
+    """(λ(θ), J_Λ(θ), the model's torque at rest h(θ, 0) = G(θ) and any joint term) of eq. 4-6 as one NumPy
+    function of θ and the parameters they hold (returned beside it, their values from symbols.values): the
     derivation, lambdified once for every design."""
     import sympy as sp
 
+    from .model import build
     from .model import symbols as S
-    from .model.dynamics import follower_kinematics, gravity_vector
-    from .model.kinematics import jacobian, string_lengths
 
-    lam = string_lengths()
-    args = (S.theta[0], S.theta[1], S.l1, S.l2, S.r, S.m, *S.rho, *S.gravity)
-    return sp.lambdify(args, [lam, jacobian(lam), gravity_vector(follower_kinematics())], "numpy")
+    M = build()
+    rest = M.bias.xreplace({v: 0 for v in S.theta_dot})
+    exprs = [M.string_lengths, M.jacobian, rest]
+    params = tuple(sorted(set().union(*(e.free_symbols for e in exprs)) - set(S.theta), key=str))
+    return sp.lambdify([*S.theta, *params], exprs, "numpy"), params
 
 
 def rest_tensions(p: Params, theta: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
     """(λ(θ), the allocation's tensions that hold the follower at rest at θ: eq. 6, τ = G(θ), the selected
     column; NaN when no column is admissible)."""
+    from .model import symbols as S
     from .model.allocation import force_matrix_entries, select_column
 
-    g, fo = p.geometry, p.follower
-    lam, jac, grav = _rest_model()(theta[0], theta[1], g.l1, g.l2, g.r, fo.mass, *fo.com, *fo.gravity)
+    values = S.values(p)
+    fn, params = _rest_model()
+    lam, jac, grav = fn(theta[0], theta[1], *(values[k] for k in params))
     lam, jac, tau = np.array(lam, float).ravel(), np.array(jac, float), np.array(grav, float).ravel()
     F = np.array(force_matrix_entries(jac, tau, p.string.f_min), float)
     col = select_column(F, p.string.f_min, 1e-9)

@@ -327,8 +327,8 @@ def test_adaptation_holds_the_lateral_com_joint():
     """The lateral_com fixture (73 g, l2 = 2.3 mm, its centre of mass 5 mm off the axis, 572 Hz) with
     control.adapt = true, plant = model, noise-free: both for 3 s, fault-free, within 0.05 deg, and the
     estimate stays near the file's pi_b. With priors sized for the paper's payloads (0.05 kg m, "0.5 kg at
-    10 cm", a hundred times this follower's) its first moment ran off to four times the file's and the motors
-    left their stroke at 1.36 s."""
+    10 cm", a hundred times this follower's) and 1 sigma per second its first moment ran off to four times
+    the file's and the motors left their stroke at 1.36 s."""
     fixture = ZOO / "lateral_com.toml"
     m = _adapt_run(fixture, 3.0).metrics
     assert m["faults"] == 0
@@ -345,27 +345,25 @@ def test_adaptation_holds_the_lateral_com_joint():
     ids=lambda p: p.stem,
 )
 def test_the_adaptation_priors_come_from_the_joint(path):
-    """prior_scale: linear in the payload's mass (the follower's mass and inertia doubled double both sigmas);
-    each sigma covers the file's own follower (its first moment within one sigma_h, its largest principal
-    inertia about the pivot within sigma_J), and every payload an [envelope] declares sits inside the
-    projection box and well inside the fault range."""
+    """prior_scale's promises to a user: it scales with the payload (the follower's mass and inertia doubled
+    double both sigmas); without an [envelope] a follower twice as heavy as the file's (its first moment and
+    pivot inertia doubled: one sigma or less away) is inside the projection box; with one, every payload it
+    declares sits inside the box and well inside the fault range."""
     from derive import constants as K
     from derive.model.regressor import envelope_bounds
 
     p = load(path)
     sigma_h, sigma_j = prior_scale(p)
-    pi = base_parameters_of(p)
-    assert np.linalg.norm(pi[:3]) <= sigma_h * (1 + 1e-12)
-    J = np.array([[pi[3], pi[6], pi[7]], [pi[6], pi[4], pi[8]], [pi[7], pi[8], pi[5]]])
-    assert np.max(np.linalg.eigvalsh(J)) < sigma_j
+    sigma = prior_sigma(p)
     if p.envelope is None:
         f = p.follower
         heavy = replace(
             p, follower=replace(f, mass=2 * f.mass, inertia=tuple(tuple(2 * v for v in r) for r in f.inertia))
         )
         assert np.allclose(prior_scale(heavy), (2 * sigma_h, 2 * sigma_j), rtol=1e-12)
+        away = np.abs(base_parameters_of(heavy) - base_parameters_of(p)) / sigma
+        assert np.all(away <= K.ADAPT_RANGE), away
     else:
-        sigma = prior_sigma(p)
         lo, hi = envelope_bounds(p, sigma, K.ADAPT_ENVELOPE_MARGIN)
         design = base_parameters_of(p.controller_view())
         reach = np.maximum(np.abs(lo - design), np.abs(hi - design)) / sigma
@@ -446,6 +444,8 @@ def _probe(
             "TSA_ADAPT_RATE": 2.0,
             "TSA_ADAPT_P_LIMIT": 4.0,
         },
+        # priors 20x the joint's: the estimate used still reaches the projection's edge (its bound follows)
+        {"TSA_ADAPT_SIGMA_H": 20 * prior_scale(P)[0], "TSA_ADAPT_SIGMA_J": 20 * prior_scale(P)[1]},
     ],
 )
 def test_the_c_estimator_step_equals_the_generated_function_with_the_tuning_its_macros_give(tmp_path, macros):
@@ -466,7 +466,10 @@ def test_the_c_estimator_step_equals_the_generated_function_with_the_tuning_its_
     )
     # the same step here: the regression and the low-pass, then the generated step with the tuning
     fns = {s.name: s.function for specs in build_by_kind(P).values() for s in specs}
-    sigma, pi_file = prior_sigma(P), base_parameters_of(P)
+    sigma_h, sigma_j = (
+        macros.get(f"TSA_ADAPT_SIGMA_{k}", d) for k, d in zip("HJ", prior_scale(P), strict=True)
+    )
+    sigma, pi_file = np.array([sigma_h] * 3 + [sigma_j] * 6), base_parameters_of(P)
     accel = (np.array([0.4, 0.3]) - np.array([0.2, 0.45])) * (P.control.rate / K.ADAPT_EVERY)
     Y, y = (
         np.array(a) for a in fns["triad_adapt_regression"]([0.05, -0.08], [0.4, 0.3], accel, [3.5, 4.2, 3.9])

@@ -136,3 +136,33 @@ def test_the_arm_takes_each_joints_damping_too(damped, rng):
             rtol=1e-9,
             atol=1e-12,
         )
+
+
+def test_the_identification_takes_the_damping_as_known(damped):
+    """validate identify on a log of the damped joint (the multi-sine's exact torques through the strings,
+    f = -J_Lambda^+ tau): the follower's pi_b comes back and the fit's residual is the filter's alone,
+    because the damping, the known torque, is subtracted from the measured torque before the fit (with it
+    added instead: 2.4 sigma off and a residual 3,000 x larger, measured)."""
+    import types
+
+    from derive.model import regressor as reg
+    from validate.experiments.identify import identify_follower
+
+    _, fns = damped
+    dt = 1e-3
+    t = np.arange(0.0, 8.0, dt)
+    amp = np.array([[0.25, 0.1], [0.2, 0.08]])
+    w = 2 * np.pi * np.array([[0.7, 2.3], [1.1, 3.1]])
+    phase = np.array([[0.0, 0.0], [0.4, 0.0]])
+    arg = w[:, :, None] * t + phase[:, :, None]
+    th = np.sum(amp[:, :, None] * np.sin(arg), axis=1).T
+    td = np.sum((amp * w)[:, :, None] * np.cos(arg), axis=1).T
+    tdd = -np.sum((amp * w**2)[:, :, None] * np.sin(arg), axis=1).T
+    n = len(t)
+    tau = np.array(fns["triad_inverse_dynamics"].map(n)(th.T, td.T, tdd.T)).T
+    J = np.array(fns["triad_jacobian"].map(n)(th.T)).reshape(2, 3, n, order="F")
+    force = np.stack([-np.linalg.pinv(J[:, :, k]) @ tau[k] for k in range(n)])
+    fit = identify_follower(P, fns, types.SimpleNamespace(t=t, theta=th, force=force))
+    pi_b = _v(fns["triad_base_parameters"]()["pi_b"])
+    assert np.max(np.abs(fit["pi_b"] - pi_b) / reg.prior_sigma(P)) < 0.5
+    assert fit["residual_rms_Nm"] < 1e-4

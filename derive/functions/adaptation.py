@@ -144,7 +144,8 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     g = ca.if_else(ca.logic_and(informed, trace < 9.0), t["inv_forgetting"], 1.0)
     # The estimate used moves towards the raw one projected (into the [envelope]'s box, or the file's
     # pi_b +- ADAPT_RANGE sigma; principal inertias >= ADAPT_J_MIN) by at most ADAPT_RATE sigma per second,
-    # and stays where it can be (used_bounds: a clamp that never binds, a bound for an interval analysis).
+    # and stays where it can be (a clamp that never binds, a bound for an interval analysis: the hull of the
+    # file's pi_b and the targets; with an [envelope], regressor.used_bounds).
     # The fault: the raw estimate beyond ADAPT_FAULT_RANGE sigma.
     box = reg.envelope_bounds(m.p, reg.prior_sigma(m.p), K.ADAPT_ENVELOPE_MARGIN)
     used_lo, used_hi = reg.used_bounds(m.p)
@@ -153,14 +154,23 @@ def build(m: ModelSX) -> list[FunctionSpec]:
     for j in range(9):
         kind = "h" if moment[j] else "j"
         dev = raw[j] - pi_file[j]
+        lo: ca.SX | float
+        hi: ca.SX | float
         if box is None:
             target = pi_file[j] + _between(dev, -t["range_" + kind], t["range_" + kind])
-        else:
+            # the hull of the file's pi_b and every target, widened by one rate step, from the run-time
+            # tuning: a firmware build's own ADAPT_SIGMA_*, ADAPT_RANGE or ADAPT_RATE moves it along
+            reach = t["range_" + kind] + t["rate_" + kind]
+            lo, hi = pi_file[j] - reach, pi_file[j] + reach
+            if 3 <= j < 6:
+                hi = ca.fmax(hi, t["j_min"] + t["rate_j"])
+        else:  # the [envelope]'s box is the declared payloads': no tuning moves it
             target = _between(raw[j], float(box[0][j]), float(box[1][j]))
+            lo, hi = float(used_lo[j]), float(used_hi[j])
         if 3 <= j < 6:
             target = ca.fmax(target, t["j_min"])
         step = _between(target - pi_used[j], -rate[kind], rate[kind])  # +-0 without information
-        used.append(_between(pi_used[j] + step, float(used_lo[j]), float(used_hi[j])))
+        used.append(_between(pi_used[j] + step, lo, hi))
         excess = ca.fmax(excess, ca.fabs(dev) - t["fault_" + kind])
     cov = ca.SX(9, 9)
     for j in range(9):

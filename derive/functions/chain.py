@@ -95,7 +95,7 @@ class ChainSX:
     force: ca.SX
     M: ca.SX
     bias: ca.SX  # h + G + the joints' own torques (none in eq. 5)
-    tau_id: ca.SX  # M qdd + h + G (recursive Newton-Euler)
+    tau_id: ca.SX  # M qdd + h + G (recursive Newton-Euler) + the joints' own torques
     tau_strings: ca.SX
     tip: ca.SX
     tip_jacobian: ca.SX

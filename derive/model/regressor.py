@@ -167,10 +167,11 @@ def envelope_bounds(p: Params, sigma: np.ndarray, margin: float) -> tuple[np.nda
 
 
 def used_bounds(p: Params) -> tuple[np.ndarray, np.ndarray]:
-    """Where the adaptation's used estimate can be (the bundle clamps it there, a no-op: a bound on its state
-    for make prove): it starts at the file's pi_b and moves towards targets in the projection box (the file's
-    pi_b +- ADAPT_RANGE sigma, or the [envelope]'s), inertias at least ADAPT_J_MIN; the hull, widened by
-    sigma."""
+    """Where the adaptation's used estimate can be (a no-op clamp, a bound on its state for make prove): it
+    starts at the file's pi_b and moves towards targets in the projection box (the file's pi_b +- ADAPT_RANGE
+    sigma, or the [envelope]'s), inertias at least ADAPT_J_MIN; the hull, widened by sigma. The bundle clamps
+    there with an [envelope]; without one it computes the hull from its run-time tuning (a firmware build's
+    own ADAPT_SIGMA_* move it), within this one at the defaults."""
     from .. import constants as K
 
     pi_file = base_parameters_of(p.controller_view()).astype(float)

@@ -164,7 +164,7 @@
 #define TSA_ADAPT_SIGMA_H        ((tsa_real)0.00094404869000000002) /* kg m: prior standard deviation of a first moment: the largest payload at the follower's reach */
 #endif
 #ifndef TSA_ADAPT_SIGMA_J
-#define TSA_ADAPT_SIGMA_J        ((tsa_real)4.4272632969999994e-05) /* kg m^2: prior standard deviation of an inertia about the pivot: that payload's, plus the follower's */
+#define TSA_ADAPT_SIGMA_J        ((tsa_real)4.4272632969999994e-05) /* kg m^2: prior standard deviation of an inertia about the pivot: that payload's, plus the largest follower's */
 #endif
 #ifndef TSA_ADAPT_SIGMA_TAU
 #define TSA_ADAPT_SIGMA_TAU      ((tsa_real)0.00029999999999999997) /* N m: standard deviation of the measured torque's noise */

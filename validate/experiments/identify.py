@@ -111,7 +111,8 @@ def _lowpass(x: np.ndarray, dt: float) -> np.ndarray:
 
 
 def identify_follower(p: Params, fns, log: Log, leave_out: np.ndarray | None = None) -> dict:
-    """pi_b by least squares on tau = -J_Lambda f = Y_b pi_b, with standard errors, cond(Y) and residual RMS;
+    """pi_b by least squares on tau - tau_known = Y_b pi_b, tau = -J_Lambda f (tau_known: the model's torque
+    beyond the follower's inertia, 0 for eq. 5), with standard errors, cond(Y) and residual RMS;
     ``leave_out``: rows (of the log) kept out of the fit after the filtering, e.g. :func:`contact_rows`."""
     dt = float(np.median(np.diff(log.t)))
     if not 1.0 / dt >= MIN_RATE_HZ:

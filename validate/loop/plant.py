@@ -40,10 +40,11 @@ ENGINES = ("compiled", "mujoco")
 
 def rest_motor_angles(p: Params, model, theta0: np.ndarray) -> np.ndarray:
     """The "wound" start: motor angles at which the strings hold the follower at rest at theta0 with the
-    allocation's tensions (eq. 6 at τ = G(θ₀), the selected column), as after the windup. Where gravity
-    exerts no torque there (a centred follower, the joint upright) that is every string at f_min."""
+    allocation's tensions (eq. 6 at the model's torque at rest, τ(θ₀, 0, 0) = G(θ₀) and any joint term, the
+    selected column), as after the windup. Where no torque is needed there (a centred follower, the joint
+    upright) that is every string at f_min."""
     lam = np.array(model.load("triad_lambda")(theta0)).ravel()
-    tau = np.array(model.load("triad_gravity")(theta0)).ravel()
+    tau = np.array(model.load("triad_inverse_dynamics")(theta0, np.zeros(2), np.zeros(2))).ravel()
     if not np.any(tau):
         return wound_motor_angles(p, lam)
     F = np.array(model.load("triad_force_matrix")(theta0, tau)[0])

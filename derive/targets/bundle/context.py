@@ -325,7 +325,8 @@ def adapt_constants(p: Params) -> list[tuple[str, float, str, str]]:
             "TSA_ADAPT_SIGMA_J",
             sigma_j,
             "kg m^2",
-            "prior standard deviation of an inertia about the pivot: that payload's, plus the follower's",
+            "prior standard deviation of an inertia about the pivot: that payload's, plus the largest "
+            "follower's",
         ),
         (
             "TSA_ADAPT_SIGMA_TAU",
