@@ -199,6 +199,11 @@ def test_in_place_holds_where_each_entry_is_read_before_it_is_written():
     assert adaptation.in_place(fns[adaptation.NAME], {0: 1, 3: 2, 4: 3})
 
 
+def _sigmas(macros: dict) -> tuple[float, float]:
+    """(sigma_h, sigma_J) the bundle's C uses: its TSA_ADAPT_SIGMA_H/J macros as given, else the joint's."""
+    return tuple(macros.get(f"TSA_ADAPT_SIGMA_{k}", d) for k, d in zip("HJ", prior_scale(P), strict=True))
+
+
 def _tuning(**macros: float) -> list[float]:
     """adaptation.TUNING's values computed here from the ADAPT_* constants, any of them given as its bundle
     macro's value (e.g. TSA_ADAPT_RANGE=3.0): what the bundle's C table must hold for those macros."""
@@ -208,7 +213,7 @@ def _tuning(**macros: float) -> list[float]:
     v = {n: getattr(K, n) for n in ("ADAPT_RANGE", "ADAPT_FAULT_RANGE", "ADAPT_RATE", "ADAPT_P_LIMIT")}
     v |= {k.removeprefix("TSA_"): val for k, val in macros.items()}
     lam, st = K.ADAPT_FORGETTING, K.ADAPT_SIGMA_TAU
-    sh, sj = (macros.get(f"TSA_ADAPT_SIGMA_{k}", d) for k, d in zip("HJ", prior_scale(P), strict=True))
+    sh, sj = _sigmas(macros)
     pl, step_time = v["ADAPT_P_LIMIT"], P.control.dt * K.ADAPT_EVERY
     t = {
         "noise": lam * st * st,
@@ -466,9 +471,7 @@ def test_the_c_estimator_step_equals_the_generated_function_with_the_tuning_its_
     )
     # the same step here: the regression and the low-pass, then the generated step with the tuning
     fns = {s.name: s.function for specs in build_by_kind(P).values() for s in specs}
-    sigma_h, sigma_j = (
-        macros.get(f"TSA_ADAPT_SIGMA_{k}", d) for k, d in zip("HJ", prior_scale(P), strict=True)
-    )
+    sigma_h, sigma_j = _sigmas(macros)
     sigma, pi_file = np.array([sigma_h] * 3 + [sigma_j] * 6), base_parameters_of(P)
     accel = (np.array([0.4, 0.3]) - np.array([0.2, 0.45])) * (P.control.rate / K.ADAPT_EVERY)
     Y, y = (

@@ -44,22 +44,23 @@ def plain() -> dict[str, ca.Function]:
     return _functions()
 
 
-@pytest.fixture
-def damped(monkeypatch, plain):
-    """The model with the dummy damping, and its functions."""
+@pytest.fixture(scope="module")
+def damped(plain):
+    """The model with the dummy damping, and its functions (built once for the module; every patch and cache
+    undone after it)."""
     from derive.model import assemble, dynamics
     from derive.model import symbols as S
 
     values = S.values
-    monkeypatch.setattr(dynamics, "joint_torque", lambda theta=S.theta, theta_dot=S.theta_dot: B * theta_dot)
-    monkeypatch.setattr(S, "values", lambda p: {**values(p), B: B_VALUE})
-    for c in _caches():
-        c.cache_clear()
     try:
-        model = assemble.build()
-        yield model, _functions(model)
-    finally:
-        monkeypatch.undo()
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(dynamics, "joint_torque", lambda theta=S.theta, theta_dot=S.theta_dot: B * theta_dot)
+            mp.setattr(S, "values", lambda p: {**values(p), B: B_VALUE})
+            for c in _caches():
+                c.cache_clear()
+            model = assemble.build()
+            yield model, _functions(model)
+    finally:  # the patches are undone: the next build is the plain model's
         for c in _caches():
             c.cache_clear()
 

@@ -52,6 +52,10 @@ class ReferenceController:
         self.ff_columns = (
             [generated.load(f"triad_feedforward_col{i + 1}") for i in range(3)] if self.feedforward else []
         )
+        if p.control.adapt:  # loaded once: a load deserializes the function
+            self.regressor, self.adapt_regression = (
+                generated.load(n) for n in ("triad_regressor", "triad_adapt_regression")
+            )
         self.init()
 
     def init(self) -> None:
@@ -92,9 +96,7 @@ class ReferenceController:
         self.adapt_prev_rate = None
 
     def _regression(self, theta, theta_dot, accel, force) -> tuple[np.ndarray, np.ndarray]:
-        Y, y = self._generated.load("triad_adapt_regression")(
-            *(np.asarray(a, float) for a in (theta, theta_dot, accel, force))
-        )
+        Y, y = self.adapt_regression(*(np.asarray(a, float) for a in (theta, theta_dot, accel, force)))
         return np.array(Y), np.array(y).ravel()
 
     def _adapt_update(self, theta, theta_dot, force) -> None:
@@ -153,7 +155,7 @@ class ReferenceController:
         self.adapt_pi = np.clip(self.adapt_pi, *self.adapt_used)
 
     def _adapt_torque(self, theta, theta_dot, u) -> np.ndarray:
-        Y = self._generated.load("triad_regressor")(*(np.asarray(a, float) for a in (theta, theta_dot, u)))
+        Y = self.regressor(*(np.asarray(a, float) for a in (theta, theta_dot, u)))
         return np.array(Y) @ (self.adapt_pi - self.pi_file)
 
     def set_torque_offset(self, offset) -> int:
