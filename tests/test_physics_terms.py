@@ -167,3 +167,52 @@ def test_the_identification_takes_the_damping_as_known(damped):
     pi_b = _v(fns["triad_base_parameters"]()["pi_b"])
     assert np.max(np.abs(fit["pi_b"] - pi_b) / reg.prior_sigma(P)) < 0.5
     assert fit["residual_rms_Nm"] < 1e-4
+
+
+_KEY_PROBE = r"""
+import importlib
+from dataclasses import dataclass
+
+from derive.params import ParamsError, keys, rules, schema, sections
+from derive.params.toml_io import load
+from derive.params.sections import NONNEG, Follower, key
+
+
+@dataclass(frozen=True)
+class DampedFollower(Follower):
+    damping: float = key(NONNEG, "N m s/rad", "the joint's viscous damping B", 0.0)
+
+
+sections.TABLES["follower"] = DampedFollower
+for module in (schema, rules, keys):
+    importlib.reload(module)
+doc = load("params/paper_auto.toml").raw
+assert rules.parse(doc).follower.damping == 0.0
+doc["follower"]["damping"] = 0.004
+assert rules.parse(doc).follower.damping == 0.004
+doc["follower"]["damping"] = -1.0
+try:
+    rules.parse(doc)
+    raise SystemExit("a negative damping was accepted")
+except ParamsError as err:
+    print(err)
+print([line for line in keys.key_table_markdown().splitlines() if "follower.damping" in line][0])
+"""
+
+
+def test_the_terms_key_is_one_declaration():
+    """The term's parameter key is one field in derive/params/sections.py (the README's list, item 3): with
+    a ``damping`` field declared on the follower's table alone, the loader reads it, gives its default when
+    it is absent, checks its kind with one line naming it, and docs/parameters.md's table has its row."""
+    import subprocess
+    import sys
+
+    from .conftest import ROOT
+
+    run = subprocess.run(
+        [sys.executable, "-c", _KEY_PROBE], cwd=ROOT, capture_output=True, text=True, check=False
+    )
+    assert run.returncode == 0, run.stderr
+    error, row = run.stdout.splitlines()
+    assert error == "follower.damping = -1.0: expected a non-negative number in N m s/rad"
+    assert row == "| `follower.damping` | N m s/rad | 0 | ≥ 0 | the joint's viscous damping B |"

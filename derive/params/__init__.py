@@ -18,8 +18,7 @@ from .schema import (
     MIN_POSITIVE,
     OUTPUT_MODES,
 )
-from .toml_io import dump_params, load, parse_as_file, patched
-from .types import (
+from .sections import (
     Control,
     Drive,
     Envelope,
@@ -29,11 +28,11 @@ from .types import (
     Limits,
     Motor,
     Observer,
-    Params,
-    ParamsError,
     Sensors,
     StringParams,
 )
+from .toml_io import dump_params, load, parse_as_file, patched
+from .types import Params, ParamsError
 
 __all__ = [
     "AUTO_GAIN_KEYS",

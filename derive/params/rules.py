@@ -7,36 +7,32 @@ defaults and the schema itself are in :mod:`derive.params.schema`."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from .schema import (
     _TOP_LEVEL,
     AUTO_GAIN_KEYS,
-    CONTROL_DEFAULTS,
-    DRIVE_DEFAULTS,
-    F_MIN_HIGH,
-    F_MIN_LOW,
     LIMIT_DEFAULTS,
-    OBSERVER_DEFAULTS,
-    SENSOR_DEFAULTS,
     _is_number,
     _read_section,
     _section,
 )
-from .types import (
+from .sections import (
+    F_MIN_HIGH,
+    F_MIN_LOW,
+    TABLES,
     Control,
     Drive,
     Envelope,
     Follower,
-    Gains,
     Geometry,
     Limits,
     Motor,
     Observer,
-    Params,
-    ParamsError,
     Sensors,
     StringParams,
 )
+from .types import Params, ParamsError
 
 
 def _check_inertia(inertia: tuple, source: str) -> None:
@@ -72,6 +68,11 @@ def rest_string_length(g: Geometry) -> float:
     return g.l1 + g.l2
 
 
+def _table(doc: dict, path: str, source: str) -> Any:
+    """Table ``path`` of ``doc`` as its declared dataclass (derive/params/sections.py TABLES)."""
+    return TABLES[path](**_read_section(doc, path, source))
+
+
 def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
     """Validate a TOML document (already parsed) and build :class:`Params`."""
     for key in doc:
@@ -81,12 +82,11 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "_-" for c in name):
         raise ParamsError("name", name, "a non-empty name of letters, digits, '_' or '-'", source)
 
-    geometry = Geometry(**_read_section(doc, "geometry", source))
-    fol = _read_section(doc, "follower", source)
-    _check_inertia(fol["inertia"], source)
-    follower = Follower(**fol)
-    string = StringParams(**_read_section(doc, "string", source))
-    motor = Motor(**_read_section(doc, "motor", source))
+    geometry: Geometry = _table(doc, "geometry", source)
+    follower: Follower = _table(doc, "follower", source)
+    _check_inertia(follower.inertia, source)
+    string: StringParams = _table(doc, "string", source)
+    motor: Motor = _table(doc, "motor", source)
     raw_control = _section(doc, "control", source)
     auto = raw_control.get("gains") == "auto"
     if auto:
@@ -95,15 +95,13 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
             raise ParamsError(
                 "control.gains", "auto", f"no explicit gains beside it (remove {', '.join(given)})", source
             )
-    ctl = _read_section(
-        doc, "control", source, defaults={**CONTROL_DEFAULTS, **({"kps": None} if auto else {})}
-    )
+    ctl = _read_section(doc, "control", source, computed={"kps": None} if auto else None)
     if auto:
         windup = tracking = None
         ctl["kw"] = None
     else:
-        windup = Gains(**_read_section(doc, "control.windup", source))
-        tracking = Gains(**_read_section(doc, "control.tracking", source))
+        windup = _table(doc, "control.windup", source)
+        tracking = _table(doc, "control.tracking", source)
     if ctl["kw"] and ctl["output"] != "current":
         raise ParamsError(
             "control.kw",
@@ -115,7 +113,7 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
         raise ParamsError(
             "control.deadband_h", ctl["deadband_h"], f"0 <= h <= control.deadband ({ctl['deadband']})", source
         )
-    control = Control(windup=windup, tracking=tracking, **ctl)
+    control: Control = TABLES["control"](windup=windup, tracking=tracking, **ctl)
 
     lu, rs, n = string.unwound_length, string.radius, string.count
     l_min = lu * stroke_limit_ratio(n)
@@ -130,8 +128,7 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
         doc,
         "limits",
         source,
-        defaults={
-            **LIMIT_DEFAULTS,
+        computed={
             "motor_angle_max": max_angle_default,
             "f_min_min": f_min_min_default,
             "f_min_max": F_MIN_HIGH * string.f_min,
@@ -171,9 +168,9 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
             f"at most 65535 control periods ({65535 / control.rate:g} s at {control.rate:g} Hz)",
             source,
         )
-    limits = Limits(**lim)
-    drive = Drive(**_read_section(doc, "drive", source, defaults=DRIVE_DEFAULTS))
-    sensors = Sensors(**_read_section(doc, "sensors", source, defaults=SENSOR_DEFAULTS))
+    limits: Limits = TABLES["limits"](**lim)
+    drive: Drive = _table(doc, "drive", source)
+    sensors: Sensors = _table(doc, "sensors", source)
     if sensors.imu_order >= sensors.imu_window - 1:
         raise ParamsError(
             "sensors.imu_order",
@@ -182,21 +179,20 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
             source,
         )
 
-    envelope = None
+    envelope: Envelope | None = None
     if "envelope" in doc:
-        env = _read_section(doc, "envelope", source, defaults={"stiffness_scale": (0.8, 1.2)})
-        envelope = Envelope(**env)
-        if not env["mass"][0] <= follower.mass <= env["mass"][1]:
+        envelope = env = _table(doc, "envelope", source)
+        if not env.mass[0] <= follower.mass <= env.mass[1]:
             raise ParamsError(
                 "envelope.mass",
-                list(env["mass"]),
+                list(env.mass),
                 f"a range that contains follower.mass = {follower.mass:g} kg",
                 source,
             )
-        if not env["com_z"][0] <= follower.com[2] <= env["com_z"][1]:
+        if not env.com_z[0] <= follower.com[2] <= env.com_z[1]:
             raise ParamsError(
                 "envelope.com_z",
-                list(env["com_z"]),
+                list(env.com_z),
                 f"a range that contains follower.com[2] = {follower.com[2]:g} m",
                 source,
             )
@@ -219,8 +215,7 @@ def parse(doc: dict, source: str = "", sha256: str = "") -> Params:
             f"must lie in [l_min, l_u] = [{l_min:.6g}, {lu:.6g}] m",
             source,
         )
-    obs = _read_section(doc, "observer", source, defaults=OBSERVER_DEFAULTS)
-    observer = Observer(**obs)
+    observer: Observer = _table(doc, "observer", source)
     if observer.bandwidth_hz >= control.rate / 4:
         raise ParamsError(
             "observer.bandwidth_hz",

@@ -5,138 +5,59 @@ assembly of :class:`~derive.params.types.Params` are in :mod:`derive.params.rule
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from typing import Any
 
+from .sections import (
+    ANY,
+    GAIN_PHASES,
+    KEY,
+    NONNEG,
+    OPTIONAL_TABLES,
+    POS,
+    TABLES,
+    KeySpec,
+)
 from .types import ParamsError
 
-# ---------------------------------------------------------------------------
-# Schema: section -> key -> (kind, expectation). Kinds are checked by _check.
-# ---------------------------------------------------------------------------
-_POS = "positive"
-_NONNEG = "nonnegative"
-_ANY = "finite"
+# The schema: table -> key -> (kind, unit), read off the declarations of derive/params/sections.py.
+_POS, _NONNEG, _ANY = POS, NONNEG, ANY
 
+
+def _declared(cls: type) -> dict[str, tuple[dataclasses.Field, KeySpec]]:
+    return {f.name: (f, f.metadata[KEY]) for f in dataclasses.fields(cls) if KEY in f.metadata}
+
+
+_DECLARED = {table: _declared(cls) for table, cls in TABLES.items()}
 _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
-    "geometry": {"l1": (_POS, "m"), "l2": (_NONNEG, "m"), "r": (_POS, "m")},
-    "follower": {
-        "mass": (_POS, "kg"),
-        "com": ("vec3", "m"),
-        "inertia": ("mat3", "kg m^2"),
-        "gravity": ("vec3", "m/s^2"),
-    },
-    "string": {
-        "unwound_length": (_POS, "m"),
-        "radius": (_POS, "m"),
-        "count": ("int>=2", ""),
-        "stiffness": (_POS, "N/m"),
-        "f_min": (_POS, "N"),
-    },
-    "motor": {
-        "inertia": (_POS, "kg m^2"),
-        "coulomb_friction": (_NONNEG, "N m"),
-        "torque_constant": (_POS, "N m/A"),
-        "max_velocity": (_POS, "rad/s"),
-        "max_acceleration": (_POS, "rad/s^2"),
-        "max_current": (_POS, "A"),
-        "stall_torque": (_POS, "N m"),
-    },
-    "control": {
-        "rate": (_POS, "Hz"),
-        "output": ("output", ""),
-        "kps": (_POS, "(rad/s)/N or A/N"),
-        "deadband": (_NONNEG, "rad/s"),
-        "deadband_h": (_NONNEG, "rad/s"),
-        "feedforward": ("bool", ""),
-        "adapt": ("bool", ""),
-        "gains": ("gains", ""),
-        "prefix": ("prefix", ""),
-        "kw": (_NONNEG, "A/(rad/s)"),
-        "observer": ("bool", ""),
-        "reject": ("bool", ""),
-        "on_contact": ("contact", ""),
-    },
-    "control.windup": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
-    "control.tracking": {"kp": (_NONNEG, "1/s^2"), "ki": (_NONNEG, "1/s^3"), "kd": (_NONNEG, "1/s")},
-    "drive": {"velocity_bandwidth_hz": (_POS, "Hz"), "integral_corner_hz": (_NONNEG, "Hz")},
-    "sensors": {"imu_window": ("window", ""), "imu_order": ("order", ""), "angle_noise": (_NONNEG, "rad")},
-    "envelope": {"mass": ("range+", "kg"), "com_z": ("range", "m"), "stiffness_scale": ("range+", "")},
-    "observer": {
-        "bandwidth_hz": (_POS, "Hz"),
-        "threshold": (_POS, "N m"),
-        "force_noise": (_NONNEG, "N"),
-        "rate_noise": (_NONNEG, "rad/s"),
-        "comply_time": (_POS, "s"),
-    },
-    "limits": {
-        "joint_angle": (_POS, "rad"),
-        "motor_angle_min": (_NONNEG, "rad"),
-        "motor_angle_max": (_POS, "rad"),
-        "slack_force": (_NONNEG, "N"),
-        "slack_time": (_POS, "s"),
-        "stuck_force": (_POS, "N"),
-        "stuck_change": (_POS, "N"),
-        "f_min_min": (_POS, "N"),
-        "f_min_max": (_POS, "N"),
-        "f_min_rate": (_POS, "N/s"),
-    },
+    table: {name: (spec.kind, spec.unit) for name, (_, spec) in keys.items()}
+    for table, keys in _DECLARED.items()
 }
-_OPTIONAL_SECTIONS = {"limits", "drive", "sensors", "envelope", "observer"}
-_TOP_LEVEL = {
-    "name",
-    "geometry",
-    "follower",
-    "string",
-    "motor",
-    "control",
-    "limits",
-    "drive",
-    "sensors",
-    "envelope",
-    "observer",
+# The defaults a table's absent keys take: the declared fields' own (a computed one the loader passes).
+DEFAULTS: dict[str, dict[str, Any]] = {
+    table: {name: f.default for name, (f, _) in keys.items() if f.default is not dataclasses.MISSING}
+    for table, keys in _DECLARED.items()
 }
-ENVELOPE_DEFAULTS = {"stiffness_scale": [0.8, 1.2]}
-# imu_window, imu_order: measured best under 150 instructions (docs/firmware.md); angle_noise: the
-# harness's noisy IMU (validate/experiments/scenarios.py IMU_NOISE, the paper's BNO080 as the harness
-# models it)
-SENSOR_DEFAULTS = {"imu_window": 5, "imu_order": 1, "angle_noise": 5e-4}
-LIMIT_DEFAULTS = {
-    "joint_angle": 0.7854,
-    "motor_angle_min": 2.0 * math.pi,
-    "slack_force": 0.5,
-    "slack_time": 0.05,
-    "stuck_force": 1e-4,
-    "stuck_change": 0.005,
-    "f_min_rate": 1.0,
+# What a key means and, for a default the loader computes, how (docs/parameters.md's key table).
+MEANINGS: dict[str, str] = {
+    f"{table}.{name}": spec.meaning + (f" {GAIN_PHASES[table]}" if table in GAIN_PHASES else "")
+    for table, keys in _DECLARED.items()
+    for name, (_, spec) in keys.items()
 }
-# Online f_min (tsa_controller_set_f_min): by default f_min may move within
-# [F_MIN_LOW * f_min, F_MIN_HIGH * f_min], never below twice the slack threshold (a string at f_min must
-# read clearly taut).
-F_MIN_LOW, F_MIN_HIGH = 0.5, 1.5
-CONTROL_DEFAULTS = {
-    "feedforward": False,
-    "gains": "manual",
-    "kw": 0.0,
-    "prefix": "tsa",
-    "adapt": False,
-    "observer": False,
-    "reject": False,
-    "on_contact": "continue",
+COMPUTED_DEFAULTS: dict[str, str] = {
+    f"{table}.{name}": spec.computed
+    for table, keys in _DECLARED.items()
+    for name, (_, spec) in keys.items()
+    if spec.computed
 }
+_OPTIONAL_SECTIONS = OPTIONAL_TABLES
+_TOP_LEVEL = {"name", *(table for table in TABLES if "." not in table)}
+CONTROL_DEFAULTS = DEFAULTS["control"]
+DRIVE_DEFAULTS = DEFAULTS["drive"]
+LIMIT_DEFAULTS = DEFAULTS["limits"]
 CONTACT_REACTIONS = ("continue", "stop", "comply")
-# The external-torque observer ([observer], optional): its bandwidth, and the sensor noise the contact
-# threshold is derived from: the load cells' (N, std) and the joint rate's as the controller gets it
-# (rad/s, std; 0: a rate sensor; the bundle's IMU estimator's is the angle noise times the norm of its
-# rate weights); threshold (N m): a fixed threshold instead of the derived one; comply_time (s):
-# on_contact = "comply" fades C1's position gains out (and, after clear_contact, back in) over it.
-OBSERVER_DEFAULTS = {
-    "bandwidth_hz": 10.0,
-    "force_noise": 0.005,
-    "rate_noise": 0.0,
-    "threshold": None,
-    "comply_time": 0.05,
-}
 _PREFIX = re.compile(r"[a-z][a-z0-9_]{0,15}")
 _C_RESERVED = {
     "auto",
@@ -177,7 +98,6 @@ _C_RESERVED = {
 }
 GAIN_MODES = ("manual", "auto")
 AUTO_GAIN_KEYS = ("control.kps", "control.kw", "control.windup", "control.tracking")
-DRIVE_DEFAULTS = {"velocity_bandwidth_hz": 100.0, "integral_corner_hz": 10.0}
 OUTPUT_MODES = ("velocity", "current")
 
 
@@ -304,8 +224,11 @@ def _section(doc: dict, path: str, source: str, optional: bool = False) -> dict:
     return node
 
 
-def _read_section(doc: dict, path: str, source: str, defaults: dict | None = None) -> dict[str, Any]:
+def _read_section(doc: dict, path: str, source: str, computed: dict | None = None) -> dict[str, Any]:
+    """The values of table ``path``: each key checked against its kind, an absent one its declared default
+    or, for a key whose default the loader computes, ``computed``'s."""
     table = _section(doc, path, source, optional=path in _OPTIONAL_SECTIONS)
+    defaults = {**DEFAULTS[path], **(computed or {})}
     schema = _SCHEMA[path]
     subtables = {p.split(".", 1)[1] for p in _SCHEMA if p.startswith(path + ".")}
     for key in table:
@@ -316,7 +239,7 @@ def _read_section(doc: dict, path: str, source: str, defaults: dict | None = Non
     values: dict[str, Any] = {}
     for key, (kind, unit) in schema.items():
         if key not in table:
-            if defaults is not None and key in defaults:
+            if key in defaults:
                 values[key] = defaults[key]
                 continue
             raise ParamsError(
