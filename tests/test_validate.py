@@ -264,3 +264,8 @@ def test_a_run_faulted_before_the_settle_time_has_no_max_error():
     assert "both: no error measured after the settle time" in zoo.missed_goals(
         {"holds": True, "both": {"max_error_deg": None, "faults": 0}}
     )
+    # a startup that never leaves its pretension is fault-free, and still not held
+    stalled = {"max_error_deg": 1.72, "final_error_deg": 1.72, "faults": 0, "first_fault_s": None}
+    assert "1.72 deg off at the end" in zoo.missed_goals({"holds": True, "startup_supported": stalled})
+    settled = {**stalled, "final_error_deg": 0.02}
+    assert zoo.missed_goals({"holds": True, "startup_supported": settled}) == ""

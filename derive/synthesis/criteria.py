@@ -9,6 +9,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..constants import PRETENSION_TOL
 from ..model.plant_numbers import drive_gains
 from ..params import Gains, Params
 from .closed_loop import ClosedLoopModel, GainSet, Mismatch
@@ -26,6 +27,12 @@ class SynthesisConfig:
     transient_offset: float = 0.005  # rad on each axis: the large-signal release (criterion 4)
     transient_steps: int = 1000  # periods simulated
     transient_bound: float = 2.0  # current mode: |θ − θ₀| stays within this x the offset
+    # current mode, the startup's hand-off (criterion 4, Evaluator.release_ok): the joint released this far
+    # off on each axis (the harness's startups hand it over at (0.03, -0.02) rad) ...
+    release_offset: float = 0.03
+    release_bound: float = 2.0  # ... keeps |θ − θ₀| within this x the offset
+    pretension_margin: float = 1.25  # x the least k_ps whose pretension finishes (current mode): its stall
+    # then lies within 0.8 of the tolerance
     windup_ratio: float = 0.5  # windup omega / tracking omega
     motor_damping: float = 0.7  # zeta_m of the current-mode rate term
     c1_damping: float = 1.0  # zeta of C1's pole pair, (s + ω)(s² + 2ζωs + ω²): 1 = the triple pole
@@ -88,6 +95,30 @@ class Evaluator:
             (i, m): model.feasible(th, m) for i, th in enumerate(points) for m in self.mismatches
         }
         self._cases: dict[float, list[tuple]] = {}
+        self._pretension_kps: float | None = None
+
+    @property
+    def pretension_kps(self) -> float:
+        """A/N, current mode: the least k_ps the pretension finishes with, times cfg.pretension_margin (0 in
+        velocity mode, where the drive holds a motor at a zero command). The pretension winds each string with
+        C4's I = k_ps (f_target − f) − k_ω ω, which stalls where K_t I = h f + C (eq. 7 at rest, the friction
+        against the winding), (h f + C) / (K_t k_ps) short of the target; a string counts as tensioned within
+        PRETENSION_TOL f_min of it (the bundle's TSA_PRETENSION_TOL). Below, the pretension never ends and the
+        loop never starts. Over the columns at θ = 0 with the nominal plant."""
+        if self._pretension_kps is None:
+            p, model, worst = self.model.p, self.model, 0.0
+            if p.control.output == "current":
+                z = np.zeros(2)
+                for col in model.column_candidates(z):
+                    ts = model.rest_motor_angles(z, col)
+                    if ts is not None:
+                        torque = (
+                            model.holding_torques(ts, model.rest_tensions(z, col)) + p.motor.coulomb_friction
+                        )
+                        worst = max(worst, float(np.max(torque)))
+            tol = PRETENSION_TOL * p.string.f_min
+            self._pretension_kps = self.cfg.pretension_margin * worst / (p.motor.torque_constant * tol)
+        return self._pretension_kps
 
     def radius(self, g: GainSet) -> float:
         """The robust spectral radius: over the grid, the mismatches and the candidate columns."""
@@ -125,6 +156,31 @@ class Evaluator:
                 if not np.max(np.abs(dev)) <= cfg.transient_bound * cfg.transient_offset:
                     return False
         return True
+
+    def release_ok(self, g: GainSet) -> bool:
+        """Current mode, the startup's hand-off (criterion 4): released cfg.release_offset off its setpoint on
+        both axes, with the current clamp in the loop, the joint stays within cfg.release_bound x that offset.
+        True in velocity mode, whose drive limits transient_ok holds at its own offset (at the startup's, the
+        velocity rule refused joints that hold it)."""
+        p, cfg, model = self.model.p, self.cfg, self.model
+        if p.control.output == "velocity":
+            return True
+        c_max, _ = drive_capability(p)
+        off = np.full(2, cfg.release_offset)
+        for col in model.column_candidates(np.zeros(2)):
+            _, dev = model.transient(np.zeros(2), g, col, off, cfg.transient_steps, limit=c_max)
+            if not np.max(np.abs(dev)) <= cfg.release_bound * cfg.release_offset:
+                return False
+        return True
+
+    def large_signal_ok(self, windup: GainSet, tracking: GainSet) -> bool:
+        """Criterion 4: transient_ok and release_ok, each for both sets."""
+        return (
+            self.transient_ok(tracking)
+            and self.transient_ok(windup)
+            and self.release_ok(windup)
+            and self.release_ok(tracking)
+        )
 
     def noise_ok(self, g: GainSet) -> bool:
         return command_noise(self.model, self.points, g, self.cfg) <= self.cfg.noise_margin * noise_limit(

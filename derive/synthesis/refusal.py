@@ -2,8 +2,8 @@
 to move which way, one line.
 
 A trial of the search is (k_ps, ω, robust radius or inf, the criterion that rejected it — "noise",
-"transient", "equilibrium" or "" —, windup ratio, ζ_m, C1's ζ): the candidate and the configuration it was
-evaluated under, so that each diagnosis below re-evaluates it exactly as the search did. The diagnoses:
+"transient", "equilibrium", "pretension" or "" —, windup ratio, ζ_m, C1's ζ): the candidate and its
+configuration, so that each diagnosis below re-evaluates it exactly as the search did. The diagnoses:
 
 - binding(): where the best refused candidate's largest eigenvalue sits (grid point, gain set, plant);
 - small_signal(): whether the large-signal rule (criterion 4) excluded the candidates stable in the small;
@@ -13,12 +13,14 @@ evaluated under, so that each diagnosis below re-evaluates it exactly as the sea
   binds, and the line says how to widen the bound (a faster drive, a larger current) or to need a smaller k_ps
   (stiffer strings), instead of blaming the follower. Such gains are admitted by the noise bound's second tier
   (tuning.py, criterion 3) up to 10 x the bound when the loop also holds with the drive at its
-  noise-equivalent gain; a refusal that remains says which of the two stopped them.
-"""
+  noise-equivalent gain; a refusal that remains says which of the two stopped them."""
 
 from __future__ import annotations
 
+import functools
+import inspect
 import math
+from collections.abc import Callable
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
@@ -120,7 +122,7 @@ def _radius(ev: Evaluator, p: Params, t: Trial, cfg: SynthesisConfig, large_sign
     ``large_signal`` and either set loses the release of criterion 4)."""
     sets = gain_sets(p, t[0], t[1], trial_cfg(cfg, t))
     try:
-        if large_signal and not all(ev.transient_ok(g) for g in sets):
+        if large_signal and not ev.large_signal_ok(*sets):
             return math.inf
         return max(ev.radius(g) for g in sets)
     except (ValueError, np.linalg.LinAlgError):
@@ -245,6 +247,27 @@ def noise_remedy(p: Params) -> str:
     )
 
 
+def _noting_pretension(constraint: Callable[..., str]) -> Callable[..., str]:
+    """The refusal's line, and what the pretension rule (criterion 4, current mode) excluded, if anything."""
+
+    @functools.wraps(constraint)
+    def line(p: Params, auto: AutoGains, cfg: SynthesisConfig, *args: object, **kwargs: object) -> str:
+        trials = inspect.signature(constraint).bind(p, auto, cfg, *args, **kwargs).arguments.get("trials")
+        trials = auto.trials if trials is None else trials
+        stalled = [t[0] for t in trials if t[3] == "pretension"]
+        text = constraint(p, auto, cfg, *args, **kwargs)
+        if not stalled:
+            return text
+        return (
+            f"{text}; gain sets with k_ps up to {max(stalled):.4g} A/N were not admitted: their pretension "
+            "cannot finish (C4's force loop stalls short of its target against the motors' holding torque; "
+            "a larger motor.torque_constant lowers that bound)"
+        )
+
+    return line
+
+
+@_noting_pretension
 def refusal(
     p: Params,
     auto: AutoGains,

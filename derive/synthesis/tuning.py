@@ -36,17 +36,19 @@ Criteria (the design, stated once; the certificate reports the result):
    zoo (seed 1) it refused, the second tier gives 32 gains, 30 of which track `both` fault-free under the
    harness's noisy IMU and 5 mN load-cell noise; two lose the joint there, so the check is not a
    guarantee (docs/control.md, "Beyond the noise bound").
-4. Large signals. Released from rest with the joint 0.005 rad off its setpoint on both axes (a
-   startup hand-off). Velocity mode: the linearised loop's commands must stay within what the
-   drive delivers, |c| ≤ ω_s and |Δc|/dt ≤ min(α_s, K_t I_s/J): beyond them the drive's PI
-   winds up inside the drive, which the linearisation does not carry, and a loop that is stable
-   in the small is lost in the large (measured in the harness: startup_offset diverged at
-   k_ps = 579 without this rule). Current mode: the clamp at I_s is the drive's only limit, so
-   it is simulated: the linearised loop with its commands clamped must keep the joint within
-   2 x the offset. Checked in the harness on params/paper_simulation.toml, 16 (k_ps, ω) pairs
-   on 3–40 A/N x 20–100 rad/s: every pair it rejects that is stable in the small (k_ps = 15,
-   ω = 34; k_ps = 40, ω = 20, 34, 60) loses the current-mode startup_offset (17–46 deg), every
-   pair it admits holds it; the unclamped bound |c| ≤ I_s rejected all 16.
+4. Large signals. Released from rest with the joint off its setpoint on both axes. Velocity mode, 0.005 rad
+   off: the linearised loop's commands must stay within what the drive delivers, |c| ≤ ω_s and
+   |Δc|/dt ≤ min(α_s, K_t I_s/J): beyond them the drive's PI winds up inside the drive, which the
+   linearisation does not carry, and a loop that is stable in the small is lost in the large (measured in
+   the harness: startup_offset diverged at k_ps = 579 without this rule). Current mode: the clamp at I_s is
+   the drive's only limit, so it is simulated: the linearised loop with its commands clamped must keep the
+   joint within 2 x the offset, released 0.005 rad off and 0.03 rad off (the startup the harness runs hands
+   the joint over at (0.03, -0.02) rad; with the small release alone, 9 designs of the 200-design zoo got
+   gains that lose it). The velocity rule at 0.03 rad refused designs that hold it. Checked against the
+   harness by validate/experiments/release_rule.py (docs/control.md). And the pretension must finish
+   (current mode): the coarse grid of k_ps starts at cfg.pretension_margin x the least k_ps with which C4's
+   P loop winds each string to within PRETENSION_TOL f_min of its target against the motor's holding
+   torque (Evaluator.pretension_kps), and no candidate below it is admitted: below, the loop never starts.
 5. Choice. Among candidates within the noise and large-signal bounds, the least robust spectral radius (the
    fastest slowest mode under mismatch); log grids over k_ps and ω, then a finer grid around
    the best. Deterministic: fixed grids, no random starts, ties to the smaller k_ps.
@@ -215,12 +217,14 @@ class NoOperatingPoint(ValueError):
 
 
 def _evaluate(ev: Evaluator, windup: GainSet, tracking: GainSet) -> tuple[float, str]:
-    """(robust spectral radius or inf, the criterion that rejected the pair: noise, transient,
+    """(robust spectral radius or inf, the criterion that rejected the pair: pretension, noise, transient,
     equilibrium)."""
+    if tracking.kps < ev.pretension_kps:
+        return math.inf, "pretension"
     try:
         if not ev.noise_ok(tracking):
             return math.inf, "noise"
-        if not (ev.transient_ok(tracking) and ev.transient_ok(windup)):
+        if not ev.large_signal_ok(windup, tracking):
             return math.inf, "transient"
         return max(ev.radius(tracking), ev.radius(windup)), ""
     except (ValueError, np.linalg.LinAlgError):  # no equilibrium: the loop cannot hold a point
@@ -250,6 +254,7 @@ def _search(
         return r
 
     lo, hi = kps_range(p)
+    lo = min(max(lo, ev.pretension_kps), hi)  # below it the pretension cannot finish (criterion 4)
     kps_axis = np.geomspace(lo, hi, cfg.coarse_steps)
     om_axis = np.geomspace(*cfg.omega_range, cfg.coarse_steps)
     coarse_best = min(

@@ -6,8 +6,9 @@ target (``fmu``, ``mjcf``, ``urdf``, ``tune``, the float bundle); then in the SI
 :data:`SCENARIO_KEYS`, and optionally the ``excite`` log through the identification. A design's status:
 
 - ``held``: generated, the certificate holds, ``both`` and ``chirp_roll`` fault-free within :data:`GOALS`,
-  ``startup_supported`` fault-free and the identification within its goals (``startup_offset``, the follower
-  unsupported while its strings are slack, is recorded, not a goal: a top-heavy follower falls then);
+  ``startup_supported`` fault-free and settled (over its last SETTLED_WINDOW within the ``both`` goal of
+  its setpoint), and the identification within its goals (``startup_offset``, the follower unsupported
+  while its strings are slack, is recorded, not a goal: a top-heavy follower falls then);
 - ``generated``: generated, but a scenario missed its goal (the metrics say which);
 - ``refused``: ``derive generate`` exited 2 with one line (the reason);
 - ``traceback``: any stage raised (the stage and the exception's last line): a bug of the toolchain.
@@ -36,6 +37,7 @@ GOALS = {
     "strings_rel_error": 0.03,
     "follower_rel_error": 0.05,
 }  # follower: its first moment (the mass is weighed: given to identify)
+SETTLED_WINDOW = 0.25  # s: a startup's last stretch, where the joint must have reached its setpoint
 
 
 def _cli(module: str, argv: list[str]) -> tuple[int, str]:
@@ -58,9 +60,13 @@ def _scenario_metrics(key: str, params_file: Path, short: bool = False) -> dict:
     from . import runner
     from .scenarios import SCENARIOS
 
-    m = runner.run(SCENARIOS[key], params_file, short=short).metrics
+    r = runner.run(SCENARIOS[key], params_file, short=short)
+    m, log = r.metrics, r.log
+    late = log["t"] > log["t"][-1] - SETTLED_WINDOW
+    final = np.degrees(np.abs(log.stack("q", 2) - log.stack("theta", 2)))[late]
     return {
         "max_error_deg": runner.worst_error(m),
+        "final_error_deg": float(final.max()) if final.size else None,
         "faults": int(m["faults"]),
         "first_fault_s": m.get("first_fault_s"),
         "tracking_switch_s": m.get("tracking_switch_s"),
@@ -165,6 +171,12 @@ def run_design(
     return row
 
 
+def _settled(final_error_deg: float | None) -> bool:
+    """A startup reached its setpoint: its last SETTLED_WINDOW within the ``both`` goal (a run logged
+    before the final error was, None, is not judged)."""
+    return final_error_deg is None or final_error_deg <= GOALS["both_max_error_deg"]
+
+
 def missed_goals(m: dict) -> str:
     """What a generated design missed, in one line ('' when nothing)."""
     out = []
@@ -184,6 +196,11 @@ def missed_goals(m: dict) -> str:
             out.append(f"{key}: no error measured after the settle time")
         elif not s["max_error_deg"] <= goal:
             out.append(f"{key}: {s['max_error_deg']:.3g} deg > {goal} deg")
+        elif key == "startup_supported" and not _settled(s.get("final_error_deg")):
+            out.append(
+                f"{key}: fault-free but {s.get('final_error_deg', math.nan):.3g} deg off at the end (the "
+                "pretension or the hand-off did not finish)"
+            )
     ident = m.get("identify")
     if ident and "error" in ident:
         out.append(f"identify: {ident['error']}")
