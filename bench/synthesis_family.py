@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> None:
                             if n > 1 and not a.beyond:
                                 continue
                             r = max(ev.radius(g) for g in sets)
-                            ok = all(ev.transient_ok(g) for g in sets)
+                            ok = ev.large_signal_ok(*sets)
                         except (ValueError, np.linalg.LinAlgError):
                             continue
                         if a.beyond:

@@ -247,10 +247,10 @@ def test_current_mode_auto_gains_hold_sim_current_and_plant_variants(tmp_path):
     model = ClosedLoopModel(r.params, {s.name: s.function for s in build_functions(r.params)})
     points = grid(model, cfg)
     ev = Evaluator(model, points, cfg)
-    assert all(ev.transient_ok(g) for g in gain_sets(r.params, c.kps, c.tracking.kd / 3, cfg))
+    assert ev.large_signal_ok(*gain_sets(r.params, c.kps, c.tracking.kd / 3, cfg))
     windup, tracking = gain_sets(r.params, 40.0, 34.0, cfg)  # stable in the small, lost in the large
     assert max(model.spectral_radius(th, g) for th in points for g in (windup, tracking)) < 1
-    assert not ev.transient_ok(tracking) or not ev.transient_ok(windup)
+    assert not ev.large_signal_ok(windup, tracking)
     ov = {
         "TSA_KPS": tracking.kps,
         "TSA_KW": tracking.kw,
@@ -548,3 +548,23 @@ def test_a_quieter_angle_sensor_admits_gains_the_imu_admits_only_in_the_second_t
             dataclasses.replace(SCENARIOS["both"], sensors=sensors), path
         ).metrics  # the same gains, cached
         assert m["faults"] == 0 and runner.worst_error(m) <= 0.5, (path.name, m)
+
+
+def test_the_pretension_floor_survives_the_results_rounding_and_is_named_in_a_refusal():
+    """The coarse k_ps grid starts at the pretension floor rounded up to the 4 digits the result is rounded
+    to, so that the rounded result never falls below the floor (weak_current_drive's 1.686301 A/N would round
+    down to 1.686); a refusal says what the floor excluded, and when it excluded everything says only that."""
+    from derive.synthesis.tuning import _ceil_digits, _noting_pretension
+
+    rng = np.random.default_rng(3)
+    for x in [1.686301, 1.687, 0.1, 1e-3 * 1.0000001, *10.0 ** rng.uniform(-4, 4, 200)]:
+        up = _ceil_digits(x)
+        assert up >= x and float(f"{up:.4g}") == up and up <= x * (1 + 1e-3)
+    assert _ceil_digits(1.686301) == 1.687
+    stalled = (1.2, 10.0, math.inf, "pretension", 0.5, 0.7, 1.0)
+    other = (3.0, 10.0, 1.002, "", 0.5, 0.7, 1.0)
+    assert _noting_pretension("x", [other]) == "x"
+    mixed = _noting_pretension("x", [stalled, other])
+    assert mixed.startswith("x; gain sets with k_ps up to 1.2 A/N were not admitted")
+    alone = _noting_pretension("x", [stalled])
+    assert alone.startswith("no k_ps the search tries (up to 1.2 A/N) finishes the pretension")

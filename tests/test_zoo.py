@@ -185,3 +185,33 @@ def test_formerly_faulting_startups_reach_tracking_and_settle(name):
     err = np.degrees(np.abs(log.stack("q", 2) - log.stack("theta", 2)))[late]
     assert err.max() < 0.05, err.max()
     assert not np.any(np.abs(log.stack("cmd", 3)[late]) >= limit * (1 - 1e-9))
+
+
+def test_below_the_pretension_floor_the_loop_never_starts():
+    """The synthesis' pretension floor (criterion 4, derive/synthesis/criteria.py Evaluator.pretension_kps)
+    against the bundle and the plant: weak_current_drive's C bundle with k_ps 5 % below the bound without its
+    margin stalls in the pretension (C4's P loop cannot wind a string to its target against the motor's
+    holding torque), so the joint stays where it was held and neither axis ever tracks; 5 % above it winds
+    the strings and the joint goes to its setpoint (its synthesized k_ps, above the margin, is the test
+    above)."""
+    import numpy as np
+
+    from derive.functions import build_functions
+    from derive.params import load
+    from derive.synthesis.closed_loop import ClosedLoopModel
+    from derive.synthesis.criteria import Evaluator, SynthesisConfig
+    from validate.experiments import runner
+    from validate.experiments.scenarios import SCENARIOS
+
+    pf = ROOT / "tests" / "fixtures" / "zoo" / "weak_current_drive.toml"
+    p, cfg = load(pf), SynthesisConfig()
+    model = ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
+    bound = Evaluator(model, [np.zeros(2)], cfg).pretension_kps / cfg.pretension_margin
+    final = {}
+    for scale in (0.95, 1.05):
+        r = runner.run(SCENARIOS["startup_supported"], pf, overrides={"TSA_KPS": scale * bound})
+        late = r.log["t"] > r.log["t"][-1] - 0.25
+        final[scale] = np.degrees(np.abs(r.log.stack("theta", 2)[late])).max()
+        if scale < 1:
+            assert r.metrics["tracking_switch_s"] == [None, None], r.metrics["tracking_switch_s"]
+    assert final[0.95] > 1.0 and final[1.05] < 0.5, final  # held at (1.72, -1.15) deg; the setpoint is 0

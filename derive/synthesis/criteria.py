@@ -104,7 +104,9 @@ class Evaluator:
         C4's I = k_ps (f_target − f) − k_ω ω, which stalls where K_t I = h f + C (eq. 7 at rest, the friction
         against the winding), (h f + C) / (K_t k_ps) short of the target; a string counts as tensioned within
         PRETENSION_TOL f_min of it (the bundle's TSA_PRETENSION_TOL). Below, the pretension never ends and the
-        loop never starts. Over the columns at θ = 0 with the nominal plant."""
+        loop never starts. Over the columns at θ = 0 with the nominal plant's rest tensions: with an
+        [envelope] the pretension's targets are the model's (its design point), a few per cent apart, and at
+        the startup's hand-off pose the bound moves by as much; cfg.pretension_margin covers both."""
         if self._pretension_kps is None:
             p, model, worst = self.model.p, self.model, 0.0
             if p.control.output == "current":

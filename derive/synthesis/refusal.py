@@ -17,10 +17,7 @@ configuration, so that each diagnosis below re-evaluates it exactly as the searc
 
 from __future__ import annotations
 
-import functools
-import inspect
 import math
-from collections.abc import Callable
 from dataclasses import replace
 from typing import TYPE_CHECKING
 
@@ -247,27 +244,6 @@ def noise_remedy(p: Params) -> str:
     )
 
 
-def _noting_pretension(constraint: Callable[..., str]) -> Callable[..., str]:
-    """The refusal's line, and what the pretension rule (criterion 4, current mode) excluded, if anything."""
-
-    @functools.wraps(constraint)
-    def line(p: Params, auto: AutoGains, cfg: SynthesisConfig, *args: object, **kwargs: object) -> str:
-        trials = inspect.signature(constraint).bind(p, auto, cfg, *args, **kwargs).arguments.get("trials")
-        trials = auto.trials if trials is None else trials
-        stalled = [t[0] for t in trials if t[3] == "pretension"]
-        text = constraint(p, auto, cfg, *args, **kwargs)
-        if not stalled:
-            return text
-        return (
-            f"{text}; gain sets with k_ps up to {max(stalled):.4g} A/N were not admitted: their pretension "
-            "cannot finish (C4's force loop stalls short of its target against the motors' holding torque; "
-            "a larger motor.torque_constant lowers that bound)"
-        )
-
-    return line
-
-
-@_noting_pretension
 def refusal(
     p: Params,
     auto: AutoGains,

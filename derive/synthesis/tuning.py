@@ -128,18 +128,34 @@ def synthesize(
     w = reach(model, cfg)
     coarse = coarse_points(points, w, cfg)
     assert best is not None  # configs is never empty
-    return replace(
+    line = refusal(
+        p,
         best,
-        limit=refusal(
-            p,
-            best,
-            cfg,
-            binding(model, points, best, cfg),
-            small_signal(model, points, trials, cfg),
-            trials,
-            beyond_noise(model, points, coarse, trials, cfg),
-            saturated,
-        ),
+        cfg,
+        binding(model, points, best, cfg),
+        small_signal(model, points, trials, cfg),
+        trials,
+        beyond_noise(model, points, coarse, trials, cfg),
+        saturated,
+    )
+    return replace(best, limit=_noting_pretension(line, trials))
+
+
+def _noting_pretension(line: str, trials: Sequence) -> str:
+    """A refusal's line with what the pretension rule (criterion 4, current mode) excluded, if anything."""
+    stalled = [t[0] for t in trials if t[3] == "pretension"]
+    if stalled and len(stalled) == len(trials):
+        return (
+            f"no k_ps the search tries (up to {max(stalled):.4g} A/N) finishes the pretension: C4's force "
+            "loop stalls short of its target against the motors' holding torque; raise "
+            "motor.torque_constant or lower string.f_min"
+        )
+    if not stalled:
+        return line
+    return (
+        f"{line}; gain sets with k_ps up to {max(stalled):.4g} A/N were not admitted: their pretension "
+        "cannot finish (C4's force loop stalls short of its target against the motors' holding torque; "
+        "a larger motor.torque_constant lowers that bound)"
     )
 
 
@@ -212,6 +228,14 @@ FALLBACK_MOTOR_DAMPING = (0.3, 0.15, 0.5)  # in the order tried: the best of the
 FALLBACK_C1_DAMPING = (2.0, 3.0)
 
 
+def _ceil_digits(x: float, digits: int = 4) -> float:
+    """x rounded up to ``digits`` significant digits (x itself when not positive)."""
+    if not x > 0:
+        return x
+    unit = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return float(f"{math.ceil(x / unit - 1e-9) * unit:.{digits}g}")
+
+
 class NoOperatingPoint(ValueError):
     """Not one grid point where the joint can rest with its strings inside the stroke window."""
 
@@ -254,7 +278,8 @@ def _search(
         return r
 
     lo, hi = kps_range(p)
-    lo = min(max(lo, ev.pretension_kps), hi)  # below it the pretension cannot finish (criterion 4)
+    # below it the pretension cannot finish (criterion 4); rounded up as the result is (to 4 digits)
+    lo = min(max(lo, _ceil_digits(ev.pretension_kps)), hi)
     kps_axis = np.geomspace(lo, hi, cfg.coarse_steps)
     om_axis = np.geomspace(*cfg.omega_range, cfg.coarse_steps)
     coarse_best = min(

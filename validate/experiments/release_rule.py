@@ -1,4 +1,4 @@
-"""The synthesis' large-signal rule (criterion 4, derive/synthesis/criteria.py ``Evaluator.transient_ok``)
+"""The synthesis' large-signal rule (criterion 4, derive/synthesis/criteria.py ``Evaluator.large_signal_ok``)
 against the harness: (k_ps, ω) pairs of a current-mode file through the rule (both releases and the
 pretension's k_ps), through the rule as it was before (the 0.005 rad release alone) and through the startup
 scenarios the larger release stands for. A rule
@@ -28,6 +28,10 @@ SCENARIO_KEYS = ("startup_offset", "startup_supported")
 BEFORE = SynthesisConfig().transient_offset  # rad: the current-mode rule's one release until 2026-12-24
 
 
+def _within(error_deg: float | None, bound_deg: float) -> bool:
+    return error_deg is not None and error_deg <= bound_deg
+
+
 def release_rule_check(params_file: Path | str, directory: Path, progress=None) -> dict:
     """Per pair: stable in the small (robust radius < 1 over the grid and the mismatches), the rule's verdict
     at cfg.release_offset and at BEFORE, and each startup scenario's faults and largest error (from the
@@ -39,7 +43,7 @@ def release_rule_check(params_file: Path | str, directory: Path, progress=None) 
     model = ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
     ev = Evaluator(model, grid(model, cfg), cfg)
     # the harness holds a pair when both startups are fault-free and within the rule's own bound
-    bound_deg = math.degrees(cfg.transient_bound * cfg.release_offset)
+    bound_deg = math.degrees(cfg.release_bound * cfg.release_offset)
     rows = []
     for kps in KPS:
         for omega in OMEGA:
@@ -60,8 +64,7 @@ def release_rule_check(params_file: Path | str, directory: Path, progress=None) 
                 m = run(SCENARIOS[key], pf).metrics
                 row[key] = {"faults": int(m["faults"]), "max_error_deg": worst_error(m)}
             row["harness_holds"] = all(
-                row[k]["faults"] == 0 and (row[k]["max_error_deg"] or math.inf) <= bound_deg
-                for k in SCENARIO_KEYS
+                row[k]["faults"] == 0 and _within(row[k]["max_error_deg"], bound_deg) for k in SCENARIO_KEYS
             )
             rows.append(row)
             if progress:
