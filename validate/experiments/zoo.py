@@ -38,6 +38,7 @@ GOALS = {
     "follower_rel_error": 0.05,
 }  # follower: its first moment (the mass is weighed: given to identify)
 SETTLED_WINDOW = 0.25  # s: a startup's last stretch, where the joint must have reached its setpoint
+STARTUP_SETTLE = 2.0  # s after the pretension a startup runs for (_long_enough)
 
 
 def _cli(module: str, argv: list[str]) -> tuple[int, str]:
@@ -60,7 +61,10 @@ def _scenario_metrics(key: str, params_file: Path, short: bool = False) -> dict:
     from . import runner
     from .scenarios import SCENARIOS
 
-    r = runner.run(SCENARIOS[key], params_file, short=short)
+    sc = SCENARIOS[key]
+    if key.startswith("startup") and not short:
+        sc = _long_enough(sc, params_file)
+    r = runner.run(sc, params_file, short=short)
     m, log = r.metrics, r.log
     late = log["t"] > log["t"][-1] - SETTLED_WINDOW
     final = np.degrees(np.abs(log.stack("q", 2) - log.stack("theta", 2)))[late]
@@ -71,6 +75,25 @@ def _scenario_metrics(key: str, params_file: Path, short: bool = False) -> dict:
         "first_fault_s": m.get("first_fault_s"),
         "tracking_switch_s": m.get("tracking_switch_s"),
     }
+
+
+def _long_enough(sc, params_file: Path):
+    """A startup scenario long enough for the pretension to end and the joint to settle: the strings wind
+    from unwound at the pretension's rate (derive/constants.py pretension_rate) to their wound angles at
+    θ = 0; its own duration, or 1.5 x that winding time + STARTUP_SETTLE, the longer. (At 3 s, 60 designs of
+    the 200-design zoo were still winding when the run ended: their hand-off was never tried.)"""
+    from dataclasses import replace
+
+    from derive.constants import pretension_rate
+    from derive.params import load, rest_string_length
+
+    from .runner import wound_motor_angles
+
+    p = load(params_file)
+    winding = float(
+        np.max(wound_motor_angles(p, np.full(3, rest_string_length(p.geometry))))
+    ) / pretension_rate(p)
+    return replace(sc, duration=max(sc.duration or 3.0, 1.5 * winding + STARTUP_SETTLE))
 
 
 def _identification(params_file: Path, directory: Path) -> dict:
