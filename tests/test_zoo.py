@@ -215,3 +215,20 @@ def test_below_the_pretension_floor_the_loop_never_starts():
         if scale < 1:
             assert r.metrics["tracking_switch_s"] == [None, None], r.metrics["tracking_switch_s"]
     assert final[0.95] > 1.0 and final[1.05] < 0.5, final  # held at (1.72, -1.15) deg; the setpoint is 0
+
+
+@pytest.mark.xfail(strict=True, reason="issue 27: a velocity-mode pretension that never reaches its target")
+def test_a_velocity_mode_pretension_reaches_its_targets():
+    """tests/fixtures/zoo/stalled_velocity_pretension.toml (zoo seed 1, sample 7): startup_supported, run as
+    long as the zoo runs it (zoo._long_enough), must end settled, as the zoo's goal asks. Today one string
+    never reaches its pretension target and the joint stays where it was held."""
+    import numpy as np
+
+    from validate.experiments import runner, zoo
+    from validate.experiments.scenarios import SCENARIOS
+
+    pf = ROOT / "tests" / "fixtures" / "zoo" / "stalled_velocity_pretension.toml"
+    r = runner.run(zoo._long_enough(SCENARIOS["startup_supported"], pf), pf)
+    assert r.metrics["faults"] == 0
+    late = r.log["t"] > r.log["t"][-1] - zoo.SETTLED_WINDOW
+    assert np.degrees(np.abs(r.log.stack("theta", 2)[late])).max() <= zoo.GOALS["both_max_error_deg"]
