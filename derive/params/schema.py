@@ -22,14 +22,12 @@ from .sections import (
 )
 from .types import ParamsError
 
-# The schema: table -> key -> (kind, unit), read off the declarations of derive/params/sections.py.
-_POS, _NONNEG, _ANY = POS, NONNEG, ANY
-
 
 def _declared(cls: type) -> dict[str, tuple[dataclasses.Field, KeySpec]]:
     return {f.name: (f, f.metadata[KEY]) for f in dataclasses.fields(cls) if KEY in f.metadata}
 
 
+# The schema: table -> key -> (kind, unit), read off the declarations of derive/params/sections.py.
 _DECLARED = {table: _declared(cls) for table, cls in TABLES.items()}
 _SCHEMA: dict[str, dict[str, tuple[str, str]]] = {
     table: {name: (spec.kind, spec.unit) for name, (_, spec) in keys.items()}
@@ -52,7 +50,6 @@ COMPUTED_DEFAULTS: dict[str, str] = {
     for name, (_, spec) in keys.items()
     if spec.computed
 }
-_OPTIONAL_SECTIONS = OPTIONAL_TABLES
 _TOP_LEVEL = {"name", *(table for table in TABLES if "." not in table)}
 CONTROL_DEFAULTS = DEFAULTS["control"]
 DRIVE_DEFAULTS = DEFAULTS["drive"]
@@ -122,15 +119,15 @@ def _check_magnitude(key: str, value: Any, unit_text: str, source: str, raw: Any
 
 def _check(key: str, value: Any, kind: str, unit: str, source: str) -> Any:
     unit_text = f" in {unit}" if unit else ""
-    if kind in (_POS, _NONNEG, _ANY):
+    if kind in (POS, NONNEG, ANY):
         if not _is_number(value):
             raise ParamsError(key, value, f"a number{unit_text}", source)
         if not math.isfinite(value):
             raise ParamsError(key, value, f"a finite number{unit_text}", source)
         _check_magnitude(key, value, unit_text, source)
-        if kind == _POS and value <= 0:
+        if kind == POS and value <= 0:
             raise ParamsError(key, value, f"a positive number{unit_text}", source)
-        if kind == _NONNEG and value < 0:
+        if kind == NONNEG and value < 0:
             raise ParamsError(key, value, f"a non-negative number{unit_text}", source)
         return float(value)
     if kind == "int>=2":
@@ -227,7 +224,7 @@ def _section(doc: dict, path: str, source: str, optional: bool = False) -> dict:
 def _read_section(doc: dict, path: str, source: str, computed: dict | None = None) -> dict[str, Any]:
     """The values of table ``path``: each key checked against its kind, an absent one its declared default
     or, for a key whose default the loader computes, ``computed``'s."""
-    table = _section(doc, path, source, optional=path in _OPTIONAL_SECTIONS)
+    table = _section(doc, path, source, optional=path in OPTIONAL_TABLES)
     defaults = {**DEFAULTS[path], **(computed or {})}
     schema = _SCHEMA[path]
     subtables = {p.split(".", 1)[1] for p in _SCHEMA if p.startswith(path + ".")}
