@@ -223,15 +223,17 @@ def test_noisy_imu_needs_a_larger_stuck_change(tuned_file, tmp_path):
 
 def test_a_top_heavy_follower_held_until_its_strings_carry_it_starts_fault_free():
     """startup_supported on a follower that gravity pulls over (the tilted-gravity zoo fixture): the hand
-    lets go once the strings carry what the bundle asks, its pretension targets, so the release is at rest
+    lets go once the bundle's pretension has ended, its strings at its targets, so the release is at rest
     (a pretension to f_min each let such followers fall and fault)."""
     r = runner.run(
         SCENARIOS["startup_supported"], runner.ROOT / "tests" / "fixtures" / "zoo" / "tilted_gravity.toml"
     )
     m, log = r.metrics, r.log
     assert m["faults"] == 0, m
-    moved = np.degrees(np.abs(log.stack("theta", 2) - np.array(SCENARIOS["startup_supported"].initial_theta)))
-    assert moved.max() < 1.0  # it did not fall: within a degree of where it was held
+    off = np.degrees(np.linalg.norm(log.stack("theta", 2) - log.stack("q", 2), axis=1))
+    held = np.degrees(np.linalg.norm(SCENARIOS["startup_supported"].initial_theta))
+    assert off.max() < held + 0.1, (off.max(), held)  # it did not fall: never farther off than it was held
+    assert off[log["t"] > log["t"][-1] - 0.25].max() < 0.05  # and went to its setpoint
 
 
 def test_a_run_faulted_before_the_settle_time_has_no_max_error():

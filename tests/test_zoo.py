@@ -189,11 +189,12 @@ def test_formerly_faulting_startups_reach_tracking_and_settle(name):
 
 def test_below_the_pretension_floor_the_loop_never_starts():
     """The synthesis' pretension floor (criterion 4, derive/synthesis/criteria.py Evaluator.pretension_kps)
-    against the bundle and the plant: weak_current_drive's C bundle with k_ps 5 % below the bound without its
-    margin stalls in the pretension (C4's P loop cannot wind a string to its target against the motor's
-    holding torque), so the joint stays where it was held and neither axis ever tracks; 5 % above it winds
-    the strings and the joint goes to its setpoint (its synthesized k_ps, above the margin, is the test
-    above)."""
+    against the bundle and the plant: weak_current_drive's C bundle with k_ps a quarter below the bound
+    without its margin stalls in the pretension (C4's P loop cannot wind a string to its target against the
+    motor's holding torque), so the hand never lets go and neither axis ever tracks; 5 % above it winds the
+    strings and the joint goes to its setpoint (its synthesized k_ps, above the margin, is the test above).
+    The bound is static, so sufficient: between the two (from about 0.85 of it here) a winding motor's
+    momentum can carry a string through its last hundredth of f_min."""
     import numpy as np
 
     from derive.functions import build_functions
@@ -208,20 +209,22 @@ def test_below_the_pretension_floor_the_loop_never_starts():
     model = ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
     bound = Evaluator(model, [np.zeros(2)], cfg).pretension_kps / cfg.pretension_margin
     final = {}
-    for scale in (0.95, 1.05):
+    for scale in (0.75, 1.05):
         r = runner.run(SCENARIOS["startup_supported"], pf, overrides={"TSA_KPS": scale * bound})
         late = r.log["t"] > r.log["t"][-1] - 0.25
         final[scale] = np.degrees(np.abs(r.log.stack("theta", 2)[late])).max()
         if scale < 1:
             assert r.metrics["tracking_switch_s"] == [None, None], r.metrics["tracking_switch_s"]
-    assert final[0.95] > 1.0 and final[1.05] < 0.5, final  # held at (1.72, -1.15) deg; the setpoint is 0
+    assert final[0.75] > 1.0 and final[1.05] < 0.5, final  # held at (1.72, -1.15) deg; the setpoint is 0
 
 
-@pytest.mark.xfail(strict=True, reason="issue 27: a velocity-mode pretension that never reaches its target")
-def test_a_velocity_mode_pretension_reaches_its_targets():
-    """tests/fixtures/zoo/stalled_velocity_pretension.toml (zoo seed 1, sample 7): startup_supported, run as
-    long as the zoo runs it (zoo._long_enough), must end settled, as the zoo's goal asks. Today one string
-    never reaches its pretension target and the joint stays where it was held."""
+def test_a_supported_velocity_mode_startup_is_let_go_and_settles():
+    """tests/fixtures/zoo/stalled_velocity_pretension.toml (zoo seed 1, sample 7), startup_supported, run as
+    long as the zoo runs it (zoo._long_enough), ends settled, as the zoo's goal asks. It did not while the
+    hand let go only once every string carried what the bundle asked within PRETENSION_TOL: once the
+    pretension had ended, C1's integral wound up against the held joint, the ask ramped, and velocity mode's
+    C4, a P loop on force, follows a ramp a constant lag behind (0.08 N here), so the hand never let go. The
+    release is the firmware's own signal now (PREFIX_controller_pretensioned)."""
     import numpy as np
 
     from validate.experiments import runner, zoo

@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.constants import PRETENSION_TOL
 from derive.model.plant_numbers import wound_motor_angles as wound_motor_angles  # re-exported
 from derive.params import Params, load
 from derive.resources import DATA
@@ -202,8 +201,8 @@ def run(
                 damping=float(damping),
             ),
         )
-    if sc.support:  # held from the first period until the strings carry what the controller asks
-        events = (*events, Event(EVENT_SUPPORT, 0, 0, value=PRETENSION_TOL * float(p.string.f_min)))
+    if sc.support:  # held from the first period until the controller says its pretension has ended
+        events = (*events, Event(EVENT_SUPPORT, 0, 0))
     cfg = plant or PlantConfig(
         pp,
         sensors=sc.sensors,

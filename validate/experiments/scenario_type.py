@@ -144,7 +144,7 @@ class Scenario:
     error_after_s: float | None = None  # s: also the max error after this time (an adaptation's)
     studies: frozenset[str] = frozenset()  # studies that run it (of STUDIES), e.g. FEEDFORWARD_STUDY
     compare: PaperRow | None = None  # its row kind in the report's paper comparison (None: no row)
-    support: bool = False  # the follower held still until every string carries f_min (a hand, a latch)
+    support: bool = False  # the follower held still until the bundle's pretension ends (a hand, a latch)
     external: tuple = ()  # ((axis 0 roll / 1 pitch, from s, until s or None, N m), ...): a push
     # or a load on the follower (the SIL's EVENT_EXTERNAL_TORQUE)
     wall: tuple = ()  # ((axis, angle rad, stiffness N m/rad, damping N m s/rad), ...): an obstacle

@@ -180,6 +180,7 @@ class ClosedLoop:
                     "online f_min events drive the C bundle's controller, not the Python reference"
                 )
             cfg.set_f_min_fn = ctypes.cast(self.controller.symbol("controller_set_f_min"), ctypes.c_void_p)
+        cfg.pretensioned_fn = self._pretensioned_fn(python_controller)
         self.cfg = cfg
         self.state = SilState()
 
@@ -192,19 +193,11 @@ class ClosedLoop:
             self.plant.imu_estimator,
         ):
             raise ValueError("retarget: the plant needs another build of the loop")
-        engine, est_fn, est, f_fn = (
-            self.cfg.engine,
-            self.cfg.estimator_fn,
-            self.cfg.estimator,
-            self.cfg.set_f_min_fn,
-        )
+        hooks = ("engine", "estimator_fn", "estimator", "set_f_min_fn", "pretensioned_fn")
+        kept = {name: getattr(self.cfg, name) for name in hooks}
         self.cfg = self._configure(plant, SilConfig())
-        self.cfg.engine, self.cfg.estimator_fn, self.cfg.estimator, self.cfg.set_f_min_fn = (
-            engine,
-            est_fn,
-            est,
-            f_fn,
-        )
+        for name, value in kept.items():
+            setattr(self.cfg, name, value)
 
     def _configure(self, plant: PlantConfig, cfg: SilConfig) -> SilConfig:
         """The loop's run-time configuration for ``plant``: motors, drive, integration, sensors, events."""
@@ -259,6 +252,15 @@ class ClosedLoop:
         if plant.parameters is not None:
             cfg.plant_params[: len(plant.parameters)] = [float(v) for v in plant.parameters]
         return cfg
+
+    def _pretensioned_fn(self, python_controller) -> int | None:
+        """The support's release (SIL_EVENT_SUPPORT): the bundle's controller_pretensioned, or the Python
+        reference's flag behind a C callback of the same signature."""
+        if python_controller is None:
+            return ctypes.cast(self.controller.symbol("controller_pretensioned"), ctypes.c_void_p).value
+        proto = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p)
+        self._pretensioned_callback = proto(lambda _mem: int(python_controller.pretensioned))
+        return ctypes.cast(self._pretensioned_callback, ctypes.c_void_p).value
 
     def _wrap(self, pc):
         c = self.controller

@@ -40,7 +40,8 @@ class SilEvent(ctypes.Structure):
 
 
 class SilConfig(ctypes.Structure):
-    """sil_config: motors, drive, sensors, events and the engine, estimator and f_min hooks of one run."""
+    """sil_config: motors, drive, sensors, events and the engine, estimator, f_min and pretension hooks of
+    one run."""
 
     _fields_ = (
         [
@@ -69,6 +70,7 @@ class SilConfig(ctypes.Structure):
             ("set_f_min_fn", ctypes.c_void_p),
             ("plant_params", ctypes.c_double * 16),
             ("command_delay", ctypes.c_int32),
+            ("pretensioned_fn", ctypes.c_void_p),
         ]
     )
 

@@ -41,13 +41,14 @@ typedef struct { ctrl_real motor_command[3], torque[2], force_setpoint[3]; uint3
 typedef uint32_t (*sil_step_fn)(void *ctl, const sil_setpoint *, const sil_measurement *, sil_output *);
 typedef void (*sil_estimator_fn)(void *est, const ctrl_real raw[2], ctrl_real theta[2], ctrl_real theta_dot[2]);
 typedef int (*sil_set_f_min_fn)(void *ctl, ctrl_real f_min);
+typedef int (*sil_pretensioned_fn)(const void *ctl);
 
 /* Fault injection kinds (validate/faults.py). */
 enum { SIL_EVENT_NONE = 0, SIL_EVENT_STRING_BREAK = 1, SIL_EVENT_LOAD_CELL_STUCK = 2, SIL_EVENT_LOAD_CELL_NAN = 3,
        SIL_EVENT_IMU_DROPOUT = 4, SIL_EVENT_ENCODER_JUMP = 5,
        SIL_EVENT_SET_F_MIN = 6,     /* not a fault: the bundle's set_f_min(value) before the step at start */
-       SIL_EVENT_SUPPORT = 7,       /* not a fault: the joint held still from start until every string carries
-                                     * the tension the controller asked of it within value N */
+       SIL_EVENT_SUPPORT = 7,       /* not a fault: the joint held still from start until the controller's
+                                     * pretension has ended (pretensioned_fn) */
        SIL_EVENT_EXTERNAL_TORQUE = 8,    /* not a fault: value N m on joint axis `channel` over [start, stop) */
        SIL_EVENT_WALL = 9 };             /* not a fault: an obstacle at joint angle `value` (rad) on axis `channel`,
                                           * beyond it (on the side of value's sign) the one-sided spring-damper
@@ -77,6 +78,7 @@ typedef struct {
     double plant_params[16];         /* SIL_PARAMETRIC: triad_plant_parametric's plant vector */
     int32_t command_delay;           /* control periods between a command and the drive (0..SIL_MAX_DELAY): a bus,
                                       * or a co-simulation master that exchanges values at communication points */
+    sil_pretensioned_fn pretensioned_fn;   /* the bundle's controller_pretensioned (SIL_EVENT_SUPPORT's release) */
 } sil_config;
 
 typedef tsa_plant_state sil_state;   /* the plant's state (tsa_plant.h) */
@@ -214,14 +216,6 @@ static void sil_add_external(const tsa_plant_state *x, const double tau[2], doub
 
 static int event_active(const sil_event *e, int64_t k) { return k >= e->start && (e->stop < 0 || k < e->stop); }
 
-/* The support's release: every string carries the tension the controller asked of it in the last
- * period (its pretension target, or C3's allocation once the cascade runs) within `tol` N. */
-static int supported_enough(const double force[3], const ctrl_real asked[3], double tol) {
-    int i, ok = 1;
-    for (i = 0; i < 3; ++i) ok &= force[i] >= (double)asked[i] - tol;
-    return ok;
-}
-
 /*
  * Run n_steps control periods from state x (updated in place). Setpoints q, qd,
  * qdd: n_steps x 2, row-major. Log: (n_steps / log_every) x L_WIDTH, row-major.
@@ -261,9 +255,10 @@ int64_t sil_run(const sil_config *c, sil_state *x, sil_step_fn step, void *ctl, 
         for (e = 0; e < c->n_events; ++e) {
             const sil_event *ev = &c->events[e];
             if (ev->kind == SIL_EVENT_STRING_BREAK && event_active(ev, kk)) intact[ev->channel] = 0.0;
-            /* A hand or a latch holds the follower until its strings are taut; released once, for good. */
+            /* A hand or a latch holds the follower until its strings are taut: the firmware's startup asks
+               controller_pretensioned after each step and lets go once it says so, for good. */
             if (ev->kind == SIL_EVENT_SUPPORT && kk == ev->start) held = 1;
-            if (ev->kind == SIL_EVENT_SUPPORT && held && k > 0 && supported_enough(x->force, out.force_setpoint, ev->value))
+            if (ev->kind == SIL_EVENT_SUPPORT && held && k > 0 && c->pretensioned_fn && c->pretensioned_fn(ctl))
                 held = 0;
         }
         tau_ext[0] = tau_ext[1] = 0.0;
