@@ -28,7 +28,7 @@ from .sil_structs import MAX_DELAY, MAX_EVENTS, SilConfig, SilEvent, SilState
 CSRC = Path(__file__).resolve().parent / "csrc"
 # csrc/sil_loop.c's event kinds that are not faults:
 EVENT_SET_F_MIN = 6  # the bundle's set_f_min(value) before step `start`
-# the joint held from `start` until every string carries what the controller asks within `value` N
+# the joint held from `start` until the bundle says its pretension has ended (controller_pretensioned)
 EVENT_SUPPORT = 7
 EVENT_EXTERNAL_TORQUE = 8  # `value` N m on joint axis `channel` over [start, stop)
 EVENT_WALL = 9  # an obstacle at `value` rad on axis `channel` (stiffness, damping)
