@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -53,6 +54,15 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     cert = json.loads((out / "stability.json").read_text())
     print(f"generated {out}/c and {out}/python from {args.params} ({args.precision})")
     print(verdict(cert))
+    limit = cert["grid"].get("reach_limit")
+    if limit:
+        w = cert["grid"]["theta_max_rad"]
+        print(
+            f"note: {args.params}: the joint rests only within +-{w:g} rad ({math.degrees(w):.2g} deg) along "
+            f"an axis: at theta = ({limit['theta'][0]:g}, {limit['theta'][1]:g}) rad {limit['reason']}; "
+            "the gains are certified within that range, and setpoints beyond it are not operating points",
+            file=sys.stderr,
+        )
     if not cert["holds"]:
         print(
             f"warning: {args.params}: the gains do not hold the loop in the linearised model "

@@ -235,3 +235,30 @@ def test_a_supported_velocity_mode_startup_is_let_go_and_settles():
     assert r.metrics["faults"] == 0
     late = r.log["t"] > r.log["t"][-1] - zoo.SETTLED_WINDOW
     assert np.degrees(np.abs(r.log.stack("theta", 2)[late])).max() <= zoo.GOALS["both_max_error_deg"]
+
+
+def test_a_joint_that_rests_only_near_centre_is_told_why(tmp_path):
+    """tests/fixtures/limits/reach_limited_current.toml (zoo seed 1, sample 80): its certificate holds, but
+    only within the joint's reach, ±0.0563 rad along an axis, because beyond it a motor would have to hold its
+    string with more than K_t I_s. derive generate says so in one note naming the key, the certificate gives
+    the point and the reason (grid.reach_limit) just beyond grid.theta_max_rad, and a zoo row whose scenario
+    asks for more than the reach says it did; the paper's joint rests across the whole grid and gets none."""
+    from derive.synthesis.criteria import SynthesisConfig
+
+    pf = ROOT / "tests" / "fixtures" / "limits" / "reach_limited_current.toml"
+    rc, err = zoo._cli("derive", ["generate", "--params", str(pf), "--out", str(tmp_path / "gen")])
+    assert rc == 0, err
+    notes = [line for line in err.splitlines() if line.startswith("note:")]
+    assert len(notes) == 1 and "motor.max_current" in notes[0], err
+    grid = json.loads((tmp_path / "gen" / "stability.json").read_text())["grid"]
+    w, limit = grid["theta_max_rad"], grid["reach_limit"]
+    assert 0 < w < SynthesisConfig().grid_half_width
+    assert sorted(abs(v) for v in limit["theta"]) == pytest.approx([0.0, w + 1e-3])
+    held, asked = float(limit["reason"].split(" with ")[1].split()[0]), float(limit["reason"].split()[-3])
+    assert held > asked  # mN m: the torque the string asks of the motor, beyond what it holds
+    m = {"reach_rad": w, "holds": True, "both": {"faults": 2, "first_fault_s": 2.6, "setpoint_max_rad": 0.1}}
+    assert f"beyond the joint's reach of +-{w:.3g} rad" in zoo.missed_goals(m)
+    m["both"]["setpoint_max_rad"] = 0.5 * w
+    assert "reach" not in zoo.missed_goals(m)
+    paper = json.loads((ROOT / "generated" / "stability.json").read_text())["grid"]
+    assert paper["reach_limit"] is None and paper["theta_max_rad"] == SynthesisConfig().grid_half_width

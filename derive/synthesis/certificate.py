@@ -22,7 +22,7 @@ from ..model.plant_numbers import drive_gains
 from ..params import Params
 from .closed_loop import ClosedLoopModel, GainSet
 from .criteria import Evaluator, SynthesisConfig, command_noise, drive_noise_gain, noise_limit
-from .operating import grid, reach
+from .operating import grid, reach, reach_limit
 
 
 def _r(x: float) -> float:
@@ -109,6 +109,7 @@ def certify(
         },
         "grid": {
             "theta_max_rad": w,
+            "reach_limit": reach_limit(model, cfg),  # None when the joint rests across the whole grid
             "points_per_axis": cfg.grid_points,
             "excluded_outside_stroke_window": excluded,
             "excluded_under_mismatch": [

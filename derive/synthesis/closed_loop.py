@@ -99,28 +99,41 @@ class ClosedLoopModel:
         return np.concatenate([v, dpi])
 
     def rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch = NOMINAL) -> np.ndarray | None:
-        """Motor angles that hold the rest tensions of the plant ``mis`` at theta0 (eq. 1 inverted), or
-        None when a string cannot: its length λ − f/K_L lies outside the stroke window
-        (limits.motor_angle_min to _max), or its torque h f exceeds what its motor holds, K_t I_s.
-        Gain-free: cached per (θ₀, column, plant)."""
+        """Motor angles that hold the rest tensions of the plant ``mis`` at theta0 (eq. 1 inverted), or None
+        when a string cannot (rest_check says why: its length λ − f/K_L outside the stroke window, or its
+        torque h f beyond what its motor holds, K_t I_s). Gain-free: cached per (θ₀, column, plant)."""
         key = (tuple(np.round(theta0, 12)), col, mis)
         if key not in self._rest:
-            self._rest[key] = self._rest_motor_angles(theta0, col, mis)
+            self._rest[key] = self.rest_check(theta0, col, mis)[0]
         return self._rest[key]
 
-    def _rest_motor_angles(self, theta0: np.ndarray, col: int, mis: Mismatch) -> np.ndarray | None:
+    def rest_check(
+        self, theta0: np.ndarray, col: int, mis: Mismatch = NOMINAL
+    ) -> tuple[np.ndarray | None, str]:
+        """(motor angles holding the rest tensions at theta0, ""), or (None, why not, in the user's terms)."""
         p = self.p
         f = self.rest_tensions(theta0, col, mis)
         ls = np.array(self._lam(theta0)).ravel() - f / (p.string.stiffness * mis.stiffness)
         # also catches the huge tensions of a near-singular allocation
         if not np.all((ls > 0) & (ls < p.string.unwound_length)):
-            return None
+            return None, "a string's rest length lies outside (0, string.unwound_length)"
         ts = motor_angles_for_lengths(p, ls)
-        if np.any(ts < p.limits.motor_angle_min) or np.any(ts > p.limits.motor_angle_max):
-            return None
-        held = np.all(self.holding_torques(ts, f) <= p.motor.torque_constant * p.motor.max_current)
-        # else the motor cannot hold the string: it is back-driven at its current limit
-        return ts if held else None
+        lo, hi = p.limits.motor_angle_min, p.limits.motor_angle_max
+        if np.any(out := (ts < lo) | (ts > hi)):
+            n = int(np.argmax(out))
+            return (
+                None,
+                f"string {n + 1} needs a motor angle of {ts[n]:.4g} rad, outside limits.motor_angle_min..max "
+                f"[{lo:g}, {hi:.4g}] rad",
+            )
+        torque, most = self.holding_torques(ts, f), p.motor.torque_constant * p.motor.max_current
+        if np.any(torque > most):  # that motor is back-driven at its current limit
+            n = int(np.argmax(torque))
+            return None, (
+                f"motor {n + 1} would hold its string ({f[n]:.3g} N) with {1e3 * torque[n]:.3g} mN m, more "
+                f"than motor.torque_constant x motor.max_current = {1e3 * most:.3g} mN m"
+            )
+        return ts, ""
 
     def holding_torques(self, theta_s: np.ndarray, f: np.ndarray) -> np.ndarray:
         """N m: h(θ_s) f, the torque each motor holds its string with at rest (eq. 7 at ω̇ = 0)."""

@@ -37,6 +37,24 @@ def reach(model: ClosedLoopModel, cfg: SynthesisConfig) -> float:
     return float(f"{lo:.3g}")
 
 
+def reach_limit(model: ClosedLoopModel, cfg: SynthesisConfig) -> dict | None:
+    """Why the joint's reach stops short of cfg.grid_half_width, or None when it does not: the first of
+    (±w, 0), (0, ±w) just beyond the reach w (by the bisection's 1 mrad) where a plant of reach() cannot rest,
+    {"theta": [θ₁, θ₂] rad, "reason": in the user's terms}."""
+    w = reach(model, cfg)
+    if w >= cfg.grid_half_width:
+        return None
+    plants = cfg.mismatches(model.p) if model.p.envelope is not None else [Mismatch()]
+    beyond = min(w + 1e-3, cfg.grid_half_width)
+    for th in ((beyond, 0.0), (-beyond, 0.0), (0.0, beyond), (0.0, -beyond)):
+        for m in plants:
+            for col in model.column_candidates(np.array(th)):
+                ts, why = model.rest_check(np.array(th), col, m)
+                if ts is None:
+                    return {"theta": [round(v, 6) for v in th], "reason": why}
+    return None
+
+
 def grid(model: ClosedLoopModel, cfg: SynthesisConfig) -> list[np.ndarray]:
     """The joint grid: cfg.grid_points² angles on [-w, w]² (w = reach()), without those where the rest
     tensions cannot be held inside the stroke window (they are not operating points)."""

@@ -70,6 +70,7 @@ def _scenario_metrics(key: str, params_file: Path, short: bool = False) -> dict:
     final = np.degrees(np.abs(log.stack("q", 2) - log.stack("theta", 2)))[late]
     return {
         "max_error_deg": runner.worst_error(m),
+        "setpoint_max_rad": float(np.abs(log.stack("q", 2)).max()),
         "final_error_deg": float(final.max()) if final.size else None,
         "faults": int(m["faults"]),
         "first_fault_s": m.get("first_fault_s"),
@@ -148,6 +149,7 @@ def run_design(
         m = row["metrics"]
         m["holds"] = bool(cert["holds"])
         m["spectral_radius"] = float(cert["spectral_radius_max"])
+        m["reach_rad"] = float(cert["grid"]["theta_max_rad"])  # where the joint can rest at all
         robust = cert.get("robust", {}).get("spectral_radius_max")
         m["robust_spectral_radius"] = None if robust is None else float(robust)
         lap("generate")
@@ -200,6 +202,15 @@ def _settled(final_error_deg: float | None) -> bool:
     return final_error_deg is None or final_error_deg <= GOALS["both_max_error_deg"]
 
 
+def _beyond_reach(m: dict, s: dict) -> str:
+    """What a missed scenario asked beyond the joint's reach (the certificate's grid.theta_max_rad: past
+    it the joint cannot rest, derive generate's note says why), '' when it stayed within."""
+    reach, peak = m.get("reach_rad"), s.get("setpoint_max_rad")
+    if reach is None or peak is None or peak <= reach + 1e-9:
+        return ""
+    return f" (its setpoint reaches {peak:.3g} rad, beyond the joint's reach of +-{reach:.3g} rad)"
+
+
 def missed_goals(m: dict) -> str:
     """What a generated design missed, in one line ('' when nothing)."""
     out = []
@@ -214,11 +225,11 @@ def missed_goals(m: dict) -> str:
         if s is None:
             continue
         if s["faults"]:
-            out.append(f"{key}: fault {s['faults']} at {s['first_fault_s']} s")
+            out.append(f"{key}: fault {s['faults']} at {s['first_fault_s']} s{_beyond_reach(m, s)}")
         elif s["max_error_deg"] is None:
             out.append(f"{key}: no error measured after the settle time")
         elif not s["max_error_deg"] <= goal:
-            out.append(f"{key}: {s['max_error_deg']:.3g} deg > {goal} deg")
+            out.append(f"{key}: {s['max_error_deg']:.3g} deg > {goal} deg{_beyond_reach(m, s)}")
         elif key == "startup_supported" and not _settled(s.get("final_error_deg")):
             out.append(
                 f"{key}: fault-free but {s.get('final_error_deg', math.nan):.3g} deg off at the end (the "
