@@ -109,7 +109,7 @@ def certify(
         },
         "grid": {
             "theta_max_rad": w,
-            "reach_limit": reach_limit(model, cfg),  # None when the joint rests across the whole grid
+            "reach_limit": reach_limit(model, cfg, w),  # None when the joint rests across the whole grid
             "points_per_axis": cfg.grid_points,
             "excluded_outside_stroke_window": excluded,
             "excluded_under_mismatch": [

@@ -37,11 +37,10 @@ def reach(model: ClosedLoopModel, cfg: SynthesisConfig) -> float:
     return float(f"{lo:.3g}")
 
 
-def reach_limit(model: ClosedLoopModel, cfg: SynthesisConfig) -> dict | None:
-    """Why the joint's reach stops short of cfg.grid_half_width, or None when it does not: the first of
-    (±w, 0), (0, ±w) just beyond the reach w (by the bisection's 1 mrad) where a plant of reach() cannot rest,
-    {"theta": [θ₁, θ₂] rad, "reason": in the user's terms}."""
-    w = reach(model, cfg)
+def reach_limit(model: ClosedLoopModel, cfg: SynthesisConfig, w: float) -> dict | None:
+    """Why the joint's reach w = reach(model, cfg) stops short of cfg.grid_half_width, or None when it does
+    not: the first of (±w, 0), (0, ±w) just beyond w (by the bisection's 1 mrad) where a plant of reach()
+    cannot rest, {"theta": [θ₁, θ₂] rad, "reason": in the user's terms}."""
     if w >= cfg.grid_half_width:
         return None
     plants = cfg.mismatches(model.p) if model.p.envelope is not None else [Mismatch()]
