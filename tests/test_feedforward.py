@@ -314,6 +314,7 @@ def test_current_mode_feedforward_builds_strict_and_for_arm(tmp_path):
     [
         ("paper.toml", {}),
         ("paper_simulation.toml", {}),  # current mode: the torque and the rate loop
+        ("paper_simulation.toml", {"kw": 0.003}),  # and C4's rate damping, referred to the tension's rate
     ],
 )
 def test_c_matches_the_python_reference_with_feedforward(tmp_path, rng, base, changes):
@@ -322,7 +323,7 @@ def test_c_matches_the_python_reference_with_feedforward(tmp_path, rng, base, ch
     from validate.loop.reference import ReferenceController
 
     doc = tomllib.loads((PARAMS / base).read_text())
-    doc["control"]["feedforward"] = True
+    doc["control"] |= {"feedforward": True, **changes}
     p = load(write_params(tmp_path / "ff.toml", doc))
     generate(p, tmp_path / "gen")
     c, ref = CController(tmp_path / "gen" / "c"), ReferenceController(p, load_python_model(tmp_path / "gen"))

@@ -262,3 +262,18 @@ def test_a_joint_that_rests_only_near_centre_is_told_why(tmp_path):
     assert "reach" not in zoo.missed_goals(m)
     paper = json.loads((ROOT / "generated" / "stability.json").read_text())["grid"]
     assert paper["reach_limit"] is None and paper["theta_max_rad"] == SynthesisConfig().grid_half_width
+
+
+def test_current_mode_feedforward_lets_the_tensions_change():
+    """tests/fixtures/zoo/current_tension_rate.toml (zoo seed 1, sample 62): a 21 g follower whose strings'
+    tensions change along `both` as fast as their kinematic lengths. C4's rate damping held each motor at the
+    rate of constant tension and braked every change of tension; the 30 mN force error that overcame it is,
+    under this joint's C1 (k_p 97), a degree (1.06 deg over the run, 0.48-0.97 deg within its first 5 s).
+    With the tension's rate in the damping's reference (the feedforward's), a fifth of the goal."""
+    from validate.experiments import runner
+    from validate.experiments.scenarios import SCENARIOS
+
+    pf = ROOT / "tests" / "fixtures" / "zoo" / "current_tension_rate.toml"
+    r = runner.run(SCENARIOS["both"], pf, short=True)
+    assert r.metrics["faults"] == 0
+    assert runner.worst_error(r.metrics) <= 0.2 * zoo.GOALS["both_max_error_deg"]

@@ -14,7 +14,10 @@ In current mode the feedforward is the motor current that drives that rate again
 string (eq. 8), K_t I = J theta_s_ddot + h f, plus a motor rate loop J b (theta_s_dot -
 omega_encoder) of bandwidth b = rate_bandwidth(p): a current-driven motor has no velocity
 loop of its own (the paper's current-mode C4 leaves it undamped), and the loop also takes
-up the Coulomb friction.
+up the Coulomb friction. Where C4 damps the motor itself, k_w (omega_encoder - omega_kin) with
+omega_kin = -(J_Lambda theta_dot)_n / h the rate at constant tension, the feedforward adds
+k_w (d f_n / dt) / (K_L h(l_n)): d l_n / dt = d lambda_n / dt - (d f_n / dt) / K_L, and without
+the second part the damping brakes every change of tension the setpoint asks for.
 
 The generated functions (one per column of F, ``triad_feedforward_col1..3``) return the
 target lengths, h at them and the tensions; the controller takes the rates as backward

@@ -113,7 +113,7 @@ def controller_fields(p: Params) -> list[tuple[str, str]]:
     if c.feedforward:
         fields += [("ff_length", arr(r, s))]
         if c.output != "velocity":
-            fields += [("ff_rate", arr(r, s)), ("ff_motor_angle", arr(r, s))]
+            fields += [("ff_rate", arr(r, s)), ("ff_motor_angle", arr(r, s)), ("ff_force", arr(r, s))]
         fields += [("ff_primed", "u8")]
     if c.observer:
         fields += [

@@ -84,6 +84,7 @@ struct tsa_controller {
 #if TSA_OUTPUT_MODE == TSA_OUTPUT_CURRENT
     tsa_real ff_rate[TSA_N_STRINGS];         /* last period's feedforward motor rates, rad/s */
     tsa_real ff_motor_angle[TSA_N_STRINGS];  /* last period's motor angles for the rate loop, rad */
+    tsa_real ff_force[TSA_N_STRINGS];        /* last period's feedforward tensions, N */
 #endif
     uint8_t  ff_primed;          /* ff_length, ff_rate hold last period's values */
 #endif

@@ -414,6 +414,15 @@ MUTANTS: tuple[Mutant, ...] = (
         "tests/test_feedforward.py::test_c_feedforward_rate_is_the_target_lengths_rate_over_h",
     ),
     _m(
+        "c-ff-tension-rate",
+        "controller: feedforward",
+        C,
+        "/ {{ P }}_TORQUE_CONSTANT) + ({{ P }}_KW * tension_rate);",
+        "/ {{ P }}_TORQUE_CONSTANT);",
+        "C4's rate damping brakes every change of tension along the setpoint",
+        "tests/test_zoo.py::test_current_mode_feedforward_lets_the_tensions_change",
+    ),
+    _m(
         "c-current-rate-term",
         "controller: current mode",
         C,

@@ -71,7 +71,9 @@ class ReferenceController:
         self.prev_motor_angle = None
         self.tensioned = [False, False, False]
         self.pretensioned = False
-        self.ff_length = self.ff_rate = self.ff_motor_angle = None  # last period's, once primed
+        self.ff_length = self.ff_rate = self.ff_motor_angle = self.ff_force = (
+            None  # last period's, once primed
+        )
         self.last_feedforward = np.zeros(3)  # the last step's term (C4 adds it)
         self.last_ff_length_gain = np.zeros(3)
         self.f_min = self.f_min_target = self.f_min_from = self.p.string.f_min
@@ -243,10 +245,19 @@ class ReferenceController:
             mo, ma = p.motor, np.asarray(motor_angle, float)
             accel = (rate - self.ff_rate) * p.control.rate if primed else np.zeros(3)
             omega = (ma - self.ff_motor_angle) * p.control.rate if primed else rate
+            # C4's rate damping refers to the kinematic rate at constant tension; along the setpoint the
+            # tensions change as well, d l_s/dt = -(d f/dt) / K_L, and the reference takes that rate too.
+            tension_rate = np.zeros(3)
+            if primed:
+                ok = h > h_min(p)
+                tension_rate[ok] = (
+                    (tension[ok] - self.ff_force[ok]) * (p.control.rate / p.string.stiffness) / h[ok]
+                )
+            tension_rate = np.clip(tension_rate, -p.motor.max_velocity, p.motor.max_velocity)
             out = (
                 mo.inertia * (accel + rate_bandwidth(p) * (rate - omega)) + h * tension
-            ) / mo.torque_constant
-            self.ff_motor_angle = ma.copy()
+            ) / mo.torque_constant + p.control.kw * tension_rate
+            self.ff_motor_angle, self.ff_force = ma.copy(), tension.copy()
         self.ff_length, self.ff_rate = length, rate
         self.last_feedforward = out
         return out
