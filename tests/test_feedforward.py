@@ -315,6 +315,8 @@ def test_current_mode_feedforward_builds_strict_and_for_arm(tmp_path):
         ("paper.toml", {}),
         ("paper_simulation.toml", {}),  # current mode: the torque and the rate loop
         ("paper_simulation.toml", {"kw": 0.003}),  # and C4's rate damping, referred to the tension's rate
+        ("paper.toml", {"soft_start": 0.1}),  # C1's spring fading in after the pretension
+        ("paper_simulation.toml", {"soft_start": 0.05}),
     ],
 )
 def test_c_matches_the_python_reference_with_feedforward(tmp_path, rng, base, changes):

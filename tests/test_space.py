@@ -32,12 +32,14 @@ def _get(doc, dotted):
 
 def test_every_design_loads_inside_the_declared_ranges(space, designs):
     assert space.fixed == {
-        "control.feedforward": True
+        "control.feedforward": True,
+        "control.soft_start": 0.25,
     }  # [set]: the configuration recommended for a new joint
     for doc in designs:
         p = parse(doc, doc["name"])
         assert p.control.gains == "auto"
         assert p.control.feedforward is True
+        assert p.control.soft_start == 0.25
         assert violated(space, p) == ""
         for r in space.ranges:
             v = _get(doc, r.key)

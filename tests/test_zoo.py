@@ -277,3 +277,21 @@ def test_current_mode_feedforward_lets_the_tensions_change():
     r = runner.run(SCENARIOS["both"], pf, short=True)
     assert r.metrics["faults"] == 0
     assert runner.worst_error(r.metrics) <= 0.2 * zoo.GOALS["both_max_error_deg"]
+
+
+def test_a_soft_start_hands_a_held_follower_over_to_a_drive_that_cannot_step():
+    """tests/fixtures/zoo/handoff_velocity.toml (zoo seed 1, sample 53), startup_supported as the zoo runs it:
+    with control.soft_start = 0 the hand-off from the held follower faulted (the spring's step asked a drive
+    at its current limit to reverse faster than it can); with C1's spring fading in over 0.25 s it starts,
+    tracks and settles."""
+    import numpy as np
+
+    from validate.experiments import runner
+    from validate.experiments.scenarios import SCENARIOS
+
+    pf = ROOT / "tests" / "fixtures" / "zoo" / "handoff_velocity.toml"
+    r = runner.run(zoo._long_enough(SCENARIOS["startup_supported"], pf), pf)
+    assert r.metrics["faults"] == 0
+    assert all(s is not None for s in r.metrics["tracking_switch_s"])
+    late = r.log["t"] > r.log["t"][-1] - zoo.SETTLED_WINDOW
+    assert np.degrees(np.abs(r.log.stack("theta", 2)[late])).max() <= zoo.GOALS["both_max_error_deg"]

@@ -118,6 +118,13 @@ class Control:
     feedforward: bool = key(
         BOOL, "", "the model-based motor feedforward (beyond the paper; docs/control.md)", False
     )
+    soft_start: float = key(
+        NONNEG,
+        "s",
+        "after the pretension, C1's spring (k_p, k_i) fades in over this time, its damping k_d at once "
+        "(beyond the paper; docs/control.md); 0 = the paper's step",
+        0.0,
+    )
     adapt: bool = key(
         BOOL,
         "",

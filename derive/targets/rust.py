@@ -97,6 +97,7 @@ def controller_fields(p: Params) -> list[tuple[str, str]]:
         ("f_min_from", r),
         ("f_min_steps", "u32"),
         ("torque_offset", arr(r, j)),
+        ("c1_steps", "u32"),
     ]
     if c.adapt:
         fields += [

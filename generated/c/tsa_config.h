@@ -123,6 +123,12 @@
  * more than this in one period (1.5 x max_velocity x dt) is a jump, not motion. */
 #define TSA_MOTOR_STEP_MAX (TSA_C(1.5) * TSA_MAX_VELOCITY * TSA_DT)
 
+/* Beyond the paper: the soft start (control.soft_start = 0 s). Over the first
+ * TSA_SOFT_START_STEPS periods of C1 after the pretension, its spring k_p e + k_i int e fades in linearly
+ * (its damping k_d at once), so the hand-off from a held follower does not ask the drive for a step it cannot
+ * follow; 0 is the paper's C1 from its first period. */
+#define TSA_SOFT_START_STEPS 0u
+
 /* Beyond the paper: model-based motor feedforward (README.md, "Feedforward"). 1 adds to
  * C4's command the motor rate that keeps each string at its target length
  * lambda(q) - f/K_L along the setpoint; 0 is the paper's cascade, bit for bit. From

@@ -277,10 +277,22 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
         kp *= TSA_C(1.0) - c->comply_fade;       /* complying: the position gains faded out, the damping kept */
         ki *= TSA_C(1.0) - c->comply_fade;
 #endif
+#if TSA_SOFT_START_STEPS > 0
+        {   /* the soft start: the spring fades in, the damping acts at once */
+            const tsa_real fade = ((tsa_real)c->c1_steps) / (tsa_real)TSA_SOFT_START_STEPS;
+            kp *= fade;
+            ki *= fade;
+        }
+#endif
         u[i] = sp->qdd[i] + (kp * e) + (ki * c->integral[i]) + (kd * (sp->qd[i] - m->theta_dot[i]));
         c->prev_error[i] = e;
     }
     c->started = 1u;
+#if TSA_SOFT_START_STEPS > 0
+    if (c->c1_steps < TSA_SOFT_START_STEPS) {
+        ++c->c1_steps;
+    }
+#endif
 }
 
 /* Load-cell plausibility (bit 5, model-based): while tracking, a taut string's reading

@@ -68,6 +68,7 @@ struct tsa_controller {
     tsa_real f_min_from;         /* where the ramp started, N */
     uint32_t f_min_steps;        /* periods since the ramp started */
     tsa_real torque_offset[TSA_N_JOINTS]; /* the arm's coupling torque, added to C2's, N m */
+    uint32_t c1_steps;           /* periods C1 has run, counted up to TSA_SOFT_START_STEPS (the soft start) */
 #if TSA_ADAPT
     tsa_real adapt_pi[9];        /* the estimate C2 uses (projected, rate-limited): pi_b of triad_regressor */
     tsa_real adapt_pi_raw[9];    /* the recursive least squares' estimate */

@@ -414,6 +414,15 @@ MUTANTS: tuple[Mutant, ...] = (
         "tests/test_feedforward.py::test_c_feedforward_rate_is_the_target_lengths_rate_over_h",
     ),
     _m(
+        "c-soft-start-fade",
+        "controller: C1",
+        C,
+        "kp *= fade;",
+        "kp *= {{ P }}_C(1.0);",
+        "the soft start leaves C1's proportional gain at its full value from the hand-off on",
+        "tests/test_zoo.py::test_a_soft_start_hands_a_held_follower_over_to_a_drive_that_cannot_step",
+    ),
+    _m(
         "c-ff-tension-rate",
         "controller: feedforward",
         C,

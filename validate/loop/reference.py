@@ -78,6 +78,7 @@ class ReferenceController:
         self.last_ff_length_gain = np.zeros(3)
         self.f_min = self.f_min_target = self.f_min_from = self.p.string.f_min
         self.f_min_steps = 0
+        self.c1_steps = 0  # periods C1 has run (the soft start)
         self.torque_offset = np.zeros(2)
         if self.p.control.adapt:
             self._adapt_init()
@@ -344,6 +345,8 @@ class ReferenceController:
                 )
         if self.faults == 0:
             u = np.zeros(2)
+            steps = round(p.control.soft_start * p.control.rate)  # the soft start: C1's spring fades in
+            fade = self.c1_steps / steps if steps else 1.0
             for i in range(2):  # C1
                 e = q[i] - theta[i]
                 bound = K.integral_limit(p)  # the C's anti-windup clamp
@@ -354,9 +357,15 @@ class ReferenceController:
                     bound, max(-bound, self.integral[i] + dt * (e + self.prev_error[i]) * 0.5)
                 )
                 g = p.control.tracking if self.tracking[i] else p.control.windup
-                u[i] = qdd[i] + g.kp * e + g.ki * self.integral[i] + g.kd * (qd[i] - theta_dot[i])
+                u[i] = (
+                    qdd[i]
+                    + (g.kp * fade) * e
+                    + (g.ki * fade) * self.integral[i]
+                    + g.kd * (qd[i] - theta_dot[i])
+                )
                 self.prev_error[i] = e
             self.started = True
+            self.c1_steps = min(self.c1_steps + 1, steps)
             both = self.tracking[0] and self.tracking[1]
             lim = p.limits
             self._check_common(theta, motor_angle, both)

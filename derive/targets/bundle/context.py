@@ -159,6 +159,8 @@ class BundleContext:
     functions: tuple[dict, ...]
     slack_steps: int
     feedforward: bool
+    soft_start_s: str
+    soft_start_steps: int
     ff_reach: str
     ff_h_min: str
     ff_rate_bandwidth: str
@@ -239,6 +241,8 @@ def template_context(
         functions=tuple(functions),
         slack_steps=max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9)),
         feedforward=p.control.feedforward,
+        soft_start_s=f"{p.control.soft_start:g}",
+        soft_start_steps=round(p.control.soft_start * p.control.rate),
         ff_reach=c_literal(plant_numbers.trig_range(p), prec),
         ff_h_min=c_literal(plant_numbers.h_min(p), prec),
         ff_rate_bandwidth=c_literal(plant_numbers.rate_bandwidth(p), prec),

@@ -10,7 +10,7 @@
 #include <stddef.h>
 #include "tsa_controller.h"
 
-const size_t tsa_rust_layout[38] = {
+const size_t tsa_rust_layout[39] = {
     sizeof(tsa_setpoint),
     offsetof(tsa_setpoint, q),
     offsetof(tsa_setpoint, qd),
@@ -47,6 +47,7 @@ const size_t tsa_rust_layout[38] = {
     offsetof(tsa_controller, f_min_from),
     offsetof(tsa_controller, f_min_steps),
     offsetof(tsa_controller, torque_offset),
+    offsetof(tsa_controller, c1_steps),
     offsetof(tsa_controller, iw),
     offsetof(tsa_controller, w),
 };

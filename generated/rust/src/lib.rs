@@ -301,6 +301,7 @@ pub mod ffi {
         pub(crate) f_min_from: Real,
         pub(crate) f_min_steps: u32,
         pub(crate) torque_offset: [Real; N_JOINTS],
+        pub(crate) c1_steps: u32,
         pub(crate) iw: [c_int; SZ_IW],
         pub(crate) w: [Real; SZ_W],
     }
@@ -317,7 +318,7 @@ pub mod ffi {
         pub fn tsa_controller_external_torque(c: *const tsa_controller, tau_ext: *mut Real);
         pub fn tsa_controller_clear_contact(c: *mut tsa_controller);
         /// The C compiler's sizes and offsets of the mirrored structs (src/layout.c), in [`super::layout`]'s order.
-        pub static tsa_rust_layout: [usize; 38];
+        pub static tsa_rust_layout: [usize; 39];
     }
 }
 
@@ -416,10 +417,10 @@ impl Default for Controller {
 
 /// The sizes and offsets of the mirrored structs as Rust lays them out, in the order of
 /// [`c_layout`] (src/layout.c): (struct, field or "" for its size).
-pub const LAYOUT: [(&str, &str); 38] = [("setpoint", ""), ("setpoint", "q"), ("setpoint", "qd"), ("setpoint", "qdd"), ("measurement", ""), ("measurement", "theta"), ("measurement", "theta_dot"), ("measurement", "force"), ("measurement", "motor_angle"), ("output", ""), ("output", "motor_command"), ("output", "torque"), ("output", "force_setpoint"), ("output", "faults"), ("output", "tracking"), ("output", "contact"), ("output", "external_torque"), ("controller", ""), ("controller", "integral"), ("controller", "prev_error"), ("controller", "faults"), ("controller", "slack_count"), ("controller", "stuck_count"), ("controller", "stuck_force"), ("controller", "stuck_model"), ("controller", "prev_motor_angle"), ("controller", "tracking"), ("controller", "started"), ("controller", "have_prev"), ("controller", "tensioned"), ("controller", "pretensioned"), ("controller", "f_min"), ("controller", "f_min_target"), ("controller", "f_min_from"), ("controller", "f_min_steps"), ("controller", "torque_offset"), ("controller", "iw"), ("controller", "w")];
+pub const LAYOUT: [(&str, &str); 39] = [("setpoint", ""), ("setpoint", "q"), ("setpoint", "qd"), ("setpoint", "qdd"), ("measurement", ""), ("measurement", "theta"), ("measurement", "theta_dot"), ("measurement", "force"), ("measurement", "motor_angle"), ("output", ""), ("output", "motor_command"), ("output", "torque"), ("output", "force_setpoint"), ("output", "faults"), ("output", "tracking"), ("output", "contact"), ("output", "external_torque"), ("controller", ""), ("controller", "integral"), ("controller", "prev_error"), ("controller", "faults"), ("controller", "slack_count"), ("controller", "stuck_count"), ("controller", "stuck_force"), ("controller", "stuck_model"), ("controller", "prev_motor_angle"), ("controller", "tracking"), ("controller", "started"), ("controller", "have_prev"), ("controller", "tensioned"), ("controller", "pretensioned"), ("controller", "f_min"), ("controller", "f_min_target"), ("controller", "f_min_from"), ("controller", "f_min_steps"), ("controller", "torque_offset"), ("controller", "c1_steps"), ("controller", "iw"), ("controller", "w")];
 
 /// Rust's sizes and offsets of [`LAYOUT`].
-pub fn layout() -> [usize; 38] {
+pub fn layout() -> [usize; 39] {
     [
         size_of::<Setpoint>(),
         offset_of!(Setpoint, q),
@@ -457,12 +458,13 @@ pub fn layout() -> [usize; 38] {
         offset_of!(ffi::tsa_controller, f_min_from),
         offset_of!(ffi::tsa_controller, f_min_steps),
         offset_of!(ffi::tsa_controller, torque_offset),
+        offset_of!(ffi::tsa_controller, c1_steps),
         offset_of!(ffi::tsa_controller, iw),
         offset_of!(ffi::tsa_controller, w),
     ]
 }
 
 /// The C compiler's sizes and offsets of [`LAYOUT`].
-pub fn c_layout() -> [usize; 38] {
+pub fn c_layout() -> [usize; 39] {
     unsafe { ffi::tsa_rust_layout }
 }
