@@ -64,6 +64,10 @@ def integral_limit(p: Params) -> float:
 # Encoder plausibility: a motor angle moving more than this x omega_s x dt in one period is a jump.
 MOTOR_STEP_FACTOR = 1.5
 
+# Current-mode feedforward: the motor's Coulomb friction C sgn(w) at the motor rate w the setpoint asks, the
+# sign ramped linearly over |w| < FF_FRICTION_RAMP (rad/s), so that a setpoint at rest does not flip it.
+FF_FRICTION_RAMP = 0.5
+
 # Fault bits of tsa_output.faults, in bit order: (name, meaning).
 FAULTS: tuple[tuple[str, str], ...] = (
     ("nonfinite", "a setpoint or measurement is NaN or infinite"),

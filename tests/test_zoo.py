@@ -295,3 +295,16 @@ def test_a_soft_start_hands_a_held_follower_over_to_a_drive_that_cannot_step():
     assert all(s is not None for s in r.metrics["tracking_switch_s"])
     late = r.log["t"] > r.log["t"][-1] - zoo.SETTLED_WINDOW
     assert np.degrees(np.abs(r.log.stack("theta", 2)[late])).max() <= zoo.GOALS["both_max_error_deg"]
+
+
+def test_current_mode_feedforward_carries_the_motor_friction():
+    """tests/fixtures/zoo/current_friction.toml (zoo seed 1, sample 174): motors whose Coulomb friction is as
+    large as their strings' load. Without the friction in the current-mode feedforward each reversal of a
+    motor met it as a tension error: `both` 0.989 deg over its first 5 s; with it a fifth of the goal."""
+    from validate.experiments import runner
+    from validate.experiments.scenarios import SCENARIOS
+
+    pf = ROOT / "tests" / "fixtures" / "zoo" / "current_friction.toml"
+    r = runner.run(SCENARIOS["both"], pf, short=True)
+    assert r.metrics["faults"] == 0
+    assert runner.worst_error(r.metrics) <= 0.2 * zoo.GOALS["both_max_error_deg"]

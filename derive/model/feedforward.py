@@ -11,7 +11,9 @@ and eq. 1 turns that length's rate into a motor rate: d l_s / dt = -h theta_s_do
     theta_s_dot_n = -(d l_n / dt) / h(l_n),   h(l) = r_s sqrt(l_u^2 - l^2) / l   (eq. 7, eq. 1 inverted)
 
 In current mode the feedforward is the motor current that drives that rate against the
-string (eq. 8), K_t I = J theta_s_ddot + h f, plus a motor rate loop J b (theta_s_dot -
+string and the motor's Coulomb friction (eq. 7-8 solved for the current), K_t I = J theta_s_ddot
++ h f + C sgn(theta_s_dot), the sign ramped linearly over |theta_s_dot| < FF_FRICTION_RAMP
+(derive/constants.py) so that a setpoint at rest does not flip it, plus a motor rate loop J b (theta_s_dot -
 omega_encoder) of bandwidth b = rate_bandwidth(p): a current-driven motor has no velocity
 loop of its own (the paper's current-mode C4 leaves it undamped), and the loop also takes
 up the Coulomb friction. Where C4 damps the motor itself, k_w (omega_encoder - omega_kin) with

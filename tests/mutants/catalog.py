@@ -423,6 +423,15 @@ MUTANTS: tuple[Mutant, ...] = (
         "tests/test_zoo.py::test_a_soft_start_hands_a_held_follower_over_to_a_drive_that_cannot_step",
     ),
     _m(
+        "c-ff-friction",
+        "controller: feedforward",
+        C,
+        "(h[n] * force[n]) + friction)",
+        "(h[n] * force[n]))",
+        "the current-mode feedforward leaves the motor's Coulomb friction to the force error",
+        "tests/test_zoo.py::test_current_mode_feedforward_carries_the_motor_friction",
+    ),
+    _m(
         "c-ff-tension-rate",
         "controller: feedforward",
         C,

@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from derive import constants as K
-from derive.constants import DET_MIN, FAULT_BIT, MOTOR_STEP_FACTOR, PRETENSION_TOL
+from derive.constants import DET_MIN, FAULT_BIT, FF_FRICTION_RAMP, MOTOR_STEP_FACTOR, PRETENSION_TOL
 from derive.constants import F_MIN_RTOL as F_MIN_RTOLS
 from derive.model.plant_numbers import h_min
 from derive.params import Params
@@ -255,8 +255,10 @@ class ReferenceController:
                     (tension[ok] - self.ff_force[ok]) * (p.control.rate / p.string.stiffness) / h[ok]
                 )
             tension_rate = np.clip(tension_rate, -p.motor.max_velocity, p.motor.max_velocity)
+            # the motor's Coulomb friction at the rate asked, its sign ramped over +-FF_FRICTION_RAMP
+            friction = mo.coulomb_friction * np.clip(rate / FF_FRICTION_RAMP, -1.0, 1.0)
             out = (
-                mo.inertia * (accel + rate_bandwidth(p) * (rate - omega)) + h * tension
+                mo.inertia * (accel + rate_bandwidth(p) * (rate - omega)) + h * tension + friction
             ) / mo.torque_constant + p.control.kw * tension_rate
             self.ff_motor_angle, self.ff_force = ma.copy(), tension.copy()
         self.ff_length, self.ff_rate = length, rate

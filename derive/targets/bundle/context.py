@@ -15,6 +15,7 @@ from ...constants import (
     DET_MIN,
     F_MIN_RTOL,
     FAULTS,
+    FF_FRICTION_RAMP,
     MOTOR_STEP_FACTOR,
     PRETENSION_TOL,
     integral_limit,
@@ -164,6 +165,7 @@ class BundleContext:
     ff_reach: str
     ff_h_min: str
     ff_rate_bandwidth: str
+    ff_friction_ramp: str
     rate: str
     rate_hz: int  # control.rate as an integer (nearest, at least 1) for TSA_RATE_HZ
     rate_hz_exact: bool  # control.rate is that integer
@@ -246,6 +248,7 @@ def template_context(
         ff_reach=c_literal(plant_numbers.trig_range(p), prec),
         ff_h_min=c_literal(plant_numbers.h_min(p), prec),
         ff_rate_bandwidth=c_literal(plant_numbers.rate_bandwidth(p), prec),
+        ff_friction_ramp=c_literal(FF_FRICTION_RAMP, prec),
         rate=f"{p.control.rate:g}",
         rate_hz=rate_hz(p.control.rate),
         rate_hz_exact=float(rate_hz(p.control.rate)) == p.control.rate,
