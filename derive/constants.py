@@ -61,6 +61,11 @@ def integral_limit(p: Params) -> float:
     return INTEGRAL_HORIZON * 2.0 * p.limits.joint_angle
 
 
+def soft_start_steps(p: Params) -> int:
+    """Periods over which C1's spring fades in after the pretension (control.soft_start x rate; 0: off)."""
+    return round(p.control.soft_start * p.control.rate)
+
+
 # Encoder plausibility: a motor angle moving more than this x omega_s x dt in one period is a jump.
 MOTOR_STEP_FACTOR = 1.5
 

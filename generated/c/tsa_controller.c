@@ -254,6 +254,11 @@ static tsa_real tsa_integral_transfer(tsa_real integral) {
  * while it tracks): every state the step keeps is bounded, whatever the inputs in range do for however long. */
 static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_measurement *m, tsa_real u[2]) {
     int i;
+#if TSA_SOFT_START_STEPS > 0
+    /* the soft start: the spring fades in over the first SOFT_START_STEPS periods, the damping acts at once */
+    const bool fading = c->c1_steps < TSA_SOFT_START_STEPS;
+    const tsa_real fade = ((tsa_real)c->c1_steps) / (tsa_real)TSA_SOFT_START_STEPS;
+#endif
     for (i = 0; i < 2; ++i) {
         const tsa_real e = sp->q[i] - m->theta[i];
         const tsa_real e_prev = c->prev_error[i];      /* e_{-1} = 0 */
@@ -278,8 +283,7 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
         ki *= TSA_C(1.0) - c->comply_fade;
 #endif
 #if TSA_SOFT_START_STEPS > 0
-        {   /* the soft start: the spring fades in, the damping acts at once */
-            const tsa_real fade = ((tsa_real)c->c1_steps) / (tsa_real)TSA_SOFT_START_STEPS;
+        if (fading) {
             kp *= fade;
             ki *= fade;
         }
@@ -289,7 +293,7 @@ static void tsa_joint_pid(tsa_controller *c, const tsa_setpoint *sp, const tsa_m
     }
     c->started = 1u;
 #if TSA_SOFT_START_STEPS > 0
-    if (c->c1_steps < TSA_SOFT_START_STEPS) {
+    if (fading) {
         ++c->c1_steps;
     }
 #endif
@@ -567,7 +571,8 @@ static void tsa_feedforward(tsa_controller *c, const tsa_setpoint *sp,
     }
     for (n = 0; n < 3; ++n) {
         tsa_real rate = TSA_C(0.0);
-        if (c->ff_primed && (h[n] > TSA_FF_H_MIN)) {
+        const bool differenced = c->ff_primed && (h[n] > TSA_FF_H_MIN);   /* last period's targets, a usable h */
+        if (differenced) {
             rate = -(length[n] - c->ff_length[n]) * TSA_RATE / h[n];
         }
         ff[n] = rate;          /* C4 clamps the sum; a NaN leaves that command at 0 */

@@ -71,9 +71,7 @@ class ReferenceController:
         self.prev_motor_angle = None
         self.tensioned = [False, False, False]
         self.pretensioned = False
-        self.ff_length = self.ff_rate = self.ff_motor_angle = self.ff_force = (
-            None  # last period's, once primed
-        )
+        self.ff_length = self.ff_rate = self.ff_motor_angle = self.ff_force = None  # last period's
         self.last_feedforward = np.zeros(3)  # the last step's term (C4 adds it)
         self.last_ff_length_gain = np.zeros(3)
         self.f_min = self.f_min_target = self.f_min_from = self.p.string.f_min
@@ -347,7 +345,7 @@ class ReferenceController:
                 )
         if self.faults == 0:
             u = np.zeros(2)
-            steps = round(p.control.soft_start * p.control.rate)  # the soft start: C1's spring fades in
+            steps = K.soft_start_steps(p)  # the soft start: C1's spring fades in
             fade = self.c1_steps / steps if steps else 1.0
             for i in range(2):  # C1
                 e = q[i] - theta[i]

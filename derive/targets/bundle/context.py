@@ -244,7 +244,7 @@ def template_context(
         slack_steps=max(1, math.ceil(p.limits.slack_time * p.control.rate - 1e-9)),
         feedforward=p.control.feedforward,
         soft_start_s=f"{p.control.soft_start:g}",
-        soft_start_steps=round(p.control.soft_start * p.control.rate),
+        soft_start_steps=K.soft_start_steps(p),
         ff_reach=c_literal(plant_numbers.trig_range(p), prec),
         ff_h_min=c_literal(plant_numbers.h_min(p), prec),
         ff_rate_bandwidth=c_literal(plant_numbers.rate_bandwidth(p), prec),
