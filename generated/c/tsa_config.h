@@ -141,7 +141,6 @@
 #define TSA_FF_RATE_BANDWIDTH ((tsa_real)200.0) /* rad/s: current mode, the motor rate loop's bandwidth */
 #endif
 #define TSA_FF_H_MIN ((tsa_real)9.5694875293869094e-07) /* m/rad: h at one radian of twist; below it no feedforward */
-#define TSA_FF_FRICTION_RAMP ((tsa_real)0.5) /* rad/s: current mode, the friction term's sign ramps over +-this */
 
 /* Static work memory of the model functions the controller calls, from CasADi's sizes:
  * triad_cascade (C2 + C3 + the fault checks' model tensions), with the feedforward
