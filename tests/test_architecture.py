@@ -203,6 +203,7 @@ SYNTHESIS_LAYERS = (
     ("loop_types",),
     ("loop_functions",),
     ("closed_loop",),
+    ("release",),  # the linearised loop released from rest (criterion 4)
     ("criteria",),
     ("operating",),
     ("refusal",),

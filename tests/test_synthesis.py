@@ -16,6 +16,7 @@ import scipy.integrate
 from derive.functions import build_functions
 from derive.params import ParamsError, load, parse
 from derive.synthesis.closed_loop import ClosedLoopModel, GainSet, Mismatch
+from derive.synthesis.release import propagate, transient
 from derive.synthesis.resolve import resolve
 from validate.experiments import runner
 from validate.experiments.scenarios import SCENARIOS
@@ -308,10 +309,10 @@ def test_clamped_release_equals_the_linear_one_below_the_clamp(model):
     """The clamp changes nothing while the commands stay inside it, and bounds what the plant gets."""
     g = GainSet(268.8, 3486.0, 39617.0, 102.3)
     off = np.full(2, 0.005)
-    c, dev = model.transient(np.zeros(2), g, 0, off, 200)
-    c2, dev2 = model.transient(np.zeros(2), g, 0, off, 200, limit=1e9)
+    c, dev = transient(model, np.zeros(2), g, 0, off, 200)
+    c2, dev2 = transient(model, np.zeros(2), g, 0, off, 200, limit=1e9)
     assert np.array_equal(c, c2) and np.array_equal(dev, dev2)
-    _, dev3 = model.transient(np.zeros(2), g, 0, off, 200, limit=0.5 * np.max(np.abs(c)))
+    _, dev3 = transient(model, np.zeros(2), g, 0, off, 200, limit=0.5 * np.max(np.abs(c)))
     assert not np.allclose(dev, dev3)
 
 
@@ -325,7 +326,7 @@ def current_model():
 def test_clamped_release_equals_stepping_period_by_period(current_model, steps):
     """transient(limit=L) in current mode: stepping X⁺ = M X + B (sat(c* + c) − c* − c) one period at a
     time, written here on its own from the model's pieces, gives the same commands and deviations, with
-    the clamp acting early, late and never (_released propagates blocks of periods by powers of M)."""
+    the clamp acting early, late and never (propagate steps blocks of periods by powers of M)."""
     m = current_model
     th = np.zeros(2)
     g = GainSet(8.0, 1500.0, 12000.0, 70.0, 5e-3)
@@ -336,7 +337,7 @@ def test_clamped_release_equals_stepping_period_by_period(current_model, steps):
     B = np.zeros((M.shape[0], 3))
     B[: m.nx] = Bd
     offset = np.full(2, 0.005)
-    free, _ = m.transient(th, g, 0, offset, steps)
+    free, _ = transient(m, th, g, 0, offset, steps)
     peak = np.max(np.abs(c_star + free))
     for limit in (1e9, 0.5 * peak, 0.999 * peak):
         X = np.zeros(M.shape[0])
@@ -347,19 +348,47 @@ def test_clamped_release_equals_stepping_period_by_period(current_model, steps):
             ref_c.append(c)
             ref_dev.append(X[0:2])
             X = M @ X + B @ (np.clip(c_star + c, -limit, limit) - c_star - c)
-        c, dev = m.transient(th, g, 0, offset, steps, limit=limit)
+        c, dev = transient(m, th, g, 0, offset, steps, limit=limit)
         assert np.max(np.abs(c - np.array(ref_c))) <= 1e-9 * np.max(np.abs(ref_c))
         assert np.max(np.abs(dev - np.array(ref_dev))) <= 1e-9 * np.max(np.abs(ref_dev))
 
 
+def test_soft_started_release_equals_stepping_the_loop_of_each_periods_gains(current_model):
+    """transient(fade_steps=n): period k's map is the model's own M at C1's k_p, k_i scaled by k/n, built
+    here for every period from the model (at k = 0 with s = 1e-9 for 0, whose loop drops the integral's
+    states), with the current clamp acting; from period n on, the unscaled loop's."""
+    m, th, n, steps = current_model, np.zeros(2), 12, 40
+    g = GainSet(8.0, 1500.0, 12000.0, 70.0, 5e-3)
+    offset = np.full(2, 0.03)
+    free, _ = transient(m, th, g, 0, offset, steps, fade_steps=n)
+    c_star = m.equilibrium_command(th, g, 0)
+    B = np.zeros((m.matrix(th, g, 0).shape[0], 3))
+    B[: m.nx] = m.linear_plant(th, g, 0, Mismatch())[4]
+    for limit in (1e9, 0.5 * np.max(np.abs(c_star + free))):
+        X = np.zeros(B.shape[0])
+        X[0:2], X[m.nx + 2 : m.nx + 4] = offset, -offset
+        ref_c, ref_dev = [], []
+        for k in range(steps):
+            s = max(k / n, 1e-9) if k < n else 1.0
+            gk = GainSet(g.kps, s * g.kp, s * g.ki, g.kd, g.kw)
+            c = m.command_rows(th, gk, 0) @ X
+            ref_c.append(c)
+            ref_dev.append(X[0:2])
+            X = m.matrix(th, gk, 0) @ X + B @ (np.clip(c_star + c, -limit, limit) - c_star - c)
+        c, dev = transient(m, th, g, 0, offset, steps, limit=limit, fade_steps=n)
+        assert np.max(np.abs(c - np.array(ref_c))) <= 1e-6 * np.max(np.abs(ref_c))
+        assert np.max(np.abs(dev - np.array(ref_dev))) <= 1e-6 * np.max(np.abs(ref_dev))
+    # and the fade changes the release: C1's spring acts later
+    unfaded, _ = transient(m, th, g, 0, offset, steps)
+    assert not np.allclose(free, unfaded)
+
+
 @pytest.mark.parametrize("limit, first", [(np.inf, None), (4.0, 49), (8.0, 75), (12.0, 99)])
 def test_blocked_release_is_stepping_exactly_where_the_clamp_first_acts_late(limit, first):
-    """_released against stepping, in exact arithmetic: M shifts a 120-state vector by one place per period
+    """propagate against stepping, in exact arithmetic: M shifts a 120-state vector by one place per period
     (a signed permutation), K reads it at places 49, 75 and 99, so a command first exceeds the clamp at
     period 49 (a block's last row), 75 (inside the second block) or 99 (its last row), and the clamp's
     correction B re-enters the vector to come round again. Integers throughout: equal bit for bit."""
-    from derive.synthesis.closed_loop import _released
-
     n, steps = 120, 237
     M = np.roll(np.eye(n), 1, axis=0)
     M[0, n - 1] = -1.0
@@ -376,7 +405,7 @@ def test_blocked_release_is_stepping_exactly_where_the_clamp_first_acts_late(lim
         ref_c.append(c)
         ref_dev.append(X[0:2])
         X = M @ X + B @ (np.clip(c_star + c, -limit, limit) - c_star - c)
-    c, dev = _released(M, K, X0, steps, (np.asarray(B), c_star, limit))
+    c, dev = propagate(M, K, X0, steps, (np.asarray(B), c_star, limit))
     acted = np.any(np.abs(c_star + np.array(ref_c)) > limit, axis=1)
     assert (int(np.argmax(acted)) if acted.any() else None) == first
     assert np.array_equal(c, np.array(ref_c)) and np.array_equal(dev, np.array(ref_dev))

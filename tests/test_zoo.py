@@ -308,3 +308,44 @@ def test_current_mode_feedforward_carries_the_motor_friction():
     r = runner.run(SCENARIOS["both"], pf, short=True)
     assert r.metrics["faults"] == 0
     assert runner.worst_error(r.metrics) <= 0.2 * zoo.GOALS["both_max_error_deg"]
+
+
+def test_the_synthesis_hands_a_held_follower_over_as_the_bundle_does():
+    """tests/fixtures/zoo/handoff_current.toml (zoo seed 1, sample 32, current mode, soft_start 0.25 s):
+    refused while the hand-off rule released the loop with its strings at the setpoint's rest lengths and C1's
+    spring at once. As the bundle hands over (strings wound to hold the follower where it is, the spring
+    fading in) the released gains stay within the rule's bound, the proxy's do not, and the harness's
+    startup agrees: it is fault-free and settles."""
+    import numpy as np
+
+    from derive.constants import soft_start_steps
+    from derive.functions import build_functions
+    from derive.params import load
+    from derive.synthesis.closed_loop import ClosedLoopModel
+    from derive.synthesis.criteria import SynthesisConfig, drive_capability
+    from derive.synthesis.loop_types import GainSet
+    from derive.synthesis.release import transient
+    from derive.synthesis.resolve import resolve
+    from validate.experiments import runner
+    from validate.experiments.scenarios import SCENARIOS
+
+    pf = ROOT / "tests" / "fixtures" / "zoo" / "handoff_current.toml"
+    p = resolve(load(pf))  # SynthesisError (refused) before
+    cfg, c = SynthesisConfig(), p.control
+    model = ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
+    g = GainSet(c.kps, c.windup.kp, c.windup.ki, c.windup.kd, c.kw)
+    off, n, limit = np.full(2, cfg.release_offset), soft_start_steps(p), drive_capability(p)[0]
+    bound, z, steps = cfg.release_bound * cfg.release_offset, np.zeros(2), cfg.transient_steps + n
+    worst = {
+        held: max(
+            np.max(np.abs(transient(model, z, g, col, off, steps, limit, n if held else 0, held)[1]))
+            for col in model.column_candidates(z)
+        )
+        for held in (False, True)
+    }
+    assert worst[True] <= bound < worst[False], worst
+    r = runner.run(zoo._long_enough(SCENARIOS["startup_supported"], pf), pf)
+    assert r.metrics["faults"] == 0
+    assert all(s is not None for s in r.metrics["tracking_switch_s"])
+    late = r.log["t"] > r.log["t"][-1] - zoo.SETTLED_WINDOW
+    assert np.degrees(np.abs(r.log.stack("theta", 2)[late])).max() <= zoo.GOALS["both_max_error_deg"]

@@ -302,36 +302,12 @@ class ClosedLoopModel:
         K = np.hstack([kx, kz])
         return K[:, self._kept(gains)]
 
-    def transient(
-        self,
-        theta0: np.ndarray,
-        gains: GainSet,
-        col: int,
-        offset: np.ndarray,
-        steps: int,
-        limit: float | None = None,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(commands c_k, steps x 3; joint deviations θ_k − θ₀, steps x 2) of the linearised loop
-        released from rest at θ₀ + offset with q = θ₀ (the joint displaced, strings at their rest
-        lengths). With ``limit`` the plant receives each command clamped to ±limit (the current
-        clamp of a current-mode drive: c* + δc saturated, c* the equilibrium's command); the
-        commands returned are the controller's, before the clamp (_released)."""
-        M = self.matrix(theta0, gains, col)
-        K = self.command_rows(theta0, gains, col)
-        X = np.zeros(M.shape[0])
-        X[0:2] = offset
-        if gains.ki > 0:
-            X[self.nx + 2 : self.nx + 4] = -offset  # e₋₁ = q − θ
-        if limit is None:
-            return _released(M, K, X, steps, None)
-        x, v, e, _, Bd, *_ = self.linear_plant(theta0, gains, col, Mismatch())
+    def equilibrium_command(self, theta0: np.ndarray, gains: GainSet, col: int) -> np.ndarray:
+        """c*, C4's command at the nominal plant's rest at theta0 (release.transient clamps c* + δc)."""
+        x, v, e, *_ = self.linear_plant(theta0, gains, col, NOMINAL)
         z = self._state(gains, x, v, e)
-        c_star = np.array(
-            self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], self.plant_vector(Mismatch()))[0]
-        ).ravel()
-        B = np.zeros((M.shape[0], 3))
-        B[: self.nx] = Bd
-        return _released(M, K, X, steps, (B, c_star, limit))
+        c = self._ctrl(x, z, gains.vector(), theta0, np.eye(3)[col], self.plant_vector(NOMINAL))[0]
+        return np.array(c).ravel()
 
     def _kept(self, gains: GainSet) -> list[int]:
         """The states of X that act: the integral and previous errors only with k_i > 0, the
@@ -351,50 +327,3 @@ class ClosedLoopModel:
         return all(
             self.rest_motor_angles(theta0, col, mis) is not None for col in self.column_candidates(theta0)
         )
-
-
-TRANSIENT_BLOCK = 50  # periods of a release propagated by one stacked product (_released)
-
-
-def _released(
-    M: np.ndarray, K: np.ndarray, X: np.ndarray, steps: int, clamp: tuple | None
-) -> tuple[np.ndarray, np.ndarray]:
-    """(c_k = K X_k, X_k[0:2]) for k < steps of X_{k+1} = M X_k, or with ``clamp`` = (B, c*, limit)
-    X_{k+1} = M X_k + B (sat(c* + c_k) − c* − c_k), sat the clamp to ±limit.
-
-    Where the clamp does not act the map is linear, so a block of TRANSIENT_BLOCK periods is one stacked
-    product with M⁰ … M^(b−1) (the same numbers as stepping, to rounding) instead of b Python-level steps.
-    A block is kept up to the period where the clamp acts; from there the release is stepped one period at
-    a time until a period without the clamp."""
-    b = min(TRANSIENT_BLOCK, steps)
-    powers = np.empty((b + 1, *M.shape))
-    powers[0] = np.eye(M.shape[0])
-    for j in range(b):
-        powers[j + 1] = M @ powers[j]
-    B, c_star, limit = clamp if clamp is not None else (np.zeros((M.shape[0], 3)), np.zeros(3), np.inf)
-    out, dev = np.empty((steps, 3)), np.empty((steps, 2))
-    k, stepping = 0, False
-    while k < steps:
-        if stepping:
-            c = K @ X
-            out[k], dev[k] = c, X[0:2]
-            u = c_star + c
-            X = M @ X
-            if np.any(np.abs(u) > limit):
-                X += B @ (np.clip(u, -limit, limit) - u)
-            else:
-                stepping = False
-            k += 1
-            continue
-        n = min(b, steps - k)
-        xs = powers[:n] @ X  # X_k … X_(k+n−1) if the clamp does not act
-        cs = xs @ K.T
-        hit = np.flatnonzero(np.any(np.abs(c_star + cs) > limit, axis=1))
-        j = int(hit[0]) if hit.size else n
-        out[k : k + j], dev[k : k + j] = cs[:j], xs[:j, 0:2]
-        if j == n:
-            X = powers[n] @ X
-        else:
-            X, stepping = xs[j], True
-        k += j
-    return out, dev

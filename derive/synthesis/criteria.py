@@ -9,10 +9,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..constants import PRETENSION_TOL
+from ..constants import PRETENSION_TOL, soft_start_steps
 from ..model.plant_numbers import drive_gains
 from ..params import Gains, Params
-from .closed_loop import ClosedLoopModel, GainSet, Mismatch
+from .closed_loop import ClosedLoopModel, GainSet, Mismatch, NoEquilibrium
+from .release import transient
 
 
 @dataclass(frozen=True)
@@ -150,11 +151,11 @@ class Evaluator:
         off = np.full(2, cfg.transient_offset)
         for col in model.column_candidates(np.zeros(2)):
             if p.control.output == "velocity":
-                c, _ = model.transient(np.zeros(2), g, col, off, cfg.transient_steps)
+                c, _ = transient(model, np.zeros(2), g, col, off, cfg.transient_steps)
                 if np.max(np.abs(c)) > c_max or np.max(np.abs(np.diff(c, axis=0))) * p.control.rate > a_max:
                     return False
             else:
-                _, dev = model.transient(np.zeros(2), g, col, off, cfg.transient_steps, limit=c_max)
+                _, dev = transient(model, np.zeros(2), g, col, off, cfg.transient_steps, limit=c_max)
                 if not np.max(np.abs(dev)) <= cfg.transient_bound * cfg.transient_offset:
                     return False
         return True
@@ -162,15 +163,24 @@ class Evaluator:
     def release_ok(self, g: GainSet) -> bool:
         """Current mode, the startup's hand-off (criterion 4): released cfg.release_offset off its setpoint on
         both axes, with the current clamp in the loop, the joint stays within cfg.release_bound x that offset.
+        Without a soft start the joint is released with its strings at the setpoint's rest lengths, a proxy
+        for C1's spring stepping in (validate/experiments/release_rule.py compares it with the harness's
+        startups). With one (control.soft_start), as the bundle hands over: the strings wound to hold the
+        follower where it is (its pretension's targets; where no motor angles do, the proxy), C1's spring
+        faded in over the soft start.
         True in velocity mode, whose drive limits transient_ok holds at its own offset (at the startup's, the
         velocity rule refused joints that hold it)."""
         p, cfg, model = self.model.p, self.cfg, self.model
         if p.control.output == "velocity":
             return True
         c_max, _ = drive_capability(p)
-        off = np.full(2, cfg.release_offset)
+        off, fade = np.full(2, cfg.release_offset), soft_start_steps(p)
         for col in model.column_candidates(np.zeros(2)):
-            _, dev = model.transient(np.zeros(2), g, col, off, cfg.transient_steps, limit=c_max)
+            z, steps = np.zeros(2), cfg.transient_steps + fade
+            try:
+                _, dev = transient(model, z, g, col, off, steps, limit=c_max, fade_steps=fade, held=fade > 0)
+            except NoEquilibrium:
+                _, dev = transient(model, z, g, col, off, steps, limit=c_max, fade_steps=fade)
             if not np.max(np.abs(dev)) <= cfg.release_bound * cfg.release_offset:
                 return False
         return True
