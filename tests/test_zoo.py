@@ -324,7 +324,7 @@ def test_the_synthesis_hands_a_held_follower_over_as_the_bundle_does():
     from derive.synthesis.closed_loop import ClosedLoopModel
     from derive.synthesis.criteria import SynthesisConfig, drive_capability
     from derive.synthesis.loop_types import GainSet
-    from derive.synthesis.release import transient
+    from derive.synthesis.release import handoff, transient
     from derive.synthesis.resolve import resolve
     from validate.experiments import runner
     from validate.experiments.scenarios import SCENARIOS
@@ -333,17 +333,16 @@ def test_the_synthesis_hands_a_held_follower_over_as_the_bundle_does():
     p = resolve(load(pf))  # SynthesisError (refused) before
     cfg, c = SynthesisConfig(), p.control
     model = ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
-    g = GainSet(c.kps, c.windup.kp, c.windup.ki, c.windup.kd, c.kw)
+    w = GainSet(c.kps, c.windup.kp, c.windup.ki, c.windup.kd, c.kw)
+    t = GainSet(c.kps, c.tracking.kp, c.tracking.ki, c.tracking.kd, c.kw)
     off, n, limit = np.full(2, cfg.release_offset), soft_start_steps(p), drive_capability(p)[0]
-    bound, z, steps = cfg.release_bound * cfg.release_offset, np.zeros(2), cfg.transient_steps + n
+    bound, z, steps = cfg.release_bound * cfg.release_offset, np.zeros(2), 2 * cfg.transient_steps + n
+    cols = model.column_candidates(z)
     worst = {
-        held: max(
-            np.max(np.abs(transient(model, z, g, col, off, steps, limit, n if held else 0, held)[1]))
-            for col in model.column_candidates(z)
-        )
-        for held in (False, True)
+        "proxy": max(np.max(np.abs(transient(model, z, w, col, off, steps, limit)[1])) for col in cols),
+        "handoff": max(np.max(np.abs(handoff(model, z, w, t, col, off, steps, limit, n))) for col in cols),
     }
-    assert worst[True] <= bound < worst[False], worst
+    assert worst["handoff"] <= bound < worst["proxy"], worst
     r = runner.run(zoo._long_enough(SCENARIOS["startup_supported"], pf), pf)
     assert r.metrics["faults"] == 0
     assert all(s is not None for s in r.metrics["tracking_switch_s"])

@@ -13,7 +13,7 @@ from ..constants import PRETENSION_TOL, soft_start_steps
 from ..model.plant_numbers import drive_gains
 from ..params import Gains, Params
 from .closed_loop import ClosedLoopModel, GainSet, Mismatch, NoEquilibrium
-from .release import transient
+from .release import handoff, transient
 
 
 @dataclass(frozen=True)
@@ -160,39 +160,44 @@ class Evaluator:
                     return False
         return True
 
-    def release_ok(self, g: GainSet) -> bool:
+    def release_ok(self, windup: GainSet, tracking: GainSet) -> bool:
         """Current mode, the startup's hand-off (criterion 4): released cfg.release_offset off its setpoint on
         both axes, with the current clamp in the loop, the joint stays within cfg.release_bound x that offset.
-        Without a soft start the joint is released with its strings at the setpoint's rest lengths, a proxy
-        for C1's spring stepping in (validate/experiments/release_rule.py compares it with the harness's
-        startups). With one (control.soft_start), as the bundle hands over: the strings wound to hold the
-        follower where it is (its pretension's targets; where no motor angles do, the proxy), C1's spring
-        faded in over the soft start.
+        Without a soft start the joint is released with its strings at the setpoint's rest lengths, each set
+        on its own, a proxy for C1's spring stepping in (validate/experiments/release_rule.py compares it with
+        the harness's startups). With one (control.soft_start), as the bundle hands over (release.handoff):
+        the strings wound to hold the follower where it is (its pretension's targets; where no motor angles
+        do, the proxy), the windup set with C1's spring fading in, the tracking set from the error's first
+        zero crossing on.
         True in velocity mode, whose drive limits transient_ok holds at its own offset (at the startup's, the
         velocity rule refused joints that hold it)."""
         p, cfg, model = self.model.p, self.cfg, self.model
         if p.control.output == "velocity":
             return True
         c_max, _ = drive_capability(p)
-        off, fade = np.full(2, cfg.release_offset), soft_start_steps(p)
-        for col in model.column_candidates(np.zeros(2)):
-            z, steps = np.zeros(2), cfg.transient_steps + fade
-            try:
-                _, dev = transient(model, z, g, col, off, steps, limit=c_max, fade_steps=fade, held=fade > 0)
-            except NoEquilibrium:
-                _, dev = transient(model, z, g, col, off, steps, limit=c_max, fade_steps=fade)
-            if not np.max(np.abs(dev)) <= cfg.release_bound * cfg.release_offset:
-                return False
+        off, fade, z = np.full(2, cfg.release_offset), soft_start_steps(p), np.zeros(2)
+        bound = cfg.release_bound * cfg.release_offset
+        for col in model.column_candidates(z):
+            if fade > 0:
+                try:
+                    steps = 2 * cfg.transient_steps + fade
+                    if (
+                        not np.max(np.abs(handoff(model, z, windup, tracking, col, off, steps, c_max, fade)))
+                        <= bound
+                    ):
+                        return False
+                    continue
+                except NoEquilibrium:
+                    pass
+            for g in (windup, tracking):
+                _, dev = transient(model, z, g, col, off, cfg.transient_steps, limit=c_max, fade_steps=fade)
+                if not np.max(np.abs(dev)) <= bound:
+                    return False
         return True
 
     def large_signal_ok(self, windup: GainSet, tracking: GainSet) -> bool:
-        """Criterion 4: transient_ok and release_ok, each for both sets."""
-        return (
-            self.transient_ok(tracking)
-            and self.transient_ok(windup)
-            and self.release_ok(windup)
-            and self.release_ok(tracking)
-        )
+        """Criterion 4: transient_ok for both sets and release_ok."""
+        return self.transient_ok(tracking) and self.transient_ok(windup) and self.release_ok(windup, tracking)
 
     def noise_ok(self, g: GainSet) -> bool:
         return command_noise(self.model, self.points, g, self.cfg) <= self.cfg.noise_margin * noise_limit(

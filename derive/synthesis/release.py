@@ -1,7 +1,9 @@
 """The large-signal release of the linearised loop (criterion 4, criteria.Evaluator.transient_ok and
 release_ok): the joint let go off its setpoint from rest, the one-period map X⁺ = M X of closed_loop.py
 stepped with, in current mode, the drive's current clamp in the loop, and with the bundle's soft start
-(control.soft_start), over whose first n periods C1's spring k_p e + k_i ∫e is scaled by s_k = k / n.
+(control.soft_start), over whose first n periods C1's spring k_p e + k_i ∫e is scaled by s_k = k / n; and
+the bundle's startup itself (handoff): held where the pretension left it, the windup set faded in, the
+tracking set from the error's first zero crossing on.
 
 M and K are affine in (k_p, k_i) scaled together (both enter C1's output u linearly, and with k_i > 0 the
 equilibrium does not depend on them: e* = 0, k_i I* = u*), so M(s) = M(1) + 2 (1 − s) (M(½) − M(1)) from
@@ -32,30 +34,18 @@ def transient(
     steps: int,
     limit: float | None = None,
     fade_steps: int = 0,
-    held: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(commands c_k, steps x 3; joint deviations θ_k − θ₀, steps x 2) of the linearised loop released
     from rest at θ₀ + offset with q = θ₀ (the joint displaced, strings at their rest lengths). With
     ``limit`` the plant receives each command clamped to ±limit (the current clamp of a current-mode drive:
     c* + δc saturated, c* the equilibrium's command); the commands returned are the controller's, before
     the clamp. With ``fade_steps`` = n > 0, C1's k_p and k_i are scaled by k / n in period k < n (the soft
-    start, as the bundle's joint PID does from the hand-off on). ``held``: the startup's hand-off instead,
-    the strings wound to the tensions that hold the follower at rest where it is (the bundle's pretension
-    targets, column ``col`` at u = 0), the motors at rest, C1's integral and previous error 0
-    (NoEquilibrium when no motor angles hold those tensions)."""
+    start, as the bundle's joint PID does from the hand-off on)."""
     M = model.matrix(theta0, gains, col)
     K = model.command_rows(theta0, gains, col)
     X = np.zeros(M.shape[0])
     X[0:2] = offset
-    if held:
-        at, there = model.rest_motor_angles(theta0, col), model.rest_motor_angles(theta0 + offset, col)
-        if at is None or there is None:
-            raise NoEquilibrium(f"theta = {list(theta0 + offset)}: no motor angles hold the follower there")
-        X[4:7] = there - at
-        if gains.kw != 0:  # the previous motor angles (ω̂'s difference) are the present ones
-            first = model.nx + (4 if gains.ki > 0 else 0)
-            X[first : first + 3] = there - at
-    elif gains.ki > 0:
+    if gains.ki > 0:
         X[model.nx + 2 : model.nx + 4] = -offset  # e₋₁ = q − θ
     fade = None
     if fade_steps > 0 and (gains.kp > 0 or gains.ki > 0):
@@ -67,6 +57,24 @@ def transient(
     B = np.zeros((M.shape[0], 3))
     B[: model.nx] = model.linear_plant(theta0, gains, col, Mismatch())[4]
     return propagate(M, K, X, steps, (B, model.equilibrium_command(theta0, gains, col), limit), fade)
+
+
+def held_state(
+    model: ClosedLoopModel, theta0: np.ndarray, gains: GainSet, col: int, offset: np.ndarray, n: int
+) -> np.ndarray:
+    """X of the bundle's hand-off, the joint held at θ₀ + offset until its pretension ended: the strings
+    wound to the tensions that hold the follower at rest there (the pretension's targets, column ``col`` at
+    u = 0), the motors at rest, C1's integral and previous error 0 (NoEquilibrium when no motor angles hold
+    those tensions)."""
+    at, there = model.rest_motor_angles(theta0, col), model.rest_motor_angles(theta0 + offset, col)
+    if at is None or there is None:
+        raise NoEquilibrium(f"theta = {list(theta0 + offset)}: no motor angles hold the follower there")
+    X = np.zeros(n)
+    X[0:2], X[4:7] = offset, there - at
+    if gains.kw != 0:  # the previous motor angles (ω̂'s difference) are the present ones
+        first = model.nx + (4 if gains.ki > 0 else 0)
+        X[first : first + 3] = there - at
+    return X
 
 
 def propagate(
@@ -140,3 +148,53 @@ def _blocked(
             X, stepping = xs[j], True
         k += j
     return out, dev
+
+
+def handoff(
+    model: ClosedLoopModel,
+    theta0: np.ndarray,
+    windup: GainSet,
+    tracking: GainSet,
+    col: int,
+    offset: np.ndarray,
+    steps: int,
+    limit: float,
+    fade_steps: int,
+) -> np.ndarray:
+    """Joint deviations θ_k − θ₀ (steps x 2) of the bundle's startup after the pretension, linearised: the
+    held start (held_state), the windup set with C1's spring fading in, and from the first period
+    whose error has crossed zero (e_k e_(k−1) ≤ 0 on an axis) the tracking set, its integral rescaled by
+    k_i,windup / k_i,tracking (the bumpless switch), both axes at once (the bundle switches each axis at its
+    own crossing)."""
+    Mw, Kw = model.matrix(theta0, windup, col), model.command_rows(theta0, windup, col)
+    Mt, Kt = model.matrix(theta0, tracking, col), model.command_rows(theta0, tracking, col)
+    fades = []
+    for M, K, g in ((Mw, Kw, windup), (Mt, Kt, tracking)):
+        half = replace(g, kp=g.kp / 2, ki=g.ki / 2)
+        fades.append(
+            (2.0 * model.matrix(theta0, half, col) - M, 2.0 * model.command_rows(theta0, half, col) - K)
+        )
+    X = held_state(model, theta0, windup, col, offset, Mw.shape[0])
+    B = np.zeros((Mw.shape[0], 3))
+    B[: model.nx] = model.linear_plant(theta0, windup, col, Mismatch())[4]
+    c_star = model.equilibrium_command(theta0, windup, col)
+    dev = np.empty((steps, 2))
+    M, K, (M0, K0) = Mw, Kw, fades[0]
+    switched = False
+    for k in range(steps):
+        dev[k] = X[0:2]
+        if not switched and k > 0 and np.any(dev[k] * dev[k - 1] <= 0.0):
+            switched = True
+            M, K, (M0, K0) = Mt, Kt, fades[1]
+            if windup.ki > 0 and tracking.ki > 0:
+                X[model.nx : model.nx + 2] *= windup.ki / tracking.ki
+        if switched and k >= fade_steps:  # the rest is the tracking set's constant map
+            dev[k:] = propagate(M, K, X, steps - k, (B, c_star, limit))[1]
+            break
+        s = min(k / fade_steps, 1.0) if fade_steps > 0 else 1.0
+        c = (K0 + s * (K - K0)) @ X
+        u = c_star + c
+        X = (M0 + s * (M - M0)) @ X
+        if np.any(np.abs(u) > limit):
+            X += B @ (np.clip(u, -limit, limit) - u)
+    return dev
