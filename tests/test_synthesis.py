@@ -16,7 +16,7 @@ import scipy.integrate
 from derive.functions import build_functions
 from derive.params import ParamsError, load, parse
 from derive.synthesis.closed_loop import ClosedLoopModel, GainSet, Mismatch
-from derive.synthesis.release import propagate, transient
+from derive.synthesis.release import handoff, held_state, propagate, transient
 from derive.synthesis.resolve import resolve
 from validate.experiments import runner
 from validate.experiments.scenarios import SCENARIOS
@@ -381,6 +381,32 @@ def test_soft_started_release_equals_stepping_the_loop_of_each_periods_gains(cur
     # and the fade changes the release: C1's spring acts later
     unfaded, _ = transient(m, th, g, 0, offset, steps)
     assert not np.allclose(free, unfaded)
+
+
+def test_handoff_is_the_faded_release_from_the_held_state_up_to_the_switch(current_model):
+    """release.handoff against propagate: with one gain set for both modes the switch changes nothing, so
+    its trajectory is the faded, clamped propagation of the held state; with a faster tracking set it is the
+    same up to the first zero crossing of the error and differs after it."""
+    m, th, n, steps = current_model, np.zeros(2), 30, 400
+    w = GainSet(8.0, 375.0, 1500.0, 35.0, 5e-3)
+    t = GainSet(8.0, 1500.0, 12000.0, 70.0, 5e-3)
+    off = np.array([0.03, -0.02])
+    M, K = m.matrix(th, w, 0), m.command_rows(th, w, 0)
+    half = GainSet(w.kps, w.kp / 2, w.ki / 2, w.kd, w.kw)
+    fade = (2 * m.matrix(th, half, 0) - M, 2 * m.command_rows(th, half, 0) - K, n)
+    B = np.zeros((M.shape[0], 3))
+    B[: m.nx] = m.linear_plant(th, w, 0, Mismatch())[4]
+    c_star = m.equilibrium_command(th, w, 0)
+    X0 = held_state(m, th, w, 0, off, M.shape[0])
+    free, _ = transient(m, th, w, 0, off, steps)
+    for limit in (1e9, 0.3 * np.max(np.abs(c_star + free))):
+        ref = propagate(M, K, X0, steps, (B, c_star, limit), fade)[1]
+        same = handoff(m, th, w, w, 0, off, steps, limit, n)
+        assert np.max(np.abs(same - ref)) <= 1e-9 * np.max(np.abs(ref))
+        switched = handoff(m, th, w, t, 0, off, steps, limit, n)
+        cross = next(k for k in range(1, steps) if np.any(ref[k] * ref[k - 1] <= 0))
+        assert np.array_equal(switched[:cross], same[:cross])
+        assert not np.allclose(switched[cross + 1 :], same[cross + 1 :])
 
 
 @pytest.mark.parametrize("limit, first", [(np.inf, None), (4.0, 49), (8.0, 75), (12.0, 99)])

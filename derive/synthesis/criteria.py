@@ -32,6 +32,9 @@ class SynthesisConfig:
     # off on each axis (the harness's startups hand it over at (0.03, -0.02) rad) ...
     release_offset: float = 0.03
     release_bound: float = 2.0  # ... keeps |θ − θ₀| within this x the offset
+    # ... with a soft start: released as the bundle hands over (release.handoff) instead of by the proxy
+    # (tuning.synthesize's last tier, where the proxy admits nothing)
+    handoff_rule: bool = False
     pretension_margin: float = 1.25  # x the least k_ps whose pretension finishes (current mode): its stall
     # then lies within 0.8 of the tolerance
     windup_ratio: float = 0.5  # windup omega / tracking omega
@@ -163,9 +166,9 @@ class Evaluator:
     def release_ok(self, windup: GainSet, tracking: GainSet) -> bool:
         """Current mode, the startup's hand-off (criterion 4): released cfg.release_offset off its setpoint on
         both axes, with the current clamp in the loop, the joint stays within cfg.release_bound x that offset.
-        Without a soft start the joint is released with its strings at the setpoint's rest lengths, each set
+        By default the joint is released with its strings at the setpoint's rest lengths, each set
         on its own, a proxy for C1's spring stepping in (validate/experiments/release_rule.py compares it with
-        the harness's startups). With one (control.soft_start), as the bundle hands over (release.handoff):
+        the harness's startups). With cfg.handoff_rule and a soft start, as the bundle hands over (handoff):
         the strings wound to hold the follower where it is (its pretension's targets; where no motor angles
         do, the proxy), the windup set with C1's spring fading in, the tracking set from the error's first
         zero crossing on.
@@ -178,7 +181,7 @@ class Evaluator:
         off, fade, z = np.full(2, cfg.release_offset), soft_start_steps(p), np.zeros(2)
         bound = cfg.release_bound * cfg.release_offset
         for col in model.column_candidates(z):
-            if fade > 0:
+            if fade > 0 and cfg.handoff_rule:
                 try:
                     steps = 2 * cfg.transient_steps + fade
                     if (
@@ -190,7 +193,7 @@ class Evaluator:
                 except NoEquilibrium:
                     pass
             for g in (windup, tracking):
-                _, dev = transient(model, z, g, col, off, cfg.transient_steps, limit=c_max, fade_steps=fade)
+                _, dev = transient(model, z, g, col, off, cfg.transient_steps, limit=c_max)
                 if not np.max(np.abs(dev)) <= bound:
                     return False
         return True

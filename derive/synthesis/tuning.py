@@ -66,6 +66,7 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 
+from ..constants import soft_start_steps
 from ..params import Gains, Params
 from .closed_loop import ClosedLoopModel, GainSet
 from .criteria import (
@@ -102,11 +103,28 @@ def synthesize(
     gradient under the payload mismatch, while the sensor noise caps the tracking ω); when none of
     them holds either, under each of fallback_configs() in turn (C1's ζ and, in current mode, ζ_m:
     criterion 1); the first configuration that holds gives the gains. When none holds within the noise bound,
-    the same configurations in the same order under its second tier (criterion 3, _second_tier)."""
+    the same configurations in the same order under its second tier (criterion 3, _second_tier). When a
+    current-mode file with a soft start gets no gains under the hand-off proxy of criterion 4, all of that
+    again with the hand-off modelled as the bundle runs it (SynthesisConfig.handoff_rule, release.handoff):
+    the proxy's gains, where it admits any, are kept."""
     model = ClosedLoopModel(p, functions)
     points = grid(model, cfg)
     if not points or reach(model, cfg) < MIN_REACH:
         raise NoOperatingPoint(no_operating_point(model, cfg))
+    auto = _tiers(p, model, points, cfg, progress)
+    if auto.robust_radius < 1 or p.control.output != "current" or soft_start_steps(p) == 0:
+        return auto
+    return _tiers(p, model, points, replace(cfg, handoff_rule=True), progress)
+
+
+def _tiers(
+    p: Params,
+    model: ClosedLoopModel,
+    points: list[np.ndarray],
+    cfg: SynthesisConfig,
+    progress: Callable[[], None] | None,
+) -> AutoGains:
+    """synthesize's search under cfg: the holding gains, or the best candidate with the refusal's line."""
     best: AutoGains | None = None
     trials: list = []
     ratios = [
