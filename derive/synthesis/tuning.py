@@ -45,10 +45,12 @@ Criteria (the design, stated once; the certificate reports the result):
    joint within 2 x the offset, released 0.005 rad off and 0.03 rad off (the startup the harness runs hands
    the joint over at (0.03, -0.02) rad; with the small release alone, 9 designs of the 200-design zoo got
    gains that lose it). The velocity rule at 0.03 rad refused designs that hold it. Checked against the
-   harness by validate/experiments/release_rule.py (docs/control.md). With a soft start (control.soft_start)
-   the 0.03 rad release is the bundle's hand-off itself: the strings wound to hold the follower where it is,
-   C1's spring fading in (release.py); without one, the strings at the setpoint's rest lengths stand for the
-   spring's step. And the pretension must finish
+   harness by validate/experiments/release_rule.py (docs/control.md). The 0.03 rad release, the strings at
+   the setpoint's rest lengths, stands for C1's spring stepping in at the hand-off. Where it admits nothing
+   and a soft start (control.soft_start) fades the spring in, a last tier models the startup as the bundle
+   runs it instead (release.handoff: held start, windup set faded in, tracking set from the first zero
+   crossing); it is the last tier, not the rule, because as the rule it admitted gains that lose the startup
+   where the proxy's hold (docs/control.md). And the pretension must finish
    (current mode): the coarse grid of k_ps starts at cfg.pretension_margin x the least k_ps with which C4's
    P loop winds each string to within PRETENSION_TOL f_min of its target against the motor's holding
    torque (Evaluator.pretension_kps), and no candidate below it is admitted: below, the loop never starts.

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from derive.functions import build_functions
@@ -42,6 +43,7 @@ def release_rule_check(params_file: Path | str, directory: Path, progress=None) 
     cfg = SynthesisConfig()
     model = ClosedLoopModel(p, {s.name: s.function for s in build_functions(p)})
     ev = Evaluator(model, grid(model, cfg), cfg)
+    soft = Evaluator(model, ev.points, replace(cfg, handoff_rule=True)) if p.control.soft_start > 0 else None
     # the harness holds a pair when both startups are fault-free and within the rule's own bound
     bound_deg = math.degrees(cfg.release_bound * cfg.release_offset)
     rows = []
@@ -52,6 +54,8 @@ def release_rule_check(params_file: Path | str, directory: Path, progress=None) 
             row["radius"] = max(ev.radius(windup), ev.radius(tracking))
             row["admitted"] = kps >= ev.pretension_kps and ev.large_signal_ok(windup, tracking)
             row["admitted_before"] = ev.transient_ok(windup) and ev.transient_ok(tracking)
+            if soft:  # the hand-off as the bundle runs it (the synthesis' last tier with a soft start)
+                row["admitted_handoff"] = kps >= ev.pretension_kps and soft.large_signal_ok(windup, tracking)
             changes = {
                 "control.kps": kps,
                 "control.kw": tracking.kw,
@@ -81,6 +85,18 @@ def release_rule_check(params_file: Path | str, directory: Path, progress=None) 
         "rejected_and_held": sum(not r["admitted"] and r["harness_holds"] for r in stable),
         "before_admitted_and_lost": sum(r["admitted_before"] and not r["harness_holds"] for r in stable),
         "before_rejected_and_held": sum(not r["admitted_before"] and r["harness_holds"] for r in stable),
+        **(
+            {
+                "handoff_admitted_and_lost": sum(
+                    r["admitted_handoff"] and not r["harness_holds"] for r in stable
+                ),
+                "handoff_rejected_and_held": sum(
+                    not r["admitted_handoff"] and r["harness_holds"] for r in stable
+                ),
+            }
+            if soft
+            else {}
+        ),
         "rows": rows,
     }
 
@@ -92,7 +108,7 @@ if __name__ == "__main__":
         ROOT / "build" / "release_rule",
         progress=lambda r: print(
             f"k_ps {r['kps']:g} omega {r['omega']:g}: radius {r['radius']:.5f} admitted {r['admitted']} "
-            f"(before {r['admitted_before']}) harness "
+            f"(before {r['admitted_before']}, hand-off {r.get('admitted_handoff')}) harness "
             + ", ".join(f"{k} faults {r[k]['faults']} err {r[k]['max_error_deg']}" for k in SCENARIO_KEYS),
             flush=True,
         ),
