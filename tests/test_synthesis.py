@@ -353,59 +353,48 @@ def test_clamped_release_equals_stepping_period_by_period(current_model, steps):
         assert np.max(np.abs(dev - np.array(ref_dev))) <= 1e-9 * np.max(np.abs(ref_dev))
 
 
-def test_soft_started_release_equals_stepping_the_loop_of_each_periods_gains(current_model):
-    """transient(fade_steps=n): period k's map is the model's own M at C1's k_p, k_i scaled by k/n, built
-    here for every period from the model (at k = 0 with s = 1e-9 for 0, whose loop drops the integral's
-    states), with the current clamp acting; from period n on, the unscaled loop's."""
-    m, th, n, steps = current_model, np.zeros(2), 12, 40
+def test_handoff_steps_the_loop_of_each_periods_gains_from_the_held_state(current_model):
+    """release.handoff with one gain set for both modes (the switch then changes nothing): period k's map is
+    the model's own M at C1's k_p, k_i scaled by k/n, built here for every period from the model (at k = 0
+    with s = 1e-9 for 0, whose loop drops the integral's states), from the held state, with the current
+    clamp acting and not; from period n on the unscaled loop's."""
+    m, th, n, steps = current_model, np.zeros(2), 12, 60
     g = GainSet(8.0, 1500.0, 12000.0, 70.0, 5e-3)
-    offset = np.full(2, 0.03)
-    free, _ = transient(m, th, g, 0, offset, steps, fade_steps=n)
+    offset = np.array([0.03, -0.02])
     c_star = m.equilibrium_command(th, g, 0)
-    B = np.zeros((m.matrix(th, g, 0).shape[0], 3))
+    X0 = held_state(m, th, g, 0, offset, m.matrix(th, g, 0).shape[0])
+    B = np.zeros((X0.size, 3))
     B[: m.nx] = m.linear_plant(th, g, 0, Mismatch())[4]
-    for limit in (1e9, 0.5 * np.max(np.abs(c_star + free))):
-        X = np.zeros(B.shape[0])
-        X[0:2], X[m.nx + 2 : m.nx + 4] = offset, -offset
-        ref_c, ref_dev = [], []
+    peak = None
+    for limit in (1e9, None):  # unclamped, then clamped at half the unclamped run's largest command
+        limit = limit or 0.5 * peak
+        X, ref, cmd = X0.copy(), [], []
         for k in range(steps):
             s = max(k / n, 1e-9) if k < n else 1.0
             gk = GainSet(g.kps, s * g.kp, s * g.ki, g.kd, g.kw)
             c = m.command_rows(th, gk, 0) @ X
-            ref_c.append(c)
-            ref_dev.append(X[0:2])
+            ref.append(X[0:2])
+            cmd.append(c_star + c)
             X = m.matrix(th, gk, 0) @ X + B @ (np.clip(c_star + c, -limit, limit) - c_star - c)
-        c, dev = transient(m, th, g, 0, offset, steps, limit=limit, fade_steps=n)
-        assert np.max(np.abs(c - np.array(ref_c))) <= 1e-6 * np.max(np.abs(ref_c))
-        assert np.max(np.abs(dev - np.array(ref_dev))) <= 1e-6 * np.max(np.abs(ref_dev))
-    # and the fade changes the release: C1's spring acts later
-    unfaded, _ = transient(m, th, g, 0, offset, steps)
-    assert not np.allclose(free, unfaded)
+        dev = handoff(m, th, g, g, 0, offset, steps, limit, n)
+        assert np.max(np.abs(dev - np.array(ref))) <= 1e-6 * np.max(np.abs(ref))
+        assert limit == 1e9 or np.max(np.abs(cmd)) > limit  # the clamp acted in the second run
+        peak = np.max(np.abs(cmd))
 
 
-def test_handoff_is_the_faded_release_from_the_held_state_up_to_the_switch(current_model):
-    """release.handoff against propagate: with one gain set for both modes the switch changes nothing, so
-    its trajectory is the faded, clamped propagation of the held state; with a faster tracking set it is the
-    same up to the first zero crossing of the error and differs after it."""
+def test_handoff_switches_to_the_tracking_set_at_the_first_zero_crossing(current_model):
+    """With a faster tracking set, release.handoff is the one-set hand-off up to the period its error first
+    crosses zero and differs after it."""
     m, th, n, steps = current_model, np.zeros(2), 30, 400
     w = GainSet(8.0, 375.0, 1500.0, 35.0, 5e-3)
     t = GainSet(8.0, 1500.0, 12000.0, 70.0, 5e-3)
     off = np.array([0.03, -0.02])
-    M, K = m.matrix(th, w, 0), m.command_rows(th, w, 0)
-    half = GainSet(w.kps, w.kp / 2, w.ki / 2, w.kd, w.kw)
-    fade = (2 * m.matrix(th, half, 0) - M, 2 * m.command_rows(th, half, 0) - K, n)
-    B = np.zeros((M.shape[0], 3))
-    B[: m.nx] = m.linear_plant(th, w, 0, Mismatch())[4]
-    c_star = m.equilibrium_command(th, w, 0)
-    X0 = held_state(m, th, w, 0, off, M.shape[0])
     free, _ = transient(m, th, w, 0, off, steps)
-    for limit in (1e9, 0.3 * np.max(np.abs(c_star + free))):
-        ref = propagate(M, K, X0, steps, (B, c_star, limit), fade)[1]
+    for limit in (1e9, 0.3 * np.max(np.abs(m.equilibrium_command(th, w, 0) + free))):
         same = handoff(m, th, w, w, 0, off, steps, limit, n)
-        assert np.max(np.abs(same - ref)) <= 1e-9 * np.max(np.abs(ref))
         switched = handoff(m, th, w, t, 0, off, steps, limit, n)
-        cross = next(k for k in range(1, steps) if np.any(ref[k] * ref[k - 1] <= 0))
-        assert np.array_equal(switched[:cross], same[:cross])
+        cross = next(k for k in range(1, steps) if np.any(same[k] * same[k - 1] <= 0))
+        assert np.array_equal(switched[: cross + 1], same[: cross + 1])
         assert not np.allclose(switched[cross + 1 :], same[cross + 1 :])
 
 
