@@ -29,13 +29,15 @@ from .targets.target import Inputs, Target
 CERTIFICATE = "stability.json"
 
 
-def prepare(p: Params, cfg: CodegenConfig = CodegenConfig()) -> tuple[Inputs, dict]:
+def prepare(
+    p: Params, cfg: CodegenConfig = CodegenConfig(), certificate: bool = True
+) -> tuple[Inputs, dict | None]:
     """The inputs every target's writer gets (gains resolved, functions built) and the stability
-    certificate, computed once."""
+    certificate (None without ``certificate``), computed once."""
     by_kind = build_by_kind(p)
     functions = {s.name: s.function for kind in by_kind.values() for s in kind}
     p = resolve(p, functions)  # control.gains = "auto": synthesized here
-    cert = certify(p, functions)
+    cert = certify(p, functions) if certificate else None
     # The gains and the certificate from the double model whatever the precision; a float bundle's own
     # functions take sin and cos to the float's rounding (trig.CASCADE_TOLERANCES).
     if cfg.precision != "double":
@@ -44,17 +46,25 @@ def prepare(p: Params, cfg: CodegenConfig = CodegenConfig()) -> tuple[Inputs, di
 
 
 def generate(
-    p: Params, out: Path, cfg: CodegenConfig = CodegenConfig(), targets: tuple[Target, ...] = TARGETS
+    p: Params,
+    out: Path,
+    cfg: CodegenConfig = CodegenConfig(),
+    targets: tuple[Target, ...] = TARGETS,
+    certificate: bool = True,
 ) -> list[Path]:
     """Write OUT/stability.json and each target's OUT/<subfolder>/ (by default every registered one:
-    c/, plant/, python/) atomically; returns the paths written."""
-    inputs, cert = prepare(p, cfg)
+    c/, plant/, python/) atomically; returns the paths written. ``certificate=False``: no stability.json
+    (the bundle's README then says nothing of it), for a caller that takes only a target's sources (the
+    FMUs compile OUT/c or OUT/plant)."""
+    inputs, cert = prepare(p, cfg, certificate)
     with staged(out) as staging:
-        write_certificate(cert, staging / CERTIFICATE)
-        stability = json.loads((staging / CERTIFICATE).read_text())
-        inputs = Inputs(inputs.params, inputs.precision, inputs.by_kind, stability)
+        if cert is not None:
+            write_certificate(cert, staging / CERTIFICATE)
+            stability = json.loads((staging / CERTIFICATE).read_text())
+            inputs = Inputs(inputs.params, inputs.precision, inputs.by_kind, stability)
         for t in targets:
             t.write(inputs, staging / t.subfolder)
         for stale in Path(out).glob(".stamp-*"):  # make's stamp named what was there before
             stale.unlink()
-        return move_into(staging, Path(out), [CERTIFICATE, *(t.subfolder for t in targets)])
+        written = [CERTIFICATE] if cert is not None else []
+        return move_into(staging, Path(out), [*written, *(t.subfolder for t in targets)])

@@ -237,3 +237,49 @@ def test_an_object_is_rebuilt_exactly_when_what_it_includes_changes(tmp_path, mo
     assert clib.compile_object(b / "model.c", [b]) == obj_a  # another config.h, another folder
     assert clib.compile_object(c / "model.c", [c]) != obj_a  # inner.h, two levels down
     assert clib.compile_object(a / "model.c", [a], ["-DX=1"]) != obj_a  # the flags
+
+
+def test_fault_thresholds_are_not_in_the_synthesis_key():
+    """A variant with other fault thresholds (the noisy-sensor scenarios raise limits.stuck_change) finds its
+    original's gains; a limit the synthesis reads (the motor-angle floor of the stroke window) does not."""
+    from derive.params import dump_params
+
+    doc = load(PARAMS / "paper_auto.toml").raw
+    p = parse(doc, "a.toml")
+    noisy = parse(
+        {**doc, "limits": {**doc.get("limits", {}), "stuck_change": 0.05, "slack_time": 0.1}}, "b.toml"
+    )
+    wider = parse({**doc, "limits": {**doc.get("limits", {}), "motor_angle_min": 7.0}}, "c.toml")
+    assert rs._key(noisy) == rs._key(p) != rs._key(wider)
+    assert dump_params(noisy.raw) != dump_params(p.raw)
+
+
+def test_a_synthesis_reads_none_of_the_fault_check_keys():
+    """Why FAULT_CHECK_KEYS may leave the key: every attribute of [limits] a whole synthesis (the model's
+    functions built from the file, every tier of the search, the certificate) reads is recorded, and none
+    of them is one of those keys, while the limits it does read are seen (the recorder works)."""
+    import sys
+    from dataclasses import fields, replace
+
+    from derive.params.sections import Limits
+
+    read: set[str] = set()
+
+    class Recording(Limits):
+        def __getattribute__(self, name: str):
+            # a read by code, not by the dataclass' own field-wise methods (eq, hash, repr, replace)
+            where = sys._getframe(1).f_code.co_filename
+            if not name.startswith("__") and where != "<string>" and not where.endswith("dataclasses.py"):
+                read.add(f"{name} {where}:{sys._getframe(1).f_code.co_name}")
+            return super().__getattribute__(name)
+
+    p = load(PARAMS / "paper_auto.toml")
+    limits = Recording(**{f.name: getattr(p.limits, f.name) for f in fields(Limits)})
+    read.clear()
+    rs.resolve(replace(p, limits=limits), cache=None)
+    names = {r.split()[0] for r in read}
+    assert {"motor_angle_min", "motor_angle_max"} <= names
+    assert not names & set(rs.FAULT_CHECK_KEYS), sorted(
+        r for r in read if r.split()[0] in rs.FAULT_CHECK_KEYS
+    )
+    assert set(rs.FAULT_CHECK_KEYS) <= {f.name for f in fields(Limits)}

@@ -22,7 +22,8 @@ from .loop_types import GainSet, Mismatch, NoEquilibrium
 if TYPE_CHECKING:
     from .closed_loop import ClosedLoopModel
 
-TRANSIENT_BLOCK = 50  # periods of a release propagated by one stacked product (propagate)
+TRANSIENT_BLOCK = 50  # periods of a release propagated by one stacked product at most (propagate)
+FIRST_BLOCK = 4  # periods of a clamp pattern's first block
 
 
 def transient(
@@ -128,13 +129,16 @@ def _clamp(
 def _clamped_step(
     M: np.ndarray, K: np.ndarray, X: np.ndarray, B: np.ndarray, c_star: np.ndarray, limit: float
 ) -> tuple[np.ndarray, np.ndarray, bool]:
-    """(c = K X, X⁺ = M X + B (sat(c* + c) − c* − c), whether the clamp acted): one period."""
+    """(c = K X, X⁺ = M X + B (sat(c* + c) − c* − c), whether the clamp acted): one period. (The three
+    commands' test and clamp in Python floats: a synthesis steps this some 10⁵ times, where NumPy's
+    reductions on a 3-vector cost more than the products.)"""
     c = K @ X
     u = c_star + c
     X = M @ X
-    acted = bool(np.any(np.abs(u) > limit))
+    us = u.tolist()
+    acted = abs(us[0]) > limit or abs(us[1]) > limit or abs(us[2]) > limit  # c has the three strings' rows
     if acted:
-        X += B @ (np.clip(u, -limit, limit) - u)
+        X = X + B @ (np.array([min(max(v, -limit), limit) for v in us]) - u)
     return c, X, acted
 
 
@@ -144,33 +148,73 @@ def propagate(
     """(c_k = K X_k, X_k[0:2]) for k < steps of X_{k+1} = M X_k, or with ``clamp`` = (B, c*, limit)
     X_{k+1} = M X_k + B (sat(c* + c_k) − c* − c_k), sat the clamp to ±limit.
 
-    Where the clamp does not act the map is linear, so a block of TRANSIENT_BLOCK periods is one stacked
-    product with M⁰ … M^(b−1) (the same numbers as stepping, to rounding) instead of b Python-level steps.
-    A block is kept up to the period where the clamp acts; from there the release is stepped one period at
-    a time until a period without the clamp."""
+    While the clamp's pattern (which commands it holds at +limit, at −limit, or not at all) stays the same,
+    the map is affine: with S the clamped rows, X⁺ = (M − B_S K_S) X + B_S (±limit − c*_S), and with no row
+    clamped it is M itself. So a block of periods is one stacked product with that map's powers and offsets
+    (_AffineMap; the same numbers as stepping, to rounding) instead of Python-level steps, kept up to the
+    first period whose pattern differs; the next block starts there with its own. A pattern's blocks start
+    at FIRST_BLOCK periods and double up to TRANSIENT_BLOCK while they run to their end (a chattering clamp
+    changes its pattern every few periods: its powers are not computed further than they are used)."""
     B, c_star, limit = clamp if clamp is not None else (np.zeros((M.shape[0], 3)), np.zeros(3), np.inf)
-    b = min(TRANSIENT_BLOCK, steps)
-    powers = np.empty((b + 1, *M.shape))
-    powers[0] = np.eye(M.shape[0])
-    for j in range(b):
-        powers[j + 1] = M @ powers[j]
+    maps: dict[tuple[int, ...], _AffineMap] = {}
     out, dev = np.empty((steps, 3)), np.empty((steps, 2))
-    k, stepping = 0, False
+    k = 0
     while k < steps:
-        if stepping:
-            dev[k] = X[0:2]
-            out[k], X, stepping = _clamped_step(M, K, X, B, c_star, limit)
-            k += 1
-            continue
-        n = min(b, steps - k)
-        xs = powers[:n] @ X  # X_k … X_(k+n−1) if the clamp does not act
+        pattern = tuple(_pattern(c_star + K @ X, limit).tolist())
+        if pattern not in maps:
+            maps[pattern] = _AffineMap(M, K, B, c_star, limit, pattern)
+        m = maps[pattern]
+        n = min(m.block, steps - k)
+        powers, offsets = m.upto(n)
+        xs = powers[:n] @ X + offsets[:n]  # X_k … X_(k+n−1) while the pattern holds
         cs = xs @ K.T
-        hit = np.flatnonzero(np.any(np.abs(c_star + cs) > limit, axis=1))
-        j = int(hit[0]) if hit.size else n
+        differs = np.flatnonzero(np.any(_pattern(c_star + cs, limit) != pattern, axis=1))
+        # at least the first period: its pattern is the map's (a rounding of K X against X Kᵀ aside)
+        j = max(int(differs[0]), 1) if differs.size else n
         out[k : k + j], dev[k : k + j] = cs[:j], xs[:j, 0:2]
-        if j == n:
-            X = powers[n] @ X
+        if j < n:
+            X = xs[j]
         else:
-            X, stepping = xs[j], True
+            X = powers[n] @ X + offsets[n]
+            m.block = min(2 * m.block, TRANSIENT_BLOCK)
         k += j
     return out, dev
+
+
+def _pattern(u: np.ndarray, limit: float) -> np.ndarray:
+    """+1 where a command is above +limit, −1 below −limit, 0 inside (the clamp's pattern, on the last
+    axis)."""
+    return (u > limit).astype(np.int8) - (u < -limit).astype(np.int8)
+
+
+class _AffineMap:
+    """X⁺ = A X + d under a fixed clamp pattern: A = M − B_S K_S, d = B_S (s_S limit − c*_S), S the clamped
+    rows and s their signs; X_j = A^j X_0 + Q_j with Q_0 = 0, Q_(j+1) = A Q_j + d, the powers and offsets
+    computed as far as a block needs them (upto)."""
+
+    def __init__(
+        self,
+        M: np.ndarray,
+        K: np.ndarray,
+        B: np.ndarray,
+        c_star: np.ndarray,
+        limit: float,
+        pattern: tuple[int, ...],
+    ) -> None:
+        S = [i for i, s in enumerate(pattern) if s != 0]
+        self.A, self.d = M, np.zeros(M.shape[0])
+        if S:
+            self.A = M - B[:, S] @ K[S]
+            self.d = B[:, S] @ (np.array([pattern[i] for i in S]) * limit - c_star[S])
+        self.powers = np.empty((TRANSIENT_BLOCK + 1, *M.shape))
+        self.offsets = np.empty((TRANSIENT_BLOCK + 1, M.shape[0]))
+        self.powers[0], self.offsets[0] = np.eye(M.shape[0]), 0.0
+        self.filled, self.block = 0, FIRST_BLOCK
+
+    def upto(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """(A⁰ … A^n, Q_0 … Q_n)."""
+        for j in range(self.filled, n):
+            self.powers[j + 1] = self.A @ self.powers[j]
+            self.offsets[j + 1] = self.A @ self.offsets[j] + self.d
+        self.filled = max(self.filled, n)
+        return self.powers[: n + 1], self.offsets[: n + 1]

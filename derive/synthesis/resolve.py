@@ -32,11 +32,28 @@ if TYPE_CHECKING:
 CACHE = BUILD / "synthesis"
 
 
+# [limits] keys that only the bundle's fault checks and its online f_min read, never the synthesis (a test
+# records every attribute a synthesis reads): the harness's noisy-sensor scenarios raise stuck_change.
+FAULT_CHECK_KEYS = (
+    "slack_force",
+    "slack_time",
+    "stuck_force",
+    "stuck_change",
+    "f_min_min",
+    "f_min_max",
+    "f_min_rate",
+)
+
+
 def _key(p: Params) -> str:
-    """The file's content without its ``name``: the gains are of the hardware and the control settings, so
-    a copy under another name (``tune``'s auto document, the harness's ``*_auto`` twins, a test's variant)
-    finds the gains its original's synthesis cached instead of searching again."""
-    return cache_key(json.dumps({k: v for k, v in p.raw.items() if k != "name"}, sort_keys=True, default=str))
+    """The file's content without its ``name`` and FAULT_CHECK_KEYS: the gains are of the hardware and the
+    control settings, so a copy under another name (``tune``'s auto document, the harness's ``*_auto`` twins,
+    a test's variant) or with other fault thresholds (the noisy-sensor scenarios' variants) finds the gains
+    its original's synthesis cached instead of searching again."""
+    doc = {k: v for k, v in p.raw.items() if k != "name"}
+    if isinstance(doc.get("limits"), dict):
+        doc["limits"] = {k: v for k, v in doc["limits"].items() if k not in FAULT_CHECK_KEYS}
+    return cache_key(json.dumps(doc, sort_keys=True, default=str))
 
 
 def _cached(cache: Path, p: Params, key: str) -> Path | None:

@@ -111,7 +111,8 @@ def build_controller_fmu(p: Params, out: Path) -> Path:
     cfg = CodegenConfig("double")
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
-        generate(p, tmp / "gen", cfg, targets=(target("bundle"),))  # OUT/c alone: what the FMU compiles
+        # OUT/c alone, what the FMU compiles
+        generate(p, tmp / "gen", cfg, targets=(target("bundle"),), certificate=False)
         rows, reals, ints = controller_variables(p)
         ctx = {
             "params": p,
@@ -152,7 +153,7 @@ def build_plant_fmu(p: Params, out: Path) -> Path:
     ts0 = float(wound_motor_angles(p, [np.array(fns["triad_lambda"](np.zeros(2))).ravel()[0]])[0])
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
-        generate(p, tmp / "gen", cfg, targets=(target("plant"),))  # OUT/plant alone
+        generate(p, tmp / "gen", cfg, targets=(target("plant"),), certificate=False)  # OUT/plant alone
         rows, reals = plant_variables(p, [ts0] * 3)
 
         def lit(x: float) -> str:
