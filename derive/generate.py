@@ -20,7 +20,7 @@ from .codegen.config import CodegenConfig
 from .functions import build_by_kind
 from .params import Params
 from .staging import move_into, staged
-from .synthesis.certificate import certify
+from .synthesis.certificate import certify_cached
 from .synthesis.certificate import write as write_certificate
 from .synthesis.resolve import resolve
 from .targets.registry import TARGETS
@@ -37,7 +37,7 @@ def prepare(
     by_kind = build_by_kind(p)
     functions = {s.name: s.function for kind in by_kind.values() for s in kind}
     p = resolve(p, functions)  # control.gains = "auto": synthesized here
-    cert = certify(p, functions) if certificate else None
+    cert = certify_cached(p, functions) if certificate else None
     # The gains and the certificate from the double model whatever the precision; a float bundle's own
     # functions take sin and cos to the float's rounding (trig.CASCADE_TOLERANCES).
     if cfg.precision != "double":

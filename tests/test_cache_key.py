@@ -254,14 +254,16 @@ def test_fault_thresholds_are_not_in_the_synthesis_key():
     assert dump_params(noisy.raw) != dump_params(p.raw)
 
 
-def test_a_synthesis_reads_none_of_the_fault_check_keys():
-    """Why FAULT_CHECK_KEYS may leave the key: every attribute of [limits] a whole synthesis (the model's
-    functions built from the file, every tier of the search, the certificate) reads is recorded, and none
-    of them is one of those keys, while the limits it does read are seen (the recorder works)."""
+def test_functions_synthesis_and_certificate_read_none_of_the_fault_check_keys():
+    """Why FAULT_CHECK_ONLY may leave the keys: every attribute of [limits] the model's functions (built from
+    the file, no cache), a whole synthesis (every tier of the search) and the certificate read is recorded,
+    and none of them is one of those keys, while the limits they do read are seen (the recorder works)."""
     import sys
     from dataclasses import fields, replace
 
-    from derive.params.sections import Limits
+    from derive.functions import build_by_kind
+    from derive.params.sections import FAULT_CHECK_ONLY, Limits
+    from derive.synthesis.certificate import certify
 
     read: set[str] = set()
 
@@ -274,12 +276,29 @@ def test_a_synthesis_reads_none_of_the_fault_check_keys():
             return super().__getattribute__(name)
 
     p = load(PARAMS / "paper_auto.toml")
-    limits = Recording(**{f.name: getattr(p.limits, f.name) for f in fields(Limits)})
+    p = replace(p, limits=Recording(**{f.name: getattr(p.limits, f.name) for f in fields(Limits)}))
     read.clear()
-    rs.resolve(replace(p, limits=limits), cache=None)
+    functions = {s.name: s.function for kind in build_by_kind(p, cache=None).values() for s in kind}
+    resolved = rs.resolve(p, functions, cache=None)
+    certify(resolved, functions)
     names = {r.split()[0] for r in read}
-    assert {"motor_angle_min", "motor_angle_max"} <= names
-    assert not names & set(rs.FAULT_CHECK_KEYS), sorted(
-        r for r in read if r.split()[0] in rs.FAULT_CHECK_KEYS
-    )
-    assert set(rs.FAULT_CHECK_KEYS) <= {f.name for f in fields(Limits)}
+    assert {"motor_angle_min", "motor_angle_max", "joint_angle"} <= names
+    assert not names & set(FAULT_CHECK_ONLY), sorted(r for r in read if r.split()[0] in FAULT_CHECK_ONLY)
+    assert set(FAULT_CHECK_ONLY) <= {f.name for f in fields(Limits)}
+
+
+def test_the_certificate_is_cached_by_content(tmp_path):
+    """certify_cached: a renamed copy with other fault thresholds reads the entry its original wrote (a
+    planted entry proves the read); another gain is another entry."""
+    from dataclasses import replace
+
+    from derive.synthesis import certificate as cert
+
+    p = rs.resolve(load(PARAMS / "paper_auto.toml"))
+    copy = replace(p, name="other", limits=replace(p.limits, stuck_change=0.05))
+    key = ck.cache_key("certificate", p.content_key())
+    assert ck.cache_key("certificate", copy.content_key()) == key
+    (tmp_path / f"{key}.json").write_text(json.dumps({"planted": True}))
+    assert cert.certify_cached(copy, {}, cache=tmp_path) == {"planted": True}
+    faster = replace(p, control=replace(p.control, kps=2 * p.control.kps))
+    assert ck.cache_key("certificate", faster.content_key()) != key

@@ -17,7 +17,6 @@ The names and shapes are a contract with the templates, the harness and other to
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -55,9 +54,9 @@ CACHE = BUILD / "functions"
 
 
 def _key(p: Params, precision: str = "double") -> str:
-    """Every field of p (each number exactly, as repr writes it) but where it was read from, the precision
-    and the generator."""
-    return cache_key("functions", repr(dataclasses.replace(p, source="", sha256="")), precision)
+    """Params.content_key (every number of p exactly, but its name, where it was read from and the fault
+    checks' thresholds), the precision and the generator."""
+    return cache_key("functions", p.content_key(), precision)
 
 
 def build_by_kind(

@@ -292,6 +292,20 @@ class Observer:
 F_MIN_LOW, F_MIN_HIGH = 0.5, 1.5
 
 
+# [limits] keys that only the bundle's fault checks and its online f_min read: never the model's functions,
+# the synthesis or the certificate (tests/test_cache_key.py records every attribute those read), so the
+# keys of their caches leave them out (Params.content_key; the noisy-sensor scenarios raise stuck_change).
+FAULT_CHECK_ONLY = (
+    "slack_force",
+    "slack_time",
+    "stuck_force",
+    "stuck_change",
+    "f_min_min",
+    "f_min_max",
+    "f_min_rate",
+)
+
+
 @dataclass(frozen=True, kw_only=True)
 class Limits:
     """Fault thresholds: joint angle (rad), motor angle window (rad), slack string tension (N) and duration

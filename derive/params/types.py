@@ -7,6 +7,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from .sections import (
+    FAULT_CHECK_ONLY,
     Control,
     Drive,
     Envelope,
@@ -56,6 +57,14 @@ class Params:
     sensors: Sensors = Sensors()
     envelope: Envelope | None = None
     observer: Observer = Observer()
+
+    def content_key(self) -> str:
+        """Every field (each number exactly, as repr writes it) but the file's name, where it was read from
+        and the [limits] keys of FAULT_CHECK_ONLY: what the model's functions and the certificate are a
+        function of, for their caches' keys (a renamed copy or a variant with other fault thresholds finds
+        them)."""
+        limits = replace(self.limits, **{k: 0.0 for k in FAULT_CHECK_ONLY})
+        return repr(replace(self, name="", source="", sha256="", limits=limits))
 
     def controller_view(self) -> Params:
         """The follower the controller's model assumes (C2, C3, the feedforward, the observer, the

@@ -18,11 +18,16 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from ..cache_key import cache_key
 from ..model.plant_numbers import drive_gains
 from ..params import Params
+from ..resources import BUILD
+from ..staging import write_text_atomic
 from .closed_loop import ClosedLoopModel, GainSet
 from .criteria import Evaluator, SynthesisConfig, command_noise, drive_noise_gain, noise_limit
 from .operating import grid, reach, reach_limit
+
+CACHE = BUILD / "certificates"
 
 
 def _r(x: float) -> float:
@@ -34,6 +39,22 @@ def gain_sets(p: Params) -> dict[str, GainSet]:
     return {
         name: GainSet(kps, g.kp, g.ki, g.kd, kw) for name, g in (("windup", windup), ("tracking", tracking))
     }
+
+
+def certify_cached(p: Params, functions: Mapping[str, ca.Function], cache: Path | None = CACHE) -> dict:
+    """certify(p, functions) for p's own functions, cached under ``build/certificates/`` by
+    Params.content_key and the generator (a pure function of both, like the gains: a bundle generated again,
+    its float twin, whose certificate is the double model's, or a variant with other fault thresholds reads
+    it instead of linearising the grid again)."""
+    if cache is None:
+        return certify(p, functions)
+    path = cache / f"{cache_key('certificate', p.content_key())}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    cert = certify(p, functions)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, json.dumps(cert))  # several processes may certify at once
+    return json.loads(path.read_text())  # the same numbers whether computed or read
 
 
 def certify(

@@ -23,6 +23,7 @@ import casadi as ca
 
 from ..cache_key import cache_key
 from ..params import Gains, Params
+from ..params.sections import FAULT_CHECK_ONLY
 from ..resources import BUILD
 from ..staging import write_text_atomic
 
@@ -32,27 +33,14 @@ if TYPE_CHECKING:
 CACHE = BUILD / "synthesis"
 
 
-# [limits] keys that only the bundle's fault checks and its online f_min read, never the synthesis (a test
-# records every attribute a synthesis reads): the harness's noisy-sensor scenarios raise stuck_change.
-FAULT_CHECK_KEYS = (
-    "slack_force",
-    "slack_time",
-    "stuck_force",
-    "stuck_change",
-    "f_min_min",
-    "f_min_max",
-    "f_min_rate",
-)
-
-
 def _key(p: Params) -> str:
-    """The file's content without its ``name`` and FAULT_CHECK_KEYS: the gains are of the hardware and the
-    control settings, so a copy under another name (``tune``'s auto document, the harness's ``*_auto`` twins,
-    a test's variant) or with other fault thresholds (the noisy-sensor scenarios' variants) finds the gains
-    its original's synthesis cached instead of searching again."""
+    """The file's content without its ``name`` and the [limits] keys of FAULT_CHECK_ONLY: the gains are of
+    the hardware and the control settings, so a copy under another name (``tune``'s auto document, the
+    harness's ``*_auto`` twins, a test's variant) or with other fault thresholds (the noisy-sensor
+    scenarios' variants) finds the gains its original's synthesis cached instead of searching again."""
     doc = {k: v for k, v in p.raw.items() if k != "name"}
     if isinstance(doc.get("limits"), dict):
-        doc["limits"] = {k: v for k, v in doc["limits"].items() if k not in FAULT_CHECK_KEYS}
+        doc["limits"] = {k: v for k, v in doc["limits"].items() if k not in FAULT_CHECK_ONLY}
     return cache_key(json.dumps(doc, sort_keys=True, default=str))
 
 
