@@ -302,3 +302,22 @@ def test_the_certificate_is_cached_by_content(tmp_path):
     assert cert.certify_cached(copy, {}, cache=tmp_path) == {"planted": True}
     faster = replace(p, control=replace(p.control, kps=2 * p.control.kps))
     assert ck.cache_key("certificate", faster.content_key()) != key
+
+
+def test_no_module_of_the_model_the_functions_or_the_synthesis_names_a_fault_check_key():
+    """The recorder above follows one file's path; this covers every path: no module of derive/model,
+    derive/functions or derive/synthesis reads a key of FAULT_CHECK_ONLY by name (as an attribute or a
+    string)."""
+    import re
+
+    from derive.params.sections import FAULT_CHECK_ONLY
+
+    pattern = re.compile(r"(\.|[\"'])(" + "|".join(FAULT_CHECK_ONLY) + r")\b")
+    hits = [
+        f"{f.relative_to(ck.DERIVE)}: {m.group(0)}"
+        for folder in ("model", "functions", "synthesis")
+        for f in sorted((ck.DERIVE / folder).rglob("*.py"))
+        for m in pattern.finditer(f.read_text())
+    ]
+    assert not hits, hits
+    assert pattern.search((ck.DERIVE / "targets" / "bundle" / "context.py").read_text())  # the bundle does
