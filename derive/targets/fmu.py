@@ -22,6 +22,7 @@ from ..codegen.c_literals import c_literal
 from ..codegen.config import CodegenConfig
 from ..codegen.jinja_env import environment
 from ..codegen.naming import Naming
+from ..codegen.objects import compile_object
 from ..codegen.stamp import comment_style, stamp
 from ..codegen.toolchain import FMU as FMU_FLAGS
 from ..functions import build_functions
@@ -81,20 +82,13 @@ def _package(
     (fmu / "sources" / wrapper).write_text(head + "\n" + env.get_template(wrapper_template).render(**ctx))
     for f in files:
         shutil.copy(f, fmu / "sources" / f.name)
-    srcs = [fmu / "sources" / n for n in (wrapper, *sources)]
+    # The bundle's sources through the harness's object cache (the same flags: a design the harness ran
+    # compiles none of them again); the wrapper with the FMU flags (FMI's headers are not pedantic-clean).
+    src_dir = fmu / "sources"
+    objs = [compile_object(src_dir / n, [src_dir]) for n in sources]
+    objs.append(compile_object(src_dir / wrapper, [fmi_headers(), src_dir], base=FMU_FLAGS))
     subprocess.run(
-        [
-            "gcc",
-            *FMU_FLAGS,
-            "-I",
-            str(fmi_headers()),
-            "-I",
-            str(fmu / "sources"),
-            *map(str, srcs),
-            "-lm",
-            "-o",
-            str(fmu / "binaries" / "linux64" / f"{model}.so"),
-        ],
+        ["gcc", "-shared", *map(str, objs), "-lm", "-o", str(fmu / "binaries" / "linux64" / f"{model}.so")],
         check=True,
         capture_output=True,
         text=True,

@@ -8,73 +8,15 @@ CasADi calling convention ``f(const real **arg, real **res, int *iw, real *w, in
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import re
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
-from derive.codegen.toolchain import HOST_SHARED, STRICT
-from derive.resources import BUILD as WORK_BUILD
-
-BUILD = WORK_BUILD / "clib"
-
-
-def _digest(paths: list[Path], extra: str) -> str:
-    h = hashlib.sha256(extra.encode())
-    for p in sorted(paths):
-        h.update(p.name.encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()[:16]
-
-
-def _cached(out: Path, cmd: list[str]) -> Path:
-    """out, built by cmd unless it exists. Safe with several processes building the same file (Dask
-    workers, parallel tests): each compiles into its own temporary name, then replaces atomically."""
-    if not out.exists():
-        tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")
-        proc = subprocess.run([*cmd, "-o", str(tmp)], capture_output=True, text=True)
-        if proc.returncode != 0:
-            tmp.unlink(missing_ok=True)
-            raise RuntimeError(f"compile failed: {' '.join(cmd)}\n{proc.stderr}")
-        tmp.replace(out)
-    return out
-
-
-_INCLUDE = re.compile(r'^\s*#\s*include\s*"([^"]+)"', re.MULTILINE)
-
-
-def included_headers(src: Path, include_dirs: list[Path]) -> list[Path]:
-    """The headers src includes with quotes, transitively, found where gcc looks for them (the including
-    file's folder, then include_dirs); conditionals are not evaluated, so this is a superset of what the
-    preprocessor reads. Angle-bracket (system) headers are not followed."""
-    seen: dict[Path, None] = {}
-    todo = [Path(src)]
-    while todo:
-        f = todo.pop()
-        for name in _INCLUDE.findall(f.read_text(errors="replace")):
-            for d in (f.parent, *map(Path, include_dirs)):
-                h = (d / name).resolve()
-                if h.is_file():
-                    if h not in seen:
-                        seen[h] = None
-                        todo.append(h)
-                    break
-    return sorted(seen)
-
-
-def compile_object(src: Path, include_dirs: list[Path], flags: list[str] = ()) -> Path:
-    """One object file, cached by the source, the headers it includes and the flags: the bundles of two
-    parameter files with the same model share triad_model.c's object (its only header is tsa_types.h),
-    whatever their tsa_config.h."""
-    headers = included_headers(Path(src), include_dirs)
-    cmd_flags = [*STRICT, *HOST_SHARED, *flags]
-    tag = _digest([Path(src), *headers], " ".join(cmd_flags))  # where the headers live changes no byte
-    BUILD.mkdir(parents=True, exist_ok=True)
-    includes = [a for d in include_dirs for a in ("-I", str(d))]
-    return _cached(BUILD / f"{Path(src).stem}-{tag}.o", ["gcc", *cmd_flags, *includes, "-c", str(src)])
+from derive.codegen.objects import BUILD as BUILD
+from derive.codegen.objects import cached as _cached
+from derive.codegen.objects import compile_object as compile_object
+from derive.codegen.objects import digest as _digest
+from derive.codegen.objects import included_headers as included_headers
 
 
 def build_shared(
