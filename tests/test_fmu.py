@@ -168,3 +168,23 @@ def test_a_second_importer_libcosim_follows_the_harness(tmp_path):
     assert delayed.metrics["faults"] == 0
     assert np.max(np.abs(theta - delayed.log.stack("theta", 2))) < 1e-6
     assert np.max(np.abs(theta - at_once.log.stack("theta", 2))) > 1e-5  # the delay is what it models
+
+
+def test_the_harness_compiles_none_of_the_sources_the_fmu_compiled(tmp_path, monkeypatch):
+    """The controller FMU compiles the bundle's sources through derive/codegen/objects.py with the harness's
+    flags: into an empty object cache, the FMU first, then the harness's bundle of the same file finds every
+    object of its sources (a compiler that fails proves each one a hit)."""
+    from derive.codegen import objects
+    from validate.experiments.runner import bundle_for
+
+    monkeypatch.setattr(objects, "BUILD", tmp_path / "clib")
+    build_controller_fmu(load(PARAMS / "paper.toml"), tmp_path / "fmu")
+    _, out = bundle_for(PARAMS / "paper.toml")
+
+    def no_compiler(cmd, *args, **kwargs):
+        raise AssertionError(f"compiled again: {' '.join(cmd)}")
+
+    monkeypatch.setattr(objects.subprocess, "run", no_compiler)
+    c = out / "c"
+    for name in ("triad_model.c", "tsa_controller.c"):
+        assert objects.compile_object(c / name, [c]).parent == tmp_path / "clib"
