@@ -67,4 +67,7 @@ def generate(
         for stale in Path(out).glob(".stamp-*"):  # make's stamp named what was there before
             stale.unlink()
         written = [CERTIFICATE] if cert is not None else []
-        return move_into(staging, Path(out), [*written, *(t.subfolder for t in targets)])
+        paths = move_into(staging, Path(out), [*written, *(t.subfolder for t in targets)])
+    if cert is None:  # a certificate left from before would describe another bundle
+        (Path(out) / CERTIFICATE).unlink(missing_ok=True)
+    return paths

@@ -25,7 +25,7 @@ def write_text_atomic(path: Path, text: str) -> Path:
     (another worker, a parallel test) sees the old file or the new one, never half of it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")  # a thread's own too
     tmp.write_text(text)
     tmp.replace(path)
     return path

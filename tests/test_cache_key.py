@@ -215,12 +215,14 @@ def test_a_refusal_crossing_a_process_keeps_its_reason_whole():
 
 
 def test_an_object_is_rebuilt_exactly_when_what_it_includes_changes(tmp_path, monkeypatch):
-    """validate.loop.clib keys an object on its source, the headers it includes (transitively, quoted) and
-    the flags: a header it does not include (another bundle's tsa_config.h) or the folder it lives in
-    leaves the object as it was; an edit of an included header, however deep, rebuilds it."""
+    """derive/codegen/objects.py (through validate.loop.clib) keys an object on its source, the headers it
+    includes (transitively, quoted) and the flags: a header it does not include (another bundle's
+    tsa_config.h) or the folder it lives in leaves the object as it was; an edit of an included header,
+    however deep, rebuilds it."""
+    from derive.codegen import objects
     from validate.loop import clib
 
-    monkeypatch.setattr(clib, "BUILD", tmp_path / "clib")
+    monkeypatch.setattr(objects, "BUILD", tmp_path / "clib")
 
     def bundle(name: str, depth_value: int, config_value: int) -> Path:
         d = tmp_path / name
@@ -234,6 +236,7 @@ def test_an_object_is_rebuilt_exactly_when_what_it_includes_changes(tmp_path, mo
     a, b, c = bundle("a", 1, 1), bundle("b", 1, 2), bundle("c", 2, 1)
     assert [h.name for h in clib.included_headers(a / "model.c", [a])] == ["inner.h", "outer.h"]
     obj_a = clib.compile_object(a / "model.c", [a])
+    assert obj_a.parent == tmp_path / "clib"
     assert clib.compile_object(b / "model.c", [b]) == obj_a  # another config.h, another folder
     assert clib.compile_object(c / "model.c", [c]) != obj_a  # inner.h, two levels down
     assert clib.compile_object(a / "model.c", [a], ["-DX=1"]) != obj_a  # the flags

@@ -8,6 +8,7 @@ import hashlib
 import os
 import re
 import subprocess
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -30,9 +31,9 @@ def digest(paths: Sequence[Path], extra: str) -> str:
 
 def cached(out: Path, cmd: list[str]) -> Path:
     """out, built by cmd unless it exists. Safe with several processes building the same file (Dask
-    workers, parallel tests): each compiles into its own temporary name, then replaces atomically."""
+    workers, parallel tests, threads): each compiles into its own temporary name, then replaces atomically."""
     if not out.exists():
-        tmp = out.with_name(f"{out.name}.{os.getpid()}.tmp")
+        tmp = out.with_name(f"{out.name}.{os.getpid()}.{threading.get_ident()}.tmp")
         proc = subprocess.run([*cmd, "-o", str(tmp)], capture_output=True, text=True)
         if proc.returncode != 0:
             tmp.unlink(missing_ok=True)
