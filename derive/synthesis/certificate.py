@@ -52,7 +52,6 @@ def certify_cached(p: Params, functions: Mapping[str, ca.Function], cache: Path 
     if path.exists():
         return json.loads(path.read_text())
     cert = certify(p, functions)
-    path.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(path, json.dumps(cert))  # several processes may certify at once
     return json.loads(path.read_text())  # the same numbers whether computed or read
 

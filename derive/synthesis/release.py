@@ -102,7 +102,7 @@ def handoff(
             dev[k:] = propagate(M, K, X, steps - k, clamp)[1]
             break
         s = min(k / fade_steps, 1.0) if fade_steps > 0 else 1.0
-        _, X, _ = _clamped_step(M0 + s * (M - M0), K0 + s * (K - K0), X, *clamp)
+        X = _clamped_step(M0 + s * (M - M0), K0 + s * (K - K0), X, *clamp)
     return dev
 
 
@@ -128,18 +128,11 @@ def _clamp(
 
 def _clamped_step(
     M: np.ndarray, K: np.ndarray, X: np.ndarray, B: np.ndarray, c_star: np.ndarray, limit: float
-) -> tuple[np.ndarray, np.ndarray, bool]:
-    """(c = K X, X⁺ = M X + B (sat(c* + c) − c* − c), whether the clamp acted): one period. (The three
-    commands' test and clamp in Python floats: a synthesis steps this some 10⁵ times, where NumPy's
-    reductions on a 3-vector cost more than the products.)"""
-    c = K @ X
-    u = c_star + c
-    X = M @ X
-    us = u.tolist()
-    acted = abs(us[0]) > limit or abs(us[1]) > limit or abs(us[2]) > limit  # c has the three strings' rows
-    if acted:
-        X = X + B @ (np.array([min(max(v, -limit), limit) for v in us]) - u)
-    return c, X, acted
+) -> np.ndarray:
+    """X⁺ = M X + B (sat(c* + K X) − c* − K X): one period of the hand-off's fade, whose map changes every
+    period (propagate steps the constant maps in blocks)."""
+    u = c_star + K @ X
+    return M @ X + B @ (np.clip(u, -limit, limit) - u)
 
 
 def propagate(
