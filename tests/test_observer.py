@@ -5,6 +5,7 @@ its estimate against the torque the harness applies (the compiled plant and MuJo
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -322,3 +323,21 @@ def test_clear_contact_fades_the_position_gains_back_in(tmp_path):
     during, after = np.diff(terms[:fade_steps]), np.diff(terms[fade_steps - 1 :])
     assert np.abs(after).max() < 0.05 * np.abs(during).min()
     assert abs(terms[-1]) >= 0.9 * abs(first)
+
+
+def test_the_rejection_study_runs_the_stiffest_designs_that_meet_every_goal():
+    """validate/experiments/rejection_study.py's joints: designs of the recorded 200-design zoo that meet
+    every goal, stiffest triad (1.5 K_L r^2) first; the recorded results/observer.json rows are those."""
+    from derive.params import parse_as_file
+    from validate.experiments.rejection_study import stiffest_held
+
+    zoo = json.loads((ROOT / "results" / "zoo200.json").read_text())["speed_set"]
+    recorded = json.loads((ROOT / "results" / "observer.json").read_text())["rejection"]["load_bearing"]
+    docs = stiffest_held(recorded["designs_run"], ROOT)
+    names = [d["name"] for d in docs]
+    assert names == [row["design"] for row in recorded["designs"]]
+    assert not set(names) & (set(zoo["missed_goal_designs"]) | set(zoo["refused_designs"]))
+    stiffness = [
+        1.5 * p.string.stiffness * p.geometry.r**2 for p in (parse_as_file(d, d["name"]) for d in docs)
+    ]
+    assert stiffness == sorted(stiffness, reverse=True)
