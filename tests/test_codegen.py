@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from derive.codegen import toolchain
 from derive.codegen.c_literals import postprocess_c
+from derive.codegen.casadi_c import without_null_checks
 from derive.codegen.config import CodegenConfig
+from derive.functions import build_functions
+from derive.functions.controller import STEP_KERNELS
 from derive.generate import generate
 from derive.params import load
 from validate.loop import clib
@@ -134,3 +139,53 @@ def test_postprocess_float_literals_and_calls():
     out = postprocess_c(src, "float")
     assert "2.500000000e+00f" in out and "sqrtf(a0)" in out and "(1.000000000e+00f/a1)" in out
     assert "res[0][1]" in out
+
+
+def _body(c_code: str, name: str) -> str:
+    """The C body of the generated function ``name`` (its casadi_fN)."""
+    impl = re.search(rf"int {name}\(const casadi_real\*\* arg.*?\{{\n  return (casadi_f\d+)\(", c_code).group(
+        1
+    )
+    start = c_code.index(f"static int {impl}(")
+    return c_code[start : c_code.index("\n}\n", start)]
+
+
+def test_the_step_kernels_drop_the_null_checks_and_equal_casadi(rng):
+    """The controller step's kernels (controller.STEP_KERNELS) are emitted without CasADi's per-entry NULL
+    checks while every other function keeps them; compiled from generated/, each kernel equals CasADi's own
+    evaluation of the same function at random inputs."""
+    source = (ROOT / "generated" / "c" / "triad_model.c").read_text()
+    for name in STEP_KERNELS:
+        body = _body(source, name)
+        assert "? arg[" not in body and "if (res[" not in body, name
+        assert "arg[0][0]" in body, name  # it still reads its first argument
+    for name in ("triad_lambda", "triad_controller_model", "triad_regressor"):
+        assert "? arg[" in _body(source, name) and "if (res[" in _body(source, name), name
+    compiled = clib.load_model(ROOT / "generated" / "c")
+    specs = {s.name: s.function for s in build_functions(load(PARAMS / "paper_auto.toml"))}
+    for name in STEP_KERNELS:
+        f = specs[name]
+        for _ in range(3):
+            inputs = [rng.uniform(-0.3, 0.3, f.size_in(i)) for i in range(f.n_in())]
+            if name.startswith("triad_cascade"):
+                inputs[3] = rng.uniform(60.0, 90.0, 3)  # motor angles (rad) inside the stroke window
+                inputs[4] = np.array([3.0])  # f_min (N)
+            expected = [np.asarray(y, float).ravel(order="F") for y in f.call([ca.DM(x) for x in inputs])]
+            got = [y.ravel(order="F") for y in compiled[name](*inputs)]
+            for e, g in zip(expected, got, strict=True):
+                np.testing.assert_allclose(g, e, rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_dropping_the_null_checks_refuses_what_it_cannot_vouch_for():
+    """An unknown function, and a body that calls another CasADi function (which could pass a NULL on), are
+    refused rather than emitted half-checked."""
+    code = (
+        "int g(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){\n"
+        "  return casadi_f1(arg, res, iw, w, mem);\n}\n"
+    )
+    body = "static int casadi_f1(const casadi_real** arg) {\n  a00=arg[0]? arg[0][0] : 0;\n"
+    assert "arg[0][0];" in without_null_checks(body + "}\n" + code, "g")
+    with pytest.raises(ValueError, match="no such function"):
+        without_null_checks(body + "}\n" + code, "h")
+    with pytest.raises(ValueError, match="calls another CasADi function"):
+        without_null_checks(body + "  casadi_f2(arg, res, iw, w, 0);\n}\n" + code, "g")

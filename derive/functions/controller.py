@@ -15,6 +15,18 @@ from .convert import SympyToCasadi
 from .joint import force_matrix
 from .spec import FunctionSpec, guarded_divide, make_function
 
+# The functions the controller step calls, always with every argument and result pointer set
+# (templates/c/tsa_controller.c.jinja): their C reads and writes without CasADi's NULL checks.
+STEP_KERNELS = (
+    "triad_cascade",
+    "triad_cascade_observer",
+    "triad_cascade_adapt",
+    "triad_cascade_adapt_observer",
+    "triad_adapt_regression",
+    adaptation.NAME,
+    *(f"triad_feedforward_col{col + 1}" for col in range(3)),
+)
+
 
 def _feedforward_targets(m: ModelSX, f_min: ca.SX, tau_offset: ca.SX) -> list[tuple[ca.SX, ...]]:
     """Per column of F: target string lengths, h at them and the tensions, along the setpoint (q, qd, qdd)

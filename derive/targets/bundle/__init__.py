@@ -19,6 +19,7 @@ from ...codegen.naming import Naming
 from ...codegen.render import render
 from ...codegen.stamp import stamp
 from ...functions import FIRMWARE_KINDS, FunctionSpec, adaptation
+from ...functions.controller import STEP_KERNELS
 from ...params import Params
 from ..target import Target
 from . import footprint
@@ -70,15 +71,23 @@ def write_bundle(
             raise RuntimeError(f"{s.name}: an entry of its state is read after it is written: not in place")
     base = naming.file(MODEL_BASENAME)
     types = naming.file("tsa_types.h")
+    kernels = {naming.function(n) for n in STEP_KERNELS}
     c_code, h_code = casadi_c(
-        [s.function for s in specs], base, precision, real=f"{naming.prefix}_real", types_header=types
+        [s.function for s in specs],
+        base,
+        precision,
+        real=f"{naming.prefix}_real",
+        types_header=types,
+        every_pointer_set=sorted(kernels),
     )
     head = stamp(p, precision, "c", "CasADi's CodeGenerator, derive/functions/ (joint, controller, tsa)")
     (out_c / f"{base}.c").write_text(head + c_code)
     (out_c / f"{base}.h").write_text(head + h_code)
-    ctx = template_context(
-        p, precision, function_table((s.name, s.doc, s.function) for s in specs), stability
-    )
+    table = [
+        {**row, "every_pointer_set": row["name"] in kernels}
+        for row in function_table((s.name, s.doc, s.function) for s in specs)
+    ]
+    ctx = template_context(p, precision, table, stability)
     # The README last: it quotes the recorded footprint only if that was measured on the bytes just written.
     readme = tuple(f for f in files(naming) if f.output == "README.md")
     written = render(tuple(f for f in files(naming) if f not in readme), ctx.variables(), out_c, p, precision)
