@@ -10,6 +10,10 @@ synthesizes it for), still passes the space's ``[constraints]`` (it holds its lo
 would not build, and every motor holds its string at rest within its current limit (h f ≤ K_t I_s: a
 segment whose lumped load back-drives a motor is refused by the synthesis). The order is fixed, so a seed
 always gives the same arms.
+
+A modular arm (``modular=True``, ``validate zoo --arms N --modular``) repeats one joint design, as a snake
+robot repeats one module: the group's first design's joint in every segment, each segment with its own
+design's follower.
 """
 
 from __future__ import annotations
@@ -87,17 +91,32 @@ def overloaded(space: DesignSpace, segs: list[dict], name: str, spacing: float =
     return ""
 
 
+def modular_joints(group: list[dict]) -> list[dict]:
+    """A modular arm's joints from a group of sampled designs: the first design's joint (geometry, strings,
+    motor, drive, control, limits) in every segment, each segment carrying its own design's follower."""
+    return [group[0], *({**group[0], "follower": dict(d["follower"])} for d in group[1:])]
+
+
 def sample_arms(
-    space: DesignSpace, n: int, seed: int, segments: int = 3, max_mass: float = MAX_MASS, prefix: str = "arm"
+    space: DesignSpace,
+    n: int,
+    seed: int,
+    segments: int = 3,
+    max_mass: float = MAX_MASS,
+    prefix: str = "arm",
+    modular: bool = False,
 ) -> list[tuple[list[dict], dict]]:
     """n arms (segment documents, chain document), named PREFIX_SEED_I: consecutive groups of ``segments``
-    joint designs of the light space, an overloaded group skipped (module docstring)."""
+    joint designs of the light space, an overloaded group skipped (module docstring). ``modular``: each
+    group one joint design repeated, the segments' followers the group's (:func:`modular_joints`), as a
+    snake robot is built of one module."""
     light = light_space(space, max_mass)
     pool = sample(light, POOL_FACTOR * segments * n, seed, prefix=f"{prefix}_{seed}_joint")
     out: list[tuple[list[dict], dict]] = []
     for i in range(0, len(pool) - segments + 1, segments):
         name = f"{prefix}_{seed}_{len(out)}"
-        segs, chain = arm_documents(pool[i : i + segments], name)
+        group = pool[i : i + segments]
+        segs, chain = arm_documents(modular_joints(group) if modular else group, name)
         if not overloaded(space, segs, name):
             out.append((segs, chain))
             if len(out) == n:

@@ -36,6 +36,27 @@ def test_sampled_arms_share_one_clock_and_gravity_and_hold_their_loads():
     assert len({s["name"] for segs, _ in arms for s in segs}) == 6
 
 
+def test_modular_arms_repeat_one_joint_and_carry_their_own_followers():
+    """--modular: every segment of an arm is the same joint (every table but the follower, the name aside),
+    the followers are the group's own (they differ), and each arm holds its lumped loads as any drawn arm."""
+    space = load_space()
+    arms = sample_arms(space, 2, 3, prefix="modular", modular=True)
+    assert arms == sample_arms(space, 2, 3, prefix="modular", modular=True)
+    for segs, chain in arms:
+        assert chain["name"].startswith("modular_3_")
+        joint = [{k: v for k, v in s.items() if k not in ("name", "follower")} for s in segs]
+        assert all(j == joint[0] for j in joint)
+        masses = [s["follower"]["mass"] for s in segs]
+        assert len(set(masses)) == len(masses) and all(0 < m <= MAX_MASS for m in masses)
+        gravity = segs[0]["follower"]["gravity"]
+        assert all(s["follower"]["gravity"] == gravity for s in segs)
+        assert overloaded(space, segs, chain["name"]) == ""
+    plain = [
+        {k: v for k, v in s.items() if k not in ("name", "follower")} for s in sample_arms(space, 1, 3)[0][0]
+    ]
+    assert any(j != plain[0] for j in plain[1:])  # without modular the segments are different joints
+
+
 def test_an_arm_that_cannot_hold_its_load_is_not_drawn():
     """Three Table IV +200 g segments overload segment 1 (it carries all three, the distal ones far out),
     while one of them alone is a joint of the space (a one-segment arm is its joint's constraints), and three

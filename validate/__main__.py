@@ -129,6 +129,11 @@ def _parser(prog: str) -> argparse.ArgumentParser:
         help="instead of joints, N arms of joints from the space (derive/arm_space.py): arms.json",
     )
     z.add_argument("--segments", type=int, default=3, help="segments per arm, with --arms (2 to 5)")
+    z.add_argument(
+        "--modular",
+        action="store_true",
+        help="with --arms: each arm one joint design repeated, its segments' followers drawn apart",
+    )
     out(z, "zoo.json (arms.json with --arms), the figure and the report section")
     return parser
 

@@ -220,6 +220,7 @@ def _run_arm_zoo(args: argparse.Namespace, out: Path) -> int:
             args.scheduler,
             args.workers,
             progress=lambda row: bar.update(),
+            modular=args.modular,
         )
     except (ParamsError, RuntimeError) as err:  # e.g. too few arms that hold their loads
         return refuse(err)

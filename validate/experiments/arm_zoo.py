@@ -150,14 +150,16 @@ def arm_zoo(
     workers: int = 2,
     progress=None,
     short: bool = False,
+    modular: bool = False,
 ) -> dict:
     """Every sampled arm on Dask (a LocalCluster of ``workers`` processes, or ``scheduler``): arms.json's
-    document."""
+    document. ``modular``: arms of one joint design each (derive.arm_space.modular_joints), named
+    modular_SEED_I."""
     from derive.arm_space import MAX_MASS, SPACING, sample_arms
     from derive.space import load_space
 
     space = load_space(space_path)
-    drawn = sample_arms(space, arms, seed, segments)
+    drawn = sample_arms(space, arms, seed, segments, prefix="modular" if modular else "arm", modular=modular)
     directory = Path(out) / "arms"
     t0 = time.perf_counter()
     rows = on_dask(
@@ -168,6 +170,7 @@ def arm_zoo(
     return {
         "arms": len(drawn),
         "segments": segments,
+        "modular": modular,
         "seed": seed,
         "max_mass_kg": MAX_MASS,
         "spacing_m": SPACING,
