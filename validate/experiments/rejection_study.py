@@ -64,6 +64,7 @@ def rejection(params_file: Path, torque: float) -> dict:
         "ratio": round(reject["departure_deg"] / plain["departure_deg"], 3) if fault_free else None,
         "fault_free": fault_free,
         "faults": {"observer_only": plain["faults"], "reject": reject["faults"]},
+        "unloaded_faults": {"observer_only": plain["unloaded_faults"], "reject": reject["unloaded_faults"]},
     }
 
 
