@@ -89,7 +89,12 @@ def test_a_refused_arm_is_one_line_naming_its_segment(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "argv, key", [(["--arms", "-1"], "--arms"), (["--arms", "1", "--segments", "6"], "--segments")]
+    "argv, key",
+    [
+        (["--arms", "-1"], "--arms"),
+        (["--arms", "1", "--segments", "6"], "--segments"),
+        (["--modular"], "--modular"),  # modular arms, not a joint zoo: without --arms it is refused
+    ],
 )
 def test_arm_zoo_bad_counts_are_one_line_exit_2(tmp_path, argv, key):
     proc = subprocess.run(

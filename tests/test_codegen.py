@@ -176,6 +176,16 @@ def test_the_step_kernels_drop_the_null_checks_and_equal_casadi(rng):
                 np.testing.assert_allclose(g, e, rtol=1e-12, atol=1e-12, err_msg=name)
 
 
+def test_the_step_kernels_are_the_functions_the_step_calls():
+    """STEP_KERNELS is every model function templates/c/tsa_controller.c.jinja calls (directly or as its
+    cascade macro), but triad_regressor, a model function users call too, which keeps its checks."""
+    template = (ROOT / "templates" / "c" / "tsa_controller.c.jinja").read_text()
+    called = set(re.findall(r"\{\{ m \}\}_(\w+)\(arg", template))
+    called |= set(re.findall(r"#define \{\{ P \}\}_CASCADE(?:_ADAPT)? \{\{ m \}\}_(\w+)", template))
+    assert {"cascade", "adapt_rls", "regressor"} <= called
+    assert {f"triad_{n}" for n in called} - {"triad_regressor"} == set(STEP_KERNELS)
+
+
 def test_dropping_the_null_checks_refuses_what_it_cannot_vouch_for():
     """An unknown function, and a body that calls another CasADi function (which could pass a NULL on), are
     refused rather than emitted half-checked."""

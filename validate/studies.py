@@ -162,6 +162,8 @@ def run_zoo(args: argparse.Namespace) -> int:
         return refuse(ParamsError("--arms", args.arms, "a count of arms >= 0"))
     if not 2 <= args.segments <= 5:
         return refuse(ParamsError("--segments", args.segments, "2 to 5 segments per arm"))
+    if args.modular and not args.arms:
+        return refuse(ParamsError("--modular", True, "only with --arms N (modular arms, not joints)"))
     if not _study_input_ok(args, lambda: load_space(args.space)):
         return 2
     if args.arms:
