@@ -12,7 +12,7 @@ import pytest
 
 from derive.codegen import toolchain
 from derive.codegen.c_literals import postprocess_c
-from derive.codegen.casadi_c import without_null_checks
+from derive.codegen.casadi_c import body_span, without_null_checks
 from derive.codegen.config import CodegenConfig
 from derive.functions import build_functions
 from derive.functions.controller import STEP_KERNELS
@@ -143,11 +143,8 @@ def test_postprocess_float_literals_and_calls():
 
 def _body(c_code: str, name: str) -> str:
     """The C body of the generated function ``name`` (its casadi_fN)."""
-    impl = re.search(rf"int {name}\(const casadi_real\*\* arg.*?\{{\n  return (casadi_f\d+)\(", c_code).group(
-        1
-    )
-    start = c_code.index(f"static int {impl}(")
-    return c_code[start : c_code.index("\n}\n", start)]
+    start, end = body_span(c_code, name)
+    return c_code[start:end]
 
 
 def test_the_step_kernels_drop_the_null_checks_and_equal_casadi(rng):

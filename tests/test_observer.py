@@ -13,6 +13,7 @@ import pytest
 from derive.params import ParamsError, load, parse
 from validate.experiments import runner
 from validate.experiments.contact_study import false_flags
+from validate.experiments.rejection_study import WINDOW_S, departure
 from validate.experiments.scenarios import SCENARIOS
 from validate.loop.binding import CController
 from validate.loop.sil import load_python_model
@@ -203,22 +204,19 @@ def test_stop_holds_at_the_wall(wall_runs):
     assert stop["faults"] == 0 and stop["wall"]["hold_max_deviation_deg"] <= 0.1, stop["wall"]
 
 
-def deviation_after_the_step(key: str, after_s: float, until_s: float) -> float:
-    """deg: the roll angle's largest departure from the same run without the load, over a window after it."""
-    sc = SCENARIOS[key]
-    loaded, unloaded = runner.run(sc), runner.run(dataclasses.replace(sc, external=()))
-    assert loaded.metrics["faults"] == unloaded.metrics["faults"] == 0
-    t, step = loaded.log["t"], sc.settle + sc.external[0][1]
-    window = (t >= step + after_s) & (t < step + until_s)
-    return float(np.degrees(np.abs(loaded.log["theta0"] - unloaded.log["theta0"]))[window].max())
+def deviation_after_the_step(key: str) -> float:
+    """deg: the roll angle's largest departure from the same run without the load, 0.1 to 1 s after it
+    (validate/experiments/rejection_study.py's measure), both runs fault-free."""
+    d = departure(key)
+    assert d["faults"] == d["unloaded_faults"] == 0, d
+    return d["departure_deg"]
 
 
 def test_rejection_shortens_what_the_load_costs():
     """With the estimate in C2 the departure the load causes, 0.1 to 1 s after it, is at most 0.7 of the
     observer-only run's (measured 0.63 against 1.16 deg); the first 100 ms are the actuators' to bound."""
-    assert deviation_after_the_step("load_step_reject", 0.1, 1.0) < 0.7 * deviation_after_the_step(
-        "load_step", 0.1, 1.0
-    )
+    assert WINDOW_S == (0.1, 1.0)
+    assert deviation_after_the_step("load_step_reject") < 0.7 * deviation_after_the_step("load_step")
 
 
 def test_no_false_flags_on_healthy_runs():

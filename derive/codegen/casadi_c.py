@@ -51,6 +51,19 @@ _NULL_CHECKED_READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
 _NULL_CHECKED_WRITE = re.compile(r"if \(res\[(\d+)\]!=0\) ")
 
 
+def body_span(c_code: str, name: str) -> tuple[int, int]:
+    """(start, end) in CasADi's C of the body of function ``name``: the static casadi_fN its wrapper calls."""
+    wrapper = re.search(
+        rf"int {re.escape(name)}\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
+        r"casadi_real\* w, int mem\)\{\n  return (casadi_f\d+)\(",
+        c_code,
+    )
+    if wrapper is None:
+        raise ValueError(f"{name}: no such function in the generated C")
+    start = c_code.index(f"static int {wrapper.group(1)}(")
+    return start, c_code.index("\n}\n", start)
+
+
 def without_null_checks(c_code: str, name: str) -> str:
     """CasADi's C of function ``name`` reading ``arg[i][j]`` and writing ``res[i][j]`` directly.
 
@@ -59,18 +72,9 @@ def without_null_checks(c_code: str, name: str) -> str:
     step's kernels are called with every pointer set, so they drop it; the change is the body's alone (its
     arithmetic is the same text), and the function's comment says so. A body that calls another CasADi
     function is refused: that call could pass a NULL on."""
-    wrapper = re.search(
-        rf"int {re.escape(name)}\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, "
-        r"casadi_real\* w, int mem\)\{\n  return (casadi_f\d+)\(",
-        c_code,
-    )
-    if wrapper is None:
-        raise ValueError(f"{name}: no such function in the generated C")
-    head = f"static int {wrapper.group(1)}("
-    start = c_code.index(head)
-    end = c_code.index("\n}\n", start)
+    start, end = body_span(c_code, name)
     body = c_code[start:end]
-    if re.search(r"\bcasadi_f\d+\(", body[len(head) :]):
+    if re.search(r"\bcasadi_f\d+\(", body[body.index("(") :]):
         raise ValueError(f"{name}: its body calls another CasADi function; NULL checks kept")
     body = _NULL_CHECKED_WRITE.sub("", _NULL_CHECKED_READ.sub(r"arg[\1][\2]", body))
     note = (

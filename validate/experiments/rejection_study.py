@@ -25,22 +25,23 @@ from pathlib import Path
 
 import numpy as np
 
-from derive.params import dump_params
+from derive.params import Params, dump_params
 
 LOAD_BEARING_NM = 0.03  # issue 31's load_step torque
 WINDOW_S = (0.1, 1.0)  # after the load: the first 100 ms are the strings' to twist (docs/control.md)
 ZOO = {"samples": 200, "seed": 1}
 
 
-def departure(key: str, params_file: Path, torque: float) -> dict:
-    """The scenario ``key`` with its load set to ``torque`` (N m), against the same run unloaded: the largest
-    roll departure (deg) in WINDOW_S after the load, and both runs' fault words."""
+def departure(key: str, params_file: Path | None = None, torque: float | None = None) -> dict:
+    """The scenario ``key`` (on ``params_file``, its own by default) with its load set to ``torque`` (N m,
+    its own by default), against the same run unloaded: the largest departure (deg) of the loaded axis in
+    WINDOW_S after the load, and both runs' fault words."""
     from . import runner
     from .scenarios import SCENARIOS
 
     sc = SCENARIOS[key]
-    axis, at, until, _ = sc.external[0]
-    loaded_sc = replace(sc, external=((axis, at, until, torque),))
+    axis, at, until, own = sc.external[0]
+    loaded_sc = replace(sc, external=((axis, at, until, own if torque is None else torque),))
     loaded, unloaded = runner.run(loaded_sc, params_file), runner.run(replace(sc, external=()), params_file)
     t, step = loaded.log["t"], sc.settle + at
     window = (t >= step + WINDOW_S[0]) & (t < step + WINDOW_S[1])
@@ -79,11 +80,12 @@ def stiffest_held(n: int, root: Path) -> list[dict]:
     drawn = sample(load_space(root / "params" / "space.toml"), ZOO["samples"], ZOO["seed"])
     docs = [d for d in drawn if d["name"] not in missed]
 
-    def stiffness(doc: dict) -> float:
-        p = parse_as_file(doc, doc["name"])
-        return 1.5 * p.string.stiffness * p.geometry.r**2
+    return sorted(docs, key=lambda d: triad_stiffness(parse_as_file(d, d["name"])), reverse=True)[:n]
 
-    return sorted(docs, key=stiffness, reverse=True)[:n]
+
+def triad_stiffness(p: Params) -> float:
+    """N m/rad: 1.5 K_L r², the strings' stiffness about one joint axis at rest."""
+    return 1.5 * p.string.stiffness * p.geometry.r**2
 
 
 def study(designs: int, root: Path) -> dict:
@@ -102,7 +104,7 @@ def study(designs: int, root: Path) -> dict:
             row = {
                 "design": doc["name"],
                 "output": p.control.output,
-                "triad_stiffness_Nm_per_rad": round(1.5 * p.string.stiffness * p.geometry.r**2, 4),
+                "triad_stiffness_Nm_per_rad": round(triad_stiffness(p), 4),
                 "drive_hz": p.drive.velocity_bandwidth_hz,
                 **rejection(path, LOAD_BEARING_NM),
             }
